@@ -1,0 +1,63 @@
+cmake_minimum_required(VERSION 3.24)
+project(hybridgi LANGUAGES CXX)
+
+# HYBRIDGI_CUDA: AUTO builds the CUDA backend when nvcc is found, ON requires it
+# (CI), OFF skips it. The same kernel sources are compiled for both.
+set(HYBRIDGI_CUDA "AUTO" CACHE STRING "Build the CUDA backend: AUTO, ON or OFF")
+option(HYBRIDGI_NATIVE "Tune the CPU code for the build machine (-march=native)" ON)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+find_package(Python 3.9 COMPONENTS Interpreter Development.Module REQUIRED)
+execute_process(COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
+                OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE nanobind_ROOT)
+find_package(nanobind CONFIG REQUIRED)
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+
+set(HG_USE_CUDA OFF)
+if(NOT HYBRIDGI_CUDA STREQUAL "OFF")
+  if(NOT CMAKE_CUDA_COMPILER AND EXISTS /usr/local/cuda/bin/nvcc)
+    set(CMAKE_CUDA_COMPILER /usr/local/cuda/bin/nvcc)
+  endif()
+  include(CheckLanguage)
+  check_language(CUDA)
+  if(CMAKE_CUDA_COMPILER)
+    enable_language(CUDA)
+    set(HG_USE_CUDA ON)
+    # CMake < 3.27 does not know nvcc 12+'s C++20 flag; tell it.
+    set(CMAKE_CUDA20_STANDARD_COMPILE_OPTION "-std=c++20")
+    set(CMAKE_CUDA20_EXTENSION_COMPILE_OPTION "-std=c++20")
+  elseif(HYBRIDGI_CUDA STREQUAL "ON")
+    message(FATAL_ERROR "HYBRIDGI_CUDA=ON but no CUDA compiler (nvcc) was found")
+  endif()
+endif()
+
+set(HG_SOURCES cpp/src/bindings.cpp cpp/src/render_cpu.cpp)
+if(HG_USE_CUDA)
+  list(APPEND HG_SOURCES cpp/src/render_cuda.cu)
+else()
+  list(APPEND HG_SOURCES cpp/src/render_nocuda.cpp)
+endif()
+
+nanobind_add_module(_core NB_STATIC ${HG_SOURCES})
+target_include_directories(_core PRIVATE cpp/include cpp/src)
+target_link_libraries(_core PRIVATE OpenMP::OpenMP_CXX)
+target_compile_options(_core PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-O3 -fno-math-errno -Wall -Wno-unused-function>)
+if(HYBRIDGI_NATIVE)
+  target_compile_options(_core PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-march=native>)
+endif()
+
+if(HG_USE_CUDA)
+  # sm_90 (Hopper, H100/H200) at least; CUDA_RUNTIME_LIBRARY Static keeps the
+  # module loadable on machines without the CUDA toolkit (libcuda is opened lazily).
+  set_target_properties(_core PROPERTIES CUDA_ARCHITECTURES "90" CUDA_RUNTIME_LIBRARY Static)
+  target_compile_options(_core PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:--extended-lambda --expt-relaxed-constexpr -O3>)
+  target_compile_definitions(_core PRIVATE HG_WITH_CUDA=1)
+endif()
+message(STATUS "hybridgi: CUDA backend ${HG_USE_CUDA}")
+
+install(TARGETS _core LIBRARY DESTINATION hybridgi)

@@ -1,0 +1,178 @@
+#!/usr/bin/env python3
+"""Throughput benchmark: hybridgi vs. Mitsuba 3 (llvm_ad_rgb) on the same scenes.
+
+Both renderers get the same scene (Mitsuba's dict is converted from the very
+JSON hybridgi loads, so transforms/materials cannot drift apart), the same
+resolution, max_depth 10, box filter, and all CPU threads. Timings exclude
+scene loading/BVH build and one warm-up render (Mitsuba JIT-compiles its
+kernel on the first call); we report the median of --repeats renders.
+
+Usage: DRJIT_LIBLLVM_PATH=/usr/lib/x86_64-linux-gnu/libLLVM-19.so \
+       python3 bench/bench_render.py [--spp 32] [--repeats 3] [--scenes cbox,bunny_buddha]
+                                     [--only-mitsuba] [--out FILE]
+"""
+import argparse
+import json
+import os
+import platform
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+SCENES = {"cbox": None, "bunny_buddha": HERE / "scenes" / "bunny_buddha.json"}
+WIDTH, HEIGHT, MAX_DEPTH = 800, 600, 10
+
+
+# ---------------------------------------------------------------- Mitsuba side
+def _mi_transform(mi, t):
+    """hybridgi <transform> -> ScalarTransform4f; Mitsuba's chaining composes
+    left to right exactly like the contract's op lists."""
+    T = mi.ScalarTransform4f
+    if t is None:
+        return T()
+    if len(t) == 4 and all(isinstance(r, (list, tuple)) for r in t):  # plain 4x4 matrix
+        return T(np.array(t, dtype=float))
+    m = T()
+    for op in t:
+        (k, v), = op.items()
+        if k == "translate":
+            m = m.translate(v)
+        elif k == "rotate":
+            m = m.rotate(v["axis"], v["angle"])
+        elif k == "scale":
+            m = m.scale(v if isinstance(v, (list, tuple)) else [v] * 3)
+        elif k == "matrix":
+            m = m @ T(np.array(v, dtype=float))
+        elif k == "look_at":
+            m = m @ T().look_at(**v)
+        else:
+            raise ValueError(f"unsupported transform op {k}")
+    return m
+
+
+def _rgb(v):
+    return {"type": "rgb", "value": [float(v)] * 3 if np.isscalar(v) else [float(x) for x in v]}
+
+
+def json_to_mitsuba(mi, path):
+    """Convert the subset of hybridgi's JSON format the bench scenes use."""
+    path = Path(path)
+    j = json.loads(path.read_text())
+    cam = j["camera"]
+    d = {"type": "scene",
+         "sensor": {"type": "perspective", "fov": cam["fov"], "fov_axis": cam.get("fov_axis", "smaller"),
+                    "to_world": _mi_transform(mi, cam.get("to_world")),
+                    "film": {"type": "hdrfilm", "width": cam["width"], "height": cam["height"]}}}
+    for name, m in j.get("materials", {}).items():
+        bsdf = {"type": "diffuse", "reflectance": _rgb(m.get("reflectance", 0.5))}
+        d[name] = {"type": "twosided", "bsdf": bsdf} if m.get("two_sided") else bsdf
+    kernels = j.get("kernels", {})
+
+    def add(node, parent_m, parent_mat):
+        m = parent_m @ _mi_transform(mi, node.get("transform"))
+        mat = node.get("material", parent_mat)
+        if "kernel" in node:  # point lights are not needed by the bench scenes
+            k = kernels[node["kernel"]]
+            if k["type"] in ("rectangle", "cube"):
+                s = {"type": k["type"]}
+            elif k["type"] == "mesh" and "file" in k:
+                f = (path.parent / k["file"]).resolve()
+                s = {"type": f.suffix[1:].lower(), "filename": str(f)}
+            else:
+                raise ValueError(f"unsupported kernel {k}")
+            s["to_world"] = m
+            if mat:
+                s["bsdf"] = {"type": "ref", "id": mat}
+            if "emitter" in node:
+                s["emitter"] = {"type": "area", "radiance": _rgb(node["emitter"]["radiance"])}
+            d[node["name"]] = s
+        for c in node.get("children", []):
+            add(c, m, mat)
+
+    for n in j["nodes"]:
+        add(n, mi.ScalarTransform4f(), None)
+    return d
+
+
+def bench_mitsuba(scene_path, spp, repeats):
+    import drjit as dr
+    import mitsuba as mi
+    mi.set_variant("llvm_ad_rgb")
+    d = mi.cornell_box() if scene_path is None else json_to_mitsuba(mi, scene_path)
+    d["sensor"]["film"].update(width=WIDTH, height=HEIGHT, rfilter={"type": "box"})
+    d["integrator"] = {"type": "path", "max_depth": MAX_DEPTH}  # rr_depth defaults to 5, as in hybridgi
+    scene = mi.load_dict(d)
+    np.array(mi.render(scene, spp=spp, seed=0))  # warm-up: JIT compile + kernel cache
+    times = []
+    for i in range(repeats):
+        t0 = time.perf_counter()
+        img = mi.render(scene, spp=spp, seed=i + 1)
+        dr.eval(img)
+        np.array(img)  # copy out: the clock stops only once the image really exists
+        times.append(time.perf_counter() - t0)
+    print(f"  mitsuba   {scene_path or 'cbox'}: times {[round(x, 3) for x in times]}", flush=True)
+    t = statistics.median(times)
+    return {"time_s": t, "samples_per_s": WIDTH * HEIGHT * spp / t}
+
+
+# ---------------------------------------------------------------- hybridgi side
+def bench_hybridgi(scene_path, spp, repeats):
+    import hybridgi
+    scene = hybridgi.cornell_box() if scene_path is None else hybridgi.load_file(scene_path)
+    scene.camera.width, scene.camera.height = WIDTH, HEIGHT
+    scene.integrator.max_depth = MAX_DEPTH
+    hybridgi.Session(scene, seed=0).render_pass(spp=1)  # warm-up (page-in, thread pool start)
+    times, mrays = [], []
+    for i in range(repeats):
+        s = hybridgi.Session(scene, seed=i + 1)  # built outside the clock: loading/BVH excluded
+        t0 = time.perf_counter()
+        s.render_pass(spp=spp)
+        s.image()
+        times.append(time.perf_counter() - t0)
+        mrays.append(s.stats["mrays_per_s"])
+    print(f"  hybridgi  {scene_path or 'cbox'}: times {[round(x, 3) for x in times]}", flush=True)
+    t = statistics.median(times)
+    return {"time_s": t, "samples_per_s": WIDTH * HEIGHT * spp / t, "mrays_per_s": statistics.median(mrays)}
+
+
+def _cpu():
+    try:
+        return next(l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name"))
+    except (OSError, StopIteration):
+        return platform.machine()
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--spp", type=int, default=32)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--scenes", default=",".join(SCENES))
+    ap.add_argument("--only-mitsuba", action="store_true")
+    ap.add_argument("--out")
+    a = ap.parse_args()
+    os.environ.setdefault("DRJIT_LIBLLVM_PATH", "/usr/lib/x86_64-linux-gnu/libLLVM-19.so")
+
+    rows = [f"{WIDTH}x{HEIGHT}, {a.spp} spp, path max_depth {MAX_DEPTH}, box filter, median of {a.repeats} "
+            f"({_cpu()}, {os.cpu_count()} threads)", "",
+            "| scene | hybridgi Msamples/s | hybridgi MRays/s | Mitsuba 3 llvm Msamples/s | hybridgi / Mitsuba |",
+            "|---|---|---|---|---|"]
+    for name in a.scenes.split(","):
+        m = bench_mitsuba(SCENES[name], a.spp, a.repeats)
+        h = None if a.only_mitsuba else bench_hybridgi(SCENES[name], a.spp, a.repeats)
+        cells = ["pending"] * 2 + [f"{m['samples_per_s'] / 1e6:.3f}", "pending"]
+        if h:
+            cells = [f"{h['samples_per_s'] / 1e6:.3f}", f"{h['mrays_per_s']:.2f}", cells[2],
+                     f"{h['samples_per_s'] / m['samples_per_s']:.2f}"]
+        rows.append(f"| {name} | " + " | ".join(cells) + " |")
+        print(rows[-1], flush=True)
+    table = "\n".join(rows)
+    print("\n" + table)
+    if a.out:
+        Path(a.out).write_text(table + "\n")
+
+
+if __name__ == "__main__":
+    main()

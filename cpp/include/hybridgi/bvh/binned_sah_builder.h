@@ -1,0 +1,218 @@
+// Parallel binned SAH BVH builder (Wald 2007, "On fast Construction of
+// SAH-based Bounding Volume Hierarchies"; the binned build of the paper's [16]).
+// Host code. It builds breadth-first: a frontier of tasks is split per level
+// with parallel_for over tasks; while the frontier is narrower than the thread
+// count, each task bins its primitives with parallel_reduce over chunks
+// instead. Node numbering follows the frontier order, so the tree is the same
+// for any thread count.
+#pragma once
+#include <algorithm>
+#include <chrono>
+#include <vector>
+#include "node.h"
+#include "../parallel/parallel_cpu.h"
+
+namespace hg {
+
+struct BuildConfig {
+    int bins = 32;
+    int max_leaf = 4;
+    int max_depth = 60;  // < kBvhStackSize, so traversal stacks never overflow
+    float traversal_cost = 1.0f;
+    float intersection_cost = 1.0f;
+};
+
+struct BuildResult {
+    std::vector<BvhNode> nodes;
+    std::vector<u32> prim_index;  // leaf entries -> input primitive index
+    double build_ms = 0.0;
+    double sah_cost = 0.0;
+    int depth = 0;
+};
+
+namespace detail {
+
+struct Bin {
+    BBox box = BBox::empty();
+    u32 count = 0;
+};
+
+struct Task {
+    u32 node, begin, end, depth;
+    BBox box, cbox;  // primitive bounds and centroid bounds
+};
+
+struct Split {
+    int axis = -1;
+    float pos = 0.f;
+    float cost = kInf;
+};
+
+inline void set_node_box(BvhNode& n, const BBox& b) {
+    n.lo[0] = b.lo.x; n.lo[1] = b.lo.y; n.lo[2] = b.lo.z;
+    n.hi[0] = b.hi.x; n.hi[1] = b.hi.y; n.hi[2] = b.hi.z;
+}
+
+}  // namespace detail
+
+// boxes/centers: one per primitive; ids: the primitives to include.
+inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std::vector<u32> ids,
+                                    const BuildConfig& cfg = {}) {
+    using namespace detail;
+    auto t0 = std::chrono::steady_clock::now();
+    BuildResult res;
+    const u32 n = (u32)ids.size();
+    if (n == 0) return res;
+    res.nodes.reserve(2 * (size_t)n);
+    res.nodes.push_back(BvhNode{});
+
+    auto range_bounds = [&](u32 b, u32 e) {
+        struct BB { BBox box, cbox; };
+        return cpu::parallel_reduce(
+            e - b, BB{BBox::empty(), BBox::empty()},
+            [&](uint64_t cb, uint64_t ce) {
+                BB r{BBox::empty(), BBox::empty()};
+                for (uint64_t i = b + cb; i < b + ce; ++i) { r.box.extend(boxes[ids[i]]); r.cbox.extend(centers[ids[i]]); }
+                return r;
+            },
+            [](BB a, BB c) { a.box.extend(c.box); a.cbox.extend(c.cbox); return a; });
+    };
+    auto rb = range_bounds(0, n);
+    std::vector<Task> frontier{Task{0, 0, n, 0, rb.box, rb.cbox}}, next;
+    const int B = cfg.bins;
+    const float rootA = rb.box.half_area();
+    double sah = 0.0;
+    int max_depth_seen = 0;
+
+    // Bin [b, e) of a task into bins (3 axes x B).
+    auto bin_range = [&](const Task& t, u32 b, u32 e, Bin* out) {
+        for (int i = 0; i < 3 * B; ++i) out[i] = Bin{};
+        for (u32 i = b; i < e; ++i) {
+            u32 p = ids[i];
+            for (int a = 0; a < 3; ++a) {
+                float ext = t.cbox.hi[a] - t.cbox.lo[a];
+                if (ext <= 0.f) continue;
+                int k = (int)((centers[p][a] - t.cbox.lo[a]) * (B / ext));
+                k = clamp(k, 0, B - 1);
+                out[a * B + k].box.extend(boxes[p]);
+                out[a * B + k].count++;
+            }
+        }
+    };
+    auto best_split = [&](const Task& t, const Bin* bins) {
+        Split s;
+        float right_area[256];
+        u32 right_count[256];
+        for (int a = 0; a < 3; ++a) {
+            float ext = t.cbox.hi[a] - t.cbox.lo[a];
+            if (ext <= 0.f) continue;
+            const Bin* ab = bins + a * B;
+            BBox acc = BBox::empty();
+            u32 cnt = 0;
+            for (int k = B - 1; k > 0; --k) {  // sweep from the right
+                acc.extend(ab[k].box); cnt += ab[k].count;
+                right_area[k] = acc.half_area(); right_count[k] = cnt;
+            }
+            acc = BBox::empty(); cnt = 0;
+            for (int k = 0; k < B - 1; ++k) {  // plane between bin k and k+1
+                acc.extend(ab[k].box); cnt += ab[k].count;
+                if (cnt == 0 || right_count[k + 1] == 0) continue;
+                float c = acc.half_area() * cnt + right_area[k + 1] * right_count[k + 1];
+                if (c < s.cost) { s.cost = c; s.axis = a; s.pos = t.cbox.lo[a] + ext * (float)(k + 1) / (float)B; }
+            }
+        }
+        return s;
+    };
+    // Decide and partition one task; returns the split index (0 = make a leaf).
+    auto process = [&](const Task& t, const Bin* bins) -> u32 {
+        u32 count = t.end - t.begin;
+        if (count <= 1 || (int)t.depth >= cfg.max_depth) return 0;
+        Split s = best_split(t, bins);
+        float parentA = t.box.half_area();
+        float leaf_cost = cfg.intersection_cost * count;
+        float split_cost = parentA > 0.f ? cfg.traversal_cost + cfg.intersection_cost * s.cost / parentA : kInf;
+        if (s.axis < 0) {  // all centroids coincide: split by index if too many
+            return (int)count > cfg.max_leaf ? t.begin + count / 2 : 0;
+        }
+        if ((int)count <= cfg.max_leaf && leaf_cost <= split_cost) return 0;
+        auto mid = std::partition(ids.begin() + t.begin, ids.begin() + t.end,
+                                  [&](u32 p) { return centers[p][s.axis] < s.pos; });
+        u32 m = (u32)(mid - ids.begin());
+        if (m == t.begin || m == t.end) m = t.begin + count / 2;  // guard against float edge cases
+        return m;
+    };
+
+    std::vector<Bin> bins_storage;
+    std::vector<u32> mids;
+    while (!frontier.empty()) {
+        mids.assign(frontier.size(), 0);
+        const int threads = cpu::num_threads();
+        if ((int)frontier.size() >= 2 * threads) {
+            bins_storage.resize(frontier.size() * 3 * B);
+            cpu::parallel_for(frontier.size(), [&](uint64_t i) {
+                const Task& t = frontier[i];
+                Bin* bins = bins_storage.data() + i * 3 * B;
+                bin_range(t, t.begin, t.end, bins);
+                mids[i] = process(t, bins);
+            });
+        } else {
+            const uint64_t chunks = 16;
+            std::vector<Bin> part(chunks * 3 * B), merged(3 * B);
+            for (size_t i = 0; i < frontier.size(); ++i) {
+                const Task& t = frontier[i];
+                u32 cnt = t.end - t.begin;
+                cpu::parallel_for(chunks, [&](uint64_t c) {
+                    bin_range(t, t.begin + (u32)(cnt * c / chunks), t.begin + (u32)(cnt * (c + 1) / chunks),
+                              part.data() + c * 3 * B);
+                });
+                for (int k = 0; k < 3 * B; ++k) {
+                    Bin m{};
+                    for (uint64_t c = 0; c < chunks; ++c) { m.box.extend(part[c * 3 * B + k].box); m.count += part[c * 3 * B + k].count; }
+                    merged[k] = m;
+                }
+                mids[i] = process(t, merged.data());
+            }
+        }
+        // Allocate children in frontier order (a sequential scan: deterministic numbering).
+        next.clear();
+        for (size_t i = 0; i < frontier.size(); ++i) {
+            const Task& t = frontier[i];
+            BvhNode& node = res.nodes[t.node];
+            set_node_box(node, t.box);
+            max_depth_seen = std::max(max_depth_seen, (int)t.depth);
+            float rel = rootA > 0.f ? t.box.half_area() / rootA : 1.f;
+            if (mids[i] == 0) {
+                node.first = t.begin;
+                node.count = t.end - t.begin;
+                sah += cfg.intersection_cost * rel * node.count;
+            } else {
+                u32 l = (u32)res.nodes.size();
+                res.nodes.push_back(BvhNode{});
+                res.nodes.push_back(BvhNode{});
+                res.nodes[t.node].first = l;
+                res.nodes[t.node].count = 0;
+                sah += cfg.traversal_cost * rel;
+                next.push_back(Task{l, t.begin, mids[i], t.depth + 1, {}, {}});
+                next.push_back(Task{l + 1, mids[i], t.end, t.depth + 1, {}, {}});
+            }
+        }
+        // Child bounds: parallel over the new tasks (or over prims for wide ones).
+        if ((int)next.size() >= 2 * threads) {
+            cpu::parallel_for(next.size(), [&](uint64_t i) {
+                Task& t = next[i];
+                t.box = BBox::empty(); t.cbox = BBox::empty();
+                for (u32 k = t.begin; k < t.end; ++k) { t.box.extend(boxes[ids[k]]); t.cbox.extend(centers[ids[k]]); }
+            });
+        } else {
+            for (Task& t : next) { auto r = range_bounds(t.begin, t.end); t.box = r.box; t.cbox = r.cbox; }
+        }
+        frontier.swap(next);
+    }
+    res.prim_index = std::move(ids);
+    res.sah_cost = sah;
+    res.depth = max_depth_seen;
+    res.build_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    return res;
+}
+
+}  // namespace hg

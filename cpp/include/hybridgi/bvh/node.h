@@ -1,0 +1,31 @@
+// BVH2 node, 32 bytes: two per 64-byte cache line. Interior nodes keep their
+// children adjacent (left = first, right = first + 1), so one index suffices.
+#pragma once
+#include "bbox.h"
+
+namespace hg {
+
+struct BvhNode {
+    float lo[3];
+    u32 first;  // interior: left child index; leaf: first entry in prim_index
+    float hi[3];
+    u32 count;  // 0 for interior nodes
+    HG_HD HG_INLINE bool is_leaf() const { return count != 0; }
+    HG_HD HG_INLINE BBox bbox() const { return {{lo[0], lo[1], lo[2]}, {hi[0], hi[1], hi[2]}}; }
+};
+static_assert(sizeof(BvhNode) == 32, "BvhNode layout");
+
+// Leaf triangles stored in BVH order next to their primitive id, so a leaf
+// test reads one contiguous block (no index indirection to the vertex arrays).
+struct BvhTri {
+    Vec3f v0, v1, v2;
+    u32 prim;
+};
+
+struct BvhView {
+    const BvhNode* nodes;
+    const BvhTri* tris;
+    u32 num_nodes;
+};
+
+}  // namespace hg

@@ -1,0 +1,94 @@
+// Unidirectional path tracer (paper §2.3): next-event estimation with the
+// two-step light choice (eq. 7), BSDF importance sampling for the indirect
+// part (eq. 8), both combined by multiple importance sampling with the power
+// heuristic (Veach 1997), and Russian roulette. max_depth has Mitsuba's
+// meaning: 1 = emitters seen directly, 2 = direct lighting, ...; -1 = no limit.
+#pragma once
+#include "../bsdfs/bsdf.h"
+#include "../core/rng.h"
+#include "../lights/light.h"
+#include "../shapes/mesh.h"
+
+namespace hg {
+
+struct PathParams {
+    i32 max_depth;
+    i32 rr_depth;
+};
+
+HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const PathParams& pp, u32* rays) {
+    Vec3f L = vec3(0.f), beta = vec3(1.f);
+    float prev_bsdf_pdf = 1.f;
+    bool prev_delta = true;  // camera rays see emitters with full weight
+    Vec3f prev_p = ray.o;
+    const u32 max_depth = pp.max_depth < 0 ? 0xffffffffu : (u32)pp.max_depth;
+    for (u32 depth = 0;; ++depth) {
+        Hit h;
+        ++*rays;
+        if (!intersect_closest(s.bvh, ray, &h)) break;  // no environment light yet
+        SurfaceHit sh = mesh_surface(s, h);
+        Vec3f wo_world = -ray.d;
+
+        // Emission reached by the previous BSDF sample (or the camera).
+        if (sh.light >= 0) {
+            const LightRecord& l = s.lights[sh.light];
+            if (AreaLight::emits_towards(l, sh.ng, wo_world)) {
+                Vec3f Le = vec3(l.value[0], l.value[1], l.value[2]);
+                float w = 1.f;
+                if (!prev_delta) w = power_heuristic(prev_bsdf_pdf, light_pdf(s, (u32)sh.light, prev_p, sh.p, sh.ng, ray.d));
+                L += beta * Le * w;
+            }
+        }
+        if (depth + 1 >= max_depth) break;
+
+        const MaterialRecord& m = s.materials[sh.material];
+        Vec3f ns = sh.ns;
+        if ((m.flags & kMaterialTwoSided) && dot(ns, wo_world) < 0.f) ns = -ns;
+        Frame fr = Frame::from_normal(ns);
+        Vec3f wo = fr.to_local(wo_world);
+
+        // Next-event estimation.
+        if (s.num_lights > 0) {
+            float usel = rng.next_float();
+            Vec2f ul = {rng.next_float(), rng.next_float()};
+            LightSample ls = sample_light(s, sh.p, usel, ul);
+            if (ls.pdf > 0.f && !is_black(ls.value)) {
+                Vec3f wi = fr.to_local(ls.wi);
+                Vec3f f = Bsdf::eval(m, wo, wi);
+                if (!is_black(f)) {
+                    Ray sr;
+                    sr.o = offset_origin(sh.p, sh.ng, ls.wi);
+                    sr.d = ls.wi;
+                    sr.tmax = length(ls.p - sr.o) * (1.f - kShadowEpsilon);
+                    ++*rays;
+                    if (!intersect_any(s.bvh, sr)) {
+                        float w = ls.delta ? 1.f : power_heuristic(ls.pdf, Bsdf::pdf(m, wo, wi));
+                        L += beta * f * ls.value * (w / ls.pdf);
+                    }
+                }
+            }
+        }
+
+        // BSDF sampling for the indirect part.
+        BsdfSample bs = Bsdf::sample(m, wo, {rng.next_float(), rng.next_float()});
+        if (bs.pdf <= 0.f || is_black(bs.weight)) break;
+        beta *= bs.weight;
+        prev_bsdf_pdf = bs.pdf;
+        prev_delta = bs.delta;
+        prev_p = sh.p;
+        Vec3f wi_world = fr.to_world(bs.wi);
+
+        // Russian roulette from rr_depth bounces on (same rule as Mitsuba 3).
+        if ((i32)(depth + 1) >= pp.rr_depth) {
+            float q = fminf(max_component(beta), 0.95f);
+            if (!(rng.next_float() < q)) break;
+            beta = beta / q;
+        }
+        ray.o = offset_origin(sh.p, sh.ng, wi_world);
+        ray.d = wi_world;
+        ray.tmax = kInf;
+    }
+    return L;
+}
+
+}  // namespace hg

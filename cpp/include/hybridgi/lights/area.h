@@ -1,0 +1,49 @@
+// Diffuse area light on a triangle mesh. A point is chosen by the conditional
+// density p(y|k) (paper eq. 7): a triangle with probability proportional to
+// its area, then uniformly on it, i.e. pdf_A = 1 / A_k.
+#pragma once
+#include "light_common.h"
+#include "../shapes/triangle.h"
+
+namespace hg {
+
+struct AreaLight {
+    HG_HD HG_INLINE static bool emits_towards(const LightRecord& l, Vec3f n, Vec3f w_out) {
+        return (l.flags & kLightTwoSided) ? true : dot(n, w_out) > 0.f;
+    }
+
+    HG_HD HG_INLINE static LightSample sample(const SceneView& s, const LightRecord& l, Vec3f x, Vec2f u) {
+        LightSample ls{};
+        DiscreteView tris{s.light_tri_cdf + l.cdf_offset, l.tri_count};
+        float pmf, ux;
+        u32 k = tris.sample(u.x, &pmf, &ux);
+        u32 prim = s.light_tris[l.tri_offset + k];
+        const u32* idx = s.indices + 3 * (u64)prim;
+        Vec3f v0 = s.positions[idx[0]], v1 = s.positions[idx[1]], v2 = s.positions[idx[2]];
+        float b1, b2;
+        ls.p = sample_triangle(v0, v1, v2, {ux, u.y}, &b1, &b2);
+        ls.n = normalize(cross(v1 - v0, v2 - v0));
+        Vec3f d = ls.p - x;
+        float d2 = dot(d, d);
+        ls.dist = sqrtf(d2);
+        if (!(ls.dist > 0.f)) return ls;
+        ls.wi = d / ls.dist;
+        float cos_l = -dot(ls.n, ls.wi);
+        if (!emits_towards(l, ls.n, -ls.wi) || cos_l == 0.f) return ls;
+        ls.pdf = d2 / (fabsf(cos_l) * l.area);
+        ls.value = vec3(l.value[0], l.value[1], l.value[2]);
+        ls.delta = false;
+        return ls;
+    }
+
+    // Solid-angle pdf of reaching point p (normal n) on this light from x along w.
+    HG_HD HG_INLINE static float pdf(const LightRecord& l, Vec3f x, Vec3f p, Vec3f n, Vec3f w) {
+        Vec3f d = p - x;
+        float cos_l = fabsf(dot(n, w));
+        return cos_l > 0.f ? dot(d, d) / (cos_l * l.area) : 0.f;
+    }
+};
+
+template <> struct LightOf<kLightArea> { using type = AreaLight; };
+
+}  // namespace hg

@@ -1,0 +1,31 @@
+// Light dispatch and the paper's two-step light sampling (eq. 7): a light k
+// from the discrete distribution p_L(k), then a point from p(y|k).
+#pragma once
+#include "../core/dispatch.h"
+#include "area.h"
+#include "point.h"
+
+namespace hg {
+
+HG_HD HG_INLINE LightSample sample_light(const SceneView& s, Vec3f x, float u_select, Vec2f u) {
+    float p_sel, u_rest;
+    u32 k = s.light_select.sample(u_select, &p_sel, &u_rest);
+    const LightRecord& l = s.lights[k];
+    LightSample ls = dispatch<kLightTypeCount>(l.type, [&](auto tag) {
+        return LightOf<decltype(tag)::value>::type::sample(s, l, x, u);
+    });
+    ls.pdf *= p_sel;
+    (void)u_rest;
+    return ls;
+}
+
+// pdf (solid angle, selection included) that sample_light picks point p on light k from x.
+HG_HD HG_INLINE float light_pdf(const SceneView& s, u32 k, Vec3f x, Vec3f p, Vec3f n, Vec3f w) {
+    const LightRecord& l = s.lights[k];
+    float pa = dispatch<kLightTypeCount>(l.type, [&](auto tag) {
+        return LightOf<decltype(tag)::value>::type::pdf(l, x, p, n, w);
+    });
+    return pa * s.light_select.pmf(k);
+}
+
+}  // namespace hg

@@ -1,0 +1,27 @@
+// Isotropic point light with intensity I (W/sr): irradiance I cos / d^2.
+#pragma once
+#include "light_common.h"
+
+namespace hg {
+
+struct PointLight {
+    HG_HD HG_INLINE static LightSample sample(const SceneView&, const LightRecord& l, Vec3f x, Vec2f) {
+        LightSample ls{};
+        ls.p = vec3(l.position[0], l.position[1], l.position[2]);
+        ls.n = vec3(0.f);
+        Vec3f d = ls.p - x;
+        float d2 = dot(d, d);
+        ls.dist = sqrtf(d2);
+        if (!(ls.dist > 0.f)) return ls;
+        ls.wi = d / ls.dist;
+        ls.value = vec3(l.value[0], l.value[1], l.value[2]) / d2;
+        ls.pdf = 1.f;
+        ls.delta = true;
+        return ls;
+    }
+    HG_HD HG_INLINE static float pdf(const LightRecord&, Vec3f, Vec3f, Vec3f, Vec3f) { return 0.f; }
+};
+
+template <> struct LightOf<kLightPoint> { using type = PointLight; };
+
+}  // namespace hg

@@ -1,0 +1,53 @@
+// CPU backend of the parallel primitives: OpenMP over a fixed thread count.
+// Work is split into items whose results never depend on which thread ran
+// them, so output is identical for any thread count.
+#pragma once
+#include <cstdint>
+#include <omp.h>
+
+namespace hg::cpu {
+
+inline int& thread_count_ref() { static int n = 0; return n; }
+inline int num_threads() { int n = thread_count_ref(); return n > 0 ? n : omp_get_max_threads(); }
+inline void set_num_threads(int n) { thread_count_ref() = n; }
+
+// What a launch returns; the CPU cannot fail, CUDA returns cudaError_t.
+using status_t = bool;
+
+// fn(i) for i in [0, n). `grain` items per scheduling chunk.
+template <class F>
+status_t parallel_for(uint64_t n, F&& fn, int64_t grain = 1) {
+    const int64_t nn = (int64_t)n;
+    if (nn <= 0) return true;
+    if (nn == 1 || num_threads() == 1) { for (int64_t i = 0; i < nn; ++i) fn((uint64_t)i); return true; }
+#pragma omp parallel for schedule(dynamic, grain) num_threads(num_threads())
+    for (int64_t i = 0; i < nn; ++i) fn((uint64_t)i);
+    return true;
+}
+
+// Deterministic reduce: the range is cut into a fixed number of chunks that
+// do not depend on the thread count; chunk results are combined in order.
+template <class T, class Map, class Combine>
+T parallel_reduce(uint64_t n, T identity, Map&& map_chunk, Combine&& combine, uint64_t chunks = 64) {
+    if (n == 0) return identity;
+    if (chunks > n) chunks = n;
+    T parts[256];
+    if (chunks > 256) chunks = 256;
+    parallel_for(chunks, [&](uint64_t c) {
+        uint64_t b = n * c / chunks, e = n * (c + 1) / chunks;
+        parts[c] = map_chunk(b, e);
+    });
+    T acc = identity;
+    for (uint64_t c = 0; c < chunks; ++c) acc = combine(acc, parts[c]);
+    return acc;
+}
+
+// Exclusive prefix sum in place; returns the total.
+template <class T>
+T exclusive_scan(T* data, uint64_t n) {
+    T acc = T(0);
+    for (uint64_t i = 0; i < n; ++i) { T v = data[i]; data[i] = acc; acc += v; }
+    return acc;
+}
+
+}  // namespace hg::cpu

@@ -1,0 +1,29 @@
+// Everything a kernel sees of the scene: non-owning pointers into the flat
+// arrays written by the host storages (plus the BVH and the light CDFs the
+// core derives from them). Plain data, valid on the backend it was made for.
+#pragma once
+#include "../bvh/node.h"
+#include "../core/distribution.h"
+#include "../core/records.h"
+
+namespace hg {
+
+struct SceneView {
+    const Vec3f* positions;  // world space, flattened per node (paper §3.1.1)
+    const Vec3f* normals;    // nullable; a zero normal means "use the face normal"
+    const Vec2f* uvs;        // nullable
+    const u32* indices;      // 3 per triangle
+    const u32* tri_material;
+    const i32* tri_light;    // light index or -1
+    u32 num_tris;
+    const MaterialRecord* materials;
+    u32 num_materials;
+    const LightRecord* lights;
+    u32 num_lights;
+    const u32* light_tris;       // triangles of each area light (LightRecord::tri_offset)
+    const float* light_tri_cdf;  // per area light, tri_count + 1 entries
+    DiscreteView light_select;   // p_L(k), eq. 7
+    BvhView bvh;
+};
+
+}  // namespace hg

@@ -1,0 +1,61 @@
+// Triangle shape: watertight ray intersection, area sampling.
+#pragma once
+#include "../core/math.h"
+#include "../core/sampling.h"
+
+namespace hg {
+
+// Per-ray constants of the watertight test (Woop, Benthin, Wald 2013,
+// "Watertight Ray/Triangle Intersection", JCGT 2(1)): shear the ray to +z so
+// edge functions are evaluated exactly alike for triangles sharing an edge.
+struct WatertightRay {
+    int kx, ky, kz;
+    float sx, sy, sz;
+    HG_HD HG_INLINE static WatertightRay make(Vec3f d) {
+        WatertightRay w;
+        Vec3f a = vabs(d);
+        w.kz = (a.x > a.y) ? (a.x > a.z ? 0 : 2) : (a.y > a.z ? 1 : 2);
+        w.kx = w.kz == 2 ? 0 : w.kz + 1;
+        w.ky = w.kx == 2 ? 0 : w.kx + 1;
+        if (d[w.kz] < 0.f) { int t = w.kx; w.kx = w.ky; w.ky = t; }
+        w.sx = d[w.kx] / d[w.kz];
+        w.sy = d[w.ky] / d[w.kz];
+        w.sz = 1.0f / d[w.kz];
+        return w;
+    }
+};
+
+// Returns true and fills t, b1, b2 (barycentrics of v1 and v2) for a hit in (0, tmax).
+HG_HD HG_INLINE bool intersect_triangle(const WatertightRay& w, Vec3f o, Vec3f v0, Vec3f v1, Vec3f v2,
+                                        float tmax, float* t_out, float* b1_out, float* b2_out) {
+    Vec3f A = v0 - o, B = v1 - o, C = v2 - o;
+    float Ax = A[w.kx] - w.sx * A[w.kz], Ay = A[w.ky] - w.sy * A[w.kz];
+    float Bx = B[w.kx] - w.sx * B[w.kz], By = B[w.ky] - w.sy * B[w.kz];
+    float Cx = C[w.kx] - w.sx * C[w.kz], Cy = C[w.ky] - w.sy * C[w.kz];
+    float U = Cx * By - Cy * Bx;
+    float V = Ax * Cy - Ay * Cx;
+    float W = Bx * Ay - By * Ax;
+    if ((U < 0.f || V < 0.f || W < 0.f) && (U > 0.f || V > 0.f || W > 0.f)) return false;
+    float det = U + V + W;
+    if (det == 0.f) return false;
+    float Az = w.sz * A[w.kz], Bz = w.sz * B[w.kz], Cz = w.sz * C[w.kz];
+    float T = U * Az + V * Bz + W * Cz;
+    // Sign-aware range test of T/det against (0, tmax) without dividing first.
+    if (det < 0.f ? (T >= 0.f || T < tmax * det) : (T <= 0.f || T > tmax * det)) return false;
+    float inv = 1.0f / det;
+    *t_out = T * inv;
+    *b1_out = V * inv;
+    *b2_out = W * inv;
+    return true;
+}
+
+// Uniform point on a triangle; pdf with respect to area is 1 / area.
+HG_HD HG_INLINE Vec3f sample_triangle(Vec3f v0, Vec3f v1, Vec3f v2, Vec2f u, float* b1, float* b2) {
+    Vec2f b = square_to_uniform_triangle(u);
+    *b1 = b.x; *b2 = b.y;
+    return v0 * (1.f - b.x - b.y) + v1 * b.x + v2 * b.y;
+}
+
+HG_HD HG_INLINE float triangle_area(Vec3f v0, Vec3f v1, Vec3f v2) { return 0.5f * length(cross(v1 - v0, v2 - v0)); }
+
+}  // namespace hg

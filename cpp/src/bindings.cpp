@@ -1,0 +1,459 @@
+// nanobind module hybridgi._core: the boundary between the Python host side
+// (scene graph, storages) and the C++ core (device data, BVH, kernels).
+// Arrays arrive as NumPy views and are used without copying on the CPU.
+#include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+#include <nanobind/stl/string.h>
+#include <nanobind/stl/vector.h>
+#include <nanobind/stl/pair.h>
+#include <nanobind/stl/optional.h>
+#include <cmath>
+#include <cstring>
+#include <omp.h>
+#include <chrono>
+#include <cstddef>
+#include <stdexcept>
+#include <vector>
+
+#include "hybridgi/bvh/binned_sah_builder.h"
+#include "hybridgi/bvh/traverse.h"
+#include "hybridgi/core/sampling.h"
+#include "hybridgi/lights/light.h"
+#include "render_api.h"
+
+namespace nb = nanobind;
+using namespace nb::literals;
+using namespace hg;
+
+template <class T> using In = nb::ndarray<const T, nb::c_contig, nb::device::cpu>;
+template <class T> using Out = nb::ndarray<nb::numpy, T>;
+
+namespace {
+
+template <class T>
+Out<T> make_array(std::vector<T>&& v, std::initializer_list<size_t> shape) {
+    auto* heap = new std::vector<T>(std::move(v));
+    nb::capsule owner(heap, [](void* p) noexcept { delete static_cast<std::vector<T>*>(p); });
+    return Out<T>(heap->data(), shape, owner);
+}
+
+void require(bool ok, const std::string& msg) { if (!ok) throw std::invalid_argument(msg); }
+
+template <class A> size_t rows(const A& a) { return a.ndim() ? a.shape(0) : 0; }
+
+template <class T>
+const T* rows_of(const In<float>& a, size_t cols, const char* what) {
+    require(a.ndim() == 2 && a.shape(1) == cols, std::string(what) + ": expected an (N, " + std::to_string(cols) + ") float32 array");
+    return reinterpret_cast<const T*>(a.data());
+}
+
+// Triangle bounds and centroids for the builder, skipping freed slots.
+void triangle_boxes(const Vec3f* P, const u32* I, const u32* live_mask_material, size_t T, std::vector<BBox>& boxes,
+                    std::vector<Vec3f>& centers, std::vector<u32>& ids) {
+    boxes.resize(T); centers.resize(T); ids.clear(); ids.reserve(T);
+    for (size_t t = 0; t < T; ++t) {
+        BBox b = BBox::empty();
+        b.extend(P[I[3 * t]]); b.extend(P[I[3 * t + 1]]); b.extend(P[I[3 * t + 2]]);
+        boxes[t] = b; centers[t] = b.center();
+        if (!live_mask_material || live_mask_material[t] != 0xffffffffu) ids.push_back((u32)t);
+    }
+}
+
+std::vector<float> normalized_cdf(const std::vector<double>& w) {
+    std::vector<float> cdf(w.size() + 1, 0.f);
+    double total = 0; for (double x : w) total += x;
+    double acc = 0;
+    for (size_t i = 0; i < w.size(); ++i) { acc += w[i]; cdf[i + 1] = total > 0 ? (float)(acc / total) : (float)(i + 1) / w.size(); }
+    if (!w.empty()) cdf.back() = 1.f;
+    return cdf;
+}
+
+nb::dict record_layouts() {
+    nb::dict d;
+    auto field = [](const char* name, size_t off, const char* fmt, size_t count) { return nb::make_tuple(name, off, fmt, count); };
+    nb::list m;
+    m.append(field("type", offsetof(MaterialRecord, type), "u4", 1));
+    m.append(field("flags", offsetof(MaterialRecord, flags), "u4", 1));
+    m.append(field("reflectance", offsetof(MaterialRecord, reflectance), "f4", 3));
+    m.append(field("params", offsetof(MaterialRecord, params), "f4", 11));
+    d["MaterialRecord"] = nb::make_tuple(sizeof(MaterialRecord), m);
+    nb::list l;
+    l.append(field("type", offsetof(LightRecord, type), "u4", 1));
+    l.append(field("flags", offsetof(LightRecord, flags), "u4", 1));
+    l.append(field("tri_offset", offsetof(LightRecord, tri_offset), "u4", 1));
+    l.append(field("tri_count", offsetof(LightRecord, tri_count), "u4", 1));
+    l.append(field("value", offsetof(LightRecord, value), "f4", 3));
+    l.append(field("position", offsetof(LightRecord, position), "f4", 3));
+    l.append(field("area", offsetof(LightRecord, area), "f4", 1));
+    l.append(field("cdf_offset", offsetof(LightRecord, cdf_offset), "u4", 1));
+    d["LightRecord"] = nb::make_tuple(sizeof(LightRecord), l);
+    nb::dict consts;
+    consts["BSDF_DIFFUSE"] = (u32)kBsdfDiffuse;
+    consts["LIGHT_AREA"] = (u32)kLightArea;
+    consts["LIGHT_POINT"] = (u32)kLightPoint;
+    consts["MATERIAL_TWO_SIDED"] = (u32)kMaterialTwoSided;
+    consts["LIGHT_TWO_SIDED"] = (u32)kLightTwoSided;
+    consts["FREED_TRIANGLE"] = 0xffffffffu;
+    d["constants"] = consts;
+    return d;
+}
+
+// ------------------------------------------------------------------ renderer
+class Renderer {
+public:
+    ~Renderer() { cuda_destroy(cuda_); }
+
+    nb::dict set_scene(In<float> positions, std::optional<In<float>> normals, std::optional<In<float>> uvs,
+                       In<uint32_t> indices, In<uint32_t> tri_material, In<int32_t> tri_light,
+                       In<uint8_t> materials, In<uint8_t> lights, In<uint32_t> light_tris,
+                       const std::string& light_selection, int threads) {
+        const size_t V = positions.ndim() == 2 ? positions.shape(0) : 0;
+        const Vec3f* P = rows_of<Vec3f>(positions, 3, "positions");
+        require(indices.ndim() == 2 && indices.shape(1) == 3, "indices: expected an (T, 3) uint32 array");
+        const size_t T = indices.shape(0);
+        require(rows(tri_material) == T && rows(tri_light) == T, "tri_material and tri_light need one entry per triangle");
+        require(materials.size() % sizeof(MaterialRecord) == 0, "materials: byte size is not a multiple of MaterialRecord");
+        require(lights.size() % sizeof(LightRecord) == 0, "lights: byte size is not a multiple of LightRecord");
+        const size_t M = materials.size() / sizeof(MaterialRecord), L = lights.size() / sizeof(LightRecord);
+        const u32* I = indices.data();
+        const u32* TM = tri_material.data();
+        const i32* TL = tri_light.data();
+        const auto* mats = reinterpret_cast<const MaterialRecord*>(materials.data());
+        for (size_t m = 0; m < M; ++m) require(mats[m].type < kBsdfTypeCount, "material " + std::to_string(m) + ": unknown BSDF type");
+        for (size_t t = 0; t < T; ++t) {
+            if (TM[t] == 0xffffffffu) continue;  // freed storage slot
+            require(I[3 * t] < V && I[3 * t + 1] < V && I[3 * t + 2] < V, "triangle " + std::to_string(t) + ": vertex index out of range");
+            require(TM[t] < M, "triangle " + std::to_string(t) + ": material index out of range");
+            require(TL[t] >= -1 && TL[t] < (i32)L, "triangle " + std::to_string(t) + ": light index out of range");
+        }
+        const Vec3f* N = nullptr; const Vec2f* UV = nullptr;
+        if (normals) { N = rows_of<Vec3f>(*normals, 3, "normals"); require(normals->shape(0) == V, "normals: one per vertex"); }
+        if (uvs) { UV = rows_of<Vec2f>(*uvs, 2, "uvs"); require(uvs->shape(0) == V, "uvs: one per vertex"); }
+
+        // Lights: copy records, fill areas and per-light triangle CDFs (p(y|k)).
+        const auto* lrec = reinterpret_cast<const LightRecord*>(lights.data());
+        lights_.assign(lrec, lrec + L);
+        const u32* LT = light_tris.data();
+        const size_t NLT = light_tris.size();
+        light_cdf_.clear();
+        std::vector<double> power(L, 0.0);
+        for (size_t k = 0; k < L; ++k) {
+            LightRecord& l = lights_[k];
+            require(l.type < kLightTypeCount, "light " + std::to_string(k) + ": unknown type");
+            if (l.type == kLightArea) {
+                require((size_t)l.tri_offset + l.tri_count <= NLT && l.tri_count > 0, "light " + std::to_string(k) + ": triangle range out of bounds");
+                std::vector<double> areas(l.tri_count);
+                double total = 0;
+                for (u32 i = 0; i < l.tri_count; ++i) {
+                    u32 t = LT[l.tri_offset + i];
+                    require(t < T && TM[t] != 0xffffffffu, "light " + std::to_string(k) + ": bad triangle index");
+                    areas[i] = triangle_area(P[I[3 * t]], P[I[3 * t + 1]], P[I[3 * t + 2]]);
+                    total += areas[i];
+                }
+                require(total > 0, "light " + std::to_string(k) + ": emitting mesh has zero area");
+                l.area = (float)total;
+                l.cdf_offset = (u32)light_cdf_.size();
+                auto c = normalized_cdf(areas);
+                light_cdf_.insert(light_cdf_.end(), c.begin(), c.end());
+                power[k] = total * (l.value[0] + l.value[1] + l.value[2]) * kPi;
+            } else {
+                power[k] = 4 * kPi * (l.value[0] + l.value[1] + l.value[2]);
+            }
+        }
+        require(light_selection == "uniform" || light_selection == "power", "light_selection must be 'uniform' or 'power'");
+        std::vector<double> sel(L, 1.0);
+        if (light_selection == "power") sel = power;
+        sel_cdf_ = normalized_cdf(sel);
+        if (sel_cdf_.size() < 2) sel_cdf_ = {0.f, 1.f};
+
+        // BVH over the live triangles.
+        cpu::set_num_threads(threads);
+        std::vector<BBox> boxes; std::vector<Vec3f> centers; std::vector<u32> ids;
+        BuildResult br;
+        {
+            nb::gil_scoped_release nogil;
+            auto t0 = std::chrono::steady_clock::now();
+            triangle_boxes(P, I, TM, T, boxes, centers, ids);
+            br = build_binned_sah(boxes.data(), centers.data(), std::move(ids));
+            nodes_ = std::move(br.nodes);
+            bvh_tris_.resize(br.prim_index.size());
+            cpu::parallel_for(bvh_tris_.size(), [&](uint64_t i) {
+                u32 t = br.prim_index[i];
+                bvh_tris_[i] = BvhTri{P[I[3 * t]], P[I[3 * t + 1]], P[I[3 * t + 2]], t};
+            }, 1024);
+            build_ms_total_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+        }
+        prim_index_ = std::move(br.prim_index);
+
+        view_ = SceneView{};
+        view_.positions = P; view_.normals = N; view_.uvs = UV; view_.indices = I;
+        view_.tri_material = TM; view_.tri_light = TL; view_.num_tris = (u32)T;
+        view_.materials = mats; view_.num_materials = (u32)M;
+        view_.lights = lights_.data(); view_.num_lights = (u32)L;
+        view_.light_tris = LT; view_.light_tri_cdf = light_cdf_.data();
+        view_.light_select = DiscreteView{sel_cdf_.data(), (u32)std::max<size_t>(L, 1)};
+        view_.bvh = BvhView{nodes_.data(), bvh_tris_.data(), (u32)nodes_.size()};
+        sizes_ = SceneSizes{V, T, M, L, NLT, light_cdf_.size(), nodes_.size(), bvh_tris_.size(), N != nullptr, UV != nullptr};
+        cuda_dirty_ = true;
+        keep_ = nb::make_tuple(positions, normals ? nb::cast(*normals) : nb::none(), uvs ? nb::cast(*uvs) : nb::none(), indices,
+                               tri_material, tri_light, materials, lights, light_tris);
+        nb::dict st;
+        st["primitives"] = (u64)prim_index_.size();
+        st["bvh_nodes"] = (u64)nodes_.size();
+        st["bvh_build_ms"] = br.build_ms;
+        st["bvh_total_ms"] = build_ms_total_;
+        st["sah_cost"] = br.sah_cost;
+        st["bvh_depth"] = br.depth;
+        return st;
+    }
+
+    void set_camera(In<double> to_world, float tan_half_x, float tan_half_y, u32 width, u32 height) {
+        require(to_world.ndim() == 2 && to_world.shape(0) == 4 && to_world.shape(1) == 4, "camera to_world: expected 4x4");
+        require(width >= 1 && height >= 1 && width <= 16384 && height <= 16384, "camera size out of range");
+        for (int i = 0; i < 16; ++i) cam_.to_world[i] = (float)to_world.data()[i];
+        cam_.tan_half_x = tan_half_x; cam_.tan_half_y = tan_half_y;
+        cam_.width = width; cam_.height = height;
+        reset();
+    }
+
+    void reset() {
+        size_t np = (size_t)cam_.width * cam_.height;
+        sum_.assign(3 * np, 0.0); sumsq_.assign(3 * np, 0.0); rays_.assign(np, 0);
+        spp_ = 0;
+    }
+
+    nb::dict render_pass(u32 spp, u64 seed, i32 max_depth, i32 rr_depth, int threads, const std::string& device) {
+        require(view_.positions != nullptr || view_.num_tris == 0, "no scene set");
+        require(cam_.width > 0, "no camera set");
+        require(spp >= 1, "spp must be >= 1");
+        require(max_depth == -1 || max_depth >= 1, "max_depth must be -1 or >= 1");
+        FilmView film{sum_.data(), sumsq_.data(), rays_.data(), cam_.width, cam_.height};
+        char err[512] = {0};
+        auto t0 = std::chrono::steady_clock::now();
+        if (device == "cpu") {
+            cpu::set_num_threads(threads);
+            nb::gil_scoped_release nogil;
+            cpu_render_pass(view_, cam_, film, seed, spp_, spp, max_depth, rr_depth);
+        } else if (device == "cuda") {
+            bool ok;
+            {
+                nb::gil_scoped_release nogil;
+                if (!cuda_) cuda_ = cuda_create();
+                ok = cuda_ != nullptr;
+                if (!ok) snprintf(err, sizeof err, "hybridgi was built without CUDA");
+                if (ok && cuda_dirty_) ok = cuda_upload_scene(cuda_, view_, sizes_, err, sizeof err);
+                if (ok) cuda_dirty_ = false;
+                if (ok) ok = cuda_render_pass(cuda_, cam_, film, seed, spp_, spp, max_depth, rr_depth, err, sizeof err);
+            }
+            if (!ok) throw std::runtime_error(std::string("CUDA: ") + err);
+        } else {
+            throw std::invalid_argument("device must be 'cpu' or 'cuda'");
+        }
+        double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        spp_ += spp;
+        u64 rays = 0;
+        for (u32 r : rays_) rays += r;
+        nb::dict st;
+        st["time_s"] = secs;
+        st["rays"] = rays;
+        st["samples"] = (u64)cam_.width * cam_.height * spp;
+        return st;
+    }
+
+    Out<float> image() const {
+        size_t np = (size_t)cam_.width * cam_.height;
+        std::vector<float> img(3 * np, 0.f);
+        if (spp_ > 0) for (size_t i = 0; i < 3 * np; ++i) img[i] = (float)(sum_[i] / spp_);
+        return make_array(std::move(img), {cam_.height, cam_.width, 3});
+    }
+
+    // Per-pixel variance of the mean (sample variance / n).
+    Out<float> variance() const {
+        size_t np = (size_t)cam_.width * cam_.height;
+        std::vector<float> v(3 * np, 0.f);
+        if (spp_ > 1)
+            for (size_t i = 0; i < 3 * np; ++i) {
+                double m = sum_[i] / spp_;
+                double var = (sumsq_[i] - spp_ * m * m) / (spp_ - 1.0);
+                v[i] = (float)(std::max(var, 0.0) / spp_);
+            }
+        return make_array(std::move(v), {cam_.height, cam_.width, 3});
+    }
+
+    u32 spp() const { return spp_; }
+
+    // Batch ray queries for tests and tools.
+    nb::tuple intersect(In<float> o, In<float> d, In<float> tmax) const {
+        const Vec3f* O = rows_of<Vec3f>(o, 3, "origins");
+        const Vec3f* D = rows_of<Vec3f>(d, 3, "directions");
+        size_t n = o.shape(0);
+        require(d.shape(0) == n && tmax.size() == n, "origins, directions and tmax must have the same length");
+        std::vector<float> t(n), b1(n), b2(n); std::vector<int64_t> prim(n);
+        const float* TM = tmax.data();
+        {
+            nb::gil_scoped_release nogil;
+            cpu::parallel_for(n, [&](uint64_t i) {
+                Ray r{O[i], D[i], TM[i]};
+                Hit h;
+                bool ok = intersect_closest(view_.bvh, r, &h);
+                t[i] = ok ? h.t : kInf; b1[i] = ok ? h.b1 : 0.f; b2[i] = ok ? h.b2 : 0.f;
+                prim[i] = ok ? (int64_t)h.prim : -1;
+            }, 256);
+        }
+        return nb::make_tuple(make_array(std::move(t), {n}), make_array(std::move(prim), {n}),
+                              make_array(std::move(b1), {n}), make_array(std::move(b2), {n}));
+    }
+
+    Out<bool> occluded(In<float> o, In<float> d, In<float> tmax) const {
+        const Vec3f* O = rows_of<Vec3f>(o, 3, "origins");
+        const Vec3f* D = rows_of<Vec3f>(d, 3, "directions");
+        size_t n = o.shape(0);
+        require(d.shape(0) == n && tmax.size() == n, "origins, directions and tmax must have the same length");
+        std::vector<uint8_t> hit(n);
+        const float* TM = tmax.data();
+        {
+            nb::gil_scoped_release nogil;
+            cpu::parallel_for(n, [&](uint64_t i) { hit[i] = intersect_any(view_.bvh, Ray{O[i], D[i], TM[i]}) ? 1 : 0; }, 256);
+        }
+        std::vector<bool> dummy;
+        auto* heap = new std::vector<uint8_t>(std::move(hit));
+        nb::capsule owner(heap, [](void* p) noexcept { delete static_cast<std::vector<uint8_t>*>(p); });
+        return Out<bool>(reinterpret_cast<bool*>(heap->data()), {n}, owner);
+    }
+
+    // BVH as arrays: nodes (N, 8) float32 view of BvhNode, prim_index (P,).
+    nb::tuple bvh_arrays() const {
+        std::vector<float> raw(nodes_.size() * 8);
+        std::memcpy(raw.data(), nodes_.data(), nodes_.size() * sizeof(BvhNode));
+        std::vector<u32> pi(prim_index_);
+        return nb::make_tuple(make_array(std::move(raw), {nodes_.size(), 8}), make_array(std::move(pi), {prim_index_.size()}));
+    }
+
+    // Light sampling from a point, for chi-square tests: returns (wi, pdf, light index).
+    nb::tuple sample_lights(In<float> x, In<float> u) const {
+        const Vec3f* X = rows_of<Vec3f>(x, 3, "points");
+        require(u.ndim() == 2 && u.shape(1) == 3 && u.shape(0) == x.shape(0), "u: expected (N, 3)");
+        size_t n = x.shape(0);
+        std::vector<float> wi(3 * n), pdf(n), dist(n);
+        const float* U = u.data();
+        for (size_t i = 0; i < n; ++i) {
+            LightSample ls = sample_light(view_, X[i], U[3 * i], {U[3 * i + 1], U[3 * i + 2]});
+            wi[3 * i] = ls.wi.x; wi[3 * i + 1] = ls.wi.y; wi[3 * i + 2] = ls.wi.z;
+            pdf[i] = ls.pdf; dist[i] = ls.dist;
+        }
+        return nb::make_tuple(make_array(std::move(wi), {n, 3}), make_array(std::move(pdf), {n}), make_array(std::move(dist), {n}));
+    }
+
+private:
+    SceneView view_{};
+    SceneSizes sizes_{};
+    CameraRecord cam_{};
+    std::vector<BvhNode> nodes_;
+    std::vector<BvhTri> bvh_tris_;
+    std::vector<u32> prim_index_;
+    std::vector<LightRecord> lights_;
+    std::vector<float> light_cdf_, sel_cdf_;
+    std::vector<double> sum_, sumsq_;
+    std::vector<u32> rays_;
+    u32 spp_ = 0;
+    double build_ms_total_ = 0;
+    nb::object keep_;  // keeps the NumPy arrays the view points into alive
+    CudaContext* cuda_ = nullptr;
+    bool cuda_dirty_ = true;
+};
+
+// ------------------------------------------------------------------ test hooks
+nb::tuple brute_force_intersect(In<float> positions, In<uint32_t> indices, In<float> o, In<float> d) {
+    const Vec3f* P = rows_of<Vec3f>(positions, 3, "positions");
+    const u32* I = indices.data();
+    size_t T = indices.size() / 3, n = o.shape(0);
+    const Vec3f* O = rows_of<Vec3f>(o, 3, "origins");
+    const Vec3f* D = rows_of<Vec3f>(d, 3, "directions");
+    std::vector<float> t(n); std::vector<int64_t> prim(n);
+    {
+        nb::gil_scoped_release nogil;
+        cpu::parallel_for(n, [&](uint64_t i) {
+            WatertightRay w = WatertightRay::make(D[i]);
+            float best = kInf; int64_t bp = -1;
+            for (size_t k = 0; k < T; ++k) {
+                float tt, b1, b2;
+                if (intersect_triangle(w, O[i], P[I[3 * k]], P[I[3 * k + 1]], P[I[3 * k + 2]], best, &tt, &b1, &b2)) { best = tt; bp = (int64_t)k; }
+            }
+            t[i] = best; prim[i] = bp;
+        }, 64);
+    }
+    return nb::make_tuple(make_array(std::move(t), {n}), make_array(std::move(prim), {n}));
+}
+
+template <class F>
+Out<float> map_rows(const In<float>& u, size_t in_cols, size_t out_cols, F&& f) {
+    require(u.ndim() == 2 && u.shape(1) == in_cols, "expected an (N, " + std::to_string(in_cols) + ") float32 array");
+    size_t n = u.shape(0);
+    std::vector<float> out(n * out_cols);
+    for (size_t i = 0; i < n; ++i) f(u.data() + i * in_cols, out.data() + i * out_cols);
+    if (out_cols == 1) return make_array(std::move(out), {n});
+    return make_array(std::move(out), {n, out_cols});
+}
+
+}  // namespace
+
+NB_MODULE(_core, m) {
+    m.doc() = "hybridgi C++ core: BVH, kernels, backends";
+    m.def("record_layouts", &record_layouts);
+    m.def("cuda_available", &cuda_available, "True if this build contains the CUDA backend");
+    m.def("cuda_device_count", []() { char err[256] = {0}; int n = cuda_device_count(err, sizeof err); return nb::make_tuple(n, std::string(err)); });
+    m.def("default_threads", []() { return omp_get_max_threads(); });
+
+    nb::class_<Renderer>(m, "Renderer")
+        .def(nb::init<>())
+        .def("set_scene", &Renderer::set_scene, "positions"_a, "normals"_a.none(), "uvs"_a.none(), "indices"_a,
+             "tri_material"_a, "tri_light"_a, "materials"_a, "lights"_a, "light_tris"_a, "light_selection"_a = "uniform",
+             "threads"_a = 0)
+        .def("set_camera", &Renderer::set_camera)
+        .def("reset", &Renderer::reset)
+        .def("render_pass", &Renderer::render_pass, "spp"_a, "seed"_a, "max_depth"_a, "rr_depth"_a, "threads"_a = 0,
+             "device"_a = "cpu")
+        .def("image", &Renderer::image)
+        .def("variance", &Renderer::variance)
+        .def_prop_ro("spp", &Renderer::spp)
+        .def("intersect", &Renderer::intersect)
+        .def("occluded", &Renderer::occluded)
+        .def("bvh_arrays", &Renderer::bvh_arrays)
+        .def("sample_lights", &Renderer::sample_lights);
+
+    m.def("brute_force_intersect", &brute_force_intersect);
+
+    nb::module_ s = m.def_submodule("sampling", "warping functions, exposed for chi-square tests");
+    s.def("square_to_cosine_hemisphere", [](In<float> u) {
+        return map_rows(u, 2, 3, [](const float* a, float* o) { Vec3f v = square_to_cosine_hemisphere({a[0], a[1]}); o[0] = v.x; o[1] = v.y; o[2] = v.z; });
+    });
+    s.def("square_to_cosine_hemisphere_pdf", [](In<float> v) {
+        return map_rows(v, 3, 1, [](const float* a, float* o) { o[0] = square_to_cosine_hemisphere_pdf({a[0], a[1], a[2]}); });
+    });
+    s.def("square_to_uniform_disk_concentric", [](In<float> u) {
+        return map_rows(u, 2, 2, [](const float* a, float* o) { Vec2f v = square_to_uniform_disk_concentric({a[0], a[1]}); o[0] = v.x; o[1] = v.y; });
+    });
+    s.def("square_to_uniform_triangle", [](In<float> u) {
+        return map_rows(u, 2, 2, [](const float* a, float* o) { Vec2f v = square_to_uniform_triangle({a[0], a[1]}); o[0] = v.x; o[1] = v.y; });
+    });
+    s.def("discrete_sample", [](In<float> weights, In<float> u) {
+        std::vector<double> w(weights.data(), weights.data() + weights.size());
+        for (double x : w) require(x >= 0 && std::isfinite(x), "weights must be finite and non-negative");
+        auto cdf = normalized_cdf(w);
+        DiscreteView dv{cdf.data(), (u32)w.size()};
+        size_t n = u.size();
+        std::vector<int64_t> idx(n); std::vector<float> pmf(n), rem(n);
+        for (size_t i = 0; i < n; ++i) { float p, r; idx[i] = dv.sample(u.data()[i], &p, &r); pmf[i] = p; rem[i] = r; }
+        return nb::make_tuple(make_array(std::move(idx), {n}), make_array(std::move(pmf), {n}), make_array(std::move(rem), {n}));
+    });
+    s.def("sample_triangle", [](In<float> tri, In<float> u) {
+        require(tri.size() == 9, "tri: expected 3x3 vertices");
+        const float* t = tri.data();
+        Vec3f v0{t[0], t[1], t[2]}, v1{t[3], t[4], t[5]}, v2{t[6], t[7], t[8]};
+        float inv_area = 1.f / triangle_area(v0, v1, v2);
+        return map_rows(u, 2, 4, [&](const float* a, float* o) {
+            float b1, b2; Vec3f p = sample_triangle(v0, v1, v2, {a[0], a[1]}, &b1, &b2);
+            o[0] = p.x; o[1] = p.y; o[2] = p.z; o[3] = inv_area;
+        });
+    });
+}

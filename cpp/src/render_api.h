@@ -1,0 +1,28 @@
+// Entry points of the backends, called by the bindings. Plain C++ types only,
+// so the CUDA translation unit never sees nanobind.
+#pragma once
+#include "hybridgi/film/film.h"
+#include "hybridgi/scene/scene_view.h"
+
+namespace hg {
+
+// Element counts of every array a SceneView points to (for device uploads).
+struct SceneSizes {
+    u64 vertices, tris, materials, lights, light_tris, light_cdf, bvh_nodes, bvh_tris;
+    bool has_normals, has_uvs;
+};
+
+void cpu_render_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, u64 seed, u32 sample_offset,
+                     u32 spp, i32 max_depth, i32 rr_depth);
+
+struct CudaContext;  // device copies of a scene; defined only in the CUDA build
+bool cuda_available();
+int cuda_device_count(char* err, int err_len);
+CudaContext* cuda_create();
+void cuda_destroy(CudaContext*);
+bool cuda_upload_scene(CudaContext*, const SceneView& host, const SceneSizes& sizes, char* err, int err_len);
+// Renders one pass on the GPU and adds it into the host film.
+bool cuda_render_pass(CudaContext*, const CameraRecord& cam, FilmView host_film, u64 seed, u32 sample_offset,
+                      u32 spp, i32 max_depth, i32 rr_depth, char* err, int err_len);
+
+}  // namespace hg

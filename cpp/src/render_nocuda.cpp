@@ -1,0 +1,18 @@
+// Stand-ins used when the module is built without nvcc: report that CUDA is
+// absent so `--device cuda` fails with a clear message.
+#include <cstdio>
+#include "render_api.h"
+
+namespace hg {
+struct CudaContext {};
+bool cuda_available() { return false; }
+int cuda_device_count(char* err, int len) { snprintf(err, len, "hybridgi was built without CUDA (nvcc not found at build time)"); return 0; }
+CudaContext* cuda_create() { return nullptr; }
+void cuda_destroy(CudaContext*) {}
+bool cuda_upload_scene(CudaContext*, const SceneView&, const SceneSizes&, char* err, int len) {
+    snprintf(err, len, "hybridgi was built without CUDA"); return false;
+}
+bool cuda_render_pass(CudaContext*, const CameraRecord&, FilmView, u64, u32, u32, i32, i32, char* err, int len) {
+    snprintf(err, len, "hybridgi was built without CUDA"); return false;
+}
+}  // namespace hg

@@ -1,0 +1,42 @@
+"""hybridgi: interactive physically based global illumination for hybrid scenes.
+
+    import hybridgi
+    scene = hybridgi.cornell_box()            # or hybridgi.load_file("scene.json")
+    img = hybridgi.render(scene, spp=64)      # (H, W, 3) float32, linear RGB
+    hybridgi.write_image("out.exr", img)
+"""
+from .errors import HybridGIError, SceneError
+from .scene.graph import (AreaEmitter, Camera, Integrator, Material, MeshKernel, Node, PointLightKernel, Scene,
+                          look_at)
+from .render import Session, SerializedScene, load_scene_arrays, render, save_scene_arrays
+
+__version__ = "0.1.0"
+
+
+def load_file(path, **kw) -> Scene:
+    """Load a scene file (JSON, see docs/scene-format.md); errors name the file and field."""
+    from .loaders.json_scene import load_file as _load
+    return _load(path, **kw)
+
+
+def load_dict(d, base_dir=None) -> Scene:
+    """Build a scene from a Python dict with the same schema as the JSON files."""
+    from .loaders.json_scene import load_dict as _load
+    return _load(d, base_dir=base_dir)
+
+
+def cornell_box() -> Scene:
+    """The default scene: the Cornell box exactly as Mitsuba 3's `mitsuba.cornell_box()`."""
+    from .scenes import cornell_box as _cb
+    return _cb()
+
+
+def write_image(path, rgb) -> None:
+    """Write linear RGB as float EXR or tone-mapped sRGB PNG/JPEG, by extension."""
+    from .io.image import write_image as _w
+    _w(path, rgb)
+
+
+__all__ = ["AreaEmitter", "Camera", "HybridGIError", "Integrator", "Material", "MeshKernel", "Node",
+           "PointLightKernel", "Scene", "SceneError", "SerializedScene", "Session", "cornell_box", "load_dict",
+           "load_file", "load_scene_arrays", "look_at", "render", "save_scene_arrays", "write_image"]

@@ -1,0 +1,10 @@
+"""User-facing errors. The CLI prints these as one line and exits non-zero."""
+
+
+class HybridGIError(Exception):
+    """Base of every error that is the user's input, not a bug."""
+
+
+class SceneError(HybridGIError):
+    """A scene description, mesh, or API argument is invalid. The message names
+    the file, the field (JSON path) or line, and what was expected."""

@@ -1,0 +1,88 @@
+"""Image output/input.
+
+.exr: linear float32 RGB via the OpenEXR 3.x bindings (ZIP compression).
+.png/.jpg/.jpeg: clamp to [0,1], sRGB OETF, 8 bit, via Pillow — a display
+image, not data. `read_image` returns linear float32 (H, W, 3) for all of them
+(8-bit files are decoded with the inverse sRGB curve).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import SceneError
+
+_LDR = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG"}
+
+
+def srgb_oetf(x: np.ndarray) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+
+
+def srgb_to_linear(x: np.ndarray) -> np.ndarray:
+    return np.where(x <= 0.04045, x / 12.92, np.power((x + 0.055) / 1.055, 2.4))
+
+
+def _as_rgb(rgb) -> np.ndarray:
+    a = np.asarray(rgb, dtype=np.float32)
+    if a.ndim == 2:
+        a = np.repeat(a[..., None], 3, axis=2)
+    if a.ndim != 3 or a.shape[2] not in (3, 4) or a.shape[0] < 1 or a.shape[1] < 1:
+        raise SceneError(f"write_image: expected an (H, W, 3) array, got shape {a.shape}")
+    return np.ascontiguousarray(a[..., :3])
+
+
+def write_image(path, rgb) -> None:
+    path = Path(path)
+    ext = path.suffix.lower()
+    a = _as_rgb(rgb)
+    try:
+        if ext == ".exr":
+            import OpenEXR
+            header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+            with OpenEXR.File(header, {"RGB": a}) as f:
+                f.write(str(path))
+        elif ext in _LDR:
+            from PIL import Image
+            # NaN (a renderer bug) must not crash the cast; show it black
+            q = np.round(srgb_oetf(np.nan_to_num(a, nan=0.0, posinf=1.0)) * 255.0).astype(np.uint8)
+            kw = {"quality": 95} if _LDR[ext] == "JPEG" else {}
+            Image.fromarray(q, "RGB").save(path, _LDR[ext], **kw)
+        else:
+            raise SceneError(f"{path}: unknown image extension {ext!r} (expected .exr, .png or .jpg)")
+    except OSError as e:
+        raise SceneError(f"{path}: cannot write image ({e})") from None
+    except RuntimeError as e:  # OpenEXR reports I/O failures as RuntimeError
+        raise SceneError(f"{path}: cannot write image ({e})") from None
+
+
+def read_image(path) -> np.ndarray:
+    path = Path(path)
+    ext = path.suffix.lower()
+    if not path.is_file():
+        raise SceneError(f"{path}: file not found")
+    if ext == ".exr":
+        import OpenEXR
+        try:
+            with OpenEXR.File(str(path)) as f:
+                ch = f.channels()
+                if "RGB" in ch or "RGBA" in ch:
+                    px = ch["RGB" if "RGB" in ch else "RGBA"].pixels[..., :3]
+                elif "Y" in ch:
+                    px = np.repeat(ch["Y"].pixels[..., None], 3, axis=2)
+                else:
+                    raise SceneError(f"{path}: EXR has no RGB or Y channels (has {', '.join(ch)})")
+        except RuntimeError as e:
+            raise SceneError(f"{path}: not a readable EXR file ({e})") from None
+        return np.ascontiguousarray(px, dtype=np.float32)
+    if ext in _LDR:
+        from PIL import Image, UnidentifiedImageError
+        try:
+            with Image.open(path) as im:
+                a = np.asarray(im.convert("RGB"), dtype=np.float32) / 255.0
+        except (OSError, UnidentifiedImageError) as e:
+            raise SceneError(f"{path}: not a readable image ({e})") from None
+        return srgb_to_linear(a).astype(np.float32)
+    raise SceneError(f"{path}: unknown image extension {ext!r} (expected .exr, .png or .jpg)")

@@ -1,0 +1,330 @@
+"""JSON scene loader (format version 1, docs/scene-format.md).
+
+Two stages: the document is validated against schema/scene.schema.json first,
+so the build stage below can trust shapes and types and only has to check
+what a schema cannot (names that must resolve, files that must exist, meshes).
+Every problem is a SceneError "<file>: <JSON path>: <what was expected>".
+
+Materials of OBJ faces (the rule, also in the docs): a node's own `material`
+overrides everything; otherwise a face whose slot has an MTL material uses it;
+otherwise the material inherited from the nearest ancestor. MTL `Ke` > 0 makes
+a face emissive only where its MTL material is used; a node's `emitter`
+applies to all its faces. `face_material`/`face_emission` implement this.
+"""
+from __future__ import annotations
+
+import json
+import math
+import re
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import SceneError
+from ..scene.graph import (AreaEmitter, Camera, Integrator, Material, MeshKernel, Node,
+                           PointLightKernel, Scene, look_at)
+
+_SCHEMA_PATH = Path(__file__).resolve().parent.parent / "schema" / "scene.schema.json"
+
+
+# --------------------------------------------------------------------------- public API
+def load_file(path) -> Scene:
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise SceneError(f"{path}: scene file not found") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise SceneError(f"{path}: cannot read scene file ({e})") from None
+    return load_dict(parse_json(text, str(path)), base_dir=path.resolve().parent, source=str(path))
+
+
+def load_dict(d, base_dir=None, source: str = "<dict>") -> Scene:
+    validate(d, source)
+    return _Builder(d, Path(base_dir) if base_dir is not None else Path.cwd(), source).build()
+
+
+def parse_json(text: str, source: str):
+    """json.loads that also rejects NaN/Infinity and duplicate keys (both silently accepted by Python)."""
+    def pairs(kv):
+        seen = {}
+        for k, v in kv:
+            if k in seen:
+                raise _DuplicateKey(k)
+            seen[k] = v
+        return seen
+
+    def constant(c):
+        raise _BadConstant(c)
+
+    try:
+        return json.loads(text, object_pairs_hook=pairs, parse_constant=constant)
+    except json.JSONDecodeError as e:
+        raise SceneError(f"{source}: line {e.lineno}, column {e.colno}: invalid JSON: {e.msg}") from None
+    except _BadConstant as e:
+        where = _locate(text, r"(?<![A-Za-z_\"])" + re.escape(str(e)))
+        raise SceneError(f"{source}: {where}: invalid JSON: {e} is not a number (JSON has no NaN or Infinity)") from None
+    except _DuplicateKey as e:  # the hook gets no position; name the key instead
+        raise SceneError(f"{source}: invalid JSON: duplicate key '{e}' in an object (each key may appear once)") from None
+
+
+def validate(d, source: str = "<dict>") -> None:
+    import jsonschema
+
+    err = jsonschema.exceptions.best_match(_validator().iter_errors(d))
+    if err is not None:
+        raise SceneError(f"{source}: {json_path(err.absolute_path)}: {_human(err)}")
+
+
+def face_material(node: Node, slot: int) -> Material | None:
+    """The material of a face with face slot `slot` on `node`'s mesh (rule in the module docstring)."""
+    if node.material is not None:
+        return node.material
+    k = node.kernel
+    if isinstance(k, MeshKernel) and 0 <= slot < len(k.slot_names) and k.slot_names[slot] in k.slot_materials:
+        return k.slot_materials[k.slot_names[slot]]
+    return node.effective_material()
+
+
+def face_emission(node: Node, slot: int) -> tuple | None:
+    """Emitted radiance of such a face, or None."""
+    if node.emitter is not None:
+        return node.emitter.radiance
+    k = node.kernel
+    if node.material is None and isinstance(k, MeshKernel) and 0 <= slot < len(k.slot_names):
+        return getattr(k, "slot_emission", {}).get(k.slot_names[slot])
+    return None
+
+
+# --------------------------------------------------------------------------- validation messages
+class _BadConstant(ValueError):
+    pass
+
+
+class _DuplicateKey(ValueError):
+    pass
+
+
+def _locate(text: str, pattern: str) -> str:
+    """Line/column of the first match of `pattern` (json gives no position for this error);
+    good enough for a message, it does not skip matches inside strings."""
+    m = re.search(pattern, text)
+    if m is None:
+        return "unknown position"
+    i = m.start()
+    return f"line {text.count(chr(10), 0, i) + 1}, column {i - text.rfind(chr(10), 0, i)}"
+
+
+@lru_cache(maxsize=1)
+def _validator():
+    import jsonschema
+    return jsonschema.Draft202012Validator(json.loads(_SCHEMA_PATH.read_text(encoding="utf-8")))
+
+
+def json_path(parts) -> str:
+    s = "$"
+    for p in parts:
+        if isinstance(p, int):
+            s += f"[{p}]"
+        elif re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", p):
+            s += f".{p}"
+        else:
+            s += f"[{json.dumps(p)}]"
+    return s
+
+
+def _short(v) -> str:
+    s = json.dumps(v) if not isinstance(v, float) or math.isfinite(v) else repr(v)
+    return s if len(s) <= 60 else s[:57] + "..."
+
+
+def _expected(err):
+    """The x-expected wording of the outermost enclosing anyOf (it names every accepted form),
+    else of the failing schema."""
+    found, e = None, err
+    while e is not None:
+        if isinstance(e.schema, dict) and "x-expected" in e.schema:
+            found = e.schema["x-expected"]
+        e = e.parent
+    return found
+
+
+def _human(err) -> str:
+    v, inst, schema = err.validator, err.instance, err.schema if isinstance(err.schema, dict) else {}
+    x = _expected(err)
+    if v == "additionalProperties" and isinstance(inst, dict):
+        allowed = list(schema.get("properties", {}))
+        extra = [k for k in inst if k not in allowed]
+        return (f"unknown field '{extra[0]}'" if extra else "unexpected field") + (
+            f" (allowed: {', '.join(allowed)})" if allowed else "")
+    if v == "required":
+        missing = [k for k in err.validator_value if k not in inst]
+        return f"missing required field '{missing[0] if missing else '?'}'" + (f": expected {x}" if x else "")
+    if v == "enum":
+        return f"expected one of {', '.join(json.dumps(c) for c in err.validator_value)}, got {_short(inst)}"
+    if x is not None:
+        return f"expected {x}, got {_short(inst)}"
+    if v == "type":
+        t = err.validator_value
+        nouns = {"number": "a number", "integer": "an integer", "string": "a string", "array": "a list",
+                 "object": "an object", "boolean": "true or false"}
+        return f"expected {nouns.get(t, t)}, got {_short(inst)}"
+    if v in ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum"):
+        op = {"minimum": ">=", "maximum": "<=", "exclusiveMinimum": ">", "exclusiveMaximum": "<"}[v]
+        return f"expected a number {op} {err.validator_value}, got {_short(inst)}"
+    if v in ("minItems", "maxItems"):
+        return f"expected {'at least' if v == 'minItems' else 'at most'} {err.validator_value} items, got {len(inst)}"
+    return err.message
+
+
+# --------------------------------------------------------------------------- transforms
+def compose(ops) -> np.ndarray:
+    """A <transform>: a 4x4 matrix, or ops composed left to right (M = op1 @ op2 @ ...)."""
+    if len(ops) and not isinstance(ops[0], dict):
+        return np.asarray(ops, dtype=np.float64)
+    m = np.eye(4)
+    for op in ops:
+        (name, arg), = op.items()
+        m = m @ _op(name, arg)
+    return m
+
+
+def translate(v) -> np.ndarray:
+    m = np.eye(4)
+    m[:3, 3] = v
+    return m
+
+
+def scale(s) -> np.ndarray:
+    return np.diag(list(np.broadcast_to(np.asarray(s, np.float64), (3,))) + [1.0])
+
+
+def rotate(axis, angle_deg) -> np.ndarray:
+    """Mitsuba's Transform4f.rotate: right-handed rotation by `angle_deg` degrees about `axis` through the origin."""
+    a = np.asarray(axis, np.float64)
+    n = np.linalg.norm(a)
+    if n == 0:
+        raise ValueError("rotation axis must not be zero")
+    x, y, z = a / n
+    s, c = math.sin(math.radians(angle_deg)), math.cos(math.radians(angle_deg))
+    t = 1 - c
+    m = np.eye(4)
+    m[:3, :3] = [[x * x * t + c, x * y * t - z * s, x * z * t + y * s],
+                 [x * y * t + z * s, y * y * t + c, y * z * t - x * s],
+                 [x * z * t - y * s, y * z * t + x * s, z * z * t + c]]
+    return m
+
+
+def _op(name, arg) -> np.ndarray:
+    if name == "translate":
+        return translate(arg)
+    if name == "scale":
+        return scale(arg)
+    if name == "rotate":
+        return rotate(arg["axis"], arg["angle"])
+    if name == "matrix":
+        return np.asarray(arg, np.float64)
+    return look_at(arg["origin"], arg["target"], arg["up"])  # name == "look_at" (schema-checked)
+
+
+# --------------------------------------------------------------------------- build
+class _Builder:
+    def __init__(self, d, base_dir: Path, source: str):
+        self.d, self.base, self.src = d, base_dir, source
+        self.materials = {n: self._guard(f"$.materials{_key(n)}", Material, n, **m)
+                          for n, m in d.get("materials", {}).items()}
+        self.kernel_specs = d.get("kernels", {})
+        self.kernels = {}  # name -> Kernel, loaded on first reference so shared kernels are one object
+
+    def fail(self, path, msg):
+        raise SceneError(f"{self.src}: {path}: {msg}")
+
+    def _guard(self, path, fn, *a, **kw):
+        """Run a graph constructor; its SceneError gets this file and JSON path in front."""
+        try:
+            return fn(*a, **kw)
+        except (SceneError, ValueError, np.linalg.LinAlgError) as e:
+            msg = str(e)
+        self.fail(path, msg)  # outside `except`: no chained library traceback
+
+    def transform(self, path, t):
+        m = self._guard(path, compose, t)
+        if not np.all(np.isfinite(m)):
+            self.fail(path, "transform is not finite")
+        if np.linalg.det(m[:3, :3]) == 0:
+            self.fail(path, "transform is singular (a zero scale?); expected an invertible transform")
+        return m
+
+    def build(self) -> Scene:
+        d = self.d
+        cam = dict(d.get("camera", {}))
+        cam.pop("type", None)
+        if "to_world" in cam:
+            cam["to_world"] = self.transform("$.camera.to_world", cam["to_world"])
+        camera = self._guard("$.camera", Camera, **cam)
+        integrator = self._guard("$.integrator", Integrator, **d.get("integrator", {}))
+        nodes = [self.node(f"$.nodes[{i}]", n) for i, n in enumerate(d.get("nodes", []))]
+        name = Path(self.src).stem if not self.src.startswith("<") else "scene"
+        return self._guard("$", Scene, Node("root", children=nodes), camera, integrator, name=name)
+
+    def node(self, path, n) -> Node:
+        kernel = self.kernel(f"{path}.kernel", n["kernel"]) if "kernel" in n else None
+        material = None
+        if "material" in n:
+            material = self.materials.get(n["material"])
+            if material is None:
+                self.fail(f"{path}.material", f"unknown material '{n['material']}' "
+                          f"(defined: {', '.join(self.materials) or 'none'})")
+        emitter = None
+        if "emitter" in n:
+            if not isinstance(kernel, MeshKernel):
+                self.fail(f"{path}.emitter", "an area emitter needs a node with a mesh kernel")
+            e = {k: v for k, v in n["emitter"].items() if k != "type"}
+            emitter = self._guard(f"{path}.emitter", AreaEmitter, **e)
+        transform = self.transform(f"{path}.transform", n["transform"]) if "transform" in n else None
+        children = [self.node(f"{path}.children[{i}]", c) for i, c in enumerate(n.get("children", []))]
+        name = n.get("name", path[2:])  # default: the JSON path, unique by construction
+        return self._guard(path, Node, name, kernel, transform, material, emitter, children)
+
+    def kernel(self, path, name):
+        if name in self.kernels:
+            return self.kernels[name]
+        spec = self.kernel_specs.get(name)
+        if spec is None:
+            self.fail(path, f"unknown kernel '{name}' (defined: {', '.join(self.kernel_specs) or 'none'})")
+        kpath = f"$.kernels{_key(name)}"
+        t = spec["type"]
+        if t in ("rectangle", "cube"):
+            from ..scene import shapes
+            k = getattr(shapes, t)()
+        elif t == "point":
+            k = self._guard(kpath, PointLightKernel, spec["intensity"])
+        elif "file" in spec:
+            k = self.mesh_file(kpath, spec["file"])
+        else:
+            # MeshKernel's messages already start with its source (this file and path)
+            k = MeshKernel(spec["positions"], spec["indices"], spec.get("normals"), spec.get("uvs"),
+                           source=f"{self.src}: {kpath}")
+        self.kernels[name] = k
+        return k
+
+    def mesh_file(self, kpath, file):
+        p = Path(file)
+        p = p if p.is_absolute() else self.base / p
+        ext = p.suffix.lower()
+        if ext not in (".obj", ".ply"):
+            self.fail(f"{kpath}.file", f"unsupported mesh file '{file}' (expected a .obj or .ply file)")
+        if not p.is_file():
+            self.fail(f"{kpath}.file", f"mesh file not found: {p}")
+        from ..io.obj import load_obj
+        from ..io.ply import load_ply
+        try:
+            return (load_obj if ext == ".obj" else load_ply)(p)
+        except SceneError as e:
+            msg = str(e)
+        self.fail(kpath, msg)
+
+
+def _key(name: str) -> str:
+    return json_path([name])[1:]

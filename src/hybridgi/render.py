@@ -1,0 +1,215 @@
+"""Rendering API: progressive sessions over the C++ core.
+
+Data flow: Scene (graph) -> SceneStorages (flat arrays) -> core.Renderer
+(device data, BVH) -> render passes -> film -> image.
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .errors import HybridGIError, SceneError
+from .scene.graph import Camera, Integrator, Scene
+from .scene.storage import SceneStorages
+
+_ARRAY_KEYS = ("positions", "normals", "uvs", "indices", "tri_material", "tri_light", "materials", "lights", "light_tris")
+
+
+def camera_tangents(cam: Camera) -> tuple[float, float]:
+    """Half extents of the image plane at z = 1, with Mitsuba's fov_axis rules."""
+    aspect = cam.width / cam.height
+    t = math.tan(math.radians(cam.fov) / 2.0)
+    axis = cam.fov_axis
+    if axis == "smaller":
+        axis = "x" if aspect < 1 else "y"
+    elif axis == "larger":
+        axis = "y" if aspect < 1 else "x"
+    if axis == "x":
+        return t, t / aspect
+    if axis == "y":
+        return t * aspect, t
+    d = math.hypot(cam.width, cam.height)  # diagonal
+    return t * cam.width / d, t * cam.height / d
+
+
+class SerializedScene:
+    """A scene as flat arrays only (no graph): what travels to another machine.
+    Save with `save_scene_arrays`, load with `load_scene_arrays`; renders like a Scene."""
+
+    def __init__(self, arrays: dict, camera: Camera, integrator: Integrator, name: str = "scene"):
+        self._arrays, self.camera, self.integrator, self.name = arrays, camera, integrator, name
+
+    def arrays(self) -> dict:
+        return self._arrays
+
+
+def save_scene_arrays(scene: Scene | SerializedScene, path: str | Path) -> None:
+    """Write the serialized scene (all storages' arrays + camera + integrator) to one .npz file."""
+    arrays = SceneStorages(scene).arrays() if isinstance(scene, Scene) else scene.arrays()
+    meta = {
+        "format": "hybridgi-arrays", "version": 1, "name": scene.name,
+        "camera": {"to_world": scene.camera.to_world.tolist(), "fov": scene.camera.fov,
+                   "fov_axis": scene.camera.fov_axis, "width": scene.camera.width, "height": scene.camera.height},
+        "integrator": {"type": scene.integrator.type, "max_depth": scene.integrator.max_depth,
+                       "rr_depth": scene.integrator.rr_depth},
+    }
+    payload = {k: v for k, v in arrays.items() if v is not None}
+    for k in ("materials", "lights"):  # records travel as raw bytes; layouts come from the core
+        payload[k] = np.ascontiguousarray(payload[k]).view(np.uint8)
+    np.savez_compressed(path, __meta__=np.frombuffer(json.dumps(meta).encode(), np.uint8), **payload)
+
+
+def load_scene_arrays(path: str | Path) -> SerializedScene:
+    from .scene.storage import record_dtypes
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+        meta = json.loads(bytes(data.pop("__meta__")).decode())
+    except FileNotFoundError:
+        raise SceneError(f"{path}: no such file") from None
+    except Exception as e:  # zip/npz/JSON damage
+        raise SceneError(f"{path}: not a hybridgi scene-array file ({e})") from None
+    if meta.get("format") != "hybridgi-arrays":
+        raise SceneError(f"{path}: not a hybridgi scene-array file")
+    lay = record_dtypes()
+    arrays = {k: data.get(k) for k in _ARRAY_KEYS}
+    for k, rec in (("materials", "MaterialRecord"), ("lights", "LightRecord")):
+        arrays[k] = arrays[k].view(lay[rec])
+    c, i = meta["camera"], meta["integrator"]
+    return SerializedScene(arrays, Camera(to_world=np.array(c["to_world"]), fov=c["fov"], fov_axis=c["fov_axis"],
+                                          width=c["width"], height=c["height"]),
+                           Integrator(**i), meta.get("name", "scene"))
+
+
+def _check_int(name, v, lo, hi=None):
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo or (hi is not None and v > hi):
+        rng = f">= {lo}" if hi is None else f"in {lo}..{hi}"
+        raise SceneError(f"{name} must be an integer {rng}, got {v!r}")
+    return int(v)
+
+
+class Session:
+    """A progressive rendering session: call `render_pass` repeatedly; the film
+    accumulates (box-filtered jittered samples, paper §3.1.2).
+
+    Edits to the scene graph (`scene.set_transform`, `scene.set_material`,
+    adding/removing nodes) are picked up by the next pass: only the changed
+    nodes' storage ranges are rewritten, the BVH is rebuilt, the film restarts.
+    """
+
+    def __init__(self, scene: Scene | SerializedScene, seed: int = 0, threads: int | None = None,
+                 device: str = "cpu", max_depth: int | None = None, light_selection: str = "uniform"):
+        from . import _core
+        if not isinstance(scene, (Scene, SerializedScene)):
+            raise SceneError(f"expected a hybridgi Scene, got {type(scene).__name__}")
+        if device == "auto":
+            device = "cuda" if _core.cuda_available() and _core.cuda_device_count()[0] > 0 else "cpu"
+        if device not in ("cpu", "cuda"):
+            raise SceneError(f"device must be 'cpu', 'cuda' or 'auto', got {device!r}")
+        if device == "cuda":
+            n, err = _core.cuda_device_count()
+            if n == 0:
+                raise HybridGIError(f"device 'cuda' is not usable: {err or 'no CUDA device found'}")
+        if light_selection not in ("uniform", "power"):
+            raise SceneError(f"light_selection must be 'uniform' or 'power', got {light_selection!r}")
+        self.scene = scene
+        self.seed = _check_int("seed", seed, 0, 2**63 - 1)
+        self.threads = 0 if threads is None else _check_int("threads", threads, 1, 1024)
+        self.device = device
+        self.max_depth = max_depth
+        if max_depth is not None and (isinstance(max_depth, bool) or not isinstance(max_depth, (int, np.integer))
+                                      or (max_depth < 1 and max_depth != -1)):
+            raise SceneError(f"max_depth must be -1 or an integer >= 1, got {max_depth!r}")
+        self.light_selection = light_selection
+        self._core = _core.Renderer()
+        self._storages = SceneStorages(scene) if isinstance(scene, Scene) else None
+        self._scene_version = None
+        self._cam_key = None
+        self.stats: dict = {}
+        self._time = 0.0
+        self._rays = 0
+        self._upload()
+
+    # ------------------------------------------------------------------ sync
+    def _upload(self) -> None:
+        if self._storages is not None:
+            self._storages.sync()
+            version = self._storages.version
+            arrays = self._storages.arrays()
+        else:
+            version = "static"
+            arrays = self.scene.arrays()
+        if version != self._scene_version:
+            a = arrays
+            st = self._core.set_scene(a["positions"], a["normals"], a["uvs"], a["indices"], a["tri_material"],
+                                      a["tri_light"], a["materials"].view(np.uint8), a["lights"].view(np.uint8),
+                                      a["light_tris"], self.light_selection, self.threads)
+            self._scene_version = version
+            self.stats.update({"primitives": st["primitives"], "bvh_build_ms": st["bvh_build_ms"],
+                               "bvh_total_ms": st["bvh_total_ms"], "sah_cost": st["sah_cost"],
+                               "bvh_nodes": st["bvh_nodes"], "bvh_depth": st["bvh_depth"]})
+            self._cam_key = None  # restart the film
+        cam = self.scene.camera
+        key = (cam.to_world.tobytes(), cam.fov, cam.fov_axis, cam.width, cam.height)
+        if key != self._cam_key:
+            tx, ty = camera_tangents(cam)
+            self._core.set_camera(np.ascontiguousarray(cam.to_world, np.float64), tx, ty, cam.width, cam.height)
+            self._cam_key = key
+            self._time, self._rays = 0.0, 0
+
+    def reset(self) -> None:
+        """Restart accumulation (keeps the scene)."""
+        self._core.reset()
+        self._time, self._rays = 0.0, 0
+
+    # ------------------------------------------------------------------ render
+    def render_pass(self, spp: int = 1) -> dict:
+        spp = _check_int("spp", spp, 1, 1 << 20)
+        self._upload()
+        integ = self.scene.integrator
+        depth = integ.max_depth if self.max_depth is None else self.max_depth
+        try:
+            st = self._core.render_pass(spp, self.seed, depth, integ.rr_depth, self.threads, self.device)
+        except (RuntimeError, ValueError) as e:
+            raise HybridGIError(str(e)) from None
+        self._time += st["time_s"]
+        self._rays += st["rays"]
+        cam = self.scene.camera
+        total = self._core.spp
+        self.stats.update({
+            "time_s": self._time, "spp": total,
+            "samples_per_s": cam.width * cam.height * total / self._time if self._time > 0 else 0.0,
+            "mrays_per_s": self._rays / self._time / 1e6 if self._time > 0 else 0.0,
+            "rays": self._rays, "device": self.device,
+        })
+        return dict(self.stats)
+
+    @property
+    def spp(self) -> int:
+        return self._core.spp
+
+    def image(self) -> np.ndarray:
+        """Current mean image, (H, W, 3) float32 linear RGB."""
+        return self._core.image()
+
+    def variance(self) -> np.ndarray:
+        """Per-pixel variance of the current mean (sample variance / spp)."""
+        return self._core.variance()
+
+
+def render(scene: Scene | SerializedScene, spp: int = 16, seed: int = 0, max_depth: int | None = None,
+           threads: int | None = None, device: str = "cpu", passes: int = 1) -> np.ndarray:
+    """Render `spp` samples per pixel and return the (H, W, 3) float32 image."""
+    spp = _check_int("spp", spp, 1)
+    passes = _check_int("passes", passes, 1, spp)
+    s = Session(scene, seed=seed, threads=threads, device=device, max_depth=max_depth)
+    done = 0
+    for p in range(passes):
+        n = (spp - done) // (passes - p)
+        s.render_pass(n)
+        done += n
+    return s.image()

@@ -1,0 +1,308 @@
+"""Scene graph (paper §3.1.1).
+
+Nodes only organise: a name, a local transform, an optional material, an
+optional emitter, an optional kernel and children. Data lives in kernels
+(triangle meshes, point lights, ...). One kernel may be referenced by several
+nodes; a node appears in the graph at most once (storages identify data by
+node).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Iterator
+
+import numpy as np
+
+from ..errors import SceneError
+
+
+# --------------------------------------------------------------------------- kernels
+class Kernel:
+    """Base of all kernel kinds. `kind` is the storage that takes it."""
+
+    kind = "abstract"
+
+
+class MeshKernel(Kernel):
+    """An indexed triangle mesh in object space.
+
+    positions (V,3) float32, indices (T,3) uint32, optional normals (V,3),
+    uvs (V,2), face_slots (T,) int32 index into `slot_names` (per-face material
+    names from OBJ/MTL; -1 = use the node's material), and `slot_materials`,
+    materials that the mesh file itself defines (name -> Material).
+    """
+
+    kind = "mesh"
+
+    def __init__(self, positions, indices, normals=None, uvs=None, face_slots=None,
+                 slot_names=None, slot_materials=None, source: str = "<memory>"):
+        self.source = source
+        p = np.ascontiguousarray(positions, dtype=np.float32).reshape(-1, 3)
+        i = np.ascontiguousarray(indices, dtype=np.int64).reshape(-1, 3)
+        if len(i) == 0:
+            raise SceneError(f"{source}: mesh has no triangles")
+        if i.min() < 0 or i.max() >= len(p):
+            raise SceneError(f"{source}: triangle index out of range (mesh has {len(p)} vertices)")
+        if not np.all(np.isfinite(p)):
+            raise SceneError(f"{source}: vertex positions contain NaN or infinity")
+        self.positions = p
+        self.indices = i.astype(np.uint32)
+        self.normals = None
+        if normals is not None:
+            n = np.ascontiguousarray(normals, dtype=np.float32).reshape(-1, 3)
+            if len(n) != len(p):
+                raise SceneError(f"{source}: {len(n)} normals for {len(p)} vertices")
+            self.normals = n
+        self.uvs = None
+        if uvs is not None:
+            t = np.ascontiguousarray(uvs, dtype=np.float32).reshape(-1, 2)
+            if len(t) != len(p):
+                raise SceneError(f"{source}: {len(t)} uvs for {len(p)} vertices")
+            self.uvs = t
+        self.face_slots = None if face_slots is None else np.asarray(face_slots, dtype=np.int32)
+        self.slot_names = list(slot_names or [])
+        self.slot_materials = dict(slot_materials or {})
+
+    @property
+    def num_triangles(self) -> int:
+        return len(self.indices)
+
+    @property
+    def num_vertices(self) -> int:
+        return len(self.positions)
+
+
+class PointLightKernel(Kernel):
+    """An isotropic point light at the node's origin; intensity in W/sr per RGB channel."""
+
+    kind = "light"
+
+    def __init__(self, intensity):
+        self.intensity = _rgb(intensity, "intensity")
+
+
+# --------------------------------------------------------------------------- attributes
+@dataclass
+class Material:
+    """A surface material. Only Lambertian `diffuse` exists yet (issue #4 adds the rest)."""
+
+    name: str
+    type: str = "diffuse"
+    reflectance: tuple = (0.5, 0.5, 0.5)
+    two_sided: bool = False
+
+    def __post_init__(self):
+        if self.type != "diffuse":
+            raise SceneError(f"material '{self.name}': unsupported type '{self.type}' (supported: diffuse)")
+        self.reflectance = _rgb(self.reflectance, f"material '{self.name}' reflectance")
+
+
+@dataclass
+class AreaEmitter:
+    """Diffuse area emission on the front side of a mesh (radiance, W/(m^2 sr))."""
+
+    radiance: tuple = (1.0, 1.0, 1.0)
+    two_sided: bool = False
+
+    def __post_init__(self):
+        self.radiance = _rgb(self.radiance, "emitter radiance")
+
+
+def _rgb(v, what) -> tuple:
+    a = np.asarray(v, dtype=np.float64).reshape(-1)
+    if a.size == 1:
+        a = np.repeat(a, 3)
+    if a.size != 3 or not np.all(np.isfinite(a)) or np.any(a < 0):
+        raise SceneError(f"{what}: expected a non-negative RGB triple, got {v!r}")
+    return tuple(float(x) for x in a)
+
+
+# --------------------------------------------------------------------------- nodes
+class Node:
+    """A scene-graph node. `transform` is local (4x4, column vectors: p_world = M p)."""
+
+    def __init__(self, name: str, kernel: Kernel | None = None, transform=None,
+                 material: Material | None = None, emitter: AreaEmitter | None = None,
+                 children: list["Node"] | None = None):
+        self.name = name
+        self.kernel = kernel
+        self.transform = np.eye(4) if transform is None else _matrix(transform, name)
+        self.material = material
+        self.emitter = emitter
+        self.parent: Node | None = None
+        self.children: list[Node] = []
+        for c in children or []:
+            self.add_child(c)
+
+    def add_child(self, child: "Node") -> "Node":
+        if child.parent is not None:
+            raise SceneError(f"node '{child.name}' already has a parent: a node appears in the graph at most once")
+        child.parent = self
+        self.children.append(child)
+        return child
+
+    def remove_child(self, child: "Node") -> None:
+        self.children.remove(child)
+        child.parent = None
+
+    def world_transform(self) -> np.ndarray:
+        m = self.transform
+        p = self.parent
+        while p is not None:
+            m = p.transform @ m
+            p = p.parent
+        return m
+
+    def effective_material(self) -> Material | None:
+        n = self
+        while n is not None:
+            if n.material is not None:
+                return n.material
+            n = n.parent
+        return None
+
+    def walk(self) -> Iterator["Node"]:
+        yield self
+        for c in self.children:
+            yield from c.walk()
+
+    def __repr__(self):
+        return f"Node({self.name!r}, kernel={type(self.kernel).__name__ if self.kernel else None})"
+
+
+def _matrix(m, name) -> np.ndarray:
+    a = np.asarray(m, dtype=np.float64)
+    if a.shape != (4, 4) or not np.all(np.isfinite(a)):
+        raise SceneError(f"node '{name}': transform must be a finite 4x4 matrix")
+    return a.copy()
+
+
+# --------------------------------------------------------------------------- camera, integrator
+@dataclass
+class Camera:
+    """Pinhole perspective camera. `to_world` maps camera space (x left, y up, z forward,
+    Mitsuba's convention) to world space. `fov` in degrees along `fov_axis`."""
+
+    to_world: np.ndarray = field(default_factory=lambda: np.eye(4))
+    fov: float = 39.3077
+    fov_axis: str = "smaller"  # x, y, smaller, larger, diagonal
+    width: int = 256
+    height: int = 256
+
+    def __post_init__(self):
+        self.to_world = _matrix(self.to_world, "camera")
+        if not (0.0 < float(self.fov) < 180.0):
+            raise SceneError(f"camera fov must be in (0, 180) degrees, got {self.fov}")
+        if self.fov_axis not in ("x", "y", "smaller", "larger", "diagonal"):
+            raise SceneError(f"camera fov_axis must be x, y, smaller, larger or diagonal, got {self.fov_axis!r}")
+        for k in ("width", "height"):
+            v = getattr(self, k)
+            if int(v) != v or not (1 <= int(v) <= 16384):
+                raise SceneError(f"camera {k} must be an integer in 1..16384, got {v}")
+            setattr(self, k, int(v))
+
+    @staticmethod
+    def look_at(origin, target, up, **kw) -> "Camera":
+        return Camera(to_world=look_at(origin, target, up), **kw)
+
+
+def look_at(origin, target, up) -> np.ndarray:
+    """Mitsuba's Transform4f.look_at: camera z towards target, x = up × z (left-handed screen)."""
+    o = np.asarray(origin, float)
+    d = np.asarray(target, float) - o
+    if np.linalg.norm(d) == 0:
+        raise SceneError("look_at: origin and target coincide")
+    d /= np.linalg.norm(d)
+    left = np.cross(np.asarray(up, float), d)
+    if np.linalg.norm(left) < 1e-12:
+        raise SceneError("look_at: up is parallel to the viewing direction")
+    left /= np.linalg.norm(left)
+    new_up = np.cross(d, left)
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = left, new_up, d, o
+    return m
+
+
+@dataclass
+class Integrator:
+    """Path tracer settings. max_depth has Mitsuba's meaning (1 = emitters only,
+    2 = direct lighting, ...; -1 = unbounded). rr_depth: first depth with Russian roulette."""
+
+    type: str = "path"
+    max_depth: int = 8
+    rr_depth: int = 5
+
+    def __post_init__(self):
+        if self.type != "path":
+            raise SceneError(f"integrator type '{self.type}' is not supported (supported: path)")
+        if int(self.max_depth) != self.max_depth or (self.max_depth < 1 and self.max_depth != -1):
+            raise SceneError(f"integrator max_depth must be -1 or an integer >= 1, got {self.max_depth}")
+        if int(self.rr_depth) != self.rr_depth or self.rr_depth < 1:
+            raise SceneError(f"integrator rr_depth must be an integer >= 1, got {self.rr_depth}")
+
+
+# --------------------------------------------------------------------------- scene
+class Scene:
+    """The host-side scene: a node tree plus camera and integrator settings.
+
+    Rendering serializes it into storages (flat arrays); `set_transform` and
+    `set_material` mark a node dirty so only its storage range is rewritten.
+    """
+
+    def __init__(self, root: Node | None = None, camera: Camera | None = None,
+                 integrator: Integrator | None = None, name: str = "scene"):
+        self.name = name
+        self.root = root if root is not None else Node("root")
+        self.camera = camera if camera is not None else Camera()
+        self.integrator = integrator if integrator is not None else Integrator()
+        self._dirty: set[int] = set()
+        self._structure_version = 0
+        self.check()
+
+    # ---- queries
+    def nodes(self) -> list[Node]:
+        return list(self.root.walk())
+
+    def find(self, name: str) -> Node:
+        for n in self.root.walk():
+            if n.name == name:
+                return n
+        raise SceneError(f"no node named '{name}'")
+
+    def check(self) -> None:
+        seen = set()
+        for n in self.root.walk():
+            if id(n) in seen:
+                raise SceneError(f"node '{n.name}' appears twice in the graph")
+            seen.add(id(n))
+
+    # ---- edits (tracked so that storages rewrite only what changed)
+    def set_transform(self, node: Node | str, matrix) -> None:
+        node = self.find(node) if isinstance(node, str) else node
+        node.transform = _matrix(matrix, node.name)
+        for n in node.walk():  # a node's world transform feeds all its descendants
+            self._dirty.add(id(n))
+
+    def set_material(self, node: Node | str, material: Material) -> None:
+        node = self.find(node) if isinstance(node, str) else node
+        node.material = material
+        for n in node.walk():
+            self._dirty.add(id(n))
+
+    def add_node(self, node: Node, parent: Node | str | None = None) -> Node:
+        parent = self.root if parent is None else (self.find(parent) if isinstance(parent, str) else parent)
+        parent.add_child(node)
+        self.check()
+        self._structure_version += 1
+        return node
+
+    def remove_node(self, node: Node | str) -> None:
+        node = self.find(node) if isinstance(node, str) else node
+        if node.parent is None:
+            raise SceneError("cannot remove the root node")
+        node.parent.remove_child(node)
+        self._structure_version += 1
+
+    def take_dirty(self) -> set[int]:
+        d, self._dirty = self._dirty, set()
+        return d

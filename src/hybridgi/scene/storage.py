@@ -1,0 +1,363 @@
+"""Storages: the scene graph serialized into flat typed arrays (paper §3.1.1).
+
+Every storage implements the paper's interface, keyed by node:
+
+- ``add_node``    records the node; allocates nothing.
+- ``delete_node`` removes the node, freeing its space if it had any.
+- ``allocate``    reserves space for the node's kernel data; writes nothing.
+- ``write``       fills that space, applying the node's attributes (world
+                  transform, material, emitter).
+- ``free``        releases the space but keeps the node.
+
+Each node referencing a kernel gets its own space holding world-space data,
+so one kernel instanced by several nodes is flattened once per node (pointer-
+free data for the GPU). The arrays are NumPy and go to the core without copies.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import SceneError
+from .graph import AreaEmitter, Material, MeshKernel, Node, PointLightKernel, Scene
+
+FREED = np.uint32(0xFFFFFFFF)  # tri_material of a freed triangle slot: the BVH skips it
+
+_layouts = None
+
+
+def record_dtypes() -> dict:
+    """NumPy dtypes of the core's records, built from the layouts the core reports."""
+    global _layouts
+    if _layouts is None:
+        from .. import _core
+        raw = _core.record_layouts()
+        _layouts = {"constants": dict(raw["constants"])}
+        for name in ("MaterialRecord", "LightRecord"):
+            size, fields = raw[name]
+            _layouts[name] = np.dtype({
+                "names": [f[0] for f in fields],
+                "formats": [f[2] if f[3] == 1 else (f[2], (f[3],)) for f in fields],
+                "offsets": [f[1] for f in fields],
+                "itemsize": size,
+            })
+    return _layouts
+
+
+class RangePool:
+    """Growable array columns with first-fit allocation of contiguous ranges."""
+
+    def __init__(self, columns: dict[str, tuple]):
+        self._spec = columns  # name -> (dtype, trailing shape, fill value)
+        self.capacity = 0
+        self.cols = {k: np.zeros((0, *shape), dtype) for k, (dtype, shape, _) in columns.items()}
+        self._free: list[tuple[int, int]] = []  # sorted (offset, count)
+        self.end = 0  # high-water mark: everything beyond is unused
+
+    def allocate(self, n: int) -> int:
+        for i, (off, cnt) in enumerate(self._free):
+            if cnt >= n:
+                if cnt == n:
+                    self._free.pop(i)
+                else:
+                    self._free[i] = (off + n, cnt - n)
+                return off
+        off = self.end
+        if off + n > self.capacity:
+            self._grow(max(off + n, 2 * self.capacity, 64))
+        self.end = off + n
+        return off
+
+    def free(self, off: int, n: int) -> None:
+        for k, (_, _, fill) in self._spec.items():
+            self.cols[k][off:off + n] = fill
+        self._free.append((off, n))
+        self._free.sort()
+        merged: list[tuple[int, int]] = []
+        for o, c in self._free:  # coalesce neighbours
+            if merged and merged[-1][0] + merged[-1][1] == o:
+                merged[-1] = (merged[-1][0], merged[-1][1] + c)
+            else:
+                merged.append((o, c))
+        if merged and merged[-1][0] + merged[-1][1] == self.end:  # shrink the tail
+            self.end = merged.pop()[0]
+        self._free = merged
+
+    def _grow(self, cap: int) -> None:
+        for k, (dtype, shape, fill) in self._spec.items():
+            a = np.full((cap, *shape), fill, dtype)
+            a[:self.capacity] = self.cols[k]
+            self.cols[k] = a
+        self.capacity = cap
+
+    def view(self, name: str) -> np.ndarray:
+        return self.cols[name][:self.end]
+
+
+class Storage:
+    """The paper's storage interface (§3.1.1)."""
+
+    def add_node(self, node: Node) -> None: raise NotImplementedError
+    def delete_node(self, node: Node) -> None: raise NotImplementedError
+    def allocate(self, node: Node) -> None: raise NotImplementedError
+    def write(self, node: Node) -> None: raise NotImplementedError
+    def free(self, node: Node) -> None: raise NotImplementedError
+
+
+class MaterialStorage:
+    """One MaterialRecord per distinct Material object in use."""
+
+    def __init__(self):
+        self._index: dict[int, int] = {}
+        self._materials: list[Material] = []
+        self.default = Material("default", reflectance=(0.5, 0.5, 0.5))  # Mitsuba's default BSDF
+
+    def index_of(self, m: Material | None) -> int:
+        m = m if m is not None else self.default
+        i = self._index.get(id(m))
+        if i is None:
+            i = self._index[id(m)] = len(self._materials)
+            self._materials.append(m)
+        return i
+
+    def records(self) -> np.ndarray:
+        lay = record_dtypes()
+        c = lay["constants"]
+        rec = np.zeros(max(len(self._materials), 1), lay["MaterialRecord"])
+        for i, m in enumerate(self._materials):
+            rec[i]["type"] = c["BSDF_DIFFUSE"]
+            rec[i]["flags"] = c["MATERIAL_TWO_SIDED"] if m.two_sided else 0
+            rec[i]["reflectance"] = m.reflectance
+        return rec
+
+
+class MeshStorage(Storage):
+    """World-space triangles of every mesh node: vertex and triangle ranges per node."""
+
+    def __init__(self, materials: MaterialStorage):
+        self.materials = materials
+        self.vertices = RangePool({"positions": (np.float32, (3,), 0.0), "normals": (np.float32, (3,), 0.0),
+                                   "uvs": (np.float32, (2,), 0.0)})
+        self.triangles = RangePool({"indices": (np.uint32, (3,), 0), "material": (np.uint32, (), FREED),
+                                    "light": (np.int32, (), -1)})
+        self.ranges: dict[int, list | None] = {}  # id(node) -> [v_off, v_cnt, t_off, t_cnt] or None
+        self.nodes: dict[int, Node] = {}
+        self.any_normals = False
+        self.any_uvs = False
+        self.version = 0  # bumps on every change (the core rebuilds the BVH)
+
+    def add_node(self, node):
+        if not isinstance(node.kernel, MeshKernel):
+            raise SceneError(f"node '{node.name}': MeshStorage takes mesh kernels only")
+        if id(node) in self.ranges:
+            raise SceneError(f"node '{node.name}' is already in the storage")
+        self.ranges[id(node)] = None
+        self.nodes[id(node)] = node
+
+    def delete_node(self, node):
+        if self.ranges.get(id(node)) is not None:
+            self.free(node)
+        self.ranges.pop(id(node), None)
+        self.nodes.pop(id(node), None)
+
+    def allocate(self, node):
+        if self.ranges.get(id(node)) is not None:
+            return
+        k: MeshKernel = node.kernel
+        v = self.vertices.allocate(k.num_vertices)
+        t = self.triangles.allocate(k.num_triangles)
+        self.ranges[id(node)] = [v, k.num_vertices, t, k.num_triangles]
+        self.version += 1
+
+    def free(self, node):
+        r = self.ranges.get(id(node))
+        if r is None:
+            return
+        self.vertices.free(r[0], r[1])
+        self.triangles.free(r[2], r[3])
+        self.ranges[id(node)] = None
+        self.version += 1
+
+    def write(self, node, tri_light: np.ndarray | None = None):
+        r = self.ranges.get(id(node))
+        if r is None:
+            raise SceneError(f"node '{node.name}': write before allocate")
+        k: MeshKernel = node.kernel
+        v0, nv, t0, nt = r
+        m = node.world_transform()
+        p = k.positions.astype(np.float64) @ m[:3, :3].T + m[:3, 3]
+        self.vertices.cols["positions"][v0:v0 + nv] = p
+        if k.normals is not None:
+            # Normals transform by the inverse transpose; a zero row means "none".
+            try:
+                nm = np.linalg.inv(m[:3, :3]).T
+            except np.linalg.LinAlgError:
+                raise SceneError(f"node '{node.name}': transform is singular") from None
+            n = k.normals.astype(np.float64) @ nm.T
+            ln = np.linalg.norm(n, axis=1, keepdims=True)
+            self.vertices.cols["normals"][v0:v0 + nv] = np.where(ln > 0, n / np.maximum(ln, 1e-30), 0.0)
+            self.any_normals = True
+        if k.uvs is not None:
+            self.vertices.cols["uvs"][v0:v0 + nv] = k.uvs
+            self.any_uvs = True
+        self.triangles.cols["indices"][t0:t0 + nt] = k.indices + np.uint32(v0)
+        self.triangles.cols["material"][t0:t0 + nt] = self._face_materials(node)
+        self.triangles.cols["light"][t0:t0 + nt] = -1 if tri_light is None else tri_light
+        self.version += 1
+
+    def _face_materials(self, node: Node) -> np.ndarray:
+        k: MeshKernel = node.kernel
+        node_mat = self.materials.index_of(node.effective_material())
+        if k.face_slots is None or node.material is not None or not k.slot_materials:
+            return np.full(k.num_triangles, node_mat, np.uint32)
+        # Faces keep the mesh file's own materials (OBJ usemtl) unless the node sets one.
+        slot_ids = np.array([self.materials.index_of(k.slot_materials.get(name)) if name in k.slot_materials
+                             else node_mat for name in k.slot_names] + [node_mat], np.uint32)
+        return slot_ids[np.where(k.face_slots >= 0, k.face_slots, len(k.slot_names))]
+
+    def triangle_range(self, node: Node) -> tuple[int, int]:
+        r = self.ranges[id(node)]
+        return r[2], r[3]
+
+
+class LightStorage(Storage):
+    """Light records: an area light per emitting mesh node (or per emitting MTL
+    slot), and a point light per point-light node."""
+
+    def __init__(self, meshes: MeshStorage):
+        self.meshes = meshes
+        self.nodes: dict[int, Node] = {}
+        self.version = 0
+
+    def add_node(self, node):
+        self.nodes[id(node)] = node
+        self.version += 1
+
+    def delete_node(self, node):
+        self.nodes.pop(id(node), None)
+        self.version += 1
+
+    # Lights are derived from node attributes and the mesh ranges; the records
+    # are small, so allocate/write/free only mark the table for rebuilding.
+    def allocate(self, node): self.version += 1
+    def write(self, node): self.version += 1
+    def free(self, node): self.version += 1
+
+    def emission_groups(self, node: Node) -> list[tuple[np.ndarray, tuple, bool]]:
+        """(face mask, radiance, two_sided) for each emitting part of a mesh node."""
+        k = node.kernel
+        if node.emitter is not None:
+            return [(np.ones(k.num_triangles, bool), node.emitter.radiance, node.emitter.two_sided)]
+        groups = []
+        emis = getattr(k, "slot_emission", None) or {}
+        if k.face_slots is not None and node.material is None:
+            for si, name in enumerate(k.slot_names):
+                rad = emis.get(name)
+                if rad is not None and max(rad) > 0:
+                    groups.append((k.face_slots == si, tuple(float(x) for x in rad), False))
+        return groups
+
+    def build(self) -> tuple[np.ndarray, np.ndarray]:
+        """Light records and the light_tris index array; also writes tri_light."""
+        lay = record_dtypes()
+        c = lay["constants"]
+        recs, tris = [], []
+        ntris = 0
+        light_col = self.meshes.triangles.cols["light"]
+        light_col[:self.meshes.triangles.end][light_col[:self.meshes.triangles.end] >= 0] = -1
+        for node in self.nodes.values():
+            if isinstance(node.kernel, PointLightKernel):
+                r = np.zeros((), lay["LightRecord"])
+                r["type"] = c["LIGHT_POINT"]
+                r["value"] = node.kernel.intensity
+                r["position"] = node.world_transform()[:3, 3]
+                recs.append(r)
+                continue
+            t0, nt = self.meshes.triangle_range(node)
+            for mask, rad, two_sided in self.emission_groups(node):
+                ids = (t0 + np.nonzero(mask)[0]).astype(np.uint32)
+                if len(ids) == 0:
+                    continue
+                r = np.zeros((), lay["LightRecord"])
+                r["type"] = c["LIGHT_AREA"]
+                r["flags"] = c["LIGHT_TWO_SIDED"] if two_sided else 0
+                r["tri_offset"], r["tri_count"] = ntris, len(ids)
+                r["value"] = rad
+                light_col[ids] = len(recs)
+                recs.append(r)
+                tris.append(ids)
+                ntris += len(ids)
+        rec = np.array(recs, lay["LightRecord"]) if recs else np.zeros(0, lay["LightRecord"])
+        lt = np.concatenate(tris) if tris else np.zeros(0, np.uint32)
+        return rec, lt
+
+
+class SceneStorages:
+    """All storages of one scene, kept in sync with its graph.
+
+    ``sync()`` adds and allocates new nodes, deletes removed ones and rewrites
+    only the ranges of nodes whose transform or material changed.
+    """
+
+    def __init__(self, scene: Scene):
+        self.scene = scene
+        self.materials = MaterialStorage()
+        self.meshes = MeshStorage(self.materials)
+        self.lights = LightStorage(self.meshes)
+        self._members: dict[int, Node] = {}
+        self.rewritten = 0  # nodes written by the last sync (for tests/stats)
+        self.sync()
+
+    def _storages_for(self, node: Node) -> list[Storage]:
+        out: list[Storage] = []
+        if isinstance(node.kernel, MeshKernel):
+            out.append(self.meshes)
+            out.append(self.lights)  # may emit; LightStorage decides in build()
+        elif isinstance(node.kernel, PointLightKernel):
+            out.append(self.lights)
+        elif node.kernel is not None:
+            raise SceneError(f"node '{node.name}': unsupported kernel {type(node.kernel).__name__}")
+        return out
+
+    def sync(self) -> None:
+        scene = self.scene
+        scene.check()
+        now = {id(n): n for n in scene.root.walk() if n.kernel is not None}
+        dirty = scene.take_dirty()
+        written = 0
+        for key in list(self._members):
+            if key not in now:
+                for s in self._storages_for(self._members[key]):
+                    s.delete_node(self._members[key])
+                del self._members[key]
+        for key, node in now.items():
+            fresh = key not in self._members
+            if fresh:
+                for s in self._storages_for(node):
+                    s.add_node(node)
+                    s.allocate(node)
+                self._members[key] = node
+            if fresh or key in dirty:
+                for s in self._storages_for(node):
+                    s.write(node)
+                written += 1
+        self.rewritten = written
+        self._light_recs, self._light_tris = self.lights.build()
+
+    @property
+    def version(self) -> tuple:
+        return (self.meshes.version, self.lights.version)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The flat arrays the core renders from (views, no copies)."""
+        v, t = self.meshes.vertices, self.meshes.triangles
+        return {
+            "positions": v.view("positions"),
+            "normals": v.view("normals") if self.meshes.any_normals else None,
+            "uvs": v.view("uvs") if self.meshes.any_uvs else None,
+            "indices": t.view("indices"),
+            "tri_material": t.view("material"),
+            "tri_light": t.view("light"),
+            "materials": self.materials.records(),
+            "lights": self._light_recs,
+            "light_tris": self._light_tris,
+        }
