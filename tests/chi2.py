@@ -20,8 +20,9 @@ from scratch):
 
 Samples a sampler reports as invalid (``valid == False``) are not placed in
 the grid; they go to one extra "missing" cell whose expected count is
-``N * (1 - integral)``, so a sub-probability density is tested together with
-its failure rate and the total count stays ``N`` (dof = cells - 1).
+``N * (1 - expected_mass)`` (``N * (1 - integral)`` if no mass is documented),
+so a sub-probability density is tested together with its failure rate and the
+total count stays ``N`` (dof = cells - 1).
 
 A valid sample outside the domain's bounds is always a failure (the domain
 must contain the support of the density).
@@ -322,14 +323,19 @@ class ChiSquareTest:
         error could shift Pearson's statistic by more than ~refine_tol**2 per
         cell) up to ``max_depth`` times.  Discontinuities of the pdf (the edge
         of a disk, of a light source) are resolved this way.
+    band_depth: cells near the edge of the pdf's support (zero and nonzero
+        quadrature nodes in the cell or a neighbour) are bisected at least
+        this many times whatever the error estimate says, so that a thin
+        sliver of support that all nodes of a cell miss (the corner of a light
+        clipping a cell) still gets its expected count.
     min_expected: pooling threshold.
     """
 
     def __init__(self, domain: Domain, sample_func: Callable, pdf_func: Callable, sample_dim: int,
                  sample_count: int = 1_000_000, res: Optional[Sequence[int]] = None, ires: int = 4,
                  seed: int = 0, expected_mass: Optional[float] = 1.0, mass_tol: float = 1e-3,
-                 refine_tol: float = 0.05, max_depth: int = 7, min_expected: float = 5.0,
-                 chunk: int = 1 << 20):
+                 refine_tol: float = 0.05, max_depth: int = 7, band_depth: int = 3,
+                 min_expected: float = 5.0, chunk: int = 1 << 20):
         self.domain = domain
         self.sample_func = sample_func
         self.pdf_func = pdf_func
@@ -344,6 +350,7 @@ class ChiSquareTest:
         self.mass_tol = mass_tol
         self.refine_tol = refine_tol
         self.max_depth = max_depth
+        self.band_depth = min(band_depth, max_depth)
         self.min_expected = min_expected
         self.chunk = chunk
         self.messages: list = []
@@ -410,11 +417,28 @@ class ChiSquareTest:
             raise ValueError("pdf_func returned negative values")
         return out
 
-    def _integrate_boxes(self, lo: np.ndarray, size: np.ndarray) -> np.ndarray:
+    def _integrate_boxes(self, lo: np.ndarray, size: np.ndarray, with_support: bool = False):
         nodes, weights = self._nodes
         pts = lo[:, None, :] + size[:, None, :] * nodes[None, :, :]
         vals = self._integrand(pts.reshape(-1, self.domain.ndim)).reshape(lo.shape[0], -1)
-        return (vals @ weights) * np.prod(size, axis=1)
+        est = (vals @ weights) * np.prod(size, axis=1)
+        if with_support:
+            return est, np.any(vals > 0, axis=1), np.any(vals == 0, axis=1)
+        return est
+
+    def _support_band(self, has_pos: np.ndarray, has_zero: np.ndarray) -> np.ndarray:
+        """Cells whose neighbourhood (the cell and its 3^d - 1 neighbours)
+        holds both zero and nonzero quadrature nodes: the band around the edge
+        of the pdf's support, where thin slivers of support can hide between
+        the nodes of a cell."""
+        def dilate(m):
+            m = m.reshape(self.res)
+            padded = np.pad(m, 1)
+            out = np.zeros_like(m)
+            for shift in np.ndindex(*([3] * m.ndim)):
+                out |= padded[tuple(slice(k, k + n) for k, n in zip(shift, m.shape))]
+            return out.ravel()
+        return dilate(has_pos) & dilate(has_zero)
 
     def tabulate_pdf(self) -> np.ndarray:
         d = self.domain
@@ -434,11 +458,13 @@ class ChiSquareTest:
         lo = lo0 + idx * size0
         size = np.broadcast_to(size0, lo.shape).copy()
         owner = np.arange(lo.shape[0])
-        est = self._integrate_boxes(lo, size)
+        est, has_pos, has_zero = self._integrate_boxes(lo, size, with_support=True)
+        band = self._support_band(has_pos, has_zero)
         total = np.zeros(lo.shape[0])
         offsets = _child_offsets(d.ndim)
         nchild = offsets.shape[0]
         n = float(self.sample_count)
+        self.evaluations = est.size * self._nodes[1].size
         for depth in range(self.max_depth + 1):
             if owner.size == 0:
                 break
@@ -448,15 +474,19 @@ class ChiSquareTest:
             clo = (lo[:, None, :] + size[:, None, :] * offsets[None, :, :]).reshape(-1, d.ndim)
             csize = np.repeat(size * 0.5, nchild, axis=0)
             cest = self._integrate_boxes(clo, csize).reshape(-1, nchild)
+            self.evaluations += cest.size * self._nodes[1].size
             refined = cest.sum(axis=1)
             err = np.abs(refined - est) * n
             done = err <= self.refine_tol * np.sqrt(refined * n + 1.0)
+            if depth < self.band_depth:
+                done &= ~band
             np.add.at(total, owner[done], refined[done])
             keep = ~done
             lo = clo.reshape(-1, nchild, d.ndim)[keep].reshape(-1, d.ndim)
             size = csize.reshape(-1, nchild, d.ndim)[keep].reshape(-1, d.ndim)
             est = cest[keep].ravel()
             owner = np.repeat(owner[keep], nchild)
+            band = np.repeat(band[keep], nchild)
         self.integral = float(total.sum())
         self.pdf_table = (total * n).reshape(self.res)
         return self.pdf_table
@@ -468,7 +498,12 @@ class ChiSquareTest:
         table = self.tabulate_pdf()
         n = self.sample_count
         observed_missing = n - float(hist.sum())
-        expected_missing = max(0.0, n * (1.0 - self.integral))
+        # The missing cell's expectation comes from the documented mass where
+        # there is one: N * (1 - integral) would turn the quadrature error of
+        # the whole integral (spread thinly over all cells) into one cell's
+        # error.  The mass itself is checked against the integral separately.
+        mass = self.expected_mass if self.expected_mass is not None else min(self.integral, 1.0)
+        expected_missing = max(0.0, n * (1.0 - mass))
         obs = np.concatenate([hist.ravel(), [observed_missing]])
         exp = np.concatenate([table.ravel(), [expected_missing]])
         stat, dof, p = pearson_test(obs, exp, self.min_expected)

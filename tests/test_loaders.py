@@ -9,7 +9,7 @@ import numpy as np
 import plyfile
 import pytest
 
-from hybridgi.errors import SceneError
+from hybridgi.errors import SceneError, SceneWarning
 from hybridgi.io.image import read_image, write_image
 from hybridgi.io.obj import load_obj
 from hybridgi.io.ply import load_ply
@@ -226,15 +226,137 @@ def test_obj_bad_files(tmp_path):
     (tmp_path / "bin.obj").write_bytes(b"v 0 0 0\n\xff\xfe\x00")
     with pytest.raises(SceneError, match=r"bin\.obj: line 2: not a text file"):
         load_obj(tmp_path / "bin.obj")
-    p = write_obj(tmp_path, mtl=None)
-    with pytest.raises(SceneError, match=r"box\.obj: material library not found: .*box\.mtl"):
-        load_obj(p)
     p = write_obj(tmp_path, mtl="newmtl red\nKd 0.8 oops 0.1\n")
     with pytest.raises(SceneError, match=r"box\.mtl: line 2: expected 'Kd r g b' with 3 numbers"):
         load_obj(p)
     p = write_obj(tmp_path, mtl="Kd 1 1 1\n")
     with pytest.raises(SceneError, match=r"box\.mtl: line 1: Kd before any 'newmtl'"):
         load_obj(p)
+
+
+def test_obj_missing_mtl_warns_and_uses_node_material(tmp_path):
+    p = write_obj(tmp_path, mtl=None)  # 'mtllib box.mtl' on line 2, no box.mtl (like the Happy Buddha OBJ)
+    with pytest.warns(SceneWarning) as rec:
+        k = load_obj(p)
+    assert len(rec) == 1
+    msg = str(rec[0].message)
+    assert msg.startswith(f"{p}: line 2: material library not found: ") and str(tmp_path / "box.mtl") in msg
+    assert "\n" not in msg
+    assert k.num_triangles == 5 and k.slot_names == [] and list(k.face_slots) == [-1] * 5
+    assert k.slot_materials == {} and k.slot_emission == {}
+    # in a scene: every face gets the node's (inherited) material, no emission
+    with pytest.warns(SceneWarning, match="material library not found"):
+        s = load_dict({"materials": {"white": {"reflectance": 1}},
+                       "kernels": {"o": {"type": "mesh", "file": "box.obj"}},
+                       "nodes": [{"name": "g", "material": "white", "children": [{"name": "o", "kernel": "o"}]}]},
+                      base_dir=tmp_path)
+    o = s.find("o")
+    assert face_material(o, -1).name == "white" and face_emission(o, -1) is None
+    import hybridgi.errors
+    assert issubclass(SceneWarning, UserWarning) and hybridgi.errors.SceneWarning is SceneWarning
+
+
+def test_obj_mtllib_that_is_a_folder_is_an_error(tmp_path):
+    p = write_obj(tmp_path, mtl=None)
+    (tmp_path / "box.mtl").mkdir()
+    with pytest.raises(SceneError, match=r"box\.obj: line 2: material library .*box\.mtl is not a file"):
+        load_obj(p)
+
+
+# --------------------------------------------------------------------------- vertex normals
+# Two triangles folded along the x axis plus a zero-area one:
+#   A = (0,1,2) in z=0, normal +z; angles: 90deg at 0, atan(1/2) at 1, atan(2) at 2
+#   B = (0,3,1) in y=0, normal +y; angles: 90deg at 0, atan(3/2) at 1, atan(2/3) at 3
+#   C = (0,1,4) collinear: contributes nothing, so vertex 4 gets Mitsuba's placeholder (1,0,0)
+TINY_P = [(0, 0, 0), (2, 0, 0), (0, 1, 0), (0, 0, 3), (4, 0, 0)]
+TINY_F = [(0, 1, 2), (0, 3, 1), (0, 1, 4)]
+_a, _b = np.arctan(1.5), np.arctan(0.5)
+TINY_N = [(0, 2 ** -0.5, 2 ** -0.5),                                     # equal angles: the bisector
+          (0, _a / np.hypot(_a, _b), _b / np.hypot(_a, _b)),               # angle-weighted (not area: 3:1)
+          (0, 0, 1), (0, 1, 0), (1, 0, 0)]
+# Mitsuba 3.9.1 on the same mesh as a PLY (traverse(m)['vertex_normals']) gave
+# [[0, .70710677, .70710677], [0, .9044083, .42666814], [0, 0, 1], [0, 1, 0], [1, 0, 0]]
+
+
+def test_compute_vertex_normals_angle_weighted():
+    k = MeshKernel(TINY_P, TINY_F)
+    assert k.normals is None
+    n = k.compute_vertex_normals()
+    assert n is k.normals and n.dtype == np.float32 and n.shape == (5, 3)
+    np.testing.assert_allclose(n, TINY_N, atol=1e-6)
+    np.testing.assert_allclose(n[1], [0, 0.9044083, 0.42666814], atol=1e-6)  # Mitsuba's value
+    # invariant to vertex numbering and to uniform scale; flipping the winding flips them
+    perm = np.array([3, 0, 4, 1, 2])  # new vertex i is old perm[i]
+    inv = np.argsort(perm)
+    k2 = MeshKernel(np.array(TINY_P)[perm] * 7.5, inv[np.array(TINY_F)])
+    np.testing.assert_allclose(k2.compute_vertex_normals(), np.array(TINY_N)[perm], atol=1e-6)
+    k3 = MeshKernel(TINY_P, np.array(TINY_F)[:, ::-1])
+    np.testing.assert_allclose(k3.compute_vertex_normals()[:4], -np.array(TINY_N)[:4], atol=1e-6)
+
+
+def test_compute_vertex_normals_sphere_is_radial():
+    # an octahedron-free check on a larger mesh: a UV sphere's smooth normals are ~ radial
+    th, ph = np.meshgrid(np.linspace(0.2, np.pi - 0.2, 20), np.linspace(0, 2 * np.pi, 40, endpoint=False),
+                         indexing="ij")
+    p = np.stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)], -1).reshape(-1, 3)
+    i, j = np.meshgrid(np.arange(19), np.arange(40), indexing="ij")
+    a, b = i * 40 + j, i * 40 + (j + 1) % 40
+    c, d = a + 40, b + 40
+    f = np.concatenate([np.stack([a, c, b], -1).reshape(-1, 3), np.stack([b, c, d], -1).reshape(-1, 3)])
+    n = MeshKernel(p, f).compute_vertex_normals()
+    inner = (np.arange(len(p)) >= 40) & (np.arange(len(p)) < len(p) - 40)  # boundary rings are one-sided
+    assert np.all(np.einsum("ij,ij->i", n[inner], p[inner]) > 0.999)
+    np.testing.assert_allclose(np.linalg.norm(n, axis=1), 1, atol=1e-6)
+
+
+def _tiny_ply(path, normals=False):
+    v = np.array([p + ((0, 0, -1) if normals else ()) for p in TINY_P],
+                 dtype=[("x", "f4"), ("y", "f4"), ("z", "f4")] + ([("nx", "f4"), ("ny", "f4"), ("nz", "f4")]
+                                                                  if normals else []))
+    f = np.empty(len(TINY_F), dtype=[("vertex_indices", "O")])
+    f["vertex_indices"] = [np.array(t, np.int32) for t in TINY_F]
+    plyfile.PlyData([plyfile.PlyElement.describe(v, "vertex"), plyfile.PlyElement.describe(f, "face")]).write(str(path))
+    return path
+
+
+def test_loader_computes_normals_for_file_and_inline_meshes(tmp_path):
+    _tiny_ply(tmp_path / "tiny.ply")
+    _tiny_ply(tmp_path / "tiny_n.ply", normals=True)
+    obj = "".join(f"v {x} {y} {z}\n" for x, y, z in TINY_P) + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in TINY_F)
+    (tmp_path / "tiny.obj").write_text(obj)
+    assert load_ply(tmp_path / "tiny.ply").normals is None  # the file readers return what the file has
+    inline = {"positions": [list(p) for p in TINY_P], "indices": [list(f) for f in TINY_F]}
+    kernels = {"ply": {"type": "mesh", "file": "tiny.ply"}, "obj": {"type": "mesh", "file": "tiny.obj"},
+               "inline": {"type": "mesh", **inline},
+               "ply_flat": {"type": "mesh", "file": "tiny.ply", "face_normals": True},
+               "ply_n_flat": {"type": "mesh", "file": "tiny_n.ply", "face_normals": True},
+               "ply_n": {"type": "mesh", "file": "tiny_n.ply", "face_normals": False},
+               "inline_flat": {"type": "mesh", **inline, "face_normals": True},
+               "inline_n_flat": {"type": "mesh", **inline, "normals": [[0, 0, 1]] * 5, "face_normals": True},
+               "rect": {"type": "rectangle"}, "cube": {"type": "cube"}}
+    s = load_dict({"kernels": kernels, "nodes": [{"name": n, "kernel": n} for n in kernels]}, base_dir=tmp_path)
+    k = {n: s.find(n).kernel for n in kernels}
+    for n in ("ply", "obj", "inline"):
+        np.testing.assert_allclose(k[n].normals, TINY_N, atol=1e-6, err_msg=n)
+    for n in ("ply_flat", "ply_n_flat", "inline_flat", "inline_n_flat"):
+        assert k[n].normals is None, n  # Mitsuba: face_normals discards existing normals too
+    np.testing.assert_array_equal(k["ply_n"].normals, [[0, 0, -1]] * 5)  # the file's own normals are kept
+    np.testing.assert_array_equal(k["rect"].normals, rectangle().normals)
+    np.testing.assert_array_equal(k["cube"].normals, cube().normals)
+    # the scene still serializes and has normals where computed
+    from hybridgi.scene.storage import SceneStorages
+    assert SceneStorages(s).arrays()["normals"] is not None
+
+
+@pytest.mark.parametrize("d, msg", [
+    ({"kernels": {"k": {"type": "mesh", "file": "a.ply", "face_normals": 1}}},
+     "$.kernels.k.face_normals: expected true or false, got 1"),
+    ({"kernels": {"k": {"type": "rectangle", "face_normals": True}}}, "$.kernels.k: unknown field 'face_normals'"),
+])
+def test_face_normals_schema(d, msg):
+    with pytest.raises(SceneError) as e:
+        load_dict(d, source="s.json")
+    assert msg in str(e.value), str(e.value)
 
 
 # --------------------------------------------------------------------------- PLY

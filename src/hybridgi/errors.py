@@ -8,3 +8,8 @@ class HybridGIError(Exception):
 class SceneError(HybridGIError):
     """A scene description, mesh, or API argument is invalid. The message names
     the file, the field (JSON path) or line, and what was expected."""
+
+
+class SceneWarning(UserWarning):
+    """Something in the input was skipped or worked around (e.g. an OBJ's missing MTL file);
+    rendering goes on. The message names the file and line like a SceneError's."""

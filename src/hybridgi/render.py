@@ -192,6 +192,28 @@ class Session:
     def spp(self) -> int:
         return self._core.spp
 
+    # ------------------------------------------------------------------ ray queries
+    def _ray_batch(self, o, d, tmax):
+        o = np.ascontiguousarray(o, np.float32).reshape(-1, 3)
+        d = np.ascontiguousarray(d, np.float32).reshape(-1, 3)
+        if len(o) != len(d):
+            raise SceneError(f"ray_intersect: {len(o)} origins for {len(d)} directions")
+        t = np.full(len(o), np.inf, np.float32) if tmax is None else np.ascontiguousarray(
+            np.broadcast_to(np.asarray(tmax, np.float32), (len(o),)))
+        return o, d, t
+
+    def ray_intersect(self, origins, directions, tmax=None) -> dict:
+        """Closest hits of a batch of rays (Mitsuba's Scene.ray_intersect): dict with
+        t (inf on miss), prim (storage triangle index, -1 on miss), b1, b2 barycentrics."""
+        self._upload()
+        t, prim, b1, b2 = self._core.intersect(*self._ray_batch(origins, directions, tmax))
+        return {"t": t, "prim": prim, "b1": b1, "b2": b2}
+
+    def ray_test(self, origins, directions, tmax=None) -> np.ndarray:
+        """Any-hit (shadow) query: True where something lies within (0, tmax)."""
+        self._upload()
+        return self._core.occluded(*self._ray_batch(origins, directions, tmax))
+
     def image(self) -> np.ndarray:
         """Current mean image, (H, W, 3) float32 linear RGB."""
         return self._core.image()

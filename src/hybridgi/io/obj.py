@@ -16,17 +16,24 @@ first use), since the kernel has a single index stream. Normals/uvs are kept
 only when every face corner has them. Each `usemtl` name the MTL defines is a
 slot: `Kd` -> Material(reflectance) (grey 0.5 when absent), `Ke` with a channel
 > 0 -> `kernel.slot_emission[name] = rgb`. Faces before any `usemtl`, or naming
-a material the MTL does not define, get slot -1 (the node's material). Other
-statements (o, g, s, l, p, vp, map_*, ...) are ignored.
+a material the MTL does not define, get slot -1 (the node's material). An
+`mtllib` naming a file that does not exist is a SceneWarning, not an error
+(Mitsuba ignores mtllib altogether, and real files such as the Stanford Happy
+Buddha OBJ name MTLs that were never shipped): every face then gets slot -1.
+Other statements (o, g, s, l, p, vp, map_*, ...) are ignored.
+
+Normals: the file's `vn` only; a mesh without them keeps normals None here
+(the scene loader then computes smooth ones, see MeshKernel.compute_vertex_normals).
 """
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import SceneError
+from ..errors import SceneError, SceneWarning
 from ..scene.graph import Material, MeshKernel
 
 _KINDS = ("v", "vt", "vn")
@@ -34,8 +41,8 @@ _KINDS = ("v", "vt", "vn")
 
 def load_obj(path) -> MeshKernel:
     path = Path(path)
-    v, vt, vn, corners, face_len, face_mtl, mtllib = _parse(path, _read_text(path))
-    mats, emission = _read_mtl(path.parent / mtllib, path) if mtllib else ({}, {})
+    v, vt, vn, corners, face_len, face_mtl, mtllib, mtllib_line = _parse(path, _read_text(path))
+    mats, emission = _read_mtl(path.parent / mtllib, path, mtllib_line) if mtllib else ({}, {})
 
     # one vertex per distinct (v, vt, vn) corner, numbered in order of first use
     uniq, first, inverse = np.unique(corners, axis=0, return_index=True, return_inverse=True)
@@ -63,10 +70,10 @@ def load_obj(path) -> MeshKernel:
 
 def _parse(path: Path, text: str):
     """Parse and validate. Returns v (V,3), vt (T,2), vn (N,3), corners (C,3) 0-based
-    (v, vt, vn; -1 = absent), face_len (F,), per-face material names, mtllib."""
+    (v, vt, vn; -1 = absent), face_len (F,), per-face material names, mtllib and its line."""
     lists = {"v": [], "vt": [], "vn": []}
     corners, face_len, face_mtl, face_line = [], [], [], []
-    cur, mtllib = None, None
+    cur, mtllib, mtllib_line = None, None, 0
     for lineno, line in enumerate(text.splitlines(), 1):
         toks = line.split()
         if not toks or toks[0].startswith("#"):
@@ -87,8 +94,8 @@ def _parse(path: Path, text: str):
             face_line.append(lineno)
         elif key == "usemtl":
             cur = " ".join(toks[1:])
-        elif key == "mtllib" and mtllib is None:
-            mtllib = " ".join(toks[1:])
+        elif key == "mtllib" and mtllib is None and len(toks) > 1:
+            mtllib, mtllib_line = " ".join(toks[1:]), lineno
     if not corners:
         raise SceneError(f"{path}: no faces found (expected 'f' lines with at least 3 vertex indices)")
     corners, face_len = np.asarray(corners, np.int64), np.asarray(face_len, np.int64)
@@ -99,7 +106,7 @@ def _parse(path: Path, text: str):
             raise SceneError(f"{path}: line {face_line[f]}: {kind} index {corners[bad[0], j] + 1} is out of range "
                              f"(the file defines {len(lists[kind])})")
     arr = [np.asarray(lists[kd], np.float64).reshape(-1, w) for kd, w in zip(_KINDS, (3, 2, 3))]
-    return (*arr, corners, face_len, face_mtl, mtllib)
+    return (*arr, corners, face_len, face_mtl, mtllib, mtllib_line)
 
 
 def _corner(path, lineno, tok, lists):
@@ -150,10 +157,15 @@ def _floats(path, lineno, toks, n, what):
     return vals
 
 
-def _read_mtl(mtl: Path, obj: Path):
-    """Return ({name: Material}, {name: emission rgb with a channel > 0})."""
+def _read_mtl(mtl: Path, obj: Path, lineno: int):
+    """Return ({name: Material}, {name: emission rgb with a channel > 0}); ({}, {}) with a
+    SceneWarning when the file does not exist."""
+    if not mtl.exists():
+        warnings.warn(f"{obj}: line {lineno}: material library not found: {mtl} (named by 'mtllib'); "
+                      f"all faces use the node's material", SceneWarning, stacklevel=3)
+        return {}, {}
     if not mtl.is_file():
-        raise SceneError(f"{obj}: material library not found: {mtl} (named by 'mtllib')")
+        raise SceneError(f"{obj}: line {lineno}: material library {mtl} is not a file (named by 'mtllib')")
     mats, emission, name, kd = {}, {}, None, {}
     for lineno, line in enumerate(_read_text(mtl).splitlines(), 1):
         toks = line.split()

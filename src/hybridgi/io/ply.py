@@ -6,7 +6,9 @@ and reports parse errors with the header line or the element row.
 Mapping: element `vertex` with x y z (required), nx ny nz (optional, all three),
 uv from u v, s t or texture_u texture_v (first complete pair wins); element
 `face` with a list property `vertex_indices` or `vertex_index`; polygons are
-fan-triangulated (v0 v1 v2, v0 v2 v3, ...) in file order.
+fan-triangulated (v0 v1 v2, v0 v2 v3, ...) in file order. Without nx ny nz the
+kernel's normals stay None here (the scene loader then computes smooth ones,
+see MeshKernel.compute_vertex_normals).
 """
 from __future__ import annotations
 

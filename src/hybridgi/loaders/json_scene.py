@@ -10,6 +10,12 @@ overrides everything; otherwise a face whose slot has an MTL material uses it;
 otherwise the material inherited from the nearest ancestor. MTL `Ke` > 0 makes
 a face emissive only where its MTL material is used; a node's `emitter`
 applies to all its faces. `face_material`/`face_emission` implement this.
+
+Normals of mesh kernels (Mitsuba 3's defaults): a mesh from a file or inline
+arrays without normals gets smooth vertex normals (MeshKernel.compute_vertex_normals,
+Mitsuba's angle weighting); `"face_normals": true` discards any normals, the
+file's or inline ones included, so the mesh renders faceted. Built-in
+rectangle/cube keep their own flat normals.
 """
 from __future__ import annotations
 
@@ -300,12 +306,17 @@ class _Builder:
             k = getattr(shapes, t)()
         elif t == "point":
             k = self._guard(kpath, PointLightKernel, spec["intensity"])
-        elif "file" in spec:
-            k = self.mesh_file(kpath, spec["file"])
         else:
-            # MeshKernel's messages already start with its source (this file and path)
-            k = MeshKernel(spec["positions"], spec["indices"], spec.get("normals"), spec.get("uvs"),
-                           source=f"{self.src}: {kpath}")
+            if "file" in spec:
+                k = self.mesh_file(kpath, spec["file"])
+            else:
+                # MeshKernel's messages already start with its source (this file and path)
+                k = MeshKernel(spec["positions"], spec["indices"], spec.get("normals"), spec.get("uvs"),
+                               source=f"{self.src}: {kpath}")
+            if spec.get("face_normals", False):
+                k.normals = None  # Mitsuba: existing or computed vertex normals are discarded
+            elif k.normals is None:
+                k.compute_vertex_normals()
         self.kernels[name] = k
         return k
 

@@ -63,6 +63,35 @@ class MeshKernel(Kernel):
         self.slot_names = list(slot_names or [])
         self.slot_materials = dict(slot_materials or {})
 
+    def compute_vertex_normals(self) -> np.ndarray:
+        """Set `normals` to smooth vertex normals computed from the faces, as Mitsuba 3's
+        `Mesh::recompute_vertex_normals` does for meshes without normals: each vertex gets the
+        sum of the unit normals of its triangles, each weighted by the triangle's interior
+        angle at that vertex (Thürmer & Wüthrich 1998), normalized. Degenerate (zero-area)
+        triangles contribute nothing; a vertex with no contribution gets (1, 0, 0) like in
+        Mitsuba (it is used by no triangle that can be hit). Returns the normals (V,3) float32."""
+        p = self.positions.astype(np.float64)
+        v = p[self.indices]                                     # (T, 3 corners, 3)
+        fn = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+        ln = np.linalg.norm(fn, axis=1)
+        ok = ln > 0
+        fn, v, idx = fn[ok] / ln[ok, None], v[ok], self.indices[ok]
+        # angle at corner j between the edges to corners j+1 and j+2
+        e1 = np.roll(v, -1, axis=1) - v
+        e2 = np.roll(v, -2, axis=1) - v
+        e1 /= np.linalg.norm(e1, axis=2, keepdims=True)
+        e2 /= np.linalg.norm(e2, axis=2, keepdims=True)
+        angle = _unit_angle(e1, e2)                             # (T', 3)
+        w = (angle[:, :, None] * fn[:, None, :]).reshape(-1, 3)
+        flat = idx.reshape(-1).astype(np.int64)
+        n = np.stack([np.bincount(flat, w[:, c], minlength=len(p)) for c in range(3)], axis=1)
+        nl = np.linalg.norm(n, axis=1)
+        good = nl > 0
+        n[good] /= nl[good, None]
+        n[~good] = (1.0, 0.0, 0.0)
+        self.normals = np.ascontiguousarray(n, dtype=np.float32)
+        return self.normals
+
     @property
     def num_triangles(self) -> int:
         return len(self.indices)
@@ -70,6 +99,15 @@ class MeshKernel(Kernel):
     @property
     def num_vertices(self) -> int:
         return len(self.positions)
+
+
+def _unit_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle between unit vectors along the last axis; Mitsuba's `unit_angle`, accurate near 0 and pi
+    (unlike acos of the dot product)."""
+    d = np.einsum("...i,...i->...", a, b)
+    s = np.where(d >= 0, 1.0, -1.0)[..., None]
+    t = 2.0 * np.arcsin(np.clip(0.5 * np.linalg.norm(b - s * a, axis=-1), 0.0, 1.0))
+    return np.where(d >= 0, t, np.pi - t)
 
 
 class PointLightKernel(Kernel):

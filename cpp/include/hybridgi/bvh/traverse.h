@@ -16,16 +16,17 @@ struct Hit {
 constexpr u32 kInvalidPrim = 0xffffffffu;
 constexpr int kBvhStackSize = 64;
 
-HG_HD HG_INLINE float slab_entry(const BvhNode& n, Vec3f o_scaled, Vec3f inv_d, float tmax) {
-    // o_scaled = -o * inv_d so each slab is one fused multiply-add.
-    float tx0 = fmaf(n.lo[0], inv_d.x, o_scaled.x), tx1 = fmaf(n.hi[0], inv_d.x, o_scaled.x);
-    float ty0 = fmaf(n.lo[1], inv_d.y, o_scaled.y), ty1 = fmaf(n.hi[1], inv_d.y, o_scaled.y);
-    float tz0 = fmaf(n.lo[2], inv_d.z, o_scaled.z), tz1 = fmaf(n.hi[2], inv_d.z, o_scaled.z);
+// Robust slab test (Ize 2013, "Robust BVH Ray Traversal", JCGT 2(2)): (lo - o)
+// times 1/d has a relative error of at most 2 ulp, so widening the far
+// distance by 1 + 2 gamma(3) never loses a ray that grazes a box boundary
+// (a fused lo * inv_d - o * inv_d would not have that bound).
+HG_HD HG_INLINE float slab_entry(const BvhNode& n, Vec3f o, Vec3f inv_d, float tmax) {
+    float tx0 = (n.lo[0] - o.x) * inv_d.x, tx1 = (n.hi[0] - o.x) * inv_d.x;
+    float ty0 = (n.lo[1] - o.y) * inv_d.y, ty1 = (n.hi[1] - o.y) * inv_d.y;
+    float tz0 = (n.lo[2] - o.z) * inv_d.z, tz1 = (n.hi[2] - o.z) * inv_d.z;
     float tmin_ = maxf(maxf(minf(tx0, tx1), minf(ty0, ty1)), maxf(minf(tz0, tz1), 0.f));
     float tmax_ = minf(minf(maxf(tx0, tx1), maxf(ty0, ty1)), minf(maxf(tz0, tz1), tmax));
-    // Robust slabs (Ize 2013): widen the far distance by 2 ulp-ish so rays
-    // grazing a box boundary are not lost to rounding.
-    return tmin_ <= tmax_ * 1.00000024f ? tmin_ : kInf;
+    return tmin_ <= tmax_ * 1.0000004f ? tmin_ : kInf;
 }
 
 template <bool AnyHit>
@@ -35,13 +36,12 @@ HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit) 
     // Zero components get a tiny stand-in so slab products never form 0 * inf = NaN.
     auto safe_inv = [](float d) HG_HD { return 1.f / (fabsf(d) > 1e-20f ? d : copysignf(1e-20f, d)); };
     Vec3f inv_d = {safe_inv(ray.d.x), safe_inv(ray.d.y), safe_inv(ray.d.z)};
-    Vec3f o_scaled = -ray.o * inv_d;
     float tmax = ray.tmax;
     bool found = false;
     u32 stack[kBvhStackSize];
     int sp = 0;
     u32 node = 0;
-    if (slab_entry(bvh.nodes[0], o_scaled, inv_d, tmax) == kInf) return false;
+    if (slab_entry(bvh.nodes[0], ray.o, inv_d, tmax) == kInf) return false;
     while (true) {
         const BvhNode& n = bvh.nodes[node];
         if (n.is_leaf()) {
@@ -57,8 +57,8 @@ HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit) 
             }
         } else {
             u32 l = n.first, r = n.first + 1;
-            float dl = slab_entry(bvh.nodes[l], o_scaled, inv_d, tmax);
-            float dr = slab_entry(bvh.nodes[r], o_scaled, inv_d, tmax);
+            float dl = slab_entry(bvh.nodes[l], ray.o, inv_d, tmax);
+            float dr = slab_entry(bvh.nodes[r], ray.o, inv_d, tmax);
             if (dl != kInf || dr != kInf) {
                 if (dl == kInf) { node = r; continue; }
                 if (dr == kInf) { node = l; continue; }
@@ -72,7 +72,7 @@ HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit) 
         bool popped = false;
         while (sp > 0) {
             u32 c = stack[--sp];
-            if (AnyHit || slab_entry(bvh.nodes[c], o_scaled, inv_d, tmax) != kInf) { node = c; popped = true; break; }
+            if (AnyHit || slab_entry(bvh.nodes[c], ray.o, inv_d, tmax) != kInf) { node = c; popped = true; break; }
         }
         if (!popped) break;
     }

@@ -25,6 +25,17 @@ struct WatertightRay {
     }
 };
 
+// a*b - c*d with both products rounded before the subtraction, so swapping the
+// pairs negates the result exactly. The CPU build uses -ffp-contract=off; on
+// CUDA the _rn intrinsics are never contracted into FMAs.
+HG_HD HG_INLINE float diff_of_products(float a, float b, float c, float d) {
+#if HG_DEVICE_CODE && defined(__CUDA_ARCH__)
+    return __fsub_rn(__fmul_rn(a, b), __fmul_rn(c, d));
+#else
+    return a * b - c * d;
+#endif
+}
+
 // Returns true and fills t, b1, b2 (barycentrics of v1 and v2) for a hit in (0, tmax).
 HG_HD HG_INLINE bool intersect_triangle(const WatertightRay& w, Vec3f o, Vec3f v0, Vec3f v1, Vec3f v2,
                                         float tmax, float* t_out, float* b1_out, float* b2_out) {
@@ -32,9 +43,12 @@ HG_HD HG_INLINE bool intersect_triangle(const WatertightRay& w, Vec3f o, Vec3f v
     float Ax = A[w.kx] - w.sx * A[w.kz], Ay = A[w.ky] - w.sy * A[w.kz];
     float Bx = B[w.kx] - w.sx * B[w.kz], By = B[w.ky] - w.sy * B[w.kz];
     float Cx = C[w.kx] - w.sx * C[w.kz], Cy = C[w.ky] - w.sy * C[w.kz];
-    float U = Cx * By - Cy * Bx;
-    float V = Ax * Cy - Ay * Cx;
-    float W = Bx * Ay - By * Ax;
+    // The shared edge of two neighbours must give exactly negated edge
+    // functions, so no ray slips between them: products are rounded separately
+    // (never fused into an FMA; see diff_of_products).
+    float U = diff_of_products(Cx, By, Cy, Bx);
+    float V = diff_of_products(Ax, Cy, Ay, Cx);
+    float W = diff_of_products(Bx, Ay, By, Ax);
     if ((U < 0.f || V < 0.f || W < 0.f) && (U > 0.f || V > 0.f || W > 0.f)) return false;
     float det = U + V + W;
     if (det == 0.f) return false;
