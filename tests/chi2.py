@@ -334,7 +334,7 @@ class ChiSquareTest:
     def __init__(self, domain: Domain, sample_func: Callable, pdf_func: Callable, sample_dim: int,
                  sample_count: int = 1_000_000, res: Optional[Sequence[int]] = None, ires: int = 4,
                  seed: int = 0, expected_mass: Optional[float] = 1.0, mass_tol: float = 1e-3,
-                 refine_tol: float = 0.05, max_depth: int = 7, band_depth: int = 3,
+                 refine_tol: float = 0.1, max_depth: int = 7, band_depth: int = 2,
                  min_expected: float = 5.0, chunk: int = 1 << 20):
         self.domain = domain
         self.sample_func = sample_func

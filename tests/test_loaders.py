@@ -295,7 +295,7 @@ def test_compute_vertex_normals_angle_weighted():
 
 
 def test_compute_vertex_normals_sphere_is_radial():
-    # an octahedron-free check on a larger mesh: a UV sphere's smooth normals are ~ radial
+    # a larger mesh: a UV sphere's smooth normals are ~ radial
     th, ph = np.meshgrid(np.linspace(0.2, np.pi - 0.2, 20), np.linspace(0, 2 * np.pi, 40, endpoint=False),
                          indexing="ij")
     p = np.stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)], -1).reshape(-1, 3)
@@ -322,7 +322,8 @@ def _tiny_ply(path, normals=False):
 def test_loader_computes_normals_for_file_and_inline_meshes(tmp_path):
     _tiny_ply(tmp_path / "tiny.ply")
     _tiny_ply(tmp_path / "tiny_n.ply", normals=True)
-    obj = "".join(f"v {x} {y} {z}\n" for x, y, z in TINY_P) + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in TINY_F)
+    obj = ("".join(f"v {x} {y} {z}\n" for x, y, z in TINY_P)
+           + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in TINY_F))
     (tmp_path / "tiny.obj").write_text(obj)
     assert load_ply(tmp_path / "tiny.ply").normals is None  # the file readers return what the file has
     inline = {"positions": [list(p) for p in TINY_P], "indices": [list(f) for f in TINY_F]}

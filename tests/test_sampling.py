@@ -10,13 +10,16 @@ rejection, so a harness that accepts everything cannot pass.
 from __future__ import annotations
 
 import math
+import os
+import sys
 
 import numpy as np
-import pytest
 from scipy import stats
 
 from hybridgi import _core
 
+if os.path.dirname(os.path.abspath(__file__)) not in sys.path:  # e.g. under --import-mode=importlib
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from chi2 import (ChiSquareTest, DiscreteDomain, IntervalDomain, PlanarDomain, SphericalDomain, pearson_test,
                   pool_cells)
 
@@ -57,6 +60,38 @@ def test_pool_cells_merges_small_cells():
 def test_pearson_zero_expected_with_samples_rejects():
     stat, dof, p = pearson_test(np.array([100.0, 0.0, 7.0]), np.array([100.0, 7.0, 0.0]), min_expected=0.0)
     assert math.isinf(stat) and p == 0.0
+
+
+def _uniform_hemisphere(u):
+    z = u[:, 0].astype(np.float64)
+    phi = 2.0 * np.pi * u[:, 1]
+    s = np.sqrt(np.maximum(0.0, 1.0 - z * z))
+    return np.stack([s * np.cos(phi), s * np.sin(phi), z], axis=1)
+
+
+def test_harness_flags_samples_outside_the_domain():
+    def sample(u):
+        v = _uniform_hemisphere(u)
+        v[:3, 2] *= -1.0  # three samples below the horizon
+        return v
+
+    r = ChiSquareTest(SphericalDomain(cos_range=(0.0, 1.0)), sample, lambda v: np.full(v.shape[0], 0.5 / np.pi), 2,
+                      sample_count=100_000, res=(10, 20), seed=20).run(alpha())
+    assert r.outside == 3 and not r.passed
+
+
+def test_harness_flags_wrong_mass():
+    # A density scaled by 0.9 with 10% of the samples reported invalid fits the
+    # histogram, but the mass check against the documented 1 must fail.
+    def sample(u):
+        return _uniform_hemisphere(u), u[:, 0] < 0.9
+
+    r = ChiSquareTest(SphericalDomain(cos_range=(0.0, 0.9)), sample, lambda v: np.full(v.shape[0], 0.5 / np.pi), 2,
+                      sample_count=100_000, res=(10, 20), seed=21, expected_mass=1.0).run(alpha())
+    assert abs(r.integral - 0.9) < 1e-6 and not r.mass_ok and not r.passed
+    r = ChiSquareTest(SphericalDomain(cos_range=(0.0, 0.9)), sample, lambda v: np.full(v.shape[0], 0.5 / np.pi), 2,
+                      sample_count=100_000, res=(10, 20), seed=21, expected_mass=0.9).run(alpha())
+    assert r.mass_ok and r.p_value > 1e-6, r.summary()
 
 
 @chi2_case
@@ -142,11 +177,7 @@ def _triangle_pdf(b):
 
 @chi2_case
 def test_uniform_triangle():
-    def sample(u):
-        b = S.square_to_uniform_triangle(f32(u))
-        return b
-
-    t = ChiSquareTest(PlanarDomain(((0, 1), (0, 1))), sample, _triangle_pdf, 2, sample_count=N, res=(60, 60), seed=6)
+    t = ChiSquareTest(PlanarDomain(((0, 1), (0, 1))), lambda u: S.square_to_uniform_triangle(f32(u)), _triangle_pdf, 2, sample_count=N, res=(60, 60), seed=6)
     r = t.run(alpha())
     assert r.passed, r.summary()
     b = S.square_to_uniform_triangle(f32(np.random.default_rng(7).random((100000, 2)))).astype(np.float64)
@@ -357,47 +388,59 @@ class LightScene:
         wi, pdf, dist = self.renderer.sample_lights(X, f32(u))
         return np.asarray(wi), np.asarray(pdf), np.asarray(dist)
 
-    def _hits(self, x, w):
-        """Yield (light index, t, cos) for every area-light triangle hit by the rays x + t w, t > 0."""
-        x = np.asarray(x, dtype=np.float64)
-        for k, l in enumerate(self.lights):
-            if l["type"] != "area":
-                continue
-            for t3 in l["tris"]:
-                v0, e1, e2 = t3[0], t3[1] - t3[0], t3[2] - t3[0]
-                n = np.cross(e1, e2)
-                n /= np.linalg.norm(n)
-                p = np.cross(w, e2)
-                det = p @ e1
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    inv = 1.0 / det
-                    s = x - v0
-                    b1 = (p @ s) * inv
-                    q = np.cross(s, e1)
-                    b2 = (w @ q) * inv
-                    t = (q @ e2) * inv
-                hit = (det != 0) & (b1 >= 0) & (b2 >= 0) & (b1 + b2 <= 1) & (t > 0)
-                cos = w @ n
-                if not l.get("two_sided"):
-                    hit &= cos < 0  # one-sided: emits on the side of its normal
-                yield k, np.where(hit, t, np.nan), cos
+    def _triangles(self):
+        """Per area-light triangle: light index, v0, unit normal, and the dual
+        basis (a1, a2) of its edges (a_i . e_j = delta_ij, a_i . n = 0)."""
+        if not hasattr(self, "_tri_cache"):
+            ks, v0s, cols = [], [], []
+            for k, l in enumerate(self.lights):
+                if l["type"] != "area":
+                    continue
+                for t3 in l["tris"]:
+                    e1, e2 = t3[1] - t3[0], t3[2] - t3[0]
+                    n = np.cross(e1, e2)
+                    n /= np.linalg.norm(n)
+                    g = np.array([[e1 @ e1, e1 @ e2], [e1 @ e2, e2 @ e2]])
+                    a1, a2 = np.linalg.solve(g, np.stack([e1, e2]))
+                    ks.append(k); v0s.append(t3[0]); cols.append(np.stack([n, a1, a2], axis=1))
+            self._tri_cache = (np.array(ks), np.array(v0s), np.concatenate(cols, axis=1))  # (T,), (T,3), (3,3T)
+        return self._tri_cache
 
-    def pdf(self, x, w):
+    def _hits(self, x, w):
+        """For every area-light triangle j hit by the rays x + t w (t > 0, on
+        its emitting side): t[:, j] (NaN for a miss) and cos[:, j] = w . n_j.
+        Returns (light index per triangle, t, cos)."""
+        ks, v0s, m = self._triangles()
+        T = ks.size
+        x = np.asarray(x, dtype=np.float64)
+        proj = (w @ m).reshape(w.shape[0], T, 3)  # w.n, w.a1, w.a2 per triangle
+        q = x - v0s
+        qm = np.einsum("tk,ktc->tc", q, m.reshape(3, T, 3))  # q.n, q.a1, q.a2
+        cos = proj[:, :, 0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = -qm[None, :, 0] / cos
+            b1 = qm[None, :, 1] + t * proj[:, :, 1]
+            b2 = qm[None, :, 2] + t * proj[:, :, 2]
+            hit = (cos != 0) & (t > 0) & (b1 >= 0) & (b2 >= 0) & (b1 + b2 <= 1)
+        one_sided = np.array([not self.lights[k].get("two_sided") for k in ks])
+        hit &= ~one_sided[None, :] | (cos < 0)  # one-sided: emits on the side of its normal
+        return ks, np.where(hit, t, np.nan), cos
+
+    def pdf(self, x, w, p_sel=None):
         """Solid-angle density of the sampled direction w (no visibility: the
-        sampler does not trace shadow rays, so overlapping lights add up)."""
-        out = np.zeros(w.shape[0])
-        for k, t, cos in self._hits(x, w):
-            hit = np.isfinite(t)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                out += np.where(hit, self.p_sel[k] * t * t / (np.abs(cos) * self.lights[k]["area"]), 0.0)
-        return out
+        sampler does not trace shadow rays, so overlapping lights add up).
+        ``p_sel`` overrides the light selection probabilities."""
+        p_sel = self.p_sel if p_sel is None else np.asarray(p_sel)
+        ks, t, cos = self._hits(x, w)
+        area = np.array([self.lights[k]["area"] for k in ks])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            c = np.where(np.isfinite(t), p_sel[ks] * t * t / (np.abs(cos) * area), 0.0)
+        return c.sum(axis=1)
 
     def hit_distance_error(self, x, w, dist):
         """Relative |t - dist| to the closest-matching light triangle along w."""
-        best = np.full(w.shape[0], np.inf)
-        for _, t, _ in self._hits(x, w):
-            best = np.fmin(best, np.abs(t - dist) / dist)
-        return best
+        _, t, _ = self._hits(x, w)
+        return np.nanmin(np.where(np.isfinite(t), np.abs(t - dist[:, None]) / dist[:, None], np.inf), axis=1)
 
 
 X0 = np.array([0.1, -0.15, 0.05])
@@ -468,15 +511,9 @@ def test_area_light_sampling_power_selection():
 def test_area_light_chi2_rejects_wrong_selection():
     # Same samples, but the reference assumes uniform light selection.
     sc = scene("area_power")
-    wrong_sel = np.full(2, 0.5)
 
     def wrong_pdf(x, w):
-        saved = sc.p_sel
-        try:
-            sc.p_sel = wrong_sel
-            return sc.pdf(x, w)
-        finally:
-            sc.p_sel = saved
+        return sc.pdf(x, w, p_sel=[0.5, 0.5])
 
     r = _light_test(sc, wrong_pdf, 12, 1.0, {}).run(alpha())
     assert not r.passed and r.p_value < REJECT_P, r.summary()

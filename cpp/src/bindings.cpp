@@ -17,6 +17,7 @@
 
 #include "hybridgi/bvh/binned_sah_builder.h"
 #include "hybridgi/bvh/traverse.h"
+#include "hybridgi/bvh/wide.h"
 #include "hybridgi/core/sampling.h"
 #include "hybridgi/lights/light.h"
 #include "render_api.h"
@@ -176,6 +177,7 @@ public:
             triangle_boxes(P, I, TM, T, boxes, centers, ids);
             br = build_binned_sah(boxes.data(), centers.data(), std::move(ids));
             nodes_ = std::move(br.nodes);
+            nodes4_ = collapse_to_bvh4(nodes_);
             bvh_tris_.resize(br.prim_index.size());
             cpu::parallel_for(bvh_tris_.size(), [&](uint64_t i) {
                 u32 t = br.prim_index[i];
@@ -192,14 +194,15 @@ public:
         view_.lights = lights_.data(); view_.num_lights = (u32)L;
         view_.light_tris = LT; view_.light_tri_cdf = light_cdf_.data();
         view_.light_select = DiscreteView{sel_cdf_.data(), (u32)std::max<size_t>(L, 1)};
-        view_.bvh = BvhView{nodes_.data(), bvh_tris_.data(), (u32)nodes_.size()};
-        sizes_ = SceneSizes{V, T, M, L, NLT, light_cdf_.size(), nodes_.size(), bvh_tris_.size(), N != nullptr, UV != nullptr};
+        view_.bvh = BvhView{nodes4_.data(), bvh_tris_.data(), (u32)nodes4_.size()};
+        sizes_ = SceneSizes{V, T, M, L, NLT, light_cdf_.size(), nodes4_.size(), bvh_tris_.size(), N != nullptr, UV != nullptr};
         cuda_dirty_ = true;
         keep_ = nb::make_tuple(positions, normals ? nb::cast(*normals) : nb::none(), uvs ? nb::cast(*uvs) : nb::none(), indices,
                                tri_material, tri_light, materials, lights, light_tris);
         nb::dict st;
         st["primitives"] = (u64)prim_index_.size();
         st["bvh_nodes"] = (u64)nodes_.size();
+        st["bvh4_nodes"] = (u64)nodes4_.size();
         st["bvh_build_ms"] = br.build_ms;
         st["bvh_total_ms"] = build_ms_total_;
         st["sah_cost"] = br.sah_cost;
@@ -348,7 +351,8 @@ private:
     SceneView view_{};
     SceneSizes sizes_{};
     CameraRecord cam_{};
-    std::vector<BvhNode> nodes_;
+    std::vector<BvhNode> nodes_;    // binary SAH tree (builder output; tests check its invariants)
+    std::vector<Bvh4Node> nodes4_;  // collapsed tree used for traversal
     std::vector<BvhTri> bvh_tris_;
     std::vector<u32> prim_index_;
     std::vector<LightRecord> lights_;
@@ -373,11 +377,11 @@ nb::tuple brute_force_intersect(In<float> positions, In<uint32_t> indices, In<fl
     {
         nb::gil_scoped_release nogil;
         cpu::parallel_for(n, [&](uint64_t i) {
-            WatertightRay w = WatertightRay::make(D[i]);
+            WatertightRay w = WatertightRay::make(O[i], D[i]);
             float best = kInf; int64_t bp = -1;
             for (size_t k = 0; k < T; ++k) {
                 float tt, b1, b2;
-                if (intersect_triangle(w, O[i], P[I[3 * k]], P[I[3 * k + 1]], P[I[3 * k + 2]], best, &tt, &b1, &b2)) { best = tt; bp = (int64_t)k; }
+                if (intersect_triangle(w, P[I[3 * k]], P[I[3 * k + 1]], P[I[3 * k + 2]], best, &tt, &b1, &b2)) { best = tt; bp = (int64_t)k; }
             }
             t[i] = best; prim[i] = bp;
         }, 64);

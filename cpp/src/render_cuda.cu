@@ -57,7 +57,7 @@ bool cuda_upload_scene(CudaContext* c, const SceneView& h, const SceneSizes& z, 
         && c->light_tris.upload(h.light_tris, z.light_tris * sizeof(u32), err, len)
         && c->light_cdf.upload(h.light_tri_cdf, z.light_cdf * sizeof(float), err, len)
         && c->sel_cdf.upload(h.light_select.cdf, (z.lights + 1) * sizeof(float), err, len)
-        && c->nodes.upload(h.bvh.nodes, z.bvh_nodes * sizeof(BvhNode), err, len)
+        && c->nodes.upload(h.bvh.nodes, z.bvh_nodes * sizeof(Bvh4Node), err, len)
         && c->tris.upload(h.bvh.tris, z.bvh_tris * sizeof(BvhTri), err, len);
     if (!ok) return false;
     d.positions = (const Vec3f*)c->pos.ptr;
@@ -71,7 +71,7 @@ bool cuda_upload_scene(CudaContext* c, const SceneView& h, const SceneSizes& z, 
     d.light_tris = (const u32*)c->light_tris.ptr;
     d.light_tri_cdf = (const float*)c->light_cdf.ptr;
     d.light_select.cdf = (const float*)c->sel_cdf.ptr;
-    d.bvh.nodes = (const BvhNode*)c->nodes.ptr;
+    d.bvh.nodes = (const Bvh4Node*)c->nodes.ptr;
     d.bvh.tris = (const BvhTri*)c->tris.ptr;
     return true;
 }

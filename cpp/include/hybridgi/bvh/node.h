@@ -22,8 +22,10 @@ struct BvhTri {
     u32 prim;
 };
 
+struct Bvh4Node;  // bvh/wide.h
+
 struct BvhView {
-    const BvhNode* nodes;
+    const Bvh4Node* nodes;  // traversal uses the collapsed 4-wide tree
     const BvhTri* tris;
     u32 num_nodes;
 };

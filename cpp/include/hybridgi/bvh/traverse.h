@@ -1,9 +1,10 @@
-// Stack-based BVH2 traversal, closest hit and any hit (shadow rays).
-// Children are visited near-first by their slab entry distance so the closest
-// hit shrinks tmax early (Kay & Kajiya 1986 slabs; ordered traversal as in
-// Aila & Laine 2009). Allocation-free: a fixed stack in registers/local memory.
+// Closest-hit and any-hit traversal of the 4-wide BVH (bvh/wide.h).
+// Each node's four child boxes are tested together; hit children are pushed
+// far-to-near so the nearest is processed first and the closest hit shrinks
+// tmax early; popped entries farther than the current hit are skipped
+// (ordered traversal, cf. Aila & Laine 2009). Allocation-free: a fixed stack.
 #pragma once
-#include "node.h"
+#include "wide.h"
 #include "../shapes/triangle.h"
 
 namespace hg {
@@ -14,67 +15,83 @@ struct Hit {
     u32 prim;  // original triangle index; kInvalidPrim if no hit
 };
 constexpr u32 kInvalidPrim = 0xffffffffu;
-constexpr int kBvhStackSize = 64;
+constexpr int kBvhStackSize = 192;  // >= 3 * max depth (60) + 4
 
-// Robust slab test (Ize 2013, "Robust BVH Ray Traversal", JCGT 2(2)): (lo - o)
-// times 1/d has a relative error of at most 2 ulp, so widening the far
-// distance by 1 + 2 gamma(3) never loses a ray that grazes a box boundary
-// (a fused lo * inv_d - o * inv_d would not have that bound).
-HG_HD HG_INLINE float slab_entry(const BvhNode& n, Vec3f o, Vec3f inv_d, float tmax) {
-    float tx0 = (n.lo[0] - o.x) * inv_d.x, tx1 = (n.hi[0] - o.x) * inv_d.x;
-    float ty0 = (n.lo[1] - o.y) * inv_d.y, ty1 = (n.hi[1] - o.y) * inv_d.y;
-    float tz0 = (n.lo[2] - o.z) * inv_d.z, tz1 = (n.hi[2] - o.z) * inv_d.z;
-    float tmin_ = maxf(maxf(minf(tx0, tx1), minf(ty0, ty1)), maxf(minf(tz0, tz1), 0.f));
-    float tmax_ = minf(minf(maxf(tx0, tx1), maxf(ty0, ty1)), minf(maxf(tz0, tz1), tmax));
-    return tmin_ <= tmax_ * 1.0000004f ? tmin_ : kInf;
+// Robust slab test of four boxes (Ize 2013, "Robust BVH Ray Traversal", JCGT
+// 2(2)): (lo - o) * (1/d) has at most 2 ulp relative error, so widening the far
+// distance by 1 + 2 gamma(3) never loses a ray grazing a box boundary.
+HG_HD HG_INLINE void slab4(const Bvh4Node& n, Vec3f o, Vec3f inv_d, float tmax, float out[4]) {
+#if !HG_DEVICE_CODE && defined(__GNUC__)
+    // CPU: the same arithmetic on 4 lanes with GCC/Clang vector extensions
+    // (one SSE instruction per step; the auto-vectoriser does not find this).
+    typedef float f4 __attribute__((vector_size(16)));
+    auto load = [](const float* p) { f4 v; __builtin_memcpy(&v, p, 16); return v; };
+    auto vmin4 = [](f4 a, f4 b) { return a < b ? a : b; };
+    auto vmax4 = [](f4 a, f4 b) { return a > b ? a : b; };
+    const f4 zero = {0.f, 0.f, 0.f, 0.f};
+    f4 tx0 = (load(n.lo_x) - o.x) * inv_d.x, tx1 = (load(n.hi_x) - o.x) * inv_d.x;
+    f4 ty0 = (load(n.lo_y) - o.y) * inv_d.y, ty1 = (load(n.hi_y) - o.y) * inv_d.y;
+    f4 tz0 = (load(n.lo_z) - o.z) * inv_d.z, tz1 = (load(n.hi_z) - o.z) * inv_d.z;
+    f4 tmin_ = vmax4(vmax4(vmin4(tx0, tx1), vmin4(ty0, ty1)), vmax4(vmin4(tz0, tz1), zero));
+    f4 tmax_ = vmin4(vmin4(vmax4(tx0, tx1), vmax4(ty0, ty1)), vmin4(vmax4(tz0, tz1), zero + tmax));
+    f4 inf = zero + kInf;
+    f4 r = tmin_ <= tmax_ * 1.0000004f ? tmin_ : inf;
+    __builtin_memcpy(out, &r, 16);
+#else
+    for (int i = 0; i < 4; ++i) {
+        float tx0 = (n.lo_x[i] - o.x) * inv_d.x, tx1 = (n.hi_x[i] - o.x) * inv_d.x;
+        float ty0 = (n.lo_y[i] - o.y) * inv_d.y, ty1 = (n.hi_y[i] - o.y) * inv_d.y;
+        float tz0 = (n.lo_z[i] - o.z) * inv_d.z, tz1 = (n.hi_z[i] - o.z) * inv_d.z;
+        float tmin_ = maxf(maxf(minf(tx0, tx1), minf(ty0, ty1)), maxf(minf(tz0, tz1), 0.f));
+        float tmax_ = minf(minf(maxf(tx0, tx1), maxf(ty0, ty1)), minf(maxf(tz0, tz1), tmax));
+        out[i] = tmin_ <= tmax_ * 1.0000004f ? tmin_ : kInf;
+    }
+#endif
 }
 
 template <bool AnyHit>
 HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit) {
     if (bvh.num_nodes == 0) return false;
-    WatertightRay wr = WatertightRay::make(ray.d);
+    WatertightRay wr = WatertightRay::make(ray.o, ray.d);
     // Zero components get a tiny stand-in so slab products never form 0 * inf = NaN.
     auto safe_inv = [](float d) HG_HD { return 1.f / (fabsf(d) > 1e-20f ? d : copysignf(1e-20f, d)); };
     Vec3f inv_d = {safe_inv(ray.d.x), safe_inv(ray.d.y), safe_inv(ray.d.z)};
     float tmax = ray.tmax;
     bool found = false;
-    u32 stack[kBvhStackSize];
+    struct Entry { u32 ref, count; float t; };
+    Entry stack[kBvhStackSize];
     int sp = 0;
-    u32 node = 0;
-    if (slab_entry(bvh.nodes[0], ray.o, inv_d, tmax) == kInf) return false;
-    while (true) {
-        const BvhNode& n = bvh.nodes[node];
-        if (n.is_leaf()) {
-            for (u32 i = n.first, e = n.first + n.count; i < e; ++i) {
+    stack[sp++] = Entry{0, 0, 0.f};
+    while (sp > 0) {
+        Entry e = stack[--sp];
+        if (e.t > tmax) continue;  // farther than the closest hit so far
+        if (e.count != 0) {        // leaf
+            for (u32 i = e.ref, end = e.ref + e.count; i < end; ++i) {
                 const BvhTri& tri = bvh.tris[i];
                 float t, b1, b2;
-                if (intersect_triangle(wr, ray.o, tri.v0, tri.v1, tri.v2, tmax, &t, &b1, &b2)) {
+                if (intersect_triangle(wr, tri.v0, tri.v1, tri.v2, tmax, &t, &b1, &b2)) {
                     found = true;
-                    if (AnyHit) { hit->prim = tri.prim; hit->t = t; return true; }
-                    tmax = t;
                     hit->t = t; hit->b1 = b1; hit->b2 = b2; hit->prim = tri.prim;
+                    if (AnyHit) return true;
+                    tmax = t;
                 }
             }
-        } else {
-            u32 l = n.first, r = n.first + 1;
-            float dl = slab_entry(bvh.nodes[l], ray.o, inv_d, tmax);
-            float dr = slab_entry(bvh.nodes[r], ray.o, inv_d, tmax);
-            if (dl != kInf || dr != kInf) {
-                if (dl == kInf) { node = r; continue; }
-                if (dr == kInf) { node = l; continue; }
-                if (dr < dl) { u32 t = l; l = r; r = t; }
-                if (sp < kBvhStackSize) stack[sp++] = r;
-                node = l;
-                continue;
-            }
+            continue;
         }
-        // Pop, skipping nodes whose entry is now beyond the closest hit.
-        bool popped = false;
-        while (sp > 0) {
-            u32 c = stack[--sp];
-            if (AnyHit || slab_entry(bvh.nodes[c], ray.o, inv_d, tmax) != kInf) { node = c; popped = true; break; }
+        const Bvh4Node& n = bvh.nodes[e.ref];
+        float d[4];
+        slab4(n, ray.o, inv_d, tmax, d);
+        // Collect hit lanes, then push them far-to-near (insertion sort of <= 4).
+        Entry hits[4];
+        int nh = 0;
+        for (int i = 0; i < 4; ++i) {
+            if (d[i] == kInf || n.count[i] == kEmptySlot) continue;
+            Entry c{n.child[i], n.count[i], d[i]};
+            int j = nh++;
+            while (j > 0 && hits[j - 1].t < c.t) { hits[j] = hits[j - 1]; --j; }
+            hits[j] = c;
         }
-        if (!popped) break;
+        for (int i = 0; i < nh && sp < kBvhStackSize; ++i) stack[sp++] = hits[i];
     }
     return found;
 }

@@ -1,0 +1,72 @@
+// 4-wide BVH for traversal: the binary SAH tree collapsed so that each node
+// holds its children's boxes in SoA lanes (as Embree's BVH4 and tinybvh's
+// BVH4 layouts do). One node fetch then tests four boxes, in a fixed 4-lane
+// loop the compiler turns into SIMD on CPUs; GPUs run it as scalar code.
+#pragma once
+#include <vector>
+#include "node.h"
+
+namespace hg {
+
+constexpr u32 kEmptySlot = 0xffffffffu;
+
+struct Bvh4Node {
+    float lo_x[4], lo_y[4], lo_z[4];
+    float hi_x[4], hi_y[4], hi_z[4];
+    u32 child[4];  // interior: Bvh4Node index; leaf: first BvhTri
+    u32 count[4];  // 0: interior child; n > 0: leaf with n triangles; kEmptySlot: unused lane
+};
+static_assert(sizeof(Bvh4Node) == 128, "Bvh4Node layout");
+
+// Host-side collapse (greedy: open the largest-area interior child until four
+// children; cf. Wald et al. 2008, "Getting rid of packets").
+inline std::vector<Bvh4Node> collapse_to_bvh4(const std::vector<BvhNode>& b2) {
+    std::vector<Bvh4Node> out;
+    if (b2.empty()) return out;
+    auto area = [&](u32 i) { return b2[i].bbox().half_area(); };
+    auto make = [&](auto&& self, u32 n2) -> u32 {
+        u32 kids[4];
+        int nk = 0;
+        if (b2[n2].is_leaf()) {
+            kids[nk++] = n2;
+        } else {
+            kids[nk++] = b2[n2].first;
+            kids[nk++] = b2[n2].first + 1;
+            while (nk < 4) {
+                int best = -1;
+                float ba = -1.f;
+                for (int i = 0; i < nk; ++i)
+                    if (!b2[kids[i]].is_leaf() && area(kids[i]) > ba) { ba = area(kids[i]); best = i; }
+                if (best < 0) break;
+                u32 c = kids[best];
+                kids[best] = b2[c].first;
+                kids[nk++] = b2[c].first + 1;
+            }
+        }
+        u32 idx = (u32)out.size();
+        out.push_back(Bvh4Node{});
+        for (int i = 0; i < 4; ++i) {
+            Bvh4Node& n = out[idx];
+            if (i >= nk) {
+                n.lo_x[i] = n.lo_y[i] = n.lo_z[i] = kInf;
+                n.hi_x[i] = n.hi_y[i] = n.hi_z[i] = -kInf;
+                n.child[i] = 0; n.count[i] = kEmptySlot;
+                continue;
+            }
+            const BvhNode& c = b2[kids[i]];
+            n.lo_x[i] = c.lo[0]; n.lo_y[i] = c.lo[1]; n.lo_z[i] = c.lo[2];
+            n.hi_x[i] = c.hi[0]; n.hi_y[i] = c.hi[1]; n.hi_z[i] = c.hi[2];
+            if (c.is_leaf()) { n.child[i] = c.first; n.count[i] = c.count; }
+            else {
+                u32 ci = self(self, kids[i]);
+                out[idx].child[i] = ci;  // out may have grown: index again
+                out[idx].count[i] = 0;
+            }
+        }
+        return idx;
+    };
+    make(make, 0);
+    return out;
+}
+
+}  // namespace hg

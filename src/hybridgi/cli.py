@@ -1,0 +1,376 @@
+"""The `hybridgi` command line (console script `hybridgi`, or `python3 -m hybridgi`).
+
+    hybridgi render [SCENE] -o out.exr --spp 64      # no SCENE: the built-in Cornell box
+    hybridgi convert scene.json scene.npz            # serialized scene arrays
+    hybridgi info scene.json
+
+Errors the user can fix (bad scene, bad option, unwritable output) print one
+line `hybridgi: error: <message>` on stderr and exit with 2; a bug in hybridgi
+prints one line and exits with 1 (`hybridgi --debug ...` adds the traceback).
+Rendering runs in passes; Ctrl-C stops after the current pass and still writes
+the image rendered so far (exit code 130).
+"""
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import tempfile
+import time
+import traceback
+import warnings
+from pathlib import Path
+
+import click
+
+from . import __version__
+
+PROG = "hybridgi"
+SCENE_EXTS = (".json", ".npz")
+IMAGE_EXTS = (".exr", ".png", ".jpg", ".jpeg")
+PASS_SECONDS = 0.5  # target duration of one render pass (progress/Ctrl-C granularity)
+EXIT_USER, EXIT_INTERNAL, EXIT_INTERRUPTED = 2, 1, 130
+
+
+class UserError(Exception):
+    """An error in the user's input found by the CLI itself (exit code 2)."""
+
+
+# --------------------------------------------------------------------------- helpers
+def _limit_blas_threads() -> None:
+    """OPENBLAS_NUM_THREADS=1 unless the user set it: numpy's BLAS threads would otherwise
+    spin against the renderer's threads. numpy is already imported (with the hybridgi
+    package) by the time this runs, so its OpenBLAS has read the environment already:
+    also tell a loaded OpenBLAS directly (best effort, Linux only)."""
+    if "OPENBLAS_NUM_THREADS" in os.environ:
+        return
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"
+    try:
+        import ctypes
+        with open("/proc/self/maps", encoding="utf-8") as f:
+            libs = {ln.split()[-1] for ln in f if "openblas" in ln.lower() and ".so" in ln.split()[-1]}
+        for lib in sorted(libs):
+            h = ctypes.CDLL(lib)
+            for sym in ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
+                        "openblas_set_num_threads64_", "openblas_set_num_threads"):
+                fn = getattr(h, sym, None)
+                if fn is not None:
+                    fn.argtypes, fn.restype = [ctypes.c_int], None
+                    fn(1)
+                    break
+    except Exception:  # noqa: BLE001 - an optimisation only; never fail the command over it
+        pass
+
+
+def _one_line(msg) -> str:
+    return " ".join(str(msg).split()) or "unknown error"
+
+
+def _err(msg) -> None:
+    click.echo(f"{PROG}: error: {_one_line(msg)}", err=True)
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    click.echo(f"{PROG}: warning: {_one_line(message)}", err=True)
+
+
+def _check_output(path: str, exts: tuple, what: str) -> Path:
+    """Check an output path before any work: known extension, existing writable folder."""
+    p = Path(path)
+    ext = p.suffix.lower()
+    if ext not in exts:
+        raise UserError(f"{path}: unsupported {what} extension {ext or '(none)'!r} (expected {', '.join(exts)})")
+    if p.is_dir():
+        raise UserError(f"{path}: is a folder (expected a {what} file name)")
+    parent = p.parent
+    if not parent.exists():
+        raise UserError(f"{path}: output folder {str(parent)!r} does not exist")
+    if not parent.is_dir():
+        raise UserError(f"{path}: output folder {str(parent)!r} is not a folder")
+    try:  # a real probe: permissions, read-only file systems, root on /proc, ...
+        fd, probe = tempfile.mkstemp(prefix=".hybridgi-probe-", dir=parent)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as e:
+        raise UserError(f"{path}: cannot write to output folder {str(parent)!r} ({e.strerror or e})") from None
+    return p
+
+
+def _atomic_write(path: Path, write) -> None:
+    """write(tmp_path) next to `path` (same extension), then rename over it: an interrupted or
+    failed write never leaves a truncated file behind or destroys an older one."""
+    tmp = path.with_name(f".{path.stem}.hybridgi-{os.getpid()}{path.suffix}")  # the writer creates it
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def _load_scene(path: str | None):
+    import hybridgi
+    if path is None:
+        return hybridgi.cornell_box()
+    if not path.strip():
+        raise UserError("the scene file name is empty")
+    ext = Path(path).suffix.lower()
+    if ext == ".json":
+        return hybridgi.load_file(path)
+    if ext == ".npz":
+        return hybridgi.load_scene_arrays(path)
+    if not Path(path).exists():
+        raise UserError(f"{path}: scene file not found")
+    raise UserError(f"{path}: unsupported scene file extension {ext or '(none)'!r} "
+                    f"(expected .json or .npz; mesh files go into a JSON scene's kernels)")
+
+
+def _resolve_device(device: str) -> str:
+    """'auto' -> 'cuda' when a CUDA device is usable, else 'cpu'; 'cuda' must be usable."""
+    from . import _core
+    from .errors import HybridGIError
+    if device == "cpu":
+        return device
+    n, why = _core.cuda_device_count()
+    if n > 0 and _core.cuda_available():
+        return "cuda"
+    if device == "cuda":
+        raise HybridGIError(f"--device cuda: CUDA is not usable: {why or 'no CUDA device found'} "
+                            f"(use --device cpu or auto)")
+    return "cpu"
+
+
+def _max_depth(ctx, param, value):
+    if value is not None and value != -1 and value < 1:
+        raise click.BadParameter(f"{value} is not -1 (unbounded) or an integer >= 1")
+    return value
+
+
+class _StopFlag:
+    """SIGINT handler for rendering: the first Ctrl-C asks to stop after the current pass;
+    a second one aborts at once (KeyboardInterrupt, image not written)."""
+
+    def __init__(self):
+        self.requested = False
+        self._old = None
+
+    def __enter__(self):
+        try:
+            self._old = signal.signal(signal.SIGINT, self._handle)
+        except ValueError:  # not the main thread (embedding): keep the default behaviour
+            self._old = None
+        return self
+
+    def _handle(self, signum, frame):
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        from tqdm import tqdm
+        tqdm.write(f"{PROG}: interrupted: stopping after the current pass "
+                   f"(press Ctrl-C again to abort without writing the image)", file=sys.stderr)
+
+    def __exit__(self, *exc):
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+        return False
+
+
+def render_passes(session, spp: int, stop: _StopFlag, progress=None, pass_seconds: float = PASS_SECONDS) -> int:
+    """Render up to `spp` samples per pixel in passes: 1 spp first, then at most twice the
+    previous pass, aiming at `pass_seconds` per pass. Returns the samples rendered; stops
+    early (after a whole pass) when `stop.requested`."""
+    done, n = 0, 1
+    while done < spp and not stop.requested:
+        n = max(1, min(n, spp - done))
+        t0 = time.perf_counter()
+        session.render_pass(n)
+        dt = time.perf_counter() - t0
+        done += n
+        if progress is not None:
+            progress.update(n)
+        fit = int(pass_seconds * n / dt) if dt > 0 else 2 * n
+        n = max(1, min(2 * n, fit))
+    return done
+
+
+def _n(count: int, noun: str) -> str:
+    return f"{count} {noun}{'' if count == 1 else 's'}"
+
+
+def _fmt_rate(x: float) -> str:
+    for div, unit in ((1e9, " G"), (1e6, " M"), (1e3, " k")):
+        if x >= div:
+            return f"{x / div:.3g}{unit}"
+    return f"{x:.3g}"
+
+
+def _stats_block(st: dict, out: Path, spp_target: int) -> str:
+    rows = [
+        ("time", f"{st.get('time_s', 0.0):.3f} s"),
+        ("spp", f"{st.get('spp', 0)}" + (f" of {spp_target}" if st.get("spp", 0) != spp_target else "")),
+        ("samples/s", _fmt_rate(st.get("samples_per_s", 0.0))),
+        ("MRays/s", f"{st.get('mrays_per_s', 0.0):.2f}"),
+        ("primitives", f"{st.get('primitives', 0)}"),
+        ("BVH build", f"{st.get('bvh_build_ms', 0.0):.2f} ms"),
+        ("SAH cost", f"{st.get('sah_cost', 0.0):.2f}"),
+        ("device", f"{st.get('device', '?')}"),
+        ("output", str(out)),
+    ]
+    return "\n".join(f"  {k:<11} {v}" for k, v in rows)
+
+
+# --------------------------------------------------------------------------- commands
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.option("--debug", is_flag=True, help="Show the traceback of internal errors.")
+@click.version_option(__version__, prog_name=PROG, message="%(prog)s %(version)s")
+def cli(debug):
+    """hybridgi: physically based global illumination renderer (CPU and CUDA)."""
+
+
+@cli.command()
+@click.argument("scene", required=False, metavar="[SCENE]")
+@click.option("-o", "--output", metavar="FILE",
+              help="Output image: .exr (linear float) or .png/.jpg (sRGB). Default: <scene name>.exr.")
+@click.option("--spp", type=click.IntRange(min=1), default=64, show_default=True, help="Samples per pixel.")
+@click.option("--max-depth", type=int, default=None, callback=_max_depth, metavar="D",
+              help="Longest path (Mitsuba's meaning; -1 = unbounded). Default: the scene's integrator.")
+@click.option("--width", type=click.IntRange(1, 16384), default=None, help="Image width (overrides the camera's).")
+@click.option("--height", type=click.IntRange(1, 16384), default=None, help="Image height (overrides the camera's).")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Random seed.")
+@click.option("--threads", type=click.IntRange(1, 1024), default=None, help="CPU threads. Default: all cores.")
+@click.option("--device", type=click.Choice(["cpu", "cuda", "auto"]), default="auto", show_default=True,
+              help="auto = CUDA when a usable GPU is present, else CPU.")
+def render(scene, output, spp, max_depth, width, height, seed, threads, device):
+    """Render SCENE (.json scene or .npz scene arrays; default: the Cornell box)."""
+    if output is None:
+        output = f"{Path(scene).stem if scene else 'cornell_box'}.exr"
+    out = _check_output(output, IMAGE_EXTS, "image")
+    device = _resolve_device(device)
+    import hybridgi
+    from tqdm import tqdm
+
+    sc = _load_scene(scene)
+    if width is not None:
+        sc.camera.width = width
+    if height is not None:
+        sc.camera.height = height
+    session = hybridgi.Session(sc, seed=seed, threads=threads, device=device, max_depth=max_depth)
+    cam = sc.camera
+    click.echo(f"{PROG}: rendering {scene or 'the Cornell box'} at {cam.width}x{cam.height}, {spp} spp "
+               f"on {device}", err=True)
+    with _StopFlag() as stop:
+        with tqdm(total=spp, unit="spp", file=sys.stderr, dynamic_ncols=True, leave=True, disable=None,
+                  bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} spp [{elapsed}<{remaining}, {rate_fmt}]") as bar:
+            done = render_passes(session, spp, stop, bar)
+        img = session.image()
+        _atomic_write(out, lambda tmp: hybridgi.write_image(tmp, img))
+    st = session.stats
+    click.echo(f"{PROG}: rendered {cam.width}x{cam.height}, {done} spp -> {out}")
+    click.echo(_stats_block(st, out.resolve(), spp))
+    if stop.requested:
+        click.echo(f"{PROG}: interrupted: wrote the image after {done} of {spp} spp to {out}", err=True)
+        click.get_current_context().exit(EXIT_INTERRUPTED)
+
+
+@cli.command()
+@click.argument("input", metavar="IN")
+@click.argument("output", metavar="OUT")
+def convert(input, output):
+    """Convert scene IN (.json or .npz) to OUT.npz (serialized scene arrays)."""
+    import hybridgi
+    if Path(output).suffix.lower() == ".json":
+        raise UserError(f"{output}: writing JSON scenes is not supported yet (write a .npz file)")
+    out = _check_output(output, (".npz",), "scene-array")
+    sc = _load_scene(input)
+    _atomic_write(out, lambda tmp: hybridgi.save_scene_arrays(sc, tmp))
+    click.echo(f"{PROG}: wrote {out}")
+
+
+@cli.command()
+@click.argument("scene")
+def info(scene):
+    """Print what SCENE contains: nodes, triangles, lights, camera."""
+    import numpy as np
+
+    from .render import SerializedScene
+    from .scene.graph import MeshKernel
+    from .scene.storage import SceneStorages, record_dtypes
+
+    sc = _load_scene(scene)
+    rows = [("scene", f"{sc.name} ({scene})")]
+    if isinstance(sc, SerializedScene):
+        a = sc.arrays()
+        rows.append(("nodes", "- (scene arrays have no graph)"))
+    else:
+        nodes = sc.nodes()[1:]  # without the root
+        meshes = [n for n in nodes if isinstance(n.kernel, MeshKernel)]
+        kernels = {id(n.kernel): n.kernel for n in meshes}
+        rows.append(("nodes", f"{len(nodes)} ({_n(len(meshes), 'mesh node')} "
+                              f"using {_n(len(kernels), 'mesh kernel')})"))
+        rows.append(("kernel tris", f"{sum(k.num_triangles for k in kernels.values())} "
+                     f"(before instancing; {sum(k.num_vertices for k in kernels.values())} vertices)"))
+        a = SceneStorages(sc).arrays()
+    c = record_dtypes()["constants"]
+    tri = a["tri_material"] != c["FREED_TRIANGLE"]
+    lights = a["lights"]
+    area = lights[lights["type"] == c["LIGHT_AREA"]]
+    point = int(np.count_nonzero(lights["type"] == c["LIGHT_POINT"]))
+    rows += [
+        ("triangles", f"{int(np.count_nonzero(tri))}"),
+        ("vertices", f"{len(a['positions'])}"),
+        ("lights", f"{len(lights)} ({_n(len(area), 'area light')} with {_n(int(area['tri_count'].sum()), 'triangle')}, "
+                   f"{_n(point, 'point light')})"),
+        ("materials", f"{len(a['materials'])}"),
+        ("camera", f"{sc.camera.width}x{sc.camera.height}, fov {sc.camera.fov:g} ({sc.camera.fov_axis})"),
+        ("integrator", f"{sc.integrator.type}, max_depth {sc.integrator.max_depth}, "
+                       f"rr_depth {sc.integrator.rr_depth}"),
+    ]
+    click.echo("\n".join(f"{k:<12} {v}" for k, v in rows))
+
+
+# --------------------------------------------------------------------------- entry point
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI; returns the exit code (the console script passes it to sys.exit)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    _limit_blas_threads()
+    debug = "--debug" in argv
+    warnings.showwarning = _show_warning
+    from .errors import HybridGIError
+    try:
+        rv = cli.main(args=argv, prog_name=PROG, standalone_mode=False)
+        return rv if isinstance(rv, int) else 0
+    except SystemExit as e:  # sys.exit inside a command (e.g. the interrupted render)
+        return e.code if isinstance(e.code, int) else (0 if e.code is None else EXIT_INTERNAL)
+    except click.exceptions.Abort:  # Ctrl-C outside a render, or EOF at a prompt
+        click.echo(f"{PROG}: interrupted", err=True)
+        return EXIT_INTERRUPTED
+    except KeyboardInterrupt:
+        click.echo(f"{PROG}: interrupted", err=True)
+        return EXIT_INTERRUPTED
+    except click.exceptions.NoArgsIsHelpError as e:  # plain `hybridgi`: the help is the answer
+        click.echo(e.format_message())
+        return 0
+    except click.ClickException as e:  # usage errors: bad option values, missing arguments
+        _err(e.format_message())
+        return EXIT_USER
+    except (HybridGIError, UserError) as e:
+        if debug:
+            traceback.print_exc()
+        _err(e)
+        return EXIT_USER
+    except OSError as e:  # output I/O not already turned into a HybridGIError
+        if debug:
+            traceback.print_exc()
+        where = f"{e.filename}: " if getattr(e, "filename", None) else ""
+        _err(f"{where}{e.strerror or e}")
+        return EXIT_USER
+    except Exception as e:  # noqa: BLE001 - a bug: one line, the traceback on request
+        if debug:
+            traceback.print_exc()
+        hint = "" if debug else " (run with --debug for the traceback)"
+        click.echo(f"{PROG}: internal error: {type(e).__name__}: {_one_line(e)}{hint}", err=True)
+        return EXIT_INTERNAL
+
+
+if __name__ == "__main__":
+    sys.exit(main())

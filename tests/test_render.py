@@ -1,0 +1,200 @@
+"""Rendering correctness: analytic scenes, Mitsuba 3 references, determinism,
+scene updates and serialization."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import stats
+
+import hybridgi as hg
+
+from conftest import inward_cube
+
+REF = Path(__file__).parent / "data" / "references"
+
+
+def load_reference(name):
+    ref = np.load(REF / name)
+    return ref["mean"].astype(np.float32), ref["stderr"].astype(np.float64), int(ref["spp_total"])
+
+
+def noise_variance(var, ref_se, ref_spp, spp):
+    """Variance of (ours - reference) per pixel. Where all of our few samples
+    happened to be equal (a penumbra tail seen by no sample yet) the sample
+    variance is 0; the reference's per-sample variance, scaled to our sample
+    count, stands in as a floor there."""
+    return np.maximum(var, ref_se ** 2 * ref_spp / spp) + ref_se ** 2
+
+
+def block_z(img, ref_mean, noise, b=8):
+    """z-scores of 8x8-pixel block sums: near-Gaussian even where pixels are not."""
+    h, w, _ = img.shape
+    blk = lambda x: x.reshape(h // b, b, w // b, b, 3).sum(axis=(1, 3))
+    return (blk(img) - blk(ref_mean)) / np.sqrt(blk(noise) + 1e-12)
+
+
+# ---------------------------------------------------------------- analytic scenes
+@pytest.mark.parametrize("max_depth,expected", [(1, 1.0), (2, 1.5), (4, 1.875), (-1, 2.0)])
+def test_white_furnace(max_depth, expected):
+    # Inside a closed diffuse enclosure with albedo a and emitted radiance Le on
+    # every surface, L = Le * sum_{k<D} a^k: exactly 1.875 for D = 4, a = 0.5, and
+    # Le / (1 - a) = 2 without a depth limit (Russian roulette keeps it unbiased).
+    cam = hg.Camera.look_at([0.2, -0.1, 0.3], [1, 0.4, -0.2], [0, 1, 0], fov=80, width=32, height=32)
+    scene = hg.Scene(inward_cube(0.5, 1.0), camera=cam, integrator=hg.Integrator(max_depth=max_depth))
+    s = hg.Session(scene, seed=3)
+    s.render_pass(64)
+    img, var = s.image(), s.variance()
+    mean = img.mean()
+    se = np.sqrt(var.sum()) / img.size  # pixels are independent
+    assert abs(mean - expected) <= 5 * se + 1e-5, (mean, expected, se)
+    assert np.all(np.isfinite(img))
+    if max_depth == 1:  # emitters seen directly: every pixel is exact
+        np.testing.assert_allclose(img, expected, rtol=1e-6)
+
+
+def test_point_light_irradiance():
+    # A point light of intensity I at height h above a large diffuse floor of
+    # albedo a: the radiance straight below is a/pi * I / h^2 (max_depth 2).
+    I, h, a = 10.0, 2.0, 0.8
+    root = hg.Node("root")
+    floor = hg.Node("floor", kernel=hg.scene.shapes.rectangle(), transform=np.diag([50, 50, 1, 1]),
+                    material=hg.Material("f", reflectance=a))
+    lamp = hg.Node("lamp", kernel=hg.PointLightKernel(I), transform=_translate(0, 0, h))
+    root.add_child(floor)
+    root.add_child(lamp)
+    cam = hg.Camera.look_at([0, 0, 1], [0, 0, 0], [0, 1, 0], fov=1.0, width=8, height=8)
+    s = hg.Session(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=2)))
+    s.render_pass(4)
+    np.testing.assert_allclose(s.image(), a / np.pi * I / h ** 2, rtol=1e-3)
+
+
+def _translate(x, y, z):
+    m = np.eye(4)
+    m[:3, 3] = (x, y, z)
+    return m
+
+
+# ---------------------------------------------------------------- Mitsuba references
+@pytest.mark.parametrize("depth,spp", [(2, 64), (8, 128)])
+def test_cornell_box_matches_mitsuba(depth, spp):
+    ref_mean, ref_se, ref_spp = load_reference(f"cbox_d{depth}.npz")
+    s = hg.Session(hg.cornell_box(), seed=11, max_depth=depth)
+    s.render_pass(spp)
+    img, var = s.image(), s.variance()
+    assert img.shape == ref_mean.shape
+    noise = noise_variance(var, ref_se, ref_spp, spp)
+    # 1. Squared error against the reference, bounded by what the noise alone explains.
+    ratio = ((img - ref_mean) ** 2).sum() / noise.sum()
+    assert ratio < 1.15, f"squared error is {ratio:.3f}x what the noise explains"
+    # 2. Block z-test with a Bonferroni bound over all blocks.
+    z = block_z(img, ref_mean, noise)
+    p = 2 * stats.norm.sf(np.abs(z))
+    assert p.min() > 0.01 / p.size, f"block z-test failed: max |z| = {np.abs(z).max():.2f}"
+    # 3. The image mean (per channel) agrees to well within a percent.
+    np.testing.assert_allclose(img.mean(axis=(0, 1)), ref_mean.mean(axis=(0, 1)), rtol=0.01)
+
+
+def test_a_wrong_render_fails_the_mitsuba_comparison():
+    # The comparison must be able to fail: a 3% darker light is caught.
+    ref_mean, ref_se, ref_spp = load_reference("cbox_d8.npz")
+    scene = hg.cornell_box()
+    light = scene.find("light")
+    light.emitter = hg.AreaEmitter(radiance=tuple(0.97 * np.array(light.emitter.radiance)))
+    s = hg.Session(scene, seed=11)
+    s.render_pass(128)
+    img, var = s.image(), s.variance()
+    z = block_z(img, ref_mean, noise_variance(var, ref_se, ref_spp, 128))
+    assert (2 * stats.norm.sf(np.abs(z))).min() < 0.01 / z.size
+
+
+# ---------------------------------------------------------------- determinism
+def test_same_seed_same_image_for_any_thread_count():
+    scene = hg.cornell_box()
+    scene.camera.width, scene.camera.height = 48, 40
+    a = hg.render(scene, spp=8, seed=5, threads=1)
+    b = hg.render(scene, spp=8, seed=5, threads=2)
+    assert a.tobytes() == b.tobytes()
+    c = hg.render(scene, spp=8, seed=6, threads=2)
+    assert a.tobytes() != c.tobytes()
+
+
+def test_progressive_passes_accumulate_the_same_samples():
+    scene = hg.cornell_box()
+    scene.camera.width, scene.camera.height = 32, 32
+    one = hg.render(scene, spp=8, seed=1)
+    four = hg.render(scene, spp=8, seed=1, passes=4)
+    np.testing.assert_allclose(one, four, rtol=1e-5, atol=1e-7)
+
+
+# ---------------------------------------------------------------- updates and serialization
+def test_moving_a_node_rewrites_only_its_range():
+    scene = hg.cornell_box()
+    scene.camera.width, scene.camera.height = 32, 32
+    s = hg.Session(scene, seed=2)
+    s.render_pass(4)
+    before = s.image().copy()
+    box = scene.find("small-box")
+    m0 = box.transform.copy()
+    m1 = m0.copy()
+    m1[0, 3] -= 0.3
+    scene.set_transform(box, m1)
+    s.render_pass(4)
+    assert s._storages.rewritten == 1
+    assert s.spp == 4, "the film restarts after an edit"
+    moved = s.image().copy()
+    assert np.abs(moved - before).mean() > 1e-3
+    scene.set_transform(box, m0)  # moving back reproduces the first image exactly
+    s.render_pass(4)
+    assert s.image().tobytes() == before.tobytes()
+
+
+def test_changing_a_material_changes_the_image():
+    scene = hg.cornell_box()
+    scene.camera.width, scene.camera.height = 32, 32
+    s = hg.Session(scene, seed=2)
+    s.render_pass(4)
+    base = s.image().copy()
+    scene.set_material("large-box", hg.Material("blue", reflectance=(0.05, 0.05, 0.8)))
+    s.render_pass(4)
+    img = s.image()
+    assert img[..., 2].mean() > base[..., 2].mean() and img[..., 0].mean() < base[..., 0].mean()
+
+
+def test_adding_and_removing_nodes():
+    scene = hg.cornell_box()
+    scene.camera.width, scene.camera.height = 16, 16
+    s = hg.Session(scene, seed=0)
+    n0 = s.render_pass(1)["primitives"]
+    extra = hg.Node("extra", kernel=hg.scene.shapes.cube(), transform=np.diag([0.1, 0.1, 0.1, 1.0]))
+    scene.add_node(extra)
+    assert s.render_pass(1)["primitives"] == n0 + 12
+    scene.remove_node(extra)
+    assert s.render_pass(1)["primitives"] == n0
+
+
+def test_serialized_arrays_render_identically(tmp_path):
+    scene = hg.cornell_box()
+    scene.camera.width, scene.camera.height = 24, 24
+    hg.save_scene_arrays(scene, tmp_path / "cbox.npz")
+    loaded = hg.load_scene_arrays(tmp_path / "cbox.npz")
+    a = hg.render(scene, spp=4, seed=9)
+    b = hg.render(loaded, spp=4, seed=9)
+    assert a.tobytes() == b.tobytes()
+
+
+def test_bad_serialized_file(tmp_path):
+    p = tmp_path / "junk.npz"
+    p.write_bytes(b"not a zip")
+    with pytest.raises(hg.SceneError, match="junk.npz"):
+        hg.load_scene_arrays(p)
+    with pytest.raises(hg.SceneError, match="no such file"):
+        hg.load_scene_arrays(tmp_path / "missing.npz")
+
+
+@pytest.mark.parametrize("kw,msg", [({"spp": 0}, "spp"), ({"spp": 2.5}, "spp"), ({"seed": -1}, "seed"),
+                                    ({"threads": 0}, "threads"), ({"max_depth": 0}, "max_depth"),
+                                    ({"device": "tpu"}, "device")])
+def test_bad_api_arguments(kw, msg):
+    scene = hg.cornell_box()
+    with pytest.raises(hg.HybridGIError, match=msg):
+        hg.render(scene, **{"spp": 1, **kw})
