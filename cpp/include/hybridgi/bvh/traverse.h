@@ -53,9 +53,7 @@ template <bool AnyHit>
 HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit) {
     if (bvh.num_nodes == 0) return false;
     WatertightRay wr = WatertightRay::make(ray.o, ray.d);
-    // Zero components get a tiny stand-in so slab products never form 0 * inf = NaN.
-    auto safe_inv = [](float d) HG_HD { return 1.f / (fabsf(d) > 1e-20f ? d : copysignf(1e-20f, d)); };
-    Vec3f inv_d = {safe_inv(ray.d.x), safe_inv(ray.d.y), safe_inv(ray.d.z)};
+    Vec3f inv_d = {safe_rcp(ray.d.x), safe_rcp(ray.d.y), safe_rcp(ray.d.z)};
     float tmax = ray.tmax;
     bool found = false;
     struct Entry { u32 ref, count; float t; };

@@ -47,6 +47,9 @@ HG_HD HG_INLINE Vec3f vabs(Vec3f a) { return {fabsf(a.x), fabsf(a.y), fabsf(a.z)
 HG_HD HG_INLINE bool is_finite(Vec3f a) { return (a.x - a.x) == 0.f && (a.y - a.y) == 0.f && (a.z - a.z) == 0.f; }
 HG_HD HG_INLINE bool is_black(Vec3f a) { return a.x == 0.f && a.y == 0.f && a.z == 0.f; }
 HG_HD HG_INLINE float sqr(float x) { return x * x; }
+// 1/d where a zero component gets a tiny stand-in, so slab products never
+// form 0 * inf = NaN.
+HG_HD HG_INLINE float safe_rcp(float d) { return 1.f / (fabsf(d) > 1e-20f ? d : copysignf(1e-20f, d)); }
 template <class T> HG_HD HG_INLINE T hg_min(T a, T b) { return a < b ? a : b; }
 template <class T> HG_HD HG_INLINE T hg_max(T a, T b) { return a > b ? a : b; }
 template <class T> HG_HD HG_INLINE T clamp(T v, T lo, T hi) { return v < lo ? lo : (v > hi ? hi : v); }
