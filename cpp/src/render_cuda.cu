@@ -58,7 +58,7 @@ bool cuda_upload_scene(CudaContext* c, const SceneView& h, const SceneSizes& z, 
         && c->light_cdf.upload(h.light_tri_cdf, z.light_cdf * sizeof(float), err, len)
         && c->sel_cdf.upload(h.light_select.cdf, (z.lights + 1) * sizeof(float), err, len)
         && c->nodes.upload(h.bvh.nodes, z.bvh_nodes * sizeof(Bvh4Node), err, len)
-        && c->tris.upload(h.bvh.tris, z.bvh_tris * sizeof(BvhTri), err, len);
+        && c->tris.upload(h.bvh.blocks, z.bvh_blocks * sizeof(TriBlock4), err, len);
     if (!ok) return false;
     d.positions = (const Vec3f*)c->pos.ptr;
     d.normals = z.has_normals ? (const Vec3f*)c->nrm.ptr : nullptr;
@@ -72,7 +72,7 @@ bool cuda_upload_scene(CudaContext* c, const SceneView& h, const SceneSizes& z, 
     d.light_tri_cdf = (const float*)c->light_cdf.ptr;
     d.light_select.cdf = (const float*)c->sel_cdf.ptr;
     d.bvh.nodes = (const Bvh4Node*)c->nodes.ptr;
-    d.bvh.tris = (const BvhTri*)c->tris.ptr;
+    d.bvh.blocks = (const TriBlock4*)c->tris.ptr;
     return true;
 }
 

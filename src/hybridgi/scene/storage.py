@@ -43,6 +43,13 @@ def record_dtypes() -> dict:
     return _layouts
 
 
+def _apply_linear(m3: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """v @ m3.T by columns. Deliberately not `@`: a large matmul wakes OpenBLAS's
+    thread pool, whose spinning threads then steal cores from the renderer."""
+    v = v.astype(np.float64)
+    return v[:, 0:1] * m3[:, 0] + v[:, 1:2] * m3[:, 1] + v[:, 2:3] * m3[:, 2]
+
+
 class RangePool:
     """Growable array columns with first-fit allocation of contiguous ranges."""
 
@@ -184,7 +191,7 @@ class MeshStorage(Storage):
         k: MeshKernel = node.kernel
         v0, nv, t0, nt = r
         m = node.world_transform()
-        p = k.positions.astype(np.float64) @ m[:3, :3].T + m[:3, 3]
+        p = _apply_linear(m[:3, :3], k.positions) + m[:3, 3]
         self.vertices.cols["positions"][v0:v0 + nv] = p
         if k.normals is not None:
             # Normals transform by the inverse transpose; a zero row means "none".
@@ -192,7 +199,7 @@ class MeshStorage(Storage):
                 nm = np.linalg.inv(m[:3, :3]).T
             except np.linalg.LinAlgError:
                 raise SceneError(f"node '{node.name}': transform is singular") from None
-            n = k.normals.astype(np.float64) @ nm.T
+            n = _apply_linear(nm, k.normals)
             ln = np.linalg.norm(n, axis=1, keepdims=True)
             self.vertices.cols["normals"][v0:v0 + nv] = np.where(ln > 0, n / np.maximum(ln, 1e-30), 0.0)
             self.any_normals = True

@@ -16,7 +16,10 @@ namespace hg {
 
 struct BuildConfig {
     int bins = 32;
-    int max_leaf = 4;
+    int max_leaf = 8;
+    // Leaves are intersected in SIMD blocks of this many triangles, so the SAH
+    // counts blocks, not triangles (as Embree's builders do for triangle4).
+    int block = 4;
     int max_depth = 60;  // < kBvhStackSize, so traversal stacks never overflow
     float traversal_cost = 1.0f;
     float intersection_cost = 1.0f;
@@ -99,6 +102,7 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
             }
         }
     };
+    auto blocks = [&](u32 n) { return (float)((n + cfg.block - 1) / cfg.block); };
     auto best_split = [&](const Task& t, const Bin* bins) {
         Split s;
         float right_area[256];
@@ -117,7 +121,7 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
             for (int k = 0; k < B - 1; ++k) {  // plane between bin k and k+1
                 acc.extend(ab[k].box); cnt += ab[k].count;
                 if (cnt == 0 || right_count[k + 1] == 0) continue;
-                float c = acc.half_area() * cnt + right_area[k + 1] * right_count[k + 1];
+                float c = acc.half_area() * blocks(cnt) + right_area[k + 1] * blocks(right_count[k + 1]);
                 if (c < s.cost) { s.cost = c; s.axis = a; s.pos = t.cbox.lo[a] + ext * (float)(k + 1) / (float)B; }
             }
         }
@@ -129,7 +133,7 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
         if (count <= 1 || (int)t.depth >= cfg.max_depth) return 0;
         Split s = best_split(t, bins);
         float parentA = t.box.half_area();
-        float leaf_cost = cfg.intersection_cost * count;
+        float leaf_cost = cfg.intersection_cost * blocks(count);
         float split_cost = parentA > 0.f ? cfg.traversal_cost + cfg.intersection_cost * s.cost / parentA : kInf;
         if (s.axis < 0) {  // all centroids coincide: split by index if too many
             return (int)count > cfg.max_leaf ? t.begin + count / 2 : 0;
@@ -184,7 +188,7 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
             if (mids[i] == 0) {
                 node.first = t.begin;
                 node.count = t.end - t.begin;
-                sah += cfg.intersection_cost * rel * node.count;
+                sah += cfg.intersection_cost * rel * blocks(node.count);
             } else {
                 u32 l = (u32)res.nodes.size();
                 res.nodes.push_back(BvhNode{});

@@ -15,18 +15,12 @@ struct BvhNode {
 };
 static_assert(sizeof(BvhNode) == 32, "BvhNode layout");
 
-// Leaf triangles stored in BVH order next to their primitive id, so a leaf
-// test reads one contiguous block (no index indirection to the vertex arrays).
-struct BvhTri {
-    Vec3f v0, v1, v2;
-    u32 prim;
-};
-
-struct Bvh4Node;  // bvh/wide.h
+struct Bvh4Node;   // bvh/wide.h
+struct TriBlock4;  // bvh/tri_block.h
 
 struct BvhView {
     const Bvh4Node* nodes;  // traversal uses the collapsed 4-wide tree
-    const BvhTri* tris;
+    const TriBlock4* blocks;
     u32 num_nodes;
 };
 

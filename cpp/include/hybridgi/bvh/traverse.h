@@ -6,6 +6,9 @@
 #pragma once
 #include "wide.h"
 #include "../shapes/triangle.h"
+#if !HG_DEVICE_CODE && defined(__SSE__)
+#include <immintrin.h>
+#endif
 
 namespace hg {
 
@@ -20,7 +23,8 @@ constexpr int kBvhStackSize = 192;  // >= 3 * max depth (60) + 4
 // Robust slab test of four boxes (Ize 2013, "Robust BVH Ray Traversal", JCGT
 // 2(2)): (lo - o) * (1/d) has at most 2 ulp relative error, so widening the far
 // distance by 1 + 2 gamma(3) never loses a ray grazing a box boundary.
-HG_HD HG_INLINE void slab4(const Bvh4Node& n, Vec3f o, Vec3f inv_d, float tmax, float out[4]) {
+// Returns the mask of lanes hit; out[i] is the entry distance of lane i.
+HG_HD HG_INLINE u32 slab4(const Bvh4Node& n, Vec3f o, Vec3f inv_d, float tmax, float out[4]) {
 #if !HG_DEVICE_CODE && defined(__GNUC__)
     // CPU: the same arithmetic on 4 lanes with GCC/Clang vector extensions
     // (one SSE instruction per step; the auto-vectoriser does not find this).
@@ -34,18 +38,26 @@ HG_HD HG_INLINE void slab4(const Bvh4Node& n, Vec3f o, Vec3f inv_d, float tmax, 
     f4 tz0 = (load(n.lo_z) - o.z) * inv_d.z, tz1 = (load(n.hi_z) - o.z) * inv_d.z;
     f4 tmin_ = vmax4(vmax4(vmin4(tx0, tx1), vmin4(ty0, ty1)), vmax4(vmin4(tz0, tz1), zero));
     f4 tmax_ = vmin4(vmin4(vmax4(tx0, tx1), vmax4(ty0, ty1)), vmin4(vmax4(tz0, tz1), zero + tmax));
-    f4 inf = zero + kInf;
-    f4 r = tmin_ <= tmax_ * 1.0000004f ? tmin_ : inf;
-    __builtin_memcpy(out, &r, 16);
+    typedef int i4 __attribute__((vector_size(16)));
+    i4 hit = (tmin_ <= tmax_ * 1.0000004f) & (tmin_ < kInf);
+    __builtin_memcpy(out, &tmin_, 16);
+#if defined(__SSE__)
+    return (u32)_mm_movemask_ps((__m128)hit);
 #else
+    return (u32)((hit[0] & 1) | (hit[1] & 2) | (hit[2] & 4) | (hit[3] & 8));
+#endif
+#else
+    u32 mask = 0;
     for (int i = 0; i < 4; ++i) {
         float tx0 = (n.lo_x[i] - o.x) * inv_d.x, tx1 = (n.hi_x[i] - o.x) * inv_d.x;
         float ty0 = (n.lo_y[i] - o.y) * inv_d.y, ty1 = (n.hi_y[i] - o.y) * inv_d.y;
         float tz0 = (n.lo_z[i] - o.z) * inv_d.z, tz1 = (n.hi_z[i] - o.z) * inv_d.z;
         float tmin_ = maxf(maxf(minf(tx0, tx1), minf(ty0, ty1)), maxf(minf(tz0, tz1), 0.f));
         float tmax_ = minf(minf(maxf(tx0, tx1), maxf(ty0, ty1)), minf(maxf(tz0, tz1), tmax));
-        out[i] = tmin_ <= tmax_ * 1.0000004f ? tmin_ : kInf;
+        out[i] = tmin_;
+        if (tmin_ <= tmax_ * 1.0000004f && tmin_ < kInf) mask |= 1u << i;
     }
+    return mask;
 #endif
 }
 
@@ -64,12 +76,12 @@ HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit) 
         Entry e = stack[--sp];
         if (e.t > tmax) continue;  // farther than the closest hit so far
         if (e.count != 0) {        // leaf
-            for (u32 i = e.ref, end = e.ref + e.count; i < end; ++i) {
-                const BvhTri& tri = bvh.tris[i];
+            for (u32 i = e.ref, end = e.ref + (e.count + 3) / 4; i < end; ++i) {
                 float t, b1, b2;
-                if (intersect_triangle(wr, tri.v0, tri.v1, tri.v2, tmax, &t, &b1, &b2)) {
+                int lane = intersect_block(wr, bvh.blocks[i], tmax, &t, &b1, &b2);
+                if (lane >= 0) {
                     found = true;
-                    hit->t = t; hit->b1 = b1; hit->b2 = b2; hit->prim = tri.prim;
+                    hit->t = t; hit->b1 = b1; hit->b2 = b2; hit->prim = bvh.blocks[i].prim[lane];
                     if (AnyHit) return true;
                     tmax = t;
                 }
@@ -78,15 +90,23 @@ HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit) 
         }
         const Bvh4Node& n = bvh.nodes[e.ref];
         float d[4];
-        slab4(n, ray.o, inv_d, tmax, d);
-        // Collect hit lanes, then push them far-to-near (insertion sort of <= 4).
+        u32 mask = slab4(n, ray.o, inv_d, tmax, d);
+        if (mask == 0) continue;
+        if ((mask & (mask - 1)) == 0) {  // one child: the common case, no sorting
+            int i = lowest_bit(mask);
+            stack[sp++] = Entry{n.child[i], n.count[i], d[i]};
+            continue;
+        }
+        // Several: push far-to-near for closest hit (the nearest is popped
+        // next), in lane order for any hit (order does not matter there).
         Entry hits[4];
         int nh = 0;
-        for (int i = 0; i < 4; ++i) {
-            if (d[i] == kInf || n.count[i] == kEmptySlot) continue;
+        for (; mask; mask &= mask - 1) {
+            int i = lowest_bit(mask);
             Entry c{n.child[i], n.count[i], d[i]};
             int j = nh++;
-            while (j > 0 && hits[j - 1].t < c.t) { hits[j] = hits[j - 1]; --j; }
+            if (!AnyHit)
+                while (j > 0 && hits[j - 1].t < c.t) { hits[j] = hits[j - 1]; --j; }
             hits[j] = c;
         }
         for (int i = 0; i < nh && sp < kBvhStackSize; ++i) stack[sp++] = hits[i];

@@ -23,7 +23,7 @@ struct DiscreteView {
         while (lo + 1 < n && cdf[lo + 1] <= u) ++lo;
         float p = cdf[lo + 1] - cdf[lo];
         *pmf_out = p;
-        if (u_remapped) *u_remapped = p > 0.f ? fminf((u - cdf[lo]) / p, 0x1.fffffep-1f) : 0.f;
+        if (u_remapped) *u_remapped = p > 0.f ? minf((u - cdf[lo]) / p, 0x1.fffffep-1f) : 0.f;
         return lo;
     }
 };

@@ -50,6 +50,14 @@ HG_HD HG_INLINE float sqr(float x) { return x * x; }
 // 1/d where a zero component gets a tiny stand-in, so slab products never
 // form 0 * inf = NaN.
 HG_HD HG_INLINE float safe_rcp(float d) { return 1.f / (fabsf(d) > 1e-20f ? d : copysignf(1e-20f, d)); }
+// Index of the lowest set bit (x != 0).
+HG_HD HG_INLINE int lowest_bit(u32 x) {
+#if HG_DEVICE_CODE && defined(__CUDA_ARCH__)
+    return __ffs(x) - 1;
+#else
+    return __builtin_ctz(x);
+#endif
+}
 template <class T> HG_HD HG_INLINE T hg_min(T a, T b) { return a < b ? a : b; }
 template <class T> HG_HD HG_INLINE T hg_max(T a, T b) { return a > b ? a : b; }
 template <class T> HG_HD HG_INLINE T clamp(T v, T lo, T hi) { return v < lo ? lo : (v > hi ? hi : v); }

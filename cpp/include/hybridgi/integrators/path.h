@@ -80,7 +80,7 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
 
         // Russian roulette from rr_depth bounces on (same rule as Mitsuba 3).
         if ((i32)(depth + 1) >= pp.rr_depth) {
-            float q = fminf(max_component(beta), 0.95f);
+            float q = minf(max_component(beta), 0.95f);
             if (!(rng.next_float() < q)) break;
             beta = beta / q;
         }
