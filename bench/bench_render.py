@@ -19,6 +19,10 @@ import statistics
 import time
 from pathlib import Path
 
+# Before NumPy loads: OpenBLAS's worker threads otherwise spin after any large
+# array operation and steal cores from both renderers' timed runs.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import numpy as np
 
 HERE = Path(__file__).resolve().parent

@@ -17,7 +17,7 @@
 
 #include "hybridgi/bvh/binned_sah_builder.h"
 #include "hybridgi/bvh/traverse.h"
-#include "hybridgi/bvh/wide.h"
+#include "hybridgi/bvh/collapse.h"
 #include "hybridgi/core/sampling.h"
 #include "hybridgi/lights/light.h"
 #include "render_api.h"

@@ -87,23 +87,32 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
     double sah = 0.0;
     int max_depth_seen = 0;
 
-    // Bin [b, e) of a task into bins (3 axes x B).
-    auto bin_range = [&](const Task& t, u32 b, u32 e, Bin* out) {
-        for (int i = 0; i < 3 * B; ++i) out[i] = Bin{};
+    // Small tasks get fewer bins: clearing and sweeping 3 x 32 bins for a
+    // handful of primitives dominated the build otherwise.
+    auto bins_for = [&](const Task& t) { return (int)clamp<u32>(t.end - t.begin, 4u, (u32)B); };
+    // Bin [b, e) of a task into nb bins per axis (laid out as 3 x nb).
+    auto bin_range = [&](const Task& t, int nb, u32 b, u32 e, Bin* out) {
+        for (int i = 0; i < 3 * nb; ++i) out[i] = Bin{};
+        float scale[3], lo[3] = {t.cbox.lo.x, t.cbox.lo.y, t.cbox.lo.z};
+        for (int a = 0; a < 3; ++a) {
+            float ext = t.cbox.hi[a] - t.cbox.lo[a];
+            scale[a] = ext > 0.f ? nb / ext : 0.f;  // a flat axis puts everything in bin 0
+        }
         for (u32 i = b; i < e; ++i) {
             u32 p = ids[i];
+            const BBox& pb = boxes[p];
+            const float c[3] = {centers[p].x, centers[p].y, centers[p].z};
             for (int a = 0; a < 3; ++a) {
-                float ext = t.cbox.hi[a] - t.cbox.lo[a];
-                if (ext <= 0.f) continue;
-                int k = (int)((centers[p][a] - t.cbox.lo[a]) * (B / ext));
-                k = clamp(k, 0, B - 1);
-                out[a * B + k].box.extend(boxes[p]);
-                out[a * B + k].count++;
+                int k = clamp((int)((c[a] - lo[a]) * scale[a]), 0, nb - 1);
+                Bin& bin = out[a * nb + k];
+                bin.box.extend(pb);
+                bin.count++;
             }
         }
     };
     auto blocks = [&](u32 n) { return (float)((n + cfg.block - 1) / cfg.block); };
-    auto best_split = [&](const Task& t, const Bin* bins) {
+    auto best_split = [&](const Task& t, int nb, const Bin* bins) {
+        const int B = nb;
         Split s;
         float right_area[256];
         u32 right_count[256];
@@ -128,10 +137,10 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
         return s;
     };
     // Decide and partition one task; returns the split index (0 = make a leaf).
-    auto process = [&](const Task& t, const Bin* bins) -> u32 {
+    auto process = [&](const Task& t, int nb, const Bin* bins) -> u32 {
         u32 count = t.end - t.begin;
         if (count <= 1 || (int)t.depth >= cfg.max_depth) return 0;
-        Split s = best_split(t, bins);
+        Split s = best_split(t, nb, bins);
         float parentA = t.box.half_area();
         float leaf_cost = cfg.intersection_cost * blocks(count);
         float split_cost = parentA > 0.f ? cfg.traversal_cost + cfg.intersection_cost * s.cost / parentA : kInf;
@@ -156,8 +165,9 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
             cpu::parallel_for(frontier.size(), [&](uint64_t i) {
                 const Task& t = frontier[i];
                 Bin* bins = bins_storage.data() + i * 3 * B;
-                bin_range(t, t.begin, t.end, bins);
-                mids[i] = process(t, bins);
+                int nb = bins_for(t);
+                bin_range(t, nb, t.begin, t.end, bins);
+                mids[i] = process(t, nb, bins);
             });
         } else {
             const uint64_t chunks = 16;
@@ -165,16 +175,17 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
             for (size_t i = 0; i < frontier.size(); ++i) {
                 const Task& t = frontier[i];
                 u32 cnt = t.end - t.begin;
+                int nb = bins_for(t);
                 cpu::parallel_for(chunks, [&](uint64_t c) {
-                    bin_range(t, t.begin + (u32)(cnt * c / chunks), t.begin + (u32)(cnt * (c + 1) / chunks),
+                    bin_range(t, nb, t.begin + (u32)(cnt * c / chunks), t.begin + (u32)(cnt * (c + 1) / chunks),
                               part.data() + c * 3 * B);
                 });
-                for (int k = 0; k < 3 * B; ++k) {
+                for (int k = 0; k < 3 * nb; ++k) {
                     Bin m{};
                     for (uint64_t c = 0; c < chunks; ++c) { m.box.extend(part[c * 3 * B + k].box); m.count += part[c * 3 * B + k].count; }
                     merged[k] = m;
                 }
-                mids[i] = process(t, merged.data());
+                mids[i] = process(t, nb, merged.data());
             }
         }
         // Allocate children in frontier order (a sequential scan: deterministic numbering).

@@ -1,0 +1,94 @@
+"""Storages (paper §3.1.1): add/delete node, allocate, write, free; one range per node."""
+import numpy as np
+import pytest
+
+import hybridgi as hg
+from hybridgi.scene import shapes
+from hybridgi.scene.storage import FREED, MaterialStorage, MeshStorage, SceneStorages
+
+
+def _translate(x, y, z):
+    m = np.eye(4)
+    m[:3, 3] = (x, y, z)
+    return m
+
+
+def test_storage_interface_semantics():
+    mats = MaterialStorage()
+    st = MeshStorage(mats)
+    k = shapes.cube()
+    a = hg.Node("a", kernel=k, transform=_translate(5, 0, 0))
+    st.add_node(a)  # records the node, allocates nothing
+    assert st.ranges[id(a)] is None and st.triangles.end == 0 and st.vertices.end == 0
+    st.allocate(a)  # reserves space, writes nothing
+    v0, nv, t0, nt = st.ranges[id(a)]
+    assert (nv, nt) == (24, 12)
+    assert np.all(st.triangles.view("material")[t0:t0 + nt] == FREED)
+    st.write(a)  # fills it, applying the world transform
+    np.testing.assert_allclose(st.vertices.view("positions")[v0:v0 + nv], k.positions + [5, 0, 0])
+    assert np.all(st.triangles.view("material")[t0:t0 + nt] != FREED)
+    st.free(a)  # releases the space, keeps the node
+    assert id(a) in st.ranges and st.ranges[id(a)] is None and st.triangles.end == 0
+    st.allocate(a)
+    st.write(a)
+    st.delete_node(a)  # removes the node and frees its space
+    assert id(a) not in st.ranges and st.triangles.end == 0
+    with pytest.raises(hg.SceneError, match="before allocate"):
+        st.add_node(a)
+        st.write(a)
+
+
+def test_freed_space_is_reused_first_fit():
+    st = MeshStorage(MaterialStorage())
+    nodes = [hg.Node(f"n{i}", kernel=shapes.rectangle()) for i in range(3)]
+    for n in nodes:
+        st.add_node(n)
+        st.allocate(n)
+        st.write(n)
+    hole = st.ranges[id(nodes[1])][2]
+    st.free(nodes[1])
+    assert np.all(st.triangles.view("material")[hole:hole + 2] == FREED)  # skipped by the BVH
+    newcomer = hg.Node("new", kernel=shapes.rectangle())
+    st.add_node(newcomer)
+    st.allocate(newcomer)
+    assert st.ranges[id(newcomer)][2] == hole
+
+
+def test_one_kernel_many_nodes_gets_one_range_each():
+    k = shapes.cube()
+    root = hg.Node("root")
+    a = root.add_child(hg.Node("a", kernel=k, transform=_translate(-2, 0, 0)))
+    b = root.add_child(hg.Node("b", kernel=k, transform=_translate(2, 0, 0)))
+    s = SceneStorages(hg.Scene(root))
+    ra, rb = s.meshes.ranges[id(a)], s.meshes.ranges[id(b)]
+    assert ra[0] != rb[0]
+    p = s.meshes.vertices.view("positions")
+    np.testing.assert_allclose(p[rb[0]:rb[0] + 24] - p[ra[0]:ra[0] + 24], np.tile([4, 0, 0], (24, 1)))
+
+
+def test_a_node_appears_in_the_graph_at_most_once():
+    n = hg.Node("x", kernel=shapes.cube())
+    root = hg.Node("root")
+    root.add_child(n)
+    with pytest.raises(hg.SceneError, match="already has a parent"):
+        hg.Node("other").add_child(n)
+
+
+def test_children_inherit_transforms_and_materials():
+    red = hg.Material("red", reflectance=(0.9, 0.1, 0.1))
+    root = hg.Node("root", transform=_translate(0, 1, 0), material=red)
+    child = root.add_child(hg.Node("c", kernel=shapes.rectangle(), transform=_translate(1, 0, 0)))
+    s = SceneStorages(hg.Scene(root))
+    v0 = s.meshes.ranges[id(child)][0]
+    np.testing.assert_allclose(s.meshes.vertices.view("positions")[v0], [0, 0, 0])  # (-1,-1,0) + (1,1,0)
+    recs = s.arrays()["materials"]
+    mat = s.arrays()["tri_material"][0]
+    np.testing.assert_allclose(recs[mat]["reflectance"], red.reflectance, rtol=1e-6)
+
+
+def test_storage_arrays_are_views_of_the_pools():
+    scene = hg.cornell_box()
+    sess = hg.Session(scene)
+    arrays = sess._storages.arrays()
+    pool = sess._storages.meshes.vertices.cols["positions"]
+    assert np.shares_memory(arrays["positions"], pool)
