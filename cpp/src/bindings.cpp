@@ -177,7 +177,7 @@ public:
             triangle_boxes(P, I, TM, T, boxes, centers, ids);
             br = build_binned_sah(boxes.data(), centers.data(), std::move(ids));
             nodes_ = std::move(br.nodes);
-            bvh4_ = collapse_to_bvh4(nodes_, br.prim_index, P, I);
+            bvh_wide_ = collapse_to_wide(nodes_, br.prim_index, P, I);
             build_ms_total_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
         }
         prim_index_ = std::move(br.prim_index);
@@ -189,15 +189,15 @@ public:
         view_.lights = lights_.data(); view_.num_lights = (u32)L;
         view_.light_tris = LT; view_.light_tri_cdf = light_cdf_.data();
         view_.light_select = DiscreteView{sel_cdf_.data(), (u32)std::max<size_t>(L, 1)};
-        view_.bvh = BvhView{bvh4_.nodes.data(), bvh4_.blocks.data(), (u32)bvh4_.nodes.size()};
-        sizes_ = SceneSizes{V, T, M, L, NLT, light_cdf_.size(), bvh4_.nodes.size(), bvh4_.blocks.size(), N != nullptr, UV != nullptr};
+        view_.bvh = BvhView{bvh_wide_.nodes.data(), bvh_wide_.blocks.data(), (u32)bvh_wide_.nodes.size()};
+        sizes_ = SceneSizes{V, T, M, L, NLT, light_cdf_.size(), bvh_wide_.nodes.size(), bvh_wide_.blocks.size(), N != nullptr, UV != nullptr};
         cuda_dirty_ = true;
         keep_ = nb::make_tuple(positions, normals ? nb::cast(*normals) : nb::none(), uvs ? nb::cast(*uvs) : nb::none(), indices,
                                tri_material, tri_light, materials, lights, light_tris);
         nb::dict st;
         st["primitives"] = (u64)prim_index_.size();
         st["bvh_nodes"] = (u64)nodes_.size();
-        st["bvh4_nodes"] = (u64)bvh4_.nodes.size();
+        st["bvh_wide_nodes"] = (u64)bvh_wide_.nodes.size();
         st["bvh_build_ms"] = br.build_ms;
         st["bvh_total_ms"] = build_ms_total_;
         st["sah_cost"] = br.sah_cost;
@@ -347,7 +347,7 @@ private:
     SceneSizes sizes_{};
     CameraRecord cam_{};
     std::vector<BvhNode> nodes_;    // binary SAH tree (builder output; tests check its invariants)
-    Bvh4 bvh4_;                     // collapsed tree and leaf blocks used for traversal
+    BvhWide bvh_wide_;              // collapsed tree and leaf blocks used for traversal
     std::vector<u32> prim_index_;
     std::vector<LightRecord> lights_;
     std::vector<float> light_cdf_, sel_cdf_;

@@ -57,8 +57,8 @@ bool cuda_upload_scene(CudaContext* c, const SceneView& h, const SceneSizes& z, 
         && c->light_tris.upload(h.light_tris, z.light_tris * sizeof(u32), err, len)
         && c->light_cdf.upload(h.light_tri_cdf, z.light_cdf * sizeof(float), err, len)
         && c->sel_cdf.upload(h.light_select.cdf, (z.lights + 1) * sizeof(float), err, len)
-        && c->nodes.upload(h.bvh.nodes, z.bvh_nodes * sizeof(Bvh4Node), err, len)
-        && c->tris.upload(h.bvh.blocks, z.bvh_blocks * sizeof(TriBlock4), err, len);
+        && c->nodes.upload(h.bvh.nodes, z.bvh_nodes * sizeof(BvhWideNode), err, len)
+        && c->tris.upload(h.bvh.blocks, z.bvh_blocks * sizeof(TriBlock), err, len);
     if (!ok) return false;
     d.positions = (const Vec3f*)c->pos.ptr;
     d.normals = z.has_normals ? (const Vec3f*)c->nrm.ptr : nullptr;
@@ -71,8 +71,8 @@ bool cuda_upload_scene(CudaContext* c, const SceneView& h, const SceneSizes& z, 
     d.light_tris = (const u32*)c->light_tris.ptr;
     d.light_tri_cdf = (const float*)c->light_cdf.ptr;
     d.light_select.cdf = (const float*)c->sel_cdf.ptr;
-    d.bvh.nodes = (const Bvh4Node*)c->nodes.ptr;
-    d.bvh.blocks = (const TriBlock4*)c->tris.ptr;
+    d.bvh.nodes = (const BvhWideNode*)c->nodes.ptr;
+    d.bvh.blocks = (const TriBlock*)c->tris.ptr;
     return true;
 }
 

@@ -18,7 +18,7 @@ struct BuildConfig {
     int bins = 32;
     int max_leaf = 8;
     // Leaves are intersected in SIMD blocks of this many triangles, so the SAH
-    // counts blocks, not triangles (as Embree's builders do for triangle4).
+    // counts blocks, not triangles (as Embree's builders do for triangle4/8).
     int block = 4;
     int max_depth = 60;  // < kBvhStackSize, so traversal stacks never overflow
     float traversal_cost = 1.0f;

@@ -1,4 +1,4 @@
-// Host-only: collapse the binary SAH tree into the 4-wide traversal tree and
+// Host-only: collapse the binary SAH tree into the wide traversal tree and
 // pack leaf triangles into SIMD blocks.
 #pragma once
 #include <vector>
@@ -6,24 +6,24 @@
 
 namespace hg {
 
-struct Bvh4 {
-    std::vector<Bvh4Node> nodes;
-    std::vector<TriBlock4> blocks;
+struct BvhWide {
+    std::vector<BvhWideNode> nodes;
+    std::vector<TriBlock> blocks;
 };
 
-// Host-side collapse (greedy: open the largest-area interior child until four
-// children; cf. Wald et al. 2008, "Getting rid of packets"), packing each
+// Host-side collapse (greedy: open the largest-area interior child until
+// kBvhWidth children; cf. Wald et al. 2008, "Getting rid of packets"), packing each
 // leaf's triangles (b2 leaf entries -> prim_index -> vertices) into blocks.
-inline Bvh4 collapse_to_bvh4(const std::vector<BvhNode>& b2, const std::vector<u32>& prim_index,
+inline BvhWide collapse_to_wide(const std::vector<BvhNode>& b2, const std::vector<u32>& prim_index,
                              const Vec3f* positions, const u32* indices) {
-    Bvh4 res;
-    std::vector<Bvh4Node>& out = res.nodes;
+    BvhWide res;
+    std::vector<BvhWideNode>& out = res.nodes;
     if (b2.empty()) return res;
     auto pack_leaf = [&](const BvhNode& leaf) {
         u32 first = (u32)res.blocks.size();
-        for (u32 k = 0; k < leaf.count; k += 4) {
-            TriBlock4 b{};
-            for (int lane = 0; lane < 4; ++lane) {
+        for (u32 k = 0; k < leaf.count; k += kTriBlockWidth) {
+            TriBlock b{};
+            for (int lane = 0; lane < kTriBlockWidth; ++lane) {
                 b.prim[lane] = kNoPrim;
                 if (k + lane >= leaf.count) continue;
                 u32 t = prim_index[leaf.first + k + lane];
@@ -39,14 +39,14 @@ inline Bvh4 collapse_to_bvh4(const std::vector<BvhNode>& b2, const std::vector<u
     };
     auto area = [&](u32 i) { return b2[i].bbox().half_area(); };
     auto make = [&](auto&& self, u32 n2) -> u32 {
-        u32 kids[4];
+        u32 kids[kBvhWidth];
         int nk = 0;
         if (b2[n2].is_leaf()) {
             kids[nk++] = n2;
         } else {
             kids[nk++] = b2[n2].first;
             kids[nk++] = b2[n2].first + 1;
-            while (nk < 4) {
+            while (nk < kBvhWidth) {
                 int best = -1;
                 float ba = -1.f;
                 for (int i = 0; i < nk; ++i)
@@ -58,9 +58,9 @@ inline Bvh4 collapse_to_bvh4(const std::vector<BvhNode>& b2, const std::vector<u
             }
         }
         u32 idx = (u32)out.size();
-        out.push_back(Bvh4Node{});
-        for (int i = 0; i < 4; ++i) {
-            Bvh4Node& n = out[idx];
+        out.push_back(BvhWideNode{});
+        for (int i = 0; i < kBvhWidth; ++i) {
+            BvhWideNode& n = out[idx];
             if (i >= nk) {
                 // A box at +infinity: its slabs give (+inf, +inf) or (-inf, -inf),
                 // so the slab test misses it without a separate check.

@@ -15,12 +15,12 @@ struct BvhNode {
 };
 static_assert(sizeof(BvhNode) == 32, "BvhNode layout");
 
-struct Bvh4Node;   // bvh/wide.h
-struct TriBlock4;  // bvh/tri_block.h
+struct BvhWideNode;  // bvh/wide.h
+struct TriBlock;     // bvh/tri_block.h
 
 struct BvhView {
-    const Bvh4Node* nodes;  // traversal uses the collapsed 4-wide tree
-    const TriBlock4* blocks;
+    const BvhWideNode* nodes;  // traversal uses the collapsed wide tree
+    const TriBlock* blocks;
     u32 num_nodes;
 };
 

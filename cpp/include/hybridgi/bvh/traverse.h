@@ -1,5 +1,5 @@
-// Closest-hit and any-hit traversal of the 4-wide BVH (bvh/wide.h).
-// Each node's four child boxes are tested together; hit children are pushed
+// Closest-hit and any-hit traversal of the wide BVH (bvh/wide.h).
+// Each node's child boxes are tested together; hit children are pushed
 // far-to-near so the nearest is processed first and the closest hit shrinks
 // tmax early; popped entries farther than the current hit are skipped
 // (ordered traversal, cf. Aila & Laine 2009). Allocation-free: a fixed stack.
@@ -18,37 +18,40 @@ struct Hit {
     u32 prim;  // original triangle index; kInvalidPrim if no hit
 };
 constexpr u32 kInvalidPrim = 0xffffffffu;
-constexpr int kBvhStackSize = 192;  // >= 3 * max depth (60) + 4
+constexpr int kBvhStackSize = (kBvhWidth - 1) * 60 + kBvhWidth;  // >= (W-1) * max depth + W
 
-// Robust slab test of four boxes (Ize 2013, "Robust BVH Ray Traversal", JCGT
-// 2(2)): (lo - o) * (1/d) has at most 2 ulp relative error, so widening the far
-// distance by 1 + 2 gamma(3) never loses a ray grazing a box boundary.
+// Robust slab test of a node's boxes (Ize 2013, "Robust BVH Ray Traversal",
+// JCGT 2(2)): (lo - o) * (1/d) has at most 2 ulp relative error, so widening the
+// far distance by 1 + 2 gamma(3) never loses a ray grazing a box boundary.
 // Returns the mask of lanes hit; out[i] is the entry distance of lane i.
-HG_HD HG_INLINE u32 slab4(const Bvh4Node& n, Vec3f o, Vec3f inv_d, float tmax, float out[4]) {
+HG_HD HG_INLINE u32 slab_test(const BvhWideNode& n, Vec3f o, Vec3f inv_d, float tmax, float out[kBvhWidth]) {
 #if !HG_DEVICE_CODE && defined(__GNUC__)
-    // CPU: the same arithmetic on 4 lanes with GCC/Clang vector extensions
-    // (one SSE instruction per step; the auto-vectoriser does not find this).
-    typedef float f4 __attribute__((vector_size(16)));
-    auto load = [](const float* p) { f4 v; __builtin_memcpy(&v, p, 16); return v; };
-    auto vmin4 = [](f4 a, f4 b) { return a < b ? a : b; };
-    auto vmax4 = [](f4 a, f4 b) { return a > b ? a : b; };
-    const f4 zero = {0.f, 0.f, 0.f, 0.f};
-    f4 tx0 = (load(n.lo_x) - o.x) * inv_d.x, tx1 = (load(n.hi_x) - o.x) * inv_d.x;
-    f4 ty0 = (load(n.lo_y) - o.y) * inv_d.y, ty1 = (load(n.hi_y) - o.y) * inv_d.y;
-    f4 tz0 = (load(n.lo_z) - o.z) * inv_d.z, tz1 = (load(n.hi_z) - o.z) * inv_d.z;
-    f4 tmin_ = vmax4(vmax4(vmin4(tx0, tx1), vmin4(ty0, ty1)), vmax4(vmin4(tz0, tz1), zero));
-    f4 tmax_ = vmin4(vmin4(vmax4(tx0, tx1), vmax4(ty0, ty1)), vmin4(vmax4(tz0, tz1), zero + tmax));
-    typedef int i4 __attribute__((vector_size(16)));
-    i4 hit = (tmin_ <= tmax_ * 1.0000004f) & (tmin_ < kInf);
-    __builtin_memcpy(out, &tmin_, 16);
-#if defined(__SSE__)
-    return (u32)_mm_movemask_ps((__m128)hit);
+    // CPU: all lanes at once with GCC/Clang vector extensions (one AVX
+    // instruction per step for 8 lanes; the auto-vectoriser does not find this).
+    typedef float fw __attribute__((vector_size(4 * kBvhWidth)));
+    typedef int iw __attribute__((vector_size(4 * kBvhWidth)));
+    auto load = [](const float* p) { fw v; __builtin_memcpy(&v, p, sizeof(fw)); return v; };
+    auto vmin = [](fw a, fw b) { return a < b ? a : b; };
+    auto vmax = [](fw a, fw b) { return a > b ? a : b; };
+    const fw zero = {};
+    fw tx0 = (load(n.lo_x) - o.x) * inv_d.x, tx1 = (load(n.hi_x) - o.x) * inv_d.x;
+    fw ty0 = (load(n.lo_y) - o.y) * inv_d.y, ty1 = (load(n.hi_y) - o.y) * inv_d.y;
+    fw tz0 = (load(n.lo_z) - o.z) * inv_d.z, tz1 = (load(n.hi_z) - o.z) * inv_d.z;
+    fw tmin_ = vmax(vmax(vmin(tx0, tx1), vmin(ty0, ty1)), vmax(vmin(tz0, tz1), zero));
+    fw tmax_ = vmin(vmin(vmax(tx0, tx1), vmax(ty0, ty1)), vmin(vmax(tz0, tz1), zero + tmax));
+    iw hit = (tmin_ <= tmax_ * 1.0000004f) & (tmin_ < kInf);
+    __builtin_memcpy(out, &tmin_, sizeof(fw));
+#if defined(__AVX__)
+    static_assert(kBvhWidth == 8, "movemask below assumes 8 lanes");
+    return (u32)_mm256_movemask_ps((__m256)hit);
 #else
-    return (u32)((hit[0] & 1) | (hit[1] & 2) | (hit[2] & 4) | (hit[3] & 8));
+    u32 mask = 0;
+    for (int i = 0; i < kBvhWidth; ++i) mask |= hit[i] ? 1u << i : 0u;
+    return mask;
 #endif
 #else
     u32 mask = 0;
-    for (int i = 0; i < 4; ++i) {
+    for (int i = 0; i < kBvhWidth; ++i) {
         float tx0 = (n.lo_x[i] - o.x) * inv_d.x, tx1 = (n.hi_x[i] - o.x) * inv_d.x;
         float ty0 = (n.lo_y[i] - o.y) * inv_d.y, ty1 = (n.hi_y[i] - o.y) * inv_d.y;
         float tz0 = (n.lo_z[i] - o.z) * inv_d.z, tz1 = (n.hi_z[i] - o.z) * inv_d.z;
@@ -76,7 +79,7 @@ HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit) 
         Entry e = stack[--sp];
         if (e.t > tmax) continue;  // farther than the closest hit so far
         if (e.count != 0) {        // leaf
-            for (u32 i = e.ref, end = e.ref + (e.count + 3) / 4; i < end; ++i) {
+            for (u32 i = e.ref, end = e.ref + blocks_for(e.count); i < end; ++i) {
                 float t, b1, b2;
                 int lane = intersect_block(wr, bvh.blocks[i], tmax, &t, &b1, &b2);
                 if (lane >= 0) {
@@ -88,9 +91,9 @@ HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit) 
             }
             continue;
         }
-        const Bvh4Node& n = bvh.nodes[e.ref];
-        float d[4];
-        u32 mask = slab4(n, ray.o, inv_d, tmax, d);
+        const BvhWideNode& n = bvh.nodes[e.ref];
+        float d[kBvhWidth];
+        u32 mask = slab_test(n, ray.o, inv_d, tmax, d);
         if (mask == 0) continue;
         if ((mask & (mask - 1)) == 0) {  // one child: the common case, no sorting
             int i = lowest_bit(mask);
@@ -99,7 +102,7 @@ HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit) 
         }
         // Several: push far-to-near for closest hit (the nearest is popped
         // next), in lane order for any hit (order does not matter there).
-        Entry hits[4];
+        Entry hits[kBvhWidth];
         int nh = 0;
         for (; mask; mask &= mask - 1) {
             int i = lowest_bit(mask);

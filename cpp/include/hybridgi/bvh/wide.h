@@ -1,7 +1,8 @@
-// 4-wide BVH node for traversal: each node holds its children's boxes in SoA
-// lanes (as Embree's BVH4 and tinybvh's BVH4 layouts do), so one node fetch
-// tests four boxes: SIMD on CPUs, a 4-lane loop on GPUs. Built by collapsing
-// the binary SAH tree (bvh/collapse.h, host only).
+// Wide BVH node for traversal: each node holds its children's boxes in SoA
+// lanes (as Embree's BVH4/BVH8 and tinybvh's wide layouts do), so one node
+// fetch tests kBvhWidth boxes: one SIMD pass on CPUs (8 lanes = one AVX
+// register), a lane loop on GPUs. Built by collapsing the binary SAH tree
+// (bvh/collapse.h, host only).
 #pragma once
 #include "node.h"
 #include "tri_block.h"
@@ -9,13 +10,14 @@
 namespace hg {
 
 constexpr u32 kEmptySlot = 0xffffffffu;
+constexpr int kBvhWidth = 8;
 
-struct Bvh4Node {
-    float lo_x[4], lo_y[4], lo_z[4];
-    float hi_x[4], hi_y[4], hi_z[4];
-    u32 child[4];  // interior: Bvh4Node index; leaf: first TriBlock4
-    u32 count[4];  // 0: interior child; n > 0: leaf of n triangles in ceil(n/4) blocks; kEmptySlot: unused
+struct BvhWideNode {
+    float lo_x[kBvhWidth], lo_y[kBvhWidth], lo_z[kBvhWidth];
+    float hi_x[kBvhWidth], hi_y[kBvhWidth], hi_z[kBvhWidth];
+    u32 child[kBvhWidth];  // interior: BvhWideNode index; leaf: first TriBlock
+    u32 count[kBvhWidth];  // 0: interior child; n > 0: leaf of n triangles in blocks_for(n) blocks; kEmptySlot: unused
 };
-static_assert(sizeof(Bvh4Node) == 128, "Bvh4Node layout");
+static_assert(sizeof(BvhWideNode) == 32 * kBvhWidth, "BvhWideNode layout");
 
 }  // namespace hg
