@@ -14,8 +14,8 @@ __version__ = "0.1.0"
 
 
 def load_file(path, **kw) -> Scene:
-    """Load a scene file (JSON, see docs/scene-format.md); errors name the file and field."""
-    from .loaders.json_scene import load_file as _load
+    """Load a scene file, format by extension (JSON: docs/scene-format.md); errors name the file and field."""
+    from .loaders import load_file as _load
     return _load(path, **kw)
 
 

@@ -114,15 +114,17 @@ def _load_scene(path: str | None):
         return hybridgi.cornell_box()
     if not path.strip():
         raise UserError("the scene file name is empty")
+    from .loaders import FORMATS
     ext = Path(path).suffix.lower()
-    if ext == ".json":
+    if ext in FORMATS:
         return hybridgi.load_file(path)
     if ext == ".npz":
         return hybridgi.load_scene_arrays(path)
     if not Path(path).exists():
         raise UserError(f"{path}: scene file not found")
+    known = " or ".join(sorted(FORMATS) + [".npz"])
     raise UserError(f"{path}: unsupported scene file extension {ext or '(none)'!r} "
-                    f"(expected .json or .npz; mesh files go into a JSON scene's kernels)")
+                    f"(expected {known}; mesh files go into a scene's kernels)")
 
 
 def _resolve_device(device: str) -> str:

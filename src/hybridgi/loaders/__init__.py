@@ -1,4 +1,27 @@
-"""Scene loaders. JSON scenes: docs/scene-format.md."""
-from .json_scene import load_dict, load_file
+"""Scene loaders, chosen by file extension. Each format is one module with a
+`load_file(path, **options) -> Scene`; adding a format is one line here.
 
-__all__ = ["load_dict", "load_file"]
+- .json: hybridgi's own format (docs/scene-format.md), json_scene.py
+"""
+from __future__ import annotations
+
+import importlib
+from pathlib import Path
+
+from ..errors import SceneError
+from .json_scene import load_dict
+
+# extension -> module in this package
+FORMATS = {".json": "json_scene"}
+
+
+def load_file(path, **options):
+    ext = Path(path).suffix.lower()
+    module = FORMATS.get(ext)
+    if module is None:
+        known = ", ".join(sorted(FORMATS))
+        raise SceneError(f"{path}: unknown scene format '{ext or '(none)'}' (expected one of: {known})")
+    return importlib.import_module(f".{module}", __name__).load_file(path, **options)
+
+
+__all__ = ["FORMATS", "load_dict", "load_file"]
