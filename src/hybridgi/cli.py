@@ -26,7 +26,6 @@ import click
 from . import __version__
 
 PROG = "hybridgi"
-SCENE_EXTS = (".json", ".npz")
 IMAGE_EXTS = (".exr", ".png", ".jpg", ".jpeg")
 PASS_SECONDS = 0.5  # target duration of one render pass (progress/Ctrl-C granularity)
 EXIT_USER, EXIT_INTERNAL, EXIT_INTERRUPTED = 2, 1, 130
