@@ -160,6 +160,18 @@ def test_changing_a_material_changes_the_image():
     assert img[..., 2].mean() > base[..., 2].mean() and img[..., 0].mean() < base[..., 0].mean()
 
 
+def test_changing_an_emitter_changes_the_image():
+    scene = hg.cornell_box()
+    scene.camera.width, scene.camera.height = 16, 16
+    s = hg.Session(scene, seed=2)
+    s.render_pass(4)
+    base = s.image().mean()
+    light = scene.find("light")
+    scene.set_emitter(light, hg.AreaEmitter(radiance=tuple(2 * np.array(light.emitter.radiance))))
+    s.render_pass(4)
+    np.testing.assert_allclose(s.image().mean(), 2 * base, rtol=1e-5)  # same samples, twice the light
+
+
 def test_adding_and_removing_nodes():
     scene = hg.cornell_box()
     scene.camera.width, scene.camera.height = 16, 16

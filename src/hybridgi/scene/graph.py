@@ -327,6 +327,11 @@ class Scene:
         for n in node.walk():
             self._dirty.add(id(n))
 
+    def set_emitter(self, node: Node | str, emitter: AreaEmitter | None) -> None:
+        node = self.find(node) if isinstance(node, str) else node
+        node.emitter = emitter
+        self._dirty.add(id(node))
+
     def add_node(self, node: Node, parent: Node | str | None = None) -> Node:
         parent = self.root if parent is None else (self.find(parent) if isinstance(parent, str) else parent)
         parent.add_child(node)

@@ -312,6 +312,7 @@ class SceneStorages:
         self.lights = LightStorage(self.meshes)
         self._members: dict[int, Node] = {}
         self.rewritten = 0  # nodes written by the last sync (for tests/stats)
+        self._lights_built = -1
         self.sync()
 
     def _storages_for(self, node: Node) -> list[Storage]:
@@ -348,7 +349,9 @@ class SceneStorages:
                     s.write(node)
                 written += 1
         self.rewritten = written
-        self._light_recs, self._light_tris = self.lights.build()
+        if self.lights.version != self._lights_built:  # light records derive from the written ranges
+            self._light_recs, self._light_tris = self.lights.build()
+            self._lights_built = self.lights.version
 
     @property
     def version(self) -> tuple:
