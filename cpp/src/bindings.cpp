@@ -18,6 +18,7 @@
 #include "hybridgi/bvh/binned_sah_builder.h"
 #include "hybridgi/bvh/traverse.h"
 #include "hybridgi/bvh/collapse.h"
+#include "hybridgi/bsdfs/components.h"
 #include "hybridgi/core/sampling.h"
 #include "hybridgi/lights/light.h"
 #include "render_api.h"
@@ -88,6 +89,23 @@ nb::dict record_layouts() {
     l.append(field("area", offsetof(LightRecord, area), "f4", 1));
     l.append(field("cdf_offset", offsetof(LightRecord, cdf_offset), "u4", 1));
     d["LightRecord"] = nb::make_tuple(sizeof(LightRecord), l);
+    nb::list c;
+    c.append(field("type", offsetof(ComponentRecord, type), "u4", 1));
+    c.append(field("flags", offsetof(ComponentRecord, flags), "u4", 1));
+    c.append(field("weight", offsetof(ComponentRecord, weight), "f4", 3));
+    c.append(field("p", offsetof(ComponentRecord, p), "f4", 8));
+    c.append(field("weight_texture", offsetof(ComponentRecord, weight_texture), "i4", 1));
+    d["ComponentRecord"] = nb::make_tuple(sizeof(ComponentRecord), c);
+    nb::dict comp;
+    comp["lambert"] = (u32)kLambert;
+    comp["oren_nayar"] = (u32)kOrenNayar;
+    comp["ward"] = (u32)kWard;
+    comp["blinn"] = (u32)kBlinn;
+    comp["rough_conductor"] = (u32)kRoughConductor;
+    comp["rough_dielectric"] = (u32)kRoughDielectric;
+    comp["mirror"] = (u32)kMirror;
+    comp["dielectric"] = (u32)kDielectric;
+    d["components"] = comp;
     nb::dict consts;
     consts["BSDF_DIFFUSE"] = (u32)kBsdfDiffuse;
     consts["LIGHT_AREA"] = (u32)kLightArea;
@@ -395,6 +413,52 @@ Out<float> map_rows(const In<float>& u, size_t in_cols, size_t out_cols, F&& f) 
 
 }  // namespace
 
+// BxDF component hooks for the chi-square and energy tests: one record, one
+// wo, many samples.
+const ComponentRecord& component_of(const In<uint8_t>& rec) {
+    require(rec.size() == sizeof(ComponentRecord), "component record: expected one ComponentRecord");
+    const auto& c = *reinterpret_cast<const ComponentRecord*>(rec.data());
+    require(c.type < kComponentTypeCount, "component record: unknown type");
+    return c;
+}
+Vec3f vec_of(const In<float>& v) {
+    require(v.size() == 3, "expected a 3-vector");
+    return {v.data()[0], v.data()[1], v.data()[2]};
+}
+
+nb::tuple component_sample(In<uint8_t> rec, In<float> wo_, In<float> u) {
+    const ComponentRecord& c = component_of(rec);
+    Vec3f wo = vec_of(wo_);
+    require(u.ndim() == 2 && u.shape(1) == 3, "u: expected (N, 3)");
+    size_t n = u.shape(0);
+    std::vector<float> wi(3 * n), w(3 * n), pdf(n), eta(n);
+    std::vector<uint8_t> valid(n), delta(n);
+    const float* U = u.data();
+    for (size_t i = 0; i < n; ++i) {
+        ComponentSample cs = Component::sample(c, wo, {U[3 * i], U[3 * i + 1]}, U[3 * i + 2]);
+        wi[3 * i] = cs.wi.x; wi[3 * i + 1] = cs.wi.y; wi[3 * i + 2] = cs.wi.z;
+        w[3 * i] = cs.weight.x; w[3 * i + 1] = cs.weight.y; w[3 * i + 2] = cs.weight.z;
+        pdf[i] = cs.pdf; eta[i] = cs.eta; valid[i] = cs.valid; delta[i] = cs.delta;
+    }
+    return nb::make_tuple(make_array(std::move(wi), {n, 3}), make_array(std::move(w), {n, 3}),
+                          make_array(std::move(pdf), {n}), make_array(std::move(valid), {n}),
+                          make_array(std::move(delta), {n}), make_array(std::move(eta), {n}));
+}
+
+nb::tuple component_eval_pdf(In<uint8_t> rec, In<float> wo_, In<float> wi) {
+    const ComponentRecord& c = component_of(rec);
+    Vec3f wo = vec_of(wo_);
+    const Vec3f* W = rows_of<Vec3f>(wi, 3, "wi");
+    size_t n = wi.shape(0);
+    std::vector<float> f(3 * n), pdf(n);
+    for (size_t i = 0; i < n; ++i) {
+        Vec3f v = Component::eval(c, wo, W[i]);
+        f[3 * i] = v.x; f[3 * i + 1] = v.y; f[3 * i + 2] = v.z;
+        pdf[i] = Component::pdf(c, wo, W[i]);
+    }
+    return nb::make_tuple(make_array(std::move(f), {n, 3}), make_array(std::move(pdf), {n}));
+}
+
 NB_MODULE(_core, m) {
     m.doc() = "hybridgi C++ core: BVH, kernels, backends";
     m.def("record_layouts", &record_layouts);
@@ -420,6 +484,10 @@ NB_MODULE(_core, m) {
         .def("sample_lights", &Renderer::sample_lights);
 
     m.def("brute_force_intersect", &brute_force_intersect);
+    nb::module_ bx = m.def_submodule("bxdf", "BxDF component hooks for tests: sample, eval, pdf");
+    bx.def("sample", &component_sample, "record"_a, "wo"_a, "u"_a,
+           "(wi, weight, pdf, valid, delta, eta) for samples u (N, 3) = (u1, u2, u_choice)");
+    bx.def("eval_pdf", &component_eval_pdf, "record"_a, "wo"_a, "wi"_a, "(f * |cos theta_i| (N, 3), pdf (N,))");
 
     nb::module_ s = m.def_submodule("sampling", "warping functions, exposed for chi-square tests");
     s.def("square_to_cosine_hemisphere", [](In<float> u) {

@@ -1,0 +1,63 @@
+// BxDF components (paper §3.1.5): the terms of a material's weighted sum.
+// Each component type lives in its own file and provides, in the local
+// shading frame (z = normal; wo towards the viewer, wi towards the light):
+//   eval(c, wo, wi)         f * |cos theta_i|
+//   pdf(c, wo, wi)          solid-angle density of sample() (0 for delta lobes)
+//   sample(c, wo, u, uc)    direction, weight = f |cos theta_i| / pdf, pdf
+// Directions below the surface are handled per component (reflection lobes
+// are one-sided; the dielectrics transmit).
+#pragma once
+#include "../core/math.h"
+#include "../core/sampling.h"
+
+namespace hg {
+
+enum ComponentType : u32 {
+    kLambert = 0,
+    kOrenNayar,
+    kWard,
+    kBlinn,
+    kRoughConductor,  // GGX, complex IOR
+    kRoughDielectric, // GGX, reflection + transmission
+    kMirror,          // delta reflection
+    kDielectric,      // delta reflection / refraction with Fresnel
+    kComponentTypeCount
+};
+
+// One component of a material. Parameters by type:
+//   Lambert:         -
+//   OrenNayar:       p[0] = sigma (radians)
+//   Ward:            p[0] = alpha_x, p[1] = alpha_y
+//   Blinn:           p[0] = exponent
+//   RoughConductor:  p[0..2] = eta (RGB), p[3..5] = k (RGB), p[6] = alpha_x, p[7] = alpha_y
+//   RoughDielectric: p[0] = eta (interior / exterior), p[6] = alpha_x, p[7] = alpha_y
+//   Mirror:          -
+//   Dielectric:      p[0] = eta (interior / exterior)
+struct ComponentRecord {
+    u32 type;
+    u32 flags;
+    float weight[3];  // the paper's alpha^i (eq. 11), per RGB channel
+    float p[8];
+    i32 weight_texture;  // -1: none (eq. 13 modulation, issue #4 textures)
+    u32 reserved[2];
+};
+static_assert(sizeof(ComponentRecord) == 64, "ComponentRecord layout");
+
+struct ComponentSample {
+    Vec3f wi;
+    Vec3f weight;  // f |cos theta_i| / pdf (for delta lobes: the lobe's throughput factor)
+    float pdf;     // solid angle; for delta lobes the discrete probability of the chosen lobe
+    float eta;     // relative IOR crossed (1 for reflection), for Russian roulette like Mitsuba
+    bool delta;
+    bool valid;
+};
+
+template <u32 Type> struct ComponentOf;  // specialised once per component file
+
+HG_HD HG_INLINE float cos_theta(Vec3f w) { return w.z; }
+HG_HD HG_INLINE float abs_cos_theta(Vec3f w) { return fabsf(w.z); }
+HG_HD HG_INLINE Vec3f reflect_z(Vec3f w) { return {-w.x, -w.y, w.z}; }
+HG_HD HG_INLINE Vec3f reflect(Vec3f w, Vec3f m) { return m * (2.f * dot(w, m)) - w; }
+HG_HD HG_INLINE bool same_hemisphere(Vec3f a, Vec3f b) { return a.z * b.z > 0.f; }
+
+}  // namespace hg

@@ -1,0 +1,27 @@
+// Dispatch over the closed set of BxDF components (one file each).
+#pragma once
+#include "../core/dispatch.h"
+#include "blinn.h"
+#include "dielectric.h"
+#include "lambert.h"
+#include "mirror.h"
+#include "oren_nayar.h"
+#include "rough_conductor.h"
+#include "rough_dielectric.h"
+#include "ward.h"
+
+namespace hg {
+
+struct Component {
+    HG_HD HG_INLINE static Vec3f eval(const ComponentRecord& c, Vec3f wo, Vec3f wi) {
+        return dispatch<kComponentTypeCount>(c.type, [&](auto t) { return ComponentOf<decltype(t)::value>::type::eval(c, wo, wi); });
+    }
+    HG_HD HG_INLINE static float pdf(const ComponentRecord& c, Vec3f wo, Vec3f wi) {
+        return dispatch<kComponentTypeCount>(c.type, [&](auto t) { return ComponentOf<decltype(t)::value>::type::pdf(c, wo, wi); });
+    }
+    HG_HD HG_INLINE static ComponentSample sample(const ComponentRecord& c, Vec3f wo, Vec2f u, float uc) {
+        return dispatch<kComponentTypeCount>(c.type, [&](auto t) { return ComponentOf<decltype(t)::value>::type::sample(c, wo, u, uc); });
+    }
+};
+
+}  // namespace hg

@@ -1,0 +1,194 @@
+"""BxDF components (issue #4, paper §3.1.5): chi-square goodness of fit of each
+component's sampling against its pdf over the sphere, for several roughness /
+anisotropy values and incident angles; pdfs integrate to at most 1; sample
+weights equal f cos / pdf; reciprocity of reflection; hemispherical albedo at
+most 1; Fresnel and Snell for the smooth dielectric."""
+import numpy as np
+import pytest
+
+from hybridgi import _core
+from chi2 import ChiSquareTest, SphericalDomain
+
+LAYOUT = _core.record_layouts()
+TYPES = LAYOUT["components"]
+_size, _fields = LAYOUT["ComponentRecord"]
+DTYPE = np.dtype({"names": [f[0] for f in _fields],
+                  "formats": [f[2] if f[3] == 1 else (f[2], (f[3],)) for f in _fields],
+                  "offsets": [f[1] for f in _fields], "itemsize": _size})
+
+N = 400_000
+# (name, parameters p[0..7]) — the cases every statistical test runs over.
+CASES = [
+    ("lambert", []),
+    ("oren_nayar", [0.35]),
+    ("oren_nayar", [1.2]),
+    ("ward", [0.15, 0.15]),
+    ("ward", [0.4, 0.1]),
+    ("blinn", [20.0]),
+    ("blinn", [300.0]),
+    ("rough_conductor", [0.2, 0.9, 1.1, 3.9, 2.4, 2.2, 0.15, 0.15]),
+    ("rough_conductor", [0.2, 0.9, 1.1, 3.9, 2.4, 2.2, 0.5, 0.12]),
+    ("rough_dielectric", [1.5, 0, 0, 0, 0, 0, 0.2, 0.2]),
+    ("rough_dielectric", [1.33, 0, 0, 0, 0, 0, 0.5, 0.3]),
+]
+ANGLES = [12.0, 55.0, 82.0]
+STAT_CASES = [(n, p, a) for n, p in CASES for a in ANGLES]
+ALPHA = 0.01 / (len(STAT_CASES) + 2)  # Bonferroni over the chi-square runs in this file
+
+
+def record(name, p=(), weight=(1.0, 1.0, 1.0)):
+    r = np.zeros((), DTYPE)
+    r["type"] = TYPES[name]
+    r["weight"] = weight
+    pp = np.zeros(8, np.float32)
+    pp[:len(p)] = p
+    r["p"] = pp
+    r["weight_texture"] = -1
+    return np.frombuffer(r.tobytes(), np.uint8)
+
+
+def direction(theta_deg, phi_deg=30.0, below=False):
+    t, f = np.radians(theta_deg), np.radians(phi_deg)
+    v = np.array([np.sin(t) * np.cos(f), np.sin(t) * np.sin(f), np.cos(t)], np.float32)
+    if below:
+        v[2] = -v[2]
+    return v
+
+
+def eval_pdf(rec, wo, wi):
+    return _core.bxdf.eval_pdf(rec, wo, np.ascontiguousarray(wi, np.float32))
+
+
+def is_transmissive(name):
+    return name in ("rough_dielectric", "dielectric")
+
+
+def chi2_run(rec, wo, full_sphere, seed, pdf_override=None):
+    def sample(u):
+        wi, _w, _pdf, valid, delta, _eta = _core.bxdf.sample(rec, wo, u)
+        return wi, valid.astype(bool) & ~delta.astype(bool)
+
+    pdf = pdf_override or (lambda w: eval_pdf(rec, wo, w)[1].astype(np.float64))
+    dom = SphericalDomain() if full_sphere else SphericalDomain(cos_range=(0.0, 1.0))
+    res = (48, 96) if full_sphere else (32, 64)
+    return ChiSquareTest(dom, sample, pdf, 3, sample_count=N, res=res, seed=seed, expected_mass=None).run(ALPHA)
+
+
+@pytest.mark.parametrize("name,p,angle", STAT_CASES)
+def test_sampling_matches_pdf(name, p, angle):
+    rec = record(name, p)
+    wo = direction(angle)
+    r = chi2_run(rec, wo, is_transmissive(name), seed=hash((name, tuple(p), angle)) % 2**31)
+    assert r.passed, r.summary()
+
+
+@pytest.mark.parametrize("name,p", [c for c in CASES if c[0] == "rough_dielectric"])
+def test_rough_dielectric_from_inside(name, p):
+    rec = record(name, p)
+    r = chi2_run(rec, direction(40.0, below=True), True, seed=7)
+    assert r.passed, r.summary()
+
+
+def test_chi2_rejects_a_wrong_pdf():
+    # GGX samples checked against the pdf of a rougher GGX must fail.
+    rec = record("rough_conductor", [0.2, 0.9, 1.1, 3.9, 2.4, 2.2, 0.2, 0.2])
+    wrong = record("rough_conductor", [0.2, 0.9, 1.1, 3.9, 2.4, 2.2, 0.26, 0.26])
+    wo = direction(30.0)
+    r = chi2_run(rec, wo, False, seed=3, pdf_override=lambda w: eval_pdf(wrong, wo, w)[1].astype(np.float64))
+    assert not r.passed
+
+
+@pytest.mark.parametrize("name,p", CASES)
+@pytest.mark.parametrize("angle", ANGLES)
+def test_weight_is_f_cos_over_pdf_and_albedo_at_most_one(name, p, angle):
+    rec = record(name, p)
+    wo = direction(angle)
+    u = np.random.default_rng(5).random((200_000, 3), dtype=np.float32)
+    wi, w, pdf, valid, delta, eta = _core.bxdf.sample(rec, wo, u)
+    v = valid.astype(bool)
+    f, pdf2 = eval_pdf(rec, wo, wi[v])
+    np.testing.assert_allclose(pdf[v], pdf2, rtol=2e-3, atol=1e-6)
+    ok = pdf[v] > 1e-3  # away from the tails, where f / pdf is ill-conditioned in float32
+    np.testing.assert_allclose(w[v][ok], f[ok] / pdf[v][ok, None], rtol=5e-3, atol=1e-6)
+    # Hemispherical albedo (importance form: transmission counts eta^2 back).
+    energy = w[:, 0] * np.where(valid, 1.0, 0.0) * np.where(wi[:, 2] * wo[2] < 0, eta.astype(np.float64) ** 2, 1.0)
+    mean, se = energy.mean(), energy.std() / np.sqrt(len(energy))
+    assert mean <= 1.0 + 4 * se + 1e-4, f"albedo {mean:.4f} > 1"
+    if name == "lambert":
+        assert abs(mean - 1.0) < 1e-6
+
+
+@pytest.mark.parametrize("name,p", [c for c in CASES if not is_transmissive(c[0])])
+def test_reflection_is_reciprocal(name, p):
+    rec = record(name, p)
+    rng = np.random.default_rng(11)
+    a = rng.normal(size=(2000, 3))
+    b = rng.normal(size=(2000, 3))
+    a[:, 2], b[:, 2] = np.abs(a[:, 2]) + 0.05, np.abs(b[:, 2]) + 0.05
+    a /= np.linalg.norm(a, axis=1, keepdims=True)
+    b /= np.linalg.norm(b, axis=1, keepdims=True)
+    fab = np.array([eval_pdf(rec, x.astype(np.float32), y[None])[0][0, 0] / y[2] for x, y in zip(a, b)])
+    fba = np.array([eval_pdf(rec, y.astype(np.float32), x[None])[0][0, 0] / x[2] for x, y in zip(a, b)])
+    np.testing.assert_allclose(fab, fba, rtol=2e-3, atol=1e-6)
+
+
+def test_rough_dielectric_transmission_is_reciprocal_up_to_eta_squared():
+    # f_t(wo, wi) / eta_i^2 = f_t(wi, wo) / eta_o^2 in radiance form (Veach 1997, eq. 5.14).
+    eta = 1.5
+    rec = record("rough_dielectric", [eta, 0, 0, 0, 0, 0, 0.3, 0.3])
+    rng = np.random.default_rng(2)
+    checked = 0
+    for _ in range(400):
+        a = rng.normal(size=3); a[2] = abs(a[2]) + 0.1; a /= np.linalg.norm(a)
+        b = rng.normal(size=3); b[2] = -abs(b[2]) - 0.1; b /= np.linalg.norm(b)
+        f_ab = eval_pdf(rec, a.astype(np.float32), b[None])[0][0, 0] / abs(b[2])  # wo outside, wi inside
+        f_ba = eval_pdf(rec, b.astype(np.float32), a[None])[0][0, 0] / abs(a[2])
+        if f_ab > 1e-4:
+            np.testing.assert_allclose(f_ab * eta ** 2, f_ba, rtol=5e-3)
+            checked += 1
+    assert checked > 50
+
+
+def test_mirror():
+    rec = record("mirror")
+    wo = direction(37.0)
+    wi, w, pdf, valid, delta, eta = _core.bxdf.sample(rec, wo, np.random.default_rng(0).random((10, 3), dtype=np.float32))
+    assert valid.all() and delta.all()
+    np.testing.assert_allclose(wi, np.tile([-wo[0], -wo[1], wo[2]], (10, 1)), atol=1e-7)
+    np.testing.assert_allclose(w, 1.0)  # white furnace: a mirror returns all energy
+    f, p = eval_pdf(rec, wo, wi)
+    assert np.all(f == 0) and np.all(p == 0)  # delta lobes have no density off the delta
+
+
+@pytest.mark.parametrize("eta", [1.5, 1.33])
+def test_smooth_dielectric_fresnel_snell_and_energy(eta):
+    rec = record("dielectric", [eta])
+    u = np.random.default_rng(1).random((400_000, 3), dtype=np.float32)
+    # Normal incidence: F = ((eta - 1) / (eta + 1))^2.
+    wi, w, pdf, valid, delta, e = _core.bxdf.sample(rec, np.array([0, 0, 1], np.float32), u)
+    refl = wi[:, 2] > 0
+    F0 = ((eta - 1) / (eta + 1)) ** 2
+    assert abs(refl.mean() - F0) < 4 * np.sqrt(F0 * (1 - F0) / len(u))
+    np.testing.assert_allclose(pdf[refl], F0, rtol=1e-5)
+    # Snell at 50 degrees from outside: sin_t = sin_i / eta; energy (importance form) is exactly 1.
+    wo = direction(50.0)
+    wi, w, pdf, valid, delta, e = _core.bxdf.sample(rec, wo, u)
+    t = wi[:, 2] < 0
+    sin_t = np.hypot(wi[t, 0], wi[t, 1])
+    np.testing.assert_allclose(sin_t, np.sin(np.radians(50.0)) / eta, rtol=1e-5)
+    np.testing.assert_allclose(w[t, 0] * e[t] ** 2, 1.0, rtol=1e-5)
+    np.testing.assert_allclose(w[~t, 0], 1.0)
+    # From inside beyond the critical angle: total internal reflection.
+    crit = np.degrees(np.arcsin(1 / eta))
+    wi, w, pdf, valid, delta, e = _core.bxdf.sample(rec, direction(crit + 5, below=True), u[:1000])
+    assert np.all(wi[:, 2] < 0) and np.all(pdf == 1.0)  # reflected back inside
+
+
+def test_conductor_fresnel_at_normal_incidence():
+    # F0 = ((eta - 1)^2 + k^2) / ((eta + 1)^2 + k^2); a smooth-ish lobe's weight at normal incidence tends to it.
+    eta, k = 0.2, 3.9
+    rec = record("rough_conductor", [eta, eta, eta, k, k, k, 0.01, 0.01])
+    wi, w, pdf, valid, delta, e = _core.bxdf.sample(rec, np.array([0, 0, 1], np.float32),
+                                                   np.random.default_rng(4).random((1000, 3), dtype=np.float32))
+    F0 = ((eta - 1) ** 2 + k ** 2) / ((eta + 1) ** 2 + k ** 2)
+    np.testing.assert_allclose(w[valid.astype(bool), 0].mean(), F0, rtol=2e-3)
