@@ -1,0 +1,63 @@
+"""The CUDA backend: the same kernels as the CPU, so the same images in
+expectation. Skipped where the module was built without CUDA or no GPU is
+present (CI compiles the CUDA variant but has no GPU; run
+scripts/gpu_check.sh on a GPU machine)."""
+import numpy as np
+import pytest
+
+import hybridgi as hg
+from hybridgi import _core
+
+from test_render import block_z, load_reference, noise_variance
+
+gpu = pytest.mark.skipif(not _core.cuda_available() or _core.cuda_device_count()[0] == 0,
+                         reason="no CUDA device (or built without CUDA)")
+
+
+def test_cuda_build_is_reported():
+    n, err = _core.cuda_device_count()
+    assert n >= 0
+    if not _core.cuda_available():
+        assert "without CUDA" in err
+
+
+@gpu
+@pytest.mark.parametrize("depth,spp", [(2, 256), (8, 512)])
+def test_cuda_cornell_box_matches_mitsuba(depth, spp):
+    ref_mean, ref_se, ref_spp = load_reference(f"cbox_d{depth}.npz")
+    s = hg.Session(hg.cornell_box(), seed=21, max_depth=depth, device="cuda")
+    s.render_pass(spp)
+    img, var = s.image(), s.variance()
+    noise = noise_variance(var, ref_se, ref_spp, spp)
+    assert ((img - ref_mean) ** 2).sum() / noise.sum() < 1.15
+    from scipy import stats
+    z = block_z(img, ref_mean, noise)
+    assert (2 * stats.norm.sf(np.abs(z))).min() > 0.01 / z.size
+
+
+@gpu
+def test_cuda_and_cpu_agree_in_expectation():
+    scene = hg.cornell_box()
+    scene.camera.width, scene.camera.height = 64, 64
+    a = hg.Session(scene, seed=1, device="cpu"); a.render_pass(256)
+    b = hg.Session(scene, seed=2, device="cuda"); b.render_pass(256)
+    z = (a.image() - b.image()) / np.sqrt(a.variance() + b.variance() + 1e-12)
+    assert np.abs(z.mean()) < 0.05 and np.mean(np.abs(z) > 4) < 1e-3
+
+
+@gpu
+def test_cuda_is_deterministic_and_updates_work():
+    scene = hg.cornell_box()
+    scene.camera.width, scene.camera.height = 32, 32
+    s = hg.Session(scene, seed=4, device="cuda")
+    s.render_pass(8)
+    first = s.image().copy()
+    box = scene.find("small-box")
+    m0 = box.transform.copy()
+    m1 = m0.copy(); m1[0, 3] -= 0.3
+    scene.set_transform(box, m1)
+    s.render_pass(8)
+    assert np.abs(s.image() - first).mean() > 1e-3
+    scene.set_transform(box, m0)
+    s.render_pass(8)
+    assert s.image().tobytes() == first.tobytes()
