@@ -366,22 +366,18 @@ class LightScene:
         for i, row in enumerate(rows):
             for key, val in row.items():
                 recs[i][key] = val
-        msize, mfields = L["MaterialRecord"]
-        mdt = np.dtype({"names": [f[0] for f in mfields],
-                        "formats": [(f[2], (f[3],)) if f[3] > 1 else f[2] for f in mfields],
-                        "offsets": [f[1] for f in mfields], "itemsize": msize})
-        mats = np.zeros(1, mdt)
-        mats[0]["type"] = self.consts["BSDF_DIFFUSE"]
-        mats[0]["reflectance"] = (0.5, 0.5, 0.5)
+        from hybridgi.scene.storage import MaterialStorage
+        mats, comps = MaterialStorage().records()  # the default material (one Lambert component)
         self.arrays = dict(
             positions=f32(positions), indices=np.ascontiguousarray(indices, dtype=np.uint32),
             tri_material=np.zeros(len(indices), np.uint32), tri_light=np.ascontiguousarray(tri_light, dtype=np.int32),
-            materials=mats.view(np.uint8), lights=recs.view(np.uint8),
+            materials=mats.view(np.uint8), components=comps.view(np.uint8), lights=recs.view(np.uint8),
             light_tris=np.ascontiguousarray(light_tris, dtype=np.uint32))
         self.renderer = _core.Renderer()
         a = self.arrays
         self.renderer.set_scene(a["positions"], None, None, a["indices"], a["tri_material"], a["tri_light"],
-                                a["materials"], a["lights"], a["light_tris"], light_selection=selection, threads=1)
+                                a["materials"], a["components"], a["lights"], a["light_tris"],
+                                light_selection=selection, threads=1)
 
     def sample(self, x, u):
         X = f32(np.broadcast_to(np.asarray(x, dtype=np.float32), (u.shape[0], 3)))

@@ -81,9 +81,11 @@ def test_children_inherit_transforms_and_materials():
     s = SceneStorages(hg.Scene(root))
     v0 = s.meshes.ranges[id(child)][0]
     np.testing.assert_allclose(s.meshes.vertices.view("positions")[v0], [0, 0, 0])  # (-1,-1,0) + (1,1,0)
-    recs = s.arrays()["materials"]
-    mat = s.arrays()["tri_material"][0]
-    np.testing.assert_allclose(recs[mat]["reflectance"], red.reflectance, rtol=1e-6)
+    a = s.arrays()
+    mat = a["materials"][a["tri_material"][0]]
+    comp = a["components"][mat["first_component"]]
+    assert mat["num_components"] == 1
+    np.testing.assert_allclose(comp["weight"], red.reflectance, rtol=1e-6)
 
 
 def test_storage_arrays_are_views_of_the_pools():

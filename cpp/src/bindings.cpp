@@ -74,10 +74,13 @@ nb::dict record_layouts() {
     nb::dict d;
     auto field = [](const char* name, size_t off, const char* fmt, size_t count) { return nb::make_tuple(name, off, fmt, count); };
     nb::list m;
-    m.append(field("type", offsetof(MaterialRecord, type), "u4", 1));
+    m.append(field("first_component", offsetof(MaterialRecord, first_component), "u4", 1));
+    m.append(field("num_components", offsetof(MaterialRecord, num_components), "u4", 1));
     m.append(field("flags", offsetof(MaterialRecord, flags), "u4", 1));
-    m.append(field("reflectance", offsetof(MaterialRecord, reflectance), "f4", 3));
-    m.append(field("params", offsetof(MaterialRecord, params), "f4", 11));
+    m.append(field("normal_map", offsetof(MaterialRecord, normal_map), "i4", 1));
+    m.append(field("bump_map", offsetof(MaterialRecord, bump_map), "i4", 1));
+    m.append(field("alpha_map", offsetof(MaterialRecord, alpha_map), "i4", 1));
+    m.append(field("bump_scale", offsetof(MaterialRecord, bump_scale), "f4", 1));
     d["MaterialRecord"] = nb::make_tuple(sizeof(MaterialRecord), m);
     nb::list l;
     l.append(field("type", offsetof(LightRecord, type), "u4", 1));
@@ -107,7 +110,8 @@ nb::dict record_layouts() {
     comp["dielectric"] = (u32)kDielectric;
     d["components"] = comp;
     nb::dict consts;
-    consts["BSDF_DIFFUSE"] = (u32)kBsdfDiffuse;
+    consts["MAX_COMPONENTS"] = kMaxComponents;
+    consts["MATERIAL_SELECT_BY_WEIGHT"] = (u32)kMaterialSelectByWeight;
     consts["LIGHT_AREA"] = (u32)kLightArea;
     consts["LIGHT_POINT"] = (u32)kLightPoint;
     consts["MATERIAL_TWO_SIDED"] = (u32)kMaterialTwoSided;
@@ -124,7 +128,7 @@ public:
 
     nb::dict set_scene(In<float> positions, std::optional<In<float>> normals, std::optional<In<float>> uvs,
                        In<uint32_t> indices, In<uint32_t> tri_material, In<int32_t> tri_light,
-                       In<uint8_t> materials, In<uint8_t> lights, In<uint32_t> light_tris,
+                       In<uint8_t> materials, In<uint8_t> components, In<uint8_t> lights, In<uint32_t> light_tris,
                        const std::string& light_selection, int threads) {
         const size_t V = positions.ndim() == 2 ? positions.shape(0) : 0;
         const Vec3f* P = rows_of<Vec3f>(positions, 3, "positions");
@@ -138,7 +142,14 @@ public:
         const u32* TM = tri_material.data();
         const i32* TL = tri_light.data();
         const auto* mats = reinterpret_cast<const MaterialRecord*>(materials.data());
-        for (size_t m = 0; m < M; ++m) require(mats[m].type < kBsdfTypeCount, "material " + std::to_string(m) + ": unknown BSDF type");
+        require(components.size() % sizeof(ComponentRecord) == 0, "components: byte size is not a multiple of ComponentRecord");
+        const size_t C = components.size() / sizeof(ComponentRecord);
+        const auto* comps = reinterpret_cast<const ComponentRecord*>(components.data());
+        for (size_t c = 0; c < C; ++c) require(comps[c].type < kComponentTypeCount, "component " + std::to_string(c) + ": unknown type");
+        for (size_t m = 0; m < M; ++m)
+            require(mats[m].num_components >= 1 && mats[m].num_components <= kMaxComponents &&
+                        (size_t)mats[m].first_component + mats[m].num_components <= C,
+                    "material " + std::to_string(m) + ": component range out of bounds");
         for (size_t t = 0; t < T; ++t) {
             if (TM[t] == 0xffffffffu) continue;  // freed storage slot
             require(I[3 * t] < V && I[3 * t + 1] < V && I[3 * t + 2] < V, "triangle " + std::to_string(t) + ": vertex index out of range");
@@ -204,14 +215,15 @@ public:
         view_.positions = P; view_.normals = N; view_.uvs = UV; view_.indices = I;
         view_.tri_material = TM; view_.tri_light = TL; view_.num_tris = (u32)T;
         view_.materials = mats; view_.num_materials = (u32)M;
+        view_.components = comps; view_.num_components = (u32)C;
         view_.lights = lights_.data(); view_.num_lights = (u32)L;
         view_.light_tris = LT; view_.light_tri_cdf = light_cdf_.data();
         view_.light_select = DiscreteView{sel_cdf_.data(), (u32)std::max<size_t>(L, 1)};
         view_.bvh = BvhView{bvh_wide_.nodes.data(), bvh_wide_.blocks.data(), (u32)bvh_wide_.nodes.size()};
-        sizes_ = SceneSizes{V, T, M, L, NLT, light_cdf_.size(), bvh_wide_.nodes.size(), bvh_wide_.blocks.size(), N != nullptr, UV != nullptr};
+        sizes_ = SceneSizes{V, T, M, C, L, NLT, light_cdf_.size(), bvh_wide_.nodes.size(), bvh_wide_.blocks.size(), N != nullptr, UV != nullptr};
         cuda_dirty_ = true;
         keep_ = nb::make_tuple(positions, normals ? nb::cast(*normals) : nb::none(), uvs ? nb::cast(*uvs) : nb::none(), indices,
-                               tri_material, tri_light, materials, lights, light_tris);
+                               tri_material, tri_light, materials, components, lights, light_tris);
         nb::dict st;
         st["primitives"] = (u64)prim_index_.size();
         st["bvh_nodes"] = (u64)nodes_.size();
@@ -469,7 +481,7 @@ NB_MODULE(_core, m) {
     nb::class_<Renderer>(m, "Renderer")
         .def(nb::init<>())
         .def("set_scene", &Renderer::set_scene, "positions"_a, "normals"_a.none(), "uvs"_a.none(), "indices"_a,
-             "tri_material"_a, "tri_light"_a, "materials"_a, "lights"_a, "light_tris"_a, "light_selection"_a = "uniform",
+             "tri_material"_a, "tri_light"_a, "materials"_a, "components"_a, "lights"_a, "light_tris"_a, "light_selection"_a = "uniform",
              "threads"_a = 0)
         .def("set_camera", &Renderer::set_camera)
         .def("reset", &Renderer::reset)

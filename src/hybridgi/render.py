@@ -16,7 +16,9 @@ from .errors import HybridGIError, SceneError
 from .scene.graph import Camera, Integrator, Scene
 from .scene.storage import SceneStorages
 
-_ARRAY_KEYS = ("positions", "normals", "uvs", "indices", "tri_material", "tri_light", "materials", "lights", "light_tris")
+_ARRAY_KEYS = ("positions", "normals", "uvs", "indices", "tri_material", "tri_light", "materials", "components",
+               "lights", "light_tris")
+_RECORDS = (("materials", "MaterialRecord"), ("components", "ComponentRecord"), ("lights", "LightRecord"))
 
 
 def camera_tangents(cam: Camera) -> tuple[float, float]:
@@ -58,7 +60,7 @@ def save_scene_arrays(scene: Scene | SerializedScene, path: str | Path) -> None:
                        "rr_depth": scene.integrator.rr_depth},
     }
     payload = {k: v for k, v in arrays.items() if v is not None}
-    for k in ("materials", "lights"):  # records travel as raw bytes; layouts come from the core
+    for k, _ in _RECORDS:  # records travel as raw bytes; layouts come from the core
         payload[k] = np.ascontiguousarray(payload[k]).view(np.uint8)
     np.savez_compressed(path, __meta__=np.frombuffer(json.dumps(meta).encode(), np.uint8), **payload)
 
@@ -77,7 +79,9 @@ def load_scene_arrays(path: str | Path) -> SerializedScene:
         raise SceneError(f"{path}: not a hybridgi scene-array file")
     lay = record_dtypes()
     arrays = {k: data.get(k) for k in _ARRAY_KEYS}
-    for k, rec in (("materials", "MaterialRecord"), ("lights", "LightRecord")):
+    for k, rec in _RECORDS:
+        if arrays[k] is None:
+            raise SceneError(f"{path}: not a scene-array file of this hybridgi version (no '{k}')")
         arrays[k] = arrays[k].view(lay[rec])
     c, i = meta["camera"], meta["integrator"]
     return SerializedScene(arrays, Camera(to_world=np.array(c["to_world"]), fov=c["fov"], fov_axis=c["fov_axis"],
@@ -146,7 +150,8 @@ class Session:
         if version != self._scene_version:
             a = arrays
             st = self._core.set_scene(a["positions"], a["normals"], a["uvs"], a["indices"], a["tri_material"],
-                                      a["tri_light"], a["materials"].view(np.uint8), a["lights"].view(np.uint8),
+                                      a["tri_light"], a["materials"].view(np.uint8), a["components"].view(np.uint8),
+                                      a["lights"].view(np.uint8),
                                       a["light_tris"], self.light_selection, self.threads)
             self._scene_version = version
             self.stats.update({"primitives": st["primitives"], "bvh_build_ms": st["bvh_build_ms"],

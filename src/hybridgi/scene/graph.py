@@ -120,19 +120,113 @@ class PointLightKernel(Kernel):
 
 
 # --------------------------------------------------------------------------- attributes
-@dataclass
-class Material:
-    """A surface material. Only Lambertian `diffuse` exists yet (issue #4 adds the rest)."""
+# Component types and their parameters (name -> (count, default)); the C++
+# side is cpp/include/hybridgi/bsdfs/<type>.h. Angles in degrees, IORs as
+# interior / exterior ratios.
+COMPONENT_PARAMS = {
+    "lambert": {},
+    "oren_nayar": {"sigma": 20.0},                  # surface roughness, degrees
+    "ward": {"alpha_x": 0.1, "alpha_y": None},      # alpha_y defaults to alpha_x
+    "blinn": {"exponent": 50.0},
+    "rough_conductor": {"eta": (0.2, 0.92, 1.1), "k": (3.9, 2.45, 2.14), "alpha_x": 0.1, "alpha_y": None},
+    "rough_dielectric": {"eta": 1.5, "alpha_x": 0.1, "alpha_y": None},
+    "mirror": {},
+    "dielectric": {"eta": 1.5},
+}
+DELTA_COMPONENTS = ("mirror", "dielectric")
 
-    name: str
-    type: str = "diffuse"
-    reflectance: tuple = (0.5, 0.5, 0.5)
-    two_sided: bool = False
+
+@dataclass
+class Component:
+    """One BxDF term alpha_i f_i of a material (paper eq. 11). `weight` is the
+    RGB alpha_i; `params` the type's parameters (COMPONENT_PARAMS)."""
+
+    type: str
+    weight: tuple = (1.0, 1.0, 1.0)
+    params: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        if self.type != "diffuse":
-            raise SceneError(f"material '{self.name}': unsupported type '{self.type}' (supported: diffuse)")
-        self.reflectance = _rgb(self.reflectance, f"material '{self.name}' reflectance")
+        if self.type not in COMPONENT_PARAMS:
+            raise SceneError(f"component type '{self.type}' is unknown (expected one of: "
+                             f"{', '.join(COMPONENT_PARAMS)})")
+        self.weight = _rgb(self.weight, f"{self.type} component weight")
+        spec = COMPONENT_PARAMS[self.type]
+        extra = set(self.params) - set(spec)
+        if extra:
+            raise SceneError(f"{self.type} component: unknown parameter(s) {sorted(extra)} "
+                             f"(expected: {', '.join(spec) or 'none'})")
+        p = {k: self.params.get(k, v) for k, v in spec.items()}
+        if "alpha_y" in p and p["alpha_y"] is None:
+            p["alpha_y"] = p["alpha_x"]
+        for k, v in p.items():
+            a = np.asarray(v, dtype=np.float64).reshape(-1)
+            if not np.all(np.isfinite(a)) or np.any(a <= 0 if k != "sigma" else a < 0):
+                raise SceneError(f"{self.type} component: {k} must be {'non-negative' if k == 'sigma' else 'positive'} "
+                                 f"and finite, got {v!r}")
+        if "alpha_x" in p and not (1e-4 <= p["alpha_x"] <= 4 and 1e-4 <= p["alpha_y"] <= 4):
+            raise SceneError(f"{self.type} component: alpha must be in [1e-4, 4], got {p['alpha_x']}, {p['alpha_y']}")
+        if self.type in ("rough_conductor",):
+            p["eta"], p["k"] = _rgb(p["eta"], "conductor eta"), _rgb(p["k"], "conductor k")
+        self.params = p
+
+
+class Material:
+    """A surface material: a weighted sum of BxDF components (paper eqs. 11-13).
+
+    Material("white", reflectance=0.8) is one Lambert component (Mitsuba's
+    `diffuse`). Material("m", components=[Component(...), ...]) is the general
+    form; the weights must satisfy sum_i alpha_i <= 1 per channel (eq. 12), or
+    `normalize=True` scales them down. `selection` picks the component
+    sampling rule: "throughput" (eq. 16, default) or "weight".
+    """
+
+    def __init__(self, name: str, type: str = "diffuse", reflectance=(0.5, 0.5, 0.5), two_sided: bool = False,
+                 components=None, normalize: bool = False, selection: str = "throughput"):
+        self.name = name
+        self.two_sided = bool(two_sided)
+        if selection not in ("throughput", "weight"):
+            raise SceneError(f"material '{name}': selection must be 'throughput' or 'weight', got {selection!r}")
+        self.selection = selection
+        if type == "diffuse":
+            if components is not None:
+                raise SceneError(f"material '{name}': a 'diffuse' material takes reflectance, not components")
+            comps = [Component("lambert", _rgb(reflectance, f"material '{name}' reflectance"))]
+        elif type == "bsdf":
+            if not components:
+                raise SceneError(f"material '{name}': type 'bsdf' needs a non-empty list of components")
+            comps = [c if isinstance(c, Component) else _component_from_dict(c, name) for c in components]
+        else:
+            raise SceneError(f"material '{name}': unsupported type '{type}' (supported: diffuse, bsdf)")
+        if len(comps) > 8:
+            raise SceneError(f"material '{name}': at most 8 components, got {len(comps)}")
+        total = np.sum([c.weight for c in comps], axis=0)
+        if np.any(total > 1 + 1e-6):
+            if not normalize:
+                raise SceneError(f"material '{name}': component weights sum to {tuple(np.round(total, 4))} > 1 in "
+                                 f"some channel (eq. 12 requires <= 1 for energy conservation); lower them or set "
+                                 f"normalize: true")
+            scale = np.where(total > 1, 1 / total, 1.0)
+            for c in comps:
+                c.weight = tuple(float(w) for w in np.asarray(c.weight) * scale)
+        self.type = type
+        self.components = comps
+
+    @property
+    def reflectance(self) -> tuple:
+        """The Lambert weight of a 'diffuse' material (its RGB reflectance)."""
+        return self.components[0].weight
+
+    def __repr__(self):
+        return f"Material({self.name!r}, {[c.type for c in self.components]})"
+
+
+def _component_from_dict(d, material) -> Component:
+    if not isinstance(d, dict) or "type" not in d:
+        raise SceneError(f"material '{material}': each component needs a 'type'")
+    d = dict(d)
+    t = d.pop("type")
+    w = d.pop("weight", (1.0, 1.0, 1.0))
+    return Component(t, w, d)
 
 
 @dataclass

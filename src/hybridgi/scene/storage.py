@@ -31,8 +31,8 @@ def record_dtypes() -> dict:
     if _layouts is None:
         from .. import _core
         raw = _core.record_layouts()
-        _layouts = {"constants": dict(raw["constants"])}
-        for name in ("MaterialRecord", "LightRecord"):
+        _layouts = {"constants": dict(raw["constants"]), "components": dict(raw["components"])}
+        for name in ("MaterialRecord", "ComponentRecord", "LightRecord"):
             size, fields = raw[name]
             _layouts[name] = np.dtype({
                 "names": [f[0] for f in fields],
@@ -111,7 +111,8 @@ class Storage:
 
 
 class MaterialStorage:
-    """One MaterialRecord per distinct Material object in use."""
+    """One MaterialRecord per distinct Material object in use, and its
+    components (weighted BxDF terms) in a second flat array."""
 
     def __init__(self):
         self._index: dict[int, int] = {}
@@ -126,15 +127,45 @@ class MaterialStorage:
             self._materials.append(m)
         return i
 
-    def records(self) -> np.ndarray:
+    def records(self) -> tuple[np.ndarray, np.ndarray]:
+        """(material records, component records)."""
         lay = record_dtypes()
         c = lay["constants"]
-        rec = np.zeros(max(len(self._materials), 1), lay["MaterialRecord"])
-        for i, m in enumerate(self._materials):
-            rec[i]["type"] = c["BSDF_DIFFUSE"]
-            rec[i]["flags"] = c["MATERIAL_TWO_SIDED"] if m.two_sided else 0
-            rec[i]["reflectance"] = m.reflectance
-        return rec
+        types = lay["components"]
+        mats = self._materials or [self.default]
+        rec = np.zeros(len(mats), lay["MaterialRecord"])
+        comps = np.zeros(sum(len(m.components) for m in mats), lay["ComponentRecord"])
+        k = 0
+        for i, m in enumerate(mats):
+            rec[i]["first_component"], rec[i]["num_components"] = k, len(m.components)
+            rec[i]["flags"] = (c["MATERIAL_TWO_SIDED"] if m.two_sided else 0) | \
+                (c["MATERIAL_SELECT_BY_WEIGHT"] if m.selection == "weight" else 0)
+            rec[i]["normal_map"] = rec[i]["bump_map"] = rec[i]["alpha_map"] = -1
+            for comp in m.components:
+                comps[k]["type"] = types[comp.type]
+                comps[k]["weight"] = comp.weight
+                comps[k]["p"] = _pack_params(comp)
+                comps[k]["weight_texture"] = -1
+                k += 1
+        return rec, comps
+
+
+def _pack_params(comp) -> np.ndarray:
+    """Component parameters in the p[8] layout of bsdfs/component.h."""
+    p, q = np.zeros(8, np.float32), comp.params
+    if comp.type == "oren_nayar":
+        p[0] = np.radians(q["sigma"])
+    elif comp.type in ("ward",):
+        p[0], p[1] = q["alpha_x"], q["alpha_y"]
+    elif comp.type == "blinn":
+        p[0] = q["exponent"]
+    elif comp.type == "rough_conductor":
+        p[0:3], p[3:6], p[6], p[7] = q["eta"], q["k"], q["alpha_x"], q["alpha_y"]
+    elif comp.type == "rough_dielectric":
+        p[0], p[6], p[7] = q["eta"], q["alpha_x"], q["alpha_y"]
+    elif comp.type == "dielectric":
+        p[0] = q["eta"]
+    return p
 
 
 class MeshStorage(Storage):
@@ -360,6 +391,7 @@ class SceneStorages:
     def arrays(self) -> dict[str, np.ndarray]:
         """The flat arrays the core renders from (views, no copies)."""
         v, t = self.meshes.vertices, self.meshes.triangles
+        mats, comps = self.materials.records()
         return {
             "positions": v.view("positions"),
             "normals": v.view("normals") if self.meshes.any_normals else None,
@@ -367,7 +399,8 @@ class SceneStorages:
             "indices": t.view("indices"),
             "tri_material": t.view("material"),
             "tri_light": t.view("light"),
-            "materials": self.materials.records(),
+            "materials": mats,
+            "components": comps,
             "lights": self._light_recs,
             "light_tris": self._light_tris,
         }

@@ -1,21 +1,95 @@
-// BSDF dispatch over the closed set of material types.
+// A material's BSDF: the weighted sum of its BxDF components (paper eq. 11),
+// f_s = sum_i alpha_i f_i. Sampling picks one of N + 1 events, component i
+// with probability q_i from the weights and the current path throughput w
+// (eq. 16), or absorption, then samples that component: estimator eq. 15.
+// Next-event estimation evaluates every component and weights each term
+// against the strategy that samples it (power heuristic per term, so the
+// light and BSDF strategies stay unbiased for every term separately).
 #pragma once
-#include "bsdf_common.h"
-#include "../core/dispatch.h"
-#include "diffuse.h"
+#include "../core/records.h"
+#include "components.h"
 
 namespace hg {
 
-struct Bsdf {
-    HG_HD HG_INLINE static Vec3f eval(const MaterialRecord& m, Vec3f wo, Vec3f wi) {
-        return dispatch<kBsdfTypeCount>(m.type, [&](auto tag) { return BsdfOf<decltype(tag)::value>::type::eval(m, wo, wi); });
-    }
-    HG_HD HG_INLINE static float pdf(const MaterialRecord& m, Vec3f wo, Vec3f wi) {
-        return dispatch<kBsdfTypeCount>(m.type, [&](auto tag) { return BsdfOf<decltype(tag)::value>::type::pdf(m, wo, wi); });
-    }
-    HG_HD HG_INLINE static BsdfSample sample(const MaterialRecord& m, Vec3f wo, Vec2f u) {
-        return dispatch<kBsdfTypeCount>(m.type, [&](auto tag) { return BsdfOf<decltype(tag)::value>::type::sample(m, wo, u); });
-    }
+struct MaterialView {
+    const ComponentRecord* c;
+    u32 n;
+    u32 flags;
 };
+
+HG_HD HG_INLINE Vec3f component_weight(const ComponentRecord& c) { return {c.weight[0], c.weight[1], c.weight[2]}; }
+
+// q_1..q_N of eq. 16 (absorption gets the rest); returns their sum.
+HG_HD HG_INLINE float component_probabilities(const MaterialView& m, Vec3f beta, float* q) {
+    float total = 0.f;
+    const bool by_weight = (m.flags & kMaterialSelectByWeight) != 0;
+    float bsum = by_weight ? 3.f : beta.x + beta.y + beta.z;
+    for (u32 i = 0; i < m.n; ++i) {
+        Vec3f a = component_weight(m.c[i]);
+        float qi = by_weight ? (a.x + a.y + a.z) / 3.f
+                             : (bsum > 0.f ? (a.x * beta.x + a.y * beta.y + a.z * beta.z) / bsum : 0.f);
+        q[i] = qi;
+        total += qi;
+    }
+    if (total > 1.f) {  // float round-off on weights summing to exactly 1
+        for (u32 i = 0; i < m.n; ++i) q[i] /= total;
+        total = 1.f;
+    }
+    return total;
+}
+
+struct MaterialSample {
+    Vec3f wi;
+    Vec3f weight;  // alpha_i f_i cos / (q_i p_i): the throughput factor of eq. 15
+    float pdf;     // q_i p_i (for MIS against light sampling); for delta lobes q_i times the lobe choice
+    float eta;
+    bool delta;
+    bool absorbed;
+};
+
+HG_HD HG_INLINE MaterialSample material_sample(const MaterialView& m, Vec3f wo, Vec3f beta, float u_sel, Vec2f u,
+                                               float uc) {
+    MaterialSample s{};
+    float q[kMaxComponents];
+    component_probabilities(m, beta, q);
+    u32 i = 0;
+    float acc = 0.f;
+    for (; i < m.n; ++i) {
+        if (u_sel < acc + q[i]) break;
+        acc += q[i];
+    }
+    if (i == m.n || q[i] <= 0.f) { s.absorbed = true; return s; }  // event N + 1
+    ComponentSample cs = Component::sample(m.c[i], wo, u, uc);
+    if (!cs.valid) { s.absorbed = true; return s; }
+    s.wi = cs.wi;
+    s.weight = component_weight(m.c[i]) * cs.weight / q[i];
+    s.pdf = q[i] * cs.pdf;
+    s.eta = cs.eta;
+    s.delta = cs.delta;
+    return s;
+}
+
+// sum_i alpha_i f_i(wo, wi) cos * MIS weight of term i against a light
+// strategy of solid-angle density light_pdf (0 for delta lights: weight 1).
+HG_HD HG_INLINE Vec3f material_eval_mis(const MaterialView& m, Vec3f wo, Vec3f wi, Vec3f beta, float light_pdf) {
+    float q[kMaxComponents];
+    component_probabilities(m, beta, q);
+    Vec3f sum = vec3(0.f);
+    for (u32 i = 0; i < m.n; ++i) {
+        Vec3f f = Component::eval(m.c[i], wo, wi);
+        if (is_black(f)) continue;
+        float w = 1.f;
+        if (light_pdf > 0.f) w = power_heuristic(light_pdf, q[i] * Component::pdf(m.c[i], wo, wi));
+        sum += component_weight(m.c[i]) * f * w;
+    }
+    return sum;
+}
+
+// The plain BSDF value sum_i alpha_i f_i cos (no MIS), e.g. for tests.
+HG_HD HG_INLINE Vec3f material_eval(const MaterialView& m, Vec3f wo, Vec3f wi) {
+    Vec3f sum = vec3(0.f);
+    for (u32 i = 0; i < m.n; ++i) sum += component_weight(m.c[i]) * Component::eval(m.c[i], wo, wi);
+    return sum;
+}
 
 }  // namespace hg

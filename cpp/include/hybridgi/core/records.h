@@ -6,15 +6,23 @@
 
 namespace hg {
 
-// ---- materials (closed set; one file per type in bsdfs/)
-enum BsdfType : u32 { kBsdfDiffuse = 0, kBsdfTypeCount };
-enum MaterialFlags : u32 { kMaterialTwoSided = 1u };
+// ---- materials: a weighted sum of BxDF components (paper eqs. 11-16); the
+// components (bsdfs/component.h, one file per type) live in their own array.
+enum MaterialFlags : u32 {
+    kMaterialTwoSided = 1u,
+    kMaterialSelectByWeight = 2u,  // choose components by weight alone instead of eq. 16
+};
+constexpr u32 kMaxComponents = 8;
 
 struct MaterialRecord {
-    u32 type;
+    u32 first_component;  // into SceneView::components
+    u32 num_components;   // 1..kMaxComponents
     u32 flags;
-    float reflectance[3];
-    float params[11];  // reserved for the later BxDF set (issue #4)
+    i32 normal_map;   // texture index or -1 (textures: issue #4)
+    i32 bump_map;
+    i32 alpha_map;
+    float bump_scale;
+    float reserved[9];
 };
 static_assert(sizeof(MaterialRecord) == 64, "MaterialRecord layout");
 

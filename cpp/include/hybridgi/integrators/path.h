@@ -1,8 +1,9 @@
 // Unidirectional path tracer (paper §2.3): next-event estimation with the
 // two-step light choice (eq. 7), BSDF importance sampling for the indirect
-// part (eq. 8), both combined by multiple importance sampling with the power
-// heuristic (Veach 1997), and Russian roulette. max_depth has Mitsuba's
-// meaning: 1 = emitters seen directly, 2 = direct lighting, ...; -1 = no limit.
+// part (eq. 8) through the material's component choice (eqs. 15-16), both
+// combined by multiple importance sampling with the power heuristic (Veach
+// 1997), and Russian roulette. max_depth has Mitsuba's meaning: 1 = emitters
+// seen directly, 2 = direct lighting, ...; -1 = no limit.
 #pragma once
 #include "../bsdfs/bsdf.h"
 #include "../core/rng.h"
@@ -20,6 +21,7 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
     Vec3f L = vec3(0.f), beta = vec3(1.f);
     float prev_bsdf_pdf = 1.f;
     bool prev_delta = true;  // camera rays see emitters with full weight
+    float eta_scale = 1.f;   // product of eta^2 over refractions
     Vec3f prev_p = ray.o;
     const u32 max_depth = pp.max_depth < 0 ? 0xffffffffu : (u32)pp.max_depth;
     for (u32 depth = 0;; ++depth) {
@@ -41,9 +43,10 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
         }
         if (depth + 1 >= max_depth) break;
 
-        const MaterialRecord& m = s.materials[sh.material];
+        const MaterialRecord& mr = s.materials[sh.material];
+        const MaterialView m{s.components + mr.first_component, mr.num_components, mr.flags};
         Vec3f ns = sh.ns;
-        if ((m.flags & kMaterialTwoSided) && dot(ns, wo_world) < 0.f) ns = -ns;
+        if ((mr.flags & kMaterialTwoSided) && dot(ns, wo_world) < 0.f) ns = -ns;
         Frame fr = Frame::from_normal(ns);
         Vec3f wo = fr.to_local(wo_world);
 
@@ -54,33 +57,35 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
             LightSample ls = sample_light(s, sh.p, usel, ul);
             if (ls.pdf > 0.f && !is_black(ls.value)) {
                 Vec3f wi = fr.to_local(ls.wi);
-                Vec3f f = Bsdf::eval(m, wo, wi);
+                // Every component's term, each MIS-weighted against its own sampling.
+                Vec3f f = material_eval_mis(m, wo, wi, beta, ls.delta ? 0.f : ls.pdf);
                 if (!is_black(f)) {
                     Ray sr;
                     sr.o = offset_origin(sh.p, sh.ng, ls.wi);
                     sr.d = ls.wi;
                     sr.tmax = length(ls.p - sr.o) * (1.f - kShadowEpsilon);
                     ++*rays;
-                    if (!intersect_any(s.bvh, sr)) {
-                        float w = ls.delta ? 1.f : power_heuristic(ls.pdf, Bsdf::pdf(m, wo, wi));
-                        L += beta * f * ls.value * (w / ls.pdf);
-                    }
+                    if (!intersect_any(s.bvh, sr)) L += beta * f * ls.value / ls.pdf;
                 }
             }
         }
 
-        // BSDF sampling for the indirect part.
-        BsdfSample bs = Bsdf::sample(m, wo, {rng.next_float(), rng.next_float()});
-        if (bs.pdf <= 0.f || is_black(bs.weight)) break;
+        // BSDF sampling for the indirect part: one of N components or absorption (eq. 16).
+        float usel = rng.next_float();
+        Vec2f ub = {rng.next_float(), rng.next_float()};
+        MaterialSample bs = material_sample(m, wo, beta, usel, ub, rng.next_float());
+        if (bs.absorbed || is_black(bs.weight)) break;
         beta *= bs.weight;
+        eta_scale *= bs.eta * bs.eta;
         prev_bsdf_pdf = bs.pdf;
         prev_delta = bs.delta;
         prev_p = sh.p;
         Vec3f wi_world = fr.to_world(bs.wi);
 
-        // Russian roulette from rr_depth bounces on (same rule as Mitsuba 3).
+        // Russian roulette from rr_depth bounces on (same rule as Mitsuba 3,
+        // with the IOR scaling so radiance through refraction is not culled).
         if ((i32)(depth + 1) >= pp.rr_depth) {
-            float q = minf(max_component(beta), 0.95f);
+            float q = minf(max_component(beta) * eta_scale, 0.95f);
             if (!(rng.next_float() < q)) break;
             beta = beta / q;
         }

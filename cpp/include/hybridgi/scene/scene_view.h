@@ -2,6 +2,7 @@
 // arrays written by the host storages (plus the BVH and the light CDFs the
 // core derives from them). Plain data, valid on the backend it was made for.
 #pragma once
+#include "../bsdfs/component.h"
 #include "../bvh/node.h"
 #include "../core/distribution.h"
 #include "../core/records.h"
@@ -18,6 +19,8 @@ struct SceneView {
     u32 num_tris;
     const MaterialRecord* materials;
     u32 num_materials;
+    const ComponentRecord* components;
+    u32 num_components;
     const LightRecord* lights;
     u32 num_lights;
     const u32* light_tris;       // triangles of each area light (LightRecord::tri_offset)
