@@ -210,3 +210,53 @@ def test_bad_api_arguments(kw, msg):
     scene = hg.cornell_box()
     with pytest.raises(hg.HybridGIError, match=msg):
         hg.render(scene, **{"spp": 1, **kw})
+
+
+# ---------------------------------------------------------------- materials in the furnace
+def _furnace_with(material, max_depth=-1, spp=64):
+    """An emissive diffuse enclosure (albedo 0.5, Le 1) holding a cube of `material`
+    seen by the camera: lossless materials must look exactly like the walls, L = 2."""
+    root = inward_cube(0.5, 1.0, size=3.0)
+    root.add_child(hg.Node("obj", kernel=hg.scene.shapes.cube(), material=material,
+                           transform=np.diag([0.8, 0.8, 0.8, 1.0])))
+    cam = hg.Camera.look_at([0.5, 0.7, 2.9], [0, 0, 0], [0, 1, 0], fov=40, width=24, height=24)
+    s = hg.Session(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=max_depth)), seed=8)
+    s.render_pass(spp)
+    return s.image(), s.variance()
+
+
+@pytest.mark.parametrize("material", [
+    hg.Material("mirror", type="bsdf", components=[{"type": "mirror"}]),
+    hg.Material("glass", type="bsdf", components=[{"type": "dielectric", "eta": 1.5}]),
+    hg.Material("mix", type="bsdf", components=[{"type": "mirror", "weight": 0.5}, {"type": "lambert", "weight": 0.5}],
+                two_sided=True),
+], ids=lambda m: m.name)
+def test_furnace_lossless_materials_are_invisible(material):
+    # In the furnace the radiance field is uniform (L = Le / (1 - a) = 2), and a
+    # lossless surface (total albedo 1: a mirror, smooth glass, half mirror +
+    # half white Lambert) reflects or transmits exactly that. (Rough
+    # dielectrics lose energy to single-scattering masking, as in Mitsuba.)
+    img, var = _furnace_with(material)
+    se = np.sqrt(var.sum()) / img.size
+    assert abs(img.mean() - 2.0) <= 5 * se + 2e-3, (img.mean(), se)
+
+
+def test_component_selection_rules_agree():
+    # Eq. 16 (throughput-weighted choice) and plain weight choice estimate the same image.
+    comps = [{"type": "lambert", "weight": (0.5, 0.2, 0.1)}, {"type": "ward", "weight": 0.3, "alpha_x": 0.2}]
+    a_img, a_var = _furnace_with(hg.Material("a", type="bsdf", components=comps), max_depth=6)
+    b_img, b_var = _furnace_with(hg.Material("b", type="bsdf", components=comps, selection="weight"), max_depth=6)
+    z = (a_img.mean(axis=(0, 1)) - b_img.mean(axis=(0, 1))) / np.sqrt((a_var.sum(axis=(0, 1)) + b_var.sum(axis=(0, 1))) / (24 * 24) ** 2)
+    assert np.all(np.abs(z) < 4), z
+
+
+def test_material_weights_must_conserve_energy():
+    with pytest.raises(hg.SceneError, match="eq. 12"):
+        hg.Material("bad", type="bsdf", components=[{"type": "lambert", "weight": 0.7}, {"type": "blinn", "weight": 0.5}])
+    m = hg.Material("ok", type="bsdf", normalize=True,
+                    components=[{"type": "lambert", "weight": 0.7}, {"type": "blinn", "weight": 0.5}])
+    np.testing.assert_allclose(np.sum([c.weight for c in m.components], axis=0), 1.0)
+    with pytest.raises(hg.SceneError, match="unknown parameter"):
+        hg.Material("bad", type="bsdf", components=[{"type": "ward", "roughness": 0.1}])
+    with pytest.raises(hg.SceneError, match="unknown"):
+        hg.Material("bad", type="bsdf", components=[{"type": "velvet"}])
