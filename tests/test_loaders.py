@@ -577,7 +577,7 @@ R = {"r": {"type": "rectangle"}}
      '$.materials.m.reflectance: expected a non-negative number or a list of 3 non-negative numbers (RGB), got "red"'),
     ({"materials": {"m": {"reflectance": [1, 2]}}}, "$.materials.m.reflectance: expected a non-negative number"),
     ({"materials": {"m": {"reflectance": -1}}}, "$.materials.m.reflectance: expected a non-negative number"),
-    ({"materials": {"m": {"type": "glass"}}}, '$.materials.m.type: expected one of "diffuse", got "glass"'),
+    ({"materials": {"m": {"type": "glass"}}}, '$.materials.m.type: expected one of "diffuse", "bsdf", got "glass"'),
     ({"materials": {"m": {"two_sided": 1}}}, "$.materials.m.two_sided: expected true or false, got 1"),
     ({"kernels": {"k": {"type": "sphere"}}}, '$.kernels.k.type: expected one of "rectangle", "cube", "mesh", "point"'),
     ({"kernels": {"k": {}}}, "$.kernels.k: missing required field 'type'"),
