@@ -192,3 +192,16 @@ def test_conductor_fresnel_at_normal_incidence():
                                                    np.random.default_rng(4).random((1000, 3), dtype=np.float32))
     F0 = ((eta - 1) ** 2 + k ** 2) / ((eta + 1) ** 2 + k ** 2)
     np.testing.assert_allclose(w[valid.astype(bool), 0].mean(), F0, rtol=2e-3)
+
+
+def test_smooth_conductor_reflects_with_fresnel():
+    eta, k = (0.2, 0.9, 1.1), (3.9, 2.4, 2.2)
+    rec = record("conductor", [*eta, *k])
+    wo = direction(0.0)
+    wi, w, pdf, valid, delta, e = _core.bxdf.sample(rec, wo, np.zeros((4, 3), np.float32))
+    assert valid.all() and delta.all()
+    F0 = [((n - 1) ** 2 + kk ** 2) / ((n + 1) ** 2 + kk ** 2) for n, kk in zip(eta, k)]
+    np.testing.assert_allclose(w[0], F0, rtol=1e-4)
+    # Grazing incidence reflects everything.
+    wi, w, *_ = _core.bxdf.sample(rec, direction(89.99), np.zeros((1, 3), np.float32))
+    assert np.all(w[0] > 0.99)

@@ -108,6 +108,7 @@ nb::dict record_layouts() {
     comp["rough_dielectric"] = (u32)kRoughDielectric;
     comp["mirror"] = (u32)kMirror;
     comp["dielectric"] = (u32)kDielectric;
+    comp["conductor"] = (u32)kConductor;
     d["components"] = comp;
     nb::dict consts;
     consts["MAX_COMPONENTS"] = kMaxComponents;

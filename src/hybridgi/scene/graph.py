@@ -132,8 +132,9 @@ COMPONENT_PARAMS = {
     "rough_dielectric": {"eta": 1.5, "alpha_x": 0.1, "alpha_y": None},
     "mirror": {},
     "dielectric": {"eta": 1.5},
+    "conductor": {"eta": (0.2, 0.92, 1.1), "k": (3.9, 2.45, 2.14)},
 }
-DELTA_COMPONENTS = ("mirror", "dielectric")
+DELTA_COMPONENTS = ("mirror", "dielectric", "conductor")
 
 
 @dataclass
@@ -165,7 +166,7 @@ class Component:
                                  f"and finite, got {v!r}")
         if "alpha_x" in p and not (1e-4 <= p["alpha_x"] <= 4 and 1e-4 <= p["alpha_y"] <= 4):
             raise SceneError(f"{self.type} component: alpha must be in [1e-4, 4], got {p['alpha_x']}, {p['alpha_y']}")
-        if self.type in ("rough_conductor",):
+        if self.type in ("rough_conductor", "conductor"):
             p["eta"], p["k"] = _rgb(p["eta"], "conductor eta"), _rgb(p["k"], "conductor k")
         self.params = p
 

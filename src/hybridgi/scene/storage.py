@@ -161,6 +161,8 @@ def _pack_params(comp) -> np.ndarray:
         p[0] = q["exponent"]
     elif comp.type == "rough_conductor":
         p[0:3], p[3:6], p[6], p[7] = q["eta"], q["k"], q["alpha_x"], q["alpha_y"]
+    elif comp.type == "conductor":
+        p[0:3], p[3:6] = q["eta"], q["k"]
     elif comp.type == "rough_dielectric":
         p[0], p[6], p[7] = q["eta"], q["alpha_x"], q["alpha_y"]
     elif comp.type == "dielectric":

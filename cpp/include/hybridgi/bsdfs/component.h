@@ -21,6 +21,7 @@ enum ComponentType : u32 {
     kRoughDielectric, // GGX, reflection + transmission
     kMirror,          // delta reflection
     kDielectric,      // delta reflection / refraction with Fresnel
+    kConductor,       // delta reflection with conductor Fresnel
     kComponentTypeCount
 };
 
@@ -33,6 +34,7 @@ enum ComponentType : u32 {
 //   RoughDielectric: p[0] = eta (interior / exterior), p[6] = alpha_x, p[7] = alpha_y
 //   Mirror:          -
 //   Dielectric:      p[0] = eta (interior / exterior)
+//   Conductor:       p[0..2] = eta (RGB), p[3..5] = k (RGB)
 struct ComponentRecord {
     u32 type;
     u32 flags;

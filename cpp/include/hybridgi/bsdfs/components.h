@@ -2,6 +2,7 @@
 #pragma once
 #include "../core/dispatch.h"
 #include "blinn.h"
+#include "conductor.h"
 #include "dielectric.h"
 #include "lambert.h"
 #include "mirror.h"
