@@ -192,7 +192,8 @@ def test_obj_corners_uvs_ngon(tmp_path):
     # pentagon fanned from its first corner, then the triangle; shared corners are one vertex
     np.testing.assert_array_equal(k.indices, [[0, 1, 2], [0, 2, 3], [0, 3, 4], [0, 2, 5]])
     np.testing.assert_array_equal(k.positions[5], [0, 1, 0])  # 4/2/1: new (v, vt) pair
-    np.testing.assert_array_equal(k.uvs[[0, 2, 5]], [[0, 0], [0.5, 0], [1, 0]])  # 'vt 0.5' -> (0.5, 0)
+    # 'vt 0.5' -> (0.5, 0); v is flipped to the image-top origin (v' = 1 - v, as Mitsuba 3 does)
+    np.testing.assert_array_equal(k.uvs[[0, 2, 5]], [[0, 1], [0.5, 1], [1, 1]])
     assert k.normals.shape == (6, 3) and list(k.face_slots) == [-1] * 4
     p.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nvt 0 0\nf 1/1 2/1 3/1\nf 1 2 3\n")
     k = load_obj(p)  # a corner without vt: uvs can not line up, so none; same positions, new vertices

@@ -367,16 +367,17 @@ class LightScene:
             for key, val in row.items():
                 recs[i][key] = val
         from hybridgi.scene.storage import MaterialStorage
-        mats, comps = MaterialStorage().records()  # the default material (one Lambert component)
+        mats, comps, texs, texels = MaterialStorage().records()  # the default material (one Lambert component)
         self.arrays = dict(
             positions=f32(positions), indices=np.ascontiguousarray(indices, dtype=np.uint32),
             tri_material=np.zeros(len(indices), np.uint32), tri_light=np.ascontiguousarray(tri_light, dtype=np.int32),
-            materials=mats.view(np.uint8), components=comps.view(np.uint8), lights=recs.view(np.uint8),
+            materials=mats.view(np.uint8), components=comps.view(np.uint8), textures=texs.view(np.uint8),
+            texels=texels, lights=recs.view(np.uint8),
             light_tris=np.ascontiguousarray(light_tris, dtype=np.uint32))
         self.renderer = _core.Renderer()
         a = self.arrays
         self.renderer.set_scene(a["positions"], None, None, a["indices"], a["tri_material"], a["tri_light"],
-                                a["materials"], a["components"], a["lights"], a["light_tris"],
+                                a["materials"], a["components"], a["textures"], a["texels"], a["lights"], a["light_tris"],
                                 light_selection=selection, threads=1)
 
     def sample(self, x, u):

@@ -99,6 +99,14 @@ nb::dict record_layouts() {
     c.append(field("p", offsetof(ComponentRecord, p), "f4", 8));
     c.append(field("weight_texture", offsetof(ComponentRecord, weight_texture), "i4", 1));
     d["ComponentRecord"] = nb::make_tuple(sizeof(ComponentRecord), c);
+    nb::list t;
+    t.append(field("offset", offsetof(TextureRecord, offset), "u8", 1));
+    t.append(field("width", offsetof(TextureRecord, width), "u4", 1));
+    t.append(field("height", offsetof(TextureRecord, height), "u4", 1));
+    t.append(field("filter", offsetof(TextureRecord, filter), "u4", 1));
+    t.append(field("wrap", offsetof(TextureRecord, wrap), "u4", 1));
+    t.append(field("scale", offsetof(TextureRecord, scale), "f4", 4));
+    d["TextureRecord"] = nb::make_tuple(sizeof(TextureRecord), t);
     nb::dict comp;
     comp["lambert"] = (u32)kLambert;
     comp["oren_nayar"] = (u32)kOrenNayar;
@@ -112,6 +120,10 @@ nb::dict record_layouts() {
     d["components"] = comp;
     nb::dict consts;
     consts["MAX_COMPONENTS"] = kMaxComponents;
+    consts["FILTER_NEAREST"] = (u32)kFilterNearest;
+    consts["FILTER_BILINEAR"] = (u32)kFilterBilinear;
+    consts["WRAP_REPEAT"] = (u32)kWrapRepeat;
+    consts["WRAP_CLAMP"] = (u32)kWrapClamp;
     consts["MATERIAL_SELECT_BY_WEIGHT"] = (u32)kMaterialSelectByWeight;
     consts["LIGHT_AREA"] = (u32)kLightArea;
     consts["LIGHT_POINT"] = (u32)kLightPoint;
@@ -129,7 +141,8 @@ public:
 
     nb::dict set_scene(In<float> positions, std::optional<In<float>> normals, std::optional<In<float>> uvs,
                        In<uint32_t> indices, In<uint32_t> tri_material, In<int32_t> tri_light,
-                       In<uint8_t> materials, In<uint8_t> components, In<uint8_t> lights, In<uint32_t> light_tris,
+                       In<uint8_t> materials, In<uint8_t> components, In<uint8_t> textures, In<float> texels,
+                       In<uint8_t> lights, In<uint32_t> light_tris,
                        const std::string& light_selection, int threads) {
         const size_t V = positions.ndim() == 2 ? positions.shape(0) : 0;
         const Vec3f* P = rows_of<Vec3f>(positions, 3, "positions");
@@ -146,7 +159,17 @@ public:
         require(components.size() % sizeof(ComponentRecord) == 0, "components: byte size is not a multiple of ComponentRecord");
         const size_t C = components.size() / sizeof(ComponentRecord);
         const auto* comps = reinterpret_cast<const ComponentRecord*>(components.data());
-        for (size_t c = 0; c < C; ++c) require(comps[c].type < kComponentTypeCount, "component " + std::to_string(c) + ": unknown type");
+        require(textures.size() % sizeof(TextureRecord) == 0, "textures: byte size is not a multiple of TextureRecord");
+        const size_t X = textures.size() / sizeof(TextureRecord);
+        const auto* texs = reinterpret_cast<const TextureRecord*>(textures.data());
+        for (size_t k = 0; k < X; ++k)
+            require(texs[k].width >= 1 && texs[k].height >= 1 && texs[k].filter <= kFilterBilinear && texs[k].wrap <= kWrapClamp &&
+                        texs[k].offset + 4ull * texs[k].width * texs[k].height <= texels.size(),
+                    "texture " + std::to_string(k) + ": bad size, mode or texel range");
+        for (size_t c = 0; c < C; ++c) {
+            require(comps[c].type < kComponentTypeCount, "component " + std::to_string(c) + ": unknown type");
+            require(comps[c].weight_texture >= -1 && comps[c].weight_texture < (i32)X, "component " + std::to_string(c) + ": texture index out of range");
+        }
         for (size_t m = 0; m < M; ++m)
             require(mats[m].num_components >= 1 && mats[m].num_components <= kMaxComponents &&
                         (size_t)mats[m].first_component + mats[m].num_components <= C,
@@ -217,14 +240,15 @@ public:
         view_.tri_material = TM; view_.tri_light = TL; view_.num_tris = (u32)T;
         view_.materials = mats; view_.num_materials = (u32)M;
         view_.components = comps; view_.num_components = (u32)C;
+        view_.textures = TextureView{texs, texels.data(), (u32)X};
         view_.lights = lights_.data(); view_.num_lights = (u32)L;
         view_.light_tris = LT; view_.light_tri_cdf = light_cdf_.data();
         view_.light_select = DiscreteView{sel_cdf_.data(), (u32)std::max<size_t>(L, 1)};
         view_.bvh = BvhView{bvh_wide_.nodes.data(), bvh_wide_.blocks.data(), (u32)bvh_wide_.nodes.size()};
-        sizes_ = SceneSizes{V, T, M, C, L, NLT, light_cdf_.size(), bvh_wide_.nodes.size(), bvh_wide_.blocks.size(), N != nullptr, UV != nullptr};
+        sizes_ = SceneSizes{V, T, M, C, X, texels.size(), L, NLT, light_cdf_.size(), bvh_wide_.nodes.size(), bvh_wide_.blocks.size(), N != nullptr, UV != nullptr};
         cuda_dirty_ = true;
         keep_ = nb::make_tuple(positions, normals ? nb::cast(*normals) : nb::none(), uvs ? nb::cast(*uvs) : nb::none(), indices,
-                               tri_material, tri_light, materials, components, lights, light_tris);
+                               tri_material, tri_light, materials, components, textures, texels, lights, light_tris);
         nb::dict st;
         st["primitives"] = (u64)prim_index_.size();
         st["bvh_nodes"] = (u64)nodes_.size();
@@ -482,7 +506,7 @@ NB_MODULE(_core, m) {
     nb::class_<Renderer>(m, "Renderer")
         .def(nb::init<>())
         .def("set_scene", &Renderer::set_scene, "positions"_a, "normals"_a.none(), "uvs"_a.none(), "indices"_a,
-             "tri_material"_a, "tri_light"_a, "materials"_a, "components"_a, "lights"_a, "light_tris"_a, "light_selection"_a = "uniform",
+             "tri_material"_a, "tri_light"_a, "materials"_a, "components"_a, "textures"_a, "texels"_a, "lights"_a, "light_tris"_a, "light_selection"_a = "uniform",
              "threads"_a = 0)
         .def("set_camera", &Renderer::set_camera)
         .def("reset", &Renderer::reset)
@@ -497,6 +521,14 @@ NB_MODULE(_core, m) {
         .def("sample_lights", &Renderer::sample_lights);
 
     m.def("brute_force_intersect", &brute_force_intersect);
+    m.def("texture_lookup", [](In<uint8_t> rec, In<float> texels, In<float> uv) {
+        require(rec.size() == sizeof(TextureRecord), "expected one TextureRecord");
+        TextureView tv{reinterpret_cast<const TextureRecord*>(rec.data()), texels.data(), 1};
+        require(tv.records->offset + 4ull * tv.records->width * tv.records->height <= texels.size(), "texel range");
+        return map_rows(uv, 2, 4, [&](const float* a, float* o) {
+            Rgba r = texture_lookup(tv, 0, {a[0], a[1]}); o[0] = r.r; o[1] = r.g; o[2] = r.b; o[3] = r.a;
+        });
+    }, "RGBA lookups of one texture at uv (N, 2), for tests");
     nb::module_ bx = m.def_submodule("bxdf", "BxDF component hooks for tests: sample, eval, pdf");
     bx.def("sample", &component_sample, "record"_a, "wo"_a, "u"_a,
            "(wi, weight, pdf, valid, delta, eta) for samples u (N, 3) = (u1, u2, u_choice)");

@@ -27,7 +27,7 @@ struct DeviceBuffer {
 }  // namespace
 
 struct CudaContext {
-    DeviceBuffer pos, nrm, uv, idx, mat_id, light_id, mats, comps, lights, light_tris, light_cdf, nodes, tris, sel_cdf;
+    DeviceBuffer pos, nrm, uv, idx, mat_id, light_id, mats, comps, texs, texels, lights, light_tris, light_cdf, nodes, tris, sel_cdf;
     DeviceBuffer film_sum, film_sumsq, film_rays;
     SceneView view{};
 };
@@ -54,6 +54,8 @@ bool cuda_upload_scene(CudaContext* c, const SceneView& h, const SceneSizes& z, 
         && c->light_id.upload(h.tri_light, z.tris * sizeof(i32), err, len)
         && c->mats.upload(h.materials, z.materials * sizeof(MaterialRecord), err, len)
         && c->comps.upload(h.components, z.components * sizeof(ComponentRecord), err, len)
+        && c->texs.upload(h.textures.records, z.textures * sizeof(TextureRecord), err, len)
+        && c->texels.upload(h.textures.texels, z.texels * sizeof(float), err, len)
         && c->lights.upload(h.lights, z.lights * sizeof(LightRecord), err, len)
         && c->light_tris.upload(h.light_tris, z.light_tris * sizeof(u32), err, len)
         && c->light_cdf.upload(h.light_tri_cdf, z.light_cdf * sizeof(float), err, len)
@@ -69,6 +71,8 @@ bool cuda_upload_scene(CudaContext* c, const SceneView& h, const SceneSizes& z, 
     d.tri_light = (const i32*)c->light_id.ptr;
     d.materials = (const MaterialRecord*)c->mats.ptr;
     d.components = (const ComponentRecord*)c->comps.ptr;
+    d.textures.records = (const TextureRecord*)c->texs.ptr;
+    d.textures.texels = (const float*)c->texels.ptr;
     d.lights = (const LightRecord*)c->lights.ptr;
     d.light_tris = (const u32*)c->light_tris.ptr;
     d.light_tri_cdf = (const float*)c->light_cdf.ptr;

@@ -17,8 +17,9 @@ from .scene.graph import Camera, Integrator, Scene
 from .scene.storage import SceneStorages
 
 _ARRAY_KEYS = ("positions", "normals", "uvs", "indices", "tri_material", "tri_light", "materials", "components",
-               "lights", "light_tris")
-_RECORDS = (("materials", "MaterialRecord"), ("components", "ComponentRecord"), ("lights", "LightRecord"))
+               "textures", "texels", "lights", "light_tris")
+_RECORDS = (("materials", "MaterialRecord"), ("components", "ComponentRecord"), ("textures", "TextureRecord"),
+            ("lights", "LightRecord"))
 
 
 def camera_tangents(cam: Camera) -> tuple[float, float]:
@@ -149,15 +150,24 @@ class Session:
             arrays = self.scene.arrays()
         if version != self._scene_version:
             a = arrays
-            st = self._core.set_scene(a["positions"], a["normals"], a["uvs"], a["indices"], a["tri_material"],
-                                      a["tri_light"], a["materials"].view(np.uint8), a["components"].view(np.uint8),
-                                      a["lights"].view(np.uint8),
-                                      a["light_tris"], self.light_selection, self.threads)
+            try:
+                st = self._set_scene(a)
+            except ValueError as e:  # the core's validation of the arrays
+                raise SceneError(f"scene '{self.scene.name}': {e}") from None
             self._scene_version = version
             self.stats.update({"primitives": st["primitives"], "bvh_build_ms": st["bvh_build_ms"],
                                "bvh_total_ms": st["bvh_total_ms"], "sah_cost": st["sah_cost"],
                                "bvh_nodes": st["bvh_nodes"], "bvh_depth": st["bvh_depth"]})
             self._cam_key = None  # restart the film
+        self._set_camera()
+
+    def _set_scene(self, a):
+        return self._core.set_scene(a["positions"], a["normals"], a["uvs"], a["indices"], a["tri_material"],
+                                    a["tri_light"], a["materials"].view(np.uint8), a["components"].view(np.uint8),
+                                    a["textures"].view(np.uint8), a["texels"], a["lights"].view(np.uint8),
+                                    a["light_tris"], self.light_selection, self.threads)
+
+    def _set_camera(self) -> None:
         cam = self.scene.camera
         key = (cam.to_world.tobytes(), cam.fov, cam.fov_axis, cam.width, cam.height)
         if key != self._cam_key:

@@ -86,3 +86,31 @@ def read_image(path) -> np.ndarray:
             raise SceneError(f"{path}: not a readable image ({e})") from None
         return srgb_to_linear(a).astype(np.float32)
     raise SceneError(f"{path}: unknown image extension {ext!r} (expected .exr, .png or .jpg)")
+
+
+def read_texture(path, srgb=None) -> np.ndarray:
+    """A texture file as linear float32 RGBA (H, W, 4), row 0 at the top.
+    8-bit (and 16-bit) PNG/JPEG/TGA/BMP are decoded from sRGB unless srgb=False;
+    EXR is linear float. A missing alpha channel is 1."""
+    path = Path(path)
+    ext = path.suffix.lower()
+    if not path.is_file():
+        raise SceneError(f"{path}: texture file not found")
+    if ext == ".exr":
+        rgb = read_image(path)
+        return np.concatenate([rgb, np.ones(rgb.shape[:2] + (1,), np.float32)], axis=2)
+    if ext in _LDR or ext in (".tga", ".bmp"):
+        from PIL import Image, UnidentifiedImageError
+        try:
+            with Image.open(path) as im:
+                wide = im.mode.startswith("I;16") or im.mode == "I"
+                a = np.asarray(im, dtype=np.float32) / 65535.0 if wide else \
+                    np.asarray(im.convert("RGBA"), dtype=np.float32) / 255.0
+        except (OSError, UnidentifiedImageError) as e:
+            raise SceneError(f"{path}: not a readable image ({e})") from None
+        if a.ndim == 2:  # 16-bit grey
+            a = np.stack([a, a, a, np.ones_like(a)], axis=2)
+        if srgb is None or srgb:
+            a[..., :3] = srgb_to_linear(a[..., :3])
+        return np.ascontiguousarray(a, dtype=np.float32)
+    raise SceneError(f"{path}: unknown texture format {ext!r} (expected .png, .jpg, .tga, .bmp or .exr)")

@@ -59,6 +59,9 @@ def load_obj(path) -> MeshKernel:
 
     normals = vn[uniq[:, 2]] if np.all(uniq[:, 2] >= 0) else None
     uvs = vt[uniq[:, 1]] if np.all(uniq[:, 1] >= 0) else None
+    if uvs is not None:  # OBJ's v points up; hybridgi (like Mitsuba 3 and glTF) has v = 0 at the image top
+        uvs = uvs.copy()
+        uvs[:, 1] = 1.0 - uvs[:, 1]
     names = [m for m in dict.fromkeys(face_mtl) if m in mats]  # used and defined, in first-use order
     slot_of = {m: i for i, m in enumerate(names)}
     slots = np.repeat(np.array([slot_of.get(m, -1) for m in face_mtl], np.int32), t)

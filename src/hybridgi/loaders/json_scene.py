@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SceneError
-from ..scene.graph import (AreaEmitter, Camera, Integrator, Material, MeshKernel, Node,
+from ..scene.graph import (AreaEmitter, Camera, Integrator, Material, MeshKernel, Node, Texture,
                            PointLightKernel, Scene, look_at)
 
 _SCHEMA_PATH = Path(__file__).resolve().parent.parent / "schema" / "scene.schema.json"
@@ -238,10 +238,29 @@ def _op(name, arg) -> np.ndarray:
 class _Builder:
     def __init__(self, d, base_dir: Path, source: str):
         self.d, self.base, self.src = d, base_dir, source
-        self.materials = {n: self._guard(f"$.materials{_key(n)}", Material, n, **m)
+        self.textures = {n: self._guard(f"$.textures{_key(n)}", Texture, file=self.base / t["file"], name=n,
+                                        **{k: v for k, v in t.items() if k != "file"})
+                         for n, t in d.get("textures", {}).items()}
+        self.materials = {n: self._guard(f"$.materials{_key(n)}", Material, n, **self._with_textures(n, m))
                           for n, m in d.get("materials", {}).items()}
         self.kernel_specs = d.get("kernels", {})
         self.kernels = {}  # name -> Kernel, loaded on first reference so shared kernels are one object
+
+    def _with_textures(self, name, m):
+        """Material arguments with component texture names resolved to Texture objects."""
+        if "components" not in m:
+            return m
+        comps = []
+        for i, c in enumerate(m["components"]):
+            c = dict(c)
+            if "weight_texture" in c:
+                t = self.textures.get(c["weight_texture"])
+                if t is None:
+                    self.fail(f"$.materials{_key(name)}.components[{i}].weight_texture",
+                              f"unknown texture '{c['weight_texture']}' (defined: {', '.join(self.textures) or 'none'})")
+                c["weight_texture"] = t
+            comps.append(c)
+        return {**m, "components": comps}
 
     def fail(self, path, msg):
         raise SceneError(f"{self.src}: {path}: {msg}")

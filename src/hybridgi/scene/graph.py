@@ -137,14 +137,49 @@ COMPONENT_PARAMS = {
 DELTA_COMPONENTS = ("mirror", "dielectric", "conductor")
 
 
+class Texture:
+    """An image texture: linear RGBA texels (H, W, 4) float32, row 0 at the top,
+    looked up at uv with (0, 0) the top-left corner (Mitsuba's convention).
+    filter: "bilinear" or "nearest"; wrap: "repeat" or "clamp"."""
+
+    def __init__(self, texels=None, file=None, filter: str = "bilinear", wrap: str = "repeat", srgb=None,
+                 scale=1.0, name: str = "texture"):
+        self.name = name
+        if filter not in ("bilinear", "nearest"):
+            raise SceneError(f"texture '{name}': filter must be 'bilinear' or 'nearest', got {filter!r}")
+        if wrap not in ("repeat", "clamp"):
+            raise SceneError(f"texture '{name}': wrap must be 'repeat' or 'clamp', got {wrap!r}")
+        if (texels is None) == (file is None):
+            raise SceneError(f"texture '{name}': give exactly one of texels or file")
+        if file is not None:
+            from ..io.image import read_texture
+            texels = read_texture(file, srgb=srgb)
+        t = np.asarray(texels, dtype=np.float32)
+        if t.ndim == 2:
+            t = t[..., None]
+        if t.ndim != 3 or t.shape[2] not in (1, 3, 4) or t.shape[0] < 1 or t.shape[1] < 1:
+            raise SceneError(f"texture '{name}': expected an (H, W, 1|3|4) array, got shape {t.shape}")
+        if not np.all(np.isfinite(t)):
+            raise SceneError(f"texture '{name}': texels contain NaN or infinity")
+        if t.shape[2] == 1:
+            t = np.concatenate([np.repeat(t, 3, axis=2), np.ones_like(t)], axis=2)
+        elif t.shape[2] == 3:
+            t = np.concatenate([t, np.ones(t.shape[:2] + (1,), np.float32)], axis=2)
+        self.texels = np.ascontiguousarray(t)
+        self.filter, self.wrap = filter, wrap
+        self.scale = _rgb(scale, f"texture '{name}' scale")
+
+
 @dataclass
 class Component:
     """One BxDF term alpha_i f_i of a material (paper eq. 11). `weight` is the
-    RGB alpha_i; `params` the type's parameters (COMPONENT_PARAMS)."""
+    RGB alpha_i, optionally modulated by `weight_texture` T_i(x) (eq. 13);
+    `params` the type's parameters (COMPONENT_PARAMS)."""
 
     type: str
     weight: tuple = (1.0, 1.0, 1.0)
     params: dict = field(default_factory=dict)
+    weight_texture: "Texture | None" = None
 
     def __post_init__(self):
         if self.type not in COMPONENT_PARAMS:
@@ -200,6 +235,13 @@ class Material:
             raise SceneError(f"material '{name}': unsupported type '{type}' (supported: diffuse, bsdf)")
         if len(comps) > 8:
             raise SceneError(f"material '{name}': at most 8 components, got {len(comps)}")
+        # Textured weights are alpha_i T_i(x) with T_i <= 1 assumed per texel
+        # (checked for the texture's maximum below), so eq. 12 bounds alpha_i.
+        for c in comps:
+            if c.weight_texture is not None and np.max(c.weight_texture.texels[..., :3]) * \
+                    max(c.weight_texture.scale) > 1 + 1e-6:
+                raise SceneError(f"material '{name}': texture '{c.weight_texture.name}' on a {c.type} weight has "
+                                 f"values above 1; eq. 12 needs weights <= 1 (scale it down)")
         total = np.sum([c.weight for c in comps], axis=0)
         if np.any(total > 1 + 1e-6):
             if not normalize:
@@ -227,7 +269,8 @@ def _component_from_dict(d, material) -> Component:
     d = dict(d)
     t = d.pop("type")
     w = d.pop("weight", (1.0, 1.0, 1.0))
-    return Component(t, w, d)
+    tex = d.pop("weight_texture", None)
+    return Component(t, w, d, tex)
 
 
 @dataclass

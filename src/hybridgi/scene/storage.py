@@ -32,7 +32,7 @@ def record_dtypes() -> dict:
         from .. import _core
         raw = _core.record_layouts()
         _layouts = {"constants": dict(raw["constants"]), "components": dict(raw["components"])}
-        for name in ("MaterialRecord", "ComponentRecord", "LightRecord"):
+        for name in ("MaterialRecord", "ComponentRecord", "TextureRecord", "LightRecord"):
             size, fields = raw[name]
             _layouts[name] = np.dtype({
                 "names": [f[0] for f in fields],
@@ -127,14 +127,25 @@ class MaterialStorage:
             self._materials.append(m)
         return i
 
-    def records(self) -> tuple[np.ndarray, np.ndarray]:
-        """(material records, component records)."""
+    def records(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(material records, component records, texture records, texels)."""
         lay = record_dtypes()
         c = lay["constants"]
         types = lay["components"]
         mats = self._materials or [self.default]
         rec = np.zeros(len(mats), lay["MaterialRecord"])
         comps = np.zeros(sum(len(m.components) for m in mats), lay["ComponentRecord"])
+        tex_index: dict[int, int] = {}
+        textures: list = []
+
+        def texture_id(t) -> int:
+            if t is None:
+                return -1
+            if id(t) not in tex_index:
+                tex_index[id(t)] = len(textures)
+                textures.append(t)
+            return tex_index[id(t)]
+
         k = 0
         for i, m in enumerate(mats):
             rec[i]["first_component"], rec[i]["num_components"] = k, len(m.components)
@@ -145,9 +156,19 @@ class MaterialStorage:
                 comps[k]["type"] = types[comp.type]
                 comps[k]["weight"] = comp.weight
                 comps[k]["p"] = _pack_params(comp)
-                comps[k]["weight_texture"] = -1
+                comps[k]["weight_texture"] = texture_id(comp.weight_texture)
                 k += 1
-        return rec, comps
+        trec = np.zeros(len(textures), lay["TextureRecord"])
+        offset = 0
+        for j, t in enumerate(textures):
+            h, w = t.texels.shape[:2]
+            trec[j]["offset"], trec[j]["width"], trec[j]["height"] = offset, w, h
+            trec[j]["filter"] = c["FILTER_BILINEAR"] if t.filter == "bilinear" else c["FILTER_NEAREST"]
+            trec[j]["wrap"] = c["WRAP_REPEAT"] if t.wrap == "repeat" else c["WRAP_CLAMP"]
+            trec[j]["scale"] = (*t.scale, 1.0)
+            offset += t.texels.size
+        texels = np.concatenate([t.texels.ravel() for t in textures]) if textures else np.zeros(4, np.float32)
+        return rec, comps, trec, texels
 
 
 def _pack_params(comp) -> np.ndarray:
@@ -393,7 +414,7 @@ class SceneStorages:
     def arrays(self) -> dict[str, np.ndarray]:
         """The flat arrays the core renders from (views, no copies)."""
         v, t = self.meshes.vertices, self.meshes.triangles
-        mats, comps = self.materials.records()
+        mats, comps, texs, texels = self.materials.records()
         return {
             "positions": v.view("positions"),
             "normals": v.view("normals") if self.meshes.any_normals else None,
@@ -403,6 +424,8 @@ class SceneStorages:
             "tri_light": t.view("light"),
             "materials": mats,
             "components": comps,
+            "textures": texs,
+            "texels": texels,
             "lights": self._light_recs,
             "light_tris": self._light_tris,
         }

@@ -7,17 +7,36 @@
 // light and BSDF strategies stay unbiased for every term separately).
 #pragma once
 #include "../core/records.h"
+#include "../textures/texture.h"
 #include "components.h"
 
 namespace hg {
 
+// A material at one surface point: its components and their weights there,
+// alpha~_i(x) = alpha_i T_i(x) (eq. 13).
 struct MaterialView {
     const ComponentRecord* c;
     u32 n;
     u32 flags;
+    Vec3f alpha[kMaxComponents];
 };
 
-HG_HD HG_INLINE Vec3f component_weight(const ComponentRecord& c) { return {c.weight[0], c.weight[1], c.weight[2]}; }
+HG_HD HG_INLINE MaterialView material_at(const MaterialRecord& mr, const ComponentRecord* comps,
+                                         const TextureView& tex, Vec2f uv) {
+    MaterialView m;
+    m.c = comps + mr.first_component;
+    m.n = mr.num_components;
+    m.flags = mr.flags;
+    for (u32 i = 0; i < m.n; ++i) {
+        const ComponentRecord& c = m.c[i];
+        m.alpha[i] = {c.weight[0], c.weight[1], c.weight[2]};
+        if (c.weight_texture >= 0) {
+            Rgba t = texture_lookup(tex, (u32)c.weight_texture, uv);
+            m.alpha[i] *= Vec3f{t.r, t.g, t.b};
+        }
+    }
+    return m;
+}
 
 // q_1..q_N of eq. 16 (absorption gets the rest); returns their sum.
 HG_HD HG_INLINE float component_probabilities(const MaterialView& m, Vec3f beta, float* q) {
@@ -25,7 +44,7 @@ HG_HD HG_INLINE float component_probabilities(const MaterialView& m, Vec3f beta,
     const bool by_weight = (m.flags & kMaterialSelectByWeight) != 0;
     float bsum = by_weight ? 3.f : beta.x + beta.y + beta.z;
     for (u32 i = 0; i < m.n; ++i) {
-        Vec3f a = component_weight(m.c[i]);
+        Vec3f a = m.alpha[i];
         float qi = by_weight ? (a.x + a.y + a.z) / 3.f
                              : (bsum > 0.f ? (a.x * beta.x + a.y * beta.y + a.z * beta.z) / bsum : 0.f);
         q[i] = qi;
@@ -62,7 +81,7 @@ HG_HD HG_INLINE MaterialSample material_sample(const MaterialView& m, Vec3f wo, 
     ComponentSample cs = Component::sample(m.c[i], wo, u, uc);
     if (!cs.valid) { s.absorbed = true; return s; }
     s.wi = cs.wi;
-    s.weight = component_weight(m.c[i]) * cs.weight / q[i];
+    s.weight = m.alpha[i] * cs.weight / q[i];
     s.pdf = q[i] * cs.pdf;
     s.eta = cs.eta;
     s.delta = cs.delta;
@@ -80,7 +99,7 @@ HG_HD HG_INLINE Vec3f material_eval_mis(const MaterialView& m, Vec3f wo, Vec3f w
         if (is_black(f)) continue;
         float w = 1.f;
         if (light_pdf > 0.f) w = power_heuristic(light_pdf, q[i] * Component::pdf(m.c[i], wo, wi));
-        sum += component_weight(m.c[i]) * f * w;
+        sum += m.alpha[i] * f * w;
     }
     return sum;
 }
@@ -88,7 +107,7 @@ HG_HD HG_INLINE Vec3f material_eval_mis(const MaterialView& m, Vec3f wo, Vec3f w
 // The plain BSDF value sum_i alpha_i f_i cos (no MIS), e.g. for tests.
 HG_HD HG_INLINE Vec3f material_eval(const MaterialView& m, Vec3f wo, Vec3f wi) {
     Vec3f sum = vec3(0.f);
-    for (u32 i = 0; i < m.n; ++i) sum += component_weight(m.c[i]) * Component::eval(m.c[i], wo, wi);
+    for (u32 i = 0; i < m.n; ++i) sum += m.alpha[i] * Component::eval(m.c[i], wo, wi);
     return sum;
 }
 

@@ -44,7 +44,7 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
         if (depth + 1 >= max_depth) break;
 
         const MaterialRecord& mr = s.materials[sh.material];
-        const MaterialView m{s.components + mr.first_component, mr.num_components, mr.flags};
+        const MaterialView m = material_at(mr, s.components, s.textures, sh.uv);
         Vec3f ns = sh.ns;
         if ((mr.flags & kMaterialTwoSided) && dot(ns, wo_world) < 0.f) ns = -ns;
         Frame fr = Frame::from_normal(ns);

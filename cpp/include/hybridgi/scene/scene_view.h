@@ -6,6 +6,7 @@
 #include "../bvh/node.h"
 #include "../core/distribution.h"
 #include "../core/records.h"
+#include "../textures/texture.h"
 
 namespace hg {
 
@@ -21,6 +22,7 @@ struct SceneView {
     u32 num_materials;
     const ComponentRecord* components;
     u32 num_components;
+    TextureView textures;
     const LightRecord* lights;
     u32 num_lights;
     const u32* light_tris;       // triangles of each area light (LightRecord::tri_offset)

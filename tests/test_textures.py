@@ -1,0 +1,102 @@
+"""Textures (issue #4, paper eq. 13): software filtering against hand-computed
+values, wrap modes, sRGB decoding, loading, and textured weights in renders."""
+import numpy as np
+import pytest
+from PIL import Image
+
+import hybridgi as hg
+from hybridgi import _core
+from hybridgi.io.image import read_texture, srgb_to_linear
+from hybridgi.scene.storage import MaterialStorage
+
+TEX = np.array([[[0.0, 0, 0, 1], [1.0, 0, 0, 1]],
+                [[0.0, 1, 0, 1], [0.0, 0, 1, 1]]], np.float32)  # 2x2, row 0 on top
+
+
+def lookup(texels, uv, filter="bilinear", wrap="repeat"):
+    t = hg.scene.graph.Texture(texels, filter=filter, wrap=wrap)
+    m = hg.Material("m", type="bsdf", components=[hg.scene.graph.Component("lambert", 1.0, {}, t)])
+    ms = MaterialStorage()
+    ms.index_of(m)
+    _, _, rec, texels_flat = ms.records()
+    return _core.texture_lookup(rec[0:1].view(np.uint8), texels_flat, np.asarray(uv, np.float32).reshape(-1, 2))
+
+
+def test_nearest_picks_the_texel_under_uv():
+    uv = [[0.25, 0.25], [0.75, 0.25], [0.25, 0.75], [0.75, 0.75]]
+    np.testing.assert_array_equal(lookup(TEX, uv, "nearest"), TEX.reshape(-1, 4))
+
+
+def test_bilinear_matches_hand_values():
+    # At the image centre all four texels weigh 1/4; halfway between the two
+    # top texel centres (v = 0.25) only the top row counts, half each.
+    got = lookup(TEX, [[0.5, 0.5], [0.5, 0.25], [0.25, 0.25]], "bilinear", "clamp")
+    np.testing.assert_allclose(got[0], [0.25, 0.25, 0.25, 1], atol=1e-6)
+    np.testing.assert_allclose(got[1], [0.5, 0, 0, 1], atol=1e-6)
+    np.testing.assert_allclose(got[2], TEX[0, 0], atol=1e-6)  # a texel centre: the texel itself
+    # u = 0.4, v = 0.6: fx = 0.3, fy = 0.7 from texel centre (0, 0) -> weights by hand.
+    tx, ty = 0.3, 0.7
+    want = (TEX[0, 0] * (1 - tx) + TEX[0, 1] * tx) * (1 - ty) + (TEX[1, 0] * (1 - tx) + TEX[1, 1] * tx) * ty
+    np.testing.assert_allclose(lookup(TEX, [[0.4, 0.6]], "bilinear")[0], want, atol=1e-6)
+
+
+def test_wrap_modes():
+    # Repeat: u + 1 is u; clamp: beyond the edge is the edge texel.
+    a = lookup(TEX, [[0.25, 0.25], [1.25, 0.25], [-0.75, 2.25]], "nearest", "repeat")
+    np.testing.assert_array_equal(a[0], a[1])
+    np.testing.assert_array_equal(a[0], a[2])
+    c = lookup(TEX, [[1.7, 0.25], [-3.0, 0.25]], "nearest", "clamp")
+    np.testing.assert_array_equal(c[0], TEX[0, 1])
+    np.testing.assert_array_equal(c[1], TEX[0, 0])
+    # Bilinear across the repeat seam blends the last and first columns.
+    s = lookup(TEX, [[0.0, 0.25]], "bilinear", "repeat")[0]
+    np.testing.assert_allclose(s, 0.5 * (TEX[0, 0] + TEX[0, 1]), atol=1e-6)
+
+
+def test_srgb_png_is_decoded_to_linear(tmp_path):
+    px = np.array([[[0, 128, 255, 255], [64, 188, 10, 128]]], np.uint8)
+    Image.fromarray(px, "RGBA").save(tmp_path / "t.png")
+    t = read_texture(tmp_path / "t.png")
+    np.testing.assert_allclose(t[..., :3], srgb_to_linear(px[..., :3] / 255.0), atol=1e-6)
+    np.testing.assert_allclose(t[..., 3], px[..., 3] / 255.0, atol=1e-6)  # alpha stays linear
+    np.testing.assert_allclose(srgb_to_linear(np.array([0.5]))[0], 0.21404114, rtol=1e-6)  # the sRGB curve
+    raw = read_texture(tmp_path / "t.png", srgb=False)
+    np.testing.assert_allclose(raw[..., :3], px[..., :3] / 255.0, atol=1e-6)
+    Image.fromarray(px[..., :3], "RGB").save(tmp_path / "t.tga")
+    np.testing.assert_allclose(read_texture(tmp_path / "t.tga")[..., :3], t[..., :3], atol=1e-6)
+
+
+def test_bad_textures(tmp_path):
+    with pytest.raises(hg.SceneError, match="not found"):
+        read_texture(tmp_path / "none.png")
+    (tmp_path / "junk.png").write_bytes(b"not a png")
+    with pytest.raises(hg.SceneError, match="junk.png"):
+        read_texture(tmp_path / "junk.png")
+    with pytest.raises(hg.SceneError, match="filter"):
+        hg.scene.graph.Texture(TEX, filter="cubic")
+    with pytest.raises(hg.SceneError, match="above 1"):
+        hg.Material("m", type="bsdf", components=[hg.scene.graph.Component("lambert", 1.0, {},
+                                                                          hg.scene.graph.Texture(TEX * 2))])
+
+
+def test_textured_weight_in_a_render_and_from_json(tmp_path):
+    # A floor whose Lambert weight is a 2x2 texture (nearest), lit by a point
+    # light straight above: each quadrant's radiance is T * I / (pi h^2).
+    Image.fromarray((np.array([[[255, 0, 0], [0, 255, 0]], [[0, 0, 255], [255, 255, 255]]], np.uint8)),
+                    "RGB").save(tmp_path / "checker.png")
+    scene = hg.load_dict({
+        "camera": {"fov": 1.0, "width": 2, "height": 2,
+                   "to_world": [{"look_at": {"origin": [0, 0, 4], "target": [0, 0, 0], "up": [0, 1, 0]}}]},
+        "integrator": {"max_depth": 2},
+        "textures": {"checker": {"file": "checker.png", "filter": "nearest", "wrap": "clamp"}},
+        "materials": {"floor": {"type": "bsdf", "components": [{"type": "lambert", "weight_texture": "checker"}]}},
+        "kernels": {"rect": {"type": "rectangle"}, "lamp": {"type": "point", "intensity": 40}},
+        "nodes": [{"name": "floor", "kernel": "rect", "material": "floor", "transform": [{"scale": 0.05}]},
+                  {"name": "lamp", "kernel": "lamp", "transform": [{"translate": [0, 0, 2]}]}]}, base_dir=tmp_path)
+    img = hg.render(scene, spp=16)
+    # Camera x is image-left = world +x (look_at from +z), so image columns are mirrored u.
+    base = 40 / np.pi / 4.0
+    lit = img.reshape(-1, 3) / base
+    assert sorted(tuple(np.round(r, 3)) for r in lit) == sorted([(1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 1, 1)])
+    with pytest.raises(hg.SceneError, match="unknown texture"):
+        hg.load_dict({"materials": {"m": {"type": "bsdf", "components": [{"type": "lambert", "weight_texture": "x"}]}}})
