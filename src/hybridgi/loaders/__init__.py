@@ -2,6 +2,7 @@
 `load_file(path, **options) -> Scene`; adding a format is one line here.
 
 - .json: hybridgi's own format (docs/scene-format.md), json_scene.py
+- .gltf, .glb: glTF 2.0, gltf.py
 """
 from __future__ import annotations
 
@@ -12,7 +13,11 @@ from ..errors import SceneError
 from .json_scene import load_dict
 
 # extension -> module in this package
-FORMATS = {".json": "json_scene"}
+FORMATS = {
+    ".json": "json_scene",
+    ".gltf": "gltf",  # glTF 2.0 (JSON + buffers); docs/scene-format.md "glTF 2.0"
+    ".glb": "gltf",   # binary glTF 2.0
+}
 
 
 def load_file(path, **options):
