@@ -100,3 +100,46 @@ def test_textured_weight_in_a_render_and_from_json(tmp_path):
     assert sorted(tuple(np.round(r, 3)) for r in lit) == sorted([(1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 1, 1)])
     with pytest.raises(hg.SceneError, match="unknown texture"):
         hg.load_dict({"materials": {"m": {"type": "bsdf", "components": [{"type": "lambert", "weight_texture": "x"}]}}})
+
+
+def _alpha_scene(alpha_texels):
+    """A screen (alpha-masked rectangle at z = 1) above a floor (z = 0), a point light at z = 3."""
+    screen_alpha = hg.scene.graph.Texture(alpha_texels, filter="nearest", wrap="clamp")
+    root = hg.Node("root")
+    root.add_child(hg.Node("floor", kernel=hg.scene.shapes.rectangle(), transform=np.diag([5, 5, 1, 1]),
+                           material=hg.Material("f", reflectance=0.5)))
+    m = np.diag([1.0, 1.0, 1.0, 1.0]); m[2, 3] = 1.0
+    root.add_child(hg.Node("screen", kernel=hg.scene.shapes.rectangle(), transform=m,
+                           material=hg.Material("s", reflectance=0.5, two_sided=True, alpha=screen_alpha)))
+    lamp = np.eye(4); lamp[2, 3] = 3.0
+    root.add_child(hg.Node("lamp", kernel=hg.PointLightKernel(10.0), transform=lamp))
+    cam = hg.Camera.look_at([0, 0, 2.5], [0, 0, 0], [0, 1, 0], fov=30, width=16, height=16)
+    return hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=2))
+
+
+def test_alpha_cutouts_for_closest_hit_and_shadow_rays():
+    # Left half of the screen (u < 0.5) fully transparent, right half opaque.
+    tex = np.ones((1, 2, 4), np.float32)
+    tex[0, 0, 3] = 0.0
+    s = hg.Session(_alpha_scene(tex))
+    o = np.array([[-0.5, 0.0, 2.0], [0.5, 0.0, 2.0]], np.float32)
+    d = np.array([[0, 0, -1], [0, 0, -1]], np.float32)
+    hit = s.ray_intersect(o, d)
+    np.testing.assert_allclose(hit["t"], [2.0, 1.0], rtol=1e-5)  # through the hole to the floor; the screen
+    # Shadow rays from the floor up to the lamp: blocked only under the opaque half.
+    up = np.array([[-0.5, 0.0, 0.001], [0.5, 0.0, 0.001]], np.float32)
+    np.testing.assert_array_equal(s.ray_test(up, np.array([[0, 0, 1]] * 2, np.float32), 2.9), [False, True])
+
+
+def test_stochastic_alpha_passes_the_expected_fraction():
+    tex = np.ones((1, 1, 4), np.float32)
+    tex[0, 0, 3] = 0.3  # 30% opaque everywhere
+    s = hg.Session(_alpha_scene(tex))
+    rng = np.random.default_rng(0)
+    o = np.concatenate([rng.uniform(-0.9, 0.9, (20000, 2)), np.full((20000, 1), 2.0)], axis=1).astype(np.float32)
+    d = np.tile(np.array([[0, 0, -1]], np.float32), (20000, 1))
+    t = s.ray_intersect(o, d)["t"]
+    frac_screen = np.mean(np.isclose(t, 1.0, rtol=1e-4))
+    assert abs(frac_screen - 0.3) < 0.015
+    again = s.ray_intersect(o, d)["t"]
+    np.testing.assert_array_equal(t, again)  # the same ray makes the same decision

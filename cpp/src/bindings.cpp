@@ -21,6 +21,7 @@
 #include "hybridgi/bsdfs/components.h"
 #include "hybridgi/core/sampling.h"
 #include "hybridgi/lights/light.h"
+#include "hybridgi/shapes/mesh.h"
 #include "render_api.h"
 
 namespace nb = nanobind;
@@ -170,10 +171,15 @@ public:
             require(comps[c].type < kComponentTypeCount, "component " + std::to_string(c) + ": unknown type");
             require(comps[c].weight_texture >= -1 && comps[c].weight_texture < (i32)X, "component " + std::to_string(c) + ": texture index out of range");
         }
-        for (size_t m = 0; m < M; ++m)
+        bool any_alpha = false;
+        for (size_t m = 0; m < M; ++m) {
             require(mats[m].num_components >= 1 && mats[m].num_components <= kMaxComponents &&
                         (size_t)mats[m].first_component + mats[m].num_components <= C,
                     "material " + std::to_string(m) + ": component range out of bounds");
+            for (i32 t : {mats[m].normal_map, mats[m].bump_map, mats[m].alpha_map})
+                require(t >= -1 && t < (i32)X, "material " + std::to_string(m) + ": texture index out of range");
+            any_alpha |= mats[m].alpha_map >= 0;
+        }
         for (size_t t = 0; t < T; ++t) {
             if (TM[t] == 0xffffffffu) continue;  // freed storage slot
             require(I[3 * t] < V && I[3 * t + 1] < V && I[3 * t + 2] < V, "triangle " + std::to_string(t) + ": vertex index out of range");
@@ -241,6 +247,7 @@ public:
         view_.materials = mats; view_.num_materials = (u32)M;
         view_.components = comps; view_.num_components = (u32)C;
         view_.textures = TextureView{texs, texels.data(), (u32)X};
+        view_.any_alpha = any_alpha ? 1u : 0u;
         view_.lights = lights_.data(); view_.num_lights = (u32)L;
         view_.light_tris = LT; view_.light_tri_cdf = light_cdf_.data();
         view_.light_select = DiscreteView{sel_cdf_.data(), (u32)std::max<size_t>(L, 1)};
@@ -348,7 +355,7 @@ public:
             cpu::parallel_for(n, [&](uint64_t i) {
                 Ray r{O[i], D[i], TM[i]};
                 Hit h;
-                bool ok = intersect_closest(view_.bvh, r, &h);
+                bool ok = intersect_closest(view_.bvh, r, &h, AlphaFilter{&view_, hash_ray(r)});
                 t[i] = ok ? h.t : kInf; b1[i] = ok ? h.b1 : 0.f; b2[i] = ok ? h.b2 : 0.f;
                 prim[i] = ok ? (int64_t)h.prim : -1;
             }, 256);
@@ -366,7 +373,10 @@ public:
         const float* TM = tmax.data();
         {
             nb::gil_scoped_release nogil;
-            cpu::parallel_for(n, [&](uint64_t i) { hit[i] = intersect_any(view_.bvh, Ray{O[i], D[i], TM[i]}) ? 1 : 0; }, 256);
+            cpu::parallel_for(n, [&](uint64_t i) {
+                Ray r{O[i], D[i], TM[i]};
+                hit[i] = intersect_any(view_.bvh, r, AlphaFilter{&view_, hash_ray(r)}) ? 1 : 0;
+            }, 256);
         }
         std::vector<bool> dummy;
         auto* heap = new std::vector<uint8_t>(std::move(hit));

@@ -247,7 +247,15 @@ class _Builder:
         self.kernels = {}  # name -> Kernel, loaded on first reference so shared kernels are one object
 
     def _with_textures(self, name, m):
-        """Material arguments with component texture names resolved to Texture objects."""
+        """Material arguments with texture names resolved to Texture objects."""
+        m = dict(m)
+        if "alpha_texture" in m:
+            t = self.textures.get(m["alpha_texture"])
+            if t is None:
+                self.fail(f"$.materials{_key(name)}.alpha_texture",
+                          f"unknown texture '{m['alpha_texture']}' (defined: {', '.join(self.textures) or 'none'})")
+            m["alpha"] = t
+            del m["alpha_texture"]
         if "components" not in m:
             return m
         comps = []

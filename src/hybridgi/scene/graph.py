@@ -217,8 +217,11 @@ class Material:
     """
 
     def __init__(self, name: str, type: str = "diffuse", reflectance=(0.5, 0.5, 0.5), two_sided: bool = False,
-                 components=None, normalize: bool = False, selection: str = "throughput"):
+                 components=None, normalize: bool = False, selection: str = "throughput", alpha=None):
         self.name = name
+        if alpha is not None and not isinstance(alpha, Texture):
+            raise SceneError(f"material '{name}': alpha must be a Texture (its alpha channel is the cut-out opacity)")
+        self.alpha = alpha
         self.two_sided = bool(two_sided)
         if selection not in ("throughput", "weight"):
             raise SceneError(f"material '{name}': selection must be 'throughput' or 'weight', got {selection!r}")

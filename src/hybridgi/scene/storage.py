@@ -151,7 +151,8 @@ class MaterialStorage:
             rec[i]["first_component"], rec[i]["num_components"] = k, len(m.components)
             rec[i]["flags"] = (c["MATERIAL_TWO_SIDED"] if m.two_sided else 0) | \
                 (c["MATERIAL_SELECT_BY_WEIGHT"] if m.selection == "weight" else 0)
-            rec[i]["normal_map"] = rec[i]["bump_map"] = rec[i]["alpha_map"] = -1
+            rec[i]["normal_map"] = rec[i]["bump_map"] = -1
+            rec[i]["alpha_map"] = texture_id(m.alpha)
             for comp in m.components:
                 comps[k]["type"] = types[comp.type]
                 comps[k]["weight"] = comp.weight

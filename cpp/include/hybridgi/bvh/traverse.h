@@ -64,8 +64,15 @@ HG_HD HG_INLINE u32 slab_test(const BvhWideNode& n, Vec3f o, Vec3f inv_d, float 
 #endif
 }
 
-template <bool AnyHit>
-HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit) {
+// Accepts every hit (opaque geometry).
+struct AcceptAll {
+    HG_HD HG_INLINE bool operator()(u32, float, float) const { return true; }
+};
+
+// Filter(prim, b1, b2) may reject a candidate hit (alpha cut-outs); the block
+// is then searched again without that lane.
+template <bool AnyHit, class Filter = AcceptAll>
+HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit, const Filter& accept = Filter()) {
     if (bvh.num_nodes == 0) return false;
     WatertightRay wr = WatertightRay::make(ray.o, ray.d);
     Vec3f inv_d = {safe_rcp(ray.d.x), safe_rcp(ray.d.y), safe_rcp(ray.d.z)};
@@ -81,12 +88,17 @@ HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit) 
         if (e.count != 0) {        // leaf
             for (u32 i = e.ref, end = e.ref + blocks_for(e.count); i < end; ++i) {
                 float t, b1, b2;
-                int lane = intersect_block(wr, bvh.blocks[i], tmax, &t, &b1, &b2);
-                if (lane >= 0) {
+                u32 lanes = 0xffffffffu;
+                for (;;) {
+                    int lane = intersect_block(wr, bvh.blocks[i], tmax, &t, &b1, &b2, lanes);
+                    if (lane < 0) break;
+                    u32 prim = bvh.blocks[i].prim[lane];
+                    if (!accept(prim, b1, b2)) { lanes &= ~(1u << lane); continue; }
                     found = true;
-                    hit->t = t; hit->b1 = b1; hit->b2 = b2; hit->prim = bvh.blocks[i].prim[lane];
+                    hit->t = t; hit->b1 = b1; hit->b2 = b2; hit->prim = prim;
                     if (AnyHit) return true;
                     tmax = t;
+                    break;
                 }
             }
             continue;
@@ -117,13 +129,15 @@ HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit) 
     return found;
 }
 
-HG_HD HG_INLINE bool intersect_closest(const BvhView& bvh, const Ray& ray, Hit* hit) {
+template <class Filter = AcceptAll>
+HG_HD HG_INLINE bool intersect_closest(const BvhView& bvh, const Ray& ray, Hit* hit, const Filter& f = Filter()) {
     hit->prim = kInvalidPrim;
-    return bvh_traverse<false>(bvh, ray, hit);
+    return bvh_traverse<false>(bvh, ray, hit, f);
 }
-HG_HD HG_INLINE bool intersect_any(const BvhView& bvh, const Ray& ray) {
+template <class Filter = AcceptAll>
+HG_HD HG_INLINE bool intersect_any(const BvhView& bvh, const Ray& ray, const Filter& f = Filter()) {
     Hit h;
-    return bvh_traverse<true>(bvh, ray, &h);
+    return bvh_traverse<true>(bvh, ray, &h, f);
 }
 
 }  // namespace hg

@@ -22,10 +22,11 @@ HG_HD HG_INLINE Vec3f block_vertex(const TriBlock& b, int vtx, int lane) {
     return {b.v[vtx][0][lane], b.v[vtx][1][lane], b.v[vtx][2][lane]};
 }
 
-// Closest hit among the valid lanes of a block within (0, tmax). Returns the
-// lane or -1; fills t, b1, b2.
+// Closest hit among the valid lanes of a block within (0, tmax), considering
+// only the lanes set in `lanes` (a filter may reject a hit and ask again).
+// Returns the lane or -1; fills t, b1, b2.
 HG_HD HG_INLINE int intersect_block(const WatertightRay& w, const TriBlock& b, float tmax, float* t_out,
-                                    float* b1_out, float* b2_out) {
+                                    float* b1_out, float* b2_out, u32 lanes = 0xffffffffu) {
 #if !HG_DEVICE_CODE && defined(__GNUC__)
     constexpr int N = kTriBlockWidth;
     typedef float fw __attribute__((vector_size(4 * N)));
@@ -46,7 +47,9 @@ HG_HD HG_INLINE int intersect_block(const WatertightRay& w, const TriBlock& b, f
     iw in_range = ((det < zero) & (T < zero) & (T >= lim)) | ((det > zero) & (T > zero) & (T <= lim));
     uw prim;
     __builtin_memcpy(&prim, b.prim, sizeof(uw));
-    iw m = inside & in_range & (prim != kNoPrim);
+    iw lane_bit;
+    for (int i = 0; i < N; ++i) lane_bit[i] = (lanes >> i) & 1u ? -1 : 0;
+    iw m = inside & in_range & (prim != kNoPrim) & lane_bit;
     bool any = false;
     for (int i = 0; i < N; ++i) any |= m[i] != 0;
     if (!any) return -1;
@@ -64,7 +67,7 @@ HG_HD HG_INLINE int intersect_block(const WatertightRay& w, const TriBlock& b, f
 #else
     int best = -1;
     for (int i = 0; i < kTriBlockWidth; ++i) {
-        if (b.prim[i] == kNoPrim) continue;
+        if (b.prim[i] == kNoPrim || !((lanes >> i) & 1u)) continue;
         float t, b1, b2;
         if (intersect_triangle(w, block_vertex(b, 0, i), block_vertex(b, 1, i), block_vertex(b, 2, i), tmax, &t, &b1, &b2)) {
             tmax = t; *t_out = t; *b1_out = b1; *b2_out = b2; best = i;

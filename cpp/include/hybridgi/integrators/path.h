@@ -27,7 +27,7 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
     for (u32 depth = 0;; ++depth) {
         Hit h;
         ++*rays;
-        if (!intersect_closest(s.bvh, ray, &h)) break;  // no environment light yet
+        if (!intersect_closest(s.bvh, ray, &h, AlphaFilter{&s, hash_ray(ray)})) break;  // no environment light yet
         SurfaceHit sh = mesh_surface(s, h);
         Vec3f wo_world = -ray.d;
 
@@ -65,7 +65,7 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
                     sr.d = ls.wi;
                     sr.tmax = length(ls.p - sr.o) * (1.f - kShadowEpsilon);
                     ++*rays;
-                    if (!intersect_any(s.bvh, sr)) L += beta * f * ls.value / ls.pdf;
+                    if (!intersect_any(s.bvh, sr, AlphaFilter{&s, hash_ray(sr)})) L += beta * f * ls.value / ls.pdf;
                 }
             }
         }

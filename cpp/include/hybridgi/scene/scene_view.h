@@ -23,6 +23,7 @@ struct SceneView {
     const ComponentRecord* components;
     u32 num_components;
     TextureView textures;
+    u32 any_alpha;  // some material has an alpha_map: traversal must test cut-outs
     const LightRecord* lights;
     u32 num_lights;
     const u32* light_tris;       // triangles of each area light (LightRecord::tri_offset)

@@ -2,6 +2,7 @@
 #pragma once
 #include "../scene/scene_view.h"
 #include "../bvh/traverse.h"
+#include "../core/rng.h"
 
 namespace hg {
 
@@ -37,6 +38,43 @@ HG_HD HG_INLINE SurfaceHit mesh_surface(const SceneView& s, const Hit& h) {
     sh.material = s.tri_material[h.prim];
     sh.light = s.tri_light[h.prim];
     return sh;
+}
+
+// uv at barycentrics (b1, b2) of triangle prim (barycentrics when the mesh has no uvs).
+HG_HD HG_INLINE Vec2f mesh_uv(const SceneView& s, u32 prim, float b1, float b2) {
+    if (!s.uvs) return {b1, b2};
+    const u32* idx = s.indices + 3 * (u64)prim;
+    Vec2f a = s.uvs[idx[0]], b = s.uvs[idx[1]], c = s.uvs[idx[2]];
+    float b0 = 1.f - b1 - b2;
+    return {a.x * b0 + b.x * b1 + c.x * b2, a.y * b0 + b.y * b1 + c.y * b2};
+}
+
+// Alpha cut-outs (a material's alpha_map): a hit is kept with probability
+// alpha, decided by a hash of the ray and the triangle so that the decision is
+// the same whenever the same ray meets the same point (stochastic alpha test,
+// as in pbrt-v4); alpha 0 and 1 are exact.
+struct AlphaFilter {
+    const SceneView* s;
+    u32 ray_hash;
+    HG_HD HG_INLINE bool operator()(u32 prim, float b1, float b2) const {
+        if (!s->any_alpha) return true;
+        const MaterialRecord& m = s->materials[s->tri_material[prim]];
+        if (m.alpha_map < 0) return true;
+        float a = texture_lookup(s->textures, (u32)m.alpha_map, mesh_uv(*s, prim, b1, b2)).a;
+        if (a >= 1.f) return true;
+        if (a <= 0.f) return false;
+        u32 h = (u32)mix64(((u64)ray_hash << 32) | prim);
+        return (float)(h >> 8) * 0x1p-24f < a;
+    }
+};
+
+HG_HD HG_INLINE u32 hash_ray(const Ray& r) {
+    u32 bits[6];
+    __builtin_memcpy(bits, &r.o, 12);
+    __builtin_memcpy(bits + 3, &r.d, 12);
+    u64 h = 0x9E3779B97F4A7C15ull;
+    for (int i = 0; i < 6; ++i) h = mix64(h ^ bits[i]);
+    return (u32)h;
 }
 
 // Offset a ray origin off the surface along the geometric normal, towards the
