@@ -143,3 +143,33 @@ def test_stochastic_alpha_passes_the_expected_fraction():
     assert abs(frac_screen - 0.3) < 0.015
     again = s.ray_intersect(o, d)["t"]
     np.testing.assert_array_equal(t, again)  # the same ray makes the same decision
+
+
+def _lit_floor(material, h=2.0, I=10.0):
+    """A floor rectangle (scale 5, so dp/du = (10, 0, 0)) under a point light at height h; centre radiance."""
+    root = hg.Node("root")
+    root.add_child(hg.Node("floor", kernel=hg.scene.shapes.rectangle(), transform=np.diag([5, 5, 1, 1]),
+                           material=material))
+    lamp = np.eye(4); lamp[2, 3] = h
+    root.add_child(hg.Node("lamp", kernel=hg.PointLightKernel(I), transform=lamp))
+    cam = hg.Camera.look_at([0, 0, 1], [0, 0, 0], [0, 1, 0], fov=0.5, width=4, height=4)
+    img = hg.render(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=2)), spp=4)
+    return img.mean(axis=(0, 1)), 0.8 / np.pi * I / h ** 2
+
+
+def test_normal_map_tilts_the_shading_normal():
+    tilt = np.radians(35.0)
+    rgb = np.array([0.5 + 0.5 * np.sin(tilt), 0.5, 0.5 + 0.5 * np.cos(tilt)], np.float32)
+    nm = hg.scene.graph.Texture(np.tile(rgb, (4, 4, 1)), filter="nearest")
+    got, flat = _lit_floor(hg.Material("f", reflectance=0.8, normal_map=nm))
+    np.testing.assert_allclose(got, flat * np.cos(tilt), rtol=2e-3)
+
+
+def test_bump_map_tilts_by_the_height_gradient():
+    # h(u) = u across the texture: dh/du = 1, so n' ~ dp/du x dp/dv + ... tilts by atan(scale / |dp/du|).
+    w = 64
+    ramp = np.tile(((np.arange(w) + 0.5) / w)[None, :, None], (4, 1, 1)).astype(np.float32)
+    bm = hg.scene.graph.Texture(ramp, filter="bilinear", wrap="clamp")
+    scale = 4.0
+    got, flat = _lit_floor(hg.Material("f", reflectance=0.8, bump_map=bm, bump_scale=scale))
+    np.testing.assert_allclose(got, flat * np.cos(np.arctan(scale / 10.0)), rtol=2e-3)

@@ -249,13 +249,14 @@ class _Builder:
     def _with_textures(self, name, m):
         """Material arguments with texture names resolved to Texture objects."""
         m = dict(m)
-        if "alpha_texture" in m:
-            t = self.textures.get(m["alpha_texture"])
-            if t is None:
-                self.fail(f"$.materials{_key(name)}.alpha_texture",
-                          f"unknown texture '{m['alpha_texture']}' (defined: {', '.join(self.textures) or 'none'})")
-            m["alpha"] = t
-            del m["alpha_texture"]
+        for key, arg in (("alpha_texture", "alpha"), ("normal_texture", "normal_map"), ("bump_texture", "bump_map")):
+            if key in m:
+                t = self.textures.get(m[key])
+                if t is None:
+                    self.fail(f"$.materials{_key(name)}.{key}",
+                              f"unknown texture '{m[key]}' (defined: {', '.join(self.textures) or 'none'})")
+                m[arg] = t
+                del m[key]
         if "components" not in m:
             return m
         comps = []

@@ -217,11 +217,17 @@ class Material:
     """
 
     def __init__(self, name: str, type: str = "diffuse", reflectance=(0.5, 0.5, 0.5), two_sided: bool = False,
-                 components=None, normalize: bool = False, selection: str = "throughput", alpha=None):
+                 components=None, normalize: bool = False, selection: str = "throughput", alpha=None,
+                 normal_map=None, bump_map=None, bump_scale: float = 1.0):
         self.name = name
-        if alpha is not None and not isinstance(alpha, Texture):
-            raise SceneError(f"material '{name}': alpha must be a Texture (its alpha channel is the cut-out opacity)")
-        self.alpha = alpha
+        for what, t in (("alpha", alpha), ("normal_map", normal_map), ("bump_map", bump_map)):
+            if t is not None and not isinstance(t, Texture):
+                raise SceneError(f"material '{name}': {what} must be a Texture")
+        if normal_map is not None and bump_map is not None:
+            raise SceneError(f"material '{name}': give a normal_map or a bump_map, not both")
+        if not np.isfinite(bump_scale):
+            raise SceneError(f"material '{name}': bump_scale must be finite")
+        self.alpha, self.normal_map, self.bump_map, self.bump_scale = alpha, normal_map, bump_map, float(bump_scale)
         self.two_sided = bool(two_sided)
         if selection not in ("throughput", "weight"):
             raise SceneError(f"material '{name}': selection must be 'throughput' or 'weight', got {selection!r}")

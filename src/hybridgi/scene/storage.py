@@ -151,7 +151,9 @@ class MaterialStorage:
             rec[i]["first_component"], rec[i]["num_components"] = k, len(m.components)
             rec[i]["flags"] = (c["MATERIAL_TWO_SIDED"] if m.two_sided else 0) | \
                 (c["MATERIAL_SELECT_BY_WEIGHT"] if m.selection == "weight" else 0)
-            rec[i]["normal_map"] = rec[i]["bump_map"] = -1
+            rec[i]["normal_map"] = texture_id(m.normal_map)
+            rec[i]["bump_map"] = texture_id(m.bump_map)
+            rec[i]["bump_scale"] = m.bump_scale
             rec[i]["alpha_map"] = texture_id(m.alpha)
             for comp in m.components:
                 comps[k]["type"] = types[comp.type]

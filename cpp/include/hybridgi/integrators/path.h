@@ -45,7 +45,7 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
 
         const MaterialRecord& mr = s.materials[sh.material];
         const MaterialView m = material_at(mr, s.components, s.textures, sh.uv);
-        Vec3f ns = sh.ns;
+        Vec3f ns = perturbed_normal(s, mr, sh.prim, sh.uv, sh.ns);
         if ((mr.flags & kMaterialTwoSided) && dot(ns, wo_world) < 0.f) ns = -ns;
         Frame fr = Frame::from_normal(ns);
         Vec3f wo = fr.to_local(wo_world);

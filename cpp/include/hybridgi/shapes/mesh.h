@@ -40,6 +40,57 @@ HG_HD HG_INLINE SurfaceHit mesh_surface(const SceneView& s, const Hit& h) {
     return sh;
 }
 
+// Surface tangents of triangle prim from its uv parametrisation: dp/du and
+// dp/dv (pbrt-v4 Triangle::InteractionFromIntersection). False when the uvs
+// are degenerate; the caller then picks any frame.
+HG_HD HG_INLINE bool mesh_uv_tangents(const SceneView& s, u32 prim, Vec3f* dpdu, Vec3f* dpdv) {
+    if (!s.uvs) return false;
+    const u32* idx = s.indices + 3 * (u64)prim;
+    Vec3f p0 = s.positions[idx[0]], p1 = s.positions[idx[1]], p2 = s.positions[idx[2]];
+    Vec2f a = s.uvs[idx[0]], b = s.uvs[idx[1]], c = s.uvs[idx[2]];
+    float du1 = b.x - a.x, dv1 = b.y - a.y, du2 = c.x - a.x, dv2 = c.y - a.y;
+    float det = du1 * dv2 - dv1 * du2;
+    if (fabsf(det) < 1e-12f) return false;
+    float inv = 1.f / det;
+    Vec3f e1 = p1 - p0, e2 = p2 - p0;
+    *dpdu = (e1 * dv2 - e2 * dv1) * inv;
+    *dpdv = (e2 * du1 - e1 * du2) * inv;
+    return true;
+}
+
+// Shading normal perturbed by a material's normal map (tangent-space RGB in
+// [0, 1] -> 2 rgb - 1 in the frame (dp/du, n x dp/du, n), as Mitsuba 3's
+// `normalmap`) or bump map (height h in the first channel, n' from the
+// displaced tangents dp/du + h_u n and dp/dv + h_v n by central differences
+// of one texel, as Mitsuba 3's `bumpmap`, scaled by bump_scale).
+HG_HD HG_INLINE Vec3f perturbed_normal(const SceneView& s, const MaterialRecord& m, u32 prim, Vec2f uv, Vec3f ns) {
+    if (m.normal_map < 0 && m.bump_map < 0) return ns;
+    Vec3f dpdu, dpdv;
+    if (!mesh_uv_tangents(s, prim, &dpdu, &dpdv)) return ns;
+    Vec3f t = dpdu - ns * dot(ns, dpdu);
+    float tl = length(t);
+    if (!(tl > 0.f)) return ns;
+    t = t / tl;
+    Vec3f b = cross(ns, t);
+    Vec3f n = ns;
+    if (m.normal_map >= 0) {
+        Rgba c = texture_lookup(s.textures, (u32)m.normal_map, uv);
+        n = t * (2.f * c.r - 1.f) + b * (2.f * c.g - 1.f) + ns * (2.f * c.b - 1.f);
+    } else {
+        const TextureRecord& tr = s.textures.records[m.bump_map];
+        float du = 1.f / tr.width, dv = 1.f / tr.height;
+        float hu = (texture_lookup(s.textures, (u32)m.bump_map, {uv.x + du, uv.y}).r -
+                    texture_lookup(s.textures, (u32)m.bump_map, {uv.x - du, uv.y}).r) / (2.f * du);
+        float hv = (texture_lookup(s.textures, (u32)m.bump_map, {uv.x, uv.y + dv}).r -
+                    texture_lookup(s.textures, (u32)m.bump_map, {uv.x, uv.y - dv}).r) / (2.f * dv);
+        Vec3f pu = dpdu + ns * (hu * m.bump_scale), pv = dpdv + ns * (hv * m.bump_scale);
+        n = cross(pu, pv);
+        if (dot(n, ns) < 0.f) n = -n;
+    }
+    float l = length(n);
+    return l > 0.f ? n / l : ns;
+}
+
 // uv at barycentrics (b1, b2) of triangle prim (barycentrics when the mesh has no uvs).
 HG_HD HG_INLINE Vec2f mesh_uv(const SceneView& s, u32 prim, float b1, float b2) {
     if (!s.uvs) return {b1, b2};
