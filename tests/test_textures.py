@@ -173,3 +173,33 @@ def test_bump_map_tilts_by_the_height_gradient():
     scale = 4.0
     got, flat = _lit_floor(hg.Material("f", reflectance=0.8, bump_map=bm, bump_scale=scale))
     np.testing.assert_allclose(got, flat * np.cos(np.arctan(scale / 10.0)), rtol=2e-3)
+
+
+def test_mtl_mapping(tmp_path):
+    from hybridgi.io.obj import load_obj
+    Image.fromarray(np.full((2, 2, 3), 128, np.uint8), "RGB").save(tmp_path / "kd.png")
+    Image.fromarray(np.array([[0, 255], [255, 0]], np.uint8), "L").save(tmp_path / "mask.png")
+    (tmp_path / "m.mtl").write_text(
+        "newmtl plastic\nKd 0.6 0.3 0.1\nKs 0.6 0.6 0.6\nNs 80\nillum 2\n"
+        "newmtl mirror\nKd 0 0 0\nKs 0.9 0.9 0.9\nillum 3\n"
+        "newmtl glass\nNi 1.45\nillum 7\n"
+        "newmtl textured\nmap_Kd kd.png\nmap_d mask.png\n"
+        "newmtl faded\nKd 0.5 0.5 0.5\nd 0.25\n")
+    faces = "".join(f"usemtl {n}\nf 1 2 3\n" for n in ("plastic", "mirror", "glass", "textured", "faded"))
+    (tmp_path / "o.obj").write_text("mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\n" + faces)
+    m = load_obj(tmp_path / "o.obj").slot_materials
+    p = m["plastic"].components
+    assert [c.type for c in p] == ["lambert", "blinn"] and p[1].params["exponent"] == 80
+    np.testing.assert_allclose(np.sum([c.weight for c in p], axis=0), [1.0, 0.9, 0.7], rtol=1e-6)  # red normalised
+    assert [c.type for c in m["mirror"].components] == ["mirror"]
+    g = m["glass"].components
+    assert [c.type for c in g] == ["dielectric"] and g[0].params["eta"] == 1.45
+    t = m["textured"]
+    assert t.components[0].weight_texture is not None and t.alpha is not None
+    np.testing.assert_allclose(t.alpha.texels[..., 3], [[0, 1], [1, 0]])
+    np.testing.assert_allclose(t.components[0].weight_texture.texels[0, 0, :3], np.full(3, srgb_to_linear(np.array([128 / 255]))[0]), rtol=1e-5)
+    np.testing.assert_allclose(m["faded"].alpha.texels[..., 3], 0.25)
+    (tmp_path / "bad.mtl").write_text("newmtl x\nmap_Kd missing.png\n")
+    (tmp_path / "bad.obj").write_text("mtllib bad.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl x\nf 1 2 3\n")
+    with pytest.raises(hg.SceneError, match=r"bad.mtl: line 2: .*missing.png"):
+        load_obj(tmp_path / "bad.obj")

@@ -162,14 +162,18 @@ def _floats(path, lineno, toks, n, what):
 
 def _read_mtl(mtl: Path, obj: Path, lineno: int):
     """Return ({name: Material}, {name: emission rgb with a channel > 0}); ({}, {}) with a
-    SceneWarning when the file does not exist."""
+    SceneWarning when the file does not exist. The mapping is documented in
+    docs/scene-format.md ('OBJ and MTL'): Kd/map_Kd -> Lambert, Ks/Ns/map_Ks -> Blinn,
+    illum 3/5 -> mirror, illum 4/6/7/9 -> dielectric (Ni), d/map_d -> alpha cut-out,
+    Ke -> emission."""
     if not mtl.exists():
         warnings.warn(f"{obj}: line {lineno}: material library not found: {mtl} (named by 'mtllib'); "
                       f"all faces use the node's material", SceneWarning, stacklevel=3)
         return {}, {}
     if not mtl.is_file():
         raise SceneError(f"{obj}: line {lineno}: material library {mtl} is not a file (named by 'mtllib')")
-    mats, emission, name, kd = {}, {}, None, {}
+    props: dict[str, dict] = {}
+    emission, name = {}, None
     for lineno, line in enumerate(_read_text(mtl).splitlines(), 1):
         toks = line.split()
         if not toks or toks[0].startswith("#"):
@@ -179,18 +183,79 @@ def _read_mtl(mtl: Path, obj: Path, lineno: int):
             if len(toks) < 2:
                 raise SceneError(f"{mtl}: line {lineno}: expected 'newmtl <name>'")
             name = " ".join(toks[1:])
-            kd[name] = (0.5, 0.5, 0.5)
-        elif key in ("kd", "ke"):
-            if name is None:
-                raise SceneError(f"{mtl}: line {lineno}: {toks[0]} before any 'newmtl'")
+            props[name] = {"line": lineno}
+            continue
+        if key not in ("kd", "ke", "ks", "ns", "ni", "d", "tr", "illum", "map_kd", "map_ks", "map_d", "map_bump",
+                       "bump", "norm"):
+            continue
+        if name is None:
+            raise SceneError(f"{mtl}: line {lineno}: {toks[0]} before any 'newmtl'")
+        if key in ("kd", "ke", "ks"):
             if len(toks) == 2:  # a single value means grey
                 toks = toks + toks[1:] * 2
             rgb = _floats(mtl, lineno, toks, 3, f"{toks[0]} r g b")
             if min(rgb) < 0:
                 raise SceneError(f"{mtl}: line {lineno}: {toks[0]} must be non-negative, got {rgb}")
-            if key == "kd":
-                kd[name] = tuple(rgb)
-            elif max(rgb) > 0:
-                emission[name] = tuple(rgb)
-    mats = {n: Material(n, reflectance=c) for n, c in kd.items()}
+            if key == "ke":
+                if max(rgb) > 0:
+                    emission[name] = tuple(rgb)
+            else:
+                props[name][key] = tuple(rgb)
+        elif key in ("ns", "ni", "d", "tr", "illum"):
+            v = _floats(mtl, lineno, toks, 1, f"{toks[0]} value")[0]
+            props[name][key] = v
+        else:  # texture maps: the file name is the last token (options before it are ignored)
+            if len(toks) < 2:
+                raise SceneError(f"{mtl}: line {lineno}: expected '{toks[0]} <file>'")
+            props[name][key] = (mtl.parent / toks[-1], lineno)
+    mats = {n: _mtl_material(n, p, mtl) for n, p in props.items()}
     return mats, emission
+
+
+def _mtl_texture(spec, mtl, srgb=True):
+    from ..scene.graph import Texture
+    path, lineno = spec
+    try:
+        return Texture(file=path, srgb=srgb, name=path.name)
+    except SceneError as e:
+        raise SceneError(f"{mtl}: line {lineno}: {e}") from None
+
+
+def _mtl_material(name: str, p: dict, mtl: Path) -> Material:
+    """One MTL material as hybridgi components. MTL does not promise Kd + Ks <= 1,
+    so the weights are normalised when they exceed 1 (eq. 12)."""
+    from ..scene.graph import Component
+    illum = int(p.get("illum", 2))
+    alpha = None
+    if "map_d" in p:
+        alpha = _mtl_texture(p["map_d"], mtl, srgb=False)
+        alpha.texels[..., 3] = alpha.texels[..., 0]  # map_d is a grey opacity map
+    else:
+        d = p.get("d", 1.0 - p["tr"] if "tr" in p else 1.0)
+        if d < 1.0:
+            from ..scene.graph import Texture
+            alpha = Texture(np.array([[[1.0, 1.0, 1.0, max(0.0, d)]]], np.float32), name=f"{name} d")
+    bump = _mtl_texture(p.get("map_bump") or p.get("bump"), mtl, srgb=False) if ("map_bump" in p or "bump" in p) else None
+    normal = _mtl_texture(p["norm"], mtl, srgb=False) if "norm" in p else None
+    if normal is not None:
+        bump = None
+    if illum in (4, 6, 7, 9):  # glass: refraction with Fresnel
+        comps = [Component("dielectric", (1.0, 1.0, 1.0), {"eta": p.get("ni", 1.5) if p.get("ni", 1.5) > 0 else 1.5})]
+    else:
+        kd = p.get("kd", (0.5, 0.5, 0.5) if "map_kd" not in p else (1.0, 1.0, 1.0))
+        kd_tex = _mtl_texture(p["map_kd"], mtl) if "map_kd" in p else None
+        comps = [Component("lambert", kd, {}, kd_tex)] if max(kd) > 0 or kd_tex is not None else []
+        ks = p.get("ks", (0.0, 0.0, 0.0))
+        if max(ks) > 0 and illum >= 2:
+            if illum in (3, 5):  # ray-traced reflection
+                comps.append(Component("mirror", ks))
+            else:
+                ks_tex = _mtl_texture(p["map_ks"], mtl) if "map_ks" in p else None
+                comps.append(Component("blinn", ks, {"exponent": max(p.get("ns", 10.0), 1e-3)}, ks_tex))
+        if not comps:
+            comps = [Component("lambert", (0.0, 0.0, 0.0))]
+    try:
+        return Material(name, type="bsdf", components=comps, normalize=True, alpha=alpha,
+                        normal_map=normal, bump_map=bump)
+    except SceneError as e:
+        raise SceneError(f"{mtl}: line {p['line']}: material '{name}': {e}") from None
