@@ -203,3 +203,20 @@ def test_mtl_mapping(tmp_path):
     (tmp_path / "bad.obj").write_text("mtllib bad.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl x\nf 1 2 3\n")
     with pytest.raises(hg.SceneError, match=r"bad.mtl: line 2: .*missing.png"):
         load_obj(tmp_path / "bad.obj")
+
+
+def test_hdr_texture_round_trip(tmp_path):
+    # A Radiance RGBE file written by hand (flat, uncompressed scanlines): RGBE keeps 8-bit
+    # mantissas with a shared exponent, so each value comes back to within max(rgb) / 128.
+    vals = np.array([[[1.0, 0.5, 0.25], [1000.0, 3.0, 0.01]]], np.float32)
+    m, e = np.frexp(vals.max(axis=2))
+    scale = m * 256.0 / vals.max(axis=2)
+    rgbe = np.concatenate([(vals * scale[..., None]).astype(np.uint8), (e + 128).astype(np.uint8)[..., None]], axis=2)
+    (tmp_path / "t.hdr").write_bytes(b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 1 +X 2\n" + rgbe.tobytes())
+    t = read_texture(tmp_path / "t.hdr")
+    assert t.shape == (1, 2, 4)
+    assert np.all(np.abs(t[..., :3] - vals) <= vals.max(axis=2, keepdims=True) / 128)
+    np.testing.assert_allclose(t[0, 0, :3], vals[0, 0], rtol=1e-6)  # exactly representable
+    (tmp_path / "bad.hdr").write_bytes(b"nope")
+    with pytest.raises(hg.SceneError, match="bad.hdr"):
+        read_texture(tmp_path / "bad.hdr")

@@ -51,11 +51,21 @@ def write_image(path, rgb) -> None:
             kw = {"quality": 95} if _LDR[ext] == "JPEG" else {}
             Image.fromarray(q, "RGB").save(path, _LDR[ext], **kw)
         else:
-            raise SceneError(f"{path}: unknown image extension {ext!r} (expected .exr, .png or .jpg)")
+            raise SceneError(f"{path}: unknown image extension {ext!r} (expected .exr, .hdr, .png or .jpg)")
     except OSError as e:
         raise SceneError(f"{path}: cannot write image ({e})") from None
     except RuntimeError as e:  # OpenEXR reports I/O failures as RuntimeError
         raise SceneError(f"{path}: cannot write image ({e})") from None
+
+
+def _read_hdr(path: Path) -> np.ndarray:
+    """Radiance RGBE (.hdr), through imagecodecs (well kept; Pillow has no RGBE reader)."""
+    import imagecodecs
+    try:
+        a = imagecodecs.rgbe_decode(path.read_bytes())
+    except Exception as e:  # imagecodecs raises its own error types
+        raise SceneError(f"{path}: not a readable Radiance HDR file ({e})") from None
+    return np.ascontiguousarray(a[..., :3], dtype=np.float32)
 
 
 def read_image(path) -> np.ndarray:
@@ -63,6 +73,8 @@ def read_image(path) -> np.ndarray:
     ext = path.suffix.lower()
     if not path.is_file():
         raise SceneError(f"{path}: file not found")
+    if ext == ".hdr":
+        return _read_hdr(path)
     if ext == ".exr":
         import OpenEXR
         try:
@@ -85,7 +97,7 @@ def read_image(path) -> np.ndarray:
         except (OSError, UnidentifiedImageError) as e:
             raise SceneError(f"{path}: not a readable image ({e})") from None
         return srgb_to_linear(a).astype(np.float32)
-    raise SceneError(f"{path}: unknown image extension {ext!r} (expected .exr, .png or .jpg)")
+    raise SceneError(f"{path}: unknown image extension {ext!r} (expected .exr, .hdr, .png or .jpg)")
 
 
 def read_texture(path, srgb=None) -> np.ndarray:
@@ -96,7 +108,7 @@ def read_texture(path, srgb=None) -> np.ndarray:
     ext = path.suffix.lower()
     if not path.is_file():
         raise SceneError(f"{path}: texture file not found")
-    if ext == ".exr":
+    if ext in (".exr", ".hdr"):
         rgb = read_image(path)
         return np.concatenate([rgb, np.ones(rgb.shape[:2] + (1,), np.float32)], axis=2)
     if ext in _LDR or ext in (".tga", ".bmp"):
@@ -113,4 +125,4 @@ def read_texture(path, srgb=None) -> np.ndarray:
         if srgb is None or srgb:
             a[..., :3] = srgb_to_linear(a[..., :3])
         return np.ascontiguousarray(a, dtype=np.float32)
-    raise SceneError(f"{path}: unknown texture format {ext!r} (expected .png, .jpg, .tga, .bmp or .exr)")
+    raise SceneError(f"{path}: unknown texture format {ext!r} (expected .png, .jpg, .tga, .bmp, .exr or .hdr)")
