@@ -260,3 +260,50 @@ def test_material_weights_must_conserve_energy():
         hg.Material("bad", type="bsdf", components=[{"type": "ward", "roughness": 0.1}])
     with pytest.raises(hg.SceneError, match="unknown"):
         hg.Material("bad", type="bsdf", components=[{"type": "velvet"}])
+
+
+# ---------------------------------------------------------------- delta lights (issue #5 in part)
+def _floor_with(light_node, h=2.0):
+    root = hg.Node("root")
+    root.add_child(hg.Node("floor", kernel=hg.scene.shapes.rectangle(), transform=np.diag([50, 50, 1, 1]),
+                           material=hg.Material("f", reflectance=0.8)))
+    root.add_child(light_node)
+    return root
+
+
+def _radiance_at(root, x, y, fov=0.5):
+    cam = hg.Camera.look_at([x, y, 1], [x, y, 0], [0, 1, 0], fov=fov, width=4, height=4)
+    return hg.render(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=2)), spp=4).mean(axis=(0, 1))
+
+
+def test_spot_light_falloff_like_mitsuba():
+    # Pointing straight down from h = 2: full intensity inside the beam (10 deg),
+    # linear in angle to 0 at the cutoff (20 deg), nothing beyond.
+    I, h = 10.0, 2.0
+    m = np.diag([1.0, -1.0, -1.0, 1.0]); m[2, 3] = h  # local +z -> world -z
+    root = _floor_with(hg.Node("spot", kernel=hg.SpotLightKernel(I, cutoff_angle=20, beam_width=10), transform=m))
+    for ang, f in ((0.0, 1.0), (5.0, 1.0), (15.0, 0.5), (25.0, 0.0)):
+        x = h * np.tan(np.radians(ang))
+        cos_t = np.cos(np.radians(ang))
+        expected = 0.8 / np.pi * I * f * cos_t / (h / cos_t) ** 2
+        np.testing.assert_allclose(_radiance_at(root, x, 0), expected, rtol=2e-2, atol=1e-6)
+
+
+def test_directional_light_irradiance():
+    # Irradiance E at 60 degrees from the normal: radiance a/pi * E cos(60).
+    E = 3.0
+    t = np.radians(60.0)
+    # local +z -> the direction of travel, (sin t, 0, -cos t)
+    z = np.array([np.sin(t), 0.0, -np.cos(t)]); x = np.array([0.0, 1.0, 0.0]); y = np.cross(z, x)
+    m = np.eye(4); m[:3, 0], m[:3, 1], m[:3, 2] = x, y, z
+    root = _floor_with(hg.Node("sun", kernel=hg.DirectionalLightKernel(E), transform=m))
+    np.testing.assert_allclose(_radiance_at(root, 0, 0), 0.8 / np.pi * E * np.cos(t), rtol=1e-3)
+
+
+def test_delta_lights_from_json():
+    s = hg.load_dict({"kernels": {"s": {"type": "spot", "intensity": 5, "cutoff_angle": 30},
+                                  "d": {"type": "directional", "irradiance": [1, 2, 3]}},
+                      "nodes": [{"name": "a", "kernel": "s"}, {"name": "b", "kernel": "d"}]})
+    assert s.find("a").kernel.beam_width == 22.5  # Mitsuba's default: 3/4 of the cutoff
+    with pytest.raises(hg.SceneError, match="cutoff"):
+        hg.load_dict({"kernels": {"s": {"type": "spot", "intensity": 5, "cutoff_angle": 200}}})

@@ -92,6 +92,10 @@ nb::dict record_layouts() {
     l.append(field("position", offsetof(LightRecord, position), "f4", 3));
     l.append(field("area", offsetof(LightRecord, area), "f4", 1));
     l.append(field("cdf_offset", offsetof(LightRecord, cdf_offset), "u4", 1));
+    l.append(field("direction", offsetof(LightRecord, direction), "f4", 3));
+    l.append(field("cos_cutoff", offsetof(LightRecord, cos_cutoff), "f4", 1));
+    l.append(field("cutoff", offsetof(LightRecord, cutoff), "f4", 1));
+    l.append(field("beam", offsetof(LightRecord, beam), "f4", 1));
     d["LightRecord"] = nb::make_tuple(sizeof(LightRecord), l);
     nb::list c;
     c.append(field("type", offsetof(ComponentRecord, type), "u4", 1));
@@ -128,6 +132,8 @@ nb::dict record_layouts() {
     consts["MATERIAL_SELECT_BY_WEIGHT"] = (u32)kMaterialSelectByWeight;
     consts["LIGHT_AREA"] = (u32)kLightArea;
     consts["LIGHT_POINT"] = (u32)kLightPoint;
+    consts["LIGHT_SPOT"] = (u32)kLightSpot;
+    consts["LIGHT_DIRECTIONAL"] = (u32)kLightDirectional;
     consts["MATERIAL_TWO_SIDED"] = (u32)kMaterialTwoSided;
     consts["LIGHT_TWO_SIDED"] = (u32)kLightTwoSided;
     consts["FREED_TRIANGLE"] = 0xffffffffu;
@@ -216,8 +222,16 @@ public:
                 auto c = normalized_cdf(areas);
                 light_cdf_.insert(light_cdf_.end(), c.begin(), c.end());
                 power[k] = total * (l.value[0] + l.value[1] + l.value[2]) * kPi;
-            } else {
+            } else if (l.type == kLightPoint) {
                 power[k] = 4 * kPi * (l.value[0] + l.value[1] + l.value[2]);
+            } else if (l.type == kLightSpot) {
+                require(l.cutoff > 0.f && l.beam >= 0.f && l.beam <= l.cutoff, "light " + std::to_string(k) + ": spot angles out of range");
+                power[k] = 2 * kPi * (1 - std::cos(0.5 * (l.cutoff + l.beam))) * (l.value[0] + l.value[1] + l.value[2]);
+            } else {  // directional: the power crossing the scene's bounding disk
+                BBox b = BBox::empty();
+                for (size_t v = 0; v < V; ++v) b.extend(P[v]);
+                float r = b.is_empty() ? 1.f : 0.5f * length(b.hi - b.lo);
+                power[k] = kPi * r * r * (l.value[0] + l.value[1] + l.value[2]);
             }
         }
         require(light_selection == "uniform" || light_selection == "power", "light_selection must be 'uniform' or 'power'");

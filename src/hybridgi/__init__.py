@@ -6,7 +6,8 @@
     hybridgi.write_image("out.exr", img)
 """
 from .errors import HybridGIError, SceneError
-from .scene.graph import (AreaEmitter, Camera, Integrator, Material, MeshKernel, Node, PointLightKernel, Scene,
+from .scene.graph import (AreaEmitter, Camera, Component, DirectionalLightKernel, Integrator, Material, MeshKernel,
+                          Node, PointLightKernel, Scene, SpotLightKernel, Texture,
                           look_at)
 from .render import Session, SerializedScene, load_scene_arrays, render, save_scene_arrays
 
@@ -37,6 +38,6 @@ def write_image(path, rgb) -> None:
     _w(path, rgb)
 
 
-__all__ = ["AreaEmitter", "Camera", "HybridGIError", "Integrator", "Material", "MeshKernel", "Node",
-           "PointLightKernel", "Scene", "SceneError", "SerializedScene", "Session", "cornell_box", "load_dict",
+__all__ = ["AreaEmitter", "Camera", "Component", "DirectionalLightKernel", "HybridGIError", "Integrator", "Material",
+           "MeshKernel", "Node", "PointLightKernel", "SpotLightKernel", "Texture", "Scene", "SceneError", "SerializedScene", "Session", "cornell_box", "load_dict",
            "load_file", "load_scene_arrays", "look_at", "render", "save_scene_arrays", "write_image"]

@@ -1,8 +1,13 @@
 """The `hybridgi` command line (console script `hybridgi`, or `python3 -m hybridgi`).
 
     hybridgi render [SCENE] -o out.exr --spp 64      # no SCENE: the built-in Cornell box
+    hybridgi convert scene.xml scene.json            # any scene -> hybridgi's JSON format
     hybridgi convert scene.json scene.npz            # serialized scene arrays
     hybridgi info scene.json
+
+Scene files load by extension (.json, .xml = Mitsuba 3, .gltf/.glb, .npz scene arrays).
+`--lenient` (render, convert, info) turns "not supported yet" errors of importers into
+warnings and skips those elements.
 
 Errors the user can fix (bad scene, bad option, unwritable output) print one
 line `hybridgi: error: <message>` on stderr and exit with 2; a bug in hybridgi
@@ -107,16 +112,37 @@ def _atomic_write(path: Path, write) -> None:
         raise
 
 
-def _load_scene(path: str | None):
+def _accepts_lenient(ext: str) -> bool:
+    """Whether the loader module of `ext` takes a `lenient` option."""
+    import importlib
+    import inspect
+
+    from .loaders import FORMATS
+    mod = importlib.import_module(f".loaders.{FORMATS[ext]}", __package__)
+    params = inspect.signature(mod.load_file).parameters
+    return "lenient" in params or any(p.kind is p.VAR_KEYWORD for p in params.values())
+
+
+def _load(load, path, lenient: bool):
+    """load(path), or load(path, lenient=True) with --lenient (so plain one-argument loaders still fit)."""
+    return load(path, lenient=True) if lenient else load(path)
+
+
+def _load_scene(path: str | None, lenient: bool = False):
     import hybridgi
+    from .errors import SceneWarning
     if path is None:
         return hybridgi.cornell_box()
     if not path.strip():
         raise UserError("the scene file name is empty")
     from .loaders import FORMATS
     ext = Path(path).suffix.lower()
+    if lenient and (ext not in FORMATS or not _accepts_lenient(ext)):
+        warnings.warn(f"{path}: --lenient has no effect on {ext or 'extension-less'} scenes "
+                      f"(their loader has nothing it skips)", SceneWarning)
+        lenient = False
     if ext in FORMATS:
-        return hybridgi.load_file(path)
+        return hybridgi.load_file(path, lenient=True) if lenient else hybridgi.load_file(path)
     if ext == ".npz":
         return hybridgi.load_scene_arrays(path)
     if not Path(path).exists():
@@ -221,6 +247,9 @@ def _stats_block(st: dict, out: Path, spp_target: int) -> str:
 
 
 # --------------------------------------------------------------------------- commands
+_LENIENT_HELP = ("Importers (Mitsuba XML, ...): skip elements hybridgi does not support yet, "
+                 "with a warning each, instead of failing.")
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.option("--debug", is_flag=True, help="Show the traceback of internal errors.")
 @click.version_option(__version__, prog_name=PROG, message="%(prog)s %(version)s")
@@ -241,8 +270,9 @@ def cli(debug):
 @click.option("--threads", type=click.IntRange(1, 1024), default=None, help="CPU threads. Default: all cores.")
 @click.option("--device", type=click.Choice(["cpu", "cuda", "auto"]), default="auto", show_default=True,
               help="auto = CUDA when a usable GPU is present, else CPU.")
-def render(scene, output, spp, max_depth, width, height, seed, threads, device):
-    """Render SCENE (.json scene or .npz scene arrays; default: the Cornell box)."""
+@click.option("--lenient", is_flag=True, help=_LENIENT_HELP)
+def render(scene, output, spp, max_depth, width, height, seed, threads, device, lenient):
+    """Render SCENE (.json, Mitsuba .xml, .gltf/.glb scene or .npz scene arrays; default: the Cornell box)."""
     if output is None:
         output = f"{Path(scene).stem if scene else 'cornell_box'}.exr"
     out = _check_output(output, IMAGE_EXTS, "image")
@@ -250,7 +280,7 @@ def render(scene, output, spp, max_depth, width, height, seed, threads, device):
     import hybridgi
     from tqdm import tqdm
 
-    sc = _load_scene(scene)
+    sc = _load(_load_scene, scene, lenient)
     if width is not None:
         sc.camera.width = width
     if height is not None:
@@ -276,20 +306,32 @@ def render(scene, output, spp, max_depth, width, height, seed, threads, device):
 @cli.command()
 @click.argument("input", metavar="IN")
 @click.argument("output", metavar="OUT")
-def convert(input, output):
-    """Convert scene IN (.json or .npz) to OUT.npz (serialized scene arrays)."""
+@click.option("--lenient", is_flag=True, help=_LENIENT_HELP)
+def convert(input, output, lenient):
+    """Convert scene IN to OUT.json (hybridgi's scene format) or OUT.npz (serialized scene arrays).
+
+    Mesh files of IN are referenced from OUT.json by paths relative to OUT's folder; generated
+    meshes (and meshes changed on loading, e.g. flipped normals) are written inline."""
     import hybridgi
-    if Path(output).suffix.lower() == ".json":
-        raise UserError(f"{output}: writing JSON scenes is not supported yet (write a .npz file)")
-    out = _check_output(output, (".npz",), "scene-array")
-    sc = _load_scene(input)
-    _atomic_write(out, lambda tmp: hybridgi.save_scene_arrays(sc, tmp))
+    out = _check_output(output, (".json", ".npz"), "scene")
+    sc = _load(_load_scene, input, lenient)
+    if out.suffix.lower() == ".json":
+        from .loaders.json_writer import write_file
+        from .render import SerializedScene
+        if isinstance(sc, SerializedScene):
+            raise UserError(f"{input}: scene arrays (.npz) have no scene graph left to write as JSON "
+                            f"(convert the original scene file instead)")
+        # the temporary file is in OUT's folder, so relative mesh paths come out right
+        _atomic_write(out, lambda tmp: write_file(sc, tmp))
+    else:
+        _atomic_write(out, lambda tmp: hybridgi.save_scene_arrays(sc, tmp))
     click.echo(f"{PROG}: wrote {out}")
 
 
 @cli.command()
 @click.argument("scene")
-def info(scene):
+@click.option("--lenient", is_flag=True, help=_LENIENT_HELP)
+def info(scene, lenient):
     """Print what SCENE contains: nodes, triangles, lights, camera."""
     import numpy as np
 
@@ -297,7 +339,7 @@ def info(scene):
     from .scene.graph import MeshKernel
     from .scene.storage import SceneStorages, record_dtypes
 
-    sc = _load_scene(scene)
+    sc = _load(_load_scene, scene, lenient)
     rows = [("scene", f"{sc.name} ({scene})")]
     if isinstance(sc, SerializedScene):
         a = sc.arrays()

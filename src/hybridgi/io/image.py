@@ -51,7 +51,7 @@ def write_image(path, rgb) -> None:
             kw = {"quality": 95} if _LDR[ext] == "JPEG" else {}
             Image.fromarray(q, "RGB").save(path, _LDR[ext], **kw)
         else:
-            raise SceneError(f"{path}: unknown image extension {ext!r} (expected .exr, .hdr, .png or .jpg)")
+            raise SceneError(f"{path}: unknown image extension {ext!r} (expected .exr, .png or .jpg)")
     except OSError as e:
         raise SceneError(f"{path}: cannot write image ({e})") from None
     except RuntimeError as e:  # OpenEXR reports I/O failures as RuntimeError

@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SceneError
-from ..scene.graph import (AreaEmitter, Camera, Integrator, Material, MeshKernel, Node, Texture,
-                           PointLightKernel, Scene, look_at)
+from ..scene.graph import (AreaEmitter, Camera, DirectionalLightKernel, Integrator, Material, MeshKernel, Node,
+                           PointLightKernel, Scene, SpotLightKernel, Texture, look_at)
 
 _SCHEMA_PATH = Path(__file__).resolve().parent.parent / "schema" / "scene.schema.json"
 
@@ -334,6 +334,11 @@ class _Builder:
             k = getattr(shapes, t)()
         elif t == "point":
             k = self._guard(kpath, PointLightKernel, spec["intensity"])
+        elif t == "spot":
+            k = self._guard(kpath, SpotLightKernel, spec["intensity"], spec.get("cutoff_angle", 20.0),
+                            spec.get("beam_width"))
+        elif t == "directional":
+            k = self._guard(kpath, DirectionalLightKernel, spec["irradiance"])
         else:
             if "file" in spec:
                 k = self.mesh_file(kpath, spec["file"])

@@ -119,6 +119,32 @@ class PointLightKernel(Kernel):
         self.intensity = _rgb(intensity, "intensity")
 
 
+class SpotLightKernel(Kernel):
+    """Mitsuba's `spot`: intensity I (W/sr) along the node's local +z axis from its
+    origin, full inside `beam_width`, falling off linearly in angle to 0 at
+    `cutoff_angle` (degrees; beam_width defaults to 3/4 of the cutoff, as Mitsuba)."""
+
+    kind = "light"
+
+    def __init__(self, intensity, cutoff_angle: float = 20.0, beam_width: float | None = None):
+        self.intensity = _rgb(intensity, "spot intensity")
+        beam = 0.75 * cutoff_angle if beam_width is None else beam_width
+        if not (0 < cutoff_angle <= 180) or not (0 <= beam <= cutoff_angle):
+            raise SceneError(f"spot light: need 0 < cutoff_angle <= 180 and 0 <= beam_width <= cutoff_angle "
+                             f"(degrees), got {cutoff_angle}, {beam}")
+        self.cutoff_angle, self.beam_width = float(cutoff_angle), float(beam)
+
+
+class DirectionalLightKernel(Kernel):
+    """Mitsuba's `directional`: parallel light of irradiance E (W/m^2) travelling
+    along the node's local +z axis, from infinitely far."""
+
+    kind = "light"
+
+    def __init__(self, irradiance):
+        self.irradiance = _rgb(irradiance, "directional irradiance")
+
+
 # --------------------------------------------------------------------------- attributes
 # Component types and their parameters (name -> (count, default)); the C++
 # side is cpp/include/hybridgi/bsdfs/<type>.h. Angles in degrees, IORs as

@@ -18,7 +18,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import SceneError
-from .graph import AreaEmitter, Material, MeshKernel, Node, PointLightKernel, Scene
+from .graph import (AreaEmitter, DirectionalLightKernel, Material, MeshKernel, Node, PointLightKernel, Scene,
+                    SpotLightKernel)
+
+_POINTLIKE = (PointLightKernel, SpotLightKernel, DirectionalLightKernel)
 
 FREED = np.uint32(0xFFFFFFFF)  # tri_material of a freed triangle slot: the BVH skips it
 
@@ -329,12 +332,8 @@ class LightStorage(Storage):
         light_col = self.meshes.triangles.cols["light"]
         light_col[:self.meshes.triangles.end][light_col[:self.meshes.triangles.end] >= 0] = -1
         for node in self.nodes.values():
-            if isinstance(node.kernel, PointLightKernel):
-                r = np.zeros((), lay["LightRecord"])
-                r["type"] = c["LIGHT_POINT"]
-                r["value"] = node.kernel.intensity
-                r["position"] = node.world_transform()[:3, 3]
-                recs.append(r)
+            if isinstance(node.kernel, _POINTLIKE):
+                recs.append(_delta_light_record(node, lay["LightRecord"], c))
                 continue
             t0, nt = self.meshes.triangle_range(node)
             for mask, rad, two_sided in self.emission_groups(node):
@@ -353,6 +352,27 @@ class LightStorage(Storage):
         rec = np.array(recs, lay["LightRecord"]) if recs else np.zeros(0, lay["LightRecord"])
         lt = np.concatenate(tris) if tris else np.zeros(0, np.uint32)
         return rec, lt
+
+
+def _delta_light_record(node: Node, dtype, c) -> np.ndarray:
+    """Point, spot and directional lights: position from the node's origin, axis
+    from its local +z (Mitsuba's convention)."""
+    k, m = node.kernel, node.world_transform()
+    r = np.zeros((), dtype)
+    axis = m[:3, :3] @ np.array([0.0, 0.0, 1.0])
+    if np.linalg.norm(axis) == 0:
+        raise SceneError(f"node '{node.name}': a light's transform maps its axis to zero")
+    r["position"] = m[:3, 3]
+    r["direction"] = axis / np.linalg.norm(axis)
+    if isinstance(k, PointLightKernel):
+        r["type"], r["value"] = c["LIGHT_POINT"], k.intensity
+    elif isinstance(k, SpotLightKernel):
+        r["type"], r["value"] = c["LIGHT_SPOT"], k.intensity
+        r["cutoff"], r["beam"] = np.radians(k.cutoff_angle), np.radians(k.beam_width)
+        r["cos_cutoff"] = np.cos(np.radians(k.cutoff_angle))
+    else:
+        r["type"], r["value"] = c["LIGHT_DIRECTIONAL"], k.irradiance
+    return r
 
 
 class SceneStorages:
@@ -377,7 +397,7 @@ class SceneStorages:
         if isinstance(node.kernel, MeshKernel):
             out.append(self.meshes)
             out.append(self.lights)  # may emit; LightStorage decides in build()
-        elif isinstance(node.kernel, PointLightKernel):
+        elif isinstance(node.kernel, _POINTLIKE):
             out.append(self.lights)
         elif node.kernel is not None:
             raise SceneError(f"node '{node.name}': unsupported kernel {type(node.kernel).__name__}")

@@ -27,7 +27,7 @@ struct MaterialRecord {
 static_assert(sizeof(MaterialRecord) == 64, "MaterialRecord layout");
 
 // ---- lights (closed set; one file per type in lights/)
-enum LightType : u32 { kLightArea = 0, kLightPoint = 1, kLightTypeCount };
+enum LightType : u32 { kLightArea = 0, kLightPoint = 1, kLightSpot = 2, kLightDirectional = 3, kLightTypeCount };
 enum LightFlags : u32 { kLightTwoSided = 1u };
 
 struct LightRecord {
@@ -35,13 +35,16 @@ struct LightRecord {
     u32 flags;
     u32 tri_offset;   // area: first entry in light_tris
     u32 tri_count;    // area: number of triangles
-    float value[3];   // area: radiance W/(m^2 sr); point: intensity W/sr
-    float position[3];  // point: world position
+    float value[3];   // area: radiance W/(m^2 sr); point, spot: intensity W/sr; directional: irradiance W/m^2
+    float position[3];  // point, spot: world position
     float area;       // area: total surface area (filled by the core)
     u32 cdf_offset;   // area: first of tri_count+1 CDF entries (filled by the core)
-    float reserved[4];
+    float direction[3];  // spot: beam axis; directional: direction of travel (unit, world)
+    float cos_cutoff;    // spot: cosine of the cutoff angle
+    float cutoff, beam;  // spot: cutoff and full-intensity angles (radians)
+    float reserved[2];
 };
-static_assert(sizeof(LightRecord) == 64, "LightRecord layout");
+static_assert(sizeof(LightRecord) == 80, "LightRecord layout");
 
 // ---- camera
 struct CameraRecord {

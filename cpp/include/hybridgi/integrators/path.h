@@ -63,7 +63,7 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
                     Ray sr;
                     sr.o = offset_origin(sh.p, sh.ng, ls.wi);
                     sr.d = ls.wi;
-                    sr.tmax = length(ls.p - sr.o) * (1.f - kShadowEpsilon);
+                    sr.tmax = ls.dist == kInf ? kInf : length(ls.p - sr.o) * (1.f - kShadowEpsilon);
                     ++*rays;
                     if (!intersect_any(s.bvh, sr, AlphaFilter{&s, hash_ray(sr)})) L += beta * f * ls.value / ls.pdf;
                 }

@@ -3,7 +3,9 @@
 #pragma once
 #include "../core/dispatch.h"
 #include "area.h"
+#include "directional.h"
 #include "point.h"
+#include "spot.h"
 
 namespace hg {
 

@@ -1,0 +1,24 @@
+// Directional light (Mitsuba 3's `directional`): parallel light of irradiance
+// E (W/m^2, on a surface facing it) travelling along `direction`, from
+// infinitely far away; a delta light reached only by next-event estimation.
+#pragma once
+#include "light_common.h"
+
+namespace hg {
+
+struct DirectionalLight {
+    HG_HD HG_INLINE static LightSample sample(const SceneView&, const LightRecord& l, Vec3f, Vec2f) {
+        LightSample ls{};
+        ls.wi = -vec3(l.direction[0], l.direction[1], l.direction[2]);
+        ls.dist = kInf;  // shadow rays go to infinity
+        ls.value = vec3(l.value[0], l.value[1], l.value[2]);
+        ls.pdf = 1.f;
+        ls.delta = true;
+        return ls;
+    }
+    HG_HD HG_INLINE static float pdf(const LightRecord&, Vec3f, Vec3f, Vec3f, Vec3f) { return 0.f; }
+};
+
+template <> struct LightOf<kLightDirectional> { using type = DirectionalLight; };
+
+}  // namespace hg

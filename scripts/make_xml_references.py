@@ -1,0 +1,120 @@
+#!/usr/bin/env python3
+"""Render Mitsuba 3 references of Mitsuba XML scenes for hybridgi's importer tests.
+
+The scene is rendered from the same XML files that the test loads with hybridgi
+(tests/data/mitsuba/cbox/cbox-rgb.xml with its fragments/ and meshes/), so the
+comparison checks the importer and the renderer together. Like
+scripts/make_references.py, each reference is the mean of K independently seeded
+renders, and their spread gives a per-pixel standard error.
+
+Changes to the files: every <rfilter> becomes <rfilter type="box"/> (hybridgi's
+film is a box filter: each pixel averages its own samples); the scene is
+rendered at the film's own size (256x256) and max_depth (6), both from the XML.
+The rewrite happens on a copy in a temporary folder; Mitsuba runs with that
+folder as its working directory (it crashes when started in /work/main).
+
+Usage: DRJIT_LIBLLVM_PATH=/usr/lib/x86_64-linux-gnu/libLLVM-19.so \\
+       python3 scripts/make_xml_references.py [--chunks K] [--spp N] [--out DIR]
+"""
+import argparse
+import json
+import os
+import re
+import shutil
+import tempfile
+import time
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+# (name of the reference, scene folder under tests/data/mitsuba, main file)
+SCENES = [("mitsuba_cbox_rgb", "cbox", "cbox-rgb.xml")]
+LLVM = "/usr/lib/x86_64-linux-gnu/libLLVM-19.so"
+
+
+def box_filter_copy(src: Path, dst: Path) -> list[str]:
+    """Copy the scene folder, replacing every <rfilter> by a box filter. Returns the files changed."""
+    shutil.copytree(src, dst)
+    n = []
+    for f in dst.rglob("*.xml"):
+        tree = ET.parse(f)
+        changed = False
+        for parent in tree.iter():
+            for i, child in enumerate(list(parent)):
+                if child.tag == "rfilter" and (child.get("type") != "box" or len(child)):
+                    parent.remove(child)
+                    parent.insert(i, ET.Element("rfilter", {"type": "box"}))
+                    changed = True
+        if changed:
+            tree.write(f, encoding="utf-8")
+            n.append(f.relative_to(dst).as_posix())
+    return sorted(n)
+
+
+def pick_variant(mi):
+    for v in ("llvm_ad_rgb", "scalar_rgb"):  # llvm is ~10x faster but needs libLLVM
+        try:
+            mi.set_variant(v)
+            return v
+        except Exception as e:  # noqa: BLE001 - any failure means "try the next one"
+            print(f"variant {v} unavailable: {e}")
+    raise SystemExit("no usable Mitsuba variant")
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--chunks", type=int, default=32)
+    ap.add_argument("--spp", type=int, default=192, help="samples per pixel per chunk")
+    ap.add_argument("--out", default=str(REPO / "tests/data/references"))
+    args = ap.parse_args()
+    out = Path(args.out).resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    if os.path.exists(LLVM):
+        os.environ.setdefault("DRJIT_LIBLLVM_PATH", LLVM)
+
+    with tempfile.TemporaryDirectory(prefix="hybridgi-xmlref-") as tmp:
+        os.chdir(tmp)  # before Mitsuba is imported: it must not run in the repository
+        import mitsuba as mi
+        variant = pick_variant(mi)
+        for name, folder, main_file in SCENES:
+            scene_dir = Path(tmp) / folder
+            replaced = box_filter_copy(REPO / "tests/data/mitsuba" / folder, scene_dir)
+            scene = mi.load_file(str(scene_dir / main_file))
+            film = scene.sensors()[0].film()
+            assert "BoxFilter" in str(film.rfilter()), film.rfilter()
+            width, height = (int(v) for v in film.size())
+            integ = str(scene.integrator())  # e.g. "PathIntegrator[max_depth = 6, rr_depth = 5]"
+            assert integ.startswith("PathIntegrator"), integ
+            max_depth = int(re.search(r"max_depth = (-?\d+)", integ).group(1))
+            t0 = time.time()
+            seeds = [k for k in range(args.chunks)]
+            chunks = np.stack([np.array(mi.render(scene, spp=args.spp, seed=s), dtype=np.float64) for s in seeds])
+            dt = time.time() - t0
+            mean = chunks.mean(0)
+            stderr = chunks.std(0, ddof=1) / np.sqrt(args.chunks)
+            # storage as in scripts/make_references.py: float16 stderr; float16 mean only where
+            # its rounding is negligible next to the noise for 99% of the pixels
+            s16, m16 = stderr.astype(np.float16), mean.astype(np.float16)
+            assert np.isfinite(m16).all() and np.isfinite(s16).all()
+            noisy = stderr > 1e-3 * np.abs(mean)
+            ratio = np.percentile(np.abs(m16 - mean)[noisy] / stderr[noisy], 99)
+            if ratio > 0.1:
+                m16 = mean.astype(np.float32)
+            spp_total = args.spp * args.chunks
+            meta = dict(mitsuba_version=mi.__version__, variant=variant,
+                        scene=f"tests/data/mitsuba/{folder}/{main_file}", rfilter="box",
+                        rfilter_rewritten_in=replaced, width=width, height=height, integrator="path",
+                        max_depth=max_depth, chunks=args.chunks, spp_per_chunk=args.spp,
+                        spp_total=spp_total, seeds=seeds, render_seconds=round(dt, 1))
+            path = out / f"{name}.npz"
+            np.savez_compressed(path, mean=m16, stderr=s16, spp_total=np.int64(spp_total),
+                                chunks=np.int64(args.chunks), metadata=np.array(json.dumps(meta)))
+            print(f"{path.name}: {width}x{height}, {spp_total} spp in {dt:.1f}s, dtype {m16.dtype}, "
+                  f"{os.path.getsize(path) / 1e6:.2f} MB, p99 f16-quant/stderr {ratio:.3f}, "
+                  f"median rel. stderr {np.median(stderr[noisy] / np.maximum(mean[noisy], 1e-6)):.4f}")
+
+
+if __name__ == "__main__":
+    main()

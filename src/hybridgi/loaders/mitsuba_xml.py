@@ -1,0 +1,1157 @@
+"""Mitsuba 3 XML scene importer (docs/scene-format.md, section "Mitsuba 3 XML").
+
+    scene = hybridgi.load_file("cbox.xml", params={"spp": 64}, lenient=False)
+
+Two stages, like the JSON loader:
+
+1. `_Reader` turns the XML files into a tree of objects (`_Obj`: tag, type, id and
+   named properties), the way Mitsuba's parser does: `<include>` (relative to the
+   including file's folder, then the folders its includer searches), `<default>`
+   and `$param` substitution in every attribute (longest name first, `\\$` escapes a
+   dollar sign; `params=` overrides defaults; an undefined `$name` is an error that
+   names it), `<alias>`, `<path>`, ids (duplicates are errors), forward references.
+2. `_Builder` maps the objects onto hybridgi's scene graph: shapes become nodes
+   (a shapegroup becomes one set of kernels shared by the nodes of every instance),
+   bsdfs become Materials, emitters AreaEmitters or point-light nodes, the sensor
+   the Camera, the integrator the Integrator.
+
+Parsing uses the standard library's expat (`xml.parsers.expat`, what
+`xml.etree` runs on) directly, so every element keeps its file, line and column
+for the error messages. defusedxml is not needed: the parser refuses entity
+declarations (the only way to build entity-expansion bombs), expat fetches no
+external entities without a handler, and scene files have no DTD.
+
+Errors are SceneError "<file>:<line>: <element>: <what was expected>"; malformed
+XML gives "<file>:<line>:<column>: malformed XML: ...". Elements that Mitsuba has
+but hybridgi cannot render yet raise `UnsupportedError` (a SceneError)
+"<file>:<line>: <element> type '<x>' is not supported yet (issue #N)"; with
+`lenient=True` each of those becomes a SceneWarning and the element is skipped
+(a shape whose bsdf is unsupported gets the default material; an unsupported
+shape or emitter is dropped; an unsupported parameter is ignored).
+
+Mitsuba's rules that the mapping follows (each checked against Mitsuba 3.9.1):
+transform ops compose in document order, each applied after the previous ones
+(M = op_n ... op_2 op_1), and `<rotate>` does not normalize its axis; `fov_axis` defaults to "x"; without `fov`, the
+`focal_length` (default 50mm, 36x24 mm film) gives a diagonal field of view; the
+default film is 768x576; mesh files are found relative to the main scene file's
+folder (so `fragments/shapes.xml` in the Cornell box names `meshes/...` relative
+to `cbox/`), then `<path>` folders, then the naming file's own folder; uvs get
+v -> 1 - v when `flip_tex_coords` (default true for OBJ, false for PLY); OBJ
+materials (mtllib/usemtl) are ignored: every shape node gets its bsdf, or
+Mitsuba's default (diffuse, reflectance 0.5); `flip_normals` reverses the winding
+and the normals; meshes without normals get smooth ones unless `face_normals`.
+"""
+from __future__ import annotations
+
+import math
+import re
+import warnings
+from pathlib import Path
+from xml.parsers import expat
+
+import numpy as np
+
+from ..errors import SceneError, SceneWarning
+from ..scene.graph import AreaEmitter, Camera, Integrator, Material, MeshKernel, Node, PointLightKernel, Scene
+from ..scene.graph import look_at as _look_at
+from .json_scene import scale as _scale
+from .json_scene import translate as _translate
+
+# Issues that will add the missing types.
+ISSUE_MATERIALS, ISSUE_LIGHTS, ISSUE_SHAPES, ISSUE_INTEGRATORS = 4, 5, 6, 7
+
+# Mitsuba 3.9.1's plugins per element (the PyPI wheel's plugins/ folder, plus its
+# Python integrators), so that a Mitsuba type hybridgi lacks says "not supported yet"
+# while a misspelt one says "unknown".
+PLUGINS = {
+    "bsdf": {"blendbsdf", "bumpmap", "circular", "conductor", "dielectric", "diffuse", "hair", "mask", "measured",
+             "measured_polarized", "normalmap", "null", "plastic", "polarizer", "pplastic", "principled",
+             "principledthin", "retarder", "roughconductor", "roughdielectric", "roughplastic", "thindielectric",
+             "twosided"},
+    "emitter": {"area", "constant", "directional", "directionalarea", "envmap", "point", "projector", "spot",
+                "sunsky", "timed_sunsky"},
+    "shape": {"bsplinecurve", "cube", "cylinder", "disk", "ellipsoids", "ellipsoidsmesh", "instance", "linearcurve",
+              "merge", "obj", "ply", "rectangle", "sdfgrid", "serialized", "shapegroup", "sphere"},
+    "sensor": {"batch", "distant", "irradiancemeter", "orthographic", "perspective", "radiancemeter", "thinlens"},
+    "integrator": {"aov", "depth", "direct", "moment", "path", "ptracer", "stokes", "volpath", "volpathmis", "prb",
+                   "prb_basic", "prb_projective", "prbvolpath", "direct_projective"},
+    "texture": {"bitmap", "checkerboard", "mesh_attribute", "volume", "blackbody", "d65", "irregular", "regular",
+                "srgb", "uniform", "rawconstant"},
+    "film": {"hdrfilm", "specfilm"},
+    "rfilter": {"box", "catmullrom", "gaussian", "lanczos", "mitchell", "tent"},
+    "sampler": {"independent", "ldsampler", "multijitter", "orthogonal", "stratified"},
+    "medium": {"homogeneous", "heterogeneous"},
+    "phase": {"blendphase", "hg", "isotropic", "rayleigh", "sggx", "tabphase"},
+    "volume": {"constvolume", "gridvolume"},
+}
+SUPPORTED = {"bsdf": {"diffuse", "twosided"}, "emitter": {"area", "point"},
+             "shape": {"obj", "ply", "serialized", "rectangle", "cube", "shapegroup", "instance"},
+             "sensor": {"perspective"}, "integrator": {"path"}, "film": {"hdrfilm"},
+             "rfilter": PLUGINS["rfilter"], "sampler": PLUGINS["sampler"]}
+_ISSUE_OF = {"bsdf": ISSUE_MATERIALS, "texture": ISSUE_MATERIALS, "emitter": ISSUE_LIGHTS, "shape": ISSUE_SHAPES,
+             "integrator": ISSUE_INTEGRATORS}
+_NO_ISSUE = {"sensor": "hybridgi has only the 'perspective' sensor",
+             "film": "hybridgi's film is RGB: use 'hdrfilm'",
+             "medium": "participating media are not planned", "phase": "participating media are not planned",
+             "volume": "participating media are not planned"}
+_OBJECT_TAGS = set(PLUGINS) | {"scene"}
+_PROPERTY_TAGS = {"float", "integer", "boolean", "string", "rgb", "spectrum", "point", "vector", "transform"}
+_TRANSFORM_OPS = {"translate", "rotate", "scale", "matrix", "lookat"}
+_DEFAULT_FILM = (768, 576)  # Mitsuba's hdrfilm default size
+_MAX_INCLUDE_DEPTH = 32
+
+
+class UnsupportedError(SceneError):
+    """An element or parameter Mitsuba has and hybridgi cannot render (yet). `lenient=True` turns these
+    into SceneWarnings."""
+
+
+# --------------------------------------------------------------------------- public API
+def load_file(path, params: dict | None = None, lenient: bool = False) -> Scene:
+    """Load a Mitsuba 3 XML scene. `params` override the file's `<default>`s ($name substitution);
+    `lenient` turns 'not supported yet' errors into warnings and skips those elements."""
+    path = Path(path)
+    reader = _Reader(path, params or {})
+    root = reader.read()
+    return _Builder(reader, root, lenient).build()
+
+
+# --------------------------------------------------------------------------- XML elements with locations
+class _X:
+    """One XML element: tag, attributes (dict, in document order), children, and where it is."""
+
+    __slots__ = ("tag", "attrs", "children", "file", "line", "col", "path")
+
+    def __init__(self, tag, attrs, file, line, col, path):
+        self.tag, self.attrs, self.children = tag, dict(attrs), []
+        self.file, self.line, self.col, self.path = file, line, col, path
+
+    @property
+    def loc(self) -> str:
+        return f"{self.file}:{self.line}"
+
+    def desc(self) -> str:
+        a = self.attrs
+        if self.tag in _OBJECT_TAGS or (self.tag == "spectrum" and "type" in a):
+            return f"{self.tag} type '{a.get('type', '?')}'" if "type" in a else f"<{self.tag}>"
+        if "name" in a:
+            return f'<{self.tag} name="{a["name"]}">'
+        return f"<{self.tag}>"
+
+
+class _NoEntities(Exception):
+    pass
+
+
+def parse_xml(path: Path, display: str) -> _X:
+    """Parse one XML file into _X elements (line and column per element)."""
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise SceneError(f"{display}: scene file not found") from None
+    except OSError as e:
+        raise SceneError(f"{display}: cannot read scene file ({e.strerror or e})") from None
+    p = expat.ParserCreate()
+    stack: list[_X] = []
+    root: list[_X] = []
+
+    def start(tag, attrs):
+        x = _X(tag, attrs, display, p.CurrentLineNumber, p.CurrentColumnNumber + 1, path)
+        (stack[-1].children if stack else root).append(x)
+        stack.append(x)
+
+    def end(tag):
+        stack.pop()
+
+    def entity(name, *args):
+        raise _NoEntities(name)
+
+    p.StartElementHandler, p.EndElementHandler, p.EntityDeclHandler = start, end, entity
+    try:
+        p.Parse(data, True)
+    except expat.ExpatError as e:
+        raise SceneError(f"{display}:{e.lineno}:{e.offset + 1}: malformed XML: {expat.ErrorString(e.code)}") from None
+    except _NoEntities as e:
+        raise SceneError(f"{display}:{p.CurrentLineNumber}:{p.CurrentColumnNumber + 1}: XML entity declarations "
+                         f"are not allowed (entity '{e}')") from None
+    return root[0]
+
+
+# --------------------------------------------------------------------------- objects
+class _Prop:
+    """A named property: kind is a property tag (float, rgb, transform, ...), 'spectrum_list' /
+    'spectrum_file' for spectra hybridgi cannot use, 'object' (value: _Obj) or 'ref' (value: id)."""
+
+    __slots__ = ("kind", "value", "x")
+
+    def __init__(self, kind, value, x):
+        self.kind, self.value, self.x = kind, value, x
+
+
+class _Obj:
+    __slots__ = ("tag", "type", "id", "x", "props")
+
+    def __init__(self, tag, type_, id_, x):
+        self.tag, self.type, self.id, self.x = tag, type_, id_, x
+        self.props: dict[str, _Prop] = {}
+
+    @property
+    def loc(self) -> str:
+        return self.x.loc
+
+    def what(self) -> str:
+        return f"{self.tag} type '{self.type}'" + (f" (id '{self.id}')" if self.id else "")
+
+    def add(self, name: str, prop: _Prop) -> None:
+        old = self.props.get(name)
+        if old is not None:
+            raise SceneError(f"{prop.x.loc}: {prop.x.desc()}: {self.what()} already has a parameter '{name}' "
+                             f"(at {old.x.loc}); expected each name once")
+        self.props[name] = prop
+
+
+def _tokens(s: str) -> list[str]:
+    return [t for t in re.split(r"[\s,;]+", s.strip()) if t]
+
+
+def _num(s: str, x: _X, what: str) -> float:
+    try:
+        return float(s)
+    except ValueError:
+        raise SceneError(f"{x.loc}: {x.desc()}: {what}: expected a number, got {s!r}") from None
+
+
+def _param_text(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return ", ".join(_param_text(a) for a in np.asarray(v).reshape(-1).tolist())
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+class _Reader:
+    """XML files -> _Obj tree (Mitsuba's parser semantics, see the module docstring)."""
+
+    def __init__(self, path: Path, params: dict):
+        self.path, self.display = path, str(path)
+        # [key "$name", value, used, given by the caller]; longest key first (Mitsuba's order)
+        self.params = [["$" + str(k), _param_text(v), False, True] for k, v in params.items()]
+        self._sort_params()
+        self.ids: dict[str, _Obj] = {}
+        self.path_dirs: list[Path] = []
+        self.main_dir = path.resolve().parent if path.exists() else path.parent
+        self._files: list[Path] = []  # include stack (resolved), for cycle detection
+        self._counter = 0
+
+    def _sort_params(self):
+        self.params.sort(key=lambda p: -len(p[0]))
+
+    def read(self) -> _Obj:
+        x = parse_xml(self.path, self.display)
+        if x.tag != "scene":
+            raise SceneError(f"{x.loc}: root element is <{x.tag}>; expected <scene version=\"3.0.0\">")
+        self._files.append(self.path.resolve())
+        self._subst(x)
+        self._version(x)
+        self._attrs(x, {"version"}, set())
+        root = _Obj("scene", "scene", None, x)
+        self._children(x, root, [self.main_dir], is_root=True)
+        for k, v, used, given in self.params:
+            if given and not used:
+                warnings.warn(f"{self.display}: parameter '{k[1:]}' is not used by the scene", SceneWarning,
+                              stacklevel=3)
+        return root
+
+    # ---- helpers
+    def _version(self, x: _X) -> None:
+        v = x.attrs.get("version")
+        if v is None:
+            raise SceneError(f"{x.loc}: <scene> has no version attribute; expected version=\"3.0.0\"")
+        parts = v.strip().split(".")
+        if len(parts) != 3 or not all(p.isdigit() for p in parts):
+            raise SceneError(f"{x.loc}: <scene>: invalid version {v!r}; expected three numbers like \"3.0.0\"")
+        if int(parts[0]) not in (2, 3):
+            raise SceneError(f"{x.loc}: <scene>: version {v} is not supported; expected a Mitsuba 2 or 3 scene "
+                             f"(version 2.x or 3.x; Mitsuba 0.6 files need Mitsuba's in-memory upgrade)")
+
+    def _attrs(self, x: _X, required: set, optional: set) -> None:
+        for a in x.attrs:
+            if a not in required and a not in optional:
+                allowed = ", ".join(sorted(required | optional)) or "none"
+                raise SceneError(f"{x.loc}: {x.desc()}: unexpected attribute '{a}' (allowed: {allowed})")
+        for a in sorted(required):
+            if a not in x.attrs:
+                raise SceneError(f"{x.loc}: {x.desc()}: missing attribute '{a}'")
+
+    def _subst(self, x: _X) -> None:
+        for k, v in x.attrs.items():
+            if "$" not in v:
+                continue
+            orig = v
+            for p in self.params:
+                key, val = p[0], p[1]
+                pos = 0
+                while (pos := v.find(key, pos)) >= 0:
+                    if pos > 0 and v[pos - 1] == "\\":
+                        pos += len(key)
+                    else:
+                        v = v[:pos] + val + v[pos + len(key):]
+                        p[2] = True
+                        pos += len(val)
+            m = re.search(r"(?<!\\)\$(\w*)", v)
+            if m:
+                name = m.group(1)
+                raise SceneError(f"{x.loc}: <{x.tag}> attribute {k}=\"{orig}\": undefined parameter ${name} "
+                                 f"(expected <default name=\"{name}\" value=\"...\"/> or "
+                                 f"load_file(..., params={{'{name}': ...}}))")
+            x.attrs[k] = v.replace("\\$", "$")
+
+    def _name(self, x: _X, counter: list) -> str:
+        n = x.attrs.get("name")
+        if n:
+            return n
+        counter[0] += 1
+        return f"_arg_{counter[0] - 1}"
+
+    # ---- elements
+    def _children(self, x: _X, obj: _Obj, dirs: list[Path], is_root=False, counter=None):
+        counter = counter if counter is not None else [0]
+        for c in x.children:
+            self._element(c, obj, dirs, counter, is_root)
+
+    def _element(self, c: _X, parent: _Obj, dirs, counter, is_root):
+        self._subst(c)
+        tag = c.tag
+        if tag == "default":
+            self._attrs(c, {"name", "value"}, set())
+            name = c.attrs["name"]
+            if not name:
+                raise SceneError(f"{c.loc}: <default>: the name must not be empty")
+            if not any(p[0] == "$" + name for p in self.params):
+                self.params.append(["$" + name, c.attrs["value"], False, False])
+                self._sort_params()
+        elif tag == "include":
+            self._include(c, parent, dirs, counter, is_root)
+        elif tag == "alias":
+            self._attrs(c, {"id", "as"}, set())
+            src, dst = c.attrs["id"], c.attrs["as"]
+            if dst in self.ids:
+                raise SceneError(f"{c.loc}: <alias>: id '{dst}' is already defined (at {self.ids[dst].loc})")
+            if src not in self.ids:
+                raise SceneError(f"{c.loc}: <alias>: no object with id '{src}' defined before this alias")
+            self.ids[dst] = self.ids[src]
+        elif tag == "path":
+            self._attrs(c, {"value"}, set())
+            if not is_root:
+                raise SceneError(f"{c.loc}: <path> may only appear directly inside <scene>")
+            p = Path(c.attrs["value"])
+            cands = [p] if p.is_absolute() else [d / p for d in dirs]
+            found = next((q for q in cands if q.is_dir()), None)
+            if found is None:
+                raise SceneError(f"{c.loc}: <path>: folder '{c.attrs['value']}' not found")
+            dirs.insert(0, found)
+            self.path_dirs.insert(0, found)
+        elif tag == "ref":
+            self._attrs(c, {"id"}, {"name"})
+            parent.add(self._name(c, counter), _Prop("ref", c.attrs["id"], c))
+        elif tag in _TRANSFORM_OPS:
+            raise SceneError(f"{c.loc}: <{tag}> may only appear inside a <transform>")
+        elif tag == "spectrum" and "type" in c.attrs:
+            self._object(c, parent, dirs, counter)
+        elif tag in _PROPERTY_TAGS:
+            for g in c.children:
+                if tag != "transform":
+                    raise SceneError(f"{g.loc}: <{g.tag}> cannot appear inside the property {c.desc()}")
+            parent.add(c.attrs.get("name", ""), self._property(c))
+        elif tag == "scene":
+            raise SceneError(f"{c.loc}: <scene> may only be the root element")
+        elif tag in _OBJECT_TAGS:
+            self._object(c, parent, dirs, counter)
+        else:
+            raise SceneError(f"{c.loc}: unknown element <{tag}> (expected an object such as <shape>, <bsdf>, "
+                             f"<emitter>, <sensor>, <integrator>, a property such as <float>, <rgb>, "
+                             f"<transform>, or <include>, <default>, <ref>)")
+
+    def _object(self, c: _X, parent: _Obj, dirs, counter):
+        self._attrs(c, {"type"}, {"id", "name"})
+        oid = c.attrs.get("id")
+        obj = _Obj(c.tag if c.tag != "spectrum" else "texture", c.attrs["type"], oid, c)
+        if oid is not None:
+            if oid in self.ids:
+                raise SceneError(f"{c.loc}: {obj.what()}: duplicate id '{oid}' (first defined at {self.ids[oid].loc})")
+            self.ids[oid] = obj
+        parent.add(self._name(c, counter), _Prop("object", obj, c))
+        self._children(c, obj, list(dirs))
+
+    def _include(self, c: _X, parent: _Obj, dirs, counter, is_root):
+        self._attrs(c, {"filename"}, {"name"})
+        fn = c.attrs["filename"]
+        p = Path(fn)
+        cands = [p] if p.is_absolute() else [d / p for d in dirs]
+        found = next((q for q in cands if q.is_file()), None)
+        if found is None:
+            tried = ", ".join(str(q) for q in cands)
+            raise SceneError(f"{c.loc}: <include filename=\"{fn}\">: file not found (looked for {tried})")
+        real = found.resolve()
+        if real in self._files:
+            chain = " -> ".join(str(f.name) for f in self._files[self._files.index(real):] + [real])
+            raise SceneError(f"{c.loc}: <include filename=\"{fn}\">: include cycle ({chain})")
+        if len(self._files) >= _MAX_INCLUDE_DEPTH:
+            raise SceneError(f"{c.loc}: <include>: more than {_MAX_INCLUDE_DEPTH} nested includes")
+        display = str(Path(c.file).parent / fn) if found == cands[0] and not p.is_absolute() else str(found)
+        x = parse_xml(found, display)
+        self._files.append(real)
+        try:
+            self._subst(x)
+            inc_dirs = [found.parent] + [d for d in dirs]
+            if x.tag == "scene":
+                self._version(x)
+                self._attrs(x, {"version"}, set())
+                self._children(x, parent, inc_dirs, is_root=is_root, counter=counter)
+            elif x.tag in _OBJECT_TAGS or x.tag == "spectrum":
+                x.attrs.pop("version", None)
+                if "name" in c.attrs and "name" not in x.attrs:
+                    x.attrs["name"] = c.attrs["name"]
+                self._object(x, parent, inc_dirs, counter)
+            else:
+                raise SceneError(f"{x.loc}: root element <{x.tag}> of an included file must be <scene> or an object")
+        finally:
+            self._files.pop()
+
+    # ---- properties
+    def _property(self, c: _X) -> _Prop:
+        tag, a = c.tag, c.attrs
+        if tag in ("float", "integer", "boolean", "string"):
+            self._attrs(c, {"name", "value"}, set())
+            v = a["value"]
+            if tag == "float":
+                return _Prop("float", _num(v, c, "value"), c)
+            if tag == "integer":
+                try:
+                    return _Prop("integer", int(v.strip()), c)
+                except ValueError:
+                    raise SceneError(f"{c.loc}: {c.desc()}: expected an integer, got {v!r}") from None
+            if tag == "boolean":
+                if v.strip().lower() not in ("true", "false"):
+                    raise SceneError(f"{c.loc}: {c.desc()}: expected true or false, got {v!r}")
+                return _Prop("boolean", v.strip().lower() == "true", c)
+            return _Prop("string", v, c)
+        if tag == "rgb":
+            self._attrs(c, {"name", "value"}, set())
+            t = _tokens(a["value"])
+            if len(t) not in (1, 3):
+                raise SceneError(f"{c.loc}: {c.desc()}: expected 1 or 3 numbers, got {a['value']!r}")
+            v = [_num(s, c, "value") for s in t]
+            return _Prop("rgb", tuple(v * 3 if len(v) == 1 else v), c)
+        if tag == "spectrum":
+            self._attrs(c, {"name"}, {"value", "filename"})
+            if ("value" in a) == ("filename" in a):
+                raise SceneError(f"{c.loc}: {c.desc()}: expected exactly one of the attributes 'value' or 'filename'")
+            if "filename" in a:
+                return _Prop("spectrum_file", a["filename"], c)
+            t = _tokens(a["value"])
+            if len(t) == 1 and ":" not in t[0]:
+                return _Prop("spectrum", _num(t[0], c, "value"), c)
+            pairs = []
+            for s in t:
+                w = s.split(":")
+                if len(w) != 2:
+                    raise SceneError(f"{c.loc}: {c.desc()}: expected wavelength:value pairs, got {s!r}")
+                pairs.append((_num(w[0], c, "wavelength"), _num(w[1], c, "value")))
+            return _Prop("spectrum_list", pairs, c)
+        if tag in ("point", "vector"):
+            return _Prop(tag, self._xyz(c, 0.0, required=True), c)
+        # transform
+        self._attrs(c, {"name"}, set())
+        m = np.eye(4)
+        for op in c.children:
+            self._subst(op)
+            m = self._op(op) @ m
+        if not np.all(np.isfinite(m)):
+            raise SceneError(f"{c.loc}: {c.desc()}: the transform is not finite")
+        return _Prop("transform", m, c)
+
+    def _xyz(self, c: _X, default: float, required=False, extra=()) -> np.ndarray:
+        a = c.attrs
+        if "value" in a:
+            if any(k in a for k in "xyz"):
+                raise SceneError(f"{c.loc}: {c.desc()}: give either 'value' or 'x'/'y'/'z', not both")
+            t = _tokens(a["value"])
+            if len(t) not in (1, 3):
+                raise SceneError(f"{c.loc}: {c.desc()}: 'value' must have 1 or 3 numbers, got {a['value']!r}")
+            v = [_num(s, c, "value") for s in t]
+            self._attrs(c, {"value"} | ({"name"} if c.tag in ("point", "vector") else set()), set(extra))
+            return np.array(v * 3 if len(v) == 1 else v, float)
+        names = {"name"} if c.tag in ("point", "vector") else set()
+        self._attrs(c, names | (set("xyz") if required else set()), set("xyz") | set(extra))
+        return np.array([_num(a[k], c, k) if k in a else default for k in "xyz"], float)
+
+    def _op(self, op: _X) -> np.ndarray:
+        t = op.tag
+        if op.children:
+            raise SceneError(f"{op.children[0].loc}: <{op.children[0].tag}> cannot appear inside <{t}>")
+        if t == "translate":
+            return _translate(self._xyz(op, 0.0))
+        if t == "scale":
+            return _scale(self._xyz(op, 1.0))
+        if t == "rotate":
+            axis = self._xyz(op, 0.0, extra=("angle",))
+            if "angle" not in op.attrs:
+                raise SceneError(f"{op.loc}: <rotate>: missing attribute 'angle' (degrees)")
+            if not np.any(axis):
+                raise SceneError(f"{op.loc}: <rotate>: the rotation axis is zero; expected x, y, z or "
+                                 f"value=\"x, y, z\" with a non-zero axis")
+            if abs(np.linalg.norm(axis) - 1) > 1e-6:
+                warnings.warn(f"{op.loc}: <rotate>: the axis {tuple(axis.tolist())} is not of unit length; Mitsuba "
+                              f"does not normalize it (the matrix then also scales and shears), and neither does "
+                              f"hybridgi", SceneWarning, stacklevel=2)
+            return _mitsuba_rotate(axis, _num(op.attrs["angle"], op, "angle"))
+        if t == "matrix":
+            self._attrs(op, {"value"}, set())
+            v = [_num(s, op, "value") for s in _tokens(op.attrs["value"])]
+            if len(v) == 16:
+                return np.array(v, float).reshape(4, 4)
+            if len(v) == 9:
+                m = np.eye(4)
+                m[:3, :3] = np.array(v, float).reshape(3, 3)
+                return m
+            raise SceneError(f"{op.loc}: <matrix>: expected 16 (or 9) numbers, got {len(v)}")
+        if t == "lookat":
+            self._attrs(op, {"origin", "target"}, {"up"})
+            vec = {}
+            for k in ("origin", "target", "up"):
+                if k in op.attrs:
+                    s = _tokens(op.attrs[k])
+                    if len(s) != 3:
+                        raise SceneError(f"{op.loc}: <lookat>: '{k}' must have 3 numbers, got {op.attrs[k]!r}")
+                    vec[k] = np.array([_num(q, op, k) for q in s], float)
+            o, tg = vec["origin"], vec["target"]
+            up = vec.get("up", np.zeros(3))
+            if np.linalg.norm(tg - o) == 0:
+                raise SceneError(f"{op.loc}: <lookat>: origin and target coincide")
+            if not np.any(up):
+                up = _coordinate_system((tg - o) / np.linalg.norm(tg - o))
+            if np.linalg.norm(np.cross(up, tg - o)) == 0:
+                raise SceneError(f"{op.loc}: <lookat>: 'up' is parallel to the viewing direction")
+            return _look_at(o, tg, up)
+        raise SceneError(f"{op.loc}: <{t}> cannot appear inside <transform> (expected translate, rotate, "
+                         f"scale, matrix or lookat)")
+
+
+def _mitsuba_rotate(axis, angle_deg) -> np.ndarray:
+    """Mitsuba's Transform4f.rotate(axis, angle): the Rodrigues matrix of `axis` as given, *not*
+    normalized (checked against Mitsuba 3.9.1); for a unit axis it equals json_scene.rotate."""
+    x, y, z = (float(a) for a in axis)
+    s, c = math.sin(math.radians(angle_deg)), math.cos(math.radians(angle_deg))
+    t = 1 - c
+    m = np.eye(4)
+    m[:3, :3] = [[x * x * t + c, x * y * t - z * s, x * z * t + y * s],
+                 [x * y * t + z * s, y * y * t + c, y * z * t - x * s],
+                 [x * z * t - y * s, y * z * t + x * s, z * z * t + c]]
+    return m
+
+
+def _coordinate_system(n) -> np.ndarray:
+    """The first tangent of Mitsuba's coordinate_system(n) (Duff et al. 2017): the `up` Mitsuba's
+    <lookat> uses when none is given."""
+    x, y, z = n
+    sign = 1.0 if z >= 0 else -1.0
+    a = -1.0 / (sign + z)
+    b = x * y * a
+    return np.array([x * x * a * sign + 1.0, b * sign, -x * sign])
+
+
+# --------------------------------------------------------------------------- building the scene graph
+class _Use:
+    """Reads an object's parameters; what is left unread at `done()` is an unsupported parameter."""
+
+    def __init__(self, b: "_Builder", obj: _Obj):
+        self.b, self.obj, self.used, self.asked = b, obj, set(), []
+
+    def _get(self, name, kinds, expected):
+        self.asked.append(name)
+        p = self.obj.props.get(name)
+        if p is None:
+            return None
+        self.used.add(name)
+        if p.kind not in kinds:
+            raise SceneError(f"{p.x.loc}: {self.obj.what()}: parameter '{name}' must be {expected}, "
+                             f"got {p.x.desc() if p.kind != 'ref' else '<ref>'}")
+        return p
+
+    def float(self, name, default):
+        p = self._get(name, ("float", "integer"), "a <float>")
+        return default if p is None else float(p.value)
+
+    def int(self, name, default):
+        p = self._get(name, ("integer",), "an <integer>")
+        return default if p is None else int(p.value)
+
+    def bool(self, name, default):
+        p = self._get(name, ("boolean",), "a <boolean>")
+        return default if p is None else bool(p.value)
+
+    def string(self, name, default):
+        p = self._get(name, ("string",), "a <string>")
+        return default if p is None else p.value
+
+    def point(self, name):
+        p = self._get(name, ("point", "vector"), "a <point>")
+        return None if p is None else p.value
+
+    def transform(self, name):
+        p = self._get(name, ("transform",), "a <transform>")
+        return None if p is None else p.value
+
+    def color(self, name, default):
+        """An RGB triple from <rgb>, <float> (grey) or a constant <spectrum>."""
+        self.asked.append(name)
+        p = self.obj.props.get(name)
+        if p is None:
+            return default
+        self.used.add(name)
+        if p.kind == "rgb":
+            return p.value
+        if p.kind in ("float", "integer", "spectrum"):
+            return (float(p.value),) * 3
+        if p.kind in ("spectrum_list", "spectrum_file"):
+            raise UnsupportedError(f"{p.x.loc}: {self.obj.what()}: {name}: spectral values (wavelength:value "
+                                   f"pairs or a spectrum file) are not supported: hybridgi renders in RGB "
+                                   f"(expected an <rgb> value or a single-number <spectrum>)")
+        if p.kind in ("object", "ref"):
+            t = self.b.resolve(p)
+            if t.tag == "texture":
+                raise UnsupportedError(f"{p.x.loc}: {self.obj.what()}: {name} from a texture ({t.what()}) "
+                                       f"is not supported yet (issue #{ISSUE_MATERIALS})")
+        raise SceneError(f"{p.x.loc}: {self.obj.what()}: parameter '{name}' must be an <rgb>, <float> or "
+                         f"<spectrum>, got {p.x.desc() if p.kind != 'ref' else '<ref>'}")
+
+    def objects(self, tag) -> list[_Obj]:
+        out = []
+        for name, p in self.obj.props.items():
+            if p.kind in ("object", "ref"):
+                t = self.b.resolve(p)
+                if t.tag == tag:
+                    self.used.add(name)
+                    out.append(t)
+        return out
+
+    def ignore(self, *names):
+        self.used.update(n for n in names if n in self.obj.props)
+
+    def done(self):
+        for name, p in self.obj.props.items():
+            if name in self.used:
+                continue
+            if p.kind in ("object", "ref"):
+                t = self.b.resolve(p)
+                msg = f"{self.obj.what()} cannot take a nested {t.what()}"
+            else:
+                known = ", ".join(dict.fromkeys(self.asked)) or "none"
+                msg = f"{self.obj.what()}: parameter '{name}' is not supported (known: {known})"
+            self.b.soft(UnsupportedError(f"{p.x.loc}: {msg}"), "ignored")
+
+
+class _Builder:
+    def __init__(self, reader: _Reader, root: _Obj, lenient: bool):
+        self.r, self.root, self.lenient = reader, root, lenient
+        self.default_material = Material("default", reflectance=(0.5, 0.5, 0.5))  # Mitsuba's default BSDF
+        self._cache: dict[int, object] = {}      # id(_Obj) -> built value or the UnsupportedError it raised
+        self._building: list[_Obj] = []
+        self._attached: set[int] = set()         # area emitters used by a shape
+        self._kernels: dict[tuple, MeshKernel] = {}
+        self._names: dict[str, int] = {}
+        self._warned: set[str] = set()
+
+    # ---- plumbing
+    def soft(self, e: UnsupportedError, consequence: str) -> None:
+        """Strict: raise `e`. Lenient: warn once per message and carry on."""
+        if not self.lenient:
+            raise e
+        msg = str(e)
+        if msg not in self._warned:
+            self._warned.add(msg)
+            warnings.warn(f"{msg}; {consequence}", SceneWarning, stacklevel=4)
+
+    def warn(self, msg: str) -> None:
+        if msg not in self._warned:
+            self._warned.add(msg)
+            warnings.warn(msg, SceneWarning, stacklevel=4)
+
+    def resolve(self, p: _Prop) -> _Obj:
+        if p.kind == "object":
+            return p.value
+        t = self.r.ids.get(p.value)
+        if t is None:
+            known = ", ".join(sorted(self.r.ids)) or "none"
+            raise SceneError(f"{p.x.loc}: <ref id=\"{p.value}\">: no object with id '{p.value}' (defined: {known})")
+        return t
+
+    def cached(self, obj: _Obj, fn):
+        """fn(obj) once per object; an UnsupportedError is remembered and raised again."""
+        k = id(obj)
+        if k in self._cache:
+            v = self._cache[k]
+            if isinstance(v, UnsupportedError):
+                raise v
+            return v
+        if any(o is obj for o in self._building):
+            chain = " -> ".join(o.id or o.what() for o in self._building[self._building.index(obj):] + [obj])
+            raise SceneError(f"{obj.loc}: {obj.what()}: circular reference ({chain})")
+        self._building.append(obj)
+        try:
+            v = fn(obj)
+        except UnsupportedError as e:
+            self._cache[k] = e
+            raise
+        finally:
+            self._building.pop()
+        self._cache[k] = v
+        return v
+
+    def guard(self, obj_or_x, fn, *a, **kw):
+        """Run a graph constructor; its SceneError/ValueError gets the element's location in front."""
+        where = obj_or_x.loc + ": " + (obj_or_x.what() if isinstance(obj_or_x, _Obj) else obj_or_x.desc())
+        try:
+            return fn(*a, **kw)
+        except (SceneError, ValueError) as e:
+            msg = str(e)
+        raise SceneError(f"{where}: {msg}")
+
+    def unsupported_type(self, obj: _Obj) -> UnsupportedError:
+        if obj.type not in PLUGINS.get(obj.tag, ()):
+            return UnsupportedError(f"{obj.loc}: unknown {obj.tag} type '{obj.type}' (not a Mitsuba 3 plugin; "
+                                    f"hybridgi supports: {', '.join(sorted(SUPPORTED.get(obj.tag, ()))) or 'none'})")
+        if obj.tag in _ISSUE_OF:
+            return UnsupportedError(f"{obj.loc}: {obj.tag} type '{obj.type}' is not supported yet "
+                                    f"(issue #{_ISSUE_OF[obj.tag]})")
+        return UnsupportedError(f"{obj.loc}: {obj.tag} type '{obj.type}' is not supported "
+                                f"({_NO_ISSUE.get(obj.tag, 'no issue plans it')})")
+
+    def unique(self, base: str) -> str:
+        n = self._names.get(base, 0) + 1
+        self._names[base] = n
+        return base if n == 1 else f"{base}-{n}"
+
+    # ---- the scene
+    def build(self) -> Scene:
+        nodes: list[Node] = []
+        camera, integrator, sensors, integrators = None, None, [], []
+        deferred: list[_Obj] = []
+        u = _Use(self, self.root)
+        for name, p in self.root.props.items():
+            if p.kind not in ("object", "ref"):
+                raise SceneError(f"{p.x.loc}: {p.x.desc()} cannot appear directly inside <scene> "
+                                 f"(expected objects: shape, bsdf, emitter, sensor, integrator, ...)")
+            u.used.add(name)
+            obj = self.resolve(p)
+            if obj.tag == "shape":
+                if obj.type == "shapegroup":
+                    deferred.append(obj)
+                else:
+                    n = self.shape_node(obj)
+                    if n is not None:
+                        nodes.append(n)
+            elif obj.tag == "emitter":
+                if obj.type == "area":
+                    deferred.append(obj)
+                else:
+                    n = self.top_emitter(obj)
+                    if n is not None:
+                        nodes.append(n)
+            elif obj.tag == "sensor":
+                sensors.append(obj)
+                if len(sensors) == 1:
+                    try:
+                        camera = self.camera(obj)
+                    except UnsupportedError as e:
+                        self.soft(e, "the sensor is skipped")
+                        sensors.pop()
+            elif obj.tag == "integrator":
+                integrators.append(obj)
+                if len(integrators) > 1:
+                    raise SceneError(f"{obj.loc}: {obj.what()}: a scene has one integrator (the first is at "
+                                     f"{integrators[0].loc})")
+                try:
+                    integrator = self.integrator(obj)
+                except UnsupportedError as e:
+                    self.soft(e, "using a path tracer with the defaults of Mitsuba's 'path' (max_depth -1, "
+                                 "rr_depth 5)")
+            elif obj.tag in ("bsdf", "texture"):
+                deferred.append(obj)
+            elif obj.tag in ("film", "rfilter", "sampler"):
+                raise SceneError(f"{obj.loc}: {obj.what()} cannot appear directly inside <scene> "
+                                 f"(expected it inside a <sensor>)")
+            else:  # media, phase functions, volumes
+                self.soft(self.unsupported_type(obj), "skipped")
+        # definitions no shape used are still checked (Mitsuba instantiates them too)
+        for obj in deferred:
+            if obj.tag == "emitter":
+                if id(obj) not in self._attached:
+                    raise SceneError(f"{obj.loc}: {obj.what()}: an area emitter must be inside a <shape> or "
+                                     f"referenced by one (<ref id=\"...\"/>)")
+                continue
+            if id(obj) in self._cache:
+                continue
+            try:
+                {"bsdf": self.material, "texture": self.texture, "shape": self.shapegroup}[obj.tag](obj)
+            except UnsupportedError as e:
+                self.soft(e, "skipped")
+        if len(sensors) > 1:
+            self.warn(f"{sensors[1].loc}: the scene has {len(sensors)} sensors; hybridgi renders the first "
+                      f"(at {sensors[0].loc})")
+        if integrator is None:  # Mitsuba 3.9 refuses to render without one; hybridgi uses `path`'s defaults
+            if not integrators:
+                self.warn(f"{self.r.display}: the scene has no integrator; using a path tracer with the defaults "
+                          f"of Mitsuba's 'path' (max_depth -1, rr_depth 5)")
+            integrator = Integrator(type="path", max_depth=-1, rr_depth=5)
+        root = Node("root", children=nodes)
+        if camera is None:
+            camera = self.default_camera(root)
+        name = self.r.path.stem
+        return self.guard(self.root, Scene, root, camera, integrator, name=name)
+
+    # ---- shapes
+    def shape_node(self, obj: _Obj, in_group: bool = False) -> Node | None:
+        try:
+            return self._shape(obj, in_group)
+        except UnsupportedError as e:
+            self.soft(e, "the shape is dropped")
+            return None
+
+    def _shape(self, obj: _Obj, in_group: bool) -> Node:
+        t = obj.type
+        if t == "instance":
+            if in_group:
+                raise UnsupportedError(f"{obj.loc}: {obj.what()}: an instance inside a shapegroup (nested "
+                                       f"instancing) is not supported")
+            return self.instance(obj)
+        if t == "shapegroup":
+            raise UnsupportedError(f"{obj.loc}: {obj.what()}: a shapegroup inside a "
+                                   f"{'shapegroup' if in_group else 'shape'} is not supported")
+        if t not in ("obj", "ply", "serialized", "rectangle", "cube"):
+            raise self.unsupported_type(obj)
+        u = _Use(self, obj)
+        to_world = self.checked_transform(obj, u.transform("to_world"))
+        flip_normals = u.bool("flip_normals", False)
+        face_normals = u.bool("face_normals", False)
+        if t in ("rectangle", "cube"):
+            kernel = self.builtin_kernel(t, flip_normals)
+            base = obj.id or t
+        else:
+            kernel, base = self.mesh_kernel(obj, u, flip_normals, face_normals)
+        material = self.default_material
+        bsdfs = u.objects("bsdf")
+        if len(bsdfs) > 1:
+            raise SceneError(f"{bsdfs[1].loc}: {obj.what()}: a shape takes one bsdf (the first is at {bsdfs[0].loc})")
+        if bsdfs:
+            try:
+                material = self.material(bsdfs[0])
+            except UnsupportedError as e:
+                self.soft(e, "the shape gets the default material (diffuse, reflectance 0.5)")
+        emitter = None
+        ems = u.objects("emitter")
+        if len(ems) > 1:
+            raise SceneError(f"{ems[1].loc}: {obj.what()}: a shape takes one emitter (the first is at {ems[0].loc})")
+        if ems:
+            e = ems[0]
+            if e.type != "area":
+                raise SceneError(f"{e.loc}: {e.what()}: a shape can only carry an 'area' emitter")
+            self._attached.add(id(e))
+            try:
+                if in_group:
+                    raise UnsupportedError(f"{e.loc}: {e.what()}: an emitter inside a shapegroup is not supported "
+                                           f"(Mitsuba does not instance emitters either)")
+                emitter = self.area_emitter(e)
+            except UnsupportedError as ex:
+                self.soft(ex, "the shape does not emit light")
+        for other in ("sensor", "medium"):
+            for o in u.objects(other):
+                self.soft(UnsupportedError(f"{o.loc}: {obj.what()}: a nested {o.what()} is not supported"), "ignored")
+        u.ignore("interior", "exterior")
+        u.done()
+        return self.guard(obj, Node, self.unique(base), kernel, to_world, material, emitter)
+
+    def checked_transform(self, where: _Obj, m):
+        if m is None:
+            return None
+        if np.linalg.det(m[:3, :3]) == 0:
+            raise SceneError(f"{where.loc}: {where.what()}: to_world is singular (a zero scale?); expected an "
+                             f"invertible transform")
+        return m
+
+    def builtin_kernel(self, t: str, flip: bool) -> MeshKernel:
+        key = (t, flip)
+        if key not in self._kernels:
+            from ..scene import shapes
+            k = getattr(shapes, t)()
+            if flip:
+                k = MeshKernel(k.positions, k.indices[:, ::-1], normals=-k.normals, uvs=k.uvs,
+                               source=f"<{t}, flip_normals>")
+            self._kernels[key] = k
+        return self._kernels[key]
+
+    def mesh_kernel(self, obj: _Obj, u: _Use, flip_normals: bool, face_normals: bool):
+        t = obj.type
+        fp = obj.props.get("filename")
+        fn = u.string("filename", None)
+        if fn is None:
+            raise SceneError(f"{obj.loc}: {obj.what()}: missing <string name=\"filename\" value=\"...\"/>")
+        index = u.int("shape_index", 0) if t == "serialized" else 0
+        flip_tex = u.bool("flip_tex_coords", t == "obj") if t != "serialized" else False
+        path = self.find_file(fn, fp.x)
+        ext = {"obj": ".obj", "ply": ".ply", "serialized": ".serialized"}[t]
+        if path.suffix.lower() != ext and t != "serialized":
+            self.warn(f"{fp.x.loc}: {obj.what()}: file '{fn}' does not end in {ext}; reading it as {t.upper()}")
+        key = (t, str(path), index, flip_normals, face_normals, flip_tex)
+        base = obj.id or (path.stem if t != "serialized" else f"{path.stem}-{index}")
+        if key in self._kernels:
+            return self._kernels[key], base
+        try:
+            if t == "obj":
+                from ..io.obj import load_obj
+                with warnings.catch_warnings():  # Mitsuba ignores mtllib: a missing MTL is no news here
+                    warnings.simplefilter("ignore", SceneWarning)
+                    k = load_obj(path)
+            elif t == "ply":
+                from ..io.ply import load_ply
+                k = load_ply(path)
+            else:
+                from ..io.serialized import load_serialized
+                if index < 0:
+                    raise SceneError(f"shape_index must be >= 0, got {index}")
+                k = load_serialized(path, index)
+                face_normals = face_normals or k.face_normals
+        except SceneError as e:
+            msg = str(e)
+        else:
+            msg = None
+        if msg is not None:
+            raise SceneError(f"{obj.loc}: {obj.what()}: {msg}")
+        if flip_tex != (t == "obj") and k.uvs is not None:  # io.obj already flips v, as Mitsuba's default
+            k.uvs = np.ascontiguousarray(np.stack([k.uvs[:, 0], 1.0 - k.uvs[:, 1]], axis=1), dtype=np.float32)
+        if face_normals:
+            k.normals = None
+        elif k.normals is None:
+            k.compute_vertex_normals()
+        if flip_normals:
+            k.indices = np.ascontiguousarray(k.indices[:, ::-1])
+            if k.normals is not None:
+                k.normals = -k.normals
+        self._kernels[key] = k
+        return k, base
+
+    def find_file(self, fn: str, x: _X) -> Path:
+        p = Path(fn)
+        if p.is_absolute():
+            cands = [p]
+        else:
+            dirs = list(self.r.path_dirs) + [self.r.main_dir, x.path.parent]
+            cands = [d / p for d in dict.fromkeys(dirs)]
+        for q in cands:
+            if q.is_file():
+                return q.resolve()
+        raise SceneError(f"{x.loc}: {x.desc()}: file '{fn}' not found (looked for "
+                         f"{', '.join(str(q) for q in cands)})")
+
+    def shapegroup(self, obj: _Obj) -> list[tuple]:
+        def build(o):
+            u = _Use(self, o)
+            templates = []
+            for name, p in o.props.items():
+                if p.kind in ("object", "ref") and self.resolve(p).tag == "shape":
+                    u.used.add(name)
+                    n = self.shape_node(self.resolve(p), in_group=True)
+                    if n is not None:
+                        templates.append(n)
+            u.done()
+            return templates
+        return self.cached(obj, build)
+
+    def instance(self, obj: _Obj) -> Node:
+        u = _Use(self, obj)
+        to_world = self.checked_transform(obj, u.transform("to_world"))
+        groups = u.objects("shape")
+        if len(groups) != 1 or groups[0].type != "shapegroup":
+            raise SceneError(f"{obj.loc}: {obj.what()}: expected exactly one <ref id=\"...\"/> to a shapegroup, "
+                             f"got {', '.join(g.what() for g in groups) or 'none'}")
+        u.done()
+        g = groups[0]
+        try:
+            templates = self.shapegroup(g)
+        except UnsupportedError as e:
+            self.soft(e, "the instance is empty")
+            templates = []
+        name = self.unique(obj.id or f"instance-{g.id}")
+        children = [Node(f"{name}/{t.name}", t.kernel, t.transform, t.material) for t in templates]
+        return self.guard(obj, Node, name, None, to_world, None, None, children)
+
+    # ---- materials, emitters
+    def material(self, obj: _Obj) -> Material:
+        return self.cached(obj, self._material)
+
+    def _material(self, obj: _Obj) -> Material:
+        if obj.tag != "bsdf":
+            raise SceneError(f"{obj.loc}: {obj.what()}: expected a bsdf")
+        name = obj.id or f"{obj.type}@{obj.loc}"
+        if obj.type == "diffuse":
+            u = _Use(self, obj)
+            refl = u.color("reflectance", (0.5, 0.5, 0.5))
+            u.done()
+            return self.guard(obj, Material, name, reflectance=refl)
+        if obj.type == "twosided":
+            u = _Use(self, obj)
+            inner = u.objects("bsdf")
+            u.done()
+            if len(inner) == 2:
+                raise UnsupportedError(f"{obj.loc}: {obj.what()} with different front and back BSDFs is not "
+                                       f"supported yet (issue #{ISSUE_MATERIALS})")
+            if len(inner) != 1:
+                raise SceneError(f"{obj.loc}: {obj.what()}: expected one nested bsdf (or a <ref> to one)")
+            m = self.material(inner[0])
+            if inner[0].type == "twosided":
+                raise SceneError(f"{inner[0].loc}: {obj.what()}: a twosided bsdf cannot wrap another twosided bsdf")
+            return Material(name, type=m.type, reflectance=m.reflectance, two_sided=True)
+        raise self.unsupported_type(obj)
+
+    def texture(self, obj: _Obj):
+        def build(o):
+            raise self.unsupported_type(o)
+        return self.cached(obj, build)
+
+    def area_emitter(self, obj: _Obj) -> AreaEmitter:
+        def build(o):
+            u = _Use(self, o)
+            rad = u.color("radiance", (1.0, 1.0, 1.0))
+            u.done()
+            return self.guard(o, AreaEmitter, radiance=rad)
+        return self.cached(obj, build)
+
+    def top_emitter(self, obj: _Obj) -> Node | None:
+        try:
+            if obj.type != "point":
+                raise self.unsupported_type(obj)
+            u = _Use(self, obj)
+            intensity = u.color("intensity", (1.0, 1.0, 1.0))
+            pos = u.point("position")
+            m = u.transform("to_world")
+            u.done()
+            if pos is not None and m is not None:
+                raise SceneError(f"{obj.loc}: {obj.what()}: give either 'position' or 'to_world', not both")
+            if pos is not None:
+                m = _translate(pos)
+            kernel = self.guard(obj, PointLightKernel, intensity)
+            return self.guard(obj, Node, self.unique(obj.id or "point"), kernel, m)
+        except UnsupportedError as e:
+            self.soft(e, "the emitter is dropped")
+            return None
+
+    # ---- sensor, film, integrator
+    def camera(self, obj: _Obj) -> Camera:
+        if obj.type != "perspective":
+            raise self.unsupported_type(obj)
+        u = _Use(self, obj)
+        fov = u.float("fov", None)
+        fl = obj.props.get("focal_length")
+        u.asked.append("focal_length")
+        axis = u.string("fov_axis", "x").strip().lower()
+        if fl is not None:
+            u.used.add("focal_length")
+            if fov is not None:
+                raise SceneError(f"{fl.x.loc}: {obj.what()}: give either 'fov' or 'focal_length', not both")
+        if fov is None:
+            s = "50mm" if fl is None else str(fl.value)
+            try:
+                f = float(s.strip().lower().removesuffix("mm"))
+            except ValueError:
+                raise SceneError(f"{fl.x.loc}: {obj.what()}: focal_length must be like \"50mm\", got {s!r}") from None
+            if not f > 0:
+                raise SceneError(f"{fl.x.loc}: {obj.what()}: focal_length must be positive, got {s!r}")
+            fov, axis = math.degrees(2 * math.atan(math.hypot(36, 24) / (2 * f))), "diagonal"
+        m = u.transform("to_world")
+        m = np.eye(4) if m is None else m
+        cols = np.linalg.norm(m[:3, :3], axis=0)
+        if np.any(np.abs(cols - 1) > 1e-3) or abs(abs(np.linalg.det(m[:3, :3])) - 1) > 1e-3:
+            raise SceneError(f"{obj.loc}: {obj.what()}: to_world must not scale (Mitsuba rejects scale factors "
+                             f"in a camera transform)")
+        u.ignore("near_clip", "far_clip", "focus_distance", "shutter_open", "shutter_close")
+        for k in ("principal_point_offset_x", "principal_point_offset_y"):
+            if u.float(k, 0.0) != 0.0:
+                self.soft(UnsupportedError(f"{obj.props[k].x.loc}: {obj.what()}: {k} other than 0 is not "
+                                           f"supported"), "ignored")
+        width, height = _DEFAULT_FILM
+        films = u.objects("film")
+        if films:
+            try:
+                width, height = self.film(films[0])
+            except UnsupportedError as e:
+                self.soft(e, f"using a {width}x{height} RGB film")
+        else:
+            self.warn(f"{obj.loc}: {obj.what()} has no film; using Mitsuba's default {width}x{height} "
+                      f"(Mitsuba's default gaussian filter becomes hybridgi's box filter)")
+        for s in u.objects("sampler"):
+            su = _Use(self, s)
+            su.int("sample_count", 4)  # checked, not used: the spp is render()'s; the rest changes only the noise
+            su.ignore(*s.props)
+            su.done()
+        u.done()
+        return self.guard(obj, Camera, to_world=m, fov=fov, fov_axis=axis, width=width, height=height)
+
+    def film(self, obj: _Obj) -> tuple[int, int]:
+        if obj.type != "hdrfilm":
+            raise self.unsupported_type(obj)
+        u = _Use(self, obj)
+        w, h = u.int("width", _DEFAULT_FILM[0]), u.int("height", _DEFAULT_FILM[1])
+        crop = (u.int("crop_offset_x", 0), u.int("crop_offset_y", 0), u.int("crop_width", w), u.int("crop_height", h))
+        if crop != (0, 0, w, h):
+            self.soft(UnsupportedError(f"{obj.loc}: {obj.what()}: a crop window is not supported"),
+                      "rendering the whole film")
+        u.ignore("pixel_format", "component_format", "file_format", "banner", "compensate", "sample_border")
+        filters = u.objects("rfilter")
+        if not filters:
+            self.warn(f"{obj.loc}: {obj.what()} has no rfilter: Mitsuba's default is 'gaussian'; hybridgi uses a "
+                      f"box filter (each pixel averages its own samples)")
+        for f in filters:
+            fu = _Use(self, f)
+            radius = fu.float("radius", 0.5) if f.type == "box" else 0.5
+            fu.ignore(*f.props)
+            fu.done()
+            if f.type != "box" or radius != 0.5:
+                self.warn(f"{f.loc}: {f.what()}: hybridgi uses a box filter (each pixel averages its own "
+                          f"samples), so the image is a little sharper than Mitsuba's")
+        u.done()
+        return w, h
+
+    def integrator(self, obj: _Obj) -> Integrator:
+        if obj.type != "path":
+            raise self.unsupported_type(obj)
+        u = _Use(self, obj)
+        max_depth, rr_depth = u.int("max_depth", -1), u.int("rr_depth", 5)
+        if u.bool("hide_emitters", False):
+            self.soft(UnsupportedError(f"{obj.props['hide_emitters'].x.loc}: {obj.what()}: hide_emitters is not "
+                                       f"supported yet (issue #{ISSUE_INTEGRATORS})"), "emitters stay visible")
+        u.ignore("samples_per_pass", "timeout")
+        u.done()
+        return self.guard(obj, Integrator, type="path", max_depth=max_depth, rr_depth=rr_depth)
+
+    def default_camera(self, root: Node) -> Camera:
+        """A camera for a scene without a sensor (Mitsuba 3.9 renders nothing then), placed the way
+        earlier Mitsuba 3 releases placed their default sensor: fov 45 along x, looking along +z at
+        the whole scene from in front of its bounding box, on a 768x576 film."""
+        lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+        for n in root.walk():
+            if isinstance(n.kernel, MeshKernel):
+                m = n.world_transform()
+                p = n.kernel.positions.astype(np.float64) @ m[:3, :3].T + m[:3, 3]
+                lo, hi = np.minimum(lo, p.min(0)), np.maximum(hi, p.max(0))
+        self.warn(f"{self.r.display}: the scene has no sensor; using a default camera (fov 45 along x, "
+                  f"{_DEFAULT_FILM[0]}x{_DEFAULT_FILM[1]}, framing the scene's bounding box, as earlier Mitsuba 3 "
+                  f"releases did)")
+        m = np.eye(4)
+        if np.all(np.isfinite(lo)):
+            c, ext = (lo + hi) / 2, hi - lo
+            dist = ext.max() / (2 * math.tan(math.radians(22.5)))
+            m[:3, 3] = (c[0], c[1], lo[2] - dist)
+        return Camera(to_world=m, fov=45.0, fov_axis="x", width=_DEFAULT_FILM[0], height=_DEFAULT_FILM[1])

@@ -1,0 +1,540 @@
+"""Mitsuba 3 XML importer (hybridgi.loaders.mitsuba_xml), the .serialized mesh reader, the JSON
+writer behind `hybridgi convert IN OUT.json`, and the comparison with a Mitsuba 3 render of the
+same XML file (tests/data/references/mitsuba_cbox_rgb.npz, scripts/make_xml_references.py)."""
+import json
+import re
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import stats
+
+import hybridgi as hg
+from hybridgi.errors import SceneError, SceneWarning
+from hybridgi.io.serialized import load_serialized, mesh_count, write_serialized
+from hybridgi.loaders import json_scene
+from hybridgi.loaders.json_writer import scene_to_dict, write_file
+from hybridgi.loaders.mitsuba_xml import UnsupportedError
+
+from test_render import block_z, load_reference, noise_variance
+
+DATA = Path(__file__).parent / "data" / "mitsuba"
+CBOX = DATA / "cbox" / "cbox-rgb.xml"
+SRC = str(Path(hg.__file__).resolve().parent.parent)
+
+
+def scene_file(tmp_path, body, name="scene.xml"):
+    """Write `<scene version="3.0.0">` + body + `</scene>`; line 1 is the scene tag."""
+    p = tmp_path / name
+    p.write_text('<scene version="3.0.0">\n' + body.strip("\n") + "\n</scene>\n")
+    return p
+
+
+def line_of(path, needle, nth=0):
+    return [i for i, ln in enumerate(Path(path).read_text().splitlines(), 1) if needle in ln][nth]
+
+
+def load_quiet(path, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # nothing to warn about in a supported scene
+        return hg.load_file(path, **kw)
+
+
+RECT = '<shape type="rectangle"/>'
+CAMERA = ('<sensor type="perspective"><float name="fov" value="40"/><film type="hdrfilm">'
+          '<integer name="width" value="16"/><integer name="height" value="16"/><rfilter type="box"/></film></sensor>')
+SENSOR = CAMERA + '<integrator type="path"/>'  # a sensor and an integrator: nothing to warn about
+
+
+# --------------------------------------------------------------------------- the Cornell box
+def test_cbox_rgb_loads_as_mitsuba_defines_it():
+    s = load_quiet(CBOX)
+    names = [n.name for n in s.root.children]
+    assert names == ["cbox_luminaire", "cbox_floor", "cbox_ceiling", "cbox_back", "cbox_greenwall",
+                     "cbox_redwall", "cbox_smallbox", "cbox_largebox"]
+    lum = s.find("cbox_luminaire")
+    assert lum.emitter.radiance == (18.387, 10.9873, 2.75357)
+    assert lum.material.name == "light" and lum.material.reflectance == (0.936461, 0.740433, 0.705267)
+    np.testing.assert_array_equal(lum.transform[:3, 3], [0, -0.5, 0])
+    assert s.find("cbox_floor").material is s.find("cbox_back").material  # one bsdf, one Material
+    assert s.find("cbox_smallbox").material.reflectance == (0.45, 0.3, 0.9)
+    cam = s.camera
+    assert (cam.fov, cam.fov_axis, cam.width, cam.height) == (39.3077, "smaller", 256, 256)
+    np.testing.assert_allclose(cam.to_world, [[1, 0, 0, 278], [0, 1, 0, 273], [0, 0, 1, -800], [0, 0, 0, 1]])
+    assert (s.integrator.max_depth, s.integrator.rr_depth) == (6, 5)
+    assert s.find("cbox_smallbox").kernel.normals is not None  # smooth normals, as Mitsuba computes them
+
+
+def test_cbox_params_override_defaults():
+    s = load_quiet(CBOX, params={"res": 32, "max_depth": 3})
+    assert (s.camera.width, s.camera.height, s.integrator.max_depth) == (32, 32, 3)
+
+
+def _cbox_render(scene, spp):
+    s = hg.Session(scene, seed=11)
+    s.render_pass(spp)
+    return s.image(), s.variance()
+
+
+def test_cbox_rgb_matches_mitsuba():
+    ref_mean, ref_se, ref_spp = load_reference("mitsuba_cbox_rgb.npz")
+    spp = 128
+    img, var = _cbox_render(load_quiet(CBOX), spp)
+    assert img.shape == ref_mean.shape
+    noise = noise_variance(var, ref_se, ref_spp, spp)
+    ratio = ((img - ref_mean) ** 2).sum() / noise.sum()
+    assert ratio < 1.15, f"squared error is {ratio:.3f}x what the noise explains"
+    z = block_z(img, ref_mean, noise)
+    p = 2 * stats.norm.sf(np.abs(z))
+    assert p.min() > 0.01 / p.size, f"block z-test failed: max |z| = {np.abs(z).max():.2f}"
+    np.testing.assert_allclose(img.mean(axis=(0, 1)), ref_mean.mean(axis=(0, 1)), rtol=0.01)
+
+
+def test_a_wrong_xml_scene_fails_the_mitsuba_comparison():
+    # The comparison must be able to fail: the same file with a 3% darker light is caught.
+    ref_mean, ref_se, ref_spp = load_reference("mitsuba_cbox_rgb.npz")
+    scene = load_quiet(CBOX)
+    lum = scene.find("cbox_luminaire")
+    lum.emitter = hg.AreaEmitter(radiance=tuple(0.97 * np.array(lum.emitter.radiance)))
+    img, var = _cbox_render(scene, 64)  # half the samples of the real comparison: still caught
+    z = block_z(img, ref_mean, noise_variance(var, ref_se, ref_spp, 64))
+    assert (2 * stats.norm.sf(np.abs(z))).min() < 0.01 / z.size
+
+
+# --------------------------------------------------------------------------- convert to JSON
+@pytest.mark.parametrize("which", ["xml-cbox", "cornell_box"])
+def test_json_round_trip_renders_identically(tmp_path, which):
+    scene = load_quiet(CBOX) if which == "xml-cbox" else hg.cornell_box()
+    out = tmp_path / "sub" / "scene.json"
+    out.parent.mkdir()
+    write_file(scene, out)
+    d = json.loads(out.read_text())
+    json_scene.validate(d, str(out))  # the schema accepts it
+    if which == "xml-cbox":  # mesh files are referenced, relative to OUT's folder
+        files = [k["file"] for k in d["kernels"].values()]
+        assert len(files) == 8 and all(not Path(f).is_absolute() for f in files)
+        assert all((out.parent / f).resolve() == (DATA / "cbox" / "meshes" / Path(f).name).resolve() for f in files)
+    else:
+        assert d["kernels"] == {"rectangle": {"type": "rectangle"}, "cube": {"type": "cube"}}
+    back = hg.load_file(out)
+    assert [n.name for n in back.nodes()[1:]] == [n.name for n in scene.nodes()[1:]]
+    for s in (scene, back):
+        s.camera.width, s.camera.height = 24, 20
+    a, b = hg.render(scene, spp=4, seed=9), hg.render(back, spp=4, seed=9)
+    assert a.tobytes() == b.tobytes()
+
+
+def test_json_writer_inlines_generated_and_changed_meshes(tmp_path):
+    (tmp_path / "tri.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 0.25\nf 1/1 2/2 3/3\n")
+    p = scene_file(tmp_path, '''
+<shape type="obj" id="plain"><string name="filename" value="tri.obj"/></shape>
+<shape type="obj" id="flipped"><string name="filename" value="tri.obj"/><boolean name="flip_normals" value="true"/></shape>
+<shape type="obj" id="faceted"><string name="filename" value="tri.obj"/><boolean name="face_normals" value="true"/></shape>
+<shape type="obj" id="raw-uv"><string name="filename" value="tri.obj"/><boolean name="flip_tex_coords" value="false"/></shape>
+<shape type="rectangle" id="r"><boolean name="flip_normals" value="true"/></shape>
+<emitter type="point"><point name="position" x="0" y="0" z="1"/></emitter>
+''' + SENSOR)
+    scene = load_quiet(p)
+    d = scene_to_dict(scene, tmp_path)
+    k = d["kernels"]
+    assert k["tri"] == {"type": "mesh", "file": "tri.obj"}
+    assert k["tri-3"] == {"type": "mesh", "file": "tri.obj", "face_normals": True}
+    assert "positions" in k["tri-2"] and k["tri-2"]["indices"] == [[2, 1, 0]]  # flipped: written inline
+    assert k["tri-4"]["uvs"] == [[0, 0], [1, 0], [0, 0.25]]  # the file's own v, unlike the JSON loader's
+    assert "positions" in k["mesh"] and "file" not in k["mesh"]  # the flipped rectangle
+    assert k["point"] == {"type": "point", "intensity": [1.0, 1.0, 1.0]}
+    write_file(scene, tmp_path / "out.json")
+    back = hg.load_file(tmp_path / "out.json")
+    assert hg.render(scene, spp=2, seed=1).tobytes() == hg.render(back, spp=2, seed=1).tobytes()
+
+
+# --------------------------------------------------------------------------- not supported yet
+UNSUPPORTED = [
+    ("bsdf", "dielectric", 4), ("bsdf", "thindielectric", 4), ("bsdf", "conductor", 4),
+    ("bsdf", "roughconductor", 4), ("bsdf", "plastic", 4), ("bsdf", "roughplastic", 4), ("bsdf", "blendbsdf", 4),
+    ("emitter", "spot", 5), ("emitter", "directional", 5), ("emitter", "constant", 5), ("emitter", "envmap", 5),
+    ("shape", "sphere", 6), ("shape", "disk", 6), ("shape", "cylinder", 6),
+    ("integrator", "volpath", 7), ("integrator", "direct", 7), ("texture", "checkerboard", 4),
+]
+
+
+@pytest.mark.parametrize("tag,type_,issue", UNSUPPORTED)
+def test_unsupported_types_name_file_line_and_issue(tmp_path, tag, type_, issue):
+    elem = f'<{tag} type="{type_}"/>'
+    if tag == "bsdf":
+        elem = f'<shape type="rectangle">\n  <bsdf type="{type_}"/>\n</shape>'
+    p = scene_file(tmp_path, f"{RECT}\n{CAMERA if tag == 'integrator' else SENSOR}\n{elem}")
+    line = line_of(p, f'type="{type_}"')
+    with pytest.raises(UnsupportedError, match=re.escape(
+            f"{p}:{line}: {tag} type '{type_}' is not supported yet (issue #{issue})")):
+        hg.load_file(p)
+    with pytest.warns(SceneWarning, match=re.escape(f"{p}:{line}: {tag} type '{type_}' is not supported yet")):
+        s = hg.load_file(p, lenient=True)
+    kept = [n.name for n in s.root.children]
+    if tag == "shape":
+        assert kept == ["rectangle"]  # the unsupported shape is dropped
+    elif tag == "bsdf":
+        assert kept == ["rectangle", "rectangle-2"] and s.root.children[1].material.name == "default"
+    elif tag == "integrator":
+        assert s.integrator.max_depth == -1  # Mitsuba's default path tracer
+
+
+def test_textured_and_spectral_values_are_reported(tmp_path):
+    p = scene_file(tmp_path, f'''
+<texture type="checkerboard" id="checks"/>
+<shape type="rectangle"><bsdf type="diffuse"><ref name="reflectance" id="checks"/></bsdf></shape>
+<shape type="cube"><bsdf type="diffuse"><spectrum name="reflectance" value="400:0.1, 700:0.5"/></bsdf>
+  <emitter type="area"><spectrum name="radiance" value="2"/></emitter></shape>
+{SENSOR}''')
+    with pytest.raises(UnsupportedError, match=rf"scene.xml:{line_of(p, 'ref name')}: bsdf type 'diffuse': "
+                                               r"reflectance from a texture .* not supported yet \(issue #4\)"):
+        hg.load_file(p)
+    with pytest.warns(SceneWarning) as rec:
+        s = hg.load_file(p, lenient=True)
+    msgs = [str(w.message) for w in rec]
+    assert any(f"scene.xml:{line_of(p, '400:0.1')}:" in m and "spectral values" in m for m in msgs)
+    assert any("texture type 'checkerboard' is not supported yet (issue #4)" in m for m in msgs)
+    assert [n.material.name for n in s.root.children] == ["default", "default"]
+    assert s.find("cube").emitter.radiance == (2.0, 2.0, 2.0)  # a one-number spectrum is grey
+
+
+@pytest.mark.parametrize("name", ["cbox.xml", "cbox-spectral.xml"])
+def test_spectral_cbox_is_refused_clearly(name):
+    p = DATA / "cbox" / name
+    with pytest.raises(UnsupportedError, match=r"cbox.*\.xml:\d+: bsdf type 'diffuse' \(id '\w+'\): reflectance: "
+                                               r"spectral values .* hybridgi renders in RGB"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", SceneWarning)
+        hg.load_file(p)
+    with pytest.warns(SceneWarning) as rec:
+        s = hg.load_file(p, lenient=True)
+    assert any("spectral values" in str(w.message) for w in rec)
+    assert len(s.root.children) == 8 and all(n.material.name == "default" for n in s.root.children)
+
+
+def test_matpreview_needs_issues_4_and_5(tmp_path):
+    src = DATA / "matpreview" / "matpreview.xml"
+    with pytest.raises(UnsupportedError, match=re.escape(
+            f"{src}:33: emitter type 'envmap' is not supported yet (issue #5)")), warnings.catch_warnings():
+        warnings.simplefilter("ignore", SceneWarning)  # the gaussian rfilter
+        hg.load_file(src)
+    # lenient, with a small stand-in for its 857 kB matpreview.serialized (three meshes)
+    p = tmp_path / "matpreview.xml"
+    p.write_text(src.read_text())
+    tri = {"positions": [[0, 0, 0], [1, 0, 0], [0, 1, 0]], "indices": [[0, 1, 2]]}
+    write_serialized(tmp_path / "matpreview.serialized", [tri, dict(tri, normals=[[0, 0, 1]] * 3), tri])
+    with pytest.warns(SceneWarning) as rec:
+        s = hg.load_file(p, lenient=True)
+    msgs = " | ".join(str(w.message) for w in rec)
+    for frag in ["matpreview.xml:33: emitter type 'envmap' is not supported yet (issue #5)",
+                 "matpreview.xml:46: texture type 'checkerboard' is not supported yet (issue #4)",
+                 "matpreview.xml:58: bsdf type 'plastic' is not supported yet (issue #4)",
+                 "rfilter type 'gaussian': hybridgi uses a box filter"]:
+        assert frag in msgs, msgs
+    mats = {n.name: n.material.name for n in s.root.children}
+    assert mats == {"shape-plane": "default", "shape-matpreview-interior": "bsdf-diffuse",
+                    "shape-matpreview-exterior": "default"}
+    assert (s.camera.width, s.camera.height, s.integrator.max_depth) == (683, 512, -1)
+
+
+def test_veach_mis_needs_issues_4_and_6():
+    p = DATA / "veach_mis" / "veach_mis.xml"
+    with pytest.raises(UnsupportedError,
+                       match=re.escape(f"{p}:7: shape type 'sphere' is not supported yet (issue #6)")):
+        hg.load_file(p)
+    with pytest.warns(SceneWarning) as rec:
+        s = hg.load_file(p, lenient=True)
+    msgs = [str(w.message) for w in rec]
+    assert sum("shape type 'sphere' is not supported yet (issue #6); the shape is dropped" in m for m in msgs) == 5
+    assert sum("bsdf type 'roughplastic' is not supported yet (issue #4)" in m for m in msgs) == 4
+    assert [n.name for n in s.root.children] == ["plate1", "plate2", "plate3", "plate4", "floor"]
+    assert s.find("floor").material.reflectance == (0.4, 0.4, 0.4)
+    assert (s.camera.width, s.camera.height, s.camera.fov, s.camera.fov_axis) == (768, 512, 28.0, "smaller")
+    np.testing.assert_allclose(s.camera.to_world[:3, 3], [0, 2, 15])  # the two scale x=-1 cancel
+
+
+# --------------------------------------------------------------------------- the XML language
+def test_include_default_and_params(tmp_path):
+    (tmp_path / "parts").mkdir()
+    (tmp_path / "parts" / "inner.xml").write_text(
+        '<scene version="3.0.0"><default name="w" value="24"/>'
+        '<bsdf type="diffuse" id="grey"><float name="reflectance" value="$refl"/></bsdf></scene>')
+    (tmp_path / "parts" / "outer.xml").write_text(  # relative to the including file: parts/inner.xml
+        '<scene version="3.0.0"><include filename="inner.xml"/></scene>')
+    p = scene_file(tmp_path, f'''
+<default name="refl" value="0.25"/>
+<include filename="parts/outer.xml"/>
+<shape type="rectangle"><ref id="grey"/></shape>
+<sensor type="perspective"><film type="hdrfilm"><integer name="width" value="$w"/>
+  <integer name="height" value="\\$w"/></film></sensor>
+<integrator type="path"/>''')
+    with pytest.raises(SceneError, match=r"scene.xml:6: <integer> attribute value=\"\\\$w\": expected an integer|"
+                                         r"expected an integer, got '\$w'"):
+        hg.load_file(p)  # \$ escapes the dollar sign: "$w" is no integer
+    p.write_text(p.read_text().replace("\\$w", "$w"))
+    with pytest.warns(SceneWarning, match="no rfilter"):
+        s = hg.load_file(p)
+    assert s.root.children[0].material.reflectance == (0.25, 0.25, 0.25)
+    assert (s.camera.width, s.camera.height) == (24, 24)
+    with pytest.warns(SceneWarning):
+        s = hg.load_file(p, params={"refl": 0.5, "w": "8"})
+    assert s.root.children[0].material.reflectance == (0.5,) * 3 and s.camera.width == 8
+    with pytest.warns(SceneWarning, match="parameter 'nope' is not used"), warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "(?s).*no rfilter")
+        hg.load_file(p, params={"nope": 1})
+
+
+def test_undefined_param_and_include_errors(tmp_path):
+    p = scene_file(tmp_path, '<shape type="rectangle"><float name="x" value="$missing_one"/></shape>')
+    with pytest.raises(SceneError, match=r"scene.xml:2: <float> attribute value=\"\$missing_one\": "
+                                         r"undefined parameter \$missing_one"):
+        hg.load_file(p)
+    (tmp_path / "a.xml").write_text('<scene version="3.0.0">\n<include filename="b.xml"/></scene>')
+    (tmp_path / "b.xml").write_text('<scene version="3.0.0">\n\n<include filename="a.xml"/></scene>')
+    with pytest.raises(SceneError, match=r"b.xml:3: <include filename=\"a.xml\">: include cycle "
+                                         r"\(a.xml -> b.xml -> a.xml\)"):
+        hg.load_file(tmp_path / "a.xml")
+    p = scene_file(tmp_path, '<include filename="nothere.xml"/>')
+    with pytest.raises(SceneError, match=r"scene.xml:2: <include filename=\"nothere.xml\">: file not found"):
+        hg.load_file(p)
+
+
+@pytest.mark.parametrize("body,fragment", [
+    ('<shape type="rectangle">\n<float name="x" value="1"</shape>',
+     ":3:26: malformed XML: not well-formed (invalid token)"),
+    ('<shape type="rectangle"/>\n<shape>', ":4:3: malformed XML: mismatched tag"),
+    ('<foo/>', ":2: unknown element <foo>"),
+    ('<shape type="rectangle" colour="red"/>', ":2: shape type 'rectangle': unexpected attribute 'colour'"),
+    ('<shape/>', ":2: <shape>: missing attribute 'type'"),
+    ('<shape type="rectangle"><rgb name="c" value="1, 2"/></shape>',
+     ':2: <rgb name="c">: expected 1 or 3 numbers, got \'1, 2\''),
+    ('<sensor type="perspective"><float name="fov" value="wide"/></sensor>',
+     ':2: <float name="fov">: value: expected a number, got \'wide\''),
+    ('<shape type="rectangle"><ref id="nobody"/></shape>', ":2: <ref id=\"nobody\">: no object with id 'nobody'"),
+    ('<bsdf type="diffuse" id="a"/>\n<bsdf type="diffuse" id="a"/>',
+     ":3: bsdf type 'diffuse' (id 'a'): duplicate id 'a'"),
+    ('<shape type="obj"/>', ":2: shape type 'obj': missing <string name=\"filename\""),
+    ('<shape type="obj"><string name="filename" value="none.obj"/></shape>', ":2: <string name=\"filename\">: file "
+                                                                            "'none.obj' not found"),
+    ('<shape type="rectangle"><bsdf type="diffuse"/><bsdf type="diffuse"/></shape>', ":2: shape type 'rectangle': "
+                                                                                    "a shape takes one bsdf"),
+    ('<translate x="1"/>', ":2: <translate> may only appear inside a <transform>"),
+    ('<shape type="rectangle"><transform name="to_world"><rotate angle="3"/></transform></shape>',
+     ":2: <rotate>: the rotation axis is zero"),
+    ('<shape type="rectangle"><transform name="to_world"><scale x="0"/></transform></shape>',
+     ":2: shape type 'rectangle': to_world is singular"),
+    ('<shape type="rectangle"><float name="radius" value="1"/></shape>',
+     ":2: shape type 'rectangle': parameter 'radius' is not supported"),
+    ('<emitter type="area"><rgb name="radiance" value="1"/></emitter>',
+     ":2: emitter type 'area': an area emitter must be inside a <shape>"),
+    ('<integrator type="path"><integer name="max_depth" value="0"/></integrator>',
+     ":2: integrator type 'path': integrator max_depth must be -1 or an integer >= 1"),
+    ('<shape type="rectangle"><bsdf type="difuse"/></shape>', ":2: unknown bsdf type 'difuse' (not a Mitsuba 3 plugin"),
+])
+def test_errors_name_file_line_and_element(tmp_path, body, fragment):
+    p = scene_file(tmp_path, body)
+    with pytest.raises(SceneError) as e:
+        hg.load_file(p)
+    assert str(e.value).startswith(str(p) + ":"), str(e.value)
+    assert fragment in str(e.value), str(e.value)
+
+
+def test_bad_version_and_root(tmp_path):
+    (tmp_path / "v.xml").write_text('<scene version="0.6.0"/>')
+    with pytest.raises(SceneError, match=r"v.xml:1: <scene>: version 0.6.0 is not supported"):
+        hg.load_file(tmp_path / "v.xml")
+    (tmp_path / "r.xml").write_text('<bsdf type="diffuse"/>')
+    with pytest.raises(SceneError, match=r"r.xml:1: root element is <bsdf>"):
+        hg.load_file(tmp_path / "r.xml")
+    (tmp_path / "e.xml").write_text('<!DOCTYPE s [<!ENTITY a "aaaa">]><scene version="3.0.0"/>')
+    with pytest.raises(SceneError, match=r"e.xml:1:\d+: XML entity declarations are not allowed"):
+        hg.load_file(tmp_path / "e.xml")
+    with pytest.raises(SceneError, match="missing.xml: scene file not found"):
+        hg.load_file(tmp_path / "missing.xml")
+
+
+def test_transforms_compose_like_mitsuba(tmp_path):
+    # expected values read from Mitsuba 3.9.1 (scalar_rgb) for this very XML
+    p = scene_file(tmp_path, '''
+<shape type="rectangle"><transform name="to_world">
+  <translate x="1" y="2" z="3"/><rotate value="0, 1, 1" angle="30"/><scale x="2" y="0.5"/>
+  <matrix value="1 0.5 0  0 1 0  0 0 1"/><rotate x="1" angle="-90"/><scale value="3"/>
+  <translate value="0.25"/>
+</transform></shape>
+<sensor type="perspective"><string name="focal_length" value="35mm"/>
+  <transform name="to_world"><lookat origin="1, 2, 3" target="2, 0, -1"/></transform>
+  <film type="hdrfilm"><integer name="width" value="300"/><integer name="height" value="200"/>
+  <rfilter type="box"/></film></sensor><integrator type="path"/>''')
+    with pytest.warns(SceneWarning, match=r"scene.xml:3: <rotate>: the axis \(0.0, 1.0, 1.0\) is not of unit length"):
+        s = hg.load_file(p)
+    n = s.root.children[0]
+    world = n.kernel.positions.astype(np.float64) @ n.transform[:3, :3].T + n.transform[:3, 3]
+    mitsuba = [[7.301442623138428, 9.651923179626465, -1.8528857231140137],
+               [18.44374656677246, 6.651923656463623, -3.3528857231140137],
+               [2.8014426231384277, 10.455771446228027, -4.852885723114014],
+               [13.943746566772461, 7.455770969390869, -6.352885723114014]]
+    np.testing.assert_allclose(world, mitsuba, rtol=1e-6, atol=1e-5)
+    np.testing.assert_allclose(s.camera.to_world, [  # <lookat> without up: Mitsuba's coordinate_system
+        [0.05085137486457825, 0.9745743274688721, 0.2182178944349289, 1.0],
+        [0.8982972502708435, 0.05085137486457825, -0.4364357888698578, 2.0],
+        [-0.4364357888698578, 0.2182178944349289, -0.8728715777397156, 3.0], [0, 0, 0, 1]], atol=1e-6)
+    from hybridgi.render import camera_tangents
+    tx, _ = camera_tangents(s.camera)
+    assert np.degrees(2 * np.arctan(tx)) == pytest.approx(54.43222427368164, rel=1e-6)  # Mitsuba's x_fov
+
+
+def test_mitsuba_defaults(tmp_path):
+    p = scene_file(tmp_path, '<shape type="cube"/>\n<sensor type="perspective"/>')
+    with pytest.warns(SceneWarning) as rec:
+        s = hg.load_file(p)
+    msgs = " | ".join(str(w.message) for w in rec)
+    assert "has no film; using Mitsuba's default 768x576" in msgs and "the scene has no integrator" in msgs
+    assert (s.camera.width, s.camera.height, s.camera.fov_axis) == (768, 576, "diagonal")  # 50mm lens
+    assert (s.integrator.max_depth, s.integrator.rr_depth) == (-1, 5)
+    p = scene_file(tmp_path, '<shape type="cube"/>\n<integrator type="path"/>')
+    with pytest.warns(SceneWarning, match="no sensor; using a default camera"):
+        s = hg.load_file(p)
+    assert (s.camera.fov, s.camera.fov_axis) == (45.0, "x")
+    np.testing.assert_allclose(s.camera.to_world[:3, 3], [0, 0, -1 - 1 / np.tan(np.radians(22.5))])
+    p = scene_file(tmp_path, '<sensor type="perspective"><float name="fov" value="30"/>'
+                             '<film type="hdrfilm"><rfilter type="gaussian"/></film></sensor><integrator type="path"/>')
+    with pytest.warns(SceneWarning, match="rfilter type 'gaussian': hybridgi uses a box filter"):
+        s = hg.load_file(p)
+    assert s.camera.fov_axis == "x"  # Mitsuba's default axis
+
+
+def test_shapegroup_instances_share_kernels(tmp_path):
+    (tmp_path / "tri.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    p = scene_file(tmp_path, f'''
+<shape type="shapegroup" id="group">
+  <shape type="obj"><string name="filename" value="tri.obj"/>
+    <bsdf type="twosided"><bsdf type="diffuse"><rgb name="reflectance" value="0.1, 0.2, 0.3"/></bsdf></bsdf></shape>
+  <shape type="cube"><transform name="to_world"><scale value="0.5"/></transform></shape>
+</shape>
+<shape type="instance" id="left"><ref id="group"/><transform name="to_world"><translate x="-2"/></transform></shape>
+<shape type="instance" id="right"><ref id="group"/><transform name="to_world"><translate x="2"/></transform></shape>
+{SENSOR}''')
+    s = load_quiet(p)
+    left, right = s.find("left"), s.find("right")
+    assert [c.name for c in left.children] == ["left/tri", "left/cube"]
+    for a, b in zip(left.children, right.children):
+        assert a is not b and a.kernel is b.kernel and a.material is b.material
+        np.testing.assert_array_equal(a.transform, b.transform)
+    assert left.transform[0, 3] == -2 and right.transform[0, 3] == 2
+    assert left.children[1].transform[0, 0] == 0.5
+    m = left.children[0].material
+    assert m.two_sided and m.reflectance == (0.1, 0.2, 0.3)
+    assert len({id(n.kernel) for n in s.nodes() if n.kernel is not None}) == 2
+    d = scene_to_dict(s, tmp_path)  # converted to JSON, the kernels stay shared
+    assert len(d["kernels"]) == 2 and d["kernels"]["tri"] == {"type": "mesh", "file": "tri.obj"}
+    write_file(s, tmp_path / "groups.json")
+    back = hg.load_file(tmp_path / "groups.json")
+    assert back.find("left/tri").kernel is back.find("right/tri").kernel
+    assert hg.render(s, spp=1).tobytes() == hg.render(back, spp=1).tobytes()
+    bad = scene_file(tmp_path, '''<shape type="shapegroup" id="g"><shape type="rectangle">
+<emitter type="area"/></shape></shape>''', name="bad.xml")
+    with pytest.raises(UnsupportedError, match=r"bad.xml:3: emitter type 'area': an emitter inside a shapegroup"):
+        hg.load_file(bad)
+
+
+def test_point_light_and_area_emitter_by_ref(tmp_path):
+    p = scene_file(tmp_path, f'''
+<emitter type="point" id="lamp"><rgb name="intensity" value="5, 4, 3"/><point name="position" value="1, 2, 3"/></emitter>
+<emitter type="point"><transform name="to_world"><translate y="7"/></transform></emitter>
+<shape type="rectangle"><ref id="glow"/></shape>
+<emitter type="area" id="glow"><float name="radiance" value="3"/></emitter>
+{SENSOR}''')
+    s = load_quiet(p)
+    lamp = s.find("lamp")
+    assert lamp.kernel.intensity == (5.0, 4.0, 3.0)
+    np.testing.assert_array_equal(lamp.transform[:3, 3], [1, 2, 3])
+    assert s.find("point").kernel.intensity == (1.0, 1.0, 1.0) and s.find("point").transform[1, 3] == 7
+    assert s.find("rectangle").emitter.radiance == (3.0, 3.0, 3.0)
+    p = scene_file(tmp_path, '<emitter type="point"><point name="position" value="0"/><transform name="to_world">'
+                             '<translate x="1"/></transform></emitter>')
+    with pytest.raises(SceneError, match="scene.xml:2: emitter type 'point': give either 'position' or 'to_world'"):
+        hg.load_file(p)
+
+
+def test_mesh_options(tmp_path):
+    (tmp_path / "quad.obj").write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 0.25\n"
+                                       "f 1/1 2/2 3/3 4/4\n")
+    (tmp_path / "tri.ply").write_text("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                                      "property float z\nproperty float u\nproperty float v\nelement face 1\n"
+                                      "property list uchar int vertex_indices\nend_header\n"
+                                      "0 0 0 0 0\n1 0 0 1 0.25\n0 1 0 0 1\n3 0 1 2\n")
+    p = scene_file(tmp_path, f'''
+<shape type="obj" id="smooth"><string name="filename" value="quad.obj"/></shape>
+<shape type="obj" id="faceted"><string name="filename" value="quad.obj"/><boolean name="face_normals" value="true"/></shape>
+<shape type="obj" id="flipped"><string name="filename" value="quad.obj"/><boolean name="flip_normals" value="true"/></shape>
+<shape type="ply" id="ply"><string name="filename" value="tri.ply"/></shape>
+<shape type="cube" id="inside-out"><boolean name="flip_normals" value="true"/></shape>
+{SENSOR}''')
+    s = load_quiet(p)
+    smooth, faceted, flipped = s.find("smooth").kernel, s.find("faceted").kernel, s.find("flipped").kernel
+    np.testing.assert_allclose(smooth.normals, [[0, 0, 1]] * 4)
+    assert faceted.normals is None
+    np.testing.assert_array_equal(flipped.indices, smooth.indices[:, ::-1])
+    np.testing.assert_allclose(flipped.normals, -smooth.normals)
+    np.testing.assert_allclose(smooth.uvs[:, 1], [1, 1, 0, 0.75])  # OBJ: v -> 1 - v (flip_tex_coords)
+    np.testing.assert_allclose(s.find("ply").kernel.uvs[:, 1], [0, 0.25, 1])  # PLY: as in the file
+    cube = hg.scene.shapes.cube()
+    np.testing.assert_array_equal(s.find("inside-out").kernel.normals, -cube.normals)
+
+
+def test_serialized_reader(tmp_path):
+    rng = np.random.default_rng(3)
+    a = {"positions": rng.normal(size=(5, 3)), "indices": [[0, 1, 2], [2, 3, 4]], "name": "first"}
+    b = {"positions": rng.normal(size=(3, 3)), "indices": [[0, 1, 2]], "normals": [[0, 0, 1]] * 3,
+         "uvs": [[0, 0], [1, 0], [0, 1]], "face_normals": True}
+    for double in (False, True):
+        f = tmp_path / f"m{int(double)}.serialized"
+        write_serialized(f, [a, b], double=double)
+        assert mesh_count(f) == 2
+        ka, kb = load_serialized(f, 0), load_serialized(f, 1)
+        np.testing.assert_array_equal(ka.positions, np.asarray(a["positions"], np.float32))
+        np.testing.assert_array_equal(ka.indices, a["indices"])
+        assert ka.normals is None and ka.uvs is None and ka.name == "first" and not ka.face_normals
+        np.testing.assert_array_equal(kb.uvs, b["uvs"])
+        assert kb.normals is not None and kb.face_normals
+    p = scene_file(tmp_path, f'''
+<shape type="serialized"><string name="filename" value="m0.serialized"/></shape>
+<shape type="serialized"><string name="filename" value="m0.serialized"/><integer name="shape_index" value="1"/></shape>
+{SENSOR}''')
+    s = load_quiet(p)
+    k0, k1 = s.root.children[0].kernel, s.root.children[1].kernel
+    assert k0.num_triangles == 2 and k0.normals is not None  # smooth normals computed
+    assert k1.num_triangles == 1 and k1.normals is None      # the file's face-normals flag
+    with pytest.raises(SceneError, match=r"m0.serialized: shape_index 2 is out of range \(the file has 2 meshes"):
+        load_serialized(tmp_path / "m0.serialized", 2)
+    raw = (tmp_path / "m0.serialized").read_bytes()
+    (tmp_path / "bad.serialized").write_bytes(b"\x00\x00" + raw[2:])
+    with pytest.raises(SceneError, match="not a Mitsuba .serialized file"):
+        load_serialized(tmp_path / "bad.serialized")
+    (tmp_path / "cut.serialized").write_bytes(raw[:30] + raw[-20:])
+    with pytest.raises(SceneError, match="cut.serialized"):
+        load_serialized(tmp_path / "cut.serialized")
+
+
+# --------------------------------------------------------------------------- command line
+def _cli(*args, cwd):
+    env = {**__import__("os").environ, "PYTHONPATH": SRC}
+    return subprocess.run([sys.executable, "-m", "hybridgi", *map(str, args)], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_cli_render_convert_and_lenient(tmp_path):
+    r = _cli("render", CBOX, "-o", tmp_path / "cbox.png", "--width", "16", "--height", "16", "--spp", "1",
+             cwd=tmp_path)
+    assert r.returncode == 0 and (tmp_path / "cbox.png").is_file(), r.stderr
+    r = _cli("convert", CBOX, tmp_path / "cbox.json", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert hg.load_file(tmp_path / "cbox.json").find("cbox_luminaire").emitter is not None
+    veach = DATA / "veach_mis" / "veach_mis.xml"
+    r = _cli("info", veach, cwd=tmp_path)
+    assert r.returncode == 2 and "veach_mis.xml:7: shape type 'sphere' is not supported yet (issue #6)" in r.stderr
+    r = _cli("info", veach, "--lenient", cwd=tmp_path)
+    assert r.returncode == 0 and "nodes        5" in r.stdout, r.stderr
+    assert "hybridgi: warning:" in r.stderr and "(issue #6); the shape is dropped" in r.stderr
