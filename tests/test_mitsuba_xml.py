@@ -153,9 +153,8 @@ def test_json_writer_inlines_generated_and_changed_meshes(tmp_path):
 
 # --------------------------------------------------------------------------- not supported yet
 UNSUPPORTED = [
-    ("bsdf", "dielectric", 4), ("bsdf", "thindielectric", 4), ("bsdf", "conductor", 4),
-    ("bsdf", "roughconductor", 4), ("bsdf", "plastic", 4), ("bsdf", "roughplastic", 4), ("bsdf", "blendbsdf", 4),
-    ("emitter", "spot", 5), ("emitter", "directional", 5), ("emitter", "constant", 5), ("emitter", "envmap", 5),
+    ("bsdf", "thindielectric", 4), ("bsdf", "plastic", 4), ("bsdf", "roughplastic", 4),
+    ("emitter", "constant", 5), ("emitter", "envmap", 5),
     ("shape", "sphere", 6), ("shape", "disk", 6), ("shape", "cylinder", 6),
     ("integrator", "volpath", 7), ("integrator", "direct", 7), ("texture", "checkerboard", 4),
 ]
@@ -538,3 +537,38 @@ def test_cli_render_convert_and_lenient(tmp_path):
     r = _cli("info", veach, "--lenient", cwd=tmp_path)
     assert r.returncode == 0 and "nodes        5" in r.stdout, r.stderr
     assert "hybridgi: warning:" in r.stderr and "(issue #6); the shape is dropped" in r.stderr
+
+
+
+def test_new_materials_and_lights_map_onto_components(tmp_path):
+    # Mitsuba's dielectric/conductor/roughconductor/roughdielectric/blendbsdf and spot/directional.
+    body = f"""{SENSOR}
+<shape type="rectangle"><bsdf type="dielectric"><string name="int_ior" value="water"/></bsdf></shape>
+<shape type="rectangle"><bsdf type="conductor"/></shape>
+<shape type="rectangle"><bsdf type="roughconductor"><string name="distribution" value="ggx"/>
+  <float name="alpha_u" value="0.3"/><float name="alpha_v" value="0.1"/>
+  <rgb name="eta" value="0.2, 0.9, 1.1"/><rgb name="k" value="3.9, 2.4, 2.2"/></bsdf></shape>
+<shape type="rectangle"><bsdf type="roughdielectric"><string name="distribution" value="ggx"/>
+  <float name="alpha" value="0.2"/><float name="int_ior" value="1.33"/></bsdf></shape>
+<shape type="rectangle"><bsdf type="blendbsdf"><float name="weight" value="0.25"/>
+  <bsdf type="diffuse"><rgb name="reflectance" value="0.8, 0.8, 0.8"/></bsdf>
+  <bsdf type="conductor"/></bsdf></shape>
+<emitter type="spot"><float name="cutoff_angle" value="30"/><rgb name="intensity" value="5, 5, 5"/></emitter>
+<emitter type="directional"><vector name="direction" value="0, 0, -1"/><rgb name="irradiance" value="2, 2, 2"/></emitter>
+"""
+    scene = hg.load_file(scene_file(tmp_path, body))
+    mats = [n.material for n in scene.nodes() if n.material is not None]
+    kinds = [[c.type for c in m.components] for m in mats]
+    assert kinds == [["dielectric"], ["mirror"], ["rough_conductor"], ["rough_dielectric"], ["lambert", "mirror"]]
+    assert abs(mats[0].components[0].params["eta"] - 1.3330 / 1.000277) < 1e-6
+    assert mats[2].components[0].params["alpha_x"] == 0.3 and mats[2].components[0].params["alpha_y"] == 0.1
+    np.testing.assert_allclose([c.weight[0] for c in mats[4].components], [0.75 * 0.8, 0.25])
+    spot = [n for n in scene.nodes() if isinstance(n.kernel, hg.SpotLightKernel)][0]
+    assert spot.kernel.cutoff_angle == 30 and spot.kernel.beam_width == 22.5
+    sun = [n for n in scene.nodes() if isinstance(n.kernel, hg.DirectionalLightKernel)][0]
+    np.testing.assert_allclose(sun.world_transform()[:3, 2], [0, 0, -1], atol=1e-12)
+    img = hg.render(scene, spp=1)
+    assert np.all(np.isfinite(img))
+    bad = scene_file(tmp_path, f'{SENSOR}<shape type="rectangle"><bsdf type="roughconductor"/></shape>')
+    with pytest.raises(UnsupportedError, match="distribution 'beckmann' is not supported yet"):
+        hg.load_file(bad)

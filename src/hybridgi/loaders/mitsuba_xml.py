@@ -52,7 +52,8 @@ from xml.parsers import expat
 import numpy as np
 
 from ..errors import SceneError, SceneWarning
-from ..scene.graph import AreaEmitter, Camera, Integrator, Material, MeshKernel, Node, PointLightKernel, Scene
+from ..scene.graph import (AreaEmitter, Camera, Component, DirectionalLightKernel, Integrator, Material, MeshKernel,
+                           Node, PointLightKernel, Scene, SpotLightKernel)
 from ..scene.graph import look_at as _look_at
 from .json_scene import scale as _scale
 from .json_scene import translate as _translate
@@ -84,7 +85,9 @@ PLUGINS = {
     "phase": {"blendphase", "hg", "isotropic", "rayleigh", "sggx", "tabphase"},
     "volume": {"constvolume", "gridvolume"},
 }
-SUPPORTED = {"bsdf": {"diffuse", "twosided"}, "emitter": {"area", "point"},
+SUPPORTED = {"bsdf": {"diffuse", "twosided", "dielectric", "roughdielectric", "conductor", "roughconductor",
+                      "blendbsdf"},
+             "emitter": {"area", "point", "spot", "directional"},
              "shape": {"obj", "ply", "serialized", "rectangle", "cube", "shapegroup", "instance"},
              "sensor": {"perspective"}, "integrator": {"path"}, "film": {"hdrfilm"},
              "rfilter": PLUGINS["rfilter"], "sampler": PLUGINS["sampler"]}
@@ -99,6 +102,14 @@ _PROPERTY_TAGS = {"float", "integer", "boolean", "string", "rgb", "spectrum", "p
 _TRANSFORM_OPS = {"translate", "rotate", "scale", "matrix", "lookat"}
 _DEFAULT_FILM = (768, 576)  # Mitsuba's hdrfilm default size
 _MAX_INCLUDE_DEPTH = 32
+
+
+# Mitsuba 3's named indices of refraction (its ior.h table), for int_ior / ext_ior strings.
+NAMED_IOR = {"vacuum": 1.0, "helium": 1.000036, "hydrogen": 1.000132, "air": 1.000277, "carbon dioxide": 1.00045,
+             "water": 1.3330, "acetone": 1.36, "ethanol": 1.361, "carbon tetrachloride": 1.461, "glycerol": 1.4729,
+             "benzene": 1.501, "silicone oil": 1.52045, "bromine": 1.661, "water ice": 1.31, "fused quartz": 1.458,
+             "pyrex": 1.470, "acrylic glass": 1.49, "polypropylene": 1.49, "bk7": 1.5046, "sodium chloride": 1.544,
+             "amber": 1.55, "pet": 1.5750, "diamond": 2.419}
 
 
 class UnsupportedError(SceneError):
@@ -538,6 +549,10 @@ class _Reader:
             return _look_at(o, tg, up)
         raise SceneError(f"{op.loc}: <{t}> cannot appear inside <transform> (expected translate, rotate, "
                          f"scale, matrix or lookat)")
+
+
+def _copy_component(c):
+    return Component(c.type, c.weight, dict(c.params), c.weight_texture)
 
 
 def _mitsuba_rotate(axis, angle_deg) -> np.ndarray:
@@ -1013,8 +1028,87 @@ class _Builder:
             m = self.material(inner[0])
             if inner[0].type == "twosided":
                 raise SceneError(f"{inner[0].loc}: {obj.what()}: a twosided bsdf cannot wrap another twosided bsdf")
-            return Material(name, type=m.type, reflectance=m.reflectance, two_sided=True)
-        raise self.unsupported_type(obj)
+            return Material(name, type="bsdf", components=[_copy_component(c) for c in m.components], two_sided=True)
+        comps = self.components(obj)
+        return self.guard(obj, Material, name, type="bsdf", components=comps)
+
+    def _ior(self, u: "_Use", obj: _Obj) -> float:
+        """Mitsuba's relative IOR int_ior / ext_ior (numbers or named materials; defaults bk7 / air)."""
+        vals = []
+        for key, default in (("int_ior", "bk7"), ("ext_ior", "air")):
+            p = obj.props.get(key)
+            if p is not None and p.kind == "string":
+                v = u.string(key, default)
+                if v.lower() not in NAMED_IOR:
+                    raise SceneError(f"{p.x.loc}: {obj.what()}: {key}: unknown material '{v}' (known: "
+                                     f"{', '.join(sorted(NAMED_IOR))})")
+                vals.append(NAMED_IOR[v.lower()])
+            else:
+                vals.append(u.float(key, NAMED_IOR[default]))
+        if min(vals) <= 0:
+            raise SceneError(f"{obj.loc}: {obj.what()}: int_ior and ext_ior must be positive")
+        return vals[0] / vals[1]
+
+    def _alpha(self, u: "_Use", obj: _Obj) -> dict:
+        dist = u.string("distribution", "beckmann")
+        if dist != "ggx":
+            raise UnsupportedError(f"{obj.loc}: {obj.what()}: distribution '{dist}' is not supported yet "
+                                   f"(issue #{ISSUE_MATERIALS}; hybridgi has GGX: set distribution to 'ggx')")
+        if "alpha_u" in obj.props or "alpha_v" in obj.props:
+            return {"alpha_x": u.float("alpha_u", 0.1), "alpha_y": u.float("alpha_v", 0.1)}
+        a = u.float("alpha", 0.1)
+        return {"alpha_x": a, "alpha_y": a}
+
+    def components(self, obj: _Obj) -> list:
+        """A Mitsuba BSDF as hybridgi components (docs/scene-format.md, 'Mitsuba 3 XML')."""
+        u = _Use(self, obj)
+        t = obj.type
+        if t == "diffuse":
+            comps = [Component("lambert", u.color("reflectance", (0.5, 0.5, 0.5)))]
+        elif t in ("dielectric", "roughdielectric"):
+            eta = self._ior(u, obj)
+            for k in ("specular_reflectance", "specular_transmittance"):
+                if u.color(k, (1.0, 1.0, 1.0)) != (1.0, 1.0, 1.0):
+                    raise UnsupportedError(f"{obj.loc}: {obj.what()}: {k} other than 1 is not supported yet "
+                                           f"(issue #{ISSUE_MATERIALS})")
+            if t == "dielectric":
+                comps = [Component("dielectric", (1.0, 1.0, 1.0), {"eta": eta})]
+            else:
+                comps = [Component("rough_dielectric", (1.0, 1.0, 1.0), {"eta": eta, **self._alpha(u, obj)})]
+        elif t in ("conductor", "roughconductor"):
+            spec = u.color("specular_reflectance", (1.0, 1.0, 1.0))
+            material = u.string("material", "none")
+            has_eta = "eta" in obj.props or "k" in obj.props
+            if has_eta:
+                eta, k = u.color("eta", (0.0, 0.0, 0.0)), u.color("k", (1.0, 1.0, 1.0))
+            elif material != "none":
+                raise UnsupportedError(f"{obj.loc}: {obj.what()}: named conductor '{material}' needs spectral data, "
+                                       f"not supported (give RGB 'eta' and 'k')")
+            if t == "conductor" and not has_eta:  # Mitsuba's 'none': a perfect mirror
+                comps = [Component("mirror", spec)]
+            elif t == "conductor":
+                comps = [Component("conductor", spec, {"eta": eta, "k": k})]
+            else:
+                if not has_eta:  # 'none' for a rough conductor: F = 1 (eta 0, k 1 is Mitsuba's stand-in)
+                    eta, k = (1e-4,) * 3, (1e4,) * 3
+                comps = [Component("rough_conductor", spec, {"eta": eta, "k": k, **self._alpha(u, obj)})]
+        elif t == "blendbsdf":
+            w = u.float("weight", 0.5)
+            inner = u.objects("bsdf")
+            if len(inner) != 2:
+                raise SceneError(f"{obj.loc}: {obj.what()}: expected two nested bsdfs")
+            if not 0.0 <= w <= 1.0:
+                raise SceneError(f"{obj.loc}: {obj.what()}: weight must be in [0, 1], got {w}")
+            comps = []
+            for sub, f in zip(inner, (1.0 - w, w)):  # Mitsuba: (1 - weight) * first + weight * second
+                for c in self.components(sub) if sub.type != "twosided" else self.material(sub).components:
+                    cc = _copy_component(c)
+                    cc.weight = tuple(f * x for x in cc.weight)
+                    comps.append(cc)
+        else:
+            raise self.unsupported_type(obj)
+        u.done()
+        return comps
 
     def texture(self, obj: _Obj):
         def build(o):
@@ -1031,19 +1125,39 @@ class _Builder:
 
     def top_emitter(self, obj: _Obj) -> Node | None:
         try:
-            if obj.type != "point":
+            if obj.type not in ("point", "spot", "directional"):
                 raise self.unsupported_type(obj)
             u = _Use(self, obj)
-            intensity = u.color("intensity", (1.0, 1.0, 1.0))
-            pos = u.point("position")
             m = u.transform("to_world")
-            u.done()
-            if pos is not None and m is not None:
-                raise SceneError(f"{obj.loc}: {obj.what()}: give either 'position' or 'to_world', not both")
-            if pos is not None:
-                m = _translate(pos)
-            kernel = self.guard(obj, PointLightKernel, intensity)
-            return self.guard(obj, Node, self.unique(obj.id or "point"), kernel, m)
+            if obj.type == "directional":
+                irr = u.color("irradiance", (1.0, 1.0, 1.0))
+                d = u.point("direction") if "direction" in obj.props else None
+                u.done()
+                if d is not None:
+                    if m is not None:
+                        raise SceneError(f"{obj.loc}: {obj.what()}: give either 'direction' or 'to_world', not both")
+                    z = np.asarray(d, float)
+                    if not np.linalg.norm(z) > 0:
+                        raise SceneError(f"{obj.loc}: {obj.what()}: direction must be non-zero")
+                    z = z / np.linalg.norm(z)
+                    x = _coordinate_system(z)
+                    m = np.eye(4)
+                    m[:3, 0], m[:3, 1], m[:3, 2] = x, np.cross(z, x), z
+                kernel = self.guard(obj, DirectionalLightKernel, irr)
+            else:
+                intensity = u.color("intensity", (1.0, 1.0, 1.0))
+                pos = u.point("position")
+                if obj.type == "spot":
+                    cutoff = u.float("cutoff_angle", 20.0)
+                    beam = u.float("beam_width", cutoff * 0.75)
+                u.done()
+                if pos is not None and m is not None:
+                    raise SceneError(f"{obj.loc}: {obj.what()}: give either 'position' or 'to_world', not both")
+                if pos is not None:
+                    m = _translate(pos)
+                kernel = (self.guard(obj, PointLightKernel, intensity) if obj.type == "point"
+                          else self.guard(obj, SpotLightKernel, intensity, cutoff, beam))
+            return self.guard(obj, Node, self.unique(obj.id or obj.type), kernel, m)
         except UnsupportedError as e:
             self.soft(e, "the emitter is dropped")
             return None
