@@ -110,36 +110,48 @@ def bench_mitsuba(scene_path, spp, repeats):
     d["integrator"] = {"type": "path", "max_depth": MAX_DEPTH}  # rr_depth defaults to 5, as in hybridgi
     scene = mi.load_dict(d)
     np.array(mi.render(scene, spp=spp, seed=0))  # warm-up: JIT compile + kernel cache
-    times = []
+    times, imgs = [], []
     for i in range(repeats):
         t0 = time.perf_counter()
         img = mi.render(scene, spp=spp, seed=i + 1)
         dr.eval(img)
-        np.array(img)  # copy out: the clock stops only once the image really exists
+        imgs.append(np.array(img))  # copy out: the clock stops only once the image really exists
         times.append(time.perf_counter() - t0)
     print(f"  mitsuba   {scene_path or 'cbox'}: times {[round(x, 3) for x in times]}", flush=True)
     t = statistics.median(times)
-    return {"time_s": t, "samples_per_s": WIDTH * HEIGHT * spp / t}
+    return {"time_s": t, "samples_per_s": WIDTH * HEIGHT * spp / t, "var": _pixel_variance(imgs)}
+
+
+def _pixel_variance(imgs):
+    """Mean over pixels of the variance across the independent renders: the
+    estimator's variance at this spp, for efficiency = 1 / (variance x time)."""
+    return float(np.var(np.stack(imgs)[..., :3].astype(np.float64), axis=0, ddof=1).mean())
 
 
 # ---------------------------------------------------------------- hybridgi side
-def bench_hybridgi(scene_path, spp, repeats):
+def bench_hybridgi(scene_path, spp, repeats, absorption=True):
+    """absorption=True: the paper's component choice with absorption (eq. 16),
+    hybridgi's default; False: termination by Russian roulette only, as
+    Mitsuba's path tracer does (the same work per sample)."""
     import hybridgi
     scene = hybridgi.cornell_box() if scene_path is None else hybridgi.load_file(scene_path)
     scene.camera.width, scene.camera.height = WIDTH, HEIGHT
     scene.integrator.max_depth = MAX_DEPTH
+    scene.integrator.absorption = absorption
     hybridgi.Session(scene, seed=0).render_pass(spp=1)  # warm-up (page-in, thread pool start)
-    times, mrays = [], []
+    times, mrays, imgs = [], [], []
     for i in range(repeats):
         s = hybridgi.Session(scene, seed=i + 1)  # built outside the clock: loading/BVH excluded
         t0 = time.perf_counter()
         s.render_pass(spp=spp)
-        s.image()
+        imgs.append(s.image())
         times.append(time.perf_counter() - t0)
         mrays.append(s.stats["mrays_per_s"])
-    print(f"  hybridgi  {scene_path or 'cbox'}: times {[round(x, 3) for x in times]}", flush=True)
+    print(f"  hybridgi  {scene_path or 'cbox'} (absorption {absorption}): times {[round(x, 3) for x in times]}",
+          flush=True)
     t = statistics.median(times)
-    return {"time_s": t, "samples_per_s": WIDTH * HEIGHT * spp / t, "mrays_per_s": statistics.median(mrays)}
+    return {"time_s": t, "samples_per_s": WIDTH * HEIGHT * spp / t, "mrays_per_s": statistics.median(mrays),
+            "var": _pixel_variance(imgs)}
 
 
 def _cpu():
@@ -160,18 +172,22 @@ def main():
     os.environ.setdefault("DRJIT_LIBLLVM_PATH", "/usr/lib/x86_64-linux-gnu/libLLVM-19.so")
 
     rows = [f"{WIDTH}x{HEIGHT}, {a.spp} spp, path max_depth {MAX_DEPTH}, box filter, median of {a.repeats} "
-            f"({_cpu()}, {os.cpu_count()} threads)", "",
-            "| scene | hybridgi Msamples/s | hybridgi MRays/s | Mitsuba 3 llvm Msamples/s | hybridgi / Mitsuba |",
-            "|---|---|---|---|---|"]
+            f"({_cpu()}, {os.cpu_count()} threads). Efficiency = 1 / (pixel variance x time), as a ratio to "
+            f"Mitsuba's; 'rr only' terminates paths like Mitsuba, 'eq. 16' adds the paper's absorption event.", "",
+            "| scene | hybridgi mode | hybridgi Msamples/s | hybridgi MRays/s | Mitsuba 3 llvm Msamples/s "
+            "| samples/s ratio | efficiency ratio |",
+            "|---|---|---|---|---|---|---|"]
     for name in a.scenes.split(","):
         m = bench_mitsuba(SCENES[name], a.spp, a.repeats)
-        h = None if a.only_mitsuba else bench_hybridgi(SCENES[name], a.spp, a.repeats)
-        cells = ["pending"] * 2 + [f"{m['samples_per_s'] / 1e6:.3f}", "pending"]
-        if h:
-            cells = [f"{h['samples_per_s'] / 1e6:.3f}", f"{h['mrays_per_s']:.2f}", cells[2],
-                     f"{h['samples_per_s'] / m['samples_per_s']:.2f}"]
-        rows.append(f"| {name} | " + " | ".join(cells) + " |")
-        print(rows[-1], flush=True)
+        modes = [] if a.only_mitsuba else [("rr only", False), ("eq. 16", True)]
+        if not modes:
+            rows.append(f"| {name} | - | pending | pending | {m['samples_per_s'] / 1e6:.3f} | pending | pending |")
+        for label, absorption in modes:
+            h = bench_hybridgi(SCENES[name], a.spp, a.repeats, absorption)
+            eff = (m["var"] * m["time_s"]) / (h["var"] * h["time_s"])
+            rows.append(f"| {name} | {label} | {h['samples_per_s'] / 1e6:.3f} | {h['mrays_per_s']:.2f} | "
+                        f"{m['samples_per_s'] / 1e6:.3f} | {h['samples_per_s'] / m['samples_per_s']:.2f} | {eff:.2f} |")
+            print(rows[-1], flush=True)
     table = "\n".join(rows)
     print("\n" + table)
     if a.out:

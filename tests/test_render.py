@@ -307,3 +307,20 @@ def test_delta_lights_from_json():
     assert s.find("a").kernel.beam_width == 22.5  # Mitsuba's default: 3/4 of the cutoff
     with pytest.raises(hg.SceneError, match="cutoff"):
         hg.load_dict({"kernels": {"s": {"type": "spot", "intensity": 5, "cutoff_angle": 200}}})
+
+
+def test_absorption_event_is_unbiased_and_shortens_paths():
+    # With and without eq. 16's absorption event the Cornell box converges to the
+    # same image; with it, paths are shorter (fewer rays per sample).
+    ref_mean, ref_se, ref_spp = load_reference("cbox_d8.npz")
+    scene = hg.cornell_box()
+    scene.integrator.absorption = False
+    s = hg.Session(scene, seed=13)
+    st = s.render_pass(128)
+    noise = noise_variance(s.variance(), ref_se, ref_spp, 128)
+    assert ((s.image() - ref_mean) ** 2).sum() / noise.sum() < 1.15
+    z = block_z(s.image(), ref_mean, noise)
+    assert (2 * stats.norm.sf(np.abs(z))).min() > 0.01 / z.size
+    with_abs = hg.Session(hg.cornell_box(), seed=13).render_pass(16)
+    without = hg.Session(scene, seed=13).render_pass(16)
+    assert with_abs["rays"] < 0.8 * without["rays"]

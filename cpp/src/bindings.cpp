@@ -20,6 +20,7 @@
 #include "hybridgi/bvh/collapse.h"
 #include "hybridgi/bsdfs/components.h"
 #include "hybridgi/core/sampling.h"
+#include "hybridgi/integrators/path.h"
 #include "hybridgi/lights/light.h"
 #include "hybridgi/shapes/mesh.h"
 #include "render_api.h"
@@ -125,6 +126,7 @@ nb::dict record_layouts() {
     d["components"] = comp;
     nb::dict consts;
     consts["MAX_COMPONENTS"] = kMaxComponents;
+    consts["PATH_NO_ABSORPTION"] = (u32)kPathNoAbsorption;
     consts["FILTER_NEAREST"] = (u32)kFilterNearest;
     consts["FILTER_BILINEAR"] = (u32)kFilterBilinear;
     consts["WRAP_REPEAT"] = (u32)kWrapRepeat;
@@ -296,7 +298,8 @@ public:
         spp_ = 0;
     }
 
-    nb::dict render_pass(u32 spp, u64 seed, i32 max_depth, i32 rr_depth, int threads, const std::string& device) {
+    nb::dict render_pass(u32 spp, u64 seed, i32 max_depth, i32 rr_depth, int threads, const std::string& device,
+                         u32 path_flags) {
         require(view_.positions != nullptr || view_.num_tris == 0, "no scene set");
         require(cam_.width > 0, "no camera set");
         require(spp >= 1, "spp must be >= 1");
@@ -307,7 +310,7 @@ public:
         if (device == "cpu") {
             cpu::set_num_threads(threads);
             nb::gil_scoped_release nogil;
-            cpu_render_pass(view_, cam_, film, seed, spp_, spp, max_depth, rr_depth);
+            cpu_render_pass(view_, cam_, film, seed, spp_, spp, max_depth, rr_depth, path_flags);
         } else if (device == "cuda") {
             bool ok;
             {
@@ -317,7 +320,7 @@ public:
                 if (!ok) snprintf(err, sizeof err, "hybridgi was built without CUDA");
                 if (ok && cuda_dirty_) ok = cuda_upload_scene(cuda_, view_, sizes_, err, sizeof err);
                 if (ok) cuda_dirty_ = false;
-                if (ok) ok = cuda_render_pass(cuda_, cam_, film, seed, spp_, spp, max_depth, rr_depth, err, sizeof err);
+                if (ok) ok = cuda_render_pass(cuda_, cam_, film, seed, spp_, spp, max_depth, rr_depth, path_flags, err, sizeof err);
             }
             if (!ok) throw std::runtime_error(std::string("CUDA: ") + err);
         } else {
@@ -535,7 +538,7 @@ NB_MODULE(_core, m) {
         .def("set_camera", &Renderer::set_camera)
         .def("reset", &Renderer::reset)
         .def("render_pass", &Renderer::render_pass, "spp"_a, "seed"_a, "max_depth"_a, "rr_depth"_a, "threads"_a = 0,
-             "device"_a = "cpu")
+             "device"_a = "cpu", "path_flags"_a = 0u)
         .def("image", &Renderer::image)
         .def("variance", &Renderer::variance)
         .def_prop_ro("spp", &Renderer::spp)

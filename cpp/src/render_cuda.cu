@@ -83,7 +83,7 @@ bool cuda_upload_scene(CudaContext* c, const SceneView& h, const SceneSizes& z, 
 }
 
 bool cuda_render_pass(CudaContext* c, const CameraRecord& cam, FilmView hf, u64 seed, u32 sample_offset, u32 spp,
-                      i32 max_depth, i32 rr_depth, char* err, int len) {
+                      i32 max_depth, i32 rr_depth, u32 path_flags, char* err, int len) {
     const size_t np = (size_t)hf.width * hf.height;
     std::vector<double> zeros(3 * np, 0.0);
     std::vector<u32> zr(np, 0);
@@ -92,7 +92,7 @@ bool cuda_render_pass(CudaContext* c, const CameraRecord& cam, FilmView hf, u64 
         !c->film_rays.upload(zr.data(), np * sizeof(u32), err, len))
         return false;
     FilmView df{(double*)c->film_sum.ptr, (double*)c->film_sumsq.ptr, (u32*)c->film_rays.ptr, hf.width, hf.height};
-    cuda::PassParams pp{seed, sample_offset, spp, {max_depth, rr_depth}};
+    cuda::PassParams pp{seed, sample_offset, spp, {max_depth, rr_depth, path_flags}};
     if (!cuda::check(cuda::render_pass(c->view, cam, df, pp), "render kernel", err, len)) return false;
     std::vector<double> s(3 * np), s2(3 * np);
     if (!cuda::check(cudaMemcpy(s.data(), df.sum, 3 * np * sizeof(double), cudaMemcpyDeviceToHost), "cudaMemcpy to host", err, len) ||

@@ -437,13 +437,19 @@ def look_at(origin, target, up) -> np.ndarray:
 @dataclass
 class Integrator:
     """Path tracer settings. max_depth has Mitsuba's meaning (1 = emitters only,
-    2 = direct lighting, ...; -1 = unbounded). rr_depth: first depth with Russian roulette."""
+    2 = direct lighting, ...; -1 = unbounded). rr_depth: first depth with Russian roulette.
+    absorption: the component choice includes eq. 16's absorption event (the
+    paper's scheme, default); False leaves path termination to Russian roulette
+    alone, as Mitsuba does (same expected image, different cost and variance)."""
 
     type: str = "path"
     max_depth: int = 8
     rr_depth: int = 5
+    absorption: bool = True
 
     def __post_init__(self):
+        if not isinstance(self.absorption, (bool, np.bool_)):
+            raise SceneError(f"integrator absorption must be true or false, got {self.absorption!r}")
         if self.type != "path":
             raise SceneError(f"integrator type '{self.type}' is not supported (supported: path)")
         if int(self.max_depth) != self.max_depth or (self.max_depth < 1 and self.max_depth != -1):

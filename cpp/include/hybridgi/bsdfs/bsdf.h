@@ -38,8 +38,10 @@ HG_HD HG_INLINE MaterialView material_at(const MaterialRecord& mr, const Compone
     return m;
 }
 
-// q_1..q_N of eq. 16 (absorption gets the rest); returns their sum.
-HG_HD HG_INLINE float component_probabilities(const MaterialView& m, Vec3f beta, float* q) {
+// q_1..q_N of eq. 16 (absorption gets the rest); returns their sum. Without
+// `absorb` the q_i are renormalised to sum to 1: no absorption event, so path
+// termination is left to Russian roulette alone (Mitsuba's rule).
+HG_HD HG_INLINE float component_probabilities(const MaterialView& m, Vec3f beta, float* q, bool absorb = true) {
     float total = 0.f;
     const bool by_weight = (m.flags & kMaterialSelectByWeight) != 0;
     float bsum = by_weight ? 3.f : beta.x + beta.y + beta.z;
@@ -50,7 +52,7 @@ HG_HD HG_INLINE float component_probabilities(const MaterialView& m, Vec3f beta,
         q[i] = qi;
         total += qi;
     }
-    if (total > 1.f) {  // float round-off on weights summing to exactly 1
+    if (total > 1.f || (!absorb && total > 0.f)) {  // (> 1: round-off on weights summing to exactly 1)
         for (u32 i = 0; i < m.n; ++i) q[i] /= total;
         total = 1.f;
     }
@@ -67,10 +69,10 @@ struct MaterialSample {
 };
 
 HG_HD HG_INLINE MaterialSample material_sample(const MaterialView& m, Vec3f wo, Vec3f beta, float u_sel, Vec2f u,
-                                               float uc) {
+                                               float uc, bool absorb = true) {
     MaterialSample s{};
     float q[kMaxComponents];
-    component_probabilities(m, beta, q);
+    component_probabilities(m, beta, q, absorb);
     u32 i = 0;
     float acc = 0.f;
     for (; i < m.n; ++i) {
@@ -90,9 +92,10 @@ HG_HD HG_INLINE MaterialSample material_sample(const MaterialView& m, Vec3f wo, 
 
 // sum_i alpha_i f_i(wo, wi) cos * MIS weight of term i against a light
 // strategy of solid-angle density light_pdf (0 for delta lights: weight 1).
-HG_HD HG_INLINE Vec3f material_eval_mis(const MaterialView& m, Vec3f wo, Vec3f wi, Vec3f beta, float light_pdf) {
+HG_HD HG_INLINE Vec3f material_eval_mis(const MaterialView& m, Vec3f wo, Vec3f wi, Vec3f beta, float light_pdf,
+                                         bool absorb = true) {
     float q[kMaxComponents];
-    component_probabilities(m, beta, q);
+    component_probabilities(m, beta, q, absorb);
     Vec3f sum = vec3(0.f);
     for (u32 i = 0; i < m.n; ++i) {
         Vec3f f = Component::eval(m.c[i], wo, wi);

@@ -12,9 +12,14 @@
 
 namespace hg {
 
+enum PathFlags : u32 {
+    kPathNoAbsorption = 1u,  // component choice without eq. 16's absorption event
+};
+
 struct PathParams {
     i32 max_depth;
     i32 rr_depth;
+    u32 flags;
 };
 
 HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const PathParams& pp, u32* rays) {
@@ -24,6 +29,7 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
     float eta_scale = 1.f;   // product of eta^2 over refractions
     Vec3f prev_p = ray.o;
     const u32 max_depth = pp.max_depth < 0 ? 0xffffffffu : (u32)pp.max_depth;
+    const bool absorb = (pp.flags & kPathNoAbsorption) == 0;
     for (u32 depth = 0;; ++depth) {
         Hit h;
         ++*rays;
@@ -58,7 +64,7 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
             if (ls.pdf > 0.f && !is_black(ls.value)) {
                 Vec3f wi = fr.to_local(ls.wi);
                 // Every component's term, each MIS-weighted against its own sampling.
-                Vec3f f = material_eval_mis(m, wo, wi, beta, ls.delta ? 0.f : ls.pdf);
+                Vec3f f = material_eval_mis(m, wo, wi, beta, ls.delta ? 0.f : ls.pdf, absorb);
                 if (!is_black(f)) {
                     Ray sr;
                     sr.o = offset_origin(sh.p, sh.ng, ls.wi);
@@ -73,7 +79,7 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
         // BSDF sampling for the indirect part: one of N components or absorption (eq. 16).
         float usel = rng.next_float();
         Vec2f ub = {rng.next_float(), rng.next_float()};
-        MaterialSample bs = material_sample(m, wo, beta, usel, ub, rng.next_float());
+        MaterialSample bs = material_sample(m, wo, beta, usel, ub, rng.next_float(), absorb);
         if (bs.absorbed || is_black(bs.weight)) break;
         beta *= bs.weight;
         eta_scale *= bs.eta * bs.eta;

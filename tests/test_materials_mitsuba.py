@@ -1,0 +1,107 @@
+"""hybridgi's specular and glossy BxDF components against Mitsuba 3 renders of the
+same models: the Cornell box with its two boxes made of Mitsuba's `dielectric`,
+`conductor`, `roughconductor` (isotropic and anisotropic GGX) and
+`roughdielectric` (references: scripts/make_material_references.py, see
+tests/data/references/README.md). Same statistics as test_render's
+test_cornell_box_matches_mitsuba, with two changes that keep them honest for
+these noisier scenes (measured over 24 seeds x 3 variants, see
+tests/data/references/README.md):
+
+- the squared-error ratio leaves out the pixels that see the light (reference
+  above 1): their pixel-coverage noise (samples of ~18 or below 1) is 25-75% of the
+  noise sum, so the ratio was a chi-square with ~100 degrees of freedom and
+  exceeded 1.15 by chance in 11 of 72 renders; without them it stays in
+  0.86-1.02;
+- the block z-test uses 16x16 blocks: paths through glass, mirrors and
+  glossy metal are heavy-tailed, and with 8x8 blocks hybridgi's sample
+  variance at 1024 spp missed about half of the true variance in a few wall
+  blocks, which failed the Bonferroni bound (|z| up to 5.2, all with hybridgi
+  low) in 3 of 72 renders whose pooled images match the references.
+"""
+import json
+
+import numpy as np
+import pytest
+from scipy import stats
+
+import hybridgi as hg
+
+from test_render import REF, block_z, load_reference, noise_variance
+
+RES = 128
+SPP = 1024  # ~4-5 s per variant on 2 cores
+LIFT = 1e-3  # the references raise the small box off the floor (see the README)
+ETA = [0.2, 0.92, 1.1]
+K = [3.9, 2.45, 2.14]
+
+
+def _bsdf(name, *components):
+    return hg.Material(name, type="bsdf", components=list(components))
+
+
+# Mitsuba's alpha_u runs along dp/du; the references give the anisotropic box uvs
+# whose dp/du is hybridgi's tangent s (Frame::from_normal), so alpha_x = alpha_u.
+VARIANTS = {
+    "materials_smooth": {
+        "small-box": _bsdf("glass", {"type": "dielectric", "eta": 1.5}),
+        "large-box": _bsdf("metal", {"type": "conductor", "eta": ETA, "k": K}),
+    },
+    "materials_rough_conductor": {
+        "large-box": _bsdf("rough-metal", {"type": "rough_conductor", "eta": ETA, "k": K, "alpha_x": 0.2}),
+        "small-box": _bsdf("brushed-metal", {"type": "rough_conductor", "eta": ETA, "k": K,
+                                             "alpha_x": 0.3, "alpha_y": 0.08}),
+    },
+    "materials_rough_dielectric": {
+        "small-box": _bsdf("rough-glass", {"type": "rough_dielectric", "eta": 1.5, "alpha_x": 0.25}),
+    },
+}
+
+
+def _scene(materials):
+    scene = hg.cornell_box()
+    scene.camera.width = scene.camera.height = RES
+    box = scene.find("small-box")
+    lift = np.eye(4)
+    lift[1, 3] = LIFT
+    scene.set_transform(box, lift @ box.transform)
+    for node, material in materials.items():
+        scene.set_material(node, material)
+    return scene
+
+
+def _compare(name, materials, seed):
+    ref_mean, ref_se, ref_spp = load_reference(f"{name}.npz")
+    meta = json.loads(str(np.load(REF / f"{name}.npz")["metadata"]))
+    assert meta["small_box_lift"] == LIFT and meta["width"] == RES and meta["max_depth"] == 8
+    s = hg.Session(_scene(materials), seed=seed, max_depth=8)
+    s.render_pass(SPP)
+    img, var = s.image(), s.variance()
+    assert img.shape == ref_mean.shape
+    noise = noise_variance(var, ref_se, ref_spp, SPP)
+    unlit = ref_mean.max(axis=-1) < 1.0  # all but the pixels that see the light
+    ratio = ((img - ref_mean) ** 2)[unlit].sum() / noise[unlit].sum()
+    z = block_z(img, ref_mean, noise, b=16)
+    p_min = (2 * stats.norm.sf(np.abs(z))).min()
+    return img, ref_mean, ratio, z, p_min
+
+
+@pytest.mark.parametrize("name", list(VARIANTS))
+def test_materials_match_mitsuba(name):
+    img, ref_mean, ratio, z, p_min = _compare(name, VARIANTS[name], seed=31 + list(VARIANTS).index(name))
+    # 1. Squared error against the reference, bounded by what the noise alone explains.
+    assert ratio < 1.15, f"squared error is {ratio:.3f}x what the noise explains"
+    # 2. Block z-test with a Bonferroni bound over all blocks.
+    assert p_min > 0.01 / z.size, f"block z-test failed: max |z| = {np.abs(z).max():.2f}"
+    # 3. The image mean (per channel) agrees to well within a percent.
+    np.testing.assert_allclose(img.mean(axis=(0, 1)), ref_mean.mean(axis=(0, 1)), rtol=0.01)
+
+
+def test_anisotropy_direction_is_resolved():
+    # The comparison sees which way the anisotropic highlight runs: the same
+    # brushed metal with alpha_x and alpha_y swapped (the highlights turned by
+    # 90 degrees) fails it.
+    swapped = dict(VARIANTS["materials_rough_conductor"])
+    swapped["small-box"] = _bsdf("brushed-metal-90", {"type": "rough_conductor", "eta": ETA, "k": K,
+                                                      "alpha_x": 0.08, "alpha_y": 0.3})
+    _img, _ref, ratio, z, p_min = _compare("materials_rough_conductor", swapped, seed=41)
+    assert p_min < 0.01 / z.size, f"a 90-degree turned anisotropy went unnoticed (max |z| {np.abs(z).max():.2f})"
