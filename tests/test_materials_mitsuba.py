@@ -39,8 +39,9 @@ def _bsdf(name, *components):
     return hg.Material(name, type="bsdf", components=list(components))
 
 
-# Mitsuba's alpha_u runs along dp/du; the references give the anisotropic box uvs
-# whose dp/du is hybridgi's tangent s (Frame::from_normal), so alpha_x = alpha_u.
+# Both renderers orient anisotropic lobes by dp/du. The references give the
+# anisotropic box uvs whose dp/du is the tangent s of Duff et al.'s frame
+# (scripts/make_material_references.py); _scene gives hybridgi's box the same uvs.
 VARIANTS = {
     "materials_smooth": {
         "small-box": _bsdf("glass", {"type": "dielectric", "eta": 1.5}),
@@ -57,6 +58,30 @@ VARIANTS = {
 }
 
 
+def _duff_frame(n):
+    sign = np.copysign(1.0, n[2])
+    a = -1.0 / (sign + n[2])
+    b = n[0] * n[1] * a
+    return (np.array([1.0 + sign * n[0] * n[0] * a, sign * b, -sign * n[0]]),
+            np.array([b, sign + n[1] * n[1] * a, -n[1]]))
+
+
+def _aligned_uvs(node):
+    """uv = (p_world . s, p_world . t) per face, (s, t) Duff's frame of the face normal:
+    the same uvs the reference gives Mitsuba's box, so dp/du agrees."""
+    k = node.kernel
+    m = node.world_transform()
+    pw = k.positions.astype(np.float64) @ m[:3, :3].T + m[:3, 3]
+    nw = k.normals.astype(np.float64) @ np.linalg.inv(m[:3, :3])
+    uv = np.zeros((len(pw), 2))
+    for f in range(len(pw) // 4):  # the cube: 4 vertices per flat face
+        n = nw[4 * f] / np.linalg.norm(nw[4 * f])
+        s, t = _duff_frame(n)
+        q = pw[4 * f:4 * f + 4]
+        uv[4 * f:4 * f + 4] = np.stack([q @ s, q @ t], axis=1)
+    return hg.MeshKernel(k.positions, k.indices, normals=k.normals, uvs=uv, source="<aligned cube>")
+
+
 def _scene(materials):
     scene = hg.cornell_box()
     scene.camera.width = scene.camera.height = RES
@@ -64,6 +89,7 @@ def _scene(materials):
     lift = np.eye(4)
     lift[1, 3] = LIFT
     scene.set_transform(box, lift @ box.transform)
+    box.kernel = _aligned_uvs(box)
     for node, material in materials.items():
         scene.set_material(node, material)
     return scene

@@ -152,8 +152,10 @@ class MaterialStorage:
         k = 0
         for i, m in enumerate(mats):
             rec[i]["first_component"], rec[i]["num_components"] = k, len(m.components)
+            aniso = any(cp.params.get("alpha_x") != cp.params.get("alpha_y") for cp in m.components)
             rec[i]["flags"] = (c["MATERIAL_TWO_SIDED"] if m.two_sided else 0) | \
-                (c["MATERIAL_SELECT_BY_WEIGHT"] if m.selection == "weight" else 0)
+                (c["MATERIAL_SELECT_BY_WEIGHT"] if m.selection == "weight" else 0) | \
+                (c["MATERIAL_ANISOTROPIC"] if aniso else 0)
             rec[i]["normal_map"] = texture_id(m.normal_map)
             rec[i]["bump_map"] = texture_id(m.bump_map)
             rec[i]["bump_scale"] = m.bump_scale

@@ -11,6 +11,7 @@ namespace hg {
 enum MaterialFlags : u32 {
     kMaterialTwoSided = 1u,
     kMaterialSelectByWeight = 2u,  // choose components by weight alone instead of eq. 16
+    kMaterialAnisotropic = 4u,     // some component is anisotropic: orient the frame by dp/du
 };
 constexpr u32 kMaxComponents = 8;
 

@@ -54,6 +54,16 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
         Vec3f ns = perturbed_normal(s, mr, sh.prim, sh.uv, sh.ns);
         if ((mr.flags & kMaterialTwoSided) && dot(ns, wo_world) < 0.f) ns = -ns;
         Frame fr = Frame::from_normal(ns);
+        if (mr.flags & kMaterialAnisotropic) {
+            // Anisotropic lobes are oriented by the surface parametrisation
+            // (dp/du), as in Mitsuba 3; the frame from the normal alone is arbitrary.
+            Vec3f dpdu, dpdv;
+            if (mesh_uv_tangents(s, sh.prim, &dpdu, &dpdv)) {
+                Vec3f t = dpdu - ns * dot(ns, dpdu);
+                float tl = length(t);
+                if (tl > 0.f) { fr.s = t / tl; fr.t = cross(ns, fr.s); fr.n = ns; }
+            }
+        }
         Vec3f wo = fr.to_local(wo_world);
 
         // Next-event estimation.
