@@ -212,7 +212,12 @@ def rotate(axis, angle_deg) -> np.ndarray:
     n = np.linalg.norm(a)
     if n == 0:
         raise ValueError("rotation axis must not be zero")
-    x, y, z = a / n
+    return rodrigues(a / n, angle_deg)
+
+
+def rodrigues(axis, angle_deg) -> np.ndarray:
+    """4x4 Rodrigues rotation matrix about `axis` as given (callers normalise)."""
+    x, y, z = (float(v) for v in axis)
     s, c = math.sin(math.radians(angle_deg)), math.cos(math.radians(angle_deg))
     t = 1 - c
     m = np.eye(4)

@@ -55,6 +55,7 @@ from ..errors import SceneError, SceneWarning
 from ..scene.graph import (AreaEmitter, Camera, Component, DirectionalLightKernel, Integrator, Material, MeshKernel,
                            Node, PointLightKernel, Scene, SpotLightKernel)
 from ..scene.graph import look_at as _look_at
+from .json_scene import rodrigues as _rodrigues
 from .json_scene import scale as _scale
 from .json_scene import translate as _translate
 
@@ -558,14 +559,7 @@ def _copy_component(c):
 def _mitsuba_rotate(axis, angle_deg) -> np.ndarray:
     """Mitsuba's Transform4f.rotate(axis, angle): the Rodrigues matrix of `axis` as given, *not*
     normalized (checked against Mitsuba 3.9.1); for a unit axis it equals json_scene.rotate."""
-    x, y, z = (float(a) for a in axis)
-    s, c = math.sin(math.radians(angle_deg)), math.cos(math.radians(angle_deg))
-    t = 1 - c
-    m = np.eye(4)
-    m[:3, :3] = [[x * x * t + c, x * y * t - z * s, x * z * t + y * s],
-                 [x * y * t + z * s, y * y * t + c, y * z * t - x * s],
-                 [x * z * t - y * s, y * z * t + x * s, z * z * t + c]]
-    return m
+    return _rodrigues(axis, angle_deg)
 
 
 def _coordinate_system(n) -> np.ndarray:

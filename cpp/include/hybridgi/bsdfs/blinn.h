@@ -40,13 +40,7 @@ struct BlinnComponent {
         float cos_t = powf(maxf(u.x, 1e-30f), 1.f / (e + 2.f)), sin_t = sqrtf(maxf(0.f, 1.f - cos_t * cos_t));
         float phi = 2.f * kPi * u.y;
         Vec3f m = {sin_t * cosf(phi), sin_t * sinf(phi), cos_t};
-        s.wi = reflect(wo, m);
-        if (s.wi.z <= 0.f) return s;
-        s.pdf = pdf(c, wo, s.wi);
-        s.valid = s.pdf > 0.f;
-        s.weight = s.valid ? eval(c, wo, s.wi) / s.pdf : vec3(0.f);
-        s.eta = 1.f;
-        return s;
+        return sample_from_eval<BlinnComponent>(c, wo, reflect(wo, m));
     }
 };
 template <> struct ComponentOf<kBlinn> { using type = BlinnComponent; };

@@ -56,6 +56,20 @@ struct ComponentSample {
 
 template <u32 Type> struct ComponentOf;  // specialised once per component file
 
+// A sample in direction wi for a component whose weight is not known in closed
+// form: pdf and f cos / pdf from its own pdf() and eval().
+template <class C>
+HG_HD HG_INLINE ComponentSample sample_from_eval(const ComponentRecord& c, Vec3f wo, Vec3f wi) {
+    ComponentSample s{};
+    s.wi = wi;
+    s.eta = 1.f;
+    if (wi.z <= 0.f) return s;
+    s.pdf = C::pdf(c, wo, wi);
+    s.valid = s.pdf > 0.f;
+    if (s.valid) s.weight = C::eval(c, wo, wi) / s.pdf;
+    return s;
+}
+
 HG_HD HG_INLINE float cos_theta(Vec3f w) { return w.z; }
 HG_HD HG_INLINE float abs_cos_theta(Vec3f w) { return fabsf(w.z); }
 HG_HD HG_INLINE Vec3f reflect_z(Vec3f w) { return {-w.x, -w.y, w.z}; }

@@ -27,14 +27,8 @@ struct OrenNayarComponent {
         return (wo.z > 0.f && wi.z > 0.f) ? square_to_cosine_hemisphere_pdf(wi) : 0.f;
     }
     HG_HD HG_INLINE static ComponentSample sample(const ComponentRecord& c, Vec3f wo, Vec2f u, float) {
-        ComponentSample s{};
-        if (wo.z <= 0.f) return s;
-        s.wi = square_to_cosine_hemisphere(u);
-        s.pdf = square_to_cosine_hemisphere_pdf(s.wi);
-        s.valid = s.pdf > 0.f;
-        s.weight = s.valid ? eval(c, wo, s.wi) / s.pdf : vec3(0.f);
-        s.eta = 1.f;
-        return s;
+        if (wo.z <= 0.f) return ComponentSample{};
+        return sample_from_eval<OrenNayarComponent>(c, wo, square_to_cosine_hemisphere(u));
     }
 };
 template <> struct ComponentOf<kOrenNayar> { using type = OrenNayarComponent; };

@@ -40,13 +40,7 @@ struct WardComponent {
         float tan2 = -logf(maxf(1.f - u.x, 1e-30f)) / a;
         float cos_t = 1.f / sqrtf(1.f + tan2), sin_t = sqrtf(maxf(0.f, 1.f - cos_t * cos_t));
         Vec3f h = {sin_t * cp, sin_t * sp, cos_t};
-        s.wi = reflect(wo, h);
-        if (s.wi.z <= 0.f) return s;
-        s.pdf = pdf(c, wo, s.wi);
-        s.valid = s.pdf > 0.f;
-        s.weight = s.valid ? eval(c, wo, s.wi) / s.pdf : vec3(0.f);
-        s.eta = 1.f;
-        return s;
+        return sample_from_eval<WardComponent>(c, wo, reflect(wo, h));
     }
 };
 template <> struct ComponentOf<kWard> { using type = WardComponent; };
