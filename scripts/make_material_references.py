@@ -55,8 +55,10 @@ K = [3.9, 2.45, 2.14]
 
 # name -> spp per chunk (chunks: --chunks, default 32). The glass variants
 # are the noisiest (caustics on the floor), so they get the most samples.
-SPP = {"materials_smooth": 512, "materials_rough_conductor": 256, "materials_rough_dielectric": 384}
-SEED_BASE = {"materials_smooth": 20000, "materials_rough_conductor": 21000, "materials_rough_dielectric": 22000}
+SPP = {"materials_smooth": 512, "materials_rough_conductor": 256, "materials_rough_dielectric": 384,
+       "materials_textured": 256}
+SEED_BASE = {"materials_smooth": 20000, "materials_rough_conductor": 21000, "materials_rough_dielectric": 22000,
+             "materials_textured": 23000}
 
 
 def rgb(v):
@@ -142,6 +144,10 @@ def variant(name):
         mesh = cube_with_hybridgi_tangents(d["small-box"]["to_world"], rough_conductor(alpha_u=0.3, alpha_v=0.08))
         check_tangents(mesh)
         d["small-box"] = mesh
+    elif name == "materials_textured":
+        # A textured diffuse back wall: Mitsuba's bitmap (sRGB PNG, bilinear, repeat) on the rectangle's uvs.
+        tex = Path(__file__).resolve().parents[1] / "tests/data/textures/patches.png"
+        d["back"]["bsdf"] = {"type": "diffuse", "reflectance": {"type": "bitmap", "filename": str(tex)}}
     elif name == "materials_rough_dielectric":
         d["small-box"]["bsdf"] = {"type": "roughdielectric", "distribution": "ggx", "alpha": 0.25,
                                   "int_ior": 1.5, "ext_ior": 1.0}
@@ -157,6 +163,7 @@ DESCRIPTION = {
                                  "roughconductor(ggx, alpha_u 0.3, alpha_v 0.08), uvs = hybridgi's tangent frame",
     "materials_rough_dielectric": "small-box roughdielectric(ggx, alpha 0.25, int_ior 1.5, ext_ior 1.0); "
                                   "large-box stock white diffuse",
+    "materials_textured": "back wall diffuse with bitmap tests/data/textures/patches.png (bilinear, repeat, sRGB)",
 }
 
 

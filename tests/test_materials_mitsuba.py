@@ -52,6 +52,10 @@ VARIANTS = {
         "small-box": _bsdf("brushed-metal", {"type": "rough_conductor", "eta": ETA, "k": K,
                                              "alpha_x": 0.3, "alpha_y": 0.08}),
     },
+    "materials_textured": {
+        "back": hg.Material("patches", type="bsdf", components=[hg.Component(
+            "lambert", 1.0, {}, hg.Texture(file=REF.parent / "textures" / "patches.png", filter="bilinear"))]),
+    },
     "materials_rough_dielectric": {
         "small-box": _bsdf("rough-glass", {"type": "rough_dielectric", "eta": 1.5, "alpha_x": 0.25}),
     },

@@ -572,3 +572,20 @@ def test_new_materials_and_lights_map_onto_components(tmp_path):
     bad = scene_file(tmp_path, f'{SENSOR}<shape type="rectangle"><bsdf type="roughconductor"/></shape>')
     with pytest.raises(UnsupportedError, match="distribution 'beckmann' is not supported yet"):
         hg.load_file(bad)
+
+
+def test_bitmap_texture_on_diffuse(tmp_path):
+    import shutil
+    shutil.copy(Path(__file__).parent / "data" / "textures" / "patches.png", tmp_path / "patches.png")
+    body = f"""{SENSOR}
+<shape type="rectangle"><bsdf type="diffuse"><texture type="bitmap" name="reflectance">
+  <string name="filename" value="patches.png"/><string name="filter_type" value="nearest"/>
+  <string name="wrap_mode" value="clamp"/></texture></bsdf></shape>"""
+    scene = hg.load_file(scene_file(tmp_path, body))
+    m = [n.material for n in scene.nodes() if n.material is not None][0]
+    t = m.components[0].weight_texture
+    assert t is not None and t.filter == "nearest" and t.wrap == "clamp" and t.texels.shape == (8, 8, 4)
+    assert np.all(np.isfinite(hg.render(scene, spp=1)))
+    bad = body.replace('value="clamp"', 'value="mirror"')
+    with pytest.raises(UnsupportedError, match="wrap_mode 'mirror' is not supported yet"):
+        hg.load_file(scene_file(tmp_path, bad))

@@ -53,7 +53,7 @@ import numpy as np
 
 from ..errors import SceneError, SceneWarning
 from ..scene.graph import (AreaEmitter, Camera, Component, DirectionalLightKernel, Integrator, Material, MeshKernel,
-                           Node, PointLightKernel, Scene, SpotLightKernel)
+                           Node, PointLightKernel, Scene, SpotLightKernel, Texture)
 from ..scene.graph import look_at as _look_at
 from .json_scene import rodrigues as _rodrigues
 from .json_scene import scale as _scale
@@ -87,7 +87,7 @@ PLUGINS = {
     "volume": {"constvolume", "gridvolume"},
 }
 SUPPORTED = {"bsdf": {"diffuse", "twosided", "dielectric", "roughdielectric", "conductor", "roughconductor",
-                      "blendbsdf"},
+                      "blendbsdf"}, "texture": {"bitmap"},
              "emitter": {"area", "point", "spot", "directional"},
              "shape": {"obj", "ply", "serialized", "rectangle", "cube", "shapegroup", "instance"},
              "sensor": {"perspective"}, "integrator": {"path"}, "film": {"hdrfilm"},
@@ -614,6 +614,18 @@ class _Use:
         p = self._get(name, ("transform",), "a <transform>")
         return None if p is None else p.value
 
+    def texture_of(self, name):
+        """The Texture a parameter refers to (a nested or referenced <texture>), else None."""
+        p = self.obj.props.get(name)
+        if p is None or p.kind not in ("object", "ref"):
+            return None
+        t = self.b.resolve(p)
+        if t.tag != "texture":
+            return None
+        self.asked.append(name)
+        self.used.add(name)
+        return self.b.texture(t)
+
     def color(self, name, default):
         """An RGB triple from <rgb>, <float> (grey) or a constant <spectrum>."""
         self.asked.append(name)
@@ -1005,11 +1017,6 @@ class _Builder:
         if obj.tag != "bsdf":
             raise SceneError(f"{obj.loc}: {obj.what()}: expected a bsdf")
         name = obj.id or f"{obj.type}@{obj.loc}"
-        if obj.type == "diffuse":
-            u = _Use(self, obj)
-            refl = u.color("reflectance", (0.5, 0.5, 0.5))
-            u.done()
-            return self.guard(obj, Material, name, reflectance=refl)
         if obj.type == "twosided":
             u = _Use(self, obj)
             inner = u.objects("bsdf")
@@ -1058,7 +1065,9 @@ class _Builder:
         u = _Use(self, obj)
         t = obj.type
         if t == "diffuse":
-            comps = [Component("lambert", u.color("reflectance", (0.5, 0.5, 0.5)))]
+            tex = u.texture_of("reflectance")
+            comps = [Component("lambert", (1.0, 1.0, 1.0), {}, tex) if tex is not None
+                     else Component("lambert", u.color("reflectance", (0.5, 0.5, 0.5)))]
         elif t in ("dielectric", "roughdielectric"):
             eta = self._ior(u, obj)
             for k in ("specular_reflectance", "specular_transmittance"):
@@ -1105,8 +1114,28 @@ class _Builder:
         return comps
 
     def texture(self, obj: _Obj):
+        """Mitsuba's `bitmap` as a hybridgi Texture (other texture types: not supported yet)."""
         def build(o):
-            raise self.unsupported_type(o)
+            if o.type != "bitmap":
+                raise self.unsupported_type(o)
+            u = _Use(self, o)
+            fn = u.string("filename", None)
+            if fn is None:
+                raise SceneError(f"{o.loc}: {o.what()}: missing 'filename'")
+            filt = u.string("filter_type", "bilinear")
+            wrap = u.string("wrap_mode", "repeat")
+            raw = u.bool("raw", False)
+            m = u.transform("to_uv")
+            u.done()
+            if filt not in ("bilinear", "nearest"):
+                raise SceneError(f"{o.loc}: {o.what()}: filter_type must be 'bilinear' or 'nearest', got '{filt}'")
+            if wrap not in ("repeat", "clamp"):
+                raise UnsupportedError(f"{o.loc}: {o.what()}: wrap_mode '{wrap}' is not supported yet "
+                                       f"(issue #{ISSUE_MATERIALS}; hybridgi has repeat and clamp)")
+            if m is not None and not np.allclose(m, np.eye(4)):
+                raise UnsupportedError(f"{o.loc}: {o.what()}: to_uv is not supported yet (issue #{ISSUE_MATERIALS})")
+            path = self.find_file(fn, o.x)
+            return self.guard(o, Texture, file=path, filter=filt, wrap=wrap, srgb=not raw, name=path.name)
         return self.cached(obj, build)
 
     def area_emitter(self, obj: _Obj) -> AreaEmitter:
