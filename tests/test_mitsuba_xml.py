@@ -188,8 +188,8 @@ def test_textured_and_spectral_values_are_reported(tmp_path):
 <shape type="cube"><bsdf type="diffuse"><spectrum name="reflectance" value="400:0.1, 700:0.5"/></bsdf>
   <emitter type="area"><spectrum name="radiance" value="2"/></emitter></shape>
 {SENSOR}''')
-    with pytest.raises(UnsupportedError, match=rf"scene.xml:{line_of(p, 'ref name')}: bsdf type 'diffuse': "
-                                               r"reflectance from a texture .* not supported yet \(issue #4\)"):
+    with pytest.raises(UnsupportedError, match=rf"scene.xml:{line_of(p, 'checkerboard')}: texture type "
+                                               r"'checkerboard' is not supported yet \(issue #4\)"):
         hg.load_file(p)
     with pytest.warns(SceneWarning) as rec:
         s = hg.load_file(p, lenient=True)
