@@ -408,6 +408,8 @@ def test_mirrored_node_keeps_front_faces(tmp_path):
 def test_point_light_irradiance(tmp_path):
     # as tests/test_render.py: radiance straight below a point light of intensity I at height h over a
     # diffuse floor of albedo a is a/pi * I / h^2 (max_depth 2). Here I = intensity (cd = W/sr) * color.
+    # metallic 0, roughness 1 (default): Lambert 0.96 a plus the specular lobe 0.04 GGX at alpha 1, which at
+    # normal incidence is D G F / (4 cos cos) = (1 / pi) / 4, so the floor's BRDF is (0.96 a + 0.01) / pi.
     a, h, intensity, color = 0.8, 2.0, 10.0, np.array([1.0, 0.5, 0.25])
     floor = np.array([[-1, 0, 1], [1, 0, 1], [1, 0, -1], [-1, 0, -1]], np.float32)  # faces +y
     g = G()
@@ -421,7 +423,8 @@ def test_point_light_irradiance(tmp_path):
     sc = load(g.write(tmp_path), width=8)
     assert sc.find("lamp").kernel.intensity == pytest.approx(tuple(intensity * color))
     img = render(sc, spp=4, max_depth=2)
-    np.testing.assert_allclose(img, np.broadcast_to(a / np.pi * intensity * color / h ** 2, img.shape), rtol=1e-3)
+    np.testing.assert_allclose(img, np.broadcast_to((0.96 * a + 0.01) / np.pi * intensity * color / h ** 2, img.shape),
+                               rtol=1e-3)
 
 
 @pytest.mark.parametrize("kind", ["spot", "directional"])
@@ -447,31 +450,186 @@ def _png(path, pixels):
     Image.fromarray(np.asarray(pixels, np.uint8), "RGB").save(path)
 
 
-@pytest.mark.parametrize("embedded", [False, True])
-def test_base_color_texture_is_averaged(tmp_path, embedded):
-    px = np.array([[[255, 0, 0], [0, 255, 0]], [[0, 0, 255], [128, 128, 128]]], np.uint8)
-    _png(tmp_path / "albedo.png", px)
+def _png_rgba(path, pixels):
+    from PIL import Image
+    Image.fromarray(np.asarray(pixels, np.uint8), "RGBA").save(path)
+
+
+def _textured(tmp_path, mat, pixels=None, sampler=None, rgba=False, embedded=False, container=None):
+    """A glTF quad with material `mat`; textures[0] is `pixels` as albedo.png (sampler 0 = `sampler`)."""
     g = G()
-    if embedded:
-        img = {"bufferView": g.view((tmp_path / "albedo.png").read_bytes()), "mimeType": "image/png"}
+    if pixels is not None:
+        (_png_rgba if rgba else _png)(tmp_path / "albedo.png", pixels)
+        if embedded:
+            g.add("images", {"bufferView": g.view((tmp_path / "albedo.png").read_bytes()), "mimeType": "image/png"})
+        else:
+            g.add("images", {"uri": "albedo.png"})
+        t = {"source": 0}
+        if sampler is not None:
+            t["sampler"] = g.add("samplers", sampler)
+        g.add("textures", t)
+    mi = g.add("materials", mat)
+    g.node(name="q", mesh=g.mesh(QUAD_P, QUAD_I, normals=[[0, 0, 1]] * 4, uvs=QUAD_UV, material=mi))
+    return g.write(tmp_path, container or ("glb" if embedded else "bin"))
+
+
+@pytest.mark.parametrize("metal", [0.0, 1.0, 0.5])
+def test_metallic_roughness_components(tmp_path, metal):
+    c, r = np.array([0.8, 0.4, 0.2]), 0.3
+    p = _textured(tmp_path, {"pbrMetallicRoughness": {"baseColorFactor": [*c, 1], "metallicFactor": metal,
+                                                      "roughnessFactor": r}, "doubleSided": True})
+    m = load(p).find("q").material
+    expect = []
+    if metal < 1:
+        expect += [("lambert", (1 - metal) * 0.96 * c), ("rough_conductor", np.full(3, (1 - metal) * 0.04))]
+    if metal > 0:
+        expect += [("rough_conductor", metal * c)]
+    assert [x.type for x in m.components] == [e[0] for e in expect]
+    for comp, (_, w) in zip(m.components, expect):
+        np.testing.assert_allclose(comp.weight, w, rtol=1e-9)
+        if comp.type == "rough_conductor":  # white GGX: F ~ 1, alpha = roughness^2
+            assert comp.params["alpha_x"] == pytest.approx(r * r) and comp.params["alpha_y"] == pytest.approx(r * r)
+            assert comp.params["eta"] == (1e-4,) * 3 and comp.params["k"] == (1e4,) * 3
+    assert np.all(np.sum([x.weight for x in m.components], axis=0) <= 1 + 1e-12)  # eq. 12 without normalize
+    assert m.two_sided and m.alpha is None and m.normal_map is None
+
+
+def test_roughness_zero_and_default_material(tmp_path):
+    p = _textured(tmp_path, {"pbrMetallicRoughness": {"metallicFactor": 1, "roughnessFactor": 0}})
+    (comp,) = load(p).find("q").material.components
+    assert comp.type == "rough_conductor" and comp.params["alpha_x"] == pytest.approx(1e-3)  # clamped
+    g = G()
+    g.node(name="plain", mesh=g.mesh(QUAD_P, QUAD_I))  # no material: white, metallic 1, roughness 1
+    (comp,) = load(g.write(tmp_path, name="plain")).find("plain").material.components
+    assert (comp.type, comp.weight, comp.params["alpha_x"]) == ("rough_conductor", (1.0, 1.0, 1.0), 1.0)
+
+
+@pytest.mark.parametrize("embedded", [False, True])
+def test_base_color_texture_is_attached(tmp_path, embedded):
+    px = np.array([[[255, 0, 0], [0, 255, 0]], [[0, 0, 255], [128, 128, 128]]], np.uint8)
+    p = _textured(tmp_path, {"pbrMetallicRoughness": {"baseColorFactor": [0.5, 1, 1, 1], "metallicFactor": 0.25,
+                                                      "baseColorTexture": {"index": 0}}},
+                  px, sampler={"magFilter": 9728, "wrapS": 33071, "wrapT": 33071}, embedded=embedded)
+    m = load(p).find("q").material
+    lam, spec, met = m.components
+    assert lam.weight_texture is not None and met.weight_texture is lam.weight_texture  # one shared texture
+    assert spec.weight_texture is None  # the dielectric specular is not tinted by the base colour
+    t = lam.weight_texture
+    np.testing.assert_allclose(t.texels[..., :3], srgb_to_linear(px / 255.0), rtol=1e-6, atol=1e-7)
+    np.testing.assert_array_equal(t.texels[..., 3], 1.0)
+    assert (t.filter, t.wrap) == ("nearest", "clamp")
+    np.testing.assert_allclose(lam.weight, 0.75 * 0.96 * np.array([0.5, 1, 1]))
+    np.testing.assert_allclose(met.weight, 0.25 * np.array([0.5, 1, 1]))
+
+
+@pytest.mark.parametrize("sampler,expect,warn", [
+    (None, ("bilinear", "repeat"), None),
+    ({"magFilter": 9729, "wrapS": 10497, "wrapT": 10497}, ("bilinear", "repeat"), None),
+    ({"wrapS": 33648, "wrapT": 33648}, ("bilinear", "repeat"), r"\$\.samplers\[0\]\.wrapS: MIRRORED_REPEAT is not "
+                                                               r"supported yet: REPEAT is used"),
+    ({"wrapS": 33071, "wrapT": 10497}, ("bilinear", "clamp"), r"\$\.samplers\[0\]: different wrapS and wrapT"),
+])
+def test_sampler_mapping(tmp_path, sampler, expect, warn):
+    p = _textured(tmp_path, {"pbrMetallicRoughness": {"metallicFactor": 0, "baseColorTexture": {"index": 0}}},
+                  np.full((2, 2, 3), 200, np.uint8), sampler=sampler)
+    if warn is None:
+        sc = load(p)
     else:
-        img = {"uri": "albedo.png"}
-    g.add("images", img)
-    g.add("textures", {"source": 0})
-    mat = g.add("materials", {"pbrMetallicRoughness": {"baseColorFactor": [0.5, 1, 1, 1],
-                                                       "baseColorTexture": {"index": 0}},
-                              "normalTexture": {"index": 0}})
-    g.node(name="q", mesh=g.mesh(QUAD_P, QUAD_I, uvs=QUAD_UV, material=mat))
-    p = g.write(tmp_path, "glb" if embedded else "bin")
-    with pytest.warns(SceneWarning) as rec:
+        with pytest.warns(SceneWarning, match=warn):
+            sc = hg.load_file(p)
+    t = sc.find("q").material.components[0].weight_texture
+    assert (t.filter, t.wrap) == expect
+
+
+def test_alpha_mask_is_thresholded_and_blend_kept(tmp_path):
+    px = np.zeros((1, 4, 4), np.uint8)
+    px[..., :3] = 255
+    px[0, :, 3] = [0, 100, 140, 255]  # alpha 0, 0.39, 0.55, 1 (alpha is linear: not sRGB-decoded)
+    base = {"baseColorTexture": {"index": 0}, "baseColorFactor": [1, 1, 1, 0.9]}
+    mask = load(_textured(tmp_path, {"pbrMetallicRoughness": base, "alphaMode": "MASK", "alphaCutoff": 0.45},
+                          px, rgba=True)).find("q").material.alpha
+    np.testing.assert_array_equal(mask.texels[0, :, 3], [0, 0, 1, 1])  # 0.9 * alpha >= 0.45
+    blend = load(_textured(tmp_path, {"pbrMetallicRoughness": base, "alphaMode": "BLEND"},
+                           px, rgba=True)).find("q").material.alpha
+    np.testing.assert_allclose(blend.texels[0, :, 3], 0.9 * px[0, :, 3] / 255.0, rtol=1e-6)
+    const = load(_textured(tmp_path, {"pbrMetallicRoughness": {"baseColorFactor": [1, 1, 1, 0.3]},
+                                      "alphaMode": "MASK"})).find("q").material.alpha
+    np.testing.assert_array_equal(const.texels[..., 3], [[0.0]])  # 0.3 < the default cutoff 0.5
+    opaque = load(_textured(tmp_path, {"pbrMetallicRoughness": base, "alphaMode": "OPAQUE"}, px, rgba=True))
+    assert opaque.find("q").material.alpha is None
+    # the mask cuts the quad out for closest-hit rays: the left half (alpha 0) lets the ray through
+    # (nearest: bilinear filtering would blend the 0/1 texels into stochastic opacity between texel centres)
+    s = hg.Session(load(_textured(tmp_path, {"pbrMetallicRoughness": base, "alphaMode": "MASK", "alphaCutoff": 0.45},
+                                  px, rgba=True, container="glb", sampler={"magFilter": 9728, "wrapS": 33071,
+                                                                           "wrapT": 33071})))
+    o = np.array([[-0.9, 0.0, 1.0], [0.9, 0.0, 1.0]], np.float32)
+    hit = s.ray_intersect(o, np.array([[0, 0, -1]] * 2, np.float32))
+    assert not np.isfinite(hit["t"][0]) or hit["t"][0] > 1e30
+    assert hit["t"][1] == pytest.approx(1.0)
+
+
+def test_normal_texture_frame(tmp_path):
+    # A glTF normal map tilted by 40 degrees towards +Y of its tangent space ("up" in the image). QUAD_UV puts
+    # the top of the image at world +y, so the shading normal must lean towards +y: a lamp up there lights it
+    # at ~cos 5 degrees, one at -y at ~cos 85 degrees. Stored texels are used as they are (no green flip).
+    t = np.radians(40.0)
+    px = np.tile(np.round(255 * np.array([0.5, 0.5 + 0.5 * np.sin(t), 0.5 + 0.5 * np.cos(t)])).astype(np.uint8),
+                 (2, 2, 1))
+    mat = {"pbrMetallicRoughness": {"metallicFactor": 0}, "normalTexture": {"index": 0}}
+    m = load(_textured(tmp_path, mat, px)).find("q").material
+    np.testing.assert_allclose(m.normal_map.texels[..., :3], px / 255.0, rtol=1e-6)  # linear, not sRGB-decoded
+    out = []
+    for y in (2.0, -2.0):
+        sc = load(_textured(tmp_path, mat, px))
+        lamp = np.eye(4); lamp[1, 3], lamp[2, 3] = y, 2.0
+        sc.add_node(hg.Node("lamp", kernel=hg.PointLightKernel(10.0), transform=lamp))
+        sc.camera = hg.Camera.look_at([0, 0, 1], [0, 0, 0], [0, 1, 0], fov=0.5, width=4, height=4)
+        out.append(render(sc, spp=4, max_depth=2).mean())
+    assert out[0] > 5 * out[1], out
+    with pytest.warns(SceneWarning, match=r"\$\.materials\[0\]\.normalTexture\.scale: a normal scale of 0\.5"):
+        hg.load_file(_textured(tmp_path, dict(mat, normalTexture={"index": 0, "scale": 0.5}), px))
+
+
+def test_metallic_roughness_texture_is_averaged(tmp_path):
+    px = np.zeros((2, 2, 3), np.uint8)
+    px[..., 1] = [[255, 0], [255, 0]]  # roughness mean 0.5
+    px[..., 2] = [[255, 255], [0, 0]]  # metallic mean 0.5
+    p = _textured(tmp_path, {"pbrMetallicRoughness": {"metallicFactor": 0.8, "roughnessFactor": 0.6,
+                                                      "metallicRoughnessTexture": {"index": 0}}}, px)
+    with pytest.warns(SceneWarning, match=r"metallicRoughnessTexture: per-texel metallic/roughness is not supported "
+                                          r"yet: the texture is averaged into metallic 0\.4, roughness 0\.3"):
+        m = hg.load_file(p).find("q").material
+    assert [c.type for c in m.components] == ["lambert", "rough_conductor", "rough_conductor"]
+    np.testing.assert_allclose(m.components[2].weight, [0.4] * 3)
+    assert m.components[2].params["alpha_x"] == pytest.approx(0.09)
+
+
+def test_emissive_texture_is_averaged(tmp_path):
+    px = np.array([[[255, 0, 0], [0, 255, 0]]], np.uint8)
+    p = _textured(tmp_path, {"pbrMetallicRoughness": {"baseColorFactor": [0, 0, 0, 1]}, "emissiveFactor": [1, 1, 1],
+                             "emissiveTexture": {"index": 0}}, px)
+    with pytest.warns(SceneWarning, match=r"emissiveTexture: textured emission is not supported yet \(issue #4\): "
+                                          r"the emissive texture is averaged"):
         sc = hg.load_file(p)
-    msgs = [str(w.message) for w in rec]
-    assert any("$.materials[0].pbrMetallicRoughness.baseColorTexture: textures are not supported yet (issue #4): "
-               "the base-color texture is averaged into the diffuse reflectance" in m for m in msgs), msgs
-    assert any("$.materials[0].normalTexture: normal textures are not supported yet (issue #4): ignored" in m
-               for m in msgs), msgs
-    expect = srgb_to_linear(px / 255.0).reshape(-1, 3).mean(axis=0) * [0.5, 1, 1]
-    np.testing.assert_allclose(sc.find("q").material.reflectance, expect, rtol=1e-5)
+    np.testing.assert_allclose(sc.find("q").emitter.radiance, [0.5, 0.5, 0], rtol=1e-6)
+
+
+def test_textured_quad_in_a_render(tmp_path):
+    # As tests/test_textures.py: a quad whose base colour is a 2x2 texture (nearest, clamp), metallic 0 and
+    # roughness 1, under a point light straight above. Each quadrant's radiance is (0.96 T + 0.01) I / (pi h^2):
+    # Lambert (1 - 0.04) T plus the 0.04 GGX lobe at alpha 1, (1 / pi) / 4 at normal incidence.
+    px = np.array([[[255, 0, 0], [0, 255, 0]], [[0, 0, 255], [255, 255, 255]]], np.uint8)
+    p = _textured(tmp_path, {"pbrMetallicRoughness": {"metallicFactor": 0, "baseColorTexture": {"index": 0}}},
+                  px, sampler={"magFilter": 9728, "wrapS": 33071, "wrapT": 33071})
+    sc = load(p)
+    sc.find("q").transform = np.diag([0.05, 0.05, 1, 1])
+    lamp = np.eye(4); lamp[2, 3] = 2.0
+    sc.add_node(hg.Node("lamp", kernel=hg.PointLightKernel(40.0), transform=lamp))
+    sc.camera = hg.Camera.look_at([0, 0, 4], [0, 0, 0], [0, 1, 0], fov=1.0, width=2, height=2)
+    img = render(sc, spp=16, max_depth=2) / (40 / np.pi / 4.0)
+    # uv (0, 0), the image's top-left texel, sits at world (-x, +y): the top-left of this camera's view
+    expect = 0.96 * px / 255.0 + 0.01
+    np.testing.assert_allclose(img, expect, rtol=2e-3, atol=1e-4)
 
 
 # --------------------------------------------------------------------------- bad input
@@ -603,7 +761,10 @@ def test_glb_without_bin_chunk(tmp_path):
 def test_damaged_helmet():
     with pytest.warns(SceneWarning) as rec:
         sc = hg.load_file(HELMET, width=32, height=32)
-    assert sum("averaged" in str(w.message) for w in rec) == 2  # base colour and emission
+    msgs = [str(w.message) for w in rec]
+    assert sum("averaged" in m for m in msgs) == 2, msgs  # metallic/roughness and emission; base colour is textured
+    m = [n for n in sc.nodes() if isinstance(n.kernel, hg.MeshKernel)][0].material
+    assert m.normal_map is not None and m.components[0].weight_texture is not None
     meshes = [n for n in sc.nodes() if isinstance(n.kernel, hg.MeshKernel)]
     assert len(meshes) == 1 and meshes[0].kernel.num_triangles == 15452
     assert meshes[0].kernel.normals is not None and meshes[0].kernel.uvs is not None

@@ -324,3 +324,35 @@ def test_absorption_event_is_unbiased_and_shortens_paths():
     with_abs = hg.Session(hg.cornell_box(), seed=13).render_pass(16)
     without = hg.Session(scene, seed=13).render_pass(16)
     assert with_abs["rays"] < 0.8 * without["rays"]
+
+
+def _many_lights_scene(direct):
+    # Five small emitters of different colours above a diffuse floor, plus a point light.
+    root = hg.Node("root")
+    root.add_child(hg.Node("floor", kernel=hg.scene.shapes.rectangle(), transform=np.diag([3, 3, 1, 1]),
+                           material=hg.Material("f", reflectance=0.7)))
+    rng = np.random.default_rng(4)
+    for i in range(5):
+        m = np.diag([0.15, 0.15, 1.0, 1.0]) @ np.diag([1, -1, -1, 1])  # facing down
+        m[:3, 3] = (rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5), rng.uniform(0.5, 1.5))
+        root.add_child(hg.Node(f"lamp{i}", kernel=hg.scene.shapes.rectangle(), transform=m,
+                               emitter=hg.AreaEmitter(radiance=tuple(rng.uniform(1, 8, 3)))))
+    p = np.eye(4); p[:3, 3] = (0.3, -0.2, 1.0)
+    root.add_child(hg.Node("point", kernel=hg.PointLightKernel(0.5), transform=p))
+    cam = hg.Camera.look_at([0, -2.5, 2.5], [0, 0, 0], [0, 0, 1], fov=50, width=32, height=32)
+    return hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=3, direct=direct))
+
+
+def test_direct_lighting_one_and_all_agree():
+    # The paper's two modes converge to the same image: a per-pixel z-test.
+    a = hg.Session(_many_lights_scene("one"), seed=1)
+    a.render_pass(256)
+    b = hg.Session(_many_lights_scene("all"), seed=2)
+    st = b.render_pass(64)
+    z = (a.image() - b.image()) / np.sqrt(a.variance() + b.variance() + 1e-10)
+    p = 2 * stats.norm.sf(np.abs(z))
+    assert p.min() > 0.01 / p.size, np.abs(z).max()
+    assert abs(a.image().mean() / b.image().mean() - 1) < 0.01
+    # `all` traces one shadow ray per light (6) at each vertex instead of one.
+    one = hg.Session(_many_lights_scene("one"), seed=2).render_pass(64)
+    assert st["rays"] > 2.5 * one["rays"]

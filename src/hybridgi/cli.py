@@ -270,8 +270,11 @@ def cli(debug):
 @click.option("--threads", type=click.IntRange(1, 1024), default=None, help="CPU threads. Default: all cores.")
 @click.option("--device", type=click.Choice(["cpu", "cuda", "auto"]), default="auto", show_default=True,
               help="auto = CUDA when a usable GPU is present, else CPU.")
+@click.option("--direct", type=click.Choice(["one", "all"]), default=None,
+              help="Direct lighting: one shadow ray to a light chosen at random (one) or one per light (all). "
+                   "Default: the scene's integrator.")
 @click.option("--lenient", is_flag=True, help=_LENIENT_HELP)
-def render(scene, output, spp, max_depth, width, height, seed, threads, device, lenient):
+def render(scene, output, spp, max_depth, width, height, seed, threads, device, direct, lenient):
     """Render SCENE (.json, Mitsuba .xml, .gltf/.glb scene or .npz scene arrays; default: the Cornell box)."""
     if output is None:
         output = f"{Path(scene).stem if scene else 'cornell_box'}.exr"
@@ -285,6 +288,8 @@ def render(scene, output, spp, max_depth, width, height, seed, threads, device, 
         sc.camera.width = width
     if height is not None:
         sc.camera.height = height
+    if direct is not None:
+        sc.integrator.direct = direct
     session = hybridgi.Session(sc, seed=seed, threads=threads, device=device, max_depth=max_depth)
     cam = sc.camera
     click.echo(f"{PROG}: rendering {scene or 'the Cornell box'} at {cam.width}x{cam.height}, {spp} spp "

@@ -58,7 +58,8 @@ def save_scene_arrays(scene: Scene | SerializedScene, path: str | Path) -> None:
         "camera": {"to_world": scene.camera.to_world.tolist(), "fov": scene.camera.fov,
                    "fov_axis": scene.camera.fov_axis, "width": scene.camera.width, "height": scene.camera.height},
         "integrator": {"type": scene.integrator.type, "max_depth": scene.integrator.max_depth,
-                       "rr_depth": scene.integrator.rr_depth, "absorption": scene.integrator.absorption},
+                       "rr_depth": scene.integrator.rr_depth, "absorption": scene.integrator.absorption,
+                       "direct": scene.integrator.direct},
     }
     payload = {k: v for k, v in arrays.items() if v is not None}
     for k, _ in _RECORDS:  # records travel as raw bytes; layouts come from the core
@@ -131,7 +132,7 @@ class Session:
             raise SceneError(f"max_depth must be -1 or an integer >= 1, got {max_depth!r}")
         self.light_selection = light_selection
         self._core = _core.Renderer()
-        self._no_absorption = _core.record_layouts()["constants"]["PATH_NO_ABSORPTION"]
+        self._consts = _core.record_layouts()["constants"]
         self._storages = SceneStorages(scene) if isinstance(scene, Scene) else None
         self._scene_version = None
         self._cam_key = None
@@ -189,7 +190,8 @@ class Session:
         integ = self.scene.integrator
         depth = integ.max_depth if self.max_depth is None else self.max_depth
         try:
-            flags = 0 if integ.absorption else self._no_absorption
+            flags = (0 if integ.absorption else self._consts["PATH_NO_ABSORPTION"]) | \
+                (self._consts["PATH_ALL_LIGHTS"] if integ.direct == "all" else 0)
             st = self._core.render_pass(spp, self.seed, depth, integ.rr_depth, self.threads, self.device, flags)
         except (RuntimeError, ValueError) as e:
             raise HybridGIError(str(e)) from None

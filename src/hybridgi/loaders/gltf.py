@@ -34,12 +34,17 @@ Mapping (docs/scene-format.md, section "glTF 2.0", is the reference):
   POINTS/LINES -> error, or warning + skip with lenient=True.
 - Without NORMAL the spec asks for flat normals: the primitive is un-welded
   (3 vertices per triangle) and each corner gets its face normal.
-- Materials (metallic-roughness) -> Lambertian `diffuse` (the only BSDF before
-  issue #4): reflectance = baseColorFactor.rgb, times the mean of the
-  base-color texture (a warning says so); metallic, roughness, their texture,
-  occlusion, alpha and the normal texture (a warning) are dropped for now.
-  doubleSided -> two_sided. emissiveFactor * emissiveStrength (times the
-  emissive texture's mean) > 0 -> AreaEmitter (one-sided unless doubleSided).
+- Materials (metallic-roughness) -> a weighted sum of components (eq. 11):
+  Lambert (1 - m) 0.96 c, a white GGX rough_conductor (1 - m) 0.04 (the
+  dielectric specular, F0 of IOR 1.5) and a white GGX rough_conductor m c (the
+  metal), alpha = roughness^2 (>= 1e-3); c = baseColorFactor times the sRGB
+  base-colour texture, which modulates the Lambert and metal weights per texel
+  (with the sampler's wrap and magFilter). The metallicRoughness texture is
+  averaged (a warning); normalTexture -> normal_map (frames agree, no channel
+  flip); alphaMode MASK/BLEND -> an alpha texture (MASK thresholded at
+  alphaCutoff; BLEND is stochastic cut-out opacity). doubleSided -> two_sided.
+  emissiveFactor * emissiveStrength (times the emissive texture's mean, a
+  warning) > 0 -> AreaEmitter (one-sided unless doubleSided).
 - Cameras: the first perspective camera in the scene (depth-first), or the node
   named by `camera`; to_world = node_world @ diag(-1, 1, -1, 1) (glTF looks
   down -Z, x right; hybridgi looks down +z, x left), yfov -> fov along 'y'.
@@ -62,10 +67,11 @@ from urllib.parse import unquote
 import numpy as np
 
 from ..errors import SceneError, SceneWarning
-from ..scene.graph import AreaEmitter, Camera, Material, MeshKernel, Node, PointLightKernel, Scene, look_at
+from ..scene.graph import (AreaEmitter, Camera, Component, Material, MeshKernel, Node, PointLightKernel, Scene,
+                           Texture, look_at)
 
-# Extensions this importer understands. KHR_texture_transform only changes texture lookups, which
-# do not happen yet (textures are averaged), so files that require it load unchanged.
+# Extensions this importer understands. KHR_texture_transform is accepted but not applied yet (a warning
+# where a textureInfo uses it): the textures are looked up with the untransformed TEXCOORD_0.
 SUPPORTED_EXTENSIONS = ("KHR_lights_punctual", "KHR_materials_emissive_strength", "KHR_mesh_quantization",
                         "KHR_texture_transform")
 
@@ -182,7 +188,8 @@ class _Importer:
         self.lenient = bool(lenient)
         self.camera_opt, self.width, self.height = camera, self._size("width", width), self._size("height", height)
         self._top, self.buffers, self.views, self.accessors = {}, {}, {}, {}
-        self.kernels, self.mirrored, self.materials, self.image_means, self.light_kernels = {}, {}, {}, {}, {}
+        self.kernels, self.mirrored, self.materials, self.images, self.light_kernels = {}, {}, {}, {}, {}
+        self.decoded, self.texture_objects = {}, {}
         self.names: set[str] = {"root"}
         self.camera_nodes: list = []  # (glTF node index, unique name, world matrix), depth-first
         self.bounds = [np.full(3, np.inf), np.full(3, -np.inf)]
@@ -661,11 +668,22 @@ class _Importer:
         return self.base / unquote(uri)
 
     # ---------------------------------------------------------------- materials
+    # glTF's metallic-roughness model as a weighted sum of components (paper eq. 11; the table in
+    # docs/scene-format.md, "glTF 2.0", is the reference). With base colour c(x) = factor * texture,
+    # metallic m and roughness r (alpha = r^2, glTF's own definition):
+    #   lambert          weight (1 - m) * 0.96 * c(x)
+    #   rough_conductor  weight (1 - m) * 0.04         eta 1e-4, k 1e4 (F ~ 1): the dielectric specular, F0 of IOR 1.5
+    #   rough_conductor  weight m * c(x)               eta 1e-4, k 1e4 (F ~ 1): the metal, reflectance c(x)
+    # The weights sum to (1 - m) + m c <= 1 per channel, so eq. 12 holds without normalize. A component
+    # whose scalar factor (1 - m or m) is 0 is left out.
+    F0_DIELECTRIC = 0.04  # ((1.5 - 1) / (1.5 + 1))^2
+    WHITE_CONDUCTOR = {"eta": 1e-4, "k": 1e4}  # Fresnel ~ 1 at every angle: the weight is the reflectance
+
     def material(self, mi, pp):
         """(Material, emitted radiance or None, two_sided) of a primitive's `material`."""
         if mi is None:
             if None not in self.materials:  # the glTF default material: white, metallic 1, roughness 1
-                self.materials[None] = (Material("gltf-default", reflectance=1.0), None, False)
+                self.materials[None] = (self.metal_rough("gltf-default", np.ones(3), None, 1.0, 1.0), None, False)
             return self.materials[None]
         mi = self.index({"material": mi}, "material", pp, "materials")
         if mi in self.materials:
@@ -674,72 +692,161 @@ class _Importer:
         name = self.field(m, "name", p, "str", None) or f"materials[{mi}]"
         pbr = self.field(m, "pbrMetallicRoughness", p, "object", {})
         bp = f"{p}.pbrMetallicRoughness"
-        rgb = self.field(pbr, "baseColorFactor", bp, "numbers", np.ones(4), n=4, lo=0, hi=1)[:3]
-        self.field(pbr, "metallicFactor", bp, "number", 1.0, lo=0, hi=1)
-        self.field(pbr, "roughnessFactor", bp, "number", 1.0, lo=0, hi=1)
+        base = self.field(pbr, "baseColorFactor", bp, "numbers", np.ones(4), n=4, lo=0, hi=1)
+        metal = self.field(pbr, "metallicFactor", bp, "number", 1.0, lo=0, hi=1)
+        rough = self.field(pbr, "roughnessFactor", bp, "number", 1.0, lo=0, hi=1)
+        tex = None  # (linear RGBA texels, filter, wrap) of the base-colour texture
         if "baseColorTexture" in pbr:
-            mean = self.texture_mean(pbr, "baseColorTexture", bp)
-            if mean is not None:
-                rgb = rgb * mean
-                self.warn(f"{bp}.baseColorTexture", "textures are not supported yet (issue #4): the base-color "
-                          f"texture is averaged into the diffuse reflectance {_rgb_str(rgb)}")
-        if "normalTexture" in m:
-            self.warn(f"{p}.normalTexture", "normal textures are not supported yet (issue #4): ignored")
-        alpha = self.field(m, "alphaMode", p, "str", "OPAQUE")
-        if alpha not in ("OPAQUE", "MASK", "BLEND"):
-            self.fail(f"{p}.alphaMode", f"expected \"OPAQUE\", \"MASK\" or \"BLEND\", got {_short(alpha)}")
-        if alpha != "OPAQUE":
-            self.warn(f"{p}.alphaMode", f"alphaMode {alpha} is not supported: the material is rendered opaque")
+            tex = self.texture(pbr, "baseColorTexture", bp)
+        if "metallicRoughnessTexture" in pbr:
+            mr = self.texture(pbr, "metallicRoughnessTexture", bp)
+            if mr is not None:  # linear data (not sRGB): G = roughness, B = metallic
+                g, b = (float(mr[0][..., c].mean(dtype=np.float64)) for c in (1, 2))
+                metal, rough = metal * b, rough * g
+                self.warn(f"{bp}.metallicRoughnessTexture", "per-texel metallic/roughness is not supported yet: "
+                          f"the texture is averaged into metallic {metal:.4g}, roughness {rough:.4g}")
         two_sided = self.field(m, "doubleSided", p, "bool", False)
+        btex = None if tex is None else self.texture_object(tex, f"{name}/baseColor")
+        alpha = self.alpha_texture(m, p, name, base[3], tex)
+        nmap = self.normal_map(m, p, name) if "normalTexture" in m else None
+        mat = self.metal_rough(name, base[:3], btex, metal, rough, two_sided=two_sided, alpha=alpha, normal_map=nmap)
+        if "occlusionTexture" in m:
+            self.field(m, "occlusionTexture", p, "object")  # ignored: a path tracer computes occlusion
         emission = self.field(m, "emissiveFactor", p, "numbers", np.zeros(3), n=3, lo=0, hi=1)
         es = self.extension(m, p, "KHR_materials_emissive_strength")
         if es is not None:
             emission = emission * self.field(es, "emissiveStrength", f"{p}.extensions.KHR_materials_emissive_strength",
                                              "number", 1.0, lo=0)
         if "emissiveTexture" in m and emission.max() > 0:
-            mean = self.texture_mean(m, "emissiveTexture", p)
-            if mean is not None:
-                emission = emission * mean
-                self.warn(f"{p}.emissiveTexture", "textures are not supported yet (issue #4): the emissive "
+            et = self.texture(m, "emissiveTexture", p)
+            if et is not None:
+                emission = emission * et[0][..., :3].reshape(-1, 3).mean(axis=0, dtype=np.float64)
+                self.warn(f"{p}.emissiveTexture", "textured emission is not supported yet (issue #4): the emissive "
                           f"texture is averaged into the radiance {_rgb_str(emission)}")
-        mat = Material(name, reflectance=np.clip(rgb, 0.0, 1.0), two_sided=two_sided)
         self.materials[mi] = (mat, tuple(emission) if emission.max() > 0 else None, two_sided)
         return self.materials[mi]
 
-    def texture_mean(self, o, key, path):
-        """Mean linear RGB of the image behind the textureInfo o[key], or None (warned)."""
+    def metal_rough(self, name, c, texture, metal, rough, **kw) -> Material:
+        c = np.clip(np.asarray(c, np.float64), 0.0, 1.0)
+        alpha = max(rough * rough, 1e-3)
+        ggx = dict(self.WHITE_CONDUCTOR, alpha_x=alpha)
+        comps = []
+        if metal < 1:
+            comps.append(Component("lambert", tuple((1 - metal) * (1 - self.F0_DIELECTRIC) * c),
+                                   weight_texture=texture))
+            comps.append(Component("rough_conductor", (1 - metal) * self.F0_DIELECTRIC, dict(ggx)))
+        if metal > 0:
+            comps.append(Component("rough_conductor", tuple(metal * c), dict(ggx), weight_texture=texture))
+        return Material(name, type="bsdf", components=comps, **kw)
+
+    def alpha_texture(self, m, p, name, factor, tex):
+        """Material.alpha for alphaMode MASK (alpha thresholded at alphaCutoff into 0/1) or BLEND (alpha kept:
+        hybridgi's stochastic cut-out opacity, not ordered blending), or None when opaque."""
+        mode = self.field(m, "alphaMode", p, "str", "OPAQUE")
+        if mode not in ("OPAQUE", "MASK", "BLEND"):
+            self.fail(f"{p}.alphaMode", f"expected \"OPAQUE\", \"MASK\" or \"BLEND\", got {_short(mode)}")
+        cutoff = self.field(m, "alphaCutoff", p, "number", 0.5, lo=0)
+        if mode == "OPAQUE":
+            return None
+        if tex is None:
+            a = np.full((1, 1), factor, np.float32)
+            filt, wrap = "nearest", "clamp"
+        else:
+            a, filt, wrap = tex[0][..., 3] * np.float32(factor), tex[1], tex[2]
+        if mode == "MASK":
+            a = (a >= cutoff).astype(np.float32)
+        if np.all(a >= 1):
+            return None  # opaque everywhere: no traversal filter needed
+        t = np.ones(a.shape + (4,), np.float32)
+        t[..., 3] = a
+        return Texture(t, filter=filt, wrap=wrap, name=f"{name}/alpha")
+
+    def normal_map(self, m, p, name):
+        nt = self.texture(m, "normalTexture", p, srgb=False)
+        if nt is None:
+            return None
+        scale = self.field(m["normalTexture"], "scale", f"{p}.normalTexture", "number", 1.0)
+        if scale != 1:
+            self.warn(f"{p}.normalTexture.scale", f"a normal scale of {scale:.4g} is not supported yet: scale 1 is used")
+        # No channel flip: glTF's tangent space is (T along +u, B = N x T, N) with +Y up in the image, and
+        # hybridgi's normal-map frame is (dp/du, n x dp/du, n) with v down the image, so n x dp/du points up
+        # the image too (for a mapping that is not mirrored, glTF's tangent.w = +1): the two frames are the
+        # same and the texels are used as stored (2 rgb - 1). Flipping G would tilt every normal the wrong
+        # way (tests/test_gltf.py::test_normal_texture_frame renders the difference).
+        return self.texture_object(nt, f"{name}/normal")
+
+    def texture_object(self, tex, name):
+        """One Texture per (decoded image, filter, wrap), shared by the materials that use it."""
+        key = (id(tex[0]), tex[1], tex[2])
+        if key not in self.texture_objects:
+            self.texture_objects[key] = Texture(tex[0], filter=tex[1], wrap=tex[2], name=name)
+        return self.texture_objects[key]
+
+    def texture(self, o, key, path, srgb=True):
+        """(linear RGBA texels (H, W, 4), filter, wrap) of the textureInfo o[key], or None (warned).
+        RGB is decoded from sRGB when srgb; alpha is always linear."""
         info = self.field(o, key, path, "object")
         tp = f"{path}.{key}"
         ti = self.index(info, "index", tp, "textures")
+        if self.field(info, "texCoord", tp, "int", 0, lo=0) != 0:
+            self.warn(f"{tp}.texCoord", "only TEXCOORD_0 is loaded: the texture is looked up with TEXCOORD_0")
+        if self.extension(info, tp, "KHR_texture_transform") is not None:
+            self.warn(f"{tp}.extensions.KHR_texture_transform", "texture transforms are not applied yet")
         tex, xp = self.top("textures")[ti], f"$.textures[{ti}]"
         si = self.index(tex, "source", xp, "images", None)
         if si is None:
             self.warn(xp, "the texture has no PNG/JPEG `source` (only an extension's image, e.g. KTX2 or WebP?); "
                       "ignored")
             return None
-        if si not in self.image_means:
-            self.image_means[si] = self.image_mean(si)
-        return self.image_means[si]
+        filt, wrap = self.sampler(tex, xp)
+        if si not in self.images:
+            self.images[si] = self.image(si)
+        raw = self.images[si]
+        if raw is None:
+            return None
+        k = (si, bool(srgb))
+        if k not in self.decoded:
+            from ..io.image import srgb_to_linear
+            t = raw.copy()
+            if srgb:
+                t[..., :3] = srgb_to_linear(t[..., :3])
+            self.decoded[k] = t
+        return self.decoded[k], filt, wrap
 
-    def image_mean(self, si):
-        from ..io.image import read_image, srgb_to_linear
+    def sampler(self, tex, xp):
+        """(filter, wrap) of a texture's glTF sampler (default: bilinear, repeat)."""
+        si = self.index(tex, "sampler", xp, "samplers", None)
+        if si is None:
+            return "bilinear", "repeat"
+        s, sp = self.top("samplers")[si], f"$.samplers[{si}]"
+        mag = self.field(s, "magFilter", sp, "int", None)
+        if mag not in (None, 9728, 9729):
+            self.fail(f"{sp}.magFilter", f"expected 9728 (NEAREST) or 9729 (LINEAR), got {mag}")
+        self.field(s, "minFilter", sp, "int", None)  # no mipmaps: the magnification filter is used throughout
+        wraps = {33071: "clamp", 10497: "repeat", 33648: "repeat"}
+        ws = []
+        for key in ("wrapS", "wrapT"):
+            w = self.field(s, key, sp, "int", 10497)
+            if w not in wraps:
+                self.fail(f"{sp}.{key}", f"expected 33071 (CLAMP_TO_EDGE), 33648 (MIRRORED_REPEAT) or "
+                                         f"10497 (REPEAT), got {w}")
+            if w == 33648 and 33648 not in ws:
+                self.warn(f"{sp}.{key}", "MIRRORED_REPEAT is not supported yet: REPEAT is used")
+            ws.append(w)
+        ws = [wraps[w] for w in ws]
+        if ws[0] != ws[1]:
+            self.warn(sp, f"different wrapS and wrapT are not supported: '{ws[0]}' (wrapS) is used for both")
+        return ("nearest" if mag == 9728 else "bilinear"), ws[0]
 
+    def image(self, si):
+        """The image's texels as stored: float32 RGBA (H, W, 4) in [0, 1] (8-bit / 255, no sRGB decoding),
+        or None (warned, lenient)."""
         im, ip = self.top("images")[si], f"$.images[{si}]"
         uri = self.field(im, "uri", ip, "str", None)
         mime = self.field(im, "mimeType", ip, "str", None)
         where = f"{ip}.uri"
         if uri is not None and not uri.startswith("data:"):
             f = self.resolve(uri, where)
-            if f.suffix.lower() in (".png", ".jpg", ".jpeg"):
-                if not f.is_file():
-                    self.unsupported(where, f"image file not found: {f}")
-                    return None
-                try:
-                    return read_image(f).reshape(-1, 3).mean(axis=0, dtype=np.float64)
-                except SceneError as e:
-                    err = str(e)
-                self.unsupported(where, f"cannot read the image ({err})")
-                return None
             data, err = _read_bytes(f)
             if err is not None:
                 self.unsupported(where, f"image file not found: {f}" if err == "missing"
@@ -754,11 +861,16 @@ class _Importer:
             self.fail(ip, "expected a 'uri' or a 'bufferView'")
         from PIL import Image, UnidentifiedImageError
         fmt, a, err = None, None, None
-        try:  # the same decoding as io.image.read_image: 8-bit sRGB -> linear
+        try:
             with Image.open(io.BytesIO(data)) as img:
                 fmt = img.format
                 if fmt in ("PNG", "JPEG"):
-                    a = np.asarray(img.convert("RGB"), dtype=np.float32) / 255.0
+                    wide = img.mode.startswith("I;16") or img.mode == "I"
+                    if wide:  # 16-bit grey
+                        g = np.asarray(img, dtype=np.float32) / 65535.0
+                        a = np.stack([g, g, g, np.ones_like(g)], axis=2)
+                    else:
+                        a = np.asarray(img.convert("RGBA"), dtype=np.float32) / 255.0
         except (OSError, UnidentifiedImageError) as e:
             err = str(e)
         if err is not None:
@@ -768,7 +880,7 @@ class _Importer:
             self.unsupported(where, f"image format {fmt} ({mime or 'no mimeType'}) is not supported; "
                              "expected PNG or JPEG")
             return None
-        return srgb_to_linear(a).reshape(-1, 3).mean(axis=0, dtype=np.float64)
+        return np.ascontiguousarray(a, dtype=np.float32)
 
     # ---------------------------------------------------------------- lights
     def light(self, n, p):

@@ -104,7 +104,8 @@ class _Writer:
                         "to_world": _list(cam.to_world), "width": int(cam.width), "height": int(cam.height)},
              "integrator": {"type": scene.integrator.type, "max_depth": int(scene.integrator.max_depth),
                             "rr_depth": int(scene.integrator.rr_depth),
-                            "absorption": bool(scene.integrator.absorption)}}
+                            "absorption": bool(scene.integrator.absorption),
+                            "direct": scene.integrator.direct}}
         root = scene.root
         if root.kernel is None and root.material is None and root.emitter is None and \
                 np.array_equal(root.transform, np.eye(4)):

@@ -14,6 +14,7 @@ namespace hg {
 
 enum PathFlags : u32 {
     kPathNoAbsorption = 1u,  // component choice without eq. 16's absorption event
+    kPathAllLights = 2u,     // direct lighting `all`: one shadow ray per light (paper §3.1.4), else `one`
 };
 
 struct PathParams {
@@ -30,6 +31,7 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
     Vec3f prev_p = ray.o;
     const u32 max_depth = pp.max_depth < 0 ? 0xffffffffu : (u32)pp.max_depth;
     const bool absorb = (pp.flags & kPathNoAbsorption) == 0;
+    const bool all_lights = (pp.flags & kPathAllLights) != 0;
     for (u32 depth = 0;; ++depth) {
         Hit h;
         ++*rays;
@@ -43,7 +45,8 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
             if (AreaLight::emits_towards(l, sh.ng, wo_world)) {
                 Vec3f Le = vec3(l.value[0], l.value[1], l.value[2]);
                 float w = 1.f;
-                if (!prev_delta) w = power_heuristic(prev_bsdf_pdf, light_pdf(s, (u32)sh.light, prev_p, sh.p, sh.ng, ray.d));
+                if (!prev_delta)
+                    w = power_heuristic(prev_bsdf_pdf, light_pdf(s, (u32)sh.light, prev_p, sh.p, sh.ng, ray.d, all_lights));
                 L += beta * Le * w;
             }
         }
@@ -66,11 +69,20 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
         }
         Vec3f wo = fr.to_local(wo_world);
 
-        // Next-event estimation.
-        if (s.num_lights > 0) {
-            float usel = rng.next_float();
-            Vec2f ul = {rng.next_float(), rng.next_float()};
-            LightSample ls = sample_light(s, sh.p, usel, ul);
+        // Next-event estimation: `one` (all lights as one logical light, eq. 7:
+        // a light by p_L(k), one shadow ray) or `all` (one shadow ray per light,
+        // contributions summed), paper §3.1.4.
+        const u32 n_sampled = all_lights ? s.num_lights : (s.num_lights > 0 ? 1u : 0u);
+        for (u32 k = 0; k < n_sampled; ++k) {
+            LightSample ls;
+            if (all_lights) {
+                Vec2f ul = {rng.next_float(), rng.next_float()};
+                ls = sample_light_k(s, k, sh.p, ul);
+            } else {
+                float usel = rng.next_float();
+                Vec2f ul = {rng.next_float(), rng.next_float()};
+                ls = sample_light(s, sh.p, usel, ul);
+            }
             if (ls.pdf > 0.f && !is_black(ls.value)) {
                 Vec3f wi = fr.to_local(ls.wi);
                 // Every component's term, each MIS-weighted against its own sampling.

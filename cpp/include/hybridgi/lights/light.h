@@ -21,13 +21,23 @@ HG_HD HG_INLINE LightSample sample_light(const SceneView& s, Vec3f x, float u_se
     return ls;
 }
 
+// Light k itself (the `all` direct-lighting mode: no selection probability).
+HG_HD HG_INLINE LightSample sample_light_k(const SceneView& s, u32 k, Vec3f x, Vec2f u) {
+    const LightRecord& l = s.lights[k];
+    return dispatch<kLightTypeCount>(l.type, [&](auto tag) {
+        return LightOf<decltype(tag)::value>::type::sample(s, l, x, u);
+    });
+}
+
 // pdf (solid angle, selection included) that sample_light picks point p on light k from x.
-HG_HD HG_INLINE float light_pdf(const SceneView& s, u32 k, Vec3f x, Vec3f p, Vec3f n, Vec3f w) {
+// With `all_lights` (every light sampled at every vertex) there is no selection.
+HG_HD HG_INLINE float light_pdf(const SceneView& s, u32 k, Vec3f x, Vec3f p, Vec3f n, Vec3f w,
+                                bool all_lights = false) {
     const LightRecord& l = s.lights[k];
     float pa = dispatch<kLightTypeCount>(l.type, [&](auto tag) {
         return LightOf<decltype(tag)::value>::type::pdf(l, x, p, n, w);
     });
-    return pa * s.light_select.pmf(k);
+    return all_lights ? pa : pa * s.light_select.pmf(k);
 }
 
 }  // namespace hg
