@@ -363,15 +363,19 @@ def info(scene, lenient):
     lights = a["lights"]
     area = lights[lights["type"] == c["LIGHT_AREA"]]
     point = int(np.count_nonzero(lights["type"] == c["LIGHT_POINT"]))
+    spot = int(np.count_nonzero(lights["type"] == c["LIGHT_SPOT"]))
+    directional = int(np.count_nonzero(lights["type"] == c["LIGHT_DIRECTIONAL"]))
     rows += [
         ("triangles", f"{int(np.count_nonzero(tri))}"),
         ("vertices", f"{len(a['positions'])}"),
         ("lights", f"{len(lights)} ({_n(len(area), 'area light')} with {_n(int(area['tri_count'].sum()), 'triangle')}, "
-                   f"{_n(point, 'point light')})"),
+                   f"{_n(point, 'point light')}, {_n(spot, 'spot light')}, "
+                   f"{_n(directional, 'directional light')})"),
         ("materials", f"{len(a['materials'])}"),
         ("camera", f"{sc.camera.width}x{sc.camera.height}, fov {sc.camera.fov:g} ({sc.camera.fov_axis})"),
         ("integrator", f"{sc.integrator.type}, max_depth {sc.integrator.max_depth}, "
-                       f"rr_depth {sc.integrator.rr_depth}"),
+                       f"rr_depth {sc.integrator.rr_depth}, direct {sc.integrator.direct}, "
+                       f"absorption {'on' if sc.integrator.absorption else 'off'}"),
     ]
     click.echo("\n".join(f"{k:<12} {v}" for k, v in rows))
 
