@@ -47,8 +47,15 @@ struct Task {
 
 struct Split {
     int axis = -1;
-    float pos = 0.f;
+    int bin = 0;  // bins 0..bin go left
     float cost = kInf;
+};
+
+// Bounds of the two children, filled when a split is made (so the next level
+// needs no pass over the primitives to find them).
+struct ChildBounds {
+    BBox box[2], cbox[2];
+    bool known = false;
 };
 
 inline void set_node_box(BvhNode& n, const BBox& b) {
@@ -131,13 +138,14 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
                 acc.extend(ab[k].box); cnt += ab[k].count;
                 if (cnt == 0 || right_count[k + 1] == 0) continue;
                 float c = acc.half_area() * blocks(cnt) + right_area[k + 1] * blocks(right_count[k + 1]);
-                if (c < s.cost) { s.cost = c; s.axis = a; s.pos = t.cbox.lo[a] + ext * (float)(k + 1) / (float)B; }
+                if (c < s.cost) { s.cost = c; s.axis = a; s.bin = k; }
             }
         }
         return s;
     };
     // Decide and partition one task; returns the split index (0 = make a leaf).
-    auto process = [&](const Task& t, int nb, const Bin* bins) -> u32 {
+    auto process = [&](const Task& t, int nb, const Bin* bins, ChildBounds* cb) -> u32 {
+        cb->known = false;
         u32 count = t.end - t.begin;
         if (count <= 1 || (int)t.depth >= cfg.max_depth) return 0;
         Split s = best_split(t, nb, bins);
@@ -148,17 +156,32 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
             return (int)count > cfg.max_leaf ? t.begin + count / 2 : 0;
         }
         if ((int)count <= cfg.max_leaf && leaf_cost <= split_cost) return 0;
-        auto mid = std::partition(ids.begin() + t.begin, ids.begin() + t.end,
-                                  [&](u32 p) { return centers[p][s.axis] < s.pos; });
-        u32 m = (u32)(mid - ids.begin());
-        if (m == t.begin || m == t.end) m = t.begin + count / 2;  // guard against float edge cases
-        return m;
+        // Partition by the same bin index the binning computed, so each child is
+        // exactly the union of its bins: its box comes from them, and the
+        // centroid bounds are gathered on the way.
+        const int a = s.axis;
+        const float lo = t.cbox.lo[a], scale = nb / (t.cbox.hi[a] - t.cbox.lo[a]);
+        auto goes_left = [&](u32 p) { return clamp((int)((centers[p][a] - lo) * scale), 0, nb - 1) <= s.bin; };
+        u32 i = t.begin, j = t.end;
+        BBox cl = BBox::empty(), cr = BBox::empty();
+        while (i < j) {
+            if (goes_left(ids[i])) { cl.extend(centers[ids[i]]); ++i; }
+            else { --j; u32 tmp = ids[i]; ids[i] = ids[j]; ids[j] = tmp; cr.extend(centers[ids[j]]); }
+        }
+        if (i == t.begin || i == t.end) return t.begin + count / 2;  // cannot happen: both sides have bins
+        cb->known = true;
+        cb->box[0] = cb->box[1] = BBox::empty();
+        for (int k = 0; k < nb; ++k) cb->box[k <= s.bin ? 0 : 1].extend(bins[a * nb + k].box);
+        cb->cbox[0] = cl; cb->cbox[1] = cr;
+        return i;
     };
 
     std::vector<Bin> bins_storage;
     std::vector<u32> mids;
+    std::vector<ChildBounds> child_bounds;
     while (!frontier.empty()) {
         mids.assign(frontier.size(), 0);
+        child_bounds.assign(frontier.size(), ChildBounds{});
         const int threads = cpu::num_threads();
         if ((int)frontier.size() >= 2 * threads) {
             bins_storage.resize(frontier.size() * 3 * B);
@@ -167,7 +190,7 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
                 Bin* bins = bins_storage.data() + i * 3 * B;
                 int nb = bins_for(t);
                 bin_range(t, nb, t.begin, t.end, bins);
-                mids[i] = process(t, nb, bins);
+                mids[i] = process(t, nb, bins, &child_bounds[i]);
             });
         } else {
             const uint64_t chunks = 16;
@@ -185,7 +208,7 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
                     for (uint64_t c = 0; c < chunks; ++c) { m.box.extend(part[c * 3 * B + k].box); m.count += part[c * 3 * B + k].count; }
                     merged[k] = m;
                 }
-                mids[i] = process(t, nb, merged.data());
+                mids[i] = process(t, nb, merged.data(), &child_bounds[i]);
             }
         }
         // Allocate children in frontier order (a sequential scan: deterministic numbering).
@@ -207,19 +230,27 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
                 res.nodes[t.node].first = l;
                 res.nodes[t.node].count = 0;
                 sah += cfg.traversal_cost * rel;
-                next.push_back(Task{l, t.begin, mids[i], t.depth + 1, {}, {}});
-                next.push_back(Task{l + 1, mids[i], t.end, t.depth + 1, {}, {}});
+                const ChildBounds& cb = child_bounds[i];
+                // An empty box marks "bounds unknown": computed below.
+                next.push_back(Task{l, t.begin, mids[i], t.depth + 1, cb.known ? cb.box[0] : BBox::empty(),
+                                    cb.known ? cb.cbox[0] : BBox::empty()});
+                next.push_back(Task{l + 1, mids[i], t.end, t.depth + 1, cb.known ? cb.box[1] : BBox::empty(),
+                                    cb.known ? cb.cbox[1] : BBox::empty()});
             }
         }
-        // Child bounds: parallel over the new tasks (or over prims for wide ones).
+        // Child bounds not known from the split (index splits): parallel over
+        // the tasks, or over primitives for wide ones.
         if ((int)next.size() >= 2 * threads) {
             cpu::parallel_for(next.size(), [&](uint64_t i) {
                 Task& t = next[i];
-                t.box = BBox::empty(); t.cbox = BBox::empty();
+                if (!t.box.is_empty()) return;
                 for (u32 k = t.begin; k < t.end; ++k) { t.box.extend(boxes[ids[k]]); t.cbox.extend(centers[ids[k]]); }
             });
         } else {
-            for (Task& t : next) { auto r = range_bounds(t.begin, t.end); t.box = r.box; t.cbox = r.cbox; }
+            for (Task& t : next) {
+                if (!t.box.is_empty()) continue;
+                auto r = range_bounds(t.begin, t.end); t.box = r.box; t.cbox = r.cbox;
+            }
         }
         frontier.swap(next);
     }
