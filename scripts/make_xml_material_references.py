@@ -1,0 +1,107 @@
+#!/usr/bin/env python3
+"""Render Mitsuba 3 references of the XML material scenes in tests/data/mitsuba/materials/
+for tests/test_xml_materials_mitsuba.py: the very files hybridgi imports with
+hybridgi.load_file, rendered here with mi.load_file.
+
+  xml_materials_smooth.npz                smooth.xml: small box dielectric (int_ior 1.5,
+                                          ext_ior 1), large box conductor (RGB eta/k)
+  xml_materials_rough_blend.npz           rough_blend.xml: large box roughconductor ggx
+                                          alpha 0.2, small box blendbsdf (weight 0.3) of
+                                          diffuse 0.8 and roughconductor ggx alpha 0.1
+  xml_materials_textured_rough_glass.npz  textured_rough_glass.xml: back wall diffuse with a
+                                          bitmap reflectance (../../textures/patches.png),
+                                          small box roughdielectric ggx alpha 0.25, int_ior 1.5
+
+Each scene is mi.cornell_box() (same to_world transforms) at 128x128 with a box rfilter,
+path max_depth 8, the small box lifted by 0.001 (see scripts/make_material_references.py).
+The bitmap's relative filename is resolved by Mitsuba relative to the scene file's folder,
+and by hybridgi relative to the main scene file's folder: the same file.
+
+Each reference is the mean of K independently seeded renders; the spread of the K chunk
+images gives a per-pixel standard error. Storage rule and metadata as
+scripts/make_material_references.py.
+
+Run from a directory other than the repository root (Mitsuba 3.9.1 crashes when started
+in it), e.g.
+
+    cd /tmp && DRJIT_LIBLLVM_PATH=/usr/lib/x86_64-linux-gnu/libLLVM-19.so \\
+        python3 /work/main/scripts/make_xml_material_references.py [--chunks K] [--only NAME]
+"""
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import mitsuba as mi
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENES = ROOT / "tests/data/mitsuba/materials"
+RES = 128
+MAX_DEPTH = 8
+LIFT = 1e-3
+
+# name -> spp per chunk (chunks: --chunks, default 32); glass is the noisiest.
+SPP = {"smooth": 512, "rough_blend": 256, "textured_rough_glass": 384}
+SEED_BASE = {"smooth": 30000, "rough_blend": 31000, "textured_rough_glass": 32000}
+DESCRIPTION = {
+    "smooth": "small-box dielectric(int_ior 1.5, ext_ior 1.0); large-box conductor(eta rgb [0.2, 0.92, 1.1], "
+              "k rgb [3.9, 2.45, 2.14])",
+    "rough_blend": "large-box roughconductor(ggx, alpha 0.2, eta/k as smooth); small-box blendbsdf(weight 0.3; "
+                   "diffuse 0.8, roughconductor(ggx, alpha 0.1, eta/k as smooth))",
+    "textured_rough_glass": "back wall diffuse with bitmap ../../textures/patches.png (bilinear, repeat, sRGB); "
+                            "small-box roughdielectric(ggx, alpha 0.25, int_ior 1.5, ext_ior 1.0)",
+}
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--chunks", type=int, default=32)
+    ap.add_argument("--only", action="append", choices=sorted(SPP))
+    ap.add_argument("--spp", type=int, help="override spp per chunk (for trials)")
+    ap.add_argument("--out", default=str(ROOT / "tests/data/references"))
+    args = ap.parse_args()
+    mi.set_variant("llvm_ad_rgb")  # needs DRJIT_LIBLLVM_PATH
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+
+    for name in args.only or list(SPP):
+        spp = args.spp or SPP[name]
+        xml = SCENES / f"{name}.xml"
+        scene = mi.load_file(str(xml))
+        size = scene.sensors()[0].film().size()
+        assert (size[0], size[1]) == (RES, RES)
+        seeds = [SEED_BASE[name] + k for k in range(args.chunks)]
+        t0 = time.time()
+        chunks = np.stack([np.array(mi.render(scene, spp=spp, seed=s), dtype=np.float64) for s in seeds])
+        dt = time.time() - t0
+        mean = chunks.mean(0)
+        stderr = chunks.std(0, ddof=1) / np.sqrt(args.chunks)
+
+        # Same storage rule as scripts/make_references.py: stderr float16; mean
+        # float16 only if its rounding error is < 0.1 stderr for 99% of pixels.
+        s16 = stderr.astype(np.float16)
+        m16 = mean.astype(np.float16)
+        assert np.isfinite(m16).all() and np.isfinite(s16).all()
+        noisy = stderr > 1e-3 * np.abs(mean)
+        ratio = np.percentile(np.abs(m16 - mean)[noisy] / stderr[noisy], 99)
+        if ratio > 0.1:
+            m16 = mean.astype(np.float32)
+        spp_total = spp * args.chunks
+        meta = dict(mitsuba_version=mi.__version__, variant="llvm_ad_rgb",
+                    scene=str(xml.relative_to(ROOT)), materials=DESCRIPTION[name], small_box_lift=LIFT,
+                    rfilter="box", width=RES, height=RES, integrator="path", max_depth=MAX_DEPTH,
+                    chunks=args.chunks, spp_per_chunk=spp, spp_total=spp_total, seeds=seeds,
+                    render_seconds=round(dt, 1))
+        path = out / f"xml_materials_{name}.npz"
+        np.savez_compressed(path, mean=m16, stderr=s16, spp_total=np.int64(spp_total),
+                            chunks=np.int64(args.chunks), metadata=np.array(json.dumps(meta)))
+        print(f"{path.name}: {args.chunks} x {spp} = {spp_total} spp in {dt:.1f}s, dtype {m16.dtype}, "
+              f"{os.path.getsize(path) / 1e6:.2f} MB, p99 f16-quant/stderr {ratio:.3f}, "
+              f"median rel. stderr {np.median(stderr[noisy] / np.maximum(mean[noisy], 1e-6)):.4f}, "
+              f"channel means {np.round(mean.mean((0, 1)), 5).tolist()}", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,73 @@
+"""Material comparisons with Mitsuba 3 through one XML file rendered by both renderers:
+tests/data/mitsuba/materials/*.xml (mi.cornell_box() with specular, glossy, blended and
+textured materials) is loaded here with hybridgi.load_file and by
+scripts/make_xml_material_references.py with mi.load_file
+(tests/data/references/xml_materials_*.npz). Same statistics as
+tests/test_materials_mitsuba.py (squared-error ratio over the pixels that do not see the
+light, 16x16 block z-test with a Bonferroni bound, per-channel image means within 1%)."""
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import stats
+
+import hybridgi as hg
+
+from test_materials_mitsuba import LIFT, RES, SPP
+from test_render import REF, block_z, load_reference, noise_variance
+
+XML = Path(__file__).parent / "data" / "mitsuba" / "materials"
+SCENES = {  # file -> (node, material name, component types) it is about
+    "smooth": {"small-box": ["dielectric"], "large-box": ["conductor"]},
+    "rough_blend": {"large-box": ["rough_conductor"], "small-box": ["lambert", "rough_conductor"]},
+    "textured_rough_glass": {"back": ["lambert"], "small-box": ["rough_dielectric"]},
+}
+
+
+def _load(name):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # every element of these files is supported exactly
+        return hg.load_file(XML / f"{name}.xml")
+
+
+@pytest.mark.parametrize("name", list(SCENES))
+def test_xml_is_the_cornell_box(name):
+    # The XML's shapes sit where hybridgi's (and Mitsuba's) cornell_box() puts them,
+    # the small box lifted as in the dict-built references.
+    scene, stock = _load(name), hg.cornell_box()
+    for node in stock.root.children:
+        m = np.array(node.world_transform(), dtype=np.float64)
+        if node.name == "small-box":
+            m[1, 3] += LIFT
+        np.testing.assert_allclose(scene.find(node.name).world_transform(), m, atol=1e-6, err_msg=node.name)
+    np.testing.assert_allclose(scene.camera.to_world, stock.camera.to_world, atol=1e-6)
+    assert (scene.camera.width, scene.camera.height, scene.integrator.max_depth) == (RES, RES, 8)
+    for node, kinds in SCENES[name].items():
+        assert [c.type for c in scene.find(node).material.components] == kinds, node
+
+
+def _compare(name, seed):
+    ref_mean, ref_se, ref_spp = load_reference(f"xml_materials_{name}.npz")
+    meta = json.loads(str(np.load(REF / f"xml_materials_{name}.npz")["metadata"]))
+    assert meta["scene"] == f"tests/data/mitsuba/materials/{name}.xml"
+    assert meta["small_box_lift"] == LIFT and meta["width"] == RES and meta["max_depth"] == 8
+    s = hg.Session(_load(name), seed=seed)
+    s.render_pass(SPP)
+    img, var = s.image(), s.variance()
+    assert img.shape == ref_mean.shape
+    noise = noise_variance(var, ref_se, ref_spp, SPP)
+    unlit = ref_mean.max(axis=-1) < 1.0  # all but the pixels that see the light
+    ratio = ((img - ref_mean) ** 2)[unlit].sum() / noise[unlit].sum()
+    z = block_z(img, ref_mean, noise, b=16)
+    p_min = (2 * stats.norm.sf(np.abs(z))).min()
+    return img, ref_mean, ratio, z, p_min
+
+
+@pytest.mark.parametrize("name", list(SCENES))
+def test_xml_materials_match_mitsuba(name):
+    img, ref_mean, ratio, z, p_min = _compare(name, seed=51 + list(SCENES).index(name))
+    assert ratio < 1.15, f"squared error is {ratio:.3f}x what the noise explains"
+    assert p_min > 0.01 / z.size, f"block z-test failed: max |z| = {np.abs(z).max():.2f}"
+    np.testing.assert_allclose(img.mean(axis=(0, 1)), ref_mean.mean(axis=(0, 1)), rtol=0.01)
