@@ -129,7 +129,7 @@ def test_convert_render_info_npz(tmp_path):
     assert a.returncode == 0 and b.returncode == 0, (a.stderr, b.stderr)
     for out in (a.stdout, b.stdout):
         assert "triangles    16" in out  # quad 2 + cube 12 + rectangle 2
-        assert "lights       2 (1 area light with 2 triangles, 1 point light, 0 spot lights, 0 directional lights)" in out
+        assert "lights       2 (1 area light with 2 triangles, 1 point light, 0 spot lights, 0 directional lights, 0 environments)" in out
         assert "camera       32x32" in out
     assert "nodes        4 (3 mesh nodes using 3 mesh kernels)" in a.stdout
 

@@ -154,7 +154,7 @@ def test_json_writer_inlines_generated_and_changed_meshes(tmp_path):
 # --------------------------------------------------------------------------- not supported yet
 UNSUPPORTED = [
     ("bsdf", "thindielectric", 4), ("bsdf", "plastic", 4), ("bsdf", "roughplastic", 4),
-    ("emitter", "constant", 5), ("emitter", "envmap", 5),
+    ("emitter", "envmap", 5), ("emitter", "sunsky", 5),
     ("shape", "sphere", 6), ("shape", "disk", 6), ("shape", "cylinder", 6),
     ("integrator", "volpath", 7), ("integrator", "direct", 7), ("texture", "checkerboard", 4),
 ]
@@ -589,3 +589,11 @@ def test_bitmap_texture_on_diffuse(tmp_path):
     bad = body.replace('value="clamp"', 'value="mirror"')
     with pytest.raises(UnsupportedError, match="wrap_mode 'mirror' is not supported yet"):
         hg.load_file(scene_file(tmp_path, bad))
+
+
+def test_constant_emitter(tmp_path):
+    p = scene_file(tmp_path, f'{SENSOR}<emitter type="constant"><rgb name="radiance" value="0.5, 1, 2"/></emitter>')
+    s = hg.load_file(p)
+    env = [n for n in s.nodes() if isinstance(n.kernel, hg.ConstantLightKernel)]
+    assert len(env) == 1 and env[0].kernel.radiance == (0.5, 1.0, 2.0)
+    np.testing.assert_allclose(hg.render(s, spp=1).mean(axis=(0, 1)), [0.5, 1.0, 2.0], rtol=1e-6)  # seen directly

@@ -356,3 +356,26 @@ def test_direct_lighting_one_and_all_agree():
     # `all` traces one shadow ray per light (6) at each vertex instead of one.
     one = hg.Session(_many_lights_scene("one"), seed=2).render_pass(64)
     assert st["rays"] > 2.5 * one["rays"]
+
+
+def test_white_furnace_under_a_constant_environment():
+    # The classic white furnace: a white Lambertian convex object under a uniform
+    # environment of radiance 1 is invisible (it reflects exactly 1 everywhere),
+    # with NEE, BSDF sampling and MIS all active.
+    root = hg.Node("root")
+    root.add_child(hg.Node("box", kernel=hg.scene.shapes.cube(), material=hg.Material("white", reflectance=1.0)))
+    root.add_child(hg.Node("sky", kernel=hg.ConstantLightKernel(1.0)))
+    cam = hg.Camera.look_at([2.5, 1.5, 3.0], [0, 0, 0], [0, 1, 0], fov=40, width=24, height=24)
+    for direct in ("one", "all"):
+        s = hg.Session(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=-1, direct=direct)), seed=5)
+        s.render_pass(64)
+        img, var = s.image(), s.variance()
+        se = np.sqrt(var.sum()) / img.size
+        assert abs(img.mean() - 1.0) < 5 * se + 1e-4, (direct, img.mean(), se)
+        assert np.abs(img - 1.0).max() < 0.25  # no pixel far off: no leaks, no acne
+    # A grey (0.5) box with a depth limit of 2 shows exactly 0.5 (one bounce of a uniform field).
+    root.children[0].material = hg.Material("grey", reflectance=0.5)
+    s = hg.Session(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=2)), seed=5)
+    s.render_pass(64)
+    box_pixels = s.image()[8:16, 8:16]
+    np.testing.assert_allclose(box_pixels.mean(), 0.5, rtol=0.02)

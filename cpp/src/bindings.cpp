@@ -138,6 +138,7 @@ nb::dict record_layouts() {
     consts["LIGHT_POINT"] = (u32)kLightPoint;
     consts["LIGHT_SPOT"] = (u32)kLightSpot;
     consts["LIGHT_DIRECTIONAL"] = (u32)kLightDirectional;
+    consts["LIGHT_CONSTANT"] = (u32)kLightConstant;
     consts["MATERIAL_TWO_SIDED"] = (u32)kMaterialTwoSided;
     consts["LIGHT_TWO_SIDED"] = (u32)kLightTwoSided;
     consts["FREED_TRIANGLE"] = 0xffffffffu;
@@ -207,6 +208,7 @@ public:
         const size_t NLT = light_tris.size();
         light_cdf_.clear();
         std::vector<double> power(L, 0.0);
+        i32 env_light = -1;
         for (size_t k = 0; k < L; ++k) {
             LightRecord& l = lights_[k];
             require(l.type < kLightTypeCount, "light " + std::to_string(k) + ": unknown type");
@@ -231,6 +233,13 @@ public:
             } else if (l.type == kLightSpot) {
                 require(l.cutoff > 0.f && l.beam >= 0.f && l.beam <= l.cutoff, "light " + std::to_string(k) + ": spot angles out of range");
                 power[k] = 2 * kPi * (1 - std::cos(0.5 * (l.cutoff + l.beam))) * (l.value[0] + l.value[1] + l.value[2]);
+            } else if (l.type == kLightConstant) {
+                require(env_light < 0, "only one constant environment light is supported");
+                env_light = (i32)k;
+                BBox b = BBox::empty();
+                for (size_t v = 0; v < V; ++v) b.extend(P[v]);
+                float r = b.is_empty() ? 1.f : 0.5f * length(b.hi - b.lo);
+                power[k] = 4 * kPi * kPi * r * r * (l.value[0] + l.value[1] + l.value[2]);
             } else {  // directional: the power crossing the scene's bounding disk
                 BBox b = BBox::empty();
                 for (size_t v = 0; v < V; ++v) b.extend(P[v]);
@@ -266,6 +275,7 @@ public:
         view_.components = comps; view_.num_components = (u32)C;
         view_.textures = TextureView{texs, texels.data(), (u32)X};
         view_.any_alpha = any_alpha ? 1u : 0u;
+        view_.env_light = env_light;
         view_.lights = lights_.data(); view_.num_lights = (u32)L;
         view_.light_tris = LT; view_.light_tri_cdf = light_cdf_.data();
         view_.light_select = DiscreteView{sel_cdf_.data(), (u32)std::max<size_t>(L, 1)};

@@ -365,12 +365,13 @@ def info(scene, lenient):
     point = int(np.count_nonzero(lights["type"] == c["LIGHT_POINT"]))
     spot = int(np.count_nonzero(lights["type"] == c["LIGHT_SPOT"]))
     directional = int(np.count_nonzero(lights["type"] == c["LIGHT_DIRECTIONAL"]))
+    constant = int(np.count_nonzero(lights["type"] == c["LIGHT_CONSTANT"]))
     rows += [
         ("triangles", f"{int(np.count_nonzero(tri))}"),
         ("vertices", f"{len(a['positions'])}"),
         ("lights", f"{len(lights)} ({_n(len(area), 'area light')} with {_n(int(area['tri_count'].sum()), 'triangle')}, "
                    f"{_n(point, 'point light')}, {_n(spot, 'spot light')}, "
-                   f"{_n(directional, 'directional light')})"),
+                   f"{_n(directional, 'directional light')}, {_n(constant, 'environment')})"),
         ("materials", f"{len(a['materials'])}"),
         ("camera", f"{sc.camera.width}x{sc.camera.height}, fov {sc.camera.fov:g} ({sc.camera.fov_axis})"),
         ("integrator", f"{sc.integrator.type}, max_depth {sc.integrator.max_depth}, "

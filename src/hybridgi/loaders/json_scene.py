@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SceneError
-from ..scene.graph import (AreaEmitter, Camera, DirectionalLightKernel, Integrator, Material, MeshKernel, Node,
-                           PointLightKernel, Scene, SpotLightKernel, Texture, look_at)
+from ..scene.graph import (AreaEmitter, Camera, ConstantLightKernel, DirectionalLightKernel, Integrator, Material,
+                           MeshKernel, Node, PointLightKernel, Scene, SpotLightKernel, Texture, look_at)
 
 _SCHEMA_PATH = Path(__file__).resolve().parent.parent / "schema" / "scene.schema.json"
 
@@ -344,6 +344,8 @@ class _Builder:
                             spec.get("beam_width"))
         elif t == "directional":
             k = self._guard(kpath, DirectionalLightKernel, spec["irradiance"])
+        elif t == "constant":
+            k = self._guard(kpath, ConstantLightKernel, spec["radiance"])
         else:
             if "file" in spec:
                 k = self.mesh_file(kpath, spec["file"])

@@ -135,6 +135,16 @@ class SpotLightKernel(Kernel):
         self.cutoff_angle, self.beam_width = float(cutoff_angle), float(beam)
 
 
+class ConstantLightKernel(Kernel):
+    """Mitsuba's `constant`: radiance L (W/(m^2 sr)) arriving from every direction
+    at infinity (the node's transform does not matter). At most one per scene."""
+
+    kind = "light"
+
+    def __init__(self, radiance):
+        self.radiance = _rgb(radiance, "constant environment radiance")
+
+
 class DirectionalLightKernel(Kernel):
     """Mitsuba's `directional`: parallel light of irradiance E (W/m^2) travelling
     along the node's local +z axis, from infinitely far."""

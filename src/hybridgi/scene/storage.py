@@ -18,10 +18,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import SceneError
-from .graph import (AreaEmitter, DirectionalLightKernel, Material, MeshKernel, Node, PointLightKernel, Scene,
-                    SpotLightKernel)
+from .graph import (AreaEmitter, ConstantLightKernel, DirectionalLightKernel, Material, MeshKernel, Node,
+                    PointLightKernel, Scene, SpotLightKernel)
 
-_POINTLIKE = (PointLightKernel, SpotLightKernel, DirectionalLightKernel)
+_POINTLIKE = (PointLightKernel, SpotLightKernel, DirectionalLightKernel, ConstantLightKernel)  # lights without mesh data
 
 FREED = np.uint32(0xFFFFFFFF)  # tri_material of a freed triangle slot: the BVH skips it
 
@@ -357,8 +357,8 @@ class LightStorage(Storage):
 
 
 def _delta_light_record(node: Node, dtype, c) -> np.ndarray:
-    """Point, spot and directional lights: position from the node's origin, axis
-    from its local +z (Mitsuba's convention)."""
+    """Point, spot, directional and constant lights: position from the node's
+    origin, axis from its local +z (Mitsuba's convention)."""
     k, m = node.kernel, node.world_transform()
     r = np.zeros((), dtype)
     axis = m[:3, :3] @ np.array([0.0, 0.0, 1.0])
@@ -372,6 +372,8 @@ def _delta_light_record(node: Node, dtype, c) -> np.ndarray:
         r["type"], r["value"] = c["LIGHT_SPOT"], k.intensity
         r["cutoff"], r["beam"] = np.radians(k.cutoff_angle), np.radians(k.beam_width)
         r["cos_cutoff"] = np.cos(np.radians(k.cutoff_angle))
+    elif isinstance(k, ConstantLightKernel):
+        r["type"], r["value"] = c["LIGHT_CONSTANT"], k.radiance
     else:
         r["type"], r["value"] = c["LIGHT_DIRECTIONAL"], k.irradiance
     return r

@@ -28,7 +28,9 @@ struct MaterialRecord {
 static_assert(sizeof(MaterialRecord) == 64, "MaterialRecord layout");
 
 // ---- lights (closed set; one file per type in lights/)
-enum LightType : u32 { kLightArea = 0, kLightPoint = 1, kLightSpot = 2, kLightDirectional = 3, kLightTypeCount };
+enum LightType : u32 {
+    kLightArea = 0, kLightPoint = 1, kLightSpot = 2, kLightDirectional = 3, kLightConstant = 4, kLightTypeCount
+};
 enum LightFlags : u32 { kLightTwoSided = 1u };
 
 struct LightRecord {
@@ -36,7 +38,7 @@ struct LightRecord {
     u32 flags;
     u32 tri_offset;   // area: first entry in light_tris
     u32 tri_count;    // area: number of triangles
-    float value[3];   // area: radiance W/(m^2 sr); point, spot: intensity W/sr; directional: irradiance W/m^2
+    float value[3];   // area, constant: radiance W/(m^2 sr); point, spot: intensity W/sr; directional: irradiance W/m^2
     float position[3];  // point, spot: world position
     float area;       // area: total surface area (filled by the core)
     u32 cdf_offset;   // area: first of tri_count+1 CDF entries (filled by the core)

@@ -35,7 +35,17 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
     for (u32 depth = 0;; ++depth) {
         Hit h;
         ++*rays;
-        if (!intersect_closest(s.bvh, ray, &h, AlphaFilter{&s, hash_ray(ray)})) break;  // no environment light yet
+        if (!intersect_closest(s.bvh, ray, &h, AlphaFilter{&s, hash_ray(ray)})) {
+            if (s.env_light >= 0) {  // the environment, MIS-weighted against its light sampling
+                const LightRecord& l = s.lights[s.env_light];
+                float w = 1.f;
+                if (!prev_delta)
+                    w = power_heuristic(prev_bsdf_pdf, light_pdf(s, (u32)s.env_light, prev_p, prev_p, vec3(0.f), ray.d,
+                                                                 all_lights));
+                L += beta * vec3(l.value[0], l.value[1], l.value[2]) * w;
+            }
+            break;
+        }
         SurfaceHit sh = mesh_surface(s, h);
         Vec3f wo_world = -ray.d;
 

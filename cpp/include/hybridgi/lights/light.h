@@ -3,6 +3,7 @@
 #pragma once
 #include "../core/dispatch.h"
 #include "area.h"
+#include "constant.h"
 #include "directional.h"
 #include "point.h"
 #include "spot.h"

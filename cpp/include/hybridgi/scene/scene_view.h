@@ -24,6 +24,7 @@ struct SceneView {
     u32 num_components;
     TextureView textures;
     u32 any_alpha;  // some material has an alpha_map: traversal must test cut-outs
+    i32 env_light;  // the constant environment light, or -1: what escaping rays see
     const LightRecord* lights;
     u32 num_lights;
     const u32* light_tris;       // triangles of each area light (LightRecord::tri_offset)

@@ -1,0 +1,25 @@
+// Constant environment (Mitsuba 3's `constant`): radiance L from every
+// direction at infinity. Sampled uniformly over the sphere, pdf 1 / (4 pi);
+// also reached by rays that escape the scene, combined with BSDF sampling by MIS.
+#pragma once
+#include "light_common.h"
+
+namespace hg {
+
+struct ConstantLight {
+    HG_HD HG_INLINE static LightSample sample(const SceneView&, const LightRecord& l, Vec3f, Vec2f u) {
+        LightSample ls{};
+        float z = 1.f - 2.f * u.x, r = sqrtf(maxf(0.f, 1.f - z * z)), phi = 2.f * kPi * u.y;
+        ls.wi = {r * cosf(phi), r * sinf(phi), z};
+        ls.dist = kInf;
+        ls.value = vec3(l.value[0], l.value[1], l.value[2]);
+        ls.pdf = 0.25f * kInvPi;
+        ls.delta = false;
+        return ls;
+    }
+    HG_HD HG_INLINE static float pdf(const LightRecord&, Vec3f, Vec3f, Vec3f, Vec3f) { return 0.25f * kInvPi; }
+};
+
+template <> struct LightOf<kLightConstant> { using type = ConstantLight; };
+
+}  // namespace hg
