@@ -154,7 +154,7 @@ def test_json_writer_inlines_generated_and_changed_meshes(tmp_path):
 # --------------------------------------------------------------------------- not supported yet
 UNSUPPORTED = [
     ("bsdf", "thindielectric", 4), ("bsdf", "plastic", 4), ("bsdf", "roughplastic", 4),
-    ("emitter", "envmap", 5), ("emitter", "sunsky", 5),
+    ("emitter", "sunsky", 5), ("emitter", "projector", 5),
     ("shape", "sphere", 6), ("shape", "disk", 6), ("shape", "cylinder", 6),
     ("integrator", "volpath", 7), ("integrator", "direct", 7), ("texture", "checkerboard", 4),
 ]
@@ -215,24 +215,25 @@ def test_spectral_cbox_is_refused_clearly(name):
 
 def test_matpreview_needs_issues_4_and_5(tmp_path):
     src = DATA / "matpreview" / "matpreview.xml"
-    with pytest.raises(UnsupportedError, match=re.escape(
-            f"{src}:33: emitter type 'envmap' is not supported yet (issue #5)")), warnings.catch_warnings():
-        warnings.simplefilter("ignore", SceneWarning)  # the gaussian rfilter
-        hg.load_file(src)
-    # lenient, with a small stand-in for its 857 kB matpreview.serialized (three meshes)
+    # Stand-ins for its 857 kB matpreview.serialized (three meshes) and its envmap.exr.
     p = tmp_path / "matpreview.xml"
     p.write_text(src.read_text())
     tri = {"positions": [[0, 0, 0], [1, 0, 0], [0, 1, 0]], "indices": [[0, 1, 2]]}
     write_serialized(tmp_path / "matpreview.serialized", [tri, dict(tri, normals=[[0, 0, 1]] * 3), tri])
+    hg.write_image(tmp_path / "envmap.exr", np.ones((8, 16, 3), np.float32))
+    with pytest.raises(UnsupportedError, match=re.escape(
+            f"{p}:46: texture type 'checkerboard' is not supported yet (issue #4)")), warnings.catch_warnings():
+        warnings.simplefilter("ignore", SceneWarning)  # the gaussian rfilter
+        hg.load_file(p)
     with pytest.warns(SceneWarning) as rec:
         s = hg.load_file(p, lenient=True)
     msgs = " | ".join(str(w.message) for w in rec)
-    for frag in ["matpreview.xml:33: emitter type 'envmap' is not supported yet (issue #5)",
-                 "matpreview.xml:46: texture type 'checkerboard' is not supported yet (issue #4)",
+    for frag in ["matpreview.xml:46: texture type 'checkerboard' is not supported yet (issue #4)",
                  "matpreview.xml:58: bsdf type 'plastic' is not supported yet (issue #4)",
                  "rfilter type 'gaussian': hybridgi uses a box filter"]:
         assert frag in msgs, msgs
-    mats = {n.name: n.material.name for n in s.root.children}
+    assert any(isinstance(n.kernel, hg.EnvmapKernel) for n in s.nodes())  # the envmap now loads
+    mats = {n.name: n.material.name for n in s.root.children if n.material is not None}
     assert mats == {"shape-plane": "default", "shape-matpreview-interior": "bsdf-diffuse",
                     "shape-matpreview-exterior": "default"}
     assert (s.camera.width, s.camera.height, s.integrator.max_depth) == (683, 512, -1)

@@ -97,6 +97,8 @@ nb::dict record_layouts() {
     l.append(field("cos_cutoff", offsetof(LightRecord, cos_cutoff), "f4", 1));
     l.append(field("cutoff", offsetof(LightRecord, cutoff), "f4", 1));
     l.append(field("beam", offsetof(LightRecord, beam), "f4", 1));
+    l.append(field("frame", offsetof(LightRecord, frame), "f4", 9));
+    l.append(field("texture", offsetof(LightRecord, texture), "u4", 1));
     d["LightRecord"] = nb::make_tuple(sizeof(LightRecord), l);
     nb::list c;
     c.append(field("type", offsetof(ComponentRecord, type), "u4", 1));
@@ -139,6 +141,7 @@ nb::dict record_layouts() {
     consts["LIGHT_SPOT"] = (u32)kLightSpot;
     consts["LIGHT_DIRECTIONAL"] = (u32)kLightDirectional;
     consts["LIGHT_CONSTANT"] = (u32)kLightConstant;
+    consts["LIGHT_ENVMAP"] = (u32)kLightEnvmap;
     consts["MATERIAL_TWO_SIDED"] = (u32)kMaterialTwoSided;
     consts["LIGHT_TWO_SIDED"] = (u32)kLightTwoSided;
     consts["FREED_TRIANGLE"] = 0xffffffffu;
@@ -233,8 +236,40 @@ public:
             } else if (l.type == kLightSpot) {
                 require(l.cutoff > 0.f && l.beam >= 0.f && l.beam <= l.cutoff, "light " + std::to_string(k) + ": spot angles out of range");
                 power[k] = 2 * kPi * (1 - std::cos(0.5 * (l.cutoff + l.beam))) * (l.value[0] + l.value[1] + l.value[2]);
+            } else if (l.type == kLightEnvmap) {
+                require(env_light < 0, "only one environment light (constant or envmap) is supported");
+                require(l.texture < X, "light " + std::to_string(k) + ": envmap texture index out of range");
+                env_light = (i32)k;
+                const TextureRecord& tr = texs[l.texture];
+                l.width = tr.width; l.height = tr.height;
+                // Marginal over rows, then one conditional CDF per row, weights = luminance * sin(theta).
+                std::vector<double> rows(tr.height), cond(tr.width);
+                std::vector<float> all;
+                all.reserve((tr.height + 1) + (size_t)tr.height * (tr.width + 1));
+                std::vector<std::vector<float>> conds(tr.height);
+                double total = 0;
+                for (u32 y = 0; y < tr.height; ++y) {
+                    double st = std::sin(kPi * (y + 0.5) / tr.height);
+                    double rs = 0;
+                    for (u32 x = 0; x < tr.width; ++x) {
+                        const float* px = texels.data() + tr.offset + 4 * ((u64)y * tr.width + x);
+                        cond[x] = (0.2126 * px[0] + 0.7152 * px[1] + 0.0722 * px[2]) * st + 1e-12;
+                        rs += cond[x];
+                    }
+                    conds[y] = normalized_cdf(cond);
+                    rows[y] = rs;
+                    total += rs;
+                }
+                auto marg = normalized_cdf(rows);
+                l.cdf_offset = (u32)light_cdf_.size();
+                light_cdf_.insert(light_cdf_.end(), marg.begin(), marg.end());
+                for (auto& c : conds) light_cdf_.insert(light_cdf_.end(), c.begin(), c.end());
+                BBox b = BBox::empty();
+                for (size_t v = 0; v < V; ++v) b.extend(P[v]);
+                float r = b.is_empty() ? 1.f : 0.5f * length(b.hi - b.lo);
+                power[k] = 4 * kPi * kPi * r * r * (total / ((double)tr.width * tr.height)) * (l.value[0] + l.value[1] + l.value[2]);
             } else if (l.type == kLightConstant) {
-                require(env_light < 0, "only one constant environment light is supported");
+                require(env_light < 0, "only one environment light (constant or envmap) is supported");
                 env_light = (i32)k;
                 BBox b = BBox::empty();
                 for (size_t v = 0; v < V; ++v) b.extend(P[v]);

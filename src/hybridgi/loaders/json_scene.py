@@ -28,7 +28,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SceneError
-from ..scene.graph import (AreaEmitter, Camera, ConstantLightKernel, DirectionalLightKernel, Integrator, Material,
+from ..scene.graph import (AreaEmitter, Camera, ConstantLightKernel, DirectionalLightKernel, EnvmapKernel, Integrator,
+                           Material,
                            MeshKernel, Node, PointLightKernel, Scene, SpotLightKernel, Texture, look_at)
 
 _SCHEMA_PATH = Path(__file__).resolve().parent.parent / "schema" / "scene.schema.json"
@@ -346,6 +347,9 @@ class _Builder:
             k = self._guard(kpath, DirectionalLightKernel, spec["irradiance"])
         elif t == "constant":
             k = self._guard(kpath, ConstantLightKernel, spec["radiance"])
+        elif t == "envmap":
+            tex = self._guard(f"{kpath}.file", Texture, file=self.base / spec["file"], name=spec["file"])
+            k = self._guard(kpath, EnvmapKernel, tex, spec.get("scale", 1.0))
         else:
             if "file" in spec:
                 k = self.mesh_file(kpath, spec["file"])

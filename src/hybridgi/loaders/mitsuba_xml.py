@@ -52,7 +52,7 @@ from xml.parsers import expat
 import numpy as np
 
 from ..errors import SceneError, SceneWarning
-from ..scene.graph import (AreaEmitter, Camera, Component, ConstantLightKernel, DirectionalLightKernel, Integrator, Material, MeshKernel,
+from ..scene.graph import (AreaEmitter, Camera, Component, ConstantLightKernel, DirectionalLightKernel, EnvmapKernel, Integrator, Material, MeshKernel,
                            Node, PointLightKernel, Scene, SpotLightKernel, Texture)
 from ..scene.graph import look_at as _look_at
 from .json_scene import rodrigues as _rodrigues
@@ -88,7 +88,7 @@ PLUGINS = {
 }
 SUPPORTED = {"bsdf": {"diffuse", "twosided", "dielectric", "roughdielectric", "conductor", "roughconductor",
                       "blendbsdf"}, "texture": {"bitmap"},
-             "emitter": {"area", "point", "spot", "directional", "constant"},
+             "emitter": {"area", "point", "spot", "directional", "constant", "envmap"},
              "shape": {"obj", "ply", "serialized", "rectangle", "cube", "shapegroup", "instance"},
              "sensor": {"perspective"}, "integrator": {"path"}, "film": {"hdrfilm"},
              "rfilter": PLUGINS["rfilter"], "sampler": PLUGINS["sampler"]}
@@ -1148,11 +1148,20 @@ class _Builder:
 
     def top_emitter(self, obj: _Obj) -> Node | None:
         try:
-            if obj.type not in ("point", "spot", "directional", "constant"):
+            if obj.type not in ("point", "spot", "directional", "constant", "envmap"):
                 raise self.unsupported_type(obj)
             u = _Use(self, obj)
             m = u.transform("to_world")
-            if obj.type == "constant":
+            if obj.type == "envmap":
+                fn = u.string("filename", None)
+                scale = u.float("scale", 1.0)
+                u.done()
+                if fn is None:
+                    raise SceneError(f"{obj.loc}: {obj.what()}: missing 'filename'")
+                path = self.find_file(fn, obj.x)
+                tex = self.guard(obj, Texture, file=path, filter="bilinear", wrap="repeat", name=path.name)
+                kernel = self.guard(obj, EnvmapKernel, tex, scale)
+            elif obj.type == "constant":
                 rad = u.color("radiance", (1.0, 1.0, 1.0))
                 u.done()
                 kernel = self.guard(obj, ConstantLightKernel, rad)

@@ -145,6 +145,21 @@ class ConstantLightKernel(Kernel):
         self.radiance = _rgb(radiance, "constant environment radiance")
 
 
+class EnvmapKernel(Kernel):
+    """Mitsuba's `envmap`: radiance from a latitude-longitude image (HDR: .exr, .hdr;
+    or any texture file) at infinity, times `scale`. The node's rotation orients it
+    (local +y is the map's pole, as in Mitsuba). At most one environment per scene."""
+
+    kind = "light"
+
+    def __init__(self, texture: "Texture", scale: float = 1.0):
+        if not isinstance(texture, Texture):
+            raise SceneError("envmap: expected a Texture (e.g. Texture(file='sky.hdr'))")
+        if not np.isfinite(scale) or scale < 0:
+            raise SceneError(f"envmap: scale must be a non-negative number, got {scale!r}")
+        self.texture, self.scale = texture, float(scale)
+
+
 class DirectionalLightKernel(Kernel):
     """Mitsuba's `directional`: parallel light of irradiance E (W/m^2) travelling
     along the node's local +z axis, from infinitely far."""

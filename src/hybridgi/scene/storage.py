@@ -18,10 +18,11 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import SceneError
-from .graph import (AreaEmitter, ConstantLightKernel, DirectionalLightKernel, Material, MeshKernel, Node,
-                    PointLightKernel, Scene, SpotLightKernel)
+from .graph import (AreaEmitter, ConstantLightKernel, DirectionalLightKernel, EnvmapKernel, Material, MeshKernel,
+                    Node, PointLightKernel, Scene, SpotLightKernel)
 
-_POINTLIKE = (PointLightKernel, SpotLightKernel, DirectionalLightKernel, ConstantLightKernel)  # lights without mesh data
+_POINTLIKE = (PointLightKernel, SpotLightKernel, DirectionalLightKernel, ConstantLightKernel,
+              EnvmapKernel)  # lights without mesh data
 
 FREED = np.uint32(0xFFFFFFFF)  # tri_material of a freed triangle slot: the BVH skips it
 
@@ -130,8 +131,10 @@ class MaterialStorage:
             self._materials.append(m)
         return i
 
-    def records(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(material records, component records, texture records, texels)."""
+    def records(self, extra_textures=()) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(material records, component records, texture records, texels). Textures
+        of lights (`extra_textures`) join the same array; their indices are left in
+        `self.texture_index` (id(texture) -> index)."""
         lay = record_dtypes()
         c = lay["constants"]
         types = lay["components"]
@@ -166,6 +169,9 @@ class MaterialStorage:
                 comps[k]["p"] = _pack_params(comp)
                 comps[k]["weight_texture"] = texture_id(comp.weight_texture)
                 k += 1
+        for t in extra_textures:
+            texture_id(t)
+        self.texture_index = dict(tex_index)
         trec = np.zeros(len(textures), lay["TextureRecord"])
         offset = 0
         for j, t in enumerate(textures):
@@ -374,6 +380,11 @@ def _delta_light_record(node: Node, dtype, c) -> np.ndarray:
         r["cos_cutoff"] = np.cos(np.radians(k.cutoff_angle))
     elif isinstance(k, ConstantLightKernel):
         r["type"], r["value"] = c["LIGHT_CONSTANT"], k.radiance
+    elif isinstance(k, EnvmapKernel):
+        r["type"], r["value"] = c["LIGHT_ENVMAP"], (k.scale,) * 3
+        q, _ = np.linalg.qr(m[:3, :3])  # the rotation part (Gram-Schmidt of the node's axes)
+        q = q * np.sign(np.diag(np.linalg.qr(m[:3, :3])[1]))[None, :]
+        r["frame"] = q.ravel()
     else:
         r["type"], r["value"] = c["LIGHT_DIRECTIONAL"], k.irradiance
     return r
@@ -441,7 +452,14 @@ class SceneStorages:
     def arrays(self) -> dict[str, np.ndarray]:
         """The flat arrays the core renders from (views, no copies)."""
         v, t = self.meshes.vertices, self.meshes.triangles
-        mats, comps, texs, texels = self.materials.records()
+        env = [n.kernel.texture for n in self.lights.nodes.values() if isinstance(n.kernel, EnvmapKernel)]
+        mats, comps, texs, texels = self.materials.records(extra_textures=env)
+        lights = self._light_recs
+        if env:  # the envmap record points into the shared texture array
+            lights = lights.copy()
+            c = record_dtypes()["constants"]
+            for i in np.nonzero(lights["type"] == c["LIGHT_ENVMAP"])[0]:
+                lights[i]["texture"] = self.materials.texture_index[id(env[0])]
         return {
             "positions": v.view("positions"),
             "normals": v.view("normals") if self.meshes.any_normals else None,
@@ -453,6 +471,6 @@ class SceneStorages:
             "components": comps,
             "textures": texs,
             "texels": texels,
-            "lights": self._light_recs,
+            "lights": lights,
             "light_tris": self._light_tris,
         }

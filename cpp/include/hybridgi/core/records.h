@@ -29,7 +29,8 @@ static_assert(sizeof(MaterialRecord) == 64, "MaterialRecord layout");
 
 // ---- lights (closed set; one file per type in lights/)
 enum LightType : u32 {
-    kLightArea = 0, kLightPoint = 1, kLightSpot = 2, kLightDirectional = 3, kLightConstant = 4, kLightTypeCount
+    kLightArea = 0, kLightPoint = 1, kLightSpot = 2, kLightDirectional = 3, kLightConstant = 4, kLightEnvmap = 5,
+    kLightTypeCount
 };
 enum LightFlags : u32 { kLightTwoSided = 1u };
 
@@ -46,8 +47,11 @@ struct LightRecord {
     float cos_cutoff;    // spot: cosine of the cutoff angle
     float cutoff, beam;  // spot: cutoff and full-intensity angles (radians)
     float reserved[2];
+    float frame[9];   // envmap: to_world rotation, row-major (local y is the map's pole)
+    u32 texture;      // envmap: texture index (lat-long radiance)
+    u32 width, height;  // envmap: texture size (filled by the core)
 };
-static_assert(sizeof(LightRecord) == 80, "LightRecord layout");
+static_assert(sizeof(LightRecord) == 128, "LightRecord layout");
 
 // ---- camera
 struct CameraRecord {

@@ -39,10 +39,11 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
             if (s.env_light >= 0) {  // the environment, MIS-weighted against its light sampling
                 const LightRecord& l = s.lights[s.env_light];
                 float w = 1.f;
-                if (!prev_delta)
-                    w = power_heuristic(prev_bsdf_pdf, light_pdf(s, (u32)s.env_light, prev_p, prev_p, vec3(0.f), ray.d,
-                                                                 all_lights));
-                L += beta * vec3(l.value[0], l.value[1], l.value[2]) * w;
+                if (!prev_delta) {
+                    float pl = env_pdf(s, l, ray.d) * (all_lights ? 1.f : s.light_select.pmf((u32)s.env_light));
+                    w = power_heuristic(prev_bsdf_pdf, pl);
+                }
+                L += beta * env_radiance(s, l, ray.d) * w;
             }
             break;
         }

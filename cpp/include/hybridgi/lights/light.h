@@ -5,6 +5,7 @@
 #include "area.h"
 #include "constant.h"
 #include "directional.h"
+#include "envmap.h"
 #include "point.h"
 #include "spot.h"
 

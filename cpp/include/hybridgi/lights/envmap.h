@@ -1,0 +1,82 @@
+// Environment map (Mitsuba 3's `envmap`): radiance from a latitude-longitude
+// image at infinity, local y up (theta = pi v from +y, phi = 2 pi u, as Mitsuba).
+// Importance sampled by a piecewise-constant 2-D distribution over texels whose
+// weights carry the sin(theta) of the map's area element: a row by the marginal
+// CDF, a texel by the row's conditional CDF, uniformly inside it; the density
+// converts to solid angle as p(w) = p(u, v) / (2 pi^2 sin theta) (pbrt-v4 and
+// Mitsuba 3 do the same).
+#pragma once
+#include "light_common.h"
+#include "../textures/texture.h"
+
+namespace hg {
+
+struct EnvmapLight {
+    HG_HD HG_INLINE static Vec3f local_dir(float u, float v) {
+        float theta = kPi * v, phi = 2.f * kPi * u;
+        float st = sinf(theta);
+        return {sinf(phi) * st, cosf(theta), -cosf(phi) * st};
+    }
+    HG_HD HG_INLINE static Vec3f to_world(const LightRecord& l, Vec3f d) {
+        const float* m = l.frame;
+        return {m[0] * d.x + m[1] * d.y + m[2] * d.z, m[3] * d.x + m[4] * d.y + m[5] * d.z,
+                m[6] * d.x + m[7] * d.y + m[8] * d.z};
+    }
+    HG_HD HG_INLINE static Vec3f to_local(const LightRecord& l, Vec3f d) {  // the frame is orthonormal
+        const float* m = l.frame;
+        return {m[0] * d.x + m[3] * d.y + m[6] * d.z, m[1] * d.x + m[4] * d.y + m[7] * d.z,
+                m[2] * d.x + m[5] * d.y + m[8] * d.z};
+    }
+    HG_HD HG_INLINE static Vec2f uv_of(Vec3f d) {
+        float u = atan2f(d.x, -d.z) * (0.5f * kInvPi);
+        if (u < 0.f) u += 1.f;
+        return {u, acosf(clamp(d.y, -1.f, 1.f)) * kInvPi};
+    }
+    // Radiance arriving along -w (w points from the scene towards the map).
+    HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, const LightRecord& l, Vec3f w) {
+        Rgba c = texture_lookup(s.textures, l.texture, uv_of(to_local(l, w)));
+        return Vec3f{c.r, c.g, c.b} * Vec3f{l.value[0], l.value[1], l.value[2]};
+    }
+    HG_HD HG_INLINE static float pdf_dir(const SceneView& s, const LightRecord& l, Vec3f w) {
+        Vec3f d = to_local(l, w);
+        Vec2f uv = uv_of(d);
+        float st = sqrtf(maxf(0.f, 1.f - d.y * d.y));
+        if (st <= 0.f) return 0.f;
+        u32 x = (u32)minf(uv.x * l.width, (float)(l.width - 1)), y = (u32)minf(uv.y * l.height, (float)(l.height - 1));
+        const float* marg = s.light_tri_cdf + l.cdf_offset;
+        const float* row = marg + (l.height + 1) + (u64)y * (l.width + 1);
+        float p = (marg[y + 1] - marg[y]) * (row[x + 1] - row[x]) * l.width * l.height;
+        return p / (2.f * kPi * kPi * st);
+    }
+    HG_HD HG_INLINE static LightSample sample(const SceneView& s, const LightRecord& l, Vec3f, Vec2f u) {
+        LightSample ls{};
+        const float* marg = s.light_tri_cdf + l.cdf_offset;
+        float pm, ur;
+        u32 y = DiscreteView{marg, l.height}.sample(u.x, &pm, &ur);
+        float pc, uc;
+        u32 x = DiscreteView{marg + (l.height + 1) + (u64)y * (l.width + 1), l.width}.sample(u.y, &pc, &uc);
+        Vec3f d = local_dir((x + uc) / l.width, (y + ur) / l.height);
+        float st = sqrtf(maxf(0.f, 1.f - d.y * d.y));
+        if (!(st > 0.f) || !(pm * pc > 0.f)) return ls;
+        ls.wi = to_world(l, d);
+        ls.dist = kInf;
+        ls.pdf = pm * pc * l.width * l.height / (2.f * kPi * kPi * st);
+        ls.value = radiance(s, l, ls.wi);
+        ls.delta = false;
+        return ls;
+    }
+    HG_HD HG_INLINE static float pdf(const LightRecord&, Vec3f, Vec3f, Vec3f, Vec3f) { return 0.f; }  // use pdf_dir
+};
+
+template <> struct LightOf<kLightEnvmap> { using type = EnvmapLight; };
+
+// What a ray escaping along w sees, and the solid-angle pdf of sampling that
+// direction on the environment light (selection excluded).
+HG_HD HG_INLINE Vec3f env_radiance(const SceneView& s, const LightRecord& l, Vec3f w) {
+    return l.type == kLightEnvmap ? EnvmapLight::radiance(s, l, w) : Vec3f{l.value[0], l.value[1], l.value[2]};
+}
+HG_HD HG_INLINE float env_pdf(const SceneView& s, const LightRecord& l, Vec3f w) {
+    return l.type == kLightEnvmap ? EnvmapLight::pdf_dir(s, l, w) : 0.25f * kInvPi;
+}
+
+}  // namespace hg
