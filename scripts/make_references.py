@@ -9,12 +9,12 @@ Usage: DRJIT_LIBLLVM_PATH=/usr/lib/x86_64-linux-gnu/libLLVM-19.so \
        python3 scripts/make_references.py [--chunks K] [--out DIR]
 """
 import argparse
-import json
-import os
 import time
 from pathlib import Path
 
 import numpy as np
+
+from reference_io import save_reference  # scripts/ is on sys.path when run as a script
 import mitsuba as mi
 
 # (max_depth, spp per chunk): depth 2 is ~3x cheaper, so it gets more samples
@@ -59,31 +59,15 @@ def main():
         chunks = np.stack([np.array(mi.render(scene, spp=spp, seed=1000 * depth + k), dtype=np.float64)
                            for k in range(args.chunks)])
         dt = time.time() - t0
-        mean = chunks.mean(0)
-        stderr = chunks.std(0, ddof=1) / np.sqrt(args.chunks)
-
-        # stderr is only used as a tolerance, so float16's ~3 significant digits
-        # suffice. The mean is stored as float16 only if its rounding error
-        # (up to 2^-11 relative) is negligible next to the Monte Carlo error
-        # for nearly all pixels; otherwise float32 (costs ~2x in file size).
-        s16 = stderr.astype(np.float16)
-        m16 = mean.astype(np.float16)
-        assert np.isfinite(m16).all() and np.isfinite(s16).all()
-        noisy = stderr > 1e-3 * np.abs(mean)  # skip pixels that are (nearly) constant, e.g. the light
-        ratio = np.percentile(np.abs(m16 - mean)[noisy] / stderr[noisy], 99)
-        if ratio > 0.1:
-            m16 = mean.astype(np.float32)
         spp_total = spp * args.chunks
         meta = dict(mitsuba_version=mi.__version__, variant=variant, scene="mitsuba.cornell_box()",
                     rfilter="box", width=256, height=256, integrator="path", max_depth=depth,
                     chunks=args.chunks, spp_per_chunk=spp, spp_total=spp_total,
                     seeds=[1000 * depth + k for k in range(args.chunks)], render_seconds=round(dt, 1))
         path = out / f"cbox_d{depth}.npz"
-        np.savez_compressed(path, mean=m16, stderr=s16, spp_total=np.int64(spp_total),
-                            chunks=np.int64(args.chunks), metadata=np.array(json.dumps(meta)))
-        print(f"{path.name}: {spp_total} spp in {dt:.1f}s, dtype {m16.dtype}, "
-              f"{os.path.getsize(path) / 1e6:.2f} MB, p99 f16-quant/stderr {ratio:.3f}, "
-              f"median rel. stderr {np.median(stderr[noisy] / np.maximum(mean[noisy], 1e-6)):.4f}")
+        info = save_reference(path, chunks, meta)
+        print(f"{path.name}: {spp_total} spp in {dt:.1f}s, dtype {info['dtype']}, {info['mb']:.2f} MB, "
+              f"p99 f16-quant/stderr {info['ratio']:.3f}, median rel. stderr {info['median_rel_stderr']:.4f}")
 
 
 if __name__ == "__main__":

@@ -28,12 +28,12 @@ in it), e.g.
         python3 /work/main/scripts/make_xml_material_references.py [--chunks K] [--only NAME]
 """
 import argparse
-import json
-import os
 import time
 from pathlib import Path
 
 import numpy as np
+
+from reference_io import save_reference  # scripts/ is on sys.path when run as a script
 import mitsuba as mi
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -76,18 +76,6 @@ def main():
         t0 = time.time()
         chunks = np.stack([np.array(mi.render(scene, spp=spp, seed=s), dtype=np.float64) for s in seeds])
         dt = time.time() - t0
-        mean = chunks.mean(0)
-        stderr = chunks.std(0, ddof=1) / np.sqrt(args.chunks)
-
-        # Same storage rule as scripts/make_references.py: stderr float16; mean
-        # float16 only if its rounding error is < 0.1 stderr for 99% of pixels.
-        s16 = stderr.astype(np.float16)
-        m16 = mean.astype(np.float16)
-        assert np.isfinite(m16).all() and np.isfinite(s16).all()
-        noisy = stderr > 1e-3 * np.abs(mean)
-        ratio = np.percentile(np.abs(m16 - mean)[noisy] / stderr[noisy], 99)
-        if ratio > 0.1:
-            m16 = mean.astype(np.float32)
         spp_total = spp * args.chunks
         meta = dict(mitsuba_version=mi.__version__, variant="llvm_ad_rgb",
                     scene=str(xml.relative_to(ROOT)), materials=DESCRIPTION[name], small_box_lift=LIFT,
@@ -95,12 +83,11 @@ def main():
                     chunks=args.chunks, spp_per_chunk=spp, spp_total=spp_total, seeds=seeds,
                     render_seconds=round(dt, 1))
         path = out / f"xml_materials_{name}.npz"
-        np.savez_compressed(path, mean=m16, stderr=s16, spp_total=np.int64(spp_total),
-                            chunks=np.int64(args.chunks), metadata=np.array(json.dumps(meta)))
-        print(f"{path.name}: {args.chunks} x {spp} = {spp_total} spp in {dt:.1f}s, dtype {m16.dtype}, "
-              f"{os.path.getsize(path) / 1e6:.2f} MB, p99 f16-quant/stderr {ratio:.3f}, "
-              f"median rel. stderr {np.median(stderr[noisy] / np.maximum(mean[noisy], 1e-6)):.4f}, "
-              f"channel means {np.round(mean.mean((0, 1)), 5).tolist()}", flush=True)
+        info = save_reference(path, chunks, meta)
+        print(f"{path.name}: {args.chunks} x {spp} = {spp_total} spp in {dt:.1f}s, dtype {info['dtype']}, "
+              f"{info['mb']:.2f} MB, p99 f16-quant/stderr {info['ratio']:.3f}, "
+              f"median rel. stderr {info['median_rel_stderr']:.4f}, "
+              f"channel means {np.round(info['channel_means'], 5).tolist()}", flush=True)
 
 
 if __name__ == "__main__":

@@ -17,7 +17,6 @@ Usage: DRJIT_LIBLLVM_PATH=/usr/lib/x86_64-linux-gnu/libLLVM-19.so \\
        python3 scripts/make_xml_references.py [--chunks K] [--spp N] [--out DIR]
 """
 import argparse
-import json
 import os
 import re
 import shutil
@@ -27,6 +26,8 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
+
+from reference_io import save_reference  # scripts/ is on sys.path when run as a script
 
 REPO = Path(__file__).resolve().parents[1]
 # (name of the reference, scene folder under tests/data/mitsuba, main file)
@@ -92,16 +93,6 @@ def main():
             seeds = [k for k in range(args.chunks)]
             chunks = np.stack([np.array(mi.render(scene, spp=args.spp, seed=s), dtype=np.float64) for s in seeds])
             dt = time.time() - t0
-            mean = chunks.mean(0)
-            stderr = chunks.std(0, ddof=1) / np.sqrt(args.chunks)
-            # storage as in scripts/make_references.py: float16 stderr; float16 mean only where
-            # its rounding is negligible next to the noise for 99% of the pixels
-            s16, m16 = stderr.astype(np.float16), mean.astype(np.float16)
-            assert np.isfinite(m16).all() and np.isfinite(s16).all()
-            noisy = stderr > 1e-3 * np.abs(mean)
-            ratio = np.percentile(np.abs(m16 - mean)[noisy] / stderr[noisy], 99)
-            if ratio > 0.1:
-                m16 = mean.astype(np.float32)
             spp_total = args.spp * args.chunks
             meta = dict(mitsuba_version=mi.__version__, variant=variant,
                         scene=f"tests/data/mitsuba/{folder}/{main_file}", rfilter="box",
@@ -109,11 +100,10 @@ def main():
                         max_depth=max_depth, chunks=args.chunks, spp_per_chunk=args.spp,
                         spp_total=spp_total, seeds=seeds, render_seconds=round(dt, 1))
             path = out / f"{name}.npz"
-            np.savez_compressed(path, mean=m16, stderr=s16, spp_total=np.int64(spp_total),
-                                chunks=np.int64(args.chunks), metadata=np.array(json.dumps(meta)))
-            print(f"{path.name}: {width}x{height}, {spp_total} spp in {dt:.1f}s, dtype {m16.dtype}, "
-                  f"{os.path.getsize(path) / 1e6:.2f} MB, p99 f16-quant/stderr {ratio:.3f}, "
-                  f"median rel. stderr {np.median(stderr[noisy] / np.maximum(mean[noisy], 1e-6)):.4f}")
+            info = save_reference(path, chunks, meta)
+            print(f"{path.name}: {width}x{height}, {spp_total} spp in {dt:.1f}s, dtype {info['dtype']}, "
+                  f"{info['mb']:.2f} MB, p99 f16-quant/stderr {info['ratio']:.3f}, "
+                  f"median rel. stderr {info['median_rel_stderr']:.4f}")
 
 
 if __name__ == "__main__":
