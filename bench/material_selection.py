@@ -7,7 +7,6 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import time
 
-import numpy as np
 
 import hybridgi as hg
 

@@ -6,7 +6,6 @@ same triangles, in the same order, with the same uv layout as Mitsuba.
 """
 from __future__ import annotations
 
-import numpy as np
 
 from .graph import MeshKernel
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import SceneError
-from .graph import (AreaEmitter, ConstantLightKernel, DirectionalLightKernel, EnvmapKernel, Material, MeshKernel,
+from .graph import (ConstantLightKernel, DirectionalLightKernel, EnvmapKernel, Material, MeshKernel,
                     Node, PointLightKernel, Scene, SpotLightKernel)
 
 _POINTLIKE = (PointLightKernel, SpotLightKernel, DirectionalLightKernel, ConstantLightKernel,
