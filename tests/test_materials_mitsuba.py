@@ -22,11 +22,10 @@ import json
 
 import numpy as np
 import pytest
-from scipy import stats
 
 import hybridgi as hg
 
-from test_render import REF, block_z, load_reference, noise_variance
+from test_render import REF, compare_to_reference
 
 RES = 128
 SPP = 1024  # ~4-5 s per variant on 2 cores
@@ -100,19 +99,12 @@ def _scene(materials):
 
 
 def _compare(name, materials, seed):
-    ref_mean, ref_se, ref_spp = load_reference(f"{name}.npz")
     meta = json.loads(str(np.load(REF / f"{name}.npz")["metadata"]))
     assert meta["small_box_lift"] == LIFT and meta["width"] == RES and meta["max_depth"] == 8
     s = hg.Session(_scene(materials), seed=seed, max_depth=8)
     s.render_pass(SPP)
-    img, var = s.image(), s.variance()
-    assert img.shape == ref_mean.shape
-    noise = noise_variance(var, ref_se, ref_spp, SPP)
-    unlit = ref_mean.max(axis=-1) < 1.0  # all but the pixels that see the light
-    ratio = ((img - ref_mean) ** 2)[unlit].sum() / noise[unlit].sum()
-    z = block_z(img, ref_mean, noise, b=16)
-    p_min = (2 * stats.norm.sf(np.abs(z))).min()
-    return img, ref_mean, ratio, z, p_min
+    img = s.image()
+    return (img, *compare_to_reference(img, s.variance(), f"{name}.npz", SPP, block=16, unlit_only=True))
 
 
 @pytest.mark.parametrize("name", list(VARIANTS))

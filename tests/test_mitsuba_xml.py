@@ -19,7 +19,7 @@ from hybridgi.loaders import json_scene
 from hybridgi.loaders.json_writer import scene_to_dict, write_file
 from hybridgi.loaders.mitsuba_xml import UnsupportedError
 
-from test_render import block_z, load_reference, noise_variance
+from test_render import assert_matches_reference, block_z, load_reference, noise_variance
 
 DATA = Path(__file__).parent / "data" / "mitsuba"
 CBOX = DATA / "cbox" / "cbox-rgb.xml"
@@ -80,17 +80,9 @@ def _cbox_render(scene, spp):
 
 
 def test_cbox_rgb_matches_mitsuba():
-    ref_mean, ref_se, ref_spp = load_reference("mitsuba_cbox_rgb.npz")
     spp = 128
     img, var = _cbox_render(load_quiet(CBOX), spp)
-    assert img.shape == ref_mean.shape
-    noise = noise_variance(var, ref_se, ref_spp, spp)
-    ratio = ((img - ref_mean) ** 2).sum() / noise.sum()
-    assert ratio < 1.15, f"squared error is {ratio:.3f}x what the noise explains"
-    z = block_z(img, ref_mean, noise)
-    p = 2 * stats.norm.sf(np.abs(z))
-    assert p.min() > 0.01 / p.size, f"block z-test failed: max |z| = {np.abs(z).max():.2f}"
-    np.testing.assert_allclose(img.mean(axis=(0, 1)), ref_mean.mean(axis=(0, 1)), rtol=0.01)
+    assert_matches_reference(img, var, "mitsuba_cbox_rgb.npz", spp)
 
 
 def test_a_wrong_xml_scene_fails_the_mitsuba_comparison():
@@ -263,7 +255,7 @@ def test_include_default_and_params(tmp_path):
         '<bsdf type="diffuse" id="grey"><float name="reflectance" value="$refl"/></bsdf></scene>')
     (tmp_path / "parts" / "outer.xml").write_text(  # relative to the including file: parts/inner.xml
         '<scene version="3.0.0"><include filename="inner.xml"/></scene>')
-    p = scene_file(tmp_path, f'''
+    p = scene_file(tmp_path, '''
 <default name="refl" value="0.25"/>
 <include filename="parts/outer.xml"/>
 <shape type="rectangle"><ref id="grey"/></shape>

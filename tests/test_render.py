@@ -26,6 +26,30 @@ def noise_variance(var, ref_se, ref_spp, spp):
     return np.maximum(var, ref_se ** 2 * ref_spp / spp) + ref_se ** 2
 
 
+def compare_to_reference(img, var, name, spp, block=8, unlit_only=False):
+    """(image mean, reference mean, squared-error ratio, block z-scores, min p) of a
+    render against a stored Mitsuba reference. unlit_only skips pixels that see the
+    light (reference > 1), whose pixel-coverage noise would dominate the ratio."""
+    ref_mean, ref_se, ref_spp = load_reference(name)
+    assert img.shape == ref_mean.shape
+    noise = noise_variance(var, ref_se, ref_spp, spp)
+    keep = ref_mean.max(axis=-1) < 1.0 if unlit_only else np.ones(img.shape[:2], bool)
+    ratio = ((img - ref_mean) ** 2)[keep].sum() / noise[keep].sum()
+    z = block_z(img, ref_mean, noise, b=block)
+    return ref_mean, ratio, z, (2 * stats.norm.sf(np.abs(z))).min()
+
+
+def assert_matches_reference(img, var, name, spp, block=8, unlit_only=False):
+    """The three checks every Mitsuba comparison makes."""
+    ref_mean, ratio, z, p_min = compare_to_reference(img, var, name, spp, block, unlit_only)
+    # 1. Squared error against the reference, bounded by what the noise alone explains.
+    assert ratio < 1.15, f"squared error is {ratio:.3f}x what the noise explains"
+    # 2. Block z-test with a Bonferroni bound over all blocks.
+    assert p_min > 0.01 / z.size, f"block z-test failed: max |z| = {np.abs(z).max():.2f}"
+    # 3. The image mean (per channel) agrees to well within a percent.
+    np.testing.assert_allclose(img.mean(axis=(0, 1)), ref_mean.mean(axis=(0, 1)), rtol=0.01)
+
+
 def block_z(img, ref_mean, noise, b=8):
     """z-scores of 8x8-pixel block sums: near-Gaussian even where pixels are not."""
     h, w, _ = img.shape
@@ -77,21 +101,9 @@ def _translate(x, y, z):
 # ---------------------------------------------------------------- Mitsuba references
 @pytest.mark.parametrize("depth,spp", [(2, 64), (8, 128)])
 def test_cornell_box_matches_mitsuba(depth, spp):
-    ref_mean, ref_se, ref_spp = load_reference(f"cbox_d{depth}.npz")
     s = hg.Session(hg.cornell_box(), seed=11, max_depth=depth)
     s.render_pass(spp)
-    img, var = s.image(), s.variance()
-    assert img.shape == ref_mean.shape
-    noise = noise_variance(var, ref_se, ref_spp, spp)
-    # 1. Squared error against the reference, bounded by what the noise alone explains.
-    ratio = ((img - ref_mean) ** 2).sum() / noise.sum()
-    assert ratio < 1.15, f"squared error is {ratio:.3f}x what the noise explains"
-    # 2. Block z-test with a Bonferroni bound over all blocks.
-    z = block_z(img, ref_mean, noise)
-    p = 2 * stats.norm.sf(np.abs(z))
-    assert p.min() > 0.01 / p.size, f"block z-test failed: max |z| = {np.abs(z).max():.2f}"
-    # 3. The image mean (per channel) agrees to well within a percent.
-    np.testing.assert_allclose(img.mean(axis=(0, 1)), ref_mean.mean(axis=(0, 1)), rtol=0.01)
+    assert_matches_reference(s.image(), s.variance(), f"cbox_d{depth}.npz", spp)
 
 
 def test_a_wrong_render_fails_the_mitsuba_comparison():
@@ -316,7 +328,7 @@ def test_absorption_event_is_unbiased_and_shortens_paths():
     scene = hg.cornell_box()
     scene.integrator.absorption = False
     s = hg.Session(scene, seed=13)
-    st = s.render_pass(128)
+    s.render_pass(128)
     noise = noise_variance(s.variance(), ref_se, ref_spp, 128)
     assert ((s.image() - ref_mean) ** 2).sum() / noise.sum() < 1.15
     z = block_z(s.image(), ref_mean, noise)

@@ -11,12 +11,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy import stats
 
 import hybridgi as hg
 
 from test_materials_mitsuba import LIFT, RES, SPP
-from test_render import REF, block_z, load_reference, noise_variance
+from test_render import REF, compare_to_reference
 
 XML = Path(__file__).parent / "data" / "mitsuba" / "materials"
 SCENES = {  # file -> (node, material name, component types) it is about
@@ -49,20 +48,14 @@ def test_xml_is_the_cornell_box(name):
 
 
 def _compare(name, seed):
-    ref_mean, ref_se, ref_spp = load_reference(f"xml_materials_{name}.npz")
     meta = json.loads(str(np.load(REF / f"xml_materials_{name}.npz")["metadata"]))
     assert meta["scene"] == f"tests/data/mitsuba/materials/{name}.xml"
     assert meta["small_box_lift"] == LIFT and meta["width"] == RES and meta["max_depth"] == 8
     s = hg.Session(_load(name), seed=seed)
     s.render_pass(SPP)
-    img, var = s.image(), s.variance()
-    assert img.shape == ref_mean.shape
-    noise = noise_variance(var, ref_se, ref_spp, SPP)
-    unlit = ref_mean.max(axis=-1) < 1.0  # all but the pixels that see the light
-    ratio = ((img - ref_mean) ** 2)[unlit].sum() / noise[unlit].sum()
-    z = block_z(img, ref_mean, noise, b=16)
-    p_min = (2 * stats.norm.sf(np.abs(z))).min()
-    return img, ref_mean, ratio, z, p_min
+    img = s.image()
+    return (img, *compare_to_reference(img, s.variance(), f"xml_materials_{name}.npz", SPP, block=16,
+                                       unlit_only=True))
 
 
 @pytest.mark.parametrize("name", list(SCENES))
