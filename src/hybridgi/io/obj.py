@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SceneError, SceneWarning
+from .files import read_bytes
 from ..scene.graph import Material, MeshKernel
 
 _KINDS = ("v", "vt", "vn")
@@ -135,12 +136,7 @@ def _corner(path, lineno, tok, lists):
 
 
 def _read_text(path: Path) -> str:
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise SceneError(f"{path}: file not found") from None
-    except OSError as e:
-        raise SceneError(f"{path}: cannot read file ({e.strerror})") from None
+    data = read_bytes(path)
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as e:

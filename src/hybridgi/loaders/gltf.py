@@ -67,6 +67,7 @@ from urllib.parse import unquote
 import numpy as np
 
 from ..errors import SceneError, SceneWarning
+from ..io.files import read_bytes
 from ..scene.graph import (AreaEmitter, Camera, Component, Material, MeshKernel, Node, PointLightKernel, Scene,
                            Texture, look_at)
 
@@ -110,12 +111,7 @@ def load_file(path, lenient: bool = False, camera=None, width=None, height=None)
     whose camera to use (default: the first camera in the scene). width/height: image size
     (default width 512, height from the camera's aspectRatio)."""
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise SceneError(f"{path}: scene file not found") from None
-    except OSError as e:
-        raise SceneError(f"{path}: cannot read scene file ({e})") from None
+    data = read_bytes(path, "scene file")
     doc, bin_chunk = parse_container(data, str(path), path.suffix.lower())
     return _Importer(doc, bin_chunk, path, lenient, camera, width, height).build()
 

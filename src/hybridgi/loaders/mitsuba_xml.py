@@ -52,6 +52,7 @@ from xml.parsers import expat
 import numpy as np
 
 from ..errors import SceneError, SceneWarning
+from ..io.files import read_bytes
 from ..scene.graph import (AreaEmitter, Camera, Component, ConstantLightKernel, DirectionalLightKernel, EnvmapKernel, Integrator, Material, MeshKernel,
                            Node, PointLightKernel, Scene, SpotLightKernel, Texture)
 from ..scene.graph import look_at as _look_at
@@ -157,12 +158,7 @@ class _NoEntities(Exception):
 
 def parse_xml(path: Path, display: str) -> _X:
     """Parse one XML file into _X elements (line and column per element)."""
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise SceneError(f"{display}: scene file not found") from None
-    except OSError as e:
-        raise SceneError(f"{display}: cannot read scene file ({e.strerror or e})") from None
+    data = read_bytes(path, "scene file", display)
     p = expat.ParserCreate()
     stack: list[_X] = []
     root: list[_X] = []
