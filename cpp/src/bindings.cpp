@@ -97,6 +97,7 @@ nb::dict record_layouts() {
     l.append(field("cos_cutoff", offsetof(LightRecord, cos_cutoff), "f4", 1));
     l.append(field("cutoff", offsetof(LightRecord, cutoff), "f4", 1));
     l.append(field("beam", offsetof(LightRecord, beam), "f4", 1));
+    l.append(field("shape", offsetof(LightRecord, shape), "u4", 1));
     l.append(field("frame", offsetof(LightRecord, frame), "f4", 9));
     l.append(field("texture", offsetof(LightRecord, texture), "u4", 1));
     d["LightRecord"] = nb::make_tuple(sizeof(LightRecord), l);

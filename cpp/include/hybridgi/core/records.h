@@ -46,7 +46,8 @@ struct LightRecord {
     float direction[3];  // spot: beam axis; directional: direction of travel (unit, world)
     float cos_cutoff;    // spot: cosine of the cutoff angle
     float cutoff, beam;  // spot: cutoff and full-intensity angles (radians)
-    float reserved[2];
+    u32 shape;           // shape area light: index into SceneView::shapes
+    float reserved;
     float frame[9];   // envmap: to_world rotation, row-major (local y is the map's pole)
     u32 texture;      // envmap: texture index (lat-long radiance)
     u32 width, height;  // envmap: texture size (filled by the core)

@@ -37,7 +37,7 @@ struct AreaLight {
     }
 
     // Solid-angle pdf of reaching point p (normal n) on this light from x along w.
-    HG_HD HG_INLINE static float pdf(const LightRecord& l, Vec3f x, Vec3f p, Vec3f n, Vec3f w) {
+    HG_HD HG_INLINE static float pdf(const SceneView&, const LightRecord& l, Vec3f x, Vec3f p, Vec3f n, Vec3f w) {
         Vec3f d = p - x;
         float cos_l = fabsf(dot(n, w));
         return cos_l > 0.f ? dot(d, d) / (cos_l * l.area) : 0.f;

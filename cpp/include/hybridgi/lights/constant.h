@@ -17,7 +17,7 @@ struct ConstantLight {
         ls.delta = false;
         return ls;
     }
-    HG_HD HG_INLINE static float pdf(const LightRecord&, Vec3f, Vec3f, Vec3f, Vec3f) { return 0.25f * kInvPi; }
+    HG_HD HG_INLINE static float pdf(const SceneView&, const LightRecord&, Vec3f, Vec3f, Vec3f, Vec3f) { return 0.25f * kInvPi; }
 };
 
 template <> struct LightOf<kLightConstant> { using type = ConstantLight; };

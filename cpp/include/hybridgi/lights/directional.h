@@ -16,7 +16,7 @@ struct DirectionalLight {
         ls.delta = true;
         return ls;
     }
-    HG_HD HG_INLINE static float pdf(const LightRecord&, Vec3f, Vec3f, Vec3f, Vec3f) { return 0.f; }
+    HG_HD HG_INLINE static float pdf(const SceneView&, const LightRecord&, Vec3f, Vec3f, Vec3f, Vec3f) { return 0.f; }
 };
 
 template <> struct LightOf<kLightDirectional> { using type = DirectionalLight; };

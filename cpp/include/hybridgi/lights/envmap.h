@@ -65,7 +65,7 @@ struct EnvmapLight {
         ls.delta = false;
         return ls;
     }
-    HG_HD HG_INLINE static float pdf(const LightRecord&, Vec3f, Vec3f, Vec3f, Vec3f) { return 0.f; }  // use pdf_dir
+    HG_HD HG_INLINE static float pdf(const SceneView& s, const LightRecord& l, Vec3f, Vec3f, Vec3f, Vec3f w) { return pdf_dir(s, l, w); }
 };
 
 template <> struct LightOf<kLightEnvmap> { using type = EnvmapLight; };

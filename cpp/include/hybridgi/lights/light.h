@@ -37,7 +37,7 @@ HG_HD HG_INLINE float light_pdf(const SceneView& s, u32 k, Vec3f x, Vec3f p, Vec
                                 bool all_lights = false) {
     const LightRecord& l = s.lights[k];
     float pa = dispatch<kLightTypeCount>(l.type, [&](auto tag) {
-        return LightOf<decltype(tag)::value>::type::pdf(l, x, p, n, w);
+        return LightOf<decltype(tag)::value>::type::pdf(s, l, x, p, n, w);
     });
     return all_lights ? pa : pa * s.light_select.pmf(k);
 }
