@@ -65,7 +65,7 @@ def test_render_default_scene(tmp_path, ext):
     assert img.shape == (32, 32, 3) and np.all(np.isfinite(img)) and img.mean() > 0.01
     for key in ("time", "spp", "samples/s", "MRays/s", "primitives", "BVH build", "SAH cost", "output"):
         assert f"  {key} " in r.stdout, (key, r.stdout)
-    assert str(out) in r.stdout and "primitives  36" in r.stdout
+    assert str(out) in r.stdout and "primitives  30" in r.stdout  # 24 cube triangles + 6 rectangles
     assert [p.name for p in tmp_path.iterdir()] == [out.name]  # no temporary files left behind
 
 
@@ -128,10 +128,11 @@ def test_convert_render_info_npz(tmp_path):
     a, b = run("info", scene, cwd=tmp_path), run("info", "scene.npz", cwd=tmp_path)
     assert a.returncode == 0 and b.returncode == 0, (a.stderr, b.stderr)
     for out in (a.stdout, b.stdout):
-        assert "triangles    16" in out  # quad 2 + cube 12 + rectangle 2
-        assert "lights       2 (1 area light with 2 triangles, 1 point light, 0 spot lights, 0 directional lights, 0 environments)" in out
+        assert "triangles    14" in out  # quad 2 + cube 12
+        assert "shapes       1 (1 rectangle)" in out
+        assert "lights       2 (0 area lights with 0 triangles, 1 shape light, 1 point light, 0 spot lights, 0 directional lights, 0 environments)" in out
         assert "camera       32x32" in out
-    assert "nodes        4 (3 mesh nodes using 3 mesh kernels)" in a.stdout
+    assert "nodes        4 (2 mesh nodes using 2 mesh kernels, 1 shape node)" in a.stdout
 
 
 def test_ctrl_c_writes_partial_image(tmp_path):

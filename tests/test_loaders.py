@@ -50,7 +50,10 @@ def test_cornell_box_matches_mitsuba():
         assert n.material.name == MITSUBA_BSDF[name]
         np.testing.assert_allclose(n.material.reflectance, MITSUBA_RGB[MITSUBA_BSDF[name]])
         assert n.material.two_sided is False
-        assert n.kernel.num_triangles == (12 if "box" in name else 2)
+        if "box" in name:
+            assert n.kernel.num_triangles == 12
+        else:  # Mitsuba's rectangle is analytic, and so is ours
+            assert type(n.kernel).__name__ == "RectangleKernel"
         assert (n.emitter is not None) == (name == "light")
     assert nodes["light"].emitter.radiance == (18.387, 13.9873, 6.75357)
     assert nodes["light"].emitter.two_sided is False
@@ -343,7 +346,7 @@ def test_loader_computes_normals_for_file_and_inline_meshes(tmp_path):
     for n in ("ply_flat", "ply_n_flat", "inline_flat", "inline_n_flat"):
         assert k[n].normals is None, n  # Mitsuba: face_normals discards existing normals too
     np.testing.assert_array_equal(k["ply_n"].normals, [[0, 0, -1]] * 5)  # the file's own normals are kept
-    np.testing.assert_array_equal(k["rect"].normals, rectangle().normals)
+    assert type(k["rect"]).__name__ == "RectangleKernel"  # analytic: no vertex normals
     np.testing.assert_array_equal(k["cube"].normals, cube().normals)
     # the scene still serializes and has normals where computed
     from hybridgi.scene.storage import SceneStorages
@@ -580,7 +583,9 @@ R = {"r": {"type": "rectangle"}}
     ({"materials": {"m": {"reflectance": -1}}}, "$.materials.m.reflectance: expected a non-negative number"),
     ({"materials": {"m": {"type": "glass"}}}, '$.materials.m.type: expected one of "diffuse", "bsdf", got "glass"'),
     ({"materials": {"m": {"two_sided": 1}}}, "$.materials.m.two_sided: expected true or false, got 1"),
-    ({"kernels": {"k": {"type": "sphere"}}}, '$.kernels.k.type: expected one of "rectangle", "cube", "mesh", "point"'),
+    ({"kernels": {"k": {"type": "torus"}}}, '$.kernels.k.type: expected one of "rectangle", "cube", "mesh", "point"'),
+    ({"kernels": {"k": {"type": "sphere", "radius": -1}}}, '$.kernels.k.radius: expected a positive number, got -1'),
+    ({"kernels": {"k": {"type": "cylinder", "p0": [0, 0]}}}, '$.kernels.k.p0: expected a list of 3 numbers'),
     ({"kernels": {"k": {}}}, "$.kernels.k: missing required field 'type'"),
     ({"kernels": {"green-wall": {"type": "cube", "size": 1}}}, "$.kernels[\"green-wall\"]: unknown field 'size'"),
     ({"kernels": {"k": {"type": "point"}}}, "$.kernels.k: missing required field 'intensity'"),

@@ -99,7 +99,7 @@ def _translate(x, y, z):
 
 
 # ---------------------------------------------------------------- Mitsuba references
-@pytest.mark.parametrize("depth,spp", [(2, 64), (8, 128)])
+@pytest.mark.parametrize("depth,spp", [(2, 64), (8, 256)])  # 256: at 128 spp fireflies make the variance estimate heavy-tailed
 def test_cornell_box_matches_mitsuba(depth, spp):
     s = hg.Session(hg.cornell_box(), seed=11, max_depth=depth)
     s.render_pass(spp)

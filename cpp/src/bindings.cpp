@@ -22,7 +22,7 @@
 #include "hybridgi/core/sampling.h"
 #include "hybridgi/integrators/path.h"
 #include "hybridgi/lights/light.h"
-#include "hybridgi/shapes/mesh.h"
+#include "hybridgi/shapes/surface.h"
 #include "render_api.h"
 
 namespace nb = nanobind;
@@ -61,6 +61,16 @@ void triangle_boxes(const Vec3f* P, const u32* I, const u32* live_mask_material,
         boxes[t] = b; centers[t] = b.center();
         if (!live_mask_material || live_mask_material[t] != 0xffffffffu) ids.push_back((u32)t);
     }
+}
+
+// Rotation * uniform scale (+ translation): columns orthogonal, equal length.
+bool is_similarity(const float* m) {
+    Vec3f c[3] = {{m[0], m[4], m[8]}, {m[1], m[5], m[9]}, {m[2], m[6], m[10]}};
+    float s2 = dot(c[0], c[0]);
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j)
+            if (std::fabs(dot(c[i], c[j]) - (i == j ? s2 : 0.f)) > 1e-5f * s2) return false;
+    return true;
 }
 
 std::vector<float> normalized_cdf(const std::vector<double>& w) {
@@ -116,6 +126,23 @@ nb::dict record_layouts() {
     t.append(field("wrap", offsetof(TextureRecord, wrap), "u4", 1));
     t.append(field("scale", offsetof(TextureRecord, scale), "f4", 4));
     d["TextureRecord"] = nb::make_tuple(sizeof(TextureRecord), t);
+    nb::list sr;
+    sr.append(field("type", offsetof(ShapeRecord, type), "u4", 1));
+    sr.append(field("material", offsetof(ShapeRecord, material), "u4", 1));
+    sr.append(field("light", offsetof(ShapeRecord, light), "i4", 1));
+    sr.append(field("flags", offsetof(ShapeRecord, flags), "u4", 1));
+    sr.append(field("to_world", offsetof(ShapeRecord, to_world), "f4", 12));
+    sr.append(field("to_object", offsetof(ShapeRecord, to_object), "f4", 12));
+    sr.append(field("p", offsetof(ShapeRecord, p), "f4", 8));
+    sr.append(field("data_offset", offsetof(ShapeRecord, data_offset), "u4", 1));
+    sr.append(field("data_count", offsetof(ShapeRecord, data_count), "u4", 1));
+    d["ShapeRecord"] = nb::make_tuple(sizeof(ShapeRecord), sr);
+    nb::dict shp;
+    shp["sphere"] = (u32)kShapeSphere;
+    shp["disk"] = (u32)kShapeDisk;
+    shp["rectangle"] = (u32)kShapeRectangle;
+    shp["cylinder"] = (u32)kShapeCylinder;
+    d["shapes"] = shp;
     nb::dict comp;
     comp["lambert"] = (u32)kLambert;
     comp["oren_nayar"] = (u32)kOrenNayar;
@@ -143,6 +170,9 @@ nb::dict record_layouts() {
     consts["LIGHT_DIRECTIONAL"] = (u32)kLightDirectional;
     consts["LIGHT_CONSTANT"] = (u32)kLightConstant;
     consts["LIGHT_ENVMAP"] = (u32)kLightEnvmap;
+    consts["LIGHT_SHAPE"] = (u32)kLightShape;
+    consts["SHAPE_FLIP_NORMALS"] = (u32)kShapeFlipNormals;
+    consts["SHAPE_PRIM_BIT"] = kShapePrimBit;
     consts["MATERIAL_TWO_SIDED"] = (u32)kMaterialTwoSided;
     consts["LIGHT_TWO_SIDED"] = (u32)kLightTwoSided;
     consts["FREED_TRIANGLE"] = 0xffffffffu;
@@ -158,7 +188,7 @@ public:
     nb::dict set_scene(In<float> positions, std::optional<In<float>> normals, std::optional<In<float>> uvs,
                        In<uint32_t> indices, In<uint32_t> tri_material, In<int32_t> tri_light,
                        In<uint8_t> materials, In<uint8_t> components, In<uint8_t> textures, In<float> texels,
-                       In<uint8_t> lights, In<uint32_t> light_tris,
+                       In<uint8_t> lights, In<uint32_t> light_tris, std::optional<In<uint8_t>> shapes_opt, std::optional<In<float>> shape_data_opt,
                        const std::string& light_selection, int threads) {
         const size_t V = positions.ndim() == 2 ? positions.shape(0) : 0;
         const Vec3f* P = rows_of<Vec3f>(positions, 3, "positions");
@@ -205,6 +235,49 @@ public:
         if (normals) { N = rows_of<Vec3f>(*normals, 3, "normals"); require(normals->shape(0) == V, "normals: one per vertex"); }
         if (uvs) { UV = rows_of<Vec2f>(*uvs, 2, "uvs"); require(uvs->shape(0) == V, "uvs: one per vertex"); }
 
+        // Shapes: copy records, mark similarity transforms, list their BVH primitives.
+        static const float no_data[1] = {0.f};
+        const size_t shape_bytes = shapes_opt ? shapes_opt->size() : 0;
+        const size_t shape_floats = shape_data_opt ? shape_data_opt->size() : 0;
+        require(shape_bytes % sizeof(ShapeRecord) == 0, "shapes: byte size is not a multiple of ShapeRecord");
+        const size_t S = shape_bytes / sizeof(ShapeRecord);
+        const auto* srec = S ? reinterpret_cast<const ShapeRecord*>(shapes_opt->data()) : nullptr;
+        shapes_.assign(srec, srec + S);
+        shape_prims_.clear();
+        const float* SD = shape_floats ? shape_data_opt->data() : no_data;
+        for (size_t k = 0; k < S; ++k) {
+            ShapeRecord& r = shapes_[k];
+            const std::string what = "shape " + std::to_string(k);
+            if (r.material == 0xffffffffu) { r.prim_offset = (u32)shape_prims_.size(); r.prim_count = 0; continue; }  // freed slot
+            require(r.type < kShapeTypeCount, what + ": unknown type");
+            require(r.material < M, what + ": material index out of range");
+            require(r.light >= -1 && r.light < (i32)L, what + ": light index out of range");
+            require((size_t)r.data_offset + r.data_count <= shape_floats, what + ": data range out of bounds");
+            bool finite = true;
+            for (float v : r.to_world) finite &= std::isfinite(v);
+            for (float v : r.to_object) finite &= std::isfinite(v);
+            require(finite && std::fabs(det3(r.to_world)) > 0.f, what + ": transform is singular or not finite");
+            r.flags = (r.flags & ~(u32)kShapeSimilarity) | (is_similarity(r.to_world) ? (u32)kShapeSimilarity : 0u);
+            const float* data = SD + r.data_offset;
+            u32 n = shape_num_prims(r, data);
+            r.prim_offset = (u32)shape_prims_.size();
+            r.prim_count = n;
+            for (u32 i = 0; i < n; ++i) shape_prims_.push_back(ShapePrim{(u32)k, i});
+        }
+        require(T + shape_prims_.size() < kShapePrimBit, "too many primitives");
+        std::vector<BBox> boxes; std::vector<Vec3f> centers; std::vector<u32> ids;
+        triangle_boxes(P, I, TM, T, boxes, centers, ids);
+        BBox scene_box = BBox::empty();
+        for (u32 id : ids) scene_box.extend(boxes[id]);
+        for (size_t i = 0; i < shape_prims_.size(); ++i) {
+            const ShapeRecord& r = shapes_[shape_prims_[i].shape];
+            BBox b = shape_bounds(r, SD + r.data_offset, shape_prims_[i].sub);
+            require(!b.is_empty() && is_finite(b.lo) && is_finite(b.hi), "shape " + std::to_string(shape_prims_[i].shape) + ": empty or infinite bounds");
+            boxes.push_back(b); centers.push_back(b.center()); ids.push_back((u32)(T + i));
+            scene_box.extend(b);
+        }
+        const float scene_radius = scene_box.is_empty() ? 1.f : 0.5f * length(scene_box.hi - scene_box.lo);
+
         // Lights: copy records, fill areas and per-light triangle CDFs (p(y|k)).
         const auto* lrec = reinterpret_cast<const LightRecord*>(lights.data());
         lights_.assign(lrec, lrec + L);
@@ -232,6 +305,14 @@ public:
                 auto c = normalized_cdf(areas);
                 light_cdf_.insert(light_cdf_.end(), c.begin(), c.end());
                 power[k] = total * (l.value[0] + l.value[1] + l.value[2]) * kPi;
+            } else if (l.type == kLightShape) {
+                require(l.shape < S && shapes_[l.shape].light == (i32)k, "light " + std::to_string(k) + ": shape index does not point back to this light");
+                const ShapeRecord& r = shapes_[l.shape];
+                // World area: exact for similarities, |det|^(2/3)-scaled otherwise
+                // (used only for the power-proportional light choice).
+                l.area = shape_object_area(r, SD + r.data_offset) * std::pow(std::fabs(det3(r.to_world)), 2.f / 3.f);
+                require(l.area > 0.f, "light " + std::to_string(k) + ": this shape kind cannot be an area light");
+                power[k] = l.area * (l.value[0] + l.value[1] + l.value[2]) * kPi * ((l.flags & kLightTwoSided) ? 2 : 1);
             } else if (l.type == kLightPoint) {
                 power[k] = 4 * kPi * (l.value[0] + l.value[1] + l.value[2]);
             } else if (l.type == kLightSpot) {
@@ -265,21 +346,15 @@ public:
                 l.cdf_offset = (u32)light_cdf_.size();
                 light_cdf_.insert(light_cdf_.end(), marg.begin(), marg.end());
                 for (auto& c : conds) light_cdf_.insert(light_cdf_.end(), c.begin(), c.end());
-                BBox b = BBox::empty();
-                for (size_t v = 0; v < V; ++v) b.extend(P[v]);
-                float r = b.is_empty() ? 1.f : 0.5f * length(b.hi - b.lo);
+                float r = scene_radius;
                 power[k] = 4 * kPi * kPi * r * r * (total / ((double)tr.width * tr.height)) * (l.value[0] + l.value[1] + l.value[2]);
             } else if (l.type == kLightConstant) {
                 require(env_light < 0, "only one environment light (constant or envmap) is supported");
                 env_light = (i32)k;
-                BBox b = BBox::empty();
-                for (size_t v = 0; v < V; ++v) b.extend(P[v]);
-                float r = b.is_empty() ? 1.f : 0.5f * length(b.hi - b.lo);
+                float r = scene_radius;
                 power[k] = 4 * kPi * kPi * r * r * (l.value[0] + l.value[1] + l.value[2]);
             } else {  // directional: the power crossing the scene's bounding disk
-                BBox b = BBox::empty();
-                for (size_t v = 0; v < V; ++v) b.extend(P[v]);
-                float r = b.is_empty() ? 1.f : 0.5f * length(b.hi - b.lo);
+                float r = scene_radius;
                 power[k] = kPi * r * r * (l.value[0] + l.value[1] + l.value[2]);
             }
         }
@@ -289,17 +364,19 @@ public:
         sel_cdf_ = normalized_cdf(sel);
         if (sel_cdf_.size() < 2) sel_cdf_ = {0.f, 1.f};
 
-        // BVH over the live triangles.
+        for (size_t k = 0; k < S; ++k)
+            require(shapes_[k].light < 0 || (lights_[shapes_[k].light].type == kLightShape && lights_[shapes_[k].light].shape == k),
+                    "shape " + std::to_string(k) + ": its light is not a shape light of this shape");
+
+        // One BVH over the live triangles and the shape primitives.
         cpu::set_num_threads(threads);
-        std::vector<BBox> boxes; std::vector<Vec3f> centers; std::vector<u32> ids;
         BuildResult br;
         {
             nb::gil_scoped_release nogil;
             auto t0 = std::chrono::steady_clock::now();
-            triangle_boxes(P, I, TM, T, boxes, centers, ids);
             br = build_binned_sah(boxes.data(), centers.data(), std::move(ids));
             nodes_ = std::move(br.nodes);
-            bvh_wide_ = collapse_to_wide(nodes_, br.prim_index, P, I);
+            bvh_wide_ = collapse_to_wide(nodes_, br.prim_index, P, I, (u32)T);
             build_ms_total_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
         }
         prim_index_ = std::move(br.prim_index);
@@ -315,11 +392,14 @@ public:
         view_.lights = lights_.data(); view_.num_lights = (u32)L;
         view_.light_tris = LT; view_.light_tri_cdf = light_cdf_.data();
         view_.light_select = DiscreteView{sel_cdf_.data(), (u32)std::max<size_t>(L, 1)};
-        view_.bvh = BvhView{bvh_wide_.nodes.data(), bvh_wide_.blocks.data(), (u32)bvh_wide_.nodes.size()};
-        sizes_ = SceneSizes{V, T, M, C, X, texels.size(), L, NLT, light_cdf_.size(), bvh_wide_.nodes.size(), bvh_wide_.blocks.size(), N != nullptr, UV != nullptr};
+        view_.bvh = BvhView{bvh_wide_.nodes.data(), bvh_wide_.blocks.data(), (u32)bvh_wide_.nodes.size(),
+                            shapes_.data(), shape_prims_.data(), SD};
+        sizes_ = SceneSizes{V, T, M, C, X, texels.size(), L, NLT, light_cdf_.size(), bvh_wide_.nodes.size(), bvh_wide_.blocks.size(),
+                            S, shape_prims_.size(), shape_floats, N != nullptr, UV != nullptr};
         cuda_dirty_ = true;
         keep_ = nb::make_tuple(positions, normals ? nb::cast(*normals) : nb::none(), uvs ? nb::cast(*uvs) : nb::none(), indices,
-                               tri_material, tri_light, materials, components, textures, texels, lights, light_tris);
+                               tri_material, tri_light, materials, components, textures, texels, lights, light_tris,
+                               shapes_opt ? nb::cast(*shapes_opt) : nb::none(), shape_data_opt ? nb::cast(*shape_data_opt) : nb::none());
         nb::dict st;
         st["primitives"] = (u64)prim_index_.size();
         st["bvh_nodes"] = (u64)nodes_.size();
@@ -429,6 +509,35 @@ public:
                               make_array(std::move(b1), {n}), make_array(std::move(b2), {n}));
     }
 
+    // Closest hits with their surfaces (any primitive kind), for geometry tests:
+    // t, prim (-1: miss), p (N,3), geometric normal (N,3), uv (N,2).
+    nb::tuple surfaces(In<float> o, In<float> d, In<float> tmax) const {
+        const Vec3f* O = rows_of<Vec3f>(o, 3, "origins");
+        const Vec3f* D = rows_of<Vec3f>(d, 3, "directions");
+        size_t n = o.shape(0);
+        require(d.shape(0) == n && tmax.size() == n, "origins, directions and tmax must have the same length");
+        std::vector<float> t(n), p(3 * n), ng(3 * n), uv(2 * n);
+        std::vector<int64_t> prim(n);
+        const float* TM = tmax.data();
+        {
+            nb::gil_scoped_release nogil;
+            cpu::parallel_for(n, [&](uint64_t i) {
+                Ray r{O[i], D[i], TM[i]};
+                Hit h;
+                bool ok = intersect_closest(view_.bvh, r, &h, AlphaFilter{&view_, hash_ray(r)});
+                t[i] = ok ? h.t : kInf;
+                prim[i] = ok ? (int64_t)h.prim : -1;
+                SurfaceHit sh{};
+                if (ok) sh = surface_at(view_, r, h);
+                p[3 * i] = sh.p.x; p[3 * i + 1] = sh.p.y; p[3 * i + 2] = sh.p.z;
+                ng[3 * i] = sh.ng.x; ng[3 * i + 1] = sh.ng.y; ng[3 * i + 2] = sh.ng.z;
+                uv[2 * i] = sh.uv.x; uv[2 * i + 1] = sh.uv.y;
+            }, 256);
+        }
+        return nb::make_tuple(make_array(std::move(t), {n}), make_array(std::move(prim), {n}), make_array(std::move(p), {n, 3}),
+                              make_array(std::move(ng), {n, 3}), make_array(std::move(uv), {n, 2}));
+    }
+
     Out<bool> occluded(In<float> o, In<float> d, In<float> tmax) const {
         const Vec3f* O = rows_of<Vec3f>(o, 3, "origins");
         const Vec3f* D = rows_of<Vec3f>(d, 3, "directions");
@@ -478,6 +587,8 @@ private:
     CameraRecord cam_{};
     std::vector<BvhNode> nodes_;    // binary SAH tree (builder output; tests check its invariants)
     BvhWide bvh_wide_;              // collapsed tree and leaf blocks used for traversal
+    std::vector<ShapeRecord> shapes_;   // shape records with core-filled fields (flags, prim ranges)
+    std::vector<ShapePrim> shape_prims_;
     std::vector<u32> prim_index_;
     std::vector<LightRecord> lights_;
     std::vector<float> light_cdf_, sel_cdf_;
@@ -581,7 +692,8 @@ NB_MODULE(_core, m) {
     nb::class_<Renderer>(m, "Renderer")
         .def(nb::init<>())
         .def("set_scene", &Renderer::set_scene, "positions"_a, "normals"_a.none(), "uvs"_a.none(), "indices"_a,
-             "tri_material"_a, "tri_light"_a, "materials"_a, "components"_a, "textures"_a, "texels"_a, "lights"_a, "light_tris"_a, "light_selection"_a = "uniform",
+             "tri_material"_a, "tri_light"_a, "materials"_a, "components"_a, "textures"_a, "texels"_a, "lights"_a, "light_tris"_a,
+             "shapes"_a.none() = nb::none(), "shape_data"_a.none() = nb::none(), "light_selection"_a = "uniform",
              "threads"_a = 0)
         .def("set_camera", &Renderer::set_camera)
         .def("reset", &Renderer::reset)
@@ -592,6 +704,7 @@ NB_MODULE(_core, m) {
         .def_prop_ro("spp", &Renderer::spp)
         .def("intersect", &Renderer::intersect)
         .def("occluded", &Renderer::occluded)
+        .def("surfaces", &Renderer::surfaces)
         .def("bvh_arrays", &Renderer::bvh_arrays)
         .def("sample_lights", &Renderer::sample_lights);
 

@@ -9,6 +9,7 @@ namespace hg {
 // Element counts of every array a SceneView points to (for device uploads).
 struct SceneSizes {
     u64 vertices, tris, materials, components, textures, texels, lights, light_tris, light_cdf, bvh_nodes, bvh_blocks;
+    u64 shapes, shape_prims, shape_data;
     bool has_normals, has_uvs;
 };
 

@@ -27,7 +27,7 @@ struct DeviceBuffer {
 }  // namespace
 
 struct CudaContext {
-    DeviceBuffer pos, nrm, uv, idx, mat_id, light_id, mats, comps, texs, texels, lights, light_tris, light_cdf, nodes, tris, sel_cdf;
+    DeviceBuffer pos, nrm, uv, idx, mat_id, light_id, mats, comps, texs, texels, lights, light_tris, light_cdf, nodes, tris, sel_cdf, shapes, shape_prims, shape_data;
     DeviceBuffer film_sum, film_sumsq, film_rays;
     SceneView view{};
 };
@@ -61,7 +61,10 @@ bool cuda_upload_scene(CudaContext* c, const SceneView& h, const SceneSizes& z, 
         && c->light_cdf.upload(h.light_tri_cdf, z.light_cdf * sizeof(float), err, len)
         && c->sel_cdf.upload(h.light_select.cdf, (z.lights + 1) * sizeof(float), err, len)
         && c->nodes.upload(h.bvh.nodes, z.bvh_nodes * sizeof(BvhWideNode), err, len)
-        && c->tris.upload(h.bvh.blocks, z.bvh_blocks * sizeof(TriBlock), err, len);
+        && c->tris.upload(h.bvh.blocks, z.bvh_blocks * sizeof(TriBlock), err, len)
+        && c->shapes.upload(h.bvh.shapes, z.shapes * sizeof(ShapeRecord), err, len)
+        && c->shape_prims.upload(h.bvh.shape_prims, z.shape_prims * sizeof(ShapePrim), err, len)
+        && c->shape_data.upload(h.bvh.shape_data, z.shape_data * sizeof(float), err, len);
     if (!ok) return false;
     d.positions = (const Vec3f*)c->pos.ptr;
     d.normals = z.has_normals ? (const Vec3f*)c->nrm.ptr : nullptr;
@@ -79,6 +82,9 @@ bool cuda_upload_scene(CudaContext* c, const SceneView& h, const SceneSizes& z, 
     d.light_select.cdf = (const float*)c->sel_cdf.ptr;
     d.bvh.nodes = (const BvhWideNode*)c->nodes.ptr;
     d.bvh.blocks = (const TriBlock*)c->tris.ptr;
+    d.bvh.shapes = (const ShapeRecord*)c->shapes.ptr;
+    d.bvh.shape_prims = (const ShapePrim*)c->shape_prims.ptr;
+    d.bvh.shape_data = (const float*)c->shape_data.ptr;
     return true;
 }
 

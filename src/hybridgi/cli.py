@@ -353,8 +353,10 @@ def info(scene, lenient):
         nodes = sc.nodes()[1:]  # without the root
         meshes = [n for n in nodes if isinstance(n.kernel, MeshKernel)]
         kernels = {id(n.kernel): n.kernel for n in meshes}
+        from .scene.analytic import ShapeKernel
+        n_shapes = sum(isinstance(n.kernel, ShapeKernel) for n in nodes)
         rows.append(("nodes", f"{len(nodes)} ({_n(len(meshes), 'mesh node')} "
-                              f"using {_n(len(kernels), 'mesh kernel')})"))
+                              f"using {_n(len(kernels), 'mesh kernel')}, {_n(n_shapes, 'shape node')})"))
         rows.append(("kernel tris", f"{sum(k.num_triangles for k in kernels.values())} "
                      f"(before instancing; {sum(k.num_vertices for k in kernels.values())} vertices)"))
         a = SceneStorages(sc).arrays()
@@ -366,10 +368,19 @@ def info(scene, lenient):
     spot = int(np.count_nonzero(lights["type"] == c["LIGHT_SPOT"]))
     directional = int(np.count_nonzero(lights["type"] == c["LIGHT_DIRECTIONAL"]))
     constant = int(np.count_nonzero(lights["type"] == c["LIGHT_CONSTANT"]))
+    shape_lights = int(np.count_nonzero(lights["type"] == c["LIGHT_SHAPE"]))
+    shapes = a.get("shapes")
+    shapes = shapes[shapes["material"] != c["FREED_TRIANGLE"]] if shapes is not None else []
+    names = {v: k for k, v in record_dtypes()["shapes"].items()}
+    kinds = {}
+    for t in (shapes["type"] if len(shapes) else []):
+        kinds[names[int(t)]] = kinds.get(names[int(t)], 0) + 1
     rows += [
         ("triangles", f"{int(np.count_nonzero(tri))}"),
+        ("shapes", f"{len(shapes)}" + (f" ({', '.join(f'{v} {k}' for k, v in sorted(kinds.items()))})" if kinds else "")),
         ("vertices", f"{len(a['positions'])}"),
         ("lights", f"{len(lights)} ({_n(len(area), 'area light')} with {_n(int(area['tri_count'].sum()), 'triangle')}, "
+                   f"{_n(shape_lights, 'shape light')}, "
                    f"{_n(point, 'point light')}, {_n(spot, 'spot light')}, "
                    f"{_n(directional, 'directional light')}, {_n(constant, 'environment')})"),
         ("materials", f"{len(a['materials'])}"),

@@ -16,9 +16,10 @@ from .scene.graph import Camera, Integrator, Scene
 from .scene.storage import SceneStorages
 
 _ARRAY_KEYS = ("positions", "normals", "uvs", "indices", "tri_material", "tri_light", "materials", "components",
-               "textures", "texels", "lights", "light_tris")
+               "textures", "texels", "lights", "light_tris", "shapes", "shape_data")
 _RECORDS = (("materials", "MaterialRecord"), ("components", "ComponentRecord"), ("textures", "TextureRecord"),
-            ("lights", "LightRecord"))
+            ("lights", "LightRecord"), ("shapes", "ShapeRecord"))
+_OPTIONAL = ("shapes", "shape_data")  # absent in files written before shapes existed
 
 
 def camera_tangents(cam: Camera) -> tuple[float, float]:
@@ -62,7 +63,8 @@ def save_scene_arrays(scene: Scene | SerializedScene, path: str | Path) -> None:
     }
     payload = {k: v for k, v in arrays.items() if v is not None}
     for k, _ in _RECORDS:  # records travel as raw bytes; layouts come from the core
-        payload[k] = np.ascontiguousarray(payload[k]).view(np.uint8)
+        if k in payload:
+            payload[k] = np.ascontiguousarray(payload[k]).view(np.uint8)
     np.savez_compressed(path, __meta__=np.frombuffer(json.dumps(meta).encode(), np.uint8), **payload)
 
 
@@ -81,6 +83,8 @@ def load_scene_arrays(path: str | Path) -> SerializedScene:
     lay = record_dtypes()
     arrays = {k: data.get(k) for k in _ARRAY_KEYS}
     for k, rec in _RECORDS:
+        if arrays[k] is None and k in _OPTIONAL:
+            continue
         if arrays[k] is None:
             raise SceneError(f"{path}: not a scene-array file of this hybridgi version (no '{k}')")
         arrays[k] = arrays[k].view(lay[rec])
@@ -95,6 +99,10 @@ def _check_int(name, v, lo, hi=None):
         rng = f">= {lo}" if hi is None else f"in {lo}..{hi}"
         raise SceneError(f"{name} must be an integer {rng}, got {v!r}")
     return int(v)
+
+
+def _bytes(a):
+    return None if a is None or len(a) == 0 else a.view(np.uint8)
 
 
 class Session:
@@ -166,7 +174,8 @@ class Session:
         return self._core.set_scene(a["positions"], a["normals"], a["uvs"], a["indices"], a["tri_material"],
                                     a["tri_light"], a["materials"].view(np.uint8), a["components"].view(np.uint8),
                                     a["textures"].view(np.uint8), a["texels"], a["lights"].view(np.uint8),
-                                    a["light_tris"], self.light_selection, self.threads)
+                                    a["light_tris"], _bytes(a.get("shapes")), a.get("shape_data"),
+                                    self.light_selection, self.threads)
 
     def _set_camera(self) -> None:
         cam = self.scene.camera

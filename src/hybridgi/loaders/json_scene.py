@@ -318,8 +318,9 @@ class _Builder:
                           f"(defined: {', '.join(self.materials) or 'none'})")
         emitter = None
         if "emitter" in n:
-            if not isinstance(kernel, MeshKernel):
-                self.fail(f"{path}.emitter", "an area emitter needs a node with a mesh kernel")
+            from ..scene.analytic import ShapeKernel
+            if not (isinstance(kernel, MeshKernel) or (isinstance(kernel, ShapeKernel) and kernel.can_emit)):
+                self.fail(f"{path}.emitter", "an area emitter needs a node with a mesh kernel or a shape with area sampling")
             e = {k: v for k, v in n["emitter"].items() if k != "type"}
             emitter = self._guard(f"{path}.emitter", AreaEmitter, **e)
         transform = self.transform(f"{path}.transform", n["transform"]) if "transform" in n else None
@@ -335,9 +336,12 @@ class _Builder:
             self.fail(path, f"unknown kernel '{name}' (defined: {', '.join(self.kernel_specs) or 'none'})")
         kpath = f"$.kernels{_key(name)}"
         t = spec["type"]
-        if t in ("rectangle", "cube"):
+        from ..scene.analytic import SHAPE_TYPES
+        if t in SHAPE_TYPES:  # non-triangle kernels (scene/analytic/)
+            k = SHAPE_TYPES[t].from_spec(spec, f"{self.src}: {kpath}")
+        elif t == "cube":
             from ..scene import shapes
-            k = getattr(shapes, t)()
+            k = shapes.cube()
         elif t == "point":
             k = self._guard(kpath, PointLightKernel, spec["intensity"])
         elif t == "spot":

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SceneError, SceneWarning
+from ..scene.analytic import ShapeKernel
 from ..scene.graph import AreaEmitter, MeshKernel, Node, PointLightKernel, Scene
 
 
@@ -166,6 +167,8 @@ class _Writer:
             base, spec = "point", {"type": "point", "intensity": [_f(x) for x in k.intensity]}
         elif isinstance(k, MeshKernel):
             base, spec = self.mesh(k)
+        elif isinstance(k, ShapeKernel):
+            base, spec = k.type_name, _plain(k.spec())
         else:
             raise SceneError(f"cannot write a kernel of type {type(k).__name__} to JSON "
                              f"(the format has mesh, rectangle, cube and point kernels)")
@@ -200,6 +203,10 @@ class _Writer:
             spec["uvs"] = _list(k.uvs)
         base = Path(k.source.split("@")[0]).stem if src is not None else "mesh"
         return base or "mesh", spec
+
+
+def _plain(d: dict) -> dict:
+    return {k: (_f(v) if isinstance(v, float) else v) for k, v in d.items()}
 
 
 def _reload(path: Path, face_normals: bool) -> MeshKernel:

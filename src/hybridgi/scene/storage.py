@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import SceneError
+from .analytic import ShapeKernel
 from .graph import (ConstantLightKernel, DirectionalLightKernel, EnvmapKernel, Material, MeshKernel,
                     Node, PointLightKernel, Scene, SpotLightKernel)
 
@@ -35,8 +36,9 @@ def record_dtypes() -> dict:
     if _layouts is None:
         from .. import _core
         raw = _core.record_layouts()
-        _layouts = {"constants": dict(raw["constants"]), "components": dict(raw["components"])}
-        for name in ("MaterialRecord", "ComponentRecord", "TextureRecord", "LightRecord"):
+        _layouts = {"constants": dict(raw["constants"]), "components": dict(raw["components"]),
+                    "shapes": dict(raw["shapes"])}
+        for name in ("MaterialRecord", "ComponentRecord", "TextureRecord", "LightRecord", "ShapeRecord"):
             size, fields = raw[name]
             _layouts[name] = np.dtype({
                 "names": [f[0] for f in fields],
@@ -294,12 +296,94 @@ class MeshStorage(Storage):
         return r[2], r[3]
 
 
+class ShapeStorage(Storage):
+    """One ShapeRecord per node with a non-triangle kernel (shapes/ in the core):
+    the node's world transform composed with the kernel's object matrix, its
+    material, and the kernel's parameters and float data."""
+
+    def __init__(self, materials: MaterialStorage):
+        self.materials = materials
+        dt = record_dtypes()["ShapeRecord"]
+        freed = np.zeros((), dt)
+        freed["material"] = FREED
+        self.records = RangePool({"rec": (dt, (), freed)})
+        self.data = RangePool({"data": (np.float32, (), 0.0)})
+        self.slots: dict[int, list | None] = {}  # id(node) -> [record slot, data offset, data count]
+        self.nodes: dict[int, Node] = {}
+        self.version = 0
+
+    def add_node(self, node):
+        if not isinstance(node.kernel, ShapeKernel):
+            raise SceneError(f"node '{node.name}': ShapeStorage takes shape kernels only")
+        self.slots[id(node)] = None
+        self.nodes[id(node)] = node
+
+    def delete_node(self, node):
+        if self.slots.get(id(node)) is not None:
+            self.free(node)
+        self.slots.pop(id(node), None)
+        self.nodes.pop(id(node), None)
+
+    def allocate(self, node):
+        if self.slots.get(id(node)) is not None:
+            return
+        n = len(node.kernel.data())
+        self.slots[id(node)] = [self.records.allocate(1), self.data.allocate(n) if n else 0, n]
+        self.version += 1
+
+    def free(self, node):
+        r = self.slots.get(id(node))
+        if r is None:
+            return
+        self.records.free(r[0], 1)
+        if r[2]:
+            self.data.free(r[1], r[2])
+        self.slots[id(node)] = None
+        self.version += 1
+
+    def write(self, node):
+        r = self.slots.get(id(node))
+        if r is None:
+            raise SceneError(f"node '{node.name}': write before allocate")
+        k: ShapeKernel = node.kernel
+        data = np.asarray(k.data(), np.float32).reshape(-1)
+        if len(data) != r[2]:  # the kernel's data changed size: move it
+            if r[2]:
+                self.data.free(r[1], r[2])
+            r[1], r[2] = (self.data.allocate(len(data)) if len(data) else 0), len(data)
+        m = node.world_transform() @ k.object_matrix()
+        try:
+            inv = np.linalg.inv(m)
+        except np.linalg.LinAlgError:
+            raise SceneError(f"node '{node.name}': transform of its {k.type_name} is singular") from None
+        if not (np.all(np.isfinite(inv)) and abs(np.linalg.det(m[:3, :3])) > 1e-30):
+            raise SceneError(f"node '{node.name}': transform of its {k.type_name} is singular")
+        lay = record_dtypes()
+        rec = np.zeros((), lay["ShapeRecord"])
+        rec["type"] = lay["shapes"][k.type_name]
+        rec["material"] = self.materials.index_of(node.effective_material())
+        rec["light"] = -1
+        rec["flags"] = lay["constants"]["SHAPE_FLIP_NORMALS"] if k.flip_normals else 0
+        rec["to_world"] = m[:3, :4].ravel()
+        rec["to_object"] = inv[:3, :4].ravel()
+        rec["p"] = np.asarray(k.params(), np.float32)
+        rec["data_offset"], rec["data_count"] = r[1], r[2]
+        self.records.cols["rec"][r[0]] = rec
+        if r[2]:
+            self.data.cols["data"][r[1]:r[1] + r[2]] = data
+        self.version += 1
+
+    def slot(self, node: Node) -> int:
+        return self.slots[id(node)][0]
+
+
 class LightStorage(Storage):
     """Light records: an area light per emitting mesh node (or per emitting MTL
-    slot), and a point light per point-light node."""
+    slot) or shape node, and a point light per point-light node."""
 
-    def __init__(self, meshes: MeshStorage):
+    def __init__(self, meshes: MeshStorage, shapes: "ShapeStorage | None" = None):
         self.meshes = meshes
+        self.shapes = shapes
         self.nodes: dict[int, Node] = {}
         self.version = 0
 
@@ -339,9 +423,22 @@ class LightStorage(Storage):
         ntris = 0
         light_col = self.meshes.triangles.cols["light"]
         light_col[:self.meshes.triangles.end][light_col[:self.meshes.triangles.end] >= 0] = -1
+        if self.shapes is not None:
+            self.shapes.records.view("rec")["light"] = -1
         for node in self.nodes.values():
             if isinstance(node.kernel, _POINTLIKE):
                 recs.append(_delta_light_record(node, lay["LightRecord"], c))
+                continue
+            if isinstance(node.kernel, ShapeKernel):
+                if node.emitter is not None:
+                    r = np.zeros((), lay["LightRecord"])
+                    r["type"] = c["LIGHT_SHAPE"]
+                    r["flags"] = c["LIGHT_TWO_SIDED"] if node.emitter.two_sided else 0
+                    r["value"] = node.emitter.radiance
+                    slot = self.shapes.slot(node)
+                    r["shape"] = slot
+                    self.shapes.records.cols["rec"][slot]["light"] = len(recs)
+                    recs.append(r)
                 continue
             t0, nt = self.meshes.triangle_range(node)
             for mask, rad, two_sided in self.emission_groups(node):
@@ -401,7 +498,8 @@ class SceneStorages:
         self.scene = scene
         self.materials = MaterialStorage()
         self.meshes = MeshStorage(self.materials)
-        self.lights = LightStorage(self.meshes)
+        self.shapes = ShapeStorage(self.materials)
+        self.lights = LightStorage(self.meshes, self.shapes)
         self._members: dict[int, Node] = {}
         self.rewritten = 0  # nodes written by the last sync (for tests/stats)
         self._lights_built = -1
@@ -412,6 +510,12 @@ class SceneStorages:
         if isinstance(node.kernel, MeshKernel):
             out.append(self.meshes)
             out.append(self.lights)  # may emit; LightStorage decides in build()
+        elif isinstance(node.kernel, ShapeKernel):
+            if node.emitter is not None and not node.kernel.can_emit:
+                raise SceneError(f"node '{node.name}': a {node.kernel.type_name} cannot be an area light "
+                                 f"(it has no area sampling)")
+            out.append(self.shapes)
+            out.append(self.lights)
         elif isinstance(node.kernel, _POINTLIKE):
             out.append(self.lights)
         elif node.kernel is not None:
@@ -447,7 +551,7 @@ class SceneStorages:
 
     @property
     def version(self) -> tuple:
-        return (self.meshes.version, self.lights.version)
+        return (self.meshes.version, self.shapes.version, self.lights.version)
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The flat arrays the core renders from (views, no copies)."""
@@ -473,4 +577,6 @@ class SceneStorages:
             "texels": texels,
             "lights": lights,
             "light_tris": self._light_tris,
+            "shapes": self.shapes.records.view("rec"),
+            "shape_data": self.shapes.data.view("data"),
         }

@@ -14,19 +14,27 @@ struct BvhWide {
 // Host-side collapse (greedy: open the largest-area interior child until
 // kBvhWidth children; cf. Wald et al. 2008, "Getting rid of packets"), packing each
 // leaf's triangles (b2 leaf entries -> prim_index -> vertices) into blocks.
+// Builder ids >= num_tris are shape primitives (id - num_tris indexes
+// shape_prims); a leaf lists its triangles first, then its shapes.
 inline BvhWide collapse_to_wide(const std::vector<BvhNode>& b2, const std::vector<u32>& prim_index,
-                             const Vec3f* positions, const u32* indices) {
+                             const Vec3f* positions, const u32* indices, u32 num_tris = 0xffffffffu) {
     BvhWide res;
     std::vector<BvhWideNode>& out = res.nodes;
     if (b2.empty()) return res;
-    auto pack_leaf = [&](const BvhNode& leaf) {
+    // Returns the first block; *count gets the leaf_count() encoding.
+    auto pack_leaf = [&](const BvhNode& leaf, u32* count) {
         u32 first = (u32)res.blocks.size();
-        for (u32 k = 0; k < leaf.count; k += kTriBlockWidth) {
+        std::vector<u32> tris, shapes;
+        for (u32 k = 0; k < leaf.count; ++k) {
+            u32 id = prim_index[leaf.first + k];
+            if (id < num_tris) tris.push_back(id); else shapes.push_back(id - num_tris);
+        }
+        for (size_t k = 0; k < tris.size(); k += kTriBlockWidth) {
             TriBlock b{};
             for (int lane = 0; lane < kTriBlockWidth; ++lane) {
                 b.prim[lane] = kNoPrim;
-                if (k + lane >= leaf.count) continue;
-                u32 t = prim_index[leaf.first + k + lane];
+                if (k + lane >= tris.size()) continue;
+                u32 t = tris[k + lane];
                 b.prim[lane] = t;
                 for (int v = 0; v < 3; ++v) {
                     Vec3f p = positions[indices[3 * (size_t)t + v]];
@@ -35,6 +43,13 @@ inline BvhWide collapse_to_wide(const std::vector<BvhNode>& b2, const std::vecto
             }
             res.blocks.push_back(b);
         }
+        for (size_t k = 0; k < shapes.size(); k += kTriBlockWidth) {
+            TriBlock b{};
+            for (int lane = 0; lane < kTriBlockWidth; ++lane)
+                b.prim[lane] = k + lane < shapes.size() ? shapes[k + lane] : kNoPrim;
+            res.blocks.push_back(b);
+        }
+        *count = leaf_count((u32)tris.size(), (u32)shapes.size());
         return first;
     };
     auto area = [&](u32 i) { return b2[i].bbox().half_area(); };
@@ -72,7 +87,7 @@ inline BvhWide collapse_to_wide(const std::vector<BvhNode>& b2, const std::vecto
             const BvhNode& c = b2[kids[i]];
             n.lo_x[i] = c.lo[0]; n.lo_y[i] = c.lo[1]; n.lo_z[i] = c.lo[2];
             n.hi_x[i] = c.hi[0]; n.hi_y[i] = c.hi[1]; n.hi_z[i] = c.hi[2];
-            if (c.is_leaf()) { u32 f = pack_leaf(c); out[idx].child[i] = f; out[idx].count[i] = c.count; }
+            if (c.is_leaf()) { u32 cnt; u32 f = pack_leaf(c, &cnt); out[idx].child[i] = f; out[idx].count[i] = cnt; }
             else {
                 u32 ci = self(self, kids[i]);
                 out[idx].child[i] = ci;  // out may have grown: index again

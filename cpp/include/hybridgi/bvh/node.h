@@ -18,10 +18,18 @@ static_assert(sizeof(BvhNode) == 32, "BvhNode layout");
 struct BvhWideNode;  // bvh/wide.h
 struct TriBlock;     // bvh/tri_block.h
 
+struct ShapeRecord;  // core/records.h
+struct ShapePrim;
+
 struct BvhView {
     const BvhWideNode* nodes;  // traversal uses the collapsed wide tree
     const TriBlock* blocks;
     u32 num_nodes;
+    // Leaves may also hold non-triangle primitives (bvh/wide.h); they are
+    // intersected through the shape dispatch (shapes/shape.h).
+    const ShapeRecord* shapes;
+    const ShapePrim* shape_prims;
+    const float* shape_data;
 };
 
 }  // namespace hg

@@ -5,6 +5,7 @@
 // (ordered traversal, cf. Aila & Laine 2009). Allocation-free: a fixed stack.
 #pragma once
 #include "wide.h"
+#include "../shapes/shape.h"
 #include "../shapes/triangle.h"
 #if !HG_DEVICE_CODE && defined(__SSE__)
 #include <immintrin.h>
@@ -14,10 +15,12 @@ namespace hg {
 
 struct Hit {
     float t;
-    float b1, b2;
-    u32 prim;  // original triangle index; kInvalidPrim if no hit
+    float b1, b2;  // triangles: barycentrics; shapes: the surface uv
+    u32 prim;      // triangle index, or kShapePrimBit | shape primitive index; kInvalidPrim if no hit
 };
 constexpr u32 kInvalidPrim = 0xffffffffu;
+constexpr u32 kShapePrimBit = 0x80000000u;
+HG_HD HG_INLINE bool is_shape_prim(u32 prim) { return (prim & kShapePrimBit) != 0; }
 constexpr int kBvhStackSize = (kBvhWidth - 1) * 60 + kBvhWidth;  // >= (W-1) * max depth + W
 
 // Robust slab test of a node's boxes (Ize 2013, "Robust BVH Ray Traversal",
@@ -70,7 +73,8 @@ struct AcceptAll {
 };
 
 // Filter(prim, b1, b2) may reject a candidate hit (alpha cut-outs); the block
-// is then searched again without that lane.
+// is then searched again without that lane, and a shape is asked again beyond
+// the rejected point.
 template <bool AnyHit, class Filter = AcceptAll>
 HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit, const Filter& accept = Filter()) {
     if (bvh.num_nodes == 0) return false;
@@ -85,8 +89,9 @@ HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit, 
     while (sp > 0) {
         Entry e = stack[--sp];
         if (e.t > tmax) continue;  // farther than the closest hit so far
-        if (e.count != 0) {        // leaf
-            for (u32 i = e.ref, end = e.ref + blocks_for(e.count); i < end; ++i) {
+        if (e.count != 0) {        // leaf: triangle blocks, then shape blocks (bvh/wide.h)
+            const u32 n_tri_blocks = blocks_for(leaf_triangles(e.count));
+            for (u32 i = e.ref, end = e.ref + n_tri_blocks; i < end; ++i) {
                 float t, b1, b2;
                 u32 lanes = 0xffffffffu;
                 for (;;) {
@@ -99,6 +104,30 @@ HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit, 
                     if (AnyHit) return true;
                     tmax = t;
                     break;
+                }
+            }
+            for (u32 i = e.ref + n_tri_blocks, end = i + blocks_for(leaf_shapes(e.count)); i < end; ++i) {
+                for (int lane = 0; lane < kTriBlockWidth; ++lane) {
+                    u32 sp = bvh.blocks[i].prim[lane];
+                    if (sp == kNoPrim) continue;
+                    ShapeHit sh;
+                    Ray r = ray;
+                    float t_base = 0.f;
+                    // A rejected hit (cut-out) is skipped by restarting just past it.
+                    for (int tries = 0; tries < 8; ++tries) {
+                        if (!shape_intersect(bvh, sp, r, tmax - t_base, &sh)) break;
+                        float t = t_base + sh.t;
+                        if (accept(sp | kShapePrimBit, sh.u, sh.v)) {
+                            found = true;
+                            hit->t = t; hit->b1 = sh.u; hit->b2 = sh.v; hit->prim = sp | kShapePrimBit;
+                            if (AnyHit) return true;
+                            tmax = t;
+                            break;
+                        }
+                        float step = sh.t + (1.f + t) * 1e-5f;
+                        r.o = r.o + r.d * step;
+                        t_base += step;
+                    }
                 }
             }
             continue;

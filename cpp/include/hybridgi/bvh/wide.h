@@ -16,8 +16,14 @@ struct BvhWideNode {
     float lo_x[kBvhWidth], lo_y[kBvhWidth], lo_z[kBvhWidth];
     float hi_x[kBvhWidth], hi_y[kBvhWidth], hi_z[kBvhWidth];
     u32 child[kBvhWidth];  // interior: BvhWideNode index; leaf: first TriBlock
-    u32 count[kBvhWidth];  // 0: interior child; n > 0: leaf of n triangles in blocks_for(n) blocks; kEmptySlot: unused
+    // 0: interior child; kEmptySlot: unused; else a leaf of leaf_triangles(c)
+    // triangles in blocks_for() TriBlocks, followed by leaf_shapes(c) shape
+    // primitives in blocks of the same size (only `prim` used: shape_prims indices).
+    u32 count[kBvhWidth];
 };
+HG_HD HG_INLINE u32 leaf_count(u32 tris, u32 shapes) { return tris | (shapes << 16); }
+HG_HD HG_INLINE u32 leaf_triangles(u32 count) { return count & 0xffffu; }
+HG_HD HG_INLINE u32 leaf_shapes(u32 count) { return count >> 16; }
 static_assert(sizeof(BvhWideNode) == 32 * kBvhWidth, "BvhWideNode layout");
 
 }  // namespace hg

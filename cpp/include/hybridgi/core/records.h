@@ -27,9 +27,43 @@ struct MaterialRecord {
 };
 static_assert(sizeof(MaterialRecord) == 64, "MaterialRecord layout");
 
+// ---- non-triangle shapes (paper §3.1.3; closed set, one file per kind in shapes/).
+// Each is a canonical object (unit sphere, unit disk, ...) placed by an affine
+// to_world; the node transform and the kernel's own parameters (center,
+// radius, ...) are folded into it on the host. Rays are intersected in object
+// space, so ellipsoids and other affine images come for free.
+enum ShapeType : u32 {
+    kShapeSphere = 0, kShapeDisk = 1, kShapeRectangle = 2, kShapeCylinder = 3,
+    kShapeTypeCount
+};
+enum ShapeFlags : u32 {
+    kShapeFlipNormals = 1u,  // the outward normal points into the object (Mitsuba's flip_normals)
+    kShapeSimilarity = 2u,   // to_world is a rotation, uniform scale and translation (set by the core)
+};
+
+struct ShapeRecord {
+    u32 type;
+    u32 material;
+    i32 light;       // light index or -1
+    u32 flags;
+    float to_world[12];   // object -> world, 3x4 row-major
+    float to_object[12];  // world -> object (the inverse)
+    float p[8];           // per-kind parameters (see the kind's file)
+    u32 data_offset, data_count;  // per-kind float data in SceneView::shape_data
+    u32 prim_offset, prim_count;  // this shape's BVH primitives in shape_prims (filled by the core)
+};
+static_assert(sizeof(ShapeRecord) == 160, "ShapeRecord layout");
+
+// One BVH primitive of a shape: a kind may split itself into several (patches
+// of a Bezier surface, bricks of a volume); `sub` is the kind's own index.
+struct ShapePrim {
+    u32 shape;
+    u32 sub;
+};
+
 // ---- lights (closed set; one file per type in lights/)
 enum LightType : u32 {
-    kLightArea = 0, kLightPoint = 1, kLightSpot = 2, kLightDirectional = 3, kLightConstant = 4, kLightEnvmap = 5,
+    kLightArea = 0, kLightPoint = 1, kLightSpot = 2, kLightDirectional = 3, kLightConstant = 4, kLightEnvmap = 5, kLightShape = 6,
     kLightTypeCount
 };
 enum LightFlags : u32 { kLightTwoSided = 1u };
@@ -37,11 +71,11 @@ enum LightFlags : u32 { kLightTwoSided = 1u };
 struct LightRecord {
     u32 type;
     u32 flags;
-    u32 tri_offset;   // area: first entry in light_tris
+    u32 tri_offset;   // area (triangle meshes): first entry in light_tris
     u32 tri_count;    // area: number of triangles
-    float value[3];   // area, constant: radiance W/(m^2 sr); point, spot: intensity W/sr; directional: irradiance W/m^2
+    float value[3];   // area, shape, constant: radiance W/(m^2 sr); point, spot: intensity W/sr; directional: irradiance W/m^2
     float position[3];  // point, spot: world position
-    float area;       // area: total surface area (filled by the core)
+    float area;       // area, shape: total surface area (filled by the core)
     u32 cdf_offset;   // area: first of tri_count+1 CDF entries (filled by the core)
     float direction[3];  // spot: beam axis; directional: direction of travel (unit, world)
     float cos_cutoff;    // spot: cosine of the cutoff angle

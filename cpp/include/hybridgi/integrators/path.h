@@ -8,7 +8,7 @@
 #include "../bsdfs/bsdf.h"
 #include "../core/rng.h"
 #include "../lights/light.h"
-#include "../shapes/mesh.h"
+#include "../shapes/surface.h"
 
 namespace hg {
 
@@ -47,7 +47,7 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
             }
             break;
         }
-        SurfaceHit sh = mesh_surface(s, h);
+        SurfaceHit sh = surface_at(s, ray, h);
         Vec3f wo_world = -ray.d;
 
         // Emission reached by the previous BSDF sample (or the camera).
@@ -65,14 +65,14 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
 
         const MaterialRecord& mr = s.materials[sh.material];
         const MaterialView m = material_at(mr, s.components, s.textures, sh.uv);
-        Vec3f ns = perturbed_normal(s, mr, sh.prim, sh.uv, sh.ns);
+        Vec3f ns = perturbed_normal(s, mr, sh);
         if ((mr.flags & kMaterialTwoSided) && dot(ns, wo_world) < 0.f) ns = -ns;
         Frame fr = Frame::from_normal(ns);
         if (mr.flags & kMaterialAnisotropic) {
             // Anisotropic lobes are oriented by the surface parametrisation
             // (dp/du), as in Mitsuba 3; the frame from the normal alone is arbitrary.
             Vec3f dpdu, dpdv;
-            if (mesh_uv_tangents(s, sh.prim, &dpdu, &dpdv)) {
+            if (surface_tangents(s, sh, &dpdu, &dpdv)) {
                 Vec3f t = dpdu - ns * dot(ns, dpdu);
                 float tl = length(t);
                 if (tl > 0.f) { fr.s = t / tl; fr.t = cross(ns, fr.s); fr.n = ns; }
@@ -100,7 +100,7 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
                 Vec3f f = material_eval_mis(m, wo, wi, beta, ls.delta ? 0.f : ls.pdf, absorb);
                 if (!is_black(f)) {
                     Ray sr;
-                    sr.o = offset_origin(sh.p, sh.ng, ls.wi);
+                    sr.o = offset_origin(sh, ls.wi);
                     sr.d = ls.wi;
                     sr.tmax = ls.dist == kInf ? kInf : length(ls.p - sr.o) * (1.f - kShadowEpsilon);
                     ++*rays;
@@ -128,7 +128,7 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
             if (!(rng.next_float() < q)) break;
             beta = beta / q;
         }
-        ray.o = offset_origin(sh.p, sh.ng, wi_world);
+        ray.o = offset_origin(sh, wi_world);
         ray.d = wi_world;
         ray.tmax = kInf;
     }

@@ -7,6 +7,7 @@
 #include "directional.h"
 #include "envmap.h"
 #include "point.h"
+#include "shape_area.h"
 #include "spot.h"
 
 namespace hg {

@@ -1,4 +1,6 @@
-// Triangle-mesh shape: the surface record at a BVH hit.
+// The surface record at a BVH hit (SurfaceHit), for triangle meshes here and
+// for the other shape kinds via shapes/surface.h; tangents, normal/bump
+// perturbation, alpha cut-outs and ray offsets shared by all of them.
 #pragma once
 #include "../scene/scene_view.h"
 #include "../bvh/traverse.h"
@@ -14,6 +16,9 @@ struct SurfaceHit {
     u32 prim;
     u32 material;
     i32 light;
+    Vec3f dpdu, dpdv;   // shapes: from their parametrisation; meshes: on demand (mesh_uv_tangents)
+    bool has_tangents;
+    float eps;          // extra ray-offset distance (implicit surfaces), 0 for the default rule
 };
 
 HG_HD HG_INLINE SurfaceHit mesh_surface(const SceneView& s, const Hit& h) {
@@ -37,6 +42,8 @@ HG_HD HG_INLINE SurfaceHit mesh_surface(const SceneView& s, const Hit& h) {
     sh.prim = h.prim;
     sh.material = s.tri_material[h.prim];
     sh.light = s.tri_light[h.prim];
+    sh.has_tangents = false;
+    sh.eps = 0.f;
     return sh;
 }
 
@@ -58,15 +65,24 @@ HG_HD HG_INLINE bool mesh_uv_tangents(const SceneView& s, u32 prim, Vec3f* dpdu,
     return true;
 }
 
+// dp/du and dp/dv at a surface hit, whatever its kind.
+HG_HD HG_INLINE bool surface_tangents(const SceneView& s, const SurfaceHit& sh, Vec3f* dpdu, Vec3f* dpdv) {
+    if (sh.has_tangents) { *dpdu = sh.dpdu; *dpdv = sh.dpdv; return true; }
+    if (is_shape_prim(sh.prim)) return false;
+    return mesh_uv_tangents(s, sh.prim, dpdu, dpdv);
+}
+
 // Shading normal perturbed by a material's normal map (tangent-space RGB in
 // [0, 1] -> 2 rgb - 1 in the frame (dp/du, n x dp/du, n), as Mitsuba 3's
 // `normalmap`) or bump map (height h in the first channel, n' from the
 // displaced tangents dp/du + h_u n and dp/dv + h_v n by central differences
 // of one texel, as Mitsuba 3's `bumpmap`, scaled by bump_scale).
-HG_HD HG_INLINE Vec3f perturbed_normal(const SceneView& s, const MaterialRecord& m, u32 prim, Vec2f uv, Vec3f ns) {
+HG_HD HG_INLINE Vec3f perturbed_normal(const SceneView& s, const MaterialRecord& m, const SurfaceHit& sh) {
+    const Vec3f ns = sh.ns;
+    const Vec2f uv = sh.uv;
     if (m.normal_map < 0 && m.bump_map < 0) return ns;
     Vec3f dpdu, dpdv;
-    if (!mesh_uv_tangents(s, prim, &dpdu, &dpdv)) return ns;
+    if (!surface_tangents(s, sh, &dpdu, &dpdv)) return ns;
     Vec3f t = dpdu - ns * dot(ns, dpdu);
     float tl = length(t);
     if (!(tl > 0.f)) return ns;
@@ -109,9 +125,12 @@ struct AlphaFilter {
     u32 ray_hash;
     HG_HD HG_INLINE bool operator()(u32 prim, float b1, float b2) const {
         if (!s->any_alpha) return true;
-        const MaterialRecord& m = s->materials[s->tri_material[prim]];
+        const bool shape = is_shape_prim(prim);
+        const u32 mi = shape ? s->bvh.shapes[s->bvh.shape_prims[prim & ~kShapePrimBit].shape].material : s->tri_material[prim];
+        const MaterialRecord& m = s->materials[mi];
         if (m.alpha_map < 0) return true;
-        float a = texture_lookup(s->textures, (u32)m.alpha_map, mesh_uv(*s, prim, b1, b2)).a;
+        Vec2f uv = shape ? Vec2f{b1, b2} : mesh_uv(*s, prim, b1, b2);  // shapes report their uv in (b1, b2)
+        float a = texture_lookup(s->textures, (u32)m.alpha_map, uv).a;
         if (a >= 1.f) return true;
         if (a <= 0.f) return false;
         u32 h = (u32)mix64(((u64)ray_hash << 32) | prim);
@@ -134,9 +153,10 @@ HG_HD HG_INLINE u32 hash_ray(const Ray& r) {
 constexpr float kRayEpsilon = 8.940697e-05f;  // 2^-24 * 1500
 constexpr float kShadowEpsilon = kRayEpsilon * 10.f;
 
-HG_HD HG_INLINE Vec3f offset_origin(Vec3f p, Vec3f ng, Vec3f d) {
-    float mag = (1.f + max_component(vabs(p))) * kRayEpsilon;
+HG_HD HG_INLINE Vec3f offset_origin(Vec3f p, Vec3f ng, Vec3f d, float extra = 0.f) {
+    float mag = (1.f + max_component(vabs(p))) * kRayEpsilon + extra;
     return p + ng * (dot(ng, d) >= 0.f ? mag : -mag);
 }
+HG_HD HG_INLINE Vec3f offset_origin(const SurfaceHit& sh, Vec3f d) { return offset_origin(sh.p, sh.ng, d, sh.eps); }
 
 }  // namespace hg

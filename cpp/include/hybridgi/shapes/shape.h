@@ -1,0 +1,131 @@
+// Dispatch over the closed set of non-triangle shape kinds (one file each;
+// interface in shape_common.h), and what every kind gets for free from it:
+// world-space rays, surfaces, bounds and light sampling through to_world.
+#pragma once
+#include "../bvh/node.h"
+#include "../core/dispatch.h"
+#include "cylinder.h"
+#include "disk.h"
+#include "rectangle.h"
+#include "sphere.h"
+
+namespace hg {
+
+// Solid-angle sampling for kinds that have it (default: none, sample by area).
+template <class Kind> struct SolidAngle {
+    HG_HD HG_INLINE static bool sample(const ShapeRecord&, Vec3f, Vec2f, Vec3f*, Vec3f*, float*) { return false; }
+    HG_HD HG_INLINE static bool pdf(const ShapeRecord&, Vec3f, float*) { return false; }
+};
+template <> struct SolidAngle<SphereShape> {
+    HG_HD HG_INLINE static bool sample(const ShapeRecord& r, Vec3f x, Vec2f u, Vec3f* p, Vec3f* n, float* pdf) {
+        return SphereShape::sample_solid_angle(r, x, u, p, n, pdf);
+    }
+    HG_HD HG_INLINE static bool pdf(const ShapeRecord& r, Vec3f x, float* pdf) { return SphereShape::pdf_solid_angle(r, x, pdf); }
+};
+
+template <class Fn>
+HG_HD HG_INLINE auto shape_dispatch(u32 type, Fn&& fn) {
+    return dispatch<kShapeTypeCount>(type, [&](auto tag) { return fn(typename ShapeOf<decltype(tag)::value>::type{}); });
+}
+
+HG_HD HG_INLINE const float* shape_data_of(const BvhView& b, const ShapeRecord& r) { return b.shape_data + r.data_offset; }
+
+HG_HD HG_INLINE Ray to_object_ray(const ShapeRecord& r, const Ray& ray) {
+    return Ray{xform_point(r.to_object, ray.o), xform_vector(r.to_object, ray.d), ray.tmax};
+}
+
+// Nearest hit of BVH shape primitive `sp` with 0 < t < tmax (world ray).
+HG_HD HG_INLINE bool shape_intersect(const BvhView& b, u32 sp, const Ray& ray, float tmax, ShapeHit* h) {
+    const ShapePrim& prim = b.shape_prims[sp];
+    const ShapeRecord& r = b.shapes[prim.shape];
+    Ray o = to_object_ray(r, ray);
+    const float* data = shape_data_of(b, r);
+    return shape_dispatch(r.type, [&](auto k) { return decltype(k)::intersect(r, data, prim.sub, o, tmax, h); });
+}
+
+// The surface at a shape hit, in world space.
+struct ShapeSurface {
+    Vec3f p, n;  // n: unit geometric (= shading) normal, flipped if the shape says so
+    Vec3f dpdu, dpdv;
+    Vec2f uv;
+    float eps;
+    u32 material;
+    i32 light;
+};
+
+HG_HD HG_INLINE ShapeSurface shape_surface(const BvhView& b, u32 sp, const Ray& ray, const ShapeHit& h) {
+    const ShapePrim& prim = b.shape_prims[sp];
+    const ShapeRecord& r = b.shapes[prim.shape];
+    Ray o = to_object_ray(r, ray);
+    const float* data = shape_data_of(b, r);
+    LocalSurface ls = shape_dispatch(r.type, [&](auto k) { return decltype(k)::surface(r, data, prim.sub, o, h); });
+    ShapeSurface s;
+    s.p = xform_point(r.to_world, ls.p);
+    s.n = normalize(xform_normal(r.to_object, ls.n));
+    if (r.flags & kShapeFlipNormals) s.n = -s.n;
+    s.dpdu = xform_vector(r.to_world, ls.dpdu);
+    s.dpdv = xform_vector(r.to_world, ls.dpdv);
+    s.uv = ls.uv;
+    s.eps = ls.eps;
+    s.material = r.material;
+    s.light = r.light;
+    return s;
+}
+
+// Host and device: world box of primitive `sub` of shape r.
+HG_HD HG_INLINE BBox shape_bounds(const ShapeRecord& r, const float* data, u32 sub) {
+    return shape_dispatch(r.type, [&](auto k) { return decltype(k)::bounds(r, data, sub); });
+}
+HG_HD HG_INLINE u32 shape_num_prims(const ShapeRecord& r, const float* data) {
+    return shape_dispatch(r.type, [&](auto k) { return decltype(k)::num_prims(r, data); });
+}
+HG_HD HG_INLINE float shape_object_area(const ShapeRecord& r, const float* data) {
+    return shape_dispatch(r.type, [&](auto k) { return decltype(k)::area(r, data); });
+}
+
+// A point on shape r seen from x: solid-angle sampling where the kind has
+// it, else uniform by object area mapped through to_world (density exact by
+// world_area_pdf). pdf is per solid angle at x; false if nothing to sample.
+struct ShapeLightSample {
+    Vec3f p, n;
+    float pdf;
+};
+
+HG_HD HG_INLINE bool shape_sample(const ShapeRecord& r, const float* data, Vec3f x, Vec2f u, ShapeLightSample* out) {
+    return shape_dispatch(r.type, [&](auto k) {
+        using K = decltype(k);
+        if (SolidAngle<K>::sample(r, x, u, &out->p, &out->n, &out->pdf)) {
+            if (r.flags & kShapeFlipNormals) out->n = -out->n;
+            return out->pdf > 0.f;
+        }
+        float A = K::area(r, data);
+        if (!(A > 0.f)) return false;
+        AreaSample as = K::sample_area(r, data, u);
+        out->p = xform_point(r.to_world, as.p);
+        out->n = normalize(xform_normal(r.to_object, as.n));
+        float pa = world_area_pdf(r, A, out->n);
+        if (r.flags & kShapeFlipNormals) out->n = -out->n;
+        Vec3f d = out->p - x;
+        float d2 = dot(d, d);
+        float cos_l = fabsf(dot(out->n, d)) / sqrtf(d2);
+        if (!(cos_l > 0.f) || !(d2 > 0.f)) return false;
+        out->pdf = pa * d2 / cos_l;
+        return true;
+    });
+}
+
+// Solid-angle pdf of shape_sample choosing point p (unit normal n) from x along w.
+HG_HD HG_INLINE float shape_pdf(const ShapeRecord& r, const float* data, Vec3f x, Vec3f p, Vec3f n, Vec3f w) {
+    return shape_dispatch(r.type, [&](auto k) {
+        using K = decltype(k);
+        float pdf;
+        if (SolidAngle<K>::pdf(r, x, &pdf)) return pdf;
+        float A = K::area(r, data);
+        if (!(A > 0.f)) return 0.f;
+        float cos_l = fabsf(dot(n, w));
+        Vec3f d = p - x;
+        return cos_l > 0.f ? world_area_pdf(r, A, n) * dot(d, d) / cos_l : 0.f;
+    });
+}
+
+}  // namespace hg

@@ -1,0 +1,10 @@
+"""Disk kernel: the unit disk in the z = 0 plane, normal +z (Mitsuba 3's `disk`); place it by the node transform."""
+from __future__ import annotations
+
+from . import ShapeKernel, register
+
+
+@register
+class DiskKernel(ShapeKernel):
+    type_name = "disk"
+    fields = {}

@@ -1,0 +1,10 @@
+"""Rectangle kernel: [-1, 1]^2 in the z = 0 plane, normal +z (Mitsuba 3's `rectangle`)."""
+from __future__ import annotations
+
+from . import ShapeKernel, register
+
+
+@register
+class RectangleKernel(ShapeKernel):
+    type_name = "rectangle"
+    fields = {}
