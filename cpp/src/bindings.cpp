@@ -581,6 +581,30 @@ public:
         return nb::make_tuple(make_array(std::move(wi), {n, 3}), make_array(std::move(pdf), {n}), make_array(std::move(dist), {n}));
     }
 
+    // Solid-angle pdf (selection included) that sample_lights picks the emitter
+    // seen from x along w (first hit), 0 where the ray meets no emitter: the
+    // density the chi-square and pdf-consistency tests check sample_lights against.
+    Out<float> light_pdfs(In<float> x, In<float> w) const {
+        const Vec3f* X = rows_of<Vec3f>(x, 3, "points");
+        const Vec3f* W = rows_of<Vec3f>(w, 3, "directions");
+        size_t n = x.shape(0);
+        require(w.shape(0) == n, "points and directions must have the same length");
+        std::vector<float> pdf(n, 0.f);
+        for (size_t i = 0; i < n; ++i) {
+            Ray r{X[i], normalize(W[i]), kInf};
+            Hit h;
+            if (!intersect_closest(view_.bvh, r, &h)) {
+                if (view_.env_light >= 0) pdf[i] = light_pdf(view_, (u32)view_.env_light, X[i], X[i], r.d, r.d);
+                continue;
+            }
+            SurfaceHit sh = surface_at(view_, r, h);
+            if (sh.light < 0) continue;
+            if (!AreaLight::emits_towards(view_.lights[sh.light], sh.ng, -r.d)) continue;
+            pdf[i] = light_pdf(view_, (u32)sh.light, X[i], sh.p, sh.ng, r.d);
+        }
+        return make_array(std::move(pdf), {n});
+    }
+
 private:
     SceneView view_{};
     SceneSizes sizes_{};
@@ -706,7 +730,8 @@ NB_MODULE(_core, m) {
         .def("occluded", &Renderer::occluded)
         .def("surfaces", &Renderer::surfaces)
         .def("bvh_arrays", &Renderer::bvh_arrays)
-        .def("sample_lights", &Renderer::sample_lights);
+        .def("sample_lights", &Renderer::sample_lights)
+        .def("light_pdfs", &Renderer::light_pdfs);
 
     m.def("brute_force_intersect", &brute_force_intersect);
     m.def("texture_lookup", [](In<uint8_t> rec, In<float> texels, In<float> uv) {

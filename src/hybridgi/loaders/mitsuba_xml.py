@@ -90,7 +90,8 @@ PLUGINS = {
 SUPPORTED = {"bsdf": {"diffuse", "twosided", "dielectric", "roughdielectric", "conductor", "roughconductor",
                       "blendbsdf"}, "texture": {"bitmap"},
              "emitter": {"area", "point", "spot", "directional", "constant", "envmap"},
-             "shape": {"obj", "ply", "serialized", "rectangle", "cube", "shapegroup", "instance"},
+             "shape": {"obj", "ply", "serialized", "rectangle", "cube", "sphere", "disk", "cylinder", "shapegroup",
+                       "instance"},
              "sensor": {"perspective"}, "integrator": {"path"}, "film": {"hdrfilm"},
              "rfilter": PLUGINS["rfilter"], "sampler": PLUGINS["sampler"]}
 _ISSUE_OF = {"bsdf": ISSUE_MATERIALS, "texture": ISSUE_MATERIALS, "emitter": ISSUE_LIGHTS, "shape": ISSUE_SHAPES,
@@ -848,17 +849,20 @@ class _Builder:
         if t == "shapegroup":
             raise UnsupportedError(f"{obj.loc}: {obj.what()}: a shapegroup inside a "
                                    f"{'shapegroup' if in_group else 'shape'} is not supported")
-        if t not in ("obj", "ply", "serialized", "rectangle", "cube"):
+        if t not in ("obj", "ply", "serialized", "rectangle", "cube", "sphere", "disk", "cylinder"):
             raise self.unsupported_type(obj)
         u = _Use(self, obj)
         to_world = self.checked_transform(obj, u.transform("to_world"))
         flip_normals = u.bool("flip_normals", False)
-        face_normals = u.bool("face_normals", False)
-        if t in ("rectangle", "cube"):
+        if t in ("rectangle", "sphere", "disk", "cylinder"):  # analytic (scene/analytic/)
+            kernel = self.analytic_kernel(obj, u, flip_normals)
+            base = obj.id or t
+        elif t == "cube":
+            u.bool("face_normals", False)
             kernel = self.builtin_kernel(t, flip_normals)
             base = obj.id or t
         else:
-            kernel, base = self.mesh_kernel(obj, u, flip_normals, face_normals)
+            kernel, base = self.mesh_kernel(obj, u, flip_normals, u.bool("face_normals", False))
         material = self.default_material
         bsdfs = u.objects("bsdf")
         if len(bsdfs) > 1:
@@ -898,6 +902,29 @@ class _Builder:
             raise SceneError(f"{where.loc}: {where.what()}: to_world is singular (a zero scale?); expected an "
                              f"invertible transform")
         return m
+
+    def analytic_kernel(self, obj: _Obj, u: "_Use", flip: bool):
+        """Mitsuba's sphere (center, radius), disk, rectangle and cylinder (p0, p1, radius) as
+        hybridgi's analytic kernels; to_world stays on the node, as in Mitsuba."""
+        from ..scene.analytic.cylinder import CylinderKernel
+        from ..scene.analytic.disk import DiskKernel
+        from ..scene.analytic.rectangle import RectangleKernel
+        from ..scene.analytic.sphere import SphereKernel
+        t = obj.type
+        if t == "sphere":
+            c = u.point("center")
+            args = (SphereKernel, tuple(c) if c is not None else (0.0, 0.0, 0.0), u.float("radius", 1.0))
+        elif t == "cylinder":
+            p0, p1 = u.point("p0"), u.point("p1")
+            args = (CylinderKernel, tuple(p0) if p0 is not None else (0.0, 0.0, 0.0),
+                    tuple(p1) if p1 is not None else (0.0, 0.0, 1.0), u.float("radius", 1.0))
+        else:
+            args = ({"disk": DiskKernel, "rectangle": RectangleKernel}[t],)
+        key = ("analytic", *args, flip)
+        if key not in self._kernels:
+            cls, rest = args[0], args[1:]
+            self._kernels[key] = self.guard(obj, cls, *rest, flip_normals=flip)
+        return self._kernels[key]
 
     def builtin_kernel(self, t: str, flip: bool) -> MeshKernel:
         key = (t, flip)

@@ -97,6 +97,11 @@ struct SphereShape {
     }
 
     // Solid-angle sample from x (world): point p, outward normal n, pdf.
+    // The direction comes straight from (theta, phi) and the point from the ray
+    // distance t = (d^2 - R^2) / (d cos + sqrt(R^2 - d^2 sin^2)) (the near root,
+    // without cancellation), not from the angle at the centre: for x close to
+    // the sphere that angle is tiny and its cosine rounds away (pbrt-v4's
+    // law-of-cosines form loses the sample's position there).
     HG_HD HG_INLINE static bool sample_solid_angle(const ShapeRecord& r, Vec3f x, Vec2f u, Vec3f* p, Vec3f* n, float* pdf) {
         Vec3f c; float R, sin2_max, dc;
         if (!cone(r, x, &c, &R, &sin2_max, &dc)) return false;
@@ -105,14 +110,15 @@ struct SphereShape {
         float one_minus = u.x * one_minus_max;  // 1 - cos theta, uniform in the cone
         float cos_t = 1.f - one_minus;
         float sin2_t = one_minus * (2.f - one_minus);
-        // Angle alpha at the centre between (x - c) and the point (law of cosines).
-        float cos_a = sin2_t / sqrtf(sin2_max) + cos_t * sqrtf(maxf(0.f, 1.f - sin2_t / sin2_max));
-        float sin_a = sqrtf(maxf(0.f, 1.f - cos_a * cos_a));
+        float sin_t = sqrtf(sin2_t);
         float phi = 2.f * kPi * u.y;
-        Frame f = Frame::from_normal((x - c) / dc);
-        Vec3f w = f.to_world({sin_a * cosf(phi), sin_a * sinf(phi), cos_a});
-        *n = w;
-        *p = c + w * R;
+        Frame f = Frame::from_normal((c - x) / dc);
+        Vec3f w = f.to_world({sin_t * cosf(phi), sin_t * sinf(phi), cos_t});
+        float gap = (dc - R) * (dc + R);                           // d^2 - R^2 > 0 outside
+        float disc = maxf(0.f, (R - dc * sin_t) * (R + dc * sin_t)); // R^2 - d^2 sin^2
+        float t = gap / (dc * cos_t + sqrtf(disc));
+        *p = x + w * t;
+        *n = normalize(*p - c);
         *pdf = 1.f / (2.f * kPi * one_minus_max);
         return true;
     }

@@ -1,0 +1,332 @@
+"""Analytic shapes (sphere, disk, rectangle, cylinder): intersection against float64
+analytic solutions on many random rays (grazing rays and rays starting on the surface
+included), bounds, shape area lights (chi-square of their sampling against their pdf,
+pdf consistency), and a render compared with Mitsuba 3 through the same XML file."""
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import hybridgi as hg
+from hybridgi.scene.analytic.cylinder import CylinderKernel
+from hybridgi.scene.analytic.disk import DiskKernel
+from hybridgi.scene.analytic.rectangle import RectangleKernel
+from hybridgi.scene.analytic.sphere import SphereKernel
+
+from chi2 import ChiSquareTest, SphericalDomain
+from test_render import REF, compare_to_reference
+
+RAY_EPS = 8.940697e-05  # shapes/mesh.h kRayEpsilon: the integrators' origin offset
+
+
+def _affine(rng, uniform=False):
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    s = np.full(3, rng.uniform(0.5, 2.0)) if uniform else rng.uniform(0.4, 2.5, 3)
+    m = np.eye(4)
+    m[:3, :3] = q @ np.diag(s)
+    m[:3, 3] = rng.uniform(-3, 3, 3)
+    return m
+
+
+def _session(kernel, m, emitter=None, extra=()):
+    root = hg.Node("root")
+    root.add_child(hg.Node("shape", kernel, m, hg.Material("m", reflectance=0.5), emitter))
+    for n in extra:
+        root.add_child(n)
+    return hg.Session(hg.Scene(root, hg.Camera(width=4, height=4)))
+
+
+# ---- float64 references in object space (canonical shapes)
+def _ref_sphere(o, d):
+    a, b, c = (d * d).sum(1), 2 * (o * d).sum(1), (o * o).sum(1) - 1
+    disc = b * b - 4 * a * c
+    sq = np.sqrt(np.maximum(disc, 0))
+    t0, t1 = (-b - sq) / (2 * a), (-b + sq) / (2 * a)
+    t = np.where(t0 > 0, t0, t1)
+    t = np.where((disc >= 0) & (t > 0), t, np.inf)
+    return t, o + d * t[:, None]
+
+
+def _ref_plane(o, d, inside):
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = -o[:, 2] / d[:, 2]
+    p = o + d * t[:, None]
+    ok = (t > 0) & inside(p)
+    return np.where(ok, t, np.inf), p
+
+
+def _ref_cylinder(o, d):
+    a = d[:, 0] ** 2 + d[:, 1] ** 2
+    b = 2 * (o[:, 0] * d[:, 0] + o[:, 1] * d[:, 1])
+    c = o[:, 0] ** 2 + o[:, 1] ** 2 - 1
+    disc = b * b - 4 * a * c
+    sq = np.sqrt(np.maximum(disc, 0))
+    best = np.full(len(o), np.inf)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for t in ((-b + sq) / (2 * a), (-b - sq) / (2 * a)):  # far first, so the near root wins
+            z = o[:, 2] + d[:, 2] * t
+            ok = (disc >= 0) & (t > 0) & (z >= 0) & (z <= 1)
+            best = np.where(ok, t, best)
+    return best, o + d * np.where(np.isfinite(best), best, 0)[:, None]
+
+
+KINDS = {
+    "sphere": (lambda: SphereKernel(), _ref_sphere, lambda p: p),
+    "disk": (lambda: DiskKernel(), lambda o, d: _ref_plane(o, d, lambda p: p[:, 0] ** 2 + p[:, 1] ** 2 <= 1),
+             lambda p: np.tile([0.0, 0, 1], (len(p), 1))),
+    "rectangle": (lambda: RectangleKernel(),
+                  lambda o, d: _ref_plane(o, d, lambda p: (np.abs(p[:, 0]) <= 1) & (np.abs(p[:, 1]) <= 1)),
+                  lambda p: np.tile([0.0, 0, 1], (len(p), 1))),
+    "cylinder": (lambda: CylinderKernel(), _ref_cylinder, lambda p: p * [1, 1, 0]),
+}
+
+
+@pytest.mark.parametrize("kind", list(KINDS))
+def test_hits_match_float64_reference(kind):
+    make, ref, normal = KINDS[kind]
+    rng = np.random.default_rng(7)
+    for trial in range(3):
+        m = _affine(rng, uniform=(trial == 0))  # a similarity, then non-uniform scales (ellipsoids...)
+        inv = np.linalg.inv(m)
+        s = _session(make(), m)
+        n = 20000
+        # Targets on and near the object (some outside: misses and grazing rays), origins around it.
+        target_obj = rng.uniform(-1.3, 1.3, (n, 3))
+        target_obj[:, 2] = rng.uniform(-0.2, 1.2, n) if kind == "cylinder" else target_obj[:, 2]
+        if kind in ("disk", "rectangle"):
+            target_obj[:, 2] = 0
+        target = target_obj @ m[:3, :3].T + m[:3, 3]
+        origin = target + rng.normal(size=(n, 3)) * 6
+        d = target - origin
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        t, prim, p, ng, uv = s._core.surfaces(origin.astype(np.float32), d.astype(np.float32),
+                                             np.full(n, np.inf, np.float32))
+        o64, d64 = origin.astype(np.float32).astype(np.float64), d.astype(np.float32).astype(np.float64)
+        oo, do = o64 @ inv[:3, :3].T + inv[:3, 3], d64 @ inv[:3, :3].T
+        tr, pr = ref(oo, do)
+        hit_r, hit = np.isfinite(tr), np.isfinite(t)
+        # Hits and misses agree except for rays within float precision of the silhouette/edge.
+        disagree = hit_r != hit
+        assert disagree.mean() < 2e-4, (kind, trial, disagree.sum())
+        both = hit_r & hit
+        assert both.sum() > n // 5
+        scale = np.abs(tr[both]) + 1
+        assert np.percentile(np.abs(t[both] - tr[both]) / scale, 99.9) < 2e-5, kind
+        assert np.max(np.abs(t[both] - tr[both]) / scale) < 1e-3, kind
+        # Normals: the object normal mapped by the inverse transpose, unit length.
+        nr = normal(pr[both]) @ inv[:3, :3]
+        nr /= np.linalg.norm(nr, axis=1, keepdims=True)
+        cos = (ng[both] * nr).sum(1)
+        assert np.percentile(np.abs(1 - np.abs(cos)), 99.9) < 1e-4 and np.all(cos > 0.99), kind
+        # Points lie on the surface where the ray says.
+        # (Grazing rays on flat shapes amplify the float32 error of the object-space
+        # origin by 1/|cos|, hence the looser tail.)
+        pw = o64[both] + d64[both] * tr[both, None]
+        err = np.linalg.norm(p[both] - pw, axis=1) / (1 + np.abs(pw).max(1))
+        assert np.median(err) < 1e-6 and np.percentile(err, 99.9) < 1e-4, kind
+
+
+def test_sphere_rays_from_the_surface_do_not_self_intersect():
+    rng = np.random.default_rng(3)
+    for m in (_affine(rng, uniform=True), _affine(rng)):
+        s = _session(SphereKernel(), m)
+        n = 20000
+        w = rng.normal(size=(n, 3))
+        w /= np.linalg.norm(w, axis=1, keepdims=True)
+        p = w @ m[:3, :3].T + m[:3, 3]
+        ng = w @ np.linalg.inv(m)[:3, :3]
+        ng /= np.linalg.norm(ng, axis=1, keepdims=True)
+        d = rng.normal(size=(n, 3))
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        out = (d * ng).sum(1) > 0
+        off = (1 + np.abs(p).max(1)) * RAY_EPS
+        o = p + ng * np.where(out, off, -off)[:, None]
+        t, prim, *_ = s._core.surfaces(o.astype(np.float32), d.astype(np.float32), np.full(n, np.inf, np.float32))
+        assert not np.isfinite(t[out]).any()  # leaving a convex surface: nothing to hit
+        assert np.isfinite(t[~out]).all()     # entering: the far side, never the start point
+        # the far side is far: the chord length from p along d, not ~0
+        inv = np.linalg.inv(m)
+        oo, do = o[~out] @ inv[:3, :3].T + inv[:3, 3], d[~out] @ inv[:3, :3].T
+        tr, _ = _ref_sphere(oo, do)
+        np.testing.assert_allclose(t[~out], tr, rtol=1e-4, atol=1e-4)
+
+
+@pytest.mark.parametrize("kind", list(KINDS))
+def test_bounds_contain_the_surface(kind):
+    rng = np.random.default_rng(5)
+    m = _affine(rng)
+    s = _session(KINDS[kind][0](), m)
+    nodes, _ = s._core.bvh_arrays()
+    lo, hi = nodes[0, 0:3], nodes[0, 4:7]
+    u = rng.uniform(0, 1, (20000, 2))
+    if kind == "sphere":
+        z = 1 - 2 * u[:, 0]
+        r = np.sqrt(1 - z * z)
+        p = np.c_[r * np.cos(2 * np.pi * u[:, 1]), r * np.sin(2 * np.pi * u[:, 1]), z]
+    elif kind == "cylinder":
+        p = np.c_[np.cos(2 * np.pi * u[:, 1]), np.sin(2 * np.pi * u[:, 1]), u[:, 0]]
+    elif kind == "disk":
+        r = np.sqrt(u[:, 0])
+        p = np.c_[r * np.cos(2 * np.pi * u[:, 1]), r * np.sin(2 * np.pi * u[:, 1]), 0 * r]
+    else:
+        p = np.c_[2 * u - 1, np.zeros(len(u))]
+    pw = p @ m[:3, :3].T + m[:3, 3]
+    assert np.all(pw >= lo) and np.all(pw <= hi)
+    # and tightly for the exact-box kinds
+    if kind in ("sphere", "disk"):
+        assert np.all(pw.min(0) - lo < 1e-2 * (hi - lo)) and np.all(hi - pw.max(0) < 1e-2 * (hi - lo))
+
+
+# ---- shape area lights
+LIGHT_CASES = {
+    # name: (kernel, transform, reference point, flip_normals)
+    "sphere-cone": (SphereKernel((0.3, -0.2, 0.1), 0.7), np.eye(4), (0.5, 2.4, 1.0)),
+    "sphere-close": (SphereKernel((0, 0, 0), 1.0), np.eye(4), (0.0, 0.0, 1.0005)),
+    "ellipsoid": (SphereKernel(), np.diag([1.5, 0.5, 0.8, 1.0]), (2.0, 1.5, -1.0)),
+    "sphere-inside": (SphereKernel(radius=2.0, flip_normals=True), np.eye(4), (0.3, -0.5, 0.2)),
+    "disk": (DiskKernel(), np.diag([1.2, 0.7, 1.0, 1.0]), (0.4, 0.2, 1.1)),
+    "rectangle": (RectangleKernel(), np.diag([0.8, 1.5, 1.0, 1.0]), (-0.3, 0.6, 0.9)),
+    "cylinder": (CylinderKernel((0, 0, -0.5), (0.3, 0, 0.8), 0.6), np.eye(4), (1.8, -0.7, 0.4)),
+}
+
+
+# Area-sampled curved lights have a solid-angle pdf that diverges (integrably, as 1/cos)
+# at their silhouettes, where cell quadrature cannot give expected counts; they are checked
+# by moments instead (test_area_sampled_curved_lights_have_the_right_moments).
+CHI2_CASES = ["sphere-cone", "sphere-close", "sphere-inside", "disk", "rectangle"]
+
+
+@pytest.mark.parametrize("case", CHI2_CASES)
+def test_shape_light_sampling_matches_its_pdf(case):
+    kernel, m, x = LIGHT_CASES[case]
+    s = _session(kernel, m, hg.AreaEmitter(radiance=1.0))
+    x = np.asarray(x, np.float32)[None]
+    store = {}
+
+    def sample(u):
+        wi, pdf, dist = s._core.sample_lights(np.repeat(x, len(u), 0), np.ascontiguousarray(u, np.float32))
+        store.update(wi=wi, pdf=pdf)
+        return wi, pdf > 0
+
+    def pdf(w):
+        return s._core.light_pdfs(np.repeat(x, len(w), 0), np.ascontiguousarray(w, np.float32)).astype(np.float64)
+
+    # The sampled density is pdf() wherever the light is visible from x; sampled
+    # points on the back of a one-sided light are invalid (the missing mass).
+    t = ChiSquareTest(SphericalDomain(), sample, pdf, 3, sample_count=200_000, res=(48, 96), seed=4)
+    r = t.run(0.01 / len(CHI2_CASES))
+    assert r.passed, r.summary()
+    v = store["pdf"] > 0
+    back = pdf(store["wi"][v].astype(np.float64))
+    assert np.mean(np.abs(store["pdf"][v] - back) <= 1e-3 * back) > 0.999, case
+
+
+@pytest.mark.parametrize("case", ["ellipsoid", "cylinder"])
+def test_area_sampled_curved_lights_have_the_right_moments(case):
+    # E[g(w) / pdf(w)] over light samples = integral of g over the directions in which x
+    # sees the light's front, estimated independently by uniform directions and the
+    # first-hit test (light_pdfs > 0). Several g probe the shape of the density, not
+    # just its mass; the pdf returned with a sample is pdf() at its direction.
+    kernel, m, x = LIGHT_CASES[case]
+    s = _session(kernel, m, hg.AreaEmitter(radiance=1.0))
+    x = np.asarray(x, np.float32)[None]
+    rng = np.random.default_rng(9)
+    n = 400_000
+    wi, pdf, _ = s._core.sample_lights(np.repeat(x, n, 0), rng.uniform(size=(n, 3)).astype(np.float32))
+    w = rng.normal(size=(n, 3))
+    w /= np.linalg.norm(w, axis=1, keepdims=True)
+    seen = s._core.light_pdfs(np.repeat(x, n, 0), w.astype(np.float32)) > 0
+    v = pdf > 0
+    assert 0.05 < v.mean() < 0.95
+    wi64 = wi.astype(np.float64)
+    for g in (lambda d: np.ones(len(d)), lambda d: d[:, 0], lambda d: d[:, 1], lambda d: d[:, 2],
+              lambda d: d[:, 0] * d[:, 1], lambda d: d[:, 2] ** 2):
+        a = np.where(v, g(wi64) / np.where(v, pdf, 1), 0.0)
+        b = 4 * np.pi * g(w) * seen
+        se = np.sqrt(a.var() / n + b.var() / n)
+        assert abs(a.mean() - b.mean()) < 4.5 * se + 1e-6, (case, a.mean(), b.mean(), se)
+    back = s._core.light_pdfs(np.repeat(x, v.sum(), 0), wi[v])
+    rel = np.abs(pdf[v] - back) / back
+    # pdf ~ 1/cos near the silhouette amplifies float32 direction rounding there.
+    assert np.median(rel) < 1e-5 and np.mean(rel <= 1e-3) > 0.98, case
+
+
+def test_ellipsoid_light_is_sampled_by_area_and_sphere_by_cone():
+    # Same solid angle (a sphere seen from far), different samplers: the cone sampler's
+    # pdf is constant over the cone; the area sampler's is not.
+    for kernel, m, constant in ((SphereKernel(radius=0.5), np.eye(4), True),
+                                (SphereKernel(radius=0.5), np.diag([1.0, 1.0, 1.0001, 1.0]), False)):
+        s = _session(kernel, m, hg.AreaEmitter(radiance=1.0))
+        x = np.array([[0, 0, 3.0]], np.float32)
+        u = np.random.default_rng(1).uniform(size=(4000, 3)).astype(np.float32)
+        _, pdf, _ = s._core.sample_lights(np.repeat(x, len(u), 0), u)
+        pdf = pdf[pdf > 0]
+        assert (np.ptp(pdf) / pdf.mean() < 1e-3) == constant
+
+
+def test_sphere_light_irradiance_is_analytic():
+    # A diffuse plane under a spherical lamp: E = pi L sin^2(theta_max) cos(theta) (sphere = disk of the same
+    # solid angle, Lambertian), so the plane radiance is rho E / pi.
+    root = hg.Node("root")
+    plane = np.diag([50.0, 50, 1, 1])
+    root.add_child(hg.Node("floor", RectangleKernel(), plane, hg.Material("w", reflectance=0.5)))
+    root.add_child(hg.Node("lamp", SphereKernel((0, 0, 2.0), 0.5), None, hg.Material("b", reflectance=0.0),
+                           hg.AreaEmitter(radiance=3.0)))
+    cam = hg.Camera.look_at((0, 0, 1.0), (0, 0, 0), (0, 1, 0), fov=2, width=4, height=4)
+    s = hg.Session(hg.Scene(root, cam, hg.Integrator(max_depth=2)), seed=5)
+    s.render_pass(256)
+    expected = 0.5 * 3.0 * (0.5 / 2.0) ** 2
+    img = s.image()
+    assert abs(img.mean() - expected) < 1e-3 * expected + 4 * np.sqrt(s.variance().mean() / img[..., 0].size)
+
+
+# ---- Mitsuba 3 comparison through one XML file
+XML = Path(__file__).parent / "data" / "mitsuba" / "shapes"
+
+
+def test_shapes_xml_matches_mitsuba():
+    meta = json.loads(str(np.load(REF / "shapes_shapes.npz")["metadata"]))
+    assert meta["scene"] == "tests/data/mitsuba/shapes/shapes.xml"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # every element is supported exactly
+        scene = hg.load_file(XML / "shapes.xml")
+    kinds = {type(n.kernel).__name__ for n in scene.nodes() if n.kernel is not None}
+    assert kinds == {"RectangleKernel", "SphereKernel", "CylinderKernel", "DiskKernel"}
+    spp = 256
+    s = hg.Session(scene, seed=21)
+    s.render_pass(spp)
+    img = s.image()
+    ref, ratio, z, p_min = compare_to_reference(img, s.variance(), "shapes_shapes.npz", spp, block=8)
+    assert ratio < 1.2, f"squared error is {ratio:.3f}x what the noise explains"
+    assert p_min > 0.01 / z.size, f"block z-test failed: max |z| = {np.abs(z).max():.2f}"
+    np.testing.assert_allclose(img.mean((0, 1)), ref.mean((0, 1)), rtol=0.015)
+
+
+def test_the_comparison_catches_a_wrong_radius():
+    # The same test fails when the lamp is 3% larger (9% more power).
+    scene = hg.load_file(XML / "shapes.xml")
+    lamp = scene.find("lamp")
+    lamp.kernel = SphereKernel(lamp.kernel.center, lamp.kernel.radius * 1.03)
+    s = hg.Session(scene, seed=21)
+    s.render_pass(256)
+    ref, ratio, z, p_min = compare_to_reference(s.image(), s.variance(), "shapes_shapes.npz", 256, block=8)
+    assert ratio > 1.2 or p_min < 0.01 / z.size
+
+
+# ---- bad input
+@pytest.mark.parametrize("make, msg", [
+    (lambda: SphereKernel(radius=0), "sphere radius: expected a positive number"),
+    (lambda: SphereKernel(center=(0, 0)), "sphere center: expected 3 finite numbers"),
+    (lambda: CylinderKernel(p0=(1, 1, 1), p1=(1, 1, 1)), "cylinder: p0 and p1 must differ"),
+    (lambda: DiskKernel(flip_normals="yes"), "flip_normals must be true or false"),
+])
+def test_bad_kernel_arguments(make, msg):
+    with pytest.raises(hg.SceneError, match=msg):
+        make()
+
+
+def test_singular_shape_transform_is_a_clear_error():
+    with pytest.raises(hg.SceneError, match="node 'shape': transform of its sphere is singular"):
+        _session(SphereKernel(), np.diag([1.0, 0.0, 1.0, 1.0]))
