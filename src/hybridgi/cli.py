@@ -4,6 +4,7 @@
     hybridgi convert scene.xml scene.json            # any scene -> hybridgi's JSON format
     hybridgi convert scene.json scene.npz            # serialized scene arrays
     hybridgi info scene.json
+    hybridgi view [SCENE]                            # interactive viewer in the browser (docs/viewer.md)
 
 Scene files load by extension (.json, .xml = Mitsuba 3, .gltf/.glb, .npz scene arrays).
 `--lenient` (render, convert, info) turns "not supported yet" errors of importers into
@@ -379,6 +380,41 @@ def info(scene, lenient):
                        f"absorption {'on' if sc.integrator.absorption else 'off'}"),
     ]
     click.echo("\n".join(f"{k:<12} {v}" for k, v in rows))
+
+
+@cli.command()
+@click.argument("scene", required=False, metavar="[SCENE]")
+@click.option("--device", type=click.Choice(["cpu", "cuda", "auto"]), default="auto", show_default=True,
+              help="auto = CUDA when a usable GPU is present, else CPU.")
+@click.option("--port", type=click.IntRange(0, 65535), default=8765, show_default=True,
+              help="TCP port (0 = any free port).")
+@click.option("--host", default=None, metavar="H",
+              help="Listen on H (e.g. 0.0.0.0) instead of 127.0.0.1; then an access token, printed at start, "
+                   "is required.")
+@click.option("--no-browser", is_flag=True, help="Do not open a web browser.")
+@click.option("--width", type=click.IntRange(1, 16384), default=None, help="Image width (overrides the camera's).")
+@click.option("--height", type=click.IntRange(1, 16384), default=None, help="Image height (overrides the camera's).")
+@click.option("--threads", type=click.IntRange(1, 1024), default=None, help="CPU threads. Default: all cores.")
+@click.option("--lenient", is_flag=True, help=_LENIENT_HELP)
+def view(scene, device, port, host, no_browser, width, height, threads, lenient):
+    """Interactive viewer for SCENE in the web browser (default: the Cornell box); docs/viewer.md."""
+    try:
+        from .viewer.server import serve
+    except ImportError as e:  # aiohttp is a dependency; a partial install may lack it
+        raise UserError(f"the viewer needs the Python package aiohttp ({e}); pip install aiohttp") from None
+    if host is not None and not host.strip():
+        raise UserError("--host is empty (give an address such as 0.0.0.0, or leave it out for 127.0.0.1)")
+    device = _resolve_device(device)
+    sc = _load(_load_scene, scene, lenient)
+    if width is not None:
+        sc.camera.width = width
+    if height is not None:
+        sc.camera.height = height
+    try:
+        serve(sc, host=host, port=port, device=device, threads=threads, open_browser=not no_browser,
+              echo=lambda line: click.echo(line, err=False) or sys.stdout.flush())
+    except KeyboardInterrupt:
+        click.echo(f"{PROG}: viewer stopped", err=True)
 
 
 # --------------------------------------------------------------------------- entry point

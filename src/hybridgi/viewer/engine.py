@@ -1,0 +1,388 @@
+"""The viewer's render loop: one background thread owns the progressive `Session`.
+
+Control messages (already checked by protocol.parse_message) are queued by the server and
+applied by the render thread between passes, so a change restarts accumulation at the next
+pass. Each pass renders as many samples per pixel as fit the pass budget (the spp doubles
+from 1 after a restart, for quick feedback while the camera moves, then follows the measured
+cost, as cli.render_passes does); after it the image is tone mapped, encoded and handed to
+`on_frame`. The thread sleeps while no client is connected, while paused, and once `max_spp`
+is reached; the film and all settings stay, so a reconnecting client resumes where it left.
+"""
+from __future__ import annotations
+
+import dataclasses
+import threading
+import time
+from collections import deque
+
+import numpy as np
+
+from ..errors import HybridGIError, SceneError
+from ..render import Session, camera_tangents
+from .camera import CameraRig
+from .protocol import FORMATS, TONEMAPS, ProtocolError
+from .tonemap import MIME, encode, tonemap
+
+MAX_PASS_SPP = 4096
+MAX_PENDING = 256          # queued control messages before the server says "slow down"
+
+
+def available_integrators() -> list[str]:
+    """The integrator types the renderer supports, as the scene graph declares them (a module or
+    `Integrator` attribute INTEGRATORS / TYPES: names, or a dict keyed by name); 'path' when it
+    declares none (today's renderer has the path tracer only)."""
+    from ..scene import graph
+    for holder in (graph.Integrator, graph):
+        for attr in ("INTEGRATORS", "TYPES", "INTEGRATOR_TYPES"):
+            v = getattr(holder, attr, None)
+            if isinstance(v, (dict, list, tuple, set, frozenset)) and v and all(isinstance(k, str) for k in v):
+                names = list(v)
+                return sorted(names) if isinstance(v, (set, frozenset)) else names
+    return ["path"]
+
+
+def scene_has_animation(scene) -> bool:
+    """Whether the scene animates itself: it has a callable `update` and says it has animation
+    (`has_animation()` / `animated` / non-empty `animations`, or a node with an `animation`)."""
+    if not callable(getattr(scene, "update", None)):
+        return False
+    h = getattr(scene, "has_animation", None)
+    if h is not None:
+        return bool(h() if callable(h) else h)
+    if getattr(scene, "animated", False) or getattr(scene, "animations", None):
+        return True
+    nodes = getattr(scene, "nodes", None)
+    return callable(nodes) and any(getattr(n, "animation", None) for n in nodes())
+
+
+def advance_animation(scene, t: float) -> bool:
+    """Pose an animated scene at time t (seconds) through its own `update(t)`; the session then
+    rewrites the changed nodes and rebuilds the BVH at the next pass. False when the scene has no
+    animation (the viewer then turns the camera around the pivot instead)."""
+    if not scene_has_animation(scene):
+        return False
+    scene.update(t)
+    return True
+
+
+def _pivot(session: Session, cam) -> tuple[float, float]:
+    """Orbit distance and scene size seen from the camera: the median and largest depth of a
+    5x5 grid of primary rays that hit something (the renderer's own ray queries)."""
+    m = np.asarray(cam.to_world, dtype=np.float64)
+    tx, ty = camera_tangents(cam)
+    fwd = m[:3, 2] / np.linalg.norm(m[:3, 2])
+    g = np.linspace(-0.8, 0.8, 5)
+    d = np.array([[u * tx, v * ty, 1.0] for v in g for u in g])
+    d = d @ m[:3, :3].T
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    o = np.repeat(m[None, :3, 3], len(d), axis=0)
+    try:
+        t = session.ray_intersect(o, d)["t"].astype(np.float64)
+    except (HybridGIError, SceneError, ValueError, RuntimeError):
+        t = np.full(len(d), np.inf)
+    hit = np.isfinite(t)
+    if not hit.any():
+        r = max(float(np.linalg.norm(m[:3, 3])), 1.0)
+        return r, r
+    depth = t[hit] * (d[hit] @ fwd)
+    depth = depth[depth > 0]
+    if len(depth) == 0:
+        return 1.0, 1.0
+    return float(max(np.median(depth), 1e-3)), float(max(depth.max(), 1e-3))
+
+
+class RenderEngine:
+    """Owns the session and the viewer state; `start()` runs the render thread.
+
+    on_frame(header: dict, data: bytes) and on_event(msg: dict, client) are called from the
+    render thread (client None = everyone); the server forwards them to its event loop."""
+
+    def __init__(self, scene, device: str = "cpu", threads: int | None = None, seed: int = 0,
+                 pass_budget_s: float = 0.05, max_fps: float = 30.0, on_frame=None, on_event=None):
+        self.scene = scene
+        self.session = Session(scene, seed=seed, threads=threads, device=device)
+        self.device = self.session.device
+        self.integrators = available_integrators()
+        cam = scene.camera
+        self.base_size = (cam.width, cam.height)
+        self.rig = CameraRig(cam.to_world, *_pivot(self.session, cam))
+        integ = scene.integrator
+        self.settings = {"integrator": integ.type, "max_depth": integ.max_depth, "direct": integ.direct,
+                         "scale": 1.0, "max_spp": 0}
+        self.display = {"exposure": 0.0, "tonemap": "linear", "format": "jpeg"}
+        self.paused = False
+        self.animating = False
+        self.anim_speed = 0.5   # turntable radians per second (scene animation: time scale)
+        self.anim_time = 0.0
+        self.epoch = 0          # counts restarts of the accumulation
+        self._home_fov = cam.fov
+        self._anim_clock = time.perf_counter()
+        self.pass_budget_s = pass_budget_s
+        self.min_frame_s = 1.0 / max_fps
+        self.on_frame = on_frame or (lambda header, data: None)
+        self.on_event = on_event or (lambda msg, client: None)
+        self._cond = threading.Condition()
+        self._pending: deque = deque()
+        self._clients = 0
+        self._stop = False
+        self._thread: threading.Thread | None = None
+        self._image = None      # last image (float32, H x W x 3), replaced, never mutated
+        self._image_spp = 0
+        self._redisplay = False
+        self._seq = 0
+        self.passes = 0         # render passes done (tests: the loop stops without clients)
+
+    # ------------------------------------------------------------------ called from the server's thread
+    def start(self) -> None:
+        self._thread = threading.Thread(target=self._run, name="hybridgi-viewer-render", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        with self._cond:
+            self._stop = True
+            self._cond.notify_all()
+        if self._thread is not None:
+            self._thread.join()
+            self._thread = None
+
+    def attach(self) -> None:
+        with self._cond:
+            self._clients += 1
+            self._redisplay = True  # the new client gets the current image at once
+            self._cond.notify_all()
+
+    def detach(self) -> None:
+        with self._cond:
+            self._clients = max(0, self._clients - 1)
+            self._cond.notify_all()
+
+    @property
+    def clients(self) -> int:
+        return self._clients
+
+    def submit(self, msg: dict, client=None) -> None:
+        """Queue a checked control message for the render thread."""
+        with self._cond:
+            if len(self._pending) >= MAX_PENDING:
+                raise ProtocolError(f"too many messages waiting ({MAX_PENDING}); send fewer")
+            self._pending.append((msg, client))
+            self._cond.notify_all()
+
+    def state(self) -> dict:
+        with self._cond:
+            return self._state()
+
+    def snapshot(self):
+        """(image, spp, display settings) of the last rendered image, or None before the first."""
+        with self._cond:
+            if self._image is None:
+                return None
+            return self._image, self._image_spp, dict(self.display)
+
+    # ------------------------------------------------------------------ render thread
+    def _state(self) -> dict:
+        cam = self.scene.camera
+        return {
+            "type": "state", "scene": self.scene.name, "device": self.device,
+            "integrators": list(self.integrators), "tonemaps": list(TONEMAPS), "formats": list(FORMATS),
+            "settings": dict(self.settings), "display": dict(self.display),
+            "paused": self.paused, "animating": self.animating, "anim_speed": self.anim_speed,
+            "scene_animation": scene_has_animation(self.scene), "epoch": self.epoch,
+            "width": cam.width, "height": cam.height, "base_width": self.base_size[0],
+            "base_height": self.base_size[1],
+            "camera": {"to_world": [float(x) for x in np.asarray(cam.to_world).reshape(-1)], "fov": float(cam.fov),
+                       "pivot_distance": self.rig.distance},
+        }
+
+    def _set_camera_from_rig(self) -> None:
+        m = self.rig.matrix()
+        if not np.all(np.isfinite(m)):  # cannot happen with checked inputs; never hand the core NaNs
+            raise ProtocolError("camera move gave a non-finite camera")
+        self.scene.camera.to_world = m
+
+    def _apply(self, msg: dict) -> tuple[bool, bool]:
+        """Apply one message; returns (restart accumulation, redisplay only)."""
+        t = msg["type"]
+        cam = self.scene.camera
+        if t in ("orbit", "pan", "zoom", "fly", "camera", "home"):
+            saved = (self.rig.origin.copy(), self.rig.forward.copy(), self.rig.up.copy(),
+                     self.rig.residual.copy(), self.rig.distance, cam.fov)
+            try:
+                if t == "orbit":
+                    self.rig.orbit(msg["dx"], msg["dy"])
+                elif t == "pan":
+                    self.rig.pan(msg["dx"], msg["dy"], camera_tangents(cam)[1])
+                elif t == "zoom":
+                    self.rig.zoom(msg["amount"])
+                elif t == "fly":
+                    self.rig.fly(msg.get("forward", 0.0), msg.get("right", 0.0), msg.get("up", 0.0), msg["dt"])
+                elif t == "camera":
+                    self.rig.set_matrix(msg["to_world"])
+                    if "fov" in msg:
+                        cam.fov = msg["fov"]
+                else:
+                    self.rig.home()
+                    cam.fov = self._home_fov
+                self._set_camera_from_rig()
+            except (SceneError, ProtocolError, np.linalg.LinAlgError) as e:
+                (self.rig.origin, self.rig.forward, self.rig.up, self.rig.residual, self.rig.distance,
+                 cam.fov) = saved
+                raise ProtocolError(f"{t}: {e}") from None
+            return True, False
+        if t == "settings":
+            new = {**self.settings, **{k: v for k, v in msg.items() if k in self.settings}}
+            integ = self.scene.integrator
+            if (new["integrator"], new["max_depth"], new["direct"]) != (integ.type, integ.max_depth, integ.direct):
+                try:
+                    self.scene.integrator = dataclasses.replace(integ, type=new["integrator"],
+                                                                max_depth=new["max_depth"], direct=new["direct"])
+                except SceneError as e:
+                    raise ProtocolError(f"settings: {e}") from None
+            restart = any(new[k] != self.settings[k] for k in ("integrator", "max_depth", "direct", "scale"))
+            if new["scale"] != self.settings["scale"]:
+                w, h = self.base_size
+                cam.width, cam.height = max(1, round(w * new["scale"])), max(1, round(h * new["scale"]))
+            self.settings = new
+            return restart, False
+        if t == "display":
+            self.display.update({k: v for k, v in msg.items() if k in self.display})
+            return False, True
+        if t == "pause":
+            self.paused = True
+        elif t == "resume":
+            self.paused = False
+        elif t == "reset":
+            return True, False
+        elif t == "animate":
+            if "speed" in msg:
+                self.anim_speed = msg["speed"]
+            if msg["play"] and not self.animating:
+                self._anim_clock = time.perf_counter()
+            self.animating = msg["play"]
+        return False, False
+
+    def _encode_and_publish(self, img, stats: dict) -> None:
+        t0 = time.perf_counter()
+        d = self.display
+        data = encode(tonemap(img, d["exposure"], d["tonemap"]), d["format"])
+        stats["encode_ms"] = (time.perf_counter() - t0) * 1e3
+        self._seq += 1
+        header = {"type": "frame", "seq": self._seq, "epoch": self.epoch, "spp": self._image_spp,
+                  "width": int(img.shape[1]), "height": int(img.shape[0]), "mime": MIME[d["format"]],
+                  "bytes": len(data), "stats": stats}
+        self.on_frame(header, data)
+
+    def _done(self) -> bool:
+        m = self.settings["max_spp"]
+        return m > 0 and self.session.spp >= m
+
+    def _run(self) -> None:
+        n = 1                      # spp of the next pass
+        last_pub = 0.0             # when the last frame went out
+        frame_ms = None            # smoothed interval between frames
+        unsent = None              # stats of a rendered frame the frame-rate cap held back
+        stats: dict = {}
+        while True:
+            with self._cond:
+                while True:
+                    if self._stop:
+                        return
+                    if self._clients > 0:
+                        if self._pending or self._redisplay or self.animating:
+                            break
+                        if not self.paused and not self._done():
+                            break
+                        if unsent is not None:
+                            wait = last_pub + self.min_frame_s - time.perf_counter()
+                            if wait <= 0:
+                                break
+                            self._cond.wait(wait)
+                            continue
+                    self._cond.wait()
+                batch = list(self._pending)
+                self._pending.clear()
+                redisplay, self._redisplay = self._redisplay, False
+                restart, changed, errors = False, False, []
+                for msg, client in batch:
+                    try:
+                        r, d = self._apply(msg)
+                    except ProtocolError as e:
+                        errors.append((client, {"type": "error", "message": str(e), "id": msg.get("id")}))
+                        continue
+                    restart |= r
+                    redisplay |= d
+                    changed = True
+                if self.animating:
+                    now = time.perf_counter()
+                    dt = min(now - self._anim_clock, 0.1)
+                    self._anim_clock = now
+                    self.anim_time += dt * self.anim_speed
+                    try:
+                        if not advance_animation(self.scene, self.anim_time):
+                            self.rig.orbit(dt * self.anim_speed, 0.0)
+                            self._set_camera_from_rig()
+                    except (SceneError, HybridGIError, ProtocolError) as e:
+                        self.animating = False
+                        changed = True
+                        errors.append((None, {"type": "error", "message": f"animation stopped: {e}"}))
+                    restart = True
+                if restart:
+                    self.epoch += 1
+                render = self._clients > 0 and (restart or self.animating or (not self.paused and not self._done()))
+                state = self._state() if changed else None
+                max_spp = self.settings["max_spp"]
+            for client, err in errors:
+                self.on_event(err, client)
+            if changed:
+                self.on_event(state, None)
+            if restart:
+                self.session.reset()
+                n = 1
+            if render:
+                if max_spp > 0:
+                    # a restart while max_spp is reached still renders (one pass of >= 1 spp)
+                    n_pass = max(1, min(n, max_spp - self.session.spp))
+                else:
+                    n_pass = n
+                t0 = time.perf_counter()
+                try:
+                    st = self.session.render_pass(n_pass)
+                except (HybridGIError, SceneError) as e:
+                    with self._cond:
+                        self.paused = True
+                        self.animating = False
+                        state = self._state()
+                    self.on_event({"type": "error", "message": f"rendering stopped: {e}"}, None)
+                    self.on_event(state, None)
+                    continue
+                dt = time.perf_counter() - t0
+                self.passes += 1
+                fit = int(self.pass_budget_s * n_pass / dt) if dt > 0 else 2 * n_pass
+                n = max(1, min(2 * n_pass, fit, MAX_PASS_SPP))
+                img = self.session.image()
+                var = self.session.variance() if st["spp"] > 1 else None
+                mean = float(img.mean())
+                stats = {
+                    "spp": st["spp"], "pass_spp": n_pass, "pass_ms": dt * 1e3,
+                    "samples_per_s": st["samples_per_s"], "mrays_per_s": st["mrays_per_s"],
+                    "time_s": st["time_s"], "bvh_build_ms": st.get("bvh_build_ms", 0.0),
+                    "device": self.device,
+                    # relative standard error of the mean image (how noisy it still is)
+                    "noise": (float(np.sqrt(var).mean()) / mean if var is not None and mean > 0 else None),
+                }
+                with self._cond:
+                    self._image, self._image_spp = img, st["spp"]
+                unsent = stats
+            elif redisplay and self._image is not None:
+                unsent = dict(stats) if stats else {"spp": self._image_spp}
+            now = time.perf_counter()
+            if unsent is not None and (now - last_pub >= self.min_frame_s or restart or redisplay):
+                if last_pub > 0:
+                    iv = (now - last_pub) * 1e3
+                    frame_ms = iv if frame_ms is None else 0.8 * frame_ms + 0.2 * iv
+                unsent["frame_ms"] = frame_ms
+                unsent["fps"] = 1e3 / frame_ms if frame_ms else None
+                with self._cond:
+                    img, unsent["paused"], unsent["done"] = self._image, self.paused, self._done()
+                self._encode_and_publish(img, unsent)
+                last_pub, unsent = now, None
