@@ -134,6 +134,9 @@ class RenderEngine:
 
     # ------------------------------------------------------------------ called from the server's thread
     def start(self) -> None:
+        if self._thread is not None:
+            return
+        self._stop = False
         self._thread = threading.Thread(target=self._run, name="hybridgi-viewer-render", daemon=True)
         self._thread.start()
 
@@ -377,8 +380,10 @@ class RenderEngine:
                 unsent = dict(stats) if stats else {"spp": self._image_spp}
             now = time.perf_counter()
             if unsent is not None and (now - last_pub >= self.min_frame_s or restart or redisplay):
-                if last_pub > 0:
-                    iv = (now - last_pub) * 1e3
+                iv = (now - last_pub) * 1e3
+                if iv > 1000.0:  # after an idle spell (paused, done, no client) the rate starts afresh
+                    frame_ms = None
+                else:
                     frame_ms = iv if frame_ms is None else 0.8 * frame_ms + 0.2 * iv
                 unsent["frame_ms"] = frame_ms
                 unsent["fps"] = 1e3 / frame_ms if frame_ms else None

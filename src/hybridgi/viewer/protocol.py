@@ -47,7 +47,7 @@ MESSAGES: dict[str, tuple[dict, int]] = {
 
 
 def _reject_constant(name):
-    raise ProtocolError(f"{name} is not a number JSON allows")
+    raise ProtocolError(f"message is not valid JSON ({name} is not a JSON number; numbers must be finite)")
 
 
 def _number(v, where, lo, hi) -> float:

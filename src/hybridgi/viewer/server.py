@@ -99,6 +99,8 @@ class _Client:
         self.wake = asyncio.Event()
 
     def push(self, msg: dict) -> None:
+        if msg.get("type") == "state" and self.frame is not None and self.frame[0]["epoch"] < msg["epoch"]:
+            self.frame = None  # rendered before the change this state reports: never show it after the state
         self.outbox.append(msg)
         self.wake.set()
 
@@ -147,7 +149,9 @@ class ViewerServer:
         for path in DOWNLOADS:
             app.router.add_get(path, self._download)
         app.router.add_get("/ws", self._ws)
+        app.on_startup.append(self._on_startup)
         app.on_shutdown.append(self._on_shutdown)
+        app.on_cleanup.append(self._on_cleanup)
         return app
 
     @web.middleware
@@ -255,9 +259,16 @@ class ViewerServer:
             client.push(msg)
 
     # ------------------------------------------------------------------ life cycle
+    async def _on_startup(self, app) -> None:
+        self._loop = asyncio.get_running_loop()
+        self.engine.start()
+
     async def _on_shutdown(self, app) -> None:
         for c in list(self._clients):
             await c.ws.close(code=WSCloseCode.GOING_AWAY, message=b"viewer stopped")
+
+    async def _on_cleanup(self, app) -> None:
+        await asyncio.get_running_loop().run_in_executor(None, self.engine.stop)
 
     async def start(self) -> str:
         self._loop = asyncio.get_running_loop()
@@ -271,7 +282,6 @@ class ViewerServer:
             raise HybridGIError(f"cannot listen on {self.host}:{self.port} ({e.strerror or e}); "
                                 f"choose another port with --port (0 = any free port)") from None
         self.port = self._runner.addresses[0][1]
-        self.engine.start()
         self.url = self.make_url(self.host, self.port, self.token)
         return self.url
 
@@ -285,9 +295,8 @@ class ViewerServer:
 
     async def close(self) -> None:
         if self._runner is not None:
-            await self._runner.cleanup()
+            await self._runner.cleanup()  # closes the sockets, then stops the render thread
             self._runner = None
-        await asyncio.get_running_loop().run_in_executor(None, self.engine.stop)
 
     def start_in_thread(self, timeout: float = 30.0) -> str:
         """Run the server on its own event loop in a daemon thread (tests, scripts); returns the URL."""
