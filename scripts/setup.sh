@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Installs what hybridgi needs on Debian 12 and builds it into .venv.
-#   EXTRAS=test  also installs the test dependencies.
+#   EXTRAS=test  also installs the test dependencies (and Debian's chromium for the viewer tests).
 #   HYBRIDGI_CUDA=ON|OFF|AUTO  forces/forbids the CUDA backend (AUTO: if nvcc exists).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -13,6 +13,8 @@ python3 -c 'import sysconfig, os, sys; sys.exit(not os.path.exists(os.path.join(
 command -v g++ >/dev/null || need+=(g++)
 command -v cmake >/dev/null || need+=(cmake)
 command -v ninja >/dev/null || need+=(ninja-build)
+# the viewer's end-to-end tests drive Debian's chromium through Playwright (no browser download)
+case ",${EXTRAS:-}," in *,test,*) [ -x /usr/bin/chromium ] || need+=(chromium) ;; esac
 if [ ${#need[@]} -gt 0 ]; then
   echo "setup: installing Debian packages: ${need[*]}"
   SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO=sudo

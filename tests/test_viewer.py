@@ -212,6 +212,22 @@ def test_tonemap_operators():
         tonemap(x, 0.0, "nope")
 
 
+def test_wheel_ships_the_page():
+    """scikit-build-core copies every file of wheel.packages; the page's assets must be among them."""
+    sk = pytest.importorskip("scikit_build_core.build._pathutil", reason="scikit-build-core (the build backend) is missing")
+    tomllib = pytest.importorskip("tomllib", reason="Python < 3.11 has no tomllib")
+    from hybridgi.viewer.server import STATIC
+    root = Path(__file__).resolve().parent.parent
+    if not (root / "pyproject.toml").exists():
+        pytest.skip("not a source checkout")
+    conf = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["scikit-build"]
+    packages = {Path(p).name: str(root / p) for p in conf["wheel"]["packages"]}
+    shipped = {str(t) for _, t in sk.iter_package_files(packages=packages, include=[], src_exclude=[],
+                                                         target_exclude=[], build_dir="build/none", mode="default")}
+    for name, _ in STATIC.values():
+        assert f"hybridgi/viewer/static/{name}" in shipped, name
+
+
 # =========================================================================== server without a browser
 def run_async(coro, timeout=60):
     return asyncio.run(asyncio.wait_for(coro, timeout))
