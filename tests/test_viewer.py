@@ -198,11 +198,15 @@ def test_camera_rig_keeps_a_mirrored_camera_mirrored():
 
 
 def test_tonemap_operators():
-    x = np.array([[[0.0, 0.5, 1.0], [2.0, 100.0, np.nan]]], np.float32)
+    x = np.array([[[0.0, 0.5, 1.0], [2.0, 100.0, np.nan], [np.inf, -np.inf, -1.0]]], np.float32)
     lin = tonemap(x, 0.0, "linear")
-    ref = np.round(srgb_oetf(np.nan_to_num(np.clip(x, 0, 1))) * 255)
+    ref = np.round(srgb_oetf(np.nan_to_num(np.clip(x, 0, 1), nan=0.0)) * 255)
     assert np.abs(lin.astype(int) - ref).max() <= 1  # the 4096-entry table is within 1 LSB of the curve
-    assert lin[0, 1, 2] == 0  # NaN shows black, never a crash
+    assert lin[0, 1, 2] == 0 and list(lin[0, 2]) == [255, 0, 0]  # NaN and negatives black, +inf white
+    for op in ("reinhard", "aces"):
+        assert list(tonemap(x, 3.0, op)[0, 2]) == [255, 0, 0] and tonemap(x, 3.0, op)[0, 1, 2] == 0
+    fine = np.linspace(0, 1, 10001, dtype=np.float32).reshape(1, -1, 1).repeat(3, 2)
+    assert np.abs(tonemap(fine).astype(int) - np.round(srgb_oetf(fine) * 255)).max() <= 1
     assert np.array_equal(tonemap(x * 0.5, 1.0, "linear"), lin)  # +1 stop doubles
     rh = tonemap(x, 0.0, "reinhard")
     assert rh[0, 1, 1] < 255 and rh[0, 1, 0] < rh[0, 1, 1]  # no clipping, monotone

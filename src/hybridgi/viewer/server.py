@@ -114,9 +114,6 @@ class _Client:
             while not ws.closed:
                 await self.wake.wait()
                 self.wake.clear()
-                if len(self.outbox) > MAX_OUTBOX:  # a client that sends but never reads
-                    await ws.close(code=WSCloseCode.POLICY_VIOLATION, message=b"too many unread replies")
-                    return
                 while self.outbox and not ws.closed:
                     await ws.send_str(_dumps(self.outbox.popleft()))
                 if self.frame is not None and not ws.closed:
@@ -219,6 +216,9 @@ class ViewerServer:
                 elif m.type == WSMsgType.BINARY:
                     client.push({"type": "error", "message": "binary messages are not accepted (send JSON text)"})
                 elif m.type == WSMsgType.ERROR:
+                    break
+                if len(client.outbox) > MAX_OUTBOX:  # it sends but does not read: stop serving it
+                    await ws.close(code=WSCloseCode.POLICY_VIOLATION, message=b"too many unread replies")
                     break
         finally:
             self._clients.discard(client)

@@ -20,17 +20,29 @@ _SRGB_LUT = np.round(srgb_oetf(np.linspace(0.0, 1.0, _LUT_SIZE)) * 255.0).astype
 
 
 def tonemap(rgb: np.ndarray, exposure: float = 0.0, op: str = "linear") -> np.ndarray:
-    """Linear (H, W, 3) float -> display-referred (H, W, 3) uint8 sRGB."""
-    x = np.nan_to_num(np.asarray(rgb, dtype=np.float32), nan=0.0, posinf=1e6, neginf=0.0)
-    x = np.maximum(x, 0.0) * np.float32(2.0 ** exposure)
-    if op == "reinhard":
-        x = x / (1.0 + x)
-    elif op == "aces":
-        x = (x * (2.51 * x + 0.03)) / (x * (2.43 * x + 0.59) + 0.14)
-    elif op != "linear":
+    """Linear (H, W, 3) float -> display-referred (H, W, 3) uint8 sRGB. NaN and negative values show
+    black, +inf white. In place on one float32 copy: this runs for every streamed frame."""
+    if op not in ("linear", "reinhard", "aces"):
         raise ValueError(f"unknown tone mapping {op!r}")
-    idx = (np.clip(x, 0.0, 1.0) * (_LUT_SIZE - 1) + 0.5).astype(np.uint16)
-    return _SRGB_LUT[idx]
+    x = np.fmax(np.asarray(rgb, dtype=np.float32), np.float32(0.0))  # fmax: NaN -> 0
+    np.fmin(x, np.float32(1e6), out=x)
+    if exposure:
+        x *= np.float32(2.0 ** exposure)
+    if op == "reinhard":
+        np.divide(x, x + np.float32(1.0), out=x)
+    elif op == "aces":
+        den = x * np.float32(2.43)
+        den += np.float32(0.59)
+        den *= x
+        den += np.float32(0.14)
+        num = x * np.float32(2.51)
+        num += np.float32(0.03)
+        num *= x
+        np.divide(num, den, out=x)
+    np.minimum(x, np.float32(1.0), out=x)
+    x *= np.float32(_LUT_SIZE - 1)
+    x += np.float32(0.5)
+    return _SRGB_LUT[x.astype(np.uint16)]
 
 
 def encode(rgb8: np.ndarray, fmt: str = "jpeg", quality: int = 90) -> bytes:
