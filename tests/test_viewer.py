@@ -449,6 +449,35 @@ def test_server_turntable_and_scene_animation():
     run_async(animated())
 
 
+@pytest.mark.parametrize("exc,words", [(hg.HybridGIError("device lost"), "rendering stopped: device lost"),
+                                       (RuntimeError("a bug"), "internal error in the render loop, paused")])
+def test_engine_reports_a_failing_pass_pauses_and_resumes(exc, words):
+    events, frames = [], []
+    engine = RenderEngine(small_box(), threads=1, on_event=lambda m, c: events.append(m),
+                          on_frame=lambda h, d: frames.append(h))
+    real, fail = engine.session.render_pass, [True]
+
+    def flaky(spp):
+        if fail:
+            fail.clear()
+            raise exc
+        return real(spp)
+
+    engine.session.render_pass = flaky
+    engine.start()
+    try:
+        engine.attach()
+        wait_until(lambda: any(e["type"] == "error" for e in events), what="the error report")
+        err = next(e for e in events if e["type"] == "error")
+        assert words in err["message"]
+        wait_until(lambda: any(e["type"] == "state" and e["paused"] for e in events), what="the paused state")
+        assert frames == []
+        engine.submit({"type": "resume"})
+        wait_until(lambda: frames and frames[-1]["spp"] >= 4, what="rendering to go on")
+    finally:
+        engine.stop()
+
+
 async def _raw_get(host, port, target, headers=""):
     """An HTTP/1.1 request with the target sent exactly as given (no client-side normalisation)."""
     reader, writer = await asyncio.open_connection(host, port)

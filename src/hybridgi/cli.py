@@ -412,7 +412,7 @@ def view(scene, device, port, host, no_browser, width, height, threads, lenient)
         sc.camera.height = height
     try:
         serve(sc, host=host, port=port, device=device, threads=threads, open_browser=not no_browser,
-              echo=lambda line: click.echo(line, err=False) or sys.stdout.flush())
+              echo=click.echo)  # click.echo flushes: the URL shows at once through pipes too
     except KeyboardInterrupt:
         click.echo(f"{PROG}: viewer stopped", err=True)
 

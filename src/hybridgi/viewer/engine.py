@@ -280,6 +280,18 @@ class RenderEngine:
         return m > 0 and self.session.spp >= m
 
     def _run(self) -> None:
+        while True:
+            try:
+                return self._loop()
+            except Exception as e:  # noqa: BLE001 - a bug: tell the pages, pause, keep serving
+                with self._cond:
+                    self.paused, self.animating = True, False
+                    state = self._state()
+                self.on_event({"type": "error", "message": f"internal error in the render loop, paused: "
+                                                          f"{type(e).__name__}: {e}"}, None)
+                self.on_event(state, None)
+
+    def _loop(self) -> None:
         n = 1                      # spp of the next pass
         last_pub = 0.0             # when the last frame went out
         frame_ms = None            # smoothed interval between frames
