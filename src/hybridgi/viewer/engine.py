@@ -112,7 +112,8 @@ class RenderEngine:
         self.display = {"exposure": 0.0, "tonemap": "linear", "format": "jpeg"}
         self.paused = False
         self.animating = False
-        self.anim_speed = 0.5   # turntable radians per second (scene animation: time scale)
+        # scene animation: time scale (1 = real time); turntable: radians per second
+        self.anim_speed = 1.0 if scene_has_animation(scene) else 0.5
         self.anim_time = 0.0
         self.epoch = 0          # counts restarts of the accumulation
         self._home_fov = cam.fov
