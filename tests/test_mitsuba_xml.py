@@ -136,7 +136,7 @@ def test_json_writer_inlines_generated_and_changed_meshes(tmp_path):
     assert k["tri-3"] == {"type": "mesh", "file": "tri.obj", "face_normals": True}
     assert "positions" in k["tri-2"] and k["tri-2"]["indices"] == [[2, 1, 0]]  # flipped: written inline
     assert k["tri-4"]["uvs"] == [[0, 0], [1, 0], [0, 0.25]]  # the file's own v, unlike the JSON loader's
-    assert "positions" in k["mesh"] and "file" not in k["mesh"]  # the flipped rectangle
+    assert k["rectangle"] == {"type": "rectangle", "flip_normals": True}  # analytic, flipped
     assert k["point"] == {"type": "point", "intensity": [1.0, 1.0, 1.0]}
     write_file(scene, tmp_path / "out.json")
     back = hg.load_file(tmp_path / "out.json")
@@ -147,7 +147,7 @@ def test_json_writer_inlines_generated_and_changed_meshes(tmp_path):
 UNSUPPORTED = [
     ("bsdf", "thindielectric", 4), ("bsdf", "plastic", 4), ("bsdf", "roughplastic", 4),
     ("emitter", "sunsky", 5), ("emitter", "projector", 5),
-    ("shape", "sphere", 6), ("shape", "disk", 6), ("shape", "cylinder", 6),
+    ("shape", "ellipsoids", 6), ("shape", "bsplinecurve", 6),
     ("integrator", "volpath", 7), ("integrator", "direct", 7), ("texture", "checkerboard", 4),
 ]
 
@@ -231,17 +231,19 @@ def test_matpreview_needs_issues_4_and_5(tmp_path):
     assert (s.camera.width, s.camera.height, s.integrator.max_depth) == (683, 512, -1)
 
 
-def test_veach_mis_needs_issues_4_and_6():
+def test_veach_mis_needs_issue_4():
     p = DATA / "veach_mis" / "veach_mis.xml"
-    with pytest.raises(UnsupportedError,
-                       match=re.escape(f"{p}:7: shape type 'sphere' is not supported yet (issue #6)")):
+    with pytest.raises(UnsupportedError, match=re.escape("bsdf type 'roughplastic' is not supported yet (issue #4)")):
         hg.load_file(p)
     with pytest.warns(SceneWarning) as rec:
         s = hg.load_file(p, lenient=True)
     msgs = [str(w.message) for w in rec]
-    assert sum("shape type 'sphere' is not supported yet (issue #6); the shape is dropped" in m for m in msgs) == 5
     assert sum("bsdf type 'roughplastic' is not supported yet (issue #4)" in m for m in msgs) == 4
-    assert [n.name for n in s.root.children] == ["plate1", "plate2", "plate3", "plate4", "floor"]
+    names = [n.name for n in s.root.children]
+    assert names == ["sphere"] + [f"sphere-{i}" for i in range(1, 5)] + ["plate1", "plate2", "plate3", "plate4", "floor"] \
+        or (names[5:] == ["plate1", "plate2", "plate3", "plate4", "floor"] and len(names) == 10), names
+    radii = sorted(n.kernel.radius for n in s.root.children[:5])
+    np.testing.assert_allclose(radii, [0.03333, 0.1, 0.3, 0.5, 0.9])
     assert s.find("floor").material.reflectance == (0.4, 0.4, 0.4)
     assert (s.camera.width, s.camera.height, s.camera.fov, s.camera.fov_axis) == (768, 512, 28.0, "smaller")
     np.testing.assert_allclose(s.camera.to_world[:3, 3], [0, 2, 15])  # the two scale x=-1 cancel
@@ -362,7 +364,8 @@ def test_transforms_compose_like_mitsuba(tmp_path):
     with pytest.warns(SceneWarning, match=r"scene.xml:3: <rotate>: the axis \(0.0, 1.0, 1.0\) is not of unit length"):
         s = hg.load_file(p)
     n = s.root.children[0]
-    world = n.kernel.positions.astype(np.float64) @ n.transform[:3, :3].T + n.transform[:3, 3]
+    corners = np.array([[-1, -1, 0], [1, -1, 0], [-1, 1, 0], [1, 1, 0]], np.float64)  # the rectangle's
+    world = corners @ n.transform[:3, :3].T + n.transform[:3, 3]
     mitsuba = [[7.301442623138428, 9.651923179626465, -1.8528857231140137],
                [18.44374656677246, 6.651923656463623, -3.3528857231140137],
                [2.8014426231384277, 10.455771446228027, -4.852885723114014],
@@ -526,10 +529,10 @@ def test_cli_render_convert_and_lenient(tmp_path):
     assert hg.load_file(tmp_path / "cbox.json").find("cbox_luminaire").emitter is not None
     veach = DATA / "veach_mis" / "veach_mis.xml"
     r = _cli("info", veach, cwd=tmp_path)
-    assert r.returncode == 2 and "veach_mis.xml:7: shape type 'sphere' is not supported yet (issue #6)" in r.stderr
+    assert r.returncode == 2 and "veach_mis.xml:75: bsdf type 'roughplastic' is not supported yet (issue #4)" in r.stderr
     r = _cli("info", veach, "--lenient", cwd=tmp_path)
-    assert r.returncode == 0 and "nodes        5" in r.stdout, r.stderr
-    assert "hybridgi: warning:" in r.stderr and "(issue #6); the shape is dropped" in r.stderr
+    assert r.returncode == 0 and "nodes        10" in r.stdout, r.stderr
+    assert "hybridgi: warning:" in r.stderr and "(issue #4)" in r.stderr
 
 
 

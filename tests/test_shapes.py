@@ -248,7 +248,7 @@ def test_area_sampled_curved_lights_have_the_right_moments(case):
         se = np.sqrt(a.var() / n + b.var() / n)
         assert abs(a.mean() - b.mean()) < 4.5 * se + 1e-6, (case, a.mean(), b.mean(), se)
     back = s._core.light_pdfs(np.repeat(x, v.sum(), 0), wi[v])
-    rel = np.abs(pdf[v] - back) / back
+    rel = np.abs(pdf[v] - back) / np.maximum(back, 1e-30)  # back = 0: the first hit missed (silhouette)
     # pdf ~ 1/cos near the silhouette amplifies float32 direction rounding there.
     assert np.median(rel) < 1e-5 and np.mean(rel <= 1e-3) > 0.98, case
 
