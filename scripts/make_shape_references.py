@@ -5,6 +5,7 @@ rendered here with mi.load_file.
 
   shapes_shapes.npz   shapes.xml: rectangles, spheres, a cylinder and a disk as geometry,
                       a sphere (cone-sampled) and a disk (area-sampled) as area lights
+  shapes_filter.npz   filter.xml: emitter edges through Mitsuba's default gaussian rfilter
 
 Each reference is the mean of K independently seeded renders; the spread of the K chunk
 images gives a per-pixel standard error (scripts/reference_io.py stores them).
@@ -26,8 +27,8 @@ import mitsuba as mi
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = ROOT / "tests/data/mitsuba/shapes"
-SPP = {"shapes": 512}  # per chunk
-SEED_BASE = {"shapes": 50000}
+SPP = {"shapes": 512, "filter": 256}  # per chunk
+SEED_BASE = {"shapes": 50000, "filter": 51000}
 
 
 def main():

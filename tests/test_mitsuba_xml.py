@@ -215,15 +215,14 @@ def test_matpreview_needs_issues_4_and_5(tmp_path):
     hg.write_image(tmp_path / "envmap.exr", np.ones((8, 16, 3), np.float32))
     with pytest.raises(UnsupportedError, match=re.escape(
             f"{p}:46: texture type 'checkerboard' is not supported yet (issue #4)")), warnings.catch_warnings():
-        warnings.simplefilter("ignore", SceneWarning)  # the gaussian rfilter
         hg.load_file(p)
     with pytest.warns(SceneWarning) as rec:
         s = hg.load_file(p, lenient=True)
     msgs = " | ".join(str(w.message) for w in rec)
     for frag in ["matpreview.xml:46: texture type 'checkerboard' is not supported yet (issue #4)",
-                 "matpreview.xml:58: bsdf type 'plastic' is not supported yet (issue #4)",
-                 "rfilter type 'gaussian': hybridgi uses a box filter"]:
+                 "matpreview.xml:58: bsdf type 'plastic' is not supported yet (issue #4)"]:
         assert frag in msgs, msgs
+    assert (s.camera.filter, s.camera.filter_stddev, s.camera.filter_radius) == ("gaussian", 0.5, 2.0)
     assert any(isinstance(n.kernel, hg.EnvmapKernel) for n in s.nodes())  # the envmap now loads
     mats = {n.name: n.material.name for n in s.root.children if n.material is not None}
     assert mats == {"shape-plane": "default", "shape-matpreview-interior": "bsdf-diffuse",
@@ -268,15 +267,13 @@ def test_include_default_and_params(tmp_path):
                                          r"expected an integer, got '\$w'"):
         hg.load_file(p)  # \$ escapes the dollar sign: "$w" is no integer
     p.write_text(p.read_text().replace("\\$w", "$w"))
-    with pytest.warns(SceneWarning, match="no rfilter"):
-        s = hg.load_file(p)
+    s = hg.load_file(p)  # no rfilter: Mitsuba's default gaussian
+    assert s.camera.filter == "gaussian"
     assert s.root.children[0].material.reflectance == (0.25, 0.25, 0.25)
     assert (s.camera.width, s.camera.height) == (24, 24)
-    with pytest.warns(SceneWarning):
-        s = hg.load_file(p, params={"refl": 0.5, "w": "8"})
+    s = hg.load_file(p, params={"refl": 0.5, "w": "8"})
     assert s.root.children[0].material.reflectance == (0.5,) * 3 and s.camera.width == 8
-    with pytest.warns(SceneWarning, match="parameter 'nope' is not used"), warnings.catch_warnings():
-        warnings.filterwarnings("ignore", "(?s).*no rfilter")
+    with pytest.warns(SceneWarning, match="parameter 'nope' is not used"):
         hg.load_file(p, params={"nope": 1})
 
 
@@ -394,10 +391,16 @@ def test_mitsuba_defaults(tmp_path):
     assert (s.camera.fov, s.camera.fov_axis) == (45.0, "x")
     np.testing.assert_allclose(s.camera.to_world[:3, 3], [0, 0, -1 - 1 / np.tan(np.radians(22.5))])
     p = scene_file(tmp_path, '<sensor type="perspective"><float name="fov" value="30"/>'
-                             '<film type="hdrfilm"><rfilter type="gaussian"/></film></sensor><integrator type="path"/>')
-    with pytest.warns(SceneWarning, match="rfilter type 'gaussian': hybridgi uses a box filter"):
-        s = hg.load_file(p)
+                             '<film type="hdrfilm"><rfilter type="gaussian"><float name="stddev" value="0.3"/>'
+                             '</rfilter></film></sensor><integrator type="path"/>')
+    s = hg.load_file(p)
     assert s.camera.fov_axis == "x"  # Mitsuba's default axis
+    assert (s.camera.filter, s.camera.filter_stddev, s.camera.filter_radius) == ("gaussian", 0.3, 1.2)
+    p.write_text(p.read_text().replace('<rfilter type="gaussian"><float name="stddev" value="0.3"/></rfilter>',
+                                       '<rfilter type="mitchell"/>'))
+    with pytest.warns(SceneWarning, match="rfilter type 'mitchell': hybridgi has box, tent and gaussian"):
+        s = hg.load_file(p)
+    assert s.camera.filter == "gaussian"
 
 
 def test_shapegroup_instances_share_kernels(tmp_path):

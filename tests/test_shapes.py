@@ -330,3 +330,34 @@ def test_bad_kernel_arguments(make, msg):
 def test_singular_shape_transform_is_a_clear_error():
     with pytest.raises(hg.SceneError, match="node 'shape': transform of its sphere is singular"):
         _session(SphereKernel(), np.diag([1.0, 0.0, 1.0, 1.0]))
+
+
+def test_gaussian_filter_matches_mitsuba_at_emitter_edges():
+    # filter.xml has no rfilter: Mitsuba's default gaussian (stddev 0.5, radius 2). At 40x30 the
+    # emitters' edges spread over ~4 pixels, so a wrong filter (box, or a Gaussian without
+    # Mitsuba's "minus g(r)" truncation) shows up at every edge pixel. The far tail (pixel
+    # values below 2% of the radiance) is left out: filter importance sampling reaches it
+    # with rare samples, so its per-pixel variance estimate is unreliable there (Mitsuba
+    # splats every sample with a small weight instead: same mean, different noise).
+    from scipy import stats
+    from test_render import load_reference, noise_variance
+    ref, ref_se, ref_spp = load_reference("shapes_filter.npz")
+    keep = (ref.max(-1) > 0.08)[..., None]
+
+    def error_ratio(filter_, radius, stddev=0.5, spp=4096):
+        scene = hg.load_file(XML / "filter.xml")
+        scene.camera.filter, scene.camera.filter_radius, scene.camera.filter_stddev = filter_, radius, stddev
+        s = hg.Session(scene, seed=3)
+        s.render_pass(spp)
+        noise = noise_variance(s.variance(), ref_se, ref_spp, spp)
+        k = np.broadcast_to(keep, noise.shape)
+        return ((s.image() - ref) ** 2)[k].sum() / noise[k].sum()
+
+    scene = hg.load_file(XML / "filter.xml")
+    assert (scene.camera.filter, scene.camera.filter_radius, scene.camera.filter_stddev) == ("gaussian", 2.0, 0.5)
+    # Squared error over the edge pixels against what the noise explains (a per-pixel max-z
+    # test would trust variance estimates made from a handful of rare tail samples).
+    good = error_ratio("gaussian", 2.0)
+    bad = error_ratio("box", 0.5)
+    narrow = error_ratio("gaussian", 2.0, 0.45)  # a 10% narrower Gaussian is caught too
+    assert good < 1.5 and bad > 20 * good and narrow > 4 * good, (good, bad, narrow)

@@ -411,12 +411,27 @@ public:
         return st;
     }
 
-    void set_camera(In<double> to_world, float tan_half_x, float tan_half_y, u32 width, u32 height) {
+    void set_camera(In<double> to_world, float tan_half_x, float tan_half_y, u32 width, u32 height,
+                    const std::string& filter, float radius, float stddev) {
         require(to_world.ndim() == 2 && to_world.shape(0) == 4 && to_world.shape(1) == 4, "camera to_world: expected 4x4");
         require(width >= 1 && height >= 1 && width <= 16384 && height <= 16384, "camera size out of range");
         for (int i = 0; i < 16; ++i) cam_.to_world[i] = (float)to_world.data()[i];
         cam_.tan_half_x = tan_half_x; cam_.tan_half_y = tan_half_y;
         cam_.width = width; cam_.height = height;
+        require(filter == "box" || filter == "tent" || filter == "gaussian", "filter must be 'box', 'tent' or 'gaussian'");
+        require(std::isfinite(radius) && radius > 0.f && radius <= 16.f, "filter radius must be in (0, 16] pixels");
+        cam_.filter = filter == "box" ? kFilterBox : (filter == "tent" ? kFilterTent : kFilterGaussian);
+        cam_.filter_radius = filter == "box" ? 0.5f : radius;
+        cam_.filter_stddev = stddev;
+        cam_.filter_norm = 1.f;
+        if (cam_.filter == kFilterGaussian) {
+            require(std::isfinite(stddev) && stddev > 0.f, "gaussian filter stddev must be positive");
+            // Z_g = integral of g over [-r, r]; Z_f = Z_g - 2 r g(r).
+            double s = stddev, r = radius;
+            double zg = s * std::sqrt(2 * M_PI) * std::erf(r / (s * std::sqrt(2.0)));
+            double zf = zg - 2 * r * std::exp(-r * r / (2 * s * s));
+            cam_.filter_norm = (float)(zg / zf);
+        }
         reset();
     }
 
@@ -719,7 +734,8 @@ NB_MODULE(_core, m) {
              "tri_material"_a, "tri_light"_a, "materials"_a, "components"_a, "textures"_a, "texels"_a, "lights"_a, "light_tris"_a,
              "shapes"_a.none() = nb::none(), "shape_data"_a.none() = nb::none(), "light_selection"_a = "uniform",
              "threads"_a = 0)
-        .def("set_camera", &Renderer::set_camera)
+        .def("set_camera", &Renderer::set_camera, "to_world"_a, "tan_half_x"_a, "tan_half_y"_a, "width"_a, "height"_a,
+             "filter"_a = "box", "radius"_a = 0.5f, "stddev"_a = 0.5f)
         .def("reset", &Renderer::reset)
         .def("render_pass", &Renderer::render_pass, "spp"_a, "seed"_a, "max_depth"_a, "rr_depth"_a, "threads"_a = 0,
              "device"_a = "cpu", "path_flags"_a = 0u)

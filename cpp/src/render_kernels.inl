@@ -1,5 +1,6 @@
 // The render kernels, written once. render_cpu.cpp includes this file with
 // HG_BACKEND = cpu, render_cuda.cu with HG_BACKEND = cuda (single source).
+#include "hybridgi/camera/filter.h"
 #include "hybridgi/camera/perspective.h"
 #include "hybridgi/film/film.h"
 #include "hybridgi/integrators/path.h"
@@ -23,9 +24,10 @@ inline status_t render_pass(const SceneView& scene, const CameraRecord& cam, Fil
         u32 rays = 0;
         for (u32 s = 0; s < pp.spp; ++s) {
             Pcg32 rng = make_sample_rng(pp.seed, idx, pp.sample_offset + s);
-            float fx = (x + rng.next_float()) / film.width, fy = (y + rng.next_float()) / film.height;
-            Ray r = camera_ray(cam, fx, fy);
-            Vec3f L = path_trace(scene, r, rng, pp.path, &rays);
+            float fw;
+            Vec2f f = filter_sample(cam, x, y, rng.next_float(), rng.next_float(), &fw);
+            Ray r = camera_ray(cam, f.x / film.width, f.y / film.height);
+            Vec3f L = path_trace(scene, r, rng, pp.path, &rays) * fw;
             // A non-finite sample would poison the running sum forever; drop it.
             if (!is_finite(L)) L = vec3(0.f);
             acc[0] += L.x; acc[1] += L.y; acc[2] += L.z;

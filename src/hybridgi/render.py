@@ -56,7 +56,9 @@ def save_scene_arrays(scene: Scene | SerializedScene, path: str | Path) -> None:
     meta = {
         "format": "hybridgi-arrays", "version": 1, "name": scene.name,
         "camera": {"to_world": scene.camera.to_world.tolist(), "fov": scene.camera.fov,
-                   "fov_axis": scene.camera.fov_axis, "width": scene.camera.width, "height": scene.camera.height},
+                   "fov_axis": scene.camera.fov_axis, "width": scene.camera.width, "height": scene.camera.height,
+                   "filter": scene.camera.filter, "filter_radius": scene.camera.filter_radius,
+                   "filter_stddev": scene.camera.filter_stddev},
         "integrator": {"type": scene.integrator.type, "max_depth": scene.integrator.max_depth,
                        "rr_depth": scene.integrator.rr_depth, "absorption": scene.integrator.absorption,
                        "direct": scene.integrator.direct},
@@ -90,7 +92,8 @@ def load_scene_arrays(path: str | Path) -> SerializedScene:
         arrays[k] = arrays[k].view(lay[rec])
     c, i = meta["camera"], meta["integrator"]
     return SerializedScene(arrays, Camera(to_world=np.array(c["to_world"]), fov=c["fov"], fov_axis=c["fov_axis"],
-                                          width=c["width"], height=c["height"]),
+                                          width=c["width"], height=c["height"], filter=c.get("filter", "box"),
+                                          filter_radius=c.get("filter_radius"), filter_stddev=c.get("filter_stddev", 0.5)),
                            Integrator(**i), meta.get("name", "scene"))
 
 
@@ -179,10 +182,11 @@ class Session:
 
     def _set_camera(self) -> None:
         cam = self.scene.camera
-        key = (cam.to_world.tobytes(), cam.fov, cam.fov_axis, cam.width, cam.height)
+        filt = (getattr(cam, "filter", "box"), getattr(cam, "filter_radius", 0.5), getattr(cam, "filter_stddev", 0.5))
+        key = (cam.to_world.tobytes(), cam.fov, cam.fov_axis, cam.width, cam.height, filt)
         if key != self._cam_key:
             tx, ty = camera_tangents(cam)
-            self._core.set_camera(np.ascontiguousarray(cam.to_world, np.float64), tx, ty, cam.width, cam.height)
+            self._core.set_camera(np.ascontiguousarray(cam.to_world, np.float64), tx, ty, cam.width, cam.height, *filt)
             self._cam_key = key
             self._time, self._rays = 0.0, 0
 

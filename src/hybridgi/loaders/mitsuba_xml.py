@@ -1255,6 +1255,7 @@ class _Builder:
                 self.soft(UnsupportedError(f"{obj.props[k].x.loc}: {obj.what()}: {k} other than 0 is not "
                                            f"supported"), "ignored")
         width, height = _DEFAULT_FILM
+        self.film_filter = ("gaussian", None, 0.5)  # Mitsuba's default rfilter
         films = u.objects("film")
         if films:
             try:
@@ -1263,14 +1264,16 @@ class _Builder:
                 self.soft(e, f"using a {width}x{height} RGB film")
         else:
             self.warn(f"{obj.loc}: {obj.what()} has no film; using Mitsuba's default {width}x{height} "
-                      f"(Mitsuba's default gaussian filter becomes hybridgi's box filter)")
+                      f"with its default gaussian filter")
         for s in u.objects("sampler"):
             su = _Use(self, s)
             su.int("sample_count", 4)  # checked, not used: the spp is render()'s; the rest changes only the noise
             su.ignore(*s.props)
             su.done()
         u.done()
-        return self.guard(obj, Camera, to_world=m, fov=fov, fov_axis=axis, width=width, height=height)
+        ft, fr, fs = self.film_filter
+        return self.guard(obj, Camera, to_world=m, fov=fov, fov_axis=axis, width=width, height=height,
+                          filter=ft, filter_radius=fr, filter_stddev=fs)
 
     def film(self, obj: _Obj) -> tuple[int, int]:
         if obj.type != "hdrfilm":
@@ -1283,17 +1286,25 @@ class _Builder:
                       "rendering the whole film")
         u.ignore("pixel_format", "component_format", "file_format", "banner", "compensate", "sample_border")
         filters = u.objects("rfilter")
-        if not filters:
-            self.warn(f"{obj.loc}: {obj.what()} has no rfilter: Mitsuba's default is 'gaussian'; hybridgi uses a "
-                      f"box filter (each pixel averages its own samples)")
-        for f in filters:
+        self.film_filter = ("gaussian", None, 0.5)  # Mitsuba's default rfilter
+        for f in filters[:1]:
             fu = _Use(self, f)
-            radius = fu.float("radius", 0.5) if f.type == "box" else 0.5
-            fu.ignore(*f.props)
+            if f.type == "box":
+                radius = fu.float("radius", 0.5)
+                if radius != 0.5:
+                    self.warn(f"{f.loc}: {f.what()}: hybridgi's box filter has radius 0.5 (each pixel averages its "
+                              f"own samples), not {radius:g}")
+                self.film_filter = ("box", None, 0.5)
+            elif f.type == "tent":
+                self.film_filter = ("tent", fu.float("radius", 1.0), 0.5)
+            elif f.type == "gaussian":
+                sd = fu.float("stddev", 0.5)
+                self.film_filter = ("gaussian", 4.0 * sd, sd)
+            else:
+                fu.ignore(*f.props)
+                self.warn(f"{f.loc}: {f.what()}: hybridgi has box, tent and gaussian reconstruction filters "
+                          f"(filters with negative lobes cannot be importance sampled); using gaussian")
             fu.done()
-            if f.type != "box" or radius != 0.5:
-                self.warn(f"{f.loc}: {f.what()}: hybridgi uses a box filter (each pixel averages its own "
-                          f"samples), so the image is a little sharper than Mitsuba's")
         u.done()
         return w, h
 

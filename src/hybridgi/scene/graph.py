@@ -424,9 +424,25 @@ class Camera:
     fov_axis: str = "smaller"  # x, y, smaller, larger, diagonal
     width: int = 256
     height: int = 256
+    # Pixel reconstruction filter (camera/filter.h): "box" (radius 0.5), "tent"
+    # (filter_radius, default 1) or "gaussian" (Mitsuba 3's: filter_stddev, radius 4 stddev).
+    filter: str = "box"
+    filter_radius: float | None = None
+    filter_stddev: float = 0.5
 
     def __post_init__(self):
         self.to_world = _matrix(self.to_world, "camera")
+        if self.filter not in ("box", "tent", "gaussian"):
+            raise SceneError(f"camera filter must be 'box', 'tent' or 'gaussian', got {self.filter!r}")
+        if not (isinstance(self.filter_stddev, (int, float)) and 0 < float(self.filter_stddev) <= 4):
+            raise SceneError(f"camera filter_stddev must be a number in (0, 4] pixels, got {self.filter_stddev!r}")
+        if self.filter_radius is None:
+            self.filter_radius = {"box": 0.5, "tent": 1.0, "gaussian": 4.0 * float(self.filter_stddev)}[self.filter]
+        if not (isinstance(self.filter_radius, (int, float)) and 0 < float(self.filter_radius) <= 16):
+            raise SceneError(f"camera filter_radius must be a number in (0, 16] pixels, got {self.filter_radius!r}")
+        if self.filter == "box" and float(self.filter_radius) != 0.5:
+            raise SceneError("camera filter 'box' has radius 0.5 (each pixel averages its own samples)")
+        self.filter_radius, self.filter_stddev = float(self.filter_radius), float(self.filter_stddev)
         if not (0.0 < float(self.fov) < 180.0):
             raise SceneError(f"camera fov must be in (0, 180) degrees, got {self.fov}")
         if self.fov_axis not in ("x", "y", "smaller", "larger", "diagonal"):

@@ -89,10 +89,16 @@ struct LightRecord {
 static_assert(sizeof(LightRecord) == 128, "LightRecord layout");
 
 // ---- camera
+enum FilterType : u32 { kFilterBox = 0, kFilterTent = 1, kFilterGaussian = 2 };
+
 struct CameraRecord {
     float to_world[16];  // row-major 4x4, camera space: x left, y up, z forward
     float tan_half_x, tan_half_y;  // half-extent of the image plane at z = 1
     u32 width, height;
+    u32 filter;           // FilterType (camera/filter.h)
+    float filter_radius;  // pixels
+    float filter_stddev;  // gaussian
+    float filter_norm;    // gaussian: Z_g / Z_f per axis (set by the core)
 };
 
 }  // namespace hg
