@@ -102,7 +102,9 @@ class _Writer:
         cam = scene.camera
         d = {"version": 1,
              "camera": {"type": "perspective", "fov": _f(cam.fov), "fov_axis": cam.fov_axis,
-                        "to_world": _list(cam.to_world), "width": int(cam.width), "height": int(cam.height)},
+                        "to_world": _list(cam.to_world), "width": int(cam.width), "height": int(cam.height),
+                        "filter": cam.filter, "filter_radius": _f(cam.filter_radius),
+                        "filter_stddev": _f(cam.filter_stddev)},
              "integrator": {"type": scene.integrator.type, "max_depth": int(scene.integrator.max_depth),
                             "rr_depth": int(scene.integrator.rr_depth),
                             "absorption": bool(scene.integrator.absorption),
