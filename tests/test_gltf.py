@@ -429,19 +429,41 @@ def test_point_light_irradiance(tmp_path):
 
 @pytest.mark.parametrize("kind", ["spot", "directional"])
 def test_spot_and_directional_lights(tmp_path, kind):
+    # A light above a diffuse floor, shining down its node's -Z (rotated to point at -y): the
+    # floor straight below gets E = I / h^2 (spot, inside the inner cone) or E (directional),
+    # radiance (0.96 a + 0.01) / pi * E as in test_point_light_irradiance.
+    a, h, intensity, color = 0.8, 2.0, 10.0, np.array([1.0, 0.5, 0.25])
+    floor = np.array([[-1, 0, 1], [1, 0, 1], [1, 0, -1], [-1, 0, -1]], np.float32)
     g = G()
-    light = {"type": kind}
+    mat = g.add("materials", {"pbrMetallicRoughness": {"baseColorFactor": [a, a, a, 1], "metallicFactor": 0}})
+    g.node(name="floor", mesh=g.mesh(floor, QUAD_I, material=mat), scale=[50, 1, 50])
+    light = {"type": kind, "intensity": intensity, "color": color.tolist()}
     if kind == "spot":
-        light["spot"] = {"outerConeAngle": 0.5}
+        light["spot"] = {"innerConeAngle": 0.3, "outerConeAngle": 0.5}
     g.doc["extensions"] = {"KHR_lights_punctual": {"lights": [light]}}
+    g.doc["extensionsUsed"] = ["KHR_lights_punctual"]
+    g.node(name="l", translation=[0, h, 0], rotation=_quat([1, 0, 0], -90),
+           extensions={"KHR_lights_punctual": {"light": 0}})
+    g.camera(0.02, aspect=1.0, translation=[0, 1, 0], rotation=_quat([1, 0, 0], -90))  # looks down
+    sc = load(g.write(tmp_path), width=8)
+    lamp = sc.find("l/light")
+    np.testing.assert_allclose(lamp.world_transform()[:3, :3] @ [0, 0, 1], [0, -1, 0], atol=1e-6)
+    if kind == "spot":
+        assert (lamp.kernel.cutoff_angle, lamp.kernel.beam_width) == pytest.approx((np.degrees(0.5), np.degrees(0.3)))
+        e = intensity * color / h ** 2
+    else:
+        e = intensity * color
+    img = render(sc, spp=4, max_depth=2)
+    np.testing.assert_allclose(img, np.broadcast_to((0.96 * a + 0.01) / np.pi * e, img.shape), rtol=1e-3)
+
+
+def test_bad_spot_cone_angles(tmp_path):
+    g = G()
+    g.doc["extensions"] = {"KHR_lights_punctual": {"lights": [
+        {"type": "spot", "spot": {"innerConeAngle": 0.6, "outerConeAngle": 0.5}}]}}
     g.node(name="l", extensions={"KHR_lights_punctual": {"light": 0}})
-    p = g.write(tmp_path)
-    with pytest.raises(SceneError, match=rf"\$\.extensions\.KHR_lights_punctual\.lights\[0\]\.type: {kind} lights "
-                                         r"are not supported yet \(issue #5\)"):
-        load(p)
-    with pytest.warns(SceneWarning, match=rf"{kind} lights are not supported yet \(issue #5\); skipped"):
-        sc = hg.load_file(p, lenient=True)
-    assert sc.find("l").kernel is None
+    with pytest.raises(SceneError, match=r"lights\[0\]\.spot: expected 0 <= innerConeAngle < outerConeAngle"):
+        load(g.write(tmp_path))
 
 
 # --------------------------------------------------------------------------- materials and textures

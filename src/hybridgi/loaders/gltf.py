@@ -48,9 +48,13 @@ Mapping (docs/scene-format.md, section "glTF 2.0", is the reference):
 - Cameras: the first perspective camera in the scene (depth-first), or the node
   named by `camera`; to_world = node_world @ diag(-1, 1, -1, 1) (glTF looks
   down -Z, x right; hybridgi looks down +z, x left), yfov -> fov along 'y'.
-- KHR_lights_punctual point lights -> PointLightKernel(intensity * color),
-  candela read as W/sr; spot/directional -> error (issue #5), or skip with
-  lenient=True.
+- KHR_lights_punctual: point -> PointLightKernel(intensity * color), spot ->
+  SpotLightKernel(intensity * color, cutoff = outerConeAngle, beam = innerConeAngle;
+  glTF's smooth falloff between the cones becomes Mitsuba's linear-in-angle one),
+  directional -> DirectionalLightKernel(intensity * color); candela read as W/sr and
+  lux as W/m^2 per RGB channel. glTF lights shine down their node's -Z, hybridgi's
+  along local +z: spot and directional lights sit in a child node turned by 180
+  degrees about x. `range` (a cut-off hint) is ignored: the falloff stays physical.
 """
 from __future__ import annotations
 
@@ -68,7 +72,8 @@ import numpy as np
 
 from ..errors import SceneError, SceneWarning
 from ..io.files import read_bytes
-from ..scene.graph import (AreaEmitter, Camera, Component, Material, MeshKernel, Node, PointLightKernel, Scene,
+from ..scene.graph import (AreaEmitter, Camera, Component, DirectionalLightKernel, Material, MeshKernel, Node,
+                           PointLightKernel, Scene, SpotLightKernel,
                            Texture, look_at)
 
 # Extensions this importer understands. KHR_texture_transform is accepted but not applied yet (a warning
@@ -383,7 +388,11 @@ class _Importer:
                 lo, hi = _world_bounds(k.positions, world)
                 self.bounds = [np.minimum(self.bounds[0], lo), np.maximum(self.bounds[1], hi)]
         light = self.light(n, p)
-        if light is not None:
+        if light is not None and not isinstance(light, PointLightKernel):
+            # glTF lights shine along the node's -Z, hybridgi's along local +z: turn by 180 degrees about x.
+            node.add_child(Node(self.unique_name(f"{name}/light", i), kernel=light,
+                                transform=np.diag([1.0, -1.0, -1.0, 1.0])))
+        elif light is not None:
             parts.append(("light", light, None, None))
         if len(parts) == 1:
             _, node.kernel, node.material, node.emitter = parts[0]
@@ -901,11 +910,17 @@ class _Importer:
             self.fail(f"{lp}.type", f"expected \"point\", \"spot\" or \"directional\", got {_short(t)}")
         color = self.field(L, "color", lp, "numbers", np.ones(3), n=3, lo=0, hi=1)
         intensity = self.field(L, "intensity", lp, "number", 1.0, lo=0)
-        k = None
         if t == "point":
             k = PointLightKernel(color * intensity)  # candela read as W/sr per RGB channel
+        elif t == "spot":
+            sp = self.field(L, "spot", lp, "object", {})
+            inner = self.field(sp, "innerConeAngle", f"{lp}.spot", "number", 0.0, lo=0)
+            outer = self.field(sp, "outerConeAngle", f"{lp}.spot", "number", math.pi / 4, lo=0)
+            if not (0 <= inner < outer <= math.pi / 2):
+                self.fail(f"{lp}.spot", f"expected 0 <= innerConeAngle < outerConeAngle <= pi/2, got {inner}, {outer}")
+            k = SpotLightKernel(color * intensity, math.degrees(outer), math.degrees(inner))
         else:
-            self.unsupported(f"{lp}.type", f"{t} lights are not supported yet (issue #5)")
+            k = DirectionalLightKernel(color * intensity)  # lux read as W/m^2
         self.light_kernels[li] = k
         return k
 
