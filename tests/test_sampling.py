@@ -350,12 +350,13 @@ class LightScene:
                 row.update(type=self.consts["LIGHT_POINT"], position=spec["position"])
                 self.lights.append(dict(spec))
             rows.append(row)
-        # power: pi * A * sum(L) for a diffuse area light, 4 pi * sum(I) for a point light
+        # power: pi * A * sum(L) for a diffuse area light (twice that if two-sided), 4 pi * sum(I)
+        # for a point light
         if selection == "uniform":
             sel = np.ones(len(lights))
         else:
-            sel = np.array([math.pi * l["area"] * sum(l["value"]) if l["type"] == "area" else 4 * math.pi * sum(l["value"])
-                            for l in self.lights])
+            sel = np.array([math.pi * l["area"] * sum(l["value"]) * (2 if l.get("two_sided") else 1)
+                            if l["type"] == "area" else 4 * math.pi * sum(l["value"]) for l in self.lights])
         self.p_sel = sel / sel.sum()
 
         size, fields = L["LightRecord"]
@@ -445,7 +446,7 @@ _TRAP = [(-1, -1, 1), (1.5, -1, 1), (0.5, 1, 1), (-1, 1, 1)]  # trapezoid over X
 LIGHT_TOP = {"type": "area", "value": (1.0, 2.0, 3.0),
              "tris": [_orient([_TRAP[0], _TRAP[1], _TRAP[2]], X0), _orient([_TRAP[0], _TRAP[2], _TRAP[3]], X0)]}
 _A, _B, _C, _D = (1.6, -0.9, -0.7), (1.7, 1.0, -0.4), (2.2, 0.1, 0.8), (1.5, -0.6, 0.6)
-LIGHT_SIDE = {"type": "area", "value": (2.0, 2.0, 2.0), "two_sided": True,  # non-planar "tent", one face turned away
+LIGHT_SIDE = {"type": "area", "value": (1.0, 1.0, 1.0), "two_sided": True,  # non-planar "tent", one face turned away
               "tris": [_orient([_A, _B, _C], X0, True), _orient([_A, _C, _D], X0, False)]}
 _Q = [(-0.5, -0.5, -1), (0.5, -0.5, -1), (0.5, 0.5, -1), (-0.5, 0.5, -1)]
 LIGHT_BACK = {"type": "area", "value": (5.0, 5.0, 5.0),  # one-sided, facing away from X0: never reachable

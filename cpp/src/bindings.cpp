@@ -24,6 +24,7 @@
 #include "hybridgi/lights/light.h"
 #include "hybridgi/shapes/mesh.h"
 #include "render_api.h"
+#include "sky_setup.h"
 
 namespace nb = nanobind;
 using namespace nb::literals;
@@ -61,6 +62,14 @@ void triangle_boxes(const Vec3f* P, const u32* I, const u32* live_mask_material,
         boxes[t] = b; centers[t] = b.center();
         if (!live_mask_material || live_mask_material[t] != 0xffffffffu) ids.push_back((u32)t);
     }
+}
+
+// Radius of the scene's bounding sphere (half the box diagonal): infinite and
+// directional lights' power is the power they send into it.
+double scene_radius(const Vec3f* P, size_t V) {
+    BBox b = BBox::empty();
+    for (size_t v = 0; v < V; ++v) b.extend(P[v]);
+    return b.is_empty() ? 1.0 : 0.5 * length(b.hi - b.lo);
 }
 
 std::vector<float> normalized_cdf(const std::vector<double>& w) {
@@ -143,6 +152,8 @@ nb::dict record_layouts() {
     consts["LIGHT_DIRECTIONAL"] = (u32)kLightDirectional;
     consts["LIGHT_CONSTANT"] = (u32)kLightConstant;
     consts["LIGHT_ENVMAP"] = (u32)kLightEnvmap;
+    consts["LIGHT_SKY"] = (u32)kLightSky;
+    consts["LIGHT_SUN_UNIFORM"] = (u32)kLightSunUniform;
     consts["MATERIAL_TWO_SIDED"] = (u32)kMaterialTwoSided;
     consts["LIGHT_TWO_SIDED"] = (u32)kLightTwoSided;
     consts["FREED_TRIANGLE"] = 0xffffffffu;
@@ -231,14 +242,17 @@ public:
                 l.cdf_offset = (u32)light_cdf_.size();
                 auto c = normalized_cdf(areas);
                 light_cdf_.insert(light_cdf_.end(), c.begin(), c.end());
-                power[k] = total * (l.value[0] + l.value[1] + l.value[2]) * kPi;
+                power[k] = total * (l.value[0] + l.value[1] + l.value[2]) * kPi * ((l.flags & kLightTwoSided) ? 2 : 1);
             } else if (l.type == kLightPoint) {
                 power[k] = 4 * kPi * (l.value[0] + l.value[1] + l.value[2]);
             } else if (l.type == kLightSpot) {
                 require(l.cutoff > 0.f && l.beam >= 0.f && l.beam <= l.cutoff, "light " + std::to_string(k) + ": spot angles out of range");
-                power[k] = 2 * kPi * (1 - std::cos(0.5 * (l.cutoff + l.beam))) * (l.value[0] + l.value[1] + l.value[2]);
+                // I times the falloff's solid angle: 2 pi (1 - (sin c - sin b) / (c - b)), linear falloff from b to c
+                double c = l.cutoff, b = l.beam;
+                double sa = c - b > 1e-6 ? 2 * kPi * (1 - (std::sin(c) - std::sin(b)) / (c - b)) : 2 * kPi * (1 - std::cos(c));
+                power[k] = sa * (l.value[0] + l.value[1] + l.value[2]);
             } else if (l.type == kLightEnvmap) {
-                require(env_light < 0, "only one environment light (constant or envmap) is supported");
+                require(env_light < 0, "only one environment light (constant, envmap or sky) is supported");
                 require(l.texture < X, "light " + std::to_string(k) + ": envmap texture index out of range");
                 env_light = (i32)k;
                 const TextureRecord& tr = texs[l.texture];
@@ -268,9 +282,23 @@ public:
                 BBox b = BBox::empty();
                 for (size_t v = 0; v < V; ++v) b.extend(P[v]);
                 float r = b.is_empty() ? 1.f : 0.5f * length(b.hi - b.lo);
-                power[k] = 4 * kPi * kPi * r * r * (total / ((double)tr.width * tr.height)) * (l.value[0] + l.value[1] + l.value[2]);
+                // pi r^2 times the integral of R + G + B over the sphere (exact for the texels)
+                double integral = 0;
+                for (u32 y = 0; y < tr.height; ++y) {
+                    double band = 2 * kPi / tr.width * (std::cos(kPi * y / tr.height) - std::cos(kPi * (y + 1.0) / tr.height));
+                    for (u32 x = 0; x < tr.width; ++x) {
+                        const float* px = texels.data() + tr.offset + 4 * ((u64)y * tr.width + x);
+                        integral += band * (px[0] * l.value[0] + px[1] * l.value[1] + px[2] * l.value[2]);
+                    }
+                }
+                power[k] = kPi * r * r * integral;
+            } else if (l.type == kLightSky) {
+                require(env_light < 0, "only one environment light (constant, envmap or sky) is supported");
+                env_light = (i32)k;
+                SkyBuild sb = build_sky_light(l, light_cdf_, "light " + std::to_string(k) + " (sky)");
+                power[k] = kPi * std::pow(scene_radius(P, V), 2) * (sb.sky_integral + sb.sun_integral);
             } else if (l.type == kLightConstant) {
-                require(env_light < 0, "only one environment light (constant or envmap) is supported");
+                require(env_light < 0, "only one environment light (constant, envmap or sky) is supported");
                 env_light = (i32)k;
                 BBox b = BBox::empty();
                 for (size_t v = 0; v < V; ++v) b.extend(P[v]);
@@ -328,6 +356,7 @@ public:
         st["bvh_total_ms"] = build_ms_total_;
         st["sah_cost"] = br.sah_cost;
         st["bvh_depth"] = br.depth;
+        st["light_power"] = power;  // what power-proportional selection uses (W, R + G + B)
         return st;
     }
 
@@ -472,6 +501,71 @@ public:
         return nb::make_tuple(make_array(std::move(wi), {n, 3}), make_array(std::move(pdf), {n}), make_array(std::move(dist), {n}));
     }
 
+    // Light samples for the pdf-consistency, chi-square and power tests: points x (N, 3),
+    // u (N, 3) = (u_select, u1, u2). k < 0: the light is chosen by p_L(k) (pdf includes
+    // it, as sample_light); k >= 0: light k alone (the `all` mode's sample_light_k).
+    nb::dict light_samples(In<float> x, In<float> u, int k) const {
+        const Vec3f* X = rows_of<Vec3f>(x, 3, "points");
+        require(u.ndim() == 2 && u.shape(1) == 3 && u.shape(0) == x.shape(0), "u: expected (N, 3)");
+        require(k < (int)view_.num_lights, "light index out of range");
+        require(view_.num_lights > 0, "the scene has no lights");
+        size_t n = x.shape(0);
+        std::vector<float> wi(3 * n), val(3 * n), p(3 * n), nn(3 * n), pdf(n), dist(n);
+        std::vector<int32_t> light(n);
+        std::vector<uint8_t> delta(n);
+        const float* U = u.data();
+        for (size_t i = 0; i < n; ++i) {
+            LightSample ls;
+            if (k < 0) {
+                float ps, ur;
+                light[i] = (int32_t)view_.light_select.sample(U[3 * i], &ps, &ur);
+                ls = sample_light(view_, X[i], U[3 * i], {U[3 * i + 1], U[3 * i + 2]});
+            } else {
+                light[i] = k;
+                ls = sample_light_k(view_, (u32)k, X[i], {U[3 * i + 1], U[3 * i + 2]});
+            }
+            for (int c = 0; c < 3; ++c) {
+                wi[3 * i + c] = ls.wi[c]; val[3 * i + c] = ls.value[c]; p[3 * i + c] = ls.p[c]; nn[3 * i + c] = ls.n[c];
+            }
+            pdf[i] = ls.pdf; dist[i] = ls.dist; delta[i] = ls.delta;
+        }
+        nb::dict d;
+        d["wi"] = make_array(std::move(wi), {n, 3}); d["value"] = make_array(std::move(val), {n, 3});
+        d["p"] = make_array(std::move(p), {n, 3}); d["n"] = make_array(std::move(nn), {n, 3});
+        d["pdf"] = make_array(std::move(pdf), {n}); d["dist"] = make_array(std::move(dist), {n});
+        d["delta"] = make_array(std::move(delta), {n}); d["light"] = make_array(std::move(light), {n});
+        return d;
+    }
+
+    // light_pdf (lights/light.h) of reaching p (normal n) on light k from x along w, as MIS uses it.
+    Out<float> light_pdfs(int k, In<float> x, In<float> p, In<float> n, In<float> w, bool all_lights) const {
+        require(k >= 0 && k < (int)view_.num_lights, "light index out of range");
+        const Vec3f* X = rows_of<Vec3f>(x, 3, "points");
+        const Vec3f* Pp = rows_of<Vec3f>(p, 3, "light points");
+        const Vec3f* Nn = rows_of<Vec3f>(n, 3, "light normals");
+        const Vec3f* Ww = rows_of<Vec3f>(w, 3, "directions");
+        size_t m = x.shape(0);
+        require(p.shape(0) == m && n.shape(0) == m && w.shape(0) == m, "x, p, n and w must have the same length");
+        std::vector<float> out(m);
+        for (size_t i = 0; i < m; ++i) out[i] = light_pdf(view_, (u32)k, X[i], Pp[i], Nn[i], Ww[i], all_lights);
+        return make_array(std::move(out), {m});
+    }
+
+    // What escaping rays along w (N, 3) see: (radiance (N, 3), env_pdf (N,)); needs an environment light.
+    nb::tuple environment(In<float> w) const {
+        require(view_.env_light >= 0, "the scene has no environment light");
+        const Vec3f* Ww = rows_of<Vec3f>(w, 3, "directions");
+        size_t m = w.shape(0);
+        const LightRecord& l = view_.lights[view_.env_light];
+        std::vector<float> rad(3 * m), pdf(m);
+        for (size_t i = 0; i < m; ++i) {
+            Vec3f L = env_radiance(view_, l, Ww[i]);
+            rad[3 * i] = L.x; rad[3 * i + 1] = L.y; rad[3 * i + 2] = L.z;
+            pdf[i] = env_pdf(view_, l, Ww[i]);
+        }
+        return nb::make_tuple(make_array(std::move(rad), {m, 3}), make_array(std::move(pdf), {m}));
+    }
+
 private:
     SceneView view_{};
     SceneSizes sizes_{};
@@ -593,7 +687,10 @@ NB_MODULE(_core, m) {
         .def("intersect", &Renderer::intersect)
         .def("occluded", &Renderer::occluded)
         .def("bvh_arrays", &Renderer::bvh_arrays)
-        .def("sample_lights", &Renderer::sample_lights);
+        .def("sample_lights", &Renderer::sample_lights)
+        .def("light_samples", &Renderer::light_samples, "x"_a, "u"_a, "k"_a = -1)
+        .def("light_pdfs", &Renderer::light_pdfs, "k"_a, "x"_a, "p"_a, "n"_a, "w"_a, "all_lights"_a = false)
+        .def("environment", &Renderer::environment);
 
     m.def("brute_force_intersect", &brute_force_intersect);
     m.def("texture_lookup", [](In<uint8_t> rec, In<float> texels, In<float> uv) {

@@ -7,7 +7,7 @@
 """
 from .errors import HybridGIError, SceneError
 from .scene.graph import (AreaEmitter, Camera, Component, ConstantLightKernel, DirectionalLightKernel, EnvmapKernel, Integrator, Material, MeshKernel,
-                          Node, PointLightKernel, Scene, SpotLightKernel, Texture,
+                          Node, PointLightKernel, Scene, SpotLightKernel, SunskyKernel, Texture,
                           look_at)
 from .render import Session, SerializedScene, load_scene_arrays, render, save_scene_arrays
 
@@ -39,5 +39,5 @@ def write_image(path, rgb) -> None:
 
 
 __all__ = ["AreaEmitter", "Camera", "Component", "ConstantLightKernel", "DirectionalLightKernel", "EnvmapKernel", "HybridGIError", "Integrator", "Material",
-           "MeshKernel", "Node", "PointLightKernel", "SpotLightKernel", "Texture", "Scene", "SceneError", "SerializedScene", "Session", "cornell_box", "load_dict",
+           "MeshKernel", "Node", "PointLightKernel", "SpotLightKernel", "SunskyKernel", "Texture", "Scene", "SceneError", "SerializedScene", "Session", "cornell_box", "load_dict",
            "load_file", "load_scene_arrays", "look_at", "render", "save_scene_arrays", "write_image"]

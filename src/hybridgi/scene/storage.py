@@ -19,10 +19,10 @@ import numpy as np
 
 from ..errors import SceneError
 from .graph import (ConstantLightKernel, DirectionalLightKernel, EnvmapKernel, Material, MeshKernel,
-                    Node, PointLightKernel, Scene, SpotLightKernel)
+                    Node, PointLightKernel, Scene, SpotLightKernel, SunskyKernel)
 
 _POINTLIKE = (PointLightKernel, SpotLightKernel, DirectionalLightKernel, ConstantLightKernel,
-              EnvmapKernel)  # lights without mesh data
+              EnvmapKernel, SunskyKernel)  # lights without mesh data
 
 FREED = np.uint32(0xFFFFFFFF)  # tri_material of a freed triangle slot: the BVH skips it
 
@@ -382,12 +382,24 @@ def _delta_light_record(node: Node, dtype, c) -> np.ndarray:
         r["type"], r["value"] = c["LIGHT_CONSTANT"], k.radiance
     elif isinstance(k, EnvmapKernel):
         r["type"], r["value"] = c["LIGHT_ENVMAP"], (k.scale,) * 3
-        q, _ = np.linalg.qr(m[:3, :3])  # the rotation part (Gram-Schmidt of the node's axes)
-        q = q * np.sign(np.diag(np.linalg.qr(m[:3, :3])[1]))[None, :]
-        r["frame"] = q.ravel()
+        r["frame"] = _rotation(m).ravel()
+    elif isinstance(k, SunskyKernel):
+        rot = _rotation(m)
+        r["type"], r["value"], r["frame"] = c["LIGHT_SKY"], k.albedo, rot.ravel()
+        r["flags"] = c["LIGHT_SUN_UNIFORM"] if k.sun_model == "uniform" else 0
+        r["position"] = (k.turbidity, k.sky_scale, k.sun_scale)
+        r["direction"] = rot.T @ np.asarray(k.sun_direction)  # world -> the sky's frame (+z the zenith)
+        r["cutoff"] = np.radians(0.5 * k.sun_aperture)
+        r["cos_cutoff"] = np.cos(r["cutoff"])
     else:
         r["type"], r["value"] = c["LIGHT_DIRECTIONAL"], k.irradiance
     return r
+
+
+def _rotation(m: np.ndarray) -> np.ndarray:
+    """The rotation part of a node's transform (Gram-Schmidt of its axes), for infinite lights."""
+    q, rr = np.linalg.qr(m[:3, :3])
+    return q * np.sign(np.diag(rr))[None, :]
 
 
 class SceneStorages:

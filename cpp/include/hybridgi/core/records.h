@@ -30,9 +30,10 @@ static_assert(sizeof(MaterialRecord) == 64, "MaterialRecord layout");
 // ---- lights (closed set; one file per type in lights/)
 enum LightType : u32 {
     kLightArea = 0, kLightPoint = 1, kLightSpot = 2, kLightDirectional = 3, kLightConstant = 4, kLightEnvmap = 5,
+    kLightSky = 6,  // Hosek-Wilkie sky and sun (lights/sky.h)
     kLightTypeCount
 };
-enum LightFlags : u32 { kLightTwoSided = 1u };
+enum LightFlags : u32 { kLightTwoSided = 1u, kLightSunUniform = 2u /* sky: uniform sun disk */ };
 
 struct LightRecord {
     u32 type;
@@ -50,7 +51,10 @@ struct LightRecord {
     float reserved;
     float frame[9];   // envmap: to_world rotation, row-major (local y is the map's pole)
     u32 texture;      // envmap: texture index (lat-long radiance)
-    u32 width, height;  // envmap: texture size (filled by the core)
+    u32 width, height;  // envmap: texture size; sky: sampling table size (filled by the core)
+    // sky (lights/sky.h): value = ground albedo, position = (turbidity, sky_scale, sun_scale),
+    // direction = unit sun direction in the light's frame (+z the zenith), cutoff = the sun's
+    // half aperture (radians), frame = to_world; cdf_offset = its data block (filled by the core).
 };
 static_assert(sizeof(LightRecord) == 128, "LightRecord layout");
 

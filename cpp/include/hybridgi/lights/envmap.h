@@ -40,7 +40,7 @@ struct EnvmapLight {
     HG_HD HG_INLINE static float pdf_dir(const SceneView& s, const LightRecord& l, Vec3f w) {
         Vec3f d = to_local(l, w);
         Vec2f uv = uv_of(d);
-        float st = sqrtf(maxf(0.f, 1.f - d.y * d.y));
+        float st = sqrtf(d.x * d.x + d.z * d.z);  // sin(theta), exact near the poles
         if (st <= 0.f) return 0.f;
         u32 x = (u32)minf(uv.x * l.width, (float)(l.width - 1)), y = (u32)minf(uv.y * l.height, (float)(l.height - 1));
         const float* marg = s.light_tri_cdf + l.cdf_offset;
@@ -56,7 +56,7 @@ struct EnvmapLight {
         float pc, uc;
         u32 x = DiscreteView{marg + (l.height + 1) + (u64)y * (l.width + 1), l.width}.sample(u.y, &pc, &uc);
         Vec3f d = local_dir((x + uc) / l.width, (y + ur) / l.height);
-        float st = sqrtf(maxf(0.f, 1.f - d.y * d.y));
+        float st = sqrtf(d.x * d.x + d.z * d.z);  // sin(theta), exact near the poles
         if (!(st > 0.f) || !(pm * pc > 0.f)) return ls;
         ls.wi = to_world(l, d);
         ls.dist = kInf;
@@ -69,14 +69,5 @@ struct EnvmapLight {
 };
 
 template <> struct LightOf<kLightEnvmap> { using type = EnvmapLight; };
-
-// What a ray escaping along w sees, and the solid-angle pdf of sampling that
-// direction on the environment light (selection excluded).
-HG_HD HG_INLINE Vec3f env_radiance(const SceneView& s, const LightRecord& l, Vec3f w) {
-    return l.type == kLightEnvmap ? EnvmapLight::radiance(s, l, w) : Vec3f{l.value[0], l.value[1], l.value[2]};
-}
-HG_HD HG_INLINE float env_pdf(const SceneView& s, const LightRecord& l, Vec3f w) {
-    return l.type == kLightEnvmap ? EnvmapLight::pdf_dir(s, l, w) : 0.25f * kInvPi;
-}
 
 }  // namespace hg

@@ -6,8 +6,10 @@
 #include "constant.h"
 #include "directional.h"
 #include "envmap.h"
+#include "environment.h"
 #include "point.h"
 #include "spot.h"
+#include "sky.h"
 
 namespace hg {
 
