@@ -365,7 +365,7 @@ def info(scene, lenient):
     point = int(np.count_nonzero(lights["type"] == c["LIGHT_POINT"]))
     spot = int(np.count_nonzero(lights["type"] == c["LIGHT_SPOT"]))
     directional = int(np.count_nonzero(lights["type"] == c["LIGHT_DIRECTIONAL"]))
-    constant = int(np.count_nonzero(lights["type"] == c["LIGHT_CONSTANT"]))
+    constant = int(np.count_nonzero(np.isin(lights["type"], [c["LIGHT_CONSTANT"], c["LIGHT_ENVMAP"], c["LIGHT_SKY"]])))
     rows += [
         ("triangles", f"{int(np.count_nonzero(tri))}"),
         ("vertices", f"{len(a['positions'])}"),

@@ -1,6 +1,9 @@
 """Image output/input.
 
 .exr: linear float32 RGB via the OpenEXR 3.x bindings (ZIP compression).
+.hdr: Radiance RGBE, read through imagecodecs.
+.pfm: Portable Float Map, read and written here (the format is a three-line text
+header and raw float32 rows, bottom row first; no library needed).
 .png/.jpg/.jpeg: clamp to [0,1], sRGB OETF, 8 bit, via Pillow — a display
 image, not data. `read_image` returns linear float32 (H, W, 3) for all of them
 (8-bit files are decoded with the inverse sRGB curve).
@@ -44,6 +47,8 @@ def write_image(path, rgb) -> None:
             header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
             with OpenEXR.File(header, {"RGB": a}) as f:
                 f.write(str(path))
+        elif ext == ".pfm":
+            _write_pfm(path, a)
         elif ext in _LDR:
             from PIL import Image
             # NaN (a renderer bug) must not crash the cast; show it black
@@ -51,11 +56,46 @@ def write_image(path, rgb) -> None:
             kw = {"quality": 95} if _LDR[ext] == "JPEG" else {}
             Image.fromarray(q, "RGB").save(path, _LDR[ext], **kw)
         else:
-            raise SceneError(f"{path}: unknown image extension {ext!r} (expected .exr, .png or .jpg)")
+            raise SceneError(f"{path}: unknown image extension {ext!r} (expected .exr, .pfm, .png or .jpg)")
     except OSError as e:
         raise SceneError(f"{path}: cannot write image ({e})") from None
     except RuntimeError as e:  # OpenEXR reports I/O failures as RuntimeError
         raise SceneError(f"{path}: cannot write image ({e})") from None
+
+
+def _read_pfm(path: Path) -> np.ndarray:
+    """Portable Float Map: "PF" (RGB) or "Pf" (grey), "width height", and a scale whose
+    sign gives the byte order (negative: little endian), whitespace-separated (one per
+    line by convention), one whitespace character, then width * height * channels
+    float32 values, rows from the bottom up."""
+    import re
+    data = path.read_bytes()
+    m = re.match(rb"(P[Ff])\s+(\d+)\s+(\d+)\s+([-+0-9.eE]+)\s", data[:256])
+    if m is None:
+        raise SceneError(f"{path}: not a PFM file (expected a header 'PF' or 'Pf', 'width height', 'scale'; "
+                         f"got {data[:24]!r})")
+    w, h = int(m.group(2)), int(m.group(3))
+    try:
+        scale = float(m.group(4))
+    except ValueError:
+        scale = 0.0
+    if w < 1 or h < 1 or scale == 0 or not np.isfinite(scale):
+        raise SceneError(f"{path}: bad PFM header: size {w}x{h}, scale {m.group(4).decode()} (expected a "
+                         f"positive size and a non-zero scale)")
+    ch = 3 if m.group(1) == b"PF" else 1
+    n, pos = w * h * ch, m.end()
+    if len(data) - pos < 4 * n:
+        raise SceneError(f"{path}: truncated PFM data: {len(data) - pos} bytes for {w}x{h}x{ch} floats "
+                         f"({4 * n} expected)")
+    a = np.frombuffer(data, dtype="<f4" if scale < 0 else ">f4", count=n, offset=pos).reshape(h, w, ch)
+    a = np.ascontiguousarray(a[::-1], dtype=np.float32)  # the file's first row is the bottom one
+    return np.repeat(a, 3, axis=2) if ch == 1 else a
+
+
+def _write_pfm(path: Path, a: np.ndarray) -> None:
+    with open(path, "wb") as f:
+        f.write(b"PF\n%d %d\n-1.0\n" % (a.shape[1], a.shape[0]))
+        f.write(np.ascontiguousarray(a[::-1], dtype="<f4").tobytes())
 
 
 def _read_hdr(path: Path) -> np.ndarray:
@@ -75,6 +115,8 @@ def read_image(path) -> np.ndarray:
         raise SceneError(f"{path}: file not found")
     if ext == ".hdr":
         return _read_hdr(path)
+    if ext == ".pfm":
+        return _read_pfm(path)
     if ext == ".exr":
         import OpenEXR
         try:
@@ -97,7 +139,7 @@ def read_image(path) -> np.ndarray:
         except (OSError, UnidentifiedImageError) as e:
             raise SceneError(f"{path}: not a readable image ({e})") from None
         return srgb_to_linear(a).astype(np.float32)
-    raise SceneError(f"{path}: unknown image extension {ext!r} (expected .exr, .hdr, .png or .jpg)")
+    raise SceneError(f"{path}: unknown image extension {ext!r} (expected .exr, .hdr, .pfm, .png or .jpg)")
 
 
 def read_texture(path, srgb=None) -> np.ndarray:
@@ -108,7 +150,7 @@ def read_texture(path, srgb=None) -> np.ndarray:
     ext = path.suffix.lower()
     if not path.is_file():
         raise SceneError(f"{path}: texture file not found")
-    if ext in (".exr", ".hdr"):
+    if ext in (".exr", ".hdr", ".pfm"):
         rgb = read_image(path)
         return np.concatenate([rgb, np.ones(rgb.shape[:2] + (1,), np.float32)], axis=2)
     if ext in _LDR or ext in (".tga", ".bmp"):
@@ -125,4 +167,4 @@ def read_texture(path, srgb=None) -> np.ndarray:
         if srgb is None or srgb:
             a[..., :3] = srgb_to_linear(a[..., :3])
         return np.ascontiguousarray(a, dtype=np.float32)
-    raise SceneError(f"{path}: unknown texture format {ext!r} (expected .png, .jpg, .tga, .bmp, .exr or .hdr)")
+    raise SceneError(f"{path}: unknown texture format {ext!r} (expected .png, .jpg, .tga, .bmp, .exr, .hdr or .pfm)")

@@ -30,7 +30,7 @@ import numpy as np
 from ..errors import SceneError
 from ..scene.graph import (AreaEmitter, Camera, ConstantLightKernel, DirectionalLightKernel, EnvmapKernel, Integrator,
                            Material,
-                           MeshKernel, Node, PointLightKernel, Scene, SpotLightKernel, Texture, look_at)
+                           MeshKernel, Node, PointLightKernel, Scene, SpotLightKernel, SunskyKernel, Texture, look_at)
 
 _SCHEMA_PATH = Path(__file__).resolve().parent.parent / "schema" / "scene.schema.json"
 
@@ -350,6 +350,8 @@ class _Builder:
         elif t == "envmap":
             tex = self._guard(f"{kpath}.file", Texture, file=self.base / spec["file"], name=spec["file"])
             k = self._guard(kpath, EnvmapKernel, tex, spec.get("scale", 1.0))
+        elif t == "sunsky":
+            k = self._guard(kpath, SunskyKernel, **{a: v for a, v in spec.items() if a != "type"})
         else:
             if "file" in spec:
                 k = self.mesh_file(kpath, spec["file"])

@@ -32,7 +32,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SceneError, SceneWarning
-from ..scene.graph import AreaEmitter, MeshKernel, Node, PointLightKernel, Scene
+from ..scene.graph import (AreaEmitter, ConstantLightKernel, DirectionalLightKernel, MeshKernel, Node, PointLightKernel,
+                           Scene, SpotLightKernel, SunskyKernel)
 
 
 def write_file(scene: Scene, path) -> None:
@@ -162,13 +163,26 @@ class _Writer:
     def kernel(self, k) -> str:
         if id(k) in self.kernels:
             return self.kernels[id(k)]
+        rgb = lambda v: [_f(x) for x in v]  # noqa: E731
         if isinstance(k, PointLightKernel):
-            base, spec = "point", {"type": "point", "intensity": [_f(x) for x in k.intensity]}
+            base, spec = "point", {"type": "point", "intensity": rgb(k.intensity)}
+        elif isinstance(k, SpotLightKernel):
+            base, spec = "spot", {"type": "spot", "intensity": rgb(k.intensity), "cutoff_angle": _f(k.cutoff_angle),
+                                  "beam_width": _f(k.beam_width)}
+        elif isinstance(k, DirectionalLightKernel):
+            base, spec = "directional", {"type": "directional", "irradiance": rgb(k.irradiance)}
+        elif isinstance(k, ConstantLightKernel):
+            base, spec = "constant", {"type": "constant", "radiance": rgb(k.radiance)}
+        elif isinstance(k, SunskyKernel):
+            base, spec = "sunsky", {"type": "sunsky", "sun_direction": rgb(k.sun_direction),
+                                    "turbidity": _f(k.turbidity), "albedo": rgb(k.albedo),
+                                    "sun_scale": _f(k.sun_scale), "sky_scale": _f(k.sky_scale),
+                                    "sun_aperture": _f(k.sun_aperture), "sun_model": k.sun_model}
         elif isinstance(k, MeshKernel):
             base, spec = self.mesh(k)
         else:
-            raise SceneError(f"cannot write a kernel of type {type(k).__name__} to JSON "
-                             f"(the format has mesh, rectangle, cube and point kernels)")
+            raise SceneError(f"cannot write a kernel of type {type(k).__name__} to JSON (the writer has mesh, "
+                             f"rectangle, cube, point, spot, directional, constant and sunsky kernels)")
         name = self.unique(base, self.kernel_specs)
         self.kernels[id(k)] = name
         self.kernel_specs[name] = spec

@@ -54,7 +54,7 @@ import numpy as np
 from ..errors import SceneError, SceneWarning
 from ..io.files import read_bytes
 from ..scene.graph import (AreaEmitter, Camera, Component, ConstantLightKernel, DirectionalLightKernel, EnvmapKernel, Integrator, Material, MeshKernel,
-                           Node, PointLightKernel, Scene, SpotLightKernel, Texture)
+                           Node, PointLightKernel, Scene, SpotLightKernel, SunskyKernel, Texture)
 from ..scene.graph import look_at as _look_at
 from .json_scene import rodrigues as _rodrigues
 from .json_scene import scale as _scale
@@ -89,7 +89,7 @@ PLUGINS = {
 }
 SUPPORTED = {"bsdf": {"diffuse", "twosided", "dielectric", "roughdielectric", "conductor", "roughconductor",
                       "blendbsdf"}, "texture": {"bitmap"},
-             "emitter": {"area", "point", "spot", "directional", "constant", "envmap"},
+             "emitter": {"area", "point", "spot", "directional", "constant", "envmap", "sunsky"},
              "shape": {"obj", "ply", "serialized", "rectangle", "cube", "shapegroup", "instance"},
              "sensor": {"perspective"}, "integrator": {"path"}, "film": {"hdrfilm"},
              "rfilter": PLUGINS["rfilter"], "sampler": PLUGINS["sampler"]}
@@ -671,6 +671,10 @@ class _Use:
             self.b.soft(UnsupportedError(f"{p.x.loc}: {msg}"), "ignored")
 
 
+# Mitsuba's sunsky parameters that place the sun by location and time (not supported).
+_SUNSKY_TIME = ("latitude", "longitude", "timezone", "year", "month", "day", "hour", "minute", "second")
+
+
 class _Builder:
     def __init__(self, reader: _Reader, root: _Obj, lenient: bool):
         self.r, self.root, self.lenient = reader, root, lenient
@@ -1144,11 +1148,26 @@ class _Builder:
 
     def top_emitter(self, obj: _Obj) -> Node | None:
         try:
-            if obj.type not in ("point", "spot", "directional", "constant", "envmap"):
+            if obj.type not in ("point", "spot", "directional", "constant", "envmap", "sunsky"):
                 raise self.unsupported_type(obj)
             u = _Use(self, obj)
             m = u.transform("to_world")
-            if obj.type == "envmap":
+            if obj.type == "sunsky":
+                when = [n for n in _SUNSKY_TIME if n in obj.props]
+                if "sun_direction" not in obj.props:
+                    raise UnsupportedError(f"{obj.loc}: {obj.what()}: the sun position from a location and time "
+                                           f"({', '.join(when) or 'Mitsuba defaults to Tokyo, 2010-07-10 15:00'}) "
+                                           f"is not supported: give 'sun_direction'")
+                if when:
+                    raise SceneError(f"{obj.loc}: {obj.what()}: give either 'sun_direction' or the location and "
+                                     f"time ({', '.join(when)}), not both")
+                args = dict(sun_direction=u.point("sun_direction"), turbidity=u.float("turbidity", 3.0),
+                            albedo=u.color("albedo", (0.3, 0.3, 0.3)), sun_scale=u.float("sun_scale", 1.0),
+                            sky_scale=u.float("sky_scale", 1.0), sun_aperture=u.float("sun_aperture", 0.5358),
+                            sun_model="limb_darkened" if u.bool("complex_sun", False) else "uniform")
+                u.done()
+                kernel = self.guard(obj, SunskyKernel, **args)
+            elif obj.type == "envmap":
                 fn = u.string("filename", None)
                 scale = u.float("scale", 1.0)
                 u.done()
