@@ -72,6 +72,27 @@ double scene_radius(const Vec3f* P, size_t V) {
     return b.is_empty() ? 1.0 : 0.5 * length(b.hi - b.lo);
 }
 
+// Integral of R + G + B of an environment map's radiance over the sphere, from the
+// kernel's own lookup at 4x4 (2x2 for maps over a megapixel) points per texel cell.
+double envmap_integral(const LightRecord& l, const TextureView& tv) {
+    SceneView s{};
+    s.textures = tv;
+    const u32 W = l.width, H = l.height, S = (u64)W * H > (1u << 20) ? 2 : 4;
+    double sum = 0;
+    for (u32 y = 0; y < H; ++y)
+        for (u32 a = 0; a < S; ++a) {
+            float v = (y + (a + 0.5f) / S) / H;
+            double row = 0;
+            for (u32 x = 0; x < W; ++x)
+                for (u32 b = 0; b < S; ++b) {
+                    Vec3f L = EnvmapLight::radiance(s, l, EnvmapLight::to_world(l, EnvmapLight::local_dir((x + (b + 0.5f) / S) / W, v)));
+                    row += L.x + L.y + L.z;
+                }
+            sum += row * std::sin(kPi * v);
+        }
+    return sum * (2 * kPi / (W * S)) * (kPi / (H * S));
+}
+
 std::vector<float> normalized_cdf(const std::vector<double>& w) {
     std::vector<float> cdf(w.size() + 1, 0.f);
     double total = 0; for (double x : w) total += x;
@@ -282,16 +303,7 @@ public:
                 BBox b = BBox::empty();
                 for (size_t v = 0; v < V; ++v) b.extend(P[v]);
                 float r = b.is_empty() ? 1.f : 0.5f * length(b.hi - b.lo);
-                // pi r^2 times the integral of R + G + B over the sphere (exact for the texels)
-                double integral = 0;
-                for (u32 y = 0; y < tr.height; ++y) {
-                    double band = 2 * kPi / tr.width * (std::cos(kPi * y / tr.height) - std::cos(kPi * (y + 1.0) / tr.height));
-                    for (u32 x = 0; x < tr.width; ++x) {
-                        const float* px = texels.data() + tr.offset + 4 * ((u64)y * tr.width + x);
-                        integral += band * (px[0] * l.value[0] + px[1] * l.value[1] + px[2] * l.value[2]);
-                    }
-                }
-                power[k] = kPi * r * r * integral;
+                power[k] = kPi * r * r * envmap_integral(l, TextureView{texs, texels.data(), (u32)X});
             } else if (l.type == kLightSky) {
                 require(env_light < 0, "only one environment light (constant, envmap or sky) is supported");
                 env_light = (i32)k;

@@ -158,7 +158,8 @@ class Session:
             self._scene_version = version
             self.stats.update({"primitives": st["primitives"], "bvh_build_ms": st["bvh_build_ms"],
                                "bvh_total_ms": st["bvh_total_ms"], "sah_cost": st["sah_cost"],
-                               "bvh_nodes": st["bvh_nodes"], "bvh_depth": st["bvh_depth"]})
+                               "bvh_nodes": st["bvh_nodes"], "bvh_depth": st["bvh_depth"],
+                               "light_power": list(st["light_power"])})
             self._cam_key = None  # restart the film
         self._set_camera()
 

@@ -1,5 +1,6 @@
 // Environment map (Mitsuba 3's `envmap`): radiance from a latitude-longitude
-// image at infinity, local y up (theta = pi v from +y, phi = 2 pi u, as Mitsuba).
+// image at infinity, local y up (theta = pi v from +y, phi = 2 pi u, as Mitsuba),
+// looked up like Mitsuba (see radiance()).
 // Importance sampled by a piecewise-constant 2-D distribution over texels whose
 // weights carry the sin(theta) of the map's area element: a row by the marginal
 // CDF, a texel by the row's conditional CDF, uniformly inside it; the density
@@ -32,9 +33,14 @@ struct EnvmapLight {
         if (u < 0.f) u += 1.f;
         return {u, acosf(clamp(d.y, -1.f, 1.f)) * kInvPi};
     }
-    // Radiance arriving along -w (w points from the scene towards the map).
+    // Radiance arriving along -w (w points from the scene towards the map). As
+    // Mitsuba 3's envmap: columns are texel centres (u W - 1/2, wrapping), but rows
+    // span the poles, row j at v = j / (H - 1), so v maps to the texture's
+    // centre-based coordinate (v (H - 1) + 1/2) / H.
     HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, const LightRecord& l, Vec3f w) {
-        Rgba c = texture_lookup(s.textures, l.texture, uv_of(to_local(l, w)));
+        Vec2f uv = uv_of(to_local(l, w));
+        uv.y = (minf(uv.y * (l.height - 1), (float)(l.height - 1)) + 0.5f) / l.height;
+        Rgba c = texture_lookup(s.textures, l.texture, uv);
         return Vec3f{c.r, c.g, c.b} * Vec3f{l.value[0], l.value[1], l.value[2]};
     }
     HG_HD HG_INLINE static float pdf_dir(const SceneView& s, const LightRecord& l, Vec3f w) {
