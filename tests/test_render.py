@@ -32,7 +32,9 @@ def compare_to_reference(img, var, name, spp, block=8, unlit_only=False):
     light (reference > 1), whose pixel-coverage noise would dominate the ratio."""
     ref_mean, ref_se, ref_spp = load_reference(name)
     assert img.shape == ref_mean.shape
-    noise = noise_variance(var, ref_se, ref_spp, spp)
+    # A relative floor of 1e-4 for pixels without noise (an emitter or environment seen
+    # directly): Mitsuba's float32 accumulation leaves ~3e-6 relative rounding there.
+    noise = noise_variance(var, ref_se, ref_spp, spp) + (1e-4 * ref_mean) ** 2
     keep = ref_mean.max(axis=-1) < 1.0 if unlit_only else np.ones(img.shape[:2], bool)
     ratio = ((img - ref_mean) ** 2)[keep].sum() / noise[keep].sum()
     z = block_z(img, ref_mean, noise, b=block)
