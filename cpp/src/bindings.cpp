@@ -73,11 +73,13 @@ double scene_radius(const Vec3f* P, size_t V) {
 }
 
 // Integral of R + G + B of an environment map's radiance over the sphere, from the
-// kernel's own lookup at 4x4 (2x2 for maps over a megapixel) points per texel cell.
+// kernel's own lookup at S x S points per texel cell (about 4M lookups, S in [2, 64]:
+// fine enough for nearest-filtered maps, whose texel edges do not fall on cell edges).
 double envmap_integral(const LightRecord& l, const TextureView& tv) {
     SceneView s{};
     s.textures = tv;
-    const u32 W = l.width, H = l.height, S = (u64)W * H > (1u << 20) ? 2 : 4;
+    const u32 W = l.width, H = l.height;
+    const u32 S = (u32)std::clamp(std::sqrt(4.0e6 / ((double)W * H)), 2.0, 64.0);
     double sum = 0;
     for (u32 y = 0; y < H; ++y)
         for (u32 a = 0; a < S; ++a) {
