@@ -146,7 +146,7 @@ def test_json_writer_inlines_generated_and_changed_meshes(tmp_path):
 # --------------------------------------------------------------------------- not supported yet
 UNSUPPORTED = [
     ("bsdf", "thindielectric", 4), ("bsdf", "plastic", 4), ("bsdf", "roughplastic", 4),
-    ("emitter", "sunsky", 5), ("emitter", "projector", 5),
+    ("emitter", "timed_sunsky", 5), ("emitter", "projector", 5),
     ("shape", "sphere", 6), ("shape", "disk", 6), ("shape", "cylinder", 6),
     ("integrator", "volpath", 7), ("integrator", "direct", 7), ("texture", "checkerboard", 4),
 ]
