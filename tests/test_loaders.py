@@ -691,7 +691,7 @@ def test_image_roundtrip(tmp_path):
 
 
 def test_image_errors(tmp_path):
-    with pytest.raises(SceneError, match=r"a\.bmp: unknown image extension '\.bmp' \(expected \.exr, \.png or \.jpg\)"):
+    with pytest.raises(SceneError, match=r"a\.bmp: unknown image extension '\.bmp' \(expected \.exr, \.pfm, \.png or \.jpg\)"):
         write_image(tmp_path / "a.bmp", np.zeros((2, 2, 3)))
     with pytest.raises(SceneError, match=r"expected an \(H, W, 3\) array"):
         write_image(tmp_path / "a.png", np.zeros((2, 2, 5)))
