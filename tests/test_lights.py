@@ -274,6 +274,30 @@ def test_power_selection_follows_the_power():
     assert power.max() / power.min() > 5  # the selection is far from uniform here
 
 
+def test_light_selection_from_the_scene_and_the_cli(tmp_path):
+    # integrator.light_selection in JSON picks p_L(k); the Session argument overrides it.
+    d = {"integrator": {"light_selection": "power"},
+         "kernels": {"a": {"type": "point", "intensity": 1}, "b": {"type": "point", "intensity": 9}},
+         "nodes": [{"name": "a", "kernel": "a"}, {"name": "b", "kernel": "b"}]}
+    u = np.random.default_rng(0).random((20_000, 3)).astype(np.float32)
+    x = np.full((20_000, 3), 5.0, np.float32)
+    share = {}
+    for sel in (None, "uniform"):
+        s = hg.Session(hg.load_dict(d), light_selection=sel)
+        share[sel] = np.mean(s._core.light_samples(x, u)["light"] == 1)
+    assert abs(share[None] - 0.9) < 0.01 and abs(share["uniform"] - 0.5) < 0.01
+    with pytest.raises(hg.SceneError, match='integrator.light_selection: expected one of "uniform", "power"'):
+        hg.load_dict({"integrator": {"light_selection": "max"}})
+    # The writer keeps it; the CLI sets it.
+    from hybridgi.loaders.json_writer import write_file
+    write_file(hg.load_dict(d), tmp_path / "s.json")
+    assert hg.load_file(tmp_path / "s.json").integrator.light_selection == "power"
+    from hybridgi import cli
+    assert cli.main(["render", str(tmp_path / "s.json"), "-o", str(tmp_path / "o.exr"), "--spp", "1", "--width", "4",
+                     "--height", "4", "--light-selection", "uniform", "--device", "cpu"]) == 0
+    assert cli.main(["render", str(tmp_path / "s.json"), "--light-selection", "max"]) != 0
+
+
 # ------------------------------------------------------------------ modes agree
 def _z_agree(a, b):
     z = (a.image() - b.image()) / np.sqrt(a.variance() + b.variance() + 1e-12)

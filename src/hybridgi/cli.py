@@ -273,8 +273,11 @@ def cli(debug):
 @click.option("--direct", type=click.Choice(["one", "all"]), default=None,
               help="Direct lighting: one shadow ray to a light chosen at random (one) or one per light (all). "
                    "Default: the scene's integrator.")
+@click.option("--light-selection", type=click.Choice(["uniform", "power"]), default=None,
+              help="How `one` picks the light: uniformly (the paper's) or in proportion to emitted power. "
+                   "Default: the scene's integrator.")
 @click.option("--lenient", is_flag=True, help=_LENIENT_HELP)
-def render(scene, output, spp, max_depth, width, height, seed, threads, device, direct, lenient):
+def render(scene, output, spp, max_depth, width, height, seed, threads, device, direct, light_selection, lenient):
     """Render SCENE (.json, Mitsuba .xml, .gltf/.glb scene or .npz scene arrays; default: the Cornell box)."""
     if output is None:
         output = f"{Path(scene).stem if scene else 'cornell_box'}.exr"
@@ -290,6 +293,8 @@ def render(scene, output, spp, max_depth, width, height, seed, threads, device, 
         sc.camera.height = height
     if direct is not None:
         sc.integrator.direct = direct
+    if light_selection is not None:
+        sc.integrator.light_selection = light_selection
     session = hybridgi.Session(sc, seed=seed, threads=threads, device=device, max_depth=max_depth)
     cam = sc.camera
     click.echo(f"{PROG}: rendering {scene or 'the Cornell box'} at {cam.width}x{cam.height}, {spp} spp "
@@ -375,7 +380,8 @@ def info(scene, lenient):
         ("materials", f"{len(a['materials'])}"),
         ("camera", f"{sc.camera.width}x{sc.camera.height}, fov {sc.camera.fov:g} ({sc.camera.fov_axis})"),
         ("integrator", f"{sc.integrator.type}, max_depth {sc.integrator.max_depth}, "
-                       f"rr_depth {sc.integrator.rr_depth}, direct {sc.integrator.direct}, "
+                       f"rr_depth {sc.integrator.rr_depth}, direct {sc.integrator.direct} "
+                       f"({sc.integrator.light_selection} light selection), "
                        f"absorption {'on' if sc.integrator.absorption else 'off'}"),
     ]
     click.echo("\n".join(f"{k:<12} {v}" for k, v in rows))

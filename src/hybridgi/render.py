@@ -58,7 +58,7 @@ def save_scene_arrays(scene: Scene | SerializedScene, path: str | Path) -> None:
                    "fov_axis": scene.camera.fov_axis, "width": scene.camera.width, "height": scene.camera.height},
         "integrator": {"type": scene.integrator.type, "max_depth": scene.integrator.max_depth,
                        "rr_depth": scene.integrator.rr_depth, "absorption": scene.integrator.absorption,
-                       "direct": scene.integrator.direct},
+                       "direct": scene.integrator.direct, "light_selection": scene.integrator.light_selection},
     }
     payload = {k: v for k, v in arrays.items() if v is not None}
     for k, _ in _RECORDS:  # records travel as raw bytes; layouts come from the core
@@ -107,7 +107,7 @@ class Session:
     """
 
     def __init__(self, scene: Scene | SerializedScene, seed: int = 0, threads: int | None = None,
-                 device: str = "cpu", max_depth: int | None = None, light_selection: str = "uniform"):
+                 device: str = "cpu", max_depth: int | None = None, light_selection: str | None = None):
         from . import _core
         if not isinstance(scene, (Scene, SerializedScene)):
             raise SceneError(f"expected a hybridgi Scene, got {type(scene).__name__}")
@@ -119,7 +119,7 @@ class Session:
             n, err = _core.cuda_device_count()
             if n == 0:
                 raise HybridGIError(f"device 'cuda' is not usable: {err or 'no CUDA device found'}")
-        if light_selection not in ("uniform", "power"):
+        if light_selection not in (None, "uniform", "power"):
             raise SceneError(f"light_selection must be 'uniform' or 'power', got {light_selection!r}")
         self.scene = scene
         self.seed = _check_int("seed", seed, 0, 2**63 - 1)
@@ -142,12 +142,13 @@ class Session:
 
     # ------------------------------------------------------------------ sync
     def _upload(self) -> None:
+        selection = self._selection()
         if self._storages is not None:
             self._storages.sync()
-            version = self._storages.version
+            version = (self._storages.version, selection)
             arrays = self._storages.arrays()
         else:
-            version = "static"
+            version = ("static", selection)
             arrays = self.scene.arrays()
         if version != self._scene_version:
             a = arrays
@@ -163,11 +164,15 @@ class Session:
             self._cam_key = None  # restart the film
         self._set_camera()
 
+    def _selection(self) -> str:
+        """p_L(k) for `one`: the Session's light_selection if given, else the scene integrator's."""
+        return self.light_selection or getattr(self.scene.integrator, "light_selection", "uniform")
+
     def _set_scene(self, a):
         return self._core.set_scene(a["positions"], a["normals"], a["uvs"], a["indices"], a["tri_material"],
                                     a["tri_light"], a["materials"].view(np.uint8), a["components"].view(np.uint8),
                                     a["textures"].view(np.uint8), a["texels"], a["lights"].view(np.uint8),
-                                    a["light_tris"], self.light_selection, self.threads)
+                                    a["light_tris"], self._selection(), self.threads)
 
     def _set_camera(self) -> None:
         cam = self.scene.camera

@@ -106,7 +106,8 @@ class _Writer:
              "integrator": {"type": scene.integrator.type, "max_depth": int(scene.integrator.max_depth),
                             "rr_depth": int(scene.integrator.rr_depth),
                             "absorption": bool(scene.integrator.absorption),
-                            "direct": scene.integrator.direct}}
+                            "direct": scene.integrator.direct,
+                            "light_selection": scene.integrator.light_selection}}
         root = scene.root
         if root.kernel is None and root.material is None and root.emitter is None and \
                 np.array_equal(root.transform, np.eye(4)):

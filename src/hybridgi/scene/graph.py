@@ -511,17 +511,22 @@ class Integrator:
     paper's scheme, default); False leaves path termination to Russian roulette
     alone, as Mitsuba does (same expected image, different cost and variance).
     direct: the paper's two direct-lighting modes (§3.1.4): "one" treats all
-    lights as one logical light (eq. 7), "all" traces a shadow ray to every light."""
+    lights as one logical light (eq. 7), "all" traces a shadow ray to every light.
+    light_selection: how `one` picks the light, p_L(k): "uniform" (the paper's) or
+    "power" (proportional to emitted power, docs/lights.md)."""
 
     type: str = "path"
     max_depth: int = 8
     rr_depth: int = 5
     absorption: bool = True
     direct: str = "one"  # "one": one shadow ray per vertex to a light chosen by p_L(k); "all": one per light
+    light_selection: str = "uniform"
 
     def __post_init__(self):
         if self.direct not in ("one", "all"):
             raise SceneError(f"integrator direct must be 'one' or 'all', got {self.direct!r}")
+        if self.light_selection not in ("uniform", "power"):
+            raise SceneError(f"integrator light_selection must be 'uniform' or 'power', got {self.light_selection!r}")
         if not isinstance(self.absorption, (bool, np.bool_)):
             raise SceneError(f"integrator absorption must be true or false, got {self.absorption!r}")
         if self.type != "path":
