@@ -211,7 +211,7 @@ def test_shape_light_sampling_matches_its_pdf(case):
         return wi, pdf > 0
 
     def pdf(w):
-        return s._core.light_pdfs(np.repeat(x, len(w), 0), np.ascontiguousarray(w, np.float32)).astype(np.float64)
+        return s._core.light_pdfs_along(np.repeat(x, len(w), 0), np.ascontiguousarray(w, np.float32)).astype(np.float64)
 
     # The sampled density is pdf() wherever the light is visible from x; sampled
     # points on the back of a one-sided light are invalid (the missing mass).
@@ -237,7 +237,7 @@ def test_area_sampled_curved_lights_have_the_right_moments(case):
     wi, pdf, _ = s._core.sample_lights(np.repeat(x, n, 0), rng.uniform(size=(n, 3)).astype(np.float32))
     w = rng.normal(size=(n, 3))
     w /= np.linalg.norm(w, axis=1, keepdims=True)
-    seen = s._core.light_pdfs(np.repeat(x, n, 0), w.astype(np.float32)) > 0
+    seen = s._core.light_pdfs_along(np.repeat(x, n, 0), w.astype(np.float32)) > 0
     v = pdf > 0
     assert 0.05 < v.mean() < 0.95
     wi64 = wi.astype(np.float64)
@@ -247,7 +247,7 @@ def test_area_sampled_curved_lights_have_the_right_moments(case):
         b = 4 * np.pi * g(w) * seen
         se = np.sqrt(a.var() / n + b.var() / n)
         assert abs(a.mean() - b.mean()) < 4.5 * se + 1e-6, (case, a.mean(), b.mean(), se)
-    back = s._core.light_pdfs(np.repeat(x, v.sum(), 0), wi[v])
+    back = s._core.light_pdfs_along(np.repeat(x, v.sum(), 0), wi[v])
     rel = np.abs(pdf[v] - back) / np.maximum(back, 1e-30)  # back = 0: the first hit missed (silhouette)
     # pdf ~ 1/cos near the silhouette amplifies float32 direction rounding there.
     assert np.median(rel) < 1e-5 and np.mean(rel <= 1e-3) > 0.98, case

@@ -24,6 +24,7 @@
 #include "hybridgi/lights/light.h"
 #include "hybridgi/shapes/surface.h"
 #include "render_api.h"
+#include "sky_setup.h"
 
 namespace nb = nanobind;
 using namespace nb::literals;
@@ -71,6 +72,29 @@ bool is_similarity(const float* m) {
         for (int j = 0; j < 3; ++j)
             if (std::fabs(dot(c[i], c[j]) - (i == j ? s2 : 0.f)) > 1e-5f * s2) return false;
     return true;
+}
+
+// Integral of R + G + B of an environment map's radiance over the sphere, from the
+// kernel's own lookup at S x S points per texel cell (about 4M lookups, S in [2, 64]:
+// fine enough for nearest-filtered maps, whose texel edges do not fall on cell edges).
+double envmap_integral(const LightRecord& l, const TextureView& tv) {
+    SceneView s{};
+    s.textures = tv;
+    const u32 W = l.width, H = l.height;
+    const u32 S = (u32)std::clamp(std::sqrt(4.0e6 / ((double)W * H)), 2.0, 64.0);
+    double sum = 0;
+    for (u32 y = 0; y < H; ++y)
+        for (u32 a = 0; a < S; ++a) {
+            float v = (y + (a + 0.5f) / S) / H;
+            double row = 0;
+            for (u32 x = 0; x < W; ++x)
+                for (u32 b = 0; b < S; ++b) {
+                    Vec3f L = EnvmapLight::radiance(s, l, EnvmapLight::to_world(l, EnvmapLight::local_dir((x + (b + 0.5f) / S) / W, v)));
+                    row += L.x + L.y + L.z;
+                }
+            sum += row * std::sin(kPi * v);
+        }
+    return sum * (2 * kPi / (W * S)) * (kPi / (H * S));
 }
 
 std::vector<float> normalized_cdf(const std::vector<double>& w) {
@@ -173,6 +197,8 @@ nb::dict record_layouts() {
     consts["LIGHT_SHAPE"] = (u32)kLightShape;
     consts["SHAPE_FLIP_NORMALS"] = (u32)kShapeFlipNormals;
     consts["SHAPE_PRIM_BIT"] = kShapePrimBit;
+    consts["LIGHT_SKY"] = (u32)kLightSky;
+    consts["LIGHT_SUN_UNIFORM"] = (u32)kLightSunUniform;
     consts["MATERIAL_TWO_SIDED"] = (u32)kMaterialTwoSided;
     consts["LIGHT_TWO_SIDED"] = (u32)kLightTwoSided;
     consts["FREED_TRIANGLE"] = 0xffffffffu;
@@ -276,7 +302,9 @@ public:
             boxes.push_back(b); centers.push_back(b.center()); ids.push_back((u32)(T + i));
             scene_box.extend(b);
         }
-        const float scene_radius = scene_box.is_empty() ? 1.f : 0.5f * length(scene_box.hi - scene_box.lo);
+        // Radius of the scene's bounding sphere (half the box diagonal, triangles and
+        // shapes): infinite and directional lights' power is the power they send into it.
+        const float scene_r = scene_box.is_empty() ? 1.f : 0.5f * length(scene_box.hi - scene_box.lo);
 
         // Lights: copy records, fill areas and per-light triangle CDFs (p(y|k)).
         const auto* lrec = reinterpret_cast<const LightRecord*>(lights.data());
@@ -304,7 +332,7 @@ public:
                 l.cdf_offset = (u32)light_cdf_.size();
                 auto c = normalized_cdf(areas);
                 light_cdf_.insert(light_cdf_.end(), c.begin(), c.end());
-                power[k] = total * (l.value[0] + l.value[1] + l.value[2]) * kPi;
+                power[k] = total * (l.value[0] + l.value[1] + l.value[2]) * kPi * ((l.flags & kLightTwoSided) ? 2 : 1);
             } else if (l.type == kLightShape) {
                 require(l.shape < S && shapes_[l.shape].light == (i32)k, "light " + std::to_string(k) + ": shape index does not point back to this light");
                 const ShapeRecord& r = shapes_[l.shape];
@@ -317,9 +345,12 @@ public:
                 power[k] = 4 * kPi * (l.value[0] + l.value[1] + l.value[2]);
             } else if (l.type == kLightSpot) {
                 require(l.cutoff > 0.f && l.beam >= 0.f && l.beam <= l.cutoff, "light " + std::to_string(k) + ": spot angles out of range");
-                power[k] = 2 * kPi * (1 - std::cos(0.5 * (l.cutoff + l.beam))) * (l.value[0] + l.value[1] + l.value[2]);
+                // I times the falloff's solid angle: 2 pi (1 - (sin c - sin b) / (c - b)), linear falloff from b to c
+                double c = l.cutoff, b = l.beam;
+                double sa = c - b > 1e-6 ? 2 * kPi * (1 - (std::sin(c) - std::sin(b)) / (c - b)) : 2 * kPi * (1 - std::cos(c));
+                power[k] = sa * (l.value[0] + l.value[1] + l.value[2]);
             } else if (l.type == kLightEnvmap) {
-                require(env_light < 0, "only one environment light (constant or envmap) is supported");
+                require(env_light < 0, "only one environment light (constant, envmap or sky) is supported");
                 require(l.texture < X, "light " + std::to_string(k) + ": envmap texture index out of range");
                 env_light = (i32)k;
                 const TextureRecord& tr = texs[l.texture];
@@ -346,15 +377,20 @@ public:
                 l.cdf_offset = (u32)light_cdf_.size();
                 light_cdf_.insert(light_cdf_.end(), marg.begin(), marg.end());
                 for (auto& c : conds) light_cdf_.insert(light_cdf_.end(), c.begin(), c.end());
-                float r = scene_radius;
-                power[k] = 4 * kPi * kPi * r * r * (total / ((double)tr.width * tr.height)) * (l.value[0] + l.value[1] + l.value[2]);
-            } else if (l.type == kLightConstant) {
-                require(env_light < 0, "only one environment light (constant or envmap) is supported");
+                float r = scene_r;
+                power[k] = kPi * r * r * envmap_integral(l, TextureView{texs, texels.data(), (u32)X});
+            } else if (l.type == kLightSky) {
+                require(env_light < 0, "only one environment light (constant, envmap or sky) is supported");
                 env_light = (i32)k;
-                float r = scene_radius;
+                SkyBuild sb = build_sky_light(l, light_cdf_, "light " + std::to_string(k) + " (sky)");
+                power[k] = kPi * std::pow(scene_r, 2) * (sb.sky_integral + sb.sun_integral);
+            } else if (l.type == kLightConstant) {
+                require(env_light < 0, "only one environment light (constant, envmap or sky) is supported");
+                env_light = (i32)k;
+                float r = scene_r;
                 power[k] = 4 * kPi * kPi * r * r * (l.value[0] + l.value[1] + l.value[2]);
             } else {  // directional: the power crossing the scene's bounding disk
-                float r = scene_radius;
+                float r = scene_r;
                 power[k] = kPi * r * r * (l.value[0] + l.value[1] + l.value[2]);
             }
         }
@@ -408,6 +444,7 @@ public:
         st["bvh_total_ms"] = build_ms_total_;
         st["sah_cost"] = br.sah_cost;
         st["bvh_depth"] = br.depth;
+        st["light_power"] = power;  // what power-proportional selection uses (W, R + G + B)
         return st;
     }
 
@@ -599,7 +636,7 @@ public:
     // Solid-angle pdf (selection included) that sample_lights picks the emitter
     // seen from x along w (first hit), 0 where the ray meets no emitter: the
     // density the chi-square and pdf-consistency tests check sample_lights against.
-    Out<float> light_pdfs(In<float> x, In<float> w) const {
+    Out<float> light_pdfs_along(In<float> x, In<float> w) const {
         const Vec3f* X = rows_of<Vec3f>(x, 3, "points");
         const Vec3f* W = rows_of<Vec3f>(w, 3, "directions");
         size_t n = x.shape(0);
@@ -618,6 +655,71 @@ public:
             pdf[i] = light_pdf(view_, (u32)sh.light, X[i], sh.p, sh.ng, r.d);
         }
         return make_array(std::move(pdf), {n});
+    }
+
+    // Light samples for the pdf-consistency, chi-square and power tests: points x (N, 3),
+    // u (N, 3) = (u_select, u1, u2). k < 0: the light is chosen by p_L(k) (pdf includes
+    // it, as sample_light); k >= 0: light k alone (the `all` mode's sample_light_k).
+    nb::dict light_samples(In<float> x, In<float> u, int k) const {
+        const Vec3f* X = rows_of<Vec3f>(x, 3, "points");
+        require(u.ndim() == 2 && u.shape(1) == 3 && u.shape(0) == x.shape(0), "u: expected (N, 3)");
+        require(k < (int)view_.num_lights, "light index out of range");
+        require(view_.num_lights > 0, "the scene has no lights");
+        size_t n = x.shape(0);
+        std::vector<float> wi(3 * n), val(3 * n), p(3 * n), nn(3 * n), pdf(n), dist(n);
+        std::vector<int32_t> light(n);
+        std::vector<uint8_t> delta(n);
+        const float* U = u.data();
+        for (size_t i = 0; i < n; ++i) {
+            LightSample ls;
+            if (k < 0) {
+                float ps, ur;
+                light[i] = (int32_t)view_.light_select.sample(U[3 * i], &ps, &ur);
+                ls = sample_light(view_, X[i], U[3 * i], {U[3 * i + 1], U[3 * i + 2]});
+            } else {
+                light[i] = k;
+                ls = sample_light_k(view_, (u32)k, X[i], {U[3 * i + 1], U[3 * i + 2]});
+            }
+            for (int c = 0; c < 3; ++c) {
+                wi[3 * i + c] = ls.wi[c]; val[3 * i + c] = ls.value[c]; p[3 * i + c] = ls.p[c]; nn[3 * i + c] = ls.n[c];
+            }
+            pdf[i] = ls.pdf; dist[i] = ls.dist; delta[i] = ls.delta;
+        }
+        nb::dict d;
+        d["wi"] = make_array(std::move(wi), {n, 3}); d["value"] = make_array(std::move(val), {n, 3});
+        d["p"] = make_array(std::move(p), {n, 3}); d["n"] = make_array(std::move(nn), {n, 3});
+        d["pdf"] = make_array(std::move(pdf), {n}); d["dist"] = make_array(std::move(dist), {n});
+        d["delta"] = make_array(std::move(delta), {n}); d["light"] = make_array(std::move(light), {n});
+        return d;
+    }
+
+    // light_pdf (lights/light.h) of reaching p (normal n) on light k from x along w, as MIS uses it.
+    Out<float> light_pdfs(int k, In<float> x, In<float> p, In<float> n, In<float> w, bool all_lights) const {
+        require(k >= 0 && k < (int)view_.num_lights, "light index out of range");
+        const Vec3f* X = rows_of<Vec3f>(x, 3, "points");
+        const Vec3f* Pp = rows_of<Vec3f>(p, 3, "light points");
+        const Vec3f* Nn = rows_of<Vec3f>(n, 3, "light normals");
+        const Vec3f* Ww = rows_of<Vec3f>(w, 3, "directions");
+        size_t m = x.shape(0);
+        require(p.shape(0) == m && n.shape(0) == m && w.shape(0) == m, "x, p, n and w must have the same length");
+        std::vector<float> out(m);
+        for (size_t i = 0; i < m; ++i) out[i] = light_pdf(view_, (u32)k, X[i], Pp[i], Nn[i], Ww[i], all_lights);
+        return make_array(std::move(out), {m});
+    }
+
+    // What escaping rays along w (N, 3) see: (radiance (N, 3), env_pdf (N,)); needs an environment light.
+    nb::tuple environment(In<float> w) const {
+        require(view_.env_light >= 0, "the scene has no environment light");
+        const Vec3f* Ww = rows_of<Vec3f>(w, 3, "directions");
+        size_t m = w.shape(0);
+        const LightRecord& l = view_.lights[view_.env_light];
+        std::vector<float> rad(3 * m), pdf(m);
+        for (size_t i = 0; i < m; ++i) {
+            Vec3f L = env_radiance(view_, l, Ww[i]);
+            rad[3 * i] = L.x; rad[3 * i + 1] = L.y; rad[3 * i + 2] = L.z;
+            pdf[i] = env_pdf(view_, l, Ww[i]);
+        }
+        return nb::make_tuple(make_array(std::move(rad), {m, 3}), make_array(std::move(pdf), {m}));
     }
 
 private:
@@ -747,7 +849,10 @@ NB_MODULE(_core, m) {
         .def("surfaces", &Renderer::surfaces)
         .def("bvh_arrays", &Renderer::bvh_arrays)
         .def("sample_lights", &Renderer::sample_lights)
-        .def("light_pdfs", &Renderer::light_pdfs);
+        .def("light_pdfs_along", &Renderer::light_pdfs_along)
+        .def("light_samples", &Renderer::light_samples, "x"_a, "u"_a, "k"_a = -1)
+        .def("light_pdfs", &Renderer::light_pdfs, "k"_a, "x"_a, "p"_a, "n"_a, "w"_a, "all_lights"_a = false)
+        .def("environment", &Renderer::environment);
 
     m.def("brute_force_intersect", &brute_force_intersect);
     m.def("texture_lookup", [](In<uint8_t> rec, In<float> texels, In<float> uv) {

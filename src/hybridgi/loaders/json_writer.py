@@ -33,7 +33,8 @@ import numpy as np
 
 from ..errors import SceneError, SceneWarning
 from ..scene.analytic import ShapeKernel
-from ..scene.graph import AreaEmitter, MeshKernel, Node, PointLightKernel, Scene
+from ..scene.graph import (AreaEmitter, ConstantLightKernel, DirectionalLightKernel, MeshKernel, Node, PointLightKernel,
+                           Scene, SpotLightKernel, SunskyKernel)
 
 
 def write_file(scene: Scene, path) -> None:
@@ -108,7 +109,8 @@ class _Writer:
              "integrator": {"type": scene.integrator.type, "max_depth": int(scene.integrator.max_depth),
                             "rr_depth": int(scene.integrator.rr_depth),
                             "absorption": bool(scene.integrator.absorption),
-                            "direct": scene.integrator.direct}}
+                            "direct": scene.integrator.direct,
+                            "light_selection": scene.integrator.light_selection}}
         root = scene.root
         if root.kernel is None and root.material is None and root.emitter is None and \
                 np.array_equal(root.transform, np.eye(4)):
@@ -165,15 +167,28 @@ class _Writer:
     def kernel(self, k) -> str:
         if id(k) in self.kernels:
             return self.kernels[id(k)]
+        rgb = lambda v: [_f(x) for x in v]  # noqa: E731
         if isinstance(k, PointLightKernel):
-            base, spec = "point", {"type": "point", "intensity": [_f(x) for x in k.intensity]}
+            base, spec = "point", {"type": "point", "intensity": rgb(k.intensity)}
+        elif isinstance(k, SpotLightKernel):
+            base, spec = "spot", {"type": "spot", "intensity": rgb(k.intensity), "cutoff_angle": _f(k.cutoff_angle),
+                                  "beam_width": _f(k.beam_width)}
+        elif isinstance(k, DirectionalLightKernel):
+            base, spec = "directional", {"type": "directional", "irradiance": rgb(k.irradiance)}
+        elif isinstance(k, ConstantLightKernel):
+            base, spec = "constant", {"type": "constant", "radiance": rgb(k.radiance)}
+        elif isinstance(k, SunskyKernel):
+            base, spec = "sunsky", {"type": "sunsky", "sun_direction": rgb(k.sun_direction),
+                                    "turbidity": _f(k.turbidity), "albedo": rgb(k.albedo),
+                                    "sun_scale": _f(k.sun_scale), "sky_scale": _f(k.sky_scale),
+                                    "sun_aperture": _f(k.sun_aperture), "sun_model": k.sun_model}
         elif isinstance(k, MeshKernel):
             base, spec = self.mesh(k)
         elif isinstance(k, ShapeKernel):
             base, spec = k.type_name, _plain(k.spec())
         else:
-            raise SceneError(f"cannot write a kernel of type {type(k).__name__} to JSON "
-                             f"(the format has mesh, rectangle, cube and point kernels)")
+            raise SceneError(f"cannot write a kernel of type {type(k).__name__} to JSON (the writer has mesh, "
+                             f"rectangle, cube, point, spot, directional, constant and sunsky kernels)")
         name = self.unique(base, self.kernel_specs)
         self.kernels[id(k)] = name
         self.kernel_specs[name] = spec

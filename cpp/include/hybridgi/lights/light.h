@@ -6,9 +6,11 @@
 #include "constant.h"
 #include "directional.h"
 #include "envmap.h"
+#include "environment.h"
 #include "point.h"
 #include "shape_area.h"
 #include "spot.h"
+#include "sky.h"
 
 namespace hg {
 
