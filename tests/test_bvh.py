@@ -1,4 +1,5 @@
-"""BVH: closest hit equals brute force, any-hit agrees, builder invariants, watertightness."""
+"""BVH, both builders (binned SAH, PLOC): closest hit equals brute force, any-hit agrees, builder
+invariants, watertightness."""
 from pathlib import Path
 
 import numpy as np
@@ -36,10 +37,15 @@ def random_rays(rng, n, pos):
     return o.astype(np.float32), d.astype(np.float32)
 
 
+BUILDERS = ["binned", "ploc"]
+
+
+@pytest.mark.parametrize("builder", BUILDERS)
 @pytest.mark.parametrize("which", ["soup", "spot"])
-def test_closest_and_any_hit_match_brute_force(rng, which):
+def test_closest_and_any_hit_match_brute_force(rng, which, builder):
     pos, idx = random_soup(rng, 3000) if which == "soup" else spot_mesh()
-    session = hg.Session(mesh_scene(pos, idx))
+    session = hg.Session(mesh_scene(pos, idx), bvh_builder=builder)
+    assert session.stats["bvh_builder"] == builder
     o, d = random_rays(rng, 100_000, pos)
     hit = session.ray_intersect(o, d)
     t_ref, prim_ref = _core.brute_force_intersect(pos, idx, o, d)
@@ -79,18 +85,20 @@ def _leaf_and_bounds_invariants(session, pos, idx):
     np.testing.assert_array_equal(seen, 1)  # every primitive in exactly one leaf
 
 
-def test_builder_invariants(rng):
+@pytest.mark.parametrize("builder", BUILDERS)
+def test_builder_invariants(rng, builder):
     for pos, idx in (random_soup(rng, 5000), spot_mesh()):
-        s = hg.Session(mesh_scene(pos, idx))
+        s = hg.Session(mesh_scene(pos, idx), bvh_builder=builder)
         _leaf_and_bounds_invariants(s, pos, idx)
         assert s.stats["primitives"] == len(idx)
         assert s.stats["sah_cost"] > 0 and s.stats["bvh_depth"] < 64
 
 
-def test_build_is_identical_for_any_thread_count(rng):
+@pytest.mark.parametrize("builder", BUILDERS)
+def test_build_is_identical_for_any_thread_count(rng, builder):
     pos, idx = random_soup(rng, 20000)
-    a = hg.Session(mesh_scene(pos, idx), threads=1)._core.bvh_arrays()
-    b = hg.Session(mesh_scene(pos, idx), threads=2)._core.bvh_arrays()
+    a = hg.Session(mesh_scene(pos, idx), threads=1, bvh_builder=builder)._core.bvh_arrays()
+    b = hg.Session(mesh_scene(pos, idx), threads=2, bvh_builder=builder)._core.bvh_arrays()
     np.testing.assert_array_equal(a[0].view(np.uint32), b[0].view(np.uint32))
     np.testing.assert_array_equal(a[1], b[1])
 
@@ -117,16 +125,18 @@ def _median_split_sah(lo, hi, leaf=4):
     return cost
 
 
+@pytest.mark.parametrize("builder", BUILDERS)
 @pytest.mark.parametrize("which", ["soup", "spot"])
-def test_sah_cost_beats_median_split(rng, which):
+def test_sah_cost_beats_median_split(rng, which, builder):
     pos, idx = random_soup(rng, 20000) if which == "soup" else spot_mesh()
-    s = hg.Session(mesh_scene(pos, idx))
+    s = hg.Session(mesh_scene(pos, idx), bvh_builder=builder)
     tri = pos[idx]
     baseline = _median_split_sah(tri.min(1), tri.max(1))
     assert s.stats["sah_cost"] < 0.95 * baseline, (s.stats["sah_cost"], baseline)
 
 
-def test_watertight_on_shared_edges_and_vertices():
+@pytest.mark.parametrize("builder", BUILDERS)
+def test_watertight_on_shared_edges_and_vertices(builder):
     # A 64x64 grid of triangle pairs; rays aimed exactly at vertices and edge
     # midpoints must never slip through the cracks between triangles.
     n = 64
@@ -136,7 +146,7 @@ def test_watertight_on_shared_edges_and_vertices():
     i = np.arange(n)[:, None] * (n + 1) + np.arange(n)[None, :]
     i = i.ravel()
     idx = np.concatenate([np.stack([i, i + n + 1, i + 1], 1), np.stack([i + 1, i + n + 1, i + n + 2], 1)]).astype(np.uint32)
-    s = hg.Session(mesh_scene(pos, idx))
+    s = hg.Session(mesh_scene(pos, idx), bvh_builder=builder)
     targets = np.concatenate([pos[(np.abs(pos[:, 0]) < 1) & (np.abs(pos[:, 1]) < 1)],
                               0.5 * (pos[idx[:, 0]] + pos[idx[:, 1]]), 0.5 * (pos[idx[:, 1]] + pos[idx[:, 2]])])
     rng = np.random.default_rng(7)

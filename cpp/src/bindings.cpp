@@ -15,9 +15,10 @@
 #include <stdexcept>
 #include <vector>
 
-#include "hybridgi/bvh/binned_sah_builder.h"
+#include "hybridgi/bvh/build.h"
 #include "hybridgi/bvh/traverse.h"
 #include "hybridgi/bvh/collapse.h"
+#include "hybridgi/bvh/refit.h"
 #include "hybridgi/bsdfs/components.h"
 #include "hybridgi/core/sampling.h"
 #include "hybridgi/integrators/path.h"
@@ -289,20 +290,14 @@ public:
         sel_cdf_ = normalized_cdf(sel);
         if (sel_cdf_.size() < 2) sel_cdf_ = {0.f, 1.f};
 
-        // BVH over the live triangles.
+        // BVH over the live triangles: built, or refit when only vertices moved.
         cpu::set_num_threads(threads);
-        std::vector<BBox> boxes; std::vector<Vec3f> centers; std::vector<u32> ids;
-        BuildResult br;
+        BvhUpdate bu;
         {
             nb::gil_scoped_release nogil;
-            auto t0 = std::chrono::steady_clock::now();
-            triangle_boxes(P, I, TM, T, boxes, centers, ids);
-            br = build_binned_sah(boxes.data(), centers.data(), std::move(ids));
-            nodes_ = std::move(br.nodes);
-            bvh_wide_ = collapse_to_wide(nodes_, br.prim_index, P, I);
-            build_ms_total_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+            bu = update_bvh(P, I, TM, T, V);
         }
-        prim_index_ = std::move(br.prim_index);
+        if (!bu.error.empty()) throw std::runtime_error(bu.error);
 
         view_ = SceneView{};
         view_.positions = P; view_.normals = N; view_.uvs = UV; view_.indices = I;
@@ -324,11 +319,38 @@ public:
         st["primitives"] = (u64)prim_index_.size();
         st["bvh_nodes"] = (u64)nodes_.size();
         st["bvh_wide_nodes"] = (u64)bvh_wide_.nodes.size();
-        st["bvh_build_ms"] = br.build_ms;
+        st["bvh_build_ms"] = bu.ms;
+        st["bvh_device_ms"] = bu.device_ms;
         st["bvh_total_ms"] = build_ms_total_;
-        st["sah_cost"] = br.sah_cost;
-        st["bvh_depth"] = br.depth;
+        st["sah_cost"] = bu.sah;
+        st["bvh_depth"] = bu.depth;
+        st["bvh_builder"] = bu.builder;
+        st["bvh_update"] = bu.kind;
+        st["bvh_note"] = bu.note;
+        st["bvh_iterations"] = bu.iterations;
         return st;
+    }
+
+    // How set_scene makes the BVH: builder "binned" | "ploc"; update "auto"
+    // (refit when the topology is unchanged, rebuild when the refit tree's SAH
+    // cost exceeds refit_limit x the last build's), "refit" (always refit when
+    // possible) or "rebuild"; device "cpu" or "cuda" (the PLOC kernels on the GPU).
+    void set_bvh_options(const std::string& builder, const std::string& update, float refit_limit,
+                         const std::string& device, int ploc_radius, int morton_bits) {
+        require(is_bvh_builder(builder), "bvh_builder must be 'binned' or 'ploc', got '" + builder + "'");
+        require(update == "auto" || update == "refit" || update == "rebuild",
+                "bvh_update must be 'auto', 'refit' or 'rebuild', got '" + update + "'");
+        require(std::isfinite(refit_limit) && refit_limit >= 1.f, "bvh refit_limit must be a number >= 1");
+        require(device == "cpu" || device == "cuda", "bvh device must be 'cpu' or 'cuda', got '" + device + "'");
+        require(device == "cpu" || builder == "ploc", "the GPU builder is 'ploc' (binned SAH runs on the CPU only)");
+        require(ploc_radius >= 1 && ploc_radius <= 256, "ploc radius must be in 1..256");
+        require(morton_bits == 30 || morton_bits == 60, "morton_bits must be 30 or 60");
+        bvh_opts_.builder = builder;
+        bvh_opts_.ploc.radius = ploc_radius;
+        bvh_opts_.ploc.morton_bits = morton_bits;
+        bvh_update_ = update;
+        refit_limit_ = refit_limit;
+        bvh_device_ = device;
     }
 
     void set_camera(In<double> to_world, float tan_half_x, float tan_half_y, u32 width, u32 height) {
@@ -473,6 +495,68 @@ public:
     }
 
 private:
+    struct BvhUpdate {
+        std::string kind, builder, note, error;
+        double ms = 0, device_ms = 0, sah = 0;
+        int depth = 0, iterations = 0;
+    };
+
+    // Refit when the triangles are the same ones (indices and live set equal
+    // to the last build's) and the policy allows it; otherwise build.
+    BvhUpdate update_bvh(const Vec3f* P, const u32* I, const u32* TM, size_t T, size_t V) {
+        BvhUpdate u;
+        auto t0 = std::chrono::steady_clock::now();
+        std::vector<BBox> boxes; std::vector<Vec3f> centers; std::vector<u32> ids;
+        triangle_boxes(P, I, TM, T, boxes, centers, ids);
+        const bool same_topology = !nodes_.empty() && V == topo_vertices_ && ids == topo_ids_ &&
+                                   topo_indices_.size() == 3 * T && std::memcmp(topo_indices_.data(), I, 3 * T * sizeof(u32)) == 0;
+        if (same_topology && bvh_update_ != "rebuild") {
+            auto r0 = std::chrono::steady_clock::now();
+            refit_parents_.resize(nodes_.size());
+            refit_counters_.resize(nodes_.size());
+            bvh_parents<cpu::Backend>(nodes_.data(), (u32)nodes_.size(), refit_parents_.data());
+            refit_bvh2<cpu::Backend>(nodes_.data(), (u32)nodes_.size(), refit_parents_.data(), prim_index_.data(),
+                                     boxes.data(), refit_counters_.data());
+            refit_wide<cpu::Backend>(bvh_wide_.nodes.data(), (u32)bvh_wide_.nodes.size(), bvh_wide_.src.data(), nodes_.data(),
+                                     bvh_wide_.blocks.data(), (u32)bvh_wide_.blocks.size(), P, I);
+            double sah = bvh_sah_cost(nodes_, bvh_opts_.cfg);
+            double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - r0).count();
+            if (bvh_update_ == "refit" || sah <= refit_limit_ * built_sah_) {
+                u.kind = "refit"; u.builder = last_builder_; u.ms = ms; u.sah = sah; u.depth = last_depth_;
+                build_ms_total_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+                return u;
+            }
+            u.note = "refit SAH " + std::to_string(sah) + " > " + std::to_string(refit_limit_) + " x built " +
+                     std::to_string(built_sah_) + ": rebuilt";
+        }
+        BuildResult br;
+        if (bvh_device_ == "cuda") {
+            char err[512] = {0};
+            if (!cuda_) cuda_ = cuda_create();
+            if (!cuda_) { u.error = "CUDA: hybridgi was built without CUDA"; return u; }
+            if (!cuda_build_bvh(cuda_, boxes.data(), centers.data(), T, ids, bvh_opts_.cfg, bvh_opts_.ploc, &br, err, sizeof err)) {
+                u.error = std::string("CUDA: ") + err;
+                return u;
+            }
+        } else {
+            br = build_bvh(boxes.data(), centers.data(), T, ids, bvh_opts_, &ploc_ws_);
+        }
+        nodes_ = std::move(br.nodes);
+        prim_index_ = std::move(br.prim_index);
+        bvh_wide_ = collapse_to_wide(nodes_, prim_index_, P, I);
+        topo_ids_ = std::move(ids);
+        topo_indices_.assign(I, I + 3 * T);
+        topo_vertices_ = V;
+        built_sah_ = br.sah_cost;
+        last_builder_ = br.builder + (bvh_device_ == "cuda" ? " (cuda)" : "");
+        last_depth_ = br.depth;
+        u.kind = "build"; u.builder = last_builder_; u.ms = br.build_ms; u.device_ms = br.device_ms;
+        u.sah = br.sah_cost; u.depth = br.depth; u.iterations = br.iterations;
+        if (!br.note.empty()) u.note = u.note.empty() ? br.note : u.note + "; " + br.note;
+        build_ms_total_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+        return u;
+    }
+
     SceneView view_{};
     SceneSizes sizes_{};
     CameraRecord cam_{};
@@ -485,6 +569,14 @@ private:
     std::vector<u32> rays_;
     u32 spp_ = 0;
     double build_ms_total_ = 0;
+    BvhOptions bvh_opts_;
+    std::string bvh_update_ = "auto", bvh_device_ = "cpu", last_builder_;
+    float refit_limit_ = 1.3f;
+    PlocWorkspace<cpu::Backend> ploc_ws_;
+    std::vector<u32> topo_ids_, topo_indices_, refit_parents_, refit_counters_;  // what the last build covered
+    size_t topo_vertices_ = 0;
+    double built_sah_ = 0;
+    int last_depth_ = 0;
     nb::object keep_;  // keeps the NumPy arrays the view points into alive
     CudaContext* cuda_ = nullptr;
     bool cuda_dirty_ = true;
@@ -511,6 +603,78 @@ nb::tuple brute_force_intersect(In<float> positions, In<uint32_t> indices, In<fl
         }, 64);
     }
     return nb::make_tuple(make_array(std::move(t), {n}), make_array(std::move(prim), {n}));
+}
+
+// Parallel-primitive hooks for exact tests against NumPy's stable sort / cumsum.
+template <class K>
+nb::tuple radix_sort_hook(nb::ndarray<const K, nb::c_contig, nb::device::cpu> keys, In<uint32_t> values, int bits) {
+    size_t n = keys.size();
+    require(values.size() == n, "radix_sort_pairs: keys and values need the same length");
+    require(bits >= 1 && bits <= (int)(8 * sizeof(K)), "radix_sort_pairs: bits out of range");
+    std::vector<K> k(keys.data(), keys.data() + n), kt(n);
+    std::vector<u32> v(values.data(), values.data() + n), vt(n);
+    {
+        nb::gil_scoped_release nogil;
+        cpu::radix_sort_pairs(k.data(), v.data(), kt.data(), vt.data(), n, bits);
+    }
+    return nb::make_tuple(make_array(std::move(k), {n}), make_array(std::move(v), {n}));
+}
+
+// A builder on raw boxes (N, 6: lo, hi) and centroids (N, 3), for tests and benchmarks.
+nb::dict build_bvh_hook(In<float> boxes, In<float> centers, const std::string& builder, const std::string& device,
+                        int radius, int morton_bits, int max_leaf, int block, int passes, int threads) {
+    require(boxes.ndim() == 2 && boxes.shape(1) == 6, "boxes: expected an (N, 6) float32 array (lo, hi)");
+    const size_t n = boxes.shape(0);
+    const Vec3f* C = rows_of<Vec3f>(centers, 3, "centers");
+    require(centers.shape(0) == n, "centers: one per box");
+    require(is_bvh_builder(builder), "builder must be 'binned' or 'ploc'");
+    require(device == "cpu" || device == "cuda", "device must be 'cpu' or 'cuda'");
+    require(morton_bits == 30 || morton_bits == 60, "morton_bits must be 30 or 60");
+    require(radius >= 1 && max_leaf >= 1, "radius and max_leaf must be >= 1");
+    std::vector<BBox> b(n);
+    for (size_t i = 0; i < n; ++i) {
+        const float* r = boxes.data() + 6 * i;
+        b[i] = BBox{{r[0], r[1], r[2]}, {r[3], r[4], r[5]}};
+    }
+    std::vector<u32> ids(n);
+    for (size_t i = 0; i < n; ++i) ids[i] = (u32)i;
+    BvhOptions o;
+    o.builder = builder; o.ploc.radius = radius; o.ploc.morton_bits = morton_bits; o.cfg.max_leaf = max_leaf;
+    require(block >= 1 && block <= 64, "block must be in 1..64");
+    o.cfg.block = block;
+    require(passes >= 0 && passes <= 64, "passes must be in 0..64");
+    o.ploc.treelet_passes = passes;
+    BuildResult r;
+    std::string err;
+    {
+        nb::gil_scoped_release nogil;
+        cpu::set_num_threads(threads);
+        if (device == "cuda") {
+            require(builder == "ploc", "the GPU builder is 'ploc'");
+            CudaContext* c = cuda_create();
+            char e[512] = {0};
+            bool ok = c && cuda_build_bvh(c, b.data(), C, n, ids, o.cfg, o.ploc, &r, e, sizeof e);
+            if (!ok) err = c ? e : "hybridgi was built without CUDA";
+            cuda_destroy(c);
+        } else {
+            r = build_bvh(b.data(), C, n, std::move(ids), o);
+        }
+    }
+    if (!err.empty()) throw std::runtime_error("CUDA: " + err);
+    std::vector<float> raw(r.nodes.size() * 8);
+    std::memcpy(raw.data(), r.nodes.data(), r.nodes.size() * sizeof(BvhNode));
+    nb::dict d;
+    size_t nn = r.nodes.size(), np = r.prim_index.size();
+    d["nodes"] = make_array(std::move(raw), {nn, 8});
+    d["prim_index"] = make_array(std::move(r.prim_index), {np});
+    d["sah_cost"] = r.sah_cost;
+    d["depth"] = r.depth;
+    d["build_ms"] = r.build_ms;
+    d["device_ms"] = r.device_ms;
+    d["iterations"] = r.iterations;
+    d["builder"] = r.builder;
+    d["note"] = r.note;
+    return d;
 }
 
 template <class F>
@@ -583,6 +747,8 @@ NB_MODULE(_core, m) {
         .def("set_scene", &Renderer::set_scene, "positions"_a, "normals"_a.none(), "uvs"_a.none(), "indices"_a,
              "tri_material"_a, "tri_light"_a, "materials"_a, "components"_a, "textures"_a, "texels"_a, "lights"_a, "light_tris"_a, "light_selection"_a = "uniform",
              "threads"_a = 0)
+        .def("set_bvh_options", &Renderer::set_bvh_options, "builder"_a = "binned", "update"_a = "auto",
+             "refit_limit"_a = 1.3f, "device"_a = "cpu", "ploc_radius"_a = 8, "morton_bits"_a = 60)
         .def("set_camera", &Renderer::set_camera)
         .def("reset", &Renderer::reset)
         .def("render_pass", &Renderer::render_pass, "spp"_a, "seed"_a, "max_depth"_a, "rr_depth"_a, "threads"_a = 0,
@@ -596,6 +762,26 @@ NB_MODULE(_core, m) {
         .def("sample_lights", &Renderer::sample_lights);
 
     m.def("brute_force_intersect", &brute_force_intersect);
+    m.def("radix_sort_pairs", &radix_sort_hook<uint32_t>, "keys"_a, "values"_a, "bits"_a = 32,
+          "CPU radix sort of (u32 key, u32 value) pairs by the low `bits` bits (test hook)");
+    m.def("radix_sort_pairs", &radix_sort_hook<uint64_t>, "keys"_a, "values"_a, "bits"_a = 64,
+          "CPU radix sort of (u64 key, u32 value) pairs by the low `bits` bits (test hook)");
+    m.def("exclusive_scan", [](In<uint32_t> x) {
+        std::vector<u32> v(x.data(), x.data() + x.size());
+        u32 total = cpu::exclusive_scan(v.data(), v.size());
+        size_t n = v.size();
+        return nb::make_tuple(make_array(std::move(v), {n}), total);
+    }, "CPU exclusive prefix sum of u32 (test hook): (scanned, total)");
+    m.def("build_bvh", &build_bvh_hook, "boxes"_a, "centers"_a, "builder"_a = "binned", "device"_a = "cpu",
+          "radius"_a = 8, "morton_bits"_a = 60, "max_leaf"_a = 8, "block"_a = 4, "passes"_a = 3, "threads"_a = 0,
+          "Build a BVH over boxes (N, 6) with centroids (N, 3): dict of nodes (M, 8), prim_index, sah_cost, "
+          "depth, build_ms, device_ms, iterations, builder, note (test and benchmark hook)");
+    m.def("bvh_sah_cost", [](In<float> nodes) {
+        require(nodes.ndim() == 2 && nodes.shape(1) == 8, "nodes: expected (M, 8)");
+        std::vector<BvhNode> v(nodes.shape(0));
+        std::memcpy(v.data(), nodes.data(), v.size() * sizeof(BvhNode));
+        return bvh_sah_cost(v);
+    }, "SAH cost of a BvhNode array (test hook)");
     m.def("texture_lookup", [](In<uint8_t> rec, In<float> texels, In<float> uv) {
         require(rec.size() == sizeof(TextureRecord), "expected one TextureRecord");
         TextureView tv{reinterpret_cast<const TextureRecord*>(rec.data()), texels.data(), 1};

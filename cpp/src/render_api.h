@@ -1,6 +1,8 @@
 // Entry points of the backends, called by the bindings. Plain C++ types only,
 // so the CUDA translation unit never sees nanobind.
 #pragma once
+#include <vector>
+#include "hybridgi/bvh/build_result.h"
 #include "hybridgi/film/film.h"
 #include "hybridgi/scene/scene_view.h"
 
@@ -21,6 +23,10 @@ int cuda_device_count(char* err, int err_len);
 CudaContext* cuda_create();
 void cuda_destroy(CudaContext*);
 bool cuda_upload_scene(CudaContext*, const SceneView& host, const SceneSizes& sizes, char* err, int err_len);
+// Builds the BVH with PLOC on the GPU (bvh/ploc_builder.h on cuda::Backend):
+// boxes/centers/ids are uploaded, the tree comes back for the host collapse.
+bool cuda_build_bvh(CudaContext*, const BBox* boxes, const Vec3f* centers, u64 num_boxes, const std::vector<u32>& ids,
+                    const BuildConfig& cfg, const PlocConfig& ploc, BuildResult* out, char* err, int err_len);
 // Renders one pass on the GPU and adds it into the host film.
 bool cuda_render_pass(CudaContext*, const CameraRecord& cam, FilmView host_film, u64 seed, u32 sample_offset,
                       u32 spp, i32 max_depth, i32 rr_depth, u32 path_flags, char* err, int err_len);

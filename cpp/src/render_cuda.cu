@@ -6,6 +6,7 @@
 #define HG_BACKEND cuda
 #include "render_kernels.inl"
 #include "render_api.h"
+#include "hybridgi/bvh/ploc_builder.h"
 
 namespace hg {
 
@@ -30,6 +31,7 @@ struct CudaContext {
     DeviceBuffer pos, nrm, uv, idx, mat_id, light_id, mats, comps, texs, texels, lights, light_tris, light_cdf, nodes, tris, sel_cdf;
     DeviceBuffer film_sum, film_sumsq, film_rays;
     SceneView view{};
+    PlocWorkspace<cuda::Backend> ploc;  // the GPU builder's scratch, reused by every rebuild
 };
 
 bool cuda_available() { return true; }
@@ -79,6 +81,16 @@ bool cuda_upload_scene(CudaContext* c, const SceneView& h, const SceneSizes& z, 
     d.light_select.cdf = (const float*)c->sel_cdf.ptr;
     d.bvh.nodes = (const BvhWideNode*)c->nodes.ptr;
     d.bvh.blocks = (const TriBlock*)c->tris.ptr;
+    return true;
+}
+
+bool cuda_build_bvh(CudaContext* c, const BBox* boxes, const Vec3f* centers, u64 num_boxes, const std::vector<u32>& ids,
+                    const BuildConfig& cfg, const PlocConfig& pc, BuildResult* out, char* err, int len) {
+    std::string e;
+    if (!build_ploc(c->ploc, boxes, centers, num_boxes, ids, cfg, pc, out, &e)) {
+        snprintf(err, len, "%s", e.c_str());
+        return false;
+    }
     return true;
 }
 

@@ -12,6 +12,10 @@ void cuda_destroy(CudaContext*) {}
 bool cuda_upload_scene(CudaContext*, const SceneView&, const SceneSizes&, char* err, int len) {
     snprintf(err, len, "hybridgi was built without CUDA"); return false;
 }
+bool cuda_build_bvh(CudaContext*, const BBox*, const Vec3f*, u64, const std::vector<u32>&, const BuildConfig&,
+                    const PlocConfig&, BuildResult*, char* err, int len) {
+    snprintf(err, len, "hybridgi was built without CUDA"); return false;
+}
 bool cuda_render_pass(CudaContext*, const CameraRecord&, FilmView, u64, u32, u32, i32, i32, u32, char* err, int len) {
     snprintf(err, len, "hybridgi was built without CUDA"); return false;
 }

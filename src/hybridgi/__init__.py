@@ -6,7 +6,8 @@
     hybridgi.write_image("out.exr", img)
 """
 from .errors import HybridGIError, SceneError
-from .scene.graph import (AreaEmitter, Camera, Component, ConstantLightKernel, DirectionalLightKernel, EnvmapKernel, Integrator, Material, MeshKernel,
+from .scene.animation import Animation
+from .scene.graph import (AreaEmitter, BvhSettings, Camera, Component, ConstantLightKernel, DirectionalLightKernel, EnvmapKernel, Integrator, Material, MeshKernel,
                           Node, PointLightKernel, Scene, SpotLightKernel, Texture,
                           look_at)
 from .render import Session, SerializedScene, load_scene_arrays, render, save_scene_arrays
@@ -38,6 +39,6 @@ def write_image(path, rgb) -> None:
     _w(path, rgb)
 
 
-__all__ = ["AreaEmitter", "Camera", "Component", "ConstantLightKernel", "DirectionalLightKernel", "EnvmapKernel", "HybridGIError", "Integrator", "Material",
+__all__ = ["Animation", "AreaEmitter", "BvhSettings", "Camera", "Component", "ConstantLightKernel", "DirectionalLightKernel", "EnvmapKernel", "HybridGIError", "Integrator", "Material",
            "MeshKernel", "Node", "PointLightKernel", "SpotLightKernel", "Texture", "Scene", "SceneError", "SerializedScene", "Session", "cornell_box", "load_dict",
            "load_file", "load_scene_arrays", "look_at", "render", "save_scene_arrays", "write_image"]

@@ -102,12 +102,16 @@ class Session:
     accumulates (box-filtered jittered samples, paper §3.1.2).
 
     Edits to the scene graph (`scene.set_transform`, `scene.set_material`,
-    adding/removing nodes) are picked up by the next pass: only the changed
-    nodes' storage ranges are rewritten, the BVH is rebuilt, the film restarts.
+    `scene.set_vertices`, `scene.update`, `set_time`, adding/removing nodes) are
+    picked up by the next pass: only the changed nodes' storage ranges are
+    rewritten, the BVH is refit or rebuilt (`bvh_update`, docs/bvh.md), the
+    film restarts. `bvh_builder` ("binned" or "ploc") and `bvh_update` ("auto",
+    "refit", "rebuild") override the scene's `bvh` settings.
     """
 
     def __init__(self, scene: Scene | SerializedScene, seed: int = 0, threads: int | None = None,
-                 device: str = "cpu", max_depth: int | None = None, light_selection: str = "uniform"):
+                 device: str = "cpu", max_depth: int | None = None, light_selection: str = "uniform",
+                 bvh_builder: str | None = None, bvh_update: str | None = None):
         from . import _core
         if not isinstance(scene, (Scene, SerializedScene)):
             raise SceneError(f"expected a hybridgi Scene, got {type(scene).__name__}")
@@ -130,7 +134,18 @@ class Session:
                                       or (max_depth < 1 and max_depth != -1)):
             raise SceneError(f"max_depth must be -1 or an integer >= 1, got {max_depth!r}")
         self.light_selection = light_selection
+        # BVH: arguments override the scene's settings (scene.bvh); docs/bvh.md has the policy.
+        from .scene.graph import BvhSettings
+        base = getattr(scene, "bvh", None) or BvhSettings()
+        bvh = BvhSettings(builder=bvh_builder if bvh_builder is not None else base.builder,
+                          update=bvh_update if bvh_update is not None else base.update, refit_limit=base.refit_limit)
+        self.bvh_builder = bvh.builder or ("ploc" if device == "cuda" else "binned")
+        self.bvh_update = bvh.update
         self._core = _core.Renderer()
+        # The GPU builds the BVH itself when the builder is PLOC (its kernels run there).
+        self._core.set_bvh_options(self.bvh_builder, bvh.update, bvh.refit_limit,
+                                   "cuda" if device == "cuda" and self.bvh_builder == "ploc" else "cpu")
+        self._bvh_counts = {"build": 0, "refit": 0}
         self._consts = _core.record_layouts()["constants"]
         self._storages = SceneStorages(scene) if isinstance(scene, Scene) else None
         self._scene_version = None
@@ -156,9 +171,15 @@ class Session:
             except ValueError as e:  # the core's validation of the arrays
                 raise SceneError(f"scene '{self.scene.name}': {e}") from None
             self._scene_version = version
+            self._bvh_counts[st["bvh_update"]] += 1
+            mprims = st["primitives"] / 1e6
             self.stats.update({"primitives": st["primitives"], "bvh_build_ms": st["bvh_build_ms"],
                                "bvh_total_ms": st["bvh_total_ms"], "sah_cost": st["sah_cost"],
-                               "bvh_nodes": st["bvh_nodes"], "bvh_depth": st["bvh_depth"]})
+                               "bvh_nodes": st["bvh_nodes"], "bvh_depth": st["bvh_depth"],
+                               "bvh_builder": st["bvh_builder"], "bvh_update": st["bvh_update"],
+                               "bvh_ms_per_mprim": st["bvh_build_ms"] / mprims if mprims > 0 else 0.0,
+                               "bvh_device_ms": st["bvh_device_ms"], "bvh_note": st["bvh_note"],
+                               "bvh_builds": self._bvh_counts["build"], "bvh_refits": self._bvh_counts["refit"]})
             self._cam_key = None  # restart the film
         self._set_camera()
 
@@ -176,6 +197,13 @@ class Session:
             self._core.set_camera(np.ascontiguousarray(cam.to_world, np.float64), tx, ty, cam.width, cam.height)
             self._cam_key = key
             self._time, self._rays = 0.0, 0
+
+    def set_time(self, t: float) -> None:
+        """Advance an animated scene to time t (seconds): the next pass refits or rebuilds
+        the BVH (bvh_update policy) and restarts the film."""
+        if not isinstance(self.scene, Scene):
+            raise SceneError("set_time: scene arrays (.npz) have no scene graph to animate")
+        self.scene.set_time(t)
 
     def reset(self) -> None:
         """Restart accumulation (keeps the scene)."""

@@ -359,7 +359,7 @@ class Node:
 
     def __init__(self, name: str, kernel: Kernel | None = None, transform=None,
                  material: Material | None = None, emitter: AreaEmitter | None = None,
-                 children: list["Node"] | None = None):
+                 children: list["Node"] | None = None, animation=None):
         self.name = name
         self.kernel = kernel
         self.transform = np.eye(4) if transform is None else _matrix(transform, name)
@@ -369,6 +369,21 @@ class Node:
         self.children: list[Node] = []
         for c in children or []:
             self.add_child(c)
+        # Animated nodes (scene/animation.py): local transform = animation.at(t) @ animation_base.
+        self.animation = None
+        self.animation_base = self.transform.copy()
+        if animation is not None:
+            self.set_animation(animation)
+
+    def set_animation(self, animation) -> None:
+        """Animate this node; its transform (when first animated) becomes the static part, applied first.
+        The pose at the scene's time is set by Scene.set_time (Scene.set_animation does both)."""
+        from .animation import Animation
+        if animation is not None and not isinstance(animation, Animation):
+            raise SceneError(f"node '{self.name}': animation must be an Animation, got {type(animation).__name__}")
+        if self.animation is None:  # re-animating keeps the static part, not the current pose
+            self.animation_base = self.transform.copy()
+        self.animation = animation
 
     def add_child(self, child: "Node") -> "Node":
         if child.parent is not None:
@@ -488,6 +503,31 @@ class Integrator:
             raise SceneError(f"integrator rr_depth must be an integer >= 1, got {self.rr_depth}")
 
 
+@dataclass
+class BvhSettings:
+    """How the renderer builds and updates the BVH (docs/bvh.md).
+
+    builder: "binned" (binned SAH, CPU) or "ploc" (PLOC + treelet restructuring; the GPU
+    builder, also on the CPU); None = "binned" on the CPU, "ploc" with device "cuda".
+    update: "auto" (refit when only vertices moved, rebuild when the refit tree's SAH cost
+    exceeds refit_limit x the last build's), "refit" (refit whenever the triangles are the
+    same ones) or "rebuild" (always build)."""
+
+    builder: str | None = None
+    update: str = "auto"
+    refit_limit: float = 1.3
+
+    def __post_init__(self):
+        if self.builder not in (None, "binned", "ploc"):
+            raise SceneError(f"bvh builder must be 'binned' or 'ploc', got {self.builder!r}")
+        if self.update not in ("auto", "refit", "rebuild"):
+            raise SceneError(f"bvh update must be 'auto', 'refit' or 'rebuild', got {self.update!r}")
+        if isinstance(self.refit_limit, bool) or not isinstance(self.refit_limit, (int, float, np.floating)) \
+                or not np.isfinite(self.refit_limit) or self.refit_limit < 1:
+            raise SceneError(f"bvh refit_limit must be a number >= 1, got {self.refit_limit!r}")
+        self.refit_limit = float(self.refit_limit)
+
+
 # --------------------------------------------------------------------------- scene
 class Scene:
     """The host-side scene: a node tree plus camera and integrator settings.
@@ -497,14 +537,19 @@ class Scene:
     """
 
     def __init__(self, root: Node | None = None, camera: Camera | None = None,
-                 integrator: Integrator | None = None, name: str = "scene"):
+                 integrator: Integrator | None = None, name: str = "scene", bvh: BvhSettings | None = None):
         self.name = name
         self.root = root if root is not None else Node("root")
         self.camera = camera if camera is not None else Camera()
         self.integrator = integrator if integrator is not None else Integrator()
+        self.bvh = bvh if bvh is not None else BvhSettings()
+        if not isinstance(self.bvh, BvhSettings):
+            raise SceneError(f"bvh must be a BvhSettings, got {type(self.bvh).__name__}")
         self._dirty: set[int] = set()
         self._structure_version = 0
+        self.time = 0.0
         self.check()
+        self.set_time(0.0)
 
     # ---- queries
     def nodes(self) -> list[Node]:
@@ -554,6 +599,73 @@ class Scene:
             raise SceneError("cannot remove the root node")
         node.parent.remove_child(node)
         self._structure_version += 1
+
+    # ---- dynamic scenes: time, vertices (docs/bvh.md "Dynamic scenes")
+    def animated_nodes(self) -> list[Node]:
+        return [n for n in self.root.walk() if n.animation is not None]
+
+    def time_range(self) -> tuple[float, float] | None:
+        """(first, last) key time over all animations, or None if nothing is animated."""
+        a = self.animated_nodes()
+        if not a:
+            return None
+        return min(n.animation.start for n in a), max(n.animation.end for n in a)
+
+    def set_time(self, t: float) -> None:
+        """Pose every animated node at time t (seconds); marks them dirty."""
+        if isinstance(t, bool) or not isinstance(t, (int, float, np.integer, np.floating)) or not np.isfinite(t):
+            raise SceneError(f"scene time must be a finite number, got {t!r}")
+        self.time = float(t)
+        for n in self.animated_nodes():
+            self.set_transform(n, n.animation.at(self.time) @ n.animation_base)
+
+    def set_animation(self, node: Node | str, animation) -> None:
+        """Animate `node` (its current transform becomes the static part) and pose it at the scene's time."""
+        node = self.find(node) if isinstance(node, str) else node
+        node.set_animation(animation)
+        if animation is not None:
+            self.set_transform(node, animation.at(self.time) @ node.animation_base)
+
+    def set_vertices(self, node: Node | str, positions, normals=None) -> None:
+        """New object-space vertex positions (V, 3) for `node`'s mesh, same count and triangles
+        (a deforming mesh). The kernel changes, so every node instancing it follows. normals:
+        (V, 3), or None to recompute smooth normals if the mesh has normals (old ones would
+        be wrong after the deformation)."""
+        node = self.find(node) if isinstance(node, str) else node
+        k = node.kernel
+        if not isinstance(k, MeshKernel):
+            raise SceneError(f"node '{node.name}': set_vertices needs a node with a mesh kernel")
+        p = np.asarray(positions, dtype=np.float32)
+        if p.shape != k.positions.shape:
+            raise SceneError(f"node '{node.name}': set_vertices: expected positions of shape {k.positions.shape} "
+                             f"(the mesh's vertex count; triangles stay the same), got {p.shape}")
+        if not np.all(np.isfinite(p)):
+            raise SceneError(f"node '{node.name}': set_vertices: positions contain NaN or infinity")
+        if normals is not None:
+            nrm = np.asarray(normals, dtype=np.float32)
+            if nrm.shape != p.shape or not np.all(np.isfinite(nrm)):
+                raise SceneError(f"node '{node.name}': set_vertices: normals must be finite, of shape {p.shape}")
+        k.positions = np.ascontiguousarray(p)
+        if normals is not None:
+            k.normals = np.ascontiguousarray(nrm)
+        elif k.normals is not None:
+            k.compute_vertex_normals()
+        for n in self.root.walk():
+            if n.kernel is k:
+                self._dirty.add(id(n))
+
+    def update(self, time: float | None = None, transforms: dict | None = None, vertices: dict | None = None) -> None:
+        """One frame's changes: `time` poses the animated nodes, then `transforms`
+        ({node or name: 4x4}) and `vertices` ({node or name: positions or (positions, normals)})."""
+        if time is not None:
+            self.set_time(time)
+        for node, m in (transforms or {}).items():
+            self.set_transform(node, m)
+        for node, v in (vertices or {}).items():
+            if isinstance(v, tuple) and len(v) == 2:
+                self.set_vertices(node, v[0], v[1])
+            else:
+                self.set_vertices(node, v)
 
     def take_dirty(self) -> set[int]:
         d, self._dirty = self._dirty, set()

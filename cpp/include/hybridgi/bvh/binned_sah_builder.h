@@ -1,4 +1,4 @@
-// Parallel binned SAH BVH builder (Wald 2007, "On fast Construction of
+// Host-only. Parallel binned SAH BVH builder (Wald 2007, "On fast Construction of
 // SAH-based Bounding Volume Hierarchies"; the binned build of the paper's [16]).
 // Host code. It builds breadth-first: a frontier of tasks is split per level
 // with parallel_for over tasks; while the frontier is narrower than the thread
@@ -9,29 +9,11 @@
 #include <algorithm>
 #include <chrono>
 #include <vector>
+#include "build_result.h"
 #include "node.h"
 #include "../parallel/parallel_cpu.h"
 
 namespace hg {
-
-struct BuildConfig {
-    int bins = 32;
-    int max_leaf = 8;
-    // Leaves are intersected in SIMD blocks of this many triangles, so the SAH
-    // counts blocks, not triangles (as Embree's builders do for triangle4/8).
-    int block = 4;
-    int max_depth = 60;  // < kBvhStackSize, so traversal stacks never overflow
-    float traversal_cost = 1.0f;
-    float intersection_cost = 1.0f;
-};
-
-struct BuildResult {
-    std::vector<BvhNode> nodes;
-    std::vector<u32> prim_index;  // leaf entries -> input primitive index
-    double build_ms = 0.0;
-    double sah_cost = 0.0;
-    int depth = 0;
-};
 
 namespace detail {
 

@@ -9,6 +9,7 @@ namespace hg {
 struct BvhWide {
     std::vector<BvhWideNode> nodes;
     std::vector<TriBlock> blocks;
+    std::vector<u32> src;  // per wide lane: the binary node it came from (kEmptySlot: unused), for refit
 };
 
 // Host-side collapse (greedy: open the largest-area interior child until
@@ -59,6 +60,7 @@ inline BvhWide collapse_to_wide(const std::vector<BvhNode>& b2, const std::vecto
         }
         u32 idx = (u32)out.size();
         out.push_back(BvhWideNode{});
+        for (int i = 0; i < kBvhWidth; ++i) res.src.push_back(i < nk ? kids[i] : kEmptySlot);
         for (int i = 0; i < kBvhWidth; ++i) {
             BvhWideNode& n = out[idx];
             if (i >= nk) {

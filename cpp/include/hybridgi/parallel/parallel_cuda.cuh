@@ -1,10 +1,15 @@
-// CUDA backend of the parallel primitives: the same fn(i) bodies as the CPU
-// backend, launched as a grid-stride kernel. Lambdas are HG_LAMBDA
-// (--extended-lambda) so the one body compiles for both.
+// Host-side launchers (CUDA translation units only). CUDA backend of the
+// parallel primitives: the same fn(i) bodies as the CPU backend, launched as a
+// grid-stride kernel. Lambdas are HG_HD (--extended-lambda) so the one body
+// compiles for both. Scan and radix sort use CUB (shipped with the CUDA
+// toolkit); every CUDA call is checked by the caller through status_t.
 #pragma once
 #include <cstdint>
 #include <cstdio>
+#include <vector>
 #include <cuda_runtime.h>
+#include <cub/device/device_radix_sort.cuh>
+#include <cub/device/device_scan.cuh>
 
 namespace hg::cuda {
 
@@ -23,18 +28,115 @@ __global__ void parallel_for_kernel(uint64_t n, F fn) {
         fn(i);
 }
 
-// `grain` is the CPU backend's scheduling hint; the GPU uses fixed blocks.
+// Launch only: errors of the launch itself are returned at once, errors while
+// the kernel runs surface at the next synchronising call.
 template <class F>
-cudaError_t parallel_for(uint64_t n, F fn, int64_t grain = 1) {
-    (void)grain;
+cudaError_t launch_for(uint64_t n, F fn) {
     const int block = 128;
     if (n == 0) return cudaSuccess;
     uint64_t blocks = (n + block - 1) / block;
     if (blocks > 65535u * 16u) blocks = 65535u * 16u;
     parallel_for_kernel<<<(unsigned)blocks, block>>>(n, fn);
-    cudaError_t e = cudaGetLastError();
+    return cudaGetLastError();
+}
+
+// `grain` is the CPU backend's scheduling hint; the GPU uses fixed blocks.
+template <class F>
+cudaError_t parallel_for(uint64_t n, F fn, int64_t grain = 1) {
+    (void)grain;
+    cudaError_t e = launch_for(n, fn);
     if (e != cudaSuccess) return e;
     return cudaDeviceSynchronize();
 }
+
+// One growable device scratch buffer for CUB's temporary storage and reduce
+// partials (host-side state; kernels only see the pointer).
+inline cudaError_t scratch(size_t bytes, void** out) {
+    static void* ptr = nullptr;
+    static size_t size = 0;
+    if (bytes > size) {
+        if (ptr) cudaFree(ptr);
+        ptr = nullptr; size = 0;
+        cudaError_t e = cudaMalloc(&ptr, bytes);
+        if (e != cudaSuccess) return e;
+        size = bytes;
+    }
+    *out = ptr;
+    return cudaSuccess;
+}
+
+#define HG_CUDA_TRY(x) do { cudaError_t e_ = (x); if (e_ != cudaSuccess) return e_; } while (0)
+
+// The backend interface of parallel_cpu.h's cpu::Backend, on the device.
+struct Backend {
+    using status_t = cudaError_t;
+    static constexpr const char* name = "cuda";
+    static constexpr bool host_memory = false;  // device memory: inputs are uploaded
+    static bool ok(status_t s) { return s == cudaSuccess; }
+    static status_t success() { return cudaSuccess; }
+    static const char* error_string(status_t s) { return cudaGetErrorString(s); }
+    template <class F> static status_t parallel_for(uint64_t n, F fn) { return launch_for(n, fn); }
+    // Chunk results on the device, combined in order on the host (deterministic).
+    template <class T, class Map, class Combine>
+    static status_t parallel_reduce(uint64_t n, T identity, Map map_chunk, Combine combine, T* out) {
+        *out = identity;
+        if (n == 0) return cudaSuccess;
+        uint64_t chunks = n < 4096 ? n : 4096;
+        T* parts = nullptr;
+        HG_CUDA_TRY(scratch(chunks * sizeof(T), reinterpret_cast<void**>(&parts)));
+        HG_CUDA_TRY(launch_for(chunks, [=] __host__ __device__(uint64_t c) {
+            parts[c] = map_chunk(n * c / chunks, n * (c + 1) / chunks);
+        }));
+        std::vector<T> host(chunks);
+        HG_CUDA_TRY(cudaMemcpy(host.data(), parts, chunks * sizeof(T), cudaMemcpyDeviceToHost));
+        T acc = identity;
+        for (uint64_t c = 0; c < chunks; ++c) acc = combine(acc, host[c]);
+        *out = acc;
+        return cudaSuccess;
+    }
+    static status_t exclusive_scan(uint32_t* data, uint64_t n, uint32_t* total) {
+        *total = 0;
+        if (n == 0) return cudaSuccess;
+        uint32_t last = 0, last_out = 0;
+        HG_CUDA_TRY(cudaMemcpy(&last, data + n - 1, sizeof(uint32_t), cudaMemcpyDeviceToHost));
+        size_t bytes = 0;
+        HG_CUDA_TRY(cub::DeviceScan::ExclusiveSum(nullptr, bytes, data, data, (int64_t)n));
+        void* tmp = nullptr;
+        HG_CUDA_TRY(scratch(bytes, &tmp));
+        HG_CUDA_TRY(cub::DeviceScan::ExclusiveSum(tmp, bytes, data, data, (int64_t)n));  // in place (CUB allows it)
+        HG_CUDA_TRY(cudaMemcpy(&last_out, data + n - 1, sizeof(uint32_t), cudaMemcpyDeviceToHost));
+        *total = last_out + last;
+        return cudaSuccess;
+    }
+    // Stable LSD radix sort of the low `bits` key bits (CUB onesweep); result in keys/values.
+    template <class K>
+    static status_t radix_sort_pairs(K* keys, uint32_t* values, K* keys_tmp, uint32_t* values_tmp, uint64_t n, int bits) {
+        if (n < 2) return cudaSuccess;
+        cub::DoubleBuffer<K> k(keys, keys_tmp);
+        cub::DoubleBuffer<uint32_t> v(values, values_tmp);
+        size_t bytes = 0;
+        HG_CUDA_TRY(cub::DeviceRadixSort::SortPairs(nullptr, bytes, k, v, (int64_t)n, 0, bits));
+        void* tmp = nullptr;
+        HG_CUDA_TRY(scratch(bytes, &tmp));
+        HG_CUDA_TRY(cub::DeviceRadixSort::SortPairs(tmp, bytes, k, v, (int64_t)n, 0, bits));
+        if (k.Current() != keys) {
+            HG_CUDA_TRY(cudaMemcpy(keys, k.Current(), n * sizeof(K), cudaMemcpyDeviceToDevice));
+            HG_CUDA_TRY(cudaMemcpy(values, v.Current(), n * sizeof(uint32_t), cudaMemcpyDeviceToDevice));
+        }
+        return cudaSuccess;
+    }
+    template <class T> static status_t alloc(T** p, uint64_t n) {
+        *p = nullptr;
+        return cudaMalloc(reinterpret_cast<void**>(p), n ? n * sizeof(T) : 1);
+    }
+    static void release(void* p) { if (p) cudaFree(p); }
+    static status_t to_device(void* dst, const void* src, uint64_t bytes) {
+        return bytes ? cudaMemcpy(dst, src, bytes, cudaMemcpyHostToDevice) : cudaSuccess;
+    }
+    static status_t to_host(void* dst, const void* src, uint64_t bytes) {
+        return bytes ? cudaMemcpy(dst, src, bytes, cudaMemcpyDeviceToHost) : cudaSuccess;
+    }
+    static status_t synchronize() { return cudaDeviceSynchronize(); }
+};
 
 }  // namespace hg::cuda

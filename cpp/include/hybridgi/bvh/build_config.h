@@ -1,0 +1,28 @@
+// Builder settings shared by every BVH builder (plain data, kernel-safe).
+#pragma once
+#include "../core/device.h"
+
+namespace hg {
+
+struct BuildConfig {
+    int bins = 32;
+    int max_leaf = 8;
+    // Leaves are intersected in SIMD blocks of this many triangles, so the SAH
+    // counts blocks, not triangles (as Embree's builders do for triangle4/8).
+    int block = 4;
+    int max_depth = 60;  // < kBvhStackSize, so traversal stacks never overflow
+    float traversal_cost = 1.0f;
+    float intersection_cost = 1.0f;
+};
+
+// PLOC (bvh/ploc_builder.h) on top of BuildConfig's leaf and cost settings.
+struct PlocConfig {
+    // Neighbours searched on each side in Morton order. Meister & Bittner 2018
+    // (Table 2) find r = 16..25 close to full quality; tests/test_ploc.py checks
+    // the SAH stays within 10% of the binned builder's.
+    int radius = 8;
+    int morton_bits = 60;  // 30 (32-bit keys, 4 sort passes) or 60 (64-bit keys, 8 passes)
+    int treelet_passes = 3;  // bottom-up treelet restructuring passes (Karras & Aila 2013 use 3)
+};
+
+}  // namespace hg

@@ -1,0 +1,212 @@
+"""Keyframed node transforms (dynamic scenes, docs/scene-format.md "animation").
+
+An Animation holds keys at increasing times for translation, rotation and scale
+(or whole 4x4 matrices, which are split into those three: translation, the
+rotation of the polar decomposition M = R S, and the symmetric stretch S). At a
+time t it gives A(t) = T(t) R(t) S(t): translation and stretch interpolate
+linearly, rotations by spherical linear interpolation of unit quaternions on
+the shorter arc (Shoemake 1985, "Animating rotation with quaternion curves");
+"step" holds each key until the next. Outside the key times the first/last key
+holds. A node with an animation has the local transform A(t) @ base, `base`
+being its static transform (applied first, in the node's own frame).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import SceneError
+
+INTERPOLATIONS = ("linear", "step")
+
+
+def quat_from_axis_angle(axis, angle_deg) -> np.ndarray:
+    """Unit quaternion (x, y, z, w) of a right-handed rotation by angle_deg about axis
+    (the same rotation as the JSON `rotate` op / Mitsuba's Transform4f.rotate)."""
+    a = np.asarray(axis, np.float64).reshape(-1)
+    n = np.linalg.norm(a)
+    if a.size != 3 or not np.all(np.isfinite(a)) or n == 0:
+        raise ValueError(f"rotation axis must be 3 finite numbers, not all zero, got {axis!r}")
+    if not math.isfinite(float(angle_deg)):
+        raise ValueError(f"rotation angle must be finite, got {angle_deg!r}")
+    h = math.radians(float(angle_deg)) / 2
+    return np.array([*(a / n * math.sin(h)), math.cos(h)])
+
+
+def quat_to_matrix(q) -> np.ndarray:
+    x, y, z, w = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def quat_from_matrix(r) -> np.ndarray:
+    """Unit quaternion of a proper rotation matrix (Shepperd's method: the largest
+    diagonal term picks the stable formula)."""
+    m = np.asarray(r, np.float64)
+    tr = np.trace(m)
+    if tr > 0:
+        s = 2 * math.sqrt(tr + 1)
+        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, s / 4]
+    else:
+        i = int(np.argmax(np.diag(m)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2 * math.sqrt(max(1 + m[i, i] - m[j, j] - m[k, k], 0.0))
+        q = [0.0, 0.0, 0.0, (m[k, j] - m[j, k]) / s]
+        q[i] = s / 4
+        q[j] = (m[j, i] + m[i, j]) / s
+        q[k] = (m[k, i] + m[i, k]) / s
+    q = np.array(q)
+    return q / np.linalg.norm(q)
+
+
+def slerp(a, b, u: float) -> np.ndarray:
+    """Spherical linear interpolation of unit quaternions on the shorter arc."""
+    d = float(np.dot(a, b))
+    if d < 0:
+        b, d = -b, -d
+    if d > 0.9995:  # nearly equal: lerp (slerp's sin ratio loses precision)
+        q = a + u * (b - a)
+        return q / np.linalg.norm(q)
+    th = math.acos(min(d, 1.0))
+    return (math.sin((1 - u) * th) * a + math.sin(u * th) * b) / math.sin(th)
+
+
+def _polar(m3: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """M = R S with R a proper rotation and S symmetric (an improper M gives a negative S)."""
+    u, _, vt = np.linalg.svd(m3)
+    r = u @ vt
+    if np.linalg.det(r) < 0:
+        r = -r
+    return r, r.T @ m3
+
+
+class Animation:
+    """Keys of a node's animated transform. `times` strictly increasing (seconds);
+    `translate` (K, 3); `rotate` K keys, each {"axis": [x,y,z], "angle": degrees} or a
+    quaternion [x, y, z, w]; `scale` K numbers or (K, 3); or `matrix` (K, 4, 4) alone.
+    Channels left out stay identity. `where` prefixes error messages."""
+
+    def __init__(self, times, translate=None, rotate=None, scale=None, matrix=None,
+                 interpolation: str = "linear", where: str = "animation"):
+        self.where = where
+        try:
+            t = np.asarray(times, np.float64).reshape(-1)
+        except (TypeError, ValueError):
+            raise SceneError(f"{where}: times must be a list of numbers, got {times!r}") from None
+        if t.size == 0:
+            raise SceneError(f"{where}: times must have at least one key time")
+        if not np.all(np.isfinite(t)):
+            raise SceneError(f"{where}: times must be finite numbers")
+        bad = np.nonzero(np.diff(t) <= 0)[0]
+        if len(bad):
+            i = int(bad[0]) + 1
+            raise SceneError(f"{where}: times must increase strictly; times[{i}] = {t[i]:g} follows "
+                             f"times[{i - 1}] = {t[i - 1]:g}")
+        if interpolation not in INTERPOLATIONS:
+            raise SceneError(f"{where}: interpolation must be 'linear' or 'step', got {interpolation!r}")
+        self.times, self.interpolation = t, interpolation
+        k = len(t)
+        if matrix is not None and any(c is not None for c in (translate, rotate, scale)):
+            raise SceneError(f"{where}: give matrix keys or translate/rotate/scale keys, not both")
+        if matrix is None and all(c is None for c in (translate, rotate, scale)):
+            raise SceneError(f"{where}: no keys (expected translate, rotate, scale or matrix keys)")
+        self.from_matrices = matrix is not None
+        self.translate = np.zeros((k, 3))
+        self.rotate = np.tile([0.0, 0.0, 0.0, 1.0], (k, 1))
+        self.stretch = np.tile(np.eye(3), (k, 1, 1))
+        if matrix is not None:
+            m = self._keys("matrix", matrix, (4, 4))
+            for i in range(k):
+                if not np.allclose(m[i, 3], [0, 0, 0, 1]):
+                    raise SceneError(f"{where}: matrix[{i}]: the last row must be [0, 0, 0, 1] (an affine transform)")
+                if abs(np.linalg.det(m[i, :3, :3])) < 1e-12:
+                    raise SceneError(f"{where}: matrix[{i}] is singular; expected an invertible transform")
+                r, s = _polar(m[i, :3, :3])
+                self.translate[i], self.rotate[i], self.stretch[i] = m[i, :3, 3], quat_from_matrix(r), s
+            return
+        if translate is not None:
+            self.translate = self._keys("translate", translate, (3,))
+        if scale is not None:
+            s = self._keys("scale", scale, None)
+            if s.ndim == 1:
+                s = np.repeat(s[:, None], 3, axis=1)
+            if s.shape != (k, 3):
+                raise SceneError(f"{where}: scale: each key must be a number or a list of 3 numbers")
+            z = np.nonzero(np.any(s == 0, axis=1))[0]
+            if len(z):
+                raise SceneError(f"{where}: scale[{int(z[0])}] has a zero factor (the transform would be singular)")
+            self.stretch = np.stack([np.diag(row) for row in s])
+        if rotate is not None:
+            if not isinstance(rotate, (list, tuple, np.ndarray)) or len(rotate) != k:
+                raise SceneError(f"{where}: rotate: {self._count(rotate)} keys for {k} times "
+                                 f"(expected one key per time)")
+            q = []
+            for i, r in enumerate(rotate):
+                try:
+                    if isinstance(r, dict):
+                        if set(r) != {"axis", "angle"}:
+                            raise ValueError("expected {\"axis\": [x, y, z], \"angle\": degrees}")
+                        q.append(quat_from_axis_angle(r["axis"], r["angle"]))
+                    else:
+                        a = np.asarray(r, np.float64).reshape(-1)
+                        if a.size != 4 or not np.all(np.isfinite(a)) or np.linalg.norm(a) == 0:
+                            raise ValueError("expected {\"axis\": [x, y, z], \"angle\": degrees} or a non-zero "
+                                             "quaternion [x, y, z, w]")
+                        q.append(a / np.linalg.norm(a))
+                except (ValueError, TypeError) as e:
+                    raise SceneError(f"{where}: rotate[{i}]: {e}") from None
+            self.rotate = np.array(q)
+
+    @staticmethod
+    def _count(v) -> int:
+        try:
+            return len(v)
+        except TypeError:
+            return 1
+
+    def _keys(self, name, v, shape) -> np.ndarray:
+        k = len(self.times)
+        try:
+            a = np.asarray(v, np.float64)
+        except (TypeError, ValueError):
+            raise SceneError(f"{self.where}: {name}: expected a list of {k} keys") from None
+        if a.ndim == 0 or len(a) != k:
+            raise SceneError(f"{self.where}: {name}: {self._count(v) if a.ndim else 1} keys for {k} times "
+                             f"(expected one key per time)")
+        if shape is not None and a.shape[1:] != shape:
+            what = {(3,): "a list of 3 numbers", (4, 4): "a 4x4 matrix"}[shape]
+            raise SceneError(f"{self.where}: {name}: each key must be {what}")
+        if not np.all(np.isfinite(a)):
+            raise SceneError(f"{self.where}: {name}: keys must be finite numbers")
+        return a
+
+    @property
+    def start(self) -> float:
+        return float(self.times[0])
+
+    @property
+    def end(self) -> float:
+        return float(self.times[-1])
+
+    def at(self, t: float) -> np.ndarray:
+        """A(t) (4x4)."""
+        ts = self.times
+        if t <= ts[0] or len(ts) == 1:
+            i, u = 0, 0.0
+        elif t >= ts[-1]:
+            i, u = len(ts) - 1, 0.0
+        else:
+            i = int(np.searchsorted(ts, t, side="right")) - 1
+            u = 0.0 if self.interpolation == "step" else (t - ts[i]) / (ts[i + 1] - ts[i])
+        if u == 0.0:
+            tr, q, s = self.translate[i], self.rotate[i], self.stretch[i]
+        else:
+            tr = (1 - u) * self.translate[i] + u * self.translate[i + 1]
+            q = slerp(self.rotate[i], self.rotate[i + 1], u)
+            s = (1 - u) * self.stretch[i] + u * self.stretch[i + 1]
+        m = np.eye(4)
+        m[:3, :3] = quat_to_matrix(q) @ s
+        m[:3, 3] = tr
+        return m
