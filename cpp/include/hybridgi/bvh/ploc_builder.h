@@ -93,7 +93,15 @@ HG_HD HG_INLINE void sort_small(const SmallSet& s, const BBox* box, int axis, u3
 
 constexpr int kTreelet = 7;  // leaves per restructured treelet (Karras & Aila: 7 is the sweet spot)
 
-HG_HD HG_INLINE u32 float_bits(float f) { u32 u; memcpy(&u, &f, 4); return u; }
+HG_HD HG_INLINE u32 float_bits(float f) { u32 u; memcpy(&u, &f, 4); return u; }  // order of non-negative floats
+
+// A well-mixed symmetric-use hash of an ordered pair (lo < hi): the
+// multiply-xorshift finaliser of MurmurHash3 over both indices.
+HG_HD HG_INLINE u32 pair_hash(u32 lo, u32 hi) {
+    u32 h = lo * 0x9e3779b1u ^ (hi + 0x7f4a7c15u + (lo << 6) + (lo >> 2));
+    h ^= h >> 16; h *= 0x85ebca6bu; h ^= h >> 13; h *= 0xc2b2ae35u; h ^= h >> 16;
+    return h;
+}
 
 // Spread the low 10 / 21 bits of v so that two zero bits follow each one.
 HG_HD HG_INLINE u32 spread3_10(u32 v) {
@@ -382,22 +390,28 @@ typename B::status_t build_ploc_device(PlocWorkspace<B>& ws, const BBox* boxes, 
     BBox *cbx = ws.cbox.get(), *cbx2 = ws.cbox_next.get();
     while (m > 1) {
         const u32 mm = m;
-        // Nearest neighbour by merged surface area; ties go to the lower index,
-        // which orders all candidate pairs totally, so the globally closest
-        // pair is always mutual and every iteration merges at least once.
+        // Nearest neighbour by merged surface area. Equal areas (coincident or
+        // flat primitives) are ordered by a hash of the pair, then by the
+        // neighbour's index: a total order on pairs, so the globally closest
+        // pair is always mutual (every iteration merges), and among equal
+        // boxes the hash leaves many local minima, so such clusters still
+        // merge in O(log n) iterations instead of one pair at a time.
         HG_BTRY(B::parallel_for(mm, [=] HG_HD(u64 i64) {
             const u32 i = (u32)i64;
             const BBox bi = cbx[i];
-            u64 best = ~0ull;
+            u32 best_d = 0xffffffffu, best_h = 0xffffffffu, best_j = 0xffffffffu;
             const u32 j0 = i > r ? i - r : 0, j1 = i + r < mm - 1 ? i + r : mm - 1;
             for (u32 j = j0; j <= j1; ++j) {
                 if (j == i) continue;
                 BBox u = bi;
                 u.extend(cbx[j]);
-                const u64 key = ((u64)float_bits(u.half_area()) << 32) | j;
-                best = key < best ? key : best;
+                const u32 d = float_bits(u.half_area());
+                const u32 h = pair_hash(i < j ? i : j, i < j ? j : i);
+                if (d < best_d || (d == best_d && (h < best_h || (h == best_h && j < best_j)))) {
+                    best_d = d; best_h = h; best_j = j;
+                }
             }
-            nn[i] = (u32)best;
+            nn[i] = best_j;
         }));
         // Mutual pairs: the lower index makes the node, the higher one leaves.
         HG_BTRY(B::parallel_for(mm, [=] HG_HD(u64 i64) {

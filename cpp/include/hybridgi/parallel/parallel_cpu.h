@@ -89,10 +89,11 @@ status_t radix_sort_pairs(K* keys, uint32_t* values, K* keys_tmp, uint32_t* valu
     K *src_k = keys, *dst_k = keys_tmp;
     uint32_t *src_v = values, *dst_v = values_tmp;
     for (int shift = 0; shift < key_bits; shift += 8) {
+        const K mask = (K)(key_bits - shift >= 8 ? 0xffu : (1u << (key_bits - shift)) - 1);  // no bits above key_bits
         parallel_for(chunks, [&](uint64_t c) {
             uint64_t* h = hist + c * 256;
             std::memset(h, 0, 256 * sizeof(uint64_t));
-            for (uint64_t i = n * c / chunks, e = n * (c + 1) / chunks; i < e; ++i) h[(src_k[i] >> shift) & 0xff]++;
+            for (uint64_t i = n * c / chunks, e = n * (c + 1) / chunks; i < e; ++i) h[(src_k[i] >> shift) & mask]++;
         });
         uint64_t acc = 0;
         bool trivial = false;
@@ -106,7 +107,7 @@ status_t radix_sort_pairs(K* keys, uint32_t* values, K* keys_tmp, uint32_t* valu
         parallel_for(chunks, [&](uint64_t c) {
             uint64_t* h = hist + c * 256;
             for (uint64_t i = n * c / chunks, e = n * (c + 1) / chunks; i < e; ++i) {
-                uint64_t o = h[(src_k[i] >> shift) & 0xff]++;
+                uint64_t o = h[(src_k[i] >> shift) & mask]++;
                 dst_k[o] = src_k[i];
                 dst_v[o] = src_v[i];
             }
