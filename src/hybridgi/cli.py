@@ -1,6 +1,7 @@
 """The `hybridgi` command line (console script `hybridgi`, or `python3 -m hybridgi`).
 
     hybridgi render [SCENE] -o out.exr --spp 64      # no SCENE: the built-in Cornell box
+    hybridgi render scene.json --frames 0:24 -o out_%04d.exr   # animation frames
     hybridgi convert scene.xml scene.json            # any scene -> hybridgi's JSON format
     hybridgi convert scene.json scene.npz            # serialized scene arrays
     hybridgi info scene.json
@@ -238,7 +239,7 @@ def _stats_block(st: dict, out: Path, spp_target: int) -> str:
         ("samples/s", _fmt_rate(st.get("samples_per_s", 0.0))),
         ("MRays/s", f"{st.get('mrays_per_s', 0.0):.2f}"),
         ("primitives", f"{st.get('primitives', 0)}"),
-        ("BVH build", f"{st.get('bvh_build_ms', 0.0):.2f} ms"),
+        ("BVH build", f"{st.get('bvh_build_ms', 0.0):.2f} ms ({st.get('bvh_builder', '?')})"),
         ("SAH cost", f"{st.get('sah_cost', 0.0):.2f}"),
         ("device", f"{st.get('device', '?')}"),
         ("output", str(out)),
@@ -274,11 +275,28 @@ def cli(debug):
               help="Direct lighting: one shadow ray to a light chosen at random (one) or one per light (all). "
                    "Default: the scene's integrator.")
 @click.option("--lenient", is_flag=True, help=_LENIENT_HELP)
-def render(scene, output, spp, max_depth, width, height, seed, threads, device, direct, lenient):
+@click.option("--frames", default=None, metavar="A:B[:S]",
+              help="Render animation frames A, A+S, ... before B (like a Python range) at time frame / fps; "
+                   "-o then takes a frame-number pattern such as out_%04d.exr.")
+@click.option("--fps", type=click.FloatRange(min=0, min_open=True), default=24.0, show_default=True,
+              help="Frames per second of --frames.")
+@click.option("--bvh-builder", type=click.Choice(["binned", "ploc"]), default=None,
+              help="BVH builder (default: the scene's; binned on the CPU, ploc on CUDA).")
+def render(scene, output, spp, max_depth, width, height, seed, threads, device, direct, lenient, frames, fps,
+           bvh_builder):
     """Render SCENE (.json, Mitsuba .xml, .gltf/.glb scene or .npz scene arrays; default: the Cornell box)."""
+    frame_list = _parse_frames(frames) if frames is not None else None
     if output is None:
-        output = f"{Path(scene).stem if scene else 'cornell_box'}.exr"
-    out = _check_output(output, IMAGE_EXTS, "image")
+        stem = Path(scene).stem if scene else "cornell_box"
+        output = f"{stem}_%04d.exr" if frame_list is not None else f"{stem}.exr"
+    if frame_list is not None:
+        paths = [_frame_path(output, f) for f in frame_list]
+        if len(set(paths)) != len(paths):
+            raise UserError(f"{output}: several frames would write the same file; put a frame number pattern "
+                            f"such as %04d in the output name")
+        out = _check_output(paths[0], IMAGE_EXTS, "image")
+    else:
+        out = _check_output(output, IMAGE_EXTS, "image")
     device = _resolve_device(device)
     import hybridgi
     from tqdm import tqdm
@@ -290,7 +308,12 @@ def render(scene, output, spp, max_depth, width, height, seed, threads, device, 
         sc.camera.height = height
     if direct is not None:
         sc.integrator.direct = direct
-    session = hybridgi.Session(sc, seed=seed, threads=threads, device=device, max_depth=max_depth)
+    if frame_list is not None and not isinstance(sc, hybridgi.Scene):
+        raise UserError(f"{scene}: scene arrays (.npz) have no scene graph to animate (--frames needs a scene file)")
+    session = hybridgi.Session(sc, seed=seed, threads=threads, device=device, max_depth=max_depth,
+                               bvh_builder=bvh_builder)
+    if frame_list is not None:
+        return _render_frames(session, sc, scene, frame_list, fps, spp, [Path(p) for p in paths])
     cam = sc.camera
     click.echo(f"{PROG}: rendering {scene or 'the Cornell box'} at {cam.width}x{cam.height}, {spp} spp "
                f"on {device}", err=True)
@@ -305,6 +328,66 @@ def render(scene, output, spp, max_depth, width, height, seed, threads, device, 
     click.echo(_stats_block(st, out.resolve(), spp))
     if stop.requested:
         click.echo(f"{PROG}: interrupted: wrote the image after {done} of {spp} spp to {out}", err=True)
+        click.get_current_context().exit(EXIT_INTERRUPTED)
+
+
+def _parse_frames(text: str) -> list[int]:
+    """'A:B' or 'A:B:S' (a Python range) or one frame 'N'."""
+    parts = text.split(":")
+    try:
+        nums = [int(p) for p in parts]
+    except ValueError:
+        raise UserError(f"--frames {text!r}: expected A:B or A:B:S with integers (e.g. 0:24), or one frame number") \
+            from None
+    if len(nums) == 1:
+        return nums
+    if len(nums) not in (2, 3) or (len(nums) == 3 and nums[2] <= 0):
+        raise UserError(f"--frames {text!r}: expected A:B or A:B:S with a step S >= 1")
+    frames = list(range(*nums))
+    if not frames:
+        raise UserError(f"--frames {text!r}: no frames (the end B is exclusive and must be greater than A)")
+    return frames
+
+
+def _frame_path(pattern: str, frame: int) -> str:
+    """The output name of a frame: printf-style `%d`/`%04d` in the pattern."""
+    import re
+    if len(re.findall(r"%0?\d*d", pattern)) != 1 or "%" in re.sub(r"%0?\d*d", "", pattern):
+        raise UserError(f"{pattern}: an output name for --frames needs exactly one frame number pattern "
+                        f"such as %04d (e.g. out_%04d.exr)")
+    return pattern % frame
+
+
+def _render_frames(session, sc, scene, frames, fps, spp, paths):
+    """One image per frame: pose the scene at frame / fps, render spp, write; the BVH is refit or
+    rebuilt per frame by the session's policy (docs/bvh.md)."""
+    import hybridgi
+    from tqdm import tqdm
+    cam = sc.camera
+    click.echo(f"{PROG}: rendering {len(frames)} frame(s) of {scene or 'the Cornell box'} at {cam.width}x{cam.height}, "
+               f"{spp} spp, {fps:g} fps on {session.device}", err=True)
+    done_frames = 0
+    with _StopFlag() as stop:
+        with tqdm(total=spp * len(frames), unit="spp", file=sys.stderr, dynamic_ncols=True, leave=True,
+                  disable=None) as bar:
+            for f, path in zip(frames, paths):
+                session.set_time(f / fps)
+                session.reset()
+                done = render_passes(session, spp, stop, bar)
+                img = session.image()
+                _atomic_write(path, lambda tmp: hybridgi.write_image(tmp, img))
+                st = session.stats
+                done_frames += 1
+                tqdm.write(f"{PROG}: frame {f} (t = {f / fps:.4g} s): {done} spp -> {path} "
+                           f"[BVH {st['bvh_update']} {st['bvh_build_ms']:.2f} ms]")
+                if stop.requested:
+                    break
+    st = session.stats
+    click.echo(f"{PROG}: rendered {done_frames} frame(s) -> {paths[0]} ... {paths[done_frames - 1]}")
+    click.echo(f"  BVH        {st.get('bvh_builds', 0)} build(s), {st.get('bvh_refits', 0)} refit(s), "
+               f"builder {st.get('bvh_builder', '?')}")
+    if stop.requested:
+        click.echo(f"{PROG}: interrupted: wrote {done_frames} of {len(frames)} frames", err=True)
         click.get_current_context().exit(EXIT_INTERRUPTED)
 
 

@@ -28,7 +28,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SceneError
-from ..scene.graph import (AreaEmitter, Camera, ConstantLightKernel, DirectionalLightKernel, EnvmapKernel, Integrator,
+from ..scene.animation import Animation
+from ..scene.graph import (AreaEmitter, BvhSettings, Camera, ConstantLightKernel, DirectionalLightKernel, EnvmapKernel, Integrator,
                            Material,
                            MeshKernel, Node, PointLightKernel, Scene, SpotLightKernel, Texture, look_at)
 
@@ -306,7 +307,8 @@ class _Builder:
         integrator = self._guard("$.integrator", Integrator, **d.get("integrator", {}))
         nodes = [self.node(f"$.nodes[{i}]", n) for i, n in enumerate(d.get("nodes", []))]
         name = Path(self.src).stem if not self.src.startswith("<") else "scene"
-        return self._guard("$", Scene, Node("root", children=nodes), camera, integrator, name=name)
+        bvh = self._guard("$.bvh", BvhSettings, **d.get("bvh", {}))
+        return self._guard("$", Scene, Node("root", children=nodes), camera, integrator, name=name, bvh=bvh)
 
     def node(self, path, n) -> Node:
         kernel = self.kernel(f"{path}.kernel", n["kernel"]) if "kernel" in n else None
@@ -325,7 +327,14 @@ class _Builder:
         transform = self.transform(f"{path}.transform", n["transform"]) if "transform" in n else None
         children = [self.node(f"{path}.children[{i}]", c) for i, c in enumerate(n.get("children", []))]
         name = n.get("name", path[2:])  # default: the JSON path, unique by construction
-        return self._guard(path, Node, name, kernel, transform, material, emitter, children)
+        animation = None
+        if "animation" in n:  # Animation's messages name the channel and key under this path
+            try:
+                animation = Animation(where=f"{path}.animation", **n["animation"])
+            except SceneError as e:
+                msg = str(e)
+                raise SceneError(f"{self.src}: {msg}") from None
+        return self._guard(path, Node, name, kernel, transform, material, emitter, children, animation)
 
     def kernel(self, path, name):
         if name in self.kernels:

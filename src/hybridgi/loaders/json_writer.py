@@ -78,6 +78,24 @@ def _list(a) -> list:
     return np.asarray(a, dtype=np.float64).tolist()
 
 
+def _animation(a) -> dict:
+    """Keys as loaded: matrices when they came as matrices, else translate / rotate
+    (quaternions, exact) / scale, leaving out identity channels."""
+    d = {"times": _list(a.times)}
+    if a.from_matrices:
+        d["matrix"] = [_list(a.at(t)) for t in a.times]
+    else:
+        if np.any(a.translate != 0):
+            d["translate"] = _list(a.translate)
+        if np.any(a.rotate != [0.0, 0.0, 0.0, 1.0]):
+            d["rotate"] = _list(a.rotate)
+        if np.any(a.stretch != np.eye(3)):
+            d["scale"] = [_list(np.diag(s)) for s in a.stretch]
+    if a.interpolation != "linear":
+        d["interpolation"] = a.interpolation
+    return d
+
+
 class _Writer:
     def __init__(self, out_dir: Path):
         self.out = out_dir.resolve()
@@ -112,6 +130,10 @@ class _Writer:
             nodes = [self.node(c) for c in root.children]
         else:  # keep what the root carries on one top node
             nodes = [self.node(root)]
+        b = scene.bvh
+        if (b.builder, b.update, b.refit_limit) != (None, "auto", 1.3):
+            d["bvh"] = {k: v for k, v in (("builder", b.builder), ("update", b.update),
+                                          ("refit_limit", b.refit_limit)) if v is not None}
         d["materials"] = self.material_specs
         d["kernels"] = self.kernel_specs
         d["nodes"] = nodes
@@ -125,8 +147,11 @@ class _Writer:
             d["kernel"] = self.kernel(n.kernel)
         if n.material is not None:
             d["material"] = self.material(n.material)
-        if not np.array_equal(n.transform, np.eye(4)):
-            d["transform"] = _list(n.transform)
+        static = n.animation_base if n.animation is not None else n.transform  # animated: the static part
+        if not np.array_equal(static, np.eye(4)):
+            d["transform"] = _list(static)
+        if n.animation is not None:
+            d["animation"] = _animation(n.animation)
         if n.emitter is not None:
             e: AreaEmitter = n.emitter
             d["emitter"] = {"type": "area", "radiance": [_f(x) for x in e.radiance], "two_sided": bool(e.two_sided)}

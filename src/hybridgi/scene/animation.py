@@ -94,18 +94,18 @@ class Animation:
         try:
             t = np.asarray(times, np.float64).reshape(-1)
         except (TypeError, ValueError):
-            raise SceneError(f"{where}: times must be a list of numbers, got {times!r}") from None
+            raise SceneError(f"{where}.times: expected a list of numbers, got {times!r}") from None
         if t.size == 0:
-            raise SceneError(f"{where}: times must have at least one key time")
+            raise SceneError(f"{where}.times: expected at least one key time")
         if not np.all(np.isfinite(t)):
-            raise SceneError(f"{where}: times must be finite numbers")
+            raise SceneError(f"{where}.times: key times must be finite numbers")
         bad = np.nonzero(np.diff(t) <= 0)[0]
         if len(bad):
             i = int(bad[0]) + 1
-            raise SceneError(f"{where}: times must increase strictly; times[{i}] = {t[i]:g} follows "
+            raise SceneError(f"{where}.times: key times must increase strictly; times[{i}] = {t[i]:g} follows "
                              f"times[{i - 1}] = {t[i - 1]:g}")
         if interpolation not in INTERPOLATIONS:
-            raise SceneError(f"{where}: interpolation must be 'linear' or 'step', got {interpolation!r}")
+            raise SceneError(f"{where}.interpolation: expected 'linear' or 'step', got {interpolation!r}")
         self.times, self.interpolation = t, interpolation
         k = len(t)
         if matrix is not None and any(c is not None for c in (translate, rotate, scale)):
@@ -120,9 +120,9 @@ class Animation:
             m = self._keys("matrix", matrix, (4, 4))
             for i in range(k):
                 if not np.allclose(m[i, 3], [0, 0, 0, 1]):
-                    raise SceneError(f"{where}: matrix[{i}]: the last row must be [0, 0, 0, 1] (an affine transform)")
+                    raise SceneError(f"{where}.matrix[{i}]: the last row must be [0, 0, 0, 1] (an affine transform)")
                 if abs(np.linalg.det(m[i, :3, :3])) < 1e-12:
-                    raise SceneError(f"{where}: matrix[{i}] is singular; expected an invertible transform")
+                    raise SceneError(f"{where}.matrix[{i}]: the matrix is singular; expected an invertible transform")
                 r, s = _polar(m[i, :3, :3])
                 self.translate[i], self.rotate[i], self.stretch[i] = m[i, :3, 3], quat_from_matrix(r), s
             return
@@ -133,15 +133,14 @@ class Animation:
             if s.ndim == 1:
                 s = np.repeat(s[:, None], 3, axis=1)
             if s.shape != (k, 3):
-                raise SceneError(f"{where}: scale: each key must be a number or a list of 3 numbers")
+                raise SceneError(f"{where}.scale: each key must be a number or a list of 3 numbers")
             z = np.nonzero(np.any(s == 0, axis=1))[0]
             if len(z):
-                raise SceneError(f"{where}: scale[{int(z[0])}] has a zero factor (the transform would be singular)")
+                raise SceneError(f"{where}.scale[{int(z[0])}]: has a zero factor (the transform would be singular)")
             self.stretch = np.stack([np.diag(row) for row in s])
         if rotate is not None:
             if not isinstance(rotate, (list, tuple, np.ndarray)) or len(rotate) != k:
-                raise SceneError(f"{where}: rotate: {self._count(rotate)} keys for {k} times "
-                                 f"(expected one key per time)")
+                raise SceneError(f"{where}.rotate: {self._keys_for(self._count(rotate), k)}")
             q = []
             for i, r in enumerate(rotate):
                 try:
@@ -156,8 +155,12 @@ class Animation:
                                              "quaternion [x, y, z, w]")
                         q.append(a / np.linalg.norm(a))
                 except (ValueError, TypeError) as e:
-                    raise SceneError(f"{where}: rotate[{i}]: {e}") from None
+                    raise SceneError(f"{where}.rotate[{i}]: {e}") from None
             self.rotate = np.array(q)
+
+    @staticmethod
+    def _keys_for(n: int, k: int) -> str:
+        return f"{n} key{'' if n == 1 else 's'} for {k} key time{'' if k == 1 else 's'} (expected one key per time)"
 
     @staticmethod
     def _count(v) -> int:
@@ -171,15 +174,14 @@ class Animation:
         try:
             a = np.asarray(v, np.float64)
         except (TypeError, ValueError):
-            raise SceneError(f"{self.where}: {name}: expected a list of {k} keys") from None
+            raise SceneError(f"{self.where}.{name}: expected a list of {k} keys") from None
         if a.ndim == 0 or len(a) != k:
-            raise SceneError(f"{self.where}: {name}: {self._count(v) if a.ndim else 1} keys for {k} times "
-                             f"(expected one key per time)")
+            raise SceneError(f"{self.where}.{name}: {self._keys_for(self._count(v) if a.ndim else 1, k)}")
         if shape is not None and a.shape[1:] != shape:
             what = {(3,): "a list of 3 numbers", (4, 4): "a 4x4 matrix"}[shape]
-            raise SceneError(f"{self.where}: {name}: each key must be {what}")
+            raise SceneError(f"{self.where}.{name}: each key must be {what}")
         if not np.all(np.isfinite(a)):
-            raise SceneError(f"{self.where}: {name}: keys must be finite numbers")
+            raise SceneError(f"{self.where}.{name}: keys must be finite numbers")
         return a
 
     @property
