@@ -7,6 +7,7 @@
 #include <nanobind/stl/vector.h>
 #include <nanobind/stl/pair.h>
 #include <nanobind/stl/optional.h>
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <omp.h>
@@ -313,6 +314,7 @@ public:
         view_.bvh = BvhView{bvh_wide_.nodes.data(), bvh_wide_.blocks.data(), (u32)bvh_wide_.nodes.size()};
         sizes_ = SceneSizes{V, T, M, C, X, texels.size(), L, NLT, light_cdf_.size(), bvh_wide_.nodes.size(), bvh_wide_.blocks.size(), N != nullptr, UV != nullptr};
         cuda_dirty_ = true;
+        note_scene_arrays();
         keep_ = nb::make_tuple(positions, normals ? nb::cast(*normals) : nb::none(), uvs ? nb::cast(*uvs) : nb::none(), indices,
                                tri_material, tri_light, materials, components, textures, texels, lights, light_tris);
         nb::dict st;
@@ -353,6 +355,44 @@ public:
         bvh_device_ = device;
     }
 
+    // What changed in the next set_scene's arrays, for the device copy: per array
+    // name True (all of it), False (unchanged) or (K, 2) uint64 [begin, end) rows.
+    // Arrays not named count as all changed.
+    void set_dirty(nb::dict d) {
+        for (int a = 0; a < kSceneArrayCount; ++a) { incoming_[a].full = true; incoming_[a].rows.clear(); }
+        for (auto [k, v] : d) {
+            std::string name = nb::cast<std::string>(k);
+            int a = 0;
+            while (a < kSceneArrayCount && name != kSceneArrayNames[a]) ++a;
+            require(a < kSceneArrayCount, "set_dirty: unknown array '" + name + "'");
+            if (nb::isinstance<nb::bool_>(v)) { incoming_[a].full = nb::cast<bool>(v); continue; }
+            auto r = nb::cast<nb::ndarray<const uint64_t, nb::c_contig, nb::device::cpu>>(v);
+            require(r.ndim() == 2 && r.shape(1) == 2, "set_dirty: '" + name + "': expected (K, 2) uint64 row ranges");
+            incoming_[a].full = false;
+            const uint64_t* rd = r.data();
+            for (size_t i = 0; i < r.shape(0); ++i) {
+                require(rd[2 * i] <= rd[2 * i + 1], "set_dirty: '" + name + "': a range ends before it begins");
+                incoming_[a].rows.push_back({rd[2 * i], rd[2 * i + 1]});
+            }
+        }
+    }
+
+    void mark_uploaded() { upload_done(); }
+
+    // The copies the next CUDA upload would make (the same plan the CUDA path follows).
+    nb::dict upload_plan() const {
+        UploadPlan p = make_upload_plan();
+        nb::dict d;
+        for (int a = 0; a < kSceneArrayCount; ++a) {
+            if (p.full[a]) { d[kSceneArrayNames[a]] = nb::make_tuple("full", p.bytes[a]); continue; }
+            nb::list l;
+            for (const ByteRange& c : p.copies[a]) l.append(nb::make_tuple(c.offset, c.bytes));
+            d[kSceneArrayNames[a]] = l;
+        }
+        d["last_upload_bytes"] = last_upload_bytes_;
+        return d;
+    }
+
     void set_camera(In<double> to_world, float tan_half_x, float tan_half_y, u32 width, u32 height) {
         require(to_world.ndim() == 2 && to_world.shape(0) == 4 && to_world.shape(1) == 4, "camera to_world: expected 4x4");
         require(width >= 1 && height >= 1 && width <= 16384 && height <= 16384, "camera size out of range");
@@ -388,7 +428,12 @@ public:
                 if (!cuda_) cuda_ = cuda_create();
                 ok = cuda_ != nullptr;
                 if (!ok) snprintf(err, sizeof err, "hybridgi was built without CUDA");
-                if (ok && cuda_dirty_) ok = cuda_upload_scene(cuda_, view_, sizes_, err, sizeof err);
+                if (ok && cuda_dirty_) {
+                    UploadPlan plan = make_upload_plan();
+                    u64 bytes = 0;
+                    ok = cuda_upload_scene(cuda_, view_, sizes_, plan, &bytes, err, sizeof err);
+                    if (ok) uploaded_ = plan, last_upload_bytes_ = bytes, upload_done();
+                }
                 if (ok) cuda_dirty_ = false;
                 if (ok) ok = cuda_render_pass(cuda_, cam_, film, seed, spp_, spp, max_depth, rr_depth, path_flags, err, sizeof err);
             }
@@ -555,6 +600,66 @@ private:
         if (!br.note.empty()) u.note = u.note.empty() ? br.note : u.note + "; " + br.note;
         build_ms_total_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
         return u;
+    }
+
+    // ---- device copy bookkeeping: upload only what changed (render_api.h UploadPlan)
+    struct Pending { bool full = true; std::vector<std::pair<u64, u64>> rows; };
+    Pending incoming_[kSceneArrayCount];  // from set_dirty, for the next set_scene
+    Pending pending_[kSceneArrayCount];   // accumulated since the last upload
+    u64 host_bytes_[kSceneArrayCount] = {}, row_bytes_[kSceneArrayCount] = {}, device_bytes_[kSceneArrayCount] = {};
+    bool device_valid_ = false;
+    UploadPlan uploaded_;
+    u64 last_upload_bytes_ = 0;
+
+    void note_scene_arrays() {
+        const SceneSizes& z = sizes_;
+        const u64 rows[kSceneArrayCount] = {z.vertices, z.has_normals ? z.vertices : 0, z.has_uvs ? z.vertices : 0, z.tris,
+                                            z.tris, z.tris, z.materials, z.components, z.textures, z.texels, z.lights,
+                                            z.light_tris, z.light_cdf, z.lights + 1, z.bvh_nodes, z.bvh_blocks};
+        const u64 size[kSceneArrayCount] = {sizeof(Vec3f), sizeof(Vec3f), sizeof(Vec2f), 3 * sizeof(u32), sizeof(u32),
+                                            sizeof(i32), sizeof(MaterialRecord), sizeof(ComponentRecord),
+                                            sizeof(TextureRecord), sizeof(float), sizeof(LightRecord), sizeof(u32),
+                                            sizeof(float), sizeof(float), sizeof(BvhWideNode), sizeof(TriBlock)};
+        for (int a = 0; a < kSceneArrayCount; ++a) {
+            row_bytes_[a] = size[a];
+            host_bytes_[a] = rows[a] * size[a];
+            // Derived arrays (light CDFs, the BVH) are remade by every set_scene.
+            const bool derived = a == kArrLightCdf || a == kArrSelCdf || a == kArrBvhNodes || a == kArrBvhBlocks;
+            Pending& p = pending_[a];
+            if (derived || incoming_[a].full) { p.full = true; p.rows.clear(); }
+            else if (!p.full) p.rows.insert(p.rows.end(), incoming_[a].rows.begin(), incoming_[a].rows.end());
+            incoming_[a].full = true;
+            incoming_[a].rows.clear();
+        }
+    }
+
+    UploadPlan make_upload_plan() const {
+        UploadPlan plan;
+        for (int a = 0; a < kSceneArrayCount; ++a) {
+            plan.bytes[a] = host_bytes_[a];
+            plan.full[a] = !device_valid_ || pending_[a].full || device_bytes_[a] != host_bytes_[a];
+            if (plan.full[a]) continue;
+            std::vector<std::pair<u64, u64>> r = pending_[a].rows;
+            std::sort(r.begin(), r.end());
+            for (auto [b, e] : r) {
+                u64 ob = b * row_bytes_[a], oe = std::min(e * row_bytes_[a], host_bytes_[a]);
+                if (ob >= oe) continue;
+                auto& c = plan.copies[a];
+                if (!c.empty() && ob <= c.back().offset + c.back().bytes)
+                    c.back().bytes = std::max(c.back().offset + c.back().bytes, oe) - c.back().offset;
+                else c.push_back({ob, oe - ob});
+            }
+        }
+        return plan;
+    }
+
+    void upload_done() {
+        for (int a = 0; a < kSceneArrayCount; ++a) {
+            device_bytes_[a] = host_bytes_[a];
+            pending_[a].full = false;
+            pending_[a].rows.clear();
+        }
+        device_valid_ = true;
     }
 
     SceneView view_{};
@@ -749,6 +854,10 @@ NB_MODULE(_core, m) {
              "threads"_a = 0)
         .def("set_bvh_options", &Renderer::set_bvh_options, "builder"_a = "binned", "update"_a = "auto",
              "refit_limit"_a = 1.3f, "device"_a = "cpu", "ploc_radius"_a = 8, "morton_bits"_a = 60)
+        .def("set_dirty", &Renderer::set_dirty)
+        .def("upload_plan", &Renderer::upload_plan)
+        .def("mark_uploaded", &Renderer::mark_uploaded,
+             "Test hook: act as if the device copy were now current (what a successful CUDA upload does)")
         .def("set_camera", &Renderer::set_camera)
         .def("reset", &Renderer::reset)
         .def("render_pass", &Renderer::render_pass, "spp"_a, "seed"_a, "max_depth"_a, "rr_depth"_a, "threads"_a = 0,

@@ -17,12 +17,38 @@ struct SceneSizes {
 void cpu_render_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, u64 seed, u32 sample_offset,
                      u32 spp, i32 max_depth, i32 rr_depth, u32 path_flags);
 
+// The arrays of a SceneView as the device copy sees them.
+enum SceneArray : int {
+    kArrPositions, kArrNormals, kArrUvs, kArrIndices, kArrTriMaterial, kArrTriLight, kArrMaterials, kArrComponents,
+    kArrTextures, kArrTexels, kArrLights, kArrLightTris, kArrLightCdf, kArrSelCdf, kArrBvhNodes, kArrBvhBlocks,
+    kSceneArrayCount
+};
+constexpr const char* kSceneArrayNames[kSceneArrayCount] = {
+    "positions", "normals", "uvs", "indices", "tri_material", "tri_light", "materials", "components",
+    "textures", "texels", "lights", "light_tris", "light_cdf", "light_select_cdf", "bvh_nodes", "bvh_blocks"};
+
+// One host-to-device copy of bytes [offset, offset + bytes) of an array.
+struct ByteRange { u64 offset, bytes; };
+
+// What the next upload copies: per array its size, and either all of it
+// (`full`: new or resized, or changed without known rows) or only `copies`
+// (the rows the storages wrote since the last upload). Arrays with neither
+// are unchanged on the device.
+struct UploadPlan {
+    u64 bytes[kSceneArrayCount] = {};
+    bool full[kSceneArrayCount] = {};
+    std::vector<ByteRange> copies[kSceneArrayCount];
+};
+
 struct CudaContext;  // device copies of a scene; defined only in the CUDA build
 bool cuda_available();
 int cuda_device_count(char* err, int err_len);
 CudaContext* cuda_create();
 void cuda_destroy(CudaContext*);
-bool cuda_upload_scene(CudaContext*, const SceneView& host, const SceneSizes& sizes, char* err, int err_len);
+// Brings the device copy up to date following `plan` (plain cudaMalloc
+// buffers; a resized array is reallocated). `uploaded` gets the bytes copied.
+bool cuda_upload_scene(CudaContext*, const SceneView& host, const SceneSizes& sizes, const UploadPlan& plan,
+                       u64* uploaded, char* err, int err_len);
 // Builds the BVH with PLOC on the GPU (bvh/ploc_builder.h on cuda::Backend):
 // boxes/centers/ids are uploaded, the tree comes back for the host collapse.
 bool cuda_build_bvh(CudaContext*, const BBox* boxes, const Vec3f* centers, u64 num_boxes, const std::vector<u32>& ids,

@@ -1,6 +1,7 @@
 // CUDA instantiation of the shared render kernels, plus the device copies of
 // the scene. Plain cudaMalloc buffers (no managed memory); every call checked.
 #include <cstring>
+#include <string>
 #include <vector>
 #include "hybridgi/parallel/parallel_cuda.cuh"
 #define HG_BACKEND cuda
@@ -11,24 +12,67 @@
 namespace hg {
 
 namespace {
+std::string mib(u64 bytes) {
+    char b[32];
+    snprintf(b, sizeof b, "%.1f MiB", bytes / 1048576.0);
+    return b;
+}
+
+// Every CUDA call is checked; a failure names the call and the array.
+bool check_call(cudaError_t e, const std::string& what, char* err, int len) {
+    if (e == cudaSuccess) return true;
+    std::string msg = what + ": " + cudaGetErrorString(e);
+    if (e == cudaErrorMemoryAllocation) {
+        size_t free_b = 0, total_b = 0;
+        cudaGetLastError();  // clear the sticky allocation error before asking
+        if (cudaMemGetInfo(&free_b, &total_b) == cudaSuccess)
+            msg += " (the GPU has " + mib(free_b) + " free of " + mib(total_b) + ")";
+    }
+    snprintf(err, len, "%s", msg.c_str());
+    return false;
+}
+
+// One plain device allocation (cudaMalloc; no managed memory), grown when needed.
 struct DeviceBuffer {
     void* ptr = nullptr;
     size_t bytes = 0;
     ~DeviceBuffer() { if (ptr) cudaFree(ptr); }
-    bool upload(const void* src, size_t n, char* err, int len) {
-        if (n > bytes) {
-            if (ptr) cudaFree(ptr);
-            ptr = nullptr; bytes = 0;
-            if (!cuda::check(cudaMalloc(&ptr, n ? n : 1), "cudaMalloc (out of device memory?)", err, len)) return false;
-            bytes = n;
+    bool ensure(const char* name, size_t n, char* err, int len) {
+        if (ptr && n <= bytes) return true;
+        if (ptr) cudaFree(ptr);
+        ptr = nullptr; bytes = 0;
+        if (!check_call(cudaMalloc(&ptr, n ? n : 1), std::string("cudaMalloc(") + name + ", " + mib(n) + ")", err, len))
+            return false;
+        bytes = n;
+        return true;
+    }
+    // The whole array, or only the changed byte ranges (the array kept its size).
+    bool sync(const char* name, const void* src, u64 n, bool full, const std::vector<ByteRange>& copies, u64* uploaded,
+              char* err, int len) {
+        if (full) {
+            if (!ensure(name, n, err, len)) return false;
+            if (n && !check_call(cudaMemcpy(ptr, src, n, cudaMemcpyHostToDevice),
+                                 std::string("cudaMemcpy(") + name + ", " + mib(n) + " to the device)", err, len))
+                return false;
+            *uploaded += n;
+            return true;
         }
-        return n == 0 || cuda::check(cudaMemcpy(ptr, src, n, cudaMemcpyHostToDevice), "cudaMemcpy to device", err, len);
+        for (const ByteRange& c : copies) {
+            if (!check_call(cudaMemcpy(static_cast<char*>(ptr) + c.offset, static_cast<const char*>(src) + c.offset, c.bytes,
+                                       cudaMemcpyHostToDevice),
+                            std::string("cudaMemcpy(") + name + " bytes " + std::to_string(c.offset) + "+" +
+                                std::to_string(c.bytes) + " to the device)",
+                            err, len))
+                return false;
+            *uploaded += c.bytes;
+        }
+        return true;
     }
 };
 }  // namespace
 
 struct CudaContext {
-    DeviceBuffer pos, nrm, uv, idx, mat_id, light_id, mats, comps, texs, texels, lights, light_tris, light_cdf, nodes, tris, sel_cdf;
+    DeviceBuffer arr[kSceneArrayCount];
     DeviceBuffer film_sum, film_sumsq, film_rays;
     SceneView view{};
     PlocWorkspace<cuda::Backend> ploc;  // the GPU builder's scratch, reused by every rebuild
@@ -45,42 +89,34 @@ int cuda_device_count(char* err, int len) {
 CudaContext* cuda_create() { return new CudaContext(); }
 void cuda_destroy(CudaContext* c) { delete c; }
 
-bool cuda_upload_scene(CudaContext* c, const SceneView& h, const SceneSizes& z, char* err, int len) {
+bool cuda_upload_scene(CudaContext* c, const SceneView& h, const SceneSizes& z, const UploadPlan& plan, u64* uploaded,
+                       char* err, int len) {
+    *uploaded = 0;
+    const void* src[kSceneArrayCount] = {h.positions, h.normals, h.uvs, h.indices, h.tri_material, h.tri_light,
+                                         h.materials, h.components, h.textures.records, h.textures.texels, h.lights,
+                                         h.light_tris, h.light_tri_cdf, h.light_select.cdf, h.bvh.nodes, h.bvh.blocks};
+    for (int a = 0; a < kSceneArrayCount; ++a)
+        if (!c->arr[a].sync(kSceneArrayNames[a], src[a], plan.bytes[a], plan.full[a], plan.copies[a], uploaded, err, len))
+            return false;
     SceneView& d = c->view;
     d = h;
-    bool ok = c->pos.upload(h.positions, z.vertices * sizeof(Vec3f), err, len)
-        && (!z.has_normals || c->nrm.upload(h.normals, z.vertices * sizeof(Vec3f), err, len))
-        && (!z.has_uvs || c->uv.upload(h.uvs, z.vertices * sizeof(Vec2f), err, len))
-        && c->idx.upload(h.indices, z.tris * 3 * sizeof(u32), err, len)
-        && c->mat_id.upload(h.tri_material, z.tris * sizeof(u32), err, len)
-        && c->light_id.upload(h.tri_light, z.tris * sizeof(i32), err, len)
-        && c->mats.upload(h.materials, z.materials * sizeof(MaterialRecord), err, len)
-        && c->comps.upload(h.components, z.components * sizeof(ComponentRecord), err, len)
-        && c->texs.upload(h.textures.records, z.textures * sizeof(TextureRecord), err, len)
-        && c->texels.upload(h.textures.texels, z.texels * sizeof(float), err, len)
-        && c->lights.upload(h.lights, z.lights * sizeof(LightRecord), err, len)
-        && c->light_tris.upload(h.light_tris, z.light_tris * sizeof(u32), err, len)
-        && c->light_cdf.upload(h.light_tri_cdf, z.light_cdf * sizeof(float), err, len)
-        && c->sel_cdf.upload(h.light_select.cdf, (z.lights + 1) * sizeof(float), err, len)
-        && c->nodes.upload(h.bvh.nodes, z.bvh_nodes * sizeof(BvhWideNode), err, len)
-        && c->tris.upload(h.bvh.blocks, z.bvh_blocks * sizeof(TriBlock), err, len);
-    if (!ok) return false;
-    d.positions = (const Vec3f*)c->pos.ptr;
-    d.normals = z.has_normals ? (const Vec3f*)c->nrm.ptr : nullptr;
-    d.uvs = z.has_uvs ? (const Vec2f*)c->uv.ptr : nullptr;
-    d.indices = (const u32*)c->idx.ptr;
-    d.tri_material = (const u32*)c->mat_id.ptr;
-    d.tri_light = (const i32*)c->light_id.ptr;
-    d.materials = (const MaterialRecord*)c->mats.ptr;
-    d.components = (const ComponentRecord*)c->comps.ptr;
-    d.textures.records = (const TextureRecord*)c->texs.ptr;
-    d.textures.texels = (const float*)c->texels.ptr;
-    d.lights = (const LightRecord*)c->lights.ptr;
-    d.light_tris = (const u32*)c->light_tris.ptr;
-    d.light_tri_cdf = (const float*)c->light_cdf.ptr;
-    d.light_select.cdf = (const float*)c->sel_cdf.ptr;
-    d.bvh.nodes = (const BvhWideNode*)c->nodes.ptr;
-    d.bvh.blocks = (const TriBlock*)c->tris.ptr;
+    auto* A = c->arr;
+    d.positions = (const Vec3f*)A[kArrPositions].ptr;
+    d.normals = z.has_normals ? (const Vec3f*)A[kArrNormals].ptr : nullptr;
+    d.uvs = z.has_uvs ? (const Vec2f*)A[kArrUvs].ptr : nullptr;
+    d.indices = (const u32*)A[kArrIndices].ptr;
+    d.tri_material = (const u32*)A[kArrTriMaterial].ptr;
+    d.tri_light = (const i32*)A[kArrTriLight].ptr;
+    d.materials = (const MaterialRecord*)A[kArrMaterials].ptr;
+    d.components = (const ComponentRecord*)A[kArrComponents].ptr;
+    d.textures.records = (const TextureRecord*)A[kArrTextures].ptr;
+    d.textures.texels = (const float*)A[kArrTexels].ptr;
+    d.lights = (const LightRecord*)A[kArrLights].ptr;
+    d.light_tris = (const u32*)A[kArrLightTris].ptr;
+    d.light_tri_cdf = (const float*)A[kArrLightCdf].ptr;
+    d.light_select.cdf = (const float*)A[kArrSelCdf].ptr;
+    d.bvh.nodes = (const BvhWideNode*)A[kArrBvhNodes].ptr;
+    d.bvh.blocks = (const TriBlock*)A[kArrBvhBlocks].ptr;
     return true;
 }
 
@@ -97,19 +133,20 @@ bool cuda_build_bvh(CudaContext* c, const BBox* boxes, const Vec3f* centers, u64
 bool cuda_render_pass(CudaContext* c, const CameraRecord& cam, FilmView hf, u64 seed, u32 sample_offset, u32 spp,
                       i32 max_depth, i32 rr_depth, u32 path_flags, char* err, int len) {
     const size_t np = (size_t)hf.width * hf.height;
-    std::vector<double> zeros(3 * np, 0.0);
-    std::vector<u32> zr(np, 0);
-    if (!c->film_sum.upload(zeros.data(), 3 * np * sizeof(double), err, len) ||
-        !c->film_sumsq.upload(zeros.data(), 3 * np * sizeof(double), err, len) ||
-        !c->film_rays.upload(zr.data(), np * sizeof(u32), err, len))
+    if (!c->film_sum.ensure("film sums", 3 * np * sizeof(double), err, len) ||
+        !c->film_sumsq.ensure("film squared sums", 3 * np * sizeof(double), err, len) ||
+        !c->film_rays.ensure("film ray counts", np * sizeof(u32), err, len) ||
+        !check_call(cudaMemset(c->film_sum.ptr, 0, 3 * np * sizeof(double)), "cudaMemset(film sums)", err, len) ||
+        !check_call(cudaMemset(c->film_sumsq.ptr, 0, 3 * np * sizeof(double)), "cudaMemset(film squared sums)", err, len) ||
+        !check_call(cudaMemset(c->film_rays.ptr, 0, np * sizeof(u32)), "cudaMemset(film ray counts)", err, len))
         return false;
     FilmView df{(double*)c->film_sum.ptr, (double*)c->film_sumsq.ptr, (u32*)c->film_rays.ptr, hf.width, hf.height};
     cuda::PassParams pp{seed, sample_offset, spp, {max_depth, rr_depth, path_flags}};
-    if (!cuda::check(cuda::render_pass(c->view, cam, df, pp), "render kernel", err, len)) return false;
+    if (!check_call(cuda::render_pass(c->view, cam, df, pp), "render kernel (launch and run)", err, len)) return false;
     std::vector<double> s(3 * np), s2(3 * np);
-    if (!cuda::check(cudaMemcpy(s.data(), df.sum, 3 * np * sizeof(double), cudaMemcpyDeviceToHost), "cudaMemcpy to host", err, len) ||
-        !cuda::check(cudaMemcpy(s2.data(), df.sumsq, 3 * np * sizeof(double), cudaMemcpyDeviceToHost), "cudaMemcpy to host", err, len) ||
-        !cuda::check(cudaMemcpy(hf.rays, df.rays, np * sizeof(u32), cudaMemcpyDeviceToHost), "cudaMemcpy to host", err, len))
+    if (!check_call(cudaMemcpy(s.data(), df.sum, 3 * np * sizeof(double), cudaMemcpyDeviceToHost), "cudaMemcpy(film sums to the host)", err, len) ||
+        !check_call(cudaMemcpy(s2.data(), df.sumsq, 3 * np * sizeof(double), cudaMemcpyDeviceToHost), "cudaMemcpy(film squared sums to the host)", err, len) ||
+        !check_call(cudaMemcpy(hf.rays, df.rays, np * sizeof(u32), cudaMemcpyDeviceToHost), "cudaMemcpy(film ray counts to the host)", err, len))
         return false;
     for (size_t i = 0; i < 3 * np; ++i) { hf.sum[i] += s[i]; hf.sumsq[i] += s2[i]; }
     return true;

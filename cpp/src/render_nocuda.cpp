@@ -9,7 +9,7 @@ bool cuda_available() { return false; }
 int cuda_device_count(char* err, int len) { snprintf(err, len, "hybridgi was built without CUDA (nvcc not found at build time)"); return 0; }
 CudaContext* cuda_create() { return nullptr; }
 void cuda_destroy(CudaContext*) {}
-bool cuda_upload_scene(CudaContext*, const SceneView&, const SceneSizes&, char* err, int len) {
+bool cuda_upload_scene(CudaContext*, const SceneView&, const SceneSizes&, const UploadPlan&, u64*, char* err, int len) {
     snprintf(err, len, "hybridgi was built without CUDA"); return false;
 }
 bool cuda_build_bvh(CudaContext*, const BBox*, const Vec3f*, u64, const std::vector<u32>&, const BuildConfig&,

@@ -13,3 +13,7 @@ class SceneError(HybridGIError):
 class SceneWarning(UserWarning):
     """Something in the input was skipped or worked around (e.g. an OBJ's missing MTL file);
     rendering goes on. The message names the file and line like a SceneError's."""
+
+
+class DeviceMemoryError(HybridGIError, MemoryError):
+    """The GPU ran out of memory (the message names the allocation and the free memory)."""

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import HybridGIError, SceneError
+from .errors import DeviceMemoryError, HybridGIError, SceneError
 from .scene.graph import Camera, Integrator, Scene
 from .scene.storage import SceneStorages
 
@@ -90,6 +90,14 @@ def load_scene_arrays(path: str | Path) -> SerializedScene:
                            Integrator(**i), meta.get("name", "scene"))
 
 
+def _device_error(e: Exception) -> HybridGIError:
+    """The core's failure as a user-facing error; running out of device memory is its own type."""
+    msg = str(e)
+    if "out of memory" in msg:
+        return DeviceMemoryError(msg)
+    return HybridGIError(msg)
+
+
 def _check_int(name, v, lo, hi=None):
     if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo or (hi is not None and v > hi):
         rng = f">= {lo}" if hi is None else f"in {lo}..{hi}"
@@ -166,10 +174,13 @@ class Session:
             arrays = self.scene.arrays()
         if version != self._scene_version:
             a = arrays
+            self._core.set_dirty(self._dirty_info(a))
             try:
                 st = self._set_scene(a)
             except ValueError as e:  # the core's validation of the arrays
                 raise SceneError(f"scene '{self.scene.name}': {e}") from None
+            except RuntimeError as e:  # a device failure while building the BVH on the GPU
+                raise _device_error(e) from None
             self._scene_version = version
             self._bvh_counts[st["bvh_update"]] += 1
             mprims = st["primitives"] / 1e6
@@ -182,6 +193,29 @@ class Session:
                                "bvh_builds": self._bvh_counts["build"], "bvh_refits": self._bvh_counts["refit"]})
             self._cam_key = None  # restart the film
         self._set_camera()
+
+    def _dirty_info(self, a) -> dict:
+        """What changed since the last set_scene, for the device copy (upload only that):
+        row ranges of the storages' vertex/triangle arrays, and for the small record arrays
+        (rebuilt whole on every sync) whether their content differs from last time."""
+        info = {}
+        if self._storages is not None:
+            info.update(self._storages.take_dirty_rows())
+        prev = getattr(self, "_prev_records", None) or {}
+        rec = {}
+        for k in ("materials", "components", "textures", "texels", "lights", "light_tris"):
+            v = np.asarray(a[k])
+            old = prev.get(k)
+            info[k] = old is None or old.shape != v.shape or old.dtype != v.dtype or not np.array_equal(old, v)
+            rec[k] = v.copy() if info[k] else old
+        self._prev_records = rec
+        return info
+
+    def upload_plan(self) -> dict:
+        """The copies the next CUDA upload would make, per array: ("full", bytes) or a list of
+        (byte offset, bytes) ranges (also computed on builds without CUDA; for tests and tools)."""
+        self._upload()
+        return self._core.upload_plan()
 
     def _set_scene(self, a):
         return self._core.set_scene(a["positions"], a["normals"], a["uvs"], a["indices"], a["tri_material"],
@@ -221,7 +255,7 @@ class Session:
                 (self._consts["PATH_ALL_LIGHTS"] if integ.direct == "all" else 0)
             st = self._core.render_pass(spp, self.seed, depth, integ.rr_depth, self.threads, self.device, flags)
         except (RuntimeError, ValueError) as e:
-            raise HybridGIError(str(e)) from None
+            raise _device_error(e) from None
         self._time += st["time_s"]
         self._rays += st["rays"]
         cam = self.scene.camera

@@ -55,7 +55,10 @@ def _apply_linear(m3: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 class RangePool:
-    """Growable array columns with first-fit allocation of contiguous ranges."""
+    """Growable array columns with first-fit allocation of contiguous ranges.
+
+    Rows written since the last `take_dirty` are recorded per column, so a device copy
+    of the arrays can be updated by copying just those rows (render_cuda.cu)."""
 
     def __init__(self, columns: dict[str, tuple]):
         self._spec = columns  # name -> (dtype, trailing shape, fill value)
@@ -63,6 +66,31 @@ class RangePool:
         self.cols = {k: np.zeros((0, *shape), dtype) for k, (dtype, shape, _) in columns.items()}
         self._free: list[tuple[int, int]] = []  # sorted (offset, count)
         self.end = 0  # high-water mark: everything beyond is unused
+        self._dirty: dict[str, list[tuple[int, int]]] = {k: [] for k in columns}
+
+    def mark(self, off: int, n: int, columns=None) -> None:
+        """Rows [off, off + n) of `columns` (default: all) were written."""
+        if n > 0:
+            for k in (self._spec if columns is None else columns):
+                self._dirty[k].append((off, off + n))
+
+    def take_dirty(self) -> dict[str, np.ndarray]:
+        """Per column, the merged [begin, end) row ranges written since the last call, as an
+        (K, 2) uint64 array, clipped to `end`; then forgets them."""
+        out = {}
+        for k, rs in self._dirty.items():
+            merged: list[list[int]] = []
+            for b, e in sorted(rs):
+                e = min(e, self.end)
+                if b >= e:
+                    continue
+                if merged and b <= merged[-1][1]:
+                    merged[-1][1] = max(merged[-1][1], e)
+                else:
+                    merged.append([b, e])
+            out[k] = np.array(merged, np.uint64).reshape(-1, 2)
+            self._dirty[k] = []
+        return out
 
     def allocate(self, n: int) -> int:
         for i, (off, cnt) in enumerate(self._free):
@@ -81,6 +109,7 @@ class RangePool:
     def free(self, off: int, n: int) -> None:
         for k, (_, _, fill) in self._spec.items():
             self.cols[k][off:off + n] = fill
+        self.mark(off, n)
         self._free.append((off, n))
         self._free.sort()
         merged: list[tuple[int, int]] = []
@@ -261,6 +290,8 @@ class MeshStorage(Storage):
         m = node.world_transform()
         p = _apply_linear(m[:3, :3], k.positions) + m[:3, 3]
         self.vertices.cols["positions"][v0:v0 + nv] = p
+        self.vertices.mark(v0, nv)
+        self.triangles.mark(t0, nt)
         if k.normals is not None:
             # Normals transform by the inverse transpose; a zero row means "none".
             try:
@@ -338,6 +369,7 @@ class LightStorage(Storage):
         recs, tris = [], []
         ntris = 0
         light_col = self.meshes.triangles.cols["light"]
+        before = light_col[:self.meshes.triangles.end].copy()
         light_col[:self.meshes.triangles.end][light_col[:self.meshes.triangles.end] >= 0] = -1
         for node in self.nodes.values():
             if isinstance(node.kernel, _POINTLIKE):
@@ -359,6 +391,9 @@ class LightStorage(Storage):
                 ntris += len(ids)
         rec = np.array(recs, lay["LightRecord"]) if recs else np.zeros(0, lay["LightRecord"])
         lt = np.concatenate(tris) if tris else np.zeros(0, np.uint32)
+        changed = np.nonzero(before != light_col[:len(before)])[0]  # tri_light rows that now differ
+        if len(changed):
+            self.meshes.triangles.mark(int(changed[0]), int(changed[-1]) + 1 - int(changed[0]), ["light"])
         return rec, lt
 
 
@@ -448,6 +483,13 @@ class SceneStorages:
     @property
     def version(self) -> tuple:
         return (self.meshes.version, self.lights.version)
+
+    def take_dirty_rows(self) -> dict[str, np.ndarray]:
+        """Rows of the per-vertex and per-triangle arrays written since the last call, by the
+        names of `arrays()`: (K, 2) uint64 [begin, end) ranges each."""
+        v, t = self.meshes.vertices.take_dirty(), self.meshes.triangles.take_dirty()
+        return {"positions": v["positions"], "normals": v["normals"], "uvs": v["uvs"], "indices": t["indices"],
+                "tri_material": t["material"], "tri_light": t["light"]}
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The flat arrays the core renders from (views, no copies)."""
