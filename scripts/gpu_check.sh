@@ -1,21 +1,74 @@
 #!/usr/bin/env bash
-# One-shot GPU check for a machine with an NVIDIA GPU (the device tool):
-# builds with CUDA, runs the CUDA tests, times CPU vs GPU renders, prints a table.
+# One-shot GPU check for a machine with an NVIDIA GPU (the device tool), under 8 minutes:
+# builds with CUDA, runs the CUDA tests (images, GPU PLOC builder, radix sort/scan vs NumPy,
+# partial uploads) and the BVH tests, times CPU vs GPU renders and the BVH builders on a
+# 1M-triangle mesh (build ms per million triangles, GPU-built vs CPU closest hits), and
+# prints a short table last. Every step has its own time limit, so a hang cannot eat the rest.
 # Usage: bash scripts/gpu_check.sh [OUTDIR]
 set -uo pipefail
 cd "$(dirname "$0")/.."
 out="${1:-${OUT:-/tmp/gpu_check}}"; mkdir -p "$out"
+t0=$(date +%s)
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv 2>&1 | tee "$out/gpu.txt"
 python3 -m venv /tmp/hgvenv >/dev/null && . /tmp/hgvenv/bin/activate
 export OPENBLAS_NUM_THREADS=1
-HYBRIDGI_CUDA=ON pip install -q ".[test]" 2>&1 | tail -3 | tee "$out/build.txt"
-(cd tests && python -m pytest -q -p no:cacheprovider test_cuda.py test_render.py test_bvh.py 2>&1 | tail -15) | tee "$out/tests.txt"
-python - <<'PY' 2>&1 | tee "$out/timings.md"
-import time, hybridgi as hg
-print("| scene | device | Msamples/s | MRays/s |\n|---|---|---|---|")
+HYBRIDGI_CUDA=ON timeout 240 pip install -q ".[test]" 2>&1 | tail -3 | tee "$out/build.txt"
+echo "build: $(( $(date +%s) - t0 )) s" | tee -a "$out/build.txt"
+(cd tests && timeout 150 python -m pytest -q -p no:cacheprovider test_cuda.py test_ploc.py test_bvh.py 2>&1 | tail -15) \
+  | tee "$out/tests.txt"
+(cd tests && timeout 60 python -m pytest -q -p no:cacheprovider test_render.py 2>&1 | tail -5) \
+  | tee -a "$out/tests.txt"
+timeout 150 python - <<'PY' 2>&1 | tee "$out/timings.md"
+import statistics, sys, time
+import numpy as np
+import hybridgi as hg
+from hybridgi import _core
+sys.path.insert(0, "tests")
+from conftest import mesh_scene
+from test_bvh import random_rays
+from test_ploc import boxes_of, torus
+
+rows = []
+# Renders: Cornell box 800x600, path tracing, depth 10 (the paper's setting), both devices.
+render = {}
 for device in ("cpu", "cuda"):
     s = hg.cornell_box(); s.camera.width, s.camera.height = 800, 600; s.integrator.max_depth = 10
     ses = hg.Session(s, device=device); ses.render_pass(1)
-    ses.reset(); t = time.perf_counter(); st = ses.render_pass(16 if device == "cpu" else 256)
-    print(f"| cbox 800x600 d10 | {device} | {st['samples_per_s']/1e6:.2f} | {st['mrays_per_s']:.1f} |")
+    ses.reset(); spp = 16 if device == "cpu" else 256
+    st = ses.render_pass(spp)
+    render[device] = st
+    fps = st["spp"] / st["time_s"]  # 1 spp frames per second
+    rows.append(f"| cbox 800x600 d10 render | {device} | {st['samples_per_s']/1e6:.2f} Msamples/s | "
+                f"{st['mrays_per_s']:.1f} MRays/s | {fps:.1f} FPS (1 spp) |")
+ratio = render["cuda"]["samples_per_s"] / max(render["cpu"]["samples_per_s"], 1e-9)
+rows.append(f"| cbox render GPU/CPU | | {ratio:.1f}x | | |")
+
+# BVH builders on 1M triangles: median of 5 builds after a warm-up.
+pos, idx = torus(1000, 500)
+b, c = boxes_of(pos, idx)
+def timed(builder, device, reps):
+    r = _core.build_bvh(b, c, builder, device)  # warm-up (allocations, CUB temp storage)
+    ms, dev = [], []
+    for _ in range(reps):
+        r = _core.build_bvh(b, c, builder, device)
+        ms.append(r["build_ms"]); dev.append(r["device_ms"])
+    return r, statistics.median(ms), statistics.median(dev)
+for builder, device, reps in (("binned", "cpu", 1), ("ploc", "cpu", 1), ("ploc", "cuda", 5)):
+    r, ms, dev = timed(builder, device, reps)
+    extra = f"kernels {dev:.2f} ms" if device == "cuda" else ""
+    rows.append(f"| BVH {builder} 1M tris | {device} | {ms:.1f} ms | {ms / (len(idx) / 1e6):.1f} ms/Mtri | "
+                f"SAH {r['sah_cost']:.2f} {extra} |")
+# GPU-built BVH vs CPU-built: closest hits on 10^5 rays (traversal on the host for both).
+g = hg.Session(mesh_scene(pos, idx), device="cuda")
+h = hg.Session(mesh_scene(pos, idx), device="cpu")
+o, d = random_rays(np.random.default_rng(1), 100_000, pos)
+tg, th = g.ray_intersect(o, d)["t"], h.ray_intersect(o, d)["t"]
+bad = int(np.sum(tg != th))
+rows.append(f"| closest hits GPU-built vs CPU BVH, 1e5 rays | cuda | {'equal' if bad == 0 else f'{bad} differ'} | | |")
+rows.append(f"| session BVH build (GPU PLOC, incl. transfers + host collapse) | cuda | "
+            f"{g.stats['bvh_build_ms']:.1f} ms | {g.stats['bvh_ms_per_mprim']:.1f} ms/Mtri | |")
+print("| what | device | value | value | value |\n|---|---|---|---|---|")
+print("\n".join(rows))
 PY
+echo "total: $(( $(date +%s) - t0 )) s" | tee -a "$out/timings.md"
+echo; cat "$out/gpu.txt"; grep -E "passed|failed|error" "$out/tests.txt"; cat "$out/timings.md"

@@ -712,16 +712,22 @@ nb::tuple brute_force_intersect(In<float> positions, In<uint32_t> indices, In<fl
 
 // Parallel-primitive hooks for exact tests against NumPy's stable sort / cumsum.
 template <class K>
-nb::tuple radix_sort_hook(nb::ndarray<const K, nb::c_contig, nb::device::cpu> keys, In<uint32_t> values, int bits) {
+nb::tuple radix_sort_hook(nb::ndarray<const K, nb::c_contig, nb::device::cpu> keys, In<uint32_t> values, int bits,
+                          const std::string& device) {
     size_t n = keys.size();
     require(values.size() == n, "radix_sort_pairs: keys and values need the same length");
     require(bits >= 1 && bits <= (int)(8 * sizeof(K)), "radix_sort_pairs: bits out of range");
+    require(device == "cpu" || device == "cuda", "device must be 'cpu' or 'cuda'");
     std::vector<K> k(keys.data(), keys.data() + n), kt(n);
     std::vector<u32> v(values.data(), values.data() + n), vt(n);
+    char err[512] = {0};
+    bool ok = true;
     {
         nb::gil_scoped_release nogil;
-        cpu::radix_sort_pairs(k.data(), v.data(), kt.data(), vt.data(), n, bits);
+        if (device == "cpu") cpu::radix_sort_pairs(k.data(), v.data(), kt.data(), vt.data(), n, bits);
+        else ok = cuda_radix_sort_pairs(k.data(), v.data(), n, bits, err, sizeof err);
     }
+    if (!ok) throw std::runtime_error(std::string("CUDA: ") + err);
     return nb::make_tuple(make_array(std::move(k), {n}), make_array(std::move(v), {n}));
 }
 
@@ -871,16 +877,20 @@ NB_MODULE(_core, m) {
         .def("sample_lights", &Renderer::sample_lights);
 
     m.def("brute_force_intersect", &brute_force_intersect);
-    m.def("radix_sort_pairs", &radix_sort_hook<uint32_t>, "keys"_a, "values"_a, "bits"_a = 32,
-          "CPU radix sort of (u32 key, u32 value) pairs by the low `bits` bits (test hook)");
-    m.def("radix_sort_pairs", &radix_sort_hook<uint64_t>, "keys"_a, "values"_a, "bits"_a = 64,
-          "CPU radix sort of (u64 key, u32 value) pairs by the low `bits` bits (test hook)");
-    m.def("exclusive_scan", [](In<uint32_t> x) {
+    m.def("radix_sort_pairs", &radix_sort_hook<uint32_t>, "keys"_a, "values"_a, "bits"_a = 32, "device"_a = "cpu",
+          "Stable radix sort of (u32 key, u32 value) pairs by the low `bits` bits on a backend (test hook)");
+    m.def("radix_sort_pairs", &radix_sort_hook<uint64_t>, "keys"_a, "values"_a, "bits"_a = 64, "device"_a = "cpu",
+          "Stable radix sort of (u64 key, u32 value) pairs by the low `bits` bits on a backend (test hook)");
+    m.def("exclusive_scan", [](In<uint32_t> x, const std::string& device) {
+        require(device == "cpu" || device == "cuda", "device must be 'cpu' or 'cuda'");
         std::vector<u32> v(x.data(), x.data() + x.size());
-        u32 total = cpu::exclusive_scan(v.data(), v.size());
+        u32 total = 0;
+        char err[512] = {0};
+        if (device == "cpu") total = cpu::exclusive_scan(v.data(), v.size());
+        else if (!cuda_exclusive_scan(v.data(), v.size(), &total, err, sizeof err)) throw std::runtime_error(std::string("CUDA: ") + err);
         size_t n = v.size();
         return nb::make_tuple(make_array(std::move(v), {n}), total);
-    }, "CPU exclusive prefix sum of u32 (test hook): (scanned, total)");
+    }, "x"_a, "device"_a = "cpu", "Exclusive prefix sum of u32 on a backend (test hook): (scanned, total)");
     m.def("build_bvh", &build_bvh_hook, "boxes"_a, "centers"_a, "builder"_a = "binned", "device"_a = "cpu",
           "radius"_a = 8, "morton_bits"_a = 60, "max_leaf"_a = 8, "block"_a = 4, "passes"_a = 3, "threads"_a = 0,
           "Build a BVH over boxes (N, 6) with centroids (N, 3): dict of nodes (M, 8), prim_index, sah_cost, "

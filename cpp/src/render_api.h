@@ -53,6 +53,10 @@ bool cuda_upload_scene(CudaContext*, const SceneView& host, const SceneSizes& si
 // boxes/centers/ids are uploaded, the tree comes back for the host collapse.
 bool cuda_build_bvh(CudaContext*, const BBox* boxes, const Vec3f* centers, u64 num_boxes, const std::vector<u32>& ids,
                     const BuildConfig& cfg, const PlocConfig& ploc, BuildResult* out, char* err, int err_len);
+// The device parallel primitives on host arrays (upload, run, download), for exact tests.
+bool cuda_radix_sort_pairs(u32* keys, u32* values, u64 n, int bits, char* err, int err_len);
+bool cuda_radix_sort_pairs(u64* keys, u32* values, u64 n, int bits, char* err, int err_len);
+bool cuda_exclusive_scan(u32* data, u64 n, u32* total, char* err, int err_len);
 // Renders one pass on the GPU and adds it into the host film.
 bool cuda_render_pass(CudaContext*, const CameraRecord& cam, FilmView host_film, u64 seed, u32 sample_offset,
                       u32 spp, i32 max_depth, i32 rr_depth, u32 path_flags, char* err, int err_len);

@@ -130,6 +130,32 @@ bool cuda_build_bvh(CudaContext* c, const BBox* boxes, const Vec3f* centers, u64
     return true;
 }
 
+namespace {
+template <class K>
+bool device_sort(K* keys, u32* values, u64 n, int bits, char* err, int len) {
+    BackendArray<cuda::Backend, K> k, kt;
+    BackendArray<cuda::Backend, u32> v, vt;
+    return check_call(k.reserve(n), "cudaMalloc(sort keys)", err, len) && check_call(kt.reserve(n), "cudaMalloc(sort keys)", err, len) &&
+           check_call(v.reserve(n), "cudaMalloc(sort values)", err, len) && check_call(vt.reserve(n), "cudaMalloc(sort values)", err, len) &&
+           check_call(cudaMemcpy(k.get(), keys, n * sizeof(K), cudaMemcpyHostToDevice), "cudaMemcpy(sort keys to the device)", err, len) &&
+           check_call(cudaMemcpy(v.get(), values, n * sizeof(u32), cudaMemcpyHostToDevice), "cudaMemcpy(sort values to the device)", err, len) &&
+           check_call(cuda::Backend::radix_sort_pairs(k.get(), v.get(), kt.get(), vt.get(), n, bits), "radix_sort_pairs (CUB)", err, len) &&
+           check_call(cudaMemcpy(keys, k.get(), n * sizeof(K), cudaMemcpyDeviceToHost), "cudaMemcpy(sorted keys to the host)", err, len) &&
+           check_call(cudaMemcpy(values, v.get(), n * sizeof(u32), cudaMemcpyDeviceToHost), "cudaMemcpy(sorted values to the host)", err, len);
+}
+}  // namespace
+
+bool cuda_radix_sort_pairs(u32* keys, u32* values, u64 n, int bits, char* err, int len) { return device_sort(keys, values, n, bits, err, len); }
+bool cuda_radix_sort_pairs(u64* keys, u32* values, u64 n, int bits, char* err, int len) { return device_sort(keys, values, n, bits, err, len); }
+
+bool cuda_exclusive_scan(u32* data, u64 n, u32* total, char* err, int len) {
+    BackendArray<cuda::Backend, u32> d;
+    return check_call(d.reserve(n), "cudaMalloc(scan data)", err, len) &&
+           check_call(cudaMemcpy(d.get(), data, n * sizeof(u32), cudaMemcpyHostToDevice), "cudaMemcpy(scan data to the device)", err, len) &&
+           check_call(cuda::Backend::exclusive_scan(d.get(), n, total), "exclusive_scan (CUB)", err, len) &&
+           check_call(cudaMemcpy(data, d.get(), n * sizeof(u32), cudaMemcpyDeviceToHost), "cudaMemcpy(scan result to the host)", err, len);
+}
+
 bool cuda_render_pass(CudaContext* c, const CameraRecord& cam, FilmView hf, u64 seed, u32 sample_offset, u32 spp,
                       i32 max_depth, i32 rr_depth, u32 path_flags, char* err, int len) {
     const size_t np = (size_t)hf.width * hf.height;

@@ -16,6 +16,9 @@ bool cuda_build_bvh(CudaContext*, const BBox*, const Vec3f*, u64, const std::vec
                     const PlocConfig&, BuildResult*, char* err, int len) {
     snprintf(err, len, "hybridgi was built without CUDA"); return false;
 }
+bool cuda_radix_sort_pairs(u32*, u32*, u64, int, char* err, int len) { snprintf(err, len, "hybridgi was built without CUDA"); return false; }
+bool cuda_radix_sort_pairs(u64*, u32*, u64, int, char* err, int len) { snprintf(err, len, "hybridgi was built without CUDA"); return false; }
+bool cuda_exclusive_scan(u32*, u64, u32*, char* err, int len) { snprintf(err, len, "hybridgi was built without CUDA"); return false; }
 bool cuda_render_pass(CudaContext*, const CameraRecord&, FilmView, u64, u32, u32, i32, i32, u32, char* err, int len) {
     snprintf(err, len, "hybridgi was built without CUDA"); return false;
 }
