@@ -440,6 +440,10 @@ def info(scene, lenient):
                               f"using {_n(len(kernels), 'mesh kernel')})"))
         rows.append(("kernel tris", f"{sum(k.num_triangles for k in kernels.values())} "
                      f"(before instancing; {sum(k.num_vertices for k in kernels.values())} vertices)"))
+        tr = sc.time_range()
+        if tr is not None:
+            rows.append(("animation", f"{_n(len(sc.animated_nodes()), 'animated node')}, keys from {tr[0]:g} "
+                                      f"to {tr[1]:g} s"))
         a = SceneStorages(sc).arrays()
     c = record_dtypes()["constants"]
     tri = a["tri_material"] != c["FREED_TRIANGLE"]
