@@ -88,3 +88,13 @@ def test_reported_rows_cover_every_changed_row(rng):
             changed = np.nonzero(np.any((a != b).reshape(len(a), -1), axis=1))[0]
             assert _covered(plan[k], changed, row_bytes), (k, changed, plan[k])
         s._core.mark_uploaded()
+
+
+def test_device_failures_become_user_errors():
+    from hybridgi.errors import DeviceMemoryError, HybridGIError
+    from hybridgi.render import _device_error
+    e = _device_error(RuntimeError("CUDA: cudaMalloc(positions, 12.0 MiB): out of memory (the GPU has 3.0 MiB free "
+                                   "of 80000.0 MiB)"))
+    assert isinstance(e, DeviceMemoryError) and isinstance(e, MemoryError) and "cudaMalloc(positions" in str(e)
+    e = _device_error(RuntimeError("CUDA: cudaMemcpy(indices, 1.0 MiB to the device): an illegal memory access"))
+    assert type(e) is HybridGIError

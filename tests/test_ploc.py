@@ -9,7 +9,7 @@ import hybridgi as hg
 from hybridgi import _core
 
 from conftest import mesh_scene
-from test_bvh import _leaf_and_bounds_invariants, random_rays, random_soup, spot_mesh
+from test_bvh import random_rays, random_soup, spot_mesh
 
 
 def torus(nu, nv, R=1.0, r=0.35):
