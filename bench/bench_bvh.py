@@ -71,8 +71,10 @@ def main():
     a = ap.parse_args()
     threads = [int(t) for t in a.threads.split(",")]
     passes = [int(p) for p in a.passes.split(",")]
-    print("| mesh | triangles | builder | threads | median ms | ms / Mtri | SAH | SAH / binned |")
-    print("|---|---|---|---|---|---|---|---|")
+    # wall ms: the builder's own clock; CPU ms: process CPU time (all threads), which a busy shared
+    # machine inflates less than the wall clock when threads = 1.
+    print("| mesh | triangles | builder | threads | median wall ms | wall ms / Mtri | median CPU ms | SAH | SAH / binned |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for name, pos, idx in meshes(a.meshes.split(","), Path(a.shared)):
         b, c = boxes_of(pos, idx)
         mt = len(idx) / 1e6
@@ -81,13 +83,18 @@ def main():
         for builder, p in configs:
             for t in threads:
                 _core.build_bvh(b, c, builder, threads=t, passes=p)  # warm-up
-                runs = [_core.build_bvh(b, c, builder, threads=t, passes=p) for _ in range(a.repeats)]
+                runs, cpu = [], []
+                for _ in range(a.repeats):
+                    c0 = time.process_time()
+                    runs.append(_core.build_bvh(b, c, builder, threads=t, passes=p))
+                    cpu.append(1e3 * (time.process_time() - c0))
                 ms = statistics.median(r["build_ms"] for r in runs)
+                cpu_ms = statistics.median(cpu)
                 sah = runs[0]["sah_cost"]
                 if builder == "binned":
                     binned_sah = sah
                 label = builder if builder == "binned" else f"ploc ({p} treelet passes)"
-                print(f"| {name} | {len(idx)} | {label} | {t} | {ms:.1f} | {ms / mt:.0f} | {sah:.2f} | "
+                print(f"| {name} | {len(idx)} | {label} | {t} | {ms:.1f} | {ms / mt:.0f} | {cpu_ms:.1f} | {sah:.2f} | "
                       f"{sah / binned_sah:.3f} |", flush=True)
         scene = hg.Scene(hg.Node("root", children=[hg.Node("m", kernel=hg.MeshKernel(pos, idx))]),
                          camera=hg.Camera(width=8, height=8))
@@ -105,7 +112,7 @@ def main():
             for b in ses:
                 m = statistics.median(ts[b])
                 print(f"| {name} | {len(idx)} | closest hit through the {b} tree | {threads[0]} | "
-                      f"{1e3 * m:.1f} | {a.rays / m / 1e6:.2f} MRays/s | | |", flush=True)
+                      f"{1e3 * m:.1f} | {a.rays / m / 1e6:.2f} MRays/s | | | |", flush=True)
         # Refit of a deformed copy, through a Session (the renderer's path).
         for t in threads:
             s = hg.Session(scene, bvh_update="refit", threads=t)
@@ -118,7 +125,7 @@ def main():
                 assert s.stats["bvh_update"] == "refit"
                 times.append(s.stats["bvh_build_ms"])
             ms = statistics.median(times)
-            print(f"| {name} | {len(idx)} | refit (BVH2 + wide + blocks) | {t} | {ms:.1f} | {ms / mt:.0f} | "
+            print(f"| {name} | {len(idx)} | refit (BVH2 + wide + blocks) | {t} | {ms:.1f} | {ms / mt:.0f} | | "
                   f"{s.stats['sah_cost']:.2f} | |", flush=True)
 
 if __name__ == "__main__":
