@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import HybridGIError, SceneError
+from .errors import DeviceMemoryError, HybridGIError, SceneError
 from .scene.graph import Camera, Integrator, Scene
 from .scene.storage import SceneStorages
 
@@ -97,6 +97,14 @@ def load_scene_arrays(path: str | Path) -> SerializedScene:
                            Integrator(**i), meta.get("name", "scene"))
 
 
+def _device_error(e: Exception) -> HybridGIError:
+    """The core's failure as a user-facing error; running out of device memory is its own type."""
+    msg = str(e)
+    if "out of memory" in msg:
+        return DeviceMemoryError(msg)
+    return HybridGIError(msg)
+
+
 def _check_int(name, v, lo, hi=None):
     if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo or (hi is not None and v > hi):
         rng = f">= {lo}" if hi is None else f"in {lo}..{hi}"
@@ -113,12 +121,16 @@ class Session:
     accumulates (box-filtered jittered samples, paper §3.1.2).
 
     Edits to the scene graph (`scene.set_transform`, `scene.set_material`,
-    adding/removing nodes) are picked up by the next pass: only the changed
-    nodes' storage ranges are rewritten, the BVH is rebuilt, the film restarts.
+    `scene.set_vertices`, `scene.update`, `set_time`, adding/removing nodes) are
+    picked up by the next pass: only the changed nodes' storage ranges are
+    rewritten, the BVH is refit or rebuilt (`bvh_update`, docs/bvh.md), the
+    film restarts. `bvh_builder` ("binned" or "ploc") and `bvh_update` ("auto",
+    "refit", "rebuild") override the scene's `bvh` settings.
     """
 
     def __init__(self, scene: Scene | SerializedScene, seed: int = 0, threads: int | None = None,
-                 device: str = "cpu", max_depth: int | None = None, light_selection: str | None = None):
+                 device: str = "cpu", max_depth: int | None = None, light_selection: str | None = None,
+                 bvh_builder: str | None = None, bvh_update: str | None = None):
         from . import _core
         if not isinstance(scene, (Scene, SerializedScene)):
             raise SceneError(f"expected a hybridgi Scene, got {type(scene).__name__}")
@@ -141,7 +153,18 @@ class Session:
                                       or (max_depth < 1 and max_depth != -1)):
             raise SceneError(f"max_depth must be -1 or an integer >= 1, got {max_depth!r}")
         self.light_selection = light_selection
+        # BVH: arguments override the scene's settings (scene.bvh); docs/bvh.md has the policy.
+        from .scene.graph import BvhSettings
+        base = getattr(scene, "bvh", None) or BvhSettings()
+        bvh = BvhSettings(builder=bvh_builder if bvh_builder is not None else base.builder,
+                          update=bvh_update if bvh_update is not None else base.update, refit_limit=base.refit_limit)
+        self.bvh_builder = bvh.builder or ("ploc" if device == "cuda" else "binned")
+        self.bvh_update = bvh.update
         self._core = _core.Renderer()
+        # The GPU builds the BVH itself when the builder is PLOC (its kernels run there).
+        self._core.set_bvh_options(self.bvh_builder, bvh.update, bvh.refit_limit,
+                                   "cuda" if device == "cuda" and self.bvh_builder == "ploc" else "cpu")
+        self._bvh_counts = {"build": 0, "refit": 0}
         self._consts = _core.record_layouts()["constants"]
         self._storages = SceneStorages(scene) if isinstance(scene, Scene) else None
         self._scene_version = None
@@ -163,21 +186,53 @@ class Session:
             arrays = self.scene.arrays()
         if version != self._scene_version:
             a = arrays
+            self._core.set_dirty(self._dirty_info(a))
             try:
                 st = self._set_scene(a)
             except ValueError as e:  # the core's validation of the arrays
                 raise SceneError(f"scene '{self.scene.name}': {e}") from None
+            except RuntimeError as e:  # a device failure while building the BVH on the GPU
+                raise _device_error(e) from None
             self._scene_version = version
+            self._bvh_counts[st["bvh_update"]] += 1
+            mprims = st["primitives"] / 1e6
             self.stats.update({"primitives": st["primitives"], "bvh_build_ms": st["bvh_build_ms"],
                                "bvh_total_ms": st["bvh_total_ms"], "sah_cost": st["sah_cost"],
                                "bvh_nodes": st["bvh_nodes"], "bvh_depth": st["bvh_depth"],
-                               "light_power": list(st["light_power"])})
+                               "light_power": list(st["light_power"]),
+                               "bvh_builder": st["bvh_builder"], "bvh_update": st["bvh_update"],
+                               "bvh_ms_per_mprim": st["bvh_build_ms"] / mprims if mprims > 0 else 0.0,
+                               "bvh_device_ms": st["bvh_device_ms"], "bvh_note": st["bvh_note"],
+                               "bvh_builds": self._bvh_counts["build"], "bvh_refits": self._bvh_counts["refit"]})
             self._cam_key = None  # restart the film
         self._set_camera()
 
     def _selection(self) -> str:
         """p_L(k) for `one`: the Session's light_selection if given, else the scene integrator's."""
         return self.light_selection or getattr(self.scene.integrator, "light_selection", "uniform")
+
+    def _dirty_info(self, a) -> dict:
+        """What changed since the last set_scene, for the device copy (upload only that):
+        row ranges of the storages' vertex/triangle arrays, and for the small record arrays
+        (rebuilt whole on every sync) whether their content differs from last time."""
+        info = {}
+        if self._storages is not None:
+            info.update(self._storages.take_dirty_rows())
+        prev = getattr(self, "_prev_records", None) or {}
+        rec = {}
+        for k in ("materials", "components", "textures", "texels", "lights", "light_tris"):
+            v = np.asarray(a[k])
+            old = prev.get(k)
+            info[k] = old is None or old.shape != v.shape or old.dtype != v.dtype or not np.array_equal(old, v)
+            rec[k] = v.copy() if info[k] else old
+        self._prev_records = rec
+        return info
+
+    def upload_plan(self) -> dict:
+        """The copies the next CUDA upload would make, per array: ("full", bytes) or a list of
+        (byte offset, bytes) ranges (also computed on builds without CUDA; for tests and tools)."""
+        self._upload()
+        return self._core.upload_plan()
 
     def _set_scene(self, a):
         return self._core.set_scene(a["positions"], a["normals"], a["uvs"], a["indices"], a["tri_material"],
@@ -196,6 +251,13 @@ class Session:
             self._cam_key = key
             self._time, self._rays = 0.0, 0
 
+    def set_time(self, t: float) -> None:
+        """Advance an animated scene to time t (seconds): the next pass refits or rebuilds
+        the BVH (bvh_update policy) and restarts the film."""
+        if not isinstance(self.scene, Scene):
+            raise SceneError("set_time: scene arrays (.npz) have no scene graph to animate")
+        self.scene.set_time(t)
+
     def reset(self) -> None:
         """Restart accumulation (keeps the scene)."""
         self._core.reset()
@@ -212,7 +274,7 @@ class Session:
                 (self._consts["PATH_ALL_LIGHTS"] if integ.direct == "all" else 0)
             st = self._core.render_pass(spp, self.seed, depth, integ.rr_depth, self.threads, self.device, flags)
         except (RuntimeError, ValueError) as e:
-            raise HybridGIError(str(e)) from None
+            raise _device_error(e) from None
         self._time += st["time_s"]
         self._rays += st["rays"]
         cam = self.scene.camera
