@@ -142,6 +142,7 @@ nb::dict record_layouts() {
     shp["disk"] = (u32)kShapeDisk;
     shp["rectangle"] = (u32)kShapeRectangle;
     shp["cylinder"] = (u32)kShapeCylinder;
+    shp["bezier"] = (u32)kShapeBezier;
     d["shapes"] = shp;
     nb::dict comp;
     comp["lambert"] = (u32)kLambert;
@@ -260,6 +261,7 @@ public:
             r.flags = (r.flags & ~(u32)kShapeSimilarity) | (is_similarity(r.to_world) ? (u32)kShapeSimilarity : 0u);
             const float* data = SD + r.data_offset;
             u32 n = shape_num_prims(r, data);
+            require(n > 0, what + ": no primitives (a kind this build lacks, or empty shape data)");
             r.prim_offset = (u32)shape_prims_.size();
             r.prim_count = n;
             for (u32 i = 0; i < n; ++i) shape_prims_.push_back(ShapePrim{(u32)k, i});

@@ -338,7 +338,10 @@ class _Builder:
         t = spec["type"]
         from ..scene.analytic import SHAPE_TYPES
         if t in SHAPE_TYPES:  # non-triangle kernels (scene/analytic/)
-            k = SHAPE_TYPES[t].from_spec(spec, f"{self.src}: {kpath}")
+            cls = SHAPE_TYPES[t]
+            # file fields are relative to the scene file's folder
+            spec = {**spec, **{f: str(self.base / spec[f]) for f in getattr(cls, "path_fields", ()) if isinstance(spec.get(f), str)}}
+            k = cls.from_spec(spec, f"{self.src}: {kpath}")
         elif t == "cube":
             from ..scene import shapes
             k = shapes.cube()

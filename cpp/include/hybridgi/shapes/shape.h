@@ -4,6 +4,7 @@
 #pragma once
 #include "../bvh/node.h"
 #include "../core/dispatch.h"
+#include "bezier.h"
 #include "cylinder.h"
 #include "disk.h"
 #include "rectangle.h"
