@@ -90,7 +90,11 @@ class BezierKernel(ShapeKernel):
         return p
 
     def data(self) -> np.ndarray:
-        return self.control_points.astype(np.float32).reshape(-1)
+        """Per sub-patch in the core's order: its control net (48 floats) and the net's
+        box (lo, hi: 6 floats), float32, flat."""
+        cp = self.control_points.astype(np.float32).astype(np.float64)  # the surface the core sees
+        nets = subdivide(cp, self.subdivision).astype(np.float32)
+        return np.concatenate([nets.reshape(-1, 48), nets.min(axis=1), nets.max(axis=1)], axis=1).reshape(-1)
 
     @property
     def num_patches(self) -> int:
@@ -172,3 +176,36 @@ def bernstein(t):
     db = np.stack([-3 * s ** 2, 3 * s * (s - 2 * t), 3 * t * (2 * s - t), 3 * t ** 2], -1)
     return b, db
 
+
+
+def _mix(p, q, t):
+    return p * (1.0 - t) + q * t  # exact at t = 0 and 1, so boundary points are reproduced exactly
+
+
+def _restrict(c, a, b):
+    """Control points of the cubics c[..., 4, :] (axis -2) restricted to [a, b] (arrays
+    broadcasting over the leading axes): the blossom values f(a,a,a), f(a,a,b), f(a,b,b),
+    f(b,b,b) (Ramshaw 1989), as the core's restrict_cubic."""
+    a, b = a[..., None, None], b[..., None, None]
+    p0, p1, p2, p3 = (c[..., k:k + 1, :] for k in range(4))
+    a0, a1, a2 = _mix(p0, p1, a), _mix(p1, p2, a), _mix(p2, p3, a)
+    aa0, aa1 = _mix(a0, a1, a), _mix(a1, a2, a)
+    b0, b1, b2 = _mix(p0, p1, b), _mix(p1, p2, b), _mix(p2, p3, b)
+    bb0, bb1 = _mix(b0, b1, b), _mix(b1, b2, b)
+    return np.concatenate([_mix(aa0, aa1, a), _mix(aa0, aa1, b), _mix(bb0, bb1, a), _mix(bb0, bb1, b)], axis=-2)
+
+
+def subdivide(cp, level: int) -> np.ndarray:
+    """Exact control nets (N * 4^level, 16, 3) of the sub-patches of the patches cp
+    (N, 16, 3) on the regular 2^level x 2^level uv grid, sub-patch index
+    patch * 4^level + iv * 2^level + iu (float64 blossoming)."""
+    cp = np.asarray(cp, np.float64)
+    n, k = len(cp), 2 ** level
+    g = np.arange(k + 1) / k
+    iv, iu = np.meshgrid(np.arange(k), np.arange(k), indexing="ij")
+    iv, iu = iv.reshape(-1), iu.reshape(-1)
+    P = np.broadcast_to(cp.reshape(n, 1, 4, 4, 3), (n, k * k, 4, 4, 3))
+    rows = _restrict(P, np.broadcast_to(g[iu], (n, k * k))[..., None], np.broadcast_to(g[iu + 1], (n, k * k))[..., None])
+    cols = _restrict(np.swapaxes(rows, 2, 3), np.broadcast_to(g[iv], (n, k * k))[..., None],
+                     np.broadcast_to(g[iv + 1], (n, k * k))[..., None])
+    return np.swapaxes(cols, 2, 3).reshape(n * k * k, 16, 3)
