@@ -360,7 +360,7 @@ class ShapeStorage(Storage):
             raise SceneError(f"node '{node.name}': transform of its {k.type_name} is singular")
         lay = record_dtypes()
         rec = np.zeros((), lay["ShapeRecord"])
-        rec["type"] = lay["shapes"][k.type_name]
+        rec["type"] = lay["shapes"][k.core_type]
         rec["material"] = self.materials.index_of(node.effective_material())
         rec["light"] = -1
         rec["flags"] = lay["constants"]["SHAPE_FLIP_NORMALS"] if k.flip_normals else 0

@@ -33,7 +33,7 @@ static_assert(sizeof(MaterialRecord) == 64, "MaterialRecord layout");
 // radius, ...) are folded into it on the host. Rays are intersected in object
 // space, so ellipsoids and other affine images come for free.
 enum ShapeType : u32 {
-    kShapeSphere = 0, kShapeDisk = 1, kShapeRectangle = 2, kShapeCylinder = 3,
+    kShapeSphere = 0, kShapeDisk = 1, kShapeRectangle = 2, kShapeCylinder = 3, kShapeQuadric = 4,
     kShapeTypeCount
 };
 enum ShapeFlags : u32 {

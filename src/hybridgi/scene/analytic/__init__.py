@@ -41,6 +41,12 @@ class ShapeKernel(Kernel):
             raise SceneError(f"{self.type_name}: flip_normals must be true or false, got {flip_normals!r}")
         self.flip_normals = bool(flip_normals)
 
+    @property
+    def core_type(self) -> str:
+        """The core's shape type (ShapeType in core/records.h) this kernel maps
+        onto; several scene types may share one (the named quadrics)."""
+        return self.type_name
+
     def object_matrix(self) -> np.ndarray:
         return np.eye(4)
 
@@ -107,4 +113,4 @@ def frame_matrix(origin, axis, scale_xy: float, scale_z: float) -> np.ndarray:
     return m
 
 
-from . import cylinder, disk, rectangle, sphere  # noqa: E402,F401  (register the kinds)
+from . import cylinder, disk, quadric, rectangle, sphere  # noqa: E402,F401  (register the kinds)
