@@ -539,6 +539,31 @@ public:
                               make_array(std::move(ng), {n, 3}), make_array(std::move(uv), {n, 2}));
     }
 
+    // dp/du and dp/dv (world, N x 3 each) at the closest hits, zero on misses or
+    // where a mesh has no uv tangents: tests of the shapes' parametrisations.
+    nb::tuple tangents(In<float> o, In<float> d, In<float> tmax) const {
+        const Vec3f* O = rows_of<Vec3f>(o, 3, "origins");
+        const Vec3f* D = rows_of<Vec3f>(d, 3, "directions");
+        size_t n = o.shape(0);
+        require(d.shape(0) == n && tmax.size() == n, "origins, directions and tmax must have the same length");
+        std::vector<float> du(3 * n, 0.f), dv(3 * n, 0.f);
+        const float* TM = tmax.data();
+        {
+            nb::gil_scoped_release nogil;
+            cpu::parallel_for(n, [&](uint64_t i) {
+                Ray r{O[i], D[i], TM[i]};
+                Hit h;
+                if (!intersect_closest(view_.bvh, r, &h, AlphaFilter{&view_, hash_ray(r)})) return;
+                SurfaceHit sh = surface_at(view_, r, h);
+                Vec3f a, b;
+                if (!surface_tangents(view_, sh, &a, &b)) return;
+                du[3 * i] = a.x; du[3 * i + 1] = a.y; du[3 * i + 2] = a.z;
+                dv[3 * i] = b.x; dv[3 * i + 1] = b.y; dv[3 * i + 2] = b.z;
+            }, 256);
+        }
+        return nb::make_tuple(make_array(std::move(du), {n, 3}), make_array(std::move(dv), {n, 3}));
+    }
+
     Out<bool> occluded(In<float> o, In<float> d, In<float> tmax) const {
         const Vec3f* O = rows_of<Vec3f>(o, 3, "origins");
         const Vec3f* D = rows_of<Vec3f>(d, 3, "directions");
@@ -706,6 +731,7 @@ NB_MODULE(_core, m) {
         .def("intersect", &Renderer::intersect)
         .def("occluded", &Renderer::occluded)
         .def("surfaces", &Renderer::surfaces)
+        .def("tangents", &Renderer::tangents)
         .def("bvh_arrays", &Renderer::bvh_arrays)
         .def("sample_lights", &Renderer::sample_lights);
 

@@ -182,11 +182,16 @@ class QuadricKernel(ShapeKernel):
         T = self._box_matrix
         return T[:3, 3] - np.diag(T)[:3], T[:3, 3] + np.diag(T)[:3]
 
+    def uv_frame(self, p) -> np.ndarray:
+        """The uv frame q = a + s * p (see the module doc) at object-space points p (..., 3)."""
+        a, s = self._uv[1:4], self._uv[4:7]
+        T = self._box_matrix
+        return a + s * ((np.asarray(p, np.float64) - T[:3, 3]) / np.diag(T)[:3])
+
     def uv(self, p) -> np.ndarray:
         """uv at object-space points p (..., 3), float64 (as the core computes it)."""
-        mode, a, s = int(self._uv[0]), self._uv[1:4], self._uv[4:7]
-        T = self._box_matrix
-        q = a + s * ((np.asarray(p, np.float64) - T[:3, 3]) / np.diag(T)[:3])
+        mode = int(self._uv[0])
+        q = self.uv_frame(p)
         if mode == UV_PLANAR:
             return q[..., :2]
         u = np.arctan2(q[..., 1], q[..., 0]) / (2 * np.pi)
