@@ -213,7 +213,12 @@ def make_rays(ref, rng, core):
     t1, prim1, p1, ng1, _ = core.surfaces(o1, d1, np.full(N, np.inf, np.float32))
     h = prim1 >= 0
     p1, ng1 = p1[h], ng1[h]
-    dl = f32(random_dirs(rng, len(p1)))
+    # half in any direction, half nearly tangent (1e-4..1e-1 rad off the tangent plane, either side)
+    dl = random_dirs(rng, len(p1))
+    m = len(p1) // 2
+    tan = unit(np.cross(ng1[:m], random_dirs(rng, m)))
+    dl[:m] = unit(tan + ng1[:m] * (np.sign(rng.uniform(-1, 1, m)) * 10 ** rng.uniform(-4, -1, m))[:, None])
+    dl = f32(dl)
     mag = (1 + np.abs(p1).max(axis=1)) * RAY_EPS
     side = np.where(np.einsum("ni,ni->n", ng1, dl) >= 0, 1, -1).astype(np.float32)
     cats["offset"] = (p1 + ng1 * (mag * side)[:, None], dl, np.full(len(p1), np.inf), 0.0)
@@ -286,6 +291,10 @@ def test_rays_against_float64_reference(name, make, seed):
             ts_r = np.concatenate([ts[:, redo], perturbed(ref, o64[redo], d64[redo], tm64[redo], tmin_r, rng, 256)])
             stable[redo], ok[redo], spread[redo] = judge(t[redo], t0[redo], ts_r, floor[redo], 1e-2 * S / dn[redo])
         ok |= own
+        if cat == "offset":  # no spurious re-hit next to the origin
+            near = np.isfinite(t) & (t * dn < 1e-3 * S)
+            assert np.all(np.isfinite(t0[near]) & (np.abs(t[near] - t0[near]) * dn[near] <= 1e-5 * S)), \
+                f"offset: {near.sum()} hits within 1e-3 of the scene size of the offset origin"
         st = stable & ~own
         frac = st.sum() / max((~own).sum(), 1)
         assert frac > (0.2 if cat == "grazing" else 0.9), f"{cat}: only {frac:.2f} of the rays are stable"
