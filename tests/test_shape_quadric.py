@@ -361,22 +361,47 @@ def test_tangents_are_uv_derivatives(name, make, seed):
             (name, np.abs(du - want_u).max(), np.abs(dv - want_v).max())
 
 
+def extreme_points(ref, rng, w, n=4000, rounds=6):
+    """Surface points (object space) maximising w . (M x) over the clipped
+    surface, by sampling and resampling lines around the best points."""
+    pts = surface_points(ref, rng, n)
+    size = np.max(ref.hi - ref.lo)
+    for r in range(rounds):
+        best = pts[np.argsort(ref.to_world(pts) @ w)[-64:]]
+        o = np.repeat(best, 16, axis=0) + rng.normal(size=(64 * 16, 3)) * size * 0.1 ** (r + 1)
+        o = np.clip(o, ref.lo, ref.hi)
+        d = random_dirs(rng, len(o))
+        new = [pts]
+        for root in ref.roots(o, d):
+            p = o + d * root[:, None]
+            ok = np.isfinite(root) & np.all((p >= ref.lo) & (p <= ref.hi), axis=1)
+            new.append(p[ok])
+        pts = np.concatenate(new)
+    return pts
+
+
 @pytest.mark.parametrize("name,make,seed", CASES, ids=[c[0] for c in CASES])
 def test_bounds_contain_surface(name, make, seed):
+    """The world box holds every surface point, and is tight: within 3% of the
+    clip box's world size of the surface's own extremes (the core searches an
+    octree of the clip box 7 levels deep)."""
     rng = np.random.default_rng(seed + 7)
     kernel = make()
     M = random_affine(rng, mirror=seed % 2 == 0)
     ref = Reference(kernel, M)
     core = session(kernel, M)
     nodes, _ = core.bvh_arrays()
-    lo, hi = nodes[0, 0:3], nodes[0, 4:7]
+    lo, hi = nodes[0, 0:3].astype(np.float64), nodes[0, 4:7].astype(np.float64)
     pw = ref.to_world(surface_points(ref, rng, 20000))
     assert np.all(pw >= lo) and np.all(pw <= hi)
-    # ... and the box is the clip box's, not much looser
-    corners = ref.to_world(np.array([[x, y, z] for x in (ref.lo[0], ref.hi[0]) for y in (ref.lo[1], ref.hi[1])
-                                     for z in (ref.lo[2], ref.hi[2])]))
-    np.testing.assert_allclose(lo, corners.min(0), atol=1e-4 * ref.scale)
-    np.testing.assert_allclose(hi, corners.max(0), atol=1e-4 * ref.scale)
+    for axis in range(3):
+        for sgn in (1.0, -1.0):
+            w = np.zeros(3)
+            w[axis] = sgn
+            e = ref.to_world(extreme_points(ref, rng, w)) @ w
+            bound = hi[axis] if sgn > 0 else -lo[axis]
+            assert e.max() <= bound, "a surface point outside the bounds"
+            assert bound - e.max() <= 0.03 * ref.scale, f"bounds loose by {(bound - e.max()) / ref.scale:.3f} of the size"
 
 
 def test_linear_cases_and_root_order():
@@ -541,6 +566,10 @@ def test_json_scene_and_errors():
         ({"type": "quadric", "coefficients": [0] * 9 + [1], "clip_min": [-1, -1, -1], "clip_max": [1, 1, 1]}, "degenerate"),
         ({"type": "quadric", "coefficients": [1] * 10, "clip_min": [-1, -1, 1], "clip_max": [1, 1, 1]}, "empty clip box"),
         ({"type": "quadric", "coefficients": [1] * 10, "clip_min": [-1, -1, -1]}, "clip_max"),
+        ({"type": "quadric", "coefficients": {"A": 1, "B": 1, "C": 1, "J": -1}, "clip_min": [2, 2, 2],
+          "clip_max": [3, 3, 3]}, "does not cross the clip box"),
+        ({"type": "quadric", "coefficients": {"A": 1}, "clip_min": [-1, -1, -1], "clip_max": [1, 1, 1]},
+         "does not cross"),  # x^2 = 0 only touches 0
         ({"type": "ellipsoid", "radii": [1, -1, 1]}, "radii"),
         ({"type": "elliptic_cylinder", "z_min": 2, "z_max": 1}, "empty height range"),
         ({"type": "cone", "height": 1, "apex": 1}, "must differ from apex"),

@@ -25,8 +25,80 @@ struct QuadricShape {
 
     HG_HD HG_INLINE static u32 num_prims(const ShapeRecord&, const float*) { return 1; }
 
-    HG_HD HG_INLINE static BBox bounds(const ShapeRecord& r, const float*, u32) {
-        BBox b = xform_bounds(r.to_world, BBox{{-1.f, -1.f, -1.f}, {1.f, 1.f, 1.f}});
+    // World box of the surface inside the clip box, tight to 2^-kBoundsDepth
+    // of the clip box: per world axis, a branch-and-bound search over an
+    // octree of the object box for the largest (smallest) world coordinate
+    // of a leaf cell that the surface may cross. "May cross" is exact
+    // interval arithmetic on the Taylor form of the quadratic about the cell
+    // centre m: f(m + e) = f(m) + grad f(m) . e + f2(e), |e_i| <= h, so a
+    // cell with |f(m)| > h |grad f(m)|_1 + h^2 sum |A..F| holds no surface.
+    // Runs on the host at scene build (double).
+    static constexpr int kBoundsDepth = 7;
+
+    HG_HD HG_INLINE static bool may_cross(const double* q, const double* m, double h) {
+        const double x = m[0], y = m[1], z = m[2];
+        const double f = x * (q[0] * x + q[3] * y + q[5] * z + q[6]) + y * (q[1] * y + q[4] * z + q[7]) + z * (q[2] * z + q[8]) + q[9];
+        const double gx = 2.0 * q[0] * x + q[3] * y + q[5] * z + q[6], gy = 2.0 * q[1] * y + q[3] * x + q[4] * z + q[7],
+                     gz = 2.0 * q[2] * z + q[4] * y + q[5] * x + q[8];
+        const double quad = fabs(q[0]) + fabs(q[1]) + fabs(q[2]) + fabs(q[3]) + fabs(q[4]) + fabs(q[5]);
+        const double bound = h * (fabs(gx) + fabs(gy) + fabs(gz)) + h * h * quad;
+        return fabs(f) <= bound * (1.0 + 1e-9) + 1e-12;  // slack for the rounding of f(m)
+    }
+
+    // max of w . x over the leaf cells the surface may cross (-inf if none).
+    HG_HD HG_INLINE static double extreme(const double* q, const double* w) {
+        struct Cell { double m[3]; int level; };
+        Cell stack[8 * kBoundsDepth + 1];
+        int sp = 0;
+        stack[sp++] = Cell{{0.0, 0.0, 0.0}, 0};
+        const double w1 = fabs(w[0]) + fabs(w[1]) + fabs(w[2]);
+        // Cells that could raise the answer by less than a leaf's size are
+        // skipped; that leaf size is added back at the end (still conservative).
+        const double tol = ldexp(w1, -kBoundsDepth);
+        // Children in ascending order of w . centre (the same at every level),
+        // pushed so that the most promising one is searched first.
+        int order[8];
+        double key[8];
+        for (int i = 0; i < 8; ++i) {
+            key[i] = ((i & 1) ? w[0] : -w[0]) + ((i & 2) ? w[1] : -w[1]) + ((i & 4) ? w[2] : -w[2]);
+            order[i] = i;
+            for (int j = i; j > 0 && key[order[j - 1]] > key[order[j]]; --j) { int t = order[j]; order[j] = order[j - 1]; order[j - 1] = t; }
+        }
+        double best = -1e300;
+        while (sp > 0) {
+            const Cell c = stack[--sp];
+            const double h = ldexp(1.0, -c.level);  // half-size
+            const double ub = w[0] * c.m[0] + w[1] * c.m[1] + w[2] * c.m[2] + h * w1;
+            if (ub <= best + tol || !may_cross(q, c.m, h)) continue;
+            if (c.level == kBoundsDepth) { best = ub; continue; }
+            const double hh = 0.5 * h;
+            for (int k = 0; k < 8; ++k) {
+                const int i = order[k];
+                stack[sp++] = Cell{{c.m[0] + ((i & 1) ? hh : -hh), c.m[1] + ((i & 2) ? hh : -hh), c.m[2] + ((i & 4) ? hh : -hh)}, c.level + 1};
+            }
+        }
+        return best > -1e300 ? best + tol : best;
+    }
+
+    HG_HD HG_INLINE static BBox bounds(const ShapeRecord& r, const float* c, u32) {
+        const float* m = r.to_world;
+        BBox b = xform_bounds(m, BBox{{-1.f, -1.f, -1.f}, {1.f, 1.f, 1.f}});
+        double q[10];
+        for (int i = 0; i < 10; ++i) q[i] = c[i];
+        float lo[3], hi[3];
+        bool found = true;
+        for (int i = 0; i < 3 && found; ++i) {
+            double w[3] = {m[4 * i], m[4 * i + 1], m[4 * i + 2]};
+            double up = extreme(q, w);
+            w[0] = -w[0]; w[1] = -w[1]; w[2] = -w[2];
+            double dn = -extreme(q, w);
+            found = up > -1e300 && dn < 1e300;
+            hi[i] = (float)(up + m[4 * i + 3]);
+            lo[i] = (float)(dn + m[4 * i + 3]);
+        }
+        // (No leaf: the surface misses the clip box; the host refuses that, keep the box.)
+        if (found) b = BBox{{maxf(b.lo.x, lo[0]), maxf(b.lo.y, lo[1]), maxf(b.lo.z, lo[2])},
+                            {minf(b.hi.x, hi[0]), minf(b.hi.y, hi[1]), minf(b.hi.z, hi[2])}};
         Vec3f pad = vec3(1e-6f) * (1.f + max_component(vmax(vabs(b.lo), vabs(b.hi))));
         return {b.lo - pad, b.hi + pad};
     }
@@ -69,37 +141,35 @@ struct QuadricShape {
         }
         if (!(t_in <= t_out)) return false;
 
-        // f(o + t d) = a t^2 + b t + c in double: near tangency b^2 - 4ac
-        // cancels, and c = f(o) cancels for origins far from the box.
-        const double ox = o3[0], oy = o3[1], oz = o3[2], dx = d3[0], dy = d3[1], dz = d3[2];
-        const double A = c[0], B = c[1], C = c[2], D = c[3], E = c[4], F = c[5], G = c[6], H = c[7], I = c[8], J = c[9];
-        const double a = A * dx * dx + B * dy * dy + C * dz * dz + D * dx * dy + E * dy * dz + F * dx * dz;
-        const double gx = 2.0 * A * ox + D * oy + F * oz + G, gy = 2.0 * B * oy + D * ox + E * oz + H,
-                     gz = 2.0 * C * oz + E * oy + F * ox + I;
-        const double b = gx * dx + gy * dy + gz * dz;  // grad f(o) . d
-        const double cc = ox * (A * ox + D * oy + F * oz + G) + oy * (B * oy + E * oz + H) + oz * (C * oz + I) + J;
-        double r0, r1;
-        if (a == 0.0) {  // linear in t (a plane, or a ray along a paraboloid's axis)
-            if (b == 0.0) return false;
+        // Re-origin at the box entry: |o| <= ~1, so c = f(o) does not cancel
+        // however far the ray starts. Then f(o + s d) = a s^2 + b s + c.
+        const float t0 = t_in;
+        const Vec3f o = ray.o + ray.d * t0, d = ray.d;
+        const float a = c[0] * d.x * d.x + c[1] * d.y * d.y + c[2] * d.z * d.z + c[3] * d.x * d.y + c[4] * d.y * d.z + c[5] * d.x * d.z;
+        const float b = dot(gradient(c, o), d);
+        const float cc = o.x * (c[0] * o.x + c[3] * o.y + c[5] * o.z + c[6]) + o.y * (c[1] * o.y + c[4] * o.z + c[7]) + o.z * (c[2] * o.z + c[8]) + c[9];
+        float r0, r1;
+        if (a == 0.f) {
+            if (b == 0.f) return false;
             r0 = r1 = -cc / b;
         } else {
-            const double disc = b * b - 4.0 * a * cc;
+            const double disc = (double)b * b - 4.0 * (double)a * cc;
             if (disc < 0.0) return false;
-            const double q = -0.5 * (b + copysign(sqrt(disc), b));
-            if (q == 0.0) { r0 = r1 = 0.0; }
+            const float q = (float)(-0.5 * ((double)b + copysign(sqrt(disc), (double)b)));
+            if (q == 0.f) { r0 = r1 = 0.f; }
             else {
                 r0 = q / a;
                 r1 = cc / q;
-                if (r0 > r1) { double x = r0; r0 = r1; r1 = x; }
+                if (r0 > r1) { float x = r0; r0 = r1; r1 = x; }
             }
         }
         for (int k = 0; k < 2; ++k) {
-            const double t = k == 0 ? r0 : r1;
-            const float tf = (float)t;
+            const float s = k == 0 ? r0 : r1;
+            const float tf = t0 + s;
             if (!(tf > 0.f) || !(tf < tmax)) continue;
-            const double px = ox + dx * t, py = oy + dy * t, pz = oz + dz * t;
-            if (fabs(px) > 1.0 || fabs(py) > 1.0 || fabs(pz) > 1.0) continue;
-            Vec2f uv = uv_at(r, {(float)px, (float)py, (float)pz});
+            const Vec3f p = o + d * s;
+            if (fabsf(p.x) > 1.f || fabsf(p.y) > 1.f || fabsf(p.z) > 1.f) continue;
+            Vec2f uv = uv_at(r, p);
             h->t = tf;
             h->u = uv.x;
             h->v = uv.y;

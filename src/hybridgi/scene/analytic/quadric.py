@@ -29,6 +29,8 @@ None of them can emit (no exact area sampling): area() is 0 in the core.
 """
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 from ...errors import SceneError
@@ -78,6 +80,31 @@ def gradient(c, p) -> np.ndarray:
     A, B, C, D, E, F, G, H, I, J = c
     x, y, z = p[..., 0], p[..., 1], p[..., 2]
     return np.stack([2 * A * x + D * y + F * z + G, 2 * B * y + D * x + E * z + H, 2 * C * z + E * y + F * x + I], -1)
+
+
+def range_over_cube(c) -> tuple[float, float]:
+    """(min, max) of f over [-1, 1]^3: at the stationary points of f restricted
+    to the cube's interior, faces, edges and corners (a quadratic's extremes on
+    a box are among them; a singular restriction has its extremes on the
+    boundary of that face, so it is skipped)."""
+    A, B, C, D, E, F, G, H, I, J = c
+    Q3 = np.array([[A, D / 2, F / 2], [D / 2, B, E / 2], [F / 2, E / 2, C]])
+    g = np.array([G, H, I])
+    vals = []
+    for fix in itertools.product((None, -1.0, 1.0), repeat=3):
+        free = [i for i in range(3) if fix[i] is None]
+        x = np.array([0.0 if v is None else v for v in fix])
+        if free:
+            fixed = [i for i in range(3) if fix[i] is not None]
+            Aff = Q3[np.ix_(free, free)]
+            rhs = -(g[free] + 2 * Q3[np.ix_(free, fixed)] @ x[fixed]) / 2
+            if abs(np.linalg.det(Aff)) <= 1e-12 * max(1.0, np.abs(Aff).max()) ** len(free):
+                continue
+            x[free] = np.linalg.solve(Aff, rhs)
+            if np.any(np.abs(x) > 1):
+                continue
+        vals.append(float(evaluate(c, x)))
+    return min(vals), max(vals)
 
 
 def radii2(v, what: str) -> np.ndarray:
@@ -153,6 +180,10 @@ class QuadricKernel(ShapeKernel):
             raise SceneError(f"{name}: degenerate coefficients {coef.tolist()}: f is constant to within rounding "
                              f"over the clip box {lo.tolist()}..{hi.tolist()}")
         c = c / scale  # a positive factor: the orientation is kept
+        fmin, fmax = range_over_cube(c)
+        if not fmin < 0 < fmax:
+            raise SceneError(f"{name}: the surface does not cross the clip box {lo.tolist()}..{hi.tolist()}: f is "
+                             f"{'>= 0' if fmin >= 0 else '<= 0'} throughout it (coefficients {coef.tolist()})")
         if np.abs(c[np.abs(c) > 0]).min(initial=1.0) < 1e-30:
             c[np.abs(c) < 1e-30] = 0.0  # below float32's range: f is unchanged to within rounding
         self._object_coef = np.asarray(coef, np.float64)
