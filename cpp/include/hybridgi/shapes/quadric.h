@@ -13,8 +13,11 @@
 // Outward normal = grad f (the side where f increases); flip_normals negates it.
 // Intersection: f(o + t d) = a t^2 + b t + c solved in double with the stable
 // form (Numerical Recipes §5.6), a = 0 handled as the linear case; both roots
-// are tried in order against the clip box and the first inside wins. No area
-// sampling (area 0): the core refuses a quadric as an area light.
+// are tried in order against the clip box and the first inside wins. In
+// double the root is as exact as the float ray it is given (about 1e-7 of the
+// scene size, tests/test_shape_quadric.py), so no Newton step follows, and
+// the integrator's default ray offset (1500 float ulps) clears it: eps = 0.
+// No area sampling (area 0): the core refuses a quadric as an area light.
 #pragma once
 #include "shape_common.h"
 
@@ -141,35 +144,37 @@ struct QuadricShape {
         }
         if (!(t_in <= t_out)) return false;
 
-        // Re-origin at the box entry: |o| <= ~1, so c = f(o) does not cancel
-        // however far the ray starts. Then f(o + s d) = a s^2 + b s + c.
-        const float t0 = t_in;
-        const Vec3f o = ray.o + ray.d * t0, d = ray.d;
-        const float a = c[0] * d.x * d.x + c[1] * d.y * d.y + c[2] * d.z * d.z + c[3] * d.x * d.y + c[4] * d.y * d.z + c[5] * d.x * d.z;
-        const float b = dot(gradient(c, o), d);
-        const float cc = o.x * (c[0] * o.x + c[3] * o.y + c[5] * o.z + c[6]) + o.y * (c[1] * o.y + c[4] * o.z + c[7]) + o.z * (c[2] * o.z + c[8]) + c[9];
-        float r0, r1;
-        if (a == 0.f) {
-            if (b == 0.f) return false;
+        // f(o + t d) = a t^2 + b t + c in double: near tangency b^2 - 4ac
+        // cancels, and c = f(o) cancels for origins far from the box.
+        const double ox = o3[0], oy = o3[1], oz = o3[2], dx = d3[0], dy = d3[1], dz = d3[2];
+        const double A = c[0], B = c[1], C = c[2], D = c[3], E = c[4], F = c[5], G = c[6], H = c[7], I = c[8], J = c[9];
+        const double a = A * dx * dx + B * dy * dy + C * dz * dz + D * dx * dy + E * dy * dz + F * dx * dz;
+        const double gx = 2.0 * A * ox + D * oy + F * oz + G, gy = 2.0 * B * oy + D * ox + E * oz + H,
+                     gz = 2.0 * C * oz + E * oy + F * ox + I;
+        const double b = gx * dx + gy * dy + gz * dz;  // grad f(o) . d
+        const double cc = ox * (A * ox + D * oy + F * oz + G) + oy * (B * oy + E * oz + H) + oz * (C * oz + I) + J;
+        double r0, r1;
+        if (a == 0.0) {  // linear in t (a plane, or a ray along a paraboloid's axis)
+            if (b == 0.0) return false;
             r0 = r1 = -cc / b;
         } else {
-            const double disc = (double)b * b - 4.0 * (double)a * cc;
+            const double disc = b * b - 4.0 * a * cc;
             if (disc < 0.0) return false;
-            const float q = (float)(-0.5 * ((double)b + copysign(sqrt(disc), (double)b)));
-            if (q == 0.f) { r0 = r1 = 0.f; }
+            const double q = -0.5 * (b + copysign(sqrt(disc), b));
+            if (q == 0.0) { r0 = r1 = 0.0; }
             else {
                 r0 = q / a;
                 r1 = cc / q;
-                if (r0 > r1) { float x = r0; r0 = r1; r1 = x; }
+                if (r0 > r1) { double x = r0; r0 = r1; r1 = x; }
             }
         }
         for (int k = 0; k < 2; ++k) {
-            const float s = k == 0 ? r0 : r1;
-            const float tf = t0 + s;
+            const double t = k == 0 ? r0 : r1;
+            const float tf = (float)t;
             if (!(tf > 0.f) || !(tf < tmax)) continue;
-            const Vec3f p = o + d * s;
-            if (fabsf(p.x) > 1.f || fabsf(p.y) > 1.f || fabsf(p.z) > 1.f) continue;
-            Vec2f uv = uv_at(r, p);
+            const double px = ox + dx * t, py = oy + dy * t, pz = oz + dz * t;
+            if (fabs(px) > 1.0 || fabs(py) > 1.0 || fabs(pz) > 1.0) continue;
+            Vec2f uv = uv_at(r, {(float)px, (float)py, (float)pz});
             h->t = tf;
             h->u = uv.x;
             h->v = uv.y;
@@ -195,7 +200,7 @@ struct QuadricShape {
         }
         s.n = n;
         s.uv = {h.u, h.v};
-        s.eps = 0.f;  // the root is solved in double: the default offset covers its error
+        s.eps = 0.f;
 
         Vec3f q = uv_frame(r, s.p);
         Vec3f sc = {r.p[4], r.p[5], r.p[6]};
