@@ -184,8 +184,7 @@ class QuadricKernel(ShapeKernel):
         if not fmin < 0 < fmax:
             raise SceneError(f"{name}: the surface does not cross the clip box {lo.tolist()}..{hi.tolist()}: f is "
                              f"{'>= 0' if fmin >= 0 else '<= 0'} throughout it (coefficients {coef.tolist()})")
-        if np.abs(c[np.abs(c) > 0]).min(initial=1.0) < 1e-30:
-            c[np.abs(c) < 1e-30] = 0.0  # below float32's range: f is unchanged to within rounding
+        c[np.abs(c) < 1e-30] = 0.0  # (relative to 1) below float32's normal range; f unchanged to rounding
         self._object_coef = np.asarray(coef, np.float64)
         self._box_matrix = T
         self._core_coef = c
