@@ -7,6 +7,7 @@
 #include "bezier.h"
 #include "cylinder.h"
 #include "disk.h"
+#include "quadric.h"
 #include "rectangle.h"
 #include "sphere.h"
 
