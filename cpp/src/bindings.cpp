@@ -142,6 +142,7 @@ nb::dict record_layouts() {
     shp["disk"] = (u32)kShapeDisk;
     shp["rectangle"] = (u32)kShapeRectangle;
     shp["cylinder"] = (u32)kShapeCylinder;
+    shp["isosurface"] = (u32)kShapeIsosurface;
     d["shapes"] = shp;
     nb::dict comp;
     comp["lambert"] = (u32)kLambert;

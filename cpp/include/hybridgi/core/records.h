@@ -33,8 +33,8 @@ static_assert(sizeof(MaterialRecord) == 64, "MaterialRecord layout");
 // radius, ...) are folded into it on the host. Rays are intersected in object
 // space, so ellipsoids and other affine images come for free.
 enum ShapeType : u32 {
-    kShapeSphere = 0, kShapeDisk = 1, kShapeRectangle = 2, kShapeCylinder = 3,
-    kShapeTypeCount
+    kShapeSphere = 0, kShapeDisk = 1, kShapeRectangle = 2, kShapeCylinder = 3, kShapeIsosurface = 6,
+    kShapeTypeCount = 7
 };
 enum ShapeFlags : u32 {
     kShapeFlipNormals = 1u,  // the outward normal points into the object (Mitsuba's flip_normals)

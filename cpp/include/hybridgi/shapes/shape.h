@@ -6,6 +6,7 @@
 #include "../core/dispatch.h"
 #include "cylinder.h"
 #include "disk.h"
+#include "isosurface.h"
 #include "rectangle.h"
 #include "sphere.h"
 

@@ -33,7 +33,17 @@ struct AreaSample {
     Vec3f p, n;  // object space
 };
 
-template <u32 Type> struct ShapeOf;  // specialised once per kind file
+// Specialised once per kind file. Enum values whose kind is not in this
+// build (the numbers are fixed across branches) get NoShape: no primitives.
+struct NoShape {
+    HG_HD HG_INLINE static u32 num_prims(const ShapeRecord&, const float*) { return 0; }
+    HG_HD HG_INLINE static BBox bounds(const ShapeRecord&, const float*, u32) { return BBox::empty(); }
+    HG_HD HG_INLINE static bool intersect(const ShapeRecord&, const float*, u32, const Ray&, float, ShapeHit*) { return false; }
+    HG_HD HG_INLINE static LocalSurface surface(const ShapeRecord&, const float*, u32, const Ray&, const ShapeHit&) { return {}; }
+    HG_HD HG_INLINE static float area(const ShapeRecord&, const float*) { return 0.f; }
+    HG_HD HG_INLINE static AreaSample sample_area(const ShapeRecord&, const float*, Vec2f) { return {}; }
+};
+template <u32 Type> struct ShapeOf { using type = NoShape; };
 
 // 3x4 row-major affine maps.
 HG_HD HG_INLINE Vec3f xform_point(const float* m, Vec3f p) {
