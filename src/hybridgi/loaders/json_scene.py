@@ -338,6 +338,8 @@ class _Builder:
         t = spec["type"]
         from ..scene.analytic import SHAPE_TYPES
         if t in SHAPE_TYPES:  # non-triangle kernels (scene/analytic/)
+            if isinstance(spec.get("file"), str):  # data files are relative to the scene file
+                spec = {**spec, "file": str(self.base / spec["file"])}
             k = SHAPE_TYPES[t].from_spec(spec, f"{self.src}: {kpath}")
         elif t == "cube":
             from ..scene import shapes

@@ -167,8 +167,8 @@ class _Writer:
             base, spec = "point", {"type": "point", "intensity": [_f(x) for x in k.intensity]}
         elif isinstance(k, MeshKernel):
             base, spec = self.mesh(k)
-        elif isinstance(k, ShapeKernel):
-            base, spec = k.type_name, _plain(k.spec())
+        elif isinstance(k, ShapeKernel):  # spec_in: kernels with data files refer to them from the output directory
+            base, spec = k.type_name, _plain(k.spec_in(self.out) if hasattr(k, "spec_in") else k.spec())
         else:
             raise SceneError(f"cannot write a kernel of type {type(k).__name__} to JSON "
                              f"(the format has mesh, rectangle, cube and point kernels)")

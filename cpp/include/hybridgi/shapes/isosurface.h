@@ -143,23 +143,26 @@ HG_HD HG_INLINE Cubic cell_cubic(const float v[8], Vec3f a, Vec3f d) {
     return c;
 }
 
-// The crossing in [lo, hi], where g is monotone and changes class: Newton
-// steps kept inside the shrinking bracket, bisection when one leaves it.
+// The crossing in (lo, hi], where g is monotone, has class c at lo and the
+// other class at hi: Newton steps kept inside the shrinking bracket,
+// bisection when one leaves it. The result is > lo (a ray starting on the
+// surface gets a small positive t, never t = 0).
 HG_HD HG_INLINE float refine(const Cubic& q, float lo, float hi, float glo, float ghi, float tol) {
     const bool c = inside(glo);
+    const float lo0 = lo;
     float s = lo + (hi - lo) * (glo / (glo - ghi));  // regula falsi start
     if (!(s >= lo && s <= hi)) s = 0.5f * (lo + hi);
     for (int it = 0; it < 32; ++it) {
         float gs = q.eval(s);
         if (inside(gs) == c) lo = s;
         else hi = s;
-        if (gs == 0.f || hi - lo <= tol) break;
+        if (hi - lo <= tol || (gs == 0.f && hi == s)) break;  // g = 0 is outside: a crossing only coming from inside
         float sn = s - gs / q.deriv(s);
         if (!(sn > lo && sn < hi)) sn = 0.5f * (lo + hi);
         if (fabsf(sn - s) <= tol) { s = sn; break; }
         s = sn;
     }
-    return s;
+    return s > lo0 ? s : hi;
 }
 
 // First s in [0, L] where the class changes from c_in, or -1. The class at
