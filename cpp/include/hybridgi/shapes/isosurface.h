@@ -17,8 +17,11 @@
 //
 // Record: p[0..2] = nx, ny, nz (samples per axis, >= 2), p[3] = iso,
 // p[4] = number of bricks; all counts are floats holding exact integers.
-// Data: per brick 6 floats: its cell range lo.xyz, hi.xyz (cells lo <= c < hi);
-// then nx*ny*nz values, x fastest (value (i, j, k) at i + nx (j + ny k)).
+// Data: per brick 8 floats: its cell range lo.xyz, hi.xyz (cells lo <= c <
+// hi) and the offset of its samples in the data, as off_hi * 65536 + off_lo;
+// the samples of [lo, hi] (both ends: neighbours share their face samples)
+// follow as one block, x fastest. Only the bricks' samples are stored, each
+// block small enough to stay in cache while a ray walks it.
 //
 // Inside/outside: a point is inside when f > iso (g = f - iso > 0). A hit is
 // the first change of that class along the ray. To stay watertight across
@@ -39,32 +42,33 @@ namespace hg {
 
 namespace iso {
 
-struct Grid {
-    const float* bricks;  // 6 floats per brick
-    const float* v;       // values
-    u32 n[3];
-    u64 stride[3];
+constexpr int kBrickHeader = 8;
+
+HG_HD HG_INLINE u32 count_of(const ShapeRecord& r) { return r.p[4] > 0.f ? (u32)r.p[4] : 0u; }
+
+// One brick: its cell range and its block of samples.
+struct Brick {
+    const float* v;   // sample (x, y, z) at (x-lo.x) + sy (y-lo.y) + sz (z-lo.z)
+    int lo[3], hi[3];
+    u64 stride[3];    // 1, sy, sz
     float iso;
-    u32 count;
-    HG_HD HG_INLINE float at(u64 i) const { return v[i] - iso; }
+    HG_HD HG_INLINE u64 index(int x, int y, int z) const {
+        return (u64)(x - lo[0]) + stride[1] * (u64)(y - lo[1]) + stride[2] * (u64)(z - lo[2]);
+    }
 };
 
-HG_HD HG_INLINE Grid grid(const ShapeRecord& r, const float* data) {
-    Grid g;
-    for (int i = 0; i < 3; ++i) g.n[i] = r.p[i] > 0.f ? (u32)r.p[i] : 0u;
-    g.stride[0] = 1;
-    g.stride[1] = g.n[0];
-    g.stride[2] = (u64)g.n[0] * g.n[1];
-    g.iso = r.p[3];
-    g.count = r.p[4] > 0.f ? (u32)r.p[4] : 0u;
-    g.bricks = data;
-    g.v = data + 6 * (u64)g.count;
-    return g;
-}
+HG_HD HG_INLINE u64 brick_offset(const float* h) { return (u64)h[6] * 65536u + (u64)h[7]; }
 
-HG_HD HG_INLINE void brick_range(const Grid& g, u32 sub, int lo[3], int hi[3]) {
-    const float* b = g.bricks + 6 * (u64)sub;
-    for (int i = 0; i < 3; ++i) { lo[i] = (int)b[i]; hi[i] = (int)b[3 + i]; }
+HG_HD HG_INLINE Brick brick(const ShapeRecord& r, const float* data, u32 sub) {
+    const float* h = data + kBrickHeader * (u64)sub;
+    Brick b;
+    for (int i = 0; i < 3; ++i) { b.lo[i] = (int)h[i]; b.hi[i] = (int)h[3 + i]; }
+    b.v = data + brick_offset(h);
+    b.stride[0] = 1;
+    b.stride[1] = (u64)(b.hi[0] - b.lo[0] + 1);
+    b.stride[2] = b.stride[1] * (u64)(b.hi[1] - b.lo[1] + 1);
+    b.iso = r.p[3];
+    return b;
 }
 
 HG_HD HG_INLINE bool inside(float g) { return g > 0.f; }
@@ -83,28 +87,29 @@ HG_HD HG_INLINE float lerp_cls(float a, float b, float s) {
 HG_HD HG_INLINE float plane_t(float plane, float o, float d) { return (plane - o) / d; }
 
 // g where the ray crosses the face x_axis = plane at t, bilinear in the face's
-// four samples (the trilinear interpolant restricted to the face).
-HG_HD HG_INLINE float face_value(const Grid& g, const float o[3], const float d[3], int axis, int plane, float t) {
+// four samples (the trilinear interpolant restricted to the face). Bricks
+// that share the face hold the same samples, so they get the same value.
+HG_HD HG_INLINE float face_value(const Brick& b, const float o[3], const float d[3], int axis, int plane, float t) {
     const int a1 = axis == 0 ? 1 : 0, a2 = axis == 2 ? 1 : 2;
-    float q1 = clamp(o[a1] + d[a1] * t, 0.f, (float)(g.n[a1] - 1));
-    float q2 = clamp(o[a2] + d[a2] * t, 0.f, (float)(g.n[a2] - 1));
-    u32 c1 = hg_min((u32)q1, g.n[a1] - 2), c2 = hg_min((u32)q2, g.n[a2] - 2);
+    float q1 = clamp(o[a1] + d[a1] * t, (float)b.lo[a1], (float)b.hi[a1]);
+    float q2 = clamp(o[a2] + d[a2] * t, (float)b.lo[a2], (float)b.hi[a2]);
+    int c1 = hg_min((int)q1, b.hi[a1] - 1), c2 = hg_min((int)q2, b.hi[a2] - 1);
     float s1 = q1 - (float)c1, s2 = q2 - (float)c2;
-    u64 i = (u64)plane * g.stride[axis] + c1 * g.stride[a1] + c2 * g.stride[a2];
-    const u64 e1 = g.stride[a1], e2 = g.stride[a2];
-    float v0 = lerp_cls(g.at(i), g.at(i + e1), s1);
-    float v1 = lerp_cls(g.at(i + e2), g.at(i + e2 + e1), s1);
+    int c[3];
+    c[axis] = plane; c[a1] = c1; c[a2] = c2;
+    const float* p = b.v + b.index(c[0], c[1], c[2]);
+    const u64 e1 = b.stride[a1], e2 = b.stride[a2];
+    float v0 = lerp_cls(p[0] - b.iso, p[e1] - b.iso, s1);
+    float v1 = lerp_cls(p[e2] - b.iso, p[e2 + e1] - b.iso, s1);
     return lerp_cls(v0, v1, s2);
 }
 
-// The 8 samples of cell c minus iso; bit 0 of the index is x, bit 1 y, bit 2 z.
-HG_HD HG_INLINE void load_cell(const Grid& g, const int c[3], float v[8]) {
-    u64 i = (u64)c[0] + c[1] * g.stride[1] + c[2] * g.stride[2];
-    const u64 sy = g.stride[1], sz = g.stride[2];
-    v[0] = g.at(i);          v[1] = g.at(i + 1);
-    v[2] = g.at(i + sy);     v[3] = g.at(i + sy + 1);
-    v[4] = g.at(i + sz);     v[5] = g.at(i + sz + 1);
-    v[6] = g.at(i + sz + sy); v[7] = g.at(i + sz + sy + 1);
+// The 8 samples of cell c; bit 0 of the index is x, bit 1 y, bit 2 z.
+HG_HD HG_INLINE void load_cell(const Brick& b, const int c[3], float v[8]) {
+    const float* p = b.v + b.index(c[0], c[1], c[2]);
+    const u64 sy = b.stride[1], sz = b.stride[2];
+    v[0] = p[0]; v[1] = p[1]; v[2] = p[sy]; v[3] = p[sy + 1];
+    v[4] = p[sz]; v[5] = p[sz + 1]; v[6] = p[sz + sy]; v[7] = p[sz + sy + 1];
 }
 
 // g(s) = ((A s + B) s + C) s + D along the ray, s from the cell entry.
@@ -192,32 +197,33 @@ struct IsosurfaceShape {
     // The brick table must fit the data and lie inside the grid (the host
     // writes it so; a malformed record yields no primitives, never a bad read).
     HG_HD HG_INLINE static u32 num_prims(const ShapeRecord& r, const float* data) {
-        iso::Grid g = iso::grid(r, data);
-        if (g.n[0] < 2 || g.n[1] < 2 || g.n[2] < 2) return 0;
-        if (6 * (u64)g.count + (u64)g.n[0] * g.n[1] * g.n[2] > r.data_count) return 0;
-        for (u32 b = 0; b < g.count; ++b) {
-            int lo[3], hi[3];
-            iso::brick_range(g, b, lo, hi);
-            for (int i = 0; i < 3; ++i)
-                if (!(lo[i] >= 0 && lo[i] < hi[i] && hi[i] <= (int)g.n[i] - 1)) return 0;
+        const u32 count = iso::count_of(r);
+        if ((u64)iso::kBrickHeader * count > r.data_count) return 0;
+        for (u32 k = 0; k < count; ++k) {
+            const float* h = data + iso::kBrickHeader * (u64)k;
+            u64 size = 1;
+            for (int i = 0; i < 3; ++i) {
+                if (!(h[i] >= 0.f && h[i] < h[3 + i] && h[3 + i] <= r.p[i] - 1.f)) return 0;
+                size *= (u64)(h[3 + i] - h[i] + 1.f);
+            }
+            u64 off = iso::brick_offset(h);
+            if (off < (u64)iso::kBrickHeader * count || off + size > r.data_count) return 0;
         }
-        return g.count;
+        return count;
     }
 
     HG_HD HG_INLINE static BBox bounds(const ShapeRecord& r, const float* data, u32 sub) {
-        iso::Grid g = iso::grid(r, data);
-        int lo[3], hi[3];
-        iso::brick_range(g, sub, lo, hi);
-        BBox b = xform_bounds(r.to_world, BBox{{(float)lo[0], (float)lo[1], (float)lo[2]}, {(float)hi[0], (float)hi[1], (float)hi[2]}});
+        const float* h = data + iso::kBrickHeader * (u64)sub;
+        BBox b = xform_bounds(r.to_world, BBox{{h[0], h[1], h[2]}, {h[3], h[4], h[5]}});
         Vec3f pad = vec3(1e-6f) * (1.f + max_component(vmax(vabs(b.lo), vabs(b.hi))));
         return {b.lo - pad, b.hi + pad};
     }
 
     HG_HD HG_INLINE static bool intersect(const ShapeRecord& r, const float* data, u32 sub, const Ray& ray, float tmax, ShapeHit* h) {
         using namespace iso;
-        const Grid g = grid(r, data);
-        int lo[3], hi[3];
-        brick_range(g, sub, lo, hi);
+        const Brick br = brick(r, data, sub);
+        const int* lo = br.lo;
+        const int* hi = br.hi;
         const float o[3] = {ray.o.x, ray.o.y, ray.o.z}, d[3] = {ray.d.x, ray.d.y, ray.d.z};
         // Slab test of the brick box; remember the entry face.
         float t_in = -kInf, t_out = tmax;
@@ -235,9 +241,12 @@ struct IsosurfaceShape {
         if (!(t_in <= t_out) || !(t_out > 0.f)) return false;
         const bool from_face = in_axis >= 0 && t_in > 0.f;
         float ta = from_face ? t_in : 0.f;
-        // Starting cell and the DDA state.
+        // Starting cell and the DDA state. The next crossing times advance by
+        // 1/|d| per step (Amanatides & Woo); plane_t gives the exact t only
+        // where a face value is needed, so neighbours still agree on it.
         int c[3], step[3];
-        float tnext[3];
+        float tnext[3], tdelta[3];
+        int64_t dstride[3];
         for (int i = 0; i < 3; ++i) {
             float x = floorf(o[i] + d[i] * ta);
             c[i] = (int)clamp(x, (float)lo[i], (float)(hi[i] - 1));
@@ -246,56 +255,69 @@ struct IsosurfaceShape {
         for (int i = 0; i < 3; ++i) {
             step[i] = d[i] > 0.f ? 1 : (d[i] < 0.f ? -1 : 0);
             tnext[i] = step[i] == 0 ? kInf : plane_t((float)(c[i] + (step[i] > 0)), o[i], d[i]);
+            tdelta[i] = step[i] == 0 ? kInf : fabsf(1.f / d[i]);
+            dstride[i] = step[i] * (int64_t)br.stride[i];
         }
+        const float iso_v = br.iso;
+        const float* p = br.v + br.index(c[0], c[1], c[2]);
+        const u64 sy = br.stride[1], sz = br.stride[2];
         bool have_cls = from_face;
-        bool cls = from_face ? inside(face_value(g, o, d, in_axis, in_plane, t_in)) : false;
+        bool cls = from_face ? inside(face_value(br, o, d, in_axis, in_plane, t_in)) : false;
         float t_hit = -1.f;
         const int max_steps = (hi[0] - lo[0]) + (hi[1] - lo[1]) + (hi[2] - lo[2]);
         for (int it = 0; it <= max_steps; ++it) {
             const int ax = tnext[0] <= tnext[1] ? (tnext[0] <= tnext[2] ? 0 : 2) : (tnext[1] <= tnext[2] ? 1 : 2);
             const float tb = tnext[ax];
-            const float te = minf(tb, tmax);
-            float v[8];
-            load_cell(g, c, v);
-            bool all_in = true, all_out = true;
-            for (int k = 0; k < 8; ++k) { all_in &= inside(v[k]); all_out &= !inside(v[k]); }
-            if (all_in || all_out) {
-                // No crossing inside; the face we came through agrees unless rounding.
+            float v[8] = {p[0], p[1], p[sy], p[sy + 1], p[sz], p[sz + 1], p[sz + sy], p[sz + sy + 1]};
+            float mn = v[0], mx = v[0];
+            for (int k = 1; k < 8; ++k) { mn = minf(mn, v[k]); mx = maxf(mx, v[k]); }
+            if (mn > iso_v || !(mx > iso_v)) {
+                // All 8 samples on one side: no crossing inside (trilinear
+                // values stay within the corners'); the entry face agrees
+                // unless rounding.
+                const bool all_in = mn > iso_v;
                 if (have_cls && cls != all_in) { t_hit = ta; break; }
                 cls = all_in;
                 have_cls = true;
             } else {
+                float vmax = 0.f;
+                for (int k = 0; k < 8; ++k) { v[k] -= iso_v; vmax = maxf(vmax, fabsf(v[k])); }
                 const Vec3f a = {o[0] + d[0] * ta - (float)c[0], o[1] + d[1] * ta - (float)c[1], o[2] + d[2] * ta - (float)c[2]};
                 const Cubic q = cell_cubic(v, a, ray.d);
                 if (have_cls && inside(q.D) != cls) { t_hit = ta; break; }  // crossing at the entry face
                 cls = inside(q.D);
                 have_cls = true;
-                const float L = te - ta;
+                const float L = minf(tb, tmax) - ta;
                 if (L > 0.f) {
                     float s = first_crossing(q, L, cls);
                     if (s >= 0.f) { t_hit = ta + s; break; }
                 }
                 if (tb >= tmax) return false;
-                // The exit face's class, as the next cell or brick will see it.
-                const int plane = c[ax] + (step[ax] > 0);
-                bool cls_out = inside(face_value(g, o, d, ax, plane, tb));
-                if (cls_out != cls) { t_hit = tb; break; }
+                // The exit face's class, as the next cell or brick will see it;
+                // it can differ from the cubic's only where that is within
+                // rounding of 0.
+                if (!(fabsf(q.eval(maxf(L, 0.f))) > 1e-4f * vmax)) {
+                    const int plane = c[ax] + (step[ax] > 0);
+                    const float tf = plane_t((float)plane, o[ax], d[ax]);
+                    if (inside(face_value(br, o, d, ax, plane, tf)) != cls) { t_hit = tf; break; }
+                }
             }
             if (tb >= tmax) return false;
             c[ax] += step[ax];
             if (c[ax] < lo[ax] || c[ax] >= hi[ax]) return false;
-            tnext[ax] = plane_t((float)(c[ax] + (step[ax] > 0)), o[ax], d[ax]);
+            p += dstride[ax];
+            tnext[ax] += tdelta[ax];
             ta = tb;
         }
         if (!(t_hit > 0.f) || !(t_hit < tmax)) return false;
-        Vec3f p = ray.o + ray.d * t_hit;
+        Vec3f ph = ray.o + ray.d * t_hit;
         h->t = t_hit;
-        h->u = p.x / (float)(g.n[0] - 1);
-        h->v = p.y / (float)(g.n[1] - 1);
+        h->u = ph.x / (r.p[0] - 1.f);
+        h->v = ph.y / (r.p[1] - 1.f);
         return true;
     }
 
-    // Gradient of the trilinear interpolant of cell c at local coordinates l.
+    // Gradient of the trilinear interpolant of a cell at local coordinates l.
     HG_HD HG_INLINE static Vec3f gradient(const float v[8], Vec3f l) {
         auto lerp = [](float a, float b, float s) { return a + s * (b - a); };
         float gx = lerp(lerp(v[1] - v[0], v[3] - v[2], l.y), lerp(v[5] - v[4], v[7] - v[6], l.y), l.z);
@@ -304,20 +326,20 @@ struct IsosurfaceShape {
         return {gx, gy, gz};
     }
 
-    HG_HD HG_INLINE static LocalSurface surface(const ShapeRecord& r, const float* data, u32, const Ray& ray, const ShapeHit& h) {
-        const iso::Grid g = iso::grid(r, data);
+    HG_HD HG_INLINE static LocalSurface surface(const ShapeRecord& r, const float* data, u32 sub, const Ray& ray, const ShapeHit& h) {
+        const iso::Brick br = iso::brick(r, data, sub);
         LocalSurface s{};
         s.p = ray.o + ray.d * h.t;
         int c[3];
-        for (int i = 0; i < 3; ++i) c[i] = (int)clamp(floorf(s.p[i]), 0.f, (float)(g.n[i] - 2));
+        for (int i = 0; i < 3; ++i) c[i] = (int)clamp(floorf(s.p[i]), (float)br.lo[i], (float)(br.hi[i] - 1));
         float v[8];
-        iso::load_cell(g, c, v);
+        iso::load_cell(br, c, v);
         Vec3f grad = gradient(v, s.p - Vec3f{(float)c[0], (float)c[1], (float)c[2]});
         float gl = length(grad);
         s.n = gl > 0.f ? -grad : -ray.d;
         // uv = (x, y) over the grid box; p(u, v) on the surface has dp/du along
         // the tangent with dy = 0: (1, 0, -gx/gz) (nx-1), and likewise for v.
-        float sx = (float)(g.n[0] - 1), sy = (float)(g.n[1] - 1);
+        float sx = r.p[0] - 1.f, sy = r.p[1] - 1.f;
         if (gl > 0.f) {
             float gz = copysignf(maxf(fabsf(grad.z), 1e-4f * gl), grad.z);
             s.dpdu = Vec3f{1.f, 0.f, -grad.x / gz} * sx;

@@ -35,6 +35,7 @@ from . import ShapeKernel, positive, register, vec3
 
 DTYPES = {"uint8": np.uint8, "uint16": np.uint16, "float32": np.float32}
 MAX_EXACT = 1 << 24  # counts travel as float32 holding exact integers
+HEADER = 8  # floats per brick header (shapes/isosurface.h kBrickHeader)
 
 
 def _volume_array(volume, what: str) -> np.ndarray:
@@ -203,19 +204,31 @@ class IsosurfaceKernel(ShapeKernel):
         return nx, ny, nz
 
     def _build(self):
+        """Brick headers (lo.xyz, hi.xyz, offset as hi16, lo16) and the bricks'
+        sample blocks (shapes/isosurface.h)."""
         if self._data is None:
             v = np.ascontiguousarray(self.volume, np.float32)
             b = bricks(v, np.float32(self.iso), self.brick)
             if len(b) >= MAX_EXACT:
                 raise SceneError(f"{self.source}: {len(b)} bricks are too many (at most 2^24); use a larger brick")
+            sizes = np.prod(b[:, 3:] - b[:, :3] + 1, axis=1)
+            offsets = HEADER * len(b) + np.cumsum(sizes) - sizes
+            total = HEADER * len(b) + int(sizes.sum())
+            if total >= 1 << 32:
+                raise SceneError(f"{self.source}: the bricks need {total} floats, more than 2^32")
+            out = np.empty(total, np.float32)
+            head = np.concatenate([b, (offsets >> 16)[:, None], (offsets & 0xFFFF)[:, None]], axis=1)
+            out[:HEADER * len(b)] = head.astype(np.float32).reshape(-1)
+            for (lx, ly, lz, hx, hy, hz), off, n in zip(b, offsets, sizes):
+                out[off:off + n] = v[lz:hz + 1, ly:hy + 1, lx:hx + 1].reshape(-1)
             self._count = len(b)
-            self._data = np.concatenate([b.astype(np.float32).reshape(-1), v.reshape(-1)])
+            self._data = out
         return self._data
 
     def brick_ranges(self) -> np.ndarray:
         """(count, 6) int cell ranges of the BVH primitives (lo.xyz, hi.xyz)."""
         d = self._build()
-        return d[:6 * self._count].reshape(-1, 6).astype(np.int64)
+        return d[:HEADER * self._count].reshape(-1, HEADER)[:, :6].astype(np.int64)
 
     def object_matrix(self) -> np.ndarray:
         m = np.diag([*self.spacing, 1.0])
