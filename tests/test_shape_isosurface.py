@@ -501,6 +501,33 @@ def test_linear_field_gives_an_exact_plane():
     np.testing.assert_allclose(ng[expect], np.broadcast_to(-np.ones(3) / np.sqrt(3), ng[expect].shape), atol=1e-5)
 
 
+def test_watertight_where_the_surface_lies_on_cell_and_brick_faces():
+    """f = x + y/2 at iso 8: the surface runs through grid samples, cell edges and
+    the brick face x = 8 (brick 4). Rays that travel in cell-face planes (integer z),
+    along and across them, through samples, must all hit the plane exactly."""
+    nx, ny, nz = 17, 13, 9
+    x, y, z = grid_xyz(nx, ny, nz)
+    k = IsosurfaceKernel((x + 0.5 * y).astype(np.float32), 8.0, brick=4)
+    s = hg.Session(scene_of(k))
+    rng = np.random.default_rng(8)
+    n = 20_000
+    o = np.stack([rng.integers(-3, 5, n) + rng.choice([0, 0.5], n), rng.integers(0, ny, n) + rng.choice([0, 0.5], n),
+                  rng.integers(0, nz, n).astype(float)], 1)
+    dirs = np.array([[1, 0, 0], [1, 1, 0], [1, -1, 0], [2, 1, 0], [1, 0, 1], [1, 1, 1], [1, -2, 0], [1, 0.5, 0]], float)
+    d = dirs[rng.integers(0, len(dirs), n)]
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        te = (8.0 - o[:, 0] - 0.5 * o[:, 1]) / (d[:, 0] + 0.5 * d[:, 1])
+        pe = o + te[:, None] * d
+    # (a crossing exactly on the grid box's boundary is no class change inside it)
+    inside_box = np.all((pe > 1e-6) & (pe < np.array([nx, ny, nz]) - 1 - 1e-6), axis=1) & (te > 0)
+    t = s.ray_intersect(o.astype(np.float32), d.astype(np.float32))["t"]
+    assert inside_box.sum() > 8000
+    leaks = inside_box & ~np.isfinite(t)
+    assert not leaks.any(), f"{leaks.sum()} rays leaked, e.g. o={o[leaks][:3]}, d={d[leaks][:3]}"
+    np.testing.assert_allclose(t[inside_box], te[inside_box], atol=2e-5)
+
+
 def test_constant_and_out_of_range_iso_have_no_surface():
     v = np.full((6, 7, 8), 5.0, np.float32)
     for iso in (5.0, 4.0, 9.0):  # class f > iso is uniform everywhere

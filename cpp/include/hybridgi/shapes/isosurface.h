@@ -82,9 +82,10 @@ HG_HD HG_INLINE float lerp_cls(float a, float b, float s) {
     return r;
 }
 
-// t where the ray meets the plane x_axis = plane: the one expression used by
-// the brick's slab test and the DDA, so both give the same t.
-HG_HD HG_INLINE float plane_t(float plane, float o, float d) { return (plane - o) / d; }
+// t where the ray meets the plane x_axis = plane (inv = 1 / d): the one
+// expression used by the brick's slab test and the DDA, so bricks that share
+// a face give the same t.
+HG_HD HG_INLINE float plane_t(float plane, float o, float inv) { return (plane - o) * inv; }
 
 // g where the ray crosses the face x_axis = plane at t, bilinear in the face's
 // four samples (the trilinear interpolant restricted to the face). Bricks
@@ -225,6 +226,7 @@ struct IsosurfaceShape {
         const int* lo = br.lo;
         const int* hi = br.hi;
         const float o[3] = {ray.o.x, ray.o.y, ray.o.z}, d[3] = {ray.d.x, ray.d.y, ray.d.z};
+        const float inv[3] = {1.f / d[0], 1.f / d[1], 1.f / d[2]};
         // Slab test of the brick box; remember the entry face.
         float t_in = -kInf, t_out = tmax;
         int in_axis = -1, in_plane = 0;
@@ -234,7 +236,7 @@ struct IsosurfaceShape {
                 continue;
             }
             int near = d[i] > 0.f ? lo[i] : hi[i], far = d[i] > 0.f ? hi[i] : lo[i];
-            float tn = plane_t((float)near, o[i], d[i]), tf = plane_t((float)far, o[i], d[i]);
+            float tn = plane_t((float)near, o[i], inv[i]), tf = plane_t((float)far, o[i], inv[i]);
             if (tn > t_in) { t_in = tn; in_axis = i; in_plane = near; }
             t_out = minf(t_out, tf);
         }
@@ -254,15 +256,17 @@ struct IsosurfaceShape {
         if (from_face) c[in_axis] = d[in_axis] > 0.f ? lo[in_axis] : hi[in_axis] - 1;
         for (int i = 0; i < 3; ++i) {
             step[i] = d[i] > 0.f ? 1 : (d[i] < 0.f ? -1 : 0);
-            tnext[i] = step[i] == 0 ? kInf : plane_t((float)(c[i] + (step[i] > 0)), o[i], d[i]);
-            tdelta[i] = step[i] == 0 ? kInf : fabsf(1.f / d[i]);
+            tnext[i] = step[i] == 0 ? kInf : plane_t((float)(c[i] + (step[i] > 0)), o[i], inv[i]);
+            tdelta[i] = step[i] == 0 ? kInf : fabsf(inv[i]);
             dstride[i] = step[i] * (int64_t)br.stride[i];
         }
         const float iso_v = br.iso;
         const float* p = br.v + br.index(c[0], c[1], c[2]);
         const u64 sy = br.stride[1], sz = br.stride[2];
-        bool have_cls = from_face;
-        bool cls = from_face ? inside(face_value(br, o, d, in_axis, in_plane, t_in)) : false;
+        // The class on the entry side: a uniform first cell has it (its entry
+        // face's samples are its own); otherwise the cubic's value there,
+        // unless that is within rounding of 0, where the face value decides.
+        bool have_cls = false, cls = false, check_entry = from_face;
         float t_hit = -1.f;
         const int max_steps = (hi[0] - lo[0]) + (hi[1] - lo[1]) + (hi[2] - lo[2]);
         for (int it = 0; it <= max_steps; ++it) {
@@ -279,11 +283,16 @@ struct IsosurfaceShape {
                 if (have_cls && cls != all_in) { t_hit = ta; break; }
                 cls = all_in;
                 have_cls = true;
+                check_entry = false;
             } else {
                 float vmax = 0.f;
                 for (int k = 0; k < 8; ++k) { v[k] -= iso_v; vmax = maxf(vmax, fabsf(v[k])); }
                 const Vec3f a = {o[0] + d[0] * ta - (float)c[0], o[1] + d[1] * ta - (float)c[1], o[2] + d[2] * ta - (float)c[2]};
                 const Cubic q = cell_cubic(v, a, ray.d);
+                if (check_entry) {
+                    check_entry = false;
+                    if (!(fabsf(q.D) > 1e-4f * vmax)) { cls = inside(face_value(br, o, d, in_axis, in_plane, t_in)); have_cls = true; }
+                }
                 if (have_cls && inside(q.D) != cls) { t_hit = ta; break; }  // crossing at the entry face
                 cls = inside(q.D);
                 have_cls = true;
@@ -298,7 +307,7 @@ struct IsosurfaceShape {
                 // rounding of 0.
                 if (!(fabsf(q.eval(maxf(L, 0.f))) > 1e-4f * vmax)) {
                     const int plane = c[ax] + (step[ax] > 0);
-                    const float tf = plane_t((float)plane, o[ax], d[ax]);
+                    const float tf = plane_t((float)plane, o[ax], inv[ax]);
                     if (inside(face_value(br, o, d, ax, plane, tf)) != cls) { t_hit = tf; break; }
                 }
             }
@@ -349,7 +358,16 @@ struct IsosurfaceShape {
             s.dpdv = {0.f, sy, 0.f};
         }
         s.uv = {h.u, h.v};
-        s.eps = 0.f;
+        // Extra ray offset where the root is ill-conditioned: the cubic is
+        // evaluated to ~16 ulp of the cell's largest |f - iso|, which moves the
+        // root by that over |grad f| (index units; at most a quarter cell),
+        // scaled by to_world's longest axis. Negligible unless grad f ~ 0.
+        float vmax = 0.f;
+        for (int k = 0; k < 8; ++k) vmax = maxf(vmax, fabsf(v[k] - br.iso));
+        float err = gl > 0.f ? minf(16.f * 5.96e-8f * vmax / gl, 0.25f) : 0.25f;
+        const float* m = r.to_world;
+        float scale = maxf(length({m[0], m[4], m[8]}), maxf(length({m[1], m[5], m[9]}), length({m[2], m[6], m[10]})));
+        s.eps = err * scale;
         return s;
     }
 
