@@ -79,7 +79,7 @@ def make_scene(brick: int = 8, generated: bool = False, width: int = 320, height
                            emitter=hg.AreaEmitter(radiance=(6, 6, 6))))
     # Brain: its y axis is posterior -> anterior, z up (RAS); face the camera side.
     root.add_child(hg.Node("volume", kernel=k, material=hg.Material("tissue", reflectance=(0.8, 0.6, 0.55))))
-    cam = hg.Camera.look_at([2.6, -3.4, 1.9], [0, 0, -0.1], [0, 0, 1], fov=38, width=width, height=height)
+    cam = hg.Camera.look_at([2.6, -3.4, 1.9], [0, 0, -0.1], [0, 0, 1], fov=27, width=width, height=height)
     s = hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=4), name="isosurface")
     s.description = what
     return s
