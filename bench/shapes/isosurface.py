@@ -10,7 +10,8 @@ it falls back to a generated 160^3 'skull-like' uint8 volume of the same kind
 
 Run directly for a table: BVH build, primitives (bricks), and closest-hit /
 any-hit rays per second for camera rays and for random rays through the
-volume box, median of --repeats, for --bricks sizes.
+volume box, median of --repeats, for --bricks sizes; "iso hit %" is the share of
+box rays whose closest hit is the isosurface (it covers 25-29 % of the camera rays).
 
   PYTHONPATH=src python3 bench/shapes/isosurface.py [--repeats 5] [--bricks 4,8,16] [--generated]
 
@@ -36,6 +37,7 @@ REPO = Path(__file__).resolve().parents[2]
 SHARED = Path(os.environ.get("HYBRIDGI_SHARED", REPO / ".." / "shared"))
 BRAIN = SHARED / "scenes" / "volume-mni152-t1-nilearn" / "mni_icbm152_t1_tal_nlin_sym_09a_converted.nii.gz"
 BRAIN_DIMS, BRAIN_ISO, BRAIN_HEADER = [197, 233, 189], 130.0, 352
+SHAPE_PRIM_BIT = 1 << 31  # ray hits on shape primitives (not triangles) carry it in prim
 
 
 def generated_volume(n: int = 160, seed: int = 1) -> np.ndarray:
@@ -129,7 +131,7 @@ def main():
     ap.add_argument("--image", default=None, help="also render the scene (64 spp) to this file")
     args = ap.parse_args()
     print(f"{'brick':>5} {'prims':>7} {'build ms':>9} {'camera closest':>15} {'camera any':>11} "
-          f"{'box closest':>12} {'box any':>9} {'hit %':>6}   (M rays/s)")
+          f"{'box closest':>12} {'box any':>9} {'iso hit %':>9}   (M rays/s)")
     for B in (int(x) for x in args.bricks.split(",")):
         t0 = time.perf_counter()
         scene = make_scene(B, args.generated)
@@ -143,9 +145,9 @@ def main():
             tc = timed(lambda: s.ray_intersect(o, d), args.repeats)
             ta = timed(lambda: s.ray_test(o, d), args.repeats)
             res += [len(o) / tc / 1e6, len(o) / ta / 1e6]
-        hit = np.isfinite(s.ray_intersect(ob, db)["t"]).mean() * 100
+        hit = (s.ray_intersect(ob, db)["prim"] >= SHAPE_PRIM_BIT).mean() * 100  # the floor and light are triangles
         print(f"{B:>5} {s.stats['primitives']:>7} {s.stats['bvh_build_ms']:>9.1f} {res[0]:>15.2f} {res[1]:>11.2f} "
-              f"{res[2]:>12.2f} {res[3]:>9.2f} {hit:>6.1f}   (scene + kernel setup {setup:.1f} s)")
+              f"{res[2]:>12.2f} {res[3]:>9.2f} {hit:>9.1f}   (scene + kernel setup {setup:.1f} s)")
     print(f"volume: {scene.description}; camera rays {len(oc)}, box rays {len(ob)}; "
           f"threads: all cores ({os.cpu_count()})")
     if args.image:
