@@ -170,6 +170,7 @@ nb::dict record_layouts() {
     shp["cylinder"] = (u32)kShapeCylinder;
     shp["bezier"] = (u32)kShapeBezier;
     shp["quadric"] = (u32)kShapeQuadric;
+    shp["isosurface"] = (u32)kShapeIsosurface;
     d["shapes"] = shp;
     nb::dict comp;
     comp["lambert"] = (u32)kLambert;
@@ -290,7 +291,10 @@ public:
             r.flags = (r.flags & ~(u32)kShapeSimilarity) | (is_similarity(r.to_world) ? (u32)kShapeSimilarity : 0u);
             const float* data = SD + r.data_offset;
             u32 n = shape_num_prims(r, data);
-            require(n > 0, what + ": no primitives (a kind this build lacks, or empty shape data)");
+            // A kind may legitimately have no primitives (an isosurface whose iso is out of range);
+            // a type number without a kind file in this build may not.
+            require(shape_dispatch(r.type, [&](auto k) { return !std::is_same_v<decltype(k), NoShape>; }),
+                    what + ": shape type " + std::to_string(r.type) + " is not in this build");
             r.prim_offset = (u32)shape_prims_.size();
             r.prim_count = n;
             for (u32 i = 0; i < n; ++i) shape_prims_.push_back(ShapePrim{(u32)k, i});

@@ -349,7 +349,8 @@ class _Builder:
         if t in SHAPE_TYPES:  # non-triangle kernels (scene/analytic/)
             cls = SHAPE_TYPES[t]
             # file fields are relative to the scene file's folder
-            spec = {**spec, **{f: str(self.base / spec[f]) for f in getattr(cls, "path_fields", ()) if isinstance(spec.get(f), str)}}
+            paths = set(getattr(cls, "path_fields", ())) | {"file"}
+            spec = {**spec, **{f: str(self.base / spec[f]) for f in paths if isinstance(spec.get(f), str)}}
             k = cls.from_spec(spec, f"{self.src}: {kpath}")
         elif t == "cube":
             from ..scene import shapes

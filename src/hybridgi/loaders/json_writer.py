@@ -209,8 +209,8 @@ class _Writer:
                                     "sun_aperture": _f(k.sun_aperture), "sun_model": k.sun_model}
         elif isinstance(k, MeshKernel):
             base, spec = self.mesh(k)
-        elif isinstance(k, ShapeKernel):
-            base, spec = k.type_name, _plain(k.spec())
+        elif isinstance(k, ShapeKernel):  # spec_in: kernels with data files refer to them from the output directory
+            base, spec = k.type_name, _plain(k.spec_in(self.out) if hasattr(k, "spec_in") else k.spec())
         else:
             raise SceneError(f"cannot write a kernel of type {type(k).__name__} to JSON (the writer has mesh, "
                              f"rectangle, cube, point, spot, directional, constant and sunsky kernels)")

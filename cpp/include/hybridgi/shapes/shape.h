@@ -8,6 +8,7 @@
 #include "cylinder.h"
 #include "disk.h"
 #include "quadric.h"
+#include "isosurface.h"
 #include "rectangle.h"
 #include "sphere.h"
 
