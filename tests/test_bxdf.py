@@ -30,6 +30,12 @@ CASES = [
     ("rough_conductor", [0.2, 0.9, 1.1, 3.9, 2.4, 2.2, 0.5, 0.12]),
     ("rough_dielectric", [1.5, 0, 0, 0, 0, 0, 0.2, 0.2]),
     ("rough_dielectric", [1.33, 0, 0, 0, 0, 0, 0.5, 0.3]),
+    # Beckmann (a "/beckmann" suffix sets the component's kComponentBeckmann flag)
+    ("rough_conductor/beckmann", [0.2, 0.9, 1.1, 3.9, 2.4, 2.2, 0.15, 0.15]),
+    ("rough_conductor/beckmann", [0.2, 0.9, 1.1, 3.9, 2.4, 2.2, 0.5, 0.12]),
+    ("rough_conductor/beckmann", [0.2, 0.9, 1.1, 3.9, 2.4, 2.2, 1.0, 1.0]),
+    ("rough_dielectric/beckmann", [1.5, 0, 0, 0, 0, 0, 0.2, 0.2]),
+    ("rough_dielectric/beckmann", [1.33, 0, 0, 0, 0, 0, 0.5, 0.3]),
 ]
 ANGLES = [12.0, 55.0, 82.0]
 STAT_CASES = [(n, p, a) for n, p in CASES for a in ANGLES]
@@ -37,8 +43,11 @@ ALPHA = 0.01 / (len(STAT_CASES) + 2)  # Bonferroni over the chi-square runs in t
 
 
 def record(name, p=(), weight=(1.0, 1.0, 1.0)):
+    """One ComponentRecord; name is a component type, optionally with "/beckmann"."""
+    name, _, dist = name.partition("/")
     r = np.zeros((), DTYPE)
     r["type"] = TYPES[name]
+    r["flags"] = LAYOUT["constants"]["COMPONENT_BECKMANN"] if dist == "beckmann" else 0
     r["weight"] = weight
     pp = np.zeros(8, np.float32)
     pp[:len(p)] = p
@@ -60,7 +69,7 @@ def eval_pdf(rec, wo, wi):
 
 
 def is_transmissive(name):
-    return name in ("rough_dielectric", "dielectric")
+    return name.split("/")[0] in ("rough_dielectric", "dielectric")
 
 
 def chi2_run(rec, wo, full_sphere, seed, pdf_override=None):
@@ -71,7 +80,10 @@ def chi2_run(rec, wo, full_sphere, seed, pdf_override=None):
     pdf = pdf_override or (lambda w: eval_pdf(rec, wo, w)[1].astype(np.float64))
     dom = SphericalDomain() if full_sphere else SphericalDomain(cos_range=(0.0, 1.0))
     res = (48, 96) if full_sphere else (32, 64)
-    return ChiSquareTest(dom, sample, pdf, 3, sample_count=N, res=res, seed=seed, expected_mass=None).run(ALPHA)
+    # refine_tol 0.03: sharp transmission lobes (Beckmann's light tails lose few samples) need the pdf
+    # integral to ~1e-4, or the missing-sample cell of the statistic is off by the quadrature error.
+    return ChiSquareTest(dom, sample, pdf, 3, sample_count=N, res=res, seed=seed, expected_mass=None,
+                         refine_tol=0.03).run(ALPHA)
 
 
 @pytest.mark.parametrize("name,p,angle", STAT_CASES)
@@ -82,7 +94,7 @@ def test_sampling_matches_pdf(name, p, angle):
     assert r.passed, r.summary()
 
 
-@pytest.mark.parametrize("name,p", [c for c in CASES if c[0] == "rough_dielectric"])
+@pytest.mark.parametrize("name,p", [c for c in CASES if c[0].startswith("rough_dielectric")])
 def test_rough_dielectric_from_inside(name, p):
     rec = record(name, p)
     r = chi2_run(rec, direction(40.0, below=True), True, seed=7)

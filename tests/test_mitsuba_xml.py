@@ -562,9 +562,18 @@ def test_new_materials_and_lights_map_onto_components(tmp_path):
     np.testing.assert_allclose(sun.world_transform()[:3, 2], [0, 0, -1], atol=1e-12)
     img = hg.render(scene, spp=1)
     assert np.all(np.isfinite(img))
-    bad = scene_file(tmp_path, f'{SENSOR}<shape type="rectangle"><bsdf type="roughconductor"/></shape>')
-    with pytest.raises(UnsupportedError, match="distribution 'beckmann' is not supported yet"):
-        hg.load_file(bad)
+    assert mats[2].components[0].params["distribution"] == "ggx"
+    # Mitsuba's default distribution is beckmann, alpha 0.1.
+    dflt = hg.load_file(scene_file(tmp_path, f'{SENSOR}<shape type="rectangle"><bsdf type="roughconductor"/></shape>'))
+    c = [n.material for n in dflt.nodes() if n.material is not None][0].components[0]
+    assert (c.params["distribution"], c.params["alpha_x"], c.params["alpha_y"]) == ("beckmann", 0.1, 0.1)
+    for bad, msg in [('<string name="distribution" value="phong"/>', "distribution must be 'beckmann' or 'ggx'"),
+                     ('<float name="alpha_u" value="0.2"/>', "give both 'alpha_u' and 'alpha_v'"),
+                     ('<float name="alpha" value="0.2"/><float name="alpha_u" value="0.2"/><float name="alpha_v" '
+                      'value="0.2"/>', "either 'alpha' or 'alpha_u' and 'alpha_v'")]:
+        p = scene_file(tmp_path, f'{SENSOR}<shape type="rectangle"><bsdf type="roughconductor">{bad}</bsdf></shape>')
+        with pytest.raises(SceneError, match=re.escape(msg)):
+            hg.load_file(p)
 
 
 def test_bitmap_texture_on_diffuse(tmp_path):

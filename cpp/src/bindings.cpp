@@ -137,6 +137,7 @@ nb::dict record_layouts() {
     consts["WRAP_CLAMP"] = (u32)kWrapClamp;
     consts["MATERIAL_SELECT_BY_WEIGHT"] = (u32)kMaterialSelectByWeight;
     consts["MATERIAL_ANISOTROPIC"] = (u32)kMaterialAnisotropic;
+    consts["COMPONENT_BECKMANN"] = (u32)kComponentBeckmann;
     consts["LIGHT_AREA"] = (u32)kLightArea;
     consts["LIGHT_POINT"] = (u32)kLightPoint;
     consts["LIGHT_SPOT"] = (u32)kLightSpot;

@@ -1046,15 +1046,33 @@ class _Builder:
             raise SceneError(f"{obj.loc}: {obj.what()}: int_ior and ext_ior must be positive")
         return vals[0] / vals[1]
 
-    def _alpha(self, u: "_Use", obj: _Obj) -> dict:
-        dist = u.string("distribution", "beckmann")
-        if dist != "ggx":
-            raise UnsupportedError(f"{obj.loc}: {obj.what()}: distribution '{dist}' is not supported yet "
-                                   f"(issue #{ISSUE_MATERIALS}; hybridgi has GGX: set distribution to 'ggx')")
-        if "alpha_u" in obj.props or "alpha_v" in obj.props:
-            return {"alpha_x": u.float("alpha_u", 0.1), "alpha_y": u.float("alpha_v", 0.1)}
-        a = u.float("alpha", 0.1)
-        return {"alpha_x": a, "alpha_y": a}
+    def _alpha(self, u: "_Use", obj: _Obj, anisotropic: bool = True) -> dict:
+        """Mitsuba's microfacet parameters: distribution (default beckmann), alpha or alpha_u + alpha_v."""
+        dist = u.string("distribution", "beckmann").strip().lower()
+        if dist not in ("beckmann", "ggx"):
+            p = obj.props["distribution"]
+            raise SceneError(f"{p.x.loc}: {obj.what()}: distribution must be 'beckmann' or 'ggx', got '{dist}'")
+        u.bool("sample_visible", True)  # visible-normal or classic sampling: the same expected value
+        for k in ("alpha", "alpha_u", "alpha_v"):
+            p = obj.props.get(k)
+            if p is not None and p.kind in ("object", "ref"):
+                raise UnsupportedError(f"{p.x.loc}: {obj.what()}: {k} from a texture is not supported yet "
+                                       f"(issue #{ISSUE_MATERIALS}; give a <float>)")
+        has_uv = "alpha_u" in obj.props or "alpha_v" in obj.props
+        if has_uv and "alpha" in obj.props:
+            raise SceneError(f"{obj.loc}: {obj.what()}: give either 'alpha' or 'alpha_u' and 'alpha_v', not both")
+        if has_uv:
+            if not anisotropic:
+                raise SceneError(f"{obj.loc}: {obj.what()}: takes an isotropic 'alpha' only (as in Mitsuba)")
+            if not ("alpha_u" in obj.props and "alpha_v" in obj.props):
+                raise SceneError(f"{obj.loc}: {obj.what()}: give both 'alpha_u' and 'alpha_v'")
+            ax, ay = u.float("alpha_u", 0.1), u.float("alpha_v", 0.1)
+        else:
+            ax = ay = u.float("alpha", 0.1)
+        if not (ax > 0 and ay > 0):
+            raise SceneError(f"{obj.loc}: {obj.what()}: alpha must be positive, got {ax}, {ay}")
+        # Mitsuba clamps alpha to >= 1e-4
+        return {"alpha_x": max(ax, 1e-4), "alpha_y": max(ay, 1e-4), "distribution": dist}
 
     def components(self, obj: _Obj) -> list:
         """A Mitsuba BSDF as hybridgi components (docs/scene-format.md, 'Mitsuba 3 XML')."""

@@ -179,13 +179,15 @@ COMPONENT_PARAMS = {
     "oren_nayar": {"sigma": 20.0},                  # surface roughness, degrees
     "ward": {"alpha_x": 0.1, "alpha_y": None},      # alpha_y defaults to alpha_x
     "blinn": {"exponent": 50.0},
-    "rough_conductor": {"eta": (0.2, 0.92, 1.1), "k": (3.9, 2.45, 2.14), "alpha_x": 0.1, "alpha_y": None},
-    "rough_dielectric": {"eta": 1.5, "alpha_x": 0.1, "alpha_y": None},
+    "rough_conductor": {"eta": (0.2, 0.92, 1.1), "k": (3.9, 2.45, 2.14), "alpha_x": 0.1, "alpha_y": None,
+                        "distribution": "ggx"},
+    "rough_dielectric": {"eta": 1.5, "alpha_x": 0.1, "alpha_y": None, "distribution": "ggx"},
     "mirror": {},
     "dielectric": {"eta": 1.5},
     "conductor": {"eta": (0.2, 0.92, 1.1), "k": (3.9, 2.45, 2.14)},
 }
 DELTA_COMPONENTS = ("mirror", "dielectric", "conductor")
+DISTRIBUTIONS = ("ggx", "beckmann")  # microfacet normal distributions (bsdfs/microfacet.h)
 
 
 class Texture:
@@ -245,7 +247,12 @@ class Component:
         p = {k: self.params.get(k, v) for k, v in spec.items()}
         if "alpha_y" in p and p["alpha_y"] is None:
             p["alpha_y"] = p["alpha_x"]
+        if "distribution" in p and p["distribution"] not in DISTRIBUTIONS:
+            raise SceneError(f"{self.type} component: distribution must be one of {', '.join(DISTRIBUTIONS)}, "
+                             f"got {p['distribution']!r}")
         for k, v in p.items():
+            if k == "distribution":
+                continue
             a = np.asarray(v, dtype=np.float64).reshape(-1)
             if not np.all(np.isfinite(a)) or np.any(a <= 0 if k != "sigma" else a < 0):
                 raise SceneError(f"{self.type} component: {k} must be {'non-negative' if k == 'sigma' else 'positive'} "

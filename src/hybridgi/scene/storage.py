@@ -167,6 +167,7 @@ class MaterialStorage:
                 comps[k]["type"] = types[comp.type]
                 comps[k]["weight"] = comp.weight
                 comps[k]["p"] = _pack_params(comp)
+                comps[k]["flags"] = _pack_flags(comp, c)
                 comps[k]["weight_texture"] = texture_id(comp.weight_texture)
                 k += 1
         for t in extra_textures:
@@ -183,6 +184,11 @@ class MaterialStorage:
             offset += t.texels.size
         texels = np.concatenate([t.texels.ravel() for t in textures]) if textures else np.zeros(4, np.float32)
         return rec, comps, trec, texels
+
+
+def _pack_flags(comp, consts) -> int:
+    """ComponentRecord::flags (bsdfs/component.h ComponentFlags)."""
+    return consts["COMPONENT_BECKMANN"] if comp.params.get("distribution") == "beckmann" else 0
 
 
 def _pack_params(comp) -> np.ndarray:

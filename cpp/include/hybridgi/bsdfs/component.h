@@ -17,12 +17,17 @@ enum ComponentType : u32 {
     kOrenNayar,
     kWard,
     kBlinn,
-    kRoughConductor,  // GGX, complex IOR
-    kRoughDielectric, // GGX, reflection + transmission
+    kRoughConductor,  // GGX or Beckmann, complex IOR
+    kRoughDielectric, // GGX or Beckmann, reflection + transmission
     kMirror,          // delta reflection
     kDielectric,      // delta reflection / refraction with Fresnel
     kConductor,       // delta reflection with conductor Fresnel
     kComponentTypeCount
+};
+
+// ComponentRecord::flags bits.
+enum ComponentFlags : u32 {
+    kComponentBeckmann = 1u,  // microfacet components: Beckmann instead of GGX
 };
 
 // One component of a material. Parameters by type:
@@ -30,8 +35,10 @@ enum ComponentType : u32 {
 //   OrenNayar:       p[0] = sigma (radians)
 //   Ward:            p[0] = alpha_x, p[1] = alpha_y
 //   Blinn:           p[0] = exponent
-//   RoughConductor:  p[0..2] = eta (RGB), p[3..5] = k (RGB), p[6] = alpha_x, p[7] = alpha_y
-//   RoughDielectric: p[0] = eta (interior / exterior), p[6] = alpha_x, p[7] = alpha_y
+//   RoughConductor:  p[0..2] = eta (RGB), p[3..5] = k (RGB), p[6] = alpha_x, p[7] = alpha_y;
+//                    flags: kComponentBeckmann
+//   RoughDielectric: p[0] = eta (interior / exterior), p[6] = alpha_x, p[7] = alpha_y;
+//                    flags: kComponentBeckmann
 //   Mirror:          -
 //   Dielectric:      p[0] = eta (interior / exterior)
 //   Conductor:       p[0..2] = eta (RGB), p[3..5] = k (RGB)

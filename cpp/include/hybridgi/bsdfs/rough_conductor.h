@@ -1,6 +1,6 @@
-// Rough conductor: GGX microfacet reflection (Walter et al. 2007) with the
+// Rough conductor: GGX or Beckmann microfacet reflection (Walter et al. 2007) with the
 // exact conductor Fresnel term for complex IOR eta + i k per RGB channel,
-// separable Smith masking, sampled by visible normals (Heitz 2018).
+// separable Smith masking, sampled by visible normals (microfacet.h).
 #pragma once
 #include "component.h"
 #include "fresnel.h"
@@ -15,21 +15,21 @@ struct RoughConductorComponent {
     }
     HG_HD HG_INLINE static Vec3f eval(const ComponentRecord& c, Vec3f wo, Vec3f wi) {
         if (wo.z <= 0.f || wi.z <= 0.f) return vec3(0.f);
-        Ggx d{c.p[6], c.p[7]};
+        Microfacet d = make_microfacet(c.p[6], c.p[7], c.flags & kComponentBeckmann);
         Vec3f m = normalize(wi + wo);
         float f = d.D(m) * d.G(wo, wi, m) / (4.f * wo.z);  // * cos_i / cos_i
         return fresnel(c, dot(wi, m)) * f;
     }
     HG_HD HG_INLINE static float pdf(const ComponentRecord& c, Vec3f wo, Vec3f wi) {
         if (wo.z <= 0.f || wi.z <= 0.f) return 0.f;
-        Ggx d{c.p[6], c.p[7]};
+        Microfacet d = make_microfacet(c.p[6], c.p[7], c.flags & kComponentBeckmann);
         Vec3f m = normalize(wi + wo);
         return d.pdf_visible(wo, m) / (4.f * dot(wo, m));
     }
     HG_HD HG_INLINE static ComponentSample sample(const ComponentRecord& c, Vec3f wo, Vec2f u, float) {
         ComponentSample s{};
         if (wo.z <= 0.f) return s;
-        Ggx d{c.p[6], c.p[7]};
+        Microfacet d = make_microfacet(c.p[6], c.p[7], c.flags & kComponentBeckmann);
         Vec3f m = d.sample_visible(wo, u);
         s.wi = reflect(wo, m);
         if (s.wi.z <= 0.f) return s;

@@ -1,6 +1,6 @@
-// Rough dielectric: GGX microfacet reflection and transmission (Walter et al.
+// Rough dielectric: GGX or Beckmann microfacet reflection and transmission (Walter et al.
 // 2007, "Microfacet Models for Refraction through Rough Surfaces", eqs. 15-21)
-// with separable Smith masking and visible-normal sampling (Heitz 2018).
+// with separable Smith masking and visible-normal sampling (microfacet.h).
 // eta = interior / exterior. Work is done in a frame flipped so that wo lies
 // above the surface; e is then the IOR ratio (wi side / wo side) for
 // transmission. Transmitted values carry the 1 / e^2 radiance scaling.
@@ -21,7 +21,7 @@ struct RoughDielectricComponent {
         bool flipped = wo.z < 0.f;
         wo = flip(wo, flipped); wi = flip(wi, flipped);
         float e = flipped ? 1.f / c.p[0] : c.p[0];
-        Ggx d{c.p[6], c.p[7]};
+        Microfacet d = make_microfacet(c.p[6], c.p[7], c.flags & kComponentBeckmann);
         bool reflect_ = wi.z > 0.f;
         Vec3f h = reflect_ ? normalize(wo + wi) : normalize(-(wo + wi * e));
         if (h.z < 0.f) h = -h;
@@ -55,7 +55,7 @@ struct RoughDielectricComponent {
         bool flipped = wo.z < 0.f;
         Vec3f o = flip(wo, flipped);
         float e = flipped ? 1.f / c.p[0] : c.p[0];
-        Ggx d{c.p[6], c.p[7]};
+        Microfacet d = make_microfacet(c.p[6], c.p[7], c.flags & kComponentBeckmann);
         Vec3f h = d.sample_visible(o, u);
         float ch_o = dot(o, h);
         if (ch_o <= 0.f) return s;
