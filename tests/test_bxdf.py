@@ -6,7 +6,9 @@ most 1; Fresnel and Snell for the smooth dielectric."""
 import numpy as np
 import pytest
 
+import hybridgi as hg
 from hybridgi import _core
+from hybridgi.scene.storage import MaterialStorage
 from chi2 import ChiSquareTest, SphericalDomain
 
 LAYOUT = _core.record_layouts()
@@ -36,6 +38,13 @@ CASES = [
     ("rough_conductor/beckmann", [0.2, 0.9, 1.1, 3.9, 2.4, 2.2, 1.0, 1.0]),
     ("rough_dielectric/beckmann", [1.5, 0, 0, 0, 0, 0, 0.2, 0.2]),
     ("rough_dielectric/beckmann", [1.33, 0, 0, 0, 0, 0, 0.5, 0.3]),
+    # plastics: p = diffuse RGB, specular RGB, eta, alpha (rough) -- records made by the storage
+    ("plastic", [0.94, 0.271, 0.361, 1, 1, 1, 1.9]),
+    ("plastic/nonlinear", [0.5, 0.5, 0.5, 0.7, 0.8, 0.9, 1.49]),
+    ("rough_plastic", [0.94, 0.271, 0.361, 1, 1, 1, 1.9, 0.1]),
+    ("rough_plastic", [0.5, 0.5, 0.5, 1, 1, 1, 1.49, 0.6]),
+    ("rough_plastic/beckmann", [0.94, 0.271, 0.361, 1, 1, 1, 1.9, 0.1]),
+    ("rough_plastic/beckmann/nonlinear", [0.8, 0.3, 0.1, 0.9, 0.9, 0.9, 1.33, 0.35]),
 ]
 ANGLES = [12.0, 55.0, 82.0]
 STAT_CASES = [(n, p, a) for n, p in CASES for a in ANGLES]
@@ -43,8 +52,20 @@ ALPHA = 0.01 / (len(STAT_CASES) + 2)  # Bonferroni over the chi-square runs in t
 
 
 def record(name, p=(), weight=(1.0, 1.0, 1.0)):
-    """One ComponentRecord; name is a component type, optionally with "/beckmann"."""
-    name, _, dist = name.partition("/")
+    """One ComponentRecord (and its side data) as bytes; name is a component type, optionally with
+    "/beckmann" and "/nonlinear"."""
+    name, *opts = name.split("/")
+    dist = "beckmann" if "beckmann" in opts else "ggx"
+    if name in ("plastic", "rough_plastic"):  # through the storage: specular weight, side data
+        params = {"diffuse_reflectance": p[0:3], "specular_reflectance": p[3:6], "eta": p[6],
+                  "nonlinear": "nonlinear" in opts}
+        if name == "rough_plastic":
+            params.update(alpha=p[7], distribution=dist)
+        st = MaterialStorage()
+        st.index_of(hg.Material("m", type="bsdf", components=[hg.Component(name, weight, params)]))
+        comps = st.records()[1]
+        assert comps.dtype.itemsize == DTYPE.itemsize
+        return np.frombuffer(comps.tobytes(), np.uint8)
     r = np.zeros((), DTYPE)
     r["type"] = TYPES[name]
     r["flags"] = LAYOUT["constants"]["COMPONENT_BECKMANN"] if dist == "beckmann" else 0
@@ -117,7 +138,7 @@ def test_weight_is_f_cos_over_pdf_and_albedo_at_most_one(name, p, angle):
     wo = direction(angle)
     u = np.random.default_rng(5).random((200_000, 3), dtype=np.float32)
     wi, w, pdf, valid, delta, eta = _core.bxdf.sample(rec, wo, u)
-    v = valid.astype(bool)
+    v = valid.astype(bool) & ~delta.astype(bool)  # (the plastics' coating lobe is delta)
     f, pdf2 = eval_pdf(rec, wo, wi[v])
     np.testing.assert_allclose(pdf[v], pdf2, rtol=2e-3, atol=1e-6)
     ok = pdf[v] > 1e-3  # away from the tails, where f / pdf is ill-conditioned in float32
@@ -217,3 +238,119 @@ def test_smooth_conductor_reflects_with_fresnel():
     # Grazing incidence reflects everything.
     wi, w, *_ = _core.bxdf.sample(rec, direction(89.99), np.zeros((1, 3), np.float32))
     assert np.all(w[0] > 0.99)
+
+
+# --------------------------------------------------------------------------- plastics, thin dielectric
+@pytest.mark.parametrize("dist,alpha,eta", [("ggx", 0.3, 1.5), ("ggx", 0.8, 1.33), ("beckmann", 0.1, 1.9),
+                                            ("beckmann", 0.5, 1.49)])
+def test_rough_plastic_tables_match_rough_dielectric_albedo(dist, alpha, eta):
+    # The host's quadrature of the coating's transmittance T(mu) and inside reflectance R(mu)
+    # (scene/plastic_tables.py) against Monte Carlo with the rough_dielectric component's own sampling:
+    # E[transmitted weight * eta^2] = T, E[reflected weight] with IOR 1 / eta = R.
+    from hybridgi.scene.plastic_tables import albedo
+    mus = np.array([0.05, 0.3, 0.7, 1.0])
+    u = np.random.default_rng(1).random((1_000_000, 3), dtype=np.float32)
+    for transmit, e in ((True, eta), (False, 1.0 / eta)):
+        quad = albedo(dist, alpha, e, mus, transmit)
+        rec = record(f"rough_dielectric/{dist}", [e, 0, 0, 0, 0, 0, alpha, alpha])
+        for mu, q in zip(mus, quad):
+            wo = np.array([np.sqrt(1 - mu * mu), 0, mu], np.float32)
+            wi, w, pdf, valid, delta, et = _core.bxdf.sample(rec, wo, u)
+            side = (wi[:, 2] < 0) if transmit else (wi[:, 2] > 0)
+            x = np.where(valid.astype(bool) & side, w[:, 0] * (et.astype(np.float64) ** 2 if transmit else 1.0), 0.0)
+            se = x.std() / np.sqrt(len(x))
+            assert abs(x.mean() - q) < 4.5 * se + 2e-4, (transmit, mu, q, x.mean(), se)
+
+
+@pytest.mark.parametrize("eta", [1.2, 1.49, 1.9])
+def test_plastic_albedo_with_a_white_base(eta):
+    # Mitsuba's plastic: F + (1 - F) * (diffuse part); with a white base and s = 1 the albedo is 1 up to
+    # the error of the diffuse-Fresnel fit Mitsuba uses (Egan & Hilgeman: +0.1% at eta 1.5, more above
+    # eta 2, see docs/materials.md), for every incident angle.
+    rec = record("plastic", [1, 1, 1, 1, 1, 1, eta])
+    u = np.random.default_rng(2).random((400_000, 3), dtype=np.float32)
+    for angle in (0.0, 45.0, 80.0, 89.0):
+        wi, w, pdf, valid, delta, e = _core.bxdf.sample(rec, direction(angle), u)
+        x = np.where(valid, w[:, 0], 0.0)
+        assert abs(x.mean() - 1.0) < 2e-3 + 4 * x.std() / np.sqrt(len(x)), (angle, x.mean())
+
+
+def test_plastic_coating_is_fresnel_weighted_delta():
+    # The specular lobe: direction reflect(wo), probability F w / (F w + (1 - F)(1 - w)) with w =
+    # mean(s) / (mean(d) + mean(s)), weight s F / probability.
+    d, s, eta = np.array([0.94, 0.271, 0.361]), np.array([0.7, 0.8, 0.9]), 1.9
+    rec = record("plastic", [*d, *s, eta])
+    for angle in (10.0, 60.0, 85.0):
+        wo = direction(angle)
+        wi, w, pdf, valid, delta, e = _core.bxdf.sample(rec, wo, np.array([[0.3, 0.3, 0.0]], np.float32))
+        c = wo[2]
+        st = np.sqrt(1 - c * c) / eta
+        ct = np.sqrt(1 - st * st)
+        F = 0.5 * (((c - eta * ct) / (c + eta * ct)) ** 2 + ((eta * c - ct) / (eta * c + ct)) ** 2)
+        wt = s.mean() / (d.mean() + s.mean())
+        ps = F * wt / (F * wt + (1 - F) * (1 - wt))
+        assert valid[0] and delta[0]
+        np.testing.assert_allclose(wi[0], [-wo[0], -wo[1], wo[2]], atol=1e-6)
+        np.testing.assert_allclose(pdf[0], ps, rtol=1e-5)
+        np.testing.assert_allclose(w[0], s * F / ps, rtol=1e-5)
+
+
+@pytest.mark.parametrize("eta", [1.5, 1.33])
+def test_thin_dielectric(eta):
+    rec = record("thin_dielectric", [eta])
+    u = np.random.default_rng(3).random((200_000, 3), dtype=np.float32)
+    for angle, below in ((0.0, False), (50.0, False), (75.0, True)):
+        wo = direction(angle, below=below)
+        wi, w, pdf, valid, delta, e = _core.bxdf.sample(rec, wo, u)
+        assert valid.all() and delta.all() and np.all(e == 1.0)
+        np.testing.assert_allclose(w, 1.0)  # no absorption, no radiance scaling
+        refl = wi[:, 2] * wo[2] > 0
+        np.testing.assert_allclose(wi[refl], np.tile([-wo[0], -wo[1], wo[2]], (refl.sum(), 1)), atol=1e-6)
+        np.testing.assert_allclose(wi[~refl], np.tile(-wo, ((~refl).sum(), 1)), atol=1e-6)  # straight through
+        # R' = R + T^2 R / (1 - R^2) with R the Fresnel reflectance at the incident angle (either side)
+        c = abs(wo[2])
+        st = np.sqrt(1 - c * c) / eta
+        ct = np.sqrt(1 - st * st)
+        R = 0.5 * (((c - eta * ct) / (c + eta * ct)) ** 2 + ((eta * c - ct) / (eta * c + ct)) ** 2)
+        Rp = R + (1 - R) ** 2 * R / (1 - R * R)
+        np.testing.assert_allclose(pdf[refl], Rp, rtol=1e-5)
+        np.testing.assert_allclose(pdf[~refl], 1 - Rp, rtol=1e-5)
+        assert abs(refl.mean() - Rp) < 4 * np.sqrt(Rp * (1 - Rp) / len(u))
+        f, p = eval_pdf(rec, wo, wi[:10])
+        assert np.all(f == 0) and np.all(p == 0)
+
+
+# Mitsuba's Beckmann Smith G1 is Walter et al.'s rational fit (< 0.35% error), hybridgi's the exact
+# Lambda: values differ by up to ~1% where both G1 deviate; GGX models agree to float/quadrature precision.
+MITSUBA_TOL = {"plastic": 2e-5, "rough_plastic": 3e-3, "beckmann": 1.5e-2}
+
+
+def test_components_match_mitsuba_values():
+    # f cos and pdf at fixed direction pairs, and the delta lobes' weight and probability, against
+    # Mitsuba 3.9.1 (scripts/make_mitsuba_bsdf_values.py -> tests/data/references/mitsuba_bsdf_values.json).
+    import json
+    from pathlib import Path
+    data = json.loads((Path(__file__).parent / "data/references/mitsuba_bsdf_values.json").read_text())
+    for case in data["eval"]:
+        rec = record(case["record"], case["p"])
+        tol = MITSUBA_TOL["beckmann" if "beckmann" in case["record"] else case["record"].split("/")[0]]
+        rel_f, rel_p = [], []
+        for wo, wi, fm, pm in zip(case["wo"], case["wi"], case["f"], case["pdf"]):
+            f, p = eval_pdf(rec, np.array(wo, np.float32), np.array([wi]))
+            fm = np.array(fm)
+            np.testing.assert_allclose(f[0], fm, rtol=tol, atol=1e-6, err_msg=case["label"])
+            np.testing.assert_allclose(p[0], pm, rtol=tol, atol=1e-6, err_msg=case["label"])
+            if fm.max() > 1e-3:
+                rel_f.append(np.abs(f[0] / fm - 1).max())
+            if pm > 1e-3:
+                rel_p.append(abs(p[0] / pm - 1))
+        assert np.median(rel_f) < tol / 3 and np.median(rel_p) < tol / 3, case["label"]
+    for case in data["delta"]:
+        rec = record(case["record"], case["p"])
+        for s in case["samples"]:
+            wi, w, pdf, valid, delta, e = _core.bxdf.sample(rec, np.array(s["wo"], np.float32),
+                                                           np.array([[0.3, 0.3, 0.0]], np.float32))
+            assert valid[0] and delta[0], case["label"]
+            np.testing.assert_allclose(wi[0], s["wi"], atol=1e-6, err_msg=case["label"])
+            np.testing.assert_allclose(w[0], s["weight"], rtol=1e-5, err_msg=case["label"])
+            np.testing.assert_allclose(pdf[0], s["pdf"], rtol=1e-5, err_msg=case["label"])

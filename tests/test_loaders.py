@@ -702,3 +702,35 @@ def test_image_errors(tmp_path):
         read_image(tmp_path / "none.png")
     with pytest.raises(SceneError, match=r"cannot write image"):
         write_image(tmp_path / "no" / "dir" / "a.exr", np.zeros((2, 2, 3)))
+
+
+def test_json_plastic_and_thin_dielectric_components(tmp_path):
+    # The Mitsuba-model components in JSON: parameters, defaults, validation, convert round trip.
+    from hybridgi.loaders.json_writer import scene_to_dict
+    d = {"materials": {
+        "p": {"type": "bsdf", "components": [{"type": "plastic", "diffuse_reflectance": [0.8, 0.2, 0.1],
+                                              "eta": 1.9, "nonlinear": True}]},
+        "rp": {"type": "bsdf", "components": [{"type": "rough_plastic", "alpha": 0.2, "distribution": "beckmann"}]},
+        "t": {"type": "bsdf", "components": [{"type": "thin_dielectric", "eta": 1.33}]},
+        "rc": {"type": "bsdf", "components": [{"type": "rough_conductor", "distribution": "beckmann",
+                                               "alpha_x": 0.3}]}},
+        "kernels": {"r": {"type": "rectangle"}},
+        "nodes": [{"kernel": "r", "material": m, "transform": [{"translate": [i, 0, -3]}]}
+                  for i, m in enumerate(["p", "rp", "t", "rc"])]}
+    s = load_dict(d)
+    c = {n.material.name: n.material.components[0] for n in s.root.children}
+    assert c["p"].params == {"diffuse_reflectance": (0.8, 0.2, 0.1), "specular_reflectance": (1.0, 1.0, 1.0),
+                             "eta": 1.9, "nonlinear": True}
+    assert c["rp"].params["distribution"] == "beckmann" and c["rp"].params["alpha"] == 0.2
+    assert abs(c["rp"].params["eta"] - 1.49 / 1.000277) < 1e-12  # Mitsuba's polypropylene / air
+    assert c["t"].params == {"eta": 1.33} and c["rc"].params["alpha_y"] == 0.3
+    again = load_dict(scene_to_dict(s, tmp_path))
+    for n in again.root.children:
+        assert n.material.components[0].params == c[n.material.name].params
+    assert np.all(np.isfinite(__import__("hybridgi").render(s, spp=2)))
+    for comp, msg in [({"type": "plastic", "diffuse_reflectance": 1.2}, "diffuse_reflectance must be in \\[0, 1\\]"),
+                      ({"type": "rough_plastic", "distribution": "phong"}, "distribution"),
+                      ({"type": "plastic", "nonlinear": 1}, "nonlinear"),
+                      ({"type": "rough_plastic", "alpha": 0}, "alpha")]:
+        with pytest.raises(SceneError, match=msg):
+            load_dict({"materials": {"m": {"type": "bsdf", "components": [comp]}}})

@@ -107,6 +107,7 @@ nb::dict record_layouts() {
     c.append(field("weight", offsetof(ComponentRecord, weight), "f4", 3));
     c.append(field("p", offsetof(ComponentRecord, p), "f4", 8));
     c.append(field("weight_texture", offsetof(ComponentRecord, weight_texture), "i4", 1));
+    c.append(field("data", offsetof(ComponentRecord, data), "u4", 1));
     d["ComponentRecord"] = nb::make_tuple(sizeof(ComponentRecord), c);
     nb::list t;
     t.append(field("offset", offsetof(TextureRecord, offset), "u8", 1));
@@ -126,6 +127,9 @@ nb::dict record_layouts() {
     comp["mirror"] = (u32)kMirror;
     comp["dielectric"] = (u32)kDielectric;
     comp["conductor"] = (u32)kConductor;
+    comp["plastic"] = (u32)kPlastic;
+    comp["rough_plastic"] = (u32)kRoughPlastic;
+    comp["thin_dielectric"] = (u32)kThinDielectric;
     d["components"] = comp;
     nb::dict consts;
     consts["MAX_COMPONENTS"] = kMaxComponents;
@@ -138,6 +142,9 @@ nb::dict record_layouts() {
     consts["MATERIAL_SELECT_BY_WEIGHT"] = (u32)kMaterialSelectByWeight;
     consts["MATERIAL_ANISOTROPIC"] = (u32)kMaterialAnisotropic;
     consts["COMPONENT_BECKMANN"] = (u32)kComponentBeckmann;
+    consts["COMPONENT_NONLINEAR"] = (u32)kComponentNonlinear;
+    consts["COMPONENT_SIDE_DATA"] = (u32)kComponentSideData;
+    consts["ROUGH_PLASTIC_DATA_RECORDS"] = kRoughPlasticDataRecords;
     consts["LIGHT_AREA"] = (u32)kLightArea;
     consts["LIGHT_POINT"] = (u32)kLightPoint;
     consts["LIGHT_SPOT"] = (u32)kLightSpot;
@@ -186,6 +193,9 @@ public:
         for (size_t c = 0; c < C; ++c) {
             require(comps[c].type < kComponentTypeCount, "component " + std::to_string(c) + ": unknown type");
             require(comps[c].weight_texture >= -1 && comps[c].weight_texture < (i32)X, "component " + std::to_string(c) + ": texture index out of range");
+            require(comps[c].type != kRoughPlastic || (comps[c].flags & kComponentSideData) ||
+                        (comps[c].data >= 1 && c + comps[c].data + kRoughPlasticDataRecords <= C),
+                    "component " + std::to_string(c) + ": rough_plastic side data out of range");
         }
         bool any_alpha = false;
         for (size_t m = 0; m < M; ++m) {
@@ -528,10 +538,14 @@ Out<float> map_rows(const In<float>& u, size_t in_cols, size_t out_cols, F&& f) 
 
 // BxDF component hooks for the chi-square and energy tests: one record, one
 // wo, many samples.
+// The record may be followed by its side data records (rough_plastic).
 const ComponentRecord& component_of(const In<uint8_t>& rec) {
-    require(rec.size() == sizeof(ComponentRecord), "component record: expected one ComponentRecord");
+    require(rec.size() >= sizeof(ComponentRecord) && rec.size() % sizeof(ComponentRecord) == 0,
+            "component record: expected a ComponentRecord (and its side data records)");
     const auto& c = *reinterpret_cast<const ComponentRecord*>(rec.data());
     require(c.type < kComponentTypeCount, "component record: unknown type");
+    require(c.type != kRoughPlastic || (c.data >= 1 && (c.data + kRoughPlasticDataRecords) * sizeof(ComponentRecord) <= rec.size()),
+            "component record: rough_plastic needs its side data records after it");
     return c;
 }
 Vec3f vec_of(const In<float>& v) {

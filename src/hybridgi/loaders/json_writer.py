@@ -149,7 +149,10 @@ class _Writer:
                                      f"written to JSON yet (textures keep no file name to refer to)")
                 cd = {"type": c.type, "weight": [_f(x) for x in c.weight]}
                 for k, v in c.params.items():
-                    cd[k] = _f(v) if np.ndim(v) == 0 else _list(v)
+                    if isinstance(v, (str, bool)):  # distribution, nonlinear
+                        cd[k] = v
+                    else:
+                        cd[k] = _f(v) if np.ndim(v) == 0 else _list(v)
                 comps.append(cd)
             spec = {"type": m.type, "components": comps, "two_sided": bool(m.two_sided)}
             if getattr(m, "selection", "throughput") != "throughput":

@@ -185,8 +185,15 @@ COMPONENT_PARAMS = {
     "mirror": {},
     "dielectric": {"eta": 1.5},
     "conductor": {"eta": (0.2, 0.92, 1.1), "k": (3.9, 2.45, 2.14)},
+    # Mitsuba 3's plastic / roughplastic (defaults: polypropylene in air) and thindielectric (bk7 in air)
+    "plastic": {"diffuse_reflectance": (0.5, 0.5, 0.5), "specular_reflectance": (1.0, 1.0, 1.0),
+                "eta": 1.49 / 1.000277, "nonlinear": False},
+    "rough_plastic": {"diffuse_reflectance": (0.5, 0.5, 0.5), "specular_reflectance": (1.0, 1.0, 1.0),
+                      "eta": 1.49 / 1.000277, "nonlinear": False, "alpha": 0.1, "distribution": "ggx"},
+    "thin_dielectric": {"eta": 1.5046 / 1.000277},
 }
-DELTA_COMPONENTS = ("mirror", "dielectric", "conductor")
+DELTA_COMPONENTS = ("mirror", "dielectric", "conductor", "thin_dielectric")  # delta lobes only
+REFLECTANCE_PARAMS = ("diffuse_reflectance", "specular_reflectance")  # RGB in [0, 1]
 DISTRIBUTIONS = ("ggx", "beckmann")  # microfacet normal distributions (bsdfs/microfacet.h)
 
 
@@ -253,12 +260,24 @@ class Component:
         for k, v in p.items():
             if k == "distribution":
                 continue
+            if k == "nonlinear":
+                if not isinstance(v, (bool, np.bool_)):
+                    raise SceneError(f"{self.type} component: nonlinear must be true or false, got {v!r}")
+                p[k] = bool(v)
+                continue
+            if k in REFLECTANCE_PARAMS:
+                p[k] = _rgb(v, f"{self.type} component {k}")
+                if not all(0.0 <= x <= 1.0 for x in p[k]):
+                    raise SceneError(f"{self.type} component: {k} must be in [0, 1] per channel, got {v!r}")
+                continue
             a = np.asarray(v, dtype=np.float64).reshape(-1)
             if not np.all(np.isfinite(a)) or np.any(a <= 0 if k != "sigma" else a < 0):
                 raise SceneError(f"{self.type} component: {k} must be {'non-negative' if k == 'sigma' else 'positive'} "
                                  f"and finite, got {v!r}")
         if "alpha_x" in p and not (1e-4 <= p["alpha_x"] <= 4 and 1e-4 <= p["alpha_y"] <= 4):
             raise SceneError(f"{self.type} component: alpha must be in [1e-4, 4], got {p['alpha_x']}, {p['alpha_y']}")
+        if "alpha" in p and not 1e-4 <= p["alpha"] <= 4:
+            raise SceneError(f"{self.type} component: alpha must be in [1e-4, 4], got {p['alpha']}")
         if self.type in ("rough_conductor", "conductor"):
             p["eta"], p["k"] = _rgb(p["eta"], "conductor eta"), _rgb(p["k"], "conductor k")
         self.params = p

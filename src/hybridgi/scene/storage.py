@@ -140,7 +140,10 @@ class MaterialStorage:
         types = lay["components"]
         mats = self._materials or [self.default]
         rec = np.zeros(len(mats), lay["MaterialRecord"])
-        comps = np.zeros(sum(len(m.components) for m in mats), lay["ComponentRecord"])
+        n_comps = sum(len(m.components) for m in mats)
+        side = [_side_data(cp) for m in mats for cp in m.components]  # side data records (rough_plastic)
+        comps = np.zeros(n_comps + sum(len(d) for d in side), lay["ComponentRecord"])
+        next_side = n_comps
         tex_index: dict[int, int] = {}
         textures: list = []
 
@@ -169,6 +172,14 @@ class MaterialStorage:
                 comps[k]["p"] = _pack_params(comp)
                 comps[k]["flags"] = _pack_flags(comp, c)
                 comps[k]["weight_texture"] = texture_id(comp.weight_texture)
+                d = side[k]
+                if len(d):  # after every material's components, in no material's range
+                    comps[k]["data"] = next_side - k
+                    for j, block in enumerate(d):
+                        r = comps[next_side + j]
+                        r["type"], r["flags"], r["p"], r["weight_texture"] = \
+                            types[comp.type], c["COMPONENT_SIDE_DATA"], block, -1
+                    next_side += len(d)
                 k += 1
         for t in extra_textures:
             texture_id(t)
@@ -188,7 +199,28 @@ class MaterialStorage:
 
 def _pack_flags(comp, consts) -> int:
     """ComponentRecord::flags (bsdfs/component.h ComponentFlags)."""
-    return consts["COMPONENT_BECKMANN"] if comp.params.get("distribution") == "beckmann" else 0
+    return (consts["COMPONENT_BECKMANN"] if comp.params.get("distribution") == "beckmann" else 0) | \
+        (consts["COMPONENT_NONLINEAR"] if comp.params.get("nonlinear") else 0)
+
+
+def _specular_sampling_weight(q) -> float:
+    """Mitsuba's plastic sampling weight mean(s) / (mean(d) + mean(s)) (0.5 when both are black)."""
+    d, s = float(np.mean(q["diffuse_reflectance"])), float(np.mean(q["specular_reflectance"]))
+    return s / (d + s) if d + s > 0 else 0.5
+
+
+def _side_data(comp) -> np.ndarray:
+    """(n, 8) float32 blocks of side data (bsdfs/component.h): the rough_plastic table T(mu_k), R_int
+    and the specular sampling weight (rough_plastic.h); none for the other types."""
+    if comp.type != "rough_plastic":
+        return np.zeros((0, 8), np.float32)
+    from .plastic_tables import rough_plastic_tables
+    q = comp.params
+    t, r_int = rough_plastic_tables(q["distribution"], float(q["alpha"]), float(q["eta"]))
+    n = record_dtypes()["constants"]["ROUGH_PLASTIC_DATA_RECORDS"]
+    flat = np.zeros(8 * n, np.float32)
+    flat[:len(t)], flat[len(t)], flat[len(t) + 1] = t, r_int, _specular_sampling_weight(q)
+    return flat.reshape(n, 8)
 
 
 def _pack_params(comp) -> np.ndarray:
@@ -206,8 +238,11 @@ def _pack_params(comp) -> np.ndarray:
         p[0:3], p[3:6] = q["eta"], q["k"]
     elif comp.type == "rough_dielectric":
         p[0], p[6], p[7] = q["eta"], q["alpha_x"], q["alpha_y"]
-    elif comp.type == "dielectric":
+    elif comp.type in ("dielectric", "thin_dielectric"):
         p[0] = q["eta"]
+    elif comp.type in ("plastic", "rough_plastic"):
+        p[0:3], p[3:6], p[6] = q["diffuse_reflectance"], q["specular_reflectance"], q["eta"]
+        p[7] = _specular_sampling_weight(q) if comp.type == "plastic" else q["alpha"]
     return p
 
 

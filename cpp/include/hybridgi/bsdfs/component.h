@@ -22,12 +22,17 @@ enum ComponentType : u32 {
     kMirror,          // delta reflection
     kDielectric,      // delta reflection / refraction with Fresnel
     kConductor,       // delta reflection with conductor Fresnel
+    kPlastic,         // Mitsuba 3's smooth plastic: delta coating reflection + diffuse base
+    kRoughPlastic,    // Mitsuba 3's roughplastic: microfacet coating + diffuse base
+    kThinDielectric,  // Mitsuba 3's thindielectric: delta reflection + straight transmission
     kComponentTypeCount
 };
 
 // ComponentRecord::flags bits.
 enum ComponentFlags : u32 {
     kComponentBeckmann = 1u,  // microfacet components: Beckmann instead of GGX
+    kComponentNonlinear = 2u, // plastics: Mitsuba's `nonlinear` (internal scattering tints the diffuse colour)
+    kComponentSideData = 4u,  // not a component: side data of the record `data` records before it
 };
 
 // One component of a material. Parameters by type:
@@ -42,13 +47,22 @@ enum ComponentFlags : u32 {
 //   Mirror:          -
 //   Dielectric:      p[0] = eta (interior / exterior)
 //   Conductor:       p[0..2] = eta (RGB), p[3..5] = k (RGB)
+//   Plastic:         p[0..2] = diffuse reflectance, p[3..5] = specular reflectance (RGB),
+//                    p[6] = eta (interior / exterior), p[7] = specular sampling weight; flags: kComponentNonlinear
+//   RoughPlastic:    p[0..2], p[3..5], p[6] as Plastic, p[7] = alpha; flags: kComponentBeckmann,
+//                    kComponentNonlinear; side data (rough_plastic.h): its transmittance table
+//   ThinDielectric:  p[0] = eta (interior / exterior)
+// Side data: a component that needs more than p[8] (a table) keeps it in records
+// of its own type flagged kComponentSideData, `data` records after itself in the
+// same array, floats in their p[8]; such records are in no material's range.
 struct ComponentRecord {
     u32 type;
     u32 flags;
     float weight[3];  // the paper's alpha^i (eq. 11), per RGB channel
     float p[8];
     i32 weight_texture;  // -1: none (eq. 13 modulation, issue #4 textures)
-    u32 reserved[2];
+    u32 data;            // side data: offset in records from this one (0: none)
+    u32 reserved;
 };
 static_assert(sizeof(ComponentRecord) == 64, "ComponentRecord layout");
 

@@ -7,8 +7,11 @@
 #include "lambert.h"
 #include "mirror.h"
 #include "oren_nayar.h"
+#include "plastic.h"
 #include "rough_conductor.h"
 #include "rough_dielectric.h"
+#include "rough_plastic.h"
+#include "thin_dielectric.h"
 #include "ward.h"
 
 namespace hg {

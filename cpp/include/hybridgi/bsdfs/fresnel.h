@@ -37,4 +37,14 @@ HG_HD HG_INLINE float fresnel_conductor(float cos_i, float eta, float k) {
     return 0.5f * (rs + rp);
 }
 
+// Diffuse Fresnel reflectance: the cosine-weighted hemispherical average of
+// fresnel_dielectric for a relative IOR e, by the fits Mitsuba 3 uses (so that
+// `plastic` matches it): Egan & Hilgeman 1973 for e < 1, d'Eon & Irving 2011
+// ("A quantized-diffusion model for rendering translucent materials") else.
+HG_HD HG_INLINE float fresnel_diffuse_reflectance(float e) {
+    float x = 1.f / e;
+    if (e < 1.f) return 0.0636f * x + e * (e * -1.4399f + 0.7099f) + 0.6681f;
+    return 0.919317f + x * (-3.4793f + x * (6.75335f + x * (-7.80989f + x * (4.98554f + x * -1.36881f))));
+}
+
 }  // namespace hg
