@@ -145,10 +145,10 @@ def test_json_writer_inlines_generated_and_changed_meshes(tmp_path):
 
 # --------------------------------------------------------------------------- not supported yet
 UNSUPPORTED = [
-    ("bsdf", "thindielectric", 4), ("bsdf", "plastic", 4), ("bsdf", "roughplastic", 4),
+    ("bsdf", "principled", 4), ("bsdf", "measured", 4), ("bsdf", "null", 4),
     ("emitter", "sunsky", 5), ("emitter", "projector", 5),
     ("shape", "sphere", 6), ("shape", "disk", 6), ("shape", "cylinder", 6),
-    ("integrator", "volpath", 7), ("integrator", "direct", 7), ("texture", "checkerboard", 4),
+    ("integrator", "volpath", 7), ("integrator", "direct", 7), ("texture", "mesh_attribute", 4),
 ]
 
 
@@ -175,19 +175,19 @@ def test_unsupported_types_name_file_line_and_issue(tmp_path, tag, type_, issue)
 
 def test_textured_and_spectral_values_are_reported(tmp_path):
     p = scene_file(tmp_path, f'''
-<texture type="checkerboard" id="checks"/>
+<texture type="mesh_attribute" id="checks"/>
 <shape type="rectangle"><bsdf type="diffuse"><ref name="reflectance" id="checks"/></bsdf></shape>
 <shape type="cube"><bsdf type="diffuse"><spectrum name="reflectance" value="400:0.1, 700:0.5"/></bsdf>
   <emitter type="area"><spectrum name="radiance" value="2"/></emitter></shape>
 {SENSOR}''')
-    with pytest.raises(UnsupportedError, match=rf"scene.xml:{line_of(p, 'checkerboard')}: texture type "
-                                               r"'checkerboard' is not supported yet \(issue #4\)"):
+    with pytest.raises(UnsupportedError, match=rf"scene.xml:{line_of(p, 'mesh_attribute')}: texture type "
+                                               r"'mesh_attribute' is not supported yet \(issue #4\)"):
         hg.load_file(p)
     with pytest.warns(SceneWarning) as rec:
         s = hg.load_file(p, lenient=True)
     msgs = [str(w.message) for w in rec]
     assert any(f"scene.xml:{line_of(p, '400:0.1')}:" in m and "spectral values" in m for m in msgs)
-    assert any("texture type 'checkerboard' is not supported yet (issue #4)" in m for m in msgs)
+    assert any("texture type 'mesh_attribute' is not supported yet (issue #4)" in m for m in msgs)
     assert [n.material.name for n in s.root.children] == ["default", "default"]
     assert s.find("cube").emitter.radiance == (2.0, 2.0, 2.0)  # a one-number spectrum is grey
 
@@ -205,33 +205,32 @@ def test_spectral_cbox_is_refused_clearly(name):
     assert len(s.root.children) == 8 and all(n.material.name == "default" for n in s.root.children)
 
 
-def test_matpreview_needs_issues_4_and_5(tmp_path):
+def test_matpreview_loads(tmp_path):
     src = DATA / "matpreview" / "matpreview.xml"
     # Stand-ins for its 857 kB matpreview.serialized (three meshes) and its envmap.exr.
     p = tmp_path / "matpreview.xml"
     p.write_text(src.read_text())
-    tri = {"positions": [[0, 0, 0], [1, 0, 0], [0, 1, 0]], "indices": [[0, 1, 2]]}
+    tri = {"positions": [[0, 0, 0], [1, 0, 0], [0, 1, 0]], "indices": [[0, 1, 2]], "uvs": [[0, 0], [1, 0], [0, 1]]}
     write_serialized(tmp_path / "matpreview.serialized", [tri, dict(tri, normals=[[0, 0, 1]] * 3), tri])
     hg.write_image(tmp_path / "envmap.exr", np.ones((8, 16, 3), np.float32))
-    with pytest.raises(UnsupportedError, match=re.escape(
-            f"{p}:46: texture type 'checkerboard' is not supported yet (issue #4)")), warnings.catch_warnings():
-        warnings.simplefilter("ignore", SceneWarning)  # the gaussian rfilter
-        hg.load_file(p)
-    with pytest.warns(SceneWarning) as rec:
-        s = hg.load_file(p, lenient=True)
-    msgs = " | ".join(str(w.message) for w in rec)
-    for frag in ["matpreview.xml:46: texture type 'checkerboard' is not supported yet (issue #4)",
-                 "matpreview.xml:58: bsdf type 'plastic' is not supported yet (issue #4)",
-                 "rfilter type 'gaussian': hybridgi uses a box filter"]:
-        assert frag in msgs, msgs
-    assert any(isinstance(n.kernel, hg.EnvmapKernel) for n in s.nodes())  # the envmap now loads
-    mats = {n.name: n.material.name for n in s.root.children if n.material is not None}
-    assert mats == {"shape-plane": "default", "shape-matpreview-interior": "bsdf-diffuse",
-                    "shape-matpreview-exterior": "default"}
+    with pytest.warns(SceneWarning) as rec:  # only the gaussian rfilter: hybridgi's film is a box filter
+        s = hg.load_file(p)
+    msgs = [str(w.message) for w in rec]
+    assert len(msgs) == 1 and "rfilter type 'gaussian': hybridgi uses a box filter" in msgs[0], msgs
+    assert any(isinstance(n.kernel, hg.EnvmapKernel) for n in s.nodes())
+    mats = {n.name: n.material for n in s.root.children if n.material is not None}
+    assert {k: m.name for k, m in mats.items()} == {"shape-plane": "bsdf-plane", "shape-matpreview-interior":
+                                                    "bsdf-diffuse", "shape-matpreview-exterior": "bsdf-matpreview"}
+    plastic = mats["shape-matpreview-exterior"].components[0]
+    assert plastic.type == "plastic" and plastic.params["diffuse_reflectance"] == (0.94, 0.271, 0.361)
+    assert abs(plastic.params["eta"] - 1.9 / 1.000277) < 1e-9 and plastic.params["nonlinear"] is False
+    checks = mats["shape-plane"].components[0].weight_texture
+    np.testing.assert_allclose(checks.uv_transform, [[8, 0, 0], [0, 8, 0]])
+    np.testing.assert_allclose(checks.texels[..., 0], [[0.4, 0.2], [0.2, 0.4]])
     assert (s.camera.width, s.camera.height, s.integrator.max_depth) == (683, 512, -1)
 
 
-def test_veach_mis_needs_issues_4_and_6():
+def test_veach_mis_needs_issue_6():
     p = DATA / "veach_mis" / "veach_mis.xml"
     with pytest.raises(UnsupportedError,
                        match=re.escape(f"{p}:7: shape type 'sphere' is not supported yet (issue #6)")):
@@ -240,8 +239,11 @@ def test_veach_mis_needs_issues_4_and_6():
         s = hg.load_file(p, lenient=True)
     msgs = [str(w.message) for w in rec]
     assert sum("shape type 'sphere' is not supported yet (issue #6); the shape is dropped" in m for m in msgs) == 5
-    assert sum("bsdf type 'roughplastic' is not supported yet (issue #4)" in m for m in msgs) == 4
+    assert not any("roughplastic" in m for m in msgs)
     assert [n.name for n in s.root.children] == ["plate1", "plate2", "plate3", "plate4", "floor"]
+    plate = s.find("plate1").material.components[0]
+    assert plate.type == "rough_plastic" and plate.params["distribution"] == "beckmann"  # Mitsuba's default
+    assert (plate.params["alpha"], plate.params["eta"]) == (0.005, 2 / 1.000277)
     assert s.find("floor").material.reflectance == (0.4, 0.4, 0.4)
     assert (s.camera.width, s.camera.height, s.camera.fov, s.camera.fov_axis) == (768, 512, 28.0, "smaller")
     np.testing.assert_allclose(s.camera.to_world[:3, 3], [0, 2, 15])  # the two scale x=-1 cancel
@@ -599,3 +601,77 @@ def test_constant_emitter(tmp_path):
     env = [n for n in s.nodes() if isinstance(n.kernel, hg.ConstantLightKernel)]
     assert len(env) == 1 and env[0].kernel.radiance == (0.5, 1.0, 2.0)
     np.testing.assert_allclose(hg.render(s, spp=1).mean(axis=(0, 1)), [0.5, 1.0, 2.0], rtol=1e-6)  # seen directly
+
+
+def test_plastics_thin_dielectric_and_adapters(tmp_path):
+    import shutil
+    from PIL import Image
+    Image.fromarray((np.random.default_rng(0).random((4, 4, 3)) * 255).astype(np.uint8)).save(tmp_path / "n.png")
+    shutil.copy(tmp_path / "n.png", tmp_path / "h.png")
+    body = f"""{SENSOR}
+<shape type="rectangle" id="a"><bsdf type="plastic"><rgb name="diffuse_reflectance" value="0.1, 0.27, 0.36"/>
+  <float name="int_ior" value="1.9"/><boolean name="nonlinear" value="true"/></bsdf></shape>
+<shape type="rectangle" id="b"><bsdf type="roughplastic"><float name="alpha" value="0.3"/></bsdf></shape>
+<shape type="rectangle" id="c"><bsdf type="thindielectric"><string name="int_ior" value="water"/></bsdf></shape>
+<shape type="rectangle" id="d"><bsdf type="twosided"><bsdf type="bumpmap"><float name="scale" value="0.5"/>
+  <texture type="bitmap" name="arbitrary"><string name="filename" value="h.png"/><boolean name="raw" value="true"/>
+   <transform name="to_uv"><scale x="2" y="3"/></transform></texture>
+  <bsdf type="roughplastic"><string name="distribution" value="ggx"/></bsdf></bsdf></bsdf></shape>
+<shape type="rectangle" id="e"><bsdf type="normalmap"><boolean name="use_shadowing_function" value="false"/>
+  <texture type="bitmap" name="normalmap"><string name="filename" value="n.png"/><boolean name="raw" value="true"/>
+  </texture><bsdf type="diffuse"/></bsdf></shape>
+<shape type="rectangle" id="f"><bsdf type="mask"><float name="opacity" value="0.25"/>
+  <bsdf type="diffuse"><texture type="checkerboard" name="reflectance"><rgb name="color0" value="0.9"/>
+  <transform name="to_uv"><scale x="4" y="4"/><translate x="0.5"/></transform></texture></bsdf></bsdf></shape>
+<shape type="rectangle" id="g"><bsdf type="mask"><texture type="bitmap" name="opacity">
+  <string name="filename" value="h.png"/></texture><bsdf type="conductor"/></bsdf></shape>
+"""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        s = hg.load_file(scene_file(tmp_path, body))
+    m = {n.name: n.material for n in s.root.children}
+    a = m["a"].components[0]
+    assert a.type == "plastic" and a.params["nonlinear"] and abs(a.params["eta"] - 1.9 / 1.000277) < 1e-9
+    b = m["b"].components[0]
+    assert (b.type, b.params["alpha"], b.params["distribution"]) == ("rough_plastic", 0.3, "beckmann")
+    assert abs(b.params["eta"] - 1.49 / 1.000277) < 1e-9 and b.params["diffuse_reflectance"] == (0.5, 0.5, 0.5)
+    c = m["c"].components[0]
+    assert c.type == "thin_dielectric" and abs(c.params["eta"] - 1.333 / 1.000277) < 1e-9
+    d = m["d"]
+    assert d.two_sided and d.bump_map is not None and d.bump_scale == 0.5 and d.flip_invalid_normals
+    assert d.shadow_terminator and d.components[0].params["distribution"] == "ggx"
+    np.testing.assert_allclose(d.bump_map.uv_transform, [[2, 0, 0], [0, 3, 0]])
+    raw = np.asarray(Image.open(tmp_path / "h.png"), np.float32) / 255
+    np.testing.assert_allclose(d.bump_map.texels[..., 0], raw @ [0.212671, 0.715160, 0.072169], atol=1e-5)
+    e = m["e"]
+    assert e.normal_map is not None and e.flip_invalid_normals and not e.shadow_terminator
+    np.testing.assert_allclose(e.normal_map.texels[..., :3], raw, atol=1e-6)  # raw: no sRGB decoding (n = h)
+    f = m["f"]
+    np.testing.assert_allclose(f.alpha.texels, [[[1, 1, 1, 0.25]]])
+    ck = f.components[0].weight_texture
+    np.testing.assert_allclose(ck.uv_transform, [[4, 0, 0.5], [0, 4, 0]])  # scale, then translate
+    np.testing.assert_allclose(ck.texels[..., 0], [[0.9, 0.2], [0.2, 0.9]])
+    g = m["g"]
+    assert g.components[0].type == "mirror" and g.alpha.texels.shape == (4, 4, 4)
+    assert np.all(np.isfinite(hg.render(s, spp=2)))
+    # errors, each naming the element
+    bad = {
+        '<bsdf type="roughplastic"><float name="alpha_u" value="0.1"/><float name="alpha_v" value="0.2"/></bsdf>':
+            (SceneError, "takes an isotropic 'alpha' only"),
+        '<bsdf type="bumpmap"><bsdf type="diffuse"/></bsdf>': (SceneError, "expected one nested texture"),
+        '<bsdf type="normalmap"><bsdf type="diffuse"/></bsdf>': (SceneError, "missing the texture 'normalmap'"),
+        '<bsdf type="mask"><float name="opacity" value="1.5"/><bsdf type="diffuse"/></bsdf>':
+            (SceneError, "opacity must be in [0, 1]"),
+        '<bsdf type="mask"><bsdf type="mask"><bsdf type="diffuse"/></bsdf></bsdf>':
+            (SceneError, "a mask bsdf cannot wrap another mask bsdf"),
+        '<bsdf type="plastic"><texture type="checkerboard" name="diffuse_reflectance"/></bsdf>':
+            (UnsupportedError, "diffuse_reflectance from a texture"),
+        '<bsdf type="thindielectric"><rgb name="specular_transmittance" value="0.5"/></bsdf>':
+            (UnsupportedError, "specular_transmittance other than 1"),
+        '<bsdf type="blendbsdf"><bsdf type="mask"><bsdf type="diffuse"/></bsdf><bsdf type="diffuse"/></bsdf>':
+            (UnsupportedError, "put the mask around the blendbsdf"),
+    }
+    for xml, (err, msg) in bad.items():
+        p = scene_file(tmp_path, f'{SENSOR}<shape type="rectangle">{xml}</shape>')
+        with pytest.raises(err, match=re.escape(msg)):
+            hg.load_file(p)

@@ -220,3 +220,61 @@ def test_hdr_texture_round_trip(tmp_path):
     (tmp_path / "bad.hdr").write_bytes(b"nope")
     with pytest.raises(hg.SceneError, match="bad.hdr"):
         read_texture(tmp_path / "bad.hdr")
+
+
+def _records(t):
+    m = hg.Material("m", type="bsdf", components=[hg.scene.graph.Component("lambert", 1.0, {}, t)])
+    ms = MaterialStorage()
+    ms.index_of(m)
+    _, _, rec, texels_flat = ms.records()
+    return rec[0:1].view(np.uint8), texels_flat
+
+
+def test_uv_transform_is_applied_before_the_lookup():
+    # uv' = M (u, v, 1): the lookup at uv equals the untransformed lookup at uv'.
+    rng = np.random.default_rng(3)
+    tex = rng.random((5, 7, 4)).astype(np.float32)
+    M = np.array([[0.8, -0.6, 0.3], [0.6, 0.8, -0.2]]) * [[2.0], [3.0]]
+    uv = rng.random((50, 2)).astype(np.float32)
+    uv2 = (uv.astype(np.float64) @ M[:, :2].T + M[:, 2]).astype(np.float32)
+    for filt in ("nearest", "bilinear"):
+        rec, flat = _records(hg.scene.graph.Texture(tex, filter=filt, uv_transform=M))
+        got = _core.texture_lookup(rec, flat, uv)
+        np.testing.assert_allclose(got, lookup(tex, uv2, filt), atol=2e-5)
+
+
+def test_checkerboard_is_mitsubas():
+    # Mitsuba 3's checkerboard: color0 where frac(u') and frac(v') are on the same side of 1/2.
+    t = hg.scene.graph.Texture.checkerboard((0.4, 0.5, 0.6), (0.2, 0.1, 0.0), uv_transform=np.diag([8.0, 8.0, 1.0]))
+    rec, flat = _records(t)
+    uv = np.random.default_rng(4).random((2000, 2)).astype(np.float32)
+    got = _core.texture_lookup(rec, flat, uv)
+    f = (uv.astype(np.float64) * 8) % 1.0
+    away = np.all(np.abs(f - 0.5) > 1e-4, axis=1) & np.all(np.minimum(f, 1 - f) > 1e-4, axis=1)
+    want = np.where(((f[:, 0] > 0.5) == (f[:, 1] > 0.5))[:, None], [0.4, 0.5, 0.6, 1.0], [0.2, 0.1, 0.0, 1.0])
+    np.testing.assert_allclose(got[away], want[away], atol=1e-6)
+
+
+@pytest.mark.parametrize("filt", ["bilinear", "nearest"])
+def test_height_gradient_is_the_derivative_of_the_lookup(filt):
+    # Bump maps use d/d(u, v) of the filtered first channel, through the uv transform (chain rule):
+    # against central differences of the lookup itself (away from texel-centre lines, where the
+    # bilinear interpolant has kinks); nearest filtering is piecewise constant: gradient 0.
+    rng = np.random.default_rng(5)
+    tex = rng.random((6, 9, 1)).astype(np.float32)
+    M = np.array([[1.5, 0.4, 0.1], [-0.3, 2.0, 0.25]])
+    rec, flat = _records(hg.scene.graph.Texture(tex, filter=filt, uv_transform=M, scale=0.5))
+    uv = rng.random((400, 2))
+    g = _core.texture_gradient(rec, flat, uv.astype(np.float32))
+    if filt == "nearest":
+        assert np.all(g == 0)
+        return
+    h = 1e-4
+    fd = np.stack([(_core.texture_lookup(rec, flat, (uv + d).astype(np.float32))[:, 0] -
+                    _core.texture_lookup(rec, flat, (uv - d).astype(np.float32))[:, 0]) / (2 * h)
+                   for d in ([h, 0], [0, h])], axis=1)
+    p = uv @ M[:, :2].T + M[:, 2]
+    cell = np.stack([p[:, 0] * 9 - 0.5, p[:, 1] * 6 - 0.5], axis=1) % 1.0
+    smooth = np.all(np.minimum(cell, 1 - cell) > 0.02, axis=1)
+    assert smooth.sum() > 200
+    np.testing.assert_allclose(g[smooth], fd[smooth], rtol=2e-2, atol=2e-2)

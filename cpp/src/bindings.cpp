@@ -116,6 +116,7 @@ nb::dict record_layouts() {
     t.append(field("filter", offsetof(TextureRecord, filter), "u4", 1));
     t.append(field("wrap", offsetof(TextureRecord, wrap), "u4", 1));
     t.append(field("scale", offsetof(TextureRecord, scale), "f4", 4));
+    t.append(field("uv_m", offsetof(TextureRecord, uv_m), "f4", 6));
     d["TextureRecord"] = nb::make_tuple(sizeof(TextureRecord), t);
     nb::dict comp;
     comp["lambert"] = (u32)kLambert;
@@ -141,6 +142,8 @@ nb::dict record_layouts() {
     consts["WRAP_CLAMP"] = (u32)kWrapClamp;
     consts["MATERIAL_SELECT_BY_WEIGHT"] = (u32)kMaterialSelectByWeight;
     consts["MATERIAL_ANISOTROPIC"] = (u32)kMaterialAnisotropic;
+    consts["MATERIAL_FLIP_INVALID_NORMALS"] = (u32)kMaterialFlipInvalidNormals;
+    consts["MATERIAL_SHADOW_TERMINATOR"] = (u32)kMaterialShadowTerminator;
     consts["COMPONENT_BECKMANN"] = (u32)kComponentBeckmann;
     consts["COMPONENT_NONLINEAR"] = (u32)kComponentNonlinear;
     consts["COMPONENT_SIDE_DATA"] = (u32)kComponentSideData;
@@ -619,6 +622,14 @@ NB_MODULE(_core, m) {
             Rgba r = texture_lookup(tv, 0, {a[0], a[1]}); o[0] = r.r; o[1] = r.g; o[2] = r.b; o[3] = r.a;
         });
     }, "RGBA lookups of one texture at uv (N, 2), for tests");
+    m.def("texture_gradient", [](In<uint8_t> rec, In<float> texels, In<float> uv) {
+        require(rec.size() == sizeof(TextureRecord), "expected one TextureRecord");
+        TextureView tv{reinterpret_cast<const TextureRecord*>(rec.data()), texels.data(), 1};
+        require(tv.records->offset + 4ull * tv.records->width * tv.records->height <= texels.size(), "texel range");
+        return map_rows(uv, 2, 2, [&](const float* a, float* o) {
+            Vec2f g = texture_gradient_r(tv, 0, {a[0], a[1]}); o[0] = g.x; o[1] = g.y;
+        });
+    }, "d/d(u, v) of the first channel of one texture at uv (N, 2) (bump maps), for tests");
     nb::module_ bx = m.def_submodule("bxdf", "BxDF component hooks for tests: sample, eval, pdf");
     bx.def("sample", &component_sample, "record"_a, "wo"_a, "u"_a,
            "(wi, weight, pdf, valid, delta, eta) for samples u (N, 3) = (u1, u2, u_choice)");

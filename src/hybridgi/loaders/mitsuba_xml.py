@@ -88,7 +88,8 @@ PLUGINS = {
     "volume": {"constvolume", "gridvolume"},
 }
 SUPPORTED = {"bsdf": {"diffuse", "twosided", "dielectric", "roughdielectric", "conductor", "roughconductor",
-                      "blendbsdf"}, "texture": {"bitmap"},
+                      "blendbsdf", "plastic", "roughplastic", "thindielectric", "bumpmap", "normalmap", "mask"},
+             "texture": {"bitmap", "checkerboard"},
              "emitter": {"area", "point", "spot", "directional", "constant", "envmap"},
              "shape": {"obj", "ply", "serialized", "rectangle", "cube", "shapegroup", "instance"},
              "sensor": {"perspective"}, "integrator": {"path"}, "film": {"hdrfilm"},
@@ -546,6 +547,18 @@ class _Reader:
             return _look_at(o, tg, up)
         raise SceneError(f"{op.loc}: <{t}> cannot appear inside <transform> (expected translate, rotate, "
                          f"scale, matrix or lookat)")
+
+
+def _uv_matrix(m4):
+    """Mitsuba's to_uv (a 4x4 applied to (u, v, 0, 1)) as a 2x3 uv transform; None for none."""
+    return None if m4 is None else np.asarray(m4, np.float64)[:2][:, [0, 1, 3]]
+
+
+def _luminance_texture(t: Texture, what: str) -> Texture:
+    """A one-channel copy of t holding its luminance (Mitsuba's eval_1 of an RGB texture: Rec. 709 weights)."""
+    rgb = t.texels[..., :3] * np.asarray(t.scale, np.float32)
+    lum = rgb @ np.array([0.212671, 0.715160, 0.072169], np.float32)
+    return Texture(lum[..., None], filter=t.filter, wrap=t.wrap, name=f"{t.name} {what}", uv_transform=t.uv_transform)
 
 
 def _copy_component(c):
@@ -1013,26 +1026,79 @@ class _Builder:
         if obj.tag != "bsdf":
             raise SceneError(f"{obj.loc}: {obj.what()}: expected a bsdf")
         name = obj.id or f"{obj.type}@{obj.loc}"
-        if obj.type == "twosided":
-            u = _Use(self, obj)
-            inner = u.objects("bsdf")
-            u.done()
-            if len(inner) == 2:
-                raise UnsupportedError(f"{obj.loc}: {obj.what()} with different front and back BSDFs is not "
-                                       f"supported yet (issue #{ISSUE_MATERIALS})")
-            if len(inner) != 1:
-                raise SceneError(f"{obj.loc}: {obj.what()}: expected one nested bsdf (or a <ref> to one)")
-            m = self.material(inner[0])
-            if inner[0].type == "twosided":
-                raise SceneError(f"{inner[0].loc}: {obj.what()}: a twosided bsdf cannot wrap another twosided bsdf")
-            return Material(name, type="bsdf", components=[_copy_component(c) for c in m.components], two_sided=True)
-        comps = self.components(obj)
-        return self.guard(obj, Material, name, type="bsdf", components=comps)
+        comps, attrs = self.bsdf_parts(obj)
+        return self.guard(obj, Material, name, type="bsdf", components=comps, **attrs)
 
-    def _ior(self, u: "_Use", obj: _Obj) -> float:
-        """Mitsuba's relative IOR int_ior / ext_ior (numbers or named materials; defaults bk7 / air)."""
+    # Mitsuba's BSDF adapters and the Material attribute each sets.
+    _WRAPPERS = {"twosided": "two_sided", "bumpmap": "bump_map", "normalmap": "normal_map", "mask": "alpha"}
+
+    def bsdf_parts(self, obj: _Obj) -> tuple[list, dict]:
+        """A bsdf as (components, Material keyword arguments): twosided, bumpmap, normalmap and mask wrap
+        one nested bsdf each and set a material attribute; the others are components()."""
+        t = obj.type
+        if t not in self._WRAPPERS:
+            return self.components(obj), {}
+        u = _Use(self, obj)
+        inner = u.objects("bsdf")
+        if t == "twosided" and len(inner) == 2:
+            raise UnsupportedError(f"{obj.loc}: {obj.what()} with different front and back BSDFs is not "
+                                   f"supported yet (issue #{ISSUE_MATERIALS})")
+        if len(inner) != 1:
+            raise SceneError(f"{obj.loc}: {obj.what()}: expected one nested bsdf (or a <ref> to one)")
+        comps, attrs = self.bsdf_parts(inner[0])
+        attrs = dict(attrs)
+        key = self._WRAPPERS[t]
+        if attrs.get(key) is not None:
+            raise SceneError(f"{inner[0].loc}: {obj.what()}: a {t} bsdf cannot wrap another {t} bsdf")
+        if t in ("bumpmap", "normalmap") and (attrs.get("bump_map") or attrs.get("normal_map")) is not None:
+            raise UnsupportedError(f"{obj.loc}: {obj.what()}: a bump map and a normal map on one material are "
+                                   f"not supported (hybridgi perturbs the normal once)")
+        if t == "twosided":
+            attrs["two_sided"] = True
+        elif t == "mask":
+            attrs["alpha"] = self.opacity(u, obj)
+        else:
+            if t == "bumpmap":
+                texs = [self.texture(o) for o in u.objects("texture")]
+                if len(texs) != 1:
+                    raise SceneError(f"{obj.loc}: {obj.what()}: expected one nested texture (the height field)")
+                attrs["bump_map"] = _luminance_texture(texs[0], "height")
+                attrs["bump_scale"] = u.float("scale", 1.0)
+            else:
+                tex = u.texture_of("normalmap")
+                if tex is None:
+                    raise SceneError(f"{obj.loc}: {obj.what()}: missing the texture 'normalmap'")
+                attrs["normal_map"] = tex
+            # Mitsuba 3.7+ defaults: both on (shapes/mesh.h implements them)
+            attrs["flip_invalid_normals"] = u.bool("flip_invalid_normals", True)
+            attrs["shadow_terminator"] = u.bool("use_shadowing_function", True)
+        u.done()
+        return [_copy_component(c) for c in comps], attrs
+
+    def opacity(self, u: "_Use", obj: _Obj):
+        """Mitsuba's mask opacity (a float, default 0.5, or a texture: its luminance) as an alpha Texture."""
+        tex = u.texture_of("opacity")
+        if tex is not None:
+            lum = _luminance_texture(tex, "opacity")
+            rgba = np.ones_like(lum.texels)
+            rgba[..., 3] = lum.texels[..., 0]
+            return self.guard(obj, Texture, rgba, filter=tex.filter, wrap=tex.wrap, name=f"{tex.name} opacity",
+                              uv_transform=tex.uv_transform)
+        p = obj.props.get("opacity")
+        if p is not None and p.kind == "rgb":
+            u.color("opacity", None)
+            raise UnsupportedError(f"{p.x.loc}: {obj.what()}: an RGB opacity is not supported (hybridgi's alpha "
+                                   f"is one value; give a <float>)")
+        a = u.float("opacity", 0.5)
+        if not 0.0 <= a <= 1.0:
+            raise SceneError(f"{obj.loc}: {obj.what()}: opacity must be in [0, 1], got {a}")
+        return Texture(np.array([[[1.0, 1.0, 1.0, a]]], np.float32), filter="nearest", name="opacity")
+
+    def _ior(self, u: "_Use", obj: _Obj, interior: str = "bk7") -> float:
+        """Mitsuba's relative IOR int_ior / ext_ior (numbers or named materials; defaults `interior`
+        (bk7, polypropylene for the plastics) / air)."""
         vals = []
-        for key, default in (("int_ior", "bk7"), ("ext_ior", "air")):
+        for key, default in (("int_ior", interior), ("ext_ior", "air")):
             p = obj.props.get(key)
             if p is not None and p.kind == "string":
                 v = u.string(key, default)
@@ -1109,6 +1175,23 @@ class _Builder:
                 if not has_eta:  # 'none' for a rough conductor: F = 1 (eta 0, k 1 is Mitsuba's stand-in)
                     eta, k = (1e-4,) * 3, (1e4,) * 3
                 comps = [Component("rough_conductor", spec, {"eta": eta, "k": k, **self._alpha(u, obj)})]
+        elif t in ("plastic", "roughplastic"):
+            eta = self._ior(u, obj, interior="polypropylene")
+            params = {"diffuse_reflectance": u.color("diffuse_reflectance", (0.5, 0.5, 0.5)),
+                      "specular_reflectance": u.color("specular_reflectance", (1.0, 1.0, 1.0)),
+                      "eta": eta, "nonlinear": u.bool("nonlinear", False)}
+            if t == "roughplastic":
+                a = self._alpha(u, obj, anisotropic=False)
+                params.update(alpha=a["alpha_x"], distribution=a["distribution"])
+            comps = [self.guard(obj, Component, "plastic" if t == "plastic" else "rough_plastic", (1.0, 1.0, 1.0),
+                                params)]
+        elif t == "thindielectric":
+            eta = self._ior(u, obj)
+            for k in ("specular_reflectance", "specular_transmittance"):
+                if u.color(k, (1.0, 1.0, 1.0)) != (1.0, 1.0, 1.0):
+                    raise UnsupportedError(f"{obj.loc}: {obj.what()}: {k} other than 1 is not supported yet "
+                                           f"(issue #{ISSUE_MATERIALS})")
+            comps = [Component("thin_dielectric", (1.0, 1.0, 1.0), {"eta": eta})]
         elif t == "blendbsdf":
             w = u.float("weight", 0.5)
             inner = u.objects("bsdf")
@@ -1118,7 +1201,13 @@ class _Builder:
                 raise SceneError(f"{obj.loc}: {obj.what()}: weight must be in [0, 1], got {w}")
             comps = []
             for sub, f in zip(inner, (1.0 - w, w)):  # Mitsuba: (1 - weight) * first + weight * second
-                for c in self.components(sub) if sub.type != "twosided" else self.material(sub).components:
+                sub_comps, attrs = self.bsdf_parts(sub)
+                extra = sorted(k for k, v in attrs.items() if k != "two_sided" and v not in (None, False, 1.0))
+                if extra:
+                    raise UnsupportedError(f"{sub.loc}: {obj.what()}: a nested {sub.what()} is not supported "
+                                           f"inside a blendbsdf (hybridgi applies {', '.join(extra)} to a whole "
+                                           f"material; put the {sub.type} around the blendbsdf)")
+                for c in sub_comps:
                     cc = _copy_component(c)
                     cc.weight = tuple(f * x for x in cc.weight)
                     comps.append(cc)
@@ -1128,8 +1217,19 @@ class _Builder:
         return comps
 
     def texture(self, obj: _Obj):
-        """Mitsuba's `bitmap` as a hybridgi Texture (other texture types: not supported yet)."""
+        """Mitsuba's `bitmap` and `checkerboard` as hybridgi Textures (other texture types: not supported yet)."""
         def build(o):
+            if o.type == "checkerboard":
+                u = _Use(self, o)
+                for k in ("color0", "color1"):
+                    p = o.props.get(k)
+                    if p is not None and p.kind in ("object", "ref"):
+                        raise UnsupportedError(f"{p.x.loc}: {o.what()}: {k} from a texture is not supported "
+                                               f"(give an <rgb> or <float>)")
+                c0, c1 = u.color("color0", (0.4, 0.4, 0.4)), u.color("color1", (0.2, 0.2, 0.2))
+                m = _uv_matrix(self.checked_uv(o, u.transform("to_uv")))
+                u.done()
+                return self.guard(o, Texture.checkerboard, c0, c1, uv_transform=m, name=o.id or "checkerboard")
             if o.type != "bitmap":
                 raise self.unsupported_type(o)
             u = _Use(self, o)
@@ -1146,11 +1246,17 @@ class _Builder:
             if wrap not in ("repeat", "clamp"):
                 raise UnsupportedError(f"{o.loc}: {o.what()}: wrap_mode '{wrap}' is not supported yet "
                                        f"(issue #{ISSUE_MATERIALS}; hybridgi has repeat and clamp)")
-            if m is not None and not np.allclose(m, np.eye(4)):
-                raise UnsupportedError(f"{o.loc}: {o.what()}: to_uv is not supported yet (issue #{ISSUE_MATERIALS})")
             path = self.find_file(fn, o.x)
-            return self.guard(o, Texture, file=path, filter=filt, wrap=wrap, srgb=not raw, name=path.name)
+            return self.guard(o, Texture, file=path, filter=filt, wrap=wrap, srgb=not raw, name=path.name,
+                              uv_transform=_uv_matrix(self.checked_uv(o, m)))
         return self.cached(obj, build)
+
+    def checked_uv(self, o: _Obj, m):
+        """A to_uv transform must map (u, v, 0, 1) affinely in the uv plane (Mitsuba uses its x, y rows and
+        the x, y, translation columns)."""
+        if m is not None and not (np.allclose(m[3], [0, 0, 0, 1]) and np.all(np.isfinite(m))):
+            raise SceneError(f"{o.loc}: {o.what()}: to_uv must be affine")
+        return m
 
     def area_emitter(self, obj: _Obj) -> AreaEmitter:
         def build(o):

@@ -200,11 +200,20 @@ DISTRIBUTIONS = ("ggx", "beckmann")  # microfacet normal distributions (bsdfs/mi
 class Texture:
     """An image texture: linear RGBA texels (H, W, 4) float32, row 0 at the top,
     looked up at uv with (0, 0) the top-left corner (Mitsuba's convention).
-    filter: "bilinear" or "nearest"; wrap: "repeat" or "clamp"."""
+    filter: "bilinear" or "nearest"; wrap: "repeat" or "clamp"; uv_transform: an affine map
+    applied to uv before the lookup (Mitsuba's `to_uv`), a 2x3 or 3x3 matrix M with
+    uv' = M (u, v, 1) (default: the identity)."""
 
     def __init__(self, texels=None, file=None, filter: str = "bilinear", wrap: str = "repeat", srgb=None,
-                 scale=1.0, name: str = "texture"):
+                 scale=1.0, name: str = "texture", uv_transform=None):
         self.name = name
+        m = np.eye(3) if uv_transform is None else np.asarray(uv_transform, dtype=np.float64)
+        if m.shape not in ((2, 3), (3, 3)) or not np.all(np.isfinite(m)):
+            raise SceneError(f"texture '{name}': uv_transform must be a finite 2x3 or 3x3 matrix, got shape "
+                             f"{np.shape(uv_transform)}")
+        if m.shape == (3, 3) and not np.allclose(m[2], [0, 0, 1]):
+            raise SceneError(f"texture '{name}': uv_transform must be affine (last row 0, 0, 1)")
+        self.uv_transform = np.array(m[:2], dtype=np.float64)
         if filter not in ("bilinear", "nearest"):
             raise SceneError(f"texture '{name}': filter must be 'bilinear' or 'nearest', got {filter!r}")
         if wrap not in ("repeat", "clamp"):
@@ -228,6 +237,17 @@ class Texture:
         self.texels = np.ascontiguousarray(t)
         self.filter, self.wrap = filter, wrap
         self.scale = _rgb(scale, f"texture '{name}' scale")
+
+    @classmethod
+    def checkerboard(cls, color0=(0.4, 0.4, 0.4), color1=(0.2, 0.2, 0.2), uv_transform=None,
+                     name: str = "checkerboard") -> "Texture":
+        """Mitsuba 3's `checkerboard`: color0 where the fractional parts of u' and v' (after
+        uv_transform) are both below or both above 1/2, else color1. Exactly a 2x2 texel texture with
+        nearest filtering and repeat addressing (only the lines frac = 1/2 themselves, a set of
+        measure zero, fall to the other colour)."""
+        c0, c1 = _rgb(color0, "checkerboard color0"), _rgb(color1, "checkerboard color1")
+        texels = np.array([[c0, c1], [c1, c0]], np.float32)
+        return cls(texels, filter="nearest", wrap="repeat", name=name, uv_transform=uv_transform)
 
 
 @dataclass
@@ -295,7 +315,8 @@ class Material:
 
     def __init__(self, name: str, type: str = "diffuse", reflectance=(0.5, 0.5, 0.5), two_sided: bool = False,
                  components=None, normalize: bool = False, selection: str = "throughput", alpha=None,
-                 normal_map=None, bump_map=None, bump_scale: float = 1.0):
+                 normal_map=None, bump_map=None, bump_scale: float = 1.0, flip_invalid_normals: bool = False,
+                 shadow_terminator: bool = False):
         self.name = name
         for what, t in (("alpha", alpha), ("normal_map", normal_map), ("bump_map", bump_map)):
             if t is not None and not isinstance(t, Texture):
@@ -305,6 +326,9 @@ class Material:
         if not np.isfinite(bump_scale):
             raise SceneError(f"material '{name}': bump_scale must be finite")
         self.alpha, self.normal_map, self.bump_map, self.bump_scale = alpha, normal_map, bump_map, float(bump_scale)
+        # normal/bump maps as Mitsuba 3's bumpmap/normalmap options (shapes/mesh.h): mirror perturbed
+        # normals that face away from the viewer; Conty Estevez et al.'s shadow-terminator term
+        self.flip_invalid_normals, self.shadow_terminator = bool(flip_invalid_normals), bool(shadow_terminator)
         self.two_sided = bool(two_sided)
         if selection not in ("throughput", "weight"):
             raise SceneError(f"material '{name}': selection must be 'throughput' or 'weight', got {selection!r}")

@@ -161,7 +161,9 @@ class MaterialStorage:
             aniso = any(cp.params.get("alpha_x") != cp.params.get("alpha_y") for cp in m.components)
             rec[i]["flags"] = (c["MATERIAL_TWO_SIDED"] if m.two_sided else 0) | \
                 (c["MATERIAL_SELECT_BY_WEIGHT"] if m.selection == "weight" else 0) | \
-                (c["MATERIAL_ANISOTROPIC"] if aniso else 0)
+                (c["MATERIAL_ANISOTROPIC"] if aniso else 0) | \
+                (c["MATERIAL_FLIP_INVALID_NORMALS"] if getattr(m, "flip_invalid_normals", False) else 0) | \
+                (c["MATERIAL_SHADOW_TERMINATOR"] if getattr(m, "shadow_terminator", False) else 0)
             rec[i]["normal_map"] = texture_id(m.normal_map)
             rec[i]["bump_map"] = texture_id(m.bump_map)
             rec[i]["bump_scale"] = m.bump_scale
@@ -192,6 +194,9 @@ class MaterialStorage:
             trec[j]["filter"] = c["FILTER_BILINEAR"] if t.filter == "bilinear" else c["FILTER_NEAREST"]
             trec[j]["wrap"] = c["WRAP_REPEAT"] if t.wrap == "repeat" else c["WRAP_CLAMP"]
             trec[j]["scale"] = (*t.scale, 1.0)
+            m = getattr(t, "uv_transform", None)
+            if m is not None:  # stored minus the identity (textures/texture.h)
+                trec[j]["uv_m"] = (m[0, 0] - 1.0, m[0, 1], m[0, 2], m[1, 0], m[1, 1] - 1.0, m[1, 2])
             offset += t.texels.size
         texels = np.concatenate([t.texels.ravel() for t in textures]) if textures else np.zeros(4, np.float32)
         return rec, comps, trec, texels

@@ -12,6 +12,8 @@ enum MaterialFlags : u32 {
     kMaterialTwoSided = 1u,
     kMaterialSelectByWeight = 2u,  // choose components by weight alone instead of eq. 16
     kMaterialAnisotropic = 4u,     // some component is anisotropic: orient the frame by dp/du
+    kMaterialFlipInvalidNormals = 8u,  // normal/bump maps: mirror perturbed normals facing away (shapes/mesh.h)
+    kMaterialShadowTerminator = 16u,   // normal/bump maps: Conty Estevez et al.'s terminator term (shapes/mesh.h)
 };
 constexpr u32 kMaxComponents = 8;
 

@@ -65,8 +65,9 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
 
         const MaterialRecord& mr = s.materials[sh.material];
         const MaterialView m = material_at(mr, s.components, s.textures, sh.uv);
-        Vec3f ns = perturbed_normal(s, mr, sh.prim, sh.uv, sh.ns);
-        if ((mr.flags & kMaterialTwoSided) && dot(ns, wo_world) < 0.f) ns = -ns;
+        Vec3f ns0 = sh.ns;  // two-sided: the side is the unperturbed normal's (Mitsuba's twosided outside a bump map)
+        if ((mr.flags & kMaterialTwoSided) && dot(ns0, wo_world) < 0.f) ns0 = -ns0;
+        Vec3f ns = perturbed_normal(s, mr, sh.prim, sh.uv, ns0, wo_world);
         Frame fr = Frame::from_normal(ns);
         if (mr.flags & kMaterialAnisotropic) {
             // Anisotropic lobes are oriented by the surface parametrisation
@@ -97,7 +98,8 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
             if (ls.pdf > 0.f && !is_black(ls.value)) {
                 Vec3f wi = fr.to_local(ls.wi);
                 // Every component's term, each MIS-weighted against its own sampling.
-                Vec3f f = material_eval_mis(m, wo, wi, beta, ls.delta ? 0.f : ls.pdf, absorb);
+                Vec3f f = material_eval_mis(m, wo, wi, beta, ls.delta ? 0.f : ls.pdf, absorb) *
+                          perturbed_normal_factor(mr, ns0, ns, ls.wi);
                 if (!is_black(f)) {
                     Ray sr;
                     sr.o = offset_origin(sh.p, sh.ng, ls.wi);
@@ -113,13 +115,14 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
         float usel = rng.next_float();
         Vec2f ub = {rng.next_float(), rng.next_float()};
         MaterialSample bs = material_sample(m, wo, beta, usel, ub, rng.next_float(), absorb);
+        Vec3f wi_world = fr.to_world(bs.wi);
+        bs.weight *= perturbed_normal_factor(mr, ns0, ns, wi_world);
         if (bs.absorbed || is_black(bs.weight)) break;
         beta *= bs.weight;
         eta_scale *= bs.eta * bs.eta;
         prev_bsdf_pdf = bs.pdf;
         prev_delta = bs.delta;
         prev_p = sh.p;
-        Vec3f wi_world = fr.to_world(bs.wi);
 
         // Russian roulette from rr_depth bounces on (same rule as Mitsuba 3,
         // with the IOR scaling so radiance through refraction is not culled).

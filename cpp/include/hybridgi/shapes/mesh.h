@@ -60,10 +60,16 @@ HG_HD HG_INLINE bool mesh_uv_tangents(const SceneView& s, u32 prim, Vec3f* dpdu,
 
 // Shading normal perturbed by a material's normal map (tangent-space RGB in
 // [0, 1] -> 2 rgb - 1 in the frame (dp/du, n x dp/du, n), as Mitsuba 3's
-// `normalmap`) or bump map (height h in the first channel, n' from the
-// displaced tangents dp/du + h_u n and dp/dv + h_v n by central differences
-// of one texel, as Mitsuba 3's `bumpmap`, scaled by bump_scale).
-HG_HD HG_INLINE Vec3f perturbed_normal(const SceneView& s, const MaterialRecord& m, u32 prim, Vec2f uv, Vec3f ns) {
+// `normalmap`) or bump map (height h in the first channel: n' = dp/du' x dp/dv'
+// with the tangents' normal parts replaced by the height gradient,
+// dp/du' = dp/du + n (h_u - n.dp/du), h_u the exact derivative of the filtered
+// texture, scaled by bump_scale; as Mitsuba 3's `bumpmap`). With
+// kMaterialFlipInvalidNormals a perturbed normal that faces away from wo (the
+// direction to the viewer) is mirrored about n, as Mitsuba 3 does by default
+// (Schüssler et al. 2017, "Microfacet-based normal mapping for robust Monte
+// Carlo path tracing").
+HG_HD HG_INLINE Vec3f perturbed_normal(const SceneView& s, const MaterialRecord& m, u32 prim, Vec2f uv, Vec3f ns,
+                                       Vec3f wo) {
     if (m.normal_map < 0 && m.bump_map < 0) return ns;
     Vec3f dpdu, dpdv;
     if (!mesh_uv_tangents(s, prim, &dpdu, &dpdv)) return ns;
@@ -77,18 +83,35 @@ HG_HD HG_INLINE Vec3f perturbed_normal(const SceneView& s, const MaterialRecord&
         Rgba c = texture_lookup(s.textures, (u32)m.normal_map, uv);
         n = t * (2.f * c.r - 1.f) + b * (2.f * c.g - 1.f) + ns * (2.f * c.b - 1.f);
     } else {
-        const TextureRecord& tr = s.textures.records[m.bump_map];
-        float du = 1.f / tr.width, dv = 1.f / tr.height;
-        float hu = (texture_lookup(s.textures, (u32)m.bump_map, {uv.x + du, uv.y}).r -
-                    texture_lookup(s.textures, (u32)m.bump_map, {uv.x - du, uv.y}).r) / (2.f * du);
-        float hv = (texture_lookup(s.textures, (u32)m.bump_map, {uv.x, uv.y + dv}).r -
-                    texture_lookup(s.textures, (u32)m.bump_map, {uv.x, uv.y - dv}).r) / (2.f * dv);
-        Vec3f pu = dpdu + ns * (hu * m.bump_scale), pv = dpdv + ns * (hv * m.bump_scale);
+        Vec2f g = texture_gradient_r(s.textures, (u32)m.bump_map, uv);
+        Vec3f pu = dpdu + ns * (g.x * m.bump_scale - dot(ns, dpdu));
+        Vec3f pv = dpdv + ns * (g.y * m.bump_scale - dot(ns, dpdv));
         n = cross(pu, pv);
         if (dot(n, ns) < 0.f) n = -n;
     }
     float l = length(n);
-    return l > 0.f ? n / l : ns;
+    if (!(l > 0.f)) return ns;
+    n = n / l;
+    if ((m.flags & kMaterialFlipInvalidNormals) && dot(wo, ns) * dot(wo, n) <= 0.f)
+        n = ns * (2.f * dot(n, ns)) - n;  // (-x, -y, z) in the frame of ns
+    return n;
+}
+
+// Factor on the BSDF towards wi at a point with a perturbed shading normal ns
+// (ns0: the unperturbed one): 0 unless wi lies on the same side of both (as
+// Mitsuba 3's bump/normal maps), times, with kMaterialShadowTerminator, the
+// microfacet shadowing term of Conty Estevez et al. 2019 ("A Microfacet-Based
+// Shadowing Function to Solve the Bump Terminator Problem", Ray Tracing Gems
+// ch. 12) that Mitsuba 3 applies by default.
+HG_HD HG_INLINE float perturbed_normal_factor(const MaterialRecord& m, Vec3f ns0, Vec3f ns, Vec3f wi) {
+    if (m.normal_map < 0 && m.bump_map < 0) return 1.f;
+    float c0 = dot(wi, ns0);
+    if (c0 * dot(wi, ns) <= 0.f) return 0.f;
+    if (!(m.flags & kMaterialShadowTerminator)) return 1.f;
+    float cn2 = sqr(dot(ns, ns0));
+    float a2 = minf(0.125f * maxf(0.f, 1.f - cn2) / maxf(cn2, 1e-12f), 1.f);  // 0.125 tan^2 of the tilt
+    float tw2 = maxf(0.f, 1.f - c0 * c0) / maxf(c0 * c0, 1e-12f);
+    return 2.f / (1.f + sqrtf(1.f + a2 * tw2));
 }
 
 // uv at barycentrics (b1, b2) of triangle prim (barycentrics when the mesh has no uvs).

@@ -1,7 +1,8 @@
 // Textures as plain arrays (paper §3.1.5): texels of every texture live in one
 // float array (linear RGBA, 8-bit sRGB decoded on load), so any number, size
 // and source format works; filtering is done here in software: nearest or
-// bilinear, with repeat or clamp addressing per texture.
+// bilinear, with repeat or clamp addressing and an affine uv transform per
+// texture.
 #pragma once
 #include "../core/math.h"
 
@@ -15,9 +16,11 @@ struct TextureRecord {
     u32 width, height;
     u32 filter, wrap;
     float scale[4];  // multiplies the looked-up RGBA
-    u32 reserved[2];
+    // The uv transform (Mitsuba's `to_uv`) minus the identity, so that zeros mean none:
+    // uv' = uv + (uv_m[0] u + uv_m[1] v + uv_m[2], uv_m[3] u + uv_m[4] v + uv_m[5]).
+    float uv_m[6];
 };
-static_assert(sizeof(TextureRecord) == 48, "TextureRecord layout");
+static_assert(sizeof(TextureRecord) == 64, "TextureRecord layout");
 
 struct TextureView {
     const TextureRecord* records;
@@ -40,10 +43,16 @@ HG_HD HG_INLINE Rgba texel(const TextureView& tv, const TextureRecord& t, int x,
     return {p[0], p[1], p[2], p[3]};
 }
 
+HG_HD HG_INLINE Vec2f texture_uv(const TextureRecord& t, Vec2f uv) {
+    const float* m = t.uv_m;
+    return {uv.x + m[0] * uv.x + m[1] * uv.y + m[2], uv.y + m[3] * uv.x + m[4] * uv.y + m[5]};
+}
+
 // uv as Mitsuba 3 and glTF use it: (0, 0) is the image's top-left corner, u
 // grows to the right and v downwards (OBJ's bottom-up vt is flipped on load).
-HG_HD HG_INLINE Rgba texture_lookup(const TextureView& tv, u32 index, Vec2f uv) {
+HG_HD HG_INLINE Rgba texture_lookup(const TextureView& tv, u32 index, Vec2f uv_in) {
     const TextureRecord& t = tv.records[index];
+    Vec2f uv = texture_uv(t, uv_in);
     float x = uv.x * t.width, y = uv.y * t.height;
     Rgba r;
     if (t.filter == kFilterNearest) {
@@ -61,6 +70,26 @@ HG_HD HG_INLINE Rgba texture_lookup(const TextureView& tv, u32 index, Vec2f uv) 
         r = {lerp2(a.r, b.r, c.r, d.r), lerp2(a.g, b.g, c.g, d.g), lerp2(a.b, b.b, c.b, d.b), lerp2(a.a, b.a, c.a, d.a)};
     }
     return {r.r * t.scale[0], r.g * t.scale[1], r.b * t.scale[2], r.a * t.scale[3]};
+}
+
+// Gradient d/d(u, v) of the first channel of the filtered texture (a height
+// field for bump maps): the exact derivative of the bilinear interpolant
+// (0 for nearest filtering, piecewise constant), through the uv transform by
+// the chain rule (as Mitsuba 3's bitmap eval_1_grad, which agrees for
+// axis-aligned to_uv scales).
+HG_HD HG_INLINE Vec2f texture_gradient_r(const TextureView& tv, u32 index, Vec2f uv_in) {
+    const TextureRecord& t = tv.records[index];
+    if (t.filter == kFilterNearest) return {0.f, 0.f};
+    Vec2f uv = texture_uv(t, uv_in);
+    float fx = uv.x * t.width - 0.5f, fy = uv.y * t.height - 0.5f;
+    int x0 = (int)floorf(fx), y0 = (int)floorf(fy);
+    float tx = fx - x0, ty = fy - y0;
+    float a = texel(tv, t, x0, y0).r, b = texel(tv, t, x0 + 1, y0).r;
+    float c = texel(tv, t, x0, y0 + 1).r, d = texel(tv, t, x0 + 1, y0 + 1).r;
+    float gx = ((b - a) * (1.f - ty) + (d - c) * ty) * t.width * t.scale[0];   // d/du'
+    float gy = ((c - a) * (1.f - tx) + (d - b) * tx) * t.height * t.scale[0];  // d/dv'
+    const float* m = t.uv_m;  // d(u', v')/d(u, v) = I + M: transpose times the gradient
+    return {gx * (1.f + m[0]) + gy * m[3], gx * m[1] + gy * (1.f + m[4])};
 }
 
 }  // namespace hg
