@@ -1,6 +1,12 @@
-"""Preview renders of every BxDF component for docs/materials.md: the Spot mesh
-(tests/data/meshes/spot.obj, CC0) on a grey floor under an area light, one
-image per material. Run: PYTHONPATH=src python3 scripts/material_previews.py"""
+"""Preview renders of every BxDF component for docs/materials.md:
+
+- the Spot mesh (tests/data/meshes/spot.obj, CC0) on a grey floor under an area light, one image per
+  material (docs/images/materials/<name>.png);
+- Mitsuba's material-preview scene, the real one (../shared/scenes/mitsuba-data/scenes/matpreview/,
+  which is not in the repository: it is skipped when absent), with each material on the preview
+  object (docs/images/materials/matpreview_<name>.png).
+
+Run: PYTHONPATH=src python3 scripts/material_previews.py [spot|matpreview]   (SPP=... to change 128)"""
 import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 from pathlib import Path
@@ -8,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 import hybridgi as hg
+from hybridgi.errors import SceneWarning
 from hybridgi.io.obj import load_obj
 from hybridgi.scene import shapes
 
@@ -24,7 +31,29 @@ PREVIEWS = {
     "mirror": [{"type": "mirror", "weight": 0.9}],
     "dielectric": [{"type": "dielectric", "eta": 1.5}],
     "conductor": [{"type": "conductor", "eta": ETA, "k": K}],
+    "plastic": [{"type": "plastic", "diffuse_reflectance": (0.94, 0.271, 0.361), "eta": 1.9}],
+    "rough_plastic": [{"type": "rough_plastic", "diffuse_reflectance": (0.2, 0.5, 0.8), "alpha": 0.15}],
+    "thin_dielectric": [{"type": "thin_dielectric", "eta": 1.5}],
 }
+# The matpreview set: every component type (and both microfacet distributions) on the preview object.
+MATPREVIEW = {
+    **PREVIEWS,
+    "rough_conductor_beckmann": [{"type": "rough_conductor", "eta": ETA, "k": K, "alpha_x": 0.15,
+                                  "distribution": "beckmann"}],
+    "rough_dielectric_beckmann": [{"type": "rough_dielectric", "eta": 1.5, "alpha_x": 0.15,
+                                   "distribution": "beckmann"}],
+    "rough_plastic_beckmann": [{"type": "rough_plastic", "diffuse_reflectance": (0.2, 0.5, 0.8), "alpha": 0.15,
+                                "distribution": "beckmann"}],
+}
+
+
+def shared_matpreview():
+    """The real matpreview.xml in ../shared (relative to the main checkout; worktrees look one level up)."""
+    for base in (ROOT.parent, ROOT.parents[1], Path(os.environ.get("HYBRIDGI_SHARED", "/nonexistent")).parent):
+        p = base / "shared" / "scenes" / "mitsuba-data" / "scenes" / "matpreview" / "matpreview.xml"
+        if p.is_file():
+            return p
+    return None
 
 
 def scene(components):
@@ -51,9 +80,31 @@ def scene(components):
     return hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=12))
 
 
+def matpreview_images(spp):
+    import warnings
+    xml = shared_matpreview()
+    if xml is None:
+        print("matpreview: ../shared/scenes/mitsuba-data/scenes/matpreview not found; skipped")
+        return
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SceneWarning)  # the gaussian rfilter
+        sc = hg.load_file(xml, params={"width": 200, "height": 150, "max_depth": 12})
+    for name, comps in MATPREVIEW.items():
+        sc.set_material("shape-matpreview-exterior", hg.Material(name, type="bsdf", components=comps))
+        img = hg.render(sc, spp=spp, seed=1)
+        hg.write_image(OUT / f"matpreview_{name}.png", img)
+        print("wrote", OUT / f"matpreview_{name}.png")
+
+
 if __name__ == "__main__":
+    import sys
     OUT.mkdir(parents=True, exist_ok=True)
-    for name, comps in PREVIEWS.items():
-        img = hg.render(scene(comps), spp=int(os.environ.get("SPP", "128")), seed=1)
-        hg.write_image(OUT / f"{name}.png", img)
-        print("wrote", OUT / f"{name}.png")
+    spp = int(os.environ.get("SPP", "128"))
+    which = sys.argv[1:] or ["spot", "matpreview"]
+    if "spot" in which:
+        for name, comps in PREVIEWS.items():
+            img = hg.render(scene(comps), spp=spp, seed=1)
+            hg.write_image(OUT / f"{name}.png", img)
+            print("wrote", OUT / f"{name}.png")
+    if "matpreview" in which:
+        matpreview_images(spp)

@@ -1,6 +1,7 @@
 """Material comparisons with Mitsuba 3 through one XML file rendered by both renderers:
 tests/data/mitsuba/materials/*.xml (mi.cornell_box() with specular, glossy, blended and
-textured materials) is loaded here with hybridgi.load_file and by
+textured materials; plastics, Beckmann microfacets, a thin dielectric, bump, normal and
+mask maps) is loaded here with hybridgi.load_file and by
 scripts/make_xml_material_references.py with mi.load_file
 (tests/data/references/xml_materials_*.npz). Same statistics as
 tests/test_materials_mitsuba.py (squared-error ratio over the pixels that do not see the
@@ -13,6 +14,7 @@ import numpy as np
 import pytest
 
 import hybridgi as hg
+from hybridgi.errors import SceneWarning
 
 from test_materials_mitsuba import LIFT, RES, SPP
 from test_render import REF, compare_to_reference
@@ -22,12 +24,22 @@ SCENES = {  # file -> (node, material name, component types) it is about
     "smooth": {"small-box": ["dielectric"], "large-box": ["conductor"]},
     "rough_blend": {"large-box": ["rough_conductor"], "small-box": ["lambert", "rough_conductor"]},
     "textured_rough_glass": {"back": ["lambert"], "small-box": ["rough_dielectric"]},
+    "plastic": {"large-box": ["plastic"], "small-box": ["rough_plastic"]},
+    "beckmann": {"large-box": ["rough_conductor"], "small-box": ["rough_plastic"]},
+    "maps": {"small-box": ["thin_dielectric"], "back": ["lambert"], "floor": ["rough_plastic"],
+             "screen": ["lambert"]},
 }
+# 96x96 scenes (the newer references): image size and spp of the hybridgi render.
+SIZE = {"plastic": 96, "beckmann": 96, "maps": 96}
+SPP_OF = {"plastic": 512, "beckmann": 512, "maps": 512}
+DEPTH = {"maps": -1}
 
 
 def _load(name):
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # every element of these files is supported exactly
+        # (maps.xml's checkerboard mask: the documented Mitsuba eval_1 colour swap, followed on purpose)
+        warnings.filterwarnings("ignore", message=".*a checkerboard opacity", category=SceneWarning)
         return hg.load_file(XML / f"{name}.xml")
 
 
@@ -42,7 +54,8 @@ def test_xml_is_the_cornell_box(name):
             m[1, 3] += LIFT
         np.testing.assert_allclose(scene.find(node.name).world_transform(), m, atol=1e-6, err_msg=node.name)
     np.testing.assert_allclose(scene.camera.to_world, stock.camera.to_world, atol=1e-6)
-    assert (scene.camera.width, scene.camera.height, scene.integrator.max_depth) == (RES, RES, 8)
+    size = SIZE.get(name, RES)
+    assert (scene.camera.width, scene.camera.height, scene.integrator.max_depth) == (size, size, DEPTH.get(name, 8))
     for node, kinds in SCENES[name].items():
         assert [c.type for c in scene.find(node).material.components] == kinds, node
 
@@ -50,11 +63,13 @@ def test_xml_is_the_cornell_box(name):
 def _compare(name, seed):
     meta = json.loads(str(np.load(REF / f"xml_materials_{name}.npz")["metadata"]))
     assert meta["scene"] == f"tests/data/mitsuba/materials/{name}.xml"
-    assert meta["small_box_lift"] == LIFT and meta["width"] == RES and meta["max_depth"] == 8
+    assert meta["small_box_lift"] == LIFT and meta["width"] == SIZE.get(name, RES)
+    assert meta["max_depth"] == DEPTH.get(name, 8)
+    spp = SPP_OF.get(name, SPP)
     s = hg.Session(_load(name), seed=seed)
-    s.render_pass(SPP)
+    s.render_pass(spp)
     img = s.image()
-    return (img, *compare_to_reference(img, s.variance(), f"xml_materials_{name}.npz", SPP, block=16,
+    return (img, *compare_to_reference(img, s.variance(), f"xml_materials_{name}.npz", spp, block=16,
                                        unlit_only=True))
 
 

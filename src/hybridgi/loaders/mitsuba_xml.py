@@ -555,8 +555,12 @@ def _uv_matrix(m4):
 
 
 def _luminance_texture(t: Texture, what: str) -> Texture:
-    """A one-channel copy of t holding its luminance (Mitsuba's eval_1 of an RGB texture: Rec. 709 weights)."""
+    """A one-channel copy of t holding its luminance (Mitsuba's eval_1 of an RGB texture: Rec. 709 weights).
+    Mitsuba 3.9.1's checkerboard eval_1 (used for a mask's opacity and a bump map's height) returns
+    color1 where its eval returns color0 and vice versa; the same swap here keeps renders of one file equal."""
     rgb = t.texels[..., :3] * np.asarray(t.scale, np.float32)
+    if getattr(t, "checkerboard_colors", None) is not None:
+        rgb = rgb[::-1]  # rows swapped: [[c1, c0], [c0, c1]]
     lum = rgb @ np.array([0.212671, 0.715160, 0.072169], np.float32)
     return Texture(lum[..., None], filter=t.filter, wrap=t.wrap, name=f"{t.name} {what}", uv_transform=t.uv_transform)
 
@@ -1078,6 +1082,9 @@ class _Builder:
     def opacity(self, u: "_Use", obj: _Obj):
         """Mitsuba's mask opacity (a float, default 0.5, or a texture: its luminance) as an alpha Texture."""
         tex = u.texture_of("opacity")
+        if tex is not None and getattr(tex, "checkerboard_colors", None) is not None:
+            self.warn(f"{obj.props['opacity'].x.loc}: {obj.what()}: a checkerboard opacity: Mitsuba 3 uses color1 "
+                      f"where its colour lookups give color0 (its eval_1 swaps them); hybridgi does the same")
         if tex is not None:
             lum = _luminance_texture(tex, "opacity")
             rgba = np.ones_like(lum.texels)

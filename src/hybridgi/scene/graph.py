@@ -247,7 +247,9 @@ class Texture:
         measure zero, fall to the other colour)."""
         c0, c1 = _rgb(color0, "checkerboard color0"), _rgb(color1, "checkerboard color1")
         texels = np.array([[c0, c1], [c1, c0]], np.float32)
-        return cls(texels, filter="nearest", wrap="repeat", name=name, uv_transform=uv_transform)
+        t = cls(texels, filter="nearest", wrap="repeat", name=name, uv_transform=uv_transform)
+        t.checkerboard_colors = (c0, c1)
+        return t
 
 
 @dataclass
