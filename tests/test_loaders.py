@@ -734,3 +734,23 @@ def test_json_plastic_and_thin_dielectric_components(tmp_path):
                       ({"type": "rough_plastic", "alpha": 0}, "alpha")]:
         with pytest.raises(SceneError, match=msg):
             load_dict({"materials": {"m": {"type": "bsdf", "components": [comp]}}})
+
+
+def test_json_texture_uv_transform_and_map_options(tmp_path):
+    from PIL import Image
+    Image.fromarray(np.full((2, 2, 3), 128, np.uint8)).save(tmp_path / "t.png")
+    p = tmp_path / "s.json"
+    p.write_text(json.dumps({
+        "textures": {"t": {"file": "t.png", "uv_transform": [[2, 0, 0.5], [0, 3, 0]]}},
+        "materials": {"m": {"type": "diffuse", "bump_texture": "t", "flip_invalid_normals": True,
+                            "shadow_terminator": True}}}))
+    assert load_file(p).camera is not None  # loads as a whole
+    t = json_scene._Builder(json.loads(p.read_text()), tmp_path, str(p)).textures["t"]
+    np.testing.assert_allclose(t.uv_transform, [[2, 0, 0.5], [0, 3, 0]])
+    b = json_scene._Builder(json.loads(p.read_text()), tmp_path, str(p)).materials["m"]
+    assert b.flip_invalid_normals and b.shadow_terminator and b.bump_map is not None
+    bad = json.loads(p.read_text())
+    bad["textures"]["t"]["uv_transform"] = [[1, 0], [0, 1]]
+    p.write_text(json.dumps(bad))
+    with pytest.raises(SceneError, match="uv_transform"):
+        load_file(p)
