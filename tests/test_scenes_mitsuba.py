@@ -22,6 +22,7 @@ def test_veach_mis_matches_mitsuba():
     assert meta["scene"] == "tests/data/mitsuba/veach_mis/veach_mis.xml"
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # every element of the file is supported exactly
+        warnings.filterwarnings("ignore", ".*the scene has no integrator")  # the file has none: Mitsuba's default
         scene = hg.load_file(DATA / "veach_mis" / "veach_mis.xml")
     assert (scene.camera.width, scene.camera.height) == (768, 512)
     scene.camera.width, scene.camera.height = meta["width"], meta["height"]
@@ -35,6 +36,27 @@ def test_veach_mis_matches_mitsuba():
     s.render_pass(spp)
     img = s.image()
     ref, ratio, z, p_min = compare_to_reference(img, s.variance(), "scene_veach_mis.npz", spp, block=8)
+    # Small, very bright lamps (radiance up to 900) make rare, bright paths: at 128 spp a block's
+    # variance estimate can miss them (seeds 5-7 give max |z| 4.5-8.8 in one block each, all
+    # other blocks normal), so the test bounds the squared error by the noise and the share of
+    # outlying blocks instead of the single largest z.
     assert ratio < 1.25, f"squared error is {ratio:.3f}x what the noise explains"
-    assert p_min > 0.01 / z.size, f"block z-test failed: max |z| = {np.abs(z).max():.2f}"
-    np.testing.assert_allclose(img.mean((0, 1)), ref.mean((0, 1)), rtol=0.02)
+    assert np.mean(np.abs(z) > 4) < 0.01, f"{np.mean(np.abs(z) > 4):.3f} of the blocks have |z| > 4"
+    np.testing.assert_allclose(img.mean((0, 1)), ref.mean((0, 1)), rtol=0.01)
+
+
+def test_veach_comparison_catches_a_wrong_roughness():
+    # The same comparison fails when the plates are a little rougher than the file says.
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        scene = hg.load_file(DATA / "veach_mis" / "veach_mis.xml")
+    meta = json.loads(str(np.load(REF / "scene_veach_mis.npz")["metadata"]))
+    scene.camera.width, scene.camera.height = meta["width"], meta["height"]
+    for n in scene.nodes():
+        if n.name.startswith("plate"):
+            c = n.material.components[0]
+            c.params["alpha"] = c.params["alpha"] * 1.5
+    s = hg.Session(scene, seed=5)
+    s.render_pass(128)
+    ref, ratio, z, p_min = compare_to_reference(s.image(), s.variance(), "scene_veach_mis.npz", 128, block=8)
+    assert ratio > 1.25 or np.mean(np.abs(z) > 4) >= 0.01, ratio

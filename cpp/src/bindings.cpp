@@ -143,6 +143,7 @@ nb::dict record_layouts() {
     c.append(field("weight", offsetof(ComponentRecord, weight), "f4", 3));
     c.append(field("p", offsetof(ComponentRecord, p), "f4", 8));
     c.append(field("weight_texture", offsetof(ComponentRecord, weight_texture), "i4", 1));
+    c.append(field("data", offsetof(ComponentRecord, data), "u4", 1));
     d["ComponentRecord"] = nb::make_tuple(sizeof(ComponentRecord), c);
     nb::list t;
     t.append(field("offset", offsetof(TextureRecord, offset), "u8", 1));
@@ -151,6 +152,7 @@ nb::dict record_layouts() {
     t.append(field("filter", offsetof(TextureRecord, filter), "u4", 1));
     t.append(field("wrap", offsetof(TextureRecord, wrap), "u4", 1));
     t.append(field("scale", offsetof(TextureRecord, scale), "f4", 4));
+    t.append(field("uv_m", offsetof(TextureRecord, uv_m), "f4", 6));
     d["TextureRecord"] = nb::make_tuple(sizeof(TextureRecord), t);
     nb::list sr;
     sr.append(field("type", offsetof(ShapeRecord, type), "u4", 1));
@@ -182,6 +184,9 @@ nb::dict record_layouts() {
     comp["mirror"] = (u32)kMirror;
     comp["dielectric"] = (u32)kDielectric;
     comp["conductor"] = (u32)kConductor;
+    comp["plastic"] = (u32)kPlastic;
+    comp["rough_plastic"] = (u32)kRoughPlastic;
+    comp["thin_dielectric"] = (u32)kThinDielectric;
     d["components"] = comp;
     nb::dict consts;
     consts["MAX_COMPONENTS"] = kMaxComponents;
@@ -193,6 +198,12 @@ nb::dict record_layouts() {
     consts["WRAP_CLAMP"] = (u32)kWrapClamp;
     consts["MATERIAL_SELECT_BY_WEIGHT"] = (u32)kMaterialSelectByWeight;
     consts["MATERIAL_ANISOTROPIC"] = (u32)kMaterialAnisotropic;
+    consts["MATERIAL_FLIP_INVALID_NORMALS"] = (u32)kMaterialFlipInvalidNormals;
+    consts["MATERIAL_SHADOW_TERMINATOR"] = (u32)kMaterialShadowTerminator;
+    consts["COMPONENT_BECKMANN"] = (u32)kComponentBeckmann;
+    consts["COMPONENT_NONLINEAR"] = (u32)kComponentNonlinear;
+    consts["COMPONENT_SIDE_DATA"] = (u32)kComponentSideData;
+    consts["ROUGH_PLASTIC_DATA_RECORDS"] = kRoughPlasticDataRecords;
     consts["LIGHT_AREA"] = (u32)kLightArea;
     consts["LIGHT_POINT"] = (u32)kLightPoint;
     consts["LIGHT_SPOT"] = (u32)kLightSpot;
@@ -246,6 +257,9 @@ public:
         for (size_t c = 0; c < C; ++c) {
             require(comps[c].type < kComponentTypeCount, "component " + std::to_string(c) + ": unknown type");
             require(comps[c].weight_texture >= -1 && comps[c].weight_texture < (i32)X, "component " + std::to_string(c) + ": texture index out of range");
+            require(comps[c].type != kRoughPlastic || (comps[c].flags & kComponentSideData) ||
+                        (comps[c].data >= 1 && c + comps[c].data + kRoughPlasticDataRecords <= C),
+                    "component " + std::to_string(c) + ": rough_plastic side data out of range");
         }
         bool any_alpha = false;
         for (size_t m = 0; m < M; ++m) {
@@ -1095,10 +1109,14 @@ Out<float> map_rows(const In<float>& u, size_t in_cols, size_t out_cols, F&& f) 
 
 // BxDF component hooks for the chi-square and energy tests: one record, one
 // wo, many samples.
+// The record may be followed by its side data records (rough_plastic).
 const ComponentRecord& component_of(const In<uint8_t>& rec) {
-    require(rec.size() == sizeof(ComponentRecord), "component record: expected one ComponentRecord");
+    require(rec.size() >= sizeof(ComponentRecord) && rec.size() % sizeof(ComponentRecord) == 0,
+            "component record: expected a ComponentRecord (and its side data records)");
     const auto& c = *reinterpret_cast<const ComponentRecord*>(rec.data());
     require(c.type < kComponentTypeCount, "component record: unknown type");
+    require(c.type != kRoughPlastic || (c.data >= 1 && (c.data + kRoughPlasticDataRecords) * sizeof(ComponentRecord) <= rec.size()),
+            "component record: rough_plastic needs its side data records after it");
     return c;
 }
 Vec3f vec_of(const In<float>& v) {
@@ -1210,6 +1228,14 @@ NB_MODULE(_core, m) {
             Rgba r = texture_lookup(tv, 0, {a[0], a[1]}); o[0] = r.r; o[1] = r.g; o[2] = r.b; o[3] = r.a;
         });
     }, "RGBA lookups of one texture at uv (N, 2), for tests");
+    m.def("texture_gradient", [](In<uint8_t> rec, In<float> texels, In<float> uv) {
+        require(rec.size() == sizeof(TextureRecord), "expected one TextureRecord");
+        TextureView tv{reinterpret_cast<const TextureRecord*>(rec.data()), texels.data(), 1};
+        require(tv.records->offset + 4ull * tv.records->width * tv.records->height <= texels.size(), "texel range");
+        return map_rows(uv, 2, 2, [&](const float* a, float* o) {
+            Vec2f g = texture_gradient_r(tv, 0, {a[0], a[1]}); o[0] = g.x; o[1] = g.y;
+        });
+    }, "d/d(u, v) of the first channel of one texture at uv (N, 2) (bump maps), for tests");
     nb::module_ bx = m.def_submodule("bxdf", "BxDF component hooks for tests: sample, eval, pdf");
     bx.def("sample", &component_sample, "record"_a, "wo"_a, "u"_a,
            "(wi, weight, pdf, valid, delta, eta) for samples u (N, 3) = (u1, u2, u_choice)");

@@ -223,23 +223,41 @@ COMPONENT_PARAMS = {
     "oren_nayar": {"sigma": 20.0},                  # surface roughness, degrees
     "ward": {"alpha_x": 0.1, "alpha_y": None},      # alpha_y defaults to alpha_x
     "blinn": {"exponent": 50.0},
-    "rough_conductor": {"eta": (0.2, 0.92, 1.1), "k": (3.9, 2.45, 2.14), "alpha_x": 0.1, "alpha_y": None},
-    "rough_dielectric": {"eta": 1.5, "alpha_x": 0.1, "alpha_y": None},
+    "rough_conductor": {"eta": (0.2, 0.92, 1.1), "k": (3.9, 2.45, 2.14), "alpha_x": 0.1, "alpha_y": None,
+                        "distribution": "ggx"},
+    "rough_dielectric": {"eta": 1.5, "alpha_x": 0.1, "alpha_y": None, "distribution": "ggx"},
     "mirror": {},
     "dielectric": {"eta": 1.5},
     "conductor": {"eta": (0.2, 0.92, 1.1), "k": (3.9, 2.45, 2.14)},
+    # Mitsuba 3's plastic / roughplastic (defaults: polypropylene in air) and thindielectric (bk7 in air)
+    "plastic": {"diffuse_reflectance": (0.5, 0.5, 0.5), "specular_reflectance": (1.0, 1.0, 1.0),
+                "eta": 1.49 / 1.000277, "nonlinear": False},
+    "rough_plastic": {"diffuse_reflectance": (0.5, 0.5, 0.5), "specular_reflectance": (1.0, 1.0, 1.0),
+                      "eta": 1.49 / 1.000277, "nonlinear": False, "alpha": 0.1, "distribution": "ggx"},
+    "thin_dielectric": {"eta": 1.5046 / 1.000277},
 }
-DELTA_COMPONENTS = ("mirror", "dielectric", "conductor")
+DELTA_COMPONENTS = ("mirror", "dielectric", "conductor", "thin_dielectric")  # delta lobes only
+REFLECTANCE_PARAMS = ("diffuse_reflectance", "specular_reflectance")  # RGB in [0, 1]
+DISTRIBUTIONS = ("ggx", "beckmann")  # microfacet normal distributions (bsdfs/microfacet.h)
 
 
 class Texture:
     """An image texture: linear RGBA texels (H, W, 4) float32, row 0 at the top,
     looked up at uv with (0, 0) the top-left corner (Mitsuba's convention).
-    filter: "bilinear" or "nearest"; wrap: "repeat" or "clamp"."""
+    filter: "bilinear" or "nearest"; wrap: "repeat" or "clamp"; uv_transform: an affine map
+    applied to uv before the lookup (Mitsuba's `to_uv`), a 2x3 or 3x3 matrix M with
+    uv' = M (u, v, 1) (default: the identity)."""
 
     def __init__(self, texels=None, file=None, filter: str = "bilinear", wrap: str = "repeat", srgb=None,
-                 scale=1.0, name: str = "texture"):
+                 scale=1.0, name: str = "texture", uv_transform=None):
         self.name = name
+        m = np.eye(3) if uv_transform is None else np.asarray(uv_transform, dtype=np.float64)
+        if m.shape not in ((2, 3), (3, 3)) or not np.all(np.isfinite(m)):
+            raise SceneError(f"texture '{name}': uv_transform must be a finite 2x3 or 3x3 matrix, got shape "
+                             f"{np.shape(uv_transform)}")
+        if m.shape == (3, 3) and not np.allclose(m[2], [0, 0, 1]):
+            raise SceneError(f"texture '{name}': uv_transform must be affine (last row 0, 0, 1)")
+        self.uv_transform = np.array(m[:2], dtype=np.float64)
         if filter not in ("bilinear", "nearest"):
             raise SceneError(f"texture '{name}': filter must be 'bilinear' or 'nearest', got {filter!r}")
         if wrap not in ("repeat", "clamp"):
@@ -263,6 +281,19 @@ class Texture:
         self.texels = np.ascontiguousarray(t)
         self.filter, self.wrap = filter, wrap
         self.scale = _rgb(scale, f"texture '{name}' scale")
+
+    @classmethod
+    def checkerboard(cls, color0=(0.4, 0.4, 0.4), color1=(0.2, 0.2, 0.2), uv_transform=None,
+                     name: str = "checkerboard") -> "Texture":
+        """Mitsuba 3's `checkerboard`: color0 where the fractional parts of u' and v' (after
+        uv_transform) are both below or both above 1/2, else color1. Exactly a 2x2 texel texture with
+        nearest filtering and repeat addressing (only the lines frac = 1/2 themselves, a set of
+        measure zero, fall to the other colour)."""
+        c0, c1 = _rgb(color0, "checkerboard color0"), _rgb(color1, "checkerboard color1")
+        texels = np.array([[c0, c1], [c1, c0]], np.float32)
+        t = cls(texels, filter="nearest", wrap="repeat", name=name, uv_transform=uv_transform)
+        t.checkerboard_colors = (c0, c1)
+        return t
 
 
 @dataclass
@@ -289,13 +320,30 @@ class Component:
         p = {k: self.params.get(k, v) for k, v in spec.items()}
         if "alpha_y" in p and p["alpha_y"] is None:
             p["alpha_y"] = p["alpha_x"]
+        if "distribution" in p and p["distribution"] not in DISTRIBUTIONS:
+            raise SceneError(f"{self.type} component: distribution must be one of {', '.join(DISTRIBUTIONS)}, "
+                             f"got {p['distribution']!r}")
         for k, v in p.items():
+            if k == "distribution":
+                continue
+            if k == "nonlinear":
+                if not isinstance(v, (bool, np.bool_)):
+                    raise SceneError(f"{self.type} component: nonlinear must be true or false, got {v!r}")
+                p[k] = bool(v)
+                continue
+            if k in REFLECTANCE_PARAMS:
+                p[k] = _rgb(v, f"{self.type} component {k}")
+                if not all(0.0 <= x <= 1.0 for x in p[k]):
+                    raise SceneError(f"{self.type} component: {k} must be in [0, 1] per channel, got {v!r}")
+                continue
             a = np.asarray(v, dtype=np.float64).reshape(-1)
             if not np.all(np.isfinite(a)) or np.any(a <= 0 if k != "sigma" else a < 0):
                 raise SceneError(f"{self.type} component: {k} must be {'non-negative' if k == 'sigma' else 'positive'} "
                                  f"and finite, got {v!r}")
         if "alpha_x" in p and not (1e-4 <= p["alpha_x"] <= 4 and 1e-4 <= p["alpha_y"] <= 4):
             raise SceneError(f"{self.type} component: alpha must be in [1e-4, 4], got {p['alpha_x']}, {p['alpha_y']}")
+        if "alpha" in p and not 1e-4 <= p["alpha"] <= 4:
+            raise SceneError(f"{self.type} component: alpha must be in [1e-4, 4], got {p['alpha']}")
         if self.type in ("rough_conductor", "conductor"):
             p["eta"], p["k"] = _rgb(p["eta"], "conductor eta"), _rgb(p["k"], "conductor k")
         self.params = p
@@ -313,7 +361,8 @@ class Material:
 
     def __init__(self, name: str, type: str = "diffuse", reflectance=(0.5, 0.5, 0.5), two_sided: bool = False,
                  components=None, normalize: bool = False, selection: str = "throughput", alpha=None,
-                 normal_map=None, bump_map=None, bump_scale: float = 1.0):
+                 normal_map=None, bump_map=None, bump_scale: float = 1.0, flip_invalid_normals: bool = False,
+                 shadow_terminator: bool = False):
         self.name = name
         for what, t in (("alpha", alpha), ("normal_map", normal_map), ("bump_map", bump_map)):
             if t is not None and not isinstance(t, Texture):
@@ -323,6 +372,9 @@ class Material:
         if not np.isfinite(bump_scale):
             raise SceneError(f"material '{name}': bump_scale must be finite")
         self.alpha, self.normal_map, self.bump_map, self.bump_scale = alpha, normal_map, bump_map, float(bump_scale)
+        # normal/bump maps as Mitsuba 3's bumpmap/normalmap options (shapes/mesh.h): mirror perturbed
+        # normals that face away from the viewer; Conty Estevez et al.'s shadow-terminator term
+        self.flip_invalid_normals, self.shadow_terminator = bool(flip_invalid_normals), bool(shadow_terminator)
         self.two_sided = bool(two_sided)
         if selection not in ("throughput", "weight"):
             raise SceneError(f"material '{name}': selection must be 'throughput' or 'weight', got {selection!r}")

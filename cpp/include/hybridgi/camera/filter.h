@@ -14,26 +14,6 @@
 
 namespace hg {
 
-// Inverse error function, single precision (Giles 2010, "Approximating the
-// erfinv function", GPU Computing Gems Jade Ch. 10): about 1e-7 relative.
-HG_HD HG_INLINE float erfinv_approx(float x) {
-    float w = -logf((1.f - x) * (1.f + x)), p;
-    if (w < 5.f) {
-        w = w - 2.5f;
-        p = 2.81022636e-08f;
-        p = 3.43273939e-07f + p * w; p = -3.5233877e-06f + p * w; p = -4.39150654e-06f + p * w;
-        p = 0.00021858087f + p * w; p = -0.00125372503f + p * w; p = -0.00417768164f + p * w;
-        p = 0.246640727f + p * w; p = 1.50140941f + p * w;
-    } else {
-        w = sqrtf(w) - 3.f;
-        p = -0.000200214257f;
-        p = 0.000100950558f + p * w; p = 0.00134934322f + p * w; p = -0.00367342844f + p * w;
-        p = 0.00573950773f + p * w; p = -0.0076224613f + p * w; p = 0.00943887047f + p * w;
-        p = 1.00167406f + p * w; p = 2.83297682f + p * w;
-    }
-    return p * x;
-}
-
 // One axis: offset from the pixel centre, and the sample weight.
 HG_HD HG_INLINE float filter_sample_1d(const CameraRecord& c, float u, float* weight) {
     *weight = 1.f;

@@ -80,6 +80,30 @@ struct Frame {
     HG_HD HG_INLINE Vec3f to_world(Vec3f v) const { return s * v.x + t * v.y + n * v.z; }
 };
 
+constexpr float kInvSqrtPi = 0.56418958354775628695f;
+
+// erf^-1 on (-1, 1): Giles 2010, "Approximating the erfinv function" (GPU Gems 4,
+// single precision), polished by one Newton step on erf.
+HG_HD HG_INLINE float erfinv_approx(float x) {
+    float w = -logf((1.f - x) * (1.f + x)), p;
+    if (w < 5.f) {
+        w -= 2.5f;
+        p = 2.81022636e-08f;
+        p = 3.43273939e-07f + p * w; p = -3.5233877e-06f + p * w; p = -4.39150654e-06f + p * w;
+        p = 0.00021858087f + p * w;  p = -0.00125372503f + p * w; p = -0.00417768164f + p * w;
+        p = 0.246640727f + p * w;    p = 1.50140941f + p * w;
+    } else {
+        w = sqrtf(w) - 3.f;
+        p = -0.000200214257f;
+        p = 0.000100950558f + p * w; p = 0.00134934322f + p * w; p = -0.00367342844f + p * w;
+        p = 0.00573950773f + p * w;  p = -0.0076224613f + p * w; p = 0.00943887047f + p * w;
+        p = 1.00167406f + p * w;     p = 2.83297682f + p * w;
+    }
+    float y = p * x;
+    float d = 2.f * kInvSqrtPi * expf(-y * y);
+    return d > 0.f ? y - (erff(y) - x) / d : y;
+}
+
 struct Ray {
     Vec3f o, d;
     float tmax;
