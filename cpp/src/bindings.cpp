@@ -142,6 +142,9 @@ nb::dict record_layouts() {
     shp["disk"] = (u32)kShapeDisk;
     shp["rectangle"] = (u32)kShapeRectangle;
     shp["cylinder"] = (u32)kShapeCylinder;
+    shp["sdf"] = (u32)kShapeSdf;
+    shp["julia"] = (u32)kShapeJulia;
+    shp["mandelbulb"] = (u32)kShapeMandelbulb;
     d["shapes"] = shp;
     nb::dict comp;
     comp["lambert"] = (u32)kLambert;
@@ -249,7 +252,7 @@ public:
             ShapeRecord& r = shapes_[k];
             const std::string what = "shape " + std::to_string(k);
             if (r.material == 0xffffffffu) { r.prim_offset = (u32)shape_prims_.size(); r.prim_count = 0; continue; }  // freed slot
-            require(r.type < kShapeTypeCount, what + ": unknown type");
+            require(shape_type_valid(r.type), what + ": unknown type");
             require(r.material < M, what + ": material index out of range");
             require(r.light >= -1 && r.light < (i32)L, what + ": light index out of range");
             require((size_t)r.data_offset + r.data_count <= shape_floats, what + ": data range out of bounds");

@@ -10,6 +10,9 @@ from .scene.graph import (AreaEmitter, Camera, Component, ConstantLightKernel, D
                           Node, PointLightKernel, Scene, SpotLightKernel, Texture,
                           look_at)
 from .render import Session, SerializedScene, load_scene_arrays, render, save_scene_arrays
+from .scene.analytic.julia import JuliaKernel
+from .scene.analytic.mandelbulb import MandelbulbKernel
+from .scene.analytic.sdf import SdfKernel
 
 __version__ = "0.1.0"
 
@@ -38,6 +41,6 @@ def write_image(path, rgb) -> None:
     _w(path, rgb)
 
 
-__all__ = ["AreaEmitter", "Camera", "Component", "ConstantLightKernel", "DirectionalLightKernel", "EnvmapKernel", "HybridGIError", "Integrator", "Material",
-           "MeshKernel", "Node", "PointLightKernel", "SpotLightKernel", "Texture", "Scene", "SceneError", "SerializedScene", "Session", "cornell_box", "load_dict",
+__all__ = ["AreaEmitter", "Camera", "Component", "ConstantLightKernel", "DirectionalLightKernel", "EnvmapKernel", "HybridGIError", "Integrator", "JuliaKernel", "Material",
+           "MandelbulbKernel", "MeshKernel", "Node", "PointLightKernel", "SpotLightKernel", "Texture", "Scene", "SceneError", "SdfKernel", "SerializedScene", "Session", "cornell_box", "load_dict",
            "load_file", "load_scene_arrays", "look_at", "render", "save_scene_arrays", "write_image"]

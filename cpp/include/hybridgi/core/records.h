@@ -34,6 +34,7 @@ static_assert(sizeof(MaterialRecord) == 64, "MaterialRecord layout");
 // space, so ellipsoids and other affine images come for free.
 enum ShapeType : u32 {
     kShapeSphere = 0, kShapeDisk = 1, kShapeRectangle = 2, kShapeCylinder = 3,
+    kShapeSdf = 7, kShapeJulia = 8, kShapeMandelbulb = 9,
     kShapeTypeCount
 };
 enum ShapeFlags : u32 {

@@ -3,13 +3,29 @@
 // world-space rays, surfaces, bounds and light sampling through to_world.
 #pragma once
 #include "../bvh/node.h"
+#include <type_traits>
 #include "../core/dispatch.h"
 #include "cylinder.h"
 #include "disk.h"
+#include "julia.h"
+#include "mandelbulb.h"
 #include "rectangle.h"
+#include "sdf.h"
 #include "sphere.h"
 
 namespace hg {
+
+// Type values that no kind in this build takes (the numbers are fixed per
+// kind, so a build may have gaps): never hit; set_scene rejects them.
+struct NoShape {
+    HG_HD HG_INLINE static u32 num_prims(const ShapeRecord&, const float*) { return 0; }
+    HG_HD HG_INLINE static BBox bounds(const ShapeRecord&, const float*, u32) { return BBox::empty(); }
+    HG_HD HG_INLINE static bool intersect(const ShapeRecord&, const float*, u32, const Ray&, float, ShapeHit*) { return false; }
+    HG_HD HG_INLINE static LocalSurface surface(const ShapeRecord&, const float*, u32, const Ray&, const ShapeHit&) { return LocalSurface{}; }
+    HG_HD HG_INLINE static float area(const ShapeRecord&, const float*) { return 0.f; }
+    HG_HD HG_INLINE static AreaSample sample_area(const ShapeRecord&, const float*, Vec2f) { return {{0.f, 0.f, 0.f}, {0.f, 0.f, 1.f}}; }
+};
+template <u32 Type> struct ShapeOf { using type = NoShape; };
 
 // Solid-angle sampling for kinds that have it (default: none, sample by area).
 template <class Kind> struct SolidAngle {
@@ -70,6 +86,11 @@ HG_HD HG_INLINE ShapeSurface shape_surface(const BvhView& b, u32 sp, const Ray& 
     s.material = r.material;
     s.light = r.light;
     return s;
+}
+
+HG_HD HG_INLINE bool shape_type_valid(u32 type) {
+    return type < kShapeTypeCount &&
+           shape_dispatch(type, [&](auto k) { return !std::is_same<decltype(k), NoShape>::value; });
 }
 
 // Host and device: world box of primitive `sub` of shape r.

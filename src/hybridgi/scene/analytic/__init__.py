@@ -107,4 +107,4 @@ def frame_matrix(origin, axis, scale_xy: float, scale_z: float) -> np.ndarray:
     return m
 
 
-from . import cylinder, disk, rectangle, sphere  # noqa: E402,F401  (register the kinds)
+from . import cylinder, disk, julia, mandelbulb, rectangle, sdf, sphere  # noqa: E402,F401  (register the kinds)
