@@ -13,8 +13,12 @@
 //   travelled from the ray origin (the hit tolerance, relative to distance):
 //   it stops the march from stalling near the surface; only features thinner
 //   than delta along the ray can be stepped over.
-// - At most max_steps evaluations: a ray that runs out of steps (it grazes
-//   the surface within ~delta for a long stretch) is a miss.
+// - At most max_steps evaluations, and the march always reaches the end of
+//   the segment: near a surface at a grazing angle a, sphere tracing shrinks
+//   |F| only by (1 - sin a) per step, so once half the budget is spent the
+//   minimum step becomes the remaining segment over the remaining steps (a
+//   dense march). Such slow rays may then step over features thinner than
+//   that step; rays that converge normally never do.
 #pragma once
 #include "shape_common.h"
 
@@ -69,6 +73,7 @@ HG_HD HG_INLINE bool sphere_trace(const F& f, Vec3f o, Vec3f d, float t0, float 
     for (int i = 0; i < m.max_steps; ++i) {
         float safe = g * m.inv_lipschitz;  // no surface within this (object units)
         float step = maxf(safe, m.delta0 + m.delta_rel * t * dl) * inv_dl;
+        if (2 * i >= m.max_steps) step = maxf(step, (t1 - t) / (float)(m.max_steps - i));
         float tn = t + step;
         bool last = false;
         if (!(tn < t1)) {

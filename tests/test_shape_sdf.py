@@ -1,0 +1,488 @@
+"""Implicit surfaces (issue #6 items 5 and 6): the `sdf` kind against float64 analytic answers
+(sphere, box, torus) and a float64 march of the same SDF (CSG trees), the fractal kinds
+(`julia`, `mandelbulb`) against a float64 dense march of the same distance estimator; bounds,
+normals, rays that start on the surface, renders and parameter errors."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+import hybridgi as hg
+from hybridgi import sdf
+from hybridgi.loaders.json_scene import compose
+from hybridgi.scene.analytic.julia import julia_radius
+from hybridgi.scene.analytic.mandelbulb import mandelbulb_radius
+
+from test_render import block_z
+
+RAY_EPS = 8.940697e-05  # kRayEpsilon in shapes/mesh.h: the integrator's offset rule
+
+
+# ---------------------------------------------------------------- helpers
+def session_for(kernel, transform=None):
+    root = hg.Node("root")
+    root.add_child(hg.Node("shape", kernel=kernel, transform=transform, material=hg.Material("m", reflectance=0.5)))
+    return hg.Session(hg.Scene(root))
+
+
+def query(s, o, d, tmax=None):
+    o = np.ascontiguousarray(o, np.float32)
+    d = np.ascontiguousarray(d, np.float32)
+    tm = np.full(len(o), 1e30, np.float32) if tmax is None else np.asarray(tmax, np.float32)
+    t, prim, p, ng, _ = s._core.surfaces(o, d, tm)
+    return t.astype(np.float64), prim >= 0, p.astype(np.float64), ng.astype(np.float64)
+
+
+def root_box(s):
+    nodes, _ = s._core.bvh_arrays()
+    return nodes[0, 0:3].astype(np.float64), nodes[0, 4:7].astype(np.float64)
+
+
+def unit(v):
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def random_dirs(rng, n):
+    return unit(rng.normal(size=(n, 3)))
+
+
+def similarity(scale, axis, angle, t):
+    m = compose([{"translate": list(t)}, {"rotate": {"axis": list(axis), "angle": angle}}, {"scale": scale}])
+    return m
+
+
+def apply(m, p):
+    return p @ m[:3, :3].T + m[:3, 3]
+
+
+def offset_origin(p, n, d, eps_world):
+    """The integrator's rule (shapes/mesh.h offset_origin) in float64."""
+    mag = (1 + np.abs(p).max(axis=1)) * RAY_EPS + eps_world
+    side = np.where(np.sum(n * d, axis=1) >= 0, 1.0, -1.0)
+    return p + n * (mag * side)[:, None]
+
+
+# ---------------------------------------------------------------- float64 reference SDF (from the JSON form)
+def _box(q, b):
+    e = np.abs(q) - b
+    return np.linalg.norm(np.maximum(e, 0), axis=1) + np.minimum(e.max(axis=1), 0)
+
+
+def _smin(a, b, k):
+    h = np.maximum(k - np.abs(a - b), 0) / k
+    return np.minimum(a, b) - 0.25 * k * h * h
+
+
+def _capped_cylinder(p, a, b, r):  # Quilez's exact capped cylinder between a and b
+    ba, pa = b - a, p - a
+    baba = ba @ ba
+    paba = pa @ ba
+    x = np.linalg.norm(pa * baba - paba[:, None] * ba, axis=1) - r * baba
+    y = np.abs(paba - 0.5 * baba) - 0.5 * baba
+    x2, y2 = x * x, y * y * baba
+    d = np.where(np.maximum(x, y) < 0, -np.minimum(x2, y2), np.where(x > 0, x2, 0) + np.where(y > 0, y2, 0))
+    return np.sign(d) * np.sqrt(np.abs(d)) / baba
+
+
+def ref_sdf(node):
+    """A JSON SDF node as a float64 function of points (N, 3), by its documented semantics: a
+    node with transform M is sigma_min(M) * g(M^-1 p)."""
+    return ref_compile(json.dumps(node))
+
+
+_REF_CACHE = {}
+
+
+def ref_compile(key: str):
+    """The JSON node (as a string) as a float64 function of points, built once."""
+    if key not in _REF_CACHE:
+        _REF_CACHE[key] = _ref_build(json.loads(key))
+    return _REF_CACHE[key]
+
+
+def _ref_build(node):
+    m = compose(node["transform"]) if "transform" in node else np.eye(4)
+    inv = np.linalg.inv(m)
+    A, b = inv[:3, :3].T.copy(), inv[:3, 3].copy()
+    c = np.linalg.svd(m[:3, :3], compute_uv=False).min()
+    op = node["op"]
+    if op == "sphere":
+        r = node["radius"]
+        g = lambda q: np.linalg.norm(q, axis=1) - r
+    elif op == "box":
+        hb = np.asarray(node["half_size"], float)
+        g = lambda q: _box(q, hb)
+    elif op == "round_box":
+        r = node["radius"]
+        hb = np.asarray(node["half_size"], float) - r
+        g = lambda q: _box(q, hb) - r
+    elif op == "torus":
+        R, r = node["major_radius"], node["minor_radius"]
+        g = lambda q: np.hypot(np.hypot(q[:, 0], q[:, 1]) - R, q[:, 2]) - r
+    elif op == "capsule":
+        a, ba, r = np.asarray(node["a"], float), np.subtract(node["b"], node["a"]), node["radius"]
+
+        def g(q):
+            h = np.clip((q - a) @ ba / (ba @ ba), 0, 1)
+            return np.linalg.norm(q - a - h[:, None] * ba, axis=1) - r
+    elif op == "cylinder":
+        a, bb, r = np.asarray(node["a"], float), np.asarray(node["b"], float), node["radius"]
+        g = lambda q: _capped_cylinder(q, a, bb, r)
+    elif op in ("round", "shell", "displace"):
+        ch = _ref_build(node["child"])
+        if op == "round":
+            g = lambda q, r=node["radius"]: ch(q) - r
+        elif op == "shell":
+            g = lambda q, t=node["thickness"]: np.abs(ch(q)) - t
+        else:
+            w, amp = node["frequency"], node["amplitude"]
+            g = lambda q: ch(q) + amp * np.sin(w * q[:, 0]) * np.sin(w * q[:, 1]) * np.sin(w * q[:, 2])
+    else:
+        kids = [_ref_build(ch) for ch in node["children"]]
+        k = node.get("k", 0.0)
+        comb = {"union": np.minimum, "intersection": np.maximum, "difference": lambda v, b: np.maximum(v, -b),
+                "smooth_union": lambda v, b: _smin(v, b, k),
+                "smooth_intersection": lambda v, b: -_smin(-v, -b, k),
+                "smooth_difference": lambda v, b: -_smin(-v, b, k)}[op]
+
+        def g(q):
+            v = kids[0](q)
+            for kid in kids[1:]:
+                v = comb(v, kid(q))
+            return v
+    return lambda p: c * g(p @ A + b)
+
+
+def ref_gradient(f, p, h=1e-6):
+    e = np.eye(3) * h
+    return np.stack([(f(p + e[i]) - f(p - e[i])) / (2 * h) for i in range(3)], axis=1)
+
+
+def smooth_normal(f, p):
+    """Unit gradient by central differences where it is well defined (two step sizes agree),
+    NaN at creases (box edges, CSG seams) where the normal is ambiguous."""
+    g1, g2 = ref_gradient(f, p, 1e-5), ref_gradient(f, p, 1e-7)
+    ok = np.linalg.norm(g1 - g2, axis=1) < 1e-4 * np.linalg.norm(g1, axis=1)
+    n = unit(g1)
+    n[~ok] = np.nan
+    return n
+
+
+def ref_march(f, o, d, t0, t1, hmin, lipschitz=1.0):
+    """First sign change of f along o + t d in [t0, t1] (float64): steps of max(|f| / L, hmin),
+    which finds every crossing that a fixed step of hmin finds (|f| / L is a safe step for an
+    L-Lipschitz f), then 60 bisections. Returns t (inf: none)."""
+    n = len(o)
+    dl = np.linalg.norm(d, axis=1)
+    t = t0.copy()
+    fa = f(o + d * t[:, None])
+    s = np.where(fa < 0, -1.0, 1.0)
+    out, brack = np.full(n, np.inf), np.full(n, np.inf)
+    act = np.nonzero(t <= t1)[0]
+    ga = s * fa
+    while act.size:
+        step = np.maximum(ga[act] / lipschitz, hmin) / dl[act]
+        tn = np.minimum(t[act] + step, t1[act])
+        fb = f(o[act] + d[act] * tn[:, None])
+        cross = s[act] * fb <= 0
+        brack[act[cross]] = tn[cross]
+        t[act[~cross]], ga[act] = tn[~cross], s[act] * fb
+        act = act[~cross & (tn < t1[act])]
+    idx = np.nonzero(np.isfinite(brack))[0]  # bisect all brackets [t, brack] at once
+    ta, tb = t[idx], brack[idx]
+    for _ in range(60):
+        tm = 0.5 * (ta + tb)
+        pos = s[idx] * f(o[idx] + d[idx] * tm[:, None]) > 0
+        ta, tb = np.where(pos, tm, ta), np.where(pos, tb, tm)
+    out[idx] = 0.5 * (ta + tb)
+    return out
+
+
+def clip_box(lo, hi, o, d):
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / np.where(d == 0, 1e-300, d)
+        ta, tb = (lo - o) * inv, (hi - o) * inv
+    t0 = np.maximum(np.minimum(ta, tb).max(axis=1), 0.0)
+    t1 = np.maximum(ta, tb).min(axis=1)
+    return t0, t1
+
+
+def min_along(f, o, d, t0, t1, n=4000):
+    """min f over a dense sampling of each ray's segment (for classifying grazing rays)."""
+    out = np.empty(len(o))
+    for i in range(len(o)):
+        ts = np.linspace(t0[i], t1[i], n)
+        out[i] = f(o[i] + d[i] * ts[:, None]).min()
+    return out
+
+
+def compare(f, o, d, ours, t_ref, lo, hi, scale, graze_tol, t_tol=2e-5, normal_tol=1e-4, where="",
+            max_graze=None):
+    """Check our hits against reference distances t_ref (inf: miss). Disagreements are allowed
+    only for grazing rays, classified by the float64 field f along the ray: a hit/miss
+    disagreement needs |min f| < graze_tol along the ray (it barely touches or barely misses);
+    an earlier hit of ours must lie on the surface (|f| small: the ray touches it there first);
+    a later hit of ours may only have skipped a dip of f shallower than graze_tol. Returns counts."""
+    t, hit, p, ng = ours
+    ref_hit = np.isfinite(t_ref)
+    dl = np.linalg.norm(d, axis=1)
+    mism = np.nonzero(hit != ref_hit)[0]
+    if mism.size:
+        t0, t1 = clip_box(lo, hi, o[mism], d[mism])
+        fmin = min_along(f, o[mism], d[mism], t0, np.maximum(t1, t0))
+        bad = np.abs(fmin) > graze_tol * scale
+        assert not bad.any(), (f"{where}: {int(bad.sum())} hit/miss disagreements that are not grazing "
+                               f"(ours hit={hit[mism][bad][:5]}, min f along the ray={fmin[bad][:5]})")
+    both = np.nonzero(hit & ref_hit)[0]
+    # 1. every reported point lies on the surface
+    fp = np.abs(f(p[both]))
+    assert fp.max(initial=0) < 2e-5 * scale, f"{where}: hit point off the surface by {fp.max():.3g}"
+    # 2. distances agree; grazing rays: the error along the ray grows as 1 / cos
+    nref = smooth_normal(f, o[both] + d[both] * t_ref[both][:, None])
+    cos = np.abs(np.sum(nref * unit(d[both]), axis=1))
+    cos = np.where(np.isnan(nref[:, 0]), 1e-2, np.maximum(cos, 1e-6))  # creases: a loose 1e-2
+    dt = (t[both] - t_ref[both]) * dl[both]
+    off = np.abs(dt) > t_tol * scale / cos
+    late = both[off & (dt > 0)]
+    if late.size:  # we skipped the reference's crossing: only a shallow dip may be skipped
+        tl = t[late] - 1e-3 * scale / dl[late]
+        fmin = min_along(f, o[late], d[late], t_ref[late], np.maximum(tl, t_ref[late]))
+        bad = fmin < -graze_tol * scale
+        assert not bad.any(), f"{where}: {int(bad.sum())} hits skip a real crossing (depth {-fmin[bad][:5]})"
+    # 3. normals where the surface is smooth
+    npt = smooth_normal(f, p[both])
+    ok = ~np.isnan(npt[:, 0])
+    dots = np.sum(unit(ng[both][ok]) * npt[ok], axis=1)
+    assert dots.min(initial=1) > 1 - normal_tol, \
+        f"{where}: normal error {math.degrees(math.acos(min(1, dots.min()))):.3g} deg"
+    n_graze = int(mism.size + off.sum())
+    if max_graze is not None:
+        assert n_graze <= max_graze * len(o), f"{where}: {n_graze} grazing disagreements of {len(o)} rays"
+    ok_dt = np.abs(dt[~off])
+    return {"rays": len(o), "hits": int(both.size), "grazing_disagreements": n_graze,
+            "max_dist_error": float(ok_dt.max(initial=0)), "normals_checked": int(ok.sum())}
+
+
+def assert_no_self_hits(ours, t_ref, d, scale, where):
+    """Rays that leave a surface must not hit it again right away unless the reference does too
+    (a legitimate nearby exit, e.g. next to an edge)."""
+    t, hit = ours[0], ours[1]
+    dl = np.linalg.norm(d, axis=1)
+    with np.errstate(invalid="ignore"):  # inf - inf where both miss
+        near = hit & (t * dl < 1e-3 * scale) & ~(np.abs(t - t_ref) * dl < 1e-5 * scale)
+    assert not near.any(), f"{where}: {int(near.sum())} rays re-hit the surface they start on"
+
+
+# ---------------------------------------------------------------- ray families
+def rays_outside(rng, n, center, radius):
+    """From a sphere of 3 radii towards random points of the box of 1.2 radii: hits and misses."""
+    o = center + random_dirs(rng, n) * 3 * radius
+    target = center + rng.uniform(-1.2, 1.2, (n, 3)) * radius
+    return o, (target - o) * rng.uniform(0.3, 2.0, (n, 1))  # unnormalised directions
+
+
+def rays_grazing(rng, p, n_surf, radius):
+    """Nearly tangent rays through surface points p (normals n_surf): a random tangent
+    direction tilted by at most 1e-3 rad into or out of the surface."""
+    m = len(p)
+    tang = unit(np.cross(n_surf, random_dirs(rng, m)))
+    a = rng.uniform(-1e-3, 1e-3, m)[:, None]
+    d = unit(tang * np.cos(a) - n_surf * np.sin(a))
+    return p - d * 2 * radius, d
+
+
+def rays_from_surface(rng, p, n_surf, eps_world):
+    """Rays leaving surface points as the integrator starts them: half outwards (reflection),
+    half inwards (transmission), origins offset by the integrator's rule."""
+    m = len(p)
+    d = random_dirs(rng, m)
+    flip = np.sum(d * n_surf, axis=1) < 0
+    d[flip] *= -1  # outward
+    inward = rng.random(m) < 0.5
+    d[inward] *= -1
+    return offset_origin(p, n_surf, d, eps_world), d
+
+
+def eps_world(kernel, m):
+    return float(kernel.params()[5] if isinstance(kernel, sdf.SdfKernel) else kernel.data()[5]) * np.linalg.norm(m[:3, :3])
+
+
+# ---------------------------------------------------------------- single primitives vs analytic answers
+def analytic_sphere(c, r, o, d):
+    oc = o - c
+    a = np.sum(d * d, axis=1)
+    b = np.sum(oc * d, axis=1)
+    cc = np.sum(oc * oc, axis=1) - r * r
+    disc = b * b - a * cc
+    sq = np.sqrt(np.maximum(disc, 0))
+    t0, t1 = (-b - sq) / a, (-b + sq) / a
+    t = np.where(t0 > 0, t0, np.where(t1 > 0, t1, np.inf))
+    return np.where(disc >= 0, t, np.inf)
+
+
+def analytic_box(m, half, o, d):
+    """Box [-half, half] placed by the affine m (any), slab test in its frame."""
+    inv = np.linalg.inv(m)
+    ol, dl = apply(inv, o), d @ inv[:3, :3].T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        iv = 1.0 / np.where(dl == 0, 1e-300, dl)
+        ta, tb = (-half - ol) * iv, (half - ol) * iv
+    tn, tf = np.minimum(ta, tb).max(axis=1), np.maximum(ta, tb).min(axis=1)
+    t = np.where(tn > 0, tn, tf)
+    return np.where((tn <= tf) & (tf > 0), t, np.inf)
+
+
+def analytic_torus(m, R, r, o, d):
+    """Torus about z in the frame of the rigid m: smallest positive root of the quartic
+    (|p|^2 + R^2 - r^2)^2 = 4 R^2 (x^2 + y^2), companion-matrix eigenvalues, Newton-polished."""
+    inv = np.linalg.inv(m)
+    ol, dl = apply(inv, o), d @ inv[:3, :3].T
+    a = np.sum(dl * dl, 1)
+    b = 2 * np.sum(ol * dl, 1)
+    c = np.sum(ol * ol, 1) + R * R - r * r
+    co = np.stack([a * a, 2 * a * b, b * b + 2 * a * c - 4 * R * R * (dl[:, 0] ** 2 + dl[:, 1] ** 2),
+                   2 * b * c - 8 * R * R * (ol[:, 0] * dl[:, 0] + ol[:, 1] * dl[:, 1]),
+                   c * c - 4 * R * R * (ol[:, 0] ** 2 + ol[:, 1] ** 2)], 1)
+    co = co / co[:, :1]
+    comp = np.zeros((len(o), 4, 4))
+    comp[:, 0, :] = -co[:, 1:]
+    comp[:, 1, 0] = comp[:, 2, 1] = comp[:, 3, 2] = 1
+    roots = np.linalg.eigvals(comp)
+    cand = np.where(np.abs(roots.imag) < 1e-3 * (1 + np.abs(roots.real)), roots.real, np.nan)
+
+    def f(t):
+        p = ol[:, None, :] + dl[:, None, :] * t[..., None]
+        return np.hypot(np.hypot(p[..., 0], p[..., 1]) - R, p[..., 2]) - r
+
+    for _ in range(8):  # Newton on the distance along the ray
+        h = 1e-7
+        fd = (f(cand + h) - f(cand - h)) / (2 * h)
+        cand = cand - f(cand) / np.where(np.abs(fd) > 1e-12, fd, np.nan)
+    good = (np.abs(f(cand)) < 1e-10) & (cand > 0)
+    return np.where(good, cand, np.inf).min(axis=1)
+
+
+def _primitive_case(name, rng):
+    """(kernel, node transform, JSON node of the whole SDF in world space, analytic t function)."""
+    if name == "sphere":
+        c, r = np.array([0.3, -0.2, 0.5]), 0.8
+        k = sdf.SdfKernel(sdf.sphere(r).translate(c))
+        return k, None, k.program.to_json(), (lambda o, d: analytic_sphere(c, r, o, d)), 0.8, c
+    if name == "box":
+        half = np.array([0.5, 0.3, 0.8])
+        inner = sdf.box(half).scale([1.2, 0.7, 1.0])  # a non-uniform scale: still a box
+        world = similarity(1.5, [1, 2, 0.5], 33.0, [0.1, 0.2, -0.3])
+        k = sdf.SdfKernel(inner)
+        spec = {"op": "box", "half_size": list(half), "transform": (world @ inner.matrix).tolist()}
+        m = world @ np.diag([1.2, 0.7, 1.0, 1.0])
+        return k, world, spec, (lambda o, d: analytic_box(m, half, o, d)), 1.5, world[:3, 3]
+    R, r = 0.7, 0.25
+    world = similarity(1.3, [1, 0, 1], 60.0, [-0.2, 0.1, 0.4])
+    k = sdf.SdfKernel(sdf.torus(R, r))
+    spec = {"op": "torus", "major_radius": R, "minor_radius": r, "transform": world.tolist()}
+    sm = world.copy()
+    sm[:3, :3] /= 1.3  # rigid part; the scale goes into R, r
+    return k, world, spec, (lambda o, d: analytic_torus(sm, 1.3 * R, 1.3 * r, o, d)), 1.3 * (R + r), world[:3, 3]
+
+
+@pytest.mark.parametrize("name", ["sphere", "box", "torus"])
+def test_sdf_primitive_matches_analytic(name, rng):
+    k, world, spec, t_exact, radius, center = _primitive_case(name, rng)
+    s = session_for(k, world)
+    f = ref_sdf(spec)
+    lo, hi = root_box(s)
+    # 1. from outside: hits and misses (6000)
+    o, d = rays_outside(rng, 6000, center, radius)
+    o, d = o.astype(np.float32).astype(float), d.astype(np.float32).astype(float)
+    t_ref = t_exact(o, d)
+    ours = query(s, o, d)
+    stats = {"outside": compare(f, o, d, ours, t_ref, lo, hi, radius, 1e-4, where=f"{name} outside", max_graze=0.01)}
+    assert 0.2 < np.isfinite(t_ref).mean() < 0.9
+    # surface points and normals from those hits
+    hit = np.isfinite(t_ref)
+    ps = (o + d * t_ref[:, None])[hit][:2500]
+    ns = smooth_normal(f, ps)
+    keep = ~np.isnan(ns[:, 0])
+    ps, ns = ps[keep], ns[keep]
+    # 2. grazing (2500)
+    o2, d2 = rays_grazing(rng, ps, ns, radius)
+    o2, d2 = o2.astype(np.float32).astype(float), d2.astype(np.float32).astype(float)
+    stats["grazing"] = compare(f, o2, d2, query(s, o2, d2), t_exact(o2, d2), lo, hi, radius, 1e-4,
+                               where=f"{name} grazing")
+    # 3. starting on the surface, offset as the integrator does (2500)
+    o3, d3 = rays_from_surface(rng, ps, ns, eps_world(k, np.eye(4) if world is None else world))
+    o3, d3 = o3.astype(np.float32).astype(float), d3.astype(np.float32).astype(float)
+    t3 = t_exact(o3, d3)
+    ours3 = query(s, o3, d3)
+    stats["from_surface"] = compare(f, o3, d3, ours3, t3, lo, hi, radius, 1e-4, where=f"{name} from surface", max_graze=0.01)
+    assert_no_self_hits(ours3, t3, d3, radius, name)
+    # 4. from inside (1000)
+    pin = center + rng.uniform(-1, 1, (4000, 3)) * radius
+    pin = pin[f(pin) < -1e-3 * radius][:1000]
+    d4 = random_dirs(rng, len(pin))
+    o4, d4 = pin.astype(np.float32).astype(float), d4.astype(np.float32).astype(float)
+    t4 = t_exact(o4, d4)
+    assert np.isfinite(t4).all()
+    stats["inside"] = compare(f, o4, d4, query(s, o4, d4), t4, lo, hi, radius, 1e-4, where=f"{name} inside", max_graze=0.01)
+    assert sum(v["rays"] for v in stats.values()) >= 10_000
+    print(name, json.dumps(stats))
+    # bounds contain the surface
+    assert np.all(ps >= lo) and np.all(ps <= hi)
+
+
+# ---------------------------------------------------------------- CSG trees vs a float64 march of the same SDF
+def csg_trees():
+    blob = sdf.smooth_union(sdf.sphere(0.45), sdf.box([0.3, 0.3, 0.3]).rotate([1, 1, 0], 30).translate([0.5, 0, 0]),
+                            sdf.capsule([-0.6, -0.3, 0], [-0.2, 0.5, 0.2], 0.15), k=0.2)
+    cut = (sdf.round_box([0.6, 0.4, 0.4], 0.1) - sdf.cylinder([0, 0, -1], [0, 0, 1], 0.25)
+           - sdf.sphere(0.3).translate([0.6, 0.4, 0.4])) & sdf.sphere(0.72)
+    ring = (sdf.torus(0.5, 0.12).scale([1.0, 0.6, 1.5]) | sdf.cylinder([0.3, -0.6, -0.3], [-0.3, 0.6, 0.3], 0.1)
+            ).rotate([0, 1, 0], 40)
+    fancy = sdf.smooth_difference(sdf.sphere(0.6).displace(0.03, 12.0), sdf.box([0.8, 0.15, 0.15]), k=0.05) \
+        .shell(0.03) & sdf.box([1, 1, 0.3]).translate([0, 0, 0.2])
+    inter = sdf.smooth_intersection(sdf.sphere(0.6), sdf.box([0.45, 0.45, 0.45]), k=0.1).round(0.05)
+    return {"smooth_union": blob, "difference": cut, "union_nonuniform": ring, "shell_displace": fancy,
+            "smooth_intersection_round": inter}
+
+
+@pytest.mark.parametrize("name", list(csg_trees()))
+def test_sdf_csg_matches_float64_march(name, rng):
+    tree = csg_trees()[name]
+    k = sdf.SdfKernel(tree)
+    world = similarity(1.2, [0.3, 1, 0.2], 25.0, [0.2, -0.1, 0.3])
+    s = session_for(k, world)
+    g, winv = ref_sdf(tree.to_json()), np.linalg.inv(world)
+    f = lambda p: 1.2 * g(apply(winv, p))  # the world-space field (zero set: the surface)
+    lo, hi = root_box(s)
+    center, radius = 0.5 * (lo + hi), 0.5 * np.linalg.norm(hi - lo)
+    L = k.lipschitz
+
+    def t_ref(o, d):
+        t0, t1 = clip_box(lo - 0.1, hi + 0.1, o, d)
+        return ref_march(f, o, d, t0, np.where(t1 >= t0, t1, t0 - 1), 1e-3 * radius, L)
+
+    o, d = rays_outside(rng, 8000, center, 0.6 * radius)
+    o, d = o.astype(np.float32).astype(float), d.astype(np.float32).astype(float)
+    tr = t_ref(o, d)
+    assert np.isfinite(tr).mean() > 0.15
+    stats = {"outside": compare(f, o, d, query(s, o, d), tr, lo, hi, radius, 2e-4, t_tol=5e-5, normal_tol=3e-4,
+                                where=f"{name} outside", max_graze=0.01)}
+    hit = np.isfinite(tr)
+    ps = (o + d * tr[:, None])[hit][:2500]
+    ns = smooth_normal(f, ps)
+    keep = ~np.isnan(ns[:, 0])
+    ps, ns = ps[keep], ns[keep]
+    o2, d2 = rays_grazing(rng, ps, ns, radius)
+    o2, d2 = o2.astype(np.float32).astype(float), d2.astype(np.float32).astype(float)
+    stats["grazing"] = compare(f, o2, d2, query(s, o2, d2), t_ref(o2, d2), lo, hi, radius, 2e-4, t_tol=5e-5,
+                               normal_tol=3e-4, where=f"{name} grazing")
+    o3, d3 = rays_from_surface(rng, ps, ns, eps_world(k, world))
+    o3, d3 = o3.astype(np.float32).astype(float), d3.astype(np.float32).astype(float)
+    ours3, t3 = query(s, o3, d3), t_ref(o3, d3)
+    stats["from_surface"] = compare(f, o3, d3, ours3, t3, lo, hi, radius, 2e-4, t_tol=5e-5,
+                                    normal_tol=3e-4, where=f"{name} from surface", max_graze=0.01)
+    assert_no_self_hits(ours3, t3, d3, radius, name)
+    assert sum(v["rays"] for v in stats.values()) >= 10_000
+    print(name, json.dumps(stats))
+    assert np.all(ps >= lo) and np.all(ps <= hi)
