@@ -264,13 +264,13 @@ def compare(f, o, d, ours, t_ref, lo, hi, scale, graze_tol, t_tol=2e-5, normal_t
             "max_dist_error": float(ok_dt.max(initial=0)), "normals_checked": int(ok.sum())}
 
 
-def assert_no_self_hits(ours, t_ref, d, scale, where):
-    """Rays that leave a surface must not hit it again right away unless the reference does too
-    (a legitimate nearby exit, e.g. next to an edge)."""
+def assert_no_self_hits(ours, t_ref, d, scale, where, tol=1e-5):
+    """Rays that leave a surface must not hit it again right away, nearer than the reference's
+    first hit (a legitimate nearby hit, e.g. the exit next to an edge, is in the reference too)."""
     t, hit = ours[0], ours[1]
     dl = np.linalg.norm(d, axis=1)
     with np.errstate(invalid="ignore"):  # inf - inf where both miss
-        near = hit & (t * dl < 1e-3 * scale) & ~(np.abs(t - t_ref) * dl < 1e-5 * scale)
+        near = hit & (t * dl < 1e-3 * scale) & (t * dl < t_ref * dl - tol * scale)
     assert not near.any(), f"{where}: {int(near.sum())} rays re-hit the surface they start on"
 
 
@@ -486,3 +486,199 @@ def test_sdf_csg_matches_float64_march(name, rng):
     assert sum(v["rays"] for v in stats.values()) >= 10_000
     print(name, json.dumps(stats))
     assert np.all(ps >= lo) and np.all(ps <= hi)
+
+
+# ---------------------------------------------------------------- fractals vs a float64 dense march of the same estimator
+def julia_orbit64(k, p, fixed=None):
+    """Orbit of z -> z^2 + c (JuliaKernel k) from points p (N, 3), float64: (|z|, |z'|, iterations
+    done, escaped). Stops at escape, or after exactly fixed[i] iterations."""
+    x, y, z = p[:, 0].copy(), p[:, 1].copy(), p[:, 2].copy()
+    w = np.full(len(p), k.slice_w)
+    c, R2 = k.c, k.escape_radius ** 2
+    md, n = np.ones(len(p)), np.zeros(len(p), int)
+    r2 = x * x + y * y + z * z + w * w
+    for i in range(k.iterations):
+        a = (r2 <= R2) if fixed is None else (i < fixed)
+        md[a] *= 2 * np.sqrt(r2[a])
+        xa, ya, za, wa = x[a], y[a], z[a], w[a]
+        x[a], y[a], z[a], w[a] = (xa * xa - ya * ya - za * za - wa * wa + c[0], 2 * xa * ya + c[1],
+                                  2 * xa * za + c[2], 2 * xa * wa + c[3])
+        r2[a] = x[a] ** 2 + y[a] ** 2 + z[a] ** 2 + w[a] ** 2
+        n[a] += 1
+    return np.sqrt(r2), md, n, r2 > R2
+
+
+def mandelbulb_orbit64(k, c, fixed=None):
+    """Orbit of the triplex z -> z^n + c (MandelbulbKernel k), float64, as julia_orbit64."""
+    pw = k.power
+    z, dr, n = c.copy(), np.ones(len(c)), np.zeros(len(c), int)
+    r = np.linalg.norm(z, axis=1)
+    for i in range(k.iterations):
+        a = (r <= k.bailout) if fixed is None else (i < fixed)
+        zero, a = a & (r == 0), a & (r > 0)
+        za, ra = z[a], r[a]
+        th = np.arccos(np.clip(za[:, 2] / ra, -1, 1)) * pw
+        ph = np.arctan2(za[:, 1], za[:, 0]) * pw
+        dr[a] = pw * ra ** (pw - 1) * dr[a] + 1
+        z[a] = (ra ** pw)[:, None] * np.stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)], 1) + c[a]
+        z[zero], dr[zero] = c[zero], 1.0
+        n[a | zero] += 1
+        r = np.linalg.norm(z, axis=1)
+    return r, dr, n, r > k.bailout
+
+
+def julia_de64(k, p):
+    """The Hart-Sandin-Kauffman estimator |z| log|z| / (2 |z'|) (0 inside), float64."""
+    r, md, _, esc = julia_orbit64(k, p)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(esc, 0.5 * r * np.log(r) / md, 0.0)
+
+
+def mandelbulb_de64(k, c):
+    """The standard Mandelbulb estimator 0.5 log(r) r / dr (0 inside), float64."""
+    r, dr, _, esc = mandelbulb_orbit64(k, c)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(esc, 0.5 * np.log(r) * r / dr, 0.0)
+
+
+def dense_march(F, o, d, t0, t1, h):
+    """First sign change of F along each ray in [t0, t1] by fixed steps of h (object units),
+    then 50 bisections (float64). inf: none."""
+    n, dl = len(o), np.linalg.norm(d, axis=1)
+    t = t0.copy()
+    s = np.where(F(o + d * t[:, None]) < 0, -1.0, 1.0)
+    brack = np.full(n, np.inf)
+    act = np.nonzero(t0 <= t1)[0]
+    while act.size:
+        tn = np.minimum(t[act] + h / dl[act], t1[act])
+        cr = s[act] * F(o[act] + d[act] * tn[:, None]) <= 0
+        brack[act[cr]] = tn[cr]
+        t[act[~cr]] = tn[~cr]
+        act = act[~cr & (tn < t1[act])]
+    out, idx = np.full(n, np.inf), np.nonzero(np.isfinite(brack))[0]
+    ta, tb = t[idx], brack[idx]
+    for _ in range(50):
+        tm = 0.5 * (ta + tb)
+        pos = s[idx] * F(o[idx] + d[idx] * tm[:, None]) > 0
+        ta, tb = np.where(pos, tm, ta), np.where(pos, tb, tm)
+    out[idx] = 0.5 * (ta + tb)
+    return out
+
+
+def clip_sphere(R, o, d):
+    a, b, c = np.sum(d * d, 1), np.sum(o * d, 1), np.sum(o * o, 1) - R * R
+    disc = b * b - a * c
+    sq = np.sqrt(np.maximum(disc, 0))
+    return np.maximum((-b - sq) / a, 0), np.where(disc >= 0, (-b + sq) / a, -1.0)
+
+
+FRACTALS = {  # kernel, float64 orbit, rays from outside (grazing and from-surface: a third each)
+    "julia": (lambda: hg.JuliaKernel(c=(-0.2, 0.6, 0.2, 0.2), slice_w=0.0, iterations=12, escape_radius=4.0),
+              julia_orbit64, 6000),
+    "julia_slice": (lambda: hg.JuliaKernel(c=(-0.45, 0.45, 0.3, -0.1), slice_w=0.25, iterations=10,
+                                           escape_radius=3.0, threshold=2e-3), julia_orbit64, 1500),
+    "mandelbulb": (lambda: hg.MandelbulbKernel(power=8, iterations=8, bailout=2.0), mandelbulb_orbit64, 6000),
+}
+
+
+@pytest.mark.parametrize("name", list(FRACTALS))
+def test_fractal_matches_float64_dense_march(name, rng):
+    make, orbit64, n_out = FRACTALS[name]
+    k = make()
+    de64 = julia_de64 if orbit64 is julia_orbit64 else mandelbulb_de64
+    world = similarity(0.7, [1, -0.5, 0.2], 50.0, [0.3, 0.2, -0.1])
+    winv = np.linalg.inv(world)
+    s = session_for(k, world)
+    Rb = k.bounding_radius()
+    F = lambda p: de64(k, p) - k.threshold  # object space
+
+    def reference(o, d):  # world rays -> object space, dense march in a sphere 10% beyond our bound
+        ol, dlc = apply(winv, o), d @ winv[:3, :3].T
+        t0, t1 = clip_sphere(1.1 * Rb, ol, dlc)
+        return dense_march(F, ol, dlc, t0, t1, 3e-3 * Rb), ol, dlc
+
+    def check(o, d, where):
+        o, d = o.astype(np.float32).astype(float), d.astype(np.float32).astype(float)
+        t, hit, p, ng = query(s, o, d)
+        tr, ol, dlc = reference(o, d)
+        dl = np.linalg.norm(dlc, axis=1)
+        # rays where the coarse reference disagrees are marched again 15x finer
+        with np.errstate(invalid="ignore"):
+            off = (hit != np.isfinite(tr)) | (hit & (np.abs(t - tr) * dl > 1e-3 * Rb))
+        coarse_rate = 1 - off.mean()
+        idx = np.nonzero(off)[0]
+        if idx.size:
+            t0, t1 = clip_sphere(1.1 * Rb, ol[idx], dlc[idx])
+            tr[idx] = dense_march(F, ol[idx], dlc[idx], t0, t1, 2e-4 * Rb)
+        rh = np.isfinite(tr)
+        with np.errstate(invalid="ignore"):
+            agree = (hit == rh) & (~hit | (np.abs(t - tr) * dl <= 1e-3 * Rb))
+        # no false hits: the float64 field changes sign within 1e-4 Rb of each of our hits (on the
+        # level set de = threshold; the estimator jumps a little where the escape iteration
+        # changes, so float32 and float64 may place the crossing a few 1e-5 apart)
+        ph = ol[hit] + dlc[hit] * t[hit][:, None]
+        ts = t[hit][:, None] + np.linspace(-1, 1, 9)[None, :] * (1e-4 * Rb / dl[hit])[:, None]
+        fs = F((ol[hit][:, None, :] + dlc[hit][:, None, :] * ts[..., None]).reshape(-1, 3)).reshape(ts.shape)
+        sign_change = float(np.mean((fs.min(1) <= 0) & (fs.max(1) >= 0)))
+        assert sign_change > 0.995, f"{name} {where}: {1 - sign_change:.2%} of hits without a sign change"
+        # normals: the gradient of the potential, |z_n| with n the hit point's escape count
+        # (float64 central differences)
+        nfix = orbit64(k, ph)[2]
+        h = 1e-6
+        g = np.stack([(orbit64(k, ph + e, nfix)[0] - orbit64(k, ph - e, nfix)[0]) / (2 * h) for e in np.eye(3) * h], 1)
+        n_obj = unit(g)
+        n_world = unit(n_obj @ winv[:3, :3])  # normals map by the inverse transpose
+        dots = np.sum(unit(ng[hit]) * n_world, 1)
+        with np.errstate(invalid="ignore"):
+            earlier = int(np.sum(~agree & (t < tr)))  # ours nearer: a feature the reference stepped over
+        return {"rays": len(o), "hits": int(hit.sum()), "coarse_agreement": float(coarse_rate),
+                "disagree_ours_nearer": earlier, "disagree_ours_farther": int((~agree).sum()) - earlier,
+                "sign_change": sign_change,
+                "agreement": float(agree.mean()), "normal_p99_deg": float(np.degrees(np.arccos(
+                    np.clip(np.quantile(dots, 0.01), -1, 1)))), "normal_median_deg": float(np.degrees(
+                        np.arccos(np.clip(np.median(dots), -1, 1))))}, t, hit, p, ng, tr
+
+    c = world[:3, 3]
+    R = 0.7 * Rb
+    o = c + random_dirs(rng, n_out) * 3 * R
+    d = c + rng.uniform(-0.8, 0.8, (n_out, 3)) * R - o
+    st1, t, hit, p, ng, tr = check(o, d, "outside")
+    assert 0.2 < st1["hits"] / n_out
+    # grazing: tangent to our normal at our hit points; from the surface: the integrator's offset
+    ps, ns = p[hit][:n_out // 3], unit(ng[hit][:n_out // 3])
+    o2, d2 = rays_grazing(rng, ps, ns, R)
+    st2 = check(o2, d2, "grazing")[0]
+    o3, d3 = rays_from_surface(rng, ps, ns, eps_world(k, world))
+    inward = np.sum(d3 * ns, axis=1) < 0  # transmission: these start inside the set
+    st3, t3, hit3, _, _, tr3 = check(o3, d3, "from surface")
+    st3_out = check(o3[~inward], d3[~inward], "from surface, outwards")[0]
+    st3_in = check(o3[inward], d3[inward], "from surface, inwards")[0]
+    # hits right next to the origin: resolve the reference 20x finer still there (fractal detail
+    # reaches below the threshold scale), then no re-hit may be spurious
+    o3l, d3l = apply(winv, o3.astype(np.float32).astype(float)), d3.astype(np.float32).astype(float) @ winv[:3, :3].T
+    dl3 = np.linalg.norm(d3l, axis=1)
+    near = np.nonzero(hit3 & (t3 * dl3 < 1e-3 * Rb))[0]
+    if near.size:
+        t0, _ = clip_sphere(1.1 * Rb, o3l[near], d3l[near])
+        tr3[near] = dense_march(F, o3l[near], d3l[near], t0, t0 + 2e-3 * Rb / dl3[near], 1e-5 * Rb)
+    assert_no_self_hits((t3, hit3), tr3, d3l, Rb, name, tol=1e-4)
+    stats = {"outside": st1, "grazing": st2, "from_surface_out": st3_out, "from_surface_in": st3_in}
+    print(name, json.dumps(stats))
+    assert st1["rays"] + st2["rays"] + st3["rays"] >= min(10_000, 1.6 * n_out)
+    # Inside the set the estimator is 0 and gives no distance: rays that start there step by
+    # threshold / L and may pass gaps thinner than that (docs/geometry.md).
+    need = {"outside": 0.995, "grazing": 0.985, "from_surface_out": 0.995, "from_surface_in": 0.98}
+    for fam, v in stats.items():
+        assert v["agreement"] >= need[fam], (fam, v)
+        # exits from inside lie where the escape count changes: normals are noisier there
+        assert v["normal_median_deg"] < 2.0 and v["normal_p99_deg"] < (20.0 if fam == "from_surface_in" else 10.0), \
+            (fam, v)
+    # bounds: the reference finds no surface beyond our bounding sphere (it searched 10% beyond)
+    ref_pts = (apply(winv, o) + (d @ winv[:3, :3].T) * tr[:, None])[np.isfinite(tr)]
+    assert np.linalg.norm(ref_pts, axis=1).max() < Rb
+    # ... nor does a dense sampling of the shell just outside it
+    q = random_dirs(rng, 100_000) * (Rb * rng.uniform(1.0, 1.5, (100_000, 1)))
+    assert F(q).min() > 0, f"{name}: the level set reaches beyond the bounding radius {Rb}"
+    lo, hi = root_box(s)
+    pw = apply(world, ref_pts)
+    assert np.all(pw >= lo) and np.all(pw <= hi)

@@ -162,11 +162,24 @@ HG_HD HG_INLINE float frobenius3(const float* m) {
 // surface for every ray, so shadow rays agree with camera rays), bounded by
 // an origin-centred sphere. shape_data holds the march settings:
 //   [1/L, max steps, delta0, delta_rel, bounding radius, eps (object units), normal step h]
-// Normals: tetrahedral differences of de with step h.
+// Normals: the gradient of the potential, i.e. of |z_n| after exactly the n
+// iterations the orbit of the hit point takes to escape (its level sets are
+// those of the Hubbard-Douady potential log|z_n| / 2^n up to a monotone map),
+// by tetrahedral differences with step h. With n fixed this is smooth, where
+// de itself jumps between escape counts and vanishes inside.
 constexpr u32 kDeDataCount = 7;
+
+struct OrbitState {
+    float r, dr;  // |z_n| and |z'_n| (the derivative's norm)
+    int n;        // iterations done
+    bool escaped;
+};
 
 template <class DE>
 struct DistanceEstimated {
+    // Inside the set (the orbit does not escape) de = 0: the estimator says nothing about the
+    // distance to the boundary there, and a ray that starts inside (refraction) steps by
+    // threshold / L.
     HG_HD HG_INLINE static float field(const ShapeRecord& r, Vec3f p) { return DE::de(r.p, p) - DE::threshold(r.p); }
 
     HG_HD HG_INLINE static u32 num_prims(const ShapeRecord&, const float*) { return 1; }
@@ -194,7 +207,8 @@ struct DistanceEstimated {
 
     HG_HD HG_INLINE static LocalSurface surface(const ShapeRecord& r, const float* data, u32, const Ray& ray, const ShapeHit& h) {
         Vec3f p = ray.o + ray.d * h.t;
-        auto f = [&](Vec3f q) { return DE::de(r.p, q); };
+        const int n = DE::orbit(r.p, p, DE::iterations(r.p), true).n;
+        auto f = [&](Vec3f q) { return DE::orbit(r.p, q, n, false).r; };
         Vec3f g = tetrahedral_gradient(f, p, data[6]);
         return implicit_surface(p, g, {0.f, 0.f, 0.f}, data[5] * frobenius3(r.to_world));
     }

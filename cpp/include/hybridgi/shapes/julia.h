@@ -19,25 +19,28 @@ namespace hg {
 
 struct JuliaDE {
     HG_HD HG_INLINE static float threshold(const float* P) { return P[7]; }
-    HG_HD HG_INLINE static float de(const float* P, Vec3f p) {
+    HG_HD HG_INLINE static int iterations(const float* P) { return (int)P[5]; }
+    // n iterations (stopping at escape if `stop`): |z|, |z'|, the count done.
+    HG_HD HG_INLINE static OrbitState orbit(const float* P, Vec3f p, int n, bool stop) {
         float x = p.x, y = p.y, z = p.z, w = P[4];
         const float R2 = P[6] * P[6];
-        const int n = (int)P[5];
         float md = 1.f;  // |z'|
         float r2 = x * x + y * y + z * z + w * w;
-        bool escaped = r2 > R2;
-        for (int i = 0; i < n && !escaped; ++i) {
+        int i = 0;
+        for (; i < n && !(stop && r2 > R2); ++i) {
             md *= 2.f * sqrtf(r2);
             // (a, v)^2 = (a^2 - v.v, 2 a v)
             float nx = x * x - y * y - z * z - w * w + P[0];
             float ny = 2.f * x * y + P[1], nz = 2.f * x * z + P[2], nw = 2.f * x * w + P[3];
             x = nx; y = ny; z = nz; w = nw;
             r2 = x * x + y * y + z * z + w * w;
-            escaped = r2 > R2;
         }
-        if (!escaped || !(md < kInf)) return 0.f;
-        float r = sqrtf(r2);
-        return 0.5f * r * logf(r) / md;
+        return {sqrtf(r2), md, i, r2 > R2};
+    }
+    HG_HD HG_INLINE static float de(const float* P, Vec3f p) {
+        OrbitState o = orbit(P, p, iterations(P), true);
+        if (!o.escaped || !(o.dr < kInf)) return 0.f;
+        return 0.5f * o.r * logf(o.r) / o.dr;
     }
 };
 

@@ -16,14 +16,14 @@ namespace hg {
 
 struct MandelbulbDE {
     HG_HD HG_INLINE static float threshold(const float* P) { return P[3]; }
-    HG_HD HG_INLINE static float de(const float* P, Vec3f c) {
+    HG_HD HG_INLINE static int iterations(const float* P) { return (int)P[1]; }
+    HG_HD HG_INLINE static OrbitState orbit(const float* P, Vec3f c, int iters, bool stop) {
         const float n = P[0], bail = P[2];
-        const int iters = (int)P[1];
         Vec3f z = c;
         float dr = 1.f, r = length(z);
-        bool escaped = r > bail;
-        for (int i = 0; i < iters && !escaped; ++i) {
-            if (r == 0.f) { z = c; dr = 1.f; r = length(z); escaped = r > bail; continue; }  // 0^n = 0
+        int i = 0;
+        for (; i < iters && !(stop && r > bail); ++i) {
+            if (r == 0.f) { z = c; dr = 1.f; r = length(z); continue; }  // 0^n = 0
             float theta = acosf(clamp(z.z / r, -1.f, 1.f)) * n;
             float phi = atan2f(z.y, z.x) * n;
             float rn1 = powf(r, n - 1.f);
@@ -31,10 +31,13 @@ struct MandelbulbDE {
             float zr = rn1 * r, st = sinf(theta);
             z = Vec3f{st * cosf(phi), st * sinf(phi), cosf(theta)} * zr + c;
             r = length(z);
-            escaped = r > bail;
         }
-        if (!escaped || !(dr < kInf)) return 0.f;
-        return 0.5f * logf(r) * r / dr;
+        return {r, dr, i, r > bail};
+    }
+    HG_HD HG_INLINE static float de(const float* P, Vec3f c) {
+        OrbitState o = orbit(P, c, iterations(P), true);
+        if (!o.escaped || !(o.dr < kInf)) return 0.f;
+        return 0.5f * logf(o.r) * o.r / o.dr;
     }
 };
 

@@ -54,8 +54,8 @@ class DistanceEstimatedKernel(ShapeKernel):
         R = self.bounding_radius()
         delta0 = TOLERANCE * R
         eps = max(2.0 * delta0, 0.05 * self.threshold)
-        return np.array([1.0 / self.lipschitz, self.max_steps, delta0, TOLERANCE, R, eps,
-                         0.5 * self.threshold], np.float32)
+        h = max(0.01 * self.threshold, 2 * delta0)  # normal step (shapes/implicit.h)
+        return np.array([1.0 / self.lipschitz, self.max_steps, delta0, TOLERANCE, R, eps, h], np.float32)
 
     def data(self) -> np.ndarray:
         return self.march_data()

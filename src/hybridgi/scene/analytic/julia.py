@@ -24,10 +24,10 @@ class JuliaKernel(DistanceEstimatedKernel):
 
     type_name = "julia"
     fields = {"c": [-0.2, 0.6, 0.2, 0.2], "slice_w": 0.0, "iterations": 12, "escape_radius": 4.0,
-              "threshold": 1e-3, "max_steps": 512, "lipschitz": 1.0}
+              "threshold": 1e-3, "max_steps": 1024, "lipschitz": 1.0}
 
     def __init__(self, c=(-0.2, 0.6, 0.2, 0.2), slice_w: float = 0.0, iterations: int = 12,
-                 escape_radius: float = 4.0, threshold: float = 1e-3, max_steps: int = 512,
+                 escape_radius: float = 4.0, threshold: float = 1e-3, max_steps: int = 1024,
                  lipschitz: float = 1.0, flip_normals: bool = False):
         super().__init__(flip_normals)
         a = np.asarray(c, np.float64).reshape(-1) if not isinstance(c, (str, bytes, dict)) else np.zeros(0)

@@ -19,11 +19,11 @@ class MandelbulbKernel(DistanceEstimatedKernel):
     standard distance estimator 0.5 log(r) r / dr, with `iterations` orbit steps and `bailout`."""
 
     type_name = "mandelbulb"
-    fields = {"power": 8.0, "iterations": 10, "bailout": 2.0, "threshold": 1e-3, "max_steps": 512,
+    fields = {"power": 8.0, "iterations": 10, "bailout": 2.0, "threshold": 1e-3, "max_steps": 1024,
               "lipschitz": 1.0}
 
     def __init__(self, power: float = 8.0, iterations: int = 10, bailout: float = 2.0, threshold: float = 1e-3,
-                 max_steps: int = 512, lipschitz: float = 1.0, flip_normals: bool = False):
+                 max_steps: int = 1024, lipschitz: float = 1.0, flip_normals: bool = False):
         super().__init__(flip_normals)
         self.power = number(power, "mandelbulb power", lo=2, hi=32)
         self.iterations = integer(iterations, "mandelbulb iterations", 1, 64)
