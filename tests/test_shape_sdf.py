@@ -682,3 +682,231 @@ def test_fractal_matches_float64_dense_march(name, rng):
     lo, hi = root_box(s)
     pw = apply(world, ref_pts)
     assert np.all(pw >= lo) and np.all(pw <= hi)
+
+
+# ---------------------------------------------------------------- host-side bounds and Lipschitz rules
+def test_sdf_bounds_follow_the_csg_rules():
+    def box_of(e):
+        return e.bounds()
+
+    a, b = sdf.sphere(0.5), sdf.box([0.2, 0.3, 0.4]).translate([1, 0, 0])
+    np.testing.assert_allclose(box_of(a), [[-0.5] * 3, [0.5] * 3], atol=1e-12)
+    np.testing.assert_allclose(box_of(a | b), [[-0.5, -0.5, -0.5], [1.2, 0.5, 0.5]], atol=1e-12)
+    np.testing.assert_allclose(box_of(a - b), box_of(a), atol=1e-12)  # difference: the left box
+    k = 0.2  # smooth union: smin >= min - k/4, so the boxes grow by k/4 first
+    np.testing.assert_allclose(box_of(sdf.smooth_union(a, b, k=k)), [[-0.55, -0.55, -0.55], [1.25, 0.55, 0.55]],
+                               atol=1e-12)
+    c = sdf.sphere(0.5).translate([0.6, 0, 0])
+    np.testing.assert_allclose(box_of(a & c), [[0.1, -0.5, -0.5], [0.5, 0.5, 0.5]], atol=1e-12)
+    np.testing.assert_allclose(box_of(sdf.smooth_intersection(a, c, k=0.3)), box_of(a & c), atol=1e-12)
+    np.testing.assert_allclose(box_of(a.round(0.1)), [[-0.6] * 3, [0.6] * 3], atol=1e-12)
+    np.testing.assert_allclose(box_of(a.shell(0.05)), [[-0.55] * 3, [0.55] * 3], atol=1e-12)
+    np.testing.assert_allclose(box_of(a.displace(0.02, 10)), [[-0.52] * 3, [0.52] * 3], atol=1e-12)
+    # transforms: a scaled node's values are sigma_min * f, so its offsets scale too
+    np.testing.assert_allclose(box_of(a.round(0.1).scale(2)), [[-1.2] * 3, [1.2] * 3], atol=1e-12)
+    np.testing.assert_allclose(box_of(a.scale([1, 2, 3])), [[-0.5, -1, -1.5], [0.5, 1, 1.5]], atol=1e-12)
+    with pytest.raises(hg.SceneError, match="empty"):
+        sdf.SdfKernel(a & b)
+    # Lipschitz bound: 1 for CSG of exact distances, + amplitude * frequency for displacement
+    assert sdf.SdfKernel(sdf.smooth_union(a, b, k=0.1) - c.scale([1, 3, 1])).lipschitz <= 1 + 1e-12
+    assert sdf.SdfKernel(a.displace(0.02, 10)).lipschitz == pytest.approx(1.2)
+    assert sdf.SdfKernel(a.displace(0.02, 10).scale(2)).lipschitz == pytest.approx(1.2)
+
+
+def test_sdf_bounds_contain_the_surface_of_random_trees(rng):
+    """Random CSG trees: every surface point (where |f| ~ 0) lies inside the computed box."""
+    prims = [lambda: sdf.sphere(rng.uniform(0.1, 0.5)), lambda: sdf.box(rng.uniform(0.1, 0.4, 3)),
+             lambda: sdf.torus(rng.uniform(0.2, 0.4), rng.uniform(0.05, 0.1)),
+             lambda: sdf.capsule(rng.uniform(-0.3, 0.3, 3), rng.uniform(-0.3, 0.3, 3), rng.uniform(0.05, 0.2)),
+             lambda: sdf.cylinder(rng.uniform(-0.3, 0.3, 3), rng.uniform(-0.3, 0.3, 3) + 0.05, rng.uniform(0.05, 0.2)),
+             lambda: sdf.round_box(rng.uniform(0.2, 0.4, 3), 0.05)]
+
+    def tree(depth):
+        if depth == 0:
+            p = prims[rng.integers(len(prims))]()
+            return p.rotate(rng.normal(size=3), rng.uniform(0, 180)).scale(rng.uniform(0.6, 1.4, 3)) \
+                .translate(rng.uniform(-0.4, 0.4, 3))
+        a, b = tree(depth - 1), tree(depth - 1)
+        op = rng.integers(5)
+        e = [a | b, sdf.smooth_union(a, b, k=0.15), a - b, sdf.smooth_difference(a, b, k=0.1),
+             sdf.smooth_union(a, b, k=0.3).round(0.05)][op]
+        return e.scale(rng.uniform(0.8, 1.2)) if rng.random() < 0.5 else e
+
+    checked = 0
+    for _ in range(12):
+        e = tree(3)
+        lo, hi = e.bounds()
+        f = ref_sdf(e.to_json())
+        pts = rng.uniform(-1.5, 1.5, (200_000, 3))
+        v = f(pts)
+        near = pts[np.abs(v) < 2e-3]
+        # Newton-project onto the surface (the field is 1-Lipschitz, |grad| <= 1)
+        for _ in range(4):
+            g = ref_gradient(f, near)
+            near = near - (f(near) / np.maximum(np.sum(g * g, 1), 1e-6))[:, None] * g
+        near = near[np.abs(f(near)) < 1e-9]
+        assert np.all(near >= lo) and np.all(near <= hi)
+        checked += len(near)
+    assert checked > 1000
+
+
+def test_sdf_program_keeps_the_stack_small():
+    # A chain of 200 differences and a balanced union of 1024 spheres: Sethi-Ullman ordering
+    # keeps the stack within a few slots; the compiled program evaluates like the tree.
+    chain = sdf.sphere(1.0)
+    for i in range(200):
+        chain = sdf.sphere(0.05).translate([np.cos(i), np.sin(i), 0.3 * np.sin(3 * i)]) - chain
+    k = sdf.SdfKernel(chain)
+    assert k.params()[6] <= 3
+    leaves = [sdf.sphere(0.02).translate([i % 32 / 16 - 1, i // 32 / 16 - 1, 0]) for i in range(1024)]
+    while len(leaves) > 1:
+        leaves = [leaves[i] | leaves[i + 1] for i in range(0, len(leaves), 2)]
+    kb = sdf.SdfKernel(leaves[0])
+    assert kb.params()[6] == 11
+    s = session_for(kb)
+    o = np.array([[i % 32 / 16 - 1, i // 32 / 16 - 1, 1] for i in range(0, 1024, 37)])
+    t, hit, _, _ = query(s, o, np.tile([0.0, 0.0, -1.0], (len(o), 1)))
+    assert hit.all()
+    np.testing.assert_allclose(t, 0.98, atol=1e-5)
+
+
+# ---------------------------------------------------------------- renders
+def _lit_scene(kernel, transform=None, width=48, height=48):
+    root = hg.Node("root")
+    root.add_child(hg.Node("floor", kernel=hg.scene.shapes.rectangle(), transform=compose(
+        [{"translate": [0, -1, 0]}, {"rotate": {"axis": [1, 0, 0], "angle": -90}}, {"scale": 4}]),
+        material=hg.Material("floor", reflectance=(0.6, 0.6, 0.6))))
+    root.add_child(hg.Node("obj", kernel=kernel, transform=transform,
+                           material=hg.Material("obj", reflectance=(0.7, 0.4, 0.2))))
+    root.add_child(hg.Node("light", kernel=hg.scene.shapes.rectangle(), transform=compose(
+        [{"translate": [0.5, 2.5, 1.0]}, {"rotate": {"axis": [1, 0, 0], "angle": 90}}, {"scale": 0.6}]),
+        material=hg.Material("l", reflectance=0.0), emitter=hg.AreaEmitter(radiance=(8, 8, 8))))
+    cam = hg.Camera.look_at([0, 0.6, 4.0], [0, -0.2, 0], [0, 1, 0], fov=40, width=width, height=height)
+    return hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=4))
+
+
+def test_sdf_sphere_renders_like_the_sphere_kernel():
+    from hybridgi.scene.analytic.sphere import SphereKernel
+    spp = 64
+    imgs = []
+    for seed, kern in ((1, SphereKernel(center=(0.1, -0.2, 0.0), radius=0.8)),
+                       (2, sdf.SdfKernel(sdf.sphere(0.8).translate([0.1, -0.2, 0.0])))):
+        s = hg.Session(_lit_scene(kern), seed=seed)
+        s.render_pass(spp)
+        imgs.append((s.image(), s.variance()))
+    (a, va), (b, vb) = imgs
+    assert np.all(np.isfinite(b)) and b.mean() > 0.05
+    z = block_z(a, b, va + vb, b=8)
+    from scipy import stats
+    assert (2 * stats.norm.sf(np.abs(z))).min() > 0.01 / z.size, np.abs(z).max()
+    np.testing.assert_allclose(a.mean(), b.mean(), rtol=0.02)
+    # the comparison can fail: a sphere 3% larger is caught
+    s = hg.Session(_lit_scene(sdf.SdfKernel(sdf.sphere(0.824).translate([0.1, -0.2, 0.0]))), seed=3)
+    s.render_pass(spp)
+    z = block_z(a, s.image(), va + s.variance(), b=8)
+    assert (2 * stats.norm.sf(np.abs(z))).min() < 0.01 / z.size
+
+
+@pytest.mark.parametrize("kernel", [hg.JuliaKernel(), hg.MandelbulbKernel(),
+                                    sdf.SdfKernel(csg_trees()["shell_displace"])], ids=["julia", "mandelbulb", "sdf"])
+def test_implicit_renders_are_finite_and_lit(kernel):
+    s = hg.Session(_lit_scene(kernel, transform=compose([{"rotate": {"axis": [0, 1, 0], "angle": 30}}]),
+                              width=32, height=32), seed=5)
+    s.render_pass(16)
+    img = s.image()
+    assert np.all(np.isfinite(img))
+    # the object covers the image centre and is lit there
+    centre = img[12:20, 12:20].mean(axis=(0, 1))
+    assert centre.min() > 0.003 and centre[0] > 2 * centre[2]  # its orange albedo
+
+
+# ---------------------------------------------------------------- scene format and errors
+def test_sdf_and_fractals_load_from_json_and_round_trip(tmp_path):
+    tree = csg_trees()["difference"]
+    d = {"version": 1, "materials": {"m": {"type": "diffuse", "reflectance": 0.5}},
+         "kernels": {"blob": {"type": "sdf", "program": tree.to_json(), "max_steps": 300},
+                     "j": {"type": "julia", "c": [-0.2, 0.6, 0.2, 0.2], "slice_w": 0.1, "iterations": 9,
+                           "escape_radius": 5, "threshold": 0.002},
+                     "mb": {"type": "mandelbulb", "power": 6, "iterations": 7, "bailout": 2.5}},
+         "nodes": [{"name": "b", "kernel": "blob", "material": "m"},
+                   {"name": "j", "kernel": "j", "material": "m", "transform": [{"translate": [2, 0, 0]}]},
+                   {"name": "mb", "kernel": "mb", "material": "m", "transform": [{"translate": [-2, 0, 0]}]}]}
+    sc = hg.load_dict(d)
+    kb, kj, km = (sc.find(n).kernel for n in ("b", "j", "mb"))
+    np.testing.assert_array_equal(kb.data(), sdf.SdfKernel(tree, max_steps=300).data())
+    assert kb.max_steps == 300 and kj.iterations == 9 and kj.slice_w == 0.1 and km.power == 6
+    # through `hybridgi convert` and back: the same arrays
+    from hybridgi.loaders.json_writer import write_file
+    out = tmp_path / "s.json"
+    write_file(sc, out)
+    sc2 = hg.load_file(out)
+    for n in ("b", "j", "mb"):
+        k1, k2 = sc.find(n).kernel, sc2.find(n).kernel
+        np.testing.assert_array_equal(k1.data(), k2.data())
+        np.testing.assert_array_equal(k1.params(), k2.params())
+    # the from_json form of the expression API is the same tree
+    assert sdf.from_json(json.loads(json.dumps(tree.to_json()))).to_json() == tree.to_json()
+
+
+@pytest.mark.parametrize("program,match", [
+    ({"op": "spheer", "radius": 1}, r"program\.op: expected one of"),
+    ({"op": "sphere"}, r"program: missing required field 'radius'"),
+    ({"op": "sphere", "radius": -1}, r"program\.radius: expected a positive number"),
+    ({"op": "box", "half_size": [1, 1]}, r"program\.half_size: expected a list of 3 numbers"),
+    ({"op": "union", "children": [{"op": "sphere", "radius": 1}]}, r"program\.children: expected a list of at least 2"),
+    ({"op": "smooth_union", "children": [{"op": "sphere", "radius": 1}, {"op": "sphere", "radius": 1}]},
+     r"program: missing required field 'k'"),
+    ({"op": "round", "radius": 0.1, "child": {"op": "torus", "major_radius": 1}},
+     r"program\.child: missing required field 'minor_radius'"),
+    ({"op": "sphere", "radius": 1, "transform": [{"scale": 0}]}, r"singular"),
+    ({"op": "round_box", "half_size": [0.2, 0.5, 0.5], "radius": 0.3}, r"must not exceed the smallest half size"),
+    ({"op": "intersection", "children": [{"op": "sphere", "radius": 1},
+                                         {"op": "sphere", "radius": 1, "transform": [{"translate": [3, 0, 0]}]}]},
+     r"the shape is empty"),
+    ({"op": "cylinder", "a": [0, 0, 0], "b": [0, 0, 0], "radius": 1}, r"a and b must differ"),
+])
+def test_sdf_json_errors_name_the_field(program, match):
+    d = {"version": 1, "materials": {"m": {"type": "diffuse", "reflectance": 0.5}},
+         "kernels": {"blob": {"type": "sdf", "program": program}}, "nodes": [{"kernel": "blob", "material": "m"}]}
+    with pytest.raises(hg.SceneError, match=r"\$\.kernels\.blob") as e:
+        hg.load_dict(d)
+    assert e.match(match), str(e.value)
+
+
+@pytest.mark.parametrize("make,match", [
+    (lambda: sdf.sphere("big"), r"sdf sphere radius: expected a positive number, got 'big'"),
+    (lambda: sdf.box([1, -1, 1]), r"sdf box half_size: expected 3 finite positive numbers"),
+    (lambda: sdf.sphere(1) | 3, r"operands must be SDF expressions"),
+    (lambda: sdf.smooth_union(sdf.sphere(1), sdf.sphere(1), k=0), r"sdf smooth_union k: expected a positive"),
+    (lambda: sdf.sphere(1).scale(0), r"sdf scale: expected non-zero"),
+    (lambda: sdf.sphere(1).rotate([0, 0, 0], 10), r"sdf rotate axis: must not be zero"),
+    (lambda: sdf.sphere(1).transform(np.ones((3, 3))), r"sdf transform: expected a finite 4x4"),
+    (lambda: sdf.sphere(1).displace(0.1, float("nan")), r"sdf displace frequency"),
+    (lambda: sdf.SdfKernel({"op": "sphere"}), r"SDF op 'sphere' needs 'radius'"),
+    (lambda: sdf.SdfKernel(sdf.sphere(1), max_steps=0), r"sdf max_steps: expected an integer in 1..100000"),
+    (lambda: sdf.SdfKernel("sphere"), r"expected an SDF node"),
+    (lambda: hg.JuliaKernel(c=(0, 0, 0)), r"julia c: expected 4 finite numbers"),
+    (lambda: hg.JuliaKernel(escape_radius=1.2), r"julia escape_radius: must exceed"),
+    (lambda: hg.JuliaKernel(iterations=0), r"julia iterations: expected an integer in 1..64"),
+    (lambda: hg.JuliaKernel(iterations=2.5), r"julia iterations: expected an integer"),
+    (lambda: hg.JuliaKernel(slice_w=3.0), r"julia slice_w: the slice w = 3 misses the set"),
+    (lambda: hg.JuliaKernel(threshold=0), r"julia threshold: expected a finite number > 0"),
+    (lambda: hg.JuliaKernel(threshold=1.0), r"julia threshold: expected a small positive distance"),
+    (lambda: hg.JuliaKernel(lipschitz=-1), r"julia lipschitz"),
+    (lambda: hg.MandelbulbKernel(power=1), r"mandelbulb power: expected a finite number >= 2"),
+    (lambda: hg.MandelbulbKernel(bailout=1.05), r"mandelbulb bailout: must be at least"),
+    (lambda: hg.MandelbulbKernel(max_steps=True), r"mandelbulb max_steps"),
+])
+def test_parameter_errors_are_clear(make, match):
+    with pytest.raises(hg.SceneError, match=match):
+        make()
+
+
+def test_implicit_kinds_cannot_emit():
+    for k in (sdf.SdfKernel(sdf.sphere(1)), hg.JuliaKernel(), hg.MandelbulbKernel()):
+        assert k.can_emit is False
+    d = {"version": 1, "materials": {"m": {"type": "diffuse", "reflectance": 0.5}},
+         "kernels": {"j": {"type": "julia"}},
+         "nodes": [{"kernel": "j", "material": "m", "emitter": {"type": "area", "radiance": [1, 1, 1]}}]}
+    with pytest.raises(hg.SceneError, match="area emitter needs"):
+        hg.load_dict(d)

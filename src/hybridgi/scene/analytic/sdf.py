@@ -179,9 +179,10 @@ class Sdf:
 
     # ---- host-side analysis
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """Object-space box that contains the surface: from primitive bounds and the CSG rules."""
+        """Object-space box that contains the surface, from primitive bounds and the CSG rules
+        (the kernel pads it by 1e-4 of its diagonal for the core)."""
         prog = compile_program(self)
-        return prog.lo, prog.hi
+        return prog.box_lo, prog.box_hi
 
 
 # ---------------------------------------------------------------- constructors
@@ -442,11 +443,12 @@ def compile_program(root: Sdf) -> Program:
     lo, hi = comp.bound(0.0)
     if not np.all(lo <= hi):
         raise SceneError("sdf: the shape is empty (its bounds are empty: an intersection of disjoint parts?)")
-    pad = 1e-4 * float(np.linalg.norm(hi - lo)) + 1e-7
-    lo, hi = lo - pad, hi + pad
     if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
         raise SceneError("sdf: the bounds are not finite")
-    return Program(np.array(rows, np.float64), lo, hi, comp.L, comp.need)
+    pad = 1e-4 * float(np.linalg.norm(hi - lo)) + 1e-7
+    prog = Program(np.array(rows, np.float64), lo - pad, hi + pad, comp.L, comp.need)
+    prog.box_lo, prog.box_hi = lo, hi
+    return prog
 
 
 @register
