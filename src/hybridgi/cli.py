@@ -5,7 +5,8 @@
     hybridgi convert scene.json scene.npz            # serialized scene arrays
     hybridgi info scene.json
 
-Scene files load by extension (.json, .xml = Mitsuba 3, .gltf/.glb, .npz scene arrays).
+Scene files load by extension (.json, .xml = Mitsuba 3, .gltf/.glb, .npz scene arrays);
+the names cornell-box, fig8-down and fig8-up stand for the built-in scenes.
 `--lenient` (render, convert, info) turns "not supported yet" errors of importers into
 warnings and skips those elements.
 
@@ -135,6 +136,11 @@ def _load_scene(path: str | None, lenient: bool = False):
         return hybridgi.cornell_box()
     if not path.strip():
         raise UserError("the scene file name is empty")
+    from .scenes import BUILTIN
+    if path in BUILTIN and not Path(path).exists():  # a built-in scene (a file of that name wins)
+        if lenient:
+            warnings.warn(f"{path}: --lenient has no effect on built-in scenes", SceneWarning)
+        return BUILTIN[path]()
     from .loaders import FORMATS
     ext = Path(path).suffix.lower()
     if lenient and (ext not in FORMATS or not _accepts_lenient(ext)):
@@ -146,7 +152,8 @@ def _load_scene(path: str | None, lenient: bool = False):
     if ext == ".npz":
         return hybridgi.load_scene_arrays(path)
     if not Path(path).exists():
-        raise UserError(f"{path}: scene file not found")
+        hint = f" (built-in scenes: {', '.join(BUILTIN)})" if not ext else ""
+        raise UserError(f"{path}: scene file not found{hint}")
     known = " or ".join(sorted(FORMATS) + [".npz"])
     raise UserError(f"{path}: unsupported scene file extension {ext or '(none)'!r} "
                     f"(expected {known}; mesh files go into a scene's kernels)")
@@ -275,7 +282,8 @@ def cli(debug):
                    "Default: the scene's integrator.")
 @click.option("--lenient", is_flag=True, help=_LENIENT_HELP)
 def render(scene, output, spp, max_depth, width, height, seed, threads, device, direct, lenient):
-    """Render SCENE (.json, Mitsuba .xml, .gltf/.glb scene or .npz scene arrays; default: the Cornell box)."""
+    """Render SCENE (.json, Mitsuba .xml, .gltf/.glb scene or .npz scene arrays, or a built-in scene:
+    cornell-box, fig8-down, fig8-up; default: the Cornell box)."""
     if output is None:
         output = f"{Path(scene).stem if scene else 'cornell_box'}.exr"
     out = _check_output(output, IMAGE_EXTS, "image")
