@@ -11,8 +11,6 @@ import pytest
 import hybridgi as hg
 from hybridgi import sdf
 from hybridgi.loaders.json_scene import compose
-from hybridgi.scene.analytic.julia import julia_radius
-from hybridgi.scene.analytic.mandelbulb import mandelbulb_radius
 
 from test_render import block_z
 

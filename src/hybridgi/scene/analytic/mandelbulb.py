@@ -1,11 +1,11 @@
 """Mandelbulb kernel (issue #6 item 6; core: cpp/include/hybridgi/shapes/mandelbulb.h)."""
 from __future__ import annotations
 
+import numpy as np
+
 from ...errors import SceneError
 from . import register
 from ._de import DistanceEstimatedKernel, integer, number
-
-import numpy as np
 
 
 def mandelbulb_radius(power: float) -> float:
