@@ -173,6 +173,9 @@ nb::dict record_layouts() {
     shp["bezier"] = (u32)kShapeBezier;
     shp["quadric"] = (u32)kShapeQuadric;
     shp["isosurface"] = (u32)kShapeIsosurface;
+    shp["sdf"] = (u32)kShapeSdf;
+    shp["julia"] = (u32)kShapeJulia;
+    shp["mandelbulb"] = (u32)kShapeMandelbulb;
     d["shapes"] = shp;
     nb::dict comp;
     comp["lambert"] = (u32)kLambert;
@@ -294,7 +297,7 @@ public:
             ShapeRecord& r = shapes_[k];
             const std::string what = "shape " + std::to_string(k);
             if (r.material == 0xffffffffu) { r.prim_offset = (u32)shape_prims_.size(); r.prim_count = 0; continue; }  // freed slot
-            require(r.type < kShapeTypeCount, what + ": unknown type");
+            require(shape_type_valid(r.type), what + ": unknown type (not a shape kind of this build)");
             require(r.material < M, what + ": material index out of range");
             require(r.light >= -1 && r.light < (i32)L, what + ": light index out of range");
             require((size_t)r.data_offset + r.data_count <= shape_floats, what + ": data range out of bounds");
@@ -305,10 +308,7 @@ public:
             r.flags = (r.flags & ~(u32)kShapeSimilarity) | (is_similarity(r.to_world) ? (u32)kShapeSimilarity : 0u);
             const float* data = SD + r.data_offset;
             u32 n = shape_num_prims(r, data);
-            // A kind may legitimately have no primitives (an isosurface whose iso is out of range);
-            // a type number without a kind file in this build may not.
-            require(shape_dispatch(r.type, [&](auto k) { return !std::is_same_v<decltype(k), NoShape>; }),
-                    what + ": shape type " + std::to_string(r.type) + " is not in this build");
+            // (A kind may legitimately have no primitives: an isosurface whose iso is out of range.)
             r.prim_offset = (u32)shape_prims_.size();
             r.prim_count = n;
             for (u32 i = 0; i < n; ++i) shape_prims_.push_back(ShapePrim{(u32)k, i});

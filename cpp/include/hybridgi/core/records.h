@@ -35,8 +35,8 @@ static_assert(sizeof(MaterialRecord) == 64, "MaterialRecord layout");
 // radius, ...) are folded into it on the host. Rays are intersected in object
 // space, so ellipsoids and other affine images come for free.
 enum ShapeType : u32 {
-    kShapeSphere = 0, kShapeDisk = 1, kShapeRectangle = 2, kShapeCylinder = 3, kShapeQuadric = 4, kShapeBezier = 5, kShapeIsosurface = 6,
-    kShapeTypeCount = 7
+    kShapeSphere = 0, kShapeDisk = 1, kShapeRectangle = 2, kShapeCylinder = 3, kShapeQuadric = 4, kShapeBezier = 5, kShapeIsosurface = 6, kShapeSdf = 7, kShapeJulia = 8, kShapeMandelbulb = 9,
+    kShapeTypeCount = 10
 };
 enum ShapeFlags : u32 {
     kShapeFlipNormals = 1u,  // the outward normal points into the object (Mitsuba's flip_normals)

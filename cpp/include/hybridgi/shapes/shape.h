@@ -3,13 +3,17 @@
 // world-space rays, surfaces, bounds and light sampling through to_world.
 #pragma once
 #include "../bvh/node.h"
+#include <type_traits>
 #include "../core/dispatch.h"
 #include "bezier.h"
 #include "cylinder.h"
 #include "disk.h"
 #include "quadric.h"
 #include "isosurface.h"
+#include "julia.h"
+#include "mandelbulb.h"
 #include "rectangle.h"
+#include "sdf.h"
 #include "sphere.h"
 
 namespace hg {
@@ -73,6 +77,11 @@ HG_HD HG_INLINE ShapeSurface shape_surface(const BvhView& b, u32 sp, const Ray& 
     s.material = r.material;
     s.light = r.light;
     return s;
+}
+
+HG_HD HG_INLINE bool shape_type_valid(u32 type) {
+    return type < kShapeTypeCount &&
+           shape_dispatch(type, [&](auto k) { return !std::is_same<decltype(k), NoShape>::value; });
 }
 
 // Host and device: world box of primitive `sub` of shape r.

@@ -113,4 +113,4 @@ def frame_matrix(origin, axis, scale_xy: float, scale_z: float) -> np.ndarray:
     return m
 
 
-from . import bezier, cylinder, disk, isosurface, quadric, rectangle, sphere  # noqa: E402,F401  (register the kinds)
+from . import bezier, cylinder, disk, isosurface, julia, mandelbulb, quadric, rectangle, sdf, sphere  # noqa: E402,F401  (register the kinds)
