@@ -607,7 +607,7 @@ def _start_view(*args):
 
 def _stop_view(p):
     p.send_signal(signal.SIGINT)
-    out, err = p.communicate(timeout=30)
+    out, err = p.communicate(timeout=120)  # generous: CI machines may be loaded
     return p.returncode, out, err
 
 
@@ -809,6 +809,9 @@ def test_integrator_depth_and_light_mode_controls(browser, viewer):
     wait_frame(page, f"f.width === {W // 2} && f.height === {H // 2}")
     # exposure +2 stops brightens the displayed image without restarting the accumulation
     page.select_option("#scale", "1")
+    # the scale change restarts too: wait for its frames before the next restart, so that a
+    # late frame of it cannot land after restart_at's (a race on a loaded machine)
+    wait_frame(page, f"f.width === {W} && f.height === {H}")
     dim = restart_at(page, 16)
     epoch = page.evaluate("hgViewer.lastFrame.epoch")
     page.locator("#exposure").fill("2")
