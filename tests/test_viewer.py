@@ -904,3 +904,22 @@ def test_page_path_traversal_and_token(browser):
         ctx.close()
     finally:
         server.stop_thread()
+
+
+def test_cli_view_stops_on_sigint_even_if_started_with_it_ignored():
+    # SIGINT's "ignored" disposition and a blocked mask are inherited through exec (a parent
+    # that ignores Ctrl-C, a test runner): the server resets both so that Ctrl-C still stops it.
+    def ignore_sigint():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    p = subprocess.Popen([sys.executable, "-m", "hybridgi", "view", "--no-browser", "--port", "0",
+                          "--width", str(W), "--height", str(H), "--threads", "1"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(),
+                         preexec_fn=ignore_sigint)
+    try:
+        assert "http://" in p.stdout.readline()
+        rc, out, err = _stop_view(p)
+        assert rc == 0 and "viewer stopped" in err, err
+    finally:
+        if p.poll() is None:
+            p.kill()

@@ -517,6 +517,7 @@ def view(scene, device, port, host, no_browser, width, height, threads, lenient)
     if host is not None and not host.strip():
         raise UserError("--host is empty (give an address such as 0.0.0.0, or leave it out for 127.0.0.1)")
     device = _resolve_device(device)
+    _ctrl_c_stops()
     sc = _load(_load_scene, scene, lenient)
     if width is not None:
         sc.camera.width = width
@@ -527,6 +528,18 @@ def view(scene, device, port, host, no_browser, width, height, threads, lenient)
               echo=click.echo)  # click.echo flushes: the URL shows at once through pipes too
     except KeyboardInterrupt:
         click.echo(f"{PROG}: viewer stopped", err=True)
+
+
+def _ctrl_c_stops() -> None:
+    """A long-running server must stop on Ctrl-C / SIGINT even if it was started with SIGINT
+    ignored or blocked (both are inherited through exec, e.g. from a parent that ignores it)."""
+    import signal
+    try:
+        if hasattr(signal, "pthread_sigmask"):
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    except (ValueError, OSError):  # not the main thread (embedded): leave it to the host
+        pass
 
 
 # --------------------------------------------------------------------------- entry point
