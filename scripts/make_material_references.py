@@ -44,7 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
-from reference_io import save_reference  # scripts/ is on sys.path when run as a script
+from reference_io import save_reference, summary  # scripts/ is on sys.path when run as a script
 import mitsuba as mi
 
 RES = 128
@@ -192,10 +192,7 @@ def main():
                     seeds=seeds, render_seconds=round(dt, 1))
         path = out / f"{name}.npz"
         info = save_reference(path, chunks, meta)
-        print(f"{path.name}: {args.chunks} x {spp} = {spp_total} spp in {dt:.1f}s, dtype {info['dtype']}, "
-              f"{info['mb']:.2f} MB, p99 f16-quant/stderr {info['ratio']:.3f}, "
-              f"median rel. stderr {info['median_rel_stderr']:.4f}, "
-              f"channel means {np.round(info['channel_means'], 5).tolist()}", flush=True)
+        print(summary(path, args.chunks, spp, dt, info), flush=True)
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from reference_io import save_reference  # scripts/ is on sys.path when run as a script
+from reference_io import save_reference, summary  # scripts/ is on sys.path when run as a script
 import mitsuba as mi
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -61,7 +61,7 @@ def main():
         meta = dict(mitsuba_version=mi.__version__, variant="llvm_ad_rgb", scene=rel, width=w, height=h,
                     spp_total=spp * args.chunks, chunks=args.chunks, seeds=seeds)
         info = save_reference(Path(args.out) / f"scene_{name}.npz", chunks, meta)
-        print(f"{name}: {time.time() - t0:.0f} s, {info}")
+        print(summary(Path(args.out) / f"scene_{name}.npz", args.chunks, spp, time.time() - t0, info), flush=True)
 
 
 if __name__ == "__main__":

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from reference_io import save_reference  # scripts/ is on sys.path when run as a script
+from reference_io import save_reference, summary  # scripts/ is on sys.path when run as a script
 import mitsuba as mi
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -49,7 +49,7 @@ def main():
         meta = dict(mitsuba_version=mi.__version__, variant="llvm_ad_rgb", scene=f"tests/data/mitsuba/shapes/{name}.xml",
                     spp_total=SPP[name] * args.chunks, chunks=args.chunks, seeds=seeds)
         info = save_reference(out / f"shapes_{name}.npz", chunks, meta)
-        print(f"{name}: {time.time() - t0:.0f} s, {info}")
+        print(summary(out / f"shapes_{name}.npz", args.chunks, SPP[name], time.time() - t0, info), flush=True)
 
 
 if __name__ == "__main__":

@@ -28,3 +28,11 @@ def save_reference(path, chunks: np.ndarray, meta: dict) -> dict:
     return {"dtype": str(m16.dtype), "mb": os.path.getsize(path) / 1e6, "ratio": ratio,
             "median_rel_stderr": float(np.median(stderr[noisy] / np.maximum(mean[noisy], 1e-6))),
             "channel_means": mean.mean(axis=(0, 1))}
+
+
+def summary(path, chunks: int, spp: int, seconds: float, info: dict) -> str:
+    """One line saying what save_reference stored, for the scripts' logs."""
+    return (f"{path.name}: {chunks} x {spp} = {chunks * spp} spp in {seconds:.1f}s, dtype {info['dtype']}, "
+            f"{info['mb']:.2f} MB, p99 f16-quant/stderr {info['ratio']:.3f}, "
+            f"median rel. stderr {info['median_rel_stderr']:.4f}, "
+            f"channel means {np.round(info['channel_means'], 5).tolist()}")
