@@ -12,6 +12,7 @@ the baseline.
 """
 import argparse
 import importlib.util
+import sys
 import time
 from pathlib import Path
 
@@ -63,7 +64,9 @@ BUILTIN = {
 
 def plugin_scenes():
     out = {}
-    for f in sorted((Path(__file__).parent / "shapes").glob("*.py")):
+    here = Path(__file__).parent / "shapes"
+    sys.path.insert(0, str(here))  # for their shared helpers (shapes/_rays.py)
+    for f in sorted(here.glob("[!_]*.py")):
         spec = importlib.util.spec_from_file_location(f"bench_shapes_{f.stem}", f)
         mod = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(mod)

@@ -19,6 +19,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np
 
+from _rays import camera_rays  # bench/shapes/ is on sys.path (script dir, or bench_shapes.py)
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "src"))
 import hybridgi as hg  # noqa: E402
 from hybridgi.scene.analytic import quadric as Q  # noqa: E402
@@ -66,20 +68,10 @@ def make_scene(width=256, height=192, ellipsoids_as=None):
     return hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=4))
 
 
-def _camera_rays(scene, n, rng):
-    c = scene.camera
-    tan = np.tan(np.radians(c.fov) / 2)
-    aspect = c.width / c.height
-    x, y = rng.uniform(-1, 1, n) * tan * max(aspect, 1), rng.uniform(-1, 1, n) * tan * max(1 / aspect, 1)
-    d = np.stack([x, y, np.ones(n)], 1) @ c.to_world[:3, :3].T
-    o = np.broadcast_to(c.to_world[:3, 3], d.shape)
-    return np.ascontiguousarray(o, np.float32), np.ascontiguousarray(d, np.float32)
-
-
 def throughput(scene, n=1_000_000, repeats=7):
     """(million closest-hit rays per second, fraction hitting a shape, fraction hitting anything)."""
     core = hg.Session(scene)._core
-    o, d = _camera_rays(scene, n, np.random.default_rng(0))
+    o, d = camera_rays(scene, n, np.random.default_rng(0))
     tmax = np.full(n, np.inf, np.float32)
     _, prim, _, _ = core.intersect(o, d, tmax)
     bit = int(hg._core.record_layouts()["constants"]["SHAPE_PRIM_BIT"])
