@@ -20,6 +20,7 @@
 #include "hybridgi/bvh/collapse.h"
 #include "hybridgi/bsdfs/components.h"
 #include "hybridgi/core/sampling.h"
+#include "hybridgi/integrators/bdpt.h"
 #include "hybridgi/integrators/path.h"
 #include "hybridgi/lights/light.h"
 #include "hybridgi/shapes/mesh.h"
@@ -315,6 +316,12 @@ public:
         view_.lights = lights_.data(); view_.num_lights = (u32)L;
         view_.light_tris = LT; view_.light_tri_cdf = light_cdf_.data();
         view_.light_select = DiscreteView{sel_cdf_.data(), (u32)std::max<size_t>(L, 1)};
+        {   // bounding sphere of the geometry: where light paths of infinite lights start
+            BBox sb = BBox::empty();
+            for (size_t v = 0; v < V; ++v) sb.extend(P[v]);
+            view_.scene_center = sb.is_empty() ? vec3(0.f) : (sb.lo + sb.hi) * 0.5f;
+            view_.scene_radius = sb.is_empty() ? 1.f : std::max(0.5f * length(sb.hi - sb.lo), 1e-4f) * 1.01f;
+        }
         view_.bvh = BvhView{bvh_wide_.nodes.data(), bvh_wide_.blocks.data(), (u32)bvh_wide_.nodes.size()};
         sizes_ = SceneSizes{V, T, M, C, X, texels.size(), L, NLT, light_cdf_.size(), bvh_wide_.nodes.size(), bvh_wide_.blocks.size(), N != nullptr, UV != nullptr};
         cuda_dirty_ = true;
@@ -344,21 +351,79 @@ public:
         size_t np = (size_t)cam_.width * cam_.height;
         sum_.assign(3 * np, 0.0); sumsq_.assign(3 * np, 0.0); rays_.assign(np, 0);
         spp_ = 0;
+        aov_.clear(); prim_.clear(); aov_spp_ = 0;
+    }
+
+    // Mean AOVs of the raycast passes so far: depth (H, W), normal and albedo (H, W, 3), prim_id (H, W).
+    nb::dict aovs() const {
+        require(aov_spp_ > 0, "no AOVs rendered yet (render a raycast pass with aovs=True)");
+        const size_t np = (size_t)cam_.width * cam_.height;
+        std::vector<float> depth(np), normal(3 * np), albedo(3 * np);
+        for (size_t i = 0; i < np; ++i) {
+            depth[i] = (float)(aov_[kAovChannels * i + kAovDepth] / aov_spp_);
+            for (int c = 0; c < 3; ++c) {
+                normal[3 * i + c] = (float)(aov_[kAovChannels * i + kAovNormal + c] / aov_spp_);
+                albedo[3 * i + c] = (float)(aov_[kAovChannels * i + kAovAlbedo + c] / aov_spp_);
+            }
+        }
+        std::vector<int32_t> prim(prim_);
+        nb::dict d;
+        d["depth"] = make_array(std::move(depth), {cam_.height, cam_.width});
+        d["normal"] = make_array(std::move(normal), {cam_.height, cam_.width, 3});
+        d["albedo"] = make_array(std::move(albedo), {cam_.height, cam_.width, 3});
+        d["prim_id"] = make_array(std::move(prim), {cam_.height, cam_.width});
+        return d;
     }
 
     nb::dict render_pass(u32 spp, u64 seed, i32 max_depth, i32 rr_depth, int threads, const std::string& device,
-                         u32 path_flags) {
+                         u32 path_flags, const std::string& integrator, i32 light_length, i32 eye_length,
+                         const std::string& mis, std::optional<std::pair<i32, i32>> strategy, bool aovs) {
         require(view_.positions != nullptr || view_.num_tris == 0, "no scene set");
         require(cam_.width > 0, "no camera set");
         require(spp >= 1, "spp must be >= 1");
         require(max_depth == -1 || max_depth >= 1, "max_depth must be -1 or >= 1");
-        FilmView film{sum_.data(), sumsq_.data(), rays_.data(), cam_.width, cam_.height};
+        IntegratorParams ip{};
+        if (integrator == "raycast") ip.type = kIntegratorRaycast;
+        else if (integrator == "whitted") ip.type = kIntegratorWhitted;
+        else if (integrator == "path") ip.type = kIntegratorPath;
+        else if (integrator == "bdpt") ip.type = kIntegratorBdpt;
+        else throw std::invalid_argument("integrator must be 'raycast', 'whitted', 'path' or 'bdpt', got '" + integrator + "'");
+        require(mis == "power" || mis == "balance", "mis must be 'power' or 'balance'");
+        ip.max_depth = max_depth; ip.rr_depth = rr_depth; ip.light_length = light_length; ip.eye_length = eye_length;
+        ip.flags = path_flags | (mis == "balance" ? (u32)kBdptBalance : 0u);
+        if (ip.type == kIntegratorBdpt) {
+            require(max_depth >= 1 && max_depth <= kBdptMaxDepth,
+                    "bdpt needs a finite max_depth in 1.." + std::to_string(kBdptMaxDepth) + " (it stores every path vertex)");
+            require(light_length >= -1 && eye_length >= -1 && eye_length != 0, "light_length must be >= -1, eye_length -1 or >= 1");
+            // light tracing maps points to pixels through the inverse camera rotation
+            const float* m = cam_.to_world;
+            float worst = 0.f;
+            for (int a = 0; a < 3; ++a)
+                for (int b = 0; b < 3; ++b) {
+                    float d = m[a] * m[b] + m[4 + a] * m[4 + b] + m[8 + a] * m[8 + b];
+                    worst = std::max(worst, std::fabs(d - (a == b ? 1.f : 0.f)));
+                }
+            require(worst < 1e-3f, "bdpt needs a camera to_world without scale or shear (a rotation, possibly mirrored)");
+        }
+        if (strategy) {
+            require(ip.type == kIntegratorBdpt && strategy->first >= 0 && strategy->second >= 1,
+                    "strategy (s, t) needs the bdpt integrator, s >= 0 and t >= 1");
+            ip.flags |= kBdptNoMis;
+            ip.strategy_s = strategy->first; ip.strategy_t = strategy->second;
+        }
+        const size_t np = (size_t)cam_.width * cam_.height;
+        if (aovs) {
+            require(ip.type == kIntegratorRaycast, "AOVs come from the raycast integrator");
+            if (aov_.size() != kAovChannels * np) { aov_.assign(kAovChannels * np, 0.0); prim_.assign(np, -1); }
+        }
+        FilmView film{sum_.data(), sumsq_.data(), rays_.data(), cam_.width, cam_.height,
+                      aovs ? aov_.data() : nullptr, aovs ? prim_.data() : nullptr};
         char err[512] = {0};
         auto t0 = std::chrono::steady_clock::now();
         if (device == "cpu") {
             cpu::set_num_threads(threads);
             nb::gil_scoped_release nogil;
-            cpu_render_pass(view_, cam_, film, seed, spp_, spp, max_depth, rr_depth, path_flags);
+            cpu_render_pass(view_, cam_, film, seed, spp_, spp, ip);
         } else if (device == "cuda") {
             bool ok;
             {
@@ -368,12 +433,13 @@ public:
                 if (!ok) snprintf(err, sizeof err, "hybridgi was built without CUDA");
                 if (ok && cuda_dirty_) ok = cuda_upload_scene(cuda_, view_, sizes_, err, sizeof err);
                 if (ok) cuda_dirty_ = false;
-                if (ok) ok = cuda_render_pass(cuda_, cam_, film, seed, spp_, spp, max_depth, rr_depth, path_flags, err, sizeof err);
+                if (ok) ok = cuda_render_pass(cuda_, cam_, film, seed, spp_, spp, ip, err, sizeof err);
             }
             if (!ok) throw std::runtime_error(std::string("CUDA: ") + err);
         } else {
             throw std::invalid_argument("device must be 'cpu' or 'cuda'");
         }
+        if (aovs) aov_spp_ += spp;
         double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         spp_ += spp;
         u64 rays = 0;
@@ -483,6 +549,9 @@ private:
     std::vector<float> light_cdf_, sel_cdf_;
     std::vector<double> sum_, sumsq_;
     std::vector<u32> rays_;
+    std::vector<double> aov_;  // raycast AOV sums (kAovChannels per pixel)
+    std::vector<i32> prim_;
+    u32 aov_spp_ = 0;
     u32 spp_ = 0;
     double build_ms_total_ = 0;
     nb::object keep_;  // keeps the NumPy arrays the view points into alive
@@ -586,7 +655,9 @@ NB_MODULE(_core, m) {
         .def("set_camera", &Renderer::set_camera)
         .def("reset", &Renderer::reset)
         .def("render_pass", &Renderer::render_pass, "spp"_a, "seed"_a, "max_depth"_a, "rr_depth"_a, "threads"_a = 0,
-             "device"_a = "cpu", "path_flags"_a = 0u)
+             "device"_a = "cpu", "path_flags"_a = 0u, "integrator"_a = "path", "light_length"_a = -1,
+             "eye_length"_a = -1, "mis"_a = "power", "strategy"_a.none() = nb::none(), "aovs"_a = false)
+        .def("aovs", &Renderer::aovs)
         .def("image", &Renderer::image)
         .def("variance", &Renderer::variance)
         .def_prop_ro("spp", &Renderer::spp)

@@ -2,6 +2,7 @@
 // so the CUDA translation unit never sees nanobind.
 #pragma once
 #include "hybridgi/film/film.h"
+#include "hybridgi/integrators/common.h"
 #include "hybridgi/scene/scene_view.h"
 
 namespace hg {
@@ -12,8 +13,9 @@ struct SceneSizes {
     bool has_normals, has_uvs;
 };
 
+// One pass of spp samples per pixel added into the film (integrator ip.type).
 void cpu_render_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, u64 seed, u32 sample_offset,
-                     u32 spp, i32 max_depth, i32 rr_depth, u32 path_flags);
+                     u32 spp, const IntegratorParams& ip);
 
 struct CudaContext;  // device copies of a scene; defined only in the CUDA build
 bool cuda_available();
@@ -23,6 +25,6 @@ void cuda_destroy(CudaContext*);
 bool cuda_upload_scene(CudaContext*, const SceneView& host, const SceneSizes& sizes, char* err, int err_len);
 // Renders one pass on the GPU and adds it into the host film.
 bool cuda_render_pass(CudaContext*, const CameraRecord& cam, FilmView host_film, u64 seed, u32 sample_offset,
-                      u32 spp, i32 max_depth, i32 rr_depth, u32 path_flags, char* err, int err_len);
+                      u32 spp, const IntegratorParams& ip, char* err, int err_len);
 
 }  // namespace hg

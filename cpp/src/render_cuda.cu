@@ -4,6 +4,7 @@
 #include <vector>
 #include "hybridgi/parallel/parallel_cuda.cuh"
 #define HG_BACKEND cuda
+#define HG_PIPELINE_WAVE (1u << 20)  // paths in flight per wave: fills an H100 (132 SMs x 2048 threads)
 #include "render_kernels.inl"
 #include "render_api.h"
 
@@ -28,7 +29,8 @@ struct DeviceBuffer {
 
 struct CudaContext {
     DeviceBuffer pos, nrm, uv, idx, mat_id, light_id, mats, comps, texs, texels, lights, light_tris, light_cdf, nodes, tris, sel_cdf;
-    DeviceBuffer film_sum, film_sumsq, film_rays;
+    DeviceBuffer film_sum, film_sumsq, film_rays, film_aov, film_prim;
+    DeviceBuffer arena;  // BDPT pipeline buffers (grown on demand, reused across passes)
     SceneView view{};
 };
 
@@ -83,23 +85,49 @@ bool cuda_upload_scene(CudaContext* c, const SceneView& h, const SceneSizes& z, 
 }
 
 bool cuda_render_pass(CudaContext* c, const CameraRecord& cam, FilmView hf, u64 seed, u32 sample_offset, u32 spp,
-                      i32 max_depth, i32 rr_depth, u32 path_flags, char* err, int len) {
+                      const IntegratorParams& ip, char* err, int len) {
     const size_t np = (size_t)hf.width * hf.height;
-    std::vector<double> zeros(3 * np, 0.0);
+    std::vector<double> zeros(kAovChannels * np, 0.0);
     std::vector<u32> zr(np, 0);
     if (!c->film_sum.upload(zeros.data(), 3 * np * sizeof(double), err, len) ||
         !c->film_sumsq.upload(zeros.data(), 3 * np * sizeof(double), err, len) ||
-        !c->film_rays.upload(zr.data(), np * sizeof(u32), err, len))
+        !c->film_rays.upload(zr.data(), np * sizeof(u32), err, len) ||
+        (hf.aov && !c->film_aov.upload(zeros.data(), kAovChannels * np * sizeof(double), err, len)) ||
+        (hf.prim_id && !c->film_prim.upload(zr.data(), np * sizeof(i32), err, len)))
         return false;
-    FilmView df{(double*)c->film_sum.ptr, (double*)c->film_sumsq.ptr, (u32*)c->film_rays.ptr, hf.width, hf.height};
-    cuda::PassParams pp{seed, sample_offset, spp, {max_depth, rr_depth, path_flags}};
-    if (!cuda::check(cuda::render_pass(c->view, cam, df, pp), "render kernel", err, len)) return false;
+    FilmView df{(double*)c->film_sum.ptr, (double*)c->film_sumsq.ptr, (u32*)c->film_rays.ptr, hf.width, hf.height,
+                hf.aov ? (double*)c->film_aov.ptr : nullptr, hf.prim_id ? (i32*)c->film_prim.ptr : nullptr};
+    cuda::PassParams pp{seed, sample_offset, spp, ip};
+    cuda::PipelineBuffers b{};
+    if (ip.type == kIntegratorBdpt) {
+        const BdptLimits lim = bdpt_limits(ip);
+        const u32 wave = cuda::pipeline_wave();
+        const cuda::PipelineLayout l = cuda::pipeline_layout(wave, lim.smax, lim.tmax, np);
+        if (l.bytes > c->arena.bytes) {
+            if (c->arena.ptr) cudaFree(c->arena.ptr);
+            c->arena.ptr = nullptr; c->arena.bytes = 0;
+            if (!cuda::check(cudaMalloc(&c->arena.ptr, l.bytes), "cudaMalloc of the pipeline buffers (out of device memory?)", err, len))
+                return false;
+            c->arena.bytes = l.bytes;
+        }
+        b = cuda::pipeline_buffers((unsigned char*)c->arena.ptr, l, wave, lim.smax, lim.tmax, np);
+    }
+    if (!cuda::check(cuda::render_pass(c->view, cam, df, pp, &b), "render kernel", err, len)) return false;
     std::vector<double> s(3 * np), s2(3 * np);
     if (!cuda::check(cudaMemcpy(s.data(), df.sum, 3 * np * sizeof(double), cudaMemcpyDeviceToHost), "cudaMemcpy to host", err, len) ||
         !cuda::check(cudaMemcpy(s2.data(), df.sumsq, 3 * np * sizeof(double), cudaMemcpyDeviceToHost), "cudaMemcpy to host", err, len) ||
         !cuda::check(cudaMemcpy(hf.rays, df.rays, np * sizeof(u32), cudaMemcpyDeviceToHost), "cudaMemcpy to host", err, len))
         return false;
     for (size_t i = 0; i < 3 * np; ++i) { hf.sum[i] += s[i]; hf.sumsq[i] += s2[i]; }
+    if (hf.aov) {
+        std::vector<double> a(kAovChannels * np);
+        if (!cuda::check(cudaMemcpy(a.data(), df.aov, a.size() * sizeof(double), cudaMemcpyDeviceToHost), "cudaMemcpy to host", err, len))
+            return false;
+        for (size_t i = 0; i < a.size(); ++i) hf.aov[i] += a[i];
+    }
+    if (hf.prim_id &&
+        !cuda::check(cudaMemcpy(hf.prim_id, df.prim_id, np * sizeof(i32), cudaMemcpyDeviceToHost), "cudaMemcpy to host", err, len))
+        return false;
     return true;
 }
 

@@ -1,8 +1,23 @@
 // The render kernels, written once. render_cpu.cpp includes this file with
 // HG_BACKEND = cpu, render_cuda.cu with HG_BACKEND = cuda (single source).
+//
+// Two drivers:
+//  - megakernel_pass<I>: ray casting, Whitted and path tracing, one work item
+//    per pixel running I::radiance for each of its samples;
+//  - bdpt_pass: the paper's pipeline (Fig. 1) as explicit stages with ray
+//    queues between them (wavefront, Laine, Karras & Aila 2013): the light
+//    stage (generate light rays, intersect, extend or end, loop) and the view
+//    stage (primary rays, intersect, connect to every light-path prefix, test
+//    the shadow rays, add the contributions, extend or end, loop). Queues are
+//    compacted with exclusive_scan. All buffers are allocated by the host
+//    before the pass (PipelineBuffers); the kernels allocate nothing.
 #include "hybridgi/camera/perspective.h"
 #include "hybridgi/film/film.h"
+#include "hybridgi/integrators/bdpt.h"
 #include "hybridgi/integrators/path.h"
+#include "hybridgi/integrators/raycast.h"
+#include "hybridgi/integrators/whitted.h"
+#include "hybridgi/parallel/atomic.h"
 
 namespace hg::HG_BACKEND {
 
@@ -10,30 +25,371 @@ struct PassParams {
     u64 seed;
     u32 sample_offset;  // index of the first sample of this pass
     u32 spp;
-    PathParams path;
+    IntegratorParams integ;
 };
 
+// ------------------------------------------------------------------ megakernel
 // One progressive pass: spp jittered samples per pixel added to the film.
 // A pixel is one work item, so the sum order is fixed whatever the schedule.
-inline status_t render_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, const PassParams& pp) {
+template <class I>
+inline status_t megakernel_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, const PassParams& pp) {
     const u64 n = (u64)film.width * film.height;
     return parallel_for(n, [=] HG_HD(u64 idx) {
         const u32 x = (u32)(idx % film.width), y = (u32)(idx / film.width);
         double acc[3] = {0, 0, 0}, acc2[3] = {0, 0, 0};
+        double aov[kAovChannels] = {0, 0, 0, 0, 0, 0, 0};
         u32 rays = 0;
         for (u32 s = 0; s < pp.spp; ++s) {
             Pcg32 rng = make_sample_rng(pp.seed, idx, pp.sample_offset + s);
             float fx = (x + rng.next_float()) / film.width, fy = (y + rng.next_float()) / film.height;
             Ray r = camera_ray(cam, fx, fy);
-            Vec3f L = path_trace(scene, r, rng, pp.path, &rays);
+            AovSample a;
+            Vec3f L = I::radiance(scene, r, rng, pp.integ, &rays, film.aov ? &a : nullptr);
             // A non-finite sample would poison the running sum forever; drop it.
             if (!is_finite(L)) L = vec3(0.f);
             acc[0] += L.x; acc[1] += L.y; acc[2] += L.z;
             acc2[0] += (double)L.x * L.x; acc2[1] += (double)L.y * L.y; acc2[2] += (double)L.z * L.z;
+            if (film.aov) {
+                aov[kAovDepth] += a.depth;
+                for (int c = 0; c < 3; ++c) { aov[kAovNormal + c] += a.normal[c]; aov[kAovAlbedo + c] += a.albedo[c]; }
+            }
         }
         for (int c = 0; c < 3; ++c) { film.sum[3 * idx + c] += acc[c]; film.sumsq[3 * idx + c] += acc2[c]; }
         film.rays[idx] = rays;
+        if (film.aov)
+            for (u32 c = 0; c < kAovChannels; ++c) film.aov[kAovChannels * idx + c] += aov[c];
+        if (film.prim_id) {  // the triangle the pixel centre sees (not averaged)
+            Ray rc = camera_ray(cam, (x + 0.5f) / film.width, (y + 0.5f) / film.height);
+            Hit h;
+            film.prim_id[idx] = trace_closest(scene, rc, &h) ? (i32)h.prim : -1;
+        }
     }, 16);
+}
+
+// ------------------------------------------------------------------ BDPT pipeline
+// A shadow ray between stages, in a fixed slot per (path, light-subpath prefix).
+struct ShadowItem {
+    Ray ray;
+    Vec3f value;  // MIS-weighted contribution if unoccluded
+    u32 pixel;    // splat target (t = 1)
+    u32 state;    // 0 empty, 1 to test, 2 visible
+};
+
+// Everything the stages read and write, allocated by the host for a pass
+// (pipeline_layout gives the sizes). `wave` paths run through the stages at
+// once. An iteration is one light and one eye subpath per pixel (the paper's
+// "a light ray for each pixel"); work index g = iteration * pixels + pixel.
+// Small images run several iterations per wave (a batch), large ones split an
+// iteration into several waves: either way each stage launch has enough work.
+struct PipelineBuffers {
+    u32 wave, slots;         // paths per wave; shadow slots per path = max(smax, 1)
+    i32 smax, tmax;          // vertex capacities per path
+    BdptVertex* Y;           // wave * smax light-subpath vertices
+    BdptVertex* Z;           // wave * tmax eye-subpath vertices
+    u32 *ylen, *zlen;        // vertices per subpath
+    LightRayState* lstate;
+    EyeState* estate;
+    u32 *queue, *queue_next; // path ids
+    u32* alive;              // per queue entry: goes on
+    u32 *flags, *offsets;    // compaction scratch, wave * slots entries
+    Hit* hits;               // per queue entry
+    ShadowItem* shadows;     // wave * slots
+    u32* shadow_queue;       // slot ids of the shadow rays to test
+    double *main, *splat;    // 3 per (iteration of the batch, pixel): camera-path values and light-path splats
+    u32* cell_rays;          // per (iteration of the batch, pixel): rays traced (statistics)
+    u32 batch;               // iterations per batch (capacity of main, splat, cell_rays)
+    ScanScratch scan;
+};
+
+struct PipelineLayout {
+    size_t off[19];
+    size_t bytes;
+};
+
+inline size_t align_up(size_t x) { return (x + 255) & ~size_t(255); }
+
+// Iterations per batch for an image of `pixels` and waves of `wave` paths.
+inline u32 pipeline_batch(u32 wave, u64 pixels) { return (u32)hg_max<u64>(1, wave / hg_max<u64>(pixels, 1)); }
+
+inline PipelineLayout pipeline_layout(u32 wave, i32 smax, i32 tmax, u64 pixels) {
+    const u64 slots = (u64)hg_max(smax, 1);
+    const u64 cells = pixels * pipeline_batch(wave, pixels);
+    const size_t sizes[] = {
+        wave * (size_t)hg_max(smax, 1) * sizeof(BdptVertex), wave * (size_t)hg_max(tmax, 1) * sizeof(BdptVertex),
+        wave * sizeof(u32), wave * sizeof(u32), wave * sizeof(LightRayState), wave * sizeof(EyeState),
+        wave * sizeof(u32), wave * sizeof(u32), wave * sizeof(u32),
+        (wave * slots + 1) * sizeof(u32), (wave * slots + 1) * sizeof(u32), wave * sizeof(Hit),
+        wave * slots * sizeof(ShadowItem), wave * slots * sizeof(u32),
+        3 * cells * sizeof(double), 3 * cells * sizeof(double),
+        cells * sizeof(u32), exclusive_scan_scratch_bytes(wave * slots) + 16, 0};
+    PipelineLayout l{};
+    size_t o = 0;
+    for (int i = 0; i < 19; ++i) { l.off[i] = o; o += align_up(sizes[i]); }
+    l.bytes = o;
+    return l;
+}
+
+// Paths per wave: enough to fill the machine, few enough to bound memory.
+inline u32 pipeline_wave() {
+#if defined(HG_PIPELINE_WAVE)
+    return HG_PIPELINE_WAVE;
+#else
+    return 1u << 16;
+#endif
+}
+
+inline PipelineBuffers pipeline_buffers(unsigned char* base, const PipelineLayout& l, u32 wave, i32 smax, i32 tmax,
+                                        u64 pixels) {
+    PipelineBuffers b{};
+    b.wave = wave; b.smax = smax; b.tmax = tmax; b.slots = (u32)hg_max(smax, 1);
+    b.batch = pipeline_batch(wave, pixels);
+    b.Y = (BdptVertex*)(base + l.off[0]);
+    b.Z = (BdptVertex*)(base + l.off[1]);
+    b.ylen = (u32*)(base + l.off[2]);
+    b.zlen = (u32*)(base + l.off[3]);
+    b.lstate = (LightRayState*)(base + l.off[4]);
+    b.estate = (EyeState*)(base + l.off[5]);
+    b.queue = (u32*)(base + l.off[6]);
+    b.queue_next = (u32*)(base + l.off[7]);
+    b.alive = (u32*)(base + l.off[8]);
+    b.flags = (u32*)(base + l.off[9]);
+    b.offsets = (u32*)(base + l.off[10]);
+    b.hits = (Hit*)(base + l.off[11]);
+    b.shadows = (ShadowItem*)(base + l.off[12]);
+    b.shadow_queue = (u32*)(base + l.off[13]);
+    b.main = (double*)(base + l.off[14]);
+    b.splat = (double*)(base + l.off[15]);
+    b.cell_rays = (u32*)(base + l.off[16]);
+    b.scan.ptr = base + l.off[17];
+    b.scan.bytes = l.off[18] - l.off[17];
+    return b;
+}
+
+#define HG_TRY(x) do { status_t st_ = (x); if (!ok_status(st_)) return st_; } while (0)
+inline bool ok_status(status_t s) { return s == kStatusOk; }
+
+// Compaction (Laine et al. 2013): out[k] = src[i] (or i) for the i with flag[i], in order.
+inline status_t compact(const PipelineBuffers& b, const u32* flag, const u32* src, u64 n, u32* out, u32* count) {
+    *count = 0;
+    if (n == 0) return kStatusOk;
+    HG_TRY(exclusive_scan(flag, b.offsets, n, count, b.scan));
+    const u32* off = b.offsets;
+    return parallel_for(n, [=] HG_HD(u64 i) {
+        if (flag[i]) out[off[i]] = src ? src[i] : (u32)i;
+    }, 256);
+}
+
+// Test the shadow rays of the slots [0, nslots) marked 1 (paper: step 4).
+inline status_t shadow_stage(const SceneView& scene, const PipelineBuffers& b, u64 nslots) {
+    const PipelineBuffers bb = b;
+    HG_TRY(parallel_for(nslots, [=] HG_HD(u64 i) { bb.flags[i] = bb.shadows[i].state == 1 ? 1u : 0u; }, 256));
+    u32 ns = 0;
+    HG_TRY(compact(b, b.flags, nullptr, nslots, b.shadow_queue, &ns));
+    return parallel_for(ns, [=] HG_HD(u64 q) {
+        ShadowItem& it = bb.shadows[bb.shadow_queue[q]];
+        if (!trace_occluded(scene, it.ray)) it.state = 2;
+    }, 64);
+}
+
+// The weight of strategy (s, t): MIS, or 1/0 for the single-strategy test mode.
+HG_HD HG_INLINE float strategy_weight(const IntegratorParams& p, i32 s, i32 t, float mis) {
+    if (p.flags & kBdptNoMis) return (s == p.strategy_s && t == p.strategy_t) ? 1.f : 0.f;
+    return mis;
+}
+
+HG_HD HG_INLINE void add_if_finite(Vec3f* L, Vec3f v) {
+    if (is_finite(v)) *L += v;
+}
+
+inline status_t bdpt_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, const PassParams& pp,
+                          const PipelineBuffers& b) {
+    const IntegratorParams ip = pp.integ;
+    const BdptLimits lim = bdpt_limits(ip);
+    const u64 npix = (u64)film.width * film.height;
+    const PipelineBuffers B = b;
+    const u32 S = b.slots;
+    const u64 seed_light = mix64(pp.seed ^ 0x6c69676874ull);  // the light subpaths' own streams
+    HG_TRY(parallel_for(3 * npix * b.batch, [=] HG_HD(u64 i) { B.splat[i] = 0.0; }, 1024));
+    HG_TRY(parallel_for(npix, [=] HG_HD(u64 i) { film.rays[i] = 0; }, 1024));
+    for (u32 it0 = 0; it0 < pp.spp; it0 += b.batch) {
+        const u32 nb = hg_min(b.batch, pp.spp - it0);  // iterations in this batch
+        const u64 cells = npix * nb;                   // work indices g = iteration * npix + pixel
+        const u32 sample0 = pp.sample_offset + it0;
+        for (u64 w0 = 0; w0 < cells; w0 += b.wave) {
+            const u32 wn = (u32)hg_min<u64>(b.wave, cells - w0);
+            u32 n = 0;
+            // ---- light stage 1: a light ray for each pixel
+            HG_TRY(parallel_for(wn, [=] HG_HD(u64 i) {
+                LightRayState& st = B.lstate[i];
+                const u64 g = w0 + i;
+                st.rng = make_sample_rng(seed_light, g % npix, sample0 + g / npix);
+                st.rays = 0;
+                B.ylen[i] = 0;
+                B.alive[i] = 0;
+                if (lim.smax < 1) return;
+                BdptVertex* Y = B.Y + (u64)i * B.smax;
+                bool ray = bdpt_light_start(scene, st.rng, Y, &st);
+                if (scene.num_lights > 0 && Y[0].pdf_fwd > 0.f) B.ylen[i] = 1;
+                B.alive[i] = (ray && B.ylen[i] == 1 && lim.smax >= 2) ? 1u : 0u;
+            }, 64));
+            HG_TRY(compact(b, b.alive, nullptr, wn, b.queue, &n));
+            u32 *q_cur = b.queue, *q_next = b.queue_next;
+            while (n > 0) {
+                const u32* Q = q_cur;
+                // ---- light stage 2: intersect
+                HG_TRY(parallel_for(n, [=] HG_HD(u64 q) {
+                    LightRayState& st = B.lstate[Q[q]];
+                    ++st.rays;
+                    trace_closest(scene, st.ray, &B.hits[q]);
+                }, 64));
+                // ---- light stage 3: store the vertex, generate the secondary ray or end
+                HG_TRY(parallel_for(n, [=] HG_HD(u64 q) {
+                    const u32 id = Q[q];
+                    B.alive[q] = 0;
+                    if (B.hits[q].prim == kInvalidPrim) return;
+                    B.alive[q] = bdpt_light_hit(scene, B.hits[q], B.Y + (u64)id * B.smax, &B.ylen[id], &B.lstate[id], ip, lim)
+                                     ? 1u : 0u;
+                }, 64));
+                // ---- light stage 4: loop over the rays that go on
+                HG_TRY(compact(b, b.alive, Q, n, q_next, &n));
+                u32* tmp = q_cur; q_cur = q_next; q_next = tmp;
+            }
+
+            // ---- view stage 1: primary rays; the camera vertex is connected to
+            // every light-path prefix first (t = 1, splatted to the film)
+            HG_TRY(parallel_for(wn, [=] HG_HD(u64 i) {
+                const u64 g = w0 + i, pix = g % npix;
+                EyeState& st = B.estate[i];
+                st.rng = make_sample_rng(pp.seed, pix, sample0 + g / npix);
+                st.rays = 0;
+                bdpt_eye_start(cam, (u32)(pix % cam.width), (u32)(pix / cam.width), B.Z + (u64)i * B.tmax, &st);
+                B.zlen[i] = 1;
+                B.alive[i] = lim.tmax >= 2 ? 1u : 0u;
+            }, 64));
+            if (lim.smax >= 1) {
+                HG_TRY(parallel_for((u64)wn * S, [=] HG_HD(u64 slot) {
+                    const u32 i = (u32)(slot / S);
+                    const i32 sv = (i32)(slot % S) + 1;
+                    ShadowItem& it = B.shadows[slot];
+                    it.state = 0;
+                    if (sv > (i32)B.ylen[i]) return;
+                    float mis;
+                    Connection c = bdpt_connect_t1(scene, cam, B.Y + (u64)i * B.smax, sv, B.Z + (u64)i * B.tmax, lim, &mis);
+                    float w = c.valid ? strategy_weight(ip, sv, 1, mis) : 0.f;
+                    if (!(w > 0.f)) return;
+                    // the splat goes to the seen pixel of this path's own iteration
+                    it.ray = c.shadow; it.value = c.value * w; it.pixel = (u32)(((w0 + i) / npix) * npix + c.pixel);
+                    it.state = 1;
+                }, 64));
+                HG_TRY(shadow_stage(scene, b, (u64)wn * S));
+                HG_TRY(parallel_for(wn, [=] HG_HD(u64 i) {
+                    for (u32 k = 0; k < S; ++k) {
+                        const ShadowItem& it = B.shadows[(u64)i * S + k];
+                        if (it.state == 0) continue;
+                        ++B.estate[i].rays;
+                        if (it.state == 2 && is_finite(it.value))
+                            for (int c = 0; c < 3; ++c) atomic_add(&B.splat[3 * (u64)it.pixel + c], (double)it.value[c]);
+                    }
+                }, 64));
+            }
+            HG_TRY(compact(b, b.alive, nullptr, wn, q_cur, &n));
+            while (n > 0) {
+                const u32* Q = q_cur;
+                // ---- view stage 2: intersect
+                HG_TRY(parallel_for(n, [=] HG_HD(u64 q) {
+                    EyeState& st = B.estate[Q[q]];
+                    ++st.rays;
+                    trace_closest(scene, st.ray, &B.hits[q]);
+                }, 64));
+                // ---- the new eye vertex: emission it sees (s = 0) and its secondary ray
+                HG_TRY(parallel_for(n, [=] HG_HD(u64 q) {
+                    const u32 id = Q[q];
+                    BdptVertex* Z = B.Z + (u64)id * B.tmax;
+                    EyeState& st = B.estate[id];
+                    const Hit h = B.hits[q];
+                    B.alive[q] = bdpt_eye_hit(scene, h.prim != kInvalidPrim, h, Z, &B.zlen[id], &st, ip, lim) ? 1u : 0u;
+                    const i32 t = (i32)B.zlen[id];
+                    if (t - 1 <= lim.max_depth) {
+                        float mis;
+                        Vec3f c = bdpt_connect_s0(scene, Z, t, lim, &mis);
+                        float w = strategy_weight(ip, 0, t, mis);
+                        if (w > 0.f) add_if_finite(&st.L, c * w);
+                    }
+                }, 64));
+                // ---- view stage 3: connect the vertex to every light-path prefix
+                HG_TRY(parallel_for((u64)n * S, [=] HG_HD(u64 slot) {
+                    const u32 q = (u32)(slot / S);
+                    const i32 sv = (i32)(slot % S) + 1;
+                    const u32 id = Q[q];
+                    ShadowItem& it = B.shadows[slot];
+                    it.state = 0;
+                    const i32 t = (i32)B.zlen[id];
+                    if (sv + t - 1 > lim.max_depth) return;
+                    const BdptVertex* Z = B.Z + (u64)id * B.tmax;
+                    float mis = 0.f;
+                    Connection c;
+                    if (sv == 1) {
+                        const EyeState& st = B.estate[id];
+                        c = bdpt_connect_s1(scene, Z, t, lim, st.u_light[0], {st.u_light[1], st.u_light[2]}, &mis);
+                    } else {
+                        if (sv > (i32)B.ylen[id]) return;
+                        c = bdpt_connect_st(scene, B.Y + (u64)id * B.smax, sv, Z, t, lim, &mis);
+                    }
+                    float w = c.valid ? strategy_weight(ip, sv, t, mis) : 0.f;
+                    if (!(w > 0.f)) return;
+                    it.ray = c.shadow; it.value = c.value * w; it.state = 1;
+                }, 64));
+                // ---- view stage 4: test the shadow rays
+                HG_TRY(shadow_stage(scene, b, (u64)n * S));
+                // ---- view stage 5: add the contributions (in slot order: deterministic)
+                HG_TRY(parallel_for(n, [=] HG_HD(u64 q) {
+                    EyeState& st = B.estate[Q[q]];
+                    for (u32 k = 0; k < S; ++k) {
+                        const ShadowItem& it = B.shadows[(u64)q * S + k];
+                        if (it.state == 0) continue;
+                        ++st.rays;
+                        if (it.state == 2) add_if_finite(&st.L, it.value);
+                    }
+                }, 64));
+                // ---- view stage 6-7: loop over the eye subpaths that go on
+                HG_TRY(compact(b, b.alive, Q, n, q_next, &n));
+                u32* tmp = q_cur; q_cur = q_next; q_next = tmp;
+            }
+            HG_TRY(parallel_for(wn, [=] HG_HD(u64 i) {
+                const u64 g = w0 + i;
+                Vec3f L = B.estate[i].L;
+                B.main[3 * g] = L.x; B.main[3 * g + 1] = L.y; B.main[3 * g + 2] = L.z;
+                B.cell_rays[g] = B.estate[i].rays + B.lstate[i].rays;
+            }, 256));
+        }
+        // ---- each iteration's sample per pixel: its camera path plus the splats
+        // it received, added in iteration order (deterministic)
+        HG_TRY(parallel_for(npix, [=] HG_HD(u64 pix) {
+            for (u32 k = 0; k < nb; ++k) {
+                const u64 g = k * npix + pix;
+                film.rays[pix] += B.cell_rays[g];
+                for (int c = 0; c < 3; ++c) {
+                    double v = B.main[3 * g + c] + B.splat[3 * g + c];
+                    film.sum[3 * pix + c] += v;
+                    film.sumsq[3 * pix + c] += v * v;
+                    B.splat[3 * g + c] = 0.0;
+                }
+            }
+        }, 256));
+    }
+    return kStatusOk;
+}
+#undef HG_TRY
+
+// The pass for integrator pp.integ.type. BDPT needs the pipeline buffers.
+inline status_t render_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, const PassParams& pp,
+                            const PipelineBuffers* b) {
+    switch (pp.integ.type) {
+        case kIntegratorRaycast: return megakernel_pass<IntegratorOf<kIntegratorRaycast>::type>(scene, cam, film, pp);
+        case kIntegratorWhitted: return megakernel_pass<IntegratorOf<kIntegratorWhitted>::type>(scene, cam, film, pp);
+        case kIntegratorBdpt: return bdpt_pass(scene, cam, film, pp, *b);
+        default: return megakernel_pass<IntegratorOf<kIntegratorPath>::type>(scene, cam, film, pp);
+    }
 }
 
 }  // namespace hg::HG_BACKEND

@@ -12,7 +12,7 @@ void cuda_destroy(CudaContext*) {}
 bool cuda_upload_scene(CudaContext*, const SceneView&, const SceneSizes&, char* err, int len) {
     snprintf(err, len, "hybridgi was built without CUDA"); return false;
 }
-bool cuda_render_pass(CudaContext*, const CameraRecord&, FilmView, u64, u32, u32, i32, i32, u32, char* err, int len) {
+bool cuda_render_pass(CudaContext*, const CameraRecord&, FilmView, u64, u32, u32, const IntegratorParams&, char* err, int len) {
     snprintf(err, len, "hybridgi was built without CUDA"); return false;
 }
 }  // namespace hg

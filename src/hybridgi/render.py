@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import HybridGIError, SceneError
-from .scene.graph import Camera, Integrator, Scene
+from .scene.graph import BDPT_MAX_DEPTH, Camera, Integrator, Scene
 from .scene.storage import SceneStorages
 
 _ARRAY_KEYS = ("positions", "normals", "uvs", "indices", "tri_material", "tri_light", "materials", "components",
@@ -56,9 +56,7 @@ def save_scene_arrays(scene: Scene | SerializedScene, path: str | Path) -> None:
         "format": "hybridgi-arrays", "version": 1, "name": scene.name,
         "camera": {"to_world": scene.camera.to_world.tolist(), "fov": scene.camera.fov,
                    "fov_axis": scene.camera.fov_axis, "width": scene.camera.width, "height": scene.camera.height},
-        "integrator": {"type": scene.integrator.type, "max_depth": scene.integrator.max_depth,
-                       "rr_depth": scene.integrator.rr_depth, "absorption": scene.integrator.absorption,
-                       "direct": scene.integrator.direct},
+        "integrator": scene.integrator.to_dict(),
     }
     payload = {k: v for k, v in arrays.items() if v is not None}
     for k, _ in _RECORDS:  # records travel as raw bytes; layouts come from the core
@@ -130,6 +128,8 @@ class Session:
                                       or (max_depth < 1 and max_depth != -1)):
             raise SceneError(f"max_depth must be -1 or an integer >= 1, got {max_depth!r}")
         self.light_selection = light_selection
+        self._strategy = None  # test hook: (s, t) renders that BDPT strategy alone, unweighted
+        self._aov_type = None
         self._core = _core.Renderer()
         self._consts = _core.record_layouts()["constants"]
         self._storages = SceneStorages(scene) if isinstance(scene, Scene) else None
@@ -187,13 +187,20 @@ class Session:
         spp = _check_int("spp", spp, 1, 1 << 20)
         self._upload()
         integ = self.scene.integrator
+        integ.check()
         depth = integ.max_depth if self.max_depth is None else self.max_depth
+        if integ.type == "bdpt" and not 1 <= depth <= BDPT_MAX_DEPTH:
+            raise SceneError(f"integrator bdpt needs a finite max_depth in 1..{BDPT_MAX_DEPTH} "
+                             f"(it stores every path vertex), got {depth}")
         try:
             flags = (0 if integ.absorption else self._consts["PATH_NO_ABSORPTION"]) | \
                 (self._consts["PATH_ALL_LIGHTS"] if integ.direct == "all" else 0)
-            st = self._core.render_pass(spp, self.seed, depth, integ.rr_depth, self.threads, self.device, flags)
+            st = self._core.render_pass(spp, self.seed, depth, integ.rr_depth, self.threads, self.device, flags,
+                                        integ.type, integ.light_length, integ.eye_length, integ.mis,
+                                        self._strategy, integ.type == "raycast")
         except (RuntimeError, ValueError) as e:
             raise HybridGIError(str(e)) from None
+        self._aov_type = integ.type
         self._time += st["time_s"]
         self._rays += st["rays"]
         cam = self.scene.camera
@@ -239,6 +246,22 @@ class Session:
     def variance(self) -> np.ndarray:
         """Per-pixel variance of the current mean (sample variance / spp)."""
         return self._core.variance()
+
+    def aovs(self) -> dict:
+        """Arbitrary outputs of the raycast integrator, averaged over the pixel like the image:
+        depth (H, W) distance along the primary ray (0 where it escapes), normal (H, W, 3) world
+        shading normal, albedo (H, W, 3) the material's summed component weights, and prim_id
+        (H, W) int32, the storage triangle index the pixel-centre ray hits (-1: none)."""
+        if self._aov_type != "raycast" or self._core.spp == 0:
+            raise HybridGIError("AOVs come from the raycast integrator: set scene.integrator.type = 'raycast' "
+                                "and render a pass first")
+        return self._core.aovs()
+
+    def set_strategy(self, s: int | None, t: int | None = None) -> None:
+        """Test hook (BDPT): render only strategy (s, t) without MIS weights, so that its image is
+        an unbiased estimate of all paths of s + t - 1 edges it can sample; None restores MIS."""
+        self._strategy = None if s is None else (_check_int("s", s, 0), _check_int("t", t, 1))
+        self.reset()
 
 
 def render(scene: Scene | SerializedScene, spp: int = 16, seed: int = 0, max_depth: int | None = None,

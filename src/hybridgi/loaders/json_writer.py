@@ -102,10 +102,7 @@ class _Writer:
         d = {"version": 1,
              "camera": {"type": "perspective", "fov": _f(cam.fov), "fov_axis": cam.fov_axis,
                         "to_world": _list(cam.to_world), "width": int(cam.width), "height": int(cam.height)},
-             "integrator": {"type": scene.integrator.type, "max_depth": int(scene.integrator.max_depth),
-                            "rr_depth": int(scene.integrator.rr_depth),
-                            "absorption": bool(scene.integrator.absorption),
-                            "direct": scene.integrator.direct}}
+             "integrator": scene.integrator.to_dict()}
         root = scene.root
         if root.kernel is None and root.material is None and root.emitter is None and \
                 np.array_equal(root.transform, np.eye(4)):

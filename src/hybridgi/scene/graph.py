@@ -459,33 +459,90 @@ def look_at(origin, target, up) -> np.ndarray:
     return m
 
 
+# The integrators: configurations of the paper's pipeline (§3, Fig. 1); docs/integrators.md.
+INTEGRATORS = ("raycast", "whitted", "path", "bdpt")
+MIS_HEURISTICS = ("power", "balance")
+BDPT_MAX_DEPTH = 64  # the core's kBdptMaxDepth: BDPT stores every vertex of its paths
+
+
+def _int_field(name, v, ok, expected):
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)) or not ok(int(v)):
+        raise SceneError(f"integrator {name} must be {expected}, got {v!r}")
+    return int(v)
+
+
 @dataclass
 class Integrator:
-    """Path tracer settings. max_depth has Mitsuba's meaning (1 = emitters only,
-    2 = direct lighting, ...; -1 = unbounded). rr_depth: first depth with Russian roulette.
+    """Rendering settings: which configuration of the pipeline, and its limits.
+
+    type: one of INTEGRATORS: "raycast" (primary rays + direct lighting, AOVs),
+    "whitted" (direct lighting + ideal reflection/refraction), "path" (path tracing:
+    the light stage off), "bdpt" (bidirectional path tracing: light and view stages).
+    max_depth has Mitsuba's meaning (1 = emitters only, 2 = direct lighting, ...;
+    -1 = unbounded, not for bdpt). rr_depth: first depth with Russian roulette.
     absorption: the component choice includes eq. 16's absorption event (the
     paper's scheme, default); False leaves path termination to Russian roulette
     alone, as Mitsuba does (same expected image, different cost and variance).
     direct: the paper's two direct-lighting modes (§3.1.4): "one" treats all
-    lights as one logical light (eq. 7), "all" traces a shadow ray to every light."""
+    lights as one logical light (eq. 7), "all" traces a shadow ray to every light
+    (raycast, whitted, path).
+    bdpt only: light_length / eye_length, the most vertices of a light subpath (0 =
+    light stage off, i.e. path tracing through the pipeline) / of an eye subpath,
+    the camera included (1 = light tracing only); -1 = limited by max_depth alone.
+    mis: "power" (beta = 2) or "balance" heuristic (Veach 1997).
+
+    Fields are checked when set, so `scene.integrator.type = "bdpt"` fails at once
+    with a clear message on a bad value."""
 
     type: str = "path"
     max_depth: int = 8
     rr_depth: int = 5
     absorption: bool = True
     direct: str = "one"  # "one": one shadow ray per vertex to a light chosen by p_L(k); "all": one per light
+    light_length: int = -1
+    eye_length: int = -1
+    mis: str = "power"
+
+    def __setattr__(self, name, value):
+        if name == "type":
+            if value not in INTEGRATORS:
+                raise SceneError(f"integrator type must be one of {', '.join(INTEGRATORS)}, got {value!r}")
+        elif name == "max_depth":
+            value = _int_field(name, value, lambda v: v == -1 or v >= 1, "-1 (unbounded) or an integer >= 1")
+        elif name == "rr_depth":
+            value = _int_field(name, value, lambda v: v >= 1, "an integer >= 1")
+        elif name == "absorption":
+            if not isinstance(value, (bool, np.bool_)):
+                raise SceneError(f"integrator absorption must be true or false, got {value!r}")
+            value = bool(value)
+        elif name == "direct":
+            if value not in ("one", "all"):
+                raise SceneError(f"integrator direct must be 'one' or 'all', got {value!r}")
+        elif name == "light_length":
+            value = _int_field(name, value, lambda v: v >= -1, "-1 (max_depth only), 0 (light stage off) or an integer >= 1")
+        elif name == "eye_length":
+            value = _int_field(name, value, lambda v: v == -1 or v >= 1, "-1 (max_depth only) or an integer >= 1")
+        elif name == "mis":
+            if value not in MIS_HEURISTICS:
+                raise SceneError(f"integrator mis must be 'power' or 'balance', got {value!r}")
+        else:
+            raise SceneError(f"Integrator has no field {name!r} (fields: type, max_depth, rr_depth, absorption, "
+                             f"direct, light_length, eye_length, mis)")
+        object.__setattr__(self, name, value)
 
     def __post_init__(self):
-        if self.direct not in ("one", "all"):
-            raise SceneError(f"integrator direct must be 'one' or 'all', got {self.direct!r}")
-        if not isinstance(self.absorption, (bool, np.bool_)):
-            raise SceneError(f"integrator absorption must be true or false, got {self.absorption!r}")
-        if self.type != "path":
-            raise SceneError(f"integrator type '{self.type}' is not supported (supported: path)")
-        if int(self.max_depth) != self.max_depth or (self.max_depth < 1 and self.max_depth != -1):
-            raise SceneError(f"integrator max_depth must be -1 or an integer >= 1, got {self.max_depth}")
-        if int(self.rr_depth) != self.rr_depth or self.rr_depth < 1:
-            raise SceneError(f"integrator rr_depth must be an integer >= 1, got {self.rr_depth}")
+        self.check()
+
+    def check(self) -> None:
+        """The rules that involve several fields (also checked before each render)."""
+        if self.type == "bdpt" and not (1 <= self.max_depth <= BDPT_MAX_DEPTH):
+            raise SceneError(f"integrator bdpt needs a finite max_depth in 1..{BDPT_MAX_DEPTH} "
+                             f"(it stores every path vertex), got {self.max_depth}")
+
+    def to_dict(self) -> dict:
+        return {"type": self.type, "max_depth": self.max_depth, "rr_depth": self.rr_depth,
+                "absorption": self.absorption, "direct": self.direct, "light_length": self.light_length,
+                "eye_length": self.eye_length, "mis": self.mis}
 
 
 # --------------------------------------------------------------------------- scene

@@ -7,6 +7,8 @@
 
 namespace hg {
 
+HG_HD HG_INLINE Vec3f camera_origin(const CameraRecord& c) { return {c.to_world[3], c.to_world[7], c.to_world[11]}; }
+
 HG_HD HG_INLINE Ray camera_ray(const CameraRecord& c, float fx, float fy) {
     // fx, fy in [0,1): position on the film.
     Vec3f dc = {(1.f - 2.f * fx) * c.tan_half_x, (1.f - 2.f * fy) * c.tan_half_y, 1.f};
@@ -15,10 +17,49 @@ HG_HD HG_INLINE Ray camera_ray(const CameraRecord& c, float fx, float fy) {
                m[4] * dc.x + m[5] * dc.y + m[6] * dc.z,
                m[8] * dc.x + m[9] * dc.y + m[10] * dc.z};
     Ray r;
-    r.o = {m[3], m[7], m[11]};
+    r.o = camera_origin(c);
     r.d = normalize(d);
     r.tmax = kInf;
     return r;
+}
+
+// The camera seen from a scene point (light tracing, BDPT t = 1). Importance
+// of a pinhole with a box-filtered film: a pixel's value is the mean of L over
+// its area on the image plane z = 1, and d(omega) = cos^3(theta) dA there, so
+// W_e(omega) = 1 / (A_film cos^3 theta) when every pixel gets one sample per
+// iteration (A_film = 4 tan_x tan_y; Veach 1997 §10.2, pbrt-v3 §16.1.1 with
+// the cosine at the camera kept out). The same value is the solid-angle
+// density of the camera's primary rays over the whole film, which BDPT's MIS
+// weights use. Assumes an orthonormal camera frame (rotations and mirrors).
+struct CameraLook {
+    float importance;  // W_e = pdf of the direction, per solid angle
+    u32 pixel;
+    bool valid;        // in front of the camera and inside the film
+};
+
+HG_HD HG_INLINE CameraLook camera_look(const CameraRecord& c, Vec3f p) {
+    CameraLook r{0.f, 0u, false};
+    const float* m = c.to_world;
+    Vec3f d = p - camera_origin(c);
+    // camera space: the transpose of the (orthonormal) rotation part
+    Vec3f l = {m[0] * d.x + m[4] * d.y + m[8] * d.z, m[1] * d.x + m[5] * d.y + m[9] * d.z,
+               m[2] * d.x + m[6] * d.y + m[10] * d.z};
+    if (!(l.z > 0.f)) return r;
+    float fx = 0.5f * (1.f - l.x / (l.z * c.tan_half_x)), fy = 0.5f * (1.f - l.y / (l.z * c.tan_half_y));
+    if (!(fx >= 0.f && fx < 1.f && fy >= 0.f && fy < 1.f)) return r;
+    u32 px = hg_min((u32)(fx * c.width), c.width - 1), py = hg_min((u32)(fy * c.height), c.height - 1);
+    float cos_t = l.z / length(l);
+    r.importance = 1.f / (4.f * c.tan_half_x * c.tan_half_y * cos_t * cos_t * cos_t);
+    r.pixel = py * c.width + px;
+    r.valid = true;
+    return r;
+}
+
+// Solid-angle density of the primary ray along unit direction d (world), the
+// same W_e as camera_look (0 outside the film).
+HG_HD HG_INLINE float camera_pdf_dir(const CameraRecord& c, Vec3f d) {
+    CameraLook l = camera_look(c, camera_origin(c) + d);
+    return l.valid ? l.importance : 0.f;
 }
 
 }  // namespace hg

@@ -54,6 +54,16 @@ struct LightRecord {
 };
 static_assert(sizeof(LightRecord) == 128, "LightRecord layout");
 
+// ---- integrators (closed set; one file per type in integrators/): the
+// configurations of the paper's pipeline (§3, Fig. 1)
+enum IntegratorType : u32 {
+    kIntegratorRaycast = 0,  // primary rays + direct lighting, no secondary rays (+ AOVs)
+    kIntegratorWhitted = 1,  // direct lighting + ideal reflection/refraction only
+    kIntegratorPath = 2,     // the light stage switched off: unidirectional path tracing
+    kIntegratorBdpt = 3,     // light and view stages: bidirectional path tracing (§2.4)
+    kIntegratorTypeCount
+};
+
 // ---- camera
 struct CameraRecord {
     float to_world[16];  // row-major 4x4, camera space: x left, y up, z forward

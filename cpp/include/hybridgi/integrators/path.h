@@ -4,26 +4,15 @@
 // combined by multiple importance sampling with the power heuristic (Veach
 // 1997), and Russian roulette. max_depth has Mitsuba's meaning: 1 = emitters
 // seen directly, 2 = direct lighting, ...; -1 = no limit.
+// In the pipeline's terms (paper §3) this is the view stage with the light
+// stage switched off, run as one kernel per sample (a "megakernel"; see
+// docs/integrators.md for why it is not split into wavefront stages on the CPU).
 #pragma once
-#include "../bsdfs/bsdf.h"
-#include "../core/rng.h"
-#include "../lights/light.h"
-#include "../shapes/mesh.h"
+#include "common.h"
 
 namespace hg {
 
-enum PathFlags : u32 {
-    kPathNoAbsorption = 1u,  // component choice without eq. 16's absorption event
-    kPathAllLights = 2u,     // direct lighting `all`: one shadow ray per light (paper §3.1.4), else `one`
-};
-
-struct PathParams {
-    i32 max_depth;
-    i32 rr_depth;
-    u32 flags;
-};
-
-HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const PathParams& pp, u32* rays) {
+HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const IntegratorParams& pp, u32* rays) {
     Vec3f L = vec3(0.f), beta = vec3(1.f);
     float prev_bsdf_pdf = 1.f;
     bool prev_delta = true;  // camera rays see emitters with full weight
@@ -35,7 +24,7 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
     for (u32 depth = 0;; ++depth) {
         Hit h;
         ++*rays;
-        if (!intersect_closest(s.bvh, ray, &h, AlphaFilter{&s, hash_ray(ray)})) {
+        if (!trace_closest(s, ray, &h)) {
             if (s.env_light >= 0) {  // the environment, MIS-weighted against its light sampling
                 const LightRecord& l = s.lights[s.env_light];
                 float w = 1.f;
@@ -47,7 +36,7 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
             }
             break;
         }
-        SurfaceHit sh = mesh_surface(s, h);
+        SurfaceHit sh = surface_at(s, ray, h);
         Vec3f wo_world = -ray.d;
 
         // Emission reached by the previous BSDF sample (or the camera).
@@ -63,21 +52,9 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
         }
         if (depth + 1 >= max_depth) break;
 
-        const MaterialRecord& mr = s.materials[sh.material];
-        const MaterialView m = material_at(mr, s.components, s.textures, sh.uv);
-        Vec3f ns = perturbed_normal(s, mr, sh.prim, sh.uv, sh.ns);
-        if ((mr.flags & kMaterialTwoSided) && dot(ns, wo_world) < 0.f) ns = -ns;
-        Frame fr = Frame::from_normal(ns);
-        if (mr.flags & kMaterialAnisotropic) {
-            // Anisotropic lobes are oriented by the surface parametrisation
-            // (dp/du), as in Mitsuba 3; the frame from the normal alone is arbitrary.
-            Vec3f dpdu, dpdv;
-            if (mesh_uv_tangents(s, sh.prim, &dpdu, &dpdv)) {
-                Vec3f t = dpdu - ns * dot(ns, dpdu);
-                float tl = length(t);
-                if (tl > 0.f) { fr.s = t / tl; fr.t = cross(ns, fr.s); fr.n = ns; }
-            }
-        }
+        const ShadingPoint sp = shading_point(s, sh, wo_world);
+        const MaterialView& m = sp.m;
+        const Frame& fr = sp.fr;
         Vec3f wo = fr.to_local(wo_world);
 
         // Next-event estimation: `one` (all lights as one logical light, eq. 7:
@@ -99,12 +76,8 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
                 // Every component's term, each MIS-weighted against its own sampling.
                 Vec3f f = material_eval_mis(m, wo, wi, beta, ls.delta ? 0.f : ls.pdf, absorb);
                 if (!is_black(f)) {
-                    Ray sr;
-                    sr.o = offset_origin(sh.p, sh.ng, ls.wi);
-                    sr.d = ls.wi;
-                    sr.tmax = ls.dist == kInf ? kInf : length(ls.p - sr.o) * (1.f - kShadowEpsilon);
                     ++*rays;
-                    if (!intersect_any(s.bvh, sr, AlphaFilter{&s, hash_ray(sr)})) L += beta * f * ls.value / ls.pdf;
+                    if (!trace_occluded(s, shadow_ray_to(sh.p, sh.ng, ls))) L += beta * f * ls.value / ls.pdf;
                 }
             }
         }
@@ -134,5 +107,13 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
     }
     return L;
 }
+
+struct PathIntegrator {
+    HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Pcg32& rng, const IntegratorParams& p, u32* rays,
+                                          AovSample*) {
+        return path_trace(s, ray, rng, p, rays);
+    }
+};
+template <> struct IntegratorOf<kIntegratorPath> { using type = PathIntegrator; };
 
 }  // namespace hg

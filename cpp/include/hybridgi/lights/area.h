@@ -36,6 +36,45 @@ struct AreaLight {
         return ls;
     }
 
+    // Emission (BDPT): a point by area as in sample(), a direction cosine-weighted
+    // about the normal (either side with probability 1/2 when two-sided).
+    static constexpr u32 kind = 0;
+    HG_HD HG_INLINE static LightEmission sample_emission(const SceneView& s, const LightRecord& l, Vec2f up, Vec2f ud) {
+        LightEmission e{};
+        DiscreteView tris{s.light_tri_cdf + l.cdf_offset, l.tri_count};
+        float pmf, ux;
+        u32 k = tris.sample(up.x, &pmf, &ux);
+        u32 prim = s.light_tris[l.tri_offset + k];
+        const u32* idx = s.indices + 3 * (u64)prim;
+        Vec3f v0 = s.positions[idx[0]], v1 = s.positions[idx[1]], v2 = s.positions[idx[2]];
+        float b1, b2;
+        e.p = sample_triangle(v0, v1, v2, {ux, up.y}, &b1, &b2);
+        e.n = normalize(cross(v1 - v0, v2 - v0));
+        Vec3f n = e.n;
+        float side_pdf = 1.f;
+        if (l.flags & kLightTwoSided) {
+            side_pdf = 0.5f;
+            if (ud.x < 0.5f) { ud.x *= 2.f; } else { ud.x = 2.f * ud.x - 1.f; n = -n; }
+            ud.x = minf(ud.x, 0x1.fffffep-1f);
+        }
+        Vec3f dl = square_to_cosine_hemisphere(ud);
+        e.d = Frame::from_normal(n).to_world(dl);
+        e.pdf_dir = square_to_cosine_hemisphere_pdf(dl) * side_pdf;
+        e.pdf_pos = 1.f / l.area;
+        e.Le = vec3(l.value[0], l.value[1], l.value[2]);
+        e.valid = e.pdf_dir > 0.f;
+        return e;
+    }
+    HG_HD HG_INLINE static float pdf_emission_dir(const SceneView&, const LightRecord& l, Vec3f n, Vec3f d) {
+        float c = dot(n, d);
+        if (l.flags & kLightTwoSided) return 0.5f * fabsf(c) * kInvPi;
+        return c > 0.f ? c * kInvPi : 0.f;
+    }
+    HG_HD HG_INLINE static Vec3f emitted(const SceneView&, const LightRecord& l, Vec3f n, Vec3f d) {
+        return emits_towards(l, n, d) ? vec3(l.value[0], l.value[1], l.value[2]) : vec3(0.f);
+    }
+    HG_HD HG_INLINE static float pdf_emission_pos(const SceneView&, const LightRecord& l) { return 1.f / l.area; }
+
     // Solid-angle pdf of reaching point p (normal n) on this light from x along w.
     HG_HD HG_INLINE static float pdf(const SceneView&, const LightRecord& l, Vec3f x, Vec3f p, Vec3f n, Vec3f w) {
         Vec3f d = p - x;

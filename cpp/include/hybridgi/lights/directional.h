@@ -17,6 +17,25 @@ struct DirectionalLight {
         return ls;
     }
     HG_HD HG_INLINE static float pdf(const SceneView&, const LightRecord&, Vec3f, Vec3f, Vec3f, Vec3f) { return 0.f; }
+
+    // Emission (BDPT): parallel rays from the disk facing the light.
+    static constexpr u32 kind = kLightKindDeltaDirection | kLightKindInfinite;
+    HG_HD HG_INLINE static LightEmission sample_emission(const SceneView& s, const LightRecord& l, Vec2f up, Vec2f) {
+        LightEmission e{};
+        e.d = vec3(l.direction[0], l.direction[1], l.direction[2]);
+        e.n = -e.d;
+        e.p = infinite_emission_origin(s, e.n, up);
+        e.Le = vec3(l.value[0], l.value[1], l.value[2]);
+        e.pdf_pos = infinite_emission_pdf_pos(s);
+        e.pdf_dir = 1.f;
+        e.valid = true;
+        return e;
+    }
+    HG_HD HG_INLINE static float pdf_emission_dir(const SceneView&, const LightRecord&, Vec3f, Vec3f) { return 0.f; }
+    HG_HD HG_INLINE static Vec3f emitted(const SceneView&, const LightRecord& l, Vec3f, Vec3f) {
+        return vec3(l.value[0], l.value[1], l.value[2]);
+    }
+    HG_HD HG_INLINE static float pdf_emission_pos(const SceneView& s, const LightRecord&) { return infinite_emission_pdf_pos(s); }
 };
 
 template <> struct LightOf<kLightDirectional> { using type = DirectionalLight; };

@@ -42,4 +42,36 @@ HG_HD HG_INLINE float light_pdf(const SceneView& s, u32 k, Vec3f x, Vec3f p, Vec
     return all_lights ? pa : pa * s.light_select.pmf(k);
 }
 
+// ---- emission (BDPT light stage); the light is chosen by the caller with p_L(k).
+HG_HD HG_INLINE u32 light_kind(const LightRecord& l) {
+    return dispatch<kLightTypeCount>(l.type, [&](auto tag) { return LightOf<decltype(tag)::value>::type::kind; });
+}
+HG_HD HG_INLINE LightEmission sample_light_emission(const SceneView& s, u32 k, Vec2f u_pos, Vec2f u_dir) {
+    const LightRecord& l = s.lights[k];
+    return dispatch<kLightTypeCount>(l.type, [&](auto tag) {
+        return LightOf<decltype(tag)::value>::type::sample_emission(s, l, u_pos, u_dir);
+    });
+}
+// Solid-angle density of light k emitting along d from a point of normal n.
+HG_HD HG_INLINE float light_emission_pdf_dir(const SceneView& s, u32 k, Vec3f n, Vec3f d) {
+    const LightRecord& l = s.lights[k];
+    return dispatch<kLightTypeCount>(l.type, [&](auto tag) {
+        return LightOf<decltype(tag)::value>::type::pdf_emission_dir(s, l, n, d);
+    });
+}
+// Area density of the emission origin (selection excluded).
+HG_HD HG_INLINE float light_emission_pdf_pos(const SceneView& s, u32 k) {
+    const LightRecord& l = s.lights[k];
+    return dispatch<kLightTypeCount>(l.type, [&](auto tag) {
+        return LightOf<decltype(tag)::value>::type::pdf_emission_pos(s, l);
+    });
+}
+// Radiance (area, environment) or intensity (point, spot) leaving light k along d.
+HG_HD HG_INLINE Vec3f light_emitted(const SceneView& s, u32 k, Vec3f n, Vec3f d) {
+    const LightRecord& l = s.lights[k];
+    return dispatch<kLightTypeCount>(l.type, [&](auto tag) {
+        return LightOf<decltype(tag)::value>::type::emitted(s, l, n, d);
+    });
+}
+
 }  // namespace hg

@@ -1,5 +1,6 @@
 // Light interface pieces shared by every light file.
 #pragma once
+#include "../core/sampling.h"
 #include "../scene/scene_view.h"
 
 namespace hg {
@@ -13,6 +14,44 @@ struct LightSample {
     bool delta;    // point-like: no MIS with BSDF sampling
     Vec3f p, n;    // sampled point and its normal (n = 0 for point lights)
 };
+
+// A ray leaving a light (BDPT's light stage, Veach 1997 §10.2): the start of a
+// light subpath. Each light file provides
+//   sample_emission(s, l, u_pos, u_dir)   origin and direction with their densities
+//   pdf_emission_dir(s, l, n, d)          solid-angle density of emitting along d
+//   emitted(s, l, n, d)                   what leaves the light along d (radiance or intensity)
+//   pdf_emission_pos(s, l)                area density of the origin (delta positions: 1)
+// and a kind: finite lights emit from their own points; infinite ones (the
+// environment, directional light) from a disk of the scene's bounding sphere
+// that faces them, so for them the direction's density belongs to the vertex
+// at infinity and the disk's density to the first hit (pbrt-v3's convention).
+struct LightEmission {
+    Vec3f p;        // origin
+    Vec3f n;        // area: surface normal at p; point/spot: 0; infinite: unit direction towards the light
+    Vec3f d;        // unit direction of travel
+    Vec3f Le;       // area, environment: radiance; point, spot: intensity; directional: irradiance
+    float pdf_pos;  // area density of p (delta positions: 1; infinite: 1 / (pi r^2) on the disk)
+    float pdf_dir;  // solid-angle density of d (delta directions: 1)
+    bool valid;
+};
+
+enum LightKind : u32 {
+    kLightKindDeltaPosition = 1u,   // point, spot: cannot be hit, not seen by the camera
+    kLightKindDeltaDirection = 2u,  // directional: cannot be hit
+    kLightKindInfinite = 4u,        // at infinity: environment, directional
+};
+
+// The disk of the scene's bounding sphere facing direction w (towards the
+// light), centred on the sphere's tangent plane; rays start there along -w.
+HG_HD HG_INLINE Vec3f infinite_emission_origin(const SceneView& s, Vec3f w, Vec2f u) {
+    Frame f = Frame::from_normal(w);
+    Vec2f q = square_to_uniform_disk_concentric(u);
+    float r = s.scene_radius;
+    return s.scene_center + w * r + (f.s * q.x + f.t * q.y) * r;
+}
+HG_HD HG_INLINE float infinite_emission_pdf_pos(const SceneView& s) {
+    return 1.f / (kPi * s.scene_radius * s.scene_radius);
+}
 
 template <u32 Type> struct LightOf;  // specialised once per light file
 

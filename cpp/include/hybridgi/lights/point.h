@@ -20,6 +20,26 @@ struct PointLight {
         return ls;
     }
     HG_HD HG_INLINE static float pdf(const SceneView&, const LightRecord&, Vec3f, Vec3f, Vec3f, Vec3f) { return 0.f; }
+
+    // Emission (BDPT): uniformly over the sphere of directions.
+    static constexpr u32 kind = kLightKindDeltaPosition;
+    HG_HD HG_INLINE static LightEmission sample_emission(const SceneView&, const LightRecord& l, Vec2f, Vec2f u) {
+        LightEmission e{};
+        e.p = vec3(l.position[0], l.position[1], l.position[2]);
+        e.n = vec3(0.f);
+        float z = 1.f - 2.f * u.x, r = sqrtf(maxf(0.f, 1.f - z * z)), phi = 2.f * kPi * u.y;
+        e.d = {r * cosf(phi), r * sinf(phi), z};
+        e.Le = vec3(l.value[0], l.value[1], l.value[2]);
+        e.pdf_pos = 1.f;
+        e.pdf_dir = 0.25f * kInvPi;
+        e.valid = true;
+        return e;
+    }
+    HG_HD HG_INLINE static float pdf_emission_dir(const SceneView&, const LightRecord&, Vec3f, Vec3f) { return 0.25f * kInvPi; }
+    HG_HD HG_INLINE static Vec3f emitted(const SceneView&, const LightRecord& l, Vec3f, Vec3f) {
+        return vec3(l.value[0], l.value[1], l.value[2]);
+    }
+    HG_HD HG_INLINE static float pdf_emission_pos(const SceneView&, const LightRecord&) { return 1.f; }
 };
 
 template <> struct LightOf<kLightPoint> { using type = PointLight; };

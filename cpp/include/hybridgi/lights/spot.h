@@ -27,6 +27,30 @@ struct SpotLight {
         return ls;
     }
     HG_HD HG_INLINE static float pdf(const SceneView&, const LightRecord&, Vec3f, Vec3f, Vec3f, Vec3f) { return 0.f; }
+
+    // Emission (BDPT): uniformly over the cone of the cutoff angle.
+    static constexpr u32 kind = kLightKindDeltaPosition;
+    HG_HD HG_INLINE static float cone_pdf(const LightRecord& l) { return 1.f / (2.f * kPi * (1.f - l.cos_cutoff)); }
+    HG_HD HG_INLINE static LightEmission sample_emission(const SceneView&, const LightRecord& l, Vec2f, Vec2f u) {
+        LightEmission e{};
+        e.p = vec3(l.position[0], l.position[1], l.position[2]);
+        e.n = vec3(0.f);
+        float ct = 1.f - u.x * (1.f - l.cos_cutoff), st = sqrtf(maxf(0.f, 1.f - ct * ct)), phi = 2.f * kPi * u.y;
+        Vec3f axis = vec3(l.direction[0], l.direction[1], l.direction[2]);
+        e.d = Frame::from_normal(axis).to_world({st * cosf(phi), st * sinf(phi), ct});
+        e.Le = vec3(l.value[0], l.value[1], l.value[2]) * falloff(l, dot(e.d, axis));
+        e.pdf_pos = 1.f;
+        e.pdf_dir = cone_pdf(l);
+        e.valid = true;
+        return e;
+    }
+    HG_HD HG_INLINE static float pdf_emission_dir(const SceneView&, const LightRecord& l, Vec3f, Vec3f d) {
+        return dot(d, vec3(l.direction[0], l.direction[1], l.direction[2])) > l.cos_cutoff ? cone_pdf(l) : 0.f;
+    }
+    HG_HD HG_INLINE static Vec3f emitted(const SceneView&, const LightRecord& l, Vec3f, Vec3f d) {
+        return vec3(l.value[0], l.value[1], l.value[2]) * falloff(l, dot(d, vec3(l.direction[0], l.direction[1], l.direction[2])));
+    }
+    HG_HD HG_INLINE static float pdf_emission_pos(const SceneView&, const LightRecord&) { return 1.f; }
 };
 
 template <> struct LightOf<kLightSpot> { using type = SpotLight; };

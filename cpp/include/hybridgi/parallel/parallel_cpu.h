@@ -13,6 +13,7 @@ inline void set_num_threads(int n) { thread_count_ref() = n; }
 
 // What a launch returns; the CPU cannot fail, CUDA returns cudaError_t.
 using status_t = bool;
+constexpr status_t kStatusOk = true;
 
 // fn(i) for i in [0, n). `grain` items per scheduling chunk.
 template <class F>
@@ -48,6 +49,18 @@ T exclusive_scan(T* data, uint64_t n) {
     T acc = T(0);
     for (uint64_t i = 0; i < n; ++i) { T v = data[i]; data[i] = acc; acc += v; }
     return acc;
+}
+
+// The wavefront form shared with the CUDA backend: out[i] = sum of in[j < i],
+// *total = sum of all (readable on the host). One sequential pass: at queue
+// sizes (<= 10^6) it costs far less than the stages around it.
+struct ScanScratch { void* ptr = nullptr; size_t bytes = 0; };
+inline size_t exclusive_scan_scratch_bytes(uint64_t) { return 0; }
+inline status_t exclusive_scan(const uint32_t* in, uint32_t* out, uint64_t n, uint32_t* total, const ScanScratch&) {
+    uint32_t acc = 0;
+    for (uint64_t i = 0; i < n; ++i) { uint32_t v = in[i]; out[i] = acc; acc += v; }
+    *total = acc;
+    return true;
 }
 
 }  // namespace hg::cpu

@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <cuda_runtime.h>
+#include <cub/device/device_scan.cuh>
 
 namespace hg::cuda {
 
@@ -16,6 +17,7 @@ inline bool check(cudaError_t e, const char* what, char* err, int err_len) {
 }
 
 using status_t = cudaError_t;
+constexpr status_t kStatusOk = cudaSuccess;
 
 template <class F>
 __global__ void parallel_for_kernel(uint64_t n, F fn) {
@@ -35,6 +37,29 @@ cudaError_t parallel_for(uint64_t n, F fn, int64_t grain = 1) {
     cudaError_t e = cudaGetLastError();
     if (e != cudaSuccess) return e;
     return cudaDeviceSynchronize();
+}
+
+// Exclusive prefix sum for queue compaction (Laine, Karras & Aila 2013):
+// out[i] = sum of in[j < i]; *total (host) = sum of all. CUB's device scan (it
+// ships with the CUDA toolkit) with scratch memory the host allocated before the
+// pass: exclusive_scan_scratch_bytes(n) bytes.
+struct ScanScratch { void* ptr = nullptr; size_t bytes = 0; };
+inline size_t exclusive_scan_scratch_bytes(uint64_t n) {
+    size_t bytes = 0;
+    cub::DeviceScan::ExclusiveSum(nullptr, bytes, (const uint32_t*)nullptr, (uint32_t*)nullptr, (int64_t)n);
+    return bytes;
+}
+inline cudaError_t exclusive_scan(const uint32_t* in, uint32_t* out, uint64_t n, uint32_t* total, const ScanScratch& sc) {
+    *total = 0;
+    if (n == 0) return cudaSuccess;
+    size_t bytes = sc.bytes;
+    cudaError_t e = cub::DeviceScan::ExclusiveSum(sc.ptr, bytes, in, out, (int64_t)n);
+    if (e != cudaSuccess) return e;
+    uint32_t last[2];
+    if ((e = cudaMemcpy(&last[0], in + n - 1, 4, cudaMemcpyDeviceToHost)) != cudaSuccess) return e;
+    if ((e = cudaMemcpy(&last[1], out + n - 1, 4, cudaMemcpyDeviceToHost)) != cudaSuccess) return e;
+    *total = last[0] + last[1];
+    return cudaSuccess;
 }
 
 }  // namespace hg::cuda

@@ -30,6 +30,8 @@ struct SceneView {
     const u32* light_tris;       // triangles of each area light (LightRecord::tri_offset)
     const float* light_tri_cdf;  // per area light, tri_count + 1 entries
     DiscreteView light_select;   // p_L(k), eq. 7
+    Vec3f scene_center;  // bounding sphere of the geometry: where light paths from
+    float scene_radius;  // infinite and directional lights start (a disk facing the scene)
     BvhView bvh;
 };
 

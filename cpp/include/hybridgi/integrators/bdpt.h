@@ -1,0 +1,574 @@
+// Bidirectional path tracing (Veach 1997, ch. 10; paper §2.4, eq. 9): a light
+// subpath y_0..y_{s-1} started on a light and an eye subpath z_0..z_{t-1}
+// started at the camera are joined by every connection strategy (s, t):
+//   s = 0      the eye subpath hits an emitter (or escapes to the environment);
+//   s = 1      a light point sampled afresh at z_{t-1} (next-event estimation);
+//   t = 1      a light vertex connected to the camera and splatted to its pixel;
+//   s, t >= 2  a shadow ray between y_{s-1} and z_{t-1}.
+// Every strategy is weighted by multiple importance sampling (balance or power
+// heuristic) over all strategies that can produce the same path, so the sum
+// of eq. 9 is unbiased. This file holds the per-vertex and per-connection
+// device functions; the light and view stages that call them (paper Fig. 1)
+// are in cpp/src/render_kernels.inl.
+//
+// Conventions (pbrt-v3 §16.3 uses the same): every vertex keeps pdf_fwd, the
+// area density with which its own subpath produced it, and pdf_rev, the area
+// density with which the other direction would; a connection recomputes the
+// reverse densities of the (at most four) vertices it changes. Delta lobes
+// store density 0 (their deltas cancel in the ratios) and the strategies that
+// would connect through them are skipped. Infinite lights (environment,
+// directional) start light paths on a disk facing the scene: the density of
+// the direction belongs to the vertex at infinity, the disk's to the first hit.
+// Throughputs: eye vertices carry the path tracer's beta; light vertices carry
+// Le |cos_0| / (p_pos p_dir) times eval |cos ng_out| / (|cos ng_in| p) per
+// bounce (Veach's adjoint with shading normals, §5.3, and without the 1/eta^2
+// radiance scaling of refraction), so that the contribution of any strategy
+// is f(x) / p(x) with f the radiance-convention measurement contribution.
+#pragma once
+#include "../camera/perspective.h"
+#include "common.h"
+
+namespace hg {
+
+constexpr i32 kBdptMaxDepth = 64;  // longest path BDPT accepts (vertex arrays are sized by it)
+
+enum BdptVertexType : u32 { kVertexCamera = 0, kVertexSurface = 1, kVertexLight = 2, kVertexInfinite = 3 };
+enum BdptVertexFlags : u32 {
+    kVertexDelta = 1u << 8,       // the subpath left this vertex through a delta lobe
+    kVertexDeltaLight = 1u << 9,  // light endpoint that cannot be hit (point, spot, directional)
+    kVertexPointLight = 1u << 10, // light endpoint without a surface (point, spot)
+};
+
+struct BdptVertex {
+    Vec3f p;    u32 info;      // BdptVertexType | BdptVertexFlags
+    Vec3f ng;   u32 material;  // light vertices: the light index
+    Vec3f ns;   u32 prim;      // shading normal as mesh_surface gives it
+    Vec3f wi;   float pdf_fwd; // unit direction to the previous vertex of its subpath; infinite: towards the light
+    Vec3f beta; float pdf_rev;
+    Vec2f uv;   i32 light;     // the emitter on this surface (tri_light), or -1
+    u32 pad;
+};
+
+HG_HD HG_INLINE u32 vtype_of(u32 info) { return info & 0xffu; }
+HG_HD HG_INLINE u32 vtype(const BdptVertex& v) { return vtype_of(v.info); }
+HG_HD HG_INLINE bool vdelta(const BdptVertex& v) { return (v.info & kVertexDelta) != 0; }
+
+HG_HD HG_INLINE SurfaceHit vertex_surface(const BdptVertex& v) {
+    SurfaceHit sh;
+    sh.p = v.p; sh.ng = v.ng; sh.ns = v.ns; sh.uv = v.uv; sh.prim = v.prim; sh.material = v.material; sh.light = v.light;
+    return sh;
+}
+
+HG_HD HG_INLINE BdptVertex surface_vertex(const SurfaceHit& sh, Vec3f wi, Vec3f beta) {
+    BdptVertex v{};
+    v.p = sh.p; v.ng = sh.ng; v.ns = sh.ns; v.uv = sh.uv; v.prim = sh.prim; v.material = sh.material; v.light = sh.light;
+    v.info = kVertexSurface;
+    v.wi = wi;
+    v.beta = beta;
+    return v;
+}
+
+// Area density at vertex `to` of a direction density pdf_w from point `from`
+// (no cosine for points without a surface; vertices at infinity keep solid angle).
+HG_HD HG_INLINE float to_area(float pdf_w, Vec3f from, const BdptVertex& to) {
+    if (vtype(to) == kVertexInfinite) return pdf_w;
+    Vec3f d = to.p - from;
+    float d2 = dot(d, d);
+    if (!(d2 > 0.f)) return 0.f;
+    float c = (to.info & kVertexPointLight) || vtype(to) == kVertexCamera ? 1.f : fabsf(dot(to.ng, d)) / sqrtf(d2);
+    return pdf_w * c / d2;
+}
+// Area density at `to` of a ray from an infinite light along -w whose origin has disk density pdf_pos.
+HG_HD HG_INLINE float infinite_to_area(float pdf_pos, Vec3f w, const BdptVertex& to) {
+    return pdf_pos * fabsf(dot(to.ng, w));
+}
+
+// ---- the BSDF at a vertex, by component weight (eq. 16 with the throughput
+// left out: then a vertex's sampling density depends on the vertex alone, as
+// MIS between strategies needs)
+HG_HD HG_INLINE float bdpt_component_probabilities(const MaterialView& m, float* q, bool absorb) {
+    float total = 0.f;
+    for (u32 i = 0; i < m.n; ++i) { q[i] = (m.alpha[i].x + m.alpha[i].y + m.alpha[i].z) / 3.f; total += q[i]; }
+    if (total > 1.f || (!absorb && total > 0.f)) {
+        for (u32 i = 0; i < m.n; ++i) q[i] /= total;
+        total = 1.f;
+    }
+    return total;
+}
+
+// Solid-angle density of sampling `sampled` from `given` (world, unit) at a
+// shading point: the mixture sum_i q_i p_i (delta lobes add nothing).
+HG_HD HG_INLINE float vertex_pdf(const ShadingPoint& sp, Vec3f given, Vec3f sampled, bool absorb) {
+    float q[kMaxComponents];
+    bdpt_component_probabilities(sp.m, q, absorb);
+    Vec3f a = sp.fr.to_local(given), b = sp.fr.to_local(sampled);
+    float p = 0.f;
+    for (u32 i = 0; i < sp.m.n; ++i)
+        if (q[i] > 0.f) p += q[i] * Component::pdf(sp.m.c[i], a, b);
+    return p;
+}
+// f(wo, wi) |cos(ns, wi)| with wi towards the light side (radiance convention).
+HG_HD HG_INLINE Vec3f vertex_f(const ShadingPoint& sp, Vec3f wo, Vec3f wi) {
+    return material_eval(sp.m, sp.fr.to_local(wo), sp.fr.to_local(wi));
+}
+
+struct VertexSample {
+    Vec3f d;        // sampled direction (world)
+    Vec3f weight;   // throughput factor
+    float pdf;      // solid-angle density of d (0 for a delta lobe)
+    float pdf_rev;  // density of sampling `given` from d
+    float eta;      // IOR ratio crossed (Russian roulette)
+    bool delta, valid;
+};
+
+// Continue a subpath from vertex (sh, sp) seen along `given` (towards the
+// previous vertex). Eye mode: weight = f cos / p. Light mode (importance):
+// weight = f(d, given) |cos ns given| |cos ng d| / (|cos ng given| p).
+HG_HD HG_INLINE VertexSample sample_vertex(const SurfaceHit& sh, const ShadingPoint& sp, Vec3f given, bool light_mode,
+                                           bool absorb, Pcg32& rng) {
+    VertexSample vs{};
+    float q[kMaxComponents];
+    bdpt_component_probabilities(sp.m, q, absorb);
+    float usel = rng.next_float();
+    Vec2f u = {rng.next_float(), rng.next_float()};
+    float uc = rng.next_float();
+    u32 j = 0;
+    float acc = 0.f;
+    for (; j < sp.m.n; ++j) {
+        if (usel < acc + q[j]) break;
+        acc += q[j];
+    }
+    if (j == sp.m.n || q[j] <= 0.f) return vs;  // absorbed (event N + 1 of eq. 16)
+    const Vec3f g = sp.fr.to_local(given);
+    ComponentSample cs = Component::sample(sp.m.c[j], g, u, uc);
+    if (!cs.valid) return vs;
+    vs.d = sp.fr.to_world(cs.wi);
+    vs.eta = cs.eta;
+    const float cg_g = fabsf(dot(sh.ng, given)), cg_d = fabsf(dot(sh.ng, vs.d));
+    if (!(cg_g > 0.f) || !(cg_d > 0.f)) return vs;
+    if (cs.delta) {
+        vs.delta = true;
+        vs.weight = sp.m.alpha[j] * cs.weight / q[j];
+        if (light_mode) {  // undo the radiance scaling; Veach's shading-normal factor
+            float cs_g = fabsf(g.z), cs_d = fabsf(cs.wi.z);
+            if (!(cs_d > 0.f)) return vs;
+            vs.weight *= cs.eta * cs.eta * (cs_g * cg_d) / (cs_d * cg_g);
+        }
+    } else {
+        float p = 0.f, pr = 0.f;
+        for (u32 i = 0; i < sp.m.n; ++i) {
+            if (q[i] <= 0.f) continue;
+            p += q[i] * Component::pdf(sp.m.c[i], g, cs.wi);
+            pr += q[i] * Component::pdf(sp.m.c[i], cs.wi, g);
+        }
+        if (!(p > 0.f)) return vs;
+        vs.pdf = p;
+        vs.pdf_rev = pr;
+        if (light_mode) vs.weight = material_eval(sp.m, cs.wi, g) * (cg_d / (cg_g * p));
+        else vs.weight = material_eval(sp.m, g, cs.wi) / p;
+    }
+    vs.valid = !is_black(vs.weight) && is_finite(vs.weight);
+    return vs;
+}
+
+// ---- the two subpaths' first vertices
+struct BdptLimits {
+    i32 smax;  // most light-subpath vertices (light-vertex array capacity); 0 = light stage off
+    i32 tmax;  // most eye-subpath vertices, camera included
+    i32 max_depth;  // most edges of a full path
+    bool power, absorb;
+};
+
+HG_HD HG_INLINE BdptLimits bdpt_limits(const IntegratorParams& p) {
+    BdptLimits b;
+    b.max_depth = p.max_depth;
+    b.smax = p.light_length < 0 ? p.max_depth : hg_min(p.light_length, p.max_depth);
+    b.tmax = p.eye_length < 0 ? p.max_depth + 1 : hg_min(p.eye_length, p.max_depth + 1);
+    b.power = (p.flags & kBdptBalance) == 0;
+    b.absorb = (p.flags & kPathNoAbsorption) == 0;
+    return b;
+}
+
+// The light vertex y_0 of light k (selection probability p_sel).
+HG_HD HG_INLINE BdptVertex light_vertex(const SceneView& s, u32 k, float p_sel, Vec3f p, Vec3f n, float pdf_fwd) {
+    BdptVertex v{};
+    const u32 kind = light_kind(s.lights[k]);
+    v.info = (kind & kLightKindInfinite) ? kVertexInfinite : kVertexLight;
+    if (kind & (kLightKindDeltaPosition | kLightKindDeltaDirection)) v.info |= kVertexDeltaLight;
+    if (kind & kLightKindDeltaPosition) v.info |= kVertexPointLight;
+    v.p = p;
+    v.ng = n;
+    v.ns = n;
+    v.wi = n;  // infinite: towards the light
+    v.material = k;
+    v.light = (i32)k;
+    v.pdf_fwd = pdf_fwd;
+    v.beta = vec3(pdf_fwd > 0.f ? 1.f / pdf_fwd : 0.f);
+    (void)p_sel;
+    return v;
+}
+
+// Light stage, step 1: a light by p_L(k), a point and a direction on it.
+// Returns false when there is no light ray; y0 is written whenever a light exists.
+struct LightRayState {
+    Pcg32 rng;
+    u32 rays;          // rays traced for this path (statistics)
+    Ray ray;
+    Vec3f beta;
+    float pdf_next;    // density of the next vertex: solid angle (finite lights, bounces) or the disk's (infinite light)
+    float beta0;       // max component of the first throughput (Russian roulette reference)
+    u32 from_infinite; // the ray left an infinite light
+};
+
+HG_HD HG_INLINE bool bdpt_light_start(const SceneView& s, Pcg32& rng, BdptVertex* y0, LightRayState* st) {
+    if (s.num_lights == 0) return false;
+    float p_sel, ur;
+    u32 k = s.light_select.sample(rng.next_float(), &p_sel, &ur);
+    Vec2f up = {rng.next_float(), rng.next_float()}, ud = {rng.next_float(), rng.next_float()};
+    LightEmission e = sample_light_emission(s, k, up, ud);
+    const bool inf = (light_kind(s.lights[k]) & kLightKindInfinite) != 0;
+    const float pdf0 = inf ? p_sel * e.pdf_dir : p_sel * e.pdf_pos;
+    *y0 = light_vertex(s, k, p_sel, e.p, e.n, pdf0);
+    if (!e.valid || !(p_sel > 0.f) || !(e.pdf_pos > 0.f) || !(e.pdf_dir > 0.f) || is_black(e.Le)) return false;
+    const bool surface = !inf && (y0->info & kVertexPointLight) == 0;
+    float c = surface ? fabsf(dot(e.n, e.d)) : 1.f;
+    st->beta = e.Le * (c / (p_sel * e.pdf_pos * e.pdf_dir));
+    st->beta0 = max_component(st->beta);
+    st->pdf_next = inf ? e.pdf_pos : e.pdf_dir;
+    st->from_infinite = inf ? 1u : 0u;
+    st->ray.o = surface ? offset_origin(e.p, e.n, e.d) : e.p;
+    st->ray.d = e.d;
+    st->ray.tmax = kInf;
+    return st->beta0 > 0.f && is_finite(st->beta);
+}
+
+// Density of a new vertex v reached by the ray of st from prev.
+HG_HD HG_INLINE float arrival_pdf(const LightRayState& st, const BdptVertex& prev, const BdptVertex& v) {
+    return st.from_infinite ? infinite_to_area(st.pdf_next, prev.wi, v) : to_area(st.pdf_next, prev.p, v);
+}
+
+// Light stage, step 3: the vertex y_len at the closest hit of st.ray, then
+// the next ray (or the end of the light subpath: false).
+HG_HD HG_INLINE bool bdpt_light_hit(const SceneView& s, const Hit& h, BdptVertex* Y, u32* len, LightRayState* st,
+                                    const IntegratorParams& p, const BdptLimits& lim) {
+    const SurfaceHit sh = surface_at(s, st->ray, h);
+    BdptVertex& prev = Y[*len - 1];
+    BdptVertex v = surface_vertex(sh, -st->ray.d, st->beta);
+    v.pdf_fwd = arrival_pdf(*st, prev, v);
+    const u32 j = (*len)++;
+    Y[j] = v;
+    if ((i32)*len >= lim.smax) return false;
+    const ShadingPoint sp = shading_point(s, sh, v.wi);
+    VertexSample vs = sample_vertex(sh, sp, v.wi, true, lim.absorb, st->rng);
+    if (!vs.valid) return false;
+    if (vs.delta) Y[j].info |= kVertexDelta;
+    prev.pdf_rev = to_area(vs.pdf_rev, v.p, prev);
+    st->beta *= vs.weight;
+    st->pdf_next = vs.pdf;
+    st->from_infinite = 0u;
+    if ((i32)j >= p.rr_depth) {  // Russian roulette on the throughput relative to the emitted one
+        float q = minf(max_component(st->beta) / st->beta0, 0.95f);
+        if (!(st->rng.next_float() < q)) return false;
+        st->beta = st->beta / q;
+    }
+    st->ray.o = offset_origin(sh.p, sh.ng, vs.d);
+    st->ray.d = vs.d;
+    st->ray.tmax = kInf;
+    return true;
+}
+
+// View stage state of one eye subpath.
+struct EyeState {
+    Pcg32 rng;
+    Ray ray;
+    Vec3f beta;
+    float pdf_next;   // solid-angle density of ray.d
+    Vec3f L;          // this sample's value for its own pixel
+    float eta_scale;  // product of eta^2 over refractions (Russian roulette, as the path tracer)
+    float u_light[3]; // random numbers of the s = 1 connection at the current vertex
+    u32 rays;
+};
+
+HG_HD HG_INLINE BdptVertex camera_vertex(const CameraRecord& cam) {
+    BdptVertex v{};
+    v.info = kVertexCamera;
+    v.p = camera_origin(cam);
+    v.beta = vec3(1.f);
+    v.pdf_fwd = 1.f;
+    return v;
+}
+
+// View stage, step 1: the camera vertex z_0 and the primary ray.
+HG_HD HG_INLINE void bdpt_eye_start(const CameraRecord& cam, u32 x, u32 y, BdptVertex* Z, EyeState* st) {
+    float fx = (x + st->rng.next_float()) / cam.width, fy = (y + st->rng.next_float()) / cam.height;
+    st->ray = camera_ray(cam, fx, fy);
+    st->pdf_next = camera_pdf_dir(cam, st->ray.d);
+    st->beta = vec3(1.f);
+    st->L = vec3(0.f);
+    st->eta_scale = 1.f;
+    Z[0] = camera_vertex(cam);
+}
+
+// View stage, steps 2-6 for one eye subpath: the vertex z_len at the hit (or
+// at infinity), then the next ray (false: the subpath ends). The caller adds
+// the s = 0 contribution; the random numbers of the s = 1 connection are
+// drawn here so that the path's random stream does not depend on the schedule.
+HG_HD HG_INLINE bool bdpt_eye_hit(const SceneView& s, bool found, const Hit& h, BdptVertex* Z, u32* len, EyeState* st,
+                                  const IntegratorParams& p, const BdptLimits& lim) {
+    BdptVertex& prev = Z[*len - 1];
+    if (!found) {
+        BdptVertex v{};
+        v.info = kVertexInfinite;
+        v.wi = st->ray.d;
+        v.beta = st->beta;
+        v.pdf_fwd = st->pdf_next;
+        v.light = s.env_light;
+        Z[(*len)++] = v;
+        return false;
+    }
+    const SurfaceHit sh = surface_at(s, st->ray, h);
+    BdptVertex v = surface_vertex(sh, -st->ray.d, st->beta);
+    v.pdf_fwd = to_area(st->pdf_next, prev.p, v);
+    const u32 j = (*len)++;
+    Z[j] = v;
+    st->u_light[0] = st->rng.next_float();
+    st->u_light[1] = st->rng.next_float();
+    st->u_light[2] = st->rng.next_float();
+    if ((i32)*len >= lim.tmax) return false;
+    const ShadingPoint sp = shading_point(s, sh, v.wi);
+    VertexSample vs = sample_vertex(sh, sp, v.wi, false, lim.absorb, st->rng);
+    if (!vs.valid) return false;
+    if (vs.delta) Z[j].info |= kVertexDelta;
+    if (j >= 2) prev.pdf_rev = to_area(vs.pdf_rev, v.p, prev);
+    st->beta *= vs.weight;
+    st->eta_scale *= vs.eta * vs.eta;
+    st->pdf_next = vs.pdf;
+    if ((i32)j >= p.rr_depth) {  // same rule as the path tracer (depth j - 1 there)
+        float q = minf(max_component(st->beta) * st->eta_scale, 0.95f);
+        if (!(st->rng.next_float() < q)) return false;
+        st->beta = st->beta / q;
+    }
+    st->ray.o = offset_origin(sh.p, sh.ng, vs.d);
+    st->ray.d = vs.d;
+    st->ray.tmax = kInf;
+    return true;
+}
+
+// ---- MIS (Veach 1997 §10.2: the ratios p_{i+1} / p_i of neighbouring strategies)
+struct MisInput {
+    const BdptVertex* Y;       // light subpath; y_{s-1} is y_last
+    const BdptVertex* y_last;  // may lie outside Y (s = 1: the fresh light sample)
+    const BdptVertex* Z;       // eye subpath, z_0 the camera
+    i32 s, t;
+    float pr_y1, pr_y2, pr_z1, pr_z2;  // connection's reverse densities of y_{s-1}, y_{s-2}, z_{t-1}, z_{t-2}
+    u32 light_info;                    // info of the path's light endpoint
+};
+
+// Could strategy (s', t') have produced a path of this length under the limits?
+HG_HD HG_INLINE bool strategy_allowed(i32 s, i32 t, const BdptLimits& lim, u32 light_info) {
+    if (t < 1 || s < 0) return false;
+    if (t == 1) {
+        if (s < 1 || s > lim.smax) return false;
+        // the camera cannot see a point light or a light at infinity through a connection
+        if (s == 1 && ((light_info & kVertexPointLight) || vtype_of(light_info) == kVertexInfinite)) return false;
+        return true;
+    }
+    if (t > lim.tmax) return false;
+    if (s <= 1) return true;  // s = 0 (checked for hittable lights by the caller), s = 1 needs no light subpath
+    return s <= lim.smax;
+}
+
+HG_HD HG_INLINE float mis_ratio(float num, float den, bool power) {
+    float r = (num != 0.f ? num : 1.f) / (den != 0.f ? den : 1.f);
+    return power ? r * r : r;
+}
+
+HG_HD HG_INLINE float mis_weight(const MisInput& in, const BdptLimits& lim) {
+    const i32 s = in.s, t = in.t;
+    auto yv = [&](i32 i) -> const BdptVertex& { return i == s - 1 ? *in.y_last : in.Y[i]; };
+    auto y_rev = [&](i32 i) { return i == s - 1 ? in.pr_y1 : (i == s - 2 ? in.pr_y2 : in.Y[i].pdf_rev); };
+    auto z_rev = [&](i32 i) { return i == t - 1 ? in.pr_z1 : (i == t - 2 ? in.pr_z2 : in.Z[i].pdf_rev); };
+    auto y_delta = [&](i32 i) { return i == s - 1 ? false : vdelta(in.Y[i]); };
+    auto z_delta = [&](i32 i) { return i == t - 1 ? false : vdelta(in.Z[i]); };
+    float sum = 0.f, ri = 1.f;
+    // Eye vertices moved to the light subpath: strategies (s + t - i, i).
+    for (i32 i = t - 1; i > 0; --i) {
+        ri *= mis_ratio(z_rev(i), in.Z[i].pdf_fwd, lim.power);
+        if (!z_delta(i) && !z_delta(i - 1) && strategy_allowed(s + t - i, i, lim, in.light_info)) sum += ri;
+    }
+    // Light vertices moved to the eye subpath: strategies (i, s + t - i).
+    ri = 1.f;
+    for (i32 i = s - 1; i >= 0; --i) {
+        ri *= mis_ratio(y_rev(i), yv(i).pdf_fwd, lim.power);
+        bool ok = i > 0 ? (!y_delta(i) && !y_delta(i - 1)) : (in.light_info & kVertexDeltaLight) == 0;
+        if (ok && strategy_allowed(i, s + t - i, lim, in.light_info)) sum += ri;
+    }
+    return 1.f / (1.f + sum);
+}
+
+// ---- connections. Each returns the MIS-weighted contribution; `valid` is
+// false when it is zero. Those needing a visibility test fill `shadow`.
+struct Connection {
+    Vec3f value;
+    Ray shadow;
+    u32 pixel;    // t = 1: the pixel the camera sees the light vertex in
+    bool valid, needs_shadow;
+};
+
+// s = 0: eye vertex z = Z[t-1] (t >= 2) on an emitter or at infinity. The
+// weight only involves eye vertices.
+HG_HD HG_INLINE Vec3f bdpt_connect_s0(const SceneView& s, const BdptVertex* Z, i32 t, const BdptLimits& lim,
+                                     float* weight_out) {
+    const BdptVertex& z = Z[t - 1];
+    *weight_out = 0.f;
+    i32 k;
+    Vec3f Le;
+    MisInput in{};
+    in.s = 0; in.t = t; in.Z = Z;
+    if (vtype(z) == kVertexInfinite) {
+        if (s.env_light < 0) return vec3(0.f);
+        k = s.env_light;
+        Le = env_radiance(s, s.lights[k], z.wi);
+        in.pr_z1 = light_pdf(s, (u32)k, z.p, z.p, z.ng, z.wi);  // selection x the light's direction density
+        if (t - 2 >= 1) in.pr_z2 = infinite_to_area(light_emission_pdf_pos(s, (u32)k), z.wi, Z[t - 2]);
+        in.light_info = kVertexInfinite;
+    } else {
+        if (z.light < 0) return vec3(0.f);
+        k = z.light;
+        Le = light_emitted(s, (u32)k, z.ng, z.wi);
+        in.pr_z1 = s.light_select.pmf((u32)k) * light_emission_pdf_pos(s, (u32)k);
+        if (t - 2 >= 1) in.pr_z2 = to_area(light_emission_pdf_dir(s, (u32)k, z.ng, z.wi), z.p, Z[t - 2]);
+        in.light_info = kVertexLight;
+    }
+    if (is_black(Le)) return vec3(0.f);
+    *weight_out = mis_weight(in, lim);
+    return z.beta * Le;
+}
+
+// s = 1: a light point sampled afresh from eye vertex z = Z[t-1] (t >= 2).
+HG_HD HG_INLINE Connection bdpt_connect_s1(const SceneView& s, const BdptVertex* Z, i32 t, const BdptLimits& lim,
+                                           float u_sel, Vec2f u, float* weight_out) {
+    Connection c{};
+    *weight_out = 0.f;
+    const BdptVertex& z = Z[t - 1];
+    if (s.num_lights == 0 || vtype(z) != kVertexSurface) return c;
+    float p_sel, ur;
+    u32 k = s.light_select.sample(u_sel, &p_sel, &ur);
+    LightSample ls = sample_light_k(s, k, z.p, u);
+    if (!(ls.pdf > 0.f) || is_black(ls.value) || !(p_sel > 0.f)) return c;
+    ls.pdf *= p_sel;
+    const SurfaceHit zs = vertex_surface(z);
+    const ShadingPoint sp = shading_point(s, zs, z.wi);
+    Vec3f f = vertex_f(sp, z.wi, ls.wi);
+    if (is_black(f)) return c;
+    const u32 kind = light_kind(s.lights[k]);
+    const bool inf = (kind & kLightKindInfinite) != 0;
+    BdptVertex y0 = light_vertex(s, k, p_sel, inf ? z.p : ls.p, inf ? ls.wi : ls.n,
+                                 inf ? ls.pdf : p_sel * light_emission_pdf_pos(s, k));
+    MisInput in{};
+    in.s = 1; in.t = t; in.Y = &y0; in.y_last = &y0; in.Z = Z; in.light_info = y0.info;
+    in.pr_y1 = to_area(vertex_pdf(sp, z.wi, ls.wi, lim.absorb), z.p, y0);
+    in.pr_z1 = inf ? infinite_to_area(light_emission_pdf_pos(s, k), ls.wi, z)
+                   : to_area(light_emission_pdf_dir(s, k, ls.n, -ls.wi), ls.p, z);
+    if (t - 2 >= 1) in.pr_z2 = to_area(vertex_pdf(sp, ls.wi, z.wi, lim.absorb), z.p, Z[t - 2]);
+    *weight_out = mis_weight(in, lim);
+    c.value = z.beta * f * ls.value / ls.pdf;
+    c.shadow = shadow_ray_to(z.p, z.ng, ls);
+    c.valid = true;
+    c.needs_shadow = true;
+    return c;
+}
+
+// A shadow ray between two surface points, each end lifted off its surface.
+HG_HD HG_INLINE Ray segment_ray(Vec3f a, Vec3f na, bool a_surface, Vec3f b, Vec3f nb, bool b_surface) {
+    Vec3f d = b - a;
+    Ray r;
+    r.o = a_surface ? offset_origin(a, na, d) : a;
+    Vec3f e = b_surface ? offset_origin(b, nb, -d) : b;
+    Vec3f de = e - r.o;
+    float l = length(de);
+    r.d = de / l;
+    r.tmax = l * (1.f - kShadowEpsilon);
+    return r;
+}
+
+// s >= 2, t >= 2: light vertex y = Y[s-1] and eye vertex z = Z[t-1].
+HG_HD HG_INLINE Connection bdpt_connect_st(const SceneView& s, const BdptVertex* Y, i32 sv, const BdptVertex* Z, i32 t,
+                                           const BdptLimits& lim, float* weight_out) {
+    Connection c{};
+    *weight_out = 0.f;
+    const BdptVertex& y = Y[sv - 1];
+    const BdptVertex& z = Z[t - 1];
+    if (vtype(z) != kVertexSurface || vtype(y) != kVertexSurface) return c;
+    Vec3f d = y.p - z.p;
+    float d2 = dot(d, d);
+    if (!(d2 > 0.f)) return c;
+    Vec3f w = d / sqrtf(d2);  // z -> y
+    float cy_in = fabsf(dot(y.ng, y.wi)), cy_out = fabsf(dot(y.ng, w));
+    if (!(cy_in > 0.f) || !(cy_out > 0.f)) return c;
+    const ShadingPoint spz = shading_point(s, vertex_surface(z), z.wi);
+    Vec3f fz = vertex_f(spz, z.wi, w);
+    if (is_black(fz)) return c;
+    const ShadingPoint spy = shading_point(s, vertex_surface(y), y.wi);
+    Vec3f fy = vertex_f(spy, -w, y.wi);
+    if (is_black(fy)) return c;
+    MisInput in{};
+    in.s = sv; in.t = t; in.Y = Y; in.y_last = &y; in.Z = Z; in.light_info = Y[0].info;
+    in.pr_z1 = to_area(vertex_pdf(spy, y.wi, -w, lim.absorb), y.p, z);
+    in.pr_y1 = to_area(vertex_pdf(spz, z.wi, w, lim.absorb), z.p, y);
+    in.pr_y2 = to_area(vertex_pdf(spy, -w, y.wi, lim.absorb), y.p, Y[sv - 2]);
+    if (t - 2 >= 1) in.pr_z2 = to_area(vertex_pdf(spz, w, z.wi, lim.absorb), z.p, Z[t - 2]);
+    *weight_out = mis_weight(in, lim);
+    c.value = z.beta * fz * fy * y.beta * (cy_out / (d2 * cy_in));
+    c.shadow = segment_ray(z.p, z.ng, true, y.p, y.ng, true);
+    c.valid = true;
+    c.needs_shadow = true;
+    return c;
+}
+
+// t = 1: light vertex y = Y[s-1] seen by the camera (z_0 = Z[0]); the
+// contribution goes to the pixel the camera sees y in (light tracing).
+HG_HD HG_INLINE Connection bdpt_connect_t1(const SceneView& s, const CameraRecord& cam, const BdptVertex* Y, i32 sv,
+                                           const BdptVertex* Z, const BdptLimits& lim, float* weight_out) {
+    Connection c{};
+    *weight_out = 0.f;
+    const BdptVertex& y = Y[sv - 1];
+    const u32 yt = vtype(y);
+    if (yt == kVertexInfinite || yt == kVertexCamera) return c;
+    if (sv == 1 && (y.info & kVertexPointLight)) return c;
+    CameraLook look = camera_look(cam, y.p);
+    if (!look.valid) return c;
+    Vec3f cam_o = camera_origin(cam);
+    Vec3f d = cam_o - y.p;
+    float d2 = dot(d, d);
+    if (!(d2 > 0.f)) return c;
+    Vec3f w = d / sqrtf(d2);  // y -> camera
+    float cy_out = fabsf(dot(y.ng, w));
+    if (!(cy_out > 0.f)) return c;
+    MisInput in{};
+    in.s = sv; in.t = 1; in.Y = Y; in.y_last = &y; in.Z = Z; in.light_info = Y[0].info;
+    in.pr_y1 = to_area(look.importance, cam_o, y);
+    Vec3f value;
+    if (sv == 1) {
+        Vec3f Le = light_emitted(s, y.material, y.ng, w);
+        if (is_black(Le)) return c;
+        value = Le * y.beta * (cy_out / d2);
+    } else {
+        float cy_in = fabsf(dot(y.ng, y.wi));
+        if (!(cy_in > 0.f)) return c;
+        const ShadingPoint spy = shading_point(s, vertex_surface(y), y.wi);
+        Vec3f fy = vertex_f(spy, w, y.wi);
+        if (is_black(fy)) return c;
+        value = y.beta * fy * (cy_out / (d2 * cy_in));
+        in.pr_y2 = to_area(vertex_pdf(spy, w, y.wi, lim.absorb), y.p, Y[sv - 2]);
+    }
+    *weight_out = mis_weight(in, lim);
+    c.value = value * look.importance;
+    c.pixel = look.pixel;
+    c.shadow = segment_ray(y.p, y.ng, true, cam_o, vec3(0.f), false);
+    c.valid = true;
+    c.needs_shadow = true;
+    return c;
+}
+
+}  // namespace hg

@@ -1,0 +1,130 @@
+// What every integrator shares: its parameters, the one function that turns a
+// BVH hit into a surface record, the shading frame and material at a surface
+// point, and ray queries with the alpha cut-out filter.
+#pragma once
+#include "../bsdfs/bsdf.h"
+#include "../core/records.h"
+#include "../core/rng.h"
+#include "../lights/light.h"
+#include "../shapes/mesh.h"
+
+namespace hg {
+
+enum IntegratorFlags : u32 {
+    kPathNoAbsorption = 1u,  // component choice without eq. 16's absorption event
+    kPathAllLights = 2u,     // direct lighting `all`: one shadow ray per light (paper §3.1.4), else `one`
+    kBdptBalance = 4u,       // BDPT MIS: balance heuristic (default: power, beta = 2)
+    kBdptNoMis = 8u,         // test hook: only strategy (strategy_s, strategy_t), unweighted
+};
+
+struct IntegratorParams {
+    u32 type;          // IntegratorType
+    i32 max_depth;     // longest path in edges, Mitsuba's meaning (1 = emitters seen directly); -1 = no limit
+    i32 rr_depth;      // first depth with Russian roulette
+    u32 flags;         // IntegratorFlags
+    i32 light_length;  // BDPT: most light-subpath vertices s (0 = light stage off)
+    i32 eye_length;    // BDPT: most eye-subpath vertices t, the camera included
+    i32 strategy_s, strategy_t;  // with kBdptNoMis
+};
+
+// One camera sample's arbitrary outputs (ray casting): what the primary ray hit.
+struct AovSample {
+    float depth;   // distance along the (unit) primary ray; 0 where it escapes
+    Vec3f normal;  // shading normal (world, normal/bump maps applied)
+    Vec3f albedo;  // sum of the component weights alpha_i T_i(x) (eq. 13)
+};
+
+// Megakernel integrators (one work item per camera sample) provide
+//   static Vec3f radiance(scene, ray, rng, params, rays, aov)
+// in IntegratorOf<type>; BDPT runs as stages instead (bdpt.h).
+template <u32 Type> struct IntegratorOf;
+
+// The one place an integrator gets the surface at a hit: other shape types
+// plug in here (today every primitive is a triangle).
+HG_HD HG_INLINE SurfaceHit surface_at(const SceneView& s, const Ray& ray, const Hit& h) {
+    (void)ray;
+    return mesh_surface(s, h);
+}
+
+HG_HD HG_INLINE bool trace_closest(const SceneView& s, const Ray& r, Hit* h) {
+    return intersect_closest(s.bvh, r, h, AlphaFilter{&s, hash_ray(r)});
+}
+HG_HD HG_INLINE bool trace_occluded(const SceneView& s, const Ray& r) {
+    return intersect_any(s.bvh, r, AlphaFilter{&s, hash_ray(r)});
+}
+
+// The material and the local shading frame at a surface point. w_side picks
+// the side of a two-sided material (the direction the point is seen from).
+struct ShadingPoint {
+    MaterialView m;
+    Frame fr;
+};
+
+HG_HD HG_INLINE ShadingPoint shading_point(const SceneView& s, const SurfaceHit& sh, Vec3f w_side) {
+    ShadingPoint sp;
+    const MaterialRecord& mr = s.materials[sh.material];
+    sp.m = material_at(mr, s.components, s.textures, sh.uv);
+    Vec3f ns = perturbed_normal(s, mr, sh.prim, sh.uv, sh.ns);
+    if ((mr.flags & kMaterialTwoSided) && dot(ns, w_side) < 0.f) ns = -ns;
+    sp.fr = Frame::from_normal(ns);
+    if (mr.flags & kMaterialAnisotropic) {
+        // Anisotropic lobes are oriented by the surface parametrisation
+        // (dp/du), as in Mitsuba 3; the frame from the normal alone is arbitrary.
+        Vec3f dpdu, dpdv;
+        if (mesh_uv_tangents(s, sh.prim, &dpdu, &dpdv)) {
+            Vec3f t = dpdu - ns * dot(ns, dpdu);
+            float tl = length(t);
+            if (tl > 0.f) { sp.fr.s = t / tl; sp.fr.t = cross(ns, sp.fr.s); sp.fr.n = ns; }
+        }
+    }
+    return sp;
+}
+
+// A shadow ray from surface point p (normal ng) to a light sample.
+HG_HD HG_INLINE Ray shadow_ray_to(Vec3f p, Vec3f ng, const LightSample& ls) {
+    Ray sr;
+    sr.o = offset_origin(p, ng, ls.wi);
+    sr.d = ls.wi;
+    sr.tmax = ls.dist == kInf ? kInf : length(ls.p - sr.o) * (1.f - kShadowEpsilon);
+    return sr;
+}
+
+// Direct lighting by the light strategy alone (no BSDF sampling to combine
+// with): what ray casting and Whitted ray tracing use at every non-delta
+// surface. `one` or `all` lights as in the path tracer (paper §3.1.4).
+HG_HD HG_INLINE Vec3f direct_lighting(const SceneView& s, const SurfaceHit& sh, const ShadingPoint& sp, Vec3f wo,
+                                      Pcg32& rng, bool all_lights, u32* rays) {
+    Vec3f L = vec3(0.f);
+    const u32 n = all_lights ? s.num_lights : (s.num_lights > 0 ? 1u : 0u);
+    for (u32 k = 0; k < n; ++k) {
+        LightSample ls;
+        if (all_lights) {
+            Vec2f ul = {rng.next_float(), rng.next_float()};
+            ls = sample_light_k(s, k, sh.p, ul);
+        } else {
+            float usel = rng.next_float();
+            Vec2f ul = {rng.next_float(), rng.next_float()};
+            ls = sample_light(s, sh.p, usel, ul);
+        }
+        if (!(ls.pdf > 0.f) || is_black(ls.value)) continue;
+        Vec3f f = material_eval(sp.m, wo, sp.fr.to_local(ls.wi));
+        if (is_black(f)) continue;
+        ++*rays;
+        if (!trace_occluded(s, shadow_ray_to(sh.p, sh.ng, ls))) L += f * ls.value / ls.pdf;
+    }
+    return L;
+}
+
+// What an escaping ray sees: the environment light (no MIS weight).
+HG_HD HG_INLINE Vec3f environment(const SceneView& s, Vec3f d) {
+    return s.env_light >= 0 ? env_radiance(s, s.lights[s.env_light], d) : vec3(0.f);
+}
+
+// Emission of the surface towards the viewer (w_out points away from it).
+HG_HD HG_INLINE Vec3f surface_emission(const SceneView& s, const SurfaceHit& sh, Vec3f w_out) {
+    if (sh.light < 0) return vec3(0.f);
+    const LightRecord& l = s.lights[sh.light];
+    return AreaLight::emits_towards(l, sh.ng, w_out) ? vec3(l.value[0], l.value[1], l.value[2]) : vec3(0.f);
+}
+
+}  // namespace hg

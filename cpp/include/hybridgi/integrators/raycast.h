@@ -1,0 +1,35 @@
+// Ray casting (paper §3: the pipeline with secondary lighting switched off):
+// primary rays, the emission they see and direct lighting at the first
+// surface by the light strategy alone (eq. 7); no secondary rays. Also the
+// arbitrary outputs (AOVs) of the primary hit: distance, shading normal,
+// albedo (and, in the kernel driver, the triangle seen by the pixel centre).
+#pragma once
+#include "common.h"
+
+namespace hg {
+
+struct RaycastIntegrator {
+    HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Pcg32& rng, const IntegratorParams& p, u32* rays,
+                                          AovSample* aov) {
+        if (aov) *aov = AovSample{0.f, vec3(0.f), vec3(0.f)};
+        Hit h{};
+        ++*rays;
+        if (!trace_closest(s, ray, &h)) return environment(s, ray.d);
+        const SurfaceHit sh = surface_at(s, ray, h);
+        const Vec3f wo_world = -ray.d;
+        Vec3f L = surface_emission(s, sh, wo_world);
+        const ShadingPoint sp = shading_point(s, sh, wo_world);
+        if (aov) {
+            aov->depth = h.t;
+            const MaterialRecord& mr = s.materials[sh.material];
+            aov->normal = perturbed_normal(s, mr, sh.prim, sh.uv, sh.ns);  // before the two-sided flip
+            for (u32 i = 0; i < sp.m.n; ++i) aov->albedo += sp.m.alpha[i];
+        }
+        if (p.max_depth == 1) return L;  // emitters only (Mitsuba's max_depth meaning)
+        L += direct_lighting(s, sh, sp, sp.fr.to_local(wo_world), rng, (p.flags & kPathAllLights) != 0, rays);
+        return L;
+    }
+};
+template <> struct IntegratorOf<kIntegratorRaycast> { using type = RaycastIntegrator; };
+
+}  // namespace hg

@@ -1,0 +1,62 @@
+// Whitted ray tracing (paper §3: the light stage off and secondary rays only
+// for ideal reflection and refraction). At every surface: its emission, and
+// direct lighting by the light strategy alone (eq. 7) through the non-delta
+// components; then the path goes on only through a delta component (mirror,
+// conductor, smooth dielectric). Non-delta surfaces therefore get direct light
+// only: no diffuse or glossy interreflection, no caustics. The delta component
+// is chosen as in path tracing (eq. 16, one component or absorption), and a
+// dielectric's reflection or refraction by its Fresnel term, so the recursion
+// tree is estimated by one branch per sample instead of both (unbiased for
+// Whitted's model); choosing a non-delta component ends the path. max_depth
+// counts edges as for the path tracer; Russian roulette from rr_depth.
+#pragma once
+#include "common.h"
+
+namespace hg {
+
+struct WhittedIntegrator {
+    HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Pcg32& rng, const IntegratorParams& p, u32* rays,
+                                          AovSample*) {
+        Vec3f L = vec3(0.f), beta = vec3(1.f);
+        float eta_scale = 1.f;
+        const u32 max_depth = p.max_depth < 0 ? 0xffffffffu : (u32)p.max_depth;
+        const bool absorb = (p.flags & kPathNoAbsorption) == 0;
+        const bool all_lights = (p.flags & kPathAllLights) != 0;
+        for (u32 depth = 0;; ++depth) {
+            Hit h{};
+            ++*rays;
+            if (!trace_closest(s, ray, &h)) {
+                L += beta * environment(s, ray.d);
+                break;
+            }
+            const SurfaceHit sh = surface_at(s, ray, h);
+            const Vec3f wo_world = -ray.d;
+            L += beta * surface_emission(s, sh, wo_world);
+            if (depth + 1 >= max_depth) break;
+            const ShadingPoint sp = shading_point(s, sh, wo_world);
+            const Vec3f wo = sp.fr.to_local(wo_world);
+            L += beta * direct_lighting(s, sh, sp, wo, rng, all_lights, rays);
+
+            // Continue through a delta component only.
+            float usel = rng.next_float();
+            Vec2f ub = {rng.next_float(), rng.next_float()};
+            MaterialSample bs = material_sample(sp.m, wo, beta, usel, ub, rng.next_float(), absorb);
+            if (bs.absorbed || !bs.delta || is_black(bs.weight)) break;
+            beta *= bs.weight;
+            eta_scale *= bs.eta * bs.eta;
+            Vec3f wi_world = sp.fr.to_world(bs.wi);
+            if ((i32)(depth + 1) >= p.rr_depth) {
+                float q = minf(max_component(beta) * eta_scale, 0.95f);
+                if (!(rng.next_float() < q)) break;
+                beta = beta / q;
+            }
+            ray.o = offset_origin(sh.p, sh.ng, wi_world);
+            ray.d = wi_world;
+            ray.tmax = kInf;
+        }
+        return L;
+    }
+};
+template <> struct IntegratorOf<kIntegratorWhitted> { using type = WhittedIntegrator; };
+
+}  // namespace hg
