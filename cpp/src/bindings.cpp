@@ -538,6 +538,141 @@ public:
         return nb::make_tuple(make_array(std::move(wi), {n, 3}), make_array(std::move(pdf), {n}), make_array(std::move(dist), {n}));
     }
 
+    // Test hook (BDPT MIS, Veach 1997 eq. 10.9 needs sum_s w_{s,t} = 1): n random full paths
+    // of k edges, camera to light, made by an eye walk and a light sample. For each, every
+    // strategy (s, t = k + 1 - s) the renderer would evaluate gets its weight from the
+    // renderer's own connection functions, fed with subpaths whose densities are built here
+    // from the path's geometry (the connection vertices' reverse densities are left NaN: the
+    // connection functions must recompute them). Returns (weights (n, k + 1), NaN where the
+    // renderer does not evaluate that strategy; delta (n,): the path has an interior delta vertex).
+    nb::tuple bdpt_mis_check(u32 npaths, i32 k, u64 seed, i32 light_length, i32 eye_length, const std::string& mis) {
+        require(k >= 1 && k <= 16, "k must be in 1..16");
+        require(view_.num_lights > 0 && cam_.width > 0, "bdpt_mis_check needs a scene with lights and a camera");
+        require(mis == "power" || mis == "balance", "mis must be 'power' or 'balance'");
+        IntegratorParams ip{};
+        ip.type = kIntegratorBdpt; ip.max_depth = k; ip.rr_depth = 1 << 20;
+        ip.light_length = light_length; ip.eye_length = eye_length;
+        ip.flags = mis == "balance" ? (u32)kBdptBalance : 0u;
+        const BdptLimits lim = bdpt_limits(ip);
+        const SceneView& sv = view_;
+        const Vec3f cam_o = camera_origin(cam_);
+        const float nan = std::nanf("");
+        std::vector<float> W((size_t)npaths * (k + 1), nan);
+        std::vector<uint8_t> any_delta(npaths, 0);
+        Pcg32 rng = make_sample_rng(seed, 0x6d6973, 0);
+        auto unit = [](Vec3f a) { return a / length(a); };
+        u64 attempts = 0;
+        for (u32 pi = 0; pi < npaths;) {
+            require(++attempts < 1000ull * npaths + 100000, "bdpt_mis_check: the scene yields no paths of this length");
+            std::vector<BdptVertex> x(k + 1);
+            std::vector<uint8_t> dl(k + 1, 0);
+            x[k] = camera_vertex(cam_);
+            Ray ray = camera_ray(cam_, rng.next_float(), rng.next_float());
+            bool ok = true;
+            for (i32 i = k - 1; i >= 1; --i) {  // eye walk: x[k-1] .. x[1]
+                Hit h{};
+                if (!trace_closest(sv, ray, &h)) { ok = false; break; }
+                SurfaceHit sh = surface_at(sv, ray, h);
+                x[i] = surface_vertex(sh, -ray.d, vec3(1.f));
+                if (i == 1) break;
+                ShadingPoint sp = shading_point(sv, sh, x[i].wi);
+                VertexSample vs = sample_vertex(sh, sp, x[i].wi, false, lim.absorb, rng);
+                if (!vs.valid) { ok = false; break; }
+                dl[i] = vs.delta ? 1 : 0;
+                ray = Ray{offset_origin(sh.p, sh.ng, vs.d), vs.d, kInf};
+            }
+            if (!ok) continue;
+            float p_sel, ur;
+            const u32 lk = sv.light_select.sample(rng.next_float(), &p_sel, &ur);
+            const u32 kind = light_kind(sv.lights[lk]);
+            if (kind & kLightKindInfinite) continue;  // finite lights only
+            const bool point = (kind & kLightKindDeltaPosition) != 0;
+            if (point && k == 1) continue;  // a point light is never seen directly
+            const Vec3f from = k >= 2 ? x[1].p : cam_o;
+            LightSample ls = sample_light_k(sv, lk, from, {rng.next_float(), rng.next_float()});
+            if (!(ls.pdf > 0.f) || is_black(ls.value) || !(p_sel > 0.f)) continue;
+            ls.pdf *= p_sel;
+            Ray lr{k >= 2 ? offset_origin(from, x[1].ng, ls.wi) : from, ls.wi, kInf};
+            if (point) {
+                lr = k >= 2 ? shadow_ray_to(x[1].p, x[1].ng, ls) : lr;
+                if (trace_occluded(sv, lr)) continue;
+                x[0] = light_vertex(sv, lk, p_sel, ls.p, vec3(0.f), p_sel * light_emission_pdf_pos(sv, lk));
+            } else {
+                Hit h{};
+                if (!trace_closest(sv, lr, &h)) continue;
+                SurfaceHit sh = surface_at(sv, lr, h);
+                if (sh.light != (i32)lk || length(sh.p - ls.p) > 1e-3f * (1.f + length(ls.p))) continue;  // occluded
+                x[0] = surface_vertex(sh, vec3(0.f), vec3(1.f));
+                if (!AreaLight::emits_towards(sv.lights[lk], sh.ng, -ls.wi)) continue;
+                if (k == 1 && !camera_look(cam_, sh.p).valid) continue;
+            }
+            if (k >= 2) {  // the last eye vertex must reflect towards the light
+                ShadingPoint sp = shading_point(sv, vertex_surface(x[1]), x[1].wi);
+                if (is_black(vertex_f(sp, x[1].wi, ls.wi))) continue;
+            }
+            // Densities of every vertex from either side, as the two walks would set them.
+            std::vector<float> pfL(k + 1, 0.f), pfE(k + 1, 0.f);
+            auto sp_at = [&](i32 i, Vec3f towards) { return shading_point(sv, vertex_surface(x[i]), towards); };
+            pfL[0] = p_sel * light_emission_pdf_pos(sv, lk);
+            BdptVertex y0 = point ? x[0] : light_vertex(sv, lk, p_sel, x[0].p, x[0].ng, pfL[0]);
+            if (k >= 2) pfL[1] = to_area(light_emission_pdf_dir(sv, lk, y0.ng, unit(x[1].p - x[0].p)), x[0].p, x[1]);
+            for (i32 i = 2; i <= k - 1; ++i) {
+                if (dl[i - 1]) continue;
+                Vec3f g = unit(x[i - 2].p - x[i - 1].p), d = unit(x[i].p - x[i - 1].p);
+                pfL[i] = to_area(vertex_pdf(sp_at(i - 1, g), g, d, lim.absorb), x[i - 1].p, x[i]);
+            }
+            pfE[k - 1] = to_area(camera_pdf_dir(cam_, unit(x[k - 1].p - cam_o)), cam_o, x[k - 1]);
+            for (i32 i = k - 2; i >= 0; --i) {
+                if (dl[i + 1]) continue;
+                Vec3f g = unit(x[i + 2].p - x[i + 1].p), d = unit(x[i].p - x[i + 1].p);
+                pfE[i] = to_area(vertex_pdf(sp_at(i + 1, g), g, d, lim.absorb), x[i + 1].p, i == 0 ? y0 : x[i]);
+            }
+            for (i32 i = 1; i < k; ++i) any_delta[pi] |= dl[i];
+            for (i32 s = 0; s <= k; ++s) {
+                const i32 t = k + 1 - s;
+                bool evaluated = t == 1 ? (s >= 1 && s <= lim.smax) : (t <= lim.tmax && (s <= 1 || s <= lim.smax));
+                if (s == 0 && point) evaluated = false;
+                if (!evaluated) continue;
+                std::vector<BdptVertex> Y(std::max(s, 1)), Z(t);
+                for (i32 i = 0; i < s; ++i) {
+                    Y[i] = i == 0 ? y0 : x[i];
+                    if (i > 0) Y[i].wi = unit(x[i - 1].p - x[i].p);
+                    Y[i].pdf_fwd = pfL[i];
+                    Y[i].pdf_rev = i >= s - 2 ? nan : pfE[i];
+                    Y[i].info = (Y[i].info & ~(u32)kVertexDelta) | (dl[i] ? (u32)kVertexDelta : 0u);
+                }
+                for (i32 j = 0; j < t; ++j) {
+                    const i32 i = k - j;
+                    Z[j] = x[i];
+                    if (j > 0) {
+                        Z[j].wi = unit(x[i + 1].p - x[i].p);
+                        Z[j].pdf_fwd = pfE[i];
+                        Z[j].pdf_rev = (j >= t - 2) ? nan : pfL[i];
+                        Z[j].info = (Z[j].info & ~(u32)kVertexDelta) | (dl[i] ? (u32)kVertexDelta : 0u);
+                    }
+                }
+                float w = 0.f;
+                if (s == 0) {
+                    bdpt_connect_s0(sv, Z.data(), t, lim, &w);
+                } else if (t == 1) {
+                    bdpt_connect_t1(sv, cam_, Y.data(), s, Z.data(), lim, &w);
+                } else if (s == 1) {
+                    LightSample l1 = ls;  // from x[1], as sampled above, ending exactly at x[0]
+                    l1.p = x[0].p;
+                    l1.wi = unit(x[0].p - x[1].p);
+                    l1.dist = length(x[0].p - x[1].p);
+                    bdpt_connect_s1_at(sv, Z.data(), t, lim, lk, p_sel, l1, &w);
+                } else {
+                    bdpt_connect_st(sv, Y.data(), s, Z.data(), t, lim, &w);
+                }
+                W[(size_t)pi * (k + 1) + s] = w;
+            }
+            ++pi;
+        }
+        return nb::make_tuple(make_array(std::move(W), {(size_t)npaths, (size_t)(k + 1)}),
+                              make_array(std::move(any_delta), {(size_t)npaths}));
+    }
+
 private:
     SceneView view_{};
     SceneSizes sizes_{};
@@ -658,6 +793,8 @@ NB_MODULE(_core, m) {
              "device"_a = "cpu", "path_flags"_a = 0u, "integrator"_a = "path", "light_length"_a = -1,
              "eye_length"_a = -1, "mis"_a = "power", "strategy"_a.none() = nb::none(), "aovs"_a = false)
         .def("aovs", &Renderer::aovs)
+        .def("bdpt_mis_check", &Renderer::bdpt_mis_check, "n"_a, "k"_a, "seed"_a = 0, "light_length"_a = -1,
+             "eye_length"_a = -1, "mis"_a = "power")
         .def("image", &Renderer::image)
         .def("variance", &Renderer::variance)
         .def_prop_ro("spp", &Renderer::spp)

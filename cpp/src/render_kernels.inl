@@ -168,29 +168,6 @@ inline PipelineBuffers pipeline_buffers(unsigned char* base, const PipelineLayou
 #define HG_TRY(x) do { status_t st_ = (x); if (!ok_status(st_)) return st_; } while (0)
 inline bool ok_status(status_t s) { return s == kStatusOk; }
 
-// Compaction (Laine et al. 2013): out[k] = src[i] (or i) for the i with flag[i], in order.
-inline status_t compact(const PipelineBuffers& b, const u32* flag, const u32* src, u64 n, u32* out, u32* count) {
-    *count = 0;
-    if (n == 0) return kStatusOk;
-    HG_TRY(exclusive_scan(flag, b.offsets, n, count, b.scan));
-    const u32* off = b.offsets;
-    return parallel_for(n, [=] HG_HD(u64 i) {
-        if (flag[i]) out[off[i]] = src ? src[i] : (u32)i;
-    }, 256);
-}
-
-// Test the shadow rays of the slots [0, nslots) marked 1 (paper: step 4).
-inline status_t shadow_stage(const SceneView& scene, const PipelineBuffers& b, u64 nslots) {
-    const PipelineBuffers bb = b;
-    HG_TRY(parallel_for(nslots, [=] HG_HD(u64 i) { bb.flags[i] = bb.shadows[i].state == 1 ? 1u : 0u; }, 256));
-    u32 ns = 0;
-    HG_TRY(compact(b, b.flags, nullptr, nslots, b.shadow_queue, &ns));
-    return parallel_for(ns, [=] HG_HD(u64 q) {
-        ShadowItem& it = bb.shadows[bb.shadow_queue[q]];
-        if (!trace_occluded(scene, it.ray)) it.state = 2;
-    }, 64);
-}
-
 // The weight of strategy (s, t): MIS, or 1/0 for the single-strategy test mode.
 HG_HD HG_INLINE float strategy_weight(const IntegratorParams& p, i32 s, i32 t, float mis) {
     if (p.flags & kBdptNoMis) return (s == p.strategy_s && t == p.strategy_t) ? 1.f : 0.f;
@@ -201,14 +178,202 @@ HG_HD HG_INLINE void add_if_finite(Vec3f* L, Vec3f v) {
     if (is_finite(v)) *L += v;
 }
 
-inline status_t bdpt_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, const PassParams& pp,
-                          const PipelineBuffers& b) {
+// Compaction (Laine et al. 2013): out[k] = src[i] (or i) for the i with flag[i], in order.
+template <class Exec>
+inline status_t compact(const Exec& ex, const u32* flag, u32* offsets, const u32* src, u64 n, u32* out, u32* count) {
+    *count = 0;
+    if (n == 0) return kStatusOk;
+    HG_TRY(ex.scan(flag, offsets, n, count));
+    return ex.for_each(n, [=] HG_HD(u64 i) {
+        if (flag[i]) out[offsets[i]] = src ? src[i] : (u32)i;
+    });
+}
+
+// One range [a, b) of a wave's paths (all of it on the GPU, a chunk per task
+// on the CPU) through the light stage and the view stage. Path ids index the
+// per-path arrays; the range's queues, hits and shadow slots live at its own
+// offsets in the shared arrays, so ranges never touch each other's data.
+template <class Exec>
+inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRecord& cam, const PassParams& pp,
+                          const PipelineBuffers& B, u64 w0, u64 npix, u32 sample0, u32 a, u32 b) {
     const IntegratorParams ip = pp.integ;
     const BdptLimits lim = bdpt_limits(ip);
+    const u32 S = B.slots, na = b - a;
+    const u64 seed_light = mix64(pp.seed ^ 0x6c69676874ull);  // the light subpaths' own streams
+    u32* const alive = B.alive + a;
+    u32* const flags = B.flags + (u64)a * S;
+    u32* const offsets = B.offsets + (u64)a * S;
+    Hit* const hits = B.hits + a;
+    ShadowItem* const shadows = B.shadows + (u64)a * S;
+    u32* const shadow_queue = B.shadow_queue + (u64)a * S;
+    u32 *q_cur = B.queue + a, *q_next = B.queue_next + a;
+    u32 n = 0;
+
+    // Test the shadow rays of the slots [0, nslots) marked 1 (view stage step 4).
+    auto shadow_stage = [&](u64 nslots) -> status_t {
+        HG_TRY(ex.for_each(nslots, [=] HG_HD(u64 i) { flags[i] = shadows[i].state == 1 ? 1u : 0u; }));
+        u32 ns = 0;
+        HG_TRY(compact(ex, flags, offsets, nullptr, nslots, shadow_queue, &ns));
+        return ex.for_each(ns, [=] HG_HD(u64 q) {
+            ShadowItem& it = shadows[shadow_queue[q]];
+            if (!trace_occluded(scene, it.ray)) it.state = 2;
+        });
+    };
+
+    // ---- light stage 1: a light ray for each pixel
+    HG_TRY(ex.for_each(na, [=] HG_HD(u64 j) {
+        const u32 i = a + (u32)j;
+        const u64 g = w0 + i;
+        LightRayState& st = B.lstate[i];
+        st.rng = make_sample_rng(seed_light, g % npix, sample0 + g / npix);
+        st.rays = 0;
+        B.ylen[i] = 0;
+        alive[j] = 0;
+        if (lim.smax < 1) return;
+        BdptVertex* Y = B.Y + (u64)i * B.smax;
+        bool ray = bdpt_light_start(scene, st.rng, Y, &st);
+        if (scene.num_lights > 0 && Y[0].pdf_fwd > 0.f) B.ylen[i] = 1;
+        alive[j] = (ray && B.ylen[i] == 1 && lim.smax >= 2) ? 1u : 0u;
+    }));
+    HG_TRY(compact(ex, alive, offsets, nullptr, na, q_cur, &n));
+    HG_TRY(ex.for_each(n, [=] HG_HD(u64 q) { q_cur[q] += a; }));  // chunk-local index -> path id
+    while (n > 0) {
+        const u32* Q = q_cur;
+        // ---- light stage 2: intersect
+        HG_TRY(ex.for_each(n, [=] HG_HD(u64 q) {
+            LightRayState& st = B.lstate[Q[q]];
+            ++st.rays;
+            trace_closest(scene, st.ray, &hits[q]);
+        }));
+        // ---- light stage 3: store the vertex, generate the secondary ray or end the path
+        HG_TRY(ex.for_each(n, [=] HG_HD(u64 q) {
+            const u32 id = Q[q];
+            alive[q] = 0;
+            if (hits[q].prim == kInvalidPrim) return;
+            alive[q] = bdpt_light_hit(scene, hits[q], B.Y + (u64)id * B.smax, &B.ylen[id], &B.lstate[id], ip, lim) ? 1u : 0u;
+        }));
+        // ---- light stage 4: loop over the rays that go on
+        HG_TRY(compact(ex, alive, offsets, Q, n, q_next, &n));
+        u32* tmp = q_cur; q_cur = q_next; q_next = tmp;
+    }
+
+    // ---- view stage 1: primary rays and the camera vertex z_0
+    HG_TRY(ex.for_each(na, [=] HG_HD(u64 j) {
+        const u32 i = a + (u32)j;
+        const u64 g = w0 + i, pix = g % npix;
+        EyeState& st = B.estate[i];
+        st.rng = make_sample_rng(pp.seed, pix, sample0 + g / npix);
+        st.rays = 0;
+        bdpt_eye_start(cam, (u32)(pix % cam.width), (u32)(pix / cam.width), B.Z + (u64)i * B.tmax, &st);
+        B.zlen[i] = 1;
+        alive[j] = lim.tmax >= 2 ? 1u : 0u;
+    }));
+    if (lim.smax >= 1) {
+        // ---- view stage 3-5 at z_0: the camera connected to every light-path
+        // prefix (t = 1), splatted to the pixel it sees the light vertex in
+        HG_TRY(ex.for_each((u64)na * S, [=] HG_HD(u64 slot) {
+            const u32 i = a + (u32)(slot / S);
+            const i32 sv = (i32)(slot % S) + 1;
+            ShadowItem& it = shadows[slot];
+            it.state = 0;
+            if (sv > (i32)B.ylen[i]) return;
+            float mis;
+            Connection c = bdpt_connect_t1(scene, cam, B.Y + (u64)i * B.smax, sv, B.Z + (u64)i * B.tmax, lim, &mis);
+            float w = c.valid ? strategy_weight(ip, sv, 1, mis) : 0.f;
+            if (!(w > 0.f)) return;
+            // the splat goes to the seen pixel of this path's own iteration
+            it.ray = c.shadow; it.value = c.value * w; it.pixel = (u32)(((w0 + i) / npix) * npix + c.pixel);
+            it.state = 1;
+        }));
+        HG_TRY(shadow_stage((u64)na * S));
+        HG_TRY(ex.for_each(na, [=] HG_HD(u64 j) {
+            EyeState& st = B.estate[a + j];
+            for (u32 k = 0; k < S; ++k) {
+                const ShadowItem& it = shadows[j * S + k];
+                if (it.state == 0) continue;
+                ++st.rays;
+                if (it.state == 2 && is_finite(it.value))
+                    for (int c = 0; c < 3; ++c) atomic_add(&B.splat[3 * (u64)it.pixel + c], (double)it.value[c]);
+            }
+        }));
+    }
+    HG_TRY(compact(ex, alive, offsets, nullptr, na, q_cur, &n));
+    HG_TRY(ex.for_each(n, [=] HG_HD(u64 q) { q_cur[q] += a; }));
+    while (n > 0) {
+        const u32* Q = q_cur;
+        // ---- view stage 2: intersect
+        HG_TRY(ex.for_each(n, [=] HG_HD(u64 q) {
+            EyeState& st = B.estate[Q[q]];
+            ++st.rays;
+            trace_closest(scene, st.ray, &hits[q]);
+        }));
+        // ---- the new eye vertex, the emission it sees (s = 0) and its secondary ray (step 6)
+        HG_TRY(ex.for_each(n, [=] HG_HD(u64 q) {
+            const u32 id = Q[q];
+            BdptVertex* Z = B.Z + (u64)id * B.tmax;
+            EyeState& st = B.estate[id];
+            const Hit h = hits[q];
+            alive[q] = bdpt_eye_hit(scene, h.prim != kInvalidPrim, h, Z, &B.zlen[id], &st, ip, lim) ? 1u : 0u;
+            const i32 t = (i32)B.zlen[id];
+            float mis;
+            Vec3f c = bdpt_connect_s0(scene, Z, t, lim, &mis);
+            float w = strategy_weight(ip, 0, t, mis);
+            if (w > 0.f) add_if_finite(&st.L, c * w);
+        }));
+        // ---- view stage 3: connect the vertex to every light-path prefix
+        HG_TRY(ex.for_each((u64)n * S, [=] HG_HD(u64 slot) {
+            const u32 q = (u32)(slot / S);
+            const i32 sv = (i32)(slot % S) + 1;
+            const u32 id = Q[q];
+            ShadowItem& it = shadows[slot];
+            it.state = 0;
+            const i32 t = (i32)B.zlen[id];
+            if (sv + t - 1 > lim.max_depth) return;
+            const BdptVertex* Z = B.Z + (u64)id * B.tmax;
+            float mis = 0.f;
+            Connection c;
+            if (sv == 1) {
+                const EyeState& st = B.estate[id];
+                c = bdpt_connect_s1(scene, Z, t, lim, st.u_light[0], {st.u_light[1], st.u_light[2]}, &mis);
+            } else {
+                if (sv > (i32)B.ylen[id]) return;
+                c = bdpt_connect_st(scene, B.Y + (u64)id * B.smax, sv, Z, t, lim, &mis);
+            }
+            float w = c.valid ? strategy_weight(ip, sv, t, mis) : 0.f;
+            if (!(w > 0.f)) return;
+            it.ray = c.shadow; it.value = c.value * w; it.state = 1;
+        }));
+        // ---- view stage 4: test the shadow rays
+        HG_TRY(shadow_stage((u64)n * S));
+        // ---- view stage 5: add the contributions (in slot order: deterministic)
+        HG_TRY(ex.for_each(n, [=] HG_HD(u64 q) {
+            EyeState& st = B.estate[Q[q]];
+            for (u32 k = 0; k < S; ++k) {
+                const ShadowItem& it = shadows[q * S + k];
+                if (it.state == 0) continue;
+                ++st.rays;
+                if (it.state == 2) add_if_finite(&st.L, it.value);
+            }
+        }));
+        // ---- view stage 7: loop over the eye subpaths that go on
+        HG_TRY(compact(ex, alive, offsets, Q, n, q_next, &n));
+        u32* tmp = q_cur; q_cur = q_next; q_next = tmp;
+    }
+    return ex.for_each(na, [=] HG_HD(u64 j) {
+        const u32 i = a + (u32)j;
+        const u64 g = w0 + i;
+        Vec3f L = B.estate[i].L;
+        B.main[3 * g] = L.x; B.main[3 * g + 1] = L.y; B.main[3 * g + 2] = L.z;
+        B.cell_rays[g] = B.estate[i].rays + B.lstate[i].rays;
+    });
+}
+
+constexpr u64 kWaveChunk = 256;  // CPU: paths per task (a chunk's working set stays in L2)
+
+inline status_t bdpt_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, const PassParams& pp,
+                          const PipelineBuffers& b) {
     const u64 npix = (u64)film.width * film.height;
     const PipelineBuffers B = b;
-    const u32 S = b.slots;
-    const u64 seed_light = mix64(pp.seed ^ 0x6c69676874ull);  // the light subpaths' own streams
     HG_TRY(parallel_for(3 * npix * b.batch, [=] HG_HD(u64 i) { B.splat[i] = 0.0; }, 1024));
     HG_TRY(parallel_for(npix, [=] HG_HD(u64 i) { film.rays[i] = 0; }, 1024));
     for (u32 it0 = 0; it0 < pp.spp; it0 += b.batch) {
@@ -217,150 +382,9 @@ inline status_t bdpt_pass(const SceneView& scene, const CameraRecord& cam, FilmV
         const u32 sample0 = pp.sample_offset + it0;
         for (u64 w0 = 0; w0 < cells; w0 += b.wave) {
             const u32 wn = (u32)hg_min<u64>(b.wave, cells - w0);
-            u32 n = 0;
-            // ---- light stage 1: a light ray for each pixel
-            HG_TRY(parallel_for(wn, [=] HG_HD(u64 i) {
-                LightRayState& st = B.lstate[i];
-                const u64 g = w0 + i;
-                st.rng = make_sample_rng(seed_light, g % npix, sample0 + g / npix);
-                st.rays = 0;
-                B.ylen[i] = 0;
-                B.alive[i] = 0;
-                if (lim.smax < 1) return;
-                BdptVertex* Y = B.Y + (u64)i * B.smax;
-                bool ray = bdpt_light_start(scene, st.rng, Y, &st);
-                if (scene.num_lights > 0 && Y[0].pdf_fwd > 0.f) B.ylen[i] = 1;
-                B.alive[i] = (ray && B.ylen[i] == 1 && lim.smax >= 2) ? 1u : 0u;
-            }, 64));
-            HG_TRY(compact(b, b.alive, nullptr, wn, b.queue, &n));
-            u32 *q_cur = b.queue, *q_next = b.queue_next;
-            while (n > 0) {
-                const u32* Q = q_cur;
-                // ---- light stage 2: intersect
-                HG_TRY(parallel_for(n, [=] HG_HD(u64 q) {
-                    LightRayState& st = B.lstate[Q[q]];
-                    ++st.rays;
-                    trace_closest(scene, st.ray, &B.hits[q]);
-                }, 64));
-                // ---- light stage 3: store the vertex, generate the secondary ray or end
-                HG_TRY(parallel_for(n, [=] HG_HD(u64 q) {
-                    const u32 id = Q[q];
-                    B.alive[q] = 0;
-                    if (B.hits[q].prim == kInvalidPrim) return;
-                    B.alive[q] = bdpt_light_hit(scene, B.hits[q], B.Y + (u64)id * B.smax, &B.ylen[id], &B.lstate[id], ip, lim)
-                                     ? 1u : 0u;
-                }, 64));
-                // ---- light stage 4: loop over the rays that go on
-                HG_TRY(compact(b, b.alive, Q, n, q_next, &n));
-                u32* tmp = q_cur; q_cur = q_next; q_next = tmp;
-            }
-
-            // ---- view stage 1: primary rays; the camera vertex is connected to
-            // every light-path prefix first (t = 1, splatted to the film)
-            HG_TRY(parallel_for(wn, [=] HG_HD(u64 i) {
-                const u64 g = w0 + i, pix = g % npix;
-                EyeState& st = B.estate[i];
-                st.rng = make_sample_rng(pp.seed, pix, sample0 + g / npix);
-                st.rays = 0;
-                bdpt_eye_start(cam, (u32)(pix % cam.width), (u32)(pix / cam.width), B.Z + (u64)i * B.tmax, &st);
-                B.zlen[i] = 1;
-                B.alive[i] = lim.tmax >= 2 ? 1u : 0u;
-            }, 64));
-            if (lim.smax >= 1) {
-                HG_TRY(parallel_for((u64)wn * S, [=] HG_HD(u64 slot) {
-                    const u32 i = (u32)(slot / S);
-                    const i32 sv = (i32)(slot % S) + 1;
-                    ShadowItem& it = B.shadows[slot];
-                    it.state = 0;
-                    if (sv > (i32)B.ylen[i]) return;
-                    float mis;
-                    Connection c = bdpt_connect_t1(scene, cam, B.Y + (u64)i * B.smax, sv, B.Z + (u64)i * B.tmax, lim, &mis);
-                    float w = c.valid ? strategy_weight(ip, sv, 1, mis) : 0.f;
-                    if (!(w > 0.f)) return;
-                    // the splat goes to the seen pixel of this path's own iteration
-                    it.ray = c.shadow; it.value = c.value * w; it.pixel = (u32)(((w0 + i) / npix) * npix + c.pixel);
-                    it.state = 1;
-                }, 64));
-                HG_TRY(shadow_stage(scene, b, (u64)wn * S));
-                HG_TRY(parallel_for(wn, [=] HG_HD(u64 i) {
-                    for (u32 k = 0; k < S; ++k) {
-                        const ShadowItem& it = B.shadows[(u64)i * S + k];
-                        if (it.state == 0) continue;
-                        ++B.estate[i].rays;
-                        if (it.state == 2 && is_finite(it.value))
-                            for (int c = 0; c < 3; ++c) atomic_add(&B.splat[3 * (u64)it.pixel + c], (double)it.value[c]);
-                    }
-                }, 64));
-            }
-            HG_TRY(compact(b, b.alive, nullptr, wn, q_cur, &n));
-            while (n > 0) {
-                const u32* Q = q_cur;
-                // ---- view stage 2: intersect
-                HG_TRY(parallel_for(n, [=] HG_HD(u64 q) {
-                    EyeState& st = B.estate[Q[q]];
-                    ++st.rays;
-                    trace_closest(scene, st.ray, &B.hits[q]);
-                }, 64));
-                // ---- the new eye vertex: emission it sees (s = 0) and its secondary ray
-                HG_TRY(parallel_for(n, [=] HG_HD(u64 q) {
-                    const u32 id = Q[q];
-                    BdptVertex* Z = B.Z + (u64)id * B.tmax;
-                    EyeState& st = B.estate[id];
-                    const Hit h = B.hits[q];
-                    B.alive[q] = bdpt_eye_hit(scene, h.prim != kInvalidPrim, h, Z, &B.zlen[id], &st, ip, lim) ? 1u : 0u;
-                    const i32 t = (i32)B.zlen[id];
-                    if (t - 1 <= lim.max_depth) {
-                        float mis;
-                        Vec3f c = bdpt_connect_s0(scene, Z, t, lim, &mis);
-                        float w = strategy_weight(ip, 0, t, mis);
-                        if (w > 0.f) add_if_finite(&st.L, c * w);
-                    }
-                }, 64));
-                // ---- view stage 3: connect the vertex to every light-path prefix
-                HG_TRY(parallel_for((u64)n * S, [=] HG_HD(u64 slot) {
-                    const u32 q = (u32)(slot / S);
-                    const i32 sv = (i32)(slot % S) + 1;
-                    const u32 id = Q[q];
-                    ShadowItem& it = B.shadows[slot];
-                    it.state = 0;
-                    const i32 t = (i32)B.zlen[id];
-                    if (sv + t - 1 > lim.max_depth) return;
-                    const BdptVertex* Z = B.Z + (u64)id * B.tmax;
-                    float mis = 0.f;
-                    Connection c;
-                    if (sv == 1) {
-                        const EyeState& st = B.estate[id];
-                        c = bdpt_connect_s1(scene, Z, t, lim, st.u_light[0], {st.u_light[1], st.u_light[2]}, &mis);
-                    } else {
-                        if (sv > (i32)B.ylen[id]) return;
-                        c = bdpt_connect_st(scene, B.Y + (u64)id * B.smax, sv, Z, t, lim, &mis);
-                    }
-                    float w = c.valid ? strategy_weight(ip, sv, t, mis) : 0.f;
-                    if (!(w > 0.f)) return;
-                    it.ray = c.shadow; it.value = c.value * w; it.state = 1;
-                }, 64));
-                // ---- view stage 4: test the shadow rays
-                HG_TRY(shadow_stage(scene, b, (u64)n * S));
-                // ---- view stage 5: add the contributions (in slot order: deterministic)
-                HG_TRY(parallel_for(n, [=] HG_HD(u64 q) {
-                    EyeState& st = B.estate[Q[q]];
-                    for (u32 k = 0; k < S; ++k) {
-                        const ShadowItem& it = B.shadows[(u64)q * S + k];
-                        if (it.state == 0) continue;
-                        ++st.rays;
-                        if (it.state == 2) add_if_finite(&st.L, it.value);
-                    }
-                }, 64));
-                // ---- view stage 6-7: loop over the eye subpaths that go on
-                HG_TRY(compact(b, b.alive, Q, n, q_next, &n));
-                u32* tmp = q_cur; q_cur = q_next; q_next = tmp;
-            }
-            HG_TRY(parallel_for(wn, [=] HG_HD(u64 i) {
-                const u64 g = w0 + i;
-                Vec3f L = B.estate[i].L;
-                B.main[3 * g] = L.x; B.main[3 * g + 1] = L.y; B.main[3 * g + 2] = L.z;
-                B.cell_rays[g] = B.estate[i].rays + B.lstate[i].rays;
-            }, 256));
+            HG_TRY(for_each_chunk(wn, kWaveChunk, b.scan, [&](const auto& ex, u64 ca, u64 cb) {
+                return bdpt_wave(ex, scene, cam, pp, B, w0, npix, sample0, (u32)ca, (u32)cb);
+            }));
         }
         // ---- each iteration's sample per pixel: its camera path plus the splats
         // it received, added in iteration order (deterministic)

@@ -445,24 +445,17 @@ HG_HD HG_INLINE Vec3f bdpt_connect_s0(const SceneView& s, const BdptVertex* Z, i
     return z.beta * Le;
 }
 
-// s = 1: a light point sampled afresh from eye vertex z = Z[t-1] (t >= 2).
-HG_HD HG_INLINE Connection bdpt_connect_s1(const SceneView& s, const BdptVertex* Z, i32 t, const BdptLimits& lim,
-                                           float u_sel, Vec2f u, float* weight_out) {
+// s = 1 for a given light sample ls of light k (pdf with the selection p_sel
+// included) at eye vertex z = Z[t-1] (t >= 2).
+HG_HD HG_INLINE Connection bdpt_connect_s1_at(const SceneView& s, const BdptVertex* Z, i32 t, const BdptLimits& lim,
+                                              u32 k, float p_sel, const LightSample& ls, float* weight_out) {
     Connection c{};
     *weight_out = 0.f;
     const BdptVertex& z = Z[t - 1];
-    if (s.num_lights == 0 || vtype(z) != kVertexSurface) return c;
-    float p_sel, ur;
-    u32 k = s.light_select.sample(u_sel, &p_sel, &ur);
-    LightSample ls = sample_light_k(s, k, z.p, u);
-    if (!(ls.pdf > 0.f) || is_black(ls.value) || !(p_sel > 0.f)) return c;
-    ls.pdf *= p_sel;
-    const SurfaceHit zs = vertex_surface(z);
-    const ShadingPoint sp = shading_point(s, zs, z.wi);
+    const ShadingPoint sp = shading_point(s, vertex_surface(z), z.wi);
     Vec3f f = vertex_f(sp, z.wi, ls.wi);
     if (is_black(f)) return c;
-    const u32 kind = light_kind(s.lights[k]);
-    const bool inf = (kind & kLightKindInfinite) != 0;
+    const bool inf = (light_kind(s.lights[k]) & kLightKindInfinite) != 0;
     BdptVertex y0 = light_vertex(s, k, p_sel, inf ? z.p : ls.p, inf ? ls.wi : ls.n,
                                  inf ? ls.pdf : p_sel * light_emission_pdf_pos(s, k));
     MisInput in{};
@@ -477,6 +470,21 @@ HG_HD HG_INLINE Connection bdpt_connect_s1(const SceneView& s, const BdptVertex*
     c.valid = true;
     c.needs_shadow = true;
     return c;
+}
+
+// s = 1: a light point sampled afresh from eye vertex z = Z[t-1] (t >= 2), by
+// p_L(k) and the light's own sampling (the path tracer's next-event estimation).
+HG_HD HG_INLINE Connection bdpt_connect_s1(const SceneView& s, const BdptVertex* Z, i32 t, const BdptLimits& lim,
+                                           float u_sel, Vec2f u, float* weight_out) {
+    *weight_out = 0.f;
+    const BdptVertex& z = Z[t - 1];
+    if (s.num_lights == 0 || vtype(z) != kVertexSurface) return Connection{};
+    float p_sel, ur;
+    u32 k = s.light_select.sample(u_sel, &p_sel, &ur);
+    LightSample ls = sample_light_k(s, k, z.p, u);
+    if (!(ls.pdf > 0.f) || is_black(ls.value) || !(p_sel > 0.f)) return Connection{};
+    ls.pdf *= p_sel;
+    return bdpt_connect_s1_at(s, Z, t, lim, k, p_sel, ls, weight_out);
 }
 
 // A shadow ray between two surface points, each end lifted off its surface.

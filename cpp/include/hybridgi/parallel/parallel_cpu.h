@@ -63,4 +63,30 @@ inline status_t exclusive_scan(const uint32_t* in, uint32_t* out, uint64_t n, ui
     return true;
 }
 
+// Executing a wavefront (the BDPT pipeline's stages and queues). On the CPU a
+// wave is cut into chunks of paths, one per task: each task runs every stage
+// over its chunk in turn (WaveExec runs a stage as a plain loop, scans
+// serially), so stages need no barrier between them and a chunk's queues and
+// path states stay in the core's caches. The stage code is the GPU's.
+struct WaveExec {
+    template <class F> status_t for_each(uint64_t n, F&& fn) const {
+        for (uint64_t i = 0; i < n; ++i) fn(i);
+        return true;
+    }
+    status_t scan(const uint32_t* in, uint32_t* out, uint64_t n, uint32_t* total) const {
+        return exclusive_scan(in, out, n, total, ScanScratch{});
+    }
+};
+// fn(exec, begin, end) for chunks of about `chunk` items covering [0, n).
+template <class F>
+status_t for_each_chunk(uint64_t n, uint64_t chunk, const ScanScratch&, F&& fn) {
+    const uint64_t nc = (n + chunk - 1) / chunk;
+    bool ok = true;
+    parallel_for(nc, [&](uint64_t c) {
+        uint64_t b = c * chunk, e = b + chunk < n ? b + chunk : n;
+        if (!fn(WaveExec{}, b, e)) ok = false;
+    });
+    return ok;
+}
+
 }  // namespace hg::cpu

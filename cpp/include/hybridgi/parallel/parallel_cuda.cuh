@@ -62,4 +62,18 @@ inline cudaError_t exclusive_scan(const uint32_t* in, uint32_t* out, uint64_t n,
     return cudaSuccess;
 }
 
+// Executing a wavefront (the BDPT pipeline's stages and queues): one chunk,
+// the whole wave; each stage is a kernel launch over its queue, scans are CUB's.
+struct WaveExec {
+    ScanScratch scratch;
+    template <class F> cudaError_t for_each(uint64_t n, F fn) const { return parallel_for(n, fn, 64); }
+    cudaError_t scan(const uint32_t* in, uint32_t* out, uint64_t n, uint32_t* total) const {
+        return exclusive_scan(in, out, n, total, scratch);
+    }
+};
+template <class F>
+cudaError_t for_each_chunk(uint64_t n, uint64_t, const ScanScratch& sc, F&& fn) {
+    return fn(WaveExec{sc}, 0, n);
+}
+
 }  // namespace hg::cuda
