@@ -148,7 +148,7 @@ UNSUPPORTED = [
     ("bsdf", "thindielectric", 4), ("bsdf", "plastic", 4), ("bsdf", "roughplastic", 4),
     ("emitter", "sunsky", 5), ("emitter", "projector", 5),
     ("shape", "sphere", 6), ("shape", "disk", 6), ("shape", "cylinder", 6),
-    ("integrator", "volpath", 7), ("integrator", "direct", 7), ("texture", "checkerboard", 4),
+    ("integrator", "volpath", 7), ("integrator", "ptracer", 7), ("texture", "checkerboard", 4),
 ]
 
 

@@ -632,6 +632,9 @@ public:
                 const i32 t = k + 1 - s;
                 bool evaluated = t == 1 ? (s >= 1 && s <= lim.smax) : (t <= lim.tmax && (s <= 1 || s <= lim.smax));
                 if (s == 0 && point) evaluated = false;
+                // A strategy joining the subpaths at a vertex the walk left through a delta lobe
+                // measures that vertex's smooth components only: another path (not this one).
+                if ((s >= 1 && dl[s - 1]) || (s <= k - 1 && dl[s])) evaluated = false;
                 if (!evaluated) continue;
                 std::vector<BdptVertex> Y(std::max(s, 1)), Z(t);
                 for (i32 i = 0; i < s; ++i) {

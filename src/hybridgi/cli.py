@@ -29,6 +29,7 @@ from pathlib import Path
 import click
 
 from . import __version__
+from .scene.graph import INTEGRATORS
 
 PROG = "hybridgi"
 IMAGE_EXTS = (".exr", ".png", ".jpg", ".jpeg")
@@ -273,8 +274,14 @@ def cli(debug):
 @click.option("--direct", type=click.Choice(["one", "all"]), default=None,
               help="Direct lighting: one shadow ray to a light chosen at random (one) or one per light (all). "
                    "Default: the scene's integrator.")
+@click.option("--integrator", type=click.Choice(INTEGRATORS), default=None,
+              help="raycast (direct lighting, no secondary rays), whitted (direct + ideal reflection/refraction), "
+                   "path (path tracing) or bdpt (bidirectional). Default: the scene's integrator.")
+@click.option("--aov", "aov_out", metavar="FILE.exr", default=None,
+              help="raycast: also write the arbitrary outputs to this EXR (channels depth, normal.X/Y/Z, "
+                   "albedo.R/G/B, prim_id).")
 @click.option("--lenient", is_flag=True, help=_LENIENT_HELP)
-def render(scene, output, spp, max_depth, width, height, seed, threads, device, direct, lenient):
+def render(scene, output, spp, max_depth, width, height, seed, threads, device, direct, integrator, aov_out, lenient):
     """Render SCENE (.json, Mitsuba .xml, .gltf/.glb scene or .npz scene arrays; default: the Cornell box)."""
     if output is None:
         output = f"{Path(scene).stem if scene else 'cornell_box'}.exr"
@@ -290,6 +297,14 @@ def render(scene, output, spp, max_depth, width, height, seed, threads, device, 
         sc.camera.height = height
     if direct is not None:
         sc.integrator.direct = direct
+    if integrator is not None:
+        sc.integrator.type = integrator
+    aov_path = None
+    if aov_out is not None:
+        aov_path = _check_output(aov_out, (".exr",), "AOV image")
+        if sc.integrator.type != "raycast":
+            raise UserError(f"--aov: AOVs come from the raycast integrator (the scene's is "
+                            f"'{sc.integrator.type}'; add --integrator raycast)")
     session = hybridgi.Session(sc, seed=seed, threads=threads, device=device, max_depth=max_depth)
     cam = sc.camera
     click.echo(f"{PROG}: rendering {scene or 'the Cornell box'} at {cam.width}x{cam.height}, {spp} spp "
@@ -300,6 +315,10 @@ def render(scene, output, spp, max_depth, width, height, seed, threads, device, 
             done = render_passes(session, spp, stop, bar)
         img = session.image()
         _atomic_write(out, lambda tmp: hybridgi.write_image(tmp, img))
+        if aov_path is not None:
+            from .io.image import write_aovs
+            aovs = session.aovs()
+            _atomic_write(aov_path, lambda tmp: write_aovs(tmp, aovs))
     st = session.stats
     click.echo(f"{PROG}: rendered {cam.width}x{cam.height}, {done} spp -> {out}")
     click.echo(_stats_block(st, out.resolve(), spp))
@@ -376,7 +395,9 @@ def info(scene, lenient):
         ("camera", f"{sc.camera.width}x{sc.camera.height}, fov {sc.camera.fov:g} ({sc.camera.fov_axis})"),
         ("integrator", f"{sc.integrator.type}, max_depth {sc.integrator.max_depth}, "
                        f"rr_depth {sc.integrator.rr_depth}, direct {sc.integrator.direct}, "
-                       f"absorption {'on' if sc.integrator.absorption else 'off'}"),
+                       f"absorption {'on' if sc.integrator.absorption else 'off'}"
+                       + (f", light_length {sc.integrator.light_length}, eye_length {sc.integrator.eye_length}, "
+                          f"mis {sc.integrator.mis}" if sc.integrator.type == "bdpt" else "")),
     ]
     click.echo("\n".join(f"{k:<12} {v}" for k, v in rows))
 

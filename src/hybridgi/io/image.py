@@ -58,6 +58,26 @@ def write_image(path, rgb) -> None:
         raise SceneError(f"{path}: cannot write image ({e})") from None
 
 
+def write_aovs(path, aovs: dict) -> None:
+    """Write the raycast AOVs (Session.aovs()) as one EXR: float channels depth, normal.X/Y/Z,
+    albedo.R/G/B and a uint32 prim_id (-1, no hit, becomes 0xffffffff)."""
+    path = Path(path)
+    if path.suffix.lower() != ".exr":
+        raise SceneError(f"{path}: AOVs are written as .exr (float channels), got {path.suffix!r}")
+    ch = {"depth": np.ascontiguousarray(aovs["depth"], np.float32)}
+    for name, key, comps in (("normal", "normal", "XYZ"), ("albedo", "albedo", "RGB")):
+        for i, c in enumerate(comps):
+            ch[f"{name}.{c}"] = np.ascontiguousarray(aovs[key][..., i], np.float32)
+    ch["prim_id"] = np.ascontiguousarray(aovs["prim_id"]).astype(np.int64).astype(np.uint32)
+    try:
+        import OpenEXR
+        header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+        with OpenEXR.File(header, ch) as f:
+            f.write(str(path))
+    except (OSError, RuntimeError) as e:
+        raise SceneError(f"{path}: cannot write image ({e})") from None
+
+
 def _read_hdr(path: Path) -> np.ndarray:
     """Radiance RGBE (.hdr), through imagecodecs (well kept; Pillow has no RGBE reader)."""
     import imagecodecs

@@ -77,7 +77,8 @@ PLUGINS = {
               "merge", "obj", "ply", "rectangle", "sdfgrid", "serialized", "shapegroup", "sphere"},
     "sensor": {"batch", "distant", "irradiancemeter", "orthographic", "perspective", "radiancemeter", "thinlens"},
     "integrator": {"aov", "depth", "direct", "moment", "path", "ptracer", "stokes", "volpath", "volpathmis", "prb",
-                   "prb_basic", "prb_projective", "prbvolpath", "direct_projective"},
+                   "prb_basic", "prb_projective", "prbvolpath", "direct_projective",
+                   "bdpt"},  # bdpt: Mitsuba 0.6's, accepted for its scenes
     "texture": {"bitmap", "checkerboard", "mesh_attribute", "volume", "blackbody", "d65", "irregular", "regular",
                 "srgb", "uniform", "rawconstant"},
     "film": {"hdrfilm", "specfilm"},
@@ -91,7 +92,7 @@ SUPPORTED = {"bsdf": {"diffuse", "twosided", "dielectric", "roughdielectric", "c
                       "blendbsdf"}, "texture": {"bitmap"},
              "emitter": {"area", "point", "spot", "directional", "constant", "envmap"},
              "shape": {"obj", "ply", "serialized", "rectangle", "cube", "shapegroup", "instance"},
-             "sensor": {"perspective"}, "integrator": {"path"}, "film": {"hdrfilm"},
+             "sensor": {"perspective"}, "integrator": {"path", "direct", "bdpt"}, "film": {"hdrfilm"},
              "rfilter": PLUGINS["rfilter"], "sampler": PLUGINS["sampler"]}
 _ISSUE_OF = {"bsdf": ISSUE_MATERIALS, "texture": ISSUE_MATERIALS, "emitter": ISSUE_LIGHTS, "shape": ISSUE_SHAPES,
              "integrator": ISSUE_INTEGRATORS}
@@ -1271,16 +1272,31 @@ class _Builder:
         return w, h
 
     def integrator(self, obj: _Obj) -> Integrator:
-        if obj.type != "path":
+        """Mitsuba's `path` -> path; `direct` (emitter and BSDF sampling at the first hit, MIS) -> path
+        with max_depth 2, the same estimator (its per-strategy sample counts only change the noise);
+        `bdpt` (Mitsuba 0.6's plugin) -> bdpt, which needs a finite max_depth."""
+        if obj.type not in SUPPORTED["integrator"]:
             raise self.unsupported_type(obj)
         u = _Use(self, obj)
-        max_depth, rr_depth = u.int("max_depth", -1), u.int("rr_depth", 5)
+        if obj.type == "direct":
+            max_depth, rr_depth = 2, 5
+            u.ignore("shading_samples", "emitter_samples", "bsdf_samples")
+        else:
+            max_depth, rr_depth = u.int("max_depth", -1), u.int("rr_depth", 5)
         if u.bool("hide_emitters", False):
             self.soft(UnsupportedError(f"{obj.props['hide_emitters'].x.loc}: {obj.what()}: hide_emitters is not "
                                        f"supported yet (issue #{ISSUE_INTEGRATORS})"), "emitters stay visible")
         u.ignore("samples_per_pass", "timeout")
+        if obj.type == "bdpt":
+            u.ignore("lightImage", "sampleDirect", "light_image", "sample_direct")  # 0.6 options hybridgi always has on
+            if max_depth == -1:
+                self.soft(UnsupportedError(f"{obj.loc}: {obj.what()}: bdpt needs a finite max_depth (it stores every "
+                                           f"path vertex): add <integer name=\"max_depth\" value=\"...\"/>"),
+                          f"using max_depth {Integrator.max_depth}")
+                max_depth = Integrator.max_depth
         u.done()
-        return self.guard(obj, Integrator, type="path", max_depth=max_depth, rr_depth=rr_depth)
+        return self.guard(obj, Integrator, type="path" if obj.type == "direct" else obj.type, max_depth=max_depth,
+                          rr_depth=rr_depth)
 
     def default_camera(self, root: Node) -> Camera:
         """A camera for a scene without a sensor (Mitsuba 3.9 renders nothing then), placed the way

@@ -1,0 +1,400 @@
+"""The configurable pipeline (issue #7): ray casting with AOVs, Whitted ray tracing, path
+tracing and bidirectional path tracing, selected in the scene, from Python and on the CLI.
+
+Correctness: BDPT and the path tracer converge to the same image (two-sample z-tests), each
+BDPT strategy alone (MIS off) is unbiased for its path length, the MIS weights of all
+strategies sum to one over random paths (a C++ hook), Whitted matches Mitsuba 3's path
+tracer on scenes where the two models coincide, and the AOVs match analytic values."""
+import json
+
+import numpy as np
+import pytest
+from scipy import stats
+
+import hybridgi as hg
+from hybridgi.errors import HybridGIError, SceneError, SceneWarning
+from hybridgi.loaders.mitsuba_xml import UnsupportedError
+from hybridgi.scene import shapes
+from hybridgi.scene.graph import INTEGRATORS
+
+from integrator_scenes import (caustic_scene, light_up_room, quad, small_cornell_box, sphere_kernel,
+                               write_whitted_scene, _rot, _scale, _tr)
+from test_render import block_z, load_reference, noise_variance
+
+# ---------------------------------------------------------------- helpers
+
+
+def render(scene, spp, seed=0, threads=None, strategy=None, **integ):
+    for k, v in integ.items():
+        setattr(scene.integrator, k, v)
+    s = hg.Session(scene, seed=seed, threads=threads)
+    if strategy is not None:
+        s.set_strategy(*strategy)
+    s.render_pass(spp)
+    return s.image().astype(np.float64), s.variance().astype(np.float64)
+
+
+def two_sample(a, b, block=4):
+    """Block z-scores of two independent renders (image, variance): block sums are close to
+    Gaussian even where single pixels (caustics, light tracing splats) are heavy-tailed."""
+    (ia, va), (ib, vb) = a, b
+    h, w, _ = ia.shape
+    blk = lambda x: x.reshape(h // block, block, w // block, block, 3).sum(axis=(1, 3))
+    return (blk(ia) - blk(ib)) / np.sqrt(blk(va) + blk(vb) + 1e-20)
+
+
+def assert_same_image(a, b, block=4):
+    """Same expected image: no block beyond the Bonferroni bound, the blocks' mean z^2 within
+    4 sigma of its chi-square expectation 1, and each channel's image mean within 4 standard errors."""
+    z = two_sample(a, b, block)
+    p_min = (2 * stats.norm.sf(np.abs(z))).min()
+    assert p_min > 0.01 / z.size, f"block z-test failed: max |z| = {np.abs(z).max():.2f}"
+    chi = np.mean(z ** 2)
+    assert chi < 1 + 4 * np.sqrt(2 / z.size), f"mean block z^2 is {chi:.3f} ({z.size} blocks)"
+    n = a[0].shape[0] * a[0].shape[1]
+    se = np.sqrt((a[1] + b[1]).sum(axis=(0, 1))) / n
+    d = a[0].mean(axis=(0, 1)) - b[0].mean(axis=(0, 1))
+    assert np.all(np.abs(d) < 4 * se), f"image means differ by {d / se} standard errors"
+
+
+# ---------------------------------------------------------------- selection and validation
+def test_integrator_names_and_field_checks():
+    assert INTEGRATORS == ("raycast", "whitted", "path", "bdpt")
+    i = hg.Integrator()
+    assert i.type == "path"
+    for t in INTEGRATORS:
+        i.type = t
+    with pytest.raises(SceneError, match="integrator type must be one of raycast, whitted, path, bdpt, got 'bpt'"):
+        i.type = "bpt"
+    with pytest.raises(SceneError, match="integrator mis must be 'power' or 'balance'"):
+        hg.Integrator(mis="cutoff")
+    with pytest.raises(SceneError, match="light_length must be -1"):
+        hg.Integrator(light_length=-2)
+    with pytest.raises(SceneError, match="eye_length must be -1 .* or an integer >= 1, got 0"):
+        hg.Integrator(eye_length=0)
+    with pytest.raises(SceneError, match="max_depth must be -1"):
+        i.max_depth = 0
+    with pytest.raises(SceneError, match="has no field 'depth'"):
+        i.depth = 3
+    with pytest.raises(SceneError, match="bdpt needs a finite max_depth in 1..64"):
+        hg.Integrator(type="bdpt", max_depth=-1)
+    sc = small_cornell_box(8, 8)
+    sc.integrator.type = "bdpt"
+    sc.integrator.max_depth = -1  # fields are checked alone; the combination before rendering
+    with pytest.raises(SceneError, match="bdpt needs a finite max_depth"):
+        hg.Session(sc).render_pass(1)
+    sc.integrator.max_depth = 4
+    with pytest.raises(SceneError, match="bdpt needs a finite max_depth"):
+        hg.Session(sc, max_depth=-1).render_pass(1)
+    with pytest.raises(HybridGIError, match="AOVs come from the raycast integrator"):
+        s = hg.Session(sc)
+        s.render_pass(1)
+        s.aovs()
+
+
+def test_json_scene_selects_integrator(tmp_path):
+    from pathlib import Path
+    import hybridgi.scenes
+    d = json.loads((Path(hybridgi.scenes.__file__).parent / "cornell_box.json").read_text())
+    d["integrator"] = {"type": "bdpt", "max_depth": 5, "light_length": 3, "eye_length": 4, "mis": "balance"}
+    d["camera"]["width"] = d["camera"]["height"] = 8
+    p = tmp_path / "s.json"
+    p.write_text(json.dumps(d))
+    sc = hg.load_file(p)
+    assert (sc.integrator.type, sc.integrator.light_length, sc.integrator.eye_length, sc.integrator.mis) == \
+        ("bdpt", 3, 4, "balance")
+    from hybridgi.loaders.json_writer import write_file
+    write_file(sc, tmp_path / "back.json")
+    assert hg.load_file(tmp_path / "back.json").integrator == sc.integrator
+    d["integrator"] = {"type": "bidir"}
+    p.write_text(json.dumps(d))
+    with pytest.raises(SceneError, match=r'\$\.integrator\.type: expected one of "raycast", "whitted", "path", "bdpt", got "bidir"'):
+        hg.load_file(p)
+    d["integrator"] = {"type": "bdpt", "max_depth": -1}
+    p.write_text(json.dumps(d))
+    with pytest.raises(SceneError, match=r"\$\.integrator: integrator bdpt needs a finite max_depth"):
+        hg.load_file(p)
+    hg.save_scene_arrays(sc, tmp_path / "s.npz")
+    assert hg.load_scene_arrays(tmp_path / "s.npz").integrator == sc.integrator
+
+
+def _xml(tmp_path, integrator):
+    p = tmp_path / "s.xml"
+    p.write_text(f'''<scene version="3.0.0"><shape type="rectangle"/>
+<sensor type="perspective"><film type="hdrfilm"><integer name="width" value="8"/>
+<integer name="height" value="8"/><rfilter type="box"/></film></sensor>
+{integrator}
+</scene>''')
+    return p
+
+
+def test_mitsuba_xml_integrators(tmp_path):
+    s = hg.load_file(_xml(tmp_path, '<integrator type="direct"><integer name="emitter_samples" value="4"/></integrator>'))
+    assert (s.integrator.type, s.integrator.max_depth) == ("path", 2)  # Mitsuba's direct = paths of 2 edges
+    s = hg.load_file(_xml(tmp_path, '<integrator type="bdpt"><integer name="max_depth" value="6"/>'
+                                    '<boolean name="lightImage" value="true"/></integrator>'))
+    assert (s.integrator.type, s.integrator.max_depth) == ("bdpt", 6)
+    p = _xml(tmp_path, '<integrator type="bdpt"/>')
+    with pytest.raises(UnsupportedError, match=r"s\.xml:4: integrator type 'bdpt': bdpt needs a finite max_depth"):
+        hg.load_file(p)
+    with pytest.warns(SceneWarning, match="using max_depth 8"):
+        assert hg.load_file(p, lenient=True).integrator.max_depth == 8
+
+
+def test_cli_integrator_and_aovs(tmp_path):
+    import OpenEXR
+    from test_cli import run as cli_run
+    run = lambda *a: cli_run("render", *a, cwd=tmp_path, timeout=120)
+    small = ["--width", "16", "--height", "16", "--spp", "2"]
+    r = run(*small, "--integrator", "bdpt", "-o", "b.exr")
+    assert r.returncode == 0, r.stderr
+    r = run(*small, "--integrator", "raycast", "-o", "r.exr", "--aov", "aov.exr")
+    assert r.returncode == 0, r.stderr
+    with OpenEXR.File(str(tmp_path / "aov.exr")) as f:
+        ch = f.channels()
+        assert {"depth", "normal.X", "normal.Y", "normal.Z", "prim_id"} <= set(ch)
+        assert ch["prim_id"].pixels.dtype == np.uint32 and ch["depth"].pixels.shape == (16, 16)
+    r = run(*small, "--integrator", "path", "-o", "p.exr", "--aov", "aov2.exr")
+    assert r.returncode == 2 and "--aov: AOVs come from the raycast integrator" in r.stderr
+    r = run(*small, "--integrator", "photon", "-o", "p.exr")
+    assert r.returncode == 2 and "'photon' is not one of 'raycast', 'whitted', 'path', 'bdpt'" in r.stderr
+
+
+# ---------------------------------------------------------------- ray casting
+def test_raycast_aovs_are_analytic():
+    # A plane z = -D facing +z, a cube in front of part of it; camera at the origin along -z.
+    D, W = 3.0, 24
+    root = hg.Node("root")
+    root.add_child(quad("plane", _tr(0, 0, -D) @ _scale(10), hg.Material("grey", reflectance=(0.6, 0.5, 0.4))))
+    root.add_child(hg.Node("cube", kernel=shapes.cube(), transform=_tr(0.5, 0.4, -2.0) @ _scale(0.3),
+                           material=hg.Material("red", reflectance=(0.9, 0.1, 0.1))))
+    root.add_child(hg.Node("lamp", kernel=hg.PointLightKernel(5.0), transform=_tr(0, 0, 0)))
+    cam = hg.Camera(to_world=np.diag([-1.0, 1.0, -1.0, 1.0]), fov=40, width=W, height=W)  # looks along -z
+    sc = hg.Scene(root, camera=cam, integrator=hg.Integrator(type="raycast", max_depth=2))
+    s = hg.Session(sc, seed=3)
+    s.render_pass(256)
+    a = s.aovs()
+    # prim ids: the pixel-centre rays, intersected through the API
+    from hybridgi.render import camera_tangents
+    tx, ty = camera_tangents(cam)
+    fx, fy = np.meshgrid((np.arange(W) + 0.5) / W, (np.arange(W) + 0.5) / W)
+    dc = np.stack([(1 - 2 * fx) * tx, (1 - 2 * fy) * ty, np.ones_like(fx)], -1)
+    d = dc @ cam.to_world[:3, :3].T
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    hit = s.ray_intersect(np.zeros((W * W, 3)), d.reshape(-1, 3))
+    np.testing.assert_array_equal(a["prim_id"].reshape(-1), hit["prim"])
+    cube_tris = set(range(2, 14))  # storage order: plane (2 triangles), then the cube (12)
+    on_plane = np.isin(a["prim_id"], [0, 1])
+    # pixels whose whole footprint is on the plane: not next to a cube pixel
+    covered = on_plane.copy()
+    cube_px = np.isin(a["prim_id"], list(cube_tris))
+    grown = cube_px | np.roll(cube_px, 1, 0) | np.roll(cube_px, -1, 0) | np.roll(cube_px, 1, 1) | np.roll(cube_px, -1, 1)
+    covered &= ~grown
+    assert covered.sum() > W * W // 2 and cube_px.sum() > 4
+    # depth: the distance to the plane along each ray, D / cos(theta), averaged over the pixel
+    # (a fine grid over the footprint stands in for the integral; the jittered mean of 256
+    # samples is within about 3e-4 of it: the depth changes by up to 1% across a pixel)
+    g = (np.arange(16) + 0.5) / 16
+    ex = np.zeros((W, W))
+    for oy in g:
+        for ox in g:
+            x = (1 - 2 * (np.arange(W)[None, :] + ox) / W) * tx
+            y = (1 - 2 * (np.arange(W)[:, None] + oy) / W) * ty
+            ex += D * np.sqrt(1 + x ** 2 + y ** 2)
+    ex /= len(g) ** 2
+    np.testing.assert_allclose(a["depth"][covered], ex[covered], rtol=1.5e-3)
+    assert np.abs(a["depth"][covered] / ex[covered] - 1).mean() < 3e-4
+    np.testing.assert_allclose(a["normal"][covered], np.broadcast_to([0, 0, 1], (covered.sum(), 3)), atol=1e-6)
+    np.testing.assert_allclose(a["albedo"][covered], np.broadcast_to([0.6, 0.5, 0.4], (covered.sum(), 3)), rtol=1e-6)
+    inner = cube_px & ~(np.roll(~cube_px, 1, 0) | np.roll(~cube_px, -1, 0) | np.roll(~cube_px, 1, 1) | np.roll(~cube_px, -1, 1))
+    np.testing.assert_allclose(a["albedo"][inner], np.broadcast_to([0.9, 0.1, 0.1], (inner.sum(), 3)), rtol=1e-6)
+    # the image: direct light of the point light at the camera, rho / pi * I cos / r^2 with cos = D / r
+    r2 = (ex / 1.0) ** 2  # pixel-mean distance; the image is compared loosely where cos varies little
+    img = s.image()
+    centre = covered & (np.abs(ex - D) < 0.02)
+    np.testing.assert_allclose(img[centre][:, 0], 0.6 / np.pi * 5.0 * (D / np.sqrt(r2[centre])) / r2[centre],
+                               rtol=2e-3)
+
+
+def test_raycast_is_path_tracing_with_two_edges():
+    # Without delta surfaces, ray casting (light sampling only) estimates what the path tracer
+    # with max_depth 2 (light and BSDF sampling, MIS) does.
+    a = render(small_cornell_box(32, 32), 256, seed=1, type="raycast", max_depth=2)
+    b = render(small_cornell_box(32, 32), 256, seed=2, type="path", max_depth=2)
+    assert_same_image(a, b)
+
+
+def test_whitted_is_raycast_at_diffuse_surfaces():
+    # Whitted goes on only through delta lobes: in the all-diffuse Cornell box it is ray
+    # casting, sample for sample.
+    a = render(small_cornell_box(16, 16), 8, seed=5, type="raycast", max_depth=8)
+    b = render(small_cornell_box(16, 16), 8, seed=5, type="whitted", max_depth=8)
+    assert a[0].tobytes() == b[0].tobytes()
+
+
+# ---------------------------------------------------------------- Whitted vs Mitsuba 3
+@pytest.mark.parametrize("kind,spp", [("mirror", 64), ("glass", 128)])
+def test_whitted_matches_mitsuba(tmp_path, kind, spp):
+    sc = hg.load_file(write_whitted_scene(kind, tmp_path))
+    img, var = render(sc, spp, seed=7, type="whitted")
+    ref, ref_se, ref_spp = load_reference(f"whitted_{kind}.npz")
+    # Flat emitters and evenly lit posters are noise-free in both renderers; there the two
+    # differ by float rounding (about 1e-5 relative), which a 1e-4 relative floor absorbs.
+    noise = noise_variance(var, ref_se, ref_spp, spp) + (1e-4 * ref) ** 2
+    z = block_z(img, ref, noise)
+    assert (2 * stats.norm.sf(np.abs(z))).min() > 0.01 / z.size, f"block z-test failed: max |z| = {np.abs(z).max():.2f}"
+    # The noise sits in the few pixels on edges, so the squared-error ratio has few degrees of
+    # freedom, n_eff = (sum noise)^2 / sum noise^2: bound it at its 4-sigma chi-square spread.
+    ratio = ((img - ref) ** 2).sum() / noise.sum()
+    n_eff = noise.sum() ** 2 / (noise ** 2).sum()
+    assert ratio < 1 + 4 * np.sqrt(2 / n_eff), f"squared error is {ratio:.3f}x the noise (n_eff {n_eff:.0f})"
+    np.testing.assert_allclose(img.mean(axis=(0, 1)), ref.mean(axis=(0, 1)), rtol=0.005)
+    # ... and so does the path tracer on these scenes (they have no indirect diffuse light)
+    pt, pvar = render(hg.load_file(write_whitted_scene(kind, tmp_path)), spp, seed=8, type="path")
+    z = block_z(pt, ref, noise_variance(pvar, ref_se, ref_spp, spp) + (1e-4 * ref) ** 2)
+    assert (2 * stats.norm.sf(np.abs(z))).min() > 0.01 / z.size
+
+
+# ---------------------------------------------------------------- BDPT vs path tracing
+SCENES = {"cornell_box": small_cornell_box, "caustic": caustic_scene, "light_up_room": light_up_room}
+
+
+@pytest.mark.parametrize("name,pt_spp,bd_spp", [("cornell_box", 512, 128), ("caustic", 1024, 192),
+                                                ("light_up_room", 1024, 128)])
+def test_bdpt_converges_to_the_path_tracers_image(name, pt_spp, bd_spp):
+    pt = render(SCENES[name](32, 32), pt_spp, seed=11, type="path")
+    bd = render(SCENES[name](32, 32), bd_spp, seed=12, type="bdpt")
+    assert_same_image(pt, bd)
+
+
+@pytest.mark.parametrize("integ", [dict(mis="balance"), dict(light_length=0), dict(eye_length=1),
+                                   dict(light_length=2, eye_length=3)],
+                         ids=["balance", "light_stage_off", "light_tracing", "limits"])
+def test_bdpt_variants_agree_with_path_tracing(integ):
+    pt = render(small_cornell_box(32, 32, max_depth=4), 512, seed=13, type="path")
+    bd = render(small_cornell_box(32, 32, max_depth=4), 192, seed=14, type="bdpt", **integ)
+    assert_same_image(pt, bd)
+
+
+def _light_scene(kind):
+    root = hg.Node("root")
+    root.add_child(quad("floor", _rot("x", -90) @ _scale(3), hg.Material("floor", reflectance=0.6)))
+    root.add_child(hg.Node("box", kernel=shapes.cube(), transform=_tr(0.2, 0.3, 0) @ _rot("y", 30) @ _scale(0.3),
+                           material=hg.Material("box", reflectance=(0.7, 0.4, 0.2))))
+    if kind == "point":
+        root.add_child(hg.Node("l", kernel=hg.PointLightKernel(6.0), transform=_tr(-0.6, 1.5, 0.5)))
+    elif kind == "spot":
+        root.add_child(hg.Node("l", kernel=hg.SpotLightKernel(20.0, cutoff_angle=35, beam_width=20),
+                               transform=hg.look_at([0.5, 2.0, 1.0], [0, 0, 0], [0, 1, 0])))
+    elif kind == "directional":
+        root.add_child(hg.Node("l", kernel=hg.DirectionalLightKernel(2.0),
+                               transform=hg.look_at([0, 0, 0], [0.4, -1.0, -0.3], [0, 0, 1])))
+    elif kind == "constant":
+        root.add_child(hg.Node("l", kernel=hg.ConstantLightKernel(0.8)))
+    elif kind == "envmap":
+        tex = np.ones((8, 16, 4), np.float32)
+        tex[:4, :, :3] = (2.0, 1.5, 1.0)  # a bright upper half
+        tex[:, :4, :3] *= 3.0
+        root.add_child(hg.Node("l", kernel=hg.EnvmapKernel(hg.Texture(texels=tex, filter="nearest"))))
+    cam = hg.Camera.look_at([0, 1.6, 3.0], [0, 0.2, 0], [0, 1, 0], fov=45, width=24, height=24)
+    return hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=4))
+
+
+@pytest.mark.parametrize("kind", ["point", "spot", "directional", "constant", "envmap"])
+def test_bdpt_light_types(kind):
+    pt = render(_light_scene(kind), 512, seed=21, type="path")
+    bd = render(_light_scene(kind), 128, seed=22, type="bdpt")
+    assert_same_image(pt, bd)
+
+
+def test_a_wrong_bdpt_image_fails_the_comparison():
+    # The two-sample test must be able to fail: a 3% dimmer light is caught.
+    pt = render(small_cornell_box(32, 32), 512, seed=11, type="path")
+    sc = small_cornell_box(32, 32)
+    sc.find("light").emitter = hg.AreaEmitter(radiance=tuple(0.97 * np.array(sc.find("light").emitter.radiance)))
+    bd = render(sc, 128, seed=12, type="bdpt")
+    with pytest.raises(AssertionError, match="block z-test failed"):
+        assert_same_image(pt, bd)
+
+
+# ---------------------------------------------------------------- single strategies, MIS weights
+def _big_light_box(k):
+    # The Cornell box with its light 3x wider (and 9x dimmer): the strategies that must hit the
+    # light by chance (s = 0) are then not so heavy-tailed that 512 spp misjudge their variance.
+    sc = small_cornell_box(16, 16, max_depth=k)
+    light = sc.find("light")
+    sc.set_transform(light, light.transform @ np.diag([3.0, 3.0, 1.0, 1.0]))
+    light.emitter = hg.AreaEmitter(radiance=tuple(np.array(light.emitter.radiance) / 9))
+    return sc
+
+
+@pytest.mark.parametrize("k", [2, 3])
+def test_each_strategy_alone_is_unbiased_for_its_path_length(k):
+    # MIS off: strategy (s, t) alone estimates all paths of k = s + t - 1 edges, i.e. the path
+    # tracer's max_depth k image minus its max_depth k - 1 image.
+    a = render(_big_light_box(k), 2048, seed=31, type="path")
+    b = render(_big_light_box(k - 1), 2048, seed=32, type="path")
+    ref = (a[0] - b[0], a[1] + b[1])
+    for s in range(k + 1):
+        t = k + 1 - s
+        est = render(_big_light_box(k), 512, seed=33 + s, type="bdpt", strategy=(s, t))
+        assert_same_image(ref, est)
+        assert est[0].mean() > 0.01 * a[0].mean()  # the strategy did render something
+
+
+def _delta_scene():
+    # a mirror, a point light and an area light: delta vertices and a delta light in the paths
+    root = hg.Node("root")
+    root.add_child(quad("floor", _rot("x", -90) @ _scale(3), hg.Material("floor", reflectance=0.6)))
+    root.add_child(quad("mirror", _tr(0, 0.8, -1.0) @ _scale(0.8),
+                        hg.Material("m", type="bsdf", components=[hg.Component("mirror", (0.5, 0.5, 0.5)),
+                                                                  hg.Component("lambert", (0.4, 0.4, 0.4))])))
+    root.add_child(hg.Node("l", kernel=hg.PointLightKernel(4.0), transform=_tr(0.6, 1.2, 0.6)))
+    root.add_child(quad("lamp", _tr(-0.5, 1.8, 0) @ _rot("x", 90) @ _scale(0.3), hg.Material("lamp", reflectance=0.2),
+                        hg.AreaEmitter(radiance=(5.0, 5.0, 5.0))))
+    cam = hg.Camera.look_at([0, 1.0, 3.0], [0, 0.4, 0], [0, 1, 0], fov=50, width=16, height=16)
+    return hg.Scene(root, camera=cam)
+
+
+@pytest.mark.parametrize("scene", ["cornell_box", "delta"])
+def test_mis_weights_sum_to_one(scene):
+    sc = small_cornell_box(16, 16) if scene == "cornell_box" else _delta_scene()
+    core = hg.Session(sc)._core
+    interior = 0.0
+    saw_delta = False
+    for k in (1, 2, 3, 5):
+        for ll, el, mis in [(-1, -1, "power"), (-1, -1, "balance"), (2, -1, "power"), (-1, 3, "power"),
+                            (0, -1, "power"), (1, 2, "balance")]:
+            w, delta = core.bdpt_mis_check(100, k, seed=k, light_length=ll, eye_length=el, mis=mis)
+            smax = k if ll < 0 else min(ll, k)
+            tmax = k + 1 if el < 0 else min(el, k + 1)
+            longest = max(tmax, smax + tmax - 1) if smax >= 1 else tmax  # s = 1 needs no light subpath
+            none = np.isnan(w).all(axis=1)
+            assert none.all() == (k > longest), (k, ll, el)  # no strategy renders longer paths
+            total = np.nansum(w, axis=1)[~none]
+            np.testing.assert_allclose(total, 1.0, atol=2e-5, err_msg=f"k={k} light {ll} eye {el} {mis}")
+            assert np.all(np.isnan(w) | ((w >= 0) & (w <= 1)))
+            interior = max(interior, np.mean((w > 0.05) & (w < 0.95)))
+            saw_delta |= bool(delta.any())
+            if ll == 0:  # light stage off: only s = 0 and s = 1 remain
+                assert np.isnan(w[:, 2:]).all()
+    assert interior > 0.2  # the weights really mix strategies
+    assert saw_delta == (scene == "delta")
+
+
+# ---------------------------------------------------------------- determinism
+def test_bdpt_determinism():
+    sc = lambda: small_cornell_box(24, 24)
+    a = render(sc(), 4, seed=5, threads=1, type="bdpt")[0]
+    b = render(sc(), 4, seed=5, threads=1, type="bdpt")[0]
+    assert a.tobytes() == b.tobytes()
+    # splats (light paths reaching the camera) are added atomically: with threads their order,
+    # hence the rounding of the double sums, may change; nothing else does
+    c = render(sc(), 4, seed=5, threads=2, type="bdpt")[0]
+    np.testing.assert_allclose(c, a, rtol=1e-6, atol=1e-9)
+    # without the light stage nothing is splatted: bit-identical for any thread count
+    d = render(sc(), 4, seed=5, threads=1, type="bdpt", light_length=0)[0]
+    e = render(sc(), 4, seed=5, threads=2, type="bdpt", light_length=0)[0]
+    assert d.tobytes() == e.tobytes()
+    f = render(sc(), 4, seed=6, threads=1, type="bdpt")[0]
+    assert a.tobytes() != f.tobytes()
