@@ -129,15 +129,19 @@ def _pixel_variance(imgs):
 
 
 # ---------------------------------------------------------------- hybridgi side
-def bench_hybridgi(scene_path, spp, repeats, absorption=True):
+def bench_hybridgi(scene_path, spp, repeats, absorption=True, **integrator):
     """absorption=True: the paper's component choice with absorption (eq. 16),
     hybridgi's default; False: termination by Russian roulette only, as
-    Mitsuba's path tracer does (the same work per sample)."""
+    Mitsuba's path tracer does (the same work per sample). integrator: other
+    Integrator fields (e.g. type="bdpt", light_length=0: path tracing through
+    the wavefront pipeline)."""
     import hybridgi
     scene = hybridgi.cornell_box() if scene_path is None else hybridgi.load_file(scene_path)
     scene.camera.width, scene.camera.height = WIDTH, HEIGHT
     scene.integrator.max_depth = MAX_DEPTH
     scene.integrator.absorption = absorption
+    for k, v in integrator.items():
+        setattr(scene.integrator, k, v)
     hybridgi.Session(scene, seed=0).render_pass(spp=1)  # warm-up (page-in, thread pool start)
     times, mrays, imgs = [], [], []
     for i in range(repeats):
@@ -147,8 +151,8 @@ def bench_hybridgi(scene_path, spp, repeats, absorption=True):
         imgs.append(s.image())
         times.append(time.perf_counter() - t0)
         mrays.append(s.stats["mrays_per_s"])
-    print(f"  hybridgi  {scene_path or 'cbox'} (absorption {absorption}): times {[round(x, 3) for x in times]}",
-          flush=True)
+    print(f"  hybridgi  {scene_path or 'cbox'} (absorption {absorption}{', ' if integrator else ''}"
+          f"{', '.join(f'{k} {v}' for k, v in integrator.items())}): times {[round(x, 3) for x in times]}", flush=True)
     t = statistics.median(times)
     return {"time_s": t, "samples_per_s": WIDTH * HEIGHT * spp / t, "mrays_per_s": statistics.median(mrays),
             "var": _pixel_variance(imgs)}
@@ -167,9 +171,14 @@ def main():
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--scenes", default=",".join(SCENES))
     ap.add_argument("--only-mitsuba", action="store_true")
+    ap.add_argument("--pipeline", action="store_true",
+                    help="hybridgi only: path tracing as one kernel (the path integrator) against the same "
+                         "estimator run as the wavefront stages of the pipeline (bdpt with light_length 0)")
     ap.add_argument("--out")
     a = ap.parse_args()
     os.environ.setdefault("DRJIT_LIBLLVM_PATH", "/usr/lib/x86_64-linux-gnu/libLLVM-19.so")
+    if a.pipeline:
+        return bench_pipeline(a)
 
     rows = [f"{WIDTH}x{HEIGHT}, {a.spp} spp, path max_depth {MAX_DEPTH}, box filter, median of {a.repeats} "
             f"({_cpu()}, {os.cpu_count()} threads). Efficiency = 1 / (pixel variance x time), as a ratio to "
@@ -188,6 +197,27 @@ def main():
             rows.append(f"| {name} | {label} | {h['samples_per_s'] / 1e6:.3f} | {h['mrays_per_s']:.2f} | "
                         f"{m['samples_per_s'] / 1e6:.3f} | {h['samples_per_s'] / m['samples_per_s']:.2f} | {eff:.2f} |")
             print(rows[-1], flush=True)
+    table = "\n".join(rows)
+    print("\n" + table)
+    if a.out:
+        Path(a.out).write_text(table + "\n")
+
+
+def bench_pipeline(a):
+    """Megakernel vs wavefront path tracing on the CPU (docs/integrators.md): the same light
+    paths are not traced (the pipeline picks BSDF components by weight and MIS-weights its two
+    strategies from vertex densities), so efficiency = 1 / (variance x time) is reported too."""
+    rows = [f"{WIDTH}x{HEIGHT}, {a.spp} spp, max_depth {MAX_DEPTH}, median of {a.repeats} ({_cpu()}, "
+            f"{os.cpu_count()} threads). Efficiency ratio = (var x time) of the megakernel / that of the wavefront.", "",
+            "| scene | megakernel Msamples/s | megakernel MRays/s | wavefront Msamples/s | wavefront MRays/s "
+            "| samples/s ratio | efficiency ratio |", "|---|---|---|---|---|---|---|"]
+    for name in a.scenes.split(","):
+        m = bench_hybridgi(SCENES[name], a.spp, a.repeats)
+        w = bench_hybridgi(SCENES[name], a.spp, a.repeats, type="bdpt", light_length=0)
+        eff = (m["var"] * m["time_s"]) / (w["var"] * w["time_s"])
+        rows.append(f"| {name} | {m['samples_per_s'] / 1e6:.3f} | {m['mrays_per_s']:.2f} | {w['samples_per_s'] / 1e6:.3f} "
+                    f"| {w['mrays_per_s']:.2f} | {w['samples_per_s'] / m['samples_per_s']:.2f} | {eff:.2f} |")
+        print(rows[-1], flush=True)
     table = "\n".join(rows)
     print("\n" + table)
     if a.out:

@@ -40,7 +40,9 @@ def two_sample(a, b, block=4):
     (ia, va), (ib, vb) = a, b
     h, w, _ = ia.shape
     blk = lambda x: x.reshape(h // block, block, w // block, block, 3).sum(axis=(1, 3))
-    return (blk(ia) - blk(ib)) / np.sqrt(blk(va) + blk(vb) + 1e-20)
+    # a floor for blocks that are noise-free in both (float rounding, grazing measure-zero terms)
+    floor = (1e-6 * max(float(ia.mean()), 1e-3)) ** 2 * block * block
+    return (blk(ia) - blk(ib)) / np.sqrt(blk(va) + blk(vb) + floor)
 
 
 def assert_same_image(a, b, block=4):
@@ -304,6 +306,35 @@ def _light_scene(kind):
 def test_bdpt_light_types(kind):
     pt = render(_light_scene(kind), 512, seed=21, type="path")
     bd = render(_light_scene(kind), 128, seed=22, type="bdpt")
+    assert_same_image(pt, bd)
+
+
+def _material_scene(kind):
+    # floor + an object + a small area light: the BSDF and normal cases light tracing must get right
+    root = hg.Node("root")
+    root.add_child(quad("floor", _rot("x", -90) @ _scale(3), hg.Material("floor", reflectance=0.6)))
+    emitter = hg.AreaEmitter(radiance=(12.0, 12.0, 12.0), two_sided=kind == "two_sided_light")
+    light_tr = _tr(-0.4, 1.4, 0.3) @ _rot("x", 90 if kind != "two_sided_light" else -60) @ _scale(0.25)
+    root.add_child(quad("lamp", light_tr, hg.Material("lamp", reflectance=0.3), emitter))
+    if kind == "smooth_normals":  # a coarse sphere with interpolated vertex normals: shading != geometric
+        obj = sphere_kernel((0.1, 0.45, 0.0), 0.45, rings=6, segments=10)
+        mat = hg.Material("m", reflectance=(0.8, 0.6, 0.3))
+    else:
+        obj = sphere_kernel((0.1, 0.45, 0.0), 0.45, rings=24, segments=48)
+        comps = {"rough_glass": [hg.Component("rough_dielectric", params={"eta": 1.5, "alpha_x": 0.3})],
+                 "glossy": [hg.Component("lambert", (0.3, 0.2, 0.1)),
+                            hg.Component("rough_conductor", (0.6, 0.6, 0.6), {"alpha_x": 0.2})],
+                 "two_sided_light": [hg.Component("oren_nayar", (0.7, 0.7, 0.7))]}[kind]
+        mat = hg.Material("m", type="bsdf", components=comps)
+    root.add_child(hg.Node("obj", kernel=obj, material=mat))
+    cam = hg.Camera.look_at([0, 1.1, 2.6], [0, 0.35, 0], [0, 1, 0], fov=45, width=24, height=24)
+    return hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=5))
+
+
+@pytest.mark.parametrize("kind", ["smooth_normals", "rough_glass", "glossy", "two_sided_light"])
+def test_bdpt_materials_and_normals(kind):
+    pt = render(_material_scene(kind), 768, seed=41, type="path")
+    bd = render(_material_scene(kind), 192, seed=42, type="bdpt")
     assert_same_image(pt, bd)
 
 

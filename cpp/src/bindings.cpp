@@ -596,7 +596,7 @@ public:
             if (point) {
                 lr = k >= 2 ? shadow_ray_to(x[1].p, x[1].ng, ls) : lr;
                 if (trace_occluded(sv, lr)) continue;
-                x[0] = light_vertex(sv, lk, p_sel, ls.p, vec3(0.f), p_sel * light_emission_pdf_pos(sv, lk));
+                x[0] = light_vertex(sv, lk, ls.p, vec3(0.f), p_sel * light_emission_pdf_pos(sv, lk));
             } else {
                 Hit h{};
                 if (!trace_closest(sv, lr, &h)) continue;
@@ -614,7 +614,7 @@ public:
             std::vector<float> pfL(k + 1, 0.f), pfE(k + 1, 0.f);
             auto sp_at = [&](i32 i, Vec3f towards) { return shading_point(sv, vertex_surface(x[i]), towards); };
             pfL[0] = p_sel * light_emission_pdf_pos(sv, lk);
-            BdptVertex y0 = point ? x[0] : light_vertex(sv, lk, p_sel, x[0].p, x[0].ng, pfL[0]);
+            BdptVertex y0 = point ? x[0] : light_vertex(sv, lk, x[0].p, x[0].ng, pfL[0]);
             if (k >= 2) pfL[1] = to_area(light_emission_pdf_dir(sv, lk, y0.ng, unit(x[1].p - x[0].p)), x[0].p, x[1]);
             for (i32 i = 2; i <= k - 1; ++i) {
                 if (dl[i - 1]) continue;

@@ -189,8 +189,9 @@ HG_HD HG_INLINE BdptLimits bdpt_limits(const IntegratorParams& p) {
     return b;
 }
 
-// The light vertex y_0 of light k (selection probability p_sel).
-HG_HD HG_INLINE BdptVertex light_vertex(const SceneView& s, u32 k, float p_sel, Vec3f p, Vec3f n, float pdf_fwd) {
+// The light vertex y_0 of light k at p (normal n; infinite lights: n = direction
+// towards the light), produced with density pdf_fwd (selection included).
+HG_HD HG_INLINE BdptVertex light_vertex(const SceneView& s, u32 k, Vec3f p, Vec3f n, float pdf_fwd) {
     BdptVertex v{};
     const u32 kind = light_kind(s.lights[k]);
     v.info = (kind & kLightKindInfinite) ? kVertexInfinite : kVertexLight;
@@ -204,7 +205,6 @@ HG_HD HG_INLINE BdptVertex light_vertex(const SceneView& s, u32 k, float p_sel, 
     v.light = (i32)k;
     v.pdf_fwd = pdf_fwd;
     v.beta = vec3(pdf_fwd > 0.f ? 1.f / pdf_fwd : 0.f);
-    (void)p_sel;
     return v;
 }
 
@@ -228,7 +228,7 @@ HG_HD HG_INLINE bool bdpt_light_start(const SceneView& s, Pcg32& rng, BdptVertex
     LightEmission e = sample_light_emission(s, k, up, ud);
     const bool inf = (light_kind(s.lights[k]) & kLightKindInfinite) != 0;
     const float pdf0 = inf ? p_sel * e.pdf_dir : p_sel * e.pdf_pos;
-    *y0 = light_vertex(s, k, p_sel, e.p, e.n, pdf0);
+    *y0 = light_vertex(s, k, e.p, e.n, pdf0);
     if (!e.valid || !(p_sel > 0.f) || !(e.pdf_pos > 0.f) || !(e.pdf_dir > 0.f) || is_black(e.Le)) return false;
     const bool surface = !inf && (y0->info & kVertexPointLight) == 0;
     float c = surface ? fabsf(dot(e.n, e.d)) : 1.f;
@@ -456,7 +456,7 @@ HG_HD HG_INLINE Connection bdpt_connect_s1_at(const SceneView& s, const BdptVert
     Vec3f f = vertex_f(sp, z.wi, ls.wi);
     if (is_black(f)) return c;
     const bool inf = (light_kind(s.lights[k]) & kLightKindInfinite) != 0;
-    BdptVertex y0 = light_vertex(s, k, p_sel, inf ? z.p : ls.p, inf ? ls.wi : ls.n,
+    BdptVertex y0 = light_vertex(s, k, inf ? z.p : ls.p, inf ? ls.wi : ls.n,
                                  inf ? ls.pdf : p_sel * light_emission_pdf_pos(s, k));
     MisInput in{};
     in.s = 1; in.t = t; in.Y = &y0; in.y_last = &y0; in.Z = Z; in.light_info = y0.info;
