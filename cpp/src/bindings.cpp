@@ -423,7 +423,7 @@ public:
         if (device == "cpu") {
             cpu::set_num_threads(threads);
             nb::gil_scoped_release nogil;
-            cpu_render_pass(view_, cam_, film, seed, spp_, spp, ip);
+            cpu_render_pass(view_, cam_, film, seed, spp_, spp, ip, arena_);
         } else if (device == "cuda") {
             bool ok;
             {
@@ -695,6 +695,7 @@ private:
     nb::object keep_;  // keeps the NumPy arrays the view points into alive
     CudaContext* cuda_ = nullptr;
     bool cuda_dirty_ = true;
+    CpuArena arena_;  // BDPT pipeline buffers on the CPU
 };
 
 // ------------------------------------------------------------------ test hooks

@@ -1,6 +1,7 @@
 // Entry points of the backends, called by the bindings. Plain C++ types only,
 // so the CUDA translation unit never sees nanobind.
 #pragma once
+#include <memory>
 #include "hybridgi/film/film.h"
 #include "hybridgi/integrators/common.h"
 #include "hybridgi/scene/scene_view.h"
@@ -13,9 +14,16 @@ struct SceneSizes {
     bool has_normals, has_uvs;
 };
 
+// Host memory for the pipeline's buffers (BDPT), owned by the caller and grown on demand, so
+// that passes after the first reuse warm pages instead of faulting in fresh ones.
+struct CpuArena {
+    std::unique_ptr<unsigned char[]> data;
+    size_t bytes = 0;
+};
+
 // One pass of spp samples per pixel added into the film (integrator ip.type).
 void cpu_render_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, u64 seed, u32 sample_offset,
-                     u32 spp, const IntegratorParams& ip);
+                     u32 spp, const IntegratorParams& ip, CpuArena& arena);
 
 struct CudaContext;  // device copies of a scene; defined only in the CUDA build
 bool cuda_available();

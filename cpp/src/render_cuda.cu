@@ -102,7 +102,8 @@ bool cuda_render_pass(CudaContext* c, const CameraRecord& cam, FilmView hf, u64 
     if (ip.type == kIntegratorBdpt) {
         const BdptLimits lim = bdpt_limits(ip);
         const u32 wave = cuda::pipeline_wave();
-        const cuda::PipelineLayout l = cuda::pipeline_layout(wave, lim.smax, lim.tmax, np);
+        const u32 paths = (u32)cuda::paths_in_flight(wave, cuda::kWaveChunk);
+        const cuda::PipelineLayout l = cuda::pipeline_layout(wave, paths, lim.smax, lim.tmax, np);
         if (l.bytes > c->arena.bytes) {
             if (c->arena.ptr) cudaFree(c->arena.ptr);
             c->arena.ptr = nullptr; c->arena.bytes = 0;
@@ -110,7 +111,7 @@ bool cuda_render_pass(CudaContext* c, const CameraRecord& cam, FilmView hf, u64 
                 return false;
             c->arena.bytes = l.bytes;
         }
-        b = cuda::pipeline_buffers((unsigned char*)c->arena.ptr, l, wave, lim.smax, lim.tmax, np);
+        b = cuda::pipeline_buffers((unsigned char*)c->arena.ptr, l, wave, paths, lim.smax, lim.tmax, np);
     }
     if (!cuda::check(cuda::render_pass(c->view, cam, df, pp, &b), "render kernel", err, len)) return false;
     std::vector<double> s(3 * np), s2(3 * np);

@@ -82,7 +82,8 @@ struct ShadowItem {
 // Small images run several iterations per wave (a batch), large ones split an
 // iteration into several waves: either way each stage launch has enough work.
 struct PipelineBuffers {
-    u32 wave, slots;         // paths per wave; shadow slots per path = max(smax, 1)
+    u32 wave, slots;         // work indices per wave; shadow slots per path = max(smax, 1)
+    u32 paths;               // path buffer entries (paths in flight at once)
     i32 smax, tmax;          // vertex capacities per path
     BdptVertex* Y;           // wave * smax light-subpath vertices
     BdptVertex* Z;           // wave * tmax eye-subpath vertices
@@ -111,17 +112,20 @@ inline size_t align_up(size_t x) { return (x + 255) & ~size_t(255); }
 // Iterations per batch for an image of `pixels` and waves of `wave` paths.
 inline u32 pipeline_batch(u32 wave, u64 pixels) { return (u32)hg_max<u64>(1, wave / hg_max<u64>(pixels, 1)); }
 
-inline PipelineLayout pipeline_layout(u32 wave, i32 smax, i32 tmax, u64 pixels) {
-    const u64 slots = (u64)hg_max(smax, 1);
+constexpr u64 kWaveChunk = 256;  // CPU: paths per task (a chunk's working set stays in L2)
+
+// Buffers for `paths` paths in flight and the per-pixel results of a batch.
+inline PipelineLayout pipeline_layout(u32 wave, u32 paths, i32 smax, i32 tmax, u64 pixels) {
+    const u64 slots = (u64)hg_max(smax, 1), P = paths;  // per-path arrays: the paths in flight
     const u64 cells = pixels * pipeline_batch(wave, pixels);
     const size_t sizes[] = {
-        wave * (size_t)hg_max(smax, 1) * sizeof(BdptVertex), wave * (size_t)hg_max(tmax, 1) * sizeof(BdptVertex),
-        wave * sizeof(u32), wave * sizeof(u32), wave * sizeof(LightRayState), wave * sizeof(EyeState),
-        wave * sizeof(u32), wave * sizeof(u32), wave * sizeof(u32),
-        (wave * slots + 1) * sizeof(u32), (wave * slots + 1) * sizeof(u32), wave * sizeof(Hit),
-        wave * slots * sizeof(ShadowItem), wave * slots * sizeof(u32),
+        P * (size_t)hg_max(smax, 1) * sizeof(BdptVertex), P * (size_t)hg_max(tmax, 1) * sizeof(BdptVertex),
+        P * sizeof(u32), P * sizeof(u32), P * sizeof(LightRayState), P * sizeof(EyeState),
+        P * sizeof(u32), P * sizeof(u32), P * sizeof(u32),
+        (P * slots + 1) * sizeof(u32), (P * slots + 1) * sizeof(u32), P * sizeof(Hit),
+        P * slots * sizeof(ShadowItem), P * slots * sizeof(u32),
         3 * cells * sizeof(double), 3 * cells * sizeof(double),
-        cells * sizeof(u32), exclusive_scan_scratch_bytes(wave * slots) + 16, 0};
+        cells * sizeof(u32), exclusive_scan_scratch_bytes(P * slots) + 16, 0};
     PipelineLayout l{};
     size_t o = 0;
     for (int i = 0; i < 19; ++i) { l.off[i] = o; o += align_up(sizes[i]); }
@@ -129,7 +133,8 @@ inline PipelineLayout pipeline_layout(u32 wave, i32 smax, i32 tmax, u64 pixels) 
     return l;
 }
 
-// Paths per wave: enough to fill the machine, few enough to bound memory.
+// Work indices per wave (one launch per stage on the GPU, one task pool on the
+// CPU): enough to fill the machine; on the GPU also the paths in flight.
 inline u32 pipeline_wave() {
 #if defined(HG_PIPELINE_WAVE)
     return HG_PIPELINE_WAVE;
@@ -138,10 +143,10 @@ inline u32 pipeline_wave() {
 #endif
 }
 
-inline PipelineBuffers pipeline_buffers(unsigned char* base, const PipelineLayout& l, u32 wave, i32 smax, i32 tmax,
-                                        u64 pixels) {
+inline PipelineBuffers pipeline_buffers(unsigned char* base, const PipelineLayout& l, u32 wave, u32 paths, i32 smax,
+                                        i32 tmax, u64 pixels) {
     PipelineBuffers b{};
-    b.wave = wave; b.smax = smax; b.tmax = tmax; b.slots = (u32)hg_max(smax, 1);
+    b.wave = wave; b.paths = paths; b.smax = smax; b.tmax = tmax; b.slots = (u32)hg_max(smax, 1);
     b.batch = pipeline_batch(wave, pixels);
     b.Y = (BdptVertex*)(base + l.off[0]);
     b.Z = (BdptVertex*)(base + l.off[1]);
@@ -189,16 +194,15 @@ inline status_t compact(const Exec& ex, const u32* flag, u32* offsets, const u32
     });
 }
 
-// One range [a, b) of a wave's paths (all of it on the GPU, a chunk per task
-// on the CPU) through the light stage and the view stage. Path ids index the
-// per-path arrays; the range's queues, hits and shadow slots live at its own
-// offsets in the shared arrays, so ranges never touch each other's data.
+// One range of a wave's paths (all of it on the GPU, a chunk per task on the
+// CPU) through the light stage and the view stage: na paths whose work indices
+// start at g0, using the path buffers from entry `base` on (the task's own).
 template <class Exec>
 inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRecord& cam, const PassParams& pp,
-                          const PipelineBuffers& B, u64 w0, u64 npix, u32 sample0, u32 a, u32 b) {
+                          const PipelineBuffers& B, u64 g0, u64 npix, u32 sample0, u32 na, u32 base) {
     const IntegratorParams ip = pp.integ;
     const BdptLimits lim = bdpt_limits(ip);
-    const u32 S = B.slots, na = b - a;
+    const u32 S = B.slots, a = base;
     const u64 seed_light = mix64(pp.seed ^ 0x6c69676874ull);  // the light subpaths' own streams
     u32* const alive = B.alive + a;
     u32* const flags = B.flags + (u64)a * S;
@@ -209,9 +213,8 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
     u32 *q_cur = B.queue + a, *q_next = B.queue_next + a;
     u32 n = 0;
 
-    // Test the shadow rays of the slots [0, nslots) marked 1 (view stage step 4).
+    // Test the shadow rays of the slots [0, nslots) flagged by the connect stage (view stage step 4).
     auto shadow_stage = [&](u64 nslots) -> status_t {
-        HG_TRY(ex.for_each(nslots, [=] HG_HD(u64 i) { flags[i] = shadows[i].state == 1 ? 1u : 0u; }));
         u32 ns = 0;
         HG_TRY(compact(ex, flags, offsets, nullptr, nslots, shadow_queue, &ns));
         return ex.for_each(ns, [=] HG_HD(u64 q) {
@@ -223,7 +226,7 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
     // ---- light stage 1: a light ray for each pixel
     HG_TRY(ex.for_each(na, [=] HG_HD(u64 j) {
         const u32 i = a + (u32)j;
-        const u64 g = w0 + i;
+        const u64 g = g0 + j;
         LightRayState& st = B.lstate[i];
         st.rng = make_sample_rng(seed_light, g % npix, sample0 + g / npix);
         st.rays = 0;
@@ -236,7 +239,7 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
         alive[j] = (ray && B.ylen[i] == 1 && lim.smax >= 2) ? 1u : 0u;
     }));
     HG_TRY(compact(ex, alive, offsets, nullptr, na, q_cur, &n));
-    HG_TRY(ex.for_each(n, [=] HG_HD(u64 q) { q_cur[q] += a; }));  // chunk-local index -> path id
+    HG_TRY(ex.for_each(n, [=] HG_HD(u64 q) { q_cur[q] += a; }));  // range-local index -> path buffer entry
     while (n > 0) {
         const u32* Q = q_cur;
         // ---- light stage 2: intersect
@@ -260,7 +263,7 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
     // ---- view stage 1: primary rays and the camera vertex z_0
     HG_TRY(ex.for_each(na, [=] HG_HD(u64 j) {
         const u32 i = a + (u32)j;
-        const u64 g = w0 + i, pix = g % npix;
+        const u64 g = g0 + j, pix = g % npix;
         EyeState& st = B.estate[i];
         st.rng = make_sample_rng(pp.seed, pix, sample0 + g / npix);
         st.rays = 0;
@@ -276,14 +279,16 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
             const i32 sv = (i32)(slot % S) + 1;
             ShadowItem& it = shadows[slot];
             it.state = 0;
+            flags[slot] = 0;
             if (sv > (i32)B.ylen[i]) return;
             float mis;
             Connection c = bdpt_connect_t1(scene, cam, B.Y + (u64)i * B.smax, sv, B.Z + (u64)i * B.tmax, lim, &mis);
             float w = c.valid ? strategy_weight(ip, sv, 1, mis) : 0.f;
             if (!(w > 0.f)) return;
             // the splat goes to the seen pixel of this path's own iteration
-            it.ray = c.shadow; it.value = c.value * w; it.pixel = (u32)(((w0 + i) / npix) * npix + c.pixel);
+            it.ray = c.shadow; it.value = c.value * w; it.pixel = (u32)(((g0 + slot / S) / npix) * npix + c.pixel);
             it.state = 1;
+            flags[slot] = 1;
         }));
         HG_TRY(shadow_stage((u64)na * S));
         HG_TRY(ex.for_each(na, [=] HG_HD(u64 j) {
@@ -327,6 +332,7 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
             const u32 id = Q[q];
             ShadowItem& it = shadows[slot];
             it.state = 0;
+            flags[slot] = 0;
             const i32 t = (i32)B.zlen[id];
             if (sv + t - 1 > lim.max_depth) return;
             const BdptVertex* Z = B.Z + (u64)id * B.tmax;
@@ -342,6 +348,7 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
             float w = c.valid ? strategy_weight(ip, sv, t, mis) : 0.f;
             if (!(w > 0.f)) return;
             it.ray = c.shadow; it.value = c.value * w; it.state = 1;
+            flags[slot] = 1;
         }));
         // ---- view stage 4: test the shadow rays
         HG_TRY(shadow_stage((u64)n * S));
@@ -361,14 +368,12 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
     }
     return ex.for_each(na, [=] HG_HD(u64 j) {
         const u32 i = a + (u32)j;
-        const u64 g = w0 + i;
+        const u64 g = g0 + j;
         Vec3f L = B.estate[i].L;
         B.main[3 * g] = L.x; B.main[3 * g + 1] = L.y; B.main[3 * g + 2] = L.z;
         B.cell_rays[g] = B.estate[i].rays + B.lstate[i].rays;
     });
 }
-
-constexpr u64 kWaveChunk = 256;  // CPU: paths per task (a chunk's working set stays in L2)
 
 inline status_t bdpt_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, const PassParams& pp,
                           const PipelineBuffers& b) {
@@ -382,8 +387,8 @@ inline status_t bdpt_pass(const SceneView& scene, const CameraRecord& cam, FilmV
         const u32 sample0 = pp.sample_offset + it0;
         for (u64 w0 = 0; w0 < cells; w0 += b.wave) {
             const u32 wn = (u32)hg_min<u64>(b.wave, cells - w0);
-            HG_TRY(for_each_chunk(wn, kWaveChunk, b.scan, [&](const auto& ex, u64 ca, u64 cb) {
-                return bdpt_wave(ex, scene, cam, pp, B, w0, npix, sample0, (u32)ca, (u32)cb);
+            HG_TRY(for_each_chunk(wn, kWaveChunk, b.scan, [&](const auto& ex, u64 ca, u64 cb, u64 slot) {
+                return bdpt_wave(ex, scene, cam, pp, B, w0 + ca, npix, sample0, (u32)(cb - ca), (u32)(slot * kWaveChunk));
             }));
         }
         // ---- each iteration's sample per pixel: its camera path plus the splats

@@ -77,16 +77,23 @@ struct WaveExec {
         return exclusive_scan(in, out, n, total, ScanScratch{});
     }
 };
-// fn(exec, begin, end) for chunks of about `chunk` items covering [0, n).
+// fn(exec, begin, end, slot) for chunks of `chunk` items covering [0, n); slot is
+// the running thread (0 .. num_threads() - 1): its own scratch in the path buffers,
+// reused chunk after chunk, so it stays in that core's cache.
 template <class F>
 status_t for_each_chunk(uint64_t n, uint64_t chunk, const ScanScratch&, F&& fn) {
     const uint64_t nc = (n + chunk - 1) / chunk;
     bool ok = true;
     parallel_for(nc, [&](uint64_t c) {
         uint64_t b = c * chunk, e = b + chunk < n ? b + chunk : n;
-        if (!fn(WaveExec{}, b, e)) ok = false;
+        if (!fn(WaveExec{}, b, e, (uint64_t)omp_get_thread_num())) ok = false;
     });
     return ok;
+}
+// Paths in flight at once: one chunk per thread.
+inline uint64_t paths_in_flight(uint64_t wave, uint64_t chunk) {
+    uint64_t p = (uint64_t)num_threads() * chunk;
+    return p < wave ? p : wave;
 }
 
 }  // namespace hg::cpu

@@ -73,7 +73,9 @@ struct WaveExec {
 };
 template <class F>
 cudaError_t for_each_chunk(uint64_t n, uint64_t, const ScanScratch& sc, F&& fn) {
-    return fn(WaveExec{sc}, 0, n);
+    return fn(WaveExec{sc}, 0, n, 0);
 }
+// Paths in flight at once: the whole wave.
+inline uint64_t paths_in_flight(uint64_t wave, uint64_t) { return wave; }
 
 }  // namespace hg::cuda
