@@ -3,18 +3,19 @@
 reference over time, on the 'light facing up' room (the paper's Fig. 8: everything lit only
 indirectly) and the glass-sphere caustic (tests/integrator_scenes.py).
 
-For each scene a reference is rendered first (BDPT, --ref-spp samples per pixel, cached in
---cache); then each integrator renders progressive passes (1, 1, 2, 4, ... spp) for --budget
-seconds of CPU time, and after each pass the RMSE of its image against the reference is
+For each scene a reference is rendered first (both integrators for --ref-budget CPU seconds
+each, combined; cached in --cache); then each integrator renders progressive passes
+(1, 2, 4, ... spp, at most 64 per pass) for --budget seconds of CPU time, and after each pass the RMSE of its image against the reference is
 recorded. Time is the process CPU time spent in render passes (all threads), so that other
 work on a shared machine does not count; wall time is recorded too. The reference's own
 noise (its mean per-pixel variance) is subtracted from the squared error.
 
 Writes the RMSE-over-time plot (--plot, default docs/images/integrators_rmse.png), prints a
-Markdown table of the RMSE at equal times and of the time each integrator needs to reach
-the same RMSE, and saves all numbers as JSON (--json).
+Markdown table of the RMSE at equal times and the ratio of the times to equal RMSE (from the
+final points, MSE ~ 1/t: (MSE t) of path / (MSE t) of bdpt; > 1: BDPT converges faster),
+and saves all numbers as JSON (--json).
 
-Usage: python3 bench/bench_integrators.py [--res 128] [--budget 60] [--ref-spp 4096]
+Usage: python3 bench/bench_integrators.py [--res 64] [--budget 30] [--ref-budget 240]
        [--scenes light_up_room,caustic] [--threads N]
 Needs matplotlib (pip install "hybridgi[bench]").
 """
@@ -47,24 +48,35 @@ def make(name, res, integrator):
     return sc
 
 
-def reference(name, res, spp, threads, cache: Path):
-    path = cache / f"ref_{name}_{res}_{spp}.npz"
+def _render_for(name, res, integrator, cpu_budget, threads, seed):
+    s = hg.Session(make(name, res, integrator), seed=seed, threads=threads)
+    cpu, n = 0.0, 16
+    while cpu < cpu_budget:
+        c0 = time.process_time()
+        s.render_pass(n)
+        cpu += time.process_time() - c0
+        n = min(2 * n, 256)
+    print(f"  reference {name} {integrator}: {s.spp} spp in {cpu:.0f} CPU s", flush=True)
+    return s.image().astype(np.float64), s.variance().astype(np.float64), s.spp
+
+
+def reference(name, res, cpu_budget, threads, cache: Path):
+    """Both integrators for cpu_budget CPU seconds each (seeds unused by the measured runs),
+    combined with one weight per integrator, inverse to its image-mean variance: unbiased
+    because both estimators are (tests/test_integrators.py), and less noisy than either."""
+    path = cache / f"ref_{name}_{res}_{int(cpu_budget)}.npz"
     if path.exists():
         z = np.load(path)
-        return z["mean"], z["var"]
-    s = hg.Session(make(name, res, "bdpt"), seed=987654, threads=threads)
-    t0 = time.perf_counter()
-    done = 0
-    while done < spp:
-        n = min(64, spp - done)
-        s.render_pass(n)
-        done += n
-        print(f"  reference {name}: {done}/{spp} spp, {time.perf_counter() - t0:.0f} s", end="\r", flush=True)
-    print()
-    mean, var = s.image().astype(np.float64), s.variance().astype(np.float64)
+        return z["mean"], z["var"], json.loads(str(z["info"]))
+    (pm, pv, pspp), (bm, bv, bspp) = (_render_for(name, res, t, cpu_budget, threads, 987650 + i)
+                                       for i, t in enumerate(INTEGRATORS))
+    wp = (1 / pv.mean()) / (1 / pv.mean() + 1 / bv.mean())
+    mean, var = wp * pm + (1 - wp) * bm, wp ** 2 * pv + (1 - wp) ** 2 * bv
+    info = {"path_spp": pspp, "bdpt_spp": bspp, "path_weight": float(wp), "cpu_s_each": cpu_budget,
+            "path_vs_bdpt_rms_z": float(np.sqrt(np.mean((pm - bm) ** 2 / (pv + bv + 1e-20))))}
     cache.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(path, mean=mean, var=var)
-    return mean, var
+    np.savez_compressed(path, mean=mean, var=var, info=np.array(json.dumps(info)))
+    return mean, var, info
 
 
 def run(name, res, integrator, budget, ref, ref_var, threads, seed):
@@ -94,25 +106,11 @@ def rmse_at(pts, t):
     return float(np.exp(np.interp(np.log(t), np.log(ts), np.log(es))))
 
 
-def time_to(pts, e):
-    """CPU time at which the RMSE first falls to e (log-log interpolation)."""
-    ts = np.array([p["cpu_s"] for p in pts])
-    es = np.array([p["rmse"] for p in pts])
-    i = np.nonzero(es <= e)[0]
-    if len(i) == 0:
-        return float("nan")
-    i = i[0]
-    if i == 0:
-        return float(ts[0])
-    f = (np.log(e) - np.log(es[i - 1])) / (np.log(es[i]) - np.log(es[i - 1]))
-    return float(np.exp(np.log(ts[i - 1]) + f * (np.log(ts[i]) - np.log(ts[i - 1]))))
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--res", type=int, default=128)
-    ap.add_argument("--budget", type=float, default=60.0, help="CPU seconds per integrator and scene")
-    ap.add_argument("--ref-spp", type=int, default=4096)
+    ap.add_argument("--res", type=int, default=64)
+    ap.add_argument("--budget", type=float, default=30.0, help="CPU seconds per integrator and scene")
+    ap.add_argument("--ref-budget", type=float, default=240.0, help="CPU seconds per integrator for the reference")
     ap.add_argument("--scenes", default=",".join(SCENES))
     ap.add_argument("--threads", type=int, default=None)
     ap.add_argument("--cache", default="/tmp/hybridgi_bench_cache")
@@ -121,8 +119,9 @@ def main():
     a = ap.parse_args()
     results = {}
     for name in a.scenes.split(","):
-        ref, ref_var = reference(name, a.res, a.ref_spp, a.threads, Path(a.cache))
-        results[name] = {"ref_rmse_noise": float(np.sqrt(np.mean(ref_var))), "ref_mean": float(ref.mean())}
+        ref, ref_var, info = reference(name, a.res, a.ref_budget, a.threads, Path(a.cache))
+        results[name] = {"ref_rmse_noise": float(np.sqrt(np.mean(ref_var))), "ref_mean": float(ref.mean()), "ref": info}
+        print(f"  reference {name}: {info}, noise (RMS stderr) {results[name]['ref_rmse_noise']:.3g}", flush=True)
         for integ in INTEGRATORS:
             pts = run(name, a.res, integ, a.budget, ref, ref_var, a.threads, seed=1)
             results[name][integ] = pts
@@ -131,19 +130,21 @@ def main():
                   f"RMSE {last['rmse']:.4g}", flush=True)
     # ---- table
     rows = [f"{a.res}x{a.res}, CPU time of the render passes ({platform.processor() or platform.machine()}, "
-            f"{os.cpu_count()} threads); reference: BDPT {a.ref_spp} spp.", "",
-            "| scene | integrator | spp in budget | RMSE at 5 s | RMSE at 20 s | RMSE at end | "
-            "CPU s to reach path's final RMSE |", "|---|---|---|---|---|---|---|"]
+            f"{os.cpu_count()} threads); reference: path + bdpt, {a.ref_budget:.0f} CPU s each.", "",
+            "| scene | integrator | spp in budget | RMSE at 2 s | RMSE at 10 s | RMSE at end |",
+            "|---|---|---|---|---|---|"]
     for name in a.scenes.split(","):
         r = results[name]
-        target = r["path"][-1]["rmse"]
         for integ in INTEGRATORS:
             pts = r[integ]
-            rows.append(f"| {name} | {integ} | {pts[-1]['spp']} | {rmse_at(pts, 5):.4g} | {rmse_at(pts, 20):.4g} | "
-                        f"{pts[-1]['rmse']:.4g} | {time_to(pts, target):.1f} |")
-        r["speedup_to_path_final_rmse"] = r["path"][-1]["cpu_s"] / time_to(r["bdpt"], target)
-        rows.append(f"| {name} | BDPT time advantage at path's final RMSE | | | | | "
-                    f"{r['speedup_to_path_final_rmse']:.1f}x |")
+            rows.append(f"| {name} | {integ} | {pts[-1]['spp']} | {rmse_at(pts, 2):.4g} | {rmse_at(pts, 10):.4g} | "
+                        f"{pts[-1]['rmse']:.4g} |")
+        # time to equal error, from the final points (MSE falls as 1 / t): (MSE t)_path / (MSE t)_bdpt
+        p, b = r["path"][-1], r["bdpt"][-1]
+        r["rmse_ratio_at_end"] = p["rmse"] / b["rmse"]
+        r["bdpt_speedup"] = (p["rmse"] ** 2 * p["cpu_s"]) / (b["rmse"] ** 2 * b["cpu_s"])
+        rows.append(f"| {name} | path / bdpt: RMSE {r['rmse_ratio_at_end']:.2f}x, time to equal RMSE "
+                    f"{r['bdpt_speedup']:.2f}x (reference noise {r['ref_rmse_noise']:.2g}) | | | | |")
     print("\n" + "\n".join(rows))
     if a.json:
         Path(a.json).write_text(json.dumps(results, indent=1))

@@ -61,3 +61,29 @@ def test_cuda_is_deterministic_and_updates_work():
     scene.set_transform(box, m0)
     s.render_pass(8)
     assert s.image().tobytes() == first.tobytes()
+
+
+@gpu
+@pytest.mark.parametrize("integ", [dict(type="raycast"), dict(type="whitted"), dict(type="bdpt"),
+                                   dict(type="bdpt", light_length=0), dict(type="bdpt", mis="balance")],
+                         ids=["raycast", "whitted", "bdpt", "bdpt_light_stage_off", "bdpt_balance"])
+def test_cuda_integrators_agree_with_cpu(integ):
+    # the wavefront stages (BDPT: CUB scans, atomic splats) and the megakernels on the GPU
+    from test_integrators import assert_same_image
+    images = []
+    for device, seed in (("cpu", 1), ("cuda", 2)):
+        scene = hg.cornell_box()
+        scene.camera.width, scene.camera.height = 32, 32
+        scene.integrator.max_depth = 5
+        for k, v in integ.items():
+            setattr(scene.integrator, k, v)
+        s = hg.Session(scene, seed=seed, device=device)
+        s.render_pass(128)
+        images.append((s.image().astype(np.float64), s.variance().astype(np.float64)))
+    assert_same_image(*images)
+    if integ["type"] == "raycast":
+        s = hg.Session(scene, seed=3, device="cuda")
+        s.render_pass(4)
+        a = s.aovs()
+        hit = s.ray_intersect(np.zeros((1, 3)) + scene.camera.to_world[:3, 3], scene.camera.to_world[:3, 2])
+        assert a["prim_id"][16, 16] >= 0 and hit["prim"][0] >= 0

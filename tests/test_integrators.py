@@ -429,3 +429,138 @@ def test_bdpt_determinism():
     assert d.tobytes() == e.tobytes()
     f = render(sc(), 4, seed=6, threads=1, type="bdpt")[0]
     assert a.tobytes() != f.tobytes()
+
+
+# ---------------------------------------------------------------- chi-square: BDPT's sampling routines
+# (tests/chi2.py harness; significance Bonferroni-corrected over the accept-expected runs below)
+from chi2 import ChiSquareTest, SphericalDomain  # noqa: E402
+from hybridgi import _core  # noqa: E402
+from test_bxdf import record  # noqa: E402
+
+EMISSION_KINDS = ["area", "area_two_sided", "point", "spot", "constant", "envmap"]
+VERTEX_CASES = [(True, False), (False, False), (True, True)]  # (absorb, light_mode)
+CHI2_ALPHA = 0.01 / (len(EMISSION_KINDS) + len(VERTEX_CASES))
+CHI2_N = 400_000
+
+
+def _emission_scene(kind):
+    root = hg.Node("root")
+    root.add_child(hg.Node("box", kernel=shapes.cube(), material=hg.Material("box", reflectance=0.5)))
+    if kind.startswith("area"):
+        root.add_child(quad("lamp", _tr(0.2, 1.5, 0.1) @ _rot("x", 70) @ _rot("z", 20) @ _scale(0.4, 0.2, 1),
+                            hg.Material("lamp", reflectance=0.0),
+                            hg.AreaEmitter(radiance=(3.0, 2.0, 1.0), two_sided=kind == "area_two_sided")))
+    elif kind == "point":
+        root.add_child(hg.Node("l", kernel=hg.PointLightKernel(2.0), transform=_tr(0.3, 2.0, -0.2)))
+    elif kind == "spot":
+        root.add_child(hg.Node("l", kernel=hg.SpotLightKernel(5.0, cutoff_angle=40, beam_width=25),
+                               transform=hg.look_at([0.5, 2.0, 1.0], [0, 0, 0], [0, 1, 0])))
+    elif kind == "constant":
+        root.add_child(hg.Node("l", kernel=hg.ConstantLightKernel(0.8)))
+    else:
+        tex = np.ones((8, 16, 4), np.float32)
+        tex[:3, :, :3] = (5.0, 4.0, 3.0)
+        tex[:, 2:5, :3] *= 4.0
+        root.add_child(hg.Node("l", kernel=hg.EnvmapKernel(hg.Texture(texels=tex, filter="nearest")),
+                               transform=_rot("z", 30)))
+    return hg.Scene(root, camera=hg.Camera(width=8, height=8))
+
+
+@pytest.mark.parametrize("kind", EMISSION_KINDS)
+def test_light_emission_sampling_chi2(kind):
+    core = hg.Session(_emission_scene(kind))._core
+    store = {}
+
+    def sample(u):
+        p, n, d, pp, pd, ok = core.sample_light_emission(0, np.ascontiguousarray(u, np.float32))
+        store.update(p=p, n=n, d=d, pp=pp, pd=pd, ok=ok.astype(bool))
+        return d.astype(np.float64), ok.astype(bool)
+
+    def pdf(d):
+        n = np.broadcast_to(store["n"][0], d.shape).astype(np.float32)
+        return core.light_emission_pdf(0, np.ascontiguousarray(n), np.ascontiguousarray(d, np.float32))
+
+    r = ChiSquareTest(SphericalDomain(), sample, pdf, 4, sample_count=CHI2_N, res=(32, 64), seed=7,
+                      expected_mass=1.0, mass_tol=3e-3).run(CHI2_ALPHA)
+    assert r.passed, r.summary()
+    ok = store["ok"]
+    assert ok.mean() > 0.999
+    # the density each sample reports is the one pdf() gives (an envmap sample on a texel edge may
+    # be looked up in the neighbouring texel: allow that for a few)
+    rel = np.abs(store["pd"][ok] / core.light_emission_pdf(0, store["n"][ok], store["d"][ok]) - 1)
+    assert np.mean(rel < 1e-4) > (0.99 if kind == "envmap" else 0.99999), np.mean(rel < 1e-4)
+    p = store["p"][ok].astype(np.float64)
+    if kind in ("constant", "envmap"):  # origins uniform on the disk of the bounding sphere facing the light
+        w = store["n"][ok].astype(np.float64)  # towards the light
+        c = np.array([0.0, 0.0, 0.0])  # the box's centre
+        r0 = np.sqrt(3.0) * 1.01
+        q = p - c - r0 * w
+        np.testing.assert_allclose(np.einsum("ij,ij->i", q, w), 0.0, atol=1e-4)
+        rr = (q ** 2).sum(axis=1) / r0 ** 2
+        assert rr.max() <= 1 + 1e-4 and abs(rr.mean() - 0.5) < 0.005  # (r / R)^2 is uniform on [0, 1]
+        np.testing.assert_allclose(store["pp"][ok], 1 / (np.pi * r0 ** 2), rtol=1e-5)
+        np.testing.assert_allclose(store["d"][ok], -w, atol=1e-6)
+    elif kind in ("point", "spot"):
+        assert np.ptp(p, axis=0).max() < 1e-6 and np.all(store["pp"][ok] == 1.0)
+
+
+def test_light_emission_chi2_rejects_a_wrong_density():
+    # cosine-weighted emission tested against a uniform-hemisphere density
+    core = hg.Session(_emission_scene("area"))._core
+    n0 = core.sample_light_emission(0, np.full((1, 4), 0.5, np.float32))[1][0].astype(np.float64)
+
+    def sample(u):
+        d = core.sample_light_emission(0, np.ascontiguousarray(u, np.float32))[2]
+        return d.astype(np.float64)
+
+    r = ChiSquareTest(SphericalDomain(), sample, lambda d: np.where(d @ n0 > 0, 1 / (2 * np.pi), 0.0), 4,
+                      sample_count=CHI2_N, res=(32, 64), seed=8).run(CHI2_ALPHA)
+    assert not r.passed and r.p_value < 1e-12
+
+
+MIXED = np.concatenate([record("lambert", weight=(0.3, 0.25, 0.2)),
+                        record("rough_conductor", [0.2, 0.9, 1.1, 3.9, 2.4, 2.2, 0.3, 0.3], weight=(0.4, 0.4, 0.4)),
+                        record("ward", [0.2, 0.2], weight=(0.1, 0.1, 0.1)),
+                        record("mirror", weight=(0.1, 0.1, 0.1))])
+GIVEN = np.array([0.35, -0.2, 0.9], np.float32) / np.linalg.norm([0.35, -0.2, 0.9])
+
+
+@pytest.mark.parametrize("absorb,light_mode", VERTEX_CASES)
+def test_bdpt_vertex_sampling_chi2(absorb, light_mode):
+    # BDPT picks a component by weight (absorption: the rest), samples it, and reports the
+    # mixture density sum_i q_i p_i; delta (mirror) samples are not part of that density.
+    bx = _core.bxdf
+    store = {}
+
+    def sample(u):
+        wi, w, pdf, pr, valid, delta = bx.bdpt_sample(MIXED, GIVEN, np.ascontiguousarray(u, np.float32),
+                                                      light_mode, absorb)
+        store.update(wi=wi, w=w, pdf=pdf, pr=pr, valid=valid.astype(bool), delta=delta.astype(bool))
+        return wi.astype(np.float64), valid.astype(bool) & ~delta.astype(bool)
+
+    def pdf(wi):
+        return bx.bdpt_eval(MIXED, GIVEN, np.ascontiguousarray(wi, np.float32), absorb)[1].astype(np.float64)
+
+    r = ChiSquareTest(SphericalDomain(), sample, pdf, 4, sample_count=CHI2_N, res=(32, 64), seed=9,
+                      expected_mass=None).run(CHI2_ALPHA)
+    assert r.passed, r.summary()
+    ok = store["valid"] & ~store["delta"]
+    wi = store["wi"][ok]
+    f, p = bx.bdpt_eval(MIXED, GIVEN, wi, absorb)
+    np.testing.assert_allclose(store["pdf"][ok], p, rtol=1e-4)
+    # the reverse density is the density of sampling `given` from wi
+    pr = np.array([bx.bdpt_eval(MIXED, w, GIVEN[None, :], absorb)[1][0] for w in wi[:200]])
+    np.testing.assert_allclose(store["pr"][ok][:200], pr, rtol=1e-4)
+    if light_mode:  # f(wi -> given) |cos given| |cos_g wi| / (|cos_g given| p), ng = ns here
+        fl = np.array([bx.bdpt_eval(MIXED, w, GIVEN[None, :], absorb)[0][0] for w in wi[:200]])
+        ref = fl * (np.abs(wi[:200, 2]) / abs(GIVEN[2]) / p[:200])[:, None]
+        np.testing.assert_allclose(store["w"][ok][:200], ref, rtol=2e-4, atol=1e-7)
+    else:
+        np.testing.assert_allclose(store["w"][ok], f / p[:, None], rtol=2e-4, atol=1e-7)
+    # the mirror is chosen with probability q = its mean weight 0.1, or 0.1 / 0.85 without absorption
+    # (the mean weights sum to 0.25 + 0.4 + 0.1 + 0.1); its throughput is alpha / q
+    total = 0.25 + 0.4 + 0.1 + 0.1
+    q_mirror = 0.1 if absorb else 0.1 / total
+    frac = store["delta"].mean()
+    assert abs(frac - q_mirror) < 5 * np.sqrt(q_mirror * (1 - q_mirror) / CHI2_N)
+    np.testing.assert_allclose(store["w"][store["delta"]], 1.0 if absorb else total, rtol=1e-5)

@@ -538,6 +538,36 @@ public:
         return nb::make_tuple(make_array(std::move(wi), {n, 3}), make_array(std::move(pdf), {n}), make_array(std::move(dist), {n}));
     }
 
+    // Emission sampling of light k for chi-square tests: u (N, 4) = (position u, direction u).
+    // Returns (p, n, d (N, 3), pdf_pos, pdf_dir (N,), valid (N,)).
+    nb::tuple sample_light_emission(u32 k, In<float> u) const {
+        require(k < view_.num_lights, "light index out of range");
+        require(u.ndim() == 2 && u.shape(1) == 4, "u: expected (N, 4)");
+        const size_t n = u.shape(0);
+        std::vector<float> P(3 * n), Nn(3 * n), D(3 * n), pp(n), pd(n);
+        std::vector<uint8_t> ok(n);
+        const float* U = u.data();
+        for (size_t i = 0; i < n; ++i) {
+            LightEmission e = hg::sample_light_emission(view_, k, {U[4 * i], U[4 * i + 1]}, {U[4 * i + 2], U[4 * i + 3]});
+            for (int c = 0; c < 3; ++c) { P[3 * i + c] = e.p[c]; Nn[3 * i + c] = e.n[c]; D[3 * i + c] = e.d[c]; }
+            pp[i] = e.pdf_pos; pd[i] = e.pdf_dir; ok[i] = e.valid;
+        }
+        return nb::make_tuple(make_array(std::move(P), {n, 3}), make_array(std::move(Nn), {n, 3}),
+                              make_array(std::move(D), {n, 3}), make_array(std::move(pp), {n}),
+                              make_array(std::move(pd), {n}), make_array(std::move(ok), {n}));
+    }
+    // Solid-angle density of light k emitting along d (N, 3) from points of normal n (N, 3).
+    Out<float> light_emission_pdf(u32 k, In<float> n_, In<float> d_) const {
+        require(k < view_.num_lights, "light index out of range");
+        const Vec3f* Nn = rows_of<Vec3f>(n_, 3, "n");
+        const Vec3f* D = rows_of<Vec3f>(d_, 3, "d");
+        require(n_.shape(0) == d_.shape(0), "n and d need the same length");
+        const size_t n = d_.shape(0);
+        std::vector<float> pdf(n);
+        for (size_t i = 0; i < n; ++i) pdf[i] = light_emission_pdf_dir(view_, k, Nn[i], D[i]);
+        return make_array(std::move(pdf), {n});
+    }
+
     // Test hook (BDPT MIS, Veach 1997 eq. 10.9 needs sum_s w_{s,t} = 1): n random full paths
     // of k edges, camera to light, made by an eye walk and a light sample. For each, every
     // strategy (s, t = k + 1 - s) the renderer would evaluate gets its weight from the
@@ -779,6 +809,63 @@ nb::tuple component_eval_pdf(In<uint8_t> rec, In<float> wo_, In<float> wi) {
     return nb::make_tuple(make_array(std::move(f), {n, 3}), make_array(std::move(pdf), {n}));
 }
 
+// BDPT's vertex sampling (integrators/bdpt.h) for chi-square tests: a material of the given
+// component records (untextured), shading frame = geometric frame = the local one (z up).
+MaterialView material_of(const In<uint8_t>& recs) {
+    require(recs.size() % sizeof(ComponentRecord) == 0 && recs.size() >= sizeof(ComponentRecord) &&
+                recs.size() <= kMaxComponents * sizeof(ComponentRecord), "components: expected 1..8 ComponentRecords");
+    MaterialView m{};
+    m.c = reinterpret_cast<const ComponentRecord*>(recs.data());
+    m.n = (u32)(recs.size() / sizeof(ComponentRecord));
+    for (u32 i = 0; i < m.n; ++i) {
+        require(m.c[i].type < kComponentTypeCount, "component record: unknown type");
+        m.alpha[i] = {m.c[i].weight[0], m.c[i].weight[1], m.c[i].weight[2]};
+    }
+    return m;
+}
+
+nb::tuple bdpt_vertex_sample(In<uint8_t> recs, In<float> given_, In<float> u, bool light_mode, bool absorb) {
+    ShadingPoint sp;
+    sp.m = material_of(recs);
+    sp.fr = Frame::from_normal({0.f, 0.f, 1.f});
+    sp.fr.s = {1.f, 0.f, 0.f}; sp.fr.t = {0.f, 1.f, 0.f};
+    SurfaceHit sh{};
+    sh.ng = {0.f, 0.f, 1.f};
+    const Vec3f given = vec_of(given_);
+    require(u.ndim() == 2 && u.shape(1) == 4, "u: expected (N, 4)");
+    const size_t n = u.shape(0);
+    std::vector<float> wi(3 * n), w(3 * n), pdf(n), pdf_rev(n);
+    std::vector<uint8_t> valid(n), delta(n);
+    const float* U = u.data();
+    for (size_t i = 0; i < n; ++i) {
+        // the four numbers sample_vertex draws: component choice, direction (2), lobe choice
+        struct Fixed { const float* v; int k; float next_float() { return v[k++]; } };
+        Fixed f{U + 4 * i, 0};
+        VertexSample vs = sample_vertex_with(sh, sp, given, light_mode, absorb, f);
+        for (int c = 0; c < 3; ++c) { wi[3 * i + c] = vs.d[c]; w[3 * i + c] = vs.weight[c]; }
+        pdf[i] = vs.pdf; pdf_rev[i] = vs.pdf_rev; valid[i] = vs.valid; delta[i] = vs.delta;
+    }
+    return nb::make_tuple(make_array(std::move(wi), {n, 3}), make_array(std::move(w), {n, 3}),
+                          make_array(std::move(pdf), {n}), make_array(std::move(pdf_rev), {n}),
+                          make_array(std::move(valid), {n}), make_array(std::move(delta), {n}));
+}
+
+nb::tuple bdpt_vertex_eval(In<uint8_t> recs, In<float> wo_, In<float> wi_, bool absorb) {
+    ShadingPoint sp;
+    sp.m = material_of(recs);
+    sp.fr.s = {1.f, 0.f, 0.f}; sp.fr.t = {0.f, 1.f, 0.f}; sp.fr.n = {0.f, 0.f, 1.f};
+    const Vec3f wo = vec_of(wo_);
+    const Vec3f* W = rows_of<Vec3f>(wi_, 3, "wi");
+    const size_t n = wi_.shape(0);
+    std::vector<float> f(3 * n), pdf(n);
+    for (size_t i = 0; i < n; ++i) {
+        Vec3f v = vertex_f(sp, wo, W[i]);
+        for (int c = 0; c < 3; ++c) f[3 * i + c] = v[c];
+        pdf[i] = vertex_pdf(sp, wo, W[i], absorb);
+    }
+    return nb::make_tuple(make_array(std::move(f), {n, 3}), make_array(std::move(pdf), {n}));
+}
+
 NB_MODULE(_core, m) {
     m.doc() = "hybridgi C++ core: BVH, kernels, backends";
     m.def("record_layouts", &record_layouts);
@@ -797,6 +884,8 @@ NB_MODULE(_core, m) {
              "device"_a = "cpu", "path_flags"_a = 0u, "integrator"_a = "path", "light_length"_a = -1,
              "eye_length"_a = -1, "mis"_a = "power", "strategy"_a.none() = nb::none(), "aovs"_a = false)
         .def("aovs", &Renderer::aovs)
+        .def("sample_light_emission", &Renderer::sample_light_emission)
+        .def("light_emission_pdf", &Renderer::light_emission_pdf)
         .def("bdpt_mis_check", &Renderer::bdpt_mis_check, "n"_a, "k"_a, "seed"_a = 0, "light_length"_a = -1,
              "eye_length"_a = -1, "mis"_a = "power")
         .def("image", &Renderer::image)
@@ -820,6 +909,10 @@ NB_MODULE(_core, m) {
     bx.def("sample", &component_sample, "record"_a, "wo"_a, "u"_a,
            "(wi, weight, pdf, valid, delta, eta) for samples u (N, 3) = (u1, u2, u_choice)");
     bx.def("eval_pdf", &component_eval_pdf, "record"_a, "wo"_a, "wi"_a, "(f * |cos theta_i| (N, 3), pdf (N,))");
+    bx.def("bdpt_sample", &bdpt_vertex_sample, "components"_a, "given"_a, "u"_a, "light_mode"_a, "absorb"_a,
+           "BDPT vertex sampling: (wi, weight, pdf, pdf_rev, valid, delta) for u (N, 4)");
+    bx.def("bdpt_eval", &bdpt_vertex_eval, "components"_a, "wo"_a, "wi"_a, "absorb"_a,
+           "BDPT vertex BSDF: (f |cos wi| (N, 3), mixture pdf (N,))");
 
     nb::module_ s = m.def_submodule("sampling", "warping functions, exposed for chi-square tests");
     s.def("square_to_cosine_hemisphere", [](In<float> u) {

@@ -124,8 +124,9 @@ struct VertexSample {
 // Continue a subpath from vertex (sh, sp) seen along `given` (towards the
 // previous vertex). Eye mode: weight = f cos / p. Light mode (importance):
 // weight = f(d, given) |cos ns given| |cos ng d| / (|cos ng given| p).
-HG_HD HG_INLINE VertexSample sample_vertex(const SurfaceHit& sh, const ShadingPoint& sp, Vec3f given, bool light_mode,
-                                           bool absorb, Pcg32& rng) {
+template <class Rng>
+HG_HD HG_INLINE VertexSample sample_vertex_with(const SurfaceHit& sh, const ShadingPoint& sp, Vec3f given, bool light_mode,
+                                                bool absorb, Rng& rng) {
     VertexSample vs{};
     float q[kMaxComponents];
     bdpt_component_probabilities(sp.m, q, absorb);
@@ -169,6 +170,10 @@ HG_HD HG_INLINE VertexSample sample_vertex(const SurfaceHit& sh, const ShadingPo
     }
     vs.valid = !is_black(vs.weight) && is_finite(vs.weight);
     return vs;
+}
+HG_HD HG_INLINE VertexSample sample_vertex(const SurfaceHit& sh, const ShadingPoint& sp, Vec3f given, bool light_mode,
+                                           bool absorb, Pcg32& rng) {
+    return sample_vertex_with(sh, sp, given, light_mode, absorb, rng);
 }
 
 // ---- the two subpaths' first vertices
