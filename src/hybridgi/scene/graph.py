@@ -508,7 +508,7 @@ class Integrator:
             if value not in INTEGRATORS:
                 raise SceneError(f"integrator type must be one of {', '.join(INTEGRATORS)}, got {value!r}")
         elif name == "max_depth":
-            value = _int_field(name, value, lambda v: v == -1 or v >= 1, "-1 (unbounded) or an integer >= 1")
+            value = _int_field(name, value, lambda v: v == -1 or v >= 1, "-1 or an integer >= 1")
         elif name == "rr_depth":
             value = _int_field(name, value, lambda v: v >= 1, "an integer >= 1")
         elif name == "absorption":
