@@ -29,19 +29,21 @@ from test_bvh import random_rays
 from test_ploc import boxes_of, torus
 
 rows = []
-# Renders: Cornell box 800x600, path tracing, depth 10 (the paper's setting), both devices.
+# Renders: Cornell box 800x600, depth 10 (the paper's setting), path tracing and BDPT, both devices.
 render = {}
-for device in ("cpu", "cuda"):
-    s = hg.cornell_box(); s.camera.width, s.camera.height = 800, 600; s.integrator.max_depth = 10
-    ses = hg.Session(s, device=device); ses.render_pass(1)
-    ses.reset(); spp = 16 if device == "cpu" else 256
-    st = ses.render_pass(spp)
-    render[device] = st
-    fps = st["spp"] / st["time_s"]  # 1 spp frames per second
-    rows.append(f"| cbox 800x600 d10 render | {device} | {st['samples_per_s']/1e6:.2f} Msamples/s | "
-                f"{st['mrays_per_s']:.1f} MRays/s | {fps:.1f} FPS (1 spp) |")
-ratio = render["cuda"]["samples_per_s"] / max(render["cpu"]["samples_per_s"], 1e-9)
-rows.append(f"| cbox render GPU/CPU | | {ratio:.1f}x | | |")
+for integ in ("path", "bdpt"):
+    for device in ("cpu", "cuda"):
+        s = hg.cornell_box(); s.camera.width, s.camera.height = 800, 600; s.integrator.max_depth = 10
+        s.integrator.type = integ
+        ses = hg.Session(s, device=device); ses.render_pass(1)
+        ses.reset(); spp = (16 if device == "cpu" else 256) // (4 if integ == "bdpt" else 1)
+        st = ses.render_pass(spp)
+        render[integ, device] = st
+        fps = st["spp"] / st["time_s"]  # 1 spp frames per second
+        rows.append(f"| cbox 800x600 d10 {integ} | {device} | {st['samples_per_s']/1e6:.2f} Msamples/s | "
+                    f"{st['mrays_per_s']:.1f} MRays/s | {fps:.1f} FPS (1 spp) |")
+    ratio = render[integ, "cuda"]["samples_per_s"] / max(render[integ, "cpu"]["samples_per_s"], 1e-9)
+    rows.append(f"| cbox {integ} GPU/CPU | | {ratio:.1f}x | | |")
 
 # BVH builders on 1M triangles: median of 5 builds after a warm-up.
 pos, idx = torus(1000, 500)

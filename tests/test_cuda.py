@@ -128,3 +128,27 @@ def test_cuda_partial_uploads_give_the_same_image_as_a_fresh_upload():
     fresh.render_pass(4)
     assert s.image().tobytes() == fresh.image().tobytes()
     assert s.upload_plan()["last_upload_bytes"] < fresh.upload_plan()["last_upload_bytes"]
+@gpu
+@pytest.mark.parametrize("integ", [dict(type="raycast"), dict(type="whitted"), dict(type="bdpt"),
+                                   dict(type="bdpt", light_length=0), dict(type="bdpt", mis="balance")],
+                         ids=["raycast", "whitted", "bdpt", "bdpt_light_stage_off", "bdpt_balance"])
+def test_cuda_integrators_agree_with_cpu(integ):
+    # the wavefront stages (BDPT: CUB scans, atomic splats) and the megakernels on the GPU
+    from test_integrators import assert_same_image
+    images = []
+    for device, seed in (("cpu", 1), ("cuda", 2)):
+        scene = hg.cornell_box()
+        scene.camera.width, scene.camera.height = 32, 32
+        scene.integrator.max_depth = 5
+        for k, v in integ.items():
+            setattr(scene.integrator, k, v)
+        s = hg.Session(scene, seed=seed, device=device)
+        s.render_pass(128)
+        images.append((s.image().astype(np.float64), s.variance().astype(np.float64)))
+    assert_same_image(*images)
+    if integ["type"] == "raycast":
+        s = hg.Session(scene, seed=3, device="cuda")
+        s.render_pass(4)
+        a = s.aovs()
+        hit = s.ray_intersect(np.zeros((1, 3)) + scene.camera.to_world[:3, 3], scene.camera.to_world[:3, 2])
+        assert a["prim_id"][16, 16] >= 0 and hit["prim"][0] >= 0

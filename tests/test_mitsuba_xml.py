@@ -148,7 +148,7 @@ UNSUPPORTED = [
     ("bsdf", "principled", 4), ("bsdf", "measured", 4), ("bsdf", "null", 4),
     ("emitter", "timed_sunsky", 5), ("emitter", "projector", 5),
     ("shape", "ellipsoids", 6), ("shape", "bsplinecurve", 6),
-    ("integrator", "volpath", 7), ("integrator", "direct", 7), ("texture", "mesh_attribute", 4),
+    ("integrator", "volpath", 7), ("integrator", "ptracer", 7), ("texture", "mesh_attribute", 4),
 ]
 
 

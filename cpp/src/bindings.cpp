@@ -22,6 +22,7 @@
 #include "hybridgi/bvh/refit.h"
 #include "hybridgi/bsdfs/components.h"
 #include "hybridgi/core/sampling.h"
+#include "hybridgi/integrators/bdpt.h"
 #include "hybridgi/integrators/path.h"
 #include "hybridgi/lights/light.h"
 #include "hybridgi/shapes/surface.h"
@@ -447,6 +448,9 @@ public:
         view_.lights = lights_.data(); view_.num_lights = (u32)L;
         view_.light_tris = LT; view_.light_tri_cdf = light_cdf_.data();
         view_.light_select = DiscreteView{sel_cdf_.data(), (u32)std::max<size_t>(L, 1)};
+        // bounding sphere of the geometry (triangles and shapes): where light paths of infinite lights start
+        view_.scene_center = scene_box.is_empty() ? vec3(0.f) : (scene_box.lo + scene_box.hi) * 0.5f;
+        view_.scene_radius = scene_box.is_empty() ? 1.f : std::max(scene_r, 1e-4f) * 1.01f;
         view_.bvh = BvhView{bvh_wide_.nodes.data(), bvh_wide_.blocks.data(), (u32)bvh_wide_.nodes.size(),
                             shapes_.data(), shape_prims_.data(), SD};
         sizes_ = SceneSizes{V, T, M, C, X, texels.size(), L, NLT, light_cdf_.size(), bvh_wide_.nodes.size(), bvh_wide_.blocks.size(),
@@ -561,21 +565,79 @@ public:
         size_t np = (size_t)cam_.width * cam_.height;
         sum_.assign(3 * np, 0.0); sumsq_.assign(3 * np, 0.0); rays_.assign(np, 0);
         spp_ = 0;
+        aov_.clear(); prim_.clear(); aov_spp_ = 0;
+    }
+
+    // Mean AOVs of the raycast passes so far: depth (H, W), normal and albedo (H, W, 3), prim_id (H, W).
+    nb::dict aovs() const {
+        require(aov_spp_ > 0, "no AOVs rendered yet (render a raycast pass with aovs=True)");
+        const size_t np = (size_t)cam_.width * cam_.height;
+        std::vector<float> depth(np), normal(3 * np), albedo(3 * np);
+        for (size_t i = 0; i < np; ++i) {
+            depth[i] = (float)(aov_[kAovChannels * i + kAovDepth] / aov_spp_);
+            for (int c = 0; c < 3; ++c) {
+                normal[3 * i + c] = (float)(aov_[kAovChannels * i + kAovNormal + c] / aov_spp_);
+                albedo[3 * i + c] = (float)(aov_[kAovChannels * i + kAovAlbedo + c] / aov_spp_);
+            }
+        }
+        std::vector<int32_t> prim(prim_);
+        nb::dict d;
+        d["depth"] = make_array(std::move(depth), {cam_.height, cam_.width});
+        d["normal"] = make_array(std::move(normal), {cam_.height, cam_.width, 3});
+        d["albedo"] = make_array(std::move(albedo), {cam_.height, cam_.width, 3});
+        d["prim_id"] = make_array(std::move(prim), {cam_.height, cam_.width});
+        return d;
     }
 
     nb::dict render_pass(u32 spp, u64 seed, i32 max_depth, i32 rr_depth, int threads, const std::string& device,
-                         u32 path_flags) {
+                         u32 path_flags, const std::string& integrator, i32 light_length, i32 eye_length,
+                         const std::string& mis, std::optional<std::pair<i32, i32>> strategy, bool aovs) {
         require(view_.positions != nullptr || view_.num_tris == 0, "no scene set");
         require(cam_.width > 0, "no camera set");
         require(spp >= 1, "spp must be >= 1");
         require(max_depth == -1 || max_depth >= 1, "max_depth must be -1 or >= 1");
-        FilmView film{sum_.data(), sumsq_.data(), rays_.data(), cam_.width, cam_.height};
+        IntegratorParams ip{};
+        if (integrator == "raycast") ip.type = kIntegratorRaycast;
+        else if (integrator == "whitted") ip.type = kIntegratorWhitted;
+        else if (integrator == "path") ip.type = kIntegratorPath;
+        else if (integrator == "bdpt") ip.type = kIntegratorBdpt;
+        else throw std::invalid_argument("integrator must be 'raycast', 'whitted', 'path' or 'bdpt', got '" + integrator + "'");
+        require(mis == "power" || mis == "balance", "mis must be 'power' or 'balance'");
+        ip.max_depth = max_depth; ip.rr_depth = rr_depth; ip.light_length = light_length; ip.eye_length = eye_length;
+        ip.flags = path_flags | (mis == "balance" ? (u32)kBdptBalance : 0u);
+        if (ip.type == kIntegratorBdpt) {
+            require(max_depth >= 1 && max_depth <= kBdptMaxDepth,
+                    "bdpt needs a finite max_depth in 1.." + std::to_string(kBdptMaxDepth) + " (it stores every path vertex)");
+            require(light_length >= -1 && eye_length >= -1 && eye_length != 0, "light_length must be >= -1, eye_length -1 or >= 1");
+            // light tracing maps points to pixels through the inverse camera rotation
+            const float* m = cam_.to_world;
+            float worst = 0.f;
+            for (int a = 0; a < 3; ++a)
+                for (int b = 0; b < 3; ++b) {
+                    float d = m[a] * m[b] + m[4 + a] * m[4 + b] + m[8 + a] * m[8 + b];
+                    worst = std::max(worst, std::fabs(d - (a == b ? 1.f : 0.f)));
+                }
+            require(worst < 1e-3f, "bdpt needs a camera to_world without scale or shear (a rotation, possibly mirrored)");
+        }
+        if (strategy) {
+            require(ip.type == kIntegratorBdpt && strategy->first >= 0 && strategy->second >= 1,
+                    "strategy (s, t) needs the bdpt integrator, s >= 0 and t >= 1");
+            ip.flags |= kBdptNoMis;
+            ip.strategy_s = strategy->first; ip.strategy_t = strategy->second;
+        }
+        const size_t np = (size_t)cam_.width * cam_.height;
+        if (aovs) {
+            require(ip.type == kIntegratorRaycast, "AOVs come from the raycast integrator");
+            if (aov_.size() != kAovChannels * np) { aov_.assign(kAovChannels * np, 0.0); prim_.assign(np, -1); }
+        }
+        FilmView film{sum_.data(), sumsq_.data(), rays_.data(), cam_.width, cam_.height,
+                      aovs ? aov_.data() : nullptr, aovs ? prim_.data() : nullptr};
         char err[512] = {0};
         auto t0 = std::chrono::steady_clock::now();
         if (device == "cpu") {
             cpu::set_num_threads(threads);
             nb::gil_scoped_release nogil;
-            cpu_render_pass(view_, cam_, film, seed, spp_, spp, max_depth, rr_depth, path_flags);
+            cpu_render_pass(view_, cam_, film, seed, spp_, spp, ip, arena_);
         } else if (device == "cuda") {
             bool ok;
             {
@@ -590,12 +652,13 @@ public:
                     if (ok) uploaded_ = plan, last_upload_bytes_ = bytes, upload_done();
                 }
                 if (ok) cuda_dirty_ = false;
-                if (ok) ok = cuda_render_pass(cuda_, cam_, film, seed, spp_, spp, max_depth, rr_depth, path_flags, err, sizeof err);
+                if (ok) ok = cuda_render_pass(cuda_, cam_, film, seed, spp_, spp, ip, err, sizeof err);
             }
             if (!ok) throw std::runtime_error(std::string("CUDA: ") + err);
         } else {
             throw std::invalid_argument("device must be 'cpu' or 'cuda'");
         }
+        if (aovs) aov_spp_ += spp;
         double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         spp_ += spp;
         u64 rays = 0;
@@ -837,6 +900,186 @@ public:
         return nb::make_tuple(make_array(std::move(rad), {m, 3}), make_array(std::move(pdf), {m}));
     }
 
+    // Emission sampling of light k for chi-square tests: u (N, 4) = (position u, direction u).
+    // Returns (p, n, d (N, 3), pdf_pos, pdf_dir (N,), valid (N,)).
+    nb::tuple sample_light_emission(u32 k, In<float> u) const {
+        require(k < view_.num_lights, "light index out of range");
+        require(u.ndim() == 2 && u.shape(1) == 4, "u: expected (N, 4)");
+        const size_t n = u.shape(0);
+        std::vector<float> P(3 * n), Nn(3 * n), D(3 * n), pp(n), pd(n);
+        std::vector<uint8_t> ok(n);
+        const float* U = u.data();
+        for (size_t i = 0; i < n; ++i) {
+            LightEmission e = hg::sample_light_emission(view_, k, {U[4 * i], U[4 * i + 1]}, {U[4 * i + 2], U[4 * i + 3]});
+            for (int c = 0; c < 3; ++c) { P[3 * i + c] = e.p[c]; Nn[3 * i + c] = e.n[c]; D[3 * i + c] = e.d[c]; }
+            pp[i] = e.pdf_pos; pd[i] = e.pdf_dir; ok[i] = e.valid;
+        }
+        return nb::make_tuple(make_array(std::move(P), {n, 3}), make_array(std::move(Nn), {n, 3}),
+                              make_array(std::move(D), {n, 3}), make_array(std::move(pp), {n}),
+                              make_array(std::move(pd), {n}), make_array(std::move(ok), {n}));
+    }
+    // Solid-angle density of light k emitting along d (N, 3) from points of normal n (N, 3).
+    Out<float> light_emission_pdf(u32 k, In<float> n_, In<float> d_) const {
+        require(k < view_.num_lights, "light index out of range");
+        const Vec3f* Nn = rows_of<Vec3f>(n_, 3, "n");
+        const Vec3f* D = rows_of<Vec3f>(d_, 3, "d");
+        require(n_.shape(0) == d_.shape(0), "n and d need the same length");
+        const size_t n = d_.shape(0);
+        std::vector<float> pdf(n);
+        for (size_t i = 0; i < n; ++i) pdf[i] = light_emission_pdf_dir(view_, k, Nn[i], D[i]);
+        return make_array(std::move(pdf), {n});
+    }
+
+    // Area density of light k's emission origins at points p (N, 3) of normal n (N, 3).
+    Out<float> light_emission_pdf_pos_at(u32 k, In<float> p_, In<float> n_) const {
+        require(k < view_.num_lights, "light index out of range");
+        const Vec3f* Pp = rows_of<Vec3f>(p_, 3, "p");
+        const Vec3f* Nn = rows_of<Vec3f>(n_, 3, "n");
+        require(n_.shape(0) == p_.shape(0), "p and n need the same length");
+        const size_t n = p_.shape(0);
+        std::vector<float> pdf(n);
+        for (size_t i = 0; i < n; ++i) pdf[i] = light_emission_pdf_pos(view_, k, Pp[i], Nn[i]);
+        return make_array(std::move(pdf), {n});
+    }
+
+    // Test hook (BDPT MIS, Veach 1997 eq. 10.9 needs sum_s w_{s,t} = 1): n random full paths
+    // of k edges, camera to light, made by an eye walk and a light sample. For each, every
+    // strategy (s, t = k + 1 - s) the renderer would evaluate gets its weight from the
+    // renderer's own connection functions, fed with subpaths whose densities are built here
+    // from the path's geometry (the connection vertices' reverse densities are left NaN: the
+    // connection functions must recompute them). Returns (weights (n, k + 1), NaN where the
+    // renderer does not evaluate that strategy; delta (n,): the path has an interior delta vertex).
+    nb::tuple bdpt_mis_check(u32 npaths, i32 k, u64 seed, i32 light_length, i32 eye_length, const std::string& mis) {
+        require(k >= 1 && k <= 16, "k must be in 1..16");
+        require(view_.num_lights > 0 && cam_.width > 0, "bdpt_mis_check needs a scene with lights and a camera");
+        require(mis == "power" || mis == "balance", "mis must be 'power' or 'balance'");
+        IntegratorParams ip{};
+        ip.type = kIntegratorBdpt; ip.max_depth = k; ip.rr_depth = 1 << 20;
+        ip.light_length = light_length; ip.eye_length = eye_length;
+        ip.flags = mis == "balance" ? (u32)kBdptBalance : 0u;
+        const BdptLimits lim = bdpt_limits(ip);
+        const SceneView& sv = view_;
+        const Vec3f cam_o = camera_origin(cam_);
+        const float nan = std::nanf("");
+        std::vector<float> W((size_t)npaths * (k + 1), nan);
+        std::vector<uint8_t> any_delta(npaths, 0);
+        Pcg32 rng = make_sample_rng(seed, 0x6d6973, 0);
+        auto unit = [](Vec3f a) { return a / length(a); };
+        u64 attempts = 0;
+        for (u32 pi = 0; pi < npaths;) {
+            require(++attempts < 1000ull * npaths + 100000, "bdpt_mis_check: the scene yields no paths of this length");
+            std::vector<BdptVertex> x(k + 1);
+            std::vector<uint8_t> dl(k + 1, 0);
+            x[k] = camera_vertex(cam_);
+            Ray ray = camera_ray(cam_, rng.next_float(), rng.next_float());
+            bool ok = true;
+            for (i32 i = k - 1; i >= 1; --i) {  // eye walk: x[k-1] .. x[1]
+                Hit h{};
+                if (!trace_closest(sv, ray, &h)) { ok = false; break; }
+                SurfaceHit sh = surface_at(sv, ray, h);
+                x[i] = surface_vertex(sh, -ray.d, vec3(1.f));
+                if (i == 1) break;
+                ShadingPoint sp = shading_point(sv, sh, x[i].wi);
+                VertexSample vs = sample_vertex(sh, sp, x[i].wi, false, lim.absorb, rng);
+                if (!vs.valid) { ok = false; break; }
+                dl[i] = vs.delta ? 1 : 0;
+                ray = Ray{offset_origin(sh, vs.d), vs.d, kInf};
+            }
+            if (!ok) continue;
+            float p_sel, ur;
+            const u32 lk = sv.light_select.sample(rng.next_float(), &p_sel, &ur);
+            const u32 kind = light_kind(sv.lights[lk]);
+            if (kind & kLightKindInfinite) continue;  // finite lights only
+            const bool point = (kind & kLightKindDeltaPosition) != 0;
+            if (point && k == 1) continue;  // a point light is never seen directly
+            const Vec3f from = k >= 2 ? x[1].p : cam_o;
+            LightSample ls = sample_light_k(sv, lk, from, {rng.next_float(), rng.next_float()});
+            if (!(ls.pdf > 0.f) || is_black(ls.value) || !(p_sel > 0.f)) continue;
+            ls.pdf *= p_sel;
+            Ray lr{k >= 2 ? offset_origin(from, x[1].ng, ls.wi, x[1].eps) : from, ls.wi, kInf};
+            if (point) {
+                lr = k >= 2 ? shadow_ray_to(x[1].p, x[1].ng, x[1].eps, ls) : lr;
+                if (trace_occluded(sv, lr)) continue;
+                x[0] = light_vertex(sv, lk, ls.p, vec3(0.f), p_sel * light_emission_pdf_pos(sv, lk, ls.p, vec3(0.f)));
+            } else {
+                Hit h{};
+                if (!trace_closest(sv, lr, &h)) continue;
+                SurfaceHit sh = surface_at(sv, lr, h);
+                if (sh.light != (i32)lk || length(sh.p - ls.p) > 1e-3f * (1.f + length(ls.p))) continue;  // occluded
+                x[0] = surface_vertex(sh, vec3(0.f), vec3(1.f));
+                if (!AreaLight::emits_towards(sv.lights[lk], sh.ng, -ls.wi)) continue;
+                if (k == 1 && !camera_look(cam_, sh.p).valid) continue;
+            }
+            if (k >= 2) {  // the last eye vertex must reflect towards the light
+                ShadingPoint sp = shading_point(sv, vertex_surface(x[1]), x[1].wi);
+                if (is_black(vertex_f(sp, x[1].wi, ls.wi))) continue;
+            }
+            // Densities of every vertex from either side, as the two walks would set them.
+            std::vector<float> pfL(k + 1, 0.f), pfE(k + 1, 0.f);
+            auto sp_at = [&](i32 i, Vec3f towards) { return shading_point(sv, vertex_surface(x[i]), towards); };
+            pfL[0] = p_sel * light_emission_pdf_pos(sv, lk, x[0].p, x[0].ng);
+            BdptVertex y0 = point ? x[0] : light_vertex(sv, lk, x[0].p, x[0].ng, pfL[0]);
+            if (k >= 2) pfL[1] = to_area(light_emission_pdf_dir(sv, lk, y0.ng, unit(x[1].p - x[0].p)), x[0].p, x[1]);
+            for (i32 i = 2; i <= k - 1; ++i) {
+                if (dl[i - 1]) continue;
+                Vec3f g = unit(x[i - 2].p - x[i - 1].p), d = unit(x[i].p - x[i - 1].p);
+                pfL[i] = to_area(vertex_pdf(sp_at(i - 1, g), g, d, lim.absorb), x[i - 1].p, x[i]);
+            }
+            pfE[k - 1] = to_area(camera_pdf_dir(cam_, unit(x[k - 1].p - cam_o)), cam_o, x[k - 1]);
+            for (i32 i = k - 2; i >= 0; --i) {
+                if (dl[i + 1]) continue;
+                Vec3f g = unit(x[i + 2].p - x[i + 1].p), d = unit(x[i].p - x[i + 1].p);
+                pfE[i] = to_area(vertex_pdf(sp_at(i + 1, g), g, d, lim.absorb), x[i + 1].p, i == 0 ? y0 : x[i]);
+            }
+            for (i32 i = 1; i < k; ++i) any_delta[pi] |= dl[i];
+            for (i32 s = 0; s <= k; ++s) {
+                const i32 t = k + 1 - s;
+                bool evaluated = t == 1 ? (s >= 1 && s <= lim.smax) : (t <= lim.tmax && (s <= 1 || s <= lim.smax));
+                if (s == 0 && point) evaluated = false;
+                // A strategy joining the subpaths at a vertex the walk left through a delta lobe
+                // measures that vertex's smooth components only: another path (not this one).
+                if ((s >= 1 && dl[s - 1]) || (s <= k - 1 && dl[s])) evaluated = false;
+                if (!evaluated) continue;
+                std::vector<BdptVertex> Y(std::max(s, 1)), Z(t);
+                for (i32 i = 0; i < s; ++i) {
+                    Y[i] = i == 0 ? y0 : x[i];
+                    if (i > 0) Y[i].wi = unit(x[i - 1].p - x[i].p);
+                    Y[i].pdf_fwd = pfL[i];
+                    Y[i].pdf_rev = i >= s - 2 ? nan : pfE[i];
+                    Y[i].info = (Y[i].info & ~(u32)kVertexDelta) | (dl[i] ? (u32)kVertexDelta : 0u);
+                }
+                for (i32 j = 0; j < t; ++j) {
+                    const i32 i = k - j;
+                    Z[j] = x[i];
+                    if (j > 0) {
+                        Z[j].wi = unit(x[i + 1].p - x[i].p);
+                        Z[j].pdf_fwd = pfE[i];
+                        Z[j].pdf_rev = (j >= t - 2) ? nan : pfL[i];
+                        Z[j].info = (Z[j].info & ~(u32)kVertexDelta) | (dl[i] ? (u32)kVertexDelta : 0u);
+                    }
+                }
+                float w = 0.f;
+                if (s == 0) {
+                    bdpt_connect_s0(sv, Z.data(), t, lim, &w);
+                } else if (t == 1) {
+                    bdpt_connect_t1(sv, cam_, Y.data(), s, Z.data(), lim, &w);
+                } else if (s == 1) {
+                    LightSample l1 = ls;  // from x[1], as sampled above, ending exactly at x[0]
+                    l1.p = x[0].p;
+                    l1.wi = unit(x[0].p - x[1].p);
+                    l1.dist = length(x[0].p - x[1].p);
+                    bdpt_connect_s1_at(sv, Z.data(), t, lim, lk, p_sel, l1, &w);
+                } else {
+                    bdpt_connect_st(sv, Y.data(), s, Z.data(), t, lim, &w);
+                }
+                W[(size_t)pi * (k + 1) + s] = w;
+            }
+            ++pi;
+        }
+        return nb::make_tuple(make_array(std::move(W), {(size_t)npaths, (size_t)(k + 1)}),
+                              make_array(std::move(any_delta), {(size_t)npaths}));
+    }
+
 private:
     struct BvhUpdate {
         std::string kind, builder, note, error;
@@ -978,6 +1221,9 @@ private:
     std::vector<float> light_cdf_, sel_cdf_;
     std::vector<double> sum_, sumsq_;
     std::vector<u32> rays_;
+    std::vector<double> aov_;  // raycast AOV sums (kAovChannels per pixel)
+    std::vector<i32> prim_;
+    u32 aov_spp_ = 0;
     u32 spp_ = 0;
     double build_ms_total_ = 0;
     BvhOptions bvh_opts_;
@@ -992,6 +1238,7 @@ private:
     nb::object keep_;  // keeps the NumPy arrays the view points into alive
     CudaContext* cuda_ = nullptr;
     bool cuda_dirty_ = true;
+    CpuArena arena_;  // BDPT pipeline buffers on the CPU
 };
 
 // ------------------------------------------------------------------ test hooks
@@ -1157,6 +1404,70 @@ nb::tuple component_eval_pdf(In<uint8_t> rec, In<float> wo_, In<float> wi) {
     return nb::make_tuple(make_array(std::move(f), {n, 3}), make_array(std::move(pdf), {n}));
 }
 
+// BDPT's vertex sampling (integrators/bdpt.h) for chi-square tests: a material of the given
+// component records (untextured), shading frame = geometric frame = the local one (z up).
+MaterialView material_of(const In<uint8_t>& recs) {
+    require(recs.size() % sizeof(ComponentRecord) == 0 && recs.size() >= sizeof(ComponentRecord) &&
+                recs.size() <= kMaxComponents * sizeof(ComponentRecord), "components: expected 1..8 ComponentRecords");
+    MaterialView m{};
+    m.c = reinterpret_cast<const ComponentRecord*>(recs.data());
+    m.n = (u32)(recs.size() / sizeof(ComponentRecord));
+    for (u32 i = 0; i < m.n; ++i) {
+        require(m.c[i].type < kComponentTypeCount, "component record: unknown type");
+        m.alpha[i] = {m.c[i].weight[0], m.c[i].weight[1], m.c[i].weight[2]};
+    }
+    return m;
+}
+
+// The BDPT vertex hooks' shading point: components as given, frame = the
+// standard basis, no normal or bump map.
+ShadingPoint standard_shading_point(In<uint8_t> recs) {
+    static const MaterialRecord plain = [] { MaterialRecord m{}; m.normal_map = m.bump_map = m.alpha_map = -1; return m; }();
+    ShadingPoint sp;
+    sp.m = material_of(recs);
+    sp.fr.s = {1.f, 0.f, 0.f}; sp.fr.t = {0.f, 1.f, 0.f}; sp.fr.n = {0.f, 0.f, 1.f};
+    sp.ns0 = sp.fr.n;
+    sp.mr = &plain;
+    return sp;
+}
+
+nb::tuple bdpt_vertex_sample(In<uint8_t> recs, In<float> given_, In<float> u, bool light_mode, bool absorb) {
+    ShadingPoint sp = standard_shading_point(recs);
+    SurfaceHit sh{};
+    sh.ng = {0.f, 0.f, 1.f};
+    const Vec3f given = vec_of(given_);
+    require(u.ndim() == 2 && u.shape(1) == 4, "u: expected (N, 4)");
+    const size_t n = u.shape(0);
+    std::vector<float> wi(3 * n), w(3 * n), pdf(n), pdf_rev(n);
+    std::vector<uint8_t> valid(n), delta(n);
+    const float* U = u.data();
+    for (size_t i = 0; i < n; ++i) {
+        // the four numbers sample_vertex draws: component choice, direction (2), lobe choice
+        struct Fixed { const float* v; int k; float next_float() { return v[k++]; } };
+        Fixed f{U + 4 * i, 0};
+        VertexSample vs = sample_vertex_with(sh, sp, given, light_mode, absorb, f);
+        for (int c = 0; c < 3; ++c) { wi[3 * i + c] = vs.d[c]; w[3 * i + c] = vs.weight[c]; }
+        pdf[i] = vs.pdf; pdf_rev[i] = vs.pdf_rev; valid[i] = vs.valid; delta[i] = vs.delta;
+    }
+    return nb::make_tuple(make_array(std::move(wi), {n, 3}), make_array(std::move(w), {n, 3}),
+                          make_array(std::move(pdf), {n}), make_array(std::move(pdf_rev), {n}),
+                          make_array(std::move(valid), {n}), make_array(std::move(delta), {n}));
+}
+
+nb::tuple bdpt_vertex_eval(In<uint8_t> recs, In<float> wo_, In<float> wi_, bool absorb) {
+    ShadingPoint sp = standard_shading_point(recs);
+    const Vec3f wo = vec_of(wo_);
+    const Vec3f* W = rows_of<Vec3f>(wi_, 3, "wi");
+    const size_t n = wi_.shape(0);
+    std::vector<float> f(3 * n), pdf(n);
+    for (size_t i = 0; i < n; ++i) {
+        Vec3f v = vertex_f(sp, wo, W[i]);
+        for (int c = 0; c < 3; ++c) f[3 * i + c] = v[c];
+        pdf[i] = vertex_pdf(sp, wo, W[i], absorb);
+    }
+    return nb::make_tuple(make_array(std::move(f), {n, 3}), make_array(std::move(pdf), {n}));
+}
+
 NB_MODULE(_core, m) {
     m.doc() = "hybridgi C++ core: BVH, kernels, backends";
     m.def("record_layouts", &record_layouts);
@@ -1180,7 +1491,14 @@ NB_MODULE(_core, m) {
              "filter"_a = "box", "radius"_a = 0.5f, "stddev"_a = 0.5f)
         .def("reset", &Renderer::reset)
         .def("render_pass", &Renderer::render_pass, "spp"_a, "seed"_a, "max_depth"_a, "rr_depth"_a, "threads"_a = 0,
-             "device"_a = "cpu", "path_flags"_a = 0u)
+             "device"_a = "cpu", "path_flags"_a = 0u, "integrator"_a = "path", "light_length"_a = -1,
+             "eye_length"_a = -1, "mis"_a = "power", "strategy"_a.none() = nb::none(), "aovs"_a = false)
+        .def("aovs", &Renderer::aovs)
+        .def("sample_light_emission", &Renderer::sample_light_emission)
+        .def("light_emission_pdf", &Renderer::light_emission_pdf)
+        .def("light_emission_pdf_pos", &Renderer::light_emission_pdf_pos_at, "k"_a, "p"_a, "n"_a)
+        .def("bdpt_mis_check", &Renderer::bdpt_mis_check, "n"_a, "k"_a, "seed"_a = 0, "light_length"_a = -1,
+             "eye_length"_a = -1, "mis"_a = "power")
         .def("image", &Renderer::image)
         .def("variance", &Renderer::variance)
         .def_prop_ro("spp", &Renderer::spp)
@@ -1240,6 +1558,10 @@ NB_MODULE(_core, m) {
     bx.def("sample", &component_sample, "record"_a, "wo"_a, "u"_a,
            "(wi, weight, pdf, valid, delta, eta) for samples u (N, 3) = (u1, u2, u_choice)");
     bx.def("eval_pdf", &component_eval_pdf, "record"_a, "wo"_a, "wi"_a, "(f * |cos theta_i| (N, 3), pdf (N,))");
+    bx.def("bdpt_sample", &bdpt_vertex_sample, "components"_a, "given"_a, "u"_a, "light_mode"_a, "absorb"_a,
+           "BDPT vertex sampling: (wi, weight, pdf, pdf_rev, valid, delta) for u (N, 4)");
+    bx.def("bdpt_eval", &bdpt_vertex_eval, "components"_a, "wo"_a, "wi"_a, "absorb"_a,
+           "BDPT vertex BSDF: (f |cos wi| (N, 3), mixture pdf (N,))");
 
     nb::module_ s = m.def_submodule("sampling", "warping functions, exposed for chi-square tests");
     s.def("square_to_cosine_hemisphere", [](In<float> u) {

@@ -3,7 +3,9 @@
 #pragma once
 #include <vector>
 #include "hybridgi/bvh/build_result.h"
+#include <memory>
 #include "hybridgi/film/film.h"
+#include "hybridgi/integrators/common.h"
 #include "hybridgi/scene/scene_view.h"
 
 namespace hg {
@@ -15,8 +17,16 @@ struct SceneSizes {
     bool has_normals, has_uvs;
 };
 
+// Host memory for the pipeline's buffers (BDPT), owned by the caller and grown on demand, so
+// that passes after the first reuse warm pages instead of faulting in fresh ones.
+struct CpuArena {
+    std::unique_ptr<unsigned char[]> data;
+    size_t bytes = 0;
+};
+
+// One pass of spp samples per pixel added into the film (integrator ip.type).
 void cpu_render_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, u64 seed, u32 sample_offset,
-                     u32 spp, i32 max_depth, i32 rr_depth, u32 path_flags);
+                     u32 spp, const IntegratorParams& ip, CpuArena& arena);
 
 // The arrays of a SceneView as the device copy sees them.
 enum SceneArray : int {
@@ -62,6 +72,6 @@ bool cuda_radix_sort_pairs(u64* keys, u32* values, u64 n, int bits, char* err, i
 bool cuda_exclusive_scan(u32* data, u64 n, u32* total, char* err, int err_len);
 // Renders one pass on the GPU and adds it into the host film.
 bool cuda_render_pass(CudaContext*, const CameraRecord& cam, FilmView host_film, u64 seed, u32 sample_offset,
-                      u32 spp, i32 max_depth, i32 rr_depth, u32 path_flags, char* err, int err_len);
+                      u32 spp, const IntegratorParams& ip, char* err, int err_len);
 
 }  // namespace hg

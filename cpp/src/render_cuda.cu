@@ -5,6 +5,7 @@
 #include <vector>
 #include "hybridgi/parallel/parallel_cuda.cuh"
 #define HG_BACKEND cuda
+#define HG_PIPELINE_WAVE (1u << 20)  // paths in flight per wave: fills an H100 (132 SMs x 2048 threads)
 #include "render_kernels.inl"
 #include "render_api.h"
 #include "hybridgi/bvh/ploc_builder.h"
@@ -73,7 +74,8 @@ struct DeviceBuffer {
 
 struct CudaContext {
     DeviceBuffer arr[kSceneArrayCount];
-    DeviceBuffer film_sum, film_sumsq, film_rays;
+    DeviceBuffer film_sum, film_sumsq, film_rays, film_aov, film_prim;
+    DeviceBuffer arena;  // BDPT pipeline buffers (grown on demand, reused across passes)
     SceneView view{};
     PlocWorkspace<cuda::Backend> ploc;  // the GPU builder's scratch, reused by every rebuild
 };
@@ -161,7 +163,7 @@ bool cuda_exclusive_scan(u32* data, u64 n, u32* total, char* err, int len) {
 }
 
 bool cuda_render_pass(CudaContext* c, const CameraRecord& cam, FilmView hf, u64 seed, u32 sample_offset, u32 spp,
-                      i32 max_depth, i32 rr_depth, u32 path_flags, char* err, int len) {
+                      const IntegratorParams& ip, char* err, int len) {
     const size_t np = (size_t)hf.width * hf.height;
     if (!c->film_sum.ensure("film sums", 3 * np * sizeof(double), err, len) ||
         !c->film_sumsq.ensure("film squared sums", 3 * np * sizeof(double), err, len) ||
@@ -170,15 +172,40 @@ bool cuda_render_pass(CudaContext* c, const CameraRecord& cam, FilmView hf, u64 
         !check_call(cudaMemset(c->film_sumsq.ptr, 0, 3 * np * sizeof(double)), "cudaMemset(film squared sums)", err, len) ||
         !check_call(cudaMemset(c->film_rays.ptr, 0, np * sizeof(u32)), "cudaMemset(film ray counts)", err, len))
         return false;
-    FilmView df{(double*)c->film_sum.ptr, (double*)c->film_sumsq.ptr, (u32*)c->film_rays.ptr, hf.width, hf.height};
-    cuda::PassParams pp{seed, sample_offset, spp, {max_depth, rr_depth, path_flags}};
-    if (!check_call(cuda::render_pass(c->view, cam, df, pp), "render kernel (launch and run)", err, len)) return false;
+    if (hf.aov && (!c->film_aov.ensure("AOV sums", kAovChannels * np * sizeof(double), err, len) ||
+                   !check_call(cudaMemset(c->film_aov.ptr, 0, kAovChannels * np * sizeof(double)), "cudaMemset(AOV sums)", err, len)))
+        return false;
+    if (hf.prim_id && (!c->film_prim.ensure("AOV primitive ids", np * sizeof(i32), err, len) ||
+                       !check_call(cudaMemset(c->film_prim.ptr, 0, np * sizeof(i32)), "cudaMemset(AOV primitive ids)", err, len)))
+        return false;
+    FilmView df{(double*)c->film_sum.ptr, (double*)c->film_sumsq.ptr, (u32*)c->film_rays.ptr, hf.width, hf.height,
+                hf.aov ? (double*)c->film_aov.ptr : nullptr, hf.prim_id ? (i32*)c->film_prim.ptr : nullptr};
+    cuda::PassParams pp{seed, sample_offset, spp, ip};
+    cuda::PipelineBuffers b{};
+    if (ip.type == kIntegratorBdpt) {
+        const BdptLimits lim = bdpt_limits(ip);
+        const u32 wave = cuda::pipeline_wave();
+        const u32 paths = (u32)cuda::paths_in_flight(wave, cuda::kWaveChunk);
+        const cuda::PipelineLayout l = cuda::pipeline_layout(wave, paths, lim.smax, lim.tmax, np);
+        if (!c->arena.ensure("BDPT pipeline buffers", l.bytes, err, len)) return false;
+        b = cuda::pipeline_buffers((unsigned char*)c->arena.ptr, l, wave, paths, lim.smax, lim.tmax, np);
+    }
+    if (!check_call(cuda::render_pass(c->view, cam, df, pp, &b), "render kernel (launch and run)", err, len)) return false;
     std::vector<double> s(3 * np), s2(3 * np);
     if (!check_call(cudaMemcpy(s.data(), df.sum, 3 * np * sizeof(double), cudaMemcpyDeviceToHost), "cudaMemcpy(film sums to the host)", err, len) ||
         !check_call(cudaMemcpy(s2.data(), df.sumsq, 3 * np * sizeof(double), cudaMemcpyDeviceToHost), "cudaMemcpy(film squared sums to the host)", err, len) ||
         !check_call(cudaMemcpy(hf.rays, df.rays, np * sizeof(u32), cudaMemcpyDeviceToHost), "cudaMemcpy(film ray counts to the host)", err, len))
         return false;
     for (size_t i = 0; i < 3 * np; ++i) { hf.sum[i] += s[i]; hf.sumsq[i] += s2[i]; }
+    if (hf.aov) {
+        std::vector<double> a(kAovChannels * np);
+        if (!check_call(cudaMemcpy(a.data(), df.aov, a.size() * sizeof(double), cudaMemcpyDeviceToHost), "cudaMemcpy(AOV sums to the host)", err, len))
+            return false;
+        for (size_t i = 0; i < a.size(); ++i) hf.aov[i] += a[i];
+    }
+    if (hf.prim_id &&
+        !check_call(cudaMemcpy(hf.prim_id, df.prim_id, np * sizeof(i32), cudaMemcpyDeviceToHost), "cudaMemcpy(AOV primitive ids to the host)", err, len))
+        return false;
     return true;
 }
 

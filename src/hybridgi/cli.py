@@ -32,6 +32,7 @@ from pathlib import Path
 import click
 
 from . import __version__
+from .scene.graph import INTEGRATORS
 
 PROG = "hybridgi"
 IMAGE_EXTS = (".exr", ".png", ".jpg", ".jpeg")
@@ -285,6 +286,12 @@ def cli(debug):
 @click.option("--light-selection", type=click.Choice(["uniform", "power"]), default=None,
               help="How `one` picks the light: uniformly (the paper's) or in proportion to emitted power. "
                    "Default: the scene's integrator.")
+@click.option("--integrator", type=click.Choice(INTEGRATORS), default=None,
+              help="raycast (direct lighting, no secondary rays), whitted (direct + ideal reflection/refraction), "
+                   "path (path tracing) or bdpt (bidirectional). Default: the scene's integrator.")
+@click.option("--aov", "aov_out", metavar="FILE.exr", default=None,
+              help="raycast: also write the arbitrary outputs to this EXR (channels depth, normal.X/Y/Z, "
+                   "albedo.R/G/B, prim_id).")
 @click.option("--lenient", is_flag=True, help=_LENIENT_HELP)
 @click.option("--frames", default=None, metavar="A:B[:S]",
               help="Render animation frames A, A+S, ... before B (like a Python range) at time frame / fps; "
@@ -293,8 +300,8 @@ def cli(debug):
               help="Frames per second of --frames.")
 @click.option("--bvh-builder", type=click.Choice(["binned", "ploc"]), default=None,
               help="BVH builder (default: the scene's; binned on the CPU, ploc on CUDA).")
-def render(scene, output, spp, max_depth, width, height, seed, threads, device, direct, light_selection, lenient, frames, fps,
-           bvh_builder):
+def render(scene, output, spp, max_depth, width, height, seed, threads, device, direct, light_selection, integrator,
+           aov_out, lenient, frames, fps, bvh_builder):
     """Render SCENE (.json, Mitsuba .xml, .gltf/.glb scene or .npz scene arrays, or a built-in scene:
     cornell-box, fig8-down, fig8-up; default: the Cornell box)."""
     frame_list = _parse_frames(frames) if frames is not None else None
@@ -322,6 +329,16 @@ def render(scene, output, spp, max_depth, width, height, seed, threads, device, 
         sc.integrator.direct = direct
     if light_selection is not None:
         sc.integrator.light_selection = light_selection
+    if integrator is not None:
+        sc.integrator.type = integrator
+    aov_path = None
+    if aov_out is not None:
+        aov_path = _check_output(aov_out, (".exr",), "AOV image")
+        if sc.integrator.type != "raycast":
+            raise UserError(f"--aov: AOVs come from the raycast integrator (the scene's is "
+                            f"'{sc.integrator.type}'; add --integrator raycast)")
+        if frame_list is not None:
+            raise UserError("--aov writes one image; it cannot be combined with --frames")
     if frame_list is not None and not isinstance(sc, hybridgi.Scene):
         raise UserError(f"{scene}: scene arrays (.npz) have no scene graph to animate (--frames needs a scene file)")
     session = hybridgi.Session(sc, seed=seed, threads=threads, device=device, max_depth=max_depth,
@@ -337,6 +354,10 @@ def render(scene, output, spp, max_depth, width, height, seed, threads, device, 
             done = render_passes(session, spp, stop, bar)
         img = session.image()
         _atomic_write(out, lambda tmp: hybridgi.write_image(tmp, img))
+        if aov_path is not None:
+            from .io.image import write_aovs
+            aovs = session.aovs()
+            _atomic_write(aov_path, lambda tmp: write_aovs(tmp, aovs))
     st = session.stats
     click.echo(f"{PROG}: rendered {cam.width}x{cam.height}, {done} spp -> {out}")
     click.echo(_stats_block(st, out.resolve(), spp))
@@ -488,8 +509,9 @@ def info(scene, lenient):
         ("camera", f"{sc.camera.width}x{sc.camera.height}, fov {sc.camera.fov:g} ({sc.camera.fov_axis})"),
         ("integrator", f"{sc.integrator.type}, max_depth {sc.integrator.max_depth}, "
                        f"rr_depth {sc.integrator.rr_depth}, direct {sc.integrator.direct} "
-                       f"({sc.integrator.light_selection} light selection), "
-                       f"absorption {'on' if sc.integrator.absorption else 'off'}"),
+                       f"({sc.integrator.light_selection} light selection), absorption {'on' if sc.integrator.absorption else 'off'}"
+                       + (f", light_length {sc.integrator.light_length}, eye_length {sc.integrator.eye_length}, "
+                          f"mis {sc.integrator.mis}" if sc.integrator.type == "bdpt" else "")),
     ]
     click.echo("\n".join(f"{k:<12} {v}" for k, v in rows))
 

@@ -124,11 +124,7 @@ class _Writer:
                         "to_world": _list(cam.to_world), "width": int(cam.width), "height": int(cam.height),
                         "filter": cam.filter, "filter_radius": _f(cam.filter_radius),
                         "filter_stddev": _f(cam.filter_stddev)},
-             "integrator": {"type": scene.integrator.type, "max_depth": int(scene.integrator.max_depth),
-                            "rr_depth": int(scene.integrator.rr_depth),
-                            "absorption": bool(scene.integrator.absorption),
-                            "direct": scene.integrator.direct,
-                            "light_selection": scene.integrator.light_selection}}
+             "integrator": scene.integrator.to_dict()}
         root = scene.root
         if root.kernel is None and root.material is None and root.emitter is None and \
                 np.array_equal(root.transform, np.eye(4)):

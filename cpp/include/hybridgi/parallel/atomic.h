@@ -1,6 +1,13 @@
-// Atomics for device-portable kernels (the same call on the CPU and in CUDA).
+// Atomics for device-portable kernels (the same call on the CPU and in CUDA):
+// the bottom-up refit's counters and coherent loads, and the splat film of
+// BDPT's light paths reaching the camera. The order of the splat adds depends
+// on the schedule, so sums written that way are reproducible only up to the
+// rounding of double additions (bit-exact with one CPU thread).
 #pragma once
 #include "../core/device.h"
+#if !defined(__CUDA_ARCH__)
+#include <atomic>
+#endif
 
 namespace hg {
 
@@ -33,6 +40,15 @@ HG_HD HG_INLINE u32 load_coherent(const u32* p) {
     return __ldcg(p);
 #else
     return *p;
+#endif
+}
+
+// Relaxed double add (film splats).
+HG_HD HG_INLINE void atomic_add(double* p, double v) {
+#if defined(__CUDA_ARCH__)
+    atomicAdd(p, v);  // native on sm_60+
+#else
+    std::atomic_ref<double>(*p).fetch_add(v, std::memory_order_relaxed);
 #endif
 }
 

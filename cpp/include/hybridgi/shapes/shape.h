@@ -126,6 +126,31 @@ HG_HD HG_INLINE bool shape_sample(const ShapeRecord& r, const float* data, Vec3f
     });
 }
 
+// A point uniformly by object area mapped through to_world (light paths):
+// pdf_area is its world area density (world_area_pdf). False for kinds
+// without area sampling (they cannot emit).
+HG_HD HG_INLINE bool shape_sample_area(const ShapeRecord& r, const float* data, Vec2f u, Vec3f* p, Vec3f* n,
+                                       float* pdf_area) {
+    return shape_dispatch(r.type, [&](auto k) {
+        using K = decltype(k);
+        float A = K::area(r, data);
+        if (!(A > 0.f)) return false;
+        AreaSample as = K::sample_area(r, data, u);
+        *p = xform_point(r.to_world, as.p);
+        *n = normalize(xform_normal(r.to_object, as.n));
+        *pdf_area = world_area_pdf(r, A, *n);
+        if (r.flags & kShapeFlipNormals) *n = -*n;
+        return *pdf_area > 0.f;
+    });
+}
+// World area density of shape_sample_area at a point of unit normal n.
+HG_HD HG_INLINE float shape_pdf_area(const ShapeRecord& r, const float* data, Vec3f n) {
+    return shape_dispatch(r.type, [&](auto k) {
+        float A = decltype(k)::area(r, data);
+        return A > 0.f ? world_area_pdf(r, A, n) : 0.f;
+    });
+}
+
 // Solid-angle pdf of shape_sample choosing point p (unit normal n) from x along w.
 HG_HD HG_INLINE float shape_pdf(const ShapeRecord& r, const float* data, Vec3f x, Vec3f p, Vec3f n, Vec3f w) {
     return shape_dispatch(r.type, [&](auto k) {
