@@ -157,7 +157,7 @@ def test_cli_integrator_and_aovs(tmp_path):
     with OpenEXR.File(str(tmp_path / "aov.exr")) as f:
         ch = f.channels()
         assert {"depth", "normal.X", "normal.Y", "normal.Z", "prim_id"} <= set(ch)
-        assert ch["prim_id"].pixels.dtype == np.uint32 and ch["depth"].pixels.shape == (16, 16)
+        assert ch["prim_id"].pixels.dtype == np.uint32 and ch["shape_id"].pixels.dtype == np.uint32 and ch["depth"].pixels.shape == (16, 16)
     r = run(*small, "--integrator", "path", "-o", "p.exr", "--aov", "aov2.exr")
     assert r.returncode == 2 and "--aov: AOVs come from the raycast integrator" in r.stderr
     r = run(*small, "--integrator", "photon", "-o", "p.exr")
@@ -212,12 +212,32 @@ def test_raycast_aovs_are_analytic():
     np.testing.assert_allclose(a["albedo"][covered], np.broadcast_to([0.6, 0.5, 0.4], (covered.sum(), 3)), rtol=1e-6)
     inner = cube_px & ~(np.roll(~cube_px, 1, 0) | np.roll(~cube_px, -1, 0) | np.roll(~cube_px, 1, 1) | np.roll(~cube_px, -1, 1))
     np.testing.assert_allclose(a["albedo"][inner], np.broadcast_to([0.9, 0.1, 0.1], (inner.sum(), 3)), rtol=1e-6)
+    assert np.all(a["shape_id"] == -1)  # triangles only
     # the image: direct light of the point light at the camera, rho / pi * I cos / r^2 with cos = D / r
     r2 = (ex / 1.0) ** 2  # pixel-mean distance; the image is compared loosely where cos varies little
     img = s.image()
     centre = covered & (np.abs(ex - D) < 0.02)
     np.testing.assert_allclose(img[centre][:, 0], 0.6 / np.pi * 5.0 * (D / np.sqrt(r2[centre])) / r2[centre],
                                rtol=2e-3)
+
+
+def test_raycast_aovs_name_shapes():
+    # an analytic sphere in front of a triangle plane: shape_id is its shape row, prim_id -1 there
+    root = hg.Node("root")
+    root.add_child(quad("plane", _tr(0, 0, -3) @ _scale(10), hg.Material("grey", reflectance=0.5)))
+    root.add_child(hg.Node("disk", kernel=DiskKernel(), transform=_tr(-2, 0, -1), material=hg.Material("d", reflectance=0.5)))
+    root.add_child(hg.Node("ball", kernel=SphereKernel(), transform=_tr(0, 0, -2) @ _scale(0.5),
+                           material=hg.Material("w", reflectance=(0.2, 0.7, 0.3))))
+    root.add_child(hg.Node("lamp", kernel=hg.PointLightKernel(5.0), transform=_tr(0, 0, 0)))
+    cam = hg.Camera(to_world=np.diag([-1.0, 1.0, -1.0, 1.0]), fov=40, width=16, height=16)
+    s = hg.Session(hg.Scene(root, camera=cam, integrator=hg.Integrator(type="raycast")), seed=1)
+    s.render_pass(4)
+    a = s.aovs()
+    ball = a["shape_id"] >= 0
+    assert ball[8, 8] and a["prim_id"][8, 8] == -1
+    assert np.all(a["shape_id"][ball] == 1)  # storage rows: the disk (0), then the ball (1)
+    assert np.all(a["prim_id"][~ball] >= 0) and 10 < ball.sum() < 16 * 16 // 2
+    np.testing.assert_allclose(a["albedo"][8, 8], [0.2, 0.7, 0.3], rtol=1e-6)
 
 
 def test_raycast_is_path_tracing_with_two_edges():
@@ -318,8 +338,9 @@ def _light_scene(kind):
 @pytest.mark.parametrize("kind", ["point", "spot", "directional", "constant", "envmap", "sky", "sphere_light",
                                   "disk_light"])
 def test_bdpt_light_types(kind):
-    pt = render(_light_scene(kind), 512, seed=21, type="path")
-    bd = render(_light_scene(kind), 128, seed=22, type="bdpt")
+    k = 4 if kind.endswith("_light") else 1  # small lamps: heavier tails, more samples for the variance estimate
+    pt = render(_light_scene(kind), 512 * k, seed=21, type="path")
+    bd = render(_light_scene(kind), 128 * k, seed=22, type="bdpt")
     assert_same_image(pt, bd)
 
 

@@ -134,13 +134,8 @@ def test_parse_message_rejects_binary_and_offers_what_the_renderer_has():
     assert parse_message('{"type":"settings","integrator":"bdpt"}', integrators=("path", "bdpt"))["integrator"] == "bdpt"
 
 
-def test_available_integrators_probes_the_scene_graph(monkeypatch):
-    assert "path" in available_integrators()
-    monkeypatch.setattr(graph.Integrator, "INTEGRATORS", ("raycast", "whitted", "path", "bdpt"), raising=False)
-    assert available_integrators() == ["raycast", "whitted", "path", "bdpt"]
-    monkeypatch.delattr(graph.Integrator, "INTEGRATORS")
-    monkeypatch.setattr(graph, "INTEGRATORS", {"path": 0, "raycast": 1}, raising=False)
-    assert available_integrators() == ["path", "raycast"]
+def test_available_integrators_are_the_scene_graphs():
+    assert available_integrators() == list(graph.INTEGRATORS) == ["raycast", "whitted", "path", "bdpt"]
 
 
 def test_advance_animation_calls_the_scene_only_when_it_is_animated():
@@ -785,13 +780,20 @@ def test_integrator_depth_and_light_mode_controls(browser, viewer):
     engine, url = viewer
     page = open_page(browser, url)
     options = page.eval_on_selector_all("#integrator option", "os => os.map(o => o.value)")
-    assert options == available_integrators()
+    assert options == available_integrators() == ["raycast", "whitted", "path", "bdpt"]
+    means = {}
     for name in options:
         epoch = page.evaluate("hgViewer.state.epoch")
         page.select_option("#integrator", name)
         page.wait_for_function(f"hgViewer.state.settings.integrator === '{name}'")
         wait_frame(page, f"f.epoch >= {epoch}")
         assert engine.scene.integrator.type == name
+        means[name] = restart_at(page, 64).mean()
+    # ray casting and Whitted miss the box's diffuse interreflection; BDPT estimates the path tracer's image
+    assert means["raycast"] < 0.9 * means["path"] and means["whitted"] < 0.9 * means["path"]
+    assert abs(means["bdpt"] - means["path"]) < 0.1 * means["path"]
+    page.select_option("#integrator", "path")
+    page.wait_for_function("hgViewer.state.settings.integrator === 'path'")
     full = restart_at(page, 64)
     set_number(page, "#max_depth", 1)  # emitters only: the walls go black
     page.wait_for_function("hgViewer.state.settings.max_depth === 1")

@@ -568,7 +568,8 @@ public:
         aov_.clear(); prim_.clear(); aov_spp_ = 0;
     }
 
-    // Mean AOVs of the raycast passes so far: depth (H, W), normal and albedo (H, W, 3), prim_id (H, W).
+    // Mean AOVs of the raycast passes so far: depth (H, W), normal and albedo (H, W, 3); what the
+    // pixel centre sees: prim_id (H, W) the triangle or -1, shape_id (H, W) the shape record or -1.
     nb::dict aovs() const {
         require(aov_spp_ > 0, "no AOVs rendered yet (render a raycast pass with aovs=True)");
         const size_t np = (size_t)cam_.width * cam_.height;
@@ -580,12 +581,15 @@ public:
                 albedo[3 * i + c] = (float)(aov_[kAovChannels * i + kAovAlbedo + c] / aov_spp_);
             }
         }
-        std::vector<int32_t> prim(prim_);
+        std::vector<int32_t> prim(prim_), shape(np, -1);
+        for (size_t i = 0; i < np; ++i)
+            if (prim[i] != -1 && ((u32)prim[i] & kShapePrimBit)) { shape[i] = (int32_t)((u32)prim[i] & ~kShapePrimBit); prim[i] = -1; }
         nb::dict d;
         d["depth"] = make_array(std::move(depth), {cam_.height, cam_.width});
         d["normal"] = make_array(std::move(normal), {cam_.height, cam_.width, 3});
         d["albedo"] = make_array(std::move(albedo), {cam_.height, cam_.width, 3});
         d["prim_id"] = make_array(std::move(prim), {cam_.height, cam_.width});
+        d["shape_id"] = make_array(std::move(shape), {cam_.height, cam_.width});
         return d;
     }
 

@@ -60,10 +60,13 @@ inline status_t megakernel_pass(const SceneView& scene, const CameraRecord& cam,
         film.rays[idx] = rays;
         if (film.aov)
             for (u32 c = 0; c < kAovChannels; ++c) film.aov[kAovChannels * idx + c] += aov[c];
-        if (film.prim_id) {  // the triangle the pixel centre sees (not averaged)
+        if (film.prim_id) {  // what the pixel centre sees (not averaged): a triangle, or kShapePrimBit | shape
             Ray rc = camera_ray(cam, (x + 0.5f) / film.width, (y + 0.5f) / film.height);
             Hit h;
-            film.prim_id[idx] = trace_closest(scene, rc, &h) ? (i32)h.prim : -1;
+            u32 id = 0xffffffffu;
+            if (trace_closest(scene, rc, &h))
+                id = is_shape_prim(h.prim) ? kShapePrimBit | scene.bvh.shape_prims[h.prim & ~kShapePrimBit].shape : h.prim;
+            film.prim_id[idx] = (i32)id;
         }
     }, 16);
 }

@@ -331,8 +331,10 @@ class Session:
     def aovs(self) -> dict:
         """Arbitrary outputs of the raycast integrator, averaged over the pixel like the image:
         depth (H, W) distance along the primary ray (0 where it escapes), normal (H, W, 3) world
-        shading normal, albedo (H, W, 3) the material's summed component weights, and prim_id
-        (H, W) int32, the storage triangle index the pixel-centre ray hits (-1: none)."""
+        shading normal, albedo (H, W, 3) the material's summed component weights, and what the
+        pixel-centre ray hits: prim_id (H, W) int32, the storage triangle index, and shape_id
+        (H, W) int32, the shape storage row (analytic and implicit shapes); -1 where it hits
+        none of that kind."""
         if self._aov_type != "raycast" or self._core.spp == 0:
             raise HybridGIError("AOVs come from the raycast integrator: set scene.integrator.type = 'raycast' "
                                 "and render a pass first")

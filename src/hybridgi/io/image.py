@@ -98,7 +98,7 @@ def _write_pfm(path: Path, a: np.ndarray) -> None:
         f.write(np.ascontiguousarray(a[::-1], dtype="<f4").tobytes())
 def write_aovs(path, aovs: dict) -> None:
     """Write the raycast AOVs (Session.aovs()) as one EXR: float channels depth, normal.X/Y/Z,
-    albedo.R/G/B and a uint32 prim_id (-1, no hit, becomes 0xffffffff)."""
+    albedo.R/G/B and uint32 prim_id and shape_id (-1, none, becomes 0xffffffff)."""
     path = Path(path)
     if path.suffix.lower() != ".exr":
         raise SceneError(f"{path}: AOVs are written as .exr (float channels), got {path.suffix!r}")
@@ -106,7 +106,8 @@ def write_aovs(path, aovs: dict) -> None:
     for name, key, comps in (("normal", "normal", "XYZ"), ("albedo", "albedo", "RGB")):
         for i, c in enumerate(comps):
             ch[f"{name}.{c}"] = np.ascontiguousarray(aovs[key][..., i], np.float32)
-    ch["prim_id"] = np.ascontiguousarray(aovs["prim_id"]).astype(np.int64).astype(np.uint32)
+    for key in ("prim_id", "shape_id"):
+        ch[key] = np.ascontiguousarray(aovs[key]).astype(np.int64).astype(np.uint32)
     try:
         import OpenEXR
         header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}

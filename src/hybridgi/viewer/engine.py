@@ -28,17 +28,9 @@ MAX_PENDING = 256          # queued control messages before the server says "slo
 
 
 def available_integrators() -> list[str]:
-    """The integrator types the renderer supports, as the scene graph declares them (a module or
-    `Integrator` attribute INTEGRATORS / TYPES: names, or a dict keyed by name); 'path' when it
-    declares none (today's renderer has the path tracer only)."""
-    from ..scene import graph
-    for holder in (graph.Integrator, graph):
-        for attr in ("INTEGRATORS", "TYPES", "INTEGRATOR_TYPES"):
-            v = getattr(holder, attr, None)
-            if isinstance(v, (dict, list, tuple, set, frozenset)) and v and all(isinstance(k, str) for k in v):
-                names = list(v)
-                return sorted(names) if isinstance(v, (set, frozenset)) else names
-    return ["path"]
+    """The integrator types the renderer supports (scene.graph.INTEGRATORS), in menu order."""
+    from ..scene.graph import INTEGRATORS
+    return list(INTEGRATORS)
 
 
 def scene_has_animation(scene) -> bool:
