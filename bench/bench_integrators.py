@@ -38,7 +38,19 @@ sys.path.insert(0, str(ROOT / "tests"))
 import hybridgi as hg  # noqa: E402
 from integrator_scenes import caustic_scene, light_up_room  # noqa: E402
 
-SCENES = {"light_up_room": light_up_room, "caustic": caustic_scene}
+
+
+def fig8_up(width, height):
+    """The paper's Fig. 8 room itself (hybridgi render fig8-up: analytic spheres, a quaternion
+    Julia set, the Spot mesh; the light faces the ceiling), max_depth 6."""
+    from hybridgi.scenes import fig8
+    sc = fig8("up")
+    sc.camera.width, sc.camera.height = width, height
+    sc.integrator.max_depth = 6
+    return sc
+
+
+SCENES = {"light_up_room": light_up_room, "caustic": caustic_scene, "fig8_up": fig8_up}
 INTEGRATORS = ("path", "bdpt")
 
 
@@ -111,7 +123,7 @@ def main():
     ap.add_argument("--res", type=int, default=64)
     ap.add_argument("--budget", type=float, default=30.0, help="CPU seconds per integrator and scene")
     ap.add_argument("--ref-budget", type=float, default=240.0, help="CPU seconds per integrator for the reference")
-    ap.add_argument("--scenes", default=",".join(SCENES))
+    ap.add_argument("--scenes", default="light_up_room,caustic", help=f"comma-separated, of {', '.join(SCENES)}")
     ap.add_argument("--threads", type=int, default=None)
     ap.add_argument("--cache", default="/tmp/hybridgi_bench_cache")
     ap.add_argument("--plot", default=str(ROOT / "docs/images/integrators_rmse.png"))

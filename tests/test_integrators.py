@@ -291,6 +291,19 @@ def test_bdpt_converges_to_the_path_tracers_image(name, pt_spp, bd_spp):
     assert_same_image(pt, bd)
 
 
+def test_bdpt_converges_on_the_papers_fig8_light_up_scene():
+    # The paper's Fig. 8 room itself (hybridgi render fig8-up: analytic spheres, a quaternion
+    # Julia set, the Spot mesh; the light faces the ceiling, so all else is lit indirectly).
+    from hybridgi.scenes import fig8
+    images = []
+    for integ, spp, seed in (("path", 2048, 1), ("bdpt", 384, 2)):
+        sc = fig8("up")
+        sc.camera.width, sc.camera.height = 32, 32
+        sc.integrator.max_depth = 6
+        images.append(render(sc, spp, seed=seed, type=integ))
+    assert_same_image(*images)
+
+
 @pytest.mark.parametrize("integ", [dict(mis="balance"), dict(light_length=0), dict(eye_length=1),
                                    dict(light_length=2, eye_length=3)],
                          ids=["balance", "light_stage_off", "light_tracing", "limits"])
