@@ -92,23 +92,31 @@ HG_HD HG_INLINE Ray shadow_ray_to(Vec3f p, Vec3f ng, float eps, const LightSampl
     return sr;
 }
 
+// Shadow rays per vertex for direct lighting (paper §3.1.4): one per light
+// (`all`), or one to a light picked by p_L(k) (`one`: all lights as one
+// logical light, eq. 7), and the k-th of those samples at p.
+HG_HD HG_INLINE u32 direct_light_count(const SceneView& s, bool all_lights) {
+    return all_lights ? s.num_lights : (s.num_lights > 0 ? 1u : 0u);
+}
+HG_HD HG_INLINE LightSample sample_direct_light(const SceneView& s, u32 k, Vec3f p, bool all_lights, Pcg32& rng) {
+    if (all_lights) {
+        Vec2f ul = {rng.next_float(), rng.next_float()};
+        return sample_light_k(s, k, p, ul);
+    }
+    float usel = rng.next_float();
+    Vec2f ul = {rng.next_float(), rng.next_float()};
+    return sample_light(s, p, usel, ul);
+}
+
 // Direct lighting by the light strategy alone (no BSDF sampling to combine
 // with): what ray casting and Whitted ray tracing use at every non-delta
 // surface. `one` or `all` lights as in the path tracer (paper §3.1.4).
 HG_HD HG_INLINE Vec3f direct_lighting(const SceneView& s, const SurfaceHit& sh, const ShadingPoint& sp, Vec3f wo,
                                       Pcg32& rng, bool all_lights, u32* rays) {
     Vec3f L = vec3(0.f);
-    const u32 n = all_lights ? s.num_lights : (s.num_lights > 0 ? 1u : 0u);
+    const u32 n = direct_light_count(s, all_lights);
     for (u32 k = 0; k < n; ++k) {
-        LightSample ls;
-        if (all_lights) {
-            Vec2f ul = {rng.next_float(), rng.next_float()};
-            ls = sample_light_k(s, k, sh.p, ul);
-        } else {
-            float usel = rng.next_float();
-            Vec2f ul = {rng.next_float(), rng.next_float()};
-            ls = sample_light(s, sh.p, usel, ul);
-        }
+        const LightSample ls = sample_direct_light(s, k, sh.p, all_lights, rng);
         if (!(ls.pdf > 0.f) || is_black(ls.value)) continue;
         Vec3f f = material_eval(sp.m, wo, sp.fr.to_local(ls.wi)) * sp.normal_factor(ls.wi);
         if (is_black(f)) continue;

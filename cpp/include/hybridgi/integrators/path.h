@@ -60,17 +60,9 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
         // Next-event estimation: `one` (all lights as one logical light, eq. 7:
         // a light by p_L(k), one shadow ray) or `all` (one shadow ray per light,
         // contributions summed), paper §3.1.4.
-        const u32 n_sampled = all_lights ? s.num_lights : (s.num_lights > 0 ? 1u : 0u);
+        const u32 n_sampled = direct_light_count(s, all_lights);
         for (u32 k = 0; k < n_sampled; ++k) {
-            LightSample ls;
-            if (all_lights) {
-                Vec2f ul = {rng.next_float(), rng.next_float()};
-                ls = sample_light_k(s, k, sh.p, ul);
-            } else {
-                float usel = rng.next_float();
-                Vec2f ul = {rng.next_float(), rng.next_float()};
-                ls = sample_light(s, sh.p, usel, ul);
-            }
+            LightSample ls = sample_direct_light(s, k, sh.p, all_lights, rng);
             if (ls.pdf > 0.f && !is_black(ls.value)) {
                 Vec3f wi = fr.to_local(ls.wi);
                 // Every component's term, each MIS-weighted against its own sampling.

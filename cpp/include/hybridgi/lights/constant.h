@@ -22,16 +22,7 @@ struct ConstantLight {
     // Emission (BDPT): a direction as sample() picks it, from the disk facing it.
     static constexpr u32 kind = kLightKindInfinite;
     HG_HD HG_INLINE static LightEmission sample_emission(const SceneView& s, const LightRecord& l, Vec2f up, Vec2f ud) {
-        LightEmission e{};
-        LightSample ls = sample(s, l, s.scene_center, ud);
-        e.n = ls.wi;
-        e.d = -ls.wi;
-        e.p = infinite_emission_origin(s, e.n, up);
-        e.Le = ls.value;
-        e.pdf_pos = infinite_emission_pdf_pos(s);
-        e.pdf_dir = ls.pdf;
-        e.valid = ls.pdf > 0.f;
-        return e;
+        return infinite_emission<ConstantLight>(s, l, up, ud);
     }
     HG_HD HG_INLINE static float pdf_emission_dir(const SceneView&, const LightRecord&, Vec3f, Vec3f) { return 0.25f * kInvPi; }
     HG_HD HG_INLINE static Vec3f emitted(const SceneView&, const LightRecord& l, Vec3f, Vec3f) {

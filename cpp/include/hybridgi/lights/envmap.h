@@ -76,17 +76,7 @@ struct EnvmapLight {
     // Emission (BDPT): a direction as sample() picks it, from the disk facing it.
     static constexpr u32 kind = kLightKindInfinite;
     HG_HD HG_INLINE static LightEmission sample_emission(const SceneView& s, const LightRecord& l, Vec2f up, Vec2f ud) {
-        LightEmission e{};
-        LightSample ls = sample(s, l, s.scene_center, ud);
-        if (!(ls.pdf > 0.f)) return e;
-        e.n = ls.wi;
-        e.d = -ls.wi;
-        e.p = infinite_emission_origin(s, e.n, up);
-        e.Le = ls.value;
-        e.pdf_pos = infinite_emission_pdf_pos(s);
-        e.pdf_dir = ls.pdf;
-        e.valid = true;
-        return e;
+        return infinite_emission<EnvmapLight>(s, l, up, ud);
     }
     // d is the direction of travel; the map is seen along -d.
     HG_HD HG_INLINE static float pdf_emission_dir(const SceneView& s, const LightRecord& l, Vec3f, Vec3f d) { return pdf_dir(s, l, -d); }

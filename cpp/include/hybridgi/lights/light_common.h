@@ -53,6 +53,23 @@ HG_HD HG_INLINE float infinite_emission_pdf_pos(const SceneView& s) {
     return 1.f / (kPi * s.scene_radius * s.scene_radius);
 }
 
+// Emission of an infinite light L (environment kinds): a direction as L::sample
+// picks it (independent of the point), from the disk facing it.
+template <class L>
+HG_HD HG_INLINE LightEmission infinite_emission(const SceneView& s, const LightRecord& l, Vec2f up, Vec2f ud) {
+    LightEmission e{};
+    LightSample ls = L::sample(s, l, s.scene_center, ud);
+    if (!(ls.pdf > 0.f)) return e;
+    e.n = ls.wi;
+    e.d = -ls.wi;
+    e.p = infinite_emission_origin(s, e.n, up);
+    e.Le = ls.value;
+    e.pdf_pos = infinite_emission_pdf_pos(s);
+    e.pdf_dir = ls.pdf;
+    e.valid = true;
+    return e;
+}
+
 // Diffuse emitters (mesh and shape area lights): a cosine-weighted direction
 // about the normal n, either side with probability 1/2 when two-sided.
 HG_HD HG_INLINE Vec3f sample_diffuse_emission_dir(u32 light_flags, Vec3f n, Vec2f ud, float* pdf) {
