@@ -262,22 +262,27 @@ def test_openblas_threads_env(monkeypatch, capsys):
 
 
 class _FakeSession:
+    """A session whose passes take seconds_per_spp x spp on its own clock (no sleeping, so the
+    schedule does not depend on the machine's load)."""
     def __init__(self, seconds_per_spp):
-        self.per, self.passes = seconds_per_spp, []
+        self.per, self.passes, self.t = seconds_per_spp, [], 0.0
+
+    def clock(self):
+        return self.t
 
     def render_pass(self, n):
         self.passes.append(n)
-        time.sleep(self.per * n)
+        self.t += self.per * n
 
 
 def test_pass_schedule():
     stop = cli._StopFlag()
     s = _FakeSession(0.0)  # very fast: doubles every pass, never past the total
-    assert cli.render_passes(s, 100, stop) == 100
+    assert cli.render_passes(s, 100, stop, clock=s.clock) == 100
     assert s.passes == [1, 2, 4, 8, 16, 32, 37]
-    s = _FakeSession(0.004)  # 4 ms/spp and a 40 ms target: grows to about 10 spp per pass
-    assert cli.render_passes(s, 60, stop, pass_seconds=0.04) == 60
-    assert s.passes[:3] == [1, 2, 4] and max(s.passes) <= 10 and sum(s.passes) == 60
+    s = _FakeSession(1 / 256)  # ~4 ms/spp and a 10x target (binary fractions: exact): grows to 10 spp per pass
+    assert cli.render_passes(s, 60, stop, pass_seconds=10 / 256, clock=s.clock) == 60
+    assert s.passes == [1, 2, 4, 8, 10, 10, 10, 10, 5]
 
     class Stop(_FakeSession):
         def render_pass(self, n):

@@ -212,16 +212,17 @@ class _StopFlag:
         return False
 
 
-def render_passes(session, spp: int, stop: _StopFlag, progress=None, pass_seconds: float = PASS_SECONDS) -> int:
+def render_passes(session, spp: int, stop: _StopFlag, progress=None, pass_seconds: float = PASS_SECONDS,
+                  clock=time.perf_counter) -> int:
     """Render up to `spp` samples per pixel in passes: 1 spp first, then at most twice the
-    previous pass, aiming at `pass_seconds` per pass. Returns the samples rendered; stops
-    early (after a whole pass) when `stop.requested`."""
+    previous pass, aiming at `pass_seconds` per pass (timed by `clock`). Returns the samples
+    rendered; stops early (after a whole pass) when `stop.requested`."""
     done, n = 0, 1
     while done < spp and not stop.requested:
         n = max(1, min(n, spp - done))
-        t0 = time.perf_counter()
+        t0 = clock()
         session.render_pass(n)
-        dt = time.perf_counter() - t0
+        dt = clock() - t0
         done += n
         if progress is not None:
             progress.update(n)
