@@ -19,13 +19,13 @@ struct DiskShape {
         return {c - e, c + e};
     }
 
-    HG_HD HG_INLINE static bool intersect(const ShapeRecord&, const float*, u32, const Ray& ray, float tmax, ShapeHit* h) {
-        if (ray.d.z == 0.f) return false;
-        float t = -ray.o.z / ray.d.z;
-        if (!(t > 0.f) || !(t < tmax)) return false;
-        float x = ray.o.x + ray.d.x * t, y = ray.o.y + ray.d.y * t;
+    // From the world ray (shape.h picks intersect_world over intersect),
+    // branch-free up to the one hit/miss test (plane_z0_hit).
+    HG_HD HG_INLINE static bool intersect_world(const ShapeRecord& r, const float*, u32, const Ray& ray, float tmax, ShapeHit* h) {
+        float t, x, y;
+        bool in = plane_z0_hit(r.to_object, ray, tmax, &t, &x, &y);
         float r2 = x * x + y * y;
-        if (r2 > 1.f) return false;
+        if (!(in & (r2 <= 1.f))) return false;
         float phi = atan2f(y, x);
         if (phi < 0.f) phi += 2.f * kPi;
         h->t = t;

@@ -14,12 +14,12 @@ struct RectangleShape {
         return {b.lo - pad, b.hi + pad};
     }
 
-    HG_HD HG_INLINE static bool intersect(const ShapeRecord&, const float*, u32, const Ray& ray, float tmax, ShapeHit* h) {
-        if (ray.d.z == 0.f) return false;
-        float t = -ray.o.z / ray.d.z;
-        if (!(t > 0.f) || !(t < tmax)) return false;
-        float x = ray.o.x + ray.d.x * t, y = ray.o.y + ray.d.y * t;
-        if (fabsf(x) > 1.f || fabsf(y) > 1.f) return false;
+    // From the world ray (shape.h picks intersect_world over intersect),
+    // branch-free up to the one hit/miss test (plane_z0_hit).
+    HG_HD HG_INLINE static bool intersect_world(const ShapeRecord& r, const float*, u32, const Ray& ray, float tmax, ShapeHit* h) {
+        float t, x, y;
+        bool in = plane_z0_hit(r.to_object, ray, tmax, &t, &x, &y);
+        if (!(in & (fabsf(x) <= 1.f) & (fabsf(y) <= 1.f))) return false;
         h->t = t;
         h->u = 0.5f * (x + 1.f);
         h->v = 0.5f * (y + 1.f);

@@ -41,13 +41,48 @@ HG_HD HG_INLINE Ray to_object_ray(const ShapeRecord& r, const Ray& ray) {
     return Ray{xform_point(r.to_object, ray.o), xform_vector(r.to_object, ray.d), ray.tmax};
 }
 
+// Kinds with a static intersect_world take the world ray themselves (the
+// planar kinds: a plane reject before the rest of the transform).
+template <class K, class = void> struct HasIntersectWorld : std::false_type {};
+template <class K> struct HasIntersectWorld<K, std::void_t<decltype(&K::intersect_world)>> : std::true_type {};
+
+template <class K>
+HG_HD HG_INLINE bool kind_intersect(const ShapeRecord& r, const float* data, u32 sub, const Ray& ray, float tmax, ShapeHit* h) {
+    if constexpr (HasIntersectWorld<K>::value) return K::intersect_world(r, data, sub, ray, tmax, h);
+    else return K::intersect(r, data, sub, to_object_ray(r, ray), tmax, h);
+}
+
+// Kinds whose intersection is short (a plane or a quadratic) are inlined into
+// the traversal loop; the iterative ones (patches, bricks, marching: large
+// frames, local stacks) are called out of line on the CPU, where inlining
+// them all made the loop spill its registers for every kind.
+template <class K> struct InlineIntersect : std::false_type {};
+template <> struct InlineIntersect<SphereShape> : std::true_type {};
+template <> struct InlineIntersect<DiskShape> : std::true_type {};
+template <> struct InlineIntersect<RectangleShape> : std::true_type {};
+template <> struct InlineIntersect<CylinderShape> : std::true_type {};
+
+#if HG_DEVICE_CODE
+#define HG_SHAPE_OUTLINE HG_INLINE
+#else
+#define HG_SHAPE_OUTLINE __attribute__((noinline))
+#endif
+template <class K>
+HG_HD HG_SHAPE_OUTLINE bool kind_intersect_outline(const ShapeRecord& r, const float* data, u32 sub, const Ray& ray, float tmax, ShapeHit* h) {
+    return kind_intersect<K>(r, data, sub, ray, tmax, h);
+}
+#undef HG_SHAPE_OUTLINE
+
 // Nearest hit of BVH shape primitive `sp` with 0 < t < tmax (world ray).
 HG_HD HG_INLINE bool shape_intersect(const BvhView& b, u32 sp, const Ray& ray, float tmax, ShapeHit* h) {
     const ShapePrim& prim = b.shape_prims[sp];
     const ShapeRecord& r = b.shapes[prim.shape];
-    Ray o = to_object_ray(r, ray);
     const float* data = shape_data_of(b, r);
-    return shape_dispatch(r.type, [&](auto k) { return decltype(k)::intersect(r, data, prim.sub, o, tmax, h); });
+    return shape_dispatch(r.type, [&](auto k) {
+        using K = decltype(k);
+        if constexpr (InlineIntersect<K>::value) return kind_intersect<K>(r, data, prim.sub, ray, tmax, h);
+        else return kind_intersect_outline<K>(r, data, prim.sub, ray, tmax, h);
+    });
 }
 
 // The surface at a shape hit, in world space.

@@ -7,6 +7,9 @@
 //                                        nearest hit with 0 < t < tmax; ray.d is
 //                                        not unit length (t is the world ray's t);
 //                                        hit.u, hit.v are the surface uv
+//   or intersect_world(rec, data, sub, world_ray, tmax, &hit)
+//                                        the same from the world ray, for kinds
+//                                        that need only part of the transform
 //   surface(rec, data, sub, ray, hit)    LocalSurface: point, outward normal,
 //                                        dp/du, dp/dv (object space), uv
 //   area(rec, data)                      object-space area (0: cannot emit)
@@ -68,6 +71,27 @@ HG_HD HG_INLINE Vec3f xform_transpose(const float* m, Vec3f v) {
 }
 HG_HD HG_INLINE float det3(const float* m) {
     return m[0] * (m[5] * m[10] - m[6] * m[9]) - m[1] * (m[4] * m[10] - m[6] * m[8]) + m[2] * (m[4] * m[9] - m[5] * m[8]);
+}
+
+// The object-z = 0 plane crossing of a world ray, for the planar kinds (disk,
+// rectangle), straight from the world ray. Each row of to_object is evaluated
+// exactly as xform_point / xform_vector evaluate it, so t and (x, y) are
+// bit-identical to moving the whole ray to object space first. No branches: a
+// ray meets most planes of a leaf outside (0, tmax) in a pattern the branch
+// predictor cannot learn, and the few multiplies cost less than a mispredict;
+// the caller tests the returned flag once. dz = 0 gives t = +-inf or NaN,
+// which fail the range test (tmax = inf included).
+HG_HD HG_INLINE bool plane_z0_hit(const float* m, const Ray& ray, float tmax, float* t_out, float* x, float* y) {
+    const Vec3f o = ray.o, d = ray.d;
+    float dz = m[8] * d.x + m[9] * d.y + m[10] * d.z;
+    float oz = m[8] * o.x + m[9] * o.y + m[10] * o.z + m[11];
+    float ox = m[0] * o.x + m[1] * o.y + m[2] * o.z + m[3], dx = m[0] * d.x + m[1] * d.y + m[2] * d.z;
+    float oy = m[4] * o.x + m[5] * o.y + m[6] * o.z + m[7], dy = m[4] * d.x + m[5] * d.y + m[6] * d.z;
+    float t = -oz / dz;
+    *t_out = t;
+    *x = ox + dx * t;
+    *y = oy + dy * t;
+    return (t > 0.f) & (t < tmax);
 }
 
 // World box of an object-space box (its 8 corners mapped).
