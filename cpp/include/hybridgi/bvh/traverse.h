@@ -101,8 +101,16 @@ HG_HD HG_TRAVERSE_COLD bool shape_intersect_past(const BvhView& bvh, u32 sp, con
 // Filter(prim, b1, b2) may reject a candidate hit (alpha cut-outs); the block
 // is then searched again without that lane, and a shape is asked again beyond
 // the rejected point.
+#if HG_DEVICE_CODE
+#define HG_TRAVERSE_CALL HG_INLINE
+#else
+#define HG_TRAVERSE_CALL __attribute__((noinline))
+#endif
+// Out of line on the CPU: the traversal gets its own register allocation
+// instead of sharing the integrator's (measured: shadow rays +5%, closest +2%
+// on the analytic Cornell box, docs/benchmarks.md).
 template <bool AnyHit, class Filter = AcceptAll>
-HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit, const Filter& accept = Filter()) {
+HG_HD HG_TRAVERSE_CALL bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit, const Filter& accept = Filter()) {
     if (bvh.num_nodes == 0) return false;
     WatertightRay wr = WatertightRay::make(ray.o, ray.d);
     Vec3f inv_d = {safe_rcp(ray.d.x), safe_rcp(ray.d.y), safe_rcp(ray.d.z)};
@@ -173,6 +181,7 @@ HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit, 
     }
     return found;
 }
+#undef HG_TRAVERSE_CALL
 
 template <class Filter = AcceptAll>
 HG_HD HG_INLINE bool intersect_closest(const BvhView& bvh, const Ray& ray, Hit* hit, const Filter& f = Filter()) {
