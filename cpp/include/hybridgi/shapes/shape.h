@@ -30,9 +30,17 @@ template <> struct SolidAngle<SphereShape> {
     HG_HD HG_INLINE static bool pdf(const ShapeRecord& r, Vec3f x, float* pdf) { return SphereShape::pdf_solid_angle(r, x, pdf); }
 };
 
+// GCC does not inline a generic lambda's call operator by itself (it made the
+// rectangle test a call per primitive); CUDA inlines device lambdas anyway.
+#if HG_DEVICE_CODE
+#define HG_LAMBDA_INLINE
+#else
+#define HG_LAMBDA_INLINE __attribute__((always_inline))
+#endif
+
 template <class Fn>
 HG_HD HG_INLINE auto shape_dispatch(u32 type, Fn&& fn) {
-    return dispatch<kShapeTypeCount>(type, [&](auto tag) { return fn(typename ShapeOf<decltype(tag)::value>::type{}); });
+    return dispatch<kShapeTypeCount>(type, [&](auto tag) HG_LAMBDA_INLINE { return fn(typename ShapeOf<decltype(tag)::value>::type{}); });
 }
 
 HG_HD HG_INLINE const float* shape_data_of(const BvhView& b, const ShapeRecord& r) { return b.shape_data + r.data_offset; }
@@ -78,7 +86,7 @@ HG_HD HG_INLINE bool shape_intersect(const BvhView& b, u32 sp, const Ray& ray, f
     const ShapePrim& prim = b.shape_prims[sp];
     const ShapeRecord& r = b.shapes[prim.shape];
     const float* data = shape_data_of(b, r);
-    return shape_dispatch(r.type, [&](auto k) {
+    return shape_dispatch(r.type, [&](auto k) HG_LAMBDA_INLINE {
         using K = decltype(k);
         if constexpr (InlineIntersect<K>::value) return kind_intersect<K>(r, data, prim.sub, ray, tmax, h);
         else return kind_intersect_outline<K>(r, data, prim.sub, ray, tmax, h);
