@@ -72,45 +72,11 @@ struct AcceptAll {
     HG_HD HG_INLINE bool operator()(u32, float, float) const { return true; }
 };
 
-#if HG_DEVICE_CODE
-#define HG_TRAVERSE_COLD HG_INLINE
-#else
-#define HG_TRAVERSE_COLD __attribute__((noinline, cold))
-#endif
-// A shape hit `sh` (world t) that the filter rejected (a cut-out): ask the
-// shape again from just past it, up to 7 more times. Out of line on the CPU,
-// so the common path (no filter, or the first hit accepted) keeps the
-// traversal loop's registers. On success `sh` holds the accepted hit.
-template <class Filter>
-HG_HD HG_TRAVERSE_COLD bool shape_intersect_past(const BvhView& bvh, u32 sp, const Ray& ray, float tmax,
-                                                  const Filter& accept, ShapeHit* sh) {
-    Ray r = ray;
-    float t_base = 0.f, t = sh->t;
-    for (int tries = 1; tries < 8; ++tries) {
-        float step = sh->t + (1.f + t) * 1e-5f;
-        r.o = r.o + r.d * step;
-        t_base += step;
-        if (!shape_intersect(bvh, sp, r, tmax - t_base, sh)) return false;
-        t = t_base + sh->t;
-        if (accept(sp | kShapePrimBit, sh->u, sh->v)) { sh->t = t; return true; }
-    }
-    return false;
-}
-#undef HG_TRAVERSE_COLD
-
 // Filter(prim, b1, b2) may reject a candidate hit (alpha cut-outs); the block
 // is then searched again without that lane, and a shape is asked again beyond
 // the rejected point.
-#if HG_DEVICE_CODE
-#define HG_TRAVERSE_CALL HG_INLINE
-#else
-#define HG_TRAVERSE_CALL __attribute__((noinline))
-#endif
-// Out of line on the CPU: the traversal gets its own register allocation
-// instead of sharing the integrator's (measured: shadow rays +5%, closest +2%
-// on the analytic Cornell box, docs/benchmarks.md).
 template <bool AnyHit, class Filter = AcceptAll>
-HG_HD HG_TRAVERSE_CALL bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit, const Filter& accept = Filter()) {
+HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit, const Filter& accept = Filter()) {
     if (bvh.num_nodes == 0) return false;
     WatertightRay wr = WatertightRay::make(ray.o, ray.d);
     Vec3f inv_d = {safe_rcp(ray.d.x), safe_rcp(ray.d.y), safe_rcp(ray.d.z)};
@@ -145,13 +111,23 @@ HG_HD HG_TRAVERSE_CALL bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit
                     u32 sp = bvh.blocks[i].prim[lane];
                     if (sp == kNoPrim) continue;
                     ShapeHit sh;
-                    if (!shape_intersect(bvh, sp, ray, tmax, &sh)) continue;
-                    if (!accept(sp | kShapePrimBit, sh.u, sh.v) && !shape_intersect_past(bvh, sp, ray, tmax, accept, &sh))
-                        continue;
-                    found = true;
-                    hit->t = sh.t; hit->b1 = sh.u; hit->b2 = sh.v; hit->prim = sp | kShapePrimBit;
-                    if (AnyHit) return true;
-                    tmax = sh.t;
+                    Ray r = ray;
+                    float t_base = 0.f;
+                    // A rejected hit (cut-out) is skipped by restarting just past it.
+                    for (int tries = 0; tries < 8; ++tries) {
+                        if (!shape_intersect(bvh, sp, r, tmax - t_base, &sh)) break;
+                        float t = t_base + sh.t;
+                        if (accept(sp | kShapePrimBit, sh.u, sh.v)) {
+                            found = true;
+                            hit->t = t; hit->b1 = sh.u; hit->b2 = sh.v; hit->prim = sp | kShapePrimBit;
+                            if (AnyHit) return true;
+                            tmax = t;
+                            break;
+                        }
+                        float step = sh.t + (1.f + t) * 1e-5f;
+                        r.o = r.o + r.d * step;
+                        t_base += step;
+                    }
                 }
             }
             continue;
@@ -181,7 +157,6 @@ HG_HD HG_TRAVERSE_CALL bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit
     }
     return found;
 }
-#undef HG_TRAVERSE_CALL
 
 template <class Filter = AcceptAll>
 HG_HD HG_INLINE bool intersect_closest(const BvhView& bvh, const Ray& ray, Hit* hit, const Filter& f = Filter()) {
