@@ -153,6 +153,41 @@ def test_sphere_rays_from_the_surface_do_not_self_intersect():
         np.testing.assert_allclose(t[~out], tr, rtol=1e-4, atol=1e-4)
 
 
+@pytest.mark.parametrize("kernel", [RectangleKernel, DiskKernel], ids=["rectangle", "disk"])
+def test_planar_kinds_respect_the_ray_range_and_parallel_rays(kernel):
+    # The planar kinds test the world ray without branches (shapes/shape_common.h plane_z0_hit):
+    # a ray parallel to the plane (t = +-inf or NaN), a crossing behind the origin or beyond tmax
+    # must all miss, for closest-hit and shadow queries alike; the crossing just inside tmax hits.
+    rng = np.random.default_rng(11)
+    m = np.eye(4)
+    m[:3, :3] = np.diag([2.0, 0.5, 1.0])
+    m[:3, 3] = [0.3, -0.2, 1.5]
+    s = _session(kernel(), m)
+    n = 2000
+    xy = rng.uniform(-0.6, 0.6, (n, 2)) * [2.0, 0.5] + [0.3, -0.2]  # inside both shapes' outline
+    f32 = np.float32
+    # Parallel to the plane z = 1.5: in the plane itself and 0.5 above it, along random in-plane directions.
+    phi = rng.uniform(0, 2 * np.pi, n)
+    d_par = np.stack([np.cos(phi), np.sin(phi), np.zeros(n)], 1).astype(f32)
+    for z in (1.5, 2.0):
+        o = np.concatenate([xy - 5 * d_par[:, :2], np.full((n, 1), z)], 1).astype(f32)
+        for tmax in (np.inf, 100.0):
+            tm = np.full(n, tmax, f32)
+            t, *_ = s._core.surfaces(o, d_par, tm)
+            assert not np.isfinite(t).any()
+            assert not s._core.occluded(o, d_par, tm).any()
+    # Crossing the plane at distance 1 (from z = 2.5, straight down): behind, beyond tmax, inside tmax.
+    o = np.concatenate([xy, np.full((n, 1), 2.5)], 1).astype(f32)
+    down, up = np.tile(f32([0, 0, -1]), (n, 1)), np.tile(f32([0, 0, 1]), (n, 1))
+    for d, tmax, hits in ((up, np.inf, False), (down, 0.999, False), (down, 1.001, True)):
+        tm = np.full(n, tmax, f32)
+        t, *_ = s._core.surfaces(o, d, tm)
+        assert (np.isfinite(t) == hits).all()
+        assert (s._core.occluded(o, d, tm) == hits).all()
+        if hits:
+            np.testing.assert_allclose(t, 1.0, rtol=1e-6)
+
+
 @pytest.mark.parametrize("kind", list(KINDS))
 def test_bounds_contain_the_surface(kind):
     rng = np.random.default_rng(5)
