@@ -396,3 +396,29 @@ def test_gaussian_filter_matches_mitsuba_at_emitter_edges():
     bad = error_ratio("box", 0.5)
     narrow = error_ratio("gaussian", 2.0, 0.45)  # a 10% narrower Gaussian is caught too
     assert good < 1.5 and bad > 20 * good and narrow > 4 * good, (good, bad, narrow)
+
+
+def test_binned_builder_costs_each_shape_like_a_block():
+    # A room of five analytic wall rectangles: counted like triangles (a quarter of a block
+    # each) they shared one leaf spanning the room, which every ray then tested in full; with
+    # the per-shape cost (BuildConfig::shape_cost) they spread over several leaves.
+    from hybridgi.scene.analytic.rectangle import RectangleKernel
+    root = hg.Node("root")
+    rot = {"floor": (-90, "x", (0, -1, 0)), "ceiling": (90, "x", (0, 1, 0)), "back": (0, "x", (0, 0, -1)),
+           "left": (90, "y", (-1, 0, 0)), "right": (-90, "y", (1, 0, 0))}
+    for name, (deg, axis, t) in rot.items():
+        c, s_ = np.cos(np.radians(deg)), np.sin(np.radians(deg))
+        r = np.eye(4)
+        if axis == "x":
+            r[1:3, 1:3] = [[c, -s_], [s_, c]]
+        else:
+            r[0, 0], r[0, 2], r[2, 0], r[2, 2] = c, s_, -s_, c
+        m = r.copy()
+        m[:3, 3] = t
+        root.add_child(hg.Node(name, kernel=RectangleKernel(), transform=m, material=hg.Material(name, reflectance=0.5)))
+    s = hg.Session(hg.Scene(root))
+    nodes, prim = s._core.bvh_arrays()
+    u = nodes.view(np.uint32)
+    leaves = [(int(u[i, 6]), int(u[i, 7])) for i in range(len(u)) if u[i, 7] > 0]
+    assert sum(c for _, c in leaves) == 5
+    assert len(leaves) >= 3 and max(c for _, c in leaves) <= 2, leaves

@@ -1130,7 +1130,9 @@ private:
                 return u;
             }
         } else {
-            br = build_bvh(boxes.data(), centers.data(), boxes.size(), ids, bvh_opts_, &ploc_ws_);
+            BvhOptions o = bvh_opts_;
+            o.cfg.first_shape = (u32)T;  // ids >= T are shape primitives (costed per shape)
+            br = build_bvh(boxes.data(), centers.data(), boxes.size(), ids, o, &ploc_ws_);
         }
         nodes_ = std::move(br.nodes);
         prim_index_ = std::move(br.prim_index);

@@ -20,11 +20,13 @@ namespace detail {
 struct Bin {
     BBox box = BBox::empty();
     u32 count = 0;
+    u32 shapes = 0;  // of count: non-triangle shapes (ids >= BuildConfig::first_shape)
 };
 
 struct Task {
     u32 node, begin, end, depth;
     BBox box, cbox;  // primitive bounds and centroid bounds
+    u32 shapes;      // non-triangle shapes among [begin, end)
 };
 
 struct Split {
@@ -37,6 +39,7 @@ struct Split {
 // needs no pass over the primitives to find them).
 struct ChildBounds {
     BBox box[2], cbox[2];
+    u32 shapes[2] = {0, 0};
     bool known = false;
 };
 
@@ -59,18 +62,20 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
     res.nodes.push_back(BvhNode{});
 
     auto range_bounds = [&](u32 b, u32 e) {
-        struct BB { BBox box, cbox; };
+        struct BB { BBox box, cbox; u32 shapes; };
         return cpu::parallel_reduce(
-            e - b, BB{BBox::empty(), BBox::empty()},
+            e - b, BB{BBox::empty(), BBox::empty(), 0},
             [&](uint64_t cb, uint64_t ce) {
-                BB r{BBox::empty(), BBox::empty()};
-                for (uint64_t i = b + cb; i < b + ce; ++i) { r.box.extend(boxes[ids[i]]); r.cbox.extend(centers[ids[i]]); }
+                BB r{BBox::empty(), BBox::empty(), 0};
+                for (uint64_t i = b + cb; i < b + ce; ++i) {
+                    r.box.extend(boxes[ids[i]]); r.cbox.extend(centers[ids[i]]); r.shapes += ids[i] >= cfg.first_shape;
+                }
                 return r;
             },
-            [](BB a, BB c) { a.box.extend(c.box); a.cbox.extend(c.cbox); return a; });
+            [](BB a, BB c) { a.box.extend(c.box); a.cbox.extend(c.cbox); a.shapes += c.shapes; return a; });
     };
     auto rb = range_bounds(0, n);
-    std::vector<Task> frontier{Task{0, 0, n, 0, rb.box, rb.cbox}}, next;
+    std::vector<Task> frontier{Task{0, 0, n, 0, rb.box, rb.cbox, rb.shapes}}, next;
     const int B = cfg.bins;
     const float rootA = rb.box.half_area();
     double sah = 0.0;
@@ -96,30 +101,34 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
                 Bin& bin = out[a * nb + k];
                 bin.box.extend(pb);
                 bin.count++;
+                bin.shapes += p >= cfg.first_shape;
             }
         }
     };
-    auto blocks = [&](u32 n) { return (float)((n + cfg.block - 1) / cfg.block); };
+    // Leaf cost in block tests: triangles in SIMD blocks, each shape alone.
+    auto blocks = [&](u32 n, u32 shapes) {
+        return (float)((n - shapes + cfg.block - 1) / cfg.block) + cfg.shape_cost * shapes;
+    };
     auto best_split = [&](const Task& t, int nb, const Bin* bins) {
         const int B = nb;
         Split s;
         float right_area[256];
-        u32 right_count[256];
+        u32 right_count[256], right_shapes[256];
         for (int a = 0; a < 3; ++a) {
             float ext = t.cbox.hi[a] - t.cbox.lo[a];
             if (ext <= 0.f) continue;
             const Bin* ab = bins + a * B;
             BBox acc = BBox::empty();
-            u32 cnt = 0;
+            u32 cnt = 0, sh = 0;
             for (int k = B - 1; k > 0; --k) {  // sweep from the right
-                acc.extend(ab[k].box); cnt += ab[k].count;
-                right_area[k] = acc.half_area(); right_count[k] = cnt;
+                acc.extend(ab[k].box); cnt += ab[k].count; sh += ab[k].shapes;
+                right_area[k] = acc.half_area(); right_count[k] = cnt; right_shapes[k] = sh;
             }
-            acc = BBox::empty(); cnt = 0;
+            acc = BBox::empty(); cnt = 0; sh = 0;
             for (int k = 0; k < B - 1; ++k) {  // plane between bin k and k+1
-                acc.extend(ab[k].box); cnt += ab[k].count;
+                acc.extend(ab[k].box); cnt += ab[k].count; sh += ab[k].shapes;
                 if (cnt == 0 || right_count[k + 1] == 0) continue;
-                float c = acc.half_area() * blocks(cnt) + right_area[k + 1] * blocks(right_count[k + 1]);
+                float c = acc.half_area() * blocks(cnt, sh) + right_area[k + 1] * blocks(right_count[k + 1], right_shapes[k + 1]);
                 if (c < s.cost) { s.cost = c; s.axis = a; s.bin = k; }
             }
         }
@@ -132,7 +141,7 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
         if (count <= 1 || (int)t.depth >= cfg.max_depth) return 0;
         Split s = best_split(t, nb, bins);
         float parentA = t.box.half_area();
-        float leaf_cost = cfg.intersection_cost * blocks(count);
+        float leaf_cost = cfg.intersection_cost * blocks(count, t.shapes);
         float split_cost = parentA > 0.f ? cfg.traversal_cost + cfg.intersection_cost * s.cost / parentA : kInf;
         if (s.axis < 0) {  // all centroids coincide: split by index if too many
             return (int)count > cfg.max_leaf ? t.begin + count / 2 : 0;
@@ -144,10 +153,10 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
         const int a = s.axis;
         const float lo = t.cbox.lo[a], scale = nb / (t.cbox.hi[a] - t.cbox.lo[a]);
         auto goes_left = [&](u32 p) { return clamp((int)((centers[p][a] - lo) * scale), 0, nb - 1) <= s.bin; };
-        u32 i = t.begin, j = t.end;
+        u32 i = t.begin, j = t.end, sl = 0;
         BBox cl = BBox::empty(), cr = BBox::empty();
         while (i < j) {
-            if (goes_left(ids[i])) { cl.extend(centers[ids[i]]); ++i; }
+            if (goes_left(ids[i])) { cl.extend(centers[ids[i]]); sl += ids[i] >= cfg.first_shape; ++i; }
             else { --j; u32 tmp = ids[i]; ids[i] = ids[j]; ids[j] = tmp; cr.extend(centers[ids[j]]); }
         }
         if (i == t.begin || i == t.end) return t.begin + count / 2;  // cannot happen: both sides have bins
@@ -155,6 +164,7 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
         cb->box[0] = cb->box[1] = BBox::empty();
         for (int k = 0; k < nb; ++k) cb->box[k <= s.bin ? 0 : 1].extend(bins[a * nb + k].box);
         cb->cbox[0] = cl; cb->cbox[1] = cr;
+        cb->shapes[0] = sl; cb->shapes[1] = t.shapes - sl;
         return i;
     };
 
@@ -187,7 +197,9 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
                 });
                 for (int k = 0; k < 3 * nb; ++k) {
                     Bin m{};
-                    for (uint64_t c = 0; c < chunks; ++c) { m.box.extend(part[c * 3 * B + k].box); m.count += part[c * 3 * B + k].count; }
+                    for (uint64_t c = 0; c < chunks; ++c) {
+                        m.box.extend(part[c * 3 * B + k].box); m.count += part[c * 3 * B + k].count; m.shapes += part[c * 3 * B + k].shapes;
+                    }
                     merged[k] = m;
                 }
                 mids[i] = process(t, nb, merged.data(), &child_bounds[i]);
@@ -204,7 +216,7 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
             if (mids[i] == 0) {
                 node.first = t.begin;
                 node.count = t.end - t.begin;
-                sah += cfg.intersection_cost * rel * blocks(node.count);
+                sah += cfg.intersection_cost * rel * blocks(node.count, t.shapes);
             } else {
                 u32 l = (u32)res.nodes.size();
                 res.nodes.push_back(BvhNode{});
@@ -215,9 +227,9 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
                 const ChildBounds& cb = child_bounds[i];
                 // An empty box marks "bounds unknown": computed below.
                 next.push_back(Task{l, t.begin, mids[i], t.depth + 1, cb.known ? cb.box[0] : BBox::empty(),
-                                    cb.known ? cb.cbox[0] : BBox::empty()});
+                                    cb.known ? cb.cbox[0] : BBox::empty(), cb.shapes[0]});
                 next.push_back(Task{l + 1, mids[i], t.end, t.depth + 1, cb.known ? cb.box[1] : BBox::empty(),
-                                    cb.known ? cb.cbox[1] : BBox::empty()});
+                                    cb.known ? cb.cbox[1] : BBox::empty(), cb.shapes[1]});
             }
         }
         // Child bounds not known from the split (index splits): parallel over
@@ -226,12 +238,14 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
             cpu::parallel_for(next.size(), [&](uint64_t i) {
                 Task& t = next[i];
                 if (!t.box.is_empty()) return;
-                for (u32 k = t.begin; k < t.end; ++k) { t.box.extend(boxes[ids[k]]); t.cbox.extend(centers[ids[k]]); }
+                for (u32 k = t.begin; k < t.end; ++k) {
+                    t.box.extend(boxes[ids[k]]); t.cbox.extend(centers[ids[k]]); t.shapes += ids[k] >= cfg.first_shape;
+                }
             });
         } else {
             for (Task& t : next) {
                 if (!t.box.is_empty()) continue;
-                auto r = range_bounds(t.begin, t.end); t.box = r.box; t.cbox = r.cbox;
+                auto r = range_bounds(t.begin, t.end); t.box = r.box; t.cbox = r.cbox; t.shapes = r.shapes;
             }
         }
         frontier.swap(next);

@@ -13,6 +13,15 @@ struct BuildConfig {
     int max_depth = 60;  // < kBvhStackSize, so traversal stacks never overflow
     float traversal_cost = 1.0f;
     float intersection_cost = 1.0f;
+    // Primitive ids >= first_shape are non-triangle shapes (bvh/wide.h leaves:
+    // triangle blocks, then shapes). Traversal tests each shape alone (through
+    // its affine map and kind dispatch), so the binned builder costs a shape as
+    // shape_cost triangle blocks; counted like triangles, a room's five wall
+    // rectangles shared one leaf. 2 measured best (docs/benchmarks.md: analytic
+    // Cornell box +30%, 1000 spheres +21%; 4 gains < 2% more). The PLOC builder
+    // still counts every primitive as a triangle.
+    u32 first_shape = 0xffffffffu;
+    float shape_cost = 2.0f;
 };
 
 // PLOC (bvh/ploc_builder.h) on top of BuildConfig's leaf and cost settings.
