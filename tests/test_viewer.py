@@ -238,7 +238,7 @@ class Conn:
     def __init__(self, ws):
         self.ws, self.states, self.errors, self.frames = ws, [], [], []
 
-    async def pump(self, until, timeout=10.0):
+    async def pump(self, until, timeout=30.0):  # generous: the suite runs beside Chromium tests on 2 cores
         t0 = time.monotonic()
         while not until(self):
             left = timeout - (time.monotonic() - t0)
@@ -306,7 +306,7 @@ def test_server_streams_frames_that_refine_and_survives_bad_messages():
             assert not ws.ws.closed and engine.settings["max_depth"] == 8  # nothing bad was applied
             # over aiohttp's frame limit the socket closes (1009); the session lives on for the next one
             await ws.send("y" * (2 << 20))
-            closed = await ws.pump(lambda c: False, timeout=10)
+            closed = await ws.pump(lambda c: False, timeout=30)
             assert closed is not None and ws.ws.close_code == 1009
             spp_before = engine.session.spp
             ws2 = Conn(await client.ws_connect("/ws"))
