@@ -283,9 +283,12 @@ def test_server_streams_frames_that_refine_and_survives_bad_messages():
             from PIL import Image
             assert Image.open(io.BytesIO(f["data"])).size == (W, H)
             # the relative noise the server reports falls as samples accumulate
-            await ws.pump(lambda c: c.frames[-1]["spp"] >= 64)
+            # (relative to where it is first reported: 8x the samples, so about 0.35x the noise)
+            await ws.pump(lambda c: any(fr["stats"]["noise"] is not None for fr in c.frames))
+            spp0 = next(fr["spp"] for fr in ws.frames if fr["stats"]["noise"] is not None)
+            await ws.pump(lambda c: c.frames[-1]["spp"] >= 8 * spp0, timeout=60)
             noisy = [fr for fr in ws.frames if fr["stats"]["noise"] is not None]
-            assert noisy[0]["spp"] < noisy[-1]["spp"] and noisy[-1]["stats"]["noise"] < 0.6 * noisy[0]["stats"]["noise"]
+            assert noisy[-1]["spp"] >= 8 * noisy[0]["spp"] and noisy[-1]["stats"]["noise"] < 0.6 * noisy[0]["stats"]["noise"]
             for key in ("samples_per_s", "mrays_per_s", "pass_ms", "frame_ms", "bvh_build_ms", "encode_ms"):
                 assert f["stats"][key] is None or f["stats"][key] >= 0, key
             assert ws.frames[-1]["stats"]["samples_per_s"] > 0 and ws.frames[-1]["stats"]["mrays_per_s"] > 0
