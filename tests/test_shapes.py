@@ -398,7 +398,8 @@ def test_gaussian_filter_matches_mitsuba_at_emitter_edges():
     assert good < 1.5 and bad > 20 * good and narrow > 4 * good, (good, bad, narrow)
 
 
-def test_binned_builder_costs_each_shape_like_a_block():
+@pytest.mark.parametrize("builder", ["binned", "ploc"])
+def test_builders_cost_each_shape_like_a_block(builder):
     # A room of five analytic wall rectangles: counted like triangles (a quarter of a block
     # each) they shared one leaf spanning the room, which every ray then tested in full; with
     # the per-shape cost (BuildConfig::shape_cost) they spread over several leaves.
@@ -416,7 +417,8 @@ def test_binned_builder_costs_each_shape_like_a_block():
         m = r.copy()
         m[:3, 3] = t
         root.add_child(hg.Node(name, kernel=RectangleKernel(), transform=m, material=hg.Material(name, reflectance=0.5)))
-    s = hg.Session(hg.Scene(root))
+    s = hg.Session(hg.Scene(root), bvh_builder=builder)
+    assert s.stats["bvh_builder"].startswith(builder)
     nodes, prim = s._core.bvh_arrays()
     u = nodes.view(np.uint32)
     leaves = [(int(u[i, 6]), int(u[i, 7])) for i in range(len(u)) if u[i, 7] > 0]

@@ -1121,17 +1121,17 @@ private:
                      std::to_string(built_sah_) + ": rebuilt";
         }
         BuildResult br;
+        BvhOptions o = bvh_opts_;
+        o.cfg.first_shape = (u32)T;  // ids >= T are shape primitives (costed per shape)
         if (bvh_device_ == "cuda") {
             char err[512] = {0};
             if (!cuda_) cuda_ = cuda_create();
             if (!cuda_) { u.error = "CUDA: hybridgi was built without CUDA"; return u; }
-            if (!cuda_build_bvh(cuda_, boxes.data(), centers.data(), boxes.size(), ids, bvh_opts_.cfg, bvh_opts_.ploc, &br, err, sizeof err)) {
+            if (!cuda_build_bvh(cuda_, boxes.data(), centers.data(), boxes.size(), ids, o.cfg, o.ploc, &br, err, sizeof err)) {
                 u.error = std::string("CUDA: ") + err;
                 return u;
             }
         } else {
-            BvhOptions o = bvh_opts_;
-            o.cfg.first_shape = (u32)T;  // ids >= T are shape primitives (costed per shape)
             br = build_bvh(boxes.data(), centers.data(), boxes.size(), ids, o, &ploc_ws_);
         }
         nodes_ = std::move(br.nodes);

@@ -18,8 +18,8 @@ struct BuildConfig {
     // its affine map and kind dispatch), so the binned builder costs a shape as
     // shape_cost triangle blocks; counted like triangles, a room's five wall
     // rectangles shared one leaf. 2 measured best (docs/benchmarks.md: analytic
-    // Cornell box +30%, 1000 spheres +21%; 4 gains < 2% more). The PLOC builder
-    // still counts every primitive as a triangle.
+    // Cornell box +30%, 1000 spheres +21%; 4 gains < 2% more). Both builders
+    // (binned SAH and PLOC's leaf choices and treelet costs) use it.
     u32 first_shape = 0xffffffffu;
     float shape_cost = 2.0f;
 };

@@ -145,12 +145,15 @@ HG_HD HG_INLINE void store_box(BvhNode& n, const BBox& b) {
 struct TreeView {
     BBox* box;
     u32 *left, *right, *parent, *count, *flags, *height;
+    u32* shapes;  // non-triangle shapes under each node (leaf nodes: 0 or 1)
     float* cost;
     u32 n;
     float ct, ci;
     u32 max_leaf, blk;
+    float shape_cost;
 
-    HG_HD HG_INLINE float blocks(u32 c) const { return (float)((c + blk - 1) / blk); }
+    // Leaf cost in block tests: c primitives of which s are shapes (as the binned builder).
+    HG_HD HG_INLINE float blocks(u32 c, u32 s) const { return (float)((c - s + blk - 1) / blk) + shape_cost * s; }
 
     // Count, box, height, and the cheapest of: interior node, one leaf, or a
     // sweep split of a small subtree into two leaves. Children are final.
@@ -161,11 +164,13 @@ struct TreeView {
         box[v] = b;
         const u32 c = load_coherent(&count[l]) + load_coherent(&count[r]);
         count[v] = c;
+        const u32 sh = load_coherent(&shapes[l]) + load_coherent(&shapes[r]);
+        shapes[v] = sh;
         const u32 hl = load_coherent(&height[l]), hr = load_coherent(&height[r]);
         height[v] = 1 + (hl > hr ? hl : hr);
         const float a = b.half_area();
         const float sub = ct * a + load_coherent(&cost[l]) + load_coherent(&cost[r]);
-        const float leaf = c <= max_leaf ? ci * a * blocks(c) : kInf;
+        const float leaf = c <= max_leaf ? ci * a * blocks(c, sh) : kInf;
         u32 f = leaf <= sub ? kLeaf : 0u;
         float best = leaf <= sub ? leaf : sub;
         // Clustering does not know that leaves are intersected in blocks, so
@@ -180,10 +185,12 @@ struct TreeView {
                 BBox acc = BBox::empty();
                 for (u32 i = c; i-- > 1;) { acc.extend(load_box(box, set.node[idx[i]])); right_area[i] = acc.half_area(); }
                 acc = BBox::empty();
+                u32 sl = 0;  // shapes among the first k
                 for (u32 k = 1; k < c; ++k) {
                     acc.extend(load_box(box, set.node[idx[k - 1]]));
+                    sl += load_coherent(&shapes[set.node[idx[k - 1]]]);
                     if (k > max_leaf || c - k > max_leaf) continue;
-                    const float sc = ct * a + ci * (acc.half_area() * blocks(k) + right_area[k] * blocks(c - k));
+                    const float sc = ct * a + ci * (acc.half_area() * blocks(k, sl) + right_area[k] * blocks(c - k, sh - sl));
                     if (sc < best) { best = sc; f = kResplit | ((u32)ax << 4) | (k << 8); }
                 }
             }
@@ -216,18 +223,19 @@ struct TreeView {
         }
         if (nl < 3) return;  // two leaves have one topology
         BBox lb[kTreelet];
-        u32 lc[kTreelet];
+        u32 lc[kTreelet], lsh[kTreelet];
         float copt[1 << kTreelet];
         unsigned char part[1 << kTreelet];
         for (int i = 0; i < nl; ++i) {
             lb[i] = load_box(box, leaf[i]);
             lc[i] = load_coherent(&count[leaf[i]]);
+            lsh[i] = load_coherent(&shapes[leaf[i]]);
             copt[1 << i] = load_coherent(&cost[leaf[i]]);
         }
         const u32 full = (1u << nl) - 1;
         BBox sbox[1 << kTreelet];  // subset boxes and counts, each from its subset without the lowest leaf
-        u32 scount[1 << kTreelet];
-        for (int i = 0; i < nl; ++i) { sbox[1 << i] = lb[i]; scount[1 << i] = lc[i]; }
+        u32 scount[1 << kTreelet], sshapes[1 << kTreelet];
+        for (int i = 0; i < nl; ++i) { sbox[1 << i] = lb[i]; scount[1 << i] = lc[i]; sshapes[1 << i] = lsh[i]; }
         for (u32 s = 3; s <= full; ++s) {
             const u32 low = s & (0u - s);
             if (s == low) continue;  // singletons are set
@@ -235,9 +243,10 @@ struct TreeView {
             while (!(low & (1u << li))) ++li;
             BBox bs = sbox[s ^ low];
             bs.extend(lb[li]);
-            const u32 cs = scount[s ^ low] + lc[li];
+            const u32 cs = scount[s ^ low] + lc[li], ss = sshapes[s ^ low] + lsh[li];
             sbox[s] = bs;
             scount[s] = cs;
+            sshapes[s] = ss;
             float best = kInf;
             u32 bp = 0;
             for (u32 q = (s - 1) & s; q; q = (q - 1) & s) {  // every split {q, s \ q} once: q holds the lowest leaf
@@ -247,7 +256,7 @@ struct TreeView {
             }
             const float a = bs.half_area();
             float c = ct * a + best;
-            if (cs <= max_leaf) { const float lf = ci * a * blocks(cs); c = lf < c ? lf : c; }
+            if (cs <= max_leaf) { const float lf = ci * a * blocks(cs, ss); c = lf < c ? lf : c; }
             copt[s] = c;
             part[s] = (unsigned char)bp;
         }
@@ -294,7 +303,7 @@ struct PlocWorkspace {
     BackendArray<B, u32> cluster, cluster_next;  // per cluster: node index
     BackendArray<B, BBox> cbox, cbox_next;       // per cluster: its box (kept next to it for the search)
     BackendArray<B, u32> nn, merge_scan, keep_scan;
-    BackendArray<B, u32> count, offset, pair, depth, flags, height, counter;
+    BackendArray<B, u32> count, offset, pair, depth, flags, height, counter, shapes;
     BackendArray<B, u32> level_key, level_key_tmp, level_node, level_node_tmp, level_begin;
     BackendArray<B, float> cost;
     BackendArray<B, BvhNode> out_nodes;
@@ -328,7 +337,7 @@ typename B::status_t build_ploc_device(PlocWorkspace<B>& ws, const BBox* boxes, 
     HG_BTRY(ws.cluster.reserve(n)); HG_BTRY(ws.cluster_next.reserve(n));
     HG_BTRY(ws.cbox.reserve(n)); HG_BTRY(ws.cbox_next.reserve(n));
     HG_BTRY(ws.nn.reserve(n)); HG_BTRY(ws.merge_scan.reserve(n)); HG_BTRY(ws.keep_scan.reserve(n));
-    for (auto* a : {&ws.count, &ws.offset, &ws.pair, &ws.depth, &ws.flags, &ws.height, &ws.counter, &ws.level_key,
+    for (auto* a : {&ws.count, &ws.offset, &ws.pair, &ws.depth, &ws.flags, &ws.height, &ws.counter, &ws.shapes, &ws.level_key,
                     &ws.level_key_tmp, &ws.level_node, &ws.level_node_tmp})
         HG_BTRY(a->reserve(cap));
     HG_BTRY(ws.cost.reserve(cap));
@@ -339,7 +348,7 @@ typename B::status_t build_ploc_device(PlocWorkspace<B>& ws, const BBox* boxes, 
     u32 *order = ws.order.get(), *left = ws.left.get(), *right = ws.right.get(), *parent = ws.parent.get();
     u32 *count = ws.count.get(), *offset = ws.offset.get(), *pair = ws.pair.get(), *depth = ws.depth.get();
     u32 *flags = ws.flags.get(), *nn = ws.nn.get(), *merge_scan = ws.merge_scan.get(), *keep_scan = ws.keep_scan.get();
-    u32 *height = ws.height.get(), *counter = ws.counter.get();
+    u32 *height = ws.height.get(), *counter = ws.counter.get(), *shapes = ws.shapes.get();
     BBox* box = ws.box.get();
     float* cost = ws.cost.get();
 
@@ -373,12 +382,16 @@ typename B::status_t build_ploc_device(PlocWorkspace<B>& ws, const BBox* boxes, 
     {
         u32* cl = ws.cluster.get();
         BBox* cbx = ws.cbox.get();
+        const u32 first_shape = cfg.first_shape;
+        const float scost = cfg.shape_cost;
         HG_BTRY(B::parallel_for(n, [=] HG_HD(u64 i) {
             const BBox b = boxes[order[i]];
             box[i] = b; cbx[i] = b; cl[i] = (u32)i;
             parent[i] = kNone;
             count[i] = 1; height[i] = 0; flags[i] = kLeaf;
-            cost[i] = ci * b.half_area();
+            const bool shape = order[i] >= first_shape;
+            shapes[i] = shape ? 1u : 0u;
+            cost[i] = ci * b.half_area() * (shape ? scost : 1.f);
         }));
     }
 
@@ -452,7 +465,8 @@ typename B::status_t build_ploc_device(PlocWorkspace<B>& ws, const BBox* boxes, 
     const u32 root = total - 1;
 
     // 3. Bottom-up passes: the last one only measures, the others also restructure.
-    const TreeView tv{box, left, right, parent, count, flags, height, cost, n, ct, ci, (u32)cfg.max_leaf, (u32)cfg.block};
+    const TreeView tv{box, left, right, parent, count, flags, height, shapes, cost, n, ct, ci, (u32)cfg.max_leaf,
+                      (u32)cfg.block, cfg.shape_cost};
     const int passes = (pc.treelet_passes < 0 ? 0 : pc.treelet_passes) + 1;
     for (int pass = 0; pass < passes && n > 1; ++pass) {
         const bool optimise = pass + 1 < passes;
