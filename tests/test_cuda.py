@@ -152,3 +152,92 @@ def test_cuda_integrators_agree_with_cpu(integ):
         a = s.aovs()
         hit = s.ray_intersect(np.zeros((1, 3)) + scene.camera.to_world[:3, 3], scene.camera.to_world[:3, 2])
         assert a["prim_id"][16, 16] >= 0 and hit["prim"][0] >= 0
+
+
+# --------------------------------------------------------------------------- every kind of scene on both backends
+def _data(*p):
+    from pathlib import Path
+    return Path(__file__).parent.joinpath("data", *p)
+
+
+def _xml(*p):
+    return lambda: hg.load_file(_data("mitsuba", *p))
+
+
+def _matpreview():
+    # the Mitsuba file as it is, over the stand-in meshes and environment (tests/matpreview_standin.py)
+    import tempfile
+    import warnings
+    from pathlib import Path
+    from hybridgi.errors import SceneWarning
+    from matpreview_standin import write_standin
+    p = write_standin(Path(tempfile.mkdtemp(prefix="hg_matpreview_")))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SceneWarning)
+        return hg.load_file(p)
+
+
+def _fig8_down():
+    from hybridgi.scenes import fig8
+    return fig8("down")
+
+
+def _implicit_kinds():
+    # a Bezier teapot, an isosurface, an SDF smooth union and a quadric over a floor, one area light
+    from hybridgi import sdf
+    from hybridgi.scene.analytic.bezier import BezierKernel
+    from hybridgi.scene.analytic.isosurface import IsosurfaceKernel
+    from hybridgi.scene.analytic.quadric import EllipsoidKernel
+    from integrator_scenes import quad, _rot, _scale, _tr
+    root = hg.Node("root")
+    root.add_child(quad("floor", _rot("x", -90) @ _scale(4), hg.Material("floor", reflectance=0.6)))
+    root.add_child(quad("lamp", _tr(0, 2.5, 0) @ _rot("x", 90) @ _scale(0.6), hg.Material("lamp", reflectance=0.0),
+                        hg.AreaEmitter(radiance=(8.0, 8.0, 8.0))))
+    root.add_child(hg.Node("teapot", kernel=BezierKernel.from_file(_data("bezier", "teapot")),
+                           transform=_tr(-0.8, 0, 0) @ _rot("x", -90) @ _scale(0.25),
+                           material=hg.Material("t", reflectance=(0.8, 0.5, 0.3))))
+    g = np.linspace(-1, 1, 24)
+    x, y, z = np.meshgrid(g, g, g, indexing="ij")
+    root.add_child(hg.Node("iso", kernel=IsosurfaceKernel((1 - (x * x + y * y + z * z)).astype(np.float32), 0.5, brick=4),
+                           transform=_tr(0.8, 0.45, 0) @ _scale(0.03), material=hg.Material("i", reflectance=(0.3, 0.6, 0.8))))
+    root.add_child(hg.Node("sdf", kernel=hg.SdfKernel(sdf.smooth_union(sdf.sphere(0.3), sdf.box([0.2, 0.2, 0.2]).translate([0.3, 0, 0]), k=0.1)),
+                           transform=_tr(0, 0.35, -0.8), material=hg.Material("s", reflectance=(0.7, 0.7, 0.7))))
+    root.add_child(hg.Node("ell", kernel=EllipsoidKernel(radii=(0.3, 0.2, 0.25)), transform=_tr(0, 0.2, 0.8),
+                           material=hg.Material("e", reflectance=(0.9, 0.2, 0.2))))
+    cam = hg.Camera.look_at([0, 1.6, 3.2], [0, 0.3, 0], [0, 1, 0], fov=45)
+    return hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=5))
+
+
+GPU_SCENES = {
+    "shapes_and_shape_lights": _xml("shapes", "shapes.xml"),
+    "sunsky": _xml("lights", "sunsky.xml"),
+    "envmap": _xml("lights", "envmap.xml"),
+    "texture_and_normal_maps": _xml("materials", "maps.xml"),
+    "textured_rough_glass": _xml("materials", "textured_rough_glass.xml"),
+    "plastic": _xml("materials", "plastic.xml"),
+    "matpreview": _matpreview,
+    "fig8_julia_spheres_mesh": _fig8_down,
+    "bezier_isosurface_sdf_quadric": _implicit_kinds,
+}
+
+
+def scenes_agree_across_devices(make, devices=("cpu", "cuda"), spp=(256, 256), res=32):
+    """Render make() on two devices with different seeds; the images must agree statistically."""
+    from test_integrators import assert_same_image
+    images = []
+    for device, n, seed in zip(devices, spp, (1, 2)):
+        sc = make()
+        sc.camera.width, sc.camera.height = res, res
+        s = hg.Session(sc, seed=seed, device=device)
+        s.render_pass(n)
+        images.append((s.image().astype(np.float64), s.variance().astype(np.float64)))
+    for img, _ in images:  # something is seen and lit, in most pixels
+        assert img.mean() > 1e-3 and np.mean(img.sum(axis=-1) > 0) > 0.5
+    assert_same_image(*images)
+
+
+@gpu
+@pytest.mark.parametrize("name", list(GPU_SCENES))
+def test_cuda_renders_every_kind_like_the_cpu(name):
+    # issue #8: all shapes, materials, lights and textures run on the GPU from the same kernels
+    scenes_agree_across_devices(GPU_SCENES[name])
