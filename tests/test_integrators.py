@@ -403,6 +403,25 @@ def test_bdpt_materials_and_normals(kind):
     assert_same_image(pt, bd)
 
 
+@pytest.mark.parametrize("filt,kw", [("tent", dict(filter_radius=1.5)), ("gaussian", dict(filter_stddev=0.5))])
+def test_bdpt_with_a_pixel_filter_converges_to_the_path_tracers_image(filt, kw):
+    # Splats spread over neighbouring pixels correlate them, so the block z-test's variances
+    # would be too small; the squared difference summed over pixels has expectation
+    # sum(var_a + var_b) whatever the correlation. A 2% dimmer light fails the same bound.
+    def scene(scale=1.0):
+        sc = small_cornell_box(32, 32, max_depth=4)
+        sc.camera = hg.Camera(to_world=sc.camera.to_world, fov=sc.camera.fov, width=32, height=32, filter=filt, **kw)
+        if scale != 1.0:
+            sc.find("light").emitter = hg.AreaEmitter(radiance=tuple(scale * np.array(sc.find("light").emitter.radiance)))
+        return sc
+    pt = render(scene(), 4096, seed=31, type="path")
+
+    def ratio(b):
+        return ((pt[0] - b[0]) ** 2).sum() / (pt[1] + b[1]).sum()
+    assert ratio(render(scene(), 1024, seed=32, type="bdpt")) < 1.3
+    assert ratio(render(scene(0.98), 1024, seed=32, type="bdpt")) > 1.6
+
+
 def test_a_wrong_bdpt_image_fails_the_comparison():
     # The two-sample test must be able to fail: a 3% dimmer light is caught.
     pt = render(small_cornell_box(32, 32), 512, seed=11, type="path")

@@ -379,9 +379,11 @@ def test_gaussian_filter_matches_mitsuba_at_emitter_edges():
     ref, ref_se, ref_spp = load_reference("shapes_filter.npz")
     keep = (ref.max(-1) > 0.08)[..., None]
 
-    def error_ratio(filter_, radius, stddev=0.5, spp=4096):
+    def error_ratio(filter_, radius, stddev=0.5, spp=4096, **integ):
         scene = hg.load_file(XML / "filter.xml")
         scene.camera.filter, scene.camera.filter_radius, scene.camera.filter_stddev = filter_, radius, stddev
+        for k, v in integ.items():
+            setattr(scene.integrator, k, v)
         s = hg.Session(scene, seed=3)
         s.render_pass(spp)
         noise = noise_variance(s.variance(), ref_se, ref_spp, spp)
@@ -396,6 +398,13 @@ def test_gaussian_filter_matches_mitsuba_at_emitter_edges():
     bad = error_ratio("box", 0.5)
     narrow = error_ratio("gaussian", 2.0, 0.45)  # a 10% narrower Gaussian is caught too
     assert good < 1.5 and bad > 20 * good and narrow > 4 * good, (good, bad, narrow)
+    # BDPT: eye rays drawn from the filter and light-tracing splats spread by it (t = 1; with
+    # eye_length 1 the image is splats alone) give Mitsuba's filtered edges too
+    for integ in (dict(type="bdpt"), dict(type="bdpt", eye_length=1)):
+        good = error_ratio("gaussian", 2.0, spp=2048, **integ)
+        bad = error_ratio("box", 0.5, spp=2048, **integ)
+        narrow = error_ratio("gaussian", 2.0, 0.45, spp=2048, **integ)
+        assert good < 1.5 and bad > 10 * good and narrow > 3 * good, (integ, good, bad, narrow)
 
 
 @pytest.mark.parametrize("builder", ["binned", "ploc"])

@@ -76,7 +76,8 @@ inline status_t megakernel_pass(const SceneView& scene, const CameraRecord& cam,
 struct ShadowItem {
     Ray ray;
     Vec3f value;  // MIS-weighted contribution if unoccluded
-    u32 pixel;    // splat target (t = 1)
+    u32 cell0;    // t = 1: the first cell of this path's iteration (iteration x pixels)
+    float film_x, film_y;  // t = 1: the splat's film position (pixels), spread by the filter
     u32 state;    // 0 empty, 1 to test, 2 visible
 };
 
@@ -291,7 +292,8 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
             float w = c.valid ? strategy_weight(ip, sv, 1, mis) : 0.f;
             if (!(w > 0.f)) return;
             // the splat goes to the seen pixel of this path's own iteration
-            it.ray = c.shadow; it.value = c.value * w; it.pixel = (u32)(((g0 + slot / S) / npix) * npix + c.pixel);
+            it.ray = c.shadow; it.value = c.value * w; it.cell0 = (u32)(((g0 + slot / S) / npix) * npix);
+            it.film_x = c.film_x; it.film_y = c.film_y;
             it.state = 1;
             flags[slot] = 1;
         }));
@@ -303,7 +305,10 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
                 if (it.state == 0) continue;
                 ++st.rays;
                 if (it.state == 2 && is_finite(it.value))
-                    for (int c = 0; c < 3; ++c) atomic_add(&B.splat[3 * (u64)it.pixel + c], (double)it.value[c]);
+                    filter_splat(cam, it.film_x, it.film_y, [&](u32 pixel, float fw) {
+                        const u64 cell = (u64)it.cell0 + pixel;
+                        for (int c = 0; c < 3; ++c) atomic_add(&B.splat[3 * cell + c], (double)(it.value[c] * fw));
+                    });
             }
         }));
     }

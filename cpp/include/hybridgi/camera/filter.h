@@ -41,4 +41,42 @@ HG_HD HG_INLINE Vec2f filter_sample(const CameraRecord& c, u32 x, u32 y, float u
     return {x + 0.5f + ox, y + 0.5f + oy};
 }
 
+// The normalised filter h(x) (integral 1 over its support) at offset x from a
+// pixel centre, one axis: what a pixel weighs a film point with. Light tracing
+// (BDPT t = 1) splats by it, the sampling above draws eye rays from it.
+HG_HD HG_INLINE float filter_eval_1d(const CameraRecord& c, float x) {
+    const float r = c.filter_radius, ax = fabsf(x);
+    if (c.filter == kFilterTent) return ax < r ? (r - ax) / (r * r) : 0.f;
+    if (c.filter == kFilterGaussian) {
+        if (!(ax < r)) return 0.f;
+        float s = c.filter_stddev;
+        float zg = s * 2.50662827f * erff(r / (s * 1.41421356f));  // sqrt(2 pi)
+        float g = expf(-x * x / (2.f * s * s)) - expf(-r * r / (2.f * s * s));
+        return maxf(0.f, g) * c.filter_norm / zg;  // filter_norm = Z_g / Z_f
+    }
+    return ax < 0.5f ? 1.f : 0.f;  // box
+}
+
+// fn(pixel index, weight) for every pixel whose filter covers film position
+// (fx, fy) (in pixels; pixel (i, j) has its centre at (i + 0.5, j + 0.5)).
+template <class F>
+HG_HD HG_INLINE void filter_splat(const CameraRecord& c, float fx, float fy, F&& fn) {
+    if (c.filter == kFilterBox) {  // the one pixel containing the point
+        if (!(fx >= 0.f && fy >= 0.f && fx < (float)c.width && fy < (float)c.height)) return;
+        fn(hg_min((u32)fy, c.height - 1) * c.width + hg_min((u32)fx, c.width - 1), 1.f);
+        return;
+    }
+    const float r = c.filter_radius;
+    const int x0 = hg_max((int)ceilf(fx - 0.5f - r), 0), x1 = hg_min((int)floorf(fx - 0.5f + r), (int)c.width - 1);
+    const int y0 = hg_max((int)ceilf(fy - 0.5f - r), 0), y1 = hg_min((int)floorf(fy - 0.5f + r), (int)c.height - 1);
+    for (int y = y0; y <= y1; ++y) {
+        const float wy = filter_eval_1d(c, fy - (y + 0.5f));
+        if (!(wy > 0.f)) continue;
+        for (int x = x0; x <= x1; ++x) {
+            const float w = wy * filter_eval_1d(c, fx - (x + 0.5f));
+            if (w > 0.f) fn((u32)y * c.width + (u32)x, w);
+        }
+    }
+}
+
 }  // namespace hg

@@ -30,15 +30,19 @@ HG_HD HG_INLINE Ray camera_ray(const CameraRecord& c, float fx, float fy) {
 // iteration (A_film = 4 tan_x tan_y; Veach 1997 §10.2, pbrt-v3 §16.1.1 with
 // the cosine at the camera kept out). The same value is the solid-angle
 // density of the camera's primary rays over the whole film, which BDPT's MIS
-// weights use. Assumes an orthonormal camera frame (rotations and mirrors).
+// weights use. With a reconstruction filter wider than a pixel (camera/filter.h)
+// the film is extended by the filter's reach beyond the border pixels' centres,
+// where eye rays of those pixels also go: points seen there are valid and are
+// splatted to the border pixels. Assumes an orthonormal camera frame (rotations
+// and mirrors).
 struct CameraLook {
     float importance;  // W_e = pdf of the direction, per solid angle
-    u32 pixel;
-    bool valid;        // in front of the camera and inside the film
+    float film_x, film_y;  // film position in pixels ((0, 0) the top-left corner)
+    bool valid;        // in front of the camera and inside the (extended) film
 };
 
 HG_HD HG_INLINE CameraLook camera_look(const CameraRecord& c, Vec3f p) {
-    CameraLook r{0.f, 0u, false};
+    CameraLook r{0.f, 0.f, 0.f, false};
     const float* m = c.to_world;
     Vec3f d = p - camera_origin(c);
     // camera space: the transpose of the (orthonormal) rotation part
@@ -46,17 +50,19 @@ HG_HD HG_INLINE CameraLook camera_look(const CameraRecord& c, Vec3f p) {
                m[2] * d.x + m[6] * d.y + m[10] * d.z};
     if (!(l.z > 0.f)) return r;
     float fx = 0.5f * (1.f - l.x / (l.z * c.tan_half_x)), fy = 0.5f * (1.f - l.y / (l.z * c.tan_half_y));
-    if (!(fx >= 0.f && fx < 1.f && fy >= 0.f && fy < 1.f)) return r;
-    u32 px = hg_min((u32)(fx * c.width), c.width - 1), py = hg_min((u32)(fy * c.height), c.height - 1);
+    r.film_x = fx * c.width;
+    r.film_y = fy * c.height;
+    const float e = c.filter_radius > 0.5f ? c.filter_radius - 0.5f : 0.f;  // beyond the film's edge, in pixels
+    if (!(r.film_x >= -e && r.film_x < c.width + e && r.film_y >= -e && r.film_y < c.height + e)) return r;
     float cos_t = l.z / length(l);
     r.importance = 1.f / (4.f * c.tan_half_x * c.tan_half_y * cos_t * cos_t * cos_t);
-    r.pixel = py * c.width + px;
     r.valid = true;
     return r;
 }
 
 // Solid-angle density of the primary ray along unit direction d (world), the
-// same W_e as camera_look (0 outside the film).
+// same W_e as camera_look (0 outside the extended film). MIS uses it as the
+// eye strategy's density; the filter's fall-off at the border is left out.
 HG_HD HG_INLINE float camera_pdf_dir(const CameraRecord& c, Vec3f d) {
     CameraLook l = camera_look(c, camera_origin(c) + d);
     return l.valid ? l.importance : 0.f;

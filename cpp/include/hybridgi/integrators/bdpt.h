@@ -25,6 +25,7 @@
 // radiance scaling of refraction), so that the contribution of any strategy
 // is f(x) / p(x) with f the radiance-convention measurement contribution.
 #pragma once
+#include "../camera/filter.h"
 #include "../camera/perspective.h"
 #include "common.h"
 
@@ -311,11 +312,15 @@ HG_HD HG_INLINE BdptVertex camera_vertex(const CameraRecord& cam) {
 }
 
 // View stage, step 1: the camera vertex z_0 and the primary ray.
+// The film position is drawn from the pixel's reconstruction filter with its
+// weight in the throughput (camera/filter.h), as the megakernels do.
 HG_HD HG_INLINE void bdpt_eye_start(const CameraRecord& cam, u32 x, u32 y, BdptVertex* Z, EyeState* st) {
-    float fx = (x + st->rng.next_float()) / cam.width, fy = (y + st->rng.next_float()) / cam.height;
-    st->ray = camera_ray(cam, fx, fy);
+    const float u1 = st->rng.next_float(), u2 = st->rng.next_float();
+    float fw;
+    const Vec2f f = filter_sample(cam, x, y, u1, u2, &fw);
+    st->ray = camera_ray(cam, f.x / cam.width, f.y / cam.height);
     st->pdf_next = camera_pdf_dir(cam, st->ray.d);
-    st->beta = vec3(1.f);
+    st->beta = vec3(fw);
     st->L = vec3(0.f);
     st->eta_scale = 1.f;
     Z[0] = camera_vertex(cam);
@@ -423,7 +428,7 @@ HG_HD HG_INLINE float mis_weight(const MisInput& in, const BdptLimits& lim) {
 struct Connection {
     Vec3f value;
     Ray shadow;
-    u32 pixel;    // t = 1: the pixel the camera sees the light vertex in
+    float film_x, film_y;  // t = 1: where the camera sees the light vertex (pixels), splatted by the filter
     bool valid, needs_shadow;
 };
 
@@ -584,7 +589,8 @@ HG_HD HG_INLINE Connection bdpt_connect_t1(const SceneView& s, const CameraRecor
     }
     *weight_out = mis_weight(in, lim);
     c.value = value * look.importance;
-    c.pixel = look.pixel;
+    c.film_x = look.film_x;
+    c.film_y = look.film_y;
     c.shadow = segment_ray(y.p, y.ng, y.eps, true, cam_o, vec3(0.f), 0.f, false);
     c.valid = true;
     c.needs_shadow = true;
