@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # One-shot GPU check for a machine with an NVIDIA GPU (the device tool), under 8 minutes:
 # builds with CUDA, runs the CUDA tests (images, GPU PLOC builder, radix sort/scan vs NumPy,
-# partial uploads) and the BVH tests, times CPU vs GPU renders and the BVH builders on a
-# 1M-triangle mesh (build ms per million triangles, GPU-built vs CPU closest hits), and
-# prints a short table last. Every step has its own time limit, so a hang cannot eat the rest.
+# partial uploads, every scene kind and integrator against the CPU) and the BVH tests, times
+# CPU vs GPU renders (Cornell box path + BDPT, a 1M-triangle torus in the box, the paper's
+# Fig. 8 hybrid room; 800x600, depth 10) and the BVH builders on a 1M-triangle mesh (build ms
+# per million triangles, GPU-built vs CPU closest hits), and prints a short table last. Every step has its own time limit, so a hang cannot eat the rest.
 # Usage: bash scripts/gpu_check.sh [OUTDIR]
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -18,7 +19,7 @@ echo "build: $(( $(date +%s) - t0 )) s" | tee -a "$out/build.txt"
   | tee "$out/tests.txt"
 (cd tests && timeout 60 python -m pytest -q -p no:cacheprovider test_render.py 2>&1 | tail -5) \
   | tee -a "$out/tests.txt"
-timeout 150 python - <<'PY' 2>&1 | tee "$out/timings.md"
+timeout 200 python - <<'PY' 2>&1 | tee "$out/timings.md"
 import statistics, sys, time
 import numpy as np
 import hybridgi as hg
@@ -45,8 +46,33 @@ for integ in ("path", "bdpt"):
     ratio = render[integ, "cuda"]["samples_per_s"] / max(render[integ, "cpu"]["samples_per_s"], 1e-9)
     rows.append(f"| cbox {integ} GPU/CPU | | {ratio:.1f}x | | |")
 
-# BVH builders on 1M triangles: median of 5 builds after a warm-up.
+# The paper's table renders scenes of 75k-8M triangles (../shared/guides/reference-numbers.md); they are not
+# available here, so: a 1M-triangle bumpy torus inside the Cornell box, and the paper's Fig. 8 room (hybrid:
+# analytic spheres, a quaternion Julia set, the Spot mesh). Path tracing, 800x600, depth 10.
 pos, idx = torus(1000, 500)
+def torus_box():
+    s = hg.cornell_box(); s.camera.width, s.camera.height = 800, 600; s.integrator.max_depth = 10
+    p = pos - (pos.max(0) + pos.min(0)) / 2
+    p = p * (1.1 / np.abs(p).max())
+    s.root.add_child(hg.Node("torus", kernel=hg.MeshKernel(p.astype(np.float32), idx),
+                             material=hg.Material("torus", reflectance=(0.7, 0.6, 0.4))))
+    return s
+def fig8_room():
+    from hybridgi.scenes import fig8
+    s = fig8("down"); s.camera.width, s.camera.height = 800, 600; s.integrator.max_depth = 10
+    return s
+for name, make in (("torus 1M tris in cbox", torus_box), ("fig8 room (hybrid)", fig8_room)):
+    res = {}
+    for device in ("cpu", "cuda"):
+        ses = hg.Session(make(), device=device); ses.render_pass(1)
+        ses.reset(); st = ses.render_pass(4 if device == "cpu" else 64)
+        res[device] = dict(st, bvh_ms=ses.stats.get("bvh_build_ms", float("nan")))
+        rows.append(f"| {name} 800x600 d10 path | {device} | {st['samples_per_s']/1e6:.2f} Msamples/s | "
+                    f"{st['mrays_per_s']:.1f} MRays/s | {st['spp'] / st['time_s']:.1f} FPS (1 spp) |")
+    rows.append(f"| {name} GPU/CPU | | {res['cuda']['samples_per_s'] / max(res['cpu']['samples_per_s'], 1e-9):.1f}x | "
+                f"BVH {res['cuda']['bvh_ms']:.1f} ms (cuda), {res['cpu']['bvh_ms']:.1f} ms (cpu) | |")
+
+# BVH builders on 1M triangles: median of 5 builds after a warm-up.
 b, c = boxes_of(pos, idx)
 def timed(builder, device, reps):
     r = _core.build_bvh(b, c, builder, device)  # warm-up (allocations, CUB temp storage)
