@@ -4,7 +4,8 @@
 # partial uploads, every scene kind and integrator against the CPU) and the BVH tests, times
 # CPU vs GPU renders (Cornell box path + BDPT, a 1M-triangle torus in the box, the paper's
 # Fig. 8 hybrid room; 800x600, depth 10) and the BVH builders on a 1M-triangle mesh (build ms
-# per million triangles, GPU-built vs CPU closest hits), and prints a short table last. Every step has its own time limit, so a hang cannot eat the rest.
+# per million triangles, GPU-built vs CPU closest hits), and prints a short table last.
+# Every step has its own time limit, so a hang cannot eat the rest.
 # Usage: bash scripts/gpu_check.sh [OUTDIR]
 set -uo pipefail
 cd "$(dirname "$0")/.."
