@@ -630,7 +630,7 @@ def test_emissive_texture_is_averaged(tmp_path):
     px = np.array([[[255, 0, 0], [0, 255, 0]]], np.uint8)
     p = _textured(tmp_path, {"pbrMetallicRoughness": {"baseColorFactor": [0, 0, 0, 1]}, "emissiveFactor": [1, 1, 1],
                              "emissiveTexture": {"index": 0}}, px)
-    with pytest.warns(SceneWarning, match=r"emissiveTexture: textured emission is not supported yet \(issue #4\): "
+    with pytest.warns(SceneWarning, match=r"emissiveTexture: textured emission is not supported: "
                                           r"the emissive texture is averaged"):
         sc = hg.load_file(p)
     np.testing.assert_allclose(sc.find("q").emitter.radiance, [0.5, 0.5, 0], rtol=1e-6)

@@ -138,6 +138,13 @@ def test_mitsuba_xml_integrators(tmp_path):
     s = hg.load_file(_xml(tmp_path, '<integrator type="bdpt"><integer name="max_depth" value="6"/>'
                                     '<boolean name="lightImage" value="true"/></integrator>'))
     assert (s.integrator.type, s.integrator.max_depth) == ("bdpt", 6)
+    s = hg.load_file(_xml(tmp_path, '<integrator type="path"><boolean name="hide_emitters" value="true"/></integrator>'))
+    assert s.integrator.hide_emitters is True and s.integrator.type == "path"
+    from hybridgi.loaders.json_writer import write_file
+    write_file(s, tmp_path / "h.json")
+    assert hg.load_file(tmp_path / "h.json").integrator.hide_emitters is True
+    with pytest.raises(SceneError, match="hide_emitters must be true or false"):
+        s.integrator.hide_emitters = "yes"
     p = _xml(tmp_path, '<integrator type="bdpt"/>')
     with pytest.raises(UnsupportedError, match=r"s\.xml:4: integrator type 'bdpt': bdpt needs a finite max_depth"):
         hg.load_file(p)
@@ -420,6 +427,24 @@ def test_bdpt_with_a_pixel_filter_converges_to_the_path_tracers_image(filt, kw):
         return ((pt[0] - b[0]) ** 2).sum() / (pt[1] + b[1]).sum()
     assert ratio(render(scene(), 1024, seed=32, type="bdpt")) < 1.3
     assert ratio(render(scene(0.98), 1024, seed=32, type="bdpt")) > 1.6
+
+
+@pytest.mark.parametrize("integ", ["path", "bdpt", "raycast", "whitted"])
+def test_hide_emitters_blacks_out_only_what_the_camera_sees_directly(integ):
+    # Mitsuba's hide_emitters: the lamp seen by the camera is black, the light it casts is not.
+    def scene(hide):
+        sc = small_cornell_box(32, 32, max_depth=4)
+        sc.integrator.type, sc.integrator.hide_emitters = integ, hide
+        return sc
+    n = 512 if integ in ("path", "bdpt") else 64
+    shown, hidden = render(scene(False), n, seed=51), render(scene(True), n, seed=52)
+    lamp = shown[0].max(-1) > 5.0  # the lamp's pixels (its radiance is ~17; lit walls are < 1)
+    assert 4 <= lamp.sum() < 40
+    assert hidden[0][lamp].max() < 1.0  # black, or what little light its pixels' edges reflect
+    rest = ~(lamp | np.roll(lamp, 1, 0) | np.roll(lamp, -1, 0) | np.roll(lamp, 1, 1) | np.roll(lamp, -1, 1))
+    a = (shown[0] * rest[..., None], shown[1] * rest[..., None])
+    b = (hidden[0] * rest[..., None], hidden[1] * rest[..., None])
+    assert_same_image(a, b)
 
 
 def test_a_wrong_bdpt_image_fails_the_comparison():

@@ -143,26 +143,27 @@ def test_json_writer_inlines_generated_and_changed_meshes(tmp_path):
     assert hg.render(scene, spp=2, seed=1).tobytes() == hg.render(back, spp=2, seed=1).tobytes()
 
 
-# --------------------------------------------------------------------------- not supported yet
+# --------------------------------------------------------------------------- not supported
 UNSUPPORTED = [
-    ("bsdf", "principled", 4), ("bsdf", "measured", 4), ("bsdf", "null", 4),
-    ("emitter", "timed_sunsky", 5), ("emitter", "projector", 5),
-    ("shape", "ellipsoids", 6), ("shape", "bsplinecurve", 6),
-    ("integrator", "volpath", 7), ("integrator", "ptracer", 7), ("texture", "mesh_attribute", 4),
+    ("bsdf", "principled", "blendbsdf"), ("bsdf", "measured", "diffuse"), ("bsdf", "null", "plastic"),
+    ("emitter", "timed_sunsky", "sunsky"), ("emitter", "projector", "spot"),
+    ("shape", "ellipsoids", "sphere"), ("shape", "bsplinecurve", "cylinder"),
+    ("integrator", "volpath", "bdpt"), ("integrator", "ptracer", "path"), ("texture", "mesh_attribute", "bitmap"),
 ]
 
 
-@pytest.mark.parametrize("tag,type_,issue", UNSUPPORTED)
-def test_unsupported_types_name_file_line_and_issue(tmp_path, tag, type_, issue):
+@pytest.mark.parametrize("tag,type_,listed", UNSUPPORTED)
+def test_unsupported_types_name_file_line_and_what_is_supported(tmp_path, tag, type_, listed):
     elem = f'<{tag} type="{type_}"/>'
     if tag == "bsdf":
         elem = f'<shape type="rectangle">\n  <bsdf type="{type_}"/>\n</shape>'
     p = scene_file(tmp_path, f"{RECT}\n{CAMERA if tag == 'integrator' else SENSOR}\n{elem}")
     line = line_of(p, f'type="{type_}"')
     with pytest.raises(UnsupportedError, match=re.escape(
-            f"{p}:{line}: {tag} type '{type_}' is not supported yet (issue #{issue})")):
+            f"{p}:{line}: {tag} type '{type_}' is not supported (hybridgi supports: ")) as e:
         hg.load_file(p)
-    with pytest.warns(SceneWarning, match=re.escape(f"{p}:{line}: {tag} type '{type_}' is not supported yet")):
+    assert listed in str(e.value)
+    with pytest.warns(SceneWarning, match=re.escape(f"{p}:{line}: {tag} type '{type_}' is not supported")):
         s = hg.load_file(p, lenient=True)
     kept = [n.name for n in s.root.children]
     if tag == "shape":
@@ -181,13 +182,13 @@ def test_textured_and_spectral_values_are_reported(tmp_path):
   <emitter type="area"><spectrum name="radiance" value="2"/></emitter></shape>
 {SENSOR}''')
     with pytest.raises(UnsupportedError, match=rf"scene.xml:{line_of(p, 'mesh_attribute')}: texture type "
-                                               r"'mesh_attribute' is not supported yet \(issue #4\)"):
+                                               r"'mesh_attribute' is not supported \(hybridgi supports: bitmap"):
         hg.load_file(p)
     with pytest.warns(SceneWarning) as rec:
         s = hg.load_file(p, lenient=True)
     msgs = [str(w.message) for w in rec]
     assert any(f"scene.xml:{line_of(p, '400:0.1')}:" in m and "spectral values" in m for m in msgs)
-    assert any("texture type 'mesh_attribute' is not supported yet (issue #4)" in m for m in msgs)
+    assert any("texture type 'mesh_attribute' is not supported (hybridgi supports:" in m for m in msgs)
     assert [n.material.name for n in s.root.children] == ["default", "default"]
     assert s.find("cube").emitter.radiance == (2.0, 2.0, 2.0)  # a one-number spectrum is grey
 
@@ -592,7 +593,7 @@ def test_bitmap_texture_on_diffuse(tmp_path):
     assert t is not None and t.filter == "nearest" and t.wrap == "clamp" and t.texels.shape == (8, 8, 4)
     assert np.all(np.isfinite(hg.render(scene, spp=1)))
     bad = body.replace('value="clamp"', 'value="mirror"')
-    with pytest.raises(UnsupportedError, match="wrap_mode 'mirror' is not supported yet"):
+    with pytest.raises(UnsupportedError, match="wrap_mode 'mirror' is not supported"):
         hg.load_file(scene_file(tmp_path, bad))
 
 

@@ -196,6 +196,7 @@ nb::dict record_layouts() {
     consts["MAX_COMPONENTS"] = kMaxComponents;
     consts["PATH_NO_ABSORPTION"] = (u32)kPathNoAbsorption;
     consts["PATH_ALL_LIGHTS"] = (u32)kPathAllLights;
+    consts["HIDE_EMITTERS"] = (u32)kHideEmitters;
     consts["FILTER_NEAREST"] = (u32)kFilterNearest;
     consts["FILTER_BILINEAR"] = (u32)kFilterBilinear;
     consts["WRAP_REPEAT"] = (u32)kWrapRepeat;

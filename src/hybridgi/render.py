@@ -275,7 +275,8 @@ class Session:
                              f"(it stores every path vertex), got {depth}")
         try:
             flags = (0 if integ.absorption else self._consts["PATH_NO_ABSORPTION"]) | \
-                (self._consts["PATH_ALL_LIGHTS"] if integ.direct == "all" else 0)
+                (self._consts["PATH_ALL_LIGHTS"] if integ.direct == "all" else 0) | \
+                (self._consts["HIDE_EMITTERS"] if integ.hide_emitters else 0)
             st = self._core.render_pass(spp, self.seed, depth, integ.rr_depth, self.threads, self.device, flags,
                                         integ.type, integ.light_length, integ.eye_length, integ.mis,
                                         self._strategy, integ.type == "raycast")

@@ -726,7 +726,7 @@ class _Importer:
             et = self.texture(m, "emissiveTexture", p)
             if et is not None:
                 emission = emission * et[0][..., :3].reshape(-1, 3).mean(axis=0, dtype=np.float64)
-                self.warn(f"{p}.emissiveTexture", "textured emission is not supported yet (issue #4): the emissive "
+                self.warn(f"{p}.emissiveTexture", "textured emission is not supported: the emissive "
                           f"texture is averaged into the radiance {_rgb_str(emission)}")
         self.materials[mi] = (mat, tuple(emission) if emission.max() > 0 else None, two_sided)
         return self.materials[mi]

@@ -24,7 +24,7 @@ external entities without a handler, and scene files have no DTD.
 Errors are SceneError "<file>:<line>: <element>: <what was expected>"; malformed
 XML gives "<file>:<line>:<column>: malformed XML: ...". Elements that Mitsuba has
 but hybridgi cannot render yet raise `UnsupportedError` (a SceneError)
-"<file>:<line>: <element> type '<x>' is not supported yet (issue #N)"; with
+"<file>:<line>: <element> type '<x>' is not supported (hybridgi supports: ...)"; with
 `lenient=True` each of those becomes a SceneWarning and the element is skipped
 (a shape whose bsdf is unsupported gets the default material; an unsupported
 shape or emitter is dropped; an unsupported parameter is ignored).
@@ -61,7 +61,6 @@ from .json_scene import scale as _scale
 from .json_scene import translate as _translate
 
 # Issues that will add the missing types.
-ISSUE_MATERIALS, ISSUE_LIGHTS, ISSUE_SHAPES, ISSUE_INTEGRATORS = 4, 5, 6, 7
 
 # Mitsuba 3.9.1's plugins per element (the PyPI wheel's plugins/ folder, plus its
 # Python integrators), so that a Mitsuba type hybridgi lacks says "not supported yet"
@@ -96,8 +95,6 @@ SUPPORTED = {"bsdf": {"diffuse", "twosided", "dielectric", "roughdielectric", "c
                        "instance"},
              "sensor": {"perspective"}, "integrator": {"path", "direct", "bdpt"}, "film": {"hdrfilm"},
              "rfilter": PLUGINS["rfilter"], "sampler": PLUGINS["sampler"]}
-_ISSUE_OF = {"bsdf": ISSUE_MATERIALS, "texture": ISSUE_MATERIALS, "emitter": ISSUE_LIGHTS, "shape": ISSUE_SHAPES,
-             "integrator": ISSUE_INTEGRATORS}
 _NO_ISSUE = {"sensor": "hybridgi has only the 'perspective' sensor",
              "film": "hybridgi's film is RGB: use 'hdrfilm'",
              "medium": "participating media are not planned", "phase": "participating media are not planned",
@@ -660,7 +657,7 @@ class _Use:
             t = self.b.resolve(p)
             if t.tag == "texture":
                 raise UnsupportedError(f"{p.x.loc}: {self.obj.what()}: {name} from a texture ({t.what()}) "
-                                       f"is not supported yet (issue #{ISSUE_MATERIALS})")
+                                       f"is not supported")
         raise SceneError(f"{p.x.loc}: {self.obj.what()}: parameter '{name}' must be an <rgb>, <float> or "
                          f"<spectrum>, got {p.x.desc() if p.kind != 'ref' else '<ref>'}")
 
@@ -764,9 +761,9 @@ class _Builder:
         if obj.type not in PLUGINS.get(obj.tag, ()):
             return UnsupportedError(f"{obj.loc}: unknown {obj.tag} type '{obj.type}' (not a Mitsuba 3 plugin; "
                                     f"hybridgi supports: {', '.join(sorted(SUPPORTED.get(obj.tag, ()))) or 'none'})")
-        if obj.tag in _ISSUE_OF:
-            return UnsupportedError(f"{obj.loc}: {obj.tag} type '{obj.type}' is not supported yet "
-                                    f"(issue #{_ISSUE_OF[obj.tag]})")
+        if obj.tag in SUPPORTED and obj.tag not in _NO_ISSUE:
+            return UnsupportedError(f"{obj.loc}: {obj.tag} type '{obj.type}' is not supported "
+                                    f"(hybridgi supports: {', '.join(sorted(SUPPORTED[obj.tag]))})")
         return UnsupportedError(f"{obj.loc}: {obj.tag} type '{obj.type}' is not supported "
                                 f"({_NO_ISSUE.get(obj.tag, 'no issue plans it')})")
 
@@ -1078,7 +1075,7 @@ class _Builder:
         inner = u.objects("bsdf")
         if t == "twosided" and len(inner) == 2:
             raise UnsupportedError(f"{obj.loc}: {obj.what()} with different front and back BSDFs is not "
-                                   f"supported yet (issue #{ISSUE_MATERIALS})")
+                                   f"supported")
         if len(inner) != 1:
             raise SceneError(f"{obj.loc}: {obj.what()}: expected one nested bsdf (or a <ref> to one)")
         comps, attrs = self.bsdf_parts(inner[0])
@@ -1162,7 +1159,7 @@ class _Builder:
             p = obj.props.get(k)
             if p is not None and p.kind in ("object", "ref"):
                 raise UnsupportedError(f"{p.x.loc}: {obj.what()}: {k} from a texture is not supported yet "
-                                       f"(issue #{ISSUE_MATERIALS}; give a <float>)")
+                                       f"(give a <float>)")
         has_uv = "alpha_u" in obj.props or "alpha_v" in obj.props
         if has_uv and "alpha" in obj.props:
             raise SceneError(f"{obj.loc}: {obj.what()}: give either 'alpha' or 'alpha_u' and 'alpha_v', not both")
@@ -1191,8 +1188,7 @@ class _Builder:
             eta = self._ior(u, obj)
             for k in ("specular_reflectance", "specular_transmittance"):
                 if u.color(k, (1.0, 1.0, 1.0)) != (1.0, 1.0, 1.0):
-                    raise UnsupportedError(f"{obj.loc}: {obj.what()}: {k} other than 1 is not supported yet "
-                                           f"(issue #{ISSUE_MATERIALS})")
+                    raise UnsupportedError(f"{obj.loc}: {obj.what()}: {k} other than 1 is not supported")
             if t == "dielectric":
                 comps = [Component("dielectric", (1.0, 1.0, 1.0), {"eta": eta})]
             else:
@@ -1228,8 +1224,7 @@ class _Builder:
             eta = self._ior(u, obj)
             for k in ("specular_reflectance", "specular_transmittance"):
                 if u.color(k, (1.0, 1.0, 1.0)) != (1.0, 1.0, 1.0):
-                    raise UnsupportedError(f"{obj.loc}: {obj.what()}: {k} other than 1 is not supported yet "
-                                           f"(issue #{ISSUE_MATERIALS})")
+                    raise UnsupportedError(f"{obj.loc}: {obj.what()}: {k} other than 1 is not supported")
             comps = [Component("thin_dielectric", (1.0, 1.0, 1.0), {"eta": eta})]
         elif t == "blendbsdf":
             w = u.float("weight", 0.5)
@@ -1283,8 +1278,8 @@ class _Builder:
             if filt not in ("bilinear", "nearest"):
                 raise SceneError(f"{o.loc}: {o.what()}: filter_type must be 'bilinear' or 'nearest', got '{filt}'")
             if wrap not in ("repeat", "clamp"):
-                raise UnsupportedError(f"{o.loc}: {o.what()}: wrap_mode '{wrap}' is not supported yet "
-                                       f"(issue #{ISSUE_MATERIALS}; hybridgi has repeat and clamp)")
+                raise UnsupportedError(f"{o.loc}: {o.what()}: wrap_mode '{wrap}' is not supported "
+                                       f"(hybridgi has repeat and clamp)")
             path = self.find_file(fn, o.x)
             return self.guard(o, Texture, file=path, filter=filt, wrap=wrap, srgb=not raw, name=path.name,
                               uv_transform=_uv_matrix(self.checked_uv(o, m)))
@@ -1471,9 +1466,7 @@ class _Builder:
             u.ignore("shading_samples", "emitter_samples", "bsdf_samples")
         else:
             max_depth, rr_depth = u.int("max_depth", -1), u.int("rr_depth", 5)
-        if u.bool("hide_emitters", False):
-            self.soft(UnsupportedError(f"{obj.props['hide_emitters'].x.loc}: {obj.what()}: hide_emitters is not "
-                                       f"supported yet (issue #{ISSUE_INTEGRATORS})"), "emitters stay visible")
+        hide = u.bool("hide_emitters", False)
         u.ignore("samples_per_pass", "timeout")
         if obj.type == "bdpt":
             u.ignore("lightImage", "sampleDirect", "light_image", "sample_direct")  # 0.6 options hybridgi always has on
@@ -1484,7 +1477,7 @@ class _Builder:
                 max_depth = Integrator.max_depth
         u.done()
         return self.guard(obj, Integrator, type="path" if obj.type == "direct" else obj.type, max_depth=max_depth,
-                          rr_depth=rr_depth)
+                          rr_depth=rr_depth, hide_emitters=hide)
 
     def default_camera(self, root: Node) -> Camera:
         """A camera for a scene without a sensor (Mitsuba 3.9 renders nothing then), placed the way

@@ -620,6 +620,8 @@ class Integrator:
     light stage off, i.e. path tracing through the pipeline) / of an eye subpath,
     the camera included (1 = light tracing only); -1 = limited by max_depth alone.
     mis: "power" (beta = 2) or "balance" heuristic (Veach 1997).
+    hide_emitters: emitters (and the environment) seen directly by the camera are
+    black, as Mitsuba's `hide_emitters`; the light they cast is kept.
 
     Fields are checked when set, so `scene.integrator.type = "bdpt"` fails at once
     with a clear message on a bad value."""
@@ -633,6 +635,7 @@ class Integrator:
     light_length: int = -1
     eye_length: int = -1
     mis: str = "power"
+    hide_emitters: bool = False
 
     def __setattr__(self, name, value):
         if name == "type":
@@ -656,12 +659,16 @@ class Integrator:
             value = _int_field(name, value, lambda v: v >= -1, "-1 (max_depth only), 0 (light stage off) or an integer >= 1")
         elif name == "eye_length":
             value = _int_field(name, value, lambda v: v == -1 or v >= 1, "-1 (max_depth only) or an integer >= 1")
+        elif name == "hide_emitters":
+            if not isinstance(value, (bool, np.bool_)):
+                raise SceneError(f"integrator hide_emitters must be true or false, got {value!r}")
+            value = bool(value)
         elif name == "mis":
             if value not in MIS_HEURISTICS:
                 raise SceneError(f"integrator mis must be 'power' or 'balance', got {value!r}")
         else:
             raise SceneError(f"Integrator has no field {name!r} (fields: type, max_depth, rr_depth, absorption, "
-                             f"direct, light_selection, light_length, eye_length, mis)")
+                             f"direct, light_selection, light_length, eye_length, mis, hide_emitters)")
         object.__setattr__(self, name, value)
 
     def __post_init__(self):
@@ -677,7 +684,7 @@ class Integrator:
         return {"type": self.type, "max_depth": self.max_depth, "rr_depth": self.rr_depth,
                 "absorption": self.absorption, "direct": self.direct, "light_selection": self.light_selection,
                 "light_length": self.light_length,
-                "eye_length": self.eye_length, "mis": self.mis}
+                "eye_length": self.eye_length, "mis": self.mis, "hide_emitters": self.hide_emitters}
 
 
 @dataclass

@@ -190,6 +190,7 @@ struct BdptLimits {
     i32 tmax;  // most eye-subpath vertices, camera included
     i32 max_depth;  // most edges of a full path
     bool power, absorb;
+    bool hide_emitters;  // paths of one edge (camera - emitter) contribute nothing
 };
 
 HG_HD HG_INLINE BdptLimits bdpt_limits(const IntegratorParams& p) {
@@ -199,6 +200,7 @@ HG_HD HG_INLINE BdptLimits bdpt_limits(const IntegratorParams& p) {
     b.tmax = p.eye_length < 0 ? p.max_depth + 1 : hg_min(p.eye_length, p.max_depth + 1);
     b.power = (p.flags & kBdptBalance) == 0;
     b.absorb = (p.flags & kPathNoAbsorption) == 0;
+    b.hide_emitters = (p.flags & kHideEmitters) != 0;
     return b;
 }
 
@@ -438,6 +440,7 @@ HG_HD HG_INLINE Vec3f bdpt_connect_s0(const SceneView& s, const BdptVertex* Z, i
                                      float* weight_out) {
     const BdptVertex& z = Z[t - 1];
     *weight_out = 0.f;
+    if (lim.hide_emitters && t == 2) return vec3(0.f);  // the camera sees this emitter directly
     i32 k;
     Vec3f Le;
     MisInput in{};
@@ -561,6 +564,7 @@ HG_HD HG_INLINE Connection bdpt_connect_t1(const SceneView& s, const CameraRecor
     const u32 yt = vtype(y);
     if (yt == kVertexInfinite || yt == kVertexCamera) return c;
     if (sv == 1 && (y.info & kVertexPointLight)) return c;
+    if (sv == 1 && lim.hide_emitters) return c;  // an emitter seen directly
     CameraLook look = camera_look(cam, y.p);
     if (!look.valid) return c;
     Vec3f cam_o = camera_origin(cam);

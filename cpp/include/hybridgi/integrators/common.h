@@ -15,6 +15,7 @@ enum IntegratorFlags : u32 {
     kPathAllLights = 2u,     // direct lighting `all`: one shadow ray per light (paper §3.1.4), else `one`
     kBdptBalance = 4u,       // BDPT MIS: balance heuristic (default: power, beta = 2)
     kBdptNoMis = 8u,         // test hook: only strategy (strategy_s, strategy_t), unweighted
+    kHideEmitters = 16u,     // emitters seen directly by the camera are black (Mitsuba's hide_emitters)
 };
 
 struct IntegratorParams {

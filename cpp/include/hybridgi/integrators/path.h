@@ -21,11 +21,12 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
     const u32 max_depth = pp.max_depth < 0 ? 0xffffffffu : (u32)pp.max_depth;
     const bool absorb = (pp.flags & kPathNoAbsorption) == 0;
     const bool all_lights = (pp.flags & kPathAllLights) != 0;
+    const bool hide = (pp.flags & kHideEmitters) != 0;
     for (u32 depth = 0;; ++depth) {
         Hit h;
         ++*rays;
         if (!trace_closest(s, ray, &h)) {
-            if (s.env_light >= 0) {  // the environment, MIS-weighted against its light sampling
+            if (s.env_light >= 0 && !(hide && depth == 0)) {  // the environment, MIS-weighted against its light sampling
                 const LightRecord& l = s.lights[s.env_light];
                 float w = 1.f;
                 if (!prev_delta) {
@@ -40,7 +41,7 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
         Vec3f wo_world = -ray.d;
 
         // Emission reached by the previous BSDF sample (or the camera).
-        if (sh.light >= 0) {
+        if (sh.light >= 0 && !(hide && depth == 0)) {
             const LightRecord& l = s.lights[sh.light];
             if (AreaLight::emits_towards(l, sh.ng, wo_world)) {
                 Vec3f Le = vec3(l.value[0], l.value[1], l.value[2]);

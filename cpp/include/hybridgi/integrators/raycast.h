@@ -14,10 +14,11 @@ struct RaycastIntegrator {
         if (aov) *aov = AovSample{0.f, vec3(0.f), vec3(0.f)};
         Hit h{};
         ++*rays;
-        if (!trace_closest(s, ray, &h)) return environment(s, ray.d);
+        const bool hide = (p.flags & kHideEmitters) != 0;
+        if (!trace_closest(s, ray, &h)) return hide ? vec3(0.f) : environment(s, ray.d);
         const SurfaceHit sh = surface_at(s, ray, h);
         const Vec3f wo_world = -ray.d;
-        Vec3f L = surface_emission(s, sh, wo_world);
+        Vec3f L = hide ? vec3(0.f) : surface_emission(s, sh, wo_world);
         const ShadingPoint sp = shading_point(s, sh, wo_world);
         if (aov) {
             aov->depth = h.t;

@@ -22,16 +22,17 @@ struct WhittedIntegrator {
         const u32 max_depth = p.max_depth < 0 ? 0xffffffffu : (u32)p.max_depth;
         const bool absorb = (p.flags & kPathNoAbsorption) == 0;
         const bool all_lights = (p.flags & kPathAllLights) != 0;
+        const bool hide = (p.flags & kHideEmitters) != 0;
         for (u32 depth = 0;; ++depth) {
             Hit h{};
             ++*rays;
             if (!trace_closest(s, ray, &h)) {
-                L += beta * environment(s, ray.d);
+                if (!(hide && depth == 0)) L += beta * environment(s, ray.d);
                 break;
             }
             const SurfaceHit sh = surface_at(s, ray, h);
             const Vec3f wo_world = -ray.d;
-            L += beta * surface_emission(s, sh, wo_world);
+            if (!(hide && depth == 0)) L += beta * surface_emission(s, sh, wo_world);
             if (depth + 1 >= max_depth) break;
             const ShadingPoint sp = shading_point(s, sh, wo_world);
             const Vec3f wo = sp.fr.to_local(wo_world);
