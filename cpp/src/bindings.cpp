@@ -988,7 +988,7 @@ public:
                 VertexSample vs = sample_vertex(sh, sp, x[i].wi, false, lim.absorb, rng);
                 if (!vs.valid) { ok = false; break; }
                 dl[i] = vs.delta ? 1 : 0;
-                ray = Ray{offset_origin(sh, vs.d), vs.d, kInf};
+                ray = spawn_ray(sh, vs.d);
             }
             if (!ok) continue;
             float p_sel, ur;

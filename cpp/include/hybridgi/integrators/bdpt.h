@@ -281,14 +281,10 @@ HG_HD HG_INLINE bool bdpt_light_hit(const SceneView& s, const Hit& h, BdptVertex
     st->beta *= vs.weight;
     st->pdf_next = vs.pdf;
     st->from_infinite = 0u;
-    if ((i32)j >= p.rr_depth) {  // Russian roulette on the throughput relative to the emitted one
-        float q = minf(max_component(st->beta) / st->beta0, 0.95f);
-        if (!(st->rng.next_float() < q)) return false;
-        st->beta = st->beta / q;
-    }
-    st->ray.o = offset_origin(sh, vs.d);
-    st->ray.d = vs.d;
-    st->ray.tmax = kInf;
+    // Russian roulette on the throughput relative to the emitted one
+    if ((i32)j >= p.rr_depth && !russian_roulette(max_component(st->beta) / st->beta0, st->rng.next_float(), &st->beta))
+        return false;
+    st->ray = spawn_ray(sh, vs.d);
     return true;
 }
 
@@ -362,14 +358,11 @@ HG_HD HG_INLINE bool bdpt_eye_hit(const SceneView& s, bool found, const Hit& h, 
     st->beta *= vs.weight;
     st->eta_scale *= vs.eta * vs.eta;
     st->pdf_next = vs.pdf;
-    if ((i32)j >= p.rr_depth) {  // same rule as the path tracer (depth j - 1 there)
-        float q = minf(max_component(st->beta) * st->eta_scale, 0.95f);
-        if (!(st->rng.next_float() < q)) return false;
-        st->beta = st->beta / q;
-    }
-    st->ray.o = offset_origin(sh, vs.d);
-    st->ray.d = vs.d;
-    st->ray.tmax = kInf;
+    // same rule as the path tracer (depth j - 1 there)
+    if ((i32)j >= p.rr_depth &&
+        !russian_roulette(max_component(st->beta) * st->eta_scale, st->rng.next_float(), &st->beta))
+        return false;
+    st->ray = spawn_ray(sh, vs.d);
     return true;
 }
 

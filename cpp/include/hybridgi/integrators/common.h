@@ -93,6 +93,17 @@ HG_HD HG_INLINE Ray shadow_ray_to(Vec3f p, Vec3f ng, float eps, const LightSampl
     return sr;
 }
 
+// Russian roulette (Mitsuba 3's rule): survive with q = min(score, 0.95) and
+// divide the throughput by q; false when the path ends. score: the path
+// tracer's max(beta) times the eta^2 product (so refraction is not culled),
+// or for BDPT's light subpaths max(beta) relative to the emitted throughput.
+HG_HD HG_INLINE bool russian_roulette(float score, float u, Vec3f* beta) {
+    const float q = minf(score, 0.95f);
+    if (!(u < q)) return false;
+    *beta = *beta / q;
+    return true;
+}
+
 // Shadow rays per vertex for direct lighting (paper §3.1.4): one per light
 // (`all`), or one to a light picked by p_L(k) (`one`: all lights as one
 // logical light, eq. 7), and the k-th of those samples at p.

@@ -91,14 +91,9 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
 
         // Russian roulette from rr_depth bounces on (same rule as Mitsuba 3,
         // with the IOR scaling so radiance through refraction is not culled).
-        if ((i32)(depth + 1) >= pp.rr_depth) {
-            float q = minf(max_component(beta) * eta_scale, 0.95f);
-            if (!(rng.next_float() < q)) break;
-            beta = beta / q;
-        }
-        ray.o = offset_origin(sh, wi_world);
-        ray.d = wi_world;
-        ray.tmax = kInf;
+        if ((i32)(depth + 1) >= pp.rr_depth && !russian_roulette(max_component(beta) * eta_scale, rng.next_float(), &beta))
+            break;
+        ray = spawn_ray(sh, wi_world);
     }
     return L;
 }

@@ -48,14 +48,10 @@ struct WhittedIntegrator {
             if (is_black(bs.weight)) break;
             beta *= bs.weight;
             eta_scale *= bs.eta * bs.eta;
-            if ((i32)(depth + 1) >= p.rr_depth) {
-                float q = minf(max_component(beta) * eta_scale, 0.95f);
-                if (!(rng.next_float() < q)) break;
-                beta = beta / q;
-            }
-            ray.o = offset_origin(sh, wi_world);
-            ray.d = wi_world;
-            ray.tmax = kInf;
+            if ((i32)(depth + 1) >= p.rr_depth &&
+                !russian_roulette(max_component(beta) * eta_scale, rng.next_float(), &beta))
+                break;
+            ray = spawn_ray(sh, wi_world);
         }
         return L;
     }

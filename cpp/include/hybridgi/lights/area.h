@@ -12,8 +12,9 @@ struct AreaLight {
         return (l.flags & kLightTwoSided) ? true : dot(n, w_out) > 0.f;
     }
 
-    HG_HD HG_INLINE static LightSample sample(const SceneView& s, const LightRecord& l, Vec3f x, Vec2f u) {
-        LightSample ls{};
+    // A uniform point on the light (density 1 / area): a triangle by its area
+    // (the light's CDF), then a uniform point in it; n its geometric normal.
+    HG_HD HG_INLINE static void sample_point(const SceneView& s, const LightRecord& l, Vec2f u, Vec3f* p, Vec3f* n) {
         DiscreteView tris{s.light_tri_cdf + l.cdf_offset, l.tri_count};
         float pmf, ux;
         u32 k = tris.sample(u.x, &pmf, &ux);
@@ -21,8 +22,13 @@ struct AreaLight {
         const u32* idx = s.indices + 3 * (u64)prim;
         Vec3f v0 = s.positions[idx[0]], v1 = s.positions[idx[1]], v2 = s.positions[idx[2]];
         float b1, b2;
-        ls.p = sample_triangle(v0, v1, v2, {ux, u.y}, &b1, &b2);
-        ls.n = normalize(cross(v1 - v0, v2 - v0));
+        *p = sample_triangle(v0, v1, v2, {ux, u.y}, &b1, &b2);
+        *n = normalize(cross(v1 - v0, v2 - v0));
+    }
+
+    HG_HD HG_INLINE static LightSample sample(const SceneView& s, const LightRecord& l, Vec3f x, Vec2f u) {
+        LightSample ls{};
+        sample_point(s, l, u, &ls.p, &ls.n);
         Vec3f d = ls.p - x;
         float d2 = dot(d, d);
         ls.dist = sqrtf(d2);
@@ -41,15 +47,7 @@ struct AreaLight {
     static constexpr u32 kind = 0;
     HG_HD HG_INLINE static LightEmission sample_emission(const SceneView& s, const LightRecord& l, Vec2f up, Vec2f ud) {
         LightEmission e{};
-        DiscreteView tris{s.light_tri_cdf + l.cdf_offset, l.tri_count};
-        float pmf, ux;
-        u32 k = tris.sample(up.x, &pmf, &ux);
-        u32 prim = s.light_tris[l.tri_offset + k];
-        const u32* idx = s.indices + 3 * (u64)prim;
-        Vec3f v0 = s.positions[idx[0]], v1 = s.positions[idx[1]], v2 = s.positions[idx[2]];
-        float b1, b2;
-        e.p = sample_triangle(v0, v1, v2, {ux, up.y}, &b1, &b2);
-        e.n = normalize(cross(v1 - v0, v2 - v0));
+        sample_point(s, l, up, &e.p, &e.n);
         e.d = sample_diffuse_emission_dir(l.flags, e.n, ud, &e.pdf_dir);
         e.pdf_pos = 1.f / l.area;
         e.Le = vec3(l.value[0], l.value[1], l.value[2]);

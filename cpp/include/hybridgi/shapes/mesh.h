@@ -180,5 +180,13 @@ HG_HD HG_INLINE Vec3f offset_origin(Vec3f p, Vec3f ng, Vec3f d, float extra = 0.
     return p + ng * (dot(ng, d) >= 0.f ? mag : -mag);
 }
 HG_HD HG_INLINE Vec3f offset_origin(const SurfaceHit& sh, Vec3f d) { return offset_origin(sh.p, sh.ng, d, sh.eps); }
+// The unbounded ray leaving surface point sh along d.
+HG_HD HG_INLINE Ray spawn_ray(const SurfaceHit& sh, Vec3f d) {
+    Ray r;
+    r.o = offset_origin(sh, d);
+    r.d = d;
+    r.tmax = kInf;
+    return r;
+}
 
 }  // namespace hg
