@@ -596,7 +596,8 @@ public:
 
     nb::dict render_pass(u32 spp, u64 seed, i32 max_depth, i32 rr_depth, int threads, const std::string& device,
                          u32 path_flags, const std::string& integrator, i32 light_length, i32 eye_length,
-                         const std::string& mis, std::optional<std::pair<i32, i32>> strategy, bool aovs) {
+                         const std::string& mis, std::optional<std::pair<i32, i32>> strategy, bool aovs,
+                         const std::string& sampler) {
         require(view_.positions != nullptr || view_.num_tris == 0, "no scene set");
         require(cam_.width > 0, "no camera set");
         require(spp >= 1, "spp must be >= 1");
@@ -608,6 +609,9 @@ public:
         else if (integrator == "bdpt") ip.type = kIntegratorBdpt;
         else throw std::invalid_argument("integrator must be 'raycast', 'whitted', 'path' or 'bdpt', got '" + integrator + "'");
         require(mis == "power" || mis == "balance", "mis must be 'power' or 'balance'");
+        if (sampler == "independent") ip.sampler = kSamplerIndependent;
+        else if (sampler == "sobol") ip.sampler = kSamplerSobol;
+        else throw std::invalid_argument("sampler must be 'independent' or 'sobol', got '" + sampler + "'");
         ip.max_depth = max_depth; ip.rr_depth = rr_depth; ip.light_length = light_length; ip.eye_length = eye_length;
         ip.flags = path_flags | (mis == "balance" ? (u32)kBdptBalance : 0u);
         if (ip.type == kIntegratorBdpt) {
@@ -968,7 +972,7 @@ public:
         const float nan = std::nanf("");
         std::vector<float> W((size_t)npaths * (k + 1), nan);
         std::vector<uint8_t> any_delta(npaths, 0);
-        Pcg32 rng = make_sample_rng(seed, 0x6d6973, 0);
+        Sampler rng = make_sampler(kSamplerIndependent, seed, 0x6d6973, 0);
         auto unit = [](Vec3f a) { return a / length(a); };
         u64 attempts = 0;
         for (u32 pi = 0; pi < npaths;) {
@@ -1450,7 +1454,11 @@ nb::tuple bdpt_vertex_sample(In<uint8_t> recs, In<float> given_, In<float> u, bo
     const float* U = u.data();
     for (size_t i = 0; i < n; ++i) {
         // the four numbers sample_vertex draws: component choice, direction (2), lobe choice
-        struct Fixed { const float* v; int k; float next_float() { return v[k++]; } };
+        struct Fixed {
+            const float* v; int k;
+            float next_float() { return v[k++]; }
+            Vec2f next_2d() { float a = v[k++]; return {a, v[k++]}; }
+        };
         Fixed f{U + 4 * i, 0};
         VertexSample vs = sample_vertex_with(sh, sp, given, light_mode, absorb, f);
         for (int c = 0; c < 3; ++c) { wi[3 * i + c] = vs.d[c]; w[3 * i + c] = vs.weight[c]; }
@@ -1499,7 +1507,8 @@ NB_MODULE(_core, m) {
         .def("reset", &Renderer::reset)
         .def("render_pass", &Renderer::render_pass, "spp"_a, "seed"_a, "max_depth"_a, "rr_depth"_a, "threads"_a = 0,
              "device"_a = "cpu", "path_flags"_a = 0u, "integrator"_a = "path", "light_length"_a = -1,
-             "eye_length"_a = -1, "mis"_a = "power", "strategy"_a.none() = nb::none(), "aovs"_a = false)
+             "eye_length"_a = -1, "mis"_a = "power", "strategy"_a.none() = nb::none(), "aovs"_a = false,
+             "sampler"_a = "independent")
         .def("aovs", &Renderer::aovs)
         .def("sample_light_emission", &Renderer::sample_light_emission)
         .def("light_emission_pdf", &Renderer::light_emission_pdf)
@@ -1545,6 +1554,26 @@ NB_MODULE(_core, m) {
         std::memcpy(v.data(), nodes.data(), v.size() * sizeof(BvhNode));
         return bvh_sah_cost(v);
     }, "SAH cost of a BvhNode array (test hook)");
+    m.def("sampler_points", [](const std::string& type, u64 seed, u64 pixel, u64 first, u64 count,
+                               const std::string& pattern) {
+        require(type == "independent" || type == "sobol", "sampler must be 'independent' or 'sobol'");
+        size_t dims = 0;
+        for (char c : pattern) {
+            require(c == '1' || c == '2', "pattern: '1' (next_float) or '2' (next_2d) per draw");
+            dims += c - '0';
+        }
+        std::vector<float> out(count * dims);
+        for (u64 i = 0; i < count; ++i) {
+            Sampler smp = make_sampler(type == "sobol" ? kSamplerSobol : kSamplerIndependent, seed, pixel, first + i);
+            float* o = out.data() + i * dims;
+            for (char c : pattern) {
+                if (c == '1') *o++ = smp.next_float();
+                else { Vec2f v = smp.next_2d(); *o++ = v.x; *o++ = v.y; }
+            }
+        }
+        return make_array(std::move(out), {(size_t)count, dims});
+    }, "type, seed, pixel, first, count, pattern: samples first..first+count-1 of one pixel, each drawing "
+       "`pattern` ('1' = next_float, '2' = next_2d), as (count, dims) (test hook)");
     m.def("texture_lookup", [](In<uint8_t> rec, In<float> texels, In<float> uv) {
         require(rec.size() == sizeof(TextureRecord), "expected one TextureRecord");
         TextureView tv{reinterpret_cast<const TextureRecord*>(rec.data()), texels.data(), 1};

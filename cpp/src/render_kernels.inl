@@ -41,9 +41,10 @@ inline status_t megakernel_pass(const SceneView& scene, const CameraRecord& cam,
         double aov[kAovChannels] = {0, 0, 0, 0, 0, 0, 0};
         u32 rays = 0;
         for (u32 s = 0; s < pp.spp; ++s) {
-            Pcg32 rng = make_sample_rng(pp.seed, idx, pp.sample_offset + s);
+            Sampler rng = make_sampler(pp.integ.sampler, pp.seed, idx, pp.sample_offset + s);
             float fw;  // the reconstruction filter by importance sampling (camera/filter.h), with its weight
-            Vec2f f = filter_sample(cam, x, y, rng.next_float(), rng.next_float(), &fw);
+            const Vec2f uf = rng.next_2d();
+            Vec2f f = filter_sample(cam, x, y, uf.x, uf.y, &fw);
             Ray r = camera_ray(cam, f.x / film.width, f.y / film.height);
             AovSample a;
             Vec3f L = I::radiance(scene, r, rng, pp.integ, &rays, film.aov ? &a : nullptr) * fw;
@@ -234,7 +235,7 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
         const u32 i = a + (u32)j;
         const u64 g = g0 + j;
         LightRayState& st = B.lstate[i];
-        st.rng = make_sample_rng(seed_light, g % npix, sample0 + g / npix);
+        st.rng = make_sampler(pp.integ.sampler, seed_light, g % npix, sample0 + g / npix);
         st.rays = 0;
         B.ylen[i] = 0;
         alive[j] = 0;
@@ -271,7 +272,7 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
         const u32 i = a + (u32)j;
         const u64 g = g0 + j, pix = g % npix;
         EyeState& st = B.estate[i];
-        st.rng = make_sample_rng(pp.seed, pix, sample0 + g / npix);
+        st.rng = make_sampler(pp.integ.sampler, pp.seed, pix, sample0 + g / npix);
         st.rays = 0;
         bdpt_eye_start(cam, (u32)(pix % cam.width), (u32)(pix / cam.width), B.Z + (u64)i * B.tmax, &st);
         B.zlen[i] = 1;

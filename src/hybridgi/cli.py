@@ -290,6 +290,9 @@ def cli(debug):
 @click.option("--integrator", type=click.Choice(INTEGRATORS), default=None,
               help="raycast (direct lighting, no secondary rays), whitted (direct + ideal reflection/refraction), "
                    "path (path tracing) or bdpt (bidirectional). Default: the scene's integrator.")
+@click.option("--sampler", type=click.Choice(["independent", "sobol"]), default=None,
+              help="Random numbers: independent (PCG32) or sobol (Owen-scrambled Sobol points: less noise at the "
+                   "same spp). Default: the scene's integrator.")
 @click.option("--aov", "aov_out", metavar="FILE.exr", default=None,
               help="raycast: also write the arbitrary outputs to this EXR (channels depth, normal.X/Y/Z, "
                    "albedo.R/G/B, prim_id).")
@@ -302,7 +305,7 @@ def cli(debug):
 @click.option("--bvh-builder", type=click.Choice(["binned", "ploc"]), default=None,
               help="BVH builder (default: the scene's; binned on the CPU, ploc on CUDA).")
 def render(scene, output, spp, max_depth, width, height, seed, threads, device, direct, light_selection, integrator,
-           aov_out, lenient, frames, fps, bvh_builder):
+           sampler, aov_out, lenient, frames, fps, bvh_builder):
     """Render SCENE (.json, Mitsuba .xml, .gltf/.glb scene or .npz scene arrays, or a built-in scene:
     cornell-box, fig8-down, fig8-up; default: the Cornell box)."""
     frame_list = _parse_frames(frames) if frames is not None else None
@@ -328,6 +331,8 @@ def render(scene, output, spp, max_depth, width, height, seed, threads, device, 
         sc.camera.height = height
     if direct is not None:
         sc.integrator.direct = direct
+    if sampler is not None:
+        sc.integrator.sampler = sampler
     if light_selection is not None:
         sc.integrator.light_selection = light_selection
     if integrator is not None:

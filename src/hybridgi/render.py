@@ -279,7 +279,7 @@ class Session:
                 (self._consts["HIDE_EMITTERS"] if integ.hide_emitters else 0)
             st = self._core.render_pass(spp, self.seed, depth, integ.rr_depth, self.threads, self.device, flags,
                                         integ.type, integ.light_length, integ.eye_length, integ.mis,
-                                        self._strategy, integ.type == "raycast")
+                                        self._strategy, integ.type == "raycast", integ.sampler)
         except (RuntimeError, ValueError) as e:
             raise _device_error(e) from None
         self._aov_type = integ.type

@@ -695,6 +695,7 @@ class _Builder:
     def __init__(self, reader: _Reader, root: _Obj, lenient: bool):
         self.r, self.root, self.lenient = reader, root, lenient
         self.default_material = Material("default", reflectance=(0.5, 0.5, 0.5))  # Mitsuba's default BSDF
+        self.sampler_type = "independent"  # from the first sensor's <sampler>
         self._cache: dict[int, object] = {}      # id(_Obj) -> built value or the UnsupportedError it raised
         self._building: list[_Obj] = []
         self._attached: set[int] = set()         # area emitters used by a shape
@@ -844,6 +845,7 @@ class _Builder:
                 self.warn(f"{self.r.display}: the scene has no integrator; using a path tracer with the defaults "
                           f"of Mitsuba's 'path' (max_depth -1, rr_depth 5)")
             integrator = Integrator(type="path", max_depth=-1, rr_depth=5)
+        integrator.sampler = self.sampler_type
         root = Node("root", children=nodes)
         if camera is None:
             camera = self.default_camera(root)
@@ -1411,11 +1413,14 @@ class _Builder:
         else:
             self.warn(f"{obj.loc}: {obj.what()} has no film; using Mitsuba's default {width}x{height} "
                       f"with its default gaussian filter")
-        for s in u.objects("sampler"):
+        for s in u.objects("sampler")[:1]:
             su = _Use(self, s)
             su.int("sample_count", 4)  # checked, not used: the spp is render()'s; the rest changes only the noise
             su.ignore(*s.props)
             su.done()
+            # Mitsuba's stratified / low-discrepancy samplers -> hybridgi's Owen-scrambled Sobol sampler
+            # (the same expected image; only the noise differs).
+            self.sampler_type = "independent" if s.type == "independent" else "sobol"
         u.done()
         ft, fr, fs = self.film_filter
         return self.guard(obj, Camera, to_world=m, fov=fov, fov_axis=axis, width=width, height=height,

@@ -589,6 +589,7 @@ def look_at(origin, target, up) -> np.ndarray:
 # The integrators: configurations of the paper's pipeline (§3, Fig. 1); docs/integrators.md.
 INTEGRATORS = ("raycast", "whitted", "path", "bdpt")
 MIS_HEURISTICS = ("power", "balance")
+SAMPLERS = ("independent", "sobol")  # the core's SamplerType (core/sampler.h)
 BDPT_MAX_DEPTH = 64  # the core's kBdptMaxDepth: BDPT stores every vertex of its paths
 
 
@@ -622,6 +623,10 @@ class Integrator:
     mis: "power" (beta = 2) or "balance" heuristic (Veach 1997).
     hide_emitters: emitters (and the environment) seen directly by the camera are
     black, as Mitsuba's `hide_emitters`; the light they cast is kept.
+    sampler: where the random numbers come from: "independent" (PCG32, Mitsuba's
+    default) or "sobol" (padded Owen-scrambled Sobol points, stratified in every
+    pair of dimensions of the first bounces; same expected image, less noise;
+    docs/integrators.md).
 
     Fields are checked when set, so `scene.integrator.type = "bdpt"` fails at once
     with a clear message on a bad value."""
@@ -636,6 +641,7 @@ class Integrator:
     eye_length: int = -1
     mis: str = "power"
     hide_emitters: bool = False
+    sampler: str = "independent"
 
     def __setattr__(self, name, value):
         if name == "type":
@@ -663,12 +669,15 @@ class Integrator:
             if not isinstance(value, (bool, np.bool_)):
                 raise SceneError(f"integrator hide_emitters must be true or false, got {value!r}")
             value = bool(value)
+        elif name == "sampler":
+            if value not in SAMPLERS:
+                raise SceneError(f"integrator sampler must be one of {', '.join(SAMPLERS)}, got {value!r}")
         elif name == "mis":
             if value not in MIS_HEURISTICS:
                 raise SceneError(f"integrator mis must be 'power' or 'balance', got {value!r}")
         else:
             raise SceneError(f"Integrator has no field {name!r} (fields: type, max_depth, rr_depth, absorption, "
-                             f"direct, light_selection, light_length, eye_length, mis, hide_emitters)")
+                             f"direct, light_selection, light_length, eye_length, mis, hide_emitters, sampler)")
         object.__setattr__(self, name, value)
 
     def __post_init__(self):
@@ -684,7 +693,8 @@ class Integrator:
         return {"type": self.type, "max_depth": self.max_depth, "rr_depth": self.rr_depth,
                 "absorption": self.absorption, "direct": self.direct, "light_selection": self.light_selection,
                 "light_length": self.light_length,
-                "eye_length": self.eye_length, "mis": self.mis, "hide_emitters": self.hide_emitters}
+                "eye_length": self.eye_length, "mis": self.mis, "hide_emitters": self.hide_emitters,
+                "sampler": self.sampler}
 
 
 @dataclass

@@ -138,7 +138,7 @@ HG_HD HG_INLINE VertexSample sample_vertex_with(const SurfaceHit& sh, const Shad
     float q[kMaxComponents];
     bdpt_component_probabilities(sp.m, q, absorb);
     float usel = rng.next_float();
-    Vec2f u = {rng.next_float(), rng.next_float()};
+    Vec2f u = rng.next_2d();
     float uc = rng.next_float();
     u32 j = 0;
     float acc = 0.f;
@@ -180,7 +180,7 @@ HG_HD HG_INLINE VertexSample sample_vertex_with(const SurfaceHit& sh, const Shad
     return vs;
 }
 HG_HD HG_INLINE VertexSample sample_vertex(const SurfaceHit& sh, const ShadingPoint& sp, Vec3f given, bool light_mode,
-                                           bool absorb, Pcg32& rng) {
+                                           bool absorb, Sampler& rng) {
     return sample_vertex_with(sh, sp, given, light_mode, absorb, rng);
 }
 
@@ -226,7 +226,7 @@ HG_HD HG_INLINE BdptVertex light_vertex(const SceneView& s, u32 k, Vec3f p, Vec3
 // Light stage, step 1: a light by p_L(k), a point and a direction on it.
 // Returns false when there is no light ray; y0 is written whenever a light exists.
 struct LightRayState {
-    Pcg32 rng;
+    Sampler rng;
     u32 rays;          // rays traced for this path (statistics)
     Ray ray;
     Vec3f beta;
@@ -235,11 +235,11 @@ struct LightRayState {
     u32 from_infinite; // the ray left an infinite light
 };
 
-HG_HD HG_INLINE bool bdpt_light_start(const SceneView& s, Pcg32& rng, BdptVertex* y0, LightRayState* st) {
+HG_HD HG_INLINE bool bdpt_light_start(const SceneView& s, Sampler& rng, BdptVertex* y0, LightRayState* st) {
     if (s.num_lights == 0) return false;
     float p_sel, ur;
     u32 k = s.light_select.sample(rng.next_float(), &p_sel, &ur);
-    Vec2f up = {rng.next_float(), rng.next_float()}, ud = {rng.next_float(), rng.next_float()};
+    Vec2f up = rng.next_2d(), ud = rng.next_2d();
     LightEmission e = sample_light_emission(s, k, up, ud);
     const bool inf = (light_kind(s.lights[k]) & kLightKindInfinite) != 0;
     const float pdf0 = inf ? p_sel * e.pdf_dir : p_sel * e.pdf_pos;
@@ -290,7 +290,7 @@ HG_HD HG_INLINE bool bdpt_light_hit(const SceneView& s, const Hit& h, BdptVertex
 
 // View stage state of one eye subpath.
 struct EyeState {
-    Pcg32 rng;
+    Sampler rng;
     Ray ray;
     Vec3f beta;
     float pdf_next;   // solid-angle density of ray.d
@@ -313,9 +313,9 @@ HG_HD HG_INLINE BdptVertex camera_vertex(const CameraRecord& cam) {
 // The film position is drawn from the pixel's reconstruction filter with its
 // weight in the throughput (camera/filter.h), as the megakernels do.
 HG_HD HG_INLINE void bdpt_eye_start(const CameraRecord& cam, u32 x, u32 y, BdptVertex* Z, EyeState* st) {
-    const float u1 = st->rng.next_float(), u2 = st->rng.next_float();
+    const Vec2f uf = st->rng.next_2d();
     float fw;
-    const Vec2f f = filter_sample(cam, x, y, u1, u2, &fw);
+    const Vec2f f = filter_sample(cam, x, y, uf.x, uf.y, &fw);
     st->ray = camera_ray(cam, f.x / cam.width, f.y / cam.height);
     st->pdf_next = camera_pdf_dir(cam, st->ray.d);
     st->beta = vec3(fw);
@@ -347,8 +347,9 @@ HG_HD HG_INLINE bool bdpt_eye_hit(const SceneView& s, bool found, const Hit& h, 
     const u32 j = (*len)++;
     Z[j] = v;
     st->u_light[0] = st->rng.next_float();
-    st->u_light[1] = st->rng.next_float();
-    st->u_light[2] = st->rng.next_float();
+    const Vec2f ul = st->rng.next_2d();
+    st->u_light[1] = ul.x;
+    st->u_light[2] = ul.y;
     if ((i32)*len >= lim.tmax) return false;
     const ShadingPoint sp = shading_point(s, sh, v.wi);
     VertexSample vs = sample_vertex(sh, sp, v.wi, false, lim.absorb, st->rng);

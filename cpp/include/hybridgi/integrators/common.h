@@ -4,7 +4,7 @@
 #pragma once
 #include "../bsdfs/bsdf.h"
 #include "../core/records.h"
-#include "../core/rng.h"
+#include "../core/sampler.h"
 #include "../lights/light.h"
 #include "../shapes/surface.h"
 
@@ -26,6 +26,7 @@ struct IntegratorParams {
     i32 light_length;  // BDPT: most light-subpath vertices s (0 = light stage off)
     i32 eye_length;    // BDPT: most eye-subpath vertices t, the camera included
     i32 strategy_s, strategy_t;  // with kBdptNoMis
+    u32 sampler;       // SamplerType (core/sampler.h)
 };
 
 // One camera sample's arbitrary outputs (ray casting): what the primary ray hit.
@@ -110,13 +111,13 @@ HG_HD HG_INLINE bool russian_roulette(float score, float u, Vec3f* beta) {
 HG_HD HG_INLINE u32 direct_light_count(const SceneView& s, bool all_lights) {
     return all_lights ? s.num_lights : (s.num_lights > 0 ? 1u : 0u);
 }
-HG_HD HG_INLINE LightSample sample_direct_light(const SceneView& s, u32 k, Vec3f p, bool all_lights, Pcg32& rng) {
+HG_HD HG_INLINE LightSample sample_direct_light(const SceneView& s, u32 k, Vec3f p, bool all_lights, Sampler& rng) {
     if (all_lights) {
-        Vec2f ul = {rng.next_float(), rng.next_float()};
+        Vec2f ul = rng.next_2d();
         return sample_light_k(s, k, p, ul);
     }
     float usel = rng.next_float();
-    Vec2f ul = {rng.next_float(), rng.next_float()};
+    Vec2f ul = rng.next_2d();
     return sample_light(s, p, usel, ul);
 }
 
@@ -124,7 +125,7 @@ HG_HD HG_INLINE LightSample sample_direct_light(const SceneView& s, u32 k, Vec3f
 // with): what ray casting and Whitted ray tracing use at every non-delta
 // surface. `one` or `all` lights as in the path tracer (paper §3.1.4).
 HG_HD HG_INLINE Vec3f direct_lighting(const SceneView& s, const SurfaceHit& sh, const ShadingPoint& sp, Vec3f wo,
-                                      Pcg32& rng, bool all_lights, u32* rays) {
+                                      Sampler& rng, bool all_lights, u32* rays) {
     Vec3f L = vec3(0.f);
     const u32 n = direct_light_count(s, all_lights);
     for (u32 k = 0; k < n; ++k) {

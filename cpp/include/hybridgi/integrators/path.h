@@ -12,7 +12,7 @@
 
 namespace hg {
 
-HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const IntegratorParams& pp, u32* rays) {
+HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& pp, u32* rays) {
     Vec3f L = vec3(0.f), beta = vec3(1.f);
     float prev_bsdf_pdf = 1.f;
     bool prev_delta = true;  // camera rays see emitters with full weight
@@ -78,7 +78,7 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
 
         // BSDF sampling for the indirect part: one of N components or absorption (eq. 16).
         float usel = rng.next_float();
-        Vec2f ub = {rng.next_float(), rng.next_float()};
+        Vec2f ub = rng.next_2d();
         MaterialSample bs = material_sample(m, wo, beta, usel, ub, rng.next_float(), absorb);
         Vec3f wi_world = fr.to_world(bs.wi);
         bs.weight *= sp.normal_factor(wi_world);
@@ -99,7 +99,7 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Pcg32& rng, const 
 }
 
 struct PathIntegrator {
-    HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Pcg32& rng, const IntegratorParams& p, u32* rays,
+    HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& p, u32* rays,
                                           AovSample*) {
         return path_trace(s, ray, rng, p, rays);
     }

@@ -9,7 +9,7 @@
 namespace hg {
 
 struct RaycastIntegrator {
-    HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Pcg32& rng, const IntegratorParams& p, u32* rays,
+    HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& p, u32* rays,
                                           AovSample* aov) {
         if (aov) *aov = AovSample{0.f, vec3(0.f), vec3(0.f)};
         Hit h{};

@@ -15,7 +15,7 @@
 namespace hg {
 
 struct WhittedIntegrator {
-    HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Pcg32& rng, const IntegratorParams& p, u32* rays,
+    HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& p, u32* rays,
                                           AovSample*) {
         Vec3f L = vec3(0.f), beta = vec3(1.f);
         float eta_scale = 1.f;
@@ -40,7 +40,7 @@ struct WhittedIntegrator {
 
             // Continue through a delta component only.
             float usel = rng.next_float();
-            Vec2f ub = {rng.next_float(), rng.next_float()};
+            Vec2f ub = rng.next_2d();
             MaterialSample bs = material_sample(sp.m, wo, beta, usel, ub, rng.next_float(), absorb);
             if (bs.absorbed || !bs.delta) break;
             Vec3f wi_world = sp.fr.to_world(bs.wi);

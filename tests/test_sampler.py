@@ -1,0 +1,144 @@
+"""The sample generators (core/sampler.h): `independent` (PCG32) and `sobol` (padded,
+Owen-scrambled Sobol points, Burley 2020). The Sobol points are checked for what makes them
+worth having (every aligned block of 2^m samples of a pixel is a (0,m,2)-net in every 2-D
+slot, stratified in 1-D slots), for being uniform and mutually independent where they must be
+(chi-square), and renders with them for converging to the Mitsuba reference with less noise."""
+import numpy as np
+import pytest
+
+import hybridgi as hg
+from hybridgi import _core
+from hybridgi.errors import SceneError
+
+from chi2 import pearson_test
+from test_render import assert_matches_reference
+
+LD_SLOTS = 24  # kLdSlots in core/sampler.h
+
+
+def points(kind, seed, pixel, first, count, pattern):
+    return _core.sampler_points(kind, seed, pixel, first, count, pattern)
+
+
+@pytest.mark.parametrize("seed,pixel", [(0, 0), (3, 11), (12345, 987654)])
+def test_sobol_blocks_are_nets_in_every_slot(seed, pixel):
+    # Pattern 1 2 1 2 2: 1-D slots in columns 0, 3; 2-D slots in (1, 2), (4, 5), (6, 7).
+    for m in range(0, 11):
+        for first in (0, 1 << m, 7 << m):  # the first block, and later aligned blocks (progressive passes)
+            p = points("sobol", seed, pixel, first, 1 << m, "12122")
+            assert p.min() >= 0 and p.max() < 1
+            for cx, cy in ((1, 2), (4, 5), (6, 7)):
+                for a in range(m + 1):  # every elementary interval shape 2^-a x 2^-(m-a)
+                    cell = (p[:, cx] * (1 << a)).astype(np.int64) * (1 << (m - a)) + \
+                           (p[:, cy] * (1 << (m - a))).astype(np.int64)
+                    assert np.unique(cell).size == 1 << m, f"slot ({cx},{cy}) m={m} first={first} a={a}"
+            for c in (0, 3):
+                assert np.unique((p[:, c] * (1 << m)).astype(np.int64)).size == 1 << m
+
+
+def test_a_non_aligned_block_is_not_a_net_so_the_check_can_fail():
+    # Samples 3..18 straddle two aligned blocks of 16: stratification is not promised, and the
+    # net check above must be able to tell (here: some 4x4 cell is empty or doubled).
+    bad = 0
+    for pixel in range(20):
+        p = points("sobol", 1, pixel, 3, 16, "2")
+        cell = (p[:, 0] * 4).astype(int) * 4 + (p[:, 1] * 4).astype(int)
+        bad += np.unique(cell).size < 16
+    assert bad > 0
+    q = points("independent", 1, 0, 0, 16, "2")
+    assert np.unique((q[:, 0] * 4).astype(int) * 4 + (q[:, 1] * 4).astype(int)).size < 16
+
+
+@pytest.mark.parametrize("index", [0, 1, 37])
+def test_sobol_points_are_uniform_over_pixels(index):
+    # One sample index, many pixels: each slot's points must be uniform (chi-square).
+    n = 40000
+    p = np.concatenate([points("sobol", 9, pix, index, 1, "122") for pix in range(n)])
+    for cx, cy in ((1, 2), (3, 4)):
+        h, _, _ = np.histogram2d(p[:, cx], p[:, cy], bins=16, range=[[0, 1], [0, 1]])
+        _, _, pv = pearson_test(h, np.full(h.shape, n / 256))
+        assert pv > 1e-3, f"slot ({cx},{cy}) not uniform, p = {pv:.2e}"
+    h, _ = np.histogram(p[:, 0], bins=64, range=(0, 1))
+    assert pearson_test(h, np.full(64, n / 64))[2] > 1e-3
+
+
+def test_sobol_slots_and_pixels_are_independent():
+    # Pairs of coordinates from different slots of the same samples (and of neighbouring
+    # pixels) must be jointly uniform: the padding decorrelates them.
+    pix, idx = 1500, 32
+    p = np.stack([points("sobol", 4, q, 0, idx, "2212") for q in range(pix)])  # (pix, idx, 7)
+    flat = p.reshape(-1, 7)
+    pairs = [(0, 2), (1, 3), (0, 4), (3, 6), (2, 5)]
+    for a, b in pairs:
+        h, _, _ = np.histogram2d(flat[:, a], flat[:, b], bins=16, range=[[0, 1], [0, 1]])
+        pv = pearson_test(h, np.full(h.shape, flat.shape[0] / 256))[2]
+        assert pv > 1e-3 / len(pairs), f"columns {a}, {b} correlated, p = {pv:.2e}"
+    nb = p[1:, :, 0].ravel(), p[:-1, :, 0].ravel()  # the same slot in neighbouring pixels
+    h, _, _ = np.histogram2d(nb[0], nb[1], bins=16, range=[[0, 1], [0, 1]])
+    assert pearson_test(h, np.full(h.shape, nb[0].size / 256))[2] > 1e-3
+
+
+def test_draw_order_and_the_fallback_stream():
+    # independent: next_2d is two next_float calls, in order.
+    np.testing.assert_array_equal(points("independent", 5, 3, 0, 50, "2"), points("independent", 5, 3, 0, 50, "11"))
+    # sobol: past kLdSlots slots the numbers are the pixel's PCG32 stream from its start.
+    s = points("sobol", 5, 3, 0, 50, "1" * LD_SLOTS + "12")
+    np.testing.assert_array_equal(s[:, LD_SLOTS:], points("independent", 5, 3, 0, 50, "111"))
+    assert not np.array_equal(s[:, :3], points("independent", 5, 3, 0, 50, "111"))
+    with pytest.raises(ValueError, match="sampler must be"):
+        _core.sampler_points("halton", 0, 0, 0, 1, "1")
+
+
+def _seed_renders(sampler, depth, seeds, spp, integrator="path"):
+    imgs = []
+    for seed in range(seeds):
+        sc = hg.cornell_box()
+        sc.integrator.sampler, sc.integrator.type = sampler, integrator
+        s = hg.Session(sc, seed=seed, max_depth=depth)
+        s.render_pass(spp)
+        imgs.append(s.image())
+    return np.array(imgs, np.float64)
+
+
+def test_sobol_renders_match_mitsuba_with_less_noise():
+    # Owen-scrambled points are a randomised QMC estimator: unbiased, with the error of each
+    # render measured by the spread over independent seeds (not by the per-sample variance,
+    # which ignores the stratification). 8 seeds x 16 spp against the Mitsuba reference.
+    seeds, spp = 8, 16
+    sob = _seed_renders("sobol", 2, seeds, spp)
+    var_mean = sob.var(axis=0, ddof=1) / seeds
+    assert_matches_reference(sob.mean(0).astype(np.float32), var_mean, "cbox_d2.npz", seeds * spp)
+    ind = _seed_renders("independent", 2, seeds, spp)
+    ratio = sob.var(axis=0, ddof=1).mean() / ind.var(axis=0, ddof=1).mean()
+    assert ratio < 0.5, f"sobol variance is {ratio:.2f}x independent's for direct lighting"  # measured 0.21
+
+
+def test_sobol_bdpt_and_deep_paths_stay_unbiased():
+    seeds, spp = 6, 8
+    for integ in ("path", "bdpt"):
+        sob = _seed_renders("sobol", 8, seeds, spp, integ)
+        assert_matches_reference(sob.mean(0).astype(np.float32), sob.var(axis=0, ddof=1) / seeds,
+                                 "cbox_d8.npz", seeds * spp)
+
+
+def test_sampler_setting_in_files_and_api(tmp_path):
+    sc = hg.cornell_box()
+    with pytest.raises(SceneError, match="sampler must be one of independent, sobol, got 'halton'"):
+        sc.integrator.sampler = "halton"
+    sc.integrator.sampler = "sobol"
+    from hybridgi.loaders.json_writer import write_file
+    write_file(sc, tmp_path / "s.json")
+    assert hg.load_file(tmp_path / "s.json").integrator.sampler == "sobol"
+    hg.save_scene_arrays(sc, tmp_path / "s.npz")
+    assert hg.load_scene_arrays(tmp_path / "s.npz").integrator.sampler == "sobol"
+    for mitsuba, ours in (("independent", "independent"), ("stratified", "sobol"), ("ldsampler", "sobol"),
+                          ("multijitter", "sobol")):
+        p = tmp_path / "s.xml"
+        p.write_text(f'''<scene version="3.0.0"><shape type="rectangle"/>
+<sensor type="perspective"><film type="hdrfilm"><integer name="width" value="8"/>
+<integer name="height" value="8"/><rfilter type="box"/></film>
+<sampler type="{mitsuba}"><integer name="sample_count" value="16"/></sampler></sensor></scene>''')
+        import warnings
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            assert hg.load_file(p).integrator.sampler == ours
