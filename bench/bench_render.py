@@ -101,13 +101,14 @@ def json_to_mitsuba(mi, path):
     return d
 
 
-def bench_mitsuba(scene_path, spp, repeats):
+def bench_mitsuba(scene_path, spp, repeats, sampler="independent"):
     import drjit as dr
     import mitsuba as mi
     mi.set_variant("llvm_ad_rgb")
     d = mi.cornell_box() if scene_path is None else json_to_mitsuba(mi, scene_path)
     d["sensor"]["film"].update(width=WIDTH, height=HEIGHT, rfilter={"type": "box"})
     d["integrator"] = {"type": "path", "max_depth": MAX_DEPTH}  # rr_depth defaults to 5, as in hybridgi
+    d["sensor"]["sampler"] = {"type": sampler, "sample_count": spp}
     scene = mi.load_dict(d)
     np.array(mi.render(scene, spp=spp, seed=0))  # warm-up: JIT compile + kernel cache
     times, imgs = [], []
@@ -117,7 +118,7 @@ def bench_mitsuba(scene_path, spp, repeats):
         dr.eval(img)
         imgs.append(np.array(img))  # copy out: the clock stops only once the image really exists
         times.append(time.perf_counter() - t0)
-    print(f"  mitsuba   {scene_path or 'cbox'}: times {[round(x, 3) for x in times]}", flush=True)
+    print(f"  mitsuba   {scene_path or 'cbox'} ({sampler}): times {[round(x, 3) for x in times]}", flush=True)
     t = statistics.median(times)
     return {"time_s": t, "samples_per_s": WIDTH * HEIGHT * spp / t, "var": _pixel_variance(imgs)}
 
@@ -171,6 +172,8 @@ def main():
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--scenes", default=",".join(SCENES))
     ap.add_argument("--only-mitsuba", action="store_true")
+    ap.add_argument("--ld", action="store_true",
+                    help="also: hybridgi's sobol sampler (rr only) against Mitsuba's ldsampler (both low-discrepancy)")
     ap.add_argument("--pipeline", action="store_true",
                     help="hybridgi only: path tracing as one kernel (the path integrator) against the same "
                          "estimator run as the wavefront stages of the pipeline (bdpt with light_length 0)")
@@ -196,6 +199,15 @@ def main():
             eff = (m["var"] * m["time_s"]) / (h["var"] * h["time_s"])
             rows.append(f"| {name} | {label} | {h['samples_per_s'] / 1e6:.3f} | {h['mrays_per_s']:.2f} | "
                         f"{m['samples_per_s'] / 1e6:.3f} | {h['samples_per_s'] / m['samples_per_s']:.2f} | {eff:.2f} |")
+            print(rows[-1], flush=True)
+        if a.ld and not a.only_mitsuba:
+            ml = bench_mitsuba(SCENES[name], a.spp, a.repeats, "ldsampler")
+            h = bench_hybridgi(SCENES[name], a.spp, a.repeats, False, sampler="sobol")
+            eff = (ml["var"] * ml["time_s"]) / (h["var"] * h["time_s"])
+            eff_i = (m["var"] * m["time_s"]) / (h["var"] * h["time_s"])
+            rows.append(f"| {name} | rr only, sobol vs Mitsuba ldsampler (vs independent: {eff_i:.2f}) | "
+                        f"{h['samples_per_s'] / 1e6:.3f} | {h['mrays_per_s']:.2f} | {ml['samples_per_s'] / 1e6:.3f} | "
+                        f"{h['samples_per_s'] / ml['samples_per_s']:.2f} | {eff:.2f} |")
             print(rows[-1], flush=True)
     table = "\n".join(rows)
     print("\n" + table)
