@@ -628,7 +628,7 @@ def test_schema_violations(d, msg):
     ({"materials": {"white": {}}, "nodes": [{"children": [{"material": "whte"}]}]},
      "$.nodes[0].children[0].material: unknown material 'whte' (defined: white)"),
     ({"nodes": [{"emitter": {"type": "area", "radiance": 1}}]},
-     "$.nodes[0].emitter: an area emitter needs a node with a mesh kernel"),
+     "$.nodes[0].emitter: an area emitter needs a node with a mesh or shape kernel"),
     ({"nodes": [{"transform": [{"scale": [1, 0, 1]}]}]}, "$.nodes[0].transform: transform is singular"),
     ({"nodes": [{"transform": [{"rotate": {"axis": [0, 0, 0], "angle": 5}}]}]},
      "$.nodes[0].transform: rotation axis must not be zero"),

@@ -144,7 +144,7 @@ def teapot():
 # ---------------------------------------------------------------- data and files
 def test_teapot_file(teapot):
     cp = teapot.control_points
-    assert cp.shape == (32, 16, 3) and teapot.subdivision == 3 and not teapot.can_emit
+    assert cp.shape == (32, 16, 3) and teapot.subdivision == 3 and not teapot.area_sampling
     np.testing.assert_array_equal(cp.reshape(-1, 3).min(0), [-3, -2, 0])
     np.testing.assert_array_equal(cp.reshape(-1, 3).max(0), [3.525, 2, 3.15])
     # the lid's apex and the bottom's centre are poles: a row of 4 equal points
@@ -493,11 +493,14 @@ def test_json_errors(tmp_path, kernel, message):
         hg.load_dict(d, base_dir=tmp_path)
 
 
-def test_not_an_emitter():
-    d = {"kernels": {"k": {"type": "bezier", "patches": [[[0, 0, 0]] * 16]}},
+def test_an_emitter_without_area_sampling():
+    d = {"kernels": {"k": {"type": "bezier", "patches": [[[0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 0, 0],
+                                                          [0, 1, 0], [1, 1, 0], [2, 1, 0], [3, 1, 0],
+                                                          [0, 2, 0], [1, 2, 0], [2, 2, 0], [3, 2, 0],
+                                                          [0, 3, 0], [1, 3, 0], [2, 3, 0], [3, 3, 0]]]}},
          "nodes": [{"kernel": "k", "emitter": {"type": "area", "radiance": [1, 1, 1]}}]}
-    with pytest.raises(SceneError, match="area emitter"):
-        hg.load_dict(d)
+    with pytest.warns(hg.SceneWarning, match="bezier has no area sampling"):
+        hg.Session(hg.load_dict(d))
 
 
 # ---------------------------------------------------------------- image

@@ -622,13 +622,15 @@ def test_bad_volume_files_name_the_problem(tmp_path, spec, message):
     assert message in str(e.value) and "s.json" in str(e.value), str(e.value)
 
 
-def test_isosurface_cannot_be_an_area_light(tmp_path):
-    np.save(tmp_path / "v.npy", np.zeros((3, 3, 3), np.float32))
+def test_isosurface_emits_only_where_hit(tmp_path):
+    v = np.zeros((3, 3, 3), np.float32)
+    v[1, 1, 1] = 1.0
+    np.save(tmp_path / "v.npy", v)
     doc = {"version": 1, "kernels": {"vol": {"type": "isosurface", "file": "v.npy", "iso": 0.5}},
            "nodes": [{"kernel": "vol", "emitter": {"type": "area", "radiance": [1, 1, 1]}}]}
     (tmp_path / "s.json").write_text(json.dumps(doc))
-    with pytest.raises(SceneError, match="area emitter needs"):
-        hg.load_file(tmp_path / "s.json")
+    with pytest.warns(hg.SceneWarning, match="isosurface has no area sampling"):
+        hg.Session(hg.load_file(tmp_path / "s.json"))
 
 
 # ---------------------------------------------------------------- rendering

@@ -581,15 +581,11 @@ def test_json_scene_and_errors():
     for spec, words in bad:
         with pytest.raises(SceneError, match=words):
             hg.load_dict({"kernels": {"x": spec}, "nodes": [{"name": "n", "kernel": "x"}]})
-    # no area sampling: not an area light
-    with pytest.raises(SceneError, match="emitter"):
-        hg.load_dict({"kernels": {"x": kernels["e"]}, "nodes": [{"name": "n", "kernel": "x",
+    # no area sampling: an emitter found only where rays hit it (tests/test_hit_only_emitters.py)
+    s = hg.load_dict({"kernels": {"x": kernels["e"]}, "nodes": [{"name": "n", "kernel": "x",
                                                                    "emitter": {"type": "area", "radiance": 1}}]})
-    with pytest.raises(SceneError, match="area light"):
-        root = hg.Node("root")
-        root.add_child(hg.Node("n", kernel=Q.EllipsoidKernel(), emitter=hg.AreaEmitter(1.0)))
-        s = hg.Session(hg.Scene(root))
-        s.render_pass(1)
+    with pytest.warns(hg.SceneWarning, match="no area sampling"):
+        hg.Session(s).render_pass(1)
     # Python API errors name the field
     with pytest.raises(SceneError, match="quadric coefficients"):
         Q.QuadricKernel([1, 2, np.nan, 0, 0, 0, 0, 0, 0, 0], [-1] * 3, [1] * 3)

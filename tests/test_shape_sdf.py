@@ -900,11 +900,13 @@ def test_parameter_errors_are_clear(make, match):
         make()
 
 
-def test_implicit_kinds_cannot_emit():
+def test_implicit_kinds_emit_only_where_hit():
+    # No area sampling: an emitter on them is found by rays that hit it (tests/test_hit_only_emitters.py).
     for k in (sdf.SdfKernel(sdf.sphere(1)), hg.JuliaKernel(), hg.MandelbulbKernel()):
-        assert k.can_emit is False
+        assert k.area_sampling is False
     d = {"version": 1, "materials": {"m": {"type": "diffuse", "reflectance": 0.5}},
          "kernels": {"j": {"type": "julia"}},
          "nodes": [{"kernel": "j", "material": "m", "emitter": {"type": "area", "radiance": [1, 1, 1]}}]}
-    with pytest.raises(hg.SceneError, match="area emitter needs"):
-        hg.load_dict(d)
+    s = hg.load_dict(d)
+    with pytest.warns(hg.SceneWarning, match="julia has no area sampling"):
+        hg.Session(s)

@@ -338,6 +338,7 @@ public:
         const size_t NLT = light_tris.size();
         light_cdf_.clear();
         std::vector<double> power(L, 0.0);
+        std::vector<char> samplable(L, 1);
         i32 env_light = -1;
         for (size_t k = 0; k < L; ++k) {
             LightRecord& l = lights_[k];
@@ -364,7 +365,11 @@ public:
                 // World area: exact for similarities, |det|^(2/3)-scaled otherwise
                 // (used only for the power-proportional light choice).
                 l.area = shape_object_area(r, SD + r.data_offset) * std::pow(std::fabs(det3(r.to_world)), 2.f / 3.f);
-                require(l.area > 0.f, "light " + std::to_string(k) + ": this shape kind cannot be an area light");
+                // Kinds without area sampling (quadrics, Bezier patches, isosurfaces, SDFs,
+                // fractals) emit only where rays hit them: not selectable for light sampling
+                // (selection weight 0 below, so their light-sampling density is 0 and MIS gives
+                // the BSDF-sampled hit full weight). Power 0 for the same reason.
+                samplable[k] = l.area > 0.f;
                 power[k] = l.area * (l.value[0] + l.value[1] + l.value[2]) * kPi * ((l.flags & kLightTwoSided) ? 2 : 1);
             } else if (l.type == kLightPoint) {
                 power[k] = 4 * kPi * (l.value[0] + l.value[1] + l.value[2]);
@@ -422,6 +427,8 @@ public:
         require(light_selection == "uniform" || light_selection == "power", "light_selection must be 'uniform' or 'power'");
         std::vector<double> sel(L, 1.0);
         if (light_selection == "power") sel = power;
+        for (size_t k = 0; k < L; ++k)
+            if (!samplable[k]) sel[k] = 0.0;  // all zero: normalized_cdf falls back to uniform, and every sample fails
         sel_cdf_ = normalized_cdf(sel);
         if (sel_cdf_.size() < 2) sel_cdf_ = {0.f, 1.f};
 

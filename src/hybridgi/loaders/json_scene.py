@@ -321,8 +321,8 @@ class _Builder:
         emitter = None
         if "emitter" in n:
             from ..scene.analytic import ShapeKernel
-            if not (isinstance(kernel, MeshKernel) or (isinstance(kernel, ShapeKernel) and kernel.can_emit)):
-                self.fail(f"{path}.emitter", "an area emitter needs a node with a mesh kernel or a shape with area sampling")
+            if not isinstance(kernel, (MeshKernel, ShapeKernel)):
+                self.fail(f"{path}.emitter", "an area emitter needs a node with a mesh or shape kernel")
             e = {k: v for k, v in n["emitter"].items() if k != "type"}
             emitter = self._guard(f"{path}.emitter", AreaEmitter, **e)
         transform = self.transform(f"{path}.transform", n["transform"]) if "transform" in n else None

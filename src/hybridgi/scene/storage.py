@@ -15,9 +15,11 @@ free data for the GPU). The arrays are NumPy and go to the core without copies.
 """
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
-from ..errors import SceneError
+from ..errors import SceneError, SceneWarning
 from .analytic import ShapeKernel
 from .graph import (ConstantLightKernel, DirectionalLightKernel, EnvmapKernel, Material, MeshKernel,
                     Node, PointLightKernel, Scene, SpotLightKernel, SunskyKernel)
@@ -604,9 +606,12 @@ class SceneStorages:
             out.append(self.meshes)
             out.append(self.lights)  # may emit; LightStorage decides in build()
         elif isinstance(node.kernel, ShapeKernel):
-            if node.emitter is not None and not node.kernel.can_emit:
-                raise SceneError(f"node '{node.name}': a {node.kernel.type_name} cannot be an area light "
-                                 f"(it has no area sampling)")
+            if node.emitter is not None and not node.kernel.area_sampling:
+                # Unbiased, but found only by BSDF-sampled rays (no next-event estimation): say so once.
+                warnings.warn(SceneWarning(
+                    f"node '{node.name}': a {node.kernel.type_name} has no area sampling, so its light is found "
+                    f"only by rays that hit it (no light sampling): expect more noise than from a mesh or "
+                    f"sphere/disk/rectangle/cylinder emitter"), stacklevel=2)
             out.append(self.shapes)
             out.append(self.lights)
         elif isinstance(node.kernel, _POINTLIKE):

@@ -455,7 +455,10 @@ HG_HD HG_INLINE Vec3f bdpt_connect_s0(const SceneView& s, const BdptVertex* Z, i
         in.light_info = kVertexLight;
     }
     if (is_black(Le)) return vec3(0.f);
-    *weight_out = mis_weight(in, lim);
+    // A light endpoint that light sampling cannot produce (a shape without area sampling,
+    // an environment direction of density 0): no strategy with s >= 1 has this path, so
+    // s = 0 takes its full weight (mis_ratio would read the 0 density as a delta's 1).
+    *weight_out = in.pr_z1 > 0.f ? mis_weight(in, lim) : 1.f;
     return z.beta * Le;
 }
 

@@ -33,7 +33,7 @@ class ShapeKernel(Kernel):
 
     kind = "shape"
     type_name = "abstract"  # scene-format name, and the core's shape type name
-    can_emit = True         # the kind has area sampling: it may carry an area emitter
+    area_sampling = True    # the kind has area sampling: its area lights are sampled (NEE); without, they emit only where hit
     fields: dict = {}       # scene-format field -> default (None: required)
 
     def __init__(self, flip_normals: bool = False):

@@ -40,7 +40,7 @@ def integer(v, what: str, lo: int, hi: int) -> int:
 
 
 class DistanceEstimatedKernel(ShapeKernel):
-    can_emit = False
+    area_sampling = False
 
     def _march(self, threshold, max_steps, lipschitz):
         self.threshold = number(threshold, f"{self.type_name} threshold", lo=0, lo_open=True)

@@ -28,7 +28,7 @@ def _auto_level(n_patches: int) -> int:
 @register
 class BezierKernel(ShapeKernel):
     type_name = "bezier"
-    can_emit = False  # no area sampling: patches cannot be emitters
+    area_sampling = False  # no area sampling: emits only where rays hit it
     fields = {"file": None, "patches": None, "subdivision": None}
     path_fields = ("file",)  # resolved against the scene file's folder by the JSON loader
 

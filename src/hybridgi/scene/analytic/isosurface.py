@@ -143,7 +143,7 @@ def bricks(values: np.ndarray, iso: np.float32, brick: int) -> np.ndarray:
 @register
 class IsosurfaceKernel(ShapeKernel):
     type_name = "isosurface"
-    can_emit = False  # no exact area sampling of a level set
+    area_sampling = False  # no exact area sampling of a level set
     fields = {"file": None, "iso": None, "dims": None, "dtype": None, "offset": 0, "endian": "little",
               "spacing": [1.0, 1.0, 1.0], "origin": [0.0, 0.0, 0.0], "brick": 8}
 

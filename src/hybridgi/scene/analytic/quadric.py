@@ -146,7 +146,7 @@ class QuadricKernel(ShapeKernel):
 
     type_name = "quadric"
     core_type = "quadric"
-    can_emit = False
+    area_sampling = False
     fields = {"coefficients": None, "clip_min": None, "clip_max": None}
 
     def __init__(self, coefficients, clip_min, clip_max, flip_normals: bool = False):

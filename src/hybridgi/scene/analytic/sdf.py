@@ -457,7 +457,7 @@ class SdfKernel(ShapeKernel):
     sphere traced with at most `max_steps` evaluations per ray."""
 
     type_name = "sdf"
-    can_emit = False
+    area_sampling = False
     fields = {"program": None, "max_steps": 512}
 
     def __init__(self, program, max_steps: int = 512, flip_normals: bool = False):
