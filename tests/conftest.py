@@ -1,9 +1,60 @@
-"""Shared helpers for the test suite: small scenes built through the public API."""
+"""Shared helpers for the test suite: small scenes built through the public API, and the
+`device` fixture.
+
+Backends: every test that renders, runs ray queries or otherwise drives a `Session` takes the
+`device` fixture and passes it on (`hg.Session(..., device=device)`, `hg.render(..., device=device)`,
+the helpers in test_render.py and friends). The fixture is parametrized over "cpu" and "cuda", so each
+such test runs once per backend (ids `[cpu]`, `[cuda]`, carrying the `cuda` marker). Where CUDA is not
+usable (the module was built without it, or no device is present) the cuda cases skip in their setup
+with one reason string, before any scene is built; `_core.cuda_available()` is checked first, so a CPU
+build never touches the CUDA runtime. Tests that are CPU-only by nature (thread counts, CPU hooks,
+bit-exact CPU values) do not take the fixture and say why in a comment. scripts/gpu_check.sh runs the
+cuda cases on a GPU machine (`-m cuda`).
+"""
 import numpy as np
 import pytest
 
 import hybridgi as hg
+from hybridgi import _core
 from hybridgi.scene import shapes
+
+
+def _cuda_skip_reason():
+    """None where the CUDA backend is usable, else why not (one string for every skipped case)."""
+    if not _core.cuda_available():
+        return "cuda backend: hybridgi was built without CUDA"
+    n, err = _core.cuda_device_count()
+    return None if n > 0 else f"cuda backend: no usable CUDA device ({err or 'none found'})"
+
+
+CUDA_SKIP_REASON = _cuda_skip_reason()
+DEVICES = [pytest.param("cpu", id="cpu"), pytest.param("cuda", id="cuda", marks=pytest.mark.cuda)]
+
+
+@pytest.fixture(scope="module", params=DEVICES)
+def device(request):
+    """The backend a rendering test runs on: "cpu", and "cuda" where a GPU is usable (else skipped).
+    Module scope so that module-scoped renders can take it too."""
+    if request.param == "cuda" and CUDA_SKIP_REASON:
+        _skip_cuda()
+    return request.param
+
+
+def _skip_cuda():
+    pytest.skip(CUDA_SKIP_REASON)
+
+
+_SKIP_LINE = _skip_cuda.__code__.co_firstlineno + 1
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    """Report every skipped cuda case at this file's fixture, not at its test, so that `pytest -rs`
+    folds them into one line (pytest would otherwise list each test function's location)."""
+    outcome = yield
+    rep = outcome.get_result()
+    if rep.skipped and isinstance(rep.longrepr, tuple) and rep.longrepr[2] == f"Skipped: {CUDA_SKIP_REASON}":
+        rep.longrepr = (__file__, _SKIP_LINE, rep.longrepr[2])
 
 
 def mesh_scene(positions, indices, width=8, height=8):

@@ -61,13 +61,13 @@ def block_z(img, ref_mean, noise, b=8):
 
 # ---------------------------------------------------------------- analytic scenes
 @pytest.mark.parametrize("max_depth,expected", [(1, 1.0), (2, 1.5), (4, 1.875), (-1, 2.0)])
-def test_white_furnace(max_depth, expected):
+def test_white_furnace(max_depth, expected, device):
     # Inside a closed diffuse enclosure with albedo a and emitted radiance Le on
     # every surface, L = Le * sum_{k<D} a^k: exactly 1.875 for D = 4, a = 0.5, and
     # Le / (1 - a) = 2 without a depth limit (Russian roulette keeps it unbiased).
     cam = hg.Camera.look_at([0.2, -0.1, 0.3], [1, 0.4, -0.2], [0, 1, 0], fov=80, width=32, height=32)
     scene = hg.Scene(inward_cube(0.5, 1.0), camera=cam, integrator=hg.Integrator(max_depth=max_depth))
-    s = hg.Session(scene, seed=3)
+    s = hg.Session(scene, seed=3, device=device)
     s.render_pass(64)
     img, var = s.image(), s.variance()
     mean = img.mean()
@@ -78,7 +78,7 @@ def test_white_furnace(max_depth, expected):
         np.testing.assert_allclose(img, expected, rtol=1e-6)
 
 
-def test_point_light_irradiance():
+def test_point_light_irradiance(device):
     # A point light of intensity I at height h above a large diffuse floor of
     # albedo a: the radiance straight below is a/pi * I / h^2 (max_depth 2).
     I, h, a = 10.0, 2.0, 0.8
@@ -89,7 +89,7 @@ def test_point_light_irradiance():
     root.add_child(floor)
     root.add_child(lamp)
     cam = hg.Camera.look_at([0, 0, 1], [0, 0, 0], [0, 1, 0], fov=1.0, width=8, height=8)
-    s = hg.Session(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=2)))
+    s = hg.Session(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=2)), device=device)
     s.render_pass(4)
     np.testing.assert_allclose(s.image(), a / np.pi * I / h ** 2, rtol=1e-3)
 
@@ -102,19 +102,19 @@ def _translate(x, y, z):
 
 # ---------------------------------------------------------------- Mitsuba references
 @pytest.mark.parametrize("depth,spp", [(2, 64), (8, 256)])  # 256: at 128 spp fireflies make the variance estimate heavy-tailed
-def test_cornell_box_matches_mitsuba(depth, spp):
-    s = hg.Session(hg.cornell_box(), seed=11, max_depth=depth)
+def test_cornell_box_matches_mitsuba(depth, spp, device):
+    s = hg.Session(hg.cornell_box(), seed=11, max_depth=depth, device=device)
     s.render_pass(spp)
     assert_matches_reference(s.image(), s.variance(), f"cbox_d{depth}.npz", spp)
 
 
-def test_a_wrong_render_fails_the_mitsuba_comparison():
+def test_a_wrong_render_fails_the_mitsuba_comparison(device):
     # The comparison must be able to fail: a 3% darker light is caught.
     ref_mean, ref_se, ref_spp = load_reference("cbox_d8.npz")
     scene = hg.cornell_box()
     light = scene.find("light")
     light.emitter = hg.AreaEmitter(radiance=tuple(0.97 * np.array(light.emitter.radiance)))
-    s = hg.Session(scene, seed=11)
+    s = hg.Session(scene, seed=11, device=device)
     s.render_pass(128)
     img, var = s.image(), s.variance()
     z = block_z(img, ref_mean, noise_variance(var, ref_se, ref_spp, 128))
@@ -123,6 +123,7 @@ def test_a_wrong_render_fails_the_mitsuba_comparison():
 
 # ---------------------------------------------------------------- determinism
 def test_same_seed_same_image_for_any_thread_count():
+    # CPU only: the thread count is the CPU backend's (OpenMP) schedule.
     scene = hg.cornell_box()
     scene.camera.width, scene.camera.height = 48, 40
     a = hg.render(scene, spp=8, seed=5, threads=1)
@@ -132,19 +133,19 @@ def test_same_seed_same_image_for_any_thread_count():
     assert a.tobytes() != c.tobytes()
 
 
-def test_progressive_passes_accumulate_the_same_samples():
+def test_progressive_passes_accumulate_the_same_samples(device):
     scene = hg.cornell_box()
     scene.camera.width, scene.camera.height = 32, 32
-    one = hg.render(scene, spp=8, seed=1)
-    four = hg.render(scene, spp=8, seed=1, passes=4)
+    one = hg.render(scene, spp=8, seed=1, device=device)
+    four = hg.render(scene, spp=8, seed=1, passes=4, device=device)
     np.testing.assert_allclose(one, four, rtol=1e-5, atol=1e-7)
 
 
 # ---------------------------------------------------------------- updates and serialization
-def test_moving_a_node_rewrites_only_its_range():
+def test_moving_a_node_rewrites_only_its_range(device):
     scene = hg.cornell_box()
     scene.camera.width, scene.camera.height = 32, 32
-    s = hg.Session(scene, seed=2)
+    s = hg.Session(scene, seed=2, device=device)
     s.render_pass(4)
     before = s.image().copy()
     box = scene.find("small-box")
@@ -162,10 +163,10 @@ def test_moving_a_node_rewrites_only_its_range():
     assert s.image().tobytes() == before.tobytes()
 
 
-def test_changing_a_material_changes_the_image():
+def test_changing_a_material_changes_the_image(device):
     scene = hg.cornell_box()
     scene.camera.width, scene.camera.height = 32, 32
-    s = hg.Session(scene, seed=2)
+    s = hg.Session(scene, seed=2, device=device)
     s.render_pass(4)
     base = s.image().copy()
     scene.set_material("large-box", hg.Material("blue", reflectance=(0.05, 0.05, 0.8)))
@@ -174,10 +175,10 @@ def test_changing_a_material_changes_the_image():
     assert img[..., 2].mean() > base[..., 2].mean() and img[..., 0].mean() < base[..., 0].mean()
 
 
-def test_changing_an_emitter_changes_the_image():
+def test_changing_an_emitter_changes_the_image(device):
     scene = hg.cornell_box()
     scene.camera.width, scene.camera.height = 16, 16
-    s = hg.Session(scene, seed=2)
+    s = hg.Session(scene, seed=2, device=device)
     s.render_pass(4)
     base = s.image().mean()
     light = scene.find("light")
@@ -186,10 +187,10 @@ def test_changing_an_emitter_changes_the_image():
     np.testing.assert_allclose(s.image().mean(), 2 * base, rtol=1e-5)  # same samples, twice the light
 
 
-def test_adding_and_removing_nodes():
+def test_adding_and_removing_nodes(device):
     scene = hg.cornell_box()
     scene.camera.width, scene.camera.height = 16, 16
-    s = hg.Session(scene, seed=0)
+    s = hg.Session(scene, seed=0, device=device)
     n0 = s.render_pass(1)["primitives"]
     extra = hg.Node("extra", kernel=hg.scene.shapes.cube(), transform=np.diag([0.1, 0.1, 0.1, 1.0]))
     scene.add_node(extra)
@@ -198,13 +199,13 @@ def test_adding_and_removing_nodes():
     assert s.render_pass(1)["primitives"] == n0
 
 
-def test_serialized_arrays_render_identically(tmp_path):
+def test_serialized_arrays_render_identically(tmp_path, device):
     scene = hg.cornell_box()
     scene.camera.width, scene.camera.height = 24, 24
     hg.save_scene_arrays(scene, tmp_path / "cbox.npz")
     loaded = hg.load_scene_arrays(tmp_path / "cbox.npz")
-    a = hg.render(scene, spp=4, seed=9)
-    b = hg.render(loaded, spp=4, seed=9)
+    a = hg.render(scene, spp=4, seed=9, device=device)
+    b = hg.render(loaded, spp=4, seed=9, device=device)
     assert a.tobytes() == b.tobytes()
 
 
@@ -221,20 +222,21 @@ def test_bad_serialized_file(tmp_path):
                                     ({"threads": 0}, "threads"), ({"max_depth": 0}, "max_depth"),
                                     ({"device": "tpu"}, "device")])
 def test_bad_api_arguments(kw, msg):
+    # CPU only: the arguments are checked before any backend is touched.
     scene = hg.cornell_box()
     with pytest.raises(hg.HybridGIError, match=msg):
         hg.render(scene, **{"spp": 1, **kw})
 
 
 # ---------------------------------------------------------------- materials in the furnace
-def _furnace_with(material, max_depth=-1, spp=64):
+def _furnace_with(material, device, max_depth=-1, spp=64):
     """An emissive diffuse enclosure (albedo 0.5, Le 1) holding a cube of `material`
     seen by the camera: lossless materials must look exactly like the walls, L = 2."""
     root = inward_cube(0.5, 1.0, size=3.0)
     root.add_child(hg.Node("obj", kernel=hg.scene.shapes.cube(), material=material,
                            transform=np.diag([0.8, 0.8, 0.8, 1.0])))
     cam = hg.Camera.look_at([0.5, 0.7, 2.9], [0, 0, 0], [0, 1, 0], fov=40, width=24, height=24)
-    s = hg.Session(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=max_depth)), seed=8)
+    s = hg.Session(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=max_depth)), seed=8, device=device)
     s.render_pass(spp)
     return s.image(), s.variance()
 
@@ -245,21 +247,21 @@ def _furnace_with(material, max_depth=-1, spp=64):
     hg.Material("mix", type="bsdf", components=[{"type": "mirror", "weight": 0.5}, {"type": "lambert", "weight": 0.5}],
                 two_sided=True),
 ], ids=lambda m: m.name)
-def test_furnace_lossless_materials_are_invisible(material):
+def test_furnace_lossless_materials_are_invisible(material, device):
     # In the furnace the radiance field is uniform (L = Le / (1 - a) = 2), and a
     # lossless surface (total albedo 1: a mirror, smooth glass, half mirror +
     # half white Lambert) reflects or transmits exactly that. (Rough
     # dielectrics lose energy to single-scattering masking, as in Mitsuba.)
-    img, var = _furnace_with(material)
+    img, var = _furnace_with(material, device)
     se = np.sqrt(var.sum()) / img.size
     assert abs(img.mean() - 2.0) <= 5 * se + 2e-3, (img.mean(), se)
 
 
-def test_component_selection_rules_agree():
+def test_component_selection_rules_agree(device):
     # Eq. 16 (throughput-weighted choice) and plain weight choice estimate the same image.
     comps = [{"type": "lambert", "weight": (0.5, 0.2, 0.1)}, {"type": "ward", "weight": 0.3, "alpha_x": 0.2}]
-    a_img, a_var = _furnace_with(hg.Material("a", type="bsdf", components=comps), max_depth=6)
-    b_img, b_var = _furnace_with(hg.Material("b", type="bsdf", components=comps, selection="weight"), max_depth=6)
+    a_img, a_var = _furnace_with(hg.Material("a", type="bsdf", components=comps), device, max_depth=6)
+    b_img, b_var = _furnace_with(hg.Material("b", type="bsdf", components=comps, selection="weight"), device, max_depth=6)
     z = (a_img.mean(axis=(0, 1)) - b_img.mean(axis=(0, 1))) / np.sqrt((a_var.sum(axis=(0, 1)) + b_var.sum(axis=(0, 1))) / (24 * 24) ** 2)
     assert np.all(np.abs(z) < 4), z
 
@@ -285,12 +287,12 @@ def _floor_with(light_node, h=2.0):
     return root
 
 
-def _radiance_at(root, x, y, fov=0.5):
+def _radiance_at(root, x, y, device, fov=0.5):
     cam = hg.Camera.look_at([x, y, 1], [x, y, 0], [0, 1, 0], fov=fov, width=4, height=4)
-    return hg.render(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=2)), spp=4).mean(axis=(0, 1))
+    return hg.render(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=2)), spp=4, device=device).mean(axis=(0, 1))
 
 
-def test_spot_light_falloff_like_mitsuba():
+def test_spot_light_falloff_like_mitsuba(device):
     # Pointing straight down from h = 2: full intensity inside the beam (10 deg),
     # linear in angle to 0 at the cutoff (20 deg), nothing beyond.
     I, h = 10.0, 2.0
@@ -300,10 +302,10 @@ def test_spot_light_falloff_like_mitsuba():
         x = h * np.tan(np.radians(ang))
         cos_t = np.cos(np.radians(ang))
         expected = 0.8 / np.pi * I * f * cos_t / (h / cos_t) ** 2
-        np.testing.assert_allclose(_radiance_at(root, x, 0), expected, rtol=2e-2, atol=1e-6)
+        np.testing.assert_allclose(_radiance_at(root, x, 0, device), expected, rtol=2e-2, atol=1e-6)
 
 
-def test_directional_light_irradiance():
+def test_directional_light_irradiance(device):
     # Irradiance E at 60 degrees from the normal: radiance a/pi * E cos(60).
     E = 3.0
     t = np.radians(60.0)
@@ -311,7 +313,7 @@ def test_directional_light_irradiance():
     z = np.array([np.sin(t), 0.0, -np.cos(t)]); x = np.array([0.0, 1.0, 0.0]); y = np.cross(z, x)
     m = np.eye(4); m[:3, 0], m[:3, 1], m[:3, 2] = x, y, z
     root = _floor_with(hg.Node("sun", kernel=hg.DirectionalLightKernel(E), transform=m))
-    np.testing.assert_allclose(_radiance_at(root, 0, 0), 0.8 / np.pi * E * np.cos(t), rtol=1e-3)
+    np.testing.assert_allclose(_radiance_at(root, 0, 0, device), 0.8 / np.pi * E * np.cos(t), rtol=1e-3)
 
 
 def test_delta_lights_from_json():
@@ -323,20 +325,20 @@ def test_delta_lights_from_json():
         hg.load_dict({"kernels": {"s": {"type": "spot", "intensity": 5, "cutoff_angle": 200}}})
 
 
-def test_absorption_event_is_unbiased_and_shortens_paths():
+def test_absorption_event_is_unbiased_and_shortens_paths(device):
     # With and without eq. 16's absorption event the Cornell box converges to the
     # same image; with it, paths are shorter (fewer rays per sample).
     ref_mean, ref_se, ref_spp = load_reference("cbox_d8.npz")
     scene = hg.cornell_box()
     scene.integrator.absorption = False
-    s = hg.Session(scene, seed=13)
+    s = hg.Session(scene, seed=13, device=device)
     s.render_pass(128)
     noise = noise_variance(s.variance(), ref_se, ref_spp, 128)
     assert ((s.image() - ref_mean) ** 2).sum() / noise.sum() < 1.15
     z = block_z(s.image(), ref_mean, noise)
     assert (2 * stats.norm.sf(np.abs(z))).min() > 0.01 / z.size
-    with_abs = hg.Session(hg.cornell_box(), seed=13).render_pass(16)
-    without = hg.Session(scene, seed=13).render_pass(16)
+    with_abs = hg.Session(hg.cornell_box(), seed=13, device=device).render_pass(16)
+    without = hg.Session(scene, seed=13, device=device).render_pass(16)
     assert with_abs["rays"] < 0.8 * without["rays"]
 
 
@@ -357,22 +359,22 @@ def _many_lights_scene(direct):
     return hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=3, direct=direct))
 
 
-def test_direct_lighting_one_and_all_agree():
+def test_direct_lighting_one_and_all_agree(device):
     # The paper's two modes converge to the same image: a per-pixel z-test.
-    a = hg.Session(_many_lights_scene("one"), seed=1)
+    a = hg.Session(_many_lights_scene("one"), seed=1, device=device)
     a.render_pass(256)
-    b = hg.Session(_many_lights_scene("all"), seed=2)
+    b = hg.Session(_many_lights_scene("all"), seed=2, device=device)
     st = b.render_pass(64)
     z = (a.image() - b.image()) / np.sqrt(a.variance() + b.variance() + 1e-10)
     p = 2 * stats.norm.sf(np.abs(z))
     assert p.min() > 0.01 / p.size, np.abs(z).max()
     assert abs(a.image().mean() / b.image().mean() - 1) < 0.01
     # `all` traces one shadow ray per light (6) at each vertex instead of one.
-    one = hg.Session(_many_lights_scene("one"), seed=2).render_pass(64)
+    one = hg.Session(_many_lights_scene("one"), seed=2, device=device).render_pass(64)
     assert st["rays"] > 2.5 * one["rays"]
 
 
-def test_white_furnace_under_a_constant_environment():
+def test_white_furnace_under_a_constant_environment(device):
     # The classic white furnace: a white Lambertian convex object under a uniform
     # environment of radiance 1 is invisible (it reflects exactly 1 everywhere),
     # with NEE, BSDF sampling and MIS all active.
@@ -381,7 +383,7 @@ def test_white_furnace_under_a_constant_environment():
     root.add_child(hg.Node("sky", kernel=hg.ConstantLightKernel(1.0)))
     cam = hg.Camera.look_at([2.5, 1.5, 3.0], [0, 0, 0], [0, 1, 0], fov=40, width=24, height=24)
     for direct in ("one", "all"):
-        s = hg.Session(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=-1, direct=direct)), seed=5)
+        s = hg.Session(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=-1, direct=direct)), seed=5, device=device)
         s.render_pass(64)
         img, var = s.image(), s.variance()
         se = np.sqrt(var.sum()) / img.size
@@ -389,7 +391,7 @@ def test_white_furnace_under_a_constant_environment():
         assert np.abs(img - 1.0).max() < 0.25  # no pixel far off: no leaks, no acne
     # A grey (0.5) box with a depth limit of 2 shows exactly 0.5 (one bounce of a uniform field).
     root.children[0].material = hg.Material("grey", reflectance=0.5)
-    s = hg.Session(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=2)), seed=5)
+    s = hg.Session(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=2)), seed=5, device=device)
     s.render_pass(64)
     box_pixels = s.image()[8:16, 8:16]
     np.testing.assert_allclose(box_pixels.mean(), 0.5, rtol=0.02)
