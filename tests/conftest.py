@@ -57,6 +57,22 @@ def pytest_runtest_makereport(item, call):
         rep.longrepr = (__file__, _SKIP_LINE, rep.longrepr[2])
 
 
+def assert_same_samples(a, b, device):
+    """Two images of the same samples computed by different code (two integrators' kernels, two
+    scene descriptions of one scene). CPU: bit-identical (the build uses -ffp-contract=off, so the
+    same operations round the same). CUDA: nvcc contracts multiply-adds per kernel, so the two differ
+    by rounding, and now and then a rounding flips a path's discrete choice (a hit at an edge, a
+    Russian-roulette draw): 99% of the pixels agree to 1e-4 and the image means to 1e-3."""
+    a, b = np.asarray(a), np.asarray(b)
+    assert a.shape == b.shape
+    if device == "cpu":
+        assert a.tobytes() == b.tobytes()
+        return
+    close = np.isclose(a, b, rtol=1e-4, atol=1e-6).all(axis=-1)
+    assert close.mean() >= 0.99, f"{(~close).sum()} of {close.size} pixels differ"
+    np.testing.assert_allclose(a.mean(axis=(0, 1)), b.mean(axis=(0, 1)), rtol=1e-3, atol=1e-7)
+
+
 def mesh_scene(positions, indices, width=8, height=8):
     """A scene with one mesh node (for ray-query tests)."""
     root = hg.Node("root")

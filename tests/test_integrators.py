@@ -21,15 +21,16 @@ from hybridgi.scene.graph import INTEGRATORS
 
 from integrator_scenes import (caustic_scene, light_up_room, quad, small_cornell_box, sphere_kernel,
                                write_whitted_scene, _rot, _scale, _tr)
+from conftest import assert_same_samples
 from test_render import block_z, load_reference, noise_variance
 
 # ---------------------------------------------------------------- helpers
 
 
-def render(scene, spp, seed=0, threads=None, strategy=None, **integ):
+def render(scene, spp, seed=0, threads=None, strategy=None, *, device, **integ):
     for k, v in integ.items():
         setattr(scene.integrator, k, v)
-    s = hg.Session(scene, seed=seed, threads=threads)
+    s = hg.Session(scene, seed=seed, threads=threads, device=device)
     if strategy is not None:
         s.set_strategy(*strategy)
     s.render_pass(spp)
@@ -63,6 +64,7 @@ def assert_same_image(a, b, block=4):
 
 # ---------------------------------------------------------------- selection and validation
 def test_integrator_names_and_field_checks():
+    # CPU only: the checks run on the host before any backend is involved.
     assert INTEGRATORS == ("raycast", "whitted", "path", "bdpt")
     i = hg.Integrator()
     assert i.type == "path"
@@ -172,7 +174,7 @@ def test_cli_integrator_and_aovs(tmp_path):
 
 
 # ---------------------------------------------------------------- ray casting
-def test_raycast_aovs_are_analytic():
+def test_raycast_aovs_are_analytic(device):
     # A plane z = -D facing +z, a cube in front of part of it; camera at the origin along -z.
     D, W = 3.0, 24
     root = hg.Node("root")
@@ -182,7 +184,7 @@ def test_raycast_aovs_are_analytic():
     root.add_child(hg.Node("lamp", kernel=hg.PointLightKernel(5.0), transform=_tr(0, 0, 0)))
     cam = hg.Camera(to_world=np.diag([-1.0, 1.0, -1.0, 1.0]), fov=40, width=W, height=W)  # looks along -z
     sc = hg.Scene(root, camera=cam, integrator=hg.Integrator(type="raycast", max_depth=2))
-    s = hg.Session(sc, seed=3)
+    s = hg.Session(sc, seed=3, device=device)
     s.render_pass(256)
     a = s.aovs()
     # prim ids: the pixel-centre rays, intersected through the API
@@ -193,7 +195,13 @@ def test_raycast_aovs_are_analytic():
     d = dc @ cam.to_world[:3, :3].T
     d /= np.linalg.norm(d, axis=-1, keepdims=True)
     hit = s.ray_intersect(np.zeros((W * W, 3)), d.reshape(-1, 3))
-    np.testing.assert_array_equal(a["prim_id"].reshape(-1), hit["prim"])
+    ours = a["prim_id"].reshape(-1)
+    if device == "cpu":  # the same arithmetic as the host's traversal: the same triangles
+        np.testing.assert_array_equal(ours, hit["prim"])
+    else:  # nvcc contracts multiply-adds: a pixel-centre ray on a shared edge (the plane's
+        # diagonal) may take the other triangle of the same object, nothing more
+        np.testing.assert_array_equal(np.isin(ours, [0, 1]), np.isin(hit["prim"], [0, 1]))
+        assert (ours != hit["prim"]).sum() <= 2 * W
     cube_tris = set(range(2, 14))  # storage order: plane (2 triangles), then the cube (12)
     on_plane = np.isin(a["prim_id"], [0, 1])
     # pixels whose whole footprint is on the plane: not next to a cube pixel
@@ -228,7 +236,7 @@ def test_raycast_aovs_are_analytic():
                                rtol=2e-3)
 
 
-def test_raycast_aovs_name_shapes():
+def test_raycast_aovs_name_shapes(device):
     # an analytic sphere in front of a triangle plane: shape_id is its shape row, prim_id -1 there
     root = hg.Node("root")
     root.add_child(quad("plane", _tr(0, 0, -3) @ _scale(10), hg.Material("grey", reflectance=0.5)))
@@ -237,7 +245,7 @@ def test_raycast_aovs_name_shapes():
                            material=hg.Material("w", reflectance=(0.2, 0.7, 0.3))))
     root.add_child(hg.Node("lamp", kernel=hg.PointLightKernel(5.0), transform=_tr(0, 0, 0)))
     cam = hg.Camera(to_world=np.diag([-1.0, 1.0, -1.0, 1.0]), fov=40, width=16, height=16)
-    s = hg.Session(hg.Scene(root, camera=cam, integrator=hg.Integrator(type="raycast")), seed=1)
+    s = hg.Session(hg.Scene(root, camera=cam, integrator=hg.Integrator(type="raycast")), seed=1, device=device)
     s.render_pass(4)
     a = s.aovs()
     ball = a["shape_id"] >= 0
@@ -247,27 +255,27 @@ def test_raycast_aovs_name_shapes():
     np.testing.assert_allclose(a["albedo"][8, 8], [0.2, 0.7, 0.3], rtol=1e-6)
 
 
-def test_raycast_is_path_tracing_with_two_edges():
+def test_raycast_is_path_tracing_with_two_edges(device):
     # Without delta surfaces, ray casting (light sampling only) estimates what the path tracer
     # with max_depth 2 (light and BSDF sampling, MIS) does.
-    a = render(small_cornell_box(32, 32), 256, seed=1, type="raycast", max_depth=2)
-    b = render(small_cornell_box(32, 32), 256, seed=2, type="path", max_depth=2)
+    a = render(small_cornell_box(32, 32), 256, device=device, seed=1, type="raycast", max_depth=2)
+    b = render(small_cornell_box(32, 32), 256, device=device, seed=2, type="path", max_depth=2)
     assert_same_image(a, b)
 
 
-def test_whitted_is_raycast_at_diffuse_surfaces():
+def test_whitted_is_raycast_at_diffuse_surfaces(device):
     # Whitted goes on only through delta lobes: in the all-diffuse Cornell box it is ray
     # casting, sample for sample.
-    a = render(small_cornell_box(16, 16), 8, seed=5, type="raycast", max_depth=8)
-    b = render(small_cornell_box(16, 16), 8, seed=5, type="whitted", max_depth=8)
-    assert a[0].tobytes() == b[0].tobytes()
+    a = render(small_cornell_box(16, 16), 8, device=device, seed=5, type="raycast", max_depth=8)
+    b = render(small_cornell_box(16, 16), 8, device=device, seed=5, type="whitted", max_depth=8)
+    assert_same_samples(a[0], b[0], device)
 
 
 # ---------------------------------------------------------------- Whitted vs Mitsuba 3
 @pytest.mark.parametrize("kind,spp", [("mirror", 64), ("glass", 128)])
-def test_whitted_matches_mitsuba(tmp_path, kind, spp):
+def test_whitted_matches_mitsuba(tmp_path, kind, spp, device):
     sc = hg.load_file(write_whitted_scene(kind, tmp_path))
-    img, var = render(sc, spp, seed=7, type="whitted")
+    img, var = render(sc, spp, device=device, seed=7, type="whitted")
     ref, ref_se, ref_spp = load_reference(f"whitted_{kind}.npz")
     # Flat emitters and evenly lit posters are noise-free in both renderers; there the two
     # differ by float rounding (about 1e-5 relative), which a 1e-4 relative floor absorbs.
@@ -281,7 +289,7 @@ def test_whitted_matches_mitsuba(tmp_path, kind, spp):
     assert ratio < 1 + 4 * np.sqrt(2 / n_eff), f"squared error is {ratio:.3f}x the noise (n_eff {n_eff:.0f})"
     np.testing.assert_allclose(img.mean(axis=(0, 1)), ref.mean(axis=(0, 1)), rtol=0.005)
     # ... and so does the path tracer on these scenes (they have no indirect diffuse light)
-    pt, pvar = render(hg.load_file(write_whitted_scene(kind, tmp_path)), spp, seed=8, type="path")
+    pt, pvar = render(hg.load_file(write_whitted_scene(kind, tmp_path)), spp, device=device, seed=8, type="path")
     z = block_z(pt, ref, noise_variance(pvar, ref_se, ref_spp, spp) + (1e-4 * ref) ** 2)
     assert (2 * stats.norm.sf(np.abs(z))).min() > 0.01 / z.size
 
@@ -292,13 +300,13 @@ SCENES = {"cornell_box": small_cornell_box, "caustic": caustic_scene, "light_up_
 
 @pytest.mark.parametrize("name,pt_spp,bd_spp", [("cornell_box", 512, 128), ("caustic", 1024, 192),
                                                 ("light_up_room", 1024, 128)])
-def test_bdpt_converges_to_the_path_tracers_image(name, pt_spp, bd_spp):
-    pt = render(SCENES[name](32, 32), pt_spp, seed=11, type="path")
-    bd = render(SCENES[name](32, 32), bd_spp, seed=12, type="bdpt")
+def test_bdpt_converges_to_the_path_tracers_image(name, pt_spp, bd_spp, device):
+    pt = render(SCENES[name](32, 32), pt_spp, device=device, seed=11, type="path")
+    bd = render(SCENES[name](32, 32), bd_spp, device=device, seed=12, type="bdpt")
     assert_same_image(pt, bd)
 
 
-def test_bdpt_converges_on_the_papers_fig8_light_up_scene():
+def test_bdpt_converges_on_the_papers_fig8_light_up_scene(device):
     # The paper's Fig. 8 room itself (hybridgi render fig8-up: analytic spheres, a quaternion
     # Julia set, the Spot mesh; the light faces the ceiling, so all else is lit indirectly).
     from hybridgi.scenes import fig8
@@ -307,16 +315,16 @@ def test_bdpt_converges_on_the_papers_fig8_light_up_scene():
         sc = fig8("up")
         sc.camera.width, sc.camera.height = 32, 32
         sc.integrator.max_depth = 6
-        images.append(render(sc, spp, seed=seed, type=integ))
+        images.append(render(sc, spp, device=device, seed=seed, type=integ))
     assert_same_image(*images)
 
 
 @pytest.mark.parametrize("integ", [dict(mis="balance"), dict(light_length=0), dict(eye_length=1),
                                    dict(light_length=2, eye_length=3)],
                          ids=["balance", "light_stage_off", "light_tracing", "limits"])
-def test_bdpt_variants_agree_with_path_tracing(integ):
-    pt = render(small_cornell_box(32, 32, max_depth=4), 512, seed=13, type="path")
-    bd = render(small_cornell_box(32, 32, max_depth=4), 192, seed=14, type="bdpt", **integ)
+def test_bdpt_variants_agree_with_path_tracing(integ, device):
+    pt = render(small_cornell_box(32, 32, max_depth=4), 512, device=device, seed=13, type="path")
+    bd = render(small_cornell_box(32, 32, max_depth=4), 192, device=device, seed=14, type="bdpt", **integ)
     assert_same_image(pt, bd)
 
 
@@ -357,10 +365,10 @@ def _light_scene(kind):
 
 @pytest.mark.parametrize("kind", ["point", "spot", "directional", "constant", "envmap", "sky", "sphere_light",
                                   "disk_light"])
-def test_bdpt_light_types(kind):
+def test_bdpt_light_types(kind, device):
     k = 4 if kind.endswith("_light") else 1  # small lamps: heavier tails, more samples for the variance estimate
-    pt = render(_light_scene(kind), 512 * k, seed=21, type="path")
-    bd = render(_light_scene(kind), 128 * k, seed=22, type="bdpt")
+    pt = render(_light_scene(kind), 512 * k, device=device, seed=21, type="path")
+    bd = render(_light_scene(kind), 128 * k, device=device, seed=22, type="bdpt")
     assert_same_image(pt, bd)
 
 
@@ -404,14 +412,14 @@ def _material_scene(kind):
 
 @pytest.mark.parametrize("kind", ["smooth_normals", "rough_glass", "glossy", "two_sided_light", "bump_map",
                                   "analytic_glass", "sdf"])
-def test_bdpt_materials_and_normals(kind):
-    pt = render(_material_scene(kind), 768, seed=41, type="path")
-    bd = render(_material_scene(kind), 192, seed=42, type="bdpt")
+def test_bdpt_materials_and_normals(kind, device):
+    pt = render(_material_scene(kind), 768, device=device, seed=41, type="path")
+    bd = render(_material_scene(kind), 192, device=device, seed=42, type="bdpt")
     assert_same_image(pt, bd)
 
 
 @pytest.mark.parametrize("filt,kw", [("tent", dict(filter_radius=1.5)), ("gaussian", dict(filter_stddev=0.5))])
-def test_bdpt_with_a_pixel_filter_converges_to_the_path_tracers_image(filt, kw):
+def test_bdpt_with_a_pixel_filter_converges_to_the_path_tracers_image(filt, kw, device):
     # Splats spread over neighbouring pixels correlate them, so the block z-test's variances
     # would be too small; the squared difference summed over pixels has expectation
     # sum(var_a + var_b) whatever the correlation. A 2% dimmer light fails the same bound.
@@ -421,23 +429,23 @@ def test_bdpt_with_a_pixel_filter_converges_to_the_path_tracers_image(filt, kw):
         if scale != 1.0:
             sc.find("light").emitter = hg.AreaEmitter(radiance=tuple(scale * np.array(sc.find("light").emitter.radiance)))
         return sc
-    pt = render(scene(), 4096, seed=31, type="path")
+    pt = render(scene(), 4096, device=device, seed=31, type="path")
 
     def ratio(b):
         return ((pt[0] - b[0]) ** 2).sum() / (pt[1] + b[1]).sum()
-    assert ratio(render(scene(), 1024, seed=32, type="bdpt")) < 1.3
-    assert ratio(render(scene(0.98), 1024, seed=32, type="bdpt")) > 1.6
+    assert ratio(render(scene(), 1024, device=device, seed=32, type="bdpt")) < 1.3
+    assert ratio(render(scene(0.98), 1024, device=device, seed=32, type="bdpt")) > 1.6
 
 
 @pytest.mark.parametrize("integ", ["path", "bdpt", "raycast", "whitted"])
-def test_hide_emitters_blacks_out_only_what_the_camera_sees_directly(integ):
+def test_hide_emitters_blacks_out_only_what_the_camera_sees_directly(integ, device):
     # Mitsuba's hide_emitters: the lamp seen by the camera is black, the light it casts is not.
     def scene(hide):
         sc = small_cornell_box(32, 32, max_depth=4)
         sc.integrator.type, sc.integrator.hide_emitters = integ, hide
         return sc
     n = 512 if integ in ("path", "bdpt") else 64
-    shown, hidden = render(scene(False), n, seed=51), render(scene(True), n, seed=52)
+    shown, hidden = render(scene(False), n, device=device, seed=51), render(scene(True), n, device=device, seed=52)
     lamp = shown[0].max(-1) > 5.0  # the lamp's pixels (its radiance is ~17; lit walls are < 1)
     assert 4 <= lamp.sum() < 40
     assert hidden[0][lamp].max() < 1.0  # black, or what little light its pixels' edges reflect
@@ -447,12 +455,12 @@ def test_hide_emitters_blacks_out_only_what_the_camera_sees_directly(integ):
     assert_same_image(a, b)
 
 
-def test_a_wrong_bdpt_image_fails_the_comparison():
+def test_a_wrong_bdpt_image_fails_the_comparison(device):
     # The two-sample test must be able to fail: a 3% dimmer light is caught.
-    pt = render(small_cornell_box(32, 32), 512, seed=11, type="path")
+    pt = render(small_cornell_box(32, 32), 512, device=device, seed=11, type="path")
     sc = small_cornell_box(32, 32)
     sc.find("light").emitter = hg.AreaEmitter(radiance=tuple(0.97 * np.array(sc.find("light").emitter.radiance)))
-    bd = render(sc, 128, seed=12, type="bdpt")
+    bd = render(sc, 128, device=device, seed=12, type="bdpt")
     with pytest.raises(AssertionError, match="block z-test failed"):
         assert_same_image(pt, bd)
 
@@ -469,15 +477,15 @@ def _big_light_box(k):
 
 
 @pytest.mark.parametrize("k", [2, 3])
-def test_each_strategy_alone_is_unbiased_for_its_path_length(k):
+def test_each_strategy_alone_is_unbiased_for_its_path_length(k, device):
     # MIS off: strategy (s, t) alone estimates all paths of k = s + t - 1 edges, i.e. the path
     # tracer's max_depth k image minus its max_depth k - 1 image.
-    a = render(_big_light_box(k), 2048, seed=31, type="path")
-    b = render(_big_light_box(k - 1), 2048, seed=32, type="path")
+    a = render(_big_light_box(k), 2048, device=device, seed=31, type="path")
+    b = render(_big_light_box(k - 1), 2048, device=device, seed=32, type="path")
     ref = (a[0] - b[0], a[1] + b[1])
     for s in range(k + 1):
         t = k + 1 - s
-        est = render(_big_light_box(k), 512, seed=33 + s, type="bdpt", strategy=(s, t))
+        est = render(_big_light_box(k), 512, device=device, seed=33 + s, type="bdpt", strategy=(s, t))
         assert_same_image(ref, est)
         assert est[0].mean() > 0.01 * a[0].mean()  # the strategy did render something
 
@@ -498,6 +506,7 @@ def _delta_scene():
 
 @pytest.mark.parametrize("scene", ["cornell_box", "delta"])
 def test_mis_weights_sum_to_one(scene):
+    # CPU only: bdpt_mis_check is a C++ hook that runs on the host.
     sc = small_cornell_box(16, 16) if scene == "cornell_box" else _delta_scene()
     core = hg.Session(sc)._core
     interior = 0.0
@@ -523,21 +532,35 @@ def test_mis_weights_sum_to_one(scene):
 
 
 # ---------------------------------------------------------------- determinism
-def test_bdpt_determinism():
+def test_bdpt_determinism(device):
     sc = lambda: small_cornell_box(24, 24)
-    a = render(sc(), 4, seed=5, threads=1, type="bdpt")[0]
-    b = render(sc(), 4, seed=5, threads=1, type="bdpt")[0]
-    assert a.tobytes() == b.tobytes()
+    one = 1 if device == "cpu" else None  # one CPU thread: the splats are added in a fixed order
+    a = render(sc(), 4, device=device, seed=5, threads=one, type="bdpt")[0]
+    b = render(sc(), 4, device=device, seed=5, threads=one, type="bdpt")[0]
+    if device == "cpu":
+        assert a.tobytes() == b.tobytes()
+    else:  # splats are atomic adds from many GPU threads: their order (the double sums' rounding) varies
+        np.testing.assert_allclose(b, a, rtol=1e-6, atol=1e-9)
+    # without the light stage nothing is splatted: bit-identical on either backend
+    d = render(sc(), 4, device=device, seed=5, type="bdpt", light_length=0)[0]
+    e = render(sc(), 4, device=device, seed=5, type="bdpt", light_length=0)[0]
+    assert d.tobytes() == e.tobytes()
+    f = render(sc(), 4, device=device, seed=6, threads=one, type="bdpt")[0]
+    assert not np.allclose(a, f)
+
+
+def test_bdpt_splats_for_any_thread_count():
+    # CPU only: the thread count is the CPU backend's (OpenMP) schedule.
+    sc = lambda: small_cornell_box(24, 24)
+    a = render(sc(), 4, device="cpu", seed=5, threads=1, type="bdpt")[0]
     # splats (light paths reaching the camera) are added atomically: with threads their order,
     # hence the rounding of the double sums, may change; nothing else does
-    c = render(sc(), 4, seed=5, threads=2, type="bdpt")[0]
+    c = render(sc(), 4, device="cpu", seed=5, threads=2, type="bdpt")[0]
     np.testing.assert_allclose(c, a, rtol=1e-6, atol=1e-9)
     # without the light stage nothing is splatted: bit-identical for any thread count
-    d = render(sc(), 4, seed=5, threads=1, type="bdpt", light_length=0)[0]
-    e = render(sc(), 4, seed=5, threads=2, type="bdpt", light_length=0)[0]
+    d = render(sc(), 4, device="cpu", seed=5, threads=1, type="bdpt", light_length=0)[0]
+    e = render(sc(), 4, device="cpu", seed=5, threads=2, type="bdpt", light_length=0)[0]
     assert d.tobytes() == e.tobytes()
-    f = render(sc(), 4, seed=6, threads=1, type="bdpt")[0]
-    assert a.tobytes() != f.tobytes()
 
 
 # ---------------------------------------------------------------- chi-square: BDPT's sampling routines
@@ -583,6 +606,7 @@ def _emission_scene(kind):
 
 @pytest.mark.parametrize("kind", EMISSION_KINDS)
 def test_light_emission_sampling_chi2(kind):
+    # CPU only: sample_light_emission / light_emission_pdf are C++ hooks that run on the host.
     core = hg.Session(_emission_scene(kind))._core
     store = {}
 
@@ -632,6 +656,7 @@ def _ellipsoid_area(a, b, c, n=1500):
 
 
 def test_shape_light_emission_positions_have_the_reported_area_density():
+    # CPU only: the emission hooks run on the host.
     # Light paths start on an analytic ellipsoid (a sphere under a non-uniform scale) by
     # object area; the reported world density (Nanson's formula) must integrate the surface:
     # E[1 / p] = area and E[g / p] = the integral of g, and equal the density the pdf hook gives.
@@ -668,6 +693,7 @@ def test_shape_light_emission_positions_have_the_reported_area_density():
 
 
 def test_light_emission_chi2_rejects_a_wrong_density():
+    # CPU only: the emission hooks run on the host.
     # cosine-weighted emission tested against a uniform-hemisphere density
     core = hg.Session(_emission_scene("area"))._core
     n0 = core.sample_light_emission(0, np.full((1, 4), 0.5, np.float32))[1][0].astype(np.float64)
