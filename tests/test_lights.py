@@ -44,7 +44,7 @@ def _env_kernel(kind):
     return hg.SunskyKernel((np.cos(e) * 0.6, np.sin(e), np.cos(e) * 0.8), turbidity=4.0, albedo=(0.2, 0.3, 0.4))
 
 
-def all_lights_scene(env="sky", selection="uniform", direct="one"):
+def all_lights_scene(env="sky", selection="uniform", direct="one", *, device):
     """A small box and floor under every kind of light: two area lights (one-sided facing
     down, two-sided tilted), point, spot, directional and one environment (constant,
     envmap or sky, its zenith turned to +y)."""
@@ -69,7 +69,7 @@ def all_lights_scene(env="sky", selection="uniform", direct="one"):
         root.add_child(hg.Node("env", kernel=_env_kernel(env), transform=_rot([1, 0, 0], -90) if env == "sky" else None))
     cam = hg.Camera.look_at([0, 1.6, 2.8], [0, 0.3, 0], [0, 1, 0], fov=50, width=24, height=24)
     return hg.Session(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=3, direct=direct)), seed=1,
-                      light_selection=selection)
+                      light_selection=selection, device=device)
 
 
 def _points(n, seed):
@@ -89,7 +89,8 @@ def _kinds(s):
 @pytest.mark.parametrize("env", ["constant", "envmap", "sky"])
 @pytest.mark.parametrize("selection", ["uniform", "power"])
 def test_sampled_pdf_is_the_pdf_for_every_light(env, selection):
-    s = all_lights_scene(env, selection)
+    # CPU only: light_samples / light_pdfs / environment are C++ hooks that run on the host.
+    s = all_lights_scene(env, selection, device="cpu")
     kinds = _kinds(s)
     assert sorted(set(kinds)) == sorted({"area", "point", "spot", "directional", "constant" if env == "constant"
                                          else env})
@@ -133,7 +134,8 @@ def test_sampled_pdf_is_the_pdf_for_every_light(env, selection):
 
 
 def test_a_one_sided_light_is_not_sampled_from_behind():
-    s = all_lights_scene("constant")
+    # CPU only: light_samples / light_pdfs / environment are C++ hooks that run on the host.
+    s = all_lights_scene("constant", device="cpu")
     k = _kinds(s).index("area")  # the lamp faces down (-y)
     x = np.array([[-0.4, 1.6, 0.3], [-0.4, 1.2, 0.3]], np.float32)
     d = s._core.light_samples(x, np.full((2, 3), 0.5, np.float32), k)
@@ -171,6 +173,7 @@ SKY_CASES = {  # sun direction, frame, kernel parameters (a wide sun, so the gri
 
 @pytest.mark.parametrize("case", list(SKY_CASES))
 def test_sky_sampling_matches_its_density(case):
+    # CPU only: light_samples / light_pdfs / environment are C++ hooks that run on the host.
     sun, frame, kw = SKY_CASES[case]
     s = _sky_session(sun, frame, **kw)
     t, store = _sky_chi2(s, seed=list(SKY_CASES).index(case) + 20)
@@ -180,6 +183,7 @@ def test_sky_sampling_matches_its_density(case):
 
 
 def test_sky_chi2_rejects_a_density_without_the_sun():
+    # CPU only: light_samples / light_pdfs / environment are C++ hooks that run on the host.
     # The same samples against the table's share alone (the sun cone's mixture weight
     # moved onto the table) must fail: the test can see a wrong mixture.
     sun, frame, kw = SKY_CASES["high_sun"]
@@ -197,6 +201,7 @@ def test_sky_chi2_rejects_a_density_without_the_sun():
 
 
 def test_sun_cone_share_at_the_real_aperture():
+    # CPU only: light_samples / light_pdfs / environment are C++ hooks that run on the host.
     # At the default 0.5358 degree aperture the cone is below the chi-square grid; check
     # instead that the fraction of samples inside it is p_sun (binomial) plus the table's
     # tiny share, and that the cone is sampled uniformly in 1 - cos(gamma).
@@ -244,7 +249,8 @@ def _mc_power(s, k, center, radius, n, outward, seed):
 
 @pytest.mark.parametrize("env", ["constant", "envmap", "sky"])
 def test_light_power_by_monte_carlo(env):
-    s = all_lights_scene(env)
+    # CPU only: light_samples / light_pdfs / environment are C++ hooks that run on the host.
+    s = all_lights_scene(env, device="cpu")
     kinds = _kinds(s)
     power = s.stats["light_power"]
     pos = s._storages.arrays()["positions"].astype(np.float64)
@@ -265,7 +271,8 @@ def test_light_power_by_monte_carlo(env):
 
 
 def test_power_selection_follows_the_power():
-    s = all_lights_scene("sky", "power")
+    # CPU only: light_samples / light_pdfs / environment are C++ hooks that run on the host.
+    s = all_lights_scene("sky", "power", device="cpu")
     power = np.array(s.stats["light_power"])
     n = 200_000
     d = s._core.light_samples(_points(n, 1), np.random.default_rng(2).random((n, 3)).astype(np.float32))
@@ -275,6 +282,7 @@ def test_power_selection_follows_the_power():
 
 
 def test_light_selection_from_the_scene_and_the_cli(tmp_path):
+    # CPU only: light_samples is a C++ hook that runs on the host.
     # integrator.light_selection in JSON picks p_L(k); the Session argument overrides it.
     d = {"integrator": {"light_selection": "power"},
          "kernels": {"a": {"type": "point", "intensity": 1}, "b": {"type": "point", "intensity": 9}},
@@ -316,22 +324,22 @@ def _z_agree(a, b, block=4):
     assert np.all(diff < 0.01 * a.image().mean(axis=(0, 1)) + 4 * se)
 
 
-def test_one_uniform_and_power_agree_on_many_lights():
+def test_one_uniform_and_power_agree_on_many_lights(device):
     from test_render import _many_lights_scene
-    a = hg.Session(_many_lights_scene("one"), seed=11, light_selection="uniform")
+    a = hg.Session(_many_lights_scene("one"), seed=11, light_selection="uniform", device=device)
     a.render_pass(256)
-    b = hg.Session(_many_lights_scene("one"), seed=12, light_selection="power")
+    b = hg.Session(_many_lights_scene("one"), seed=12, light_selection="power", device=device)
     b.render_pass(256)
     _z_agree(a, b)
 
 
 @pytest.mark.parametrize("env", ["envmap", "sky"])
-def test_one_and_all_agree_with_every_light(env):
+def test_one_and_all_agree_with_every_light(env, device):
     # All light types at once, with MIS for the area lights and the environment, in the
     # three ways of choosing them.
     runs = []
     for i, (selection, direct, spp) in enumerate([("uniform", "one", 256), ("power", "one", 256), ("uniform", "all", 48)]):
-        s = all_lights_scene(env, selection, direct)
+        s = all_lights_scene(env, selection, direct, device=device)
         s.seed = 70 + i
         s.render_pass(spp)
         runs.append(s)
@@ -341,6 +349,7 @@ def test_one_and_all_agree_with_every_light(env):
 
 # ------------------------------------------------------------------ the sky against Mitsuba
 def test_sky_radiance_matches_mitsuba_sunsky():
+    # CPU only: light_samples / light_pdfs / environment are C++ hooks that run on the host.
     ref = np.load(REF / "sunsky_eval.npz")
     configs = json.loads(str(ref["configs"]))
     for i, cfg in enumerate(configs):
@@ -366,6 +375,7 @@ def test_sky_radiance_matches_mitsuba_sunsky():
 
 
 def test_uniform_sun_is_the_mean_of_the_limb_darkened_one():
+    # CPU only: light_samples / light_pdfs / environment are C++ hooks that run on the host.
     e = np.radians(30)
     sun = np.array([np.cos(e), 0.0, np.sin(e)])
     half = np.radians(0.5 * 0.5358)
@@ -384,6 +394,7 @@ def test_uniform_sun_is_the_mean_of_the_limb_darkened_one():
 
 
 def test_sun_below_the_horizon_is_black_and_scales_switch_parts_off():
+    # CPU only: light_samples / light_pdfs / environment are C++ hooks that run on the host.
     s = _sky_session((0.5, 0.2, -0.1))
     w = _sphere_points(1000, np.random.default_rng(0)).astype(np.float32)
     assert np.all(s._core.environment(w)[0] == 0)
@@ -395,12 +406,15 @@ def test_sun_below_the_horizon_is_black_and_scales_switch_parts_off():
     np.testing.assert_allclose(both, sky, rtol=1e-6)  # random directions miss the sun
     ws = np.repeat(sun[None].astype(np.float32), 2, axis=0)
     assert _sky_session(sun, sky_scale=0.0)._core.environment(ws)[0].min() > 1e3  # the sun itself
-    # A black sky renders black and its power is 0.
+
+
+def test_a_black_sky_renders_black(device):
+    # A sun below the horizon and no sky: black, and its power is 0.
     root = hg.Node("root")
     root.add_child(hg.Node("floor", kernel=shapes.rectangle(), material=hg.Material("g", reflectance=0.5)))
     root.add_child(hg.Node("sky", kernel=hg.SunskyKernel((0, 1, -0.2))))
     cam = hg.Camera.look_at([0, 0, 2], [0, 0, 0], [0, 1, 0], fov=60, width=8, height=8)
-    r = hg.Session(hg.Scene(root, camera=cam))
+    r = hg.Session(hg.Scene(root, camera=cam), device=device)
     r.render_pass(4)
     assert np.all(r.image() == 0) and r.stats["light_power"] == [0.0]
 
@@ -421,6 +435,7 @@ def test_bad_sky_parameters(kw, msg):
 
 
 def test_one_environment_per_scene():
+    # CPU only: the scene is refused on the host, before any backend.
     root = hg.Node("root")
     root.add_child(hg.Node("a", kernel=hg.SunskyKernel((0, 0, 1))))
     root.add_child(hg.Node("b", kernel=hg.ConstantLightKernel(1.0)))
@@ -514,6 +529,7 @@ def test_pfm_byte_order_grey_and_round_trip(tmp_path):
 
 
 def test_envmap_from_pfm_rotated_and_scaled(tmp_path):
+    # CPU only: environment() is a C++ hook that runs on the host.
     # A PFM lat-long map through the JSON scene format; the node's rotation turns the map
     # and scale multiplies it: an escaping ray sees the texel it aims at.
     H, W = 8, 16
