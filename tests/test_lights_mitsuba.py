@@ -28,7 +28,7 @@ def _load(name):
         return hg.load_file(XML / f"{name}.xml")
 
 
-def _render(name, seed, **edit):
+def _render(name, seed, device, **edit):
     meta = json.loads(str(np.load(REF / f"light_{name}.npz")["metadata"]))
     assert meta["scene"] == f"tests/data/mitsuba/lights/{name}.xml" and meta["max_depth"] == 3
     scene = _load(name)
@@ -36,22 +36,22 @@ def _render(name, seed, **edit):
     assert len(lights) == 1
     for k, v in edit.items():  # for the negative control
         setattr(lights[0].kernel, k, v)
-    s = hg.Session(scene, seed=seed)
+    s = hg.Session(scene, seed=seed, device=device)
     s.render_pass(SPP[name])
     return s
 
 
 @pytest.mark.parametrize("name", list(KERNEL))
-def test_light_matches_mitsuba(name):
-    s = _render(name, seed=61 + list(KERNEL).index(name))
+def test_light_matches_mitsuba(name, device):
+    s = _render(name, 61 + list(KERNEL).index(name), device)
     assert_matches_reference(s.image(), s.variance(), f"light_{name}.npz", SPP[name])
 
 
 @pytest.mark.parametrize("name, edit", [("spot", {"beam_width": 14.0}), ("sunsky", {"turbidity": 2.8}),
                                         ("envmap", {"scale": 0.78}), ("directional", {"irradiance": (2, 1.9, 1.5)})])
-def test_a_slightly_wrong_light_fails_the_comparison(name, edit):
+def test_a_slightly_wrong_light_fails_the_comparison(name, edit, device):
     # The comparison has the power to see small changes of each light's parameters.
-    s = _render(name, seed=5, **edit)
+    s = _render(name, 5, device, **edit)
     ref_mean, ratio, z, p_min = compare_to_reference(s.image(), s.variance(), f"light_{name}.npz", SPP[name])
     mean_off = np.abs(s.image().mean(axis=(0, 1)) / ref_mean.mean(axis=(0, 1)) - 1).max()
     assert ratio > 1.15 or p_min < 0.01 / z.size or mean_off > 0.01, (ratio, np.abs(z).max(), mean_off)

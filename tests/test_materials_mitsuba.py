@@ -98,18 +98,18 @@ def _scene(materials):
     return scene
 
 
-def _compare(name, materials, seed):
+def _compare(name, materials, seed, device):
     meta = json.loads(str(np.load(REF / f"{name}.npz")["metadata"]))
     assert meta["small_box_lift"] == LIFT and meta["width"] == RES and meta["max_depth"] == 8
-    s = hg.Session(_scene(materials), seed=seed, max_depth=8)
+    s = hg.Session(_scene(materials), seed=seed, max_depth=8, device=device)
     s.render_pass(SPP)
     img = s.image()
     return (img, *compare_to_reference(img, s.variance(), f"{name}.npz", SPP, block=16, unlit_only=True))
 
 
 @pytest.mark.parametrize("name", list(VARIANTS))
-def test_materials_match_mitsuba(name):
-    img, ref_mean, ratio, z, p_min = _compare(name, VARIANTS[name], seed=31 + list(VARIANTS).index(name))
+def test_materials_match_mitsuba(name, device):
+    img, ref_mean, ratio, z, p_min = _compare(name, VARIANTS[name], 31 + list(VARIANTS).index(name), device)
     # 1. Squared error against the reference, bounded by what the noise alone explains.
     assert ratio < 1.15, f"squared error is {ratio:.3f}x what the noise explains"
     # 2. Block z-test with a Bonferroni bound over all blocks.
@@ -118,12 +118,12 @@ def test_materials_match_mitsuba(name):
     np.testing.assert_allclose(img.mean(axis=(0, 1)), ref_mean.mean(axis=(0, 1)), rtol=0.01)
 
 
-def test_anisotropy_direction_is_resolved():
+def test_anisotropy_direction_is_resolved(device):
     # The comparison sees which way the anisotropic highlight runs: the same
     # brushed metal with alpha_x and alpha_y swapped (the highlights turned by
     # 90 degrees) fails it.
     swapped = dict(VARIANTS["materials_rough_conductor"])
     swapped["small-box"] = _bsdf("brushed-metal-90", {"type": "rough_conductor", "eta": ETA, "k": K,
                                                       "alpha_x": 0.08, "alpha_y": 0.3})
-    _img, _ref, ratio, z, p_min = _compare("materials_rough_conductor", swapped, seed=41)
+    _img, _ref, ratio, z, p_min = _compare("materials_rough_conductor", swapped, 41, device)
     assert p_min < 0.01 / z.size, f"a 90-degree turned anisotropy went unnoticed (max |z| {np.abs(z).max():.2f})"

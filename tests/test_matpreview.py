@@ -58,10 +58,10 @@ def _material(name):
 
 
 @pytest.mark.parametrize("name", list(MATERIALS))
-def test_matpreview_renders_with_each_material(tmp_path, name):
+def test_matpreview_renders_with_each_material(tmp_path, name, device):
     scene = _scene(tmp_path)
     scene.set_material("shape-matpreview-exterior", _material(name))
-    img = hg.render(scene, spp=8, seed=3)
+    img = hg.render(scene, spp=8, seed=3, device=device)
     assert img.shape == (H, W, 3) and np.all(np.isfinite(img)) and np.all(img >= 0)
     # The object fills the image centre; no material can make it brighter on average than the
     # brightest light it reflects (the sun patch, times the file's scale 3), and it is not black.
@@ -70,7 +70,7 @@ def test_matpreview_renders_with_each_material(tmp_path, name):
 
 
 @pytest.mark.parametrize("name", list(MATERIALS))
-def test_matpreview_white_furnace(tmp_path, name):
+def test_matpreview_white_furnace(tmp_path, name, device):
     # flat shading: with interpolated normals a mirror's reflection can point into the surface and
     # be lost there (in Mitsuba too), so only true normals make the lossless furnace exact
     scene = _scene(tmp_path, face_normals=True)
@@ -84,7 +84,7 @@ def test_matpreview_white_furnace(tmp_path, name):
     scene.set_material("shape-plane", white)
     scene.set_material("shape-matpreview-interior", white)
     scene.set_material("shape-matpreview-exterior", _material(name))
-    s = hg.Session(scene, seed=11)
+    s = hg.Session(scene, seed=11, device=device)
     s.render_pass(16)
     img, var = s.image().astype(np.float64), s.variance()
     assert np.all(np.isfinite(img))
@@ -95,12 +95,12 @@ def test_matpreview_white_furnace(tmp_path, name):
         assert mean < 1.0 + 5 * se and mean > 0.2, (mean, se)
 
 
-def test_matpreview_plastic_matches_mitsuba(tmp_path):
+def test_matpreview_plastic_matches_mitsuba(tmp_path, device):
     meta = json.loads(str(np.load(REF / "matpreview_plastic.npz")["metadata"]))
     assert (meta["width"], meta["height"], meta["rfilter"], meta["max_depth"]) == (W, H, "box", -1)
     scene = _scene(tmp_path, box=True)
     assert scene.find("shape-matpreview-exterior").material.components[0].type == "plastic"  # the file's own
-    s = hg.Session(scene, seed=5)
+    s = hg.Session(scene, seed=5, device=device)
     spp = 512
     s.render_pass(spp)
     assert_matches_reference(s.image(), s.variance(), "matpreview_plastic.npz", spp, block=8)

@@ -17,7 +17,7 @@ from test_render import REF, compare_to_reference
 DATA = Path(__file__).parent / "data" / "mitsuba"
 
 
-def test_veach_mis_matches_mitsuba():
+def test_veach_mis_matches_mitsuba(device):
     meta = json.loads(str(np.load(REF / "scene_veach_mis.npz")["metadata"]))
     assert meta["scene"] == "tests/data/mitsuba/veach_mis/veach_mis.xml"
     with warnings.catch_warnings():
@@ -32,7 +32,7 @@ def test_veach_mis_matches_mitsuba():
     assert len(plates) == 4 and all(n.material.components[0].type.startswith("rough_plastic") or
                                     any(c.type == "rough_plastic" for c in n.material.components) for n in plates)
     spp = 128
-    s = hg.Session(scene, seed=5)
+    s = hg.Session(scene, seed=5, device=device)
     s.render_pass(spp)
     img = s.image()
     ref, ratio, z, p_min = compare_to_reference(img, s.variance(), "scene_veach_mis.npz", spp, block=8)
@@ -45,7 +45,7 @@ def test_veach_mis_matches_mitsuba():
     np.testing.assert_allclose(img.mean((0, 1)), ref.mean((0, 1)), rtol=0.01)
 
 
-def test_veach_comparison_catches_a_wrong_roughness():
+def test_veach_comparison_catches_a_wrong_roughness(device):
     # The same comparison fails when the plates are a little rougher than the file says.
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -56,7 +56,7 @@ def test_veach_comparison_catches_a_wrong_roughness():
         if n.name.startswith("plate"):
             c = n.material.components[0]
             c.params["alpha"] = c.params["alpha"] * 1.5
-    s = hg.Session(scene, seed=5)
+    s = hg.Session(scene, seed=5, device=device)
     s.render_pass(128)
     ref, ratio, z, p_min = compare_to_reference(s.image(), s.variance(), "scene_veach_mis.npz", 128, block=8)
     assert ratio > 1.25 or np.mean(np.abs(z) > 4) >= 0.01, ratio

@@ -60,13 +60,13 @@ def test_xml_is_the_cornell_box(name):
         assert [c.type for c in scene.find(node).material.components] == kinds, node
 
 
-def _compare(name, seed):
+def _compare(name, seed, device):
     meta = json.loads(str(np.load(REF / f"xml_materials_{name}.npz")["metadata"]))
     assert meta["scene"] == f"tests/data/mitsuba/materials/{name}.xml"
     assert meta["small_box_lift"] == LIFT and meta["width"] == SIZE.get(name, RES)
     assert meta["max_depth"] == DEPTH.get(name, 8)
     spp = SPP_OF.get(name, SPP)
-    s = hg.Session(_load(name), seed=seed)
+    s = hg.Session(_load(name), seed=seed, device=device)
     s.render_pass(spp)
     img = s.image()
     return (img, *compare_to_reference(img, s.variance(), f"xml_materials_{name}.npz", spp, block=16,
@@ -74,8 +74,8 @@ def _compare(name, seed):
 
 
 @pytest.mark.parametrize("name", list(SCENES))
-def test_xml_materials_match_mitsuba(name):
-    img, ref_mean, ratio, z, p_min = _compare(name, seed=51 + list(SCENES).index(name))
+def test_xml_materials_match_mitsuba(name, device):
+    img, ref_mean, ratio, z, p_min = _compare(name, 51 + list(SCENES).index(name), device)
     assert ratio < 1.15, f"squared error is {ratio:.3f}x what the noise explains"
     assert p_min > 0.01 / z.size, f"block z-test failed: max |z| = {np.abs(z).max():.2f}"
     np.testing.assert_allclose(img.mean(axis=(0, 1)), ref_mean.mean(axis=(0, 1)), rtol=0.01)
