@@ -1,14 +1,15 @@
 """Device copies are updated by copying only what changed: the storages record the rows they
 write, the core turns them into byte ranges (the UploadPlan the CUDA upload follows). Runs on
-every build: the plan is computed on the host; `mark_uploaded` stands in for a CUDA upload."""
+every build: the plan is computed on the host; `mark_uploaded` stands in for a CUDA upload (on the
+cuda backend the session's own uploads happen too, and the plans must be the same)."""
 import numpy as np
 
 import hybridgi as hg
 from hybridgi.scene import shapes
 
 
-def _session(scene):
-    s = hg.Session(scene)
+def _session(scene, device):
+    s = hg.Session(scene, device=device)
     s._core.mark_uploaded()  # as after a successful upload: the device copy is current
     return s
 
@@ -22,9 +23,9 @@ def _covered(ranges, rows, row_bytes):
     return True
 
 
-def test_a_moved_node_uploads_only_its_rows():
+def test_a_moved_node_uploads_only_its_rows(device):
     scene = hg.cornell_box()
-    s = _session(scene)
+    s = _session(scene, device)
     box = scene.find("small-box")
     v0, nv, t0, nt = s._storages.meshes.ranges[id(box)]
     m = box.transform.copy()
@@ -38,9 +39,9 @@ def test_a_moved_node_uploads_only_its_rows():
     assert plan["bvh_nodes"][0] == "full" and plan["bvh_blocks"][0] == "full"  # rebuilt or refit: whole
 
 
-def test_material_change_sends_the_records_and_the_nodes_rows():
+def test_material_change_sends_the_records_and_the_nodes_rows(device):
     scene = hg.cornell_box()
-    s = _session(scene)
+    s = _session(scene, device)
     box = scene.find("large-box")
     _, _, t0, nt = s._storages.meshes.ranges[id(box)]
     scene.set_material(box, hg.Material("blue", reflectance=(0.1, 0.1, 0.8)))
@@ -49,9 +50,9 @@ def test_material_change_sends_the_records_and_the_nodes_rows():
     assert plan["tri_material"] == [(4 * t0, 4 * nt)]
 
 
-def test_growing_the_arrays_sends_them_whole_and_freed_rows_are_sent():
+def test_growing_the_arrays_sends_them_whole_and_freed_rows_are_sent(device):
     scene = hg.cornell_box()
-    s = _session(scene)
+    s = _session(scene, device)
     scene.add_node(hg.Node("extra", kernel=shapes.cube(), transform=np.diag([0.1, 0.1, 0.1, 1.0])))
     plan = s.upload_plan()
     assert plan["positions"][0] == "full" and plan["indices"][0] == "full"
@@ -63,10 +64,10 @@ def test_growing_the_arrays_sends_them_whole_and_freed_rows_are_sent():
     assert (4 * t0, 4 * nt) in plan["tri_material"]
 
 
-def test_reported_rows_cover_every_changed_row(rng):
+def test_reported_rows_cover_every_changed_row(rng, device):
     """Random edits; every row whose bytes changed must be in the storages' ranges."""
     scene = hg.cornell_box()
-    s = _session(scene)
+    s = _session(scene, device)
     names = [n.name for n in scene.nodes() if n.kernel is not None and isinstance(n.kernel, hg.MeshKernel)]
     for step in range(6):
         before = {k: np.array(v, copy=True) for k, v in s._storages.arrays().items()

@@ -17,14 +17,14 @@ def _texture(seed=3):
     return t
 
 
-def _session(texels, rotate_deg=0.0, scale=1.0):
+def _session(texels, rotate_deg=0.0, scale=1.0, *, device):
     root = hg.Node("root")
     m = np.eye(4)
     a = np.radians(rotate_deg)
     m[:3, :3] = [[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]]
     tex = hg.Texture(texels, filter="nearest")
     root.add_child(hg.Node("env", kernel=hg.EnvmapKernel(tex, scale), transform=m))
-    return hg.Session(hg.Scene(root, camera=hg.Camera(width=4, height=4)))
+    return hg.Session(hg.Scene(root, camera=hg.Camera(width=4, height=4)), device=device)
 
 
 def reference_pdf(texels, w, rotate_deg=0.0):
@@ -46,8 +46,9 @@ def reference_pdf(texels, w, rotate_deg=0.0):
 
 @pytest.mark.parametrize("rotate", [0.0, 70.0])
 def test_envmap_sampling_matches_its_density(rotate):
+    # CPU only: sample_lights is a C++ hook that runs on the host.
     tex = _texture()
-    s = _session(tex, rotate)
+    s = _session(tex, rotate, device="cpu")
     x = np.zeros((1, 3), np.float32)
     store = {}
 
@@ -67,21 +68,21 @@ def test_envmap_sampling_matches_its_density(rotate):
     assert np.mean(np.abs(store["pdf"][v] - ref) <= 2e-3 * ref) > 0.999
 
 
-def test_white_furnace_under_a_uniform_envmap():
+def test_white_furnace_under_a_uniform_envmap(device):
     # A constant-valued map must behave exactly like the constant environment.
     root = hg.Node("root")
     root.add_child(hg.Node("box", kernel=hg.scene.shapes.cube(), material=hg.Material("white", reflectance=1.0)))
     root.add_child(hg.Node("env", kernel=hg.EnvmapKernel(hg.Texture(np.ones((H, W, 3), np.float32)), scale=0.5)))
     cam = hg.Camera.look_at([2.5, 1.5, 3.0], [0, 0, 0], [0, 1, 0], fov=40, width=24, height=24)
-    s = hg.Session(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=-1)), seed=2)
+    s = hg.Session(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=-1)), seed=2, device=device)
     s.render_pass(64)
     img, var = s.image(), s.variance()
     assert abs(img.mean() - 0.5) < 5 * np.sqrt(var.sum()) / img.size + 1e-4
 
 
-def test_envmap_is_seen_by_escaping_rays():
+def test_envmap_is_seen_by_escaping_rays(device):
     tex = _texture()
-    s = _session(tex)
+    s = _session(tex, device=device)
     # Aim at the centre of texel (row 3, column 5): u = 5.5 / W, v = 3.5 / H, Mitsuba's
     # lat-long convention d = (sin phi sin theta, cos theta, -cos phi sin theta).
     u, v = 5.5 / W, 3.5 / H

@@ -22,7 +22,7 @@ def camera_rays(cam):
 
 
 def first_hits(scene, o, d):
-    s = hg.Session(scene)
+    s = hg.Session(scene, device="cpu")  # intersect() is a host hook: the CPU's hits mark the objects
     t = s._core.intersect(o, d, np.full(len(o), 1e30, np.float32))[0]
     return t
 
@@ -44,17 +44,17 @@ def object_masks(scene):
     return masks
 
 
-def render(light, size=64, spp=64):
+def render(light, device, size=64, spp=64):
     sc = fig8(light)
     sc.camera.width = sc.camera.height = size
-    s = hg.Session(sc, seed=7)
+    s = hg.Session(sc, seed=7, device=device)
     s.render_pass(spp)
     return sc, s.image()
 
 
-def test_fig8_variants_render_plausibly():
-    down_scene, down = render("down")
-    up_scene, up = render("up", spp=256)  # indirect light only: noisier
+def test_fig8_variants_render_plausibly(device):
+    down_scene, down = render("down", device)
+    up_scene, up = render("up", device, spp=256)  # indirect light only: noisier
     masks = object_masks(down_scene)
     for img in (down, up):
         assert np.all(np.isfinite(img)) and img.min() >= 0

@@ -709,7 +709,7 @@ def test_image_errors(tmp_path):
         write_image(tmp_path / "no" / "dir" / "a.exr", np.zeros((2, 2, 3)))
 
 
-def test_json_plastic_and_thin_dielectric_components(tmp_path):
+def test_json_plastic_and_thin_dielectric_components(tmp_path, device):
     # The Mitsuba-model components in JSON: parameters, defaults, validation, convert round trip.
     from hybridgi.loaders.json_writer import scene_to_dict
     d = {"materials": {
@@ -732,7 +732,7 @@ def test_json_plastic_and_thin_dielectric_components(tmp_path):
     again = load_dict(scene_to_dict(s, tmp_path))
     for n in again.root.children:
         assert n.material.components[0].params == c[n.material.name].params
-    assert np.all(np.isfinite(__import__("hybridgi").render(s, spp=2)))
+    assert np.all(np.isfinite(__import__("hybridgi").render(s, spp=2, device=device)))
     for comp, msg in [({"type": "plastic", "diffuse_reflectance": 1.2}, "diffuse_reflectance must be in \\[0, 1\\]"),
                       ({"type": "rough_plastic", "distribution": "phong"}, "distribution"),
                       ({"type": "plastic", "nonlinear": 1}, "nonlinear"),

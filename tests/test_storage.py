@@ -89,8 +89,9 @@ def test_children_inherit_transforms_and_materials():
 
 
 def test_storage_arrays_are_views_of_the_pools():
+    # CPU only: the host storages are checked, no backend work (the CPU backend uses them in place).
     scene = hg.cornell_box()
-    sess = hg.Session(scene)
+    sess = hg.Session(scene, device="cpu")
     arrays = sess._storages.arrays()
     pool = sess._storages.meshes.vertices.cols["positions"]
     assert np.shares_memory(arrays["positions"], pool)

@@ -79,7 +79,7 @@ def test_bad_textures(tmp_path):
                                                                           hg.scene.graph.Texture(TEX * 2))])
 
 
-def test_textured_weight_in_a_render_and_from_json(tmp_path):
+def test_textured_weight_in_a_render_and_from_json(tmp_path, device):
     # A floor whose Lambert weight is a 2x2 texture (nearest), lit by a point
     # light straight above: each quadrant's radiance is T * I / (pi h^2).
     Image.fromarray((np.array([[[255, 0, 0], [0, 255, 0]], [[0, 0, 255], [255, 255, 255]]], np.uint8)),
@@ -93,7 +93,7 @@ def test_textured_weight_in_a_render_and_from_json(tmp_path):
         "kernels": {"rect": {"type": "rectangle"}, "lamp": {"type": "point", "intensity": 40}},
         "nodes": [{"name": "floor", "kernel": "rect", "material": "floor", "transform": [{"scale": 0.05}]},
                   {"name": "lamp", "kernel": "lamp", "transform": [{"translate": [0, 0, 2]}]}]}, base_dir=tmp_path)
-    img = hg.render(scene, spp=16)
+    img = hg.render(scene, spp=16, device=device)
     # Camera x is image-left = world +x (look_at from +z), so image columns are mirrored u.
     base = 40 / np.pi / 4.0
     lit = img.reshape(-1, 3) / base
@@ -117,11 +117,11 @@ def _alpha_scene(alpha_texels):
     return hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=2))
 
 
-def test_alpha_cutouts_for_closest_hit_and_shadow_rays():
+def test_alpha_cutouts_for_closest_hit_and_shadow_rays(device):
     # Left half of the screen (u < 0.5) fully transparent, right half opaque.
     tex = np.ones((1, 2, 4), np.float32)
     tex[0, 0, 3] = 0.0
-    s = hg.Session(_alpha_scene(tex))
+    s = hg.Session(_alpha_scene(tex), device=device)
     o = np.array([[-0.5, 0.0, 2.0], [0.5, 0.0, 2.0]], np.float32)
     d = np.array([[0, 0, -1], [0, 0, -1]], np.float32)
     hit = s.ray_intersect(o, d)
@@ -131,10 +131,10 @@ def test_alpha_cutouts_for_closest_hit_and_shadow_rays():
     np.testing.assert_array_equal(s.ray_test(up, np.array([[0, 0, 1]] * 2, np.float32), 2.9), [False, True])
 
 
-def test_stochastic_alpha_passes_the_expected_fraction():
+def test_stochastic_alpha_passes_the_expected_fraction(device):
     tex = np.ones((1, 1, 4), np.float32)
     tex[0, 0, 3] = 0.3  # 30% opaque everywhere
-    s = hg.Session(_alpha_scene(tex))
+    s = hg.Session(_alpha_scene(tex), device=device)
     rng = np.random.default_rng(0)
     o = np.concatenate([rng.uniform(-0.9, 0.9, (20000, 2)), np.full((20000, 1), 2.0)], axis=1).astype(np.float32)
     d = np.tile(np.array([[0, 0, -1]], np.float32), (20000, 1))
@@ -145,7 +145,7 @@ def test_stochastic_alpha_passes_the_expected_fraction():
     np.testing.assert_array_equal(t, again)  # the same ray makes the same decision
 
 
-def _lit_floor(material, h=2.0, I=10.0):
+def _lit_floor(material, device, h=2.0, I=10.0):
     """A floor rectangle (scale 5, so dp/du = (10, 0, 0)) under a point light at height h; centre radiance."""
     root = hg.Node("root")
     root.add_child(hg.Node("floor", kernel=hg.scene.shapes.rectangle(), transform=np.diag([5, 5, 1, 1]),
@@ -153,25 +153,25 @@ def _lit_floor(material, h=2.0, I=10.0):
     lamp = np.eye(4); lamp[2, 3] = h
     root.add_child(hg.Node("lamp", kernel=hg.PointLightKernel(I), transform=lamp))
     cam = hg.Camera.look_at([0, 0, 1], [0, 0, 0], [0, 1, 0], fov=0.5, width=4, height=4)
-    img = hg.render(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=2)), spp=4)
+    img = hg.render(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=2)), spp=4, device=device)
     return img.mean(axis=(0, 1)), 0.8 / np.pi * I / h ** 2
 
 
-def test_normal_map_tilts_the_shading_normal():
+def test_normal_map_tilts_the_shading_normal(device):
     tilt = np.radians(35.0)
     rgb = np.array([0.5 + 0.5 * np.sin(tilt), 0.5, 0.5 + 0.5 * np.cos(tilt)], np.float32)
     nm = hg.scene.graph.Texture(np.tile(rgb, (4, 4, 1)), filter="nearest")
-    got, flat = _lit_floor(hg.Material("f", reflectance=0.8, normal_map=nm))
+    got, flat = _lit_floor(hg.Material("f", reflectance=0.8, normal_map=nm), device)
     np.testing.assert_allclose(got, flat * np.cos(tilt), rtol=2e-3)
 
 
-def test_bump_map_tilts_by_the_height_gradient():
+def test_bump_map_tilts_by_the_height_gradient(device):
     # h(u) = u across the texture: dh/du = 1, so n' ~ dp/du x dp/dv + ... tilts by atan(scale / |dp/du|).
     w = 64
     ramp = np.tile(((np.arange(w) + 0.5) / w)[None, :, None], (4, 1, 1)).astype(np.float32)
     bm = hg.scene.graph.Texture(ramp, filter="bilinear", wrap="clamp")
     scale = 4.0
-    got, flat = _lit_floor(hg.Material("f", reflectance=0.8, bump_map=bm, bump_scale=scale))
+    got, flat = _lit_floor(hg.Material("f", reflectance=0.8, bump_map=bm, bump_scale=scale), device)
     np.testing.assert_allclose(got, flat * np.cos(np.arctan(scale / 10.0)), rtol=2e-3)
 
 
