@@ -27,10 +27,10 @@ def wave(pos, amp, phase=0.0):
 
 # --------------------------------------------------------------------------- refit
 @pytest.mark.parametrize("builder", ["binned", "ploc"])
-def test_refit_boxes_contain_moved_triangles_and_hits_match_a_rebuild(rng, builder):
+def test_refit_boxes_contain_moved_triangles_and_hits_match_a_rebuild(rng, builder, device):
     pos, idx = spot_mesh()
     scene = mesh_scene(pos, idx)
-    s = hg.Session(scene, bvh_builder=builder, bvh_update="refit")
+    s = hg.Session(scene, bvh_builder=builder, bvh_update="refit", device=device)
     assert s.stats["bvh_update"] == "build"
     moved = wave(pos, 0.05)
     scene.set_vertices("mesh", moved)
@@ -43,7 +43,7 @@ def test_refit_boxes_contain_moved_triangles_and_hits_match_a_rebuild(rng, build
     assert found.sum() > 20_000
     np.testing.assert_array_equal(np.isfinite(hit["t"]), found)
     np.testing.assert_array_equal(hit["t"][found], t_ref[found])
-    fresh = hg.Session(mesh_scene(moved, idx), bvh_builder=builder)  # a rebuild on the moved mesh
+    fresh = hg.Session(mesh_scene(moved, idx), bvh_builder=builder, device=device)  # a rebuild on the moved mesh
     h2 = fresh.ray_intersect(o, d)
     np.testing.assert_array_equal(h2["t"], hit["t"])
     np.testing.assert_array_equal(s.ray_test(o, d), fresh.ray_test(o, d))
@@ -51,7 +51,7 @@ def test_refit_boxes_contain_moved_triangles_and_hits_match_a_rebuild(rng, build
     assert s.stats["sah_cost"] < 1.3 * fresh.stats["sah_cost"]
 
 
-def test_refit_policy_rebuilds_when_the_sah_degrades(rng):
+def test_refit_policy_rebuilds_when_the_sah_degrades(rng, device):
     """auto: moves that keep the tree good are refit; pulling one of two interleaved triangle
     soups away stretches every node that mixes them, the refit tree's SAH cost exceeds
     refit_limit x the built one's, and the BVH is rebuilt."""
@@ -60,7 +60,7 @@ def test_refit_policy_rebuilds_when_the_sah_degrades(rng):
     root.add_child(hg.Node("b", kernel=hg.MeshKernel(*random_soup(rng, 2000))))
     scene = hg.Scene(root, camera=hg.Camera(width=8, height=8))
     probe = (np.zeros((1, 3)), [[0, 0, 1]])
-    s = hg.Session(scene, bvh_update="auto")
+    s = hg.Session(scene, bvh_update="auto", device=device)
     m = np.eye(4)
     m[0, 3] = 0.01  # a small move: refit
     scene.set_transform(a, m)
@@ -71,12 +71,12 @@ def test_refit_policy_rebuilds_when_the_sah_degrades(rng):
     s.ray_test(*probe)
     assert s.stats["bvh_update"] == "build" and "refit SAH" in s.stats["bvh_note"], s.stats
     # "refit" keeps refitting however bad the tree gets, "rebuild" never refits
-    r = hg.Session(scene, bvh_update="refit")
+    r = hg.Session(scene, bvh_update="refit", device=device)
     m[0, 3] = -10.0
     scene.set_transform(a, m)
     r.ray_test(*probe)
     assert r.stats["bvh_update"] == "refit"
-    b = hg.Session(scene, bvh_update="rebuild")
+    b = hg.Session(scene, bvh_update="rebuild", device=device)
     scene.set_transform(a, np.eye(4))
     b.ray_test(*probe)
     assert b.stats["bvh_update"] == "build" and b.stats["bvh_builds"] == 2
@@ -92,18 +92,18 @@ def _triangle_cornell_box():
     return scene
 
 
-def test_scenes_with_shapes_are_rebuilt():
+def test_scenes_with_shapes_are_rebuilt(device):
     scene = hg.cornell_box()
-    s = hg.Session(scene)
+    s = hg.Session(scene, device=device)
     s.ray_test(np.zeros((1, 3)), [[0, 0, 1]])
     scene.set_material("floor", hg.Material("red", reflectance=(0.8, 0.1, 0.1)))
     s.ray_test(np.zeros((1, 3)), [[0, 0, 1]])
     assert s.stats["bvh_update"] == "build" and s.stats["bvh_builds"] == 2
 
 
-def test_topology_changes_rebuild():
+def test_topology_changes_rebuild(device):
     scene = _triangle_cornell_box()
-    s = hg.Session(scene)
+    s = hg.Session(scene, device=device)
     scene.add_node(hg.Node("extra", kernel=shapes.cube(), transform=np.diag([0.1, 0.1, 0.1, 1.0])))
     s.ray_test(np.zeros((1, 3)), [[0, 0, 1]])
     assert s.stats["bvh_update"] == "build" and s.stats["bvh_builds"] == 2
@@ -113,7 +113,7 @@ def test_topology_changes_rebuild():
 
 
 # --------------------------------------------------------------------------- set_vertices / update
-def test_set_vertices_moves_every_instance_and_checks_input():
+def test_set_vertices_moves_every_instance_and_checks_input(device):
     k = shapes.cube()
     root = hg.Node("root")
     root.add_child(hg.Node("a", kernel=k, transform=np.diag([1, 1, 1, 1.0])))
@@ -121,7 +121,7 @@ def test_set_vertices_moves_every_instance_and_checks_input():
     t[0, 3] = 5
     root.add_child(hg.Node("b", kernel=k, transform=t))
     scene = hg.Scene(root)
-    s = hg.Session(scene, bvh_update="refit")
+    s = hg.Session(scene, bvh_update="refit", device=device)
     scene.set_vertices("a", k.positions * 2)
     o = np.array([[0, 0, -10], [5, 0, -10]], np.float32)
     d = np.array([[0, 0, 1], [0, 0, 1]], np.float32)
@@ -222,6 +222,7 @@ def test_bad_animation_keys_are_named_errors(anim, message):
 
 
 def test_bad_bvh_settings_are_named_errors():
+    # CPU only: the settings are checked and resolved on the host.
     doc = _animated_doc({"times": [0], "translate": [[0, 0, 0]]})
     with pytest.raises(hg.SceneError, match=r"\$\.bvh\.builder: expected one of \"binned\", \"ploc\""):
         load_dict({**doc, "bvh": {"builder": "sah"}}, source="s.json")
@@ -229,7 +230,7 @@ def test_bad_bvh_settings_are_named_errors():
         load_dict({**doc, "bvh": {"refit_limit": 0.5}}, source="s.json")
     s = load_dict({**doc, "bvh": {"builder": "ploc", "update": "rebuild"}})
     assert (s.bvh.builder, s.bvh.update) == ("ploc", "rebuild")
-    sess = hg.Session(s)
+    sess = hg.Session(s, device="cpu")
     assert sess.stats["bvh_builder"] == "ploc"
 
 
@@ -276,9 +277,9 @@ def _centroid_column(img):
     return float((w.sum(axis=0) * np.arange(img.shape[1])).sum() / w.sum())
 
 
-def test_moving_box_moves_in_the_image_as_projected():
+def test_moving_box_moves_in_the_image_as_projected(device):
     scene = _moving_box_scene()
-    s = hg.Session(scene, bvh_builder="ploc")
+    s = hg.Session(scene, bvh_builder="ploc", device=device)
     cols, updates = [], []
     for t in (0.0, 0.5, 1.0):
         s.set_time(t)
@@ -322,8 +323,9 @@ def test_cli_renders_numbered_frames(tmp_path):
 
 
 def test_set_time_needs_a_scene_graph(tmp_path):
+    # CPU only: the error is raised on the host.
     scene = _moving_box_scene(8)
     hg.save_scene_arrays(scene, tmp_path / "a.npz")
-    s = hg.Session(hg.load_scene_arrays(tmp_path / "a.npz"))
+    s = hg.Session(hg.load_scene_arrays(tmp_path / "a.npz"), device="cpu")
     with pytest.raises(hg.SceneError, match="no scene graph to animate"):
         s.set_time(0.5)

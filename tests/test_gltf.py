@@ -138,8 +138,8 @@ def load(path, **kw):
         return hg.load_file(path, **kw)
 
 
-def render(scene, spp=4, max_depth=1):
-    s = hg.Session(scene, seed=1, max_depth=max_depth)
+def render(scene, spp=4, max_depth=1, *, device):
+    s = hg.Session(scene, seed=1, max_depth=max_depth, device=device)
     s.render_pass(spp)
     return s.image()
 
@@ -333,14 +333,14 @@ def _camera_scene(tmp_path, **load_kw):
     return hg.load_file(g.write(tmp_path), **load_kw)
 
 
-def test_camera_conversion_and_emission(tmp_path):
+def test_camera_conversion_and_emission(tmp_path, device):
     sc = _camera_scene(tmp_path, width=48)
     cam = sc.camera
     assert (cam.width, cam.height, cam.fov_axis) == (48, 32, "y")
     assert cam.fov == pytest.approx(math.degrees(0.5))
     np.testing.assert_allclose(cam.to_world, sc.find("cam").world_transform() @ np.diag([-1, 1, -1, 1]),
                                atol=1e-12)
-    img = render(sc)
+    img = render(sc, device=device)
     red = img[..., 0] > 1.0
     x, y = centroid(red)
     assert abs(x - 24) < 0.5 and abs(y - 16) < 0.5, (x, y)
@@ -367,13 +367,13 @@ def test_camera_option_and_size(tmp_path):
         load(p, camera="nope")
 
 
-def test_default_camera_frames_the_scene(tmp_path):
+def test_default_camera_frames_the_scene(tmp_path, device):
     g = G()
     g.node(name="light", mesh=g.mesh(QUAD_P, QUAD_I, material=g.emissive([1, 1, 1])), translation=[3, 4, 5],
            scale=[2, 1, 1])
     sc = load(g.write(tmp_path), width=32)
     assert (sc.camera.width, sc.camera.height) == (32, 32)
-    img = render(sc)
+    img = render(sc, device=device)
     x, y = centroid(img[..., 0] > 0.5)
     assert abs(x - 16) < 0.5 and abs(y - 16) < 0.5
     lit = np.nonzero((img[..., 0] > 0.5).any(axis=0))[0]
@@ -381,17 +381,17 @@ def test_default_camera_frames_the_scene(tmp_path):
 
 
 @pytest.mark.parametrize("double_sided", [False, True])
-def test_emission_is_one_sided_unless_double_sided(tmp_path, double_sided):
+def test_emission_is_one_sided_unless_double_sided(tmp_path, double_sided, device):
     g = G()
     g.node(name="panel", mesh=g.mesh(QUAD_P, QUAD_I, material=g.emissive([0.5, 0.5, 0.5], strength=2,
                                                                         double_sided=double_sided)))
     g.camera(0.3, aspect=1.0, translation=[0, 0, -4], rotation=_quat([0, 1, 0], 180))  # behind the panel
     sc = load(g.write(tmp_path), width=8)
     assert sc.find("panel").emitter.two_sided is double_sided
-    np.testing.assert_allclose(render(sc)[4, 4], 1.0 if double_sided else 0.0)
+    np.testing.assert_allclose(render(sc, device=device)[4, 4], 1.0 if double_sided else 0.0)
 
 
-def test_mirrored_node_keeps_front_faces(tmp_path):
+def test_mirrored_node_keeps_front_faces(tmp_path, device):
     # glTF: a transform with det < 0 makes clockwise triangles the front; the emitter still faces +z
     g = G()
     m = g.mesh(QUAD_P, QUAD_I, material=g.emissive([1, 1, 1]))
@@ -402,10 +402,10 @@ def test_mirrored_node_keeps_front_faces(tmp_path):
     a, b = sc.find("mirrored").kernel, sc.find("plain").kernel
     assert a is not b
     np.testing.assert_array_equal(a.indices, b.indices[:, [0, 2, 1]])
-    np.testing.assert_allclose(render(sc)[4, 4], 1.0)
+    np.testing.assert_allclose(render(sc, device=device)[4, 4], 1.0)
 
 
-def test_point_light_irradiance(tmp_path):
+def test_point_light_irradiance(tmp_path, device):
     # as tests/test_render.py: radiance straight below a point light of intensity I at height h over a
     # diffuse floor of albedo a is a/pi * I / h^2 (max_depth 2). Here I = intensity (cd = W/sr) * color.
     # metallic 0, roughness 1 (default): Lambert 0.96 a plus the specular lobe 0.04 GGX at alpha 1, which at
@@ -422,13 +422,13 @@ def test_point_light_irradiance(tmp_path):
     g.camera(0.02, aspect=1.0, translation=[0, 1, 0], rotation=_quat([1, 0, 0], -90))  # looks down
     sc = load(g.write(tmp_path), width=8)
     assert sc.find("lamp").kernel.intensity == pytest.approx(tuple(intensity * color))
-    img = render(sc, spp=4, max_depth=2)
+    img = render(sc, device=device, spp=4, max_depth=2)
     np.testing.assert_allclose(img, np.broadcast_to((0.96 * a + 0.01) / np.pi * intensity * color / h ** 2, img.shape),
                                rtol=1e-3)
 
 
 @pytest.mark.parametrize("kind", ["spot", "directional"])
-def test_spot_and_directional_lights(tmp_path, kind):
+def test_spot_and_directional_lights(tmp_path, kind, device):
     # A light above a diffuse floor, shining down its node's -Z (rotated to point at -y): the
     # floor straight below gets E = I / h^2 (spot, inside the inner cone) or E (directional),
     # radiance (0.96 a + 0.01) / pi * E as in test_point_light_irradiance.
@@ -453,7 +453,7 @@ def test_spot_and_directional_lights(tmp_path, kind):
         e = intensity * color / h ** 2
     else:
         e = intensity * color
-    img = render(sc, spp=4, max_depth=2)
+    img = render(sc, device=device, spp=4, max_depth=2)
     np.testing.assert_allclose(img, np.broadcast_to((0.96 * a + 0.01) / np.pi * e, img.shape), rtol=1e-3)
 
 
@@ -563,7 +563,7 @@ def test_sampler_mapping(tmp_path, sampler, expect, warn):
     assert (t.filter, t.wrap) == expect
 
 
-def test_alpha_mask_is_thresholded_and_blend_kept(tmp_path):
+def test_alpha_mask_is_thresholded_and_blend_kept(tmp_path, device):
     px = np.zeros((1, 4, 4), np.uint8)
     px[..., :3] = 255
     px[0, :, 3] = [0, 100, 140, 255]  # alpha 0, 0.39, 0.55, 1 (alpha is linear: not sRGB-decoded)
@@ -583,14 +583,14 @@ def test_alpha_mask_is_thresholded_and_blend_kept(tmp_path):
     # (nearest: bilinear filtering would blend the 0/1 texels into stochastic opacity between texel centres)
     s = hg.Session(load(_textured(tmp_path, {"pbrMetallicRoughness": base, "alphaMode": "MASK", "alphaCutoff": 0.45},
                                   px, rgba=True, container="glb", sampler={"magFilter": 9728, "wrapS": 33071,
-                                                                           "wrapT": 33071})))
+                                                                           "wrapT": 33071})), device=device)
     o = np.array([[-0.9, 0.0, 1.0], [0.9, 0.0, 1.0]], np.float32)
     hit = s.ray_intersect(o, np.array([[0, 0, -1]] * 2, np.float32))
     assert not np.isfinite(hit["t"][0]) or hit["t"][0] > 1e30
     assert hit["t"][1] == pytest.approx(1.0)
 
 
-def test_normal_texture_frame(tmp_path):
+def test_normal_texture_frame(tmp_path, device):
     # A glTF normal map tilted by 40 degrees towards +Y of its tangent space ("up" in the image). QUAD_UV puts
     # the top of the image at world +y, so the shading normal must lean towards +y: a lamp up there lights it
     # at ~cos 5 degrees, one at -y at ~cos 85 degrees. Stored texels are used as they are (no green flip).
@@ -606,7 +606,7 @@ def test_normal_texture_frame(tmp_path):
         lamp = np.eye(4); lamp[1, 3], lamp[2, 3] = y, 2.0
         sc.add_node(hg.Node("lamp", kernel=hg.PointLightKernel(10.0), transform=lamp))
         sc.camera = hg.Camera.look_at([0, 0, 1], [0, 0, 0], [0, 1, 0], fov=0.5, width=4, height=4)
-        out.append(render(sc, spp=4, max_depth=2).mean())
+        out.append(render(sc, device=device, spp=4, max_depth=2).mean())
     assert out[0] > 5 * out[1], out
     with pytest.warns(SceneWarning, match=r"\$\.materials\[0\]\.normalTexture\.scale: a normal scale of 0\.5"):
         hg.load_file(_textured(tmp_path, dict(mat, normalTexture={"index": 0, "scale": 0.5}), px))
@@ -636,7 +636,7 @@ def test_emissive_texture_is_averaged(tmp_path):
     np.testing.assert_allclose(sc.find("q").emitter.radiance, [0.5, 0.5, 0], rtol=1e-6)
 
 
-def test_textured_quad_in_a_render(tmp_path):
+def test_textured_quad_in_a_render(tmp_path, device):
     # As tests/test_textures.py: a quad whose base colour is a 2x2 texture (nearest, clamp), metallic 0 and
     # roughness 1, under a point light straight above. Each quadrant's radiance is (0.96 T + 0.01) I / (pi h^2):
     # Lambert (1 - 0.04) T plus the 0.04 GGX lobe at alpha 1, (1 / pi) / 4 at normal incidence.
@@ -648,7 +648,7 @@ def test_textured_quad_in_a_render(tmp_path):
     lamp = np.eye(4); lamp[2, 3] = 2.0
     sc.add_node(hg.Node("lamp", kernel=hg.PointLightKernel(40.0), transform=lamp))
     sc.camera = hg.Camera.look_at([0, 0, 4], [0, 0, 0], [0, 1, 0], fov=1.0, width=2, height=2)
-    img = render(sc, spp=16, max_depth=2) / (40 / np.pi / 4.0)
+    img = render(sc, device=device, spp=16, max_depth=2) / (40 / np.pi / 4.0)
     # uv (0, 0), the image's top-left texel, sits at world (-x, +y): the top-left of this camera's view
     expect = 0.96 * px / 255.0 + 0.01
     np.testing.assert_allclose(img, expect, rtol=2e-3, atol=1e-4)
@@ -780,7 +780,7 @@ def test_glb_without_bin_chunk(tmp_path):
 
 # --------------------------------------------------------------------------- third-party asset (not in the repo)
 @pytest.mark.skipif(not HELMET.is_file(), reason="../shared/scenes/gltf-damaged-helmet is not on this machine")
-def test_damaged_helmet():
+def test_damaged_helmet(device):
     with pytest.warns(SceneWarning) as rec:
         sc = hg.load_file(HELMET, width=32, height=32)
     msgs = [str(w.message) for w in rec]
@@ -790,7 +790,7 @@ def test_damaged_helmet():
     meshes = [n for n in sc.nodes() if isinstance(n.kernel, hg.MeshKernel)]
     assert len(meshes) == 1 and meshes[0].kernel.num_triangles == 15452
     assert meshes[0].kernel.normals is not None and meshes[0].kernel.uvs is not None
-    s = hg.Session(sc, seed=0)
+    s = hg.Session(sc, device=device, seed=0)
     s.render_pass(1)
     img = s.image()
     assert img.shape == (32, 32, 3) and np.all(np.isfinite(img))

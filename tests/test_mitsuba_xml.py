@@ -73,32 +73,32 @@ def test_cbox_params_override_defaults():
     assert (s.camera.width, s.camera.height, s.integrator.max_depth) == (32, 32, 3)
 
 
-def _cbox_render(scene, spp):
-    s = hg.Session(scene, seed=11)
+def _cbox_render(scene, spp, device):
+    s = hg.Session(scene, seed=11, device=device)
     s.render_pass(spp)
     return s.image(), s.variance()
 
 
-def test_cbox_rgb_matches_mitsuba():
+def test_cbox_rgb_matches_mitsuba(device):
     spp = 128
-    img, var = _cbox_render(load_quiet(CBOX), spp)
+    img, var = _cbox_render(load_quiet(CBOX), spp, device)
     assert_matches_reference(img, var, "mitsuba_cbox_rgb.npz", spp)
 
 
-def test_a_wrong_xml_scene_fails_the_mitsuba_comparison():
+def test_a_wrong_xml_scene_fails_the_mitsuba_comparison(device):
     # The comparison must be able to fail: the same file with a 3% darker light is caught.
     ref_mean, ref_se, ref_spp = load_reference("mitsuba_cbox_rgb.npz")
     scene = load_quiet(CBOX)
     lum = scene.find("cbox_luminaire")
     lum.emitter = hg.AreaEmitter(radiance=tuple(0.97 * np.array(lum.emitter.radiance)))
-    img, var = _cbox_render(scene, 64)  # half the samples of the real comparison: still caught
+    img, var = _cbox_render(scene, 64, device)  # half the samples of the real comparison: still caught
     z = block_z(img, ref_mean, noise_variance(var, ref_se, ref_spp, 64))
     assert (2 * stats.norm.sf(np.abs(z))).min() < 0.01 / z.size
 
 
 # --------------------------------------------------------------------------- convert to JSON
 @pytest.mark.parametrize("which", ["xml-cbox", "cornell_box"])
-def test_json_round_trip_renders_identically(tmp_path, which):
+def test_json_round_trip_renders_identically(tmp_path, which, device):
     scene = load_quiet(CBOX) if which == "xml-cbox" else hg.cornell_box()
     out = tmp_path / "sub" / "scene.json"
     out.parent.mkdir()
@@ -115,11 +115,11 @@ def test_json_round_trip_renders_identically(tmp_path, which):
     assert [n.name for n in back.nodes()[1:]] == [n.name for n in scene.nodes()[1:]]
     for s in (scene, back):
         s.camera.width, s.camera.height = 24, 20
-    a, b = hg.render(scene, spp=4, seed=9), hg.render(back, spp=4, seed=9)
+    a, b = hg.render(scene, device=device, spp=4, seed=9), hg.render(back, device=device, spp=4, seed=9)
     assert a.tobytes() == b.tobytes()
 
 
-def test_json_writer_inlines_generated_and_changed_meshes(tmp_path):
+def test_json_writer_inlines_generated_and_changed_meshes(tmp_path, device):
     (tmp_path / "tri.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 0.25\nf 1/1 2/2 3/3\n")
     p = scene_file(tmp_path, '''
 <shape type="obj" id="plain"><string name="filename" value="tri.obj"/></shape>
@@ -140,7 +140,7 @@ def test_json_writer_inlines_generated_and_changed_meshes(tmp_path):
     assert k["point"] == {"type": "point", "intensity": [1.0, 1.0, 1.0]}
     write_file(scene, tmp_path / "out.json")
     back = hg.load_file(tmp_path / "out.json")
-    assert hg.render(scene, spp=2, seed=1).tobytes() == hg.render(back, spp=2, seed=1).tobytes()
+    assert hg.render(scene, device=device, spp=2, seed=1).tobytes() == hg.render(back, device=device, spp=2, seed=1).tobytes()
 
 
 # --------------------------------------------------------------------------- not supported
@@ -404,7 +404,7 @@ def test_mitsuba_defaults(tmp_path):
     assert s.camera.filter == "gaussian"
 
 
-def test_shapegroup_instances_share_kernels(tmp_path):
+def test_shapegroup_instances_share_kernels(tmp_path, device):
     (tmp_path / "tri.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
     p = scene_file(tmp_path, f'''
 <shape type="shapegroup" id="group">
@@ -431,7 +431,7 @@ def test_shapegroup_instances_share_kernels(tmp_path):
     write_file(s, tmp_path / "groups.json")
     back = hg.load_file(tmp_path / "groups.json")
     assert back.find("left/tri").kernel is back.find("right/tri").kernel
-    assert hg.render(s, spp=1).tobytes() == hg.render(back, spp=1).tobytes()
+    assert hg.render(s, device=device, spp=1).tobytes() == hg.render(back, device=device, spp=1).tobytes()
     bad = scene_file(tmp_path, '''<shape type="shapegroup" id="g"><shape type="rectangle">
 <emitter type="area"/></shape></shape>''', name="bad.xml")
     with pytest.raises(UnsupportedError, match=r"bad.xml:3: emitter type 'area': an emitter inside a shapegroup"):
@@ -537,7 +537,7 @@ def test_cli_render_convert_and_lenient(tmp_path):
 
 
 
-def test_new_materials_and_lights_map_onto_components(tmp_path):
+def test_new_materials_and_lights_map_onto_components(tmp_path, device):
     # Mitsuba's dielectric/conductor/roughconductor/roughdielectric/blendbsdf and spot/directional.
     body = f"""{SENSOR}
 <shape type="rectangle"><bsdf type="dielectric"><string name="int_ior" value="water"/></bsdf></shape>
@@ -564,7 +564,7 @@ def test_new_materials_and_lights_map_onto_components(tmp_path):
     assert spot.kernel.cutoff_angle == 30 and spot.kernel.beam_width == 22.5
     sun = [n for n in scene.nodes() if isinstance(n.kernel, hg.DirectionalLightKernel)][0]
     np.testing.assert_allclose(sun.world_transform()[:3, 2], [0, 0, -1], atol=1e-12)
-    img = hg.render(scene, spp=1)
+    img = hg.render(scene, device=device, spp=1)
     assert np.all(np.isfinite(img))
     assert mats[2].components[0].params["distribution"] == "ggx"
     # Mitsuba's default distribution is beckmann, alpha 0.1.
@@ -580,7 +580,7 @@ def test_new_materials_and_lights_map_onto_components(tmp_path):
             hg.load_file(p)
 
 
-def test_bitmap_texture_on_diffuse(tmp_path):
+def test_bitmap_texture_on_diffuse(tmp_path, device):
     import shutil
     shutil.copy(Path(__file__).parent / "data" / "textures" / "patches.png", tmp_path / "patches.png")
     body = f"""{SENSOR}
@@ -591,21 +591,21 @@ def test_bitmap_texture_on_diffuse(tmp_path):
     m = [n.material for n in scene.nodes() if n.material is not None][0]
     t = m.components[0].weight_texture
     assert t is not None and t.filter == "nearest" and t.wrap == "clamp" and t.texels.shape == (8, 8, 4)
-    assert np.all(np.isfinite(hg.render(scene, spp=1)))
+    assert np.all(np.isfinite(hg.render(scene, device=device, spp=1)))
     bad = body.replace('value="clamp"', 'value="mirror"')
     with pytest.raises(UnsupportedError, match="wrap_mode 'mirror' is not supported"):
         hg.load_file(scene_file(tmp_path, bad))
 
 
-def test_constant_emitter(tmp_path):
+def test_constant_emitter(tmp_path, device):
     p = scene_file(tmp_path, f'{SENSOR}<emitter type="constant"><rgb name="radiance" value="0.5, 1, 2"/></emitter>')
     s = hg.load_file(p)
     env = [n for n in s.nodes() if isinstance(n.kernel, hg.ConstantLightKernel)]
     assert len(env) == 1 and env[0].kernel.radiance == (0.5, 1.0, 2.0)
-    np.testing.assert_allclose(hg.render(s, spp=1).mean(axis=(0, 1)), [0.5, 1.0, 2.0], rtol=1e-6)  # seen directly
+    np.testing.assert_allclose(hg.render(s, device=device, spp=1).mean(axis=(0, 1)), [0.5, 1.0, 2.0], rtol=1e-6)  # seen directly
 
 
-def test_plastics_thin_dielectric_and_adapters(tmp_path):
+def test_plastics_thin_dielectric_and_adapters(tmp_path, device):
     import shutil
     from PIL import Image
     Image.fromarray((np.random.default_rng(0).random((4, 4, 3)) * 255).astype(np.uint8)).save(tmp_path / "n.png")
@@ -655,7 +655,7 @@ def test_plastics_thin_dielectric_and_adapters(tmp_path):
     np.testing.assert_allclose(ck.texels[..., 0], [[0.9, 0.2], [0.2, 0.9]])
     g = m["g"]
     assert g.components[0].type == "mirror" and g.alpha.texels.shape == (4, 4, 4)
-    assert np.all(np.isfinite(hg.render(s, spp=2)))
+    assert np.all(np.isfinite(hg.render(s, device=device, spp=2)))
     # errors, each naming the element
     bad = {
         '<bsdf type="roughplastic"><float name="alpha_u" value="0.1"/><float name="alpha_v" value="0.2"/></bsdf>':
