@@ -36,10 +36,11 @@ def core_surface(k: BezierKernel) -> BezierKernel:
 
 
 def session(kernel, transform=None):
+    """A CPU session: its users test the core's host hooks (surfaces, intersect, occluded, bvh_arrays)."""
     root = hg.Node("root")
     root.add_child(hg.Node("x", kernel=kernel, transform=transform, material=hg.Material("m", reflectance=0.5)))
     cam = hg.Camera.look_at([0, -10, 4], [0, 0, 1.5], [0, 0, 1], width=8, height=8)
-    return hg.Session(hg.Scene(root, camera=cam))
+    return hg.Session(hg.Scene(root, camera=cam), device="cpu")
 
 
 def query(s, o, d, tmax=None):
@@ -248,6 +249,7 @@ def teapot_rays(k, rng, n):
 
 
 def test_teapot_rays_vs_float64_reference(teapot):
+    # CPU only: the core's host hooks (surfaces, intersect, occluded, bvh_arrays) are tested.
     n = 12000
     rng = np.random.default_rng(7)
     ref = core_surface(teapot)
@@ -299,6 +301,7 @@ def test_teapot_rays_vs_float64_reference(teapot):
 @pytest.mark.parametrize("level", [0, 2, 5])
 def test_subdivision_levels_agree(teapot, level):
     """The BVH subdivision is only an acceleration: hits are the same at any level."""
+    # CPU only: the core's host hooks (surfaces, intersect, occluded, bvh_arrays) are tested.
     rng = np.random.default_rng(level)
     n = 4000
     o = np.array([1.0, -9, 5]) + rng.normal(size=(n, 3)) * 0.1
@@ -314,6 +317,7 @@ def test_subdivision_levels_agree(teapot, level):
 
 def test_transformed_teapot(teapot):
     """Node transforms: rotation, non-uniform scale and translation."""
+    # CPU only: the core's host hooks (surfaces, intersect, occluded, bvh_arrays) are tested.
     a = np.radians(30)
     M = np.array([[np.cos(a), -np.sin(a), 0, 1], [np.sin(a), np.cos(a), 0, -2], [0, 0, 1, 0.5], [0, 0, 0, 1]])
     M = M @ np.diag([0.5, 1.5, 2.0, 1.0])
@@ -348,6 +352,7 @@ def edge_targets(k, rng, n):
 
 @pytest.mark.parametrize("shape,level", [("vase", 1), ("vase", 3), ("cube", 1), ("cube", 4)])
 def test_closed_surfaces_are_watertight(shape, level):
+    # CPU only: the core's host hooks (surfaces, intersect, occluded, bvh_arrays) are tested.
     cp = revolved(VASE) if shape == "vase" else pillow_cube()
     k = BezierKernel(cp, level)
     ref = core_surface(k)
@@ -389,6 +394,7 @@ def overshoot(t, d, ng):
 def test_teapot_seams(teapot):
     """Rays at the teapot's patch and sub-patch boundaries, its lid apex and bottom
     centre, from outside, hit at the target or before it."""
+    # CPU only: the core's host hooks (surfaces, intersect, occluded, bvh_arrays) are tested.
     ref = core_surface(teapot)
     rng = np.random.default_rng(11)
     n = 8000
@@ -414,6 +420,7 @@ def test_tessellation_is_closed():
 
 # ---------------------------------------------------------------- bounds, shadows
 def test_bounds_contain_surface(teapot):
+    # CPU only: the core's host hooks (surfaces, intersect, occluded, bvh_arrays) are tested.
     a = np.radians(40)
     M = np.array([[np.cos(a), 0, np.sin(a), 3], [0, 1, 0, 0], [-np.sin(a), 0, np.cos(a), 1], [0, 0, 0, 1]]) @ np.diag([2, 1, 0.5, 1])
     s = session(teapot, M)
@@ -436,6 +443,7 @@ def test_bounds_contain_surface(teapot):
 
 
 def test_shadow_rays_agree_with_closest_hits(teapot):
+    # CPU only: the core's host hooks (surfaces, intersect, occluded, bvh_arrays) are tested.
     s = session(teapot)
     rng = np.random.default_rng(4)
     n = 5000
@@ -449,6 +457,7 @@ def test_shadow_rays_agree_with_closest_hits(teapot):
 
 
 def test_flip_normals(teapot):
+    # CPU only: the core's host hooks (surfaces, intersect, occluded, bvh_arrays) are tested.
     o = np.array([[0.0, -8, 1.5]])
     d = np.array([[0.0, 1, 0]])
     n0 = query(session(teapot), o, d)[3]
@@ -459,6 +468,7 @@ def test_flip_normals(teapot):
 
 # ---------------------------------------------------------------- scene format
 def test_json_scene(tmp_path, teapot):
+    # CPU only: the core's host hooks (surfaces, intersect, occluded, bvh_arrays) are tested.
     (tmp_path / "p").mkdir()
     (tmp_path / "p" / "teapot").write_bytes(TEAPOT.read_bytes())
     one = teapot.control_points[:1].tolist()
@@ -475,7 +485,7 @@ def test_json_scene(tmp_path, teapot):
     again = BezierKernel.from_spec(json.loads(json.dumps(spec)), "x")
     np.testing.assert_array_equal(again.control_points, ks[1].control_points)
     assert again.subdivision == 2 and again.flip_normals
-    t = hg.Session(scene)._core.surfaces(np.float32([[0, -8, 1.5]]), np.float32([[0, 1, 0]]), np.float32([np.inf]))[0]
+    t = hg.Session(scene, device="cpu")._core.surfaces(np.float32([[0, -8, 1.5]]), np.float32([[0, 1, 0]]), np.float32([np.inf]))[0]
     assert 5 < t[0] < 7
 
 
@@ -513,14 +523,14 @@ def teapot_scene(kernel):
     return hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=3))
 
 
-def test_render_matches_fine_tessellation(teapot):
+def test_render_matches_fine_tessellation(teapot, device):
     """The Bezier teapot against a 32 x 32-per-patch tessellation (65k triangles, exact
     vertex normals) in the same scene, independent seeds: the squared difference is
     what the two renders' noise explains. A 2 x 2 tessellation fails the same bound."""
     spp = 128
     images = {}
     for name, kern, seed in (("bezier", teapot, 1), ("fine", teapot.tessellate(32), 2), ("coarse", teapot.tessellate(2), 3)):
-        s = hg.Session(teapot_scene(kern), seed=seed)
+        s = hg.Session(teapot_scene(kern), seed=seed, device=device)
         s.render_pass(spp)
         images[name] = (s.image(), s.variance())
     img, var = images["bezier"]

@@ -88,11 +88,12 @@ def scene_of(kernel, transform=None, extra=()):
 
 
 class Field:
-    """A kernel in a session plus the float64 reference in its index space."""
+    """A kernel in a (CPU) session plus the float64 reference in its index space: its tests call the
+    core's host hooks (surfaces, bvh_arrays) next to the ray queries."""
 
     def __init__(self, volume, transform=None, **kw):
         self.kernel = IsosurfaceKernel(volume, **kw)
-        self.session = hg.Session(scene_of(self.kernel, transform))
+        self.session = hg.Session(scene_of(self.kernel, transform), device="cpu")
         self.M = (np.eye(4) if transform is None else transform) @ self.kernel.object_matrix()
         self.Minv = np.linalg.inv(self.M)
         self.g = volume.astype(np.float32).astype(np.float64) - float(np.float32(kw["iso"]))
@@ -467,13 +468,14 @@ def test_bricks_and_bounds_contain_the_surface(field):
 def test_linear_field_gives_an_exact_plane():
     """The trilinear interpolant of samples of x + y + z is that linear function,
     so the isosurface is exactly the plane x + y + z = iso (world space)."""
+    # CPU only: the core's surfaces hook runs on the host.
     nx, ny, nz = 23, 33, 12
     spacing, origin = np.array([0.5, 0.25, 1.0]), np.array([-3.0, -2.0, -1.0])
     x, y, z = grid_xyz(nx, ny, nz)
     w = origin + spacing * np.stack([x, y, z], -1)
     iso = 0.3
     k = IsosurfaceKernel(w.sum(-1).astype(np.float32), iso, spacing=spacing, origin=origin, brick=4)
-    s = hg.Session(scene_of(k))
+    s = hg.Session(scene_of(k), device="cpu")
     rng = np.random.default_rng(1)
     n = 10_000
     lo, hi = origin, origin + spacing * (np.array([nx, ny, nz]) - 1)
@@ -501,14 +503,14 @@ def test_linear_field_gives_an_exact_plane():
     np.testing.assert_allclose(ng[expect], np.broadcast_to(-np.ones(3) / np.sqrt(3), ng[expect].shape), atol=1e-5)
 
 
-def test_watertight_where_the_surface_lies_on_cell_and_brick_faces():
+def test_watertight_where_the_surface_lies_on_cell_and_brick_faces(device):
     """f = x + y/2 at iso 8: the surface runs through grid samples, cell edges and
     the brick face x = 8 (brick 4). Rays that travel in cell-face planes (integer z),
     along and across them, through samples, must all hit the plane exactly."""
     nx, ny, nz = 17, 13, 9
     x, y, z = grid_xyz(nx, ny, nz)
     k = IsosurfaceKernel((x + 0.5 * y).astype(np.float32), 8.0, brick=4)
-    s = hg.Session(scene_of(k))
+    s = hg.Session(scene_of(k), device=device)
     rng = np.random.default_rng(8)
     n = 20_000
     o = np.stack([rng.integers(-3, 5, n) + rng.choice([0, 0.5], n), rng.integers(0, ny, n) + rng.choice([0, 0.5], n),
@@ -528,24 +530,24 @@ def test_watertight_where_the_surface_lies_on_cell_and_brick_faces():
     np.testing.assert_allclose(t[inside_box], te[inside_box], atol=2e-5)
 
 
-def test_constant_and_out_of_range_iso_have_no_surface():
+def test_constant_and_out_of_range_iso_have_no_surface(device):
     v = np.full((6, 7, 8), 5.0, np.float32)
     for iso in (5.0, 4.0, 9.0):  # class f > iso is uniform everywhere
         k = IsosurfaceKernel(v, iso)
-        s = hg.Session(scene_of(k))
+        s = hg.Session(scene_of(k), device=device)
         assert s.stats["primitives"] == 0
         o = np.array([[3.5, 3, -5]], np.float32)
         assert not np.isfinite(s.ray_intersect(o, np.array([[0, 0, 1]], np.float32))["t"]).any()
     # One sample above iso: a tiny closed surface around it.
     v[3, 3, 4] = 6.0
     k = IsosurfaceKernel(v, 5.5)
-    s = hg.Session(scene_of(k))
+    s = hg.Session(scene_of(k), device=device)
     t = s.ray_intersect(np.array([[4, 3, -5]], np.float32), np.array([[0, 0, 1]], np.float32))["t"]
     np.testing.assert_allclose(t, [5 + 3 - 0.5], rtol=1e-6)  # f = 5 + (1 - |dz|): iso 5.5 at dz = -0.5
 
 
 # ---------------------------------------------------------------- files and the scene format
-def test_raw_npy_and_gz_volumes_load_like_arrays(tmp_path, rng):
+def test_raw_npy_and_gz_volumes_load_like_arrays(tmp_path, rng, device):
     vol = (rng.uniform(0, 1, (9, 8, 7)) * 65535).astype(np.uint16)
     vol.tofile(tmp_path / "v16.raw")
     vol.astype(">u2").tofile(tmp_path / "v16be.raw")
@@ -577,7 +579,7 @@ def test_raw_npy_and_gz_volumes_load_like_arrays(tmp_path, rng):
     np.testing.assert_array_equal(ks["v16be.raw"].params(), ref.params())
     np.testing.assert_allclose(ks["v16be.raw"].object_matrix(), ref.object_matrix())
     assert ks["v.npy"].flip_normals
-    hg.Session(scene)  # all five go through the core
+    hg.Session(scene, device=device)  # all five go through the core
     # convert writes the volumes' files relative to the new scene (or a .npy for arrays).
     from hybridgi.loaders.json_writer import write_file
     out = tmp_path / "out"
@@ -658,7 +660,7 @@ def _flip_z():
     return np.diag([1.0, -1.0, -1.0, 1.0])
 
 
-def test_render_sphere_field_matches_analytic_sphere():
+def test_render_sphere_field_matches_analytic_sphere(device):
     """A sphere's distance field on a 49^3 grid renders like the analytic sphere
     (same seed, same scene, floor and light are triangles)."""
     n, R = 49, 0.8
@@ -669,32 +671,32 @@ def test_render_sphere_field_matches_analytic_sphere():
     mat = hg.Material("red", reflectance=(0.7, 0.2, 0.15))
     a = lit_scene(hg.Node("obj", kernel=iso, material=mat))
     b = lit_scene(hg.Node("obj", kernel=SphereKernel(radius=R), material=mat))
-    img_a = hg.render(a, spp=64, seed=3)
-    img_b = hg.render(b, spp=64, seed=3)
+    img_a = hg.render(a, device=device, spp=64, seed=3)
+    img_b = hg.render(b, device=device, spp=64, seed=3)
     assert np.all(np.isfinite(img_a)) and img_a.min() >= 0
     # Plausible: the sphere is red and lit where it faces the light.
-    s = hg.Session(a)
+    s = hg.Session(a, device=device)
     hits = s.ray_intersect(np.array([[0, -5.5, 1.6]], np.float32), np.array([[0, 5.5, -1.7]], np.float32) / 5.76)
     assert np.isfinite(hits["t"]).all() and hits["prim"][0] >= SHAPE_PRIM_BIT  # a shape primitive, not a triangle
     # Same seed: the paths differ only where the geometry does, so the two
     # images agree far below the noise of one render (a wrong normal
     # orientation, a leak or a misplaced surface gives > 1e-2).
     rel = np.mean((img_a - img_b) ** 2) / np.mean(img_b ** 2)
-    sa = hg.render(b, spp=64, seed=4)
+    sa = hg.render(b, device=device, spp=64, seed=4)
     noise = np.mean((sa - img_b) ** 2) / np.mean(img_b ** 2)  # two seeds of the same scene
     assert rel < 2e-4 and rel < 0.1 * noise, (rel, noise)
     np.testing.assert_allclose(img_a.mean((0, 1)), img_b.mean((0, 1)), rtol=0.02)
 
 
-def test_render_skull_like_uint8_volume_with_triangles():
+def test_render_skull_like_uint8_volume_with_triangles(device):
     rng = np.random.default_rng(4)
     vol = skull_like(rng)
     k = IsosurfaceKernel(vol, 100.0, spacing=(0.04, 0.04, 0.04), origin=(-0.9, -1.05, -0.8))
     scene = lit_scene(hg.Node("skull", kernel=k, transform=rotation([0, 0, 1], 180),  # eye sockets to the camera
                               material=hg.Material("bone", reflectance=(0.8, 0.75, 0.6))))
-    img = hg.render(scene, spp=16, seed=1)
+    img = hg.render(scene, device=device, spp=16, seed=1)
     assert np.all(np.isfinite(img)) and img.min() >= 0
-    s = hg.Session(scene)
+    s = hg.Session(scene, device=device)
     # The skull covers the centre of the image and is lit; the floor is behind it.
     cam = scene.camera
     hit = s.ray_intersect(np.array([[0, -5.5, 1.6]], np.float32), np.array([[0, 0.95, -0.3]], np.float32))

@@ -171,11 +171,12 @@ def surface_points(ref, rng, n):
 
 
 def session(kernel, M, extra=()):
+    """The core of a CPU session: its users test the core's host hooks."""
     root = hg.Node("root")
     root.add_child(hg.Node("q", kernel=kernel, transform=M))
     for n in extra:
         root.add_child(n)
-    return hg.Session(hg.Scene(root))._core
+    return hg.Session(hg.Scene(root), device="cpu")._core
 
 
 def f32(a):
@@ -234,6 +235,7 @@ def uv_distance(a, b, periodic_u):
 
 @pytest.mark.parametrize("name,make,seed", CASES, ids=[c[0] for c in CASES])
 def test_rays_against_float64_reference(name, make, seed):
+    # CPU only: the core's host hooks (surfaces, intersect, occluded, bvh_arrays) are tested.
     rng = np.random.default_rng(seed)
     kernel = make()
     M = random_affine(rng, mirror=seed % 3 == 1)
@@ -311,6 +313,7 @@ def test_rays_against_float64_reference(name, make, seed):
 def test_tangents_are_uv_derivatives(name, make, seed):
     """dp/du, dp/dv are tangent and dual to grad U, grad V (central differences
     of the float64 uv map); where uv is singular they are still a finite frame."""
+    # CPU only: the core's host hooks (surfaces, intersect, occluded, bvh_arrays) are tested.
     rng = np.random.default_rng(seed + 50)
     kernel = make()
     M = random_affine(rng)
@@ -385,6 +388,7 @@ def test_bounds_contain_surface(name, make, seed):
     """The world box holds every surface point, and is tight: within 3% of the
     clip box's world size of the surface's own extremes (the core searches an
     octree of the clip box 7 levels deep)."""
+    # CPU only: the core's host hooks (surfaces, intersect, occluded, bvh_arrays) are tested.
     rng = np.random.default_rng(seed + 7)
     kernel = make()
     M = random_affine(rng, mirror=seed % 2 == 0)
@@ -405,6 +409,7 @@ def test_bounds_contain_surface(name, make, seed):
 
 
 def test_linear_cases_and_root_order():
+    # CPU only: the core's host hooks (surfaces, intersect, occluded, bvh_arrays) are tested.
     # A plane (A..F = 0: the quadratic is linear in t) clipped to a box.
     k = Q.QuadricKernel({"G": 1.0, "H": 1.0, "J": -0.5}, [-1, -1, -1], [1, 1, 1])
     core = session(k, np.eye(4))
@@ -454,8 +459,8 @@ def _object_scene(kernel, M, material):
     return hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=4))
 
 
-def _render(scene, spp=32):
-    s = hg.Session(scene, seed=11)
+def _render(scene, device, spp=32):
+    s = hg.Session(scene, seed=11, device=device)
     s.render_pass(spp)
     return s.image().astype(np.float64), s.variance().astype(np.float64)
 
@@ -468,7 +473,7 @@ def _textured_anisotropic():
 
 
 @pytest.mark.parametrize("which", ["ellipsoid", "elliptic_cylinder"])
-def test_renders_like_the_equivalent_kernel(which):
+def test_renders_like_the_equivalent_kernel(which, device):
     """An ellipsoid quadric renders like a sphere kernel scaled by the same
     transform (and an elliptic cylinder like the cylinder kernel): same
     silhouette, normals, uv (a checker texture) and dp/du (an anisotropic
@@ -486,11 +491,11 @@ def test_renders_like_the_equivalent_kernel(which):
         quad = Q.EllipticCylinderKernel(radius=0.8, z_min=-0.5, z_max=0.7)
         other = CylinderKernel(p0=[0, 0, -0.5], p1=[0, 0, 0.7], radius=0.8)
         Mo = M
-    a, va = _render(_object_scene(quad, M, _textured_anisotropic()))
-    b, vb = _render(_object_scene(other, Mo, _textured_anisotropic()))
+    a, va = _render(_object_scene(quad, M, _textured_anisotropic()), device)
+    b, vb = _render(_object_scene(other, Mo, _textured_anisotropic()), device)
     assert np.all(np.isfinite(a)) and np.all(np.isfinite(b))
     # the object covers a good part of the image, and it is not black
-    sa, _ = _render(_object_scene(quad, M, hg.Material("black", reflectance=0.0)), spp=4)
+    sa, _ = _render(_object_scene(quad, M, hg.Material("black", reflectance=0.0)), device, spp=4)
     assert (np.abs(sa - a).max(axis=-1) > 0.05).mean() > 0.1
     diff = np.abs(a - b).max(axis=-1)
     assert (diff > 1e-3 * a.max()).mean() < 0.01, f"{(diff > 1e-3 * a.max()).mean():.3f} of the pixels differ"
@@ -499,7 +504,7 @@ def test_renders_like_the_equivalent_kernel(which):
     assert np.abs(a.mean() - b.mean()) < 1e-3 * a.mean()
 
 
-def test_mixed_scene_with_triangles_renders_finite():
+def test_mixed_scene_with_triangles_renders_finite(device):
     """Every named quadric and a random one, with different materials, among
     the Cornell box's triangles and lit by its area light."""
     scene = hg.cornell_box()
@@ -521,12 +526,12 @@ def test_mixed_scene_with_triangles_renders_finite():
         M[:3, 3] = [-0.6 + 0.4 * (i % 4), -0.5 + 0.5 * (i // 4), 0.0]
         M[:3, 3] -= M[:3, :3] @ ((ref.lo + ref.hi) / 2)
         scene.root.add_child(hg.Node(f"q{i}", kernel=k, material=mats[i % len(mats)], transform=M))
-    s = hg.Session(scene, seed=2)
+    s = hg.Session(scene, seed=2, device=device)
     s.render_pass(8)
     img = s.image()
     assert img.shape == (48, 48, 3)
     assert np.all(np.isfinite(img)) and np.all(img >= 0)
-    base = hg.Session(_cornell_small(), seed=2)
+    base = hg.Session(_cornell_small(), seed=2, device=device)
     base.render_pass(8)
     assert np.abs(img - base.image()).max(axis=-1).mean() > 0.01  # the quadrics are visible
 
@@ -538,6 +543,7 @@ def _cornell_small():
 
 
 def test_json_scene_and_errors():
+    # CPU only: loading and the scene's validation run on the host.
     kernels = {
         "q": {"type": "quadric", "coefficients": {"A": 1, "B": 1, "I": -1}, "clip_min": [-1, -1, 0], "clip_max": [1, 1, 1]},
         "e": {"type": "ellipsoid", "center": [0, 0, 1], "radii": [1, 2, 0.5], "flip_normals": True},
@@ -558,7 +564,7 @@ def test_json_scene_and_errors():
         np.testing.assert_allclose(k2.data(), k.data())
         np.testing.assert_allclose(k2.object_matrix(), k.object_matrix())
         np.testing.assert_allclose(k2.params(), k.params())
-    hg.Session(scene)._core  # the core accepts all of them
+    hg.Session(scene, device="cpu")._core  # the core accepts all of them
 
     bad = [
         ({"type": "quadric", "coefficients": [1, 2, 3], "clip_min": [-1, -1, -1], "clip_max": [1, 1, 1]}, "coefficients"),
@@ -588,7 +594,7 @@ def test_json_scene_and_errors():
     with pytest.raises(SceneError, match="area light"):
         root = hg.Node("root")
         root.add_child(hg.Node("n", kernel=Q.EllipsoidKernel(), emitter=hg.AreaEmitter(1.0)))
-        s = hg.Session(hg.Scene(root))
+        s = hg.Session(hg.Scene(root), device="cpu")
         s.render_pass(1)
     # Python API errors name the field
     with pytest.raises(SceneError, match="quadric coefficients"):

@@ -19,9 +19,10 @@ RAY_EPS = 8.940697e-05  # kRayEpsilon in shapes/mesh.h: the integrator's offset 
 
 # ---------------------------------------------------------------- helpers
 def session_for(kernel, transform=None):
+    """A CPU session: its users test the core's host hooks (surfaces)."""
     root = hg.Node("root")
     root.add_child(hg.Node("shape", kernel=kernel, transform=transform, material=hg.Material("m", reflectance=0.5)))
-    return hg.Session(hg.Scene(root))
+    return hg.Session(hg.Scene(root), device="cpu")
 
 
 def query(s, o, d, tmax=None):
@@ -386,6 +387,7 @@ def _primitive_case(name, rng):
 
 @pytest.mark.parametrize("name", ["sphere", "box", "torus"])
 def test_sdf_primitive_matches_analytic(name, rng):
+    # CPU only: the core's host hooks (surfaces, intersect, occluded, bvh_arrays) are tested.
     k, world, spec, t_exact, radius, center = _primitive_case(name, rng)
     s = session_for(k, world)
     f = ref_sdf(spec)
@@ -446,6 +448,7 @@ def csg_trees():
 
 @pytest.mark.parametrize("name", list(csg_trees()))
 def test_sdf_csg_matches_float64_march(name, rng):
+    # CPU only: the core's host hooks (surfaces, intersect, occluded, bvh_arrays) are tested.
     tree = csg_trees()[name]
     k = sdf.SdfKernel(tree)
     world = similarity(1.2, [0.3, 1, 0.2], 25.0, [0.2, -0.1, 0.3])
@@ -581,6 +584,7 @@ FRACTALS = {  # kernel, float64 orbit, rays from outside (grazing and from-surfa
 
 @pytest.mark.parametrize("name", list(FRACTALS))
 def test_fractal_matches_float64_dense_march(name, rng):
+    # CPU only: the core's host hooks (surfaces, intersect, occluded, bvh_arrays) are tested.
     make, orbit64, n_out = FRACTALS[name]
     k = make()
     de64 = julia_de64 if orbit64 is julia_orbit64 else mandelbulb_de64
@@ -749,6 +753,7 @@ def test_sdf_bounds_contain_the_surface_of_random_trees(rng):
 
 
 def test_sdf_program_keeps_the_stack_small():
+    # CPU only: the core's host hooks (surfaces, intersect, occluded, bvh_arrays) are tested.
     # A chain of 200 differences and a balanced union of 1024 spheres: Sethi-Ullman ordering
     # keeps the stack within a few slots; the compiled program evaluates like the tree.
     chain = sdf.sphere(1.0)
@@ -783,13 +788,13 @@ def _lit_scene(kernel, transform=None, width=48, height=48):
     return hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=4))
 
 
-def test_sdf_sphere_renders_like_the_sphere_kernel():
+def test_sdf_sphere_renders_like_the_sphere_kernel(device):
     from hybridgi.scene.analytic.sphere import SphereKernel
     spp = 64
     imgs = []
     for seed, kern in ((1, SphereKernel(center=(0.1, -0.2, 0.0), radius=0.8)),
                        (2, sdf.SdfKernel(sdf.sphere(0.8).translate([0.1, -0.2, 0.0])))):
-        s = hg.Session(_lit_scene(kern), seed=seed)
+        s = hg.Session(_lit_scene(kern), seed=seed, device=device)
         s.render_pass(spp)
         imgs.append((s.image(), s.variance()))
     (a, va), (b, vb) = imgs
@@ -799,7 +804,7 @@ def test_sdf_sphere_renders_like_the_sphere_kernel():
     assert (2 * stats.norm.sf(np.abs(z))).min() > 0.01 / z.size, np.abs(z).max()
     np.testing.assert_allclose(a.mean(), b.mean(), rtol=0.02)
     # the comparison can fail: a sphere 3% larger is caught
-    s = hg.Session(_lit_scene(sdf.SdfKernel(sdf.sphere(0.824).translate([0.1, -0.2, 0.0]))), seed=3)
+    s = hg.Session(_lit_scene(sdf.SdfKernel(sdf.sphere(0.824).translate([0.1, -0.2, 0.0]))), seed=3, device=device)
     s.render_pass(spp)
     z = block_z(a, s.image(), va + s.variance(), b=8)
     assert (2 * stats.norm.sf(np.abs(z))).min() < 0.01 / z.size
@@ -807,9 +812,9 @@ def test_sdf_sphere_renders_like_the_sphere_kernel():
 
 @pytest.mark.parametrize("kernel", [hg.JuliaKernel(), hg.MandelbulbKernel(),
                                     sdf.SdfKernel(csg_trees()["shell_displace"])], ids=["julia", "mandelbulb", "sdf"])
-def test_implicit_renders_are_finite_and_lit(kernel):
+def test_implicit_renders_are_finite_and_lit(kernel, device):
     s = hg.Session(_lit_scene(kernel, transform=compose([{"rotate": {"axis": [0, 1, 0], "angle": 30}}]),
-                              width=32, height=32), seed=5)
+                              width=32, height=32), seed=5, device=device)
     s.render_pass(16)
     img = s.image()
     assert np.all(np.isfinite(img))

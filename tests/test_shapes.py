@@ -31,11 +31,13 @@ def _affine(rng, uniform=False):
 
 
 def _session(kernel, m, emitter=None, extra=()):
+    """A CPU session: the tests that use it call the core's host hooks (surfaces, occluded,
+    bvh_arrays, sample_lights, light_pdfs_along)."""
     root = hg.Node("root")
     root.add_child(hg.Node("shape", kernel, m, hg.Material("m", reflectance=0.5), emitter))
     for n in extra:
         root.add_child(n)
-    return hg.Session(hg.Scene(root, hg.Camera(width=4, height=4)))
+    return hg.Session(hg.Scene(root, hg.Camera(width=4, height=4)), device="cpu")
 
 
 # ---- float64 references in object space (canonical shapes)
@@ -85,6 +87,7 @@ KINDS = {
 
 @pytest.mark.parametrize("kind", list(KINDS))
 def test_hits_match_float64_reference(kind):
+    # CPU only: the core's host hooks (surfaces, occluded, bvh_arrays, sample_lights) are tested.
     make, ref, normal = KINDS[kind]
     rng = np.random.default_rng(7)
     for trial in range(3):
@@ -129,6 +132,7 @@ def test_hits_match_float64_reference(kind):
 
 
 def test_sphere_rays_from_the_surface_do_not_self_intersect():
+    # CPU only: the core's host hooks (surfaces, occluded, bvh_arrays, sample_lights) are tested.
     rng = np.random.default_rng(3)
     for m in (_affine(rng, uniform=True), _affine(rng)):
         s = _session(SphereKernel(), m)
@@ -155,6 +159,7 @@ def test_sphere_rays_from_the_surface_do_not_self_intersect():
 
 @pytest.mark.parametrize("kernel", [RectangleKernel, DiskKernel], ids=["rectangle", "disk"])
 def test_planar_kinds_respect_the_ray_range_and_parallel_rays(kernel):
+    # CPU only: the core's host hooks (surfaces, occluded, bvh_arrays, sample_lights) are tested.
     # The planar kinds test the world ray without branches (shapes/shape_common.h plane_z0_hit):
     # a ray parallel to the plane (t = +-inf or NaN), a crossing behind the origin or beyond tmax
     # must all miss, for closest-hit and shadow queries alike; the crossing just inside tmax hits.
@@ -190,6 +195,7 @@ def test_planar_kinds_respect_the_ray_range_and_parallel_rays(kernel):
 
 @pytest.mark.parametrize("kind", list(KINDS))
 def test_bounds_contain_the_surface(kind):
+    # CPU only: the core's host hooks (surfaces, occluded, bvh_arrays, sample_lights) are tested.
     rng = np.random.default_rng(5)
     m = _affine(rng)
     s = _session(KINDS[kind][0](), m)
@@ -235,6 +241,7 @@ CHI2_CASES = ["sphere-cone", "sphere-close", "sphere-inside", "disk", "rectangle
 
 @pytest.mark.parametrize("case", CHI2_CASES)
 def test_shape_light_sampling_matches_its_pdf(case):
+    # CPU only: the core's host hooks (surfaces, occluded, bvh_arrays, sample_lights) are tested.
     kernel, m, x = LIGHT_CASES[case]
     s = _session(kernel, m, hg.AreaEmitter(radiance=1.0))
     x = np.asarray(x, np.float32)[None]
@@ -260,6 +267,7 @@ def test_shape_light_sampling_matches_its_pdf(case):
 
 @pytest.mark.parametrize("case", ["ellipsoid", "cylinder"])
 def test_area_sampled_curved_lights_have_the_right_moments(case):
+    # CPU only: the core's host hooks (surfaces, occluded, bvh_arrays, sample_lights) are tested.
     # E[g(w) / pdf(w)] over light samples = integral of g over the directions in which x
     # sees the light's front, estimated independently by uniform directions and the
     # first-hit test (light_pdfs > 0). Several g probe the shape of the density, not
@@ -289,6 +297,7 @@ def test_area_sampled_curved_lights_have_the_right_moments(case):
 
 
 def test_ellipsoid_light_is_sampled_by_area_and_sphere_by_cone():
+    # CPU only: the core's host hooks (surfaces, occluded, bvh_arrays, sample_lights) are tested.
     # Same solid angle (a sphere seen from far), different samplers: the cone sampler's
     # pdf is constant over the cone; the area sampler's is not.
     for kernel, m, constant in ((SphereKernel(radius=0.5), np.eye(4), True),
@@ -301,7 +310,7 @@ def test_ellipsoid_light_is_sampled_by_area_and_sphere_by_cone():
         assert (np.ptp(pdf) / pdf.mean() < 1e-3) == constant
 
 
-def test_sphere_light_irradiance_is_analytic():
+def test_sphere_light_irradiance_is_analytic(device):
     # A diffuse plane under a spherical lamp: E = pi L sin^2(theta_max) cos(theta) (sphere = disk of the same
     # solid angle, Lambertian), so the plane radiance is rho E / pi.
     root = hg.Node("root")
@@ -310,7 +319,7 @@ def test_sphere_light_irradiance_is_analytic():
     root.add_child(hg.Node("lamp", SphereKernel((0, 0, 2.0), 0.5), None, hg.Material("b", reflectance=0.0),
                            hg.AreaEmitter(radiance=3.0)))
     cam = hg.Camera.look_at((0, 0, 1.0), (0, 0, 0), (0, 1, 0), fov=2, width=4, height=4)
-    s = hg.Session(hg.Scene(root, cam, hg.Integrator(max_depth=2)), seed=5)
+    s = hg.Session(hg.Scene(root, cam, hg.Integrator(max_depth=2)), device=device, seed=5)
     s.render_pass(256)
     expected = 0.5 * 3.0 * (0.5 / 2.0) ** 2
     img = s.image()
@@ -321,7 +330,7 @@ def test_sphere_light_irradiance_is_analytic():
 XML = Path(__file__).parent / "data" / "mitsuba" / "shapes"
 
 
-def test_shapes_xml_matches_mitsuba():
+def test_shapes_xml_matches_mitsuba(device):
     meta = json.loads(str(np.load(REF / "shapes_shapes.npz")["metadata"]))
     assert meta["scene"] == "tests/data/mitsuba/shapes/shapes.xml"
     with warnings.catch_warnings():
@@ -330,7 +339,7 @@ def test_shapes_xml_matches_mitsuba():
     kinds = {type(n.kernel).__name__ for n in scene.nodes() if n.kernel is not None}
     assert kinds == {"RectangleKernel", "SphereKernel", "CylinderKernel", "DiskKernel"}
     spp = 256
-    s = hg.Session(scene, seed=21)
+    s = hg.Session(scene, device=device, seed=21)
     s.render_pass(spp)
     img = s.image()
     ref, ratio, z, p_min = compare_to_reference(img, s.variance(), "shapes_shapes.npz", spp, block=8)
@@ -339,12 +348,12 @@ def test_shapes_xml_matches_mitsuba():
     np.testing.assert_allclose(img.mean((0, 1)), ref.mean((0, 1)), rtol=0.015)
 
 
-def test_the_comparison_catches_a_wrong_radius():
+def test_the_comparison_catches_a_wrong_radius(device):
     # The same test fails when the lamp is 3% larger (9% more power).
     scene = hg.load_file(XML / "shapes.xml")
     lamp = scene.find("lamp")
     lamp.kernel = SphereKernel(lamp.kernel.center, lamp.kernel.radius * 1.03)
-    s = hg.Session(scene, seed=21)
+    s = hg.Session(scene, device=device, seed=21)
     s.render_pass(256)
     ref, ratio, z, p_min = compare_to_reference(s.image(), s.variance(), "shapes_shapes.npz", 256, block=8)
     assert ratio > 1.2 or p_min < 0.01 / z.size
@@ -363,11 +372,12 @@ def test_bad_kernel_arguments(make, msg):
 
 
 def test_singular_shape_transform_is_a_clear_error():
+    # CPU only: the transform is refused on the host.
     with pytest.raises(hg.SceneError, match="node 'shape': transform of its sphere is singular"):
         _session(SphereKernel(), np.diag([1.0, 0.0, 1.0, 1.0]))
 
 
-def test_gaussian_filter_matches_mitsuba_at_emitter_edges():
+def test_gaussian_filter_matches_mitsuba_at_emitter_edges(device):
     # filter.xml has no rfilter: Mitsuba's default gaussian (stddev 0.5, radius 2). At 40x30 the
     # emitters' edges spread over ~4 pixels, so a wrong filter (box, or a Gaussian without
     # Mitsuba's "minus g(r)" truncation) shows up at every edge pixel. The far tail (pixel
@@ -384,7 +394,7 @@ def test_gaussian_filter_matches_mitsuba_at_emitter_edges():
         scene.camera.filter, scene.camera.filter_radius, scene.camera.filter_stddev = filter_, radius, stddev
         for k, v in integ.items():
             setattr(scene.integrator, k, v)
-        s = hg.Session(scene, seed=3)
+        s = hg.Session(scene, seed=3, device=device)
         s.render_pass(spp)
         noise = noise_variance(s.variance(), ref_se, ref_spp, spp)
         k = np.broadcast_to(keep, noise.shape)
@@ -409,6 +419,7 @@ def test_gaussian_filter_matches_mitsuba_at_emitter_edges():
 
 @pytest.mark.parametrize("builder", ["binned", "ploc"])
 def test_builders_cost_each_shape_like_a_block(builder):
+    # CPU only: the core's host hooks (surfaces, occluded, bvh_arrays, sample_lights) are tested.
     # A room of five analytic wall rectangles: counted like triangles (a quarter of a block
     # each) they shared one leaf spanning the room, which every ray then tested in full; with
     # the per-shape cost (BuildConfig::shape_cost) they spread over several leaves.
@@ -426,7 +437,7 @@ def test_builders_cost_each_shape_like_a_block(builder):
         m = r.copy()
         m[:3, 3] = t
         root.add_child(hg.Node(name, kernel=RectangleKernel(), transform=m, material=hg.Material(name, reflectance=0.5)))
-    s = hg.Session(hg.Scene(root), bvh_builder=builder)
+    s = hg.Session(hg.Scene(root), bvh_builder=builder, device="cpu")
     assert s.stats["bvh_builder"].startswith(builder)
     nodes, prim = s._core.bvh_arrays()
     u = nodes.view(np.uint32)
