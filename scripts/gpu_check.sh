@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # One-shot GPU check for a machine with an NVIDIA GPU (the device tool), under 8 minutes:
-# builds with CUDA, runs the CUDA tests (images, GPU PLOC builder, radix sort/scan vs NumPy,
+# builds with CUDA, runs the cuda case of every rendering and ray-query test of the suite (the
+# device fixture, tests/conftest.py), the CUDA tests (GPU PLOC builder, radix sort/scan vs NumPy,
 # partial uploads, every scene kind and integrator against the CPU) and the BVH tests, times
 # CPU vs GPU renders (Cornell box path + BDPT, a 1M-triangle torus in the box, the paper's
 # Fig. 8 hybrid room; 800x600, depth 10) and the BVH builders on a 1M-triangle mesh (build ms
@@ -16,11 +17,18 @@ python3 -m venv /tmp/hgvenv >/dev/null && . /tmp/hgvenv/bin/activate
 export OPENBLAS_NUM_THREADS=1
 HYBRIDGI_CUDA=ON timeout 240 pip install -q ".[test]" 2>&1 | tail -3 | tee "$out/build.txt"
 echo "build: $(( $(date +%s) - t0 )) s" | tee -a "$out/build.txt"
-(cd tests && timeout 150 python -m pytest -q -p no:cacheprovider test_cuda.py test_ploc.py test_bvh.py 2>&1 | tail -15) \
-  | tee "$out/tests.txt"
-(cd tests && timeout 60 python -m pytest -q -p no:cacheprovider test_render.py 2>&1 | tail -5) \
-  | tee -a "$out/tests.txt"
-timeout 200 python - <<'PY' 2>&1 | tee "$out/timings.md"
+# Tests: every cuda case of the suite (the device fixture's cuda parameter, tests/conftest.py: every
+# rendering and ray-query test), test_cuda.py, and the BVH/PLOC tests; 8 xdist workers share the GPU.
+# Up to 180 s, less if the build was slow, so that the timings keep 120 s of the 8 minutes.
+xd=$(python -c "import xdist" 2>/dev/null && echo "-n 8")
+lim=$(( 350 - ($(date +%s) - t0) )); lim=$(( lim > 180 ? 180 : (lim < 60 ? 60 : lim) ))
+(cd tests && timeout "$lim" python -m pytest -q -p no:cacheprovider $xd -rfE -k "cuda or test_ploc or test_bvh" . 2>&1) \
+  > "$out/tests_full.txt"; rc=$?
+{ echo "tests (-k 'cuda or test_ploc or test_bvh', ${xd:-serial}, limit ${lim} s): exit $rc$( [ $rc -eq 124 ] && echo ' (timed out)')"
+  grep -E "^(FAILED|ERROR) " "$out/tests_full.txt" | head -30
+  tail -1 "$out/tests_full.txt"; } | tee "$out/tests.txt"
+lim=$(( 470 - ($(date +%s) - t0) )); lim=$(( lim > 200 ? 200 : (lim < 60 ? 60 : lim) ))
+timeout "$lim" python - <<'PY' 2>&1 | tee "$out/timings.md"
 import statistics, sys, time
 import numpy as np
 import hybridgi as hg
@@ -100,4 +108,4 @@ print("| what | device | value | value | value |\n|---|---|---|---|---|")
 print("\n".join(rows))
 PY
 echo "total: $(( $(date +%s) - t0 )) s" | tee -a "$out/timings.md"
-echo; cat "$out/gpu.txt"; grep -E "passed|failed|error" "$out/tests.txt"; cat "$out/timings.md"
+echo; cat "$out/gpu.txt"; cat "$out/tests.txt"; cat "$out/timings.md"

@@ -31,6 +31,11 @@ CUDA_SKIP_REASON = _cuda_skip_reason()
 DEVICES = [pytest.param("cpu", id="cpu"), pytest.param("cuda", id="cuda", marks=pytest.mark.cuda)]
 
 
+def pytest_configure(config):
+    # registered here, not in pyproject.toml: scripts/gpu_check.sh runs pytest from tests/
+    config.addinivalue_line("markers", "cuda: a case on the CUDA backend (the cuda parameter of the device fixture)")
+
+
 @pytest.fixture(scope="module", params=DEVICES)
 def device(request):
     """The backend a rendering test runs on: "cpu", and "cuda" where a GPU is usable (else skipped).

@@ -56,9 +56,9 @@ def _cuda_usable():
 
 # --------------------------------------------------------------------------- render
 @pytest.mark.parametrize("ext", [".png", ".exr"])
-def test_render_default_scene(tmp_path, ext):
+def test_render_default_scene(tmp_path, ext, device):
     out = tmp_path / f"out{ext}"
-    r = run("render", *SMALL, "--device", "cpu", "-o", out.name, cwd=tmp_path)
+    r = run("render", *SMALL, "--device", device, "-o", out.name, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert "Traceback" not in r.stderr
     img = read_image(out)
