@@ -41,48 +41,48 @@ def lamp_scene(lamp, with_point=False, light_selection="uniform", direct="one"):
                                                                direct=direct))
 
 
-def quiet_render(scene, spp, **kw):
+def quiet_render(scene, spp, **kw):  # kw: render()'s, device included
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", hg.SceneWarning)
         return render(scene, spp, **kw)
 
 
 @pytest.mark.parametrize("lamp", ["sdf", "ellipsoid"])
-def test_hit_only_lamp_matches_the_sampled_sphere_lamp(lamp):
-    ref = render(lamp_scene("sphere"), 512, seed=1, type="path")
-    pt = quiet_render(lamp_scene(lamp), 2048, seed=2, type="path")
+def test_hit_only_lamp_matches_the_sampled_sphere_lamp(lamp, device):
+    ref = render(lamp_scene("sphere"), 512, device=device, seed=1, type="path")
+    pt = quiet_render(lamp_scene(lamp), 2048, device=device, seed=2, type="path")
     assert_same_image(ref, pt)
-    bd = quiet_render(lamp_scene(lamp), 512, seed=3, type="bdpt")
+    bd = quiet_render(lamp_scene(lamp), 512, device=device, seed=3, type="bdpt")
     assert_same_image(ref, bd)
 
 
 @pytest.mark.parametrize("sel,direct", [("uniform", "one"), ("power", "one"), ("uniform", "all")])
-def test_hit_only_lamp_next_to_a_sampled_light(sel, direct):
-    ref = render(lamp_scene("sphere", True, sel, direct), 512, seed=4, type="path")
-    img = quiet_render(lamp_scene("sdf", True, sel, direct), 2048, seed=5, type="path")
+def test_hit_only_lamp_next_to_a_sampled_light(sel, direct, device):
+    ref = render(lamp_scene("sphere", True, sel, direct), 512, device=device, seed=4, type="path")
+    img = quiet_render(lamp_scene("sdf", True, sel, direct), 2048, device=device, seed=5, type="path")
     assert_same_image(ref, img)
     if direct == "one":
-        bd = quiet_render(lamp_scene("sdf", True, sel, direct), 512, seed=6, type="bdpt")
+        bd = quiet_render(lamp_scene("sdf", True, sel, direct), 512, device=device, seed=6, type="bdpt")
         assert_same_image(ref, bd)
 
 
-def test_the_comparison_sees_a_missing_lamp():
+def test_the_comparison_sees_a_missing_lamp(device):
     # The hit-only lamp must really contribute: one that emits 20% less is caught.
-    ref = render(lamp_scene("sphere"), 512, seed=1, type="path")
+    ref = render(lamp_scene("sphere"), 512, device=device, seed=1, type="path")
     s = lamp_scene("sdf")
     s.find("lamp").emitter = hg.AreaEmitter(radiance=tuple(0.8 * np.array(LE)))
-    img = quiet_render(s, 2048, seed=2, type="path")
+    img = quiet_render(s, 2048, device=device, seed=2, type="path")
     z = two_sample(ref, img)
     assert np.abs(z).max() > 5
 
 
-def test_hit_only_lamps_warn_and_are_not_light_sampled():
+def test_hit_only_lamps_warn_and_are_not_light_sampled(device):
     with pytest.warns(hg.SceneWarning, match="sdf has no area sampling"):
-        hg.Session(lamp_scene("sdf", with_point=True, light_selection="power")).render_pass(1)
+        hg.Session(lamp_scene("sdf", with_point=True, light_selection="power"), device=device).render_pass(1)
     # Ray casting lights the first hit by light sampling alone: the hit-only lamp lights nothing
     # (the floor stays black) but is seen itself; the sampled sphere lamp lights the floor.
-    ref = render(lamp_scene("sphere"), 64, seed=7, type="raycast")[0]
-    img = quiet_render(lamp_scene("sdf"), 64, seed=8, type="raycast")[0]
+    ref = render(lamp_scene("sphere"), 64, device=device, seed=7, type="raycast")[0]
+    img = quiet_render(lamp_scene("sdf"), 64, device=device, seed=8, type="raycast")[0]
     floor = np.s_[-4:, :]
     assert ref[floor].min() > 0 and np.all(img[floor] == 0)
     assert img.max() == pytest.approx(max(LE), rel=1e-6)

@@ -422,7 +422,8 @@ def test_bdpt_materials_and_normals(kind, device):
 def test_bdpt_with_a_pixel_filter_converges_to_the_path_tracers_image(filt, kw, device):
     # Splats spread over neighbouring pixels correlate them, so the block z-test's variances
     # would be too small; the squared difference summed over pixels has expectation
-    # sum(var_a + var_b) whatever the correlation. A 2% dimmer light fails the same bound.
+    # sum(var_a + var_b) whatever the correlation. A 3% dimmer light fails the same bound (2% is
+    # within reach of the reference's own noise: caught or not depending on the draw).
     def scene(scale=1.0):
         sc = small_cornell_box(32, 32, max_depth=4)
         sc.camera = hg.Camera(to_world=sc.camera.to_world, fov=sc.camera.fov, width=32, height=32, filter=filt, **kw)
@@ -434,7 +435,7 @@ def test_bdpt_with_a_pixel_filter_converges_to_the_path_tracers_image(filt, kw, 
     def ratio(b):
         return ((pt[0] - b[0]) ** 2).sum() / (pt[1] + b[1]).sum()
     assert ratio(render(scene(), 1024, device=device, seed=32, type="bdpt")) < 1.3
-    assert ratio(render(scene(0.98), 1024, device=device, seed=32, type="bdpt")) > 1.6
+    assert ratio(render(scene(0.97), 1024, device=device, seed=32, type="bdpt")) > 1.6
 
 
 @pytest.mark.parametrize("integ", ["path", "bdpt", "raycast", "whitted"])

@@ -89,34 +89,34 @@ def test_draw_order_and_the_fallback_stream():
         _core.sampler_points("halton", 0, 0, 0, 1, "1")
 
 
-def _seed_renders(sampler, depth, seeds, spp, integrator="path"):
+def _seed_renders(sampler, depth, seeds, spp, device, integrator="path"):
     imgs = []
     for seed in range(seeds):
         sc = hg.cornell_box()
         sc.integrator.sampler, sc.integrator.type = sampler, integrator
-        s = hg.Session(sc, seed=seed, max_depth=depth)
+        s = hg.Session(sc, seed=seed, max_depth=depth, device=device)
         s.render_pass(spp)
         imgs.append(s.image())
     return np.array(imgs, np.float64)
 
 
-def test_sobol_renders_match_mitsuba_with_less_noise():
+def test_sobol_renders_match_mitsuba_with_less_noise(device):
     # Owen-scrambled points are a randomised QMC estimator: unbiased, with the error of each
     # render measured by the spread over independent seeds (not by the per-sample variance,
     # which ignores the stratification). 8 seeds x 16 spp against the Mitsuba reference.
     seeds, spp = 8, 16
-    sob = _seed_renders("sobol", 2, seeds, spp)
+    sob = _seed_renders("sobol", 2, seeds, spp, device)
     var_mean = sob.var(axis=0, ddof=1) / seeds
     assert_matches_reference(sob.mean(0).astype(np.float32), var_mean, "cbox_d2.npz", seeds * spp)
-    ind = _seed_renders("independent", 2, seeds, spp)
+    ind = _seed_renders("independent", 2, seeds, spp, device)
     ratio = sob.var(axis=0, ddof=1).mean() / ind.var(axis=0, ddof=1).mean()
     assert ratio < 0.5, f"sobol variance is {ratio:.2f}x independent's for direct lighting"  # measured 0.21
 
 
-def test_sobol_bdpt_and_deep_paths_stay_unbiased():
+def test_sobol_bdpt_and_deep_paths_stay_unbiased(device):
     seeds, spp = 6, 8
     for integ in ("path", "bdpt"):
-        sob = _seed_renders("sobol", 8, seeds, spp, integ)
+        sob = _seed_renders("sobol", 8, seeds, spp, device, integ)
         assert_matches_reference(sob.mean(0).astype(np.float32), sob.var(axis=0, ddof=1) / seeds,
                                  "cbox_d8.npz", seeds * spp)
 
