@@ -420,10 +420,12 @@ def test_bdpt_materials_and_normals(kind, device):
 
 @pytest.mark.parametrize("filt,kw", [("tent", dict(filter_radius=1.5)), ("gaussian", dict(filter_stddev=0.5))])
 def test_bdpt_with_a_pixel_filter_converges_to_the_path_tracers_image(filt, kw, device):
-    # Splats spread over neighbouring pixels correlate them, so the block z-test's variances
-    # would be too small; the squared difference summed over pixels has expectation
-    # sum(var_a + var_b) whatever the correlation. A 3% dimmer light fails the same bound (2% is
-    # within reach of the reference's own noise: caught or not depending on the draw).
+    # Splats spread over neighbouring pixels correlate them, so block sums would understate the
+    # variance; each pixel's own z^2 keeps its expectation whatever the correlation. The statistic
+    # is the mean over pixels of min(z^2, 9) (about 0.97 for Gaussian z): clipping keeps the few
+    # heavy-tailed pixels (paths that reach the lamp late) from deciding it, and the pixels that
+    # see the lamp itself, whose variance estimate from a few thousand samples is poor, are left
+    # out. Measured over seeds: 0.77-1.02 when right, 1.52-1.77 for a 2% dimmer light.
     def scene(scale=1.0):
         sc = small_cornell_box(32, 32, max_depth=4)
         sc.camera = hg.Camera(to_world=sc.camera.to_world, fov=sc.camera.fov, width=32, height=32, filter=filt, **kw)
@@ -431,11 +433,13 @@ def test_bdpt_with_a_pixel_filter_converges_to_the_path_tracers_image(filt, kw, 
             sc.find("light").emitter = hg.AreaEmitter(radiance=tuple(scale * np.array(sc.find("light").emitter.radiance)))
         return sc
     pt = render(scene(), 4096, device=device, seed=31, type="path")
+    keep = pt[0].max(-1) < 1.0  # not the lamp's pixels (radiance ~17)
 
-    def ratio(b):
-        return ((pt[0] - b[0]) ** 2).sum() / (pt[1] + b[1]).sum()
-    assert ratio(render(scene(), 1024, device=device, seed=32, type="bdpt")) < 1.3
-    assert ratio(render(scene(0.97), 1024, device=device, seed=32, type="bdpt")) > 1.6
+    def stat(b):
+        z2 = (pt[0] - b[0]) ** 2 / (pt[1] + b[1] + 1e-12)
+        return np.minimum(z2[keep], 9.0).mean()
+    assert stat(render(scene(), 1024, device=device, seed=32, type="bdpt")) < 1.2
+    assert stat(render(scene(0.98), 1024, device=device, seed=32, type="bdpt")) > 1.35
 
 
 @pytest.mark.parametrize("integ", ["path", "bdpt", "raycast", "whitted"])
