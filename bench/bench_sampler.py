@@ -14,6 +14,7 @@ import argparse
 import os
 import sys
 import time
+import warnings
 
 os.environ["OMP_NUM_THREADS"] = "1"  # before the core loads OpenMP
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -21,6 +22,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np
 
 import hybridgi as hg
+
+warnings.simplefilter("ignore", hg.SceneWarning)  # bunny_buddha's OBJ names a missing MTL
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
