@@ -104,6 +104,7 @@ BAD = [
     ('{"type":"settings","max_depth":0}', "settings.max_depth"),
     ('{"type":"settings","max_depth":2.5}', "settings.max_depth"),
     ('{"type":"settings","direct":"some"}', "settings.direct must be one of one, all"),
+    ('{"type":"settings","sampler":"halton"}', "settings.sampler must be one of independent, sobol"),
     ('{"type":"settings","scale":0}', "settings.scale"),
     ('{"type":"settings","max_spp":-1}', "settings.max_spp"),
     ('{"type":"display","tonemap":"hdr10"}', "display.tonemap must be one of linear, reinhard, aces"),
@@ -333,6 +334,7 @@ def test_server_changes_restart_within_one_frame_and_closing_stops_the_loop():
             for change, check in [
                 ({"type": "settings", "max_depth": 2}, lambda s: s["settings"]["max_depth"] == 2),
                 ({"type": "settings", "direct": "all"}, lambda s: s["settings"]["direct"] == "all"),
+                ({"type": "settings", "sampler": "sobol"}, lambda s: s["settings"]["sampler"] == "sobol"),
                 ({"type": "settings", "scale": 0.5}, lambda s: (s["width"], s["height"]) == (W // 2, H // 2)),
                 ({"type": "orbit", "dx": 0.2, "dy": 0.0}, lambda s: True),
                 ({"type": "pan", "dx": 0.1, "dy": 0.1}, lambda s: True),
@@ -810,6 +812,11 @@ def test_integrator_depth_and_light_mode_controls(browser, viewer):
     every = restart_at(page, 64)
     # one light in the box: both modes estimate the same image
     assert abs(every.mean() - full.mean()) < 0.05 * full.mean()
+    page.select_option("#sampler", "sobol")
+    page.wait_for_function("hgViewer.state.settings.sampler === 'sobol'")
+    assert engine.scene.integrator.sampler == "sobol"
+    sob = restart_at(page, 64)
+    assert abs(sob.mean() - full.mean()) < 0.05 * full.mean()  # same image, other samples
     page.select_option("#scale", "0.5")
     wait_frame(page, f"f.width === {W // 2} && f.height === {H // 2}")
     # exposure +2 stops brightens the displayed image without restarting the accumulation

@@ -100,7 +100,7 @@ class RenderEngine:
         self.rig = CameraRig(cam.to_world, *_pivot(self.session, cam))
         integ = scene.integrator
         self.settings = {"integrator": integ.type, "max_depth": integ.max_depth, "direct": integ.direct,
-                         "scale": 1.0, "max_spp": 0}
+                         "sampler": integ.sampler, "scale": 1.0, "max_spp": 0}
         self.display = {"exposure": 0.0, "tonemap": "linear", "format": "jpeg"}
         self.paused = False
         self.animating = False
@@ -228,13 +228,14 @@ class RenderEngine:
         if t == "settings":
             new = {**self.settings, **{k: v for k, v in msg.items() if k in self.settings}}
             integ = self.scene.integrator
-            if (new["integrator"], new["max_depth"], new["direct"]) != (integ.type, integ.max_depth, integ.direct):
+            if ((new["integrator"], new["max_depth"], new["direct"], new["sampler"])
+                    != (integ.type, integ.max_depth, integ.direct, integ.sampler)):
                 try:
-                    self.scene.integrator = dataclasses.replace(integ, type=new["integrator"],
-                                                                max_depth=new["max_depth"], direct=new["direct"])
+                    self.scene.integrator = dataclasses.replace(integ, type=new["integrator"], max_depth=new["max_depth"],
+                                                                direct=new["direct"], sampler=new["sampler"])
                 except SceneError as e:
                     raise ProtocolError(f"settings: {e}") from None
-            restart = any(new[k] != self.settings[k] for k in ("integrator", "max_depth", "direct", "scale"))
+            restart = any(new[k] != self.settings[k] for k in ("integrator", "max_depth", "direct", "sampler", "scale"))
             if new["scale"] != self.settings["scale"]:
                 w, h = self.base_size
                 cam.width, cam.height = max(1, round(w * new["scale"])), max(1, round(h * new["scale"]))

@@ -15,6 +15,7 @@ MAX_ID = 2**31 - 1
 TONEMAPS = ("linear", "reinhard", "aces")
 FORMATS = ("jpeg", "png")     # frame encodings
 DIRECT_MODES = ("one", "all")
+SAMPLERS = ("independent", "sobol")  # scene.graph.SAMPLERS
 
 
 class ProtocolError(ValueError):
@@ -34,7 +35,8 @@ MESSAGES: dict[str, tuple[dict, int]] = {
     "camera": ({"to_world": ("matrix", True), "fov": ("number", 1e-3, 179.0, False)}, 0),
     "home": ({}, 0),
     "settings": ({"integrator": ("enum", None, False), "max_depth": ("depth", False),
-                  "direct": ("enum", DIRECT_MODES, False), "scale": ("number", 0.05, 1.0, False),
+                  "direct": ("enum", DIRECT_MODES, False), "sampler": ("enum", SAMPLERS, False),
+                  "scale": ("number", 0.05, 1.0, False),
                   "max_spp": ("int", 0, 1 << 24, False)}, 1),
     "display": ({"exposure": ("number", -20.0, 20.0, False), "tonemap": ("enum", TONEMAPS, False),
                  "format": ("enum", FORMATS, False)}, 1),

@@ -127,6 +127,7 @@
     setValue($("integrator"), s.settings.integrator);
     setValue($("max_depth"), s.settings.max_depth);
     setValue($("direct"), s.settings.direct);
+    setValue($("sampler"), s.settings.sampler);
     setValue($("scale"), s.settings.scale);
     setValue($("max_spp"), s.settings.max_spp);
     setValue($("exposure"), s.display.exposure);
@@ -142,6 +143,7 @@
   const num = (el) => (el.value.trim() === "" ? null : Number(el.value));  // the server checks the value
   $("integrator").addEventListener("change", (e) => send({ type: "settings", integrator: e.target.value }));
   $("direct").addEventListener("change", (e) => send({ type: "settings", direct: e.target.value }));
+  $("sampler").addEventListener("change", (e) => send({ type: "settings", sampler: e.target.value }));
   $("max_depth").addEventListener("change", (e) => send({ type: "settings", max_depth: num(e.target) }));
   $("scale").addEventListener("change", (e) => send({ type: "settings", scale: Number(e.target.value) }));
   $("max_spp").addEventListener("change", (e) => send({ type: "settings", max_spp: num(e.target) }));
