@@ -429,15 +429,6 @@ public:
             require(shapes_[k].light < 0 || (lights_[shapes_[k].light].type == kLightShape && lights_[shapes_[k].light].shape == k),
                     "shape " + std::to_string(k) + ": its light is not a shape light of this shape");
 
-        // One BVH over the live triangles and the shape primitives: built, or refit when only vertices moved.
-        cpu::set_num_threads(threads);
-        BvhUpdate bu;
-        {
-            nb::gil_scoped_release nogil;
-            bu = update_bvh(boxes, centers, std::move(ids), P, I, T, V, S);
-        }
-        if (!bu.error.empty()) throw std::runtime_error(bu.error);
-
         view_ = SceneView{};
         view_.positions = P; view_.normals = N; view_.uvs = UV; view_.indices = I;
         view_.tri_material = TM; view_.tri_light = TL; view_.num_tris = (u32)T;
@@ -452,19 +443,35 @@ public:
         // bounding sphere of the geometry (triangles and shapes): where light paths of infinite lights start
         view_.scene_center = scene_box.is_empty() ? vec3(0.f) : (scene_box.lo + scene_box.hi) * 0.5f;
         view_.scene_radius = scene_box.is_empty() ? 1.f : std::max(scene_r, 1e-4f) * 1.01f;
-        view_.bvh = BvhView{bvh_wide_.nodes.data(), bvh_wide_.blocks.data(), (u32)bvh_wide_.nodes.size(),
-                            shapes_.data(), shape_prims_.data(), SD};
-        sizes_ = SceneSizes{V, T, M, C, X, texels.size(), L, NLT, light_cdf_.size(), bvh_wide_.nodes.size(), bvh_wide_.blocks.size(),
+        view_.bvh = BvhView{nullptr, nullptr, 0, shapes_.data(), shape_prims_.data(), SD};
+        sizes_ = SceneSizes{V, T, M, C, X, texels.size(), L, NLT, light_cdf_.size(), 0, 0,
                             S, shape_prims_.size(), shape_floats, N != nullptr, UV != nullptr};
         cuda_dirty_ = true;
-        note_scene_arrays();
+        note_scene_arrays();  // before the BVH: a GPU build uploads the geometry it reads first
+
+        // One BVH over the live triangles and the shape primitives: built, or refit when only vertices moved.
+        cpu::set_num_threads(threads);
+        BvhUpdate bu;
+        {
+            nb::gil_scoped_release nogil;
+            bu = update_bvh(boxes, centers, std::move(ids), P, I, TM, T, V, S);
+        }
+        if (!bu.error.empty()) throw std::runtime_error(bu.error);
+        sizes_.bvh_nodes = bvh_wide_count_;
+        sizes_.bvh_blocks = bvh_block_count_;
+        host_bytes_[kArrBvhNodes] = bvh_wide_count_ * sizeof(BvhWideNode);
+        host_bytes_[kArrBvhBlocks] = bvh_block_count_ * sizeof(TriBlock);
+        if (!device_bvh()) view_.bvh = BvhView{bvh_wide_.nodes.data(), bvh_wide_.blocks.data(), (u32)bvh_wide_.nodes.size(),
+                                               shapes_.data(), shape_prims_.data(), SD};
         keep_ = nb::make_tuple(positions, normals ? nb::cast(*normals) : nb::none(), uvs ? nb::cast(*uvs) : nb::none(), indices,
                                tri_material, tri_light, materials, components, textures, texels, lights, light_tris,
                                shapes_opt ? nb::cast(*shapes_opt) : nb::none(), shape_data_opt ? nb::cast(*shape_data_opt) : nb::none());
         nb::dict st;
-        st["primitives"] = (u64)prim_index_.size();
-        st["bvh_nodes"] = (u64)nodes_.size();
-        st["bvh_wide_nodes"] = (u64)bvh_wide_.nodes.size();
+        st["primitives"] = (u64)bvh_prim_count_;
+        st["bvh_nodes"] = (u64)bvh_node_count_;
+        st["bvh_wide_nodes"] = (u64)bvh_wide_count_;
+        st["bvh_ploc_ms"] = bu.ploc_ms;
+        st["bvh_collapse_ms"] = bu.collapse_ms;
         st["bvh_build_ms"] = bu.ms;
         st["bvh_device_ms"] = bu.device_ms;
         st["bvh_total_ms"] = build_ms_total_;
@@ -488,7 +495,9 @@ public:
         require(update == "auto" || update == "refit" || update == "rebuild",
                 "bvh_update must be 'auto', 'refit' or 'rebuild', got '" + update + "'");
         require(std::isfinite(refit_limit) && refit_limit >= 1.f, "bvh refit_limit must be a number >= 1");
-        require(device == "cpu" || device == "cuda", "bvh device must be 'cpu' or 'cuda', got '" + device + "'");
+        // "cpu-device": the GPU's path (bvh/device_bvh.h) on cpu::Backend, for tests.
+        require(device == "cpu" || device == "cuda" || device == "cpu-device",
+                "bvh device must be 'cpu' or 'cuda', got '" + device + "'");
         require(device == "cpu" || builder == "ploc", "the GPU builder is 'ploc' (binned SAH runs on the CPU only)");
         require(ploc_radius >= 1 && ploc_radius <= 256, "ploc radius must be in 1..256");
         require(morton_bits == 30 || morton_bits == 60, "morton_bits must be 30 or 60");
@@ -497,6 +506,7 @@ public:
         bvh_opts_.ploc.morton_bits = morton_bits;
         bvh_update_ = update;
         refit_limit_ = refit_limit;
+        if (device != bvh_device_) bvh_node_count_ = 0;  // the next set_scene builds where asked
         bvh_device_ = device;
     }
 
@@ -529,12 +539,26 @@ public:
         UploadPlan p = make_upload_plan();
         nb::dict d;
         for (int a = 0; a < kSceneArrayCount; ++a) {
+            if (on_gpu() && (a == kArrBvhNodes || a == kArrBvhBlocks)) {  // built there: never uploaded
+                d[kSceneArrayNames[a]] = nb::make_tuple("device", p.bytes[a]);
+                continue;
+            }
             if (p.full[a]) { d[kSceneArrayNames[a]] = nb::make_tuple("full", p.bytes[a]); continue; }
             nb::list l;
             for (const ByteRange& c : p.copies[a]) l.append(nb::make_tuple(c.offset, c.bytes));
             d[kSceneArrayNames[a]] = l;
         }
         d["last_upload_bytes"] = last_upload_bytes_;
+        // A GPU build or refit sends the geometry it reads during set_scene: what that copied.
+        nb::dict g;
+        for (int a : {kArrPositions, kArrIndices, kArrTriMaterial}) {
+            const UploadPlan& q = geometry_uploaded_;
+            if (q.full[a]) { g[kSceneArrayNames[a]] = nb::make_tuple("full", q.bytes[a]); continue; }
+            nb::list l;
+            for (const ByteRange& c : q.copies[a]) l.append(nb::make_tuple(c.offset, c.bytes));
+            g[kSceneArrayNames[a]] = l;
+        }
+        d["uploaded_for_bvh"] = g;
         return d;
     }
 
@@ -640,6 +664,7 @@ public:
         char err[512] = {0};
         auto t0 = std::chrono::steady_clock::now();
         if (device == "cpu") {
+            ensure_host_bvh(false);
             cpu::set_num_threads(threads);
             nb::gil_scoped_release nogil;
             cpu_render_pass(view_, cam_, film, seed, spp_, spp, ip, arena_);
@@ -654,7 +679,7 @@ public:
                     UploadPlan plan = make_upload_plan();
                     u64 bytes = 0;
                     ok = cuda_upload_scene(cuda_, view_, sizes_, plan, &bytes, err, sizeof err);
-                    if (ok) uploaded_ = plan, last_upload_bytes_ = bytes, upload_done();
+                    if (ok) uploaded_ = plan, last_upload_bytes_ = bytes + geometry_bytes_, geometry_bytes_ = 0, upload_done();
                 }
                 if (ok) cuda_dirty_ = false;
                 if (ok) ok = cuda_render_pass(cuda_, cam_, film, seed, spp_, spp, ip, err, sizeof err);
@@ -699,6 +724,7 @@ public:
 
     // Batch ray queries for tests and tools.
     nb::tuple intersect(In<float> o, In<float> d, In<float> tmax) const {
+        ensure_host_bvh(false);
         const Vec3f* O = rows_of<Vec3f>(o, 3, "origins");
         const Vec3f* D = rows_of<Vec3f>(d, 3, "directions");
         size_t n = o.shape(0);
@@ -722,6 +748,7 @@ public:
     // Closest hits with their surfaces (any primitive kind), for geometry tests:
     // t, prim (-1: miss), p (N,3), geometric normal (N,3), uv (N,2).
     nb::tuple surfaces(In<float> o, In<float> d, In<float> tmax) const {
+        ensure_host_bvh(false);
         const Vec3f* O = rows_of<Vec3f>(o, 3, "origins");
         const Vec3f* D = rows_of<Vec3f>(d, 3, "directions");
         size_t n = o.shape(0);
@@ -751,6 +778,7 @@ public:
     // dp/du and dp/dv (world, N x 3 each) at the closest hits, zero on misses or
     // where a mesh has no uv tangents: tests of the shapes' parametrisations.
     nb::tuple tangents(In<float> o, In<float> d, In<float> tmax) const {
+        ensure_host_bvh(false);
         const Vec3f* O = rows_of<Vec3f>(o, 3, "origins");
         const Vec3f* D = rows_of<Vec3f>(d, 3, "directions");
         size_t n = o.shape(0);
@@ -774,6 +802,7 @@ public:
     }
 
     Out<bool> occluded(In<float> o, In<float> d, In<float> tmax) const {
+        ensure_host_bvh(false);
         const Vec3f* O = rows_of<Vec3f>(o, 3, "origins");
         const Vec3f* D = rows_of<Vec3f>(d, 3, "directions");
         size_t n = o.shape(0);
@@ -795,10 +824,20 @@ public:
 
     // BVH as arrays: nodes (N, 8) float32 view of BvhNode, prim_index (P,).
     nb::tuple bvh_arrays() const {
+        ensure_host_bvh(true);
         std::vector<float> raw(nodes_.size() * 8);
         std::memcpy(raw.data(), nodes_.data(), nodes_.size() * sizeof(BvhNode));
         std::vector<u32> pi(prim_index_);
         return nb::make_tuple(make_array(std::move(raw), {nodes_.size(), 8}), make_array(std::move(pi), {prim_index_.size()}));
+    }
+
+    nb::tuple wide_arrays() const {
+        ensure_host_bvh(false);
+        const size_t W = bvh_wide_.nodes.size(), B = bvh_wide_.blocks.size();
+        std::vector<u32> n(W * 64), b(B * 40), src(bvh_wide_.src);
+        std::memcpy(n.data(), bvh_wide_.nodes.data(), W * sizeof(BvhWideNode));
+        std::memcpy(b.data(), bvh_wide_.blocks.data(), B * sizeof(TriBlock));
+        return nb::make_tuple(make_array(std::move(n), {W, 64}), make_array(std::move(b), {B, 40}), make_array(std::move(src), {8 * W}));
     }
 
     // Light sampling from a point, for chi-square tests: returns (wi, pdf, light index).
@@ -820,6 +859,7 @@ public:
     // seen from x along w (first hit), 0 where the ray meets no emitter: the
     // density the chi-square and pdf-consistency tests check sample_lights against.
     Out<float> light_pdfs_along(In<float> x, In<float> w) const {
+        ensure_host_bvh(false);
         const Vec3f* X = rows_of<Vec3f>(x, 3, "points");
         const Vec3f* W = rows_of<Vec3f>(w, 3, "directions");
         size_t n = x.shape(0);
@@ -955,6 +995,7 @@ public:
     // connection functions must recompute them). Returns (weights (n, k + 1), NaN where the
     // renderer does not evaluate that strategy; delta (n,): the path has an interior delta vertex).
     nb::tuple bdpt_mis_check(u32 npaths, i32 k, u64 seed, i32 light_length, i32 eye_length, const std::string& mis) {
+        ensure_host_bvh(false);
         require(k >= 1 && k <= 16, "k must be in 1..16");
         require(view_.num_lights > 0 && cam_.width > 0, "bdpt_mis_check needs a scene with lights and a camera");
         require(mis == "power" || mis == "balance", "mis must be 'power' or 'balance'");
@@ -1088,7 +1129,7 @@ public:
 private:
     struct BvhUpdate {
         std::string kind, builder, note, error;
-        double ms = 0, device_ms = 0, sah = 0;
+        double ms = 0, device_ms = 0, sah = 0, ploc_ms = 0, collapse_ms = 0;
         int depth = 0, iterations = 0;
     };
 
@@ -1097,11 +1138,18 @@ private:
     // boxes/centers: triangles [0, T) then shape primitives; ids: the live ones.
     // Scenes with shapes are always rebuilt (refit_wide updates triangle blocks only).
     BvhUpdate update_bvh(const std::vector<BBox>& boxes, const std::vector<Vec3f>& centers, std::vector<u32> ids,
-                         const Vec3f* P, const u32* I, size_t T, size_t V, size_t S) {
+                         const Vec3f* P, const u32* I, const u32* TM, size_t T, size_t V, size_t S) {
         BvhUpdate u;
         auto t0 = std::chrono::steady_clock::now();
-        const bool same_topology = !nodes_.empty() && S == 0 && topo_shapes_ == 0 && V == topo_vertices_ && ids == topo_ids_ &&
+        const bool same_topology = bvh_node_count_ > 0 && S == 0 && topo_shapes_ == 0 && V == topo_vertices_ && ids == topo_ids_ &&
                                    topo_indices_.size() == 3 * T && std::memcmp(topo_indices_.data(), I, 3 * T * sizeof(u32)) == 0;
+        if (device_bvh()) {
+            update_bvh_device(u, same_topology, boxes, centers, ids, P, I, TM, T);
+            if (!u.error.empty()) { bvh_node_count_ = 0; return u; }
+            if (u.kind == "build") note_topology(ids, I, T, V, S);
+            build_ms_total_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+            return u;
+        }
         if (same_topology && bvh_update_ != "rebuild") {
             auto r0 = std::chrono::steady_clock::now();
             refit_parents_.resize(nodes_.size());
@@ -1124,26 +1172,16 @@ private:
         BuildResult br;
         BvhOptions o = bvh_opts_;
         o.cfg.first_shape = (u32)T;  // ids >= T are shape primitives (costed per shape)
-        if (bvh_device_ == "cuda") {
-            char err[512] = {0};
-            if (!cuda_) cuda_ = cuda_create();
-            if (!cuda_) { u.error = "CUDA: hybridgi was built without CUDA"; return u; }
-            if (!cuda_build_bvh(cuda_, boxes.data(), centers.data(), boxes.size(), ids, o.cfg, o.ploc, &br, err, sizeof err)) {
-                u.error = std::string("CUDA: ") + err;
-                return u;
-            }
-        } else {
-            br = build_bvh(boxes.data(), centers.data(), boxes.size(), ids, o, &ploc_ws_);
-        }
+        br = build_bvh(boxes.data(), centers.data(), boxes.size(), ids, o, &ploc_ws_);
         nodes_ = std::move(br.nodes);
         prim_index_ = std::move(br.prim_index);
         bvh_wide_ = collapse_to_wide(nodes_, prim_index_, P, I, (u32)T);
-        topo_ids_ = std::move(ids);
-        topo_shapes_ = S;
-        topo_indices_.assign(I, I + 3 * T);
-        topo_vertices_ = V;
+        bvh_node_count_ = nodes_.size(); bvh_prim_count_ = prim_index_.size();
+        bvh_wide_count_ = bvh_wide_.nodes.size(); bvh_block_count_ = bvh_wide_.blocks.size();
+        host_tree_stale_ = host_wide_stale_ = false;
+        note_topology(ids, I, T, V, S);
         built_sah_ = br.sah_cost;
-        last_builder_ = br.builder + (bvh_device_ == "cuda" ? " (cuda)" : "");
+        last_builder_ = br.builder;
         last_depth_ = br.depth;
         u.kind = "build"; u.builder = last_builder_; u.ms = br.build_ms; u.device_ms = br.device_ms;
         u.sah = br.sah_cost; u.depth = br.depth; u.iterations = br.iterations;
@@ -1152,14 +1190,151 @@ private:
         return u;
     }
 
+    void note_topology(const std::vector<u32>& ids, const u32* I, size_t T, size_t V, size_t S) {
+        topo_ids_ = ids;
+        topo_shapes_ = S;
+        topo_indices_.assign(I, I + 3 * T);
+        topo_vertices_ = V;
+    }
+
+    bool device_bvh() const { return bvh_device_ != "cpu"; }
+    bool on_gpu() const { return bvh_device_ == "cuda"; }
+
+    // The GPU's path (bvh/device_bvh.h): build or refit where the geometry is
+    // (cuda: the device copy, whose positions/indices/tri_material are brought up
+    // to date first, rows only; "cpu-device": the same drivers on cpu::Backend
+    // over the host arrays). The host keeps only counts and scalars; its copies
+    // of the trees are downloaded when host code asks (ensure_host_bvh).
+    void update_bvh_device(BvhUpdate& u, bool same_topology, const std::vector<BBox>& boxes, const std::vector<Vec3f>& centers,
+                           const std::vector<u32>& ids, const Vec3f* P, const u32* I, const u32* TM, size_t T) {
+        char err[512] = {0};
+        if (on_gpu()) {
+            if (!cuda_) cuda_ = cuda_create();
+            if (!cuda_) { u.error = "CUDA: hybridgi was built without CUDA"; return; }
+            if (!upload_geometry(err, sizeof err)) { u.error = std::string("CUDA: ") + err; return; }
+        }
+        const DeviceBvhInputs in{P, I, TM, (u32)T, boxes.data() + T, centers.data() + T, (u32)(boxes.size() - T)};
+        auto fail = [&](const char* what, const std::string& e) { u.error = std::string(on_gpu() ? "CUDA: " : "") + what + e; };
+        if (same_topology && bvh_update_ != "rebuild") {
+            double sah = 0, ms = 0;
+            if (on_gpu()) {
+                if (!cuda_bvh_refit(cuda_, (u32)T, bvh_opts_.cfg, &sah, &ms, err, sizeof err)) return fail("", err);
+            } else {
+                const char* what = "";
+                device_bvh_refit<cpu::Backend>(cpu_bvh_, in, bvh_opts_.cfg, &sah, &ms, &what);
+            }
+            host_tree_stale_ = host_wide_stale_ = true;
+            if (bvh_update_ == "refit" || sah <= refit_limit_ * built_sah_) {
+                u.kind = "refit"; u.builder = last_builder_; u.ms = ms; u.device_ms = ms; u.sah = sah; u.depth = last_depth_;
+                return;
+            }
+            u.note = "refit SAH " + std::to_string(sah) + " > " + std::to_string(refit_limit_) + " x built " +
+                     std::to_string(built_sah_) + ": rebuilt";
+        }
+        BuildConfig cfg = bvh_opts_.cfg;
+        cfg.first_shape = (u32)T;
+        DeviceBvhReport rep;
+        if (on_gpu()) {
+            if (!cuda_bvh_build(cuda_, (u32)T, in.shape_boxes, in.shape_centers, in.num_shapes, cfg, bvh_opts_.ploc, &rep, err,
+                                sizeof err))
+                return fail("", err);
+        } else {
+            const char* what = "";
+            device_bvh_build<cpu::Backend>(cpu_bvh_, in, cfg, bvh_opts_.ploc, &rep, &what);
+            if (rep.error) return fail("", rep.error);
+            device_bvh_counts(cpu_bvh_, &rep);
+        }
+        last_builder_ = std::string("ploc") + (on_gpu() ? " (cuda)" : " (cpu-device)");
+        u.ms = rep.build_ms; u.device_ms = rep.build_ms; u.ploc_ms = rep.ploc_ms; u.collapse_ms = rep.collapse_ms;
+        u.depth = rep.depth; u.iterations = rep.iterations; u.sah = rep.sah_cost;
+        if (rep.too_deep) {
+            // As build_bvh does on the CPU: a binned tree instead (built on the host), collapsed on the device.
+            BuildResult br = build_binned_sah(boxes.data(), centers.data(), ids, cfg);
+            const std::string note = "PLOC tree depth " + std::to_string(rep.depth) + " > " + std::to_string(cfg.max_depth) +
+                                     ": built with binned SAH instead";
+            const double ploc_ms = rep.build_ms;
+            if (on_gpu()) {
+                if (!cuda_bvh_from_tree(cuda_, (u32)T, br.nodes, br.prim_index, &rep, err, sizeof err)) return fail("", err);
+            } else {
+                const char* what = "";
+                device_bvh_from_tree<cpu::Backend>(cpu_bvh_, in, br.nodes, br.prim_index, &rep, &what);
+                device_bvh_counts(cpu_bvh_, &rep);
+            }
+            last_builder_ = "binned";
+            u.note = u.note.empty() ? note : u.note + "; " + note;
+            u.ms = ploc_ms + br.build_ms + rep.build_ms; u.collapse_ms = rep.collapse_ms;
+            u.depth = br.depth; u.iterations = 0; u.sah = br.sah_cost;
+            nodes_ = std::move(br.nodes); prim_index_ = std::move(br.prim_index);
+            host_tree_stale_ = false;
+        } else {
+            host_tree_stale_ = true;
+        }
+        host_wide_stale_ = true;
+        bvh_node_count_ = rep.num_nodes; bvh_prim_count_ = rep.num_prims;
+        bvh_wide_count_ = rep.num_wide; bvh_block_count_ = rep.num_blocks;
+        built_sah_ = u.sah;
+        last_depth_ = u.depth;
+        u.kind = "build"; u.builder = last_builder_;
+    }
+
+    // Host copies of a device-kept BVH, for host code (ray queries, the CPU
+    // renderer, bvh_arrays): downloaded on first use after a build or refit.
+    void ensure_host_bvh(bool tree) const {
+        if (!device_bvh()) return;
+        const bool want_tree = tree && host_tree_stale_, want_wide = host_wide_stale_;
+        if (!want_tree && !want_wide) return;
+        if (on_gpu()) {
+            char err[512] = {0};
+            if (!cuda_bvh_download(cuda_, want_tree ? &nodes_ : nullptr, &prim_index_, want_wide ? &bvh_wide_ : nullptr, err, sizeof err))
+                throw std::runtime_error(std::string("CUDA: ") + err);
+        } else {
+            const char* what = "";
+            if (want_tree) device_bvh_download_tree<cpu::Backend>(cpu_bvh_, &nodes_, &prim_index_, &what);
+            if (want_wide) device_bvh_download_wide<cpu::Backend>(cpu_bvh_, &bvh_wide_, &what);
+        }
+        if (want_tree) host_tree_stale_ = false;
+        if (want_wide) {
+            host_wide_stale_ = false;
+            view_.bvh.nodes = bvh_wide_.nodes.data();
+            view_.bvh.blocks = bvh_wide_.blocks.data();
+            view_.bvh.num_nodes = (u32)bvh_wide_.nodes.size();
+        }
+    }
+
+    // Brings the device copy's positions, indices and tri_material up to date
+    // (the rows the storages wrote) before a GPU build or refit reads them.
+    bool upload_geometry(char* err, int len) {
+        UploadPlan plan = make_upload_plan();
+        const int geo[3] = {kArrPositions, kArrIndices, kArrTriMaterial};
+        for (int a = 0; a < kSceneArrayCount; ++a) {
+            if (a == kArrPositions || a == kArrIndices || a == kArrTriMaterial) continue;
+            plan.full[a] = false;
+            plan.copies[a].clear();
+        }
+        u64 bytes = 0;
+        if (!cuda_upload_scene(cuda_, view_, sizes_, plan, &bytes, err, len)) return false;
+        geometry_uploaded_ = UploadPlan{};
+        for (int a : geo) {
+            geometry_uploaded_.bytes[a] = plan.bytes[a];
+            geometry_uploaded_.full[a] = plan.full[a];
+            geometry_uploaded_.copies[a] = plan.copies[a];
+            device_bytes_[a] = host_bytes_[a];
+            pending_[a].full = false;
+            pending_[a].rows.clear();
+            device_valid_[a] = true;
+        }
+        geometry_bytes_ += bytes;
+        return true;
+    }
+
     // ---- device copy bookkeeping: upload only what changed (render_api.h UploadPlan)
     struct Pending { bool full = true; std::vector<std::pair<u64, u64>> rows; };
     Pending incoming_[kSceneArrayCount];  // from set_dirty, for the next set_scene
     Pending pending_[kSceneArrayCount];   // accumulated since the last upload
     u64 host_bytes_[kSceneArrayCount] = {}, row_bytes_[kSceneArrayCount] = {}, device_bytes_[kSceneArrayCount] = {};
-    bool device_valid_ = false;
-    UploadPlan uploaded_;
-    u64 last_upload_bytes_ = 0;
+    bool device_valid_[kSceneArrayCount] = {};
+    UploadPlan uploaded_, geometry_uploaded_;  // the last upload; the geometry sent before a GPU build/refit
+    u64 last_upload_bytes_ = 0, geometry_bytes_ = 0;
 
     void note_scene_arrays() {
         const SceneSizes& z = sizes_;
@@ -1191,7 +1366,8 @@ private:
         UploadPlan plan;
         for (int a = 0; a < kSceneArrayCount; ++a) {
             plan.bytes[a] = host_bytes_[a];
-            plan.full[a] = !device_valid_ || pending_[a].full || device_bytes_[a] != host_bytes_[a];
+            if (on_gpu() && (a == kArrBvhNodes || a == kArrBvhBlocks)) { plan.full[a] = false; continue; }  // made there
+            plan.full[a] = !device_valid_[a] || pending_[a].full || device_bytes_[a] != host_bytes_[a];
             if (plan.full[a]) continue;
             std::vector<std::pair<u64, u64>> r = pending_[a].rows;
             std::sort(r.begin(), r.end());
@@ -1212,18 +1388,23 @@ private:
             device_bytes_[a] = host_bytes_[a];
             pending_[a].full = false;
             pending_[a].rows.clear();
+            device_valid_[a] = true;
         }
-        device_valid_ = true;
     }
 
-    SceneView view_{};
+    mutable SceneView view_{};  // (bvh pointers set by ensure_host_bvh for a device-kept BVH)
     SceneSizes sizes_{};
     CameraRecord cam_{};
-    std::vector<BvhNode> nodes_;    // binary SAH tree (builder output; tests check its invariants)
-    BvhWide bvh_wide_;              // collapsed tree and leaf blocks used for traversal
+    // binary SAH tree (builder output; tests check its invariants) and the collapsed
+    // tree with its leaf blocks; with a device-kept BVH, host copies made on demand
+    mutable std::vector<BvhNode> nodes_;
+    mutable BvhWide bvh_wide_;
+    mutable bool host_tree_stale_ = false, host_wide_stale_ = false;
+    size_t bvh_node_count_ = 0, bvh_prim_count_ = 0, bvh_wide_count_ = 0, bvh_block_count_ = 0;
+    DeviceBvh<cpu::Backend> cpu_bvh_;  // bvh device "cpu-device": the GPU's path on the CPU (tests)
     std::vector<ShapeRecord> shapes_;   // shape records with core-filled fields (flags, prim ranges)
     std::vector<ShapePrim> shape_prims_;
-    std::vector<u32> prim_index_;
+    mutable std::vector<u32> prim_index_;
     std::vector<LightRecord> lights_;
     std::vector<float> light_cdf_, sel_cdf_;
     std::vector<double> sum_, sumsq_;
@@ -1346,6 +1527,64 @@ nb::dict build_bvh_hook(In<float> boxes, In<float> centers, const std::string& b
     d["iterations"] = r.iterations;
     d["builder"] = r.builder;
     d["note"] = r.note;
+    return d;
+}
+
+// The wide tree of a binary tree (nodes (M, 8) as bvh_arrays/build_bvh give
+// them): "host" (collapse.h's FIFO walk), "cpu" (collapse_device.h on
+// cpu::Backend) or "cuda" (the same kernels on the GPU). Arrays as uint32 bit
+// patterns, for exact comparison: nodes (W, 64), blocks (B, 40), src (8 W).
+nb::dict collapse_hook(In<float> nodes, In<uint32_t> prim_index, In<float> positions, In<uint32_t> indices, int64_t num_tris,
+                       const std::string& mode, int threads) {
+    require(nodes.ndim() == 2 && nodes.shape(1) == 8, "nodes: expected an (M, 8) float32 array (BvhNode rows)");
+    require(indices.ndim() == 2 && indices.shape(1) == 3, "indices: expected an (T, 3) uint32 array");
+    require(mode == "host" || mode == "cpu" || mode == "cuda", "mode must be 'host', 'cpu' or 'cuda'");
+    const Vec3f* P = rows_of<Vec3f>(positions, 3, "positions");
+    const size_t V = positions.shape(0), T = indices.shape(0), M = nodes.shape(0);
+    std::vector<BvhNode> b2(M);
+    std::memcpy(b2.data(), nodes.data(), M * sizeof(BvhNode));
+    std::vector<u32> pi(prim_index.data(), prim_index.data() + prim_index.size());
+    const u32 nt = num_tris < 0 ? (u32)T : (u32)num_tris;
+    // The tree must be one the collapse can walk: children after their parent, in range; leaves in prim_index.
+    for (size_t i = 0; i < M; ++i) {
+        if (b2[i].is_leaf()) require((u64)b2[i].first + b2[i].count <= pi.size(), "node " + std::to_string(i) + ": leaf range out of prim_index");
+        else require(b2[i].first > i && (u64)b2[i].first + 1 < M, "node " + std::to_string(i) + ": children out of range");
+    }
+    for (u32 id : pi) require(id >= nt || id < T, "prim_index: a triangle id out of range");
+    for (size_t k = 0; k < 3 * T; ++k) require(indices.data()[k] < V, "indices: vertex index out of range");
+    BvhWide w;
+    double ms = 0;
+    std::string err;
+    {
+        nb::gil_scoped_release nogil;
+        cpu::set_num_threads(threads);
+        auto t0 = std::chrono::steady_clock::now();
+        if (mode == "host") {
+            w = collapse_to_wide(b2, pi, P, indices.data(), nt);
+            ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+        } else if (mode == "cpu") {
+            DeviceBvh<cpu::Backend> d;
+            d.nodes = b2.data(); d.prim_index = pi.data(); d.num_nodes = (u32)M; d.num_prims = (u32)pi.size();
+            DeviceBvhReport rep;
+            const char* what = "";
+            device_bvh_collapse<cpu::Backend>(d, DeviceBvhInputs{P, indices.data(), nullptr, nt, nullptr, nullptr, 0}, &rep, &what);
+            ms = rep.collapse_ms;
+            device_bvh_download_wide<cpu::Backend>(d, &w, &what);
+        } else {
+            char e[512] = {0};
+            if (!cuda_collapse(b2, pi, P, V, indices.data(), T, nt, &w, &ms, e, sizeof e)) err = e;
+        }
+    }
+    if (!err.empty()) throw std::runtime_error("CUDA: " + err);
+    const size_t W = w.nodes.size(), B = w.blocks.size();
+    std::vector<u32> n(W * 64), b(B * 40);
+    std::memcpy(n.data(), w.nodes.data(), W * sizeof(BvhWideNode));
+    std::memcpy(b.data(), w.blocks.data(), B * sizeof(TriBlock));
+    nb::dict d;
+    d["nodes"] = make_array(std::move(n), {W, 64});
+    d["blocks"] = make_array(std::move(b), {B, 40});
+    d["src"] = make_array(std::move(w.src), {8 * W});
+    d["ms"] = ms;
     return d;
 }
 
@@ -1514,6 +1753,8 @@ NB_MODULE(_core, m) {
         .def("surfaces", &Renderer::surfaces)
         .def("tangents", &Renderer::tangents)
         .def("bvh_arrays", &Renderer::bvh_arrays)
+        .def("wide_arrays", &Renderer::wide_arrays,
+             "The wide tree traversal uses as uint32 bits: nodes (W, 64), blocks (B, 40), src (8 W) (downloaded if kept on a device)")
         .def("sample_lights", &Renderer::sample_lights)
         .def("light_pdfs_along", &Renderer::light_pdfs_along)
         .def("light_samples", &Renderer::light_samples, "x"_a, "u"_a, "k"_a = -1)
@@ -1539,6 +1780,10 @@ NB_MODULE(_core, m) {
           "radius"_a = 8, "morton_bits"_a = 60, "max_leaf"_a = 8, "block"_a = 4, "passes"_a = 3, "threads"_a = 0,
           "Build a BVH over boxes (N, 6) with centroids (N, 3): dict of nodes (M, 8), prim_index, sah_cost, "
           "depth, build_ms, device_ms, iterations, builder, note (test and benchmark hook)");
+    m.def("collapse_bvh", &collapse_hook, "nodes"_a, "prim_index"_a, "positions"_a, "indices"_a, "num_tris"_a = -1,
+          "mode"_a = "host", "threads"_a = 0,
+          "Collapse a binary tree into the wide tree: dict of nodes (W, 64), blocks (B, 40) and src (8 W) as uint32 "
+          "bits, ms (test and benchmark hook; mode 'host', 'cpu' (the device code on the CPU) or 'cuda')");
     m.def("bvh_sah_cost", [](In<float> nodes) {
         require(nodes.ndim() == 2 && nodes.shape(1) == 8, "nodes: expected (M, 8)");
         std::vector<BvhNode> v(nodes.shape(0));

@@ -3,6 +3,7 @@
 #pragma once
 #include <vector>
 #include "hybridgi/bvh/build_result.h"
+#include "hybridgi/bvh/device_bvh.h"
 #include <memory>
 #include "hybridgi/film/film.h"
 #include "hybridgi/integrators/common.h"
@@ -66,6 +67,26 @@ bool cuda_upload_scene(CudaContext*, const SceneView& host, const SceneSizes& si
 // boxes/centers/ids are uploaded, the tree comes back for the host collapse.
 bool cuda_build_bvh(CudaContext*, const BBox* boxes, const Vec3f* centers, u64 num_boxes, const std::vector<u32>& ids,
                     const BuildConfig& cfg, const PlocConfig& ploc, BuildResult* out, char* err, int err_len);
+// The BVH kept on the GPU (bvh/device_bvh.h on cuda::Backend): built or refit
+// from the positions, indices and tri_material already in the device copy (a
+// cuda_upload_scene of those arrays first), written into the buffers the
+// kernels read; later uploads leave the BVH arrays alone. Shape primitives'
+// boxes come from the host. `rep` gets the counts, times (each ends with a
+// device synchronisation) and SAH cost; rep->too_deep: no wide tree was made,
+// build on the host and pass the tree to cuda_bvh_from_tree.
+bool cuda_bvh_build(CudaContext*, u32 num_tris, const BBox* shape_boxes, const Vec3f* shape_centers, u32 num_shapes,
+                    const BuildConfig& cfg, const PlocConfig& ploc, DeviceBvhReport* rep, char* err, int err_len);
+bool cuda_bvh_from_tree(CudaContext*, u32 num_tris, const std::vector<BvhNode>& nodes, const std::vector<u32>& prims,
+                        DeviceBvhReport* rep, char* err, int err_len);
+// Refit on the GPU (same triangles, no shapes); *sah: the refit tree's SAH cost.
+bool cuda_bvh_refit(CudaContext*, u32 num_tris, const BuildConfig& cfg, double* sah, double* ms, char* err, int err_len);
+// Host copies of the GPU's BVH (any pointer may be null): for host-side ray queries and tests.
+bool cuda_bvh_download(CudaContext*, std::vector<BvhNode>* nodes, std::vector<u32>* prims, BvhWide* wide, char* err,
+                       int err_len);
+// The device collapse on host arrays (upload, collapse, download), for exact
+// tests and timings; *ms: the collapse alone, ending with a synchronisation.
+bool cuda_collapse(const std::vector<BvhNode>& nodes, const std::vector<u32>& prims, const Vec3f* positions, u64 num_vertices,
+                   const u32* indices, u64 num_index_tris, u32 num_tris, BvhWide* out, double* ms, char* err, int err_len);
 // The device parallel primitives on host arrays (upload, run, download), for exact tests.
 bool cuda_radix_sort_pairs(u32* keys, u32* values, u64 n, int bits, char* err, int err_len);
 bool cuda_radix_sort_pairs(u64* keys, u32* values, u64 n, int bits, char* err, int err_len);

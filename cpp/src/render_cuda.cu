@@ -77,7 +77,9 @@ struct CudaContext {
     DeviceBuffer film_sum, film_sumsq, film_rays, film_aov, film_prim;
     DeviceBuffer arena;  // BDPT pipeline buffers (grown on demand, reused across passes)
     SceneView view{};
-    PlocWorkspace<cuda::Backend> ploc;  // the GPU builder's scratch, reused by every rebuild
+    PlocWorkspace<cuda::Backend> ploc;  // the GPU builder's scratch, reused by every rebuild (cuda_build_bvh)
+    DeviceBvh<cuda::Backend> bvh;       // the BVH built and refit on the GPU (cuda_bvh_*), read by the kernels
+    bool bvh_on_device = false;         // the kernels read bvh's wide tree, not the uploaded arrays
 };
 
 bool cuda_available() { return true; }
@@ -118,8 +120,15 @@ bool cuda_upload_scene(CudaContext* c, const SceneView& h, const SceneSizes& z, 
     d.light_tris = (const u32*)A[kArrLightTris].ptr;
     d.light_tri_cdf = (const float*)A[kArrLightCdf].ptr;
     d.light_select.cdf = (const float*)A[kArrSelCdf].ptr;
-    d.bvh.nodes = (const BvhWideNode*)A[kArrBvhNodes].ptr;
-    d.bvh.blocks = (const TriBlock*)A[kArrBvhBlocks].ptr;
+    if (plan.full[kArrBvhNodes]) c->bvh_on_device = false;  // a host-built tree was uploaded
+    if (c->bvh_on_device) {
+        d.bvh.nodes = c->bvh.wide_nodes();
+        d.bvh.blocks = c->bvh.blocks();
+        d.bvh.num_nodes = c->bvh.num_wide;
+    } else {
+        d.bvh.nodes = (const BvhWideNode*)A[kArrBvhNodes].ptr;
+        d.bvh.blocks = (const TriBlock*)A[kArrBvhBlocks].ptr;
+    }
     d.bvh.shapes = (const ShapeRecord*)A[kArrShapes].ptr;
     d.bvh.shape_prims = (const ShapePrim*)A[kArrShapePrims].ptr;
     d.bvh.shape_data = (const float*)A[kArrShapeData].ptr;
@@ -134,6 +143,82 @@ bool cuda_build_bvh(CudaContext* c, const BBox* boxes, const Vec3f* centers, u64
         return false;
     }
     return true;
+}
+
+namespace {
+// The geometry the device BVH is made from: the arrays of the device copy.
+DeviceBvhInputs device_inputs(CudaContext* c, u32 num_tris) {
+    return DeviceBvhInputs{(const Vec3f*)c->arr[kArrPositions].ptr, (const u32*)c->arr[kArrIndices].ptr,
+                           (const u32*)c->arr[kArrTriMaterial].ptr, num_tris, nullptr, nullptr, 0};
+}
+bool bvh_step(cudaError_t s, const char* what, const DeviceBvhReport* rep, char* err, int len) {
+    if (!check_call(s, std::string("BVH on the GPU: ") + what, err, len)) return false;
+    if (rep && rep->error) { snprintf(err, len, "BVH on the GPU: %s", rep->error); return false; }
+    return true;
+}
+}  // namespace
+
+bool cuda_bvh_build(CudaContext* c, u32 num_tris, const BBox* shape_boxes, const Vec3f* shape_centers, u32 num_shapes,
+                    const BuildConfig& cfg, const PlocConfig& pc, DeviceBvhReport* rep, char* err, int len) {
+    DeviceBvhInputs in = device_inputs(c, num_tris);
+    in.shape_boxes = shape_boxes; in.shape_centers = shape_centers; in.num_shapes = num_shapes;
+    const char* what = "";
+    c->bvh_on_device = false;
+    if (!bvh_step(cudaDeviceSynchronize(), "before the build", nullptr, err, len)) return false;  // time the build alone
+    if (!bvh_step(device_bvh_build<cuda::Backend>(c->bvh, in, cfg, pc, rep, &what), what, rep, err, len)) return false;
+    device_bvh_counts(c->bvh, rep);
+    c->bvh_on_device = !rep->too_deep;
+    return true;
+}
+
+bool cuda_bvh_from_tree(CudaContext* c, u32 num_tris, const std::vector<BvhNode>& nodes, const std::vector<u32>& prims,
+                        DeviceBvhReport* rep, char* err, int len) {
+    const char* what = "";
+    c->bvh_on_device = false;
+    if (!bvh_step(device_bvh_from_tree<cuda::Backend>(c->bvh, device_inputs(c, num_tris), nodes, prims, rep, &what), what, rep, err, len))
+        return false;
+    device_bvh_counts(c->bvh, rep);
+    c->bvh_on_device = true;
+    return true;
+}
+
+bool cuda_bvh_refit(CudaContext* c, u32 num_tris, const BuildConfig& cfg, double* sah, double* ms, char* err, int len) {
+    const char* what = "";
+    if (!c->bvh_on_device) { snprintf(err, len, "BVH on the GPU: refit without a device tree"); return false; }
+    return bvh_step(device_bvh_refit<cuda::Backend>(c->bvh, device_inputs(c, num_tris), cfg, sah, ms, &what), what, nullptr, err, len);
+}
+
+bool cuda_bvh_download(CudaContext* c, std::vector<BvhNode>* nodes, std::vector<u32>* prims, BvhWide* wide, char* err, int len) {
+    const char* what = "";
+    if (nodes && !bvh_step(device_bvh_download_tree<cuda::Backend>(c->bvh, nodes, prims, &what), what, nullptr, err, len)) return false;
+    if (wide && !bvh_step(device_bvh_download_wide<cuda::Backend>(c->bvh, wide, &what), what, nullptr, err, len)) return false;
+    return true;
+}
+
+bool cuda_collapse(const std::vector<BvhNode>& nodes, const std::vector<u32>& prims, const Vec3f* positions, u64 num_vertices,
+                   const u32* indices, u64 num_index_tris, u32 num_tris, BvhWide* out, double* ms, char* err, int len) {
+    using B = cuda::Backend;
+    BackendArray<B, BvhNode> n;
+    BackendArray<B, u32> p, I;
+    BackendArray<B, Vec3f> P;
+    if (!check_call(n.reserve(nodes.size()), "cudaMalloc(collapse: binary tree)", err, len) ||
+        !check_call(p.reserve(prims.size()), "cudaMalloc(collapse: prim_index)", err, len) ||
+        !check_call(P.reserve(num_vertices), "cudaMalloc(collapse: positions)", err, len) ||
+        !check_call(I.reserve(3 * num_index_tris), "cudaMalloc(collapse: indices)", err, len) ||
+        !check_call(B::to_device(n.get(), nodes.data(), nodes.size() * sizeof(BvhNode)), "cudaMemcpy(collapse: binary tree to the device)", err, len) ||
+        !check_call(B::to_device(p.get(), prims.data(), prims.size() * sizeof(u32)), "cudaMemcpy(collapse: prim_index to the device)", err, len) ||
+        !check_call(B::to_device(P.get(), positions, num_vertices * sizeof(Vec3f)), "cudaMemcpy(collapse: positions to the device)", err, len) ||
+        !check_call(B::to_device(I.get(), indices, 3 * num_index_tris * sizeof(u32)), "cudaMemcpy(collapse: indices to the device)", err, len) ||
+        !check_call(cudaDeviceSynchronize(), "cudaDeviceSynchronize(before the collapse)", err, len))
+        return false;
+    DeviceBvh<B> d;  // its collapse workspace; the tree is the uploaded one
+    d.nodes = n.get(); d.prim_index = p.get(); d.num_nodes = (u32)nodes.size(); d.num_prims = (u32)prims.size();
+    DeviceBvhReport rep;
+    const char* what = "";
+    const DeviceBvhInputs in{P.get(), I.get(), nullptr, num_tris, nullptr, nullptr, 0};
+    if (!bvh_step(device_bvh_collapse<B>(d, in, &rep, &what), what, &rep, err, len)) return false;
+    *ms = rep.collapse_ms;
+    return bvh_step(device_bvh_download_wide<B>(d, out, &what), what, nullptr, err, len);
 }
 
 namespace {

@@ -16,6 +16,24 @@ bool cuda_build_bvh(CudaContext*, const BBox*, const Vec3f*, u64, const std::vec
                     const PlocConfig&, BuildResult*, char* err, int len) {
     snprintf(err, len, "hybridgi was built without CUDA"); return false;
 }
+bool cuda_bvh_build(CudaContext*, u32, const BBox*, const Vec3f*, u32, const BuildConfig&, const PlocConfig&, DeviceBvhReport*,
+                    char* err, int len) {
+    snprintf(err, len, "hybridgi was built without CUDA"); return false;
+}
+bool cuda_bvh_from_tree(CudaContext*, u32, const std::vector<BvhNode>&, const std::vector<u32>&, DeviceBvhReport*, char* err,
+                        int len) {
+    snprintf(err, len, "hybridgi was built without CUDA"); return false;
+}
+bool cuda_bvh_refit(CudaContext*, u32, const BuildConfig&, double*, double*, char* err, int len) {
+    snprintf(err, len, "hybridgi was built without CUDA"); return false;
+}
+bool cuda_bvh_download(CudaContext*, std::vector<BvhNode>*, std::vector<u32>*, BvhWide*, char* err, int len) {
+    snprintf(err, len, "hybridgi was built without CUDA"); return false;
+}
+bool cuda_collapse(const std::vector<BvhNode>&, const std::vector<u32>&, const Vec3f*, u64, const u32*, u64, u32, BvhWide*,
+                   double*, char* err, int len) {
+    snprintf(err, len, "hybridgi was built without CUDA"); return false;
+}
 bool cuda_radix_sort_pairs(u32*, u32*, u64, int, char* err, int len) { snprintf(err, len, "hybridgi was built without CUDA"); return false; }
 bool cuda_radix_sort_pairs(u64*, u32*, u64, int, char* err, int len) { snprintf(err, len, "hybridgi was built without CUDA"); return false; }
 bool cuda_exclusive_scan(u32*, u64, u32*, char* err, int len) { snprintf(err, len, "hybridgi was built without CUDA"); return false; }
