@@ -96,6 +96,18 @@ def main():
                 label = builder if builder == "binned" else f"ploc ({p} treelet passes)"
                 print(f"| {name} | {len(idx)} | {label} | {t} | {ms:.1f} | {ms / mt:.0f} | {cpu_ms:.1f} | {sah:.2f} | "
                       f"{sah / binned_sah:.3f} |", flush=True)
+        # Collapse of the binned tree into the wide tree: the host walk (collapse.h) against the
+        # device-portable kernels on cpu::Backend (collapse_device.h), one thread, process CPU time
+        # of the collapse alone (the "cpu" figure also copies the result out of the workspace).
+        r = _core.build_bvh(b, c, "binned")
+        for mode in ("host", "cpu"):
+            args = (r["nodes"], r["prim_index"], pos, idx)
+            _core.collapse_bvh(*args, mode=mode, threads=1)
+            runs = [_core.collapse_bvh(*args, mode=mode, threads=1) for _ in range(max(a.repeats, 5))]
+            cpu_ms = statistics.median(x["cpu_ms"] for x in runs)
+            wall = statistics.median(x["ms"] for x in runs)
+            print(f"| {name} | {len(idx)} | collapse ({'host walk' if mode == 'host' else 'device code on the CPU'}) | 1 | "
+                  f"{wall:.1f} | {wall / mt:.0f} | {cpu_ms:.1f} | | |", flush=True)
         scene = hg.Scene(hg.Node("root", children=[hg.Node("m", kernel=hg.MeshKernel(pos, idx))]),
                          camera=hg.Camera(width=8, height=8))
         # Tree quality where it counts: closest-hit rays per second through each builder's tree.

@@ -75,6 +75,7 @@ for name, make in (("torus 1M tris in cbox", torus_box), ("fig8 room (hybrid)", 
 
 # BVH builders on 1M triangles: median of 5 builds after a warm-up.
 b, c = boxes_of(pos, idx)
+mt = len(idx) / 1e6
 def timed(builder, device, reps):
     r = _core.build_bvh(b, c, builder, device)  # warm-up (allocations, CUB temp storage)
     ms, dev = [], []
@@ -82,20 +83,54 @@ def timed(builder, device, reps):
         r = _core.build_bvh(b, c, builder, device)
         ms.append(r["build_ms"]); dev.append(r["device_ms"])
     return r, statistics.median(ms), statistics.median(dev)
+ploc_dev = None
 for builder, device, reps in (("binned", "cpu", 1), ("ploc", "cpu", 1), ("ploc", "cuda", 5)):
     r, ms, dev = timed(builder, device, reps)
     extra = f"kernels {dev:.2f} ms" if device == "cuda" else ""
-    rows.append(f"| BVH {builder} 1M tris | {device} | {ms:.1f} ms | {ms / (len(idx) / 1e6):.1f} ms/Mtri | "
+    if device == "cuda":
+        ploc_dev, gpu_tree = dev, r
+    rows.append(f"| BVH {builder} 1M tris | {device} | {ms:.1f} ms | {ms / mt:.1f} ms/Mtri | "
                 f"SAH {r['sah_cost']:.2f} {extra} |")
-# GPU-built BVH vs CPU-built: closest hits on 10^5 rays (traversal on the host for both).
-g = hg.Session(mesh_scene(pos, idx), device="cuda")
+# The collapse (BVH2 -> BVH8 + leaf blocks) of the GPU's tree: on the GPU (kernels, ending with a
+# synchronisation; uploads excluded) against the host's walk, and the same bytes.
+args = (gpu_tree["nodes"], gpu_tree["prim_index"], pos, idx)
+_core.collapse_bvh(*args, mode="cuda")  # warm-up
+col = [_core.collapse_bvh(*args, mode="cuda") for _ in range(5)]
+col_ms = statistics.median(x["ms"] for x in col)
+host_col = _core.collapse_bvh(*args, mode="host")
+same = all(np.array_equal(col[0][k], host_col[k]) for k in ("nodes", "blocks", "src"))
+rows.append(f"| BVH collapse 1M tris | cuda | {col_ms:.2f} ms | {col_ms / mt:.2f} ms/Mtri | "
+            f"host {host_col['ms']:.1f} ms; {'equal bytes' if same else 'DIFFERENT from the host collapse'} |")
+rows.append(f"| BVH PLOC + collapse 1M tris (kernels) | cuda | {ploc_dev + col_ms:.2f} ms | "
+            f"{(ploc_dev + col_ms) / mt:.2f} ms/Mtri | PLOC {ploc_dev:.2f} + collapse {col_ms:.2f} (target <= 2 ms) |")
+# The renderer's GPU rebuild and refit (bvh_build_ms: triangle boxes from the device positions, live
+# ids, PLOC, collapse into the buffers the kernels read, ending with a synchronisation; the host gets
+# no tree back). Median of 5 after the first build; the moved positions go up as changed rows.
+g = hg.Session(mesh_scene(pos, idx), device="cuda", bvh_update="rebuild")
+gs = []
+for k in range(5):
+    g.scene.set_vertices("mesh", pos + np.float32(1e-4 * (k + 1)))
+    g.upload_plan()  # syncs: set_scene rebuilds
+    gs.append((g.stats["bvh_build_ms"], g.stats["bvh_ploc_ms"], g.stats["bvh_collapse_ms"]))
+bm, pm, cm = (statistics.median(x[i] for x in gs) for i in range(3))
+rows.append(f"| session GPU rebuild 1M tris (no host round trip) | cuda | {bm:.2f} ms | {bm / mt:.2f} ms/Mtri | "
+            f"boxes+ids+PLOC {pm:.2f} + collapse {cm:.2f} ms |")
+rf = hg.Session(mesh_scene(pos, idx), device="cuda", bvh_update="refit")
+rs = []
+for k in range(5):
+    rf.scene.set_vertices("mesh", pos + np.float32(1e-3 * np.sin(k + pos[:, :1])))
+    rf.upload_plan()
+    rs.append(rf.stats["bvh_build_ms"])
+rows.append(f"| session GPU refit 1M tris | cuda | {statistics.median(rs):.2f} ms | "
+            f"{statistics.median(rs) / mt:.2f} ms/Mtri | {rf.stats['bvh_update']} |")
+# GPU-built BVH vs CPU-built: closest hits on 10^5 rays (traversal on the host for both; the GPU's
+# tree is downloaded for the host's ray queries).
 h = hg.Session(mesh_scene(pos, idx), device="cpu")
 o, d = random_rays(np.random.default_rng(1), 100_000, pos)
-tg, th = g.ray_intersect(o, d)["t"], h.ray_intersect(o, d)["t"]
+g2 = hg.Session(mesh_scene(pos, idx), device="cuda")
+tg, th = g2.ray_intersect(o, d)["t"], h.ray_intersect(o, d)["t"]
 bad = int(np.sum(tg != th))
 rows.append(f"| closest hits GPU-built vs CPU BVH, 1e5 rays | cuda | {'equal' if bad == 0 else f'{bad} differ'} | | |")
-rows.append(f"| session BVH build (GPU PLOC, incl. transfers + host collapse) | cuda | "
-            f"{g.stats['bvh_build_ms']:.1f} ms | {g.stats['bvh_ms_per_mprim']:.1f} ms/Mtri | |")
 print("| what | device | value | value | value |\n|---|---|---|---|---|")
 print("\n".join(rows))
 PY

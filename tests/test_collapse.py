@@ -203,3 +203,50 @@ def test_device_path_with_shapes_and_topology_changes():
     host.ray_test(np.zeros((1, 3)), [[0, 0, 1]]), dev.ray_test(np.zeros((1, 3)), [[0, 0, 1]])
     assert_same_session_bvh(host, dev)
     assert dev.stats["primitives"] == host.stats["primitives"]
+
+
+def assert_exact_refit(s, pos, idx, before):
+    """What a refit must give, bit for bit (min/max are exact): the topology of the tree it
+    had (`before`: wide_arrays() then), leaf boxes = union of their moved triangles' boxes,
+    interior boxes = union of the children's, every wide lane the box of its binary node,
+    every block lane its triangle's moved vertices."""
+    nodes, prim = s._core.bvh_arrays()
+    wn, wb, src = s._core.wide_arrays()
+    np.testing.assert_array_equal(wn[:, 48:64], before[0][:, 48:64])  # children and counts
+    np.testing.assert_array_equal(wb[:, 36:40], before[1][:, 36:40])  # block primitives
+    np.testing.assert_array_equal(src, before[2])
+    raw = nodes.view(np.uint32)
+    first, count = raw[:, 3], raw[:, 7]
+    tri = pos[idx]
+    tlo, thi = tri.min(1), tri.max(1)
+    lo, hi = np.empty((len(nodes), 3), np.float32), np.empty((len(nodes), 3), np.float32)
+    for n in range(len(nodes) - 1, -1, -1):  # children come after their parent
+        if count[n]:
+            ps = prim[first[n]:first[n] + count[n]]
+            lo[n], hi[n] = tlo[ps].min(0), thi[ps].max(0)
+        else:
+            c = first[n]
+            lo[n], hi[n] = np.minimum(lo[c], lo[c + 1]), np.maximum(hi[c], hi[c + 1])
+    np.testing.assert_array_equal(nodes[:, 0:3], lo)
+    np.testing.assert_array_equal(nodes[:, 4:7], hi)
+    lanes = np.nonzero(src != 0xFFFFFFFF)[0]
+    w, l = lanes // 8, lanes % 8
+    boxes = wn.view(np.float32)[w[:, None], l[:, None] + 8 * np.arange(6)[None, :]]
+    np.testing.assert_array_equal(boxes, nodes[src[lanes]][:, [0, 1, 2, 4, 5, 6]])
+    bp = wb[:, 36:40]
+    bv = wb[:, :36].view(np.float32).reshape(-1, 3, 3, 4)  # [block][vertex][axis][lane]
+    b, ln = np.nonzero(bp != 0xFFFFFFFF)
+    np.testing.assert_array_equal(bv[b, :, :, ln], pos[idx[bp[b, ln]]])
+
+
+def test_device_refit_is_exact(rng):
+    from test_dynamic import wave
+    pos, idx = spot_mesh()
+    scene = mesh_scene(pos, idx)
+    dev = device_session(scene, bvh_update="refit")
+    before = [a.copy() for a in dev._core.wide_arrays()]
+    moved = wave(pos, 0.08)
+    scene.set_vertices("mesh", moved)
+    dev.ray_test(np.zeros((1, 3)), [[0, 0, 1]])
+    assert dev.stats["bvh_update"] == "refit"
+    assert_exact_refit(dev, moved, idx, before)

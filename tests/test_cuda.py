@@ -111,6 +111,95 @@ def test_cuda_built_bvh_closest_hits_equal_cpu():
     np.testing.assert_array_equal(hg_["t"], hc["t"])
 
 
+# --------------------------------------------------------------------------- the BVH kept on the GPU
+def _collapse_cases():
+    from test_bvh import random_soup, spot_mesh
+    from test_ploc import torus
+    rng = np.random.default_rng(11)
+    flat = random_soup(rng, 4000)
+    flat[0][:, 2] = 0
+    one = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32), np.array([[0, 1, 2]], np.uint32)
+    return {"spot": spot_mesh(), "soup": random_soup(rng, 20000), "flat": flat, "one": one, "torus1m": torus(1000, 500)}
+
+
+@gpu
+@pytest.mark.parametrize("builder", ["binned", "ploc"])
+def test_cuda_collapse_equals_host_collapse(builder):
+    from test_collapse import assert_same_wide, tree_of
+    for name, (pos, idx) in _collapse_cases().items():
+        if name == "torus1m" and builder == "ploc":
+            continue  # (the 1M PLOC build on the CPU takes seconds; binned covers the size)
+        r = tree_of(pos, idx, builder)
+        args = (r["nodes"], r["prim_index"], pos, idx)
+        assert_same_wide(_core.collapse_bvh(*args, mode="host"), _core.collapse_bvh(*args, mode="cuda"))
+    rng = np.random.default_rng(3)  # with shape primitives (ids >= num_tris)
+    from test_bvh import random_soup
+    pos, idx = random_soup(rng, 3000)
+    lo = rng.uniform(-1, 1, (700, 3))
+    r = tree_of(pos, idx, builder, np.concatenate([lo, lo + 0.1], 1).astype(np.float32))
+    args = (r["nodes"], r["prim_index"], pos, idx, len(idx))
+    assert_same_wide(_core.collapse_bvh(*args, mode="host"), _core.collapse_bvh(*args, mode="cuda"))
+
+
+@gpu
+def test_cuda_session_builds_and_collapses_on_the_device():
+    from conftest import mesh_scene
+    from test_ploc import torus
+    pos, idx = torus(300, 200)
+    s = hg.Session(mesh_scene(pos, idx), device="cuda")
+    assert s.stats["bvh_builder"] == "ploc (cuda)" and s.stats["bvh_update"] == "build"
+    plan = s.upload_plan()
+    assert plan["bvh_nodes"][0] == "device" and plan["bvh_blocks"][0] == "device"
+    nodes, prim = s._core.bvh_arrays()  # downloaded on demand
+    host = _core.collapse_bvh(nodes, prim, pos, idx, mode="host")
+    wn, wb, src = s._core.wide_arrays()
+    np.testing.assert_array_equal(wn, host["nodes"])
+    np.testing.assert_array_equal(wb, host["blocks"])
+    np.testing.assert_array_equal(src, host["src"])
+    assert s.stats["bvh_build_ms"] >= s.stats["bvh_ploc_ms"] > 0 and s.stats["bvh_collapse_ms"] > 0
+    s.render_pass(1)  # the kernels read the device-built tree
+
+
+@gpu
+def test_cuda_refit_on_the_device_is_exact_and_hits_equal_the_cpu():
+    from conftest import mesh_scene
+    from test_bvh import random_rays, spot_mesh
+    from test_collapse import assert_exact_refit
+    from test_dynamic import wave
+    pos, idx = spot_mesh()
+    scene = mesh_scene(pos, idx)
+    s = hg.Session(scene, device="cuda", bvh_update="refit")
+    before = [a.copy() for a in s._core.wide_arrays()]
+    moved = wave(pos, 0.08)
+    scene.set_vertices("mesh", moved)
+    o, d = random_rays(np.random.default_rng(5), 50_000, moved)
+    hit = s.ray_intersect(o, d)
+    assert s.stats["bvh_update"] == "refit"
+    assert_exact_refit(s, moved, idx, before)
+    t_ref, _ = _core.brute_force_intersect(moved, idx, o, d)
+    np.testing.assert_array_equal(hit["t"], t_ref)
+
+
+@gpu
+def test_cuda_kernels_trace_the_device_refit_tree():
+    from test_dynamic import _triangle_cornell_box
+    scene = _triangle_cornell_box()
+    scene.camera.width, scene.camera.height = 32, 32
+    s = hg.Session(scene, seed=3, device="cuda", bvh_update="refit")
+    s.render_pass(2)
+    box = scene.find("small-box")
+    m = box.transform.copy()
+    m[0, 3] -= 0.2
+    scene.set_transform(box, m)
+    s.render_pass(4)
+    assert s.stats["bvh_update"] == "refit"
+    fresh = hg.Session(scene, seed=3, device="cuda")  # a tree built on the moved scene
+    fresh.render_pass(2); fresh.reset(); fresh.render_pass(4)
+    a, b = s.image(), fresh.image()
+    assert fresh.stats["bvh_update"] == "build" and a.mean() > 1e-3
+    assert np.mean(np.any(a != b, axis=-1)) < 0.01  # equal but for exact ties between the trees
+
+
 @gpu
 def test_cuda_partial_uploads_give_the_same_image_as_a_fresh_upload():
     scene = hg.cornell_box()
@@ -122,7 +211,10 @@ def test_cuda_partial_uploads_give_the_same_image_as_a_fresh_upload():
     m[0, 3] -= 0.2
     scene.set_transform(box, m)
     plan = s.upload_plan()
-    assert plan["positions"] and plan["positions"][0] != "full" and plan["materials"] == []
+    # the GPU refit reads the positions, so set_scene sent their changed rows already
+    moved = plan["uploaded_for_bvh"]["positions"]
+    assert moved and moved[0] != "full" and plan["positions"] == [] and plan["materials"] == []
+    assert plan["bvh_nodes"][0] == "device" and plan["bvh_blocks"][0] == "device"  # made there, never uploaded
     s.render_pass(4)
     fresh = hg.Session(scene, seed=3, device="cuda")
     fresh.render_pass(4)

@@ -12,6 +12,7 @@
 #include <cstring>
 #include <omp.h>
 #include <chrono>
+#include <ctime>
 #include <cstddef>
 #include <stdexcept>
 #include <vector>
@@ -1553,11 +1554,12 @@ nb::dict collapse_hook(In<float> nodes, In<uint32_t> prim_index, In<float> posit
     for (u32 id : pi) require(id >= nt || id < T, "prim_index: a triangle id out of range");
     for (size_t k = 0; k < 3 * T; ++k) require(indices.data()[k] < V, "indices: vertex index out of range");
     BvhWide w;
-    double ms = 0;
+    double ms = 0, cpu_ms = 0;
     std::string err;
     {
         nb::gil_scoped_release nogil;
         cpu::set_num_threads(threads);
+        const std::clock_t c0 = std::clock();  // process CPU time (all threads)
         auto t0 = std::chrono::steady_clock::now();
         if (mode == "host") {
             w = collapse_to_wide(b2, pi, P, indices.data(), nt);
@@ -1574,6 +1576,7 @@ nb::dict collapse_hook(In<float> nodes, In<uint32_t> prim_index, In<float> posit
             char e[512] = {0};
             if (!cuda_collapse(b2, pi, P, V, indices.data(), T, nt, &w, &ms, e, sizeof e)) err = e;
         }
+        cpu_ms = 1e3 * (double)(std::clock() - c0) / CLOCKS_PER_SEC;  // (includes the download for "cpu")
     }
     if (!err.empty()) throw std::runtime_error("CUDA: " + err);
     const size_t W = w.nodes.size(), B = w.blocks.size();
@@ -1585,6 +1588,7 @@ nb::dict collapse_hook(In<float> nodes, In<uint32_t> prim_index, In<float> posit
     d["blocks"] = make_array(std::move(b), {B, 40});
     d["src"] = make_array(std::move(w.src), {8 * W});
     d["ms"] = ms;
+    d["cpu_ms"] = cpu_ms;
     return d;
 }
 

@@ -203,6 +203,7 @@ class Session:
                                "bvh_builder": st["bvh_builder"], "bvh_update": st["bvh_update"],
                                "bvh_ms_per_mprim": st["bvh_build_ms"] / mprims if mprims > 0 else 0.0,
                                "bvh_device_ms": st["bvh_device_ms"], "bvh_note": st["bvh_note"],
+                               "bvh_ploc_ms": st["bvh_ploc_ms"], "bvh_collapse_ms": st["bvh_collapse_ms"],
                                "bvh_builds": self._bvh_counts["build"], "bvh_refits": self._bvh_counts["refit"]})
             self._cam_key = None  # restart the film
         self._set_camera()
