@@ -676,6 +676,7 @@ public:
                 if (!cuda_) cuda_ = cuda_create();
                 ok = cuda_ != nullptr;
                 if (!ok) snprintf(err, sizeof err, "hybridgi was built without CUDA");
+                if (ok && device_bvh() && !on_gpu()) ensure_host_bvh(false);  // "cpu-device": upload its host copy
                 if (ok && cuda_dirty_) {
                     UploadPlan plan = make_upload_plan();
                     u64 bytes = 0;
