@@ -19,6 +19,7 @@
 #include "hybridgi/bvh/build.h"
 #include "hybridgi/bvh/traverse.h"
 #include "hybridgi/bvh/collapse.h"
+#include "hybridgi/bvh/cwbvh.h"
 #include "hybridgi/bvh/refit.h"
 #include "hybridgi/bsdfs/components.h"
 #include "hybridgi/core/sampling.h"
@@ -456,6 +457,8 @@ public:
                             shapes_.data(), shape_prims_.data(), SD};
         sizes_ = SceneSizes{V, T, M, C, X, texels.size(), L, NLT, light_cdf_.size(), bvh_wide_.nodes.size(), bvh_wide_.blocks.size(),
                             S, shape_prims_.size(), shape_floats, N != nullptr, UV != nullptr};
+        attach_traversal();
+        if (!cw_note_.empty()) bu.note = bu.note.empty() ? cw_note_ : bu.note + "; " + cw_note_;
         cuda_dirty_ = true;
         note_scene_arrays();
         keep_ = nb::make_tuple(positions, normals ? nb::cast(*normals) : nb::none(), uvs ? nb::cast(*uvs) : nb::none(), indices,
@@ -474,6 +477,7 @@ public:
         st["bvh_update"] = bu.kind;
         st["bvh_note"] = bu.note;
         st["bvh_iterations"] = bu.iterations;
+        st["bvh_traversal"] = view_.bvh.cw_nodes ? "cwbvh" : "wide";  // on the CPU (the GPU's: render_pass stats)
         st["light_power"] = power;  // what power-proportional selection uses (W, R + G + B)
         return st;
     }
@@ -498,6 +502,103 @@ public:
         bvh_update_ = update;
         refit_limit_ = refit_limit;
         bvh_device_ = device;
+    }
+
+    // Which traversal the kernels use: "wide" (bvh/traverse.h: the CPU's AVX
+    // BVH8) or "cwbvh" (bvh/cwbvh_traverse.h: compressed nodes, the GPU-style
+    // traversal), for renders on `device` ("cpu": the host view, which ray
+    // queries also use; "cuda": the device builds its compressed tree from the
+    // uploaded wide tree, the host view stays wide).
+    void set_traversal(const std::string& traversal, const std::string& device) {
+        require(traversal == "wide" || traversal == "cwbvh", "bvh traversal must be 'wide' or 'cwbvh', got '" + traversal + "'");
+        require(device == "cpu" || device == "cuda", "traversal device must be 'cpu' or 'cuda', got '" + device + "'");
+        traversal_ = traversal;
+        traversal_device_ = device;
+        attach_traversal();
+        cuda_dirty_ = true;
+    }
+
+    // Test hook: closest hits (t, prim, b1, b2), any-hit flags and the number of
+    // rays whose node-group stack overflowed (they fell back to the wide
+    // traversal), on this scene's tree with `traversal` "wide" or "cwbvh" and a
+    // compressed-traversal stack of `stack` entries (2 or the default 32),
+    // whatever set_traversal chose. One thread, rays in order.
+    nb::tuple trace_test(In<float> o, In<float> d, In<float> tmax, const std::string& traversal, int stack) {
+        const Vec3f* O = rows_of<Vec3f>(o, 3, "origins");
+        const Vec3f* D = rows_of<Vec3f>(d, 3, "directions");
+        size_t n = o.shape(0);
+        require(d.shape(0) == n && tmax.size() == n, "origins, directions and tmax must have the same length");
+        require(traversal == "wide" || traversal == "cwbvh", "traversal must be 'wide' or 'cwbvh'");
+        require(stack == 2 || stack == kCwStackSize, "stack must be 2 or " + std::to_string(kCwStackSize));
+        BvhView bv = view_.bvh;
+        bv.cw_nodes = nullptr; bv.cw_blocks = nullptr;
+        if (traversal == "cwbvh") {
+            std::string why = convert_cwbvh(test_cw_);
+            require(why.empty(), "cwbvh conversion failed: " + why);
+            bv.cw_nodes = test_cw_.nodes.get(); bv.cw_blocks = test_cw_.blocks.get();
+        }
+        SceneView sv = view_;
+        sv.bvh = bv;
+        std::vector<float> t(n), b1(n), b2(n); std::vector<int64_t> prim(n); std::vector<uint8_t> occ(n);
+        u32 overflows = 0;
+        const float* TM = tmax.data();
+        {
+            nb::gil_scoped_release nogil;
+            for (size_t i = 0; i < n; ++i) {
+                Ray r{O[i], D[i], TM[i]};
+                Hit h;
+                h.prim = kInvalidPrim;
+                const AlphaFilter f{&sv, hash_ray(r)};
+                bool ok, any;
+                if (traversal == "wide") {
+                    ok = bvh_traverse<false>(bv, r, &h, f);
+                    Hit h2;
+                    any = bvh_traverse<true>(bv, r, &h2, f);
+                } else if (stack == 2) {
+                    ok = cwbvh_traverse_sized<false, 2>(bv, r, &h, f, &overflows);
+                    Hit h2;
+                    any = cwbvh_traverse_sized<true, 2>(bv, r, &h2, f, &overflows);
+                } else {
+                    ok = cwbvh_traverse_sized<false, kCwStackSize>(bv, r, &h, f, &overflows);
+                    Hit h2;
+                    any = cwbvh_traverse_sized<true, kCwStackSize>(bv, r, &h2, f, &overflows);
+                }
+                t[i] = ok ? h.t : kInf; b1[i] = ok ? h.b1 : 0.f; b2[i] = ok ? h.b2 : 0.f;
+                prim[i] = ok ? (int64_t)h.prim : -1;
+                occ[i] = any ? 1 : 0;
+            }
+        }
+        return nb::make_tuple(make_array(std::move(t), {n}), make_array(std::move(prim), {n}), make_array(std::move(b1), {n}),
+                              make_array(std::move(b2), {n}), make_array(std::move(occ), {n}), overflows);
+    }
+
+    // Test hook: the compressed tree of this scene's wide tree with the raw
+    // inputs, for independent checks in Python: cw nodes (N, 80) and blocks
+    // (B, 160) as bytes, wide nodes (N, 256) and blocks (B', 160) as bytes, the
+    // new index of every wide node and its slot permutation (4 bits per slot).
+    nb::dict cwbvh_arrays(int threads) {
+        cpu::set_num_threads(threads);
+        CwbvhBuffers<cpu::Backend> cw;
+        std::string why;
+        {
+            nb::gil_scoped_release nogil;
+            why = convert_cwbvh(cw);
+        }
+        require(why.empty(), "cwbvh conversion failed: " + why);
+        auto bytes = [](const void* p, size_t n, size_t row) {
+            std::vector<uint8_t> v(n * row);
+            if (n) std::memcpy(v.data(), p, n * row);
+            return make_array(std::move(v), {n, row});
+        };
+        const size_t N = bvh_wide_.nodes.size();
+        nb::dict r;
+        r["nodes"] = bytes(cw.nodes.get(), cw.num_nodes, sizeof(CwNode));
+        r["blocks"] = bytes(cw.blocks.get(), cw.num_blocks, sizeof(TriBlock));
+        r["wide_nodes"] = bytes(bvh_wide_.nodes.data(), N, sizeof(BvhWideNode));
+        r["wide_blocks"] = bytes(bvh_wide_.blocks.data(), bvh_wide_.blocks.size(), sizeof(TriBlock));
+        r["new_index"] = make_array(std::vector<u32>(cw.new_index.get(), cw.new_index.get() + N), {N});
+        r["perm"] = make_array(std::vector<u32>(cw.perm.get(), cw.perm.get() + N), {N});
+        return r;
     }
 
     // What changed in the next set_scene's arrays, for the device copy: per array
@@ -672,6 +773,9 @@ public:
         st["time_s"] = secs;
         st["rays"] = rays;
         st["samples"] = (u64)cam_.width * cam_.height * spp;
+        const char* tnote = "";
+        st["traversal"] = device == "cuda" ? cuda_traversal(cuda_, &tnote) : (view_.bvh.cw_nodes ? "cwbvh" : "wide");
+        st["traversal_note"] = device == "cuda" ? std::string(tnote) : cw_note_;
         return st;
     }
 
@@ -1086,6 +1190,33 @@ public:
     }
 
 private:
+    // The compressed tree of the current wide tree on the host ("" or why not).
+    std::string convert_cwbvh(CwbvhBuffers<cpu::Backend>& cw) const {
+        u32 bad = 0;
+        if (!build_cwbvh<cpu::Backend>(cw, bvh_wide_.nodes.data(), (u32)bvh_wide_.nodes.size(), bvh_wide_.blocks.data(),
+                                       (u32)bvh_wide_.blocks.size(), &bad))
+            return "out of host memory";
+        if (bad & kCwErrLeafTooLarge) return "a leaf has more than 60 triangles or shapes";
+        if (bad & kCwErrGrid) return "a node's box is not finite or too large for the 8-bit grid";
+        if (bad) return "the wide tree is malformed";
+        return "";
+    }
+    // After every build or refit: the compressed tree for CPU renders with "cwbvh".
+    void attach_traversal() {
+        cw_note_.clear();
+        view_.bvh.cw_nodes = nullptr; view_.bvh.cw_blocks = nullptr;
+        sizes_.cwbvh = traversal_ == "cwbvh" && traversal_device_ == "cuda";
+        if (traversal_ != "cwbvh" || traversal_device_ != "cpu" || bvh_wide_.nodes.empty()) return;
+        std::string why;
+        {
+            nb::gil_scoped_release nogil;
+            why = convert_cwbvh(cw_);
+        }
+        if (!why.empty()) { cw_note_ = "cwbvh traversal not used (" + why + "): wide traversal"; return; }
+        view_.bvh.cw_nodes = cw_.nodes.get();
+        view_.bvh.cw_blocks = cw_.blocks.get();
+    }
+
     struct BvhUpdate {
         std::string kind, builder, note, error;
         double ms = 0, device_ms = 0, sah = 0;
@@ -1246,6 +1377,8 @@ private:
     CudaContext* cuda_ = nullptr;
     bool cuda_dirty_ = true;
     CpuArena arena_;  // BDPT pipeline buffers on the CPU
+    std::string traversal_ = "wide", traversal_device_ = "cpu", cw_note_;
+    CwbvhBuffers<cpu::Backend> cw_, test_cw_;  // the host view's compressed tree; the trace_test hook's
 };
 
 // ------------------------------------------------------------------ test hooks
@@ -1510,6 +1643,9 @@ NB_MODULE(_core, m) {
         .def("variance", &Renderer::variance)
         .def_prop_ro("spp", &Renderer::spp)
         .def("intersect", &Renderer::intersect)
+        .def("set_traversal", &Renderer::set_traversal, "traversal"_a, "device"_a = "cpu")
+        .def("trace_test", &Renderer::trace_test, "o"_a, "d"_a, "tmax"_a, "traversal"_a, "stack"_a)
+        .def("cwbvh_arrays", &Renderer::cwbvh_arrays, "threads"_a = 0)
         .def("occluded", &Renderer::occluded)
         .def("surfaces", &Renderer::surfaces)
         .def("tangents", &Renderer::tangents)

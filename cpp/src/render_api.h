@@ -15,6 +15,7 @@ struct SceneSizes {
     u64 vertices, tris, materials, components, textures, texels, lights, light_tris, light_cdf, bvh_nodes, bvh_blocks;
     u64 shapes, shape_prims, shape_data;
     bool has_normals, has_uvs;
+    bool cwbvh = false;  // the device builds a compressed wide BVH (bvh/cwbvh.h) and traverses it
 };
 
 // Host memory for the pipeline's buffers (BDPT), owned by the caller and grown on demand, so
@@ -62,6 +63,10 @@ void cuda_destroy(CudaContext*);
 // buffers; a resized array is reallocated). `uploaded` gets the bytes copied.
 bool cuda_upload_scene(CudaContext*, const SceneView& host, const SceneSizes& sizes, const UploadPlan& plan,
                        u64* uploaded, char* err, int err_len);
+// Which traversal the device renders with: "cwbvh" once the upload built the
+// compressed tree (SceneSizes::cwbvh), else "wide"; `note` says why a
+// requested compressed tree was not built ("" otherwise).
+const char* cuda_traversal(const CudaContext*, const char** note);
 // Builds the BVH with PLOC on the GPU (bvh/ploc_builder.h on cuda::Backend):
 // boxes/centers/ids are uploaded, the tree comes back for the host collapse.
 bool cuda_build_bvh(CudaContext*, const BBox* boxes, const Vec3f* centers, u64 num_boxes, const std::vector<u32>& ids,

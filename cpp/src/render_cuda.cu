@@ -9,6 +9,7 @@
 #include "render_kernels.inl"
 #include "render_api.h"
 #include "hybridgi/bvh/ploc_builder.h"
+#include "hybridgi/bvh/cwbvh.h"
 
 namespace hg {
 
@@ -78,7 +79,40 @@ struct CudaContext {
     DeviceBuffer arena;  // BDPT pipeline buffers (grown on demand, reused across passes)
     SceneView view{};
     PlocWorkspace<cuda::Backend> ploc;  // the GPU builder's scratch, reused by every rebuild
+    CwbvhBuffers<cuda::Backend> cw;     // compressed wide BVH (bvh/cwbvh.h), built on the device
+    bool cw_valid = false;              // cw matches the device's wide tree
+    std::string cw_note;                // why a requested compressed tree is not used
 };
+
+// ---- compressed wide BVH (bvh/cwbvh.h): converted on the device from the wide
+// tree in device memory whenever that tree changed, and attached to the device
+// view. Kept apart from the upload: a device-side collapse calls it the same way
+// once its wide tree is in c->view.bvh.nodes / .blocks (num_blocks of them).
+namespace {
+bool cuda_attach_cwbvh(CudaContext* c, bool wanted, bool wide_changed, u64 num_blocks, char* err, int len) {
+    BvhView& b = c->view.bvh;
+    b.cw_nodes = nullptr; b.cw_blocks = nullptr;  // never a host pointer from the host view
+    if (wide_changed) c->cw_valid = false;
+    if (!wanted) { c->cw_note.clear(); return true; }
+    if (!c->cw_valid) {
+        u32 bad = 0;
+        if (!check_call(build_cwbvh<cuda::Backend>(c->cw, b.nodes, b.num_nodes, b.blocks, (u32)num_blocks, &bad),
+                        "compressed wide BVH conversion (kernels)", err, len))
+            return false;
+        c->cw_note = bad == 0 ? "" : bad & kCwErrLeafTooLarge ? "a leaf has more than 60 triangles or shapes"
+                                   : bad & kCwErrGrid       ? "a node's box is not finite or too large for the 8-bit grid"
+                                                             : "the wide tree is malformed";
+        c->cw_valid = true;
+    }
+    if (c->cw_note.empty() && c->cw.num_nodes > 0) { b.cw_nodes = c->cw.nodes.get(); b.cw_blocks = c->cw.blocks.get(); }
+    return true;
+}
+}  // namespace
+
+const char* cuda_traversal(const CudaContext* c, const char** note) {
+    *note = c ? c->cw_note.c_str() : "";
+    return c && c->view.bvh.cw_nodes ? "cwbvh" : "wide";
+}
 
 bool cuda_available() { return true; }
 
@@ -123,7 +157,9 @@ bool cuda_upload_scene(CudaContext* c, const SceneView& h, const SceneSizes& z, 
     d.bvh.shapes = (const ShapeRecord*)A[kArrShapes].ptr;
     d.bvh.shape_prims = (const ShapePrim*)A[kArrShapePrims].ptr;
     d.bvh.shape_data = (const float*)A[kArrShapeData].ptr;
-    return true;
+    const bool wide_changed = plan.full[kArrBvhNodes] || plan.full[kArrBvhBlocks] || !plan.copies[kArrBvhNodes].empty() ||
+                              !plan.copies[kArrBvhBlocks].empty();
+    return cuda_attach_cwbvh(c, z.cwbvh, wide_changed, z.bvh_blocks, err, len);
 }
 
 bool cuda_build_bvh(CudaContext* c, const BBox* boxes, const Vec3f* centers, u64 num_boxes, const std::vector<u32>& ids,

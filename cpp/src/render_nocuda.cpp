@@ -12,6 +12,7 @@ void cuda_destroy(CudaContext*) {}
 bool cuda_upload_scene(CudaContext*, const SceneView&, const SceneSizes&, const UploadPlan&, u64*, char* err, int len) {
     snprintf(err, len, "hybridgi was built without CUDA"); return false;
 }
+const char* cuda_traversal(const CudaContext*, const char** note) { *note = ""; return "wide"; }
 bool cuda_build_bvh(CudaContext*, const BBox*, const Vec3f*, u64, const std::vector<u32>&, const BuildConfig&,
                     const PlocConfig&, BuildResult*, char* err, int len) {
     snprintf(err, len, "hybridgi was built without CUDA"); return false;

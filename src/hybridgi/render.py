@@ -114,6 +114,26 @@ def _bytes(a):
     return None if a is None or len(a) == 0 else a.view(np.uint8)
 
 
+# The CUDA renderer's traversal when neither Session(bvh_traversal=) nor
+# HYBRIDGI_GPU_TRAVERSAL says (docs/bvh.md: to be set from scripts/gpu_check.sh timings).
+GPU_TRAVERSAL_DEFAULT = "wide"
+TRAVERSALS = ("wide", "cwbvh")
+
+
+def _resolve_traversal(traversal, device):
+    if traversal is None and device == "cuda":
+        import os
+        env = os.environ.get("HYBRIDGI_GPU_TRAVERSAL")
+        if env is not None and env not in TRAVERSALS:
+            raise SceneError(f"HYBRIDGI_GPU_TRAVERSAL must be 'wide' or 'cwbvh', got {env!r}")
+        traversal = env or GPU_TRAVERSAL_DEFAULT
+    if traversal is None:
+        traversal = "wide"
+    if traversal not in TRAVERSALS:
+        raise SceneError(f"bvh_traversal must be 'wide' or 'cwbvh', got {traversal!r}")
+    return traversal
+
+
 class Session:
     """A progressive rendering session: call `render_pass` repeatedly; the film
     accumulates (box-filtered jittered samples, paper §3.1.2).
@@ -123,12 +143,17 @@ class Session:
     picked up by the next pass: only the changed nodes' storage ranges are
     rewritten, the BVH is refit or rebuilt (`bvh_update`, docs/bvh.md), the
     film restarts. `bvh_builder` ("binned" or "ploc") and `bvh_update` ("auto",
-    "refit", "rebuild") override the scene's `bvh` settings.
+    "refit", "rebuild") override the scene's `bvh` settings. `bvh_traversal` picks
+    the kernels' traversal: "wide" (the 8-wide BVH; the CPU's AVX traversal) or
+    "cwbvh" (compressed wide nodes, Ylitie et al. 2017, made for GPUs; runs on the
+    CPU too); None = "wide" on the CPU, on CUDA the environment variable
+    HYBRIDGI_GPU_TRAVERSAL if set, else GPU_TRAVERSAL_DEFAULT (docs/bvh.md).
     """
 
     def __init__(self, scene: Scene | SerializedScene, seed: int = 0, threads: int | None = None,
                  device: str = "cpu", max_depth: int | None = None, light_selection: str | None = None,
-                 bvh_builder: str | None = None, bvh_update: str | None = None):
+                 bvh_builder: str | None = None, bvh_update: str | None = None,
+                 bvh_traversal: str | None = None):
         from . import _core
         if not isinstance(scene, (Scene, SerializedScene)):
             raise SceneError(f"expected a hybridgi Scene, got {type(scene).__name__}")
@@ -164,6 +189,8 @@ class Session:
         # The GPU builds the BVH itself when the builder is PLOC (its kernels run there).
         self._core.set_bvh_options(self.bvh_builder, bvh.update, bvh.refit_limit,
                                    "cuda" if device == "cuda" and self.bvh_builder == "ploc" else "cpu")
+        self.bvh_traversal = _resolve_traversal(bvh_traversal, device)
+        self._core.set_traversal(self.bvh_traversal, device)
         self._bvh_counts = {"build": 0, "refit": 0}
         self._consts = _core.record_layouts()["constants"]
         self._storages = SceneStorages(scene) if isinstance(scene, Scene) else None
@@ -203,6 +230,7 @@ class Session:
                                "bvh_builder": st["bvh_builder"], "bvh_update": st["bvh_update"],
                                "bvh_ms_per_mprim": st["bvh_build_ms"] / mprims if mprims > 0 else 0.0,
                                "bvh_device_ms": st["bvh_device_ms"], "bvh_note": st["bvh_note"],
+                               "bvh_traversal": st["bvh_traversal"] if self.device == "cpu" else self.bvh_traversal,
                                "bvh_builds": self._bvh_counts["build"], "bvh_refits": self._bvh_counts["refit"]})
             self._cam_key = None  # restart the film
         self._set_camera()
@@ -292,7 +320,10 @@ class Session:
             "samples_per_s": cam.width * cam.height * total / self._time if self._time > 0 else 0.0,
             "mrays_per_s": self._rays / self._time / 1e6 if self._time > 0 else 0.0,
             "rays": self._rays, "device": self.device,
+            "bvh_traversal": st["traversal"],  # what the pass used (a failed conversion falls back to "wide")
         })
+        if st["traversal_note"]:
+            self.stats["traversal_note"] = st["traversal_note"]
         return dict(self.stats)
 
     @property

@@ -17,6 +17,7 @@ static_assert(sizeof(BvhNode) == 32, "BvhNode layout");
 
 struct BvhWideNode;  // bvh/wide.h
 struct TriBlock;     // bvh/tri_block.h
+struct CwNode;       // bvh/cwbvh.h
 
 struct ShapeRecord;  // core/records.h
 struct ShapePrim;
@@ -30,6 +31,12 @@ struct BvhView {
     const ShapeRecord* shapes;
     const ShapePrim* shape_prims;
     const float* shape_data;
+    // Optional compressed wide tree (bvh/cwbvh.h, one node per wide node) and
+    // its own copy of the leaf blocks: when set, intersect_closest/_any use the
+    // compressed traversal (bvh/cwbvh_traverse.h); `nodes` must stay valid too
+    // (its traversal is the fallback when the small stack would overflow).
+    const CwNode* cw_nodes = nullptr;
+    const TriBlock* cw_blocks = nullptr;
 };
 
 }  // namespace hg

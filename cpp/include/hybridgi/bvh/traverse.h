@@ -72,9 +72,58 @@ struct AcceptAll {
     HG_HD HG_INLINE bool operator()(u32, float, float) const { return true; }
 };
 
-// Filter(prim, b1, b2) may reject a candidate hit (alpha cut-outs); the block
-// is then searched again without that lane, and a shape is asked again beyond
-// the rejected point.
+// One leaf: n_tri blocks of triangles from blocks[first], then n_shape blocks
+// of shape primitives (bvh/wide.h). Filter(prim, b1, b2) may reject a
+// candidate hit (alpha cut-outs); the block is then searched again without
+// that lane, and a shape is asked again beyond the rejected point. Shared by
+// both traversals (this file and bvh/cwbvh_traverse.h), so their hits and
+// cut-out semantics are the same. Returns true when an any-hit query is done.
+template <bool AnyHit, class Filter>
+HG_HD HG_INLINE bool intersect_leaf(const BvhView& bvh, const TriBlock* blocks, u32 first, u32 n_tri, u32 n_shape,
+                                    const WatertightRay& wr, const Ray& ray, float& tmax, bool& found, Hit* hit,
+                                    const Filter& accept) {
+    for (u32 i = first, end = first + n_tri; i < end; ++i) {
+        float t, b1, b2;
+        u32 lanes = 0xffffffffu;
+        for (;;) {
+            int lane = intersect_block(wr, blocks[i], tmax, &t, &b1, &b2, lanes);
+            if (lane < 0) break;
+            u32 prim = blocks[i].prim[lane];
+            if (!accept(prim, b1, b2)) { lanes &= ~(1u << lane); continue; }
+            found = true;
+            hit->t = t; hit->b1 = b1; hit->b2 = b2; hit->prim = prim;
+            if (AnyHit) return true;
+            tmax = t;
+            break;
+        }
+    }
+    for (u32 i = first + n_tri, end = i + n_shape; i < end; ++i) {
+        for (int lane = 0; lane < kTriBlockWidth; ++lane) {
+            u32 sp = blocks[i].prim[lane];
+            if (sp == kNoPrim) continue;
+            ShapeHit sh;
+            Ray r = ray;
+            float t_base = 0.f;
+            // A rejected hit (cut-out) is skipped by restarting just past it.
+            for (int tries = 0; tries < 8; ++tries) {
+                if (!shape_intersect(bvh, sp, r, tmax - t_base, &sh)) break;
+                float t = t_base + sh.t;
+                if (accept(sp | kShapePrimBit, sh.u, sh.v)) {
+                    found = true;
+                    hit->t = t; hit->b1 = sh.u; hit->b2 = sh.v; hit->prim = sp | kShapePrimBit;
+                    if (AnyHit) return true;
+                    tmax = t;
+                    break;
+                }
+                float step = sh.t + (1.f + t) * 1e-5f;
+                r.o = r.o + r.d * step;
+                t_base += step;
+            }
+        }
+    }
+    return false;
+}
+
 template <bool AnyHit, class Filter = AcceptAll>
 HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit, const Filter& accept = Filter()) {
     if (bvh.num_nodes == 0) return false;
@@ -90,46 +139,9 @@ HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit, 
         Entry e = stack[--sp];
         if (e.t > tmax) continue;  // farther than the closest hit so far
         if (e.count != 0) {        // leaf: triangle blocks, then shape blocks (bvh/wide.h)
-            const u32 n_tri_blocks = blocks_for(leaf_triangles(e.count));
-            for (u32 i = e.ref, end = e.ref + n_tri_blocks; i < end; ++i) {
-                float t, b1, b2;
-                u32 lanes = 0xffffffffu;
-                for (;;) {
-                    int lane = intersect_block(wr, bvh.blocks[i], tmax, &t, &b1, &b2, lanes);
-                    if (lane < 0) break;
-                    u32 prim = bvh.blocks[i].prim[lane];
-                    if (!accept(prim, b1, b2)) { lanes &= ~(1u << lane); continue; }
-                    found = true;
-                    hit->t = t; hit->b1 = b1; hit->b2 = b2; hit->prim = prim;
-                    if (AnyHit) return true;
-                    tmax = t;
-                    break;
-                }
-            }
-            for (u32 i = e.ref + n_tri_blocks, end = i + blocks_for(leaf_shapes(e.count)); i < end; ++i) {
-                for (int lane = 0; lane < kTriBlockWidth; ++lane) {
-                    u32 sp = bvh.blocks[i].prim[lane];
-                    if (sp == kNoPrim) continue;
-                    ShapeHit sh;
-                    Ray r = ray;
-                    float t_base = 0.f;
-                    // A rejected hit (cut-out) is skipped by restarting just past it.
-                    for (int tries = 0; tries < 8; ++tries) {
-                        if (!shape_intersect(bvh, sp, r, tmax - t_base, &sh)) break;
-                        float t = t_base + sh.t;
-                        if (accept(sp | kShapePrimBit, sh.u, sh.v)) {
-                            found = true;
-                            hit->t = t; hit->b1 = sh.u; hit->b2 = sh.v; hit->prim = sp | kShapePrimBit;
-                            if (AnyHit) return true;
-                            tmax = t;
-                            break;
-                        }
-                        float step = sh.t + (1.f + t) * 1e-5f;
-                        r.o = r.o + r.d * step;
-                        t_base += step;
-                    }
-                }
-            }
+            if (intersect_leaf<AnyHit>(bvh, bvh.blocks, e.ref, blocks_for(leaf_triangles(e.count)),
+                                       blocks_for(leaf_shapes(e.count)), wr, ray, tmax, found, hit, accept))
+                return true;
             continue;
         }
         const BvhWideNode& n = bvh.nodes[e.ref];
@@ -158,15 +170,25 @@ HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit, 
     return found;
 }
 
+// The compressed wide BVH's traversal (bvh/cwbvh_traverse.h, included below).
+template <bool AnyHit, class Filter>
+HG_HD bool cwbvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit, const Filter& accept);
+
+// The kernels' ray queries: the compressed traversal when the view has a
+// compressed tree (BvhView::cw_nodes), else the wide one.
 template <class Filter = AcceptAll>
 HG_HD HG_INLINE bool intersect_closest(const BvhView& bvh, const Ray& ray, Hit* hit, const Filter& f = Filter()) {
     hit->prim = kInvalidPrim;
+    if (bvh.cw_nodes) return cwbvh_traverse<false>(bvh, ray, hit, f);
     return bvh_traverse<false>(bvh, ray, hit, f);
 }
 template <class Filter = AcceptAll>
 HG_HD HG_INLINE bool intersect_any(const BvhView& bvh, const Ray& ray, const Filter& f = Filter()) {
     Hit h;
+    if (bvh.cw_nodes) return cwbvh_traverse<true>(bvh, ray, &h, f);
     return bvh_traverse<true>(bvh, ray, &h, f);
 }
 
 }  // namespace hg
+
+#include "cwbvh_traverse.h"

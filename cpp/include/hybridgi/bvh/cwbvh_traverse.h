@@ -1,0 +1,122 @@
+// Closest-hit and any-hit traversal of the compressed wide BVH (bvh/cwbvh.h),
+// after Ylitie, Karras & Laine 2017 (HPG), §4: the stack holds node groups
+// (a base index and a hit mask), not single nodes, so a node's hit children
+// cost one 8-byte entry; the hit bits are kept in the ray octant's order
+// (rank = slot ^ octant, cwbvh.h's slot assignment), so taking the lowest bit
+// visits children roughly front-to-back without sorting. Leaf children are
+// intersected as soon as their node is (the paper's triangle group, with
+// our TriBlock leaves, through the same intersect_leaf as bvh_traverse: the
+// same hits and the same alpha cut-out and shape-retry semantics).
+//
+// Boxes: each plane is dequantized exactly (cw_plane, one rounding, the float
+// the conversion checked against the real box), then the robust slab test of
+// traverse.h runs on that conservative box, so no ray misses a child the wide
+// traversal would hit. Stack: one group per tree level below the current node
+// at most, so kCwStackSize entries suffice for wide trees up to that depth
+// (ours: about a third of the binary depth, <= 60); should a deeper tree
+// overflow, the ray is traced again with the wide traversal (always correct;
+// counted in tests). Written for GPUs: no CPU-only branch, so the CPU tests
+// run exactly the kernel code (intersect_block has its own CPU SIMD form).
+#pragma once
+#include "traverse.h"
+#include "cwbvh.h"
+
+namespace hg {
+
+constexpr int kCwStackSize = 32;
+
+HG_HD HG_INLINE u32 cw_popc(u32 x) {
+#if HG_DEVICE_CODE && defined(__CUDA_ARCH__)
+    return (u32)__popc(x);
+#else
+    return (u32)__builtin_popcount(x);
+#endif
+}
+
+// Moves bit i of an 8-bit mask to bit i ^ oct (three conditional swaps).
+HG_HD HG_INLINE u32 cw_permute(u32 m, u32 oct) {
+    if (oct & 1u) m = ((m & 0x55u) << 1) | ((m >> 1) & 0x55u);
+    if (oct & 2u) m = ((m & 0x33u) << 2) | ((m >> 2) & 0x33u);
+    if (oct & 4u) m = ((m & 0x0fu) << 4) | ((m >> 4) & 0x0fu);
+    return m;
+}
+
+// Slab test of a node's valid children (interior or leaf); returns the mask of
+// slots hit within [0, tmax].
+HG_HD HG_INLINE u32 cw_node_test(const CwNode& n, Vec3f o, Vec3f inv_d, float tmax) {
+    const float sx = cw_exp2(n.e[0]), sy = cw_exp2(n.e[1]), sz = cw_exp2(n.e[2]);
+    u32 mask = 0;
+#if defined(__CUDA_ARCH__)
+#pragma unroll
+#endif
+    for (int i = 0; i < kBvhWidth; ++i) {
+        if (!((n.imask >> i) & 1u) && n.meta[i] == 0) continue;  // empty slot
+        const float tx0 = (cw_plane(n.p[0], n.qlo[0][i], sx) - o.x) * inv_d.x;
+        const float tx1 = (cw_plane(n.p[0], n.qhi[0][i], sx) - o.x) * inv_d.x;
+        const float ty0 = (cw_plane(n.p[1], n.qlo[1][i], sy) - o.y) * inv_d.y;
+        const float ty1 = (cw_plane(n.p[1], n.qhi[1][i], sy) - o.y) * inv_d.y;
+        const float tz0 = (cw_plane(n.p[2], n.qlo[2][i], sz) - o.z) * inv_d.z;
+        const float tz1 = (cw_plane(n.p[2], n.qhi[2][i], sz) - o.z) * inv_d.z;
+        const float t0 = maxf(maxf(minf(tx0, tx1), minf(ty0, ty1)), maxf(minf(tz0, tz1), 0.f));
+        const float t1 = minf(minf(maxf(tx0, tx1), maxf(ty0, ty1)), minf(maxf(tz0, tz1), tmax));
+        if (t0 <= t1 * 1.0000004f && t0 < kInf) mask |= 1u << i;  // Ize 2013, as slab_test
+    }
+    return mask;
+}
+
+// StackSize: node-group entries; *overflows (optional) counts rays that fell
+// back to the wide traversal.
+template <bool AnyHit, int StackSize, class Filter>
+HG_HD HG_INLINE bool cwbvh_traverse_sized(const BvhView& bvh, const Ray& ray, Hit* hit, const Filter& accept,
+                                          u32* overflows = nullptr) {
+    if (bvh.num_nodes == 0) return false;
+    const WatertightRay wr = WatertightRay::make(ray.o, ray.d);
+    const Vec3f inv_d = {safe_rcp(ray.d.x), safe_rcp(ray.d.y), safe_rcp(ray.d.z)};
+    // Octant: bit a set where the ray runs towards -a (cwbvh.h's slot order).
+    const u32 oct = (inv_d.x < 0.f ? 1u : 0u) | (inv_d.y < 0.f ? 2u : 0u) | (inv_d.z < 0.f ? 4u : 0u);
+    float tmax = ray.tmax;
+    bool found = false;
+    struct Group { u32 base, bits; };  // bits: hits in rank order (0-7) | imask << 8
+    Group stack[StackSize];
+    int sp = 0;
+    // The current group: the root, as slot 0 of a group of one.
+    u32 base = 0, imask = 1u, hits = 1u << oct;
+    for (;;) {
+        if (hits == 0) {
+            if (sp == 0) break;
+            --sp;
+            base = stack[sp].base; hits = stack[sp].bits & 0xffu; imask = stack[sp].bits >> 8;
+        }
+        const u32 slot = (u32)lowest_bit(hits) ^ oct;
+        hits &= hits - 1;
+        const u32 idx = base + cw_popc(imask & ((1u << slot) - 1u));
+        if (hits) {
+            if (sp == StackSize) {
+                if (overflows) ++*overflows;
+                return bvh_traverse<AnyHit>(bvh, ray, hit, accept);
+            }
+            stack[sp++] = Group{base, hits | (imask << 8)};
+        }
+        const CwNode n = bvh.cw_nodes[idx];
+        const u32 mask = cw_node_test(n, ray.o, inv_d, tmax);
+        for (u32 leaves = cw_permute(mask & ~(u32)n.imask, oct); leaves; leaves &= leaves - 1) {
+            const u32 ls = (u32)lowest_bit(leaves) ^ oct;
+            u32 first = n.block_base;
+            for (u32 j = 0; j < ls; ++j) first += (n.meta[j] & 15u) + (n.meta[j] >> 4);
+            if (intersect_leaf<AnyHit>(bvh, bvh.cw_blocks, first, n.meta[ls] & 15u, (u32)n.meta[ls] >> 4, wr, ray, tmax,
+                                       found, hit, accept))
+                return true;
+        }
+        base = n.child_base;
+        imask = n.imask;
+        hits = cw_permute(mask & n.imask, oct);
+    }
+    return found;
+}
+
+template <bool AnyHit, class Filter>
+HG_HD bool cwbvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit, const Filter& accept) {
+    return cwbvh_traverse_sized<AnyHit, kCwStackSize>(bvh, ray, hit, accept);
+}
+
+}  // namespace hg
