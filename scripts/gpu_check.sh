@@ -4,7 +4,8 @@
 # partial uploads, every scene kind and integrator against the CPU) and the BVH tests, times
 # CPU vs GPU renders (Cornell box path + BDPT, a 1M-triangle torus in the box, the paper's
 # Fig. 8 hybrid room; 800x600, depth 10) and the BVH builders on a 1M-triangle mesh (build ms
-# per million triangles, GPU-built vs CPU closest hits), and prints a short table last.
+# per million triangles, GPU-built vs CPU closest hits), the two GPU traversals (wide BVH8 vs
+# compressed wide BVH, cbox and the 1M torus), and prints a short table last.
 # Every step has its own time limit, so a hang cannot eat the rest.
 # Usage: bash scripts/gpu_check.sh [OUTDIR]
 set -uo pipefail
@@ -16,7 +17,9 @@ python3 -m venv /tmp/hgvenv >/dev/null && . /tmp/hgvenv/bin/activate
 export OPENBLAS_NUM_THREADS=1
 HYBRIDGI_CUDA=ON timeout 240 pip install -q ".[test]" 2>&1 | tail -3 | tee "$out/build.txt"
 echo "build: $(( $(date +%s) - t0 )) s" | tee -a "$out/build.txt"
-(cd tests && timeout 150 python -m pytest -q -p no:cacheprovider test_cuda.py test_ploc.py test_bvh.py 2>&1 | tail -15) \
+(cd tests && timeout 150 python -m pytest -q -p no:cacheprovider test_cuda.py test_ploc.py test_bvh.py \
+   test_cwbvh.py::test_cuda_renders_agree_between_traversals \
+   test_cwbvh.py::test_cuda_cwbvh_render_matches_cpu_cwbvh_in_expectation 2>&1 | tail -15) \
   | tee "$out/tests.txt"
 (cd tests && timeout 60 python -m pytest -q -p no:cacheprovider test_render.py 2>&1 | tail -5) \
   | tee -a "$out/tests.txt"
@@ -99,5 +102,35 @@ rows.append(f"| session BVH build (GPU PLOC, incl. transfers + host collapse) | 
 print("| what | device | value | value | value |\n|---|---|---|---|---|")
 print("\n".join(rows))
 PY
+# GPU traversal: wide BVH8 (bvh/traverse.h) vs compressed wide BVH (bvh/cwbvh_traverse.h), path
+# tracing 800x600 d10, median of 3 passes after a warm-up; picks render.GPU_TRAVERSAL_DEFAULT.
+timeout 40 python - <<'PY' 2>&1 | tee "$out/traversal.md"
+import statistics, sys
+import numpy as np
+import hybridgi as hg
+sys.path.insert(0, "tests")
+from test_ploc import torus
+def cbox():
+    s = hg.cornell_box(); s.camera.width, s.camera.height = 800, 600; s.integrator.max_depth = 10
+    return s
+pos, idx = torus(1000, 500)
+def torus_box():
+    s = cbox(); p = pos - (pos.max(0) + pos.min(0)) / 2
+    s.root.add_child(hg.Node("torus", kernel=hg.MeshKernel((p * (1.1 / np.abs(p).max())).astype(np.float32), idx),
+                             material=hg.Material("torus", reflectance=(0.7, 0.6, 0.4))))
+    return s
+print("| GPU traversal, path 800x600 d10 | traversal | Msamples/s | MRays/s | image vs wide |\n|---|---|---|---|---|")
+for name, make, spp in (("cbox", cbox, 16), ("torus 1M in cbox", torus_box, 8)):
+    img = {}
+    for tr in ("wide", "cwbvh"):
+        ses = hg.Session(make(), device="cuda", seed=3, bvh_traversal=tr); ses.render_pass(1)
+        runs = []
+        for _ in range(3):
+            ses.reset(); st = ses.render_pass(spp); runs.append((st["time_s"], st))
+        t, st = sorted(runs, key=lambda r: r[0])[1]
+        img[tr] = ses.image()
+        same = "" if tr == "wide" else f"{np.mean(np.any(img['wide'] != img[tr], -1)) * 100:.2f}% pixels differ"
+        print(f"| {name} | {st['bvh_traversal']} | {st['samples_per_s'] / 1e6:.2f} | {st['mrays_per_s']:.1f} | {same} |", flush=True)
+PY
 echo "total: $(( $(date +%s) - t0 )) s" | tee -a "$out/timings.md"
-echo; cat "$out/gpu.txt"; grep -E "passed|failed|error" "$out/tests.txt"; cat "$out/timings.md"
+echo; cat "$out/gpu.txt"; grep -E "passed|failed|error" "$out/tests.txt"; cat "$out/timings.md" "$out/traversal.md"
