@@ -99,13 +99,22 @@ HG_HD HG_INLINE bool cwbvh_traverse_sized(const BvhView& bvh, const Ray& ray, Hi
         }
         const CwNode n = bvh.cw_nodes[idx];
         const u32 mask = cw_node_test(n, ray.o, inv_d, tmax);
-        for (u32 leaves = cw_permute(mask & ~(u32)n.imask, oct); leaves; leaves &= leaves - 1) {
-            const u32 ls = (u32)lowest_bit(leaves) ^ oct;
-            u32 first = n.block_base;
-            for (u32 j = 0; j < ls; ++j) first += (n.meta[j] & 15u) + (n.meta[j] >> 4);
-            if (intersect_leaf<AnyHit>(bvh, bvh.cw_blocks, first, n.meta[ls] & 15u, (u32)n.meta[ls] >> 4, wr, ray, tmax,
-                                       found, hit, accept))
-                return true;
+        u32 leaves = cw_permute(mask & ~(u32)n.imask, oct);
+        if (leaves) {
+            // Meta bytes in one register (no dynamic indexing of the node, which
+            // would move it to local memory on the GPU): blocks per slot, bytewise.
+            u64 meta;
+            __builtin_memcpy(&meta, n.meta, 8);
+            const u64 per_slot = (meta & 0x0f0f0f0f0f0f0f0full) + ((meta >> 4) & 0x0f0f0f0f0f0f0f0full);
+            for (; leaves; leaves &= leaves - 1) {
+                const u32 ls = (u32)lowest_bit(leaves) ^ oct;
+                const u32 m = (u32)(meta >> (8 * ls)) & 0xffu;
+                // first block: the byte sum of the lower slots' counts (<= 7 x 30, no carry)
+                const u64 below = per_slot & ((1ull << (8 * ls)) - 1ull);
+                const u32 first = n.block_base + (u32)((below * 0x0101010101010101ull) >> 56);
+                if (intersect_leaf<AnyHit>(bvh, bvh.cw_blocks, first, m & 15u, m >> 4, wr, ray, tmax, found, hit, accept))
+                    return true;
+            }
         }
         base = n.child_base;
         imask = n.imask;
