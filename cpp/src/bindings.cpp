@@ -455,8 +455,6 @@ public:
         view_.bvh = BvhView{nullptr, nullptr, 0, shapes_.data(), shape_prims_.data(), SD};
         sizes_ = SceneSizes{V, T, M, C, X, texels.size(), L, NLT, light_cdf_.size(), 0, 0,
                             S, shape_prims_.size(), shape_floats, N != nullptr, UV != nullptr};
-        attach_traversal();
-        if (!cw_note_.empty()) bu.note = bu.note.empty() ? cw_note_ : bu.note + "; " + cw_note_;
         cuda_dirty_ = true;
         note_scene_arrays();  // before the BVH: a GPU build uploads the geometry it reads first
 
@@ -474,6 +472,8 @@ public:
         host_bytes_[kArrBvhBlocks] = bvh_block_count_ * sizeof(TriBlock);
         if (!device_bvh()) view_.bvh = BvhView{bvh_wide_.nodes.data(), bvh_wide_.blocks.data(), (u32)bvh_wide_.nodes.size(),
                                                shapes_.data(), shape_prims_.data(), SD};
+        attach_traversal();  // after the BVH: the compressed tree is converted from the wide one
+        if (!cw_note_.empty()) bu.note = bu.note.empty() ? cw_note_ : bu.note + "; " + cw_note_;
         keep_ = nb::make_tuple(positions, normals ? nb::cast(*normals) : nb::none(), uvs ? nb::cast(*uvs) : nb::none(), indices,
                                tri_material, tri_light, materials, components, textures, texels, lights, light_tris,
                                shapes_opt ? nb::cast(*shapes_opt) : nb::none(), shape_data_opt ? nb::cast(*shape_data_opt) : nb::none());
@@ -778,6 +778,7 @@ public:
         auto t0 = std::chrono::steady_clock::now();
         if (device == "cpu") {
             ensure_host_bvh(false);
+            if (cw_deferred_) attach_traversal();
             cpu::set_num_threads(threads);
             nb::gil_scoped_release nogil;
             cpu_render_pass(view_, cam_, film, seed, spp_, spp, ip, arena_);
@@ -1260,7 +1261,11 @@ private:
         cw_note_.clear();
         view_.bvh.cw_nodes = nullptr; view_.bvh.cw_blocks = nullptr;
         sizes_.cwbvh = traversal_ == "cwbvh" && traversal_device_ == "cuda";
-        if (traversal_ != "cwbvh" || traversal_device_ != "cpu" || bvh_wide_.nodes.empty()) return;
+        cw_deferred_ = false;
+        if (traversal_ != "cwbvh" || traversal_device_ != "cpu") return;
+        // A device-kept BVH ("cpu-device"): the host wide tree arrives lazily, so convert at the next CPU render.
+        if (device_bvh() && host_wide_stale_) { cw_deferred_ = true; return; }
+        if (bvh_wide_.nodes.empty()) return;
         std::string why;
         {
             nb::gil_scoped_release nogil;
@@ -1572,6 +1577,7 @@ private:
     bool cuda_dirty_ = true;
     CpuArena arena_;  // BDPT pipeline buffers on the CPU
     std::string traversal_ = "wide", traversal_device_ = "cpu", cw_note_;
+    bool cw_deferred_ = false;  // attach_traversal waits for the host copy of a device-kept tree
     CwbvhBuffers<cpu::Backend> cw_, test_cw_;  // the host view's compressed tree; the trace_test hook's
 };
 
