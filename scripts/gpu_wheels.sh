@@ -14,6 +14,7 @@ WHEELS=(
   OpenEXR==3.5.3        # EXR output
   plyfile==1.1.5        # PLY meshes
   imagecodecs==2026.3.6 # .hdr textures (about 26 MB: the largest by far)
+  nanobind==3.1.0       # the image has one of unknown version; the bindings are built and tested with this
 )
 # What the GPU image already holds of what hybridgi and the wheels above need (its list has many more).
 DEVICE_HAS="numpy scipy pytest pytest-xdist click tqdm pillow aiohttp nanobind scikit-build-core cmake ninja
