@@ -519,7 +519,8 @@ def test_serialized_reader(tmp_path):
 
 # --------------------------------------------------------------------------- command line
 def _cli(*args, cwd):
-    env = {**__import__("os").environ, "PYTHONPATH": SRC}
+    os_ = __import__("os")
+    env = {**os_.environ, "PYTHONPATH": SRC + os_.pathsep + os_.environ.get("PYTHONPATH", "")}  # keep e.g. /tmp/site
     return subprocess.run([sys.executable, "-m", "hybridgi", *map(str, args)], cwd=cwd, env=env,
                           capture_output=True, text=True, timeout=120)
 

@@ -42,7 +42,12 @@ def test_veach_mis_matches_mitsuba(device):
     # outlying blocks instead of the single largest z.
     assert ratio < 1.25, f"squared error is {ratio:.3f}x what the noise explains"
     assert np.mean(np.abs(z) > 4) < 0.01, f"{np.mean(np.abs(z) > 4):.3f} of the blocks have |z| > 4"
-    np.testing.assert_allclose(img.mean((0, 1)), ref.mean((0, 1)), rtol=0.01)
+    # The image mean within 4 of its standard errors: at 128 spp that error is ~0.85% (the lamps'
+    # rare bright paths), so a fixed 1% bound held or failed by the seed (seeds 5-8: -1.7..+1.5%).
+    n = img.shape[0] * img.shape[1]
+    se = np.sqrt(s.variance().astype(np.float64).sum((0, 1))) / n
+    d = img.mean((0, 1)) - ref.mean((0, 1))
+    assert np.all(np.abs(d) < 4 * se), f"image mean off by {d / se} standard errors"
 
 
 def test_veach_comparison_catches_a_wrong_roughness(device):
