@@ -12,7 +12,8 @@
 # pytest-xdist, nanobind, cmake, ninja, nvcc...; the rest comes as wheels that scripts/gpu_wheels.sh
 # downloads HERE into .whl/ (ignored by git), installed into /tmp/site without pip's index or build
 # isolation; hybridgi is built with cmake + ninja into build/gpu and imported from src/ (no pip install).
-#   1. here:  bash scripts/gpu_wheels.sh
+#   1. here:  bash scripts/gpu_wheels.sh && bash scripts/gpu_prebuild.sh   (the second is optional: it
+#      builds the CUDA module for Python 3.12 here, so the device skips its 3-5 minute nvcc build)
 #   2. device tool: run(command="bash scripts/gpu_check.sh", carry=[".whl"], timeout_s=540)
 # Usage: bash scripts/gpu_check.sh [OUTDIR]   (default $OUT, else /tmp/gpu_check; PYTHON=... picks the
 # interpreter, default python3)
@@ -47,20 +48,36 @@ if bad:
 PY
 echo "python: $PY $(python3 -c 'import sys, numpy; print(sys.version.split()[0], "numpy", numpy.__version__)'), wheels in /tmp/site" | tee -a "$log"
 tb=$(date +%s)
-{ timeout 90 cmake -S . -B build/gpu -G Ninja -DCMAKE_BUILD_TYPE=Release -DHYBRIDGI_CUDA=ON \
-    -DCMAKE_CUDA_ARCHITECTURES=90 -DPython_EXECUTABLE="$PY" -Dnanobind_DIR="$(python3 -m nanobind --cmake_dir)"; } \
-  >> "$log" 2>&1 || fail "cmake configure failed (build/gpu): $(tail -5 "$log")"
-# The build ends by 280 s at the latest (BUILD_END_S: more for a dry run on a slow machine).
-lim=$(( ${BUILD_END_S:-280} - ($(date +%s) - t0) )); lim=$(( lim < 60 ? 60 : lim ))
-timeout "$lim" ninja -C build/gpu -j "$(nproc)" >> "$log" 2>&1 \
-  || fail "ninja -C build/gpu failed or passed its ${lim} s limit: $(tail -5 "$log")"
-so=$(cd build/gpu && ls _core"$(python3 -c 'import sysconfig; print(sysconfig.get_config_var("EXT_SUFFIX"))')") \
-  || fail "build/gpu has no _core module for $PY"
-ln -sf "../../build/gpu/$so" "src/hybridgi/$so"  # as the dev build does: src/hybridgi is the package
-timeout 60 python3 -c 'import hybridgi, sys; from hybridgi import _core
+ext=$(python3 -c 'import sysconfig; print(sysconfig.get_config_var("EXT_SUFFIX"))')
+check_import() {  # the module src/hybridgi imports has the CUDA backend
+  timeout 60 python3 -c 'import hybridgi, sys; from hybridgi import _core
 print("hybridgi from", hybridgi.__file__, "cuda built:", _core.cuda_available(), "devices:", _core.cuda_device_count())
-sys.exit(not _core.cuda_available())' 2>&1 | tee -a "$log"; [ "${PIPESTATUS[0]}" -eq 0 ] || fail "import hybridgi failed or has no CUDA backend"
-echo "build: $(( $(date +%s) - tb )) s (cmake + ninja -j $(nproc)), $(( $(date +%s) - t0 )) s in all" | tee -a "$log"
+sys.exit(not _core.cuda_available())' 2>&1 | tee -a "$log"; return "${PIPESTATUS[0]}"
+}
+# A module built HERE by scripts/gpu_prebuild.sh for this interpreter from the same C++ sources saves
+# the 3-5 minute nvcc build; anything else (no module, other sources, an import failure) builds.
+how=""
+if [ -f ".whl/prebuilt/_core$ext" ] && [ "$(bash scripts/gpu_prebuild.sh --hash)" = "$(cat .whl/prebuilt/SOURCES.sha256 2>/dev/null)" ]; then
+  ln -sf "../../.whl/prebuilt/_core$ext" "src/hybridgi/_core$ext"
+  if check_import; then how="prebuilt module (.whl/prebuilt, same C++ sources)"; else
+    echo "gpu_check: the prebuilt module does not import here; building" | tee -a "$log"; rm -f "src/hybridgi/_core$ext"; fi
+elif [ -f ".whl/prebuilt/_core$ext" ]; then
+  echo "gpu_check: .whl/prebuilt was built from other C++ sources; building" | tee -a "$log"
+fi
+if [ -z "$how" ]; then
+  { timeout 90 cmake -S . -B build/gpu -G Ninja -DCMAKE_BUILD_TYPE=Release -DHYBRIDGI_CUDA=ON \
+      -DCMAKE_CUDA_ARCHITECTURES=90 -DPython_EXECUTABLE="$PY" -Dnanobind_DIR="$(python3 -m nanobind --cmake_dir)"; } \
+    >> "$log" 2>&1 || fail "cmake configure failed (build/gpu): $(tail -5 "$log")"
+  # The build ends by 280 s at the latest (BUILD_END_S: more for a dry run on a slow machine).
+  lim=$(( ${BUILD_END_S:-280} - ($(date +%s) - t0) )); lim=$(( lim < 60 ? 60 : lim ))
+  timeout "$lim" ninja -C build/gpu -j "$(nproc)" >> "$log" 2>&1 \
+    || fail "ninja -C build/gpu failed or passed its ${lim} s limit: $(tail -5 "$log")"
+  [ -f "build/gpu/_core$ext" ] || fail "build/gpu has no _core module for $PY"
+  ln -sf "../../build/gpu/_core$ext" "src/hybridgi/_core$ext"  # as the dev build does: src/hybridgi is the package
+  check_import || fail "import hybridgi failed or has no CUDA backend"
+  how="cmake + ninja -j $(nproc)"
+fi
+echo "build: $(( $(date +%s) - tb )) s ($how), $(( $(date +%s) - t0 )) s in all" | tee -a "$log"
 # Tests: every cuda case of the suite (the device fixture's cuda parameter, tests/conftest.py: every
 # rendering and ray-query test), test_cuda.py, and the BVH/PLOC tests; 8 xdist workers share the GPU.
 # Up to 180 s, less if the build was slow, so that the timings keep 120 s of the 8 minutes.
