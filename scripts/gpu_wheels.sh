@@ -56,6 +56,7 @@ if missing:
              + ", ".join(f"{n} (needed by {', '.join(by)})" for n, by in sorted(missing.items()))
              + "; add it to WHEELS in scripts/gpu_wheels.sh (or to DEVICE_HAS if the image has it)")
 PY
+[ -d .whl/prebuilt ] && mv .whl/prebuilt "$tmp/prebuilt"  # keep gpu_prebuild.sh's module
 rm -rf .whl && mv "$tmp" .whl
 git check-ignore -q .whl/x.whl || echo "gpu_wheels: WARNING: .whl/ is not ignored by git (see .gitignore)" >&2
 ls -l .whl
