@@ -10,9 +10,14 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 src_hash() { find cpp CMakeLists.txt -type f | LC_ALL=C sort | xargs sha256sum | sha256sum | cut -d' ' -f1; }
 if [ "${1:-}" = "--hash" ]; then src_hash; exit 0; fi
-PY312="${PY312:-$(command -v python3.12 || echo /root/.pyenv/versions/3.12.1/bin/python3)}"
-"$PY312" -c 'import sys; assert sys.version_info[:2] == (3, 12), sys.version' \
-  || { echo "gpu_prebuild: need a Python 3.12 (PY312=...), the device's version" >&2; exit 1; }
+is312() { "$1" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 12))' 2>/dev/null; }
+if [ -z "${PY312:-}" ]; then  # the first Python 3.12 found (a pyenv shim may exist without the version)
+  for c in python3.12 /root/.pyenv/versions/3.12*/bin/python3 /usr/bin/python3.12; do
+    p=$(command -v "$c" 2>/dev/null) && is312 "$p" && { PY312=$p; break; }
+  done
+fi
+[ -n "${PY312:-}" ] && is312 "$PY312" \
+  || { echo "gpu_prebuild: need a Python 3.12 (the device's version): set PY312=/path/to/python3.12" >&2; exit 1; }
 venv=/tmp/hg-prebuild-py312
 if [ ! -x "$venv/bin/python" ]; then
   "$PY312" -m venv "$venv"
