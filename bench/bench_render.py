@@ -173,7 +173,10 @@ def main():
     ap.add_argument("--scenes", default=",".join(SCENES))
     ap.add_argument("--only-mitsuba", action="store_true")
     ap.add_argument("--ld", action="store_true",
-                    help="also: hybridgi's sobol sampler (rr only) against Mitsuba's ldsampler (both low-discrepancy)")
+                    help="also: hybridgi's sobol sampler (rr only) against Mitsuba's ldsampler (both low-discrepancy), "
+                         "at --ld-spp samples (Mitsuba rounds ldsampler counts up to a square power of two)")
+    ap.add_argument("--ld-spp", type=int, default=64, choices=[4, 16, 64, 256])
+    ap.add_argument("--only-ld", action="store_true", help="with --ld: skip the independent-sampler rows")
     ap.add_argument("--pipeline", action="store_true",
                     help="hybridgi only: path tracing as one kernel (the path integrator) against the same "
                          "estimator run as the wavefront stages of the pipeline (bdpt with light_length 0)")
@@ -190,8 +193,8 @@ def main():
             "| samples/s ratio | efficiency ratio |",
             "|---|---|---|---|---|---|---|"]
     for name in a.scenes.split(","):
-        m = bench_mitsuba(SCENES[name], a.spp, a.repeats)
-        modes = [] if a.only_mitsuba else [("rr only", False), ("eq. 16", True)]
+        m = bench_mitsuba(SCENES[name], a.ld_spp if a.only_ld else a.spp, a.repeats)
+        modes = [] if a.only_mitsuba or a.only_ld else [("rr only", False), ("eq. 16", True)]
         if not modes:
             rows.append(f"| {name} | - | pending | pending | {m['samples_per_s'] / 1e6:.3f} | pending | pending |")
         for label, absorption in modes:
@@ -201,11 +204,12 @@ def main():
                         f"{m['samples_per_s'] / 1e6:.3f} | {h['samples_per_s'] / m['samples_per_s']:.2f} | {eff:.2f} |")
             print(rows[-1], flush=True)
         if a.ld and not a.only_mitsuba:
-            ml = bench_mitsuba(SCENES[name], a.spp, a.repeats, "ldsampler")
-            h = bench_hybridgi(SCENES[name], a.spp, a.repeats, False, sampler="sobol")
+            ml = bench_mitsuba(SCENES[name], a.ld_spp, a.repeats, "ldsampler")
+            h = bench_hybridgi(SCENES[name], a.ld_spp, a.repeats, False, sampler="sobol")
             eff = (ml["var"] * ml["time_s"]) / (h["var"] * h["time_s"])
-            eff_i = (m["var"] * m["time_s"]) / (h["var"] * h["time_s"])
-            rows.append(f"| {name} | rr only, sobol vs Mitsuba ldsampler (vs independent: {eff_i:.2f}) | "
+            # against Mitsuba's independent sampler, when it ran at the same spp
+            eff_i = f"{(m['var'] * m['time_s']) / (h['var'] * h['time_s']):.2f}" if (a.only_ld or a.spp == a.ld_spp) else "-"
+            rows.append(f"| {name} | rr only, sobol vs Mitsuba ldsampler, {a.ld_spp} spp (vs Mitsuba independent: {eff_i}) | "
                         f"{h['samples_per_s'] / 1e6:.3f} | {h['mrays_per_s']:.2f} | {ml['samples_per_s'] / 1e6:.3f} | "
                         f"{h['samples_per_s'] / ml['samples_per_s']:.2f} | {eff:.2f} |")
             print(rows[-1], flush=True)
