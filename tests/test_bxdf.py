@@ -3,6 +3,8 @@ component's sampling against its pdf over the sphere, for several roughness /
 anisotropy values and incident angles; pdfs integrate to at most 1; sample
 weights equal f cos / pdf; reciprocity of reflection; hemispherical albedo at
 most 1; Fresnel and Snell for the smooth dielectric."""
+import zlib
+
 import numpy as np
 import pytest
 
@@ -101,17 +103,22 @@ def chi2_run(rec, wo, full_sphere, seed, pdf_override=None):
     pdf = pdf_override or (lambda w: eval_pdf(rec, wo, w)[1].astype(np.float64))
     dom = SphericalDomain() if full_sphere else SphericalDomain(cos_range=(0.0, 1.0))
     res = (48, 96) if full_sphere else (32, 64)
-    # refine_tol 0.03: sharp transmission lobes (Beckmann's light tails lose few samples) need the pdf
-    # integral to ~1e-4, or the missing-sample cell of the statistic is off by the quadrature error.
+    # Sharp transmission lobes (Beckmann's light tails lose few samples) need the pdf integral to ~1e-5,
+    # or the missing-sample cell of the statistic is off by the quadrature error: with refine_tol 0.03
+    # the anisotropic Beckmann dielectric at 12 degrees expected 87 missing samples of 400k where the
+    # sampler loses 176 (0.005 and depth 9: 162), so the cell alone added ~100 to the statistic and the
+    # test failed for some seeds. The finer quadrature costs little (about 1.4 s for the four dielectrics).
+    tol, depth = (0.005, 9) if full_sphere else (0.03, 7)
     return ChiSquareTest(dom, sample, pdf, 3, sample_count=N, res=res, seed=seed, expected_mass=None,
-                         refine_tol=0.03).run(ALPHA)
+                         refine_tol=tol, max_depth=depth).run(ALPHA)
 
 
 @pytest.mark.parametrize("name,p,angle", STAT_CASES)
 def test_sampling_matches_pdf(name, p, angle):
     rec = record(name, p)
     wo = direction(angle)
-    r = chi2_run(rec, wo, is_transmissive(name), seed=hash((name, tuple(p), angle)) % 2**31)
+    # zlib.crc32, not hash(): str hashes change with every process (PYTHONHASHSEED), so the seed did too
+    r = chi2_run(rec, wo, is_transmissive(name), seed=zlib.crc32(repr((name, tuple(p), angle)).encode()))
     assert r.passed, r.summary()
 
 
