@@ -45,10 +45,12 @@ HG_HD HG_INLINE u32 laine_karras_permutation(u32 x, u32 seed) {
     x ^= x * 0x8d22f6e6u;
     return x;
 }
-// Owen scrambling of a 32-bit fixed-point value: each bit flipped by a hash of
-// the more significant bits. Aligned blocks of 2^m values map to aligned blocks.
-HG_HD HG_INLINE u32 nested_uniform_scramble(u32 x, u32 seed) {
-    return reverse_bits32(laine_karras_permutation(reverse_bits32(x), seed));
+// Owen scrambling (nested uniform scrambling) of a 32-bit fixed-point value x,
+// given bit-reversed: each bit flipped by a hash of the more significant bits,
+// so aligned blocks of 2^m values map to aligned blocks. Taking x reversed saves
+// a reversal where it is at hand (the sample index, Sobol dimension 0 = reverse(j)).
+HG_HD HG_INLINE u32 owen_scramble_reversed(u32 x_rev, u32 seed) {
+    return reverse_bits32(laine_karras_permutation(x_rev, seed));
 }
 
 // The second Sobol dimension of index i, bit-reversed (so the reversal the
@@ -81,24 +83,29 @@ struct Sampler {
     u32 slot;      // next dimension slot
     u32 type;      // SamplerType
 
-    HG_HD HG_INLINE float next_float() {
-        if (type == kSamplerIndependent || slot >= kLdSlots) return rng.next_float();
+    HG_HD HG_INLINE bool low_discrepancy() const { return type != kSamplerIndependent && slot < kLdSlots; }
+    // The next slot's seed; *j = the sample index shuffled for it (Owen-scrambled).
+    HG_HD HG_INLINE u32 next_slot(u32* j) {
         const u32 s = hash32(key ^ (slot++ * 0x9e3779b9u));
-        const u32 j = reverse_bits32(laine_karras_permutation(index_rev, s));  // shuffled index
-        // Sobol dimension 0 is reverse_bits(j); scrambling reverses it back first.
-        return u32_to_unit(reverse_bits32(laine_karras_permutation(j, hash32(s ^ 0x68bc21ebu))));
+        *j = owen_scramble_reversed(index_rev, s);
+        return s;
+    }
+    HG_HD HG_INLINE float next_float() {
+        if (!low_discrepancy()) return rng.next_float();
+        u32 j;
+        const u32 s = next_slot(&j);
+        return u32_to_unit(owen_scramble_reversed(j, hash32(s ^ 0x68bc21ebu)));  // Sobol dim 0 = reverse(j)
     }
     HG_HD HG_INLINE Vec2f next_2d() {
-        if (type == kSamplerIndependent || slot >= kLdSlots) {
+        if (!low_discrepancy()) {
             float a = rng.next_float();  // this order: the stream of two next_float() calls
             float b = rng.next_float();
             return {a, b};
         }
-        const u32 s = hash32(key ^ (slot++ * 0x9e3779b9u));
-        const u32 j = reverse_bits32(laine_karras_permutation(index_rev, s));  // nested_uniform_scramble(index, s)
-        const u32 x = reverse_bits32(laine_karras_permutation(j, hash32(s ^ 0x68bc21ebu)));
-        const u32 y = reverse_bits32(laine_karras_permutation(sobol1_reversed(j), hash32(s ^ 0x02e5be93u)));
-        return {u32_to_unit(x), u32_to_unit(y)};
+        u32 j;
+        const u32 s = next_slot(&j);
+        return {u32_to_unit(owen_scramble_reversed(j, hash32(s ^ 0x68bc21ebu))),
+                u32_to_unit(owen_scramble_reversed(sobol1_reversed(j), hash32(s ^ 0x02e5be93u)))};
     }
 };
 
