@@ -10,12 +10,13 @@ from __future__ import annotations
 import json
 import math
 
+from ..scene.graph import SAMPLERS  # the integrator's own list, so the two cannot drift
+
 MAX_MESSAGE_BYTES = 4096      # the longest valid message (a full camera) is ~600 bytes
 MAX_ID = 2**31 - 1
 TONEMAPS = ("linear", "reinhard", "aces")
 FORMATS = ("jpeg", "png")     # frame encodings
 DIRECT_MODES = ("one", "all")
-SAMPLERS = ("independent", "sobol")  # scene.graph.SAMPLERS
 
 
 class ProtocolError(ValueError):
