@@ -3,6 +3,8 @@
 cpu::Backend: byte-for-byte equal to the host collapse (collapse.h) and the host refit on
 binned and PLOC trees, meshes with shape primitives, one triangle, flat and coincident
 geometry and a 1M-triangle torus. tests/test_cuda.py runs the same checks on the GPU."""
+import re
+
 import numpy as np
 import pytest
 
@@ -250,3 +252,53 @@ def test_device_refit_is_exact(rng):
     dev.ray_test(np.zeros((1, 3)), [[0, 0, 1]])
     assert dev.stats["bvh_update"] == "refit"
     assert_exact_refit(dev, moved, idx, before)
+
+
+def test_a_too_deep_ploc_tree_falls_back_to_binned_sah(rng):
+    """A PLOC tree deeper than BuildConfig::max_depth (the traversal stacks' bound) is
+    replaced by a binned SAH tree: on the host path (build.h) and on the device path (built
+    on the host, uploaded, collapsed and later refit on the backend). No real scene reaches
+    depth 60, so the limit is lowered to 8 through the test hook. Both paths give the
+    binned builder's tree at that limit, say why in bvh_note, and count the PLOC try once."""
+    from test_dynamic import wave
+    pos, idx = spot_mesh()
+    scenes = [mesh_scene(pos, idx) for _ in range(3)]
+    ss = []
+    for sc, builder, where in zip(scenes, ("ploc", "ploc", "binned"), ("cpu", "cpu-device", "cpu")):
+        s = hg.Session(sc, bvh_builder=builder, bvh_update="refit")
+        s._core.set_bvh_max_depth(8)
+        s._core.set_bvh_options(builder, s.bvh_update, 1.3, where)
+        s._scene_version = None
+        s._upload()
+        ss.append(s)
+    host, dev, binned = ss
+    for s in (host, dev):
+        st = s.stats
+        assert st["bvh_builder"] == "binned" and st["bvh_depth"] <= 8
+        assert re.fullmatch(r"PLOC tree depth (\d+) > 8: built with binned SAH instead", st["bvh_note"]), st["bvh_note"]
+        assert int(re.match(r"PLOC tree depth (\d+)", st["bvh_note"]).group(1)) > 8
+        assert 0 < st["bvh_build_ms"] <= st["bvh_total_ms"]  # the PLOC try counted once
+        assert_same_session_bvh(s, binned)
+    assert binned.stats["bvh_note"] == "" and binned.stats["bvh_depth"] == 8  # the limit made leaves
+    o, d = random_rays(rng, 20_000, pos)
+    ref = hg.Session(mesh_scene(pos, idx)).ray_intersect(o, d)  # default depth limit
+    for s in (host, dev):
+        np.testing.assert_array_equal(s.ray_intersect(o, d)["t"], ref["t"])
+    before = [a.copy() for a in dev._core.wide_arrays()]
+    moved = wave(pos, 0.05)
+    for sc in scenes:
+        sc.set_vertices("mesh", moved)
+    for s in ss:
+        s.ray_test(np.zeros((1, 3)), [[0, 0, 1]])
+        assert s.stats["bvh_update"] == "refit"
+    assert_exact_refit(dev, moved, idx, before)  # the uploaded host tree, refit on the backend
+    assert_same_session_bvh(dev, host)
+    img = [s.render_pass(1) and s.image() for s in (host, dev)]
+    np.testing.assert_array_equal(img[0], img[1])
+
+
+@pytest.mark.parametrize("depth", [0, 61])
+def test_bvh_max_depth_hook_checks_its_range(depth):
+    s = hg.Session(hg.cornell_box())
+    with pytest.raises(ValueError, match="max_depth must be in 1..60"):
+        s._core.set_bvh_max_depth(depth)

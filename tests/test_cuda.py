@@ -181,6 +181,39 @@ def test_cuda_refit_on_the_device_is_exact_and_hits_equal_the_cpu():
 
 
 @gpu
+def test_cuda_too_deep_ploc_tree_falls_back_to_a_binned_tree_refit_on_the_device():
+    """As tests/test_collapse.py's fallback test, on the GPU: a PLOC tree past the depth
+    limit (lowered to 8) is replaced by the host's binned tree, uploaded and collapsed on
+    the device (byte-equal to the host collapse), then refit there."""
+    import re
+    from conftest import mesh_scene
+    from test_bvh import random_rays, spot_mesh
+    from test_collapse import assert_exact_refit, assert_same_session_bvh
+    from test_dynamic import wave
+    pos, idx = spot_mesh()
+    scenes = mesh_scene(pos, idx), mesh_scene(pos, idx)
+    s = hg.Session(scenes[0], device="cuda", bvh_update="refit")
+    ref = hg.Session(scenes[1], bvh_builder="binned", bvh_update="refit")
+    for x in (s, ref):
+        x._core.set_bvh_max_depth(8)
+        x._scene_version = None
+        x._upload()
+    assert s.stats["bvh_builder"] == "binned", s.stats["bvh_builder"]
+    assert re.fullmatch(r"PLOC tree depth \d+ > 8: built with binned SAH instead", s.stats["bvh_note"])
+    assert_same_session_bvh(s, ref)
+    before = [a.copy() for a in s._core.wide_arrays()]
+    moved = wave(pos, 0.05)
+    for sc in scenes:
+        sc.set_vertices("mesh", moved)
+    o, d = random_rays(np.random.default_rng(8), 20_000, moved)
+    hit = s.ray_intersect(o, d)
+    assert s.stats["bvh_update"] == "refit"
+    assert_exact_refit(s, moved, idx, before)
+    t_ref, _ = _core.brute_force_intersect(moved, idx, o, d)
+    np.testing.assert_array_equal(hit["t"], t_ref)
+
+
+@gpu
 def test_cuda_kernels_trace_the_device_refit_tree():
     from test_dynamic import _triangle_cornell_box
     scene = _triangle_cornell_box()

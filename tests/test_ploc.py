@@ -152,6 +152,41 @@ def test_ploc_degenerate_inputs(case):
         assert r["builder"] == "ploc" and r["iterations"] < 100, r["iterations"]  # not one merge per iteration
 
 
+@pytest.mark.parametrize("builder", ["binned", "ploc"])
+def test_builders_are_scale_invariant(builder):
+    """The builders' costs use areas scaled by a power of two (BBox::area_scale): the scene
+    scaled by 2^k gives the same tree, bit for bit, and the same SAH cost, for k from -100
+    to 120. Unscaled float areas overflowed past extents of ~1.8e19: every cost inf or nan,
+    so PLOC made one leaf of all primitives and the SAH cost was nan. The collapse's greedy
+    rule (inf * 0 = nan on flat boxes) and the device path give the same wide tree too."""
+    rng = np.random.default_rng(5)
+    pos, idx = random_soup(rng, 2000)
+    pos[:3000, 2] = pos[:3000, 2].mean()  # half the triangles flat in z: zero-thickness boxes
+    ref = None
+    for k in (0, -100, -60, 40, 64, 100, 120):
+        s = np.float32(2.0 ** k)
+        p = pos * s  # exact: a power of two
+        b, c = boxes_of(p, idx)
+        r = _core.build_bvh(b, c, builder)
+        tree_invariants(r, b[:, :3], b[:, 3:])
+        w = _core.collapse_bvh(r["nodes"], r["prim_index"], p, idx)
+        wd = _core.collapse_bvh(r["nodes"], r["prim_index"], p, idx, mode="cpu")
+        assert np.isfinite(r["sah_cost"]) and r["depth"] > 8, (k, r["sah_cost"], r["depth"])
+        if ref is None:
+            ref = r, w
+            continue
+        assert r["sah_cost"] == ref[0]["sah_cost"], k
+        np.testing.assert_array_equal(r["prim_index"], ref[0]["prim_index"])
+        raw, raw0 = r["nodes"].view(np.uint32), ref[0]["nodes"].view(np.uint32)
+        np.testing.assert_array_equal(raw[:, [3, 7]], raw0[:, [3, 7]])  # first / count: the topology
+        np.testing.assert_array_equal(r["nodes"][:, [0, 1, 2, 4, 5, 6]], ref[0]["nodes"][:, [0, 1, 2, 4, 5, 6]] * s)
+        for key in ("src",):
+            np.testing.assert_array_equal(w[key], ref[1][key])
+        np.testing.assert_array_equal(w["nodes"][:, 48:64], ref[1]["nodes"][:, 48:64])  # wide children and counts
+        for key in ("nodes", "blocks", "src"):
+            np.testing.assert_array_equal(wd[key], w[key])
+
+
 def test_ploc_hits_equal_binned_on_a_large_mesh(rng):
     """>= 10^5 random rays on a 250k-triangle mesh (brute force would be too slow):
     the PLOC BVH's closest hits equal the binned BVH's (same watertight test)."""

@@ -527,6 +527,16 @@ public:
     // traversal), for renders on `device` ("cpu": the host view, which ray
     // queries also use; "cuda": the device builds its compressed tree from the
     // uploaded wide tree, the host view stays wide).
+    // For tests: the BVH depth limit (BuildConfig::max_depth, default 60, below
+    // the traversal stack). The binned builder makes leaves there; a deeper PLOC
+    // tree is replaced by a binned one (build.h, and the device path below),
+    // a fallback no real scene reaches at 60. Takes effect at the next build.
+    void set_bvh_max_depth(int depth) {
+        require(depth >= 1 && depth <= 60, "bvh max_depth must be in 1..60 (the traversal stacks are sized for 60)");
+        bvh_opts_.cfg.max_depth = depth;
+        bvh_node_count_ = 0;
+    }
+
     void set_traversal(const std::string& traversal, const std::string& device) {
         require(traversal == "wide" || traversal == "cwbvh", "bvh traversal must be 'wide' or 'cwbvh', got '" + traversal + "'");
         require(device == "cpu" || device == "cuda", "traversal device must be 'cpu' or 'cuda', got '" + device + "'");
@@ -1401,7 +1411,6 @@ private:
             BuildResult br = build_binned_sah(boxes.data(), centers.data(), ids, cfg);
             const std::string note = "PLOC tree depth " + std::to_string(rep.depth) + " > " + std::to_string(cfg.max_depth) +
                                      ": built with binned SAH instead";
-            const double ploc_ms = rep.build_ms;
             if (on_gpu()) {
                 if (!cuda_bvh_from_tree(cuda_, (u32)T, br.nodes, br.prim_index, &rep, err, sizeof err)) return fail("", err);
             } else {
@@ -1411,7 +1420,8 @@ private:
             }
             last_builder_ = "binned";
             u.note = u.note.empty() ? note : u.note + "; " + note;
-            u.ms = ploc_ms + br.build_ms + rep.build_ms; u.collapse_ms = rep.collapse_ms;
+            u.ms = br.build_ms + rep.build_ms; u.device_ms = rep.build_ms;  // rep.build_ms: PLOC try, upload, collapse
+            u.collapse_ms = rep.collapse_ms;
             u.depth = br.depth; u.iterations = 0; u.sah = br.sah_cost;
             nodes_ = std::move(br.nodes); prim_index_ = std::move(br.prim_index);
             host_tree_stale_ = false;
@@ -1886,6 +1896,7 @@ NB_MODULE(_core, m) {
              "tri_material"_a, "tri_light"_a, "materials"_a, "components"_a, "textures"_a, "texels"_a, "lights"_a, "light_tris"_a,
              "shapes"_a.none() = nb::none(), "shape_data"_a.none() = nb::none(), "light_selection"_a = "uniform",
              "threads"_a = 0)
+        .def("set_bvh_max_depth", &Renderer::set_bvh_max_depth, "depth"_a)
         .def("set_bvh_options", &Renderer::set_bvh_options, "builder"_a = "binned", "update"_a = "auto",
              "refit_limit"_a = 1.3f, "device"_a = "cpu", "ploc_radius"_a = 8, "morton_bits"_a = 60)
         .def("set_dirty", &Renderer::set_dirty)

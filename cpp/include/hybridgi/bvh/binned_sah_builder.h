@@ -77,7 +77,8 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
     auto rb = range_bounds(0, n);
     std::vector<Task> frontier{Task{0, 0, n, 0, rb.box, rb.cbox, rb.shapes}}, next;
     const int B = cfg.bins;
-    const float rootA = rb.box.half_area();
+    const float as = rb.box.area_scale();  // areas in float without overflow (bbox.h)
+    const float rootA = rb.box.half_area(as);
     double sah = 0.0;
     int max_depth_seen = 0;
 
@@ -122,13 +123,13 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
             u32 cnt = 0, sh = 0;
             for (int k = B - 1; k > 0; --k) {  // sweep from the right
                 acc.extend(ab[k].box); cnt += ab[k].count; sh += ab[k].shapes;
-                right_area[k] = acc.half_area(); right_count[k] = cnt; right_shapes[k] = sh;
+                right_area[k] = acc.half_area(as); right_count[k] = cnt; right_shapes[k] = sh;
             }
             acc = BBox::empty(); cnt = 0; sh = 0;
             for (int k = 0; k < B - 1; ++k) {  // plane between bin k and k+1
                 acc.extend(ab[k].box); cnt += ab[k].count; sh += ab[k].shapes;
                 if (cnt == 0 || right_count[k + 1] == 0) continue;
-                float c = acc.half_area() * blocks(cnt, sh) + right_area[k + 1] * blocks(right_count[k + 1], right_shapes[k + 1]);
+                float c = acc.half_area(as) * blocks(cnt, sh) + right_area[k + 1] * blocks(right_count[k + 1], right_shapes[k + 1]);
                 if (c < s.cost) { s.cost = c; s.axis = a; s.bin = k; }
             }
         }
@@ -140,7 +141,7 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
         u32 count = t.end - t.begin;
         if (count <= 1 || (int)t.depth >= cfg.max_depth) return 0;
         Split s = best_split(t, nb, bins);
-        float parentA = t.box.half_area();
+        float parentA = t.box.half_area(as);
         float leaf_cost = cfg.intersection_cost * blocks(count, t.shapes);
         float split_cost = parentA > 0.f ? cfg.traversal_cost + cfg.intersection_cost * s.cost / parentA : kInf;
         if (s.axis < 0) {  // all centroids coincide: split by index if too many
@@ -212,7 +213,7 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
             BvhNode& node = res.nodes[t.node];
             set_node_box(node, t.box);
             max_depth_seen = std::max(max_depth_seen, (int)t.depth);
-            float rel = rootA > 0.f ? t.box.half_area() / rootA : 1.f;
+            float rel = rootA > 0.f ? t.box.half_area(as) / rootA : 1.f;
             if (mids[i] == 0) {
                 node.first = t.begin;
                 node.count = t.end - t.begin;

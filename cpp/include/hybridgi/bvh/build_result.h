@@ -28,10 +28,11 @@ inline u32 blocks_of(u32 count, int block) { return (count + (u32)block - 1) / (
 // block, each weighted by the node's area / root area.
 inline double bvh_sah_cost(const std::vector<BvhNode>& nodes, const BuildConfig& cfg = {}) {
     if (nodes.empty()) return 0.0;
-    const double root = nodes[0].bbox().half_area();
+    const float as = nodes[0].bbox().area_scale();  // no overflow in float (bbox.h)
+    const double root = nodes[0].bbox().half_area(as);
     double c = 0;
     for (const BvhNode& n : nodes) {
-        double rel = root > 0 ? n.bbox().half_area() / root : 1.0;
+        double rel = root > 0 ? n.bbox().half_area(as) / root : 1.0;
         c += n.is_leaf() ? cfg.intersection_cost * rel * blocks_of(n.count, cfg.block) : cfg.traversal_cost * rel;
     }
     return c;

@@ -23,16 +23,20 @@ namespace hg {
 
 namespace collapse {
 
-// Half surface area as the greedy rule compares it. On the GPU each operation
-// is rounded alone (no FMA contraction), so device and host agree bit for bit
+// Half surface area as the greedy rule compares it, with the extents scaled
+// by as (the root's BBox::area_scale, exact): without it, extents past ~1e19
+// overflowed and flat boxes gave inf * 0 = nan. On the GPU each operation is
+// rounded alone (no FMA contraction), so device and host agree bit for bit
 // (the host is compiled with -ffp-contract=off).
-HG_HD HG_INLINE float node_area(const BvhNode& n) {
-    if (n.lo[0] > n.hi[0]) return 0.f;  // an empty box (BBox::half_area)
+HG_HD HG_INLINE float node_area(const BvhNode& n, float as) {
+    if (n.lo[0] > n.hi[0]) return 0.f;  // an empty box has area 0
 #if defined(__CUDA_ARCH__)
-    const float ex = __fsub_rn(n.hi[0], n.lo[0]), ey = __fsub_rn(n.hi[1], n.lo[1]), ez = __fsub_rn(n.hi[2], n.lo[2]);
+    const float ex = __fsub_rn(__fmul_rn(n.hi[0], as), __fmul_rn(n.lo[0], as));
+    const float ey = __fsub_rn(__fmul_rn(n.hi[1], as), __fmul_rn(n.lo[1], as));
+    const float ez = __fsub_rn(__fmul_rn(n.hi[2], as), __fmul_rn(n.lo[2], as));
     return __fadd_rn(__fadd_rn(__fmul_rn(ex, ey), __fmul_rn(ey, ez)), __fmul_rn(ez, ex));
 #else
-    const float ex = n.hi[0] - n.lo[0], ey = n.hi[1] - n.lo[1], ez = n.hi[2] - n.lo[2];
+    const float ex = n.hi[0] * as - n.lo[0] * as, ey = n.hi[1] * as - n.lo[1] * as, ez = n.hi[2] * as - n.lo[2] * as;
     return ex * ey + ey * ez + ez * ex;
 #endif
 }
@@ -44,12 +48,13 @@ HG_HD HG_INLINE int open_kids(const BvhNode* b2, u32 n2, u32 kids[kBvhWidth]) {
     int nk = 0;
     kids[nk++] = b2[n2].first;
     kids[nk++] = b2[n2].first + 1;
+    const float as = b2[0].bbox().area_scale();
     while (nk < kBvhWidth) {
         int best = -1;
         float ba = -1.f;
         for (int i = 0; i < nk; ++i) {
             if (b2[kids[i]].is_leaf()) continue;
-            const float a = node_area(b2[kids[i]]);
+            const float a = node_area(b2[kids[i]], as);
             if (a > ba) { ba = a; best = i; }
         }
         if (best < 0) break;

@@ -86,7 +86,8 @@ typename B::status_t sah_cost(const BvhNode* nodes, u32 num, const BuildConfig& 
     BvhNode root;
     auto s = B::to_host(&root, nodes, sizeof(BvhNode));
     if (!B::ok(s)) return s;
-    const double ra = root.bbox().half_area();
+    const float as = root.bbox().area_scale();  // no overflow in float (bbox.h)
+    const double ra = root.bbox().half_area(as);
     const double ct = cfg.traversal_cost, ci = cfg.intersection_cost;
     const u32 blk = (u32)cfg.block;
     return B::parallel_reduce(
@@ -95,7 +96,7 @@ typename B::status_t sah_cost(const BvhNode* nodes, u32 num, const BuildConfig& 
             double c = 0;
             for (u64 i = b; i < e; ++i) {
                 const BvhNode& n = nodes[i];
-                const double rel = ra > 0 ? n.bbox().half_area() / ra : 1.0;
+                const double rel = ra > 0 ? n.bbox().half_area(as) / ra : 1.0;
                 c += n.is_leaf() ? ci * rel * ((n.count + blk - 1) / blk) : ct * rel;
             }
             return c;
@@ -194,7 +195,7 @@ typename B::status_t device_bvh_from_tree(DeviceBvh<B>& d, const DeviceBvhInputs
     d.num_nodes = (u32)nodes.size();
     d.num_prims = (u32)prims.size();
     auto s = device_bvh_collapse(d, in, rep, what);
-    rep->build_ms += ms_since(t0) - rep->collapse_ms;  // the upload
+    rep->build_ms += ms_since(t0);  // upload and collapse, after the PLOC try that was too deep
     return s;
 }
 

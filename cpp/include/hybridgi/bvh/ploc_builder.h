@@ -141,6 +141,10 @@ HG_HD HG_INLINE void store_box(BvhNode& n, const BBox& b) {
 }
 
 
+// Centroid and box bounds in one reduction (a namespace-scope type: nvcc's
+// extended lambdas cannot return a function-local one).
+struct Bounds { BBox c, b; };
+
 // The tree under construction, by value in kernels (raw pointers + settings).
 struct TreeView {
     BBox* box;
@@ -151,6 +155,7 @@ struct TreeView {
     float ct, ci;
     u32 max_leaf, blk;
     float shape_cost;
+    float as;  // area scale (BBox::area_scale of the scene's box)
 
     // Leaf cost in block tests: c primitives of which s are shapes (as the binned builder).
     HG_HD HG_INLINE float blocks(u32 c, u32 s) const { return (float)((c - s + blk - 1) / blk) + shape_cost * s; }
@@ -168,7 +173,7 @@ struct TreeView {
         shapes[v] = sh;
         const u32 hl = load_coherent(&height[l]), hr = load_coherent(&height[r]);
         height[v] = 1 + (hl > hr ? hl : hr);
-        const float a = b.half_area();
+        const float a = b.half_area(as);
         const float sub = ct * a + load_coherent(&cost[l]) + load_coherent(&cost[r]);
         const float leaf = c <= max_leaf ? ci * a * blocks(c, sh) : kInf;
         u32 f = leaf <= sub ? kLeaf : 0u;
@@ -183,14 +188,14 @@ struct TreeView {
                 sort_small(set, box, ax, idx);
                 float right_area[kSmall];
                 BBox acc = BBox::empty();
-                for (u32 i = c; i-- > 1;) { acc.extend(load_box(box, set.node[idx[i]])); right_area[i] = acc.half_area(); }
+                for (u32 i = c; i-- > 1;) { acc.extend(load_box(box, set.node[idx[i]])); right_area[i] = acc.half_area(as); }
                 acc = BBox::empty();
                 u32 sl = 0;  // shapes among the first k
                 for (u32 k = 1; k < c; ++k) {
                     acc.extend(load_box(box, set.node[idx[k - 1]]));
                     sl += load_coherent(&shapes[set.node[idx[k - 1]]]);
                     if (k > max_leaf || c - k > max_leaf) continue;
-                    const float sc = ct * a + ci * (acc.half_area() * blocks(k, sl) + right_area[k] * blocks(c - k, sh - sl));
+                    const float sc = ct * a + ci * (acc.half_area(as) * blocks(k, sl) + right_area[k] * blocks(c - k, sh - sl));
                     if (sc < best) { best = sc; f = kResplit | ((u32)ax << 4) | (k << 8); }
                 }
             }
@@ -212,7 +217,7 @@ struct TreeView {
             float pa = -1.f;
             for (int i = 0; i < nl; ++i) {
                 if (leaf[i] < n) continue;
-                const float a = load_box(box, leaf[i]).half_area();
+                const float a = load_box(box, leaf[i]).half_area(as);
                 if (a > pa) { pa = a; pick = i; }
             }
             if (pick < 0) break;
@@ -254,7 +259,7 @@ struct TreeView {
                 const float c = copt[q] + copt[s ^ q];
                 if (c < best) { best = c; bp = q; }
             }
-            const float a = bs.half_area();
+            const float a = bs.half_area(as);
             float c = ct * a + best;
             if (cs <= max_leaf) { const float lf = ci * a * blocks(cs, ss); c = lf < c ? lf : c; }
             copt[s] = c;
@@ -352,16 +357,20 @@ typename B::status_t build_ploc_device(PlocWorkspace<B>& ws, const BBox* boxes, 
     BBox* box = ws.box.get();
     float* cost = ws.cost.get();
 
-    // 1. Morton codes over the centroid bounds, sorted.
-    BBox cb = BBox::empty();
+    // 1. Morton codes over the centroid bounds, sorted. The same pass bounds
+    // the boxes, for the scale that keeps the areas finite in float (bbox.h).
+    using ploc::Bounds;
+    Bounds bounds{BBox::empty(), BBox::empty()};
     HG_BTRY(B::parallel_reduce(
-        n, BBox::empty(),
+        n, Bounds{BBox::empty(), BBox::empty()},
         [=] HG_HD(u64 b, u64 e) {
-            BBox r = BBox::empty();
-            for (u64 i = b; i < e; ++i) r.extend(centers[ids[i]]);
+            Bounds r{BBox::empty(), BBox::empty()};
+            for (u64 i = b; i < e; ++i) { r.c.extend(centers[ids[i]]); r.b.extend(boxes[ids[i]]); }
             return r;
         },
-        [] HG_HD(BBox a, BBox c) { a.extend(c); return a; }, &cb));
+        [] HG_HD(Bounds a, Bounds c) { a.c.extend(c.c); a.b.extend(c.b); return a; }, &bounds));
+    const BBox cb = bounds.c;
+    const float as = bounds.b.area_scale();
     // One scale for all axes (a cube around the centroids): Morton order then
     // follows Euclidean proximity, which the fixed search window relies on.
     const Vec3f lo = cb.lo;
@@ -391,7 +400,7 @@ typename B::status_t build_ploc_device(PlocWorkspace<B>& ws, const BBox* boxes, 
             count[i] = 1; height[i] = 0; flags[i] = kLeaf;
             const bool shape = order[i] >= first_shape;
             shapes[i] = shape ? 1u : 0u;
-            cost[i] = ci * b.half_area() * (shape ? scost : 1.f);
+            cost[i] = ci * b.half_area(as) * (shape ? scost : 1.f);
         }));
     }
 
@@ -418,7 +427,7 @@ typename B::status_t build_ploc_device(PlocWorkspace<B>& ws, const BBox* boxes, 
                 if (j == i) continue;
                 BBox u = bi;
                 u.extend(cbx[j]);
-                const u32 d = float_bits(u.half_area());
+                const u32 d = float_bits(u.half_area(as));
                 const u32 h = pair_hash(i < j ? i : j, i < j ? j : i);
                 if (d < best_d || (d == best_d && (h < best_h || (h == best_h && j < best_j)))) {
                     best_d = d; best_h = h; best_j = j;
@@ -466,7 +475,7 @@ typename B::status_t build_ploc_device(PlocWorkspace<B>& ws, const BBox* boxes, 
 
     // 3. Bottom-up passes: the last one only measures, the others also restructure.
     const TreeView tv{box, left, right, parent, count, flags, height, shapes, cost, n, ct, ci, (u32)cfg.max_leaf,
-                      (u32)cfg.block, cfg.shape_cost};
+                      (u32)cfg.block, cfg.shape_cost, as};
     const int passes = (pc.treelet_passes < 0 ? 0 : pc.treelet_passes) + 1;
     for (int pass = 0; pass < passes && n > 1; ++pass) {
         const bool optimise = pass + 1 < passes;
@@ -581,7 +590,7 @@ typename B::status_t build_ploc_device(PlocWorkspace<B>& ws, const BBox* boxes, 
     st->num_nodes = 1 + 2 * pairs;
     st->depth = (int)max_depth;
     st->iterations = iters;
-    const float ra = root_box.half_area();
+    const float ra = root_box.half_area(as);
     st->sah_cost = ra > 0 ? root_cost / ra : -1.0;  // flat scene: the host driver measures the tree instead
     return B::synchronize();
 #undef HG_BTRY
