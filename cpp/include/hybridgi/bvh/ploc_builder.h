@@ -307,7 +307,8 @@ struct PlocWorkspace {
     BackendArray<B, u32> left, right, parent;    // per node
     BackendArray<B, u32> cluster, cluster_next;  // per cluster: node index
     BackendArray<B, BBox> cbox, cbox_next;       // per cluster: its box (kept next to it for the search)
-    BackendArray<B, u32> nn, merge_scan, keep_scan;
+    BackendArray<B, u32> nn, merge_scan;
+    BackendArray<B, u64> pair_scan;  // clustering: merges (low 32 bits) and kept clusters (high), scanned together
     BackendArray<B, u32> count, offset, pair, depth, flags, height, counter, shapes;
     BackendArray<B, u32> level_key, level_key_tmp, level_node, level_node_tmp, level_begin;
     BackendArray<B, float> cost;
@@ -341,7 +342,7 @@ typename B::status_t build_ploc_device(PlocWorkspace<B>& ws, const BBox* boxes, 
     HG_BTRY(ws.parent.reserve(cap));
     HG_BTRY(ws.cluster.reserve(n)); HG_BTRY(ws.cluster_next.reserve(n));
     HG_BTRY(ws.cbox.reserve(n)); HG_BTRY(ws.cbox_next.reserve(n));
-    HG_BTRY(ws.nn.reserve(n)); HG_BTRY(ws.merge_scan.reserve(n)); HG_BTRY(ws.keep_scan.reserve(n));
+    HG_BTRY(ws.nn.reserve(n)); HG_BTRY(ws.merge_scan.reserve(n)); HG_BTRY(ws.pair_scan.reserve(n));
     for (auto* a : {&ws.count, &ws.offset, &ws.pair, &ws.depth, &ws.flags, &ws.height, &ws.counter, &ws.shapes, &ws.level_key,
                     &ws.level_key_tmp, &ws.level_node, &ws.level_node_tmp})
         HG_BTRY(a->reserve(cap));
@@ -352,7 +353,8 @@ typename B::status_t build_ploc_device(PlocWorkspace<B>& ws, const BBox* boxes, 
     K* keys_tmp = reinterpret_cast<K*>(ws.keys_tmp.get());
     u32 *order = ws.order.get(), *left = ws.left.get(), *right = ws.right.get(), *parent = ws.parent.get();
     u32 *count = ws.count.get(), *offset = ws.offset.get(), *pair = ws.pair.get(), *depth = ws.depth.get();
-    u32 *flags = ws.flags.get(), *nn = ws.nn.get(), *merge_scan = ws.merge_scan.get(), *keep_scan = ws.keep_scan.get();
+    u32 *flags = ws.flags.get(), *nn = ws.nn.get(), *merge_scan = ws.merge_scan.get();
+    u64* pair_scan = ws.pair_scan.get();
     u32 *height = ws.height.get(), *counter = ws.counter.get(), *shapes = ws.shapes.get();
     BBox* box = ws.box.get();
     float* cost = ws.cost.get();
@@ -436,24 +438,27 @@ typename B::status_t build_ploc_device(PlocWorkspace<B>& ws, const BBox* boxes, 
             nn[i] = best_j;
         }));
         // Mutual pairs: the lower index makes the node, the higher one leaves.
+        // Both prefix counts in one 64-bit scan (merges in the low half, kept
+        // clusters in the high half; neither exceeds 2^32), so each iteration
+        // reads one total on the host.
         HG_BTRY(B::parallel_for(mm, [=] HG_HD(u64 i64) {
             const u32 i = (u32)i64, j = nn[i];
             const bool mutual = nn[j] == i;
-            merge_scan[i] = mutual && i < j ? 1u : 0u;
-            keep_scan[i] = mutual && i > j ? 0u : 1u;
+            pair_scan[i] = (mutual && i < j ? 1ull : 0ull) | ((mutual && i > j ? 0ull : 1ull) << 32);
         }));
-        u32 merges = 0, kept = 0;
-        HG_BTRY(B::exclusive_scan(merge_scan, mm, &merges));
-        HG_BTRY(B::exclusive_scan(keep_scan, mm, &kept));
+        u64 both = 0;
+        HG_BTRY(B::exclusive_scan(pair_scan, (u64)mm, &both));
+        const u32 merges = (u32)both, kept = (u32)(both >> 32);
         if (merges == 0) return B::success();  // cannot happen (see above); leaves st->num_nodes = 0
         const u32 base = next;
         HG_BTRY(B::parallel_for(mm, [=] HG_HD(u64 i64) {
             const u32 i = (u32)i64, j = nn[i];
             const bool mutual = nn[j] == i;
             if (mutual && i > j) return;
-            const u32 pos = keep_scan[i];
+            const u64 ps = pair_scan[i];
+            const u32 pos = (u32)(ps >> 32);
             if (mutual) {
-                const u32 id = base + merge_scan[i], a = cl[i], b = cl[j];
+                const u32 id = base + (u32)ps, a = cl[i], b = cl[j];
                 BBox bx = cbx[i];
                 bx.extend(cbx[j]);
                 left[id] = a; right[id] = b; parent[a] = id; parent[b] = id;

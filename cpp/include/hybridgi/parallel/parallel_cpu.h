@@ -151,8 +151,9 @@ struct Backend {
         *out = n < kSerialBelow ? combine(identity, map_chunk(0, n)) : cpu::parallel_reduce(n, identity, map_chunk, combine);
         return true;
     }
-    // Exclusive scan of u32 in place; *total gets the sum (host memory).
-    static status_t exclusive_scan(uint32_t* data, uint64_t n, uint32_t* total) {
+    // Exclusive scan of u32 or u64 in place; *total gets the sum (host memory).
+    template <class T>
+    static status_t exclusive_scan(T* data, uint64_t n, T* total) {
         *total = cpu::exclusive_scan(data, n);
         return true;
     }

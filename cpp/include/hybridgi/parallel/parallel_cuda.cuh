@@ -95,19 +95,24 @@ struct Backend {
         *out = acc;
         return cudaSuccess;
     }
-    static status_t exclusive_scan(uint32_t* data, uint64_t n, uint32_t* total) {
+    // In place, u32 or u64. One synchronisation: the last input is kept on
+    // the device before CUB overwrites it, a one-thread kernel adds it to the
+    // last output, and only that total comes to the host (PLOC reads one per
+    // clustering iteration, the layout and the collapse one per level).
+    template <class T>
+    static status_t exclusive_scan(T* data, uint64_t n, T* total) {
         *total = 0;
         if (n == 0) return cudaSuccess;
-        uint32_t last = 0, last_out = 0;
-        HG_CUDA_TRY(cudaMemcpy(&last, data + n - 1, sizeof(uint32_t), cudaMemcpyDeviceToHost));
         size_t bytes = 0;
         HG_CUDA_TRY(cub::DeviceScan::ExclusiveSum(nullptr, bytes, data, data, (int64_t)n));
+        const size_t off = (bytes + 15) & ~size_t(15);
         void* tmp = nullptr;
-        HG_CUDA_TRY(scratch(bytes, &tmp));
+        HG_CUDA_TRY(scratch(off + sizeof(T), &tmp));
+        T* last = reinterpret_cast<T*>(static_cast<char*>(tmp) + off);
+        HG_CUDA_TRY(cudaMemcpyAsync(last, data + n - 1, sizeof(T), cudaMemcpyDeviceToDevice));
         HG_CUDA_TRY(cub::DeviceScan::ExclusiveSum(tmp, bytes, data, data, (int64_t)n));  // in place (CUB allows it)
-        HG_CUDA_TRY(cudaMemcpy(&last_out, data + n - 1, sizeof(uint32_t), cudaMemcpyDeviceToHost));
-        *total = last_out + last;
-        return cudaSuccess;
+        HG_CUDA_TRY(launch_for(1, [=] __host__ __device__(uint64_t) { *last += data[n - 1]; }));
+        return cudaMemcpy(total, last, sizeof(T), cudaMemcpyDeviceToHost);
     }
     // Stable LSD radix sort of the low `bits` key bits (CUB onesweep); result in keys/values.
     template <class K>
