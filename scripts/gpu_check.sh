@@ -23,6 +23,7 @@ out="${1:-${OUT:-/tmp/gpu_check}}"; mkdir -p "$out"
 t0=$(date +%s)
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv 2>&1 | tee "$out/gpu.txt"
 export OPENBLAS_NUM_THREADS=1
+export PYTHONUNBUFFERED=1  # rows reach the log as they are made, even if a step is killed at its limit
 # Offline install and build; the whole log goes to build.txt, a summary to stdout.
 log="$out/build.txt"; : > "$log"
 fail() { echo "gpu_check: $*" | tee -a "$log" >&2; exit 1; }
@@ -81,16 +82,26 @@ echo "build: $(( $(date +%s) - tb )) s ($how), $(( $(date +%s) - t0 )) s in all"
 # Tests: every cuda case of the suite (the device fixture's cuda parameter, tests/conftest.py: every
 # rendering and ray-query test), test_cuda.py, and the BVH/PLOC tests; 8 xdist workers share the GPU.
 # Up to 180 s, less if the build was slow, so that the timings keep 120 s of the 8 minutes.
+# Registers, stack and local memory per kernel, for the record (not printed: the file comes back).
+timeout 30 cuobjdump --dump-resource-usage "src/hybridgi/_core$ext" > "$out/resources.txt" 2>&1 || true
+# -v names each test as it ends, so a run killed at its limit still says which failed; a per-test
+# limit (pytest-timeout, when installed) keeps one hang from eating the step; 2 CPU threads per
+# worker (OpenMP) so 8 workers do not oversubscribe the cores with the CPU reference renders.
 xd=$(python -c "import xdist" 2>/dev/null && echo "-n 8")
+pt=$(python -c "import pytest_timeout" 2>/dev/null && echo "--timeout=90")
 lim=$(( 350 - ($(date +%s) - t0) )); lim=$(( lim > 180 ? 180 : (lim < 60 ? 60 : lim) ))
-(cd tests && timeout "$lim" python -m pytest -q -p no:cacheprovider $xd -rfE -k "cuda or test_ploc or test_bvh or test_collapse" . 2>&1) \
-  > "$out/tests_full.txt"; rc=$?
+(cd tests && OMP_NUM_THREADS=2 timeout "$lim" python -m pytest -v -p no:cacheprovider $xd $pt -rfE \
+   -k "cuda or test_ploc or test_bvh or test_collapse" . 2>&1) > "$out/tests_full.txt"; rc=$?
 { echo "tests (-k 'cuda or test_ploc or test_bvh or test_collapse', ${xd:-serial}, limit ${lim} s): exit $rc$( [ $rc -eq 124 ] && echo ' (timed out)')"
-  grep -E "^(FAILED|ERROR) " "$out/tests_full.txt" | head -30
+  if grep -qE "^(FAILED|ERROR) " "$out/tests_full.txt"; then grep -E "^(FAILED|ERROR) " "$out/tests_full.txt" | head -30
+  else grep -E "\] (FAILED|ERROR) " "$out/tests_full.txt" | sed -E 's/^.*\] (FAILED|ERROR) /\1 /' | head -30; fi
+  echo "passed: $(grep -c " PASSED " "$out/tests_full.txt"), skipped: $(grep -c " SKIPPED " "$out/tests_full.txt")"
   tail -1 "$out/tests_full.txt"; } | tee "$out/tests.txt"
-lim=$(( 470 - ($(date +%s) - t0) )); lim=$(( lim > 200 ? 200 : (lim < 60 ? 60 : lim) ))
-timeout "$lim" python - <<'PY' 2>&1 | tee "$out/timings.md"
-import statistics, sys, time
+lim=$(( 440 - ($(date +%s) - t0) )); lim=$(( lim > 200 ? 200 : (lim < 60 ? 60 : lim) ))
+HG_ERR="$out/timings_errors.txt" timeout "$lim" python - <<'PY' 2>&1 | tee "$out/timings.md"
+# Rows are printed as they are made (a step killed at its limit keeps what it had), and each
+# section that fails prints an error row instead of ending the table.
+import os, statistics, sys, time, traceback
 import numpy as np
 import hybridgi as hg
 from hybridgi import _core
@@ -99,22 +110,34 @@ from conftest import mesh_scene
 from test_bvh import random_rays
 from test_ploc import boxes_of, torus
 
-rows = []
+print("| what | device | value | value | value |\n|---|---|---|---|---|", flush=True)
+def row(text):
+    print(text, flush=True)
+def section(name, fn):
+    try:
+        fn()
+    except Exception as e:  # report and go on: the other sections still measure
+        row(f"| {name} | error | {type(e).__name__}: {str(e)[:160]} | | |")
+        with open(os.environ.get("HG_ERR", "/dev/stderr"), "a") as f:  # tracebacks apart from the table
+            traceback.print_exc(file=f)
+
 # Renders: Cornell box 800x600, depth 10 (the paper's setting), path tracing and BDPT, both devices.
-render = {}
-for integ in ("path", "bdpt"):
+def cbox_renders(integ):
+    render = {}
     for device in ("cpu", "cuda"):
         s = hg.cornell_box(); s.camera.width, s.camera.height = 800, 600; s.integrator.max_depth = 10
         s.integrator.type = integ
         ses = hg.Session(s, device=device); ses.render_pass(1)
         ses.reset(); spp = (16 if device == "cpu" else 256) // (4 if integ == "bdpt" else 1)
         st = ses.render_pass(spp)
-        render[integ, device] = st
+        render[device] = st
         fps = st["spp"] / st["time_s"]  # 1 spp frames per second
-        rows.append(f"| cbox 800x600 d10 {integ} | {device} | {st['samples_per_s']/1e6:.2f} Msamples/s | "
-                    f"{st['mrays_per_s']:.1f} MRays/s | {fps:.1f} FPS (1 spp) |")
-    ratio = render[integ, "cuda"]["samples_per_s"] / max(render[integ, "cpu"]["samples_per_s"], 1e-9)
-    rows.append(f"| cbox {integ} GPU/CPU | | {ratio:.1f}x | | |")
+        row(f"| cbox 800x600 d10 {integ} | {device} | {st['samples_per_s']/1e6:.2f} Msamples/s | "
+            f"{st['mrays_per_s']:.1f} MRays/s | {fps:.1f} FPS (1 spp) |")
+    ratio = render["cuda"]["samples_per_s"] / max(render["cpu"]["samples_per_s"], 1e-9)
+    row(f"| cbox {integ} GPU/CPU | | {ratio:.1f}x | | |")
+for integ in ("path", "bdpt"):
+    section(f"cbox {integ}", lambda: cbox_renders(integ))
 
 # The paper's table renders scenes of 75k-8M triangles (../shared/guides/reference-numbers.md); they are not
 # available here, so: a 1M-triangle bumpy torus inside the Cornell box, and the paper's Fig. 8 room (hybrid:
@@ -131,20 +154,23 @@ def fig8_room():
     from hybridgi.scenes import fig8
     s = fig8("down"); s.camera.width, s.camera.height = 800, 600; s.integrator.max_depth = 10
     return s
-for name, make in (("torus 1M tris in cbox", torus_box), ("fig8 room (hybrid)", fig8_room)):
+def scene_renders(name, make):
     res = {}
     for device in ("cpu", "cuda"):
         ses = hg.Session(make(), device=device); ses.render_pass(1)
         ses.reset(); st = ses.render_pass(4 if device == "cpu" else 64)
         res[device] = dict(st, bvh_ms=ses.stats.get("bvh_build_ms", float("nan")))
-        rows.append(f"| {name} 800x600 d10 path | {device} | {st['samples_per_s']/1e6:.2f} Msamples/s | "
-                    f"{st['mrays_per_s']:.1f} MRays/s | {st['spp'] / st['time_s']:.1f} FPS (1 spp) |")
-    rows.append(f"| {name} GPU/CPU | | {res['cuda']['samples_per_s'] / max(res['cpu']['samples_per_s'], 1e-9):.1f}x | "
-                f"BVH {res['cuda']['bvh_ms']:.1f} ms (cuda), {res['cpu']['bvh_ms']:.1f} ms (cpu) | |")
+        row(f"| {name} 800x600 d10 path | {device} | {st['samples_per_s']/1e6:.2f} Msamples/s | "
+            f"{st['mrays_per_s']:.1f} MRays/s | {st['spp'] / st['time_s']:.1f} FPS (1 spp) |")
+    row(f"| {name} GPU/CPU | | {res['cuda']['samples_per_s'] / max(res['cpu']['samples_per_s'], 1e-9):.1f}x | "
+        f"BVH {res['cuda']['bvh_ms']:.1f} ms (cuda), {res['cpu']['bvh_ms']:.1f} ms (cpu) | |")
+for name, make in (("torus 1M tris in cbox", torus_box), ("fig8 room (hybrid)", fig8_room)):
+    section(name, lambda: scene_renders(name, make))
 
 # BVH builders on 1M triangles: median of 5 builds after a warm-up.
 b, c = boxes_of(pos, idx)
 mt = len(idx) / 1e6
+gpu = {}
 def timed(builder, device, reps):
     r = _core.build_bvh(b, c, builder, device)  # warm-up (allocations, CUB temp storage)
     ms, dev = [], []
@@ -152,60 +178,67 @@ def timed(builder, device, reps):
         r = _core.build_bvh(b, c, builder, device)
         ms.append(r["build_ms"]); dev.append(r["device_ms"])
     return r, statistics.median(ms), statistics.median(dev)
-ploc_dev = None
-for builder, device, reps in (("binned", "cpu", 1), ("ploc", "cpu", 1), ("ploc", "cuda", 5)):
-    r, ms, dev = timed(builder, device, reps)
-    extra = f"kernels {dev:.2f} ms" if device == "cuda" else ""
-    if device == "cuda":
-        ploc_dev, gpu_tree = dev, r
-    rows.append(f"| BVH {builder} 1M tris | {device} | {ms:.1f} ms | {ms / mt:.1f} ms/Mtri | "
-                f"SAH {r['sah_cost']:.2f} {extra} |")
+def builders():
+    for builder, device, reps in (("binned", "cpu", 1), ("ploc", "cpu", 1), ("ploc", "cuda", 5)):
+        r, ms, dev = timed(builder, device, reps)
+        extra = f"kernels {dev:.2f} ms" if device == "cuda" else ""
+        if device == "cuda":
+            gpu.update(ploc_ms=dev, tree=r)
+        row(f"| BVH {builder} 1M tris | {device} | {ms:.1f} ms | {ms / mt:.1f} ms/Mtri | "
+            f"SAH {r['sah_cost']:.2f} {extra} |")
+section("BVH builders 1M tris", builders)
 # The collapse (BVH2 -> BVH8 + leaf blocks) of the GPU's tree: on the GPU (kernels, ending with a
 # synchronisation; uploads excluded) against the host's walk, and the same bytes.
-args = (gpu_tree["nodes"], gpu_tree["prim_index"], pos, idx)
-_core.collapse_bvh(*args, mode="cuda")  # warm-up
-col = [_core.collapse_bvh(*args, mode="cuda") for _ in range(5)]
-col_ms = statistics.median(x["ms"] for x in col)
-host_col = _core.collapse_bvh(*args, mode="host")
-same = all(np.array_equal(col[0][k], host_col[k]) for k in ("nodes", "blocks", "src"))
-rows.append(f"| BVH collapse 1M tris | cuda | {col_ms:.2f} ms | {col_ms / mt:.2f} ms/Mtri | "
-            f"host {host_col['ms']:.1f} ms; {'equal bytes' if same else 'DIFFERENT from the host collapse'} |")
-rows.append(f"| BVH PLOC + collapse 1M tris (kernels) | cuda | {ploc_dev + col_ms:.2f} ms | "
-            f"{(ploc_dev + col_ms) / mt:.2f} ms/Mtri | PLOC {ploc_dev:.2f} + collapse {col_ms:.2f} (target <= 2 ms) |")
+def collapse():
+    args = (gpu["tree"]["nodes"], gpu["tree"]["prim_index"], pos, idx)
+    _core.collapse_bvh(*args, mode="cuda")  # warm-up
+    col = [_core.collapse_bvh(*args, mode="cuda") for _ in range(5)]
+    col_ms = statistics.median(x["ms"] for x in col)
+    host_col = _core.collapse_bvh(*args, mode="host")
+    same = all(np.array_equal(col[0][k], host_col[k]) for k in ("nodes", "blocks", "src"))
+    row(f"| BVH collapse 1M tris | cuda | {col_ms:.2f} ms | {col_ms / mt:.2f} ms/Mtri | "
+        f"host {host_col['ms']:.1f} ms; {'equal bytes' if same else 'DIFFERENT from the host collapse'} |")
+    row(f"| BVH PLOC + collapse 1M tris (kernels) | cuda | {gpu['ploc_ms'] + col_ms:.2f} ms | "
+        f"{(gpu['ploc_ms'] + col_ms) / mt:.2f} ms/Mtri | PLOC {gpu['ploc_ms']:.2f} + collapse {col_ms:.2f} (target <= 2 ms) |")
+section("BVH collapse 1M tris", collapse)
 # The renderer's GPU rebuild and refit (bvh_build_ms: triangle boxes from the device positions, live
 # ids, PLOC, collapse into the buffers the kernels read, ending with a synchronisation; the host gets
 # no tree back). Median of 5 after the first build; the moved positions go up as changed rows.
-g = hg.Session(mesh_scene(pos, idx), device="cuda", bvh_update="rebuild")
-gs = []
-for k in range(5):
-    g.scene.set_vertices("mesh", pos + np.float32(1e-4 * (k + 1)))
-    g.upload_plan()  # syncs: set_scene rebuilds
-    gs.append((g.stats["bvh_build_ms"], g.stats["bvh_ploc_ms"], g.stats["bvh_collapse_ms"]))
-bm, pm, cm = (statistics.median(x[i] for x in gs) for i in range(3))
-rows.append(f"| session GPU rebuild 1M tris (no host round trip) | cuda | {bm:.2f} ms | {bm / mt:.2f} ms/Mtri | "
-            f"boxes+ids+PLOC {pm:.2f} + collapse {cm:.2f} ms |")
-rf = hg.Session(mesh_scene(pos, idx), device="cuda", bvh_update="refit")
-rs = []
-for k in range(5):
-    rf.scene.set_vertices("mesh", pos + np.float32(1e-3 * np.sin(k + pos[:, :1])))
-    rf.upload_plan()
-    rs.append(rf.stats["bvh_build_ms"])
-rows.append(f"| session GPU refit 1M tris | cuda | {statistics.median(rs):.2f} ms | "
-            f"{statistics.median(rs) / mt:.2f} ms/Mtri | {rf.stats['bvh_update']} |")
+def session_rebuild():
+    g = hg.Session(mesh_scene(pos, idx), device="cuda", bvh_update="rebuild")
+    gs = []
+    for k in range(5):
+        g.scene.set_vertices("mesh", pos + np.float32(1e-4 * (k + 1)))
+        g.upload_plan()  # syncs: set_scene rebuilds
+        gs.append((g.stats["bvh_build_ms"], g.stats["bvh_ploc_ms"], g.stats["bvh_collapse_ms"]))
+    bm, pm, cm = (statistics.median(x[i] for x in gs) for i in range(3))
+    row(f"| session GPU rebuild 1M tris (no host round trip) | cuda | {bm:.2f} ms | {bm / mt:.2f} ms/Mtri | "
+        f"boxes+ids+PLOC {pm:.2f} + collapse {cm:.2f} ms |")
+section("session GPU rebuild", session_rebuild)
+def session_refit():
+    rf = hg.Session(mesh_scene(pos, idx), device="cuda", bvh_update="refit")
+    rs = []
+    for k in range(5):
+        rf.scene.set_vertices("mesh", pos + np.float32(1e-3 * np.sin(k + pos[:, :1])))
+        rf.upload_plan()
+        rs.append(rf.stats["bvh_build_ms"])
+    row(f"| session GPU refit 1M tris | cuda | {statistics.median(rs):.2f} ms | "
+        f"{statistics.median(rs) / mt:.2f} ms/Mtri | {rf.stats['bvh_update']} |")
+section("session GPU refit", session_refit)
 # GPU-built BVH vs CPU-built: closest hits on 10^5 rays (traversal on the host for both; the GPU's
 # tree is downloaded for the host's ray queries).
-h = hg.Session(mesh_scene(pos, idx), device="cpu")
-o, d = random_rays(np.random.default_rng(1), 100_000, pos)
-g2 = hg.Session(mesh_scene(pos, idx), device="cuda")
-tg, th = g2.ray_intersect(o, d)["t"], h.ray_intersect(o, d)["t"]
-bad = int(np.sum(tg != th))
-rows.append(f"| closest hits GPU-built vs CPU BVH, 1e5 rays | cuda | {'equal' if bad == 0 else f'{bad} differ'} | | |")
-print("| what | device | value | value | value |\n|---|---|---|---|---|")
-print("\n".join(rows))
+def hits():
+    h = hg.Session(mesh_scene(pos, idx), device="cpu")
+    o, d = random_rays(np.random.default_rng(1), 100_000, pos)
+    g2 = hg.Session(mesh_scene(pos, idx), device="cuda")
+    tg, th = g2.ray_intersect(o, d)["t"], h.ray_intersect(o, d)["t"]
+    bad = int(np.sum(tg != th))
+    row(f"| closest hits GPU-built vs CPU BVH, 1e5 rays | cuda | {'equal' if bad == 0 else f'{bad} differ'} | | |")
+section("closest hits", hits)
 PY
 # GPU traversal: wide BVH8 (bvh/traverse.h) vs compressed wide BVH (bvh/cwbvh_traverse.h), path
 # tracing 800x600 d10, median of 3 passes after a warm-up; picks render.GPU_TRAVERSAL_DEFAULT.
-timeout 40 python - <<'PY' 2>&1 | tee "$out/traversal.md"
+timeout 35 python - <<'PY' 2>&1 | tee "$out/traversal.md"
 import statistics, sys
 import numpy as np
 import hybridgi as hg
@@ -224,14 +257,19 @@ print("| GPU traversal, path 800x600 d10 | traversal | Msamples/s | MRays/s | im
 for name, make, spp in (("cbox", cbox, 16), ("torus 1M in cbox", torus_box, 8)):
     img = {}
     for tr in ("wide", "cwbvh"):
-        ses = hg.Session(make(), device="cuda", seed=3, bvh_traversal=tr); ses.render_pass(1)
-        runs = []
-        for _ in range(3):
-            ses.reset(); st = ses.render_pass(spp); runs.append((st["time_s"], st))
-        t, st = sorted(runs, key=lambda r: r[0])[1]
-        img[tr] = ses.image()
-        same = "" if tr == "wide" else f"{np.mean(np.any(img['wide'] != img[tr], -1)) * 100:.2f}% pixels differ"
-        print(f"| {name} | {st['bvh_traversal']} | {st['samples_per_s'] / 1e6:.2f} | {st['mrays_per_s']:.1f} | {same} |", flush=True)
+        try:
+            ses = hg.Session(make(), device="cuda", seed=3, bvh_traversal=tr); ses.render_pass(1)
+            runs = []
+            for _ in range(3):
+                ses.reset(); st = ses.render_pass(spp); runs.append((st["time_s"], st))
+            t, st = sorted(runs, key=lambda r: r[0])[1]
+            img[tr] = ses.image()
+            same = "" if tr == "wide" or "wide" not in img else \
+                f"{np.mean(np.any(img['wide'] != img[tr], -1)) * 100:.2f}% pixels differ"
+            print(f"| {name} | {st['bvh_traversal']} | {st['samples_per_s'] / 1e6:.2f} | {st['mrays_per_s']:.1f} | {same} |",
+                  flush=True)
+        except Exception as e:  # the other traversal and scene still run
+            print(f"| {name} | {tr} | error | {type(e).__name__}: {str(e)[:160]} | |", flush=True)
 PY
 echo "total: $(( $(date +%s) - t0 )) s" | tee -a "$out/timings.md"
 echo; cat "$out/gpu.txt"; cat "$out/tests.txt"; cat "$out/timings.md" "$out/traversal.md"

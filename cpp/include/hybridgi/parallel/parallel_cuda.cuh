@@ -51,10 +51,12 @@ cudaError_t parallel_for(uint64_t n, F fn, int64_t grain = 1) {
 }
 
 // One growable device scratch buffer for CUB's temporary storage and reduce
-// partials (host-side state; kernels only see the pointer).
+// partials (host-side state; kernels only see the pointer). One per host
+// thread: Sessions in two Python threads (the bindings release the GIL) must
+// not free or share each other's buffer.
 inline cudaError_t scratch(size_t bytes, void** out) {
-    static void* ptr = nullptr;
-    static size_t size = 0;
+    static thread_local void* ptr = nullptr;
+    static thread_local size_t size = 0;
     if (bytes > size) {
         if (ptr) cudaFree(ptr);
         ptr = nullptr; size = 0;
