@@ -864,7 +864,7 @@ public:
             cpu::parallel_for(n, [&](uint64_t i) {
                 Ray r{O[i], D[i], TM[i]};
                 Hit h;
-                bool ok = intersect_closest(view_.bvh, r, &h, AlphaFilter{&view_, hash_ray(r)});
+                bool ok = trace_closest(view_, r, &h);
                 t[i] = ok ? h.t : kInf; b1[i] = ok ? h.b1 : 0.f; b2[i] = ok ? h.b2 : 0.f;
                 prim[i] = ok ? (int64_t)h.prim : -1;
             }, 256);
@@ -889,7 +889,7 @@ public:
             cpu::parallel_for(n, [&](uint64_t i) {
                 Ray r{O[i], D[i], TM[i]};
                 Hit h;
-                bool ok = intersect_closest(view_.bvh, r, &h, AlphaFilter{&view_, hash_ray(r)});
+                bool ok = trace_closest(view_, r, &h);
                 t[i] = ok ? h.t : kInf;
                 prim[i] = ok ? (int64_t)h.prim : -1;
                 SurfaceHit sh{};
@@ -918,7 +918,7 @@ public:
             cpu::parallel_for(n, [&](uint64_t i) {
                 Ray r{O[i], D[i], TM[i]};
                 Hit h;
-                if (!intersect_closest(view_.bvh, r, &h, AlphaFilter{&view_, hash_ray(r)})) return;
+                if (!trace_closest(view_, r, &h)) return;
                 SurfaceHit sh = surface_at(view_, r, h);
                 Vec3f a, b;
                 if (!surface_tangents(view_, sh, &a, &b)) return;
@@ -941,7 +941,7 @@ public:
             nb::gil_scoped_release nogil;
             cpu::parallel_for(n, [&](uint64_t i) {
                 Ray r{O[i], D[i], TM[i]};
-                hit[i] = intersect_any(view_.bvh, r, AlphaFilter{&view_, hash_ray(r)}) ? 1 : 0;
+                hit[i] = trace_occluded(view_, r) ? 1 : 0;
             }, 256);
         }
         std::vector<bool> dummy;

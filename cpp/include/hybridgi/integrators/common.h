@@ -43,11 +43,13 @@ template <u32 Type> struct IntegratorOf;
 
 // The surface at a hit, whatever its kind, is surface_at() (shapes/surface.h).
 
+// The ray hash only matters to alpha cut-outs; six splitmix rounds per ray
+// were about 9% of a Cornell box render (perf) that has none.
 HG_HD HG_INLINE bool trace_closest(const SceneView& s, const Ray& r, Hit* h) {
-    return intersect_closest(s.bvh, r, h, AlphaFilter{&s, hash_ray(r)});
+    return intersect_closest(s.bvh, r, h, AlphaFilter{&s, s.any_alpha ? hash_ray(r) : 0u});
 }
 HG_HD HG_INLINE bool trace_occluded(const SceneView& s, const Ray& r) {
-    return intersect_any(s.bvh, r, AlphaFilter{&s, hash_ray(r)});
+    return intersect_any(s.bvh, r, AlphaFilter{&s, s.any_alpha ? hash_ray(r) : 0u});
 }
 
 // The material and the local shading frame at a surface point. w_side picks
