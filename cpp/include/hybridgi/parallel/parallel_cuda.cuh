@@ -29,6 +29,25 @@ __global__ void parallel_for_kernel(uint64_t n, F fn) {
         fn(i);
 }
 
+// Backend::parallel_reduce's kernel: thread c maps chunk c of `chunks` equal
+// ranges, then the block combines its kReduceBlock results pairwise in shared
+// memory (a fixed order, so the result is the same every run).
+constexpr unsigned kReduceBlock = 256;
+template <class T, class Map, class Combine>
+__global__ void reduce_kernel(uint64_t n, uint64_t chunks, Map map_chunk, Combine combine, T* parts) {
+    __shared__ alignas(16) unsigned char raw[kReduceBlock * sizeof(T)];
+    T* sm = reinterpret_cast<T*>(raw);
+    const unsigned k = threadIdx.x;
+    const uint64_t c = blockIdx.x * (uint64_t)kReduceBlock + k;
+    sm[k] = map_chunk(n * c / chunks, n * (c + 1) / chunks);
+    __syncthreads();
+    for (unsigned s = kReduceBlock / 2; s > 0; s >>= 1) {
+        if (k < s) sm[k] = combine(sm[k], sm[k + s]);
+        __syncthreads();
+    }
+    if (k == 0) parts[blockIdx.x] = sm[0];
+}
+
 // Launch only: errors of the launch itself are returned at once, errors while
 // the kernel runs surface at the next synchronising call.
 template <class F>
@@ -79,21 +98,28 @@ struct Backend {
     static status_t success() { return cudaSuccess; }
     static const char* error_string(status_t s) { return cudaGetErrorString(s); }
     template <class F> static status_t parallel_for(uint64_t n, F fn) { return launch_for(n, fn); }
-    // Chunk results on the device, combined in order on the host (deterministic).
+    // Per-thread chunks of about 16 items (up to 65536 threads), combined in
+    // each 256-thread block by a fixed shared-memory tree, then the block
+    // results in order on the host: deterministic, one synchronisation. (The
+    // first version ran 4096 threads, about one warp per SM on an H100, each
+    // walking 244 items of a 1M-element input.)
     template <class T, class Map, class Combine>
     static status_t parallel_reduce(uint64_t n, T identity, Map map_chunk, Combine combine, T* out) {
         *out = identity;
         if (n == 0) return cudaSuccess;
-        uint64_t chunks = n < 4096 ? n : 4096;
+        constexpr uint64_t kBlock = kReduceBlock;
+        uint64_t chunks = (n + 15) / 16;
+        chunks = chunks > 65536 ? 65536 : chunks;
+        const uint64_t blocks = (chunks + kBlock - 1) / kBlock;
+        chunks = blocks * kBlock;  // empty ranges give the identity (every map starts from it)
         T* parts = nullptr;
-        HG_CUDA_TRY(scratch(chunks * sizeof(T), reinterpret_cast<void**>(&parts)));
-        HG_CUDA_TRY(launch_for(chunks, [=] __host__ __device__(uint64_t c) {
-            parts[c] = map_chunk(n * c / chunks, n * (c + 1) / chunks);
-        }));
-        std::vector<T> host(chunks);
-        HG_CUDA_TRY(cudaMemcpy(host.data(), parts, chunks * sizeof(T), cudaMemcpyDeviceToHost));
+        HG_CUDA_TRY(scratch(blocks * sizeof(T), reinterpret_cast<void**>(&parts)));
+        reduce_kernel<T><<<(unsigned)blocks, (unsigned)kBlock>>>(n, chunks, map_chunk, combine, parts);
+        HG_CUDA_TRY(cudaGetLastError());
+        std::vector<T> host(blocks);
+        HG_CUDA_TRY(cudaMemcpy(host.data(), parts, blocks * sizeof(T), cudaMemcpyDeviceToHost));
         T acc = identity;
-        for (uint64_t c = 0; c < chunks; ++c) acc = combine(acc, host[c]);
+        for (uint64_t c = 0; c < blocks; ++c) acc = combine(acc, host[c]);
         *out = acc;
         return cudaSuccess;
     }
