@@ -204,26 +204,23 @@ section("BVH collapse 1M tris", collapse)
 # The renderer's GPU rebuild and refit (bvh_build_ms: triangle boxes from the device positions, live
 # ids, PLOC, collapse into the buffers the kernels read, ending with a synchronisation; the host gets
 # no tree back). Median of 5 after the first build; the moved positions go up as changed rows.
-def session_rebuild():
-    g = hg.Session(mesh_scene(pos, idx), device="cuda", bvh_update="rebuild")
-    gs = []
+def session_updates(mode, move):
+    """Median bvh_build_ms (and its PLOC and collapse parts) of 5 vertex updates under bvh_update=mode."""
+    g = hg.Session(mesh_scene(pos, idx), device="cuda", bvh_update=mode)
+    ms = []
     for k in range(5):
-        g.scene.set_vertices("mesh", pos + np.float32(1e-4 * (k + 1)))
-        g.upload_plan()  # syncs: set_scene rebuilds
-        gs.append((g.stats["bvh_build_ms"], g.stats["bvh_ploc_ms"], g.stats["bvh_collapse_ms"]))
-    bm, pm, cm = (statistics.median(x[i] for x in gs) for i in range(3))
+        g.scene.set_vertices("mesh", move(k))
+        g.upload_plan()  # syncs: set_scene rebuilds or refits
+        ms.append((g.stats["bvh_build_ms"], g.stats["bvh_ploc_ms"], g.stats["bvh_collapse_ms"]))
+    return [statistics.median(x[i] for x in ms) for i in range(3)] + [g.stats["bvh_update"]]
+def session_rebuild():
+    bm, pm, cm, _ = session_updates("rebuild", lambda k: pos + np.float32(1e-4 * (k + 1)))
     row(f"| session GPU rebuild 1M tris (no host round trip) | cuda | {bm:.2f} ms | {bm / mt:.2f} ms/Mtri | "
         f"boxes+ids+PLOC {pm:.2f} + collapse {cm:.2f} ms |")
 section("session GPU rebuild", session_rebuild)
 def session_refit():
-    rf = hg.Session(mesh_scene(pos, idx), device="cuda", bvh_update="refit")
-    rs = []
-    for k in range(5):
-        rf.scene.set_vertices("mesh", pos + np.float32(1e-3 * np.sin(k + pos[:, :1])))
-        rf.upload_plan()
-        rs.append(rf.stats["bvh_build_ms"])
-    row(f"| session GPU refit 1M tris | cuda | {statistics.median(rs):.2f} ms | "
-        f"{statistics.median(rs) / mt:.2f} ms/Mtri | {rf.stats['bvh_update']} |")
+    rm, _, _, kind = session_updates("refit", lambda k: pos + np.float32(1e-3 * np.sin(k + pos[:, :1])))
+    row(f"| session GPU refit 1M tris | cuda | {rm:.2f} ms | {rm / mt:.2f} ms/Mtri | {kind} |")
 section("session GPU refit", session_refit)
 # GPU-built BVH vs CPU-built: closest hits on 10^5 rays (traversal on the host for both; the GPU's
 # tree is downloaded for the host's ray queries).

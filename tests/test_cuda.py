@@ -163,16 +163,24 @@ def test_cuda_session_builds_and_collapses_on_the_device():
 @gpu
 def test_cuda_refit_on_the_device_is_exact_and_hits_equal_the_cpu():
     from conftest import mesh_scene
-    from test_bvh import random_rays, spot_mesh
-    from test_collapse import assert_exact_refit
-    from test_dynamic import wave
+    from test_bvh import spot_mesh
     pos, idx = spot_mesh()
     scene = mesh_scene(pos, idx)
     s = hg.Session(scene, device="cuda", bvh_update="refit")
+    _refit_exactly_with_brute_force_hits(s, [scene], pos, idx, 0.08, seed=5, rays=50_000)
+
+
+def _refit_exactly_with_brute_force_hits(s, scenes, pos, idx, amp, seed, rays):
+    """Move the mesh of every scene in `scenes` (s renders scenes[0]); s must refit, exactly,
+    and its closest hits must equal brute force."""
+    from test_bvh import random_rays
+    from test_collapse import assert_exact_refit
+    from test_dynamic import wave
     before = [a.copy() for a in s._core.wide_arrays()]
-    moved = wave(pos, 0.08)
-    scene.set_vertices("mesh", moved)
-    o, d = random_rays(np.random.default_rng(5), 50_000, moved)
+    moved = wave(pos, amp)
+    for sc in scenes:
+        sc.set_vertices("mesh", moved)
+    o, d = random_rays(np.random.default_rng(seed), rays, moved)
     hit = s.ray_intersect(o, d)
     assert s.stats["bvh_update"] == "refit"
     assert_exact_refit(s, moved, idx, before)
@@ -187,9 +195,8 @@ def test_cuda_too_deep_ploc_tree_falls_back_to_a_binned_tree_refit_on_the_device
     the device (byte-equal to the host collapse), then refit there."""
     import re
     from conftest import mesh_scene
-    from test_bvh import random_rays, spot_mesh
-    from test_collapse import assert_exact_refit, assert_same_session_bvh
-    from test_dynamic import wave
+    from test_bvh import spot_mesh
+    from test_collapse import assert_same_session_bvh
     pos, idx = spot_mesh()
     scenes = mesh_scene(pos, idx), mesh_scene(pos, idx)
     s = hg.Session(scenes[0], device="cuda", bvh_update="refit")
@@ -201,16 +208,7 @@ def test_cuda_too_deep_ploc_tree_falls_back_to_a_binned_tree_refit_on_the_device
     assert s.stats["bvh_builder"] == "binned", s.stats["bvh_builder"]
     assert re.fullmatch(r"PLOC tree depth \d+ > 8: built with binned SAH instead", s.stats["bvh_note"])
     assert_same_session_bvh(s, ref)
-    before = [a.copy() for a in s._core.wide_arrays()]
-    moved = wave(pos, 0.05)
-    for sc in scenes:
-        sc.set_vertices("mesh", moved)
-    o, d = random_rays(np.random.default_rng(8), 20_000, moved)
-    hit = s.ray_intersect(o, d)
-    assert s.stats["bvh_update"] == "refit"
-    assert_exact_refit(s, moved, idx, before)
-    t_ref, _ = _core.brute_force_intersect(moved, idx, o, d)
-    np.testing.assert_array_equal(hit["t"], t_ref)
+    _refit_exactly_with_brute_force_hits(s, scenes, pos, idx, 0.05, seed=8, rays=20_000)
 
 
 @gpu
