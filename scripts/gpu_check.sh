@@ -101,7 +101,7 @@ lim=$(( 440 - ($(date +%s) - t0) )); lim=$(( lim > 200 ? 200 : (lim < 60 ? 60 : 
 HG_ERR="$out/timings_errors.txt" timeout "$lim" python - <<'PY' 2>&1 | tee "$out/timings.md"
 # Rows are printed as they are made (a step killed at its limit keeps what it had), and each
 # section that fails prints an error row instead of ending the table.
-import os, statistics, sys, time, traceback
+import os, statistics, sys, traceback
 import numpy as np
 import hybridgi as hg
 from hybridgi import _core
