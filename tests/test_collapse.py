@@ -302,3 +302,28 @@ def test_bvh_max_depth_hook_checks_its_range(depth):
     s = hg.Session(hg.cornell_box())
     with pytest.raises(ValueError, match="max_depth must be in 1..60"):
         s._core.set_bvh_max_depth(depth)
+
+
+def test_device_refit_of_moved_shapes_equals_the_host_refit(rng):
+    """Moved analytic shapes (spheres, the Bezier teapot, a wall) refit on the backend: the
+    shape boxes go up with the refit, and the binary tree, wide lanes, blocks and SAH equal
+    the host refit's; triangle blocks keep their vertices, shape blocks their ids."""
+    from test_dynamic import move_shapes, shapes_box
+    scenes = shapes_box(), shapes_box()
+    host = hg.Session(scenes[0], bvh_builder="ploc", bvh_update="refit")
+    dev = device_session(scenes[1], bvh_update="refit")
+    assert_same_session_bvh(host, dev)
+    before = [a.copy() for a in dev._core.wide_arrays()]
+    for sc in scenes:
+        move_shapes(sc, 1)
+    o = rng.uniform(-0.95, 0.95, (20_000, 3))
+    d = rng.normal(size=(20_000, 3))
+    hh, hd = host.ray_intersect(o, d), dev.ray_intersect(o, d)
+    assert host.stats["bvh_update"] == dev.stats["bvh_update"] == "refit"
+    assert dev.stats["sah_cost"] == pytest.approx(host.stats["sah_cost"], rel=1e-9)
+    assert_same_session_bvh(host, dev)
+    after = dev._core.wide_arrays()
+    np.testing.assert_array_equal(after[0][:, 48:64], before[0][:, 48:64])  # same children and counts
+    np.testing.assert_array_equal(after[1], before[1])  # blocks: no vertex moved, shape ids kept
+    assert not np.array_equal(after[0], before[0])  # but the lanes' boxes moved
+    np.testing.assert_array_equal(hh["t"], hd["t"])

@@ -4,6 +4,8 @@ set_vertices, animation keys (interpolation, JSON, errors), animated renders and
 import json
 import math
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -83,8 +85,8 @@ def test_refit_policy_rebuilds_when_the_sah_degrades(rng, device):
 
 
 def _triangle_cornell_box():
-    # Refit covers triangle leaves; scenes with analytic shapes are rebuilt (docs/bvh.md),
-    # so these tests use the box with its rectangles as 2-triangle meshes.
+    # The box with its rectangles as 2-triangle meshes: triangles only (analytic shapes
+    # refit too: test_moved_shapes_are_refit_and_hit_like_a_fresh_build).
     scene = hg.cornell_box()
     for n in scene.nodes():
         if type(n.kernel).__name__ == "RectangleKernel":
@@ -92,13 +94,70 @@ def _triangle_cornell_box():
     return scene
 
 
-def test_scenes_with_shapes_are_rebuilt(device):
+def shapes_box():
+    """The Cornell box (analytic wall rectangles, triangle boxes) with two spheres and the
+    Bezier teapot (32 patch primitives of one shape)."""
+    from hybridgi.io.bezier_patches import read_patches
+    from hybridgi.scene.analytic.bezier import BezierKernel
+    from hybridgi.scene.analytic.sphere import SphereKernel
     scene = hg.cornell_box()
-    s = hg.Session(scene, device=device)
+    for k, c in enumerate(((-0.5, 0.3, 0.2), (0.4, -0.2, 0.5))):
+        scene.add_node(hg.Node(f"ball{k}", kernel=SphereKernel(c, 0.15)))
+    teapot = BezierKernel(read_patches(Path(__file__).parent / "data" / "bezier" / "teapot"))
+    scene.add_node(hg.Node("teapot", kernel=teapot, transform=np.diag([0.1, 0.1, 0.1, 1.0])))
+    return scene
+
+
+def move_shapes(scene, k):
+    """Move a sphere, the teapot and a wall (rigidly; the same shape primitives)."""
+    m = np.eye(4)
+    m[:3, 3] = (0.1 * k, 0.05, -0.08 * k)
+    scene.set_transform(scene.find("ball0"), m)
+    t = np.diag([0.1, 0.1, 0.1, 1.0])
+    t[:3, 3] = (-0.05 * k, 0.1, 0.0)
+    scene.set_transform(scene.find("teapot"), t)
+    w = scene.find("back")
+    w.transform = w.transform.copy()
+    w.transform[2, 3] -= 0.02
+    scene.set_transform(w, w.transform)
+
+
+@pytest.mark.parametrize("builder", ["binned", "ploc"])
+def test_moved_shapes_are_refit_and_hit_like_a_fresh_build(rng, builder, device):
+    """Analytic shapes moved by their node transforms keep their shape primitives, so the BVH
+    is refit as for moved vertices (leaves name shape primitives; intersection reads the
+    moved records): closest hits and occlusion equal a fresh build's; the refit SAH is costed
+    as the builders cost shapes, so it equals the build's when nothing moved."""
+    scene = shapes_box()
+    s = hg.Session(scene, bvh_builder=builder, bvh_update="refit", device=device)
+    built = s.stats["sah_cost"]
+    scene.set_material("floor", hg.Material("red", reflectance=(0.8, 0.1, 0.1)))  # nothing moved
     s.ray_test(np.zeros((1, 3)), [[0, 0, 1]])
+    assert s.stats["bvh_update"] == "refit" and s.stats["sah_cost"] == pytest.approx(built, rel=1e-5)
+    o = rng.uniform(-0.95, 0.95, (50_000, 3))
+    d = rng.normal(size=(50_000, 3))
+    for k in (1, 2):
+        move_shapes(scene, k)
+        hit = s.ray_intersect(o, d)
+        assert s.stats["bvh_update"] == "refit" and s.stats["bvh_builds"] == 1
+        fresh = hg.Session(shapes_box_moved(k), bvh_builder=builder, device=device)
+        ref = fresh.ray_intersect(o, d)
+        assert fresh.stats["bvh_update"] == "build"
+        assert np.isfinite(ref["t"]).mean() > 0.8  # rays inside the box (open at the front)
+        # The teapot's patches are solved iteratively from the current tmax, which depends on
+        # the order the tree visits leaves in: distances agree to a few ulps, not bit for bit.
+        np.testing.assert_array_equal(np.isfinite(hit["t"]), np.isfinite(ref["t"]))
+        np.testing.assert_allclose(hit["t"], ref["t"], rtol=1e-6)
+        assert np.mean(hit["prim"] != ref["prim"]) < 1e-3
+        np.testing.assert_array_equal(s.ray_test(o, d), fresh.ray_test(o, d))
+
+
+def shapes_box_moved(k):
+    scene = shapes_box()
     scene.set_material("floor", hg.Material("red", reflectance=(0.8, 0.1, 0.1)))
-    s.ray_test(np.zeros((1, 3)), [[0, 0, 1]])
-    assert s.stats["bvh_update"] == "build" and s.stats["bvh_builds"] == 2
+    for j in range(1, k + 1):
+        move_shapes(scene, j)
+    return scene
 
 
 def test_topology_changes_rebuild(device):

@@ -1295,12 +1295,13 @@ private:
     // Refit when the triangles are the same ones (indices and live set equal
     // to the last build's) and the policy allows it; otherwise build.
     // boxes/centers: triangles [0, T) then shape primitives; ids: the live ones.
-    // Scenes with shapes are always rebuilt (refit_wide updates triangle blocks only).
+    // Moved shapes refit too: the same shape primitives (ids) with new boxes;
+    // leaves hold their ids, and intersection reads the current records.
     BvhUpdate update_bvh(const std::vector<BBox>& boxes, const std::vector<Vec3f>& centers, std::vector<u32> ids,
                          const Vec3f* P, const u32* I, const u32* TM, size_t T, size_t V, size_t S) {
         BvhUpdate u;
         auto t0 = std::chrono::steady_clock::now();
-        const bool same_topology = bvh_node_count_ > 0 && S == 0 && topo_shapes_ == 0 && V == topo_vertices_ && ids == topo_ids_ &&
+        const bool same_topology = bvh_node_count_ > 0 && S == topo_shapes_ && V == topo_vertices_ && ids == topo_ids_ &&
                                    topo_indices_.size() == 3 * T && std::memcmp(topo_indices_.data(), I, 3 * T * sizeof(u32)) == 0;
         if (device_bvh()) {
             update_bvh_device(u, same_topology, boxes, centers, ids, P, I, TM, T);
@@ -1317,8 +1318,10 @@ private:
             refit_bvh2<cpu::Backend>(nodes_.data(), (u32)nodes_.size(), refit_parents_.data(), prim_index_.data(),
                                      boxes.data(), refit_counters_.data());
             refit_wide<cpu::Backend>(bvh_wide_.nodes.data(), (u32)bvh_wide_.nodes.size(), bvh_wide_.src.data(), nodes_.data(),
-                                     bvh_wide_.blocks.data(), (u32)bvh_wide_.blocks.size(), P, I);
-            double sah = bvh_sah_cost(nodes_, bvh_opts_.cfg);
+                                     bvh_wide_.blocks.data(), P, I);
+            BuildConfig cfg = bvh_opts_.cfg;
+            cfg.first_shape = (u32)T;  // shapes costed as the builders cost them, so refit and build SAH compare
+            double sah = bvh_sah_cost(nodes_, cfg, prim_index_.data());
             double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - r0).count();
             if (bvh_update_ == "refit" || sah <= refit_limit_ * built_sah_) {
                 u.kind = "refit"; u.builder = last_builder_; u.ms = ms; u.sah = sah; u.depth = last_depth_;
@@ -1376,11 +1379,14 @@ private:
         auto fail = [&](const char* what, const std::string& e) { u.error = std::string(on_gpu() ? "CUDA: " : "") + what + e; };
         if (same_topology && bvh_update_ != "rebuild") {
             double sah = 0, ms = 0;
+            BuildConfig rcfg = bvh_opts_.cfg;
+            rcfg.first_shape = (u32)T;
             if (on_gpu()) {
-                if (!cuda_bvh_refit(cuda_, (u32)T, bvh_opts_.cfg, &sah, &ms, err, sizeof err)) return fail("", err);
+                if (!cuda_bvh_refit(cuda_, (u32)T, in.shape_boxes, in.num_shapes, rcfg, &sah, &ms, err, sizeof err))
+                    return fail("", err);
             } else {
                 const char* what = "";
-                device_bvh_refit<cpu::Backend>(cpu_bvh_, in, bvh_opts_.cfg, &sah, &ms, &what);
+                device_bvh_refit<cpu::Backend>(cpu_bvh_, in, rcfg, &sah, &ms, &what);
             }
             host_tree_stale_ = host_wide_stale_ = true;
             if (bvh_update_ == "refit" || sah <= refit_limit_ * built_sah_) {

@@ -84,7 +84,8 @@ bool cuda_bvh_build(CudaContext*, u32 num_tris, const BBox* shape_boxes, const V
 bool cuda_bvh_from_tree(CudaContext*, u32 num_tris, const std::vector<BvhNode>& nodes, const std::vector<u32>& prims,
                         DeviceBvhReport* rep, char* err, int err_len);
 // Refit on the GPU (same triangles, no shapes); *sah: the refit tree's SAH cost.
-bool cuda_bvh_refit(CudaContext*, u32 num_tris, const BuildConfig& cfg, double* sah, double* ms, char* err, int err_len);
+bool cuda_bvh_refit(CudaContext*, u32 num_tris, const BBox* shape_boxes, u32 num_shapes, const BuildConfig& cfg, double* sah,
+                    double* ms, char* err, int err_len);
 // Host copies of the GPU's BVH (any pointer may be null): for host-side ray queries and tests.
 bool cuda_bvh_download(CudaContext*, std::vector<BvhNode>* nodes, std::vector<u32>* prims, BvhWide* wide, char* err,
                        int err_len);

@@ -222,11 +222,15 @@ bool cuda_bvh_from_tree(CudaContext* c, u32 num_tris, const std::vector<BvhNode>
     return true;
 }
 
-bool cuda_bvh_refit(CudaContext* c, u32 num_tris, const BuildConfig& cfg, double* sah, double* ms, char* err, int len) {
+bool cuda_bvh_refit(CudaContext* c, u32 num_tris, const BBox* shape_boxes, u32 num_shapes, const BuildConfig& cfg, double* sah,
+                    double* ms, char* err, int len) {
     const char* what = "";
     if (!c->bvh_on_device) { snprintf(err, len, "BVH on the GPU: refit without a device tree"); return false; }
     c->cw_valid = false;  // refit boxes: the quantized planes are converted again
-    return bvh_step(device_bvh_refit<cuda::Backend>(c->bvh, device_inputs(c, num_tris), cfg, sah, ms, &what), what, nullptr, err, len);
+    DeviceBvhInputs in = device_inputs(c, num_tris);
+    in.shape_boxes = shape_boxes;  // host boxes, uploaded by the refit
+    in.num_shapes = num_shapes;
+    return bvh_step(device_bvh_refit<cuda::Backend>(c->bvh, in, cfg, sah, ms, &what), what, nullptr, err, len);
 }
 
 bool cuda_bvh_download(CudaContext* c, std::vector<BvhNode>* nodes, std::vector<u32>* prims, BvhWide* wide, char* err, int len) {

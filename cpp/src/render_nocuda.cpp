@@ -25,7 +25,7 @@ bool cuda_bvh_from_tree(CudaContext*, u32, const std::vector<BvhNode>&, const st
                         int len) {
     snprintf(err, len, "hybridgi was built without CUDA"); return false;
 }
-bool cuda_bvh_refit(CudaContext*, u32, const BuildConfig&, double*, double*, char* err, int len) {
+bool cuda_bvh_refit(CudaContext*, u32, const BBox*, u32, const BuildConfig&, double*, double*, char* err, int len) {
     snprintf(err, len, "hybridgi was built without CUDA"); return false;
 }
 bool cuda_bvh_download(CudaContext*, std::vector<BvhNode>*, std::vector<u32>*, BvhWide*, char* err, int len) {

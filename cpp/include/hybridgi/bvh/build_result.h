@@ -21,19 +21,31 @@ struct BuildResult {
     std::string note;        // e.g. why a fallback builder ran
 };
 
-inline u32 blocks_of(u32 count, int block) { return (count + (u32)block - 1) / (u32)block; }
 
-// SAH cost relative to the root's area (the measure the binned builder
-// minimises): traversal_cost per interior node, intersection_cost per leaf
-// block, each weighted by the node's area / root area.
-inline double bvh_sah_cost(const std::vector<BvhNode>& nodes, const BuildConfig& cfg = {}) {
+// Leaf cost in block tests, the builders' model: triangles in blocks of
+// cfg.block, each shape primitive (ids >= cfg.first_shape; prim_index names
+// them) as cfg.shape_cost blocks. Without prim_index every primitive counts as
+// a triangle.
+HG_HD HG_INLINE double leaf_block_cost(const BvhNode& n, const u32* prim_index, const BuildConfig& cfg) {
+    u32 shapes = 0;
+    if (prim_index)
+        for (u32 k = 0; k < n.count; ++k) shapes += prim_index[n.first + k] >= cfg.first_shape ? 1u : 0u;
+    const u32 tris = n.count - shapes, blk = (u32)cfg.block;
+    return (double)((tris + blk - 1) / blk) + (double)cfg.shape_cost * shapes;
+}
+
+// SAH cost relative to the root's area (the measure the builders minimise):
+// traversal_cost per interior node, intersection_cost per leaf block (shapes
+// as leaf_block_cost counts them), each weighted by the node's area / root
+// area. Refits compare it with the built tree's cost, so the two must agree.
+inline double bvh_sah_cost(const std::vector<BvhNode>& nodes, const BuildConfig& cfg = {}, const u32* prim_index = nullptr) {
     if (nodes.empty()) return 0.0;
     const float as = nodes[0].bbox().area_scale();  // no overflow in float (bbox.h)
     const double root = nodes[0].bbox().half_area(as);
     double c = 0;
     for (const BvhNode& n : nodes) {
         double rel = root > 0 ? n.bbox().half_area(as) / root : 1.0;
-        c += n.is_leaf() ? cfg.intersection_cost * rel * blocks_of(n.count, cfg.block) : cfg.traversal_cost * rel;
+        c += n.is_leaf() ? cfg.intersection_cost * rel * leaf_block_cost(n, prim_index, cfg) : cfg.traversal_cost * rel;
     }
     return c;
 }

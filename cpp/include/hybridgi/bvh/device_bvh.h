@@ -77,10 +77,11 @@ typename B::status_t triangle_boxes(const DeviceBvhInputs& in, BBox* boxes, Vec3
     });
 }
 
-// SAH cost relative to the root's area, as bvh_sah_cost (build_result.h); a
-// reduction in fixed chunks, so the sum may round differently from the host's.
+// SAH cost relative to the root's area, as bvh_sah_cost (build_result.h;
+// prim_index in backend memory); a reduction in fixed chunks, so the sum may
+// round differently from the host's.
 template <class B>
-typename B::status_t sah_cost(const BvhNode* nodes, u32 num, const BuildConfig& cfg, double* out) {
+typename B::status_t sah_cost(const BvhNode* nodes, u32 num, const u32* prim_index, const BuildConfig& cfg, double* out) {
     *out = 0;
     if (num == 0) return B::success();
     BvhNode root;
@@ -89,7 +90,6 @@ typename B::status_t sah_cost(const BvhNode* nodes, u32 num, const BuildConfig& 
     const float as = root.bbox().area_scale();  // no overflow in float (bbox.h)
     const double ra = root.bbox().half_area(as);
     const double ct = cfg.traversal_cost, ci = cfg.intersection_cost;
-    const u32 blk = (u32)cfg.block;
     return B::parallel_reduce(
         num, 0.0,
         [=] HG_HD(u64 b, u64 e) {
@@ -97,7 +97,7 @@ typename B::status_t sah_cost(const BvhNode* nodes, u32 num, const BuildConfig& 
             for (u64 i = b; i < e; ++i) {
                 const BvhNode& n = nodes[i];
                 const double rel = ra > 0 ? n.bbox().half_area(as) / ra : 1.0;
-                c += n.is_leaf() ? ci * rel * ((n.count + blk - 1) / blk) : ct * rel;
+                c += n.is_leaf() ? ci * rel * leaf_block_cost(n, prim_index, cfg) : ct * rel;
             }
             return c;
         },
@@ -172,7 +172,7 @@ typename B::status_t device_bvh_build(DeviceBvh<B>& d, const DeviceBvhInputs& in
     d.num_nodes = st.num_nodes;
     d.num_prims = n;
     if (st.sah_cost >= 0) rep->sah_cost = st.sah_cost;
-    else HG_DTRY(devbvh::sah_cost<B>(d.nodes, d.num_nodes, cfg, &rep->sah_cost), "SAH cost");
+    else HG_DTRY(devbvh::sah_cost<B>(d.nodes, d.num_nodes, d.prim_index, cfg, &rep->sah_cost), "SAH cost");
     if (st.depth > cfg.max_depth) { rep->too_deep = true; rep->build_ms = ms_since(t0); return B::success(); }
     auto s = device_bvh_collapse(d, in, rep, what);
     rep->build_ms = ms_since(t0);
@@ -199,16 +199,18 @@ typename B::status_t device_bvh_from_tree(DeviceBvh<B>& d, const DeviceBvhInputs
     return s;
 }
 
-// Refit for moved vertices (same triangles, no shapes): boxes from the
-// positions on the backend, the binary tree bottom-up, the wide lanes and the
-// leaf blocks; *sah gets the refit tree's SAH cost.
+// Refit for moved vertices and shapes (same triangles and shape primitives):
+// triangle boxes from the positions on the backend, shape boxes uploaded from
+// in.shape_boxes (host), the binary tree bottom-up, the wide lanes and the
+// triangle blocks; *sah gets the refit tree's SAH cost (cfg.first_shape set).
 template <class B>
 typename B::status_t device_bvh_refit(DeviceBvh<B>& d, const DeviceBvhInputs& in, const BuildConfig& cfg, double* sah,
                                       double* ms, const char** what) {
     *what = "";
     auto t0 = ms_clock::now();
-    HG_DTRY(d.boxes.reserve(in.num_tris), "allocating primitive boxes");
+    HG_DTRY(d.boxes.reserve((u64)in.num_tris + in.num_shapes), "allocating primitive boxes");
     HG_DTRY(devbvh::triangle_boxes<B>(in, d.boxes.get(), nullptr), "triangle boxes");
+    HG_DTRY(B::to_device(d.boxes.get() + in.num_tris, in.shape_boxes, (u64)in.num_shapes * sizeof(BBox)), "uploading shape boxes");
     if (!d.parents_valid) {
         HG_DTRY(d.parents.reserve(d.num_nodes), "allocating parents");
         HG_DTRY(d.counters.reserve(d.num_nodes), "allocating refit counters");
@@ -216,10 +218,10 @@ typename B::status_t device_bvh_refit(DeviceBvh<B>& d, const DeviceBvhInputs& in
         d.parents_valid = true;
     }
     HG_DTRY(refit_bvh2<B>(d.nodes, d.num_nodes, d.parents.get(), d.prim_index, d.boxes.get(), d.counters.get()), "refit (binary tree)");
-    HG_DTRY(refit_wide<B>(d.wide.nodes.get(), d.num_wide, d.wide.src.get(), d.nodes, d.wide.blocks.get(), d.num_blocks,
-                          in.positions, in.indices),
+    HG_DTRY(refit_wide<B>(d.wide.nodes.get(), d.num_wide, d.wide.src.get(), d.nodes, d.wide.blocks.get(), in.positions,
+                          in.indices),
             "refit (wide tree and blocks)");
-    HG_DTRY(devbvh::sah_cost<B>(d.nodes, d.num_nodes, cfg, sah), "SAH cost");
+    HG_DTRY(devbvh::sah_cost<B>(d.nodes, d.num_nodes, d.prim_index, cfg, sah), "SAH cost");
     HG_DTRY(B::synchronize(), "refit");
     *ms = ms_since(t0);
     return B::success();

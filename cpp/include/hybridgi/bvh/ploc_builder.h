@@ -644,7 +644,7 @@ bool build_ploc(PlocWorkspace<B>& ws, const BBox* boxes, const Vec3f* centers, u
 #undef HG_PTRY
     res->depth = st.depth;
     res->iterations = st.iterations;
-    res->sah_cost = st.sah_cost >= 0 ? st.sah_cost : bvh_sah_cost(res->nodes, cfg);
+    res->sah_cost = st.sah_cost >= 0 ? st.sah_cost : bvh_sah_cost(res->nodes, cfg, res->prim_index.data());
     auto t3 = std::chrono::steady_clock::now();
     res->device_ms = std::chrono::duration<double, std::milli>(t2 - t1).count();
     res->build_ms = std::chrono::duration<double, std::milli>(t3 - t0).count();

@@ -55,10 +55,12 @@ typename B::status_t refit_bvh2(BvhNode* nodes, u32 num, const u32* parent, cons
 
 // Wide nodes take their lanes' boxes from the binary nodes they were collapsed
 // from (src: kBvhWidth entries per wide node, kEmptySlot for unused lanes);
-// leaf blocks take the moved vertices of their triangles.
+// each leaf lane's triangle blocks take the moved vertices of their triangles.
+// Its shape blocks (after them, bvh/wide.h) hold only shape primitive ids, so
+// they stay: a shape's intersection reads its current record.
 template <class B>
 typename B::status_t refit_wide(BvhWideNode* wide, u32 num_wide, const u32* src, const BvhNode* nodes, TriBlock* blocks,
-                                u32 num_blocks, const Vec3f* positions, const u32* indices) {
+                                const Vec3f* positions, const u32* indices) {
     auto s = B::parallel_for(num_wide, [=] HG_HD(u64 w) {
         BvhWideNode& n = wide[w];
         for (int i = 0; i < kBvhWidth; ++i) {
@@ -70,14 +72,21 @@ typename B::status_t refit_wide(BvhWideNode* wide, u32 num_wide, const u32* src,
         }
     });
     if (!B::ok(s)) return s;
-    return B::parallel_for(num_blocks, [=] HG_HD(u64 k) {
-        TriBlock& b = blocks[k];
-        for (int lane = 0; lane < kTriBlockWidth; ++lane) {
-            const u32 t = b.prim[lane];
-            if (t == kNoPrim) continue;
-            for (int v = 0; v < 3; ++v) {
-                const Vec3f p = positions[indices[3 * (u64)t + v]];
-                b.v[v][0][lane] = p.x; b.v[v][1][lane] = p.y; b.v[v][2][lane] = p.z;
+    return B::parallel_for(num_wide, [=] HG_HD(u64 w) {
+        const BvhWideNode& n = wide[w];
+        for (int i = 0; i < kBvhWidth; ++i) {
+            const u32 c = n.count[i];
+            if (c == 0 || c == kEmptySlot) continue;  // interior or unused lane
+            for (u32 k = n.child[i], e = k + blocks_for(leaf_triangles(c)); k < e; ++k) {
+                TriBlock& b = blocks[k];
+                for (int lane = 0; lane < kTriBlockWidth; ++lane) {
+                    const u32 t = b.prim[lane];
+                    if (t == kNoPrim) continue;
+                    for (int v = 0; v < 3; ++v) {
+                        const Vec3f p = positions[indices[3 * (u64)t + v]];
+                        b.v[v][0][lane] = p.x; b.v[v][1][lane] = p.y; b.v[v][2][lane] = p.z;
+                    }
+                }
             }
         }
     });
