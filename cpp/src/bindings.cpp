@@ -522,11 +522,6 @@ public:
         bvh_device_ = device;
     }
 
-    // Which traversal the kernels use: "wide" (bvh/traverse.h: the CPU's AVX
-    // BVH8) or "cwbvh" (bvh/cwbvh_traverse.h: compressed nodes, the GPU-style
-    // traversal), for renders on `device` ("cpu": the host view, which ray
-    // queries also use; "cuda": the device builds its compressed tree from the
-    // uploaded wide tree, the host view stays wide).
     // For tests: the BVH depth limit (BuildConfig::max_depth, default 60, below
     // the traversal stack). The binned builder makes leaves there; a deeper PLOC
     // tree is replaced by a binned one (build.h, and the device path below),
@@ -537,6 +532,11 @@ public:
         bvh_node_count_ = 0;
     }
 
+    // Which traversal the kernels use: "wide" (bvh/traverse.h: the CPU's AVX
+    // BVH8) or "cwbvh" (bvh/cwbvh_traverse.h: compressed nodes, the GPU-style
+    // traversal), for renders on `device` ("cpu": the host view, which ray
+    // queries also use; "cuda": the device builds its compressed tree from the
+    // uploaded wide tree, the host view stays wide).
     void set_traversal(const std::string& traversal, const std::string& device) {
         require(traversal == "wide" || traversal == "cwbvh", "bvh traversal must be 'wide' or 'cwbvh', got '" + traversal + "'");
         require(device == "cpu" || device == "cuda", "traversal device must be 'cpu' or 'cuda', got '" + device + "'");

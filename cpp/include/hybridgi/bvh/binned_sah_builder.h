@@ -107,9 +107,7 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
         }
     };
     // Leaf cost in block tests: triangles in SIMD blocks, each shape alone.
-    auto blocks = [&](u32 n, u32 shapes) {
-        return (float)((n - shapes + cfg.block - 1) / cfg.block) + cfg.shape_cost * shapes;
-    };
+    auto blocks = [&](u32 n, u32 shapes) { return leaf_blocks(n, shapes, (u32)cfg.block, cfg.shape_cost); };
     auto best_split = [&](const Task& t, int nb, const Bin* bins) {
         const int B = nb;
         Split s;

@@ -24,6 +24,12 @@ struct BuildConfig {
     float shape_cost = 2.0f;
 };
 
+// Leaf cost in block tests, the one model every builder and the SAH measure
+// use: the triangles in SIMD blocks of `block`, each shape as shape_cost blocks.
+HG_HD HG_INLINE float leaf_blocks(u32 count, u32 shapes, u32 block, float shape_cost) {
+    return (float)((count - shapes + block - 1) / block) + shape_cost * shapes;
+}
+
 // PLOC (bvh/ploc_builder.h) on top of BuildConfig's leaf and cost settings.
 struct PlocConfig {
     // Neighbours searched on each side in Morton order. Meister & Bittner 2018

@@ -21,17 +21,14 @@ struct BuildResult {
     std::string note;        // e.g. why a fallback builder ran
 };
 
-
-// Leaf cost in block tests, the builders' model: triangles in blocks of
-// cfg.block, each shape primitive (ids >= cfg.first_shape; prim_index names
-// them) as cfg.shape_cost blocks. Without prim_index every primitive counts as
-// a triangle.
+// A leaf's cost in block tests (leaf_blocks, build_config.h): its shape
+// primitives are ids >= cfg.first_shape, named by prim_index; without
+// prim_index every primitive counts as a triangle.
 HG_HD HG_INLINE double leaf_block_cost(const BvhNode& n, const u32* prim_index, const BuildConfig& cfg) {
     u32 shapes = 0;
     if (prim_index)
         for (u32 k = 0; k < n.count; ++k) shapes += prim_index[n.first + k] >= cfg.first_shape ? 1u : 0u;
-    const u32 tris = n.count - shapes, blk = (u32)cfg.block;
-    return (double)((tris + blk - 1) / blk) + (double)cfg.shape_cost * shapes;
+    return leaf_blocks(n.count, shapes, (u32)cfg.block, cfg.shape_cost);
 }
 
 // SAH cost relative to the root's area (the measure the builders minimise):

@@ -158,7 +158,7 @@ struct TreeView {
     float as;  // area scale (BBox::area_scale of the scene's box)
 
     // Leaf cost in block tests: c primitives of which s are shapes (as the binned builder).
-    HG_HD HG_INLINE float blocks(u32 c, u32 s) const { return (float)((c - s + blk - 1) / blk) + shape_cost * s; }
+    HG_HD HG_INLINE float blocks(u32 c, u32 s) const { return leaf_blocks(c, s, blk, shape_cost); }
 
     // Count, box, height, and the cheapest of: interior node, one leaf, or a
     // sweep split of a small subtree into two leaves. Children are final.
@@ -361,7 +361,6 @@ typename B::status_t build_ploc_device(PlocWorkspace<B>& ws, const BBox* boxes, 
 
     // 1. Morton codes over the centroid bounds, sorted. The same pass bounds
     // the boxes, for the scale that keeps the areas finite in float (bbox.h).
-    using ploc::Bounds;
     Bounds bounds{BBox::empty(), BBox::empty()};
     HG_BTRY(B::parallel_reduce(
         n, Bounds{BBox::empty(), BBox::empty()},
