@@ -83,7 +83,7 @@ def render_all(out: Path, only: str | None) -> None:
             img = hg.render(make(), spp=16, seed=7, **kw)
         except Exception as e:  # a scene the build cannot render is recorded, not skipped silently
             print(f"{name}: ERROR {type(e).__name__}: {e}")
-            images[name] = np.array([str(e)])
+            images[name] = np.array([type(e).__name__])  # paths in the message differ between trees
             continue
         images[name] = img
         print(f"{name}: {img.shape} mean {float(np.mean(img)):.6g}")

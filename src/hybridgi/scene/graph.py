@@ -14,6 +14,8 @@ from typing import Iterator
 import numpy as np
 
 from ..errors import SceneError
+from .bxdfs import COMPONENT_TYPES, component_type
+from .bxdfs._base import DISTRIBUTIONS  # noqa: F401  (re-exported)
 
 
 # --------------------------------------------------------------------------- kernels
@@ -215,30 +217,11 @@ class DirectionalLightKernel(Kernel):
 
 
 # --------------------------------------------------------------------------- attributes
-# Component types and their parameters (name -> (count, default)); the C++
-# side is cpp/include/hybridgi/bsdfs/<type>.h. Angles in degrees, IORs as
-# interior / exterior ratios.
-COMPONENT_PARAMS = {
-    "lambert": {},
-    "oren_nayar": {"sigma": 20.0},                  # surface roughness, degrees
-    "ward": {"alpha_x": 0.1, "alpha_y": None},      # alpha_y defaults to alpha_x
-    "blinn": {"exponent": 50.0},
-    "rough_conductor": {"eta": (0.2, 0.92, 1.1), "k": (3.9, 2.45, 2.14), "alpha_x": 0.1, "alpha_y": None,
-                        "distribution": "ggx"},
-    "rough_dielectric": {"eta": 1.5, "alpha_x": 0.1, "alpha_y": None, "distribution": "ggx"},
-    "mirror": {},
-    "dielectric": {"eta": 1.5},
-    "conductor": {"eta": (0.2, 0.92, 1.1), "k": (3.9, 2.45, 2.14)},
-    # Mitsuba 3's plastic / roughplastic (defaults: polypropylene in air) and thindielectric (bk7 in air)
-    "plastic": {"diffuse_reflectance": (0.5, 0.5, 0.5), "specular_reflectance": (1.0, 1.0, 1.0),
-                "eta": 1.49 / 1.000277, "nonlinear": False},
-    "rough_plastic": {"diffuse_reflectance": (0.5, 0.5, 0.5), "specular_reflectance": (1.0, 1.0, 1.0),
-                      "eta": 1.49 / 1.000277, "nonlinear": False, "alpha": 0.1, "distribution": "ggx"},
-    "thin_dielectric": {"eta": 1.5046 / 1.000277},
-}
-DELTA_COMPONENTS = ("mirror", "dielectric", "conductor", "thin_dielectric")  # delta lobes only
-REFLECTANCE_PARAMS = ("diffuse_reflectance", "specular_reflectance")  # RGB in [0, 1]
-DISTRIBUTIONS = ("ggx", "beckmann")  # microfacet normal distributions (bsdfs/microfacet.h)
+# BxDF component types: one module each in scene/bxdfs/ (parameters, defaults, checks, record
+# packing), the C++ side in cpp/include/hybridgi/bsdfs/<type>.h. Angles in degrees, IORs as
+# interior / exterior ratios. The tables below are views of that registry.
+COMPONENT_PARAMS = {n: {k: q.default for k, q in t.params.items()} for n, t in COMPONENT_TYPES.items()}
+DELTA_COMPONENTS = tuple(n for n, t in COMPONENT_TYPES.items() if t.delta)  # delta lobes only
 
 
 class Texture:
@@ -300,7 +283,7 @@ class Texture:
 class Component:
     """One BxDF term alpha_i f_i of a material (paper eq. 11). `weight` is the
     RGB alpha_i, optionally modulated by `weight_texture` T_i(x) (eq. 13);
-    `params` the type's parameters (COMPONENT_PARAMS)."""
+    `params` the type's parameters (its module in scene/bxdfs/)."""
 
     type: str
     weight: tuple = (1.0, 1.0, 1.0)
@@ -308,45 +291,14 @@ class Component:
     weight_texture: "Texture | None" = None
 
     def __post_init__(self):
-        if self.type not in COMPONENT_PARAMS:
-            raise SceneError(f"component type '{self.type}' is unknown (expected one of: "
-                             f"{', '.join(COMPONENT_PARAMS)})")
+        spec = component_type(self.type)
         self.weight = _rgb(self.weight, f"{self.type} component weight")
-        spec = COMPONENT_PARAMS[self.type]
-        extra = set(self.params) - set(spec)
-        if extra:
-            raise SceneError(f"{self.type} component: unknown parameter(s) {sorted(extra)} "
-                             f"(expected: {', '.join(spec) or 'none'})")
-        p = {k: self.params.get(k, v) for k, v in spec.items()}
-        if "alpha_y" in p and p["alpha_y"] is None:
-            p["alpha_y"] = p["alpha_x"]
-        if "distribution" in p and p["distribution"] not in DISTRIBUTIONS:
-            raise SceneError(f"{self.type} component: distribution must be one of {', '.join(DISTRIBUTIONS)}, "
-                             f"got {p['distribution']!r}")
-        for k, v in p.items():
-            if k == "distribution":
-                continue
-            if k == "nonlinear":
-                if not isinstance(v, (bool, np.bool_)):
-                    raise SceneError(f"{self.type} component: nonlinear must be true or false, got {v!r}")
-                p[k] = bool(v)
-                continue
-            if k in REFLECTANCE_PARAMS:
-                p[k] = _rgb(v, f"{self.type} component {k}")
-                if not all(0.0 <= x <= 1.0 for x in p[k]):
-                    raise SceneError(f"{self.type} component: {k} must be in [0, 1] per channel, got {v!r}")
-                continue
-            a = np.asarray(v, dtype=np.float64).reshape(-1)
-            if not np.all(np.isfinite(a)) or np.any(a <= 0 if k != "sigma" else a < 0):
-                raise SceneError(f"{self.type} component: {k} must be {'non-negative' if k == 'sigma' else 'positive'} "
-                                 f"and finite, got {v!r}")
-        if "alpha_x" in p and not (1e-4 <= p["alpha_x"] <= 4 and 1e-4 <= p["alpha_y"] <= 4):
-            raise SceneError(f"{self.type} component: alpha must be in [1e-4, 4], got {p['alpha_x']}, {p['alpha_y']}")
-        if "alpha" in p and not 1e-4 <= p["alpha"] <= 4:
-            raise SceneError(f"{self.type} component: alpha must be in [1e-4, 4], got {p['alpha']}")
-        if self.type in ("rough_conductor", "conductor"):
-            p["eta"], p["k"] = _rgb(p["eta"], "conductor eta"), _rgb(p["k"], "conductor k")
-        self.params = p
+        self.params = spec.validate(self.params)
+
+    @property
+    def spec(self):
+        """The type's declaration (scene/bxdfs/<type>.py)."""
+        return component_type(self.type)
 
 
 class Material:

@@ -174,7 +174,7 @@ class MaterialStorage:
         mats = self._materials or [self.default]
         rec = np.zeros(len(mats), lay["MaterialRecord"])
         n_comps = sum(len(m.components) for m in mats)
-        side = [_side_data(cp) for m in mats for cp in m.components]  # side data records (rough_plastic)
+        side = [cp.spec.side_data(cp.params, c) for m in mats for cp in m.components]  # side data records (rough_plastic)
         comps = np.zeros(n_comps + sum(len(d) for d in side), lay["ComponentRecord"])
         next_side = n_comps
         tex_index: dict[int, int] = {}
@@ -191,7 +191,7 @@ class MaterialStorage:
         k = 0
         for i, m in enumerate(mats):
             rec[i]["first_component"], rec[i]["num_components"] = k, len(m.components)
-            aniso = any(cp.params.get("alpha_x") != cp.params.get("alpha_y") for cp in m.components)
+            aniso = any(cp.spec.anisotropic(cp.params) for cp in m.components)
             rec[i]["flags"] = (c["MATERIAL_TWO_SIDED"] if m.two_sided else 0) | \
                 (c["MATERIAL_SELECT_BY_WEIGHT"] if m.selection == "weight" else 0) | \
                 (c["MATERIAL_ANISOTROPIC"] if aniso else 0) | \
@@ -204,8 +204,8 @@ class MaterialStorage:
             for comp in m.components:
                 comps[k]["type"] = types[comp.type]
                 comps[k]["weight"] = comp.weight
-                comps[k]["p"] = _pack_params(comp)
-                comps[k]["flags"] = _pack_flags(comp, c)
+                comps[k]["p"] = comp.spec.pack(comp.params)
+                comps[k]["flags"] = comp.spec.flags(comp.params, c)
                 comps[k]["weight_texture"] = texture_id(comp.weight_texture)
                 d = side[k]
                 if len(d):  # after every material's components, in no material's range
@@ -233,55 +233,6 @@ class MaterialStorage:
             offset += t.texels.size
         texels = np.concatenate([t.texels.ravel() for t in textures]) if textures else np.zeros(4, np.float32)
         return rec, comps, trec, texels
-
-
-def _pack_flags(comp, consts) -> int:
-    """ComponentRecord::flags (bsdfs/component.h ComponentFlags)."""
-    return (consts["COMPONENT_BECKMANN"] if comp.params.get("distribution") == "beckmann" else 0) | \
-        (consts["COMPONENT_NONLINEAR"] if comp.params.get("nonlinear") else 0)
-
-
-def _specular_sampling_weight(q) -> float:
-    """Mitsuba's plastic sampling weight mean(s) / (mean(d) + mean(s)) (0.5 when both are black)."""
-    d, s = float(np.mean(q["diffuse_reflectance"])), float(np.mean(q["specular_reflectance"]))
-    return s / (d + s) if d + s > 0 else 0.5
-
-
-def _side_data(comp) -> np.ndarray:
-    """(n, 8) float32 blocks of side data (bsdfs/component.h): the rough_plastic table T(mu_k), R_int
-    and the specular sampling weight (rough_plastic.h); none for the other types."""
-    if comp.type != "rough_plastic":
-        return np.zeros((0, 8), np.float32)
-    from .plastic_tables import rough_plastic_tables
-    q = comp.params
-    t, r_int = rough_plastic_tables(q["distribution"], float(q["alpha"]), float(q["eta"]))
-    n = record_dtypes()["constants"]["ROUGH_PLASTIC_DATA_RECORDS"]
-    flat = np.zeros(8 * n, np.float32)
-    flat[:len(t)], flat[len(t)], flat[len(t) + 1] = t, r_int, _specular_sampling_weight(q)
-    return flat.reshape(n, 8)
-
-
-def _pack_params(comp) -> np.ndarray:
-    """Component parameters in the p[8] layout of bsdfs/component.h."""
-    p, q = np.zeros(8, np.float32), comp.params
-    if comp.type == "oren_nayar":
-        p[0] = np.radians(q["sigma"])
-    elif comp.type in ("ward",):
-        p[0], p[1] = q["alpha_x"], q["alpha_y"]
-    elif comp.type == "blinn":
-        p[0] = q["exponent"]
-    elif comp.type == "rough_conductor":
-        p[0:3], p[3:6], p[6], p[7] = q["eta"], q["k"], q["alpha_x"], q["alpha_y"]
-    elif comp.type == "conductor":
-        p[0:3], p[3:6] = q["eta"], q["k"]
-    elif comp.type == "rough_dielectric":
-        p[0], p[6], p[7] = q["eta"], q["alpha_x"], q["alpha_y"]
-    elif comp.type in ("dielectric", "thin_dielectric"):
-        p[0] = q["eta"]
-    elif comp.type in ("plastic", "rough_plastic"):
-        p[0:3], p[3:6], p[6] = q["diffuse_reflectance"], q["specular_reflectance"], q["eta"]
-        p[7] = _specular_sampling_weight(q) if comp.type == "plastic" else q["alpha"]
-    return p
 
 
 class MeshStorage(Storage):

@@ -1,0 +1,17 @@
+"""Smooth dielectric: delta reflection and refraction with Fresnel (bsdfs/dielectric.h)."""
+import numpy as np
+
+from . import register
+from ._base import ComponentType, Positive
+
+
+@register
+class Dielectric(ComponentType):
+    name = "dielectric"
+    delta = True
+    params = {"eta": Positive(1.5, "interior / exterior IOR")}
+
+    def pack(self, p):
+        r = np.zeros(8, np.float32)
+        r[0] = p["eta"]
+        return r
