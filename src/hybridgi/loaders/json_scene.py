@@ -29,9 +29,8 @@ import numpy as np
 
 from ..errors import SceneError
 from ..scene.animation import Animation
-from ..scene.graph import (AreaEmitter, BvhSettings, Camera, ConstantLightKernel, DirectionalLightKernel, EnvmapKernel, Integrator,
-                           Material,
-                           MeshKernel, Node, PointLightKernel, Scene, SpotLightKernel, SunskyKernel, Texture, look_at)
+from ..scene.lights import LIGHT_TYPES
+from ..scene.graph import AreaEmitter, BvhSettings, Camera, Integrator, Material, MeshKernel, Node, Scene, Texture, look_at
 
 _SCHEMA_PATH = Path(__file__).resolve().parent.parent / "schema" / "scene.schema.json"
 
@@ -355,20 +354,8 @@ class _Builder:
         elif t == "cube":
             from ..scene import shapes
             k = shapes.cube()
-        elif t == "point":
-            k = self._guard(kpath, PointLightKernel, spec["intensity"])
-        elif t == "spot":
-            k = self._guard(kpath, SpotLightKernel, spec["intensity"], spec.get("cutoff_angle", 20.0),
-                            spec.get("beam_width"))
-        elif t == "directional":
-            k = self._guard(kpath, DirectionalLightKernel, spec["irradiance"])
-        elif t == "constant":
-            k = self._guard(kpath, ConstantLightKernel, spec["radiance"])
-        elif t == "envmap":
-            tex = self._guard(f"{kpath}.file", Texture, file=self.base / spec["file"], name=spec["file"])
-            k = self._guard(kpath, EnvmapKernel, tex, spec.get("scale", 1.0))
-        elif t == "sunsky":
-            k = self._guard(kpath, SunskyKernel, **{a: v for a, v in spec.items() if a != "type"})
+        elif t in LIGHT_TYPES:  # scene/lights/: each type reads its own kernel object
+            k = LIGHT_TYPES[t].from_spec(spec, _KernelContext(self, kpath))
         else:
             if "file" in spec:
                 k = self.mesh_file(kpath, spec["file"])
@@ -402,3 +389,11 @@ class _Builder:
 
 def _key(name: str) -> str:
     return json_path([name])[1:]
+
+
+class _KernelContext:
+    """What a light type's from_spec needs of the loader: error context and the scene's folder."""
+
+    def __init__(self, loader, path):
+        self.path, self.base = path, loader.base
+        self.guard = loader._guard

@@ -33,8 +33,8 @@ import numpy as np
 
 from ..errors import SceneError, SceneWarning
 from ..scene.analytic import ShapeKernel
-from ..scene.graph import (AreaEmitter, ConstantLightKernel, DirectionalLightKernel, MeshKernel, Node, PointLightKernel,
-                           Scene, SpotLightKernel, SunskyKernel)
+from ..scene.lights import LightKernel
+from ..scene.graph import AreaEmitter, MeshKernel, Node, Scene
 
 
 def write_file(scene: Scene, path) -> None:
@@ -191,21 +191,8 @@ class _Writer:
     def kernel(self, k) -> str:
         if id(k) in self.kernels:
             return self.kernels[id(k)]
-        rgb = lambda v: [_f(x) for x in v]  # noqa: E731
-        if isinstance(k, PointLightKernel):
-            base, spec = "point", {"type": "point", "intensity": rgb(k.intensity)}
-        elif isinstance(k, SpotLightKernel):
-            base, spec = "spot", {"type": "spot", "intensity": rgb(k.intensity), "cutoff_angle": _f(k.cutoff_angle),
-                                  "beam_width": _f(k.beam_width)}
-        elif isinstance(k, DirectionalLightKernel):
-            base, spec = "directional", {"type": "directional", "irradiance": rgb(k.irradiance)}
-        elif isinstance(k, ConstantLightKernel):
-            base, spec = "constant", {"type": "constant", "radiance": rgb(k.radiance)}
-        elif isinstance(k, SunskyKernel):
-            base, spec = "sunsky", {"type": "sunsky", "sun_direction": rgb(k.sun_direction),
-                                    "turbidity": _f(k.turbidity), "albedo": rgb(k.albedo),
-                                    "sun_scale": _f(k.sun_scale), "sky_scale": _f(k.sky_scale),
-                                    "sun_aperture": _f(k.sun_aperture), "sun_model": k.sun_model}
+        if isinstance(k, LightKernel) and k.spec() is not None:  # scene/lights/: each type writes itself
+            base, spec = k.type_name, _plain(k.spec())
         elif isinstance(k, MeshKernel):
             base, spec = self.mesh(k)
         elif isinstance(k, ShapeKernel):  # spec_in: kernels with data files refer to them from the output directory

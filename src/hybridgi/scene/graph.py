@@ -15,16 +15,19 @@ import numpy as np
 
 from ..errors import SceneError
 from .bxdfs import COMPONENT_TYPES, component_type
+from .kernel import Kernel
+from .lights import LIGHT_TYPES, LightKernel  # noqa: F401  (re-exported)
+from .lights.constant import ConstantLightKernel  # noqa: F401
+from .lights.directional import DirectionalLightKernel  # noqa: F401
+from .lights.envmap import EnvmapKernel  # noqa: F401
+from .lights.point import PointLightKernel  # noqa: F401
+from .lights.spot import SpotLightKernel  # noqa: F401
+from .lights.sunsky import SunskyKernel  # noqa: F401
+from .values import rgb as _rgb
 from .bxdfs._base import DISTRIBUTIONS  # noqa: F401  (re-exported)
 
 
 # --------------------------------------------------------------------------- kernels
-class Kernel:
-    """Base of all kernel kinds. `kind` is the storage that takes it."""
-
-    kind = "abstract"
-
-
 class MeshKernel(Kernel):
     """An indexed triangle mesh in object space.
 
@@ -110,110 +113,6 @@ def _unit_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     s = np.where(d >= 0, 1.0, -1.0)[..., None]
     t = 2.0 * np.arcsin(np.clip(0.5 * np.linalg.norm(b - s * a, axis=-1), 0.0, 1.0))
     return np.where(d >= 0, t, np.pi - t)
-
-
-class PointLightKernel(Kernel):
-    """An isotropic point light at the node's origin; intensity in W/sr per RGB channel."""
-
-    kind = "light"
-
-    def __init__(self, intensity):
-        self.intensity = _rgb(intensity, "intensity")
-
-
-class SpotLightKernel(Kernel):
-    """Mitsuba's `spot`: intensity I (W/sr) along the node's local +z axis from its
-    origin, full inside `beam_width`, falling off linearly in angle to 0 at
-    `cutoff_angle` (degrees; beam_width defaults to 3/4 of the cutoff, as Mitsuba)."""
-
-    kind = "light"
-
-    def __init__(self, intensity, cutoff_angle: float = 20.0, beam_width: float | None = None):
-        self.intensity = _rgb(intensity, "spot intensity")
-        beam = 0.75 * cutoff_angle if beam_width is None else beam_width
-        if not (0 < cutoff_angle <= 180) or not (0 <= beam <= cutoff_angle):
-            raise SceneError(f"spot light: need 0 < cutoff_angle <= 180 and 0 <= beam_width <= cutoff_angle "
-                             f"(degrees), got {cutoff_angle}, {beam}")
-        self.cutoff_angle, self.beam_width = float(cutoff_angle), float(beam)
-
-
-class ConstantLightKernel(Kernel):
-    """Mitsuba's `constant`: radiance L (W/(m^2 sr)) arriving from every direction
-    at infinity (the node's transform does not matter). At most one per scene."""
-
-    kind = "light"
-
-    def __init__(self, radiance):
-        self.radiance = _rgb(radiance, "constant environment radiance")
-
-
-class EnvmapKernel(Kernel):
-    """Mitsuba's `envmap`: radiance from a latitude-longitude image (HDR: .exr, .hdr;
-    or any texture file) at infinity, times `scale`. The node's rotation orients it
-    (local +y is the map's pole, as in Mitsuba). At most one environment per scene."""
-
-    kind = "light"
-
-    def __init__(self, texture: "Texture", scale: float = 1.0):
-        if not isinstance(texture, Texture):
-            raise SceneError("envmap: expected a Texture (e.g. Texture(file='sky.hdr'))")
-        if not np.isfinite(scale) or scale < 0:
-            raise SceneError(f"envmap: scale must be a non-negative number, got {scale!r}")
-        self.texture, self.scale = texture, float(scale)
-
-
-class SunskyKernel(Kernel):
-    """Mitsuba's `sunsky`: the Hosek-Wilkie 2012 sky-dome model with the sun of their
-    2013 solar radiance function, in Mitsuba 3's RGB units (cpp/include/hybridgi/lights/sky.h,
-    docs/lights.md). The node's local +z is the zenith (Mitsuba's convention: rotate the
-    node for a y-up scene); nothing arrives from below the horizon, and the whole light is
-    black when the sun is below it. At most one environment per scene.
-
-    sun_direction: towards the sun, in world space. turbidity in [1, 10]; albedo: the
-    ground's, grey or RGB in [0, 1]; sun_scale, sky_scale: factors (0 turns a part off);
-    sun_aperture: the sun's angular diameter in degrees, in (0, 90) (its irradiance is kept);
-    sun_model: "limb_darkened" (Mitsuba's complex_sun) or "uniform" (a disk of the same
-    mean radiance, Mitsuba's default)."""
-
-    kind = "light"
-    SUN_MODELS = ("limb_darkened", "uniform")
-
-    def __init__(self, sun_direction, turbidity: float = 3.0, albedo=0.3, sun_scale: float = 1.0,
-                 sky_scale: float = 1.0, sun_aperture: float = 0.5358, sun_model: str = "limb_darkened"):
-        d = np.asarray(sun_direction, dtype=np.float64).reshape(-1)
-        if d.size != 3 or not np.all(np.isfinite(d)) or not np.linalg.norm(d) > 0:
-            raise SceneError(f"sunsky: sun_direction must be a non-zero 3-vector, got {sun_direction!r}")
-        self.sun_direction = tuple(float(x) for x in d / np.linalg.norm(d))
-
-        def number(name, v, lo, hi, lo_open=False, hi_open=False):
-            ok = isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) and np.isfinite(v)
-            ok = ok and (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
-            if not ok:
-                rng = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
-                raise SceneError(f"sunsky: {name} must be a number in {rng}, got {v!r}")
-            return float(v)
-
-        self.turbidity = number("turbidity", turbidity, 1, 10)
-        self.sun_scale = number("sun_scale", sun_scale, 0, np.inf, hi_open=True)
-        self.sky_scale = number("sky_scale", sky_scale, 0, np.inf, hi_open=True)
-        self.sun_aperture = number("sun_aperture", sun_aperture, 0, 90, lo_open=True, hi_open=True)
-        a = _rgb(albedo, "sunsky albedo")
-        if max(a) > 1:
-            raise SceneError(f"sunsky: albedo must be in [0, 1], got {albedo!r}")
-        self.albedo = a
-        if sun_model not in self.SUN_MODELS:
-            raise SceneError(f"sunsky: sun_model must be one of {', '.join(self.SUN_MODELS)}, got {sun_model!r}")
-        self.sun_model = sun_model
-
-
-class DirectionalLightKernel(Kernel):
-    """Mitsuba's `directional`: parallel light of irradiance E (W/m^2) travelling
-    along the node's local +z axis, from infinitely far."""
-
-    kind = "light"
-
-    def __init__(self, irradiance):
-        self.irradiance = _rgb(irradiance, "directional irradiance")
 
 
 # --------------------------------------------------------------------------- attributes
@@ -390,15 +289,6 @@ class AreaEmitter:
 
     def __post_init__(self):
         self.radiance = _rgb(self.radiance, "emitter radiance")
-
-
-def _rgb(v, what) -> tuple:
-    a = np.asarray(v, dtype=np.float64).reshape(-1)
-    if a.size == 1:
-        a = np.repeat(a, 3)
-    if a.size != 3 or not np.all(np.isfinite(a)) or np.any(a < 0):
-        raise SceneError(f"{what}: expected a non-negative RGB triple, got {v!r}")
-    return tuple(float(x) for x in a)
 
 
 # --------------------------------------------------------------------------- nodes

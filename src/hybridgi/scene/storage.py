@@ -21,11 +21,9 @@ import numpy as np
 
 from ..errors import SceneError, SceneWarning
 from .analytic import ShapeKernel
-from .graph import (ConstantLightKernel, DirectionalLightKernel, EnvmapKernel, Material, MeshKernel,
-                    Node, PointLightKernel, Scene, SpotLightKernel, SunskyKernel)
-
-_POINTLIKE = (PointLightKernel, SpotLightKernel, DirectionalLightKernel, ConstantLightKernel,
-              EnvmapKernel, SunskyKernel)  # lights without mesh data
+from .graph import Material, MeshKernel, Node, Scene
+from .lights import LightKernel, light_record
+from .lights.envmap import EnvmapKernel
 
 FREED = np.uint32(0xFFFFFFFF)  # tri_material of a freed triangle slot: the BVH skips it
 
@@ -457,8 +455,8 @@ class LightStorage(Storage):
         if self.shapes is not None:
             self.shapes.records.view("rec")["light"] = -1
         for node in self.nodes.values():
-            if isinstance(node.kernel, _POINTLIKE):
-                recs.append(_delta_light_record(node, lay["LightRecord"], c))
+            if isinstance(node.kernel, LightKernel):
+                recs.append(light_record(node, lay["LightRecord"], c))
                 continue
             if isinstance(node.kernel, ShapeKernel):
                 if node.emitter is not None:
@@ -493,46 +491,6 @@ class LightStorage(Storage):
         return rec, lt
 
 
-def _delta_light_record(node: Node, dtype, c) -> np.ndarray:
-    """Point, spot, directional and constant lights: position from the node's
-    origin, axis from its local +z (Mitsuba's convention)."""
-    k, m = node.kernel, node.world_transform()
-    r = np.zeros((), dtype)
-    axis = m[:3, :3] @ np.array([0.0, 0.0, 1.0])
-    if np.linalg.norm(axis) == 0:
-        raise SceneError(f"node '{node.name}': a light's transform maps its axis to zero")
-    r["position"] = m[:3, 3]
-    r["direction"] = axis / np.linalg.norm(axis)
-    if isinstance(k, PointLightKernel):
-        r["type"], r["value"] = c["LIGHT_POINT"], k.intensity
-    elif isinstance(k, SpotLightKernel):
-        r["type"], r["value"] = c["LIGHT_SPOT"], k.intensity
-        r["cutoff"], r["beam"] = np.radians(k.cutoff_angle), np.radians(k.beam_width)
-        r["cos_cutoff"] = np.cos(np.radians(k.cutoff_angle))
-    elif isinstance(k, ConstantLightKernel):
-        r["type"], r["value"] = c["LIGHT_CONSTANT"], k.radiance
-    elif isinstance(k, EnvmapKernel):
-        r["type"], r["value"] = c["LIGHT_ENVMAP"], (k.scale,) * 3
-        r["frame"] = _rotation(m).ravel()
-    elif isinstance(k, SunskyKernel):
-        rot = _rotation(m)
-        r["type"], r["value"], r["frame"] = c["LIGHT_SKY"], k.albedo, rot.ravel()
-        r["flags"] = c["LIGHT_SUN_UNIFORM"] if k.sun_model == "uniform" else 0
-        r["position"] = (k.turbidity, k.sky_scale, k.sun_scale)
-        r["direction"] = rot.T @ np.asarray(k.sun_direction)  # world -> the sky's frame (+z the zenith)
-        r["cutoff"] = np.radians(0.5 * k.sun_aperture)
-        r["cos_cutoff"] = np.cos(r["cutoff"])
-    else:
-        r["type"], r["value"] = c["LIGHT_DIRECTIONAL"], k.irradiance
-    return r
-
-
-def _rotation(m: np.ndarray) -> np.ndarray:
-    """The rotation part of a node's transform (Gram-Schmidt of its axes), for infinite lights."""
-    q, rr = np.linalg.qr(m[:3, :3])
-    return q * np.sign(np.diag(rr))[None, :]
-
-
 class SceneStorages:
     """All storages of one scene, kept in sync with its graph.
 
@@ -565,7 +523,7 @@ class SceneStorages:
                     f"sphere/disk/rectangle/cylinder emitter"), stacklevel=2)
             out.append(self.shapes)
             out.append(self.lights)
-        elif isinstance(node.kernel, _POINTLIKE):
+        elif isinstance(node.kernel, LightKernel):
             out.append(self.lights)
         elif node.kernel is not None:
             raise SceneError(f"node '{node.name}': unsupported kernel {type(node.kernel).__name__}")
