@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from .errors import DeviceMemoryError, HybridGIError, SceneError
-from .scene.graph import BDPT_MAX_DEPTH, Camera, Integrator, Scene
+from .scene.graph import Camera, Integrator, Scene
+from .scene.integrators import integrator_type
 from .scene.storage import SceneStorages
 
 _ARRAY_KEYS = ("positions", "normals", "uvs", "indices", "tri_material", "tri_light", "materials", "components",
@@ -299,9 +300,7 @@ class Session:
         integ = self.scene.integrator
         integ.check()
         depth = integ.max_depth if self.max_depth is None else self.max_depth
-        if integ.type == "bdpt" and not 1 <= depth <= BDPT_MAX_DEPTH:
-            raise SceneError(f"integrator bdpt needs a finite max_depth in 1..{BDPT_MAX_DEPTH} "
-                             f"(it stores every path vertex), got {depth}")
+        integrator_type(integ.type).check_depth(depth)  # a Session's max_depth overrides the scene's
         try:
             flags = (0 if integ.absorption else self._consts["PATH_NO_ABSORPTION"]) | \
                 (self._consts["PATH_ALL_LIGHTS"] if integ.direct == "all" else 0) | \

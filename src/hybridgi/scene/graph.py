@@ -15,6 +15,8 @@ import numpy as np
 
 from ..errors import SceneError
 from .bxdfs import COMPONENT_TYPES, component_type
+from .integrators import INTEGRATOR_TYPES, integrator_type
+from .integrators.bdpt import MAX_DEPTH as BDPT_MAX_DEPTH  # noqa: F401  (re-exported)
 from .kernel import Kernel
 from .lights import LIGHT_TYPES, LightKernel  # noqa: F401  (re-exported)
 from .lights.constant import ConstantLightKernel  # noqa: F401
@@ -428,11 +430,11 @@ def look_at(origin, target, up) -> np.ndarray:
     return m
 
 
-# The integrators: configurations of the paper's pipeline (§3, Fig. 1); docs/integrators.md.
-INTEGRATORS = ("raycast", "whitted", "path", "bdpt")
+# The integrators: configurations of the paper's pipeline (§3, Fig. 1), one module each in
+# scene/integrators/; docs/integrators.md.
+INTEGRATORS = tuple(INTEGRATOR_TYPES)
 MIS_HEURISTICS = ("power", "balance")
 SAMPLERS = ("independent", "sobol")  # the core's SamplerType (core/sampler.h)
-BDPT_MAX_DEPTH = 64  # the core's kBdptMaxDepth: BDPT stores every vertex of its paths
 
 
 def _int_field(name, v, ok, expected):
@@ -487,8 +489,7 @@ class Integrator:
 
     def __setattr__(self, name, value):
         if name == "type":
-            if value not in INTEGRATORS:
-                raise SceneError(f"integrator type must be one of {', '.join(INTEGRATORS)}, got {value!r}")
+            integrator_type(value)
         elif name == "max_depth":
             value = _int_field(name, value, lambda v: v == -1 or v >= 1, "-1 or an integer >= 1")
         elif name == "rr_depth":
@@ -527,9 +528,7 @@ class Integrator:
 
     def check(self) -> None:
         """The rules that involve several fields (also checked before each render)."""
-        if self.type == "bdpt" and not (1 <= self.max_depth <= BDPT_MAX_DEPTH):
-            raise SceneError(f"integrator bdpt needs a finite max_depth in 1..{BDPT_MAX_DEPTH} "
-                             f"(it stores every path vertex), got {self.max_depth}")
+        integrator_type(self.type).check_depth(self.max_depth)
 
     def to_dict(self) -> dict:
         return {"type": self.type, "max_depth": self.max_depth, "rr_depth": self.rr_depth,

@@ -1,0 +1,106 @@
+"""The JSON Schema of the scene format, with its per-type parts derived from the type registries
+(scene/bxdfs/, scene/lights/, scene/integrators/, scene/analytic/): the component, light and
+integrator enums, the component parameters and the light kernel objects. The rest (document
+layout, nodes, meshes, textures, the shape kinds' objects) is written by hand in the committed
+schema/scene.schema.json; `build_schema` recomputes the derived parts over it, and a test fails
+when the committed file differs from the result.
+
+    python -m hybridgi.loaders.schema          # exit 1 if the committed schema is stale
+    python -m hybridgi.loaders.schema --write  # regenerate it
+"""
+from __future__ import annotations
+
+import copy
+import json
+import sys
+from pathlib import Path
+
+from ..scene.analytic import SHAPE_TYPES
+from ..scene.bxdfs import COMPONENT_TYPES
+from ..scene.integrators import INTEGRATOR_TYPES
+from ..scene.lights import LIGHT_TYPES
+
+SCHEMA_PATH = Path(__file__).resolve().parent.parent / "schema" / "scene.schema.json"
+MESH_KERNELS = ("rectangle", "cube", "mesh")  # triangle kernels: the built-ins and mesh data/files
+
+
+def _expected(frag: dict, defs: dict) -> str:
+    if "x-expected" in frag:
+        return frag["x-expected"]
+    ref = frag.get("$ref", "")
+    return defs.get(ref.rsplit("/", 1)[-1], {}).get("x-expected", "a valid value")
+
+
+def _one_of(names) -> str:
+    names = [f'"{n}"' for n in names]
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " or " + names[-1]
+
+
+def _component(base: dict, defs: dict) -> dict:
+    props = {"type": {"enum": list(COMPONENT_TYPES),
+                      "x-expected": f"one of {', '.join(COMPONENT_TYPES)}"},
+             "weight": base["properties"]["weight"]}
+    frags: dict[str, list] = {}
+    for t in COMPONENT_TYPES.values():
+        for k, q in t.params.items():
+            if q.schema not in frags.setdefault(k, []):
+                frags[k].append(q.schema)
+    for k, fs in frags.items():  # a name several types use with different forms accepts any of them
+        props[k] = fs[0] if len(fs) == 1 else {"anyOf": fs, "x-expected": " or ".join(_expected(f, defs) for f in fs)}
+    props["weight_texture"] = base["properties"]["weight_texture"]
+    return {**base, "properties": props}
+
+
+def _kernel(base: dict) -> dict:
+    lights = set(LIGHT_TYPES)
+    blocks = []
+    for b in base["allOf"]:  # hand-written blocks (meshes, shapes) keep their place; light blocks are rebuilt
+        t = b["if"]["properties"]["type"]
+        if t.get("const") not in lights:
+            blocks.append(b)
+    at = next(i for i, b in enumerate(blocks) if b["if"]["properties"]["type"].get("const") == "mesh") + 1
+    for name, cls in LIGHT_TYPES.items():
+        then = {"properties": {"type": True, **cls.schema.get("properties", {})}}
+        if cls.schema.get("required"):
+            then["required"] = list(cls.schema["required"])
+        then["additionalProperties"] = False
+        blocks.insert(at, {"if": {"properties": {"type": {"const": name}}, "required": ["type"]}, "then": then})
+        at += 1
+    types = list(dict.fromkeys([*MESH_KERNELS, *LIGHT_TYPES, *SHAPE_TYPES]))  # "rectangle" is both
+    return {**base, "properties": {**base["properties"], "type": {"enum": types}}, "allOf": blocks}
+
+
+def _integrator(base: dict) -> dict:
+    props = dict(base["properties"])
+    props["type"] = {"enum": list(INTEGRATOR_TYPES), "x-expected": _one_of(INTEGRATOR_TYPES)}
+    return {**base, "properties": props}
+
+
+def build_schema(base: dict) -> dict:
+    s = copy.deepcopy(base)
+    d = s["$defs"]
+    d["component"] = _component(d["component"], d)
+    d["kernel"] = _kernel(d["kernel"])
+    d["integrator"] = _integrator(d["integrator"])
+    return s
+
+
+def dumps(schema: dict) -> str:
+    return json.dumps(schema, indent=2, ensure_ascii=False) + "\n"
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    text = SCHEMA_PATH.read_text(encoding="utf-8")
+    new = dumps(build_schema(json.loads(text)))
+    if "--write" in argv:
+        SCHEMA_PATH.write_text(new, encoding="utf-8")
+        return 0
+    if new != text:
+        print(f"{SCHEMA_PATH} is stale: run python -m hybridgi.loaders.schema --write", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

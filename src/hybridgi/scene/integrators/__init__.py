@@ -1,0 +1,34 @@
+"""The closed set of integrators: configurations of the paper's pipeline (§3, Fig. 1), one module
+per type, each the Python half of one C++ file in cpp/include/hybridgi/integrators/. A type
+registers itself with `@register`; INTEGRATOR_TYPES is what the scene graph's Integrator, the CLI,
+the viewer and the schema list."""
+from __future__ import annotations
+
+from ...errors import SceneError
+
+INTEGRATOR_TYPES: dict = {}  # name -> IntegratorType instance, in C++ tag order (core/records.h)
+
+
+def register(cls):
+    INTEGRATOR_TYPES[cls.name] = cls()
+    return cls
+
+
+class IntegratorType:
+    """name: the scene format's and the core's; doc: one line for menus and help."""
+
+    name = "abstract"
+    doc = ""
+
+    def check_depth(self, max_depth: int) -> None:
+        """Rules on the path depth this configuration renders with (Mitsuba's meaning: -1 unbounded)."""
+
+
+def integrator_type(name: str) -> IntegratorType:
+    t = INTEGRATOR_TYPES.get(name)
+    if t is None:
+        raise SceneError(f"integrator type must be one of {', '.join(INTEGRATOR_TYPES)}, got {name!r}")
+    return t
+
+
+from . import raycast, whitted, path, bdpt  # noqa: E402,F401  (register, in tag order)

@@ -1,0 +1,9 @@
+"""Ray casting: primary rays and direct lighting, no secondary rays; writes the AOVs
+(cpp/include/hybridgi/integrators/raycast.h)."""
+from . import IntegratorType, register
+
+
+@register
+class Raycast(IntegratorType):
+    name = "raycast"
+    doc = "primary rays + direct lighting (AOVs)"

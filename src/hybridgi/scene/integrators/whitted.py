@@ -1,0 +1,9 @@
+"""Whitted ray tracing: direct lighting and ideal reflection/refraction only
+(cpp/include/hybridgi/integrators/whitted.h)."""
+from . import IntegratorType, register
+
+
+@register
+class Whitted(IntegratorType):
+    name = "whitted"
+    doc = "direct lighting + ideal reflection/refraction"
