@@ -36,6 +36,28 @@ if(NOT HYBRIDGI_CUDA STREQUAL "OFF")
   endif()
 endif()
 
+# The closed sets' enums, name tables and include lists come from the HG_REGISTER line of each
+# type's own file (cpp/tools/gen_registry.py): written at configure time, and again whenever one
+# of those files changes (only files whose text changes are rewritten, so nothing else rebuilds).
+set(HG_GEN_DIR ${CMAKE_CURRENT_BINARY_DIR}/generated)
+file(GLOB HG_TYPE_FILES CONFIGURE_DEPENDS
+     ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include/hybridgi/bsdfs/*.h ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include/hybridgi/lights/*.h
+     ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include/hybridgi/shapes/*.h ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include/hybridgi/integrators/*.h)
+set(HG_GEN_CMD "${Python_EXECUTABLE}" ${CMAKE_CURRENT_SOURCE_DIR}/cpp/tools/gen_registry.py
+    ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include ${HG_GEN_DIR})
+execute_process(COMMAND ${HG_GEN_CMD} RESULT_VARIABLE hg_gen_rc)
+if(NOT hg_gen_rc EQUAL 0)
+  message(FATAL_ERROR "cpp/tools/gen_registry.py failed (see above)")
+endif()
+set(HG_GEN_HEADERS)
+foreach(set component light shape integrator)
+  list(APPEND HG_GEN_HEADERS ${HG_GEN_DIR}/hybridgi/generated/${set}_types.h ${HG_GEN_DIR}/hybridgi/generated/${set}_list.h)
+endforeach()
+add_custom_command(OUTPUT ${HG_GEN_DIR}/registry.stamp BYPRODUCTS ${HG_GEN_HEADERS}
+                   COMMAND ${HG_GEN_CMD} COMMAND ${CMAKE_COMMAND} -E touch ${HG_GEN_DIR}/registry.stamp
+                   DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cpp/tools/gen_registry.py ${HG_TYPE_FILES} VERBATIM)
+add_custom_target(hg_registry DEPENDS ${HG_GEN_DIR}/registry.stamp)
+
 set(HG_SOURCES cpp/src/bindings.cpp cpp/src/render_cpu.cpp)
 if(HG_USE_CUDA)
   list(APPEND HG_SOURCES cpp/src/render_cuda.cu)
@@ -50,7 +72,8 @@ if(HYBRIDGI_PROFILE)
 else()
   nanobind_add_module(_core NB_STATIC ${HG_SOURCES})
 endif()
-target_include_directories(_core PRIVATE cpp/include cpp/src)
+target_include_directories(_core PRIVATE cpp/include cpp/src ${HG_GEN_DIR})
+add_dependencies(_core hg_registry)
 target_link_libraries(_core PRIVATE OpenMP::OpenMP_CXX)
 target_compile_options(_core PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-O3 -fno-math-errno -ffp-contract=off -Wall -Wno-unused-function>)
 if(HYBRIDGI_NATIVE)

@@ -1,8 +1,10 @@
 """The closed sets are declared once (issue #16): each type's Python module (scene/bxdfs/,
 scene/lights/, scene/integrators/, scene/analytic/) is what the schema, the checks and the
 records derive from, and it agrees with the core's own tables. CPU-only: no rendering."""
-import copy
 import json
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -72,7 +74,47 @@ def test_shape_and_integrator_registries_match_the_core():
     for name, cls in SHAPE_TYPES.items():
         k = cls.__new__(cls)
         assert getattr(k, "core_type", name) in core_shapes or name in core_shapes, name
-    assert list(INTEGRATOR_TYPES) == ["raycast", "whitted", "path", "bdpt"]
+    core = record_dtypes()["integrators"]
+    assert list(INTEGRATOR_TYPES) == sorted(core, key=core.get) == ["raycast", "whitted", "path", "bdpt"]
+    lights = record_dtypes()["lights"]
+    consts = record_dtypes()["constants"]
+    assert all(consts["LIGHT_" + n.upper()] == t for n, t in lights.items())
+
+
+GEN = Path(__file__).resolve().parents[1] / "cpp" / "tools" / "gen_registry.py"
+
+
+def _gen(tmp_path, files: dict) -> subprocess.CompletedProcess:
+    inc = tmp_path / "include"
+    for rel, text in files.items():
+        (inc / "hybridgi" / rel).parent.mkdir(parents=True, exist_ok=True)
+        (inc / "hybridgi" / rel).write_text(text)
+    return subprocess.run([sys.executable, str(GEN), str(inc), str(tmp_path / "out")], capture_output=True, text=True)
+
+
+def test_the_generator_collects_each_type_from_its_file(tmp_path):
+    r = _gen(tmp_path, {"bsdfs/b.h": 'HG_REGISTER(component, kB, 1, "b", B);\n',
+                        "bsdfs/a.h": '// a component\nHG_REGISTER(component, kA, 0, "a", A);\n'})
+    assert r.returncode == 0, r.stderr
+    gen = tmp_path / "out" / "hybridgi" / "generated"
+    types = (gen / "component_types.h").read_text()
+    assert "kA = 0," in types and "kB = 1," in types and "kComponentTypeCount = 2" in types
+    assert '{"a", 0u}, {"b", 1u}' in types
+    assert (gen / "component_list.h").read_text().endswith('#include "hybridgi/bsdfs/a.h"\n#include "hybridgi/bsdfs/b.h"\n')
+    assert "kLightTypeCount = 0" in (gen / "light_types.h").read_text()
+
+
+@pytest.mark.parametrize("files, msg", [
+    ({"bsdfs/a.h": 'HG_REGISTER(component, kA, 0, "a", A);', "bsdfs/b.h": 'HG_REGISTER(component, kB, 0, "b", B);'},
+     "tags must be 0..1 once each"),
+    ({"bsdfs/a.h": 'HG_REGISTER(component, kA, 1, "a", A);'}, "tags must be 0..0"),
+    ({"bsdfs/a.h": 'HG_REGISTER(component, kA, 0, "a", A);', "bsdfs/b.h": 'HG_REGISTER(component, kB, 1, "a", B);'},
+     "name(s) registered twice: a"),
+    ({"lights/a.h": 'HG_REGISTER(component, kA, 0, "a", A);'}, "in the lights/ folder"),
+])
+def test_the_generator_rejects_bad_registrations(tmp_path, files, msg):
+    r = _gen(tmp_path, files)
+    assert r.returncode != 0 and msg in r.stderr, r.stderr
 
 
 def test_every_light_type_round_trips_through_its_own_spec(tmp_path):

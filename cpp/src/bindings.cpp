@@ -8,6 +8,7 @@
 #include <nanobind/stl/pair.h>
 #include <nanobind/stl/optional.h>
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstring>
 #include <omp.h>
@@ -168,32 +169,16 @@ nb::dict record_layouts() {
     sr.append(field("data_offset", offsetof(ShapeRecord, data_offset), "u4", 1));
     sr.append(field("data_count", offsetof(ShapeRecord, data_count), "u4", 1));
     d["ShapeRecord"] = nb::make_tuple(sizeof(ShapeRecord), sr);
-    nb::dict shp;
-    shp["sphere"] = (u32)kShapeSphere;
-    shp["disk"] = (u32)kShapeDisk;
-    shp["rectangle"] = (u32)kShapeRectangle;
-    shp["cylinder"] = (u32)kShapeCylinder;
-    shp["bezier"] = (u32)kShapeBezier;
-    shp["quadric"] = (u32)kShapeQuadric;
-    shp["isosurface"] = (u32)kShapeIsosurface;
-    shp["sdf"] = (u32)kShapeSdf;
-    shp["julia"] = (u32)kShapeJulia;
-    shp["mandelbulb"] = (u32)kShapeMandelbulb;
-    d["shapes"] = shp;
-    nb::dict comp;
-    comp["lambert"] = (u32)kLambert;
-    comp["oren_nayar"] = (u32)kOrenNayar;
-    comp["ward"] = (u32)kWard;
-    comp["blinn"] = (u32)kBlinn;
-    comp["rough_conductor"] = (u32)kRoughConductor;
-    comp["rough_dielectric"] = (u32)kRoughDielectric;
-    comp["mirror"] = (u32)kMirror;
-    comp["dielectric"] = (u32)kDielectric;
-    comp["conductor"] = (u32)kConductor;
-    comp["plastic"] = (u32)kPlastic;
-    comp["rough_plastic"] = (u32)kRoughPlastic;
-    comp["thin_dielectric"] = (u32)kThinDielectric;
-    d["components"] = comp;
+    // name -> tag of each closed set, from the generated tables (core/type_registry.h)
+    auto names = [](const auto& table) {
+        nb::dict t;
+        for (const TypeName& e : table) t[e.name] = e.tag;
+        return t;
+    };
+    d["shapes"] = names(kShapeNames);
+    d["components"] = names(kComponentNames);
+    d["lights"] = names(kLightNames);
+    d["integrators"] = names(kIntegratorNames);
     nb::dict consts;
     consts["MAX_COMPONENTS"] = kMaxComponents;
     consts["PATH_NO_ABSORPTION"] = (u32)kPathNoAbsorption;
@@ -211,20 +196,17 @@ nb::dict record_layouts() {
     consts["COMPONENT_NONLINEAR"] = (u32)kComponentNonlinear;
     consts["COMPONENT_SIDE_DATA"] = (u32)kComponentSideData;
     consts["ROUGH_PLASTIC_DATA_RECORDS"] = kRoughPlasticDataRecords;
-    consts["LIGHT_AREA"] = (u32)kLightArea;
-    consts["LIGHT_POINT"] = (u32)kLightPoint;
-    consts["LIGHT_SPOT"] = (u32)kLightSpot;
-    consts["LIGHT_DIRECTIONAL"] = (u32)kLightDirectional;
-    consts["LIGHT_CONSTANT"] = (u32)kLightConstant;
-    consts["LIGHT_ENVMAP"] = (u32)kLightEnvmap;
-    consts["LIGHT_SHAPE"] = (u32)kLightShape;
     consts["SHAPE_FLIP_NORMALS"] = (u32)kShapeFlipNormals;
     consts["SHAPE_PRIM_BIT"] = kShapePrimBit;
-    consts["LIGHT_SKY"] = (u32)kLightSky;
     consts["LIGHT_SUN_UNIFORM"] = (u32)kLightSunUniform;
     consts["MATERIAL_TWO_SIDED"] = (u32)kMaterialTwoSided;
     consts["LIGHT_TWO_SIDED"] = (u32)kLightTwoSided;
     consts["FREED_TRIANGLE"] = 0xffffffffu;
+    for (const TypeName& e : kLightNames) {  // LIGHT_AREA, LIGHT_POINT, ...: what the light storage writes
+        std::string k = "LIGHT_";
+        for (const char* c = e.name; *c; ++c) k += (char)std::toupper((unsigned char)*c);
+        consts[k.c_str()] = e.tag;
+    }
     d["constants"] = consts;
     return d;
 }

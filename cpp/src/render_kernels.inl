@@ -14,10 +14,7 @@
 #include "hybridgi/camera/filter.h"
 #include "hybridgi/camera/perspective.h"
 #include "hybridgi/film/film.h"
-#include "hybridgi/integrators/bdpt.h"
-#include "hybridgi/integrators/path.h"
-#include "hybridgi/integrators/raycast.h"
-#include "hybridgi/integrators/whitted.h"
+#include "hybridgi/generated/integrator_list.h"  // every file with an HG_REGISTER(integrator, ...) line
 #include "hybridgi/parallel/atomic.h"
 
 namespace hg::HG_BACKEND {

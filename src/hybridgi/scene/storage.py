@@ -36,8 +36,8 @@ def record_dtypes() -> dict:
     if _layouts is None:
         from .. import _core
         raw = _core.record_layouts()
-        _layouts = {"constants": dict(raw["constants"]), "components": dict(raw["components"]),
-                    "shapes": dict(raw["shapes"])}
+        # name -> tag of each closed set: generated from the C++ types' HG_REGISTER lines
+        _layouts = {k: dict(raw[k]) for k in ("constants", "components", "shapes", "lights", "integrators")}
         for name in ("MaterialRecord", "ComponentRecord", "TextureRecord", "LightRecord", "ShapeRecord"):
             size, fields = raw[name]
             _layouts[name] = np.dtype({

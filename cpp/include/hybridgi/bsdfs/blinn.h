@@ -43,6 +43,6 @@ struct BlinnComponent {
         return sample_from_eval<BlinnComponent>(c, wo, reflect(wo, m));
     }
 };
-template <> struct ComponentOf<kBlinn> { using type = BlinnComponent; };
+HG_REGISTER(component, kBlinn, 3, "blinn", BlinnComponent);
 
 }  // namespace hg

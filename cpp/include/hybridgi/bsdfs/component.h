@@ -9,24 +9,10 @@
 #pragma once
 #include "../core/math.h"
 #include "../core/sampling.h"
+// ComponentType: generated from the HG_REGISTER line of each component file.
+#include "hybridgi/generated/component_types.h"
 
 namespace hg {
-
-enum ComponentType : u32 {
-    kLambert = 0,
-    kOrenNayar,
-    kWard,
-    kBlinn,
-    kRoughConductor,  // GGX or Beckmann, complex IOR
-    kRoughDielectric, // GGX or Beckmann, reflection + transmission
-    kMirror,          // delta reflection
-    kDielectric,      // delta reflection / refraction with Fresnel
-    kConductor,       // delta reflection with conductor Fresnel
-    kPlastic,         // Mitsuba 3's smooth plastic: delta coating reflection + diffuse base
-    kRoughPlastic,    // Mitsuba 3's roughplastic: microfacet coating + diffuse base
-    kThinDielectric,  // Mitsuba 3's thindielectric: delta reflection + straight transmission
-    kComponentTypeCount
-};
 
 // ComponentRecord::flags bits.
 enum ComponentFlags : u32 {
@@ -74,8 +60,6 @@ struct ComponentSample {
     bool delta;
     bool valid;
 };
-
-template <u32 Type> struct ComponentOf;  // specialised once per component file
 
 // A sample in direction wi for a component whose weight is not known in closed
 // form: pdf and f cos / pdf from its own pdf() and eval().

@@ -1,18 +1,7 @@
 // Dispatch over the closed set of BxDF components (one file each).
 #pragma once
 #include "../core/dispatch.h"
-#include "blinn.h"
-#include "conductor.h"
-#include "dielectric.h"
-#include "lambert.h"
-#include "mirror.h"
-#include "oren_nayar.h"
-#include "plastic.h"
-#include "rough_conductor.h"
-#include "rough_dielectric.h"
-#include "rough_plastic.h"
-#include "thin_dielectric.h"
-#include "ward.h"
+#include "hybridgi/generated/component_list.h"  // every file with an HG_REGISTER(component, ...) line
 
 namespace hg {
 

@@ -23,6 +23,6 @@ struct ConductorComponent {
         return s;
     }
 };
-template <> struct ComponentOf<kConductor> { using type = ConductorComponent; };
+HG_REGISTER(component, kConductor, 8, "conductor", ConductorComponent);
 
 }  // namespace hg

@@ -33,6 +33,6 @@ struct DielectricComponent {
         return s;
     }
 };
-template <> struct ComponentOf<kDielectric> { using type = DielectricComponent; };
+HG_REGISTER(component, kDielectric, 7, "dielectric", DielectricComponent);
 
 }  // namespace hg

@@ -23,6 +23,6 @@ struct LambertComponent {
         return s;
     }
 };
-template <> struct ComponentOf<kLambert> { using type = LambertComponent; };
+HG_REGISTER(component, kLambert, 0, "lambert", LambertComponent);
 
 }  // namespace hg

@@ -20,6 +20,6 @@ struct MirrorComponent {
         return s;
     }
 };
-template <> struct ComponentOf<kMirror> { using type = MirrorComponent; };
+HG_REGISTER(component, kMirror, 6, "mirror", MirrorComponent);
 
 }  // namespace hg

@@ -31,6 +31,6 @@ struct OrenNayarComponent {
         return sample_from_eval<OrenNayarComponent>(c, wo, square_to_cosine_hemisphere(u));
     }
 };
-template <> struct ComponentOf<kOrenNayar> { using type = OrenNayarComponent; };
+HG_REGISTER(component, kOrenNayar, 1, "oren_nayar", OrenNayarComponent);
 
 }  // namespace hg

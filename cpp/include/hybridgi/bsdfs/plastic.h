@@ -61,6 +61,6 @@ struct PlasticComponent {
         return s;
     }
 };
-template <> struct ComponentOf<kPlastic> { using type = PlasticComponent; };
+HG_REGISTER(component, kPlastic, 9, "plastic", PlasticComponent);
 
 }  // namespace hg

@@ -41,6 +41,6 @@ struct RoughConductorComponent {
         return s;
     }
 };
-template <> struct ComponentOf<kRoughConductor> { using type = RoughConductorComponent; };
+HG_REGISTER(component, kRoughConductor, 4, "rough_conductor", RoughConductorComponent);
 
 }  // namespace hg

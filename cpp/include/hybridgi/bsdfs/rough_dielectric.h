@@ -83,6 +83,6 @@ struct RoughDielectricComponent {
         return s;
     }
 };
-template <> struct ComponentOf<kRoughDielectric> { using type = RoughDielectricComponent; };
+HG_REGISTER(component, kRoughDielectric, 5, "rough_dielectric", RoughDielectricComponent);
 
 }  // namespace hg

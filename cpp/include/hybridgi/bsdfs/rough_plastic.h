@@ -76,6 +76,6 @@ struct RoughPlasticComponent {
         return sample_from_eval<RoughPlasticComponent>(c, wo, s.wi);
     }
 };
-template <> struct ComponentOf<kRoughPlastic> { using type = RoughPlasticComponent; };
+HG_REGISTER(component, kRoughPlastic, 10, "rough_plastic", RoughPlasticComponent);
 
 }  // namespace hg

@@ -31,6 +31,6 @@ struct ThinDielectricComponent {
         return s;
     }
 };
-template <> struct ComponentOf<kThinDielectric> { using type = ThinDielectricComponent; };
+HG_REGISTER(component, kThinDielectric, 11, "thin_dielectric", ThinDielectricComponent);
 
 }  // namespace hg

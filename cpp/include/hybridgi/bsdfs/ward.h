@@ -43,6 +43,6 @@ struct WardComponent {
         return sample_from_eval<WardComponent>(c, wo, reflect(wo, h));
     }
 };
-template <> struct ComponentOf<kWard> { using type = WardComponent; };
+HG_REGISTER(component, kWard, 2, "ward", WardComponent);
 
 }  // namespace hg

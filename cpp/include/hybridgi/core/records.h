@@ -3,6 +3,10 @@
 // sides cannot drift apart.
 #pragma once
 #include "device.h"
+// The shape, light and integrator enums: generated from the HG_REGISTER lines of their files.
+#include "hybridgi/generated/integrator_types.h"
+#include "hybridgi/generated/light_types.h"
+#include "hybridgi/generated/shape_types.h"
 
 namespace hg {
 
@@ -34,10 +38,6 @@ static_assert(sizeof(MaterialRecord) == 64, "MaterialRecord layout");
 // to_world; the node transform and the kernel's own parameters (center,
 // radius, ...) are folded into it on the host. Rays are intersected in object
 // space, so ellipsoids and other affine images come for free.
-enum ShapeType : u32 {
-    kShapeSphere = 0, kShapeDisk = 1, kShapeRectangle = 2, kShapeCylinder = 3, kShapeQuadric = 4, kShapeBezier = 5, kShapeIsosurface = 6, kShapeSdf = 7, kShapeJulia = 8, kShapeMandelbulb = 9,
-    kShapeTypeCount = 10
-};
 enum ShapeFlags : u32 {
     kShapeFlipNormals = 1u,  // the outward normal points into the object (Mitsuba's flip_normals)
     kShapeSimilarity = 2u,   // to_world is a rotation, uniform scale and translation (set by the core)
@@ -64,12 +64,6 @@ struct ShapePrim {
 };
 
 // ---- lights (closed set; one file per type in lights/)
-enum LightType : u32 {
-    kLightArea = 0, kLightPoint = 1, kLightSpot = 2, kLightDirectional = 3, kLightConstant = 4, kLightEnvmap = 5,
-    kLightSky = 6,  // Hosek-Wilkie sky and sun (lights/sky.h)
-    kLightShape = 7,  // diffuse area light on a non-triangle shape (lights/shape_area.h)
-    kLightTypeCount
-};
 enum LightFlags : u32 { kLightTwoSided = 1u, kLightSunUniform = 2u /* sky: uniform sun disk */ };
 
 struct LightRecord {
@@ -97,13 +91,6 @@ static_assert(sizeof(LightRecord) == 128, "LightRecord layout");
 
 // ---- integrators (closed set; one file per type in integrators/): the
 // configurations of the paper's pipeline (§3, Fig. 1)
-enum IntegratorType : u32 {
-    kIntegratorRaycast = 0,  // primary rays + direct lighting, no secondary rays (+ AOVs)
-    kIntegratorWhitted = 1,  // direct lighting + ideal reflection/refraction only
-    kIntegratorPath = 2,     // the light stage switched off: unidirectional path tracing
-    kIntegratorBdpt = 3,     // light and view stages: bidirectional path tracing (§2.4)
-    kIntegratorTypeCount
-};
 
 // ---- camera
 enum FilterType : u32 { kFilterBox = 0, kFilterTent = 1, kFilterGaussian = 2 };

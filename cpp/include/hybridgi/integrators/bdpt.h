@@ -598,4 +598,11 @@ HG_HD HG_INLINE Connection bdpt_connect_t1(const SceneView& s, const CameraRecor
     return c;
 }
 
+// The stage-wise configuration (render_kernels.inl's bdpt_pass) has no per-sample radiance();
+// it registers a marker so that its tag and name come from this file like the others'.
+struct BdptIntegrator {
+    static constexpr bool kStages = true;
+};
+HG_REGISTER(integrator, kIntegratorBdpt, 3, "bdpt", BdptIntegrator);
+
 }  // namespace hg

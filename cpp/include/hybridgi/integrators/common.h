@@ -39,7 +39,6 @@ struct AovSample {
 // Megakernel integrators (one work item per camera sample) provide
 //   static Vec3f radiance(scene, ray, rng, params, rays, aov)
 // in IntegratorOf<type>; BDPT runs as stages instead (bdpt.h).
-template <u32 Type> struct IntegratorOf;
 
 // The surface at a hit, whatever its kind, is surface_at() (shapes/surface.h).
 

@@ -104,6 +104,6 @@ struct PathIntegrator {
         return path_trace(s, ray, rng, p, rays);
     }
 };
-template <> struct IntegratorOf<kIntegratorPath> { using type = PathIntegrator; };
+HG_REGISTER(integrator, kIntegratorPath, 2, "path", PathIntegrator);
 
 }  // namespace hg

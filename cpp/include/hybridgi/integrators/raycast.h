@@ -30,6 +30,6 @@ struct RaycastIntegrator {
         return L;
     }
 };
-template <> struct IntegratorOf<kIntegratorRaycast> { using type = RaycastIntegrator; };
+HG_REGISTER(integrator, kIntegratorRaycast, 0, "raycast", RaycastIntegrator);
 
 }  // namespace hg

@@ -56,6 +56,6 @@ struct WhittedIntegrator {
         return L;
     }
 };
-template <> struct IntegratorOf<kIntegratorWhitted> { using type = WhittedIntegrator; };
+HG_REGISTER(integrator, kIntegratorWhitted, 1, "whitted", WhittedIntegrator);
 
 }  // namespace hg

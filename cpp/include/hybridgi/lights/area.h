@@ -70,6 +70,6 @@ struct AreaLight {
     }
 };
 
-template <> struct LightOf<kLightArea> { using type = AreaLight; };
+HG_REGISTER(light, kLightArea, 0, "area", AreaLight);
 
 }  // namespace hg

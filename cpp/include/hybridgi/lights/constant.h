@@ -31,6 +31,6 @@ struct ConstantLight {
     HG_HD HG_INLINE static float pdf_emission_pos(const SceneView& s, const LightRecord&, Vec3f, Vec3f) { return infinite_emission_pdf_pos(s); }
 };
 
-template <> struct LightOf<kLightConstant> { using type = ConstantLight; };
+HG_REGISTER(light, kLightConstant, 4, "constant", ConstantLight);
 
 }  // namespace hg

@@ -38,6 +38,6 @@ struct DirectionalLight {
     HG_HD HG_INLINE static float pdf_emission_pos(const SceneView& s, const LightRecord&, Vec3f, Vec3f) { return infinite_emission_pdf_pos(s); }
 };
 
-template <> struct LightOf<kLightDirectional> { using type = DirectionalLight; };
+HG_REGISTER(light, kLightDirectional, 3, "directional", DirectionalLight);
 
 }  // namespace hg

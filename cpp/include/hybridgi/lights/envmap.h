@@ -84,6 +84,6 @@ struct EnvmapLight {
     HG_HD HG_INLINE static float pdf_emission_pos(const SceneView& s, const LightRecord&, Vec3f, Vec3f) { return infinite_emission_pdf_pos(s); }
 };
 
-template <> struct LightOf<kLightEnvmap> { using type = EnvmapLight; };
+HG_REGISTER(light, kLightEnvmap, 5, "envmap", EnvmapLight);
 
 }  // namespace hg

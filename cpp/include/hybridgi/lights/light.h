@@ -2,15 +2,8 @@
 // from the discrete distribution p_L(k), then a point from p(y|k).
 #pragma once
 #include "../core/dispatch.h"
-#include "area.h"
-#include "constant.h"
-#include "directional.h"
-#include "envmap.h"
 #include "environment.h"
-#include "point.h"
-#include "shape_area.h"
-#include "spot.h"
-#include "sky.h"
+#include "hybridgi/generated/light_list.h"  // every file with an HG_REGISTER(light, ...) line
 
 namespace hg {
 

@@ -89,6 +89,4 @@ HG_HD HG_INLINE float diffuse_emission_pdf_dir(u32 light_flags, Vec3f n, Vec3f d
     return c > 0.f ? c * kInvPi : 0.f;
 }
 
-template <u32 Type> struct LightOf;  // specialised once per light file
-
 }  // namespace hg

@@ -42,6 +42,6 @@ struct PointLight {
     HG_HD HG_INLINE static float pdf_emission_pos(const SceneView&, const LightRecord&, Vec3f, Vec3f) { return 1.f; }
 };
 
-template <> struct LightOf<kLightPoint> { using type = PointLight; };
+HG_REGISTER(light, kLightPoint, 1, "point", PointLight);
 
 }  // namespace hg

@@ -58,6 +58,6 @@ struct ShapeAreaLight {
     }
 };
 
-template <> struct LightOf<kLightShape> { using type = ShapeAreaLight; };
+HG_REGISTER(light, kLightShape, 7, "shape", ShapeAreaLight);
 
 }  // namespace hg

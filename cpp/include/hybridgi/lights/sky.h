@@ -165,6 +165,6 @@ struct SkyLight {
     }
 };
 
-template <> struct LightOf<kLightSky> { using type = SkyLight; };
+HG_REGISTER(light, kLightSky, 6, "sky", SkyLight);
 
 }  // namespace hg

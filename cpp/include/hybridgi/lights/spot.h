@@ -53,6 +53,6 @@ struct SpotLight {
     HG_HD HG_INLINE static float pdf_emission_pos(const SceneView&, const LightRecord&, Vec3f, Vec3f) { return 1.f; }
 };
 
-template <> struct LightOf<kLightSpot> { using type = SpotLight; };
+HG_REGISTER(light, kLightSpot, 2, "spot", SpotLight);
 
 }  // namespace hg

@@ -419,6 +419,6 @@ struct BezierShape {
     HG_HD HG_INLINE static AreaSample sample_area(const ShapeRecord&, const float*, Vec2f) { return {vec3(0.f), {0.f, 0.f, 1.f}}; }
 };
 
-template <> struct ShapeOf<kShapeBezier> { using type = BezierShape; };
+HG_REGISTER(shape, kShapeBezier, 5, "bezier", BezierShape);
 
 }  // namespace hg

@@ -71,6 +71,6 @@ struct CylinderShape {
     }
 };
 
-template <> struct ShapeOf<kShapeCylinder> { using type = CylinderShape; };
+HG_REGISTER(shape, kShapeCylinder, 3, "cylinder", CylinderShape);
 
 }  // namespace hg

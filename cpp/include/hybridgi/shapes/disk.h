@@ -55,6 +55,6 @@ struct DiskShape {
     }
 };
 
-template <> struct ShapeOf<kShapeDisk> { using type = DiskShape; };
+HG_REGISTER(shape, kShapeDisk, 1, "disk", DiskShape);
 
 }  // namespace hg

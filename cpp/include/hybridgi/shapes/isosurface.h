@@ -375,6 +375,6 @@ struct IsosurfaceShape {
     HG_HD HG_INLINE static AreaSample sample_area(const ShapeRecord&, const float*, Vec2f) { return {}; }
 };
 
-template <> struct ShapeOf<kShapeIsosurface> { using type = IsosurfaceShape; };
+HG_REGISTER(shape, kShapeIsosurface, 6, "isosurface", IsosurfaceShape);
 
 }  // namespace hg

@@ -46,6 +46,6 @@ struct JuliaDE {
 
 struct JuliaShape : DistanceEstimated<JuliaDE> {};
 
-template <> struct ShapeOf<kShapeJulia> { using type = JuliaShape; };
+HG_REGISTER(shape, kShapeJulia, 8, "julia", JuliaShape);
 
 }  // namespace hg

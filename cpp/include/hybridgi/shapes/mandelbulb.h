@@ -43,6 +43,6 @@ struct MandelbulbDE {
 
 struct MandelbulbShape : DistanceEstimated<MandelbulbDE> {};
 
-template <> struct ShapeOf<kShapeMandelbulb> { using type = MandelbulbShape; };
+HG_REGISTER(shape, kShapeMandelbulb, 9, "mandelbulb", MandelbulbShape);
 
 }  // namespace hg

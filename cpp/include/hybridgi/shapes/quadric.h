@@ -249,6 +249,6 @@ struct QuadricShape {
     }
 };
 
-template <> struct ShapeOf<kShapeQuadric> { using type = QuadricShape; };
+HG_REGISTER(shape, kShapeQuadric, 4, "quadric", QuadricShape);
 
 }  // namespace hg

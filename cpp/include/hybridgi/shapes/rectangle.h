@@ -43,6 +43,6 @@ struct RectangleShape {
     }
 };
 
-template <> struct ShapeOf<kShapeRectangle> { using type = RectangleShape; };
+HG_REGISTER(shape, kShapeRectangle, 2, "rectangle", RectangleShape);
 
 }  // namespace hg

@@ -237,6 +237,6 @@ struct SdfShape {
     HG_HD HG_INLINE static AreaSample sample_area(const ShapeRecord&, const float*, Vec2f) { return {{0.f, 0.f, 0.f}, {0.f, 0.f, 1.f}}; }
 };
 
-template <> struct ShapeOf<kShapeSdf> { using type = SdfShape; };
+HG_REGISTER(shape, kShapeSdf, 7, "sdf", SdfShape);
 
 }  // namespace hg

@@ -5,16 +5,7 @@
 #include "../bvh/node.h"
 #include <type_traits>
 #include "../core/dispatch.h"
-#include "bezier.h"
-#include "cylinder.h"
-#include "disk.h"
-#include "quadric.h"
-#include "isosurface.h"
-#include "julia.h"
-#include "mandelbulb.h"
-#include "rectangle.h"
-#include "sdf.h"
-#include "sphere.h"
+#include "hybridgi/generated/shape_list.h"  // every file with an HG_REGISTER(shape, ...) line
 
 namespace hg {
 

@@ -36,8 +36,7 @@ struct AreaSample {
     Vec3f p, n;  // object space
 };
 
-// A type number that no kind file claims in this build (the numbers are fixed
-// per kind, so a branch may lack some): no primitives, never hit, area 0;
+// ShapeOf<k> for a type number that no kind file claims (core/type_registry.h): no primitives, never hit, area 0;
 // the core rejects shape records whose kind yields no primitives.
 struct NoShape {
     HG_HD HG_INLINE static u32 num_prims(const ShapeRecord&, const float*) { return 0; }
@@ -47,7 +46,6 @@ struct NoShape {
     HG_HD HG_INLINE static float area(const ShapeRecord&, const float*) { return 0.f; }
     HG_HD HG_INLINE static AreaSample sample_area(const ShapeRecord&, const float*, Vec2f) { return AreaSample{}; }
 };
-template <u32 Type> struct ShapeOf { using type = NoShape; };  // specialised once per kind file
 
 // 3x4 row-major affine maps.
 HG_HD HG_INLINE Vec3f xform_point(const float* m, Vec3f p) {

@@ -131,6 +131,6 @@ struct SphereShape {
     }
 };
 
-template <> struct ShapeOf<kShapeSphere> { using type = SphereShape; };
+HG_REGISTER(shape, kShapeSphere, 0, "sphere", SphereShape);
 
 }  // namespace hg
