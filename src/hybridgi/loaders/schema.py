@@ -1,7 +1,7 @@
 """The JSON Schema of the scene format, with its per-type parts derived from the type registries
-(scene/bxdfs/, scene/lights/, scene/integrators/, scene/analytic/): the component, light and
-integrator enums, the component parameters and the light kernel objects. The rest (document
-layout, nodes, meshes, textures, the shape kinds' objects) is written by hand in the committed
+(scene/bxdfs/, scene/lights/, scene/integrators/, scene/analytic/): the component, light, shape
+and integrator enums, the component parameters and the light and shape kernel objects. The rest
+(document layout, nodes, meshes, textures, SDF programs) is written by hand in the committed
 schema/scene.schema.json; `build_schema` recomputes the derived parts over it, and a test fails
 when the committed file differs from the result.
 
@@ -51,21 +51,24 @@ def _component(base: dict, defs: dict) -> dict:
     return {**base, "properties": props}
 
 
+_FLIP = {"type": "boolean", "x-expected": "true or false"}
+
+
+def _block(name: str, schema: dict, extra: dict) -> dict:
+    then = {"properties": {"type": True, **schema.get("properties", {}), **extra}}
+    if schema.get("required"):
+        then["required"] = list(schema["required"])
+    then["additionalProperties"] = False
+    return {"if": {"properties": {"type": {"const": name}}, "required": ["type"]}, "then": then}
+
+
 def _kernel(base: dict) -> dict:
-    lights = set(LIGHT_TYPES)
-    blocks = []
-    for b in base["allOf"]:  # hand-written blocks (meshes, shapes) keep their place; light blocks are rebuilt
-        t = b["if"]["properties"]["type"]
-        if t.get("const") not in lights:
-            blocks.append(b)
-    at = next(i for i, b in enumerate(blocks) if b["if"]["properties"]["type"].get("const") == "mesh") + 1
-    for name, cls in LIGHT_TYPES.items():
-        then = {"properties": {"type": True, **cls.schema.get("properties", {})}}
-        if cls.schema.get("required"):
-            then["required"] = list(cls.schema["required"])
-        then["additionalProperties"] = False
-        blocks.insert(at, {"if": {"properties": {"type": {"const": name}}, "required": ["type"]}, "then": then})
-        at += 1
+    """Kernel objects: the triangle built-ins and meshes by hand, then one block per light type and
+    per shape kind from its module's `schema`."""
+    hand = ({"enum": ["cube"]}, {"const": "mesh"})
+    blocks = [b for b in base["allOf"] if b["if"]["properties"]["type"] in hand]
+    blocks += [_block(n, cls.schema, {}) for n, cls in LIGHT_TYPES.items()]
+    blocks += [_block(n, cls.schema, {"flip_normals": _FLIP}) for n, cls in SHAPE_TYPES.items()]
     types = list(dict.fromkeys([*MESH_KERNELS, *LIGHT_TYPES, *SHAPE_TYPES]))  # "rectangle" is both
     return {**base, "properties": {**base["properties"], "type": {"enum": types}}, "allOf": blocks}
 

@@ -10,6 +10,9 @@ A kernel describes its object in its own space through
 - ``params()``: up to 8 floats the core reads (ShapeRecord.p);
 - ``data()``: optional float32 data (control points, grids, programs).
 
+``schema``: its kernel object's JSON Schema (properties, required), from which
+  loaders/schema.py derives the scene schema's block for the kind.
+
 ``SHAPE_TYPES`` maps scene-format type names to kernel classes;
 ``from_spec`` builds a kernel from a JSON-style dict with clear errors.
 """
@@ -35,6 +38,7 @@ class ShapeKernel(Kernel):
     type_name = "abstract"  # scene-format name, and the core's shape type name
     area_sampling = True    # the kind has area sampling: its area lights are sampled (NEE); without, they emit only where hit
     fields: dict = {}       # scene-format field -> default (None: required)
+    schema: dict = {}       # JSON Schema of the kernel object's fields (loaders/schema.py builds the block)
 
     def __init__(self, flip_normals: bool = False):
         if not isinstance(flip_normals, (bool, np.bool_)):

@@ -7,4 +7,6 @@ from . import ShapeKernel, register
 @register
 class RectangleKernel(ShapeKernel):
     type_name = "rectangle"
+    # its kernel object in the JSON Schema (loaders/schema.py adds type and flip_normals)
+    schema = {'properties': {}}
     fields = {}
