@@ -36,7 +36,13 @@ if(NOT HYBRIDGI_CUDA STREQUAL "OFF")
   endif()
 endif()
 
-set(HG_SOURCES cpp/src/bindings.cpp cpp/src/render_cpu.cpp)
+# The bindings by job: module and records, the Renderer's parts, the test hooks.
+set(HG_SOURCES
+    cpp/src/bindings/module.cpp cpp/src/bindings/records.cpp
+    cpp/src/bindings/testing_bvh.cpp cpp/src/bindings/testing_lights.cpp cpp/src/bindings/testing_bsdf.cpp
+    cpp/src/renderer/scene_upload.cpp cpp/src/renderer/light_setup.cpp cpp/src/renderer/bvh_manager.cpp
+    cpp/src/renderer/film.cpp cpp/src/renderer/render.cpp cpp/src/renderer/device_mirror.cpp
+    cpp/src/render_cpu.cpp)
 if(HG_USE_CUDA)
   list(APPEND HG_SOURCES cpp/src/render_cuda.cu)
 else()

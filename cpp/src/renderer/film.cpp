@@ -1,0 +1,79 @@
+// Camera, film sums, the mean image, its variance and the raycast AOVs.
+#include "renderer/renderer.h"
+
+namespace hg::bind {
+
+void Renderer::set_camera(In<double> to_world, float tan_half_x, float tan_half_y, u32 width, u32 height,
+                const std::string& filter, float radius, float stddev) {
+    require(to_world.ndim() == 2 && to_world.shape(0) == 4 && to_world.shape(1) == 4, "camera to_world: expected 4x4");
+    require(width >= 1 && height >= 1 && width <= 16384 && height <= 16384, "camera size out of range");
+    for (int i = 0; i < 16; ++i) cam_.to_world[i] = (float)to_world.data()[i];
+    cam_.tan_half_x = tan_half_x; cam_.tan_half_y = tan_half_y;
+    cam_.width = width; cam_.height = height;
+    require(filter == "box" || filter == "tent" || filter == "gaussian", "filter must be 'box', 'tent' or 'gaussian'");
+    require(std::isfinite(radius) && radius > 0.f && radius <= 16.f, "filter radius must be in (0, 16] pixels");
+    cam_.filter = filter == "box" ? kFilterBox : (filter == "tent" ? kFilterTent : kFilterGaussian);
+    cam_.filter_radius = filter == "box" ? 0.5f : radius;
+    cam_.filter_stddev = stddev;
+    cam_.filter_norm = 1.f;
+    if (cam_.filter == kFilterGaussian) {
+        require(std::isfinite(stddev) && stddev > 0.f, "gaussian filter stddev must be positive");
+        // Z_g = integral of g over [-r, r]; Z_f = Z_g - 2 r g(r).
+        double s = stddev, r = radius;
+        double zg = s * std::sqrt(2 * M_PI) * std::erf(r / (s * std::sqrt(2.0)));
+        double zf = zg - 2 * r * std::exp(-r * r / (2 * s * s));
+        cam_.filter_norm = (float)(zg / zf);
+    }
+    reset();
+}
+
+void Renderer::reset() {
+    size_t np = (size_t)cam_.width * cam_.height;
+    sum_.assign(3 * np, 0.0); sumsq_.assign(3 * np, 0.0); rays_.assign(np, 0);
+    spp_ = 0;
+    aov_.clear(); prim_.clear(); aov_spp_ = 0;
+}
+
+nb::dict Renderer::aovs() const {
+    require(aov_spp_ > 0, "no AOVs rendered yet (render a raycast pass with aovs=True)");
+    const size_t np = (size_t)cam_.width * cam_.height;
+    std::vector<float> depth(np), normal(3 * np), albedo(3 * np);
+    for (size_t i = 0; i < np; ++i) {
+        depth[i] = (float)(aov_[kAovChannels * i + kAovDepth] / aov_spp_);
+        for (int c = 0; c < 3; ++c) {
+            normal[3 * i + c] = (float)(aov_[kAovChannels * i + kAovNormal + c] / aov_spp_);
+            albedo[3 * i + c] = (float)(aov_[kAovChannels * i + kAovAlbedo + c] / aov_spp_);
+        }
+    }
+    std::vector<int32_t> prim(prim_), shape(np, -1);
+    for (size_t i = 0; i < np; ++i)
+        if (prim[i] != -1 && ((u32)prim[i] & kShapePrimBit)) { shape[i] = (int32_t)((u32)prim[i] & ~kShapePrimBit); prim[i] = -1; }
+    nb::dict d;
+    d["depth"] = make_array(std::move(depth), {cam_.height, cam_.width});
+    d["normal"] = make_array(std::move(normal), {cam_.height, cam_.width, 3});
+    d["albedo"] = make_array(std::move(albedo), {cam_.height, cam_.width, 3});
+    d["prim_id"] = make_array(std::move(prim), {cam_.height, cam_.width});
+    d["shape_id"] = make_array(std::move(shape), {cam_.height, cam_.width});
+    return d;
+}
+
+Out<float> Renderer::image() const {
+    size_t np = (size_t)cam_.width * cam_.height;
+    std::vector<float> img(3 * np, 0.f);
+    if (spp_ > 0) for (size_t i = 0; i < 3 * np; ++i) img[i] = (float)(sum_[i] / spp_);
+    return make_array(std::move(img), {cam_.height, cam_.width, 3});
+}
+
+Out<float> Renderer::variance() const {
+    size_t np = (size_t)cam_.width * cam_.height;
+    std::vector<float> v(3 * np, 0.f);
+    if (spp_ > 1)
+        for (size_t i = 0; i < 3 * np; ++i) {
+            double m = sum_[i] / spp_;
+            double var = (sumsq_[i] - spp_ * m * m) / (spp_ - 1.0);
+            v[i] = (float)(std::max(var, 0.0) / spp_);
+        }
+    return make_array(std::move(v), {cam_.height, cam_.width, 3});
+}
+
+}  // namespace hg::bind

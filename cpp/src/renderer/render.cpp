@@ -1,0 +1,142 @@
+// One render pass on a backend (render_api.h), and batch ray queries.
+#include <omp.h>
+#include "renderer/renderer.h"
+#include "hybridgi/integrators/bdpt.h"
+
+namespace hg::bind {
+
+nb::dict Renderer::render_pass(u32 spp, u64 seed, i32 max_depth, i32 rr_depth, int threads, const std::string& device,
+                     u32 path_flags, const std::string& integrator, i32 light_length, i32 eye_length,
+                     const std::string& mis, std::optional<std::pair<i32, i32>> strategy, bool aovs,
+                     const std::string& sampler) {
+    require(view_.positions != nullptr || view_.num_tris == 0, "no scene set");
+    require(cam_.width > 0, "no camera set");
+    require(spp >= 1, "spp must be >= 1");
+    require(max_depth == -1 || max_depth >= 1, "max_depth must be -1 or >= 1");
+    IntegratorParams ip{};
+    if (integrator == "raycast") ip.type = kIntegratorRaycast;
+    else if (integrator == "whitted") ip.type = kIntegratorWhitted;
+    else if (integrator == "path") ip.type = kIntegratorPath;
+    else if (integrator == "bdpt") ip.type = kIntegratorBdpt;
+    else throw std::invalid_argument("integrator must be 'raycast', 'whitted', 'path' or 'bdpt', got '" + integrator + "'");
+    require(mis == "power" || mis == "balance", "mis must be 'power' or 'balance'");
+    if (sampler == "independent") ip.sampler = kSamplerIndependent;
+    else if (sampler == "sobol") ip.sampler = kSamplerSobol;
+    else throw std::invalid_argument("sampler must be 'independent' or 'sobol', got '" + sampler + "'");
+    ip.max_depth = max_depth; ip.rr_depth = rr_depth; ip.light_length = light_length; ip.eye_length = eye_length;
+    ip.flags = path_flags | (mis == "balance" ? (u32)kBdptBalance : 0u);
+    if (ip.type == kIntegratorBdpt) {
+        require(max_depth >= 1 && max_depth <= kBdptMaxDepth,
+                "bdpt needs a finite max_depth in 1.." + std::to_string(kBdptMaxDepth) + " (it stores every path vertex)");
+        require(light_length >= -1 && eye_length >= -1 && eye_length != 0, "light_length must be >= -1, eye_length -1 or >= 1");
+        // light tracing maps points to pixels through the inverse camera rotation
+        const float* m = cam_.to_world;
+        float worst = 0.f;
+        for (int a = 0; a < 3; ++a)
+            for (int b = 0; b < 3; ++b) {
+                float d = m[a] * m[b] + m[4 + a] * m[4 + b] + m[8 + a] * m[8 + b];
+                worst = std::max(worst, std::fabs(d - (a == b ? 1.f : 0.f)));
+            }
+        require(worst < 1e-3f, "bdpt needs a camera to_world without scale or shear (a rotation, possibly mirrored)");
+    }
+    if (strategy) {
+        require(ip.type == kIntegratorBdpt && strategy->first >= 0 && strategy->second >= 1,
+                "strategy (s, t) needs the bdpt integrator, s >= 0 and t >= 1");
+        ip.flags |= kBdptNoMis;
+        ip.strategy_s = strategy->first; ip.strategy_t = strategy->second;
+    }
+    const size_t np = (size_t)cam_.width * cam_.height;
+    if (aovs) {
+        require(ip.type == kIntegratorRaycast, "AOVs come from the raycast integrator");
+        if (aov_.size() != kAovChannels * np) { aov_.assign(kAovChannels * np, 0.0); prim_.assign(np, -1); }
+    }
+    FilmView film{sum_.data(), sumsq_.data(), rays_.data(), cam_.width, cam_.height,
+                  aovs ? aov_.data() : nullptr, aovs ? prim_.data() : nullptr};
+    char err[512] = {0};
+    auto t0 = std::chrono::steady_clock::now();
+    if (device == "cpu") {
+        ensure_host_bvh(false);
+        if (cw_deferred_) attach_traversal();
+        cpu::set_num_threads(threads);
+        nb::gil_scoped_release nogil;
+        cpu_render_pass(view_, cam_, film, seed, spp_, spp, ip, arena_);
+    } else if (device == "cuda") {
+        bool ok;
+        {
+            nb::gil_scoped_release nogil;
+            if (!cuda_) cuda_ = cuda_create();
+            ok = cuda_ != nullptr;
+            if (!ok) snprintf(err, sizeof err, "hybridgi was built without CUDA");
+            if (ok && device_bvh() && !on_gpu()) ensure_host_bvh(false);  // "cpu-device": upload its host copy
+            if (ok && cuda_dirty_) {
+                UploadPlan plan = make_upload_plan();
+                u64 bytes = 0;
+                ok = cuda_upload_scene(cuda_, view_, sizes_, plan, &bytes, err, sizeof err);
+                if (ok) uploaded_ = plan, last_upload_bytes_ = bytes + geometry_bytes_, geometry_bytes_ = 0, upload_done();
+            }
+            if (ok) cuda_dirty_ = false;
+            if (ok) ok = cuda_render_pass(cuda_, cam_, film, seed, spp_, spp, ip, err, sizeof err);
+        }
+        if (!ok) throw std::runtime_error(std::string("CUDA: ") + err);
+    } else {
+        throw std::invalid_argument("device must be 'cpu' or 'cuda'");
+    }
+    if (aovs) aov_spp_ += spp;
+    double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    spp_ += spp;
+    u64 rays = 0;
+    for (u32 r : rays_) rays += r;
+    nb::dict st;
+    st["time_s"] = secs;
+    st["rays"] = rays;
+    st["samples"] = (u64)cam_.width * cam_.height * spp;
+    const char* tnote = "";
+    st["traversal"] = device == "cuda" ? cuda_traversal(cuda_, &tnote) : (view_.bvh.cw_nodes ? "cwbvh" : "wide");
+    st["traversal_note"] = device == "cuda" ? std::string(tnote) : cw_note_;
+    return st;
+}
+
+nb::tuple Renderer::intersect(In<float> o, In<float> d, In<float> tmax) const {
+    ensure_host_bvh(false);
+    const Vec3f* O = rows_of<Vec3f>(o, 3, "origins");
+    const Vec3f* D = rows_of<Vec3f>(d, 3, "directions");
+    size_t n = o.shape(0);
+    require(d.shape(0) == n && tmax.size() == n, "origins, directions and tmax must have the same length");
+    std::vector<float> t(n), b1(n), b2(n); std::vector<int64_t> prim(n);
+    const float* TM = tmax.data();
+    {
+        nb::gil_scoped_release nogil;
+        cpu::parallel_for(n, [&](uint64_t i) {
+            Ray r{O[i], D[i], TM[i]};
+            Hit h;
+            bool ok = trace_closest(view_, r, &h);
+            t[i] = ok ? h.t : kInf; b1[i] = ok ? h.b1 : 0.f; b2[i] = ok ? h.b2 : 0.f;
+            prim[i] = ok ? (int64_t)h.prim : -1;
+        }, 256);
+    }
+    return nb::make_tuple(make_array(std::move(t), {n}), make_array(std::move(prim), {n}),
+                          make_array(std::move(b1), {n}), make_array(std::move(b2), {n}));
+}
+
+Out<bool> Renderer::occluded(In<float> o, In<float> d, In<float> tmax) const {
+    ensure_host_bvh(false);
+    const Vec3f* O = rows_of<Vec3f>(o, 3, "origins");
+    const Vec3f* D = rows_of<Vec3f>(d, 3, "directions");
+    size_t n = o.shape(0);
+    require(d.shape(0) == n && tmax.size() == n, "origins, directions and tmax must have the same length");
+    std::vector<uint8_t> hit(n);
+    const float* TM = tmax.data();
+    {
+        nb::gil_scoped_release nogil;
+        cpu::parallel_for(n, [&](uint64_t i) {
+            Ray r{O[i], D[i], TM[i]};
+            hit[i] = trace_occluded(view_, r) ? 1 : 0;
+        }, 256);
+    }
+    std::vector<bool> dummy;
+    auto* heap = new std::vector<uint8_t>(std::move(hit));
+    nb::capsule owner(heap, [](void* p) noexcept { delete static_cast<std::vector<uint8_t>*>(p); });
+    return Out<bool>(reinterpret_cast<bool*>(heap->data()), {n}, owner);
+}
+
+}  // namespace hg::bind
