@@ -82,11 +82,11 @@ def main():
         binned_sah = None
         for builder, p in configs:
             for t in threads:
-                _core.build_bvh(b, c, builder, threads=t, passes=p)  # warm-up
+                _core.testing.build_bvh(b, c, builder, threads=t, passes=p)  # warm-up
                 runs, cpu = [], []
                 for _ in range(a.repeats):
                     c0 = time.process_time()
-                    runs.append(_core.build_bvh(b, c, builder, threads=t, passes=p))
+                    runs.append(_core.testing.build_bvh(b, c, builder, threads=t, passes=p))
                     cpu.append(1e3 * (time.process_time() - c0))
                 ms = statistics.median(r["build_ms"] for r in runs)
                 cpu_ms = statistics.median(cpu)
@@ -99,11 +99,11 @@ def main():
         # Collapse of the binned tree into the wide tree: the host walk (collapse.h) against the
         # device-portable kernels on cpu::Backend (collapse_device.h), one thread, process CPU time
         # of the collapse alone (the "cpu" figure also copies the result out of the workspace).
-        r = _core.build_bvh(b, c, "binned")
+        r = _core.testing.build_bvh(b, c, "binned")
         for mode in ("host", "cpu"):
             args = (r["nodes"], r["prim_index"], pos, idx)
-            _core.collapse_bvh(*args, mode=mode, threads=1)
-            runs = [_core.collapse_bvh(*args, mode=mode, threads=1) for _ in range(max(a.repeats, 5))]
+            _core.testing.collapse_bvh(*args, mode=mode, threads=1)
+            runs = [_core.testing.collapse_bvh(*args, mode=mode, threads=1) for _ in range(max(a.repeats, 5))]
             cpu_ms = statistics.median(x["cpu_ms"] for x in runs)
             wall = statistics.median(x["ms"] for x in runs)
             print(f"| {name} | {len(idx)} | collapse ({'host walk' if mode == 'host' else 'device code on the CPU'}) | 1 | "

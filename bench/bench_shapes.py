@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 import hybridgi as hg
+from hybridgi._core import testing
 from hybridgi.scene.analytic.cylinder import CylinderKernel
 from hybridgi.scene.analytic.disk import DiskKernel
 from hybridgi.scene.analytic.rectangle import RectangleKernel
@@ -76,7 +77,7 @@ def plugin_scenes():
 
 def measure(scene, n_rays, repeats):
     s = hg.Session(scene)
-    nodes, _ = s._core.bvh_arrays()
+    nodes, _ = testing.bvh_arrays(s._core)
     lo, hi = nodes[0, 0:3].astype(np.float64), nodes[0, 4:7].astype(np.float64)
     rng = np.random.default_rng(2)
     c, ext = (lo + hi) / 2, (hi - lo) / 2

@@ -172,10 +172,10 @@ b, c = boxes_of(pos, idx)
 mt = len(idx) / 1e6
 gpu = {}
 def timed(builder, device, reps):
-    r = _core.build_bvh(b, c, builder, device)  # warm-up (allocations, CUB temp storage)
+    r = _core.testing.build_bvh(b, c, builder, device)  # warm-up (allocations, CUB temp storage)
     ms, dev = [], []
     for _ in range(reps):
-        r = _core.build_bvh(b, c, builder, device)
+        r = _core.testing.build_bvh(b, c, builder, device)
         ms.append(r["build_ms"]); dev.append(r["device_ms"])
     return r, statistics.median(ms), statistics.median(dev)
 def builders():
@@ -191,10 +191,10 @@ section("BVH builders 1M tris", builders)
 # synchronisation; uploads excluded) against the host's walk, and the same bytes.
 def collapse():
     args = (gpu["tree"]["nodes"], gpu["tree"]["prim_index"], pos, idx)
-    _core.collapse_bvh(*args, mode="cuda")  # warm-up
-    col = [_core.collapse_bvh(*args, mode="cuda") for _ in range(5)]
+    _core.testing.collapse_bvh(*args, mode="cuda")  # warm-up
+    col = [_core.testing.collapse_bvh(*args, mode="cuda") for _ in range(5)]
     col_ms = statistics.median(x["ms"] for x in col)
-    host_col = _core.collapse_bvh(*args, mode="host")
+    host_col = _core.testing.collapse_bvh(*args, mode="host")
     same = all(np.array_equal(col[0][k], host_col[k]) for k in ("nodes", "blocks", "src"))
     row(f"| BVH collapse 1M tris | cuda | {col_ms:.2f} ms | {col_ms / mt:.2f} ms/Mtri | "
         f"host {host_col['ms']:.1f} ms; {'equal bytes' if same else 'DIFFERENT from the host collapse'} |")

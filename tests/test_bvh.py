@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import hybridgi as hg
+from hybridgi._core import testing
 from hybridgi import _core
 from hybridgi.io.obj import load_obj
 
@@ -48,7 +49,7 @@ def test_closest_and_any_hit_match_brute_force(rng, which, builder):
     assert session.stats["bvh_builder"] == builder
     o, d = random_rays(rng, 100_000, pos)
     hit = session.ray_intersect(o, d)
-    t_ref, prim_ref = _core.brute_force_intersect(pos, idx, o, d)
+    t_ref, prim_ref = _core.testing.brute_force_intersect(pos, idx, o, d)
     found = np.isfinite(t_ref)
     assert found.sum() > 20_000, "test rays should hit often"
     np.testing.assert_array_equal(np.isfinite(hit["t"]), found)
@@ -64,7 +65,7 @@ def test_closest_and_any_hit_match_brute_force(rng, which, builder):
 
 
 def _leaf_and_bounds_invariants(session, pos, idx):
-    nodes, prim_index = session._core.bvh_arrays()
+    nodes, prim_index = testing.bvh_arrays(session._core)
     raw = nodes.view(np.uint32)
     lo, hi = nodes[:, 0:3], nodes[:, 4:7]
     first, count = raw[:, 3], raw[:, 7]
@@ -97,8 +98,8 @@ def test_builder_invariants(rng, builder):
 @pytest.mark.parametrize("builder", BUILDERS)
 def test_build_is_identical_for_any_thread_count(rng, builder):
     pos, idx = random_soup(rng, 20000)
-    a = hg.Session(mesh_scene(pos, idx), threads=1, bvh_builder=builder)._core.bvh_arrays()
-    b = hg.Session(mesh_scene(pos, idx), threads=2, bvh_builder=builder)._core.bvh_arrays()
+    a = testing.bvh_arrays(hg.Session(mesh_scene(pos, idx), threads=1, bvh_builder=builder)._core)
+    b = testing.bvh_arrays(hg.Session(mesh_scene(pos, idx), threads=2, bvh_builder=builder)._core)
     np.testing.assert_array_equal(a[0].view(np.uint32), b[0].view(np.uint32))
     np.testing.assert_array_equal(a[1], b[1])
 

@@ -88,7 +88,7 @@ def direction(theta_deg, phi_deg=30.0, below=False):
 
 
 def eval_pdf(rec, wo, wi):
-    return _core.bxdf.eval_pdf(rec, wo, np.ascontiguousarray(wi, np.float32))
+    return _core.testing.bxdf.eval_pdf(rec, wo, np.ascontiguousarray(wi, np.float32))
 
 
 def is_transmissive(name):
@@ -97,7 +97,7 @@ def is_transmissive(name):
 
 def chi2_run(rec, wo, full_sphere, seed, pdf_override=None):
     def sample(u):
-        wi, _w, _pdf, valid, delta, _eta = _core.bxdf.sample(rec, wo, u)
+        wi, _w, _pdf, valid, delta, _eta = _core.testing.bxdf.sample(rec, wo, u)
         return wi, valid.astype(bool) & ~delta.astype(bool)
 
     pdf = pdf_override or (lambda w: eval_pdf(rec, wo, w)[1].astype(np.float64))
@@ -144,7 +144,7 @@ def test_weight_is_f_cos_over_pdf_and_albedo_at_most_one(name, p, angle):
     rec = record(name, p)
     wo = direction(angle)
     u = np.random.default_rng(5).random((200_000, 3), dtype=np.float32)
-    wi, w, pdf, valid, delta, eta = _core.bxdf.sample(rec, wo, u)
+    wi, w, pdf, valid, delta, eta = _core.testing.bxdf.sample(rec, wo, u)
     v = valid.astype(bool) & ~delta.astype(bool)  # (the plastics' coating lobe is delta)
     f, pdf2 = eval_pdf(rec, wo, wi[v])
     np.testing.assert_allclose(pdf[v], pdf2, rtol=2e-3, atol=1e-6)
@@ -192,7 +192,7 @@ def test_rough_dielectric_transmission_is_reciprocal_up_to_eta_squared():
 def test_mirror():
     rec = record("mirror")
     wo = direction(37.0)
-    wi, w, pdf, valid, delta, eta = _core.bxdf.sample(rec, wo, np.random.default_rng(0).random((10, 3), dtype=np.float32))
+    wi, w, pdf, valid, delta, eta = _core.testing.bxdf.sample(rec, wo, np.random.default_rng(0).random((10, 3), dtype=np.float32))
     assert valid.all() and delta.all()
     np.testing.assert_allclose(wi, np.tile([-wo[0], -wo[1], wo[2]], (10, 1)), atol=1e-7)
     np.testing.assert_allclose(w, 1.0)  # white furnace: a mirror returns all energy
@@ -205,14 +205,14 @@ def test_smooth_dielectric_fresnel_snell_and_energy(eta):
     rec = record("dielectric", [eta])
     u = np.random.default_rng(1).random((400_000, 3), dtype=np.float32)
     # Normal incidence: F = ((eta - 1) / (eta + 1))^2.
-    wi, w, pdf, valid, delta, e = _core.bxdf.sample(rec, np.array([0, 0, 1], np.float32), u)
+    wi, w, pdf, valid, delta, e = _core.testing.bxdf.sample(rec, np.array([0, 0, 1], np.float32), u)
     refl = wi[:, 2] > 0
     F0 = ((eta - 1) / (eta + 1)) ** 2
     assert abs(refl.mean() - F0) < 4 * np.sqrt(F0 * (1 - F0) / len(u))
     np.testing.assert_allclose(pdf[refl], F0, rtol=1e-5)
     # Snell at 50 degrees from outside: sin_t = sin_i / eta; energy (importance form) is exactly 1.
     wo = direction(50.0)
-    wi, w, pdf, valid, delta, e = _core.bxdf.sample(rec, wo, u)
+    wi, w, pdf, valid, delta, e = _core.testing.bxdf.sample(rec, wo, u)
     t = wi[:, 2] < 0
     sin_t = np.hypot(wi[t, 0], wi[t, 1])
     np.testing.assert_allclose(sin_t, np.sin(np.radians(50.0)) / eta, rtol=1e-5)
@@ -220,7 +220,7 @@ def test_smooth_dielectric_fresnel_snell_and_energy(eta):
     np.testing.assert_allclose(w[~t, 0], 1.0)
     # From inside beyond the critical angle: total internal reflection.
     crit = np.degrees(np.arcsin(1 / eta))
-    wi, w, pdf, valid, delta, e = _core.bxdf.sample(rec, direction(crit + 5, below=True), u[:1000])
+    wi, w, pdf, valid, delta, e = _core.testing.bxdf.sample(rec, direction(crit + 5, below=True), u[:1000])
     assert np.all(wi[:, 2] < 0) and np.all(pdf == 1.0)  # reflected back inside
 
 
@@ -228,7 +228,7 @@ def test_conductor_fresnel_at_normal_incidence():
     # F0 = ((eta - 1)^2 + k^2) / ((eta + 1)^2 + k^2); a smooth-ish lobe's weight at normal incidence tends to it.
     eta, k = 0.2, 3.9
     rec = record("rough_conductor", [eta, eta, eta, k, k, k, 0.01, 0.01])
-    wi, w, pdf, valid, delta, e = _core.bxdf.sample(rec, np.array([0, 0, 1], np.float32),
+    wi, w, pdf, valid, delta, e = _core.testing.bxdf.sample(rec, np.array([0, 0, 1], np.float32),
                                                    np.random.default_rng(4).random((1000, 3), dtype=np.float32))
     F0 = ((eta - 1) ** 2 + k ** 2) / ((eta + 1) ** 2 + k ** 2)
     np.testing.assert_allclose(w[valid.astype(bool), 0].mean(), F0, rtol=2e-3)
@@ -238,12 +238,12 @@ def test_smooth_conductor_reflects_with_fresnel():
     eta, k = (0.2, 0.9, 1.1), (3.9, 2.4, 2.2)
     rec = record("conductor", [*eta, *k])
     wo = direction(0.0)
-    wi, w, pdf, valid, delta, e = _core.bxdf.sample(rec, wo, np.zeros((4, 3), np.float32))
+    wi, w, pdf, valid, delta, e = _core.testing.bxdf.sample(rec, wo, np.zeros((4, 3), np.float32))
     assert valid.all() and delta.all()
     F0 = [((n - 1) ** 2 + kk ** 2) / ((n + 1) ** 2 + kk ** 2) for n, kk in zip(eta, k)]
     np.testing.assert_allclose(w[0], F0, rtol=1e-4)
     # Grazing incidence reflects everything.
-    wi, w, *_ = _core.bxdf.sample(rec, direction(89.99), np.zeros((1, 3), np.float32))
+    wi, w, *_ = _core.testing.bxdf.sample(rec, direction(89.99), np.zeros((1, 3), np.float32))
     assert np.all(w[0] > 0.99)
 
 
@@ -262,7 +262,7 @@ def test_rough_plastic_tables_match_rough_dielectric_albedo(dist, alpha, eta):
         rec = record(f"rough_dielectric/{dist}", [e, 0, 0, 0, 0, 0, alpha, alpha])
         for mu, q in zip(mus, quad):
             wo = np.array([np.sqrt(1 - mu * mu), 0, mu], np.float32)
-            wi, w, pdf, valid, delta, et = _core.bxdf.sample(rec, wo, u)
+            wi, w, pdf, valid, delta, et = _core.testing.bxdf.sample(rec, wo, u)
             side = (wi[:, 2] < 0) if transmit else (wi[:, 2] > 0)
             x = np.where(valid.astype(bool) & side, w[:, 0] * (et.astype(np.float64) ** 2 if transmit else 1.0), 0.0)
             se = x.std() / np.sqrt(len(x))
@@ -277,7 +277,7 @@ def test_plastic_albedo_with_a_white_base(eta):
     rec = record("plastic", [1, 1, 1, 1, 1, 1, eta])
     u = np.random.default_rng(2).random((400_000, 3), dtype=np.float32)
     for angle in (0.0, 45.0, 80.0, 89.0):
-        wi, w, pdf, valid, delta, e = _core.bxdf.sample(rec, direction(angle), u)
+        wi, w, pdf, valid, delta, e = _core.testing.bxdf.sample(rec, direction(angle), u)
         x = np.where(valid, w[:, 0], 0.0)
         assert abs(x.mean() - 1.0) < 2e-3 + 4 * x.std() / np.sqrt(len(x)), (angle, x.mean())
 
@@ -289,7 +289,7 @@ def test_plastic_coating_is_fresnel_weighted_delta():
     rec = record("plastic", [*d, *s, eta])
     for angle in (10.0, 60.0, 85.0):
         wo = direction(angle)
-        wi, w, pdf, valid, delta, e = _core.bxdf.sample(rec, wo, np.array([[0.3, 0.3, 0.0]], np.float32))
+        wi, w, pdf, valid, delta, e = _core.testing.bxdf.sample(rec, wo, np.array([[0.3, 0.3, 0.0]], np.float32))
         c = wo[2]
         st = np.sqrt(1 - c * c) / eta
         ct = np.sqrt(1 - st * st)
@@ -308,7 +308,7 @@ def test_thin_dielectric(eta):
     u = np.random.default_rng(3).random((200_000, 3), dtype=np.float32)
     for angle, below in ((0.0, False), (50.0, False), (75.0, True)):
         wo = direction(angle, below=below)
-        wi, w, pdf, valid, delta, e = _core.bxdf.sample(rec, wo, u)
+        wi, w, pdf, valid, delta, e = _core.testing.bxdf.sample(rec, wo, u)
         assert valid.all() and delta.all() and np.all(e == 1.0)
         np.testing.assert_allclose(w, 1.0)  # no absorption, no radiance scaling
         refl = wi[:, 2] * wo[2] > 0
@@ -355,7 +355,7 @@ def test_components_match_mitsuba_values():
     for case in data["delta"]:
         rec = record(case["record"], case["p"])
         for s in case["samples"]:
-            wi, w, pdf, valid, delta, e = _core.bxdf.sample(rec, np.array(s["wo"], np.float32),
+            wi, w, pdf, valid, delta, e = _core.testing.bxdf.sample(rec, np.array(s["wo"], np.float32),
                                                            np.array([[0.3, 0.3, 0.0]], np.float32))
             assert valid[0] and delta[0], case["label"]
             np.testing.assert_allclose(wi[0], s["wi"], atol=1e-6, err_msg=case["label"])

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import hybridgi as hg
+from hybridgi._core import testing
 from hybridgi import _core
 
 from conftest import mesh_scene
@@ -22,7 +23,7 @@ def tree_of(pos, idx, builder, extra_boxes=None):
     if extra_boxes is not None:
         b = np.ascontiguousarray(np.concatenate([b, extra_boxes]), np.float32)
         c = np.ascontiguousarray(np.concatenate([c, (extra_boxes[:, :3] + extra_boxes[:, 3:]) / 2]), np.float32)
-    return _core.build_bvh(b, c, builder)
+    return _core.testing.build_bvh(b, c, builder)
 
 
 def assert_same_wide(a, b):
@@ -70,7 +71,7 @@ def wide_walk_invariants(w, prim_index, nodes2, num_tris):
 
 def both(pos, idx, r, num_tris=-1, threads=0):
     args = (r["nodes"], r["prim_index"], pos, idx, num_tris)
-    return _core.collapse_bvh(*args, mode="host"), _core.collapse_bvh(*args, mode="cpu", threads=threads)
+    return _core.testing.collapse_bvh(*args, mode="host"), _core.testing.collapse_bvh(*args, mode="cpu", threads=threads)
 
 
 @pytest.mark.parametrize("builder", ["binned", "ploc"])
@@ -84,7 +85,7 @@ def test_device_collapse_equals_host_collapse(rng, builder):
     # 1 and 2 threads give the same bytes
     pos, idx = random_soup(rng, 30000)
     r = tree_of(pos, idx, builder)
-    one, two = (_core.collapse_bvh(r["nodes"], r["prim_index"], pos, idx, mode="cpu", threads=t) for t in (1, 2))
+    one, two = (_core.testing.collapse_bvh(r["nodes"], r["prim_index"], pos, idx, mode="cpu", threads=t) for t in (1, 2))
     assert_same_wide(one, two)
 
 
@@ -143,9 +144,9 @@ def test_collapse_hook_rejects_bad_trees():
     bad = r["nodes"].copy()
     bad.view(np.uint32)[0, 3] = 0  # the root's children at itself
     with pytest.raises(ValueError, match="children out of range"):
-        _core.collapse_bvh(bad, r["prim_index"], pos, idx)
+        _core.testing.collapse_bvh(bad, r["prim_index"], pos, idx)
     with pytest.raises(ValueError, match="mode must be"):
-        _core.collapse_bvh(r["nodes"], r["prim_index"], pos, idx, mode="gpu")
+        _core.testing.collapse_bvh(r["nodes"], r["prim_index"], pos, idx, mode="gpu")
 
 
 # --------------------------------------------------------------------------- the device path in a Session
@@ -160,9 +161,9 @@ def device_session(scene, **kw):
 
 
 def assert_same_session_bvh(a, b):
-    for x, y in zip(a._core.wide_arrays(), b._core.wide_arrays()):
+    for x, y in zip(testing.wide_arrays(a._core), testing.wide_arrays(b._core)):
         np.testing.assert_array_equal(x, y)
-    for x, y in zip(a._core.bvh_arrays(), b._core.bvh_arrays()):
+    for x, y in zip(testing.bvh_arrays(a._core), testing.bvh_arrays(b._core)):
         np.testing.assert_array_equal(x.view(np.uint32), y.view(np.uint32))
 
 
@@ -212,8 +213,8 @@ def assert_exact_refit(s, pos, idx, before):
     had (`before`: wide_arrays() then), leaf boxes = union of their moved triangles' boxes,
     interior boxes = union of the children's, every wide lane the box of its binary node,
     every block lane its triangle's moved vertices."""
-    nodes, prim = s._core.bvh_arrays()
-    wn, wb, src = s._core.wide_arrays()
+    nodes, prim = testing.bvh_arrays(s._core)
+    wn, wb, src = testing.wide_arrays(s._core)
     np.testing.assert_array_equal(wn[:, 48:64], before[0][:, 48:64])  # children and counts
     np.testing.assert_array_equal(wb[:, 36:40], before[1][:, 36:40])  # block primitives
     np.testing.assert_array_equal(src, before[2])
@@ -246,7 +247,7 @@ def test_device_refit_is_exact(rng):
     pos, idx = spot_mesh()
     scene = mesh_scene(pos, idx)
     dev = device_session(scene, bvh_update="refit")
-    before = [a.copy() for a in dev._core.wide_arrays()]
+    before = [a.copy() for a in testing.wide_arrays(dev._core)]
     moved = wave(pos, 0.08)
     scene.set_vertices("mesh", moved)
     dev.ray_test(np.zeros((1, 3)), [[0, 0, 1]])
@@ -266,7 +267,7 @@ def test_a_too_deep_ploc_tree_falls_back_to_binned_sah(rng):
     ss = []
     for sc, builder, where in zip(scenes, ("ploc", "ploc", "binned"), ("cpu", "cpu-device", "cpu")):
         s = hg.Session(sc, bvh_builder=builder, bvh_update="refit")
-        s._core.set_bvh_max_depth(8)
+        testing.set_bvh_max_depth(s._core, 8)
         s._core.set_bvh_options(builder, s.bvh_update, 1.3, where)
         s._scene_version = None
         s._upload()
@@ -284,7 +285,7 @@ def test_a_too_deep_ploc_tree_falls_back_to_binned_sah(rng):
     ref = hg.Session(mesh_scene(pos, idx)).ray_intersect(o, d)  # default depth limit
     for s in (host, dev):
         np.testing.assert_array_equal(s.ray_intersect(o, d)["t"], ref["t"])
-    before = [a.copy() for a in dev._core.wide_arrays()]
+    before = [a.copy() for a in testing.wide_arrays(dev._core)]
     moved = wave(pos, 0.05)
     for sc in scenes:
         sc.set_vertices("mesh", moved)
@@ -301,7 +302,7 @@ def test_a_too_deep_ploc_tree_falls_back_to_binned_sah(rng):
 def test_bvh_max_depth_hook_checks_its_range(depth):
     s = hg.Session(hg.cornell_box())
     with pytest.raises(ValueError, match="max_depth must be in 1..60"):
-        s._core.set_bvh_max_depth(depth)
+        testing.set_bvh_max_depth(s._core, depth)
 
 
 def test_device_refit_of_moved_shapes_equals_the_host_refit(rng):
@@ -313,7 +314,7 @@ def test_device_refit_of_moved_shapes_equals_the_host_refit(rng):
     host = hg.Session(scenes[0], bvh_builder="ploc", bvh_update="refit")
     dev = device_session(scenes[1], bvh_update="refit")
     assert_same_session_bvh(host, dev)
-    before = [a.copy() for a in dev._core.wide_arrays()]
+    before = [a.copy() for a in testing.wide_arrays(dev._core)]
     for sc in scenes:
         move_shapes(sc, 1)
     o = rng.uniform(-0.95, 0.95, (20_000, 3))
@@ -322,7 +323,7 @@ def test_device_refit_of_moved_shapes_equals_the_host_refit(rng):
     assert host.stats["bvh_update"] == dev.stats["bvh_update"] == "refit"
     assert dev.stats["sah_cost"] == pytest.approx(host.stats["sah_cost"], rel=1e-9)
     assert_same_session_bvh(host, dev)
-    after = dev._core.wide_arrays()
+    after = testing.wide_arrays(dev._core)
     np.testing.assert_array_equal(after[0][:, 48:64], before[0][:, 48:64])  # same children and counts
     np.testing.assert_array_equal(after[1], before[1])  # blocks: no vertex moved, shape ids kept
     assert not np.array_equal(after[0], before[0])  # but the lanes' boxes moved

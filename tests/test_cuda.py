@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import hybridgi as hg
+from hybridgi._core import testing
 from hybridgi import _core
 
 from test_render import block_z, load_reference, noise_variance
@@ -74,13 +75,13 @@ def test_cuda_radix_sort_and_scan_equal_numpy(dtype):
     keys[: n // 3] = keys[0]
     vals = rng.permutation(n).astype(np.uint32)
     for bits in (8 * np.dtype(dtype).itemsize, 30):
-        sk, sv = _core.radix_sort_pairs(keys, vals, bits, "cuda")
+        sk, sv = _core.testing.radix_sort_pairs(keys, vals, bits, "cuda")
         mask = dtype((1 << bits) - 1) if bits < 8 * np.dtype(dtype).itemsize else np.iinfo(dtype).max
         order = np.argsort(keys & mask, kind="stable")
         np.testing.assert_array_equal(sk, keys[order])
         np.testing.assert_array_equal(sv, vals[order])
     x = rng.integers(0, 5, n).astype(np.uint32)
-    out, total = _core.exclusive_scan(x, "cuda")
+    out, total = _core.testing.exclusive_scan(x, "cuda")
     np.testing.assert_array_equal(out, np.concatenate([[0], np.cumsum(x, dtype=np.uint64)[:-1]]))
     assert total == int(x.sum())
 
@@ -89,9 +90,9 @@ def test_cuda_radix_sort_and_scan_equal_numpy(dtype):
 def test_cuda_ploc_tree_is_valid_and_matches_the_cpu_quality():
     from test_ploc import boxes_of, torus, tree_invariants
     b, c = boxes_of(*torus(500, 250))
-    g = _core.build_bvh(b, c, "ploc", "cuda")
-    cpu = _core.build_bvh(b, c, "ploc", "cpu")
-    binned = _core.build_bvh(b, c, "binned", "cpu")
+    g = _core.testing.build_bvh(b, c, "ploc", "cuda")
+    cpu = _core.testing.build_bvh(b, c, "ploc", "cpu")
+    binned = _core.testing.build_bvh(b, c, "binned", "cpu")
     tree_invariants(g, b[:, :3], b[:, 3:])
     assert g["sah_cost"] <= 1.10 * binned["sah_cost"]
     assert abs(g["sah_cost"] - cpu["sah_cost"]) <= 0.03 * cpu["sah_cost"]  # FMA rounding may change ties
@@ -131,14 +132,14 @@ def test_cuda_collapse_equals_host_collapse(builder):
             continue  # (the 1M PLOC build on the CPU takes seconds; binned covers the size)
         r = tree_of(pos, idx, builder)
         args = (r["nodes"], r["prim_index"], pos, idx)
-        assert_same_wide(_core.collapse_bvh(*args, mode="host"), _core.collapse_bvh(*args, mode="cuda"))
+        assert_same_wide(_core.testing.collapse_bvh(*args, mode="host"), _core.testing.collapse_bvh(*args, mode="cuda"))
     rng = np.random.default_rng(3)  # with shape primitives (ids >= num_tris)
     from test_bvh import random_soup
     pos, idx = random_soup(rng, 3000)
     lo = rng.uniform(-1, 1, (700, 3))
     r = tree_of(pos, idx, builder, np.concatenate([lo, lo + 0.1], 1).astype(np.float32))
     args = (r["nodes"], r["prim_index"], pos, idx, len(idx))
-    assert_same_wide(_core.collapse_bvh(*args, mode="host"), _core.collapse_bvh(*args, mode="cuda"))
+    assert_same_wide(_core.testing.collapse_bvh(*args, mode="host"), _core.testing.collapse_bvh(*args, mode="cuda"))
 
 
 @gpu
@@ -150,9 +151,9 @@ def test_cuda_session_builds_and_collapses_on_the_device():
     assert s.stats["bvh_builder"] == "ploc (cuda)" and s.stats["bvh_update"] == "build"
     plan = s.upload_plan()
     assert plan["bvh_nodes"][0] == "device" and plan["bvh_blocks"][0] == "device"
-    nodes, prim = s._core.bvh_arrays()  # downloaded on demand
-    host = _core.collapse_bvh(nodes, prim, pos, idx, mode="host")
-    wn, wb, src = s._core.wide_arrays()
+    nodes, prim = testing.bvh_arrays(s._core)  # downloaded on demand
+    host = _core.testing.collapse_bvh(nodes, prim, pos, idx, mode="host")
+    wn, wb, src = testing.wide_arrays(s._core)
     np.testing.assert_array_equal(wn, host["nodes"])
     np.testing.assert_array_equal(wb, host["blocks"])
     np.testing.assert_array_equal(src, host["src"])
@@ -176,7 +177,7 @@ def _refit_exactly_with_brute_force_hits(s, scenes, pos, idx, amp, seed, rays):
     from test_bvh import random_rays
     from test_collapse import assert_exact_refit
     from test_dynamic import wave
-    before = [a.copy() for a in s._core.wide_arrays()]
+    before = [a.copy() for a in testing.wide_arrays(s._core)]
     moved = wave(pos, amp)
     for sc in scenes:
         sc.set_vertices("mesh", moved)
@@ -184,7 +185,7 @@ def _refit_exactly_with_brute_force_hits(s, scenes, pos, idx, amp, seed, rays):
     hit = s.ray_intersect(o, d)
     assert s.stats["bvh_update"] == "refit"
     assert_exact_refit(s, moved, idx, before)
-    t_ref, _ = _core.brute_force_intersect(moved, idx, o, d)
+    t_ref, _ = _core.testing.brute_force_intersect(moved, idx, o, d)
     np.testing.assert_array_equal(hit["t"], t_ref)
 
 
@@ -202,7 +203,7 @@ def test_cuda_too_deep_ploc_tree_falls_back_to_a_binned_tree_refit_on_the_device
     s = hg.Session(scenes[0], device="cuda", bvh_update="refit")
     ref = hg.Session(scenes[1], bvh_builder="binned", bvh_update="refit")
     for x in (s, ref):
-        x._core.set_bvh_max_depth(8)
+        testing.set_bvh_max_depth(x._core, 8)
         x._scene_version = None
         x._upload()
     assert s.stats["bvh_builder"] == "binned", s.stats["bvh_builder"]

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import hybridgi as hg
+from hybridgi._core import testing
 from hybridgi import _core
 from hybridgi.scene.analytic.cylinder import CylinderKernel
 from hybridgi.scene.analytic.disk import DiskKernel
@@ -41,8 +42,8 @@ def compare_traversals(session, o, d, tmax=None, max_tie_fraction=1e-3, mesh=Non
     n = len(o)
     tmax = np.full(n, np.inf, np.float32) if tmax is None else np.ascontiguousarray(tmax, np.float32)
     o, d = np.ascontiguousarray(o, np.float32), np.ascontiguousarray(d, np.float32)
-    tw, pw, b1w, b2w, aw, _ = session._core.trace_test(o, d, tmax, "wide", STACK)
-    tc, pc, b1c, b2c, ac, ovf = session._core.trace_test(o, d, tmax, "cwbvh", STACK)
+    tw, pw, b1w, b2w, aw, _ = testing.trace_test(session._core, o, d, tmax, "wide", STACK)
+    tc, pc, b1c, b2c, ac, ovf = testing.trace_test(session._core, o, d, tmax, "cwbvh", STACK)
     found = np.isfinite(tw)
     np.testing.assert_array_equal(np.isfinite(tc), found)
     # Ties: two primitives at the same t, or within a few ulps of it (the triangle test's range
@@ -59,7 +60,7 @@ def compare_traversals(session, o, d, tmax=None, max_tie_fraction=1e-3, mesh=Non
         pos, idx = mesh
         k = np.nonzero(found & ~same)[0]
         for prim, t in ((pw[k], tw[k]), (pc[k], tc[k])):
-            tt = np.array([_core.brute_force_intersect(pos, idx[p:p + 1], o[i:i + 1], d[i:i + 1])[0][0]
+            tt = np.array([_core.testing.brute_force_intersect(pos, idx[p:p + 1], o[i:i + 1], d[i:i + 1])[0][0]
                            for i, p in zip(k, prim)])
             np.testing.assert_allclose(tt, t, rtol=1e-6)
     assert ties <= max_tie_fraction * max(found.sum(), 1), (ties, found.sum())
@@ -69,21 +70,21 @@ def compare_traversals(session, o, d, tmax=None, max_tie_fraction=1e-3, mesh=Non
     if finite_math:
         np.testing.assert_array_equal(aw.astype(bool), found)
     assert ovf == 0, f"{ovf} rays overflowed the {STACK}-entry stack"
-    t2, p2, _, _, a2, ovf2 = session._core.trace_test(o, d, tmax, "cwbvh", 2)
+    t2, p2, _, _, a2, ovf2 = testing.trace_test(session._core, o, d, tmax, "cwbvh", 2)
     np.testing.assert_array_equal(np.isfinite(t2), found)
     assert np.all(np.abs(t2[found] - tw[found]) <= 4e-7 * np.abs(tw[found]))
     np.testing.assert_array_equal(a2, aw)
     # Nothing closer than the closest hit (any-hit over a range ending just before it).
     if found.any():
         short = (tw[found] * np.float32(0.999)).astype(np.float32)
-        _, _, _, _, a_short, _ = session._core.trace_test(o[found], d[found], short, "cwbvh", STACK)
+        _, _, _, _, a_short, _ = testing.trace_test(session._core, o[found], d[found], short, "cwbvh", STACK)
         assert not a_short.any()
     return found, ties, ovf2
 
 
 def check_conversion(session):
     """Independent check of the compressed tree against the wide tree it came from."""
-    a = session._core.cwbvh_arrays()
+    a = testing.cwbvh_arrays(session._core)
     cw = a["nodes"].reshape(-1).view(CW_DTYPE)
     wide = a["wide_nodes"].reshape(-1).view(WIDE_DTYPE)
     n = len(wide)
@@ -319,7 +320,7 @@ def test_meshes_and_analytic_shapes(rng, builder):
     s = hg.Session(scene, bvh_builder=builder)
     o, d = random_rays(rng, 40_000, pos)
     found, _, _ = compare_traversals(s, o, d)
-    tc, pc = s._core.trace_test(o, d, np.full(len(o), np.inf, np.float32), "cwbvh", STACK)[:2]
+    tc, pc = testing.trace_test(s._core, o, d, np.full(len(o), np.inf, np.float32), "cwbvh", STACK)[:2]
     shape_hits = (pc >= 0) & ((pc & 0x80000000) != 0)
     assert found.sum() > 10_000 and shape_hits.sum() > 2000
     check_conversion(s)
@@ -336,19 +337,19 @@ def test_alpha_cutouts(rng):
     assert found.sum() > 5000
     # the cut-outs matter: the same scene without them has other hits on many rays
     opaque, _ = mixed_scene(np.random.default_rng(99))
-    t_opaque = hg.Session(opaque)._core.trace_test(o, d, np.full(len(o), np.inf, np.float32), "cwbvh", STACK)[0]
-    t_alpha = s._core.trace_test(o, d, np.full(len(o), np.inf, np.float32), "cwbvh", STACK)[0]
+    t_opaque = testing.trace_test(hg.Session(opaque)._core, o, d, np.full(len(o), np.inf, np.float32), "cwbvh", STACK)[0]
+    t_alpha = testing.trace_test(s._core, o, d, np.full(len(o), np.inf, np.float32), "cwbvh", STACK)[0]
     assert (t_opaque != t_alpha).mean() > 0.05
 
 
 def test_conversion_is_deterministic():
     pos, idx = torus(300, 150)
     s = session_for(pos, idx, "ploc")
-    a, b = s._core.cwbvh_arrays(1), s._core.cwbvh_arrays(2)
+    a, b = testing.cwbvh_arrays(s._core, 1), testing.cwbvh_arrays(s._core, 2)
     for k in a:
         np.testing.assert_array_equal(a[k], b[k])
     s2 = session_for(pos, idx, "ploc")
-    c = s2._core.cwbvh_arrays(2)
+    c = testing.cwbvh_arrays(s2._core, 2)
     np.testing.assert_array_equal(a["nodes"], c["nodes"])
 
 

@@ -5,12 +5,13 @@ cuda backend the session's own uploads happen too, and the plans must be the sam
 import numpy as np
 
 import hybridgi as hg
+from hybridgi._core import testing
 from hybridgi.scene import shapes
 
 
 def _session(scene, device):
     s = hg.Session(scene, device=device)
-    s._core.mark_uploaded()  # as after a successful upload: the device copy is current
+    testing.mark_uploaded(s._core)  # as after a successful upload: the device copy is current
     return s
 
 
@@ -56,7 +57,7 @@ def test_growing_the_arrays_sends_them_whole_and_freed_rows_are_sent(device):
     scene.add_node(hg.Node("extra", kernel=shapes.cube(), transform=np.diag([0.1, 0.1, 0.1, 1.0])))
     plan = s.upload_plan()
     assert plan["positions"][0] == "full" and plan["indices"][0] == "full"
-    s._core.mark_uploaded()
+    testing.mark_uploaded(s._core)
     first = scene.find("small-box")
     _, _, t0, nt = s._storages.meshes.ranges[id(first)]
     scene.remove_node(first)  # not the last range: the arrays keep their size, the slots are freed
@@ -88,7 +89,7 @@ def test_reported_rows_cover_every_changed_row(rng, device):
             assert a.shape == b.shape
             changed = np.nonzero(np.any((a != b).reshape(len(a), -1), axis=1))[0]
             assert _covered(plan[k], changed, row_bytes), (k, changed, plan[k])
-        s._core.mark_uploaded()
+        testing.mark_uploaded(s._core)
 
 
 def test_device_failures_become_user_errors():

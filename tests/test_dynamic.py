@@ -40,7 +40,7 @@ def test_refit_boxes_contain_moved_triangles_and_hits_match_a_rebuild(rng, build
     hit = s.ray_intersect(o, d)
     assert s.stats["bvh_update"] == "refit" and s.stats["bvh_refits"] == 1 and s.stats["bvh_builds"] == 1
     _leaf_and_bounds_invariants(s, moved, idx)  # every box holds its moved triangles / children
-    t_ref, prim_ref = _core.brute_force_intersect(moved, idx, o, d)
+    t_ref, prim_ref = _core.testing.brute_force_intersect(moved, idx, o, d)
     found = np.isfinite(t_ref)
     assert found.sum() > 20_000
     np.testing.assert_array_equal(np.isfinite(hit["t"]), found)

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 import hybridgi as hg
+from hybridgi._core import testing
 from chi2 import ChiSquareTest, SphericalDomain
 
 H, W = 8, 16
@@ -53,7 +54,7 @@ def test_envmap_sampling_matches_its_density(rotate):
     store = {}
 
     def sample(u):
-        wi, pdf, dist = s._core.sample_lights(np.repeat(x, len(u), axis=0), np.ascontiguousarray(u, np.float32))
+        wi, pdf, dist = testing.sample_lights(s._core, np.repeat(x, len(u), axis=0), np.ascontiguousarray(u, np.float32))
         store.update(wi=wi, pdf=pdf)
         return wi, pdf > 0
 

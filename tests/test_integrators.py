@@ -12,6 +12,7 @@ import pytest
 from scipy import stats
 
 import hybridgi as hg
+from hybridgi._core import testing
 from hybridgi.errors import HybridGIError, SceneError, SceneWarning
 from hybridgi.loaders.mitsuba_xml import UnsupportedError
 from hybridgi.scene import shapes
@@ -519,7 +520,7 @@ def test_mis_weights_sum_to_one(scene):
     for k in (1, 2, 3, 5):
         for ll, el, mis in [(-1, -1, "power"), (-1, -1, "balance"), (2, -1, "power"), (-1, 3, "power"),
                             (0, -1, "power"), (1, 2, "balance")]:
-            w, delta = core.bdpt_mis_check(100, k, seed=k, light_length=ll, eye_length=el, mis=mis)
+            w, delta = testing.bdpt_mis_check(core, 100, k, seed=k, light_length=ll, eye_length=el, mis=mis)
             smax = k if ll < 0 else min(ll, k)
             tmax = k + 1 if el < 0 else min(el, k + 1)
             longest = max(tmax, smax + tmax - 1) if smax >= 1 else tmax  # s = 1 needs no light subpath
@@ -616,13 +617,13 @@ def test_light_emission_sampling_chi2(kind):
     store = {}
 
     def sample(u):
-        p, n, d, pp, pd, ok = core.sample_light_emission(0, np.ascontiguousarray(u, np.float32))
+        p, n, d, pp, pd, ok = testing.sample_light_emission(core, 0, np.ascontiguousarray(u, np.float32))
         store.update(p=p, n=n, d=d, pp=pp, pd=pd, ok=ok.astype(bool))
         return d.astype(np.float64), ok.astype(bool)
 
     def pdf(d):
         n = np.broadcast_to(store["n"][0], d.shape).astype(np.float32)
-        return core.light_emission_pdf(0, np.ascontiguousarray(n), np.ascontiguousarray(d, np.float32))
+        return testing.light_emission_pdf(core, 0, np.ascontiguousarray(n), np.ascontiguousarray(d, np.float32))
 
     r = ChiSquareTest(SphericalDomain(), sample, pdf, 4, sample_count=CHI2_N, res=(32, 64), seed=7,
                       expected_mass=1.0, mass_tol=3e-3).run(CHI2_ALPHA)
@@ -631,7 +632,7 @@ def test_light_emission_sampling_chi2(kind):
     assert ok.mean() > 0.999
     # the density each sample reports is the one pdf() gives (an envmap sample on a texel edge may
     # be looked up in the neighbouring texel: allow that for a few)
-    rel = np.abs(store["pd"][ok] / core.light_emission_pdf(0, store["n"][ok], store["d"][ok]) - 1)
+    rel = np.abs(store["pd"][ok] / testing.light_emission_pdf(core, 0, store["n"][ok], store["d"][ok]) - 1)
     assert np.mean(rel < 1e-4) > (0.99 if kind == "envmap" else 0.99999), np.mean(rel < 1e-4)
     p = store["p"][ok].astype(np.float64)
     if kind in ("constant", "envmap", "sky"):  # origins uniform on the disk of the bounding sphere facing the light
@@ -672,10 +673,10 @@ def test_shape_light_emission_positions_have_the_reported_area_density():
                            material=hg.Material("lamp", reflectance=0.0), emitter=hg.AreaEmitter(radiance=(1.0, 1.0, 1.0))))
     core = hg.Session(hg.Scene(root, camera=hg.Camera(width=8, height=8)))._core
     u = np.random.default_rng(3).random((400_000, 4)).astype(np.float32)
-    p, n, d, pp, pd, ok = core.sample_light_emission(0, u)
+    p, n, d, pp, pd, ok = testing.sample_light_emission(core, 0, u)
     ok = ok.astype(bool)
     assert ok.all()
-    np.testing.assert_allclose(core.light_emission_pdf_pos(0, p, n), pp, rtol=1e-5)
+    np.testing.assert_allclose(testing.light_emission_pdf_pos(core, 0, p, n), pp, rtol=1e-5)
     area = _ellipsoid_area(*radii)
     w = 1.0 / pp.astype(np.float64)
     assert abs(w.mean() / area - 1) < 4 * w.std() / np.sqrt(len(w)) / area + 1e-4
@@ -701,10 +702,10 @@ def test_light_emission_chi2_rejects_a_wrong_density():
     # CPU only: the emission hooks run on the host.
     # cosine-weighted emission tested against a uniform-hemisphere density
     core = hg.Session(_emission_scene("area"))._core
-    n0 = core.sample_light_emission(0, np.full((1, 4), 0.5, np.float32))[1][0].astype(np.float64)
+    n0 = testing.sample_light_emission(core, 0, np.full((1, 4), 0.5, np.float32))[1][0].astype(np.float64)
 
     def sample(u):
-        d = core.sample_light_emission(0, np.ascontiguousarray(u, np.float32))[2]
+        d = testing.sample_light_emission(core, 0, np.ascontiguousarray(u, np.float32))[2]
         return d.astype(np.float64)
 
     r = ChiSquareTest(SphericalDomain(), sample, lambda d: np.where(d @ n0 > 0, 1 / (2 * np.pi), 0.0), 4,
@@ -723,7 +724,7 @@ GIVEN = np.array([0.35, -0.2, 0.9], np.float32) / np.linalg.norm([0.35, -0.2, 0.
 def test_bdpt_vertex_sampling_chi2(absorb, light_mode):
     # BDPT picks a component by weight (absorption: the rest), samples it, and reports the
     # mixture density sum_i q_i p_i; delta (mirror) samples are not part of that density.
-    bx = _core.bxdf
+    bx = _core.testing.bxdf
     store = {}
 
     def sample(u):

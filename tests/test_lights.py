@@ -13,6 +13,7 @@ import pytest
 from scipy import stats
 
 import hybridgi as hg
+from hybridgi._core import testing
 import hybridgi.scene.shapes as shapes
 
 from chi2 import ChiSquareTest, SphericalDomain
@@ -100,7 +101,7 @@ def test_sampled_pdf_is_the_pdf_for_every_light(env, selection):
     x = _points(n, 7)
     u = np.random.default_rng(8).random((n, 3)).astype(np.float32)
     for k in [-1] + list(range(len(kinds))):  # k = -1: `one` (light chosen by p_L); k: light k alone (`all`)
-        d = s._core.light_samples(x, u, k)
+        d = testing.light_samples(s._core, x, u, k)
         light, pdf, delta = d["light"], d["pdf"].astype(np.float64), d["delta"].astype(bool)
         sel = p_sel[light] if k < 0 else np.ones(n)
         ok = pdf > 0
@@ -112,11 +113,11 @@ def test_sampled_pdf_is_the_pdf_for_every_light(env, selection):
                 # Delta lights: the "pdf" is the selection probability alone; MIS never sees them.
                 assert delta[m].all(), kind
                 np.testing.assert_allclose(pdf[m], sel[m], rtol=1e-6, err_msg=kind)
-                again = s._core.light_pdfs(int(j), x[m], d["p"][m], d["n"][m], d["wi"][m], k >= 0)
+                again = testing.light_pdfs(s._core, int(j), x[m], d["p"][m], d["n"][m], d["wi"][m], k >= 0)
                 assert np.all(again == 0), kind
                 continue
             assert not delta[m].any(), kind
-            again = s._core.light_pdfs(int(j), x[m], d["p"][m], d["n"][m], d["wi"][m], k >= 0).astype(np.float64)
+            again = testing.light_pdfs(s._core, int(j), x[m], d["p"][m], d["n"][m], d["wi"][m], k >= 0).astype(np.float64)
             np.testing.assert_allclose(pdf[m], again, rtol=2e-5, err_msg=f"{kind} (k={k})")
             # The value is the light's emission along the sampled direction.
             if kind == "area":
@@ -127,7 +128,7 @@ def test_sampled_pdf_is_the_pdf_for_every_light(env, selection):
                 np.testing.assert_allclose(wi, d["wi"][m], atol=1e-4)
                 np.testing.assert_allclose(np.linalg.norm(d["p"][m] - x[m], axis=1), d["dist"][m], rtol=1e-5)
             else:
-                rad, env_pdf = s._core.environment(d["wi"][m])
+                rad, env_pdf = testing.environment(s._core, d["wi"][m])
                 np.testing.assert_allclose(d["value"][m], rad, rtol=1e-5, atol=1e-7)
                 np.testing.assert_allclose(pdf[m], env_pdf * (sel[m]), rtol=2e-5)
                 assert np.all(np.isinf(d["dist"][m]))
@@ -138,7 +139,7 @@ def test_a_one_sided_light_is_not_sampled_from_behind():
     s = all_lights_scene("constant", device="cpu")
     k = _kinds(s).index("area")  # the lamp faces down (-y)
     x = np.array([[-0.4, 1.6, 0.3], [-0.4, 1.2, 0.3]], np.float32)
-    d = s._core.light_samples(x, np.full((2, 3), 0.5, np.float32), k)
+    d = testing.light_samples(s._core, x, np.full((2, 3), 0.5, np.float32), k)
     assert d["pdf"][0] == 0 and np.all(d["value"][0] == 0) and d["pdf"][1] > 0
 
 
@@ -154,11 +155,11 @@ def _sky_chi2(s, seed, pdf=None, res=(48, 96)):
     store = {}
 
     def sample(u):
-        d = s._core.light_samples(np.repeat(x, len(u), axis=0), np.ascontiguousarray(u, np.float32))
+        d = testing.light_samples(s._core, np.repeat(x, len(u), axis=0), np.ascontiguousarray(u, np.float32))
         store.update(d)
         return d["wi"], d["pdf"] > 0
 
-    ref = pdf or (lambda w: s._core.environment(np.ascontiguousarray(w, np.float32))[1].astype(np.float64))
+    ref = pdf or (lambda w: testing.environment(s._core, np.ascontiguousarray(w, np.float32))[1].astype(np.float64))
     return ChiSquareTest(SphericalDomain(), sample, ref, 3, sample_count=300_000, res=res, seed=seed,
                          expected_mass=1.0, mass_tol=3e-3), store
 
@@ -192,7 +193,7 @@ def test_sky_chi2_rejects_a_density_without_the_sun():
     cos_a = np.cos(np.radians(6.0))
 
     def wrong(w):
-        p = s._core.environment(np.ascontiguousarray(w, np.float32))[1].astype(np.float64)
+        p = testing.environment(s._core, np.ascontiguousarray(w, np.float32))[1].astype(np.float64)
         return np.where(w @ sd >= cos_a, 0.5 * p, p)
 
     t, _ = _sky_chi2(s, seed=30, pdf=wrong)
@@ -209,7 +210,7 @@ def test_sun_cone_share_at_the_real_aperture():
     sun = np.array([np.cos(e), 0.0, np.sin(e)])
     s = _sky_session(sun, turbidity=3.0)
     n = 200_000
-    d = s._core.light_samples(np.zeros((n, 3), np.float32), np.random.default_rng(4).random((n, 3)).astype(np.float32))
+    d = testing.light_samples(s._core, np.zeros((n, 3), np.float32), np.random.default_rng(4).random((n, 3)).astype(np.float32))
     w = d["wi"].astype(np.float64)
     one_minus_cos = 1 - w @ sun
     half = np.radians(0.5 * 0.5358)
@@ -238,7 +239,7 @@ def _mc_power(s, k, center, radius, n, outward, seed):
     rng = np.random.default_rng(seed)
     nrm = _sphere_points(n, rng)
     x = (center + radius * nrm).astype(np.float32)
-    d = s._core.light_samples(x, rng.random((n, 3)).astype(np.float32), k)
+    d = testing.light_samples(s._core, x, rng.random((n, 3)).astype(np.float32), k)
     pdf = d["pdf"].astype(np.float64)
     cos = np.einsum("ij,ij->i", d["wi"].astype(np.float64), nrm)
     cos = np.abs(cos) if outward else np.maximum(cos, 0.0)
@@ -275,7 +276,7 @@ def test_power_selection_follows_the_power():
     s = all_lights_scene("sky", "power", device="cpu")
     power = np.array(s.stats["light_power"])
     n = 200_000
-    d = s._core.light_samples(_points(n, 1), np.random.default_rng(2).random((n, 3)).astype(np.float32))
+    d = testing.light_samples(s._core, _points(n, 1), np.random.default_rng(2).random((n, 3)).astype(np.float32))
     counts = np.bincount(d["light"], minlength=len(power))
     assert stats.chisquare(counts, power / power.sum() * n).pvalue > 1e-3
     assert power.max() / power.min() > 5  # the selection is far from uniform here
@@ -292,7 +293,7 @@ def test_light_selection_from_the_scene_and_the_cli(tmp_path):
     share = {}
     for sel in (None, "uniform"):
         s = hg.Session(hg.load_dict(d), light_selection=sel)
-        share[sel] = np.mean(s._core.light_samples(x, u)["light"] == 1)
+        share[sel] = np.mean(testing.light_samples(s._core, x, u)["light"] == 1)
     assert abs(share[None] - 0.9) < 0.01 and abs(share["uniform"] - 0.5) < 0.01
     with pytest.raises(hg.SceneError, match='integrator.light_selection: expected one of "uniform", "power"'):
         hg.load_dict({"integrator": {"light_selection": "max"}})
@@ -357,7 +358,7 @@ def test_sky_radiance_matches_mitsuba_sunsky():
         s = _sky_session(cfg["sun_direction"], turbidity=cfg["turbidity"], albedo=cfg["albedo"],
                          sun_aperture=cfg["sun_aperture"], sun_model=model)
         w, want = ref["dirs"][i], ref["values"][i].astype(np.float64)
-        got = s._core.environment(w)[0].astype(np.float64)
+        got = testing.environment(s._core, w)[0].astype(np.float64)
         assert np.array_equal(got > 0, want > 0), i  # black below the horizon (and for a sun below it)
         sun = np.array(cfg["sun_direction"])
         in_sun = w @ sun >= np.cos(np.radians(0.5 * cfg["sun_aperture"])) - 1e-7
@@ -387,8 +388,8 @@ def test_uniform_sun_is_the_mean_of_the_limb_darkened_one():
     t = np.array([0.0, 1.0, 0.0]); b = np.cross(sun, t)
     w = sun[None] * (1 - h)[:, None] + (t[None] * np.cos(ph)[:, None] + b[None] * np.sin(ph)[:, None]) * st[:, None]
     w = w.astype(np.float32)
-    ld = _sky_session(sun, sun_model="limb_darkened", sky_scale=0.0)._core.environment(w)[0].astype(np.float64)
-    un = _sky_session(sun, sun_model="uniform", sky_scale=0.0)._core.environment(w)[0].astype(np.float64)
+    ld = testing.environment(_sky_session(sun, sun_model="limb_darkened", sky_scale=0.0)._core, w)[0].astype(np.float64)
+    un = testing.environment(_sky_session(sun, sun_model="uniform", sky_scale=0.0)._core, w)[0].astype(np.float64)
     np.testing.assert_allclose(un.mean(axis=0), ld.mean(axis=0), rtol=2e-3)
     assert np.ptp(un, axis=0).max() == 0 and np.ptp(ld[:, 2]) > 0.2 * ld[:, 2].mean()  # limb darkening
 
@@ -397,15 +398,15 @@ def test_sun_below_the_horizon_is_black_and_scales_switch_parts_off():
     # CPU only: light_samples / light_pdfs / environment are C++ hooks that run on the host.
     s = _sky_session((0.5, 0.2, -0.1))
     w = _sphere_points(1000, np.random.default_rng(0)).astype(np.float32)
-    assert np.all(s._core.environment(w)[0] == 0)
+    assert np.all(testing.environment(s._core, w)[0] == 0)
     sun = np.array([0.5, 0.2, 0.6]) / np.linalg.norm([0.5, 0.2, 0.6])
-    both = _sky_session(sun)._core.environment(w)[0]
-    sky = _sky_session(sun, sun_scale=0.0)._core.environment(w)[0]
-    twice = _sky_session(sun, sky_scale=2.0, sun_scale=0.0)._core.environment(w)[0]
+    both = testing.environment(_sky_session(sun)._core, w)[0]
+    sky = testing.environment(_sky_session(sun, sun_scale=0.0)._core, w)[0]
+    twice = testing.environment(_sky_session(sun, sky_scale=2.0, sun_scale=0.0)._core, w)[0]
     np.testing.assert_allclose(twice, 2 * sky, rtol=1e-6)
     np.testing.assert_allclose(both, sky, rtol=1e-6)  # random directions miss the sun
     ws = np.repeat(sun[None].astype(np.float32), 2, axis=0)
-    assert _sky_session(sun, sky_scale=0.0)._core.environment(ws)[0].min() > 1e3  # the sun itself
+    assert testing.environment(_sky_session(sun, sky_scale=0.0)._core, ws)[0].min() > 1e3  # the sun itself
 
 
 def test_a_black_sky_renders_black(device):
@@ -545,10 +546,10 @@ def test_envmap_from_pfm_rotated_and_scaled(tmp_path):
     th, ph = np.pi * v, 2 * np.pi * u
     local = np.array([np.sin(ph) * np.sin(th), np.cos(th), -np.cos(ph) * np.sin(th)])
     world = _rot([0, 1, 0], 90)[:3, :3] @ local
-    rad, _ = s._core.environment(world[None].astype(np.float32))
+    rad, _ = testing.environment(s._core, world[None].astype(np.float32))
     np.testing.assert_allclose(rad[0], 2.5 * t[3, 5], rtol=1e-4)
     # Unrotated, the same world direction sees another texel.
     plain = hg.load_dict({"kernels": {"env": {"type": "envmap", "file": "sky.pfm", "scale": 2.5}},
                           "nodes": [{"name": "env", "kernel": "env"}]}, base_dir=tmp_path)
-    other = hg.Session(plain)._core.environment(world[None].astype(np.float32))[0]
+    other = testing.environment(hg.Session(plain)._core, world[None].astype(np.float32))[0]
     assert np.abs(other[0] - rad[0]).max() > 0.05

@@ -53,7 +53,7 @@ def tree_invariants(r, lo, hi):
             depth[c] = depth[n] + 1
     np.testing.assert_array_equal(seen, 1)
     assert depth.max() == r["depth"]
-    assert r["sah_cost"] == pytest.approx(_core.bvh_sah_cost(nodes), rel=1e-4)
+    assert r["sah_cost"] == pytest.approx(_core.testing.bvh_sah_cost(nodes), rel=1e-4)
 
 
 # --------------------------------------------------------------------------- parallel primitives
@@ -65,7 +65,7 @@ def test_radix_sort_pairs_equals_stable_sort(rng, dtype, n):
     keys[: n // 3] = keys[0] if n else 0  # many equal keys: stability matters
     vals = rng.permutation(n).astype(np.uint32)
     for b in sorted({bits, 30, 13, 1}):
-        sk, sv = _core.radix_sort_pairs(keys, vals, b)
+        sk, sv = _core.testing.radix_sort_pairs(keys, vals, b)
         mask = dtype((1 << b) - 1) if b < bits else np.iinfo(dtype).max
         order = np.argsort(keys & mask, kind="stable")  # std::stable_sort semantics
         np.testing.assert_array_equal(sk, keys[order])
@@ -75,7 +75,7 @@ def test_radix_sort_pairs_equals_stable_sort(rng, dtype, n):
 @pytest.mark.parametrize("n", [0, 1, 1000, 65_535, 300_001])
 def test_exclusive_scan_equals_cumsum(rng, n):
     x = rng.integers(0, 5, n).astype(np.uint32)
-    out, total = _core.exclusive_scan(x)
+    out, total = _core.testing.exclusive_scan(x)
     ref = np.concatenate([[0], np.cumsum(x, dtype=np.uint64)[:-1]]) if n else np.zeros(0)
     np.testing.assert_array_equal(out, ref)
     assert total == int(x.sum())
@@ -92,8 +92,8 @@ def _meshes(rng):
 def test_ploc_sah_within_10_percent_of_binned(rng):
     for name, (pos, idx) in _meshes(rng):
         b, c = boxes_of(pos, idx)
-        binned = _core.build_bvh(b, c, "binned")
-        ploc = _core.build_bvh(b, c, "ploc")
+        binned = _core.testing.build_bvh(b, c, "binned")
+        ploc = _core.testing.build_bvh(b, c, "ploc")
         assert ploc["builder"] == "ploc" and ploc["note"] == ""
         assert ploc["sah_cost"] <= 1.10 * binned["sah_cost"], (name, ploc["sah_cost"], binned["sah_cost"])
         tree_invariants(ploc, b[:, :3], b[:, 3:])
@@ -101,14 +101,14 @@ def test_ploc_sah_within_10_percent_of_binned(rng):
 
 def test_treelet_passes_lower_the_sah(rng):
     b, c = boxes_of(*torus(200, 100))
-    costs = [_core.build_bvh(b, c, "ploc", passes=p)["sah_cost"] for p in (0, 1, 3)]
+    costs = [_core.testing.build_bvh(b, c, "ploc", passes=p)["sah_cost"] for p in (0, 1, 3)]
     assert costs[0] > costs[1] > costs[2]
 
 
 def test_ploc_is_deterministic_for_any_thread_count(rng):
     b, c = boxes_of(*random_soup(rng, 30000))
-    one = _core.build_bvh(b, c, "ploc", threads=1)
-    two = _core.build_bvh(b, c, "ploc", threads=2)
+    one = _core.testing.build_bvh(b, c, "ploc", threads=1)
+    two = _core.testing.build_bvh(b, c, "ploc", threads=2)
     np.testing.assert_array_equal(one["nodes"].view(np.uint32), two["nodes"].view(np.uint32))
     np.testing.assert_array_equal(one["prim_index"], two["prim_index"])
 
@@ -117,7 +117,7 @@ def test_ploc_is_deterministic_for_any_thread_count(rng):
 @pytest.mark.parametrize("radius", [1, 8, 25])
 def test_ploc_settings_keep_the_invariants(rng, morton_bits, radius):
     b, c = boxes_of(*random_soup(rng, 4000))
-    r = _core.build_bvh(b, c, "ploc", radius=radius, morton_bits=morton_bits)
+    r = _core.testing.build_bvh(b, c, "ploc", radius=radius, morton_bits=morton_bits)
     tree_invariants(r, b[:, :3], b[:, 3:])
 
 
@@ -145,7 +145,7 @@ def test_ploc_degenerate_inputs(case):
         hi = lo + 0.1
     b = np.ascontiguousarray(np.concatenate([lo, hi], 1), np.float32)
     c = np.ascontiguousarray((lo + hi) / 2, np.float32)
-    r = _core.build_bvh(b, c, "ploc")
+    r = _core.testing.build_bvh(b, c, "ploc")
     tree_invariants(r, lo, hi)
     assert r["depth"] <= 60
     if case == "coincident":
@@ -167,10 +167,10 @@ def test_builders_are_scale_invariant(builder):
         s = np.float32(2.0 ** k)
         p = pos * s  # exact: a power of two
         b, c = boxes_of(p, idx)
-        r = _core.build_bvh(b, c, builder)
+        r = _core.testing.build_bvh(b, c, builder)
         tree_invariants(r, b[:, :3], b[:, 3:])
-        w = _core.collapse_bvh(r["nodes"], r["prim_index"], p, idx)
-        wd = _core.collapse_bvh(r["nodes"], r["prim_index"], p, idx, mode="cpu")
+        w = _core.testing.collapse_bvh(r["nodes"], r["prim_index"], p, idx)
+        wd = _core.testing.collapse_bvh(r["nodes"], r["prim_index"], p, idx, mode="cpu")
         assert np.isfinite(r["sah_cost"]) and r["depth"] > 8, (k, r["sah_cost"], r["depth"])
         if ref is None:
             ref = r, w
@@ -213,4 +213,4 @@ def test_bad_builder_names_are_errors():
         hg.Session(mesh_scene(pos, idx), bvh_update="sometimes")
     b, c = boxes_of(pos, idx)
     with pytest.raises(ValueError, match="builder must be 'binned' or 'ploc'"):
-        _core.build_bvh(b, c, "lbvh")
+        _core.testing.build_bvh(b, c, "lbvh")

@@ -17,7 +17,7 @@ LD_SLOTS = 24  # kLdSlots in core/sampler.h
 
 
 def points(kind, seed, pixel, first, count, pattern):
-    return _core.sampler_points(kind, seed, pixel, first, count, pattern)
+    return _core.testing.sampler_points(kind, seed, pixel, first, count, pattern)
 
 
 @pytest.mark.parametrize("seed,pixel", [(0, 0), (3, 11), (12345, 987654)])
@@ -86,7 +86,7 @@ def test_draw_order_and_the_fallback_stream():
     np.testing.assert_array_equal(s[:, LD_SLOTS:], points("independent", 5, 3, 0, 50, "111"))
     assert not np.array_equal(s[:, :3], points("independent", 5, 3, 0, 50, "111"))
     with pytest.raises(ValueError, match="sampler must be"):
-        _core.sampler_points("halton", 0, 0, 0, 1, "1")
+        _core.testing.sampler_points("halton", 0, 0, 0, 1, "1")
 
 
 def _seed_renders(sampler, depth, seeds, spp, device, integrator="path"):

@@ -23,7 +23,7 @@ if os.path.dirname(os.path.abspath(__file__)) not in sys.path:  # e.g. under --i
 from chi2 import (ChiSquareTest, DiscreteDomain, IntervalDomain, PlanarDomain, SphericalDomain, pearson_test,
                   pool_cells)
 
-S = _core.sampling
+S = _core.testing.sampling
 N = 1_000_000
 FAMILY_ALPHA = 0.01
 REJECT_P = 1e-12  # a wrong pdf must be rejected at least this decisively
@@ -383,7 +383,7 @@ class LightScene:
 
     def sample(self, x, u):
         X = f32(np.broadcast_to(np.asarray(x, dtype=np.float32), (u.shape[0], 3)))
-        wi, pdf, dist = self.renderer.sample_lights(X, f32(u))
+        wi, pdf, dist = _core.testing.sample_lights(self.renderer, X, f32(u))
         return np.asarray(wi), np.asarray(pdf), np.asarray(dist)
 
     def _triangles(self):

@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 import hybridgi as hg
+from hybridgi._core import testing
 import hybridgi.scene.shapes
 from hybridgi.errors import SceneError
 from hybridgi.io.bezier_patches import parse_patches, read_patches
@@ -47,7 +48,7 @@ def query(s, o, d, tmax=None):
     o = np.ascontiguousarray(o, np.float32)
     d = np.ascontiguousarray(d, np.float32)
     tmax = np.full(len(o), np.inf, np.float32) if tmax is None else np.ascontiguousarray(tmax, np.float32)
-    return s._core.surfaces(o, d, tmax)
+    return testing.surfaces(s._core, o, d, tmax)
 
 
 def unit(v):
@@ -424,7 +425,7 @@ def test_bounds_contain_surface(teapot):
     a = np.radians(40)
     M = np.array([[np.cos(a), 0, np.sin(a), 3], [0, 1, 0, 0], [-np.sin(a), 0, np.cos(a), 1], [0, 0, 0, 1]]) @ np.diag([2, 1, 0.5, 1])
     s = session(teapot, M)
-    nodes, prim_index = s._core.bvh_arrays()
+    nodes, prim_index = testing.bvh_arrays(s._core)
     leaf = np.nonzero(nodes[:, 7].view(np.uint32) > 0)[0]
     box_of = np.empty((2048, 6), np.float32)
     for i in leaf:
@@ -485,7 +486,7 @@ def test_json_scene(tmp_path, teapot):
     again = BezierKernel.from_spec(json.loads(json.dumps(spec)), "x")
     np.testing.assert_array_equal(again.control_points, ks[1].control_points)
     assert again.subdivision == 2 and again.flip_normals
-    t = hg.Session(scene, device="cpu")._core.surfaces(np.float32([[0, -8, 1.5]]), np.float32([[0, 1, 0]]), np.float32([np.inf]))[0]
+    t = testing.surfaces(hg.Session(scene, device="cpu")._core, np.float32([[0, -8, 1.5]]), np.float32([[0, 1, 0]]), np.float32([np.inf]))[0]
     assert 5 < t[0] < 7
 
 

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import hybridgi as hg
+from hybridgi._core import testing
 from hybridgi.errors import SceneError
 from hybridgi.scene.analytic.isosurface import IsosurfaceKernel
 from hybridgi.scene.analytic.sphere import SphereKernel
@@ -333,7 +334,7 @@ def test_hits_and_normals_match_brute_force(field):
     f = field
     rng = np.random.default_rng(11)
     o, d, kind = random_rays(f, rng, 10_000)
-    t, prim, p, ng, uv = f.session._core.surfaces(o, d, np.full(len(o), np.inf, np.float32))
+    t, prim, p, ng, uv = testing.surfaces(f.session._core, o, d, np.full(len(o), np.inf, np.float32))
     oi, di = f.to_index(o, d)
     on = kind == "on"
     # Rays starting on the surface: a crossing within 2e-3 cells of the origin
@@ -412,7 +413,7 @@ def test_offset_rays_leave_the_surface_cleanly(field):
     # Our hit and normal at those points: aim at them from just outside along the normal.
     nw = f.world_normal(ps)
     o0 = (pw + 0.05 * nw * np.abs(f.M[:3, :3]).max()).astype(np.float32)
-    t0, _, p, ng, _ = f.session._core.surfaces(o0, (-nw).astype(np.float32), np.full(len(pw), np.inf, np.float32))
+    t0, _, p, ng, _ = testing.surfaces(f.session._core, o0, (-nw).astype(np.float32), np.full(len(pw), np.inf, np.float32))
     ok = np.isfinite(t0) & (np.sum(ng * nw, 1) > 0.99)
     p, ng = p[ok], ng[ok]
     d = rng.normal(size=p.shape)
@@ -450,7 +451,7 @@ def test_bricks_and_bounds_contain_the_surface(field):
     br = k.brick_ranges()
     inside = np.all((ps[:, None, :] >= br[None, :, :3] - 1e-6) & (ps[:, None, :] <= br[None, :, 3:] + 1e-6), axis=2)
     assert inside.any(1).all()
-    nodes, prim_index = f.session._core.bvh_arrays()
+    nodes, prim_index = testing.bvh_arrays(f.session._core)
     raw = nodes.view(np.uint32)
     leaf_of = np.full(len(br), -1)
     for i in np.nonzero(raw[:, 7])[0]:
@@ -487,7 +488,7 @@ def test_linear_field_gives_an_exact_plane():
     d[: n // 2] = rng.normal(size=(n // 2, 3))  # and random directions
     d[: n // 10] = np.cross(d[: n // 10], u) + 1e-3 * u  # near-grazing
     d = (d / np.linalg.norm(d, axis=1, keepdims=True)).astype(np.float32)
-    t, prim, p, ng, uv = s._core.surfaces(o, d, np.full(n, np.inf, np.float32))
+    t, prim, p, ng, uv = testing.surfaces(s._core, o, d, np.full(n, np.inf, np.float32))
     o64, d64 = o.astype(np.float64), d.astype(np.float64)
     with np.errstate(divide="ignore"):
         te = (iso - o64.sum(1)) / d64.sum(1)

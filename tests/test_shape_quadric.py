@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 import hybridgi as hg
+from hybridgi._core import testing
 from hybridgi.errors import SceneError
 from hybridgi.scene.analytic import quadric as Q
 from hybridgi.scene.analytic.cylinder import CylinderKernel
@@ -211,7 +212,7 @@ def make_rays(ref, rng, core):
     cats["inside"] = (ref.to_world(rng.uniform(ref.lo, ref.hi, (N, 3))), random_dirs(rng, N), np.full(N, np.inf), 0.0)
     # 6. leaving hits of category 1 by the integrator's offset (shapes/mesh.h offset_origin)
     o1, d1 = f32(cats["outside"][0]), f32(cats["outside"][1])
-    t1, prim1, p1, ng1, _ = core.surfaces(o1, d1, np.full(N, np.inf, np.float32))
+    t1, prim1, p1, ng1, _ = testing.surfaces(core, o1, d1, np.full(N, np.inf, np.float32))
     h = prim1 >= 0
     p1, ng1 = p1[h], ng1[h]
     # half in any direction, half nearly tangent (1e-4..1e-1 rad off the tangent plane, either side)
@@ -249,7 +250,7 @@ def test_rays_against_float64_reference(name, make, seed):
         o64, d64, tm64 = o.astype(np.float64), d.astype(np.float64), tmax.astype(np.float64)
         dn = np.linalg.norm(d64, axis=1)
         floor = FLOOR * S / dn
-        t, prim, p, ng, uv = core.surfaces(o, d, tmax)
+        t, prim, p, ng, uv = testing.surfaces(core, o, d, tmax)
         hit = prim >= 0
         t = np.where(hit, t.astype(np.float64), np.inf)
         total += len(o)
@@ -325,8 +326,8 @@ def test_tangents_are_uv_derivatives(name, make, seed):
     pw = ref.to_world(pts)
     o, d = f32(pw + nw * 1e-2 * ref.scale), f32(-nw)
     tmax = np.full(len(o), 2e-2 * ref.scale, np.float32)
-    t, prim, p, ng, uv = core.surfaces(o, d, tmax)
-    tu, tv = core.tangents(o, d, tmax)
+    t, prim, p, ng, uv = testing.surfaces(core, o, d, tmax)
+    tu, tv = testing.tangents(core, o, d, tmax)
     hit = prim >= 0
     assert hit.mean() > 0.95
     assert np.all(np.isfinite(tu[hit])) and np.all(np.isfinite(tv[hit]))
@@ -394,7 +395,7 @@ def test_bounds_contain_surface(name, make, seed):
     M = random_affine(rng, mirror=seed % 2 == 0)
     ref = Reference(kernel, M)
     core = session(kernel, M)
-    nodes, _ = core.bvh_arrays()
+    nodes, _ = testing.bvh_arrays(core)
     lo, hi = nodes[0, 0:3].astype(np.float64), nodes[0, 4:7].astype(np.float64)
     pw = ref.to_world(surface_points(ref, rng, 20000))
     assert np.all(pw >= lo) and np.all(pw <= hi)
@@ -415,7 +416,7 @@ def test_linear_cases_and_root_order():
     core = session(k, np.eye(4))
     o = f32([[3, 3, 0], [3, 3, 5], [-3, -3, 0.2], [0, 0, 0.5]])
     d = f32([[-1, -1, 0], [-1, -1, 0], [1, 1, 0], [0, 0, 1]])
-    t, prim, p, ng, uv = core.surfaces(o, d, np.full(4, np.inf, np.float32))
+    t, prim, p, ng, uv = testing.surfaces(core, o, d, np.full(4, np.inf, np.float32))
     np.testing.assert_allclose(t[[0, 2]], [2.75, 3.25], rtol=1e-6)  # x + y = 0.5
     assert prim[1] < 0  # z = 5 is outside the clip box
     assert prim[3] < 0  # parallel to the plane (a = b = 0)
@@ -424,7 +425,7 @@ def test_linear_cases_and_root_order():
     # Rays along a paraboloid's axis: a = 0 exactly in the core's object space.
     par = Q.ParaboloidKernel(radius=1.0, height=1.0, z_min=0.0, z_max=1.0)
     core = session(par, np.eye(4))
-    t, prim, p, ng, uv = core.surfaces(f32([[0, 0, -2], [0.5, 0, 3]]), f32([[0, 0, 1], [0, 0, -1]]), f32([np.inf] * 2))
+    t, prim, p, ng, uv = testing.surfaces(core, f32([[0, 0, -2], [0.5, 0, 3]]), f32([[0, 0, 1], [0, 0, -1]]), f32([np.inf] * 2))
     np.testing.assert_allclose(t, [2.0, 2.75], rtol=1e-6)  # the apex; z = 0.25
     np.testing.assert_allclose(ng[0], [0, 0, -1], atol=1e-6)
     # The second root wins when the first lies outside the clip box; the
@@ -432,7 +433,7 @@ def test_linear_cases_and_root_order():
     for flip in (False, True):
         cyl = Q.EllipticCylinderKernel(radius=1.0, z_min=0.0, z_max=1.0, flip_normals=flip)
         core = session(cyl, np.eye(4))
-        t, prim, p, ng, uv = core.surfaces(f32([[-3, 0, -0.7]]), f32([[1, 0, 0.25]]), f32([np.inf]))
+        t, prim, p, ng, uv = testing.surfaces(core, f32([[-3, 0, -0.7]]), f32([[1, 0, 0.25]]), f32([np.inf]))
         np.testing.assert_allclose(t, [4.0], rtol=1e-6)  # x = -1 at z = -0.2 is clipped; x = 1 at z = 0.3
         np.testing.assert_allclose(ng[0], [-1 if flip else 1, 0, 0], atol=1e-6)
         np.testing.assert_allclose(uv[0], [0.0, 0.3], atol=1e-6)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import hybridgi as hg
+from hybridgi._core import testing
 from hybridgi import sdf
 from hybridgi.loaders.json_scene import compose
 
@@ -29,12 +30,12 @@ def query(s, o, d, tmax=None):
     o = np.ascontiguousarray(o, np.float32)
     d = np.ascontiguousarray(d, np.float32)
     tm = np.full(len(o), 1e30, np.float32) if tmax is None else np.asarray(tmax, np.float32)
-    t, prim, p, ng, _ = s._core.surfaces(o, d, tm)
+    t, prim, p, ng, _ = testing.surfaces(s._core, o, d, tm)
     return t.astype(np.float64), prim >= 0, p.astype(np.float64), ng.astype(np.float64)
 
 
 def root_box(s):
-    nodes, _ = s._core.bvh_arrays()
+    nodes, _ = testing.bvh_arrays(s._core)
     return nodes[0, 0:3].astype(np.float64), nodes[0, 4:7].astype(np.float64)
 
 

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import hybridgi as hg
+from hybridgi._core import testing
 from hybridgi.scene.analytic.cylinder import CylinderKernel
 from hybridgi.scene.analytic.disk import DiskKernel
 from hybridgi.scene.analytic.rectangle import RectangleKernel
@@ -104,7 +105,7 @@ def test_hits_match_float64_reference(kind):
         origin = target + rng.normal(size=(n, 3)) * 6
         d = target - origin
         d /= np.linalg.norm(d, axis=1, keepdims=True)
-        t, prim, p, ng, uv = s._core.surfaces(origin.astype(np.float32), d.astype(np.float32),
+        t, prim, p, ng, uv = testing.surfaces(s._core, origin.astype(np.float32), d.astype(np.float32),
                                              np.full(n, np.inf, np.float32))
         o64, d64 = origin.astype(np.float32).astype(np.float64), d.astype(np.float32).astype(np.float64)
         oo, do = o64 @ inv[:3, :3].T + inv[:3, 3], d64 @ inv[:3, :3].T
@@ -147,7 +148,7 @@ def test_sphere_rays_from_the_surface_do_not_self_intersect():
         out = (d * ng).sum(1) > 0
         off = (1 + np.abs(p).max(1)) * RAY_EPS
         o = p + ng * np.where(out, off, -off)[:, None]
-        t, prim, *_ = s._core.surfaces(o.astype(np.float32), d.astype(np.float32), np.full(n, np.inf, np.float32))
+        t, prim, *_ = testing.surfaces(s._core, o.astype(np.float32), d.astype(np.float32), np.full(n, np.inf, np.float32))
         assert not np.isfinite(t[out]).any()  # leaving a convex surface: nothing to hit
         assert np.isfinite(t[~out]).all()     # entering: the far side, never the start point
         # the far side is far: the chord length from p along d, not ~0
@@ -178,7 +179,7 @@ def test_planar_kinds_respect_the_ray_range_and_parallel_rays(kernel):
         o = np.concatenate([xy - 5 * d_par[:, :2], np.full((n, 1), z)], 1).astype(f32)
         for tmax in (np.inf, 100.0):
             tm = np.full(n, tmax, f32)
-            t, *_ = s._core.surfaces(o, d_par, tm)
+            t, *_ = testing.surfaces(s._core, o, d_par, tm)
             assert not np.isfinite(t).any()
             assert not s._core.occluded(o, d_par, tm).any()
     # Crossing the plane at distance 1 (from z = 2.5, straight down): behind, beyond tmax, inside tmax.
@@ -186,7 +187,7 @@ def test_planar_kinds_respect_the_ray_range_and_parallel_rays(kernel):
     down, up = np.tile(f32([0, 0, -1]), (n, 1)), np.tile(f32([0, 0, 1]), (n, 1))
     for d, tmax, hits in ((up, np.inf, False), (down, 0.999, False), (down, 1.001, True)):
         tm = np.full(n, tmax, f32)
-        t, *_ = s._core.surfaces(o, d, tm)
+        t, *_ = testing.surfaces(s._core, o, d, tm)
         assert (np.isfinite(t) == hits).all()
         assert (s._core.occluded(o, d, tm) == hits).all()
         if hits:
@@ -199,7 +200,7 @@ def test_bounds_contain_the_surface(kind):
     rng = np.random.default_rng(5)
     m = _affine(rng)
     s = _session(KINDS[kind][0](), m)
-    nodes, _ = s._core.bvh_arrays()
+    nodes, _ = testing.bvh_arrays(s._core)
     lo, hi = nodes[0, 0:3], nodes[0, 4:7]
     u = rng.uniform(0, 1, (20000, 2))
     if kind == "sphere":
@@ -248,12 +249,12 @@ def test_shape_light_sampling_matches_its_pdf(case):
     store = {}
 
     def sample(u):
-        wi, pdf, dist = s._core.sample_lights(np.repeat(x, len(u), 0), np.ascontiguousarray(u, np.float32))
+        wi, pdf, dist = testing.sample_lights(s._core, np.repeat(x, len(u), 0), np.ascontiguousarray(u, np.float32))
         store.update(wi=wi, pdf=pdf)
         return wi, pdf > 0
 
     def pdf(w):
-        return s._core.light_pdfs_along(np.repeat(x, len(w), 0), np.ascontiguousarray(w, np.float32)).astype(np.float64)
+        return testing.light_pdfs_along(s._core, np.repeat(x, len(w), 0), np.ascontiguousarray(w, np.float32)).astype(np.float64)
 
     # The sampled density is pdf() wherever the light is visible from x; sampled
     # points on the back of a one-sided light are invalid (the missing mass).
@@ -277,10 +278,10 @@ def test_area_sampled_curved_lights_have_the_right_moments(case):
     x = np.asarray(x, np.float32)[None]
     rng = np.random.default_rng(9)
     n = 400_000
-    wi, pdf, _ = s._core.sample_lights(np.repeat(x, n, 0), rng.uniform(size=(n, 3)).astype(np.float32))
+    wi, pdf, _ = testing.sample_lights(s._core, np.repeat(x, n, 0), rng.uniform(size=(n, 3)).astype(np.float32))
     w = rng.normal(size=(n, 3))
     w /= np.linalg.norm(w, axis=1, keepdims=True)
-    seen = s._core.light_pdfs_along(np.repeat(x, n, 0), w.astype(np.float32)) > 0
+    seen = testing.light_pdfs_along(s._core, np.repeat(x, n, 0), w.astype(np.float32)) > 0
     v = pdf > 0
     assert 0.05 < v.mean() < 0.95
     wi64 = wi.astype(np.float64)
@@ -290,7 +291,7 @@ def test_area_sampled_curved_lights_have_the_right_moments(case):
         b = 4 * np.pi * g(w) * seen
         se = np.sqrt(a.var() / n + b.var() / n)
         assert abs(a.mean() - b.mean()) < 4.5 * se + 1e-6, (case, a.mean(), b.mean(), se)
-    back = s._core.light_pdfs_along(np.repeat(x, v.sum(), 0), wi[v])
+    back = testing.light_pdfs_along(s._core, np.repeat(x, v.sum(), 0), wi[v])
     rel = np.abs(pdf[v] - back) / np.maximum(back, 1e-30)  # back = 0: the first hit missed (silhouette)
     # pdf ~ 1/cos near the silhouette amplifies float32 direction rounding there.
     assert np.median(rel) < 1e-5 and np.mean(rel <= 1e-3) > 0.98, case
@@ -305,7 +306,7 @@ def test_ellipsoid_light_is_sampled_by_area_and_sphere_by_cone():
         s = _session(kernel, m, hg.AreaEmitter(radiance=1.0))
         x = np.array([[0, 0, 3.0]], np.float32)
         u = np.random.default_rng(1).uniform(size=(4000, 3)).astype(np.float32)
-        _, pdf, _ = s._core.sample_lights(np.repeat(x, len(u), 0), u)
+        _, pdf, _ = testing.sample_lights(s._core, np.repeat(x, len(u), 0), u)
         pdf = pdf[pdf > 0]
         assert (np.ptp(pdf) / pdf.mean() < 1e-3) == constant
 
@@ -439,7 +440,7 @@ def test_builders_cost_each_shape_like_a_block(builder):
         root.add_child(hg.Node(name, kernel=RectangleKernel(), transform=m, material=hg.Material(name, reflectance=0.5)))
     s = hg.Session(hg.Scene(root), bvh_builder=builder, device="cpu")
     assert s.stats["bvh_builder"].startswith(builder)
-    nodes, prim = s._core.bvh_arrays()
+    nodes, prim = testing.bvh_arrays(s._core)
     u = nodes.view(np.uint32)
     leaves = [(int(u[i, 6]), int(u[i, 7])) for i in range(len(u)) if u[i, 7] > 0]
     assert sum(c for _, c in leaves) == 5

@@ -19,7 +19,7 @@ def lookup(texels, uv, filter="bilinear", wrap="repeat"):
     ms = MaterialStorage()
     ms.index_of(m)
     _, _, rec, texels_flat = ms.records()
-    return _core.texture_lookup(rec[0:1].view(np.uint8), texels_flat, np.asarray(uv, np.float32).reshape(-1, 2))
+    return _core.testing.texture_lookup(rec[0:1].view(np.uint8), texels_flat, np.asarray(uv, np.float32).reshape(-1, 2))
 
 
 def test_nearest_picks_the_texel_under_uv():
@@ -239,7 +239,7 @@ def test_uv_transform_is_applied_before_the_lookup():
     uv2 = (uv.astype(np.float64) @ M[:, :2].T + M[:, 2]).astype(np.float32)
     for filt in ("nearest", "bilinear"):
         rec, flat = _records(hg.scene.graph.Texture(tex, filter=filt, uv_transform=M))
-        got = _core.texture_lookup(rec, flat, uv)
+        got = _core.testing.texture_lookup(rec, flat, uv)
         np.testing.assert_allclose(got, lookup(tex, uv2, filt), atol=2e-5)
 
 
@@ -248,7 +248,7 @@ def test_checkerboard_is_mitsubas():
     t = hg.scene.graph.Texture.checkerboard((0.4, 0.5, 0.6), (0.2, 0.1, 0.0), uv_transform=np.diag([8.0, 8.0, 1.0]))
     rec, flat = _records(t)
     uv = np.random.default_rng(4).random((2000, 2)).astype(np.float32)
-    got = _core.texture_lookup(rec, flat, uv)
+    got = _core.testing.texture_lookup(rec, flat, uv)
     f = (uv.astype(np.float64) * 8) % 1.0
     away = np.all(np.abs(f - 0.5) > 1e-4, axis=1) & np.all(np.minimum(f, 1 - f) > 1e-4, axis=1)
     want = np.where(((f[:, 0] > 0.5) == (f[:, 1] > 0.5))[:, None], [0.4, 0.5, 0.6, 1.0], [0.2, 0.1, 0.0, 1.0])
@@ -265,13 +265,13 @@ def test_height_gradient_is_the_derivative_of_the_lookup(filt):
     M = np.array([[1.5, 0.4, 0.1], [-0.3, 2.0, 0.25]])
     rec, flat = _records(hg.scene.graph.Texture(tex, filter=filt, uv_transform=M, scale=0.5))
     uv = rng.random((400, 2))
-    g = _core.texture_gradient(rec, flat, uv.astype(np.float32))
+    g = _core.testing.texture_gradient(rec, flat, uv.astype(np.float32))
     if filt == "nearest":
         assert np.all(g == 0)
         return
     h = 1e-4
-    fd = np.stack([(_core.texture_lookup(rec, flat, (uv + d).astype(np.float32))[:, 0] -
-                    _core.texture_lookup(rec, flat, (uv - d).astype(np.float32))[:, 0]) / (2 * h)
+    fd = np.stack([(_core.testing.texture_lookup(rec, flat, (uv + d).astype(np.float32))[:, 0] -
+                    _core.testing.texture_lookup(rec, flat, (uv - d).astype(np.float32))[:, 0]) / (2 * h)
                    for d in ([h, 0], [0, h])], axis=1)
     p = uv @ M[:, :2].T + M[:, 2]
     cell = np.stack([p[:, 0] * 9 - 0.5, p[:, 1] * 6 - 0.5], axis=1) % 1.0

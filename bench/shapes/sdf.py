@@ -11,6 +11,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 import hybridgi as hg  # noqa: E402
+from hybridgi._core import testing  # noqa: E402
 from hybridgi import sdf  # noqa: E402
 
 
@@ -33,7 +34,7 @@ def throughput(scene: hg.Scene, n: int = 200_000, repeats: int = 5, seed: int = 
     """Closest-hit queries of n rays from a sphere of 3 bounding radii towards random points of
     the scene's box: million rays per second (median of `repeats`), and the hit fraction."""
     s = hg.Session(scene)
-    nodes, _ = s._core.bvh_arrays()
+    nodes, _ = testing.bvh_arrays(s._core)
     lo, hi = nodes[0, 0:3].astype(float), nodes[0, 4:7].astype(float)
     c, r = 0.5 * (lo + hi), 0.5 * np.linalg.norm(hi - lo)
     rng = np.random.default_rng(seed)

@@ -17,13 +17,10 @@ void bind_renderer(nb::module_& m) {
              "tri_material"_a, "tri_light"_a, "materials"_a, "components"_a, "textures"_a, "texels"_a, "lights"_a, "light_tris"_a,
              "shapes"_a.none() = nb::none(), "shape_data"_a.none() = nb::none(), "light_selection"_a = "uniform",
              "threads"_a = 0)
-        .def("set_bvh_max_depth", &Renderer::set_bvh_max_depth, "depth"_a)
         .def("set_bvh_options", &Renderer::set_bvh_options, "builder"_a = "binned", "update"_a = "auto",
              "refit_limit"_a = 1.3f, "device"_a = "cpu", "ploc_radius"_a = 8, "morton_bits"_a = 60)
         .def("set_dirty", &Renderer::set_dirty)
         .def("upload_plan", &Renderer::upload_plan)
-        .def("mark_uploaded", &Renderer::mark_uploaded,
-             "Test hook: act as if the device copy were now current (what a successful CUDA upload does)")
         .def("set_camera", &Renderer::set_camera, "to_world"_a, "tan_half_x"_a, "tan_half_y"_a, "width"_a, "height"_a,
              "filter"_a = "box", "radius"_a = 0.5f, "stddev"_a = 0.5f)
         .def("reset", &Renderer::reset)
@@ -32,36 +29,24 @@ void bind_renderer(nb::module_& m) {
              "eye_length"_a = -1, "mis"_a = "power", "strategy"_a.none() = nb::none(), "aovs"_a = false,
              "sampler"_a = "independent")
         .def("aovs", &Renderer::aovs)
-        .def("sample_light_emission", &Renderer::sample_light_emission)
-        .def("light_emission_pdf", &Renderer::light_emission_pdf)
-        .def("light_emission_pdf_pos", &Renderer::light_emission_pdf_pos_at, "k"_a, "p"_a, "n"_a)
-        .def("bdpt_mis_check", &Renderer::bdpt_mis_check, "n"_a, "k"_a, "seed"_a = 0, "light_length"_a = -1,
-             "eye_length"_a = -1, "mis"_a = "power")
         .def("image", &Renderer::image)
         .def("variance", &Renderer::variance)
         .def_prop_ro("spp", &Renderer::spp)
         .def("intersect", &Renderer::intersect)
         .def("set_traversal", &Renderer::set_traversal, "traversal"_a, "device"_a = "cpu")
-        .def("trace_test", &Renderer::trace_test, "o"_a, "d"_a, "tmax"_a, "traversal"_a, "stack"_a)
-        .def("cwbvh_arrays", &Renderer::cwbvh_arrays, "threads"_a = 0)
-        .def("occluded", &Renderer::occluded)
-        .def("surfaces", &Renderer::surfaces)
-        .def("tangents", &Renderer::tangents)
-        .def("bvh_arrays", &Renderer::bvh_arrays)
-        .def("wide_arrays", &Renderer::wide_arrays,
-             "The wide tree traversal uses as uint32 bits: nodes (W, 64), blocks (B, 40), src (8 W) (downloaded if kept on a device)")
-        .def("sample_lights", &Renderer::sample_lights)
-        .def("light_pdfs_along", &Renderer::light_pdfs_along)
-        .def("light_samples", &Renderer::light_samples, "x"_a, "u"_a, "k"_a = -1)
-        .def("light_pdfs", &Renderer::light_pdfs, "k"_a, "x"_a, "p"_a, "n"_a, "w"_a, "all_lights"_a = false)
-        .def("environment", &Renderer::environment);
+        .def("occluded", &Renderer::occluded);
 }
 
-void bind_testing_bvh(nb::module_& m);
-void bind_testing_bsdf(nb::module_& m);
+void bind_testing_bvh(nb::module_& t);
+void bind_testing_lights(nb::module_& t);
+void bind_testing_bsdf(nb::module_& t);
+// Test hooks live apart from the API: _core.testing. Hooks that read a
+// renderer's state take it first (testing.surfaces(renderer, o, d, tmax)).
 void bind_testing(nb::module_& m) {
-    bind_testing_bvh(m);
-    bind_testing_bsdf(m);
+    nb::module_ t = m.def_submodule("testing", "test and benchmark hooks into the core (not API)");
+    bind_testing_bvh(t);
+    bind_testing_lights(t);
+    bind_testing_bsdf(t);
 }
 
 }  // namespace hg::bind

@@ -313,6 +313,16 @@ nb::dict collapse_hook(In<float> nodes, In<uint32_t> prim_index, In<float> posit
 
 
 void bind_testing_bvh(nb::module_& m) {
+    m.def("set_bvh_max_depth", &Renderer::set_bvh_max_depth, "renderer"_a, "depth"_a);
+    m.def("mark_uploaded", &Renderer::mark_uploaded, "renderer"_a,
+          "Act as if the device copy were now current (what a successful CUDA upload does)");
+    m.def("trace_test", &Renderer::trace_test, "renderer"_a, "o"_a, "d"_a, "tmax"_a, "traversal"_a, "stack"_a);
+    m.def("cwbvh_arrays", &Renderer::cwbvh_arrays, "renderer"_a, "threads"_a = 0);
+    m.def("surfaces", &Renderer::surfaces, "renderer"_a, "o"_a, "d"_a, "tmax"_a);
+    m.def("tangents", &Renderer::tangents, "renderer"_a, "o"_a, "d"_a, "tmax"_a);
+    m.def("bvh_arrays", &Renderer::bvh_arrays, "renderer"_a);
+    m.def("wide_arrays", &Renderer::wide_arrays, "renderer"_a,
+          "The wide tree traversal uses as uint32 bits: nodes (W, 64), blocks (B, 40), src (8 W) (downloaded if kept on a device)");
     m.def("brute_force_intersect", &brute_force_intersect);
     m.def("radix_sort_pairs", &radix_sort_hook<uint32_t>, "keys"_a, "values"_a, "bits"_a = 32, "device"_a = "cpu",
           "Stable radix sort of (u32 key, u32 value) pairs by the low `bits` bits on a backend (test hook)");

@@ -6,6 +6,8 @@
 
 namespace hg::bind {
 
+using namespace nb::literals;
+
 nb::tuple Renderer::sample_lights(In<float> x, In<float> u) const {
     const Vec3f* X = rows_of<Vec3f>(x, 3, "points");
     require(u.ndim() == 2 && u.shape(1) == 3 && u.shape(0) == x.shape(0), "u: expected (N, 3)");
@@ -271,6 +273,19 @@ nb::tuple Renderer::bdpt_mis_check(u32 npaths, i32 k, u64 seed, i32 light_length
     }
     return nb::make_tuple(make_array(std::move(W), {(size_t)npaths, (size_t)(k + 1)}),
                           make_array(std::move(any_delta), {(size_t)npaths}));
+}
+
+void bind_testing_lights(nb::module_& m) {
+    m.def("sample_lights", &Renderer::sample_lights, "renderer"_a, "x"_a, "u"_a);
+    m.def("light_pdfs_along", &Renderer::light_pdfs_along, "renderer"_a, "x"_a, "w"_a);
+    m.def("light_samples", &Renderer::light_samples, "renderer"_a, "x"_a, "u"_a, "k"_a = -1);
+    m.def("light_pdfs", &Renderer::light_pdfs, "renderer"_a, "k"_a, "x"_a, "p"_a, "n"_a, "w"_a, "all_lights"_a = false);
+    m.def("environment", &Renderer::environment, "renderer"_a, "w"_a);
+    m.def("sample_light_emission", &Renderer::sample_light_emission, "renderer"_a, "k"_a, "u"_a);
+    m.def("light_emission_pdf", &Renderer::light_emission_pdf, "renderer"_a, "k"_a, "n"_a, "d"_a);
+    m.def("light_emission_pdf_pos", &Renderer::light_emission_pdf_pos_at, "renderer"_a, "k"_a, "p"_a, "n"_a);
+    m.def("bdpt_mis_check", &Renderer::bdpt_mis_check, "renderer"_a, "n"_a, "k"_a, "seed"_a = 0, "light_length"_a = -1,
+          "eye_length"_a = -1, "mis"_a = "power");
 }
 
 }  // namespace hg::bind

@@ -23,7 +23,6 @@ namespace hg::bind {
 class Renderer {
 public:
     ~Renderer() { cuda_destroy(cuda_); }
-    void mark_uploaded() { upload_done(); }
     u32 spp() const { return spp_; }
 
     // ---- scene upload and validation (scene_upload.cpp)
@@ -60,11 +59,6 @@ public:
     // possible) or "rebuild"; device "cpu" or "cuda" (the PLOC kernels on the GPU).
     void set_bvh_options(const std::string& builder, const std::string& update, float refit_limit,
                          const std::string& device, int ploc_radius, int morton_bits);
-    // For tests: the BVH depth limit (BuildConfig::max_depth, default 60, below
-    // the traversal stack). The binned builder makes leaves there; a deeper PLOC
-    // tree is replaced by a binned one (build.h, and the device path below),
-    // a fallback no real scene reaches at 60. Takes effect at the next build.
-    void set_bvh_max_depth(int depth);
     // Which traversal the kernels use: "wide" (bvh/traverse.h: the CPU's AVX
     // BVH8) or "cwbvh" (bvh/cwbvh_traverse.h: compressed nodes, the GPU-style
     // traversal), for renders on `device` ("cpu": the host view, which ray
@@ -80,7 +74,17 @@ public:
     // The copies the next CUDA upload would make (the same plan the CUDA path follows).
     nb::dict upload_plan() const;
 
-    // ---- test hooks on the BVH and surfaces (bindings/testing_bvh.cpp)
+    // ---- test hooks, bound as functions of _core.testing that take the renderer
+    // first: members because they read its private state (view, trees, camera).
+    // On the BVH and surfaces (bindings/testing_bvh.cpp):
+    // The BVH depth limit (BuildConfig::max_depth, default 60, below the
+    // traversal stack). The binned builder makes leaves there; a deeper PLOC
+    // tree is replaced by a binned one (build.h, and the device path in
+    // bvh_manager.cpp), a fallback no real scene reaches at 60. Takes effect at
+    // the next build. (Defined in bvh_manager.cpp.)
+    void set_bvh_max_depth(int depth);
+    // As after a successful CUDA upload: the device copy counts as current.
+    void mark_uploaded() { upload_done(); }
     // Test hook: closest hits (t, prim, b1, b2), any-hit flags and the number of
     // rays whose node-group stack overflowed (they fell back to the wide
     // traversal), on this scene's tree with `traversal` "wide" or "cwbvh" and a
@@ -102,7 +106,7 @@ public:
     nb::tuple bvh_arrays() const;
     nb::tuple wide_arrays() const;
 
-    // ---- test hooks on lights and BDPT (bindings/testing_lights.cpp)
+    // On lights and BDPT (bindings/testing_lights.cpp):
     // Light sampling from a point, for chi-square tests: returns (wi, pdf, light index).
     nb::tuple sample_lights(In<float> x, In<float> u) const;
     // Solid-angle pdf (selection included) that sample_lights picks the emitter
