@@ -376,10 +376,7 @@ class LightScene:
             texels=texels, lights=recs.view(np.uint8),
             light_tris=np.ascontiguousarray(light_tris, dtype=np.uint32))
         self.renderer = _core.Renderer()
-        a = self.arrays
-        self.renderer.set_scene(a["positions"], None, None, a["indices"], a["tri_material"], a["tri_light"],
-                                a["materials"], a["components"], a["textures"], a["texels"], a["lights"], a["light_tris"],
-                                light_selection=selection, threads=1)
+        self.renderer.set_scene(self.arrays, light_selection=selection, threads=1)
 
     def sample(self, x, u):
         X = f32(np.broadcast_to(np.asarray(x, dtype=np.float32), (u.shape[0], 3)))

@@ -264,11 +264,12 @@ class Session:
         return self._core.upload_plan()
 
     def _set_scene(self, a):
-        return self._core.set_scene(a["positions"], a["normals"], a["uvs"], a["indices"], a["tri_material"],
-                                    a["tri_light"], a["materials"].view(np.uint8), a["components"].view(np.uint8),
-                                    a["textures"].view(np.uint8), a["texels"], a["lights"].view(np.uint8),
-                                    a["light_tris"], _bytes(a.get("shapes")), a.get("shape_data"),
-                                    self._selection(), self.threads)
+        """The storages' arrays by name, as the core's set_scene takes them (record arrays as bytes)."""
+        named = {k: a.get(k) for k in ("positions", "normals", "uvs", "indices", "tri_material", "tri_light", "texels",
+                                       "light_tris", "shape_data")}
+        named.update({k: a[k].view(np.uint8) for k in ("materials", "components", "textures", "lights")})
+        named["shapes"] = _bytes(a.get("shapes"))
+        return self._core.set_scene(named, self._selection(), self.threads)
 
     def _set_camera(self) -> None:
         cam = self.scene.camera
@@ -306,9 +307,11 @@ class Session:
             flags = (0 if integ.absorption else self._consts["PATH_NO_ABSORPTION"]) | \
                 (self._consts["PATH_ALL_LIGHTS"] if integ.direct == "all" else 0) | \
                 (self._consts["HIDE_EMITTERS"] if integ.hide_emitters else 0)
-            st = self._core.render_pass(spp, self.seed, depth, integ.rr_depth, self.threads, self.device, flags,
-                                        integ.type, integ.light_length, integ.eye_length, integ.mis,
-                                        self._strategy, integ.type == "raycast", integ.sampler)
+            st = self._core.render_pass(dict(
+                spp=spp, seed=self.seed, max_depth=depth, rr_depth=integ.rr_depth, threads=self.threads,
+                device=self.device, path_flags=flags, integrator=integ.type, light_length=integ.light_length,
+                eye_length=integ.eye_length, mis=integ.mis, strategy=self._strategy, aovs=integ.type == "raycast",
+                sampler=integ.sampler))
         except (RuntimeError, ValueError) as e:
             raise _device_error(e) from None
         self._aov_type = integ.type

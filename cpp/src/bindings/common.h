@@ -55,6 +55,67 @@ Out<float> map_rows(const In<float>& u, size_t in_cols, size_t out_cols, F&& f) 
     return make_array(std::move(out), {n, out_cols});
 }
 
+// What an argument of type T must be, for errors.
+template <class T> struct Expect;
+template <> struct Expect<In<float>> { static constexpr const char* what = "a C-contiguous float32 array"; };
+template <> struct Expect<In<double>> { static constexpr const char* what = "a C-contiguous float64 array"; };
+template <> struct Expect<In<uint32_t>> { static constexpr const char* what = "a C-contiguous uint32 array"; };
+template <> struct Expect<In<int32_t>> { static constexpr const char* what = "a C-contiguous int32 array"; };
+template <> struct Expect<In<uint8_t>> { static constexpr const char* what = "a C-contiguous uint8 array (record bytes)"; };
+template <> struct Expect<std::string> { static constexpr const char* what = "a string"; };
+template <> struct Expect<bool> { static constexpr const char* what = "a bool"; };
+template <> struct Expect<int32_t> { static constexpr const char* what = "an int32 integer"; };
+template <> struct Expect<uint32_t> { static constexpr const char* what = "a uint32 integer"; };
+template <> struct Expect<uint64_t> { static constexpr const char* what = "a uint64 integer"; };
+template <> struct Expect<std::pair<int32_t, int32_t>> { static constexpr const char* what = "a pair of integers"; };
+
+// The named fields of a dict argument (set_scene's arrays, render_pass's
+// settings): each read once by name and type; a missing required field, a
+// field of the wrong type and a name nobody reads (a typo) are errors that
+// name the field.
+class Fields {
+public:
+    Fields(nb::dict d, std::string what) : d_(d), what_(std::move(what)) {}
+    template <class T> T get(const char* name) {
+        nb::handle v = take(name);
+        require(v.is_valid() && !v.is_none(), what_ + ": missing field '" + name + "' (" + Expect<T>::what + ")");
+        return cast<T>(name, v);
+    }
+    template <class T> T get(const char* name, T fallback) {
+        nb::handle v = take(name);
+        return v.is_valid() && !v.is_none() ? cast<T>(name, v) : fallback;
+    }
+    template <class T> std::optional<T> maybe(const char* name) {
+        nb::handle v = take(name);
+        if (!v.is_valid() || v.is_none()) return std::nullopt;
+        return cast<T>(name, v);
+    }
+    // After the reads: every field of the dict was one of them.
+    void done() const {
+        for (auto [k, v] : d_) {
+            std::string name = nb::cast<std::string>(nb::str(k));
+            bool known = false;
+            for (const std::string& t : taken_) known |= t == name;
+            std::string list;
+            for (const std::string& t : taken_) list += (list.empty() ? "" : ", ") + t;
+            require(known, what_ + ": unknown field '" + name + "' (fields: " + list + ")");
+        }
+    }
+private:
+    nb::handle take(const char* name) {
+        taken_.push_back(name);
+        return nb::handle(PyDict_GetItemString(d_.ptr(), name));  // borrowed (the dict keeps it), or null
+    }
+    template <class T> T cast(const char* name, nb::handle v) const {
+        T out;
+        if (!nb::try_cast<T>(v, out)) throw std::invalid_argument(what_ + ": field '" + name + "' must be " + Expect<T>::what);
+        return out;
+    }
+    nb::dict d_;
+    std::string what_;
+    std::vector<std::string> taken_;
+};
+
 // The parts of the module, one per binding file (module.cpp calls them).
 void bind_records(nb::module_& m);
 void bind_renderer(nb::module_& m);

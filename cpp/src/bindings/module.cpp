@@ -13,10 +13,7 @@ using namespace nb::literals;
 void bind_renderer(nb::module_& m) {
     nb::class_<Renderer>(m, "Renderer")
         .def(nb::init<>())
-        .def("set_scene", &Renderer::set_scene, "positions"_a, "normals"_a.none(), "uvs"_a.none(), "indices"_a,
-             "tri_material"_a, "tri_light"_a, "materials"_a, "components"_a, "textures"_a, "texels"_a, "lights"_a, "light_tris"_a,
-             "shapes"_a.none() = nb::none(), "shape_data"_a.none() = nb::none(), "light_selection"_a = "uniform",
-             "threads"_a = 0)
+        .def("set_scene", &Renderer::set_scene, "arrays"_a, "light_selection"_a = "uniform", "threads"_a = 0)
         .def("set_bvh_options", &Renderer::set_bvh_options, "builder"_a = "binned", "update"_a = "auto",
              "refit_limit"_a = 1.3f, "device"_a = "cpu", "ploc_radius"_a = 8, "morton_bits"_a = 60)
         .def("set_dirty", &Renderer::set_dirty)
@@ -24,10 +21,7 @@ void bind_renderer(nb::module_& m) {
         .def("set_camera", &Renderer::set_camera, "to_world"_a, "tan_half_x"_a, "tan_half_y"_a, "width"_a, "height"_a,
              "filter"_a = "box", "radius"_a = 0.5f, "stddev"_a = 0.5f)
         .def("reset", &Renderer::reset)
-        .def("render_pass", &Renderer::render_pass, "spp"_a, "seed"_a, "max_depth"_a, "rr_depth"_a, "threads"_a = 0,
-             "device"_a = "cpu", "path_flags"_a = 0u, "integrator"_a = "path", "light_length"_a = -1,
-             "eye_length"_a = -1, "mis"_a = "power", "strategy"_a.none() = nb::none(), "aovs"_a = false,
-             "sampler"_a = "independent")
+        .def("render_pass", &Renderer::render_pass, "settings"_a)
         .def("aovs", &Renderer::aovs)
         .def("image", &Renderer::image)
         .def("variance", &Renderer::variance)

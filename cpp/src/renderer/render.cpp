@@ -5,10 +5,21 @@
 
 namespace hg::bind {
 
-nb::dict Renderer::render_pass(u32 spp, u64 seed, i32 max_depth, i32 rr_depth, int threads, const std::string& device,
-                     u32 path_flags, const std::string& integrator, i32 light_length, i32 eye_length,
-                     const std::string& mis, std::optional<std::pair<i32, i32>> strategy, bool aovs,
-                     const std::string& sampler) {
+nb::dict Renderer::render_pass(nb::dict settings) {
+    Fields f(settings, "render_pass settings");
+    const u32 spp = f.get<u32>("spp");
+    const u64 seed = f.get<u64>("seed");
+    const i32 max_depth = f.get<i32>("max_depth"), rr_depth = f.get<i32>("rr_depth");
+    const int threads = f.get<i32>("threads", 0);
+    const std::string device = f.get<std::string>("device", "cpu");
+    const u32 path_flags = f.get<u32>("path_flags", 0u);
+    const std::string integrator = f.get<std::string>("integrator", "path");
+    const i32 light_length = f.get<i32>("light_length", -1), eye_length = f.get<i32>("eye_length", -1);
+    const std::string mis = f.get<std::string>("mis", "power");
+    const std::optional<std::pair<i32, i32>> strategy = f.maybe<std::pair<i32, i32>>("strategy");
+    const bool aovs = f.get<bool>("aovs", false);
+    const std::string sampler = f.get<std::string>("sampler", "independent");
+    f.done();
     require(view_.positions != nullptr || view_.num_tris == 0, "no scene set");
     require(cam_.width > 0, "no camera set");
     require(spp >= 1, "spp must be >= 1");

@@ -26,11 +26,11 @@ public:
     u32 spp() const { return spp_; }
 
     // ---- scene upload and validation (scene_upload.cpp)
-    nb::dict set_scene(In<float> positions, std::optional<In<float>> normals, std::optional<In<float>> uvs,
-                       In<uint32_t> indices, In<uint32_t> tri_material, In<int32_t> tri_light,
-                       In<uint8_t> materials, In<uint8_t> components, In<uint8_t> textures, In<float> texels,
-                       In<uint8_t> lights, In<uint32_t> light_tris, std::optional<In<uint8_t>> shapes_opt, std::optional<In<float>> shape_data_opt,
-                       const std::string& light_selection, int threads);
+    // The scene's arrays by name (kSceneArrayNames, render_api.h): positions (V, 3),
+    // normals and uvs (optional), indices (T, 3), tri_material, tri_light,
+    // materials, components, textures and lights (record bytes, uint8), texels,
+    // light_tris, shapes and shape_data (optional). Arrays are used in place.
+    nb::dict set_scene(nb::dict arrays, const std::string& light_selection, int threads);
 
     // ---- camera, film and AOVs (film.cpp)
     void set_camera(In<double> to_world, float tan_half_x, float tan_half_y, u32 width, u32 height,
@@ -44,10 +44,11 @@ public:
     Out<float> variance() const;
 
     // ---- passes and ray queries (render.cpp)
-    nb::dict render_pass(u32 spp, u64 seed, i32 max_depth, i32 rr_depth, int threads, const std::string& device,
-                         u32 path_flags, const std::string& integrator, i32 light_length, i32 eye_length,
-                         const std::string& mis, std::optional<std::pair<i32, i32>> strategy, bool aovs,
-                         const std::string& sampler);
+    // One pass, settings by name: spp, seed, max_depth, rr_depth (required);
+    // threads (0), device ("cpu"), path_flags (0), integrator ("path"),
+    // light_length and eye_length (-1), mis ("power"), strategy ((s, t) or None),
+    // aovs (False), sampler ("independent").
+    nb::dict render_pass(nb::dict settings);
     // Batch ray queries for tests and tools.
     nb::tuple intersect(In<float> o, In<float> d, In<float> tmax) const;
     Out<bool> occluded(In<float> o, In<float> d, In<float> tmax) const;

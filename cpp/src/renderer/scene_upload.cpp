@@ -35,11 +35,19 @@ bool is_similarity(const float* m) {
 
 }  // namespace
 
-nb::dict Renderer::set_scene(In<float> positions, std::optional<In<float>> normals, std::optional<In<float>> uvs,
-                   In<uint32_t> indices, In<uint32_t> tri_material, In<int32_t> tri_light,
-                   In<uint8_t> materials, In<uint8_t> components, In<uint8_t> textures, In<float> texels,
-                   In<uint8_t> lights, In<uint32_t> light_tris, std::optional<In<uint8_t>> shapes_opt, std::optional<In<float>> shape_data_opt,
-                   const std::string& light_selection, int threads) {
+nb::dict Renderer::set_scene(nb::dict arrays, const std::string& light_selection, int threads) {
+    Fields f(arrays, "set_scene arrays");
+    In<float> positions = f.get<In<float>>("positions");
+    std::optional<In<float>> normals = f.maybe<In<float>>("normals"), uvs = f.maybe<In<float>>("uvs");
+    In<uint32_t> indices = f.get<In<uint32_t>>("indices"), tri_material = f.get<In<uint32_t>>("tri_material");
+    In<int32_t> tri_light = f.get<In<int32_t>>("tri_light");
+    In<uint8_t> materials = f.get<In<uint8_t>>("materials"), components = f.get<In<uint8_t>>("components");
+    In<uint8_t> textures = f.get<In<uint8_t>>("textures"), lights = f.get<In<uint8_t>>("lights");
+    In<float> texels = f.get<In<float>>("texels");
+    In<uint32_t> light_tris = f.get<In<uint32_t>>("light_tris");
+    std::optional<In<uint8_t>> shapes_opt = f.maybe<In<uint8_t>>("shapes");
+    std::optional<In<float>> shape_data_opt = f.maybe<In<float>>("shape_data");
+    f.done();
     const size_t V = positions.ndim() == 2 ? positions.shape(0) : 0;
     const Vec3f* P = rows_of<Vec3f>(positions, 3, "positions");
     require(indices.ndim() == 2 && indices.shape(1) == 3, "indices: expected an (T, 3) uint32 array");
