@@ -23,7 +23,7 @@ if os.path.dirname(os.path.abspath(__file__)) not in sys.path:  # e.g. under --i
 from chi2 import (ChiSquareTest, DiscreteDomain, IntervalDomain, PlanarDomain, SphericalDomain, pearson_test,
                   pool_cells)
 
-S = _core.sampling
+S = _core.testing.sampling
 N = 1_000_000
 FAMILY_ALPHA = 0.01
 REJECT_P = 1e-12  # a wrong pdf must be rejected at least this decisively
@@ -376,14 +376,11 @@ class LightScene:
             texels=texels, lights=recs.view(np.uint8),
             light_tris=np.ascontiguousarray(light_tris, dtype=np.uint32))
         self.renderer = _core.Renderer()
-        a = self.arrays
-        self.renderer.set_scene(a["positions"], None, None, a["indices"], a["tri_material"], a["tri_light"],
-                                a["materials"], a["components"], a["textures"], a["texels"], a["lights"], a["light_tris"],
-                                light_selection=selection, threads=1)
+        self.renderer.set_scene(self.arrays, light_selection=selection, threads=1)
 
     def sample(self, x, u):
         X = f32(np.broadcast_to(np.asarray(x, dtype=np.float32), (u.shape[0], 3)))
-        wi, pdf, dist = self.renderer.sample_lights(X, f32(u))
+        wi, pdf, dist = _core.testing.sample_lights(self.renderer, X, f32(u))
         return np.asarray(wi), np.asarray(pdf), np.asarray(dist)
 
     def _triangles(self):
