@@ -11,7 +11,8 @@ import pytest
 
 import hybridgi as hg
 from hybridgi import _core
-from hybridgi.loaders.json_scene import load_dict, rotate
+from hybridgi.loaders.json_scene import load_dict
+from hybridgi.math.transform import rotate
 from hybridgi.scene import shapes
 
 from conftest import mesh_scene

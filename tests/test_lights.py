@@ -22,7 +22,7 @@ REF = DATA / "references"
 
 
 def _rot(axis, deg):
-    from hybridgi.loaders.json_scene import rotate
+    from hybridgi.math.transform import rotate
     return rotate(axis, deg)
 
 

@@ -15,6 +15,7 @@ from hybridgi.io.obj import load_obj
 from hybridgi.io.ply import load_ply
 from hybridgi.loaders import json_scene
 from hybridgi.loaders.json_scene import face_emission, face_material, load_dict, load_file
+from hybridgi.math import transform
 from hybridgi.scene.graph import MeshKernel, PointLightKernel
 from hybridgi.scene.shapes import cube, rectangle
 from hybridgi.scenes import cornell_box
@@ -501,11 +502,11 @@ def test_json_defaults():
 
 
 def test_transform_ops_left_to_right():
-    t = json_scene.compose([{"translate": [1, 2, 3]}, {"rotate": {"axis": [0, 1, 0], "angle": 90}}, {"scale": 2}])
+    t = transform.compose([{"translate": [1, 2, 3]}, {"rotate": {"axis": [0, 1, 0], "angle": 90}}, {"scale": 2}])
     # the point (1,0,0): scaled to (2,0,0), rotated about +y to (0,0,-2), then translated
     np.testing.assert_allclose(t @ [1, 0, 0, 1], [1, 2, 1, 1], atol=1e-12)
     # Mitsuba: rotate([1,0,0], 90) maps +y to +z (right-handed)
-    np.testing.assert_allclose(json_scene.rotate([1, 0, 0], 90) @ [0, 1, 0, 0], [0, 0, 1, 0], atol=1e-12)
+    np.testing.assert_allclose(transform.rotate([1, 0, 0], 90) @ [0, 1, 0, 0], [0, 0, 1, 0], atol=1e-12)
 
 
 def test_obj_material_rule(tmp_path):

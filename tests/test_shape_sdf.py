@@ -10,7 +10,7 @@ import pytest
 
 import hybridgi as hg
 from hybridgi import sdf
-from hybridgi.loaders.json_scene import compose
+from hybridgi.math.transform import compose
 
 from test_render import block_z
 

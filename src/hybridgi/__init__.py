@@ -8,8 +8,8 @@
 from .errors import HybridGIError, SceneError, SceneWarning
 from .scene.animation import Animation
 from .scene.graph import (AreaEmitter, BvhSettings, Camera, Component, ConstantLightKernel, DirectionalLightKernel, EnvmapKernel, Integrator, Material, MeshKernel,
-                          Node, PointLightKernel, Scene, SpotLightKernel, SunskyKernel, Texture,
-                          look_at)
+                          Node, PointLightKernel, Scene, SpotLightKernel, SunskyKernel, Texture)
+from .math.transform import look_at
 from .render import Session, SerializedScene, load_scene_arrays, render, save_scene_arrays
 from .scene.analytic.julia import JuliaKernel
 from .scene.analytic.mandelbulb import MandelbulbKernel

@@ -72,9 +72,10 @@ import numpy as np
 
 from ..errors import SceneError, SceneWarning
 from ..io.files import read_bytes
+from ..math.transform import look_at, quat_to_matrix, transform_bounds
 from ..scene.graph import (AreaEmitter, Camera, Component, DirectionalLightKernel, Material, MeshKernel, Node,
                            PointLightKernel, Scene, SpotLightKernel,
-                           Texture, look_at)
+                           Texture)
 
 # Extensions this importer understands. KHR_texture_transform is accepted but not applied yet (a warning
 # where a textureInfo uses it): the textures are looked up with the untransformed TEXCOORD_0.
@@ -385,7 +386,7 @@ class _Importer:
                     emission = None
                 em = AreaEmitter(radiance=emission, two_sided=two_sided) if emission is not None else None
                 parts.append((f"primitives[{j}]", k, mat, em))
-                lo, hi = _world_bounds(k.positions, world)
+                lo, hi = transform_bounds(k.positions, world)
                 self.bounds = [np.minimum(self.bounds[0], lo), np.maximum(self.bounds[1], hi)]
         light = self.light(n, p)
         if light is not None and not isinstance(light, PointLightKernel):
@@ -423,7 +424,7 @@ class _Importer:
         if ql == 0:
             self.fail(f"{p}.rotation", "the quaternion is zero; expected a unit quaternion [x, y, z, w]")
         m = np.eye(4)
-        m[:3, :3] = _quat_matrix(q / ql) * s  # R @ diag(s)
+        m[:3, :3] = quat_to_matrix(q / ql) * s  # R @ diag(s)
         m[:3, 3] = t
         return m
 
@@ -997,24 +998,9 @@ class _Importer:
 
 
 # --------------------------------------------------------------------------- helpers
-def _quat_matrix(q) -> np.ndarray:
-    x, y, z, w = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-
-
 def _area(k: MeshKernel) -> float:
     v = k.positions[k.indices]  # float32, like the core's own check
     return float(np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1).sum()) / 2
-
-
-def _world_bounds(p: np.ndarray, m: np.ndarray):
-    lo, hi = p.min(axis=0).astype(np.float64), p.max(axis=0).astype(np.float64)
-    corners = np.array([[(lo, hi)[a][0], (lo, hi)[b][1], (lo, hi)[c][2]]
-                        for a in (0, 1) for b in (0, 1) for c in (0, 1)])
-    w = corners @ m[:3, :3].T + m[:3, 3]
-    return w.min(axis=0), w.max(axis=0)
 
 
 def _read_bytes(f: Path):

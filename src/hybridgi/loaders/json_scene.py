@@ -28,10 +28,12 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SceneError
+# rodrigues/scale/translate: still imported from here by mitsuba_xml (until it imports hybridgi.math)
+from ..math.transform import compose, rodrigues, scale, translate  # noqa: F401
 from ..scene.animation import Animation
 from ..scene.graph import (AreaEmitter, BvhSettings, Camera, ConstantLightKernel, DirectionalLightKernel, EnvmapKernel, Integrator,
                            Material,
-                           MeshKernel, Node, PointLightKernel, Scene, SpotLightKernel, SunskyKernel, Texture, look_at)
+                           MeshKernel, Node, PointLightKernel, Scene, SpotLightKernel, SunskyKernel, Texture)
 
 _SCHEMA_PATH = Path(__file__).resolve().parent.parent / "schema" / "scene.schema.json"
 
@@ -184,61 +186,6 @@ def _human(err) -> str:
     if v in ("minItems", "maxItems"):
         return f"expected {'at least' if v == 'minItems' else 'at most'} {err.validator_value} items, got {len(inst)}"
     return err.message
-
-
-# --------------------------------------------------------------------------- transforms
-def compose(ops) -> np.ndarray:
-    """A <transform>: a 4x4 matrix, or ops composed left to right (M = op1 @ op2 @ ...)."""
-    if len(ops) and not isinstance(ops[0], dict):
-        return np.asarray(ops, dtype=np.float64)
-    m = np.eye(4)
-    for op in ops:
-        (name, arg), = op.items()
-        m = m @ _op(name, arg)
-    return m
-
-
-def translate(v) -> np.ndarray:
-    m = np.eye(4)
-    m[:3, 3] = v
-    return m
-
-
-def scale(s) -> np.ndarray:
-    return np.diag(list(np.broadcast_to(np.asarray(s, np.float64), (3,))) + [1.0])
-
-
-def rotate(axis, angle_deg) -> np.ndarray:
-    """Mitsuba's Transform4f.rotate: right-handed rotation by `angle_deg` degrees about `axis` through the origin."""
-    a = np.asarray(axis, np.float64)
-    n = np.linalg.norm(a)
-    if n == 0:
-        raise ValueError("rotation axis must not be zero")
-    return rodrigues(a / n, angle_deg)
-
-
-def rodrigues(axis, angle_deg) -> np.ndarray:
-    """4x4 Rodrigues rotation matrix about `axis` as given (callers normalise)."""
-    x, y, z = (float(v) for v in axis)
-    s, c = math.sin(math.radians(angle_deg)), math.cos(math.radians(angle_deg))
-    t = 1 - c
-    m = np.eye(4)
-    m[:3, :3] = [[x * x * t + c, x * y * t - z * s, x * z * t + y * s],
-                 [x * y * t + z * s, y * y * t + c, y * z * t - x * s],
-                 [x * z * t - y * s, y * z * t + x * s, z * z * t + c]]
-    return m
-
-
-def _op(name, arg) -> np.ndarray:
-    if name == "translate":
-        return translate(arg)
-    if name == "scale":
-        return scale(arg)
-    if name == "rotate":
-        return rotate(arg["axis"], arg["angle"])
-    if name == "matrix":
-        return np.asarray(arg, np.float64)
-    return look_at(arg["origin"], arg["target"], arg["up"])  # name == "look_at" (schema-checked)
 
 
 # --------------------------------------------------------------------------- build

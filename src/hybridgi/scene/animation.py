@@ -12,74 +12,12 @@ being its static transform (applied first, in the node's own frame).
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ..errors import SceneError
+from ..math.transform import polar, quat_from_axis_angle, quat_from_matrix, quat_to_matrix, slerp
 
 INTERPOLATIONS = ("linear", "step")
-
-
-def quat_from_axis_angle(axis, angle_deg) -> np.ndarray:
-    """Unit quaternion (x, y, z, w) of a right-handed rotation by angle_deg about axis
-    (the same rotation as the JSON `rotate` op / Mitsuba's Transform4f.rotate)."""
-    a = np.asarray(axis, np.float64).reshape(-1)
-    n = np.linalg.norm(a)
-    if a.size != 3 or not np.all(np.isfinite(a)) or n == 0:
-        raise ValueError(f"rotation axis must be 3 finite numbers, not all zero, got {axis!r}")
-    if not math.isfinite(float(angle_deg)):
-        raise ValueError(f"rotation angle must be finite, got {angle_deg!r}")
-    h = math.radians(float(angle_deg)) / 2
-    return np.array([*(a / n * math.sin(h)), math.cos(h)])
-
-
-def quat_to_matrix(q) -> np.ndarray:
-    x, y, z, w = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-
-
-def quat_from_matrix(r) -> np.ndarray:
-    """Unit quaternion of a proper rotation matrix (Shepperd's method: the largest
-    diagonal term picks the stable formula)."""
-    m = np.asarray(r, np.float64)
-    tr = np.trace(m)
-    if tr > 0:
-        s = 2 * math.sqrt(tr + 1)
-        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, s / 4]
-    else:
-        i = int(np.argmax(np.diag(m)))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2 * math.sqrt(max(1 + m[i, i] - m[j, j] - m[k, k], 0.0))
-        q = [0.0, 0.0, 0.0, (m[k, j] - m[j, k]) / s]
-        q[i] = s / 4
-        q[j] = (m[j, i] + m[i, j]) / s
-        q[k] = (m[k, i] + m[i, k]) / s
-    q = np.array(q)
-    return q / np.linalg.norm(q)
-
-
-def slerp(a, b, u: float) -> np.ndarray:
-    """Spherical linear interpolation of unit quaternions on the shorter arc."""
-    d = float(np.dot(a, b))
-    if d < 0:
-        b, d = -b, -d
-    if d > 0.9995:  # nearly equal: lerp (slerp's sin ratio loses precision)
-        q = a + u * (b - a)
-        return q / np.linalg.norm(q)
-    th = math.acos(min(d, 1.0))
-    return (math.sin((1 - u) * th) * a + math.sin(u * th) * b) / math.sin(th)
-
-
-def _polar(m3: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """M = R S with R a proper rotation and S symmetric (an improper M gives a negative S)."""
-    u, _, vt = np.linalg.svd(m3)
-    r = u @ vt
-    if np.linalg.det(r) < 0:
-        r = -r
-    return r, r.T @ m3
 
 
 class Animation:
@@ -123,7 +61,7 @@ class Animation:
                     raise SceneError(f"{where}.matrix[{i}]: the last row must be [0, 0, 0, 1] (an affine transform)")
                 if abs(np.linalg.det(m[i, :3, :3])) < 1e-12:
                     raise SceneError(f"{where}.matrix[{i}]: the matrix is singular; expected an invertible transform")
-                r, s = _polar(m[i, :3, :3])
+                r, s = polar(m[i, :3, :3])
                 self.translate[i], self.rotate[i], self.stretch[i] = m[i, :3, 3], quat_from_matrix(r), s
             return
         if translate is not None:

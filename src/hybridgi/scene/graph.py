@@ -14,6 +14,7 @@ from typing import Iterator
 import numpy as np
 
 from ..errors import SceneError
+from ..math.transform import check_matrix, look_at  # look_at: mitsuba_xml still imports it from here
 
 
 # --------------------------------------------------------------------------- kernels
@@ -458,7 +459,7 @@ class Node:
                  children: list["Node"] | None = None, animation=None):
         self.name = name
         self.kernel = kernel
-        self.transform = np.eye(4) if transform is None else _matrix(transform, name)
+        self.transform = np.eye(4) if transform is None else check_matrix(transform, name)
         self.material = material
         self.emitter = emitter
         self.parent: Node | None = None
@@ -517,13 +518,6 @@ class Node:
         return f"Node({self.name!r}, kernel={type(self.kernel).__name__ if self.kernel else None})"
 
 
-def _matrix(m, name) -> np.ndarray:
-    a = np.asarray(m, dtype=np.float64)
-    if a.shape != (4, 4) or not np.all(np.isfinite(a)):
-        raise SceneError(f"node '{name}': transform must be a finite 4x4 matrix")
-    return a.copy()
-
-
 # --------------------------------------------------------------------------- camera, integrator
 @dataclass
 class Camera:
@@ -542,7 +536,7 @@ class Camera:
     filter_stddev: float = 0.5
 
     def __post_init__(self):
-        self.to_world = _matrix(self.to_world, "camera")
+        self.to_world = check_matrix(self.to_world, "camera")
         if self.filter not in ("box", "tent", "gaussian"):
             raise SceneError(f"camera filter must be 'box', 'tent' or 'gaussian', got {self.filter!r}")
         if not (isinstance(self.filter_stddev, (int, float)) and 0 < float(self.filter_stddev) <= 4):
@@ -567,23 +561,6 @@ class Camera:
     @staticmethod
     def look_at(origin, target, up, **kw) -> "Camera":
         return Camera(to_world=look_at(origin, target, up), **kw)
-
-
-def look_at(origin, target, up) -> np.ndarray:
-    """Mitsuba's Transform4f.look_at: camera z towards target, x = up × z (left-handed screen)."""
-    o = np.asarray(origin, float)
-    d = np.asarray(target, float) - o
-    if np.linalg.norm(d) == 0:
-        raise SceneError("look_at: origin and target coincide")
-    d /= np.linalg.norm(d)
-    left = np.cross(np.asarray(up, float), d)
-    if np.linalg.norm(left) < 1e-12:
-        raise SceneError("look_at: up is parallel to the viewing direction")
-    left /= np.linalg.norm(left)
-    new_up = np.cross(d, left)
-    m = np.eye(4)
-    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = left, new_up, d, o
-    return m
 
 
 # The integrators: configurations of the paper's pipeline (§3, Fig. 1); docs/integrators.md.
@@ -765,7 +742,7 @@ class Scene:
     # ---- edits (tracked so that storages rewrite only what changed)
     def set_transform(self, node: Node | str, matrix) -> None:
         node = self.find(node) if isinstance(node, str) else node
-        node.transform = _matrix(matrix, node.name)
+        node.transform = check_matrix(matrix, node.name)
         for n in node.walk():  # a node's world transform feeds all its descendants
             self._dirty.add(id(n))
 

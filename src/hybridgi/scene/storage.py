@@ -20,6 +20,7 @@ import warnings
 import numpy as np
 
 from ..errors import SceneError, SceneWarning
+from ..math.transform import apply_linear, rotation_part
 from .analytic import ShapeKernel
 from .graph import (ConstantLightKernel, DirectionalLightKernel, EnvmapKernel, Material, MeshKernel,
                     Node, PointLightKernel, Scene, SpotLightKernel, SunskyKernel)
@@ -49,13 +50,6 @@ def record_dtypes() -> dict:
                 "itemsize": size,
             })
     return _layouts
-
-
-def _apply_linear(m3: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """v @ m3.T by columns. Deliberately not `@`: a large matmul wakes OpenBLAS's
-    thread pool, whose spinning threads then steal cores from the renderer."""
-    v = v.astype(np.float64)
-    return v[:, 0:1] * m3[:, 0] + v[:, 1:2] * m3[:, 1] + v[:, 2:3] * m3[:, 2]
 
 
 class RangePool:
@@ -338,7 +332,7 @@ class MeshStorage(Storage):
         k: MeshKernel = node.kernel
         v0, nv, t0, nt = r
         m = node.world_transform()
-        p = _apply_linear(m[:3, :3], k.positions) + m[:3, 3]
+        p = apply_linear(m[:3, :3], k.positions) + m[:3, 3]
         self.vertices.cols["positions"][v0:v0 + nv] = p
         self.vertices.mark(v0, nv)
         self.triangles.mark(t0, nt)
@@ -348,7 +342,7 @@ class MeshStorage(Storage):
                 nm = np.linalg.inv(m[:3, :3]).T
             except np.linalg.LinAlgError:
                 raise SceneError(f"node '{node.name}': transform is singular") from None
-            n = _apply_linear(nm, k.normals)
+            n = apply_linear(nm, k.normals)
             ln = np.linalg.norm(n, axis=1, keepdims=True)
             self.vertices.cols["normals"][v0:v0 + nv] = np.where(ln > 0, n / np.maximum(ln, 1e-30), 0.0)
             self.any_normals = True
@@ -562,9 +556,9 @@ def _delta_light_record(node: Node, dtype, c) -> np.ndarray:
         r["type"], r["value"] = c["LIGHT_CONSTANT"], k.radiance
     elif isinstance(k, EnvmapKernel):
         r["type"], r["value"] = c["LIGHT_ENVMAP"], (k.scale,) * 3
-        r["frame"] = _rotation(m).ravel()
+        r["frame"] = rotation_part(m).ravel()
     elif isinstance(k, SunskyKernel):
-        rot = _rotation(m)
+        rot = rotation_part(m)
         r["type"], r["value"], r["frame"] = c["LIGHT_SKY"], k.albedo, rot.ravel()
         r["flags"] = c["LIGHT_SUN_UNIFORM"] if k.sun_model == "uniform" else 0
         r["position"] = (k.turbidity, k.sky_scale, k.sun_scale)
@@ -574,12 +568,6 @@ def _delta_light_record(node: Node, dtype, c) -> np.ndarray:
     else:
         r["type"], r["value"] = c["LIGHT_DIRECTIONAL"], k.irradiance
     return r
-
-
-def _rotation(m: np.ndarray) -> np.ndarray:
-    """The rotation part of a node's transform (Gram-Schmidt of its axes), for infinite lights."""
-    q, rr = np.linalg.qr(m[:3, :3])
-    return q * np.sign(np.diag(rr))[None, :]
 
 
 class SceneStorages:

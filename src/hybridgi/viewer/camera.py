@@ -13,20 +13,9 @@ import math
 import numpy as np
 
 from ..errors import SceneError
-from ..scene.graph import look_at
+from ..math.transform import look_at, rotate_vector, unit
 
 _MIN_POLE = math.radians(0.5)  # orbiting stops this close to straight up/down (look_at degenerates there)
-
-
-def _unit(v):
-    n = np.linalg.norm(v)
-    return v / n if n > 0 else v
-
-
-def _rotate(v, axis, angle):
-    """Rodrigues' rotation of v about the unit axis."""
-    c, s = math.cos(angle), math.sin(angle)
-    return v * c + np.cross(axis, v) * s + axis * np.dot(axis, v) * (1.0 - c)
 
 
 class CameraRig:
@@ -40,8 +29,8 @@ class CameraRig:
     def _set(self, m, distance):
         m = np.array(m, dtype=np.float64)
         self.origin = m[:3, 3].copy()
-        self.forward = _unit(m[:3, 2].copy())
-        self.up = _unit(m[:3, 1].copy())
+        self.forward = unit(m[:3, 2].copy())
+        self.up = unit(m[:3, 1].copy())
         if np.linalg.norm(self.forward) == 0 or np.linalg.norm(self.up) == 0:
             raise SceneError("camera: to_world has a zero forward or up axis")
         frame = look_at(self.origin, self.origin + self.forward, self.up)
@@ -58,7 +47,7 @@ class CameraRig:
         return look_at(self.origin, self.target, self.up) @ self.residual
 
     def _left(self):
-        return _unit(np.cross(self.up, self.forward))
+        return unit(np.cross(self.up, self.forward))
 
     # ------------------------------------------------------------------ moves
     def orbit(self, dx: float, dy: float) -> None:
@@ -66,15 +55,15 @@ class CameraRig:
         Positive dx moves the camera to its left (the scene turns right, following a drag to the right);
         positive dy moves it up."""
         t = self.target
-        off = _rotate(self.origin - t, self.up, -dx)
-        left = _unit(np.cross(self.up, -off))
-        pitched = _rotate(off, left, dy)
+        off = rotate_vector(self.origin - t, self.up, -dx)
+        left = unit(np.cross(self.up, -off))
+        pitched = rotate_vector(off, left, dy)
         # keep away from the poles, where the up vector and the view direction become parallel
-        if math.acos(np.clip(np.dot(_unit(-pitched), self.up), -1, 1)) > _MIN_POLE and \
-                math.acos(np.clip(np.dot(_unit(-pitched), -self.up), -1, 1)) > _MIN_POLE:
+        if math.acos(np.clip(np.dot(unit(-pitched), self.up), -1, 1)) > _MIN_POLE and \
+                math.acos(np.clip(np.dot(unit(-pitched), -self.up), -1, 1)) > _MIN_POLE:
             off = pitched
         self.origin = t + off
-        self.forward = _unit(-off)
+        self.forward = unit(-off)
 
     def pan(self, dx: float, dy: float, tan_half_y: float) -> None:
         """Slide camera and pivot sideways: dx, dy in fractions of the image height at the pivot, so the

@@ -101,16 +101,4 @@ def positive(v, what: str) -> float:
     return x
 
 
-def frame_matrix(origin, axis, scale_xy: float, scale_z: float) -> np.ndarray:
-    """Translate to origin, rotate +z onto axis (unit), scale (xy, xy, z)."""
-    z = axis / np.linalg.norm(axis)
-    a = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x = np.cross(a, z)
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    m = np.eye(4)
-    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = x * scale_xy, y * scale_xy, z * scale_z, origin
-    return m
-
-
 from . import bezier, cylinder, disk, isosurface, julia, mandelbulb, quadric, rectangle, sdf, sphere  # noqa: E402,F401  (register the kinds)

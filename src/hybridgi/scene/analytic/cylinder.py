@@ -4,7 +4,8 @@ from __future__ import annotations
 import numpy as np
 
 from ...errors import SceneError
-from . import ShapeKernel, frame_matrix, positive, register, vec3
+from ...math.transform import frame_matrix
+from . import ShapeKernel, positive, register, vec3
 
 
 @register

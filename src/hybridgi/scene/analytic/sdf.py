@@ -26,6 +26,7 @@ import math
 import numpy as np
 
 from ...errors import SceneError
+from ...math.transform import compose, rodrigues, scale as scale_matrix, translate as translate_matrix
 from . import ShapeKernel, register
 
 # Op codes: must match SdfOp in shapes/sdf.h.
@@ -118,13 +119,10 @@ class Sdf:
         return Sdf(self.op, self.params, self.children, m @ self.matrix)
 
     def translate(self, v) -> "Sdf":
-        m = np.eye(4)
-        m[:3, 3] = _vec(v, "sdf translate")
-        return self.transform(m)
+        return self.transform(translate_matrix(_vec(v, "sdf translate")))
 
     def rotate(self, axis, angle: float) -> "Sdf":
         """Right-handed rotation by `angle` degrees about `axis` (as the scene format's rotate)."""
-        from ...loaders.json_scene import rodrigues
         a = _vec(axis, "sdf rotate axis")
         if not np.linalg.norm(a) > 0:
             raise SceneError("sdf rotate axis: must not be zero")
@@ -134,7 +132,7 @@ class Sdf:
         a = np.broadcast_to(np.asarray(s, np.float64), (3,)) if np.ndim(s) == 0 else _vec(s, "sdf scale")
         if not (np.all(np.isfinite(a)) and np.all(a != 0)):
             raise SceneError(f"sdf scale: expected non-zero finite factors, got {s!r}")
-        return self.transform(np.diag(list(a) + [1.0]))
+        return self.transform(scale_matrix(a))
 
     # ---- modifiers
     def round(self, radius: float) -> "Sdf":
@@ -297,7 +295,6 @@ def from_json(d, where: str = "sdf") -> Sdf:
             child = from_json(d["child"], f"{where}.child")
             node = getattr(child, op)(*(d[k] for k in _FIELDS[op]))
         if "transform" in d:
-            from ...loaders.json_scene import compose
             try:
                 m = compose(d["transform"])
             except (ValueError, TypeError, KeyError, AttributeError) as e:
