@@ -154,15 +154,17 @@ class Session:
                  device: str = "cpu", max_depth: int | None = None, light_selection: str | None = None,
                  bvh_builder: str | None = None, bvh_update: str | None = None,
                  bvh_traversal: str | None = None):
-        from . import _core
+        # Names from the extension module itself: import-linter cannot see _core (C++), and reads
+        # `from . import _core` as an import of the hybridgi facade, which imports every layer.
+        from ._core import Renderer, cuda_available, cuda_device_count, record_layouts
         if not isinstance(scene, (Scene, SerializedScene)):
             raise SceneError(f"expected a hybridgi Scene, got {type(scene).__name__}")
         if device == "auto":
-            device = "cuda" if _core.cuda_available() and _core.cuda_device_count()[0] > 0 else "cpu"
+            device = "cuda" if cuda_available() and cuda_device_count()[0] > 0 else "cpu"
         if device not in ("cpu", "cuda"):
             raise SceneError(f"device must be 'cpu', 'cuda' or 'auto', got {device!r}")
         if device == "cuda":
-            n, err = _core.cuda_device_count()
+            n, err = cuda_device_count()
             if n == 0:
                 raise HybridGIError(f"device 'cuda' is not usable: {err or 'no CUDA device found'}")
         if light_selection not in (None, "uniform", "power"):
@@ -185,14 +187,14 @@ class Session:
         self.bvh_update = bvh.update
         self._strategy = None  # test hook: (s, t) renders that BDPT strategy alone, unweighted
         self._aov_type = None
-        self._core = _core.Renderer()
+        self._core = Renderer()
         # The GPU builds the BVH itself when the builder is PLOC (its kernels run there).
         self._core.set_bvh_options(self.bvh_builder, bvh.update, bvh.refit_limit,
                                    "cuda" if device == "cuda" and self.bvh_builder == "ploc" else "cpu")
         self.bvh_traversal = _resolve_traversal(bvh_traversal, device)
         self._core.set_traversal(self.bvh_traversal, device)
         self._bvh_counts = {"build": 0, "refit": 0}
-        self._consts = _core.record_layouts()["constants"]
+        self._consts = record_layouts()["constants"]
         self._storages = SceneStorages(scene) if isinstance(scene, Scene) else None
         self._scene_version = None
         self._cam_key = None

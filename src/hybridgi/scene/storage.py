@@ -37,8 +37,8 @@ def record_dtypes() -> dict:
     """NumPy dtypes of the core's records, built from the layouts the core reports."""
     global _layouts
     if _layouts is None:
-        from .. import _core
-        raw = _core.record_layouts()
+        from .._core import record_layouts  # not `from .. import _core`: import-linter reads that as the facade
+        raw = record_layouts()
         _layouts = {"constants": dict(raw["constants"]), "components": dict(raw["components"]),
                     "shapes": dict(raw["shapes"])}
         for name in ("MaterialRecord", "ComponentRecord", "TextureRecord", "LightRecord", "ShapeRecord"):
