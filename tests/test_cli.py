@@ -16,7 +16,7 @@ import pytest
 
 import hybridgi
 from hybridgi import cli
-from hybridgi.io.image import read_image
+from hybridgi.codecs.image import read_image
 
 SRC = str(Path(hybridgi.__file__).resolve().parent.parent)  # the hybridgi this test imported
 SMALL = ["--width", "32", "--height", "32", "--spp", "2"]

@@ -98,7 +98,7 @@ def _triangle_cornell_box():
 def shapes_box():
     """The Cornell box (analytic wall rectangles, triangle boxes) with two spheres and the
     Bezier teapot (32 patch primitives of one shape)."""
-    from hybridgi.io.bezier_patches import read_patches
+    from hybridgi.codecs.bezier_patches import read_patches
     from hybridgi.scene.analytic.bezier import BezierKernel
     from hybridgi.scene.analytic.sphere import SphereKernel
     scene = hg.cornell_box()
@@ -368,7 +368,7 @@ def test_cli_renders_numbered_frames(tmp_path):
     scene.write_text(json.dumps(doc))
     r = run("render", scene, "--frames", "0:5:2", "--fps", "4", "--spp", "2", "-o", "f_%03d.exr", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
-    from hybridgi.io.image import read_image
+    from hybridgi.codecs.image import read_image
     imgs = [read_image(tmp_path / f"f_{i:03d}.exr") for i in (0, 2, 4)]
     assert not (tmp_path / "f_001.exr").exists()
     cols = [_centroid_column(im) for im in imgs]

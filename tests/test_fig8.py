@@ -88,7 +88,7 @@ def test_fig8_scene_parts_and_errors():
 
 def test_cli_renders_a_builtin_scene(tmp_path, monkeypatch, capsys):
     from hybridgi.cli import main
-    from hybridgi.io.image import read_image
+    from hybridgi.codecs.image import read_image
     monkeypatch.chdir(tmp_path)
     assert main(["render", "fig8-up", "--spp", "1", "--width", "12", "--height", "12", "--device", "cpu"]) == 0
     img = read_image(tmp_path / "fig8-up.exr")  # default output name: the built-in scene's name

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 import hybridgi as hg
+from hybridgi.codecs.image import srgb_to_linear
 from hybridgi.errors import SceneError, SceneWarning
-from hybridgi.io.image import srgb_to_linear
 from hybridgi.scene.storage import SceneStorages
 
 HELMET = (Path(__file__).resolve().parents[1] / ".." / "shared" / "scenes" / "gltf-damaged-helmet" / "glTF" /

@@ -504,7 +504,7 @@ def test_sunsky_from_json(tmp_path):
 
 # ------------------------------------------------------------------ environment maps: PFM, rotation
 def test_pfm_reads_an_independent_writer():
-    from hybridgi.io.image import read_image
+    from hybridgi.codecs.image import read_image
     a = read_image(DATA / "textures" / "mitsuba_4x3.pfm")  # written by Mitsuba 3's Bitmap.write
     want = 0.25 * (12 * np.arange(3)[:, None, None] + 3 * np.arange(4)[None, :, None] + np.arange(3)) + 0.5
     want[0, 0] = (0.001, 7.5, 1234.5)
@@ -512,7 +512,7 @@ def test_pfm_reads_an_independent_writer():
 
 
 def test_pfm_byte_order_grey_and_round_trip(tmp_path):
-    from hybridgi.io.image import read_image, read_texture
+    from hybridgi.codecs.image import read_image, read_texture
     g = np.array([[1.0, 2.0], [3.0, 4.0], [5.0, 6.0]], np.float32)  # 3 rows, 2 columns
     (tmp_path / "g.pfm").write_bytes(b"Pf\n2 3\n1.0\n" + g[::-1].astype(">f4").tobytes())  # big endian, bottom up
     np.testing.assert_array_equal(read_image(tmp_path / "g.pfm"), np.repeat(g[..., None], 3, axis=2))

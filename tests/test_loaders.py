@@ -9,8 +9,8 @@ import numpy as np
 import plyfile
 import pytest
 
+from hybridgi.codecs.image import read_image, write_image
 from hybridgi.errors import SceneError, SceneWarning
-from hybridgi.io.image import read_image, write_image
 from hybridgi.io.obj import load_obj
 from hybridgi.io.ply import load_ply
 from hybridgi.loaders import json_scene

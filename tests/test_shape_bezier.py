@@ -20,8 +20,8 @@ import pytest
 
 import hybridgi as hg
 import hybridgi.scene.shapes
+from hybridgi.codecs.bezier_patches import parse_patches, read_patches
 from hybridgi.errors import SceneError
-from hybridgi.io.bezier_patches import parse_patches, read_patches
 from hybridgi.scene.analytic.bezier import BezierKernel, bernstein, subdivide
 
 TEAPOT = Path(__file__).parent / "data" / "bezier" / "teapot"

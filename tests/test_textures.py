@@ -6,7 +6,7 @@ from PIL import Image
 
 import hybridgi as hg
 from hybridgi import _core
-from hybridgi.io.image import read_texture, srgb_to_linear
+from hybridgi.codecs.image import read_texture, srgb_to_linear
 from hybridgi.scene.storage import MaterialStorage
 
 TEX = np.array([[[0.0, 0, 0, 1], [1.0, 0, 0, 1]],

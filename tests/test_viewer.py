@@ -24,7 +24,7 @@ import pytest
 aiohttp = pytest.importorskip("aiohttp", reason="aiohttp (a hybridgi dependency) is not installed")
 
 import hybridgi as hg  # noqa: E402
-from hybridgi.io.image import read_image, srgb_oetf  # noqa: E402
+from hybridgi.codecs.image import read_image, srgb_oetf  # noqa: E402
 from hybridgi.scene import graph  # noqa: E402
 from hybridgi.viewer import (ProtocolError, RenderEngine, ViewerServer, advance_animation,  # noqa: E402
                              available_integrators, parse_message)

@@ -38,7 +38,7 @@ def cornell_box() -> Scene:
 
 def write_image(path, rgb) -> None:
     """Write linear RGB as float EXR or tone-mapped sRGB PNG/JPEG, by extension."""
-    from .io.image import write_image as _w
+    from .codecs.image import write_image as _w
     _w(path, rgb)
 
 

@@ -361,7 +361,7 @@ def render(scene, output, spp, max_depth, width, height, seed, threads, device, 
         img = session.image()
         _atomic_write(out, lambda tmp: hybridgi.write_image(tmp, img))
         if aov_path is not None:
-            from .io.image import write_aovs
+            from .codecs.image import write_aovs
             aovs = session.aovs()
             _atomic_write(aov_path, lambda tmp: write_aovs(tmp, aovs))
     st = session.stats

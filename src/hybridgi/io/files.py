@@ -1,18 +1,3 @@
-"""Reading user files with errors that name the file (never an OSError traceback)."""
-from __future__ import annotations
-
-from pathlib import Path
-
-from ..errors import SceneError
-
-
-def read_bytes(path: Path, what: str = "file", display: str | None = None) -> bytes:
-    """The file's bytes; a missing or unreadable file is a SceneError naming it
-    ('<display>: <what> not found' / 'cannot read <what> (<reason>)')."""
-    shown = display if display is not None else str(path)
-    try:
-        return Path(path).read_bytes()
-    except FileNotFoundError:
-        raise SceneError(f"{shown}: {what} not found") from None
-    except OSError as e:
-        raise SceneError(f"{shown}: cannot read {what} ({e.strerror or e})") from None
+"""Moved to hybridgi.codecs.files; this re-export remains while loaders/gltf.py and loaders/mitsuba_xml.py
+(restructured elsewhere) import it from here. Remove it once they import hybridgi.codecs.files."""
+from ..codecs.files import read_bytes  # noqa: F401

@@ -33,8 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..codecs.files import read_bytes
 from ..errors import SceneError, SceneWarning
-from .files import read_bytes
 from ..scene.graph import Material, MeshKernel
 
 _KINDS = ("v", "vt", "vn")

@@ -266,7 +266,7 @@ class Texture:
         if (texels is None) == (file is None):
             raise SceneError(f"texture '{name}': give exactly one of texels or file")
         if file is not None:
-            from ..io.image import read_texture
+            from ..codecs.image import read_texture
             texels = read_texture(file, srgb=srgb)
         t = np.asarray(texels, dtype=np.float32)
         if t.ndim == 2:

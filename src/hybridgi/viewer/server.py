@@ -81,7 +81,7 @@ def download_bytes(image, fmt: str, display: dict) -> bytes:
     """The current image as an EXR (linear float, as rendered) or a PNG (as displayed)."""
     if fmt == "png":
         return encode(tonemap(image, display["exposure"], display["tonemap"]), "png")
-    from ..io.image import write_image
+    from ..codecs.image import write_image
     with tempfile.TemporaryDirectory(prefix="hybridgi-view-") as d:
         p = Path(d) / "image.exr"
         write_image(p, image)

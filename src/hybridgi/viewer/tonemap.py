@@ -5,7 +5,7 @@ Operators on linear radiance x (after the exposure 2^stops):
   reinhard  x / (1 + x)                    (Reinhard et al. 2002, "Photographic tone reproduction", eq. 3, per channel)
   aces      Narkowicz's fit of the ACES filmic curve, (x (2.51 x + 0.03)) / (x (2.43 x + 0.59) + 0.14)
             (K. Narkowicz 2016, "ACES Filmic Tone Mapping Curve")
-then the sRGB OETF through a 4096-entry table (the exact curve of io.image.srgb_oetf, much cheaper).
+then the sRGB OETF through a 4096-entry table (the exact curve of codecs.image.srgb_oetf, much cheaper).
 """
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import io
 
 import numpy as np
 
-from ..io.image import srgb_oetf
+from ..codecs.image import srgb_oetf
 
 _LUT_SIZE = 4096
 _SRGB_LUT = np.round(srgb_oetf(np.linspace(0.0, 1.0, _LUT_SIZE)) * 255.0).astype(np.uint8)

@@ -58,7 +58,7 @@ class BezierKernel(ShapeKernel):
 
     @classmethod
     def from_file(cls, path, subdivision=None, flip_normals: bool = False) -> "BezierKernel":
-        from ...io.bezier_patches import read_patches
+        from ...codecs.bezier_patches import read_patches
         return cls(read_patches(path), subdivision, flip_normals, source=str(path))
 
     @classmethod

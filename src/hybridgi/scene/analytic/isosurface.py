@@ -59,7 +59,7 @@ def load_volume(path, dims=None, dtype=None, offset: int = 0, endian: str = "lit
     """A volume file as a (z, y, x) array: .npy (its own shape and dtype), or raw
     samples (``dims`` = [nx, ny, nz], ``dtype`` uint8/uint16/float32, x fastest)
     after ``offset`` header bytes; a name ending in .gz is gunzipped first."""
-    from ...io.files import read_bytes
+    from ...codecs.files import read_bytes
     path = Path(path)
     shown = display or str(path)
     name = path.name.lower()
