@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from ...errors import SceneError
-from . import ShapeKernel
+from .base import ShapeKernel
 
 TOLERANCE = 2.0 ** -16  # minimum step per unit of bounding radius and of distance (as the sdf kind)
 

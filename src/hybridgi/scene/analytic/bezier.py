@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...errors import SceneError
-from . import ShapeKernel, register
+from .base import ShapeKernel, register
 
 MAX_LEVEL = 6  # the core's BezierShape::kMaxLevel
 

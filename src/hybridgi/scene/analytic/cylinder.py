@@ -5,7 +5,7 @@ import numpy as np
 
 from ...errors import SceneError
 from ...math.transform import frame_matrix
-from . import ShapeKernel, positive, register, vec3
+from .base import ShapeKernel, positive, register, vec3
 
 
 @register

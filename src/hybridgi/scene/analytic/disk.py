@@ -1,7 +1,7 @@
 """Disk kernel: the unit disk in the z = 0 plane, normal +z (Mitsuba 3's `disk`); place it by the node transform."""
 from __future__ import annotations
 
-from . import ShapeKernel, register
+from .base import ShapeKernel, register
 
 
 @register

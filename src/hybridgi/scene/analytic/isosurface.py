@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import SceneError
-from . import ShapeKernel, positive, register, vec3
+from .base import ShapeKernel, positive, register, vec3
 
 DTYPES = {"uint8": np.uint8, "uint16": np.uint16, "float32": np.float32}
 MAX_EXACT = 1 << 24  # counts travel as float32 holding exact integers

@@ -6,7 +6,7 @@ import math
 import numpy as np
 
 from ...errors import SceneError
-from . import register
+from .base import register
 from ._de import DistanceEstimatedKernel, integer, number
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...errors import SceneError
-from . import register
+from .base import register
 from ._de import DistanceEstimatedKernel, integer, number
 
 

@@ -34,7 +34,7 @@ import itertools
 import numpy as np
 
 from ...errors import SceneError
-from . import ShapeKernel, positive, register, vec3
+from .base import ShapeKernel, positive, register, vec3
 
 NAMES = "ABCDEFGHIJ"
 UV_PLANAR, UV_CYLINDRICAL, UV_SPHERICAL = 0, 1, 2

@@ -1,7 +1,7 @@
 """Rectangle kernel: [-1, 1]^2 in the z = 0 plane, normal +z (Mitsuba 3's `rectangle`)."""
 from __future__ import annotations
 
-from . import ShapeKernel, register
+from .base import ShapeKernel, register
 
 
 @register

@@ -27,7 +27,7 @@ import numpy as np
 
 from ...errors import SceneError
 from ...math.transform import compose, rodrigues, scale as scale_matrix, translate as translate_matrix
-from . import ShapeKernel, register
+from .base import ShapeKernel, register
 
 # Op codes: must match SdfOp in shapes/sdf.h.
 _PRIM_OPS = {"sphere": 0, "box": 1, "round_box": 2, "torus": 3, "capsule": 4, "cylinder": 5}

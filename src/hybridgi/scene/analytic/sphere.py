@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import ShapeKernel, positive, register, vec3
+from .base import ShapeKernel, positive, register, vec3
 
 
 @register
