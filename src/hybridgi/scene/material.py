@@ -1,0 +1,243 @@
+"""Node attributes (paper §3.1.1): materials as weighted sums of BxDF components, image textures and
+area emitters. scene.graph re-exports them; nodes hold them, the storages pack them."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import SceneError
+
+
+# Component types and their parameters (name -> (count, default)); the C++
+# side is cpp/include/hybridgi/bsdfs/<type>.h. Angles in degrees, IORs as
+# interior / exterior ratios.
+COMPONENT_PARAMS = {
+    "lambert": {},
+    "oren_nayar": {"sigma": 20.0},                  # surface roughness, degrees
+    "ward": {"alpha_x": 0.1, "alpha_y": None},      # alpha_y defaults to alpha_x
+    "blinn": {"exponent": 50.0},
+    "rough_conductor": {"eta": (0.2, 0.92, 1.1), "k": (3.9, 2.45, 2.14), "alpha_x": 0.1, "alpha_y": None,
+                        "distribution": "ggx"},
+    "rough_dielectric": {"eta": 1.5, "alpha_x": 0.1, "alpha_y": None, "distribution": "ggx"},
+    "mirror": {},
+    "dielectric": {"eta": 1.5},
+    "conductor": {"eta": (0.2, 0.92, 1.1), "k": (3.9, 2.45, 2.14)},
+    # Mitsuba 3's plastic / roughplastic (defaults: polypropylene in air) and thindielectric (bk7 in air)
+    "plastic": {"diffuse_reflectance": (0.5, 0.5, 0.5), "specular_reflectance": (1.0, 1.0, 1.0),
+                "eta": 1.49 / 1.000277, "nonlinear": False},
+    "rough_plastic": {"diffuse_reflectance": (0.5, 0.5, 0.5), "specular_reflectance": (1.0, 1.0, 1.0),
+                      "eta": 1.49 / 1.000277, "nonlinear": False, "alpha": 0.1, "distribution": "ggx"},
+    "thin_dielectric": {"eta": 1.5046 / 1.000277},
+}
+DELTA_COMPONENTS = ("mirror", "dielectric", "conductor", "thin_dielectric")  # delta lobes only
+REFLECTANCE_PARAMS = ("diffuse_reflectance", "specular_reflectance")  # RGB in [0, 1]
+DISTRIBUTIONS = ("ggx", "beckmann")  # microfacet normal distributions (bsdfs/microfacet.h)
+
+
+class Texture:
+    """An image texture: linear RGBA texels (H, W, 4) float32, row 0 at the top,
+    looked up at uv with (0, 0) the top-left corner (Mitsuba's convention).
+    filter: "bilinear" or "nearest"; wrap: "repeat" or "clamp"; uv_transform: an affine map
+    applied to uv before the lookup (Mitsuba's `to_uv`), a 2x3 or 3x3 matrix M with
+    uv' = M (u, v, 1) (default: the identity)."""
+
+    def __init__(self, texels=None, file=None, filter: str = "bilinear", wrap: str = "repeat", srgb=None,
+                 scale=1.0, name: str = "texture", uv_transform=None):
+        self.name = name
+        m = np.eye(3) if uv_transform is None else np.asarray(uv_transform, dtype=np.float64)
+        if m.shape not in ((2, 3), (3, 3)) or not np.all(np.isfinite(m)):
+            raise SceneError(f"texture '{name}': uv_transform must be a finite 2x3 or 3x3 matrix, got shape "
+                             f"{np.shape(uv_transform)}")
+        if m.shape == (3, 3) and not np.allclose(m[2], [0, 0, 1]):
+            raise SceneError(f"texture '{name}': uv_transform must be affine (last row 0, 0, 1)")
+        self.uv_transform = np.array(m[:2], dtype=np.float64)
+        if filter not in ("bilinear", "nearest"):
+            raise SceneError(f"texture '{name}': filter must be 'bilinear' or 'nearest', got {filter!r}")
+        if wrap not in ("repeat", "clamp"):
+            raise SceneError(f"texture '{name}': wrap must be 'repeat' or 'clamp', got {wrap!r}")
+        if (texels is None) == (file is None):
+            raise SceneError(f"texture '{name}': give exactly one of texels or file")
+        if file is not None:
+            from ..codecs.image import read_texture
+            texels = read_texture(file, srgb=srgb)
+        t = np.asarray(texels, dtype=np.float32)
+        if t.ndim == 2:
+            t = t[..., None]
+        if t.ndim != 3 or t.shape[2] not in (1, 3, 4) or t.shape[0] < 1 or t.shape[1] < 1:
+            raise SceneError(f"texture '{name}': expected an (H, W, 1|3|4) array, got shape {t.shape}")
+        if not np.all(np.isfinite(t)):
+            raise SceneError(f"texture '{name}': texels contain NaN or infinity")
+        if t.shape[2] == 1:
+            t = np.concatenate([np.repeat(t, 3, axis=2), np.ones_like(t)], axis=2)
+        elif t.shape[2] == 3:
+            t = np.concatenate([t, np.ones(t.shape[:2] + (1,), np.float32)], axis=2)
+        self.texels = np.ascontiguousarray(t)
+        self.filter, self.wrap = filter, wrap
+        self.scale = _rgb(scale, f"texture '{name}' scale")
+
+    @classmethod
+    def checkerboard(cls, color0=(0.4, 0.4, 0.4), color1=(0.2, 0.2, 0.2), uv_transform=None,
+                     name: str = "checkerboard") -> "Texture":
+        """Mitsuba 3's `checkerboard`: color0 where the fractional parts of u' and v' (after
+        uv_transform) are both below or both above 1/2, else color1. Exactly a 2x2 texel texture with
+        nearest filtering and repeat addressing (only the lines frac = 1/2 themselves, a set of
+        measure zero, fall to the other colour)."""
+        c0, c1 = _rgb(color0, "checkerboard color0"), _rgb(color1, "checkerboard color1")
+        texels = np.array([[c0, c1], [c1, c0]], np.float32)
+        t = cls(texels, filter="nearest", wrap="repeat", name=name, uv_transform=uv_transform)
+        t.checkerboard_colors = (c0, c1)
+        return t
+
+
+@dataclass
+class Component:
+    """One BxDF term alpha_i f_i of a material (paper eq. 11). `weight` is the
+    RGB alpha_i, optionally modulated by `weight_texture` T_i(x) (eq. 13);
+    `params` the type's parameters (COMPONENT_PARAMS)."""
+
+    type: str
+    weight: tuple = (1.0, 1.0, 1.0)
+    params: dict = field(default_factory=dict)
+    weight_texture: "Texture | None" = None
+
+    def __post_init__(self):
+        if self.type not in COMPONENT_PARAMS:
+            raise SceneError(f"component type '{self.type}' is unknown (expected one of: "
+                             f"{', '.join(COMPONENT_PARAMS)})")
+        self.weight = _rgb(self.weight, f"{self.type} component weight")
+        spec = COMPONENT_PARAMS[self.type]
+        extra = set(self.params) - set(spec)
+        if extra:
+            raise SceneError(f"{self.type} component: unknown parameter(s) {sorted(extra)} "
+                             f"(expected: {', '.join(spec) or 'none'})")
+        p = {k: self.params.get(k, v) for k, v in spec.items()}
+        if "alpha_y" in p and p["alpha_y"] is None:
+            p["alpha_y"] = p["alpha_x"]
+        if "distribution" in p and p["distribution"] not in DISTRIBUTIONS:
+            raise SceneError(f"{self.type} component: distribution must be one of {', '.join(DISTRIBUTIONS)}, "
+                             f"got {p['distribution']!r}")
+        for k, v in p.items():
+            if k == "distribution":
+                continue
+            if k == "nonlinear":
+                if not isinstance(v, (bool, np.bool_)):
+                    raise SceneError(f"{self.type} component: nonlinear must be true or false, got {v!r}")
+                p[k] = bool(v)
+                continue
+            if k in REFLECTANCE_PARAMS:
+                p[k] = _rgb(v, f"{self.type} component {k}")
+                if not all(0.0 <= x <= 1.0 for x in p[k]):
+                    raise SceneError(f"{self.type} component: {k} must be in [0, 1] per channel, got {v!r}")
+                continue
+            a = np.asarray(v, dtype=np.float64).reshape(-1)
+            if not np.all(np.isfinite(a)) or np.any(a <= 0 if k != "sigma" else a < 0):
+                raise SceneError(f"{self.type} component: {k} must be {'non-negative' if k == 'sigma' else 'positive'} "
+                                 f"and finite, got {v!r}")
+        if "alpha_x" in p and not (1e-4 <= p["alpha_x"] <= 4 and 1e-4 <= p["alpha_y"] <= 4):
+            raise SceneError(f"{self.type} component: alpha must be in [1e-4, 4], got {p['alpha_x']}, {p['alpha_y']}")
+        if "alpha" in p and not 1e-4 <= p["alpha"] <= 4:
+            raise SceneError(f"{self.type} component: alpha must be in [1e-4, 4], got {p['alpha']}")
+        if self.type in ("rough_conductor", "conductor"):
+            p["eta"], p["k"] = _rgb(p["eta"], "conductor eta"), _rgb(p["k"], "conductor k")
+        self.params = p
+
+
+class Material:
+    """A surface material: a weighted sum of BxDF components (paper eqs. 11-13).
+
+    Material("white", reflectance=0.8) is one Lambert component (Mitsuba's
+    `diffuse`). Material("m", components=[Component(...), ...]) is the general
+    form; the weights must satisfy sum_i alpha_i <= 1 per channel (eq. 12), or
+    `normalize=True` scales them down. `selection` picks the component
+    sampling rule: "throughput" (eq. 16, default) or "weight".
+    """
+
+    def __init__(self, name: str, type: str = "diffuse", reflectance=(0.5, 0.5, 0.5), two_sided: bool = False,
+                 components=None, normalize: bool = False, selection: str = "throughput", alpha=None,
+                 normal_map=None, bump_map=None, bump_scale: float = 1.0, flip_invalid_normals: bool = False,
+                 shadow_terminator: bool = False):
+        self.name = name
+        for what, t in (("alpha", alpha), ("normal_map", normal_map), ("bump_map", bump_map)):
+            if t is not None and not isinstance(t, Texture):
+                raise SceneError(f"material '{name}': {what} must be a Texture")
+        if normal_map is not None and bump_map is not None:
+            raise SceneError(f"material '{name}': give a normal_map or a bump_map, not both")
+        if not np.isfinite(bump_scale):
+            raise SceneError(f"material '{name}': bump_scale must be finite")
+        self.alpha, self.normal_map, self.bump_map, self.bump_scale = alpha, normal_map, bump_map, float(bump_scale)
+        # normal/bump maps as Mitsuba 3's bumpmap/normalmap options (shapes/mesh.h): mirror perturbed
+        # normals that face away from the viewer; Conty Estevez et al.'s shadow-terminator term
+        self.flip_invalid_normals, self.shadow_terminator = bool(flip_invalid_normals), bool(shadow_terminator)
+        self.two_sided = bool(two_sided)
+        if selection not in ("throughput", "weight"):
+            raise SceneError(f"material '{name}': selection must be 'throughput' or 'weight', got {selection!r}")
+        self.selection = selection
+        if type == "diffuse":
+            if components is not None:
+                raise SceneError(f"material '{name}': a 'diffuse' material takes reflectance, not components")
+            comps = [Component("lambert", _rgb(reflectance, f"material '{name}' reflectance"))]
+        elif type == "bsdf":
+            if not components:
+                raise SceneError(f"material '{name}': type 'bsdf' needs a non-empty list of components")
+            comps = [c if isinstance(c, Component) else _component_from_dict(c, name) for c in components]
+        else:
+            raise SceneError(f"material '{name}': unsupported type '{type}' (supported: diffuse, bsdf)")
+        if len(comps) > 8:
+            raise SceneError(f"material '{name}': at most 8 components, got {len(comps)}")
+        # Textured weights are alpha_i T_i(x) with T_i <= 1 assumed per texel
+        # (checked for the texture's maximum below), so eq. 12 bounds alpha_i.
+        for c in comps:
+            if c.weight_texture is not None and np.max(c.weight_texture.texels[..., :3]) * \
+                    max(c.weight_texture.scale) > 1 + 1e-6:
+                raise SceneError(f"material '{name}': texture '{c.weight_texture.name}' on a {c.type} weight has "
+                                 f"values above 1; eq. 12 needs weights <= 1 (scale it down)")
+        total = np.sum([c.weight for c in comps], axis=0)
+        if np.any(total > 1 + 1e-6):
+            if not normalize:
+                raise SceneError(f"material '{name}': component weights sum to {tuple(np.round(total, 4))} > 1 in "
+                                 f"some channel (eq. 12 requires <= 1 for energy conservation); lower them or set "
+                                 f"normalize: true")
+            scale = np.where(total > 1, 1 / total, 1.0)
+            for c in comps:
+                c.weight = tuple(float(w) for w in np.asarray(c.weight) * scale)
+        self.type = type
+        self.components = comps
+
+    @property
+    def reflectance(self) -> tuple:
+        """The Lambert weight of a 'diffuse' material (its RGB reflectance)."""
+        return self.components[0].weight
+
+    def __repr__(self):
+        return f"Material({self.name!r}, {[c.type for c in self.components]})"
+
+
+def _component_from_dict(d, material) -> Component:
+    if not isinstance(d, dict) or "type" not in d:
+        raise SceneError(f"material '{material}': each component needs a 'type'")
+    d = dict(d)
+    t = d.pop("type")
+    w = d.pop("weight", (1.0, 1.0, 1.0))
+    tex = d.pop("weight_texture", None)
+    return Component(t, w, d, tex)
+
+
+@dataclass
+class AreaEmitter:
+    """Diffuse area emission on the front side of a mesh (radiance, W/(m^2 sr))."""
+
+    radiance: tuple = (1.0, 1.0, 1.0)
+    two_sided: bool = False
+
+    def __post_init__(self):
+        self.radiance = _rgb(self.radiance, "emitter radiance")
+
+
+def _rgb(v, what) -> tuple:
+    a = np.asarray(v, dtype=np.float64).reshape(-1)
+    if a.size == 1:
+        a = np.repeat(a, 3)
+    if a.size != 3 or not np.all(np.isfinite(a)) or np.any(a < 0):
+        raise SceneError(f"{what}: expected a non-negative RGB triple, got {v!r}")
+    return tuple(float(x) for x in a)
