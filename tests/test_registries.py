@@ -14,7 +14,7 @@ from hybridgi.errors import SceneError
 from hybridgi.loaders import schema as schema_mod
 from hybridgi.scene.analytic import SHAPE_TYPES
 from hybridgi.scene.bxdfs import COMPONENT_TYPES, register
-from hybridgi.scene.bxdfs._base import ComponentType, Positive
+from hybridgi.scene.bxdfs.base import ComponentType, Positive
 from hybridgi.scene.integrators import INTEGRATOR_TYPES
 from hybridgi.scene.lights import LIGHT_TYPES
 from hybridgi.scene.storage import record_dtypes

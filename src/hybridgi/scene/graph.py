@@ -14,7 +14,7 @@ from typing import Iterator
 import numpy as np
 
 from ..errors import SceneError
-from .bxdfs import COMPONENT_TYPES, component_type
+from ..math.transform import check_matrix, look_at  # look_at: mitsuba_xml still imports it from here
 from .integrators import INTEGRATOR_TYPES, integrator_type
 from .integrators.bdpt import MAX_DEPTH as BDPT_MAX_DEPTH  # noqa: F401  (re-exported)
 from .kernel import Kernel
@@ -25,8 +25,9 @@ from .lights.envmap import EnvmapKernel  # noqa: F401
 from .lights.point import PointLightKernel  # noqa: F401
 from .lights.spot import SpotLightKernel  # noqa: F401
 from .lights.sunsky import SunskyKernel  # noqa: F401
-from .values import rgb as _rgb
-from .bxdfs._base import DISTRIBUTIONS  # noqa: F401  (re-exported)
+# The attributes, imported from here by the loaders, storages and the facade:
+from .material import (COMPONENT_PARAMS, DELTA_COMPONENTS, DISTRIBUTIONS,  # noqa: F401
+                       AreaEmitter, Component, Material, Texture, _rgb)
 
 
 # --------------------------------------------------------------------------- kernels
@@ -117,180 +118,6 @@ def _unit_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.where(d >= 0, t, np.pi - t)
 
 
-# --------------------------------------------------------------------------- attributes
-# BxDF component types: one module each in scene/bxdfs/ (parameters, defaults, checks, record
-# packing), the C++ side in cpp/include/hybridgi/bsdfs/<type>.h. Angles in degrees, IORs as
-# interior / exterior ratios. The tables below are views of that registry.
-COMPONENT_PARAMS = {n: {k: q.default for k, q in t.params.items()} for n, t in COMPONENT_TYPES.items()}
-DELTA_COMPONENTS = tuple(n for n, t in COMPONENT_TYPES.items() if t.delta)  # delta lobes only
-
-
-class Texture:
-    """An image texture: linear RGBA texels (H, W, 4) float32, row 0 at the top,
-    looked up at uv with (0, 0) the top-left corner (Mitsuba's convention).
-    filter: "bilinear" or "nearest"; wrap: "repeat" or "clamp"; uv_transform: an affine map
-    applied to uv before the lookup (Mitsuba's `to_uv`), a 2x3 or 3x3 matrix M with
-    uv' = M (u, v, 1) (default: the identity)."""
-
-    def __init__(self, texels=None, file=None, filter: str = "bilinear", wrap: str = "repeat", srgb=None,
-                 scale=1.0, name: str = "texture", uv_transform=None):
-        self.name = name
-        m = np.eye(3) if uv_transform is None else np.asarray(uv_transform, dtype=np.float64)
-        if m.shape not in ((2, 3), (3, 3)) or not np.all(np.isfinite(m)):
-            raise SceneError(f"texture '{name}': uv_transform must be a finite 2x3 or 3x3 matrix, got shape "
-                             f"{np.shape(uv_transform)}")
-        if m.shape == (3, 3) and not np.allclose(m[2], [0, 0, 1]):
-            raise SceneError(f"texture '{name}': uv_transform must be affine (last row 0, 0, 1)")
-        self.uv_transform = np.array(m[:2], dtype=np.float64)
-        if filter not in ("bilinear", "nearest"):
-            raise SceneError(f"texture '{name}': filter must be 'bilinear' or 'nearest', got {filter!r}")
-        if wrap not in ("repeat", "clamp"):
-            raise SceneError(f"texture '{name}': wrap must be 'repeat' or 'clamp', got {wrap!r}")
-        if (texels is None) == (file is None):
-            raise SceneError(f"texture '{name}': give exactly one of texels or file")
-        if file is not None:
-            from ..io.image import read_texture
-            texels = read_texture(file, srgb=srgb)
-        t = np.asarray(texels, dtype=np.float32)
-        if t.ndim == 2:
-            t = t[..., None]
-        if t.ndim != 3 or t.shape[2] not in (1, 3, 4) or t.shape[0] < 1 or t.shape[1] < 1:
-            raise SceneError(f"texture '{name}': expected an (H, W, 1|3|4) array, got shape {t.shape}")
-        if not np.all(np.isfinite(t)):
-            raise SceneError(f"texture '{name}': texels contain NaN or infinity")
-        if t.shape[2] == 1:
-            t = np.concatenate([np.repeat(t, 3, axis=2), np.ones_like(t)], axis=2)
-        elif t.shape[2] == 3:
-            t = np.concatenate([t, np.ones(t.shape[:2] + (1,), np.float32)], axis=2)
-        self.texels = np.ascontiguousarray(t)
-        self.filter, self.wrap = filter, wrap
-        self.scale = _rgb(scale, f"texture '{name}' scale")
-
-    @classmethod
-    def checkerboard(cls, color0=(0.4, 0.4, 0.4), color1=(0.2, 0.2, 0.2), uv_transform=None,
-                     name: str = "checkerboard") -> "Texture":
-        """Mitsuba 3's `checkerboard`: color0 where the fractional parts of u' and v' (after
-        uv_transform) are both below or both above 1/2, else color1. Exactly a 2x2 texel texture with
-        nearest filtering and repeat addressing (only the lines frac = 1/2 themselves, a set of
-        measure zero, fall to the other colour)."""
-        c0, c1 = _rgb(color0, "checkerboard color0"), _rgb(color1, "checkerboard color1")
-        texels = np.array([[c0, c1], [c1, c0]], np.float32)
-        t = cls(texels, filter="nearest", wrap="repeat", name=name, uv_transform=uv_transform)
-        t.checkerboard_colors = (c0, c1)
-        return t
-
-
-@dataclass
-class Component:
-    """One BxDF term alpha_i f_i of a material (paper eq. 11). `weight` is the
-    RGB alpha_i, optionally modulated by `weight_texture` T_i(x) (eq. 13);
-    `params` the type's parameters (its module in scene/bxdfs/)."""
-
-    type: str
-    weight: tuple = (1.0, 1.0, 1.0)
-    params: dict = field(default_factory=dict)
-    weight_texture: "Texture | None" = None
-
-    def __post_init__(self):
-        spec = component_type(self.type)
-        self.weight = _rgb(self.weight, f"{self.type} component weight")
-        self.params = spec.validate(self.params)
-
-    @property
-    def spec(self):
-        """The type's declaration (scene/bxdfs/<type>.py)."""
-        return component_type(self.type)
-
-
-class Material:
-    """A surface material: a weighted sum of BxDF components (paper eqs. 11-13).
-
-    Material("white", reflectance=0.8) is one Lambert component (Mitsuba's
-    `diffuse`). Material("m", components=[Component(...), ...]) is the general
-    form; the weights must satisfy sum_i alpha_i <= 1 per channel (eq. 12), or
-    `normalize=True` scales them down. `selection` picks the component
-    sampling rule: "throughput" (eq. 16, default) or "weight".
-    """
-
-    def __init__(self, name: str, type: str = "diffuse", reflectance=(0.5, 0.5, 0.5), two_sided: bool = False,
-                 components=None, normalize: bool = False, selection: str = "throughput", alpha=None,
-                 normal_map=None, bump_map=None, bump_scale: float = 1.0, flip_invalid_normals: bool = False,
-                 shadow_terminator: bool = False):
-        self.name = name
-        for what, t in (("alpha", alpha), ("normal_map", normal_map), ("bump_map", bump_map)):
-            if t is not None and not isinstance(t, Texture):
-                raise SceneError(f"material '{name}': {what} must be a Texture")
-        if normal_map is not None and bump_map is not None:
-            raise SceneError(f"material '{name}': give a normal_map or a bump_map, not both")
-        if not np.isfinite(bump_scale):
-            raise SceneError(f"material '{name}': bump_scale must be finite")
-        self.alpha, self.normal_map, self.bump_map, self.bump_scale = alpha, normal_map, bump_map, float(bump_scale)
-        # normal/bump maps as Mitsuba 3's bumpmap/normalmap options (shapes/mesh.h): mirror perturbed
-        # normals that face away from the viewer; Conty Estevez et al.'s shadow-terminator term
-        self.flip_invalid_normals, self.shadow_terminator = bool(flip_invalid_normals), bool(shadow_terminator)
-        self.two_sided = bool(two_sided)
-        if selection not in ("throughput", "weight"):
-            raise SceneError(f"material '{name}': selection must be 'throughput' or 'weight', got {selection!r}")
-        self.selection = selection
-        if type == "diffuse":
-            if components is not None:
-                raise SceneError(f"material '{name}': a 'diffuse' material takes reflectance, not components")
-            comps = [Component("lambert", _rgb(reflectance, f"material '{name}' reflectance"))]
-        elif type == "bsdf":
-            if not components:
-                raise SceneError(f"material '{name}': type 'bsdf' needs a non-empty list of components")
-            comps = [c if isinstance(c, Component) else _component_from_dict(c, name) for c in components]
-        else:
-            raise SceneError(f"material '{name}': unsupported type '{type}' (supported: diffuse, bsdf)")
-        if len(comps) > 8:
-            raise SceneError(f"material '{name}': at most 8 components, got {len(comps)}")
-        # Textured weights are alpha_i T_i(x) with T_i <= 1 assumed per texel
-        # (checked for the texture's maximum below), so eq. 12 bounds alpha_i.
-        for c in comps:
-            if c.weight_texture is not None and np.max(c.weight_texture.texels[..., :3]) * \
-                    max(c.weight_texture.scale) > 1 + 1e-6:
-                raise SceneError(f"material '{name}': texture '{c.weight_texture.name}' on a {c.type} weight has "
-                                 f"values above 1; eq. 12 needs weights <= 1 (scale it down)")
-        total = np.sum([c.weight for c in comps], axis=0)
-        if np.any(total > 1 + 1e-6):
-            if not normalize:
-                raise SceneError(f"material '{name}': component weights sum to {tuple(np.round(total, 4))} > 1 in "
-                                 f"some channel (eq. 12 requires <= 1 for energy conservation); lower them or set "
-                                 f"normalize: true")
-            scale = np.where(total > 1, 1 / total, 1.0)
-            for c in comps:
-                c.weight = tuple(float(w) for w in np.asarray(c.weight) * scale)
-        self.type = type
-        self.components = comps
-
-    @property
-    def reflectance(self) -> tuple:
-        """The Lambert weight of a 'diffuse' material (its RGB reflectance)."""
-        return self.components[0].weight
-
-    def __repr__(self):
-        return f"Material({self.name!r}, {[c.type for c in self.components]})"
-
-
-def _component_from_dict(d, material) -> Component:
-    if not isinstance(d, dict) or "type" not in d:
-        raise SceneError(f"material '{material}': each component needs a 'type'")
-    d = dict(d)
-    t = d.pop("type")
-    w = d.pop("weight", (1.0, 1.0, 1.0))
-    tex = d.pop("weight_texture", None)
-    return Component(t, w, d, tex)
-
-
-@dataclass
-class AreaEmitter:
-    """Diffuse area emission on the front side of a mesh (radiance, W/(m^2 sr))."""
-
-    radiance: tuple = (1.0, 1.0, 1.0)
-    two_sided: bool = False
-
-    def __post_init__(self):
-        self.radiance = _rgb(self.radiance, "emitter radiance")
 
 
 # --------------------------------------------------------------------------- nodes
@@ -302,7 +129,7 @@ class Node:
                  children: list["Node"] | None = None, animation=None):
         self.name = name
         self.kernel = kernel
-        self.transform = np.eye(4) if transform is None else _matrix(transform, name)
+        self.transform = np.eye(4) if transform is None else check_matrix(transform, name)
         self.material = material
         self.emitter = emitter
         self.parent: Node | None = None
@@ -361,13 +188,6 @@ class Node:
         return f"Node({self.name!r}, kernel={type(self.kernel).__name__ if self.kernel else None})"
 
 
-def _matrix(m, name) -> np.ndarray:
-    a = np.asarray(m, dtype=np.float64)
-    if a.shape != (4, 4) or not np.all(np.isfinite(a)):
-        raise SceneError(f"node '{name}': transform must be a finite 4x4 matrix")
-    return a.copy()
-
-
 # --------------------------------------------------------------------------- camera, integrator
 @dataclass
 class Camera:
@@ -386,7 +206,7 @@ class Camera:
     filter_stddev: float = 0.5
 
     def __post_init__(self):
-        self.to_world = _matrix(self.to_world, "camera")
+        self.to_world = check_matrix(self.to_world, "camera")
         if self.filter not in ("box", "tent", "gaussian"):
             raise SceneError(f"camera filter must be 'box', 'tent' or 'gaussian', got {self.filter!r}")
         if not (isinstance(self.filter_stddev, (int, float)) and 0 < float(self.filter_stddev) <= 4):
@@ -411,23 +231,6 @@ class Camera:
     @staticmethod
     def look_at(origin, target, up, **kw) -> "Camera":
         return Camera(to_world=look_at(origin, target, up), **kw)
-
-
-def look_at(origin, target, up) -> np.ndarray:
-    """Mitsuba's Transform4f.look_at: camera z towards target, x = up × z (left-handed screen)."""
-    o = np.asarray(origin, float)
-    d = np.asarray(target, float) - o
-    if np.linalg.norm(d) == 0:
-        raise SceneError("look_at: origin and target coincide")
-    d /= np.linalg.norm(d)
-    left = np.cross(np.asarray(up, float), d)
-    if np.linalg.norm(left) < 1e-12:
-        raise SceneError("look_at: up is parallel to the viewing direction")
-    left /= np.linalg.norm(left)
-    new_up = np.cross(d, left)
-    m = np.eye(4)
-    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = left, new_up, d, o
-    return m
 
 
 # The integrators: configurations of the paper's pipeline (§3, Fig. 1), one module each in
@@ -606,7 +409,7 @@ class Scene:
     # ---- edits (tracked so that storages rewrite only what changed)
     def set_transform(self, node: Node | str, matrix) -> None:
         node = self.find(node) if isinstance(node, str) else node
-        node.transform = _matrix(matrix, node.name)
+        node.transform = check_matrix(matrix, node.name)
         for n in node.walk():  # a node's world transform feeds all its descendants
             self._dirty.add(id(n))
 

@@ -20,6 +20,7 @@ import warnings
 import numpy as np
 
 from ..errors import SceneError, SceneWarning
+from ..math.transform import apply_linear
 from .analytic import ShapeKernel
 from .graph import Material, MeshKernel, Node, Scene
 from .lights import LightKernel, light_record
@@ -34,8 +35,8 @@ def record_dtypes() -> dict:
     """NumPy dtypes of the core's records, built from the layouts the core reports."""
     global _layouts
     if _layouts is None:
-        from .. import _core
-        raw = _core.record_layouts()
+        from .._core import record_layouts  # not `from .. import _core`: import-linter reads that as the facade
+        raw = record_layouts()
         # name -> tag of each closed set: generated from the C++ types' HG_REGISTER lines
         _layouts = {k: dict(raw[k]) for k in ("constants", "components", "shapes", "lights", "integrators")}
         for name in ("MaterialRecord", "ComponentRecord", "TextureRecord", "LightRecord", "ShapeRecord"):
@@ -47,13 +48,6 @@ def record_dtypes() -> dict:
                 "itemsize": size,
             })
     return _layouts
-
-
-def _apply_linear(m3: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """v @ m3.T by columns. Deliberately not `@`: a large matmul wakes OpenBLAS's
-    thread pool, whose spinning threads then steal cores from the renderer."""
-    v = v.astype(np.float64)
-    return v[:, 0:1] * m3[:, 0] + v[:, 1:2] * m3[:, 1] + v[:, 2:3] * m3[:, 2]
 
 
 class RangePool:
@@ -287,7 +281,7 @@ class MeshStorage(Storage):
         k: MeshKernel = node.kernel
         v0, nv, t0, nt = r
         m = node.world_transform()
-        p = _apply_linear(m[:3, :3], k.positions) + m[:3, 3]
+        p = apply_linear(m[:3, :3], k.positions) + m[:3, 3]
         self.vertices.cols["positions"][v0:v0 + nv] = p
         self.vertices.mark(v0, nv)
         self.triangles.mark(t0, nt)
@@ -297,7 +291,7 @@ class MeshStorage(Storage):
                 nm = np.linalg.inv(m[:3, :3]).T
             except np.linalg.LinAlgError:
                 raise SceneError(f"node '{node.name}': transform is singular") from None
-            n = _apply_linear(nm, k.normals)
+            n = apply_linear(nm, k.normals)
             ln = np.linalg.norm(n, axis=1, keepdims=True)
             self.vertices.cols["normals"][v0:v0 + nv] = np.where(ln > 0, n / np.maximum(ln, 1e-30), 0.0)
             self.any_normals = True

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...errors import SceneError
-from . import ShapeKernel, register
+from .base import ShapeKernel, register
 
 MAX_LEVEL = 6  # the core's BezierShape::kMaxLevel
 
@@ -71,7 +71,7 @@ class BezierKernel(ShapeKernel):
 
     @classmethod
     def from_file(cls, path, subdivision=None, flip_normals: bool = False) -> "BezierKernel":
-        from ...io.bezier_patches import read_patches
+        from ...codecs.bezier_patches import read_patches
         return cls(read_patches(path), subdivision, flip_normals, source=str(path))
 
     @classmethod

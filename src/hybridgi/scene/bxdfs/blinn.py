@@ -1,8 +1,7 @@
 """Blinn-Phong glossy reflection (bsdfs/blinn.h)."""
 import numpy as np
 
-from . import register
-from ._base import ComponentType, Positive
+from .base import register, ComponentType, Positive
 
 
 @register

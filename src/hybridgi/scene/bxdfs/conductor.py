@@ -1,8 +1,7 @@
 """Smooth conductor: delta reflection with conductor Fresnel (bsdfs/conductor.h)."""
 import numpy as np
 
-from . import register
-from ._base import ComponentType, PositiveRgb
+from .base import register, ComponentType, PositiveRgb
 
 
 @register

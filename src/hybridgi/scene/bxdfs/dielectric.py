@@ -1,8 +1,7 @@
 """Smooth dielectric: delta reflection and refraction with Fresnel (bsdfs/dielectric.h)."""
 import numpy as np
 
-from . import register
-from ._base import ComponentType, Positive
+from .base import register, ComponentType, Positive
 
 
 @register

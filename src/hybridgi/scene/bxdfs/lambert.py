@@ -1,7 +1,6 @@
 """Lambertian reflection (cpp/include/hybridgi/bsdfs/lambert.h): no parameters; the
 component weight is the albedo."""
-from . import register
-from ._base import ComponentType
+from .base import register, ComponentType
 
 
 @register

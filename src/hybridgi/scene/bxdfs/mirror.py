@@ -1,6 +1,5 @@
 """Ideal mirror (bsdfs/mirror.h): a delta lobe, no parameters."""
-from . import register
-from ._base import ComponentType
+from .base import register, ComponentType
 
 
 @register

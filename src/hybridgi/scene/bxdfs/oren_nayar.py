@@ -1,8 +1,7 @@
 """Oren-Nayar rough diffuse reflection (bsdfs/oren_nayar.h)."""
 import numpy as np
 
-from . import register
-from ._base import Angle, ComponentType
+from .base import register, Angle, ComponentType
 
 
 @register

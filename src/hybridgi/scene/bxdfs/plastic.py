@@ -2,8 +2,7 @@
 (bsdfs/plastic.h). Defaults: polypropylene in air, as Mitsuba."""
 import numpy as np
 
-from . import register
-from ._base import ComponentType, Flag, Positive, Reflectance
+from .base import register, ComponentType, Flag, Positive, Reflectance
 
 
 def specular_sampling_weight(p) -> float:

@@ -1,8 +1,7 @@
 """Microfacet conductor, GGX or Beckmann, complex IOR (bsdfs/rough_conductor.h)."""
 import numpy as np
 
-from . import register
-from ._base import ComponentType, Positive, PositiveRgb, distribution
+from .base import register, ComponentType, Positive, PositiveRgb, distribution
 
 
 @register

@@ -1,8 +1,7 @@
 """Microfacet dielectric, reflection and transmission (bsdfs/rough_dielectric.h)."""
 import numpy as np
 
-from . import register
-from ._base import ComponentType, Positive, distribution
+from .base import register, ComponentType, Positive, distribution
 
 
 @register

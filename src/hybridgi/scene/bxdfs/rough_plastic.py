@@ -3,8 +3,7 @@ with its coating transmittance table as side data (computed on the host by
 scene/plastic_tables.py)."""
 import numpy as np
 
-from . import register
-from ._base import ComponentType, Positive, distribution
+from .base import register, ComponentType, Positive, distribution
 from .plastic import PLASTIC_PARAMS, specular_sampling_weight
 
 

@@ -2,8 +2,7 @@
 slab (bsdfs/thin_dielectric.h). Default: bk7 in air, as Mitsuba."""
 import numpy as np
 
-from . import register
-from ._base import ComponentType, Positive
+from .base import register, ComponentType, Positive
 
 
 @register

@@ -1,8 +1,7 @@
 """Ward's anisotropic glossy reflection (bsdfs/ward.h)."""
 import numpy as np
 
-from . import register
-from ._base import ComponentType, Positive
+from .base import register, ComponentType, Positive
 
 
 @register

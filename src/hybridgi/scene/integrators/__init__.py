@@ -4,31 +4,6 @@ registers itself with `@register`; INTEGRATOR_TYPES is what the scene graph's In
 the viewer and the schema list."""
 from __future__ import annotations
 
-from ...errors import SceneError
-
-INTEGRATOR_TYPES: dict = {}  # name -> IntegratorType instance, in C++ tag order (core/records.h)
-
-
-def register(cls):
-    INTEGRATOR_TYPES[cls.name] = cls()
-    return cls
-
-
-class IntegratorType:
-    """name: the scene format's and the core's; doc: one line for menus and help."""
-
-    name = "abstract"
-    doc = ""
-
-    def check_depth(self, max_depth: int) -> None:
-        """Rules on the path depth this configuration renders with (Mitsuba's meaning: -1 unbounded)."""
-
-
-def integrator_type(name: str) -> IntegratorType:
-    t = INTEGRATOR_TYPES.get(name)
-    if t is None:
-        raise SceneError(f"integrator type must be one of {', '.join(INTEGRATOR_TYPES)}, got {name!r}")
-    return t
-
+from .base import INTEGRATOR_TYPES, IntegratorType, integrator_type, register  # noqa: F401
 
 from . import raycast, whitted, path, bdpt  # noqa: E402,F401  (register, in tag order)

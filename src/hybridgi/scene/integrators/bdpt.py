@@ -1,7 +1,7 @@
 """Bidirectional path tracing: the pipeline's light and view stages, every strategy, MIS
 (Veach 1997; cpp/include/hybridgi/integrators/bdpt.h)."""
 from ...errors import SceneError
-from . import IntegratorType, register
+from .base import IntegratorType, register
 
 MAX_DEPTH = 64  # the core's kBdptMaxDepth: BDPT stores every vertex of its paths
 

@@ -1,6 +1,6 @@
 """Path tracing: the pipeline's light stage switched off; NEE, BSDF sampling, MIS, Russian
 roulette (cpp/include/hybridgi/integrators/path.h)."""
-from . import IntegratorType, register
+from .base import IntegratorType, register
 
 
 @register

@@ -1,6 +1,6 @@
 """Ray casting: primary rays and direct lighting, no secondary rays; writes the AOVs
 (cpp/include/hybridgi/integrators/raycast.h)."""
-from . import IntegratorType, register
+from .base import IntegratorType, register
 
 
 @register

@@ -1,6 +1,6 @@
 """Whitted ray tracing: direct lighting and ideal reflection/refraction only
 (cpp/include/hybridgi/integrators/whitted.h)."""
-from . import IntegratorType, register
+from .base import IntegratorType, register
 
 
 @register

@@ -1,6 +1,6 @@
 """Mitsuba's constant environment (cpp/include/hybridgi/lights/constant.h)."""
 from ..values import rgb
-from . import RGB, LightKernel, register
+from .base import RGB, LightKernel, register
 
 
 @register

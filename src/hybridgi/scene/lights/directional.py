@@ -1,6 +1,6 @@
 """Mitsuba's directional light (cpp/include/hybridgi/lights/directional.h)."""
 from ..values import rgb
-from . import RGB, LightKernel, register
+from .base import RGB, LightKernel, register
 
 
 @register

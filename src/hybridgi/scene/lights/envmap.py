@@ -2,7 +2,7 @@
 import numpy as np
 
 from ...errors import SceneError
-from . import LightKernel, register, rotation
+from .base import LightKernel, register, rotation
 
 
 @register
@@ -17,7 +17,7 @@ class EnvmapKernel(LightKernel):
               "required": ["file"]}
 
     def __init__(self, texture, scale: float = 1.0):
-        from ..graph import Texture  # the graph defines textures and imports this package
+        from ..material import Texture
         if not isinstance(texture, Texture):
             raise SceneError("envmap: expected a Texture (e.g. Texture(file='sky.hdr'))")
         if not np.isfinite(scale) or scale < 0:
@@ -31,6 +31,6 @@ class EnvmapKernel(LightKernel):
 
     @classmethod
     def from_spec(cls, spec, ctx):
-        from ..graph import Texture
+        from ..material import Texture
         tex = ctx.guard(f"{ctx.path}.file", Texture, file=ctx.base / spec["file"], name=spec["file"])
         return ctx.guard(ctx.path, cls, tex, spec.get("scale", 1.0))

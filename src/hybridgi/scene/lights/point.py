@@ -1,6 +1,6 @@
 """An isotropic point light (cpp/include/hybridgi/lights/point.h)."""
 from ..values import rgb
-from . import RGB, LightKernel, register
+from .base import RGB, LightKernel, register
 
 
 @register

@@ -3,7 +3,7 @@ import numpy as np
 
 from ...errors import SceneError
 from ..values import rgb
-from . import RGB, LightKernel, register
+from .base import RGB, LightKernel, register
 
 _ANGLE = {"type": "number", "exclusiveMinimum": 0, "maximum": 180, "x-expected": "an angle in degrees in (0, 180]"}
 

@@ -4,7 +4,7 @@ import numpy as np
 
 from ...errors import SceneError
 from ..values import rgb
-from . import LightKernel, register, rotation
+from .base import LightKernel, register, rotation
 
 
 @register

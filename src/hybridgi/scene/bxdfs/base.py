@@ -10,6 +10,21 @@ from ...errors import SceneError
 from ..values import is_bool, rgb
 
 
+COMPONENT_TYPES: dict = {}  # name -> ComponentType instance, in registration (= C++ tag) order
+
+
+def register(cls):
+    COMPONENT_TYPES[cls.name] = cls()
+    return cls
+
+
+def component_type(name: str):
+    t = COMPONENT_TYPES.get(name)
+    if t is None:
+        raise SceneError(f"component type '{name}' is unknown (expected one of: {', '.join(COMPONENT_TYPES)})")
+    return t
+
+
 class Param:
     """One parameter: its default (None: required, or filled by the type's `defaults`), a short
     doc, and its JSON Schema fragment. `check(type, name, v)` returns the normalised value."""

@@ -1,0 +1,28 @@
+"""The integrator registry and what every integrator type declares (see the package docstring)."""
+from __future__ import annotations
+
+from ...errors import SceneError
+
+INTEGRATOR_TYPES: dict = {}  # name -> IntegratorType instance, in C++ tag order (core/records.h)
+
+
+def register(cls):
+    INTEGRATOR_TYPES[cls.name] = cls()
+    return cls
+
+
+class IntegratorType:
+    """name: the scene format's and the core's; doc: one line for menus and help."""
+
+    name = "abstract"
+    doc = ""
+
+    def check_depth(self, max_depth: int) -> None:
+        """Rules on the path depth this configuration renders with (Mitsuba's meaning: -1 unbounded)."""
+
+
+def integrator_type(name: str) -> IntegratorType:
+    t = INTEGRATOR_TYPES.get(name)
+    if t is None:
+        raise SceneError(f"integrator type must be one of {', '.join(INTEGRATOR_TYPES)}, got {name!r}")
+    return t
