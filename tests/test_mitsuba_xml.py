@@ -404,6 +404,17 @@ def test_mitsuba_defaults(tmp_path):
     assert s.camera.filter == "gaussian"
 
 
+@pytest.mark.parametrize("old,new", [('<rfilter type="box"/>', '<rfilter type="gausian"/>'),
+                                     ('<film type="hdrfilm">', '<sampler type="indepedent"/><film type="hdrfilm">')])
+def test_misspelt_sampler_and_rfilter_types_are_errors(tmp_path, old, new):
+    # Mitsuba refuses an unknown plugin name; hybridgi used to take any sampler and filter name.
+    p = scene_file(tmp_path, f"{RECT}\n{SENSOR.replace(old, new)}")
+    kind, t = ("rfilter", "gausian") if "gausian" in new else ("sampler", "indepedent")
+    with pytest.raises(SceneError, match=re.escape(f"{p}:{line_of(p, t)}: unknown {kind} type '{t}' (not a Mitsuba 3 plugin; "
+                                                   f"hybridgi supports: ")):
+        hg.load_file(p)
+
+
 def test_shapegroup_instances_share_kernels(tmp_path, device):
     (tmp_path / "tri.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
     p = scene_file(tmp_path, f'''

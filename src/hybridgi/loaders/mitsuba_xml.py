@@ -1414,6 +1414,8 @@ class _Builder:
             self.warn(f"{obj.loc}: {obj.what()} has no film; using Mitsuba's default {width}x{height} "
                       f"with its default gaussian filter")
         for s in u.objects("sampler")[:1]:
+            if s.type not in PLUGINS["sampler"]:  # a misspelt type: an error, as in Mitsuba
+                raise self.unsupported_type(s)
             su = _Use(self, s)
             su.int("sample_count", 4)  # checked, not used: the spp is render()'s; the rest changes only the noise
             su.ignore(*s.props)
@@ -1451,6 +1453,8 @@ class _Builder:
             elif f.type == "gaussian":
                 sd = fu.float("stddev", 0.5)
                 self.film_filter = ("gaussian", 4.0 * sd, sd)
+            elif f.type not in PLUGINS["rfilter"]:  # a misspelt type: an error, as in Mitsuba
+                raise self.unsupported_type(f)
             else:
                 fu.ignore(*f.props)
                 self.warn(f"{f.loc}: {f.what()}: hybridgi has box, tent and gaussian reconstruction filters "
