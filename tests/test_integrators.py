@@ -13,7 +13,7 @@ from scipy import stats
 
 import hybridgi as hg
 from hybridgi.errors import HybridGIError, SceneError, SceneWarning
-from hybridgi.loaders.mitsuba_xml import UnsupportedError
+from hybridgi.loaders.mitsuba import UnsupportedError
 from hybridgi.scene import shapes
 from hybridgi.scene.analytic.disk import DiskKernel
 from hybridgi.scene.analytic.sphere import SphereKernel

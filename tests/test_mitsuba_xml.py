@@ -1,4 +1,4 @@
-"""Mitsuba 3 XML importer (hybridgi.loaders.mitsuba_xml), the .serialized mesh reader, the JSON
+"""Mitsuba 3 XML importer (hybridgi.loaders.mitsuba), the .serialized mesh reader, the JSON
 writer behind `hybridgi convert IN OUT.json`, and the comparison with a Mitsuba 3 render of the
 same XML file (tests/data/references/mitsuba_cbox_rgb.npz, scripts/make_xml_references.py)."""
 import json
@@ -17,7 +17,7 @@ from hybridgi.errors import SceneError, SceneWarning
 from hybridgi.io.serialized import load_serialized, mesh_count, write_serialized
 from hybridgi.loaders import json_scene
 from hybridgi.loaders.json_writer import scene_to_dict, write_file
-from hybridgi.loaders.mitsuba_xml import UnsupportedError
+from hybridgi.loaders.mitsuba import UnsupportedError
 
 from test_render import assert_matches_reference, block_z, load_reference, noise_variance
 

@@ -3,7 +3,7 @@
 
 - .json: hybridgi's own format (docs/scene-format.md), json_scene.py
 - .gltf, .glb: glTF 2.0, gltf.py
-- .xml: Mitsuba 3 XML, mitsuba_xml.py (also .serialized meshes, io/serialized.py)
+- .xml: Mitsuba 3 XML, the mitsuba/ package (also .serialized meshes, io/serialized.py)
 """
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ FORMATS = {
     ".json": "json_scene",
     ".gltf": "gltf",  # glTF 2.0 (JSON + buffers); docs/scene-format.md "glTF 2.0"
     ".glb": "gltf",   # binary glTF 2.0
-    ".xml": "mitsuba_xml",  # Mitsuba 3 XML; docs/scene-format.md "Mitsuba 3 XML"
+    ".xml": "mitsuba",  # Mitsuba 3 XML; docs/scene-format.md "Mitsuba 3 XML"
 }
 
 
