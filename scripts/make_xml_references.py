@@ -7,14 +7,18 @@ comparison checks the importer and the renderer together. Like
 scripts/make_references.py, each reference is the mean of K independently seeded
 renders, and their spread gives a per-pixel standard error.
 
+Scenes: the Cornell box, and tests/data/mitsuba/emitters/area_no_bsdf.xml (a rectangle light without
+a BSDF, which Mitsuba gives a black diffuse BSDF).
+
 Changes to the files: every <rfilter> becomes <rfilter type="box"/> (hybridgi's
 film is a box filter: each pixel averages its own samples); the scene is
-rendered at the film's own size (256x256) and max_depth (6), both from the XML.
+rendered at the film's own size and max_depth, both from the XML.
 The rewrite happens on a copy in a temporary folder; Mitsuba runs with that
 folder as its working directory (it crashes when started in /work/main).
 
 Usage: DRJIT_LIBLLVM_PATH=/usr/lib/x86_64-linux-gnu/libLLVM-19.so \\
-       python3 scripts/make_xml_references.py [--chunks K] [--spp N] [--out DIR]
+       python3 scripts/make_xml_references.py [--chunks K] [--spp N] [--only NAME] [--out DIR]
+(--variant scalar_rgb needs no libLLVM: the area_no_bsdf scene then takes about 2 minutes)
 """
 import argparse
 import os
@@ -30,8 +34,9 @@ import numpy as np
 from reference_io import save_reference  # scripts/ is on sys.path when run as a script
 
 REPO = Path(__file__).resolve().parents[1]
-# (name of the reference, scene folder under tests/data/mitsuba, main file)
-SCENES = [("mitsuba_cbox_rgb", "cbox", "cbox-rgb.xml")]
+# (name of the reference, scene folder under tests/data/mitsuba, main file, spp per chunk, first seed)
+SCENES = [("mitsuba_cbox_rgb", "cbox", "cbox-rgb.xml", 192, 0),
+          ("mitsuba_area_no_bsdf", "emitters", "area_no_bsdf.xml", 512, 50000)]
 LLVM = "/usr/lib/x86_64-linux-gnu/libLLVM-19.so"
 
 
@@ -54,8 +59,8 @@ def box_filter_copy(src: Path, dst: Path) -> list[str]:
     return sorted(n)
 
 
-def pick_variant(mi):
-    for v in ("llvm_ad_rgb", "scalar_rgb"):  # llvm is ~10x faster but needs libLLVM
+def pick_variant(mi, only=None):
+    for v in [only] if only else ("llvm_ad_rgb", "scalar_rgb"):  # llvm is ~10x faster but needs libLLVM
         try:
             mi.set_variant(v)
             return v
@@ -67,7 +72,10 @@ def pick_variant(mi):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--chunks", type=int, default=32)
-    ap.add_argument("--spp", type=int, default=192, help="samples per pixel per chunk")
+    ap.add_argument("--spp", type=int, help="samples per pixel per chunk (default: the scene's)")
+    ap.add_argument("--only", action="append", choices=[s[0] for s in SCENES])
+    ap.add_argument("--variant", choices=["llvm_ad_rgb", "scalar_rgb"],
+                    help="default: llvm_ad_rgb if it starts, else scalar_rgb (a broken libLLVM can crash it)")
     ap.add_argument("--out", default=str(REPO / "tests/data/references"))
     args = ap.parse_args()
     out = Path(args.out).resolve()
@@ -78,8 +86,11 @@ def main():
     with tempfile.TemporaryDirectory(prefix="hybridgi-xmlref-") as tmp:
         os.chdir(tmp)  # before Mitsuba is imported: it must not run in the repository
         import mitsuba as mi
-        variant = pick_variant(mi)
-        for name, folder, main_file in SCENES:
+        variant = pick_variant(mi, args.variant)
+        for name, folder, main_file, spp, seed0 in SCENES:
+            if args.only and name not in args.only:
+                continue
+            spp = args.spp or spp
             scene_dir = Path(tmp) / folder
             replaced = box_filter_copy(REPO / "tests/data/mitsuba" / folder, scene_dir)
             scene = mi.load_file(str(scene_dir / main_file))
@@ -90,14 +101,14 @@ def main():
             assert integ.startswith("PathIntegrator"), integ
             max_depth = int(re.search(r"max_depth = (-?\d+)", integ).group(1))
             t0 = time.time()
-            seeds = [k for k in range(args.chunks)]
-            chunks = np.stack([np.array(mi.render(scene, spp=args.spp, seed=s), dtype=np.float64) for s in seeds])
+            seeds = [seed0 + k for k in range(args.chunks)]
+            chunks = np.stack([np.array(mi.render(scene, spp=spp, seed=s), dtype=np.float64) for s in seeds])
             dt = time.time() - t0
-            spp_total = args.spp * args.chunks
+            spp_total = spp * args.chunks
             meta = dict(mitsuba_version=mi.__version__, variant=variant,
                         scene=f"tests/data/mitsuba/{folder}/{main_file}", rfilter="box",
                         rfilter_rewritten_in=replaced, width=width, height=height, integrator="path",
-                        max_depth=max_depth, chunks=args.chunks, spp_per_chunk=args.spp,
+                        max_depth=max_depth, chunks=args.chunks, spp_per_chunk=spp,
                         spp_total=spp_total, seeds=seeds, render_seconds=round(dt, 1))
             path = out / f"{name}.npz"
             info = save_reference(path, chunks, meta)

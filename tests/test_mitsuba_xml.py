@@ -19,7 +19,7 @@ from hybridgi.loaders import json_scene
 from hybridgi.loaders.json_writer import scene_to_dict, write_file
 from hybridgi.loaders.mitsuba import UnsupportedError
 
-from test_render import assert_matches_reference, block_z, load_reference, noise_variance
+from test_render import assert_matches_reference, block_z, compare_to_reference, load_reference, noise_variance
 
 DATA = Path(__file__).parent / "data" / "mitsuba"
 CBOX = DATA / "cbox" / "cbox-rgb.xml"
@@ -95,6 +95,49 @@ def test_a_wrong_xml_scene_fails_the_mitsuba_comparison(device):
     z = block_z(img, ref_mean, noise_variance(var, ref_se, ref_spp, 64))
     assert (2 * stats.norm.sf(np.abs(z))).min() < 0.01 / z.size
 
+
+
+# --------------------------------------------------------------------------- an emitter without a bsdf
+AREA_NO_BSDF = DATA / "emitters" / "area_no_bsdf.xml"
+
+
+def _area_no_bsdf(device, seed, spp=512, light_material=None):
+    scene = load_quiet(AREA_NO_BSDF)
+    if light_material is not None:  # for the negative controls
+        scene.find("light").material = light_material
+    s = hg.Session(scene, seed=seed, device=device)
+    s.render_pass(spp)
+    return s.image(), s.variance()
+
+
+def _mean_z(img, var, name):
+    """z-scores of the per-channel image means against the reference's (both noises)."""
+    ref_mean, ref_se, _ = load_reference(name)
+    n = img.shape[0] * img.shape[1]
+    se = np.sqrt(var.sum(axis=(0, 1)) + (ref_se.astype(np.float64) ** 2).sum(axis=(0, 1))) / n
+    return (img.mean(axis=(0, 1)) - ref_mean.mean(axis=(0, 1))) / se
+
+
+def test_an_emitter_without_bsdf_is_black_as_in_mitsuba(device):
+    # Mitsuba 3 gives a shape with an emitter and no bsdf a black diffuse BSDF (reflectance 0), and its
+    # default diffuse 0.5 only to shapes without an emitter: with 0.5 the light reflects the room's light.
+    s = load_quiet(AREA_NO_BSDF)
+    assert s.find("light").material.reflectance == (0.0, 0.0, 0.0)
+    assert s.find("floor").material.reflectance == (0.8, 0.8, 0.8)
+    img, var = _area_no_bsdf(device, seed=21)
+    assert_matches_reference(img, var, "mitsuba_area_no_bsdf.npz", 512)
+    z = _mean_z(img, var, "mitsuba_area_no_bsdf.npz")
+    assert np.abs(z).max() < 4, z
+
+
+@pytest.mark.parametrize("reflectance", [0.5, 0.12])
+def test_a_reflecting_emitter_fails_the_comparison(device, reflectance):
+    # Negative controls: the old default (diffuse 0.5 on the light: the image 6-7% too bright) and a
+    # faint 0.12 (about 1.5% too bright) are both rejected by the test above's statistics.
+    img, var = _area_no_bsdf(device, seed=22, light_material=hg.Material("grey", reflectance=(reflectance,) * 3))
+    ref_mean, ratio, z, p_min = compare_to_reference(img, var, "mitsuba_area_no_bsdf.npz", 512)
+    mean_z = _mean_z(img, var, "mitsuba_area_no_bsdf.npz")
+    assert ratio > 1.15 or p_min < 0.01 / z.size or np.abs(mean_z).max() >= 4, (ratio, np.abs(z).max(), mean_z)
 
 # --------------------------------------------------------------------------- convert to JSON
 @pytest.mark.parametrize("which", ["xml-cbox", "cornell_box"])

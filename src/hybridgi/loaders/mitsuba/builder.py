@@ -135,6 +135,7 @@ class Builder:
     def __init__(self, reader: Reader, root: Obj, lenient: bool):
         self.r, self.root, self.lenient = reader, root, lenient
         self.default_material = Material("default", reflectance=(0.5, 0.5, 0.5))  # Mitsuba's default BSDF
+        self.emitter_material = Material("default-emitter", reflectance=(0.0, 0.0, 0.0))  # ... of an emitter
         self.sampler_type = "independent"  # from the first sensor's <sampler>
         self._cache: dict[int, object] = {}      # id(Obj) -> built value or the UnsupportedError it raised
         self._building: list[Obj] = []

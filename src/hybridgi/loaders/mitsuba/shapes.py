@@ -5,7 +5,8 @@ A surface (a mesh or an analytic shape) is written as `@surface("type") def f(b,
 and area emitter after it, and makes the node. Mitsuba's rules: uvs get v -> 1 - v when
 `flip_tex_coords` (default true for OBJ, false for PLY); OBJ materials (mtllib/usemtl) are ignored;
 `flip_normals` reverses the winding and the normals; meshes without normals get smooth ones unless
-`face_normals`; a shape without a bsdf gets Mitsuba's default (diffuse, reflectance 0.5).
+`face_normals`; a shape without a bsdf gets Mitsuba's default: diffuse, reflectance 0.5, or 0 (black)
+when the shape emits (Mitsuba 3's Shape constructor).
 """
 from __future__ import annotations
 
@@ -59,6 +60,8 @@ def surface(type_: str):
                            "ignored")
             u.ignore("interior", "exterior")
             u.done()
+            if emitter is not None and not bsdfs:  # Mitsuba: an emitting shape's default diffuse is black
+                material = b.emitter_material
             return b.guard(obj, Node, b.unique(base), kernel, to_world, material, emitter)
         return kernel_fn
     return register
