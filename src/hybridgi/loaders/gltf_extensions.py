@@ -1,0 +1,102 @@
+"""The glTF extensions hybridgi understands: one handler per (extension, place), registered with
+
+    @extension("KHR_materials_emissive_strength", "material")
+    def emissive_strength(imp, ext, path, emission): ...
+
+Places and what their handlers get and return (`imp` is the importer, `ext` the extension's object,
+checked to be a JSON object, `path` its glTF JSON path):
+
+- "document": `fn(imp)`, once, when the extension is in extensionsUsed or extensionsRequired;
+- "node": `fn(imp, ext, path)` -> a light kernel for the node, or None;
+- "material": `fn(imp, ext, path, emission)` -> the emitted radiance (RGB array);
+- "textureInfo": `fn(imp, ext, path)` -> None.
+
+Every registered name is supported: a file may require it (extensionsRequired); the others are an
+error there and a warning in extensionsUsed. The importer calls the handlers of a place for each
+extension an object carries.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..scene.graph import DirectionalLightKernel, PointLightKernel, SpotLightKernel
+from .gltf_container import _short
+
+EXTENSIONS: dict[str, dict[str, object]] = {}  # name -> {place: handler}
+PLACES = ("document", "node", "material", "textureInfo")
+
+
+def extension(name: str, place: str):
+    """Register the decorated function as what the importer does with extension `name` at `place`."""
+    if place not in PLACES:
+        raise ValueError(f"unknown place {place!r} (expected one of {', '.join(PLACES)})")
+
+    def register(fn):
+        EXTENSIONS.setdefault(name, {})[place] = fn
+        return fn
+    return register
+
+
+def supported() -> list[str]:
+    return sorted(EXTENSIONS)
+
+
+def hooks(place: str) -> list[tuple[str, object]]:
+    """(name, handler) of every extension with a handler at `place`, by name."""
+    return [(n, h[place]) for n, h in sorted(EXTENSIONS.items()) if place in h]
+
+
+@extension("KHR_mesh_quantization", "document")
+def mesh_quantization(imp):
+    """Integer positions, normals and texture coordinates become valid accessor types."""
+    imp.quantized = True
+
+
+@extension("KHR_materials_emissive_strength", "material")
+def emissive_strength(imp, ext, path, emission):
+    return emission * imp.field(ext, "emissiveStrength", path, "number", 1.0, lo=0)
+
+
+@extension("KHR_texture_transform", "textureInfo")
+def texture_transform(imp, ext, path):
+    # Accepted, not applied yet: the textures are looked up with the untransformed TEXCOORD_0.
+    imp.warn(path, "texture transforms are not applied yet")
+
+
+@extension("KHR_lights_punctual", "node")
+def lights_punctual(imp, ext, ep):
+    """point -> PointLightKernel(intensity * color), spot -> SpotLightKernel (cutoff = outerConeAngle, beam
+    = innerConeAngle), directional -> DirectionalLightKernel; candela read as W/sr and lux as W/m^2 per
+    RGB channel. One kernel per glTF light, shared by the nodes that use it."""
+    li = imp.field(ext, "light", ep, "int", lo=0)
+    top = imp.extension(imp.d, "$", "KHR_lights_punctual") or {}
+    lights = imp.field(top, "lights", "$.extensions.KHR_lights_punctual", "list", [])
+    if li >= len(lights):
+        imp.fail(f"{ep}.light", f"index {li} is out of range: $.extensions.KHR_lights_punctual.lights has "
+                 f"{len(lights)} entries")
+    if li in imp.light_kernels:
+        return imp.light_kernels[li]
+    lp = f"$.extensions.KHR_lights_punctual.lights[{li}]"
+    L = lights[li]
+    if not isinstance(L, dict):
+        imp.fail(lp, f"expected an object, got {_short(L)}")
+    t = imp.field(L, "type", lp, "str")
+    if t not in ("point", "spot", "directional"):
+        imp.fail(f"{lp}.type", f"expected \"point\", \"spot\" or \"directional\", got {_short(t)}")
+    color = imp.field(L, "color", lp, "numbers", np.ones(3), n=3, lo=0, hi=1)
+    intensity = imp.field(L, "intensity", lp, "number", 1.0, lo=0)
+    if t == "point":
+        k = PointLightKernel(color * intensity)  # candela read as W/sr per RGB channel
+    elif t == "spot":
+        sp = imp.field(L, "spot", lp, "object", {})
+        inner = imp.field(sp, "innerConeAngle", f"{lp}.spot", "number", 0.0, lo=0)
+        outer = imp.field(sp, "outerConeAngle", f"{lp}.spot", "number", math.pi / 4, lo=0)
+        if not (0 <= inner < outer <= math.pi / 2):
+            imp.fail(f"{lp}.spot", f"expected 0 <= innerConeAngle < outerConeAngle <= pi/2, got {inner}, {outer}")
+        k = SpotLightKernel(color * intensity, math.degrees(outer), math.degrees(inner))
+    else:
+        k = DirectionalLightKernel(color * intensity)  # lux read as W/m^2
+    imp.light_kernels[li] = k
+    return k
