@@ -154,6 +154,72 @@ def test_mitsuba_xml_integrators(tmp_path):
         assert hg.load_file(p, lenient=True).integrator.max_depth == 8
 
 
+
+@pytest.mark.parametrize("nested, expect", [
+    ('<integrator type="path"><integer name="max_depth" value="3"/><integer name="rr_depth" value="2"/></integrator>',
+     ("path", 3, 2)),
+    ('<integrator type="bdpt"><integer name="max_depth" value="5"/></integrator>', ("bdpt", 5, 5)),
+    ('<integrator type="direct"/>', ("path", 2, 5))])
+def test_mitsuba_moment_renders_its_nested_integrator(tmp_path, nested, expect):
+    # Mitsuba's test scenes wrap every integrator in `moment`: the nested one renders, with its own settings.
+    s = hg.load_file(_xml(tmp_path, f'<integrator type="moment">{nested}</integrator>'))
+    assert (s.integrator.type, s.integrator.max_depth, s.integrator.rr_depth) == expect
+    assert s.integrator.moment is True
+    from hybridgi.loaders.json_writer import write_file
+    write_file(s, tmp_path / "m.json")
+    assert hg.load_file(tmp_path / "m.json").integrator == s.integrator
+
+
+def test_mitsuba_moment_errors(tmp_path):
+    p = _xml(tmp_path, '<integrator type="moment"/>')
+    with pytest.raises(SceneError, match=r"s\.xml:4: integrator type 'moment': expected a nested integrator"):
+        hg.load_file(p)
+    p = _xml(tmp_path, '<integrator type="moment"><integrator type="path"/>\n<integrator type="direct"/></integrator>')
+    with pytest.raises(UnsupportedError, match=r"s\.xml:5: integrator type 'moment': more than one nested integrator"):
+        hg.load_file(p)
+    with pytest.warns(SceneWarning, match="rendering the first"):
+        assert hg.load_file(p, lenient=True).integrator.max_depth == -1  # the first: path
+    with pytest.raises(SceneError, match="moment must be true or false"):
+        hg.Integrator(moment=1)
+
+
+def test_session_moments_are_the_moments_of_the_samples(device):
+    # m2 is the mean of the squared samples: rebuilt here from the running means after 1-spp passes.
+    scene = small_cornell_box(12, 10)
+    s = hg.Session(scene, seed=4, device=device)
+    means = []
+    for _ in range(6):
+        s.render_pass(1)
+        means.append(s.image().astype(np.float64))
+    samples = np.stack([(k + 1) * means[k] - k * (means[k - 1] if k else 0) for k in range(6)])
+    mo = s.moments()
+    assert set(mo) == {"m1", "m2", "variance"} and all(v.shape == (10, 12, 3) for v in mo.values())
+    np.testing.assert_array_equal(mo["m1"], s.image())
+    np.testing.assert_array_equal(mo["variance"], s.variance())
+    np.testing.assert_allclose(mo["m2"], (samples ** 2).mean(axis=0), rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(mo["variance"], samples.var(axis=0, ddof=1) / 6, rtol=1e-3, atol=1e-6)
+    assert samples.std(axis=0).max() > 0.01  # the pixels are noisy: the check means something
+
+
+def test_cli_writes_the_moments_as_exr_channels(tmp_path):
+    import OpenEXR
+    from test_cli import run as cli_run
+    p = tmp_path / "m.xml"
+    p.write_text('''<scene version="3.0.0"><integrator type="moment"><integrator type="path">
+<integer name="max_depth" value="3"/></integrator></integrator>
+<sensor type="perspective"><transform name="to_world"><lookat origin="0, 0, 3" target="0, 0, 0"/></transform>
+<film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/><rfilter type="box"/></film>
+</sensor><shape type="cube"/><emitter type="constant"/></scene>''')
+    r = cli_run("render", p, "--spp", "4", "-o", "m.exr", cwd=tmp_path, timeout=120)
+    assert r.returncode == 0, r.stderr
+    with OpenEXR.File(str(tmp_path / "m.exr"), separate_channels=True) as f:
+        ch = {k: v.pixels for k, v in f.channels().items()}
+    assert set(ch) == {"R", "G", "B"} | {f"{k}.{c}" for k in ("m2", "variance") for c in "RGB"}
+    rgb, m2, var = (np.stack([ch[f"{k}{c}"] for c in "RGB"], axis=-1) for k in ("", "m2.", "variance."))
+    assert rgb.shape == (8, 8, 3) and np.all(m2 >= rgb ** 2 * (1 - 1e-5) - 1e-7) and var.max() > 0
+    r = cli_run("render", p, "--spp", "1", "-o", "m.png", cwd=tmp_path, timeout=120)
+    assert r.returncode == 2 and "keeps the moments of the samples" in r.stderr and "give -o FILE.exr" in r.stderr
+
 def test_cli_integrator_and_aovs(tmp_path):
     import OpenEXR
     from test_cli import run as cli_run

@@ -36,10 +36,11 @@ def cornell_box() -> Scene:
     return _cb()
 
 
-def write_image(path, rgb) -> None:
-    """Write linear RGB as float EXR or tone-mapped sRGB PNG/JPEG, by extension."""
+def write_image(path, rgb, channels=None) -> None:
+    """Write linear RGB as float EXR or tone-mapped sRGB PNG/JPEG, by extension; `channels`
+    (name -> (H, W) array) are extra EXR channels."""
     from .io.image import write_image as _w
-    _w(path, rgb)
+    _w(path, rgb, channels)
 
 
 __all__ = ["Animation", "AreaEmitter", "BvhSettings", "Camera", "Component", "ConstantLightKernel", "DirectionalLightKernel", "EnvmapKernel", "HybridGIError", "Integrator", "JuliaKernel", "Material",

@@ -345,6 +345,10 @@ def render(scene, output, spp, max_depth, width, height, seed, threads, device, 
                             f"'{sc.integrator.type}'; add --integrator raycast)")
         if frame_list is not None:
             raise UserError("--aov writes one image; it cannot be combined with --frames")
+    if sc.integrator.moment and (out.suffix.lower() != ".exr" or frame_list is not None):
+        raise UserError(f"{scene}: the scene's integrator keeps the moments of the samples (Mitsuba's 'moment'), "
+                        f"which are written as extra channels of one EXR image: give -o FILE.exr"
+                        + (" without --frames" if frame_list is not None else ""))
     if frame_list is not None and not isinstance(sc, hybridgi.Scene):
         raise UserError(f"{scene}: scene arrays (.npz) have no scene graph to animate (--frames needs a scene file)")
     session = hybridgi.Session(sc, seed=seed, threads=threads, device=device, max_depth=max_depth,
@@ -359,7 +363,8 @@ def render(scene, output, spp, max_depth, width, height, seed, threads, device, 
                   bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} spp [{elapsed}<{remaining}, {rate_fmt}]") as bar:
             done = render_passes(session, spp, stop, bar)
         img = session.image()
-        _atomic_write(out, lambda tmp: hybridgi.write_image(tmp, img))
+        extra = _moment_channels(session) if sc.integrator.moment else None
+        _atomic_write(out, lambda tmp: hybridgi.write_image(tmp, img, extra))
         if aov_path is not None:
             from .io.image import write_aovs
             aovs = session.aovs()
@@ -370,6 +375,12 @@ def render(scene, output, spp, max_depth, width, height, seed, threads, device, 
     if stop.requested:
         click.echo(f"{PROG}: interrupted: wrote the image after {done} of {spp} spp to {out}", err=True)
         click.get_current_context().exit(EXIT_INTERRUPTED)
+
+
+def _moment_channels(session) -> dict:
+    """m2.R/G/B (mean of the squared samples) and variance.R/G/B (of the pixel mean) for the EXR."""
+    mo = session.moments()
+    return {f"{k}.{c}": mo[k][..., i] for k in ("m2", "variance") for i, c in enumerate("RGB")}
 
 
 def _parse_frames(text: str) -> list[int]:

@@ -361,6 +361,15 @@ class Session:
         """Per-pixel variance of the current mean (sample variance / spp)."""
         return self._core.variance()
 
+    def moments(self) -> dict:
+        """The per-pixel moments of the samples (Mitsuba's `moment` integrator, in RGB where Mitsuba's
+        are XYZ), each (H, W, 3) float32: m1 the mean (the image), m2 the mean of the squared samples,
+        variance the variance of the mean (as variance())."""
+        n = self._core.spp
+        m1, var = self.image(), self.variance()
+        m2 = var.astype(np.float64) * max(n - 1, 0) + m1.astype(np.float64) ** 2  # var = (sum x^2 - n m1^2) / (n (n - 1))
+        return {"m1": m1, "m2": m2.astype(np.float32), "variance": var}
+
     def aovs(self) -> dict:
         """Arbitrary outputs of the raycast integrator, averaged over the pixel like the image:
         depth (H, W) distance along the primary ray (0 where it escapes), normal (H, W, 3) world

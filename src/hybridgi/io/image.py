@@ -37,15 +37,21 @@ def _as_rgb(rgb) -> np.ndarray:
     return np.ascontiguousarray(a[..., :3])
 
 
-def write_image(path, rgb) -> None:
+def write_image(path, rgb, channels: dict | None = None) -> None:
+    """Write an (H, W, 3) linear RGB image; `channels` (name -> (H, W) float array) are extra EXR
+    channels after R, G, B (.exr only)."""
     path = Path(path)
     ext = path.suffix.lower()
     a = _as_rgb(rgb)
+    if channels and ext != ".exr":
+        raise SceneError(f"{path}: extra channels ({', '.join(channels)}) need an .exr file, got {ext!r}")
     try:
         if ext == ".exr":
             import OpenEXR
             header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
-            with OpenEXR.File(header, {"RGB": a}) as f:
+            ch = {"RGB": a}
+            ch.update({k: np.ascontiguousarray(v, np.float32) for k, v in (channels or {}).items()})
+            with OpenEXR.File(header, ch) as f:
                 f.write(str(path))
         elif ext == ".pfm":
             _write_pfm(path, a)

@@ -627,6 +627,9 @@ class Integrator:
     default) or "sobol" (padded Owen-scrambled Sobol points, stratified in every
     pair of dimensions of the first bounces; same expected image, less noise;
     docs/integrators.md).
+    moment: also keep the per-pixel moments of the samples (Mitsuba's `moment` integrator
+    around this one): Session.moments(), and extra channels in the EXR `hybridgi render`
+    writes; the image itself is unchanged.
 
     Fields are checked when set, so `scene.integrator.type = "bdpt"` fails at once
     with a clear message on a bad value."""
@@ -642,6 +645,7 @@ class Integrator:
     mis: str = "power"
     hide_emitters: bool = False
     sampler: str = "independent"
+    moment: bool = False
 
     def __setattr__(self, name, value):
         if name == "type":
@@ -665,9 +669,9 @@ class Integrator:
             value = _int_field(name, value, lambda v: v >= -1, "-1 (max_depth only), 0 (light stage off) or an integer >= 1")
         elif name == "eye_length":
             value = _int_field(name, value, lambda v: v == -1 or v >= 1, "-1 (max_depth only) or an integer >= 1")
-        elif name == "hide_emitters":
+        elif name in ("hide_emitters", "moment"):
             if not isinstance(value, (bool, np.bool_)):
-                raise SceneError(f"integrator hide_emitters must be true or false, got {value!r}")
+                raise SceneError(f"integrator {name} must be true or false, got {value!r}")
             value = bool(value)
         elif name == "sampler":
             if value not in SAMPLERS:
@@ -677,7 +681,8 @@ class Integrator:
                 raise SceneError(f"integrator mis must be 'power' or 'balance', got {value!r}")
         else:
             raise SceneError(f"Integrator has no field {name!r} (fields: type, max_depth, rr_depth, absorption, "
-                             f"direct, light_selection, light_length, eye_length, mis, hide_emitters, sampler)")
+                             f"direct, light_selection, light_length, eye_length, mis, hide_emitters, sampler, "
+                             f"moment)")
         object.__setattr__(self, name, value)
 
     def __post_init__(self):
@@ -694,7 +699,7 @@ class Integrator:
                 "absorption": self.absorption, "direct": self.direct, "light_selection": self.light_selection,
                 "light_length": self.light_length,
                 "eye_length": self.eye_length, "mis": self.mis, "hide_emitters": self.hide_emitters,
-                "sampler": self.sampler}
+                "sampler": self.sampler, "moment": self.moment}
 
 
 @dataclass

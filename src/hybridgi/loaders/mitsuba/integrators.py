@@ -2,6 +2,7 @@
 refuses to render) the builder uses a path tracer with `path`'s defaults."""
 from __future__ import annotations
 
+from ...errors import SceneError
 from ...scene.graph import Integrator
 from .registry import UnsupportedError, translator
 
@@ -41,3 +42,19 @@ def bdpt(b, obj, u):
         max_depth = Integrator.max_depth
     u.done()
     return b.guard(obj, Integrator, type="bdpt", max_depth=max_depth, rr_depth=rr_depth, hide_emitters=hide)
+
+
+@translator("integrator", "moment")
+def moment(b, obj, u):
+    """The nested integrator, with the moments of its samples kept (Integrator.moment): the render
+    command writes them as EXR channels m2.R/G/B and variance.R/G/B (Mitsuba writes XYZ channels
+    <name>.X/Y/Z and m2_<name>.X/Y/Z)."""
+    inner = u.objects("integrator")
+    if not inner:
+        raise SceneError(f"{obj.loc}: {obj.what()}: expected a nested integrator (e.g. <integrator type=\"path\"/>)")
+    if len(inner) > 1:
+        b.soft(UnsupportedError(f"{inner[1].loc}: {obj.what()}: more than one nested integrator is not supported "
+                                f"(hybridgi renders one integrator per scene)"), "rendering the first")
+    integ = b.translate(inner[0])
+    integ.moment = True
+    return integ
