@@ -14,6 +14,7 @@ from scipy import stats
 
 import hybridgi as hg
 from hybridgi.errors import SceneError, SceneWarning
+from hybridgi.io.mitsuba_vol import write_vol
 from hybridgi.io.serialized import load_serialized, mesh_count, write_serialized
 from hybridgi.loaders import json_scene
 from hybridgi.loaders.json_writer import scene_to_dict, write_file
@@ -138,6 +139,81 @@ def test_a_reflecting_emitter_fails_the_comparison(device, reflectance):
     ref_mean, ratio, z, p_min = compare_to_reference(img, var, "mitsuba_area_no_bsdf.npz", 512)
     mean_z = _mean_z(img, var, "mitsuba_area_no_bsdf.npz")
     assert ratio > 1.15 or p_min < 0.01 / z.size or np.abs(mean_z).max() >= 4, (ratio, np.abs(z).max(), mean_z)
+
+# --------------------------------------------------------------------------- sdfgrid
+def _sphere_vol(path, n=24, r=0.3):
+    """A sphere's signed distance sampled at Mitsuba's sdfgrid positions (i, j, k) / (n - 1)."""
+    g = np.arange(n) / (n - 1)
+    z, y, x = np.meshgrid(g, g, g, indexing="ij")
+    write_vol(path, np.sqrt((x - 0.5) ** 2 + (y - 0.5) ** 2 + (z - 0.5) ** 2) - r,
+              bbox=((5, 5, 5), (6, 6, 6)))  # the box in the file is ignored, as in Mitsuba
+
+
+SDFGRID = ('<shape type="sdfgrid" id="ball"><string name="filename" value="sphere.vol"/>'
+           '<string name="normals" value="analytic"/>'
+           '<transform name="to_world"><translate value="-0.5"/><scale value="2"/></transform></shape>')
+
+
+def test_sdfgrid_hits_match_the_analytic_sphere(tmp_path, device):
+    # The grid spans [0, 1]^3 before to_world: the sphere (centre 0.5, radius 0.3) becomes radius 0.6 at 0.
+    from hybridgi.scene.analytic.isosurface import IsosurfaceKernel
+    _sphere_vol(tmp_path / "sphere.vol")
+    s = load_quiet(scene_file(tmp_path, SDFGRID + SENSOR))
+    ball = s.find("ball")
+    assert isinstance(ball.kernel, IsosurfaceKernel) and ball.kernel.iso == 0.0
+    rng = np.random.default_rng(8)
+    xy = rng.uniform(-0.8, 0.8, (4000, 2))
+    o = np.concatenate([xy, np.full((4000, 1), 3.0)], axis=1).astype(np.float32)
+    d = np.tile(np.array([[0, 0, -1]], np.float32), (4000, 1))
+    session = hg.Session(s, device=device)
+    t = session.ray_intersect(o, d)["t"]
+    rho = np.linalg.norm(xy, axis=1)
+    inside, outside = rho < 0.58, rho > 0.62  # the silhouette, within the interpolation error
+    assert inside.sum() > 1500 and outside.sum() > 1500
+    assert np.isfinite(t[inside]).all() and not np.isfinite(t[outside]).any()
+    hit = o[inside] + t[inside, None] * d[inside]
+    r = np.linalg.norm(hit, axis=1)
+    # The trilinear interpolant of a sphere's distance on 24^3 samples lies within 0.0032 of it (placed half a voxel
+    # off: 0.074); it is convex, so the surface is slightly inside.
+    assert np.abs(r - 0.6).max() < 0.005 and np.median(r) < 0.6
+    _, _, p, ng, _ = session._core.surfaces(o[inside], d[inside], np.full(inside.sum(), np.inf, np.float32))
+    outward = np.sum(ng * p / np.linalg.norm(p, axis=1, keepdims=True), axis=1)
+    assert outward.min() > 0.99  # negative inside: the normal points out
+
+
+def test_sdfgrid_bad_vol_files_name_the_file(tmp_path):
+    vol = tmp_path / "sphere.vol"
+    p = scene_file(tmp_path, SDFGRID + SENSOR)
+    line = line_of(p, "sdfgrid")
+    _sphere_vol(vol, n=4)
+    good = vol.read_bytes()
+    cases = [(good[:40], "the file has 40 bytes; the header alone needs 48"),
+             (good[:-8], "need 64 float32 values (256 bytes after the header), the file has 248 bytes (truncated?)"),
+             (b"XOL" + good[3:], "expected the magic bytes 'VOL'"),
+             (good[:3] + bytes([2]) + good[4:], "version 2; expected 3"),
+             (good[:4] + (3).to_bytes(4, "little") + good[8:], "encoding 3; expected 1 (float32")]
+    for data, msg in cases:
+        vol.write_bytes(data)
+        with pytest.raises(SceneError, match=re.escape(f"{p}:{line}: shape type 'sdfgrid' (id 'ball'): {vol}: ")
+                           + ".*" + re.escape(msg)):
+            hg.load_file(p, lenient=True)
+    write_vol(vol, np.zeros((4, 4, 4, 3)))
+    with pytest.raises(SceneError, match=re.escape(f"{vol}: the grid has 3 channels; an sdfgrid takes 1")):
+        hg.load_file(p)
+    vol.unlink()
+    with pytest.raises(SceneError, match=re.escape("<string name=\"filename\">: file 'sphere.vol' not found")):
+        hg.load_file(p)
+    p.write_text(p.read_text().replace("analytic", "flat"))
+    with pytest.raises(SceneError, match="normals must be 'smooth' or 'analytic', got 'flat'"):
+        hg.load_file(p)
+
+
+def test_sdfgrid_default_normals_warn(tmp_path):
+    _sphere_vol(tmp_path / "sphere.vol", n=4)
+    p = scene_file(tmp_path, SDFGRID.replace('<string name="normals" value="analytic"/>', "") + SENSOR)
+    with pytest.warns(SceneWarning, match="Mitsuba's default 'smooth' normals"):
+        hg.load_file(p)
+
 
 # --------------------------------------------------------------------------- convert to JSON
 @pytest.mark.parametrize("which", ["xml-cbox", "cornell_box"])

@@ -186,6 +186,43 @@ def rectangle(b, obj, u, flip):
     return _analytic(b, obj, flip, RectangleKernel)
 
 
+
+@surface("sdfgrid")
+def sdfgrid(b, obj, u, flip):
+    """Mitsuba's SDF grid: the level set 0 of the trilinear interpolant of a one-channel .vol grid whose
+    sample (i, j, k) sits at (i, j, k) / (res - 1), so the grid spans [0, 1]^3 before to_world (the
+    file's bounding box is ignored, as in Mitsuba), as an IsosurfaceKernel (per-cell exact cubic, as
+    Mitsuba's). Negative inside: the normal points towards positive values."""
+    from ...io.mitsuba_vol import load_vol
+    from ...scene.analytic.isosurface import IsosurfaceKernel
+    fp = obj.props.get("filename")
+    fn = u.string("filename", None)
+    if fn is None:
+        raise SceneError(f"{obj.loc}: {obj.what()}: missing <string name=\"filename\" value=\"...\"/> (a .vol grid)")
+    normals = u.string("normals", "smooth")
+    if normals not in ("smooth", "analytic"):
+        raise SceneError(f"{obj.props['normals'].x.loc}: {obj.what()}: normals must be 'smooth' or 'analytic', "
+                         f"got '{normals}'")
+    u.bool("watertight", True)  # Mitsuba's hint for its own bounding boxes; the surface is the same
+    if normals == "smooth":
+        b.warn(f"{obj.loc}: {obj.what()}: hybridgi shades an sdfgrid with the interpolant's gradient (Mitsuba's "
+               f"'analytic' normals); Mitsuba's default 'smooth' normals blend the neighbouring cells' gradients, "
+               f"which differs slightly across cells")
+    path = b.find_file(fn, fp.x)
+    key = ("sdfgrid", str(path), flip)
+    if key not in b.kernels:
+        grid, _ = b.guard(obj, load_vol, path)
+        nz, ny, nx, ch = grid.shape
+        if ch != 1:
+            raise SceneError(f"{obj.loc}: {obj.what()}: {path}: the grid has {ch} channels; an sdfgrid takes 1")
+        if min(nx, ny, nz) < 2:
+            raise SceneError(f"{obj.loc}: {obj.what()}: {path}: the grid is {nx} x {ny} x {nz}; expected at least "
+                             f"2 samples along each axis")
+        spacing = (1.0 / (nx - 1), 1.0 / (ny - 1), 1.0 / (nz - 1))
+        b.kernels[key] = b.guard(obj, IsosurfaceKernel, grid[..., 0], 0.0, spacing=spacing, flip_normals=not flip,
+                                 source=str(path))
+    return b.kernels[key], obj.id or path.stem
+
 # ---- instancing
 @translator("shape", "shapegroup")
 def shapegroup(b, obj, u):
