@@ -801,8 +801,12 @@ def test_plastics_thin_dielectric_and_adapters(tmp_path, device):
             (UnsupportedError, "diffuse_reflectance from a texture"),
         '<bsdf type="thindielectric"><rgb name="specular_transmittance" value="0.5"/></bsdf>':
             (UnsupportedError, "specular_transmittance other than 1"),
-        '<bsdf type="blendbsdf"><bsdf type="mask"><bsdf type="diffuse"/></bsdf><bsdf type="diffuse"/></bsdf>':
-            (UnsupportedError, "put the mask around the blendbsdf"),
+        '<bsdf type="blendbsdf"><float name="weight" value="0.5"/><bsdf type="mask"><bsdf type="diffuse"/></bsdf>'
+        '<bsdf type="diffuse"/></bsdf>': (UnsupportedError, "put the mask around the blendbsdf"),
+        # Mitsuba 3 requires the weight (it has no default)
+        '<bsdf type="blendbsdf"><bsdf type="diffuse"/><bsdf type="diffuse"/></bsdf>':
+            (SceneError, "bsdf type 'blendbsdf': missing <float name=\"weight\" value=\"...\"/> (Mitsuba has no "
+                         "default for it)"),
     }
     for xml, (err, msg) in bad.items():
         p = scene_file(tmp_path, f'{SENSOR}<shape type="rectangle">{xml}</shape>')

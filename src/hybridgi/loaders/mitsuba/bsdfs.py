@@ -249,7 +249,10 @@ def thindielectric(b, obj, u):
 @translator("bsdf", "blendbsdf")
 def blendbsdf(b, obj, u):
     """(1 - weight) * first + weight * second, as a weighted sum of their components (eq. 11)."""
-    w = u.float("weight", 0.5)
+    w = u.float("weight", None)
+    if w is None:
+        raise SceneError(f"{obj.loc}: {obj.what()}: missing <float name=\"weight\" value=\"...\"/> (Mitsuba has no "
+                         f"default for it)")
     inner = u.objects("bsdf")
     if len(inner) != 2:
         raise SceneError(f"{obj.loc}: {obj.what()}: expected two nested bsdfs")
