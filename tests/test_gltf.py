@@ -726,6 +726,20 @@ def test_bad_documents(tmp_path, name, mutate, pattern):
     _raises(g.write(tmp_path), pattern)
 
 
+
+def test_extensions_come_from_the_registry(tmp_path, monkeypatch):
+    from hybridgi.loaders import gltf_extensions as ge
+    assert ge.supported() == ["KHR_lights_punctual", "KHR_materials_emissive_strength", "KHR_mesh_quantization",
+                              "KHR_texture_transform"]
+    g = _base()
+    g.doc.update(extensionsRequired=["EXT_test_marker"], extensionsUsed=["EXT_test_marker"])
+    p = g.write(tmp_path)
+    _raises(p, r"required extension 'EXT_test_marker' is not supported \(supported: KHR_lights_punctual, ")
+    seen = []
+    monkeypatch.setitem(ge.EXTENSIONS, "EXT_test_marker", {"document": lambda imp: seen.append(imp.src)})
+    load(p)  # registered: supported, and its handler runs
+    assert seen == [str(p)]
+
 def test_lenient_skips_points(tmp_path):
     g = _base()
     g.doc["meshes"][0]["primitives"][0]["mode"] = 0

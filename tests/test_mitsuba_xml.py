@@ -271,6 +271,20 @@ UNSUPPORTED = [
 ]
 
 
+
+def test_supported_types_come_from_the_registry(tmp_path, monkeypatch):
+    from hybridgi.loaders.mitsuba import PLUGINS, TRANSLATORS, supported, translator
+    assert supported("integrator") == ["bdpt", "direct", "moment", "path"]
+    assert all(t in PLUGINS[k] for k, t in TRANSLATORS)
+    p = scene_file(tmp_path, f'{RECT}\n{CAMERA}\n<integrator type="depth"/>')
+    with pytest.raises(UnsupportedError, match=re.escape("integrator type 'depth' is not supported (hybridgi supports: "
+                                                         "bdpt, direct, moment, path)")):
+        hg.load_file(p)
+    monkeypatch.setitem(TRANSLATORS, ("integrator", "depth"), lambda b, obj, u: hg.Integrator(type="raycast"))
+    assert "depth" in supported("integrator") and hg.load_file(p).integrator.type == "raycast"
+    with pytest.raises(ValueError, match="is no Mitsuba 3 plugin"):
+        translator("integrator", "dpeth")(lambda b, obj, u: None)
+
 @pytest.mark.parametrize("tag,type_,listed", UNSUPPORTED)
 def test_unsupported_types_name_file_line_and_what_is_supported(tmp_path, tag, type_, listed):
     elem = f'<{tag} type="{type_}"/>'

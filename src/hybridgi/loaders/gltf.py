@@ -74,11 +74,8 @@ from ..io.files import read_bytes
 from ..scene.graph import AreaEmitter, Camera, MeshKernel, Node, PointLightKernel, Scene, look_at
 from .gltf_container import _FLOAT, _INT_ATTR, Buffers, _short, parse_container
 from .gltf_extensions import hooks
-from .gltf_extensions import supported as _supported_extensions
+from .gltf_extensions import supported as supported_extensions
 from .gltf_materials import Materials
-
-# Extensions this importer understands (gltf_extensions.py registers what it does with each).
-SUPPORTED_EXTENSIONS = tuple(_supported_extensions())
 
 DEFAULT_WIDTH = 512
 
@@ -232,18 +229,19 @@ class _Importer(Buffers, Materials):
         if mv is not None and mv != "2.0":
             self.fail("$.asset.minVersion", f"the file needs glTF {mv}; this importer reads glTF 2.0")
         req = self.field(self.d, "extensionsRequired", "$", "list", [])
+        supported = supported_extensions()  # the registry of gltf_extensions.py
         for k, e in enumerate(req):
-            if e not in SUPPORTED_EXTENSIONS:
+            if e not in supported:
                 self.fail(f"$.extensionsRequired[{k}]", f"required extension {e!r} is not supported "
-                          f"(supported: {', '.join(SUPPORTED_EXTENSIONS)})")
+                          f"(supported: {', '.join(supported)})")
         used = self.field(self.d, "extensionsUsed", "$", "list", [])
         for name, fn in hooks("document"):
             if name in used or name in req:
                 fn(self)
-        ignored = [e for e in used if e not in SUPPORTED_EXTENSIONS and e not in req]
+        ignored = [e for e in used if e not in supported and e not in req]
         if ignored:
             self.warn("$.extensionsUsed", f"extension(s) {', '.join(map(str, ignored))} ignored "
-                      f"(supported: {', '.join(SUPPORTED_EXTENSIONS)})")
+                      f"(supported: {', '.join(supported)})")
 
     def scene_roots(self):
         nodes = self.top("nodes")
