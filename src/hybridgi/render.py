@@ -367,7 +367,8 @@ class Session:
         variance the variance of the mean (as variance())."""
         n = self._core.spp
         m1, var = self.image(), self.variance()
-        m2 = var.astype(np.float64) * max(n - 1, 0) + m1.astype(np.float64) ** 2  # var = (sum x^2 - n m1^2) / (n (n - 1))
+        # variance() = (sum x^2 - n m1^2) / (n (n - 1)), so sum x^2 / n = variance (n - 1) + m1^2
+        m2 = var.astype(np.float64) * max(n - 1, 0) + m1.astype(np.float64) ** 2
         return {"m1": m1, "m2": m2.astype(np.float32), "variance": var}
 
     def aovs(self) -> dict:
