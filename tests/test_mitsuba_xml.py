@@ -1,4 +1,4 @@
-"""Mitsuba 3 XML importer (hybridgi.loaders.mitsuba_xml), the .serialized mesh reader, the JSON
+"""Mitsuba 3 XML importer (hybridgi.loaders.mitsuba), the .serialized mesh reader, the JSON
 writer behind `hybridgi convert IN OUT.json`, and the comparison with a Mitsuba 3 render of the
 same XML file (tests/data/references/mitsuba_cbox_rgb.npz, scripts/make_xml_references.py)."""
 import json
@@ -13,13 +13,15 @@ import pytest
 from scipy import stats
 
 import hybridgi as hg
+from hybridgi._core import testing
 from hybridgi.errors import SceneError, SceneWarning
+from hybridgi.codecs.mitsuba_vol import write_vol
 from hybridgi.io.serialized import load_serialized, mesh_count, write_serialized
 from hybridgi.loaders import json_scene
 from hybridgi.loaders.json_writer import scene_to_dict, write_file
-from hybridgi.loaders.mitsuba_xml import UnsupportedError
+from hybridgi.loaders.mitsuba import UnsupportedError
 
-from test_render import assert_matches_reference, block_z, load_reference, noise_variance
+from test_render import assert_matches_reference, block_z, compare_to_reference, load_reference, noise_variance
 
 DATA = Path(__file__).parent / "data" / "mitsuba"
 CBOX = DATA / "cbox" / "cbox-rgb.xml"
@@ -96,6 +98,124 @@ def test_a_wrong_xml_scene_fails_the_mitsuba_comparison(device):
     assert (2 * stats.norm.sf(np.abs(z))).min() < 0.01 / z.size
 
 
+
+# --------------------------------------------------------------------------- an emitter without a bsdf
+AREA_NO_BSDF = DATA / "emitters" / "area_no_bsdf.xml"
+
+
+def _area_no_bsdf(device, seed, spp=512, light_material=None):
+    scene = load_quiet(AREA_NO_BSDF)
+    if light_material is not None:  # for the negative controls
+        scene.find("light").material = light_material
+    s = hg.Session(scene, seed=seed, device=device)
+    s.render_pass(spp)
+    return s.image(), s.variance()
+
+
+def _mean_z(img, var, name):
+    """z-scores of the per-channel image means against the reference's (both noises)."""
+    ref_mean, ref_se, _ = load_reference(name)
+    n = img.shape[0] * img.shape[1]
+    se = np.sqrt(var.sum(axis=(0, 1)) + (ref_se.astype(np.float64) ** 2).sum(axis=(0, 1))) / n
+    return (img.mean(axis=(0, 1)) - ref_mean.mean(axis=(0, 1))) / se
+
+
+def test_an_emitter_without_bsdf_is_black_as_in_mitsuba(device):
+    # Mitsuba 3 gives a shape with an emitter and no bsdf a black diffuse BSDF (reflectance 0), and its
+    # default diffuse 0.5 only to shapes without an emitter: with 0.5 the light reflects the room's light.
+    s = load_quiet(AREA_NO_BSDF)
+    assert s.find("light").material.reflectance == (0.0, 0.0, 0.0)
+    assert s.find("floor").material.reflectance == (0.8, 0.8, 0.8)
+    img, var = _area_no_bsdf(device, seed=21)
+    assert_matches_reference(img, var, "mitsuba_area_no_bsdf.npz", 512)
+    z = _mean_z(img, var, "mitsuba_area_no_bsdf.npz")
+    assert np.abs(z).max() < 4, z
+
+
+@pytest.mark.parametrize("reflectance", [0.5, 0.12])
+def test_a_reflecting_emitter_fails_the_comparison(device, reflectance):
+    # Negative controls: the old default (diffuse 0.5 on the light: the image 6-7% too bright) and a
+    # faint 0.12 (about 1.5% too bright) are both rejected by the test above's statistics.
+    img, var = _area_no_bsdf(device, seed=22, light_material=hg.Material("grey", reflectance=(reflectance,) * 3))
+    ref_mean, ratio, z, p_min = compare_to_reference(img, var, "mitsuba_area_no_bsdf.npz", 512)
+    mean_z = _mean_z(img, var, "mitsuba_area_no_bsdf.npz")
+    assert ratio > 1.15 or p_min < 0.01 / z.size or np.abs(mean_z).max() >= 4, (ratio, np.abs(z).max(), mean_z)
+
+# --------------------------------------------------------------------------- sdfgrid
+def _sphere_vol(path, n=24, r=0.3):
+    """A sphere's signed distance sampled at Mitsuba's sdfgrid positions (i, j, k) / (n - 1)."""
+    g = np.arange(n) / (n - 1)
+    z, y, x = np.meshgrid(g, g, g, indexing="ij")
+    write_vol(path, np.sqrt((x - 0.5) ** 2 + (y - 0.5) ** 2 + (z - 0.5) ** 2) - r,
+              bbox=((5, 5, 5), (6, 6, 6)))  # the box in the file is ignored, as in Mitsuba
+
+
+SDFGRID = ('<shape type="sdfgrid" id="ball"><string name="filename" value="sphere.vol"/>'
+           '<string name="normals" value="analytic"/>'
+           '<transform name="to_world"><translate value="-0.5"/><scale value="2"/></transform></shape>')
+
+
+def test_sdfgrid_hits_match_the_analytic_sphere(tmp_path, device):
+    # The grid spans [0, 1]^3 before to_world: the sphere (centre 0.5, radius 0.3) becomes radius 0.6 at 0.
+    from hybridgi.scene.analytic.isosurface import IsosurfaceKernel
+    _sphere_vol(tmp_path / "sphere.vol")
+    s = load_quiet(scene_file(tmp_path, SDFGRID + SENSOR))
+    ball = s.find("ball")
+    assert isinstance(ball.kernel, IsosurfaceKernel) and ball.kernel.iso == 0.0
+    rng = np.random.default_rng(8)
+    xy = rng.uniform(-0.8, 0.8, (4000, 2))
+    o = np.concatenate([xy, np.full((4000, 1), 3.0)], axis=1).astype(np.float32)
+    d = np.tile(np.array([[0, 0, -1]], np.float32), (4000, 1))
+    session = hg.Session(s, device=device)
+    t = session.ray_intersect(o, d)["t"]
+    rho = np.linalg.norm(xy, axis=1)
+    inside, outside = rho < 0.58, rho > 0.62  # the silhouette, within the interpolation error
+    assert inside.sum() > 1500 and outside.sum() > 1500
+    assert np.isfinite(t[inside]).all() and not np.isfinite(t[outside]).any()
+    hit = o[inside] + t[inside, None] * d[inside]
+    r = np.linalg.norm(hit, axis=1)
+    # The trilinear interpolant of a sphere's distance on 24^3 samples lies within 0.0032 of it (placed half a voxel
+    # off: 0.074); it is convex, so the surface is slightly inside.
+    assert np.abs(r - 0.6).max() < 0.005 and np.median(r) < 0.6
+    _, _, p, ng, _ = testing.surfaces(session._core, o[inside], d[inside], np.full(inside.sum(), np.inf, np.float32))
+    outward = np.sum(ng * p / np.linalg.norm(p, axis=1, keepdims=True), axis=1)
+    assert outward.min() > 0.99  # negative inside: the normal points out
+
+
+def test_sdfgrid_bad_vol_files_name_the_file(tmp_path):
+    vol = tmp_path / "sphere.vol"
+    p = scene_file(tmp_path, SDFGRID + SENSOR)
+    line = line_of(p, "sdfgrid")
+    _sphere_vol(vol, n=4)
+    good = vol.read_bytes()
+    cases = [(good[:40], "the file has 40 bytes; the header alone needs 48"),
+             (good[:-8], "need 64 float32 values (256 bytes after the header), the file has 248 bytes (truncated?)"),
+             (b"XOL" + good[3:], "expected the magic bytes 'VOL'"),
+             (good[:3] + bytes([2]) + good[4:], "version 2; expected 3"),
+             (good[:4] + (3).to_bytes(4, "little") + good[8:], "encoding 3; expected 1 (float32")]
+    for data, msg in cases:
+        vol.write_bytes(data)
+        with pytest.raises(SceneError, match=re.escape(f"{p}:{line}: shape type 'sdfgrid' (id 'ball'): {vol}: ")
+                           + ".*" + re.escape(msg)):
+            hg.load_file(p, lenient=True)
+    write_vol(vol, np.zeros((4, 4, 4, 3)))
+    with pytest.raises(SceneError, match=re.escape(f"{vol}: the grid has 3 channels; an sdfgrid takes 1")):
+        hg.load_file(p)
+    vol.unlink()
+    with pytest.raises(SceneError, match=re.escape("<string name=\"filename\">: file 'sphere.vol' not found")):
+        hg.load_file(p)
+    p.write_text(p.read_text().replace("analytic", "flat"))
+    with pytest.raises(SceneError, match="normals must be 'smooth' or 'analytic', got 'flat'"):
+        hg.load_file(p)
+
+
+def test_sdfgrid_default_normals_warn(tmp_path):
+    _sphere_vol(tmp_path / "sphere.vol", n=4)
+    p = scene_file(tmp_path, SDFGRID.replace('<string name="normals" value="analytic"/>', "") + SENSOR)
+    with pytest.warns(SceneWarning, match="Mitsuba's default 'smooth' normals"):
+        hg.load_file(p)
+
+
 # --------------------------------------------------------------------------- convert to JSON
 @pytest.mark.parametrize("which", ["xml-cbox", "cornell_box"])
 def test_json_round_trip_renders_identically(tmp_path, which, device):
@@ -151,6 +271,20 @@ UNSUPPORTED = [
     ("integrator", "volpath", "bdpt"), ("integrator", "ptracer", "path"), ("texture", "mesh_attribute", "bitmap"),
 ]
 
+
+
+def test_supported_types_come_from_the_registry(tmp_path, monkeypatch):
+    from hybridgi.loaders.mitsuba import PLUGINS, TRANSLATORS, supported, translator
+    assert supported("integrator") == ["bdpt", "direct", "moment", "path"]
+    assert all(t in PLUGINS[k] for k, t in TRANSLATORS)
+    p = scene_file(tmp_path, f'{RECT}\n{CAMERA}\n<integrator type="depth"/>')
+    with pytest.raises(UnsupportedError, match=re.escape("integrator type 'depth' is not supported (hybridgi supports: "
+                                                         "bdpt, direct, moment, path)")):
+        hg.load_file(p)
+    monkeypatch.setitem(TRANSLATORS, ("integrator", "depth"), lambda b, obj, u: hg.Integrator(type="raycast"))
+    assert "depth" in supported("integrator") and hg.load_file(p).integrator.type == "raycast"
+    with pytest.raises(ValueError, match="is no Mitsuba 3 plugin"):
+        translator("integrator", "dpeth")(lambda b, obj, u: None)
 
 @pytest.mark.parametrize("tag,type_,listed", UNSUPPORTED)
 def test_unsupported_types_name_file_line_and_what_is_supported(tmp_path, tag, type_, listed):
@@ -402,6 +536,17 @@ def test_mitsuba_defaults(tmp_path):
     with pytest.warns(SceneWarning, match="rfilter type 'mitchell': hybridgi has box, tent and gaussian"):
         s = hg.load_file(p)
     assert s.camera.filter == "gaussian"
+
+
+@pytest.mark.parametrize("old,new", [('<rfilter type="box"/>', '<rfilter type="gausian"/>'),
+                                     ('<film type="hdrfilm">', '<sampler type="indepedent"/><film type="hdrfilm">')])
+def test_misspelt_sampler_and_rfilter_types_are_errors(tmp_path, old, new):
+    # Mitsuba refuses an unknown plugin name; hybridgi used to take any sampler and filter name.
+    p = scene_file(tmp_path, f"{RECT}\n{SENSOR.replace(old, new)}")
+    kind, t = ("rfilter", "gausian") if "gausian" in new else ("sampler", "indepedent")
+    with pytest.raises(SceneError, match=re.escape(f"{p}:{line_of(p, t)}: unknown {kind} type '{t}' (not a Mitsuba 3 plugin; "
+                                                   f"hybridgi supports: ")):
+        hg.load_file(p)
 
 
 def test_shapegroup_instances_share_kernels(tmp_path, device):
@@ -671,8 +816,12 @@ def test_plastics_thin_dielectric_and_adapters(tmp_path, device):
             (UnsupportedError, "diffuse_reflectance from a texture"),
         '<bsdf type="thindielectric"><rgb name="specular_transmittance" value="0.5"/></bsdf>':
             (UnsupportedError, "specular_transmittance other than 1"),
-        '<bsdf type="blendbsdf"><bsdf type="mask"><bsdf type="diffuse"/></bsdf><bsdf type="diffuse"/></bsdf>':
-            (UnsupportedError, "put the mask around the blendbsdf"),
+        '<bsdf type="blendbsdf"><float name="weight" value="0.5"/><bsdf type="mask"><bsdf type="diffuse"/></bsdf>'
+        '<bsdf type="diffuse"/></bsdf>': (UnsupportedError, "put the mask around the blendbsdf"),
+        # Mitsuba 3 requires the weight (it has no default)
+        '<bsdf type="blendbsdf"><bsdf type="diffuse"/><bsdf type="diffuse"/></bsdf>':
+            (SceneError, "bsdf type 'blendbsdf': missing <float name=\"weight\" value=\"...\"/> (Mitsuba has no "
+                         "default for it)"),
     }
     for xml, (err, msg) in bad.items():
         p = scene_file(tmp_path, f'{SENSOR}<shape type="rectangle">{xml}</shape>')

@@ -28,8 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SceneError
-# rodrigues/scale/translate: still imported from here by mitsuba_xml (until it imports hybridgi.math)
-from ..math.transform import compose, rodrigues, scale, translate  # noqa: F401
+from ..math.transform import compose
 from ..scene.animation import Animation
 from ..scene.lights import LIGHT_TYPES
 from ..scene.graph import AreaEmitter, BvhSettings, Camera, Integrator, Material, MeshKernel, Node, Scene, Texture
