@@ -26,8 +26,9 @@ struct CpuArena {
     size_t bytes = 0;
 };
 
-// One pass of spp samples per pixel added into the film (integrator ip.type).
-void cpu_render_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, u64 seed, u32 sample_offset,
+// One pass of spp samples per pixel added into the film (integrator ip.type);
+// false if ip.type is not an integrator (nothing rendered).
+bool cpu_render_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, u64 seed, u32 sample_offset,
                      u32 spp, const IntegratorParams& ip, CpuArena& arena);
 
 // The arrays of a SceneView as the device copy sees them.

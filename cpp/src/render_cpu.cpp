@@ -7,7 +7,7 @@
 #include "render_api.h"
 
 namespace hg {
-void cpu_render_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, u64 seed, u32 sample_offset,
+bool cpu_render_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, u64 seed, u32 sample_offset,
                      u32 spp, const IntegratorParams& ip, CpuArena& arena) {
     cpu::PassParams pp{seed, sample_offset, spp, ip};
     cpu::PipelineBuffers b{};
@@ -20,6 +20,6 @@ void cpu_render_pass(const SceneView& scene, const CameraRecord& cam, FilmView f
         if (arena.bytes < l.bytes) { arena.data.reset(new unsigned char[l.bytes]); arena.bytes = l.bytes; }
         b = cpu::pipeline_buffers(arena.data.get(), l, wave, paths, lim.smax, lim.tmax, npix);
     }
-    cpu::render_pass(scene, cam, film, pp, &b);
+    return cpu::render_pass(scene, cam, film, pp, &b) == cpu::kStatusOk;
 }
 }  // namespace hg

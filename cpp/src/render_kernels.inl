@@ -421,14 +421,17 @@ inline status_t bdpt_pass(const SceneView& scene, const CameraRecord& cam, FilmV
 }
 #undef HG_TRY
 
-// The pass for integrator pp.integ.type. BDPT needs the pipeline buffers.
+// The pass for integrator pp.integ.type. BDPT needs the pipeline buffers. The
+// host checks the type first (Renderer::render_pass); an unknown one still
+// never falls back to another integrator.
 inline status_t render_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, const PassParams& pp,
                             const PipelineBuffers* b) {
     switch (pp.integ.type) {
         case kIntegratorRaycast: return megakernel_pass<IntegratorOf<kIntegratorRaycast>::type>(scene, cam, film, pp);
         case kIntegratorWhitted: return megakernel_pass<IntegratorOf<kIntegratorWhitted>::type>(scene, cam, film, pp);
+        case kIntegratorPath: return megakernel_pass<IntegratorOf<kIntegratorPath>::type>(scene, cam, film, pp);
         case kIntegratorBdpt: return bdpt_pass(scene, cam, film, pp, *b);
-        default: return megakernel_pass<IntegratorOf<kIntegratorPath>::type>(scene, cam, film, pp);
+        default: return kStatusBadArgument;
     }
 }
 

@@ -93,6 +93,9 @@ nb::dict record_layouts() {
     comp["rough_plastic"] = (u32)kRoughPlastic;
     comp["thin_dielectric"] = (u32)kThinDielectric;
     d["components"] = comp;
+    nb::dict integ;  // name -> IntegratorType, in tag order
+    for (u32 t = 0; t < kIntegratorTypeCount; ++t) integ[kIntegratorNames[t]] = t;
+    d["integrators"] = integ;
     nb::dict consts;
     consts["MAX_COMPONENTS"] = kMaxComponents;
     consts["PATH_NO_ABSORPTION"] = (u32)kPathNoAbsorption;

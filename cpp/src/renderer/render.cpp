@@ -25,11 +25,13 @@ nb::dict Renderer::render_pass(nb::dict settings) {
     require(spp >= 1, "spp must be >= 1");
     require(max_depth == -1 || max_depth >= 1, "max_depth must be -1 or >= 1");
     IntegratorParams ip{};
-    if (integrator == "raycast") ip.type = kIntegratorRaycast;
-    else if (integrator == "whitted") ip.type = kIntegratorWhitted;
-    else if (integrator == "path") ip.type = kIntegratorPath;
-    else if (integrator == "bdpt") ip.type = kIntegratorBdpt;
-    else throw std::invalid_argument("integrator must be 'raycast', 'whitted', 'path' or 'bdpt', got '" + integrator + "'");
+    ip.type = kIntegratorTypeCount;
+    std::string names;
+    for (u32 t = 0; t < kIntegratorTypeCount; ++t) {
+        if (integrator == kIntegratorNames[t]) ip.type = t;
+        names += std::string(t ? ", '" : "'") + kIntegratorNames[t] + "'";
+    }
+    require(ip.type < kIntegratorTypeCount, "integrator must be one of " + names + ", got '" + integrator + "'");
     require(mis == "power" || mis == "balance", "mis must be 'power' or 'balance'");
     if (sampler == "independent") ip.sampler = kSamplerIndependent;
     else if (sampler == "sobol") ip.sampler = kSamplerSobol;
@@ -70,7 +72,8 @@ nb::dict Renderer::render_pass(nb::dict settings) {
         if (cw_deferred_) attach_traversal();
         cpu::set_num_threads(threads);
         nb::gil_scoped_release nogil;
-        cpu_render_pass(view_, cam_, film, seed, spp_, spp, ip, arena_);
+        if (!cpu_render_pass(view_, cam_, film, seed, spp_, spp, ip, arena_))
+            throw std::invalid_argument("integrator type " + std::to_string(ip.type) + " is not an integrator of this build");
     } else if (device == "cuda") {
         bool ok;
         {

@@ -587,7 +587,13 @@ def look_at(origin, target, up) -> np.ndarray:
 
 
 # The integrators: configurations of the paper's pipeline (§3, Fig. 1); docs/integrators.md.
-INTEGRATORS = ("raycast", "whitted", "path", "bdpt")
+def _core_integrators() -> tuple:
+    """The core's integrator names in tag order (kIntegratorNames, core/records.h): the one map."""
+    from .. import _core
+    return tuple(_core.record_layouts()["integrators"])
+
+
+INTEGRATORS = _core_integrators()
 MIS_HEURISTICS = ("power", "balance")
 SAMPLERS = ("independent", "sobol")  # the core's SamplerType (core/sampler.h)
 BDPT_MAX_DEPTH = 64  # the core's kBdptMaxDepth: BDPT stores every vertex of its paths

@@ -104,6 +104,9 @@ enum IntegratorType : u32 {
     kIntegratorBdpt = 3,     // light and view stages: bidirectional path tracing (§2.4)
     kIntegratorTypeCount
 };
+// Their names in tag order: the one name map (render_pass reads it, and Python's
+// INTEGRATORS and the schema's enum come from it through record_layouts()).
+constexpr const char* kIntegratorNames[kIntegratorTypeCount] = {"raycast", "whitted", "path", "bdpt"};
 
 // ---- camera
 enum FilterType : u32 { kFilterBox = 0, kFilterTent = 1, kFilterGaussian = 2 };

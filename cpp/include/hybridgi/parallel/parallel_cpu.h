@@ -15,8 +15,10 @@ inline int num_threads() { int n = thread_count_ref(); return n > 0 ? n : omp_ge
 inline void set_num_threads(int n) { thread_count_ref() = n; }
 
 // What a launch returns; the CPU cannot fail, CUDA returns cudaError_t.
+// kStatusBadArgument: a driver refused its arguments (an unknown type) before launching.
 using status_t = bool;
 constexpr status_t kStatusOk = true;
+constexpr status_t kStatusBadArgument = false;
 
 // fn(i) for i in [0, n). `grain` items per scheduling chunk.
 template <class F>

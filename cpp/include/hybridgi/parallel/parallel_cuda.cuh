@@ -22,6 +22,7 @@ inline bool check(cudaError_t e, const char* what, char* err, int err_len) {
 
 using status_t = cudaError_t;
 constexpr status_t kStatusOk = cudaSuccess;
+constexpr status_t kStatusBadArgument = cudaErrorInvalidValue;  // a driver refused its arguments before launching
 
 template <class F>
 __global__ void parallel_for_kernel(uint64_t n, F fn) {
