@@ -10,63 +10,33 @@ namespace hg::bind {
 
 namespace {
 
+// NumPy's format code of a field type.
+template <class T> constexpr const char* numpy_format();
+template <> constexpr const char* numpy_format<u32>() { return "u4"; }
+template <> constexpr const char* numpy_format<i32>() { return "i4"; }
+template <> constexpr const char* numpy_format<u64>() { return "u8"; }
+template <> constexpr const char* numpy_format<float>() { return "f4"; }
+
+// (size, [(name, offset, format, count), ...]) of record R from its field list
+// (core/record_fields.h): the F fields, in declaration order.
+#define HG_LAYOUT_FIELD(T, name, n) fields.append(nb::make_tuple(#name, offsetof(R, name), numpy_format<T>(), (size_t)(n)));
+#define HG_LAYOUT_SKIP(T, name, n)
+#define HG_LAYOUT(d, Record, FIELDS)                \
+    {                                               \
+        using R = Record;                           \
+        nb::list fields;                            \
+        FIELDS(HG_LAYOUT_FIELD, HG_LAYOUT_SKIP)     \
+        d[#Record] = nb::make_tuple(sizeof(R), fields); \
+    }
+
 nb::dict record_layouts() {
     nb::dict d;
-    auto field = [](const char* name, size_t off, const char* fmt, size_t count) { return nb::make_tuple(name, off, fmt, count); };
-    nb::list m;
-    m.append(field("first_component", offsetof(MaterialRecord, first_component), "u4", 1));
-    m.append(field("num_components", offsetof(MaterialRecord, num_components), "u4", 1));
-    m.append(field("flags", offsetof(MaterialRecord, flags), "u4", 1));
-    m.append(field("normal_map", offsetof(MaterialRecord, normal_map), "i4", 1));
-    m.append(field("bump_map", offsetof(MaterialRecord, bump_map), "i4", 1));
-    m.append(field("alpha_map", offsetof(MaterialRecord, alpha_map), "i4", 1));
-    m.append(field("bump_scale", offsetof(MaterialRecord, bump_scale), "f4", 1));
-    d["MaterialRecord"] = nb::make_tuple(sizeof(MaterialRecord), m);
-    nb::list l;
-    l.append(field("type", offsetof(LightRecord, type), "u4", 1));
-    l.append(field("flags", offsetof(LightRecord, flags), "u4", 1));
-    l.append(field("tri_offset", offsetof(LightRecord, tri_offset), "u4", 1));
-    l.append(field("tri_count", offsetof(LightRecord, tri_count), "u4", 1));
-    l.append(field("value", offsetof(LightRecord, value), "f4", 3));
-    l.append(field("position", offsetof(LightRecord, position), "f4", 3));
-    l.append(field("area", offsetof(LightRecord, area), "f4", 1));
-    l.append(field("cdf_offset", offsetof(LightRecord, cdf_offset), "u4", 1));
-    l.append(field("direction", offsetof(LightRecord, direction), "f4", 3));
-    l.append(field("cos_cutoff", offsetof(LightRecord, cos_cutoff), "f4", 1));
-    l.append(field("cutoff", offsetof(LightRecord, cutoff), "f4", 1));
-    l.append(field("beam", offsetof(LightRecord, beam), "f4", 1));
-    l.append(field("shape", offsetof(LightRecord, shape), "u4", 1));
-    l.append(field("frame", offsetof(LightRecord, frame), "f4", 9));
-    l.append(field("texture", offsetof(LightRecord, texture), "u4", 1));
-    d["LightRecord"] = nb::make_tuple(sizeof(LightRecord), l);
-    nb::list c;
-    c.append(field("type", offsetof(ComponentRecord, type), "u4", 1));
-    c.append(field("flags", offsetof(ComponentRecord, flags), "u4", 1));
-    c.append(field("weight", offsetof(ComponentRecord, weight), "f4", 3));
-    c.append(field("p", offsetof(ComponentRecord, p), "f4", 8));
-    c.append(field("weight_texture", offsetof(ComponentRecord, weight_texture), "i4", 1));
-    c.append(field("data", offsetof(ComponentRecord, data), "u4", 1));
-    d["ComponentRecord"] = nb::make_tuple(sizeof(ComponentRecord), c);
-    nb::list t;
-    t.append(field("offset", offsetof(TextureRecord, offset), "u8", 1));
-    t.append(field("width", offsetof(TextureRecord, width), "u4", 1));
-    t.append(field("height", offsetof(TextureRecord, height), "u4", 1));
-    t.append(field("filter", offsetof(TextureRecord, filter), "u4", 1));
-    t.append(field("wrap", offsetof(TextureRecord, wrap), "u4", 1));
-    t.append(field("scale", offsetof(TextureRecord, scale), "f4", 4));
-    t.append(field("uv_m", offsetof(TextureRecord, uv_m), "f4", 6));
-    d["TextureRecord"] = nb::make_tuple(sizeof(TextureRecord), t);
-    nb::list sr;
-    sr.append(field("type", offsetof(ShapeRecord, type), "u4", 1));
-    sr.append(field("material", offsetof(ShapeRecord, material), "u4", 1));
-    sr.append(field("light", offsetof(ShapeRecord, light), "i4", 1));
-    sr.append(field("flags", offsetof(ShapeRecord, flags), "u4", 1));
-    sr.append(field("to_world", offsetof(ShapeRecord, to_world), "f4", 12));
-    sr.append(field("to_object", offsetof(ShapeRecord, to_object), "f4", 12));
-    sr.append(field("p", offsetof(ShapeRecord, p), "f4", 8));
-    sr.append(field("data_offset", offsetof(ShapeRecord, data_offset), "u4", 1));
-    sr.append(field("data_count", offsetof(ShapeRecord, data_count), "u4", 1));
-    d["ShapeRecord"] = nb::make_tuple(sizeof(ShapeRecord), sr);
+    HG_LAYOUT(d, MaterialRecord, HG_MATERIAL_RECORD_FIELDS)
+    HG_LAYOUT(d, LightRecord, HG_LIGHT_RECORD_FIELDS)
+    HG_LAYOUT(d, ComponentRecord, HG_COMPONENT_RECORD_FIELDS)
+    HG_LAYOUT(d, TextureRecord, HG_TEXTURE_RECORD_FIELDS)
+    HG_LAYOUT(d, ShapeRecord, HG_SHAPE_RECORD_FIELDS)
+    // The type-name tables and flag constants (the name -> tag registries replace these).
     nb::dict shp;
     shp["sphere"] = (u32)kShapeSphere;
     shp["disk"] = (u32)kShapeDisk;

@@ -8,6 +8,7 @@
 // are one-sided; the dielectrics transmit).
 #pragma once
 #include "../core/math.h"
+#include "../core/record_fields.h"
 #include "../core/sampling.h"
 
 namespace hg {
@@ -55,15 +56,15 @@ enum ComponentFlags : u32 {
 // Side data: a component that needs more than p[8] (a table) keeps it in records
 // of its own type flagged kComponentSideData, `data` records after itself in the
 // same array, floats in their p[8]; such records are in no material's range.
-struct ComponentRecord {
-    u32 type;
-    u32 flags;
-    float weight[3];  // the paper's alpha^i (eq. 11), per RGB channel
-    float p[8];
-    i32 weight_texture;  // -1: none (eq. 13 modulation, issue #4 textures)
-    u32 data;            // side data: offset in records from this one (0: none)
-    u32 reserved;
-};
+#define HG_COMPONENT_RECORD_FIELDS(F, H)                                          \
+    F(u32, type, 1)                                                               \
+    F(u32, flags, 1)                                                              \
+    F(float, weight, 3)        /* the paper's alpha^i (eq. 11), per RGB channel */ \
+    F(float, p, 8)                                                                \
+    F(i32, weight_texture, 1)  /* -1: none (eq. 13 modulation, issue #4 textures) */ \
+    F(u32, data, 1)            /* side data: offset in records from this one (0: none) */ \
+    H(u32, reserved, 1)
+struct ComponentRecord { HG_COMPONENT_RECORD_FIELDS(HG_RECORD_MEMBER, HG_RECORD_MEMBER) };
 static_assert(sizeof(ComponentRecord) == 64, "ComponentRecord layout");
 
 struct ComponentSample {
@@ -76,6 +77,7 @@ struct ComponentSample {
 };
 
 template <u32 Type> struct ComponentOf;  // specialised once per component file
+
 
 // A sample in direction wi for a component whose weight is not known in closed
 // form: pdf and f cos / pdf from its own pdf() and eval().

@@ -3,6 +3,7 @@
 // sides cannot drift apart.
 #pragma once
 #include "device.h"
+#include "record_fields.h"
 
 namespace hg {
 
@@ -17,16 +18,16 @@ enum MaterialFlags : u32 {
 };
 constexpr u32 kMaxComponents = 8;
 
-struct MaterialRecord {
-    u32 first_component;  // into SceneView::components
-    u32 num_components;   // 1..kMaxComponents
-    u32 flags;
-    i32 normal_map;   // texture index or -1 (textures: issue #4)
-    i32 bump_map;
-    i32 alpha_map;
-    float bump_scale;
-    float reserved[9];
-};
+#define HG_MATERIAL_RECORD_FIELDS(F, H)                                      \
+    F(u32, first_component, 1) /* into SceneView::components */             \
+    F(u32, num_components, 1)  /* 1..kMaxComponents */                      \
+    F(u32, flags, 1)                                                         \
+    F(i32, normal_map, 1)      /* texture index or -1 (textures: issue #4) */ \
+    F(i32, bump_map, 1)                                                      \
+    F(i32, alpha_map, 1)                                                     \
+    F(float, bump_scale, 1)                                                  \
+    H(float, reserved, 9)
+struct MaterialRecord { HG_MATERIAL_RECORD_FIELDS(HG_RECORD_MEMBER, HG_RECORD_MEMBER) };
 static_assert(sizeof(MaterialRecord) == 64, "MaterialRecord layout");
 
 // ---- non-triangle shapes (paper §3.1.3; closed set, one file per kind in shapes/).
@@ -43,17 +44,19 @@ enum ShapeFlags : u32 {
     kShapeSimilarity = 2u,   // to_world is a rotation, uniform scale and translation (set by the core)
 };
 
-struct ShapeRecord {
-    u32 type;
-    u32 material;
-    i32 light;       // light index or -1
-    u32 flags;
-    float to_world[12];   // object -> world, 3x4 row-major
-    float to_object[12];  // world -> object (the inverse)
-    float p[8];           // per-kind parameters (see the kind's file)
-    u32 data_offset, data_count;  // per-kind float data in SceneView::shape_data
-    u32 prim_offset, prim_count;  // this shape's BVH primitives in shape_prims (filled by the core)
-};
+#define HG_SHAPE_RECORD_FIELDS(F, H)                                                  \
+    F(u32, type, 1)                                                                   \
+    F(u32, material, 1)                                                               \
+    F(i32, light, 1)        /* light index or -1 */                                   \
+    F(u32, flags, 1)                                                                  \
+    F(float, to_world, 12)  /* object -> world, 3x4 row-major */                      \
+    F(float, to_object, 12) /* world -> object (the inverse) */                       \
+    F(float, p, 8)          /* per-kind parameters (see the kind's file) */           \
+    F(u32, data_offset, 1)  /* per-kind float data in SceneView::shape_data */        \
+    F(u32, data_count, 1)                                                             \
+    H(u32, prim_offset, 1)  /* this shape's BVH primitives in shape_prims (the core) */ \
+    H(u32, prim_count, 1)
+struct ShapeRecord { HG_SHAPE_RECORD_FIELDS(HG_RECORD_MEMBER, HG_RECORD_MEMBER) };
 static_assert(sizeof(ShapeRecord) == 160, "ShapeRecord layout");
 
 // One BVH primitive of a shape: a kind may split itself into several (patches
@@ -72,27 +75,31 @@ enum LightType : u32 {
 };
 enum LightFlags : u32 { kLightTwoSided = 1u, kLightSunUniform = 2u /* sky: uniform sun disk */ };
 
-struct LightRecord {
-    u32 type;
-    u32 flags;
-    u32 tri_offset;   // area (triangle meshes): first entry in light_tris
-    u32 tri_count;    // area: number of triangles
-    float value[3];   // area, shape, constant: radiance W/(m^2 sr); point, spot: intensity W/sr; directional: irradiance W/m^2
-    float position[3];  // point, spot: world position
-    float area;       // area, shape: total surface area (filled by the core)
-    u32 cdf_offset;   // area: first of tri_count+1 CDF entries (filled by the core)
-    float direction[3];  // spot: beam axis; directional: direction of travel (unit, world)
-    float cos_cutoff;    // spot: cosine of the cutoff angle
-    float cutoff, beam;  // spot: cutoff and full-intensity angles (radians)
-    u32 shape;           // shape area light: index into SceneView::shapes
-    float reserved;
-    float frame[9];   // envmap: to_world rotation, row-major (local y is the map's pole)
-    u32 texture;      // envmap: texture index (lat-long radiance)
-    u32 width, height;  // envmap: texture size; sky: sampling table size (filled by the core)
-    // sky (lights/sky.h): value = ground albedo, position = (turbidity, sky_scale, sun_scale),
-    // direction = unit sun direction in the light's frame (+z the zenith), cutoff = the sun's
-    // half aperture (radians), frame = to_world; cdf_offset = its data block (filled by the core).
-};
+// value: area, shape, constant: radiance W/(m^2 sr); point, spot: intensity W/sr;
+// directional: irradiance W/m^2. sky (lights/sky.h): value = ground albedo,
+// position = (turbidity, sky_scale, sun_scale), direction = unit sun direction in
+// the light's frame (+z the zenith), cutoff = the sun's half aperture (radians),
+// frame = to_world; cdf_offset = its data block (filled by the core).
+#define HG_LIGHT_RECORD_FIELDS(F, H)                                                             \
+    F(u32, type, 1)                                                                              \
+    F(u32, flags, 1)                                                                             \
+    F(u32, tri_offset, 1)   /* area (triangle meshes): first entry in light_tris */              \
+    F(u32, tri_count, 1)    /* area: number of triangles */                                      \
+    F(float, value, 3)                                                                           \
+    F(float, position, 3)   /* point, spot: world position */                                    \
+    F(float, area, 1)       /* area, shape: total surface area (filled by the core) */           \
+    F(u32, cdf_offset, 1)   /* area: first of tri_count+1 CDF entries (filled by the core) */    \
+    F(float, direction, 3)  /* spot: beam axis; directional: direction of travel (unit, world) */ \
+    F(float, cos_cutoff, 1) /* spot: cosine of the cutoff angle */                               \
+    F(float, cutoff, 1)     /* spot: cutoff and full-intensity angles (radians) */               \
+    F(float, beam, 1)                                                                            \
+    F(u32, shape, 1)        /* shape area light: index into SceneView::shapes */                 \
+    H(float, reserved, 1)                                                                        \
+    F(float, frame, 9)      /* envmap: to_world rotation, row-major (local y is the map's pole) */ \
+    F(u32, texture, 1)      /* envmap: texture index (lat-long radiance) */                      \
+    H(u32, width, 1)        /* envmap: texture size; sky: sampling table size (the core) */       \
+    H(u32, height, 1)
+struct LightRecord { HG_LIGHT_RECORD_FIELDS(HG_RECORD_MEMBER, HG_RECORD_MEMBER) };
 static_assert(sizeof(LightRecord) == 128, "LightRecord layout");
 
 // ---- integrators (closed set; one file per type in integrators/): the

@@ -5,21 +5,24 @@
 // texture.
 #pragma once
 #include "../core/math.h"
+#include "../core/record_fields.h"
 
 namespace hg {
 
 enum TextureFilter : u32 { kFilterNearest = 0, kFilterBilinear = 1 };
 enum TextureWrap : u32 { kWrapRepeat = 0, kWrapClamp = 1 };
 
-struct TextureRecord {
-    u64 offset;  // first float of texel (0, 0) in the texel array
-    u32 width, height;
-    u32 filter, wrap;
-    float scale[4];  // multiplies the looked-up RGBA
-    // The uv transform (Mitsuba's `to_uv`) minus the identity, so that zeros mean none:
-    // uv' = uv + (uv_m[0] u + uv_m[1] v + uv_m[2], uv_m[3] u + uv_m[4] v + uv_m[5]).
-    float uv_m[6];
-};
+// uv_m: the uv transform (Mitsuba's `to_uv`) minus the identity, so that zeros mean none:
+// uv' = uv + (uv_m[0] u + uv_m[1] v + uv_m[2], uv_m[3] u + uv_m[4] v + uv_m[5]).
+#define HG_TEXTURE_RECORD_FIELDS(F, H)                                        \
+    F(u64, offset, 1)   /* first float of texel (0, 0) in the texel array */ \
+    F(u32, width, 1)                                                          \
+    F(u32, height, 1)                                                         \
+    F(u32, filter, 1)                                                         \
+    F(u32, wrap, 1)                                                           \
+    F(float, scale, 4)  /* multiplies the looked-up RGBA */                   \
+    F(float, uv_m, 6)
+struct TextureRecord { HG_TEXTURE_RECORD_FIELDS(HG_RECORD_MEMBER, HG_RECORD_MEMBER) };
 static_assert(sizeof(TextureRecord) == 64, "TextureRecord layout");
 
 struct TextureView {
