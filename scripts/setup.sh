@@ -22,8 +22,27 @@ if [ ${#need[@]} -gt 0 ]; then
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${need[@]}"
 fi
 
-[ -x .venv/bin/python ] || python3 -m venv .venv
-.venv/bin/python -m pip install -q --upgrade pip
+if [ ! -x .venv/bin/python ]; then
+  python3 -m venv .venv
+  .venv/bin/python -m pip install -q --upgrade pip
+fi
+# Incremental builds: the build requirements (pyproject's [build-system] requires) live in .venv and
+# pip builds without isolation. An isolated build gets a new temporary environment each time, so
+# every compile line named a new nanobind include path and build/{wheel_tag} was rebuilt from
+# scratch; with one environment and the same CMake defines (HYBRIDGI_CUDA, Release) the build
+# directory is reused and ninja rebuilds only what changed. Installed once, never upgraded here.
+mapfile -t build_reqs < <(.venv/bin/python - <<'PY'
+import re
+try:
+    import tomllib
+    reqs = tomllib.load(open("pyproject.toml", "rb"))["build-system"]["requires"]
+except ImportError:  # Python < 3.11: read the one requires list of [build-system]
+    section = open("pyproject.toml").read().split("[build-system]", 1)[1]
+    reqs = re.findall(r'"([^"]+)"', re.search(r"requires\s*=\s*\[(.*?)\]", section, re.S).group(1))
+print("\n".join(reqs))
+PY
+)
+.venv/bin/python -m pip install -q "${build_reqs[@]}"
 extras=""; [ -n "${EXTRAS:-}" ] && extras="[${EXTRAS}]"
-echo "setup: building hybridgi (C++ core; CUDA backend: ${HYBRIDGI_CUDA:-AUTO})"
-HYBRIDGI_CUDA="${HYBRIDGI_CUDA:-AUTO}" .venv/bin/python -m pip install -q ".${extras}"
+echo "setup: building hybridgi into build/ (C++ core; CUDA backend: ${HYBRIDGI_CUDA:-AUTO}; only what changed is rebuilt)"
+HYBRIDGI_CUDA="${HYBRIDGI_CUDA:-AUTO}" .venv/bin/python -m pip install -q --no-build-isolation ".${extras}"
