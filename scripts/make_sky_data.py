@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""Write cpp/src/hosek_wilkie_rgb.inc: the Hosek-Wilkie RGB sky and sun data that
-cpp/src/sky_setup.h interpolates for the `sunsky` light (cpp/include/hybridgi/lights/sky.h).
+"""Write cpp/include/hybridgi/lights/hosek_wilkie_rgb.inc: the Hosek-Wilkie RGB sky and sun data that
+cpp/include/hybridgi/lights/sky_tables.h interpolates for the `sunsky` light (cpp/include/hybridgi/lights/sky.h).
 
 Source: the Hosek & Wilkie reference datasets (BSD-3-Clause, (c) 2012-2013 Lukas Hosek
 and Alexander Wilkie, http://cgg.mff.cuni.cz/projects/SkylightModelling/), as the Mitsuba 3
@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-OUT = ROOT / "cpp/src/hosek_wilkie_rgb.inc"
+OUT = ROOT / "cpp/include/hybridgi/lights/hosek_wilkie_rgb.inc"
 FIELDS = {  # name in the Mitsuba file -> (C++ name, shape)
     "sky_params_rgb": ("kHwSkyParams", (10, 2, 6, 3, 9)),
     "sky_rad_rgb": ("kHwSkyRadiance", (10, 2, 6, 3)),

@@ -3,6 +3,9 @@
 // its area, then uniformly on it, i.e. pdf_A = 1 / A_k.
 #pragma once
 #include "light_common.h"
+#if !HG_DEVICE_CODE
+#include "light_setup.h"  // host-only setup() below
+#endif
 #include "../shapes/triangle.h"
 
 namespace hg {
@@ -68,6 +71,29 @@ struct AreaLight {
         float cos_l = fabsf(dot(n, w));
         return cos_l > 0.f ? dot(d, d) / (cos_l * l.area) : 0.f;
     }
+#if !HG_DEVICE_CODE
+    // Host setup: total area and the CDF over the light's triangles (p(y|k)).
+    static double setup(LightRecord& l, u32 k, const LightSetupInputs& in, LightSetup* out) {
+        light_require((size_t)l.tri_offset + l.tri_count <= in.num_light_tris && l.tri_count > 0,
+                      light_name(k) + ": triangle range out of bounds");
+        const Vec3f* P = in.positions;
+        const u32* I = in.indices;
+        std::vector<double> areas(l.tri_count);
+        double total = 0;
+        for (u32 i = 0; i < l.tri_count; ++i) {
+            u32 t = in.light_tris[l.tri_offset + i];
+            light_require(t < in.num_tris && in.tri_material[t] != 0xffffffffu, light_name(k) + ": bad triangle index");
+            areas[i] = triangle_area(P[I[3 * t]], P[I[3 * t + 1]], P[I[3 * t + 2]]);
+            total += areas[i];
+        }
+        light_require(total > 0, light_name(k) + ": emitting mesh has zero area");
+        l.area = (float)total;
+        l.cdf_offset = (u32)out->cdf.size();
+        auto c = normalized_cdf(areas);
+        out->cdf.insert(out->cdf.end(), c.begin(), c.end());
+        return total * value_sum(l) * kPi * ((l.flags & kLightTwoSided) ? 2 : 1);
+    }
+#endif
 };
 
 HG_REGISTER(light, kLightArea, 0, "area", AreaLight);

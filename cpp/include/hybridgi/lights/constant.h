@@ -3,6 +3,9 @@
 // also reached by rays that escape the scene, combined with BSDF sampling by MIS.
 #pragma once
 #include "light_common.h"
+#if !HG_DEVICE_CODE
+#include "light_setup.h"  // host-only setup() below
+#endif
 
 namespace hg {
 
@@ -29,6 +32,14 @@ struct ConstantLight {
         return vec3(l.value[0], l.value[1], l.value[2]);
     }
     HG_HD HG_INLINE static float pdf_emission_pos(const SceneView& s, const LightRecord&, Vec3f, Vec3f) { return infinite_emission_pdf_pos(s); }
+#if !HG_DEVICE_CODE
+    // Host setup: the environment; L over the sphere of directions into the bounding sphere.
+    static double setup(LightRecord& l, u32 k, const LightSetupInputs& in, LightSetup* out) {
+        claim_environment(k, out);
+        float r = in.scene_radius;
+        return 4 * kPi * kPi * r * r * value_sum(l);
+    }
+#endif
 };
 
 HG_REGISTER(light, kLightConstant, 4, "constant", ConstantLight);

@@ -3,6 +3,9 @@
 // infinitely far away; a delta light reached only by next-event estimation.
 #pragma once
 #include "light_common.h"
+#if !HG_DEVICE_CODE
+#include "light_setup.h"  // host-only setup() below
+#endif
 
 namespace hg {
 
@@ -36,6 +39,13 @@ struct DirectionalLight {
         return vec3(l.value[0], l.value[1], l.value[2]);
     }
     HG_HD HG_INLINE static float pdf_emission_pos(const SceneView& s, const LightRecord&, Vec3f, Vec3f) { return infinite_emission_pdf_pos(s); }
+#if !HG_DEVICE_CODE
+    // Host setup: the power crossing the scene's bounding disk.
+    static double setup(LightRecord& l, u32, const LightSetupInputs& in, LightSetup*) {
+        float r = in.scene_radius;
+        return kPi * r * r * value_sum(l);
+    }
+#endif
 };
 
 HG_REGISTER(light, kLightDirectional, 3, "directional", DirectionalLight);

@@ -8,6 +8,11 @@
 // Mitsuba 3 do the same).
 #pragma once
 #include "light_common.h"
+#if !HG_DEVICE_CODE
+#include <algorithm>
+#include <cmath>
+#include "light_setup.h"  // host-only setup() below
+#endif
 #include "../textures/texture.h"
 
 namespace hg {
@@ -82,6 +87,57 @@ struct EnvmapLight {
     HG_HD HG_INLINE static float pdf_emission_dir(const SceneView& s, const LightRecord& l, Vec3f, Vec3f d) { return pdf_dir(s, l, -d); }
     HG_HD HG_INLINE static Vec3f emitted(const SceneView& s, const LightRecord& l, Vec3f, Vec3f d) { return radiance(s, l, -d); }
     HG_HD HG_INLINE static float pdf_emission_pos(const SceneView& s, const LightRecord&, Vec3f, Vec3f) { return infinite_emission_pdf_pos(s); }
+#if !HG_DEVICE_CODE
+    // Host setup: the environment; marginal CDF over rows, then one conditional CDF per row, with
+    // weights luminance * sin(theta); power from the radiance integral over the sphere.
+    static double setup(LightRecord& l, u32 k, const LightSetupInputs& in, LightSetup* out) {
+        claim_environment(k, out);
+        light_require(l.texture < in.textures.count, light_name(k) + ": envmap texture index out of range");
+        const TextureRecord& tr = in.textures.records[l.texture];
+        l.width = tr.width; l.height = tr.height;
+        std::vector<double> rows(tr.height), cond(tr.width);
+        std::vector<std::vector<float>> conds(tr.height);
+        for (u32 y = 0; y < tr.height; ++y) {
+            double st = std::sin(kPi * (y + 0.5) / tr.height);
+            double rs = 0;
+            for (u32 x = 0; x < tr.width; ++x) {
+                const float* px = in.textures.texels + tr.offset + 4 * ((u64)y * tr.width + x);
+                cond[x] = (0.2126 * px[0] + 0.7152 * px[1] + 0.0722 * px[2]) * st + 1e-12;
+                rs += cond[x];
+            }
+            conds[y] = normalized_cdf(cond);
+            rows[y] = rs;
+        }
+        auto marg = normalized_cdf(rows);
+        l.cdf_offset = (u32)out->cdf.size();
+        out->cdf.insert(out->cdf.end(), marg.begin(), marg.end());
+        for (auto& c : conds) out->cdf.insert(out->cdf.end(), c.begin(), c.end());
+        float r = in.scene_radius;
+        return kPi * r * r * radiance_integral(l, in.textures);
+    }
+    // Integral of R + G + B of the radiance over the sphere, from the kernel's own lookup at S x S
+    // points per texel cell (about 4M lookups, S in [2, 64]: fine enough for nearest-filtered
+    // maps, whose texel edges do not fall on cell edges).
+    static double radiance_integral(const LightRecord& l, const TextureView& tv) {
+        SceneView s{};
+        s.textures = tv;
+        const u32 W = l.width, H = l.height;
+        const u32 S = (u32)std::clamp(std::sqrt(4.0e6 / ((double)W * H)), 2.0, 64.0);
+        double sum = 0;
+        for (u32 y = 0; y < H; ++y)
+            for (u32 a = 0; a < S; ++a) {
+                float v = (y + (a + 0.5f) / S) / H;
+                double row = 0;
+                for (u32 x = 0; x < W; ++x)
+                    for (u32 b = 0; b < S; ++b) {
+                        Vec3f L = radiance(s, l, to_world(l, local_dir((x + (b + 0.5f) / S) / W, v)));
+                        row += L.x + L.y + L.z;
+                    }
+                sum += row * std::sin(kPi * v);
+            }
+        return sum * (2 * kPi / (W * S)) * (kPi / (H * S));
+    }
+#endif
 };
 
 HG_REGISTER(light, kLightEnvmap, 5, "envmap", EnvmapLight);

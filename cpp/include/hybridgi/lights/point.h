@@ -1,6 +1,9 @@
 // Isotropic point light with intensity I (W/sr): irradiance I cos / d^2.
 #pragma once
 #include "light_common.h"
+#if !HG_DEVICE_CODE
+#include "light_setup.h"  // host-only setup() below
+#endif
 
 namespace hg {
 
@@ -40,6 +43,10 @@ struct PointLight {
         return vec3(l.value[0], l.value[1], l.value[2]);
     }
     HG_HD HG_INLINE static float pdf_emission_pos(const SceneView&, const LightRecord&, Vec3f, Vec3f) { return 1.f; }
+#if !HG_DEVICE_CODE
+    // Host setup (lights/light_setup.h): I times the sphere's 4 pi.
+    static double setup(LightRecord& l, u32, const LightSetupInputs&, LightSetup*) { return 4 * kPi * value_sum(l); }
+#endif
 };
 
 HG_REGISTER(light, kLightPoint, 1, "point", PointLight);

@@ -7,6 +7,10 @@
 #pragma once
 #include "area.h"  // AreaLight::emits_towards
 #include "light_common.h"
+#if !HG_DEVICE_CODE
+#include "light_setup.h"  // host-only setup() below
+#endif
+#include <cmath>
 #include "../shapes/shape.h"
 
 namespace hg {
@@ -56,6 +60,21 @@ struct ShapeAreaLight {
         const ShapeRecord& r = s.bvh.shapes[l.shape];
         return shape_pdf_area(r, shape_data_of(s.bvh, r), n);
     }
+#if !HG_DEVICE_CODE
+    // Host setup: world area (exact for similarities, |det|^(2/3)-scaled otherwise; used only for
+    // the power-proportional choice). Kinds without area sampling (quadrics, Bezier patches,
+    // isosurfaces, SDFs, fractals) emit only where rays hit them: not selectable for light
+    // sampling (weight 0, so their light-sampling density is 0 and MIS gives the BSDF-sampled hit
+    // full weight), and power 0 for the same reason.
+    static double setup(LightRecord& l, u32 k, const LightSetupInputs& in, LightSetup* out) {
+        light_require(l.shape < in.num_shapes && in.shapes[l.shape].light == (i32)k,
+                      light_name(k) + ": shape index does not point back to this light");
+        const ShapeRecord& r = in.shapes[l.shape];
+        l.area = shape_object_area(r, in.shape_data + r.data_offset) * std::pow(std::fabs(det3(r.to_world)), 2.f / 3.f);
+        out->samplable[k] = l.area > 0.f;
+        return l.area * value_sum(l) * kPi * ((l.flags & kLightTwoSided) ? 2 : 1);
+    }
+#endif
 };
 
 HG_REGISTER(light, kLightShape, 7, "shape", ShapeAreaLight);

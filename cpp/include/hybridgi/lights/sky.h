@@ -6,7 +6,7 @@
 // radiance. Local +z is the zenith (Mitsuba's convention); nothing comes from
 // below the horizon, and the whole light is black when the sun is below it.
 //
-// The host (cpp/src/sky_setup.h) interpolates the datasets for the light's
+// The host (cpp/include/hybridgi/lights/sky_tables.h) interpolates the datasets for the light's
 // turbidity, albedo and sun elevation once and writes the coefficients, scaled
 // to Mitsuba's RGB units, into the light's block of the light data pool
 // (layout: SkyData). Only the formulas are evaluated here.
@@ -20,6 +20,9 @@
 #pragma once
 #include "envmap.h"  // EnvmapLight's frame helpers (to_local / to_world)
 #include "light_common.h"
+#if !HG_DEVICE_CODE
+#include "light_setup.h"  // host-only setup()
+#endif
 
 namespace hg {
 
@@ -163,8 +166,25 @@ struct SkyLight {
     HG_HD HG_INLINE static float pdf_emission_pos(const SceneView& s, const LightRecord&, Vec3f, Vec3f) {
         return infinite_emission_pdf_pos(s);
     }
+#if !HG_DEVICE_CODE
+    // Host setup (defined below, after the tables it interpolates): the environment; the sampling
+    // table and the sun/sky split from the kernel's own evaluation.
+    static double setup(LightRecord& l, u32 k, const LightSetupInputs& in, LightSetup* out);
+#endif
 };
 
 HG_REGISTER(light, kLightSky, 6, "sky", SkyLight);
 
 }  // namespace hg
+
+#if !HG_DEVICE_CODE
+#include "sky_tables.h"  // host only: the Hosek-Wilkie data and its interpolation
+
+namespace hg {
+inline double SkyLight::setup(LightRecord& l, u32 k, const LightSetupInputs& in, LightSetup* out) {
+    claim_environment(k, out);
+    SkyBuild sb = build_sky_light(l, out->cdf, light_name(k) + " (sky)");
+    return kPi * std::pow(in.scene_radius, 2) * (sb.sky_integral + sb.sun_integral);
+}
+}  // namespace hg
+#endif

@@ -3,6 +3,10 @@
 // angle to zero at the cutoff angle.
 #pragma once
 #include "light_common.h"
+#if !HG_DEVICE_CODE
+#include "light_setup.h"  // host-only setup() below
+#endif
+#include <cmath>
 
 namespace hg {
 
@@ -51,6 +55,16 @@ struct SpotLight {
         return vec3(l.value[0], l.value[1], l.value[2]) * falloff(l, dot(d, vec3(l.direction[0], l.direction[1], l.direction[2])));
     }
     HG_HD HG_INLINE static float pdf_emission_pos(const SceneView&, const LightRecord&, Vec3f, Vec3f) { return 1.f; }
+#if !HG_DEVICE_CODE
+    // Host setup: I times the falloff's solid angle, 2 pi (1 - (sin c - sin b) / (c - b)) for the
+    // linear falloff from b to c.
+    static double setup(LightRecord& l, u32 k, const LightSetupInputs&, LightSetup*) {
+        light_require(l.cutoff > 0.f && l.beam >= 0.f && l.beam <= l.cutoff, light_name(k) + ": spot angles out of range");
+        double c = l.cutoff, b = l.beam;
+        double sa = c - b > 1e-6 ? 2 * kPi * (1 - (std::sin(c) - std::sin(b)) / (c - b)) : 2 * kPi * (1 - std::cos(c));
+        return sa * value_sum(l);
+    }
+#endif
 };
 
 HG_REGISTER(light, kLightSpot, 2, "spot", SpotLight);

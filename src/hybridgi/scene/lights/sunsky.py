@@ -1,5 +1,5 @@
 """Hosek-Wilkie sky and sun, Mitsuba's sunsky (cpp/include/hybridgi/lights/sky.h, host tables
-in cpp/src/sky_setup.h)."""
+in cpp/include/hybridgi/lights/sky_tables.h)."""
 import numpy as np
 
 from ...errors import SceneError
