@@ -113,6 +113,10 @@ def test_contracts_reject_a_violation(tmp_path, path, line, expected):
 
 def test_cycle_check_finds_a_package_cycle(tmp_path):
     root = _copy(tmp_path)
-    f = root / "hybridgi" / "scene" / "analytic" / "sphere.py"
-    f.write_text(f.read_text() + "\nfrom . import SHAPE_TYPES\n")  # the package imports sphere; sphere the package
+    # The package finds its kinds by listing itself (no static import); plant one that imports
+    # sphere, and sphere importing the package back.
+    pkg = root / "hybridgi" / "scene" / "analytic"
+    (pkg / "__init__.py").write_text((pkg / "__init__.py").read_text() + "\nfrom . import sphere  # noqa\n")
+    f = pkg / "sphere.py"
+    f.write_text(f.read_text() + "\nfrom . import SHAPE_TYPES\n")
     assert _cycles(root, tmp_path) == "hybridgi.scene.analytic <-> hybridgi.scene.analytic.sphere"

@@ -11,6 +11,8 @@
 //    the shadow rays, add the contributions, extend or end, loop). Queues are
 //    compacted with exclusive_scan. All buffers are allocated by the host
 //    before the pass (PipelineBuffers); the kernels allocate nothing.
+#include <type_traits>
+
 #include "hybridgi/camera/filter.h"
 #include "hybridgi/camera/perspective.h"
 #include "hybridgi/film/film.h"
@@ -418,17 +420,24 @@ inline status_t bdpt_pass(const SceneView& scene, const CameraRecord& cam, FilmV
 }
 #undef HG_TRY
 
-// The pass for integrator pp.integ.type. BDPT needs the pipeline buffers. The
-// host checks the type first (Renderer::render_pass); an unknown one still
-// never falls back to another integrator.
+// Integrators that run as the pipeline's stages (BDPT: light and view stages with queues) say
+// so with kStages; the others are megakernels over their radiance().
+template <class I, class = void> struct RunsAsStages : std::false_type {};
+template <class I> struct RunsAsStages<I, std::void_t<decltype(I::kStages)>> : std::bool_constant<I::kStages> {};
+
+// The pass for integrator pp.integ.type, found through the integrator registry (each type's
+// HG_REGISTER line): no list of types here. BDPT needs the pipeline buffers. The host checks the
+// type first (Renderer::render_pass); an unknown one still never falls back to another.
+template <u32 K = 0>
 inline status_t render_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, const PassParams& pp,
                             const PipelineBuffers* b) {
-    switch (pp.integ.type) {
-        case kIntegratorRaycast: return megakernel_pass<IntegratorOf<kIntegratorRaycast>::type>(scene, cam, film, pp);
-        case kIntegratorWhitted: return megakernel_pass<IntegratorOf<kIntegratorWhitted>::type>(scene, cam, film, pp);
-        case kIntegratorPath: return megakernel_pass<IntegratorOf<kIntegratorPath>::type>(scene, cam, film, pp);
-        case kIntegratorBdpt: return bdpt_pass(scene, cam, film, pp, *b);
-        default: return kStatusBadArgument;
+    if constexpr (K == kIntegratorTypeCount) {
+        return kStatusBadArgument;
+    } else {
+        if (pp.integ.type != K) return render_pass<K + 1>(scene, cam, film, pp, b);
+        using I = typename IntegratorOf<K>::type;
+        if constexpr (RunsAsStages<I>::value) return bdpt_pass(scene, cam, film, pp, *b);
+        else return megakernel_pass<I>(scene, cam, film, pp);
     }
 }
 

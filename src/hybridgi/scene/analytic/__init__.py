@@ -19,4 +19,6 @@ A kernel describes its object in its own space through
 from __future__ import annotations
 
 from .base import SHAPE_TYPES, ShapeKernel, positive, register, vec3  # noqa: F401
-from . import bezier, cylinder, disk, isosurface, julia, mandelbulb, quadric, rectangle, sdf, sphere  # noqa: F401  (register the kinds)
+from ..registry import import_types
+
+import_types(__name__, __path__)  # every module here is a kind (one may register several: quadric.py)

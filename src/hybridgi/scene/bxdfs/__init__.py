@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from .base import COMPONENT_TYPES, component_type, register  # noqa: F401
 
-# The order is the C++ tag order (bsdfs/component.h); tests check the two registries agree.
-from . import (lambert, oren_nayar, ward, blinn, rough_conductor, rough_dielectric, mirror,  # noqa: E402,F401
-               dielectric, conductor, plastic, rough_plastic, thin_dielectric)
+from ..registry import core_tables, import_types, order_by_core
+
+import_types(__name__, __path__)  # every module here is a type
+order_by_core(COMPONENT_TYPES, core_tables()["components"])  # in C++ tag order (tests check they agree)

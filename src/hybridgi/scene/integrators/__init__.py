@@ -6,4 +6,7 @@ from __future__ import annotations
 
 from .base import INTEGRATOR_TYPES, IntegratorType, integrator_type, register  # noqa: F401
 
-from . import raycast, whitted, path, bdpt  # noqa: E402,F401  (register, in tag order)
+from ..registry import core_tables, import_types, order_by_core
+
+import_types(__name__, __path__)  # every module here is a type
+order_by_core(INTEGRATOR_TYPES, core_tables()["integrators"])  # C++ tag order: menus, errors, schema

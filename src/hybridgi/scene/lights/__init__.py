@@ -7,5 +7,8 @@ from __future__ import annotations
 
 from .base import LIGHT_TYPES, RGB, LightKernel, light_record, register, rotation  # noqa: F401
 
-# Registration order is the C++ tag order of the kernel lights (core/records.h LightType).
-from . import point, spot, directional, constant, envmap, sunsky  # noqa: E402,F401
+from ..registry import core_tables, import_types, order_by_core
+
+import_types(__name__, __path__)  # every module here is a type
+# in the core's tag order (its constant LIGHT_<NAME> names the type)
+order_by_core(LIGHT_TYPES, core_tables()["constants"], lambda name, cls: cls.core_type)
