@@ -21,6 +21,9 @@ struct ConstantLight {
         return ls;
     }
     HG_HD HG_INLINE static float pdf(const SceneView&, const LightRecord&, Vec3f, Vec3f, Vec3f, Vec3f) { return 0.25f * kInvPi; }
+    // What an escaping ray in direction w sees (environment.h), and light sampling's density there.
+    HG_HD HG_INLINE static Vec3f radiance(const SceneView&, const LightRecord& l, Vec3f) { return {l.value[0], l.value[1], l.value[2]}; }
+    HG_HD HG_INLINE static float pdf_dir(const SceneView&, const LightRecord&, Vec3f) { return 0.25f * kInvPi; }
 
     // Emission (BDPT): a direction as sample() picks it, from the disk facing it.
     static constexpr u32 kind = kLightKindInfinite;

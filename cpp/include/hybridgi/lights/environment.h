@@ -1,22 +1,26 @@
-// What a ray escaping the scene sees: the one environment light (constant,
-// envmap or sky; SceneView::env_light), and the solid-angle pdf with which
-// light sampling picks that direction on it (selection excluded), for MIS.
+// What a ray escaping the scene sees: the one environment light (SceneView::env_light; the
+// infinite kinds: constant, envmap, sky), and the solid-angle pdf with which light sampling picks
+// that direction on it (selection excluded), for MIS. Each infinite light type provides
+// radiance(s, l, w) and pdf_dir(s, l, w); they are found through the light registry.
 #pragma once
-#include "constant.h"
-#include "envmap.h"
-#include "sky.h"
+#include "../core/dispatch.h"
+#include "hybridgi/generated/light_list.h"  // every file with an HG_REGISTER(light, ...) line
 
 namespace hg {
 
 HG_HD HG_INLINE Vec3f env_radiance(const SceneView& s, const LightRecord& l, Vec3f w) {
-    if (l.type == kLightEnvmap) return EnvmapLight::radiance(s, l, w);
-    if (l.type == kLightSky) return SkyLight::radiance(s, l, w);
-    return {l.value[0], l.value[1], l.value[2]};
+    return dispatch<kLightTypeCount>(l.type, [&](auto t) -> Vec3f {
+        using L = typename LightOf<decltype(t)::value>::type;
+        if constexpr (L::kind == kLightKindInfinite) return L::radiance(s, l, w);
+        else return vec3(0.f);
+    });
 }
 HG_HD HG_INLINE float env_pdf(const SceneView& s, const LightRecord& l, Vec3f w) {
-    if (l.type == kLightEnvmap) return EnvmapLight::pdf_dir(s, l, w);
-    if (l.type == kLightSky) return SkyLight::pdf_dir(s, l, w);
-    return 0.25f * kInvPi;
+    return dispatch<kLightTypeCount>(l.type, [&](auto t) -> float {
+        using L = typename LightOf<decltype(t)::value>::type;
+        if constexpr (L::kind == kLightKindInfinite) return L::pdf_dir(s, l, w);
+        else return 0.f;
+    });
 }
 
 }  // namespace hg
