@@ -22,6 +22,7 @@ nb::tuple Renderer::trace_test(In<float> o, In<float> d, In<float> tmax, const s
     }
     SceneView sv = view_;
     sv.bvh = bv;
+    const ShapeLeaves leaves{&bv};
     std::vector<float> t(n), b1(n), b2(n); std::vector<int64_t> prim(n); std::vector<uint8_t> occ(n);
     u32 overflows = 0;
     const float* TM = tmax.data();
@@ -34,17 +35,17 @@ nb::tuple Renderer::trace_test(In<float> o, In<float> d, In<float> tmax, const s
             const AlphaFilter f{&sv, hash_ray(r)};
             bool ok, any;
             if (traversal == "wide") {
-                ok = bvh_traverse<false>(bv, r, &h, f);
+                ok = bvh_traverse<false>(bv, leaves, r, &h, f);
                 Hit h2;
-                any = bvh_traverse<true>(bv, r, &h2, f);
+                any = bvh_traverse<true>(bv, leaves, r, &h2, f);
             } else if (stack == 2) {
-                ok = cwbvh_traverse_sized<false, 2>(bv, r, &h, f, &overflows);
+                ok = cwbvh_traverse_sized<false, 2>(bv, leaves, r, &h, f, &overflows);
                 Hit h2;
-                any = cwbvh_traverse_sized<true, 2>(bv, r, &h2, f, &overflows);
+                any = cwbvh_traverse_sized<true, 2>(bv, leaves, r, &h2, f, &overflows);
             } else {
-                ok = cwbvh_traverse_sized<false, kCwStackSize>(bv, r, &h, f, &overflows);
+                ok = cwbvh_traverse_sized<false, kCwStackSize>(bv, leaves, r, &h, f, &overflows);
                 Hit h2;
-                any = cwbvh_traverse_sized<true, kCwStackSize>(bv, r, &h2, f, &overflows);
+                any = cwbvh_traverse_sized<true, kCwStackSize>(bv, leaves, r, &h2, f, &overflows);
             }
             t[i] = ok ? h.t : kInf; b1[i] = ok ? h.b1 : 0.f; b2[i] = ok ? h.b2 : 0.f;
             prim[i] = ok ? (int64_t)h.prim : -1;

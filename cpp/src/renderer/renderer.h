@@ -15,7 +15,7 @@
 #include "hybridgi/bvh/collapse.h"
 #include "hybridgi/bvh/cwbvh.h"
 #include "hybridgi/bvh/refit.h"
-#include "hybridgi/bvh/traverse.h"
+#include "hybridgi/shapes/trace.h"
 #include "render_api.h"
 
 namespace hg::bind {

@@ -7,6 +7,7 @@
 // Directions below the surface are handled per component (reflection lobes
 // are one-sided; the dielectrics transmit).
 #pragma once
+#include <concepts>
 #include "../core/math.h"
 #include "../core/record_fields.h"
 #include "../core/sampling.h"
@@ -78,6 +79,15 @@ struct ComponentSample {
 
 template <u32 Type> struct ComponentOf;  // specialised once per component file
 
+// A component's interface (static members; local frame, z the normal), checked
+// for every type in bsdfs/components.h: f |cos theta_i|, the solid-angle pdf,
+// and sampling from (u, u_choice).
+template <class C>
+concept BxdfComponent = requires(const ComponentRecord& c, Vec3f wo, Vec3f wi, Vec2f u, float uc) {
+    { C::eval(c, wo, wi) } -> std::same_as<Vec3f>;
+    { C::pdf(c, wo, wi) } -> std::same_as<float>;
+    { C::sample(c, wo, u, uc) } -> std::same_as<ComponentSample>;
+};
 
 // A sample in direction wi for a component whose weight is not known in closed
 // form: pdf and f cos / pdf from its own pdf() and eval().

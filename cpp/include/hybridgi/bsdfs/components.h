@@ -1,5 +1,6 @@
 // Dispatch over the closed set of BxDF components (one file each).
 #pragma once
+#include <utility>
 #include "../core/dispatch.h"
 #include "blinn.h"
 #include "conductor.h"
@@ -15,6 +16,12 @@
 #include "ward.h"
 
 namespace hg {
+
+template <u32... T> constexpr bool all_components(std::integer_sequence<u32, T...>) {
+    return (BxdfComponent<typename ComponentOf<T>::type> && ...);
+}
+static_assert(all_components(std::make_integer_sequence<u32, kComponentTypeCount>{}),
+              "a BxDF component lacks eval, pdf or sample (BxdfComponent, bsdfs/component.h)");
 
 struct Component {
     HG_HD HG_INLINE static Vec3f eval(const ComponentRecord& c, Vec3f wo, Vec3f wi) {

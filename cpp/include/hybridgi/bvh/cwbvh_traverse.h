@@ -66,8 +66,8 @@ HG_HD HG_INLINE u32 cw_node_test(const CwNode& n, Vec3f o, Vec3f inv_d, float tm
 
 // StackSize: node-group entries; *overflows (optional) counts rays that fell
 // back to the wide traversal.
-template <bool AnyHit, int StackSize, class Filter>
-HG_HD HG_INLINE bool cwbvh_traverse_sized(const BvhView& bvh, const Ray& ray, Hit* hit, const Filter& accept,
+template <bool AnyHit, int StackSize, LeafIntersector Leaf, class Filter>
+HG_HD HG_INLINE bool cwbvh_traverse_sized(const BvhView& bvh, const Leaf& leaf, const Ray& ray, Hit* hit, const Filter& accept,
                                           u32* overflows = nullptr) {
     if (bvh.num_nodes == 0) return false;
     const WatertightRay wr = WatertightRay::make(ray.o, ray.d);
@@ -93,7 +93,7 @@ HG_HD HG_INLINE bool cwbvh_traverse_sized(const BvhView& bvh, const Ray& ray, Hi
         if (hits) {
             if (sp == StackSize) {
                 if (overflows) ++*overflows;
-                return bvh_traverse<AnyHit>(bvh, ray, hit, accept);
+                return bvh_traverse<AnyHit>(bvh, leaf, ray, hit, accept);
             }
             stack[sp++] = Group{base, hits | (imask << 8)};
         }
@@ -112,7 +112,7 @@ HG_HD HG_INLINE bool cwbvh_traverse_sized(const BvhView& bvh, const Ray& ray, Hi
                 // first block: the byte sum of the lower slots' counts (<= 7 x 30, no carry)
                 const u64 below = per_slot & ((1ull << (8 * ls)) - 1ull);
                 const u32 first = n.block_base + (u32)((below * 0x0101010101010101ull) >> 56);
-                if (intersect_leaf<AnyHit>(bvh, bvh.cw_blocks, first, m & 15u, m >> 4, wr, ray, tmax, found, hit, accept))
+                if (intersect_leaf<AnyHit>(leaf, bvh.cw_blocks, first, m & 15u, m >> 4, wr, ray, tmax, found, hit, accept))
                     return true;
             }
         }
@@ -123,9 +123,9 @@ HG_HD HG_INLINE bool cwbvh_traverse_sized(const BvhView& bvh, const Ray& ray, Hi
     return found;
 }
 
-template <bool AnyHit, class Filter>
-HG_HD bool cwbvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit, const Filter& accept) {
-    return cwbvh_traverse_sized<AnyHit, kCwStackSize>(bvh, ray, hit, accept);
+template <bool AnyHit, LeafIntersector Leaf, class Filter>
+HG_HD bool cwbvh_traverse(const BvhView& bvh, const Leaf& leaf, const Ray& ray, Hit* hit, const Filter& accept) {
+    return cwbvh_traverse_sized<AnyHit, kCwStackSize>(bvh, leaf, ray, hit, accept);
 }
 
 }  // namespace hg

@@ -27,7 +27,7 @@ struct BvhView {
     const TriBlock* blocks;
     u32 num_nodes;
     // Leaves may also hold non-triangle primitives (bvh/wide.h); they are
-    // intersected through the shape dispatch (shapes/shape.h).
+    // intersected by the caller's leaf intersector (bvh/traverse.h; shapes/trace.h for the shape kinds).
     const ShapeRecord* shapes;
     const ShapePrim* shape_prims;
     const float* shape_data;

@@ -3,10 +3,13 @@
 // far-to-near so the nearest is processed first and the closest hit shrinks
 // tmax early; popped entries farther than the current hit are skipped
 // (ordered traversal, cf. Aila & Laine 2009). Allocation-free: a fixed stack.
+// The BVH knows only its own leaf layout (triangle blocks, tri_block.h); the
+// other leaf primitives are intersected by a LeafIntersector the caller passes
+// (shapes/trace.h binds the shape kinds), so bvh/ includes nothing from shapes/.
 #pragma once
+#include <concepts>
 #include "wide.h"
-#include "../shapes/shape.h"
-#include "../shapes/triangle.h"
+#include "watertight.h"
 #if !HG_DEVICE_CODE && defined(__SSE__)
 #include <immintrin.h>
 #endif
@@ -67,6 +70,14 @@ HG_HD HG_INLINE u32 slab_test(const BvhWideNode& n, Vec3f o, Vec3f inv_d, float 
 #endif
 }
 
+// A leaf's non-triangle primitives (ids without kShapePrimBit, as stored in
+// the shape blocks): nearest hit with 0 < t < tmax of a world ray, and its
+// surface parameters (u, v), which the hit records as b1, b2.
+template <class L>
+concept LeafIntersector = requires(const L& leaf, u32 prim, const Ray& ray, float tmax, float* t, float* u, float* v) {
+    { leaf.intersect(prim, ray, tmax, t, u, v) } -> std::same_as<bool>;
+};
+
 // Accepts every hit (opaque geometry).
 struct AcceptAll {
     HG_HD HG_INLINE bool operator()(u32, float, float) const { return true; }
@@ -78,8 +89,8 @@ struct AcceptAll {
 // that lane, and a shape is asked again beyond the rejected point. Shared by
 // both traversals (this file and bvh/cwbvh_traverse.h), so their hits and
 // cut-out semantics are the same. Returns true when an any-hit query is done.
-template <bool AnyHit, class Filter>
-HG_HD HG_INLINE bool intersect_leaf(const BvhView& bvh, const TriBlock* blocks, u32 first, u32 n_tri, u32 n_shape,
+template <bool AnyHit, LeafIntersector Leaf, class Filter>
+HG_HD HG_INLINE bool intersect_leaf(const Leaf& leaf, const TriBlock* blocks, u32 first, u32 n_tri, u32 n_shape,
                                     const WatertightRay& wr, const Ray& ray, float& tmax, bool& found, Hit* hit,
                                     const Filter& accept) {
     for (u32 i = first, end = first + n_tri; i < end; ++i) {
@@ -101,21 +112,21 @@ HG_HD HG_INLINE bool intersect_leaf(const BvhView& bvh, const TriBlock* blocks, 
         for (int lane = 0; lane < kTriBlockWidth; ++lane) {
             u32 sp = blocks[i].prim[lane];
             if (sp == kNoPrim) continue;
-            ShapeHit sh;
+            float st, su, sv;
             Ray r = ray;
             float t_base = 0.f;
             // A rejected hit (cut-out) is skipped by restarting just past it.
             for (int tries = 0; tries < 8; ++tries) {
-                if (!shape_intersect(bvh, sp, r, tmax - t_base, &sh)) break;
-                float t = t_base + sh.t;
-                if (accept(sp | kShapePrimBit, sh.u, sh.v)) {
+                if (!leaf.intersect(sp, r, tmax - t_base, &st, &su, &sv)) break;
+                float t = t_base + st;
+                if (accept(sp | kShapePrimBit, su, sv)) {
                     found = true;
-                    hit->t = t; hit->b1 = sh.u; hit->b2 = sh.v; hit->prim = sp | kShapePrimBit;
+                    hit->t = t; hit->b1 = su; hit->b2 = sv; hit->prim = sp | kShapePrimBit;
                     if (AnyHit) return true;
                     tmax = t;
                     break;
                 }
-                float step = sh.t + (1.f + t) * 1e-5f;
+                float step = st + (1.f + t) * 1e-5f;
                 r.o = r.o + r.d * step;
                 t_base += step;
             }
@@ -124,8 +135,8 @@ HG_HD HG_INLINE bool intersect_leaf(const BvhView& bvh, const TriBlock* blocks, 
     return false;
 }
 
-template <bool AnyHit, class Filter = AcceptAll>
-HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit, const Filter& accept = Filter()) {
+template <bool AnyHit, LeafIntersector Leaf, class Filter = AcceptAll>
+HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Leaf& leaf, const Ray& ray, Hit* hit, const Filter& accept = Filter()) {
     if (bvh.num_nodes == 0) return false;
     WatertightRay wr = WatertightRay::make(ray.o, ray.d);
     Vec3f inv_d = {safe_rcp(ray.d.x), safe_rcp(ray.d.y), safe_rcp(ray.d.z)};
@@ -139,7 +150,7 @@ HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit, 
         Entry e = stack[--sp];
         if (e.t > tmax) continue;  // farther than the closest hit so far
         if (e.count != 0) {        // leaf: triangle blocks, then shape blocks (bvh/wide.h)
-            if (intersect_leaf<AnyHit>(bvh, bvh.blocks, e.ref, blocks_for(leaf_triangles(e.count)),
+            if (intersect_leaf<AnyHit>(leaf, bvh.blocks, e.ref, blocks_for(leaf_triangles(e.count)),
                                        blocks_for(leaf_shapes(e.count)), wr, ray, tmax, found, hit, accept))
                 return true;
             continue;
@@ -171,22 +182,22 @@ HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit, 
 }
 
 // The compressed wide BVH's traversal (bvh/cwbvh_traverse.h, included below).
-template <bool AnyHit, class Filter>
-HG_HD bool cwbvh_traverse(const BvhView& bvh, const Ray& ray, Hit* hit, const Filter& accept);
+template <bool AnyHit, LeafIntersector Leaf, class Filter>
+HG_HD bool cwbvh_traverse(const BvhView& bvh, const Leaf& leaf, const Ray& ray, Hit* hit, const Filter& accept);
 
 // The kernels' ray queries: the compressed traversal when the view has a
 // compressed tree (BvhView::cw_nodes), else the wide one.
-template <class Filter = AcceptAll>
-HG_HD HG_INLINE bool intersect_closest(const BvhView& bvh, const Ray& ray, Hit* hit, const Filter& f = Filter()) {
+template <LeafIntersector Leaf, class Filter = AcceptAll>
+HG_HD HG_INLINE bool bvh_closest(const BvhView& bvh, const Leaf& leaf, const Ray& ray, Hit* hit, const Filter& f = Filter()) {
     hit->prim = kInvalidPrim;
-    if (bvh.cw_nodes) return cwbvh_traverse<false>(bvh, ray, hit, f);
-    return bvh_traverse<false>(bvh, ray, hit, f);
+    if (bvh.cw_nodes) return cwbvh_traverse<false>(bvh, leaf, ray, hit, f);
+    return bvh_traverse<false>(bvh, leaf, ray, hit, f);
 }
-template <class Filter = AcceptAll>
-HG_HD HG_INLINE bool intersect_any(const BvhView& bvh, const Ray& ray, const Filter& f = Filter()) {
+template <LeafIntersector Leaf, class Filter = AcceptAll>
+HG_HD HG_INLINE bool bvh_any(const BvhView& bvh, const Leaf& leaf, const Ray& ray, const Filter& f = Filter()) {
     Hit h;
-    if (bvh.cw_nodes) return cwbvh_traverse<true>(bvh, ray, &h, f);
-    return bvh_traverse<true>(bvh, ray, &h, f);
+    if (bvh.cw_nodes) return cwbvh_traverse<true>(bvh, leaf, ray, &h, f);
+    return bvh_traverse<true>(bvh, leaf, ray, &h, f);
 }
 
 }  // namespace hg

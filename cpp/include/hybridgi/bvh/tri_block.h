@@ -3,7 +3,7 @@
 // watertight test as shapes/triangle.h. The CPU runs a block with SIMD vector
 // extensions; CUDA runs the lanes as a scalar loop.
 #pragma once
-#include "../shapes/triangle.h"
+#include "watertight.h"
 
 namespace hg {
 

@@ -11,8 +11,15 @@
 #include "shape_area.h"
 #include "spot.h"
 #include "sky.h"
+#include <utility>
 
 namespace hg {
+
+template <u32... T> constexpr bool all_light_kinds(std::integer_sequence<u32, T...>) {
+    return (LightInterface<typename LightOf<T>::type> && ...);
+}
+static_assert(all_light_kinds(std::make_integer_sequence<u32, kLightTypeCount>{}),
+              "a light type lacks part of the interface in lights/light_common.h (LightInterface)");
 
 HG_HD HG_INLINE LightSample sample_light(const SceneView& s, Vec3f x, float u_select, Vec2f u) {
     float p_sel, u_rest;

@@ -1,5 +1,6 @@
 // Light interface pieces shared by every light file.
 #pragma once
+#include <concepts>
 #include "../core/sampling.h"
 #include "../scene/scene_view.h"
 
@@ -90,5 +91,19 @@ HG_HD HG_INLINE float diffuse_emission_pdf_dir(u32 light_flags, Vec3f n, Vec3f d
 }
 
 template <u32 Type> struct LightOf;  // specialised once per light file
+
+// A light's interface (static members), checked for every type in lights/light.h (LightInterface):
+// sampling towards x and its solid-angle pdf, emission sampling for light paths
+// and its densities, the radiance it emits, and its kind (kLightKind* bits).
+template <class L>
+concept LightInterface = requires(const SceneView& s, const LightRecord& l, Vec3f x, Vec3f p, Vec3f n, Vec3f w, Vec2f u) {
+    { L::sample(s, l, x, u) } -> std::same_as<LightSample>;
+    { L::pdf(s, l, x, p, n, w) } -> std::same_as<float>;
+    { L::sample_emission(s, l, u, u) } -> std::same_as<LightEmission>;
+    { L::pdf_emission_dir(s, l, n, w) } -> std::same_as<float>;
+    { L::pdf_emission_pos(s, l, p, n) } -> std::same_as<float>;
+    { L::emitted(s, l, n, w) } -> std::same_as<Vec3f>;
+    { L::kind } -> std::convertible_to<u32>;
+};
 
 }  // namespace hg

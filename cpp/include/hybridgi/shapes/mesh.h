@@ -3,7 +3,7 @@
 // perturbation, alpha cut-outs and ray offsets shared by all of them.
 #pragma once
 #include "../scene/scene_view.h"
-#include "../bvh/traverse.h"
+#include "trace.h"
 #include "../core/rng.h"
 
 namespace hg {

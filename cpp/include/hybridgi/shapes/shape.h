@@ -4,6 +4,7 @@
 #pragma once
 #include "../bvh/node.h"
 #include <type_traits>
+#include <utility>
 #include "../core/dispatch.h"
 #include "bezier.h"
 #include "cylinder.h"
@@ -17,6 +18,12 @@
 #include "sphere.h"
 
 namespace hg {
+
+template <u32... T> constexpr bool all_shape_kinds(std::integer_sequence<u32, T...>) {
+    return (ShapeKind<typename ShapeOf<T>::type> && ...);
+}
+static_assert(all_shape_kinds(std::make_integer_sequence<u32, kShapeTypeCount>{}),
+              "a shape kind lacks part of the interface in shapes/shape_common.h (ShapeKind)");
 
 // Solid-angle sampling for kinds that have it (default: none, sample by area).
 template <class Kind> struct SolidAngle {

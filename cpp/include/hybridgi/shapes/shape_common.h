@@ -16,6 +16,7 @@
 //   sample_area(rec, data, u)            uniform point and normal on the object
 // plus, optionally, a solid-angle sampler (the sphere's cone sampling).
 #pragma once
+#include <concepts>
 #include "../bvh/bbox.h"
 #include "../core/records.h"
 
@@ -48,6 +49,21 @@ struct NoShape {
     HG_HD HG_INLINE static AreaSample sample_area(const ShapeRecord&, const float*, Vec2f) { return AreaSample{}; }
 };
 template <u32 Type> struct ShapeOf { using type = NoShape; };  // specialised once per kind file
+
+// The interface above as a concept, checked for every kind in shapes/shape.h.
+template <class K>
+concept ShapeKind = requires(const ShapeRecord& r, const float* data, u32 sub, const Ray& ray, float tmax, ShapeHit* h,
+                             const ShapeHit& hit, Vec2f u) {
+    { K::num_prims(r, data) } -> std::same_as<u32>;
+    { K::bounds(r, data, sub) } -> std::same_as<BBox>;
+    { K::surface(r, data, sub, ray, hit) } -> std::same_as<LocalSurface>;
+    { K::area(r, data) } -> std::same_as<float>;
+    { K::sample_area(r, data, u) } -> std::same_as<AreaSample>;
+} && (requires(const ShapeRecord& r, const float* data, u32 sub, const Ray& ray, float tmax, ShapeHit* h) {
+    { K::intersect(r, data, sub, ray, tmax, h) } -> std::same_as<bool>;
+} || requires(const ShapeRecord& r, const float* data, u32 sub, const Ray& ray, float tmax, ShapeHit* h) {
+    { K::intersect_world(r, data, sub, ray, tmax, h) } -> std::same_as<bool>;
+});
 
 // 3x4 row-major affine maps.
 HG_HD HG_INLINE Vec3f xform_point(const float* m, Vec3f p) {

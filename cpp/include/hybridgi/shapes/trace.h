@@ -1,0 +1,30 @@
+// The scene's ray queries: the BVH's traversals (bvh/traverse.h) with the
+// shape kinds (shape.h) as the leaves' non-triangle primitives.
+#pragma once
+#include "../bvh/traverse.h"
+#include "shape.h"
+
+namespace hg {
+
+// The shape primitives of a BVH view's leaves (BvhView::shapes, shape_prims).
+struct ShapeLeaves {
+    const BvhView* bvh;
+    HG_HD HG_INLINE bool intersect(u32 sp, const Ray& ray, float tmax, float* t, float* u, float* v) const {
+        ShapeHit h;
+        if (!shape_intersect(*bvh, sp, ray, tmax, &h)) return false;
+        *t = h.t; *u = h.u; *v = h.v;
+        return true;
+    }
+};
+static_assert(LeafIntersector<ShapeLeaves>);
+
+template <class Filter = AcceptAll>
+HG_HD HG_INLINE bool intersect_closest(const BvhView& bvh, const Ray& ray, Hit* hit, const Filter& f = Filter()) {
+    return bvh_closest(bvh, ShapeLeaves{&bvh}, ray, hit, f);
+}
+template <class Filter = AcceptAll>
+HG_HD HG_INLINE bool intersect_any(const BvhView& bvh, const Ray& ray, const Filter& f = Filter()) {
+    return bvh_any(bvh, ShapeLeaves{&bvh}, ray, f);
+}
+
+}  // namespace hg
