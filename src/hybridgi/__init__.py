@@ -8,7 +8,7 @@
 from .errors import HybridGIError, SceneError, SceneWarning
 from .scene.animation import Animation
 from .scene.graph import (AreaEmitter, BvhSettings, Camera, Component, ConstantLightKernel, DirectionalLightKernel, EnvmapKernel, Integrator, Material, MeshKernel,
-                          Node, PointLightKernel, Scene, SpotLightKernel, SunskyKernel, Texture)
+                          Node, PointLightKernel, Scene, SpotLightKernel, SunskyKernel, Texture, TexturedParam)
 from .math.transform import look_at
 from .render import Session, SerializedScene, load_scene_arrays, render, save_scene_arrays
 from .scene.analytic.julia import JuliaKernel
@@ -44,5 +44,5 @@ def write_image(path, rgb, channels=None) -> None:
 
 
 __all__ = ["Animation", "AreaEmitter", "BvhSettings", "Camera", "Component", "ConstantLightKernel", "DirectionalLightKernel", "EnvmapKernel", "HybridGIError", "Integrator", "JuliaKernel", "Material",
-           "MandelbulbKernel", "MeshKernel", "Node", "PointLightKernel", "SpotLightKernel", "SunskyKernel", "Texture", "Scene", "SceneError", "SceneWarning", "SdfKernel", "SerializedScene", "Session", "cornell_box", "load_dict",
+           "MandelbulbKernel", "MeshKernel", "Node", "PointLightKernel", "SpotLightKernel", "SunskyKernel", "Texture", "TexturedParam", "Scene", "SceneError", "SceneWarning", "SdfKernel", "SerializedScene", "Session", "cornell_box", "load_dict",
            "load_file", "load_scene_arrays", "look_at", "render", "save_scene_arrays", "write_image"]

@@ -63,6 +63,9 @@ nb::dict record_layouts() {
     consts["COMPONENT_BECKMANN"] = (u32)kComponentBeckmann;
     consts["COMPONENT_NONLINEAR"] = (u32)kComponentNonlinear;
     consts["COMPONENT_SIDE_DATA"] = (u32)kComponentSideData;
+    consts["COMPONENT_TEXTURED_PARAMS"] = (u32)kComponentTexturedParams;
+    consts["MAX_TEXTURED_COMPONENTS"] = kMaxTexturedComponents;
+    consts["BINDINGS_PER_RECORD"] = kBindingsPerRecord;
     consts["ROUGH_PLASTIC_DATA_RECORDS"] = kRoughPlasticDataRecords;
     consts["SHAPE_FLIP_NORMALS"] = (u32)kShapeFlipNormals;
     consts["SHAPE_PRIM_BIT"] = kShapePrimBit;

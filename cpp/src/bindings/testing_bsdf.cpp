@@ -179,6 +179,29 @@ void bind_testing_bsdf(nb::module_& m) {
     bx.def("bdpt_eval", &bdpt_vertex_eval, "components"_a, "wo"_a, "wi"_a, "absorb"_a,
            "BDPT vertex BSDF: (f |cos wi| (N, 3), mixture pdf (N,))");
 
+    bx.def("material_at", [](In<uint8_t> materials, In<uint8_t> components, In<uint8_t> textures, In<float> texels,
+                             u32 material, In<float> uv_) {
+        // (the records as MaterialStorage.records() writes them; no range checks beyond the sizes)
+        require(materials.size() % sizeof(MaterialRecord) == 0 && (material + 1) * sizeof(MaterialRecord) <= materials.size(),
+                "material index out of range");
+        require(components.size() % sizeof(ComponentRecord) == 0 && textures.size() % sizeof(TextureRecord) == 0,
+                "record sizes");
+        const auto& mr = reinterpret_cast<const MaterialRecord*>(materials.data())[material];
+        require((size_t)mr.first_component + mr.num_components <= components.size() / sizeof(ComponentRecord) &&
+                    mr.num_components <= kMaxComponents, "component range");
+        const Vec2f uv = {uv_.data()[0], uv_.data()[1]};
+        TextureView tv{reinterpret_cast<const TextureRecord*>(textures.data()), texels.data(),
+                       (u32)(textures.size() / sizeof(TextureRecord))};
+        MaterialView mv = material_at(mr, reinterpret_cast<const ComponentRecord*>(components.data()), tv, uv);
+        std::vector<uint8_t> out(mv.n * sizeof(ComponentRecord));
+        for (u32 i = 0; i < mv.n; ++i) std::memcpy(out.data() + i * sizeof(ComponentRecord), &mv.comp(i), sizeof(ComponentRecord));
+        std::vector<float> alpha(3 * mv.n);
+        for (u32 i = 0; i < mv.n; ++i) for (int k = 0; k < 3; ++k) alpha[3 * i + k] = mv.alpha[i][k];
+        return nb::make_tuple(make_array(std::move(out), {(size_t)mv.n * sizeof(ComponentRecord)}),
+                              make_array(std::move(alpha), {(size_t)mv.n, 3}));
+    }, "materials"_a, "components"_a, "textures"_a, "texels"_a, "material"_a, "uv"_a,
+       "(component records as the kernels see them at uv, textured parameters resolved (bytes), weights (n, 3))");
+
     nb::module_ s = m.def_submodule("sampling", "warping functions, exposed for chi-square tests");
     s.def("square_to_cosine_hemisphere", [](In<float> u) {
         return map_rows(u, 2, 3, [](const float* a, float* o) { Vec3f v = square_to_cosine_hemisphere({a[0], a[1]}); o[0] = v.x; o[1] = v.y; o[2] = v.z; });

@@ -31,7 +31,7 @@ from ..errors import SceneError
 from ..math.transform import compose
 from ..scene.animation import Animation
 from ..scene.lights import LIGHT_TYPES
-from ..scene.graph import AreaEmitter, BvhSettings, Camera, Integrator, Material, MeshKernel, Node, Scene, Texture
+from ..scene.graph import AreaEmitter, BvhSettings, Camera, Integrator, Material, MeshKernel, Node, Scene, Texture, TexturedParam
 
 _SCHEMA_PATH = Path(__file__).resolve().parent.parent / "schema" / "scene.schema.json"
 
@@ -220,6 +220,14 @@ class _Builder:
                     self.fail(f"$.materials{_key(name)}.components[{i}].weight_texture",
                               f"unknown texture '{c['weight_texture']}' (defined: {', '.join(self.textures) or 'none'})")
                 c["weight_texture"] = t
+            for k, v in list(c.items()):  # textured parameters: {"texture": name, "channel", "scale", "offset"}
+                if isinstance(v, dict) and "texture" in v:
+                    t = self.textures.get(v["texture"])
+                    if t is None:
+                        self.fail(f"$.materials{_key(name)}.components[{i}].{k}.texture",
+                                  f"unknown texture '{v['texture']}' (defined: {', '.join(self.textures) or 'none'})")
+                    c[k] = TexturedParam(t, v.get("channel"), v.get("scale", 1.0), v.get("offset", 0.0),
+                                         v.get("square", False))
             comps.append(c)
         return {**m, "components": comps}
 

@@ -34,7 +34,8 @@ import numpy as np
 from ..errors import SceneError, SceneWarning
 from ..scene.analytic import ShapeKernel
 from ..scene.lights import LightKernel
-from ..scene.graph import AreaEmitter, MeshKernel, Node, Scene
+from ..scene.graph import AreaEmitter, MeshKernel, Node, Scene, TexturedParam
+from ..codecs.image import write_image
 
 
 def write_file(scene: Scene, path) -> None:
@@ -105,6 +106,8 @@ class _Writer:
         self.kernel_specs: dict[str, dict] = {}
         self.materials: dict[int, str] = {}
         self.material_specs: dict[str, dict] = {}
+        self.textures: dict[int, str] = {}
+        self.texture_specs: dict[str, dict] = {}
 
     def unique(self, base: str, taken) -> str:
         base = base or "unnamed"
@@ -136,6 +139,8 @@ class _Writer:
             d["bvh"] = {k: v for k, v in (("builder", b.builder), ("update", b.update),
                                           ("refit_limit", b.refit_limit)) if v is not None}
         d["materials"] = self.material_specs
+        if self.texture_specs:
+            d["textures"] = self.texture_specs
         d["kernels"] = self.kernel_specs
         d["nodes"] = nodes
         return d
@@ -175,7 +180,12 @@ class _Writer:
                                      f"written to JSON yet (textures keep no file name to refer to)")
                 cd = {"type": c.type, "weight": [_f(x) for x in c.weight]}
                 for k, v in c.params.items():
-                    if isinstance(v, (str, bool)):  # distribution, nonlinear
+                    if isinstance(v, TexturedParam):
+                        cd[k] = {"texture": self.texture(v.texture), "channel": v.channel, "scale": _f(v.scale),
+                                 "offset": _f(v.offset)}
+                        if v.square:
+                            cd[k]["square"] = True
+                    elif isinstance(v, (str, bool)):  # distribution, nonlinear
                         cd[k] = v
                     else:
                         cd[k] = _f(v) if np.ndim(v) == 0 else _list(v)
@@ -185,6 +195,26 @@ class _Writer:
                 spec["selection"] = m.selection
         self.materials[id(m)] = name
         self.material_specs[name] = spec
+        return name
+
+    # ---- textures (of textured parameters): texels written as linear float EXR next to the file
+    def texture(self, t) -> str:
+        if id(t) in self.textures:
+            return self.textures[id(t)]
+        name = self.unique(t.name, self.texture_specs)
+        if not np.all(t.texels[..., 3] == 1.0):
+            raise SceneError(f"texture '{t.name}': an alpha channel other than 1 cannot be written to JSON yet "
+                             f"(textures are written as RGB EXR files)")
+        file = self.out / f"{name}.exr"
+        write_image(file, t.texels[..., :3])
+        spec = {"file": os.path.relpath(file, self.out), "filter": t.filter, "wrap": t.wrap, "srgb": False}
+        if tuple(t.scale) != (1.0, 1.0, 1.0):
+            spec["scale"] = [_f(x) for x in t.scale]
+        m = getattr(t, "uv_transform", None)
+        if m is not None and not np.array_equal(m, np.eye(3)[:2]):
+            spec["uv_transform"] = _list(m)
+        self.textures[id(t)] = name
+        self.texture_specs[name] = spec
         return name
 
     # ---- kernels

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from ..scene.analytic import SHAPE_TYPES
 from ..scene.bxdfs import COMPONENT_TYPES
+from ..scene.bxdfs.base import CHANNELS
 from ..scene.integrators import INTEGRATOR_TYPES
 from ..scene.lights import LIGHT_TYPES
 
@@ -41,10 +42,12 @@ def _component(base: dict, defs: dict) -> dict:
                       "x-expected": f"one of {', '.join(COMPONENT_TYPES)}"},
              "weight": base["properties"]["weight"]}
     frags: dict[str, list] = {}
+    textured = {"$ref": "#/$defs/textured_param"}
     for t in COMPONENT_TYPES.values():
         for k, q in t.params.items():
-            if q.schema not in frags.setdefault(k, []):
-                frags[k].append(q.schema)
+            for f in ([q.schema, textured] if t.texturable(k) else [q.schema]):
+                if f not in frags.setdefault(k, []):
+                    frags[k].append(f)
     for k, fs in frags.items():  # a name several types use with different forms accepts any of them
         props[k] = fs[0] if len(fs) == 1 else {"anyOf": fs, "x-expected": " or ".join(_expected(f, defs) for f in fs)}
     props["weight_texture"] = base["properties"]["weight_texture"]
@@ -79,9 +82,21 @@ def _integrator(base: dict) -> dict:
     return {**base, "properties": props}
 
 
+def _textured_param() -> dict:
+    """A parameter bound to a texture (scene/bxdfs/base.py TexturedParam)."""
+    return {"type": "object", "additionalProperties": False, "required": ["texture"],
+            "x-expected": 'a textured parameter {"texture": name, "channel": ..., "scale": ..., "offset": ...}',
+            "properties": {"texture": {"type": "string", "x-expected": "the name of a texture in $.textures"},
+                           "channel": {"enum": [*CHANNELS, "rgb"]},
+                           "scale": {"type": "number", "x-expected": "a number"},
+                           "offset": {"type": "number", "x-expected": "a number"},
+                           "square": {"type": "boolean", "x-expected": "true or false"}}}
+
+
 def build_schema(base: dict) -> dict:
     s = copy.deepcopy(base)
     d = s["$defs"]
+    d["textured_param"] = _textured_param()
     d["component"] = _component(d["component"], d)
     d["kernel"] = _kernel(d["kernel"])
     d["integrator"] = _integrator(d["integrator"])

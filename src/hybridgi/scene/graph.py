@@ -27,7 +27,7 @@ from .lights.spot import SpotLightKernel  # noqa: F401
 from .lights.sunsky import SunskyKernel  # noqa: F401
 # The attributes, imported from here by the loaders, storages and the facade:
 from .material import (COMPONENT_PARAMS, DELTA_COMPONENTS, DISTRIBUTIONS,  # noqa: F401
-                       AreaEmitter, Component, Material, Texture, _rgb)
+                       AreaEmitter, Component, Material, Texture, TexturedParam, _rgb)
 
 
 # --------------------------------------------------------------------------- kernels

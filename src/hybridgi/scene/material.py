@@ -9,6 +9,7 @@ import numpy as np
 from ..errors import SceneError
 from .bxdfs import COMPONENT_TYPES, component_type
 from .bxdfs.base import DISTRIBUTIONS  # noqa: F401  (re-exported)
+from .bxdfs.base import MAX_TEXTURED_COMPONENTS, TexturedParam, is_textured  # noqa: F401  (re-exported)
 from .values import rgb as _rgb
 
 
@@ -78,7 +79,9 @@ class Texture:
 class Component:
     """One BxDF term alpha_i f_i of a material (paper eq. 11). `weight` is the
     RGB alpha_i, optionally modulated by `weight_texture` T_i(x) (eq. 13);
-    `params` the type's parameters (its module in scene/bxdfs/)."""
+    `params` the type's parameters (its module in scene/bxdfs/). A parameter its type declares
+    `textured` may be a Texture or a TexturedParam(texture, channel, scale, offset, square):
+    value(x) = offset + scale * T(x).channel (docs/materials.md, "Textured parameters")."""
 
     type: str
     weight: tuple = (1.0, 1.0, 1.0)
@@ -145,7 +148,13 @@ class Material:
                     max(c.weight_texture.scale) > 1 + 1e-6:
                 raise SceneError(f"material '{name}': texture '{c.weight_texture.name}' on a {c.type} weight has "
                                  f"values above 1; eq. 12 needs weights <= 1 (scale it down)")
+        n_tex = sum(1 for c in comps if any(is_textured(v) for v in c.params.values()))
+        if n_tex > MAX_TEXTURED_COMPONENTS:
+            raise SceneError(f"material '{name}': {n_tex} components have textured parameters; at most "
+                             f"{MAX_TEXTURED_COMPONENTS} per material can")
         total = np.sum([c.weight for c in comps], axis=0)
+        if np.any(total > 1 + 1e-6) and _texel_sum_bounded(comps):
+            total = np.ones(3)  # bounded per texel, hence everywhere (see _texel_sum_bounded)
         if np.any(total > 1 + 1e-6):
             if not normalize:
                 raise SceneError(f"material '{name}': component weights sum to {tuple(np.round(total, 4))} > 1 in "
@@ -164,6 +173,24 @@ class Material:
 
     def __repr__(self):
         return f"Material({self.name!r}, {[c.type for c in self.components]})"
+
+
+def _texel_sum_bounded(comps) -> bool:
+    """Eq. 12 per texel: weight textures that share one texel grid (shape, filter, wrap, uv transform)
+    are interpolated with the same coefficients at every point, so sum_i alpha_i T_i(x) <= 1 at all
+    texels bounds it everywhere (e.g. glTF's (1 - metallic) and metallic weights)."""
+    texs = [c.weight_texture for c in comps if c.weight_texture is not None]
+    if not texs:
+        return False
+    t0 = texs[0]
+    if any(t.texels.shape != t0.texels.shape or t.filter != t0.filter or t.wrap != t0.wrap or
+           not np.array_equal(t.uv_transform, t0.uv_transform) for t in texs):
+        return False
+    total = np.zeros(t0.texels.shape[:2] + (3,))
+    for c in comps:
+        t = c.weight_texture
+        total += np.asarray(c.weight) * (1.0 if t is None else t.texels[..., :3] * np.asarray(t.scale))
+    return bool(np.all(total <= 1 + 1e-6))
 
 
 def _component_from_dict(d, material) -> Component:

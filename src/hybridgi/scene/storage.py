@@ -166,8 +166,13 @@ class MaterialStorage:
         mats = self._materials or [self.default]
         rec = np.zeros(len(mats), lay["MaterialRecord"])
         n_comps = sum(len(m.components) for m in mats)
-        side = [cp.spec.side_data(cp.params, c) for m in mats for cp in m.components]  # side data records (rough_plastic)
-        comps = np.zeros(n_comps + sum(len(d) for d in side), lay["ComponentRecord"])
+        flat = [cp for m in mats for cp in m.components]
+        consts = [cp.spec.constants(cp.params) for cp in flat]  # textured parameters at their means
+        side = [cp.spec.side_data(q, c) for cp, q in zip(flat, consts)]  # side data records (rough_plastic)
+        binds = [cp.spec.bindings(cp.params) for cp in flat]  # textured parameters (textured_params.h)
+        per = c["BINDINGS_PER_RECORD"]
+        n_bind = sum(-(-len(b) // per) for b in binds)
+        comps = np.zeros(n_comps + sum(len(d) for d in side) + n_bind, lay["ComponentRecord"])
         next_side = n_comps
         tex_index: dict[int, int] = {}
         textures: list = []
@@ -183,7 +188,7 @@ class MaterialStorage:
         k = 0
         for i, m in enumerate(mats):
             rec[i]["first_component"], rec[i]["num_components"] = k, len(m.components)
-            aniso = any(cp.spec.anisotropic(cp.params) for cp in m.components)
+            aniso = any(cp.spec.anisotropic(cp.params) for cp in m.components)  # (a textured alpha_y of its own too)
             rec[i]["flags"] = (c["MATERIAL_TWO_SIDED"] if m.two_sided else 0) | \
                 (c["MATERIAL_SELECT_BY_WEIGHT"] if m.selection == "weight" else 0) | \
                 (c["MATERIAL_ANISOTROPIC"] if aniso else 0) | \
@@ -196,8 +201,8 @@ class MaterialStorage:
             for comp in m.components:
                 comps[k]["type"] = types[comp.type]
                 comps[k]["weight"] = comp.weight
-                comps[k]["p"] = comp.spec.pack(comp.params)
-                comps[k]["flags"] = comp.spec.flags(comp.params, c)
+                comps[k]["p"] = comp.spec.pack(consts[k])
+                comps[k]["flags"] = comp.spec.flags(consts[k], c)
                 comps[k]["weight_texture"] = texture_id(comp.weight_texture)
                 d = side[k]
                 if len(d):  # after every material's components, in no material's range
@@ -207,6 +212,18 @@ class MaterialStorage:
                         r["type"], r["flags"], r["p"], r["weight_texture"] = \
                             types[comp.type], c["COMPONENT_SIDE_DATA"], block, -1
                     next_side += len(d)
+                if binds[k]:  # (slot, texture, scale, offset) records, also in no material's range
+                    nb = len(binds[k])
+                    comps[k]["flags"] |= c["COMPONENT_TEXTURED_PARAMS"]
+                    comps[k]["bindings"] = (next_side - k) | (nb << 16)
+                    block = np.zeros(-(-nb // per) * 8, np.float32)
+                    for j, (slot, ch, sq, tex, scale, off) in enumerate(binds[k]):
+                        block[4 * j:4 * j + 4] = (slot + 8 * ch + (64 if sq else 0), texture_id(tex), scale, off)
+                    for j, rec8 in enumerate(block.reshape(-1, 8)):
+                        r = comps[next_side + j]
+                        r["type"], r["flags"], r["p"], r["weight_texture"] = \
+                            types[comp.type], c["COMPONENT_SIDE_DATA"], rec8, -1
+                    next_side += len(block) // 8
                 k += 1
         for t in extra_textures:
             texture_id(t)

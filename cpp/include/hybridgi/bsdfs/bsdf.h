@@ -9,16 +9,26 @@
 #include "../core/records.h"
 #include "../textures/texture.h"
 #include "components.h"
+#include "textured_params.h"
 
 namespace hg {
 
 // A material at one surface point: its components and their weights there,
-// alpha~_i(x) = alpha_i T_i(x) (eq. 13).
+// alpha~_i(x) = alpha_i T_i(x) (eq. 13). Components with textured parameters
+// (kComponentTexturedParams) are resolved at the point into `local` (at most
+// kMaxTexturedComponents per material; bit i of `textured` says component i
+// is); the others are read in place, so untextured materials copy nothing.
 struct MaterialView {
     const ComponentRecord* c;
     u32 n;
     u32 flags;
     Vec3f alpha[kMaxComponents];
+    u32 textured;
+    unsigned char local_index[kMaxComponents];
+    ComponentRecord local[kMaxTexturedComponents];
+    HG_HD HG_INLINE const ComponentRecord& comp(u32 i) const {
+        return ((textured >> i) & 1u) ? local[local_index[i]] : c[i];
+    }
 };
 
 HG_HD HG_INLINE MaterialView material_at(const MaterialRecord& mr, const ComponentRecord* comps,
@@ -27,12 +37,20 @@ HG_HD HG_INLINE MaterialView material_at(const MaterialRecord& mr, const Compone
     m.c = comps + mr.first_component;
     m.n = mr.num_components;
     m.flags = mr.flags;
+    m.textured = 0;
+    u32 n_local = 0;
     for (u32 i = 0; i < m.n; ++i) {
         const ComponentRecord& c = m.c[i];
         m.alpha[i] = {c.weight[0], c.weight[1], c.weight[2]};
         if (c.weight_texture >= 0) {
             Rgba t = texture_lookup(tex, (u32)c.weight_texture, uv);
             m.alpha[i] *= Vec3f{t.r, t.g, t.b};
+        }
+        if ((c.flags & kComponentTexturedParams) && n_local < kMaxTexturedComponents) {
+            m.local[n_local] = c;
+            resolve_textured_params(m.local[n_local], c, tex, uv);
+            m.local_index[i] = (unsigned char)n_local++;
+            m.textured |= 1u << i;
         }
     }
     return m;
@@ -80,7 +98,7 @@ HG_HD HG_INLINE MaterialSample material_sample(const MaterialView& m, Vec3f wo, 
         acc += q[i];
     }
     if (i == m.n || q[i] <= 0.f) { s.absorbed = true; return s; }  // event N + 1
-    ComponentSample cs = Component::sample(m.c[i], wo, u, uc);
+    ComponentSample cs = Component::sample(m.comp(i), wo, u, uc);
     if (!cs.valid) { s.absorbed = true; return s; }
     s.wi = cs.wi;
     s.weight = m.alpha[i] * cs.weight / q[i];
@@ -98,10 +116,10 @@ HG_HD HG_INLINE Vec3f material_eval_mis(const MaterialView& m, Vec3f wo, Vec3f w
     component_probabilities(m, beta, q, absorb);
     Vec3f sum = vec3(0.f);
     for (u32 i = 0; i < m.n; ++i) {
-        Vec3f f = Component::eval(m.c[i], wo, wi);
+        Vec3f f = Component::eval(m.comp(i), wo, wi);
         if (is_black(f)) continue;
         float w = 1.f;
-        if (light_pdf > 0.f) w = power_heuristic(light_pdf, q[i] * Component::pdf(m.c[i], wo, wi));
+        if (light_pdf > 0.f) w = power_heuristic(light_pdf, q[i] * Component::pdf(m.comp(i), wo, wi));
         sum += m.alpha[i] * f * w;
     }
     return sum;
@@ -110,7 +128,7 @@ HG_HD HG_INLINE Vec3f material_eval_mis(const MaterialView& m, Vec3f wo, Vec3f w
 // The plain BSDF value sum_i alpha_i f_i cos (no MIS), e.g. for tests.
 HG_HD HG_INLINE Vec3f material_eval(const MaterialView& m, Vec3f wo, Vec3f wi) {
     Vec3f sum = vec3(0.f);
-    for (u32 i = 0; i < m.n; ++i) sum += m.alpha[i] * Component::eval(m.c[i], wo, wi);
+    for (u32 i = 0; i < m.n; ++i) sum += m.alpha[i] * Component::eval(m.comp(i), wo, wi);
     return sum;
 }
 

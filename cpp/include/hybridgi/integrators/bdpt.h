@@ -109,7 +109,7 @@ HG_HD HG_INLINE float vertex_pdf(const ShadingPoint& sp, Vec3f given, Vec3f samp
     Vec3f a = sp.fr.to_local(given), b = sp.fr.to_local(sampled);
     float p = 0.f;
     for (u32 i = 0; i < sp.m.n; ++i)
-        if (q[i] > 0.f) p += q[i] * Component::pdf(sp.m.c[i], a, b);
+        if (q[i] > 0.f) p += q[i] * Component::pdf(sp.m.comp(i), a, b);
     return p;
 }
 // f(wo, wi) |cos(ns, wi)| with wi towards the light side (radiance convention),
@@ -148,7 +148,7 @@ HG_HD HG_INLINE VertexSample sample_vertex_with(const SurfaceHit& sh, const Shad
     }
     if (j == sp.m.n || q[j] <= 0.f) return vs;  // absorbed (event N + 1 of eq. 16)
     const Vec3f g = sp.fr.to_local(given);
-    ComponentSample cs = Component::sample(sp.m.c[j], g, u, uc);
+    ComponentSample cs = Component::sample(sp.m.comp(j), g, u, uc);
     if (!cs.valid) return vs;
     vs.d = sp.fr.to_world(cs.wi);
     vs.eta = cs.eta;
@@ -166,8 +166,8 @@ HG_HD HG_INLINE VertexSample sample_vertex_with(const SurfaceHit& sh, const Shad
         float p = 0.f, pr = 0.f;
         for (u32 i = 0; i < sp.m.n; ++i) {
             if (q[i] <= 0.f) continue;
-            p += q[i] * Component::pdf(sp.m.c[i], g, cs.wi);
-            pr += q[i] * Component::pdf(sp.m.c[i], cs.wi, g);
+            p += q[i] * Component::pdf(sp.m.comp(i), g, cs.wi);
+            pr += q[i] * Component::pdf(sp.m.comp(i), cs.wi, g);
         }
         if (!(p > 0.f)) return vs;
         vs.pdf = p;

@@ -27,14 +27,21 @@ def component_type(name: str):
 
 class Param:
     """One parameter: its default (None: required, or filled by the type's `defaults`), a short
-    doc, and its JSON Schema fragment. `check(type, name, v)` returns the normalised value."""
+    doc, and its JSON Schema fragment. `check(type, name, v)` returns the normalised value.
+    `textured`: the value may be a texture (a TexturedParam, or a Texture for its defaults),
+    bound to the slots the type's `slots` table gives it (textured_params.h)."""
 
     schema: dict = {}
 
-    def __init__(self, default, doc: str = ""):
-        self.default, self.doc = default, doc
+    def __init__(self, default, doc: str = "", textured: bool = False):
+        self.default, self.doc, self.textured = default, doc, textured
 
     def check(self, t: str, name: str, v):
+        return v
+
+    def to_record(self, v):
+        """The value as ComponentRecord::p holds it (linear in v: a binding's scale and offset go
+        through it too)."""
         return v
 
 
@@ -51,7 +58,10 @@ class Positive(Param):
 
 
 class Angle(Param):
-    """An angle in degrees, >= 0."""
+    """An angle in degrees, >= 0 (radians in the record)."""
+
+    def to_record(self, v):
+        return np.radians(v)
 
     schema = {"type": "number", "minimum": 0, "maximum": 90, "x-expected": "an angle in degrees in [0, 90]"}
 
@@ -107,6 +117,50 @@ class Choice(Param):
         return v
 
 
+# Textured parameters (cpp/include/hybridgi/bsdfs/textured_params.h): p[slot] = offset + scale *
+# texel.channel at the hit (squared with `square`). The slots are the type's `slots` table, the
+# one place where a parameter's record slots are named: the default `pack` writes it.
+CHANNELS = {"r": 0, "g": 1, "b": 2, "a": 3, "luminance": 4}  # "rgb": r, g, b into a 3-slot parameter
+MAX_TEXTURED_COMPONENTS = 2  # per material (kMaxTexturedComponents: MaterialView's local copies)
+
+
+class TexturedParam:
+    """A parameter bound to a texture: value(x) = offset + scale * T(x).channel, squared when
+    `square` (glTF: alpha = roughness^2 of the filtered roughness). channel: "r", "g", "b", "a",
+    "luminance" (Rec. 709 of rgb, Mitsuba's float lookup of a colour bitmap) or, for an RGB
+    parameter, "rgb" (the default there; "r" for a number)."""
+
+    def __init__(self, texture, channel: str | None = None, scale: float = 1.0, offset: float = 0.0,
+                 square: bool = False):
+        self.texture, self.channel, self.scale, self.offset, self.square = texture, channel, scale, offset, square
+        self.range = None  # (lo, hi, mean) per slot in parameter units, set by the type's validation
+
+    def __eq__(self, o):
+        return isinstance(o, TexturedParam) and o.texture is self.texture and \
+            (o.channel, o.scale, o.offset, o.square) == (self.channel, self.scale, self.offset, self.square)
+
+    __hash__ = None
+
+    def __repr__(self):
+        return (f"TexturedParam({getattr(self.texture, 'name', '?')!r}, channel={self.channel!r}, "
+                f"scale={self.scale}, offset={self.offset}{', square=True' if self.square else ''})")
+
+    def channel_values(self, width: int) -> np.ndarray:
+        """(width, H*W) of the looked-up values (texture scale included) before offset/scale."""
+        t = np.asarray(self.texture.texels, np.float64).reshape(-1, 4) * np.array([*self.texture.scale, 1.0])
+        if self.channel == "rgb":
+            return t[:, :3].T
+        if self.channel == "luminance":
+            v = t[:, 0] * 0.212671 + t[:, 1] * 0.715160 + t[:, 2] * 0.072169
+        else:
+            v = t[:, CHANNELS[self.channel]]
+        return np.repeat(v[None], width, axis=0)
+
+
+def is_textured(v) -> bool:
+    return isinstance(v, TexturedParam)
+
+
 DISTRIBUTIONS = ("ggx", "beckmann")  # microfacet normal distributions (bsdfs/microfacet.h)
 
 
@@ -129,6 +183,10 @@ class ComponentType:
 
     name = "abstract"
     params: dict[str, Param] = {}
+    # name -> first slot (a number) or (first, end) (an RGB parameter) of ComponentRecord::p: the
+    # record layout (bsdfs/component.h) that the default `pack` writes and textures bind to
+    slots: dict = {}
+    no_textures: str | None = None  # why none of this type's parameters can be textured
     delta = False  # only delta lobes (no density): Whitted follows it, NEE skips it
 
     def validate(self, given: dict) -> dict:
@@ -137,16 +195,102 @@ class ComponentType:
             raise SceneError(f"{self.name} component: unknown parameter(s) {sorted(extra)} "
                              f"(expected: {', '.join(self.params) or 'none'})")
         p = {k: given.get(k, spec.default) for k, spec in self.params.items()}
+        for k in p:
+            p[k] = self._bind(k, p[k])
         self.defaults(p)
         # choices first: their message is the clearest when several values are off
         for k, spec in self.params.items():
             if isinstance(spec, Choice):
                 p[k] = spec.check(self.name, k, p[k])
+        textured = {k: v for k, v in p.items() if is_textured(v)}
         for k, spec in self.params.items():
-            if not isinstance(spec, Choice):
+            if not isinstance(spec, Choice) and k not in textured:
                 p[k] = spec.check(self.name, k, p[k])
-        self.check(p)
+        if not textured:
+            self.check(p)
+            return p
+        # textured: every check holds at both ends of each texture's value range
+        for end in (0, 1):
+            q = dict(p)
+            for k, b in textured.items():
+                q[k] = b.range[end] if self.width(k) == 3 else float(b.range[end][0])
+            k = None
+            try:
+                for k in textured:
+                    q[k] = self.params[k].check(self.name, k, q[k])
+                k = None
+                self.check(q)
+            except SceneError as e:
+                what = [k] if k is not None else list(textured)
+                spans = "; ".join(f"{n} from texture '{getattr(textured[n].texture, 'name', '?')}' channel "
+                                  f"{textured[n].channel}: offset + scale * texel spans [{_fmt(textured[n].range[0])}, "
+                                  f"{_fmt(textured[n].range[1])}]" for n in what)
+                raise SceneError(f"{e} ({spans})") from None
         return p
+
+    def _bind(self, k: str, v):
+        """A Texture or TexturedParam value: checked, with its channel and value range filled in."""
+        if not (is_textured(v) or hasattr(v, "texels")):
+            return v
+        b = v if is_textured(v) else TexturedParam(v)
+        if not self.texturable(k):
+            ok = [n for n in self.params if self.texturable(n)]
+            why = f" ({self.no_textures})" if self.no_textures else ""
+            raise SceneError(f"{self.name} component: parameter {k} cannot be textured{why} "
+                             f"(texturable: {', '.join(ok) or 'none'})")
+        if not hasattr(b.texture, "texels"):
+            raise SceneError(f"{self.name} component: {k}: expected a Texture, got {type(b.texture).__name__}")
+        w = self.width(k)
+        b = TexturedParam(b.texture, b.channel if b.channel is not None else ("rgb" if w == 3 else "r"),
+                          b.scale, b.offset, b.square)
+        allowed = [*CHANNELS, *(["rgb"] if w == 3 else [])]
+        if b.channel not in allowed:
+            raise SceneError(f"{self.name} component: {k}: channel must be one of {', '.join(allowed)}, "
+                             f"got {b.channel!r}")
+        for what in ("scale", "offset"):
+            x = getattr(b, what)
+            if is_bool(x) or not isinstance(x, (int, float, np.floating, np.integer)) or not np.isfinite(x):
+                raise SceneError(f"{self.name} component: {k}: texture {what} must be a finite number, got {x!r}")
+        if not is_bool(b.square):
+            raise SceneError(f"{self.name} component: {k}: square must be true or false, got {b.square!r}")
+        b.scale, b.offset, b.square = float(b.scale), float(b.offset), bool(b.square)
+        vals = b.offset + b.scale * b.channel_values(w)
+        if b.square:
+            vals = vals * vals
+        b.range = (tuple(vals.min(axis=1)), tuple(vals.max(axis=1)), tuple(vals.mean(axis=1)))
+        return b
+
+    def texturable(self, k: str) -> bool:
+        return self.no_textures is None and k in self.slots and getattr(self.params.get(k), "textured", False)
+
+    def width(self, k: str) -> int:
+        s = self.slots[k]
+        return 1 if isinstance(s, int) else s[1] - s[0]
+
+    def constants(self, p: dict) -> dict:
+        """p with each textured parameter replaced by its mean over the texture: what `pack`,
+        `flags` and `side_data` see (a derived slot, e.g. plastic's sampling weight, from the mean
+        as Mitsuba's texture mean())."""
+        q = dict(p)
+        for k, v in p.items():
+            if is_textured(v):
+                q[k] = tuple(v.range[2]) if self.width(k) == 3 else float(v.range[2][0])
+        return q
+
+    def bindings(self, p: dict) -> list:
+        """(slot, channel code, square, texture, scale, offset) per bound record slot, the scale
+        and offset in record units (Param.to_record is linear)."""
+        out = []
+        for k, v in p.items():
+            if not is_textured(v):
+                continue
+            spec, s = self.params[k], self.slots[k]
+            first = s if isinstance(s, int) else s[0]
+            for j in range(self.width(k)):
+                ch = CHANNELS[v.channel] if v.channel != "rgb" else j
+                out.append((first + j, ch, v.square, v.texture,
+                            float(spec.to_record(v.scale)), float(spec.to_record(v.offset))))
+        return out
 
     def defaults(self, p: dict) -> None:
         """Defaults that depend on other parameters (e.g. alpha_y = alpha_x)."""
@@ -157,8 +301,15 @@ class ComponentType:
         check_alpha(self.name, p)
 
     def pack(self, p: dict) -> np.ndarray:
-        """ComponentRecord::p (bsdfs/component.h), float32[8]."""
-        return np.zeros(8, np.float32)
+        """ComponentRecord::p (bsdfs/component.h), float32[8]: each parameter of `slots` (through
+        its Param.to_record). Override to add derived slots."""
+        r = np.zeros(8, np.float32)
+        for k, s in self.slots.items():
+            if isinstance(s, int):
+                r[s] = self.params[k].to_record(p[k])
+            else:
+                r[s[0]:s[1]] = self.params[k].to_record(p[k])
+        return r
 
     def flags(self, p: dict, consts: dict) -> int:
         """ComponentRecord::flags bits (ComponentFlags)."""
@@ -171,3 +322,8 @@ class ComponentType:
 
     def anisotropic(self, p: dict) -> bool:
         return p.get("alpha_x") != p.get("alpha_y")
+
+
+def _fmt(v) -> str:
+    v = tuple(v)
+    return f"{v[0]:.6g}" if len(set(v)) == 1 else "(" + ", ".join(f"{x:.6g}" for x in v) + ")"

@@ -1,6 +1,4 @@
 """Smooth dielectric: delta reflection and refraction with Fresnel (bsdfs/dielectric.h)."""
-import numpy as np
-
 from .base import register, ComponentType, Positive
 
 
@@ -8,9 +6,5 @@ from .base import register, ComponentType, Positive
 class Dielectric(ComponentType):
     name = "dielectric"
     delta = True
-    params = {"eta": Positive(1.5, "interior / exterior IOR")}
-
-    def pack(self, p):
-        r = np.zeros(8, np.float32)
-        r[0] = p["eta"]
-        return r
+    params = {"eta": Positive(1.5, "interior / exterior IOR", textured=True)}
+    slots = {"eta": 0}

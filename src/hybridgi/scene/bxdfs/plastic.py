@@ -11,9 +11,9 @@ def specular_sampling_weight(p) -> float:
     return s / (d + s) if d + s > 0 else 0.5
 
 
-PLASTIC_PARAMS = {"diffuse_reflectance": Reflectance((0.5, 0.5, 0.5), "base colour"),
-                  "specular_reflectance": Reflectance((1.0, 1.0, 1.0), "coating reflectance factor"),
-                  "eta": Positive(1.49 / 1.000277, "coating interior / exterior IOR"),
+PLASTIC_PARAMS = {"diffuse_reflectance": Reflectance((0.5, 0.5, 0.5), "base colour", textured=True),
+                  "specular_reflectance": Reflectance((1.0, 1.0, 1.0), "coating reflectance factor", textured=True),
+                  "eta": Positive(1.49 / 1.000277, "coating interior / exterior IOR", textured=True),
                   "nonlinear": Flag(False, "internal scattering tints the diffuse colour (Mitsuba's nonlinear)")}
 
 
@@ -21,9 +21,9 @@ PLASTIC_PARAMS = {"diffuse_reflectance": Reflectance((0.5, 0.5, 0.5), "base colo
 class Plastic(ComponentType):
     name = "plastic"
     params = dict(PLASTIC_PARAMS)
+    slots = {"diffuse_reflectance": (0, 3), "specular_reflectance": (3, 6), "eta": 6}
 
     def pack(self, p):
-        r = np.zeros(8, np.float32)
-        r[0:3], r[3:6], r[6] = p["diffuse_reflectance"], p["specular_reflectance"], p["eta"]
-        r[7] = specular_sampling_weight(p)
+        r = super().pack(p)
+        r[7] = specular_sampling_weight(p)  # from the textures' means where textured, as Mitsuba
         return r

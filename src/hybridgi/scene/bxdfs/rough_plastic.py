@@ -11,12 +11,10 @@ from .plastic import PLASTIC_PARAMS, specular_sampling_weight
 class RoughPlastic(ComponentType):
     name = "rough_plastic"
     params = {**PLASTIC_PARAMS, "alpha": Positive(0.1, "coating roughness"), "distribution": distribution()}
-
-    def pack(self, p):
-        r = np.zeros(8, np.float32)
-        r[0:3], r[3:6], r[6] = p["diffuse_reflectance"], p["specular_reflectance"], p["eta"]
-        r[7] = p["alpha"]
-        return r
+    slots = {"diffuse_reflectance": (0, 3), "specular_reflectance": (3, 6), "eta": 6, "alpha": 7}
+    # the coating table (side data) depends on alpha and eta, and rough_plastic.h addresses it from
+    # the record itself, which a resolved local copy is not (as Mitsuba: its alpha is no texture)
+    no_textures = "its coating table is precomputed from alpha and eta"
 
     def side_data(self, p, consts):
         """The table T(mu_k), R_int and the specular sampling weight (rough_plastic.h)."""

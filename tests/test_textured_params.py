@@ -1,0 +1,218 @@
+"""Textured component parameters (issue #16; bsdfs/textured_params.h, scene/bxdfs/base.py): any
+parameter a type declares `textured` is offset + scale * T(x).channel at the hit."""
+import json
+
+import numpy as np
+import pytest
+
+import hybridgi as hg
+import hybridgi.scene.shapes  # noqa: F401
+from hybridgi import _core
+from hybridgi.scene.storage import MaterialStorage, record_dtypes
+
+
+def _tex(texels, name="t", filter="nearest"):
+    return hg.Texture(np.asarray(texels, np.float32), filter=filter, wrap="clamp", name=name)
+
+
+def _halves(a, b):
+    """A 1x2 texture: a where u < 0.5, b where u >= 0.5 (grey: r = g = b)."""
+    return _tex([[[a] * 3, [b] * 3]], name="halves")
+
+
+def _scene(material):
+    """A glossy floor (uv 0..1 over x, y in [-5, 5]) under a point light, seen from above; the
+    texture boundary u = 0.5 is x = 0, the edge between the two middle image columns."""
+    root = hg.Node("root")
+    root.add_child(hg.Node("floor", kernel=hg.scene.shapes.rectangle(), transform=np.diag([5, 5, 1, 1]),
+                           material=material))
+    lamp = np.eye(4); lamp[:3, 3] = (0.4, 0.3, 1.2)
+    root.add_child(hg.Node("lamp", kernel=hg.PointLightKernel(10.0), transform=lamp))
+    cam = hg.Camera.look_at([0, 0, 2], [0, 0, 0], [0, 1, 0], fov=40, width=8, height=8, filter="box",
+                            filter_radius=0.5)
+    return hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=3))
+
+
+def _conductor(alpha_x, **kw):
+    return hg.Material("m", type="bsdf", components=[
+        hg.Component("rough_conductor", 0.9, {"alpha_x": alpha_x, **kw})])
+
+
+def _render(material, device, spp=8):
+    return hg.render(_scene(material), spp=spp, seed=3, device=device)
+
+
+def _same(a, b):
+    """The comparison the tests use: equal up to float32 rounding of the parameter."""
+    return np.allclose(a, b, rtol=2e-5, atol=1e-7)
+
+
+def test_constant_texture_renders_as_the_constant(device):
+    plain = _render(_conductor(0.3), device)
+    tex = _render(_conductor(_tex(np.full((3, 3, 3), 0.3))), device)
+    np.testing.assert_array_equal(tex, plain)  # 0.3 as float32 either way: bit-identical
+    # through a scale and offset, and on a channel (alpha 0.3 = 0.1 + 0.5 * 0.4 in g)
+    t = np.zeros((2, 2, 3)); t[..., 1] = 0.4
+    bound = _render(_conductor(hg.TexturedParam(_tex(t), "g", scale=0.5, offset=0.1)), device)
+    assert _same(bound, plain)
+    # negative controls: a 2% scale error, the wrong channel, the wrong parameter are all caught
+    assert not _same(_render(_conductor(hg.TexturedParam(_tex(t), "g", scale=0.51, offset=0.1)), device), plain)
+    assert not _same(_render(_conductor(hg.TexturedParam(_tex(t), "b", scale=0.5, offset=0.1)), device), plain)
+    wrong = hg.Material("m", type="bsdf", components=[hg.Component(
+        "rough_conductor", 0.9, {"alpha_x": 0.3, "eta": hg.TexturedParam(_tex(t), "g", scale=0.5, offset=0.1)})])
+    assert not _same(_render(wrong, device), plain)
+
+
+def test_two_valued_texture_gives_each_half_its_render(device):
+    lo, hi = _render(_conductor(0.05), device), _render(_conductor(0.5), device)
+    img = _render(_conductor(_halves(0.05, 0.5)), device)
+    assert not _same(lo, hi)
+    cols_lo = [c for c in range(8) if np.array_equal(img[:, c], lo[:, c])]
+    cols_hi = [c for c in range(8) if np.array_equal(img[:, c], hi[:, c])]
+    assert sorted(cols_lo + cols_hi) == list(range(8)), (cols_lo, cols_hi)
+    assert sorted([cols_lo, cols_hi]) == [[0, 1, 2, 3], [4, 5, 6, 7]]
+
+
+def test_rgb_parameter_and_other_types(device):
+    # a conductor's eta as an RGB texture (three slots, one lookup) = the constant eta
+    eta = (0.2, 0.92, 1.1)
+    plain = _render(_conductor(0.2, eta=eta), device)
+    tex = _render(_conductor(0.2, eta=_tex(np.tile(np.array(eta, np.float32), (2, 2, 1)))), device)
+    np.testing.assert_array_equal(tex, plain)
+    # a degree-valued parameter goes through its record conversion (oren_nayar: radians)
+    on = lambda s: hg.Material("o", type="bsdf", components=[hg.Component("oren_nayar", 0.8, {"sigma": s})])
+    assert _same(_render(on(_tex(np.full((1, 1, 3), 30.0))), device), _render(on(30.0), device))
+    # plastic's diffuse reflectance
+    pl = lambda d: hg.Material("p", type="bsdf", components=[hg.Component("plastic", 1.0, {"diffuse_reflectance": d})])
+    assert _same(_render(pl(_tex(np.full((1, 1, 3), 0.25))), device), _render(pl(0.25), device))
+
+
+def _records(material):
+    s = MaterialStorage()
+    s.index_of(material)
+    return s.records()
+
+
+def test_material_at_resolves_the_record():
+    # What the kernels see at uv (bsdf.h material_at): the untextured record with the texel in the slot.
+    m = _conductor(_halves(0.05, 0.5), alpha_y=0.2)
+    mats, comps, texs, texels = _records(m)
+    plain = {u: _records(_conductor(a, alpha_y=0.2))[1][:1] for u, a in ((0.25, 0.05), (0.75, 0.5))}
+    for u, ref in plain.items():
+        rec, alpha = _core.testing.bxdf.material_at(mats.view(np.uint8), comps.view(np.uint8), texs.view(np.uint8),
+                                                     texels, 0, np.array([u, 0.5], np.float32))
+        got = np.frombuffer(rec.tobytes(), comps.dtype)[0]
+        assert got["p"].tobytes() == ref[0]["p"].tobytes()
+        assert got["flags"] == ref[0]["flags"] | record_dtypes()["constants"]["COMPONENT_TEXTURED_PARAMS"]
+        # so sampling and evaluation go through a plain record: the BxDF hooks (and their chi-square
+        # tests in test_bxdf.py) agree exactly with the untextured component's
+        wo = np.array([0.3, 0.2, 0.93], np.float32); wo /= np.linalg.norm(wo)
+        uu = np.random.default_rng(1).random((256, 3)).astype(np.float32)
+        a, b = _core.testing.bxdf.sample(rec, wo, uu), _core.testing.bxdf.sample(ref.view(np.uint8), wo, uu)
+        for x, y in zip(a, b):
+            np.testing.assert_array_equal(x, y)
+    # untextured components are not copied: their record is the stored one
+    rec, _ = _core.testing.bxdf.material_at(*(_records(_conductor(0.3))[i].view(np.uint8) for i in range(3)),
+                                            _records(_conductor(0.3))[3], 0, np.array([0.5, 0.5], np.float32))
+    assert rec.tobytes() == _records(_conductor(0.3))[1][:1].tobytes()
+
+
+def test_chi2_of_a_resolved_record():
+    # sampling through the resolved record (alpha 0.5 from the texture's right half) against its pdf
+    from test_bxdf import chi2_run, direction
+    mats, comps, texs, texels = _records(_conductor(_halves(0.05, 0.5)))
+    rec, _ = _core.testing.bxdf.material_at(mats.view(np.uint8), comps.view(np.uint8), texs.view(np.uint8),
+                                            texels, 0, np.array([0.75, 0.5], np.float32))
+    r = chi2_run(rec, direction(55.0), False, seed=7)
+    assert r.passed, r.summary()
+
+
+def test_bad_bindings():
+    t = _tex(np.full((2, 2, 3), 0.3))
+    with pytest.raises(hg.SceneError, match=r"rough_plastic component: parameter alpha cannot be textured \(its "
+                                            r"coating table"):
+        hg.Component("rough_plastic", 1.0, {"alpha": t})
+    with pytest.raises(hg.SceneError, match=r"parameter distribution cannot be textured \(texturable: eta, k, "
+                                            r"alpha_x, alpha_y\)"):
+        hg.Component("rough_conductor", 1.0, {"distribution": t})
+    with pytest.raises(hg.SceneError, match=r"alpha_x: channel must be one of r, g, b, a, luminance, got 'rgb'"):
+        hg.Component("rough_conductor", 1.0, {"alpha_x": hg.TexturedParam(t, "rgb")})
+    with pytest.raises(hg.SceneError, match=r"channel must be one of .*, got 'x'"):
+        hg.Component("rough_conductor", 1.0, {"eta": hg.TexturedParam(t, "x")})
+    # value range: offset + scale * [min, max] of the texture, against alpha's [1e-4, 4]
+    t2 = _tex([[[0.1] * 3, [0.5] * 3]])
+    with pytest.raises(hg.SceneError, match=r"alpha must be in \[1e-4, 4\].*alpha_x from texture 't' channel r: "
+                                            r"offset \+ scale \* texel spans \[1, 5\]"):
+        hg.Component("rough_conductor", 1.0, {"alpha_x": hg.TexturedParam(t2, scale=10.0)})
+    with pytest.raises(hg.SceneError, match=r"must be positive.*spans \[-0.1, 0.3\]"):
+        hg.Component("dielectric", 1.0, {"eta": hg.TexturedParam(t2, offset=-0.2)})
+    with pytest.raises(hg.SceneError, match=r"must be in \[0, 1\] per channel.*spans \[0.3, 1.5\]"):
+        hg.Component("plastic", 1.0, {"diffuse_reflectance": hg.TexturedParam(t2, scale=3.0)})
+    with pytest.raises(hg.SceneError, match=r"texture scale must be a finite number"):
+        hg.Component("rough_conductor", 1.0, {"alpha_x": hg.TexturedParam(t, scale=float("nan"))})
+    with pytest.raises(hg.SceneError, match=r"expected a Texture"):
+        hg.Component("rough_conductor", 1.0, {"alpha_x": hg.TexturedParam("t")})
+    comps = [hg.Component("rough_conductor", 0.3, {"alpha_x": t}) for _ in range(3)]
+    with pytest.raises(hg.SceneError, match=r"3 components have textured parameters; at most 2"):
+        hg.Material("m", type="bsdf", components=comps)
+    assert record_dtypes()["constants"]["MAX_TEXTURED_COMPONENTS"] == hg.scene.material.MAX_TEXTURED_COMPONENTS
+    # anisotropy: alpha_y follows a textured alpha_x (isotropic), a different one is anisotropic
+    iso = hg.Component("rough_conductor", 1.0, {"alpha_x": t})
+    assert not iso.spec.anisotropic(iso.params)
+    assert iso.spec.anisotropic(hg.Component("rough_conductor", 1.0, {"alpha_x": t, "alpha_y": 0.3}).params)
+
+
+def test_json_round_trip(tmp_path, device):
+    from hybridgi.loaders.json_writer import write_file
+    sc = _scene(_conductor(hg.TexturedParam(_halves(0.05, 0.5), "r", scale=1.0, offset=0.0)))
+    write_file(sc, tmp_path / "scene.json")
+    d = json.loads((tmp_path / "scene.json").read_text())
+    comp = d["materials"]["m"]["components"][0]
+    assert comp["alpha_x"] == {"texture": "halves", "channel": "r", "scale": 1.0, "offset": 0.0}
+    assert d["textures"]["halves"]["file"] == "halves.exr"
+    back = hg.load_file(tmp_path / "scene.json")
+    b = back.find("floor").material.components[0].params["alpha_x"]
+    a = sc.find("floor").material.components[0].params["alpha_x"]
+    assert (b.channel, b.scale, b.offset, b.square) == (a.channel, a.scale, a.offset, a.square)
+    np.testing.assert_array_equal(b.texture.texels, a.texture.texels)
+    assert (b.texture.filter, b.texture.wrap) == (a.texture.filter, a.texture.wrap)
+    # (a JSON round trip of this scene is not bit-identical even with a constant alpha: 2.7e-6 at most,
+    # measured; not looked into here)
+    np.testing.assert_allclose(hg.render(back, spp=4, seed=3, device=device),
+                               hg.render(sc, spp=4, seed=3, device=device), rtol=1e-3, atol=1e-6)
+    # the JSON form by hand, and its errors
+    base = json.loads((tmp_path / "scene.json").read_text())
+    base["materials"]["m"]["components"][0]["alpha_x"] = {"texture": "nope"}
+    with pytest.raises(hg.SceneError, match=r"components\[0\]\.alpha_x\.texture: unknown texture 'nope'"):
+        hg.load_dict(base, base_dir=tmp_path)
+    base["materials"]["m"]["components"][0]["alpha_x"] = {"texture": "halves", "channel": "q"}
+    with pytest.raises(hg.SceneError):
+        hg.load_dict(base, base_dir=tmp_path)
+
+
+def test_weight_textures_on_one_grid_are_bounded_per_texel():
+    # eq. 12 per texel (material.py _texel_sum_bounded): complementary weight textures pass ...
+    m = np.array([[0.2, 0.9]], np.float32)
+    t1, t2 = (_tex(np.repeat(v[..., None], 3, axis=2)) for v in (m, 1 - m))
+    hg.Material("m", type="bsdf", components=[hg.Component("lambert", 1.0, weight_texture=t1),
+                                              hg.Component("rough_conductor", 1.0, weight_texture=t2)])
+    # ... textures that do not sum to <= 1, or lie on different grids, do not
+    t3 = _tex(np.repeat(np.array([[0.3, 0.2]], np.float32)[..., None], 3, axis=2))
+    with pytest.raises(hg.SceneError, match="component weights sum to"):
+        hg.Material("m", type="bsdf", components=[hg.Component("lambert", 1.0, weight_texture=t1),
+                                                  hg.Component("rough_conductor", 1.0, weight_texture=t3)])
+    t4 = hg.Texture(np.repeat((1 - m)[..., None], 3, axis=2), filter="bilinear", wrap="clamp")
+    with pytest.raises(hg.SceneError, match="component weights sum to"):
+        hg.Material("m", type="bsdf", components=[hg.Component("lambert", 1.0, weight_texture=t1),
+                                                  hg.Component("rough_conductor", 1.0, weight_texture=t4)])
+
+
+def test_bdpt_reads_the_resolved_records(device):
+    # BDPT's vertex sampling and pdfs go through MaterialView::comp as well (integrators/bdpt.h)
+    def bd(m):
+        sc = _scene(m)
+        sc.integrator = hg.Integrator(type="bdpt", max_depth=3)
+        return hg.render(sc, spp=8, seed=3, device=device)
+    plain, tex = bd(_conductor(0.3)), bd(_conductor(_tex(np.full((2, 2, 3), 0.3))))
+    np.testing.assert_allclose(tex, plain, rtol=1e-5, atol=1e-7)  # (the splat film's sums may round differently)
+    assert not np.allclose(bd(_conductor(0.05)), plain, rtol=1e-3)
