@@ -612,18 +612,51 @@ def test_normal_texture_frame(tmp_path, device):
         hg.load_file(_textured(tmp_path, dict(mat, normalTexture={"index": 0, "scale": 0.5}), px))
 
 
-def test_metallic_roughness_texture_is_averaged(tmp_path):
+def test_metallic_roughness_texture_per_texel(tmp_path):
+    # roughness r(x) = factor * G as a textured alpha = r^2, metallic m(x) = factor * B as weight textures
     px = np.zeros((2, 2, 3), np.uint8)
-    px[..., 1] = [[255, 0], [255, 0]]  # roughness mean 0.5
-    px[..., 2] = [[255, 255], [0, 0]]  # metallic mean 0.5
+    px[..., 1] = [[255, 0], [255, 0]]  # roughness 1 | 0
+    px[..., 2] = [[255, 255], [0, 0]]  # metallic 1 above, 0 below
     p = _textured(tmp_path, {"pbrMetallicRoughness": {"metallicFactor": 0.8, "roughnessFactor": 0.6,
                                                       "metallicRoughnessTexture": {"index": 0}}}, px)
-    with pytest.warns(SceneWarning, match=r"metallicRoughnessTexture: per-texel metallic/roughness is not supported "
-                                          r"yet: the texture is averaged into metallic 0\.4, roughness 0\.3"):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no warning now
         m = hg.load_file(p).find("q").material
     assert [c.type for c in m.components] == ["lambert", "rough_conductor", "rough_conductor"]
-    np.testing.assert_allclose(m.components[2].weight, [0.4] * 3)
-    assert m.components[2].params["alpha_x"] == pytest.approx(0.09)
+    np.testing.assert_allclose(m.components[2].weight, [1.0] * 3)
+    np.testing.assert_allclose(m.components[2].weight_texture.texels[..., 0], [[0.8, 0.8], [0, 0]], rtol=1e-6)
+    np.testing.assert_allclose(m.components[0].weight_texture.texels[..., 0], [[0.2, 0.2], [1, 1]], rtol=1e-6)
+    a = m.components[2].params["alpha_x"]
+    assert isinstance(a, hg.TexturedParam) and (a.channel, a.scale, a.square) == ("g", 0.6, True)
+    assert m.components[2].params["alpha_y"] == a
+    # G = 0 texels are raised to alpha 1e-3, as the constant roughness is
+    assert a.range[0][0] == pytest.approx(1e-3) and a.range[1][0] == pytest.approx(0.36)
+    # with a base colour texture, metallic per texel would be a product of two textures: averaged, warned
+    p2 = _textured(tmp_path, {"pbrMetallicRoughness": {"metallicFactor": 0.8, "roughnessFactor": 0.6,
+                                                       "baseColorTexture": {"index": 0},
+                                                       "metallicRoughnessTexture": {"index": 0}}}, px)
+    with pytest.warns(SceneWarning, match=r"metallicRoughnessTexture: per-texel metallic together with a "
+                                          r"baseColorTexture is not supported yet: the metallic channel is averaged "
+                                          r"into 0\.4 \(roughness is per texel\)"):
+        m2 = hg.load_file(p2).find("q").material
+    assert isinstance(m2.components[2].params["alpha_x"], hg.TexturedParam)
+
+
+def test_constant_metallic_roughness_texture_renders_as_its_factors(tmp_path, device):
+    # A constant texture (G = 128, B = 64) renders as the untextured factors times those values.
+    g, b = 128 / 255, 64 / 255
+    px = np.zeros((2, 2, 3), np.uint8); px[..., 1], px[..., 2] = 128, 64
+    imgs = []
+    for k, mat in enumerate(({"metallicFactor": 0.8, "roughnessFactor": 0.6, "metallicRoughnessTexture": {"index": 0}},
+                             {"metallicFactor": 0.8 * b, "roughnessFactor": 0.6 * g})):
+        d = tmp_path / str(k); d.mkdir()
+        sc = load(_textured(d, {"pbrMetallicRoughness": {"baseColorFactor": [0.9, 0.6, 0.3, 1], **mat}}, px))
+        lamp = np.eye(4); lamp[:3, 3] = (0.3, 0.2, 1.5)
+        sc.add_node(hg.Node("lamp", kernel=hg.PointLightKernel(10.0), transform=lamp))
+        sc.camera = hg.Camera.look_at([0, 0, 2], [0, 0, 0], [0, 1, 0], fov=30, width=8, height=8)
+        imgs.append(render(sc, device=device, spp=4, max_depth=3))
+    assert imgs[0].mean() > 0
+    np.testing.assert_allclose(imgs[0], imgs[1], rtol=1e-4, atol=1e-7)  # alpha differs by float rounding
 
 
 def test_emissive_texture_is_averaged(tmp_path):

@@ -190,6 +190,39 @@ def test_json_round_trip(tmp_path, device):
         hg.load_dict(base, base_dir=tmp_path)
 
 
+def _xml(tmp_path, bsdf):
+    (tmp_path / "scene.xml").write_text(f'''<scene version="3.0.0">
+<shape type="rectangle">{bsdf}</shape>
+<sensor type="perspective"><float name="fov" value="40"/><film type="hdrfilm"><integer name="width" value="8"/>
+<integer name="height" value="8"/><rfilter type="box"/></film></sensor><integrator type="path"/>
+</scene>''')
+    return tmp_path / "scene.xml"
+
+
+def test_mitsuba_textured_alpha(tmp_path):
+    from PIL import Image
+    px = np.zeros((2, 2, 3), np.uint8); px[..., :] = [[[40] * 3, [200] * 3], [[0] * 3, [90] * 3]]
+    Image.fromarray(px, "RGB").save(tmp_path / "rough.png")
+    tex = '<texture type="bitmap" name="{}"><string name="filename" value="rough.png"/><boolean name="raw" value="true"/></texture>'
+    p = _xml(tmp_path, f'<bsdf type="roughconductor"><string name="distribution" value="ggx"/>{tex.format("alpha")}</bsdf>')
+    with __import__("warnings").catch_warnings():
+        __import__("warnings").simplefilter("error")
+        m = hg.load_file(p).root.children[0].material
+    a = m.components[0].params["alpha_x"]
+    assert isinstance(a, hg.TexturedParam) and a.channel == "r" and m.components[0].params["alpha_y"] == a
+    # Mitsuba's eval_1 (luminance; grey here), alpha clamped to >= 1e-4 (the black texel)
+    np.testing.assert_allclose(np.sort(a.texture.texels[..., 0].ravel()), [1e-4, 40 / 255, 90 / 255, 200 / 255],
+                               rtol=1e-6)
+    p = _xml(tmp_path, f'<bsdf type="roughdielectric">{tex.format("alpha_u")}<float name="alpha_v" value="0.3"/></bsdf>')
+    c = hg.load_file(p).root.children[0].material.components[0]
+    assert isinstance(c.params["alpha_x"], hg.TexturedParam) and c.params["alpha_y"] == pytest.approx(0.3)
+    assert c.spec.anisotropic(c.params)
+    from hybridgi.loaders.mitsuba.registry import UnsupportedError
+    p = _xml(tmp_path, f'<bsdf type="roughplastic">{tex.format("alpha")}</bsdf>')
+    with pytest.raises(UnsupportedError, match=r"alpha from a texture: Mitsuba's roughplastic takes a <float> alpha"):
+        hg.load_file(p)
+
+
 def test_weight_textures_on_one_grid_are_bounded_per_texel():
     # eq. 12 per texel (material.py _texel_sum_bounded): complementary weight textures pass ...
     m = np.array([[0.2, 0.9]], np.float32)

@@ -6,7 +6,7 @@ import io
 
 import numpy as np
 
-from ..scene.graph import Component, Material, Texture
+from ..scene.graph import Component, Material, Texture, TexturedParam
 from .gltf_container import _read_bytes, _short
 
 
@@ -41,18 +41,19 @@ class Materials:
         tex = None  # (linear RGBA texels, filter, wrap) of the base-colour texture
         if "baseColorTexture" in pbr:
             tex = self.texture(pbr, "baseColorTexture", bp)
+        mr = None  # the metallic-roughness texture: linear data (not sRGB), G = roughness, B = metallic
         if "metallicRoughnessTexture" in pbr:
-            mr = self.texture(pbr, "metallicRoughnessTexture", bp)
-            if mr is not None:  # linear data (not sRGB): G = roughness, B = metallic
-                g, b = (float(mr[0][..., c].mean(dtype=np.float64)) for c in (1, 2))
-                metal, rough = metal * b, rough * g
-                self.warn(f"{bp}.metallicRoughnessTexture", "per-texel metallic/roughness is not supported yet: "
-                          f"the texture is averaged into metallic {metal:.4g}, roughness {rough:.4g}")
+            mr = self.texture(pbr, "metallicRoughnessTexture", bp, srgb=False)
         two_sided = self.field(m, "doubleSided", p, "bool", False)
         btex = None if tex is None else self.texture_object(tex, f"{name}/baseColor")
         alpha = self.alpha_texture(m, p, name, base[3], tex)
         nmap = self.normal_map(m, p, name) if "normalTexture" in m else None
-        mat = self.metal_rough(name, base[:3], btex, metal, rough, two_sided=two_sided, alpha=alpha, normal_map=nmap)
+        if mr is not None:
+            mat = self.metal_rough_textured(name, base[:3], btex, metal, rough, mr, f"{bp}.metallicRoughnessTexture",
+                                            two_sided=two_sided, alpha=alpha, normal_map=nmap)
+        else:
+            mat = self.metal_rough(name, base[:3], btex, metal, rough, two_sided=two_sided, alpha=alpha,
+                                   normal_map=nmap)
         if "occlusionTexture" in m:
             self.field(m, "occlusionTexture", p, "object")  # ignored: a path tracer computes occlusion
         emission = self.field(m, "emissiveFactor", p, "numbers", np.zeros(3), n=3, lo=0, hi=1)
@@ -78,6 +79,53 @@ class Materials:
             comps.append(Component("rough_conductor", (1 - metal) * self.F0_DIELECTRIC, dict(ggx)))
         if metal > 0:
             comps.append(Component("rough_conductor", tuple(metal * c), dict(ggx), weight_texture=texture))
+        return Material(name, type="bsdf", components=comps, **kw)
+
+    ALPHA_MIN = 1e-3  # the smallest GGX alpha used for glTF roughness (alpha = r^2)
+
+    def metal_rough_textured(self, name, c, btex, metal, rough, mr, where, **kw) -> Material:
+        """metal_rough with the metallicRoughnessTexture per texel: roughness r(x) = factor * G(x) as a
+        textured alpha = r(x)^2 (filtered r, then squared: exact), metallic m(x) = factor * B(x) as weight
+        textures 1 - m(x) and m(x) (linear in B, so filtering them is exact). With a base colour texture
+        too, the weights would be products of two filtered textures, which a weight texture cannot be:
+        there metallic is averaged (warned)."""
+        texels, filt, wrap = mr
+        g, b = texels[..., 1].astype(np.float64), texels[..., 2].astype(np.float64)
+        rt = texels
+        if np.min(rough * g) ** 2 < self.ALPHA_MIN:  # clamp as metal_rough does (per texel, before filtering)
+            rt = texels.copy()
+            rt[..., 1] = np.maximum(g, np.sqrt(self.ALPHA_MIN) / max(rough, 1e-12)).astype(np.float32)
+        rtex = self.texture_object((rt, filt, wrap), f"{name}/metallicRoughness") if rt is texels else \
+            Texture(rt, filter=filt, wrap=wrap, name=f"{name}/roughness")
+        alpha = TexturedParam(rtex, "g", scale=rough, square=True) if rough > 0 else self.ALPHA_MIN
+        ggx = dict(self.WHITE_CONDUCTOR, alpha_x=alpha)
+        c = np.clip(np.asarray(c, np.float64), 0.0, 1.0)
+        m = metal * b
+        if np.all(m == m.flat[0]) or btex is not None:
+            if not np.all(m == m.flat[0]):
+                self.warn(where, "per-texel metallic together with a baseColorTexture is not supported yet: the "
+                          f"metallic channel is averaged into {float(m.mean()):.4g} (roughness is per texel)")
+            mc = float(m.mean())
+            comps = []
+            if mc < 1:
+                comps.append(Component("lambert", tuple((1 - mc) * (1 - self.F0_DIELECTRIC) * c),
+                                       weight_texture=btex))
+                comps.append(Component("rough_conductor", (1 - mc) * self.F0_DIELECTRIC, dict(ggx)))
+            if mc > 0:
+                comps.append(Component("rough_conductor", tuple(mc * c), dict(ggx), weight_texture=btex))
+            return Material(name, type="bsdf", components=comps, **kw)
+        ones = np.ones(texels.shape[:2] + (4,), np.float32)
+        dielectric, metallic = ones.copy(), ones.copy()
+        dielectric[..., :3] = (1.0 - m)[..., None]
+        metallic[..., :3] = m[..., None]
+        td = Texture(dielectric, filter=filt, wrap=wrap, name=f"{name}/1-metallic")
+        tm = Texture(metallic, filter=filt, wrap=wrap, name=f"{name}/metallic")
+        comps = []
+        if np.any(m < 1):
+            comps.append(Component("lambert", tuple((1 - self.F0_DIELECTRIC) * c), weight_texture=td))
+            comps.append(Component("rough_conductor", self.F0_DIELECTRIC, dict(ggx), weight_texture=td))
+        if np.any(m > 0):
+            comps.append(Component("rough_conductor", tuple(c), dict(ggx), weight_texture=tm))
         return Material(name, type="bsdf", components=comps, **kw)
 
     def alpha_texture(self, m, p, name, factor, tex):

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...errors import SceneError
-from ...scene.graph import Component, Texture
+from ...scene.graph import Component, Texture, TexturedParam
 from .registry import UnsupportedError, translator
 from .textures import luminance_texture
 
@@ -139,11 +139,17 @@ def _alpha(u, obj, anisotropic: bool = True) -> dict:
         p = obj.props["distribution"]
         raise SceneError(f"{p.x.loc}: {obj.what()}: distribution must be 'beckmann' or 'ggx', got '{dist}'")
     u.bool("sample_visible", True)  # visible-normal or classic sampling: the same expected value
+    textured = {}
     for k in ("alpha", "alpha_u", "alpha_v"):
         p = obj.props.get(k)
         if p is not None and p.kind in ("object", "ref"):
-            raise UnsupportedError(f"{p.x.loc}: {obj.what()}: {k} from a texture is not supported yet "
-                                   f"(give a <float>)")
+            if not anisotropic:
+                raise UnsupportedError(f"{p.x.loc}: {obj.what()}: {k} from a texture: Mitsuba's roughplastic "
+                                       f"takes a <float> alpha (its coating table is precomputed)")
+            tex = u.texture_of(k)
+            if tex is None:
+                raise SceneError(f"{p.x.loc}: {obj.what()}: {k}: expected a <float> or a <texture>")
+            textured[k] = _texture_alpha(tex, k)
     has_uv = "alpha_u" in obj.props or "alpha_v" in obj.props
     if has_uv and "alpha" in obj.props:
         raise SceneError(f"{obj.loc}: {obj.what()}: give either 'alpha' or 'alpha_u' and 'alpha_v', not both")
@@ -152,13 +158,28 @@ def _alpha(u, obj, anisotropic: bool = True) -> dict:
             raise SceneError(f"{obj.loc}: {obj.what()}: takes an isotropic 'alpha' only (as in Mitsuba)")
         if not ("alpha_u" in obj.props and "alpha_v" in obj.props):
             raise SceneError(f"{obj.loc}: {obj.what()}: give both 'alpha_u' and 'alpha_v'")
-        ax, ay = u.float("alpha_u", 0.1), u.float("alpha_v", 0.1)
+        ax = textured.get("alpha_u") or u.float("alpha_u", 0.1)
+        ay = textured.get("alpha_v") or u.float("alpha_v", 0.1)
     else:
-        ax = ay = u.float("alpha", 0.1)
-    if not (ax > 0 and ay > 0):
-        raise SceneError(f"{obj.loc}: {obj.what()}: alpha must be positive, got {ax}, {ay}")
-    # Mitsuba clamps alpha to >= 1e-4
-    return {"alpha_x": max(ax, 1e-4), "alpha_y": max(ay, 1e-4), "distribution": dist}
+        ax = ay = textured.get("alpha") or u.float("alpha", 0.1)
+    for a in (ax, ay):
+        if not isinstance(a, TexturedParam) and not a > 0:
+            raise SceneError(f"{obj.loc}: {obj.what()}: alpha must be positive, got {ax}, {ay}")
+    # Mitsuba clamps alpha to >= 1e-4 (a texture: per texel, _texture_alpha)
+    return {"alpha_x": ax if isinstance(ax, TexturedParam) else max(ax, 1e-4),
+            "alpha_y": ay if isinstance(ay, TexturedParam) else max(ay, 1e-4), "distribution": dist}
+
+
+def _texture_alpha(tex, what) -> TexturedParam:
+    """A textured roughness as Mitsuba looks it up (eval_1: the luminance of an RGB texture), bound to
+    the alpha slot. Mitsuba clamps the looked-up alpha to >= 1e-4; here texels below it are raised
+    to it before filtering (the same wherever a texel's neighbours are above it too)."""
+    lum = luminance_texture(tex, what)
+    if float(lum.texels[..., 0].min()) < 1e-4:
+        t = lum.texels.copy()
+        t[..., :3] = np.maximum(t[..., :3], np.nextafter(np.float32(1e-4), np.float32(1)))  # (float32 >= 1e-4)
+        lum = Texture(t, filter=lum.filter, wrap=lum.wrap, name=lum.name, uv_transform=lum.uv_transform)
+    return TexturedParam(lum, "r")
 
 
 def _white_specular(u, obj):
