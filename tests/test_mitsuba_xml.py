@@ -812,7 +812,8 @@ def test_plastics_thin_dielectric_and_adapters(tmp_path, device):
             (SceneError, "opacity must be in [0, 1]"),
         '<bsdf type="mask"><bsdf type="mask"><bsdf type="diffuse"/></bsdf></bsdf>':
             (SceneError, "a mask bsdf cannot wrap another mask bsdf"),
-        '<bsdf type="plastic"><texture type="checkerboard" name="diffuse_reflectance"/></bsdf>':
+        # (a smooth plastic's reflectance may be a texture: a textured parameter; roughplastic has none)
+        '<bsdf type="roughplastic"><texture type="checkerboard" name="diffuse_reflectance"/></bsdf>':
             (UnsupportedError, "diffuse_reflectance from a texture"),
         '<bsdf type="thindielectric"><rgb name="specular_transmittance" value="0.5"/></bsdf>':
             (UnsupportedError, "specular_transmittance other than 1"),

@@ -217,6 +217,11 @@ def test_mitsuba_textured_alpha(tmp_path):
     c = hg.load_file(p).root.children[0].material.components[0]
     assert isinstance(c.params["alpha_x"], hg.TexturedParam) and c.params["alpha_y"] == pytest.approx(0.3)
     assert c.spec.anisotropic(c.params)
+    # a smooth plastic's reflectance from a texture: its RGB slots
+    p = _xml(tmp_path, f'<bsdf type="plastic">{tex.format("diffuse_reflectance")}</bsdf>')
+    c = hg.load_file(p).root.children[0].material.components[0]
+    d = c.params["diffuse_reflectance"]
+    assert c.type == "plastic" and isinstance(d, hg.TexturedParam) and d.channel == "rgb"
     from hybridgi.loaders.mitsuba.registry import UnsupportedError
     p = _xml(tmp_path, f'<bsdf type="roughplastic">{tex.format("alpha")}</bsdf>')
     with pytest.raises(UnsupportedError, match=r"alpha from a texture: Mitsuba's roughplastic takes a <float> alpha"):

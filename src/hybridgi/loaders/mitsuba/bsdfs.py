@@ -241,8 +241,12 @@ def roughconductor(b, obj, u):
 
 def _plastic(b, obj, u, rough: bool):
     eta = _ior(u, obj, interior="polypropylene")
-    params = {"diffuse_reflectance": u.color("diffuse_reflectance", (0.5, 0.5, 0.5)),
-              "specular_reflectance": u.color("specular_reflectance", (1.0, 1.0, 1.0)),
+    def reflectance(k, default):  # a texture on the smooth plastic's reflectances: a textured parameter
+        t = None if rough else u.texture_of(k)
+        return TexturedParam(t, "rgb") if t is not None else u.color(k, default)
+
+    params = {"diffuse_reflectance": reflectance("diffuse_reflectance", (0.5, 0.5, 0.5)),
+              "specular_reflectance": reflectance("specular_reflectance", (1.0, 1.0, 1.0)),
               "eta": eta, "nonlinear": u.bool("nonlinear", False)}
     if rough:
         a = _alpha(u, obj, anisotropic=False)
