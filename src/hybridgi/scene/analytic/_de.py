@@ -59,3 +59,11 @@ class DistanceEstimatedKernel(ShapeKernel):
 
     def data(self) -> np.ndarray:
         return self.march_data()
+
+
+# The JSON Schema of the fields every distance-estimated kind has (their modules add their own).
+DE_SCHEMA = {
+    "threshold": {"type": "number", "exclusiveMinimum": 0, "x-expected": "a positive number"},
+    "max_steps": {"type": "integer", "minimum": 1, "maximum": 100000, "x-expected": "an integer in 1..100000"},
+    "lipschitz": {"type": "number", "exclusiveMinimum": 0, "x-expected": "a positive number"},
+}

@@ -29,18 +29,17 @@ def _auto_level(n_patches: int) -> int:
 class BezierKernel(ShapeKernel):
     type_name = "bezier"
     # its kernel object in the JSON Schema (loaders/schema.py adds type and flip_normals)
-    schema = {'properties': {'file': {'type': 'string',
-                                      'minLength': 1,
-                                      'x-expected': 'a path to a Bezier patch file (teapot or .bpt format)'},
-                             'patches': {'type': 'array',
-                                         'minItems': 1,
-                                         'items': {'type': 'array', 'minItems': 4, 'maxItems': 16},
-                                         'x-expected': 'a list of patches, each 16 control points [x, y, z] (or 4 '
-                                                       'rows of 4)'},
-                             'subdivision': {'type': 'integer',
-                                             'minimum': 0,
-                                             'maximum': 6,
-                                             'x-expected': 'an integer 0..6'}}}
+    schema = {"properties": {
+        "file": {
+            "type": "string",
+            "minLength": 1,
+            "x-expected": "a path to a Bezier patch file (teapot or .bpt format)"},
+        "patches": {
+            "type": "array",
+            "minItems": 1,
+            "items": {"type": "array", "minItems": 4, "maxItems": 16},
+            "x-expected": "a list of patches, each 16 control points [x, y, z] (or 4 rows of 4)"},
+        "subdivision": {"type": "integer", "minimum": 0, "maximum": 6, "x-expected": "an integer 0..6"}}}
     area_sampling = False  # no area sampling: emits only where rays hit it
     fields = {"file": None, "patches": None, "subdivision": None}
     path_fields = ("file",)  # resolved against the scene file's folder by the JSON loader

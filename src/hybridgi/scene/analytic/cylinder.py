@@ -12,9 +12,10 @@ from .base import ShapeKernel, positive, register, vec3
 class CylinderKernel(ShapeKernel):
     type_name = "cylinder"
     # its kernel object in the JSON Schema (loaders/schema.py adds type and flip_normals)
-    schema = {'properties': {'p0': {'$ref': '#/$defs/vec3'},
-                             'p1': {'$ref': '#/$defs/vec3'},
-                             'radius': {'type': 'number', 'exclusiveMinimum': 0, 'x-expected': 'a positive number'}}}
+    schema = {"properties": {
+        "p0": {"$ref": "#/$defs/vec3"},
+        "p1": {"$ref": "#/$defs/vec3"},
+        "radius": {"type": "number", "exclusiveMinimum": 0, "x-expected": "a positive number"}}}
     fields = {"p0": [0.0, 0.0, 0.0], "p1": [0.0, 0.0, 1.0], "radius": 1.0}
 
     def __init__(self, p0=(0.0, 0.0, 0.0), p1=(0.0, 0.0, 1.0), radius: float = 1.0, flip_normals: bool = False):

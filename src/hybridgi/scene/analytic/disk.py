@@ -8,5 +8,5 @@ from .base import ShapeKernel, register
 class DiskKernel(ShapeKernel):
     type_name = "disk"
     # its kernel object in the JSON Schema (loaders/schema.py adds type and flip_normals)
-    schema = {'properties': {}}
+    schema = {"properties": {}}
     fields = {}

@@ -144,37 +144,33 @@ def bricks(values: np.ndarray, iso: np.float32, brick: int) -> np.ndarray:
 class IsosurfaceKernel(ShapeKernel):
     type_name = "isosurface"
     # its kernel object in the JSON Schema (loaders/schema.py adds type and flip_normals)
-    schema = {'properties': {'file': {'type': 'string',
-                                      'minLength': 1,
-                                      'x-expected': 'a path to a volume: .npy, or raw samples (x fastest) with dims '
-                                                    'and dtype; a name ending in .gz is gunzipped'},
-                             'iso': {'type': 'number',
-                                     'x-expected': "a number (the level, in the volume's own units)"},
-                             'dims': {'type': 'array',
-                                      'minItems': 3,
-                                      'maxItems': 3,
-                                      'items': {'type': 'integer', 'minimum': 2, 'x-expected': 'an integer >= 2'},
-                                      'x-expected': '[nx, ny, nz]: 3 integers >= 2 (samples per axis, x fastest in '
-                                                    'the file)'},
-                             'dtype': {'enum': ['uint8', 'uint16', 'float32'],
-                                       'x-expected': 'uint8, uint16 or float32'},
-                             'offset': {'type': 'integer',
-                                        'minimum': 0,
-                                        'x-expected': 'a non-negative integer (header bytes to skip)'},
-                             'endian': {'enum': ['little', 'big'], 'x-expected': 'little or big'},
-                             'spacing': {'type': 'array',
-                                         'minItems': 3,
-                                         'maxItems': 3,
-                                         'items': {'type': 'number',
-                                                   'exclusiveMinimum': 0,
-                                                   'x-expected': 'a positive number'},
-                                         'x-expected': '3 positive numbers (distance between samples along x, y, z)'},
-                             'origin': {'$ref': '#/$defs/vec3'},
-                             'brick': {'type': 'integer',
-                                       'minimum': 2,
-                                       'maximum': 64,
-                                       'x-expected': 'an integer in 2..64 (cells per brick side)'}},
-              'required': ['file', 'iso']}
+    schema = {"properties": {
+        "file": {
+            "type": "string",
+            "minLength": 1,
+            "x-expected": "a path to a volume: .npy, or raw samples (x fastest) with dims and dtype; a name ending in .gz is gunzipped"},
+        "iso": {"type": "number", "x-expected": "a number (the level, in the volume's own units)"},
+        "dims": {
+            "type": "array",
+            "minItems": 3,
+            "maxItems": 3,
+            "items": {"type": "integer", "minimum": 2, "x-expected": "an integer >= 2"},
+            "x-expected": "[nx, ny, nz]: 3 integers >= 2 (samples per axis, x fastest in the file)"},
+        "dtype": {"enum": ["uint8", "uint16", "float32"], "x-expected": "uint8, uint16 or float32"},
+        "offset": {"type": "integer", "minimum": 0, "x-expected": "a non-negative integer (header bytes to skip)"},
+        "endian": {"enum": ["little", "big"], "x-expected": "little or big"},
+        "spacing": {
+            "type": "array",
+            "minItems": 3,
+            "maxItems": 3,
+            "items": {"type": "number", "exclusiveMinimum": 0, "x-expected": "a positive number"},
+            "x-expected": "3 positive numbers (distance between samples along x, y, z)"},
+        "origin": {"$ref": "#/$defs/vec3"},
+        "brick": {
+            "type": "integer",
+            "minimum": 2,
+            "maximum": 64,
+            "x-expected": "an integer in 2..64 (cells per brick side)"}}, "required": ["file", "iso"]}
     area_sampling = False  # no exact area sampling of a level set
     fields = {"file": None, "iso": None, "dims": None, "dtype": None, "offset": 0, "endian": "little",
               "spacing": [1.0, 1.0, 1.0], "origin": [0.0, 0.0, 0.0], "brick": 8}

@@ -7,7 +7,7 @@ import numpy as np
 
 from ...errors import SceneError
 from .base import register
-from ._de import DistanceEstimatedKernel, integer, number
+from ._de import DE_SCHEMA, DistanceEstimatedKernel, integer, number
 
 
 def julia_radius(c) -> float:
@@ -23,54 +23,18 @@ class JuliaKernel(DistanceEstimatedKernel):
     orbit steps and the given escape radius."""
 
     type_name = "julia"
-
     # its kernel object in the JSON Schema (loaders/schema.py adds type and flip_normals)
-
-    schema = {'properties': {'c': {'type': 'array',
-
-                                   'items': {'type': 'number'},
-
-                                   'minItems': 4,
-
-                                   'maxItems': 4,
-
-                                   'x-expected': 'a quaternion: a list of 4 numbers (1, i, j, k)'},
-
-                             'slice_w': {'type': 'number', 'x-expected': 'a number'},
-
-                             'iterations': {'type': 'integer',
-
-                                            'minimum': 1,
-
-                                            'maximum': 64,
-
-                                            'x-expected': 'an integer in 1..64'},
-
-                             'escape_radius': {'type': 'number',
-
-                                               'exclusiveMinimum': 0,
-
-                                               'x-expected': 'a positive number'},
-
-                             'threshold': {'type': 'number',
-
-                                           'exclusiveMinimum': 0,
-
-                                           'x-expected': 'a positive number'},
-
-                             'max_steps': {'type': 'integer',
-
-                                           'minimum': 1,
-
-                                           'maximum': 100000,
-
-                                           'x-expected': 'an integer in 1..100000'},
-
-                             'lipschitz': {'type': 'number',
-
-                                           'exclusiveMinimum': 0,
-
-                                           'x-expected': 'a positive number'}}}
+    schema = {"properties": {
+        "c": {
+            "type": "array",
+            "items": {"type": "number"},
+            "minItems": 4,
+            "maxItems": 4,
+            "x-expected": "a quaternion: a list of 4 numbers (1, i, j, k)"},
+        "slice_w": {"type": "number", "x-expected": "a number"},
+        "iterations": {"type": "integer", "minimum": 1, "maximum": 64, "x-expected": "an integer in 1..64"},
+        "escape_radius": {"type": "number", "exclusiveMinimum": 0, "x-expected": "a positive number"},
+        **DE_SCHEMA}}
     fields = {"c": [-0.2, 0.6, 0.2, 0.2], "slice_w": 0.0, "iterations": 12, "escape_radius": 4.0,
               "threshold": 1e-3, "max_steps": 1024, "lipschitz": 1.0}
 

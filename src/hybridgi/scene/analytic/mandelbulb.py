@@ -5,7 +5,7 @@ import numpy as np
 
 from ...errors import SceneError
 from .base import register
-from ._de import DistanceEstimatedKernel, integer, number
+from ._de import DE_SCHEMA, DistanceEstimatedKernel, integer, number
 
 
 def mandelbulb_radius(power: float) -> float:
@@ -19,46 +19,12 @@ class MandelbulbKernel(DistanceEstimatedKernel):
     standard distance estimator 0.5 log(r) r / dr, with `iterations` orbit steps and `bailout`."""
 
     type_name = "mandelbulb"
-
     # its kernel object in the JSON Schema (loaders/schema.py adds type and flip_normals)
-
-    schema = {'properties': {'power': {'type': 'number',
-
-                                       'minimum': 2,
-
-                                       'maximum': 32,
-
-                                       'x-expected': 'a number in 2..32'},
-
-                             'iterations': {'type': 'integer',
-
-                                            'minimum': 1,
-
-                                            'maximum': 64,
-
-                                            'x-expected': 'an integer in 1..64'},
-
-                             'bailout': {'type': 'number', 'exclusiveMinimum': 0, 'x-expected': 'a positive number'},
-
-                             'threshold': {'type': 'number',
-
-                                           'exclusiveMinimum': 0,
-
-                                           'x-expected': 'a positive number'},
-
-                             'max_steps': {'type': 'integer',
-
-                                           'minimum': 1,
-
-                                           'maximum': 100000,
-
-                                           'x-expected': 'an integer in 1..100000'},
-
-                             'lipschitz': {'type': 'number',
-
-                                           'exclusiveMinimum': 0,
-
-                                           'x-expected': 'a positive number'}}}
+    schema = {"properties": {
+        "power": {"type": "number", "minimum": 2, "maximum": 32, "x-expected": "a number in 2..32"},
+        "iterations": {"type": "integer", "minimum": 1, "maximum": 64, "x-expected": "an integer in 1..64"},
+        "bailout": {"type": "number", "exclusiveMinimum": 0, "x-expected": "a positive number"},
+        **DE_SCHEMA}}
     fields = {"power": 8.0, "iterations": 10, "bailout": 2.0, "threshold": 1e-3, "max_steps": 1024,
               "lipschitz": 1.0}
 

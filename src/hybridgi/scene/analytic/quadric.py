@@ -145,52 +145,19 @@ class QuadricKernel(ShapeKernel):
     normalised to the clip box."""
 
     type_name = "quadric"
-
     # its kernel object in the JSON Schema (loaders/schema.py adds type and flip_normals)
-
-    schema = {'properties': {'coefficients': {'x-expected': '10 numbers [A, B, C, D, E, F, G, H, I, J] or an object '
-
-                                                            'of named coefficients {"A": ...}',
-
-                                              'anyOf': [{'type': 'array',
-
-                                                         'items': {'type': 'number'},
-
-                                                         'minItems': 10,
-
-                                                         'maxItems': 10},
-
-                                                        {'type': 'object',
-
-                                                         'minProperties': 1,
-
-                                                         'propertyNames': {'enum': ['A',
-
-                                                                                    'B',
-
-                                                                                    'C',
-
-                                                                                    'D',
-
-                                                                                    'E',
-
-                                                                                    'F',
-
-                                                                                    'G',
-
-                                                                                    'H',
-
-                                                                                    'I',
-
-                                                                                    'J']},
-
-                                                         'additionalProperties': {'type': 'number'}}]},
-
-                             'clip_min': {'$ref': '#/$defs/vec3'},
-
-                             'clip_max': {'$ref': '#/$defs/vec3'}},
-
-              'required': ['coefficients', 'clip_min', 'clip_max']}
+    schema = {"properties": {
+        "coefficients": {
+            "x-expected": "10 numbers [A, B, C, D, E, F, G, H, I, J] or an object of named coefficients {\"A\": ...}",
+            "anyOf": [
+                {"type": "array", "items": {"type": "number"}, "minItems": 10, "maxItems": 10},
+                {
+                    "type": "object",
+                    "minProperties": 1,
+                    "propertyNames": {"enum": ["A", "B", "C", "D", "E", "F", "G", "H", "I", "J"]},
+                    "additionalProperties": {"type": "number"}}]},
+        "clip_min": {"$ref": "#/$defs/vec3"},
+        "clip_max": {"$ref": "#/$defs/vec3"}}, "required": ["coefficients", "clip_min", "clip_max"]}
     core_type = "quadric"
     area_sampling = False
     fields = {"coefficients": None, "clip_min": None, "clip_max": None}
@@ -297,16 +264,25 @@ class _NamedQuadric(QuadricKernel):
         self._named(coef, [-e[0], -e[1], self.z_min], [e[0], e[1], self.z_max], *self._height_uv(r))
 
 
+# Schema fragments the named quadrics share: radii (one, or rx and ry) and the z range they are cut to.
+_RADII = {"x-expected": "a positive number or 2 positive numbers [rx, ry]",
+          "anyOf": [{"type": "number", "exclusiveMinimum": 0},
+                    {"type": "array", "items": {"type": "number", "exclusiveMinimum": 0}, "minItems": 2, "maxItems": 2}]}
+_Z_RANGE = {"z_min": {"$ref": "#/$defs/number"}, "z_max": {"$ref": "#/$defs/number"}}
+
+
 @register
 class EllipsoidKernel(_NamedQuadric):
     type_name = "ellipsoid"
     # its kernel object in the JSON Schema (loaders/schema.py adds type and flip_normals)
-    schema = {'properties': {'center': {'$ref': '#/$defs/vec3'},
-                             'radii': {'type': 'array',
-                                       'items': {'type': 'number', 'exclusiveMinimum': 0},
-                                       'minItems': 3,
-                                       'maxItems': 3,
-                                       'x-expected': '3 positive numbers'}}}
+    schema = {"properties": {
+        "center": {"$ref": "#/$defs/vec3"},
+        "radii": {
+            "type": "array",
+            "items": {"type": "number", "exclusiveMinimum": 0},
+            "minItems": 3,
+            "maxItems": 3,
+            "x-expected": "3 positive numbers"}}}
     fields = {"center": [0.0, 0.0, 0.0], "radii": [1.0, 1.0, 1.0]}
 
     def __init__(self, center=(0.0, 0.0, 0.0), radii=(1.0, 1.0, 1.0), flip_normals: bool = False):
@@ -328,14 +304,9 @@ class EllipsoidKernel(_NamedQuadric):
 class EllipticCylinderKernel(_NamedQuadric):
     type_name = "elliptic_cylinder"
     # its kernel object in the JSON Schema (loaders/schema.py adds type and flip_normals)
-    schema = {'properties': {'radius': {'x-expected': 'a positive number or 2 positive numbers [rx, ry]',
-                                        'anyOf': [{'type': 'number', 'exclusiveMinimum': 0},
-                                                  {'type': 'array',
-                                                   'items': {'type': 'number', 'exclusiveMinimum': 0},
-                                                   'minItems': 2,
-                                                   'maxItems': 2}]},
-                             'z_min': {'$ref': '#/$defs/number'},
-                             'z_max': {'$ref': '#/$defs/number'}}}
+    schema = {"properties": {
+        "radius": _RADII,
+        **_Z_RANGE}}
     fields = {"radius": 1.0, "z_min": 0.0, "z_max": 1.0}
 
     def __init__(self, radius=1.0, z_min=0.0, z_max=1.0, flip_normals: bool = False):
@@ -351,16 +322,11 @@ class ConeKernel(_NamedQuadric):
     """Double cone with its apex at (0, 0, apex), radius `radius` at z = height."""
     type_name = "cone"
     # its kernel object in the JSON Schema (loaders/schema.py adds type and flip_normals)
-    schema = {'properties': {'radius': {'x-expected': 'a positive number or 2 positive numbers [rx, ry]',
-                                        'anyOf': [{'type': 'number', 'exclusiveMinimum': 0},
-                                                  {'type': 'array',
-                                                   'items': {'type': 'number', 'exclusiveMinimum': 0},
-                                                   'minItems': 2,
-                                                   'maxItems': 2}]},
-                             'height': {'$ref': '#/$defs/number'},
-                             'apex': {'$ref': '#/$defs/number'},
-                             'z_min': {'$ref': '#/$defs/number'},
-                             'z_max': {'$ref': '#/$defs/number'}}}
+    schema = {"properties": {
+        "radius": _RADII,
+        "height": {"$ref": "#/$defs/number"},
+        "apex": {"$ref": "#/$defs/number"},
+        **_Z_RANGE}}
     fields = {"radius": 1.0, "height": 1.0, "apex": 0.0, "z_min": 0.0, "z_max": 1.0}
 
     def __init__(self, radius=1.0, height=1.0, apex=0.0, z_min=0.0, z_max=1.0, flip_normals: bool = False):
@@ -383,15 +349,10 @@ class ParaboloidKernel(_NamedQuadric):
     """Apex at the origin, opening towards +z, radius `radius` at z = height."""
     type_name = "paraboloid"
     # its kernel object in the JSON Schema (loaders/schema.py adds type and flip_normals)
-    schema = {'properties': {'radius': {'x-expected': 'a positive number or 2 positive numbers [rx, ry]',
-                                        'anyOf': [{'type': 'number', 'exclusiveMinimum': 0},
-                                                  {'type': 'array',
-                                                   'items': {'type': 'number', 'exclusiveMinimum': 0},
-                                                   'minItems': 2,
-                                                   'maxItems': 2}]},
-                             'height': {'type': 'number', 'exclusiveMinimum': 0, 'x-expected': 'a positive number'},
-                             'z_min': {'$ref': '#/$defs/number'},
-                             'z_max': {'$ref': '#/$defs/number'}}}
+    schema = {"properties": {
+        "radius": _RADII,
+        "height": {"type": "number", "exclusiveMinimum": 0, "x-expected": "a positive number"},
+        **_Z_RANGE}}
     fields = {"radius": 1.0, "height": 1.0, "z_min": 0.0, "z_max": 1.0}
 
     def __init__(self, radius=1.0, height=1.0, z_min=0.0, z_max=1.0, flip_normals: bool = False):
@@ -411,15 +372,10 @@ class Hyperboloid1Kernel(_NamedQuadric):
     """One sheet: (x/rx)² + (y/ry)² - (z/c)² = 1 (waist radius `radius` at z = 0)."""
     type_name = "hyperboloid1"
     # its kernel object in the JSON Schema (loaders/schema.py adds type and flip_normals)
-    schema = {'properties': {'radius': {'x-expected': 'a positive number or 2 positive numbers [rx, ry]',
-                                        'anyOf': [{'type': 'number', 'exclusiveMinimum': 0},
-                                                  {'type': 'array',
-                                                   'items': {'type': 'number', 'exclusiveMinimum': 0},
-                                                   'minItems': 2,
-                                                   'maxItems': 2}]},
-                             'c': {'type': 'number', 'exclusiveMinimum': 0, 'x-expected': 'a positive number'},
-                             'z_min': {'$ref': '#/$defs/number'},
-                             'z_max': {'$ref': '#/$defs/number'}}}
+    schema = {"properties": {
+        "radius": _RADII,
+        "c": {"type": "number", "exclusiveMinimum": 0, "x-expected": "a positive number"},
+        **_Z_RANGE}}
     fields = {"radius": 1.0, "c": 1.0, "z_min": -1.0, "z_max": 1.0}
 
     def __init__(self, radius=1.0, c=1.0, z_min=-1.0, z_max=1.0, flip_normals: bool = False):
@@ -437,15 +393,10 @@ class Hyperboloid2Kernel(_NamedQuadric):
     """Two sheets: (z/c)² - (x/rx)² - (y/ry)² = 1 (apexes at z = ±c)."""
     type_name = "hyperboloid2"
     # its kernel object in the JSON Schema (loaders/schema.py adds type and flip_normals)
-    schema = {'properties': {'radius': {'x-expected': 'a positive number or 2 positive numbers [rx, ry]',
-                                        'anyOf': [{'type': 'number', 'exclusiveMinimum': 0},
-                                                  {'type': 'array',
-                                                   'items': {'type': 'number', 'exclusiveMinimum': 0},
-                                                   'minItems': 2,
-                                                   'maxItems': 2}]},
-                             'c': {'type': 'number', 'exclusiveMinimum': 0, 'x-expected': 'a positive number'},
-                             'z_min': {'$ref': '#/$defs/number'},
-                             'z_max': {'$ref': '#/$defs/number'}}}
+    schema = {"properties": {
+        "radius": _RADII,
+        "c": {"type": "number", "exclusiveMinimum": 0, "x-expected": "a positive number"},
+        **_Z_RANGE}}
     fields = {"radius": 1.0, "c": 1.0, "z_min": -2.0, "z_max": 2.0}
 
     def __init__(self, radius=1.0, c=1.0, z_min=-2.0, z_max=2.0, flip_normals: bool = False):

@@ -454,20 +454,10 @@ class SdfKernel(ShapeKernel):
     sphere traced with at most `max_steps` evaluations per ray."""
 
     type_name = "sdf"
-
     # its kernel object in the JSON Schema (loaders/schema.py adds type and flip_normals)
-
-    schema = {'properties': {'program': {'$ref': '#/$defs/sdf_node'},
-
-                             'max_steps': {'type': 'integer',
-
-                                           'minimum': 1,
-
-                                           'maximum': 100000,
-
-                                           'x-expected': 'an integer in 1..100000'}},
-
-              'required': ['program']}
+    schema = {"properties": {
+        "program": {"$ref": "#/$defs/sdf_node"},
+        "max_steps": {"type": "integer", "minimum": 1, "maximum": 100000, "x-expected": "an integer in 1..100000"}}, "required": ["program"]}
     area_sampling = False
     fields = {"program": None, "max_steps": 512}
 

@@ -10,8 +10,9 @@ from .base import ShapeKernel, positive, register, vec3
 class SphereKernel(ShapeKernel):
     type_name = "sphere"
     # its kernel object in the JSON Schema (loaders/schema.py adds type and flip_normals)
-    schema = {'properties': {'center': {'$ref': '#/$defs/vec3'},
-                             'radius': {'type': 'number', 'exclusiveMinimum': 0, 'x-expected': 'a positive number'}}}
+    schema = {"properties": {
+        "center": {"$ref": "#/$defs/vec3"},
+        "radius": {"type": "number", "exclusiveMinimum": 0, "x-expected": "a positive number"}}}
     fields = {"center": [0.0, 0.0, 0.0], "radius": 1.0}
 
     def __init__(self, center=(0.0, 0.0, 0.0), radius: float = 1.0, flip_normals: bool = False):
