@@ -440,7 +440,7 @@ def test_one_environment_per_scene():
     root = hg.Node("root")
     root.add_child(hg.Node("a", kernel=hg.SunskyKernel((0, 0, 1))))
     root.add_child(hg.Node("b", kernel=hg.ConstantLightKernel(1.0)))
-    with pytest.raises(hg.SceneError, match="only one environment light"):
+    with pytest.raises(hg.SceneError, match="only one environment light .* nodes 'a', 'b' are all environments"):
         hg.Session(hg.Scene(root, camera=hg.Camera(width=2, height=2)))
 
 

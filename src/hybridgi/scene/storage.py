@@ -465,6 +465,10 @@ class LightStorage(Storage):
         light_col[:self.meshes.triangles.end][light_col[:self.meshes.triangles.end] >= 0] = -1
         if self.shapes is not None:
             self.shapes.records.view("rec")["light"] = -1
+        envs = [n.name for n in self.nodes.values() if getattr(n.kernel, "environment", False)]
+        if len(envs) > 1:  # escaping rays see one environment (SceneView::env_light)
+            raise SceneError(f"only one environment light (constant, envmap or sunsky) is supported; nodes "
+                             f"{', '.join(repr(e) for e in envs)} are all environments")
         for node in self.nodes.values():
             if isinstance(node.kernel, LightKernel):
                 recs.append(light_record(node, lay["LightRecord"], c))

@@ -19,7 +19,3 @@ def rgb(v, what) -> tuple:
 
 def is_bool(v) -> bool:
     return isinstance(v, (bool, np.bool_))
-
-
-def is_int(v) -> bool:
-    return not is_bool(v) and isinstance(v, (int, np.integer))
