@@ -39,6 +39,19 @@ const T* rows_of(const In<float>& a, size_t cols, const char* what) {
     return reinterpret_cast<const T*>(a.data());
 }
 
+// A batch of rays for the query hooks: origins and directions (N, 3), tmax (N,).
+struct RayArrays {
+    const Vec3f* o;
+    const Vec3f* d;
+    const float* tmax;
+    size_t n;
+};
+inline RayArrays ray_arrays(const In<float>& o, const In<float>& d, const In<float>& tmax) {
+    RayArrays r{rows_of<Vec3f>(o, 3, "origins"), rows_of<Vec3f>(d, 3, "directions"), tmax.data(), o.shape(0)};
+    require(d.shape(0) == r.n && tmax.size() == r.n, "origins, directions and tmax must have the same length");
+    return r;
+}
+
 inline Vec3f vec_of(const In<float>& v) {
     require(v.size() == 3, "expected a 3-vector");
     return {v.data()[0], v.data()[1], v.data()[2]};

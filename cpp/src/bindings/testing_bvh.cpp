@@ -7,10 +7,10 @@ namespace hg::bind {
 using namespace nb::literals;
 
 nb::tuple Renderer::trace_test(In<float> o, In<float> d, In<float> tmax, const std::string& traversal, int stack) {
-    const Vec3f* O = rows_of<Vec3f>(o, 3, "origins");
-    const Vec3f* D = rows_of<Vec3f>(d, 3, "directions");
-    size_t n = o.shape(0);
-    require(d.shape(0) == n && tmax.size() == n, "origins, directions and tmax must have the same length");
+    const RayArrays rays = ray_arrays(o, d, tmax);
+    const Vec3f* O = rays.o;
+    const Vec3f* D = rays.d;
+    const size_t n = rays.n;
     require(traversal == "wide" || traversal == "cwbvh", "traversal must be 'wide' or 'cwbvh'");
     require(stack == 2 || stack == kCwStackSize, "stack must be 2 or " + std::to_string(kCwStackSize));
     BvhView bv = view_.bvh;
@@ -83,10 +83,10 @@ nb::dict Renderer::cwbvh_arrays(int threads) {
 
 nb::tuple Renderer::surfaces(In<float> o, In<float> d, In<float> tmax) const {
     ensure_host_bvh(false);
-    const Vec3f* O = rows_of<Vec3f>(o, 3, "origins");
-    const Vec3f* D = rows_of<Vec3f>(d, 3, "directions");
-    size_t n = o.shape(0);
-    require(d.shape(0) == n && tmax.size() == n, "origins, directions and tmax must have the same length");
+    const RayArrays rays = ray_arrays(o, d, tmax);
+    const Vec3f* O = rays.o;
+    const Vec3f* D = rays.d;
+    const size_t n = rays.n;
     std::vector<float> t(n), p(3 * n), ng(3 * n), uv(2 * n);
     std::vector<int64_t> prim(n);
     const float* TM = tmax.data();
@@ -111,10 +111,10 @@ nb::tuple Renderer::surfaces(In<float> o, In<float> d, In<float> tmax) const {
 
 nb::tuple Renderer::tangents(In<float> o, In<float> d, In<float> tmax) const {
     ensure_host_bvh(false);
-    const Vec3f* O = rows_of<Vec3f>(o, 3, "origins");
-    const Vec3f* D = rows_of<Vec3f>(d, 3, "directions");
-    size_t n = o.shape(0);
-    require(d.shape(0) == n && tmax.size() == n, "origins, directions and tmax must have the same length");
+    const RayArrays rays = ray_arrays(o, d, tmax);
+    const Vec3f* O = rays.o;
+    const Vec3f* D = rays.d;
+    const size_t n = rays.n;
     std::vector<float> du(3 * n, 0.f), dv(3 * n, 0.f);
     const float* TM = tmax.data();
     {

@@ -112,10 +112,10 @@ nb::dict Renderer::render_pass(nb::dict settings) {
 
 nb::tuple Renderer::intersect(In<float> o, In<float> d, In<float> tmax) const {
     ensure_host_bvh(false);
-    const Vec3f* O = rows_of<Vec3f>(o, 3, "origins");
-    const Vec3f* D = rows_of<Vec3f>(d, 3, "directions");
-    size_t n = o.shape(0);
-    require(d.shape(0) == n && tmax.size() == n, "origins, directions and tmax must have the same length");
+    const RayArrays rays = ray_arrays(o, d, tmax);
+    const Vec3f* O = rays.o;
+    const Vec3f* D = rays.d;
+    const size_t n = rays.n;
     std::vector<float> t(n), b1(n), b2(n); std::vector<int64_t> prim(n);
     const float* TM = tmax.data();
     {
@@ -134,10 +134,10 @@ nb::tuple Renderer::intersect(In<float> o, In<float> d, In<float> tmax) const {
 
 Out<bool> Renderer::occluded(In<float> o, In<float> d, In<float> tmax) const {
     ensure_host_bvh(false);
-    const Vec3f* O = rows_of<Vec3f>(o, 3, "origins");
-    const Vec3f* D = rows_of<Vec3f>(d, 3, "directions");
-    size_t n = o.shape(0);
-    require(d.shape(0) == n && tmax.size() == n, "origins, directions and tmax must have the same length");
+    const RayArrays rays = ray_arrays(o, d, tmax);
+    const Vec3f* O = rays.o;
+    const Vec3f* D = rays.d;
+    const size_t n = rays.n;
     std::vector<uint8_t> hit(n);
     const float* TM = tmax.data();
     {
