@@ -32,7 +32,7 @@ from pathlib import Path
 import click
 
 from . import __version__
-from .scene.graph import INTEGRATORS
+from .scene.graph import BVH_BUILDERS, INTEGRATORS, LIGHT_SELECTIONS, SAMPLERS
 
 PROG = "hybridgi"
 IMAGE_EXTS = (".exr", ".png", ".jpg", ".jpeg")
@@ -284,13 +284,13 @@ def cli(debug):
 @click.option("--direct", type=click.Choice(["one", "all"]), default=None,
               help="Direct lighting: one shadow ray to a light chosen at random (one) or one per light (all). "
                    "Default: the scene's integrator.")
-@click.option("--light-selection", type=click.Choice(["uniform", "power"]), default=None,
+@click.option("--light-selection", type=click.Choice(LIGHT_SELECTIONS), default=None,
               help="How `one` picks the light: uniformly (the paper's) or in proportion to emitted power. "
                    "Default: the scene's integrator.")
 @click.option("--integrator", type=click.Choice(INTEGRATORS), default=None,
               help="raycast (direct lighting, no secondary rays), whitted (direct + ideal reflection/refraction), "
                    "path (path tracing) or bdpt (bidirectional). Default: the scene's integrator.")
-@click.option("--sampler", type=click.Choice(["independent", "sobol"]), default=None,
+@click.option("--sampler", type=click.Choice(SAMPLERS), default=None,
               help="Random numbers: independent (PCG32) or sobol (Owen-scrambled Sobol points: less noise at the "
                    "same spp). Default: the scene's integrator.")
 @click.option("--aov", "aov_out", metavar="FILE.exr", default=None,
@@ -302,7 +302,7 @@ def cli(debug):
                    "-o then takes a frame-number pattern such as out_%04d.exr.")
 @click.option("--fps", type=click.FloatRange(min=0, min_open=True), default=24.0, show_default=True,
               help="Frames per second of --frames.")
-@click.option("--bvh-builder", type=click.Choice(["binned", "ploc"]), default=None,
+@click.option("--bvh-builder", type=click.Choice(BVH_BUILDERS), default=None,
               help="BVH builder (default: the scene's; binned on the CPU, ploc on CUDA).")
 def render(scene, output, spp, max_depth, width, height, seed, threads, device, direct, light_selection, integrator,
            sampler, aov_out, lenient, frames, fps, bvh_builder):

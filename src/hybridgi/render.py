@@ -12,8 +12,10 @@ from pathlib import Path
 import numpy as np
 
 from .errors import DeviceMemoryError, HybridGIError, SceneError
-from .scene.graph import Camera, Integrator, Scene
+from .scene.graph import BVH_BUILDERS, BVH_UPDATES, LIGHT_SELECTIONS, Camera, Integrator, Scene
 from .scene.integrators import integrator_type
+from .scene.registry import core_options
+from .scene.values import choice, quoted
 from .scene.storage import SceneStorages
 
 _ARRAY_KEYS = ("positions", "normals", "uvs", "indices", "tri_material", "tri_light", "materials", "components",
@@ -118,7 +120,7 @@ def _bytes(a):
 # The CUDA renderer's traversal when neither Session(bvh_traversal=) nor
 # HYBRIDGI_GPU_TRAVERSAL says (docs/bvh.md: to be set from scripts/gpu_check.sh timings).
 GPU_TRAVERSAL_DEFAULT = "wide"
-TRAVERSALS = ("wide", "cwbvh")
+TRAVERSALS = core_options()["bvh_traversal"]  # the core's table (cpp/src/bindings/options.h)
 
 
 def _resolve_traversal(traversal, device):
@@ -126,13 +128,11 @@ def _resolve_traversal(traversal, device):
         import os
         env = os.environ.get("HYBRIDGI_GPU_TRAVERSAL")
         if env is not None and env not in TRAVERSALS:
-            raise SceneError(f"HYBRIDGI_GPU_TRAVERSAL must be 'wide' or 'cwbvh', got {env!r}")
+            raise SceneError(f"HYBRIDGI_GPU_TRAVERSAL must be {quoted(TRAVERSALS)}, got {env!r}")
         traversal = env or GPU_TRAVERSAL_DEFAULT
     if traversal is None:
         traversal = "wide"
-    if traversal not in TRAVERSALS:
-        raise SceneError(f"bvh_traversal must be 'wide' or 'cwbvh', got {traversal!r}")
-    return traversal
+    return choice(traversal, TRAVERSALS, "bvh_traversal")
 
 
 class Session:
@@ -168,8 +168,12 @@ class Session:
             n, err = cuda_device_count()
             if n == 0:
                 raise HybridGIError(f"device 'cuda' is not usable: {err or 'no CUDA device found'}")
-        if light_selection not in (None, "uniform", "power"):
-            raise SceneError(f"light_selection must be 'uniform' or 'power', got {light_selection!r}")
+        # Every argument is checked here, naming it; the core only looks the names up (docs/contributing.md,
+        # "Where input is checked").
+        for name, value, names in (("light_selection", light_selection, LIGHT_SELECTIONS),
+                                   ("bvh_builder", bvh_builder, BVH_BUILDERS), ("bvh_update", bvh_update, BVH_UPDATES)):
+            if value is not None:
+                choice(value, names, name)
         self.scene = scene
         self.seed = _check_int("seed", seed, 0, 2**63 - 1)
         self.threads = 0 if threads is None else _check_int("threads", threads, 1, 1024)
@@ -182,6 +186,7 @@ class Session:
         # BVH: arguments override the scene's settings (scene.bvh); docs/bvh.md has the policy.
         from .scene.graph import BvhSettings
         base = getattr(scene, "bvh", None) or BvhSettings()
+        # a new BvhSettings checks the scene's fields again (they may have been set since it was made)
         bvh = BvhSettings(builder=bvh_builder if bvh_builder is not None else base.builder,
                           update=bvh_update if bvh_update is not None else base.update, refit_limit=base.refit_limit)
         self.bvh_builder = bvh.builder or ("ploc" if device == "cuda" else "binned")
@@ -276,11 +281,13 @@ class Session:
 
     def _set_camera(self) -> None:
         cam = self.scene.camera
-        filt = (getattr(cam, "filter", "box"), getattr(cam, "filter_radius", 0.5), getattr(cam, "filter_stddev", 0.5))
-        key = (cam.to_world.tobytes(), cam.fov, cam.fov_axis, cam.width, cam.height, filt)
+        cam.check()  # its fields may have been set since it was made
+        filt = (cam.filter, cam.filter_radius, cam.filter_stddev)
+        to_world = np.ascontiguousarray(cam.to_world, np.float64)
+        key = (to_world.tobytes(), cam.fov, cam.fov_axis, cam.width, cam.height, filt)
         if key != self._cam_key:
             tx, ty = camera_tangents(cam)
-            self._core.set_camera(np.ascontiguousarray(cam.to_world, np.float64), tx, ty, cam.width, cam.height, *filt)
+            self._core.set_camera(to_world, tx, ty, cam.width, cam.height, *filt)
             self._cam_key = key
             self._time, self._rays = 0.0, 0
 
@@ -303,7 +310,12 @@ class Session:
         integ = self.scene.integrator
         integ.check()
         depth = integ.max_depth if self.max_depth is None else self.max_depth
-        integrator_type(integ.type).check_depth(depth)  # a Session's max_depth overrides the scene's
+        kind = integrator_type(integ.type)
+        kind.check_depth(depth)  # a Session's max_depth overrides the scene's
+        kind.check_camera(self.scene.camera)
+        if self._strategy is not None and integ.type != "bdpt":
+            raise SceneError(f"set_strategy: a single strategy (s, t) needs the bdpt integrator, "
+                             f"the scene's is '{integ.type}'")
         try:
             flags = (0 if integ.absorption else self._consts["PATH_NO_ABSORPTION"]) | \
                 (self._consts["PATH_ALL_LIGHTS"] if integ.direct == "all" else 0) | \

@@ -3,8 +3,10 @@
 // dtypes, plus the type-name tables and flag constants.
 #include <cctype>
 #include "bindings/common.h"
+#include "bindings/options.h"
 #include "hybridgi/bsdfs/components.h"
 #include "hybridgi/bvh/traverse.h"
+#include "hybridgi/integrators/bdpt.h"
 #include "hybridgi/integrators/common.h"
 
 namespace hg::bind {
@@ -47,8 +49,24 @@ nb::dict record_layouts() {
     d["components"] = names(kComponentNames);
     d["lights"] = names(kLightNames);
     d["integrators"] = names(kIntegratorNames);
+    // the renderer's named options (bindings/options.h): what Python checks user input against
+    auto options = [](const auto& table) {
+        nb::list t;
+        for (const OptionName& e : table) t.append(e.name);
+        return t;
+    };
+    nb::dict opts;
+    opts["filter"] = options(kFilterOptions);
+    opts["mis"] = options(kMisOptions);
+    opts["sampler"] = options(kSamplerOptions);
+    opts["light_selection"] = options(kLightSelectionOptions);
+    opts["bvh_builder"] = options(kBvhBuilderOptions);
+    opts["bvh_update"] = options(kBvhUpdateOptions);
+    opts["bvh_traversal"] = options(kTraversalOptions);
+    d["options"] = opts;
     nb::dict consts;
     consts["MAX_COMPONENTS"] = kMaxComponents;
+    consts["BDPT_MAX_DEPTH"] = kBdptMaxDepth;
     consts["PATH_NO_ABSORPTION"] = (u32)kPathNoAbsorption;
     consts["PATH_ALL_LIGHTS"] = (u32)kPathAllLights;
     consts["HIDE_EMITTERS"] = (u32)kHideEmitters;

@@ -1,20 +1,23 @@
 // The renderer's BVH: builder and update policy, build or refit on the host
 // or where the geometry is (bvh/device_bvh.h), host copies of a device-kept
 // tree, and which traversal the kernels use (docs/bvh.md).
+#include "bindings/options.h"
 #include "renderer/renderer.h"
 
 namespace hg::bind {
 
 void Renderer::set_bvh_options(const std::string& builder, const std::string& update, float refit_limit,
                      const std::string& device, int ploc_radius, int morton_bits) {
-    require(is_bvh_builder(builder), "bvh_builder must be 'binned' or 'ploc', got '" + builder + "'");
-    require(update == "auto" || update == "refit" || update == "rebuild",
-            "bvh_update must be 'auto', 'refit' or 'rebuild', got '" + update + "'");
-    require(std::isfinite(refit_limit) && refit_limit >= 1.f, "bvh refit_limit must be a number >= 1");
+    // Name lookups (Python checks the user's builder, update and refit_limit first: scene/graph.py BvhSettings;
+    // a refit_limit below 1 or NaN only means "always rebuild", so the core takes it as it is).
+    option_value(kBvhBuilderOptions, builder, "bvh_builder");
+    option_value(kBvhUpdateOptions, update, "bvh_update");
     // "cpu-device": the GPU's path (bvh/device_bvh.h) on cpu::Backend, for tests.
     require(device == "cpu" || device == "cuda" || device == "cpu-device",
             "bvh device must be 'cpu' or 'cuda', got '" + device + "'");
     require(device == "cpu" || builder == "ploc", "the GPU builder is 'ploc' (binned SAH runs on the CPU only)");
+    // Test-only arguments: the neighbour search's window (work per cluster, index arithmetic) and the Morton
+    // code width (two encoders).
     require(ploc_radius >= 1 && ploc_radius <= 256, "ploc radius must be in 1..256");
     require(morton_bits == 30 || morton_bits == 60, "morton_bits must be 30 or 60");
     bvh_opts_.builder = builder;
@@ -33,7 +36,7 @@ void Renderer::set_bvh_max_depth(int depth) {
 }
 
 void Renderer::set_traversal(const std::string& traversal, const std::string& device) {
-    require(traversal == "wide" || traversal == "cwbvh", "bvh traversal must be 'wide' or 'cwbvh', got '" + traversal + "'");
+    option_value(kTraversalOptions, traversal, "bvh_traversal");  // Python: render.py _resolve_traversal
     require(device == "cpu" || device == "cuda", "traversal device must be 'cpu' or 'cuda', got '" + device + "'");
     traversal_ = traversal;
     traversal_device_ = device;

@@ -1,23 +1,26 @@
 // Camera, film sums, the mean image, its variance and the raycast AOVs.
+#include "bindings/options.h"
 #include "renderer/renderer.h"
 
 namespace hg::bind {
 
 void Renderer::set_camera(In<double> to_world, float tan_half_x, float tan_half_y, u32 width, u32 height,
                 const std::string& filter, float radius, float stddev) {
+    // Guards (Python's Camera reports these to users, naming the field): the film's allocation, a splat's
+    // pixel loop (filter radius) and the Gaussian's division by stddev.
     require(to_world.ndim() == 2 && to_world.shape(0) == 4 && to_world.shape(1) == 4, "camera to_world: expected 4x4");
     require(width >= 1 && height >= 1 && width <= 16384 && height <= 16384, "camera size out of range");
+    const u32 kind = option_value(kFilterOptions, filter, "filter");
+    require(std::isfinite(radius) && radius > 0.f && radius <= 16.f, "filter radius must be in (0, 16] pixels");
+    require(kind != kFilterGaussian || (std::isfinite(stddev) && stddev > 0.f), "gaussian filter stddev must be positive");
     for (int i = 0; i < 16; ++i) cam_.to_world[i] = (float)to_world.data()[i];
     cam_.tan_half_x = tan_half_x; cam_.tan_half_y = tan_half_y;
     cam_.width = width; cam_.height = height;
-    require(filter == "box" || filter == "tent" || filter == "gaussian", "filter must be 'box', 'tent' or 'gaussian'");
-    require(std::isfinite(radius) && radius > 0.f && radius <= 16.f, "filter radius must be in (0, 16] pixels");
-    cam_.filter = filter == "box" ? kFilterBox : (filter == "tent" ? kFilterTent : kFilterGaussian);
-    cam_.filter_radius = filter == "box" ? 0.5f : radius;
+    cam_.filter = kind;
+    cam_.filter_radius = kind == kFilterBox ? 0.5f : radius;
     cam_.filter_stddev = stddev;
     cam_.filter_norm = 1.f;
     if (cam_.filter == kFilterGaussian) {
-        require(std::isfinite(stddev) && stddev > 0.f, "gaussian filter stddev must be positive");
         // Z_g = integral of g over [-r, r]; Z_f = Z_g - 2 r g(r).
         double s = stddev, r = radius;
         double zg = s * std::sqrt(2 * M_PI) * std::erf(r / (s * std::sqrt(2.0)));

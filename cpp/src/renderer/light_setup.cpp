@@ -4,6 +4,7 @@
 #include <stdexcept>
 
 #include "bindings/common.h"
+#include "bindings/options.h"
 #include "hybridgi/lights/light.h"
 
 namespace hg::bind {
@@ -24,7 +25,7 @@ void setup_lights(std::vector<LightRecord>& lights, const LightSetupInputs& in, 
 }
 
 std::vector<float> light_selection_cdf(const LightSetup& setup, const std::string& selection) {
-    require(selection == "uniform" || selection == "power", "light_selection must be 'uniform' or 'power'");
+    option_value(kLightSelectionOptions, selection, "light_selection");  // Python: Integrator, Session
     const size_t L = setup.power.size();
     std::vector<double> sel(L, 1.0);
     if (selection == "power") sel = setup.power;

@@ -1,5 +1,6 @@
 // One render pass on a backend (render_api.h), and batch ray queries.
 #include <omp.h>
+#include "bindings/options.h"
 #include "renderer/renderer.h"
 #include "hybridgi/integrators/bdpt.h"
 
@@ -20,10 +21,11 @@ nb::dict Renderer::render_pass(nb::dict settings) {
     const bool aovs = f.get<bool>("aovs", false);
     const std::string sampler = f.get<std::string>("sampler", "independent");
     f.done();
+    // What the user sets (spp, depths, lengths, the strategy hook) Python checks, naming the
+    // option (render.py, scene/graph.py, scene/integrators/); the core keeps the name lookups and the checks
+    // that protect memory (docs/contributing.md, "Where input is checked").
     require(view_.positions != nullptr || view_.num_tris == 0, "no scene set");
     require(cam_.width > 0, "no camera set");
-    require(spp >= 1, "spp must be >= 1");
-    require(max_depth == -1 || max_depth >= 1, "max_depth must be -1 or >= 1");
     IntegratorParams ip{};
     ip.type = kIntegratorTypeCount;
     std::string names;
@@ -32,17 +34,18 @@ nb::dict Renderer::render_pass(nb::dict settings) {
         names += std::string(t ? ", '" : "'") + kIntegratorNames[t].name + "'";
     }
     require(ip.type < kIntegratorTypeCount, "integrator must be one of " + names + ", got '" + integrator + "'");
-    require(mis == "power" || mis == "balance", "mis must be 'power' or 'balance'");
-    if (sampler == "independent") ip.sampler = kSamplerIndependent;
-    else if (sampler == "sobol") ip.sampler = kSamplerSobol;
-    else throw std::invalid_argument("sampler must be 'independent' or 'sobol', got '" + sampler + "'");
+    const u32 mis_flag = option_value(kMisOptions, mis, "mis");
+    ip.sampler = option_value(kSamplerOptions, sampler, "sampler");
     ip.max_depth = max_depth; ip.rr_depth = rr_depth; ip.light_length = light_length; ip.eye_length = eye_length;
-    ip.flags = path_flags | (mis == "balance" ? (u32)kBdptBalance : 0u);
+    ip.flags = path_flags | mis_flag;
     if (ip.type == kIntegratorBdpt) {
+        // Memory: the pipeline's vertex arrays hold max_depth + 1 vertices per path, and an eye subpath of no
+        // vertex would leave its paths sharing one slot.
         require(max_depth >= 1 && max_depth <= kBdptMaxDepth,
                 "bdpt needs a finite max_depth in 1.." + std::to_string(kBdptMaxDepth) + " (it stores every path vertex)");
-        require(light_length >= -1 && eye_length >= -1 && eye_length != 0, "light_length must be >= -1, eye_length -1 or >= 1");
-        // light tracing maps points to pixels through the inverse camera rotation
+        require(eye_length != 0, "bdpt eye_length must be -1 or >= 1 (the camera vertex is stored)");
+        // Numerical safety: light tracing maps points to pixels through the inverse (transposed) camera rotation;
+        // a singular to_world would splat NaN. Python reports it first (scene/integrators/bdpt.py).
         const float* m = cam_.to_world;
         float worst = 0.f;
         for (int a = 0; a < 3; ++a)
@@ -53,13 +56,13 @@ nb::dict Renderer::render_pass(nb::dict settings) {
         require(worst < 1e-3f, "bdpt needs a camera to_world without scale or shear (a rotation, possibly mirrored)");
     }
     if (strategy) {
-        require(ip.type == kIntegratorBdpt && strategy->first >= 0 && strategy->second >= 1,
-                "strategy (s, t) needs the bdpt integrator, s >= 0 and t >= 1");
         ip.flags |= kBdptNoMis;
         ip.strategy_s = strategy->first; ip.strategy_t = strategy->second;
     }
     const size_t np = (size_t)cam_.width * cam_.height;
     if (aovs) {
+        // Memory: only the raycast integrator writes the AOV sample the megakernel sums (Python asks for AOVs
+        // exactly when it renders with raycast).
         require(ip.type == kIntegratorRaycast, "AOVs come from the raycast integrator");
         if (aov_.size() != kAovChannels * np) { aov_.assign(kAovChannels * np, 0.0); prim_.assign(np, -1); }
     }

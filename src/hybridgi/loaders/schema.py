@@ -1,6 +1,8 @@
 """The JSON Schema of the scene format, with its per-type parts derived from the type registries
 (scene/bxdfs/, scene/lights/, scene/integrators/, scene/analytic/): the component, light, shape
-and integrator enums, the component parameters and the light and shape kernel objects. The rest
+and integrator enums, the component parameters and the light and shape kernel objects; and the
+named options' enums (camera filter, integrator mis/sampler/light_selection, bvh builder/update)
+from the core's tables (scene.graph, cpp/src/bindings/options.h). The rest
 (document layout, nodes, meshes, textures, SDF programs) is written by hand in the committed
 schema/scene.schema.json; `build_schema` recomputes the derived parts over it, and a test fails
 when the committed file differs from the result.
@@ -18,6 +20,7 @@ from pathlib import Path
 from ..scene.analytic import SHAPE_TYPES
 from ..scene.bxdfs import COMPONENT_TYPES
 from ..scene.bxdfs.base import CHANNELS
+from ..scene.graph import BVH_BUILDERS, BVH_UPDATES, FILTERS, LIGHT_SELECTIONS, MIS_HEURISTICS, SAMPLERS
 from ..scene.integrators import INTEGRATOR_TYPES
 from ..scene.lights import LIGHT_TYPES
 
@@ -79,6 +82,16 @@ def _kernel(base: dict) -> dict:
 def _integrator(base: dict) -> dict:
     props = dict(base["properties"])
     props["type"] = {"enum": list(INTEGRATOR_TYPES), "x-expected": _one_of(INTEGRATOR_TYPES)}
+    for k, names in (("light_selection", LIGHT_SELECTIONS), ("sampler", SAMPLERS), ("mis", MIS_HEURISTICS)):
+        props[k] = {"enum": list(names), "x-expected": _one_of(names)}
+    return {**base, "properties": props}
+
+
+def _enums(base: dict, enums: dict) -> dict:
+    """`base` with the enum of each named property replaced (the core's option names)."""
+    props = dict(base["properties"])
+    for k, names in enums.items():
+        props[k] = {**props[k], "enum": list(names)}
     return {**base, "properties": props}
 
 
@@ -100,6 +113,8 @@ def build_schema(base: dict) -> dict:
     d["component"] = _component(d["component"], d)
     d["kernel"] = _kernel(d["kernel"])
     d["integrator"] = _integrator(d["integrator"])
+    d["camera"] = _enums(d["camera"], {"filter": FILTERS})
+    d["bvh"] = _enums(d["bvh"], {"builder": BVH_BUILDERS, "update": BVH_UPDATES})
     return s
 
 

@@ -28,6 +28,17 @@ from .lights.sunsky import SunskyKernel  # noqa: F401
 # The attributes, imported from here by the loaders, storages and the facade:
 from .material import (COMPONENT_PARAMS, DELTA_COMPONENTS, DISTRIBUTIONS,  # noqa: F401
                        AreaEmitter, Component, Material, Texture, TexturedParam, _rgb)
+from .registry import core_options
+from .values import choice
+
+# The renderer's named options, from the core's own tables (cpp/src/bindings/options.h): one list each.
+_OPTIONS = core_options()
+FILTERS = _OPTIONS["filter"]                  # camera reconstruction filters (camera/filter.h)
+MIS_HEURISTICS = _OPTIONS["mis"]
+SAMPLERS = _OPTIONS["sampler"]                # the core's SamplerType (core/sampler.h)
+LIGHT_SELECTIONS = _OPTIONS["light_selection"]
+BVH_BUILDERS = _OPTIONS["bvh_builder"]
+BVH_UPDATES = _OPTIONS["bvh_update"]
 
 
 # --------------------------------------------------------------------------- kernels
@@ -207,25 +218,30 @@ class Camera:
 
     def __post_init__(self):
         self.to_world = check_matrix(self.to_world, "camera")
-        if self.filter not in ("box", "tent", "gaussian"):
-            raise SceneError(f"camera filter must be 'box', 'tent' or 'gaussian', got {self.filter!r}")
-        if not (isinstance(self.filter_stddev, (int, float)) and 0 < float(self.filter_stddev) <= 4):
-            raise SceneError(f"camera filter_stddev must be a number in (0, 4] pixels, got {self.filter_stddev!r}")
-        if self.filter_radius is None:
+        if self.filter_radius is None and self.filter in FILTERS and _number(self.filter_stddev):
             self.filter_radius = {"box": 0.5, "tent": 1.0, "gaussian": 4.0 * float(self.filter_stddev)}[self.filter]
-        if not (isinstance(self.filter_radius, (int, float)) and 0 < float(self.filter_radius) <= 16):
+        self.check()
+
+    def check(self) -> None:
+        """Every field's rule (at construction, and by a Session before each pass: fields may have
+        been set since). The core keeps the film size and filter checks only as memory guards."""
+        check_matrix(self.to_world, "camera")
+        choice(self.filter, FILTERS, "camera filter")
+        if not (_number(self.filter_stddev) and 0 < float(self.filter_stddev) <= 4):
+            raise SceneError(f"camera filter_stddev must be a number in (0, 4] pixels, got {self.filter_stddev!r}")
+        if not (_number(self.filter_radius) and 0 < float(self.filter_radius) <= 16):
             raise SceneError(f"camera filter_radius must be a number in (0, 16] pixels, got {self.filter_radius!r}")
         if self.filter == "box" and float(self.filter_radius) != 0.5:
             raise SceneError("camera filter 'box' has radius 0.5 (each pixel averages its own samples)")
         self.filter_radius, self.filter_stddev = float(self.filter_radius), float(self.filter_stddev)
-        if not (0.0 < float(self.fov) < 180.0):
-            raise SceneError(f"camera fov must be in (0, 180) degrees, got {self.fov}")
+        if not (_number(self.fov) and 0.0 < float(self.fov) < 180.0):
+            raise SceneError(f"camera fov must be in (0, 180) degrees, got {self.fov!r}")
         if self.fov_axis not in ("x", "y", "smaller", "larger", "diagonal"):
             raise SceneError(f"camera fov_axis must be x, y, smaller, larger or diagonal, got {self.fov_axis!r}")
         for k in ("width", "height"):
             v = getattr(self, k)
-            if int(v) != v or not (1 <= int(v) <= 16384):
-                raise SceneError(f"camera {k} must be an integer in 1..16384, got {v}")
+            if not (_number(v) and int(v) == v and 1 <= int(v) <= 16384):
+                raise SceneError(f"camera {k} must be an integer in 1..16384, got {v!r}")
             setattr(self, k, int(v))
 
     @staticmethod
@@ -236,8 +252,11 @@ class Camera:
 # The integrators: configurations of the paper's pipeline (§3, Fig. 1), one module each in
 # scene/integrators/; docs/integrators.md.
 INTEGRATORS = tuple(INTEGRATOR_TYPES)
-MIS_HEURISTICS = ("power", "balance")
-SAMPLERS = ("independent", "sobol")  # the core's SamplerType (core/sampler.h)
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_)) \
+        and bool(np.isfinite(v))
 
 
 def _int_field(name, v, ok, expected):
@@ -309,8 +328,7 @@ class Integrator:
             if value not in ("one", "all"):
                 raise SceneError(f"integrator direct must be 'one' or 'all', got {value!r}")
         elif name == "light_selection":
-            if value not in ("uniform", "power"):
-                raise SceneError(f"integrator light_selection must be 'uniform' or 'power', got {value!r}")
+            choice(value, LIGHT_SELECTIONS, "integrator light_selection")
         elif name == "light_length":
             value = _int_field(name, value, lambda v: v >= -1, "-1 (max_depth only), 0 (light stage off) or an integer >= 1")
         elif name == "eye_length":
@@ -323,8 +341,7 @@ class Integrator:
             if value not in SAMPLERS:
                 raise SceneError(f"integrator sampler must be one of {', '.join(SAMPLERS)}, got {value!r}")
         elif name == "mis":
-            if value not in MIS_HEURISTICS:
-                raise SceneError(f"integrator mis must be 'power' or 'balance', got {value!r}")
+            choice(value, MIS_HEURISTICS, "integrator mis")
         else:
             raise SceneError(f"Integrator has no field {name!r} (fields: type, max_depth, rr_depth, absorption, "
                              f"direct, light_selection, light_length, eye_length, mis, hide_emitters, sampler, "
@@ -361,10 +378,9 @@ class BvhSettings:
     refit_limit: float = 1.3
 
     def __post_init__(self):
-        if self.builder not in (None, "binned", "ploc"):
-            raise SceneError(f"bvh builder must be 'binned' or 'ploc', got {self.builder!r}")
-        if self.update not in ("auto", "refit", "rebuild"):
-            raise SceneError(f"bvh update must be 'auto', 'refit' or 'rebuild', got {self.update!r}")
+        if self.builder is not None:
+            choice(self.builder, BVH_BUILDERS, "bvh builder")
+        choice(self.update, BVH_UPDATES, "bvh update")
         if isinstance(self.refit_limit, bool) or not isinstance(self.refit_limit, (int, float, np.floating)) \
                 or not np.isfinite(self.refit_limit) or self.refit_limit < 1:
             raise SceneError(f"bvh refit_limit must be a number >= 1, got {self.refit_limit!r}")

@@ -29,3 +29,10 @@ def order_by_core(registry: dict, core: dict, core_name=lambda name, value: name
 def core_tables() -> dict:
     from .._core import record_layouts  # not `from .. import _core`: import-linter reads that as the facade
     return record_layouts()
+
+
+def core_options() -> dict:
+    """The renderer's named options, name lists in the core's order (cpp/src/bindings/options.h): filter,
+    mis, sampler, light_selection, bvh_builder, bvh_update, bvh_traversal. Python checks user input
+    against these; the core refuses any other name too."""
+    return {k: tuple(v) for k, v in core_tables()["options"].items()}

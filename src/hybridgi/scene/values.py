@@ -19,3 +19,16 @@ def rgb(v, what) -> tuple:
 
 def is_bool(v) -> bool:
     return isinstance(v, (bool, np.bool_))
+
+
+def quoted(names) -> str:
+    """'a', 'b' or 'c': a list of names for messages."""
+    q = [f"'{n}'" for n in names]
+    return q[0] if len(q) == 1 else ", ".join(q[:-1]) + " or " + q[-1]
+
+
+def choice(value, names, what):
+    """`value` if it is one of `names`, else a SceneError naming `what` and the names."""
+    if not isinstance(value, str) or value not in names:
+        raise SceneError(f"{what} must be {quoted(names)}, got {value!r}")
+    return value

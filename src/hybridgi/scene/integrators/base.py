@@ -20,6 +20,9 @@ class IntegratorType:
     def check_depth(self, max_depth: int) -> None:
         """Rules on the path depth this configuration renders with (Mitsuba's meaning: -1 unbounded)."""
 
+    def check_camera(self, camera) -> None:
+        """Rules on the camera this configuration renders with (checked before each pass)."""
+
 
 def integrator_type(name: str) -> IntegratorType:
     t = INTEGRATOR_TYPES.get(name)
