@@ -180,6 +180,10 @@ BAD_JSON = '{"camera": {"fov": 40,}}'
     (["render", "--width", "0"], ["--width"]),
     (["render", "--threads", "0"], ["--threads"]),
     (["render", "--device", "gpu"], ["--device", "'gpu' is not one of"]),
+    # the named options' choices are the core's tables (scene.graph), checked before anything renders
+    (["render", "--bvh-builder", "sah"], ["--bvh-builder", "'sah' is not one of 'binned', 'ploc'"]),
+    (["render", "--sampler", "halton"], ["--sampler", "'halton' is not one of 'independent', 'sobol'"]),
+    (["render", "--light-selection", "area"], ["--light-selection", "'area' is not one of 'uniform', 'power'"]),
     (["render", "--seed", str(2**64)], ["seed must be an integer"]),
     (["render", "a.json", "b.json"], ["unexpected extra argument"]),
     (["bogus"], ["No such command 'bogus'"]),

@@ -193,11 +193,11 @@ class Session:
         self.bvh_update = bvh.update
         self._strategy = None  # test hook: (s, t) renders that BDPT strategy alone, unweighted
         self._aov_type = None
+        self.bvh_traversal = _resolve_traversal(bvh_traversal, device)
         self._core = Renderer()
         # The GPU builds the BVH itself when the builder is PLOC (its kernels run there).
         self._core.set_bvh_options(self.bvh_builder, bvh.update, bvh.refit_limit,
                                    "cuda" if device == "cuda" and self.bvh_builder == "ploc" else "cpu")
-        self.bvh_traversal = _resolve_traversal(bvh_traversal, device)
         self._core.set_traversal(self.bvh_traversal, device)
         self._bvh_counts = {"build": 0, "refit": 0}
         self._consts = record_layouts()["constants"]
