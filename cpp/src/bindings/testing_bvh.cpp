@@ -1,4 +1,5 @@
 // Test hooks on the BVH, its traversals and the surfaces it finds.
+#include "bindings/options.h"
 #include "renderer/renderer.h"
 #include "hybridgi/shapes/surface.h"
 
@@ -11,7 +12,7 @@ nb::tuple Renderer::trace_test(In<float> o, In<float> d, In<float> tmax, const s
     const Vec3f* O = rays.o;
     const Vec3f* D = rays.d;
     const size_t n = rays.n;
-    require(traversal == "wide" || traversal == "cwbvh", "traversal must be 'wide' or 'cwbvh'");
+    option_value(kTraversalOptions, traversal, "traversal");
     require(stack == 2 || stack == kCwStackSize, "stack must be 2 or " + std::to_string(kCwStackSize));
     BvhView bv = view_.bvh;
     bv.cw_nodes = nullptr; bv.cw_blocks = nullptr;

@@ -1,4 +1,5 @@
 // Test hooks on light sampling, emission and BDPT's MIS weights.
+#include "bindings/options.h"
 #include "renderer/renderer.h"
 #include "hybridgi/integrators/bdpt.h"
 #include "hybridgi/lights/light.h"
@@ -147,11 +148,11 @@ nb::tuple Renderer::bdpt_mis_check(u32 npaths, i32 k, u64 seed, i32 light_length
     ensure_host_bvh(false);
     require(k >= 1 && k <= 16, "k must be in 1..16");
     require(view_.num_lights > 0 && cam_.width > 0, "bdpt_mis_check needs a scene with lights and a camera");
-    require(mis == "power" || mis == "balance", "mis must be 'power' or 'balance'");
+    const u32 mis_flag = option_value(kMisOptions, mis, "mis");
     IntegratorParams ip{};
     ip.type = kIntegratorBdpt; ip.max_depth = k; ip.rr_depth = 1 << 20;
     ip.light_length = light_length; ip.eye_length = eye_length;
-    ip.flags = mis == "balance" ? (u32)kBdptBalance : 0u;
+    ip.flags = mis_flag;
     const BdptLimits lim = bdpt_limits(ip);
     const SceneView& sv = view_;
     const Vec3f cam_o = camera_origin(cam_);
