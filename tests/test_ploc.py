@@ -212,5 +212,5 @@ def test_bad_builder_names_are_errors():
     with pytest.raises(hg.SceneError, match="update must be 'auto', 'refit' or 'rebuild'"):
         hg.Session(mesh_scene(pos, idx), bvh_update="sometimes")
     b, c = boxes_of(pos, idx)
-    with pytest.raises(ValueError, match="builder must be 'binned' or 'ploc'"):
+    with pytest.raises(ValueError, match="builder must be one of 'binned', 'ploc', got 'lbvh'"):  # the core's table
         _core.testing.build_bvh(b, c, "lbvh")

@@ -202,7 +202,7 @@ nb::dict build_bvh_hook(In<float> boxes, In<float> centers, const std::string& b
     const size_t n = boxes.shape(0);
     const Vec3f* C = rows_of<Vec3f>(centers, 3, "centers");
     require(centers.shape(0) == n, "centers: one per box");
-    require(is_bvh_builder(builder), "builder must be 'binned' or 'ploc'");
+    option_value(kBvhBuilderOptions, builder, "builder");
     require(device == "cpu" || device == "cuda", "device must be 'cpu' or 'cuda'");
     require(morton_bits == 30 || morton_bits == 60, "morton_bits must be 30 or 60");
     require(radius >= 1 && max_leaf >= 1, "radius and max_leaf must be >= 1");

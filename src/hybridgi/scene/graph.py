@@ -235,13 +235,13 @@ class Camera:
             raise SceneError("camera filter 'box' has radius 0.5 (each pixel averages its own samples)")
         self.filter_radius, self.filter_stddev = float(self.filter_radius), float(self.filter_stddev)
         if not (_number(self.fov) and 0.0 < float(self.fov) < 180.0):
-            raise SceneError(f"camera fov must be in (0, 180) degrees, got {self.fov!r}")
+            raise SceneError(f"camera fov must be in (0, 180) degrees, got {self.fov}")
         if self.fov_axis not in ("x", "y", "smaller", "larger", "diagonal"):
             raise SceneError(f"camera fov_axis must be x, y, smaller, larger or diagonal, got {self.fov_axis!r}")
         for k in ("width", "height"):
             v = getattr(self, k)
             if not (_number(v) and int(v) == v and 1 <= int(v) <= 16384):
-                raise SceneError(f"camera {k} must be an integer in 1..16384, got {v!r}")
+                raise SceneError(f"camera {k} must be an integer in 1..16384, got {v}")
             setattr(self, k, int(v))
 
     @staticmethod
