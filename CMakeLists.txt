@@ -42,7 +42,8 @@ endif()
 set(HG_GEN_DIR ${CMAKE_CURRENT_BINARY_DIR}/generated)
 file(GLOB HG_TYPE_FILES CONFIGURE_DEPENDS
      ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include/hybridgi/bsdfs/*.h ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include/hybridgi/lights/*.h
-     ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include/hybridgi/shapes/*.h ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include/hybridgi/integrators/*.h)
+     ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include/hybridgi/shapes/*.h ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include/hybridgi/integrators/*.h
+     ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include/hybridgi/phase/*.h ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include/hybridgi/media/*.h)
 set(HG_GEN_CMD "${Python_EXECUTABLE}" ${CMAKE_CURRENT_SOURCE_DIR}/cpp/tools/gen_registry.py
     ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include ${HG_GEN_DIR})
 execute_process(COMMAND ${HG_GEN_CMD} RESULT_VARIABLE hg_gen_rc)
@@ -50,7 +51,7 @@ if(NOT hg_gen_rc EQUAL 0)
   message(FATAL_ERROR "cpp/tools/gen_registry.py failed (see above)")
 endif()
 set(HG_GEN_HEADERS)
-foreach(set component light shape integrator)
+foreach(set component light shape integrator phase medium)
   list(APPEND HG_GEN_HEADERS ${HG_GEN_DIR}/hybridgi/generated/${set}_types.h ${HG_GEN_DIR}/hybridgi/generated/${set}_list.h)
 endforeach()
 add_custom_command(OUTPUT ${HG_GEN_DIR}/registry.stamp BYPRODUCTS ${HG_GEN_HEADERS}
@@ -62,6 +63,7 @@ add_custom_target(hg_registry DEPENDS ${HG_GEN_DIR}/registry.stamp)
 set(HG_SOURCES
     cpp/src/bindings/module.cpp cpp/src/bindings/records.cpp
     cpp/src/bindings/testing_bvh.cpp cpp/src/bindings/testing_lights.cpp cpp/src/bindings/testing_bsdf.cpp
+    cpp/src/bindings/testing_media.cpp
     cpp/src/renderer/scene_upload.cpp cpp/src/renderer/light_setup.cpp cpp/src/renderer/bvh_manager.cpp
     cpp/src/renderer/film.cpp cpp/src/renderer/render.cpp cpp/src/renderer/device_mirror.cpp
     cpp/src/render_cpu.cpp)

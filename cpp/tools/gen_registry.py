@@ -3,7 +3,7 @@
 Each type file registers itself with one line,
     HG_REGISTER(<set>, <enumerator>, <tag>, "<name>", <Struct>)
 e.g. HG_REGISTER(component, kLambert, 0, "lambert", LambertComponent) in bsdfs/lambert.h. CMake runs
-this script at configure time over cpp/include/hybridgi/{bsdfs,lights,shapes,integrators}/ and
+this script at configure time over cpp/include/hybridgi/{bsdfs,lights,shapes,integrators,phase,media}/ and
 writes, per set, into <out>/hybridgi/generated/:
     <set>_types.h  the enum (tags as declared, plus k<Set>TypeCount) and a name table for the bindings
     <set>_list.h   includes of every registered file, for the set's dispatch header
@@ -20,6 +20,8 @@ SETS = {  # set -> (folder, enum type, count enumerator, name table)
     "light": ("lights", "LightType", "kLightTypeCount", "kLightNames"),
     "shape": ("shapes", "ShapeType", "kShapeTypeCount", "kShapeNames"),
     "integrator": ("integrators", "IntegratorType", "kIntegratorTypeCount", "kIntegratorNames"),
+    "phase": ("phase", "PhaseType", "kPhaseTypeCount", "kPhaseNames"),
+    "medium": ("media", "MediumType", "kMediumTypeCount", "kMediumNames"),
 }
 LINE = re.compile(r'^\s*HG_REGISTER\(\s*(\w+)\s*,\s*(\w+)\s*,\s*(\d+)\s*,\s*"(\w+)"\s*,\s*(\w+)\s*\)', re.M)
 

@@ -34,6 +34,7 @@ void bind_renderer(nb::module_& m) {
 void bind_testing_bvh(nb::module_& t);
 void bind_testing_lights(nb::module_& t);
 void bind_testing_bsdf(nb::module_& t);
+void bind_testing_media(nb::module_& t);
 // Test hooks live apart from the API: _core.testing. Hooks that read a
 // renderer's state take it first (testing.surfaces(renderer, o, d, tmax)).
 void bind_testing(nb::module_& m) {
@@ -41,6 +42,7 @@ void bind_testing(nb::module_& m) {
     bind_testing_bvh(t);
     bind_testing_lights(t);
     bind_testing_bsdf(t);
+    bind_testing_media(t);
 }
 
 }  // namespace hg::bind

@@ -6,6 +6,7 @@
 #include "hybridgi/bsdfs/components.h"
 #include "hybridgi/bvh/traverse.h"
 #include "hybridgi/integrators/common.h"
+#include "hybridgi/media/media.h"
 
 namespace hg::bind {
 
@@ -37,6 +38,8 @@ nb::dict record_layouts() {
     HG_LAYOUT(d, ComponentRecord, HG_COMPONENT_RECORD_FIELDS)
     HG_LAYOUT(d, TextureRecord, HG_TEXTURE_RECORD_FIELDS)
     HG_LAYOUT(d, ShapeRecord, HG_SHAPE_RECORD_FIELDS)
+    HG_LAYOUT(d, MediumRecord, HG_MEDIUM_RECORD_FIELDS)
+    HG_LAYOUT(d, PhaseRecord, HG_PHASE_RECORD_FIELDS)
     // name -> tag of each closed set, from the generated tables (core/type_registry.h)
     auto names = [](const auto& table) {
         nb::dict t;
@@ -47,6 +50,8 @@ nb::dict record_layouts() {
     d["components"] = names(kComponentNames);
     d["lights"] = names(kLightNames);
     d["integrators"] = names(kIntegratorNames);
+    d["phases"] = names(kPhaseNames);
+    d["media"] = names(kMediumNames);
     nb::dict consts;
     consts["MAX_COMPONENTS"] = kMaxComponents;
     consts["PATH_NO_ABSORPTION"] = (u32)kPathNoAbsorption;
@@ -73,6 +78,9 @@ nb::dict record_layouts() {
     consts["MATERIAL_TWO_SIDED"] = (u32)kMaterialTwoSided;
     consts["LIGHT_TWO_SIDED"] = (u32)kLightTwoSided;
     consts["FREED_TRIANGLE"] = 0xffffffffu;
+    consts["MEDIUM_EMISSIVE"] = (u32)kMediumEmissive;
+    consts["MEDIUM_ALBEDO_GRID"] = (u32)kMediumAlbedoGrid;
+    consts["MEDIUM_EMISSION_GRID"] = (u32)kMediumEmissionGrid;
     for (const TypeName& e : kLightNames) {  // LIGHT_AREA, LIGHT_POINT, ...: what the light storage writes
         std::string k = "LIGHT_";
         for (const char* c = e.name; *c; ++c) k += (char)std::toupper((unsigned char)*c);

@@ -104,6 +104,16 @@ HG_HD HG_INLINE float erfinv_approx(float x) {
     return d > 0.f ? y - (erff(y) - x) / d : y;
 }
 
+// 3x4 row-major affine maps (shapes' and heterogeneous media's to_world / to_object).
+HG_HD HG_INLINE Vec3f xform_point(const float* m, Vec3f p) {
+    return {m[0] * p.x + m[1] * p.y + m[2] * p.z + m[3], m[4] * p.x + m[5] * p.y + m[6] * p.z + m[7],
+            m[8] * p.x + m[9] * p.y + m[10] * p.z + m[11]};
+}
+HG_HD HG_INLINE Vec3f xform_vector(const float* m, Vec3f v) {
+    return {m[0] * v.x + m[1] * v.y + m[2] * v.z, m[4] * v.x + m[5] * v.y + m[6] * v.z,
+            m[8] * v.x + m[9] * v.y + m[10] * v.z};
+}
+
 struct Ray {
     Vec3f o, d;
     float tmax;

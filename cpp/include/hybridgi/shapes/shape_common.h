@@ -63,15 +63,7 @@ concept ShapeKind = requires(const ShapeRecord& r, const float* data, u32 sub, c
     { K::intersect_world(r, data, sub, ray, tmax, h) } -> std::same_as<bool>;
 });
 
-// 3x4 row-major affine maps.
-HG_HD HG_INLINE Vec3f xform_point(const float* m, Vec3f p) {
-    return {m[0] * p.x + m[1] * p.y + m[2] * p.z + m[3], m[4] * p.x + m[5] * p.y + m[6] * p.z + m[7],
-            m[8] * p.x + m[9] * p.y + m[10] * p.z + m[11]};
-}
-HG_HD HG_INLINE Vec3f xform_vector(const float* m, Vec3f v) {
-    return {m[0] * v.x + m[1] * v.y + m[2] * v.z, m[4] * v.x + m[5] * v.y + m[6] * v.z,
-            m[8] * v.x + m[9] * v.y + m[10] * v.z};
-}
+// 3x4 row-major affine maps: xform_point and xform_vector (core/math.h, shared with media/).
 // Normals map by the inverse transpose: n_world = (to_object)^T n_object.
 HG_HD HG_INLINE Vec3f xform_normal(const float* to_object, Vec3f n) {
     const float* m = to_object;
