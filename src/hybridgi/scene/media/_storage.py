@@ -1,0 +1,51 @@
+"""Packing media into the flat arrays the core reads (media/medium.h): one MediumRecord per medium,
+addressed by its index, and one float32 pool with every grid. Not yet part of the scene storages
+(scene/storage.py): media on nodes come with the volumetric integrators (docs/media.md)."""
+from __future__ import annotations
+
+import numpy as np
+
+from ...errors import SceneError
+from ..registry import core_tables
+from .base import Medium, medium_type, record_dtype
+
+
+class FloatPool:
+    """Grids appended one after another; `add` returns the offset (in floats) of its array."""
+
+    def __init__(self):
+        self.parts, self.size = [], 0
+
+    def add(self, a) -> int:
+        a = np.ascontiguousarray(a, np.float32).reshape(-1)
+        off = self.size
+        if off + a.size >= 2 ** 32:
+            raise SceneError(f"media: the grids need {off + a.size} floats; offsets are 32-bit (at most 2^32 - 1)")
+        self.parts.append(a)
+        self.size += a.size
+        return off
+
+    def array(self) -> np.ndarray:
+        return np.concatenate(self.parts) if self.parts else np.zeros(1, np.float32)
+
+
+def pack_media(media) -> tuple[np.ndarray, np.ndarray]:
+    """(records (n,) of the core's MediumRecord dtype, data float32): medium i is records[i]."""
+    tables = core_tables()
+    dt = record_dtype("MediumRecord")
+    recs = np.zeros(len(media), dt)
+    pool = FloatPool()
+    consts = tables["constants"]
+    for i, m in enumerate(media):
+        if not isinstance(m, Medium):
+            raise SceneError(f"media[{i}]: expected a Medium, got {m.__class__.__name__}")
+        r = np.zeros((), dt)
+        r["type"] = tables["media"][m.type]
+        ph = m.phase.record(record_dtype("PhaseRecord"))
+        r["phase_type"], r["phase_p"] = ph["type"], ph["p"]
+        medium_type(m.type).fill(r, m.params, pool)
+        e = m.params.get("emission_grid")
+        if any(x > 0 for x in m.params["emission"]) and (e is None or e.max() > 0):
+            r["flags"] |= consts["MEDIUM_EMISSIVE"]
+        recs[i] = r
+    return recs, pool.array()
