@@ -302,7 +302,6 @@ def test_grid_emission_estimate():
 def bound_violations(p: Packed, rays=300, per_segment=6, seed=0):
     """Points on random rays through the box where sigma_t exceeds its segment's majorant."""
     rng = np.random.default_rng(seed)
-    loc = np.linalg.inv(TO_WORLD)
     bad = 0
     for _ in range(rays):
         a, b = rng.random(3) * 1.4 - 0.2, rng.random(3)
@@ -314,7 +313,6 @@ def bound_violations(p: Packed, rays=300, per_segment=6, seed=0):
         pts = o + ts.reshape(-1, 1) * d
         st = p.sigma_t(pts).reshape(t0.size, per_segment, 3)
         bad += int(np.sum(st > smaj[:, None, :].astype(np.float64)))
-        assert np.all(np.isfinite(t0)) and loc is not None
     return bad
 
 

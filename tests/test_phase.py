@@ -41,12 +41,13 @@ FORMULAS = {
 CASES = [("isotropic", {}), ("henyey_greenstein", {"g": 0.0}), ("henyey_greenstein", {"g": 0.5}),
          ("henyey_greenstein", {"g": -0.7}), ("henyey_greenstein", {"g": 0.9}), ("rayleigh", {}),
          ("two_lobe_hg", {"g1": 0.8, "g2": -0.4, "weight": 0.7}), ("two_lobe_hg", {"g1": 0.3, "g2": 0.3, "weight": 0.0})]
-# a wrong density per type, 1-2% off, that the test must reject
+# per type: (formula, the parameters sampled, the parameters of a 1-2% wrong density to reject)
 WRONG = {
-    "isotropic": (lambda mu, p: (1 + 0.02 * mu) / (4 * math.pi), {}),
-    "henyey_greenstein": (FORMULAS["henyey_greenstein"], {"g": 0.5 * 1.02}),
-    "rayleigh": (lambda mu, p: 3 / (16 * math.pi) * (1 + mu * mu) * (1 + 0.02 * mu), {}),
-    "two_lobe_hg": (FORMULAS["two_lobe_hg"], {"g1": 0.8, "g2": -0.4, "weight": 0.7 * 1.02}),
+    "isotropic": (lambda mu, p: (1 + 0.02 * mu) / (4 * math.pi), {}, {}),
+    "henyey_greenstein": (FORMULAS["henyey_greenstein"], {"g": 0.5}, {"g": 0.5 * 1.02}),
+    "rayleigh": (lambda mu, p: 3 / (16 * math.pi) * (1 + mu * mu) * (1 + 0.02 * mu), {}, {}),
+    "two_lobe_hg": (FORMULAS["two_lobe_hg"], {"g1": 0.8, "g2": -0.4, "weight": 0.7},
+                    {"g1": 0.8, "g2": -0.4, "weight": 0.7 * 1.02}),
 }
 ALPHA = 0.01 / len(CASES)
 
@@ -83,8 +84,7 @@ def test_phase_sampling_matches_its_density(name, params):
 
 @pytest.mark.parametrize("name", sorted(WRONG))
 def test_phase_chi2_rejects_a_slightly_wrong_density(name):
-    formula, wrong = WRONG[name]
-    right = dict(next(p for n, p in CASES if n == name and (p or not wrong)), **{})
+    formula, right, wrong = WRONG[name]
     r = chi2(Phase(name, **right), formula, wrong)
     assert not r.passed and r.p_value < ALPHA * 1e-3, r.summary()
 

@@ -4,6 +4,8 @@ emission grids of the same resolution, placed by to_world (the grid fills the un
 box of a `.vol` file), with a majorant grid of bricks (majorant_res, x y z)."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from ...errors import SceneError
@@ -15,7 +17,7 @@ from .base import MediumType, albedo_rgb, optical, register
 
 def _rgb_or_grid(v, what: str, res_zyx, check_rgb):
     """(constant RGB, None) or ((1, 1, 1), grid (z, y, x, 3)) for a value that may be a grid."""
-    if isinstance(v, (str, bytes)) or np.ndim(v) >= 3:
+    if isinstance(v, (str, Path)) or np.ndim(v) >= 3:  # a .vol file's box is the density's
         g, _box = grid(v, what)
         if g.shape[:3] != tuple(res_zyx):
             raise SceneError(f"{what}: grid resolution (z, y, x) {g.shape[:3]} must match the density grid's "
@@ -37,7 +39,7 @@ class Heterogeneous(MediumType):
         dens, box = grid(p["density"], f"{what}: density")
         res_zyx = dens.shape[:3]
         albedo_grid = None
-        if p.get("albedo") is not None and (isinstance(p["albedo"], (str, bytes)) or np.ndim(p["albedo"]) >= 3):
+        if p.get("albedo") is not None and (isinstance(p["albedo"], (str, Path)) or np.ndim(p["albedo"]) >= 3):
             albedo_c, albedo_grid = _rgb_or_grid(p["albedo"], f"{what}: albedo", res_zyx, albedo_rgb)
             if albedo_grid.max() > 1.0:
                 k = tuple(int(i) for i in np.argwhere(albedo_grid > 1.0)[0])
