@@ -29,7 +29,7 @@ from chi2 import ChiSquareTest, IntervalDomain
 T = _core.testing
 K = 4.5  # standard errors a mean may stray (per channel and case; ~1e-5 two-sided each)
 ESCAPE, SCATTER, ABSORB = 0, 1, 2
-ALPHA = 0.01 / 6  # the chi-square cases of this file
+ALPHA = 0.01 / 5  # the accept-expected chi-square cases of this file
 
 
 def f32(a):
@@ -226,20 +226,22 @@ def grid_medium(grid, sigma_t=(1.0, 1.0, 1.0), **kw):
     return Medium("heterogeneous", density=grid, sigma_t=sigma_t, to_world=TO_WORLD, majorant_res=(3, 2, 2), **kw)
 
 
-def delta_tracking_chi2(packed, ref, tmax):
+def delta_tracking_chi2(packed, ref, tmax, hero=0):
     def sample(u):
-        ev, t, *_rest = packed.free_flight(RAY_O, RAY_D, tmax, u.shape[0], 0, seed=11)
+        ev, t, *_rest = packed.free_flight(RAY_O, RAY_D, tmax, u.shape[0], hero, seed=11)
         return t, ev != ESCAPE
 
-    pdf = lambda t: ref.sigma(t)[:, 0] * np.exp(-ref.depth(t)[:, 0])
+    pdf = lambda t: ref.sigma(t)[:, hero] * np.exp(-ref.depth(t)[:, hero])
     return ChiSquareTest(IntervalDomain(0.0, tmax), sample, pdf, 1, sample_count=1_000_000, res=(80,),
-                         expected_mass=1 - float(ref.transmittance()[0]), mass_tol=2e-4).run(ALPHA)
+                         expected_mass=1 - float(ref.transmittance()[hero]), mass_tol=2e-4).run(ALPHA)
 
 
-def test_delta_tracking_in_a_grid_matches_the_collision_density():
-    g, tmax = smoke(), 6.0
-    ref = GridReference(g, (1.3,) * 3, TO_WORLD, RAY_O, RAY_D, tmax)
-    r = delta_tracking_chi2(Packed(grid_medium(g, 1.3, albedo=0.7)), ref, tmax)
+@pytest.mark.parametrize("channels, hero", [(1, 0), (3, 2)])
+def test_delta_tracking_in_a_grid_matches_the_collision_density(channels, hero):
+    """The first real collision of the hero channel: density sigma_t(t) exp(-tau(t)) on [0, tmax]."""
+    g, tmax, st = smoke(channels=channels, seed=3 + channels), 6.0, (1.3, 0.7, 1.9)
+    ref = GridReference(g, st, TO_WORLD, RAY_O, RAY_D, tmax)
+    r = delta_tracking_chi2(Packed(grid_medium(g, st, albedo=0.7)), ref, tmax, hero)
     assert r.passed, r.summary()
 
 
@@ -296,6 +298,51 @@ def test_grid_emission_estimate():
     m, se = mean_se(emitted)
     assert within(m, se, expect), (m, se, expect)
     assert not within(m, se, expect * 1.02)
+
+
+@pytest.mark.parametrize("channels", [1, 3])
+def test_grid_properties_match_a_float64_lookup(channels, tmp_path):
+    """sigma_a, sigma_s and Le at world points against the float64 trilinear reference, with albedo
+    and emission grids (the albedo one from a .vol file), and zero outside the box."""
+    g = smoke(shape=(4, 6, 5), channels=channels, seed=21)
+    rng = np.random.default_rng(22)
+    alb, em = rng.random((4, 6, 5, 3)), rng.random((4, 6, 5, 1)) * 3
+    write_vol(tmp_path / "albedo.vol", alb)
+    st, le = np.array([0.5, 2.0, 1.5]), np.array([1.0, 0.5, 2.0])
+    p = Packed(grid_medium(g, st, scale=2.0, albedo=str(tmp_path / "albedo.vol"), emission=em * le))
+    q = rng.random((3000, 3)) * 1.2 - 0.1
+    pts = q @ TO_WORLD[:3, :3].T + TO_WORLD[:3, 3]
+    sa, ss, got_le = T.medium_properties(p.rec, p.data, 0, f32(pts))
+    d = trilinear(g, q)
+    sig = 2.0 * st * (d if channels == 3 else np.repeat(d, 3, axis=1))
+    a = trilinear(alb, q)
+    inside = np.all((q > 1e-4) & (q < 1 - 1e-4), axis=1)
+    np.testing.assert_allclose(ss[inside], (sig * a)[inside], rtol=2e-5, atol=1e-6)
+    np.testing.assert_allclose(sa[inside], (sig * (1 - a))[inside], rtol=2e-5, atol=1e-5)
+    np.testing.assert_allclose(got_le[inside], (trilinear(em, q) * le)[inside], rtol=2e-5, atol=1e-6)
+    outside = np.any((q < -1e-4) | (q > 1 + 1e-4), axis=1)
+    assert outside.sum() > 100 and np.all(sa[outside] == 0) and np.all(ss[outside] == 0) and np.all(got_le[outside] == 0)
+
+
+def test_media_are_addressed_by_index_in_one_pool():
+    """Several media packed together: each record reads its own grids (offsets into one pool)."""
+    g1, g2 = smoke(seed=31), smoke(shape=(3, 3, 3), channels=3, seed=32)
+    media = [Medium("heterogeneous", density=g1, sigma_t=1.0), Medium("homogeneous", sigma_t=(1, 2, 3), albedo=0.5),
+             Medium("heterogeneous", density=g2, sigma_t=2.0, albedo=np.full((3, 3, 3), 0.25))]
+    recs, data = pack_media(media)
+    rec = np.frombuffer(recs.tobytes(), np.uint8)
+    q = np.random.default_rng(0).random((500, 3))
+    for i, (g, s) in enumerate(((g1, 1.0), (None, None), (g2, 2.0))):
+        sa, ss, _le = T.medium_properties(rec, data, i, f32(q))
+        if g is None:
+            assert np.allclose(ss, [0.5, 1.0, 1.5]) and np.allclose(sa, [0.5, 1.0, 1.5])
+            continue
+        d = trilinear(g, q)
+        np.testing.assert_allclose(sa + ss, s * (d if d.shape[1] == 3 else np.repeat(d, 3, axis=1)), rtol=2e-5, atol=1e-6)
+    with pytest.raises(ValueError, match="medium index out of range"):
+        T.medium_properties(rec, data, 3, f32(q))
+    with pytest.raises(ValueError, match="density grid outside the data"):
+        T.medium_properties(rec, data[:10].copy(), 0, f32(q))
 
 
 # ----------------------------------------------------------------------------- majorants and DDA
