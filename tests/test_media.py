@@ -343,6 +343,12 @@ def test_media_are_addressed_by_index_in_one_pool():
         T.medium_properties(rec, data, 3, f32(q))
     with pytest.raises(ValueError, match="density grid outside the data"):
         T.medium_properties(rec, data[:10].copy(), 0, f32(q))
+    for field, value, msg in (("channels", 2, "density channels must be 1 or 3"), ("type", 9, "unknown medium type"),
+                              ("phase_type", 99, "unknown phase type"), ("maj_res", (0, 1, 1), "empty grid")):
+        bad = recs.copy()
+        bad[0][field] = value
+        with pytest.raises(ValueError, match=msg):
+            T.medium_properties(np.frombuffer(bad.tobytes(), np.uint8), data, 0, f32(q))
 
 
 # ----------------------------------------------------------------------------- majorants and DDA

@@ -22,20 +22,8 @@ MediaView media_of(const In<uint8_t>& recs, const In<float>& data, u32 medium) {
     require(recs.size() % sizeof(MediumRecord) == 0 && recs.size() > 0, "media: expected MediumRecord bytes");
     MediaView v{reinterpret_cast<const MediumRecord*>(recs.data()), (u32)(recs.size() / sizeof(MediumRecord)), data.data()};
     require(medium < v.count, "medium index out of range");
-    const MediumRecord& m = v.media[medium];
-    require(m.type < kMediumTypeCount, "medium record: unknown type");
-    require(m.phase_type < kPhaseTypeCount, "medium record: unknown phase type");
-    if (m.type == kMediumHeterogeneous) {
-        size_t n = data.size();
-        size_t voxels = (size_t)m.res[0] * m.res[1] * m.res[2], bricks = (size_t)m.maj_res[0] * m.maj_res[1] * m.maj_res[2];
-        require(voxels > 0 && bricks > 0, "medium record: empty grid");
-        require(m.channels == 1 || m.channels == 3, "medium record: channels must be 1 or 3");
-        require((size_t)m.density_offset + voxels * m.channels <= n, "medium record: density grid outside the data");
-        require((size_t)m.maj_offset + bricks * m.channels <= n, "medium record: majorant grid outside the data");
-        require(!(m.flags & kMediumAlbedoGrid) || (size_t)m.albedo_offset + voxels * 3 <= n, "medium record: albedo grid outside the data");
-        require(!(m.flags & kMediumEmissionGrid) || (size_t)m.emission_offset + voxels * 3 <= n,
-                "medium record: emission grid outside the data");
-    }
+    const char* err = check_media_record(v.media[medium], data.size());
+    require(err == nullptr, std::string("medium record: ") + (err ? err : ""));
     return v;
 }
 

@@ -10,6 +10,7 @@
 // Rays are in world space with unit direction (sigma is per unit length); t is the ray parameter.
 #pragma once
 #include <concepts>
+#include <cstddef>
 #include "../core/math.h"
 #include "../core/record_fields.h"
 #include "../phase/phase.h"
@@ -83,5 +84,24 @@ HG_HD HG_INLINE Vec3f exp_neg(Vec3f sigma, float t) {
     for (int c = 0; c < 3; ++c) r[c] = sigma[c] > 0.f ? expf(-sigma[c] * t) : 1.f;
     return r;
 }
+
+#if !HG_DEVICE_CODE
+// Host check of packed media before kernels read them (the test hooks now, set_scene later): null
+// when every record's type, phase and grid ranges are valid for a pool of data_size floats, else
+// what is wrong (for an error naming the medium).
+inline const char* check_media_record(const MediumRecord& m, size_t data_size) {
+    if (m.type >= kMediumTypeCount) return "unknown medium type";
+    if (m.phase_type >= kPhaseTypeCount) return "unknown phase type";
+    if (m.type == kMediumHomogeneous) return nullptr;
+    size_t voxels = (size_t)m.res[0] * m.res[1] * m.res[2], bricks = (size_t)m.maj_res[0] * m.maj_res[1] * m.maj_res[2];
+    if (voxels == 0 || bricks == 0) return "empty grid or majorant grid";
+    if (m.channels != 1 && m.channels != 3) return "density channels must be 1 or 3";
+    if ((size_t)m.density_offset + voxels * m.channels > data_size) return "density grid outside the data";
+    if ((size_t)m.maj_offset + bricks * m.channels > data_size) return "majorant grid outside the data";
+    if ((m.flags & kMediumAlbedoGrid) && (size_t)m.albedo_offset + voxels * 3 > data_size) return "albedo grid outside the data";
+    if ((m.flags & kMediumEmissionGrid) && (size_t)m.emission_offset + voxels * 3 > data_size) return "emission grid outside the data";
+    return nullptr;
+}
+#endif
 
 }  // namespace hg
