@@ -282,6 +282,28 @@ def test_delta_tracking_escape_weight_is_unbiased_on_a_chromatic_grid():
     assert nulls.mean() > 0.1  # the bricks' majorants are loose: null collisions happen
 
 
+@pytest.mark.parametrize("kind", ["homogeneous", "grid"])
+def test_scattering_weights_are_unbiased_with_spectral_mis(kind):
+    """The throughput at the first scattering collision, beta / average(r_u) with heroes uniform:
+    its mean per channel is int sigma_s(t) T(t) dt over [0, tmax] (the single-scattering source),
+    by float64 quadrature; 2% more is rejected. Albedos differ strongly per channel."""
+    tmax, n, st, alb = 5.0, 400_000, np.array([0.9, 0.3, 1.6]), np.array([0.8, 0.05, 0.5])
+    if kind == "homogeneous":
+        p = Packed(Medium("homogeneous", sigma_t=st, albedo=alb))
+        expect = alb * (1 - np.exp(-st * tmax))
+    else:
+        g = smoke(channels=3, seed=13)
+        p = Packed(grid_medium(g, st, albedo=alb))
+        ref = GridReference(g, st, TO_WORLD, RAY_O, RAY_D, tmax)
+        f = alb * ref.sigma(ref.t) * np.exp(-ref.tau)
+        expect = np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(ref.t)[:, None], axis=0)
+    ev, t, beta, ru, rl, le, nulls = p.free_flight(RAY_O, RAY_D, tmax, n, random_heroes(n))
+    est = np.where((ev == SCATTER)[:, None], beta / ru.mean(axis=1, keepdims=True), 0.0)
+    m, se = mean_se(est)
+    assert within(m, se, expect), (m, se, expect)
+    assert not within(m, se, expect * 1.02)
+
+
 def test_grid_emission_estimate():
     """Emission of a grid with an emission grid, before the first real collision:
     E = int sigma_a(t) Le(t) exp(-tau(t)) dt, by float64 quadrature."""
