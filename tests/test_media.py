@@ -577,3 +577,28 @@ def test_medium_phase_must_be_a_phase_and_is_packed():
     recs, _data = pack_media([Medium("homogeneous", phase=Phase("two_lobe_hg", g1=0.5, g2=-0.2, weight=0.25))])
     assert recs[0]["phase_type"] == core_tables()["phases"]["two_lobe_hg"]
     np.testing.assert_allclose(recs[0]["phase_p"], [0.5, -0.2, 0.25], rtol=1e-7)
+
+
+def test_the_generator_collects_phase_and_medium_types(tmp_path):
+    """cpp/tools/gen_registry.py knows the two sets: their folders, enums and name tables, and a
+    registration in the wrong folder is refused."""
+    import subprocess
+    from pathlib import Path
+    gen = Path(__file__).resolve().parents[1] / "cpp" / "tools" / "gen_registry.py"
+
+    def run(files):
+        inc = tmp_path / f"inc{len(list(tmp_path.iterdir()))}"
+        for rel, text in files.items():
+            (inc / "hybridgi" / rel).parent.mkdir(parents=True, exist_ok=True)
+            (inc / "hybridgi" / rel).write_text(text)
+        out = inc.with_name(inc.name + "_out")
+        return subprocess.run([sys.executable, str(gen), str(inc), str(out)], capture_output=True, text=True), out
+
+    r, out = run({"phase/p.h": 'HG_REGISTER(phase, kP, 0, "p", P);\n', "media/m.h": 'HG_REGISTER(medium, kM, 0, "m", M);\n'})
+    assert r.returncode == 0, r.stderr
+    g = out / "hybridgi" / "generated"
+    assert "kPhaseTypeCount = 1" in (g / "phase_types.h").read_text() and '{"p", 0u}' in (g / "phase_types.h").read_text()
+    assert "kMediumTypeCount = 1" in (g / "medium_types.h").read_text()
+    assert (g / "medium_list.h").read_text().endswith('#include "hybridgi/media/m.h"\n')
+    r, _out = run({"media/p.h": 'HG_REGISTER(phase, kP, 0, "p", P);\n'})
+    assert r.returncode != 0 and "in the media/ folder" in r.stderr
