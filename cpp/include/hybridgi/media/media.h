@@ -89,7 +89,7 @@ struct FreeFlight {
     Vec3f p;        // its position (world)
     Vec3f emitted;  // radiance to add to the path's estimate: sum over collisions of
                     // beta sigma_a Le / average(r_e) (pbrt-v4 §14.2.2: emission at every collision)
-    Vec3f sigma_s;  // at a scattering collision (for NEE's phase evaluation the caller needs none)
+    Vec3f sigma_s;  // RGB sigma_s at a scattering collision (already in beta)
     u32 nulls;      // null collisions passed (statistics)
 };
 
