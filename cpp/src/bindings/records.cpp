@@ -8,6 +8,7 @@
 #include "hybridgi/bvh/traverse.h"
 #include "hybridgi/integrators/bdpt.h"
 #include "hybridgi/integrators/common.h"
+#include "hybridgi/media/media.h"
 
 namespace hg::bind {
 
@@ -39,6 +40,8 @@ nb::dict record_layouts() {
     HG_LAYOUT(d, ComponentRecord, HG_COMPONENT_RECORD_FIELDS)
     HG_LAYOUT(d, TextureRecord, HG_TEXTURE_RECORD_FIELDS)
     HG_LAYOUT(d, ShapeRecord, HG_SHAPE_RECORD_FIELDS)
+    HG_LAYOUT(d, MediumRecord, HG_MEDIUM_RECORD_FIELDS)
+    HG_LAYOUT(d, PhaseRecord, HG_PHASE_RECORD_FIELDS)
     // name -> tag of each closed set, from the generated tables (core/type_registry.h)
     auto names = [](const auto& table) {
         nb::dict t;
@@ -64,6 +67,8 @@ nb::dict record_layouts() {
     opts["bvh_update"] = options(kBvhUpdateOptions);
     opts["bvh_traversal"] = options(kTraversalOptions);
     d["options"] = opts;
+    d["phases"] = names(kPhaseNames);
+    d["media"] = names(kMediumNames);
     nb::dict consts;
     consts["MAX_COMPONENTS"] = kMaxComponents;
     consts["BDPT_MAX_DEPTH"] = kBdptMaxDepth;
@@ -91,6 +96,9 @@ nb::dict record_layouts() {
     consts["MATERIAL_TWO_SIDED"] = (u32)kMaterialTwoSided;
     consts["LIGHT_TWO_SIDED"] = (u32)kLightTwoSided;
     consts["FREED_TRIANGLE"] = 0xffffffffu;
+    consts["MEDIUM_EMISSIVE"] = (u32)kMediumEmissive;
+    consts["MEDIUM_ALBEDO_GRID"] = (u32)kMediumAlbedoGrid;
+    consts["MEDIUM_EMISSION_GRID"] = (u32)kMediumEmissionGrid;
     for (const TypeName& e : kLightNames) {  // LIGHT_AREA, LIGHT_POINT, ...: what the light storage writes
         std::string k = "LIGHT_";
         for (const char* c = e.name; *c; ++c) k += (char)std::toupper((unsigned char)*c);
