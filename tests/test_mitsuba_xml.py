@@ -812,9 +812,6 @@ def test_plastics_thin_dielectric_and_adapters(tmp_path, device):
             (SceneError, "opacity must be in [0, 1]"),
         '<bsdf type="mask"><bsdf type="mask"><bsdf type="diffuse"/></bsdf></bsdf>':
             (SceneError, "a mask bsdf cannot wrap another mask bsdf"),
-        # (a smooth plastic's reflectance may be a texture: a textured parameter; roughplastic has none)
-        '<bsdf type="roughplastic"><texture type="checkerboard" name="diffuse_reflectance"/></bsdf>':
-            (UnsupportedError, "diffuse_reflectance from a texture"),
         '<bsdf type="thindielectric"><rgb name="specular_transmittance" value="0.5"/></bsdf>':
             (UnsupportedError, "specular_transmittance other than 1"),
         '<bsdf type="blendbsdf"><float name="weight" value="0.5"/><bsdf type="mask"><bsdf type="diffuse"/></bsdf>'
@@ -828,3 +825,8 @@ def test_plastics_thin_dielectric_and_adapters(tmp_path, device):
         p = scene_file(tmp_path, f'{SENSOR}<shape type="rectangle">{xml}</shape>')
         with pytest.raises(err, match=re.escape(msg)):
             hg.load_file(p)
+    # a texture on either plastic's reflectance is a textured parameter (tests/test_textured_params.py)
+    p = scene_file(tmp_path, f'{SENSOR}<shape type="rectangle"><bsdf type="roughplastic"><texture '
+                             f'type="checkerboard" name="diffuse_reflectance"/></bsdf></shape>')
+    c = hg.load_file(p).root.children[0].material.components[0]
+    assert c.type == "rough_plastic" and isinstance(c.params["diffuse_reflectance"], hg.TexturedParam)

@@ -162,6 +162,94 @@ def test_bad_bindings():
     assert iso.spec.anisotropic(hg.Component("rough_conductor", 1.0, {"alpha_x": t, "alpha_y": 0.3}).params)
 
 
+def _rough_plastic(d, s, **kw):
+    return hg.Material("rp", type="bsdf", components=[hg.Component(
+        "rough_plastic", 1.0, {"diffuse_reflectance": d, "specular_reflectance": s, "alpha": 0.2, **kw})])
+
+
+def _const(v):
+    return _tex(np.full((2, 2, 3), v))
+
+
+def test_rough_plastic_textured_reflectances(device):
+    # rough_plastic's reflectances from textures: the resolved copy still reaches the original's side
+    # data (coating table, component.h side_data), so a constant texture renders as the constant
+    plain = _render(_rough_plastic(0.25, 0.5), device)
+    np.testing.assert_array_equal(_render(_rough_plastic(_const(0.25), 0.5), device), plain)
+    np.testing.assert_array_equal(_render(_rough_plastic(0.25, _const(0.5)), device), plain)
+    np.testing.assert_array_equal(_render(_rough_plastic(_const(0.25), _const(0.5), distribution="beckmann",
+                                                         nonlinear=True), device),
+                                  _render(_rough_plastic(0.25, 0.5, distribution="beckmann", nonlinear=True), device))
+    # negative controls: either texture 2% off is caught
+    assert not _same(_render(_rough_plastic(hg.TexturedParam(_const(0.25), scale=1.02), 0.5), device), plain)
+    assert not _same(_render(_rough_plastic(0.25, hg.TexturedParam(_const(0.5), scale=0.98)), device), plain)
+
+
+def test_resolved_rough_plastic_reaches_its_side_data():
+    # eval and pdf of the copy material_at makes (bsdf.h), read through MaterialView::comp as the kernels
+    # do, equal the stored record's with the texel in its slots, evaluated in place (side data after it)
+    mats, comps, texs, texels = _records(_rough_plastic(_halves(0.1, 0.7), 0.5))
+    rng = np.random.default_rng(4)
+    wi = rng.normal(size=(64, 3)); wi[:, 2] = np.abs(wi[:, 2]); wi = (wi / np.linalg.norm(wi, axis=1)[:, None])
+    wi = wi.astype(np.float32)
+    wo = np.array([0.3, 0.2, 0.93], np.float32); wo /= np.linalg.norm(wo)
+    evals = {}
+    for u, d in ((0.25, 0.1), (0.75, 0.7)):
+        f, pdf = _core.testing.bxdf.material_at_eval_pdf(mats.view(np.uint8), comps.view(np.uint8),
+                                                         texs.view(np.uint8), texels, 0, np.array([u, 0.5], np.float32),
+                                                         wo, wi)
+        ref = comps.copy()
+        ref[0]["p"][:3] = d
+        rf, rp = _core.testing.bxdf.eval_pdf(ref.view(np.uint8), wo, wi)
+        np.testing.assert_array_equal(f[0], rf)
+        np.testing.assert_array_equal(pdf[0], rp)
+        # f is the untextured component's exactly (its pdf differs: the sampling weight is the texture's mean)
+        pf, _ = _core.testing.bxdf.eval_pdf(_records(_rough_plastic(d, 0.5))[1].view(np.uint8), wo, wi)
+        np.testing.assert_array_equal(f[0], pf)
+        evals[u] = f[0]
+    assert not np.allclose(evals[0.25], evals[0.75], rtol=1e-2)  # (the two halves do differ)
+
+
+def test_plastic_sampling_weight_from_the_textures_means_as_mitsuba():
+    # Mitsuba 3.9.1 (scalar_rgb) prints specular_sampling_weight = 0.740061 for a roughplastic whose
+    # diffuse_reflectance is this raw 2x2 bitmap (its mean() is the mean luminance, 0.351239) and
+    # 0.731707 for the constant (0.8, 0.2, 0.1) (a colour's mean() is its channel mean)
+    t = np.array([[[0.1, 0.5, 0.9], [0.8, 0.2, 0.1]], [[0.8, 0.2, 0.1], [0.8, 0.2, 0.1]]], np.float32)
+    side = lambda comps: comps[comps[0]["data"] + 8]["p"][1]  # float 65 of rough_plastic.h's side data
+    for d, w in ((_tex(t), 0.740061), ((0.8, 0.2, 0.1), 0.731707)):
+        assert side(_records(_rough_plastic(d, 1.0))[1]) == pytest.approx(w, rel=2e-6)
+        plastic = hg.Material("p", type="bsdf", components=[hg.Component("plastic", 1.0, {"diffuse_reflectance": d})])
+        assert _records(plastic)[1][0]["p"][7] == pytest.approx(w, rel=2e-6)
+    assert 1.0 / (1.0 + t.mean()) != pytest.approx(0.740061, rel=1e-3)  # the channel mean would fail the check
+
+
+def test_rough_plastic_bindings_are_checked():
+    t = _tex(np.full((2, 2, 3), 0.3))
+    for k in ("eta", "alpha"):
+        with pytest.raises(hg.SceneError, match=rf"rough_plastic component: parameter {k} cannot be textured \(its "
+                                                r"coating table is precomputed from alpha and eta, as Mitsuba's "
+                                                r"roughplastic\) \(texturable: diffuse_reflectance, specular_reflectance\)"):
+            hg.Component("rough_plastic", 1.0, {k: t})
+    with pytest.raises(hg.SceneError, match=r"rough_plastic component: specular_reflectance must be in \[0, 1\] per "
+                                            r"channel.*spans \[1.2, 1.2\]"):
+        hg.Component("rough_plastic", 1.0, {"specular_reflectance": hg.TexturedParam(t, scale=4.0)})
+    hg.Component("rough_plastic", 1.0, {"specular_reflectance": hg.TexturedParam(t, scale=3.0)})  # 0.9: fine
+    # plastic keeps a textured eta (no table)
+    hg.Component("plastic", 1.0, {"eta": _tex(np.full((1, 1, 3), 1.5))})
+
+
+def test_stored_records_cannot_claim_to_be_resolved_copies():
+    # CPU only (a host check of set_scene): kComponentResolved marks material_at's copies, whose side
+    # data is reached through a pointer; a stored record carrying it is refused
+    s = hg.Session(_scene(_rough_plastic(_const(0.25), 0.5)))
+    a = dict(s._storages.arrays())
+    s._set_scene(a)  # as stored: accepted
+    a["components"] = a["components"].copy()
+    a["components"][0]["flags"] |= record_dtypes()["constants"]["COMPONENT_RESOLVED"]
+    with pytest.raises(ValueError, match="component 0: flag kComponentResolved is for material_at's copies only"):
+        s._set_scene(a)
+
+
 def test_json_round_trip(tmp_path, device):
     from hybridgi.loaders.json_writer import write_file
     sc = _scene(_conductor(hg.TexturedParam(_halves(0.05, 0.5), "r", scale=1.0, offset=0.0)))
@@ -222,9 +310,18 @@ def test_mitsuba_textured_alpha(tmp_path):
     c = hg.load_file(p).root.children[0].material.components[0]
     d = c.params["diffuse_reflectance"]
     assert c.type == "plastic" and isinstance(d, hg.TexturedParam) and d.channel == "rgb"
+    # and a rough plastic's (Mitsuba's roughplastic takes textures for both; alpha and the IORs are floats)
+    p = _xml(tmp_path, f'<bsdf type="roughplastic">{tex.format("diffuse_reflectance")}'
+                       f'{tex.format("specular_reflectance")}</bsdf>')
+    c = hg.load_file(p).root.children[0].material.components[0]
+    assert c.type == "rough_plastic" and all(isinstance(c.params[k], hg.TexturedParam) and c.params[k].channel == "rgb"
+                                             for k in ("diffuse_reflectance", "specular_reflectance"))
     from hybridgi.loaders.mitsuba.registry import UnsupportedError
     p = _xml(tmp_path, f'<bsdf type="roughplastic">{tex.format("alpha")}</bsdf>')
     with pytest.raises(UnsupportedError, match=r"alpha from a texture: Mitsuba's roughplastic takes a <float> alpha"):
+        hg.load_file(p)
+    p = _xml(tmp_path, f'<bsdf type="roughplastic">{tex.format("int_ior")}</bsdf>')
+    with pytest.raises(hg.SceneError, match=r"roughplastic': parameter 'int_ior' must be a <float>, got texture"):
         hg.load_file(p)
 
 

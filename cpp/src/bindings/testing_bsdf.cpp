@@ -21,13 +21,10 @@ const ComponentRecord& component_of(const In<uint8_t>& rec) {
             "component record: expected a ComponentRecord (and its side data records)");
     const auto& c = *reinterpret_cast<const ComponentRecord*>(rec.data());
     require(c.type < kComponentTypeCount, "component record: unknown type");
+    require(!(c.flags & kComponentResolved), "component record: kComponentResolved is for material_at's copies only");
     require(c.type != kRoughPlastic || (c.data >= 1 && (c.data + kRoughPlasticDataRecords) * sizeof(ComponentRecord) <= rec.size()),
             "component record: rough_plastic needs its side data records after it");
     return c;
-}
-Vec3f vec_of(const In<float>& v) {
-    require(v.size() == 3, "expected a 3-vector");
-    return {v.data()[0], v.data()[1], v.data()[2]};
 }
 
 nb::tuple component_sample(In<uint8_t> rec, In<float> wo_, In<float> u) {
@@ -61,6 +58,30 @@ nb::tuple component_eval_pdf(In<uint8_t> rec, In<float> wo_, In<float> wi) {
         pdf[i] = Component::pdf(c, wo, W[i]);
     }
     return nb::make_tuple(make_array(std::move(f), {n, 3}), make_array(std::move(pdf), {n}));
+}
+
+// material_at over the records as MaterialStorage.records() writes them: the ranges checked as far
+// as the view and the components' side data (rough_plastic) reach.
+MaterialView material_view_at(const In<uint8_t>& materials, const In<uint8_t>& components, const In<uint8_t>& textures,
+                              const In<float>& texels, u32 material, const In<float>& uv_) {
+    require(materials.size() % sizeof(MaterialRecord) == 0 && (material + 1) * sizeof(MaterialRecord) <= materials.size(),
+            "material index out of range");
+    require(components.size() % sizeof(ComponentRecord) == 0 && textures.size() % sizeof(TextureRecord) == 0,
+            "record sizes");
+    require(uv_.size() == 2, "uv: expected 2 floats");
+    const auto& mr = reinterpret_cast<const MaterialRecord*>(materials.data())[material];
+    const size_t C = components.size() / sizeof(ComponentRecord);
+    const auto* comps = reinterpret_cast<const ComponentRecord*>(components.data());
+    require((size_t)mr.first_component + mr.num_components <= C && mr.num_components <= kMaxComponents,
+            "component range");
+    for (u32 i = mr.first_component; i < mr.first_component + mr.num_components; ++i)
+        require(!(comps[i].flags & kComponentResolved) &&
+                    (comps[i].type != kRoughPlastic || (comps[i].data >= 1 && i + comps[i].data + kRoughPlasticDataRecords <= C)),
+                "component " + std::to_string(i) + ": bad flags or side-data range");
+    const Vec2f uv = {uv_.data()[0], uv_.data()[1]};
+    TextureView tv{reinterpret_cast<const TextureRecord*>(textures.data()), texels.data(),
+                   (u32)(textures.size() / sizeof(TextureRecord))};
+    return material_at(mr, comps, tv, uv);
 }
 
 // BDPT's vertex sampling (integrators/bdpt.h) for chi-square tests: a material of the given
@@ -180,27 +201,37 @@ void bind_testing_bsdf(nb::module_& m) {
            "BDPT vertex BSDF: (f |cos wi| (N, 3), mixture pdf (N,))");
 
     bx.def("material_at", [](In<uint8_t> materials, In<uint8_t> components, In<uint8_t> textures, In<float> texels,
-                             u32 material, In<float> uv_) {
-        // (the records as MaterialStorage.records() writes them; no range checks beyond the sizes)
-        require(materials.size() % sizeof(MaterialRecord) == 0 && (material + 1) * sizeof(MaterialRecord) <= materials.size(),
-                "material index out of range");
-        require(components.size() % sizeof(ComponentRecord) == 0 && textures.size() % sizeof(TextureRecord) == 0,
-                "record sizes");
-        const auto& mr = reinterpret_cast<const MaterialRecord*>(materials.data())[material];
-        require((size_t)mr.first_component + mr.num_components <= components.size() / sizeof(ComponentRecord) &&
-                    mr.num_components <= kMaxComponents, "component range");
-        const Vec2f uv = {uv_.data()[0], uv_.data()[1]};
-        TextureView tv{reinterpret_cast<const TextureRecord*>(textures.data()), texels.data(),
-                       (u32)(textures.size() / sizeof(TextureRecord))};
-        MaterialView mv = material_at(mr, reinterpret_cast<const ComponentRecord*>(components.data()), tv, uv);
+                             u32 material, In<float> uv) {
+        MaterialView mv = material_view_at(materials, components, textures, texels, material, uv);
         std::vector<uint8_t> out(mv.n * sizeof(ComponentRecord));
-        for (u32 i = 0; i < mv.n; ++i) std::memcpy(out.data() + i * sizeof(ComponentRecord), &mv.comp(i), sizeof(ComponentRecord));
+        for (u32 i = 0; i < mv.n; ++i) {  // as stored, with the resolved slots (a copy's side-data pointer stays here)
+            ComponentRecord r = mv.comp(i);
+            r.flags &= ~(u32)kComponentResolved;
+            std::memcpy(out.data() + i * sizeof(ComponentRecord), &r, sizeof(ComponentRecord));
+        }
         std::vector<float> alpha(3 * mv.n);
         for (u32 i = 0; i < mv.n; ++i) for (int k = 0; k < 3; ++k) alpha[3 * i + k] = mv.alpha[i][k];
         return nb::make_tuple(make_array(std::move(out), {(size_t)mv.n * sizeof(ComponentRecord)}),
                               make_array(std::move(alpha), {(size_t)mv.n, 3}));
     }, "materials"_a, "components"_a, "textures"_a, "texels"_a, "material"_a, "uv"_a,
        "(component records as the kernels see them at uv, textured parameters resolved (bytes), weights (n, 3))");
+    bx.def("material_at_eval_pdf", [](In<uint8_t> materials, In<uint8_t> components, In<uint8_t> textures,
+                                      In<float> texels, u32 material, In<float> uv, In<float> wo_, In<float> wi) {
+        MaterialView mv = material_view_at(materials, components, textures, texels, material, uv);
+        Vec3f wo = vec_of(wo_);
+        const Vec3f* W = rows_of<Vec3f>(wi, 3, "wi");
+        const size_t n = wi.shape(0);
+        std::vector<float> f(3 * n * mv.n), pdf(n * mv.n);
+        for (u32 i = 0; i < mv.n; ++i)
+            for (size_t j = 0; j < n; ++j) {
+                Vec3f v = Component::eval(mv.comp(i), wo, W[j]);
+                for (int k = 0; k < 3; ++k) f[3 * (i * n + j) + k] = v[k];
+                pdf[i * n + j] = Component::pdf(mv.comp(i), wo, W[j]);
+            }
+        return nb::make_tuple(make_array(std::move(f), {(size_t)mv.n, n, 3}), make_array(std::move(pdf), {(size_t)mv.n, n}));
+    }, "materials"_a, "components"_a, "textures"_a, "texels"_a, "material"_a, "uv"_a, "wo"_a, "wi"_a,
+       "(f |cos wi| (n, N, 3), pdf (n, N)) of each component through MaterialView::comp at uv: a resolved copy "
+       "as the kernels evaluate it (its side data reached from the copy)");
 
     nb::module_ s = m.def_submodule("sampling", "warping functions, exposed for chi-square tests");
     s.def("square_to_cosine_hemisphere", [](In<float> u) {

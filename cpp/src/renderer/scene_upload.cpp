@@ -73,6 +73,8 @@ nb::dict Renderer::set_scene(nb::dict arrays, const std::string& light_selection
     for (size_t c = 0; c < C; ++c) {
         require(comps[c].type < kComponentTypeCount, "component " + std::to_string(c) + ": unknown type");
         require(comps[c].weight_texture >= -1 && comps[c].weight_texture < (i32)X, "component " + std::to_string(c) + ": texture index out of range");
+        require(!(comps[c].flags & kComponentResolved),  // (side_data would read a pointer past the record)
+                "component " + std::to_string(c) + ": flag kComponentResolved is for material_at's copies only");
         require(comps[c].type != kRoughPlastic || (comps[c].flags & kComponentSideData) ||
                     (comps[c].data >= 1 && c + comps[c].data + kRoughPlasticDataRecords <= C),
                 "component " + std::to_string(c) + ": rough_plastic side data out of range");

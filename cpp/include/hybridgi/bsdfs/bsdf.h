@@ -18,6 +18,8 @@ namespace hg {
 // (kComponentTexturedParams) are resolved at the point into `local` (at most
 // kMaxTexturedComponents per material; bit i of `textured` says component i
 // is); the others are read in place, so untextured materials copy nothing.
+// A copy keeps its original's side-data address (ResolvedComponent,
+// component.h), so any type's side data stays reachable from it.
 struct MaterialView {
     const ComponentRecord* c;
     u32 n;
@@ -25,9 +27,9 @@ struct MaterialView {
     Vec3f alpha[kMaxComponents];
     u32 textured;
     unsigned char local_index[kMaxComponents];
-    ComponentRecord local[kMaxTexturedComponents];
+    ResolvedComponent local[kMaxTexturedComponents];
     HG_HD HG_INLINE const ComponentRecord& comp(u32 i) const {
-        return ((textured >> i) & 1u) ? local[local_index[i]] : c[i];
+        return ((textured >> i) & 1u) ? local[local_index[i]].rec : c[i];
     }
 };
 
@@ -47,8 +49,11 @@ HG_HD HG_INLINE MaterialView material_at(const MaterialRecord& mr, const Compone
             m.alpha[i] *= Vec3f{t.r, t.g, t.b};
         }
         if ((c.flags & kComponentTexturedParams) && n_local < kMaxTexturedComponents) {
-            m.local[n_local] = c;
-            resolve_textured_params(m.local[n_local], c, tex, uv);
+            ResolvedComponent& r = m.local[n_local];
+            r.rec = c;
+            r.rec.flags |= kComponentResolved;
+            r.side = &c + c.data;  // (unused by types without side data)
+            resolve_textured_params(r.rec, c, tex, uv);
             m.local_index[i] = (unsigned char)n_local++;
             m.textured |= 1u << i;
         }

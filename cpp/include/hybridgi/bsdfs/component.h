@@ -22,6 +22,7 @@ enum ComponentFlags : u32 {
     kComponentNonlinear = 2u, // plastics: Mitsuba's `nonlinear` (internal scattering tints the diffuse colour)
     kComponentSideData = 4u,  // not a component: side data of the record `data` records before it
     kComponentTexturedParams = 8u,  // some p[] slots come from textures: `bindings` (bsdfs/textured_params.h)
+    kComponentResolved = 16u,  // a ResolvedComponent made by material_at (bsdf.h); never in the component array
 };
 
 // One component of a material. Parameters by type:
@@ -44,6 +45,7 @@ enum ComponentFlags : u32 {
 // Side data: a component that needs more than p[8] (a table) keeps it in records
 // of its own type flagged kComponentSideData, `data` records after itself in the
 // same array, floats in their p[8]; such records are in no material's range.
+// Components reach it through side_data(c), which also serves resolved copies.
 #define HG_COMPONENT_RECORD_FIELDS(F, H)                                          \
     F(u32, type, 1)                                                               \
     F(u32, flags, 1)                                                              \
@@ -54,6 +56,22 @@ enum ComponentFlags : u32 {
     F(u32, bindings, 1)        /* textured p[] slots: offset | count << 16 (textured_params.h) */
 struct ComponentRecord { HG_COMPONENT_RECORD_FIELDS(HG_RECORD_MEMBER, HG_RECORD_MEMBER) };
 static_assert(sizeof(ComponentRecord) == 64, "ComponentRecord layout");
+
+// A component with textured parameters resolved at a point (material_at, bsdf.h):
+// a copy outside the component array, so `&rec + rec.data` would miss the
+// side data; it keeps its original's side-data address instead. `rec` is the
+// first member, so a ComponentRecord& to it is one to the ResolvedComponent.
+struct ResolvedComponent {
+    ComponentRecord rec;            // flags: kComponentResolved
+    const ComponentRecord* side;    // the original's side data (its `&c + c.data`)
+};
+
+// The side data of c (a record in the component array, or a resolved copy).
+// (One flag test, for the components that have side data; stored records never
+// carry kComponentResolved: the scene upload refuses it.)
+HG_HD HG_INLINE const ComponentRecord* side_data(const ComponentRecord& c) {
+    return (c.flags & kComponentResolved) ? reinterpret_cast<const ResolvedComponent&>(c).side : &c + c.data;
+}
 
 struct ComponentSample {
     Vec3f wi;

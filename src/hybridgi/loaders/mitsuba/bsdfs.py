@@ -241,8 +241,8 @@ def roughconductor(b, obj, u):
 
 def _plastic(b, obj, u, rough: bool):
     eta = _ior(u, obj, interior="polypropylene")
-    def reflectance(k, default):  # a texture on the smooth plastic's reflectances: a textured parameter
-        t = None if rough else u.texture_of(k)
+    def reflectance(k, default):  # a texture on either plastic's reflectances: a textured parameter
+        t = u.texture_of(k)
         return TexturedParam(t, "rgb") if t is not None else u.color(k, default)
 
     params = {"diffuse_reflectance": reflectance("diffuse_reflectance", (0.5, 0.5, 0.5)),

@@ -121,6 +121,7 @@ class Choice(Param):
 # texel.channel at the hit (squared with `square`). The slots are the type's `slots` table, the
 # one place where a parameter's record slots are named: the default `pack` writes it.
 CHANNELS = {"r": 0, "g": 1, "b": 2, "a": 3, "luminance": 4}  # "rgb": r, g, b into a 3-slot parameter
+LUMINANCE = np.array([0.212671, 0.715160, 0.072169])  # Rec. 709 weights, as Mitsuba 3 (channel_values too)
 MAX_TEXTURED_COMPONENTS = 2  # per material (kMaxTexturedComponents: MaterialView's local copies)
 
 
@@ -144,6 +145,13 @@ class TexturedParam:
     def __repr__(self):
         return (f"TexturedParam({getattr(self.texture, 'name', '?')!r}, channel={self.channel!r}, "
                 f"scale={self.scale}, offset={self.offset}{', square=True' if self.square else ''})")
+
+    def mitsuba_mean(self) -> float:
+        """Mitsuba 3's Texture::mean() of the bound value in its RGB modes: a bitmap's mean
+        luminance (Rec. 709 of the per-slot means; a one-channel binding is grey), where a
+        constant colour's is its channel mean. Set once the type has bound it (`range`)."""
+        m = np.asarray(self.range[2], np.float64)
+        return float(m @ LUMINANCE) if len(m) == 3 else float(m[0])
 
     def channel_values(self, width: int) -> np.ndarray:
         """(width, H*W) of the looked-up values (texture scale included) before offset/scale."""
@@ -186,7 +194,8 @@ class ComponentType:
     # name -> first slot (a number) or (first, end) (an RGB parameter) of ComponentRecord::p: the
     # record layout (bsdfs/component.h) that the default `pack` writes and textures bind to
     slots: dict = {}
-    no_textures: str | None = None  # why none of this type's parameters can be textured
+    # parameter -> why it cannot be textured (e.g. a precomputed table depends on it), for the error
+    untexturable: dict[str, str] = {}
     delta = False  # only delta lobes (no density): Whitted follows it, NEE skips it
 
     def validate(self, given: dict) -> dict:
@@ -235,7 +244,7 @@ class ComponentType:
         b = v if is_textured(v) else TexturedParam(v)
         if not self.texturable(k):
             ok = [n for n in self.params if self.texturable(n)]
-            why = f" ({self.no_textures})" if self.no_textures else ""
+            why = f" ({self.untexturable[k]})" if k in self.untexturable else ""
             raise SceneError(f"{self.name} component: parameter {k} cannot be textured{why} "
                              f"(texturable: {', '.join(ok) or 'none'})")
         if not hasattr(b.texture, "texels"):
@@ -261,7 +270,7 @@ class ComponentType:
         return b
 
     def texturable(self, k: str) -> bool:
-        return self.no_textures is None and k in self.slots and getattr(self.params.get(k), "textured", False)
+        return k in self.slots and getattr(self.params.get(k), "textured", False) and k not in self.untexturable
 
     def width(self, k: str) -> int:
         s = self.slots[k]

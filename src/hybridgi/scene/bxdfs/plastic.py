@@ -2,13 +2,27 @@
 (bsdfs/plastic.h). Defaults: polypropylene in air, as Mitsuba."""
 import numpy as np
 
-from .base import register, ComponentType, Flag, Positive, Reflectance
+from .base import register, ComponentType, Flag, Positive, Reflectance, is_textured
+
+
+def _mean(v) -> float:
+    """Mitsuba's Texture::mean(): a constant colour's channel mean, a bitmap's mean luminance."""
+    return v.mitsuba_mean() if is_textured(v) else float(np.mean(v))
 
 
 def specular_sampling_weight(p) -> float:
-    """Mitsuba's plastic sampling weight mean(s) / (mean(d) + mean(s)) (0.5 when both are black)."""
-    d, s = float(np.mean(p["diffuse_reflectance"])), float(np.mean(p["specular_reflectance"]))
+    """Mitsuba's plastic sampling weight mean(s) / (mean(d) + mean(s)) (0.5 when both are black),
+    from the parameters as given (textured ones too)."""
+    d, s = _mean(p["diffuse_reflectance"]), _mean(p["specular_reflectance"])
     return s / (d + s) if d + s > 0 else 0.5
+
+
+class PlasticBase(ComponentType):
+    """What plastic and rough_plastic share: the sampling weight among the constants that `pack`
+    and `side_data` see (from the textures' means, as Mitsuba)."""
+
+    def constants(self, p: dict) -> dict:
+        return {**super().constants(p), "specular_sampling_weight": specular_sampling_weight(p)}
 
 
 PLASTIC_PARAMS = {"diffuse_reflectance": Reflectance((0.5, 0.5, 0.5), "base colour", textured=True),
@@ -18,12 +32,12 @@ PLASTIC_PARAMS = {"diffuse_reflectance": Reflectance((0.5, 0.5, 0.5), "base colo
 
 
 @register
-class Plastic(ComponentType):
+class Plastic(PlasticBase):
     name = "plastic"
     params = dict(PLASTIC_PARAMS)
     slots = {"diffuse_reflectance": (0, 3), "specular_reflectance": (3, 6), "eta": 6}
 
     def pack(self, p):
         r = super().pack(p)
-        r[7] = specular_sampling_weight(p)  # from the textures' means where textured, as Mitsuba
+        r[7] = p["specular_sampling_weight"]  # (constants)
         return r
