@@ -18,6 +18,9 @@ hybridgi.load_file, rendered here with mi.load_file.
   xml_materials_maps.npz                  maps.xml (96x96, max_depth -1): small box
                                           thindielectric, bump-mapped back wall, normal-mapped
                                           roughplastic floor, a checkerboard-masked screen
+  xml_materials_textured_plastic.npz      textured_plastic.xml (96x96): roughplastics with bitmap
+                                          reflectances (back wall diffuse, large box specular,
+                                          small box diffuse; ../../textures/patches.png)
 
 Each scene is mi.cornell_box() (same to_world transforms) at 128x128 (the first three) or 96x96
 with a box rfilter, path max_depth 8 (maps.xml: -1, see its comment), the small box lifted by
@@ -50,10 +53,10 @@ LIFT = 1e-3
 
 # name -> spp per chunk (chunks: --chunks, default 32); glass is the noisiest.
 SPP = {"smooth": 512, "rough_blend": 256, "textured_rough_glass": 384, "plastic": 512, "beckmann": 384,
-       "maps": 512}
+       "maps": 512, "textured_plastic": 512}
 SEED_BASE = {"smooth": 30000, "rough_blend": 31000, "textured_rough_glass": 32000, "plastic": 33000,
-             "beckmann": 34000, "maps": 35000}
-RES = {"plastic": 96, "beckmann": 96, "maps": 96}  # else 128
+             "beckmann": 34000, "maps": 35000, "textured_plastic": 36000}
+RES = {"plastic": 96, "beckmann": 96, "maps": 96, "textured_plastic": 96}  # else 128
 MAX_DEPTH = {"maps": -1}  # else 8
 DESCRIPTION = {
     "smooth": "small-box dielectric(int_ior 1.5, ext_ior 1.0); large-box conductor(eta rgb [0.2, 0.92, 1.1], "
@@ -69,6 +72,10 @@ DESCRIPTION = {
     "maps": "small-box thindielectric(int_ior 1.5); back wall bumpmap(height.png raw, scale 0.12) over diffuse; floor "
             "normalmap(normal.png raw, use_shadowing_function false) over roughplastic(ggx, alpha 0.1); screen "
             "mask(checkerboard opacity 1/0, to_uv scale 3) over diffuse red",
+    "textured_plastic": "back wall roughplastic(ggx, alpha 0.25, diffuse_reflectance bitmap ../../textures/patches.png "
+                        "sRGB); large-box roughplastic(beckmann, alpha 0.15, int_ior 1.6, nonlinear, diffuse_reflectance "
+                        "[0.3, 0.5, 0.7], specular_reflectance bitmap patches.png raw); small-box roughplastic(ggx, alpha "
+                        "0.3, diffuse_reflectance bitmap patches.png sRGB, specular_reflectance 0.7)",
 }
 
 

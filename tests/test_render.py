@@ -4,7 +4,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy import stats
+from scipy import ndimage, stats
 
 import hybridgi as hg
 
@@ -29,13 +29,15 @@ def noise_variance(var, ref_se, ref_spp, spp):
 def compare_to_reference(img, var, name, spp, block=8, unlit_only=False):
     """(image mean, reference mean, squared-error ratio, block z-scores, min p) of a
     render against a stored Mitsuba reference. unlit_only skips pixels that see the
-    light (reference > 1), whose pixel-coverage noise would dominate the ratio."""
+    light (reference > 1) and their neighbours (a pixel the light's edge crosses can
+    average below 1 next to a dark ceiling), whose pixel-coverage noise would dominate
+    the ratio."""
     ref_mean, ref_se, ref_spp = load_reference(name)
     assert img.shape == ref_mean.shape
     # A relative floor of 1e-4 for pixels without noise (an emitter or environment seen
     # directly): Mitsuba's float32 accumulation leaves ~3e-6 relative rounding there.
     noise = noise_variance(var, ref_se, ref_spp, spp) + (1e-4 * ref_mean) ** 2
-    keep = ref_mean.max(axis=-1) < 1.0 if unlit_only else np.ones(img.shape[:2], bool)
+    keep = ~ndimage.binary_dilation(ref_mean.max(axis=-1) >= 1.0) if unlit_only else np.ones(img.shape[:2], bool)
     ratio = ((img - ref_mean) ** 2)[keep].sum() / noise[keep].sum()
     z = block_z(img, ref_mean, noise, b=block)
     return ref_mean, ratio, z, (2 * stats.norm.sf(np.abs(z))).min()
