@@ -1,6 +1,7 @@
 // Test hooks on BxDF components, BDPT's vertex sampling, the sample warps,
 // sample generators and texture lookups (chi-square and exactness tests).
 #include "bindings/common.h"
+#include "bindings/options.h"
 #include "hybridgi/bsdfs/components.h"
 #include "hybridgi/core/sampler.h"
 #include "hybridgi/core/sampling.h"
@@ -157,7 +158,7 @@ nb::tuple bdpt_vertex_eval(In<uint8_t> recs, In<float> wo_, In<float> wi_, bool 
 void bind_testing_bsdf(nb::module_& m) {
     m.def("sampler_points", [](const std::string& type, u64 seed, u64 pixel, u64 first, u64 count,
                                const std::string& pattern) {
-        require(type == "independent" || type == "sobol", "sampler must be 'independent' or 'sobol'");
+        const u32 kind = option_value(kSamplerOptions, type, "sampler");
         size_t dims = 0;
         for (char c : pattern) {
             require(c == '1' || c == '2', "pattern: '1' (next_float) or '2' (next_2d) per draw");
@@ -165,7 +166,7 @@ void bind_testing_bsdf(nb::module_& m) {
         }
         std::vector<float> out(count * dims);
         for (u64 i = 0; i < count; ++i) {
-            Sampler smp = make_sampler(type == "sobol" ? kSamplerSobol : kSamplerIndependent, seed, pixel, first + i);
+            Sampler smp = make_sampler(kind, seed, pixel, first + i);
             float* o = out.data() + i * dims;
             for (char c : pattern) {
                 if (c == '1') *o++ = smp.next_float();
