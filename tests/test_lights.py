@@ -15,6 +15,7 @@ from scipy import stats
 import hybridgi as hg
 from hybridgi._core import testing
 import hybridgi.scene.shapes as shapes
+from hybridgi.scene.storage import light_view
 
 from chi2 import ChiSquareTest, SphericalDomain
 
@@ -260,9 +261,9 @@ def test_light_power_by_monte_carlo(env):
     recs = s._storages._light_recs
     for k, kind in enumerate(kinds):
         if kind in ("point", "spot"):
-            c, rad, tol = recs[k]["position"].astype(np.float64), 0.5, 0.0
+            c, rad, tol = light_view(recs[k:k + 1], kind)["position"][0].astype(np.float64), 0.5, 0.0
         elif kind == "area":
-            c, rad, tol = recs[k]["position"] * 0 + center, 2.5 * r, 0.0  # a sphere around the whole scene
+            c, rad, tol = center, 2.5 * r, 0.0  # a sphere around the whole scene
         else:  # infinite: the flux into the scene's bounding sphere (the core's definition)
             c, rad, tol = center, r, (0.01 if kind == "sky" else 0.002)  # sky: 4x4-point quadrature of the table
         n = 2_000_000 if kind == "spot" else 200_000  # few points on the sphere see the spot's cone

@@ -69,6 +69,11 @@ def test_light_registry_matches_the_core():
     assert len(set(tags)) == len(tags)
 
 
+def _core_layouts():
+    from hybridgi._core import record_layouts
+    return record_layouts()
+
+
 def test_shape_and_integrator_registries_match_the_core():
     core_shapes = record_dtypes()["shapes"]
     for name, cls in SHAPE_TYPES.items():
@@ -142,13 +147,67 @@ def test_every_light_type_round_trips_through_its_own_spec(tmp_path):
 
 
 def test_light_records_come_from_the_type():
-    dtype, consts = record_dtypes()["LightRecord"], record_dtypes()["constants"]
+    lay = record_dtypes()
+    consts = lay["constants"]
     from hybridgi.scene.lights import light_record
+    from hybridgi.scene.storage import light_view
     m = np.eye(4)
     m[:3, 3] = (1, 2, 3)
     n = hg.Node("spot", kernel=hg.SpotLightKernel(4.0, 40.0, 20.0), transform=m)
-    r = light_record(n, dtype, consts)
-    assert r["type"] == consts["LIGHT_SPOT"]
-    assert np.allclose(r["position"], (1, 2, 3)) and np.allclose(r["direction"], (0, 0, 1))
+    rec = np.array([light_record(n, lay)], lay["LightRecord"])
+    assert rec["type"][0] == consts["LIGHT_SPOT"]
+    r = light_view(rec, "spot")[0]
+    assert np.allclose(r["position"], (1, 2, 3)) and np.allclose(r["axis"], (0, 0, 1))
     assert np.isclose(r["cutoff"], np.radians(40.0)) and np.isclose(r["beam"], np.radians(20.0))
-    assert np.allclose(r["value"], 4.0)
+    assert np.allclose(r["intensity"], 4.0)
+
+
+def test_each_light_type_has_its_own_payload_from_the_core():
+    """The payload dtypes are the core's (record_layouts()["light_payloads"], one per registered
+    light type, from the HG_<NAME>_LIGHT_FIELDS list in its file), laid inside LightRecord's
+    payload words; no type reuses another's meaning under a generic name."""
+    raw = _core_layouts()
+    lay = record_dtypes()
+    size, head = raw["LightRecord"]
+    assert [f[0] for f in head] == ["type", "flags", "payload"] and size == 128
+    payload_off = head[2][1]
+    payload_bytes = head[2][3] * 4
+    assert set(raw["light_payloads"]) == set(lay["lights"])  # every light type, by its registered name
+    for name, (psize, fields) in raw["light_payloads"].items():
+        assert 0 < psize <= payload_bytes, name
+        assert all(o + 4 * k <= psize for _, o, _, k in fields), name
+        full = lay["light_records"][name]
+        assert full.itemsize == size and full.names[:2] == ("type", "flags")
+        for f, off, _fmt, _k in fields:
+            assert full.fields[f][1] == payload_off + off, (name, f)
+    names = {n: {f[0] for f in p[1]} for n, p in raw["light_payloads"].items()}
+    for name in ("point", "spot", "directional", "envmap", "sky"):
+        assert not (names[name] & {"value", "frame", "width", "height"}), (name, names[name])
+    assert {"turbidity", "sky_scale", "sun_scale", "ground_albedo", "sun_direction"} <= names["sky"]
+    assert {"intensity", "position"} <= names["point"] and "irradiance" in names["directional"]
+    assert "radiance" in names["area"] and "radiance" in names["shape"] and "scale" in names["envmap"]
+    # A name several types use means one thing: same format and size everywhere, and only these
+    # (a new shared name must be added here on purpose).
+    by_name = {}
+    for n, (_, fields) in raw["light_payloads"].items():
+        for f, _off, fmt, k in fields:
+            by_name.setdefault(f, set()).add((fmt, k))
+    assert all(len(v) == 1 for v in by_name.values()), by_name
+    shared = {f for f in by_name if sum(f in v for v in names.values()) > 1}
+    assert shared == {"radiance", "position", "intensity", "to_world"}, shared
+
+
+def test_fill_with_a_field_its_type_does_not_declare_is_refused():
+    """A light module writing a name its C++ payload does not have gets a SceneError naming the
+    type and its fields (negative control: the same module with the right name works)."""
+    from hybridgi.scene.lights import light_record
+
+    class Wrong(hg.PointLightKernel):
+        def fill(self, r, m, c):
+            r["value"] = self.intensity  # the old shared field: no longer any type's
+
+    lay = record_dtypes()
+    with pytest.raises(SceneError, match=r"light type 'point': its record has no field 'value'.*intensity"):
+        light_record(hg.Node("p", kernel=Wrong(1.0)), lay)
+    ok = light_record(hg.Node("p", kernel=hg.PointLightKernel(1.0)), lay)
+    assert ok["type"] == lay["constants"]["LIGHT_POINT"]

@@ -330,8 +330,8 @@ class LightScene:
         self.lights = []
         rows = []
         for k, spec in enumerate(lights):
-            row = {"type": 0, "flags": 0, "tri_offset": 0, "tri_count": 0, "value": spec["value"], "position": (0, 0, 0)}
             if spec["type"] == "area":
+                row = {"radiance": spec["value"]}
                 tris = [np.asarray(t, dtype=np.float32).astype(np.float64) for t in spec["tris"]]
                 ids = []
                 for t in tris:
@@ -347,7 +347,7 @@ class LightScene:
                 areas = [0.5 * np.linalg.norm(np.cross(t[1] - t[0], t[2] - t[0])) for t in tris]
                 self.lights.append(dict(spec, tris=tris, area=float(sum(areas))))
             else:
-                row.update(type=self.consts["LIGHT_POINT"], position=spec["position"])
+                row = {"type": self.consts["LIGHT_POINT"], "intensity": spec["value"], "position": spec["position"]}
                 self.lights.append(dict(spec))
             rows.append(row)
         # power: pi * A * sum(L) for a diffuse area light (twice that if two-sided), 4 pi * sum(I)
@@ -359,14 +359,21 @@ class LightScene:
                             if l["type"] == "area" else 4 * math.pi * sum(l["value"]) for l in self.lights])
         self.p_sel = sel / sel.sum()
 
-        size, fields = L["LightRecord"]
-        dt = np.dtype({"names": [f[0] for f in fields],
-                       "formats": [(f[2], (f[3],)) if f[3] > 1 else f[2] for f in fields],
-                       "offsets": [f[1] for f in fields], "itemsize": size})
-        recs = np.zeros(len(rows), dt)
+        # Each record through its type's payload layout, as the core exports it.
+        size, head = L["LightRecord"]
+        at = {f[0]: f[1] for f in head}["payload"]
+        names = {t: n for n, t in L["lights"].items()}
+
+        def typed(name):
+            fields = [f for f in head if f[0] != "payload"] + [(f[0], at + f[1], f[2], f[3]) for f in L["light_payloads"][name][1]]
+            return np.dtype({"names": [f[0] for f in fields],
+                             "formats": [(f[2], (f[3],)) if f[3] > 1 else f[2] for f in fields],
+                             "offsets": [f[1] for f in fields], "itemsize": size})
+        recs = np.zeros(len(rows), np.dtype((np.void, size)))
         for i, row in enumerate(rows):
+            r = recs[i:i + 1].view(typed(names[row["type"]]))
             for key, val in row.items():
-                recs[i][key] = val
+                r[0][key] = val
         from hybridgi.scene.storage import MaterialStorage
         mats, comps, texs, texels = MaterialStorage().records()  # the default material (one Lambert component)
         self.arrays = dict(

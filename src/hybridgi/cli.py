@@ -477,7 +477,7 @@ def info(scene, lenient):
 
     from .render import SerializedScene
     from .scene.graph import MeshKernel
-    from .scene.storage import SceneStorages, record_dtypes
+    from .scene.storage import SceneStorages, light_view, record_dtypes
 
     sc = _load(_load_scene, scene, lenient)
     rows = [("scene", f"{sc.name} ({scene})")]
@@ -502,7 +502,7 @@ def info(scene, lenient):
     c = record_dtypes()["constants"]
     tri = a["tri_material"] != c["FREED_TRIANGLE"]
     lights = a["lights"]
-    area = lights[lights["type"] == c["LIGHT_AREA"]]
+    area = light_view(lights[lights["type"] == c["LIGHT_AREA"]], "area")
     point = int(np.count_nonzero(lights["type"] == c["LIGHT_POINT"]))
     spot = int(np.count_nonzero(lights["type"] == c["LIGHT_SPOT"]))
     directional = int(np.count_nonzero(lights["type"] == c["LIGHT_DIRECTIONAL"]))

@@ -6,6 +6,7 @@
 #include "hybridgi/bsdfs/components.h"
 #include "hybridgi/bvh/traverse.h"
 #include "hybridgi/integrators/common.h"
+#include "hybridgi/lights/light.h"
 
 namespace hg::bind {
 
@@ -30,6 +31,22 @@ template <> constexpr const char* numpy_format<float>() { return "f4"; }
         d[#Record] = nb::make_tuple(sizeof(R), fields); \
     }
 
+// Each light type's payload (lights/<name>.h), by its registered name: offsets within
+// LightRecord::payload.
+template <u32... T> nb::dict light_payload_layouts(std::integer_sequence<u32, T...>) {
+    nb::dict d;
+    auto one = [&](auto tag) {
+        using P = typename LightOf<decltype(tag)::value>::type::Payload;
+        nb::list fields;
+        P::visit_fields([&](const char* name, size_t offset, auto* type, size_t n) {
+            fields.append(nb::make_tuple(name, offset, numpy_format<std::remove_pointer_t<decltype(type)>>(), n));
+        });
+        d[kLightNames[decltype(tag)::value].name] = nb::make_tuple(sizeof(P), fields);
+    };
+    (one(std::integral_constant<u32, T>{}), ...);
+    return d;
+}
+
 nb::dict record_layouts() {
     nb::dict d;
     HG_LAYOUT(d, MaterialRecord, HG_MATERIAL_RECORD_FIELDS)
@@ -37,6 +54,7 @@ nb::dict record_layouts() {
     HG_LAYOUT(d, ComponentRecord, HG_COMPONENT_RECORD_FIELDS)
     HG_LAYOUT(d, TextureRecord, HG_TEXTURE_RECORD_FIELDS)
     HG_LAYOUT(d, ShapeRecord, HG_SHAPE_RECORD_FIELDS)
+    d["light_payloads"] = light_payload_layouts(std::make_integer_sequence<u32, kLightTypeCount>{});
     // name -> tag of each closed set, from the generated tables (core/type_registry.h)
     auto names = [](const auto& table) {
         nb::dict t;

@@ -170,7 +170,8 @@ nb::dict Renderer::set_scene(nb::dict arrays, const std::string& light_selection
     const i32 env_light = ls.env_light;
 
     for (size_t k = 0; k < S; ++k)
-        require(shapes_[k].light < 0 || (lights_[shapes_[k].light].type == kLightShape && lights_[shapes_[k].light].shape == k),
+        require(shapes_[k].light < 0 || (lights_[shapes_[k].light].type == kLightShape &&
+                                         ShapeAreaLight::shape_of(lights_[shapes_[k].light]) == k),
                 "shape " + std::to_string(k) + ": its light is not a shape light of this shape");
 
     view_ = SceneView{};

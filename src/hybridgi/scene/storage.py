@@ -23,7 +23,7 @@ from ..errors import SceneError, SceneWarning
 from ..math.transform import apply_linear
 from .analytic import ShapeKernel
 from .graph import Material, MeshKernel, Node, Scene
-from .lights import LightKernel, light_record
+from .lights import LightKernel, light_record, new_light_record
 from .lights.envmap import EnvmapKernel
 
 FREED = np.uint32(0xFFFFFFFF)  # tri_material of a freed triangle slot: the BVH skips it
@@ -31,8 +31,17 @@ FREED = np.uint32(0xFFFFFFFF)  # tri_material of a freed triangle slot: the BVH 
 _layouts = None
 
 
+def _dtype(size: int, fields, base: int = 0) -> np.dtype:
+    return np.dtype({"names": [f[0] for f in fields],
+                     "formats": [f[2] if f[3] == 1 else (f[2], (f[3],)) for f in fields],
+                     "offsets": [base + f[1] for f in fields], "itemsize": size})
+
+
 def record_dtypes() -> dict:
-    """NumPy dtypes of the core's records, built from the layouts the core reports."""
+    """NumPy dtypes of the core's records, built from the layouts the core reports. Lights have
+    one dtype per type besides the generic LightRecord (header + raw payload words):
+    "light_payloads"[name] is the type's payload (lights/<name>.h, offsets within the payload) and
+    "light_records"[name] the whole record seen through it (header fields + payload fields)."""
     global _layouts
     if _layouts is None:
         from .._core import record_layouts  # not `from .. import _core`: import-linter reads that as the facade
@@ -40,14 +49,20 @@ def record_dtypes() -> dict:
         # name -> tag of each closed set: generated from the C++ types' HG_REGISTER lines
         _layouts = {k: dict(raw[k]) for k in ("constants", "components", "shapes", "lights", "integrators")}
         for name in ("MaterialRecord", "ComponentRecord", "TextureRecord", "LightRecord", "ShapeRecord"):
-            size, fields = raw[name]
-            _layouts[name] = np.dtype({
-                "names": [f[0] for f in fields],
-                "formats": [f[2] if f[3] == 1 else (f[2], (f[3],)) for f in fields],
-                "offsets": [f[1] for f in fields],
-                "itemsize": size,
-            })
+            _layouts[name] = _dtype(*raw[name])
+        size, head = raw["LightRecord"]
+        at = {f[0]: f[1] for f in head}["payload"]
+        head = [f for f in head if f[0] != "payload"]
+        _layouts["light_payloads"] = {n: _dtype(*p) for n, p in raw["light_payloads"].items()}
+        _layouts["light_records"] = {n: _dtype(size, head + [(f[0], at + f[1], f[2], f[3]) for f in p[1]])
+                                     for n, p in raw["light_payloads"].items()}
     return _layouts
+
+
+def light_view(records: np.ndarray, name: str) -> np.ndarray:
+    """Light records (LightRecord dtype) seen through the payload of light type `name` (the
+    core's name: "area", "sky", ...); only meaningful for the records of that type."""
+    return records.view(record_dtypes()["light_records"][name])
 
 
 class RangePool:
@@ -471,31 +486,29 @@ class LightStorage(Storage):
                              f"{', '.join(repr(e) for e in envs)} are all environments")
         for node in self.nodes.values():
             if isinstance(node.kernel, LightKernel):
-                recs.append(light_record(node, lay["LightRecord"], c))
+                recs.append(light_record(node, lay))
                 continue
             if isinstance(node.kernel, ShapeKernel):
                 if node.emitter is not None:
-                    r = np.zeros((), lay["LightRecord"])
-                    r["type"] = c["LIGHT_SHAPE"]
+                    rec, r = new_light_record("shape", lay)
                     r["flags"] = c["LIGHT_TWO_SIDED"] if node.emitter.two_sided else 0
-                    r["value"] = node.emitter.radiance
+                    r["radiance"] = node.emitter.radiance
                     slot = self.shapes.slot(node)
                     r["shape"] = slot
                     self.shapes.records.cols["rec"][slot]["light"] = len(recs)
-                    recs.append(r)
+                    recs.append(rec)
                 continue
             t0, nt = self.meshes.triangle_range(node)
             for mask, rad, two_sided in self.emission_groups(node):
                 ids = (t0 + np.nonzero(mask)[0]).astype(np.uint32)
                 if len(ids) == 0:
                     continue
-                r = np.zeros((), lay["LightRecord"])
-                r["type"] = c["LIGHT_AREA"]
+                rec, r = new_light_record("area", lay)
                 r["flags"] = c["LIGHT_TWO_SIDED"] if two_sided else 0
                 r["tri_offset"], r["tri_count"] = ntris, len(ids)
-                r["value"] = rad
+                r["radiance"] = rad
                 light_col[ids] = len(recs)
-                recs.append(r)
+                recs.append(rec)
                 tris.append(ids)
                 ntris += len(ids)
         rec = np.array(recs, lay["LightRecord"]) if recs else np.zeros(0, lay["LightRecord"])
@@ -592,7 +605,7 @@ class SceneStorages:
             lights = lights.copy()
             c = record_dtypes()["constants"]
             for i in np.nonzero(lights["type"] == c["LIGHT_ENVMAP"])[0]:
-                lights[i]["texture"] = self.materials.texture_index[id(env[0])]
+                light_view(lights[i:i + 1], "envmap")["texture"] = self.materials.texture_index[id(env[0])]
         return {
             "positions": v.view("positions"),
             "normals": v.view("normals") if self.meshes.any_normals else None,

@@ -67,34 +67,36 @@ struct ShapePrim {
 };
 
 // ---- lights (closed set; one file per type in lights/)
-enum LightFlags : u32 { kLightTwoSided = 1u, kLightSunUniform = 2u /* sky: uniform sun disk */ };
+enum LightFlags : u32 { kLightTwoSided = 1u /* area, shape */, kLightSunUniform = 2u /* sky: uniform sun disk */ };
 
-// value: area, shape, constant: radiance W/(m^2 sr); point, spot: intensity W/sr;
-// directional: irradiance W/m^2. sky (lights/sky.h): value = ground albedo,
-// position = (turbidity, sky_scale, sun_scale), direction = unit sun direction in
-// the light's frame (+z the zenith), cutoff = the sun's half aperture (radians),
-// frame = to_world; cdf_offset = its data block (filled by the core).
-#define HG_LIGHT_RECORD_FIELDS(F, H)                                                             \
-    F(u32, type, 1)                                                                              \
-    F(u32, flags, 1)                                                                             \
-    F(u32, tri_offset, 1)   /* area (triangle meshes): first entry in light_tris */              \
-    F(u32, tri_count, 1)    /* area: number of triangles */                                      \
-    F(float, value, 3)                                                                           \
-    F(float, position, 3)   /* point, spot: world position */                                    \
-    F(float, area, 1)       /* area, shape: total surface area (filled by the core) */           \
-    F(u32, cdf_offset, 1)   /* area: first of tri_count+1 CDF entries (filled by the core) */    \
-    F(float, direction, 3)  /* spot: beam axis; directional: direction of travel (unit, world) */ \
-    F(float, cos_cutoff, 1) /* spot: cosine of the cutoff angle */                               \
-    F(float, cutoff, 1)     /* spot: cutoff and full-intensity angles (radians) */               \
-    F(float, beam, 1)                                                                            \
-    F(u32, shape, 1)        /* shape area light: index into SceneView::shapes */                 \
-    H(float, reserved, 1)                                                                        \
-    F(float, frame, 9)      /* envmap: to_world rotation, row-major (local y is the map's pole) */ \
-    F(u32, texture, 1)      /* envmap: texture index (lat-long radiance) */                      \
-    H(u32, width, 1)        /* envmap: texture size; sky: sampling table size (the core) */       \
-    H(u32, height, 1)
+// A light record is a common header (type, flags) and the type's payload: the
+// fields its own file declares once (HG_LIGHT_PAYLOAD in lights/<name>.h), with
+// names that say what they are; no field is shared between types. Python writes
+// the payload by those names (record_layouts()["light_payloads"][name]).
+constexpr u32 kLightPayloadWords = 30;
+#define HG_LIGHT_RECORD_FIELDS(F, H)                                                          \
+    F(u32, type, 1)                                                                           \
+    F(u32, flags, 1)                                                                          \
+    F(u32, payload, kLightPayloadWords) /* the type's payload struct (lights/<name>.h) */
 struct LightRecord { HG_LIGHT_RECORD_FIELDS(HG_RECORD_MEMBER, HG_RECORD_MEMBER) };
 static_assert(sizeof(LightRecord) == 128, "LightRecord layout");
+
+// A light type's payload struct from its field list, checked to fit the record.
+#define HG_LIGHT_PAYLOAD(Name, FIELDS)                                                           \
+    HG_RECORD_STRUCT(Name, FIELDS);                                                              \
+    static_assert(sizeof(Name) <= sizeof(LightRecord::payload) && alignof(Name) <= alignof(u32), \
+                  #Name ": the payload does not fit LightRecord::payload (grow kLightPayloadWords)")
+
+// The payload of type P out of a record (and, on the host, back into it). A copy, not a
+// cast, so no aliasing rule is broken; compilers fold it into loads of the fields used.
+template <class P> HG_HD HG_INLINE P light_payload(const LightRecord& l) {
+    P p;
+    __builtin_memcpy(&p, l.payload, sizeof(P));
+    return p;
+}
+template <class P> HG_HD HG_INLINE void set_light_payload(LightRecord& l, const P& p) {
+    __builtin_memcpy(l.payload, &p, sizeof(P));
+}
 
 // ---- integrators (closed set; one file per type in integrators/): the
 // configurations of the paper's pipeline (§3, Fig. 1)

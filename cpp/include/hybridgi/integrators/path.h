@@ -44,7 +44,7 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Sampler& rng, cons
         if (sh.light >= 0 && !(hide && depth == 0)) {
             const LightRecord& l = s.lights[sh.light];
             if (AreaLight::emits_towards(l, sh.ng, wo_world)) {
-                Vec3f Le = vec3(l.value[0], l.value[1], l.value[2]);
+                Vec3f Le = surface_emitter_radiance(l);
                 float w = 1.f;
                 if (!prev_delta)
                     w = power_heuristic(prev_bsdf_pdf, light_pdf(s, (u32)sh.light, prev_p, sh.p, sh.ng, ray.d, all_lights));

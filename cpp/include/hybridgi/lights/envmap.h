@@ -17,19 +17,28 @@
 
 namespace hg {
 
+#define HG_ENVMAP_LIGHT_FIELDS(F, H)                                                          \
+    F(float, scale, 3)     /* RGB factor on the texels */                                      \
+    F(float, to_world, 9)  /* rotation, row-major (local y is the map's pole) */               \
+    F(u32, texture, 1)     /* texture index of the lat-long radiance */                        \
+    H(u32, width, 1)       /* the texture's size (the core) */                                 \
+    H(u32, height, 1)                                                                          \
+    H(u32, cdf_offset, 1)  /* marginal then conditional CDFs in light_tri_cdf (the core) */
+HG_LIGHT_PAYLOAD(EnvmapPayload, HG_ENVMAP_LIGHT_FIELDS);
+
 struct EnvmapLight {
+    using Payload = EnvmapPayload;
     HG_HD HG_INLINE static Vec3f local_dir(float u, float v) {
         float theta = kPi * v, phi = 2.f * kPi * u;
         float st = sinf(theta);
         return {sinf(phi) * st, cosf(theta), -cosf(phi) * st};
     }
-    HG_HD HG_INLINE static Vec3f to_world(const LightRecord& l, Vec3f d) {
-        const float* m = l.frame;
+    // A frame's rotation m (row-major 3x3) applied to d, and its inverse (the frame is orthonormal).
+    HG_HD HG_INLINE static Vec3f to_world(const float* m, Vec3f d) {
         return {m[0] * d.x + m[1] * d.y + m[2] * d.z, m[3] * d.x + m[4] * d.y + m[5] * d.z,
                 m[6] * d.x + m[7] * d.y + m[8] * d.z};
     }
-    HG_HD HG_INLINE static Vec3f to_local(const LightRecord& l, Vec3f d) {  // the frame is orthonormal
-        const float* m = l.frame;
+    HG_HD HG_INLINE static Vec3f to_local(const float* m, Vec3f d) {
         return {m[0] * d.x + m[3] * d.y + m[6] * d.z, m[1] * d.x + m[4] * d.y + m[7] * d.z,
                 m[2] * d.x + m[5] * d.y + m[8] * d.z};
     }
@@ -42,37 +51,42 @@ struct EnvmapLight {
     // Mitsuba 3's envmap: columns are texel centres (u W - 1/2, wrapping), but rows
     // span the poles, row j at v = j / (H - 1), so v maps to the texture's
     // centre-based coordinate (v (H - 1) + 1/2) / H.
+    HG_HD HG_INLINE static Vec3f radiance_of(const SceneView& s, const Payload& q, Vec3f w) {
+        Vec2f uv = uv_of(to_local(q.to_world, w));
+        uv.y = (minf(uv.y * (q.height - 1), (float)(q.height - 1)) + 0.5f) / q.height;
+        Rgba c = texture_lookup(s.textures, q.texture, uv);
+        return Vec3f{c.r, c.g, c.b} * Vec3f{q.scale[0], q.scale[1], q.scale[2]};
+    }
     HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, const LightRecord& l, Vec3f w) {
-        Vec2f uv = uv_of(to_local(l, w));
-        uv.y = (minf(uv.y * (l.height - 1), (float)(l.height - 1)) + 0.5f) / l.height;
-        Rgba c = texture_lookup(s.textures, l.texture, uv);
-        return Vec3f{c.r, c.g, c.b} * Vec3f{l.value[0], l.value[1], l.value[2]};
+        return radiance_of(s, light_payload<Payload>(l), w);
     }
     HG_HD HG_INLINE static float pdf_dir(const SceneView& s, const LightRecord& l, Vec3f w) {
-        Vec3f d = to_local(l, w);
+        const Payload q = light_payload<Payload>(l);
+        Vec3f d = to_local(q.to_world, w);
         Vec2f uv = uv_of(d);
         float st = sqrtf(d.x * d.x + d.z * d.z);  // sin(theta), exact near the poles
         if (st <= 0.f) return 0.f;
-        u32 x = (u32)minf(uv.x * l.width, (float)(l.width - 1)), y = (u32)minf(uv.y * l.height, (float)(l.height - 1));
-        const float* marg = s.light_tri_cdf + l.cdf_offset;
-        const float* row = marg + (l.height + 1) + (u64)y * (l.width + 1);
-        float p = (marg[y + 1] - marg[y]) * (row[x + 1] - row[x]) * l.width * l.height;
+        u32 x = (u32)minf(uv.x * q.width, (float)(q.width - 1)), y = (u32)minf(uv.y * q.height, (float)(q.height - 1));
+        const float* marg = s.light_tri_cdf + q.cdf_offset;
+        const float* row = marg + (q.height + 1) + (u64)y * (q.width + 1);
+        float p = (marg[y + 1] - marg[y]) * (row[x + 1] - row[x]) * q.width * q.height;
         return p / (2.f * kPi * kPi * st);
     }
     HG_HD HG_INLINE static LightSample sample(const SceneView& s, const LightRecord& l, Vec3f, Vec2f u) {
+        const Payload q = light_payload<Payload>(l);
         LightSample ls{};
-        const float* marg = s.light_tri_cdf + l.cdf_offset;
+        const float* marg = s.light_tri_cdf + q.cdf_offset;
         float pm, ur;
-        u32 y = DiscreteView{marg, l.height}.sample(u.x, &pm, &ur);
+        u32 y = DiscreteView{marg, q.height}.sample(u.x, &pm, &ur);
         float pc, uc;
-        u32 x = DiscreteView{marg + (l.height + 1) + (u64)y * (l.width + 1), l.width}.sample(u.y, &pc, &uc);
-        Vec3f d = local_dir((x + uc) / l.width, (y + ur) / l.height);
+        u32 x = DiscreteView{marg + (q.height + 1) + (u64)y * (q.width + 1), q.width}.sample(u.y, &pc, &uc);
+        Vec3f d = local_dir((x + uc) / q.width, (y + ur) / q.height);
         float st = sqrtf(d.x * d.x + d.z * d.z);  // sin(theta), exact near the poles
         if (!(st > 0.f) || !(pm * pc > 0.f)) return ls;
-        ls.wi = to_world(l, d);
+        ls.wi = to_world(q.to_world, d);
         ls.dist = kInf;
-        ls.pdf = pm * pc * l.width * l.height / (2.f * kPi * kPi * st);
-        ls.value = radiance(s, l, ls.wi);
+        ls.pdf = pm * pc * q.width * q.height / (2.f * kPi * kPi * st);
+        ls.value = radiance_of(s, q, ls.wi);
         ls.delta = false;
         return ls;
     }
@@ -92,9 +106,10 @@ struct EnvmapLight {
     // weights luminance * sin(theta); power from the radiance integral over the sphere.
     static double setup(LightRecord& l, u32 k, const LightSetupInputs& in, LightSetup* out) {
         claim_environment(k, out);
-        light_require(l.texture < in.textures.count, light_name(k) + ": envmap texture index out of range");
-        const TextureRecord& tr = in.textures.records[l.texture];
-        l.width = tr.width; l.height = tr.height;
+        Payload q = light_payload<Payload>(l);
+        light_require(q.texture < in.textures.count, light_name(k) + ": envmap texture index out of range");
+        const TextureRecord& tr = in.textures.records[q.texture];
+        q.width = tr.width; q.height = tr.height;
         std::vector<double> rows(tr.height), cond(tr.width);
         std::vector<std::vector<float>> conds(tr.height);
         for (u32 y = 0; y < tr.height; ++y) {
@@ -109,19 +124,20 @@ struct EnvmapLight {
             rows[y] = rs;
         }
         auto marg = normalized_cdf(rows);
-        l.cdf_offset = (u32)out->cdf.size();
+        q.cdf_offset = (u32)out->cdf.size();
+        set_light_payload(l, q);
         out->cdf.insert(out->cdf.end(), marg.begin(), marg.end());
         for (auto& c : conds) out->cdf.insert(out->cdf.end(), c.begin(), c.end());
         float r = in.scene_radius;
-        return kPi * r * r * radiance_integral(l, in.textures);
+        return kPi * r * r * radiance_integral(q, in.textures);
     }
     // Integral of R + G + B of the radiance over the sphere, from the kernel's own lookup at S x S
     // points per texel cell (about 4M lookups, S in [2, 64]: fine enough for nearest-filtered
     // maps, whose texel edges do not fall on cell edges).
-    static double radiance_integral(const LightRecord& l, const TextureView& tv) {
+    static double radiance_integral(const Payload& q, const TextureView& tv) {
         SceneView s{};
         s.textures = tv;
-        const u32 W = l.width, H = l.height;
+        const u32 W = q.width, H = q.height;
         const u32 S = (u32)std::clamp(std::sqrt(4.0e6 / ((double)W * H)), 2.0, 64.0);
         double sum = 0;
         for (u32 y = 0; y < H; ++y)
@@ -130,7 +146,7 @@ struct EnvmapLight {
                 double row = 0;
                 for (u32 x = 0; x < W; ++x)
                     for (u32 b = 0; b < S; ++b) {
-                        Vec3f L = radiance(s, l, to_world(l, local_dir((x + (b + 0.5f) / S) / W, v)));
+                        Vec3f L = radiance_of(s, q, to_world(q.to_world, local_dir((x + (b + 0.5f) / S) / W, v)));
                         row += L.x + L.y + L.z;
                     }
                 sum += row * std::sin(kPi * v);

@@ -36,6 +36,22 @@ struct LightEmission {
     bool valid;
 };
 
+// Diffuse surface emitters (area.h on triangle meshes, shape_area.h on shapes) begin their
+// payloads with these fields, so a hit's emission is read without dispatching on the type.
+#define HG_SURFACE_EMITTER_FIELDS(F, H) \
+    F(float, radiance, 3) /* W/(m^2 sr) */
+HG_LIGHT_PAYLOAD(SurfaceEmitter, HG_SURFACE_EMITTER_FIELDS);
+
+// Whether a diffuse emitter of normal n sends light along w_out (both sides when two-sided).
+HG_HD HG_INLINE bool emits_towards(const LightRecord& l, Vec3f n, Vec3f w_out) {
+    return (l.flags & kLightTwoSided) ? true : dot(n, w_out) > 0.f;
+}
+// The radiance of a surface emitter (area or shape light) on its emitting side(s).
+HG_HD HG_INLINE Vec3f surface_emitter_radiance(const LightRecord& l) {
+    const SurfaceEmitter e = light_payload<SurfaceEmitter>(l);
+    return vec3(e.radiance[0], e.radiance[1], e.radiance[2]);
+}
+
 enum LightKind : u32 {
     kLightKindDeltaPosition = 1u,   // point, spot: cannot be hit, not seen by the camera
     kLightKindDeltaDirection = 2u,  // directional: cannot be hit

@@ -1,7 +1,7 @@
 // Host only (std::vector, exceptions): what a light type's static setup() gets and gives when
 // Renderer::set_scene prepares the lights (renderer/light_setup.cpp dispatches to the type's own
 // file through the registry). Each light file defines its setup() under #if !HG_DEVICE_CODE:
-// the core-filled fields of its record (areas, table offsets and sizes), CDF tables appended to
+// the core-filled (H) fields of its payload (areas, table offsets and sizes), CDF tables appended to
 // out->cdf, whether light sampling may pick it, and its power (W, R + G + B), which
 // power-proportional light selection uses. Never included by kernel code.
 #pragma once
@@ -60,7 +60,7 @@ inline void claim_environment(u32 k, LightSetup* out) {
     out->env_light = (i32)k;
 }
 
-// R + G + B of a record's value (radiance, intensity or irradiance, by type), summed in float.
-inline float value_sum(const LightRecord& l) { return l.value[0] + l.value[1] + l.value[2]; }
+// R + G + B of an RGB payload field (radiance, intensity or irradiance, by type), summed in float.
+inline float rgb_sum(const float (&v)[3]) { return v[0] + v[1] + v[2]; }
 
 }  // namespace hg

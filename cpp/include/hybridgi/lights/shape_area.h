@@ -15,10 +15,19 @@
 
 namespace hg {
 
+#define HG_SHAPE_LIGHT_FIELDS(F, H)                                                     \
+    HG_SURFACE_EMITTER_FIELDS(F, H) /* first: light_common.h */                           \
+    F(u32, shape, 1)  /* the emitting shape: index into SceneView::bvh.shapes */            \
+    H(float, area, 1) /* world surface area, for the power (the core) */
+HG_LIGHT_PAYLOAD(ShapePayload, HG_SHAPE_LIGHT_FIELDS);
+static_assert(offsetof(ShapePayload, radiance) == offsetof(SurfaceEmitter, radiance), "shape: the emitter fields first");
+
 struct ShapeAreaLight {
+    using Payload = ShapePayload;
+    HG_HD HG_INLINE static u32 shape_of(const LightRecord& l) { return light_payload<Payload>(l).shape; }
     HG_HD HG_INLINE static LightSample sample(const SceneView& s, const LightRecord& l, Vec3f x, Vec2f u) {
         LightSample ls{};
-        const ShapeRecord& r = s.bvh.shapes[l.shape];
+        const ShapeRecord& r = s.bvh.shapes[shape_of(l)];
         ShapeLightSample ss;
         if (!shape_sample(r, shape_data_of(s.bvh, r), x, u, &ss)) return ls;
         ls.p = ss.p;
@@ -30,23 +39,23 @@ struct ShapeAreaLight {
         bool front = dot(ls.n, ls.wi) < 0.f;
         if (!(front || (l.flags & kLightTwoSided))) return ls;
         ls.pdf = ss.pdf;
-        ls.value = vec3(l.value[0], l.value[1], l.value[2]);
+        ls.value = surface_emitter_radiance(l);
         ls.delta = false;
         return ls;
     }
 
     HG_HD HG_INLINE static float pdf(const SceneView& s, const LightRecord& l, Vec3f x, Vec3f p, Vec3f n, Vec3f w) {
-        const ShapeRecord& r = s.bvh.shapes[l.shape];
+        const ShapeRecord& r = s.bvh.shapes[shape_of(l)];
         return shape_pdf(r, shape_data_of(s.bvh, r), x, p, n, w);
     }
 
     static constexpr u32 kind = 0;
     HG_HD HG_INLINE static LightEmission sample_emission(const SceneView& s, const LightRecord& l, Vec2f up, Vec2f ud) {
         LightEmission e{};
-        const ShapeRecord& r = s.bvh.shapes[l.shape];
+        const ShapeRecord& r = s.bvh.shapes[shape_of(l)];
         if (!shape_sample_area(r, shape_data_of(s.bvh, r), up, &e.p, &e.n, &e.pdf_pos)) return e;
         e.d = sample_diffuse_emission_dir(l.flags, e.n, ud, &e.pdf_dir);
-        e.Le = vec3(l.value[0], l.value[1], l.value[2]);
+        e.Le = surface_emitter_radiance(l);
         e.valid = e.pdf_dir > 0.f && e.pdf_pos > 0.f;
         return e;
     }
@@ -54,10 +63,10 @@ struct ShapeAreaLight {
         return diffuse_emission_pdf_dir(l.flags, n, d);
     }
     HG_HD HG_INLINE static Vec3f emitted(const SceneView&, const LightRecord& l, Vec3f n, Vec3f d) {
-        return AreaLight::emits_towards(l, n, d) ? vec3(l.value[0], l.value[1], l.value[2]) : vec3(0.f);
+        return emits_towards(l, n, d) ? surface_emitter_radiance(l) : vec3(0.f);
     }
     HG_HD HG_INLINE static float pdf_emission_pos(const SceneView& s, const LightRecord& l, Vec3f, Vec3f n) {
-        const ShapeRecord& r = s.bvh.shapes[l.shape];
+        const ShapeRecord& r = s.bvh.shapes[shape_of(l)];
         return shape_pdf_area(r, shape_data_of(s.bvh, r), n);
     }
 #if !HG_DEVICE_CODE
@@ -67,12 +76,14 @@ struct ShapeAreaLight {
     // sampling (weight 0, so their light-sampling density is 0 and MIS gives the BSDF-sampled hit
     // full weight), and power 0 for the same reason.
     static double setup(LightRecord& l, u32 k, const LightSetupInputs& in, LightSetup* out) {
-        light_require(l.shape < in.num_shapes && in.shapes[l.shape].light == (i32)k,
+        Payload q = light_payload<Payload>(l);
+        light_require(q.shape < in.num_shapes && in.shapes[q.shape].light == (i32)k,
                       light_name(k) + ": shape index does not point back to this light");
-        const ShapeRecord& r = in.shapes[l.shape];
-        l.area = shape_object_area(r, in.shape_data + r.data_offset) * std::pow(std::fabs(det3(r.to_world)), 2.f / 3.f);
-        out->samplable[k] = l.area > 0.f;
-        return l.area * value_sum(l) * kPi * ((l.flags & kLightTwoSided) ? 2 : 1);
+        const ShapeRecord& r = in.shapes[q.shape];
+        q.area = shape_object_area(r, in.shape_data + r.data_offset) * std::pow(std::fabs(det3(r.to_world)), 2.f / 3.f);
+        set_light_payload(l, q);
+        out->samplable[k] = q.area > 0.f;
+        return q.area * rgb_sum(q.radiance) * kPi * ((l.flags & kLightTwoSided) ? 2 : 1);
     }
 #endif
 };

@@ -26,7 +26,20 @@
 
 namespace hg {
 
-// Offsets into a sky light's float block (s.light_tri_cdf + l.cdf_offset).
+#define HG_SKY_LIGHT_FIELDS(F, H)                                                              \
+    F(float, turbidity, 1)         /* in [1, 10] */                                             \
+    F(float, sky_scale, 1)         /* factors on the sky and the sun (0 turns one off) */       \
+    F(float, sun_scale, 1)                                                                      \
+    F(float, ground_albedo, 3)     /* RGB in [0, 1] */                                          \
+    F(float, sun_direction, 3)     /* towards the sun in the sky's frame (+z the zenith); unit (the core normalises) */ \
+    F(float, sun_half_aperture, 1) /* radians, in (0, pi/4) */                                  \
+    F(float, to_world, 9)          /* the sky's frame: rotation, row-major */                   \
+    H(u32, data_offset, 1)         /* its float block in light_tri_cdf (SkyData; the core) */   \
+    H(u32, table_width, 1)         /* the sampling table's size (the core) */                   \
+    H(u32, table_height, 1)
+HG_LIGHT_PAYLOAD(SkyPayload, HG_SKY_LIGHT_FIELDS);
+
+// Offsets into a sky light's float block (s.light_tri_cdf + its data_offset).
 enum SkyData : u32 {
     kSkyCoef = 0,                 // [3][9] A..I per channel (HW 2012 eq. 9)
     kSkyMean = 27,                // [3] mean radiance L_M, times sky_scale
@@ -43,6 +56,7 @@ enum SkyData : u32 {
 constexpr u32 kSunSegments = 45;
 
 struct SkyLight {
+    using Payload = SkyPayload;
     // Sky radiance (eq. 9) for cos(theta) >= 0 from the zenith, gamma from the
     // sun, q = sin^2(gamma / 2).
     HG_HD HG_INLINE static Vec3f sky(const float* D, float cos_t, float gamma, float q) {
@@ -83,12 +97,12 @@ struct SkyLight {
         }
         return L;
     }
-    HG_HD HG_INLINE static Vec3f sun_dir(const LightRecord& l) { return {l.direction[0], l.direction[1], l.direction[2]}; }
+    HG_HD HG_INLINE static Vec3f sun_dir(const Payload& sp) { return {sp.sun_direction[0], sp.sun_direction[1], sp.sun_direction[2]}; }
 
     // Radiance arriving along -d, d local.
-    HG_HD HG_INLINE static Vec3f radiance_local(const float* D, const LightRecord& l, Vec3f d) {
+    HG_HD HG_INLINE static Vec3f radiance_local(const float* D, const Payload& sp, Vec3f d) {
         if (!(d.z >= 0.f)) return vec3(0.f);
-        Vec3f e = d - sun_dir(l);
+        Vec3f e = d - sun_dir(sp);
         float c2 = dot(e, e), q = minf(0.25f * c2, 1.f);
         float gamma = 2.f * asinf(sqrtf(q));  // Mitsuba's unit_angle: exact near the sun
         Vec3f L = sky(D, d.z, gamma, q);
@@ -96,58 +110,63 @@ struct SkyLight {
         return L;
     }
     HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, const LightRecord& l, Vec3f w) {
-        return radiance_local(s.light_tri_cdf + l.cdf_offset, l, EnvmapLight::to_local(l, w));
+        const Payload sp = light_payload<Payload>(l);
+        return radiance_local(s.light_tri_cdf + sp.data_offset, sp, EnvmapLight::to_local(sp.to_world, w));
     }
 
     HG_HD HG_INLINE static Vec3f table_dir(float u, float v) {  // (phi / 2 pi, theta / (pi / 2)) -> local
         float theta = 0.5f * kPi * v, phi = 2.f * kPi * u, st = sinf(theta);
         return {st * cosf(phi), st * sinf(phi), cosf(theta)};
     }
-    HG_HD HG_INLINE static float table_pdf(const float* D, const LightRecord& l, Vec3f d) {
+    HG_HD HG_INLINE static float table_pdf(const float* D, const Payload& sp, Vec3f d) {
         float st = sqrtf(d.x * d.x + d.y * d.y);  // not sqrt(1 - z^2): exact near the zenith, where the table is sampled too
         if (!(d.z >= 0.f) || !(st > 0.f)) return 0.f;
         float u = atan2f(d.y, d.x) * (0.5f * kInvPi);
         if (u < 0.f) u += 1.f;
         float v = atan2f(st, d.z) * (2.f * kInvPi);
-        u32 x = (u32)minf(u * l.width, (float)(l.width - 1)), y = (u32)minf(v * l.height, (float)(l.height - 1));
+        const u32 W = sp.table_width, H = sp.table_height;
+        u32 x = (u32)minf(u * W, (float)(W - 1)), y = (u32)minf(v * H, (float)(H - 1));
         const float* marg = D + kSkyTable;
-        const float* row = marg + (l.height + 1) + (u64)y * (l.width + 1);
-        return (marg[y + 1] - marg[y]) * (row[x + 1] - row[x]) * l.width * l.height / (kPi * kPi * st);
+        const float* row = marg + (H + 1) + (u64)y * (W + 1);
+        return (marg[y + 1] - marg[y]) * (row[x + 1] - row[x]) * W * H / (kPi * kPi * st);
     }
-    HG_HD HG_INLINE static float pdf_local(const float* D, const LightRecord& l, Vec3f d) {
+    HG_HD HG_INLINE static float pdf_local(const float* D, const Payload& sp, Vec3f d) {
         float ps = D[kSunSelect], p = 0.f;
-        if (ps < 1.f) p = (1.f - ps) * table_pdf(D, l, d);
-        Vec3f e = d - sun_dir(l);
+        if (ps < 1.f) p = (1.f - ps) * table_pdf(D, sp, d);
+        Vec3f e = d - sun_dir(sp);
         if (ps > 0.f && dot(e, e) <= D[kSunChord2]) p += ps * D[kSunConePdf];
         return p;
     }
     HG_HD HG_INLINE static float pdf_dir(const SceneView& s, const LightRecord& l, Vec3f w) {
-        return pdf_local(s.light_tri_cdf + l.cdf_offset, l, EnvmapLight::to_local(l, w));
+        const Payload sp = light_payload<Payload>(l);
+        return pdf_local(s.light_tri_cdf + sp.data_offset, sp, EnvmapLight::to_local(sp.to_world, w));
     }
 
     HG_HD HG_INLINE static LightSample sample(const SceneView& s, const LightRecord& l, Vec3f, Vec2f u) {
+        const Payload sp = light_payload<Payload>(l);
         LightSample ls{};
-        const float* D = s.light_tri_cdf + l.cdf_offset;
+        const float* D = s.light_tri_cdf + sp.data_offset;
         float ps = D[kSunSelect];
         Vec3f d;
         if (u.x < ps) {  // uniform in the sun's cone: 1 - cos(theta) = u (1 - cos alpha)
             float h = (u.x / ps) * D[kSunOneMinusCos];
             float st = sqrtf(maxf(0.f, h * (2.f - h))), phi = 2.f * kPi * u.y;
-            d = Frame::from_normal(sun_dir(l)).to_world({st * cosf(phi), st * sinf(phi), 1.f - h});
+            d = Frame::from_normal(sun_dir(sp)).to_world({st * cosf(phi), st * sinf(phi), 1.f - h});
         } else {  // the table: a row by the marginal CDF, a column by the row's CDF, uniform inside
             float ut = minf((u.x - ps) / (1.f - ps), 0x1.fffffep-1f);
             const float* marg = D + kSkyTable;
             float pm, ur, pc, uc;
-            u32 y = DiscreteView{marg, l.height}.sample(ut, &pm, &ur);
-            u32 x = DiscreteView{marg + (l.height + 1) + (u64)y * (l.width + 1), l.width}.sample(u.y, &pc, &uc);
-            d = table_dir((x + uc) / l.width, (y + ur) / l.height);
+            const u32 W = sp.table_width, H = sp.table_height;
+            u32 y = DiscreteView{marg, H}.sample(ut, &pm, &ur);
+            u32 x = DiscreteView{marg + (H + 1) + (u64)y * (W + 1), W}.sample(u.y, &pc, &uc);
+            d = table_dir((x + uc) / W, (y + ur) / H);
         }
-        float pdf = pdf_local(D, l, d);
+        float pdf = pdf_local(D, sp, d);
         if (!(pdf > 0.f)) return ls;
-        ls.wi = EnvmapLight::to_world(l, d);
+        ls.wi = EnvmapLight::to_world(sp.to_world, d);
         ls.dist = kInf;
         ls.pdf = pdf;
-        ls.value = radiance_local(D, l, d);
+        ls.value = radiance_local(D, sp, d);
         ls.delta = false;
         return ls;
     }
@@ -183,7 +202,7 @@ HG_REGISTER(light, kLightSky, 6, "sky", SkyLight);
 namespace hg {
 inline double SkyLight::setup(LightRecord& l, u32 k, const LightSetupInputs& in, LightSetup* out) {
     claim_environment(k, out);
-    SkyBuild sb = build_sky_light(l, out->cdf, light_name(k) + " (sky)");
+    SkyBuild sb = build_sky_light(l, out->cdf, light_name(k) + " (sky)");  // fills its core fields
     return kPi * std::pow(in.scene_radius, 2) * (sb.sky_integral + sb.sun_integral);
 }
 }  // namespace hg

@@ -50,32 +50,34 @@ double interp_ta(double turbidity, double albedo, size_t stride, double x, F&& b
 // Fills the light's data block (appended to `pool`) and its table size; returns
 // the integrals the core uses for power-proportional selection.
 inline SkyBuild build_sky_light(LightRecord& l, std::vector<float>& pool, const std::string& what) {
-    const double turbidity = l.position[0], sky_scale = l.position[1], sun_scale = l.position[2];
-    const double alpha = l.cutoff;
+    SkyPayload q = light_payload<SkyPayload>(l);
+    const double turbidity = q.turbidity, sky_scale = q.sky_scale, sun_scale = q.sun_scale;
+    const double alpha = q.sun_half_aperture;
     auto fail = [&](const std::string& m) { throw std::invalid_argument(what + ": " + m); };
     if (!(turbidity >= 1.0 && turbidity <= 10.0)) fail("turbidity must be in [1, 10]");
     for (int c = 0; c < 3; ++c)
-        if (!(l.value[c] >= 0.f && l.value[c] <= 1.f)) fail("albedo must be in [0, 1]");
+        if (!(q.ground_albedo[c] >= 0.f && q.ground_albedo[c] <= 1.f)) fail("albedo must be in [0, 1]");
     if (!(sky_scale >= 0.0) || !(sun_scale >= 0.0) || !std::isfinite(sky_scale) || !std::isfinite(sun_scale))
         fail("sky_scale and sun_scale must be finite and non-negative");
     if (!(alpha > 0.0 && alpha < 0.25 * 3.14159265358979323846)) fail("sun half aperture must be in (0, 45) degrees");
-    double sx = l.direction[0], sy = l.direction[1], sz = l.direction[2], sn = std::sqrt(sx * sx + sy * sy + sz * sz);
+    double sx = q.sun_direction[0], sy = q.sun_direction[1], sz = q.sun_direction[2], sn = std::sqrt(sx * sx + sy * sy + sz * sz);
     if (!(sn > 0.0) || !std::isfinite(sn)) fail("sun direction must be a non-zero vector");
-    l.direction[0] = (float)(sx / sn); l.direction[1] = (float)(sy / sn); l.direction[2] = (float)(sz / sn);
+    q.sun_direction[0] = (float)(sx / sn); q.sun_direction[1] = (float)(sy / sn); q.sun_direction[2] = (float)(sz / sn);
     const double cos_sun = sz / sn;
     const bool up = cos_sun >= 0.0;  // a sun below the horizon: the whole light is black (as Mitsuba)
 
-    l.width = kSkyTableWidth; l.height = kSkyTableHeight;
-    l.cdf_offset = (u32)pool.size();
+    q.table_width = kSkyTableWidth; q.table_height = kSkyTableHeight;
+    q.data_offset = (u32)pool.size();
+    set_light_payload(l, q);
     const size_t table_size = (kSkyTableHeight + 1) + (size_t)kSkyTableHeight * (kSkyTableWidth + 1);
     pool.resize(pool.size() + kSkyTable + table_size, 0.f);
-    float* D = pool.data() + l.cdf_offset;
+    float* D = pool.data() + q.data_offset;
 
     // ---- sky coefficients (HW 2012) at the sun's elevation, per channel's albedo
     const double elev = up ? std::asin(std::min(1.0, cos_sun)) : 0.0;
     const double x = std::cbrt(elev / (0.5 * 3.14159265358979323846));
     for (int c = 0; c < 3; ++c) {
-        const double a = l.value[c];
+        const double a = q.ground_albedo[c];
         for (int p = 0; p < 9; ++p)
             D[kSkyCoef + 9 * c + p] = (float)sky_detail::interp_ta(turbidity, a, 27, x, [&](int t, int al) {
                 return kHwSkyParams + (((size_t)t * 2 + al) * 6) * 27 + 9 * c + p;
@@ -107,7 +109,7 @@ inline SkyBuild build_sky_light(LightRecord& l, std::vector<float>& pool, const 
     // The sun's mean radiance over its disk (above the horizon), from the same
     // kernel code: equal-solid-angle rings (uniform in 1 - cos gamma) x azimuths.
     SkyBuild out;
-    const Vec3f s = {l.direction[0], l.direction[1], l.direction[2]};
+    const Vec3f s = {q.sun_direction[0], q.sun_direction[1], q.sun_direction[2]};
     const Frame sf = Frame::from_normal(s);
     double sun_sum[3] = {0, 0, 0};
     const int NR = 48, NA = 32;

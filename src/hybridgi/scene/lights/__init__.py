@@ -5,7 +5,8 @@ a shape), not kernels. A type registers itself with `@register`; LIGHT_TYPES is 
 storages, the JSON reader and writer and the schema derive from."""
 from __future__ import annotations
 
-from .base import LIGHT_TYPES, RGB, LightKernel, light_record, register, rotation  # noqa: F401
+from .base import (LIGHT_TYPES, RGB, LightFields, LightKernel, light_record, new_light_record,  # noqa: F401
+                   register, rotation)
 
 from ..registry import core_tables, import_types, order_by_core
 

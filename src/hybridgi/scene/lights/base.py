@@ -27,9 +27,10 @@ class LightKernel(Kernel):
     environment = False    # an infinite light seen by escaping rays (constant, envmap, sunsky)
     schema: dict = {}      # properties / required of the kernel object (the "type" key is added)
 
-    def fill(self, r: np.ndarray, m: np.ndarray, c: dict) -> None:
-        """Write this light's fields of its LightRecord r (lights/<type>.h); m is the node's world
-        transform; position and direction (the node's origin and local +z) are already set."""
+    def fill(self, r: "LightFields", m: np.ndarray, c: dict) -> None:
+        """Write this light's fields of its record r by name: the header's flags and the payload
+        its C++ file declares (HG_<NAME>_LIGHT_FIELDS in lights/<name>.h, exported by the core);
+        m is the node's world transform (origin(m), axis(m) give its position and local +z)."""
         raise NotImplementedError(type(self).__name__)
 
     def spec(self) -> dict | None:
@@ -44,19 +45,63 @@ class LightKernel(Kernel):
         return ctx.guard(ctx.path, cls, **{k: v for k, v in spec.items() if k != "type"})
 
 
-def light_record(node, dtype, consts) -> np.ndarray:
-    """The LightRecord of a light kernel's node: position from the node's origin, axis from its
-    local +z (Mitsuba's convention), the rest from the type."""
+class LightFields:
+    """The fields of one light record that Python may write, by the names the core exports for the
+    type (record_dtypes()["light_records"][name]: the header's type and flags, then the type's
+    payload). Any other name is refused with the list of the type's fields, so a light module
+    cannot write a field its C++ file does not declare."""
+
+    def __init__(self, rec, name: str):
+        self._rec, self._name = rec, name
+
+    def _check(self, key):
+        if key not in self._rec.dtype.names:
+            have = ", ".join(n for n in self._rec.dtype.names if n != "type")
+            raise SceneError(f"light type '{self._name}': its record has no field '{key}' (the fields the core "
+                             f"declares for it, in cpp/include/hybridgi/lights/: {have})")
+
+    def __setitem__(self, key, value):
+        self._check(key)
+        self._rec[key] = value
+
+    def __getitem__(self, key):
+        self._check(key)
+        return self._rec[key]
+
+
+def new_light_record(name: str, lay: dict):
+    """A zeroed LightRecord of light type `name` (the core's name) and its LightFields."""
+    rec = np.zeros(1, lay["LightRecord"])
+    typed = rec.view(lay["light_records"][name])
+    typed[0]["type"] = lay["lights"][name]
+    return rec[0], LightFields(typed[0], name)
+
+
+def origin(m: np.ndarray) -> np.ndarray:
+    """A node's position: its world transform's origin."""
+    return m[:3, 3]
+
+
+def axis(m: np.ndarray) -> np.ndarray:
+    """A node's local +z in world space, unit (Mitsuba's axis of spot and directional lights)."""
+    a = m[:3, :3] @ np.array([0.0, 0.0, 1.0])
+    return a / np.linalg.norm(a)
+
+
+def core_name(kernel) -> str:
+    """The core's name of a light kernel's type (its LIGHT_<NAME> constant, core_type)."""
+    return kernel.core_type.removeprefix("LIGHT_").lower()
+
+
+def light_record(node, lay: dict):
+    """The LightRecord of a light kernel's node (lay: storage.record_dtypes()), written by its
+    type's fill()."""
     k, m = node.kernel, node.world_transform()
-    r = np.zeros((), dtype)
-    axis = m[:3, :3] @ np.array([0.0, 0.0, 1.0])
-    if np.linalg.norm(axis) == 0:
+    if np.linalg.norm(m[:3, :3] @ np.array([0.0, 0.0, 1.0])) == 0:
         raise SceneError(f"node '{node.name}': a light's transform maps its axis to zero")
-    r["position"] = m[:3, 3]
-    r["direction"] = axis / np.linalg.norm(axis)
-    r["type"] = consts[k.core_type]
-    k.fill(r, m, consts)
-    return r
+    rec, r = new_light_record(core_name(k), lay)
+    k.fill(r, m, lay["constants"])
+    return rec
 
 
 RGB = {"$ref": "#/$defs/rgb"}

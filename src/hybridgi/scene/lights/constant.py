@@ -15,7 +15,7 @@ class ConstantLightKernel(LightKernel):
         self.radiance = rgb(radiance, "constant environment radiance")
 
     def fill(self, r, m, c):
-        r["value"] = self.radiance
+        r["radiance"] = self.radiance
 
     def spec(self):
         return {"type": "constant", "radiance": list(self.radiance)}

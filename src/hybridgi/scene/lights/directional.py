@@ -1,6 +1,6 @@
 """Mitsuba's directional light (cpp/include/hybridgi/lights/directional.h)."""
 from ..values import rgb
-from .base import RGB, LightKernel, register
+from .base import RGB, LightKernel, axis, register
 
 
 @register
@@ -15,7 +15,7 @@ class DirectionalLightKernel(LightKernel):
         self.irradiance = rgb(irradiance, "directional irradiance")
 
     def fill(self, r, m, c):
-        r["value"] = self.irradiance
+        r["direction"], r["irradiance"] = axis(m), self.irradiance
 
     def spec(self):
         return {"type": "directional", "irradiance": list(self.irradiance)}

@@ -26,8 +26,8 @@ class EnvmapKernel(LightKernel):
 
     def fill(self, r, m, c):
         # the texture index is set by the light storage, which lays out the textures
-        r["value"] = (self.scale,) * 3
-        r["frame"] = rotation(m).ravel()
+        r["scale"] = (self.scale,) * 3
+        r["to_world"] = rotation(m).ravel()
 
     @classmethod
     def from_spec(cls, spec, ctx):

@@ -1,6 +1,6 @@
 """An isotropic point light (cpp/include/hybridgi/lights/point.h)."""
 from ..values import rgb
-from .base import RGB, LightKernel, register
+from .base import RGB, LightKernel, origin, register
 
 
 @register
@@ -14,7 +14,7 @@ class PointLightKernel(LightKernel):
         self.intensity = rgb(intensity, "intensity")
 
     def fill(self, r, m, c):
-        r["value"] = self.intensity
+        r["position"], r["intensity"] = origin(m), self.intensity
 
     def spec(self):
         return {"type": "point", "intensity": list(self.intensity)}

@@ -3,7 +3,7 @@ import numpy as np
 
 from ...errors import SceneError
 from ..values import rgb
-from .base import RGB, LightKernel, register
+from .base import RGB, LightKernel, axis, origin, register
 
 _ANGLE = {"type": "number", "exclusiveMinimum": 0, "maximum": 180, "x-expected": "an angle in degrees in (0, 180]"}
 
@@ -27,7 +27,7 @@ class SpotLightKernel(LightKernel):
         self.cutoff_angle, self.beam_width = float(cutoff_angle), float(beam)
 
     def fill(self, r, m, c):
-        r["value"] = self.intensity
+        r["position"], r["axis"], r["intensity"] = origin(m), axis(m), self.intensity
         r["cutoff"], r["beam"] = np.radians(self.cutoff_angle), np.radians(self.beam_width)
         r["cos_cutoff"] = np.cos(np.radians(self.cutoff_angle))
 

@@ -66,12 +66,11 @@ class SunskyKernel(LightKernel):
 
     def fill(self, r, m, c):
         rot = rotation(m)
-        r["value"], r["frame"] = self.albedo, rot.ravel()
+        r["ground_albedo"], r["to_world"] = self.albedo, rot.ravel()
         r["flags"] = c["LIGHT_SUN_UNIFORM"] if self.sun_model == "uniform" else 0
-        r["position"] = (self.turbidity, self.sky_scale, self.sun_scale)
-        r["direction"] = rot.T @ np.asarray(self.sun_direction)  # world -> the sky's frame (+z the zenith)
-        r["cutoff"] = np.radians(0.5 * self.sun_aperture)
-        r["cos_cutoff"] = np.cos(r["cutoff"])
+        r["turbidity"], r["sky_scale"], r["sun_scale"] = self.turbidity, self.sky_scale, self.sun_scale
+        r["sun_direction"] = rot.T @ np.asarray(self.sun_direction)  # world -> the sky's frame (+z the zenith)
+        r["sun_half_aperture"] = np.radians(0.5 * self.sun_aperture)
 
     def spec(self):
         return {"type": "sunsky", "sun_direction": list(self.sun_direction), "turbidity": self.turbidity,
