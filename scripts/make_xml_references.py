@@ -7,8 +7,9 @@ comparison checks the importer and the renderer together. Like
 scripts/make_references.py, each reference is the mean of K independently seeded
 renders, and their spread gives a per-pixel standard error.
 
-Scenes: the Cornell box, and tests/data/mitsuba/emitters/area_no_bsdf.xml (a rectangle light without
-a BSDF, which Mitsuba gives a black diffuse BSDF).
+Scenes: the Cornell box, tests/data/mitsuba/emitters/area_no_bsdf.xml (a rectangle light without
+a BSDF, which Mitsuba gives a black diffuse BSDF) and tests/data/mitsuba/emitters/textured_area.xml
+(area emitters with a bitmap radiance on a mesh, a rectangle and a sphere).
 
 Changes to the files: every <rfilter> becomes <rfilter type="box"/> (hybridgi's
 film is a box filter: each pixel averages its own samples); the scene is
@@ -36,7 +37,8 @@ from reference_io import save_reference  # scripts/ is on sys.path when run as a
 REPO = Path(__file__).resolve().parents[1]
 # (name of the reference, scene folder under tests/data/mitsuba, main file, spp per chunk, first seed)
 SCENES = [("mitsuba_cbox_rgb", "cbox", "cbox-rgb.xml", 192, 0),
-          ("mitsuba_area_no_bsdf", "emitters", "area_no_bsdf.xml", 512, 50000)]
+          ("mitsuba_area_no_bsdf", "emitters", "area_no_bsdf.xml", 512, 50000),
+          ("mitsuba_textured_emitters", "emitters", "textured_area.xml", 512, 51000)]
 LLVM = "/usr/lib/x86_64-linux-gnu/libLLVM-19.so"
 
 

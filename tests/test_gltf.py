@@ -659,14 +659,22 @@ def test_constant_metallic_roughness_texture_renders_as_its_factors(tmp_path, de
     np.testing.assert_allclose(imgs[0], imgs[1], rtol=1e-4, atol=1e-7)  # alpha differs by float rounding
 
 
-def test_emissive_texture_is_averaged(tmp_path):
+def test_emissive_texture_makes_a_textured_emitter(tmp_path, device):
+    # emissiveTexture (sRGB) x emissiveFactor: radiance looked up at the surface's TEXCOORD_0, seen by a
+    # camera straight in front of the quad: the red texel's half red, the green one's green.
     px = np.array([[[255, 0, 0], [0, 255, 0]]], np.uint8)
-    p = _textured(tmp_path, {"pbrMetallicRoughness": {"baseColorFactor": [0, 0, 0, 1]}, "emissiveFactor": [1, 1, 1],
-                             "emissiveTexture": {"index": 0}}, px)
-    with pytest.warns(SceneWarning, match=r"emissiveTexture: textured emission is not supported: "
-                                          r"the emissive texture is averaged"):
-        sc = hg.load_file(p)
-    np.testing.assert_allclose(sc.find("q").emitter.radiance, [0.5, 0.5, 0], rtol=1e-6)
+    p = _textured(tmp_path, {"pbrMetallicRoughness": {"baseColorFactor": [0, 0, 0, 1]}, "emissiveFactor": [1, 0.5, 1],
+                             "emissiveTexture": {"index": 0}}, px, sampler={"magFilter": 9728})
+    sc = load(p)
+    e = sc.find("q").emitter
+    assert e.radiance == (1.0, 0.5, 1.0) and e.texture is not None
+    np.testing.assert_allclose(e.texture.texels[0, :, :3], [[1, 0, 0], [0, 1, 0]], atol=1e-6)
+    sc.camera = hg.Camera.look_at([0, 0, 3], [0, 0, 0], [0, 1, 0], fov=20, width=8, height=8)
+    img = render(sc, device=device, spp=4, max_depth=1)
+    left, right = img[3:5, :3].reshape(-1, 3), img[3:5, 5:].reshape(-1, 3)  # camera x is left: +x shows on the left
+    red, green = (left, right) if left[:, 0].mean() > right[:, 0].mean() else (right, left)
+    np.testing.assert_allclose(red, np.broadcast_to([1, 0, 0], red.shape), atol=1e-6)
+    np.testing.assert_allclose(green, np.broadcast_to([0, 0.5, 0], green.shape), atol=1e-6)
 
 
 def test_textured_quad_in_a_render(tmp_path, device):
@@ -831,8 +839,10 @@ def test_damaged_helmet(device):
     with pytest.warns(SceneWarning) as rec:
         sc = hg.load_file(HELMET, width=32, height=32)
     msgs = [str(w.message) for w in rec]
-    assert sum("averaged" in m for m in msgs) == 2, msgs  # metallic/roughness and emission; base colour is textured
+    assert sum("averaged" in m for m in msgs) == 1, msgs  # metallic/roughness; base colour and emission are textured
     m = [n for n in sc.nodes() if isinstance(n.kernel, hg.MeshKernel)][0].material
+    e = [n for n in sc.nodes() if isinstance(n.kernel, hg.MeshKernel)][0].emitter
+    assert e is not None and e.texture is not None  # emissiveTexture x emissiveFactor
     assert m.normal_map is not None and m.components[0].weight_texture is not None
     meshes = [n for n in sc.nodes() if isinstance(n.kernel, hg.MeshKernel)]
     assert len(meshes) == 1 and meshes[0].kernel.num_triangles == 15452

@@ -194,7 +194,7 @@ def test_each_light_type_has_its_own_payload_from_the_core():
             by_name.setdefault(f, set()).add((fmt, k))
     assert all(len(v) == 1 for v in by_name.values()), by_name
     shared = {f for f in by_name if sum(f in v for v in names.values()) > 1}
-    assert shared == {"radiance", "position", "intensity", "to_world"}, shared
+    assert shared == {"radiance", "radiance_texture", "position", "intensity", "to_world"}, shared
 
 
 def test_fill_with_a_field_its_type_does_not_declare_is_refused():

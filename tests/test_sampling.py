@@ -331,7 +331,7 @@ class LightScene:
         rows = []
         for k, spec in enumerate(lights):
             if spec["type"] == "area":
-                row = {"radiance": spec["value"]}
+                row = {"radiance": spec["value"], "radiance_texture": -1}
                 tris = [np.asarray(t, dtype=np.float32).astype(np.float64) for t in spec["tris"]]
                 ids = []
                 for t in tris:
@@ -365,7 +365,8 @@ class LightScene:
         names = {t: n for n, t in L["lights"].items()}
 
         def typed(name):
-            fields = [f for f in head if f[0] != "payload"] + [(f[0], at + f[1], f[2], f[3]) for f in L["light_payloads"][name][1]]
+            fields = [f for f in head if f[0] != "payload"]
+            fields += [(f[0], at + f[1], f[2], f[3]) for f in L["light_payloads"][name][1]]
             return np.dtype({"names": [f[0] for f in fields],
                              "formats": [(f[2], (f[3],)) if f[3] > 1 else f[2] for f in fields],
                              "offsets": [f[1] for f in fields], "itemsize": size})

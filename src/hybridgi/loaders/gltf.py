@@ -47,8 +47,8 @@ Mapping (docs/scene-format.md, section "glTF 2.0", is the reference):
   averaged (a warning); normalTexture -> normal_map (frames agree, no channel
   flip); alphaMode MASK/BLEND -> an alpha texture (MASK thresholded at
   alphaCutoff; BLEND is stochastic cut-out opacity). doubleSided -> two_sided.
-  emissiveFactor * emissiveStrength (times the emissive texture's mean, a
-  warning) > 0 -> AreaEmitter (one-sided unless doubleSided).
+  emissiveFactor * emissiveStrength > 0 -> AreaEmitter (one-sided unless
+  doubleSided), textured by the sRGB emissiveTexture (looked up at TEXCOORD_0).
 - Cameras: the first perspective camera in the scene (depth-first), or the node
   named by `camera`; to_world = node_world @ diag(-1, 1, -1, 1) (glTF looks
   down -Z, x right; hybridgi looks down +z, x left), yfov -> fov along 'y'.
@@ -317,11 +317,11 @@ class _Importer(Buffers, Materials):
                 k = self.primitive(m, j, det < 0)
                 if k is None:
                     continue
-                mat, emission, two_sided = self.material(prims[j].get("material"), f"{mp}.primitives[{j}]")
+                mat, emission, two_sided, etex = self.material(prims[j].get("material"), f"{mp}.primitives[{j}]")
                 if emission is not None and _area(k) == 0:
                     self.warn(f"{mp}.primitives[{j}]", "the primitive is emissive but has zero area: no emission")
                     emission = None
-                em = AreaEmitter(radiance=emission, two_sided=two_sided) if emission is not None else None
+                em = None if emission is None else AreaEmitter(radiance=emission, two_sided=two_sided, texture=etex)
                 parts.append((f"primitives[{j}]", k, mat, em))
                 lo, hi = transform_bounds(k.positions, world)
                 self.bounds = [np.minimum(self.bounds[0], lo), np.maximum(self.bounds[1], hi)]

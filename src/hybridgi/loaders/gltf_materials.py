@@ -26,7 +26,7 @@ class Materials:
         """(Material, emitted radiance or None, two_sided) of a primitive's `material`."""
         if mi is None:
             if None not in self.materials:  # the glTF default material: white, metallic 1, roughness 1
-                self.materials[None] = (self.metal_rough("gltf-default", np.ones(3), None, 1.0, 1.0), None, False)
+                self.materials[None] = (self.metal_rough("gltf-default", np.ones(3), None, 1.0, 1.0), None, False, None)
             return self.materials[None]
         mi = self.index({"material": mi}, "material", pp, "materials")
         if mi in self.materials:
@@ -59,13 +59,12 @@ class Materials:
         emission = self.field(m, "emissiveFactor", p, "numbers", np.zeros(3), n=3, lo=0, hi=1)
         for fn, ext, ep in self.extensions_at("material", m, p):
             emission = fn(self, ext, ep, emission)
+        etex = None  # emissiveTexture (sRGB) x emissiveFactor (x emissiveStrength): a textured area emitter
         if "emissiveTexture" in m and emission.max() > 0:
             et = self.texture(m, "emissiveTexture", p)
             if et is not None:
-                emission = emission * et[0][..., :3].reshape(-1, 3).mean(axis=0, dtype=np.float64)
-                self.warn(f"{p}.emissiveTexture", "textured emission is not supported: the emissive "
-                          f"texture is averaged into the radiance {_rgb_str(emission)}")
-        self.materials[mi] = (mat, tuple(emission) if emission.max() > 0 else None, two_sided)
+                etex = self.texture_object(et, f"{name}/emissive")
+        self.materials[mi] = (mat, tuple(emission) if emission.max() > 0 else None, two_sided, etex)
         return self.materials[mi]
 
     def metal_rough(self, name, c, texture, metal, rough, **kw) -> Material:
@@ -270,7 +269,3 @@ class Materials:
                              "expected PNG or JPEG")
             return None
         return np.ascontiguousarray(a, dtype=np.float32)
-
-
-def _rgb_str(v) -> str:
-    return "(" + ", ".join(f"{x:.4g}" for x in v) + ")"

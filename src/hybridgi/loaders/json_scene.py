@@ -277,6 +277,12 @@ class _Builder:
             if not isinstance(kernel, (MeshKernel, ShapeKernel)):
                 self.fail(f"{path}.emitter", "an area emitter needs a node with a mesh or shape kernel")
             e = {k: v for k, v in n["emitter"].items() if k != "type"}
+            if "radiance_texture" in e:
+                tn = e.pop("radiance_texture")
+                if tn not in self.textures:
+                    self.fail(f"{path}.emitter.radiance_texture", f"unknown texture '{tn}' "
+                              f"(defined: {', '.join(self.textures) or 'none'})")
+                e["texture"] = self.textures[tn]
             emitter = self._guard(f"{path}.emitter", AreaEmitter, **e)
         transform = self.transform(f"{path}.transform", n["transform"]) if "transform" in n else None
         children = [self.node(f"{path}.children[{i}]", c) for i, c in enumerate(n.get("children", []))]

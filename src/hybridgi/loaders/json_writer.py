@@ -161,6 +161,8 @@ class _Writer:
         if n.emitter is not None:
             e: AreaEmitter = n.emitter
             d["emitter"] = {"type": "area", "radiance": [_f(x) for x in e.radiance], "two_sided": bool(e.two_sided)}
+            if e.texture is not None:
+                d["emitter"]["radiance_texture"] = self.texture(e.texture)
         if n.children:
             d["children"] = [self.node(c) for c in n.children]
         return d

@@ -205,10 +205,17 @@ def _component_from_dict(d, material) -> Component:
 
 @dataclass
 class AreaEmitter:
-    """Diffuse area emission on the front side of a mesh (radiance, W/(m^2 sr))."""
+    """Diffuse area emission on the front side of a mesh or shape (both with two_sided): radiance
+    in W/(m^2 sr), or, with `texture`, radiance x texture(uv) at the emitting point (Mitsuba 3's
+    `area` emitter with a textured radiance; `radiance` is then the RGB factor on the texels).
+    Points on it are still sampled uniformly by area (as Mitsuba); power-proportional light
+    selection takes the texture's mean texel (docs/lights.md)."""
 
     radiance: tuple = (1.0, 1.0, 1.0)
     two_sided: bool = False
+    texture: "Texture | None" = None
 
     def __post_init__(self):
         self.radiance = _rgb(self.radiance, "emitter radiance")
+        if self.texture is not None and not isinstance(self.texture, Texture):
+            raise SceneError(f"emitter texture: expected a Texture, got {type(self.texture).__name__}")

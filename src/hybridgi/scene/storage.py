@@ -440,6 +440,7 @@ class LightStorage(Storage):
         self.shapes = shapes
         self.nodes: dict[int, Node] = {}
         self.version = 0
+        self.textured: list = []  # (record index, core light name, texture) of textured emitters (build())
 
     def add_node(self, node):
         self.nodes[id(node)] = node
@@ -455,18 +456,19 @@ class LightStorage(Storage):
     def write(self, node): self.version += 1
     def free(self, node): self.version += 1
 
-    def emission_groups(self, node: Node) -> list[tuple[np.ndarray, tuple, bool]]:
-        """(face mask, radiance, two_sided) for each emitting part of a mesh node."""
+    def emission_groups(self, node: Node) -> list[tuple[np.ndarray, tuple, bool, object]]:
+        """(face mask, radiance, two_sided, radiance texture or None) for each emitting part of a mesh node."""
         k = node.kernel
         if node.emitter is not None:
-            return [(np.ones(k.num_triangles, bool), node.emitter.radiance, node.emitter.two_sided)]
+            e = node.emitter
+            return [(np.ones(k.num_triangles, bool), e.radiance, e.two_sided, e.texture)]
         groups = []
         emis = getattr(k, "slot_emission", None) or {}
         if k.face_slots is not None and node.material is None:
             for si, name in enumerate(k.slot_names):
                 rad = emis.get(name)
                 if rad is not None and max(rad) > 0:
-                    groups.append((k.face_slots == si, tuple(float(x) for x in rad), False))
+                    groups.append((k.face_slots == si, tuple(float(x) for x in rad), False, None))
         return groups
 
     def build(self) -> tuple[np.ndarray, np.ndarray]:
@@ -474,6 +476,7 @@ class LightStorage(Storage):
         lay = record_dtypes()
         c = lay["constants"]
         recs, tris = [], []
+        self.textured = []  # (record index, core light name, texture): radiance_texture is set by arrays()
         ntris = 0
         light_col = self.meshes.triangles.cols["light"]
         before = light_col[:self.meshes.triangles.end].copy()
@@ -492,21 +495,25 @@ class LightStorage(Storage):
                 if node.emitter is not None:
                     rec, r = new_light_record("shape", lay)
                     r["flags"] = c["LIGHT_TWO_SIDED"] if node.emitter.two_sided else 0
-                    r["radiance"] = node.emitter.radiance
+                    r["radiance"], r["radiance_texture"] = node.emitter.radiance, -1
+                    if node.emitter.texture is not None:
+                        self.textured.append((len(recs), "shape", node.emitter.texture))
                     slot = self.shapes.slot(node)
                     r["shape"] = slot
                     self.shapes.records.cols["rec"][slot]["light"] = len(recs)
                     recs.append(rec)
                 continue
             t0, nt = self.meshes.triangle_range(node)
-            for mask, rad, two_sided in self.emission_groups(node):
+            for mask, rad, two_sided, tex in self.emission_groups(node):
                 ids = (t0 + np.nonzero(mask)[0]).astype(np.uint32)
                 if len(ids) == 0:
                     continue
                 rec, r = new_light_record("area", lay)
                 r["flags"] = c["LIGHT_TWO_SIDED"] if two_sided else 0
                 r["tri_offset"], r["tri_count"] = ntris, len(ids)
-                r["radiance"] = rad
+                r["radiance"], r["radiance_texture"] = rad, -1
+                if tex is not None:
+                    self.textured.append((len(recs), "area", tex))
                 light_col[ids] = len(recs)
                 recs.append(rec)
                 tris.append(ids)
@@ -599,13 +606,17 @@ class SceneStorages:
         """The flat arrays the core renders from (views, no copies)."""
         v, t = self.meshes.vertices, self.meshes.triangles
         env = [n.kernel.texture for n in self.lights.nodes.values() if isinstance(n.kernel, EnvmapKernel)]
-        mats, comps, texs, texels = self.materials.records(extra_textures=env)
+        emit = [t for _, _, t in self.lights.textured]
+        mats, comps, texs, texels = self.materials.records(extra_textures=env + emit)
         lights = self._light_recs
-        if env:  # the envmap record points into the shared texture array
+        if env or emit:  # envmaps and textured emitters point into the shared texture array
             lights = lights.copy()
             c = record_dtypes()["constants"]
+            index = self.materials.texture_index
             for i in np.nonzero(lights["type"] == c["LIGHT_ENVMAP"])[0]:
-                light_view(lights[i:i + 1], "envmap")["texture"] = self.materials.texture_index[id(env[0])]
+                light_view(lights[i:i + 1], "envmap")["texture"] = index[id(env[0])]
+            for i, name, tex in self.lights.textured:
+                light_view(lights[i:i + 1], name)["radiance_texture"] = index[id(tex)]
         return {
             "positions": v.view("positions"),
             "normals": v.view("normals") if self.meshes.any_normals else None,

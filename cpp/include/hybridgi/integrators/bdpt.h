@@ -206,7 +206,7 @@ HG_HD HG_INLINE BdptLimits bdpt_limits(const IntegratorParams& p) {
 
 // The light vertex y_0 of light k at p (normal n; infinite lights: n = direction
 // towards the light), produced with density pdf_fwd (selection included).
-HG_HD HG_INLINE BdptVertex light_vertex(const SceneView& s, u32 k, Vec3f p, Vec3f n, float pdf_fwd) {
+HG_HD HG_INLINE BdptVertex light_vertex(const SceneView& s, u32 k, Vec3f p, Vec3f n, float pdf_fwd, Vec2f uv = {0.f, 0.f}) {
     BdptVertex v{};
     const u32 kind = light_kind(s.lights[k]);
     v.info = (kind & kLightKindInfinite) ? kVertexInfinite : kVertexLight;
@@ -215,6 +215,7 @@ HG_HD HG_INLINE BdptVertex light_vertex(const SceneView& s, u32 k, Vec3f p, Vec3
     v.p = p;
     v.ng = n;
     v.ns = n;
+    v.uv = uv;  // surface emitters: where their (textured) radiance is looked up
     v.wi = n;  // infinite: towards the light
     v.material = k;
     v.light = (i32)k;
@@ -243,7 +244,7 @@ HG_HD HG_INLINE bool bdpt_light_start(const SceneView& s, Sampler& rng, BdptVert
     LightEmission e = sample_light_emission(s, k, up, ud);
     const bool inf = (light_kind(s.lights[k]) & kLightKindInfinite) != 0;
     const float pdf0 = inf ? p_sel * e.pdf_dir : p_sel * e.pdf_pos;
-    *y0 = light_vertex(s, k, e.p, e.n, pdf0);
+    *y0 = light_vertex(s, k, e.p, e.n, pdf0, e.uv);
     if (!e.valid || !(p_sel > 0.f) || !(e.pdf_pos > 0.f) || !(e.pdf_dir > 0.f) || is_black(e.Le)) return false;
     const bool surface = !inf && (y0->info & kVertexPointLight) == 0;
     float c = surface ? fabsf(dot(e.n, e.d)) : 1.f;
@@ -449,7 +450,7 @@ HG_HD HG_INLINE Vec3f bdpt_connect_s0(const SceneView& s, const BdptVertex* Z, i
     } else {
         if (z.light < 0) return vec3(0.f);
         k = z.light;
-        Le = light_emitted(s, (u32)k, z.ng, z.wi);
+        Le = light_emitted(s, (u32)k, z.ng, z.uv, z.wi);
         in.pr_z1 = s.light_select.pmf((u32)k) * light_emission_pdf_pos(s, (u32)k, z.p, z.ng);
         if (t - 2 >= 1) in.pr_z2 = to_area(light_emission_pdf_dir(s, (u32)k, z.ng, z.wi), z.p, Z[t - 2]);
         in.light_info = kVertexLight;
@@ -576,7 +577,7 @@ HG_HD HG_INLINE Connection bdpt_connect_t1(const SceneView& s, const CameraRecor
     in.pr_y1 = to_area(look.importance, cam_o, y);
     Vec3f value;
     if (sv == 1) {
-        Vec3f Le = light_emitted(s, y.material, y.ng, w);
+        Vec3f Le = light_emitted(s, y.material, y.ng, y.uv, w);
         if (is_black(Le)) return c;
         value = Le * y.beta * (cy_out / d2);
     } else {

@@ -149,7 +149,7 @@ HG_HD HG_INLINE Vec3f environment(const SceneView& s, Vec3f d) {
 HG_HD HG_INLINE Vec3f surface_emission(const SceneView& s, const SurfaceHit& sh, Vec3f w_out) {
     if (sh.light < 0) return vec3(0.f);
     const LightRecord& l = s.lights[sh.light];
-    return emits_towards(l, sh.ng, w_out) ? surface_emitter_radiance(l) : vec3(0.f);
+    return emits_towards(l, sh.ng, w_out) ? surface_emitter_radiance(s, l, sh.uv) : vec3(0.f);
 }
 
 }  // namespace hg

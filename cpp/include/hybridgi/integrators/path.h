@@ -44,7 +44,7 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Sampler& rng, cons
         if (sh.light >= 0 && !(hide && depth == 0)) {
             const LightRecord& l = s.lights[sh.light];
             if (AreaLight::emits_towards(l, sh.ng, wo_world)) {
-                Vec3f Le = surface_emitter_radiance(l);
+                Vec3f Le = surface_emitter_radiance(s, l, sh.uv);
                 float w = 1.f;
                 if (!prev_delta)
                     w = power_heuristic(prev_bsdf_pdf, light_pdf(s, (u32)sh.light, prev_p, sh.p, sh.ng, ray.d, all_lights));

@@ -26,8 +26,11 @@ struct AreaLight {
     }
 
     // A uniform point on the light (density 1 / area): a triangle by its area
-    // (the light's CDF), then a uniform point in it; n its geometric normal.
-    HG_HD HG_INLINE static void sample_point(const SceneView& s, const Payload& q, Vec2f u, Vec3f* p, Vec3f* n) {
+    // (the light's CDF), then a uniform point in it; n its geometric normal; with
+    // want_uv, its surface uv as mesh_surface gives it at a hit (vertex uvs
+    // interpolated by the barycentrics, or the barycentrics themselves).
+    HG_HD HG_INLINE static void sample_point(const SceneView& s, const Payload& q, Vec2f u, Vec3f* p, Vec3f* n,
+                                             bool want_uv = false, Vec2f* uv = nullptr) {
         DiscreteView tris{s.light_tri_cdf + q.cdf_offset, q.tri_count};
         float pmf, ux;
         u32 k = tris.sample(u.x, &pmf, &ux);
@@ -37,12 +40,21 @@ struct AreaLight {
         float b1, b2;
         *p = sample_triangle(v0, v1, v2, {ux, u.y}, &b1, &b2);
         *n = normalize(cross(v1 - v0, v2 - v0));
+        if (want_uv) {
+            *uv = {b1, b2};
+            if (s.uvs) {
+                float b0 = 1.f - b1 - b2;
+                Vec2f a = s.uvs[idx[0]], b = s.uvs[idx[1]], c = s.uvs[idx[2]];
+                *uv = {a.x * b0 + b.x * b1 + c.x * b2, a.y * b0 + b.y * b1 + c.y * b2};
+            }
+        }
     }
 
     HG_HD HG_INLINE static LightSample sample(const SceneView& s, const LightRecord& l, Vec3f x, Vec2f u) {
         const Payload q = light_payload<Payload>(l);
         LightSample ls{};
-        sample_point(s, q, u, &ls.p, &ls.n);
+        Vec2f uv{0.f, 0.f};
+        sample_point(s, q, u, &ls.p, &ls.n, q.radiance_texture >= 0, &uv);
         Vec3f d = ls.p - x;
         float d2 = dot(d, d);
         ls.dist = sqrtf(d2);
@@ -51,7 +63,7 @@ struct AreaLight {
         float cos_l = -dot(ls.n, ls.wi);
         if (!emits_towards(l, ls.n, -ls.wi) || cos_l == 0.f) return ls;
         ls.pdf = d2 / (fabsf(cos_l) * q.area);
-        ls.value = vec3(q.radiance[0], q.radiance[1], q.radiance[2]);
+        ls.value = surface_emitter_radiance(s, l, uv);
         ls.delta = false;
         return ls;
     }
@@ -62,18 +74,18 @@ struct AreaLight {
     HG_HD HG_INLINE static LightEmission sample_emission(const SceneView& s, const LightRecord& l, Vec2f up, Vec2f ud) {
         const Payload q = light_payload<Payload>(l);
         LightEmission e{};
-        sample_point(s, q, up, &e.p, &e.n);
+        sample_point(s, q, up, &e.p, &e.n, q.radiance_texture >= 0, &e.uv);
         e.d = sample_diffuse_emission_dir(l.flags, e.n, ud, &e.pdf_dir);
         e.pdf_pos = 1.f / q.area;
-        e.Le = vec3(q.radiance[0], q.radiance[1], q.radiance[2]);
+        e.Le = surface_emitter_radiance(s, l, e.uv);
         e.valid = e.pdf_dir > 0.f;
         return e;
     }
     HG_HD HG_INLINE static float pdf_emission_dir(const SceneView&, const LightRecord& l, Vec3f n, Vec3f d) {
         return diffuse_emission_pdf_dir(l.flags, n, d);
     }
-    HG_HD HG_INLINE static Vec3f emitted(const SceneView&, const LightRecord& l, Vec3f n, Vec3f d) {
-        return emits_towards(l, n, d) ? surface_emitter_radiance(l) : vec3(0.f);
+    HG_HD HG_INLINE static Vec3f emitted(const SceneView& s, const LightRecord& l, Vec3f n, Vec2f uv, Vec3f d) {
+        return emits_towards(l, n, d) ? surface_emitter_radiance(s, l, uv) : vec3(0.f);
     }
     HG_HD HG_INLINE static float pdf_emission_pos(const SceneView&, const LightRecord& l, Vec3f, Vec3f) {
         return 1.f / light_payload<Payload>(l).area;
@@ -107,7 +119,8 @@ struct AreaLight {
         set_light_payload(l, q);
         auto c = normalized_cdf(areas);
         out->cdf.insert(out->cdf.end(), c.begin(), c.end());
-        return total * rgb_sum(q.radiance) * kPi * ((l.flags & kLightTwoSided) ? 2 : 1);
+        return total * emitter_radiance_sum(q.radiance, q.radiance_texture, in.textures, k) * kPi *
+               ((l.flags & kLightTwoSided) ? 2 : 1);
     }
 #endif
 };

@@ -40,7 +40,7 @@ struct ConstantLight {
         return infinite_emission<ConstantLight>(s, l, up, ud);
     }
     HG_HD HG_INLINE static float pdf_emission_dir(const SceneView&, const LightRecord&, Vec3f, Vec3f) { return 0.25f * kInvPi; }
-    HG_HD HG_INLINE static Vec3f emitted(const SceneView&, const LightRecord& l, Vec3f, Vec3f) { return radiance_of(l); }
+    HG_HD HG_INLINE static Vec3f emitted(const SceneView&, const LightRecord& l, Vec3f, Vec2f, Vec3f) { return radiance_of(l); }
     HG_HD HG_INLINE static float pdf_emission_pos(const SceneView& s, const LightRecord&, Vec3f, Vec3f) { return infinite_emission_pdf_pos(s); }
 #if !HG_DEVICE_CODE
     // Host setup: the environment; L over the sphere of directions into the bounding sphere.

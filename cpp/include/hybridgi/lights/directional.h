@@ -43,7 +43,7 @@ struct DirectionalLight {
         return e;
     }
     HG_HD HG_INLINE static float pdf_emission_dir(const SceneView&, const LightRecord&, Vec3f, Vec3f) { return 0.f; }
-    HG_HD HG_INLINE static Vec3f emitted(const SceneView&, const LightRecord& l, Vec3f, Vec3f) {
+    HG_HD HG_INLINE static Vec3f emitted(const SceneView&, const LightRecord& l, Vec3f, Vec2f, Vec3f) {
         const Payload q = light_payload<Payload>(l);
         return vec3(q.irradiance[0], q.irradiance[1], q.irradiance[2]);
     }

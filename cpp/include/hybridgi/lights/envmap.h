@@ -99,7 +99,7 @@ struct EnvmapLight {
     }
     // d is the direction of travel; the map is seen along -d.
     HG_HD HG_INLINE static float pdf_emission_dir(const SceneView& s, const LightRecord& l, Vec3f, Vec3f d) { return pdf_dir(s, l, -d); }
-    HG_HD HG_INLINE static Vec3f emitted(const SceneView& s, const LightRecord& l, Vec3f, Vec3f d) { return radiance(s, l, -d); }
+    HG_HD HG_INLINE static Vec3f emitted(const SceneView& s, const LightRecord& l, Vec3f, Vec2f, Vec3f d) { return radiance(s, l, -d); }
     HG_HD HG_INLINE static float pdf_emission_pos(const SceneView& s, const LightRecord&, Vec3f, Vec3f) { return infinite_emission_pdf_pos(s); }
 #if !HG_DEVICE_CODE
     // Host setup: the environment; marginal CDF over rows, then one conditional CDF per row, with

@@ -70,11 +70,12 @@ HG_HD HG_INLINE float light_emission_pdf_pos(const SceneView& s, u32 k, Vec3f p,
         return LightOf<decltype(tag)::value>::type::pdf_emission_pos(s, l, p, n);
     });
 }
-// Radiance (area, environment) or intensity (point, spot) leaving light k along d.
-HG_HD HG_INLINE Vec3f light_emitted(const SceneView& s, u32 k, Vec3f n, Vec3f d) {
+// Radiance (area, environment) or intensity (point, spot) leaving light k along d (surface
+// emitters: from the point of normal n and surface uv).
+HG_HD HG_INLINE Vec3f light_emitted(const SceneView& s, u32 k, Vec3f n, Vec2f uv, Vec3f d) {
     const LightRecord& l = s.lights[k];
     return dispatch<kLightTypeCount>(l.type, [&](auto tag) {
-        return LightOf<decltype(tag)::value>::type::emitted(s, l, n, d);
+        return LightOf<decltype(tag)::value>::type::emitted(s, l, n, uv, d);
     });
 }
 

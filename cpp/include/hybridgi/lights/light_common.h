@@ -3,6 +3,7 @@
 #include <concepts>
 #include "../core/sampling.h"
 #include "../scene/scene_view.h"
+#include "../textures/texture.h"
 
 namespace hg {
 
@@ -20,7 +21,7 @@ struct LightSample {
 // light subpath. Each light file provides
 //   sample_emission(s, l, u_pos, u_dir)   origin and direction with their densities
 //   pdf_emission_dir(s, l, n, d)          solid-angle density of emitting along d
-//   emitted(s, l, n, d)                   what leaves the light along d (radiance or intensity)
+//   emitted(s, l, n, uv, d)               what leaves the light along d (radiance or intensity; uv: surface emitters' point)
 //   pdf_emission_pos(s, l, p, n)          area density of the origin p (normal n; delta positions: 1)
 // and a kind: finite lights emit from their own points; infinite ones (the
 // environment, directional light) from a disk of the scene's bounding sphere
@@ -31,6 +32,7 @@ struct LightEmission {
     Vec3f n;        // area: surface normal at p; point/spot: 0; infinite: unit direction towards the light
     Vec3f d;        // unit direction of travel
     Vec3f Le;       // area, environment: radiance; point, spot: intensity; directional: irradiance
+    Vec2f uv;       // surface emitters: the surface uv at p (textured emission); others: 0
     float pdf_pos;  // area density of p (delta positions: 1; infinite: 1 / (pi r^2) on the disk)
     float pdf_dir;  // solid-angle density of d (delta directions: 1)
     bool valid;
@@ -38,18 +40,29 @@ struct LightEmission {
 
 // Diffuse surface emitters (area.h on triangle meshes, shape_area.h on shapes) begin their
 // payloads with these fields, so a hit's emission is read without dispatching on the type.
-#define HG_SURFACE_EMITTER_FIELDS(F, H) \
-    F(float, radiance, 3) /* W/(m^2 sr) */
+// With a radiance texture the radiance is radiance x texel(uv) at the emitting point (Mitsuba 3's
+// `area` with a textured `radiance`); sampling stays uniform by area, as Mitsuba's.
+#define HG_SURFACE_EMITTER_FIELDS(F, H)                                                 \
+    F(float, radiance, 3)         /* W/(m^2 sr); with a texture, the RGB factor on it */  \
+    F(i32, radiance_texture, 1)   /* texture index, or -1 */
 HG_LIGHT_PAYLOAD(SurfaceEmitter, HG_SURFACE_EMITTER_FIELDS);
 
 // Whether a diffuse emitter of normal n sends light along w_out (both sides when two-sided).
 HG_HD HG_INLINE bool emits_towards(const LightRecord& l, Vec3f n, Vec3f w_out) {
     return (l.flags & kLightTwoSided) ? true : dot(n, w_out) > 0.f;
 }
-// The radiance of a surface emitter (area or shape light) on its emitting side(s).
-HG_HD HG_INLINE Vec3f surface_emitter_radiance(const LightRecord& l) {
+HG_HD HG_INLINE bool emitter_textured(const LightRecord& l) {
+    return light_payload<SurfaceEmitter>(l).radiance_texture >= 0;
+}
+// The radiance of a surface emitter (area or shape light) at surface uv, on its emitting side(s).
+HG_HD HG_INLINE Vec3f surface_emitter_radiance(const SceneView& s, const LightRecord& l, Vec2f uv) {
     const SurfaceEmitter e = light_payload<SurfaceEmitter>(l);
-    return vec3(e.radiance[0], e.radiance[1], e.radiance[2]);
+    Vec3f L = vec3(e.radiance[0], e.radiance[1], e.radiance[2]);
+    if (e.radiance_texture >= 0) {
+        Rgba c = texture_lookup(s.textures, (u32)e.radiance_texture, uv);
+        L = L * Vec3f{c.r, c.g, c.b};
+    }
+    return L;
 }
 
 enum LightKind : u32 {
@@ -116,7 +129,7 @@ concept LightInterface = requires(const SceneView& s, const LightRecord& l, Vec3
     { L::sample_emission(s, l, u, u) } -> std::same_as<LightEmission>;
     { L::pdf_emission_dir(s, l, n, w) } -> std::same_as<float>;
     { L::pdf_emission_pos(s, l, p, n) } -> std::same_as<float>;
-    { L::emitted(s, l, n, w) } -> std::same_as<Vec3f>;
+    { L::emitted(s, l, n, u, w) } -> std::same_as<Vec3f>;
     { L::kind } -> std::convertible_to<u32>;
 };
 

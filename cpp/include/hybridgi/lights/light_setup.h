@@ -55,6 +55,22 @@ inline void light_require(bool ok, const std::string& msg) {
     if (!ok) throw std::invalid_argument(msg);
 }
 
+// R + G + B of a surface emitter's radiance for its power: with a radiance texture, the
+// factor times the texture's mean texel (times its scale): the power of a texture that
+// covers the surface's uv square once; documented in docs/lights.md.
+inline double emitter_radiance_sum(const float (&radiance)[3], i32 texture, const TextureView& tv, u32 k) {
+    if (texture < 0) return radiance[0] + radiance[1] + radiance[2];
+    light_require((u32)texture < tv.count, light_name(k) + ": emitter radiance texture index out of range");
+    const TextureRecord& t = tv.records[texture];
+    double m[3] = {0, 0, 0};
+    const u64 n = (u64)t.width * t.height;
+    for (u64 i = 0; i < n; ++i)
+        for (int c = 0; c < 3; ++c) m[c] += tv.texels[t.offset + 4 * i + c];
+    double sum = 0;
+    for (int c = 0; c < 3; ++c) sum += (double)radiance[c] * t.scale[c] * (n ? m[c] / n : 0.0);
+    return sum;
+}
+
 inline void claim_environment(u32 k, LightSetup* out) {
     light_require(out->env_light < 0, "only one environment light (constant, envmap or sky) is supported");
     out->env_light = (i32)k;

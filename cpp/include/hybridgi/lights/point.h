@@ -47,7 +47,7 @@ struct PointLight {
         return e;
     }
     HG_HD HG_INLINE static float pdf_emission_dir(const SceneView&, const LightRecord&, Vec3f, Vec3f) { return 0.25f * kInvPi; }
-    HG_HD HG_INLINE static Vec3f emitted(const SceneView&, const LightRecord& l, Vec3f, Vec3f) {
+    HG_HD HG_INLINE static Vec3f emitted(const SceneView&, const LightRecord& l, Vec3f, Vec2f, Vec3f) {
         const Payload q = light_payload<Payload>(l);
         return vec3(q.intensity[0], q.intensity[1], q.intensity[2]);
     }

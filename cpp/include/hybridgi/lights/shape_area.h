@@ -28,8 +28,8 @@ struct ShapeAreaLight {
     HG_HD HG_INLINE static LightSample sample(const SceneView& s, const LightRecord& l, Vec3f x, Vec2f u) {
         LightSample ls{};
         const ShapeRecord& r = s.bvh.shapes[shape_of(l)];
-        ShapeLightSample ss;
-        if (!shape_sample(r, shape_data_of(s.bvh, r), x, u, &ss)) return ls;
+        ShapeLightSample ss{};
+        if (!shape_sample(r, shape_data_of(s.bvh, r), x, u, &ss, emitter_textured(l))) return ls;
         ls.p = ss.p;
         ls.n = ss.n;
         Vec3f d = ls.p - x;
@@ -39,7 +39,7 @@ struct ShapeAreaLight {
         bool front = dot(ls.n, ls.wi) < 0.f;
         if (!(front || (l.flags & kLightTwoSided))) return ls;
         ls.pdf = ss.pdf;
-        ls.value = surface_emitter_radiance(l);
+        ls.value = surface_emitter_radiance(s, l, ss.uv);
         ls.delta = false;
         return ls;
     }
@@ -53,17 +53,18 @@ struct ShapeAreaLight {
     HG_HD HG_INLINE static LightEmission sample_emission(const SceneView& s, const LightRecord& l, Vec2f up, Vec2f ud) {
         LightEmission e{};
         const ShapeRecord& r = s.bvh.shapes[shape_of(l)];
-        if (!shape_sample_area(r, shape_data_of(s.bvh, r), up, &e.p, &e.n, &e.pdf_pos)) return e;
+        if (!shape_sample_area(r, shape_data_of(s.bvh, r), up, &e.p, &e.n, &e.pdf_pos, emitter_textured(l) ? &e.uv : nullptr))
+            return e;
         e.d = sample_diffuse_emission_dir(l.flags, e.n, ud, &e.pdf_dir);
-        e.Le = surface_emitter_radiance(l);
+        e.Le = surface_emitter_radiance(s, l, e.uv);
         e.valid = e.pdf_dir > 0.f && e.pdf_pos > 0.f;
         return e;
     }
     HG_HD HG_INLINE static float pdf_emission_dir(const SceneView&, const LightRecord& l, Vec3f n, Vec3f d) {
         return diffuse_emission_pdf_dir(l.flags, n, d);
     }
-    HG_HD HG_INLINE static Vec3f emitted(const SceneView&, const LightRecord& l, Vec3f n, Vec3f d) {
-        return emits_towards(l, n, d) ? surface_emitter_radiance(l) : vec3(0.f);
+    HG_HD HG_INLINE static Vec3f emitted(const SceneView& s, const LightRecord& l, Vec3f n, Vec2f uv, Vec3f d) {
+        return emits_towards(l, n, d) ? surface_emitter_radiance(s, l, uv) : vec3(0.f);
     }
     HG_HD HG_INLINE static float pdf_emission_pos(const SceneView& s, const LightRecord& l, Vec3f, Vec3f n) {
         const ShapeRecord& r = s.bvh.shapes[shape_of(l)];
@@ -83,7 +84,10 @@ struct ShapeAreaLight {
         q.area = shape_object_area(r, in.shape_data + r.data_offset) * std::pow(std::fabs(det3(r.to_world)), 2.f / 3.f);
         set_light_payload(l, q);
         out->samplable[k] = q.area > 0.f;
-        return q.area * rgb_sum(q.radiance) * kPi * ((l.flags & kLightTwoSided) ? 2 : 1);
+        light_require(q.radiance_texture < 0 || !(q.area > 0.f) || shape_has_uv_at(r.type),
+                      light_name(k) + ": this shape kind cannot give the uv of a sampled point (no textured emission)");
+        const float L = (float)emitter_radiance_sum(q.radiance, q.radiance_texture, in.textures, k);
+        return q.area * L * kPi * ((l.flags & kLightTwoSided) ? 2 : 1);
     }
 #endif
 };

@@ -66,7 +66,7 @@ struct SpotLight {
         const Payload q = light_payload<Payload>(l);
         return dot(d, axis(q)) > q.cos_cutoff ? cone_pdf(q) : 0.f;
     }
-    HG_HD HG_INLINE static Vec3f emitted(const SceneView&, const LightRecord& l, Vec3f, Vec3f d) {
+    HG_HD HG_INLINE static Vec3f emitted(const SceneView&, const LightRecord& l, Vec3f, Vec2f, Vec3f d) {
         const Payload q = light_payload<Payload>(l);
         return intensity(q) * falloff(q, dot(d, axis(q)));
     }

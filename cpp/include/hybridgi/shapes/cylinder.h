@@ -65,6 +65,13 @@ struct CylinderShape {
 
     HG_HD HG_INLINE static float area(const ShapeRecord&, const float*) { return 2.f * kPi; }
 
+    // The uv intersect gives at object point p (textured emitters' sampled points).
+    HG_HD HG_INLINE static Vec2f uv_at(const ShapeRecord&, const float*, Vec3f p) {
+        float phi = atan2f(p.y, p.x);
+        if (phi < 0.f) phi += 2.f * kPi;
+        return {phi * (0.5f * kInvPi), p.z};
+    }
+
     HG_HD HG_INLINE static AreaSample sample_area(const ShapeRecord&, const float*, Vec2f u) {
         float phi = 2.f * kPi * u.y;
         return {{cosf(phi), sinf(phi), u.x}, {cosf(phi), sinf(phi), 0.f}};

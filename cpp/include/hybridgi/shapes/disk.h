@@ -49,6 +49,13 @@ struct DiskShape {
 
     HG_HD HG_INLINE static float area(const ShapeRecord&, const float*) { return kPi; }
 
+    // The uv intersect_world() gives at object point p (textured emitters' sampled points).
+    HG_HD HG_INLINE static Vec2f uv_at(const ShapeRecord&, const float*, Vec3f p) {
+        float phi = atan2f(p.y, p.x);
+        if (phi < 0.f) phi += 2.f * kPi;
+        return {sqrtf(p.x * p.x + p.y * p.y), phi * (0.5f * kInvPi)};
+    }
+
     HG_HD HG_INLINE static AreaSample sample_area(const ShapeRecord&, const float*, Vec2f u) {
         Vec2f d = square_to_uniform_disk_concentric(u);
         return {{d.x, d.y, 0.f}, {0.f, 0.f, 1.f}};

@@ -38,6 +38,11 @@ struct RectangleShape {
 
     HG_HD HG_INLINE static float area(const ShapeRecord&, const float*) { return 4.f; }
 
+    // The uv intersect gives at object point p (textured emitters' sampled points).
+    HG_HD HG_INLINE static Vec2f uv_at(const ShapeRecord&, const float*, Vec3f p) {
+        return {0.5f * (p.x + 1.f), 0.5f * (p.y + 1.f)};
+    }
+
     HG_HD HG_INLINE static AreaSample sample_area(const ShapeRecord&, const float*, Vec2f u) {
         return {{2.f * u.x - 1.f, 2.f * u.y - 1.f, 0.f}, {0.f, 0.f, 1.f}};
     }

@@ -142,18 +142,36 @@ HG_HD HG_INLINE float shape_object_area(const ShapeRecord& r, const float* data)
 struct ShapeLightSample {
     Vec3f p, n;
     float pdf;
+    Vec2f uv;  // with want_uv: the surface uv at p (as surface() gives it at a hit)
 };
 
-HG_HD HG_INLINE bool shape_sample(const ShapeRecord& r, const float* data, Vec3f x, Vec2f u, ShapeLightSample* out) {
+// Kinds with area sampling give the uv of a sampled object-space point, uv_at(r, data, p),
+// the uv surface() gives at a hit there (textured emitters, lights/shape_area.h).
+template <class K>
+concept ShapeUvAt = requires(const ShapeRecord& r, const float* data, Vec3f p) {
+    { K::uv_at(r, data, p) } -> std::same_as<Vec2f>;
+};
+template <class K> HG_HD HG_INLINE Vec2f kind_uv_at(const ShapeRecord& r, const float* data, Vec3f p) {
+    if constexpr (ShapeUvAt<K>) return K::uv_at(r, data, p);
+    else return {0.f, 0.f};
+}
+HG_HD HG_INLINE bool shape_has_uv_at(u32 type) {
+    return type < kShapeTypeCount && shape_dispatch(type, [&](auto k) { return ShapeUvAt<decltype(k)>; });
+}
+
+HG_HD HG_INLINE bool shape_sample(const ShapeRecord& r, const float* data, Vec3f x, Vec2f u, ShapeLightSample* out,
+                                  bool want_uv = false) {
     return shape_dispatch(r.type, [&](auto k) {
         using K = decltype(k);
         if (SolidAngle<K>::sample(r, x, u, &out->p, &out->n, &out->pdf)) {
             if (r.flags & kShapeFlipNormals) out->n = -out->n;
+            if (want_uv) out->uv = kind_uv_at<K>(r, data, xform_point(r.to_object, out->p));
             return out->pdf > 0.f;
         }
         float A = K::area(r, data);
         if (!(A > 0.f)) return false;
         AreaSample as = K::sample_area(r, data, u);
+        if (want_uv) out->uv = kind_uv_at<K>(r, data, as.p);
         out->p = xform_point(r.to_world, as.p);
         out->n = normalize(xform_normal(r.to_object, as.n));
         float pa = world_area_pdf(r, A, out->n);
@@ -171,12 +189,13 @@ HG_HD HG_INLINE bool shape_sample(const ShapeRecord& r, const float* data, Vec3f
 // pdf_area is its world area density (world_area_pdf). False for kinds
 // without area sampling (they cannot emit).
 HG_HD HG_INLINE bool shape_sample_area(const ShapeRecord& r, const float* data, Vec2f u, Vec3f* p, Vec3f* n,
-                                       float* pdf_area) {
+                                       float* pdf_area, Vec2f* uv = nullptr) {
     return shape_dispatch(r.type, [&](auto k) {
         using K = decltype(k);
         float A = K::area(r, data);
         if (!(A > 0.f)) return false;
         AreaSample as = K::sample_area(r, data, u);
+        if (uv) *uv = kind_uv_at<K>(r, data, as.p);
         *p = xform_point(r.to_world, as.p);
         *n = normalize(xform_normal(r.to_object, as.n));
         *pdf_area = world_area_pdf(r, A, *n);

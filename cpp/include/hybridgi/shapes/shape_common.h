@@ -14,7 +14,8 @@
 //                                        dp/du, dp/dv (object space), uv
 //   area(rec, data)                      object-space area (0: cannot emit)
 //   sample_area(rec, data, u)            uniform point and normal on the object
-// plus, optionally, a solid-angle sampler (the sphere's cone sampling).
+// plus, optionally, a solid-angle sampler (the sphere's cone sampling), and for kinds with area
+// sampling uv_at(rec, data, p): the uv surface() gives at object point p (textured emitters, shape.h).
 #pragma once
 #include <concepts>
 #include "../bvh/bbox.h"

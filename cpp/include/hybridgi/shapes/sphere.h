@@ -63,6 +63,14 @@ struct SphereShape {
 
     HG_HD HG_INLINE static float area(const ShapeRecord&, const float*) { return 4.f * kPi; }
 
+    // The uv intersect() gives at object point p (textured emitters' sampled points).
+    HG_HD HG_INLINE static Vec2f uv_at(const ShapeRecord&, const float*, Vec3f p) {
+        p = normalize(p);
+        float phi = atan2f(p.y, p.x);
+        if (phi < 0.f) phi += 2.f * kPi;
+        return {phi * (0.5f * kInvPi), acosf(clamp(p.z, -1.f, 1.f)) * kInvPi};
+    }
+
     HG_HD HG_INLINE static AreaSample sample_area(const ShapeRecord&, const float*, Vec2f u) {
         Vec3f w = sample_uniform_sphere_dir(u);
         return {w, w};

@@ -21,10 +21,12 @@ def _node(b, obj, kernel, m) -> Node:
 
 @translator("emitter", "area")
 def area(b, o, u):
-    """The shape's AreaEmitter (front side, as Mitsuba's)."""
-    rad = u.color("radiance", (1.0, 1.0, 1.0))
+    """The shape's AreaEmitter (front side, as Mitsuba's); a radiance <texture> (e.g. a bitmap) is
+    looked up at the emitting point's uv."""
+    tex = u.texture_of("radiance")
+    rad = (1.0, 1.0, 1.0) if tex is not None else u.color("radiance", (1.0, 1.0, 1.0))
     u.done()
-    return b.guard(o, AreaEmitter, radiance=rad)
+    return b.guard(o, AreaEmitter, radiance=rad, texture=tex)
 
 
 @translator("emitter", "sunsky")
