@@ -1,7 +1,7 @@
 // Host only (std::vector, exceptions): what a light type's static setup() gets and gives when
 // Renderer::set_scene prepares the lights (renderer/light_setup.cpp dispatches to the type's own
 // file through the registry). Each light file defines its setup() under #if !HG_DEVICE_CODE:
-// the core-filled fields of its record (areas, table offsets and sizes), CDF tables appended to
+// the core-filled (H) fields of its payload (areas, table offsets and sizes), CDF tables appended to
 // out->cdf, whether light sampling may pick it, and its power (W, R + G + B), which
 // power-proportional light selection uses. Never included by kernel code.
 #pragma once
@@ -55,12 +55,28 @@ inline void light_require(bool ok, const std::string& msg) {
     if (!ok) throw std::invalid_argument(msg);
 }
 
+// R + G + B of a surface emitter's radiance for its power: with a radiance texture, the
+// factor times the texture's mean texel (times its scale): the power of a texture that
+// covers the surface's uv square once; documented in docs/lights.md.
+inline double emitter_radiance_sum(const float (&radiance)[3], i32 texture, const TextureView& tv, u32 k) {
+    if (texture < 0) return radiance[0] + radiance[1] + radiance[2];
+    light_require((u32)texture < tv.count, light_name(k) + ": emitter radiance texture index out of range");
+    const TextureRecord& t = tv.records[texture];
+    double m[3] = {0, 0, 0};
+    const u64 n = (u64)t.width * t.height;
+    for (u64 i = 0; i < n; ++i)
+        for (int c = 0; c < 3; ++c) m[c] += tv.texels[t.offset + 4 * i + c];
+    double sum = 0;
+    for (int c = 0; c < 3; ++c) sum += (double)radiance[c] * t.scale[c] * (n ? m[c] / n : 0.0);
+    return sum;
+}
+
 inline void claim_environment(u32 k, LightSetup* out) {
     light_require(out->env_light < 0, "only one environment light (constant, envmap or sky) is supported");
     out->env_light = (i32)k;
 }
 
-// R + G + B of a record's value (radiance, intensity or irradiance, by type), summed in float.
-inline float value_sum(const LightRecord& l) { return l.value[0] + l.value[1] + l.value[2]; }
+// R + G + B of an RGB payload field (radiance, intensity or irradiance, by type), summed in float.
+inline float rgb_sum(const float (&v)[3]) { return v[0] + v[1] + v[2]; }
 
 }  // namespace hg
