@@ -5,6 +5,7 @@ import pytest
 
 import hybridgi as hg
 from hybridgi import _core
+import hybridgi.scene.shapes as shapes
 
 
 def _arrays():
@@ -128,3 +129,36 @@ def test_render_pass_memory_guards_stay():
         r.render_pass(_settings(integrator="bdpt"))
     with pytest.raises(ValueError, match="no camera set"):
         _core.Renderer().render_pass(_settings())
+
+
+def _light_arrays(kernel):
+    """The arrays of a small scene whose only light is `kernel`, the lights as a writable record copy."""
+    root = hg.Node("root")
+    root.add_child(hg.Node("floor", kernel=shapes.rectangle(), material=hg.Material("g", reflectance=0.5)))
+    root.add_child(hg.Node("light", kernel=kernel, transform=hg.look_at([0, 0, 2], [0, 0, 0], [0, 1, 0])))
+    cam = hg.Camera.look_at([0, 0, 2], [0, 0, 0], [0, 1, 0], fov=60, width=8, height=8)
+    st = hg.Session(hg.Scene(root, camera=cam))._storages
+    a = st.arrays()
+    named = {k: a.get(k) for k in ("positions", "normals", "uvs", "indices", "tri_material", "tri_light", "texels",
+                                   "light_tris", "shape_data")}
+    named.update({k: a[k].view(np.uint8) for k in ("materials", "components", "textures")})
+    return named, a["lights"].copy()
+
+
+@pytest.mark.parametrize("kernel, name, field, value, message", [
+    (lambda: hg.SpotLightKernel((2.0, 3.0, 2.0), 30, 20), "spot", "beam", 1.0, "spot angles out of range"),
+    (lambda: hg.SpotLightKernel((2.0, 3.0, 2.0), 30, 20), "spot", "cutoff", 0.0, "spot angles out of range"),
+    (lambda: hg.SunskyKernel((0, 1, 0.5)), "sky", "turbidity", 11.0, r"turbidity must be in \[1, 10\]"),
+    (lambda: hg.SunskyKernel((0, 1, 0.5)), "sky", "sky_scale", -1.0, "sky_scale and sun_scale must be finite"),
+    (lambda: hg.SunskyKernel((0, 1, 0.5)), "sky", "sun_half_aperture", 0.0, r"sun half aperture must be in \(0, 45\)"),
+])
+def test_light_setup_guards_stay(kernel, name, field, value, message):
+    from hybridgi.scene.storage import light_view
+    a, lights = _light_arrays(kernel())
+    a["lights"] = lights.view(np.uint8)
+    r = _core.Renderer()
+    r.set_scene(a, "power")  # the records as Python wrote them pass
+    light_view(lights, name)[field][0] = value
+    a["lights"] = lights.view(np.uint8)
+    with pytest.raises(ValueError, match=message):
+        r.set_scene(a, "power")

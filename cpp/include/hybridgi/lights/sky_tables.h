@@ -54,9 +54,11 @@ inline SkyBuild build_sky_light(LightRecord& l, std::vector<float>& pool, const 
     const double turbidity = q.turbidity, sky_scale = q.sky_scale, sun_scale = q.sun_scale;
     const double alpha = q.sun_half_aperture;
     auto fail = [&](const std::string& m) { throw std::invalid_argument(what + ": " + m); };
+    // Guards only (Python's SunskyKernel reports these to users, naming the field): turbidity indexes
+    // the datasets (memory); negative or infinite scales would make negative table weights and NaN pdfs;
+    // a zero aperture divides by zero in the cone pdf; the direction is normalised. The albedo only
+    // interpolates between the datasets' two albedos, so it is Python's alone.
     if (!(turbidity >= 1.0 && turbidity <= 10.0)) fail("turbidity must be in [1, 10]");
-    for (int c = 0; c < 3; ++c)
-        if (!(q.ground_albedo[c] >= 0.f && q.ground_albedo[c] <= 1.f)) fail("albedo must be in [0, 1]");
     if (!(sky_scale >= 0.0) || !(sun_scale >= 0.0) || !std::isfinite(sky_scale) || !std::isfinite(sun_scale))
         fail("sky_scale and sun_scale must be finite and non-negative");
     if (!(alpha > 0.0 && alpha < 0.25 * 3.14159265358979323846)) fail("sun half aperture must be in (0, 45) degrees");

@@ -76,6 +76,8 @@ struct SpotLight {
     // linear falloff from b to c.
     static double setup(LightRecord& l, u32 k, const LightSetupInputs&, LightSetup*) {
         const Payload q = light_payload<Payload>(l);
+        // A numerical guard (Python's SpotLightKernel reports bad angles, naming them): beam > cutoff
+        // would give a negative falloff and power, cutoff 0 a zero-width cone.
         light_require(q.cutoff > 0.f && q.beam >= 0.f && q.beam <= q.cutoff, light_name(k) + ": spot angles out of range");
         double c = q.cutoff, b = q.beam;
         double sa = c - b > 1e-6 ? 2 * kPi * (1 - (std::sin(c) - std::sin(b)) / (c - b)) : 2 * kPi * (1 - std::cos(c));
