@@ -825,3 +825,31 @@ def test_bdpt_vertex_sampling_chi2(absorb, light_mode):
     frac = store["delta"].mean()
     assert abs(frac - q_mirror) < 5 * np.sqrt(q_mirror * (1 - q_mirror) / CHI2_N)
     np.testing.assert_allclose(store["w"][store["delta"]], 1.0 if absorb else total, rtol=1e-5)
+
+
+def _sphere_lamp_over_floor(gap, radiance=3.0):
+    """A floor lit by a spherical emitter `gap` above it: the light's solid-angle (cone) samples
+    there graze the sphere, and a shadow ray not aimed at its sample from the offset origin
+    clipped them (path 1.5% darker than light tracing at gap 0.01, before the fix)."""
+    from hybridgi.scene.analytic.sphere import SphereKernel
+    root = hg.Node("root")
+    root.add_child(quad("floor", _rot("x", -90) @ _scale(3), hg.Material("floor", reflectance=0.6)))
+    root.add_child(hg.Node("ball", kernel=SphereKernel(), transform=_tr(0.0, 0.3 + gap, 0.0) @ _scale(0.3),
+                           material=hg.Material("lamp", reflectance=0.0),
+                           emitter=hg.AreaEmitter(radiance=(radiance,) * 3)))
+    cam = hg.Camera.look_at([0, 1.2, 3.0], [0, 0.2, 0], [0, 1, 0], fov=40, width=24, height=24)
+    return hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=2))
+
+
+@pytest.mark.parametrize("gap", [0.01, 0.002])
+def test_nee_next_to_a_sphere_light_matches_light_tracing(gap, device):
+    pt = render(_sphere_lamp_over_floor(gap), 1024, device=device, seed=1, type="path")
+    lt = render(_sphere_lamp_over_floor(gap), 2048, device=device, seed=2, type="bdpt", eye_length=1)
+    assert_same_image(pt, lt)
+
+
+def test_nee_next_to_a_sphere_light_sees_a_dimmer_light(device):
+    pt = render(_sphere_lamp_over_floor(0.01), 1024, device=device, seed=1, type="path")
+    lt = render(_sphere_lamp_over_floor(0.01, radiance=3.0 * 0.98), 2048, device=device, seed=2, type="bdpt",
+                eye_length=1)
+    assert np.abs(two_sample(pt, lt)).max() > 5

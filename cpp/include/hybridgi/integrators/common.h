@@ -91,7 +91,13 @@ HG_HD HG_INLINE Ray shadow_ray_to(Vec3f p, Vec3f ng, float eps, const LightSampl
     Ray sr;
     sr.o = offset_origin(p, ng, ls.wi, eps);
     sr.d = ls.wi;
-    sr.tmax = ls.dist == kInf ? kInf : length(ls.p - sr.o) * (1.f - kShadowEpsilon);
+    sr.tmax = kInf;
+    if (ls.dist != kInf) {  // aim at the sample from the offset origin (Mitsuba's spawn_ray_to)
+        Vec3f d = ls.p - sr.o;
+        float dist = length(d);
+        sr.d = d / dist;
+        sr.tmax = dist * (1.f - kShadowEpsilon);
+    }
     return sr;
 }
 
