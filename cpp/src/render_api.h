@@ -15,6 +15,7 @@ namespace hg {
 struct SceneSizes {
     u64 vertices, tris, materials, components, textures, texels, lights, light_tris, light_cdf, bvh_nodes, bvh_blocks;
     u64 shapes, shape_prims, shape_data;
+    u64 media, media_data;  // MediumRecords, floats of their grids
     bool has_normals, has_uvs;
     bool cwbvh = false;  // the device builds a compressed wide BVH (bvh/cwbvh.h) and traverses it
 };
@@ -35,13 +36,13 @@ bool cpu_render_pass(const SceneView& scene, const CameraRecord& cam, FilmView f
 enum SceneArray : int {
     kArrPositions, kArrNormals, kArrUvs, kArrIndices, kArrTriMaterial, kArrTriLight, kArrMaterials, kArrComponents,
     kArrTextures, kArrTexels, kArrLights, kArrLightTris, kArrLightCdf, kArrSelCdf, kArrBvhNodes, kArrBvhBlocks,
-    kArrShapes, kArrShapePrims, kArrShapeData,
+    kArrShapes, kArrShapePrims, kArrShapeData, kArrMedia, kArrMediaData,
     kSceneArrayCount
 };
 constexpr const char* kSceneArrayNames[kSceneArrayCount] = {
     "positions", "normals", "uvs", "indices", "tri_material", "tri_light", "materials", "components",
     "textures", "texels", "lights", "light_tris", "light_cdf", "light_select_cdf", "bvh_nodes", "bvh_blocks",
-    "shapes", "shape_prims", "shape_data"};
+    "shapes", "shape_prims", "shape_data", "media", "media_data"};
 
 // One host-to-device copy of bytes [offset, offset + bytes) of an array.
 struct ByteRange { u64 offset, bytes; };

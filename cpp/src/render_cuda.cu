@@ -133,7 +133,7 @@ bool cuda_upload_scene(CudaContext* c, const SceneView& h, const SceneSizes& z, 
     const void* src[kSceneArrayCount] = {h.positions, h.normals, h.uvs, h.indices, h.tri_material, h.tri_light,
                                          h.materials, h.components, h.textures.records, h.textures.texels, h.lights,
                                          h.light_tris, h.light_tri_cdf, h.light_select.cdf, h.bvh.nodes, h.bvh.blocks,
-                                         h.bvh.shapes, h.bvh.shape_prims, h.bvh.shape_data};
+                                         h.bvh.shapes, h.bvh.shape_prims, h.bvh.shape_data, h.media.media, h.media.data};
     for (int a = 0; a < kSceneArrayCount; ++a)
         if (!c->arr[a].sync(kSceneArrayNames[a], src[a], plan.bytes[a], plan.full[a], plan.copies[a], uploaded, err, len))
             return false;
@@ -166,6 +166,8 @@ bool cuda_upload_scene(CudaContext* c, const SceneView& h, const SceneSizes& z, 
     d.bvh.shapes = (const ShapeRecord*)A[kArrShapes].ptr;
     d.bvh.shape_prims = (const ShapePrim*)A[kArrShapePrims].ptr;
     d.bvh.shape_data = (const float*)A[kArrShapeData].ptr;
+    d.media.media = (const MediumRecord*)A[kArrMedia].ptr;
+    d.media.data = (const float*)A[kArrMediaData].ptr;
     // The wide tree changed: uploaded from the host, or built / refit on the device
     // (cuda_bvh_build, cuda_bvh_from_tree and cuda_bvh_refit clear cw_valid).
     const bool wide_changed = plan.full[kArrBvhNodes] || plan.full[kArrBvhBlocks] || !plan.copies[kArrBvhNodes].empty() ||

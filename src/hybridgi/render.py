@@ -19,10 +19,11 @@ from .scene.values import choice, quoted
 from .scene.storage import SceneStorages
 
 _ARRAY_KEYS = ("positions", "normals", "uvs", "indices", "tri_material", "tri_light", "materials", "components",
-               "textures", "texels", "lights", "light_tris", "shapes", "shape_data")
+               "textures", "texels", "lights", "light_tris", "shapes", "shape_data", "media", "media_data",
+               "camera_medium")
 _RECORDS = (("materials", "MaterialRecord"), ("components", "ComponentRecord"), ("textures", "TextureRecord"),
-            ("lights", "LightRecord"), ("shapes", "ShapeRecord"))
-_OPTIONAL = ("shapes", "shape_data")  # absent in files written before shapes existed
+            ("lights", "LightRecord"), ("shapes", "ShapeRecord"), ("media", "MediumRecord"))
+_OPTIONAL = ("shapes", "shape_data", "media")  # absent in files written before shapes (media) existed
 
 
 def camera_tangents(cam: Camera) -> tuple[float, float]:
@@ -277,6 +278,10 @@ class Session:
                                        "light_tris", "shape_data")}
         named.update({k: a[k].view(np.uint8) for k in ("materials", "components", "textures", "lights")})
         named["shapes"] = _bytes(a.get("shapes"))
+        if a.get("media") is not None:  # participating media (docs/media.md)
+            named["media"] = _bytes(a["media"])
+            named["media_data"] = a.get("media_data")
+            named["camera_medium"] = int(a.get("camera_medium", -1))
         return self._core.set_scene(named, self._selection(), self.threads)
 
     def _set_camera(self) -> None:

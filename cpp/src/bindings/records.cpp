@@ -83,6 +83,8 @@ nb::dict record_layouts() {
     consts["MATERIAL_ANISOTROPIC"] = (u32)kMaterialAnisotropic;
     consts["MATERIAL_FLIP_INVALID_NORMALS"] = (u32)kMaterialFlipInvalidNormals;
     consts["MATERIAL_SHADOW_TERMINATOR"] = (u32)kMaterialShadowTerminator;
+    consts["MATERIAL_MEDIUM_INTERFACE"] = (u32)kMaterialMediumInterface;
+    consts["MATERIAL_NULL"] = (u32)kMaterialNull;
     consts["COMPONENT_BECKMANN"] = (u32)kComponentBeckmann;
     consts["COMPONENT_NONLINEAR"] = (u32)kComponentNonlinear;
     consts["COMPONENT_SIDE_DATA"] = (u32)kComponentSideData;

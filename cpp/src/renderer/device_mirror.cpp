@@ -80,12 +80,13 @@ void Renderer::note_scene_arrays() {
     const u64 rows[kSceneArrayCount] = {z.vertices, z.has_normals ? z.vertices : 0, z.has_uvs ? z.vertices : 0, z.tris,
                                         z.tris, z.tris, z.materials, z.components, z.textures, z.texels, z.lights,
                                         z.light_tris, z.light_cdf, z.lights + 1, z.bvh_nodes, z.bvh_blocks,
-                                        z.shapes, z.shape_prims, z.shape_data};
+                                        z.shapes, z.shape_prims, z.shape_data, z.media, z.media_data};
     const u64 size[kSceneArrayCount] = {sizeof(Vec3f), sizeof(Vec3f), sizeof(Vec2f), 3 * sizeof(u32), sizeof(u32),
                                         sizeof(i32), sizeof(MaterialRecord), sizeof(ComponentRecord),
                                         sizeof(TextureRecord), sizeof(float), sizeof(LightRecord), sizeof(u32),
                                         sizeof(float), sizeof(float), sizeof(BvhWideNode), sizeof(TriBlock),
-                                        sizeof(ShapeRecord), sizeof(ShapePrim), sizeof(float)};
+                                        sizeof(ShapeRecord), sizeof(ShapePrim), sizeof(float), sizeof(MediumRecord),
+                                        sizeof(float)};
     for (int a = 0; a < kSceneArrayCount; ++a) {
         row_bytes_[a] = size[a];
         host_bytes_[a] = rows[a] * size[a];

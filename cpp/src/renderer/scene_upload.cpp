@@ -47,6 +47,9 @@ nb::dict Renderer::set_scene(nb::dict arrays, const std::string& light_selection
     In<uint32_t> light_tris = f.get<In<uint32_t>>("light_tris");
     std::optional<In<uint8_t>> shapes_opt = f.maybe<In<uint8_t>>("shapes");
     std::optional<In<float>> shape_data_opt = f.maybe<In<float>>("shape_data");
+    std::optional<In<uint8_t>> media_opt = f.maybe<In<uint8_t>>("media");
+    std::optional<In<float>> media_data_opt = f.maybe<In<float>>("media_data");
+    const i32 camera_medium = f.maybe<i32>("camera_medium").value_or(-1);
     f.done();
     const size_t V = positions.ndim() == 2 ? positions.shape(0) : 0;
     const Vec3f* P = rows_of<Vec3f>(positions, 3, "positions");
@@ -90,8 +93,20 @@ nb::dict Renderer::set_scene(nb::dict arrays, const std::string& light_selection
             }
         }
     }
-    bool any_alpha = false;
+    // Media (docs/media.md): every record's type, phase and grid ranges, and every index into them.
+    const size_t media_bytes = media_opt ? media_opt->size() : 0, media_floats = media_data_opt ? media_data_opt->size() : 0;
+    require(media_bytes % sizeof(MediumRecord) == 0, "media: byte size is not a multiple of MediumRecord");
+    const size_t NM = media_bytes / sizeof(MediumRecord);
+    const auto* med = NM ? reinterpret_cast<const MediumRecord*>(media_opt->data()) : nullptr;
+    for (size_t k = 0; k < NM; ++k)
+        if (const char* why = check_media_record(med[k], media_floats)) require(false, "medium " + std::to_string(k) + ": " + why);
+    require(camera_medium >= -1 && camera_medium < (long long)NM, "camera_medium: medium index out of range");
+    bool any_alpha = false, any_null = false;
     for (size_t m = 0; m < M; ++m) {
+        any_null |= (mats[m].flags & kMaterialNull) != 0;
+        if (mats[m].flags & kMaterialMediumInterface)
+            for (i32 k : {mats[m].medium_interior, mats[m].medium_exterior})
+                require(k >= -1 && k < (long long)NM, "material " + std::to_string(m) + ": medium index out of range");
         require(mats[m].num_components >= 1 && mats[m].num_components <= kMaxComponents &&
                     (size_t)mats[m].first_component + mats[m].num_components <= C,
                 "material " + std::to_string(m) + ": component range out of bounds");
@@ -180,6 +195,7 @@ nb::dict Renderer::set_scene(nb::dict arrays, const std::string& light_selection
     view_.components = comps; view_.num_components = (u32)C;
     view_.textures = TextureView{texs, texels.data(), (u32)X};
     view_.any_alpha = any_alpha ? 1u : 0u;
+    view_.any_null = any_null ? 1u : 0u;
     view_.env_light = env_light;
     view_.lights = lights_.data(); view_.num_lights = (u32)L;
     view_.light_tris = LT; view_.light_tri_cdf = light_cdf_.data();
@@ -188,8 +204,11 @@ nb::dict Renderer::set_scene(nb::dict arrays, const std::string& light_selection
     view_.scene_center = scene_box.is_empty() ? vec3(0.f) : (scene_box.lo + scene_box.hi) * 0.5f;
     view_.scene_radius = scene_box.is_empty() ? 1.f : std::max(scene_r, 1e-4f) * 1.01f;
     view_.bvh = BvhView{nullptr, nullptr, 0, shapes_.data(), shape_prims_.data(), SD};
+    static const float no_media_data[1] = {0.f};
+    view_.media = MediaView{med, (u32)NM, media_floats ? media_data_opt->data() : no_media_data};
+    view_.camera_medium = camera_medium;
     sizes_ = SceneSizes{V, T, M, C, X, texels.size(), L, NLT, light_cdf_.size(), 0, 0,
-                        S, shape_prims_.size(), shape_floats, N != nullptr, UV != nullptr};
+                        S, shape_prims_.size(), shape_floats, NM, media_floats, N != nullptr, UV != nullptr};
     cuda_dirty_ = true;
     note_scene_arrays();  // before the BVH: a GPU build uploads the geometry it reads first
 
@@ -211,7 +230,8 @@ nb::dict Renderer::set_scene(nb::dict arrays, const std::string& light_selection
     if (!cw_note_.empty()) bu.note = bu.note.empty() ? cw_note_ : bu.note + "; " + cw_note_;
     keep_ = nb::make_tuple(positions, normals ? nb::cast(*normals) : nb::none(), uvs ? nb::cast(*uvs) : nb::none(), indices,
                            tri_material, tri_light, materials, components, textures, texels, lights, light_tris,
-                           shapes_opt ? nb::cast(*shapes_opt) : nb::none(), shape_data_opt ? nb::cast(*shape_data_opt) : nb::none());
+                           shapes_opt ? nb::cast(*shapes_opt) : nb::none(), shape_data_opt ? nb::cast(*shape_data_opt) : nb::none(),
+                           media_opt ? nb::cast(*media_opt) : nb::none(), media_data_opt ? nb::cast(*media_data_opt) : nb::none());
     nb::dict st;
     st["primitives"] = (u64)bvh_prim_count_;
     st["bvh_nodes"] = (u64)bvh_node_count_;

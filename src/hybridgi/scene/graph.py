@@ -18,6 +18,7 @@ from ..math.transform import check_matrix, look_at  # look_at: mitsuba_xml still
 from .integrators import INTEGRATOR_TYPES, integrator_type
 from .integrators.bdpt import MAX_DEPTH as BDPT_MAX_DEPTH  # noqa: F401  (re-exported)
 from .kernel import Kernel
+from .media import Medium
 from .lights import LIGHT_TYPES, LightKernel  # noqa: F401  (re-exported)
 from .lights.constant import ConstantLightKernel  # noqa: F401
 from .lights.directional import DirectionalLightKernel  # noqa: F401
@@ -137,12 +138,17 @@ class Node:
 
     def __init__(self, name: str, kernel: Kernel | None = None, transform=None,
                  material: Material | None = None, emitter: AreaEmitter | None = None,
-                 children: list["Node"] | None = None, animation=None):
+                 children: list["Node"] | None = None, animation=None,
+                 interior: Medium | None = None, exterior: Medium | None = None):
         self.name = name
         self.kernel = kernel
         self.transform = np.eye(4) if transform is None else check_matrix(transform, name)
         self.material = material
         self.emitter = emitter
+        # Participating media on the two sides of this node's surface (docs/media.md): interior is
+        # the side opposite the geometric (outward) normal. Only meaningful on a closed surface.
+        self.interior = _medium(interior, f"node '{name}': interior")
+        self.exterior = _medium(exterior, f"node '{name}': exterior")
         self.parent: Node | None = None
         self.children: list[Node] = []
         for c in children or []:
@@ -199,6 +205,12 @@ class Node:
         return f"Node({self.name!r}, kernel={type(self.kernel).__name__ if self.kernel else None})"
 
 
+def _medium(m, what: str):
+    if m is not None and not isinstance(m, Medium):
+        raise SceneError(f"{what} must be a Medium or None, got {type(m).__name__}")
+    return m
+
+
 # --------------------------------------------------------------------------- camera, integrator
 @dataclass
 class Camera:
@@ -215,6 +227,7 @@ class Camera:
     filter: str = "box"
     filter_radius: float | None = None
     filter_stddev: float = 0.5
+    medium: Medium | None = None  # the participating medium the camera sits in (docs/media.md)
 
     def __post_init__(self):
         self.to_world = check_matrix(self.to_world, "camera")
@@ -226,6 +239,7 @@ class Camera:
         """Every field's rule (at construction, and by a Session before each pass: fields may have
         been set since). The core keeps the film size and filter checks only as memory guards."""
         check_matrix(self.to_world, "camera")
+        _medium(self.medium, "camera medium")
         choice(self.filter, FILTERS, "camera filter")
         if not (_number(self.filter_stddev) and 0 < float(self.filter_stddev) <= 4):
             raise SceneError(f"camera filter_stddev must be a number in (0, 4] pixels, got {self.filter_stddev!r}")
@@ -439,6 +453,13 @@ class Scene:
         node.material = material
         for n in node.walk():
             self._dirty.add(id(n))
+
+    def set_media(self, node: Node | str, interior: Medium | None = None, exterior: Medium | None = None) -> None:
+        """Set the media on both sides of a node's surface (None: vacuum); the node is rewritten."""
+        node = self.find(node) if isinstance(node, str) else node
+        node.interior = _medium(interior, f"node '{node.name}': interior")
+        node.exterior = _medium(exterior, f"node '{node.name}': exterior")
+        self._dirty.add(id(node))
 
     def set_emitter(self, node: Node | str, emitter: AreaEmitter | None) -> None:
         node = self.find(node) if isinstance(node, str) else node

@@ -39,7 +39,7 @@ def record_dtypes() -> dict:
         raw = record_layouts()
         # name -> tag of each closed set: generated from the C++ types' HG_REGISTER lines
         _layouts = {k: dict(raw[k]) for k in ("constants", "components", "shapes", "lights", "integrators")}
-        for name in ("MaterialRecord", "ComponentRecord", "TextureRecord", "LightRecord", "ShapeRecord"):
+        for name in ("MaterialRecord", "ComponentRecord", "TextureRecord", "LightRecord", "ShapeRecord", "MediumRecord"):
             size, fields = raw[name]
             _layouts[name] = np.dtype({
                 "names": [f[0] for f in fields],
@@ -140,20 +140,43 @@ class Storage:
 
 
 class MaterialStorage:
-    """One MaterialRecord per distinct Material object in use, and its
-    components (weighted BxDF terms) in a second flat array."""
+    """One MaterialRecord per distinct (Material object, medium interface) in use, and its
+    components (weighted BxDF terms) in a second flat array. The medium interface (the node's
+    interior and exterior media, docs/media.md) lives in the material record, so one Material
+    shared by nodes with different media is split into one record per interface; the media in
+    use are numbered in `media` (MediumRecords, packed by `pack_media`)."""
 
     def __init__(self):
-        self._index: dict[int, int] = {}
+        self._index: dict[tuple, int] = {}
         self._materials: list[Material] = []
+        self._interfaces: list[tuple | None] = []  # per record: (interior, exterior) media indices, or None
+        self.media: list = []  # Medium objects in index order
+        self._media_index: dict[int, int] = {}
         self.default = Material("default", reflectance=(0.5, 0.5, 0.5))  # Mitsuba's default BSDF
 
-    def index_of(self, m: Material | None) -> int:
-        m = m if m is not None else self.default
-        i = self._index.get(id(m))
+    def medium_index(self, medium) -> int:
+        """Index of a Medium in `media` (-1 for None: vacuum)."""
+        if medium is None:
+            return -1
+        i = self._media_index.get(id(medium))
         if i is None:
-            i = self._index[id(m)] = len(self._materials)
+            i = self._media_index[id(medium)] = len(self.media)
+            self.media.append(medium)
+        return i
+
+    def index_of(self, m: Material | None, node: Node | None = None) -> int:
+        """The record of material m on `node`'s surface: its own record when the node is a medium
+        boundary (interior or exterior set), shared otherwise."""
+        m = m if m is not None else self.default
+        iface = None
+        if node is not None and (node.interior is not None or node.exterior is not None):
+            iface = (self.medium_index(node.interior), self.medium_index(node.exterior))
+        key = (id(m), iface)
+        i = self._index.get(key)
+        if i is None:
+            i = self._index[key] = len(self._materials)
             self._materials.append(m)
+            self._interfaces.append(iface)
         return i
 
     def records(self, extra_textures=()) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -193,7 +216,12 @@ class MaterialStorage:
                 (c["MATERIAL_SELECT_BY_WEIGHT"] if m.selection == "weight" else 0) | \
                 (c["MATERIAL_ANISOTROPIC"] if aniso else 0) | \
                 (c["MATERIAL_FLIP_INVALID_NORMALS"] if getattr(m, "flip_invalid_normals", False) else 0) | \
-                (c["MATERIAL_SHADOW_TERMINATOR"] if getattr(m, "shadow_terminator", False) else 0)
+                (c["MATERIAL_SHADOW_TERMINATOR"] if getattr(m, "shadow_terminator", False) else 0) | \
+                (c["MATERIAL_NULL"] if all(cp.type == "null" for cp in m.components) else 0)
+            iface = self._interfaces[i] if i < len(self._interfaces) else None
+            rec[i]["medium_interior"], rec[i]["medium_exterior"] = iface if iface is not None else (-1, -1)
+            if iface is not None:
+                rec[i]["flags"] |= c["MATERIAL_MEDIUM_INTERFACE"]
             rec[i]["normal_map"] = texture_id(m.normal_map)
             rec[i]["bump_map"] = texture_id(m.bump_map)
             rec[i]["bump_scale"] = m.bump_scale
@@ -322,11 +350,11 @@ class MeshStorage(Storage):
 
     def _face_materials(self, node: Node) -> np.ndarray:
         k: MeshKernel = node.kernel
-        node_mat = self.materials.index_of(node.effective_material())
+        node_mat = self.materials.index_of(node.effective_material(), node)
         if k.face_slots is None or node.material is not None or not k.slot_materials:
             return np.full(k.num_triangles, node_mat, np.uint32)
         # Faces keep the mesh file's own materials (OBJ usemtl) unless the node sets one.
-        slot_ids = np.array([self.materials.index_of(k.slot_materials.get(name)) if name in k.slot_materials
+        slot_ids = np.array([self.materials.index_of(k.slot_materials.get(name), node) if name in k.slot_materials
                              else node_mat for name in k.slot_names] + [node_mat], np.uint32)
         return slot_ids[np.where(k.face_slots >= 0, k.face_slots, len(k.slot_names))]
 
@@ -400,7 +428,7 @@ class ShapeStorage(Storage):
         lay = record_dtypes()
         rec = np.zeros((), lay["ShapeRecord"])
         rec["type"] = lay["shapes"][k.core_type]
-        rec["material"] = self.materials.index_of(node.effective_material())
+        rec["material"] = self.materials.index_of(node.effective_material(), node)
         rec["light"] = -1
         rec["flags"] = lay["constants"]["SHAPE_FLIP_NORMALS"] if k.flip_normals else 0
         rec["to_world"] = m[:3, :4].ravel()
@@ -573,7 +601,9 @@ class SceneStorages:
 
     @property
     def version(self) -> tuple:
-        return (self.meshes.version, self.shapes.version, self.lights.version)
+        # (the camera's medium is in set_scene's arrays: changing it re-uploads them)
+        return (self.meshes.version, self.shapes.version, self.lights.version,
+                id(getattr(self.scene.camera, "medium", None)))
 
     def take_dirty_rows(self) -> dict[str, np.ndarray]:
         """Rows of the per-vertex and per-triangle arrays written since the last call, by the
@@ -608,4 +638,17 @@ class SceneStorages:
             "light_tris": self._light_tris,
             "shapes": self.shapes.records.view("rec"),
             "shape_data": self.shapes.data.view("data"),
+            **self.media_arrays(),
         }
+
+    def media_arrays(self) -> dict[str, np.ndarray]:
+        """The media in use (on nodes and the camera): MediumRecords, their grids and the camera's
+        medium index (-1: vacuum), as set_scene takes them (docs/media.md)."""
+        from .media import pack_media
+        cam = self.materials.medium_index(getattr(self.scene.camera, "medium", None))
+        media = self.materials.media
+        key = tuple(id(m) for m in media)
+        if getattr(self, "_media_key", None) != key:  # packing grids is not free: once per set of media
+            self._media_packed, self._media_key = pack_media(media), key
+        recs, data = self._media_packed
+        return {"media": recs, "media_data": data, "camera_medium": np.int32(cam)}

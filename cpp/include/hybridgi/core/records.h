@@ -19,6 +19,8 @@ enum MaterialFlags : u32 {
     kMaterialAnisotropic = 4u,     // some component is anisotropic: orient the frame by dp/du
     kMaterialFlipInvalidNormals = 8u,  // normal/bump maps: mirror perturbed normals facing away (shapes/mesh.h)
     kMaterialShadowTerminator = 16u,   // normal/bump maps: Conty Estevez et al.'s terminator term (shapes/mesh.h)
+    kMaterialMediumInterface = 32u,    // a medium boundary: crossing it enters medium_interior / medium_exterior
+    kMaterialNull = 64u,               // only `null` components: index-matched, rays pass unchanged (volpath skips it)
 };
 constexpr u32 kMaxComponents = 8;
 
@@ -30,7 +32,9 @@ constexpr u32 kMaxComponents = 8;
     F(i32, bump_map, 1)                                                      \
     F(i32, alpha_map, 1)                                                     \
     F(float, bump_scale, 1)                                                  \
-    H(float, reserved, 9)
+    F(i32, medium_interior, 1) /* with kMaterialMediumInterface: MediaView index, -1 vacuum */ \
+    F(i32, medium_exterior, 1) /* (interior: the side opposite the geometric normal) */ \
+    H(float, reserved, 7)
 struct MaterialRecord { HG_MATERIAL_RECORD_FIELDS(HG_RECORD_MEMBER, HG_RECORD_MEMBER) };
 static_assert(sizeof(MaterialRecord) == 64, "MaterialRecord layout");
 

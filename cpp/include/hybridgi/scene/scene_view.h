@@ -6,6 +6,7 @@
 #include "../bvh/node.h"
 #include "../core/distribution.h"
 #include "../core/records.h"
+#include "../media/medium.h"
 #include "../textures/texture.h"
 
 namespace hg {
@@ -24,6 +25,7 @@ struct SceneView {
     u32 num_components;
     TextureView textures;
     u32 any_alpha;  // some material has an alpha_map: traversal must test cut-outs
+    u32 any_null;   // some material is null (kMaterialNull): volpath's shadow rays must pass it
     i32 env_light;  // the constant environment light, or -1: what escaping rays see
     const LightRecord* lights;
     u32 num_lights;
@@ -33,6 +35,10 @@ struct SceneView {
     Vec3f scene_center;  // bounding sphere of the geometry: where light paths from
     float scene_radius;  // infinite and directional lights start (a disk facing the scene)
     BvhView bvh;
+    // Participating media (media/medium.h; docs/media.md): records and grids, and the medium
+    // the camera sits in (-1: vacuum). Boundaries are per material (kMaterialMediumInterface).
+    MediaView media;
+    i32 camera_medium;
 };
 
 }  // namespace hg

@@ -1,0 +1,238 @@
+// Volumetric path tracer (pbrt-v4 §14.2 VolPathIntegrator; Miller et al. 2019's null-scattering
+// formulation; Mitsuba 3 volpath / volpathmis). Free flight by delta tracking in the current medium
+// (media/media.h sample_free_flight) with a hero RGB channel drawn per path, spectral MIS through
+// the rescaled path densities r_u (unidirectional) and r_l (light sampling), medium emission at
+// every collision, next-event estimation from surface and medium vertices with shadow rays that
+// pass null boundaries (bsdfs/null.h) and accumulate the transmittance of every medium they cross
+// (ratio tracking, Beer-Lambert for homogeneous media), phase-function sampling at scattering
+// vertices, Russian roulette as the path tracer (path.h) does.
+//
+// MIS. The path's estimate at an emitter is split over (technique, hero channel): a channel weight
+// p_c / sum_c' p_c' (the one-sample balance heuristic over RGB: beta / average(r_u), pbrt-v4
+// eq. 14.19) times a technique weight that sums to one over the techniques of the path's last real
+// vertex:
+//   - medium vertex: pbrt-v4's balance heuristic over (phase sampling, NEE) and the channels
+//     together, beta / average(r_u + r_l) with r_l the light path's densities;
+//   - surface vertex: the path tracer's own weights (power heuristic per BxDF component,
+//     material_eval_mis / power_heuristic), so a medium-free scene is estimated as path.h does.
+// Both are partitions of unity, so the estimator is unbiased (Veach 1997 §9.2).
+//
+// Media follow the surfaces: a material with kMaterialMediumInterface enters medium_interior
+// when a ray crosses it against its geometric normal and medium_exterior along it (pbrt-v4
+// MediumInterface, Mitsuba's target_medium); other surfaces keep the current medium. The camera
+// starts in SceneView::camera_medium.
+//
+// max_depth as Mitsuba 3's volpath: real scattering events (surface bounces and medium
+// scattering) count; null boundaries and null collisions do not. 1 = emitters (and medium
+// emission) seen directly, 2 = single scattering, ...
+#pragma once
+#include "../media/media.h"
+#include "common.h"
+
+namespace hg {
+
+// Passes through index-matched boundaries before a path gives up (rays that keep re-hitting one
+// surface by round-off; real scenes cross a handful).
+constexpr u32 kMaxNullCrossings = 256;
+
+// The medium a ray leaving a surface along d is in: the material's interior or exterior medium
+// if it is a medium boundary, else the medium it was in.
+HG_HD HG_INLINE i32 medium_after(const MaterialRecord& mr, Vec3f ng, Vec3f d, i32 current) {
+    if (!(mr.flags & kMaterialMediumInterface)) return current;
+    return dot(d, ng) < 0.f ? mr.medium_interior : mr.medium_exterior;
+}
+
+// A shadow ray's transmittance through every medium it crosses (pbrt-v4 SampleLd's loop): t gets
+// the factors T_ray, r_u, r_l of media/media.h `transmittance`; false if a surface that is not
+// null blocks it (or the estimate became zero).
+template <class Rng>
+HG_HD HG_INLINE bool shadow_transmittance(const SceneView& s, Ray r, i32 medium, u32 hero, Rng& rng, PathWeights& t,
+                                          u32* rays) {
+    if (!s.any_null && medium < 0) {  // nothing to pass and nothing to attenuate: the path tracer's test
+        ++*rays;
+        return !trace_occluded(s, r);
+    }
+    for (u32 i = 0; i < kMaxNullCrossings; ++i) {
+        Hit h;
+        ++*rays;
+        const bool hit = trace_closest(s, r, &h);
+        if (medium >= 0) {
+            Ray seg = r;
+            seg.tmax = hit ? h.t : r.tmax;
+            transmittance(s.media, (u32)medium, seg, hero, rng, t);
+            if (is_black(t.beta)) return false;
+        }
+        if (!hit) return true;
+        const SurfaceHit sh = surface_at(s, r, h);
+        const MaterialRecord& mr = s.materials[sh.material];
+        if (!(mr.flags & kMaterialNull)) return false;
+        medium = medium_after(mr, sh.ng, r.d, medium);
+        const Vec3f o = offset_origin(sh, r.d);
+        r.tmax = r.tmax == kInf ? kInf : r.tmax - dot(o - r.o, r.d);
+        r.o = o;
+        if (!(r.tmax > 0.f)) return true;
+    }
+    return false;
+}
+
+// Next-event estimation from a medium scattering vertex p (phase function ph, wo = -ray.d), MIS
+// against phase sampling by pbrt-v4's r_u / r_l ratios (SampleLd).
+template <class Rng>
+HG_HD HG_INLINE Vec3f medium_direct_light(const SceneView& s, Vec3f p, Vec3f wo, const PhaseRecord& ph, i32 medium,
+                                          u32 hero, const PathWeights& w, Rng& rng, bool all_lights, u32* rays) {
+    Vec3f L = vec3(0.f);
+    const u32 n = direct_light_count(s, all_lights);
+    for (u32 k = 0; k < n; ++k) {
+        const LightSample ls = sample_direct_light(s, k, p, all_lights, rng);
+        if (!(ls.pdf > 0.f) || is_black(ls.value)) continue;
+        const float f = Phase::eval(ph, wo, ls.wi);
+        if (!(f > 0.f)) continue;
+        Ray sr{p, ls.wi, ls.dist == kInf ? kInf : ls.dist * (1.f - kShadowEpsilon)};
+        PathWeights t = path_weights_start();
+        if (!shadow_transmittance(s, sr, medium, hero, rng, t, rays)) continue;
+        const Vec3f r_l = w.r_u * t.r_l * ls.pdf;
+        const Vec3f r_u = w.r_u * t.r_u * Phase::pdf(ph, wo, ls.wi);
+        const float d = ls.delta ? average(r_l) : average(r_l + r_u);
+        if (d > 0.f) L += w.beta * t.beta * ls.value * (f / d);
+    }
+    return L;
+}
+
+// Weight of an emitter reached by the path (radiance Le times this and beta): pl is the light
+// strategy's solid-angle density of the same direction from the last real vertex.
+HG_HD HG_INLINE float volpath_emitter_weight(const PathWeights& w, bool prev_delta, bool prev_medium, float prev_pdf,
+                                             float pl) {
+    if (prev_delta) return 1.f / average(w.r_u);
+    if (prev_medium) {
+        const float d = average(w.r_u + w.r_l * pl);
+        return d > 0.f ? 1.f / d : 0.f;
+    }
+    return power_heuristic(prev_pdf, pl) / average(w.r_u);
+}
+
+HG_HD HG_INLINE Vec3f volpath_trace(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& pp, u32* rays) {
+    Vec3f L = vec3(0.f);
+    PathWeights w = path_weights_start();
+    // Hero channel, uniform per path (Mitsuba's volpathmis); a scene without media draws none.
+    const u32 hero = s.media.count ? (u32)minf(rng.next_float() * 3.f, 2.f) : 0u;
+    float prev_pdf = 1.f;     // direction density of the last real scattering (BSDF or phase)
+    bool prev_delta = true;   // camera rays and delta lobes see emitters with full weight
+    bool prev_medium = false; // the last real vertex was a medium scattering
+    float eta_scale = 1.f;
+    Vec3f prev_p = ray.o;
+    i32 medium = s.camera_medium;
+    const u32 max_depth = pp.max_depth < 0 ? 0xffffffffu : (u32)pp.max_depth;
+    const bool absorb = (pp.flags & kPathNoAbsorption) == 0;
+    const bool all_lights = (pp.flags & kPathAllLights) != 0;
+    const bool hide = (pp.flags & kHideEmitters) != 0;
+    u32 depth = 0, nulls = 0;  // real scattering events; null boundaries crossed in a row
+    for (;;) {
+        Hit h;
+        ++*rays;
+        const bool hit = trace_closest(s, ray, &h);
+        if (medium >= 0) {
+            Ray seg = ray;
+            seg.tmax = hit ? h.t : kInf;
+            const FreeFlight ff = sample_free_flight(s.media, (u32)medium, seg, hero, rng, w, depth < max_depth);
+            L += ff.emitted;
+            if (ff.event == kMediumAbsorb) break;
+            if (ff.event == kMediumScatter) {
+                if (++depth >= max_depth) break;
+                nulls = 0;
+                const PhaseRecord ph = phase_of(s.media.media[medium]);
+                const Vec3f wo = -ray.d;
+                L += medium_direct_light(s, ff.p, wo, ph, medium, hero, w, rng, all_lights, rays);
+                const PhaseSample ps = Phase::sample(ph, wo, rng.next_2d());
+                if (!(ps.pdf > 0.f)) break;
+                w.beta *= ps.weight;
+                w.r_l = w.r_u / ps.pdf;
+                prev_pdf = ps.pdf;
+                prev_delta = false;
+                prev_medium = true;
+                prev_p = ff.p;
+                if ((i32)depth >= pp.rr_depth &&
+                    !russian_roulette(max_component(w.beta) * eta_scale / average(w.r_u), rng.next_float(), &w.beta))
+                    break;
+                ray = Ray{ff.p, ps.wi, kInf};
+                continue;
+            }
+            // escaped to the surface (or infinity): w holds T_maj / T_maj[hero]
+        }
+        if (!hit) {
+            if (s.env_light >= 0 && !(hide && depth == 0)) {
+                const LightRecord& l = s.lights[s.env_light];
+                float pl = 0.f;
+                if (!prev_delta) pl = env_pdf(s, l, ray.d) * (all_lights ? 1.f : s.light_select.pmf((u32)s.env_light));
+                L += w.beta * env_radiance(s, l, ray.d) * volpath_emitter_weight(w, prev_delta, prev_medium, prev_pdf, pl);
+            }
+            break;
+        }
+        const SurfaceHit sh = surface_at(s, ray, h);
+        const Vec3f wo_world = -ray.d;
+        if (sh.light >= 0 && !(hide && depth == 0)) {
+            const LightRecord& l = s.lights[sh.light];
+            if (AreaLight::emits_towards(l, sh.ng, wo_world)) {
+                float pl = 0.f;
+                if (!prev_delta) pl = light_pdf(s, (u32)sh.light, prev_p, sh.p, sh.ng, ray.d, all_lights);
+                L += w.beta * vec3(l.value[0], l.value[1], l.value[2]) *
+                     volpath_emitter_weight(w, prev_delta, prev_medium, prev_pdf, pl);
+            }
+        }
+        const MaterialRecord& mr = s.materials[sh.material];
+        if (mr.flags & kMaterialNull) {  // index-matched boundary: not a scattering event
+            if (++nulls > kMaxNullCrossings) break;
+            medium = medium_after(mr, sh.ng, ray.d, medium);
+            ray = spawn_ray(sh, ray.d);
+            continue;
+        }
+        nulls = 0;
+        if (depth + 1 >= max_depth) break;
+
+        const ShadingPoint sp = shading_point(s, sh, wo_world);
+        const Vec3f wo = sp.fr.to_local(wo_world);
+        // NEE as the path tracer's, the shadow ray through the media it crosses.
+        const u32 n_sampled = direct_light_count(s, all_lights);
+        for (u32 k = 0; k < n_sampled; ++k) {
+            const LightSample ls = sample_direct_light(s, k, sh.p, all_lights, rng);
+            if (!(ls.pdf > 0.f) || is_black(ls.value)) continue;
+            const Vec3f f = material_eval_mis(sp.m, wo, sp.fr.to_local(ls.wi), w.beta, ls.delta ? 0.f : ls.pdf, absorb) *
+                            sp.normal_factor(ls.wi);
+            if (is_black(f)) continue;
+            PathWeights t = path_weights_start();
+            if (shadow_transmittance(s, shadow_ray_to(sh.p, sh.ng, sh.eps, ls), medium_after(mr, sh.ng, ls.wi, medium), hero,
+                                     rng, t, rays))
+                L += w.beta * f * t.beta * ls.value / (ls.pdf * average(w.r_u * t.r_l));
+        }
+
+        const float usel = rng.next_float();
+        const Vec2f ub = rng.next_2d();
+        MaterialSample bs = material_sample(sp.m, wo, w.beta, usel, ub, rng.next_float(), absorb);
+        const Vec3f wi_world = sp.fr.to_world(bs.wi);
+        bs.weight *= sp.normal_factor(wi_world);
+        if (bs.absorbed || is_black(bs.weight)) break;
+        w.beta *= bs.weight;
+        w.r_l = w.r_u / (bs.delta ? 1.f : bs.pdf);  // (unused at surfaces: their MIS is the path tracer's)
+        eta_scale *= bs.eta * bs.eta;
+        prev_pdf = bs.pdf;
+        prev_delta = bs.delta;
+        prev_medium = false;
+        prev_p = sh.p;
+        ++depth;
+        if ((i32)depth >= pp.rr_depth &&
+            !russian_roulette(max_component(w.beta) * eta_scale / average(w.r_u), rng.next_float(), &w.beta))
+            break;
+        medium = medium_after(mr, sh.ng, wi_world, medium);
+        ray = spawn_ray(sh, wi_world);
+    }
+    return L;
+}
+
+struct VolpathIntegrator {
+    HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& p, u32* rays,
+                                          AovSample*) {
+        return volpath_trace(s, ray, rng, p, rays);
+    }
+};
+HG_REGISTER(integrator, kIntegratorVolpath, 4, "volpath", VolpathIntegrator);
+
+}  // namespace hg
