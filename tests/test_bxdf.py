@@ -189,6 +189,20 @@ def test_rough_dielectric_transmission_is_reciprocal_up_to_eta_squared():
     assert checked > 50
 
 
+@pytest.mark.parametrize("below", [False, True])
+def test_null_passes_straight_through(below):
+    # bsdfs/null.h: wi = -wo from either side, weight 1, a delta lobe with no density elsewhere
+    rec = record("null")
+    wo = direction(37.0, below=below)
+    wi, w, pdf, valid, delta, eta = _core.testing.bxdf.sample(rec, wo, np.random.default_rng(1).random((10, 3), dtype=np.float32))
+    assert valid.all() and delta.all()
+    np.testing.assert_allclose(wi, np.tile(-wo, (10, 1)), atol=1e-7)
+    np.testing.assert_allclose(w, 1.0)
+    np.testing.assert_allclose(eta, 1.0)
+    f, p = eval_pdf(rec, wo, wi)
+    assert np.all(f == 0) and np.all(p == 0)
+
+
 def test_mirror():
     rec = record("mirror")
     wo = direction(37.0)

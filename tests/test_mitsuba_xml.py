@@ -265,21 +265,21 @@ def test_json_writer_inlines_generated_and_changed_meshes(tmp_path, device):
 
 # --------------------------------------------------------------------------- not supported
 UNSUPPORTED = [
-    ("bsdf", "principled", "blendbsdf"), ("bsdf", "measured", "diffuse"), ("bsdf", "null", "plastic"),
+    ("bsdf", "principled", "blendbsdf"), ("bsdf", "measured", "diffuse"), ("bsdf", "hair", "plastic"),
     ("emitter", "timed_sunsky", "sunsky"), ("emitter", "projector", "spot"),
     ("shape", "ellipsoids", "sphere"), ("shape", "bsplinecurve", "cylinder"),
-    ("integrator", "volpath", "bdpt"), ("integrator", "ptracer", "path"), ("texture", "mesh_attribute", "bitmap"),
+    ("integrator", "prbvolpath", "volpath"), ("integrator", "ptracer", "path"), ("texture", "mesh_attribute", "bitmap"),
 ]
 
 
 
 def test_supported_types_come_from_the_registry(tmp_path, monkeypatch):
     from hybridgi.loaders.mitsuba import PLUGINS, TRANSLATORS, supported, translator
-    assert supported("integrator") == ["bdpt", "direct", "moment", "path"]
+    assert supported("integrator") == ["bdpt", "direct", "moment", "path", "volpath", "volpathmis"]
     assert all(t in PLUGINS[k] for k, t in TRANSLATORS)
     p = scene_file(tmp_path, f'{RECT}\n{CAMERA}\n<integrator type="depth"/>')
     with pytest.raises(UnsupportedError, match=re.escape("integrator type 'depth' is not supported (hybridgi supports: "
-                                                         "bdpt, direct, moment, path)")):
+                                                         "bdpt, direct, moment, path, volpath, volpathmis)")):
         hg.load_file(p)
     monkeypatch.setitem(TRANSLATORS, ("integrator", "depth"), lambda b, obj, u: hg.Integrator(type="raycast"))
     assert "depth" in supported("integrator") and hg.load_file(p).integrator.type == "raycast"

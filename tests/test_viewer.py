@@ -136,7 +136,7 @@ def test_parse_message_rejects_binary_and_offers_what_the_renderer_has():
 
 
 def test_available_integrators_are_the_scene_graphs():
-    assert available_integrators() == list(graph.INTEGRATORS) == ["raycast", "whitted", "path", "bdpt"]
+    assert available_integrators() == list(graph.INTEGRATORS) == ["raycast", "whitted", "path", "bdpt", "volpath"]
 
 
 def test_advance_animation_calls_the_scene_only_when_it_is_animated():
@@ -785,7 +785,7 @@ def test_integrator_depth_and_light_mode_controls(browser, viewer):
     engine, url = viewer
     page = open_page(browser, url)
     options = page.eval_on_selector_all("#integrator option", "os => os.map(o => o.value)")
-    assert options == available_integrators() == ["raycast", "whitted", "path", "bdpt"]
+    assert options == available_integrators() == ["raycast", "whitted", "path", "bdpt", "volpath"]
     means = {}
     for name in options:
         epoch = page.evaluate("hgViewer.state.epoch")
@@ -797,6 +797,7 @@ def test_integrator_depth_and_light_mode_controls(browser, viewer):
     # ray casting and Whitted miss the box's diffuse interreflection; BDPT estimates the path tracer's image
     assert means["raycast"] < 0.9 * means["path"] and means["whitted"] < 0.9 * means["path"]
     assert abs(means["bdpt"] - means["path"]) < 0.1 * means["path"]
+    assert abs(means["volpath"] - means["path"]) < 0.1 * means["path"]  # no media: the same image
     page.select_option("#integrator", "path")
     page.wait_for_function("hgViewer.state.settings.integrator === 'path'")
     full = restart_at(page, 64)

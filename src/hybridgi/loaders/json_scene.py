@@ -195,6 +195,7 @@ class _Builder:
                          for n, t in d.get("textures", {}).items()}
         self.materials = {n: self._guard(f"$.materials{_key(n)}", Material, n, **self._with_textures(n, m))
                           for n, m in d.get("materials", {}).items()}
+        self.media = {n: self._guard(f"$.media{_key(n)}", self._medium, n, m) for n, m in d.get("media", {}).items()}
         self.kernel_specs = d.get("kernels", {})
         self.kernels = {}  # name -> Kernel, loaded on first reference so shared kernels are one object
 
@@ -231,6 +232,26 @@ class _Builder:
             comps.append(c)
         return {**m, "components": comps}
 
+    def _medium(self, name, m):
+        """A Medium from its $.media entry: `type`, an optional `phase` {"type", params}, the type's
+        parameters (grid files relative to the scene file)."""
+        from ..scene.media import Medium
+        from ..scene.phases import Phase
+        m = dict(m)
+        t = m.pop("type")
+        ph = dict(m.pop("phase", {}))
+        phase = Phase(ph.pop("type", "isotropic"), **ph)
+        for k in ("density", "albedo", "emission"):
+            if isinstance(m.get(k), str):
+                m[k] = self.base / m[k]
+        return Medium(t, phase=phase, name=name, **m)
+
+    def medium_ref(self, path, name):
+        m = self.media.get(name)
+        if m is None:
+            self.fail(path, f"unknown medium '{name}' (defined: {', '.join(self.media) or 'none'})")
+        return m
+
     def fail(self, path, msg):
         raise SceneError(f"{self.src}: {path}: {msg}")
 
@@ -256,6 +277,8 @@ class _Builder:
         cam.pop("type", None)
         if "to_world" in cam:
             cam["to_world"] = self.transform("$.camera.to_world", cam["to_world"])
+        if "medium" in cam:
+            cam["medium"] = self.medium_ref("$.camera.medium", cam["medium"])
         camera = self._guard("$.camera", Camera, **cam)
         integrator = self._guard("$.integrator", Integrator, **d.get("integrator", {}))
         nodes = [self.node(f"$.nodes[{i}]", n) for i, n in enumerate(d.get("nodes", []))]
@@ -288,7 +311,8 @@ class _Builder:
             except SceneError as e:
                 msg = str(e)
                 raise SceneError(f"{self.src}: {msg}") from None
-        return self._guard(path, Node, name, kernel, transform, material, emitter, children, animation)
+        media = {side: self.medium_ref(f"{path}.{side}", n[side]) for side in ("interior", "exterior") if side in n}
+        return self._guard(path, Node, name, kernel, transform, material, emitter, children, animation, **media)
 
     def kernel(self, path, name):
         if name in self.kernels:

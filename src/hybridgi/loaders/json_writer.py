@@ -108,6 +108,8 @@ class _Writer:
         self.material_specs: dict[str, dict] = {}
         self.textures: dict[int, str] = {}
         self.texture_specs: dict[str, dict] = {}
+        self.media: dict[int, str] = {}
+        self.media_specs: dict[str, dict] = {}
 
     def unique(self, base: str, taken) -> str:
         base = base or "unnamed"
@@ -128,6 +130,8 @@ class _Writer:
                         "filter": cam.filter, "filter_radius": _f(cam.filter_radius),
                         "filter_stddev": _f(cam.filter_stddev)},
              "integrator": scene.integrator.to_dict()}
+        if cam.medium is not None:
+            d["camera"]["medium"] = self.medium(cam.medium)
         root = scene.root
         if root.kernel is None and root.material is None and root.emitter is None and \
                 np.array_equal(root.transform, np.eye(4)):
@@ -141,6 +145,8 @@ class _Writer:
         d["materials"] = self.material_specs
         if self.texture_specs:
             d["textures"] = self.texture_specs
+        if self.media_specs:
+            d["media"] = self.media_specs
         d["kernels"] = self.kernel_specs
         d["nodes"] = nodes
         return d
@@ -161,9 +167,27 @@ class _Writer:
         if n.emitter is not None:
             e: AreaEmitter = n.emitter
             d["emitter"] = {"type": "area", "radiance": [_f(x) for x in e.radiance], "two_sided": bool(e.two_sided)}
+        for side in ("interior", "exterior"):
+            if getattr(n, side) is not None:
+                d[side] = self.medium(getattr(n, side))
         if n.children:
             d["children"] = [self.node(c) for c in n.children]
         return d
+
+    def medium(self, m) -> str:
+        """The name of a medium in $.media (homogeneous ones: grids are not written yet)."""
+        if id(m) in self.media:
+            return self.media[id(m)]
+        if m.type != "homogeneous":
+            raise SceneError(f"medium '{m.name}': writing a {m.type} medium to JSON is not supported yet "
+                             f"(its grids have no file format here); only homogeneous media are written")
+        name = self.unique(m.name or "medium", self.media_specs)
+        p = m.params
+        self.media_specs[name] = {"type": m.type, "phase": {"type": m.phase.type, **{k: _f(v) for k, v in m.phase.params.items()}},
+                                  "sigma_t": [_f(x) for x in p["sigma_t"]], "albedo": [_f(x) for x in p["albedo"]],
+                                  "scale": _f(p["scale"]), "emission": [_f(x) for x in p["emission"]]}
+        self.media[id(m)] = name
+        return name
 
     # ---- materials
     def material(self, m) -> str:

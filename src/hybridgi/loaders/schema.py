@@ -23,6 +23,8 @@ from ..scene.bxdfs.base import CHANNELS
 from ..scene.graph import BVH_BUILDERS, BVH_UPDATES, FILTERS, LIGHT_SELECTIONS, MIS_HEURISTICS, SAMPLERS
 from ..scene.integrators import INTEGRATOR_TYPES
 from ..scene.lights import LIGHT_TYPES
+from ..scene.media import MEDIUM_TYPES
+from ..scene.phases import PHASE_TYPES
 
 SCHEMA_PATH = Path(__file__).resolve().parent.parent / "schema" / "scene.schema.json"
 MESH_KERNELS = ("rectangle", "cube", "mesh")  # triangle kernels: the built-ins and mesh data/files
@@ -106,6 +108,21 @@ def _textured_param() -> dict:
                            "square": {"type": "boolean", "x-expected": "true or false"}}}
 
 
+def _medium() -> dict:
+    """A $.media entry: the medium types and the union of their parameters (each type's module
+    checks its own, with errors naming the medium and field), and the phase function."""
+    params = {k: {"x-expected": "the medium parameter's value (docs/media.md)"}
+              for t in MEDIUM_TYPES.values() for k in t.params}
+    return {"type": "object", "additionalProperties": False, "required": ["type"],
+            "properties": {"type": {"enum": list(MEDIUM_TYPES)}, "phase": {"$ref": "#/$defs/phase"}, **params}}
+
+
+def _phase() -> dict:
+    params = {k: {"type": "number", "x-expected": "a number"} for t in PHASE_TYPES.values() for k in t.params}
+    return {"type": "object", "additionalProperties": False,
+            "properties": {"type": {"enum": list(PHASE_TYPES)}, **params}}
+
+
 def build_schema(base: dict) -> dict:
     s = copy.deepcopy(base)
     d = s["$defs"]
@@ -115,6 +132,8 @@ def build_schema(base: dict) -> dict:
     d["integrator"] = _integrator(d["integrator"])
     d["camera"] = _enums(d["camera"], {"filter": FILTERS})
     d["bvh"] = _enums(d["bvh"], {"builder": BVH_BUILDERS, "update": BVH_UPDATES})
+    d["medium"] = _medium()
+    d["phase"] = _phase()
     return s
 
 

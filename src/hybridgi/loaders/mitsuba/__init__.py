@@ -22,7 +22,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ...scene.graph import Scene
-from . import bsdfs, emitters, integrators, sensors, shapes, textures  # noqa: F401 - they register translators
+from . import bsdfs, emitters, integrators, media, sensors, shapes, textures  # noqa: F401 - they register translators
 from .builder import Builder
 from .reader import Reader
 from .registry import PLUGINS, TRANSLATORS, UnsupportedError, supported, translator

@@ -264,6 +264,12 @@ def roughplastic(b, obj, u):
     return _plastic(b, obj, u, rough=True)
 
 
+@translator("bsdf", "null")
+def null(b, obj, u):
+    """An index-matched boundary (bsdfs/null.h): the surface of a medium."""
+    return [Component("null", (1.0, 1.0, 1.0))], {}
+
+
 @translator("bsdf", "thindielectric")
 def thindielectric(b, obj, u):
     eta = _ior(u, obj)

@@ -113,6 +113,17 @@ class Use:
                     out.append(t)
         return out
 
+    def medium(self, name):
+        """The Medium of a nested or referenced <medium> named `name` (a shape's interior/exterior), else None."""
+        p = self.obj.props.get(name)
+        if p is None or p.kind not in ("object", "ref"):
+            return None
+        t = self.b.resolve(p)
+        if t.tag != "medium":
+            raise SceneError(f"{p.x.loc}: {self.obj.what()}: '{name}' must be a <medium>, got {t.what()}")
+        self.used.add(name)
+        return self.b.medium(t)
+
     def ignore(self, *names):
         self.used.update(n for n in names if n in self.obj.props)
 
@@ -248,7 +259,7 @@ class Builder:
                 except UnsupportedError as e:
                     self.soft(e, "using a path tracer with the defaults of Mitsuba's 'path' (max_depth -1, "
                                  "rr_depth 5)")
-            elif obj.tag in ("bsdf", "texture"):
+            elif obj.tag in ("bsdf", "texture", "medium"):
                 deferred.append(obj)
             elif obj.tag in ("film", "rfilter", "sampler"):
                 raise SceneError(f"{obj.loc}: {obj.what()} cannot appear directly inside <scene> "
@@ -265,7 +276,8 @@ class Builder:
             if id(obj) in self._cache:
                 continue
             try:
-                {"bsdf": self.material, "texture": self.texture, "shape": self.shapegroup}[obj.tag](obj)
+                {"bsdf": self.material, "texture": self.texture, "shape": self.shapegroup,
+                 "medium": self.medium}[obj.tag](obj)
             except UnsupportedError as e:
                 self.soft(e, "skipped")
         if len(sensors) > 1:
@@ -350,6 +362,9 @@ class Builder:
         return self.translate(obj)
 
     def texture(self, obj: Obj) -> Texture:
+        return self.cached(obj, self.translate)
+
+    def medium(self, obj: Obj):
         return self.cached(obj, self.translate)
 
     def area_emitter(self, obj: Obj) -> AreaEmitter:

@@ -20,6 +20,14 @@ def path(b, obj, u):
     return _common(b, obj, u, type="path", max_depth=max_depth, rr_depth=rr_depth)
 
 
+@translator("integrator", "volpath", "volpathmis")
+def volpath(b, obj, u):
+    """Both map to hybridgi's volpath (spectral MIS over RGB as volpathmis; on surfaces the path tracer)."""
+    max_depth, rr_depth = u.int("max_depth", -1), u.int("rr_depth", 5)
+    u.ignore("use_spectral_mis")
+    return _common(b, obj, u, type="volpath", max_depth=max_depth, rr_depth=rr_depth)
+
+
 @translator("integrator", "direct")
 def direct(b, obj, u):
     """Emitter and BSDF sampling at the first hit combined by MIS: hybridgi's path with max_depth 2, the

@@ -41,8 +41,7 @@ PLUGINS = {
 # Kinds whose missing types no issue plans: the error says why instead of listing what is supported.
 _NO_ISSUE = {"sensor": "hybridgi has only the 'perspective' sensor",
              "film": "hybridgi's film is RGB: use 'hdrfilm'",
-             "medium": "participating media are not planned", "phase": "participating media are not planned",
-             "volume": "participating media are not planned"}
+             "volume": "grid volumes are not translated yet (docs/media.md)"}
 
 TRANSLATORS: dict[tuple[str, str], object] = {}
 

@@ -67,10 +67,12 @@ def perspective(b, obj, u):
                f"with its default gaussian filter")
     for s in u.objects("sampler")[:1]:
         b.sampler_type = b.translate(s)
+    media = u.objects("medium")  # the medium the camera sits in
+    medium = b.medium(media[0]) if media else None
     u.done()
     ft, fr, fs = b.film_filter
     return b.guard(obj, Camera, to_world=m, fov=fov, fov_axis=axis, width=width, height=height,
-                   filter=ft, filter_radius=fr, filter_stddev=fs)
+                   filter=ft, filter_radius=fr, filter_stddev=fs, medium=medium)
 
 
 @translator("film", "hdrfilm")

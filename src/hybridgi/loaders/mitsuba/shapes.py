@@ -54,15 +54,19 @@ def surface(type_: str):
                     emitter = b.area_emitter(e)
                 except UnsupportedError as ex:
                     b.soft(ex, "the shape does not emit light")
-            for other in ("sensor", "medium"):
-                for o in u.objects(other):
-                    b.soft(UnsupportedError(f"{o.loc}: {obj.what()}: a nested {o.what()} is not supported"),
-                           "ignored")
-            u.ignore("interior", "exterior")
+            media = {}
+            for side in ("interior", "exterior"):  # the shape's medium interface (docs/media.md)
+                try:
+                    media[side] = u.medium(side)
+                except UnsupportedError as e:
+                    u.used.add(side)
+                    b.soft(e, f"the shape has no {side} medium")
+            for o in u.objects("sensor"):
+                b.soft(UnsupportedError(f"{o.loc}: {obj.what()}: a nested {o.what()} is not supported"), "ignored")
             u.done()
             if emitter is not None and not bsdfs:  # Mitsuba: an emitting shape's default diffuse is black
                 material = b.emitter_material
-            return b.guard(obj, Node, b.unique(base), kernel, to_world, material, emitter)
+            return b.guard(obj, Node, b.unique(base), kernel, to_world, material, emitter, **media)
         return kernel_fn
     return register
 

@@ -1,0 +1,52 @@
+#!/usr/bin/env python3
+"""Mitsuba 3 references for the volumetric path tracer (tests/test_volpath.py).
+
+Renders tests/data/mitsuba/media/<name>.xml (the very files hybridgi imports with
+hybridgi.load_file) with Mitsuba's volpath -> tests/data/references/media_<name>.npz: the mean of
+K independently seeded renders and its per-pixel standard error (storage rule and metadata as
+scripts/make_light_references.py, via reference_io.save_reference).
+
+    cd /tmp && DRJIT_LIBLLVM_PATH=/usr/lib/x86_64-linux-gnu/libLLVM-19.so \\
+        python3 /work/main/scripts/make_media_references.py [--chunks K] [--only NAME]
+"""
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from reference_io import save_reference, summary  # scripts/ is on sys.path when run as a script
+import mitsuba as mi
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENES = ROOT / "tests/data/mitsuba/media"
+OUT = ROOT / "tests/data/references"
+SPP = {"hg_sphere": 2048}  # per chunk
+SEED_BASE = {name: 70000 + 1000 * i for i, name in enumerate(SPP)}
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--chunks", type=int, default=32)
+    ap.add_argument("--only", default=None)
+    args = ap.parse_args()
+    mi.set_variant("llvm_ad_rgb")  # needs DRJIT_LIBLLVM_PATH
+    for name, spp in SPP.items():
+        if args.only and name != args.only:
+            continue
+        xml = SCENES / f"{name}.xml"
+        scene = mi.load_file(str(xml))
+        seeds = [SEED_BASE[name] + k for k in range(args.chunks)]
+        t0 = time.time()
+        chunks = np.stack([np.array(mi.render(scene, spp=spp, seed=s), dtype=np.float64) for s in seeds])
+        dt = time.time() - t0
+        meta = dict(mitsuba_version=mi.__version__, variant="llvm_ad_rgb", scene=str(xml.relative_to(ROOT)),
+                    integrator="volpath", chunks=args.chunks, spp_per_chunk=spp, spp_total=spp * args.chunks,
+                    seeds=seeds, render_seconds=round(dt, 1))
+        out = OUT / f"media_{name}.npz"
+        info = save_reference(out, chunks, meta)
+        print(summary(out, args.chunks, spp, dt, info), flush=True)
+
+
+if __name__ == "__main__":
+    main()
