@@ -21,7 +21,7 @@ import mitsuba as mi
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = ROOT / "tests/data/mitsuba/media"
 OUT = ROOT / "tests/data/references"
-SPP = {"hg_sphere": 2048}  # per chunk
+SPP = {"hg_sphere": 2048, "fog_glass": 1024}  # per chunk
 SEED_BASE = {name: 70000 + 1000 * i for i, name in enumerate(SPP)}
 
 

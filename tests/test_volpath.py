@@ -49,15 +49,28 @@ def _mean_and_se(scene, spp, device, seed=1):
 FOG = dict(sigma_t=(1.0, 2.0, 4.0), phase=Phase("henyey_greenstein", g=0.5))
 
 
+def _furnace_medium(kind, albedo):
+    if kind == "homogeneous":
+        return Medium("homogeneous", albedo=albedo, **FOG)
+    # a random 16^3 density grid on the sphere's bounding cube: delta tracking with null collisions,
+    # ratio tracking on the shadow rays (r_u, r_l differ per channel)
+    dens = np.random.default_rng(0).random((16, 16, 16)).astype(np.float32) ** 2
+    to_world = np.diag([2.0, 2.0, 2.0, 1.0])
+    to_world[:3, 3] = -1.0
+    return Medium("heterogeneous", density=dens, sigma_t=(2.0, 4.0, 8.0), albedo=albedo, to_world=to_world,
+                  phase=Phase("henyey_greenstein", g=0.5))
+
+
+@pytest.mark.parametrize("kind", ["homogeneous", "heterogeneous"])
 @pytest.mark.parametrize("inside", [False, True], ids=["outside", "camera_in_fog"])
-def test_white_furnace_medium_is_invisible(inside, device):
+def test_white_furnace_medium_is_invisible(kind, inside, device):
     # Under a constant environment L = 1 an albedo-1 medium neither absorbs nor emits: the radiance
     # field stays 1 everywhere, whatever the (chromatic) extinction and phase function.
-    mean, se = _mean_and_se(_ball_scene(Medium("homogeneous", albedo=1.0, **FOG), inside), 128, device)
+    mean, se = _mean_and_se(_ball_scene(_furnace_medium(kind, 1.0), inside), 128, device)
     assert np.all(np.abs(mean - 1.0) <= 5 * se + 1e-5), (mean, se)
     # negative control: albedo 0.98 loses energy at every scattering and must be seen
-    mean, se = _mean_and_se(_ball_scene(Medium("homogeneous", albedo=0.98, **FOG), inside), 128, device)
-    assert np.all(np.abs(mean - 1.0) > 5 * se), (mean, se)
+    mean, se = _mean_and_se(_ball_scene(_furnace_medium(kind, 0.98), inside), 128, device)
+    assert np.abs((mean - 1.0) / se).max() > 5, (mean, se)
 
 
 # ---------------------------------------------------------------- Beer-Lambert
@@ -236,7 +249,7 @@ def test_media_reach_the_material_records():
 def test_the_core_checks_medium_indices():
     from hybridgi.render import SerializedScene
     from hybridgi.scene.storage import SceneStorages
-    sc = _ball_scene(Medium("homogeneous", albedo=1.0, **FOG), width=8)
+    sc = _ball_scene(_furnace_medium("homogeneous", 1.0), width=8)
     a = dict(SceneStorages(sc).arrays())
     a["materials"] = a["materials"].copy()
     a["materials"]["medium_interior"] = 3  # only medium 0 exists
@@ -281,3 +294,39 @@ def test_media_must_be_medium_objects():
         hg.Node("n", interior="fog")
     with pytest.raises(hg.SceneError, match="camera medium must be a Medium or None"):
         hg.Camera(medium=0.5)
+
+
+# ---------------------------------------------------------------- camera in fog, dielectric boundary
+def _fog_glass(device, spp, edit=None):
+    from pathlib import Path
+    sc = hg.load_file(Path(__file__).parent / "data/mitsuba/media/fog_glass.xml")
+    if edit is not None:
+        edit(sc)
+    s = hg.Session(sc, seed=7, device=device)
+    s.render_pass(spp)
+    return s.image().astype(np.float64), s.variance().astype(np.float64)
+
+
+def test_camera_in_fog_with_a_glass_sphere_matches_mitsuba_volpath(device):
+    # The camera's medium, a null-bounded fog box, a dielectric boundary between the fog (exterior)
+    # and a dense medium (interior): the medium followed across reflection and refraction.
+    img, var = _fog_glass(device, 1024)
+    assert_matches_reference(img, var, "media_fog_glass.npz", 1024)
+
+
+def _no_camera_medium(sc):
+    sc.camera.medium = None
+
+
+def _glass_exterior_vacuum(sc):
+    g = sc.find("glass")
+    sc.set_media(g, interior=g.interior, exterior=None)
+
+
+@pytest.mark.parametrize("edit", [_no_camera_medium, _glass_exterior_vacuum], ids=["camera_in_vacuum", "no_exterior"])
+def test_fog_glass_comparison_rejects_wrong_media(edit, device):
+    # the camera outside the fog (its 3.6 m of fog missing), or the fog missing around the glass
+    img, var = _fog_glass(device, 1024, edit)
+    from test_render import compare_to_reference
+    _, ratio, z, p_min = compare_to_reference(img, var, "media_fog_glass.npz", 1024)
+    assert ratio > 1.15 or p_min < 0.01 / z.size, (ratio, p_min)

@@ -289,7 +289,8 @@ def cli(debug):
                    "Default: the scene's integrator.")
 @click.option("--integrator", type=click.Choice(INTEGRATORS), default=None,
               help="raycast (direct lighting, no secondary rays), whitted (direct + ideal reflection/refraction), "
-                   "path (path tracing) or bdpt (bidirectional). Default: the scene's integrator.")
+                   "path (path tracing), bdpt (bidirectional) or volpath (path tracing with participating media). "
+                   "Default: the scene's integrator.")
 @click.option("--sampler", type=click.Choice(SAMPLERS), default=None,
               help="Random numbers: independent (PCG32) or sobol (Owen-scrambled Sobol points: less noise at the "
                    "same spp). Default: the scene's integrator.")
