@@ -125,6 +125,32 @@ def test_beer_lambert_per_pixel(device):
     assert np.abs(zw.sum(axis=0) / np.sqrt(len(zw))).max() > 5
 
 
+def test_emission_of_an_absorbing_medium(device):
+    # An emitting, absorbing-only sphere (albedo 0, Le, no other light): L = Le (1 - exp(-sigma_t chord))
+    # along each camera ray (pbrt-v4 §14.2.2: sigma_a Le at every collision).
+    le = np.array([2.0, 1.0, 0.5])
+    sc = _ball_scene(Medium("homogeneous", sigma_t=tuple(SIGMA), albedo=0.0, emission=tuple(le)))
+    sc.remove_node("env")
+    spp = 256
+    s = hg.Session(sc, seed=3, device=device)
+    s.render_pass(spp)
+    img, var = s.image().astype(np.float64), s.variance().astype(np.float64)
+    t = _expected_transmittance(sc.camera, SIGMA)
+    assert np.all(img[t >= 0.999] == 0.0)
+    inside = np.broadcast_to((t < 0.95).all(axis=-1, keepdims=True), t.shape)  # (edge pixels: few collisions)
+
+    def z_of(le):
+        ref = le * (1 - _expected_transmittance(sc.camera, SIGMA))
+        return ((img - ref) / np.sqrt(var + 1e-12))[inside]
+
+    z = z_of(le)
+    assert (2 * stats.norm.sf(np.abs(z))).min() > 0.01 / z.size, np.abs(z).max()
+    assert np.abs(z.sum() / np.sqrt(z.size)) < 4
+    # negative control: 2% less emission
+    zw = z_of(le * 0.98)
+    assert np.abs(zw.sum() / np.sqrt(zw.size)) > 5
+
+
 def _shadow_slab_scene(sigma):
     # A point light above a diffuse floor, an absorbing slab (a null-bounded box, z in [1.2, 1.5])
     # between them; the camera (z = 1) looks straight down below the slab.
