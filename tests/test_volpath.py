@@ -356,3 +356,15 @@ def test_fog_glass_comparison_rejects_wrong_media(edit, device):
     from test_render import compare_to_reference
     _, ratio, z, p_min = compare_to_reference(img, var, "media_fog_glass.npz", 1024)
     assert ratio > 1.15 or p_min < 0.01 / z.size, (ratio, p_min)
+
+
+def test_scene_arrays_carry_the_media(tmp_path):
+    # .npz scene arrays: the medium records, grids and the camera's medium travel with the rest
+    from pathlib import Path
+    sc = hg.load_file(Path(__file__).parent / "data/mitsuba/media/fog_glass.xml")
+    sc.camera.width = sc.camera.height = 16
+    hg.save_scene_arrays(sc, tmp_path / "s.npz")
+    a, b = hg.render(sc, spp=4, seed=1), hg.render(hg.load_scene_arrays(tmp_path / "s.npz"), spp=4, seed=1)
+    assert a.tobytes() == b.tobytes()
+    sc.camera.medium = None  # (and the camera's medium matters)
+    assert hg.render(sc, spp=4, seed=1).tobytes() != a.tobytes()
