@@ -174,7 +174,7 @@ HG_HD HG_INLINE Vec3f volpath_trace(const SceneView& s, Ray ray, Sampler& rng, c
             if (AreaLight::emits_towards(l, sh.ng, wo_world)) {
                 float pl = 0.f;
                 if (!prev_delta) pl = light_pdf(s, (u32)sh.light, prev_p, sh.p, sh.ng, ray.d, all_lights);
-                L += w.beta * vec3(l.value[0], l.value[1], l.value[2]) *
+                L += w.beta * surface_emitter_radiance(s, l, sh.uv) *
                      volpath_emitter_weight(w, prev_delta, prev_medium, prev_pdf, pl);
             }
         }
