@@ -21,15 +21,32 @@ import mitsuba as mi
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = ROOT / "tests/data/mitsuba/media"
 OUT = ROOT / "tests/data/references"
-SPP = {"hg_sphere": 2048, "fog_glass": 1024}  # per chunk
+SPP = {"hg_sphere": 2048, "fog_glass": 1024, "grid_sphere": 1024}  # per chunk
 SEED_BASE = {name: 70000 + 1000 * i for i, name in enumerate(SPP)}
+
+
+def write_grids():
+    """The 8^3 grids of grid_sphere.xml: a noisy ball of sigma_t (peak about 5) and an RGB albedo ramp."""
+    import sys
+    sys.path.insert(0, str(ROOT / "src"))
+    from hybridgi.codecs.mitsuba_vol import write_vol
+    rng = np.random.default_rng(7)
+    z, y, x = np.meshgrid(*(np.linspace(-1, 1, 8),) * 3, indexing="ij")
+    d = np.clip(1.2 - np.sqrt(x ** 2 + y ** 2 + z ** 2), 0, None) * rng.uniform(0.5, 1.5, x.shape)
+    box = ((-0.6, 0.0, -0.6), (0.6, 1.2, 0.6))  # not used by Mitsuba's default (use_grid_bbox false)
+    write_vol(SCENES / "smoke8.vol", (3.0 * d)[..., None].astype(np.float32), bbox=box)
+    a = np.stack([0.9 - 0.3 * (x + 1) / 2, 0.6 + 0.0 * x, 0.3 + 0.5 * (y + 1) / 2], -1)
+    write_vol(SCENES / "albedo8.vol", a.astype(np.float32), bbox=box)
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--chunks", type=int, default=32)
     ap.add_argument("--only", default=None)
+    ap.add_argument("--grids", action="store_true", help="write grid_sphere.xml's .vol files first")
     args = ap.parse_args()
+    if args.grids:
+        write_grids()
     mi.set_variant("llvm_ad_rgb")  # needs DRJIT_LIBLLVM_PATH
     for name, spp in SPP.items():
         if args.only and name != args.only:

@@ -6,6 +6,7 @@ Beer-Lambert per pixel for camera rays and in closed form for shadow rays, volpa
 path tracer's image on medium-free scenes, and a Mitsuba 3 volpath reference (a chromatic HG
 medium behind a null boundary, area and point light). Each has a negative control it must reject."""
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,7 +21,7 @@ from hybridgi.scene import shapes
 
 from integrator_scenes import caustic_scene, small_cornell_box
 from test_integrators import assert_same_image, render
-from test_render import assert_matches_reference, load_reference, noise_variance
+from test_render import assert_matches_reference, compare_to_reference, load_reference, noise_variance
 
 NULL = hg.Material("boundary", type="bsdf", components=[{"type": "null"}])
 
@@ -218,11 +219,11 @@ def _sphere_mask(cam, c=np.array([0.0, 0.6, 0.0]), r=0.6):
     return b * b - (oc @ oc - r * r) > 0
 
 
-def _sphere_z(img, var, sc):
+def _sphere_z(img, var, sc, name="media_hg_sphere.npz", spp=SPP):
     """Per channel: z of the sum over the sphere's pixels against the reference."""
-    ref, ref_se, ref_spp = load_reference("media_hg_sphere.npz")
+    ref, ref_se, ref_spp = load_reference(name)
     mask = _sphere_mask(sc.camera)
-    noise = noise_variance(var, ref_se, ref_spp, SPP)
+    noise = noise_variance(var, ref_se, ref_spp, spp)
     return (img - ref)[mask].sum(axis=0) / np.sqrt(noise[mask].sum(axis=0))
 
 
@@ -368,3 +369,53 @@ def test_scene_arrays_carry_the_media(tmp_path):
     assert a.tobytes() == b.tobytes()
     sc.camera.medium = None  # (and the camera's medium matters)
     assert hg.render(sc, spp=4, seed=1).tobytes() != a.tobytes()
+
+
+# ---------------------------------------------------------------- a heterogeneous grid against Mitsuba 3
+GRID_XML = Path(__file__).parent / "data/mitsuba/media/grid_sphere.xml"
+GRID_SPP = 4096  # the smoke is thin: a 2% sigma_t error moves the sphere's pixel sum by about 8 sigma here
+
+
+def _grid_sphere(device, scale=None):
+    """grid_sphere.xml: Mitsuba's heterogeneous medium with gridvolume sigma_t and albedo (.vol files,
+    placed by to_world), translated by loaders/mitsuba/media.py; `scale` overrides the file's 1.5."""
+    sc = hg.load_file(GRID_XML, params=None if scale is None else {"scale": repr(scale)})
+    s = hg.Session(sc, seed=5, device=device)
+    s.render_pass(GRID_SPP)
+    return s.image().astype(np.float64), s.variance().astype(np.float64), sc
+
+
+def test_grid_medium_matches_mitsuba_volpath(device):
+    img, var, sc = _grid_sphere(device)
+    assert_matches_reference(img, var, "media_grid_sphere.npz", GRID_SPP)
+    assert np.all(np.abs(_sphere_z(img, var, sc, "media_grid_sphere.npz", GRID_SPP)) < 4)  # the medium's pixels, summed
+
+
+@pytest.mark.parametrize("scale", [1.5 * 1.02, 1.5 * 0.98])
+def test_grid_comparison_rejects_a_wrong_scale(scale, device):
+    # sigma_t 2% off: the sphere's pixels (the grid's smoke and what is seen through it) give it away
+    img, var, sc = _grid_sphere(device, scale)
+    assert np.abs(_sphere_z(img, var, sc, "media_grid_sphere.npz", GRID_SPP)).max() > 5
+
+
+def test_gridvolume_translation_follows_mitsuba():
+    from hybridgi.codecs.mitsuba_vol import load_vol
+    m = hg.load_file(GRID_XML).find("ball").interior
+    assert m.type == "heterogeneous" and m.params["scale"] == 1.5
+    # Mitsuba's default use_grid_bbox=false: the grid fills the unit cube under to_world, not the file's box
+    want = np.array([[1.2, 0, 0, -0.6], [0, 1.2, 0, 0], [0, 0, 1.2, -0.6], [0, 0, 0, 1]])
+    np.testing.assert_allclose(m.params["to_world"], want, atol=1e-12)
+    grid, _box = load_vol(GRID_XML.parent / "smoke8.vol")
+    np.testing.assert_array_equal(m.params["density"], grid)
+
+
+def test_gridvolume_errors_name_the_element(tmp_path):
+    xml = GRID_XML.read_text().replace('value="smoke8.vol"', 'value="missing.vol"')
+    (tmp_path / "s.xml").write_text(xml)
+    with pytest.raises(hg.SceneError, match=r"s\.xml:\d+.*file 'missing\.vol' not found"):
+        hg.load_file(tmp_path / "s.xml")
+    bad = tmp_path / "bad.vol"
+    bad.write_bytes((GRID_XML.parent / "smoke8.vol").read_bytes()[:100])
+    (tmp_path / "t.xml").write_text(GRID_XML.read_text().replace('value="smoke8.vol"', f'value="{bad}"'))
+    with pytest.raises(hg.SceneError, match=r"t\.xml:\d+.*gridvolume.*truncated"):
+        hg.load_file(tmp_path / "t.xml")
