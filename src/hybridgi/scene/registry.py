@@ -1,4 +1,4 @@
-"""What the closed sets' packages (bxdfs/, lights/, integrators/, analytic/) share: a type is a
+"""What the closed sets' packages (bxdfs/, lights/, integrators/, analytic/, media/, phases/) share: a type is a
 module of its package, found by listing the package (no import list to keep), and each registry
 is ordered as the core's tag table (C++ HG_REGISTER lines), so menus, errors and the schema list
 types in one stable order."""
@@ -7,12 +7,23 @@ from __future__ import annotations
 import importlib
 import pkgutil
 
+from ..errors import SceneError
+
 
 def import_types(package: str, path) -> None:
     """Import every module of `package` except its base; each registers its type(s)."""
     for m in sorted(pkgutil.iter_modules(path), key=lambda m: m.name):
         if m.name != "base" and not m.name.startswith("_"):
             importlib.import_module(f"{package}.{m.name}")
+
+
+def lookup(registry: dict, name, what: str):
+    """The type registered as `name`, or a SceneError listing the registered ones ("<what> type must be
+    one of ..., got ..."). One lookup for the sets whose messages share that form."""
+    t = registry.get(name) if isinstance(name, str) else None
+    if t is None:
+        raise SceneError(f"{what} type must be one of {', '.join(registry)}, got {name!r}")
+    return t
 
 
 def order_by_core(registry: dict, core: dict, core_name=lambda name, value: name) -> None:

@@ -1,7 +1,7 @@
 """The integrator registry and what every integrator type declares (see the package docstring)."""
 from __future__ import annotations
 
-from ...errors import SceneError
+from ..registry import lookup
 
 INTEGRATOR_TYPES: dict = {}  # name -> IntegratorType instance, in C++ tag order (core/records.h)
 
@@ -25,7 +25,4 @@ class IntegratorType:
 
 
 def integrator_type(name: str) -> IntegratorType:
-    t = INTEGRATOR_TYPES.get(name)
-    if t is None:
-        raise SceneError(f"integrator type must be one of {', '.join(INTEGRATOR_TYPES)}, got {name!r}")
-    return t
+    return lookup(INTEGRATOR_TYPES, name, "integrator")

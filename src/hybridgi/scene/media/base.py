@@ -9,6 +9,7 @@ from ...errors import SceneError
 from ..phases import Phase
 from ..values import rgb
 from ..phases.base import number
+from ..registry import lookup
 
 MEDIUM_TYPES: dict = {}  # name -> MediumType instance, in C++ tag order
 
@@ -19,10 +20,7 @@ def register(cls):
 
 
 def medium_type(name):
-    t = MEDIUM_TYPES.get(name) if isinstance(name, str) else None
-    if t is None:
-        raise SceneError(f"medium type must be one of {', '.join(MEDIUM_TYPES)}, got {name!r}")
-    return t
+    return lookup(MEDIUM_TYPES, name, "medium")
 
 
 def record_dtype(name: str) -> np.dtype:

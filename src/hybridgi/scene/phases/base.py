@@ -7,6 +7,7 @@ import numpy as np
 
 from ...errors import SceneError
 from ..values import is_bool
+from ..registry import lookup
 
 PHASE_TYPES: dict = {}  # name -> PhaseType instance, in C++ tag order
 
@@ -17,10 +18,7 @@ def register(cls):
 
 
 def phase_type(name):
-    t = PHASE_TYPES.get(name) if isinstance(name, str) else None
-    if t is None:
-        raise SceneError(f"phase function type must be one of {', '.join(PHASE_TYPES)}, got {name!r}")
-    return t
+    return lookup(PHASE_TYPES, name, "phase function")
 
 
 def number(v, what: str) -> float:
