@@ -18,7 +18,7 @@ from hybridgi import _core
 from hybridgi.codecs.mitsuba_vol import write_vol
 from hybridgi.errors import SceneError
 from hybridgi.math.transform import rotate, scale, translate
-from hybridgi.scene.media import MEDIUM_TYPES, Medium, majorant_grid, pack_media
+from hybridgi.scene.media import MEDIUM_TYPES, Medium, majorant_grid, medium_record_dtype, pack_media
 from hybridgi.scene.phases import Phase
 from hybridgi.scene.registry import core_tables
 
@@ -150,7 +150,14 @@ def test_medium_registry_matches_the_core():
     assert list(MEDIUM_TYPES) == sorted(core, key=core.get) == ["homogeneous", "heterogeneous"]
     for name in ("MediumRecord", "PhaseRecord"):
         size, fields = core_tables()[name]
-        assert size == (160 if name == "MediumRecord" else 16) and fields
+        assert size == (192 if name == "MediumRecord" else 16) and fields
+    # each type's payload (media/<name>.h) is its own: a field list of its own names that fits the record
+    payloads = core_tables()["medium_payloads"]
+    assert sorted(payloads) == sorted(core)
+    room = dict((f[0], f[3]) for f in core_tables()["MediumRecord"][1])["payload"] * 4
+    for name, (size, fields) in payloads.items():
+        assert 0 < size <= room and {f[0] for f in fields} >= {"sigma_t"}, name
+    assert "to_local" not in {f[0] for f in payloads["homogeneous"][1]}
 
 
 # ----------------------------------------------------------------------------- homogeneous
@@ -367,10 +374,31 @@ def test_media_are_addressed_by_index_in_one_pool():
         T.medium_properties(rec, data[:10].copy(), 0, f32(q))
     for field, value, msg in (("channels", 2, "density channels must be 1 or 3"), ("type", 9, "unknown medium type"),
                               ("phase_type", 99, "unknown phase type"), ("maj_res", (0, 1, 1), "empty grid")):
-        bad = recs.copy()
+        bad = recs.copy().view(medium_record_dtype("heterogeneous"))
         bad[0][field] = value
         with pytest.raises(ValueError, match=msg):
             T.medium_properties(np.frombuffer(bad.tobytes(), np.uint8), data, 0, f32(q))
+
+
+def test_albedo_and_emission_grids_keep_their_own_resolution():
+    """Grids of one medium at different resolutions (Mitsuba's gridvolumes of a medium need not
+    agree): each is looked up trilinearly at its own resolution over the same unit cube; resampling
+    the albedo to the density's resolution (the negative control) gives different values."""
+    dens = smoke(shape=(4, 5, 6), seed=41) + 0.1
+    rng = np.random.default_rng(42)
+    alb = rng.uniform(0.1, 0.9, (7, 3, 9, 3))
+    emi = rng.uniform(0.0, 2.0, (2, 6, 3, 3))
+    recs, data = pack_media([Medium("heterogeneous", density=dens, sigma_t=(1.0, 2.0, 0.5), albedo=alb, emission=emi)])
+    q = rng.random((800, 3))
+    sa, ss, le = T.medium_properties(np.frombuffer(recs.tobytes(), np.uint8), data, 0, f32(q))
+    st = np.repeat(trilinear(dens, q), 3, axis=1) * [1.0, 2.0, 0.5]
+    np.testing.assert_allclose(ss, st * trilinear(alb, q), rtol=5e-5, atol=1e-6)
+    np.testing.assert_allclose(sa, st * (1 - trilinear(alb, q)), rtol=5e-4, atol=1e-5)
+    np.testing.assert_allclose(le, trilinear(emi, q), rtol=5e-5, atol=1e-6)
+    # negative control: the albedo grid read at the density's resolution is something else
+    z, y, x = (np.mgrid[0:4, 0:5, 0:6] + 0.5) / np.array([4, 5, 6])[:, None, None, None]
+    resampled = trilinear(alb, np.column_stack([x.ravel(), y.ravel(), z.ravel()])).reshape(4, 5, 6, 3)
+    assert np.abs(ss - st * trilinear(resampled, q)).max() > 1e-2
 
 
 # ----------------------------------------------------------------------------- majorants and DDA
@@ -421,7 +449,7 @@ def test_majorant_bound_check_catches_a_majorant_without_the_neighbour_voxels():
     g = plane_grid()
     p = Packed(grid_medium(g, (0.5, 1.0, 2.0)))
     assert bound_violations(p) == 0
-    rec = np.frombuffer(p.rec.tobytes(), core_tables_dtype())[0]
+    rec = np.frombuffer(p.rec.tobytes(), medium_record_dtype("heterogeneous"))[0]
     naive = np.zeros((2, 2, 3))
     for bz in range(2):
         for by in range(2):
@@ -432,11 +460,6 @@ def test_majorant_bound_check_catches_a_majorant_without_the_neighbour_voxels():
     p.data = p.data.copy()
     p.data[rec["maj_offset"]:rec["maj_offset"] + naive.size] = naive.reshape(-1)
     assert bound_violations(p) > 0
-
-
-def core_tables_dtype():
-    from hybridgi.scene.media import record_dtype
-    return record_dtype("MediumRecord")
 
 
 def bricks_crossed(o, d, tmax, res):
@@ -558,7 +581,7 @@ NEG[0, 1, 2] = -0.5
     (dict(type="heterogeneous", density=np.ones((3, 3, 3, 2))), r"c in \[1, 3\].*got shape \(3, 3, 3, 2\)"),
     (dict(type="heterogeneous", density=np.ones((0, 3, 3))), "every size >= 1"),
     (dict(type="heterogeneous", density=np.array([["a"]])), "expected an array of numbers"),
-    (dict(type="heterogeneous", density=NEG * 0 + 1, albedo=np.ones((3, 3, 4))), r"albedo: grid resolution \(z, y, x\) \(3, 3, 4\) must match the density grid's \(3, 3, 3\)"),
+    (dict(type="heterogeneous", density=NEG * 0 + 1, albedo=np.ones((3, 3, 4, 2))), r"albedo.*c in \[1, 3\]"),
     (dict(type="heterogeneous", density=NEG * 0 + 1, albedo=np.full((3, 3, 3), 1.5)), r"albedo grid values must be in \[0, 1\]"),
     (dict(type="heterogeneous", density=NEG * 0 + 1, emission=NAN), "emission: 1 value"),
     (dict(type="heterogeneous", density=NEG * 0 + 1, to_world=np.zeros((4, 4))), "to_world must be a finite affine"),

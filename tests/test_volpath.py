@@ -15,7 +15,7 @@ from scipy import stats
 import hybridgi as hg
 from hybridgi.render import camera_tangents
 from hybridgi.scene.analytic.sphere import SphereKernel
-from hybridgi.scene.media import Medium
+from hybridgi.scene.media import Medium, medium_record_dtype
 from hybridgi.scene.phases import Phase
 from hybridgi.scene import shapes
 
@@ -270,7 +270,7 @@ def test_media_reach_the_material_records():
     assert [tuple(r) for r in zip(mats["medium_interior"], mats["medium_exterior"])] == [(0, -1), (1, 0), (-1, -1)]
     assert [bool(f & c["MATERIAL_MEDIUM_INTERFACE"]) for f in mats["flags"]] == [True, True, False]
     assert len(a["media"]) == 2 and int(a["camera_medium"]) == 1
-    np.testing.assert_allclose(a["media"]["sigma_t"][:, 0], [2.0, 0.5])
+    np.testing.assert_allclose(a["media"].view(medium_record_dtype("homogeneous"))["sigma_t"][:, 0], [2.0, 0.5])
 
 
 def test_the_core_checks_medium_indices():

@@ -34,17 +34,18 @@ template <> constexpr const char* numpy_format<float>() { return "f4"; }
         d[#Record] = nb::make_tuple(sizeof(R), fields); \
     }
 
-// Each light type's payload (lights/<name>.h), by its registered name: offsets within
-// LightRecord::payload.
-template <u32... T> nb::dict light_payload_layouts(std::integer_sequence<u32, T...>) {
+// Each type's payload (lights/<name>.h, media/<name>.h) by its registered name: offsets within
+// the record's payload words. Of<tag>::type is the type (LightOf, MediumOf), names its name table.
+template <template <u32> class Of, class Names, u32... T>
+nb::dict payload_layouts(const Names& names, std::integer_sequence<u32, T...>) {
     nb::dict d;
     auto one = [&](auto tag) {
-        using P = typename LightOf<decltype(tag)::value>::type::Payload;
+        using P = typename Of<decltype(tag)::value>::type::Payload;
         nb::list fields;
         P::visit_fields([&](const char* name, size_t offset, auto* type, size_t n) {
             fields.append(nb::make_tuple(name, offset, numpy_format<std::remove_pointer_t<decltype(type)>>(), n));
         });
-        d[kLightNames[decltype(tag)::value].name] = nb::make_tuple(sizeof(P), fields);
+        d[names[decltype(tag)::value].name] = nb::make_tuple(sizeof(P), fields);
     };
     (one(std::integral_constant<u32, T>{}), ...);
     return d;
@@ -59,7 +60,8 @@ nb::dict record_layouts() {
     HG_LAYOUT(d, ShapeRecord, HG_SHAPE_RECORD_FIELDS)
     HG_LAYOUT(d, MediumRecord, HG_MEDIUM_RECORD_FIELDS)
     HG_LAYOUT(d, PhaseRecord, HG_PHASE_RECORD_FIELDS)
-    d["light_payloads"] = light_payload_layouts(std::make_integer_sequence<u32, kLightTypeCount>{});
+    d["light_payloads"] = payload_layouts<LightOf>(kLightNames, std::make_integer_sequence<u32, kLightTypeCount>{});
+    d["medium_payloads"] = payload_layouts<MediumOf>(kMediumNames, std::make_integer_sequence<u32, kMediumTypeCount>{});
     // name -> tag of each closed set, from the generated tables (core/type_registry.h)
     auto names = [](const auto& table) {
         nb::dict t;

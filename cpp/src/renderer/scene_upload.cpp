@@ -4,6 +4,7 @@
 // CPU) and makes the BVH (bvh_manager.cpp).
 #include "renderer/renderer.h"
 #include "renderer/light_setup.h"
+#include "hybridgi/media/media.h"
 
 namespace hg::bind {
 

@@ -1,6 +1,6 @@
 // A heterogeneous medium on a 3-D grid: sigma_t(x) = sigma_t * density(x) (one channel) or
-// sigma_t * grid(x) per RGB channel, optional RGB albedo and emission grids of the same
-// resolution, trilinear lookups of cell-centred values with clamped edges (Mitsuba 3's gridvolume),
+// sigma_t * grid(x) per RGB channel, optional RGB albedo and emission grids (each at its own
+// resolution, all filling the same unit cube, as Mitsuba's gridvolumes under one to_world), trilinear lookups of cell-centred values with clamped edges (Mitsuba 3's gridvolume),
 // placed by an affine to_world (the record keeps its inverse, to_local, onto the unit cube).
 // Outside the cube the medium is empty.
 // Majorants: a coarse grid of bricks, each the max over the voxels whose values reach it, walked
@@ -10,6 +10,28 @@
 #include "medium.h"
 
 namespace hg {
+
+enum HeterogeneousGrids : u32 {
+    kMediumAlbedoGrid = 1u,    // albedo from the RGB grid at albedo_offset
+    kMediumEmissionGrid = 2u,  // Le = emission * the RGB grid at emission_offset
+};
+
+#define HG_HETEROGENEOUS_MEDIUM_FIELDS(F, H)                                                       \
+    F(float, sigma_t, 3)      /* RGB factor of the density grid, the user's scale folded in */     \
+    F(float, albedo, 3)       /* constant albedo (unless kMediumAlbedoGrid) */                     \
+    F(float, emission, 3)     /* RGB radiance factor (times the emission grid if there is one) */  \
+    F(float, to_local, 12)    /* world -> the grids' unit cube, 3x4 row-major */                   \
+    F(u32, grids, 1)          /* HeterogeneousGrids */                                             \
+    F(u32, res, 3)            /* density grid resolution x, y, z */                                \
+    F(u32, channels, 1)       /* density channels, 1 (density) or 3 (RGB sigma_t) */               \
+    F(u32, density_offset, 1) /* grids in MediaView::data */                                       \
+    F(u32, albedo_res, 3)                                                                          \
+    F(u32, albedo_offset, 1)                                                                       \
+    F(u32, emission_res, 3)                                                                        \
+    F(u32, emission_offset, 1)                                                                     \
+    F(u32, maj_res, 3)        /* majorant grid (bricks) resolution x, y, z */                      \
+    F(u32, maj_offset, 1)
+HG_MEDIUM_PAYLOAD(HeterogeneousPayload, HG_HETEROGENEOUS_MEDIUM_FIELDS);
 
 // Trilinear lookup of channel c of a cell-centred (z, y, x, ch) grid at p in the unit cube.
 HG_HD HG_INLINE float grid_lookup(const float* g, const u32 res[3], u32 ch, u32 c, Vec3f p) {
@@ -72,28 +94,31 @@ struct GridMajorants {
 };
 
 struct HeterogeneousMedium {
+    using Payload = HeterogeneousPayload;
     static constexpr bool kClosedForm = false;
     using Majorants = GridMajorants;
 
-    HG_HD HG_INLINE static MediumProperties properties(const MediumRecord& m, const float* data, Vec3f p_world) {
+    HG_HD HG_INLINE static MediumProperties properties(const MediumRecord& mr, const float* data, Vec3f p_world) {
+        const Payload m = medium_payload<Payload>(mr);
         Vec3f p = xform_point(m.to_local, p_world);
         MediumProperties mp{vec3(0.f), vec3(0.f), vec3(0.f)};
         // empty outside the cube; the tolerance keeps collisions on its faces (rounding of p) inside
         const float lo = -1e-5f, hi = 1.f + 1e-5f;
         if (!(p.x >= lo && p.x <= hi && p.y >= lo && p.y <= hi && p.z >= lo && p.z <= hi)) return mp;
         Vec3f st = Vec3f{m.sigma_t[0], m.sigma_t[1], m.sigma_t[2]} * grid_lookup_rgb(data + m.density_offset, m.res, m.channels, p);
-        Vec3f a = (m.flags & kMediumAlbedoGrid) ? grid_lookup_rgb(data + m.albedo_offset, m.res, 3, p)
+        Vec3f a = (m.grids & kMediumAlbedoGrid) ? grid_lookup_rgb(data + m.albedo_offset, m.albedo_res, 3, p)
                                                  : Vec3f{m.albedo[0], m.albedo[1], m.albedo[2]};
         mp.sigma_s = st * a;
         mp.sigma_a = vmax(st - mp.sigma_s, vec3(0.f));
-        if (m.flags & kMediumEmissive) {
+        if (mr.flags & kMediumEmissive) {
             mp.Le = {m.emission[0], m.emission[1], m.emission[2]};
-            if (m.flags & kMediumEmissionGrid) mp.Le *= grid_lookup_rgb(data + m.emission_offset, m.res, 3, p);
+            if (m.grids & kMediumEmissionGrid) mp.Le *= grid_lookup_rgb(data + m.emission_offset, m.emission_res, 3, p);
         }
         return mp;
     }
 
-    HG_HD HG_INLINE static Majorants majorants(const MediumRecord& m, const float* data, Ray ray) {
+    HG_HD HG_INLINE static Majorants majorants(const MediumRecord& mr, const float* data, Ray ray) {
+        const Payload m = medium_payload<Payload>(mr);
         GridMajorants it{};
         it.sigma_t = {m.sigma_t[0], m.sigma_t[1], m.sigma_t[2]};
         it.maj = data + m.maj_offset;
@@ -134,6 +159,24 @@ struct HeterogeneousMedium {
         }
         return it;
     }
+#if !HG_DEVICE_CODE
+    static const char* check(const Payload& m, size_t data_size) {
+        auto n = [](const u32 r[3]) { return (size_t)r[0] * r[1] * r[2]; };
+        if (n(m.res) == 0 || n(m.maj_res) == 0) return "empty grid or majorant grid";
+        if (m.channels != 1 && m.channels != 3) return "density channels must be 1 or 3";
+        if ((size_t)m.density_offset + n(m.res) * m.channels > data_size) return "density grid outside the data";
+        if ((size_t)m.maj_offset + n(m.maj_res) * m.channels > data_size) return "majorant grid outside the data";
+        if (m.grids & kMediumAlbedoGrid) {
+            if (n(m.albedo_res) == 0) return "empty albedo grid";
+            if ((size_t)m.albedo_offset + n(m.albedo_res) * 3 > data_size) return "albedo grid outside the data";
+        }
+        if (m.grids & kMediumEmissionGrid) {
+            if (n(m.emission_res) == 0) return "empty emission grid";
+            if ((size_t)m.emission_offset + n(m.emission_res) * 3 > data_size) return "emission grid outside the data";
+        }
+        return nullptr;
+    }
+#endif
 };
 HG_REGISTER(medium, kMediumHeterogeneous, 1, "heterogeneous", HeterogeneousMedium);
 

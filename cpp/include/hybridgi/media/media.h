@@ -28,6 +28,24 @@ template <u32... T> constexpr bool all_media(std::integer_sequence<u32, T...>) {
 static_assert(all_media(std::make_integer_sequence<u32, kMediumTypeCount>{}),
               "a medium lacks properties or majorants (MediumInterface, media/medium.h)");
 
+#if !HG_DEVICE_CODE
+// Host check of packed media before kernels read them (set_scene, the test hooks): null when the
+// record's type, phase and its type's grid ranges are valid for a pool of data_size floats, else
+// what is wrong (for an error naming the medium).
+template <u32... T>
+const char* check_medium_payload(const MediumRecord& m, size_t data_size, std::integer_sequence<u32, T...>) {
+    const char* why = nullptr;
+    ((m.type == T ? (why = MediumOf<T>::type::check(medium_payload<typename MediumOf<T>::type::Payload>(m), data_size))
+                  : nullptr), ...);
+    return why;
+}
+inline const char* check_media_record(const MediumRecord& m, size_t data_size) {
+    if (m.type >= kMediumTypeCount) return "unknown medium type";
+    if (m.phase_type >= kPhaseTypeCount) return "unknown phase type";
+    return check_medium_payload(m, data_size, std::make_integer_sequence<u32, kMediumTypeCount>{});
+}
+#endif
+
 template <class F>
 HG_HD HG_INLINE auto dispatch_medium(const MediumRecord& m, F&& fn) {
     return dispatch<kMediumTypeCount>(m.type, [&](auto t) { return fn(typename MediumOf<decltype(t)::value>::type{}); });
@@ -174,7 +192,7 @@ HG_HD HG_INLINE FreeFlight sample_free_flight(const MediaView& v, u32 medium, Ra
 template <class M, class Rng>
 HG_HD HG_INLINE void transmittance_with(const MediumRecord& m, const float* data, Ray ray, u32 hero, Rng& rng, PathWeights& w) {
     if constexpr (M::kClosedForm) {
-        w.beta *= exp_neg(Vec3f{m.sigma_t[0], m.sigma_t[1], m.sigma_t[2]}, ray.tmax);
+        w.beta *= exp_neg(M::closed_form_sigma_t(m), ray.tmax);
         (void)data; (void)hero; (void)rng;
     } else {
         Vec3f T_maj = sample_t_maj<M>(m, data, ray, hero, rng, [&](float, Vec3f, const MediumProperties& mp, Vec3f smaj, Vec3f Tm) {

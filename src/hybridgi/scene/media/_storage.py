@@ -7,7 +7,7 @@ import numpy as np
 
 from ...errors import SceneError
 from ..registry import core_tables
-from .base import Medium, medium_type, record_dtype
+from .base import Medium, medium_record_dtype, medium_type, record_dtype
 
 
 class FloatPool:
@@ -39,13 +39,13 @@ def pack_media(media) -> tuple[np.ndarray, np.ndarray]:
     for i, m in enumerate(media):
         if not isinstance(m, Medium):
             raise SceneError(f"media[{i}]: expected a Medium, got {m.__class__.__name__}")
-        r = np.zeros((), dt)
+        r = np.zeros((), medium_record_dtype(m.type))  # the header and this type's payload, by name
         r["type"] = tables["media"][m.type]
         ph = m.phase.record(record_dtype("PhaseRecord"))
         r["phase_type"], r["phase_p"] = ph["type"], ph["p"]
-        medium_type(m.type).fill(r, m.params, pool)
-        e = m.params.get("emission_grid")
-        if any(x > 0 for x in m.params["emission"]) and (e is None or e.max() > 0):
+        spec = medium_type(m.type)
+        spec.fill(r, m.params, pool)
+        if spec.emissive(m.params):
             r["flags"] |= consts["MEDIUM_EMISSIVE"]
-        recs[i] = r
+        recs[i] = np.frombuffer(r.tobytes(), dt)[0]
     return recs, pool.array()

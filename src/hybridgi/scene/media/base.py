@@ -23,13 +23,27 @@ def medium_type(name):
     return lookup(MEDIUM_TYPES, name, "medium")
 
 
+def _dtype(size, fields, base=0) -> np.dtype:
+    return np.dtype({"names": [f[0] for f in fields],
+                     "formats": [f[2] if f[3] == 1 else (f[2], (f[3],)) for f in fields],
+                     "offsets": [base + f[1] for f in fields], "itemsize": size})
+
+
 def record_dtype(name: str) -> np.dtype:
     """The NumPy dtype of a core record ("MediumRecord", "PhaseRecord"), from the core's layout."""
     from ..registry import core_tables
-    size, fields = core_tables()[name]
-    return np.dtype({"names": [f[0] for f in fields],
-                     "formats": [f[2] if f[3] == 1 else (f[2], (f[3],)) for f in fields],
-                     "offsets": [f[1] for f in fields], "itemsize": size})
+    return _dtype(*core_tables()[name])
+
+
+def medium_record_dtype(type_name: str) -> np.dtype:
+    """MediumRecord seen through the payload of medium type `type_name` (media/<name>.h): the
+    header fields (type, flags, phase) and the type's own fields by name."""
+    from ..registry import core_tables
+    t = core_tables()
+    size, head = t["MediumRecord"]
+    at = {f[0]: f[1] for f in head}["payload"]
+    psize, fields = t["medium_payloads"][type_name]
+    return _dtype(size, [f for f in head if f[0] != "payload"] + [(f[0], at + f[1], f[2], f[3]) for f in fields])
 
 
 def positive(v, what: str) -> float:
@@ -49,8 +63,9 @@ def albedo_rgb(v, what: str) -> tuple:
 class MediumType:
     """Base of the declarations: `name`, `doc`, `params` (name -> default; None: required) and
     `check(what, p)` returning the normalised parameters; `fill(record, p, data)` writes the
-    type's MediumRecord fields, appending its grids to `data` (a list of float32 arrays, whose
-    running length gives the offsets)."""
+    type's payload fields by name (the record is seen through the type's dtype,
+    `medium_record_dtype`), appending its grids to `data` (a FloatPool: `add` returns the offset);
+    `emissive(p)` says whether it emits anywhere (the header's kMediumEmissive)."""
 
     name = "abstract"
     doc = ""
@@ -65,8 +80,12 @@ class MediumType:
     def check(self, what: str, p: dict) -> dict:
         raise NotImplementedError(type(self).__name__)
 
-    def fill(self, r: np.ndarray, p: dict, data: list) -> None:
+    def fill(self, r: np.ndarray, p: dict, data) -> None:
         raise NotImplementedError(type(self).__name__)
+
+    def emissive(self, p: dict) -> bool:
+        e = p.get("emission_grid")
+        return any(x > 0 for x in p.get("emission", (0.0,))) and (e is None or e.max() > 0)
 
 
 def optical(p: dict, what: str, albedo_grid: bool = False) -> dict:

@@ -1,6 +1,6 @@
 """A heterogeneous medium on a 3-D grid (media/heterogeneous.h): sigma_t(x) = scale * sigma_t *
 density(x) (a one-channel grid) or per RGB channel (a three-channel grid), optional albedo and
-emission grids of the same resolution, placed by to_world (the grid fills the unit cube, or the
+emission grids (each at its own resolution, filling the same box as the density), placed by to_world (the grid fills the unit cube, or the
 box of a `.vol` file), with a majorant grid of bricks (majorant_res, x y z)."""
 from __future__ import annotations
 
@@ -15,13 +15,12 @@ from ._grids import default_majorant_res, grid, majorant_grid
 from .base import MediumType, albedo_rgb, optical, register
 
 
-def _rgb_or_grid(v, what: str, res_zyx, check_rgb):
-    """(constant RGB, None) or ((1, 1, 1), grid (z, y, x, 3)) for a value that may be a grid."""
-    if isinstance(v, (str, Path)) or np.ndim(v) >= 3:  # a .vol file's box is the density's
+def _rgb_or_grid(v, what: str, check_rgb):
+    """(constant RGB, None) or ((1, 1, 1), grid (z, y, x, 3)) for a value that may be a grid. A grid
+    may have its own resolution; it fills the density's box (a .vol file's own box is not used, as
+    Mitsuba's gridvolumes of one medium share its to_world)."""
+    if isinstance(v, (str, Path)) or np.ndim(v) >= 3:
         g, _box = grid(v, what)
-        if g.shape[:3] != tuple(res_zyx):
-            raise SceneError(f"{what}: grid resolution (z, y, x) {g.shape[:3]} must match the density grid's "
-                             f"{tuple(res_zyx)}")
         return (1.0, 1.0, 1.0), np.repeat(g, 3, axis=3) if g.shape[3] == 1 else g
     return check_rgb(v, what), None
 
@@ -40,14 +39,14 @@ class Heterogeneous(MediumType):
         res_zyx = dens.shape[:3]
         albedo_grid = None
         if p.get("albedo") is not None and (isinstance(p["albedo"], (str, Path)) or np.ndim(p["albedo"]) >= 3):
-            albedo_c, albedo_grid = _rgb_or_grid(p["albedo"], f"{what}: albedo", res_zyx, albedo_rgb)
+            albedo_c, albedo_grid = _rgb_or_grid(p["albedo"], f"{what}: albedo", albedo_rgb)
             if albedo_grid.max() > 1.0:
                 k = tuple(int(i) for i in np.argwhere(albedo_grid > 1.0)[0])
                 raise SceneError(f"{what}: albedo grid values must be in [0, 1], got {albedo_grid[k]:g} at "
                                  f"(z, y, x, c) = {k}")
             p = dict(p, albedo=albedo_c)
         p = optical(p, what)
-        p["emission"], emission_grid = _rgb_or_grid(p["emission"], f"{what}: emission", res_zyx, rgb)
+        p["emission"], emission_grid = _rgb_or_grid(p["emission"], f"{what}: emission", rgb)
         m = np.eye(4) if p["to_world"] is None else np.asarray(p["to_world"], np.float64)
         if m.shape != (4, 4) or not np.all(np.isfinite(m)) or np.any(m[3] != (0, 0, 0, 1)):
             raise SceneError(f"{what}: to_world must be a finite affine 4x4 matrix (last row 0 0 0 1)")
@@ -78,11 +77,13 @@ class Heterogeneous(MediumType):
         r["density_offset"] = data.add(dens)
         r["maj_res"] = p["majorant_res"]
         r["maj_offset"] = data.add(majorant_grid(dens, p["majorant_res"]))
-        flags = 0
+        grids = 0
         if p["albedo_grid"] is not None:
+            r["albedo_res"] = p["albedo_grid"].shape[:3][::-1]
             r["albedo_offset"] = data.add(p["albedo_grid"])
-            flags |= c["MEDIUM_ALBEDO_GRID"]
+            grids |= c["MEDIUM_ALBEDO_GRID"]
         if p["emission_grid"] is not None:
+            r["emission_res"] = p["emission_grid"].shape[:3][::-1]
             r["emission_offset"] = data.add(p["emission_grid"])
-            flags |= c["MEDIUM_EMISSION_GRID"]
-        r["flags"] = flags
+            grids |= c["MEDIUM_EMISSION_GRID"]
+        r["grids"] = grids
