@@ -244,6 +244,8 @@ class _Builder:
         for k in ("density", "albedo", "emission"):
             if isinstance(m.get(k), str):
                 m[k] = self.base / m[k]
+            elif isinstance(m.get(k), dict) and isinstance(m[k].get("file"), str):  # {"file", read options}
+                m[k] = {**m[k], "file": self.base / m[k]["file"]}
         return Medium(t, phase=phase, name=name, **m)
 
     def medium_ref(self, path, name):

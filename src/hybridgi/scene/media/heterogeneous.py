@@ -1,27 +1,33 @@
 """A heterogeneous medium on a 3-D grid (media/heterogeneous.h): sigma_t(x) = scale * sigma_t *
 density(x) (a one-channel grid) or per RGB channel (a three-channel grid), optional albedo and
-emission grids of the same resolution, placed by to_world (the grid fills the unit cube, or the
-box of a `.vol` file), with a majorant grid of bricks (majorant_res, x y z)."""
+emission grids of the same resolution, placed by to_world (the grid fills the unit cube; a volume
+file's own placement first: to_world @ the file's to_world), with a majorant grid of bricks
+(majorant_res, x y z)."""
 from __future__ import annotations
-
-from pathlib import Path
 
 import numpy as np
 
 from ...errors import SceneError
-from ...math.transform import scale as scale_matrix, translate
 from ..values import rgb
-from ._grids import default_majorant_res, grid, majorant_grid
+from ._grids import default_majorant_res, grid, is_grid, majorant_grid
 from .base import MediumType, albedo_rgb, optical, register
 
 
-def _rgb_or_grid(v, what: str, res_zyx, check_rgb):
-    """(constant RGB, None) or ((1, 1, 1), grid (z, y, x, 3)) for a value that may be a grid."""
-    if isinstance(v, (str, Path)) or np.ndim(v) >= 3:  # a .vol file's box is the density's
-        g, _box = grid(v, what)
+def _rgb_or_grid(v, what: str, res_zyx, check_rgb, dens_src=None):
+    """(constant RGB, None) or ((1, 1, 1), grid (z, y, x, 3)) for a value that may be a grid. The grid
+    takes the density's placement: a file grid other than .vol (whose box Mitsuba ignores here too) must
+    have the density file's placement."""
+    if is_grid(v):
+        g, src = grid(v, what)
         if g.shape[:3] != tuple(res_zyx):
             raise SceneError(f"{what}: grid resolution (z, y, x) {g.shape[:3]} must match the density grid's "
                              f"{tuple(res_zyx)}")
+        if src is not None and src.format != "vol":
+            ref = np.eye(4) if dens_src is None else dens_src.to_world
+            if not np.allclose(src.to_world, ref, rtol=1e-6, atol=1e-9 * max(1.0, np.abs(ref).max())):
+                raise SceneError(f"{what}: {src.path}: the grid's placement (to_world {np.round(src.to_world, 6).tolist()}) "
+                                 f"differs from the density's ({np.round(ref, 6).tolist()}); grids of one medium share "
+                                 f"one placement")
         return (1.0, 1.0, 1.0), np.repeat(g, 3, axis=3) if g.shape[3] == 1 else g
     return check_rgb(v, what), None
 
@@ -29,30 +35,30 @@ def _rgb_or_grid(v, what: str, res_zyx, check_rgb):
 @register
 class Heterogeneous(MediumType):
     name = "heterogeneous"
-    doc = "coefficients from 3-D grids (NumPy arrays or Mitsuba .vol files)"
+    doc = "coefficients from 3-D grids (NumPy arrays or volume files: .vol, .nrrd, .nii, .nvdb, .vdb, .npy)"
     params = {"density": None, "sigma_t": 1.0, "albedo": None, "sigma_s": None, "scale": 1.0, "emission": 0.0,
               "to_world": None, "majorant_res": None}
 
     def check(self, what, p):
         if p["density"] is None:
-            raise SceneError(f"{what}: density is required (a (z, y, x) or (z, y, x, 3) array or a .vol file)")
-        dens, box = grid(p["density"], f"{what}: density")
+            raise SceneError(f"{what}: density is required (a (z, y, x) or (z, y, x, 3) array or a volume file)")
+        dens, dens_src = grid(p["density"], f"{what}: density")
         res_zyx = dens.shape[:3]
         albedo_grid = None
-        if p.get("albedo") is not None and (isinstance(p["albedo"], (str, Path)) or np.ndim(p["albedo"]) >= 3):
-            albedo_c, albedo_grid = _rgb_or_grid(p["albedo"], f"{what}: albedo", res_zyx, albedo_rgb)
+        if p.get("albedo") is not None and is_grid(p["albedo"]):
+            albedo_c, albedo_grid = _rgb_or_grid(p["albedo"], f"{what}: albedo", res_zyx, albedo_rgb, dens_src)
             if albedo_grid.max() > 1.0:
                 k = tuple(int(i) for i in np.argwhere(albedo_grid > 1.0)[0])
                 raise SceneError(f"{what}: albedo grid values must be in [0, 1], got {albedo_grid[k]:g} at "
                                  f"(z, y, x, c) = {k}")
             p = dict(p, albedo=albedo_c)
         p = optical(p, what)
-        p["emission"], emission_grid = _rgb_or_grid(p["emission"], f"{what}: emission", res_zyx, rgb)
+        p["emission"], emission_grid = _rgb_or_grid(p["emission"], f"{what}: emission", res_zyx, rgb, dens_src)
         m = np.eye(4) if p["to_world"] is None else np.asarray(p["to_world"], np.float64)
         if m.shape != (4, 4) or not np.all(np.isfinite(m)) or np.any(m[3] != (0, 0, 0, 1)):
             raise SceneError(f"{what}: to_world must be a finite affine 4x4 matrix (last row 0 0 0 1)")
-        if box is not None:  # a .vol file's grid fills its bounding box
-            m = m @ translate(box[0]) @ scale_matrix(box[1] - box[0])
+        if dens_src is not None:  # a file's grid: its own placement (a .vol file's box), then the user's
+            m = m @ dens_src.to_world
         if abs(np.linalg.det(m[:3, :3])) < 1e-12 * max(1.0, np.abs(m[:3, :3]).max()) ** 3:
             raise SceneError(f"{what}: to_world must be invertible")
         res_xyz = res_zyx[::-1]

@@ -1,0 +1,94 @@
+"""OpenVDB (.vdb) grids read through OpenVDB's own Python module (`pyopenvdb`, or `openvdb` from
+OpenVDB 11 on). Standalone on purpose: Debian 12's python3-openvdb is built for Debian's python3 and
+NumPy 1.x, which a NumPy 2 environment cannot import, so `volume_files` runs this file with that
+interpreter (`python3 _openvdb_read.py IN.vdb OUT.npz [GRID]`) when the module is not importable
+in-process. It imports nothing from hybridgi and only needs numpy and the OpenVDB module.
+
+`read(path, grid)` returns a dict: the file's grids (name, value type, class), and for the chosen
+grid (by name; else the only grid; else one named 'density') its float32 values (x, y, z) over the
+active voxel box, the box, the index-to-world affine (from Transform.indexToWorld of the origin and
+the unit vectors; refused unless the transform is linear), the background and the class. Value
+types other than float/double are reported, not read (the caller names them in its error)."""
+import json
+import sys
+
+import numpy as np
+
+try:
+    import pyopenvdb as vdb
+except ImportError:  # OpenVDB >= 11 names its module openvdb
+    import openvdb as vdb
+
+READABLE = ("float", "double")
+
+
+def read(path, grid=None):
+    metas = vdb.readAllGridMetadata(str(path))
+    listed = [{"name": m.name, "type": m.valueTypeName, "class": str(m.gridClass)} for m in metas]
+    out = {"grids": listed}
+    names = [g["name"] for g in listed]
+    if grid is None:
+        grid = names[0] if len(names) == 1 else ("density" if "density" in names else None)
+        if grid is None:
+            out["error"] = "choose"
+            return out
+    if grid not in names:
+        out["error"] = "missing"
+        out["wanted"] = grid
+        return out
+    info = listed[names.index(grid)]
+    out["chosen"] = info
+    if info["type"] not in READABLE:
+        out["error"] = "type"
+        return out
+    g = vdb.read(str(path), grid)
+    t = g.transform
+    if not t.isLinear:
+        out["error"] = "transform"
+        out["transform"] = t.typeName
+        return out
+    lo, hi = g.evalActiveVoxelBoundingBox()
+    if g.activeVoxelCount() == 0:
+        out["error"] = "empty"
+        return out
+    lo, hi = np.array(lo, np.int64), np.array(hi, np.int64)
+    a = np.zeros(tuple(int(n) for n in hi - lo + 1), np.float32)
+    g.copyToArray(a, ijk=tuple(int(x) for x in lo))  # a[i, j, k] = value at lo + (i, j, k)
+    o = np.array(t.indexToWorld((0.0, 0.0, 0.0)), np.float64)
+    m = np.eye(4)
+    m[:3, 3] = o
+    for axis in range(3):
+        e = [0.0, 0.0, 0.0]
+        e[axis] = 1.0
+        m[:3, axis] = np.array(t.indexToWorld(tuple(e)), np.float64) - o
+    out.update(values=a, box=np.stack([lo, hi]), index_to_world=m, background=float(g.background),
+               vclass=str(g.gridClass))
+    return out
+
+
+def limit_memory(path):
+    """A cut or corrupt file makes OpenVDB 10 allocate what its garbage sizes say, for minutes: an
+    address-space budget of 2 GiB + 64 x the file (at most half the RAM) makes that a quick MemoryError."""
+    import os
+    import resource
+    ram = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    lim = int(min(ram // 2, (2 << 30) + 64 * os.path.getsize(path)))
+    resource.setrlimit(resource.RLIMIT_AS, (lim, lim))
+
+
+def main(argv):
+    src, dst = argv[1], argv[2]
+    grid = argv[3] if len(argv) > 3 else None
+    limit_memory(src)
+    try:
+        r = read(src, grid)
+    except BaseException as e:  # reported to the caller, which names the file; a bad file can leave
+        with open(dst + ".error", "w") as f:  # OpenVDB's module in a broken state: plain text only
+            f.write(f"{type(e).__name__}: {e}")
+        return
+    arrays = {k: r.pop(k) for k in ("values", "box", "index_to_world") if k in r}
+    np.savez(dst, meta=np.array(json.dumps(r)), **arrays)
+
+
+if __name__ == "__main__":
+    main(sys.argv)
