@@ -155,22 +155,25 @@ def test_nifti_round_trips_values_and_geometry(tmp_path):
 
 # ---------------------------------------------------------------------------------------- NanoVDB
 def test_nanovdb_fog_volume_round_trips_through_warp(tmp_path):
-    wp = pytest.importorskip("warp")
-    vol = wp.Volume.load_from_numpy(np.ascontiguousarray(np.transpose(GRID, (2, 1, 0))),  # Warp takes [i, j, k]
-                                    min_world=(1.0, -2.0, 0.5), voxel_size=0.25, bg_value=0.0)
+    pytest.importorskip("warp")
+    from hybridgi.codecs._nanovdb_warp import from_dense
+    lo = np.array([3, -4, 5])
+    vol = from_dense(GRID, lo, INDEX_TO_WORLD)  # Warp's builder; then Warp's own writer
     vol.save_to_nvdb(str(tmp_path / "g.nvdb"), codec="zip")
     vf = read_volume(tmp_path / "g.nvdb")
-    # Warp's builder activates whole 8^3 leaves: the active box pads the array with the background
+    # Warp activates whole 8^3 leaves: the active box pads the array with the background (0)
+    box = np.array(vf.extra["index_box"])
+    o = lo - box[0]
     nz, ny, nx = GRID.shape
-    np.testing.assert_array_equal(vf.values[:nz, :ny, :nx], GRID)
-    assert vf.values.shape == (8, 8, 8) and vf.values.sum() == GRID.sum(dtype=np.float32)
-    info = vol.get_grid_info()  # Warp's own transform: world = M ijk + t
+    np.testing.assert_array_equal(vf.values[o[2]:o[2] + nz, o[1]:o[1] + ny, o[0]:o[0] + nx], GRID)
+    assert vf.values.sum() == GRID.sum(dtype=np.float32) and vf.dtype == "float"
+    info = vol.get_grid_info()  # Warp's own transform (float32): world = M ijk + t
     m = np.eye(4)
     m[:3, :3] = np.array(info.transform_matrix, np.float64).reshape(3, 3)
     m[:3, 3] = np.array(info.translation, np.float64)
-    box = np.array(vf.extra["index_box"])
-    idx = some_voxels(GRID.shape)
-    np.testing.assert_allclose(centres(vf, idx), apply(m, box[0] + idx[:, ::-1]), atol=1e-6)
+    idx = some_voxels(vf.values.shape)
+    np.testing.assert_allclose(centres(vf, idx), apply(m, box[0] + idx[:, ::-1]), atol=1e-5)
+    np.testing.assert_allclose(centres(vf, idx), apply(INDEX_TO_WORLD, box[0] + idx[:, ::-1]), atol=1e-5)
 
 
 def test_nanovdb_level_set_is_refused_or_converted():
@@ -191,11 +194,9 @@ def test_nanovdb_level_set_is_refused_or_converted():
 
 def test_nanovdb_unsupported_grid_types(tmp_path):
     wp = pytest.importorskip("warp")
-    vec = wp.Volume.load_from_numpy(np.ones((2, 2, 2, 3), np.float32), bg_value=(0.0, 0.0, 0.0))
-    vec.save_to_nvdb(str(tmp_path / "vec.nvdb"))
-    ints = wp.Volume.load_from_numpy(np.ones((2, 2, 2), np.int32), bg_value=0)
-    ints.save_to_nvdb(str(tmp_path / "int.nvdb"))
-    for f, t in (("vec.nvdb", "Vec3f"), ("int.nvdb", "Int32")):
+    tile = wp.array(np.zeros((1, 3), np.int32), dtype=wp.vec3i, device="cpu")
+    for f, bg, t in (("vec.nvdb", wp.vec3f(0.0, 0.0, 0.0), "Vec3f"), ("int.nvdb", wp.int32(0), "Int32")):
+        wp.Volume.allocate_by_tiles(tile, voxel_size=1.0, bg_value=bg, device="cpu").save_to_nvdb(str(tmp_path / f))
         with pytest.raises(SceneError, match=rf"{f}: grid '.*' has type {t} .*supported: Float"):
             read_volume(tmp_path / f)
 
@@ -313,8 +314,8 @@ def test_truncated_files_are_clear_errors(tmp_path):
     cases = [("t.nrrd", "cannot read NRRD"), ("t.nii", "cannot read NIfTI"), ("t.vol", r"\.vol data: .*truncated"),
              ("t.npy", "not a readable .npy file")]
     try:
-        import warp as wp
-        wp.Volume.load_from_numpy(np.ones((4, 4, 4), np.float32)).save_to_nvdb(str(tmp_path / "t.nvdb"))
+        from hybridgi.codecs._nanovdb_warp import from_dense
+        from_dense(np.ones((4, 4, 4))).save_to_nvdb(str(tmp_path / "t.nvdb"))
         cases.append(("t.nvdb", r"not a readable NanoVDB file .*truncated"))
     except ImportError:
         pass

@@ -59,3 +59,25 @@ def dense(v, box) -> np.ndarray:
     out = wp.zeros(tuple(int(n) for n in (hi - lo + 1)[::-1]), dtype=float, device="cpu")
     wp.launch(_dense_float, dim=out.shape, inputs=[v.id, wp.vec3i(*(int(x) for x in lo)), out], device="cpu")
     return out.numpy()
+
+
+@wp.kernel
+def _store_float(vol: wp.uint64, lo: wp.vec3i, src: wp.array3d(dtype=float)):
+    k, j, i = wp.tid()
+    wp.volume_store_f(vol, i + lo[0], j + lo[1], k + lo[2], src[k, j, i])
+
+
+def from_dense(values, lo=(0, 0, 0), index_to_world=None, bg_value=0.0):
+    """A Float wp.Volume (CPU) holding (z, y, x) values at indices lo + (i, j, k), placed by a 4x4
+    index_to_world (default identity); Warp activates every 8^3 leaf the box touches (the rest of
+    those leaves reads bg_value). The inverse of `dense`, for writing .nvdb files (save_to_nvdb)."""
+    a = np.ascontiguousarray(values, np.float32)
+    m = np.eye(4) if index_to_world is None else np.asarray(index_to_world, np.float64)
+    k, j, i = np.indices(a.shape).reshape(3, -1)
+    pts = np.stack([i, j, k], axis=1).astype(np.int32) + np.asarray(lo, np.int32)
+    v = wp.Volume.allocate_by_tiles(wp.array(pts, dtype=wp.vec3i, device="cpu"), bg_value=float(bg_value),
+                                    transform=wp.mat33f(*m[:3, :3].reshape(9)), translation=wp.vec3f(*m[:3, 3]),
+                                    device="cpu")
+    wp.launch(_store_float, dim=a.shape, inputs=[v.id, wp.vec3i(*(int(x) for x in lo)),
+                                                 wp.array(a, dtype=float, device="cpu")], device="cpu")
+    return v
