@@ -15,6 +15,8 @@ command -v cmake >/dev/null || need+=(cmake)
 command -v ninja >/dev/null || need+=(ninja-build)
 # the viewer's end-to-end tests drive Debian's chromium through Playwright (no browser download)
 case ",${EXTRAS:-}," in *,test,*) [ -x /usr/bin/chromium ] || need+=(chromium) ;; esac
+# .vdb volumes: OpenVDB's Python module (not on PyPI), run by Debian's python3 (codecs/volume_files.py)
+case ",${EXTRAS:-}," in *,test,*) dpkg -s python3-openvdb >/dev/null 2>&1 || need+=(python3-openvdb) ;; esac
 if [ ${#need[@]} -gt 0 ]; then
   echo "setup: installing Debian packages: ${need[*]}"
   SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO=sudo
