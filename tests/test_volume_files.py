@@ -402,3 +402,22 @@ def test_albedo_grid_must_share_the_density_files_placement(tmp_path):
     assert m.params["albedo_grid"].shape == GRID.shape + (3,)
     with pytest.raises(SceneError, match=r"albedo: .*off\.nrrd: the grid's placement .* differs from the density's"):
         Medium("heterogeneous", density=str(tmp_path / "d.nrrd"), albedo=str(tmp_path / "off.nrrd"))
+
+
+def test_missing_readers_name_what_to_install(tmp_path, monkeypatch):
+    import hybridgi.codecs.volume_files as vfm
+    import hybridgi.codecs
+    monkeypatch.setitem(sys.modules, "hybridgi.codecs._nanovdb_warp", None)  # as if Warp were not installed
+    monkeypatch.delattr(hybridgi.codecs, "_nanovdb_warp", raising=False)
+    with pytest.raises(SceneError, match=r"torus\.nvdb: reading NanoVDB \.nvdb files needs NVIDIA Warp \(pip install warp-lang"):
+        read_volume(TORUS)
+    (tmp_path / "g.vdb").write_bytes(b"\x20BD\x0b")
+    monkeypatch.setattr(vfm, "_openvdb_in_process", lambda: None)
+    monkeypatch.setattr(vfm, "OPENVDB_PYTHON", str(tmp_path / "no-python"))
+    vfm._openvdb_interpreter.cache_clear()
+    try:
+        with pytest.raises(SceneError, match=r"g\.vdb: reading OpenVDB \.vdb files needs OpenVDB's Python module: on "
+                                             r"Debian 12 'apt install python3-openvdb'"):
+            read_volume(tmp_path / "g.vdb")
+    finally:
+        vfm._openvdb_interpreter.cache_clear()

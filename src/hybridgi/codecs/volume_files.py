@@ -225,7 +225,7 @@ def _nrrd(path, shown):
         dirs = np.asarray(dirs, np.float64)
         spatial = [i for i in range(dims) if np.all(np.isfinite(dirs[i]))]
     elif kinds:
-        spatial = [i for i, k in enumerate(kinds) if k in ("domain", "space", "time")]
+        spatial = [i for i, k in enumerate(kinds) if k in ("domain", "space")]
     else:
         spatial = list(range(dims))
     if len(spatial) != 3 or dims - len(spatial) > 1:
