@@ -15,15 +15,15 @@ from .base import MediumType, albedo_rgb, optical, register
 
 def _rgb_or_grid(v, what: str, res_zyx, check_rgb, dens_src=None):
     """(constant RGB, None) or ((1, 1, 1), grid (z, y, x, 3)) for a value that may be a grid. The grid
-    takes the density's placement: a file grid other than .vol (whose box Mitsuba ignores here too) must
-    have the density file's placement."""
+    takes the density's placement; where both are files that place their grids (not .vol, whose box
+    Mitsuba ignores here too), the placements must agree."""
     if is_grid(v):
         g, src = grid(v, what)
         if g.shape[:3] != tuple(res_zyx):
             raise SceneError(f"{what}: grid resolution (z, y, x) {g.shape[:3]} must match the density grid's "
                              f"{tuple(res_zyx)}")
-        if src is not None and src.format != "vol":
-            ref = np.eye(4) if dens_src is None else dens_src.to_world
+        if src is not None and dens_src is not None and "vol" not in (src.format, dens_src.format):
+            ref = dens_src.to_world
             if not np.allclose(src.to_world, ref, rtol=1e-6, atol=1e-9 * max(1.0, np.abs(ref).max())):
                 raise SceneError(f"{what}: {src.path}: the grid's placement (to_world {np.round(src.to_world, 6).tolist()}) "
                                  f"differs from the density's ({np.round(ref, 6).tolist()}); grids of one medium share "
