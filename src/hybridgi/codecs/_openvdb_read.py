@@ -10,11 +10,15 @@ active voxel box, the box, the index-to-world affine (from Transform.indexToWorl
 the unit vectors; refused unless the transform is linear), the background and the class. Value
 types other than float/double are reported, not read (the caller names them in its error)."""
 import json
+import os
 import sys
 
-import numpy as np
+if sys.path and os.path.abspath(sys.path[0] or ".") == os.path.dirname(os.path.abspath(__file__)):
+    del sys.path[0]  # run as a script: this folder's modules (image.py, files.py) must shadow nothing
 
-try:
+import numpy as np  # noqa: E402
+
+try:  # noqa: E402
     import pyopenvdb as vdb
 except ImportError:  # OpenVDB >= 11 names its module openvdb
     import openvdb as vdb
@@ -69,7 +73,6 @@ def read(path, grid=None):
 def limit_memory(path):
     """A cut or corrupt file makes OpenVDB 10 allocate what its garbage sizes say, for minutes: an
     address-space budget of 2 GiB + 64 x the file (at most half the RAM) makes that a quick MemoryError."""
-    import os
     import resource
     ram = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     lim = int(min(ram // 2, (2 << 30) + 64 * os.path.getsize(path)))
