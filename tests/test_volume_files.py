@@ -77,6 +77,8 @@ def test_nrrd_round_trips_values_and_geometry(tmp_path):
     idx = some_voxels(GRID.shape)
     want = np.asarray(h["space origin"]) + idx[:, ::-1] @ np.asarray(h["space directions"])
     np.testing.assert_allclose(centres(vf, idx), want, atol=1e-9)
+    nhdr = read_volume(_write_nrrd(tmp_path / "d.nhdr"))  # a detached header and its data file
+    assert np.array_equal(nhdr.values, GRID) and np.array_equal(nhdr.to_world, vf.to_world)
 
 
 def test_nrrd_channels_and_spacings(tmp_path):
