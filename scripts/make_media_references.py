@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Mitsuba 3 references for the volumetric path tracer (tests/test_volpath.py).
+"""Mitsuba 3 references for the volumetric path tracer (tests/test_volpath.py, tests/test_volpath_refs.py).
 
 Renders tests/data/mitsuba/media/<name>.xml (the very files hybridgi imports with
 hybridgi.load_file) with Mitsuba's volpath -> tests/data/references/media_<name>.npz: the mean of
@@ -7,7 +7,7 @@ K independently seeded renders and its per-pixel standard error (storage rule an
 scripts/make_light_references.py, via reference_io.save_reference).
 
     cd /tmp && DRJIT_LIBLLVM_PATH=/usr/lib/x86_64-linux-gnu/libLLVM-19.so \\
-        python3 /work/main/scripts/make_media_references.py [--chunks K] [--only NAME]
+        python3 /work/main/scripts/make_media_references.py [--chunks K] [--only NAME] [--grids] [--envmap]
 """
 import argparse
 import time
@@ -21,7 +21,9 @@ import mitsuba as mi
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = ROOT / "tests/data/mitsuba/media"
 OUT = ROOT / "tests/data/references"
-SPP = {"hg_sphere": 2048, "fog_glass": 1024, "grid_sphere": 1024}  # per chunk
+# per chunk; the scenes after grid_sphere are tests/test_volpath_refs.py's (issue #17's list of Mitsuba images)
+SPP = {"hg_sphere": 2048, "fog_glass": 1024, "grid_sphere": 1024,
+       "spot_absorb": 256, "mitsuba_grid": 256, "glass_box_env": 256, "nested": 256}
 SEED_BASE = {name: 70000 + 1000 * i for i, name in enumerate(SPP)}
 
 
@@ -39,14 +41,38 @@ def write_grids():
     write_vol(SCENES / "albedo8.vol", a.astype(np.float32), bbox=box)
 
 
+def write_envmap():
+    """env_soft.exr of glass_box_env.xml: a 32x64 lat-long sky (Mitsuba's envmap layout, +y up), a blue-white
+    gradient with a broad warm lobe (peak about 4, no sharp sun: light reaches the dielectric box's medium only
+    by phase sampling, so a small bright source would only add fireflies) and a dark ground."""
+    import sys
+    sys.path.insert(0, str(ROOT / "src"))
+    from hybridgi.codecs.image import write_image
+    h, w = 32, 64
+    theta = (np.arange(h) + 0.5) / h * np.pi  # from +y
+    phi = (np.arange(w) + 0.5) / w * 2 * np.pi
+    th, ph = np.meshgrid(theta, phi, indexing="ij")
+    d = np.stack([np.sin(th) * np.sin(ph), np.cos(th), -np.sin(th) * np.cos(ph)], -1)
+    up = np.clip(d[..., 1], 0, None)[..., None]
+    sky = (1 - up) * np.array([0.9, 0.95, 1.0]) + up * np.array([0.35, 0.5, 0.9])
+    lobe_dir = np.array([0.5, 0.6, 0.62]) / np.linalg.norm([0.5, 0.6, 0.62])
+    lobe = np.exp(6.0 * (d @ lobe_dir - 1.0))[..., None] * np.array([4.0, 3.2, 2.2])
+    ground = np.array([0.25, 0.22, 0.2])
+    env = np.where(d[..., 1:2] >= 0, sky + lobe, ground)
+    write_image(SCENES / "env_soft.exr", env.astype(np.float32))
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--chunks", type=int, default=32)
     ap.add_argument("--only", default=None)
     ap.add_argument("--grids", action="store_true", help="write grid_sphere.xml's .vol files first")
+    ap.add_argument("--envmap", action="store_true", help="write glass_box_env.xml's env_soft.exr first")
     args = ap.parse_args()
     if args.grids:
         write_grids()
+    if args.envmap:
+        write_envmap()
     mi.set_variant("llvm_ad_rgb")  # needs DRJIT_LIBLLVM_PATH
     for name, spp in SPP.items():
         if args.only and name != args.only:

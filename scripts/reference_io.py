@@ -21,7 +21,10 @@ def save_reference(path, chunks: np.ndarray, meta: dict) -> dict:
     assert np.isfinite(m16).all() and np.isfinite(s16).all()
     noisy = stderr > 1e-3 * np.abs(mean)  # skip pixels that are (nearly) constant, e.g. the light
     ratio = float(np.percentile(np.abs(m16 - mean)[noisy] / stderr[noisy], 99))
-    if ratio > 0.1:
+    # The noiseless pixels (an environment seen directly) are compared to a relative floor of 1e-4
+    # (tests/test_render.py, compare_to_reference), which float16's 2^-11 rounding can exceed.
+    exact_err = np.abs(m16 - mean)[~noisy] / np.maximum(np.abs(mean[~noisy]), 1e-30)
+    if ratio > 0.1 or (exact_err.size and float(exact_err.max()) > 1e-5):
         m16 = mean.astype(np.float32)
     np.savez_compressed(path, mean=m16, stderr=s16, spp_total=np.int64(meta["spp_total"]),
                         chunks=np.int64(k), metadata=np.array(json.dumps(meta)))

@@ -770,7 +770,8 @@ def test_bad_documents(tmp_path, name, mutate, pattern):
 
 def test_extensions_come_from_the_registry(tmp_path, monkeypatch):
     from hybridgi.loaders import gltf_extensions as ge
-    assert ge.supported() == ["KHR_lights_punctual", "KHR_materials_emissive_strength", "KHR_mesh_quantization",
+    assert ge.supported() == ["KHR_lights_punctual", "KHR_materials_emissive_strength", "KHR_materials_ior",
+                              "KHR_materials_transmission", "KHR_materials_volume", "KHR_mesh_quantization",
                               "KHR_texture_transform"]
     g = _base()
     g.doc.update(extensionsRequired=["EXT_test_marker"], extensionsUsed=["EXT_test_marker"])

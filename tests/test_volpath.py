@@ -20,8 +20,9 @@ from hybridgi.scene.phases import Phase
 from hybridgi.scene import shapes
 
 from integrator_scenes import caustic_scene, small_cornell_box
+from media_compare import masked_z, sphere_mask
 from test_integrators import assert_same_image, render
-from test_render import assert_matches_reference, compare_to_reference, load_reference, noise_variance
+from test_render import assert_matches_reference, compare_to_reference
 
 NULL = hg.Material("boundary", type="bsdf", components=[{"type": "null"}])
 
@@ -207,24 +208,12 @@ SPP = 1024
 
 def _sphere_mask(cam, c=np.array([0.0, 0.6, 0.0]), r=0.6):
     """Pixels whose centre ray hits the medium sphere of hg_sphere.xml."""
-    tx, ty = camera_tangents(cam)
-    m = cam.to_world
-    j = (np.arange(cam.width) + 0.5) / cam.width * 2 - 1
-    i = (np.arange(cam.height) + 0.5) / cam.height * 2 - 1
-    x, y = np.meshgrid(-j * tx, -i * ty)
-    d = x[..., None] * m[:3, 0] + y[..., None] * m[:3, 1] + m[:3, 2]
-    d /= np.linalg.norm(d, axis=-1, keepdims=True)
-    oc = m[:3, 3] - c
-    b = d @ oc
-    return b * b - (oc @ oc - r * r) > 0
+    return sphere_mask(cam, c, r)
 
 
 def _sphere_z(img, var, sc, name="media_hg_sphere.npz", spp=SPP):
     """Per channel: z of the sum over the sphere's pixels against the reference."""
-    ref, ref_se, ref_spp = load_reference(name)
-    mask = _sphere_mask(sc.camera)
-    noise = noise_variance(var, ref_se, ref_spp, spp)
-    return (img - ref)[mask].sum(axis=0) / np.sqrt(noise[mask].sum(axis=0))
+    return masked_z(img, var, name, spp, _sphere_mask(sc.camera))
 
 
 def _hg_sphere(device, scale=1.0, spp=SPP):

@@ -117,6 +117,7 @@ class _Importer(Buffers, Materials):
         self._top, self.buffers, self.views, self.accessors = {}, {}, {}, {}
         self.kernels, self.mirrored, self.materials, self.images, self.light_kernels = {}, {}, {}, {}, {}
         self.decoded, self.texture_objects = {}, {}
+        self.material_ext, self.media_of = {}, {}  # gltf_materials.py: one material's extension values; media
         self.quantized = False  # KHR_mesh_quantization
         self.names: set[str] = {"root"}
         self.camera_nodes: list = []  # (glTF node index, unique name, world matrix), depth-first
@@ -336,9 +337,11 @@ class _Importer(Buffers, Materials):
             parts.append(("light", light, None, None))
         if len(parts) == 1:
             _, node.kernel, node.material, node.emitter = parts[0]
+            node.interior = self.interior_of(node.material)  # KHR_materials_volume
         else:
             for suffix, k, mat, em in parts:
-                node.add_child(Node(self.unique_name(f"{name}/{suffix}", i), kernel=k, material=mat, emitter=em))
+                node.add_child(Node(self.unique_name(f"{name}/{suffix}", i), kernel=k, material=mat, emitter=em,
+                                    interior=self.interior_of(mat)))
         for k in range(len(self.field(n, "children", p, "list", []))):
             c = self.node(n["children"][k], world)
             if c is not None:

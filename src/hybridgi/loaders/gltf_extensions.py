@@ -8,7 +8,9 @@ checked to be a JSON object, `path` its glTF JSON path):
 
 - "document": `fn(imp)`, once, when the extension is in extensionsUsed or extensionsRequired;
 - "node": `fn(imp, ext, path)` -> a light kernel for the node, or None;
-- "material": `fn(imp, ext, path, emission)` -> the emitted radiance (RGB array);
+- "material": `fn(imp, ext, path, emission)` -> the emitted radiance (RGB array); a handler that changes
+  the material itself records its values in `imp.material_ext` (reset per material), which
+  gltf_materials.py reads after the handlers ran (transmission, volume, ior);
 - "textureInfo": `fn(imp, ext, path)` -> None.
 
 Every registered name is supported: a file may require it (extensionsRequired); the others are an
@@ -100,3 +102,41 @@ def lights_punctual(imp, ext, ep):
         k = DirectionalLightKernel(color * intensity)  # lux read as W/m^2
     imp.light_kernels[li] = k
     return k
+
+
+@extension("KHR_materials_transmission", "material")
+def transmission(imp, ext, path, emission):
+    """transmissionFactor t: the dielectric part becomes (1 - t) diffuse + t specular transmission
+    (gltf_materials.py, Materials.transmissive). transmissionTexture is not applied (warned)."""
+    imp.material_ext["transmission"] = imp.field(ext, "transmissionFactor", path, "number", 0.0, lo=0, hi=1)
+    if "transmissionTexture" in ext:
+        imp.field(ext, "transmissionTexture", path, "object")
+        imp.warn(f"{path}.transmissionTexture", "transmission textures are not applied yet: "
+                 "transmissionFactor is used everywhere")
+    return emission
+
+
+@extension("KHR_materials_volume", "material")
+def volume(imp, ext, path, emission):
+    """The medium inside a transmissive material: attenuationDistance d (> 0, default infinity: no medium),
+    attenuationColor c (in [0, 1], default white), thicknessFactor (>= 0, default 0: thin-walled, no medium).
+    The thickness only says *whether* there is a volume: a ray tracer meets the real geometry, so the factor's
+    value and thicknessTexture (a rasterizer's stand-in for the distance through the mesh) are not used."""
+    thickness = imp.field(ext, "thicknessFactor", path, "number", 0.0, lo=0)
+    d = imp.field(ext, "attenuationDistance", path, "number", math.inf)
+    if not d > 0:
+        imp.fail(f"{path}.attenuationDistance", f"expected a distance > 0 (the glTF default is infinity: no "
+                 f"attenuation), got {_short(ext['attenuationDistance'])}")
+    color = imp.field(ext, "attenuationColor", path, "numbers", np.ones(3), n=3, lo=0, hi=1)
+    if "thicknessTexture" in ext:
+        imp.field(ext, "thicknessTexture", path, "object")  # not needed: the geometry gives the distance
+    imp.material_ext["volume"] = {"thickness": thickness, "distance": d, "color": color}
+    return emission
+
+
+@extension("KHR_materials_ior", "material")
+def ior(imp, ext, path, emission):
+    """The dielectric's index of refraction (default 1.5) for transmissive materials; the opaque model's
+    specular layer keeps F0 = 0.04 (IOR 1.5)."""
+    imp.material_ext["ior"] = imp.field(ext, "ior", path, "number", 1.5, lo=1)
+    return emission

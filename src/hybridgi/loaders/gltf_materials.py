@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import math
 
 import numpy as np
 
@@ -45,10 +46,27 @@ class Materials:
         if "metallicRoughnessTexture" in pbr:
             mr = self.texture(pbr, "metallicRoughnessTexture", bp, srgb=False)
         two_sided = self.field(m, "doubleSided", p, "bool", False)
+        emission = self.field(m, "emissiveFactor", p, "numbers", np.zeros(3), n=3, lo=0, hi=1)
+        self.material_ext = {}  # what this material's extensions found (transmission, volume, ior)
+        for fn, ext, ep in self.extensions_at("material", m, p):
+            emission = fn(self, ext, ep, emission)
         btex = None if tex is None else self.texture_object(tex, f"{name}/baseColor")
         alpha = self.alpha_texture(m, p, name, base[3], tex)
         nmap = self.normal_map(m, p, name) if "normalTexture" in m else None
-        if mr is not None:
+        trans = self.material_ext.get("transmission", 0.0)
+        if trans > 0 and mr is not None:
+            self.warn(f"{bp}.metallicRoughnessTexture", "a metallicRoughnessTexture on a transmissive material "
+                      "(KHR_materials_transmission) is not supported yet: the metallic and roughness factors are used")
+        if trans == 0 and "volume" in self.material_ext:
+            self.warn(f"{p}.extensions.KHR_materials_volume", "a volume without KHR_materials_transmission (or "
+                      "with a transmissionFactor of 0) lies behind an opaque surface: ignored")
+        if trans > 0:
+            mat = self.transmissive(name, base[:3], btex, metal, rough, trans, two_sided=two_sided, alpha=alpha,
+                                    normal_map=nmap)
+            medium = self.volume_medium(name)
+            if medium is not None:
+                self.media_of[id(mat)] = medium
+        elif mr is not None:
             mat = self.metal_rough_textured(name, base[:3], btex, metal, rough, mr, f"{bp}.metallicRoughnessTexture",
                                             two_sided=two_sided, alpha=alpha, normal_map=nmap)
         else:
@@ -56,9 +74,6 @@ class Materials:
                                    normal_map=nmap)
         if "occlusionTexture" in m:
             self.field(m, "occlusionTexture", p, "object")  # ignored: a path tracer computes occlusion
-        emission = self.field(m, "emissiveFactor", p, "numbers", np.zeros(3), n=3, lo=0, hi=1)
-        for fn, ext, ep in self.extensions_at("material", m, p):
-            emission = fn(self, ext, ep, emission)
         etex = None  # emissiveTexture (sRGB) x emissiveFactor (x emissiveStrength): a textured area emitter
         if "emissiveTexture" in m and emission.max() > 0:
             et = self.texture(m, "emissiveTexture", p)
@@ -81,6 +96,55 @@ class Materials:
         return Material(name, type="bsdf", components=comps, **kw)
 
     ALPHA_MIN = 1e-3  # the smallest GGX alpha used for glTF roughness (alpha = r^2)
+
+    def transmissive(self, name, c, texture, metal, rough, trans, **kw) -> Material:
+        """KHR_materials_transmission (factor t) on the metallic-roughness model: glTF's dielectric BRDF becomes
+        mix(diffuse, specular BTDF, t), so the (1 - m) part splits into (1 - t) of metal_rough's Lambert +
+        specular and t of a dielectric (IOR from KHR_materials_ior, default 1.5) whose weight is the base colour
+        (glTF tints the transmission by it; here its reflection too); the metal keeps m c. Smooth (r^2 below
+        ALPHA_MIN) -> `dielectric`, else `rough_dielectric` with alpha = r^2; thin-walled (KHR_materials_volume
+        thicknessFactor 0, or no volume) -> `thin_dielectric`, glTF's thin-wall model. The weights sum to
+        (1 - m)(1 - t)(0.96 c + 0.04) + (1 - m) t c + m c <= 1 per channel (eq. 12)."""
+        c = np.clip(np.asarray(c, np.float64), 0.0, 1.0)
+        eta = self.material_ext.get("ior", 1.5)
+        vol = self.material_ext.get("volume")
+        thin = vol is None or vol["thickness"] == 0
+        alpha = max(rough * rough, self.ALPHA_MIN)
+        ggx = dict(self.WHITE_CONDUCTOR, alpha_x=alpha)
+        comps = []
+        d = (1 - metal) * (1 - trans)
+        if d > 0:
+            comps.append(Component("lambert", tuple(d * (1 - self.F0_DIELECTRIC) * c), weight_texture=texture))
+            comps.append(Component("rough_conductor", d * self.F0_DIELECTRIC, dict(ggx)))
+        if metal < 1:
+            w = tuple((1 - metal) * trans * c)
+            if thin:
+                comps.append(Component("thin_dielectric", w, {"eta": eta}, weight_texture=texture))
+            elif rough * rough < self.ALPHA_MIN:
+                comps.append(Component("dielectric", w, {"eta": eta}, weight_texture=texture))
+            else:
+                comps.append(Component("rough_dielectric", w, {"eta": eta, "alpha_x": alpha}, weight_texture=texture))
+        if metal > 0:
+            comps.append(Component("rough_conductor", tuple(metal * c), dict(ggx), weight_texture=texture))
+        return Material(name, type="bsdf", components=comps, **kw)
+
+    def volume_medium(self, name):
+        """The interior medium of a transmissive material's KHR_materials_volume: homogeneous and purely
+        absorbing, sigma_a = -ln(attenuationColor) / attenuationDistance per channel (the glTF spec's Beer's law,
+        T(x) = attenuationColor^(x / attenuationDistance)); None for an infinite distance, a white colour or a
+        thin wall (thicknessFactor 0). A colour channel of 0 (opaque at any depth) is clamped to 1e-9."""
+        vol = self.material_ext.get("volume")
+        if vol is None or vol["thickness"] == 0 or not math.isfinite(vol["distance"]):
+            return None
+        sigma = -np.log(np.maximum(vol["color"], 1e-9)) / vol["distance"]
+        if not np.any(sigma > 0):
+            return None
+        from ..scene.media import Medium
+        return Medium("homogeneous", sigma_t=tuple(float(x) for x in sigma), albedo=0.0, name=f"{name}/volume")
+
+    def interior_of(self, mat):
+        """The medium inside a primitive with this material (KHR_materials_volume), or None."""
+        return self.media_of.get(id(mat)) if mat is not None else None
 
     def metal_rough_textured(self, name, c, btex, metal, rough, mr, where, **kw) -> Material:
         """metal_rough with the metallicRoughnessTexture per texel: roughness r(x) = factor * G(x) as a
