@@ -21,7 +21,8 @@ import mitsuba as mi
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = ROOT / "tests/data/mitsuba/media"
 OUT = ROOT / "tests/data/references"
-# per chunk; the scenes after grid_sphere are tests/test_volpath_refs.py's (issue #17's list of Mitsuba images)
+# per chunk; the scenes after grid_sphere are tests/test_volpath_refs.py's (issue #17's list of Mitsuba images),
+# stored with --chunks 16 (spot_absorb, nested) and --chunks 32 (mitsuba_grid, glass_box_env)
 SPP = {"hg_sphere": 2048, "fog_glass": 1024, "grid_sphere": 1024,
        "spot_absorb": 256, "mitsuba_grid": 256, "glass_box_env": 256, "nested": 256}
 SEED_BASE = {name: 70000 + 1000 * i for i, name in enumerate(SPP)}

@@ -24,9 +24,10 @@ from hybridgi.scene.phases import Phase
 from media_compare import masked_z, node_mask, render_xml, shadow_mask
 from test_render import assert_matches_reference, compare_to_reference
 
-# Per scene: samples per pixel of our render (the references have 4096), and the pixels whose summed z is
-# tested: those that see the medium, and for the spot light the medium's shadow on the floor too.
-SPP = {"spot_absorb": 1024, "mitsuba_grid": 2048, "glass_box_env": 512, "nested": 1024}
+# Per scene: samples per pixel of our render (the references: 4096, 8192 for mitsuba_grid and glass_box_env,
+# whose controls need the most), and the pixels whose summed z is tested: those that see the medium, and for the
+# spot light the medium's shadow on the floor too.
+SPP = {"spot_absorb": 1024, "mitsuba_grid": 4096, "glass_box_env": 1024, "nested": 1024}
 MASKS = {"spot_absorb": lambda sc: node_mask(sc.camera, sc.find("slab"))
          | shadow_mask(sc.camera, sc.find("slab"), (0.5, 3.2, 0.6)),  # spot_absorb.xml's spot position
          "mitsuba_grid": lambda sc: node_mask(sc.camera, sc.find("box")),
@@ -183,3 +184,70 @@ def test_emissive_scattering_medium_in_equilibrium(kind, inside, device):
     # negative control: 2% less emission darkens the medium
     zw, _, _ = _pixel_z(_emissive_ball(kind, LE * 0.98, camera_inside=inside), device)
     assert np.abs(zw[noisy].sum(axis=0) / np.sqrt(len(zs))).max() > 5
+
+
+def _marched_emission(cam, dens, sigma, le, sub=8, steps=512):
+    """float64 reference: pixel means (box filter, sub x sub points per pixel) of the radiance of a purely
+    absorbing grid medium filling [-1, 1]^3 with an emission grid, L = int sigma(x) Le(x) T(0, x) dt, by
+    `steps` midpoint steps per ray (each step's T factor exact for its midpoint sigma). Grids as hybridgi's
+    (and Mitsuba's gridvolume): cell-centred, trilinear, clamped at the faces, zero outside the box."""
+    from scipy import ndimage
+    from hybridgi.render import camera_tangents
+    tx, ty = camera_tangents(cam)
+    w, h = cam.width, cam.height
+    u = (np.arange(w * sub) + 0.5) / (w * sub) * 2 - 1
+    v = (np.arange(h * sub) + 0.5) / (h * sub) * 2 - 1
+    m = cam.to_world
+    x, y = np.meshgrid(-u * tx, -v * ty)
+    d = x[..., None] * m[:3, 0] + y[..., None] * m[:3, 1] + m[:3, 2]
+    d = (d / np.linalg.norm(d, axis=-1, keepdims=True)).reshape(-1, 3)
+    o = m[:3, 3]
+    with np.errstate(divide="ignore"):
+        t0, t1 = (-1 - o) / d, (1 - o) / d
+    tn = np.maximum(np.minimum(t0, t1).max(-1), 0.0)
+    tf = np.maximum(np.maximum(t0, t1).min(-1), tn)
+    n = dens.shape[0]
+    L, T = np.zeros((len(d), 3)), np.ones((len(d), 3))
+    dt = (tf - tn) / steps
+    for k in range(steps):
+        p = o + (tn + (k + 0.5) * dt)[:, None] * d
+        idx = ((p + 1) / 2 * n - 0.5)[:, ::-1].T  # (z, y, x) voxel coordinates
+        rho = ndimage.map_coordinates(dens, idx, order=1, mode="nearest")
+        e = np.stack([ndimage.map_coordinates(le[..., c], idx, order=1, mode="nearest") for c in range(3)], -1)
+        st = rho[:, None] * sigma
+        a = 1 - np.exp(-st * dt[:, None])
+        L += T * a * e
+        T *= 1 - a
+    return L.reshape(h, sub, w, sub, 3).mean(axis=(1, 3))
+
+
+def test_emission_grid_matches_a_marched_reference(device):
+    # An absorbing-only heterogeneous medium with an RGB emission grid (Le(x), not a constant): every camera
+    # ray's radiance is the emission gathered along it, attenuated by the grid's transmittance.
+    rng = np.random.default_rng(8)
+    dens = (rng.random((8, 8, 8)) ** 2).astype(np.float32)
+    le = rng.uniform(0.0, 2.0, (8, 8, 8, 3)).astype(np.float32)
+    sigma = np.array([1.0, 2.0, 4.0])
+    to_world = np.diag([2.0, 2.0, 2.0, 1.0])
+    to_world[:3, 3] = -1.0
+    med = Medium("heterogeneous", density=dens, sigma_t=tuple(sigma), albedo=0.0, emission=le, to_world=to_world)
+    root = hg.Node("root")
+    root.add_child(hg.Node("box", kernel=SphereKernel(radius=2.0), material=hg.Material(
+        "null", type="bsdf", components=[{"type": "null"}]), interior=med))  # a sphere around the grid's box
+    cam = hg.Camera.look_at([0.3, 0.2, 4], [0, 0, 0], [0, 1, 0], fov=32, width=16, height=16)
+    sc = hg.Scene(root, camera=cam, integrator=hg.Integrator(type="volpath", max_depth=-1))
+    s = hg.Session(sc, seed=13, device=device)
+    s.render_pass(256)
+    img, var = s.image().astype(np.float64), s.variance().astype(np.float64)
+    ref = _marched_emission(cam, dens.astype(np.float64), sigma, le.astype(np.float64))
+    lit = (var > 0).all(axis=-1)
+    assert lit.sum() > 0.5 * lit.size
+
+    def zsum(r):
+        return ((img - r)[lit] / np.sqrt(var[lit])).sum(axis=0) / np.sqrt(lit.sum())
+
+    z = (img - ref)[lit] / np.sqrt(var[lit])
+    assert np.abs(z).max() < 5.5, np.abs(z).max()
+    assert np.all(np.abs(zsum(ref)) < 4), zsum(ref)
+    # negative control: the reference of 2% more emission (L is linear in Le)
+    assert np.abs(zsum(1.02 * ref)).max() > 5, zsum(1.02 * ref)
