@@ -21,10 +21,11 @@ import mitsuba as mi
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = ROOT / "tests/data/mitsuba/media"
 OUT = ROOT / "tests/data/references"
-# per chunk; the scenes after grid_sphere are tests/test_volpath_refs.py's (issue #17's list of Mitsuba images),
-# stored with --chunks 16 (spot_absorb, nested) and --chunks 32 (mitsuba_grid, glass_box_env)
+# per chunk; the scenes after grid_sphere are tests/test_volpath_refs.py's (issue #17's list of Mitsuba images)
 SPP = {"hg_sphere": 2048, "fog_glass": 1024, "grid_sphere": 1024,
        "spot_absorb": 256, "mitsuba_grid": 256, "glass_box_env": 256, "nested": 256}
+CHUNKS = {"hg_sphere": 32, "fog_glass": 16, "grid_sphere": 16,  # those of the stored files (--chunks overrides)
+          "spot_absorb": 16, "mitsuba_grid": 32, "glass_box_env": 32, "nested": 16}
 SEED_BASE = {name: 70000 + 1000 * i for i, name in enumerate(SPP)}
 
 
@@ -65,7 +66,7 @@ def write_envmap():
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--chunks", type=int, default=32)
+    ap.add_argument("--chunks", type=int, default=None, help="chunks per scene (default: CHUNKS)")
     ap.add_argument("--only", default=None)
     ap.add_argument("--grids", action="store_true", help="write grid_sphere.xml's .vol files first")
     ap.add_argument("--envmap", action="store_true", help="write glass_box_env.xml's env_soft.exr first")
@@ -80,16 +81,17 @@ def main():
             continue
         xml = SCENES / f"{name}.xml"
         scene = mi.load_file(str(xml))
-        seeds = [SEED_BASE[name] + k for k in range(args.chunks)]
+        chunks_n = args.chunks or CHUNKS[name]
+        seeds = [SEED_BASE[name] + k for k in range(chunks_n)]
         t0 = time.time()
         chunks = np.stack([np.array(mi.render(scene, spp=spp, seed=s), dtype=np.float64) for s in seeds])
         dt = time.time() - t0
         meta = dict(mitsuba_version=mi.__version__, variant="llvm_ad_rgb", scene=str(xml.relative_to(ROOT)),
-                    integrator="volpath", chunks=args.chunks, spp_per_chunk=spp, spp_total=spp * args.chunks,
+                    integrator="volpath", chunks=chunks_n, spp_per_chunk=spp, spp_total=spp * chunks_n,
                     seeds=seeds, render_seconds=round(dt, 1))
         out = OUT / f"media_{name}.npz"
         info = save_reference(out, chunks, meta)
-        print(summary(out, args.chunks, spp, dt, info), flush=True)
+        print(summary(out, chunks_n, spp, dt, info), flush=True)
 
 
 if __name__ == "__main__":
