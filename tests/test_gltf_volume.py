@@ -24,7 +24,7 @@ COLOR = [0.6, 0.4, 0.25]
 DIST = 0.5
 
 
-def _slab_gltf(tmp_path, volume=None, transmission=1.0, ior=1.0, extra=None):
+def _slab_gltf(tmp_path, volume=None, transmission=1.0, ior=1.0, extra=None, yfov=0.2):
     """A camera at z = 3 looking down -z through a 4 x 4 x L slab (centred at the origin) of a transmissive
     material with the given KHR_materials_volume object, at an emissive quad at z = -1.5."""
     g = G()
@@ -40,7 +40,7 @@ def _slab_gltf(tmp_path, volume=None, transmission=1.0, ior=1.0, extra=None):
                                      material=m), scale=[2.0, 2.0, L / 2])
     g.node(name="lamp", mesh=g.mesh(QUAD_P * 3, QUAD_I, material=g.emissive([1, 1, 1], strength=E)),
            translation=[0, 0, -1.5])
-    g.camera(0.2, aspect=1.0, translation=[0, 0, 3])
+    g.camera(yfov, aspect=1.0, translation=[0, 0, 3])
     used = sorted({"KHR_materials_transmission", "KHR_materials_ior", "KHR_materials_emissive_strength"}
                   | ({"KHR_materials_volume"} if volume is not None else set()))
     g.doc["extensionsUsed"] = used
@@ -95,6 +95,24 @@ def test_slab_transmittance_is_beer_lambert(tmp_path, device):
     # negative control: the distance 2% off
     zw = z_of(DIST * 1.02).reshape(-1, 3)
     assert np.abs(zw.sum(axis=0) / np.sqrt(len(zw))).max() > 5
+
+
+def test_glass_slab_with_volume_is_fresnel_and_beer_lambert(tmp_path, device):
+    # IOR 1.5 near normal incidence (yfov 0.05: paths within 0.1% of L): each face reflects R = ((n-1)/(n+1))^2
+    # and the light bounces between them, so L = E (1 - R)^2 T / (1 - R^2 T^2), T = attenuationColor^(L/d)
+    # (the n^2 radiance factors of entering and leaving cancel).
+    sc = load(_slab_gltf(tmp_path, _volume(), ior=1.5, yfov=0.05), width=16, height=16)
+    img, var = _render(sc, device, spp=512)
+    r = (0.5 / 2.5) ** 2
+
+    def zsum(dist):
+        t = np.asarray(COLOR) ** (L / dist)
+        want = E * (1 - r) ** 2 * t / (1 - r * r * t * t)
+        z = ((img - want) / np.sqrt(var + 1e-12)).reshape(-1, 3)
+        return z.sum(axis=0) / np.sqrt(len(z))
+
+    assert np.all(np.abs(zsum(DIST)) < 4), zsum(DIST)
+    assert np.abs(zsum(DIST * 1.02)).max() > 5, zsum(DIST * 1.02)  # negative control
 
 
 def test_no_volume_is_a_clear_slab(tmp_path, device):
