@@ -227,6 +227,95 @@ HG_HD HG_INLINE Vec3f volpath_trace(const SceneView& s, Ray ray, Sampler& rng, c
     return L;
 }
 
+// ---- Media for the fast integrators (raycast.h, whitted.h): volpath's estimators restricted to
+// light paths with at most one real vertex per ray segment that is not on a delta chain.
+
+// Light sampling alone from a medium scattering vertex p (no phase sampling to combine with):
+// medium_direct_light with every light treated as its delta case, so the weight is
+// f / (p_light average(r_u T_ray r_l)), pbrt-v4 SampleLd without the MIS denominator's r_u term.
+HG_HD HG_INLINE Vec3f medium_light_sampling(const SceneView& s, Vec3f p, Vec3f wo, const PhaseRecord& ph, i32 medium,
+                                            u32 hero, const PathWeights& w, Sampler& rng, bool all_lights, u32* rays) {
+    Vec3f L = vec3(0.f);
+    const u32 n = direct_light_count(s, all_lights);
+    for (u32 k = 0; k < n; ++k) {
+        const LightSample ls = sample_direct_light(s, k, p, all_lights, rng);
+        if (!(ls.pdf > 0.f) || is_black(ls.value)) continue;
+        const float f = Phase::eval(ph, wo, ls.wi);
+        if (!(f > 0.f)) continue;
+        Ray sr{p, ls.wi, ls.dist == kInf ? kInf : ls.dist * (1.f - kShadowEpsilon)};
+        PathWeights t = path_weights_start();
+        if (!shadow_transmittance(s, sr, medium, hero, rng, t, rays)) continue;
+        const float d = average(w.r_u * t.r_l) * ls.pdf;
+        if (d > 0.f) L += w.beta * t.beta * ls.value * (f / d);
+    }
+    return L;
+}
+
+// Light sampling alone at a surface (common.h direct_lighting) with shadow rays through null
+// boundaries and media (shadow_transmittance), weighted like volpath's surface NEE without its
+// BSDF-sampling MIS: beta f T_ray Le / (p_light average(r_u r_l)). `medium`: the ray's medium at sh.
+HG_HD HG_INLINE Vec3f surface_light_sampling(const SceneView& s, const SurfaceHit& sh, const ShadingPoint& sp, Vec3f wo,
+                                             i32 medium, u32 hero, const PathWeights& w, Sampler& rng, bool all_lights,
+                                             u32* rays) {
+    Vec3f L = vec3(0.f);
+    const u32 n = direct_light_count(s, all_lights);
+    for (u32 k = 0; k < n; ++k) {
+        const LightSample ls = sample_direct_light(s, k, sh.p, all_lights, rng);
+        if (!(ls.pdf > 0.f) || is_black(ls.value)) continue;
+        const Vec3f f = material_eval(sp.m, wo, sp.fr.to_local(ls.wi)) * sp.normal_factor(ls.wi);
+        if (is_black(f)) continue;
+        PathWeights t = path_weights_start();
+        if (shadow_transmittance(s, shadow_ray_to(sh.p, sh.ng, sh.eps, ls), medium_after(*sp.mr, sh.ng, ls.wi, medium),
+                                 hero, rng, t, rays))
+            L += w.beta * f * t.beta * ls.value / (ls.pdf * average(w.r_u * t.r_l));
+    }
+    return L;
+}
+
+// How a ray segment of a fast integrator ends (fast_media_segment).
+enum FastSegmentEnd : u32 {
+    kFastSurface = 0,  // at a surface that is not null: *h, *sh
+    kFastEscape = 1,   // left the scene: the caller adds the environment
+    kFastEnd = 2,      // a real collision in a medium (absorbed, or scattered): the path ends
+};
+
+// Follows `ray` from `medium` to the first surface that is not null, as volpath does: the free
+// flight of every medium crossed by delta tracking (sample_free_flight, spectral MIS in w, the
+// medium's emission at every collision added to L); null boundaries are crossed without a vertex
+// (their own emission added if show_emitters; medium switched by medium_after). At a scattering
+// collision with `nee` the single-scattering estimate (medium_light_sampling) is added and the
+// path ends there: no phase sampling. On return ray/medium are those of the last segment (ray.o
+// its start: a caller may trace on from it). L gets every addition already divided by the
+// spectral MIS sum (beta / average(r_u)), so the sum is an RGB estimate.
+HG_HD HG_INLINE u32 fast_media_segment(const SceneView& s, Ray& ray, i32& medium, u32 hero, PathWeights& w, Sampler& rng,
+                                       bool nee, bool show_emitters, bool all_lights, Vec3f& L, Hit* h, SurfaceHit* sh,
+                                       u32* rays) {
+    for (u32 nulls = 0; nulls <= kMaxNullCrossings; ++nulls) {
+        ++*rays;
+        const bool hit = trace_closest(s, ray, h);
+        if (medium >= 0) {
+            Ray seg = ray;
+            seg.tmax = hit ? h->t : kInf;
+            const FreeFlight ff = sample_free_flight(s.media, (u32)medium, seg, hero, rng, w, true);
+            L += ff.emitted;
+            if (ff.event == kMediumAbsorb) return kFastEnd;
+            if (ff.event == kMediumScatter) {
+                if (nee) L += medium_light_sampling(s, ff.p, -ray.d, phase_of(s.media.media[medium]), medium, hero, w, rng,
+                                                    all_lights, rays);
+                return kFastEnd;
+            }
+        }
+        if (!hit) return kFastEscape;
+        *sh = surface_at(s, ray, *h);
+        const MaterialRecord& mr = s.materials[sh->material];
+        if (!(mr.flags & kMaterialNull)) return kFastSurface;
+        if (show_emitters) L += w.beta * surface_emission(s, *sh, -ray.d) / average(w.r_u);
+        medium = medium_after(mr, sh->ng, ray.d, medium);
+        ray = spawn_ray(*sh, ray.d);
+    }
+    return kFastEnd;  // stuck on round-off between index-matched boundaries
+}
+
 struct VolpathIntegrator {
     HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& p, u32* rays,
                                           AovSample*) {
