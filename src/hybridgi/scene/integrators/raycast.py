@@ -1,5 +1,6 @@
-"""Ray casting: primary rays and direct lighting, no secondary rays; writes the AOVs
-(cpp/include/hybridgi/integrators/raycast.h)."""
+"""Ray casting: primary rays and direct lighting, no secondary rays; writes the AOVs; through media:
+transmittance, the medium's emission and single scattering of the lights along the primary ray
+(cpp/include/hybridgi/integrators/raycast.h, docs/integrators.md)."""
 from .base import IntegratorType, register
 
 

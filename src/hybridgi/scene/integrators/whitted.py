@@ -1,5 +1,5 @@
-"""Whitted ray tracing: direct lighting and ideal reflection/refraction only
-(cpp/include/hybridgi/integrators/whitted.h)."""
+"""Whitted ray tracing: direct lighting and ideal reflection/refraction only; through media each
+segment of the chain as raycast's primary ray (cpp/include/hybridgi/integrators/whitted.h)."""
 from .base import IntegratorType, register
 
 
