@@ -132,7 +132,11 @@ def test_emission_of_an_absorbing_medium(kind, device):
 
 
 # ---------------------------------------------------------------- raycast == volpath max_depth 2
-def _fog(scale=1.0, albedo=(0.9, 0.75, 0.6)):
+def _fog(scale=1.0, albedo=(0.9, 0.75, 0.6), grid=False):
+    if grid:  # a random 16^3 density on the fog ball's bounding cube: null collisions, ratio tracking
+        dens = np.random.default_rng(0).random((16, 16, 16)).astype(np.float32) ** 2
+        return Medium("heterogeneous", density=dens, sigma_t=tuple(SIGMA * scale), albedo=albedo,
+                      to_world=_tr(-0.9, -0.7, 0.1, s=(1.4, 1.4, 1.4)), phase=Phase("henyey_greenstein", g=0.4))
     return Medium("homogeneous", sigma_t=tuple(SIGMA * scale), albedo=albedo,
                   phase=Phase("henyey_greenstein", g=0.4))
 
@@ -162,12 +166,14 @@ def _fog_scene(medium, camera_inside=False, kind="raycast", max_depth=2, width=2
     return hg.Scene(root, camera=cam, integrator=hg.Integrator(type=kind, max_depth=max_depth))
 
 
-@pytest.mark.parametrize("inside", [False, True], ids=["fog_ball", "camera_in_fog"])
-def test_raycast_is_volpath_at_depth_two(inside, device):
+@pytest.mark.parametrize("inside,grid", [(False, False), (True, False), (False, True)],
+                         ids=["fog_ball", "camera_in_fog", "grid_ball"])
+def test_raycast_is_volpath_at_depth_two(inside, grid, device):
     # Single scattering of a point and an area light (NEE alone in raycast; NEE + phase and BSDF
-    # sampling by MIS in volpath), surfaces lit through the fog, chromatic sigma_t, spectral MIS.
-    scale, alb = (0.25 if inside else 2.0), np.array((0.9, 0.75, 0.6))
-    make = lambda a=alb, kind="raycast": _fog_scene(_fog(scale, tuple(a)), inside, kind)
+    # sampling by MIS in volpath), surfaces lit through the fog, chromatic sigma_t, spectral MIS
+    # (with a grid: null collisions in delta tracking and ratio tracking on the shadow rays).
+    scale, alb = (0.25 if inside else 6.0 if grid else 2.0), np.array((0.9, 0.75, 0.6))
+    make = lambda a=alb, kind="raycast": _fog_scene(_fog(scale, tuple(a), grid), inside, kind)
     mask = np.ones((24, 24), bool) if inside else _covered(make, "fog", device)
     spp, direct = (4096, "one") if inside else (8192, "all")  # (all: less noise where the ball is small)
     vp = _finite(render(make(kind="volpath"), spp, seed=11, device=device, direct=direct))
