@@ -83,7 +83,7 @@ def test_fig8_scene_parts_and_errors():
     np.testing.assert_allclose(lamp_down[:3, 3], lamp_up[:3, 3])
     with pytest.raises(hg.SceneError, match="fig8 light: expected 'down' or 'up'"):
         fig8("sideways")
-    assert set(BUILTIN) == {"cornell-box", "fig8-down", "fig8-up"}
+    assert set(BUILTIN) == {"cornell-box", "fig8-down", "fig8-up", "smoke-room", "aquarium"}
 
 
 def test_cli_renders_a_builtin_scene(tmp_path, monkeypatch, capsys):
@@ -94,5 +94,5 @@ def test_cli_renders_a_builtin_scene(tmp_path, monkeypatch, capsys):
     img = read_image(tmp_path / "fig8-up.exr")  # default output name: the built-in scene's name
     assert img.shape[:2] == (12, 12) and np.all(np.isfinite(img))
     assert main(["render", "fig8-sideways"]) == 2
-    assert "fig8-sideways: scene file not found (built-in scenes: cornell-box, fig8-down, fig8-up)" \
+    assert "fig8-sideways: scene file not found (built-in scenes: cornell-box, fig8-down, fig8-up, smoke-room, aquarium)" \
         in capsys.readouterr().err

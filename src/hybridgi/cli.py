@@ -8,7 +8,7 @@
     hybridgi view [SCENE]                            # interactive viewer in the browser (docs/viewer.md)
 
 Scene files load by extension (.json, .xml = Mitsuba 3, .gltf/.glb, .npz scene arrays);
-the names cornell-box, fig8-down and fig8-up stand for the built-in scenes.
+the names cornell-box, fig8-down, fig8-up, smoke-room and aquarium stand for the built-in scenes.
 `--lenient` (render, convert, info) turns "not supported yet" errors of importers into
 warnings and skips those elements.
 
@@ -308,7 +308,7 @@ def cli(debug):
 def render(scene, output, spp, max_depth, width, height, seed, threads, device, direct, light_selection, integrator,
            sampler, aov_out, lenient, frames, fps, bvh_builder):
     """Render SCENE (.json, Mitsuba .xml, .gltf/.glb scene or .npz scene arrays, or a built-in scene:
-    cornell-box, fig8-down, fig8-up; default: the Cornell box)."""
+    cornell-box, fig8-down, fig8-up, smoke-room, aquarium; default: the Cornell box)."""
     frame_list = _parse_frames(frames) if frames is not None else None
     if output is None:
         stem = Path(scene).stem if scene else "cornell_box"

@@ -34,5 +34,28 @@ def fig8(light: str = "down") -> Scene:
     return scene
 
 
+def smoke_room() -> Scene:
+    """The paper's "clouds of smoke in a room" (§1): the Cornell box with a heterogeneous smoke plume
+    (smoke_room.vol, 40^3, made by scripts/make_smoke_grid.py; sigma_t up to 12, albedo 0.85, HG g = 0.4)
+    inside a null-bounded box, lit by the room's light, the camera outside the smoke. volpath,
+    max_depth 8, 256x256."""
+    from ..loaders.json_scene import load_file
+    scene = load_file(_DIR / "smoke_room.json")
+    scene.name = "smoke-room"
+    return scene
+
+
+def aquarium() -> Scene:
+    """The paper's "water in a transparent aquarium" (§1): a closed glass tank (dielectric walls 0.02
+    thick, eta 1.5) filled with slightly blue, absorbing and scattering water (homogeneous, HG g = 0.6,
+    behind a water-glass interface of eta 1.33 / 1.5) holding an analytic sphere and a mesh (Spot), on a
+    table in a room lit by a ceiling light, the camera outside. volpath, max_depth 16, 256x256."""
+    from ..loaders.json_scene import load_file
+    scene = load_file(_DIR / "aquarium.json")
+    scene.name = "aquarium"
+    return scene
+
+
 # Names the CLI accepts in place of a scene file (`hybridgi render fig8-up`).
-BUILTIN = {"cornell-box": cornell_box, "fig8-down": lambda: fig8("down"), "fig8-up": lambda: fig8("up")}
+BUILTIN = {"cornell-box": cornell_box, "fig8-down": lambda: fig8("down"), "fig8-up": lambda: fig8("up"),
+           "smoke-room": smoke_room, "aquarium": aquarium}
