@@ -18,6 +18,8 @@ Per scene, in one run (threads as --threads for both: dr.set_thread_count, Sessi
   3. throughput: --repeats renders of --spp each, hybridgi and Mitsuba interleaved (a loaded machine
      slows both alike), after one warm-up each (Mitsuba JIT-compiles its kernels on the first render);
      scene loading and BVH builds are outside the clock; samples/s = pixels x spp / median time.
+  hybridgi ends paths by Russian roulette only, as Mitsuba (Integrator.absorption False; --eq16 adds rows
+  with its default, the paper's absorption event of eq. 16, which does less work per sample).
   4. equal time: hybridgi at the spp that takes Mitsuba's median time (spp x throughput ratio); RMSE of
      each render against the reference (median over the repeats), and the reference's own noise.
      efficiency ratio = (Mitsuba's MSE x time) / (hybridgi's MSE x time) from step 3's renders.
@@ -75,11 +77,15 @@ class Mitsuba:
 class Hybridgi:
     name = "hybridgi"
 
-    def __init__(self, xml, res, threads):
+    def __init__(self, xml, res, threads, absorption=False):
+        """absorption False: paths end by Russian roulette only, as Mitsuba's (the same work per sample);
+        True: hybridgi's default, the paper's component choice with its absorption event (eq. 16)."""
         import hybridgi
         self.hg = hybridgi
         self.scene = hybridgi.load_file(str(xml))
         self.scene.camera.width = self.scene.camera.height = res
+        self.scene.integrator.absorption = absorption
+        self.name = "hybridgi" if not absorption else "hybridgi eq. 16"
         self.threads = threads
         hybridgi.Session(self.scene, seed=0, threads=threads).render_pass(spp=1)  # warm-up: page-in, thread pool
 
@@ -126,6 +132,7 @@ def bench_scene(name, a):
     xml = SCENES[name]
     mit, hyb = Mitsuba(xml, a.res, a.threads), Hybridgi(xml, a.res, a.threads)
     ref_r, chk_r = (hyb, mit) if a.ref == "hybridgi" else (mit, hyb)
+    out = []
 
     t0 = time.perf_counter()
     ref, ref_se = chunked(ref_r, a.ref_spp, a.ref_chunks, 5000)
@@ -137,30 +144,34 @@ def bench_scene(name, a):
           f"channel ratio {np.round(ratio, 4)}, block |z| max {np.abs(z).max():.2f}, mean z^2 {np.mean(z ** 2):.2f} "
           f"({z.size} blocks x channels) [{time.perf_counter() - t0:.0f} s]", flush=True)
 
-    times = {"hybridgi": [], "mitsuba": []}
-    errs = {"hybridgi": [], "mitsuba": []}
-    for i in range(a.repeats):  # interleaved: load on the shared machine hits both alike
-        for r in (hyb, mit):
-            img, dt = r.render(a.spp, 100 + i)
-            times[r.name].append(dt)
-            errs[r.name].append(rmse(img, ref))
-    th, tm = statistics.median(times["hybridgi"]), statistics.median(times["mitsuba"])
-    print(f"  {name}: times hybridgi {[round(x, 3) for x in times['hybridgi']]}, "
-          f"mitsuba {[round(x, 3) for x in times['mitsuba']]}", flush=True)
-    px = a.res * a.res
-    rate_h, rate_m = px * a.spp / th, px * a.spp / tm
-    mse_h, mse_m = statistics.median(errs["hybridgi"]) ** 2, statistics.median(errs["mitsuba"]) ** 2
-    eff = (mse_m * tm) / (mse_h * th)
+    modes = [hyb] + ([Hybridgi(xml, a.res, a.threads, absorption=True)] if a.eq16 else [])
+    for h in modes:
+        times = {h.name: [], "mitsuba": []}
+        errs = {h.name: [], "mitsuba": []}
+        for i in range(a.repeats):  # interleaved: load on the shared machine hits both alike
+            for r in (h, mit):
+                img, dt = r.render(a.spp, 100 + i)
+                times[r.name].append(dt)
+                errs[r.name].append(rmse(img, ref))
+        th, tm = statistics.median(times[h.name]), statistics.median(times["mitsuba"])
+        print(f"  {name}: times {h.name} {[round(x, 3) for x in times[h.name]]}, "
+              f"mitsuba {[round(x, 3) for x in times['mitsuba']]}", flush=True)
+        px = a.res * a.res
+        rate_h, rate_m = px * a.spp / th, px * a.spp / tm
+        mse_h, mse_m = statistics.median(errs[h.name]) ** 2, statistics.median(errs["mitsuba"]) ** 2
+        eff = (mse_m * tm) / (mse_h * th)
 
-    spp_eq = max(1, round(a.spp * rate_h / rate_m))  # hybridgi's samples in Mitsuba's median time
-    eq_err, eq_t = [], []
-    for i in range(a.repeats):
-        img, dt = hyb.render(spp_eq, 200 + i)
-        eq_err.append(rmse(img, ref))
-        eq_t.append(dt)
-    return dict(name=name, ref=ref_r.name, ratio=ratio, zmax=float(np.abs(z).max()), z2=float(np.mean(z ** 2)),
-                rate_h=rate_h, rate_m=rate_m, eff=eff, spp_eq=spp_eq, t_eq=statistics.median(eq_t), tm=tm,
-                rmse_m=statistics.median(errs["mitsuba"]), rmse_h_eq=statistics.median(eq_err), ref_noise=ref_noise)
+        spp_eq = max(1, round(a.spp * rate_h / rate_m))  # hybridgi's samples in Mitsuba's median time
+        eq_err, eq_t = [], []
+        for i in range(a.repeats):
+            img, dt = h.render(spp_eq, 200 + i)
+            eq_err.append(rmse(img, ref))
+            eq_t.append(dt)
+        out.append(dict(name=name, mode=h.name, ref=ref_r.name, ratio=ratio, zmax=float(np.abs(z).max()),
+                        z2=float(np.mean(z ** 2)), rate_h=rate_h, rate_m=rate_m, eff=eff, spp_eq=spp_eq,
+                        t_eq=statistics.median(eq_t), tm=tm, rmse_m=statistics.median(errs["mitsuba"]),
+                        rmse_h_eq=statistics.median(eq_err), ref_noise=ref_noise))
+    return out
 
 
 def main():
@@ -174,6 +185,8 @@ def main():
     ap.add_argument("--ref-spp", type=int, default=4096)
     ap.add_argument("--ref-chunks", type=int, default=8)
     ap.add_argument("--check-spp", type=int, default=512)
+    ap.add_argument("--eq16", action="store_true",
+                    help="also time hybridgi's default termination (eq. 16's absorption event; not like for like)")
     ap.add_argument("--out")
     a = ap.parse_args()
 
@@ -181,17 +194,17 @@ def main():
             f"{a.threads} threads each ({_cpu()}, {os.cpu_count()} cores); volpath, the files' max_depth, "
             f"rr_depth 5; reference: {a.ref} at {a.ref_spp} spp. Agreement: the other renderer at {a.check_spp} spp, "
             f"{BLOCK}x{BLOCK} block z-test.", "",
-            "| scene | channel means ratio (check / ref) | block max abs z / mean z^2 | hybridgi Msamples/s "
+            "| scene | hybridgi mode | channel means ratio (check / ref) | block max abs z / mean z^2 | hybridgi Msamples/s "
             "| Mitsuba 3 llvm Msamples/s | samples/s ratio | RMSE at Mitsuba's time: Mitsuba / hybridgi (spp) "
             "| reference noise | efficiency ratio |",
-            "|---|---|---|---|---|---|---|---|---|"]
-    for name in a.scenes.split(","):
-        r = bench_scene(name, a)
-        rows.append(f"| {name} | {' '.join(f'{x:.3f}' for x in r['ratio'])} | {r['zmax']:.2f} / {r['z2']:.2f} "
-                    f"| {r['rate_h'] / 1e6:.3f} | {r['rate_m'] / 1e6:.3f} | {r['rate_h'] / r['rate_m']:.2f} "
-                    f"| {r['rmse_m']:.4f} / {r['rmse_h_eq']:.4f} ({r['spp_eq']} spp, {r['t_eq']:.2f} s vs "
-                    f"{r['tm']:.2f} s) | {r['ref_noise']:.4f} | {r['eff']:.2f} |")
-        print(rows[-1], flush=True)
+            "|---|---|---|---|---|---|---|---|---|---|"]
+    results = [r for name in a.scenes.split(",") for r in bench_scene(name, a)]
+    for r in results:
+        mode = "rr only" if r["mode"] == "hybridgi" else "eq. 16"
+        rows.append(f"| {r['name']} | {mode} | {' '.join(f'{x:.3f}' for x in r['ratio'])} "
+                    f"| {r['zmax']:.2f} / {r['z2']:.2f} | {r['rate_h'] / 1e6:.3f} | {r['rate_m'] / 1e6:.3f} "
+                    f"| {r['rate_h'] / r['rate_m']:.2f} | {r['rmse_m']:.4f} / {r['rmse_h_eq']:.4f} ({r['spp_eq']} spp, "
+                    f"{r['t_eq']:.2f} s vs {r['tm']:.2f} s) | {r['ref_noise']:.4f} | {r['eff']:.2f} |")
     table = "\n".join(rows)
     print("\n" + table)
     if a.out:
