@@ -4,7 +4,9 @@
      light above the cube. At 32x32, hybridgi 1024 spp against Mitsuba 3.9.1 llvm_ad_rgb 512 spp (8 chunks
      each), Mitsuba is 3 to 10% darker in every band of 4 rows (z -2.3 to -7; worst in the top rows:
      the ceiling, lit only indirectly), while the light seen through the medium agrees (within 2%).
-     Which renderer is right is not established yet. -->
+     Mitsuba is not self-consistent here: with <boolean name="sample_emitters" value="false"/> in the
+     medium its image is 2 to 10% brighter (up to 36% in the top rows). Which renderer is right is not
+     established yet. -->
 <scene version="3.0.0">
     <default name="spp" value="64"/>
     <default name="width" value="256"/>
