@@ -79,6 +79,10 @@ struct ShadowItem {
     u32 cell0;    // t = 1: the first cell of this path's iteration (iteration x pixels)
     float film_x, film_y;  // t = 1: the splat's film position (pixels), spread by the filter
     u32 state;    // 0 empty, 1 to test, 2 visible
+    Vec3f r;      // media: the subpaths' spectral ratios (Connection::r)
+    i32 medium;   // media: the medium the ray starts in
+    u32 hero;     // media: the path's hero channel
+    u64 key;      // media: the ratio-tracking stream (bdpt_shadow_key)
 };
 
 // Everything the stages read and write, allocated by the host for a pass
@@ -218,6 +222,10 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
     u32* const shadow_queue = B.shadow_queue + (u64)a * S;
     u32 *q_cur = B.queue + a, *q_next = B.queue_next + a;
     u32 n = 0;
+    // Media or null boundaries: shadow rays pass null surfaces and carry the transmittance of the
+    // media they cross (volpath.h shadow_transmittance); without either, the plain occlusion test.
+    const bool vol = scene.media.count > 0 || scene.any_null;
+    const bool spectral = scene.media.count > 0;
 
     // Test the shadow rays of the slots [0, nslots) flagged by the connect stage (view stage step 4).
     auto shadow_stage = [&](u64 nslots) -> status_t {
@@ -225,7 +233,20 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
         HG_TRY(compact(ex, flags, offsets, nullptr, nslots, shadow_queue, &ns));
         return ex.for_each(ns, [=] HG_HD(u64 q) {
             ShadowItem& it = shadows[shadow_queue[q]];
-            if (!trace_occluded(scene, it.ray)) it.state = 2;
+            if (!vol) {
+                if (!trace_occluded(scene, it.ray)) it.state = 2;
+                return;
+            }
+            Pcg32 rng;
+            rng.seed(it.key, it.key >> 17);
+            PathWeights tw = path_weights_start();
+            u32 rays = 0;
+            if (!shadow_transmittance(scene, it.ray, it.medium, it.hero, rng, tw, &rays)) return;
+            // the strategy's one-sample spectral MIS estimate over RGB: f / p_hero / average(r_y r_z r_l)
+            const Vec3f v = spectral ? it.value * tw.beta / average(it.r * tw.r_l) : it.value * tw.beta;
+            if (!is_finite(v) || is_black(v)) return;
+            it.value = v;
+            it.state = 2;
         });
     };
 
@@ -236,6 +257,7 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
         LightRayState& st = B.lstate[i];
         st.rng = make_sampler(pp.integ.sampler, seed_light, g % npix, sample0 + g / npix);
         st.rays = 0;
+        st.hero = scene.media.count ? bdpt_hero(pp.seed, g % npix, sample0 + g / npix) : 0u;
         B.ylen[i] = 0;
         alive[j] = 0;
         if (lim.smax < 1) return;
@@ -257,9 +279,8 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
         // ---- light stage 3: store the vertex, generate the secondary ray or end the path
         HG_TRY(ex.for_each(n, [=] HG_HD(u64 q) {
             const u32 id = Q[q];
-            alive[q] = 0;
-            if (hits[q].prim == kInvalidPrim) return;
-            alive[q] = bdpt_light_hit(scene, hits[q], B.Y + (u64)id * B.smax, &B.ylen[id], &B.lstate[id], ip, lim) ? 1u : 0u;
+            const bool found = hits[q].prim != kInvalidPrim;
+            alive[q] = bdpt_light_hit(scene, found, hits[q], B.Y + (u64)id * B.smax, &B.ylen[id], &B.lstate[id], ip, lim) ? 1u : 0u;
         }));
         // ---- light stage 4: loop over the rays that go on
         HG_TRY(compact(ex, alive, offsets, Q, n, q_next, &n));
@@ -273,6 +294,8 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
         EyeState& st = B.estate[i];
         st.rng = make_sampler(pp.integ.sampler, pp.seed, pix, sample0 + g / npix);
         st.rays = 0;
+        st.medium = scene.camera_medium;
+        st.hero = scene.media.count ? bdpt_hero(pp.seed, pix, sample0 + g / npix) : 0u;
         bdpt_eye_start(cam, (u32)(pix % cam.width), (u32)(pix / cam.width), B.Z + (u64)i * B.tmax, &st);
         B.zlen[i] = 1;
         alive[j] = lim.tmax >= 2 ? 1u : 0u;
@@ -292,8 +315,11 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
             float w = c.valid ? strategy_weight(ip, sv, 1, mis) : 0.f;
             if (!(w > 0.f)) return;
             // the splat goes to the seen pixel of this path's own iteration
-            it.ray = c.shadow; it.value = c.value * w; it.cell0 = (u32)(((g0 + slot / S) / npix) * npix);
+            const u64 g = g0 + slot / S;
+            it.ray = c.shadow; it.value = c.value * w; it.cell0 = (u32)((g / npix) * npix);
             it.film_x = c.film_x; it.film_y = c.film_y;
+            it.r = c.r; it.medium = c.medium; it.hero = B.lstate[i].hero;
+            it.key = bdpt_shadow_key(pp.seed, g % npix, sample0 + g / npix, 1, sv);
             it.state = 1;
             flags[slot] = 1;
         }));
@@ -329,6 +355,7 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
             EyeState& st = B.estate[id];
             const Hit h = hits[q];
             alive[q] = bdpt_eye_hit(scene, h.prim != kInvalidPrim, h, Z, &B.zlen[id], &st, ip, lim) ? 1u : 0u;
+            if (!st.fresh) return;  // a null boundary passed (or absorbed in a medium): no new vertex
             const i32 t = (i32)B.zlen[id];
             float mis;
             Vec3f c = bdpt_connect_s0(scene, Z, t, lim, &mis);
@@ -344,7 +371,7 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
             it.state = 0;
             flags[slot] = 0;
             const i32 t = (i32)B.zlen[id];
-            if (sv + t - 1 > lim.max_depth) return;
+            if (!B.estate[id].fresh || sv + t - 1 > lim.max_depth) return;
             const BdptVertex* Z = B.Z + (u64)id * B.tmax;
             float mis = 0.f;
             Connection c;
@@ -358,6 +385,9 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
             float w = c.valid ? strategy_weight(ip, sv, t, mis) : 0.f;
             if (!(w > 0.f)) return;
             it.ray = c.shadow; it.value = c.value * w; it.state = 1;
+            it.r = c.r; it.medium = c.medium; it.hero = B.estate[id].hero;
+            const u64 g = g0 + (id - a);
+            it.key = bdpt_shadow_key(pp.seed, g % npix, sample0 + g / npix, t, sv);
             flags[slot] = 1;
         }));
         // ---- view stage 4: test the shadow rays

@@ -28,12 +28,16 @@
 #include "../camera/filter.h"
 #include "../camera/perspective.h"
 #include "common.h"
+#include "volpath.h"  // medium_after, shadow_transmittance, kMaxNullCrossings
 
 namespace hg {
 
 constexpr i32 kBdptMaxDepth = 64;  // longest path BDPT accepts (vertex arrays are sized by it)
 
-enum BdptVertexType : u32 { kVertexCamera = 0, kVertexSurface = 1, kVertexLight = 2, kVertexInfinite = 3 };
+enum BdptVertexType : u32 {
+    kVertexCamera = 0, kVertexSurface = 1, kVertexLight = 2, kVertexInfinite = 3,
+    kVertexMedium = 4,  // a real scattering collision in a medium (phase function, no surface)
+};
 enum BdptVertexFlags : u32 {
     kVertexDelta = 1u << 8,       // the subpath left this vertex through a delta lobe
     kVertexDeltaLight = 1u << 9,  // light endpoint that cannot be hit (point, spot, directional)
@@ -50,6 +54,9 @@ struct BdptVertex {
     float eps;                 // the surface's extra ray offset (implicit shapes; SurfaceHit::eps)
     Vec3f dpdu; u32 has_tangents;  // tangents as surface_at gave them (shapes; meshes: on demand)
     Vec3f dpdv; u32 pad;
+    Vec3f r;    i32 medium;    // media: the subpath's spectral density ratios p_c / p_hero up to this vertex
+                               // (PathWeights::r_u); the medium it lies in (kVertexMedium) or that its
+                               // arriving ray crossed (surfaces; lights: where they emit into), -1 vacuum
 };
 
 HG_HD HG_INLINE u32 vtype_of(u32 info) { return info & 0xffu; }
@@ -70,8 +77,24 @@ HG_HD HG_INLINE BdptVertex surface_vertex(const SurfaceHit& sh, Vec3f wi, Vec3f 
     v.info = kVertexSurface;
     v.wi = wi;
     v.beta = beta;
+    v.r = vec3(1.f);
+    v.medium = -1;
     return v;
 }
+
+// A scattering vertex in medium `medium` at p (wi towards the previous vertex).
+HG_HD HG_INLINE BdptVertex medium_vertex(Vec3f p, Vec3f wi, Vec3f beta, i32 medium, Vec3f r) {
+    BdptVertex v{};
+    v.info = kVertexMedium;
+    v.p = p;
+    v.wi = wi;
+    v.beta = beta;
+    v.light = -1;
+    v.r = r;
+    v.medium = medium;
+    return v;
+}
+HG_HD HG_INLINE bool vmedium(const BdptVertex& v) { return vtype(v) == kVertexMedium; }
 
 // Area density at vertex `to` of a direction density pdf_w from point `from`
 // (no cosine for points without a surface; vertices at infinity keep solid angle).
@@ -80,13 +103,16 @@ HG_HD HG_INLINE float to_area(float pdf_w, Vec3f from, const BdptVertex& to) {
     Vec3f d = to.p - from;
     float d2 = dot(d, d);
     if (!(d2 > 0.f)) return 0.f;
-    float c = (to.info & kVertexPointLight) || vtype(to) == kVertexCamera ? 1.f : fabsf(dot(to.ng, d)) / sqrtf(d2);
+    float c = (to.info & kVertexPointLight) || vtype(to) == kVertexCamera || vmedium(to) ? 1.f : fabsf(dot(to.ng, d)) / sqrtf(d2);
     return pdf_w * c / d2;
 }
 // Area density at `to` of a ray from an infinite light along -w whose origin has disk density pdf_pos.
 HG_HD HG_INLINE float infinite_to_area(float pdf_pos, Vec3f w, const BdptVertex& to) {
-    return pdf_pos * fabsf(dot(to.ng, w));
+    return vmedium(to) ? pdf_pos : pdf_pos * fabsf(dot(to.ng, w));
 }
+// |cos| between a vertex's geometric normal and w; 1 at medium vertices (pbrt-v3 §16.3.1: no
+// cosine in the area-measure conversions or the throughput at points without a surface).
+HG_HD HG_INLINE float vertex_cos(const BdptVertex& v, Vec3f w) { return vmedium(v) ? 1.f : fabsf(dot(v.ng, w)); }
 
 // ---- the BSDF at a vertex, by component weight (eq. 16 with the throughput
 // left out: then a vertex's sampling density depends on the vertex alone, as
@@ -184,6 +210,60 @@ HG_HD HG_INLINE VertexSample sample_vertex(const SurfaceHit& sh, const ShadingPo
     return sample_vertex_with(sh, sp, given, light_mode, absorb, rng);
 }
 
+// What a connection evaluates at a vertex of either kind: the BSDF (vertex_f, vertex_pdf) at a
+// surface, the phase function at a medium vertex (pbrt-v3 §16.3.1 Vertex::f and Vertex::Pdf:
+// p(wo, wi) in place of f |cos|; wo and wi both point away from the vertex, phase/phase.h).
+struct VertexScatter {
+    ShadingPoint sp;
+    PhaseRecord ph;
+    bool medium;
+    HG_HD HG_INLINE Vec3f f(Vec3f wo, Vec3f wi) const { return medium ? vec3(Phase::eval(ph, wo, wi)) : vertex_f(sp, wo, wi); }
+    HG_HD HG_INLINE float pdf(Vec3f given, Vec3f sampled, bool absorb) const {
+        return medium ? Phase::pdf(ph, given, sampled) : vertex_pdf(sp, given, sampled, absorb);
+    }
+};
+HG_HD HG_INLINE VertexScatter vertex_scatter(const SceneView& s, const BdptVertex& v) {
+    VertexScatter vs;
+    vs.medium = vmedium(v);
+    if (vs.medium) vs.ph = phase_of(s.media.media[v.medium]);
+    else vs.sp = shading_point(s, vertex_surface(v), v.wi);
+    return vs;
+}
+
+// The medium a connection leaving vertex v along w starts in (surfaces: their interior or exterior
+// if they are a medium boundary, volpath.h medium_after).
+HG_HD HG_INLINE i32 vertex_medium_towards(const SceneView& s, const BdptVertex& v, Vec3f w) {
+    if (vtype(v) != kVertexSurface) return v.medium;
+    return medium_after(s.materials[v.material], v.ng, w, v.medium);
+}
+
+// The hero RGB channel of a path (media/media.h, spectral MIS), shared by its light and eye
+// subpaths: a hash of (seed, pixel, sample), so that both stages find it without a random number
+// from either subpath's stream (which then stays what it is without media).
+HG_HD HG_INLINE u32 bdpt_hero(u64 seed, u64 pixel, u64 sample) {
+    return (u32)(mix64(mix64(seed ^ 0x6865726full) + pixel * 0x9E3779B97F4A7C15ull + sample) % 3u);
+}
+
+// The random stream of one connection's transmittance (ratio tracking on its shadow ray), keyed
+// by the path (seed, pixel, sample) and the strategy (s, t): independent of the schedule.
+HG_HD HG_INLINE u64 bdpt_shadow_key(u64 seed, u64 pixel, u64 sample, i32 t, i32 sv) {
+    return mix64(mix64(seed ^ 0x736861646f77ull) + pixel * 0x9E3779B97F4A7C15ull + sample) ^ (((u64)t << 32) | (u64)sv);
+}
+
+// The medium light k's subpaths start in (docs/media.md, "BDPT"): a surface emitter whose material
+// is a medium boundary emits into the medium on the side of d; every other finite light (area
+// lights without an interface, point and spot lights) sits in the camera's medium; infinite lights
+// are outside every medium (vacuum).
+HG_HD HG_INLINE i32 light_start_medium(const SceneView& s, u32 k, Vec3f n, Vec3f d) {
+    const LightRecord& l = s.lights[k];
+    if (light_kind(l) & kLightKindInfinite) return -1;
+    i32 mat = -1;
+    if (l.type == kLightArea) mat = (i32)s.tri_material[s.light_tris[light_payload<AreaPayload>(l).tri_offset]];
+    else if (l.type == kLightShape) mat = (i32)s.bvh.shapes[light_payload<ShapePayload>(l).shape].material;
+    if (mat < 0) return s.camera_medium;
+    return medium_after(s.materials[mat], n, d, s.camera_medium);
+}
+
 // ---- the two subpaths' first vertices
 struct BdptLimits {
     i32 smax;  // most light-subpath vertices (light-vertex array capacity); 0 = light stage off
@@ -221,6 +301,8 @@ HG_HD HG_INLINE BdptVertex light_vertex(const SceneView& s, u32 k, Vec3f p, Vec3
     v.light = (i32)k;
     v.pdf_fwd = pdf_fwd;
     v.beta = vec3(pdf_fwd > 0.f ? 1.f / pdf_fwd : 0.f);
+    v.r = vec3(1.f);
+    v.medium = -1;  // bdpt_light_start sets the light's medium
     return v;
 }
 
@@ -234,6 +316,10 @@ struct LightRayState {
     float pdf_next;    // density of the next vertex: solid angle (finite lights, bounces) or the disk's (infinite light)
     float beta0;       // max component of the first throughput (Russian roulette reference)
     u32 from_infinite; // the ray left an infinite light
+    Vec3f r;           // media: spectral density ratios p_c / p_hero of the subpath (PathWeights::r_u)
+    i32 medium;        // the medium st.ray travels in (-1: vacuum)
+    u32 hero;          // the path's hero channel (bdpt_hero)
+    u32 nulls;         // null boundaries passed in a row
 };
 
 HG_HD HG_INLINE bool bdpt_light_start(const SceneView& s, Sampler& rng, BdptVertex* y0, LightRayState* st) {
@@ -252,6 +338,11 @@ HG_HD HG_INLINE bool bdpt_light_start(const SceneView& s, Sampler& rng, BdptVert
     st->beta0 = max_component(st->beta);
     st->pdf_next = inf ? e.pdf_pos : e.pdf_dir;
     st->from_infinite = inf ? 1u : 0u;
+    st->r = vec3(1.f);
+    st->nulls = 0;
+    st->medium = s.media.count ? light_start_medium(s, k, e.n, e.d) : -1;
+    y0->medium = st->medium;
+    y0->r = vec3(1.f);
     st->ray.o = surface ? offset_origin(e.p, e.n, e.d) : e.p;
     st->ray.d = e.d;
     st->ray.tmax = kInf;
@@ -263,14 +354,65 @@ HG_HD HG_INLINE float arrival_pdf(const LightRayState& st, const BdptVertex& pre
     return st.from_infinite ? infinite_to_area(st.pdf_next, prev.wi, v) : to_area(st.pdf_next, prev.p, v);
 }
 
-// Light stage, step 3: the vertex y_len at the closest hit of st.ray, then
-// the next ray (or the end of the light subpath: false).
-HG_HD HG_INLINE bool bdpt_light_hit(const SceneView& s, const Hit& h, BdptVertex* Y, u32* len, LightRayState* st,
+// Free flight along a subpath's ray in its current medium (delta tracking, media/media.h), the
+// throughput and spectral ratios updated: kMediumScatter at ff.p, kMediumAbsorb (the subpath
+// ends) or kMediumEscape (to the hit, or to infinity when !found). `emission`: eye subpaths
+// collect the medium's emission at every collision into ff.emitted (s = 0 for emissive media).
+template <class Rng>
+HG_HD HG_INLINE FreeFlight subpath_free_flight(const SceneView& s, Ray ray, bool found, const Hit& h, i32 medium, u32 hero,
+                                               Rng& rng, Vec3f* beta, Vec3f* r, bool emission) {
+    ray.tmax = found ? h.t : kInf;
+    PathWeights w{*beta, *r, vec3(1.f)};
+    const FreeFlight ff = sample_free_flight(s.media, (u32)medium, ray, hero, rng, w, emission);
+    *beta = w.beta;
+    *r = w.r_u;
+    return ff;
+}
+
+// Light stage, step 3: the vertex y_len at the closest hit of st.ray (found) or at a
+// scattering collision before it, then the next ray (or the end of the light subpath: false).
+// A null boundary adds no vertex: the ray goes on through it (true, *len unchanged).
+HG_HD HG_INLINE bool bdpt_light_hit(const SceneView& s, bool found, const Hit& h, BdptVertex* Y, u32* len, LightRayState* st,
                                     const IntegratorParams& p, const BdptLimits& lim) {
-    const SurfaceHit sh = surface_at(s, st->ray, h);
     BdptVertex& prev = Y[*len - 1];
+    if (st->medium >= 0) {
+        const FreeFlight ff = subpath_free_flight(s, st->ray, found, h, st->medium, st->hero, st->rng, &st->beta, &st->r, false);
+        if (ff.event == kMediumAbsorb) return false;
+        if (ff.event == kMediumScatter) {
+            BdptVertex v = medium_vertex(ff.p, -st->ray.d, st->beta, st->medium, st->r);
+            v.pdf_fwd = arrival_pdf(*st, prev, v);
+            const u32 j = (*len)++;
+            Y[j] = v;
+            st->nulls = 0;
+            if ((i32)*len >= lim.smax) return false;
+            const PhaseRecord ph = phase_of(s.media.media[st->medium]);
+            const PhaseSample ps = Phase::sample(ph, v.wi, st->rng.next_2d());
+            if (!ps.valid || !(ps.pdf > 0.f)) return false;
+            prev.pdf_rev = to_area(Phase::pdf(ph, ps.wi, v.wi), v.p, prev);
+            st->beta *= ps.weight;
+            st->pdf_next = ps.pdf;
+            st->from_infinite = 0u;
+            if ((i32)j >= p.rr_depth &&
+                !russian_roulette(max_component(st->beta) / (st->beta0 * average(st->r)), st->rng.next_float(), &st->beta))
+                return false;
+            st->ray = Ray{ff.p, ps.wi, kInf};
+            return true;
+        }
+    }
+    if (!found) return false;
+    const SurfaceHit sh = surface_at(s, st->ray, h);
+    const MaterialRecord& mr = s.materials[sh.material];
+    if (mr.flags & kMaterialNull) {  // index-matched boundary: no vertex, no depth (as volpath)
+        if (++st->nulls > kMaxNullCrossings) return false;
+        st->medium = medium_after(mr, sh.ng, st->ray.d, st->medium);
+        st->ray = spawn_ray(sh, st->ray.d);
+        return true;
+    }
+    st->nulls = 0;
     BdptVertex v = surface_vertex(sh, -st->ray.d, st->beta);
     v.pdf_fwd = arrival_pdf(*st, prev, v);
+    v.r = st->r;
+    v.medium = st->medium;
     const u32 j = (*len)++;
     Y[j] = v;
     if ((i32)*len >= lim.smax) return false;
@@ -282,9 +424,13 @@ HG_HD HG_INLINE bool bdpt_light_hit(const SceneView& s, const Hit& h, BdptVertex
     st->beta *= vs.weight;
     st->pdf_next = vs.pdf;
     st->from_infinite = 0u;
-    // Russian roulette on the throughput relative to the emitted one
-    if ((i32)j >= p.rr_depth && !russian_roulette(max_component(st->beta) / st->beta0, st->rng.next_float(), &st->beta))
+    // Russian roulette on the throughput relative to the emitted one (with media: of the
+    // spectral MIS estimate beta / average(r), as volpath)
+    const float score = s.media.count ? max_component(st->beta) / (st->beta0 * average(st->r))
+                                      : max_component(st->beta) / st->beta0;
+    if ((i32)j >= p.rr_depth && !russian_roulette(score, st->rng.next_float(), &st->beta))
         return false;
+    st->medium = medium_after(mr, sh.ng, vs.d, st->medium);
     st->ray = spawn_ray(sh, vs.d);
     return true;
 }
@@ -299,6 +445,11 @@ struct EyeState {
     float eta_scale;  // product of eta^2 over refractions (Russian roulette, as the path tracer)
     float u_light[3]; // random numbers of the s = 1 connection at the current vertex
     u32 rays;
+    Vec3f r;          // media: spectral density ratios p_c / p_hero of the subpath (PathWeights::r_u)
+    i32 medium;       // the medium st.ray travels in (-1: vacuum)
+    u32 hero;         // the path's hero channel (bdpt_hero)
+    u32 nulls;        // null boundaries passed in a row
+    u32 fresh;        // the last bdpt_eye_hit stored a vertex (else it passed a null boundary)
 };
 
 HG_HD HG_INLINE BdptVertex camera_vertex(const CameraRecord& cam) {
@@ -307,6 +458,8 @@ HG_HD HG_INLINE BdptVertex camera_vertex(const CameraRecord& cam) {
     v.p = camera_origin(cam);
     v.beta = vec3(1.f);
     v.pdf_fwd = 1.f;
+    v.r = vec3(1.f);
+    v.medium = -1;
     return v;
 }
 
@@ -322,16 +475,54 @@ HG_HD HG_INLINE void bdpt_eye_start(const CameraRecord& cam, u32 x, u32 y, BdptV
     st->beta = vec3(fw);
     st->L = vec3(0.f);
     st->eta_scale = 1.f;
+    st->r = vec3(1.f);
+    st->nulls = 0;
+    st->fresh = 1;
     Z[0] = camera_vertex(cam);
+    Z[0].medium = st->medium;  // set by the caller (SceneView::camera_medium)
 }
 
 // View stage, steps 2-6 for one eye subpath: the vertex z_len at the hit (or
-// at infinity), then the next ray (false: the subpath ends). The caller adds
-// the s = 0 contribution; the random numbers of the s = 1 connection are
-// drawn here so that the path's random stream does not depend on the schedule.
+// at infinity, or at a scattering collision in the current medium), then the
+// next ray (false: the subpath ends). The caller adds the s = 0 contribution
+// when st->fresh; a null boundary stores no vertex (st->fresh = 0, true). The
+// medium's emission along the segment (s = 0 for emissive media, as volpath)
+// goes into st->L here. The random numbers of the s = 1 connection are drawn
+// here so that the path's random stream does not depend on the schedule.
 HG_HD HG_INLINE bool bdpt_eye_hit(const SceneView& s, bool found, const Hit& h, BdptVertex* Z, u32* len, EyeState* st,
                                   const IntegratorParams& p, const BdptLimits& lim) {
     BdptVertex& prev = Z[*len - 1];
+    st->fresh = 1;
+    if (st->medium >= 0) {
+        // emission only where a path of this length is allowed (volpath: depth < max_depth)
+        const bool emit = (i32)*len - 1 < lim.max_depth;
+        const FreeFlight ff = subpath_free_flight(s, st->ray, found, h, st->medium, st->hero, st->rng, &st->beta, &st->r, emit);
+        if (is_finite(ff.emitted)) st->L += ff.emitted;
+        if (ff.event == kMediumAbsorb) { st->fresh = 0; return false; }
+        if (ff.event == kMediumScatter) {
+            BdptVertex v = medium_vertex(ff.p, -st->ray.d, st->beta, st->medium, st->r);
+            v.pdf_fwd = to_area(st->pdf_next, prev.p, v);
+            const u32 j = (*len)++;
+            Z[j] = v;
+            st->nulls = 0;
+            st->u_light[0] = st->rng.next_float();
+            const Vec2f ul = st->rng.next_2d();
+            st->u_light[1] = ul.x;
+            st->u_light[2] = ul.y;
+            if ((i32)*len >= lim.tmax) return false;
+            const PhaseRecord ph = phase_of(s.media.media[st->medium]);
+            const PhaseSample ps = Phase::sample(ph, v.wi, st->rng.next_2d());
+            if (!ps.valid || !(ps.pdf > 0.f)) return false;
+            if (j >= 2) prev.pdf_rev = to_area(Phase::pdf(ph, ps.wi, v.wi), v.p, prev);
+            st->beta *= ps.weight;
+            st->pdf_next = ps.pdf;
+            if ((i32)j >= p.rr_depth &&
+                !russian_roulette(max_component(st->beta) * st->eta_scale / average(st->r), st->rng.next_float(), &st->beta))
+                return false;
+            st->ray = Ray{ff.p, ps.wi, kInf};
+            return true;
+        }
+    }
     if (!found) {
         BdptVertex v{};
         v.info = kVertexInfinite;
@@ -339,12 +530,25 @@ HG_HD HG_INLINE bool bdpt_eye_hit(const SceneView& s, bool found, const Hit& h, 
         v.beta = st->beta;
         v.pdf_fwd = st->pdf_next;
         v.light = s.env_light;
+        v.r = st->r;
+        v.medium = -1;
         Z[(*len)++] = v;
         return false;
     }
     const SurfaceHit sh = surface_at(s, st->ray, h);
+    const MaterialRecord& mr = s.materials[sh.material];
+    if (mr.flags & kMaterialNull) {  // index-matched boundary: no vertex, no depth (as volpath)
+        st->fresh = 0;
+        if (++st->nulls > kMaxNullCrossings) return false;
+        st->medium = medium_after(mr, sh.ng, st->ray.d, st->medium);
+        st->ray = spawn_ray(sh, st->ray.d);
+        return true;
+    }
+    st->nulls = 0;
     BdptVertex v = surface_vertex(sh, -st->ray.d, st->beta);
     v.pdf_fwd = to_area(st->pdf_next, prev.p, v);
+    v.r = st->r;
+    v.medium = st->medium;
     const u32 j = (*len)++;
     Z[j] = v;
     st->u_light[0] = st->rng.next_float();
@@ -360,10 +564,12 @@ HG_HD HG_INLINE bool bdpt_eye_hit(const SceneView& s, bool found, const Hit& h, 
     st->beta *= vs.weight;
     st->eta_scale *= vs.eta * vs.eta;
     st->pdf_next = vs.pdf;
-    // same rule as the path tracer (depth j - 1 there)
-    if ((i32)j >= p.rr_depth &&
-        !russian_roulette(max_component(st->beta) * st->eta_scale, st->rng.next_float(), &st->beta))
+    // same rule as the path tracer (depth j - 1 there); with media volpath's (of beta / average(r))
+    const float score = s.media.count ? max_component(st->beta) * st->eta_scale / average(st->r)
+                                      : max_component(st->beta) * st->eta_scale;
+    if ((i32)j >= p.rr_depth && !russian_roulette(score, st->rng.next_float(), &st->beta))
         return false;
+    st->medium = medium_after(mr, sh.ng, vs.d, st->medium);
     st->ray = spawn_ray(sh, vs.d);
     return true;
 }
@@ -426,6 +632,8 @@ struct Connection {
     Vec3f value;
     Ray shadow;
     float film_x, film_y;  // t = 1: where the camera sees the light vertex (pixels), splatted by the filter
+    Vec3f r;               // media: the two subpaths' spectral ratios r_y r_z (the shadow ray's r_l joins them)
+    i32 medium;            // the medium the shadow ray starts in
     bool valid, needs_shadow;
 };
 
@@ -460,7 +668,8 @@ HG_HD HG_INLINE Vec3f bdpt_connect_s0(const SceneView& s, const BdptVertex* Z, i
     // an environment direction of density 0): no strategy with s >= 1 has this path, so
     // s = 0 takes its full weight (mis_ratio would read the 0 density as a delta's 1).
     *weight_out = in.pr_z1 > 0.f ? mis_weight(in, lim) : 1.f;
-    return z.beta * Le;
+    // media: the one-sample spectral MIS estimate over RGB (volpath's beta / average(r_u))
+    return s.media.count ? z.beta * Le / average(z.r) : z.beta * Le;
 }
 
 // s = 1 for a given light sample ls of light k (pdf with the selection p_sel
@@ -470,21 +679,24 @@ HG_HD HG_INLINE Connection bdpt_connect_s1_at(const SceneView& s, const BdptVert
     Connection c{};
     *weight_out = 0.f;
     const BdptVertex& z = Z[t - 1];
-    const ShadingPoint sp = shading_point(s, vertex_surface(z), z.wi);
-    Vec3f f = vertex_f(sp, z.wi, ls.wi);
+    const VertexScatter sp = vertex_scatter(s, z);
+    Vec3f f = sp.f(z.wi, ls.wi);
     if (is_black(f)) return c;
     const bool inf = (light_kind(s.lights[k]) & kLightKindInfinite) != 0;
     BdptVertex y0 = light_vertex(s, k, inf ? z.p : ls.p, inf ? ls.wi : ls.n,
                                  inf ? ls.pdf : p_sel * light_emission_pdf_pos(s, k, ls.p, ls.n));
     MisInput in{};
     in.s = 1; in.t = t; in.Y = &y0; in.y_last = &y0; in.Z = Z; in.light_info = y0.info;
-    in.pr_y1 = to_area(vertex_pdf(sp, z.wi, ls.wi, lim.absorb), z.p, y0);
+    in.pr_y1 = to_area(sp.pdf(z.wi, ls.wi, lim.absorb), z.p, y0);
     in.pr_z1 = inf ? infinite_to_area(light_emission_pdf_pos(s, k, ls.p, ls.n), ls.wi, z)
                    : to_area(light_emission_pdf_dir(s, k, ls.n, -ls.wi), ls.p, z);
-    if (t - 2 >= 1) in.pr_z2 = to_area(vertex_pdf(sp, ls.wi, z.wi, lim.absorb), z.p, Z[t - 2]);
+    if (t - 2 >= 1) in.pr_z2 = to_area(sp.pdf(ls.wi, z.wi, lim.absorb), z.p, Z[t - 2]);
     *weight_out = mis_weight(in, lim);
     c.value = z.beta * f * ls.value / ls.pdf;
-    c.shadow = shadow_ray_to(z.p, z.ng, z.eps, ls);
+    if (sp.medium) c.shadow = Ray{z.p, ls.wi, ls.dist == kInf ? kInf : ls.dist * (1.f - kShadowEpsilon)};  // as volpath
+    else c.shadow = shadow_ray_to(z.p, z.ng, z.eps, ls);
+    c.r = z.r;
+    c.medium = vertex_medium_towards(s, z, ls.wi);
     c.valid = true;
     c.needs_shadow = true;
     return c;
@@ -496,7 +708,7 @@ HG_HD HG_INLINE Connection bdpt_connect_s1(const SceneView& s, const BdptVertex*
                                            float u_sel, Vec2f u, float* weight_out) {
     *weight_out = 0.f;
     const BdptVertex& z = Z[t - 1];
-    if (s.num_lights == 0 || vtype(z) != kVertexSurface) return Connection{};
+    if (s.num_lights == 0 || (vtype(z) != kVertexSurface && !vmedium(z))) return Connection{};
     float p_sel, ur;
     u32 k = s.light_select.sample(u_sel, &p_sel, &ur);
     LightSample ls = sample_light_k(s, k, z.p, u);
@@ -518,35 +730,37 @@ HG_HD HG_INLINE Ray segment_ray(Vec3f a, Vec3f na, float ea, bool a_surface, Vec
     return r;
 }
 
-// s >= 2, t >= 2: light vertex y = Y[s-1] and eye vertex z = Z[t-1].
+// s >= 2, t >= 2: light vertex y = Y[s-1] and eye vertex z = Z[t-1] (surface or medium vertices).
 HG_HD HG_INLINE Connection bdpt_connect_st(const SceneView& s, const BdptVertex* Y, i32 sv, const BdptVertex* Z, i32 t,
                                            const BdptLimits& lim, float* weight_out) {
     Connection c{};
     *weight_out = 0.f;
     const BdptVertex& y = Y[sv - 1];
     const BdptVertex& z = Z[t - 1];
-    if (vtype(z) != kVertexSurface || vtype(y) != kVertexSurface) return c;
+    if ((vtype(z) != kVertexSurface && !vmedium(z)) || (vtype(y) != kVertexSurface && !vmedium(y))) return c;
     Vec3f d = y.p - z.p;
     float d2 = dot(d, d);
     if (!(d2 > 0.f)) return c;
     Vec3f w = d / sqrtf(d2);  // z -> y
-    float cy_in = fabsf(dot(y.ng, y.wi)), cy_out = fabsf(dot(y.ng, w));
+    float cy_in = vertex_cos(y, y.wi), cy_out = vertex_cos(y, w);
     if (!(cy_in > 0.f) || !(cy_out > 0.f)) return c;
-    const ShadingPoint spz = shading_point(s, vertex_surface(z), z.wi);
-    Vec3f fz = vertex_f(spz, z.wi, w);
+    const VertexScatter spz = vertex_scatter(s, z);
+    Vec3f fz = spz.f(z.wi, w);
     if (is_black(fz)) return c;
-    const ShadingPoint spy = shading_point(s, vertex_surface(y), y.wi);
-    Vec3f fy = vertex_f(spy, -w, y.wi);
+    const VertexScatter spy = vertex_scatter(s, y);
+    Vec3f fy = spy.f(-w, y.wi);
     if (is_black(fy)) return c;
     MisInput in{};
     in.s = sv; in.t = t; in.Y = Y; in.y_last = &y; in.Z = Z; in.light_info = Y[0].info;
-    in.pr_z1 = to_area(vertex_pdf(spy, y.wi, -w, lim.absorb), y.p, z);
-    in.pr_y1 = to_area(vertex_pdf(spz, z.wi, w, lim.absorb), z.p, y);
-    in.pr_y2 = to_area(vertex_pdf(spy, -w, y.wi, lim.absorb), y.p, Y[sv - 2]);
-    if (t - 2 >= 1) in.pr_z2 = to_area(vertex_pdf(spz, w, z.wi, lim.absorb), z.p, Z[t - 2]);
+    in.pr_z1 = to_area(spy.pdf(y.wi, -w, lim.absorb), y.p, z);
+    in.pr_y1 = to_area(spz.pdf(z.wi, w, lim.absorb), z.p, y);
+    in.pr_y2 = to_area(spy.pdf(-w, y.wi, lim.absorb), y.p, Y[sv - 2]);
+    if (t - 2 >= 1) in.pr_z2 = to_area(spz.pdf(w, z.wi, lim.absorb), z.p, Z[t - 2]);
     *weight_out = mis_weight(in, lim);
     c.value = z.beta * fz * fy * y.beta * (cy_out / (d2 * cy_in));
-    c.shadow = segment_ray(z.p, z.ng, z.eps, true, y.p, y.ng, y.eps, true);
+    c.shadow = segment_ray(z.p, z.ng, z.eps, !spz.medium, y.p, y.ng, y.eps, !spy.medium);
+    c.r = z.r * y.r;
+    c.medium = vertex_medium_towards(s, z, w);
     c.valid = true;
     c.needs_shadow = true;
     return c;
@@ -570,7 +784,7 @@ HG_HD HG_INLINE Connection bdpt_connect_t1(const SceneView& s, const CameraRecor
     float d2 = dot(d, d);
     if (!(d2 > 0.f)) return c;
     Vec3f w = d / sqrtf(d2);  // y -> camera
-    float cy_out = fabsf(dot(y.ng, w));
+    float cy_out = vertex_cos(y, w);
     if (!(cy_out > 0.f)) return c;
     MisInput in{};
     in.s = sv; in.t = 1; in.Y = Y; in.y_last = &y; in.Z = Z; in.light_info = Y[0].info;
@@ -581,19 +795,21 @@ HG_HD HG_INLINE Connection bdpt_connect_t1(const SceneView& s, const CameraRecor
         if (is_black(Le)) return c;
         value = Le * y.beta * (cy_out / d2);
     } else {
-        float cy_in = fabsf(dot(y.ng, y.wi));
+        float cy_in = vertex_cos(y, y.wi);
         if (!(cy_in > 0.f)) return c;
-        const ShadingPoint spy = shading_point(s, vertex_surface(y), y.wi);
-        Vec3f fy = vertex_f(spy, w, y.wi);
+        const VertexScatter spy = vertex_scatter(s, y);
+        Vec3f fy = spy.f(w, y.wi);
         if (is_black(fy)) return c;
         value = y.beta * fy * (cy_out / (d2 * cy_in));
-        in.pr_y2 = to_area(vertex_pdf(spy, w, y.wi, lim.absorb), y.p, Y[sv - 2]);
+        in.pr_y2 = to_area(spy.pdf(w, y.wi, lim.absorb), y.p, Y[sv - 2]);
     }
     *weight_out = mis_weight(in, lim);
     c.value = value * look.importance;
     c.film_x = look.film_x;
     c.film_y = look.film_y;
-    c.shadow = segment_ray(y.p, y.ng, y.eps, true, cam_o, vec3(0.f), 0.f, false);
+    c.shadow = segment_ray(y.p, y.ng, y.eps, !vmedium(y), cam_o, vec3(0.f), 0.f, false);
+    c.r = y.r;
+    c.medium = vertex_medium_towards(s, y, w);
     c.valid = true;
     c.needs_shadow = true;
     return c;
