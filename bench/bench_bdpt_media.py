@@ -116,7 +116,7 @@ def main():
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--medium", choices=["homogeneous", "grid"], default="homogeneous")
-    ap.add_argument("--cache", default=str(ROOT / "bench" / ".cache"))
+    ap.add_argument("--cache", default=str(ROOT / "build" / "bench_cache"))  # build/: ignored by git
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     ref, ref_var = reference(args)

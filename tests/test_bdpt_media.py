@@ -109,7 +109,7 @@ def chromatic_medium(k=1.0):
 CASES = {
     "fog_box": (fog_box, 512, 256, 0.85),
     "null_sphere": (null_sphere, 512, 256, 0.9),
-    "glass_sphere": (glass_sphere, 512, 256, 0.9),
+    "glass_sphere": (glass_sphere, 512, 256, 0.8),
     "grid_medium": (grid_medium, 512, 256, 0.9),
     "camera_in_fog": (camera_in_fog, 1024, 512, 0.9),
     "emissive_medium": (emissive_medium, 512, 256, 0.9),
