@@ -43,9 +43,8 @@ def _fog(sigma_t=1.0, albedo=0.8, g=0.3, **kw):
 # ---- the scenes: each builder takes a factor k that scales the quantity its negative control changes
 def fog_box(k=1.0):
     """The Cornell box's lower part (y < 0.42, the light 0.57 above it) filled with homogeneous fog
-    behind a null cube. (With the cube's top face just below the light, volpath's and BDPT's s = 1 are
-    darker than light tracing, also without any medium in the cube: an open question of the shared
-    shadow-ray code, see docs/media.md "BDPT".)"""
+    behind a null cube. (Not up to the light: volpath's shadow rays keep their direction past a null
+    boundary and miss grazing light samples there, see docs/media.md "BDPT" and the slab test below.)"""
     sc = _box()
     m = np.diag([0.98, 0.7, 0.98, 1.0])
     m[1, 3] = -0.28
@@ -130,3 +129,39 @@ def test_bdpt_agrees_with_volpath_on_media(name, device):
     bad = render(make(wrong), vp_spp, seed=13, device=device, type="volpath")
     with pytest.raises(AssertionError):
         assert_same_image(bad, bd)
+
+
+# ---- shadow rays through null boundaries aimed at their target
+def _slab_box(dim=1.0):
+    """The Cornell box (max_depth 2) with an empty null slab just below its light (y in [0.85, 0.95]):
+    wall points near the ceiling reach the light by grazing shadow rays through the slab."""
+    sc = _box(32)
+    sc.integrator.type = "bdpt"
+    sc.integrator.max_depth = 2
+    m = np.diag([0.98, 0.05, 0.98, 1.0])
+    m[1, 3] = 0.9
+    sc.root.add_child(hg.Node("slab", kernel=shapes.cube(), transform=m, material=NULL))
+    if dim != 1.0:
+        light = sc.find("light")
+        light.emitter = hg.AreaEmitter(radiance=tuple(dim * np.array(light.emitter.radiance)))
+    return sc
+
+
+def _strategy(sc, st, seed, device):
+    s = hg.Session(sc, seed=seed, device=device)
+    s.set_strategy(*st)
+    s.render_pass(64)
+    return s.image().astype(np.float64), s.variance().astype(np.float64)
+
+
+def test_null_boundaries_do_not_block_grazing_shadow_rays(device):
+    # Direct light alone by next-event estimation, s = 1 (shadow rays from the walls through the slab
+    # to the light) and by light tracing, t = 1 (light paths through the slab, shadow rays to the
+    # camera): the same image. A shadow ray that kept its direction past the slab's offset origin ended
+    # 1.8e-4 higher, beyond the light's plane when grazing: about 12% of the s = 1 image went missing.
+    s1 = _strategy(_slab_box(), (1, 2), 1, device)
+    t1 = _strategy(_slab_box(), (2, 1), 2, device)
+    assert_same_image(s1, t1)
+    # negative control: light tracing of a 2% dimmer light
+    with pytest.raises(AssertionError):
+        assert_same_image(s1, _strategy(_slab_box(0.98), (2, 1), 2, device))

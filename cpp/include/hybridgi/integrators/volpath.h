@@ -75,6 +75,48 @@ HG_HD HG_INLINE bool shadow_transmittance(const SceneView& s, Ray r, i32 medium,
     return false;
 }
 
+// shadow_transmittance for a ray aimed at a point (finite r.tmax: the target r.o + r.d r.tmax), that
+// re-aims at that target from each offset origin past a null boundary (Mitsuba's spawn_ray_to). Keeping
+// the direction instead moves the segment's end by the origin offset along the boundary's normal: on
+// a grazing shadow ray the end then passes the light's surface and the light blocks its own sample
+// (BDPT's s = 1 and t = 1 use this one; tests/test_bdpt_media.py, docs/media.md "BDPT").
+template <class Rng>
+HG_HD HG_INLINE bool shadow_transmittance_to(const SceneView& s, Ray r, i32 medium, u32 hero, Rng& rng, PathWeights& t,
+                                             u32* rays) {
+    if (!s.any_null && medium < 0) {
+        ++*rays;
+        return !trace_occluded(s, r);
+    }
+    const bool aimed = r.tmax != kInf;
+    const Vec3f target = aimed ? r.o + r.d * r.tmax : vec3(0.f);
+    for (u32 i = 0; i < kMaxNullCrossings; ++i) {
+        Hit h;
+        ++*rays;
+        const bool hit = trace_closest(s, r, &h);
+        if (medium >= 0) {
+            Ray seg = r;
+            seg.tmax = hit ? h.t : r.tmax;
+            transmittance(s.media, (u32)medium, seg, hero, rng, t);
+            if (is_black(t.beta)) return false;
+        }
+        if (!hit) return true;
+        const SurfaceHit sh = surface_at(s, r, h);
+        const MaterialRecord& mr = s.materials[sh.material];
+        if (!(mr.flags & kMaterialNull)) return false;
+        medium = medium_after(mr, sh.ng, r.d, medium);
+        const Vec3f o = offset_origin(sh, r.d);
+        if (aimed) {
+            const Vec3f e = target - o;
+            const float l = length(e);
+            if (!(l > 0.f) || !(dot(e, r.d) > 0.f)) return true;  // the boundary lies at the target
+            r.d = e / l;
+            r.tmax = l;
+        }
+        r.o = o;
+    }
+    return false;
+}
+
 // Next-event estimation from a medium scattering vertex p (phase function ph, wo = -ray.d), MIS
 // against phase sampling by pbrt-v4's r_u / r_l ratios (SampleLd).
 template <class Rng>
