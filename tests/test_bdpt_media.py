@@ -165,3 +165,19 @@ def test_null_boundaries_do_not_block_grazing_shadow_rays(device):
     # negative control: light tracing of a 2% dimmer light
     with pytest.raises(AssertionError):
         assert_same_image(s1, _strategy(_slab_box(0.98), (2, 1), 2, device))
+
+
+def test_volpath_next_event_estimation_passes_the_slab_like_light_tracing(device):
+    # The same scene under volpath (NEE with MIS against BSDF sampling, max_depth 2) against BDPT's
+    # light tracing alone: volpath's shadow rays are re-aimed past null boundaries too (volpath.h
+    # shadow_transmittance), so the slab must not dim the direct light near the ceiling.
+    sc = _slab_box()
+    sc.integrator.type = "volpath"
+    sc.integrator.hide_emitters = True  # light tracing (2, 1) has no paths that see the light itself
+    s = hg.Session(sc, seed=3, device=device)
+    s.render_pass(64)
+    vp = s.image().astype(np.float64), s.variance().astype(np.float64)
+    t1 = _strategy(_slab_box(), (2, 1), 2, device)
+    assert_same_image(vp, t1)
+    with pytest.raises(AssertionError):  # negative control: a 2% dimmer light
+        assert_same_image(vp, _strategy(_slab_box(0.98), (2, 1), 2, device))

@@ -223,7 +223,7 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
     u32 *q_cur = B.queue + a, *q_next = B.queue_next + a;
     u32 n = 0;
     // Media or null boundaries: shadow rays pass null surfaces and carry the transmittance of the
-    // media they cross (volpath.h shadow_transmittance_to); without either, the plain occlusion test.
+    // media they cross (volpath.h shadow_transmittance); without either, the plain occlusion test.
     const bool vol = scene.media.count > 0 || scene.any_null;
     const bool spectral = scene.media.count > 0;
 
@@ -241,7 +241,7 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
             rng.seed(it.key, it.key >> 17);
             PathWeights tw = path_weights_start();
             u32 rays = 0;
-            if (!shadow_transmittance_to(scene, it.ray, it.medium, it.hero, rng, tw, &rays)) return;
+            if (!shadow_transmittance(scene, it.ray, it.medium, it.hero, rng, tw, &rays)) return;
             // the strategy's one-sample spectral MIS estimate over RGB: f / p_hero / average(r_y r_z r_l)
             const Vec3f v = spectral ? it.value * tw.beta / average(it.r * tw.r_l) : it.value * tw.beta;
             if (!is_finite(v) || is_black(v)) return;

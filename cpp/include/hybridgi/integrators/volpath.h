@@ -44,45 +44,15 @@ HG_HD HG_INLINE i32 medium_after(const MaterialRecord& mr, Vec3f ng, Vec3f d, i3
 
 // A shadow ray's transmittance through every medium it crosses (pbrt-v4 SampleLd's loop): t gets
 // the factors T_ray, r_u, r_l of media/media.h `transmittance`; false if a surface that is not
-// null blocks it (or the estimate became zero).
+// null blocks it (or the estimate became zero). A ray aimed at a point (finite r.tmax: the target
+// r.o + r.d r.tmax) is re-aimed at that target from each offset origin past a null boundary
+// (Mitsuba's spawn_ray_to): keeping the direction would move the segment's end by the origin offset
+// along the boundary's normal, and on a grazing shadow ray the end then passes the light's surface,
+// so the light blocks its own sample (12% of the direct light lost under a null slab below the
+// Cornell box light; tests/test_bdpt_media.py, docs/media.md "BDPT").
 template <class Rng>
 HG_HD HG_INLINE bool shadow_transmittance(const SceneView& s, Ray r, i32 medium, u32 hero, Rng& rng, PathWeights& t,
                                           u32* rays) {
-    if (!s.any_null && medium < 0) {  // nothing to pass and nothing to attenuate: the path tracer's test
-        ++*rays;
-        return !trace_occluded(s, r);
-    }
-    for (u32 i = 0; i < kMaxNullCrossings; ++i) {
-        Hit h;
-        ++*rays;
-        const bool hit = trace_closest(s, r, &h);
-        if (medium >= 0) {
-            Ray seg = r;
-            seg.tmax = hit ? h.t : r.tmax;
-            transmittance(s.media, (u32)medium, seg, hero, rng, t);
-            if (is_black(t.beta)) return false;
-        }
-        if (!hit) return true;
-        const SurfaceHit sh = surface_at(s, r, h);
-        const MaterialRecord& mr = s.materials[sh.material];
-        if (!(mr.flags & kMaterialNull)) return false;
-        medium = medium_after(mr, sh.ng, r.d, medium);
-        const Vec3f o = offset_origin(sh, r.d);
-        r.tmax = r.tmax == kInf ? kInf : r.tmax - dot(o - r.o, r.d);
-        r.o = o;
-        if (!(r.tmax > 0.f)) return true;
-    }
-    return false;
-}
-
-// shadow_transmittance for a ray aimed at a point (finite r.tmax: the target r.o + r.d r.tmax), that
-// re-aims at that target from each offset origin past a null boundary (Mitsuba's spawn_ray_to). Keeping
-// the direction instead moves the segment's end by the origin offset along the boundary's normal: on
-// a grazing shadow ray the end then passes the light's surface and the light blocks its own sample
-// (BDPT's s = 1 and t = 1 use this one; tests/test_bdpt_media.py, docs/media.md "BDPT").
-template <class Rng>
-HG_HD HG_INLINE bool shadow_transmittance_to(const SceneView& s, Ray r, i32 medium, u32 hero, Rng& rng, PathWeights& t,
-                                             u32* rays) {
     if (!s.any_null && medium < 0) {
         ++*rays;
         return !trace_occluded(s, r);
