@@ -136,7 +136,7 @@ def test_parse_message_rejects_binary_and_offers_what_the_renderer_has():
 
 
 def test_available_integrators_are_the_scene_graphs():
-    assert available_integrators() == list(graph.INTEGRATORS) == ["raycast", "whitted", "path", "bdpt", "volpath"]
+    assert available_integrators() == list(graph.INTEGRATORS) == ["raycast", "whitted", "path", "bdpt", "volpath", "dvr"]
 
 
 def test_advance_animation_calls_the_scene_only_when_it_is_animated():
@@ -785,7 +785,7 @@ def test_integrator_depth_and_light_mode_controls(browser, viewer):
     engine, url = viewer
     page = open_page(browser, url)
     options = page.eval_on_selector_all("#integrator option", "os => os.map(o => o.value)")
-    assert options == available_integrators() == ["raycast", "whitted", "path", "bdpt", "volpath"]
+    assert options == available_integrators() == ["raycast", "whitted", "path", "bdpt", "volpath", "dvr"]
     means = {}
     for name in options:
         epoch = page.evaluate("hgViewer.state.epoch")

@@ -289,7 +289,8 @@ def cli(debug):
                    "Default: the scene's integrator.")
 @click.option("--integrator", type=click.Choice(INTEGRATORS), default=None,
               help="raycast (direct lighting, no secondary rays), whitted (direct + ideal reflection/refraction), "
-                   "path (path tracing), bdpt (bidirectional) or volpath (path tracing with participating media). "
+                   "path (path tracing), bdpt (bidirectional) volpath (path tracing with participating media) or dvr "
+                   "(direct volume rendering: emission-absorption along camera rays). "
                    "Default: the scene's integrator.")
 @click.option("--sampler", type=click.Choice(SAMPLERS), default=None,
               help="Random numbers: independent (PCG32) or sobol (Owen-scrambled Sobol points: less noise at the "
@@ -305,10 +306,21 @@ def cli(debug):
               help="Frames per second of --frames.")
 @click.option("--bvh-builder", type=click.Choice(BVH_BUILDERS), default=None,
               help="BVH builder (default: the scene's; binned on the CPU, ploc on CUDA).")
+@click.option("--tf", "tf", default=None, metavar="PRESET|FILE",
+              help="Volume files: the transfer function, a preset (bone, skin, mri, grayscale) or a 1-D image "
+                   "(.png/.exr) or a .json transfer-function object. Default: grayscale.")
+@click.option("--window", nargs=2, type=float, default=None, metavar="CENTRE WIDTH",
+              help="Volume files: the transfer function's window/level in data units. Default: the preset's.")
+@click.option("--opacity-scale", type=click.FloatRange(min=0), default=None,
+              help="Volume files: multiplies the transfer function's opacity.")
+@click.option("--step", type=click.FloatRange(1e-3, 1e3), default=None,
+              help="dvr integrator: ray-marching step in voxels (default 0.5).")
 def render(scene, output, spp, max_depth, width, height, seed, threads, device, direct, light_selection, integrator,
-           sampler, aov_out, lenient, frames, fps, bvh_builder):
+           sampler, aov_out, lenient, frames, fps, bvh_builder, tf, window, opacity_scale, step):
     """Render SCENE (.json, Mitsuba .xml, .gltf/.glb scene or .npz scene arrays, or a built-in scene:
-    cornell-box, fig8-down, fig8-up; default: the Cornell box)."""
+    cornell-box, fig8-down, fig8-up; default: the Cornell box), or a scalar volume (.nrrd, .nhdr,
+    .npy) by direct volume rendering (--integrator dvr, the default for volumes) or as a lit,
+    scattering medium (--integrator volpath) through the transfer function --tf."""
     frame_list = _parse_frames(frames) if frames is not None else None
     if output is None:
         stem = Path(scene).stem if scene else "cornell_box"
@@ -325,7 +337,16 @@ def render(scene, output, spp, max_depth, width, height, seed, threads, device, 
     import hybridgi
     from tqdm import tqdm
 
-    sc = _load(_load_scene, scene, lenient)
+    from .scenes.volume import is_volume_file
+    if scene is not None and is_volume_file(scene):
+        sc = _volume_scene(scene, tf, window, opacity_scale, integrator or "dvr")
+    else:
+        if tf is not None or window is not None or opacity_scale is not None:
+            raise UserError("--tf, --window and --opacity-scale apply to volume files (.nrrd, .nhdr, .npy); "
+                            f"{scene or 'the Cornell box'} is a scene (set a dvr medium's transfer_function there)")
+        sc = _load(_load_scene, scene, lenient)
+    if step is not None:
+        sc.integrator.step = step
     if width is not None:
         sc.camera.width = width
     if height is not None:
@@ -376,6 +397,37 @@ def render(scene, output, spp, max_depth, width, height, seed, threads, device, 
     if stop.requested:
         click.echo(f"{PROG}: interrupted: wrote the image after {done} of {spp} spp to {out}", err=True)
         click.get_current_context().exit(EXIT_INTERRUPTED)
+
+
+def _volume_scene(path: str, tf, window, opacity_scale, integrator: str):
+    """The scene `hybridgi render volume.nrrd --tf ...` renders (scenes/volume.py)."""
+    from .scene.transfer_functions import PRESETS, TransferFunction, transfer_function
+    from .scenes.volume import volume_scene
+    if not Path(path).is_file():
+        raise UserError(f"{path}: volume file not found")
+    what = "--tf"
+    if tf is None or tf in PRESETS:
+        t = TransferFunction(preset=tf or "grayscale", what=what)
+    elif tf.lower().endswith(".json"):
+        import json
+        try:
+            spec = json.loads(Path(tf).read_text())
+        except (OSError, ValueError) as e:
+            raise UserError(f"--tf {tf}: not a readable JSON transfer function ({e})") from None
+        t = transfer_function(spec, f"--tf {tf}", base=Path(tf).parent)
+    elif Path(tf).suffix.lower() in (".png", ".exr", ".jpg", ".hdr", ".pfm"):
+        t = TransferFunction(image=tf, what=f"--tf {tf}")
+    else:
+        raise UserError(f"--tf: {tf!r} is neither a preset ({', '.join(PRESETS)}) nor a .png/.exr/.json file")
+    if window is not None or opacity_scale is not None:
+        kw = {}
+        if window is not None:
+            kw["window"] = tuple(window)
+        if opacity_scale is not None:
+            kw["opacity_scale"] = opacity_scale
+        t = t.with_changes(**kw) if t.image is None else TransferFunction(points=t.points, window=kw.get(
+            "window", t.window), opacity_scale=kw.get("opacity_scale", t.opacity_scale), what=what)
+    return volume_scene(path, t, integrator=integrator)
 
 
 def _moment_channels(session) -> dict:
@@ -558,7 +610,16 @@ def view(scene, device, port, host, no_browser, width, height, threads, lenient)
         raise UserError("--host is empty (give an address such as 0.0.0.0, or leave it out for 127.0.0.1)")
     device = _resolve_device(device)
     _ctrl_c_stops()
-    sc = _load(_load_scene, scene, lenient)
+    from .scenes.volume import is_volume_file
+    if scene is not None and is_volume_file(scene):
+        sc = _volume_scene(scene, tf, window, opacity_scale, integrator or "dvr")
+    else:
+        if tf is not None or window is not None or opacity_scale is not None:
+            raise UserError("--tf, --window and --opacity-scale apply to volume files (.nrrd, .nhdr, .npy); "
+                            f"{scene or 'the Cornell box'} is a scene (set a dvr medium's transfer_function there)")
+        sc = _load(_load_scene, scene, lenient)
+    if step is not None:
+        sc.integrator.step = step
     if width is not None:
         sc.camera.width = width
     if height is not None:

@@ -329,7 +329,7 @@ class Session:
                 spp=spp, seed=self.seed, max_depth=depth, rr_depth=integ.rr_depth, threads=self.threads,
                 device=self.device, path_flags=flags, integrator=integ.type, light_length=integ.light_length,
                 eye_length=integ.eye_length, mis=integ.mis, strategy=self._strategy, aovs=integ.type == "raycast",
-                sampler=integ.sampler))
+                sampler=integ.sampler, step=integ.step))
         except (RuntimeError, ValueError) as e:
             raise _device_error(e) from None
         self._aov_type = integ.type

@@ -79,6 +79,7 @@ template <> struct Expect<std::string> { static constexpr const char* what = "a 
 template <> struct Expect<bool> { static constexpr const char* what = "a bool"; };
 template <> struct Expect<int32_t> { static constexpr const char* what = "an int32 integer"; };
 template <> struct Expect<uint32_t> { static constexpr const char* what = "a uint32 integer"; };
+template <> struct Expect<float> { static constexpr const char* what = "a number"; };
 template <> struct Expect<uint64_t> { static constexpr const char* what = "a uint64 integer"; };
 template <> struct Expect<std::pair<int32_t, int32_t>> { static constexpr const char* what = "a pair of integers"; };
 

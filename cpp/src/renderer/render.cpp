@@ -20,6 +20,7 @@ nb::dict Renderer::render_pass(nb::dict settings) {
     const std::optional<std::pair<i32, i32>> strategy = f.maybe<std::pair<i32, i32>>("strategy");
     const bool aovs = f.get<bool>("aovs", false);
     const std::string sampler = f.get<std::string>("sampler", "independent");
+    const float step = f.get<float>("step", 0.5f);
     f.done();
     // What the user sets (spp, depths, lengths, the strategy hook) Python checks, naming the
     // option (render.py, scene/graph.py, scene/integrators/); the core keeps the name lookups and the checks
@@ -38,6 +39,9 @@ nb::dict Renderer::render_pass(nb::dict settings) {
     ip.sampler = option_value(kSamplerOptions, sampler, "sampler");
     ip.max_depth = max_depth; ip.rr_depth = rr_depth; ip.light_length = light_length; ip.eye_length = eye_length;
     ip.flags = path_flags | mis_flag;
+    // Numerical safety: a dvr step that is not positive and finite would march forever or not at all.
+    require(step > 0.f && step < kInf, "step must be a positive number of voxels");
+    ip.step = step;
     if (ip.type == kIntegratorBdpt) {
         // Memory: the pipeline's vertex arrays hold max_depth + 1 vertices per path, and an eye subpath of no
         // vertex would leave its paths sharing one slot.

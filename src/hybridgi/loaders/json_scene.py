@@ -241,9 +241,12 @@ class _Builder:
         t = m.pop("type")
         ph = dict(m.pop("phase", {}))
         phase = Phase(ph.pop("type", "isotropic"), **ph)
-        for k in ("density", "albedo", "emission"):
+        for k in ("density", "albedo", "emission", "scalars"):
             if isinstance(m.get(k), str):
                 m[k] = self.base / m[k]
+        tf = m.get("transfer_function")
+        if isinstance(tf, dict) and isinstance(tf.get("image"), str):  # dvr: a 1-D image beside the scene
+            m["transfer_function"] = {**tf, "image": self.base / tf["image"]}
         return Medium(t, phase=phase, name=name, **m)
 
     def medium_ref(self, path, name):

@@ -310,6 +310,8 @@ class Integrator:
     moment: also keep the per-pixel moments of the samples (Mitsuba's `moment` integrator
     around this one): Session.moments(), and extra channels in the EXR `hybridgi render`
     writes; the image itself is unchanged.
+    step: dvr only, the ray-marching step in voxels of each medium's grid (default half a
+    voxel; docs/integrators.md, "Direct volume rendering").
 
     Fields are checked when set, so `scene.integrator.type = "bdpt"` fails at once
     with a clear message on a bad value."""
@@ -326,6 +328,7 @@ class Integrator:
     hide_emitters: bool = False
     sampler: str = "independent"
     moment: bool = False
+    step: float = 0.5
 
     def __setattr__(self, name, value):
         if name == "type":
@@ -356,10 +359,15 @@ class Integrator:
                 raise SceneError(f"integrator sampler must be one of {', '.join(SAMPLERS)}, got {value!r}")
         elif name == "mis":
             choice(value, MIS_HEURISTICS, "integrator mis")
+        elif name == "step":
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)) \
+                    or not np.isfinite(value) or not 1e-3 <= value <= 1e3:
+                raise SceneError(f"integrator step must be a number of voxels in [0.001, 1000], got {value!r}")
+            value = float(value)
         else:
             raise SceneError(f"Integrator has no field {name!r} (fields: type, max_depth, rr_depth, absorption, "
                              f"direct, light_selection, light_length, eye_length, mis, hide_emitters, sampler, "
-                             f"moment)")
+                             f"moment, step)")
         object.__setattr__(self, name, value)
 
     def __post_init__(self):
@@ -374,7 +382,7 @@ class Integrator:
                 "absorption": self.absorption, "direct": self.direct, "light_selection": self.light_selection,
                 "light_length": self.light_length,
                 "eye_length": self.eye_length, "mis": self.mis, "hide_emitters": self.hide_emitters,
-                "sampler": self.sampler, "moment": self.moment}
+                "sampler": self.sampler, "moment": self.moment, "step": self.step}
 
 
 @dataclass

@@ -102,6 +102,8 @@ class RenderEngine:
         self.settings = {"integrator": integ.type, "max_depth": integ.max_depth, "direct": integ.direct,
                          "sampler": integ.sampler, "scale": 1.0, "max_spp": 0}
         self.display = {"exposure": 0.0, "tonemap": "linear", "format": "jpeg"}
+        self._hidden: dict = {}  # id(node) -> its dvr medium while the volume is toggled off
+        self.volume = self._volume_state()  # the transfer function's state (None: no dvr medium)
         self.paused = False
         self.animating = False
         # scene animation: time scale (1 = real time); turntable: radians per second
@@ -181,7 +183,7 @@ class RenderEngine:
         return {
             "type": "state", "scene": self.scene.name, "device": self.device,
             "integrators": list(self.integrators), "tonemaps": list(TONEMAPS), "formats": list(FORMATS),
-            "settings": dict(self.settings), "display": dict(self.display),
+            "settings": dict(self.settings), "display": dict(self.display), "volume": self.volume,
             "paused": self.paused, "animating": self.animating, "anim_speed": self.anim_speed,
             "scene_animation": scene_has_animation(self.scene), "epoch": self.epoch,
             "width": cam.width, "height": cam.height, "base_width": self.base_size[0],
@@ -244,6 +246,8 @@ class RenderEngine:
         if t == "display":
             self.display.update({k: v for k, v in msg.items() if k in self.display})
             return False, True
+        if t == "volume":
+            return self._apply_volume(msg), False
         if t == "pause":
             self.paused = True
         elif t == "resume":
@@ -257,6 +261,60 @@ class RenderEngine:
                 self._anim_clock = time.perf_counter()
             self.animating = msg["play"]
         return False, False
+
+    def _volumes(self) -> list:
+        """(node, dvr medium) of every node whose interior is a dvr medium (hidden ones included)."""
+        found = []
+        for n in (self.scene.nodes() if hasattr(self.scene, "nodes") else []):
+            m = self._hidden.get(id(n), n.interior)
+            if m is not None and m.type == "dvr":
+                found.append((n, m))
+        return found
+
+    def _apply_volume(self, msg: dict) -> bool:
+        """A transfer-function edit or the volume toggled: each dvr medium is replaced by a copy with
+        the new transfer function (its normalised grid and brick ranges reused: only the table and
+        the majorants are recomputed, scene/media/dvr.py) or set to vacuum while hidden."""
+        import copy
+        vols = self._volumes()
+        if not vols:
+            raise ProtocolError("volume: the scene has no dvr medium")
+        for node, med in vols:
+            tf = med.params["transfer_function"]
+            kw = {}
+            if "preset" in msg:
+                kw["preset"] = msg["preset"]
+            if "opacity_scale" in msg:
+                kw["opacity_scale"] = msg["opacity_scale"]
+            if "window_centre" in msg or "window_width" in msg:
+                c, w = tf.resolved_window(med.params["lo"], med.params["hi"])
+                kw["window"] = (msg.get("window_centre", c), msg.get("window_width", w))
+            if kw:
+                try:
+                    tf = tf.with_changes(**kw)
+                except SceneError as e:
+                    raise ProtocolError(f"volume: {e}") from None
+                med = copy.copy(med)
+                med.params = {**med.params, "transfer_function": tf}
+            visible = msg.get("visible", id(node) not in self._hidden)
+            if visible:
+                self._hidden.pop(id(node), None)
+                self.scene.set_media(node, med, node.exterior)
+            else:
+                self._hidden[id(node)] = med
+                self.scene.set_media(node, None, node.exterior)
+        self.volume = self._volume_state()
+        return True
+
+    def _volume_state(self) -> dict | None:
+        vols = self._volumes()
+        if not vols:
+            return None
+        node, med = vols[0]
+        tf = med.params["transfer_function"]
+        c, w = tf.resolved_window(med.params["lo"], med.params["hi"])
+        return {"preset": tf.preset, "opacity_scale": tf.opacity_scale, "window_centre": c, "window_width": w,
+                "visible": id(node) not in self._hidden, "range": [med.params["lo"], med.params["hi"]]}
 
     def _encode_and_publish(self, img, stats: dict) -> None:
         t0 = time.perf_counter()

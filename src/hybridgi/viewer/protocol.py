@@ -11,6 +11,7 @@ import json
 import math
 
 from ..scene.graph import SAMPLERS  # the integrator's own list, so the two cannot drift
+from ..scene.transfer_functions import PRESETS  # the transfer functions' presets (dvr media)
 
 MAX_MESSAGE_BYTES = 4096      # the longest valid message (a full camera) is ~600 bytes
 MAX_ID = 2**31 - 1
@@ -46,6 +47,11 @@ MESSAGES: dict[str, tuple[dict, int]] = {
     "reset": ({}, 0),
     "animate": ({"play": ("bool", True), "speed": ("number", -10.0, 10.0, False)}, 0),
     "state": ({}, 0),
+    # dvr media (docs/media.md, "Direct volume rendering"): transfer-function preset, opacity scale,
+    # window/level in data units, and the volume shown or hidden
+    "volume": ({"preset": ("enum", tuple(PRESETS), False), "opacity_scale": ("number", 0.0, 1e3, False),
+                "window_centre": ("number", -1e9, 1e9, False), "window_width": ("number", 1e-9, 1e9, False),
+                "visible": ("bool", False)}, 1),
 }
 
 

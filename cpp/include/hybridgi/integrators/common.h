@@ -27,6 +27,7 @@ struct IntegratorParams {
     i32 eye_length;    // BDPT: most eye-subpath vertices t, the camera included
     i32 strategy_s, strategy_t;  // with kBdptNoMis
     u32 sampler;       // SamplerType (core/sampler.h)
+    float step;        // dvr: ray-marching step in voxels of each medium's grid (integrators/dvr.h)
 };
 
 // One camera sample's arbitrary outputs (ray casting): what the primary ray hit.
