@@ -239,7 +239,7 @@ def _reference(sc, med, tf, opacity_factor=1.0, steps=3000):
     tx, ty = camera_tangents(cam)
     m = np.asarray(cam.to_world, np.float64)
     u = (np.arange(W * SUB) + 0.5) / (W * SUB) * 2 - 1
-    x, y = np.meshgrid(u * tx, -u * ty)
+    x, y = np.meshgrid(-u * tx, -u * ty)  # film x left to right is local -x, rows top down local -y (perspective.h)
     d_cam = np.stack([x, y, np.ones_like(x)], -1).reshape(-1, 3)
     d = d_cam @ m[:3, :3].T
     d /= np.linalg.norm(d, axis=1, keepdims=True)
@@ -414,3 +414,35 @@ def test_viewer_volume_messages():
     assert node.interior.params["transfer_function"].preset == "bone" and eng.volume["visible"]
     with pytest.raises(ProtocolError, match="no dvr medium"):
         RenderEngine(hg.cornell_box(), threads=1)._apply(parse_message('{"type":"volume","opacity_scale":1}'))
+
+
+def test_json_dvr_medium(tmp_path):
+    import json
+    s, _tf = random_volume(seed=6)
+    np.save(tmp_path / "vol.npy", s.astype(np.float32))
+    d = {"version": 1, "camera": {"width": 8, "height": 8, "to_world": [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, -4],
+                                                                          [0, 0, 0, 1]]},
+         "integrator": {"type": "dvr", "step": 0.5},
+         "media": {"ct": {"type": "dvr", "scalars": "vol.npy", "to_world": CUBE_TO_WORLD.tolist(),
+                          "transfer_function": {"preset": "bone", "window": [120, 100], "opacity_scale": 2}}},
+         "materials": {"boundary": {"type": "bsdf", "components": [{"type": "null"}]}},
+         "kernels": {"box": {"type": "cube"}},
+         "nodes": [{"name": "box", "kernel": "box", "material": "boundary", "interior": "ct"}]}
+    p = tmp_path / "s.json"
+    p.write_text(json.dumps(d))
+    sc = hg.load_file(p)
+    med = sc.find("box").interior
+    tf = med.params["transfer_function"]
+    assert med.type == "dvr" and tf.preset == "bone" and tf.window == (120.0, 100.0) and tf.opacity_scale == 2.0
+    assert sc.integrator.type == "dvr" and sc.integrator.step == 0.5
+    img = hg.render(sc, spp=2, seed=1)
+    assert np.all(np.isfinite(img)) and img.max() > 0
+    for patch, msg in [(lambda d: d["media"]["ct"].update(transfer_function={"preset": "bones"}), "unknown preset"),
+                       (lambda d: d["media"]["ct"].update(transfer_function={"colour": 1}), "unknown field"),
+                       (lambda d: d["integrator"].update(step=0), r"\$\.integrator"),
+                       (lambda d: d["media"]["ct"].update(scalars="none.npy"), "file not found")]:
+        bad = json.loads(json.dumps(d))
+        patch(bad)
+        p.write_text(json.dumps(bad))
+        with pytest.raises(hg.SceneError, match=msg):
+            hg.load_file(p)
