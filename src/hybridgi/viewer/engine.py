@@ -313,7 +313,8 @@ class RenderEngine:
         node, med = vols[0]
         tf = med.params["transfer_function"]
         c, w = tf.resolved_window(med.params["lo"], med.params["hi"])
-        return {"preset": tf.preset, "opacity_scale": tf.opacity_scale, "window_centre": c, "window_width": w,
+        from ..scene.transfer_functions import PRESETS
+        return {"presets": list(PRESETS), "preset": tf.preset, "opacity_scale": tf.opacity_scale, "window_centre": c, "window_width": w,
                 "visible": id(node) not in self._hidden, "range": [med.params["lo"], med.params["hi"]]}
 
     def _encode_and_publish(self, img, stats: dict) -> None:

@@ -136,6 +136,16 @@
     setValue($("format"), s.display.format);
     $("pause").textContent = s.paused ? "Resume" : "Pause";
     $("animate").textContent = s.animating ? "Pause animation" : (s.scene_animation ? "Play animation" : "Play turntable");
+    const v = s.volume;  // dvr media only (docs/viewer.md, "volume")
+    $("volume").hidden = !v;
+    if (v) {
+      fillSelect($("tf_preset"), v.presets);
+      setValue($("tf_preset"), v.preset === null ? "" : v.preset);
+      setValue($("tf_opacity"), v.opacity_scale);
+      setValue($("tf_centre"), Number(v.window_centre.toPrecision(6)));
+      setValue($("tf_width"), Number(v.window_width.toPrecision(6)));
+      $("tf_visible").checked = v.visible;
+    }
     $("save_exr").href = "download/image.exr" + query;
     $("save_png").href = "download/image.png" + query;
   }
@@ -143,6 +153,11 @@
   const num = (el) => (el.value.trim() === "" ? null : Number(el.value));  // the server checks the value
   $("integrator").addEventListener("change", (e) => send({ type: "settings", integrator: e.target.value }));
   $("direct").addEventListener("change", (e) => send({ type: "settings", direct: e.target.value }));
+  $("tf_preset").addEventListener("change", (e) => send({ type: "volume", preset: e.target.value }));
+  $("tf_opacity").addEventListener("change", (e) => send({ type: "volume", opacity_scale: num(e.target) }));
+  $("tf_centre").addEventListener("change", (e) => send({ type: "volume", window_centre: num(e.target) }));
+  $("tf_width").addEventListener("change", (e) => send({ type: "volume", window_width: num(e.target) }));
+  $("tf_visible").addEventListener("change", (e) => send({ type: "volume", visible: e.target.checked }));
   $("sampler").addEventListener("change", (e) => send({ type: "settings", sampler: e.target.value }));
   $("max_depth").addEventListener("change", (e) => send({ type: "settings", max_depth: num(e.target) }));
   $("scale").addEventListener("change", (e) => send({ type: "settings", scale: Number(e.target.value) }));
