@@ -232,34 +232,39 @@ def _dvr_scene(s, tf, step=0.25, integrator="dvr", env=None, **kw):
     return hg.Scene(root, camera=cam, integrator=hg.Integrator(type=integrator, step=step, max_depth=-1)), med
 
 
-def _reference(sc, med, tf, opacity_factor=1.0, steps=3000):
-    """Pixel means (over SUB x SUB rays each) of the emission-absorption integral
-    int T q dt, q = opacity * colour (emission scale 1), by the trapezoid rule in float64."""
+def _reference(sc, med, tf, opacity_factor=1.0, steps=3000, chunk=192):
+    """Pixel means (over SUB x SUB rays each) of the emission-absorption integral int T q dt,
+    q = opacity * colour (emission scale 1), by the trapezoid rule in float64; and of the
+    transmittance through the volume (what reaches an environment behind it), and the pixels whose
+    rays meet the volume's box."""
     cam = sc.camera
     tx, ty = camera_tangents(cam)
     m = np.asarray(cam.to_world, np.float64)
     u = (np.arange(W * SUB) + 0.5) / (W * SUB) * 2 - 1
     x, y = np.meshgrid(-u * tx, -u * ty)  # film x left to right is local -x, rows top down local -y (perspective.h)
-    d_cam = np.stack([x, y, np.ones_like(x)], -1).reshape(-1, 3)
-    d = d_cam @ m[:3, :3].T
+    d = np.stack([x, y, np.ones_like(x)], -1).reshape(-1, 3) @ m[:3, :3].T
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     o = m[:3, 3]
-    # the chord through [-1, 1]^3
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore"):  # the chord through [-1, 1]^3
         ta, tb = (-1 - o) / d, (1 - o) / d
     t0 = np.maximum(np.minimum(ta, tb).max(axis=1), 0)
-    t1 = np.maximum(ta, tb).min(axis=1)
-    L = np.zeros((len(d), 3))
-    hitm = t1 > t0
-    for k in np.nonzero(hitm)[0]:
-        t = np.linspace(t0[k], t1[k], steps)
-        q = (o + t[:, None] * d[k] + 1) / 2
-        op, col = model(med.params, tf, np.clip(q, 0, 1))
-        op = op * opacity_factor
-        tau = np.concatenate([[0.0], np.cumsum(0.5 * (op[1:] + op[:-1]) * np.diff(t))])
-        f = np.exp(-tau)[:, None] * op[:, None] * col
-        L[k] = (0.5 * (f[1:] + f[:-1]) * np.diff(t)[:, None]).sum(axis=0)
-    return L.reshape(W, SUB, W, SUB, 3).mean(axis=(1, 3)), hitm.reshape(W, SUB, W, SUB).any(axis=(1, 3))
+    t1 = np.maximum(np.maximum(ta, tb).min(axis=1), t0)
+    L, Tr = np.zeros((len(d), 3)), np.ones(len(d))
+    s = np.linspace(0.0, 1.0, steps)
+    for k in range(0, len(d), chunk):
+        sl = slice(k, k + chunk)
+        t = t0[sl, None] + (t1 - t0)[sl, None] * s  # (n, steps)
+        q = (o + t[..., None] * d[sl, None, :] + 1) / 2
+        op, col = model(med.params, tf, np.clip(q.reshape(-1, 3), 0, 1))
+        op = op.reshape(t.shape) * opacity_factor
+        col = col.reshape(*t.shape, 3)
+        dt = np.diff(t, axis=1)
+        tau = np.concatenate([np.zeros((t.shape[0], 1)), np.cumsum(0.5 * (op[:, 1:] + op[:, :-1]) * dt, axis=1)], axis=1)
+        f = np.exp(-tau)[..., None] * op[..., None] * col
+        L[sl] = (0.5 * (f[:, 1:] + f[:, :-1]) * dt[..., None]).sum(axis=1)
+        Tr[sl] = np.exp(-tau[:, -1])
+    mean = lambda a: a.reshape(W, SUB, W, SUB, *a.shape[1:]).mean(axis=(1, 3))
+    return mean(L), (t1 > t0).reshape(W, SUB, W, SUB).any(axis=(1, 3)), mean(Tr)
 
 
 def _check_orientation(sc):
@@ -277,40 +282,56 @@ def test_dvr_matches_a_float64_emission_absorption_quadrature(device):
     sess.render_pass(spp)
     img = sess.image().astype(np.float64)
     var = sess.variance().astype(np.float64)
-    ref, hit = _reference(sc, med, tf)
+    ref, hit, _ = _reference(sc, med, tf)
     assert hit.sum() > W * W // 3 and ref[hit].max() > 0.1
-    # tolerance: the pixel estimate's standard error plus the step's quadrature bias. Jittered
-    # midpoint marching with h = 0.25 voxel: the bias per unit optical depth is O(h^2 tau'') and was
-    # measured below 0.2% of the pixel value (steps 0.25 vs 0.0625); 0.5% leaves margin.
-    tol = 5 * np.sqrt(var / spp) + 5e-3 * ref + 1e-4
-    err = np.abs(img - ref)
-    assert np.all(err[hit] <= tol[hit]), (err / np.maximum(ref, 1e-6))[hit].max()
     assert np.all(img[~hit] == 0.0)
-    # negative control: the reference with the opacity 2% higher (and lower) is rejected
+    # Tolerance: the noise of the pixel means (jitter and pixel footprint) plus the step's quadrature
+    # bias. Jittered marching converges as O(h^2): on this grid the image's summed relative error was
+    # -1.8%, -0.26%, -0.08%, -0.04%, -0.035% at steps 2, 1, 0.5, 0.25, 0.125 voxels (1024 spp; the
+    # floor is the 4 x 4-ray reference's own), so BIAS = 0.2% bounds it at h = 0.25.
+    BIAS = 2e-3
+    z = (img - ref)[hit] / np.sqrt(var[hit] + (BIAS * ref[hit]) ** 2 + 1e-12)
+    assert np.abs(z).max() < 5, np.abs(z).max()  # per pixel (144 pixels x 3 channels)
+
+    def summed(r):  # the whole image's relative error and its standard error
+        return (img - r)[hit].sum() / r[hit].sum(), np.sqrt(var[hit].sum()) / r[hit].sum()
+
+    e, se = summed(ref)
+    assert abs(e) < BIAS + 4 * se, (e, se)
+    # negative control: the opacity 2% higher or lower (about 0.55% in the image) is rejected
     for factor in (1.02, 0.98):
-        wrong, _ = _reference(sc, med, tf, opacity_factor=factor)
-        assert np.mean(np.abs(img - wrong)[hit] > tol[hit]) > 0.2, factor
+        e, se = summed(_reference(sc, med, tf, opacity_factor=factor)[0])
+        assert abs(e) > BIAS + 4 * se, (factor, e, se)
 
 
-def test_dvr_step_converges_and_surfaces_behind_are_lit(device):
-    # Halving the step changes the converged image by less than the test tolerance; a diffuse floor
-    # behind the volume under a constant environment is seen attenuated by the volume (its
-    # environment light passes the null box and is attenuated too).
+def test_dvr_surfaces_and_environment_behind(device):
+    # A constant environment of radiance 1 behind the volume (its light passes the null box) adds the
+    # volume's transmittance: pixel = int T q dt + T(end), against the float64 quadrature; negative
+    # control: the transmitted part 2% higher or lower is rejected. Step 1 voxel vs 0.25 agree within
+    # the measured bias (0.26% of the image at step 1).
     s, tf = random_volume(seed=2)
-    a, _ = _dvr_scene(s, tf, step=1.0)
-    b, _ = _dvr_scene(s, tf, step=0.25)
-    ia = hg.Session(a, seed=1, device=device)
-    ia.render_pass(64)
-    ib = hg.Session(b, seed=1, device=device)
-    ib.render_pass(64)
-    x, y = ia.image().astype(np.float64), ib.image().astype(np.float64)
-    assert np.abs(x - y).max() < 0.02 * max(y.max(), 1e-3)
-    # the environment behind, attenuated
-    c, _ = _dvr_scene(s, tf, env=1.0)
-    ic = hg.Session(c, seed=1, device=device)
-    ic.render_pass(64)
-    z = ic.image().astype(np.float64)
-    assert np.all(z >= y - 1e-6) and z.max() <= 1.0 + y.max() + 1e-3 and (z - y).min() < 0.9
+    sc, med = _dvr_scene(s, tf, env=1.0, step=0.5)
+    sess = hg.Session(sc, seed=1, device=device)
+    sess.render_pass(256)
+    img, var = sess.image().astype(np.float64), sess.variance().astype(np.float64)
+    L, hit, Tr = _reference(sc, med, tf)
+    ref = L + Tr[..., None]
+    BIAS = 2e-3
+    z = (img - ref) / np.sqrt(var + (BIAS * ref) ** 2 + 1e-12)
+    assert np.abs(z).max() < 5, np.abs(z).max()
+    assert np.all(img[~hit] == 1.0)
+    e = (img - ref)[hit].sum() / ref[hit].sum()
+    se = np.sqrt(var[hit].sum()) / ref[hit].sum()
+    assert abs(e) < BIAS + 4 * se, (e, se)
+    for f in (0.98, 1.02):  # negative control: the transmitted environment 2% off
+        wrong = L + f * Tr[..., None]
+        e = (img - wrong)[hit].sum() / wrong[hit].sum()
+        assert abs(e) > BIAS + 4 * se, (f, e, se)
+    coarse, _ = _dvr_scene(s, tf, env=1.0, step=1.0)
+    sc1 = hg.Session(coarse, seed=1, device=device)
+    sc1.render_pass(256)
+    d = (sc1.image().astype(np.float64) - img)[hit].sum() / img[hit].sum()
+    assert abs(d) < 5e-3, d
 
 
 # ----------------------------------------------------------------------------- lit DVR
