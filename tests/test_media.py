@@ -147,7 +147,7 @@ def test_ray_crosses_the_test_box():
 # ----------------------------------------------------------------------------- registries
 def test_medium_registry_matches_the_core():
     core = core_tables()["media"]
-    assert list(MEDIUM_TYPES) == sorted(core, key=core.get) == ["homogeneous", "heterogeneous"]
+    assert list(MEDIUM_TYPES) == sorted(core, key=core.get) == ["homogeneous", "heterogeneous", "dvr"]
     for name in ("MediumRecord", "PhaseRecord"):
         size, fields = core_tables()[name]
         assert size == (192 if name == "MediumRecord" else 16) and fields
@@ -156,7 +156,8 @@ def test_medium_registry_matches_the_core():
     assert sorted(payloads) == sorted(core)
     room = dict((f[0], f[3]) for f in core_tables()["MediumRecord"][1])["payload"] * 4
     for name, (size, fields) in payloads.items():
-        assert 0 < size <= room and {f[0] for f in fields} >= {"sigma_t"}, name
+        own = {"table_offset"} if name == "dvr" else {"sigma_t"}  # dvr: sigma_t from its transfer-function table
+        assert 0 < size <= room and {f[0] for f in fields} >= own, name
     assert "to_local" not in {f[0] for f in payloads["homogeneous"][1]}
 
 

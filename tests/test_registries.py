@@ -80,7 +80,7 @@ def test_shape_and_integrator_registries_match_the_core():
         k = cls.__new__(cls)
         assert getattr(k, "core_type", name) in core_shapes or name in core_shapes, name
     core = record_dtypes()["integrators"]
-    assert list(INTEGRATOR_TYPES) == sorted(core, key=core.get) == ["raycast", "whitted", "path", "bdpt", "volpath"]
+    assert list(INTEGRATOR_TYPES) == sorted(core, key=core.get) == ["raycast", "whitted", "path", "bdpt", "volpath", "dvr"]
     lights = record_dtypes()["lights"]
     consts = record_dtypes()["constants"]
     assert all(consts["LIGHT_" + n.upper()] == t for n, t in lights.items())

@@ -115,7 +115,7 @@ def test_spp_checked_before_the_core():
     ("mis", "veach", "integrator mis must be 'power' or 'balance', got 'veach'"),
     ("light_selection", "area", "integrator light_selection must be 'uniform' or 'power', got 'area'"),
     ("sampler", "halton", "integrator sampler must be one of independent, sobol, got 'halton'"),
-    ("type", "photon", "integrator type must be one of raycast, whitted, path, bdpt, volpath, got 'photon'"),
+    ("type", "photon", "integrator type must be one of raycast, whitted, path, bdpt, volpath, dvr, got 'photon'"),
 ])
 def test_integrator_fields_checked_when_set(field, value, message):
     s = _session(_scene("bdpt", max_depth=5))
