@@ -611,15 +611,10 @@ def view(scene, device, port, host, no_browser, width, height, threads, lenient)
     device = _resolve_device(device)
     _ctrl_c_stops()
     from .scenes.volume import is_volume_file
-    if scene is not None and is_volume_file(scene):
-        sc = _volume_scene(scene, tf, window, opacity_scale, integrator or "dvr")
+    if scene is not None and is_volume_file(scene):  # a volume: DVR, transfer function from the page
+        sc = _volume_scene(scene, None, None, None, "dvr")
     else:
-        if tf is not None or window is not None or opacity_scale is not None:
-            raise UserError("--tf, --window and --opacity-scale apply to volume files (.nrrd, .nhdr, .npy); "
-                            f"{scene or 'the Cornell box'} is a scene (set a dvr medium's transfer_function there)")
         sc = _load(_load_scene, scene, lenient)
-    if step is not None:
-        sc.integrator.step = step
     if width is not None:
         sc.camera.width = width
     if height is not None:
