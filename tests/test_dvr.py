@@ -467,3 +467,36 @@ def test_json_dvr_medium(tmp_path):
         p.write_text(json.dumps(bad))
         with pytest.raises(hg.SceneError, match=msg):
             hg.load_file(p)
+
+
+def test_viewer_page_volume_panel():
+    """The page's Volume panel (headless Chromium, as tests/test_viewer.py) changes the transfer
+    function and hides the volume."""
+    pytest.importorskip("playwright")
+    from test_viewer import CHROMIUM, open_page, wait_until
+    from hybridgi.viewer.engine import RenderEngine
+    from hybridgi.viewer.server import ViewerServer
+    import os
+    from playwright.sync_api import sync_playwright
+    if not os.path.exists(CHROMIUM):
+        pytest.skip(f"Debian's chromium is not installed at {CHROMIUM}")
+    s, _tf = random_volume(seed=1)
+    engine = RenderEngine(volume_scene(s, "grayscale", width=16, height=16), threads=1)
+    server = ViewerServer(engine)
+    url = server.start_in_thread()
+    try:
+        with sync_playwright() as p:
+            b = p.chromium.launch(executable_path=CHROMIUM, headless=True)
+            page = open_page(b, url)
+            assert page.is_visible("#volume")
+            page.fill("#tf_opacity", "0.5")
+            page.dispatch_event("#tf_opacity", "change")
+            wait_until(lambda: engine.volume["opacity_scale"] == 0.5, what="the opacity scale")
+            page.select_option("#tf_preset", "bone")
+            wait_until(lambda: engine.volume["preset"] == "bone", what="the preset")
+            page.uncheck("#tf_visible")
+            wait_until(lambda: engine.volume["visible"] is False, what="the volume hidden")
+            assert not page.js_errors, page.js_errors
+            b.close()
+    finally:
+        server.stop_thread()
