@@ -66,12 +66,12 @@ def assert_same_image(a, b, block=4):
 # ---------------------------------------------------------------- selection and validation
 def test_integrator_names_and_field_checks():
     # CPU only: the checks run on the host before any backend is involved.
-    assert INTEGRATORS == ("raycast", "whitted", "path", "bdpt", "volpath")
+    assert INTEGRATORS == ("raycast", "whitted", "path", "bdpt", "volpath", "dvr")
     i = hg.Integrator()
     assert i.type == "path"
     for t in INTEGRATORS:
         i.type = t
-    with pytest.raises(SceneError, match="integrator type must be one of raycast, whitted, path, bdpt, volpath, got 'bpt'"):
+    with pytest.raises(SceneError, match="integrator type must be one of raycast, whitted, path, bdpt, volpath, dvr, got 'bpt'"):
         i.type = "bpt"
     with pytest.raises(SceneError, match="integrator mis must be 'power' or 'balance'"):
         hg.Integrator(mis="cutoff")
@@ -115,7 +115,7 @@ def test_json_scene_selects_integrator(tmp_path):
     assert hg.load_file(tmp_path / "back.json").integrator == sc.integrator
     d["integrator"] = {"type": "bidir"}
     p.write_text(json.dumps(d))
-    with pytest.raises(SceneError, match=r'\$\.integrator\.type: expected one of "raycast", "whitted", "path", "bdpt", "volpath", got "bidir"'):
+    with pytest.raises(SceneError, match=r'\$\.integrator\.type: expected one of "raycast", "whitted", "path", "bdpt", "volpath", "dvr", got "bidir"'):
         hg.load_file(p)
     d["integrator"] = {"type": "bdpt", "max_depth": -1}
     p.write_text(json.dumps(d))
