@@ -66,7 +66,11 @@ HG_HD HG_INLINE void dvr_march(const MediumRecord& m, const float* data, Ray ray
         }
         if (max_component(st.T) < kDvrMinTransmittance) st.done = true;
     } else {
-        const float h = step * dvr_voxel_length(medium_payload<typename M::Payload>(m), ray.d);
+        const typename M::Payload q = medium_payload<typename M::Payload>(m);
+        const float h = step * dvr_voxel_length(q, ray.d);
+        Vec3f es = vec3(0.f);  // dvr media: the emission scale (zero unless emissive)
+        if constexpr (std::is_same_v<M, DvrMedium>)
+            if (m.flags & kMediumEmissive) es = Vec3f{q.emission_scale[0], q.emission_scale[1], q.emission_scale[2]};
         if (!(h > 0.f) || h == kInf) return;
         auto it = M::majorants(m, data, ray);
         MajorantSegment seg;
@@ -75,13 +79,24 @@ HG_HD HG_INLINE void dvr_march(const MediumRecord& m, const float* data, Ray ray
             for (float t = seg.t0; t < seg.t1;) {
                 const float w = minf(h, seg.t1 - t);
                 const Vec3f p = ray.o + ray.d * (t + jitter * w);
+                if constexpr (std::is_same_v<M, DvrMedium>) {
+                    // grey sigma_t: one exp per step, q / sigma_t = colour * emission scale
+                    const DvrSample ds = DvrMedium::classify(q, data, p);
+                    const float a = expf(-ds.opacity * w);
+                    st.L += st.T * ds.colour * es * (1.f - a);
+                    st.T *= a;
+                    if (max_component(st.T) < kDvrMinTransmittance) {
+                        st.done = true;
+                        break;
+                    }
+                    t += w;
+                    continue;
+                }
                 const MediumProperties mp = M::properties(m, data, p);
                 const Vec3f sig = mp.sigma_a + mp.sigma_s;
-                Vec3f q;
-                if constexpr (std::is_same_v<M, DvrMedium>) q = sig * mp.Le;
-                else q = mp.sigma_a * mp.Le;
+                const Vec3f src = mp.sigma_a * mp.Le;  // other media: their physical emission
                 const Vec3f a = exp_neg(sig, w);
-                for (int c = 0; c < 3; ++c) st.L[c] += st.T[c] * q[c] * (sig[c] > 0.f ? (1.f - a[c]) / sig[c] : w);
+                for (int c = 0; c < 3; ++c) st.L[c] += st.T[c] * src[c] * (sig[c] > 0.f ? (1.f - a[c]) / sig[c] : w);
                 st.T *= a;
                 if (max_component(st.T) < kDvrMinTransmittance) {
                     st.done = true;
