@@ -51,7 +51,7 @@ def test_render_pass_settings_checked_by_name():
 def test_unknown_integrator_is_an_error_in_the_core():
     # Python validates the type first (graph.Integrator); the core refuses one that slips past, never falling back.
     r = hg.Session(hg.cornell_box())._core
-    with pytest.raises(ValueError, match="integrator must be one of 'raycast', 'whitted', 'path', 'bdpt', 'volpath', got 'nope'"):
+    with pytest.raises(ValueError, match="integrator must be one of 'raycast', 'whitted', 'path', 'bdpt', 'volpath', 'dvr', got 'nope'"):
         r.render_pass(dict(spp=1, seed=0, max_depth=2, rr_depth=5, integrator="nope"))
     assert list(_core.record_layouts()["integrators"]) == list(hg.scene.graph.INTEGRATORS)
 

@@ -500,3 +500,10 @@ def test_viewer_page_volume_panel():
             b.close()
     finally:
         server.stop_thread()
+
+
+def test_integrator_step_is_checked():
+    assert hg.Integrator(type="dvr").step == 0.5
+    for bad in (0, -1, float("nan"), True, "half", 1e4):
+        with pytest.raises(SceneError, match="integrator step must be a number of voxels"):
+            hg.Integrator(type="dvr", step=bad)
