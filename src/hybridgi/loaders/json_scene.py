@@ -244,6 +244,8 @@ class _Builder:
         for k in ("density", "albedo", "emission", "scalars"):
             if isinstance(m.get(k), str):
                 m[k] = self.base / m[k]
+            elif isinstance(m.get(k), dict) and isinstance(m[k].get("file"), str):  # {"file", read options}
+                m[k] = {**m[k], "file": self.base / m[k]["file"]}
         tf = m.get("transfer_function")
         if isinstance(tf, dict) and isinstance(tf.get("image"), str):  # dvr: a 1-D image beside the scene
             m["transfer_function"] = {**tf, "image": self.base / tf["image"]}

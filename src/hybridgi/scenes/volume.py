@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..codecs.volume_files import READERS
 from ..math.transform import scale as scale_matrix, translate
 from ..scene.graph import Camera, Integrator, Material, Node, Scene
 from ..scene.lights.constant import ConstantLightKernel
@@ -16,7 +17,7 @@ from ..scene.media import Medium
 from ..scene.media.dvr import read_scalar_volume
 from ..scene.shapes import cube
 
-VOLUME_EXTS = (".nrrd", ".nhdr", ".npy", ".nii", ".nii.gz", ".nvdb", ".vdb")
+VOLUME_EXTS = tuple(e for e in READERS if e not in (".raw", ".raw.gz"))  # raw samples need a shape
 
 
 def is_volume_file(path) -> bool:

@@ -6,7 +6,6 @@ max opacity over the scalar range each brick's voxels reach, so transparent spac
 transfer function changes only the table and the majorants (`retabulate`)."""
 from __future__ import annotations
 
-import importlib
 from pathlib import Path
 
 import numpy as np
@@ -20,54 +19,14 @@ from .base import MediumType, register
 
 
 def read_scalar_volume(path, what: str) -> tuple[np.ndarray, np.ndarray]:
-    """(values (z, y, x) float32, to_world 4x4 of the grid's unit cube) of a volume file: through
-    codecs/volume_files.py `read_volume` where the package has it, else NRRD by pynrrd (its space
-    directions and origin give to_world; without them one unit per voxel) or a NumPy `.npy`."""
-    p = Path(path)
-    if not p.is_file():
-        raise SceneError(f"{what}: {p}: file not found")
-    try:  # the shared reader (NRRD, NIfTI, NanoVDB, VDB, npy), where present
-        reader = importlib.import_module("hybridgi.codecs.volume_files").read_volume
-    except (ImportError, AttributeError):
-        reader = None
-    if reader is not None:
-        v, m = reader(p)
-        return np.asarray(v, np.float32), np.asarray(m, np.float64)
-    ext = "".join(p.suffixes[-1:]).lower()
-    if ext == ".npy":
-        try:
-            a = np.load(p, allow_pickle=False)
-        except (OSError, ValueError) as e:
-            raise SceneError(f"{what}: {p}: not a readable .npy file ({e})") from None
-        if a.ndim != 3:
-            raise SceneError(f"{what}: {p}: expected a 3-D (z, y, x) array, got shape {a.shape}")
-        n = np.array(a.shape[::-1], np.float64)
-        return a.astype(np.float32), scale_matrix(n / n.max())
-    if ext in (".nrrd", ".nhdr"):
-        try:
-            import nrrd
-        except ImportError:
-            raise SceneError(f"{what}: reading {p.name} needs pynrrd (pip install pynrrd)") from None
-        try:
-            data, header = nrrd.read(str(p))  # pynrrd's default index order: (x, y, z), x fastest in the file
-        except Exception as e:  # pynrrd raises its NRRDError and numpy/IO errors on bad files
-            raise SceneError(f"{what}: {p}: not a readable NRRD file ({e})") from None
-        if data.ndim != 3:
-            raise SceneError(f"{what}: {p}: expected a 3-D scalar volume, got {data.ndim} dimensions")
-        vals = np.ascontiguousarray(np.transpose(data, (2, 1, 0)), np.float32)
-        n = np.array(data.shape, np.float64)  # x, y, z
-        dirs = header.get("space directions")
-        m = np.eye(4)
-        if dirs is not None and np.all(np.isfinite(np.asarray(dirs, np.float64))):
-            d = np.asarray(dirs, np.float64)  # rows: the step of each index axis in space
-            m[:3, :3] = (d * n[:, None]).T
-            org = np.asarray(header.get("space origin", np.zeros(3)), np.float64) - 0.5 * d.sum(axis=0)
-            m[:3, 3] = org
-        else:
-            m = scale_matrix(n)
-        # centre and fit into a unit-sized box for scenes built around it (cli.py keeps this one)
-        return vals, m
-    raise SceneError(f"{what}: {p}: unknown volume format {ext!r} (expected .nrrd, .nhdr or .npy)")
+    """(values (z, y, x) float32, to_world 4x4 of the grid's unit cube) of a one-channel volume file
+    (codecs/volume_files.py: NRRD, NIfTI, NanoVDB, VDB, npy/npz, Mitsuba .vol)."""
+    from ...codecs.volume_files import read_volume
+    try:
+        v = read_volume(path, channels=(1,))
+    except SceneError as e:
+        raise SceneError(f"{what}: {e}") from None
+    return np.asarray(v.values, np.float32), np.asarray(v.to_world, np.float64)
 
 
 def _range_max_table(op: np.ndarray) -> np.ndarray:
