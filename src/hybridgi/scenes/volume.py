@@ -17,7 +17,7 @@ from ..scene.media import Medium
 from ..scene.media.dvr import read_scalar_volume
 from ..scene.shapes import cube
 
-VOLUME_EXTS = tuple(e for e in READERS if e not in (".raw", ".raw.gz"))  # raw samples need a shape
+VOLUME_EXTS = tuple(e for e in READERS if e not in (".raw", ".raw.gz", ".npz"))  # raw needs a shape; .npz: scene arrays
 
 
 def is_volume_file(path) -> bool:
