@@ -23,9 +23,9 @@ SCENES = ROOT / "tests/data/mitsuba/media"
 OUT = ROOT / "tests/data/references"
 # per chunk; the scenes after grid_sphere are tests/test_volpath_refs.py's (issue #17's list of Mitsuba images)
 SPP = {"hg_sphere": 2048, "fog_glass": 1024, "grid_sphere": 1024,
-       "spot_absorb": 256, "mitsuba_grid": 256, "glass_box_env": 256, "nested": 256}
+       "spot_absorb": 256, "mitsuba_grid": 256, "glass_box_env": 256, "nested": 256, "nullbox_room": 512}
 CHUNKS = {"hg_sphere": 32, "fog_glass": 16, "grid_sphere": 16,  # those of the stored files (--chunks overrides)
-          "spot_absorb": 16, "mitsuba_grid": 32, "glass_box_env": 32, "nested": 16}
+          "spot_absorb": 16, "mitsuba_grid": 32, "glass_box_env": 32, "nested": 16, "nullbox_room": 16}
 SEED_BASE = {name: 70000 + 1000 * i for i, name in enumerate(SPP)}
 
 

@@ -27,12 +27,13 @@ from test_render import assert_matches_reference, compare_to_reference
 # Per scene: samples per pixel of our render (the references: 4096, 8192 for mitsuba_grid and glass_box_env,
 # whose controls need the most), and the pixels whose summed z is tested: those that see the medium, and for the
 # spot light the medium's shadow on the floor too.
-SPP = {"spot_absorb": 1024, "mitsuba_grid": 4096, "glass_box_env": 1024, "nested": 1024}
+SPP = {"spot_absorb": 1024, "mitsuba_grid": 4096, "glass_box_env": 1024, "nested": 1024, "nullbox_room": 1024}
 MASKS = {"spot_absorb": lambda sc: node_mask(sc.camera, sc.find("slab"))
          | shadow_mask(sc.camera, sc.find("slab"), (0.5, 3.2, 0.6)),  # spot_absorb.xml's spot position
          "mitsuba_grid": lambda sc: node_mask(sc.camera, sc.find("box")),
          "glass_box_env": lambda sc: node_mask(sc.camera, sc.find("glass")),
-         "nested": lambda sc: node_mask(sc.camera, sc.find("ball"))}
+         "nested": lambda sc: node_mask(sc.camera, sc.find("ball")),
+         "nullbox_room": lambda sc: node_mask(sc.camera, sc.find("smoke-box"))}
 
 
 def _render(name, device, params=None, edit=None):
@@ -105,6 +106,21 @@ def test_medium_in_a_dielectric_box_under_an_envmap_matches_mitsuba(device):
 @pytest.mark.parametrize("f", [0.98, 1.02])
 def test_glass_box_comparison_rejects_a_wrong_albedo(f, device):
     _rejected("glass_box_env", *_render("glass_box_env", device, edit=_scaled_albedo("glass", f)))
+
+
+# ---------------------------------------------------------------- a medium in a null cube in a closed room
+def test_medium_in_a_room_matches_mitsuba_without_medium_nee(device):
+    # Multiple scattering between the medium and the walls, NEE from medium vertices through the null cube
+    # to the light above it. Mitsuba's own NEE from medium vertices is 5-24% dark in this scene while
+    # hybridgi's volpath and BDPT agree within 1%, so the reference samples medium vertices' light by
+    # phase sampling only (sample_emitters false; nullbox_room.xml's comment).
+    _check("nullbox_room", *_render("nullbox_room", device))
+
+
+def test_nullbox_room_comparison_rejects_a_wrong_albedo(device):
+    # 5%, as for `nested`: in this multiply scattering medium 2% moves the summed z by only about 3 at these
+    # sample counts (measured -3.0 at 1024 spp, -3.4 at 4096: the 8192-spp reference's noise dominates)
+    _rejected("nullbox_room", *_render("nullbox_room", device, edit=_scaled_albedo("smoke-box", 0.95)))
 
 
 # ---------------------------------------------------------------- nested media

@@ -5,8 +5,9 @@
      each), Mitsuba is 3 to 10% darker in every band of 4 rows (z -2.3 to -7; worst in the top rows:
      the ceiling, lit only indirectly), while the light seen through the medium agrees (within 2%).
      Mitsuba is not self-consistent here: with <boolean name="sample_emitters" value="false"/> in the
-     medium its image is 2 to 10% brighter (up to 36% in the top rows). Which renderer is right is not
-     established yet. -->
+     medium its image is 2 to 10% brighter (up to 36% in the top rows), and then agrees with hybridgi's
+     volpath and BDPT, which agree with each other within 1%: Mitsuba's medium NEE is biased here
+     (docs/media.md, "Mitsuba references"; the test scene nullbox_room.xml). -->
 <scene version="3.0.0">
     <default name="spp" value="64"/>
     <default name="width" value="256"/>

@@ -1,8 +1,8 @@
 // Index-matched boundary (Mitsuba 3's `null` BSDF): light passes straight through, wi = -wo, with
-// weight 1 and no reflection. It marks the surface of a medium without changing the ray: the volpath
-// integrator skips such surfaces (kMaterialNull, not a scattering event, max_depth not counted) and
-// shadow rays pass them; other integrators see a delta transmission (a path vertex that continues
-// straight on).
+// weight 1 and no reflection. It marks the surface of a medium without changing the ray: volpath,
+// raycast, Whitted, BDPT and DVR skip such surfaces (kMaterialNull, not a scattering event, max_depth
+// not counted) and their shadow rays pass them; `path` (no media) sees a delta transmission (a path
+// vertex that continues straight on).
 #pragma once
 #include "component.h"
 
