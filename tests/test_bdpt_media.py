@@ -43,8 +43,8 @@ def _fog(sigma_t=1.0, albedo=0.8, g=0.3, **kw):
 # ---- the scenes: each builder takes a factor k that scales the quantity its negative control changes
 def fog_box(k=1.0):
     """The Cornell box's lower part (y < 0.42, the light 0.57 above it) filled with homogeneous fog
-    behind a null cube. (Not up to the light: volpath's shadow rays keep their direction past a null
-    boundary and miss grazing light samples there, see docs/media.md "BDPT" and the slab test below.)"""
+    behind a null cube, its top face 0.57 below the light (the grazing shadow rays past a null face
+    right under the light are the slab tests' case, below)."""
     sc = _box()
     m = np.diag([0.98, 0.7, 0.98, 1.0])
     m[1, 3] = -0.28
