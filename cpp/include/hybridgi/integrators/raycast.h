@@ -7,7 +7,7 @@
 // With media or null boundaries (issue #17; docs/integrators.md, "Ray casting"): volpath's
 // estimator (volpath.h) restricted to paths with at most one real vertex, found on the primary ray
 // by delta tracking (fast_media_segment): the medium's emission along the ray; at a scattering
-// collision single scattering of the lights by light sampling alone (medium_light_sampling), and
+// collision single scattering of the lights by light sampling alone (medium_direct_light, mis = false), and
 // the path ends; at the first non-null surface (reached with probability ~ its transmittance)
 // its emission and direct lighting with shadow rays attenuated by every medium and null boundary
 // they cross (surface_light_sampling). Null boundaries are not vertices: they are crossed, and the

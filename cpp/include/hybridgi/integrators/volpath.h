@@ -88,10 +88,13 @@ HG_HD HG_INLINE bool shadow_transmittance(const SceneView& s, Ray r, i32 medium,
 }
 
 // Next-event estimation from a medium scattering vertex p (phase function ph, wo = -ray.d), MIS
-// against phase sampling by pbrt-v4's r_u / r_l ratios (SampleLd).
+// against phase sampling by pbrt-v4's r_u / r_l ratios (SampleLd). mis = false: light sampling alone
+// (the fast integrators, which do not phase-sample): every light weighted as its delta case,
+// f / (p_light average(r_u T_ray r_l)), SampleLd without the MIS denominator's r_u term.
 template <class Rng>
 HG_HD HG_INLINE Vec3f medium_direct_light(const SceneView& s, Vec3f p, Vec3f wo, const PhaseRecord& ph, i32 medium,
-                                          u32 hero, const PathWeights& w, Rng& rng, bool all_lights, u32* rays) {
+                                          u32 hero, const PathWeights& w, Rng& rng, bool all_lights, u32* rays,
+                                          bool mis = true) {
     Vec3f L = vec3(0.f);
     const u32 n = direct_light_count(s, all_lights);
     for (u32 k = 0; k < n; ++k) {
@@ -104,7 +107,7 @@ HG_HD HG_INLINE Vec3f medium_direct_light(const SceneView& s, Vec3f p, Vec3f wo,
         if (!shadow_transmittance(s, sr, medium, hero, rng, t, rays)) continue;
         const Vec3f r_l = w.r_u * t.r_l * ls.pdf;
         const Vec3f r_u = w.r_u * t.r_u * Phase::pdf(ph, wo, ls.wi);
-        const float d = ls.delta ? average(r_l) : average(r_l + r_u);
+        const float d = (ls.delta || !mis) ? average(r_l) : average(r_l + r_u);
         if (d > 0.f) L += w.beta * t.beta * ls.value * (f / d);
     }
     return L;
@@ -242,27 +245,6 @@ HG_HD HG_INLINE Vec3f volpath_trace(const SceneView& s, Ray ray, Sampler& rng, c
 // ---- Media for the fast integrators (raycast.h, whitted.h): volpath's estimators restricted to
 // light paths with at most one real vertex per ray segment that is not on a delta chain.
 
-// Light sampling alone from a medium scattering vertex p (no phase sampling to combine with):
-// medium_direct_light with every light treated as its delta case, so the weight is
-// f / (p_light average(r_u T_ray r_l)), pbrt-v4 SampleLd without the MIS denominator's r_u term.
-HG_HD HG_INLINE Vec3f medium_light_sampling(const SceneView& s, Vec3f p, Vec3f wo, const PhaseRecord& ph, i32 medium,
-                                            u32 hero, const PathWeights& w, Sampler& rng, bool all_lights, u32* rays) {
-    Vec3f L = vec3(0.f);
-    const u32 n = direct_light_count(s, all_lights);
-    for (u32 k = 0; k < n; ++k) {
-        const LightSample ls = sample_direct_light(s, k, p, all_lights, rng);
-        if (!(ls.pdf > 0.f) || is_black(ls.value)) continue;
-        const float f = Phase::eval(ph, wo, ls.wi);
-        if (!(f > 0.f)) continue;
-        Ray sr{p, ls.wi, ls.dist == kInf ? kInf : ls.dist * (1.f - kShadowEpsilon)};
-        PathWeights t = path_weights_start();
-        if (!shadow_transmittance(s, sr, medium, hero, rng, t, rays)) continue;
-        const float d = average(w.r_u * t.r_l) * ls.pdf;
-        if (d > 0.f) L += w.beta * t.beta * ls.value * (f / d);
-    }
-    return L;
-}
-
 // Light sampling alone at a surface (common.h direct_lighting) with shadow rays through null
 // boundaries and media (shadow_transmittance), weighted like volpath's surface NEE without its
 // BSDF-sampling MIS: beta f T_ray Le / (p_light average(r_u r_l)). `medium`: the ray's medium at sh.
@@ -295,7 +277,7 @@ enum FastSegmentEnd : u32 {
 // flight of every medium crossed by delta tracking (sample_free_flight, spectral MIS in w, the
 // medium's emission at every collision added to L); null boundaries are crossed without a vertex
 // (their own emission added if show_emitters; medium switched by medium_after). At a scattering
-// collision with `nee` the single-scattering estimate (medium_light_sampling) is added and the
+// collision with `nee` the single-scattering estimate (medium_direct_light without MIS) is added and the
 // path ends there: no phase sampling. On return ray/medium are those of the last segment (ray.o
 // its start: a caller may trace on from it). L gets every addition already divided by the
 // spectral MIS sum (beta / average(r_u)), so the sum is an RGB estimate.
@@ -312,8 +294,8 @@ HG_HD HG_INLINE u32 fast_media_segment(const SceneView& s, Ray& ray, i32& medium
             L += ff.emitted;
             if (ff.event == kMediumAbsorb) return kFastEnd;
             if (ff.event == kMediumScatter) {
-                if (nee) L += medium_light_sampling(s, ff.p, -ray.d, phase_of(s.media.media[medium]), medium, hero, w, rng,
-                                                    all_lights, rays);
+                if (nee) L += medium_direct_light(s, ff.p, -ray.d, phase_of(s.media.media[medium]), medium, hero, w, rng,
+                                                  all_lights, rays, /*mis=*/false);
                 return kFastEnd;
             }
         }
