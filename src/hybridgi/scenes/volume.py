@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..codecs.volume_files import READERS
-from ..math.transform import scale as scale_matrix, translate
+from ..math.transform import frame_matrix, scale as scale_matrix, translate
 from ..scene.graph import Camera, Integrator, Material, Node, Scene
 from ..scene.lights.constant import ConstantLightKernel
 from ..scene.lights.directional import DirectionalLightKernel
@@ -66,11 +66,4 @@ def volume_scene(volume, transfer_function="grayscale", integrator: str = "dvr",
 
 def _towards(d: np.ndarray) -> np.ndarray:
     """A rotation taking local +z (a directional light's direction of travel) to d."""
-    z = d / np.linalg.norm(d)
-    a = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x = np.cross(a, z)
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    r = np.eye(4)
-    r[:3, 0], r[:3, 1], r[:3, 2] = x, y, z
-    return r
+    return frame_matrix(np.zeros(3), np.asarray(d, np.float64), 1.0, 1.0)
