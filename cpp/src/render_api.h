@@ -30,7 +30,7 @@ struct CpuArena {
 // One pass of spp samples per pixel added into the film (integrator ip.type);
 // false if ip.type is not an integrator (nothing rendered).
 bool cpu_render_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, u64 seed, u32 sample_offset,
-                     u32 spp, const IntegratorParams& ip, CpuArena& arena);
+                     u32 spp, const IntegratorParams& ip, CropWindow crop, CpuArena& arena);
 
 // The arrays of a SceneView as the device copy sees them.
 enum SceneArray : int {
@@ -101,6 +101,6 @@ bool cuda_radix_sort_pairs(u64* keys, u32* values, u64 n, int bits, char* err, i
 bool cuda_exclusive_scan(u32* data, u64 n, u32* total, char* err, int err_len);
 // Renders one pass on the GPU and adds it into the host film.
 bool cuda_render_pass(CudaContext*, const CameraRecord& cam, FilmView host_film, u64 seed, u32 sample_offset,
-                      u32 spp, const IntegratorParams& ip, char* err, int err_len);
+                      u32 spp, const IntegratorParams& ip, CropWindow crop, char* err, int err_len);
 
 }  // namespace hg

@@ -8,8 +8,8 @@
 
 namespace hg {
 bool cpu_render_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, u64 seed, u32 sample_offset,
-                     u32 spp, const IntegratorParams& ip, CpuArena& arena) {
-    cpu::PassParams pp{seed, sample_offset, spp, ip};
+                     u32 spp, const IntegratorParams& ip, CropWindow crop, CpuArena& arena) {
+    cpu::PassParams pp{seed, sample_offset, spp, ip, crop};
     cpu::PipelineBuffers b{};
     if (ip.type == kIntegratorBdpt) {
         const u64 npix = (u64)film.width * film.height;

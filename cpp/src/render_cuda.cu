@@ -295,12 +295,12 @@ bool cuda_exclusive_scan(u32* data, u64 n, u32* total, char* err, int len) {
 }
 
 bool cuda_render_pass(CudaContext* c, const CameraRecord& cam, FilmView hf, u64 seed, u32 sample_offset, u32 spp,
-                      const IntegratorParams& ip, char* err, int len) {
+                      const IntegratorParams& ip, CropWindow crop, char* err, int len) {
     const size_t np = (size_t)hf.width * hf.height;
-    if (!c->film_sum.ensure("film sums", 3 * np * sizeof(double), err, len) ||
+    if (!c->film_sum.ensure("film sums", 3 * np * sizeof(ExactSum), err, len) ||
         !c->film_sumsq.ensure("film squared sums", 3 * np * sizeof(double), err, len) ||
         !c->film_rays.ensure("film ray counts", np * sizeof(u32), err, len) ||
-        !check_call(cudaMemset(c->film_sum.ptr, 0, 3 * np * sizeof(double)), "cudaMemset(film sums)", err, len) ||
+        !check_call(cudaMemset(c->film_sum.ptr, 0, 3 * np * sizeof(ExactSum)), "cudaMemset(film sums)", err, len) ||
         !check_call(cudaMemset(c->film_sumsq.ptr, 0, 3 * np * sizeof(double)), "cudaMemset(film squared sums)", err, len) ||
         !check_call(cudaMemset(c->film_rays.ptr, 0, np * sizeof(u32)), "cudaMemset(film ray counts)", err, len))
         return false;
@@ -310,9 +310,9 @@ bool cuda_render_pass(CudaContext* c, const CameraRecord& cam, FilmView hf, u64 
     if (hf.prim_id && (!c->film_prim.ensure("AOV primitive ids", np * sizeof(i32), err, len) ||
                        !check_call(cudaMemset(c->film_prim.ptr, 0, np * sizeof(i32)), "cudaMemset(AOV primitive ids)", err, len)))
         return false;
-    FilmView df{(double*)c->film_sum.ptr, (double*)c->film_sumsq.ptr, (u32*)c->film_rays.ptr, hf.width, hf.height,
+    FilmView df{(ExactSum*)c->film_sum.ptr, (double*)c->film_sumsq.ptr, (u32*)c->film_rays.ptr, hf.width, hf.height,
                 hf.aov ? (double*)c->film_aov.ptr : nullptr, hf.prim_id ? (i32*)c->film_prim.ptr : nullptr};
-    cuda::PassParams pp{seed, sample_offset, spp, ip};
+    cuda::PassParams pp{seed, sample_offset, spp, ip, crop};
     cuda::PipelineBuffers b{};
     if (ip.type == kIntegratorBdpt) {
         const BdptLimits lim = bdpt_limits(ip);
@@ -323,12 +323,13 @@ bool cuda_render_pass(CudaContext* c, const CameraRecord& cam, FilmView hf, u64 
         b = cuda::pipeline_buffers((unsigned char*)c->arena.ptr, l, wave, paths, lim.smax, lim.tmax, np);
     }
     if (!check_call(cuda::render_pass(c->view, cam, df, pp, &b), "render kernel (launch and run)", err, len)) return false;
-    std::vector<double> s(3 * np), s2(3 * np);
-    if (!check_call(cudaMemcpy(s.data(), df.sum, 3 * np * sizeof(double), cudaMemcpyDeviceToHost), "cudaMemcpy(film sums to the host)", err, len) ||
+    std::vector<ExactSum> s(3 * np);
+    std::vector<double> s2(3 * np);
+    if (!check_call(cudaMemcpy(s.data(), df.sum, 3 * np * sizeof(ExactSum), cudaMemcpyDeviceToHost), "cudaMemcpy(film sums to the host)", err, len) ||
         !check_call(cudaMemcpy(s2.data(), df.sumsq, 3 * np * sizeof(double), cudaMemcpyDeviceToHost), "cudaMemcpy(film squared sums to the host)", err, len) ||
         !check_call(cudaMemcpy(hf.rays, df.rays, np * sizeof(u32), cudaMemcpyDeviceToHost), "cudaMemcpy(film ray counts to the host)", err, len))
         return false;
-    for (size_t i = 0; i < 3 * np; ++i) { hf.sum[i] += s[i]; hf.sumsq[i] += s2[i]; }
+    for (size_t i = 0; i < 3 * np; ++i) { exact_add(hf.sum[i], s[i]); hf.sumsq[i] += s2[i]; }
     if (hf.aov) {
         std::vector<double> a(kAovChannels * np);
         if (!check_call(cudaMemcpy(a.data(), df.aov, a.size() * sizeof(double), cudaMemcpyDeviceToHost), "cudaMemcpy(AOV sums to the host)", err, len))

@@ -26,17 +26,22 @@ struct PassParams {
     u32 sample_offset;  // index of the first sample of this pass
     u32 spp;
     IntegratorParams integ;
+    CropWindow crop;  // the pixels rendered (megakernels; BDPT renders the whole film)
 };
 
 // ------------------------------------------------------------------ megakernel
 // One progressive pass: spp jittered samples per pixel added to the film.
-// A pixel is one work item, so the sum order is fixed whatever the schedule.
+// A pixel is one work item, so the sum order is fixed whatever the schedule; the sums are exact
+// (film/exact_sum.h), so any split of the samples into passes gives the same film.
 template <class I>
 inline status_t megakernel_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, const PassParams& pp) {
-    const u64 n = (u64)film.width * film.height;
-    return parallel_for(n, [=] HG_HD(u64 idx) {
-        const u32 x = (u32)(idx % film.width), y = (u32)(idx / film.width);
-        double acc[3] = {0, 0, 0}, acc2[3] = {0, 0, 0};
+    const CropWindow cw = pp.crop;
+    const u64 n = (u64)cw.width * cw.height;
+    return parallel_for(n, [=] HG_HD(u64 k) {
+        const u32 x = cw.x0 + (u32)(k % cw.width), y = cw.y0 + (u32)(k / cw.width);
+        const u64 idx = (u64)y * film.width + x;
+        ExactSum acc[3] = {{0, 0}, {0, 0}, {0, 0}};
+        double acc2[3] = {0, 0, 0};
         double aov[kAovChannels] = {0, 0, 0, 0, 0, 0, 0};
         u32 rays = 0;
         for (u32 s = 0; s < pp.spp; ++s) {
@@ -49,14 +54,16 @@ inline status_t megakernel_pass(const SceneView& scene, const CameraRecord& cam,
             Vec3f L = I::radiance(scene, r, rng, pp.integ, &rays, film.aov ? &a : nullptr) * fw;
             // A non-finite sample would poison the running sum forever; drop it.
             if (!is_finite(L)) L = vec3(0.f);
-            acc[0] += L.x; acc[1] += L.y; acc[2] += L.z;
+            exact_add(acc[0], exact_from_double(L.x));
+            exact_add(acc[1], exact_from_double(L.y));
+            exact_add(acc[2], exact_from_double(L.z));
             acc2[0] += (double)L.x * L.x; acc2[1] += (double)L.y * L.y; acc2[2] += (double)L.z * L.z;
             if (film.aov) {
                 aov[kAovDepth] += a.depth;
                 for (int c = 0; c < 3; ++c) { aov[kAovNormal + c] += a.normal[c]; aov[kAovAlbedo + c] += a.albedo[c]; }
             }
         }
-        for (int c = 0; c < 3; ++c) { film.sum[3 * idx + c] += acc[c]; film.sumsq[3 * idx + c] += acc2[c]; }
+        for (int c = 0; c < 3; ++c) { exact_add(film.sum[3 * idx + c], acc[c]); film.sumsq[3 * idx + c] += acc2[c]; }
         film.rays[idx] = rays;
         if (film.aov)
             for (u32 c = 0; c < kAovChannels; ++c) film.aov[kAovChannels * idx + c] += aov[c];
@@ -439,7 +446,7 @@ inline status_t bdpt_pass(const SceneView& scene, const CameraRecord& cam, FilmV
                 film.rays[pix] += B.cell_rays[g];
                 for (int c = 0; c < 3; ++c) {
                     double v = B.main[3 * g + c] + B.splat[3 * g + c];
-                    film.sum[3 * pix + c] += v;
+                    exact_add(film.sum[3 * pix + c], exact_from_double(v));
                     film.sumsq[3 * pix + c] += v * v;
                     B.splat[3 * g + c] = 0.0;
                 }

@@ -5,6 +5,7 @@ Data flow: Scene (graph) -> SceneStorages (flat arrays) -> core.Renderer
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from pathlib import Path
@@ -12,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import DeviceMemoryError, HybridGIError, SceneError
+from .film import FilmSums
 from .scene.graph import BVH_BUILDERS, BVH_UPDATES, LIGHT_SELECTIONS, Camera, Integrator, Scene
 from .scene.integrators import integrator_type
 from .scene.registry import core_options
@@ -309,8 +311,20 @@ class Session:
         self._time, self._rays = 0.0, 0
 
     # ------------------------------------------------------------------ render
-    def render_pass(self, spp: int = 1) -> dict:
+    def render_pass(self, spp: int = 1, sample_offset: int | None = None, crop=None) -> dict:
+        """Add `spp` samples per pixel to the film. Sample indices run from `sample_offset` (default: the
+        samples rendered so far, self.spp), so passes of any size, in any order, on any machine, give the
+        same film bit for bit (the sums are exact: hybridgi.film). `crop` = (x, y, width, height) renders
+        only those pixels (a tile; not for bdpt, whose light paths reach every pixel)."""
         spp = _check_int("spp", spp, 1, 1 << 20)
+        if sample_offset is not None:
+            sample_offset = _check_int("sample_offset", sample_offset, 0, (1 << 32) - 1 - spp)
+        cam = self.scene.camera
+        if crop is not None:
+            crop = _check_crop(crop, cam.width, cam.height)
+            if self.scene.integrator.type == "bdpt":
+                raise SceneError("crop: bdpt renders the whole film (its light paths reach any pixel); "
+                                 "split a bdpt render by samples instead")
         self._upload()
         integ = self.scene.integrator
         integ.check()
@@ -329,7 +343,8 @@ class Session:
                 spp=spp, seed=self.seed, max_depth=depth, rr_depth=integ.rr_depth, threads=self.threads,
                 device=self.device, path_flags=flags, integrator=integ.type, light_length=integ.light_length,
                 eye_length=integ.eye_length, mis=integ.mis, strategy=self._strategy, aovs=integ.type == "raycast",
-                sampler=integ.sampler, step=integ.step))
+                sampler=integ.sampler, step=integ.step, sample_offset=sample_offset,
+                crop=None if crop is None else list(crop)))
         except (RuntimeError, ValueError) as e:
             raise _device_error(e) from None
         self._aov_type = integ.type
@@ -350,7 +365,51 @@ class Session:
 
     @property
     def spp(self) -> int:
+        """Samples per pixel of the passes so far: the next pass's default sample offset."""
         return self._core.spp
+
+    def film_sums(self) -> FilmSums:
+        """The film's exact sums (hybridgi.film.FilmSums): what a cluster merges and a checkpoint keeps."""
+        self._upload()
+        return FilmSums.from_core(self._core.film_sums())
+
+    def set_film_sums(self, sums: FilmSums, spp: int | None = None) -> None:
+        """Continue from saved sums (a checkpoint): the film becomes `sums`, the next pass starts at
+        sample `spp` (default: the sums' per-pixel count, which must then be the same everywhere)."""
+        self._upload()
+        cam = self.scene.camera
+        sums.check()
+        if (sums.width, sums.height) != (cam.width, cam.height):
+            raise SceneError(f"film sums are {sums.width}x{sums.height}, the camera's film {cam.width}x{cam.height}")
+        if spp is None:
+            spp = sums.spp
+            if spp is None:
+                raise SceneError("film sums: pixels have different sample counts; give spp")
+        self._core.set_film_sums(sums.sum_hi, sums.sum_lo, sums.sumsq, sums.count, _check_int("spp", spp, 0))
+
+    def fingerprint(self) -> dict:
+        """What decides this render's samples: a hash of the scene's arrays and the settings (camera,
+        integrator, seed, depth, light choice, device). A checkpoint is resumed only by a Session with the
+        same fingerprint."""
+        self._upload()
+        a = self._storages.arrays() if self._storages is not None else self.scene.arrays()
+        h = hashlib.sha256()
+        for k in sorted(a):
+            v = a[k]
+            if v is None:
+                continue
+            v = np.ascontiguousarray(v)
+            h.update(f"{k}:{v.dtype.str}:{v.shape}".encode())
+            h.update(v.view(np.uint8).tobytes() if v.ndim else v.tobytes())
+        cam = self.scene.camera
+        integ = self.scene.integrator.to_dict()
+        if self.max_depth is not None:
+            integ["max_depth"] = self.max_depth
+        return {"scene": h.hexdigest(),
+                "camera": {"to_world": np.asarray(cam.to_world, np.float64).round(12).tolist(), "fov": cam.fov,
+                           "fov_axis": cam.fov_axis, "width": cam.width, "height": cam.height, "filter": cam.filter,
+                           "filter_radius": cam.filter_radius, "filter_stddev": cam.filter_stddev},
+                "integrator": integ, "seed": self.seed, "light_selection": self._selection(), "device": self.device}
 
     # ------------------------------------------------------------------ ray queries
     def _ray_batch(self, o, d, tmax):
@@ -409,6 +468,17 @@ class Session:
         an unbiased estimate of all paths of s + t - 1 edges it can sample; None restores MIS."""
         self._strategy = None if s is None else (_check_int("s", s, 0), _check_int("t", t, 1))
         self.reset()
+
+
+def _check_crop(crop, width: int, height: int) -> tuple[int, int, int, int]:
+    try:
+        x, y, w, h = (int(v) for v in crop)
+        ok = all(float(v) == int(v) for v in crop)
+    except (TypeError, ValueError):
+        ok = False
+    if not ok or w < 1 or h < 1 or x < 0 or y < 0 or x + w > width or y + h > height:
+        raise SceneError(f"crop must be (x, y, width, height) integers inside the {width}x{height} film, got {crop!r}")
+    return x, y, w, h
 
 
 def render(scene: Scene | SerializedScene, spp: int = 16, seed: int = 0, max_depth: int | None = None,

@@ -82,6 +82,7 @@ template <> struct Expect<uint32_t> { static constexpr const char* what = "a uin
 template <> struct Expect<float> { static constexpr const char* what = "a number"; };
 template <> struct Expect<uint64_t> { static constexpr const char* what = "a uint64 integer"; };
 template <> struct Expect<std::pair<int32_t, int32_t>> { static constexpr const char* what = "a pair of integers"; };
+template <> struct Expect<std::vector<uint32_t>> { static constexpr const char* what = "a list of non-negative integers"; };
 
 // The named fields of a dict argument (set_scene's arrays, render_pass's
 // settings): each read once by name and type; a missing required field, a

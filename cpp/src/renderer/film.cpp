@@ -32,7 +32,7 @@ void Renderer::set_camera(In<double> to_world, float tan_half_x, float tan_half_
 
 void Renderer::reset() {
     size_t np = (size_t)cam_.width * cam_.height;
-    sum_.assign(3 * np, 0.0); sumsq_.assign(3 * np, 0.0); rays_.assign(np, 0);
+    sum_.assign(3 * np, ExactSum{0, 0}); sumsq_.assign(3 * np, 0.0); rays_.assign(np, 0); count_.assign(np, 0);
     spp_ = 0;
     aov_.clear(); prim_.clear(); aov_spp_ = 0;
 }
@@ -63,19 +63,48 @@ nb::dict Renderer::aovs() const {
 Out<float> Renderer::image() const {
     size_t np = (size_t)cam_.width * cam_.height;
     std::vector<float> img(3 * np, 0.f);
-    if (spp_ > 0) for (size_t i = 0; i < 3 * np; ++i) img[i] = (float)(sum_[i] / spp_);
+    for (size_t i = 0; i < 3 * np; ++i)
+        if (count_[i / 3] > 0) img[i] = (float)(exact_to_double(sum_[i]) / count_[i / 3]);
     return make_array(std::move(img), {cam_.height, cam_.width, 3});
+}
+
+nb::dict Renderer::film_sums() const {
+    const size_t np = (size_t)cam_.width * cam_.height;
+    std::vector<int64_t> hi(3 * np);
+    std::vector<uint64_t> lo(3 * np);
+    for (size_t i = 0; i < 3 * np; ++i) { hi[i] = sum_[i].hi; lo[i] = sum_[i].lo; }
+    nb::dict d;
+    d["sum_hi"] = make_array(std::move(hi), {cam_.height, cam_.width, 3});
+    d["sum_lo"] = make_array(std::move(lo), {cam_.height, cam_.width, 3});
+    d["sumsq"] = make_array(std::vector<double>(sumsq_), {cam_.height, cam_.width, 3});
+    d["count"] = make_array(std::vector<u32>(count_), {cam_.height, cam_.width});
+    d["spp"] = spp_;
+    return d;
+}
+
+void Renderer::set_film_sums(In<int64_t> hi, In<uint64_t> lo, In<double> sumsq, In<uint32_t> count, u32 spp) {
+    // Memory: every array must cover the camera's film exactly (Python names the file and field first).
+    const size_t np = (size_t)cam_.width * cam_.height;
+    require(cam_.width > 0, "no camera set");
+    require(hi.size() == 3 * np && lo.size() == 3 * np && sumsq.size() == 3 * np && count.size() == np,
+            "film sums: expected (" + std::to_string(cam_.height) + ", " + std::to_string(cam_.width) +
+            ", 3) sums and (" + std::to_string(cam_.height) + ", " + std::to_string(cam_.width) + ") counts");
+    for (size_t i = 0; i < 3 * np; ++i) { sum_[i] = ExactSum{lo.data()[i], hi.data()[i]}; sumsq_[i] = sumsq.data()[i]; }
+    for (size_t i = 0; i < np; ++i) count_[i] = count.data()[i];
+    spp_ = spp;
+    aov_.clear(); prim_.clear(); aov_spp_ = 0;
 }
 
 Out<float> Renderer::variance() const {
     size_t np = (size_t)cam_.width * cam_.height;
     std::vector<float> v(3 * np, 0.f);
-    if (spp_ > 1)
-        for (size_t i = 0; i < 3 * np; ++i) {
-            double m = sum_[i] / spp_;
-            double var = (sumsq_[i] - spp_ * m * m) / (spp_ - 1.0);
-            v[i] = (float)(std::max(var, 0.0) / spp_);
-        }
+    for (size_t i = 0; i < 3 * np; ++i) {
+        const double n = count_[i / 3];
+        if (n < 2) continue;
+        double m = exact_to_double(sum_[i]) / n;
+        double var = (sumsq_[i] - n * m * m) / (n - 1.0);
+        v[i] = (float)(std::max(var, 0.0) / n);
+    }
     return make_array(std::move(v), {cam_.height, cam_.width, 3});
 }
 

@@ -21,6 +21,8 @@ nb::dict Renderer::render_pass(nb::dict settings) {
     const bool aovs = f.get<bool>("aovs", false);
     const std::string sampler = f.get<std::string>("sampler", "independent");
     const float step = f.get<float>("step", 0.5f);
+    const u32 sample_offset = f.get<u32>("sample_offset", spp_);
+    const std::optional<std::vector<u32>> crop_arg = f.maybe<std::vector<u32>>("crop");
     f.done();
     // What the user sets (spp, depths, lengths, the strategy hook) Python checks, naming the
     // option (render.py, scene/graph.py, scene/integrators/); the core keeps the name lookups and the checks
@@ -64,6 +66,19 @@ nb::dict Renderer::render_pass(nb::dict settings) {
         ip.strategy_s = strategy->first; ip.strategy_t = strategy->second;
     }
     const size_t np = (size_t)cam_.width * cam_.height;
+    CropWindow crop{0, 0, cam_.width, cam_.height};
+    if (crop_arg) {
+        // Memory: the window indexes the film. Python checks it against the camera first, naming the field.
+        const std::vector<u32>& c = *crop_arg;
+        require(c.size() == 4 && c[2] >= 1 && c[3] >= 1 && (u64)c[0] + c[2] <= cam_.width && (u64)c[1] + c[3] <= cam_.height,
+                "crop must be (x, y, width, height) inside the film");
+        // BDPT's light paths splat anywhere on the film, one per pixel of the whole image: it has no tiles.
+        require(ip.type != kIntegratorBdpt, "bdpt renders the whole film (its light paths reach any pixel): no crop");
+        crop = CropWindow{c[0], c[1], c[2], c[3]};
+        std::fill(rays_.begin(), rays_.end(), 0u);  // the last pass's counts, for its window only
+    }
+    // Memory: the sample index of a pass's last sample must not wrap (the sampler keys streams by it).
+    require((u64)sample_offset + spp <= 0xffffffffull, "sample_offset + spp must stay below 2^32");
     if (aovs) {
         // Memory: only the raycast integrator writes the AOV sample the megakernel sums (Python asks for AOVs
         // exactly when it renders with raycast).
@@ -79,7 +94,7 @@ nb::dict Renderer::render_pass(nb::dict settings) {
         if (cw_deferred_) attach_traversal();
         cpu::set_num_threads(threads);
         nb::gil_scoped_release nogil;
-        if (!cpu_render_pass(view_, cam_, film, seed, spp_, spp, ip, arena_))
+        if (!cpu_render_pass(view_, cam_, film, seed, sample_offset, spp, ip, crop, arena_))
             throw std::invalid_argument("integrator type " + std::to_string(ip.type) + " is not an integrator of this build");
     } else if (device == "cuda") {
         bool ok;
@@ -96,7 +111,7 @@ nb::dict Renderer::render_pass(nb::dict settings) {
                 if (ok) uploaded_ = plan, last_upload_bytes_ = bytes + geometry_bytes_, geometry_bytes_ = 0, upload_done();
             }
             if (ok) cuda_dirty_ = false;
-            if (ok) ok = cuda_render_pass(cuda_, cam_, film, seed, spp_, spp, ip, err, sizeof err);
+            if (ok) ok = cuda_render_pass(cuda_, cam_, film, seed, sample_offset, spp, ip, crop, err, sizeof err);
         }
         if (!ok) throw std::runtime_error(std::string("CUDA: ") + err);
     } else {
@@ -104,7 +119,9 @@ nb::dict Renderer::render_pass(nb::dict settings) {
     }
     if (aovs) aov_spp_ += spp;
     double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    spp_ += spp;
+    spp_ = std::max(spp_, sample_offset + spp);
+    for (u32 y = crop.y0; y < crop.y0 + crop.height; ++y)
+        for (u32 x = crop.x0; x < crop.x0 + crop.width; ++x) count_[(size_t)y * cam_.width + x] += spp;
     u64 rays = 0;
     for (u32 r : rays_) rays += r;
     nb::dict st;

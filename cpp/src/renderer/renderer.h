@@ -40,6 +40,11 @@ public:
     // pixel centre sees: prim_id (H, W) the triangle or -1, shape_id (H, W) the shape record or -1.
     nb::dict aovs() const;
     Out<float> image() const;
+    // The film's raw state, for exact merges (cluster batches, tiles) and checkpoints: the exact sums
+    // (film/exact_sum.h) as sum_hi (H, W, 3) int64 and sum_lo (H, W, 3) uint64, sumsq (H, W, 3) float64,
+    // count (H, W) uint32 samples per pixel, spp the samples of every pass (the next default sample offset).
+    nb::dict film_sums() const;
+    void set_film_sums(In<int64_t> hi, In<uint64_t> lo, In<double> sumsq, In<uint32_t> count, u32 spp);
     // Per-pixel variance of the mean (sample variance / n).
     Out<float> variance() const;
 
@@ -203,7 +208,9 @@ private:
     mutable std::vector<u32> prim_index_;
     std::vector<LightRecord> lights_;
     std::vector<float> light_cdf_, sel_cdf_;
-    std::vector<double> sum_, sumsq_;
+    std::vector<ExactSum> sum_;
+    std::vector<double> sumsq_;
+    std::vector<u32> count_;  // samples per pixel (a cropped pass adds to its window only)
     std::vector<u32> rays_;
     std::vector<double> aov_;  // raycast AOV sums (kAovChannels per pixel)
     std::vector<i32> prim_;

@@ -19,4 +19,5 @@ namespace hg {
 using u32 = uint32_t;
 using i32 = int32_t;
 using u64 = uint64_t;
+using i64 = int64_t;
 }  // namespace hg
