@@ -457,11 +457,11 @@ def test_engine_reports_a_failing_pass_pauses_and_resumes(exc, words):
                           on_frame=lambda h, d: frames.append(h))
     real, fail = engine.session.render_pass, [True]
 
-    def flaky(spp):
+    def flaky(spp, **kw):
         if fail:
             fail.clear()
             raise exc
-        return real(spp)
+        return real(spp, **kw)
 
     engine.session.render_pass = flaky
     engine.start()

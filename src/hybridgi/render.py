@@ -387,6 +387,12 @@ class Session:
                 raise SceneError("film sums: pixels have different sample counts; give spp")
         self._core.set_film_sums(sums.sum_hi, sums.sum_lo, sums.sumsq, sums.count, _check_int("spp", spp, 0))
 
+    def scene_arrays(self) -> tuple[object, dict]:
+        """(version, arrays): the scene's flat arrays as the core has them, and a version that changes
+        whenever they do (what a viewer farm ships to its workers again)."""
+        self._upload()
+        return self._scene_version, (self._storages.arrays() if self._storages is not None else self.scene.arrays())
+
     def fingerprint(self) -> dict:
         """What decides this render's samples: a hash of the scene's arrays and the settings (camera,
         integrator, seed, depth, light choice, device). A checkpoint is resumed only by a Session with the

@@ -90,8 +90,15 @@ class RenderEngine:
     render thread (client None = everyone); the server forwards them to its event loop."""
 
     def __init__(self, scene, device: str = "cpu", threads: int | None = None, seed: int = 0,
-                 pass_budget_s: float = 0.05, max_fps: float = 30.0, on_frame=None, on_event=None):
+                 pass_budget_s: float = 0.05, max_fps: float = 30.0, on_frame=None, on_event=None, farm=None):
         self.scene = scene
+        # `farm` (hybridgi.cluster.view.PassFarm, `hybridgi view --cluster`): workers that render sample
+        # ranges of the same view; their exact sums merge into this session's film.
+        self.farm = farm
+        self._farm_epoch = None
+        self._next_offset = 0   # the next sample index to hand out (to this session or a worker)
+        self._redo: deque = deque()  # sample ranges a lost worker did not return
+        self._film_spp = 0      # samples per pixel in the film (this session's and the workers')
         self.session = Session(scene, seed=seed, threads=threads, device=device)
         self.device = self.session.device
         self.integrators = available_integrators()
@@ -330,7 +337,57 @@ class RenderEngine:
 
     def _done(self) -> bool:
         m = self.settings["max_spp"]
-        return m > 0 and self.session.spp >= m
+        return m > 0 and self._film_spp >= m
+
+    def _take_range(self, n: int):
+        """The next (sample offset, spp) to render, at most n samples and never past max_spp; None when
+        every sample up to max_spp is handed out."""
+        if self._redo:
+            return self._redo.popleft()
+        m = self.settings["max_spp"]
+        if m > 0:
+            n = min(n, m - self._next_offset)
+            if n <= 0:
+                return None
+        r = (self._next_offset, n)
+        self._next_offset += n
+        return r
+
+    def _farm_step(self, n: int, waiting: bool) -> bool:
+        """Hand idle workers sample ranges and merge what they finished; True if the film changed. A
+        failing cluster is dropped with a message: the viewer goes on alone, keeping its film."""
+        farm = self.farm
+        try:
+            if not self.animating:  # an animation restarts every frame: the workers would only be cancelled
+                if self._farm_epoch != self.epoch:
+                    farm.restart(self.epoch, self.session)
+                    self._farm_epoch = self.epoch
+                for w in farm.idle():
+                    r = self._take_range(n)
+                    if r is None:
+                        break
+                    farm.submit(w, *r)
+            done, lost = farm.poll(self.epoch, timeout=0.05 if waiting else 0.0)
+        except Exception as e:  # noqa: BLE001 - Ray's errors are many; the viewer must survive them all
+            self.farm = None
+            self._next_offset = self._film_spp  # ranges in flight are rendered here again
+            self._redo.clear()
+            self.on_event({"type": "error", "message": f"cluster lost, rendering locally: {type(e).__name__}: {e}"},
+                          None)
+            try:
+                farm.close()
+            except Exception:  # noqa: BLE001
+                pass
+            return False
+        self._redo.extend(lost)
+        if not done:
+            return False
+        sums = self.session.film_sums()
+        for _off, k, part in done:
+            sums.add(part)
+            self._film_spp += k
+        self.session.set_film_sums(sums, spp=self.session.spp)
+        return True
 
     def _run(self) -> None:
         while True:
@@ -406,15 +463,21 @@ class RenderEngine:
             if restart:
                 self.session.reset()
                 n = 1
+                self._next_offset, self._film_spp = 0, 0
+                self._redo.clear()
             if render:
-                if max_spp > 0:
-                    # a restart while max_spp is reached still renders (one pass of >= 1 spp)
-                    n_pass = max(1, min(n, max_spp - self.session.spp))
-                else:
-                    n_pass = n
-                t0 = time.perf_counter()
+                # a restart while max_spp is reached still renders (_take_range gives >= 1 spp)
+                rng = self._take_range(n)
+                merged = False
                 try:
-                    st = self.session.render_pass(n_pass)
+                    if rng is not None:
+                        n_pass = rng[1]
+                        t0 = time.perf_counter()
+                        st = self.session.render_pass(n_pass, sample_offset=rng[0])
+                        dt = time.perf_counter() - t0
+                        self._film_spp += n_pass
+                    if self.farm is not None:
+                        merged = self._farm_step(n, waiting=rng is None)
                 except (HybridGIError, SceneError) as e:
                     with self._cond:
                         self.paused = True
@@ -423,15 +486,20 @@ class RenderEngine:
                     self.on_event({"type": "error", "message": f"rendering stopped: {e}"}, None)
                     self.on_event(state, None)
                     continue
-                dt = time.perf_counter() - t0
-                self.passes += 1
-                fit = int(self.pass_budget_s * n_pass / dt) if dt > 0 else 2 * n_pass
-                n = max(1, min(2 * n_pass, fit, MAX_PASS_SPP))
+                if rng is None and not merged:
+                    continue  # waiting for the workers: nothing new to show
+                if rng is not None:
+                    self.passes += 1
+                    fit = int(self.pass_budget_s * n_pass / dt) if dt > 0 else 2 * n_pass
+                    n = max(1, min(2 * n_pass, fit, MAX_PASS_SPP))
+                st = self.session.stats
                 img = self.session.image()
-                var = self.session.variance() if st["spp"] > 1 else None
+                var = self.session.variance() if self._film_spp > 1 else None
                 mean = float(img.mean())
                 stats = {
-                    "spp": st["spp"], "pass_spp": n_pass, "pass_ms": dt * 1e3,
+                    "spp": self._film_spp, "pass_spp": rng[1] if rng is not None else 0,
+                    "pass_ms": dt * 1e3 if rng is not None else 0.0,
+                    "workers": self.farm.size if self.farm is not None else 0,
                     "samples_per_s": st["samples_per_s"], "mrays_per_s": st["mrays_per_s"],
                     "time_s": st["time_s"], "bvh_build_ms": st.get("bvh_build_ms", 0.0),
                     "device": self.device,
@@ -439,7 +507,7 @@ class RenderEngine:
                     "noise": (float(np.sqrt(var).mean()) / mean if var is not None and mean > 0 else None),
                 }
                 with self._cond:
-                    self._image, self._image_spp = img, st["spp"]
+                    self._image, self._image_spp = img, self._film_spp
                 unsent = stats
             elif redisplay and self._image is not None:
                 unsent = dict(stats) if stats else {"spp": self._image_spp}
