@@ -238,9 +238,9 @@ def test_device_cuda_without_gpu(tmp_path):
 
 
 # --------------------------------------------------------------------------- internal errors, in-process bits
-BOOM = ("import sys, hybridgi.cli as c\n"
+BOOM = ("import sys, hybridgi.cli as c, hybridgi.cli.common as common\n"
         "def boom(p): raise ZeroDivisionError('boom')\n"
-        "c._load_scene = boom\n"
+        "common._load_scene = boom\n"
         "sys.exit(c.main(sys.argv[1:]))\n")
 
 

@@ -1,0 +1,47 @@
+"""`hybridgi view`: the interactive viewer (docs/viewer.md)."""
+from __future__ import annotations
+
+import click
+
+from . import common
+from .common import PROG, UserError, _ctrl_c_stops, _LENIENT_HELP, _load, _resolve_device, _volume_scene
+
+
+@click.command("view")
+@click.argument("scene", required=False, metavar="[SCENE]")
+@click.option("--device", type=click.Choice(["cpu", "cuda", "auto"]), default="auto", show_default=True,
+              help="auto = CUDA when a usable GPU is present, else CPU.")
+@click.option("--port", type=click.IntRange(0, 65535), default=8765, show_default=True,
+              help="TCP port (0 = any free port).")
+@click.option("--host", default=None, metavar="H",
+              help="Listen on H (e.g. 0.0.0.0) instead of 127.0.0.1; then an access token, printed at start, "
+                   "is required.")
+@click.option("--no-browser", is_flag=True, help="Do not open a web browser.")
+@click.option("--width", type=click.IntRange(1, 16384), default=None, help="Image width (overrides the camera's).")
+@click.option("--height", type=click.IntRange(1, 16384), default=None, help="Image height (overrides the camera's).")
+@click.option("--threads", type=click.IntRange(1, 1024), default=None, help="CPU threads. Default: all cores.")
+@click.option("--lenient", is_flag=True, help=_LENIENT_HELP)
+def view_cmd(scene, device, port, host, no_browser, width, height, threads, lenient):
+    """Interactive viewer for SCENE in the web browser (default: the Cornell box); docs/viewer.md."""
+    try:
+        from ..viewer.server import serve
+    except ImportError as e:  # aiohttp is a dependency; a partial install may lack it
+        raise UserError(f"the viewer needs the Python package aiohttp ({e}); pip install aiohttp") from None
+    if host is not None and not host.strip():
+        raise UserError("--host is empty (give an address such as 0.0.0.0, or leave it out for 127.0.0.1)")
+    device = _resolve_device(device)
+    _ctrl_c_stops()
+    from ..scenes.volume import is_volume_file
+    if scene is not None and is_volume_file(scene):  # a volume: DVR, transfer function from the page
+        sc = _volume_scene(scene, None, None, None, "dvr")
+    else:
+        sc = _load(common._load_scene, scene, lenient)
+    if width is not None:
+        sc.camera.width = width
+    if height is not None:
+        sc.camera.height = height
+    try:
+        serve(sc, host=host, port=port, device=device, threads=threads, open_browser=not no_browser,
+              echo=click.echo)  # click.echo flushes: the URL shows at once through pipes too
+    except KeyboardInterrupt:
+        click.echo(f"{PROG}: viewer stopped", err=True)
