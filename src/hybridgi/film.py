@@ -195,8 +195,12 @@ def check_checkpoint_matches(path: str | Path, meta: dict, fingerprint: dict) ->
     if diffs:
         parts = []
         for k in diffs:
+            a, b = old.get(k), fingerprint.get(k)
             if k == "scene":
                 parts.append("the scene differs (its arrays hash to another value)")
+            elif isinstance(a, dict) and isinstance(b, dict):  # name the fields (integrator.type, camera.width)
+                parts += [f"{k}.{f}: checkpoint {a.get(f)!r}, this render {b.get(f)!r}"
+                          for f in sorted(set(a) | set(b)) if a.get(f) != b.get(f)]
             else:
-                parts.append(f"{k}: checkpoint {old.get(k)!r}, this render {fingerprint.get(k)!r}")
+                parts.append(f"{k}: checkpoint {a!r}, this render {b!r}")
         raise HybridGIError(f"{path}: checkpoint is from a different render: " + "; ".join(parts))

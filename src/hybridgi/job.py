@@ -192,17 +192,19 @@ class RenderJob:
         return True
 
 
-def render_local(session, job: RenderJob, progress=None) -> FilmSums:
+def render_local(session, job: RenderJob, progress=None, stop=None) -> FilmSums:
     """Run `job` in this process on `session` (a hybridgi.Session). The session's film holds the merged
     samples; after a resume it starts from the checkpoint's sums. `progress(done, total)` is called after
-    each batch (total None when open-ended). Returns the final sums (the session's film)."""
+    each batch (total None when open-ended). `stop()` returning True (Ctrl-C) ends the job after the
+    current batch, as the time budget does; the final checkpoint is written either way. Returns the final
+    sums (the session's film)."""
     if job.tile is not None:
         raise HybridGIError("a local render job renders whole films (tiles are for cluster workers)")
     if job.done:
         session.set_film_sums(job.sums, spp=max(k[0] + k[1] for k in job.done))
     else:
         session.reset()
-    while True:
+    while stop is None or not stop():
         b = job.take()
         if b is None:
             break

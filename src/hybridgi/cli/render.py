@@ -1,4 +1,5 @@
-"""`hybridgi render`: one image, or the frames of an animation."""
+"""`hybridgi render`: one image, or the frames of an animation; with the job flags (--checkpoint, --resume,
+--time, --batch-spp, --cluster ...) a render of fixed batches (cli/jobs.py)."""
 from __future__ import annotations
 
 import sys
@@ -10,13 +11,17 @@ from ..scene.graph import BVH_BUILDERS, INTEGRATORS, LIGHT_SELECTIONS, SAMPLERS
 from . import common
 from .common import (EXIT_INTERRUPTED, IMAGE_EXTS, PROG, UserError, _atomic_write, _check_output, _fmt_rate,
                      _LENIENT_HELP, _load, _max_depth, _resolve_device, _StopFlag, _volume_scene, render_passes)
+from .jobs import (CHECKPOINT_EVERY, DEFAULT_SPP, job_flags, render_frames_on_cluster, render_job_cluster,
+                   render_job_local)
 
 
 @click.command("render")
 @click.argument("scene", required=False, metavar="[SCENE]")
 @click.option("-o", "--output", metavar="FILE",
               help="Output image: .exr (linear float) or .png/.jpg (sRGB). Default: <scene name>.exr.")
-@click.option("--spp", type=click.IntRange(min=1), default=64, show_default=True, help="Samples per pixel.")
+@click.option("--spp", type=click.IntRange(min=1), default=None,
+              help="Samples per pixel. Default: 64; with --time, as many as the time allows; with --resume, the "
+                   "checkpoint's.")
 @click.option("--max-depth", type=int, default=None, callback=_max_depth, metavar="D",
               help="Longest path (Mitsuba's meaning; -1 = unbounded). Default: the scene's integrator.")
 @click.option("--width", type=click.IntRange(1, 16384), default=None, help="Image width (overrides the camera's).")
@@ -59,13 +64,43 @@ from .common import (EXIT_INTERRUPTED, IMAGE_EXTS, PROG, UserError, _atomic_writ
               help="Volume files: multiplies the transfer function's opacity.")
 @click.option("--step", type=click.FloatRange(1e-3, 1e3), default=None,
               help="dvr integrator: ray-marching step in voxels (default 0.5).")
+@click.option("--checkpoint", metavar="FILE", default=None,
+              help="Write the film's exact sums to FILE (atomically) at the start, every --checkpoint-every seconds, "
+                   "on Ctrl-C and at the end; --resume FILE continues the render (docs/checkpoints.md).")
+@click.option("--checkpoint-every", type=click.FloatRange(min=0, min_open=True), default=None, metavar="SECONDS",
+              help=f"Seconds between checkpoints. Default: {CHECKPOINT_EVERY:g}.")
+@click.option("--resume", metavar="FILE", default=None,
+              help="Continue the render saved in checkpoint FILE (same scene and settings; spp, batch size and "
+                   "tiles default to the checkpoint's) and keep checkpointing to it unless --checkpoint names another.")
+@click.option("--time", "time_budget", type=click.FloatRange(min=0, min_open=True), default=None, metavar="SECONDS",
+              help="Time budget: render whole batches while the next one fits in SECONDS (at most --spp if given).")
+@click.option("--batch-spp", type=click.IntRange(1, 1 << 20), default=None, metavar="N",
+              help="Samples per pixel of one batch (the unit of checkpoints, --time and cluster work). Default: "
+                   "about spp/16 (at most 64) in this process; the cluster's choice with --cluster.")
+@click.option("--cluster", is_flag=False, flag_value="local", default=None, metavar="[ADDRESS]",
+              help="Render on a Ray cluster (pip install hybridgi[cluster]; docs/cluster.md): no value = an embedded "
+                   "local cluster on loopback; 'auto' or ray://HOST:10001 attaches to a running one. Put SCENE before "
+                   "it (or write --cluster=ADDRESS).")
+@click.option("--workers", type=click.IntRange(min=1), default=None, metavar="N",
+              help="--cluster: number of workers (default: one per CPU of the embedded cluster); --device applies "
+                   "to each worker.")
+@click.option("--tile", type=click.IntRange(1, 16384), default=None, metavar="N",
+              help="--cluster: also split the film into N x N pixel tiles (for very large images).")
 def render_cmd(scene, output, spp, max_depth, width, height, seed, threads, device, direct, light_selection, integrator,
-           sampler, aov_out, lenient, frames, fps, bvh_builder, tf, window, opacity_scale, step):
+               sampler, aov_out, lenient, frames, fps, bvh_builder, tf, window, opacity_scale, step, checkpoint,
+               checkpoint_every, resume, time_budget, batch_spp, cluster, workers, tile):
     """Render SCENE (.json, Mitsuba .xml, .gltf/.glb scene or .npz scene arrays, or a built-in scene:
     cornell-box, fig8-down, fig8-up, smoke-room, aquarium; default: the Cornell box), or a scalar volume
     (.nrrd, .nhdr, .npy, ...) by direct volume rendering (--integrator dvr, the default for volumes) or as
     a lit, scattering medium (--integrator volpath) through the transfer function --tf."""
     frame_list = _parse_frames(frames) if frames is not None else None
+    job_given = [time_budget, checkpoint, checkpoint_every, resume, batch_spp, cluster, workers, tile]
+    flags = None
+    if any(v is not None for v in job_given):  # a render of fixed batches (cli/jobs.py)
+        flags = job_flags(spp=spp, time_budget=time_budget, checkpoint=checkpoint, checkpoint_every=checkpoint_every,
+                          resume=resume, cluster=cluster, workers=workers, batch_spp=batch_spp, tile=tile,
+                          frames=frame_list is not None)
+    spp = spp if spp is not None else DEFAULT_SPP
     if output is None:
         stem = Path(scene).stem if scene else "cornell_box"
         output = f"{stem}_%04d.exr" if frame_list is not None else f"{stem}.exr"
@@ -77,7 +112,8 @@ def render_cmd(scene, output, spp, max_depth, width, height, seed, threads, devi
         out = _check_output(paths[0], IMAGE_EXTS, "image")
     else:
         out = _check_output(output, IMAGE_EXTS, "image")
-    device = _resolve_device(device)
+    on_cluster = flags is not None and flags.cluster is not None
+    device_arg, device = device, (device if on_cluster else _resolve_device(device))  # workers settle theirs
     import hybridgi
     from tqdm import tqdm
 
@@ -111,14 +147,25 @@ def render_cmd(scene, output, spp, max_depth, width, height, seed, threads, devi
                             f"'{sc.integrator.type}'; add --integrator raycast)")
         if frame_list is not None:
             raise UserError("--aov writes one image; it cannot be combined with --frames")
+        if flags is not None and (flags.resume is not None or on_cluster):
+            raise UserError("--aov: AOVs are not kept in checkpoints nor sent by cluster workers; "
+                            "render them without --resume and --cluster")
     if sc.integrator.moment and (out.suffix.lower() != ".exr" or frame_list is not None):
         raise UserError(f"{scene}: the scene's integrator keeps the moments of the samples (Mitsuba's 'moment'), "
                         f"which are written as extra channels of one EXR image: give -o FILE.exr"
                         + (" without --frames" if frame_list is not None else ""))
     if frame_list is not None and not isinstance(sc, hybridgi.Scene):
         raise UserError(f"{scene}: scene arrays (.npz) have no scene graph to animate (--frames needs a scene file)")
+    label = scene or "the Cornell box"
+    if on_cluster:
+        kw = dict(device=device_arg, seed=seed, max_depth=max_depth, threads=threads, bvh_builder=bvh_builder)
+        if frame_list is not None:
+            return render_frames_on_cluster(sc, flags, frame_list, [Path(p) for p in paths], fps, spp, **kw)
+        return render_job_cluster(sc, flags, out, label, sc.integrator.moment, **kw)
     session = hybridgi.Session(sc, seed=seed, threads=threads, device=device, max_depth=max_depth,
                                bvh_builder=bvh_builder)
+    if flags is not None:
+        return render_job_local(session, sc, flags, out, label, sc.integrator.moment, aov_path)
     if frame_list is not None:
         return _render_frames(session, sc, scene, frame_list, fps, spp, [Path(p) for p in paths])
     cam = sc.camera
