@@ -130,6 +130,7 @@ def test_kill_9_at_any_point_then_resume_is_bit_identical(tmp_path, device, caps
     assert _pixels(out) == ref
     sums, meta = read_checkpoint(ck)
     assert sums.digest() == full_sums.digest() and len(meta["done"]) == SPP // BATCH
+    assert not list(tmp_path.glob("*.tmp"))  # a kill during a write leaves a temporary file; resume removes it
 
     # negative control: the checkpoint of kill 2 with one more (zero) sample in one lit pixel resumes to other pixels
     sums, meta = read_checkpoint(mid)
@@ -227,6 +228,10 @@ def test_job_flag_errors(tmp_path, capsys, made):
     rc, out, err = _main(capsys, *BASE, "--time", 0.05, "--checkpoint", ck, *o)
     assert rc == 0, err
     assert "open-ended --time render; give --time" in _user_error(capsys, *BASE, "--resume", ck, *o)
+    # the temporary file of a writer killed mid-write is removed on resume
+    stale = tmp_path / f"{made.name}.k1ll3d.tmp"
+    stale.write_bytes(b"half a checkpoint")
+    assert _main(capsys, *BASE, "--resume", made, *o)[0] == 0
     assert not any(p.name.endswith(".tmp") for p in tmp_path.iterdir())
 
 

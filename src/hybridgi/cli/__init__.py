@@ -2,6 +2,10 @@
 
     hybridgi render [SCENE] -o out.exr --spp 64      # no SCENE: the built-in Cornell box
     hybridgi render scene.json --frames 0:24 -o out_%04d.exr   # animation frames
+    hybridgi render scene.json --checkpoint ck.npz   # exact sums saved atomically (docs/checkpoints.md)
+    hybridgi render scene.json --resume ck.npz       # after a kill: the uninterrupted image, bit for bit
+    hybridgi render scene.json --time 60             # whole batches while they fit in 60 s
+    hybridgi render scene.json --cluster [ADDRESS] --workers N   # on Ray (hybridgi[cluster], docs/cluster.md)
     hybridgi convert scene.xml scene.json            # any scene -> hybridgi's JSON format
     hybridgi convert scene.json scene.npz            # serialized scene arrays
     hybridgi info scene.json
@@ -16,7 +20,10 @@ Errors the user can fix (bad scene, bad option, unwritable output) print one
 line `hybridgi: error: <message>` on stderr and exit with 2; a bug in hybridgi
 prints one line and exits with 1 (`hybridgi --debug ...` adds the traceback).
 Rendering runs in passes; Ctrl-C stops after the current pass and still writes
-the image rendered so far (exit code 130).
+the image rendered so far (exit code 130), and the final checkpoint with --checkpoint.
+
+Modules: common.py (what the commands share), render.py, jobs.py (renders of fixed batches:
+checkpoints, time budgets, clusters), convert_info.py, view.py.
 """
 from __future__ import annotations
 

@@ -8,6 +8,7 @@ the uninterrupted one bit for bit.
 """
 from __future__ import annotations
 
+import glob
 import os
 import re
 import sys
@@ -130,6 +131,14 @@ def job_flags(*, spp, time_budget, checkpoint, checkpoint_every, resume, cluster
     return f
 
 
+def remove_stale_temporaries(flags: JobFlags) -> None:
+    """A writer killed during film.write_checkpoint leaves its temporary file (CHECKPOINT.XXXX.tmp) next to
+    the checkpoint; the resumed render, the checkpoint's one writer now, removes them."""
+    if flags.resume is not None and flags.checkpoint is not None:
+        for tmp in flags.checkpoint.parent.glob(f"{glob.escape(flags.checkpoint.name)}.*.tmp"):
+            tmp.unlink(missing_ok=True)
+
+
 def import_cluster():
     """hybridgi.cluster (Ray), or a clear error saying what to install."""
     try:
@@ -218,6 +227,7 @@ def render_job_local(session, sc, flags: JobFlags, out: Path, label: str, moment
     with _StopFlag() as stop:
         job = RenderJob(session.fingerprint(), cam.width, cam.height, flags.spp, batch, None, flags.time_budget,
                         flags.checkpoint, flags.checkpoint_every, flags.resume)
+        remove_stale_temporaries(flags)
         if flags.checkpoint is not None:
             job.maybe_checkpoint(force=True)  # a checkpoint exists from the start: --resume works after any kill
         more = f", resuming {job.samples_done // (cam.width * cam.height)} spp from {flags.resume}" if flags.resume else ""
@@ -276,6 +286,7 @@ def render_job_cluster(sc, flags: JobFlags, out: Path, label: str, moments: bool
     click.echo(f"{PROG}: rendering {label} at {cam.width}x{cam.height}, "
                f"{flags.spp if flags.spp is not None else 'open-ended'} spp on {where} "
                f"({flags.workers or 'all'} workers, device {dev})", err=True)
+    remove_stale_temporaries(flags)
     with _StopFlag() as stop:
         bar = _Progress(cam.width * cam.height, flags.spp)
         try:
