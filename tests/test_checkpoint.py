@@ -114,8 +114,10 @@ def test_kill_9_at_any_point_then_resume_is_bit_identical(tmp_path, device, caps
     p = _popen(["--resume", ck, "--checkpoint-every", 1000, "--device", device, "--threads", 1, *BASE, "--seed", 5,
                 "-o", out], tmp_path)
     n_before = _done(ck)
-    while p.stderr.readline().find("rendering") < 0:  # the scene is loaded and the batches started
-        pass
+    line = "?"
+    while line and "rendering" not in line:  # the scene is loaded and the batches started
+        line = p.stderr.readline()
+    assert line, "the render ended before it started"
     time.sleep(0.5)
     rc, _, err = _kill_when(p, ck, 0, sig=signal.SIGINT)
     assert rc == 130 and "Traceback" not in err and f"continue with --resume {ck}" in err, err
@@ -127,7 +129,7 @@ def test_kill_9_at_any_point_then_resume_is_bit_identical(tmp_path, device, caps
     # finish: spp and batch size come from the checkpoint
     r = _run(["--resume", ck, "--device", device, *BASE, "--seed", 5, "-o", out], tmp_path)
     assert r.returncode == 0, r.stderr
-    assert _pixels(out) == ref
+    assert _pixels(out) == ref and out.read_bytes() == (tmp_path / "full.exr").read_bytes()
     sums, meta = read_checkpoint(ck)
     assert sums.digest() == full_sums.digest() and len(meta["done"]) == SPP // BATCH
     assert not list(tmp_path.glob("*.tmp"))  # a kill during a write leaves a temporary file; resume removes it
@@ -309,6 +311,26 @@ def test_checkpoint_every_is_respected(tmp_path, capsys, monkeypatch, every, wan
     assert rc == 0, err
     assert writes == want
     assert read_checkpoint(tmp_path / "c.npz")[0].spp == 40
+
+
+def test_time_budget_on_a_simulated_clock_and_moments_through_a_resume(tmp_path, capsys, monkeypatch):
+    # passes of 0.25 s against a 1 s budget: batches start while elapsed + the median batch time <= 1 s, so
+    # exactly 4; the resumed render's EXR, moment channels included, is the uninterrupted one byte for byte
+    _clocked(monkeypatch)
+    scene = tmp_path / "m.json"
+    scene.write_text(SCENE_JSON.replace('"max_depth": 4', '"max_depth": 4, "moment": true'))
+    args = [scene, "--spp", 16, "--batch-spp", 2, "--seed", 7]
+    rc, out, err = _main(capsys, *args, "--time", 1, "--checkpoint", tmp_path / "ck.npz", "-o", tmp_path / "a.exr")
+    assert rc == 0 and _spp_of(out) == 8 and "time budget of 1 s: stopped after 8 spp" in err, err
+    rc, out, err = _main(capsys, scene, "--seed", 7, "--resume", tmp_path / "ck.npz", "-o", tmp_path / "b.exr")
+    assert rc == 0 and _spp_of(out) == 16, err
+    assert _main(capsys, *args, "--checkpoint", tmp_path / "full.npz", "-o", tmp_path / "full.exr")[0] == 0
+    assert (tmp_path / "b.exr").read_bytes() == (tmp_path / "full.exr").read_bytes()
+    import OpenEXR
+    chans = OpenEXR.File(str(tmp_path / "b.exr")).channels()
+    assert sorted(chans) == ["RGB", "m2", "variance"] and chans["variance"].pixels.max() > 0
+    # control: the 8-spp image of the interrupted run is another file
+    assert (tmp_path / "a.exr").read_bytes() != (tmp_path / "full.exr").read_bytes()
 
 
 # --------------------------------------------------------------------------- the cluster flags (a test double)

@@ -171,8 +171,8 @@ class _Progress:
 
 
 def _moments_of(sums) -> dict:
-    """The EXR's m2/variance channels from film sums (the cluster's result), as render._moment_channels has
-    them from a Session: m2 = variance (n - 1) + m1^2 (Session.moments)."""
+    """The EXR's m2/variance channels from film sums, as render._moment_channels has them from a Session:
+    m2 = variance (n - 1) + m1^2 (Session.moments), with each pixel's own count n."""
     import numpy as np
     m1, var = sums.image(), sums.variance()
     n = sums.count[..., None].astype(np.float64)
@@ -208,8 +208,8 @@ def _finish(job, flags: JobFlags, out: Path, rows: list, stop) -> None:
                    f"(whole batches of {job.batch_spp})", err=True)
     if stop.requested:
         again = f"; continue with --resume {flags.checkpoint}" if flags.checkpoint is not None else ""
-        click.echo(f"{PROG}: interrupted: wrote the image after {spp_done} of {flags.spp or '?'} spp to {out}{again}",
-                   err=True)
+        of = f" of {flags.spp}" if flags.spp is not None else ""
+        click.echo(f"{PROG}: interrupted: wrote the image after {spp_done}{of} spp to {out}{again}", err=True)
         click.get_current_context().exit(EXIT_INTERRUPTED)
 
 
@@ -240,8 +240,7 @@ def render_job_local(session, sc, flags: JobFlags, out: Path, label: str, moment
             render_local(session, job, progress=bar, stop=lambda: stop.requested)
         finally:
             bar.close()
-        extra = _moment_channels_session(session) if moments else None
-        _write(out, session.image(), extra)
+        _write(out, session.image(), _moments_of(job.sums) if moments else None)
         if aov_path is not None:
             from ..codecs.image import write_aovs
             aovs = session.aovs()
@@ -258,21 +257,16 @@ def render_job_local(session, sc, flags: JobFlags, out: Path, label: str, moment
     _finish(job, flags, out, rows, stop)
 
 
-def _moment_channels_session(session) -> dict:
-    mo = session.moments()
-    return {f"{k}.{c}": mo[k][..., i] for k in ("m2", "variance") for i, c in enumerate("RGB")}
-
-
 # --------------------------------------------------------------------------- on a cluster
 def _session_options(threads, bvh_builder) -> dict:
     return {k: v for k, v in (("threads", threads), ("bvh_builder", bvh_builder)) if v is not None}
 
 
 def _cluster_device(device: str, flags: JobFlags) -> str:
-    """--device per worker. The embedded cluster's workers are on this machine, so 'auto' is settled here;
-    on an attached cluster each worker settles 'auto' on its own node."""
+    """--device per worker. The embedded cluster's workers are on this machine, so its device is settled (and
+    checked) here; on an attached cluster each worker settles it on its own node."""
     from .common import _resolve_device
-    return _resolve_device(device) if flags.address is None or device != "auto" else device
+    return _resolve_device(device) if flags.address is None else device
 
 
 def render_job_cluster(sc, flags: JobFlags, out: Path, label: str, moments: bool, *, device, seed, max_depth,
