@@ -351,7 +351,7 @@ def _fake_cluster(calls):
     def render_cluster(scene, **kw):
         calls.append(("render_cluster", kw))
         s = hybridgi.Session(scene, seed=kw["seed"], device=kw["device"], max_depth=kw["max_depth"],
-                             **kw["session_options"])
+                             threads=kw.get("worker_cpus"), **kw["session_options"])
         cam = scene.camera
         job = RenderJob(s.fingerprint(), cam.width, cam.height, kw["spp"], kw["batch_spp"] or 2, kw["tile"],
                         kw["time_budget"], kw["checkpoint"], kw["checkpoint_every"], kw["resume"])
@@ -367,7 +367,9 @@ def _fake_cluster(calls):
             kw["progress"](job.samples_done, job.samples_total)
             i += 1
         job.maybe_checkpoint(force=True)
-        return _FakeResult(job, {"wall_s": 0.5, "ship_s": 0.01, "merge_s": 0.002})
+        per = dict(job.stats(), w2={"batches": 0, "samples": 0, "seconds": 0.0, "samples_per_s": 0.0})
+        return _FakeResult(job, {"wall_s": 0.5, "ship_s": 0.01, "merge_s": 0.002, "samples_per_s": 1e6,
+                                 "per_worker": per, "resubmitted": 1, "lost_workers": 0})
 
     def render_frames_cluster(scene, frames, **kw):
         calls.append(("render_frames_cluster", dict(kw, frames=list(frames))))
@@ -393,8 +395,10 @@ def test_cluster_flags_reach_render_cluster(tmp_path, capsys, monkeypatch):
     assert kw["spp"] == 6 and kw["seed"] == 2 and kw["max_depth"] == 4 and kw["batch_spp"] is None
     assert kw["tile"] is None and kw["checkpoint"] is None and kw["resume"] is None and kw["time_budget"] is None
     assert callable(kw["progress"]) and kw["stop"]() is False and kw["session_options"] == {}
+    assert "worker_cpus" not in kw
     assert _pixels(tmp_path / "a.exr") == _pixels(tmp_path / "ref.exr")
-    assert "  worker      w0: " in out and "  worker      w1: " in out and "samples/s" in out and "ship scene" in out
+    assert "  worker      w0: " in out and "  worker      w1: " in out and "ship scene" in out
+    assert "  worker      w2: 0 batches" in out and "  faults      1 batches resubmitted" in out  # the cluster's stats
     # every flag, tiles of uneven size, an attached cluster
     calls.clear()
     rc, out, err = _main(capsys, *BASE, "--spp", 6, "--seed", 2, "--cluster", "auto", "--workers", 3, "--device", "cpu",
@@ -403,7 +407,7 @@ def test_cluster_flags_reach_render_cluster(tmp_path, capsys, monkeypatch):
     assert rc == 0, err
     kw = calls[0][1]
     assert (kw["address"], kw["workers"], kw["device"], kw["batch_spp"], kw["tile"]) == ("auto", 3, "cpu", 4, 7)
-    assert kw["session_options"] == {"threads": 1, "bvh_builder": "binned"}
+    assert kw["session_options"] == {"bvh_builder": "binned"} and kw["worker_cpus"] == 1
     assert kw["checkpoint"] == str(tmp_path / "ck.npz") and kw["checkpoint_every"] == 9
     assert _pixels(tmp_path / "b.exr") == _pixels(tmp_path / "ref.exr")
     # --resume on the cluster takes the checkpoint's batch size and tiles; --time with an address
@@ -416,10 +420,11 @@ def test_cluster_flags_reach_render_cluster(tmp_path, capsys, monkeypatch):
     assert kw["resume"] == kw["checkpoint"] == str(tmp_path / "ck.npz")
     assert _pixels(tmp_path / "c.exr") == _pixels(tmp_path / "ref.exr")
     calls.clear()
-    rc, out, err = _main(capsys, *BASE, "--cluster", "127.0.0.1:6379", "--time", 0.2, "--device", "cpu",
-                         "-o", tmp_path / "d.exr")
+    rc, out, err = _main(capsys, *BASE, "--cluster", "127.0.0.1:6379", "--time", 0.2, "-o", tmp_path / "d.exr")
     assert rc == 0, err
-    assert calls[0][1]["time_budget"] == 0.2 and calls[0][1]["spp"] is None
+    kw = calls[0][1]
+    assert kw["time_budget"] == 0.2 and kw["spp"] is None
+    assert kw["device"] == "cpu"  # --device auto on an attached cluster: the workers' CPUs
     # control: another seed through the same wiring gives other pixels
     calls.clear()
     assert _main(capsys, *BASE, "--spp", 6, "--seed", 3, "--cluster", "--device", "cpu", "-o", tmp_path / "e.exr")[0] == 0
@@ -435,7 +440,7 @@ def test_cluster_frames_one_file_per_frame(tmp_path, capsys, monkeypatch):
     assert rc == 0, err
     (name, kw), = calls
     assert name == "render_frames_cluster" and kw["frames"] == [0, 1, 2] and kw["fps"] == 12 and kw["spp"] == 2
-    assert kw["workers"] == 2 and kw["address"] is None
+    assert kw["workers"] == 2 and kw["address"] is None and kw["device"] == "cpu" and kw["stop"]() is False
     for f in range(3):
         assert _pixels(tmp_path / f"c_{f:02d}.exr") == _pixels(tmp_path / f"ref_{f:02d}.exr")
 

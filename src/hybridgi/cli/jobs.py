@@ -185,22 +185,23 @@ def _spp_text(sums) -> str:
     return f"{lo}" if lo == hi else f"{lo}..{hi}"
 
 
-def _worker_rows(job) -> list[tuple[str, str]]:
+def _worker_rows(per: dict) -> list[tuple[str, str]]:
     rows = []
-    for name, w in job.stats().items():
+    for name, w in per.items():
         rows.append(("worker", f"{name}: {w['batches']} batches, {_fmt_rate(w['samples'])} samples in "
                                f"{w['seconds']:.3f} s, {_fmt_rate(w['samples_per_s'])} samples/s"))
     return rows
 
 
-def _finish(job, flags: JobFlags, out: Path, rows: list, stop) -> None:
-    """The summary lines, and the exit code 130 after Ctrl-C."""
+def _finish(job, flags: JobFlags, out: Path, rows: list, stop, per_worker: dict | None = None) -> None:
+    """The summary lines (per_worker: the cluster's own per-worker stats, else the job's), and the exit code
+    130 after Ctrl-C."""
     sums = job.sums
     spp_done = _spp_text(sums)
     click.echo(f"{PROG}: rendered {sums.width}x{sums.height}, {spp_done} spp -> {out}")
     if flags.checkpoint is not None:
         rows.append(("checkpoint", str(flags.checkpoint)))
-    rows += _worker_rows(job)
+    rows += _worker_rows(per_worker if per_worker is not None else job.stats())
     click.echo("\n".join(f"  {k:<11} {v}" for k, v in rows))
     short = flags.spp is not None and (sums.spp or 0) < flags.spp
     if flags.time_budget is not None and not stop.requested and (short or flags.spp is None):
@@ -258,15 +259,23 @@ def render_job_local(session, sc, flags: JobFlags, out: Path, label: str, moment
 
 
 # --------------------------------------------------------------------------- on a cluster
-def _session_options(threads, bvh_builder) -> dict:
-    return {k: v for k, v in (("threads", threads), ("bvh_builder", bvh_builder)) if v is not None}
-
-
-def _cluster_device(device: str, flags: JobFlags) -> str:
-    """--device per worker. The embedded cluster's workers are on this machine, so its device is settled (and
-    checked) here; on an attached cluster each worker settles it on its own node."""
+def _cluster_kwargs(flags: JobFlags, device: str, seed, max_depth, threads, bvh_builder) -> dict:
+    """What render_cluster and render_frames_cluster share. --device applies per worker: the embedded cluster's
+    workers are on this machine, so 'auto' is settled (and 'cuda' checked) here; on an attached cluster 'auto'
+    means the workers' CPUs (--device cuda asks for the nodes' GPUs). --threads becomes the CPUs (and threads)
+    of each worker (worker_cpus): a worker's Session threads follow the CPUs Ray gives it."""
     from .common import _resolve_device
-    return _resolve_device(device) if flags.address is None else device
+    dev = _resolve_device(device) if flags.address is None else ("cpu" if device == "auto" else device)
+    kw = dict(address=flags.address, workers=flags.workers, device=dev, seed=seed, max_depth=max_depth,
+              session_options={} if bvh_builder is None else {"bvh_builder": bvh_builder})
+    if threads is not None:
+        kw["worker_cpus"] = threads
+    return kw
+
+
+def _where(flags: JobFlags, kw: dict) -> str:
+    place = "an embedded local cluster" if flags.address is None else flags.address
+    return f"{place} ({flags.workers or 'one per CPU'} workers, device {kw['device']})"
 
 
 def render_job_cluster(sc, flags: JobFlags, out: Path, label: str, moments: bool, *, device, seed, max_depth,
@@ -274,56 +283,58 @@ def render_job_cluster(sc, flags: JobFlags, out: Path, label: str, moments: bool
     """Render the job on Ray workers (hybridgi.cluster.render_cluster): one bar over all workers, the
     per-worker samples/s at the end."""
     cluster = import_cluster()
-    dev = _cluster_device(device, flags)
+    kw = _cluster_kwargs(flags, device, seed, max_depth, threads, bvh_builder)
     cam = sc.camera
-    where = "an embedded local cluster" if flags.address is None else flags.address
     click.echo(f"{PROG}: rendering {label} at {cam.width}x{cam.height}, "
-               f"{flags.spp if flags.spp is not None else 'open-ended'} spp on {where} "
-               f"({flags.workers or 'all'} workers, device {dev})", err=True)
+               f"{flags.spp if flags.spp is not None else 'open-ended'} spp on {_where(flags, kw)}", err=True)
     remove_stale_temporaries(flags)
     with _StopFlag() as stop:
         bar = _Progress(cam.width * cam.height, flags.spp)
         try:
             res = cluster.render_cluster(
-                sc, spp=flags.spp, time_budget=flags.time_budget, address=flags.address, workers=flags.workers,
-                device=dev, seed=seed, max_depth=max_depth, batch_spp=flags.batch_spp, tile=flags.tile,
+                sc, spp=flags.spp, time_budget=flags.time_budget, batch_spp=flags.batch_spp, tile=flags.tile,
                 checkpoint=None if flags.checkpoint is None else str(flags.checkpoint),
                 checkpoint_every=flags.checkpoint_every, resume=None if flags.resume is None else str(flags.resume),
-                progress=bar, stop=lambda: stop.requested, session_options=_session_options(threads, bvh_builder))
+                progress=bar, stop=lambda: stop.requested, **kw)
         finally:
             bar.close()
         sums = res.sums
         _write(out, res.image(), _moments_of(sums) if moments else None)
     st = res.stats if isinstance(res.stats, dict) else {}
     job = res.job
-    samples = sum(w["samples"] for w in job.stats().values())
-    wall = st.get("wall_s")
+    num = (int, float)
     rows = []
-    if isinstance(wall, (int, float)):
-        rows.append(("time", f"{wall:.3f} s (wall)"))
+    if isinstance(st.get("wall_s"), num):
+        rows.append(("time", f"{st['wall_s']:.3f} s (wall)"))
     rows.append(("spp", f"{_spp_text(sums)}" + (f" of {flags.spp}" if flags.spp is not None and sums.spp != flags.spp else "")))
-    if isinstance(wall, (int, float)) and wall > 0:
-        rows.append(("samples/s", f"{_fmt_rate(samples / wall)} (all workers)"))
+    if isinstance(st.get("samples_per_s"), num):
+        rows.append(("samples/s", f"{_fmt_rate(st['samples_per_s'])} (all workers)"))
     for key, name in (("ship_s", "ship scene"), ("merge_s", "merge")):
-        if isinstance(st.get(key), (int, float)):
+        if isinstance(st.get(key), num):
             rows.append((name, f"{st[key]:.3f} s"))
-    rows += [("device", dev), ("cluster", where), ("output", str(out.resolve()))]
-    _finish(job, flags, out, rows, stop)
+    faults = [f"{st[k]} {what}" for k, what in (("lost_workers", "lost workers"), ("restarts", "worker restarts"),
+                                                ("resubmitted", "batches resubmitted")) if st.get(k)]
+    if faults:
+        rows.append(("faults", ", ".join(faults)))
+    rows += [("device", kw["device"]), ("output", str(out.resolve()))]
+    per = st.get("per_worker") if isinstance(st.get("per_worker"), dict) else None
+    _finish(job, flags, out, rows, stop, per)
 
 
 def render_frames_on_cluster(sc, flags: JobFlags, frames: list[int], paths: list[Path], fps: float, spp: int, *,
                              device, seed, max_depth, threads, bvh_builder) -> None:
-    """--frames A:B --cluster: one frame per task across the workers, each written here as it arrives."""
+    """--frames A:B --cluster: one frame per task across the workers, each written here as it arrives; Ctrl-C
+    stops handing out frames (those in flight are still written)."""
     import hybridgi
     from tqdm import tqdm
     cluster = import_cluster()
-    dev = _cluster_device(device, flags)
-    where = "an embedded local cluster" if flags.address is None else flags.address
+    kw = _cluster_kwargs(flags, device, seed, max_depth, threads, bvh_builder)
     path_of = dict(zip(frames, paths))
     click.echo(f"{PROG}: rendering {len(frames)} frame(s) at {sc.camera.width}x{sc.camera.height}, {spp} spp, "
-               f"{fps:g} fps on {where} ({flags.workers or 'all'} workers, device {dev})", err=True)
+               f"{fps:g} fps on {_where(flags, kw)}", err=True)
     written = []
-    with tqdm(total=len(frames), unit="frame", file=sys.stderr, dynamic_ncols=True, leave=True, disable=None) as bar:
+    with _StopFlag() as stop, tqdm(total=len(frames), unit="frame", file=sys.stderr, dynamic_ncols=True, leave=True,
+                                   disable=None) as bar:
         def on_frame(frame, image):
             if frame not in path_of:
                 raise RuntimeError(f"the cluster returned frame {frame!r}, which was not asked for")
@@ -332,10 +343,12 @@ def render_frames_on_cluster(sc, flags: JobFlags, frames: list[int], paths: list
             bar.update(1)
             tqdm.write(f"{PROG}: frame {frame} (t = {frame / fps:.4g} s) -> {path_of[frame]}")
 
-        cluster.render_frames_cluster(sc, frames, fps=fps, spp=spp, address=flags.address, workers=flags.workers,
-                                      device=dev, seed=seed, max_depth=max_depth,
-                                      session_options=_session_options(threads, bvh_builder), on_frame=on_frame)
+        cluster.render_frames_cluster(sc, frames, fps=fps, spp=spp, on_frame=on_frame, stop=lambda: stop.requested,
+                                      keep_images=False, **kw)
     missing = sorted(set(frames) - set(written))
+    if stop.requested:
+        click.echo(f"{PROG}: interrupted: wrote {len(written)} of {len(frames)} frames", err=True)
+        click.get_current_context().exit(EXIT_INTERRUPTED)
     if missing:
         raise RuntimeError(f"the cluster finished without frames {missing}")
     click.echo(f"{PROG}: rendered {len(frames)} frame(s) -> {paths[0]} ... {paths[-1]}")
