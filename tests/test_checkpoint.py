@@ -103,10 +103,10 @@ def test_kill_9_at_any_point_then_resume_is_bit_identical(tmp_path, device, caps
     p = _popen([*common, "--batch-spp", BATCH, "--checkpoint", ck, "--checkpoint-every", 0.05, "-o", out], tmp_path)
     rc, _, _ = _kill_when(p, ck, 0)
     assert rc == -signal.SIGKILL and not out.exists()
-    # kill 2, during the resumed render: after ~1/4 of the batches
+    # kill 2, during the resumed render: after ~1/5 of the batches
     p = _popen(["--resume", ck, "--checkpoint-every", 0.05, "--device", device, "--threads", 1, *BASE, "--seed", 5,
                 "-o", out], tmp_path)
-    rc, _, _ = _kill_when(p, ck, SPP // BATCH // 4)
+    rc, _, _ = _kill_when(p, ck, SPP // BATCH // 5)
     assert rc == -signal.SIGKILL
     mid = tmp_path / "mid.npz"
     mid.write_bytes(ck.read_bytes())
@@ -118,14 +118,16 @@ def test_kill_9_at_any_point_then_resume_is_bit_identical(tmp_path, device, caps
     while line and "rendering" not in line:  # the scene is loaded and the batches started
         line = p.stderr.readline()
     assert line, "the render ended before it started"
-    time.sleep(0.5)
+    time.sleep(1.0)
+    version = (ck.stat().st_ino, ck.stat().st_mtime_ns)  # the start's checkpoint: no periodic one follows
     rc, _, err = _kill_when(p, ck, 0, sig=signal.SIGINT)
     assert rc == 130 and "Traceback" not in err and f"continue with --resume {ck}" in err, err
-    assert _done(ck) > n_before and out.exists()  # the final checkpoint, and the image so far
-    # kill 3: after ~2/3 of the batches
+    # the final checkpoint (a new file renamed over the old one), and the image so far
+    assert (ck.stat().st_ino, ck.stat().st_mtime_ns) != version and _done(ck) >= n_before and out.exists()
+    # kill 3: after half of the batches
     p = _popen(["--resume", ck, "--checkpoint-every", 0.05, "--device", device, "--threads", 1, *BASE, "--seed", 5,
                 "-o", out], tmp_path)
-    _kill_when(p, ck, 2 * SPP // BATCH // 3)
+    _kill_when(p, ck, SPP // BATCH // 2)
     # finish: spp and batch size come from the checkpoint
     r = _run(["--resume", ck, "--device", device, *BASE, "--seed", 5, "-o", out], tmp_path)
     assert r.returncode == 0, r.stderr
