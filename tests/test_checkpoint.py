@@ -251,6 +251,7 @@ def test_time_budget_renders_whole_batches(tmp_path, capsys, device):
     rc, out, err = _main(capsys, *BASE, *dev, "--time", 0.4, "--batch-spp", 3, "--checkpoint", tmp_path / "t.npz",
                          "-o", tmp_path / "t.exr")
     assert rc == 0 and "time budget of 0.4 s: stopped after" in err, err
+    assert "  worker      local: " in out and " samples/s" in out  # the final stats: per-worker samples/s
     n = _spp_of(out)
     assert n >= 3 and n % 3 == 0
     # the same pixels as a plain render of that many spp
