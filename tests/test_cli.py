@@ -301,3 +301,11 @@ def test_pass_schedule():
             stop.requested = len(self.passes) == 3  # "Ctrl-C" during the third pass
     s = Stop(0.0)
     assert cli.render_passes(s, 1000, stop) == 7 and s.passes == [1, 2, 4]
+
+
+@pytest.mark.parametrize("args,fragments", [
+    (["view", "--workers", "2", "--no-browser"], ["--workers applies to a viewer on a cluster", "--cluster"]),
+    (["view", "--cluster=not an address", "--no-browser"], ["--cluster 'not an address'", "ray://HOST:PORT"]),
+])
+def test_view_cluster_flag_errors(tmp_path, args, fragments):
+    assert_user_error(run(*args, cwd=tmp_path), *fragments)

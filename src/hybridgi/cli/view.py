@@ -21,7 +21,13 @@ from .common import PROG, UserError, _ctrl_c_stops, _LENIENT_HELP, _load, _resol
 @click.option("--height", type=click.IntRange(1, 16384), default=None, help="Image height (overrides the camera's).")
 @click.option("--threads", type=click.IntRange(1, 1024), default=None, help="CPU threads. Default: all cores.")
 @click.option("--lenient", is_flag=True, help=_LENIENT_HELP)
-def view_cmd(scene, device, port, host, no_browser, width, height, threads, lenient):
+@click.option("--cluster", is_flag=False, flag_value="local", default=None, metavar="[ADDRESS]",
+              help="Farm progressive passes out to Ray workers (pip install hybridgi[cluster]; docs/viewer.md): no "
+                   "value = an embedded local cluster on loopback; 'auto' or ray://HOST:10001 attaches. Put SCENE "
+                   "before it (or write --cluster=ADDRESS).")
+@click.option("--workers", type=click.IntRange(min=1), default=None, metavar="N",
+              help="--cluster: number of workers (default: one per CPU of the cluster).")
+def view_cmd(scene, device, port, host, no_browser, width, height, threads, lenient, cluster, workers):
     """Interactive viewer for SCENE in the web browser (default: the Cornell box); docs/viewer.md."""
     try:
         from ..viewer.server import serve
@@ -29,6 +35,12 @@ def view_cmd(scene, device, port, host, no_browser, width, height, threads, leni
         raise UserError(f"the viewer needs the Python package aiohttp ({e}); pip install aiohttp") from None
     if host is not None and not host.strip():
         raise UserError("--host is empty (give an address such as 0.0.0.0, or leave it out for 127.0.0.1)")
+    from .jobs import _ADDRESS, import_cluster
+    if cluster is not None and not _ADDRESS.match(cluster):
+        raise UserError(f"--cluster {cluster!r}: expected no value (an embedded local cluster), 'auto', "
+                        f"ray://HOST:PORT or HOST:PORT (put SCENE before --cluster, or write --cluster=ADDRESS)")
+    if cluster is None and workers is not None:
+        raise UserError("--workers applies to a viewer on a cluster: add --cluster")
     device = _resolve_device(device)
     _ctrl_c_stops()
     from ..scenes.volume import is_volume_file
@@ -40,8 +52,19 @@ def view_cmd(scene, device, port, host, no_browser, width, height, threads, leni
         sc.camera.width = width
     if height is not None:
         sc.camera.height = height
+    farm = None
+    if cluster is not None:
+        import_cluster()  # a clear error when the cluster extra is missing
+        from ..cluster import view
+        click.echo(f"{PROG}: starting {workers or 'the'} cluster workers "
+                   f"({'an embedded local cluster' if cluster == 'local' else cluster})", err=True)
+        farm = view.open_farm(None if cluster == "local" else cluster, workers, device, 0)
+        click.echo(f"{PROG}: {farm.size} workers ready", err=True)
     try:
         serve(sc, host=host, port=port, device=device, threads=threads, open_browser=not no_browser,
-              echo=click.echo)  # click.echo flushes: the URL shows at once through pipes too
+              echo=click.echo, farm=farm)  # click.echo flushes: the URL shows at once through pipes too
     except KeyboardInterrupt:
         click.echo(f"{PROG}: viewer stopped", err=True)
+    finally:
+        if farm is not None:
+            farm.close()
