@@ -10,12 +10,29 @@ from .scene.animation import Animation
 from .scene.graph import (AreaEmitter, BvhSettings, Camera, Component, ConstantLightKernel, DirectionalLightKernel, EnvmapKernel, Integrator, Material, MeshKernel,
                           Node, PointLightKernel, Scene, SpotLightKernel, SunskyKernel, Texture, TexturedParam)
 from .math.transform import look_at
-from .render import Session, SerializedScene, load_scene_arrays, render, save_scene_arrays
+from .render import Session, SerializedScene, load_scene_arrays, save_scene_arrays
+from .render import render as _render_local
 from .scene.analytic.julia import JuliaKernel
 from .scene.analytic.mandelbulb import MandelbulbKernel
 from .scene.analytic.sdf import SdfKernel
 
 __version__ = "0.1.0"
+
+
+def render(scene, spp: int = 16, seed: int = 0, max_depth=None, threads=None, device: str = "cpu", passes: int = 1,
+           cluster=None, workers=None):
+    """Render `spp` samples per pixel and return the (H, W, 3) float32 image. `cluster` None renders in this
+    process; True starts an embedded Ray cluster on loopback with `workers` workers, an address ('auto',
+    'host:port', 'ray://host:port') attaches to one (hybridgi.cluster, docs/cluster.md). Either way the image
+    is the same, bit for bit (bdpt: to double rounding)."""
+    if cluster is None or cluster is False:
+        if workers is not None:
+            raise SceneError("render: workers is for cluster rendering (give cluster=True or an address)")
+        return _render_local(scene, spp, seed=seed, max_depth=max_depth, threads=threads, device=device, passes=passes)
+    from .cluster import render_cluster
+    res = render_cluster(scene, spp=spp, address=None if cluster is True else cluster, workers=workers,
+                         device=device, seed=seed, max_depth=max_depth)
+    return res.image()
 
 
 def load_file(path, **kw) -> Scene:

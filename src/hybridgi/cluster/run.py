@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import HybridGIError, SceneError
+from ..errors import DeviceMemoryError, HybridGIError, SceneError
 from ..film import FilmSums
 from ..job import RenderJob, default_batch_spp
 from ..render import SerializedScene
@@ -35,10 +35,11 @@ def worker_error(e, who: str) -> HybridGIError:
     if isinstance(cause, HybridGIError):
         return type(cause)(str(cause))
     text = str(e).strip().splitlines()
+    kinds = {"SceneError": SceneError, "DeviceMemoryError": DeviceMemoryError, "HybridGIError": HybridGIError}
     for line in reversed(text):  # an actor that died in its constructor carries the traceback as text
-        for name in ("SceneError", "DeviceMemoryError", "HybridGIError"):
+        for name, cls in kinds.items():
             if line.startswith(name + ":") or f".{name}:" in line:
-                return HybridGIError(f"{who}: {line.split(':', 1)[1].strip()}")
+                return cls(f"{who}: {line.split(':', 1)[1].strip()}")
     return HybridGIError(f"{who}: {type(e).__name__}: {text[-1] if text else e}")
 
 

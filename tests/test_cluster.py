@@ -1,0 +1,350 @@
+"""Cluster rendering on Ray (hybridgi.cluster, issue #18; docs/cluster.md): the merged film equals the
+single-process Session's bit for bit for any number of workers and any split, survives a killed worker
+and a killed client (checkpoint + resume), refuses mismatched checkpoints and unreachable addresses.
+
+Network rules: Ray listens on every interface whatever it is asked, so these tests run in a private network
+namespace holding only loopback. Run normally, this file holds one test that re-runs the file under
+`unshare -n` (where it finds only `lo`, it runs the real tests); one of those asserts with `ss -ltnp` that
+everything listening is on loopback. The multi-node tests use ray.cluster_utils.Cluster with two nodes of
+one CPU each. Without Ray (the `cluster` extra) the Ray tests skip.
+"""
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import hybridgi as hg
+from hybridgi.errors import HybridGIError, SceneError
+from hybridgi.film import FilmSums, read_checkpoint
+from hybridgi.job import Batch, RenderJob
+from integrator_scenes import small_cornell_box
+
+HERE = Path(__file__).resolve().parent
+SEED = 5
+
+
+def _only_loopback() -> bool:
+    """True inside a network namespace whose one interface is lo (/proc/net/dev is per namespace;
+    /sys/class/net is not, unless sysfs is mounted again)."""
+    try:
+        lines = Path("/proc/net/dev").read_text().splitlines()[2:]
+    except OSError:
+        return False
+    return [ln.split(":", 1)[0].strip() for ln in lines] == ["lo"]
+
+
+IN_NETNS = _only_loopback()
+
+
+def scene(kind="path", res=16, depth=4):
+    sc = small_cornell_box(res, res, max_depth=depth)
+    sc.integrator.type = kind
+    if kind == "raycast":
+        sc.integrator.max_depth = 1
+    return sc
+
+
+def reference(sc, spp, device="cpu", seed=SEED) -> hg.Session:
+    s = hg.Session(sc, seed=seed, device=device)
+    s.render_pass(spp)
+    return s
+
+
+def identical(sums: FilmSums, ref: hg.Session) -> bool:
+    """The bit-identity check: exact sums, counts and the image's bytes."""
+    return sums.digest() == ref.film_sums().digest() and sums.image().tobytes() == ref.image().tobytes()
+
+
+# the killed client's render (tests/cluster_client.py)
+KILL_RENDER = dict(spp=40, batch_spp=1, seed=SEED, in_flight=1)
+
+
+def kill_scene():
+    return scene("path")
+
+
+# ---------------------------------------------------------------------- no Ray needed
+def test_missing_ray_is_a_clear_error():
+    code = ("import sys; sys.modules['ray'] = None\n"
+            "import hybridgi as hg\n"
+            "from hybridgi.cluster import render_cluster\n"
+            "try:\n    render_cluster(hg.cornell_box(), spp=1)\n"
+            "except hg.HybridGIError as e:\n    print('ERR', e)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                         env=dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path)))
+    assert "ERR cluster rendering needs Ray" in out.stdout and "hybridgi[cluster]" in out.stdout, out.stderr
+
+
+ray = pytest.importorskip("ray", reason="the cluster extra (ray[default]) is not installed")
+
+
+if not IN_NETNS:
+    def test_cluster_tests_in_a_private_network_namespace():
+        """Re-run this file under `unshare -n` (loopback only), where the Ray tests below run."""
+        probe = subprocess.run(["unshare", "-n", "true"], capture_output=True, text=True)
+        if probe.returncode != 0:
+            pytest.skip(f"unshare -n is not permitted here ({probe.stderr.strip()}); Ray must not run outside "
+                        "a private network namespace")
+        if os.environ.get("HYBRIDGI_CLUSTER_NETNS"):  # never recurse, whatever the detection says
+            pytest.fail("already re-run under unshare -n, yet interfaces other than lo are visible")
+        cmd = (f"ip link set lo up && exec {sys.executable} -m pytest -q -p no:cacheprovider -p no:xdist -rs "
+               f"{Path(__file__).name}")
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p), HYBRIDGI_CLUSTER_NETNS="1")
+        t0 = time.monotonic()
+        out = subprocess.run(["unshare", "-n", "sh", "-c", cmd], cwd=HERE, capture_output=True, text=True,
+                             timeout=900, env=env)
+        text = out.stdout + out.stderr
+        print(text[-3000:])
+        assert out.returncode == 0, f"cluster tests failed in the network namespace:\n{text[-8000:]}"
+        assert " passed" in out.stdout and "failed" not in out.stdout
+        print(f"cluster tests took {time.monotonic() - t0:.0f} s")
+
+else:
+    from hybridgi.cluster import WorkerPool, RenderWorker, render_cluster, render_frames_cluster, run_job
+    from hybridgi.cluster.workers import scene_payload, session_kwargs
+
+    def _listening() -> list[tuple[str, str]]:
+        out = subprocess.run(["ss", "-ltnpH"], capture_output=True, text=True, check=True).stdout
+        rows = []
+        for line in out.splitlines():
+            f = line.split()
+            rows.append((f[3], " ".join(f[5:])))
+        return rows
+
+    def _is_loopback(addr: str) -> bool:
+        host = addr.rsplit(":", 1)[0].strip("[]")
+        return host.startswith("127.") or host in ("::1", "localhost") or host.startswith("::ffff:127.")
+
+    # ------------------------------------------------------------------ the embedded cluster (first: no
+    # ray.init in this process yet)
+    def test_embedded_cluster_listens_on_loopback_only_and_is_exact():
+        sc = scene("path")
+        seen = []
+
+        def progress(done, total):
+            if not seen:
+                seen.extend(_listening())
+
+        res = render_cluster(sc, spp=8, workers=2, seed=SEED, batch_spp=2, progress=progress)
+        assert identical(res.sums, reference(sc, 8))
+        assert not ray.is_initialized()  # the embedded cluster is shut down after
+        procs = " ".join(p for _, p in seen)
+        assert "gcs_server" in procs and "raylet" in procs, seen
+        wrong = [(a, p) for a, p in seen if not _is_loopback(a)]
+        assert not wrong, f"listening beyond loopback: {wrong}"
+        assert res.stats["workers"] == 2 and set(res.stats["per_worker"]) == {"worker-0", "worker-1"}
+        for w in res.stats["per_worker"].values():
+            assert w["batches"] >= 1 and w["samples_per_s"] > 0
+        # the negative control of the listening check: a wildcard or outside address is not loopback
+        assert not _is_loopback("0.0.0.0:6379") and not _is_loopback("*:6379") and not _is_loopback("10.0.0.2:6379")
+
+    # ------------------------------------------------------------------ two nodes of one CPU each
+    @pytest.fixture(scope="module")
+    def cluster():
+        from ray.cluster_utils import Cluster
+        c = Cluster(initialize_head=True, head_node_args={"num_cpus": 1, "include_dashboard": False})
+        c.add_node(num_cpus=1)
+        ray.init(address=c.address, log_to_driver=False)
+        c.wait_for_nodes()
+        yield c
+        ray.shutdown()
+        c.shutdown()
+
+    SPLITS = [  # (workers, batch_spp, tile): even, uneven, more workers than CPUs, tiles of uneven size
+        (1, None, None), (2, 5, 7), (3, 3, None)]
+
+    @pytest.mark.parametrize("kind", ["raycast", "whitted", "path"])
+    def test_bit_identical_to_one_process_for_any_workers_and_split(cluster, device, kind):
+        sc = scene(kind)
+        ref = reference(sc, 12, device)
+        for workers, bs, tile in SPLITS:
+            res = render_cluster(sc, spp=12, address=cluster.address, workers=workers, device=device, seed=SEED,
+                                 batch_spp=bs, tile=tile)
+            assert identical(res.sums, ref), (workers, bs, tile)
+            assert res.stats["workers"] == workers and res.sums.spp == 12
+            assert len(res.stats["per_worker"]) == workers
+        assert len({n for w in res.stats["per_worker"].values() for n in [w["node"]]}) == 2  # both nodes worked
+
+    def test_bdpt_agrees_to_rounding(cluster, device):
+        sc = scene("bdpt")
+        ref = reference(sc, 8, device)
+        res = render_cluster(sc, spp=8, address=cluster.address, workers=2, device=device, seed=SEED, batch_spp=3)
+        assert res.sums.spp == 8
+        np.testing.assert_allclose(res.image(), ref.image(), rtol=1e-6, atol=1e-7)
+
+    def test_negative_controls_a_wrong_merge_is_caught(cluster, device):
+        """The bit-identity check rejects a batch merged twice and a plan shifted by one sample."""
+        sc = scene("path")
+        ref = reference(sc, 6, device)
+        payload = scene_payload(sc)
+        kw = session_kwargs(payload, SEED, device, None, 1, None)
+        pool = WorkerPool(RenderWorker, 2, (ray.put(payload), kw), cpus=0.5, gpus=0)
+        try:
+            fp = pool.infos()[0]["fingerprint"]
+
+            class TwiceJob(RenderJob):  # merges batch 0 a second time
+                def complete(self, b, sums, seconds, worker="local"):
+                    super().complete(b, sums, seconds, worker)
+                    if b.offset == 0:
+                        self.sums.add(sums)
+
+            good = RenderJob(fp, 16, 16, 6, 2)
+            run_job(pool, good)
+            assert identical(good.sums, ref)
+            twice = TwiceJob(fp, 16, 16, 6, 2)
+            run_job(pool, twice)
+            assert not identical(twice.sums, ref)
+            shifted = RenderJob(fp, 16, 16, 6, 2)
+            shifted._queue = [Batch(b.offset + 1, b.spp, b.crop) for b in shifted._queue]
+            run_job(pool, shifted)
+            assert shifted.sums.spp == 6 and not identical(shifted.sums, ref)
+        finally:
+            pool.close()
+
+    def test_a_worker_killed_mid_job_costs_only_its_batch(cluster, device):
+        sc = scene("path")
+        ref = reference(sc, 24, device)
+        payload = scene_payload(sc)
+        pool = WorkerPool(RenderWorker, 2, (ray.put(payload), session_kwargs(payload, SEED, device, None, 1, None)),
+                          cpus=0.5, gpus=0)
+        try:
+            infos = pool.infos()
+            job = RenderJob(infos[0]["fingerprint"], 16, 16, 24, 1)
+            killed = []
+
+            def progress(done, total):
+                if not killed and done >= 3 * 256:  # three batches merged, 21 to go
+                    os.kill(infos[0]["pid"], signal.SIGKILL)
+                    killed.append(done)
+
+            run = run_job(pool, job, progress=progress)
+            assert killed and killed[0] < job.samples_total
+            assert identical(job.sums, ref)
+            # worker-0 came back as a new process (Ray's actor restart) and rendered there again, or its
+            # batches were resubmitted
+            pids = run["pids"]["worker-0"]
+            assert len(pids) >= 2 or run["resubmitted"] > 0, run
+            assert infos[0]["pid"] != pool.pid(0)
+        finally:
+            pool.close()
+
+    def test_client_killed_mid_job_then_resume_is_identical(cluster, device, tmp_path):
+        if device != "cpu":
+            pytest.skip("the client script renders on the CPU")  # one case: it is the client that dies
+        ckpt = tmp_path / "render.ckpt"
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+        proc = subprocess.Popen([sys.executable, str(HERE / "cluster_client.py"), cluster.address, str(ckpt)],
+                                cwd=HERE, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        try:
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < 120:
+                if ckpt.exists():
+                    try:
+                        _, meta = read_checkpoint(ckpt)
+                        if len(meta["done"]) >= 2:
+                            break
+                    except HybridGIError:  # not yet there: only renames make it appear, so this is unexpected
+                        raise
+                assert proc.poll() is None, proc.communicate()
+                time.sleep(0.05)
+            proc.send_signal(signal.SIGKILL)
+            proc.wait(timeout=30)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        assert proc.returncode == -signal.SIGKILL
+        sums, meta = read_checkpoint(ckpt)
+        n_done = len(meta["done"])
+        assert 2 <= n_done < KILL_RENDER["spp"], "the kill must land mid-job"
+        res = render_cluster(kill_scene(), address=cluster.address, workers=2, resume=ckpt, checkpoint=ckpt,
+                             **{k: v for k, v in KILL_RENDER.items() if k != "in_flight"})
+        ref = reference(kill_scene(), KILL_RENDER["spp"])
+        assert identical(res.sums, ref)
+        assert res.stats["resumed_spp"] >= n_done and res.stats["batches"] == KILL_RENDER["spp"]
+        # a checkpoint of another render is refused, naming what differs; a damaged one too
+        with pytest.raises(HybridGIError, match="different render.*seed: checkpoint 5, this render 6"):
+            render_cluster(kill_scene(), address=cluster.address, workers=1, resume=ckpt,
+                           **dict(KILL_RENDER, seed=6, in_flight=2))
+        bad = tmp_path / "damaged.ckpt"
+        bad.write_bytes(ckpt.read_bytes()[: 200])
+        with pytest.raises(HybridGIError, match="damaged.ckpt: not a readable hybridgi checkpoint"):
+            render_cluster(kill_scene(), address=cluster.address, workers=1, resume=bad, spp=40, batch_spp=1,
+                           seed=SEED)
+
+    def test_stop_and_time_budget(cluster):
+        sc = scene("whitted")
+        calls = []
+        res = render_cluster(sc, spp=40, address=cluster.address, workers=2, seed=SEED, batch_spp=1, in_flight=1,
+                             stop=lambda: len(calls) >= 1, progress=lambda d, t: calls.append((d, t)))
+        assert res.stats["stopped"] and 1 <= res.stats["batches"] < 40
+        # the batches done are the first ones (sample-major plan): the film of that many samples
+        k = res.stats["batches"]
+        assert res.job.done == {(i, 1) for i in range(k)}
+        assert identical(res.sums, reference(sc, k))
+        assert calls[-1] == (k * 256, 40 * 256)
+        timed = render_cluster(sc, time_budget=1.0, address=cluster.address, workers=2, seed=SEED, batch_spp=2)
+        n = timed.sums.spp
+        assert n is not None and n >= 2 and n % 2 == 0 and timed.job.samples_total is None
+        assert identical(timed.sums, reference(sc, n))
+
+    def _animated():
+        sc = scene("path", res=12, depth=3)
+        node = next(c for c in sc.root.children if c.name == "small-box")
+        node.animation = hg.Animation([0, 1], translate=[[0, 0, 0], [0, 0.3, 0]])
+        return sc
+
+    def test_frames_in_parallel_match_one_process(cluster, device):
+        sc = _animated()
+        got = []
+        res = render_frames_cluster(sc, [0, 1, 2, 3], fps=3, spp=4, address=cluster.address, workers=2,
+                                    device=device, seed=SEED, on_frame=lambda f, img: got.append(f))
+        assert sorted(got) == [0, 1, 2, 3] and set(res.images) == {0, 1, 2, 3}
+        s = hg.Session(_animated(), seed=SEED, device=device)
+        imgs = []
+        for f in range(4):
+            s.set_time(f / 3)
+            s.reset()
+            s.render_pass(4, sample_offset=0)
+            assert res.images[f].tobytes() == s.image().tobytes(), f
+            assert res.sums[f].digest() == s.film_sums().digest(), f
+            imgs.append(s.image())
+        assert imgs[0].tobytes() != imgs[3].tobytes()  # control: the frames differ, the box moves
+        assert len(res.stats["per_worker"]) == 2
+        with pytest.raises(SceneError, match="scene graph"):
+            render_frames_cluster(hg.SerializedScene(scene_payload(sc)["arrays"], sc.camera, sc.integrator),
+                                  [0], fps=1, spp=1, address=cluster.address)
+
+    def test_facade_render_on_the_cluster(cluster, device):
+        sc = scene("path")
+        a = hg.render(sc, spp=6, seed=SEED, device=device, cluster=cluster.address, workers=2)
+        assert a.tobytes() == hg.render(sc, spp=6, seed=SEED, device=device).tobytes()
+
+    def test_bad_addresses_and_options_are_clear_errors(cluster):
+        import socket
+        with socket.socket() as s:  # a port that was free a moment ago: nothing listens there
+            s.bind(("127.0.0.1", 0))
+            port = s.getsockname()[1]
+        for addr in (f"127.0.0.1:{port}", f"ray://127.0.0.1:{port}"):
+            t0 = time.monotonic()
+            with pytest.raises(HybridGIError, match=f"nothing answers at 127.0.0.1:{port} within 2 s"):
+                render_cluster(scene(), spp=1, address=addr, connect_timeout=2.0)
+            assert time.monotonic() - t0 < 10
+        with pytest.raises(HybridGIError, match="expected 'auto', 'host:port'"):
+            render_cluster(scene(), spp=1, address="head-without-port")
+        with pytest.raises(SceneError, match="tile: bdpt renders the whole film"):
+            render_cluster(scene("bdpt"), spp=1, address=cluster.address, tile=8)
+        with pytest.raises(SceneError, match="needs spp, time_budget"):
+            render_cluster(scene(), address=cluster.address)
+        with pytest.raises(HybridGIError, match="workers must be an integer >= 1"):
+            render_cluster(scene(), spp=1, address=cluster.address, workers=0)
+        with pytest.raises(HybridGIError, match="device 'cuda': the Ray cluster has no GPUs"):
+            render_cluster(scene(), spp=1, address=cluster.address, device="cuda")
+        # an error on the workers (a bad Session option) reaches the client as the same error
+        with pytest.raises(SceneError, match="light_selection"):
+            render_cluster(scene(), spp=1, address=cluster.address, workers=1,
+                           session_options={"light_selection": "nonsense"})
