@@ -183,7 +183,7 @@ else:
         ref = reference(sc, 6, device)
         payload = scene_payload(sc)
         kw = session_kwargs(payload, SEED, device, None, 1, None)
-        pool = WorkerPool(RenderWorker, 2, (ray.put(payload), kw), cpus=0.5, gpus=0)
+        pool = WorkerPool(RenderWorker, 2, ([ray.put(payload)], kw), cpus=0.5, gpus=0)
         try:
             fp = pool.infos()[0]["fingerprint"]
 
@@ -210,7 +210,7 @@ else:
         sc = scene("path")
         ref = reference(sc, 24, device)
         payload = scene_payload(sc)
-        pool = WorkerPool(RenderWorker, 2, (ray.put(payload), session_kwargs(payload, SEED, device, None, 1, None)),
+        pool = WorkerPool(RenderWorker, 2, ([ray.put(payload)], session_kwargs(payload, SEED, device, None, 1, None)),
                           cpus=0.5, gpus=0)
         try:
             infos = pool.infos()

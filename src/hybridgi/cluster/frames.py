@@ -60,7 +60,7 @@ def render_frames_cluster(scene, frames, *, fps, spp, address=None, workers=None
         t = time.perf_counter()
         ref = ray.put(scene)  # the graph, once: the workers pose it per frame
         ship_s = time.perf_counter() - t
-        pool = WorkerPool(FrameWorker, n, (ref, kwargs), cpus=cpus, gpus=gpus)
+        pool = WorkerPool(FrameWorker, n, ([ref], kwargs), cpus=cpus, gpus=gpus)
         infos = pool.infos()
         todo = list(frames)
         pending: dict = {}

@@ -50,6 +50,7 @@ class WorkerPool:
                  max_task_retries: int = MAX_TASK_RETRIES):
         self.ray = import_ray()
         actor = remote_class(cls, cpus=cpus, gpus=gpus, max_restarts=max_restarts, max_task_retries=max_task_retries)
+        self.args = args  # holds the shipped ObjectRef: a restarted worker fetches it again
         self.names = [f"worker-{i}" for i in range(n)]
         self.handles = [actor.remote(*args) for _ in range(n)]
         self.cpus, self.gpus = cpus, gpus
@@ -207,10 +208,12 @@ def render_cluster(scene, *, spp=None, time_budget=None, address=None, workers=N
         t = time.perf_counter()
         payload = scene_payload(scene)
         kwargs = session_kwargs(payload, seed, device, max_depth, threads, session_options)
+        arrays_s = time.perf_counter() - t
+        t = time.perf_counter()
         ref = ray.put(payload)  # once: every worker's constructor reads this object
         ship_s = time.perf_counter() - t
         t = time.perf_counter()
-        pool = WorkerPool(RenderWorker, n, (ref, kwargs), cpus=cpus, gpus=gpus)
+        pool = WorkerPool(RenderWorker, n, ([ref], kwargs), cpus=cpus, gpus=gpus)
         infos = pool.infos()
         start_s = time.perf_counter() - t
         fps = {repr(sorted(i["fingerprint"].items())) for i in infos}
@@ -233,7 +236,9 @@ def render_cluster(scene, *, spp=None, time_budget=None, address=None, workers=N
         per[name].update(node=info["node"], setup_s=info["setup_s"], pids=run["pids"].get(name, []),
                          restarts=max(0, len(run["pids"].get(name, [])) - 1))
     samples = sum(w["samples"] for w in per.values())
-    stats = {"workers": n, "per_worker": per, "ship_s": ship_s, "start_s": start_s, "merge_s": run["merge_s"],
+    stats = {"workers": n, "per_worker": per, "arrays_s": arrays_s, "ship_s": ship_s,
+             "scene_bytes": sum(v.nbytes for v in payload["arrays"].values() if isinstance(v, np.ndarray)),
+             "start_s": start_s, "merge_s": run["merge_s"],
              "get_s": run["get_s"], "render_s": sum(w["seconds"] for w in per.values()), "wall_s": wall,
              "loop_s": run["loop_s"], "batches": len(job.done), "batch_spp": bs, "samples": samples,
              "samples_per_s": samples / run["loop_s"] if run["loop_s"] > 0 else 0.0,

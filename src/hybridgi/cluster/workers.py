@@ -54,6 +54,15 @@ def session_kwargs(payload_or_scene, seed, device, max_depth, threads, session_o
     return dict(kw, seed=seed, device=device, max_depth=max_depth, threads=threads)
 
 
+def _resolve(arg):
+    """The shipped object: `[ref]` (an ObjectRef wrapped in a list, so that Ray passes the reference and the
+    actor fetches it; a restarted actor fetches it again while the client holds it) or the object itself."""
+    if isinstance(arg, list) and len(arg) == 1:
+        import ray
+        return ray.get(arg[0])
+    return arg
+
+
 def _node() -> str:
     try:
         import ray
@@ -65,8 +74,9 @@ def _node() -> str:
 class RenderWorker:
     """One worker's Session over the shipped arrays (a Ray actor through `remote_class`)."""
 
-    def __init__(self, payload: dict, kwargs: dict):
+    def __init__(self, payload, kwargs: dict):
         t0 = time.perf_counter()
+        payload = _resolve(payload)
         scene = SerializedScene(payload["arrays"], payload["camera"], payload["integrator"], payload["name"])
         self.session = Session(scene, **kwargs)  # uploads the arrays and builds the BVH here
         self.fp = self.session.fingerprint()
@@ -92,9 +102,9 @@ class RenderWorker:
 class FrameWorker:
     """One worker's Session over the shipped scene graph, posed per frame."""
 
-    def __init__(self, scene: Scene, kwargs: dict):
+    def __init__(self, scene, kwargs: dict):
         t0 = time.perf_counter()
-        self.session = Session(scene, **kwargs)
+        self.session = Session(_resolve(scene), **kwargs)
         self.setup_s = time.perf_counter() - t0
 
     def info(self) -> dict:
