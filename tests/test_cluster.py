@@ -68,6 +68,10 @@ def kill_scene():
     return scene("path")
 
 
+# the render tests/cluster_attach.py makes on a `ray start` cluster
+ATTACH_RENDER = dict(spp=8, workers=2, seed=SEED, batch_spp=2)
+
+
 # ---------------------------------------------------------------------- no Ray needed
 def test_missing_ray_is_a_clear_error():
     code = ("import sys; sys.modules['ray'] = None\n"
@@ -348,3 +352,81 @@ else:
         with pytest.raises(SceneError, match="light_selection"):
             render_cluster(scene(), spp=1, address=cluster.address, workers=1,
                            session_options={"light_selection": "nonsense"})
+
+    # ------------------------------------------------------------------ a `ray start` cluster, as docs/cluster.md
+    # sets one up: pinned ports, both address forms
+    HEAD_PORTS = {"--port": 16379, "--ray-client-server-port": 16001, "--node-manager-port": 16380,
+                  "--object-manager-port": 16381, "--dashboard-agent-listen-port": 16390,
+                  "--dashboard-agent-grpc-port": 16382, "--metrics-export-port": 16383, "--runtime-env-agent-port": 16384}
+    NODE_PORTS = {"--node-manager-port": 16480, "--object-manager-port": 16481, "--dashboard-agent-listen-port": 16490,
+                  "--dashboard-agent-grpc-port": 16482, "--metrics-export-port": 16483, "--runtime-env-agent-port": 16484}
+    # Ray's own fixed ports on the head (ray 2.61: autoscaler/_private/constants.py AUTOSCALER_METRIC_PORT,
+    # dashboard/consts.py DASHBOARD_METRIC_PORT, util/client/server/proxier.py MIN_SPECIFIC_SERVER_PORT)
+    FIXED = {44217, 44227} | set(range(23000, 23100))
+
+    def _descendants(pids) -> set[int]:
+        kids: dict[int, list[int]] = {}
+        for d in Path("/proc").iterdir():
+            if d.name.isdigit():
+                try:
+                    ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+                except (OSError, IndexError, ValueError):
+                    continue
+                kids.setdefault(ppid, []).append(int(d.name))
+        out, todo = set(), list(pids)
+        while todo:
+            p = todo.pop()
+            if p not in out:
+                out.add(p)
+                todo.extend(kids.get(p, []))
+        return out
+
+    def test_ray_start_cluster_with_pinned_ports_and_both_address_forms(tmp_path):
+        import socket
+        ray_cli = str(Path(sys.executable).parent / "ray")
+        common = ["--block", "--node-ip-address=127.0.0.1", "--disable-usage-stats", "--num-cpus=1"]
+        env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0", PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+        args = lambda ports: [f"{k}={v}" for k, v in ports.items()]  # noqa: E731
+        procs = []
+        try:
+            procs.append(subprocess.Popen([ray_cli, "start", "--head", "--include-dashboard=false",
+                                           "--min-worker-port=16400", "--max-worker-port=16479"] + common
+                                          + args(HEAD_PORTS), env=env, stdout=open(tmp_path / "head.log", "w"),
+                                          stderr=subprocess.STDOUT))
+            t0 = time.monotonic()
+            while True:
+                try:
+                    socket.create_connection(("127.0.0.1", 16379), timeout=1).close()
+                    break
+                except OSError:
+                    assert time.monotonic() - t0 < 120 and procs[0].poll() is None, (tmp_path / "head.log").read_text()
+                    time.sleep(0.5)
+            procs.append(subprocess.Popen([ray_cli, "start", "--address=127.0.0.1:16379", "--min-worker-port=16500",
+                                           "--max-worker-port=16579"] + common + args(NODE_PORTS), env=env,
+                                          stdout=open(tmp_path / "node.log", "w"), stderr=subprocess.STDOUT))
+            out = subprocess.run([sys.executable, str(HERE / "cluster_attach.py"), "127.0.0.1:16379",
+                                  "ray://127.0.0.1:16001"], cwd=HERE, env=env, capture_output=True, text=True,
+                                 timeout=300)
+            assert out.returncode == 0, out.stderr[-4000:]
+            got = __import__("json").loads(out.stdout.strip().splitlines()[-1])
+            want = reference(scene("path"), ATTACH_RENDER["spp"]).film_sums().digest()
+            for addr in ("127.0.0.1:16379", "ray://127.0.0.1:16001"):
+                assert got[addr]["digest"] == want, addr
+                assert got[addr]["nodes"] == 2, got  # the second node joined and rendered
+            # everything the two nodes listen on is loopback, and a port the firewall table names
+            mine = _descendants([p.pid for p in procs])
+            allowed = set(HEAD_PORTS.values()) | set(NODE_PORTS.values()) | FIXED | set(range(16400, 16480)) \
+                | set(range(16500, 16580))
+            seen = [(a, p) for a, p in _listening() if any(f"pid={q}," in p for q in mine)]
+            assert any(":16379" in a for a, _ in seen), seen
+            for a, p in seen:
+                assert _is_loopback(a), (a, p)
+                assert int(a.rsplit(":", 1)[1]) in allowed, f"unexpected port {a} ({p})"
+        finally:
+            for p in reversed(procs):  # SIGTERM: `ray start --block` stops its own processes
+                p.terminate()
+            for p in procs:
+                try:
+                    p.wait(timeout=60)
+                except subprocess.TimeoutExpired:
+                    p.kill()

@@ -1,0 +1,22 @@
+"""Attach to a `ray start` cluster at each address in argv[1:] ('host:port', 'ray://host:port') and render
+tests/test_cluster.py's ATTACH_RENDER there; prints {address: {digest, nodes}} as JSON (one line)."""
+import json
+import sys
+import time
+
+import ray
+
+from hybridgi.cluster import render_cluster
+from test_cluster import ATTACH_RENDER, scene
+
+ray.init(address=sys.argv[1])  # wait for the second node to join (ray start returns before it has)
+t0 = time.monotonic()
+while sum(n["Alive"] for n in ray.nodes()) < 2 and time.monotonic() - t0 < 120:
+    time.sleep(0.5)
+ray.shutdown()
+out = {}
+for address in sys.argv[1:]:
+    r = render_cluster(scene("path"), address=address, **ATTACH_RENDER)
+    ray.shutdown()  # attached, not started: render_cluster leaves the connection open
+    out[address] = {"digest": r.sums.digest(), "nodes": len({w["node"] for w in r.stats["per_worker"].values()})}
+print(json.dumps(out))
