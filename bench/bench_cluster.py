@@ -76,7 +76,7 @@ def main():
     import ray
     from hybridgi.cluster import render_cluster
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-    ray.init(num_cpus=2, _node_ip_address="127.0.0.1", include_dashboard=False, log_to_driver=False,
+    ray.init(address="local", num_cpus=2, _node_ip_address="127.0.0.1", include_dashboard=False, log_to_driver=False,
              configure_logging=False)
     out = {"args": vars(args), "scenes": {}}
     for name in args.scenes.split(","):
@@ -87,9 +87,10 @@ def main():
             t = time.perf_counter()
             s = hg.Session(sc, seed=1, threads=1)
             build = time.perf_counter() - t
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             s.render_pass(args.spp)
-            runs["local"].append({"render_s": time.perf_counter() - t, "build_s": build,
+            runs["local"].append({"render_s": time.perf_counter() - t, "cpu_s": time.process_time() - c,
+                                  "build_s": build,
                                   "primitives": s.stats["primitives"]})
             ref = s.film_sums().digest()
             for w in (1, 2):
@@ -97,10 +98,10 @@ def main():
                 assert r.sums.digest() == ref, "cluster film differs from the single-process one"
                 st = r.stats
                 runs[w].append({k: st[k] for k in ("wall_s", "arrays_s", "ship_s", "scene_bytes", "start_s", "loop_s", "merge_s", "get_s",
-                                                   "render_s", "batches", "samples_per_s")})
+                                                   "render_s", "cpu_s", "batches", "samples_per_s")})
         med = lambda rows, k: statistics.median(r[k] for r in rows)  # noqa: E731
         res = {"primitives": runs["local"][0]["primitives"], "local_render_s": med(runs["local"], "render_s"),
-               "local_build_s": med(runs["local"], "build_s")}
+               "local_build_s": med(runs["local"], "build_s"), "local_cpu_s": med(runs["local"], "cpu_s")}
         for w in (1, 2):
             rows = runs[w]
             b = med(rows, "batches")
@@ -117,12 +118,14 @@ def main():
         out["scenes"][name] = res
         print(f"{name}: {res['primitives']} primitives, {args.res}x{args.res}, {args.spp} spp, "
               f"{args.repeats} repeats (medians); load average {res['loadavg_1min']:.1f} on {os.cpu_count()} cores")
-        print(f"  single process, 1 thread: render {res['local_render_s']:.3f} s (scene + BVH {res['local_build_s']:.3f} s)")
+        print(f"  single process, 1 thread: render {res['local_render_s']:.3f} s ({res['local_cpu_s']:.3f} s CPU; "
+              f"scene + BVH {res['local_build_s']:.3f} s)")
         for w in (1, 2):
             r = res[f"w{w}"]
             print(f"  {w} worker(s): wall {r['wall_s']:.3f} s = arrays {r['arrays_s']:.3f} + ship {r['ship_s']:.3f} "
                   f"({r['scene_bytes'] / 1e6:.1f} MB) + start/BVH {r['start_s']:.3f} "
-                  f"+ render loop {r['loop_s']:.3f}; {r['batches']:.0f} batches, worker render {r['render_s']:.3f} s; "
+                  f"+ render loop {r['loop_s']:.3f}; {r['batches']:.0f} batches, worker render {r['render_s']:.3f} s "
+                  f"({r['cpu_s']:.3f} s CPU); "
                   f"per batch: overhead {1e3 * r['overhead_per_batch_s']:.1f} ms, get {r['get_per_batch_ms']:.2f} ms, "
                   f"merge {r['merge_per_batch_ms']:.2f} ms")
         print(f"  2 vs 1 worker: speedup {res['speedup_loop']:.2f} (render loop), efficiency "

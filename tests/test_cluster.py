@@ -127,6 +127,7 @@ else:
     # ------------------------------------------------------------------ the embedded cluster (first: no
     # ray.init in this process yet)
     def test_embedded_cluster_listens_on_loopback_only_and_is_exact():
+        # CPU only (no device fixture): this test is about the network, the renders are checked below
         sc = scene("path")
         seen = []
 
@@ -280,21 +281,22 @@ else:
             render_cluster(kill_scene(), address=cluster.address, workers=1, resume=bad, spp=40, batch_spp=1,
                            seed=SEED)
 
-    def test_stop_and_time_budget(cluster):
+    def test_stop_and_time_budget(cluster, device):
         sc = scene("whitted")
         calls = []
         res = render_cluster(sc, spp=40, address=cluster.address, workers=2, seed=SEED, batch_spp=1, in_flight=1,
-                             stop=lambda: len(calls) >= 1, progress=lambda d, t: calls.append((d, t)))
+                             device=device, stop=lambda: len(calls) >= 1, progress=lambda d, t: calls.append((d, t)))
         assert res.stats["stopped"] and 1 <= res.stats["batches"] < 40
         # the batches done are the first ones (sample-major plan): the film of that many samples
         k = res.stats["batches"]
         assert res.job.done == {(i, 1) for i in range(k)}
-        assert identical(res.sums, reference(sc, k))
+        assert identical(res.sums, reference(sc, k, device))
         assert calls[-1] == (k * 256, 40 * 256)
-        timed = render_cluster(sc, time_budget=1.0, address=cluster.address, workers=2, seed=SEED, batch_spp=2)
+        timed = render_cluster(sc, time_budget=1.0, address=cluster.address, workers=2, seed=SEED, batch_spp=2,
+                               device=device)
         n = timed.sums.spp
         assert n is not None and n >= 2 and n % 2 == 0 and timed.job.samples_total is None
-        assert identical(timed.sums, reference(sc, n))
+        assert identical(timed.sums, reference(sc, n, device))
 
     def _animated():
         sc = scene("path", res=12, depth=3)
@@ -382,6 +384,7 @@ else:
         return out
 
     def test_ray_start_cluster_with_pinned_ports_and_both_address_forms(tmp_path):
+        # CPU only (no device fixture): this test is about `ray start` and its ports
         import socket
         ray_cli = str(Path(sys.executable).parent / "ray")
         common = ["--block", "--node-ip-address=127.0.0.1", "--disable-usage-stats", "--num-cpus=1"]
@@ -430,3 +433,11 @@ else:
                     p.wait(timeout=60)
                 except subprocess.TimeoutExpired:
                     p.kill()
+            # `ray start` records its address for plain ray.init() calls on this machine; `ray stop` would
+            # remove it, SIGTERM does not: remove it when it is this test's
+            current = Path("/tmp/ray/ray_current_cluster")
+            try:
+                if current.read_text().strip() == "127.0.0.1:16379":
+                    current.unlink()
+            except OSError:
+                pass

@@ -94,7 +94,10 @@ def connect(address: str | None = None, cpus: float | None = None, gpus: float |
             kw = {} if gpus is None else {"num_gpus": gpus}
             # _node_ip_address keeps the node's advertised address on loopback; Ray still listens on every
             # interface for some ports, hence the tests' private network namespace (docs/cluster.md).
-            ray.init(num_cpus=max(1, int(round(n))), _node_ip_address="127.0.0.1", include_dashboard=False,
+            # address="local": a new instance even where `ray start` runs on this machine (plain ray.init()
+            # would attach to that cluster, found through /tmp/ray/ray_current_cluster)
+            ray.init(address="local", num_cpus=max(1, int(round(n))), _node_ip_address="127.0.0.1",
+                     include_dashboard=False,
                      log_to_driver=False, configure_logging=False, namespace="hybridgi", **kw)
             started = True
         else:

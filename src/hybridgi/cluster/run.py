@@ -96,7 +96,7 @@ def run_job(pool: WorkerPool, job: RenderJob, progress=None, stop=None, in_fligh
     queued = {i: 0 for i in alive}
     pending: dict = {}          # ObjectRef -> (batch, worker index, submit time)
     pids: dict[str, set] = {name: set() for name in pool.names}
-    merge_s = get_s = 0.0
+    merge_s = get_s = cpu_s = 0.0
     resubmitted = 0
     stopping = False
     t0 = time.perf_counter()
@@ -123,7 +123,7 @@ def run_job(pool: WorkerPool, job: RenderJob, progress=None, stop=None, in_fligh
                 name = pool.names[i]
                 tg = time.perf_counter()
                 try:
-                    key, sums, seconds, pid = ray.get(ref)
+                    key, sums, seconds, pid, cpu = ray.get(ref)
                 except RayActorError:
                     # the worker died and Ray's restarts and retries are used up (or it is unreachable):
                     # the batch runs again on another worker, this one is dropped after repeated failures
@@ -139,6 +139,7 @@ def run_job(pool: WorkerPool, job: RenderJob, progress=None, stop=None, in_fligh
                 except ray.exceptions.RayError as e:
                     raise worker_error(e, name) from None
                 get_s += time.perf_counter() - tg
+                cpu_s += cpu
                 failures[i] = 0
                 pids[name].add(pid)
                 sums.check(f"{name}'s reply")
@@ -150,7 +151,7 @@ def run_job(pool: WorkerPool, job: RenderJob, progress=None, stop=None, in_fligh
                     progress(job.samples_done, job.samples_total)
     finally:
         job.maybe_checkpoint(force=True)
-    return {"merge_s": merge_s, "get_s": get_s, "loop_s": time.perf_counter() - t0, "resubmitted": resubmitted,
+    return {"merge_s": merge_s, "get_s": get_s, "cpu_s": cpu_s, "loop_s": time.perf_counter() - t0, "resubmitted": resubmitted,
             "lost_workers": len(pool.handles) - len(alive), "pids": {k: sorted(v) for k, v in pids.items()},
             "stopped": stopping}
 
@@ -239,7 +240,7 @@ def render_cluster(scene, *, spp=None, time_budget=None, address=None, workers=N
     stats = {"workers": n, "per_worker": per, "arrays_s": arrays_s, "ship_s": ship_s,
              "scene_bytes": sum(v.nbytes for v in payload["arrays"].values() if isinstance(v, np.ndarray)),
              "start_s": start_s, "merge_s": run["merge_s"],
-             "get_s": run["get_s"], "render_s": sum(w["seconds"] for w in per.values()), "wall_s": wall,
+             "get_s": run["get_s"], "cpu_s": run["cpu_s"], "render_s": sum(w["seconds"] for w in per.values()), "wall_s": wall,
              "loop_s": run["loop_s"], "batches": len(job.done), "batch_spp": bs, "samples": samples,
              "samples_per_s": samples / run["loop_s"] if run["loop_s"] > 0 else 0.0,
              "resubmitted": run["resubmitted"], "lost_workers": run["lost_workers"],

@@ -87,16 +87,16 @@ class RenderWorker:
                 "primitives": self.session.stats.get("primitives"), "threads": self.session.threads}
 
     def render_batch(self, key) -> tuple:
-        """(key, FilmSums of the batch (its tile only), render seconds, pid)."""
+        """(key, FilmSums of the batch (its tile only), render seconds, pid, process CPU seconds)."""
         b = Batch.from_key(key)
         self.session.reset()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         self.session.render_pass(b.spp, sample_offset=b.offset, crop=b.crop)
         sums = self.session.film_sums()
-        dt = time.perf_counter() - t0
+        dt, cpu = time.perf_counter() - t0, time.process_time() - c0
         if b.crop is not None:
             sums = sums.crop(*b.crop)
-        return key, sums, dt, os.getpid()
+        return key, sums, dt, os.getpid(), cpu
 
 
 class FrameWorker:
