@@ -298,6 +298,29 @@ else:
         assert n is not None and n >= 2 and n % 2 == 0 and timed.job.samples_total is None
         assert identical(timed.sums, reference(sc, n, device))
 
+    def test_checkpoints_move_between_cluster_and_local_renders(cluster, device, tmp_path):
+        """A cluster checkpoint resumes in one process (render_local) and the reverse: one fingerprint."""
+        from hybridgi.job import render_local
+        sc = scene("path")
+        ref = reference(sc, 12, device)
+        ckpt = tmp_path / "a.ckpt"
+        calls = []
+        part = render_cluster(sc, spp=12, batch_spp=3, address=cluster.address, workers=1, device=device, seed=SEED,
+                              in_flight=1, checkpoint=ckpt, progress=lambda d, t: calls.append(d),
+                              stop=lambda: bool(calls))  # stops after the first batch
+        assert part.stats["stopped"] and len(part.job.done) == 1
+        s = hg.Session(sc, seed=SEED, device=device)
+        job = RenderJob(s.fingerprint(), 16, 16, 12, 3, resume=ckpt)
+        assert job.resumed_spp == 3 * len(part.job.done)
+        assert identical(render_local(s, job), ref) and identical(s.film_sums(), ref)
+        # local -> cluster: a finished local checkpoint leaves the cluster nothing to render
+        local = tmp_path / "b.ckpt"
+        s2 = hg.Session(sc, seed=SEED, device=device)
+        render_local(s2, RenderJob(s2.fingerprint(), 16, 16, 12, 3, checkpoint=local))
+        res = render_cluster(sc, spp=12, batch_spp=3, address=cluster.address, workers=1, device=device, seed=SEED,
+                             resume=local)
+        assert identical(res.sums, ref) and sum(w["batches"] for w in res.stats["per_worker"].values()) == 0
+
     def _animated():
         sc = scene("path", res=12, depth=3)
         node = next(c for c in sc.root.children if c.name == "small-box")

@@ -19,7 +19,6 @@ import time
 import numpy as np
 
 from ..errors import HybridGIError, SceneError
-from ..film import FilmSums
 from ..job import Batch
 from ..render import SerializedScene, Session
 from ..scene.graph import Scene
