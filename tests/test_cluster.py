@@ -238,6 +238,37 @@ else:
         finally:
             pool.close()
 
+    def test_a_node_lost_mid_job_costs_only_its_batches(cluster, device):
+        """The second node goes away mid-job (its raylet and workers stop): its worker restarts on the head
+        node, the batches it had run again, the film is the same. The node is added back after."""
+        sc = scene("path", res=32)  # 32x32: replies of 76 kB live in the object store of the worker's node
+        ref = reference(sc, 24, device)
+        payload = scene_payload(sc)
+        shipped = [ray.put(payload)]
+        pool = WorkerPool(RenderWorker, 2, (shipped, session_kwargs(payload, SEED, device, None, 1, None)),
+                          cpus=0.5, gpus=0)
+        try:
+            infos = pool.infos()
+            other = cluster.worker_nodes and next(iter(cluster.worker_nodes))
+            assert other and other.node_id in {i["node"] for i in infos}, "SPREAD put a worker on each node"
+            job = RenderJob(infos[0]["fingerprint"], 32, 32, 24, 1)
+            removed = []
+
+            def progress(done, total):
+                if not removed and done >= 4 * 1024:
+                    cluster.remove_node(other)
+                    removed.append(done)
+
+            run = run_job(pool, job, progress=progress)
+            assert removed and removed[0] < job.samples_total
+            assert identical(job.sums, ref)
+            assert run["resubmitted"] > 0 or any(len(p) >= 2 for p in run["pids"].values()), run
+        finally:
+            pool.close()
+            if not cluster.worker_nodes:
+                cluster.add_node(num_cpus=1)
+                cluster.wait_for_nodes()
+
     def test_client_killed_mid_job_then_resume_is_identical(cluster, device, tmp_path):
         if device != "cpu":
             pytest.skip("the client script renders on the CPU")  # one case: it is the client that dies

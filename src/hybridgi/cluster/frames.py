@@ -82,7 +82,7 @@ def render_frames_cluster(scene, frames, *, fps, spp, address=None, workers=None
                 f, i = pending.pop(r)
                 try:
                     frame, img, sums, seconds, pid = ray.get(r)
-                except ray.exceptions.RayActorError:
+                except (ray.exceptions.RayActorError, ray.exceptions.ObjectLostError):
                     todo.insert(0, f)  # retries used up on that worker: the frame runs elsewhere
                     resubmitted += 1
                     failures[i] += 1

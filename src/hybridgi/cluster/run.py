@@ -90,7 +90,8 @@ def run_job(pool: WorkerPool, job: RenderJob, progress=None, stop=None, in_fligh
     the ones in flight are merged) or interrupted; the checkpoint is written on every way out. Returns the
     scheduler's own numbers (merge_s, get_s, resubmitted batches, lost workers, restarts)."""
     ray = pool.ray
-    RayActorError = ray.exceptions.RayActorError
+    # a dead worker (restarts and retries used up) or a reply lost with its node: render the batch again
+    lost = (ray.exceptions.RayActorError, ray.exceptions.ObjectLostError)
     alive = list(range(len(pool.handles)))
     failures = {i: 0 for i in alive}
     queued = {i: 0 for i in alive}
@@ -124,9 +125,10 @@ def run_job(pool: WorkerPool, job: RenderJob, progress=None, stop=None, in_fligh
                 tg = time.perf_counter()
                 try:
                     key, sums, seconds, pid, cpu = ray.get(ref)
-                except RayActorError:
-                    # the worker died and Ray's restarts and retries are used up (or it is unreachable):
-                    # the batch runs again on another worker, this one is dropped after repeated failures
+                except lost:
+                    # the worker died and Ray's restarts and retries are used up (or it is unreachable), or the
+                    # reply was stored on a node that is gone: the batch runs again (on another worker, if this
+                    # one keeps failing it is dropped)
                     job.give_back(b)
                     resubmitted += 1
                     failures[i] += 1
