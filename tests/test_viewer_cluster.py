@@ -1,0 +1,105 @@
+"""`hybridgi view --cluster` (hybridgi.cluster.view.PassFarm + viewer/engine.py): the viewer's progressive
+passes farmed out to Ray workers merge into its film; the film equals a single-process render of the same
+samples bit for bit; a camera move drops the passes in flight; a worker lost mid-view costs nothing.
+Ray runs only inside a private network namespace (netns.py)."""
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+
+import hybridgi as hg
+from integrator_scenes import small_cornell_box
+
+ray = pytest.importorskip("ray", reason="the cluster extra (ray) is not installed")
+from netns import in_private_netns, rerun_in_private_netns  # noqa: E402
+
+if not in_private_netns():
+    # the whole module again, in a namespace that holds only loopback (Ray listens on every interface)
+    def test_in_private_netns():
+        rerun_in_private_netns(__file__)
+else:
+    from hybridgi.cluster.view import PassFarm
+    from hybridgi.viewer.engine import RenderEngine
+
+    @pytest.fixture(scope="module")
+    def farm():
+        f = PassFarm(workers=2, seed=5)
+        yield f
+        f.close()
+
+    def _scene():
+        sc = small_cornell_box(24, 24, max_depth=4)
+        sc.integrator.type = "path"
+        return sc
+
+    def _reference(scene, spp, seed=5):
+        s = hg.Session(scene, seed=seed, threads=1)
+        s.render_pass(spp)
+        return s.image()
+
+    def _wait(engine, spp, timeout=120.0):
+        t_end = time.time() + timeout
+        while time.time() < t_end:
+            snap = engine.snapshot()
+            if snap is not None and snap[1] >= spp and engine.farm.in_flight() == 0:
+                return snap[0]
+            time.sleep(0.05)
+        raise AssertionError(f"the viewer did not reach {spp} spp in {timeout} s (at {engine.snapshot() and engine.snapshot()[1]})")
+
+    def test_farmed_passes_merge_to_the_single_process_film(farm):
+        sc = _scene()
+        spp = 48
+        engine = RenderEngine(sc, threads=1, seed=5, farm=farm, pass_budget_s=0.01)
+        engine.settings["max_spp"] = spp
+        engine.attach()
+        engine.start()
+        try:
+            img = _wait(engine, spp)
+            assert farm.passes > 0, "no pass was farmed out"
+            assert engine.passes > 0, "the viewer's own session rendered nothing"
+            ref = _reference(sc, spp)
+            assert img.tobytes() == ref.tobytes()
+            # negative control: one sample fewer is another image
+            assert _reference(sc, spp - 1).tobytes() != img.tobytes()
+        finally:
+            engine.stop()
+
+    def test_camera_move_drops_passes_in_flight_and_renders_the_new_view(farm):
+        sc = _scene()
+        spp = 40
+        engine = RenderEngine(sc, threads=1, seed=5, farm=farm, pass_budget_s=0.01)
+        engine.settings["max_spp"] = spp
+        engine.attach()
+        engine.start()
+        try:
+            time.sleep(0.3)  # passes in flight for the first view
+            for _ in range(3):
+                engine.submit({"type": "orbit", "dx": 0.05, "dy": 0.0})
+                time.sleep(0.05)
+            img = _wait(engine, spp)
+            moved = sc.camera.to_world.copy()
+            ref_scene = _scene()
+            ref_scene.camera.to_world = moved
+            assert img.tobytes() == _reference(ref_scene, spp).tobytes()
+            # negative control: the view before the move is another image
+            assert img.tobytes() != _reference(_scene(), spp).tobytes()
+        finally:
+            engine.stop()
+
+    def test_a_worker_killed_mid_view_costs_no_samples(farm):
+        sc = _scene()
+        spp = 64
+        engine = RenderEngine(sc, threads=1, seed=5, farm=farm, pass_budget_s=0.02)
+        engine.settings["max_spp"] = spp
+        engine.attach()
+        engine.start()
+        try:
+            pid = ray.get(farm.workers[0].info.remote())["pid"]
+            time.sleep(0.2)
+            os.kill(pid, signal.SIGKILL)
+            img = _wait(engine, spp, timeout=180.0)
+            assert img.tobytes() == _reference(sc, spp).tobytes()
+        finally:
+            engine.stop()
