@@ -48,58 +48,55 @@ else:
             time.sleep(0.05)
         raise AssertionError(f"the viewer did not reach {spp} spp in {timeout} s (at {engine.snapshot() and engine.snapshot()[1]})")
 
-    def test_farmed_passes_merge_to_the_single_process_film(farm):
-        sc = _scene()
-        spp = 48
-        engine = RenderEngine(sc, threads=1, seed=5, farm=farm, pass_budget_s=0.01)
+    def _view(farm, sc, spp, during=None, budget=0.01, timeout=120.0):
+        """Run the viewer's render thread with `farm` to max_spp = spp; `during(engine)` acts meanwhile.
+        Returns (the engine, its final image)."""
+        engine = RenderEngine(sc, threads=1, seed=5, farm=farm, pass_budget_s=budget)
         engine.settings["max_spp"] = spp
         engine.attach()
         engine.start()
         try:
-            img = _wait(engine, spp)
-            assert farm.passes > 0, "no pass was farmed out"
-            assert engine.passes > 0, "the viewer's own session rendered nothing"
-            ref = _reference(sc, spp)
-            assert img.tobytes() == ref.tobytes()
-            # negative control: one sample fewer is another image
-            assert _reference(sc, spp - 1).tobytes() != img.tobytes()
+            if during is not None:
+                during(engine)
+            return engine, _wait(engine, spp, timeout)
         finally:
             engine.stop()
+
+    def test_farmed_passes_merge_to_the_single_process_film(farm):
+        sc = _scene()
+        spp = 48
+        engine, img = _view(farm, sc, spp)
+        assert farm.passes > 0, "no pass was farmed out"
+        assert engine.passes > 0, "the viewer's own session rendered nothing"
+        assert img.tobytes() == _reference(sc, spp).tobytes()
+        # negative control: one sample fewer is another image
+        assert _reference(sc, spp - 1).tobytes() != img.tobytes()
 
     def test_camera_move_drops_passes_in_flight_and_renders_the_new_view(farm):
         sc = _scene()
         spp = 40
-        engine = RenderEngine(sc, threads=1, seed=5, farm=farm, pass_budget_s=0.01)
-        engine.settings["max_spp"] = spp
-        engine.attach()
-        engine.start()
-        try:
+
+        def move(engine):
             time.sleep(0.3)  # passes in flight for the first view
             for _ in range(3):
                 engine.submit({"type": "orbit", "dx": 0.05, "dy": 0.0})
                 time.sleep(0.05)
-            img = _wait(engine, spp)
-            moved = sc.camera.to_world.copy()
-            ref_scene = _scene()
-            ref_scene.camera.to_world = moved
-            assert img.tobytes() == _reference(ref_scene, spp).tobytes()
-            # negative control: the view before the move is another image
-            assert img.tobytes() != _reference(_scene(), spp).tobytes()
-        finally:
-            engine.stop()
+
+        _, img = _view(farm, sc, spp, move)
+        ref_scene = _scene()
+        ref_scene.camera.to_world = sc.camera.to_world.copy()
+        assert img.tobytes() == _reference(ref_scene, spp).tobytes()
+        # negative control: the view before the move is another image
+        assert img.tobytes() != _reference(_scene(), spp).tobytes()
 
     def test_a_worker_killed_mid_view_costs_no_samples(farm):
         sc = _scene()
         spp = 64
-        engine = RenderEngine(sc, threads=1, seed=5, farm=farm, pass_budget_s=0.02)
-        engine.settings["max_spp"] = spp
-        engine.attach()
-        engine.start()
-        try:
+
+        def kill(engine):
             pid = ray.get(farm.workers[0].info.remote())["pid"]
             time.sleep(0.2)
             os.kill(pid, signal.SIGKILL)
-            img = _wait(engine, spp, timeout=180.0)
-            assert img.tobytes() == _reference(sc, spp).tobytes()
-        finally:
-            engine.stop()
+
+        _, img = _view(farm, sc, spp, kill, budget=0.02, timeout=180.0)
+        assert img.tobytes() == _reference(sc, spp).tobytes()
