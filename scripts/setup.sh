@@ -17,6 +17,10 @@ command -v ninja >/dev/null || need+=(ninja-build)
 case ",${EXTRAS:-}," in *,test,*) [ -x /usr/bin/chromium ] || need+=(chromium) ;; esac
 # .vdb volumes: OpenVDB's Python module (not on PyPI), run by Debian's python3 (codecs/volume_files.py)
 case ",${EXTRAS:-}," in *,test,*) dpkg -s python3-openvdb >/dev/null 2>&1 || need+=(python3-openvdb) ;; esac
+# the cluster tests run Ray in a private network namespace (unshare -n, ip link) and check its sockets (ss)
+case ",${EXTRAS:-}," in *,test,*)
+  command -v unshare >/dev/null || need+=(util-linux)
+  { command -v ip >/dev/null && command -v ss >/dev/null; } || need+=(iproute2) ;; esac
 if [ ${#need[@]} -gt 0 ]; then
   echo "setup: installing Debian packages: ${need[*]}"
   SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO=sudo
