@@ -26,10 +26,12 @@ def in_private_netns() -> bool:
 
 def rerun_in_private_netns(path: str, timeout: float = 900.0) -> None:
     """Run the test module `path` again under `unshare -n` with loopback up; fail with its output if it fails."""
-    probe = subprocess.run(["unshare", "-n", "true"], capture_output=True, text=True)
-    if probe.returncode != 0:
-        pytest.skip(f"unshare -n is not permitted here ({probe.stderr.strip()}); Ray must not run outside "
-                    "a private network namespace")
+    # root: a network namespace; anyone else: inside a user namespace of their own (unshare -r)
+    unshare = next((u for u in (["unshare", "-n"], ["unshare", "-r", "-n"])
+                    if subprocess.run(u + ["true"], capture_output=True).returncode == 0), None)
+    if unshare is None:
+        pytest.skip("unshare -n (and unshare -rn) is not permitted here; Ray must not run outside a private "
+                    "network namespace")
     if os.environ.get(_GUARD):  # never recurse, whatever the detection says
         pytest.fail("already re-run under unshare -n, yet interfaces other than lo are visible")
     cmd = (f"ip link set lo up && exec {sys.executable} -m pytest -q -p no:cacheprovider -p no:xdist -rs "
@@ -39,7 +41,7 @@ def rerun_in_private_netns(path: str, timeout: float = 900.0) -> None:
     with tempfile.TemporaryDirectory(prefix="hg-ray-", dir="/tmp") as tmp:
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p), RAY_TMPDIR=tmp, **{_GUARD: "1"})
         t0 = time.monotonic()
-        out = subprocess.run(["unshare", "-n", "sh", "-c", cmd], cwd=Path(path).parent, capture_output=True,
+        out = subprocess.run(unshare + ["sh", "-c", cmd], cwd=Path(path).parent, capture_output=True,
                              text=True, timeout=timeout, env=env)
     text = out.stdout + out.stderr
     print(text[-3000:])
