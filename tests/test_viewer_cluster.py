@@ -100,3 +100,28 @@ else:
 
         _, img = _view(farm, sc, spp, kill, budget=0.02, timeout=180.0)
         assert img.tobytes() == _reference(sc, spp).tobytes()
+
+    def test_cli_view_cluster_starts_serves_and_stops(tmp_path):
+        import re
+        import subprocess
+        import sys
+        import urllib.request
+        p = subprocess.Popen([sys.executable, "-m", "hybridgi", "view", "--no-browser", "--port", "0", "--width", "16",
+                              "--height", "16", "--threads", "1", "--cluster", "--workers", "1"],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+        try:
+            url = None
+            t0 = time.monotonic()
+            while url is None and time.monotonic() - t0 < 120:
+                line = p.stdout.readline()
+                if not line:
+                    break
+                m = re.search(r"at (http://\S+)", line)
+                url = m.group(1) if m else None
+            assert url is not None, p.stderr.read()
+            assert urllib.request.urlopen(url, timeout=30).status == 200
+        finally:
+            p.send_signal(signal.SIGINT)
+            out, err = p.communicate(timeout=120)
+        assert p.returncode == 0 and "1 worker ready" in err and "viewer stopped" in err, err
+        assert "Traceback" not in err
