@@ -56,8 +56,9 @@ def view_cmd(scene, device, port, host, no_browser, width, height, threads, leni
     if cluster is not None:
         import_cluster()  # a clear error when the cluster extra is missing
         from ..cluster import view
-        click.echo(f"{PROG}: starting {workers or 'one per CPU of the'} cluster worker{'s' if workers != 1 else ''} "
-                   f"({'an embedded local cluster' if cluster == 'local' else cluster})", err=True)
+        place = "an embedded local cluster" if cluster == "local" else cluster
+        click.echo(f"{PROG}: starting " + (f"{workers} cluster worker{'s' if workers != 1 else ''}" if workers
+                                           else "one cluster worker per CPU") + f" on {place}", err=True)
         farm = view.open_farm(None if cluster == "local" else cluster, workers, device, 0)
         click.echo(f"{PROG}: {farm.size} worker{'s' if farm.size != 1 else ''} ready", err=True)
     try:
