@@ -6,6 +6,8 @@ import time
 
 import ray
 
+import hybridgi as hg
+
 from hybridgi.cluster import render_cluster
 from test_cluster import ATTACH_RENDER, scene
 
@@ -16,7 +18,17 @@ while sum(n["Alive"] for n in ray.nodes()) < 2 and time.monotonic() - t0 < 120:
 ray.shutdown()
 out = {}
 for address in sys.argv[1:]:
-    r = render_cluster(scene("path"), address=address, **ATTACH_RENDER)
+    for attempt in range(3):
+        try:
+            r = render_cluster(scene("path"), address=address, **ATTACH_RENDER)
+            break
+        except hg.HybridGIError as e:
+            # Ray's client server (ray://) starts one server process per client; on a loaded machine that
+            # start sometimes fails ("Starting Ray client server failed"): Ray's flake, not the address form's
+            if "client server failed" not in str(e) or attempt == 2:
+                raise
+            ray.shutdown()
+            time.sleep(2.0)
     ray.shutdown()  # attached, not started: render_cluster leaves the connection open
     out[address] = {"digest": r.sums.digest(), "nodes": len({w["node"] for w in r.stats["per_worker"].values()})}
 print(json.dumps(out))
