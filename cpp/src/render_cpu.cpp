@@ -1,10 +1,8 @@
-// CPU instantiation of the shared render kernels.
-#include <memory>
-#include "hybridgi/parallel/parallel_cpu.h"
-#define HG_BACKEND cpu
-#define HG_PIPELINE_WAVE (1u << 16)  // work per wave (batches of iterations for small images); paths in flight: 256 per thread
-#include "render_kernels.inl"
-#include "render_api.h"
+// CPU entry point of the shared render kernels: the pipeline buffers and the
+// dispatch over the integrator registry. Each integrator's pass is compiled in
+// its own unit (render_cpu_pass.cpp), so this one declares them only.
+#define HG_PASSES_ELSEWHERE
+#include "render_cpu.h"
 
 namespace hg {
 bool cpu_render_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, u64 seed, u32 sample_offset,

@@ -1,5 +1,6 @@
-// The render kernels, written once. render_cpu.cpp includes this file with
-// HG_BACKEND = cpu, render_cuda.cu with HG_BACKEND = cuda (single source).
+// The render kernels, written once. render_cpu.h includes this file with
+// HG_BACKEND = cpu, render_cuda.cuh with HG_BACKEND = cuda (single source); the
+// passes are instantiated one integrator per translation unit (integrator_pass, at the end).
 //
 // Two drivers:
 //  - megakernel_pass<I>: ray casting, Whitted and path tracing, one work item
@@ -422,6 +423,9 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
     });
 }
 
+// A template (of nothing) so that only the unit that instantiates BDPT compiles its stages: the device
+// lambdas of a plain inline function become kernels in every unit that includes this file.
+template <int = 0>
 inline status_t bdpt_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, const PassParams& pp,
                           const PipelineBuffers& b) {
     const u64 npix = (u64)film.width * film.height;
@@ -462,9 +466,31 @@ inline status_t bdpt_pass(const SceneView& scene, const CameraRecord& cam, FilmV
 template <class I, class = void> struct RunsAsStages : std::false_type {};
 template <class I> struct RunsAsStages<I, std::void_t<decltype(I::kStages)>> : std::bool_constant<I::kStages> {};
 
+// The pass of the registry's integrator K: its megakernel, or BDPT's stages (which need the
+// pipeline buffers). Each K is explicitly instantiated in its own translation unit
+// (render_cpu_pass.cpp / render_cuda_pass.cu, compiled once per registered integrator: CMakeLists.txt
+// makes those units from gen_registry.py's list), so a backend's kernels compile in parallel. A unit
+// that only dispatches defines HG_PASSES_ELSEWHERE and sees the declaration alone.
+template <u32 K>
+status_t integrator_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, const PassParams& pp,
+                         const PipelineBuffers* b);
+#if !defined(HG_PASSES_ELSEWHERE)
+template <u32 K>
+status_t integrator_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, const PassParams& pp,
+                         const PipelineBuffers* b) {
+    using I = typename IntegratorOf<K>::type;
+    if constexpr (RunsAsStages<I>::value) return bdpt_pass(scene, cam, film, pp, *b);
+    else return megakernel_pass<I>(scene, cam, film, pp);
+}
+#endif
+#if defined(HG_INTEGRATOR_UNITS)  // the dispatching unit: CMake made one pass unit per integrator
+static_assert(HG_INTEGRATOR_UNITS == kIntegratorTypeCount,
+              "the integrator registry changed since CMake made the pass units: re-run cmake");
+#endif
+
 // The pass for integrator pp.integ.type, found through the integrator registry (each type's
-// HG_REGISTER line): no list of types here. BDPT needs the pipeline buffers. The host checks the
-// type first (Renderer::render_pass); an unknown one still never falls back to another.
+// HG_REGISTER line): no list of types here. The host checks the type first
+// (Renderer::render_pass); an unknown one still never falls back to another.
 template <u32 K = 0>
 inline status_t render_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, const PassParams& pp,
                             const PipelineBuffers* b) {
@@ -472,9 +498,7 @@ inline status_t render_pass(const SceneView& scene, const CameraRecord& cam, Fil
         return kStatusBadArgument;
     } else {
         if (pp.integ.type != K) return render_pass<K + 1>(scene, cam, film, pp, b);
-        using I = typename IntegratorOf<K>::type;
-        if constexpr (RunsAsStages<I>::value) return bdpt_pass(scene, cam, film, pp, *b);
-        else return megakernel_pass<I>(scene, cam, film, pp);
+        return integrator_pass<K>(scene, cam, film, pp, b);
     }
 }
 

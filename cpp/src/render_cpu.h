@@ -1,0 +1,11 @@
+// The CPU backend's view of the shared render kernels: what every CPU unit that
+// includes them must agree on (the wave size below is part of inline code, so it
+// is defined in one place). Included by render_cpu.cpp (the entry point and the
+// dispatch) and render_cpu_pass.cpp (one integrator's pass per unit).
+#pragma once
+#include <memory>
+#include "hybridgi/parallel/parallel_cpu.h"
+#define HG_BACKEND cpu
+#define HG_PIPELINE_WAVE (1u << 16)  // work per wave (batches of iterations for small images); paths in flight: 256 per thread
+#include "render_kernels.inl"
+#include "render_api.h"
