@@ -424,8 +424,9 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
 }
 
 // A template (of nothing) so that only the unit that instantiates BDPT compiles its stages: the device
-// lambdas of a plain inline function become kernels in every unit that includes this file.
-template <int = 0>
+// lambdas of a plain inline function become kernels in every unit that includes this file. (nvcc's
+// extended lambdas need the enclosing template's parameters named.)
+template <int kUnused = 0>
 inline status_t bdpt_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, const PassParams& pp,
                           const PipelineBuffers& b) {
     const u64 npix = (u64)film.width * film.height;
