@@ -6,5 +6,6 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 EXTRAS=test bash scripts/setup.sh
 # Run against the installed package, not the source tree. Without path arguments pytest collects
-# the current folder, tests/; with them, only what they name.
-cd tests && ../.venv/bin/python -m pytest -q -p no:cacheprovider "$@"
+# the current folder, tests/; with them, only what they name. Two pytest-xdist workers (PYTEST_WORKERS=N
+# for another count): the suite's modules are independent, Ray's run each in a namespace of its own.
+cd tests && ../.venv/bin/python -m pytest -q -p no:cacheprovider -n "${PYTEST_WORKERS:-2}" "$@"
