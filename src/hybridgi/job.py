@@ -179,13 +179,17 @@ class RenderJob:
         return out
 
     # ------------------------------------------------------------------ checkpoints
-    def maybe_checkpoint(self, force: bool = False) -> bool:
-        """Write the checkpoint if one is asked for and the interval has passed (or force)."""
+    def maybe_checkpoint(self, force: bool = False, sums=None) -> bool:
+        """Write the checkpoint if one is asked for and the interval has passed (or force). `sums`: a
+        callable giving the merged sums when they live elsewhere (render_local: the session's film); they
+        are fetched only when a checkpoint is written."""
         if self.checkpoint is None:
             return False
         now = time.monotonic()
         if not force and now - self._last_ckpt < self.checkpoint_every:
             return False
+        if sums is not None:
+            self.sums = sums()
         write_checkpoint(self.checkpoint, self.sums,
                          {"fingerprint": self.fingerprint, "done": sorted(list(k) for k in self.done)})
         self._last_ckpt = now
@@ -211,9 +215,7 @@ def render_local(session, job: RenderJob, progress=None, stop=None) -> FilmSums:
         t0 = time.monotonic()
         session.render_pass(b.spp, sample_offset=b.offset)
         job.complete(b, None, time.monotonic() - t0)
-        if job.checkpoint is not None and time.monotonic() - job._last_ckpt >= job.checkpoint_every:
-            job.sums = session.film_sums()
-            job.maybe_checkpoint()
+        job.maybe_checkpoint(sums=session.film_sums)
         if progress is not None:
             progress(job.samples_done, job.samples_total)
     job.sums = session.film_sums()

@@ -71,16 +71,21 @@ def _check_writable(path: str, what: str) -> Path:
     return p
 
 
-def job_flags(*, spp, time_budget, checkpoint, checkpoint_every, resume, cluster, workers, batch_spp, tile,
-              frames: bool) -> JobFlags:
-    """Check the job flags (before any scene is loaded) and settle spp, batch size and tiles: what the user
-    gave, else what a resumed checkpoint was made with, else the defaults."""
-    from ..film import read_checkpoint
+def check_cluster_address(cluster: str | None) -> None:
+    """--cluster's value (render and view): none (the embedded cluster), 'auto', [ray://]HOST:PORT."""
     if cluster is not None and not _ADDRESS.match(cluster):
         hint = " (SCENE is read as the address: put SCENE before --cluster, or write --cluster=ADDRESS)" \
             if Path(cluster).suffix or Path(cluster).exists() else ""
         raise UserError(f"--cluster {cluster!r}: expected no value (an embedded local cluster), 'auto', "
                         f"ray://HOST:PORT or HOST:PORT{hint}")
+
+
+def job_flags(*, spp, time_budget, checkpoint, checkpoint_every, resume, cluster, workers, batch_spp, tile,
+              frames: bool) -> JobFlags:
+    """Check the job flags (before any scene is loaded) and settle spp, batch size and tiles: what the user
+    gave, else what a resumed checkpoint was made with, else the defaults."""
+    from ..film import read_checkpoint
+    check_cluster_address(cluster)
     if cluster is None:
         for flag, v in (("--workers", workers), ("--tile", tile)):
             if v is not None:

@@ -35,10 +35,8 @@ def view_cmd(scene, device, port, host, no_browser, width, height, threads, leni
         raise UserError(f"the viewer needs the Python package aiohttp ({e}); pip install aiohttp") from None
     if host is not None and not host.strip():
         raise UserError("--host is empty (give an address such as 0.0.0.0, or leave it out for 127.0.0.1)")
-    from .jobs import _ADDRESS, import_cluster
-    if cluster is not None and not _ADDRESS.match(cluster):
-        raise UserError(f"--cluster {cluster!r}: expected no value (an embedded local cluster), 'auto', "
-                        f"ray://HOST:PORT or HOST:PORT (put SCENE before --cluster, or write --cluster=ADDRESS)")
+    from .jobs import check_cluster_address, import_cluster
+    check_cluster_address(cluster)
     if cluster is None and workers is not None:
         raise UserError("--workers applies to a viewer on a cluster: add --cluster")
     device = _resolve_device(device)

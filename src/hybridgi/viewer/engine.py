@@ -455,7 +455,6 @@ class RenderEngine:
                     self.epoch += 1
                 render = self._clients > 0 and (restart or self.animating or (not self.paused and not self._done()))
                 state = self._state() if changed else None
-                max_spp = self.settings["max_spp"]
             for client, err in errors:
                 self.on_event(err, client)
             if changed:
