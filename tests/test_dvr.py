@@ -494,6 +494,10 @@ def test_viewer_page_volume_panel():
             wait_until(lambda: engine.volume["opacity_scale"] == 0.5, what="the opacity scale")
             page.select_option("#tf_preset", "bone")
             wait_until(lambda: engine.volume["preset"] == "bone", what="the preset")
+            # the page has the state that follows the preset change, so no older state can come after the click
+            wait_until(lambda: page.evaluate("window.hgViewer && window.hgViewer.state && "
+                                             "window.hgViewer.state.volume.preset") == "bone",
+                       what="the page's state after the preset change")
             page.uncheck("#tf_visible")
             wait_until(lambda: engine.volume["visible"] is False, what="the volume hidden")
             assert not page.js_errors, page.js_errors

@@ -339,6 +339,11 @@ class RenderEngine:
         m = self.settings["max_spp"]
         return m > 0 and self._film_spp >= m
 
+    def _farm_draining(self) -> bool:
+        # passes of an older epoch (cancelled, or finishing on a worker) are still out: the loop keeps
+        # polling after max_spp so they are collected and their workers freed, not left pending forever
+        return self.farm is not None and self.farm.in_flight() > 0
+
     def _take_range(self, n: int):
         """The next (sample offset, spp) to render, at most n samples and never past max_spp; None when
         every sample up to max_spp is handed out."""
@@ -415,7 +420,7 @@ class RenderEngine:
                     if self._clients > 0:
                         if self._pending or self._redisplay or self.animating:
                             break
-                        if not self.paused and not self._done():
+                        if not self.paused and (not self._done() or self._farm_draining()):
                             break
                         if unsent is not None:
                             wait = last_pub + self.min_frame_s - time.perf_counter()
@@ -453,7 +458,8 @@ class RenderEngine:
                     restart = True
                 if restart:
                     self.epoch += 1
-                render = self._clients > 0 and (restart or self.animating or (not self.paused and not self._done()))
+                render = self._clients > 0 and (restart or self.animating or
+                                                (not self.paused and (not self._done() or self._farm_draining())))
                 state = self._state() if changed else None
             for client, err in errors:
                 self.on_event(err, client)

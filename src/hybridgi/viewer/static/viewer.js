@@ -144,7 +144,8 @@
       setValue($("tf_opacity"), v.opacity_scale);
       setValue($("tf_centre"), Number(v.window_centre.toPrecision(6)));
       setValue($("tf_width"), Number(v.window_width.toPrecision(6)));
-      $("tf_visible").checked = v.visible;
+      // as setValue: a state that left the server before the user's click must not undo it
+      if (document.activeElement !== $("tf_visible")) $("tf_visible").checked = v.visible;
     }
     $("save_exr").href = "download/image.exr" + query;
     $("save_png").href = "download/image.png" + query;
