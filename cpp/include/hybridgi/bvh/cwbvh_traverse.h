@@ -20,6 +20,9 @@
 #pragma once
 #include "traverse.h"
 #include "cwbvh.h"
+#if !HG_DEVICE_CODE && defined(__AVX2__)
+#include <immintrin.h>
+#endif
 
 namespace hg {
 
@@ -45,6 +48,34 @@ HG_HD HG_INLINE u32 cw_permute(u32 m, u32 oct) {
 // slots hit within [0, tmax].
 HG_HD HG_INLINE u32 cw_node_test(const CwNode& n, Vec3f o, Vec3f inv_d, float tmax) {
     const float sx = cw_exp2(n.e[0]), sy = cw_exp2(n.e[1]), sz = cw_exp2(n.e[2]);
+#if !HG_DEVICE_CODE && defined(__AVX2__)
+    // CPU: the eight slots at once. Each plane is the same float as cw_plane's
+    // (q * 2^e exact, one rounded add: separate intrinsics never fuse), then the
+    // slab test of traverse.h, so the mask equals the loop's below bit for bit.
+    static_assert(kBvhWidth == 8, "one AVX register per plane row");
+    auto plane = [](const unsigned char* q, float p, float s) {
+        const __m256 qf = _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(_mm_loadl_epi64((const __m128i*)q)));
+        return _mm256_add_ps(_mm256_set1_ps(p), _mm256_mul_ps(qf, _mm256_set1_ps(s)));
+    };
+    auto slab = [](__m256 lo, __m256 hi, float o_, float inv, __m256& near, __m256& far) {
+        const __m256 a = _mm256_mul_ps(_mm256_sub_ps(lo, _mm256_set1_ps(o_)), _mm256_set1_ps(inv));
+        const __m256 b = _mm256_mul_ps(_mm256_sub_ps(hi, _mm256_set1_ps(o_)), _mm256_set1_ps(inv));
+        near = _mm256_min_ps(a, b);
+        far = _mm256_max_ps(a, b);
+    };
+    __m256 x0, x1, y0, y1, z0, z1;
+    slab(plane(n.qlo[0], n.p[0], sx), plane(n.qhi[0], n.p[0], sx), o.x, inv_d.x, x0, x1);
+    slab(plane(n.qlo[1], n.p[1], sy), plane(n.qhi[1], n.p[1], sy), o.y, inv_d.y, y0, y1);
+    slab(plane(n.qlo[2], n.p[2], sz), plane(n.qhi[2], n.p[2], sz), o.z, inv_d.z, z0, z1);
+    const __m256 t0 = _mm256_max_ps(_mm256_max_ps(x0, y0), _mm256_max_ps(z0, _mm256_setzero_ps()));
+    const __m256 t1 = _mm256_min_ps(_mm256_min_ps(x1, y1), _mm256_min_ps(z1, _mm256_set1_ps(tmax)));
+    const __m256 hit = _mm256_and_ps(_mm256_cmp_ps(t0, _mm256_mul_ps(t1, _mm256_set1_ps(1.0000004f)), _CMP_LE_OQ),
+                                     _mm256_cmp_ps(t0, _mm256_set1_ps(kInf), _CMP_LT_OQ));
+    // valid slots: interior (imask) or a leaf (meta != 0)
+    const u32 leaf_slots = ~(u32)_mm_movemask_epi8(_mm_cmpeq_epi8(_mm_loadl_epi64((const __m128i*)n.meta),
+                                                                  _mm_setzero_si128())) & 0xffu;
+    return (u32)_mm256_movemask_ps(hit) & (leaf_slots | n.imask);
+#else
     u32 mask = 0;
 #if defined(__CUDA_ARCH__)
 #pragma unroll
@@ -62,6 +93,7 @@ HG_HD HG_INLINE u32 cw_node_test(const CwNode& n, Vec3f o, Vec3f inv_d, float tm
         if (t0 <= t1 * 1.0000004f && t0 < kInf) mask |= 1u << i;  // Ize 2013, as slab_test
     }
     return mask;
+#endif
 }
 
 // StackSize: node-group entries; *overflows (optional) counts rays that fell

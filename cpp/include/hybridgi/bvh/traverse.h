@@ -142,43 +142,54 @@ HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Leaf& leaf, const Ra
     Vec3f inv_d = {safe_rcp(ray.d.x), safe_rcp(ray.d.y), safe_rcp(ray.d.z)};
     float tmax = ray.tmax;
     bool found = false;
+    // The node in hand stays in registers (Embree's `cur`): after a node test
+    // the nearest hit child is taken directly and only the others are pushed,
+    // so the node-to-child chain does not go through the stack's memory.
     struct Entry { u32 ref, count; float t; };
     Entry stack[kBvhStackSize];
     int sp = 0;
-    stack[sp++] = Entry{0, 0, 0.f};
-    while (sp > 0) {
-        Entry e = stack[--sp];
-        if (e.t > tmax) continue;  // farther than the closest hit so far
-        if (e.count != 0) {        // leaf: triangle blocks, then shape blocks (bvh/wide.h)
-            if (intersect_leaf<AnyHit>(leaf, bvh.blocks, e.ref, blocks_for(leaf_triangles(e.count)),
-                                       blocks_for(leaf_shapes(e.count)), wr, ray, tmax, found, hit, accept))
+    u32 ref = 0, count = 0;  // the root is an interior node
+    for (;;) {
+        if (count != 0) {  // leaf: triangle blocks, then shape blocks (bvh/wide.h)
+            if (intersect_leaf<AnyHit>(leaf, bvh.blocks, ref, blocks_for(leaf_triangles(count)),
+                                       blocks_for(leaf_shapes(count)), wr, ray, tmax, found, hit, accept))
                 return true;
-            continue;
+        } else {
+            const BvhWideNode& n = bvh.nodes[ref];
+            float d[kBvhWidth];
+            u32 mask = slab_test(n, ray.o, inv_d, tmax, d);
+            if (mask != 0) {
+                int i = lowest_bit(mask);
+                mask &= mask - 1;
+                if (mask == 0) {  // one child: the common case
+                    ref = n.child[i]; count = n.count[i];
+                    continue;
+                }
+                // Several: the nearest is next (any order for any hit), the rest
+                // are pushed far-to-near so the nearest of them is popped first.
+                Entry hits[kBvhWidth];
+                hits[0] = Entry{n.child[i], n.count[i], d[i]};
+                int nh = 1;
+                for (; mask; mask &= mask - 1) {
+                    i = lowest_bit(mask);
+                    Entry c{n.child[i], n.count[i], d[i]};
+                    int j = nh++;
+                    if (!AnyHit)
+                        while (j > 0 && hits[j - 1].t < c.t) { hits[j] = hits[j - 1]; --j; }
+                    hits[j] = c;
+                }
+                for (int k = 0; k < nh - 1 && sp < kBvhStackSize; ++k) stack[sp++] = hits[k];
+                ref = hits[nh - 1].ref; count = hits[nh - 1].count;
+                continue;
+            }
         }
-        const BvhWideNode& n = bvh.nodes[e.ref];
-        float d[kBvhWidth];
-        u32 mask = slab_test(n, ray.o, inv_d, tmax, d);
-        if (mask == 0) continue;
-        if ((mask & (mask - 1)) == 0) {  // one child: the common case, no sorting
-            int i = lowest_bit(mask);
-            stack[sp++] = Entry{n.child[i], n.count[i], d[i]};
-            continue;
+        // pop the next entry not farther than the closest hit so far
+        for (;;) {
+            if (sp == 0) return found;
+            const Entry& e = stack[--sp];
+            if (e.t <= tmax) { ref = e.ref; count = e.count; break; }
         }
-        // Several: push far-to-near for closest hit (the nearest is popped
-        // next), in lane order for any hit (order does not matter there).
-        Entry hits[kBvhWidth];
-        int nh = 0;
-        for (; mask; mask &= mask - 1) {
-            int i = lowest_bit(mask);
-            Entry c{n.child[i], n.count[i], d[i]};
-            int j = nh++;
-            if (!AnyHit)
-                while (j > 0 && hits[j - 1].t < c.t) { hits[j] = hits[j - 1]; --j; }
-            hits[j] = c;
-        }
-        for (int i = 0; i < nh && sp < kBvhStackSize; ++i) stack[sp++] = hits[i];
     }
-    return found;
 }
 
 // The compressed wide BVH's traversal (bvh/cwbvh_traverse.h, included below).

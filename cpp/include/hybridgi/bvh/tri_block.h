@@ -4,6 +4,9 @@
 // extensions; CUDA runs the lanes as a scalar loop.
 #pragma once
 #include "watertight.h"
+#if !HG_DEVICE_CODE && defined(__SSE__)
+#include <immintrin.h>
+#endif
 
 namespace hg {
 
@@ -47,17 +50,23 @@ HG_HD HG_INLINE int intersect_block(const WatertightRay& w, const TriBlock& b, f
     iw in_range = ((det < zero) & (T < zero) & (T >= lim)) | ((det > zero) & (T > zero) & (T <= lim));
     uw prim;
     __builtin_memcpy(&prim, b.prim, sizeof(uw));
-    iw lane_bit;
-    for (int i = 0; i < N; ++i) lane_bit[i] = (lanes >> i) & 1u ? -1 : 0;
-    iw m = inside & in_range & (prim != kNoPrim) & lane_bit;
-    bool any = false;
-    for (int i = 0; i < N; ++i) any |= m[i] != 0;
-    if (!any) return -1;
-    fw t = T / det;
+    const iw m = inside & in_range & (prim != kNoPrim);
+#if defined(__SSE__)
+    static_assert(kTriBlockWidth == 4, "movemask below assumes 4 lanes");
+    u32 bits = (u32)_mm_movemask_ps((__m128)m) & lanes;
+#else
+    u32 bits = 0;
+    for (int i = 0; i < N; ++i) bits |= m[i] ? 1u << i : 0u;
+    bits &= lanes;
+#endif
+    if (bits == 0) return -1;  // the common case: no lane hit, no division
+    const fw t = T / det;
     int best = -1;
     float bt = tmax;
-    for (int i = 0; i < N; ++i)
-        if (m[i] && t[i] <= bt) { bt = t[i]; best = i; }
+    for (; bits; bits &= bits - 1) {  // the nearest; the last lane on ties
+        const int i = lowest_bit(bits);
+        if (t[i] <= bt) { bt = t[i]; best = i; }
+    }
     if (best < 0) return -1;
     float inv = 1.0f / det[best];
     *t_out = T[best] * inv;
