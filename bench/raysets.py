@@ -131,9 +131,11 @@ def camera_rays(cam, width: int, height: int):
     return o[order].astype(np.float32), d[order].astype(np.float32)
 
 
-def cosine_around(n: np.ndarray, rng) -> np.ndarray:
-    """Cosine-distributed unit directions about unit normals n (Malley's method; frame of Duff et al. 2017)."""
-    u1, u2 = rng.random(len(n)), rng.random(len(n))
+def cosine_around(n: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Cosine-distributed unit directions about unit normals n (N, 3) from uniforms u (N, 2): Malley's
+    method (a uniform disk point lifted to the hemisphere), the frame of Duff et al. 2017."""
+    n = np.asarray(n, np.float64).reshape(-1, 3)
+    u1, u2 = np.asarray(u, np.float64)[:, 0], np.asarray(u, np.float64)[:, 1]
     r, phi = np.sqrt(u1), 2 * np.pi * u2
     lx, ly, lz = r * np.cos(phi), r * np.sin(phi), np.sqrt(np.maximum(0.0, 1 - u1))
     s = np.where(n[:, 2] >= 0, 1.0, -1.0)
@@ -202,8 +204,8 @@ def make_ray_sets(session, scene, n_primary: int = 800 * 600, seed: int = 1) -> 
     from hybridgi._core import testing
     rng = np.random.default_rng(seed)
     aspect = 800 / 600
-    h = max(2, int(round(math.sqrt(n_primary / aspect))))
-    w = max(4, int(round(h * aspect)))
+    h = max(2, 2 * int(round(math.sqrt(n_primary / aspect) / 2)))  # whole 4x2 tiles: packets of 8 neighbours
+    w = max(4, 4 * int(round(h * aspect / 4)))
     if n_primary >= 800 * 600:
         w, h = 800, 600
     o, d = camera_rays(scene.camera, w, h)
@@ -215,7 +217,7 @@ def make_ray_sets(session, scene, n_primary: int = 800 * 600, seed: int = 1) -> 
     lo, hi = p.min(0) if len(p) else np.zeros(3), p.max(0) if len(p) else np.ones(3)
     eps = 1e-4 * max(float(np.linalg.norm(hi - lo)), 1e-3)  # scale-aware offset along the normal
     org = p + eps * ng
-    sec_d = cosine_around(ng, rng)
+    sec_d = cosine_around(ng, rng.random((len(ng), 2)))
     target = _emitter_samples(scene, len(org), rng)
     seg = target - org
     dist = np.linalg.norm(seg, axis=1)

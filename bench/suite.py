@@ -262,26 +262,32 @@ def triangle_soup(session, scene):
     return np.concatenate(P), np.concatenate(I), None
 
 
-def wall_median(fn, repeats):
-    fn()  # warm-up
+def wall_median(fn, repeats, min_s=0.25):
+    """Median seconds per call over `repeats` samples after one warm-up call; a sample makes as many calls
+    as the warm-up says fill min_s (a pass of a few ms on a busy machine is otherwise measured in
+    scheduler time slices; embree_rays.cpp does the same)."""
+    t0 = time.perf_counter()
+    fn()
+    k = max(1, int(np.ceil(min_s / max(time.perf_counter() - t0, 1e-6))))
     ts = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        out = fn()
-        ts.append(time.perf_counter() - t0)
+        for _ in range(k):
+            out = fn()
+        ts.append((time.perf_counter() - t0) / k)
     return statistics.median(ts), out
 
 
-def time_ours(session, sets, repeats):
+def time_ours(session, sets, repeats, min_s=0.25):
     """Session.ray_intersect / ray_test on each set (the C++ loop runs with the GIL released): MRays/s,
-    the median of `repeats` after one warm-up, and the hit fraction."""
+    the median of `repeats` samples after one warm-up, and the hit fraction."""
     res = {}
     for s in sets:
         if s.query == "any":
             fn = lambda s=s: session.ray_test(s.origins, s.directions, s.tmax)  # noqa: E731
         else:
             fn = lambda s=s: session.ray_intersect(s.origins, s.directions, s.tmax)  # noqa: E731
-        t, out = wall_median(fn, repeats)
+        t, out = wall_median(fn, repeats, min_s)
         hits = out if s.query == "any" else np.isfinite(out["t"])
         res[s.name] = {"ours": len(s.origins) / t / 1e6, "query": s.query, "rays": len(s.origins),
                        "hits": float(np.mean(hits)) if len(s.origins) else 0.0, "embree": {}}
@@ -310,8 +316,8 @@ def embree_binary(cache: Path):
     return exe, None
 
 
-def run_embree(exe, ray_file, repeats, threads):
-    r = subprocess.run([str(exe), str(ray_file), str(repeats), str(threads)], capture_output=True, text=True)
+def run_embree(exe, ray_file, repeats, threads, min_s=0.25):
+    r = subprocess.run([str(exe), str(ray_file), str(repeats), str(threads), str(min_s)], capture_output=True, text=True)
     if r.returncode:
         raise RuntimeError(f"embree_rays failed: {r.stderr.strip()[-300:]}")
     return json.loads(r.stdout.strip().splitlines()[-1])
@@ -366,13 +372,13 @@ def bench_scene(spec: Spec, a, exe, embree_reason) -> Row:
         from conftest import mesh_scene
         trav_session = hg.Session(mesh_scene(pos, idx), threads=a.threads)
     log(f"  timing Session.ray_intersect/ray_test: " + ", ".join(f"{x.name} {len(x.origins)}" for x in sets))
-    row.traversal = time_ours(trav_session, sets, a.repeats)
+    row.traversal = time_ours(trav_session, sets, a.repeats, a.min_time)
     if not a.no_embree and exe and not why:
         rf = Path(a.cache) / f"rays-{spec.key}.bin"
         write_rays(rf, pos, idx, sets)
         log(f"  Embree on the same {len(idx)} triangles and rays")
         try:
-            e = run_embree(exe, rf, a.repeats, a.threads)
+            e = run_embree(exe, rf, a.repeats, a.threads, a.min_time)
             row.embree_build_ms = (e["build_ms_medium"], e["build_ms_high"])
             for q in ("medium", "high"):
                 for name, v in e[f"sets_{q}"].items():
@@ -390,8 +396,8 @@ def bench_scene(spec: Spec, a, exe, embree_reason) -> Row:
         row.notes.append(f"Embree: {'--no-embree' if a.no_embree else embree_reason}")
     for name, t in row.traversal.items():
         eh = t["embree"].get("high", {})
-        log(f"  {name:9s} ours {t['ours']:.2f} MRays/s, Embree high 1-ray {eh.get('single_mrays', float('nan')):.2f}"
-            f", 8-packets {eh.get('packet8_mrays', float('nan')):.2f}; hits {t['hits']:.3f}")
+        log(f"  {name:9s} ours {t['ours']:.2f} MRays/s, Embree high 1-ray {_f(eh.get('single_mrays'))}"
+            f", 8-packets {_f(eh.get('packet8_mrays'))}; hits {t['hits']:.3f}")
 
     # path tracing: like for like (rr only) and eq. 16, as bench_render.py
     log(f"  path tracing {WIDTH}x{HEIGHT}, {a.spp} spp, depth {MAX_DEPTH}, rr only")
@@ -440,8 +446,8 @@ def format_table(rows) -> str:
         tv = r.traversal
         prim, sec, sh = tv.get("primary"), tv.get("secondary"), tv.get("shadow")
         tri = f"{r.triangles:,}" + (f" (+{r.primitives - r.triangles} shapes)" if r.primitives and r.primitives > r.triangles else "")
-        eb = "-" if not r.embree_build_ms else f"{r.embree_build_ms[0]:.1f} / {r.embree_build_ms[1]:.1f}"
-        out.append(f"| {r.label} | {tri} | {_f(r.build_ms, '{:.1f}')} | {eb} | {_f(r.mrays)} | {_f(r.msamples, '{:.3f}')} "
+        eb = "-" if not r.embree_build_ms else f"{r.embree_build_ms[0]:.3g} / {r.embree_build_ms[1]:.3g}"
+        out.append(f"| {r.label} | {tri} | {_f(r.build_ms, '{:.3g}')} | {eb} | {_f(r.mrays)} | {_f(r.msamples, '{:.3f}')} "
                    f"| {_f(r.mitsuba_ratio)} | {_f(r.efficiency_ratio)} "
                    f"| {_f(_ratio(prim, 'single_mrays'))} / {_f(_ratio(prim, 'packet8_mrays'))} "
                    f"| {_f(_ratio(sec, 'single_mrays'))} "
@@ -492,7 +498,7 @@ def machine(a) -> str:
         f"Python {platform.python_version()}",
         f"- Embree: {getattr(a, 'embree_version', 'not run')}, bench/embree/embree_rays.cpp by {gv}, `{' '.join(EMBREE_FLAGS)}`",
         f"- {WIDTH}x{HEIGHT}, path tracing max_depth {MAX_DEPTH}, {a.spp} spp, box filter; medians of {a.repeats}; "
-        f"{a.rays} primary rays wanted per scene",
+        f"{a.rays} primary rays wanted per scene; traversal samples of >= {a.min_time} s",
     ])
 
 
@@ -503,6 +509,8 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--rays", type=int, default=WIDTH * HEIGHT, help="primary rays per scene (800x600 at most)")
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--min-time", type=float, default=0.25,
+                    help="seconds of passes per timed traversal sample, both sides (short passes are repeated)")
     ap.add_argument("--no-mitsuba", action="store_true")
     ap.add_argument("--no-embree", action="store_true")
     ap.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="cuda: also fill the GPU column")

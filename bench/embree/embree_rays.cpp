@@ -1,6 +1,7 @@
 // Embree 3 side of bench/suite.py: BVH build and traversal throughput on a ray file, with no Python in
 // the timed loops. Build: g++ -O3 -march=native -fopenmp embree_rays.cpp -o embree_rays -lembree3
-// (Debian's libembree-dev; suite.py compiles it on first use). Run: embree_rays RAYS.bin [repeats] [threads]
+// (Debian's libembree-dev; suite.py compiles it on first use). Run:
+// embree_rays RAYS.bin [repeats=3] [threads=2] [min_seconds=0.25]
 //
 // Ray file (little-endian, written by bench/raysets.py, format documented there):
 //   char magic[8] = "HGRAYS01"; u64 nverts; u64 ntris; u32 nsets; u32 reserved
@@ -10,12 +11,13 @@
 //            f32 origins[n][3]; f32 directions[n][3]; f32 tmax[n]
 // Output: one JSON line: build ms at RTC_BUILD_QUALITY_MEDIUM and HIGH (median of `repeats` builds), and per
 // set and quality the MRays/s of rtcIntersect1/rtcOccluded1 and (coherent sets) rtcIntersect8/rtcOccluded8,
-// each the median of `repeats` timed runs after one warm-up, and the hit fraction (a check that both
+// each the median of `repeats` timed samples (each >= min_seconds of passes) after one warm-up, and the hit fraction (a check that both
 // renderers traced the same thing).
 #include <embree3/rtcore.h>
 #include <omp.h>
 
 #include <algorithm>
+#include <cmath>
 #include <chrono>
 #include <cstdint>
 #include <cstdio>
@@ -134,16 +136,23 @@ std::pair<double, long> run_packet8(RTCScene scene, const RaySet& s, bool any) {
     return {now_s() - t0, hits};
 }
 
-// Median MRays/s over `repeats` timed passes after one warm-up, and the hit fraction.
+// Median MRays/s over `repeats` timed samples after one warm-up pass, and the hit fraction. A sample runs
+// as many passes as the warm-up says fill `min_s` seconds: on a busy machine a pass of a few ms is
+// otherwise measured in scheduler time slices (suite.py's side does the same).
 template <class F>
-std::pair<double, double> timed(F&& pass, const RaySet& s, int repeats) {
-    pass();
+std::pair<double, double> timed(F&& pass, const RaySet& s, int repeats, double min_s) {
+    const double tw = pass().first;
+    const int k = std::max(1, (int)std::ceil(min_s / std::max(tw, 1e-6)));
     std::vector<double> rates;
     long hits = 0;
     for (int r = 0; r < repeats; ++r) {
-        auto [t, h] = pass();
-        rates.push_back(double(s.n) / t / 1e6);
-        hits = h;
+        double t = 0;
+        for (int j = 0; j < k; ++j) {
+            auto [tj, h] = pass();
+            t += tj;
+            hits = h;
+        }
+        rates.push_back(double(s.n) * k / t / 1e6);
     }
     return {median(rates), s.n ? double(hits) / double(s.n) : 0.0};
 }
@@ -152,12 +161,13 @@ std::pair<double, double> timed(F&& pass, const RaySet& s, int repeats) {
 
 int main(int argc, char** argv) {
     if (argc < 2) {
-        std::fprintf(stderr, "usage: embree_rays RAYS.bin [repeats=3] [threads=2]\n");
+        std::fprintf(stderr, "usage: embree_rays RAYS.bin [repeats=3] [threads=2] [min_seconds=0.25]\n");
         return 2;
     }
     const char* file = argv[1];
     const int repeats = argc > 2 ? std::max(1, std::atoi(argv[2])) : 3;
     const int threads = argc > 3 ? std::max(1, std::atoi(argv[3])) : 2;
+    const double min_s = argc > 4 ? std::max(0.0, std::atof(argv[4])) : 0.25;
     FILE* f = std::fopen(file, "rb");
     if (!f) fail("cannot open", file);
     char magic[8];
@@ -215,14 +225,14 @@ int main(int argc, char** argv) {
         std::string js;
         for (const auto& s : sets) {
             const bool any = s.flags & 2u;
-            auto single = timed([&] { return run_single(scene, s, any); }, s, repeats);
+            auto single = timed([&] { return run_single(scene, s, any); }, s, repeats, min_s);
             char buf[256];
             std::snprintf(buf, sizeof buf, "%s\"%s\": {\"query\": \"%s\", \"rays\": %llu, \"single_mrays\": %.4f, "
                           "\"hit_fraction\": %.6f", js.empty() ? "" : ", ", s.name.c_str(), any ? "any" : "closest",
                           (unsigned long long)s.n, single.first, single.second);
             js += buf;
             if (s.flags & 1u) {
-                auto packet = timed([&] { return run_packet8(scene, s, any); }, s, repeats);
+                auto packet = timed([&] { return run_packet8(scene, s, any); }, s, repeats, min_s);
                 std::snprintf(buf, sizeof buf, ", \"packet8_mrays\": %.4f, \"packet8_hit_fraction\": %.6f",
                               packet.first, packet.second);
                 js += buf;
