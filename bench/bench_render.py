@@ -16,7 +16,7 @@ import os
 from pathlib import Path
 
 # the shared code sets OPENBLAS_NUM_THREADS before NumPy loads
-from _common import HEIGHT, MAX_DEPTH, WIDTH, _cpu, bench_hybridgi, bench_mitsuba, json_to_mitsuba  # noqa: F401
+from _common import HEIGHT, MAX_DEPTH, WIDTH, _cpu, bench_hybridgi, bench_mitsuba  # noqa: F401
 
 HERE = Path(__file__).resolve().parent
 SCENES = {"cbox": None, "bunny_buddha": HERE / "scenes" / "bunny_buddha.json"}

@@ -371,7 +371,7 @@ def bench_scene(spec: Spec, a, exe, embree_reason) -> Row:
         sys.path.insert(0, str(HERE.parent / "tests"))
         from conftest import mesh_scene
         trav_session = hg.Session(mesh_scene(pos, idx), threads=a.threads)
-    log(f"  timing Session.ray_intersect/ray_test: " + ", ".join(f"{x.name} {len(x.origins)}" for x in sets))
+    log("  timing Session.ray_intersect/ray_test: " + ", ".join(f"{x.name} {len(x.origins)}" for x in sets))
     row.traversal = time_ours(trav_session, sets, a.repeats, a.min_time)
     if not a.no_embree and exe and not why:
         rf = Path(a.cache) / f"rays-{spec.key}.bin"
@@ -427,6 +427,11 @@ def _f(v, fmt="{:.2f}"):
     return "-" if v is None else fmt.format(v)
 
 
+def _ms(v):
+    """Milliseconds: three significant digits below 100, whole ms with thousands separators above."""
+    return "-" if v is None else f"{v:.3g}" if v < 100 else f"{v:,.0f}"
+
+
 def _ratio(t, what, quality="high"):
     e = t["embree"].get(quality, {}).get(what) if t else None
     return None if not e else t["ours"] / e
@@ -445,9 +450,9 @@ def format_table(rows) -> str:
             continue
         tv = r.traversal
         prim, sec, sh = tv.get("primary"), tv.get("secondary"), tv.get("shadow")
-        tri = f"{r.triangles:,}" + (f" (+{r.primitives - r.triangles} shapes)" if r.primitives and r.primitives > r.triangles else "")
-        eb = "-" if not r.embree_build_ms else f"{r.embree_build_ms[0]:.3g} / {r.embree_build_ms[1]:.3g}"
-        out.append(f"| {r.label} | {tri} | {_f(r.build_ms, '{:.3g}')} | {eb} | {_f(r.mrays)} | {_f(r.msamples, '{:.3f}')} "
+        tri = f"{r.triangles:,}" + (f" + {r.primitives - r.triangles} analytic" if r.primitives and r.primitives > r.triangles else "")
+        eb = "-" if not r.embree_build_ms else f"{_ms(r.embree_build_ms[0])} / {_ms(r.embree_build_ms[1])}"
+        out.append(f"| {r.label} | {tri} | {_ms(r.build_ms)} | {eb} | {_f(r.mrays)} | {_f(r.msamples, '{:.3f}')} "
                    f"| {_f(r.mitsuba_ratio)} | {_f(r.efficiency_ratio)} "
                    f"| {_f(_ratio(prim, 'single_mrays'))} / {_f(_ratio(prim, 'packet8_mrays'))} "
                    f"| {_f(_ratio(sec, 'single_mrays'))} "

@@ -98,6 +98,7 @@ def test_table_with_missing_scenes():
     rows = [suite.Row("sponza", "Sponza (Crytek)", note="not found"),
             suite.Row("sibenik", "Sibenik", note="not found: /x/sibenik/sibenik.obj not found"),
             suite.Row("cbox", "Cornell box", found=True, triangles=24, primitives=30, build_ms=1.5, mrays=5.0,
+                      embree_build_ms=(0.0123, 1234.5),
                       msamples=1.25, bytes_per_tri=100.0,
                       traversal={"primary": {"ours": 4.0, "query": "closest", "rays": 8, "hits": 0.5,
                                              "embree": {"high": {"single_mrays": 8.0, "packet8_mrays": 10.0,
@@ -109,7 +110,8 @@ def test_table_with_missing_scenes():
     assert table[2].startswith("| Sponza (Crytek) (not found) | - |") and table[2].endswith("| 28–38 |")
     assert "Sibenik (not found: /x/sibenik/sibenik.obj not found)" in table[3] and table[3].endswith("| 40 |")
     cells = [c.strip() for c in table[4].split("|")[1:-1]]
-    assert cells[1] == "24 (+6 shapes)" and cells[4] == "5.00"
+    assert cells[1] == "24 + 6 analytic" and cells[2] == "1.5" and cells[4] == "5.00"
+    assert cells[3] == "0.0123 / 1,234"
     assert cells[8] == "0.50 / 0.40"  # ours / Embree 1-ray, ours / Embree 8-packet
     assert cells[9] == "-" and cells[-2] == "-" and cells[-1] == "-"  # no secondary set, no GPU, no paper figure
     detail = suite.format_traversal(rows)
