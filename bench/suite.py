@@ -412,6 +412,9 @@ def bench_scene(spec: Spec, a, exe, embree_reason) -> Row:
             m = None
         if m:
             row.mitsuba_ratio = h["samples_per_s"] / m["samples_per_s"]
+        if m and a.repeats < 2:
+            row.notes.append("Mitsuba: the efficiency ratio needs --repeats >= 2 (variance across renders)")
+        elif m:
             log("  hybridgi eq. 16 (its default) for equal-quality efficiency")
             h16 = bench_hybridgi(path, a.spp, a.repeats, absorption=True, threads=a.threads)
             row.efficiency_ratio = (m["var"] * m["time_s"]) / (h16["var"] * h16["time_s"])
@@ -529,6 +532,8 @@ def main(argv=None):
         ap.error(f"unknown scene(s) {', '.join(bad)}; choose from {', '.join(KEYS)}")
     if a.repeats < 1 or a.spp < 1 or a.rays < 8 or a.threads < 1:
         ap.error("--repeats, --spp, --threads must be >= 1 and --rays >= 8")
+    if a.repeats < 2:  # one render: no variance across renders (the efficiency column says "-")
+        warnings.filterwarnings("ignore", category=RuntimeWarning, module="numpy")
     if not a.no_mitsuba and "DRJIT_LIBLLVM_PATH" not in os.environ and Path(LLVM).exists():
         os.environ["DRJIT_LIBLLVM_PATH"] = LLVM
     Path(a.cache).mkdir(parents=True, exist_ok=True)
