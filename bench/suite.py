@@ -18,11 +18,13 @@ bench/embree/embree_rays.cpp on first use into --cache (default ~/.cache/hybridg
 Embree columns are "-" and a line says why. Ray sets and their file format: bench/raysets.py.
 
 Usage: python bench/suite.py [--scenes sibenik,cbox,...] [--spp 16] [--repeats 3] [--rays 480000]
-                             [--no-mitsuba] [--no-embree] [--device cpu|cuda] [--out FILE.md] [--shared DIR]
+                             [--no-mitsuba] [--no-embree] [--device cpu|cuda] [--out FILE.md] [--json FILE]
+                             [--shared DIR] [--cache DIR] [--threads 2] [--min-time 0.25]
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import hashlib
 import json
 import os
@@ -525,6 +527,7 @@ def main(argv=None):
     ap.add_argument("--shared", default=str(SHARED), help="folder of the shared scenes")
     ap.add_argument("--cache", default=str(Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "hybridgi-bench"))
     ap.add_argument("--out", help="also write the tables and the machine as markdown")
+    ap.add_argument("--json", help="also write every row's figures (traversal and Embree's output included) as JSON")
     a = ap.parse_args(argv)
     keys = [k.strip() for k in a.scenes.split(",") if k.strip()]
     bad = [k for k in keys if k not in KEYS]
@@ -562,6 +565,10 @@ def main(argv=None):
     if a.out:
         Path(a.out).write_text(text + "\n")
         log(f"wrote {a.out}")
+    if a.json:
+        Path(a.json).write_text(json.dumps({"machine": machine(a), "rows": [dataclasses.asdict(r) for r in rows]},
+                                           indent=1) + "\n")
+        log(f"wrote {a.json}")
     return rows
 
 
