@@ -535,6 +535,11 @@ def main(argv=None):
         ap.error(f"unknown scene(s) {', '.join(bad)}; choose from {', '.join(KEYS)}")
     if a.repeats < 1 or a.spp < 1 or a.rays < 8 or a.threads < 1:
         ap.error("--repeats, --spp, --threads must be >= 1 and --rays >= 8")
+    if a.device == "cuda":  # fail before the CPU work, not after the first scene
+        from hybridgi._core import cuda_available, cuda_device_count
+        n, err = cuda_device_count() if cuda_available() else (0, "this hybridgi module was built without CUDA")
+        if n == 0:
+            ap.error(f"--device cuda: no usable GPU ({err or 'no CUDA device found'})")
     if a.repeats < 2:  # one render: no variance across renders (the efficiency column says "-")
         warnings.filterwarnings("ignore", category=RuntimeWarning, module="numpy")
     if not a.no_mitsuba and "DRJIT_LIBLLVM_PATH" not in os.environ and Path(LLVM).exists():
