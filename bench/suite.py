@@ -412,6 +412,11 @@ def bench_scene(spec: Spec, a, exe, embree_reason) -> Row:
         except (ValueError, KeyError) as err:  # the converter's subset (e.g. no Julia sets in Mitsuba)
             row.notes.append(f"Mitsuba: scene not convertible ({err})")
             m = None
+        except (ImportError, RuntimeError, AttributeError) as err:  # no mitsuba, or no libLLVM for its llvm variant
+            row.notes.append(f"Mitsuba 3 not usable, its columns skipped from here on (pip install mitsuba; "
+                             f"DRJIT_LIBLLVM_PATH): {err}")
+            log(f"  {row.notes[-1]}")
+            a.no_mitsuba, m = True, None
         if m:
             row.mitsuba_ratio = h["samples_per_s"] / m["samples_per_s"]
         if m and a.repeats < 2:
