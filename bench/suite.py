@@ -370,9 +370,9 @@ def bench_scene(spec: Spec, a, exe, embree_reason) -> Row:
         row.notes.append(f"Embree: {why}; our traversal timed on the scene itself")
         trav_session = s
     else:
-        sys.path.insert(0, str(HERE.parent / "tests"))
-        from conftest import mesh_scene
-        trav_session = hg.Session(mesh_scene(pos, idx), threads=a.threads)
+        root = hg.Node("root")  # one mesh node of exactly Embree's triangles
+        root.add_child(hg.Node("soup", kernel=hg.MeshKernel(pos, idx)))
+        trav_session = hg.Session(hg.Scene(root, camera=hg.Camera(width=8, height=8)), threads=a.threads)
     log("  timing Session.ray_intersect/ray_test: " + ", ".join(f"{x.name} {len(x.origins)}" for x in sets))
     row.traversal = time_ours(trav_session, sets, a.repeats, a.min_time)
     if not a.no_embree and exe and not why:
