@@ -17,6 +17,8 @@ namespace hg {
 
 namespace detail {
 
+constexpr int kMaxBins = 256;  // BuildConfig::bins is clamped to this
+
 struct Bin {
     BBox box = BBox::empty();
     u32 count = 0;
@@ -43,6 +45,15 @@ struct ChildBounds {
     bool known = false;
 };
 
+// A primitive's box, centroid and id in one record: the builder bins and
+// partitions these in place (as Embree's PrimRefs), so every pass reads memory
+// in order instead of gathering boxes[ids[i]] from all over the input.
+struct PrimRef {
+    BBox box;
+    Vec3f c;
+    u32 id;
+};
+
 inline void set_node_box(BvhNode& n, const BBox& b) {
     n.lo[0] = b.lo.x; n.lo[1] = b.lo.y; n.lo[2] = b.lo.z;
     n.hi[0] = b.hi.x; n.hi[1] = b.hi.y; n.hi[2] = b.hi.z;
@@ -60,6 +71,8 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
     if (n == 0) return res;
     res.nodes.reserve(2 * (size_t)n);
     res.nodes.push_back(BvhNode{});
+    std::vector<PrimRef> refs(n);
+    cpu::parallel_for(n, [&](uint64_t i) { const u32 p = ids[i]; refs[i] = PrimRef{boxes[p], centers[p], p}; }, 4096);
 
     auto range_bounds = [&](u32 b, u32 e) {
         struct BB { BBox box, cbox; u32 shapes; };
@@ -68,7 +81,8 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
             [&](uint64_t cb, uint64_t ce) {
                 BB r{BBox::empty(), BBox::empty(), 0};
                 for (uint64_t i = b + cb; i < b + ce; ++i) {
-                    r.box.extend(boxes[ids[i]]); r.cbox.extend(centers[ids[i]]); r.shapes += ids[i] >= cfg.first_shape;
+                    const PrimRef& q = refs[i];
+                    r.box.extend(q.box); r.cbox.extend(q.c); r.shapes += q.id >= cfg.first_shape;
                 }
                 return r;
             },
@@ -76,7 +90,7 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
     };
     auto rb = range_bounds(0, n);
     std::vector<Task> frontier{Task{0, 0, n, 0, rb.box, rb.cbox, rb.shapes}}, next;
-    const int B = cfg.bins;
+    const int B = clamp(cfg.bins, 2, kMaxBins);  // the scratch arrays below hold kMaxBins
     const float as = rb.box.area_scale();  // areas in float without overflow (bbox.h)
     const float rootA = rb.box.half_area(as);
     double sah = 0.0;
@@ -94,15 +108,15 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
             scale[a] = ext > 0.f ? nb / ext : 0.f;  // a flat axis puts everything in bin 0
         }
         for (u32 i = b; i < e; ++i) {
-            u32 p = ids[i];
-            const BBox& pb = boxes[p];
-            const float c[3] = {centers[p].x, centers[p].y, centers[p].z};
+            const PrimRef& q = refs[i];
+            const float c[3] = {q.c.x, q.c.y, q.c.z};
+            const u32 shape = q.id >= cfg.first_shape;
             for (int a = 0; a < 3; ++a) {
                 int k = clamp((int)((c[a] - lo[a]) * scale[a]), 0, nb - 1);
                 Bin& bin = out[a * nb + k];
-                bin.box.extend(pb);
+                bin.box.extend(q.box);
                 bin.count++;
-                bin.shapes += p >= cfg.first_shape;
+                bin.shapes += shape;
             }
         }
     };
@@ -111,8 +125,8 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
     auto best_split = [&](const Task& t, int nb, const Bin* bins) {
         const int B = nb;
         Split s;
-        float right_area[256];
-        u32 right_count[256], right_shapes[256];
+        float right_area[kMaxBins];
+        u32 right_count[kMaxBins], right_shapes[kMaxBins];
         for (int a = 0; a < 3; ++a) {
             float ext = t.cbox.hi[a] - t.cbox.lo[a];
             if (ext <= 0.f) continue;
@@ -151,12 +165,12 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
         // centroid bounds are gathered on the way.
         const int a = s.axis;
         const float lo = t.cbox.lo[a], scale = nb / (t.cbox.hi[a] - t.cbox.lo[a]);
-        auto goes_left = [&](u32 p) { return clamp((int)((centers[p][a] - lo) * scale), 0, nb - 1) <= s.bin; };
+        auto goes_left = [&](const PrimRef& q) { return clamp((int)((q.c[a] - lo) * scale), 0, nb - 1) <= s.bin; };
         u32 i = t.begin, j = t.end, sl = 0;
         BBox cl = BBox::empty(), cr = BBox::empty();
         while (i < j) {
-            if (goes_left(ids[i])) { cl.extend(centers[ids[i]]); sl += ids[i] >= cfg.first_shape; ++i; }
-            else { --j; u32 tmp = ids[i]; ids[i] = ids[j]; ids[j] = tmp; cr.extend(centers[ids[j]]); }
+            if (goes_left(refs[i])) { cl.extend(refs[i].c); sl += refs[i].id >= cfg.first_shape; ++i; }
+            else { --j; std::swap(refs[i], refs[j]); cr.extend(refs[j].c); }
         }
         if (i == t.begin || i == t.end) return t.begin + count / 2;  // cannot happen: both sides have bins
         cb->known = true;
@@ -167,7 +181,6 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
         return i;
     };
 
-    std::vector<Bin> bins_storage;
     std::vector<u32> mids;
     std::vector<ChildBounds> child_bounds;
     while (!frontier.empty()) {
@@ -175,10 +188,12 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
         child_bounds.assign(frontier.size(), ChildBounds{});
         const int threads = cpu::num_threads();
         if ((int)frontier.size() >= 2 * threads) {
-            bins_storage.resize(frontier.size() * 3 * B);
             cpu::parallel_for(frontier.size(), [&](uint64_t i) {
                 const Task& t = frontier[i];
-                Bin* bins = bins_storage.data() + i * 3 * B;
+                // the bins live only while this task is decided: scratch on the stack (bin_range
+                // clears what it uses), not a frontier-sized array (tens of MB to page in)
+                alignas(Bin) unsigned char scratch[sizeof(Bin) * 3 * kMaxBins];
+                Bin* bins = reinterpret_cast<Bin*>(scratch);
                 int nb = bins_for(t);
                 bin_range(t, nb, t.begin, t.end, bins);
                 mids[i] = process(t, nb, bins, &child_bounds[i]);
@@ -238,7 +253,7 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
                 Task& t = next[i];
                 if (!t.box.is_empty()) return;
                 for (u32 k = t.begin; k < t.end; ++k) {
-                    t.box.extend(boxes[ids[k]]); t.cbox.extend(centers[ids[k]]); t.shapes += ids[k] >= cfg.first_shape;
+                    t.box.extend(refs[k].box); t.cbox.extend(refs[k].c); t.shapes += refs[k].id >= cfg.first_shape;
                 }
             });
         } else {
@@ -249,6 +264,7 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
         }
         frontier.swap(next);
     }
+    cpu::parallel_for(n, [&](uint64_t i) { ids[i] = refs[i].id; }, 4096);
     res.prim_index = std::move(ids);
     res.sah_cost = sah;
     res.depth = max_depth_seen;

@@ -27,7 +27,11 @@ struct BuildConfig {
 // Leaf cost in block tests, the one model every builder and the SAH measure
 // use: the triangles in SIMD blocks of `block`, each shape as shape_cost blocks.
 HG_HD HG_INLINE float leaf_blocks(u32 count, u32 shapes, u32 block, float shape_cost) {
-    return (float)((count - shapes + block - 1) / block) + shape_cost * shapes;
+    const u32 tris = count - shapes;
+    // blocks of 4 (the CPU's and GPU's TriBlock) by shift: the builders' split sweeps call this for
+    // every candidate plane, and an integer division there was a measurable share of the build
+    const u32 nblocks = block == 4 ? (tris + 3) >> 2 : (tris + block - 1) / block;
+    return (float)nblocks + shape_cost * shapes;
 }
 
 // PLOC (bvh/ploc_builder.h) on top of BuildConfig's leaf and cost settings.
