@@ -26,6 +26,12 @@ inline BvhWide collapse_to_wide(const std::vector<BvhNode>& b2, const std::vecto
     BvhWide res;
     if (b2.empty()) return res;
     std::vector<u32> queue{0};  // binary node of each wide node, in wide-node order
+    // Upper bounds reserved up front (a binary tree of m nodes has (m + 1) / 2 leaves), the slack
+    // given back at the end: growing these one leaf at a time was a quarter of the collapse.
+    queue.reserve(b2.size() / 2 + 1);
+    res.nodes.reserve(b2.size() / 2 + 1);
+    res.src.reserve((b2.size() / 2 + 1) * kBvhWidth);
+    res.blocks.reserve(prim_index.size() / kTriBlockWidth + b2.size() / 2 + 1);
     for (size_t w = 0; w < queue.size(); ++w) {
         u32 kids[kBvhWidth];
         const int nk = collapse::open_kids(b2.data(), queue[w], kids);
@@ -48,6 +54,7 @@ inline BvhWide collapse_to_wide(const std::vector<BvhNode>& b2, const std::vecto
         }
         res.nodes.push_back(n);
     }
+    res.nodes.shrink_to_fit(); res.src.shrink_to_fit(); res.blocks.shrink_to_fit();
     return res;
 }
 
