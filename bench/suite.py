@@ -389,7 +389,8 @@ def bench_scene(spec: Spec, a, exe, embree_reason) -> Row:
         except (RuntimeError, ValueError, KeyError) as err:
             row.notes.append(f"Embree: {err}")
         finally:
-            rf.unlink(missing_ok=True)
+            if not a.keep_rays:
+                rf.unlink(missing_ok=True)
         for name, t in row.traversal.items():
             eh = t["embree"].get("high")
             if eh and abs(eh["hit_fraction"] - t["hits"]) > 0.005:
@@ -528,6 +529,8 @@ def main(argv=None):
                     help="seconds of passes per timed traversal sample, both sides (short passes are repeated)")
     ap.add_argument("--no-mitsuba", action="store_true")
     ap.add_argument("--no-embree", action="store_true")
+    ap.add_argument("--keep-rays", action="store_true",
+                    help="keep each scene's ray file (CACHE/rays-SCENE.bin) for bench/bvh_harness.cpp")
     ap.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="cuda: also fill the GPU column")
     ap.add_argument("--shared", default=str(SHARED), help="folder of the shared scenes")
     ap.add_argument("--cache", default=str(Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "hybridgi-bench"))
