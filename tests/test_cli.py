@@ -79,13 +79,13 @@ def test_render_default_output_name_and_overrides(tmp_path):
     assert r.returncode == 0, r.stderr
     # max depth 1 sees only the emitter; full transport is much brighter
     assert direct.mean() < 0.5 * read_image(tmp_path / "full.exr").mean()
-    # --sampler: the same image in expectation, different samples
-    r = run("render", "--width", "40", "--height", "24", "--spp", "4", "--sampler", "sobol", "-o", "sob.exr",
+    # --sampler (the default is sobol): the same image in expectation, different samples
+    r = run("render", "--width", "40", "--height", "24", "--spp", "4", "--sampler", "independent", "-o", "ind.exr",
             cwd=tmp_path)
     assert r.returncode == 0, r.stderr
-    sob = read_image(tmp_path / "sob.exr")
-    assert not np.array_equal(sob, read_image(tmp_path / "full.exr"))
-    assert abs(sob.mean() / read_image(tmp_path / "full.exr").mean() - 1) < 0.2
+    ind = read_image(tmp_path / "ind.exr")
+    assert not np.array_equal(ind, read_image(tmp_path / "full.exr"))
+    assert abs(ind.mean() / read_image(tmp_path / "full.exr").mean() - 1) < 0.2
 
 
 OBJ_NO_MTL = "mtllib gone.mtl\nv -1 0 -1\nv 1 0 -1\nv 1 0 1\nv -1 0 1\nusemtl red\nf 1 4 3 2\n"

@@ -14,9 +14,9 @@ SPLITS = {"one pass": [(0, 12)], "three passes": [(0, 5), (5, 4), (9, 3)],
           "out of order": [(9, 3), (0, 2), (5, 4), (2, 3)], "one by one": [(i, 1) for i in range(12)]}
 
 
-def _scene(kind, res=16):
+def _scene(kind, res=16, sampler="sobol"):
     sc = small_cornell_box(res, res, max_depth=4)
-    sc.integrator.type = kind
+    sc.integrator.type, sc.integrator.sampler = kind, sampler
     if kind == "raycast":
         sc.integrator.max_depth = 1
     return sc
@@ -29,9 +29,11 @@ def _film(scene, device, passes, crop=None, seed=3):
     return s
 
 
+# both samplers: sobol (the default) keys its points by the absolute sample index, as PCG32 its streams
+@pytest.mark.parametrize("sampler", ["independent", "sobol"])
 @pytest.mark.parametrize("kind", ["raycast", "whitted", "path", "volpath"])
-def test_any_split_of_the_samples_gives_the_same_film(device, kind):
-    sc = _scene(kind)
+def test_any_split_of_the_samples_gives_the_same_film(device, kind, sampler):
+    sc = _scene(kind, sampler=sampler)
     ref = _film(sc, device, SPLITS["one pass"])
     ref_sums, ref_img = ref.film_sums(), ref.image()
     assert ref_sums.spp == SPP and np.all(np.isfinite(ref_img)) and ref_img.max() > 0
@@ -52,9 +54,10 @@ def test_any_split_of_the_samples_gives_the_same_film(device, kind):
     assert _film(sc, device, [(0, 12)], seed=4).film_sums().digest() != ref_sums.digest()
 
 
+@pytest.mark.parametrize("sampler", ["independent", "sobol"])
 @pytest.mark.parametrize("kind", ["whitted", "path"])
-def test_tiles_merge_to_the_whole_image(device, kind):
-    sc = _scene(kind, res=20)
+def test_tiles_merge_to_the_whole_image(device, kind, sampler):
+    sc = _scene(kind, res=20, sampler=sampler)
     ref = _film(sc, device, [(0, 6)])
     merged = FilmSums.zeros(20, 20)
     tiles = [(0, 0, 7, 20), (7, 0, 13, 9), (7, 9, 13, 11)]  # uneven tiles covering the film once
@@ -71,8 +74,9 @@ def test_tiles_merge_to_the_whole_image(device, kind):
     assert merged.image().tobytes() == ref.image().tobytes()
 
 
-def test_bdpt_splits_agree_to_rounding(device):
-    sc = _scene("bdpt")
+@pytest.mark.parametrize("sampler", ["independent", "sobol"])
+def test_bdpt_splits_agree_to_rounding(device, sampler):
+    sc = _scene("bdpt", sampler=sampler)
     ref = _film(sc, device, [(0, 8)])
     s = _film(sc, device, [(4, 4), (0, 4)])
     np.testing.assert_allclose(s.image(), ref.image(), rtol=1e-6, atol=1e-7)

@@ -334,7 +334,7 @@ def test_server_changes_restart_within_one_frame_and_closing_stops_the_loop():
             for change, check in [
                 ({"type": "settings", "max_depth": 2}, lambda s: s["settings"]["max_depth"] == 2),
                 ({"type": "settings", "direct": "all"}, lambda s: s["settings"]["direct"] == "all"),
-                ({"type": "settings", "sampler": "sobol"}, lambda s: s["settings"]["sampler"] == "sobol"),
+                ({"type": "settings", "sampler": "independent"}, lambda s: s["settings"]["sampler"] == "independent"),
                 ({"type": "settings", "scale": 0.5}, lambda s: (s["width"], s["height"]) == (W // 2, H // 2)),
                 ({"type": "orbit", "dx": 0.2, "dy": 0.0}, lambda s: True),
                 ({"type": "pan", "dx": 0.1, "dy": 0.1}, lambda s: True),
@@ -813,11 +813,12 @@ def test_integrator_depth_and_light_mode_controls(browser, viewer):
     every = restart_at(page, 64)
     # one light in the box: both modes estimate the same image
     assert abs(every.mean() - full.mean()) < 0.05 * full.mean()
-    page.select_option("#sampler", "sobol")
-    page.wait_for_function("hgViewer.state.settings.sampler === 'sobol'")
-    assert engine.scene.integrator.sampler == "sobol"
-    sob = restart_at(page, 64)
-    assert abs(sob.mean() - full.mean()) < 0.05 * full.mean()  # same image, other samples
+    assert engine.scene.integrator.sampler == "sobol"  # the default; the page switches to the other one
+    page.select_option("#sampler", "independent")
+    page.wait_for_function("hgViewer.state.settings.sampler === 'independent'")
+    assert engine.scene.integrator.sampler == "independent"
+    ind = restart_at(page, 64)
+    assert abs(ind.mean() - full.mean()) < 0.05 * full.mean()  # same image, other samples
     page.select_option("#scale", "0.5")
     wait_frame(page, f"f.width === {W // 2} && f.height === {H // 2}")
     # exposure +2 stops brightens the displayed image without restarting the accumulation

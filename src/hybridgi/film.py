@@ -109,7 +109,8 @@ class FilmSums:
         return np.where(n > 0, img, np.float32(0))
 
     def variance(self) -> np.ndarray:
-        """(H, W, 3) float32: the variance of the mean, as the core's Renderer.variance()."""
+        """(H, W, 3) float32: the variance of the mean, as the core's Renderer.variance() (the i.i.d.
+        estimate: with the sobol sampler an over-estimate of the error, see Session.variance())."""
         n = self.count[..., None].astype(np.float64)
         with np.errstate(invalid="ignore", divide="ignore"):
             m = self.mean() / n

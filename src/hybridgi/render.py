@@ -444,7 +444,11 @@ class Session:
         return self._core.image()
 
     def variance(self) -> np.ndarray:
-        """Per-pixel variance of the current mean (sample variance / spp)."""
+        """Per-pixel variance of the current mean (sample variance / spp), the i.i.d. estimate. It is the
+        error of the mean for the `independent` sampler; with `sobol` (the default) a pixel's samples are
+        stratified, not independent, and it over-estimates that error (an upper bound in practice:
+        docs/integrators.md, "Sample generators"). For a z-test either pin `independent` or measure the
+        spread of the images of several seeds (independent randomisations of the Sobol points)."""
         return self._core.variance()
 
     def moments(self) -> dict:

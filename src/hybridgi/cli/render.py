@@ -42,8 +42,9 @@ from .jobs import (CHECKPOINT_EVERY, DEFAULT_SPP, job_flags, render_frames_on_cl
                    "(direct volume rendering: emission-absorption along camera rays). "
                    "Default: the scene's integrator.")
 @click.option("--sampler", type=click.Choice(SAMPLERS), default=None,
-              help="Random numbers: independent (PCG32) or sobol (Owen-scrambled Sobol points: less noise at the "
-                   "same spp). Default: the scene's integrator.")
+              help="Random numbers: sobol (Owen-scrambled Sobol points: less noise at the same spp) or independent "
+                   "(PCG32, Mitsuba's default). Default: the scene's integrator (sobol unless the scene names one; "
+                   "a Mitsuba file without a <sampler> gets independent).")
 @click.option("--aov", "aov_out", metavar="FILE.exr", default=None,
               help="raycast: also write the arbitrary outputs to this EXR (channels depth, normal.X/Y/Z, "
                    "albedo.R/G/B, prim_id).")

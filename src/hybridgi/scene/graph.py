@@ -303,10 +303,12 @@ class Integrator:
     mis: "power" (beta = 2) or "balance" heuristic (Veach 1997).
     hide_emitters: emitters (and the environment) seen directly by the camera are
     black, as Mitsuba's `hide_emitters`; the light they cast is kept.
-    sampler: where the random numbers come from: "independent" (PCG32, Mitsuba's
-    default) or "sobol" (padded Owen-scrambled Sobol points, stratified in every
-    pair of dimensions of the first bounces; same expected image, less noise;
-    docs/integrators.md).
+    sampler: where the random numbers come from: "sobol" (default: padded
+    Owen-scrambled Sobol points, stratified in every pair of dimensions of the
+    first bounces; same expected image, less noise) or "independent" (PCG32,
+    Mitsuba's default, and what a Mitsuba file without a <sampler> gets). With
+    "sobol" the samples of a pixel are not independent, so Session.variance()
+    over-estimates the error of the mean (docs/integrators.md).
     moment: also keep the per-pixel moments of the samples (Mitsuba's `moment` integrator
     around this one): Session.moments(), and extra channels in the EXR `hybridgi render`
     writes; the image itself is unchanged.
@@ -326,7 +328,7 @@ class Integrator:
     eye_length: int = -1
     mis: str = "power"
     hide_emitters: bool = False
-    sampler: str = "independent"
+    sampler: str = "sobol"  # randomised QMC: unbiased, less noise (docs/benchmarks.md, "Sample generators")
     moment: bool = False
     step: float = 0.5
 

@@ -508,7 +508,8 @@ class RenderEngine:
                     "samples_per_s": st["samples_per_s"], "mrays_per_s": st["mrays_per_s"],
                     "time_s": st["time_s"], "bvh_build_ms": st.get("bvh_build_ms", 0.0),
                     "device": self.device,
-                    # relative standard error of the mean image (how noisy it still is)
+                    # relative standard error of the mean image (how noisy it still is), from i.i.d. statistics:
+                    # with the sobol sampler an upper bound (the stratification is what it misses)
                     "noise": (float(np.sqrt(var).mean()) / mean if var is not None and mean > 0 else None),
                 }
                 with self._cond:

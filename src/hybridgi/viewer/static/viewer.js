@@ -103,7 +103,8 @@
       `pass        ${ms(s.pass_ms)} (${s.pass_spp ?? "-"} spp)`,
       `BVH build   ${ms(s.bvh_build_ms)}`,
       `resolution  ${res}`,
-      `noise       ${s.noise == null ? "-" : (100 * s.noise).toFixed(2) + " %"}`,
+      // the i.i.d. estimate: with sobol the samples are stratified, so it bounds the error from above
+      `noise       ${s.noise == null ? "-" : (st && st.settings.sampler === "sobol" ? "<= " : "") + (100 * s.noise).toFixed(2) + " %"}`,
       `device      ${s.device ?? (st ? st.device : "-")}`,
     ];
     $("hud").textContent = lines.join("\n");
