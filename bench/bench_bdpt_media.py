@@ -82,6 +82,7 @@ def smoke_room(res=48, medium="homogeneous", max_depth=8):
 def run(scene, integ, budget, threads, seed):
     """Progressive passes (1, 2, 4, ... spp, at most 32 per pass) for `budget` CPU seconds."""
     scene.integrator.type = integ
+    scene.integrator.sampler = "independent"  # i.i.d. samples: the efficiency uses Session.variance()
     s = hg.Session(scene, seed=seed, threads=threads)
     spp, t, n = 1, 0.0, 0
     while t < budget:

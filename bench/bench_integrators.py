@@ -57,6 +57,7 @@ INTEGRATORS = ("path", "bdpt")
 def make(name, res, integrator):
     sc = SCENES[name](res, res)
     sc.integrator.type = integrator
+    sc.integrator.sampler = "independent"  # i.i.d. samples: the errors use Session.variance()
     return sc
 
 

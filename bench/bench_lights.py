@@ -115,6 +115,7 @@ def main():
     from hybridgi import _core
     threads = _core.default_threads()
     scene.integrator.direct = "one"
+    scene.integrator.sampler = "independent"  # i.i.d. samples: the noise is Session.variance()
     ref = hg.Session(scene, seed=99991, light_selection="power")
     c0 = time.process_time()
     while time.process_time() - c0 < args.ref_seconds * threads:

@@ -198,7 +198,8 @@ def main():
         if not modes:
             rows.append(f"| {name} | - | pending | pending | {m['samples_per_s'] / 1e6:.3f} | pending | pending |")
         for label, absorption in modes:
-            h = bench_hybridgi(SCENES[name], a.spp, a.repeats, absorption)
+            # like for like: Mitsuba's independent sampler against hybridgi's (sobol, the default, is the --ld row)
+            h = bench_hybridgi(SCENES[name], a.spp, a.repeats, absorption, sampler="independent")
             eff = (m["var"] * m["time_s"]) / (h["var"] * h["time_s"])
             rows.append(f"| {name} | {label} | {h['samples_per_s'] / 1e6:.3f} | {h['mrays_per_s']:.2f} | "
                         f"{m['samples_per_s'] / 1e6:.3f} | {h['samples_per_s'] / m['samples_per_s']:.2f} | {eff:.2f} |")

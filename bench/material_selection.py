@@ -20,6 +20,7 @@ def run(selection):
         {"type": "rough_conductor", "weight": 0.35, "alpha_x": 0.15}])
     for name in ("small-box", "large-box"):
         scene.set_material(name, m)
+    scene.integrator.sampler = "independent"  # i.i.d. samples: the noise is Session.variance()
     s = hg.Session(scene, seed=3)
     t = time.perf_counter()
     s.render_pass(SPP)

@@ -78,6 +78,15 @@ def assert_same_samples(a, b, device):
     np.testing.assert_allclose(a.mean(axis=(0, 1)), b.mean(axis=(0, 1)), rtol=1e-3, atol=1e-7)
 
 
+def iid(scene):
+    """`scene` with the independent sampler (PCG32) pinned. For tests whose statistic needs i.i.d. samples:
+    z-tests and error ratios from hybridgi's own Session.variance() and their negative controls. With sobol
+    (the default) the samples of a pixel are stratified, so that variance over-estimates the error and such
+    a test loses its power; tests of sobol use the spread over seeds (test_sampler.py, test_sobol_default.py)."""
+    scene.integrator.sampler = "independent"
+    return scene
+
+
 def mesh_scene(positions, indices, width=8, height=8):
     """A scene with one mesh node (for ray-query tests)."""
     root = hg.Node("root")

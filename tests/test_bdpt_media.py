@@ -16,6 +16,7 @@ from hybridgi.scene.phases import Phase
 from hybridgi.scene import shapes
 
 from test_integrators import assert_same_image, render
+from conftest import iid
 
 NULL = hg.Material("boundary", type="bsdf", components=[{"type": "null"}])
 GLASS = hg.Material("glass", type="bsdf", components=[{"type": "dielectric", "eta": 1.5}])
@@ -148,7 +149,7 @@ def _slab_box(dim=1.0):
 
 
 def _strategy(sc, st, seed, device):
-    s = hg.Session(sc, seed=seed, device=device)
+    s = hg.Session(iid(sc), seed=seed, device=device)  # the z-tests use Session.variance(): i.i.d. samples
     s.set_strategy(*st)
     s.render_pass(64)
     return s.image().astype(np.float64), s.variance().astype(np.float64)
@@ -174,7 +175,7 @@ def test_volpath_next_event_estimation_passes_the_slab_like_light_tracing(device
     sc = _slab_box()
     sc.integrator.type = "volpath"
     sc.integrator.hide_emitters = True  # light tracing (2, 1) has no paths that see the light itself
-    s = hg.Session(sc, seed=3, device=device)
+    s = hg.Session(iid(sc), seed=3, device=device)  # the z-tests use Session.variance(): i.i.d. samples
     s.render_pass(64)
     vp = s.image().astype(np.float64), s.variance().astype(np.float64)
     t1 = _strategy(_slab_box(), (2, 1), 2, device)

@@ -30,6 +30,7 @@ from hybridgi.scene.shapes import cube
 from hybridgi.scenes.volume import volume_scene
 
 from test_media import trilinear
+from conftest import iid
 
 T = _core.testing
 CUBE_TO_WORLD = translate([-1.0, -1.0, -1.0]) @ scale(2.0)  # the grid's unit cube onto [-1, 1]^3
@@ -277,7 +278,7 @@ def test_dvr_matches_a_float64_emission_absorption_quadrature(device):
     s, tf = random_volume(seed=5)
     sc, med = _dvr_scene(s, tf)
     _check_orientation(sc)
-    sess = hg.Session(sc, seed=3, device=device)
+    sess = hg.Session(iid(sc), seed=3, device=device)  # i.i.d. samples: the statistic uses Session.variance()
     spp = 256
     sess.render_pass(spp)
     img = sess.image().astype(np.float64)
@@ -311,7 +312,7 @@ def test_dvr_surfaces_and_environment_behind(device):
     # the measured bias (0.26% of the image at step 1).
     s, tf = random_volume(seed=2)
     sc, med = _dvr_scene(s, tf, env=1.0, step=0.5)
-    sess = hg.Session(sc, seed=1, device=device)
+    sess = hg.Session(iid(sc), seed=1, device=device)  # i.i.d. samples: the statistic uses Session.variance()
     sess.render_pass(256)
     img, var = sess.image().astype(np.float64), sess.variance().astype(np.float64)
     L, hit, Tr = _reference(sc, med, tf)
@@ -343,7 +344,7 @@ def test_lit_dvr_white_furnace(colour, invisible, device):
     s = rng.random((6, 6, 6)) * 100.0
     tf = TransferFunction(points=[(0.0, colour, colour, colour, 0.5), (1.0, colour, colour, colour, 6.0)])
     sc, _ = _dvr_scene(s, tf, integrator="volpath", env=1.0, emission_scale=0.0)
-    sess = hg.Session(sc, seed=2, device=device)
+    sess = hg.Session(iid(sc), seed=2, device=device)  # i.i.d. samples: the statistic uses Session.variance()
     sess.render_pass(128)
     img, var = sess.image().astype(np.float64), sess.variance().astype(np.float64)
     mean = img.mean(axis=(0, 1))

@@ -7,6 +7,7 @@ import pytest
 import hybridgi as hg
 from hybridgi._core import testing
 from chi2 import ChiSquareTest, SphericalDomain
+from conftest import iid
 
 H, W = 8, 16
 
@@ -75,7 +76,8 @@ def test_white_furnace_under_a_uniform_envmap(device):
     root.add_child(hg.Node("box", kernel=hg.scene.shapes.cube(), material=hg.Material("white", reflectance=1.0)))
     root.add_child(hg.Node("env", kernel=hg.EnvmapKernel(hg.Texture(np.ones((H, W, 3), np.float32)), scale=0.5)))
     cam = hg.Camera.look_at([2.5, 1.5, 3.0], [0, 0, 0], [0, 1, 0], fov=40, width=24, height=24)
-    s = hg.Session(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=-1)), seed=2, device=device)
+    # i.i.d. samples: the statistic uses Session.variance()
+    s = hg.Session(iid(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=-1))), seed=2, device=device)
     s.render_pass(64)
     img, var = s.image(), s.variance()
     assert abs(img.mean() - 0.5) < 5 * np.sqrt(var.sum()) / img.size + 1e-4

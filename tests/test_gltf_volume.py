@@ -17,6 +17,7 @@ from hybridgi.errors import SceneWarning
 from hybridgi.scene import shapes
 
 from test_gltf import QUAD_I, QUAD_P, G, load
+from conftest import iid
 
 E = 2.0  # the emitter's radiance
 L = 0.8  # the slab's thickness (world z)
@@ -55,7 +56,7 @@ def _volume(**kw):
 
 def _render(sc, device, spp=256):
     sc.integrator = hg.Integrator(type="volpath", max_depth=8)
-    s = hg.Session(sc, seed=4, device=device)
+    s = hg.Session(iid(sc), seed=4, device=device)  # i.i.d. samples: the statistic uses Session.variance()
     s.render_pass(spp)
     return s.image().astype(np.float64), s.variance().astype(np.float64)
 

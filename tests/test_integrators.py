@@ -22,13 +22,14 @@ from hybridgi.scene.graph import INTEGRATORS
 
 from integrator_scenes import (caustic_scene, light_up_room, quad, small_cornell_box, sphere_kernel,
                                write_whitted_scene, _rot, _scale, _tr)
-from conftest import assert_same_samples
+from conftest import assert_same_samples, iid
 from test_render import block_z, load_reference, noise_variance
 
 # ---------------------------------------------------------------- helpers
 
 
 def render(scene, spp, seed=0, threads=None, strategy=None, *, device, **integ):
+    integ.setdefault("sampler", "independent")  # the comparisons use the returned i.i.d. variance
     for k, v in integ.items():
         setattr(scene.integrator, k, v)
     s = hg.Session(scene, seed=seed, threads=threads, device=device)
@@ -186,7 +187,7 @@ def test_mitsuba_moment_errors(tmp_path):
 
 def test_session_moments_are_the_moments_of_the_samples(device):
     # m2 is the mean of the squared samples: rebuilt here from the running means after 1-spp passes.
-    scene = small_cornell_box(12, 10)
+    scene = iid(small_cornell_box(12, 10))  # m2 as the samples' mean square holds for either sampler
     s = hg.Session(scene, seed=4, device=device)
     means = []
     for _ in range(6):

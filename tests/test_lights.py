@@ -18,6 +18,7 @@ import hybridgi.scene.shapes as shapes
 from hybridgi.scene.storage import light_view
 
 from chi2 import ChiSquareTest, SphericalDomain
+from conftest import iid
 
 DATA = Path(__file__).parent / "data"
 REF = DATA / "references"
@@ -70,7 +71,8 @@ def all_lights_scene(env="sky", selection="uniform", direct="one", *, device):
     if env is not None:
         root.add_child(hg.Node("env", kernel=_env_kernel(env), transform=_rot([1, 0, 0], -90) if env == "sky" else None))
     cam = hg.Camera.look_at([0, 1.6, 2.8], [0, 0.3, 0], [0, 1, 0], fov=50, width=24, height=24)
-    return hg.Session(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=3, direct=direct)), seed=1,
+    # i.i.d. samples: the statistic uses Session.variance()
+    return hg.Session(iid(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=3, direct=direct))), seed=1,
                       light_selection=selection, device=device)
 
 
@@ -311,7 +313,8 @@ def test_light_selection_from_the_scene_and_the_cli(tmp_path):
 # ------------------------------------------------------------------ modes agree
 def _z_agree(a, b, block=4):
     # z of 4x4-pixel block sums: per-pixel z at 48 spp is heavy-tailed (a pixel whose few
-    # samples all agree reports zero variance).
+    # samples all agree reports zero variance). The variances are i.i.d. estimates:
+    assert a.scene.integrator.sampler == b.scene.integrator.sampler == "independent"
     def blk(x):
         h, w, _ = x.shape
         return x.reshape(h // block, block, w // block, block, 3).sum(axis=(1, 3))

@@ -26,6 +26,7 @@ import pytest
 import hybridgi as hg
 
 from test_render import REF, compare_to_reference
+from conftest import iid
 
 RES = 128
 SPP = 1024  # ~4-5 s per variant on 2 cores
@@ -101,7 +102,8 @@ def _scene(materials):
 def _compare(name, materials, seed, device):
     meta = json.loads(str(np.load(REF / f"{name}.npz")["metadata"]))
     assert meta["small_box_lift"] == LIFT and meta["width"] == RES and meta["max_depth"] == 8
-    s = hg.Session(_scene(materials), seed=seed, max_depth=8, device=device)
+    # i.i.d. samples: the statistic uses Session.variance()
+    s = hg.Session(iid(_scene(materials)), seed=seed, max_depth=8, device=device)
     s.render_pass(SPP)
     img = s.image()
     return (img, *compare_to_reference(img, s.variance(), f"{name}.npz", SPP, block=16, unlit_only=True))

@@ -13,6 +13,7 @@ import pytest
 import hybridgi as hg
 from hybridgi.loaders.json_scene import load_dict
 from hybridgi.scenes import BUILTIN
+from conftest import iid
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = ROOT / "src/hybridgi/scenes"
@@ -37,7 +38,7 @@ def _variant(name, remove=False, thin=None):
 
 def _render(scene, device, seed, res=RES, spp=SPP):
     scene.camera.width = scene.camera.height = res
-    s = hg.Session(scene, seed=seed, device=device)
+    s = hg.Session(iid(scene), seed=seed, device=device)  # i.i.d. samples: the statistic uses Session.variance()
     s.render_pass(spp=spp)
     return s.image()[..., :3].astype(np.float64), s.variance()[..., :3].astype(np.float64)
 

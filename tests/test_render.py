@@ -8,7 +8,7 @@ from scipy import ndimage, stats
 
 import hybridgi as hg
 
-from conftest import inward_cube
+from conftest import inward_cube, iid
 
 REF = Path(__file__).parent / "data" / "references"
 
@@ -69,7 +69,7 @@ def test_white_furnace(max_depth, expected, device):
     # Le / (1 - a) = 2 without a depth limit (Russian roulette keeps it unbiased).
     cam = hg.Camera.look_at([0.2, -0.1, 0.3], [1, 0.4, -0.2], [0, 1, 0], fov=80, width=32, height=32)
     scene = hg.Scene(inward_cube(0.5, 1.0), camera=cam, integrator=hg.Integrator(max_depth=max_depth))
-    s = hg.Session(scene, seed=3, device=device)
+    s = hg.Session(iid(scene), seed=3, device=device)  # i.i.d. samples: the statistic uses Session.variance()
     s.render_pass(64)
     img, var = s.image(), s.variance()
     mean = img.mean()
@@ -105,7 +105,8 @@ def _translate(x, y, z):
 # ---------------------------------------------------------------- Mitsuba references
 @pytest.mark.parametrize("depth,spp", [(2, 64), (8, 256)])  # 256: at 128 spp fireflies make the variance estimate heavy-tailed
 def test_cornell_box_matches_mitsuba(depth, spp, device):
-    s = hg.Session(hg.cornell_box(), seed=11, max_depth=depth, device=device)
+    # i.i.d. samples: the statistic uses Session.variance()
+    s = hg.Session(iid(hg.cornell_box()), seed=11, max_depth=depth, device=device)
     s.render_pass(spp)
     assert_matches_reference(s.image(), s.variance(), f"cbox_d{depth}.npz", spp)
 
@@ -116,7 +117,7 @@ def test_a_wrong_render_fails_the_mitsuba_comparison(device):
     scene = hg.cornell_box()
     light = scene.find("light")
     light.emitter = hg.AreaEmitter(radiance=tuple(0.97 * np.array(light.emitter.radiance)))
-    s = hg.Session(scene, seed=11, device=device)
+    s = hg.Session(iid(scene), seed=11, device=device)  # i.i.d. samples: the statistic uses Session.variance()
     s.render_pass(128)
     img, var = s.image(), s.variance()
     z = block_z(img, ref_mean, noise_variance(var, ref_se, ref_spp, 128))
@@ -238,7 +239,8 @@ def _furnace_with(material, device, max_depth=-1, spp=64):
     root.add_child(hg.Node("obj", kernel=hg.scene.shapes.cube(), material=material,
                            transform=np.diag([0.8, 0.8, 0.8, 1.0])))
     cam = hg.Camera.look_at([0.5, 0.7, 2.9], [0, 0, 0], [0, 1, 0], fov=40, width=24, height=24)
-    s = hg.Session(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=max_depth)), seed=8, device=device)
+    # i.i.d. samples: the statistic uses Session.variance()
+    s = hg.Session(iid(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=max_depth))), seed=8, device=device)
     s.render_pass(spp)
     return s.image(), s.variance()
 
@@ -333,7 +335,7 @@ def test_absorption_event_is_unbiased_and_shortens_paths(device):
     ref_mean, ref_se, ref_spp = load_reference("cbox_d8.npz")
     scene = hg.cornell_box()
     scene.integrator.absorption = False
-    s = hg.Session(scene, seed=13, device=device)
+    s = hg.Session(iid(scene), seed=13, device=device)  # i.i.d. samples: the statistic uses Session.variance()
     s.render_pass(128)
     noise = noise_variance(s.variance(), ref_se, ref_spp, 128)
     assert ((s.image() - ref_mean) ** 2).sum() / noise.sum() < 1.15
@@ -358,7 +360,8 @@ def _many_lights_scene(direct):
     p = np.eye(4); p[:3, 3] = (0.3, -0.2, 1.0)
     root.add_child(hg.Node("point", kernel=hg.PointLightKernel(0.5), transform=p))
     cam = hg.Camera.look_at([0, -2.5, 2.5], [0, 0, 0], [0, 0, 1], fov=50, width=32, height=32)
-    return hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=3, direct=direct))
+    # i.i.d. samples: the z-tests (here and in test_lights.py) use Session.variance()
+    return iid(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=3, direct=direct)))
 
 
 def test_direct_lighting_one_and_all_agree(device):
@@ -385,7 +388,8 @@ def test_white_furnace_under_a_constant_environment(device):
     root.add_child(hg.Node("sky", kernel=hg.ConstantLightKernel(1.0)))
     cam = hg.Camera.look_at([2.5, 1.5, 3.0], [0, 0, 0], [0, 1, 0], fov=40, width=24, height=24)
     for direct in ("one", "all"):
-        s = hg.Session(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=-1, direct=direct)), seed=5, device=device)
+        # i.i.d. samples: the statistic uses Session.variance()
+        s = hg.Session(iid(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=-1, direct=direct))), seed=5, device=device)
         s.render_pass(64)
         img, var = s.image(), s.variance()
         se = np.sqrt(var.sum()) / img.size

@@ -24,6 +24,7 @@ import hybridgi.scene.shapes
 from hybridgi.codecs.bezier_patches import parse_patches, read_patches
 from hybridgi.errors import SceneError
 from hybridgi.scene.analytic.bezier import BezierKernel, bernstein, subdivide
+from conftest import iid
 
 TEAPOT = Path(__file__).parent / "data" / "bezier" / "teapot"
 RAY_EPS = 8.940697e-05  # shapes/mesh.h kRayEpsilon: the integrator's spawn offset is (1 + |p|) * this
@@ -534,7 +535,8 @@ def test_render_matches_fine_tessellation(teapot, device):
     spp = 128
     images = {}
     for name, kern, seed in (("bezier", teapot, 1), ("fine", teapot.tessellate(32), 2), ("coarse", teapot.tessellate(2), 3)):
-        s = hg.Session(teapot_scene(kern), seed=seed, device=device)
+        # i.i.d. samples: the statistic uses Session.variance()
+        s = hg.Session(iid(teapot_scene(kern)), seed=seed, device=device)
         s.render_pass(spp)
         images[name] = (s.image(), s.variance())
     img, var = images["bezier"]

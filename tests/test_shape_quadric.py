@@ -26,6 +26,7 @@ from hybridgi.errors import SceneError
 from hybridgi.scene.analytic import quadric as Q
 from hybridgi.scene.analytic.cylinder import CylinderKernel
 from hybridgi.scene.analytic.sphere import SphereKernel
+from conftest import iid
 
 RAY_EPS = np.float32(8.940697e-05)  # shapes/mesh.h kRayEpsilon
 N = 2000                            # rays per category (6 categories per case)
@@ -461,7 +462,7 @@ def _object_scene(kernel, M, material):
 
 
 def _render(scene, device, spp=32):
-    s = hg.Session(scene, seed=11, device=device)
+    s = hg.Session(iid(scene), seed=11, device=device)  # i.i.d. samples: the statistic uses Session.variance()
     s.render_pass(spp)
     return s.image().astype(np.float64), s.variance().astype(np.float64)
 

@@ -23,6 +23,7 @@ from integrator_scenes import caustic_scene, small_cornell_box
 from media_compare import masked_z, sphere_mask
 from test_integrators import assert_same_image, render
 from test_render import assert_matches_reference, compare_to_reference
+from conftest import iid
 
 NULL = hg.Material("boundary", type="bsdf", components=[{"type": "null"}])
 
@@ -41,7 +42,7 @@ def _ball_scene(medium, camera_inside=False, width=32, max_depth=-1):
 
 
 def _mean_and_se(scene, spp, device, seed=1):
-    s = hg.Session(scene, seed=seed, device=device)
+    s = hg.Session(iid(scene), seed=seed, device=device)  # i.i.d. samples: the statistic uses Session.variance()
     s.render_pass(spp)
     img, var = s.image().astype(np.float64), s.variance().astype(np.float64)
     return img.mean(axis=(0, 1)), np.sqrt(var.sum(axis=(0, 1))) / (img.shape[0] * img.shape[1])
@@ -134,7 +135,7 @@ def test_emission_of_an_absorbing_medium(device):
     sc = _ball_scene(Medium("homogeneous", sigma_t=tuple(SIGMA), albedo=0.0, emission=tuple(le)))
     sc.remove_node("env")
     spp = 256
-    s = hg.Session(sc, seed=3, device=device)
+    s = hg.Session(iid(sc), seed=3, device=device)  # i.i.d. samples: the statistic uses Session.variance()
     s.render_pass(spp)
     img, var = s.image().astype(np.float64), s.variance().astype(np.float64)
     t = _expected_transmittance(sc.camera, SIGMA)
