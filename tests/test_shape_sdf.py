@@ -14,6 +14,7 @@ from hybridgi import sdf
 from hybridgi.math.transform import compose
 
 from test_render import block_z
+from conftest import iid
 
 RAY_EPS = 8.940697e-05  # kRayEpsilon in shapes/mesh.h: the integrator's offset rule
 
@@ -795,7 +796,8 @@ def test_sdf_sphere_renders_like_the_sphere_kernel(device):
     imgs = []
     for seed, kern in ((1, SphereKernel(center=(0.1, -0.2, 0.0), radius=0.8)),
                        (2, sdf.SdfKernel(sdf.sphere(0.8).translate([0.1, -0.2, 0.0])))):
-        s = hg.Session(_lit_scene(kern), seed=seed, device=device)
+        # i.i.d. samples: the statistic uses Session.variance()
+        s = hg.Session(iid(_lit_scene(kern)), seed=seed, device=device)
         s.render_pass(spp)
         imgs.append((s.image(), s.variance()))
     (a, va), (b, vb) = imgs
@@ -805,7 +807,8 @@ def test_sdf_sphere_renders_like_the_sphere_kernel(device):
     assert (2 * stats.norm.sf(np.abs(z))).min() > 0.01 / z.size, np.abs(z).max()
     np.testing.assert_allclose(a.mean(), b.mean(), rtol=0.02)
     # the comparison can fail: a sphere 3% larger is caught
-    s = hg.Session(_lit_scene(sdf.SdfKernel(sdf.sphere(0.824).translate([0.1, -0.2, 0.0]))), seed=3, device=device)
+    # i.i.d. samples: the statistic uses Session.variance()
+    s = hg.Session(iid(_lit_scene(sdf.SdfKernel(sdf.sphere(0.824).translate([0.1, -0.2, 0.0])))), seed=3, device=device)
     s.render_pass(spp)
     z = block_z(a, s.image(), va + s.variance(), b=8)
     assert (2 * stats.norm.sf(np.abs(z))).min() < 0.01 / z.size

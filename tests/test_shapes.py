@@ -18,6 +18,7 @@ from hybridgi.scene.analytic.sphere import SphereKernel
 
 from chi2 import ChiSquareTest, SphericalDomain
 from test_render import REF, compare_to_reference
+from conftest import iid
 
 RAY_EPS = 8.940697e-05  # shapes/mesh.h kRayEpsilon: the integrators' origin offset
 
@@ -320,7 +321,8 @@ def test_sphere_light_irradiance_is_analytic(device):
     root.add_child(hg.Node("lamp", SphereKernel((0, 0, 2.0), 0.5), None, hg.Material("b", reflectance=0.0),
                            hg.AreaEmitter(radiance=3.0)))
     cam = hg.Camera.look_at((0, 0, 1.0), (0, 0, 0), (0, 1, 0), fov=2, width=4, height=4)
-    s = hg.Session(hg.Scene(root, cam, hg.Integrator(max_depth=2)), device=device, seed=5)
+    # i.i.d. samples: the statistic uses Session.variance()
+    s = hg.Session(iid(hg.Scene(root, cam, hg.Integrator(max_depth=2))), device=device, seed=5)
     s.render_pass(256)
     expected = 0.5 * 3.0 * (0.5 / 2.0) ** 2
     img = s.image()

@@ -142,3 +142,20 @@ def test_session_variance_overestimates_the_error_with_sobol(device):
     r_sobol, r_ind = ratio("sobol"), ratio("independent")
     assert 0.85 < r_ind < 1.15, r_ind
     assert r_sobol > 1.5, r_sobol  # direct lighting: stratification pays most
+
+
+def test_the_sample_index_range_is_checked_and_stratified_to_its_end():
+    # Sobol indices are 32-bit: the last aligned block below 2^32 is still a (0,10,2)-net in a 2-D slot
+    # (so every index there has its own point) ...
+    from hybridgi import _core
+    m = 10
+    p = _core.testing.sampler_points("sobol", 7, 3, 2 ** 32 - 2 ** m, 2 ** m, "2")
+    for a in range(m + 1):
+        cell = (p[:, 0] * 2 ** a).astype(np.int64) * 2 ** (m - a) + (p[:, 1] * 2 ** (m - a)).astype(np.int64)
+        assert np.unique(cell).size == 2 ** m
+    # ... and a pass past it is refused with a clear error, never wrapped round to sample 0
+    s = hg.Session(small_cornell_box(4, 4), device="cpu")  # host-side check: CPU only
+    with pytest.raises(hg.SceneError, match="sample_offset"):
+        s.render_pass(2, sample_offset=2 ** 32 - 2)
+    s.render_pass(1, sample_offset=2 ** 32 - 2)  # the last index, 2^32 - 2, still renders
+    assert np.all(np.isfinite(s.image()))

@@ -109,7 +109,7 @@ def test_beer_lambert_per_pixel(device):
     # exp(-sigma_t * chord) over its area, per channel (delta tracking with spectral MIS).
     sc = _ball_scene(Medium("homogeneous", sigma_t=tuple(SIGMA), albedo=0.0))
     spp = 1024
-    s = hg.Session(sc, seed=2, device=device)
+    s = hg.Session(iid(sc), seed=2, device=device)  # i.i.d. samples: the z-scores use the per-sample variance
     s.render_pass(spp)
     img = s.image().astype(np.float64)
 

@@ -23,6 +23,7 @@ from hybridgi.scene.phases import Phase
 
 from media_compare import masked_z, node_mask, render_xml, shadow_mask
 from test_render import assert_matches_reference, compare_to_reference
+from conftest import iid
 
 # Per scene: samples per pixel of our render (the references: 4096, 8192 for mitsuba_grid and glass_box_env,
 # whose controls need the most), and the pixels whose summed z is tested: those that see the medium, and for the
@@ -173,7 +174,7 @@ def _emissive_ball(kind, emission, env=LE, camera_inside=False, width=16):
 
 
 def _pixel_z(sc, device, spp=128, seed=11):
-    s = hg.Session(sc, seed=seed, device=device)
+    s = hg.Session(iid(sc), seed=seed, device=device)  # i.i.d. samples: the statistic uses Session.variance()
     s.render_pass(spp)
     img, var = s.image().astype(np.float64), s.variance().astype(np.float64)
     return (img - LE) / np.sqrt(var + 1e-12), img, var
@@ -252,7 +253,7 @@ def test_emission_grid_matches_a_marched_reference(device):
         "null", type="bsdf", components=[{"type": "null"}]), interior=med))  # a sphere around the grid's box
     cam = hg.Camera.look_at([0.3, 0.2, 4], [0, 0, 0], [0, 1, 0], fov=32, width=16, height=16)
     sc = hg.Scene(root, camera=cam, integrator=hg.Integrator(type="volpath", max_depth=-1))
-    s = hg.Session(sc, seed=13, device=device)
+    s = hg.Session(iid(sc), seed=13, device=device)  # i.i.d. samples: the statistic uses Session.variance()
     s.render_pass(256)
     img, var = s.image().astype(np.float64), s.variance().astype(np.float64)
     ref = _marched_emission(cam, dens.astype(np.float64), sigma, le.astype(np.float64))
