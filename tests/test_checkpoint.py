@@ -170,6 +170,8 @@ SCENE_JSON = """{"camera": {"fov": 45, "width": 16, "height": 16,
     (["--seed", 1], "seed: checkpoint 0, this render 1"),
     (["--integrator", "whitted"], "integrator.type: checkpoint 'path', this render 'whitted'"),
     (["--max-depth", 3], "integrator.max_depth: checkpoint 4, this render 3"),
+    # the samples depend on the sampler: a checkpoint of the old default is refused by the new one, and back
+    (["--sampler", "independent"], "integrator.sampler: checkpoint 'sobol', this render 'independent'"),
     (["--width", 17], "camera.width: checkpoint 16, this render 17"),
     (["--spp", 16], "--spp 16: checkpoint {ck} was made with --spp 8"),
     (["--batch-spp", 2], "--batch-spp 2: checkpoint {ck} was made with --batch-spp 4"),
