@@ -70,15 +70,18 @@ def test_render_default_scene(tmp_path, ext, device):
 
 
 def test_render_default_output_name_and_overrides(tmp_path):
-    r = run("render", "--width", "40", "--height", "24", "--spp", "1", "--max-depth", "1", "--seed", "3",
+    # 4 spp, not 1: the light covers 4 pixels of this film, 0.8 of each, and at 1 spp their luck (each
+    # 18.4 / 960 of the image mean) decided the comparison below
+    r = run("render", "--width", "40", "--height", "24", "--spp", "4", "--max-depth", "1", "--seed", "3",
             "--threads", "1", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     direct = read_image(tmp_path / "cornell_box.exr")  # default name: the scene's, .exr, here
     assert direct.shape == (24, 40, 3)
-    r = run("render", "--width", "40", "--height", "24", "--spp", "1", "-o", "full.exr", cwd=tmp_path)
+    r = run("render", "--width", "40", "--height", "24", "--spp", "4", "-o", "full.exr", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
-    # max depth 1 sees only the emitter; full transport is much brighter
-    assert direct.mean() < 0.5 * read_image(tmp_path / "full.exr").mean()
+    # max depth 1 sees only the emitter; full transport is much brighter (converged: 0.044 against 0.087,
+    # so the old bound of 0.5x held only by the luck of independent samples at 1 spp)
+    assert direct.mean() < 0.7 * read_image(tmp_path / "full.exr").mean()
     # --sampler (the default is sobol): the same image in expectation, different samples
     r = run("render", "--width", "40", "--height", "24", "--spp", "4", "--sampler", "independent", "-o", "ind.exr",
             cwd=tmp_path)
