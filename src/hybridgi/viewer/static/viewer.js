@@ -103,7 +103,7 @@
       `pass        ${ms(s.pass_ms)} (${s.pass_spp ?? "-"} spp)`,
       `BVH build   ${ms(s.bvh_build_ms)}`,
       `resolution  ${res}`,
-      // the i.i.d. estimate: with sobol the samples are stratified, so it bounds the error from above
+      // the i.i.d. estimate: with sobol (stratified samples) an upper bound in practice (docs/integrators.md)
       `noise       ${s.noise == null ? "-" : (st && st.settings.sampler === "sobol" ? "<= " : "") + (100 * s.noise).toFixed(2) + " %"}`,
       `device      ${s.device ?? (st ? st.device : "-")}`,
     ];
