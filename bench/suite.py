@@ -403,8 +403,9 @@ def bench_scene(spec: Spec, a, exe, embree_reason) -> Row:
             f", 8-packets {_f(eh.get('packet8_mrays'))}; hits {t['hits']:.3f}")
 
     # path tracing: like for like (rr only) and eq. 16, as bench_render.py
-    log(f"  path tracing {WIDTH}x{HEIGHT}, {a.spp} spp, depth {MAX_DEPTH}, rr only")
-    h = bench_hybridgi(path, a.spp, a.repeats, absorption=False, threads=a.threads)
+    log(f"  path tracing {WIDTH}x{HEIGHT}, {a.spp} spp, depth {MAX_DEPTH}, rr only, independent sampler")
+    # like for like: Mitsuba's independent sampler against ours (sobol, our default, only in the efficiency row)
+    h = bench_hybridgi(path, a.spp, a.repeats, absorption=False, threads=a.threads, sampler="independent")
     row.mrays, row.msamples = h["mrays_per_s"], h["samples_per_s"] / 1e6
     if not a.no_mitsuba:
         try:
@@ -423,12 +424,12 @@ def bench_scene(spec: Spec, a, exe, embree_reason) -> Row:
         if m and a.repeats < 2:
             row.notes.append("Mitsuba: the efficiency ratio needs --repeats >= 2 (variance across renders)")
         elif m:
-            log("  hybridgi eq. 16 (its default) for equal-quality efficiency")
+            log("  hybridgi defaults (eq. 16, sobol) for equal-quality efficiency")
             h16 = bench_hybridgi(path, a.spp, a.repeats, absorption=True, threads=a.threads)
             row.efficiency_ratio = (m["var"] * m["time_s"]) / (h16["var"] * h16["time_s"])
     if a.device == "cuda":
         log("  GPU path tracing")
-        g = bench_hybridgi(path, a.spp, a.repeats, absorption=False, device="cuda")
+        g = bench_hybridgi(path, a.spp, a.repeats, absorption=False, device="cuda", sampler="independent")
         row.gpu_mrays = g["mrays_per_s"]
     return row
 
