@@ -95,3 +95,47 @@ def test_storage_arrays_are_views_of_the_pools():
     arrays = sess._storages.arrays()
     pool = sess._storages.meshes.vertices.cols["positions"]
     assert np.shares_memory(arrays["positions"], pool)
+
+
+def test_unused_material_records_are_freed_and_reused():
+    """Soak finding (issue #20, scripts/soak.py edits): every new Material object assigned by an
+    edit got a record that was never freed, so a long editing session grew the material,
+    component and texel arrays (with every old texture kept alive) by an edit's worth each time.
+    Records no node uses are now freed at sync and their slots reused; a render after many
+    edits equals a fresh session's on the final scene, bit for bit."""
+    rng = np.random.default_rng(3)
+
+    def textured(k):
+        tex = hg.Texture(texels=rng.uniform(0, 1, (16, 16, 4)).astype(np.float32), name=f"t{k}")
+        return hg.Material(f"m{k}", type="bsdf", components=[hg.Component("lambert", weight=(0.7, 0.6, 0.5),
+                                                                          weight_texture=tex)])
+
+    scene = hg.cornell_box()
+    scene.camera.width = scene.camera.height = 16
+    s = hg.Session(scene, threads=1)
+    s.render_pass(spp=1)
+    sizes = []
+    for k in range(40):
+        scene.set_material(["floor", "back", "small-box"][k % 3], textured(k))
+        if k % 4 == 0:
+            scene.add_node(hg.Node(f"x{k}", kernel=shapes.cube(), transform=np.diag([0.1, 0.1, 0.1, 1.0]),
+                                   material=textured(1000 + k)))
+        if k % 4 == 2:
+            scene.remove_node(f"x{k - 2}")
+        s.render_pass(spp=1)
+        a = s._storages.arrays()
+        sizes.append((len(a["materials"]), len(a["texels"])))
+    # Bounded: at most the records in use plus one sync's worth (freed after the sync that replaced them).
+    # (Before the fix: 56 records and 50 textures after the 40 edits.)
+    assert max(n for n, _ in sizes) <= 9 and max(t for _, t in sizes) <= 5 * 16 * 16 * 4, sizes
+    # Every record a triangle or shape names is a live material; freed slots are not referenced.
+    st = s._storages.materials
+    live = {i for i, m in enumerate(st._materials) if m is not None}
+    used = set(np.unique(s._storages.meshes.triangles.view("material"))) - {FREED}
+    used |= set(np.unique(s._storages.shapes.records.view("rec")["material"])) - {FREED}
+    assert used <= live, (used, live)
+    s.reset()
+    s.render_pass(spp=4)
+    fresh = hg.Session(scene, threads=1)
+    fresh.render_pass(spp=4)
+    np.testing.assert_array_equal(s.image(), fresh.image())

@@ -163,8 +163,13 @@ class MaterialStorage:
 
     def __init__(self):
         self._index: dict[tuple, int] = {}
-        self._materials: list[Material] = []
+        self._materials: list[Material | None] = []  # None: a freed record (no node uses it), reused first
         self._interfaces: list[tuple | None] = []  # per record: (interior, exterior) media indices, or None
+        # Which records each node's last write used: records no node uses any more are freed by collect()
+        # (SceneStorages.sync), so a long editing session that keeps assigning new Material objects does
+        # not grow the arrays (and keep every old texture alive) forever.
+        self._uses: dict[int, set[int]] = {}
+        self._free: list[int] = []
         self.media: list = []  # Medium objects in index order
         self._media_index: dict[int, int] = {}
         self.default = Material("default", reflectance=(0.5, 0.5, 0.5))  # Mitsuba's default BSDF
@@ -189,10 +194,38 @@ class MaterialStorage:
         key = (id(m), iface)
         i = self._index.get(key)
         if i is None:
-            i = self._index[key] = len(self._materials)
-            self._materials.append(m)
-            self._interfaces.append(iface)
+            if self._free:
+                i = self._free.pop()
+                self._materials[i], self._interfaces[i] = m, iface
+            else:
+                i = len(self._materials)
+                self._materials.append(m)
+                self._interfaces.append(iface)
+            self._index[key] = i
+        if node is not None:
+            self._uses.setdefault(id(node), set()).add(i)
         return i
+
+    def release(self, node: Node) -> set[int]:
+        """Forget the records `node` used (before it is rewritten or deleted); returns them."""
+        return self._uses.pop(id(node), set())
+
+    def restore(self, node: Node, used: set[int]) -> None:
+        """Undo release() after a failed write: the node keeps its old records (and any new ones)."""
+        self._uses.setdefault(id(node), set()).update(used)
+
+    def collect(self) -> None:
+        """Free the records that no node uses (their slots are reused by the next new materials; until
+        then they hold the default material, which no triangle or shape references)."""
+        live = set().union(*self._uses.values())
+        dead = [i for i, m in enumerate(self._materials) if m is not None and i not in live]
+        if not dead:
+            return
+        gone = set(dead)
+        for i in dead:
+            self._materials[i], self._interfaces[i] = None, None
+        self._index = {k: v for k, v in self._index.items() if v not in gone}
+        self._free = sorted(set(self._free) | gone, reverse=True)  # lowest index reused first
 
     def records(self, extra_textures=()) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(material records, component records, texture records, texels). Textures
@@ -201,7 +234,7 @@ class MaterialStorage:
         lay = record_dtypes()
         c = lay["constants"]
         types = lay["components"]
-        mats = self._materials or [self.default]
+        mats = [self.default if m is None else m for m in self._materials] or [self.default]
         rec = np.zeros(len(mats), lay["MaterialRecord"])
         n_comps = sum(len(m.components) for m in mats)
         flat = [cp for m in mats for cp in m.components]
@@ -597,11 +630,13 @@ class SceneStorages:
         scene.check()
         now = {id(n): n for n in scene.root.walk() if n.kernel is not None}
         dirty = scene.take_dirty()
-        written = 0
+        written = removed = 0
         for key in list(self._members):
             if key not in now:
+                removed += 1
                 for s in self._storages_for(self._members[key]):
                     s.delete_node(self._members[key])
+                self.materials.release(self._members[key])
                 del self._members[key]
         for key, node in now.items():
             fresh = key not in self._members
@@ -611,9 +646,16 @@ class SceneStorages:
                     s.allocate(node)
                 self._members[key] = node
             if fresh or key in dirty:
-                for s in self._storages_for(node):
-                    s.write(node)
+                used = self.materials.release(node)  # the write below names the materials it uses now
+                try:
+                    for s in self._storages_for(node):
+                        s.write(node)
+                except Exception:
+                    self.materials.restore(node, used)
+                    raise
                 written += 1
+        if written or removed:
+            self.materials.collect()
         self.rewritten = written
         if self.lights.version != self._lights_built:  # light records derive from the written ranges
             self._light_recs, self._light_tris = self.lights.build()
