@@ -26,32 +26,60 @@ def noise_variance(var, ref_se, ref_spp, spp):
     return np.maximum(var, ref_se ** 2 * ref_spp / spp) + ref_se ** 2
 
 
-def compare_to_reference(img, var, name, spp, block=8, unlit_only=False):
-    """(image mean, reference mean, squared-error ratio, block z-scores, min p) of a
-    render against a stored Mitsuba reference. unlit_only skips pixels that see the
-    light (reference > 1) and their neighbours (a pixel the light's edge crosses can
-    average below 1 next to a dark ceiling), whose pixel-coverage noise would dominate
-    the ratio."""
+def emitter_pixels(scene, device="cpu", spp=4):
+    """Pixels that see an emitter (or the environment) directly: where a max_depth 1 render (emission
+    only) is non-zero, grown by 2 pixels for the reconstruction filter's reach. Their pixel-coverage
+    noise (a bright edge seen by some samples of a pixel, not others) dominates any noise-weighted
+    sum, so the squared-error ratio and the reflected-light mean leave them out (issue #20)."""
+    s = hg.Session(scene, seed=1, device=device, max_depth=1)
+    s.render_pass(spp)
+    return ndimage.binary_dilation(s.image().max(axis=-1) > 0, iterations=2)
+
+
+def compare_to_reference(img, var, name, spp, block=8, unlit_only=False, emitters=None):
+    """(reference mean, squared-error ratio, block z-scores, min p) of a render against a stored
+    Mitsuba reference. The ratio covers reflected light only where it is told where that is:
+    `emitters` (emitter_pixels) masks the pixels that see an emitter and their neighbours;
+    unlit_only skips pixels whose reference is >= 1 and their neighbours (a pixel the light's edge
+    crosses can average below 1 next to a dark ceiling). Their pixel-coverage noise would dominate
+    the ratio's noise sum, so that a 2% error in the reflected light hardly moves it."""
     ref_mean, ref_se, ref_spp = load_reference(name)
     assert img.shape == ref_mean.shape
     # A relative floor of 1e-4 for pixels without noise (an emitter or environment seen
     # directly): Mitsuba's float32 accumulation leaves ~3e-6 relative rounding there.
     noise = noise_variance(var, ref_se, ref_spp, spp) + (1e-4 * ref_mean) ** 2
-    keep = ~ndimage.binary_dilation(ref_mean.max(axis=-1) >= 1.0) if unlit_only else np.ones(img.shape[:2], bool)
+    keep = reflected(ref_mean, unlit_only, emitters)
     ratio = ((img - ref_mean) ** 2)[keep].sum() / noise[keep].sum()
     z = block_z(img, ref_mean, noise, b=block)
     return ref_mean, ratio, z, (2 * stats.norm.sf(np.abs(z))).min()
 
 
-def assert_matches_reference(img, var, name, spp, block=8, unlit_only=False):
-    """The three checks every Mitsuba comparison makes."""
-    ref_mean, ratio, z, p_min = compare_to_reference(img, var, name, spp, block, unlit_only)
-    # 1. Squared error against the reference, bounded by what the noise alone explains.
-    assert ratio < 1.15, f"squared error is {ratio:.3f}x what the noise explains"
+def reflected(ref_mean, unlit_only=False, emitters=None):
+    """The pixels compare_to_reference's ratio and mean use (see there)."""
+    keep = np.ones(ref_mean.shape[:2], bool)
+    if unlit_only:
+        keep &= ~ndimage.binary_dilation(ref_mean.max(axis=-1) >= 1.0)
+    if emitters is not None:
+        keep &= ~emitters
+    return keep
+
+
+def assert_matches_reference(img, var, name, spp, block=8, unlit_only=False, emitters=None):
+    """The three checks every Mitsuba comparison makes (issue #20 tightened the first and third).
+    With `emitters` (emitter_pixels), the mean is over reflected light; the block tests cover all."""
+    ref_mean, ratio, z, p_min = compare_to_reference(img, var, name, spp, block, unlit_only, emitters)
+    # 1. The blocks' squared z-scores average to 1 within 4 of their standard deviations (chi-square per
+    #    degree of freedom, sqrt(2 / n) for n blocks). This replaced the pixel ratio sum err^2 / sum noise
+    #    < 1.15, which pixels at light edges dominated: in the Cornell box (8 bounces, 256 spp) it moved
+    #    from 0.99 to 1.00 when the reflected light was 2% low, while this statistic goes from 1.0 to 1.3
+    #    at 0.5% and 2.2 at 1% (a block sums 64 pixels, so a small bias adds up against its noise).
+    chi2 = float(np.mean(z ** 2))
+    assert chi2 < 1 + 4 * np.sqrt(2 / z.size), f"block z^2 averages {chi2:.3f} ({z.size} blocks)"
     # 2. Block z-test with a Bonferroni bound over all blocks.
     assert p_min > 0.01 / z.size, f"block z-test failed: max |z| = {np.abs(z).max():.2f}"
     # 3. The image mean (per channel) agrees to well within a percent.
-    np.testing.assert_allclose(img.mean(axis=(0, 1)), ref_mean.mean(axis=(0, 1)), rtol=0.01)
+    keep = reflected(ref_mean, False, emitters)
+    np.testing.assert_allclose(img[keep].mean(axis=0), ref_mean[keep].mean(axis=0), rtol=0.01)
 
 
 def block_z(img, ref_mean, noise, b=8):
@@ -108,7 +136,13 @@ def test_cornell_box_matches_mitsuba(depth, spp, device):
     # i.i.d. samples: the statistic uses Session.variance()
     s = hg.Session(iid(hg.cornell_box()), seed=11, max_depth=depth, device=device)
     s.render_pass(spp)
-    assert_matches_reference(s.image(), s.variance(), f"cbox_d{depth}.npz", spp)
+    img, var = s.image(), s.variance()
+    em = emitter_pixels(hg.cornell_box(), device)
+    assert 0.005 < em.mean() < 0.02  # the light and its edges
+    assert_matches_reference(img, var, f"cbox_d{depth}.npz", spp, emitters=em)
+    # Negative control: the reflected light 1% low fails (its chi-square: 2.1-2.3 at 8 bounces, 15 at 2).
+    with pytest.raises(AssertionError):
+        assert_matches_reference(np.where(em[..., None], img, 0.99 * img), var, f"cbox_d{depth}.npz", spp, emitters=em)
 
 
 def test_a_wrong_render_fails_the_mitsuba_comparison(device):
@@ -302,11 +336,17 @@ def test_spot_light_falloff_like_mitsuba(device):
     I, h = 10.0, 2.0
     m = np.diag([1.0, -1.0, -1.0, 1.0]); m[2, 3] = h  # local +z -> world -z
     root = _floor_with(hg.Node("spot", kernel=hg.SpotLightKernel(I, cutoff_angle=20, beam_width=10), transform=m))
-    for ang, f in ((0.0, 1.0), (5.0, 1.0), (15.0, 0.5), (25.0, 0.0)):
+    # The camera sees a patch 0.009 wide; the falloff's curvature over it leaves at most 4e-4
+    # relative (at 18 degrees), so 1.5e-3 holds and a 1% error (the negative control) fails.
+    for ang, f in ((0.0, 1.0), (5.0, 1.0), (12.0, 0.8), (15.0, 0.5), (18.0, 0.2), (25.0, 0.0)):
         x = h * np.tan(np.radians(ang))
         cos_t = np.cos(np.radians(ang))
         expected = 0.8 / np.pi * I * f * cos_t / (h / cos_t) ** 2
-        np.testing.assert_allclose(_radiance_at(root, x, 0, device), expected, rtol=2e-2, atol=1e-6)
+        got = _radiance_at(root, x, 0, device)
+        np.testing.assert_allclose(got, expected, rtol=1.5e-3, atol=1e-7)
+        if f > 0:
+            with pytest.raises(AssertionError):
+                np.testing.assert_allclose(0.99 * got, expected, rtol=1.5e-3, atol=1e-7)
 
 
 def test_directional_light_irradiance(device):
@@ -364,16 +404,40 @@ def _many_lights_scene(direct):
     return iid(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=3, direct=direct)))
 
 
+def assert_renders_agree(a_img, a_var, b_img, b_var, block=4):
+    """Two independent renders of the same scene estimate the same image (i.i.d. variances):
+    block sums' z-scores (blocks of block x block pixels, near-Gaussian where single pixels at
+    a few dozen spp are not), their worst (Bonferroni) and their average square (chi-square per
+    degree of freedom within 4 of its standard deviations), and the image means within 4 of
+    their standard errors per channel."""
+    def blk(x):
+        h, w, _ = x.shape
+        return x.reshape(h // block, block, w // block, block, 3).sum(axis=(1, 3))
+    z = (blk(a_img) - blk(b_img)) / np.sqrt(blk(a_var) + blk(b_var) + 1e-12)
+    assert (2 * stats.norm.sf(np.abs(z))).min() > 0.01 / z.size, f"worst block |z| = {np.abs(z).max():.2f}"
+    chi2 = float(np.mean(z ** 2))
+    assert chi2 < 1 + 4 * np.sqrt(2 / z.size), f"block z^2 averages {chi2:.3f} ({z.size} blocks)"
+    n = a_img[..., 0].size
+    se = np.sqrt((a_var.sum(axis=(0, 1)) + b_var.sum(axis=(0, 1))) / n ** 2)
+    d = a_img.mean(axis=(0, 1)) - b_img.mean(axis=(0, 1))
+    assert np.all(np.abs(d) < 4 * se), f"image means differ by {d / se} standard errors"
+
+
 def test_direct_lighting_one_and_all_agree(device):
-    # The paper's two modes converge to the same image: a per-pixel z-test.
+    # The paper's two modes converge to the same image. (The per-pixel z-test this used before
+    # needed a 5% error to fail; issue #20.)
     a = hg.Session(_many_lights_scene("one"), seed=1, device=device)
     a.render_pass(256)
     b = hg.Session(_many_lights_scene("all"), seed=2, device=device)
     st = b.render_pass(64)
-    z = (a.image() - b.image()) / np.sqrt(a.variance() + b.variance() + 1e-10)
-    p = 2 * stats.norm.sf(np.abs(z))
-    assert p.min() > 0.01 / p.size, np.abs(z).max()
-    assert abs(a.image().mean() / b.image().mean() - 1) < 0.01
+    A, VA, B, VB = a.image(), a.variance(), b.image(), b.variance()
+    assert_renders_agree(A, VA, B, VB)
+    # Negative control: `all` 2% bright fails (seeds 1-6: block chi-square 2.8-3.1 against a bound of
+    # 1.41, image means 8-12 standard errors apart; at 1% the means are 4.3-6.6 apart, which fails too).
+    with pytest.raises(AssertionError):
+        assert_renders_agree(A, VA, 1.02 * B, 1.02 ** 2 * VB)
+    with pytest.raises(AssertionError):
+        assert_renders_agree(A, VA, 0.98 * B, 0.98 ** 2 * VB)
     # `all` traces one shadow ray per light (6) at each vertex instead of one.
     one = hg.Session(_many_lights_scene("one"), seed=2, device=device).render_pass(64)
     assert st["rays"] > 2.5 * one["rays"]
