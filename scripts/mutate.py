@@ -43,7 +43,7 @@ SUBSET = {
 }
 
 
-def run_pytest(nodeids: list[str], mutation: str | None, timeout: float) -> dict[str, str]:
+def run_pytest(nodeids: list[str], mutation: str | None, timeout: float, tests_dir: Path = TESTS_DIR) -> dict[str, str]:
     """{nodeid: "passed" | "failed" | "error" | "skipped"} of one pytest run."""
     with tempfile.TemporaryDirectory() as tmp:
         xml = Path(tmp) / "r.xml"
@@ -54,7 +54,9 @@ def run_pytest(nodeids: list[str], mutation: str | None, timeout: float) -> dict
         cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-p", "mutation_plugin",
                f"--junitxml={xml}", *nodeids]
         try:
-            subprocess.run(cmd, cwd=TESTS_DIR, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            # the plugin, after the tests folder itself (python -m puts the cwd first) and the library
+            env["PYTHONPATH"] = os.pathsep.join(p for p in (env.get("PYTHONPATH"), str(TESTS_DIR)) if p)
+            subprocess.run(cmd, cwd=tests_dir, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                            timeout=timeout)
         except subprocess.TimeoutExpired:
             return dict.fromkeys(nodeids, "timeout")
@@ -70,10 +72,11 @@ def run_pytest(nodeids: list[str], mutation: str | None, timeout: float) -> dict
         return {n: out.get(f"{Path(n.split('::')[0]).name}::{n.split('::', 1)[1]}", "error") for n in nodeids}
 
 
-def audit(tests: dict[str, list[str]], factors: list[float], timeout: float, log=print) -> dict:
+def audit(tests: dict[str, list[str]], factors: list[float], timeout: float, log=print,
+          tests_dir: Path = TESTS_DIR) -> dict:
     """{(test, part): smallest failing factor, None, or "BASE FAIL"}."""
     t0 = time.monotonic()
-    base = run_pytest(list(tests), None, timeout)
+    base = run_pytest(list(tests), None, timeout, tests_dir)
     log(f"baseline ({time.monotonic() - t0:.0f} s): " + ", ".join(f"{short(t)} {r}" for t, r in base.items()))
     result = {}
     parts = sorted({p for ps in tests.values() for p in ps})
@@ -86,7 +89,7 @@ def audit(tests: dict[str, list[str]], factors: list[float], timeout: float, log
             if not alive:
                 break
             t1 = time.monotonic()
-            r = run_pytest(alive, f"{part}={f}", timeout)
+            r = run_pytest(alive, f"{part}={f}", timeout, tests_dir)
             caught = [t for t in alive if r[t] in ("failed", "error")]
             for t in caught:
                 result[(t, part)] = f
@@ -118,6 +121,8 @@ def main(argv=None):
     ap.add_argument("--test", action="append", default=[], metavar="NODEID=PART,PART",
                     help="a test (relative to tests/) and the parts to mutate; repeatable; default: the subset")
     ap.add_argument("--only", default=None, help="a substring: run only the subset's tests whose id contains it")
+    ap.add_argument("--tests-dir", type=Path, default=TESTS_DIR,
+                    help="the tests folder to run (default: this checkout's; e.g. another checkout's, to compare)")
     ap.add_argument("--timeout", type=float, default=1800, help="seconds per pytest run")
     ap.add_argument("--out", type=Path, default=None, help="also write the table (markdown) here")
     ap.add_argument("--list", action="store_true", help="print the subset and exit")
@@ -139,7 +144,7 @@ def main(argv=None):
     factors = sorted((float(x) for x in args.factors.split(",")), reverse=True)
     if not tests or any(f <= 1 for f in factors):
         ap.error("need at least one test and factors > 1")
-    result = audit(tests, factors, args.timeout, log=lambda s: print(s, flush=True))
+    result = audit(tests, factors, args.timeout, log=lambda s: print(s, flush=True), tests_dir=args.tests_dir)
     md = table(tests, result)
     print(md)
     if args.out:

@@ -25,7 +25,7 @@ import pytest
 
 import hybridgi as hg
 
-from test_render import REF, compare_to_reference
+from test_render import REF, assert_block_chi2, compare_to_reference
 from conftest import iid
 
 RES = 128
@@ -114,6 +114,7 @@ def test_materials_match_mitsuba(name, device):
     img, ref_mean, ratio, z, p_min = _compare(name, VARIANTS[name], 31 + list(VARIANTS).index(name), device)
     # 1. Squared error against the reference, bounded by what the noise alone explains.
     assert ratio < 1.15, f"squared error is {ratio:.3f}x what the noise explains"
+    assert_block_chi2(z)  # (issue #20: measured 0.66-1.11 against a bound of 1.41 at two seeds each)
     # 2. Block z-test with a Bonferroni bound over all blocks.
     assert p_min > 0.01 / z.size, f"block z-test failed: max |z| = {np.abs(z).max():.2f}"
     # 3. The image mean (per channel) agrees to well within a percent.

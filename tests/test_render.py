@@ -73,13 +73,20 @@ def assert_matches_reference(img, var, name, spp, block=8, unlit_only=False, emi
     #    < 1.15, which pixels at light edges dominated: in the Cornell box (8 bounces, 256 spp) it moved
     #    from 0.99 to 1.00 when the reflected light was 2% low, while this statistic goes from 1.0 to 1.3
     #    at 0.5% and 2.2 at 1% (a block sums 64 pixels, so a small bias adds up against its noise).
-    chi2 = float(np.mean(z ** 2))
-    assert chi2 < 1 + 4 * np.sqrt(2 / z.size), f"block z^2 averages {chi2:.3f} ({z.size} blocks)"
+    assert_block_chi2(z)
     # 2. Block z-test with a Bonferroni bound over all blocks.
     assert p_min > 0.01 / z.size, f"block z-test failed: max |z| = {np.abs(z).max():.2f}"
     # 3. The image mean (per channel) agrees to well within a percent.
     keep = reflected(ref_mean, False, emitters)
     np.testing.assert_allclose(img[keep].mean(axis=0), ref_mean[keep].mean(axis=0), rtol=0.01)
+
+
+def assert_block_chi2(z):
+    """The blocks' squared z-scores average to 1 within 4 of their standard deviations, sqrt(2 / n) for
+    n block-channels (a chi-square per degree of freedom): catches a small bias spread over many blocks
+    that no single block shows."""
+    chi2 = float(np.mean(z ** 2))
+    assert chi2 < 1 + 4 * np.sqrt(2 / z.size), f"block z^2 averages {chi2:.3f} ({z.size} blocks)"
 
 
 def block_z(img, ref_mean, noise, b=8):

@@ -17,7 +17,7 @@ import hybridgi as hg
 from hybridgi.errors import SceneWarning
 
 from test_materials_mitsuba import LIFT, RES, SPP
-from test_render import REF, compare_to_reference
+from test_render import REF, assert_block_chi2, compare_to_reference
 
 XML = Path(__file__).parent / "data" / "mitsuba" / "materials"
 SCENES = {  # file -> (node, material name, component types) it is about
@@ -78,6 +78,7 @@ def _compare(name, seed, device, scene=None):
 def test_xml_materials_match_mitsuba(name, device):
     img, ref_mean, ratio, z, p_min = _compare(name, 51 + list(SCENES).index(name), device)
     assert ratio < 1.15, f"squared error is {ratio:.3f}x what the noise explains"
+    assert_block_chi2(z)  # (issue #20: measured 0.59-1.02 against a bound of 1.41-1.54 at two seeds each)
     assert p_min > 0.01 / z.size, f"block z-test failed: max |z| = {np.abs(z).max():.2f}"
     np.testing.assert_allclose(img.mean(axis=(0, 1)), ref_mean.mean(axis=(0, 1)), rtol=0.01)
 
