@@ -139,3 +139,35 @@ def test_unused_material_records_are_freed_and_reused():
     fresh = hg.Session(scene, threads=1)
     fresh.render_pass(spp=4)
     np.testing.assert_array_equal(s.image(), fresh.image())
+
+
+def test_unused_media_are_dropped():
+    """The same for media (issue #20): a node's interior replaced again and again kept every old
+    Medium (and its grid) in the media arrays. Unused media are dropped at sync, the rest
+    renumbered (their indices live only in the rebuilt material records and the camera's index);
+    the camera's medium stays. A render after the edits equals a fresh session's, bit for bit."""
+    from hybridgi.scene.analytic.sphere import SphereKernel
+    from hybridgi.scene.media import Medium
+    null = hg.Material("null", type="bsdf", components=[{"type": "null"}])
+    fog = Medium("homogeneous", sigma_t=0.05, albedo=0.5)
+    root = hg.Node("root")
+    root.add_child(hg.Node("ball", kernel=SphereKernel(), material=null, interior=Medium("homogeneous", sigma_t=1.0)))
+    root.add_child(hg.Node("ball2", kernel=SphereKernel((1.5, 0, 0), 0.5), material=null,
+                           interior=Medium("homogeneous", sigma_t=2.0, albedo=0.9)))
+    root.add_child(hg.Node("env", kernel=hg.ConstantLightKernel(1.0)))
+    cam = hg.Camera.look_at([0, 0, 4], [0, 0, 0], [0, 1, 0], fov=40, width=16, height=16, medium=fog)
+    scene = hg.Scene(root, camera=cam, integrator=hg.Integrator(type="volpath", max_depth=-1))
+    s = hg.Session(scene, threads=1)
+    s.render_pass(1)
+    counts = []
+    for k in range(30):
+        scene.set_media("ball", interior=Medium("homogeneous", sigma_t=0.5 + 0.1 * k, albedo=0.8))
+        s.render_pass(1)
+        counts.append(len(s._storages.materials.media))
+    assert max(counts) <= 4, counts  # ball's, ball2's, the camera's fog (+ the replaced one until the sync)
+    assert fog in s._storages.materials.media
+    s.reset()
+    s.render_pass(4)
+    fresh = hg.Session(scene, threads=1)
+    fresh.render_pass(4)
+    np.testing.assert_array_equal(s.image(), fresh.image())

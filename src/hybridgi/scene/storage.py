@@ -214,18 +214,36 @@ class MaterialStorage:
         """Undo release() after a failed write: the node keeps its old records (and any new ones)."""
         self._uses.setdefault(id(node), set()).update(used)
 
-    def collect(self) -> None:
+    def collect(self, camera_medium=None) -> None:
         """Free the records that no node uses (their slots are reused by the next new materials; until
-        then they hold the default material, which no triangle or shape references)."""
+        then they hold the default material, which no triangle or shape references), then drop the media
+        that no remaining record's interface (nor the camera) uses."""
         live = set().union(*self._uses.values())
         dead = [i for i, m in enumerate(self._materials) if m is not None and i not in live]
-        if not dead:
+        if dead:
+            gone = set(dead)
+            for i in dead:
+                self._materials[i], self._interfaces[i] = None, None
+            self._index = {k: v for k, v in self._index.items() if v not in gone}
+            self._free = sorted(set(self._free) | gone, reverse=True)  # lowest index reused first
+        self._collect_media(camera_medium)
+
+    def _collect_media(self, camera_medium) -> None:
+        """Media indices live only in the interfaces (rebuilt into the records on every sync) and the
+        camera's index (looked up on every sync), so unused media are dropped by renumbering the rest."""
+        used = {j for f in self._interfaces if f is not None for j in f if j >= 0}
+        cam = self._media_index.get(id(camera_medium)) if camera_medium is not None else None
+        if cam is not None:
+            used.add(cam)
+        if len(used) == len(self.media):
             return
-        gone = set(dead)
-        for i in dead:
-            self._materials[i], self._interfaces[i] = None, None
-        self._index = {k: v for k, v in self._index.items() if v not in gone}
-        self._free = sorted(set(self._free) | gone, reverse=True)  # lowest index reused first
+        order = [i for i in range(len(self.media)) if i in used]
+        new = {old: k for k, old in enumerate(order)}
+        remap = lambda f: None if f is None else tuple(new[j] if j >= 0 else -1 for j in f)
+        self.media = [self.media[i] for i in order]
+        self._media_index = {id(m): k for k, m in enumerate(self.media)}
+        self._interfaces = [remap(f) for f in self._interfaces]
+        self._index = {(mid, remap(f)): v for (mid, f), v in self._index.items()}
 
     def records(self, extra_textures=()) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(material records, component records, texture records, texels). Textures
@@ -655,7 +673,7 @@ class SceneStorages:
                     raise
                 written += 1
         if written or removed:
-            self.materials.collect()
+            self.materials.collect(getattr(scene.camera, "medium", None))
         self.rewritten = written
         if self.lights.version != self._lights_built:  # light records derive from the written ranges
             self._light_recs, self._light_tris = self.lights.build()
