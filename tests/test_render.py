@@ -422,8 +422,7 @@ def assert_renders_agree(a_img, a_var, b_img, b_var, block=4):
         return x.reshape(h // block, block, w // block, block, 3).sum(axis=(1, 3))
     z = (blk(a_img) - blk(b_img)) / np.sqrt(blk(a_var) + blk(b_var) + 1e-12)
     assert (2 * stats.norm.sf(np.abs(z))).min() > 0.01 / z.size, f"worst block |z| = {np.abs(z).max():.2f}"
-    chi2 = float(np.mean(z ** 2))
-    assert chi2 < 1 + 4 * np.sqrt(2 / z.size), f"block z^2 averages {chi2:.3f} ({z.size} blocks)"
+    assert_block_chi2(z)
     n = a_img[..., 0].size
     se = np.sqrt((a_var.sum(axis=(0, 1)) + b_var.sum(axis=(0, 1))) / n ** 2)
     d = a_img.mean(axis=(0, 1)) - b_img.mean(axis=(0, 1))
@@ -439,8 +438,8 @@ def test_direct_lighting_one_and_all_agree(device):
     st = b.render_pass(64)
     A, VA, B, VB = a.image(), a.variance(), b.image(), b.variance()
     assert_renders_agree(A, VA, B, VB)
-    # Negative control: `all` 2% bright fails (seeds 1-6: block chi-square 2.8-3.1 against a bound of
-    # 1.41, image means 8-12 standard errors apart; at 1% the means are 4.3-6.6 apart, which fails too).
+    # Negative controls: `all` 2% off either way fails (measured 2% low, seeds 1-6: block chi-square 2.8-3.1
+    # against a bound of 1.41, image means 8-12 standard errors apart; 1% low: means 4.3-6.6 apart, fails too).
     with pytest.raises(AssertionError):
         assert_renders_agree(A, VA, 1.02 * B, 1.02 ** 2 * VB)
     with pytest.raises(AssertionError):
