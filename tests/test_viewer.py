@@ -567,7 +567,7 @@ def test_server_token():
             assert e.value.status == 403
             r = await client.get(f"/?token={token}")
             assert r.status == 200
-            cookie = r.cookies["hybridgi_token"]
+            cookie = r.cookies[f"hybridgi_token_{client.server.port}"]  # per port: cookies ignore ports
             assert cookie.value == token and cookie["httponly"] and cookie["samesite"] == "Strict"
             assert (await client.get("/viewer.js")).status == 200  # the cookie carries it for the assets
             ws = Conn(await client.ws_connect(f"/ws?token={token}"))
@@ -645,7 +645,10 @@ def test_cli_view_errors():
     r = subprocess.run([sys.executable, "-m", "hybridgi", "view", "missing.json", "--no-browser"],
                        capture_output=True, text=True, env=_env(), timeout=60)
     assert r.returncode == 2 and "missing.json" in r.stderr
-    p, url, _ = _start_view()  # loopback: no token
+    r = subprocess.run([sys.executable, "-m", "hybridgi", "view", "--no-browser", "--host", "0.0.0.0", "--no-token"],
+                       capture_output=True, text=True, env=_env(), timeout=60)
+    assert r.returncode == 2 and "--no-token is for the loopback only" in r.stderr and "Traceback" not in r.stderr
+    p, url, _ = _start_view("--no-token")  # loopback, no token asked for: none
     try:
         assert "token" not in url
         port = int(re.search(r":(\d+)/", url).group(1))

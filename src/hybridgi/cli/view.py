@@ -14,8 +14,10 @@ from .common import PROG, UserError, _ctrl_c_stops, _LENIENT_HELP, _load, _resol
 @click.option("--port", type=click.IntRange(0, 65535), default=8765, show_default=True,
               help="TCP port (0 = any free port).")
 @click.option("--host", default=None, metavar="H",
-              help="Listen on H (e.g. 0.0.0.0) instead of 127.0.0.1; then an access token, printed at start, "
-                   "is required.")
+              help="Listen on H (e.g. 0.0.0.0) instead of 127.0.0.1 (the access token is then always required).")
+@click.option("--no-token", is_flag=True,
+              help="Loopback only: no access token (by default one is printed at start and every request needs "
+                   "it, so other users of the machine cannot drive the viewer).")
 @click.option("--no-browser", is_flag=True, help="Do not open a web browser.")
 @click.option("--width", type=click.IntRange(1, 16384), default=None, help="Image width (overrides the camera's).")
 @click.option("--height", type=click.IntRange(1, 16384), default=None, help="Image height (overrides the camera's).")
@@ -27,7 +29,7 @@ from .common import PROG, UserError, _ctrl_c_stops, _LENIENT_HELP, _load, _resol
                    "before it (or write --cluster=ADDRESS).")
 @click.option("--workers", type=click.IntRange(min=1), default=None, metavar="N",
               help="--cluster: number of workers (default: one per CPU of the cluster).")
-def view_cmd(scene, device, port, host, no_browser, width, height, threads, lenient, cluster, workers):
+def view_cmd(scene, device, port, host, no_token, no_browser, width, height, threads, lenient, cluster, workers):
     """Interactive viewer for SCENE in the web browser (default: the Cornell box); docs/viewer.md."""
     try:
         from ..viewer.server import serve
@@ -35,6 +37,10 @@ def view_cmd(scene, device, port, host, no_browser, width, height, threads, leni
         raise UserError(f"the viewer needs the Python package aiohttp ({e}); pip install aiohttp") from None
     if host is not None and not host.strip():
         raise UserError("--host is empty (give an address such as 0.0.0.0, or leave it out for 127.0.0.1)")
+    if no_token and host is not None:
+        from ..viewer.server import is_loopback
+        if not is_loopback(host):
+            raise UserError(f"--no-token is for the loopback only; a viewer on --host {host} needs its token")
     from .jobs import check_cluster_address, import_cluster
     check_cluster_address(cluster)
     if cluster is None and workers is not None:
@@ -61,7 +67,7 @@ def view_cmd(scene, device, port, host, no_browser, width, height, threads, leni
         click.echo(f"{PROG}: {farm.size} worker{'s' if farm.size != 1 else ''} ready", err=True)
     try:
         serve(sc, host=host, port=port, device=device, threads=threads, open_browser=not no_browser,
-              echo=click.echo, farm=farm)  # click.echo flushes: the URL shows at once through pipes too
+              echo=click.echo, farm=farm, token=not no_token)  # click.echo flushes: the URL shows at once through pipes too
     except KeyboardInterrupt:
         click.echo(f"{PROG}: viewer stopped", err=True)
     finally:

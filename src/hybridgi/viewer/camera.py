@@ -44,7 +44,9 @@ class CameraRig:
         return self.origin + self.forward * self.distance
 
     def matrix(self) -> np.ndarray:
-        return look_at(self.origin, self.target, self.up) @ self.residual
+        m = look_at(self.origin, self.target, self.up) @ self.residual
+        m[3] = (0.0, 0.0, 0.0, 1.0)  # affine by construction; no rounding residue in the last row
+        return m
 
     def _left(self):
         return unit(np.cross(self.up, self.forward))

@@ -19,12 +19,15 @@ import numpy as np
 
 from ..errors import HybridGIError, SceneError
 from ..render import Session, camera_tangents
+from ..scene.integrators import integrator_type
 from .camera import CameraRig
-from .protocol import FORMATS, TONEMAPS, ProtocolError
+from .protocol import FORMATS, TONEMAPS, ProtocolError, check_matrix
 from .tonemap import MIME, encode, tonemap
 
 MAX_PASS_SPP = 4096
 MAX_PENDING = 256          # queued control messages before the server says "slow down"
+# messages that change the camera or the integrator: apply() checks the whole state they lead to
+_RENDER_STATE = ("orbit", "pan", "zoom", "fly", "camera", "home", "settings")
 
 
 def available_integrators() -> list[str]:
@@ -201,38 +204,72 @@ class RenderEngine:
 
     def _set_camera_from_rig(self) -> None:
         m = self.rig.matrix()
-        if not np.all(np.isfinite(m)):  # cannot happen with checked inputs; never hand the core NaNs
-            raise ProtocolError("camera move gave a non-finite camera")
+        try:  # the bounds the `camera` message enforces hold for every camera the rig reaches
+            check_matrix([float(x) for x in m.reshape(-1)], "camera.to_world")
+        except ProtocolError as e:
+            raise ProtocolError(f"the camera would leave the region the viewer accepts ({e})") from None
         self.scene.camera.to_world = m
 
+    def _check_render_state(self) -> None:
+        """The rules a render pass checks (Session.render_pass), on the whole state a change leads
+        to: the camera, the integrator and their combination (bdpt needs an unscaled camera)."""
+        cam, integ = self.scene.camera, self.scene.integrator
+        cam.check()
+        check_matrix([float(x) for x in np.asarray(cam.to_world).reshape(-1)], "camera.to_world")
+        integ.check()
+        kind = integrator_type(integ.type)
+        kind.check_depth(integ.max_depth if self.session.max_depth is None else self.session.max_depth)
+        kind.check_camera(cam)
+
+    def _save(self):
+        cam = self.scene.camera
+        return (self.rig.origin.copy(), self.rig.forward.copy(), self.rig.up.copy(), self.rig.residual.copy(),
+                self.rig.distance, np.array(cam.to_world, dtype=np.float64), cam.fov, cam.width, cam.height,
+                self.scene.integrator, dict(self.settings))
+
+    def _restore(self, saved) -> None:
+        cam = self.scene.camera
+        (self.rig.origin, self.rig.forward, self.rig.up, self.rig.residual, self.rig.distance, to_world,
+         fov, width, height, self.scene.integrator, self.settings) = saved
+        cam.to_world, cam.fov, cam.width, cam.height = to_world, fov, width, height
+
+    def apply(self, msg: dict) -> tuple[bool, bool]:
+        """Apply one checked message as a whole or not at all: the state it leads to is checked as a
+        render pass would check it, and a refused change (ProtocolError) leaves the state as it was,
+        so rendering goes on. Returns (restart accumulation, redisplay only)."""
+        if msg["type"] not in _RENDER_STATE:
+            return self._apply(msg)
+        saved = self._save()
+        try:
+            r = self._apply(msg)
+            self._check_render_state()
+        except (SceneError, ProtocolError, np.linalg.LinAlgError) as e:
+            self._restore(saved)
+            text = str(e)
+            raise ProtocolError(text if text.startswith(msg["type"] + ":") else f"{msg['type']}: {text}") from None
+        return r
+
     def _apply(self, msg: dict) -> tuple[bool, bool]:
-        """Apply one message; returns (restart accumulation, redisplay only)."""
+        """Apply one message (apply() checks the result and undoes it if refused)."""
         t = msg["type"]
         cam = self.scene.camera
         if t in ("orbit", "pan", "zoom", "fly", "camera", "home"):
-            saved = (self.rig.origin.copy(), self.rig.forward.copy(), self.rig.up.copy(),
-                     self.rig.residual.copy(), self.rig.distance, cam.fov)
-            try:
-                if t == "orbit":
-                    self.rig.orbit(msg["dx"], msg["dy"])
-                elif t == "pan":
-                    self.rig.pan(msg["dx"], msg["dy"], camera_tangents(cam)[1])
-                elif t == "zoom":
-                    self.rig.zoom(msg["amount"])
-                elif t == "fly":
-                    self.rig.fly(msg.get("forward", 0.0), msg.get("right", 0.0), msg.get("up", 0.0), msg["dt"])
-                elif t == "camera":
-                    self.rig.set_matrix(msg["to_world"])
-                    if "fov" in msg:
-                        cam.fov = msg["fov"]
-                else:
-                    self.rig.home()
-                    cam.fov = self._home_fov
-                self._set_camera_from_rig()
-            except (SceneError, ProtocolError, np.linalg.LinAlgError) as e:
-                (self.rig.origin, self.rig.forward, self.rig.up, self.rig.residual, self.rig.distance,
-                 cam.fov) = saved
-                raise ProtocolError(f"{t}: {e}") from None
+            if t == "orbit":
+                self.rig.orbit(msg["dx"], msg["dy"])
+            elif t == "pan":
+                self.rig.pan(msg["dx"], msg["dy"], camera_tangents(cam)[1])
+            elif t == "zoom":
+                self.rig.zoom(msg["amount"])
+            elif t == "fly":
+                self.rig.fly(msg.get("forward", 0.0), msg.get("right", 0.0), msg.get("up", 0.0), msg["dt"])
+            elif t == "camera":
+                self.rig.set_matrix(msg["to_world"])
+                if "fov" in msg:
+                    cam.fov = msg["fov"]
+            else:
+                self.rig.home()
+                cam.fov = self._home_fov
+            self._set_camera_from_rig()
             return True, False
         if t == "settings":
             new = {**self.settings, **{k: v for k, v in msg.items() if k in self.settings}}
@@ -286,6 +323,7 @@ class RenderEngine:
         vols = self._volumes()
         if not vols:
             raise ProtocolError("volume: the scene has no dvr medium")
+        changed = []  # every medium's new transfer function first: a refused edit changes none of them
         for node, med in vols:
             tf = med.params["transfer_function"]
             kw = {}
@@ -303,6 +341,8 @@ class RenderEngine:
                     raise ProtocolError(f"volume: {e}") from None
                 med = copy.copy(med)
                 med.params = {**med.params, "transfer_function": tf}
+            changed.append((node, med))
+        for node, med in changed:
             visible = msg.get("visible", id(node) not in self._hidden)
             if visible:
                 self._hidden.pop(id(node), None)
@@ -435,7 +475,7 @@ class RenderEngine:
                 restart, changed, errors = False, False, []
                 for msg, client in batch:
                     try:
-                        r, d = self._apply(msg)
+                        r, d = self.apply(msg)
                     except ProtocolError as e:
                         errors.append((client, {"type": "error", "message": str(e), "id": msg.get("id")}))
                         continue
@@ -449,8 +489,7 @@ class RenderEngine:
                     self.anim_time += dt * self.anim_speed
                     try:
                         if not advance_animation(self.scene, self.anim_time):
-                            self.rig.orbit(dt * self.anim_speed, 0.0)
-                            self._set_camera_from_rig()
+                            self.apply({"type": "orbit", "dx": dt * self.anim_speed, "dy": 0.0})
                     except (SceneError, HybridGIError, ProtocolError) as e:
                         self.animating = False
                         changed = True

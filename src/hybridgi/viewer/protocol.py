@@ -15,6 +15,7 @@ from ..scene.transfer_functions import PRESETS  # the transfer functions' preset
 
 MAX_MESSAGE_BYTES = 4096      # the longest valid message (a full camera) is ~600 bytes
 MAX_ID = 2**31 - 1
+MAX_COORD = 1e6               # |x| of every camera matrix entry (the `camera` message and every camera move)
 TONEMAPS = ("linear", "reinhard", "aces")
 FORMATS = ("jpeg", "png")     # frame encodings
 DIRECT_MODES = ("one", "all")
@@ -26,7 +27,7 @@ class ProtocolError(ValueError):
 
 # Field kinds: ("number", lo, hi) finite float in [lo, hi]; ("int", lo, hi); ("bool",);
 # ("enum", values) (values=None: the integrators the renderer offers, passed in);
-# ("depth",) -1 or 1..1024; ("matrix",) 16 finite numbers (row-major 4x4), |x| <= 1e6.
+# ("depth",) -1 or 1..1024; ("matrix",) 16 finite numbers (row-major 4x4), |x| <= MAX_COORD.
 MESSAGES: dict[str, tuple[dict, int]] = {
     # type: ({field: (kind..., required)}, minimum number of fields present)
     "orbit": ({"dx": ("number", -10.0, 10.0, True), "dy": ("number", -10.0, 10.0, True)}, 0),
@@ -59,18 +60,27 @@ def _reject_constant(name):
     raise ProtocolError(f"message is not valid JSON ({name} is not a JSON number; numbers must be finite)")
 
 
+def _shown(v) -> str:
+    """A client's value in an error message, never at length (a 400-digit integer, a long string)."""
+    if isinstance(v, int) and not isinstance(v, bool) and abs(v) >= 10**15:
+        return f"an integer of {len(str(abs(v)))} digits"
+    r = repr(v)
+    return r if len(r) <= 40 else type(v).__name__
+
+
 def _number(v, where, lo, hi) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise ProtocolError(f"{where} must be a number, got {type(v).__name__}")
-    x = float(v)
-    if not math.isfinite(x) or not (lo <= x <= hi):
-        raise ProtocolError(f"{where} must be a finite number in [{lo:g}, {hi:g}], got {v!r}")
-    return x
+    # compared before float(): Python compares int and float exactly, and float() of an integer
+    # past 1.8e308 raises OverflowError (JSON integers have any number of digits)
+    if not (lo <= v <= hi) or not math.isfinite(v):
+        raise ProtocolError(f"{where} must be a finite number in [{lo:g}, {hi:g}], got {_shown(v)}")
+    return float(v)
 
 
 def _int(v, where, lo, hi) -> int:
     if isinstance(v, bool) or not isinstance(v, int) or not (lo <= v <= hi):
-        raise ProtocolError(f"{where} must be an integer in {lo}..{hi}, got {v!r}")
+        raise ProtocolError(f"{where} must be an integer in {lo}..{hi}, got {_shown(v)}")
     return v
 
 
@@ -82,7 +92,7 @@ def _field(kind, v, where, integrators):
         return _int(v, where, kind[1], kind[2])
     if k == "bool":
         if not isinstance(v, bool):
-            raise ProtocolError(f"{where} must be true or false, got {v!r}")
+            raise ProtocolError(f"{where} must be true or false, got {_shown(v)}")
         return v
     if k == "depth":
         if isinstance(v, int) and not isinstance(v, bool) and v == -1:
@@ -95,17 +105,24 @@ def _field(kind, v, where, integrators):
             raise ProtocolError(f"{where} must be one of {', '.join(values)}; got {shown!r}")
         return v
     if k == "matrix":
-        if not isinstance(v, list) or len(v) != 16:
-            raise ProtocolError(f"{where} must be a list of 16 numbers (row-major 4x4)")
-        m = [_number(x, f"{where}[{i}]", -1e6, 1e6) for i, x in enumerate(v)]
-        if m[12:] != [0.0, 0.0, 0.0, 1.0]:
-            raise ProtocolError(f"{where}: the last row must be 0 0 0 1 (an affine transform)")
-        a, b, c, d, e, f, g, h, i = m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]
-        det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
-        if not abs(det) > 1e-12:
-            raise ProtocolError(f"{where}: the 3x3 part is singular (determinant {det:.3g})")
-        return m
+        return check_matrix(v, where)
     raise AssertionError(k)
+
+
+def check_matrix(v, where="camera.to_world") -> list:
+    """A camera matrix as the `camera` message takes it: 16 finite numbers (row-major 4x4), each
+    |x| <= MAX_COORD, affine, non-singular. The engine holds every camera it reaches to this too,
+    so the state it sends can always be sent back."""
+    if not isinstance(v, (list, tuple)) or len(v) != 16:
+        raise ProtocolError(f"{where} must be a list of 16 numbers (row-major 4x4)")
+    m = [_number(x, f"{where}[{i}]", -MAX_COORD, MAX_COORD) for i, x in enumerate(v)]
+    if m[12:] != [0.0, 0.0, 0.0, 1.0]:
+        raise ProtocolError(f"{where}: the last row must be 0 0 0 1 (an affine transform)")
+    a, b, c, d, e, f, g, h, i = m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    if not abs(det) > 1e-12:
+        raise ProtocolError(f"{where}: the 3x3 part is singular (determinant {det:.3g})")
+    return m
 
 
 def parse_message(raw, integrators=("path",)) -> dict:

@@ -4,31 +4,37 @@ Security model (docs/viewer.md):
 - Only the files named in STATIC are served, from bytes read at start; no route takes a path
   from the client, so every other URL (../ and %2e%2e tricks included) is a 404.
 - Bound to 127.0.0.1 by default, and then the Host header must name the loopback (a web page
-  on another site that rebinds its DNS name to 127.0.0.1 gets 403).
-- With an explicit host (`hybridgi view --host H`) every request needs the access token printed
-  at start: ?token=... on the URL (the page passes it on) or the HttpOnly cookie set when the page
-  loaded with it; compared in constant time.
+  on another site that rebinds its DNS name to 127.0.0.1 gets 403). Host and Origin are parsed
+  strictly (host[:port], IPv6 in brackets, no userinfo, no path).
+- With a token (`hybridgi view` always makes one, loopback included, unless --no-token; required
+  with --host H) every request needs the access token printed at start: ?token=... on the URL (the
+  page passes it on) or the HttpOnly cookie `hybridgi_token_<port>` set when the page loaded with
+  it; compared in constant time.
 - The WebSocket accepts only same-origin browsers (the Origin header, when sent, must match Host),
   so other sites cannot drive the renderer through the user's browser.
-- Client messages are checked by protocol.parse_message; a bad one gets an error reply and the
-  connection and the render session go on.
+- Client messages are rate limited (token bucket) and checked by protocol.parse_message; a bad one
+  gets an error reply and the connection and the render session go on.
+- What waits for a client is bounded on delivery: only the newest frame and the newest state are
+  kept, and a client that falls behind (too many or too large unread replies, or one send stuck
+  for STALL_S) is disconnected, so a client that does not read cannot grow the server.
 """
 from __future__ import annotations
 
 import asyncio
 import hmac
 import importlib.resources
+import ipaddress
 import json
 import math
 import re
 import secrets
 import tempfile
 import threading
+import time
 from collections import deque
 from pathlib import Path
 
 from aiohttp import WSCloseCode, WSMsgType, web
-from yarl import URL
 
 from ..errors import HybridGIError
 from .protocol import ProtocolError, message_id, parse_message
@@ -41,9 +47,13 @@ STATIC = {
     "/viewer.css": ("viewer.css", "text/css; charset=utf-8"),
 }
 DOWNLOADS = {"/download/image.exr": "exr", "/download/image.png": "png"}
-COOKIE = "hybridgi_token"
+COOKIE = "hybridgi_token"  # + "_<port>": browsers send a host's cookies to all its ports (RFC 6265 8.5)
 LOOPBACK_NAMES = ("127.0.0.1", "localhost", "::1")
 MAX_OUTBOX = 512          # unread replies queued for one client before it is disconnected
+MAX_OUTBOX_BYTES = 1 << 20  # ... or this many bytes of them (a state is ~1 KiB; frames are not counted: one at most)
+STALL_S = 60.0            # a client whose socket took nothing for this long while data waited is disconnected
+RATE = 500.0              # client messages per second, sustained (the page sends at most ~4 per animation frame)
+BURST = 1000              # ... and in a burst; messages past the bucket are dropped with one error a second
 WS_MAX_MSG = 1 << 20      # aiohttp closes (1009) above this; below it the validator's limit answers
 CSP = ("default-src 'none'; script-src 'self'; style-src 'self'; img-src 'self' blob: data:; "
        "connect-src 'self'; base-uri 'none'; form-action 'none'; frame-ancestors 'none'")
@@ -69,12 +79,60 @@ def _dumps(msg) -> str:
     return json.dumps(_finite(msg), allow_nan=False, separators=(",", ":"))
 
 
-def _host_port(authority: str, scheme: str = "http"):
+_REG_NAME = re.compile(r"[A-Za-z0-9](?:[A-Za-z0-9-]{0,61}[A-Za-z0-9])?(?:\.[A-Za-z0-9](?:[A-Za-z0-9-]{0,61}[A-Za-z0-9])?)*\.?")
+_AUTHORITY = re.compile(r"(?:\[(?P<v6>[0-9A-Fa-f:.]+)\]|(?P<name>[^:\[\]]+))(?::(?P<port>[0-9]{1,5}))?")
+DEFAULT_PORTS = {"http": 80, "https": 443}
+
+
+def parse_authority(value, scheme: str = "http"):
+    """(host, port) of a Host header or an origin's authority, parsed strictly (RFC 9110 7.2:
+    uri-host [":" port]; RFC 3986 3.2.2: a DNS name, an IPv4 address or an IPv6 address in brackets);
+    None for anything else: userinfo (`a@b`), a path, spaces, an empty or out-of-range port. The host
+    is lower-cased, a trailing dot dropped; a missing port is the scheme's default."""
+    if not isinstance(value, str) or not value.isascii() or len(value) > 300:
+        return None
+    m = _AUTHORITY.fullmatch(value)
+    if m is None:
+        return None
+    if m.group("v6") is not None:
+        try:
+            host = str(ipaddress.IPv6Address(m.group("v6")))
+        except ValueError:
+            return None
+    else:
+        host = m.group("name")
+        if not _REG_NAME.fullmatch(host):
+            return None
+        host = host.lower().rstrip(".")
+    port = m.group("port")
+    if port is None:
+        return host, DEFAULT_PORTS.get(scheme)
+    if not 0 < int(port) <= 65535:
+        return None
+    return host, int(port)
+
+
+def is_loopback(host: str) -> bool:
+    """Whether a parsed host names this machine's loopback: `localhost` or an address in
+    127.0.0.0/8 or ::1 (a DNS name such as 127.evil.example is not one)."""
+    if host == "localhost":
+        return True
     try:
-        u = URL(f"{scheme}://{authority}")
-        return (u.host or "").lower().strip("[]"), u.port
-    except (ValueError, TypeError):
-        return None, None
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def parse_origin(value):
+    """(scheme, host, port) of an Origin header (RFC 6454 7: scheme "://" host [":" port], nothing
+    more), or None ("null", another scheme, a path, userinfo, ...)."""
+    if not isinstance(value, str):
+        return None
+    scheme, sep, rest = value.partition("://")
+    if not sep or scheme.lower() not in DEFAULT_PORTS:
+        return None
+    hp = parse_authority(rest, scheme.lower())
+    return None if hp is None else (scheme.lower(), *hp)
 
 
 def download_bytes(image, fmt: str, display: dict) -> bytes:
@@ -89,46 +147,117 @@ def download_bytes(image, fmt: str, display: dict) -> bytes:
 
 
 class _Client:
-    """One WebSocket: a single sender task writes everything (replies first, then the newest
-    frame; older frames a slow client has not taken are dropped)."""
+    """One WebSocket: a single sender task writes everything (replies first, then the newest frame).
 
-    def __init__(self, ws: web.WebSocketResponse):
+    What waits for it is bounded when it is delivered (push), not when the client next sends: the
+    newest frame replaces an unsent one, the newest state replaces an unsent state, and past
+    MAX_OUTBOX replies, MAX_OUTBOX_BYTES or a send stuck for STALL_S the connection is dropped."""
+
+    def __init__(self, ws: web.WebSocketResponse, transport=None, stall_s: float = STALL_S):
         self.ws = ws
-        self.outbox: deque = deque()
+        self.transport = transport
+        self.stall_s = stall_s
+        self.outbox: deque = deque()  # (type, JSON text), oldest first
+        self.outbox_bytes = 0
         self.frame = None
         self.wake = asyncio.Event()
+        self.closed_reason: str | None = None  # why the server dropped it (None: it has not)
+        self._sending_since: float | None = None
+        self._tokens, self._refill = float(BURST), time.monotonic()
+        self._last_limited = -1e9
+        self.dropped = 0  # messages the rate limit dropped
 
-    def push(self, msg: dict) -> None:
-        if msg.get("type") == "state" and self.frame is not None and self.frame[0]["epoch"] < msg["epoch"]:
-            self.frame = None  # rendered before the change this state reports: never show it after the state
-        self.outbox.append(msg)
+    def push(self, msg: dict, text: str | None = None) -> None:
+        if self.closed_reason is not None:
+            return
+        kind = msg.get("type")
+        if kind == "state":
+            if self.frame is not None and self.frame[0]["epoch"] < msg["epoch"]:
+                self.frame = None  # rendered before the change this state reports: never show it after the state
+            if self.outbox:  # an unsent state is stale: the newest has everything it had
+                kept = [m for m in self.outbox if m[0] != "state"]
+                if len(kept) != len(self.outbox):
+                    self.outbox = deque(kept)
+                    self.outbox_bytes = sum(len(t) for _, t in kept)
+        text = _dumps(msg) if text is None else text
+        self.outbox.append((kind, text))
+        self.outbox_bytes += len(text)
         self.wake.set()
+        self._check_behind()
 
     def push_frame(self, header: dict, data: bytes) -> None:
+        if self.closed_reason is not None:
+            return
         self.frame = (header, data)
         self.wake.set()
+        self._check_behind()
+
+    def _check_behind(self) -> None:
+        if len(self.outbox) > MAX_OUTBOX or self.outbox_bytes > MAX_OUTBOX_BYTES:
+            self.drop(f"too many unread replies ({len(self.outbox)}, {self.outbox_bytes} bytes)")
+        elif self._sending_since is not None and time.monotonic() - self._sending_since > self.stall_s:
+            self.drop(f"not reading (one send waited {time.monotonic() - self._sending_since:.0f} s)")
+
+    def drop(self, reason: str) -> None:
+        """Disconnect a client that stays behind. The socket may not take even a close frame,
+        so the connection is aborted; the handler's receive loop then ends and cleans up."""
+        if self.closed_reason is not None:
+            return
+        self.closed_reason = reason
+        self.outbox.clear()
+        self.outbox_bytes = 0
+        self.frame = None
+        if self.transport is not None and not self.transport.is_closing():
+            self.transport.abort()
+        self.wake.set()
+
+    def allow(self) -> bool:
+        """Token bucket (RATE per second, BURST deep): whether the next client message is taken."""
+        now = time.monotonic()
+        self._tokens = min(float(BURST), self._tokens + (now - self._refill) * RATE)
+        self._refill = now
+        if self._tokens >= 1.0:
+            self._tokens -= 1.0
+            return True
+        self.dropped += 1
+        if now - self._last_limited >= 1.0:  # one error a second, not one per dropped message
+            self._last_limited = now
+            self.push({"type": "error", "message": f"too many messages (at most {RATE:g} a second, "
+                                                   f"bursts of {BURST}); {self.dropped} dropped so far"})
+        return False
 
     async def sender(self) -> None:
         ws = self.ws
         try:
-            while not ws.closed:
+            while not ws.closed and self.closed_reason is None:
                 await self.wake.wait()
                 self.wake.clear()
-                while self.outbox and not ws.closed:
-                    await ws.send_str(_dumps(self.outbox.popleft()))
-                if self.frame is not None and not ws.closed:
+                while self.outbox and not ws.closed and self.closed_reason is None:
+                    _, text = self.outbox.popleft()
+                    self.outbox_bytes -= len(text)
+                    await self._send(ws.send_str(text))
+                if self.frame is not None and not ws.closed and self.closed_reason is None:
                     (header, data), self.frame = self.frame, None
-                    await ws.send_str(_dumps(header))
-                    await ws.send_bytes(data)
+                    await self._send(ws.send_str(_dumps(header)))
+                    await self._send(ws.send_bytes(data))
         except (ConnectionError, RuntimeError):  # the peer went away mid-send
             pass
+
+    async def _send(self, coro) -> None:
+        self._sending_since = time.monotonic()
+        try:
+            await coro
+        finally:
+            self._sending_since = None
 
 
 class ViewerServer:
     """Serves one RenderEngine. `await start()` (in a running loop) or `start_in_thread()`."""
 
-    def __init__(self, engine, host: str = "127.0.0.1", port: int = 0, token: str | None = None):
+    def __init__(self, engine, host: str = "127.0.0.1", port: int = 0, token: str | None = None,
+                 stall_s: float = STALL_S):
         self.engine, self.host, self.port, self.token = engine, host, port, token
+        self.stall_s = stall_s
         self._static = _load_static()
         self._clients: set[_Client] = set()
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -151,26 +280,35 @@ class ViewerServer:
         app.on_cleanup.append(self._on_cleanup)
         return app
 
+    def cookie_name(self, request: web.Request | None = None) -> str:
+        """The token cookie's name, per port: cookies do not isolate ports (RFC 6265 8.5), so two
+        viewers on one machine would otherwise overwrite each other's."""
+        port = self.port
+        if not port and request is not None:
+            sock = request.transport.get_extra_info("sockname") if request.transport else None
+            port = sock[1] if sock else 0
+        return f"{COOKIE}_{port}"
+
     @web.middleware
     async def _guard(self, request: web.Request, handler):
-        if self.token is None:
-            host, _ = _host_port(request.host)
-            if host not in LOOPBACK_NAMES:
+        # request.host falls back to the server's own name when there is no Host header: read the header
+        host = parse_authority(request.headers.get("Host"), request.scheme)
+        if host is None:
+            return web.Response(status=400, text="hybridgi viewer: missing or malformed Host header\n")
+        if is_loopback(self.host):
+            if not is_loopback(host[0]):
                 return web.Response(status=403, text="hybridgi viewer: unexpected Host header\n")
-        else:
-            given = request.query.get("token") or request.cookies.get(COOKIE) or ""
+        cookie = self.cookie_name(request)
+        if self.token is not None:
+            given = request.query.get("token") or request.cookies.get(cookie) or ""
             if not hmac.compare_digest(given.encode("utf-8", "replace"), self.token.encode()):
                 return web.Response(status=403, text="hybridgi viewer: access token required "
                                                      "(open the URL printed when the viewer started)\n")
         if request.path == "/ws":
             origin = request.headers.get("Origin")
             if origin is not None:
-                try:
-                    u = URL(origin)
-                    o = ((u.host or "").lower().strip("[]"), u.port) if u.scheme in ("http", "https") else None
-                except (ValueError, TypeError):
-                    o = None
-                if o is None or not o[0] or o != _host_port(request.host, request.scheme):
+                o = parse_origin(origin)
+                if o is None or o[1:] != parse_authority(request.headers.get("Host"), o[0]):
                     return web.Response(status=403, text="hybridgi viewer: cross-origin WebSocket refused\n")
         resp = await handler(request)
         if isinstance(resp, web.Response):  # (a prepared WebSocketResponse has sent its headers already)
@@ -179,7 +317,7 @@ class ViewerServer:
             resp.headers["Referrer-Policy"] = "no-referrer"
             resp.headers["Cache-Control"] = "no-store"
             if self.token is not None and request.query.get("token"):
-                resp.set_cookie(COOKIE, self.token, httponly=True, samesite="Strict", path="/")
+                resp.set_cookie(cookie, self.token, httponly=True, samesite="Strict", path="/")
         return resp
 
     async def _static_handler(self, request: web.Request):
@@ -204,26 +342,29 @@ class ViewerServer:
     async def _ws(self, request: web.Request):
         ws = web.WebSocketResponse(max_msg_size=WS_MAX_MSG, heartbeat=30.0)
         await ws.prepare(request)
-        client = _Client(ws)
+        client = _Client(ws, request.transport, self.stall_s)
         self._clients.add(client)
         client.push(self.engine.state())
         self.engine.attach()
         task = asyncio.create_task(client.sender())
         try:
             async for m in ws:
+                if client.closed_reason is not None:
+                    break
+                if m.type in (WSMsgType.TEXT, WSMsgType.BINARY) and not client.allow():
+                    continue
                 if m.type == WSMsgType.TEXT:
                     self._handle(client, m.data)
                 elif m.type == WSMsgType.BINARY:
                     client.push({"type": "error", "message": "binary messages are not accepted (send JSON text)"})
                 elif m.type == WSMsgType.ERROR:
                     break
-                if len(client.outbox) > MAX_OUTBOX:  # it sends but does not read: stop serving it
-                    await ws.close(code=WSCloseCode.POLICY_VIOLATION, message=b"too many unread replies")
-                    break
         finally:
             self._clients.discard(client)
             self.engine.detach()
             task.cancel()
+            if client.closed_reason is not None and not ws.closed:
+                await ws.close(code=WSCloseCode.POLICY_VIOLATION, message=b"too far behind")
         return ws
 
     def _handle(self, client: _Client, raw: str) -> None:
@@ -253,8 +394,9 @@ class ViewerServer:
 
     def _deliver_event(self, msg, client) -> None:
         if client is None:
-            for c in self._clients:
-                c.push(msg)
+            text = _dumps(msg)  # once for everyone
+            for c in list(self._clients):
+                c.push(msg, text)
         elif client in self._clients:
             client.push(msg)
 
@@ -338,22 +480,25 @@ def new_token() -> str:
 
 
 def serve(scene, host: str | None = None, port: int = 8765, device: str = "cpu", threads: int | None = None,
-          open_browser: bool = True, echo=print, farm=None) -> None:
-    """Blocking: start the viewer for `scene` and serve until Ctrl-C. With `host` given, an access
-    token is required and printed in the URL. `farm`: cluster workers (hybridgi.cluster.view.PassFarm)
+          open_browser: bool = True, echo=print, farm=None, token: bool = True) -> None:
+    """Blocking: start the viewer for `scene` and serve until Ctrl-C. An access token is made and
+    printed in the URL (`token=False`, loopback only: none, for a machine with one user); with
+    `host` given it is always required. `farm`: cluster workers (hybridgi.cluster.view.PassFarm)
     that render passes of the view too."""
     from .engine import RenderEngine
-    token = new_token() if host is not None else None
+    if host is not None and not token and not is_loopback(host):
+        raise HybridGIError(f"a viewer listening on {host} needs its access token (--no-token is for the loopback only)")
+    secret = new_token() if token or host is not None else None
     engine = RenderEngine(scene, device=device, threads=threads, farm=farm)
-    server = ViewerServer(engine, host or "127.0.0.1", port, token)
+    server = ViewerServer(engine, host or "127.0.0.1", port, secret)
 
     async def main():
         url = await server.start()
         try:
             cam = scene.camera
             echo(f"hybridgi: viewer for {scene.name} ({cam.width}x{cam.height}, {engine.device}) at {url}")
-            if token is not None:
-                echo(f"hybridgi: access token {token} (the URL carries it; anyone with it can use the viewer)")
+            if secret is not None:
+                echo(f"hybridgi: access token {secret} (the URL carries it; anyone with it can use the viewer)")
             echo("hybridgi: press Ctrl-C to stop")
             if open_browser:
                 import webbrowser
