@@ -8,4 +8,6 @@ EXTRAS=test bash scripts/setup.sh
 # Run against the installed package, not the source tree. Without path arguments pytest collects
 # the current folder, tests/; with them, only what they name. Two pytest-xdist workers (PYTEST_WORKERS=N
 # for another count): the suite's modules are independent, Ray's run each in a namespace of its own.
+# setup.sh installed Playwright and Debian's chromium: a browser test that would skip fails instead.
+export HYBRIDGI_REQUIRE_BROWSER=1
 cd tests && ../.venv/bin/python -m pytest -q -p no:cacheprovider -n "${PYTEST_WORKERS:-2}" "$@"

@@ -473,14 +473,11 @@ def test_json_dvr_medium(tmp_path):
 def test_viewer_page_volume_panel():
     """The page's Volume panel (headless Chromium, as tests/test_viewer.py) changes the transfer
     function and hides the volume."""
-    pytest.importorskip("playwright")
-    from test_viewer import CHROMIUM, open_page, wait_until
+    from test_viewer import CHROMIUM, open_page, require_browser, wait_until
+    require_browser()  # a skip, or a failure with HYBRIDGI_REQUIRE_BROWSER=1 (scripts/test.sh)
     from hybridgi.viewer.engine import RenderEngine
     from hybridgi.viewer.server import ViewerServer
-    import os
     from playwright.sync_api import sync_playwright
-    if not os.path.exists(CHROMIUM):
-        pytest.skip(f"Debian's chromium is not installed at {CHROMIUM}")
     s, _tf = random_volume(seed=1)
     engine = RenderEngine(volume_scene(s, "grayscale", width=16, height=16), threads=1)
     server = ViewerServer(engine)

@@ -1,6 +1,7 @@
 """The interactive viewer (hybridgi.viewer, `hybridgi view`): message validator, camera rig, tone
 mapping, the aiohttp server without a browser, and the page end to end in headless Chromium
-(Debian's chromium driven by Playwright; skipped with a reason where either is missing).
+(Debian's chromium driven by Playwright; skipped with a reason where either is missing, a failure
+with HYBRIDGI_REQUIRE_BROWSER=1 as scripts/test.sh sets it).
 
 All renders are the Cornell box at 64x48 on one thread, so every test takes about a second.
 """
@@ -661,14 +662,38 @@ def test_cli_view_errors():
 
 
 # =========================================================================== end to end in Chromium
+REQUIRE_BROWSER = "HYBRIDGI_REQUIRE_BROWSER"  # =1 (scripts/test.sh): a missing browser fails, not skips
+
+
+def require_browser(chromium=CHROMIUM):
+    """Skip (a developer without the browser) or, with HYBRIDGI_REQUIRE_BROWSER=1 (CI, scripts/test.sh,
+    which installs both), fail when Playwright or Debian's chromium is missing."""
+    missing = None
+    try:
+        import playwright.sync_api  # noqa: F401
+    except ImportError:
+        missing = "Playwright for Python is not installed (pip install playwright; no browser download needed)"
+    if missing is None and not os.path.exists(chromium):
+        missing = f"Debian's chromium is not installed at {chromium} (apt-get install chromium)"
+    if missing is not None:
+        if os.environ.get(REQUIRE_BROWSER) == "1":
+            pytest.fail(f"{missing}; {REQUIRE_BROWSER}=1 requires the browser tests to run", pytrace=False)
+        pytest.skip(missing)
+
+
+def test_a_missing_browser_skips_or_fails_as_asked(monkeypatch):
+    monkeypatch.delenv(REQUIRE_BROWSER, raising=False)
+    with pytest.raises(pytest.skip.Exception, match="not installed at /nonexistent/chromium"):
+        require_browser("/nonexistent/chromium")
+    monkeypatch.setenv(REQUIRE_BROWSER, "1")
+    with pytest.raises(pytest.fail.Exception, match="HYBRIDGI_REQUIRE_BROWSER=1 requires"):
+        require_browser("/nonexistent/chromium")
+
+
 @pytest.fixture(scope="module")
 def browser():
-    try:
-        from playwright.sync_api import sync_playwright
-    except ImportError:
-        pytest.skip("Playwright for Python is not installed (pip install playwright; no browser download needed)")
-    if not os.path.exists(CHROMIUM):
-        pytest.skip(f"Debian's chromium is not installed at {CHROMIUM} (apt-get install chromium)")
+    require_browser()
+    from playwright.sync_api import sync_playwright
     with sync_playwright() as p:
         b = p.chromium.launch(executable_path=CHROMIUM, headless=True)
         yield b
