@@ -292,7 +292,8 @@ class ViewerServer:
     @web.middleware
     async def _guard(self, request: web.Request, handler):
         # request.host falls back to the server's own name when there is no Host header: read the header
-        host = parse_authority(request.headers.get("Host"), request.scheme)
+        hosts = request.headers.getall("Host", [])
+        host = parse_authority(hosts[0], request.scheme) if len(hosts) == 1 else None  # RFC 9112 3.2: exactly one
         if host is None:
             return web.Response(status=400, text="hybridgi viewer: missing or malformed Host header\n")
         if is_loopback(self.host):
