@@ -23,7 +23,8 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "tests"))
-sys.path.insert(0, str(HERE.parent / "src"))
+if any((HERE.parent / "src" / "hybridgi").glob("_core*")):  # a dev build linked into the source tree
+    sys.path.insert(0, str(HERE.parent / "src"))
 
 import hybridgi as hg  # noqa: E402
 

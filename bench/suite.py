@@ -42,7 +42,9 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-sys.path.insert(0, str(HERE.parent / "src"))
+if any((HERE.parent / "src" / "hybridgi").glob("_core*")):  # a dev build linked into the source tree
+    sys.path.insert(0, str(HERE.parent / "src"))  # (never otherwise: tests import this module, and a src/ without
+    # its _core would shadow the installed package for every later import in their process)
 
 from _common import HEIGHT, MAX_DEPTH, WIDTH, _cpu, bench_hybridgi, bench_mitsuba  # noqa: E402  (sets OPENBLAS)
 

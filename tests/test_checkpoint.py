@@ -111,15 +111,19 @@ def test_kill_9_at_any_point_then_resume_is_bit_identical(tmp_path, device, caps
     mid = tmp_path / "mid.npz"
     mid.write_bytes(ck.read_bytes())
     # Ctrl-C: stops after the current batch and writes a final checkpoint (the interval is too long to write one)
+    n_before = _done(ck)
+    killed = (ck.stat().st_ino, ck.stat().st_mtime_ns)  # kill 2's last checkpoint
     p = _popen(["--resume", ck, "--checkpoint-every", 1000, "--device", device, "--threads", 1, *BASE, "--seed", 5,
                 "-o", out], tmp_path)
-    n_before = _done(ck)
-    line = "?"
-    while line and "rendering" not in line:  # the scene is loaded and the batches started
-        line = p.stderr.readline()
-    assert line, "the render ended before it started"
-    time.sleep(1.0)
-    version = (ck.stat().st_ino, ck.stat().st_mtime_ns)  # the start's checkpoint: no periodic one follows
+    # the resumed job writes its start checkpoint (a new file renamed over the old one) before its first batch;
+    # no periodic one follows. Waiting for that rename, not a fixed sleep: the rest of the render can take
+    # under a second on a quiet machine.
+    t0 = time.monotonic()
+    while (ck.stat().st_ino, ck.stat().st_mtime_ns) == killed:
+        assert p.poll() is None, f"the render ended before its start checkpoint: {p.stderr.read()}"
+        assert time.monotonic() - t0 < 90
+        time.sleep(0.002)
+    version = (ck.stat().st_ino, ck.stat().st_mtime_ns)  # the start's checkpoint
     rc, _, err = _kill_when(p, ck, 0, sig=signal.SIGINT)
     assert rc == 130 and "Traceback" not in err and f"continue with --resume {ck}" in err, err
     # the final checkpoint (a new file renamed over the old one), and the image so far
