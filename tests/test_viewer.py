@@ -107,7 +107,7 @@ BAD = [
     ('{"type":"settings","sampler":"halton"}', "settings.sampler must be one of independent, sobol"),
     ('{"type":"settings","scale":0}', "settings.scale"),
     ('{"type":"settings","max_spp":-1}', "settings.max_spp"),
-    ('{"type":"display","tonemap":"hdr10"}', "display.tonemap must be one of linear, reinhard, aces"),
+    ('{"type":"display","tonemap":"hdr10"}', "display.tonemap must be one of srgb, reinhard, aces, agx"),
     ('{"type":"animate","play":1}', "animate.play must be true or false"),
     ('{"type":"camera","to_world":[1,2,3]}', "list of 16 numbers"),
     ('{"type":"camera","to_world":"eye"}', "list of 16 numbers"),
@@ -195,7 +195,7 @@ def test_camera_rig_keeps_a_mirrored_camera_mirrored():
 
 def test_tonemap_operators():
     x = np.array([[[0.0, 0.5, 1.0], [2.0, 100.0, np.nan], [np.inf, -np.inf, -1.0]]], np.float32)
-    lin = tonemap(x, 0.0, "linear")
+    lin = tonemap(x, 0.0, "srgb")
     ref = np.round(srgb_oetf(np.nan_to_num(np.clip(x, 0, 1), nan=0.0)) * 255)
     assert np.abs(lin.astype(int) - ref).max() <= 1  # the 4096-entry table is within 1 LSB of the curve
     assert lin[0, 1, 2] == 0 and list(lin[0, 2]) == [255, 0, 0]  # NaN and negatives black, +inf white
@@ -203,7 +203,7 @@ def test_tonemap_operators():
         assert list(tonemap(x, 3.0, op)[0, 2]) == [255, 0, 0] and tonemap(x, 3.0, op)[0, 1, 2] == 0
     fine = np.linspace(0, 1, 10001, dtype=np.float32).reshape(1, -1, 1).repeat(3, 2)
     assert np.abs(tonemap(fine).astype(int) - np.round(srgb_oetf(fine) * 255)).max() <= 1
-    assert np.array_equal(tonemap(x * 0.5, 1.0, "linear"), lin)  # +1 stop doubles
+    assert np.array_equal(tonemap(x * 0.5, 1.0, "srgb"), lin)  # +1 stop doubles
     rh = tonemap(x, 0.0, "reinhard")
     assert rh[0, 1, 1] < 255 and rh[0, 1, 0] < rh[0, 1, 1]  # no clipping, monotone
     ac = tonemap(x, 0.0, "aces")
@@ -937,3 +937,26 @@ def test_cli_view_stops_on_sigint_even_if_started_with_it_ignored():
     finally:
         if p.poll() is None:
             p.kill()
+
+
+def test_tone_curve_control_changes_the_displayed_frame(browser, viewer):
+    # the page's tone-mapping menu re-encodes the frame through the chosen curve (codecs.display), no restart
+    engine, url = viewer
+    page = open_page(browser, url)
+    assert page.evaluate("Array.from(document.querySelectorAll('#tonemap option')).map(o => o.value)") == \
+        ["srgb", "reinhard", "aces", "agx"]
+    page.select_option("#format", "png")  # lossless frames: the canvas holds the display transform's codes
+    page.wait_for_function("hgViewer.state.display.format === 'png'")
+    plain = restart_at(page, 16)
+    img, spp, display = engine.snapshot()
+    assert spp == 16 and display["tonemap"] == "srgb"
+    epoch, seq = page.evaluate("[hgViewer.lastFrame.epoch, hgViewer.lastFrame.seq]")
+    page.select_option("#tonemap", "agx")
+    page.wait_for_function("hgViewer.state.display.tonemap === 'agx'")
+    wait_frame(page, f"f.seq > {seq}")
+    agx = canvas_pixels(page)
+    assert page.evaluate("hgViewer.lastFrame.epoch") == epoch  # the same film, shown otherwise
+    assert np.abs(plain - tonemap(img, 0.0, "srgb")).max() <= 1
+    assert np.abs(agx - tonemap(img, 0.0, "agx")).max() <= 1
+    assert np.abs(agx - plain).mean() > 5  # the curve visibly changes the image
+    assert page.js_errors == []

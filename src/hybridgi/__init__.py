@@ -53,11 +53,12 @@ def cornell_box() -> Scene:
     return _cb()
 
 
-def write_image(path, rgb, channels=None) -> None:
+def write_image(path, rgb, channels=None, tonemap: str = "srgb", exposure: float = 0.0) -> None:
     """Write linear RGB as float EXR or tone-mapped sRGB PNG/JPEG, by extension; `channels`
-    (name -> (H, W) array) are extra EXR channels."""
+    (name -> (H, W) array) are extra EXR channels. PNG/JPEG go through `exposure` (stops) and the tone
+    curve `tonemap` ("srgb", "reinhard", "aces", "agx"; hybridgi.codecs.display); EXR stays linear."""
     from .codecs.image import write_image as _w
-    _w(path, rgb, channels)
+    _w(path, rgb, channels, tonemap=tonemap, exposure=exposure)
 
 
 __all__ = ["Animation", "AreaEmitter", "BvhSettings", "Camera", "Component", "ConstantLightKernel", "DirectionalLightKernel", "EnvmapKernel", "HybridGIError", "Integrator", "JuliaKernel", "Material",

@@ -18,6 +18,17 @@ PASS_SECONDS = 0.5  # target duration of one render pass (progress/Ctrl-C granul
 EXIT_USER, EXIT_INTERNAL, EXIT_INTERRUPTED = 2, 1, 130
 
 
+def display_options(f):
+    """--tonemap and --exposure: the display transform of 8-bit images (codecs.display), for render and view."""
+    from ..codecs.display import EXPOSURE_RANGE, TONEMAPS
+    f = click.option("--exposure", type=click.FloatRange(*EXPOSURE_RANGE), default=0.0, show_default=True,
+                     metavar="STOPS", help="8-bit output: multiply the image by 2^STOPS before the tone curve.")(f)
+    return click.option("--tonemap", type=click.Choice(TONEMAPS), default="srgb", show_default=True,
+                        help="8-bit output (.png/.jpg): the tone curve before the sRGB encoding: srgb (clip at 1), "
+                             "reinhard (x/(1+x)), aces (Narkowicz's ACES fit), agx (Blender's AgX base; bright "
+                             "colours go to white). EXR output stays linear.")(f)
+
+
 class UserError(Exception):
     """An error in the user's input found by the CLI itself (exit code 2)."""
 

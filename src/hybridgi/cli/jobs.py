@@ -12,7 +12,7 @@ import glob
 import os
 import re
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import click
@@ -38,6 +38,7 @@ class JobFlags:
     workers: int | None = None
     batch_spp: int | None = None
     tile: int | None = None
+    display: dict = field(default_factory=dict)  # write_image's tonemap/exposure (--tonemap, --exposure)
 
     @property
     def address(self) -> str | None:
@@ -219,9 +220,9 @@ def _finish(job, flags: JobFlags, out: Path, rows: list, stop, per_worker: dict 
         click.get_current_context().exit(EXIT_INTERRUPTED)
 
 
-def _write(out: Path, img, extra) -> None:
+def _write(out: Path, img, extra, display: dict) -> None:
     import hybridgi
-    _atomic_write(out, lambda tmp: hybridgi.write_image(tmp, img, extra))
+    _atomic_write(out, lambda tmp: hybridgi.write_image(tmp, img, extra, **display))
 
 
 # --------------------------------------------------------------------------- in this process
@@ -246,7 +247,7 @@ def render_job_local(session, sc, flags: JobFlags, out: Path, label: str, moment
             render_local(session, job, progress=bar, stop=lambda: stop.requested)
         finally:
             bar.close()
-        _write(out, session.image(), _moments_of(job.sums) if moments else None)
+        _write(out, session.image(), _moments_of(job.sums) if moments else None, flags.display)
         if aov_path is not None:
             from ..codecs.image import write_aovs
             aovs = session.aovs()
@@ -304,7 +305,7 @@ def render_job_cluster(sc, flags: JobFlags, out: Path, label: str, moments: bool
         finally:
             bar.close()
         sums = res.sums
-        _write(out, res.image(), _moments_of(sums) if moments else None)
+        _write(out, res.image(), _moments_of(sums) if moments else None, flags.display)
     st = res.stats if isinstance(res.stats, dict) else {}
     job = res.job
     num = (int, float)
@@ -343,7 +344,7 @@ def render_frames_on_cluster(sc, flags: JobFlags, frames: list[int], paths: list
         def on_frame(frame, image):
             if frame not in path_of:
                 raise RuntimeError(f"the cluster returned frame {frame!r}, which was not asked for")
-            _atomic_write(path_of[frame], lambda tmp: hybridgi.write_image(tmp, image))
+            _atomic_write(path_of[frame], lambda tmp: hybridgi.write_image(tmp, image, **flags.display))
             written.append(frame)
             bar.update(1)
             tqdm.write(f"{PROG}: frame {frame} (t = {frame / fps:.4g} s) -> {path_of[frame]}")

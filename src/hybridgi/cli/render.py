@@ -10,7 +10,8 @@ import click
 from ..scene.graph import BVH_BUILDERS, INTEGRATORS, LIGHT_SELECTIONS, SAMPLERS
 from . import common
 from .common import (EXIT_INTERRUPTED, IMAGE_EXTS, PROG, UserError, _atomic_write, _check_output, _fmt_rate,
-                     _LENIENT_HELP, _load, _max_depth, _resolve_device, _StopFlag, _volume_scene, render_passes)
+                     _LENIENT_HELP, _load, _max_depth, _resolve_device, _StopFlag, _volume_scene, display_options,
+                     render_passes)
 from .jobs import (CHECKPOINT_EVERY, DEFAULT_SPP, job_flags, render_frames_on_cluster, render_job_cluster,
                    render_job_local)
 
@@ -18,7 +19,8 @@ from .jobs import (CHECKPOINT_EVERY, DEFAULT_SPP, job_flags, render_frames_on_cl
 @click.command("render")
 @click.argument("scene", required=False, metavar="[SCENE]")
 @click.option("-o", "--output", metavar="FILE",
-              help="Output image: .exr (linear float) or .png/.jpg (sRGB). Default: <scene name>.exr.")
+              help="Output image: .exr (linear float) or .png/.jpg (8-bit sRGB through --exposure and --tonemap). "
+                   "Default: <scene name>.exr.")
 @click.option("--spp", type=click.IntRange(min=1), default=None,
               help="Samples per pixel. Default: 64; with --time, as many as the time allows; with --resume, the "
                    "checkpoint's.")
@@ -87,9 +89,10 @@ from .jobs import (CHECKPOINT_EVERY, DEFAULT_SPP, job_flags, render_frames_on_cl
                    "to each worker.")
 @click.option("--tile", type=click.IntRange(1, 16384), default=None, metavar="N",
               help="--cluster: also split the film into N x N pixel tiles (for very large images).")
+@display_options
 def render_cmd(scene, output, spp, max_depth, width, height, seed, threads, device, direct, light_selection, integrator,
                sampler, aov_out, lenient, frames, fps, bvh_builder, tf, window, opacity_scale, step, checkpoint,
-               checkpoint_every, resume, time_budget, batch_spp, cluster, workers, tile):
+               checkpoint_every, resume, time_budget, batch_spp, cluster, workers, tile, tonemap, exposure):
     """Render SCENE (.json, Mitsuba .xml, .gltf/.glb scene or .npz scene arrays, or a built-in scene:
     cornell-box, fig8-down, fig8-up, smoke-room, aquarium; default: the Cornell box), or a scalar volume
     (.nrrd, .nhdr, .npy, ...) by direct volume rendering (--integrator dvr, the default for volumes) or as
@@ -113,6 +116,12 @@ def render_cmd(scene, output, spp, max_depth, width, height, seed, threads, devi
         out = _check_output(paths[0], IMAGE_EXTS, "image")
     else:
         out = _check_output(output, IMAGE_EXTS, "image")
+    display = {"tonemap": tonemap, "exposure": exposure}  # 8-bit files only: write_image keeps EXR linear
+    if out.suffix.lower() == ".exr" and (tonemap != "srgb" or exposure != 0.0):
+        click.echo(f"{PROG}: note: --tonemap/--exposure shape 8-bit images (.png/.jpg); the EXR {out} stays "
+                   f"linear", err=True)
+    if flags is not None:
+        flags.display = display
     on_cluster = flags is not None and flags.cluster is not None
     device_arg, device = device, (device if on_cluster else _resolve_device(device))  # workers settle theirs
     import hybridgi
@@ -168,7 +177,7 @@ def render_cmd(scene, output, spp, max_depth, width, height, seed, threads, devi
     if flags is not None:
         return render_job_local(session, sc, flags, out, label, sc.integrator.moment, aov_path)
     if frame_list is not None:
-        return _render_frames(session, sc, scene, frame_list, fps, spp, [Path(p) for p in paths])
+        return _render_frames(session, sc, scene, frame_list, fps, spp, [Path(p) for p in paths], display)
     cam = sc.camera
     click.echo(f"{PROG}: rendering {scene or 'the Cornell box'} at {cam.width}x{cam.height}, {spp} spp "
                f"on {device}", err=True)
@@ -178,7 +187,7 @@ def render_cmd(scene, output, spp, max_depth, width, height, seed, threads, devi
             done = render_passes(session, spp, stop, bar)
         img = session.image()
         extra = _moment_channels(session) if sc.integrator.moment else None
-        _atomic_write(out, lambda tmp: hybridgi.write_image(tmp, img, extra))
+        _atomic_write(out, lambda tmp: hybridgi.write_image(tmp, img, extra, **display))
         if aov_path is not None:
             from ..codecs.image import write_aovs
             aovs = session.aovs()
@@ -239,7 +248,7 @@ def _frame_path(pattern: str, frame: int) -> str:
     return pattern % frame
 
 
-def _render_frames(session, sc, scene, frames, fps, spp, paths):
+def _render_frames(session, sc, scene, frames, fps, spp, paths, display):
     """One image per frame: pose the scene at frame / fps, render spp, write; the BVH is refit or
     rebuilt per frame by the session's policy (docs/bvh.md)."""
     import hybridgi
@@ -256,7 +265,7 @@ def _render_frames(session, sc, scene, frames, fps, spp, paths):
                 session.reset()
                 done = render_passes(session, spp, stop, bar)
                 img = session.image()
-                _atomic_write(path, lambda tmp: hybridgi.write_image(tmp, img))
+                _atomic_write(path, lambda tmp: hybridgi.write_image(tmp, img, **display))
                 st = session.stats
                 done_frames += 1
                 tqdm.write(f"{PROG}: frame {f} (t = {f / fps:.4g} s): {done} spp -> {path} "

@@ -4,8 +4,8 @@
 .hdr: Radiance RGBE, read through imagecodecs.
 .pfm: Portable Float Map, read and written here (the format is a three-line text
 header and raw float32 rows, bottom row first; no library needed).
-.png/.jpg/.jpeg: clamp to [0,1], sRGB OETF, 8 bit, via Pillow — a display
-image, not data. `read_image` returns linear float32 (H, W, 3) for all of them
+.png/.jpg/.jpeg: a display image, not data: exposure and a tone curve (codecs.display:
+srgb = clamp to [0,1], reinhard, aces, agx), the sRGB OETF, 8 bit, via Pillow. `read_image` returns linear float32 (H, W, 3) for all of them
 (8-bit files are decoded with the inverse sRGB curve).
 """
 from __future__ import annotations
@@ -15,13 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SceneError
+from .display import check_display, display8, srgb_oetf  # noqa: F401 - srgb_oetf: also imported from here
 
 _LDR = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG"}
-
-
-def srgb_oetf(x: np.ndarray) -> np.ndarray:
-    x = np.clip(x, 0.0, 1.0)
-    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
 
 
 def srgb_to_linear(x: np.ndarray) -> np.ndarray:
@@ -37,11 +33,13 @@ def _as_rgb(rgb) -> np.ndarray:
     return np.ascontiguousarray(a[..., :3])
 
 
-def write_image(path, rgb, channels: dict | None = None) -> None:
+def write_image(path, rgb, channels: dict | None = None, tonemap: str = "srgb", exposure: float = 0.0) -> None:
     """Write an (H, W, 3) linear RGB image; `channels` (name -> (H, W) float array) are extra EXR
-    channels after R, G, B (.exr only)."""
+    channels after R, G, B (.exr only). `tonemap` and `exposure` (stops) are the display transform of
+    8-bit files (.png/.jpg; codecs.display); .exr and .pfm stay linear, as rendered."""
     path = Path(path)
     ext = path.suffix.lower()
+    tonemap, exposure = check_display(tonemap, exposure)
     a = _as_rgb(rgb)
     if channels and ext != ".exr":
         raise SceneError(f"{path}: extra channels ({', '.join(channels)}) need an .exr file, got {ext!r}")
@@ -57,8 +55,7 @@ def write_image(path, rgb, channels: dict | None = None) -> None:
             _write_pfm(path, a)
         elif ext in _LDR:
             from PIL import Image
-            # NaN (a renderer bug) must not crash the cast; show it black
-            q = np.round(srgb_oetf(np.nan_to_num(a, nan=0.0, posinf=1.0)) * 255.0).astype(np.uint8)
+            q = display8(a, tonemap, exposure)  # NaN (a renderer bug) shows black, +inf white
             kw = {"quality": 95} if _LDR[ext] == "JPEG" else {}
             Image.fromarray(q, "RGB").save(path, _LDR[ext], **kw)
         else:

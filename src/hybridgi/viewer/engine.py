@@ -108,7 +108,7 @@ class RenderEngine:
         integ = scene.integrator
         self.settings = {"integrator": integ.type, "max_depth": integ.max_depth, "direct": integ.direct,
                          "sampler": integ.sampler, "scale": 1.0, "max_spp": 0}
-        self.display = {"exposure": 0.0, "tonemap": "linear", "format": "jpeg"}
+        self.display = {"exposure": 0.0, "tonemap": "srgb", "format": "jpeg"}
         self._hidden: dict = {}  # id(node) -> its dvr medium while the volume is toggled off
         self.volume = self._volume_state()  # the transfer function's state (None: no dvr medium)
         self.paused = False

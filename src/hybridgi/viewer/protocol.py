@@ -12,10 +12,10 @@ import math
 
 from ..scene.graph import SAMPLERS  # the integrator's own list, so the two cannot drift
 from ..scene.transfer_functions import PRESETS  # the transfer functions' presets (dvr media)
+from ..codecs.display import TONEMAPS  # the tone curves, the same as 8-bit files get
 
 MAX_MESSAGE_BYTES = 4096      # the longest valid message (a full camera) is ~600 bytes
 MAX_ID = 2**31 - 1
-TONEMAPS = ("linear", "reinhard", "aces")
 FORMATS = ("jpeg", "png")     # frame encodings
 DIRECT_MODES = ("one", "all")
 

@@ -338,13 +338,14 @@ def new_token() -> str:
 
 
 def serve(scene, host: str | None = None, port: int = 8765, device: str = "cpu", threads: int | None = None,
-          open_browser: bool = True, echo=print, farm=None) -> None:
+          open_browser: bool = True, echo=print, farm=None, display: dict | None = None) -> None:
     """Blocking: start the viewer for `scene` and serve until Ctrl-C. With `host` given, an access
     token is required and printed in the URL. `farm`: cluster workers (hybridgi.cluster.view.PassFarm)
-    that render passes of the view too."""
+    that render passes of the view too. `display`: the page's starting tonemap/exposure."""
     from .engine import RenderEngine
     token = new_token() if host is not None else None
     engine = RenderEngine(scene, device=device, threads=threads, farm=farm)
+    engine.display.update(display or {})
     server = ViewerServer(engine, host or "127.0.0.1", port, token)
 
     async def main():

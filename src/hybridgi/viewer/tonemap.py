@@ -1,48 +1,23 @@
-"""Display transform for the viewer: exposure, tone mapping, sRGB, 8-bit encoding (server side).
-
-Operators on linear radiance x (after the exposure 2^stops):
-  linear    clamp(x, 0, 1)
-  reinhard  x / (1 + x)                    (Reinhard et al. 2002, "Photographic tone reproduction", eq. 3, per channel)
-  aces      Narkowicz's fit of the ACES filmic curve, (x (2.51 x + 0.03)) / (x (2.43 x + 0.59) + 0.14)
-            (K. Narkowicz 2016, "ACES Filmic Tone Mapping Curve")
-then the sRGB OETF through a 4096-entry table (the exact curve of codecs.image.srgb_oetf, much cheaper).
-"""
+"""Display transform for the viewer's frames (server side): exposure, a tone curve and sRGB to 8 bits, the
+curves of hybridgi.codecs.display (srgb, reinhard, aces, agx: the same as 8-bit files get), with the sRGB
+OETF through a 4096-entry table (within one code of the exact curve, much cheaper); JPEG/PNG encoding."""
 from __future__ import annotations
 
 import io
 
 import numpy as np
 
-from ..codecs.image import srgb_oetf
+from ..codecs.display import TONEMAPS, display8
 
-_LUT_SIZE = 4096
-_SRGB_LUT = np.round(srgb_oetf(np.linspace(0.0, 1.0, _LUT_SIZE)) * 255.0).astype(np.uint8)
+__all__ = ["MIME", "TONEMAPS", "encode", "tonemap"]
 
 
-def tonemap(rgb: np.ndarray, exposure: float = 0.0, op: str = "linear") -> np.ndarray:
+def tonemap(rgb: np.ndarray, exposure: float = 0.0, op: str = "srgb") -> np.ndarray:
     """Linear (H, W, 3) float -> display-referred (H, W, 3) uint8 sRGB. NaN and negative values show
-    black, +inf white. In place on one float32 copy: this runs for every streamed frame."""
-    if op not in ("linear", "reinhard", "aces"):
+    black, +inf white. This runs for every streamed frame."""
+    if op not in TONEMAPS:
         raise ValueError(f"unknown tone mapping {op!r}")
-    x = np.fmax(np.asarray(rgb, dtype=np.float32), np.float32(0.0))  # fmax: NaN -> 0
-    np.fmin(x, np.float32(1e6), out=x)
-    if exposure:
-        x *= np.float32(2.0 ** exposure)
-    if op == "reinhard":
-        np.divide(x, x + np.float32(1.0), out=x)
-    elif op == "aces":
-        den = x * np.float32(2.43)
-        den += np.float32(0.59)
-        den *= x
-        den += np.float32(0.14)
-        num = x * np.float32(2.51)
-        num += np.float32(0.03)
-        num *= x
-        np.divide(num, den, out=x)
-    np.minimum(x, np.float32(1.0), out=x)
-    x *= np.float32(_LUT_SIZE - 1)
-    x += np.float32(0.5)
-    return _SRGB_LUT[x.astype(np.uint16)]
+    return display8(rgb, op, exposure, exact=False)
 
 
 def encode(rgb8: np.ndarray, fmt: str = "jpeg", quality: int = 90) -> bytes:
