@@ -5,6 +5,7 @@
     img = hybridgi.render(scene, spp=64)      # (H, W, 3) float32, linear RGB
     hybridgi.write_image("out.exr", img)
 """
+from .codecs.display import Image
 from .errors import HybridGIError, SceneError, SceneWarning
 from .scene.animation import Animation
 from .scene.graph import (AreaEmitter, BvhSettings, Camera, Component, ConstantLightKernel, DirectionalLightKernel, EnvmapKernel, Integrator, Material, MeshKernel,
@@ -61,6 +62,6 @@ def write_image(path, rgb, channels=None, tonemap: str = "srgb", exposure: float
     _w(path, rgb, channels, tonemap=tonemap, exposure=exposure)
 
 
-__all__ = ["Animation", "AreaEmitter", "BvhSettings", "Camera", "Component", "ConstantLightKernel", "DirectionalLightKernel", "EnvmapKernel", "HybridGIError", "Integrator", "JuliaKernel", "Material",
+__all__ = ["Animation", "AreaEmitter", "BvhSettings", "Camera", "Component", "ConstantLightKernel", "DirectionalLightKernel", "EnvmapKernel", "HybridGIError", "Image", "Integrator", "JuliaKernel", "Material",
            "MandelbulbKernel", "MeshKernel", "Node", "PointLightKernel", "SpotLightKernel", "SunskyKernel", "Texture", "TexturedParam", "Scene", "SceneError", "SceneWarning", "SdfKernel", "SerializedScene", "Session", "cornell_box", "load_dict",
            "load_file", "load_scene_arrays", "look_at", "render", "save_scene_arrays", "write_image"]

@@ -305,6 +305,11 @@ class Session:
             raise SceneError("set_time: scene arrays (.npz) have no scene graph to animate")
         self.scene.set_time(t)
 
+    def sync(self) -> None:
+        """Apply the scene graph's pending edits now (every pass does it first): the changed storage ranges
+        are rewritten, the BVH refit or rebuilt, and the film restarts (spp 0) if the scene or camera changed."""
+        self._upload()
+
     def reset(self) -> None:
         """Restart accumulation (keeps the scene)."""
         self._core.reset()
@@ -472,6 +477,41 @@ class Session:
             raise HybridGIError("AOVs come from the raycast integrator: set scene.integrator.type = 'raycast' "
                                 "and render a pass first")
         return self._core.aovs()
+
+    # ------------------------------------------------------------------ notebooks (docs/notebooks.md)
+    tonemap = "srgb"   # the display transform of _repr_png_/_repr_html_ and hybridgi.notebook (codecs.display)
+    exposure = 0.0     # stops
+
+    def _repr_png_(self):
+        """Jupyter: the current image through the session's tonemap/exposure; none before the first pass."""
+        if self._core.spp == 0:
+            return None
+        from .codecs.display import png_bytes
+        return png_bytes(self.image(), self.tonemap, self.exposure)
+
+    def _repr_html_(self):
+        """Jupyter: the current image and the render statistics as a table."""
+        import base64
+        import html
+        cam = self.scene.camera
+        st = self.stats
+        rows = [("scene", self.scene.name), ("film", f"{cam.width} x {cam.height}"), ("spp", self._core.spp),
+                ("integrator", self.scene.integrator.type), ("device", self.device),
+                ("display", f"{self.tonemap}, exposure {self.exposure:+g}")]
+        if self._core.spp:
+            rows += [("time", f"{st.get('time_s', 0.0):.3f} s"),
+                     ("samples/s", f"{st.get('samples_per_s', 0.0) / 1e6:.3f} M"),
+                     ("MRays/s", f"{st.get('mrays_per_s', 0.0):.2f}")]
+        rows += [("primitives", st.get("primitives", 0)),
+                 ("BVH", f"{st.get('bvh_builder', '?')}, {st.get('bvh_build_ms', 0.0):.2f} ms")]
+        table = "".join(f"<tr><th style='text-align:left'>{html.escape(str(k))}</th>"
+                        f"<td style='text-align:left'>{html.escape(str(v))}</td></tr>" for k, v in rows)
+        png = self._repr_png_()
+        pic = (f"<img src='data:image/png;base64,{base64.b64encode(png).decode()}' "
+               f"style='image-rendering:pixelated' alt='{html.escape(self.scene.name)}'/>" if png is not None
+               else "<em>no samples yet: call render_pass()</em>")
+        return (f"<div style='display:flex;gap:1em;align-items:flex-start'>{pic}"
+                f"<table><caption>hybridgi.Session</caption>{table}</table></div>")
 
     def set_strategy(self, s: int | None, t: int | None = None) -> None:
         """Test hook (BDPT): render only strategy (s, t) without MIS weights, so that its image is

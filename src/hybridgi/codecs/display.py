@@ -139,6 +139,7 @@ def display8(rgb, tonemap: str = "srgb", exposure: float = 0.0, exact: bool = Tr
 def png_bytes(rgb, tonemap: str = "srgb", exposure: float = 0.0) -> bytes:
     """Linear (H, W, 3) or (H, W) float -> PNG file bytes through the display transform (Pillow)."""
     from PIL import Image
+    tonemap, exposure = check_display(tonemap, exposure)
     a = np.asarray(rgb, dtype=np.float32)
     if a.ndim == 2:
         a = np.repeat(a[..., None], 3, axis=2)
@@ -147,3 +148,35 @@ def png_bytes(rgb, tonemap: str = "srgb", exposure: float = 0.0) -> bytes:
     buf = io.BytesIO()
     Image.fromarray(display8(a[..., :3], tonemap, exposure), "RGB").save(buf, "PNG")
     return buf.getvalue()
+
+
+class Image(np.ndarray):
+    """A linear image that shows itself in Jupyter (`_repr_png_`) through a display transform: `tonemap`
+    and `exposure` (stops) as above. Image(a) is a view of the array a (no copy), and an ndarray in every
+    other way: NumPy functions, `__array__`, the buffer protocol and `__dlpack__` (np.from_dlpack,
+    torch.from_dlpack) all see the same memory."""
+
+    def __new__(cls, a, tonemap: str = "srgb", exposure: float = 0.0):
+        obj = np.asarray(a).view(cls)
+        obj.tonemap, obj.exposure = check_display(tonemap, exposure)
+        return obj
+
+    def __array_finalize__(self, obj):
+        self.tonemap = getattr(obj, "tonemap", "srgb")
+        self.exposure = getattr(obj, "exposure", 0.0)
+
+    def __array_wrap__(self, arr, context=None, return_scalar=False):
+        if arr.ndim == 0:  # a reduction (mean, max, ...): a plain NumPy scalar, not a 0-d Image
+            return arr[()]
+        return super().__array_wrap__(arr, context, return_scalar)
+
+    def png(self) -> bytes:
+        """The image as a PNG file's bytes through its display transform."""
+        return png_bytes(self.view(np.ndarray), self.tonemap, self.exposure)
+
+    def _repr_png_(self):
+        # only what reads as a picture: (H, W) or (H, W, 3|4) numbers; anything else shows as an array
+        shape_ok = self.ndim == 2 or (self.ndim == 3 and self.shape[2] in (3, 4))
+        if not shape_ok or self.size == 0 or self.dtype.kind not in "fiu":
+            return None
+        return self.png()
