@@ -960,3 +960,26 @@ def test_tone_curve_control_changes_the_displayed_frame(browser, viewer):
     assert np.abs(agx - tonemap(img, 0.0, "agx")).max() <= 1
     assert np.abs(agx - plain).mean() > 5  # the curve visibly changes the image
     assert page.js_errors == []
+
+
+def test_cli_view_tonemap_and_exposure_are_the_page_defaults():
+    r = subprocess.run([sys.executable, "-m", "hybridgi", "view", "--no-browser", "--tonemap", "filmic"],
+                       capture_output=True, text=True, env=_env(), timeout=60)
+    assert r.returncode == 2 and "'filmic' is not one of 'srgb', 'reinhard', 'aces', 'agx'" in r.stderr
+    p, url, _ = _start_view("--tonemap", "agx", "--exposure", "1.5")
+    try:
+        base, _, query = url.partition("?")  # the query carries the token where one is required
+
+        async def main():
+            async with aiohttp.ClientSession() as s:
+                ws = Conn(await s.ws_connect(base + "ws" + ("?" + query if query else "")))
+                await ws.pump(lambda c: c.states)
+                assert ws.states[0]["display"]["tonemap"] == "agx" and ws.states[0]["display"]["exposure"] == 1.5
+                await ws.ws.close()
+
+        from concurrent.futures import ThreadPoolExecutor
+        with ThreadPoolExecutor(1) as ex:  # a thread of its own: the module's Playwright loop may be running here
+            ex.submit(run_async, main()).result()
+    finally:
+        rc, _, err = _stop_view(p)
+    assert rc == 0, err
