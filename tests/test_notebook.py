@@ -164,6 +164,18 @@ def test_widget_reports_a_failing_pass():
         ProgressiveRender(np.zeros(3))
 
 
+def test_missing_extra_names_what_to_install():
+    import subprocess
+    import sys
+    code = ("import sys; sys.modules['anywidget'] = None  # as if not installed\n"
+            "try:\n    import hybridgi.notebook\nexcept ImportError as e:\n    print(type(e).__name__, '|', e)")
+    env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    assert r.stdout.startswith("MissingExtraError |") and "pip install 'hybridgi[notebook]'" in r.stdout, r
+    import hybridgi.errors
+    assert issubclass(hybridgi.errors.MissingExtraError, HybridGIError)
+
+
 # ---------------------------------------------------------------- the widget, page side (Chromium)
 @pytest.fixture(scope="module")
 def browser():
@@ -233,7 +245,8 @@ def test_quickstart_notebook_executes(tmp_path):
     nb = nbformat.read(ROOT / "examples" / "quickstart.ipynb", as_version=4)
     env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
     env.pop("MPLBACKEND", None)  # the kernel's inline backend puts the plot in the outputs
-    client = nbclient.NotebookClient(nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}})
+    client = nbclient.NotebookClient(nb, timeout=300, kernel_name="python3",
+                                     resources={"metadata": {"path": str(tmp_path)}})
     client.execute(env=env)  # raises CellExecutionError, naming the cell, on any error
     outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
     assert not [o for o in outputs if o.output_type == "error"]

@@ -17,3 +17,8 @@ class SceneWarning(UserWarning):
 
 class DeviceMemoryError(HybridGIError, MemoryError):
     """The GPU ran out of memory (the message names the allocation and the free memory)."""
+
+
+class MissingExtraError(HybridGIError, ImportError):
+    """An optional dependency (one of the package's extras) is not installed; the message names what to
+    pip install. An ImportError too, so code that probes for optional modules skips it as usual."""

@@ -17,14 +17,14 @@ import threading
 import time
 
 from .codecs.display import check_display, png_bytes
-from .errors import HybridGIError
+from .errors import HybridGIError, MissingExtraError
 from .render import Session
 
 try:
     import anywidget
     import traitlets
 except ImportError as e:  # the optional extra
-    raise HybridGIError("hybridgi.notebook needs anywidget, an optional dependency: pip install "
+    raise MissingExtraError("hybridgi.notebook needs anywidget, an optional dependency: pip install "
                         f"'hybridgi[notebook]' (or pip install anywidget); importing it failed: {e}") from None
 
 PASS_SECONDS = 0.25  # target length of one pass: the image refreshes about this often

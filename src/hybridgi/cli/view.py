@@ -4,7 +4,8 @@ from __future__ import annotations
 import click
 
 from . import common
-from .common import PROG, UserError, _ctrl_c_stops, _LENIENT_HELP, _load, _resolve_device, _volume_scene, display_options
+from .common import (PROG, UserError, _ctrl_c_stops, _LENIENT_HELP, _load, _resolve_device, _volume_scene,
+                     display_options)
 
 
 @click.command("view")
@@ -28,7 +29,8 @@ from .common import PROG, UserError, _ctrl_c_stops, _LENIENT_HELP, _load, _resol
 @click.option("--workers", type=click.IntRange(min=1), default=None, metavar="N",
               help="--cluster: number of workers (default: one per CPU of the cluster).")
 @display_options
-def view_cmd(scene, device, port, host, no_browser, width, height, threads, lenient, cluster, workers, tonemap, exposure):
+def view_cmd(scene, device, port, host, no_browser, width, height, threads, lenient, cluster, workers, tonemap,
+             exposure):
     """Interactive viewer for SCENE in the web browser (default: the Cornell box); docs/viewer.md."""
     try:
         from ..viewer.server import serve
@@ -62,7 +64,8 @@ def view_cmd(scene, device, port, host, no_browser, width, height, threads, leni
         click.echo(f"{PROG}: {farm.size} worker{'s' if farm.size != 1 else ''} ready", err=True)
     try:
         serve(sc, host=host, port=port, device=device, threads=threads, open_browser=not no_browser,
-              echo=click.echo, farm=farm, display={"tonemap": tonemap, "exposure": exposure})  # click.echo flushes: the URL shows at once through pipes too
+              echo=click.echo, farm=farm,  # click.echo flushes: the URL shows at once through pipes too
+              display={"tonemap": tonemap, "exposure": exposure})
     except KeyboardInterrupt:
         click.echo(f"{PROG}: viewer stopped", err=True)
     finally:

@@ -4,9 +4,10 @@
 .hdr: Radiance RGBE, read through imagecodecs.
 .pfm: Portable Float Map, read and written here (the format is a three-line text
 header and raw float32 rows, bottom row first; no library needed).
-.png/.jpg/.jpeg: a display image, not data: exposure and a tone curve (codecs.display:
-srgb = clamp to [0,1], reinhard, aces, agx), the sRGB OETF, 8 bit, via Pillow. `read_image` returns linear float32 (H, W, 3) for all of them
-(8-bit files are decoded with the inverse sRGB curve).
+.png/.jpg/.jpeg: a display image, not data: exposure and a tone curve (codecs.display: srgb =
+clamp to [0,1], reinhard, aces, agx), the sRGB OETF, 8 bit, via Pillow.
+`read_image` returns linear float32 (H, W, 3) for all of them (8-bit files are decoded with the
+inverse sRGB curve).
 """
 from __future__ import annotations
 
