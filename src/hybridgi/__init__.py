@@ -5,12 +5,12 @@
     img = hybridgi.render(scene, spp=64)      # (H, W, 3) float32, linear RGB
     hybridgi.write_image("out.exr", img)
 """
-from .codecs.display import Image
 from .errors import HybridGIError, SceneError, SceneWarning
 from .scene.animation import Animation
 from .scene.graph import (AreaEmitter, BvhSettings, Camera, Component, ConstantLightKernel, DirectionalLightKernel, EnvmapKernel, Integrator, Material, MeshKernel,
                           Node, PointLightKernel, Scene, SpotLightKernel, SunskyKernel, Texture, TexturedParam)
 from .math.transform import look_at
+from .codecs.display import Image
 from .render import Session, SerializedScene, load_scene_arrays, save_scene_arrays
 from .render import render as _render_local
 from .scene.analytic.julia import JuliaKernel

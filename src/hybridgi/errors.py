@@ -15,10 +15,10 @@ class SceneWarning(UserWarning):
     rendering goes on. The message names the file and line like a SceneError's."""
 
 
-class DeviceMemoryError(HybridGIError, MemoryError):
-    """The GPU ran out of memory (the message names the allocation and the free memory)."""
-
-
 class MissingExtraError(HybridGIError, ImportError):
     """An optional dependency (one of the package's extras) is not installed; the message names what to
     pip install. An ImportError too, so code that probes for optional modules skips it as usual."""
+
+
+class DeviceMemoryError(HybridGIError, MemoryError):
+    """The GPU ran out of memory (the message names the allocation and the free memory)."""
