@@ -75,23 +75,38 @@ def check_display(tonemap: str, exposure) -> tuple[str, float]:
     return tonemap, float(exposure)
 
 
+def _mix(x: np.ndarray, m: np.ndarray, out: np.ndarray, tmp: np.ndarray) -> np.ndarray:
+    """out = x @ m for (..., 3) float32 rows and a 3x3 m, as plane operations into given buffers (tmp: one
+    (...) plane): BLAS's batched matmul of 3-vectors is slow, its threads compete with the renderer's, and
+    every temporary of a frame's size costs fresh pages."""
+    for j in range(3):
+        o = out[..., j]
+        np.multiply(x[..., 0], m[0, j], out=o)
+        for i in (1, 2):
+            np.multiply(x[..., i], m[i, j], out=tmp)
+            o += tmp
+    return out
+
+
 def _agx(x: np.ndarray) -> np.ndarray:
-    """x: (..., 3) float32 >= 0, linear sRGB; returns display-linear sRGB in [0, 1] (three.js's AgX)."""
-    c = x @ _AGX_IN
-    np.maximum(c, np.float32(1e-10), out=c)  # log2 of zero or of a negative (out of the Rec.2020 gamut)
-    np.log2(c, out=c)
-    c -= np.float32(_AGX_MIN_EV)
-    c *= np.float32(1.0 / (_AGX_MAX_EV - _AGX_MIN_EV))
-    np.clip(c, 0.0, 1.0, out=c)
-    p = np.full_like(c, np.float32(_AGX_POLY[0]))  # Horner
+    """x: (..., 3) float32 >= 0, linear sRGB, overwritten; returns display-linear sRGB in [0, 1] in x
+    (three.js's AgX, above)."""
+    a, p, tmp = np.empty_like(x), np.empty_like(x), np.empty(x.shape[:-1], np.float32)
+    _mix(x, _AGX_IN, a, tmp)
+    np.maximum(a, np.float32(1e-10), out=a)  # log2 of zero or of a negative (out of the Rec.2020 gamut)
+    np.log2(a, out=a)
+    a -= np.float32(_AGX_MIN_EV)
+    a *= np.float32(1.0 / (_AGX_MAX_EV - _AGX_MIN_EV))
+    np.clip(a, np.float32(0.0), np.float32(1.0), out=a)
+    p.fill(np.float32(_AGX_POLY[0]))  # Horner
     for k in _AGX_POLY[1:]:
-        p *= c
+        p *= a
         p += np.float32(k)
-    c = p @ _AGX_OUT
-    np.maximum(c, np.float32(0.0), out=c)
-    np.power(c, np.float32(2.2), out=c)
-    c = c @ _AGX_TO_SRGB
-    return np.clip(c, 0.0, 1.0, out=c)
+    _mix(p, _AGX_OUT, a, tmp)
+    np.maximum(a, np.float32(0.0), out=a)
+    np.power(a, np.float32(2.2), out=a)
+    _mix(a, _AGX_TO_SRGB, x, tmp)
+    return np.clip(x, np.float32(0.0), np.float32(1.0), out=x)
 
 
 def tone_curve(rgb, tonemap: str = "srgb", exposure: float = 0.0) -> np.ndarray:
