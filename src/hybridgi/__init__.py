@@ -10,6 +10,7 @@ from .scene.animation import Animation
 from .scene.graph import (AreaEmitter, BvhSettings, Camera, Component, ConstantLightKernel, DirectionalLightKernel, EnvmapKernel, Integrator, Material, MeshKernel,
                           Node, PointLightKernel, Scene, SpotLightKernel, SunskyKernel, Texture, TexturedParam)
 from .math.transform import look_at
+from .codecs.display import Image
 from .render import Session, SerializedScene, load_scene_arrays, save_scene_arrays
 from .render import render as _render_local
 from .scene.analytic.julia import JuliaKernel
@@ -53,13 +54,14 @@ def cornell_box() -> Scene:
     return _cb()
 
 
-def write_image(path, rgb, channels=None) -> None:
+def write_image(path, rgb, channels=None, tonemap: str = "srgb", exposure: float = 0.0) -> None:
     """Write linear RGB as float EXR or tone-mapped sRGB PNG/JPEG, by extension; `channels`
-    (name -> (H, W) array) are extra EXR channels."""
+    (name -> (H, W) array) are extra EXR channels. PNG/JPEG go through `exposure` (stops) and the tone
+    curve `tonemap` ("srgb", "reinhard", "aces", "agx"; hybridgi.codecs.display); EXR stays linear."""
     from .codecs.image import write_image as _w
-    _w(path, rgb, channels)
+    _w(path, rgb, channels, tonemap=tonemap, exposure=exposure)
 
 
-__all__ = ["Animation", "AreaEmitter", "BvhSettings", "Camera", "Component", "ConstantLightKernel", "DirectionalLightKernel", "EnvmapKernel", "HybridGIError", "Integrator", "JuliaKernel", "Material",
+__all__ = ["Animation", "AreaEmitter", "BvhSettings", "Camera", "Component", "ConstantLightKernel", "DirectionalLightKernel", "EnvmapKernel", "HybridGIError", "Image", "Integrator", "JuliaKernel", "Material",
            "MandelbulbKernel", "MeshKernel", "Node", "PointLightKernel", "SpotLightKernel", "SunskyKernel", "Texture", "TexturedParam", "Scene", "SceneError", "SceneWarning", "SdfKernel", "SerializedScene", "Session", "cornell_box", "load_dict",
            "load_file", "load_scene_arrays", "look_at", "render", "save_scene_arrays", "write_image"]
