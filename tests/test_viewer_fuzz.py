@@ -39,7 +39,9 @@ FINDINGS = [  # the loopback probe's findings, as messages
 
 @pytest.fixture(scope="module")
 def checker():
-    return fz.Checker(fz.make_engine())
+    c = fz.Checker(fz.make_engine())
+    yield c
+    c.engine = None  # hypothesis keeps the last arguments: let the engine (and its core Renderer) go now
 
 
 @settings(max_examples=2000, deadline=None, database=None, derandomize=True,
