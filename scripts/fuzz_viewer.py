@@ -61,6 +61,7 @@ matrix_entries = st.one_of(st.floats(-2e6, 2e6, allow_nan=False), st.integers(-3
 matrices = st.one_of(
     st.lists(matrix_entries, min_size=16, max_size=16).map(_affine),  # affine, anything in the 3x3 and the origin
     st.lists(matrix_entries, min_size=16, max_size=16),              # anything at all
+    st.lists(st.integers(-2, 2) | st.floats(-1, 1), min_size=16, max_size=16),  # in range, any last row
     st.lists(values, max_size=20),                                   # wrong lengths, wrong types
     st.sampled_from([[-1, 0, 0, 0, 0, 1, 0, 0, 0, 0, -1, 3.9, 0, 0, 0, 1],     # the box's own camera
                      [2, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 3.9, 0, 0, 0, 1],       # scaled (bdpt refuses it)

@@ -70,7 +70,15 @@ def _server_side(srv, known):
 def _shrink_send_buffer(client):
     """Make the server's socket to one client small, so that a client that does not read stalls
     the sender after a few kB instead of after the kernel's several MB (a slow network)."""
-    client.ws._req.transport.get_extra_info("socket").setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 4096)
+    client.transport.get_extra_info("socket").setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 4096)
+
+
+async def _server(engine, **kw):
+    from aiohttp.test_utils import TestClient, TestServer
+    srv = server_mod.ViewerServer(engine, **kw)
+    client = TestClient(TestServer(srv.make_app(), host="127.0.0.1"))
+    await client.start_server()
+    return srv, client
 
 
 async def _orbit_steps(ws: Conn, n: int, dx: float = 0.05):
@@ -89,7 +97,7 @@ def test_a_client_that_never_reads_has_a_bounded_outbox():
     engine = RenderEngine(small_box(), threads=1)
 
     async def main():
-        srv, client = await _client(engine)
+        srv, client = await _server(engine, stall_s=1e9)  # bounded by the policy alone, not by dropping it
         try:
             ws = Conn(await client.ws_connect("/ws"))
             await ws.pump(lambda c: c.frames)
@@ -125,10 +133,7 @@ def test_a_stalled_client_is_dropped_and_the_others_go_on():
     engine = RenderEngine(small_box(), threads=1)
 
     async def main():
-        from aiohttp.test_utils import TestClient, TestServer
-        srv = server_mod.ViewerServer(engine, stall_s=0.5)
-        client = TestClient(TestServer(srv.make_app(), host="127.0.0.1"))
-        await client.start_server()
+        srv, client = await _server(engine, stall_s=0.5)
         try:
             ws = Conn(await client.ws_connect("/ws"))
             await ws.pump(lambda c: c.frames)
