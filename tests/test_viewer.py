@@ -1,6 +1,7 @@
 """The interactive viewer (hybridgi.viewer, `hybridgi view`): message validator, camera rig, tone
 mapping, the aiohttp server without a browser, and the page end to end in headless Chromium
-(Debian's chromium driven by Playwright; skipped with a reason where either is missing).
+(Debian's chromium driven by Playwright; skipped with a reason where either is missing, a failure
+with HYBRIDGI_REQUIRE_BROWSER=1 as scripts/test.sh sets it).
 
 All renders are the Cornell box at 64x48 on one thread, so every test takes about a second.
 """
@@ -107,7 +108,7 @@ BAD = [
     ('{"type":"settings","sampler":"halton"}', "settings.sampler must be one of independent, sobol"),
     ('{"type":"settings","scale":0}', "settings.scale"),
     ('{"type":"settings","max_spp":-1}', "settings.max_spp"),
-    ('{"type":"display","tonemap":"hdr10"}', "display.tonemap must be one of linear, reinhard, aces"),
+    ('{"type":"display","tonemap":"hdr10"}', "display.tonemap must be one of srgb, reinhard, aces, agx"),
     ('{"type":"animate","play":1}', "animate.play must be true or false"),
     ('{"type":"camera","to_world":[1,2,3]}', "list of 16 numbers"),
     ('{"type":"camera","to_world":"eye"}', "list of 16 numbers"),
@@ -195,7 +196,7 @@ def test_camera_rig_keeps_a_mirrored_camera_mirrored():
 
 def test_tonemap_operators():
     x = np.array([[[0.0, 0.5, 1.0], [2.0, 100.0, np.nan], [np.inf, -np.inf, -1.0]]], np.float32)
-    lin = tonemap(x, 0.0, "linear")
+    lin = tonemap(x, 0.0, "srgb")
     ref = np.round(srgb_oetf(np.nan_to_num(np.clip(x, 0, 1), nan=0.0)) * 255)
     assert np.abs(lin.astype(int) - ref).max() <= 1  # the 4096-entry table is within 1 LSB of the curve
     assert lin[0, 1, 2] == 0 and list(lin[0, 2]) == [255, 0, 0]  # NaN and negatives black, +inf white
@@ -203,7 +204,7 @@ def test_tonemap_operators():
         assert list(tonemap(x, 3.0, op)[0, 2]) == [255, 0, 0] and tonemap(x, 3.0, op)[0, 1, 2] == 0
     fine = np.linspace(0, 1, 10001, dtype=np.float32).reshape(1, -1, 1).repeat(3, 2)
     assert np.abs(tonemap(fine).astype(int) - np.round(srgb_oetf(fine) * 255)).max() <= 1
-    assert np.array_equal(tonemap(x * 0.5, 1.0, "linear"), lin)  # +1 stop doubles
+    assert np.array_equal(tonemap(x * 0.5, 1.0, "srgb"), lin)  # +1 stop doubles
     rh = tonemap(x, 0.0, "reinhard")
     assert rh[0, 1, 1] < 255 and rh[0, 1, 0] < rh[0, 1, 1]  # no clipping, monotone
     ac = tonemap(x, 0.0, "aces")
@@ -567,7 +568,7 @@ def test_server_token():
             assert e.value.status == 403
             r = await client.get(f"/?token={token}")
             assert r.status == 200
-            cookie = r.cookies["hybridgi_token"]
+            cookie = r.cookies[f"hybridgi_token_{client.server.port}"]  # per port: cookies ignore ports
             assert cookie.value == token and cookie["httponly"] and cookie["samesite"] == "Strict"
             assert (await client.get("/viewer.js")).status == 200  # the cookie carries it for the assets
             ws = Conn(await client.ws_connect(f"/ws?token={token}"))
@@ -645,7 +646,10 @@ def test_cli_view_errors():
     r = subprocess.run([sys.executable, "-m", "hybridgi", "view", "missing.json", "--no-browser"],
                        capture_output=True, text=True, env=_env(), timeout=60)
     assert r.returncode == 2 and "missing.json" in r.stderr
-    p, url, _ = _start_view()  # loopback: no token
+    r = subprocess.run([sys.executable, "-m", "hybridgi", "view", "--no-browser", "--host", "0.0.0.0", "--no-token"],
+                       capture_output=True, text=True, env=_env(), timeout=60)
+    assert r.returncode == 2 and "--no-token is for the loopback only" in r.stderr and "Traceback" not in r.stderr
+    p, url, _ = _start_view("--no-token")  # loopback, no token asked for: none
     try:
         assert "token" not in url
         port = int(re.search(r":(\d+)/", url).group(1))
@@ -658,14 +662,38 @@ def test_cli_view_errors():
 
 
 # =========================================================================== end to end in Chromium
+REQUIRE_BROWSER = "HYBRIDGI_REQUIRE_BROWSER"  # =1 (scripts/test.sh): a missing browser fails, not skips
+
+
+def require_browser(chromium=CHROMIUM):
+    """Skip (a developer without the browser) or, with HYBRIDGI_REQUIRE_BROWSER=1 (CI, scripts/test.sh,
+    which installs both), fail when Playwright or Debian's chromium is missing."""
+    missing = None
+    try:
+        import playwright.sync_api  # noqa: F401
+    except ImportError:
+        missing = "Playwright for Python is not installed (pip install playwright; no browser download needed)"
+    if missing is None and not os.path.exists(chromium):
+        missing = f"Debian's chromium is not installed at {chromium} (apt-get install chromium)"
+    if missing is not None:
+        if os.environ.get(REQUIRE_BROWSER) == "1":
+            pytest.fail(f"{missing}; {REQUIRE_BROWSER}=1 requires the browser tests to run", pytrace=False)
+        pytest.skip(missing)
+
+
+def test_a_missing_browser_skips_or_fails_as_asked(monkeypatch):
+    monkeypatch.delenv(REQUIRE_BROWSER, raising=False)
+    with pytest.raises(pytest.skip.Exception, match="not installed at /nonexistent/chromium"):
+        require_browser("/nonexistent/chromium")
+    monkeypatch.setenv(REQUIRE_BROWSER, "1")
+    with pytest.raises(pytest.fail.Exception, match="HYBRIDGI_REQUIRE_BROWSER=1 requires"):
+        require_browser("/nonexistent/chromium")
+
+
 @pytest.fixture(scope="module")
 def browser():
-    try:
-        from playwright.sync_api import sync_playwright
-    except ImportError:
-        pytest.skip("Playwright for Python is not installed (pip install playwright; no browser download needed)")
-    if not os.path.exists(CHROMIUM):
-        pytest.skip(f"Debian's chromium is not installed at {CHROMIUM} (apt-get install chromium)")
+    require_browser()
+    from playwright.sync_api import sync_playwright
     with sync_playwright() as p:
         b = p.chromium.launch(executable_path=CHROMIUM, headless=True)
         yield b
@@ -937,3 +965,49 @@ def test_cli_view_stops_on_sigint_even_if_started_with_it_ignored():
     finally:
         if p.poll() is None:
             p.kill()
+
+
+def test_tone_curve_control_changes_the_displayed_frame(browser, viewer):
+    # the page's tone-mapping menu re-encodes the frame through the chosen curve (codecs.display), no restart
+    engine, url = viewer
+    page = open_page(browser, url)
+    assert page.evaluate("Array.from(document.querySelectorAll('#tonemap option')).map(o => o.value)") == \
+        ["srgb", "reinhard", "aces", "agx"]
+    page.select_option("#format", "png")  # lossless frames: the canvas holds the display transform's codes
+    page.wait_for_function("hgViewer.state.display.format === 'png'")
+    plain = restart_at(page, 16)
+    img, spp, display = engine.snapshot()
+    assert spp == 16 and display["tonemap"] == "srgb"
+    epoch, seq = page.evaluate("[hgViewer.lastFrame.epoch, hgViewer.lastFrame.seq]")
+    page.select_option("#tonemap", "agx")
+    page.wait_for_function("hgViewer.state.display.tonemap === 'agx'")
+    wait_frame(page, f"f.seq > {seq}")
+    agx = canvas_pixels(page)
+    assert page.evaluate("hgViewer.lastFrame.epoch") == epoch  # the same film, shown otherwise
+    assert np.abs(plain - tonemap(img, 0.0, "srgb")).max() <= 1
+    assert np.abs(agx - tonemap(img, 0.0, "agx")).max() <= 1
+    assert np.abs(agx - plain).mean() > 5  # the curve visibly changes the image
+    assert page.js_errors == []
+
+
+def test_cli_view_tonemap_and_exposure_are_the_page_defaults():
+    r = subprocess.run([sys.executable, "-m", "hybridgi", "view", "--no-browser", "--tonemap", "filmic"],
+                       capture_output=True, text=True, env=_env(), timeout=60)
+    assert r.returncode == 2 and "'filmic' is not one of 'srgb', 'reinhard', 'aces', 'agx'" in r.stderr
+    p, url, _ = _start_view("--tonemap", "agx", "--exposure", "1.5")
+    try:
+        base, _, query = url.partition("?")  # the query carries the token where one is required
+
+        async def main():
+            async with aiohttp.ClientSession() as s:
+                ws = Conn(await s.ws_connect(base + "ws" + ("?" + query if query else "")))
+                await ws.pump(lambda c: c.states)
+                assert ws.states[0]["display"]["tonemap"] == "agx" and ws.states[0]["display"]["exposure"] == 1.5
+                await ws.ws.close()
+
+        from concurrent.futures import ThreadPoolExecutor
+        with ThreadPoolExecutor(1) as ex:  # a thread of its own: the module's Playwright loop may be running here
+            ex.submit(run_async, main()).result()
+    finally:
+        rc, _, err = _stop_view(p)
+    assert rc == 0, err
