@@ -101,7 +101,7 @@ list(APPEND HG_SOURCES
     cpp/src/bindings/testing_bvh.cpp cpp/src/bindings/testing_lights.cpp cpp/src/bindings/testing_bsdf.cpp
     cpp/src/bindings/testing_media.cpp
     cpp/src/renderer/scene_upload.cpp cpp/src/renderer/light_setup.cpp cpp/src/renderer/bvh_manager.cpp
-    cpp/src/renderer/film.cpp cpp/src/renderer/render.cpp cpp/src/renderer/device_mirror.cpp
+    cpp/src/renderer/film.cpp cpp/src/renderer/render.cpp cpp/src/renderer/device_mirror.cpp cpp/src/renderer/memory_budget.cpp
     cpp/src/render_cpu.cpp)
 set_source_files_properties(cpp/src/render_cpu.cpp cpp/src/render_cuda.cu PROPERTIES
                             COMPILE_DEFINITIONS HG_INTEGRATOR_UNITS=${hg_integrator_units})

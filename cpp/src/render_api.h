@@ -29,8 +29,13 @@ struct CpuArena {
 
 // One pass of spp samples per pixel added into the film (integrator ip.type);
 // false if ip.type is not an integrator (nothing rendered).
+// inject_invalid: the test hook's period (film.h inject_invalid_sample), 0 in renders.
 bool cpu_render_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, u64 seed, u32 sample_offset,
-                     u32 spp, const IntegratorParams& ip, CropWindow crop, CpuArena& arena);
+                     u32 spp, const IntegratorParams& ip, CropWindow crop, CpuArena& arena, u32 inject_invalid);
+// Bytes of the BDPT pipeline buffers a pass of ip on `pixels` pixels allocates (pipeline_layout), on the CPU
+// (with the current thread count) and on the GPU (0 without CUDA).
+u64 cpu_pipeline_bytes(const IntegratorParams& ip, u64 pixels);
+u64 cuda_pipeline_bytes(const IntegratorParams& ip, u64 pixels);
 
 // The arrays of a SceneView as the device copy sees them.
 enum SceneArray : int {
@@ -101,6 +106,8 @@ bool cuda_radix_sort_pairs(u64* keys, u32* values, u64 n, int bits, char* err, i
 bool cuda_exclusive_scan(u32* data, u64 n, u32* total, char* err, int err_len);
 // Renders one pass on the GPU and adds it into the host film.
 bool cuda_render_pass(CudaContext*, const CameraRecord& cam, FilmView host_film, u64 seed, u32 sample_offset,
-                      u32 spp, const IntegratorParams& ip, CropWindow crop, char* err, int err_len);
+                      u32 spp, const IntegratorParams& ip, CropWindow crop, u32 inject_invalid, char* err, int err_len);
+// The device's free memory (cudaMemGetInfo); false where it cannot be read.
+bool cuda_memory_free(CudaContext*, u64* free_bytes);
 
 }  // namespace hg

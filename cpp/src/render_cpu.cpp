@@ -6,8 +6,8 @@
 
 namespace hg {
 bool cpu_render_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, u64 seed, u32 sample_offset,
-                     u32 spp, const IntegratorParams& ip, CropWindow crop, CpuArena& arena) {
-    cpu::PassParams pp{seed, sample_offset, spp, ip, crop};
+                     u32 spp, const IntegratorParams& ip, CropWindow crop, CpuArena& arena, u32 inject_invalid) {
+    cpu::PassParams pp{seed, sample_offset, spp, ip, crop, inject_invalid};
     cpu::PipelineBuffers b{};
     if (ip.type == kIntegratorBdpt) {
         const u64 npix = (u64)film.width * film.height;
@@ -19,5 +19,12 @@ bool cpu_render_pass(const SceneView& scene, const CameraRecord& cam, FilmView f
         b = cpu::pipeline_buffers(arena.data.get(), l, wave, paths, lim.smax, lim.tmax, npix);
     }
     return cpu::render_pass(scene, cam, film, pp, &b) == cpu::kStatusOk;
+}
+
+u64 cpu_pipeline_bytes(const IntegratorParams& ip, u64 pixels) {
+    const BdptLimits lim = bdpt_limits(ip);
+    const u32 wave = cpu::pipeline_wave();
+    const u32 paths = (u32)cpu::paths_in_flight(wave, cpu::kWaveChunk);
+    return cpu::pipeline_layout(wave, paths, lim.smax, lim.tmax, pixels).bytes;
 }
 }  // namespace hg

@@ -95,12 +95,28 @@ bool cuda_upload_scene(CudaContext* c, const SceneView& h, const SceneSizes& z, 
     return cuda_attach_cwbvh(c, z.cwbvh, wide_changed, c->bvh_on_device ? c->bvh.num_blocks : z.bvh_blocks, err, len);
 }
 
+u64 cuda_pipeline_bytes(const IntegratorParams& ip, u64 pixels) {
+    const BdptLimits lim = bdpt_limits(ip);
+    const u32 wave = cuda::pipeline_wave();
+    const u32 paths = (u32)cuda::paths_in_flight(wave, cuda::kWaveChunk);
+    return cuda::pipeline_layout(wave, paths, lim.smax, lim.tmax, pixels).bytes;
+}
+
+bool cuda_memory_free(CudaContext*, u64* free_bytes) {
+    size_t f = 0, t = 0;
+    if (cudaMemGetInfo(&f, &t) != cudaSuccess) { cudaGetLastError(); return false; }
+    *free_bytes = f;
+    return true;
+}
+
 bool cuda_render_pass(CudaContext* c, const CameraRecord& cam, FilmView hf, u64 seed, u32 sample_offset, u32 spp,
-                      const IntegratorParams& ip, CropWindow crop, char* err, int len) {
+                      const IntegratorParams& ip, CropWindow crop, u32 inject_invalid, char* err, int len) {
     const size_t np = (size_t)hf.width * hf.height;
     if (!c->film_sum.ensure("film sums", 3 * np * sizeof(ExactSum), err, len) ||
         !c->film_sumsq.ensure("film squared sums", 3 * np * sizeof(double), err, len) ||
         !c->film_rays.ensure("film ray counts", np * sizeof(u32), err, len) ||
+        !c->film_invalid.ensure("film invalid-sample counts", np * sizeof(u32), err, len) ||
+        !check_call(cudaMemset(c->film_invalid.ptr, 0, np * sizeof(u32)), "cudaMemset(film invalid-sample counts)", err, len) ||
         !check_call(cudaMemset(c->film_sum.ptr, 0, 3 * np * sizeof(ExactSum)), "cudaMemset(film sums)", err, len) ||
         !check_call(cudaMemset(c->film_sumsq.ptr, 0, 3 * np * sizeof(double)), "cudaMemset(film squared sums)", err, len) ||
         !check_call(cudaMemset(c->film_rays.ptr, 0, np * sizeof(u32)), "cudaMemset(film ray counts)", err, len))
@@ -112,8 +128,9 @@ bool cuda_render_pass(CudaContext* c, const CameraRecord& cam, FilmView hf, u64 
                        !check_call(cudaMemset(c->film_prim.ptr, 0, np * sizeof(i32)), "cudaMemset(AOV primitive ids)", err, len)))
         return false;
     FilmView df{(ExactSum*)c->film_sum.ptr, (double*)c->film_sumsq.ptr, (u32*)c->film_rays.ptr, hf.width, hf.height,
-                hf.aov ? (double*)c->film_aov.ptr : nullptr, hf.prim_id ? (i32*)c->film_prim.ptr : nullptr};
-    cuda::PassParams pp{seed, sample_offset, spp, ip, crop};
+                hf.aov ? (double*)c->film_aov.ptr : nullptr, hf.prim_id ? (i32*)c->film_prim.ptr : nullptr,
+                (u32*)c->film_invalid.ptr};
+    cuda::PassParams pp{seed, sample_offset, spp, ip, crop, inject_invalid};
     cuda::PipelineBuffers b{};
     if (ip.type == kIntegratorBdpt) {
         const BdptLimits lim = bdpt_limits(ip);
@@ -128,7 +145,9 @@ bool cuda_render_pass(CudaContext* c, const CameraRecord& cam, FilmView hf, u64 
     std::vector<double> s2(3 * np);
     if (!check_call(cudaMemcpy(s.data(), df.sum, 3 * np * sizeof(ExactSum), cudaMemcpyDeviceToHost), "cudaMemcpy(film sums to the host)", err, len) ||
         !check_call(cudaMemcpy(s2.data(), df.sumsq, 3 * np * sizeof(double), cudaMemcpyDeviceToHost), "cudaMemcpy(film squared sums to the host)", err, len) ||
-        !check_call(cudaMemcpy(hf.rays, df.rays, np * sizeof(u32), cudaMemcpyDeviceToHost), "cudaMemcpy(film ray counts to the host)", err, len))
+        !check_call(cudaMemcpy(hf.rays, df.rays, np * sizeof(u32), cudaMemcpyDeviceToHost), "cudaMemcpy(film ray counts to the host)", err, len) ||
+        !check_call(cudaMemcpy(hf.invalid, df.invalid, np * sizeof(u32), cudaMemcpyDeviceToHost),
+                    "cudaMemcpy(film invalid-sample counts to the host)", err, len))
         return false;
     for (size_t i = 0; i < 3 * np; ++i) { exact_add(hf.sum[i], s[i]); hf.sumsq[i] += s2[i]; }
     if (hf.aov) {

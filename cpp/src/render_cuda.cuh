@@ -78,7 +78,7 @@ struct DeviceBuffer {
 // The device copies of a scene, the device BVH and the render buffers of one Renderer.
 struct CudaContext {
     DeviceBuffer arr[kSceneArrayCount];
-    DeviceBuffer film_sum, film_sumsq, film_rays, film_aov, film_prim;
+    DeviceBuffer film_sum, film_sumsq, film_rays, film_invalid, film_aov, film_prim;
     DeviceBuffer arena;  // BDPT pipeline buffers (grown on demand, reused across passes)
     SceneView view{};
     PlocWorkspace<cuda::Backend> ploc;  // the GPU builder's scratch, reused by every rebuild (cuda_build_bvh)

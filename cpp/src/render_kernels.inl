@@ -28,6 +28,7 @@ struct PassParams {
     u32 spp;
     IntegratorParams integ;
     CropWindow crop;  // the pixels rendered (megakernels; BDPT renders the whole film)
+    u32 inject_invalid;  // test hook: period of injected invalid samples (film.h inject_invalid_sample), 0 = off
 };
 
 // ------------------------------------------------------------------ megakernel
@@ -44,17 +45,20 @@ inline status_t megakernel_pass(const SceneView& scene, const CameraRecord& cam,
         ExactSum acc[3] = {{0, 0}, {0, 0}, {0, 0}};
         double acc2[3] = {0, 0, 0};
         double aov[kAovChannels] = {0, 0, 0, 0, 0, 0, 0};
-        u32 rays = 0;
+        u32 rays = 0, bad = 0;
         for (u32 s = 0; s < pp.spp; ++s) {
             Sampler rng = make_sampler(pp.integ.sampler, pp.seed, idx, pp.sample_offset + s);
             float fw;  // the reconstruction filter by importance sampling (camera/filter.h), with its weight
             const Vec2f uf = rng.next_2d();
             Vec2f f = filter_sample(cam, x, y, uf.x, uf.y, &fw);
             Ray r = camera_ray(cam, f.x / film.width, f.y / film.height);
-            AovSample a;
+            AovSample a{};  // (read only with AOVs on, where the integrator writes it)
             Vec3f L = I::radiance(scene, r, rng, pp.integ, &rays, film.aov ? &a : nullptr) * fw;
-            // A non-finite sample would poison the running sum forever; drop it.
-            if (!is_finite(L)) L = vec3(0.f);
+            L = inject_invalid_sample(L, idx, pp.sample_offset + s, pp.inject_invalid);
+            // An invalid sample (NaN, Inf, a negative channel; film.h valid_sample) is counted and dropped whole:
+            // the sums, the squared sums and the AOVs all leave it out (a dropped sample adds exactly 0).
+            const bool aov_ok = !film.aov || (finite_value(a.depth) && is_finite(a.normal) && is_finite(a.albedo));
+            if (!valid_sample(L) || !aov_ok) { ++bad; continue; }
             exact_add(acc[0], exact_from_double(L.x));
             exact_add(acc[1], exact_from_double(L.y));
             exact_add(acc[2], exact_from_double(L.z));
@@ -66,6 +70,7 @@ inline status_t megakernel_pass(const SceneView& scene, const CameraRecord& cam,
         }
         for (int c = 0; c < 3; ++c) { exact_add(film.sum[3 * idx + c], acc[c]); film.sumsq[3 * idx + c] += acc2[c]; }
         film.rays[idx] = rays;
+        film.invalid[idx] = bad;  // per work item: no contention; the host sums them (Renderer::render_pass)
         if (film.aov)
             for (u32 c = 0; c < kAovChannels; ++c) film.aov[kAovChannels * idx + c] += aov[c];
         if (film.prim_id) {  // what the pixel centre sees (not averaged): a triangle, or kShapePrimBit | shape
@@ -116,12 +121,13 @@ struct PipelineBuffers {
     u32* shadow_queue;       // slot ids of the shadow rays to test
     double *main, *splat;    // 3 per (iteration of the batch, pixel): camera-path values and light-path splats
     u32* cell_rays;          // per (iteration of the batch, pixel): rays traced (statistics)
+    u32* cell_invalid;       // per (iteration of the batch, pixel): the camera path dropped a contribution
     u32 batch;               // iterations per batch (capacity of main, splat, cell_rays)
     ScanScratch scan;
 };
 
 struct PipelineLayout {
-    size_t off[19];
+    size_t off[20];
     size_t bytes;
 };
 
@@ -143,10 +149,10 @@ inline PipelineLayout pipeline_layout(u32 wave, u32 paths, i32 smax, i32 tmax, u
         (P * slots + 1) * sizeof(u32), (P * slots + 1) * sizeof(u32), P * sizeof(Hit),
         P * slots * sizeof(ShadowItem), P * slots * sizeof(u32),
         3 * cells * sizeof(double), 3 * cells * sizeof(double),
-        cells * sizeof(u32), exclusive_scan_scratch_bytes(P * slots) + 16, 0};
+        cells * sizeof(u32), cells * sizeof(u32), exclusive_scan_scratch_bytes(P * slots) + 16, 0};
     PipelineLayout l{};
     size_t o = 0;
-    for (int i = 0; i < 19; ++i) { l.off[i] = o; o += align_up(sizes[i]); }
+    for (int i = 0; i < 20; ++i) { l.off[i] = o; o += align_up(sizes[i]); }
     l.bytes = o;
     return l;
 }
@@ -183,8 +189,9 @@ inline PipelineBuffers pipeline_buffers(unsigned char* base, const PipelineLayou
     b.main = (double*)(base + l.off[14]);
     b.splat = (double*)(base + l.off[15]);
     b.cell_rays = (u32*)(base + l.off[16]);
-    b.scan.ptr = base + l.off[17];
-    b.scan.bytes = l.off[18] - l.off[17];
+    b.cell_invalid = (u32*)(base + l.off[17]);
+    b.scan.ptr = base + l.off[18];
+    b.scan.bytes = l.off[19] - l.off[18];
     return b;
 }
 
@@ -197,8 +204,11 @@ HG_HD HG_INLINE float strategy_weight(const IntegratorParams& p, i32 s, i32 t, f
     return mis;
 }
 
-HG_HD HG_INLINE void add_if_finite(Vec3f* L, Vec3f v) {
-    if (is_finite(v)) *L += v;
+// A contribution to a camera path's value: added if valid (film.h valid_sample), else counted on the path,
+// whose whole sample the film then drops (bdpt_pass).
+HG_HD HG_INLINE void add_if_valid(EyeState* st, Vec3f v) {
+    if (valid_sample(v)) st->L += v;
+    else ++st->invalid;
 }
 
 // Compaction (Laine et al. 2013): out[k] = src[i] (or i) for the i with flag[i], in order.
@@ -252,8 +262,8 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
             if (!shadow_transmittance(scene, it.ray, it.medium, it.hero, rng, tw, &rays)) return;
             // the strategy's one-sample spectral MIS estimate over RGB: f / p_hero / average(r_y r_z r_l)
             const Vec3f v = spectral ? it.value * tw.beta / average(it.r * tw.r_l) : it.value * tw.beta;
-            if (!is_finite(v) || is_black(v)) return;
-            it.value = v;
+            if (is_black(v)) return;
+            it.value = v;  // (an invalid value is counted and dropped where it is added)
             it.state = 2;
         });
     };
@@ -302,6 +312,7 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
         EyeState& st = B.estate[i];
         st.rng = make_sampler(pp.integ.sampler, pp.seed, pix, sample0 + g / npix);
         st.rays = 0;
+        st.invalid = 0;
         st.medium = scene.camera_medium;
         st.hero = scene.media.count ? bdpt_hero(pp.seed, pix, sample0 + g / npix) : 0u;
         bdpt_eye_start(cam, (u32)(pix % cam.width), (u32)(pix / cam.width), B.Z + (u64)i * B.tmax, &st);
@@ -338,8 +349,9 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
                 const ShadowItem& it = shadows[j * S + k];
                 if (it.state == 0) continue;
                 ++st.rays;
-                if (it.state == 2 && is_finite(it.value))
-                    filter_splat(cam, it.film_x, it.film_y, [&](u32 pixel, float fw) {
+                if (it.state != 2) continue;
+                if (!valid_sample(it.value)) { ++st.invalid; continue; }  // dropped, and with it this path's sample
+                filter_splat(cam, it.film_x, it.film_y, [&](u32 pixel, float fw) {
                         const u64 cell = (u64)it.cell0 + pixel;
                         for (int c = 0; c < 3; ++c) atomic_add(&B.splat[3 * cell + c], (double)(it.value[c] * fw));
                     });
@@ -368,7 +380,7 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
             float mis;
             Vec3f c = bdpt_connect_s0(scene, Z, t, lim, &mis);
             float w = strategy_weight(ip, 0, t, mis);
-            if (w > 0.f) add_if_finite(&st.L, c * w);
+            if (w > 0.f) add_if_valid(&st, c * w);
         }));
         // ---- view stage 3: connect the vertex to every light-path prefix
         HG_TRY(ex.for_each((u64)n * S, [=] HG_HD(u64 slot) {
@@ -407,7 +419,7 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
                 const ShadowItem& it = shadows[q * S + k];
                 if (it.state == 0) continue;
                 ++st.rays;
-                if (it.state == 2) add_if_finite(&st.L, it.value);
+                if (it.state == 2) add_if_valid(&st, it.value);
             }
         }));
         // ---- view stage 7: loop over the eye subpaths that go on
@@ -420,6 +432,7 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
         Vec3f L = B.estate[i].L;
         B.main[3 * g] = L.x; B.main[3 * g + 1] = L.y; B.main[3 * g + 2] = L.z;
         B.cell_rays[g] = B.estate[i].rays + B.lstate[i].rays;
+        B.cell_invalid[g] = B.estate[i].invalid;
     });
 }
 
@@ -432,7 +445,7 @@ inline status_t bdpt_pass(const SceneView& scene, const CameraRecord& cam, FilmV
     const u64 npix = (u64)film.width * film.height;
     const PipelineBuffers B = b;
     HG_TRY(parallel_for(3 * npix * b.batch, [=] HG_HD(u64 i) { B.splat[i] = 0.0; }, 1024));
-    HG_TRY(parallel_for(npix, [=] HG_HD(u64 i) { film.rays[i] = 0; }, 1024));
+    HG_TRY(parallel_for(npix, [=] HG_HD(u64 i) { film.rays[i] = 0; film.invalid[i] = 0; }, 1024));
     for (u32 it0 = 0; it0 < pp.spp; it0 += b.batch) {
         const u32 nb = hg_min(b.batch, pp.spp - it0);  // iterations in this batch
         const u64 cells = npix * nb;                   // work indices g = iteration * npix + pixel
@@ -444,16 +457,23 @@ inline status_t bdpt_pass(const SceneView& scene, const CameraRecord& cam, FilmV
             }));
         }
         // ---- each iteration's sample per pixel: its camera path plus the splats
-        // it received, added in iteration order (deterministic)
+        // it received, added in iteration order (deterministic). A sample whose camera path dropped an
+        // invalid contribution, or whose value is invalid (film.h valid_sample), is counted and adds nothing.
+        const u32 inject = pp.inject_invalid;
         HG_TRY(parallel_for(npix, [=] HG_HD(u64 pix) {
             for (u32 k = 0; k < nb; ++k) {
                 const u64 g = k * npix + pix;
                 film.rays[pix] += B.cell_rays[g];
+                double d[3];
                 for (int c = 0; c < 3; ++c) {
-                    double v = B.main[3 * g + c] + B.splat[3 * g + c];
-                    exact_add(film.sum[3 * pix + c], exact_from_double(v));
-                    film.sumsq[3 * pix + c] += v * v;
+                    d[c] = B.main[3 * g + c] + B.splat[3 * g + c];
                     B.splat[3 * g + c] = 0.0;
+                }
+                const Vec3f v = inject_invalid_sample(vec3((float)d[0], (float)d[1], (float)d[2]), pix, sample0 + k, inject);
+                if (B.cell_invalid[g] || !valid_sample(v)) { ++film.invalid[pix]; continue; }
+                for (int c = 0; c < 3; ++c) {
+                    exact_add(film.sum[3 * pix + c], exact_from_double(d[c]));
+                    film.sumsq[3 * pix + c] += d[c] * d[c];
                 }
             }
         }, 256));

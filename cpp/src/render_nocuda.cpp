@@ -38,7 +38,10 @@ bool cuda_collapse(const std::vector<BvhNode>&, const std::vector<u32>&, const V
 bool cuda_radix_sort_pairs(u32*, u32*, u64, int, char* err, int len) { snprintf(err, len, "hybridgi was built without CUDA"); return false; }
 bool cuda_radix_sort_pairs(u64*, u32*, u64, int, char* err, int len) { snprintf(err, len, "hybridgi was built without CUDA"); return false; }
 bool cuda_exclusive_scan(u32*, u64, u32*, char* err, int len) { snprintf(err, len, "hybridgi was built without CUDA"); return false; }
-bool cuda_render_pass(CudaContext*, const CameraRecord&, FilmView, u64, u32, u32, const IntegratorParams&, CropWindow, char* err, int len) {
+bool cuda_render_pass(CudaContext*, const CameraRecord&, FilmView, u64, u32, u32, const IntegratorParams&, CropWindow, u32, char* err,
+                      int len) {
     snprintf(err, len, "hybridgi was built without CUDA"); return false;
 }
+u64 cuda_pipeline_bytes(const IntegratorParams&, u64) { return 0; }
+bool cuda_memory_free(CudaContext*, u64*) { return false; }
 }  // namespace hg

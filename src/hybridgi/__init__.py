@@ -5,7 +5,7 @@
     img = hybridgi.render(scene, spp=64)      # (H, W, 3) float32, linear RGB
     hybridgi.write_image("out.exr", img)
 """
-from .errors import HybridGIError, SceneError, SceneWarning
+from .errors import HybridGIError, MemoryLimitError, SceneError, SceneWarning
 from .scene.animation import Animation
 from .scene.graph import (AreaEmitter, BvhSettings, Camera, Component, ConstantLightKernel, DirectionalLightKernel, EnvmapKernel, Integrator, Material, MeshKernel,
                           Node, PointLightKernel, Scene, SpotLightKernel, SunskyKernel, Texture, TexturedParam)
@@ -61,5 +61,5 @@ def write_image(path, rgb, channels=None) -> None:
 
 
 __all__ = ["Animation", "AreaEmitter", "BvhSettings", "Camera", "Component", "ConstantLightKernel", "DirectionalLightKernel", "EnvmapKernel", "HybridGIError", "Integrator", "JuliaKernel", "Material",
-           "MandelbulbKernel", "MeshKernel", "Node", "PointLightKernel", "SpotLightKernel", "SunskyKernel", "Texture", "TexturedParam", "Scene", "SceneError", "SceneWarning", "SdfKernel", "SerializedScene", "Session", "cornell_box", "load_dict",
+           "MandelbulbKernel", "MemoryLimitError", "MeshKernel", "Node", "PointLightKernel", "SpotLightKernel", "SunskyKernel", "Texture", "TexturedParam", "Scene", "SceneError", "SceneWarning", "SdfKernel", "SerializedScene", "Session", "cornell_box", "load_dict",
            "load_file", "load_scene_arrays", "look_at", "render", "save_scene_arrays", "write_image"]

@@ -17,3 +17,9 @@ class SceneWarning(UserWarning):
 
 class DeviceMemoryError(HybridGIError, MemoryError):
     """The GPU ran out of memory (the message names the allocation and the free memory)."""
+
+
+class MemoryLimitError(HybridGIError, MemoryError):
+    """A render would pass the memory limit (Session(max_memory=), --max-memory) or the free memory of the
+    host or the GPU; refused before allocating. The message gives what it needs, the limit or what is free,
+    and the largest part (docs/reliability.md, "Memory limits")."""

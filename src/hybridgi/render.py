@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import DeviceMemoryError, HybridGIError, SceneError
+from .errors import DeviceMemoryError, HybridGIError, MemoryLimitError, SceneError
 from .film import FilmSums
 from .scene.graph import BVH_BUILDERS, BVH_UPDATES, LIGHT_SELECTIONS, Camera, Integrator, Scene
 from .scene.integrators import integrator_type
@@ -109,6 +109,34 @@ def _device_error(e: Exception) -> HybridGIError:
     return HybridGIError(msg)
 
 
+_SIZE_UNITS = {"": 1, "B": 1, "K": 1 << 10, "KB": 1 << 10, "KIB": 1 << 10, "M": 1 << 20, "MB": 1 << 20,
+               "MIB": 1 << 20, "G": 1 << 30, "GB": 1 << 30, "GIB": 1 << 30, "T": 1 << 40, "TB": 1 << 40, "TIB": 1 << 40}
+
+
+def parse_memory_size(value, name: str = "max_memory") -> int | None:
+    """Bytes from an int or a size such as '512M', '8G', '1.5GiB' (binary units: K = 1024); None = no limit."""
+    if value is None:
+        return None
+    if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
+        n = int(value)
+    elif isinstance(value, str):
+        import re
+        m = re.fullmatch(r"\s*([0-9]+(?:\.[0-9]*)?)\s*([A-Za-z]*)\s*", value)
+        unit = m.group(2).upper() if m else None
+        if m is None or unit not in _SIZE_UNITS:
+            raise SceneError(f"{name} must be a size such as 512M, 8G or 1.5GiB (or bytes), got {value!r}")
+        n = int(float(m.group(1)) * _SIZE_UNITS[unit])
+    else:
+        raise SceneError(f"{name} must be a size such as 512M, 8G or 1.5GiB (or bytes), got {value!r}")
+    if n < 1 or n >= 1 << 62:
+        raise SceneError(f"{name} must be at least 1 byte and below 4 EiB, got {value!r}")
+    return n
+
+
+def _memory_error(e: MemoryError) -> MemoryLimitError:
+    return MemoryLimitError(f"memory: {e}")
+
+
 def _check_int(name, v, lo, hi=None):
     if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo or (hi is not None and v > hi):
         rng = f">= {lo}" if hi is None else f"in {lo}..{hi}"
@@ -151,13 +179,16 @@ class Session:
     the kernels' traversal: "wide" (the 8-wide BVH; the CPU's AVX traversal) or
     "cwbvh" (compressed wide nodes, Ylitie et al. 2017, made for GPUs; runs on the
     CPU too); None = "wide" on the CPU, on CUDA the environment variable
-    HYBRIDGI_GPU_TRAVERSAL if set, else GPU_TRAVERSAL_DEFAULT (docs/bvh.md).
+    HYBRIDGI_GPU_TRAVERSAL if set, else GPU_TRAVERSAL_DEFAULT (docs/bvh.md). `max_memory` (bytes, or a
+    size such as "8G") caps what the renderer may hold on the host and on the GPU: a scene, film or pass
+    that would need more, or more than is free, raises MemoryLimitError before allocating
+    (docs/reliability.md, "Memory limits").
     """
 
     def __init__(self, scene: Scene | SerializedScene, seed: int = 0, threads: int | None = None,
                  device: str = "cpu", max_depth: int | None = None, light_selection: str | None = None,
                  bvh_builder: str | None = None, bvh_update: str | None = None,
-                 bvh_traversal: str | None = None):
+                 bvh_traversal: str | None = None, max_memory: int | str | None = None):
         # Names from the extension module itself: import-linter cannot see _core (C++), and reads
         # `from . import _core` as an import of the hybridgi facade, which imports every layer.
         from ._core import Renderer, cuda_available, cuda_device_count, record_layouts
@@ -197,7 +228,9 @@ class Session:
         self._strategy = None  # test hook: (s, t) renders that BDPT strategy alone, unweighted
         self._aov_type = None
         self.bvh_traversal = _resolve_traversal(bvh_traversal, device)
+        self.max_memory = parse_memory_size(max_memory)
         self._core = Renderer()
+        self._core.set_memory_limit(self.max_memory or 0)
         # The GPU builds the BVH itself when the builder is PLOC (its kernels run there).
         self._core.set_bvh_options(self.bvh_builder, bvh.update, bvh.refit_limit,
                                    "cuda" if device == "cuda" and self.bvh_builder == "ploc" else "cpu")
@@ -210,6 +243,7 @@ class Session:
         self.stats: dict = {}
         self._time = 0.0
         self._rays = 0
+        self._invalid = 0
         self._upload()
 
     # ------------------------------------------------------------------ sync
@@ -227,6 +261,8 @@ class Session:
             self._core.set_dirty(self._dirty_info(a))
             try:
                 st = self._set_scene(a)
+            except MemoryError as e:  # the core's memory budget (before the BVH build)
+                raise _memory_error(e) from None
             except ValueError as e:  # the core's validation of the arrays
                 raise SceneError(f"scene '{self.scene.name}': {e}") from None
             except RuntimeError as e:  # a device failure while building the BVH on the GPU
@@ -294,9 +330,12 @@ class Session:
         key = (to_world.tobytes(), cam.fov, cam.fov_axis, cam.width, cam.height, filt)
         if key != self._cam_key:
             tx, ty = camera_tangents(cam)
-            self._core.set_camera(to_world, tx, ty, cam.width, cam.height, *filt)
+            try:
+                self._core.set_camera(to_world, tx, ty, cam.width, cam.height, *filt)
+            except MemoryError as e:  # the film would pass the memory budget: refused before allocating
+                raise _memory_error(e) from None
             self._cam_key = key
-            self._time, self._rays = 0.0, 0
+            self._time, self._rays, self._invalid = 0.0, 0, 0
 
     def set_time(self, t: float) -> None:
         """Advance an animated scene to time t (seconds): the next pass refits or rebuilds
@@ -308,7 +347,7 @@ class Session:
     def reset(self) -> None:
         """Restart accumulation (keeps the scene)."""
         self._core.reset()
-        self._time, self._rays = 0.0, 0
+        self._time, self._rays, self._invalid = 0.0, 0, 0
 
     # ------------------------------------------------------------------ render
     def render_pass(self, spp: int = 1, sample_offset: int | None = None, crop=None) -> dict:
@@ -345,11 +384,14 @@ class Session:
                 eye_length=integ.eye_length, mis=integ.mis, strategy=self._strategy, aovs=integ.type == "raycast",
                 sampler=integ.sampler, step=integ.step, sample_offset=sample_offset,
                 crop=None if crop is None else list(crop)))
+        except MemoryError as e:  # the pass's buffers would pass the memory budget
+            raise _memory_error(e) from None
         except (RuntimeError, ValueError) as e:
             raise _device_error(e) from None
         self._aov_type = integ.type
         self._time += st["time_s"]
         self._rays += st["rays"]
+        self._invalid += st["invalid_samples"]
         cam = self.scene.camera
         total = self._core.spp
         self.stats.update({
@@ -357,11 +399,19 @@ class Session:
             "samples_per_s": cam.width * cam.height * total / self._time if self._time > 0 else 0.0,
             "mrays_per_s": self._rays / self._time / 1e6 if self._time > 0 else 0.0,
             "rays": self._rays, "device": self.device,
+            # samples dropped as NaN, infinite or negative (docs/integrators.md, "Invalid samples"): this pass's
+            # and all since the film (re)started
+            "invalid_samples_pass": st["invalid_samples"], "invalid_samples": self._invalid,
             "bvh_traversal": st["traversal"],  # what the pass used (a failed conversion falls back to "wide")
         })
         if st["traversal_note"]:
             self.stats["traversal_note"] = st["traversal_note"]
         return dict(self.stats)
+
+    def memory(self) -> dict:
+        """The renderer's memory estimate (docs/reliability.md, "Memory limits"): host and device parts
+        (bytes by name), their totals, the limit (0 = none) and the host memory available now."""
+        return self._core.memory()
 
     @property
     def spp(self) -> int:

@@ -30,7 +30,9 @@ void bind_renderer(nb::module_& m) {
         .def_prop_ro("spp", &Renderer::spp)
         .def("intersect", &Renderer::intersect)
         .def("set_traversal", &Renderer::set_traversal, "traversal"_a, "device"_a = "cpu")
-        .def("occluded", &Renderer::occluded);
+        .def("occluded", &Renderer::occluded)
+        .def("set_memory_limit", &Renderer::set_memory_limit, "bytes"_a)
+        .def("memory", &Renderer::memory);
 }
 
 void bind_testing_bvh(nb::module_& t);
@@ -45,6 +47,16 @@ void bind_testing(nb::module_& m) {
     bind_testing_lights(t);
     bind_testing_bsdf(t);
     bind_testing_media(t);
+    t.def("inject_invalid", [](Renderer& r, u32 period) { r.set_inject_invalid(period); }, "renderer"_a, "period"_a,
+          "every period-th sample of later passes becomes NaN, Inf or negative (0: off): the invalid-sample counter's "
+          "negative control");
+    t.def("set_available_memory", [](Renderer& r, long long bytes) { r.set_available_memory(bytes); }, "renderer"_a,
+          "bytes"_a, "the free host memory this renderer's memory budget sees (-1: MemAvailable again)");
+    t.def("host_memory_available", []() -> nb::object {
+        const HostMemory m = host_memory_available();
+        if (!m.known) return nb::none();
+        return nb::make_tuple(m.bytes, std::string(m.source));
+    }, "what the memory budget reads as free host memory: (bytes, source) or None");
 }
 
 }  // namespace hg::bind
@@ -56,6 +68,7 @@ NB_MODULE(_core, m) {
     m.def("cuda_available", &cuda_available, "True if this build contains the CUDA backend");
     m.def("cuda_device_count", []() { char err[256] = {0}; int n = cuda_device_count(err, sizeof err); return nb::make_tuple(n, std::string(err)); });
     m.def("default_threads", []() { return omp_get_max_threads(); });
+    nb::exception<MemoryLimitError>(m, "MemoryLimitError", PyExc_MemoryError);
     bind_records(m);
     bind_renderer(m);
     bind_testing(m);

@@ -13,6 +13,10 @@ void Renderer::set_camera(In<double> to_world, float tan_half_x, float tan_half_
     const u32 kind = option_value(kFilterOptions, filter, "filter");
     require(std::isfinite(radius) && radius > 0.f && radius <= 16.f, "filter radius must be in (0, 16] pixels");
     require(kind != kFilterGaussian || (std::isfinite(stddev) && stddev > 0.f), "gaussian filter stddev must be positive");
+    // Memory: the film's sums, counts and readouts, checked before anything is allocated (memory_budget.cpp).
+    const u64 np = (u64)width * height;
+    reserve_memory(false, "a " + std::to_string(width) + "x" + std::to_string(height) + " film",
+                   {{"film", mem_mul(np, kFilmBytesPerPixel)}, {"image readout", mem_mul(np, kReadoutBytesPerPixel)}, {"AOVs", 0}});
     for (int i = 0; i < 16; ++i) cam_.to_world[i] = (float)to_world.data()[i];
     cam_.tan_half_x = tan_half_x; cam_.tan_half_y = tan_half_y;
     cam_.width = width; cam_.height = height;
@@ -32,7 +36,7 @@ void Renderer::set_camera(In<double> to_world, float tan_half_x, float tan_half_
 
 void Renderer::reset() {
     size_t np = (size_t)cam_.width * cam_.height;
-    sum_.assign(3 * np, ExactSum{0, 0}); sumsq_.assign(3 * np, 0.0); rays_.assign(np, 0); count_.assign(np, 0);
+    sum_.assign(3 * np, ExactSum{0, 0}); sumsq_.assign(3 * np, 0.0); rays_.assign(np, 0); count_.assign(np, 0); invalid_.assign(np, 0);
     spp_ = 0;
     aov_.clear(); prim_.clear(); aov_spp_ = 0;
 }

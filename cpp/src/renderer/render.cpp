@@ -76,6 +76,7 @@ nb::dict Renderer::render_pass(nb::dict settings) {
         require(ip.type != kIntegratorBdpt, "bdpt renders the whole film (its light paths reach any pixel): no crop");
         crop = CropWindow{c[0], c[1], c[2], c[3]};
         std::fill(rays_.begin(), rays_.end(), 0u);  // the last pass's counts, for its window only
+        std::fill(invalid_.begin(), invalid_.end(), 0u);
     }
     // Memory: the sample index of a pass's last sample must not wrap (the sampler keys streams by it).
     require((u64)sample_offset + spp <= 0xffffffffull, "sample_offset + spp must stay below 2^32");
@@ -83,26 +84,50 @@ nb::dict Renderer::render_pass(nb::dict settings) {
         // Memory: only the raycast integrator writes the AOV sample the megakernel sums (Python asks for AOVs
         // exactly when it renders with raycast).
         require(ip.type == kIntegratorRaycast, "AOVs come from the raycast integrator");
-        if (aov_.size() != kAovChannels * np) { aov_.assign(kAovChannels * np, 0.0); prim_.assign(np, -1); }
+        if (aov_.size() != kAovChannels * np) {
+            reserve_memory(false, "the AOVs of a " + std::to_string(cam_.width) + "x" + std::to_string(cam_.height) + " film",
+                           {{"AOVs", mem_mul(np, kAovBytesPerPixel)}});
+            aov_.assign(kAovChannels * np, 0.0); prim_.assign(np, -1);
+        }
     }
     FilmView film{sum_.data(), sumsq_.data(), rays_.data(), cam_.width, cam_.height,
-                  aovs ? aov_.data() : nullptr, aovs ? prim_.data() : nullptr};
+                  aovs ? aov_.data() : nullptr, aovs ? prim_.data() : nullptr, invalid_.data()};
+    const std::string pass_name = "a " + integrator + " pass on a " + std::to_string(cam_.width) + "x" +
+                                  std::to_string(cam_.height) + " film";
     char err[512] = {0};
     auto t0 = std::chrono::steady_clock::now();
     if (device == "cpu") {
         ensure_host_bvh(false);
         if (cw_deferred_) attach_traversal();
         cpu::set_num_threads(threads);
+        // Memory: BDPT's vertex arrays, queues and per-pixel batch sums (pipeline_layout), before the arena grows.
+        if (ip.type == kIntegratorBdpt)
+            reserve_memory(false, pass_name, {{"BDPT pipeline", std::max<u64>(arena_.bytes, cpu_pipeline_bytes(ip, np))}});
         nb::gil_scoped_release nogil;
-        if (!cpu_render_pass(view_, cam_, film, seed, sample_offset, spp, ip, crop, arena_))
+        if (!cpu_render_pass(view_, cam_, film, seed, sample_offset, spp, ip, crop, arena_, inject_invalid_))
             throw std::invalid_argument("integrator type " + std::to_string(ip.type) + " is not an integrator of this build");
     } else if (device == "cuda") {
         bool ok;
+        // Memory on the host: the pass's copies of the device sums.
+        reserve_memory(false, pass_name, {{"CUDA host copies", mem_mul(np, kCudaCopyBytesPerPixel + (aovs ? 56 : 0))}});
         {
             nb::gil_scoped_release nogil;
             if (!cuda_) cuda_ = cuda_create();
             ok = cuda_ != nullptr;
             if (!ok) snprintf(err, sizeof err, "hybridgi was built without CUDA");
+            if (ok) {
+                // Memory on the device: the scene's copies, the BVH, the film and BDPT's pipeline, against
+                // cudaMemGetInfo's free bytes and the limit, before any of it is allocated.
+                u64 scene = 0, free_b = 0;
+                for (int a = 0; a < kSceneArrayCount; ++a) scene += host_bytes_[a];
+                const bool known = cuda_memory_free(cuda_, &free_b);
+                reserve_memory(true, pass_name,
+                               {{"scene copies", scene},
+                                {"BVH", on_gpu() ? bvh_bytes_estimate(bvh_prim_count_) : 0},
+                                {"film", mem_mul(np, kDeviceFilmBytesPerPixel + (aovs ? kDeviceAovBytesPerPixel : 0))},
+                                {"BDPT pipeline", ip.type == kIntegratorBdpt ? cuda_pipeline_bytes(ip, np) : 0}},
+                               free_b, known);
+            }
             if (ok && device_bvh() && !on_gpu()) ensure_host_bvh(false);  // "cpu-device": upload its host copy
             if (ok && cuda_dirty_) {
                 UploadPlan plan = make_upload_plan();
@@ -111,7 +136,7 @@ nb::dict Renderer::render_pass(nb::dict settings) {
                 if (ok) uploaded_ = plan, last_upload_bytes_ = bytes + geometry_bytes_, geometry_bytes_ = 0, upload_done();
             }
             if (ok) cuda_dirty_ = false;
-            if (ok) ok = cuda_render_pass(cuda_, cam_, film, seed, sample_offset, spp, ip, crop, err, sizeof err);
+            if (ok) ok = cuda_render_pass(cuda_, cam_, film, seed, sample_offset, spp, ip, crop, inject_invalid_, err, sizeof err);
         }
         if (!ok) throw std::runtime_error(std::string("CUDA: ") + err);
     } else {
@@ -124,7 +149,13 @@ nb::dict Renderer::render_pass(nb::dict settings) {
         for (u32 x = crop.x0; x < crop.x0 + crop.width; ++x) count_[(size_t)y * cam_.width + x] += spp;
     u64 rays = 0;
     for (u32 r : rays_) rays += r;
+    // The pass's invalid samples (per pixel, written by each work item without contention), reduced in a fixed order.
+    const u32* bad = invalid_.data();
+    const u64 invalid = cpu::parallel_reduce<u64>(
+        invalid_.size(), 0ull, [=](u64 b, u64 e) { u64 k = 0; for (u64 i = b; i < e; ++i) k += bad[i]; return k; },
+        [](u64 x, u64 y) { return x + y; });
     nb::dict st;
+    st["invalid_samples"] = invalid;
     st["time_s"] = secs;
     st["rays"] = rays;
     st["samples"] = (u64)cam_.width * cam_.height * spp;

@@ -6,6 +6,9 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <initializer_list>
+#include <map>
+#include <stdexcept>
 #include <optional>
 #include <string>
 #include <vector>
@@ -19,6 +22,30 @@
 #include "render_api.h"
 
 namespace hg::bind {
+
+// ---- memory budget (memory_budget.cpp)
+// An allocation the budget refused: the message gives what it needs, the limit or the free memory, and
+// the largest part. Bound as _core.MemoryLimitError (a MemoryError); hybridgi.errors.MemoryLimitError in Python.
+struct MemoryLimitError : std::runtime_error {
+    using std::runtime_error::runtime_error;
+};
+struct HostMemory {
+    u64 bytes = 0;
+    bool known = false;
+    const char* source = "";
+};
+// What the host can still allocate: /proc/meminfo's MemAvailable, or less where a cgroup v2 limit is nearer.
+HostMemory host_memory_available();
+// The BVH build and its trees for `prims` primitives (bytes, an upper estimate).
+u64 bvh_bytes_estimate(u64 prims);
+u64 mem_mul(u64 a, u64 b);  // saturating
+constexpr const char* kSceneArraysPart = "scene arrays";
+// Host bytes per pixel: the film (exact sums 3 x 16, squared sums 3 x 8, sample, ray and invalid counts 3 x 4),
+// a readout (image or variance, 3 x 4 each, both at once), the AOVs (7 doubles and an id, and their readout),
+// and a CUDA pass's host copies of the device sums (3 x 16 + 3 x 8).
+constexpr u64 kFilmBytesPerPixel = 84, kReadoutBytesPerPixel = 24, kAovBytesPerPixel = 60 + 36, kCudaCopyBytesPerPixel = 72;
+// Device bytes per pixel: the film (sums, squared sums, ray and invalid counts) and the AOVs.
+constexpr u64 kDeviceFilmBytesPerPixel = 80, kDeviceAovBytesPerPixel = 60;
 
 class Renderer {
 public:
@@ -57,6 +84,18 @@ public:
     // Batch ray queries for tests and tools.
     nb::tuple intersect(In<float> o, In<float> d, In<float> tmax) const;
     Out<bool> occluded(In<float> o, In<float> d, In<float> tmax) const;
+
+    // ---- memory budget (memory_budget.cpp)
+    // Total bytes the renderer may hold on the host, and on the device, 0 = no limit (only the free memory).
+    void set_memory_limit(u64 bytes) { memory_limit_ = bytes; }
+    // The estimate the budget keeps: host and device parts (bytes by name), their totals, the limit, and the
+    // host memory available now (None where unknown).
+    nb::dict memory() const;
+    // Test hook (_core.testing.inject_invalid): every `period`-th sample becomes invalid (film.h); 0 = off.
+    void set_inject_invalid(u32 period) { inject_invalid_ = period; }
+    // Test hook (_core.testing.set_available_memory): the host memory this renderer's budget sees as free
+    // (bytes), instead of MemAvailable; -1 = the machine's again.
+    void set_available_memory(long long bytes) { available_override_ = bytes; }
 
     // ---- BVH manager: policy, build or refit, traversal choice (bvh_manager.cpp)
     // How set_scene makes the BVH: builder "binned" | "ploc"; update "auto"
@@ -144,6 +183,17 @@ public:
     nb::tuple bdpt_mis_check(u32 npaths, i32 k, u64 seed, i32 light_length, i32 eye_length, const std::string& mis);
 
 private:
+    // Before an allocation: `parts` (name, bytes) replace those parts of the host (or device) estimate. Throws
+    // MemoryLimitError when the new total passes the limit, or what the parts add passes the free memory
+    // (device: device_free, where device_known); else keeps the new estimate.
+    void reserve_memory(bool device, const std::string& what, std::initializer_list<std::pair<const char*, u64>> parts,
+                        u64 device_free = 0, bool device_known = false);
+    std::map<std::string, u64> host_mem_, device_mem_;
+    u64 memory_limit_ = 0;
+    u32 inject_invalid_ = 0;
+    long long available_override_ = -1;
+    std::vector<u32> invalid_;  // per pixel: invalid samples of the last pass (film.h valid_sample)
+
     struct BvhUpdate {
         std::string kind, builder, note, error;
         double ms = 0, device_ms = 0, sah = 0, ploc_ms = 0, collapse_ms = 0;

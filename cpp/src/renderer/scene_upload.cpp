@@ -158,6 +158,17 @@ nb::dict Renderer::set_scene(nb::dict arrays, const std::string& light_selection
         for (u32 i = 0; i < n; ++i) shape_prims_.push_back(ShapePrim{(u32)k, i});
     }
     require(T + shape_prims_.size() < kShapePrimBit, "too many primitives");
+    // Memory: the scene's arrays (NumPy's, counted towards the limit) and the BVH build, before it allocates.
+    {
+        const u64 scene_bytes = positions.nbytes() + (normals ? normals->nbytes() : 0) + (uvs ? uvs->nbytes() : 0) +
+                                indices.nbytes() + tri_material.nbytes() + tri_light.nbytes() + materials.nbytes() +
+                                components.nbytes() + textures.nbytes() + lights.nbytes() + texels.nbytes() +
+                                light_tris.nbytes() + shape_bytes + shape_floats * sizeof(float) + media_bytes +
+                                media_floats * sizeof(float);
+        const u64 prims = T + shape_prims_.size();
+        reserve_memory(false, "a scene of " + std::to_string(prims) + " primitives",
+                       {{kSceneArraysPart, scene_bytes}, {"BVH", bvh_bytes_estimate(prims)}});
+    }
     std::vector<BBox> boxes; std::vector<Vec3f> centers; std::vector<u32> ids;
     triangle_boxes(P, I, TM, T, boxes, centers, ids);
     BBox scene_box = BBox::empty();

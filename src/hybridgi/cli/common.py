@@ -161,6 +161,32 @@ def _max_depth(ctx, param, value):
     return value
 
 
+MAX_MEMORY_HELP = ("Stop with a one-line error, before allocating, when the render would hold more than SIZE "
+                   "of host (or GPU) memory (e.g. 512M, 8G, 1.5GiB; binary units). Without it only the free "
+                   "memory bounds it (docs/reliability.md, \"Memory limits\").")
+
+
+def _max_memory(ctx, param, value):
+    """--max-memory SIZE as bytes (hybridgi.render.parse_memory_size's units)."""
+    if value is None:
+        return None
+    from ..errors import SceneError
+    from ..render import parse_memory_size
+    try:
+        return parse_memory_size(value, "--max-memory")
+    except SceneError as e:
+        raise click.BadParameter(str(e).removeprefix("--max-memory ")) from None
+
+
+def warn_invalid_samples(stats: dict) -> None:
+    """The CLI's warning when a render dropped NaN, infinite or negative samples (Session.stats)."""
+    n = stats.get("invalid_samples", 0)
+    if n:
+        click.echo(f"{PROG}: warning: {n} invalid sample{'s' if n != 1 else ''} (NaN, infinite or negative) "
+                   f"were dropped; the image is finite, but the scene has a numerical problem "
+                   f"(docs/integrators.md, \"Invalid samples\")", err=True)
+
+
 class _StopFlag:
     """SIGINT handler for rendering: the first Ctrl-C asks to stop after the current pass;
     a second one aborts at once (KeyboardInterrupt, image not written)."""

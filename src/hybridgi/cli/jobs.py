@@ -252,6 +252,8 @@ def render_job_local(session, sc, flags: JobFlags, out: Path, label: str, moment
             aovs = session.aovs()
             _atomic_write(aov_path, lambda tmp: write_aovs(tmp, aovs))
     st = session.stats
+    from .common import warn_invalid_samples
+    warn_invalid_samples(st)
     rows = [("time", f"{st.get('time_s', 0.0):.3f} s (this run)"),
             ("spp", f"{_spp_text(job.sums)}" + (f" of {flags.spp}" if flags.spp is not None and job.sums.spp != flags.spp else "")),
             ("samples/s", _fmt_rate(st.get("samples_per_s", 0.0))),

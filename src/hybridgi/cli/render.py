@@ -9,8 +9,9 @@ import click
 
 from ..scene.graph import BVH_BUILDERS, INTEGRATORS, LIGHT_SELECTIONS, SAMPLERS
 from . import common
-from .common import (EXIT_INTERRUPTED, IMAGE_EXTS, PROG, UserError, _atomic_write, _check_output, _fmt_rate,
-                     _LENIENT_HELP, _load, _max_depth, _resolve_device, _StopFlag, _volume_scene, render_passes)
+from .common import (EXIT_INTERRUPTED, IMAGE_EXTS, MAX_MEMORY_HELP, PROG, UserError, _atomic_write, _check_output,
+                     _fmt_rate, _LENIENT_HELP, _load, _max_depth, _max_memory, _resolve_device, _StopFlag, _volume_scene,
+                     render_passes, warn_invalid_samples)
 from .jobs import (CHECKPOINT_EVERY, DEFAULT_SPP, job_flags, render_frames_on_cluster, render_job_cluster,
                    render_job_local)
 
@@ -87,9 +88,10 @@ from .jobs import (CHECKPOINT_EVERY, DEFAULT_SPP, job_flags, render_frames_on_cl
                    "to each worker.")
 @click.option("--tile", type=click.IntRange(1, 16384), default=None, metavar="N",
               help="--cluster: also split the film into N x N pixel tiles (for very large images).")
+@click.option("--max-memory", "max_memory", default=None, metavar="SIZE", callback=_max_memory, help=MAX_MEMORY_HELP)
 def render_cmd(scene, output, spp, max_depth, width, height, seed, threads, device, direct, light_selection, integrator,
                sampler, aov_out, lenient, frames, fps, bvh_builder, tf, window, opacity_scale, step, checkpoint,
-               checkpoint_every, resume, time_budget, batch_spp, cluster, workers, tile):
+               checkpoint_every, resume, time_budget, batch_spp, cluster, workers, tile, max_memory):
     """Render SCENE (.json, Mitsuba .xml, .gltf/.glb scene or .npz scene arrays, or a built-in scene:
     cornell-box, fig8-down, fig8-up, smoke-room, aquarium; default: the Cornell box), or a scalar volume
     (.nrrd, .nhdr, .npy, ...) by direct volume rendering (--integrator dvr, the default for volumes) or as
@@ -163,8 +165,10 @@ def render_cmd(scene, output, spp, max_depth, width, height, seed, threads, devi
         if frame_list is not None:
             return render_frames_on_cluster(sc, flags, frame_list, [Path(p) for p in paths], fps, spp, **kw)
         return render_job_cluster(sc, flags, out, label, sc.integrator.moment, **kw)
+    if on_cluster and max_memory is not None:
+        raise UserError("--max-memory applies to a render in this process; cluster workers size their own memory")
     session = hybridgi.Session(sc, seed=seed, threads=threads, device=device, max_depth=max_depth,
-                               bvh_builder=bvh_builder)
+                               bvh_builder=bvh_builder, max_memory=max_memory)
     if flags is not None:
         return render_job_local(session, sc, flags, out, label, sc.integrator.moment, aov_path)
     if frame_list is not None:
@@ -184,6 +188,7 @@ def render_cmd(scene, output, spp, max_depth, width, height, seed, threads, devi
             aovs = session.aovs()
             _atomic_write(aov_path, lambda tmp: write_aovs(tmp, aovs))
     st = session.stats
+    warn_invalid_samples(st)
     click.echo(f"{PROG}: rendered {cam.width}x{cam.height}, {done} spp -> {out}")
     click.echo(_stats_block(st, out.resolve(), spp))
     if stop.requested:
@@ -258,6 +263,7 @@ def _render_frames(session, sc, scene, frames, fps, spp, paths):
                 img = session.image()
                 _atomic_write(path, lambda tmp: hybridgi.write_image(tmp, img))
                 st = session.stats
+                warn_invalid_samples(st)
                 done_frames += 1
                 tqdm.write(f"{PROG}: frame {f} (t = {f / fps:.4g} s): {done} spp -> {path} "
                            f"[BVH {st['bvh_update']} {st['bvh_build_ms']:.2f} ms]")

@@ -4,7 +4,8 @@ from __future__ import annotations
 import click
 
 from . import common
-from .common import PROG, UserError, _ctrl_c_stops, _LENIENT_HELP, _load, _resolve_device, _volume_scene
+from .common import (MAX_MEMORY_HELP, PROG, UserError, _ctrl_c_stops, _LENIENT_HELP, _load, _max_memory, _resolve_device,
+                     _volume_scene)
 
 
 @click.command("view")
@@ -27,7 +28,8 @@ from .common import PROG, UserError, _ctrl_c_stops, _LENIENT_HELP, _load, _resol
                    "before it (or write --cluster=ADDRESS).")
 @click.option("--workers", type=click.IntRange(min=1), default=None, metavar="N",
               help="--cluster: number of workers (default: one per CPU of the cluster).")
-def view_cmd(scene, device, port, host, no_browser, width, height, threads, lenient, cluster, workers):
+@click.option("--max-memory", "max_memory", default=None, metavar="SIZE", callback=_max_memory, help=MAX_MEMORY_HELP)
+def view_cmd(scene, device, port, host, no_browser, width, height, threads, lenient, cluster, workers, max_memory):
     """Interactive viewer for SCENE in the web browser (default: the Cornell box); docs/viewer.md."""
     try:
         from ..viewer.server import serve
@@ -61,7 +63,7 @@ def view_cmd(scene, device, port, host, no_browser, width, height, threads, leni
         click.echo(f"{PROG}: {farm.size} worker{'s' if farm.size != 1 else ''} ready", err=True)
     try:
         serve(sc, host=host, port=port, device=device, threads=threads, open_browser=not no_browser,
-              echo=click.echo, farm=farm)  # click.echo flushes: the URL shows at once through pipes too
+              echo=click.echo, farm=farm, max_memory=max_memory)  # click.echo flushes: the URL shows at once through pipes too
     except KeyboardInterrupt:
         click.echo(f"{PROG}: viewer stopped", err=True)
     finally:

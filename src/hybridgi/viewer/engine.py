@@ -90,7 +90,8 @@ class RenderEngine:
     render thread (client None = everyone); the server forwards them to its event loop."""
 
     def __init__(self, scene, device: str = "cpu", threads: int | None = None, seed: int = 0,
-                 pass_budget_s: float = 0.05, max_fps: float = 30.0, on_frame=None, on_event=None, farm=None):
+                 pass_budget_s: float = 0.05, max_fps: float = 30.0, on_frame=None, on_event=None, farm=None,
+                 max_memory=None):
         self.scene = scene
         # `farm` (hybridgi.cluster.view.PassFarm, `hybridgi view --cluster`): workers that render sample
         # ranges of the same view; their exact sums merge into this session's film.
@@ -99,7 +100,7 @@ class RenderEngine:
         self._next_offset = 0   # the next sample index to hand out (to this session or a worker)
         self._redo: deque = deque()  # sample ranges a lost worker did not return
         self._film_spp = 0      # samples per pixel in the film (this session's and the workers')
-        self.session = Session(scene, seed=seed, threads=threads, device=device)
+        self.session = Session(scene, seed=seed, threads=threads, device=device, max_memory=max_memory)
         self.device = self.session.device
         self.integrators = available_integrators()
         cam = scene.camera

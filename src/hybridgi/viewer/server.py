@@ -338,13 +338,13 @@ def new_token() -> str:
 
 
 def serve(scene, host: str | None = None, port: int = 8765, device: str = "cpu", threads: int | None = None,
-          open_browser: bool = True, echo=print, farm=None) -> None:
+          open_browser: bool = True, echo=print, farm=None, max_memory=None) -> None:
     """Blocking: start the viewer for `scene` and serve until Ctrl-C. With `host` given, an access
     token is required and printed in the URL. `farm`: cluster workers (hybridgi.cluster.view.PassFarm)
     that render passes of the view too."""
     from .engine import RenderEngine
     token = new_token() if host is not None else None
-    engine = RenderEngine(scene, device=device, threads=threads, farm=farm)
+    engine = RenderEngine(scene, device=device, threads=threads, farm=farm, max_memory=max_memory)
     server = ViewerServer(engine, host or "127.0.0.1", port, token)
 
     async def main():

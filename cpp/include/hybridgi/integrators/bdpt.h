@@ -27,6 +27,7 @@
 #pragma once
 #include "../camera/filter.h"
 #include "../camera/perspective.h"
+#include "../film/film.h"  // valid_sample
 #include "common.h"
 #include "volpath.h"  // medium_after, shadow_transmittance, kMaxNullCrossings
 #include "bdpt_vertex.h"  // BdptVertex, vertex densities and sampling
@@ -219,6 +220,7 @@ struct EyeState {
     u32 hero;         // the path's hero channel (bdpt_hero)
     u32 nulls;        // null boundaries passed in a row
     u32 fresh;        // the last bdpt_eye_hit stored a vertex (else it passed a null boundary)
+    u32 invalid;      // contributions of this path dropped as invalid (film.h valid_sample): its sample is dropped
 };
 
 HG_HD HG_INLINE BdptVertex camera_vertex(const CameraRecord& cam) {
@@ -266,7 +268,8 @@ HG_HD HG_INLINE bool bdpt_eye_hit(const SceneView& s, bool found, const Hit& h, 
         // emission only where a path of this length is allowed (volpath: depth < max_depth)
         const bool emit = (i32)*len - 1 < lim.max_depth;
         const FreeFlight ff = subpath_free_flight(s, st->ray, found, h, st->medium, st->hero, st->rng, &st->beta, &st->r, emit);
-        if (is_finite(ff.emitted)) st->L += ff.emitted;
+        if (valid_sample(ff.emitted)) st->L += ff.emitted;
+        else ++st->invalid;
         if (ff.event == kMediumAbsorb) { st->fresh = 0; return false; }
         if (ff.event == kMediumScatter) {
             BdptVertex v = medium_vertex(ff.p, -st->ray.d, st->beta, st->medium, st->r);

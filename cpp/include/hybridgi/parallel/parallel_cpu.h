@@ -10,7 +10,11 @@
 
 namespace hg::cpu {
 
-inline int& thread_count_ref() { static int n = 0; return n; }
+// The thread count of the passes and builds that the calling thread starts (0: all cores). Per calling
+// thread, not per process: Renderers in different threads (Sessions in Python threads, issue #20) each set
+// theirs, and BDPT's path buffers, sized by paths_in_flight before the pass, must see the count its
+// for_each_chunk then runs with.
+inline int& thread_count_ref() { thread_local int n = 0; return n; }
 inline int num_threads() { int n = thread_count_ref(); return n > 0 ? n : omp_get_max_threads(); }
 inline void set_num_threads(int n) { thread_count_ref() = n; }
 
