@@ -367,3 +367,17 @@ def test_cli_warns_of_invalid_samples(capsys):
     err = capsys.readouterr().err
     assert err.startswith("hybridgi: warning: 7 invalid samples (NaN, infinite or negative) were dropped")
     assert err.count("\n") == 1
+
+
+def test_bdpt_with_more_threads_than_wave_chunks():
+    # Regression: threads > 256 gave BDPT's CPU wave more thread slots than its path buffers hold (a segfault
+    # at threads=1024); now at most one thread per chunk runs. (CPU-only: the thread count.)
+    sc = small_cornell_box(64, 64, 4)
+    sc.integrator.type = "bdpt"
+    one, many = hg.Session(sc, threads=1), hg.Session(sc, threads=1024)
+    one.render_pass(2)
+    many.render_pass(2)
+    a, b = one.image(), many.image()
+    assert np.isfinite(b).all() and many.stats["invalid_samples"] == 0
+    # (the splat film's atomic double adds may round differently with more than one thread)
+    np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-7)

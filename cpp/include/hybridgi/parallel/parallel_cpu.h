@@ -206,14 +206,26 @@ struct WaveExec {
 // fn(exec, begin, end, slot) for chunks of `chunk` items covering [0, n); slot is
 // the running thread (0 .. num_threads() - 1): its own scratch in the path buffers,
 // reused chunk after chunk, so it stays in that core's cache.
+// At most one thread per chunk runs: the buffers hold paths_in_flight = min(threads, wave / chunk) chunks,
+// and a wave has at most wave / chunk of them, so every slot stays inside them (with more threads than
+// chunks, e.g. threads=1024 for a wave of 256 chunks, a thread's slot would pass their end).
 template <class F>
 status_t for_each_chunk(uint64_t n, uint64_t chunk, const ScanScratch&, F&& fn) {
-    const uint64_t nc = (n + chunk - 1) / chunk;
+    const int64_t nc = (int64_t)((n + chunk - 1) / chunk);
+    const int nt = (int)std::min<int64_t>(num_threads(), nc);
     bool ok = true;
-    parallel_for(nc, [&](uint64_t c) {
-        uint64_t b = c * chunk, e = b + chunk < n ? b + chunk : n;
+    if (nt <= 1) {
+        for (int64_t c = 0; c < nc; ++c) {
+            uint64_t b = (uint64_t)c * chunk, e = b + chunk < n ? b + chunk : n;
+            if (!fn(WaveExec{}, b, e, 0)) ok = false;
+        }
+        return ok;
+    }
+#pragma omp parallel for schedule(dynamic, 1) num_threads(nt)
+    for (int64_t c = 0; c < nc; ++c) {
+        uint64_t b = (uint64_t)c * chunk, e = b + chunk < n ? b + chunk : n;
         if (!fn(WaveExec{}, b, e, (uint64_t)omp_get_thread_num())) ok = false;
-    });
+    }
     return ok;
 }
 // Paths in flight at once: one chunk per thread.
