@@ -310,36 +310,51 @@ def test_sessions_in_threads_match_sequential_renders():
         assert r == sequential[k], k
 
 
-def test_the_gil_is_released_during_a_pass():
-    sc = small_cornell_box(64, 64, 6)
-    ses = hg.Session(sc, threads=1)  # one core renders, the other counts
-    ses.render_pass(1)
-    ticks, stop = [], threading.Event()
+def _ticks_during(call):
+    """Run call() while a Python thread counts; the counter's ticks in the middle half of the call."""
+    ticks, stop, running = [], threading.Event(), threading.Event()
 
     def count():
         n = 0
+        running.set()
         while not stop.is_set():
             n += 1
             if n % 2000 == 0:
                 ticks.append(time.perf_counter())
 
-    spp = 8
     t = threading.Thread(target=count)
     t.start()
+    running.wait(60)
     try:
-        while True:  # a pass long enough to look inside (the machine may be fast or loaded)
-            t0 = time.perf_counter()
-            ses.render_pass(spp)
-            t1 = time.perf_counter()
-            if t1 - t0 > 0.3 or spp >= 1 << 12:
-                break
-            spp *= 4
+        t0 = time.perf_counter()
+        call()
+        t1 = time.perf_counter()
     finally:
         stop.set()
         t.join()
-    mid = [x for x in ticks if t0 + 0.25 * (t1 - t0) < x < t1 - 0.25 * (t1 - t0)]
+    return [x for x in ticks if t0 + 0.25 * (t1 - t0) < x < t1 - 0.25 * (t1 - t0)], t1 - t0
+
+
+def test_the_gil_is_released_during_a_pass():
+    ses = hg.Session(small_cornell_box(64, 64, 6), threads=1)  # one core renders, the other counts
+    ses.render_pass(1)
+    spp = 8
+    while True:  # a pass long enough to look inside (the machine may be fast or loaded)
+        mid, secs = _ticks_during(lambda: ses.render_pass(spp))
+        if secs > 0.3 or spp >= 1 << 12:
+            break
+        spp *= 4
     # with the GIL held through the pass the counting thread could not run at all in its middle half
-    assert len(mid) >= 3, (len(mid), t1 - t0)
+    assert len(mid) >= 3, (len(mid), secs)
+    # the detector's negative control: a core call that keeps the GIL (the serial BDPT MIS test hook) lets it
+    # tick never in its middle half, once it is long enough for the GIL hand-overs around it to stay outside
+    n = 2000
+    while True:
+        mid, secs = _ticks_during(lambda: _core.testing.bdpt_mis_check(ses._core, n, 5))
+        if secs > 0.3 or n >= 1 << 22:
+            break
+        n *= 4
+    assert mid == [], (len(mid), secs)
 
 
 # ----------------------------------------------------------------------------- the CLI
