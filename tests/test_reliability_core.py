@@ -273,14 +273,16 @@ def test_the_estimate_is_within_a_sane_factor_of_the_measured_peak(tmp_path):
 # ----------------------------------------------------------------------------- concurrency
 def _session_renders(kind):
     """Three different renders (scene, integrator, thread count): the image after three passes."""
+    # (different thread counts on purpose: it was one process-wide setting, and a BDPT pass sized for one
+    # thread then ran with two: a segfault on main)
     if kind == "path":
-        sc, threads = small_cornell_box(24, 20, 5), 1
+        sc, threads = small_cornell_box(24, 20, 5), 2
     elif kind == "bdpt":
-        sc, threads = small_cornell_box(20, 16, 4), 2
+        sc, threads = small_cornell_box(20, 16, 4), 1
         sc.integrator.type = "bdpt"
     else:
         sc, threads = degenerate_scene(1.0, "rough_metal_1", "volpath", res=16), None
-    ses = hg.Session(sc, threads=1 if kind == "bdpt" else threads)
+    ses = hg.Session(sc, threads=threads)
     for spp in (1, 2, 3):
         ses.render_pass(spp)
     o = np.random.default_rng(1).uniform(-1, 1, (5000, 3))
