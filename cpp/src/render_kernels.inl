@@ -352,9 +352,9 @@ inline status_t bdpt_wave(const Exec& ex, const SceneView& scene, const CameraRe
                 if (it.state != 2) continue;
                 if (!valid_sample(it.value)) { ++st.invalid; continue; }  // dropped, and with it this path's sample
                 filter_splat(cam, it.film_x, it.film_y, [&](u32 pixel, float fw) {
-                        const u64 cell = (u64)it.cell0 + pixel;
-                        for (int c = 0; c < 3; ++c) atomic_add(&B.splat[3 * cell + c], (double)(it.value[c] * fw));
-                    });
+                    const u64 cell = (u64)it.cell0 + pixel;
+                    for (int c = 0; c < 3; ++c) atomic_add(&B.splat[3 * cell + c], (double)(it.value[c] * fw));
+                });
             }
         }));
     }
