@@ -4,8 +4,8 @@ from __future__ import annotations
 import click
 
 from . import common
-from .common import (PROG, UserError, _ctrl_c_stops, _LENIENT_HELP, _load, _resolve_device, _volume_scene,
-                     display_options)
+from .common import (MAX_MEMORY_HELP, PROG, UserError, _ctrl_c_stops, _LENIENT_HELP, _load, _max_memory, _resolve_device,
+                     _volume_scene, display_options)
 
 
 @click.command("view")
@@ -31,8 +31,9 @@ from .common import (PROG, UserError, _ctrl_c_stops, _LENIENT_HELP, _load, _reso
 @click.option("--workers", type=click.IntRange(min=1), default=None, metavar="N",
               help="--cluster: number of workers (default: one per CPU of the cluster).")
 @display_options
+@click.option("--max-memory", "max_memory", default=None, metavar="SIZE", callback=_max_memory, help=MAX_MEMORY_HELP)
 def view_cmd(scene, device, port, host, no_token, no_browser, width, height, threads, lenient, cluster,
-             workers, tonemap, exposure):
+             workers, tonemap, exposure, max_memory):
     """Interactive viewer for SCENE in the web browser (default: the Cornell box); docs/viewer.md."""
     try:
         from ..viewer.server import serve
@@ -71,7 +72,7 @@ def view_cmd(scene, device, port, host, no_token, no_browser, width, height, thr
     try:
         serve(sc, host=host, port=port, device=device, threads=threads, open_browser=not no_browser,
               echo=click.echo, farm=farm, token=not no_token,  # click.echo flushes: the URL shows at once through pipes too
-              display={"tonemap": tonemap, "exposure": exposure})
+              display={"tonemap": tonemap, "exposure": exposure}, max_memory=max_memory)
     except KeyboardInterrupt:
         click.echo(f"{PROG}: viewer stopped", err=True)
     finally:
