@@ -77,14 +77,14 @@ def save_scene_arrays(scene: Scene | SerializedScene, path: str | Path) -> None:
 def load_scene_arrays(path: str | Path) -> SerializedScene:
     from .scene.storage import record_dtypes
     try:
-        with np.load(path, allow_pickle=False) as z:
+        with np.load(path, allow_pickle=False) as z:  # never unpickle: an object array is an error here
             data = {k: z[k] for k in z.files}
         meta = json.loads(bytes(data.pop("__meta__")).decode())
     except FileNotFoundError:
         raise SceneError(f"{path}: no such file") from None
-    except Exception as e:  # zip/npz/JSON damage
+    except Exception as e:  # zip/npz/JSON damage, or a pickled (object) array
         raise SceneError(f"{path}: not a hybridgi scene-array file ({e})") from None
-    if meta.get("format") != "hybridgi-arrays":
+    if not isinstance(meta, dict) or meta.get("format") != "hybridgi-arrays":
         raise SceneError(f"{path}: not a hybridgi scene-array file")
     lay = record_dtypes()
     arrays = {k: data.get(k) for k in _ARRAY_KEYS}
@@ -93,12 +93,69 @@ def load_scene_arrays(path: str | Path) -> SerializedScene:
             continue
         if arrays[k] is None:
             raise SceneError(f"{path}: not a scene-array file of this hybridgi version (no '{k}')")
+        if arrays[k].dtype != np.uint8 or arrays[k].ndim != 1 or arrays[k].size % lay[rec].itemsize:
+            raise SceneError(f"{path}: array '{k}': expected the bytes of {rec}s (uint8, a multiple of "
+                             f"{lay[rec].itemsize} bytes), got {arrays[k].dtype} of shape {arrays[k].shape}")
         arrays[k] = arrays[k].view(lay[rec])
-    c, i = meta["camera"], meta["integrator"]
-    return SerializedScene(arrays, Camera(to_world=np.array(c["to_world"]), fov=c["fov"], fov_axis=c["fov_axis"],
-                                          width=c["width"], height=c["height"], filter=c.get("filter", "box"),
-                                          filter_radius=c.get("filter_radius"), filter_stddev=c.get("filter_stddev", 0.5)),
-                           Integrator(**i), meta.get("name", "scene"))
+    check_scene_arrays(arrays, str(path))
+    try:  # the metadata's fields, each checked by Camera / Integrator; a missing or mistyped one names itself
+        c, i = meta["camera"], meta["integrator"]
+        if not isinstance(c, dict) or not isinstance(i, dict):
+            raise TypeError("camera and integrator must be objects")
+        cam = Camera(to_world=np.array(c["to_world"], dtype=np.float64), fov=c["fov"], fov_axis=c["fov_axis"],
+                     width=c["width"], height=c["height"], filter=c.get("filter", "box"),
+                     filter_radius=c.get("filter_radius"), filter_stddev=c.get("filter_stddev", 0.5))
+        integ = Integrator(**i)
+        name = meta.get("name", "scene")
+        if not isinstance(name, str):
+            raise TypeError(f"name must be a string, got {type(name).__name__}")
+    except SceneError as e:
+        raise SceneError(f"{path}: metadata: {e}") from None
+    except KeyError as e:
+        raise SceneError(f"{path}: metadata: missing field {e}") from None
+    except (TypeError, ValueError, OverflowError) as e:
+        raise SceneError(f"{path}: metadata: {e}") from None
+    return SerializedScene(arrays, cam, integ, name)
+
+
+# What each array of a serialized scene must be (render._set_scene hands them to _core.set_scene): its dtype
+# (record arrays: the core's record dtype) and its number of axes (None: any); required unless optional.
+_ARRAY_RULES = {"positions": ("float32", 2), "normals": ("float32", 2), "uvs": ("float32", 2),
+                "indices": ("uint32", 2), "tri_material": ("uint32", 1), "tri_light": ("int32", 1),
+                "texels": ("float32", 1), "light_tris": ("uint32", 1), "shape_data": ("float32", 1),
+                "media_data": ("float32", 1)}
+_ARRAY_OPTIONAL = ("normals", "uvs", "shapes", "shape_data", "media", "media_data", "camera_medium")
+
+
+def check_scene_arrays(arrays: dict, where: str) -> None:
+    """Check the types and axes of a serialized scene's arrays (a SerializedScene, a .npz file), naming the
+    array: the core checks their sizes, indices and records (cpp/src/renderer/scene_upload.cpp), but it
+    needs the right types to start with."""
+    from .scene.storage import record_dtypes
+    lay = record_dtypes()
+    if not isinstance(arrays, dict):
+        raise SceneError(f"{where}: scene arrays must be a dict of NumPy arrays, got {type(arrays).__name__}")
+    unknown = sorted(set(arrays) - set(_ARRAY_KEYS), key=str)
+    if unknown:
+        raise SceneError(f"{where}: unknown scene array(s) {', '.join(map(repr, unknown))}")
+    for k in _ARRAY_KEYS:
+        v = arrays.get(k)
+        if v is None:
+            if k not in _ARRAY_OPTIONAL:
+                raise SceneError(f"{where}: scene array '{k}' is missing")
+            continue
+        if not isinstance(v, np.ndarray):
+            raise SceneError(f"{where}: scene array '{k}' must be a NumPy array, got {type(v).__name__}")
+        if k == "camera_medium":
+            if v.shape != () or v.dtype.kind not in "iu":
+                raise SceneError(f"{where}: scene array 'camera_medium' must be an integer scalar (a medium "
+                                 f"index, -1 for none), got {v.dtype} of shape {v.shape}")
+            continue
+        rec = dict(_RECORDS).get(k)
+        dt, nd = (lay[rec], 1) if rec else _ARRAY_RULES[k]
+        if v.dtype != np.dtype(dt) or v.ndim != nd:
+            want = rec + " records" if rec else dt
+            raise SceneError(f"{where}: scene array '{k}' must be {nd}-D {want}, got {v.dtype} of shape {v.shape}")
 
 
 def _device_error(e: Exception) -> HybridGIError:
@@ -222,12 +279,14 @@ class Session:
         else:
             version = ("static", selection)
             arrays = self.scene.arrays()
+            if version != self._scene_version:
+                check_scene_arrays(arrays, f"scene '{self.scene.name}'")
         if version != self._scene_version:
             a = arrays
             self._core.set_dirty(self._dirty_info(a))
             try:
                 st = self._set_scene(a)
-            except ValueError as e:  # the core's validation of the arrays
+            except (ValueError, TypeError) as e:  # the core's validation of the arrays (TypeError: nanobind's)
                 raise SceneError(f"scene '{self.scene.name}': {e}") from None
             except RuntimeError as e:  # a device failure while building the BVH on the GPU
                 raise _device_error(e) from None
