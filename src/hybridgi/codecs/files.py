@@ -16,3 +16,9 @@ def read_bytes(path: Path, what: str = "file", display: str | None = None) -> by
         raise SceneError(f"{shown}: {what} not found") from None
     except OSError as e:
         raise SceneError(f"{shown}: cannot read {what} ({e.strerror or e})") from None
+
+
+def reason(e: BaseException) -> str:
+    """A library's exception as one line for a SceneError: 'Type: message', whitespace runs (the newlines
+    some parsers put in their messages) collapsed to single spaces."""
+    return f"{type(e).__name__}: {' '.join(str(e).split())}"

@@ -153,8 +153,8 @@ def read_image(path) -> np.ndarray:
                     px = np.repeat(ch["Y"].pixels[..., None], 3, axis=2)
                 else:
                     raise SceneError(f"{path}: EXR has no RGB or Y channels (has {', '.join(ch)})")
-        except RuntimeError as e:
-            raise SceneError(f"{path}: not a readable EXR file ({e})") from None
+        except (RuntimeError, ValueError, TypeError, OSError) as e:  # OpenEXR: RuntimeError; ValueError for 0 parts
+            raise SceneError(f"{path}: not a readable EXR file ({' '.join(str(e).split())})") from None
         return np.ascontiguousarray(px, dtype=np.float32)
     if ext in _LDR:
         from PIL import Image, UnidentifiedImageError

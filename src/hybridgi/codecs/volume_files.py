@@ -45,7 +45,7 @@ import numpy as np
 
 from ..errors import SceneError
 from ..math.transform import scale as scale_matrix, translate
-from .files import read_bytes
+from .files import read_bytes, reason
 
 READERS = (".vol", ".nrrd", ".nhdr", ".nii", ".nii.gz", ".nvdb", ".vdb", ".npy", ".npz", ".raw", ".raw.gz")
 RAW_DTYPES = ("uint8", "int8", "uint16", "int16", "uint32", "int32", "float32", "float64")
@@ -153,8 +153,8 @@ def _vol(path, shown):
 def _numpy(path, shown):
     try:
         f = np.load(path, allow_pickle=False)
-    except (ValueError, OSError, EOFError) as e:
-        raise SceneError(f"{shown}: not a readable {path.suffix} file ({e})") from None
+    except Exception as e:  # noqa: BLE001 - NumPy's header parser also raises SyntaxError, TokenError, ...
+        raise SceneError(f"{shown}: not a readable {path.suffix} file ({reason(e)})") from None
     m = np.eye(4)
     if isinstance(f, np.ndarray):
         a = f
@@ -169,8 +169,8 @@ def _numpy(path, shown):
                 a = f[key]
                 if "to_world" in f.files:
                     m = np.asarray(f["to_world"], np.float64)
-            except (ValueError, OSError, EOFError) as e:  # zip members cut short
-                raise SceneError(f"{shown}: cannot read array '{key}' ({e})") from None
+            except Exception as e:  # noqa: BLE001 - zip members cut short, bad headers (SyntaxError, ...)
+                raise SceneError(f"{shown}: cannot read array '{key}' ({reason(e)})") from None
         if m.shape != (4, 4):
             raise SceneError(f"{shown}: 'to_world' must be a 4x4 matrix, got shape {m.shape}")
     return {"values": a, "to_world": m, "name": path.stem, "format": path.suffix[1:]}
@@ -216,7 +216,7 @@ def _nrrd(path, shown):
     try:
         a, h = nrrd.read(str(path), index_order="C")  # C order: the file's fastest axis last
     except Exception as e:  # pynrrd raises NRRDError, ValueError, OSError, zlib errors on bad files
-        raise SceneError(f"{shown}: cannot read NRRD ({type(e).__name__}: {e})") from None
+        raise SceneError(f"{shown}: cannot read NRRD ({reason(e)})") from None
     dims = int(h.get("dimension", a.ndim))
     dirs = h.get("space directions")
     kinds = [str(k).lower() for k in h.get("kinds", [])]
@@ -261,7 +261,7 @@ def _nifti(path, shown):
         dtype = str(img.get_data_dtype())
         aff = np.asarray(img.affine, np.float64)
     except Exception as e:  # ImageFileError, EOFError ("expected N bytes"), OSError, gzip errors
-        raise SceneError(f"{shown}: cannot read NIfTI ({type(e).__name__}: {e})") from None
+        raise SceneError(f"{shown}: cannot read NIfTI ({reason(e)})") from None
     if a.ndim == 5 and a.shape[3] == 1:  # (i, j, k, 1, c): NIfTI's vector-valued voxels
         a = a[:, :, :, 0]
     if a.ndim not in (3, 4):
