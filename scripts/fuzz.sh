@@ -8,7 +8,8 @@
 # is caught and reported instead of ending the script. Seeds: tests/fuzz/corpus/<target> (read only); new
 # inputs go to build/fuzz/corpus/<target>, findings to build/fuzz/artifacts/<target>-crash-* (or
 # -timeout-*: a hang past 10 s), logs to build/fuzz/logs/<target>.log. The summary prints each target's
-# executions, libFuzzer's coverage (cov: edges in the instrumented Python) and its status.
+# executions, libFuzzer's coverage (cov: edges in the instrumented Python) and its findings. After a finding
+# libFuzzer is restarted (next -seed) for the remaining runs, up to MAX_FINDINGS (10) per target.
 # Exit status 1 when any target had a finding.
 set -u
 cd "$(dirname "$0")/.."
@@ -20,33 +21,43 @@ TARGETS=("$@")
 if [ ${#TARGETS[@]} -eq 0 ]; then
   mapfile -t TARGETS < <(cd tests/fuzz && "$PY" -c "import targets; print('\n'.join(targets.ALL))")
 fi
-OUT=build/fuzz
+OUT=${FUZZ_OUT:-build/fuzz}
 mkdir -p "$OUT/logs" "$OUT/artifacts"
 
-one() {
-  local t=$1 runs=$2 out=$3 py=$4
+one() {  # a target until RUNS executions or MAX_FINDINGS findings, restarting libFuzzer after each finding
+  local t=$1 runs=$2 out=$3 py=$4 done=0 found=0 n rc
   mkdir -p "$out/corpus/$t"
-  timeout --signal=KILL $((runs / 10 + 3600)) "$py" tests/fuzz/run.py "$t" -runs="$runs" -seed=1 -timeout=10 \
-    -rss_limit_mb=4096 -max_len=65536 -print_final_stats=1 -artifact_prefix="$out/artifacts/$t-" \
-    "$out/corpus/$t" "tests/fuzz/corpus/$t" >"$out/logs/$t.log" 2>&1
-  echo $? >"$out/logs/$t.rc"
+  : >"$out/logs/$t.log"
+  while [ "$done" -lt "$runs" ] && [ "$found" -lt "${MAX_FINDINGS:-10}" ]; do
+    timeout --signal=KILL $(((runs - done) / 10 + 3600)) "$py" tests/fuzz/run.py "$t" -runs=$((runs - done)) \
+      -seed=$((1 + found)) -timeout=10 -rss_limit_mb=4096 -max_len=65536 -print_final_stats=1 \
+      -artifact_prefix="$out/artifacts/$t-" "$out/corpus/$t" "tests/fuzz/corpus/$t" >"$out/logs/$t.part" 2>&1
+    rc=$?
+    cat "$out/logs/$t.part" >>"$out/logs/$t.log"
+    n=$(grep -aoE 'stat::number_of_executed_units: [0-9]+' "$out/logs/$t.part" | grep -oE '[0-9]+$' | tail -1)
+    [ -z "$n" ] && n=$(grep -aoE '^#[0-9]+' "$out/logs/$t.part" | tail -1 | tr -d '#')
+    done=$((done + ${n:-0}))
+    [ "$rc" = 0 ] && break
+    found=$((found + 1))
+    [ -z "$n" ] || [ "$n" = 0 ] && done=$((done + 1))  # a crash on the very first input still makes progress
+  done
+  rm -f "$out/logs/$t.part"
+  echo "$done $found" >"$out/logs/$t.result"
 }
 export -f one
 printf '%s\n' "${TARGETS[@]}" | xargs -P "${JOBS:-1}" -I{} bash -c 'one "$@"' _ {} "$RUNS" "$OUT" "$PY"
 
 status=0
-printf '%-14s %10s %6s %6s  %s\n' target execs cov ft status
+printf '%-14s %10s %6s %6s  %s\n' target execs cov ft findings
 for t in "${TARGETS[@]}"; do
   log=$OUT/logs/$t.log
-  rc=$(cat "$OUT/logs/$t.rc" 2>/dev/null || echo '?')
-  execs=$(grep -aoE 'stat::number_of_executed_units: [0-9]+' "$log" | grep -oE '[0-9]+$' | tail -1)
-  [ -z "$execs" ] && execs=$(grep -aoE '^#[0-9]+' "$log" | tail -1 | tr -d '#')
+  read -r execs found <"$OUT/logs/$t.result" 2>/dev/null || { execs=0; found='?'; }
   cov=$(grep -aoE 'cov: [0-9]+' "$log" | tail -1 | grep -oE '[0-9]+')
   ft=$(grep -aoE 'ft: [0-9]+' "$log" | tail -1 | grep -oE '[0-9]+')
-  if [ "$rc" = 0 ]; then s=ok; else
-    s="FINDING (rc $rc): $(grep -aE 'Uncaught Python exception|deadly signal|ERROR: libFuzzer: timeout|out-of-memory|Finding' "$log" | head -1)"
+  if [ "$found" = 0 ]; then s=0; else
+    s="$found: $(grep -aE '^[A-Za-z]*(Error|Exception|Finding)[A-Za-z]*: |deadly signal|libFuzzer: timeout|out-of-memory' "$log" | sort | uniq -c | sort -rn | head -3 | tr -s ' ' | tr '\n' ';')"
     status=1
   fi
-  printf '%-14s %10s %6s %6s  %s\n' "$t" "${execs:-0}" "${cov:-?}" "${ft:-?}" "$s"
+  printf '%-14s %10s %6s %6s  %s\n' "$t" "$execs" "${cov:-?}" "${ft:-?}" "$s"
 done
 exit $status

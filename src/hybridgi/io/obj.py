@@ -78,7 +78,8 @@ def _parse(path: Path, text: str):
     lists = {"v": [], "vt": [], "vn": []}
     corners, face_len, face_mtl, face_line = [], [], [], []
     cur, mtllib, mtllib_line = None, None, 0
-    for lineno, line in enumerate(text.splitlines(), 1):
+    lines = text.splitlines()
+    for lineno, line in enumerate(lines, 1):
         toks = line.split()
         if not toks or toks[0].startswith("#"):
             continue
@@ -92,7 +93,7 @@ def _parse(path: Path, text: str):
             if len(toks) < 4:
                 raise SceneError(f"{path}: line {lineno}: a face needs at least 3 vertices, got {line.strip()!r}")
             for tok in toks[1:]:
-                corners.append(_corner(path, lineno, tok, lists))
+                corners.append(_corner(path, lineno, tok, lists, max(len(lines), 2**31)))
             face_len.append(len(toks) - 1)
             face_mtl.append(cur)
             face_line.append(lineno)
@@ -113,7 +114,7 @@ def _parse(path: Path, text: str):
     return (*arr, corners, face_len, face_mtl, mtllib, mtllib_line)
 
 
-def _corner(path, lineno, tok, lists):
+def _corner(path, lineno, tok, lists, max_elements):
     parts = tok.split("/")
     try:
         ref = [int(x) if x else None for x in parts]
@@ -131,6 +132,10 @@ def _corner(path, lineno, tok, lists):
         if r == 0 or i < 0:
             raise SceneError(f"{path}: line {lineno}: {_KINDS[j]} index {r} is out of range "
                              f"({n} defined before this face)")
+        if i >= max_elements:  # a forward reference past anything the file can define (one element a line;
+            # found by fuzzing: a 60-digit index overflowed int64)
+            raise SceneError(f"{path}: line {lineno}: {_KINDS[j]} index {r} is out of range "
+                             f"(the file cannot define more than {max_elements})")
         out[j] = i
     return out
 

@@ -29,6 +29,7 @@ def load_ply(path) -> MeshKernel:
     path = Path(path)
     if not path.is_file():
         raise SceneError(f"{path}: file not found")
+    _check_counts(path)
     try:
         with warnings.catch_warnings():  # plyfile/numpy warn on empty ascii elements
             warnings.simplefilter("ignore")
@@ -57,6 +58,41 @@ def load_ply(path) -> MeshKernel:
                          f"(has {', '.join(f.dtype.names or ())})")
     tris = _triangulate(path, f[key])
     return MeshKernel(pos, tris, normals=normals, uvs=uvs, source=str(path))
+
+
+# bytes of each PLY scalar type (binary); names and their aliases from the PLY spec (Turk 1994)
+_SIZES = {"char": 1, "uchar": 1, "int8": 1, "uint8": 1, "short": 2, "ushort": 2, "int16": 2, "uint16": 2,
+          "int": 4, "uint": 4, "int32": 4, "uint32": 4, "float": 4, "float32": 4, "double": 8, "float64": 8}
+
+
+def _check_counts(path: Path) -> None:
+    """Refuse a header whose element counts cannot fit in the file before plyfile allocates its arrays
+    (a header may claim 10^12 vertices: issue #20). Each row needs at least its scalars' bytes in binary
+    files, or two characters per property (a digit and a separator) in ascii ones; a list property needs at
+    least its count. Malformed headers are left to plyfile, whose messages name the line."""
+    with open(path, "rb") as f:
+        head = f.read(1 << 16)
+        size = f.seek(0, 2)
+    end = head.find(b"end_header")
+    if not head.startswith(b"ply") or end < 0:
+        return
+    body = size - (head.find(b"\n", end) + 1 if head.find(b"\n", end) >= 0 else size)
+    ascii_, elements = False, []
+    for line in head[:end].decode("ascii", errors="replace").splitlines():
+        t = line.split()
+        if len(t) >= 2 and t[0] == "format":
+            ascii_ = t[1] == "ascii"
+        elif len(t) >= 3 and t[0] == "element" and t[2].isdigit():
+            elements.append([t[1], int(t[2]), 0])
+        elif len(t) >= 3 and t[0] == "property" and elements:
+            typ = t[2] if t[1] == "list" else t[1]
+            elements[-1][2] += 2 if ascii_ else _SIZES.get(typ, 1)
+    need = 0
+    for name, count, row in elements:
+        need += count * max(row, 1)
+        if need > body:
+            raise SceneError(f"{path}: header claims {count} '{name}' rows, which need at least {count * max(row, 1)} "
+                             f"bytes, but the file has {body} bytes after its header (truncated or a bad count?)")
 
 
 def _triangulate(path, faces) -> np.ndarray:

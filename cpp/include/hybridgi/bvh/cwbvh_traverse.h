@@ -157,6 +157,7 @@ HG_HD HG_INLINE bool cwbvh_traverse_sized(const BvhView& bvh, const Leaf& leaf, 
 
 template <bool AnyHit, LeafIntersector Leaf, class Filter>
 HG_HD bool cwbvh_traverse(const BvhView& bvh, const Leaf& leaf, const Ray& ray, Hit* hit, const Filter& accept) {
+    if (!is_finite(ray.o) || !is_finite(ray.d) || ray.tmax != ray.tmax) return false;  // as bvh_traverse
     return cwbvh_traverse_sized<AnyHit, kCwStackSize>(bvh, leaf, ray, hit, accept);
 }
 

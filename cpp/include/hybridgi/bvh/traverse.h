@@ -138,6 +138,11 @@ HG_HD HG_INLINE bool intersect_leaf(const Leaf& leaf, const TriBlock* blocks, u3
 template <bool AnyHit, LeafIntersector Leaf, class Filter = AcceptAll>
 HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Leaf& leaf, const Ray& ray, Hit* hit, const Filter& accept = Filter()) {
     if (bvh.num_nodes == 0) return false;
+    // A ray with a NaN or infinite origin or direction (a frame made from an overflowed normal, e.g. on
+    // a triangle with 1e20 coordinates; found by fuzzing, issue #20) hits nothing. The slab test below
+    // would pass it through every lane, empty ones too: their count kEmptySlot reads as a leaf of 65535
+    // blocks, far past the block array (a segfault).
+    if (!is_finite(ray.o) || !is_finite(ray.d) || ray.tmax != ray.tmax) return false;
     WatertightRay wr = WatertightRay::make(ray.o, ray.d);
     Vec3f inv_d = {safe_rcp(ray.d.x), safe_rcp(ray.d.y), safe_rcp(ray.d.z)};
     float tmax = ray.tmax;

@@ -1,14 +1,20 @@
 """Mitsuba scene files as XML elements that keep their file, line and column (for the error messages).
 
-Parsing uses the standard library's expat (`xml.parsers.expat`, what `xml.etree` runs on) directly.
-defusedxml is not needed: the parser refuses entity declarations (the only way to build
-entity-expansion bombs), expat fetches no external entities without a handler, and scene files have
-no DTD. Malformed XML gives "<file>:<line>:<column>: malformed XML: ...".
+Parsing: defusedxml's SAX driver over the standard library's expat (`defusedxml.expatreader`), so an
+entity declaration (the only way to build an entity-expansion bomb such as "billion laughs", and to
+name an external file, XXE) is refused where it is declared, and no external entity or DTD is ever
+fetched. Scene files need neither. Malformed XML gives "<file>:<line>:<column>: malformed XML: ...";
+include loops are found by reader.py (an error naming the chain of files).
 """
 from __future__ import annotations
 
+import io
 from pathlib import Path
-from xml.parsers import expat
+from xml.sax import SAXParseException
+from xml.sax.handler import ContentHandler, feature_external_ges, feature_external_pes
+
+from defusedxml import DTDForbidden, EntitiesForbidden, ExternalReferenceForbidden
+from defusedxml.expatreader import DefusedExpatParser
 
 from ...errors import SceneError
 from ...codecs.files import read_bytes
@@ -39,35 +45,48 @@ class XElement:
         return f"<{self.tag}>"
 
 
-class _NoEntities(Exception):
-    pass
+class _Builder(ContentHandler):
+    """SAX events -> XElement tree, each element with the line and column of its start tag."""
+
+    def __init__(self, display, path):
+        super().__init__()
+        self.display, self.path, self.stack, self.root, self.loc = display, path, [], [], None
+
+    def setDocumentLocator(self, locator):
+        self.loc = locator
+
+    def startElement(self, name, attrs):
+        x = XElement(name, attrs.items(), self.display, self.loc.getLineNumber(), self.loc.getColumnNumber() + 1,
+                     self.path)
+        (self.stack[-1].children if self.stack else self.root).append(x)
+        self.stack.append(x)
+
+    def endElement(self, name):
+        self.stack.pop()
 
 
 def parse_xml(path: Path, display: str) -> XElement:
     """Parse one XML file into XElement elements (line and column per element)."""
     data = read_bytes(path, "scene file", display)
-    p = expat.ParserCreate()
-    stack: list[XElement] = []
-    root: list[XElement] = []
+    b = _Builder(display, path)
+    p = DefusedExpatParser(forbid_dtd=False, forbid_entities=True, forbid_external=True)
+    p.setFeature(feature_external_ges, False)
+    p.setFeature(feature_external_pes, False)
+    p.setContentHandler(b)
 
-    def start(tag, attrs):
-        x = XElement(tag, attrs, display, p.CurrentLineNumber, p.CurrentColumnNumber + 1, path)
-        (stack[-1].children if stack else root).append(x)
-        stack.append(x)
+    def where():
+        return f"{display}:{b.loc.getLineNumber()}:{b.loc.getColumnNumber() + 1}" if b.loc else display
 
-    def end(tag):
-        stack.pop()
-
-    def entity(name, *args):
-        raise _NoEntities(name)
-
-    p.StartElementHandler, p.EndElementHandler, p.EntityDeclHandler = start, end, entity
     try:
-        p.Parse(data, True)
-    except expat.ExpatError as e:
-        raise SceneError(f"{display}:{e.lineno}:{e.offset + 1}: malformed XML: {expat.ErrorString(e.code)}") from None
-    except _NoEntities as e:
-        raise SceneError(f"{display}:{p.CurrentLineNumber}:{p.CurrentColumnNumber + 1}: XML entity declarations "
-                         f"are not allowed (entity '{e}')") from None
-    return root[0]
-
+        p.parse(io.BytesIO(data))
+    except SAXParseException as e:
+        raise SceneError(f"{display}:{e.getLineNumber()}:{e.getColumnNumber() + 1}: malformed XML: "
+                         f"{e.getMessage()}") from None
+    except EntitiesForbidden as e:
+        what = f"external entity '{e.name}' (system id {e.sysid!r})" if e.sysid else f"entity '{e.name}'"
+        raise SceneError(f"{where()}: XML entity declarations are not allowed ({what})") from None
+    except (ExternalReferenceForbidden, DTDForbidden) as e:
+        raise SceneError(f"{where()}: XML external references are not allowed ({e})") from None
+    if not b.root:
+        raise SceneError(f"{display}: no root element")
+    return b.root[0]
