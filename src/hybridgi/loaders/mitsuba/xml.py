@@ -85,8 +85,10 @@ def parse_xml(path: Path, display: str) -> XElement:
     except EntitiesForbidden as e:
         what = f"external entity '{e.name}' (system id {e.sysid!r})" if e.sysid else f"entity '{e.name}'"
         raise SceneError(f"{where()}: XML entity declarations are not allowed ({what})") from None
-    except (ExternalReferenceForbidden, DTDForbidden) as e:
-        raise SceneError(f"{where()}: XML external references are not allowed ({e})") from None
+    except ExternalReferenceForbidden as e:
+        raise SceneError(f"{where()}: XML external references are not allowed (system id {e.sysid!r})") from None
+    except DTDForbidden as e:  # (not raised with forbid_dtd=False; kept so a change of that setting stays one line)
+        raise SceneError(f"{where()}: XML document type declarations are not allowed ('{e.name}')") from None
     if not b.root:
         raise SceneError(f"{display}: no root element")
     return b.root[0]
