@@ -157,12 +157,12 @@ def read_image(path) -> np.ndarray:
             raise SceneError(f"{path}: not a readable EXR file ({' '.join(str(e).split())})") from None
         return np.ascontiguousarray(px, dtype=np.float32)
     if ext in _LDR:
-        from PIL import Image, UnidentifiedImageError
+        from PIL import Image
         try:
             with Image.open(path) as im:
                 a = np.asarray(im.convert("RGB"), dtype=np.float32) / 255.0
-        except (OSError, UnidentifiedImageError) as e:
-            raise SceneError(f"{path}: not a readable image ({e})") from None
+        except Exception as e:  # noqa: BLE001 - Pillow's decoders also raise SyntaxError, ValueError, EOFError, struct.error
+            raise SceneError(f"{path}: not a readable image ({' '.join(str(e).split())})") from None
         return srgb_to_linear(a).astype(np.float32)
     raise SceneError(f"{path}: unknown image extension {ext!r} (expected .exr, .hdr, .pfm, .png or .jpg)")
 
@@ -179,14 +179,14 @@ def read_texture(path, srgb=None) -> np.ndarray:
         rgb = read_image(path)
         return np.concatenate([rgb, np.ones(rgb.shape[:2] + (1,), np.float32)], axis=2)
     if ext in _LDR or ext in (".tga", ".bmp"):
-        from PIL import Image, UnidentifiedImageError
+        from PIL import Image
         try:
             with Image.open(path) as im:
                 wide = im.mode.startswith("I;16") or im.mode == "I"
                 a = np.asarray(im, dtype=np.float32) / 65535.0 if wide else \
                     np.asarray(im.convert("RGBA"), dtype=np.float32) / 255.0
-        except (OSError, UnidentifiedImageError) as e:
-            raise SceneError(f"{path}: not a readable image ({e})") from None
+        except Exception as e:  # noqa: BLE001 - Pillow's decoders also raise SyntaxError, ValueError, EOFError, struct.error
+            raise SceneError(f"{path}: not a readable image ({' '.join(str(e).split())})") from None
         if a.ndim == 2:  # 16-bit grey
             a = np.stack([a, a, a, np.ones_like(a)], axis=2)
         if srgb is None or srgb:
