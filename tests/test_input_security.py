@@ -181,3 +181,23 @@ def test_gltf_accessor_count_larger_than_its_buffer_is_refused(tmp_path):
         hybridgi.load_file(tmp_path / "big.gltf")
     msg = _one_line(e)
     assert msg.startswith(str(tmp_path / "big.gltf")) and "accessors[0]" in msg, msg
+
+
+def test_serialized_zlib_bomb_is_not_inflated_past_its_counts(tmp_path):
+    """A record whose zlib stream inflates to far more than its counts say (16 MiB of zeros behind a
+    one-triangle header: 16 KiB compressed) is read only up to the counts' size, then refused."""
+    import struct
+    import zlib
+    from hybridgi.io.serialized import load_serialized
+    head = struct.pack("<I", 0x1000) + b"m\0" + struct.pack("<QQ", 3, 1)
+    for extra, fragment in ((16 << 20, r"truncated compressed data \(or more data than its counts say\)"),
+                            (0, None)):
+        body = head + np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], "<f4").tobytes() + np.array([0, 1, 2], "<u4").tobytes()
+        data = struct.pack("<HH", 0x041C, 4) + zlib.compress(body + b"\0" * extra, 9) + struct.pack("<QI", 0, 1)
+        (tmp_path / "b.serialized").write_bytes(data)
+        if fragment is None:  # control: the same record without the padding loads
+            assert load_serialized(tmp_path / "b.serialized").num_triangles == 1
+        else:
+            assert len(data) < 64 << 10
+            with pytest.raises(SceneError, match=fragment):
+                load_serialized(tmp_path / "b.serialized")

@@ -93,13 +93,34 @@ def load_serialized(path, shape_index: int = 0) -> MeshKernel:
     _, version = struct.unpack_from("<HH", data, off)
     if version not in (3, 4):
         raise SceneError(f"{where}: unsupported record version {version} (expected 3 or 4)")
+    # Decompress the record's head first, and the rest only up to the size its counts give: a record whose
+    # counts (or whose zlib stream, a "zip bomb") claim more than DEFLATE's 1032:1 ratio allows for the
+    # compressed bytes in the file is refused before anything that size is allocated.
+    comp = data[off + 4:]
     try:
         d = zlib.decompressobj()
-        raw = d.decompress(data[off + 4:])
+        raw, end = d.decompress(comp, 4096), -1
+        while True:  # the head: flags, the NUL-terminated name (version 4), the two counts
+            end = raw.find(b"\0", 4) if version == 4 else 3
+            if (end >= 0 and len(raw) >= end + 17) or d.eof or not d.unconsumed_tail or len(raw) > 1 << 20:
+                break
+            raw += d.decompress(d.unconsumed_tail, 4096)
+        if len(raw) >= 4 and end >= 0 and len(raw) >= end + 17:
+            flags0 = struct.unpack_from("<I", raw, 0)[0]
+            nv0, nt0 = struct.unpack_from("<QQ", raw, end + 1)
+            fs = 8 if flags0 & DOUBLE else 4
+            per_v = 3 + 3 * bool(flags0 & HAS_NORMALS) + 2 * bool(flags0 & HAS_UVS) + 3 * bool(flags0 & HAS_COLORS)
+            total = end + 17 + nv0 * per_v * fs + nt0 * 3 * (8 if nv0 > 0xFFFFFFFF else 4)
+            if total > 1032 * len(comp) + 64:
+                raise SceneError(f"{where}: truncated record: {nv0} vertices and {nt0} triangles need {total} bytes, "
+                                 f"more than {len(comp)} compressed bytes can hold")
+            if total + 1 > len(raw) and d.unconsumed_tail:  # (max_length 0 would mean no limit)
+                raw += d.decompress(d.unconsumed_tail, total + 1 - len(raw))
     except zlib.error as e:
         raise SceneError(f"{where}: corrupt compressed data ({e})") from None
     if not d.eof:
-        raise SceneError(f"{where}: truncated compressed data")
+        raise SceneError(f"{where}: truncated compressed data" + (" (or more data than its counts say)"
+                                                                    if d.unconsumed_tail else ""))
 
     pos = 0
 
