@@ -67,12 +67,13 @@ print("ok")
 
 
 def test_far_vertex_scenes_render_finite_images():
-    """The fuzzers' three crashing inputs of this kind: the PLY file itself, the triangle reduced from it,
+    """The fuzzers' crashing inputs of this kind: the PLY files (both render or fail cleanly), the triangle reduced from one,
     and a vertex moved to 1e9 in core_arrays' base scene (positions row 15)."""
     code = f"""
 import json, copy, numpy as np, hybridgi, targets
 from hybridgi.render import SerializedScene, Session
-print(targets.run("ply", open({str(FUZZ / "regressions" / "ply-far-vertex-segfault.ply")!r}, "rb").read()))
+import glob
+print(*sorted({{targets.run("ply", open(f, "rb").read()) for f in glob.glob({str(FUZZ / "regressions" / "ply-*segfault*.ply")!r})}}))
 s = hybridgi.load_dict(json.loads({json.dumps(json.dumps(ONE_TRIANGLE))}))
 targets.render_check(s, "one triangle")
 base, cam, integ = targets.base_arrays()
