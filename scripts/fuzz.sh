@@ -8,7 +8,8 @@
 # is caught and reported instead of ending the script. Seeds: tests/fuzz/corpus/<target> (read only); new
 # inputs go to build/fuzz/corpus/<target>, findings to build/fuzz/artifacts/<target>-crash-* (or
 # -timeout-*: a hang past 10 s), logs to build/fuzz/logs/<target>.log. The summary prints each target's
-# executions, libFuzzer's coverage (cov: edges in the instrumented Python) and its findings. After a finding
+# executions, libFuzzer's coverage (cov: edges in the instrumented Python), coverage.py's line coverage of
+# the target's own modules (tests/fuzz/cover.py: the seeds alone, then with the fuzzer's corpus) and its findings. After a finding
 # libFuzzer is restarted (next -seed) for the remaining runs, up to MAX_FINDINGS (10) per target.
 # Exit status 1 when any target had a finding.
 set -u
@@ -48,7 +49,7 @@ export -f one
 printf '%s\n' "${TARGETS[@]}" | xargs -P "${JOBS:-1}" -I{} bash -c 'one "$@"' _ {} "$RUNS" "$OUT" "$PY"
 
 status=0
-printf '%-14s %10s %6s %6s  %s\n' target execs cov ft findings
+printf '%-14s %10s %6s %6s  %-12s %-12s %s\n' target execs cov ft lines-seeds lines-after findings
 for t in "${TARGETS[@]}"; do
   log=$OUT/logs/$t.log
   read -r execs found <"$OUT/logs/$t.result" 2>/dev/null || { execs=0; found='?'; }
@@ -58,6 +59,9 @@ for t in "${TARGETS[@]}"; do
     s="$found: $(grep -aE '^[A-Za-z]*(Error|Exception|Finding)[A-Za-z]*: |deadly signal|libFuzzer: timeout|out-of-memory' "$log" | sort | uniq -c | sort -rn | head -3 | tr -s ' ' | tr '\n' ';')"
     status=1
   fi
-  printf '%-14s %10s %6s %6s  %s\n' "$t" "$execs" "${cov:-?}" "${ft:-?}" "$s"
+  # coverage.py lines of the target's own modules: the seeds alone, then the seeds and what the fuzzer added
+  seeds=$("$PY" -W ignore tests/fuzz/cover.py "$t" "tests/fuzz/corpus/$t" 2>/dev/null | tail -1 | cut -d' ' -f2-3)
+  after=$("$PY" -W ignore tests/fuzz/cover.py "$t" "tests/fuzz/corpus/$t" "$OUT/corpus/$t" 2>/dev/null | tail -1 | cut -d' ' -f2-3)
+  printf '%-14s %10s %6s %6s  %-12s %-12s %s\n' "$t" "$execs" "${cov:-?}" "${ft:-?}" "${seeds:-?}" "${after:-?}" "$s"
 done
 exit $status
