@@ -220,9 +220,24 @@ def _nrrd(path, shown):
     dims = int(h.get("dimension", a.ndim))
     dirs = h.get("space directions")
     kinds = [str(k).lower() for k in h.get("kinds", [])]
+    # the header's per-axis fields must have one entry per axis (pynrrd parses them but does not check that)
+    if dims != a.ndim:
+        raise SceneError(f"{shown}: dimension {dims} does not match the data's {a.ndim} axes")
+    try:
+        dirs = None if dirs is None else np.asarray(dirs, np.float64)
+        origin = np.asarray(h.get("space origin", np.zeros(3)), np.float64)
+        spacings = np.asarray(h.get("spacings", [1.0] * dims), np.float64)
+    except (TypeError, ValueError) as e:
+        raise SceneError(f"{shown}: bad NRRD header field ({reason(e)})") from None
+    for name, v, shape in (("space directions", dirs, (dims, None)), ("space origin", origin, (3,)),
+                           ("spacings", spacings, (dims,)), ("kinds", np.array(kinds) if kinds else None, (dims,))):
+        if v is not None and (v.ndim != len(shape) or any(w is not None and v.shape[i] != w for i, w in enumerate(shape))):
+            raise SceneError(f"{shown}: NRRD field '{name}' has shape {v.shape}; expected "
+                             f"{' x '.join(str(w if w is not None else 'n') for w in shape)} (dimension {dims})")
+    if not np.all(np.isfinite(origin)):
+        raise SceneError(f"{shown}: NRRD field 'space origin' is not finite: {origin.tolist()}")
     # spatial axes, in file order (x fastest): those with a space direction, else by kind, else all
     if dirs is not None:
-        dirs = np.asarray(dirs, np.float64)
         spatial = [i for i in range(dims) if np.all(np.isfinite(dirs[i]))]
     elif kinds:
         spatial = [i for i, k in enumerate(kinds) if k in ("domain", "space")]
@@ -241,9 +256,9 @@ def _nrrd(path, shown):
         if d.shape[1] != 3:
             raise SceneError(f"{shown}: space directions have {d.shape[1]} components; expected 3 (a 3-D space)")
         m[:3, :3] = d.T  # column a: the world step of file axis a
-        m[:3, 3] = np.asarray(h.get("space origin", np.zeros(3)), np.float64)
+        m[:3, 3] = origin
     else:
-        sp = np.asarray(h.get("spacings", [1.0] * dims), np.float64)[spatial]
+        sp = spacings[spatial]
         m[:3, :3] = np.diag(np.where(np.isfinite(sp), sp, 1.0))
     n = a.shape[:3][::-1]
     return {"values": a, "to_world": unit_cube_to_world(m, 0, n), "name": path.name, "format": "nrrd",
