@@ -191,6 +191,20 @@ nb::dict Renderer::set_scene(nb::dict arrays, const std::string& light_selection
         require(shapes_[k].light < 0 || (lights_[shapes_[k].light].type == kLightShape &&
                                          ShapeAreaLight::shape_of(lights_[shapes_[k].light]) == k),
                 "shape " + std::to_string(k) + ": its light is not a shape light of this shape");
+    // The same link for triangles: a hit triangle's emission is read through its light's area payload, so its
+    // tri_light must be an area light that lists it (found by fuzzing, issue #20: a box triangle pointing at a
+    // point light read that record as an area light's: a segfault). setup_lights checked the lists' ranges.
+    {
+        std::vector<i32> owner(T, -1);
+        for (size_t k = 0; k < L; ++k)
+            if (lights_[k].type == kLightArea) {
+                const AreaPayload q = light_payload<AreaPayload>(lights_[k]);
+                for (u32 j = 0; j < q.tri_count; ++j) owner[LT[q.tri_offset + j]] = (i32)k;
+            }
+        for (size_t t = 0; t < T; ++t)
+            require(TL[t] < 0 || TM[t] == 0xffffffffu || owner[t] == TL[t],
+                    "triangle " + std::to_string(t) + ": its light is not an area light listing this triangle");
+    }
 
     view_ = SceneView{};
     view_.positions = P; view_.normals = N; view_.uvs = UV; view_.indices = I;

@@ -167,8 +167,12 @@ def _numpy(path, shown):
                                  f"found {f.files}")
             try:
                 a = f[key]
+                if not isinstance(a, np.ndarray):  # a zip member that is not a .npy file: NpzFile gives its bytes
+                    raise SceneError(f"{shown}: member '{key}' is not a .npy array")
                 if "to_world" in f.files:
                     m = np.asarray(f["to_world"], np.float64)
+            except SceneError:
+                raise
             except Exception as e:  # noqa: BLE001 - zip members cut short, bad headers (SyntaxError, ...)
                 raise SceneError(f"{shown}: cannot read array '{key}' ({reason(e)})") from None
         if m.shape != (4, 4):
