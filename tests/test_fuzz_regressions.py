@@ -147,3 +147,39 @@ def test_scene_array_file_with_damaged_metadata(tmp_path):
     with pytest.raises(SceneError, match=r"rec\.npz: array 'materials': expected the bytes of MaterialRecords"):
         hybridgi.load_scene_arrays(tmp_path / "rec.npz")
     assert hybridgi.load_scene_arrays(tmp_path / "ok.npz").camera.width == s.camera.width  # control
+
+
+def test_triangle_light_must_be_an_area_light_listing_it():
+    """core_arrays: tri_light of a box triangle set to the point light's index passed the core's range check,
+    and a hit on that triangle read the point light's record as an area light's (SIGSEGV). Now set_scene
+    refuses it; a triangle given the area light that does not list it is refused too; the control renders."""
+    code = """
+import copy, numpy as np, hybridgi, targets
+from hybridgi.errors import SceneError
+from hybridgi.render import SerializedScene, Session
+from hybridgi.scene.storage import SceneStorages
+s = hybridgi.load_dict({"kernels": {"c": {"type": "cube"}, "lamp": {"type": "point", "intensity": 2}},
+                        "nodes": [{"kernel": "c", "emitter": {"type": "area", "radiance": 1},
+                                   "transform": [{"translate": [0, 2, 0]}, {"scale": 0.3}]},
+                                  {"kernel": "c"}, {"kernel": "lamp", "transform": [{"translate": [1, 1, 3]}]}],
+                        "camera": targets.CAMERA})
+base = {k: (None if v is None else np.array(v)) for k, v in SceneStorages(s).arrays().items()}
+light_of = sorted(set(base["tri_light"][base["tri_light"] >= 0].tolist()))
+assert len(light_of) == 1 and len(base["lights"]) == 2, (light_of, len(base["lights"]))
+area, point = light_of[0], 1 - light_of[0]
+for light in (point, area):  # the point light's record; the area light that does not list this triangle
+    a = {k: (None if v is None else v.copy()) for k, v in base.items()}
+    t = int(np.flatnonzero(a["tri_light"] < 0)[0])
+    a["tri_light"][t] = light
+    try:
+        Session(SerializedScene(a, copy.deepcopy(s.camera), s.integrator), threads=1)
+        raise SystemExit("accepted")
+    except SceneError as e:
+        assert f"triangle {t}: its light is not an area light listing this triangle" in str(e), e
+sess = Session(SerializedScene(base, copy.deepcopy(s.camera), s.integrator), threads=1, max_depth=4)  # control
+sess.render_pass(4)
+assert np.isfinite(sess.image()).all() and sess.image().max() > 0
+print("ok")
+"""
+    r = _run(code)
+    assert r.returncode == 0 and r.stdout.strip() == "ok", (r.returncode, r.stdout, r.stderr[-2000:])
