@@ -81,7 +81,7 @@ def load_scene_arrays(path: str | Path) -> SerializedScene:
             data = {k: z[k] for k in z.files}
         odd = [k for k, v in data.items() if not isinstance(v, np.ndarray)]  # NpzFile gives other members as bytes
         if odd:
-            raise ValueError(f"member(s) {', '.join(odd)} are not .npy arrays")
+            raise ValueError(f"member(s) {', '.join(map(repr, odd))} are not .npy arrays")
         meta = json.loads(bytes(data.pop("__meta__")).decode())
     except FileNotFoundError:
         raise SceneError(f"{path}: no such file") from None

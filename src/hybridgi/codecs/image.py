@@ -152,7 +152,7 @@ def read_image(path) -> np.ndarray:
                 elif "Y" in ch:
                     px = np.repeat(ch["Y"].pixels[..., None], 3, axis=2)
                 else:
-                    raise SceneError(f"{path}: EXR has no RGB or Y channels (has {', '.join(ch)})")
+                    raise SceneError(f"{path}: EXR has no RGB or Y channels (has {', '.join(map(repr, ch))})")
         except (RuntimeError, ValueError, TypeError, OSError) as e:  # OpenEXR: RuntimeError; ValueError for 0 parts
             raise SceneError(f"{path}: not a readable EXR file ({' '.join(str(e).split())})") from None
         return np.ascontiguousarray(px, dtype=np.float32)

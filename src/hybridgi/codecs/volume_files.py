@@ -168,13 +168,13 @@ def _numpy(path, shown):
             try:
                 a = f[key]
                 if not isinstance(a, np.ndarray):  # a zip member that is not a .npy file: NpzFile gives its bytes
-                    raise SceneError(f"{shown}: member '{key}' is not a .npy array")
+                    raise SceneError(f"{shown}: member {key!r} is not a .npy array")
                 if "to_world" in f.files:
                     m = np.asarray(f["to_world"], np.float64)
             except SceneError:
                 raise
             except Exception as e:  # noqa: BLE001 - zip members cut short, bad headers (SyntaxError, ...)
-                raise SceneError(f"{shown}: cannot read array '{key}' ({reason(e)})") from None
+                raise SceneError(f"{shown}: cannot read array {key!r} ({reason(e)})") from None
         if m.shape != (4, 4):
             raise SceneError(f"{shown}: 'to_world' must be a 4x4 matrix, got shape {m.shape}")
     return {"values": a, "to_world": m, "name": path.stem, "format": path.suffix[1:]}
