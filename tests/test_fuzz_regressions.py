@@ -183,3 +183,14 @@ print("ok")
 """
     r = _run(code)
     assert r.returncode == 0 and r.stdout.strip() == "ok", (r.returncode, r.stdout, r.stderr[-2000:])
+
+
+def test_line_breaks_from_the_input_are_escaped_in_errors(tmp_path):
+    """Fuzzing found names with line breaks quoted in messages (an EXR channel, an .npz member); the
+    error class now escapes them, so every message stays one line whatever the input quotes."""
+    p = tmp_path / "nl.xml"
+    p.write_text('<scene version="3.0.0"><shape type="rectangle"><bsdf type="dif&#10;fuse"/></shape></scene>')
+    with pytest.raises(SceneError) as e:
+        hybridgi.load_file(p)
+    assert "\n" not in str(e.value) and "unknown bsdf type 'dif\\nfuse'" in str(e.value), str(e.value)
+    assert str(SceneError("a\r\nb")) == "a\\r\\nb" and str(SceneError("plain")) == "plain"

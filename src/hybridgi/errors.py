@@ -2,7 +2,14 @@
 
 
 class HybridGIError(Exception):
-    """Base of every error that is the user's input, not a bug."""
+    """Base of every error that is the user's input, not a bug. The message is one line: line breaks that
+    come from the input itself (a name or value quoted in the message, e.g. an XML attribute with `&#10;`)
+    are shown escaped, as \\n and \\r (found by fuzzing, issue #20)."""
+
+    def __init__(self, *args):
+        if args and isinstance(args[0], str) and ("\n" in args[0] or "\r" in args[0]):
+            args = (args[0].replace("\r", "\\r").replace("\n", "\\n"),) + args[1:]
+        super().__init__(*args)
 
 
 class SceneError(HybridGIError):
