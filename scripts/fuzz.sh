@@ -26,7 +26,7 @@ OUT=${FUZZ_OUT:-build/fuzz}
 mkdir -p "$OUT/logs" "$OUT/artifacts"
 
 one() {  # a target until RUNS executions or MAX_FINDINGS findings, restarting libFuzzer after each finding
-  local t=$1 runs=$2 out=$3 py=$4 done=0 found=0 n rc
+  local t=$1 runs=$2 out=$3 py=$4 done=0 found=0 ooms=0 n rc
   mkdir -p "$out/corpus/$t"
   : >"$out/logs/$t.log"
   while [ "$done" -lt "$runs" ] && [ "$found" -lt "${MAX_FINDINGS:-10}" ]; do
@@ -39,11 +39,17 @@ one() {  # a target until RUNS executions or MAX_FINDINGS findings, restarting l
     [ -z "$n" ] && n=$(grep -aoE '^#[0-9]+' "$out/logs/$t.part" | tail -1 | tr -d '#')
     done=$((done + ${n:-0}))
     [ "$rc" = 0 ] && break
+    # RSS growth over many inputs (not one input's allocation, which libFuzzer reports as malloc(N)): a
+    # restart, not a finding. Measured: volume targets grow ~1 MB per DVR Session only under atheris'
+    # instrumentation, and stay flat in a plain interpreter (docs/reliability.md).
+    if grep -aq 'out-of-memory (used:' "$out/logs/$t.part" && [ "$ooms" -lt 100 ]; then
+      ooms=$((ooms + 1)); rm -f "$out"/artifacts/"$t"-oom-*; continue
+    fi
     found=$((found + 1))
     [ -z "$n" ] || [ "$n" = 0 ] && done=$((done + 1))  # a crash on the very first input still makes progress
   done
   rm -f "$out/logs/$t.part"
-  echo "$done $found" >"$out/logs/$t.result"
+  echo "$done $found $ooms" >"$out/logs/$t.result"
 }
 export -f one
 printf '%s\n' "${TARGETS[@]}" | xargs -P "${JOBS:-1}" -I{} bash -c 'one "$@"' _ {} "$RUNS" "$OUT" "$PY"
@@ -52,10 +58,10 @@ status=0
 printf '%-14s %10s %6s %6s  %-12s %-12s %s\n' target execs cov ft lines-seeds lines-after findings
 for t in "${TARGETS[@]}"; do
   log=$OUT/logs/$t.log
-  read -r execs found <"$OUT/logs/$t.result" 2>/dev/null || { execs=0; found='?'; }
+  read -r execs found ooms <"$OUT/logs/$t.result" 2>/dev/null || { execs=0; found='?'; }
   cov=$(grep -aoE 'cov: [0-9]+' "$log" | tail -1 | grep -oE '[0-9]+')
   ft=$(grep -aoE 'ft: [0-9]+' "$log" | tail -1 | grep -oE '[0-9]+')
-  if [ "$found" = 0 ]; then s=0; else
+  if [ "$found" = 0 ]; then s="0${ooms:+ (rss restarts: $ooms)}"; else
     s="$found: $(grep -aE '^[A-Za-z]*(Error|Exception|Finding)[A-Za-z]*: |deadly signal|libFuzzer: timeout|out-of-memory' "$log" | sort | uniq -c | sort -rn | head -3 | tr -s ' ' | tr '\n' ';')"
     status=1
   fi
