@@ -26,8 +26,11 @@ REGRESSIONS = sorted(p for p in (FUZZ / "regressions").iterdir() if "segfault" n
 def test_fuzz_finding_is_a_one_line_error(path):
     # before the fixes: OverflowError (OBJ index of 51 digits), SyntaxError (Pillow, broken PNG chunk),
     # ValueError (OpenEXR, a header with 0 parts), TokenError (NumPy's .npy header parser, .npy and .npz),
-    # multi-line messages (pynrrd's bad magic line, nibabel's truncated data)
-    assert targets.run(path.name.split("-")[0], path.read_bytes()) == "error"
+    # multi-line messages (pynrrd's bad magic line, nibabel's truncated data, names with line breaks), bytes for
+    # a non-.npy .npz member; and one input that is valid but was slow: a 669-byte JPEG of 65282x250 uniform
+    # pixels (10 s past libFuzzer's timeout, texel-by-texel sRGB conversion; now by table), which must load
+    expect = "ok" if path.name.startswith("image_jpeg-65282x250") else "error"
+    assert targets.run(path.name.split("-")[0], path.read_bytes()) == expect
 
 
 def _run(code: str):

@@ -28,6 +28,20 @@ def srgb_to_linear(x: np.ndarray) -> np.ndarray:
     return np.where(x <= 0.04045, x / 12.92, np.power((x + 0.055) / 1.055, 2.4))
 
 
+_LUT8 = None
+
+
+def _lut8() -> tuple[np.ndarray, np.ndarray]:
+    """8-bit value -> float32 (v / 255) and its sRGB-decoded value: 8-bit images are decoded by indexing these
+    (the same float32 numbers as converting every texel, several times faster: fuzzing found a 669-byte JPEG
+    of 65282x250 uniform pixels that took 10 s to convert texel by texel on a loaded machine)."""
+    global _LUT8
+    if _LUT8 is None:
+        lin = np.arange(256, dtype=np.float32) / 255.0
+        _LUT8 = (lin, srgb_to_linear(lin).astype(np.float32))
+    return _LUT8
+
+
 def _as_rgb(rgb) -> np.ndarray:
     a = np.asarray(rgb, dtype=np.float32)
     if a.ndim == 2:
@@ -160,10 +174,10 @@ def read_image(path) -> np.ndarray:
         from PIL import Image
         try:
             with Image.open(path) as im:
-                a = np.asarray(im.convert("RGB"), dtype=np.float32) / 255.0
+                u8 = np.asarray(im.convert("RGB"))
         except Exception as e:  # noqa: BLE001 - Pillow's decoders also raise SyntaxError, ValueError, EOFError, struct.error
             raise SceneError(f"{path}: not a readable image ({' '.join(str(e).split())})") from None
-        return srgb_to_linear(a).astype(np.float32)
+        return _lut8()[1][u8]
     raise SceneError(f"{path}: unknown image extension {ext!r} (expected .exr, .hdr, .pfm, .png or .jpg)")
 
 
@@ -183,10 +197,18 @@ def read_texture(path, srgb=None) -> np.ndarray:
         try:
             with Image.open(path) as im:
                 wide = im.mode.startswith("I;16") or im.mode == "I"
-                a = np.asarray(im, dtype=np.float32) / 65535.0 if wide else \
-                    np.asarray(im.convert("RGBA"), dtype=np.float32) / 255.0
+                if wide:
+                    a = np.asarray(im, dtype=np.float32) / 65535.0
+                else:
+                    u8 = np.asarray(im.convert("RGBA"))
         except Exception as e:  # noqa: BLE001 - Pillow's decoders also raise SyntaxError, ValueError, EOFError, struct.error
             raise SceneError(f"{path}: not a readable image ({' '.join(str(e).split())})") from None
+        if not wide:  # 8-bit: by table (_lut8), alpha linear
+            lin, dec = _lut8()
+            a = lin[u8]
+            if srgb is None or srgb:
+                a[..., :3] = dec[u8[..., :3]]
+            return a
         if a.ndim == 2:  # 16-bit grey
             a = np.stack([a, a, a, np.ones_like(a)], axis=2)
         if srgb is None or srgb:
