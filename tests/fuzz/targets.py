@@ -334,13 +334,13 @@ def _mutate(fdp, arrays: dict) -> str:
     if op == 9:  # not contiguous
         arrays[k] = a[::2] if a.ndim else a
         return f"{k}: strided"
-    if op == 10 and k == "indices" and len(a):  # degenerate and out-of-range triangles
+    if op == 10 and k == "indices" and a.ndim == 2 and a.shape[1] == 3 and len(a):  # degenerate and out-of-range triangles
         i = fdp.ConsumeIntInRange(0, len(a) - 1)
         v = fdp.ConsumeIntInRange(0, 3)
         a[i] = [a[i][0]] * 3 if v == 0 else [2**32 - 1, 0, 1] if v == 1 else [0 if arrays["positions"] is None else len(arrays["positions"])] * 3 if v == 2 else a[i][::-1]
         arrays[k] = a
         return "indices: degenerate/out-of-range triangle"
-    if op == 11 and k == "positions" and len(a):  # collapse a triangle, or a vertex far away
+    if op == 11 and k == "positions" and a.ndim == 2 and len(a):  # collapse a triangle, or a vertex far away
         i = fdp.ConsumeIntInRange(0, len(a) - 1)
         a[i] = a[0] if fdp.ConsumeBool() else a[i] * fdp.ConsumeFloatInRange(-1e30, 1e30)
         arrays[k] = a
