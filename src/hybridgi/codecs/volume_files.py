@@ -45,7 +45,7 @@ import numpy as np
 
 from ..errors import SceneError
 from ..math.transform import scale as scale_matrix, translate
-from .files import read_bytes
+from .files import read_bytes, reason
 
 READERS = (".vol", ".nrrd", ".nhdr", ".nii", ".nii.gz", ".nvdb", ".vdb", ".npy", ".npz", ".raw", ".raw.gz")
 RAW_DTYPES = ("uint8", "int8", "uint16", "int16", "uint32", "int32", "float32", "float64")
@@ -153,8 +153,8 @@ def _vol(path, shown):
 def _numpy(path, shown):
     try:
         f = np.load(path, allow_pickle=False)
-    except (ValueError, OSError, EOFError) as e:
-        raise SceneError(f"{shown}: not a readable {path.suffix} file ({e})") from None
+    except Exception as e:  # noqa: BLE001 - NumPy's header parser also raises SyntaxError, TokenError, ...
+        raise SceneError(f"{shown}: not a readable {path.suffix} file ({reason(e)})") from None
     m = np.eye(4)
     if isinstance(f, np.ndarray):
         a = f
@@ -167,10 +167,14 @@ def _numpy(path, shown):
                                  f"found {f.files}")
             try:
                 a = f[key]
+                if not isinstance(a, np.ndarray):  # a zip member that is not a .npy file: NpzFile gives its bytes
+                    raise SceneError(f"{shown}: member {key!r} is not a .npy array")
                 if "to_world" in f.files:
                     m = np.asarray(f["to_world"], np.float64)
-            except (ValueError, OSError, EOFError) as e:  # zip members cut short
-                raise SceneError(f"{shown}: cannot read array '{key}' ({e})") from None
+            except SceneError:
+                raise
+            except Exception as e:  # noqa: BLE001 - zip members cut short, bad headers (SyntaxError, ...)
+                raise SceneError(f"{shown}: cannot read array {key!r} ({reason(e)})") from None
         if m.shape != (4, 4):
             raise SceneError(f"{shown}: 'to_world' must be a 4x4 matrix, got shape {m.shape}")
     return {"values": a, "to_world": m, "name": path.stem, "format": path.suffix[1:]}
@@ -216,13 +220,28 @@ def _nrrd(path, shown):
     try:
         a, h = nrrd.read(str(path), index_order="C")  # C order: the file's fastest axis last
     except Exception as e:  # pynrrd raises NRRDError, ValueError, OSError, zlib errors on bad files
-        raise SceneError(f"{shown}: cannot read NRRD ({type(e).__name__}: {e})") from None
+        raise SceneError(f"{shown}: cannot read NRRD ({reason(e)})") from None
     dims = int(h.get("dimension", a.ndim))
     dirs = h.get("space directions")
     kinds = [str(k).lower() for k in h.get("kinds", [])]
+    # the header's per-axis fields must have one entry per axis (pynrrd parses them but does not check that)
+    if dims != a.ndim:
+        raise SceneError(f"{shown}: dimension {dims} does not match the data's {a.ndim} axes")
+    try:
+        dirs = None if dirs is None else np.asarray(dirs, np.float64)
+        origin = np.asarray(h.get("space origin", np.zeros(3)), np.float64)
+        spacings = np.asarray(h.get("spacings", [1.0] * dims), np.float64)
+    except (TypeError, ValueError) as e:
+        raise SceneError(f"{shown}: bad NRRD header field ({reason(e)})") from None
+    for name, v, shape in (("space directions", dirs, (dims, None)), ("space origin", origin, (3,)),
+                           ("spacings", spacings, (dims,)), ("kinds", np.array(kinds) if kinds else None, (dims,))):
+        if v is not None and (v.ndim != len(shape) or any(w is not None and v.shape[i] != w for i, w in enumerate(shape))):
+            raise SceneError(f"{shown}: NRRD field '{name}' has shape {v.shape}; expected "
+                             f"{' x '.join(str(w if w is not None else 'n') for w in shape)} (dimension {dims})")
+    if not np.all(np.isfinite(origin)):
+        raise SceneError(f"{shown}: NRRD field 'space origin' is not finite: {origin.tolist()}")
     # spatial axes, in file order (x fastest): those with a space direction, else by kind, else all
     if dirs is not None:
-        dirs = np.asarray(dirs, np.float64)
         spatial = [i for i in range(dims) if np.all(np.isfinite(dirs[i]))]
     elif kinds:
         spatial = [i for i, k in enumerate(kinds) if k in ("domain", "space")]
@@ -241,9 +260,9 @@ def _nrrd(path, shown):
         if d.shape[1] != 3:
             raise SceneError(f"{shown}: space directions have {d.shape[1]} components; expected 3 (a 3-D space)")
         m[:3, :3] = d.T  # column a: the world step of file axis a
-        m[:3, 3] = np.asarray(h.get("space origin", np.zeros(3)), np.float64)
+        m[:3, 3] = origin
     else:
-        sp = np.asarray(h.get("spacings", [1.0] * dims), np.float64)[spatial]
+        sp = spacings[spatial]
         m[:3, :3] = np.diag(np.where(np.isfinite(sp), sp, 1.0))
     n = a.shape[:3][::-1]
     return {"values": a, "to_world": unit_cube_to_world(m, 0, n), "name": path.name, "format": "nrrd",
@@ -261,7 +280,7 @@ def _nifti(path, shown):
         dtype = str(img.get_data_dtype())
         aff = np.asarray(img.affine, np.float64)
     except Exception as e:  # ImageFileError, EOFError ("expected N bytes"), OSError, gzip errors
-        raise SceneError(f"{shown}: cannot read NIfTI ({type(e).__name__}: {e})") from None
+        raise SceneError(f"{shown}: cannot read NIfTI ({reason(e)})") from None
     if a.ndim == 5 and a.shape[3] == 1:  # (i, j, k, 1, c): NIfTI's vector-valued voxels
         a = a[:, :, :, 0]
     if a.ndim not in (3, 4):
