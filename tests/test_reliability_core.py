@@ -236,12 +236,17 @@ def test_max_memory_argument_is_checked():
 
 
 _RSS_SCRIPT = textwrap.dedent("""
-    import json, resource, sys
+    import json, sys
     import numpy as np
     import hybridgi as hg
     sys.path.insert(0, sys.argv[1])
     from integrator_scenes import sphere_kernel
-    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+
+    def hwm():  # this process's peak RSS. Not getrusage's ru_maxrss: Linux carries that over fork and exec,
+        # so under a large parent (a pytest worker) the child's peak read as the parent's, and grew by 0
+        return next(int(l.split()[1]) * 1024 for l in open("/proc/self/status") if l.startswith("VmHWM:"))
+
+    before = hwm()
     root = hg.Node("root")
     root.add_child(hg.Node("ball", kernel=sphere_kernel((0, 0, 0), 1.0, rings=300, segments=600),
                            material=hg.Material("m", reflectance=0.5)))
@@ -250,7 +255,7 @@ _RSS_SCRIPT = textwrap.dedent("""
     ses = hg.Session(hg.Scene(root, camera=cam, integrator=hg.Integrator(max_depth=3)), threads=2)
     ses.render_pass(1)
     img = ses.image(); var = ses.variance()
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    peak = hwm()
     print(json.dumps({"measured": peak - before, "estimate": ses.memory()["host_total"],
                       "parts": ses.memory()["host"]}))
 """)
