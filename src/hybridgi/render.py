@@ -147,6 +147,8 @@ def check_scene_arrays(arrays: dict, where: str) -> None:
             if k not in _ARRAY_OPTIONAL:
                 raise SceneError(f"{where}: scene array '{k}' is missing")
             continue
+        if k == "camera_medium" and isinstance(v, np.generic):
+            v = np.asarray(v)  # SceneStorages.arrays() gives a NumPy scalar, a .npz file a 0-d array
         if not isinstance(v, np.ndarray):
             raise SceneError(f"{where}: scene array '{k}' must be a NumPy array, got {type(v).__name__}")
         if k == "camera_medium":
