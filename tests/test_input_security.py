@@ -201,3 +201,28 @@ def test_serialized_zlib_bomb_is_not_inflated_past_its_counts(tmp_path):
             assert len(data) < 64 << 10
             with pytest.raises(SceneError, match=fragment):
                 load_serialized(tmp_path / "b.serialized")
+
+
+# --------------------------------------------------------------------------- images that claim more than is free
+@pytest.mark.parametrize("ext", [".exr", ".png", ".jpg"])
+def test_an_image_larger_than_free_memory_is_refused_before_decoding(tmp_path, monkeypatch, ext):
+    # A few KB of compressed file can claim gigabytes of pixels; the decoder would allocate them before any
+    # other check (OpenEXR tried 35 GiB for one fuzzed header). The header's size is checked against the
+    # free memory first. Here "free" is made 1 MiB, and a 1024 x 512 image needs 7.5-14 MiB.
+    from hybridgi.codecs import files, image
+    p = tmp_path / f"big{ext}"
+    hybridgi.write_image(p, np.full((512, 1024, 3), 0.25, np.float32))
+    monkeypatch.setattr(files, "available_memory", lambda: 1 << 20)
+    with pytest.raises(SceneError) as e:
+        image.read_image(p)
+    assert re.search(r"1024 x 512 pixels would need 0\.\d+ GiB to decode, more than the 0\.00 GiB", _one_line(e))
+    assert str(p) in str(e.value)
+    # negative control: with 64 MiB free the same file reads
+    monkeypatch.setattr(files, "available_memory", lambda: 64 << 20)
+    assert image.read_image(p).shape == (512, 1024, 3)
+
+
+def test_available_memory_reads_this_machine():
+    from hybridgi.codecs.files import available_memory
+    n = available_memory()
+    assert n is None or 0 < n < 1 << 50

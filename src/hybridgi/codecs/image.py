@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SceneError
+from .files import check_decoded_size
 from .display import check_display, display8, srgb_oetf  # noqa: F401 - srgb_oetf: also imported from here
 
 _LDR = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG"}
@@ -157,6 +158,14 @@ def read_image(path) -> np.ndarray:
     if ext == ".exr":
         import OpenEXR
         try:
+            # the header first: its data window says how much the read allocates (as float32, up to four
+            # channels, plus our RGB copy)
+            with OpenEXR.File(str(path), header_only=True) as f:
+                (x0, y0), (x1, y1) = f.header()["dataWindow"]
+            w, h = int(x1) - int(x0) + 1, int(y1) - int(y0) + 1
+            if w < 1 or h < 1:
+                raise SceneError(f"{path}: EXR data window is empty ({w} x {h} pixels)")
+            check_decoded_size(path, w * h * 28, f"an EXR image of {w} x {h} pixels")
             with OpenEXR.File(str(path)) as f:
                 ch = f.channels()
                 if "RGB" in ch or "RGBA" in ch:
@@ -165,14 +174,20 @@ def read_image(path) -> np.ndarray:
                     px = np.repeat(ch["Y"].pixels[..., None], 3, axis=2)
                 else:
                     raise SceneError(f"{path}: EXR has no RGB or Y channels (has {', '.join(map(repr, ch))})")
-        except (RuntimeError, ValueError, TypeError, OSError) as e:  # OpenEXR: RuntimeError; ValueError for 0 parts
+        except SceneError:
+            raise
+        except (RuntimeError, ValueError, TypeError, OSError, KeyError) as e:  # OpenEXR: RuntimeError; ValueError for 0 parts
             raise SceneError(f"{path}: not a readable EXR file ({' '.join(str(e).split())})") from None
         return np.ascontiguousarray(px, dtype=np.float32)
     if ext in _LDR:
         from PIL import Image
         try:
-            with Image.open(path) as im:
+            with Image.open(path) as im:  # lazy: the header only, until convert()
+                w, h = im.size
+                check_decoded_size(path, w * h * 15, f"an image of {w} x {h} pixels")  # 8-bit RGB + float32 RGB
                 u8 = np.asarray(im.convert("RGB"))
+        except SceneError:
+            raise
         except Exception as e:  # noqa: BLE001 - Pillow's decoders also raise SyntaxError, ValueError, EOFError, struct.error
             raise SceneError(f"{path}: not a readable image ({' '.join(str(e).split())})") from None
         return _lut8()[1][u8]
