@@ -321,12 +321,28 @@ def _z_agree(a, b, block=4):
     z = (blk(a.image()) - blk(b.image())) / np.sqrt(blk(a.variance()) + blk(b.variance()) + 1e-12)
     p = 2 * stats.norm.sf(np.abs(z))
     assert p.min() > 0.01 / p.size, np.abs(z).max()
+    # and over all blocks: the worst block misses an error spread thinly over the image; the mean of z^2
+    # (chi-square / n, mean 1, sd sqrt(2/n)) does not (as assert_matches_reference's block test)
+    chi = float(np.mean(z ** 2))
+    assert chi < 1 + 4 * np.sqrt(2 / z.size), chi
     # image means agree within their own noise (and 1%)
     n = a.image()[..., 0].size
     se = np.sqrt((a.variance().sum(axis=(0, 1)) + b.variance().sum(axis=(0, 1))) / n ** 2)
     diff = np.abs(a.image().mean(axis=(0, 1)) - b.image().mean(axis=(0, 1)))
     assert np.all(diff < 4 * se + 1e-3 * a.image().mean(axis=(0, 1))), (diff, se)
     assert np.all(diff < 0.01 * a.image().mean(axis=(0, 1)) + 4 * se)
+
+
+class _Scaled:
+    """A session's image (and its noise) scaled by f: the negative control of _z_agree."""
+    def __init__(self, s, f):
+        self.s, self.f, self.scene = s, f, s.scene
+
+    def image(self):
+        return self.s.image() * self.f
+
+    def variance(self):
+        return self.s.variance() * self.f ** 2
 
 
 def test_one_uniform_and_power_agree_on_many_lights(device):
@@ -336,6 +352,9 @@ def test_one_uniform_and_power_agree_on_many_lights(device):
     b = hg.Session(_many_lights_scene("one"), seed=12, light_selection="power", device=device)
     b.render_pass(256)
     _z_agree(a, b)
+    for f in (0.98, 1.02):  # negative control: 2% more or less light is rejected
+        with pytest.raises(AssertionError):
+            _z_agree(a, _Scaled(b, f))
 
 
 @pytest.mark.parametrize("env", ["envmap", "sky"])
