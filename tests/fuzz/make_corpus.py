@@ -198,6 +198,12 @@ def main():
     b = io.BytesIO()
     np.savez(b, values=vol, to_world=np.diag([1.0, 2.0, 1.0, 1.0]))
     out["volume_npz"]["small.npz"] = b.getvalue()
+    # NanoVDB (Warp's reader, in process), written by Warp. Zip-compressed: uncompressed, even this grid is
+    # 600 KB (NanoVDB's upper nodes are dense 32^3 tables), past the fuzzer's 64 KB inputs; mutations reach
+    # the file and grid headers, and the codec's checks
+    from hybridgi.codecs._nanovdb_warp import from_dense
+    from_dense(vol, (1, -2, 3), np.diag([0.5, 0.5, 0.5, 1.0])).save_to_nvdb(str(tmp / "v.nvdb"), codec="zip")
+    out["volume_nvdb"]["fog_zip.nvdb"] = (tmp / "v.nvdb").read_bytes()
     out["volume_raw"]["u8.raw"] = struct.pack("<HHHH", 4, 3, 2, 0) + (vol * 255).astype(np.uint8).tobytes()
     out["volume_raw"]["f32_be.raw"] = struct.pack("<HHHH", 4, 3, 2, 6 | 8) + vol.astype(">f4").tobytes()
 

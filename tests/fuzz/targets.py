@@ -233,6 +233,7 @@ TARGETS = {
     "volume_nifti": _volume(".nii"),
     "volume_npy": _volume(".npy"),
     "volume_npz": _volume(".npz"),
+    "volume_nvdb": _volume(".nvdb"),  # (.vdb is not a target: OpenVDB runs in a subprocess per file, ~0.3 s)
     "volume_raw": t_volume_raw,
     "scene_npz": t_scene_npz,
     "checkpoint": t_checkpoint,
