@@ -36,10 +36,21 @@ def render(scene, spp: int = 16, seed: int = 0, max_depth=None, threads=None, de
     return res.image()
 
 
-def load_file(path, **kw) -> Scene:
-    """Load a scene file, format by extension (JSON: docs/scene-format.md); errors name the file and field."""
+def load_file(path, envmap=None, **kw) -> Scene:
+    """Load a scene file, format by extension (JSON: docs/scene-format.md); errors name the file and field.
+    envmap (the CLI's --envmap; docs/lights.md, "Default environment"): None (default) loads the file as it
+    is; "auto" gives a glTF/GLB file without lights the built-in studio environment and warns (a SceneWarning)
+    that any other scene without an emitter renders black; "studio" or an image file (.exr, .hdr, .pfm,
+    .png) replaces the scene's environment light; "none" keeps the scene and only warns when it has no light."""
     from .loaders import load_file as _load
-    return _load(path, **kw)
+    return with_environment(_load(path, **kw), envmap, source=path)
+
+
+def with_environment(scene, envmap="auto", source=None):
+    """Apply an envmap choice ("auto", "studio", "none" or an image file; see load_file) to a loaded scene
+    in place, and return it; `source` (the scene's file name) decides the glTF default of "auto"."""
+    from .scenes.environment import with_environment as _w
+    return _w(scene, envmap, source=source)
 
 
 def load_dict(d, base_dir=None) -> Scene:
@@ -64,4 +75,4 @@ def write_image(path, rgb, channels=None, tonemap: str = "srgb", exposure: float
 
 __all__ = ["Animation", "AreaEmitter", "BvhSettings", "Camera", "Component", "ConstantLightKernel", "DirectionalLightKernel", "EnvmapKernel", "HybridGIError", "Image", "Integrator", "JuliaKernel", "Material",
            "MandelbulbKernel", "MemoryLimitError", "MeshKernel", "Node", "PointLightKernel", "SpotLightKernel", "SunskyKernel", "Texture", "TexturedParam", "Scene", "SceneError", "SceneWarning", "SdfKernel", "SerializedScene", "Session", "cornell_box", "load_dict",
-           "load_file", "load_scene_arrays", "look_at", "render", "save_scene_arrays", "write_image"]
+           "load_file", "load_scene_arrays", "look_at", "render", "save_scene_arrays", "with_environment", "write_image"]

@@ -29,6 +29,28 @@ def display_options(f):
                              "colours go to white). EXR output stays linear.")(f)
 
 
+ENVMAP_HELP = ("The environment light: FILE (a lat-long .exr/.hdr/.pfm/.png image) replaces the scene's, 'studio' "
+               "is the built-in neutral studio, 'none' keeps the scene as it is. Default: a glTF/GLB file without "
+               "lights gets 'studio' (with a warning); any scene with no light at all is warned about.")
+
+
+def envmap_option(f):
+    """--envmap FILE|studio|none, for render and view (scenes/environment.py; docs/lights.md)."""
+    return click.option("--envmap", default=None, metavar="FILE|studio|none", help=ENVMAP_HELP)(f)
+
+
+def apply_envmap(sc, envmap: str | None, scene: str | None, volume: bool = False):
+    """The scene with --envmap applied (None: the default policy, "auto"); a volume file's scene, built by
+    hybridgi itself, is only changed by an explicit FILE or studio."""
+    from ..scenes.environment import with_environment
+    if envmap is not None and not envmap.strip():
+        raise UserError("--envmap is empty (give an image file, 'studio' or 'none')")
+    if volume and envmap in (None, "none"):
+        return sc
+    return with_environment(sc, "auto" if envmap is None else envmap,
+                            source=scene if scene is not None else "the Cornell box")
+
+
 class UserError(Exception):
     """An error in the user's input found by the CLI itself (exit code 2)."""
 

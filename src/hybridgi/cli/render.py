@@ -11,7 +11,7 @@ from ..scene.graph import BVH_BUILDERS, INTEGRATORS, LIGHT_SELECTIONS, SAMPLERS
 from . import common
 from .common import (EXIT_INTERRUPTED, IMAGE_EXTS, MAX_MEMORY_HELP, PROG, UserError, _atomic_write, _check_output,
                      _fmt_rate, _LENIENT_HELP, _load, _max_depth, _max_memory, _resolve_device, _StopFlag, _volume_scene,
-                     display_options, render_passes, warn_invalid_samples)
+                     display_options, envmap_option, apply_envmap, render_passes, warn_invalid_samples)
 from .jobs import (CHECKPOINT_EVERY, DEFAULT_SPP, job_flags, render_frames_on_cluster, render_job_cluster,
                    render_job_local)
 
@@ -90,10 +90,11 @@ from .jobs import (CHECKPOINT_EVERY, DEFAULT_SPP, job_flags, render_frames_on_cl
 @click.option("--tile", type=click.IntRange(1, 16384), default=None, metavar="N",
               help="--cluster: also split the film into N x N pixel tiles (for very large images).")
 @display_options
+@envmap_option
 @click.option("--max-memory", "max_memory", default=None, metavar="SIZE", callback=_max_memory, help=MAX_MEMORY_HELP)
 def render_cmd(scene, output, spp, max_depth, width, height, seed, threads, device, direct, light_selection, integrator,
                sampler, aov_out, lenient, frames, fps, bvh_builder, tf, window, opacity_scale, step, checkpoint,
-               checkpoint_every, resume, time_budget, batch_spp, cluster, workers, tile, tonemap, exposure, max_memory):
+               checkpoint_every, resume, time_budget, batch_spp, cluster, workers, tile, tonemap, exposure, envmap, max_memory):
     """Render SCENE (.json, Mitsuba .xml, .gltf/.glb scene or .npz scene arrays, or a built-in scene:
     cornell-box, fig8-down, fig8-up, smoke-room, aquarium; default: the Cornell box), or a scalar volume
     (.nrrd, .nhdr, .npy, ...) by direct volume rendering (--integrator dvr, the default for volumes) or as
@@ -130,12 +131,13 @@ def render_cmd(scene, output, spp, max_depth, width, height, seed, threads, devi
 
     from ..scenes.volume import is_volume_file
     if scene is not None and is_volume_file(scene):
-        sc = _volume_scene(scene, tf, window, opacity_scale, integrator or "dvr")
+        sc = apply_envmap(_volume_scene(scene, tf, window, opacity_scale, integrator or "dvr"), envmap, scene,
+                          volume=True)
     else:
         if tf is not None or window is not None or opacity_scale is not None:
             raise UserError("--tf, --window and --opacity-scale apply to volume files (.nrrd, .nhdr, .npy); "
                             f"{scene or 'the Cornell box'} is a scene (set a dvr medium's transfer_function there)")
-        sc = _load(common._load_scene, scene, lenient)
+        sc = apply_envmap(_load(common._load_scene, scene, lenient), envmap, scene)
     if step is not None:
         sc.integrator.step = step
     if width is not None:

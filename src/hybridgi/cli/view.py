@@ -5,7 +5,7 @@ import click
 
 from . import common
 from .common import (MAX_MEMORY_HELP, PROG, UserError, _ctrl_c_stops, _LENIENT_HELP, _load, _max_memory, _resolve_device,
-                     _volume_scene, display_options)
+                     _volume_scene, display_options, envmap_option, apply_envmap)
 
 
 @click.command("view")
@@ -31,9 +31,10 @@ from .common import (MAX_MEMORY_HELP, PROG, UserError, _ctrl_c_stops, _LENIENT_H
 @click.option("--workers", type=click.IntRange(min=1), default=None, metavar="N",
               help="--cluster: number of workers (default: one per CPU of the cluster).")
 @display_options
+@envmap_option
 @click.option("--max-memory", "max_memory", default=None, metavar="SIZE", callback=_max_memory, help=MAX_MEMORY_HELP)
 def view_cmd(scene, device, port, host, no_token, no_browser, width, height, threads, lenient, cluster,
-             workers, tonemap, exposure, max_memory):
+             workers, tonemap, exposure, envmap, max_memory):
     """Interactive viewer for SCENE in the web browser (default: the Cornell box); docs/viewer.md."""
     try:
         from ..viewer.server import serve
@@ -53,9 +54,9 @@ def view_cmd(scene, device, port, host, no_token, no_browser, width, height, thr
     _ctrl_c_stops()
     from ..scenes.volume import is_volume_file
     if scene is not None and is_volume_file(scene):  # a volume: DVR, transfer function from the page
-        sc = _volume_scene(scene, None, None, None, "dvr")
+        sc = apply_envmap(_volume_scene(scene, None, None, None, "dvr"), envmap, scene, volume=True)
     else:
-        sc = _load(common._load_scene, scene, lenient)
+        sc = apply_envmap(_load(common._load_scene, scene, lenient), envmap, scene)  # before the engine starts
     if width is not None:
         sc.camera.width = width
     if height is not None:

@@ -736,3 +736,28 @@ class SceneStorages:
             self._media_packed, self._media_key = pack_media(media), key
         recs, data = self._media_packed
         return {"media": recs, "media_data": data, "camera_medium": np.int32(cam)}
+
+
+def emitters(arrays: dict) -> dict[str, int]:
+    """What emits light in a scene's flat arrays (the ones `Session` renders from): the light records counted
+    by the core's light type name (area, shape, point, spot, directional, constant, envmap, sky: the core's
+    own table, so a new light type is counted without a change here), and 'medium' for the emissive media
+    (MEDIUM_EMISSIVE). An empty dict: nothing emits, the image is black."""
+    lay = record_dtypes()
+    names = {v: k for k, v in lay["lights"].items()}
+    out: dict[str, int] = {}
+    lights = arrays.get("lights")
+    if lights is not None and len(lights):
+        for t in np.asarray(lights["type"]).tolist():
+            out[names.get(t, str(t))] = out.get(names.get(t, str(t)), 0) + 1
+    media = arrays.get("media")
+    if media is not None and len(media):
+        n = int(np.count_nonzero(np.asarray(media["flags"]) & lay["constants"]["MEDIUM_EMISSIVE"]))
+        if n:
+            out["medium"] = n
+    return out
+
+
+def scene_emitters(scene) -> dict[str, int]:
+    """`emitters` of a Scene (through its storages, as a render builds them) or of a SerializedScene."""
+    return emitters(SceneStorages(scene).arrays() if isinstance(scene, Scene) else scene.arrays())
