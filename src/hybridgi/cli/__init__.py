@@ -10,6 +10,7 @@
     hybridgi convert scene.json scene.npz            # serialized scene arrays
     hybridgi info scene.json
     hybridgi view [SCENE]                            # interactive viewer in the browser (docs/viewer.md)
+    hybridgi render model.glb --envmap studio        # FILE|studio|none; a glTF without lights gets studio
 
 Scene files load by extension (.json, .xml = Mitsuba 3, .gltf/.glb, .npz scene arrays);
 the names cornell-box, fig8-down, fig8-up, smoke-room and aquarium stand for the built-in scenes.
