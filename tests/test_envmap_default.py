@@ -4,6 +4,7 @@ diffuse quad facing a camera, as glTF (data: URI buffer) or as a JSON scene. The
 (cli.main), its stderr read by capsys."""
 import base64
 import json
+from pathlib import Path
 import warnings
 
 import numpy as np
@@ -209,3 +210,32 @@ def test_bad_envmap_file_is_one_line_error(tmp_path, capsys, what):
     assert "Traceback" not in err
     with pytest.raises(SceneError, match="--envmap"):
         hg.load_file(_gltf(tmp_path), envmap=str(bad))
+
+
+# --------------------------------------------------------------------------- the viewer
+@pytest.mark.parametrize("envmap", [None, "none", "studio"])
+def test_view_sets_the_environment_before_the_engine(tmp_path, capsys, monkeypatch, envmap):
+    """`hybridgi view --envmap`: the scene handed to the server (which starts the engine) already has it."""
+    import hybridgi.viewer.server as server
+    got = {}
+    monkeypatch.setattr(server, "serve", lambda sc, **kw: got.setdefault("scene", sc))
+    p = _json_scene(tmp_path) if envmap == "studio" else _gltf(tmp_path)
+    args = ["view", str(p), "--no-browser", "--device", "cpu"] + (["--envmap", envmap] if envmap else [])
+    assert cli.main(args) == 0
+    err = capsys.readouterr().err
+    studio = [n for n in got["scene"].nodes() if isinstance(n.kernel, hg.EnvmapKernel)]
+    assert len(studio) == (0 if envmap == "none" else 1)
+    assert ("default studio environment" in err) == (envmap is None)
+
+
+HELMET = (Path(__file__).resolve().parents[1] / ".." / "shared" / "scenes" / "gltf-damaged-helmet" / "glTF" /
+          "DamagedHelmet.gltf").resolve()
+
+
+@pytest.mark.skipif(not HELMET.is_file(), reason="the Damaged Helmet is in ../shared only (CC BY-NC: never copied)")
+def test_damaged_helmet_is_lit_by_default():
+    """The issue's case: the helmet rendered black without a warning; now it gets the studio environment."""
+    with pytest.warns(SceneWarning) as rec:
+        sc = hg.load_file(HELMET, envmap="auto", width=16, height=16)
+    assert any("default studio environment" in str(w.message) for w in rec)
+    assert hg.render(sc, spp=2, threads=2).mean() > 0.05
