@@ -239,3 +239,15 @@ def test_damaged_helmet_is_lit_by_default():
         sc = hg.load_file(HELMET, envmap="auto", width=16, height=16)
     assert any("default studio environment" in str(w.message) for w in rec)
     assert hg.render(sc, spp=2, threads=2).mean() > 0.05
+
+
+def test_npz_scene_without_light_warns(tmp_path, capsys):
+    arr = tmp_path / "dark.npz"
+    hg.save_scene_arrays(hg.load_file(_json_scene(tmp_path)), arr)
+    rc, err, img = _render_cli(capsys, arr, tmp_path / "n.exr")
+    assert rc == 0, err
+    w = _warnings(err)
+    assert len(w) == 1 and str(arr) in w[0] and "render black" in w[0], err
+    assert np.all(img == 0)
+    rc, err, _ = _render_cli(capsys, arr, tmp_path / "m.exr", "--envmap", "studio")  # no graph to add it to
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "scene arrays (.npz)" in err, err
