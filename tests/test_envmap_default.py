@@ -251,3 +251,25 @@ def test_npz_scene_without_light_warns(tmp_path, capsys):
     assert np.all(img == 0)
     rc, err, _ = _render_cli(capsys, arr, tmp_path / "m.exr", "--envmap", "studio")  # no graph to add it to
     assert rc == 2 and len(err.strip().splitlines()) == 1 and "scene arrays (.npz)" in err, err
+
+
+@pytest.mark.parametrize("emission", [0.0, 2.0])
+def test_emissive_medium_counts_as_a_light(tmp_path, emission):
+    """storage.emitters: an emissive medium (MEDIUM_EMISSIVE) is a light; the same medium without emission
+    is not (the control)."""
+    from hybridgi.scene.storage import scene_emitters
+    doc = json.loads(_json_scene(tmp_path).read_text())
+    doc["media"] = {"glow": {"type": "homogeneous", "sigma_t": 1, "albedo": 0.5, "emission": emission}}
+    doc["materials"]["null"] = {"type": "bsdf", "components": [{"type": "null"}]}
+    doc["kernels"]["cube"] = {"type": "cube"}
+    doc["nodes"].append({"name": "box", "kernel": "cube", "material": "null", "interior": "glow",
+                         "transform": [{"translate": [0, 0, 1]}, {"scale": 0.3}]})
+    p = tmp_path / "glow.json"
+    p.write_text(json.dumps(doc))
+    sc = hg.load_file(p)
+    assert scene_emitters(sc) == ({"medium": 1} if emission else {})
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        hg.with_environment(sc, "none", source=p)
+    assert [str(w.message) for w in rec if "render black" in str(w.message)] == ([] if emission else [
+        f"{p}: the scene has no light (no emitter, light or emissive medium): it will render black"])
