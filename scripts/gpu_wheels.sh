@@ -16,10 +16,12 @@ WHEELS=(
   plyfile==1.1.5        # PLY meshes
   imagecodecs==2026.3.6 # .hdr textures (about 26 MB: the largest by far)
   nanobind==3.1.0       # the image has one of unknown version; the bindings are built and tested with this
+  defusedxml==0.7.1     # Mitsuba XML (issue #20: no entities, no external references)
+  nibabel==5.5.0 pynrrd==1.1.3  # volume files (NIfTI, NRRD)
 )
 # What the GPU image already holds of what hybridgi and the wheels above need (its list has many more).
 DEVICE_HAS="numpy scipy pytest pytest-xdist click tqdm pillow aiohttp nanobind scikit-build-core cmake ninja
-  attrs typing-extensions"
+  attrs typing-extensions packaging"  # packaging: pytest's own dependency
 PY=${PYTHON:-python3}
 tmp=.whl.new; rm -rf "$tmp"; trap 'rm -rf "$tmp"' EXIT
 "$PY" -m pip download -q --no-deps --only-binary=:all: --python-version 3.12 --implementation cp \
@@ -49,7 +51,10 @@ for w in sorted(tmp.glob("*.whl")):
 proj = tomllib.loads(pathlib.Path("pyproject.toml").read_text())["project"]
 for req in proj["dependencies"] + proj["optional-dependencies"]["test"]:
     r = Requirement(req)
-    if canon(r.name) not in ("playwright", "import-linter"):  # viewer and layering tests: not in the GPU check
+    # not in the GPU check: the viewer and layering tests, the cluster (Ray), NanoVDB (Warp), the fuzzers
+    # and the notebook; their tests skip where the package is missing
+    if canon(r.name) not in ("playwright", "import-linter", "ray", "warp-lang", "hypothesis", "atheris", "coverage",
+                             "anywidget", "matplotlib", "nbclient", "nbformat", "ipykernel"):
         needs.setdefault(canon(r.name), set()).add("pyproject.toml")
 missing = {n: sorted(by) for n, by in needs.items() if n not in got and n not in has}
 if missing:
