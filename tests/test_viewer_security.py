@@ -150,7 +150,10 @@ def test_a_stalled_client_is_dropped_and_the_others_go_on():
             while sc in srv._clients:  # orbiting makes frames and states to deliver (and so the check)
                 assert time.monotonic() - t0 < 60, "the stalled client was never dropped"
                 await _orbit_steps(ws, 2)
-                slow.pong()
+                try:
+                    slow.pong()
+                except (BrokenPipeError, ConnectionResetError):
+                    pass  # dropped during those steps: what is tested (the loop condition sees it)
             assert sc.closed_reason.startswith("not reading"), sc.closed_reason
             n = len(ws.frames)
             await ws.pump(lambda c: len(c.frames) > n + 2)
@@ -182,9 +185,16 @@ def test_a_client_behind_by_too_many_replies_is_dropped(monkeypatch):
             _shrink_send_buffer(sc)
             bad = json.dumps({"type": "pause", **{c * 40: 1 for c in "abcde"}})  # ~300-byte error replies
             t0 = time.monotonic()
+            def burst():
+                try:
+                    for _ in range(50):
+                        slow.text(bad)
+                except (BrokenPipeError, ConnectionResetError):
+                    pass  # the server dropped it within this burst: what is tested (the loop below checks)
+
             while sc in srv._clients:
                 assert time.monotonic() - t0 < 60, "never dropped"
-                await asyncio.to_thread(lambda: [slow.text(bad) for _ in range(50)])
+                await asyncio.to_thread(burst)
                 await asyncio.sleep(0.05)
             assert sc.closed_reason.startswith("too many unread replies"), sc.closed_reason
             assert len(sc.outbox) == 0 and sc.frame is None  # what it held is freed
