@@ -72,6 +72,20 @@ def _shrink_send_buffer(client):
     the sender after a few kB instead of after the kernel's several MB (a slow network)."""
     client.transport.get_extra_info("socket").setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 4096)
 
+async def _slow_client(srv, client):
+    """A raw client that never reads (its socket blocks: not on the server's loop), and the server's side of it
+    with a small send buffer, so that the server's sender stalls soon."""
+    known = set(srv._clients)
+    slow = await asyncio.to_thread(RawWS, client.server.port)
+    t0 = time.monotonic()
+    while not _server_side(srv, known):
+        assert time.monotonic() - t0 < 30, "the slow client never registered"
+        await asyncio.sleep(0.01)
+    (sc,) = _server_side(srv, known)
+    _shrink_send_buffer(sc)
+    return slow, sc
+
+
 
 async def _server(engine, **kw):
     from aiohttp.test_utils import TestClient, TestServer
@@ -102,14 +116,7 @@ def test_a_client_that_never_reads_has_a_bounded_outbox():
             ws = Conn(await client.ws_connect("/ws"))
             await ws.pump(lambda c: c.frames)
             await ws.send({"type": "display", "format": "png"})  # larger frames: the stall comes sooner
-            known = set(srv._clients)
-            slow = await asyncio.to_thread(RawWS, client.server.port)  # blocking: not on the server's loop
-            t0 = time.monotonic()
-            while not _server_side(srv, known):
-                assert time.monotonic() - t0 < 30, "the slow client never registered"
-                await asyncio.sleep(0.01)
-            (sc,) = _server_side(srv, known)
-            _shrink_send_buffer(sc)
+            slow, sc = await _slow_client(srv, client)
             peak_len, peak_bytes = 0, 0
             for i in range(40):
                 await _orbit_steps(ws, 10)
@@ -138,14 +145,7 @@ def test_a_stalled_client_is_dropped_and_the_others_go_on():
             ws = Conn(await client.ws_connect("/ws"))
             await ws.pump(lambda c: c.frames)
             await ws.send({"type": "display", "format": "png"})
-            known = set(srv._clients)
-            slow = await asyncio.to_thread(RawWS, client.server.port)  # blocking: not on the server's loop
-            t0 = time.monotonic()
-            while not _server_side(srv, known):
-                assert time.monotonic() - t0 < 30
-                await asyncio.sleep(0.01)
-            (sc,) = _server_side(srv, known)
-            _shrink_send_buffer(sc)
+            slow, sc = await _slow_client(srv, client)
             t0 = time.monotonic()
             while sc in srv._clients:  # orbiting makes frames and states to deliver (and so the check)
                 assert time.monotonic() - t0 < 60, "the stalled client was never dropped"
@@ -175,14 +175,7 @@ def test_a_client_behind_by_too_many_replies_is_dropped(monkeypatch):
         try:
             ws = Conn(await client.ws_connect("/ws"))
             await ws.pump(lambda c: c.frames)
-            known = set(srv._clients)
-            slow = await asyncio.to_thread(RawWS, client.server.port)  # blocking: not on the server's loop
-            t0 = time.monotonic()
-            while not _server_side(srv, known):
-                assert time.monotonic() - t0 < 30
-                await asyncio.sleep(0.01)
-            (sc,) = _server_side(srv, known)
-            _shrink_send_buffer(sc)
+            slow, sc = await _slow_client(srv, client)
             bad = json.dumps({"type": "pause", **{c * 40: 1 for c in "abcde"}})  # ~300-byte error replies
             t0 = time.monotonic()
             def burst():
