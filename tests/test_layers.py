@@ -98,6 +98,8 @@ def test_no_import_cycle(tmp_path):
     # one shape kind using another
     ("scene/analytic/sphere.py", "from . import disk",
      "hybridgi.scene.analytic.sphere is not allowed to import hybridgi.scene.analytic.disk"),
+    # the denoiser is below the renderer it serves (Session.denoised imports it)
+    ("denoising.py", "from .render import Session", "hybridgi.denoising is not allowed to import hybridgi.render"),
     # a top-level module the layers do not place
     ("extra.py", "", "The following modules are not listed as layers: - hybridgi.extra"),
 ])

@@ -65,6 +65,16 @@ def cornell_box() -> Scene:
     return _cb()
 
 
+def denoise(image, albedo=None, normal=None, *, device: str = "auto", hdr: bool = True, clean_aux: bool = False,
+            prefilter=None, quality: str = "high"):
+    """The (H, W, 3) linear image denoised by Intel Open Image Denoise, guided by the first-hit albedo and
+    normal where given (hybridgi.denoising.denoise has the details; docs/denoise.md). Needs the optional extra:
+    pip install hybridgi[denoise]."""
+    from .denoising import denoise as _d
+    return _d(image, albedo, normal, device=device, hdr=hdr, clean_aux=clean_aux, prefilter=prefilter,
+              quality=quality)
+
+
 def write_image(path, rgb, channels=None, tonemap: str = "srgb", exposure: float = 0.0) -> None:
     """Write linear RGB as float EXR or tone-mapped sRGB PNG/JPEG, by extension; `channels`
     (name -> (H, W) array) are extra EXR channels. PNG/JPEG go through `exposure` (stops) and the tone
@@ -74,5 +84,5 @@ def write_image(path, rgb, channels=None, tonemap: str = "srgb", exposure: float
 
 
 __all__ = ["Animation", "AreaEmitter", "BvhSettings", "Camera", "Component", "ConstantLightKernel", "DirectionalLightKernel", "EnvmapKernel", "HybridGIError", "Image", "Integrator", "JuliaKernel", "Material",
-           "MandelbulbKernel", "MemoryLimitError", "MeshKernel", "Node", "PointLightKernel", "SpotLightKernel", "SunskyKernel", "Texture", "TexturedParam", "Scene", "SceneError", "SceneWarning", "SdfKernel", "SerializedScene", "Session", "cornell_box", "load_dict",
+           "MandelbulbKernel", "MemoryLimitError", "MeshKernel", "Node", "PointLightKernel", "SpotLightKernel", "SunskyKernel", "Texture", "TexturedParam", "Scene", "SceneError", "SceneWarning", "SdfKernel", "SerializedScene", "Session", "cornell_box", "denoise", "load_dict",
            "load_file", "load_scene_arrays", "look_at", "render", "save_scene_arrays", "with_environment", "write_image"]

@@ -627,6 +627,36 @@ class Session:
         return (f"<div style='display:flex;gap:1em;align-items:flex-start'>{pic}"
                 f"<table><caption>hybridgi.Session</caption>{table}</table></div>")
 
+    # ------------------------------------------------------------------ denoising (docs/denoise.md)
+    def denoised(self, *, aux: bool | None = None, device: str | None = None, quality: str = "high",
+                 prefilter: bool = True) -> np.ndarray:
+        """The current image denoised by Intel Open Image Denoise (hybridgi.denoising; pip install
+        hybridgi[denoise]), guided by this session's albedo and normal AOVs when it has them (the raycast
+        integrator, or a Session made with aovs=True), prefiltered first as OIDN advises for noisy aux buffers
+        (`prefilter`). `aux`: None uses them where they exist, True requires them, False denoises the colour
+        alone. `device`: None = OIDN's CUDA device when this session renders on CUDA (and OIDN supports it,
+        else its CPU device), the CPU device otherwise; or "cpu", "cuda", "auto" as hybridgi.denoise takes
+        them. Returns (H, W, 3) float32, linear."""
+        from .denoising import denoise
+        if self._core.spp == 0:
+            raise HybridGIError("denoised: the film is empty; render a pass first")
+        if aux is not None and not isinstance(aux, bool):
+            raise SceneError(f"denoised: aux must be None, True or False, got {aux!r}")
+        buffers = None
+        if aux is not False:
+            try:
+                buffers = self.aovs()
+            except HybridGIError as e:
+                if aux:
+                    raise HybridGIError(f"denoised: aux=True needs the session's AOVs: {e}") from None
+        if device is None:
+            device = "auto" if self.device == "cuda" else "cpu"
+        img = self.image()
+        if buffers is None:
+            return denoise(img, device=device, quality=quality)
+        return denoise(img, buffers["albedo"], buffers["normal"], device=device, quality=quality,
+                       prefilter=prefilter)
+
     def set_strategy(self, s: int | None, t: int | None = None) -> None:
         """Test hook (BDPT): render only strategy (s, t) without MIS weights, so that its image is
         an unbiased estimate of all paths of s + t - 1 edges it can sample; None restores MIS."""
