@@ -324,3 +324,50 @@ def _ctrl_c_stops() -> None:
         signal.signal(signal.SIGINT, signal.default_int_handler)
     except (ValueError, OSError):  # not the main thread (embedded): leave it to the host
         pass
+
+
+# --------------------------------------------------------------------------- --denoise (docs/denoise.md)
+DENOISE_HELP = ("Denoise the image with Intel Open Image Denoise (pip install hybridgi[denoise]), guided by the "
+                "albedo and normal AOVs the render accumulates: the output gets the denoised image.")
+KEEP_NOISY_HELP = "With --denoise: also write the raw image, as <output stem>.noisy.<ext> next to the output."
+
+
+def noisy_path(out: Path) -> Path:
+    """--keep-noisy's file: out.exr -> out.noisy.exr (frame_0001.png -> frame_0001.noisy.png)."""
+    return out.with_name(f"{out.stem}.noisy{out.suffix}")
+
+
+def session_aovs_kw() -> dict:
+    """Session(aovs=True) where this hybridgi's Session takes it (AOVs from every integrator), else nothing
+    (then only the raycast integrator has them)."""
+    import inspect
+    from ..render import Session
+    return {"aovs": True} if "aovs" in inspect.signature(Session.__init__).parameters else {}
+
+
+def denoised_image(session) -> tuple:
+    """(denoised image, a line saying what ran) for --denoise: Session.denoised with the session's AOVs."""
+    from ..errors import HybridGIError
+    try:
+        session.aovs()
+        guide = "albedo + normal, prefiltered"
+    except HybridGIError:
+        guide = "colour only: this render has no AOVs"
+    t0 = time.perf_counter()
+    img = session.denoised()
+    return img, f"{(time.perf_counter() - t0) * 1e3:.0f} ms (Open Image Denoise, {guide})"
+
+
+def write_outputs(session, out: Path, extra, display: dict, denoise: bool, keep_noisy: bool):
+    """The output image (denoised with --denoise) and, with --keep-noisy, the raw one next to it; the extra
+    EXR channels (the moments of the samples) go with the raw image. Returns the denoise line or None."""
+    import hybridgi
+    img = session.image()
+    if not denoise:
+        _atomic_write(out, lambda tmp: hybridgi.write_image(tmp, img, extra, **display))
+        return None
+    den, line = denoised_image(session)
+    if keep_noisy:
+        _atomic_write(noisy_path(out), lambda tmp: hybridgi.write_image(tmp, img, extra, **display))
+    _atomic_write(out, lambda tmp: hybridgi.write_image(tmp, den, **display))
+    return line

@@ -226,8 +226,10 @@ def _write(out: Path, img, extra, display: dict) -> None:
 
 
 # --------------------------------------------------------------------------- in this process
-def render_job_local(session, sc, flags: JobFlags, out: Path, label: str, moments: bool, aov_path=None) -> None:
-    """Render the job in this process (job.render_local): fixed batches, checkpoints, time budget, Ctrl-C."""
+def render_job_local(session, sc, flags: JobFlags, out: Path, label: str, moments: bool, aov_path=None,
+                     denoise=(False, False)) -> None:
+    """Render the job in this process (job.render_local): fixed batches, checkpoints, time budget, Ctrl-C;
+    denoise = (--denoise, --keep-noisy)."""
     from ..job import RenderJob, render_local
     cam = sc.camera
     batch = flags.batch_spp or local_batch_spp(flags.spp)
@@ -247,7 +249,8 @@ def render_job_local(session, sc, flags: JobFlags, out: Path, label: str, moment
             render_local(session, job, progress=bar, stop=lambda: stop.requested)
         finally:
             bar.close()
-        _write(out, session.image(), _moments_of(job.sums) if moments else None, flags.display)
+        from .common import write_outputs
+        denoise_line = write_outputs(session, out, _moments_of(job.sums) if moments else None, flags.display, *denoise)
         if aov_path is not None:
             from ..codecs.image import write_aovs
             aovs = session.aovs()
@@ -263,6 +266,8 @@ def render_job_local(session, sc, flags: JobFlags, out: Path, label: str, moment
             ("BVH build", f"{st.get('bvh_build_ms', 0.0):.2f} ms ({st.get('bvh_builder', '?')})"),
             ("device", f"{session.device}"),
             ("output", str(out.resolve()))]
+    if denoise_line is not None:
+        rows.insert(-1, ("denoise", denoise_line))
     _finish(job, flags, out, rows, stop)
 
 

@@ -9,9 +9,10 @@ import click
 
 from ..scene.graph import BVH_BUILDERS, INTEGRATORS, LIGHT_SELECTIONS, SAMPLERS
 from . import common
-from .common import (EXIT_INTERRUPTED, IMAGE_EXTS, MAX_MEMORY_HELP, PROG, UserError, _atomic_write, _check_output,
-                     _fmt_rate, _LENIENT_HELP, _load, _max_depth, _max_memory, _resolve_device, _StopFlag, _volume_scene,
-                     display_options, envmap_option, apply_envmap, render_passes, warn_invalid_samples)
+from .common import (DENOISE_HELP, EXIT_INTERRUPTED, IMAGE_EXTS, KEEP_NOISY_HELP, MAX_MEMORY_HELP, PROG, UserError,
+                     _atomic_write, _check_output, _fmt_rate, _LENIENT_HELP, _load, _max_depth, _max_memory,
+                     _resolve_device, _StopFlag, _volume_scene, display_options, envmap_option, apply_envmap, noisy_path,
+                     render_passes, session_aovs_kw, warn_invalid_samples, write_outputs)
 from .jobs import (CHECKPOINT_EVERY, DEFAULT_SPP, job_flags, render_frames_on_cluster, render_job_cluster,
                    render_job_local)
 
@@ -50,6 +51,8 @@ from .jobs import (CHECKPOINT_EVERY, DEFAULT_SPP, job_flags, render_frames_on_cl
 @click.option("--aov", "aov_out", metavar="FILE.exr", default=None,
               help="raycast: also write the arbitrary outputs to this EXR (channels depth, normal.X/Y/Z, "
                    "albedo.R/G/B, prim_id).")
+@click.option("--denoise", is_flag=True, help=DENOISE_HELP)
+@click.option("--keep-noisy", is_flag=True, help=KEEP_NOISY_HELP)
 @click.option("--lenient", is_flag=True, help=_LENIENT_HELP)
 @click.option("--frames", default=None, metavar="A:B[:S]",
               help="Render animation frames A, A+S, ... before B (like a Python range) at time frame / fps; "
@@ -93,7 +96,7 @@ from .jobs import (CHECKPOINT_EVERY, DEFAULT_SPP, job_flags, render_frames_on_cl
 @envmap_option
 @click.option("--max-memory", "max_memory", default=None, metavar="SIZE", callback=_max_memory, help=MAX_MEMORY_HELP)
 def render_cmd(scene, output, spp, max_depth, width, height, seed, threads, device, direct, light_selection, integrator,
-               sampler, aov_out, lenient, frames, fps, bvh_builder, tf, window, opacity_scale, step, checkpoint,
+               sampler, aov_out, denoise, keep_noisy, lenient, frames, fps, bvh_builder, tf, window, opacity_scale, step, checkpoint,
                checkpoint_every, resume, time_budget, batch_spp, cluster, workers, tile, tonemap, exposure, envmap, max_memory):
     """Render SCENE (.json, Mitsuba .xml, .gltf/.glb scene or .npz scene arrays, or a built-in scene:
     cornell-box, fig8-down, fig8-up, smoke-room, aquarium; default: the Cornell box), or a scalar volume
@@ -163,6 +166,17 @@ def render_cmd(scene, output, spp, max_depth, width, height, seed, threads, devi
         if flags is not None and (flags.resume is not None or on_cluster):
             raise UserError("--aov: AOVs are not kept in checkpoints nor sent by cluster workers; "
                             "render them without --resume and --cluster")
+    if keep_noisy and not denoise:
+        raise UserError("--keep-noisy keeps the raw image beside the denoised one: add --denoise")
+    if denoise:
+        if on_cluster or (flags is not None and flags.resume is not None):
+            raise UserError("--denoise: cluster workers and checkpoints do not carry the AOVs that guide the "
+                            "denoiser; denoise without --cluster and --resume (or run hybridgi.denoise on the image)")
+        if sc.integrator.moment and not keep_noisy:
+            raise UserError(f"{scene}: the scene's integrator keeps the moments of the samples, which describe the "
+                            f"raw image: add --keep-noisy (they are written with it)")
+        import hybridgi.denoising as _dn
+        _dn._oidn()  # a missing extra is one line before any rendering
     if sc.integrator.moment and (out.suffix.lower() != ".exr" or frame_list is not None):
         raise UserError(f"{scene}: the scene's integrator keeps the moments of the samples (Mitsuba's 'moment'), "
                         f"which are written as extra channels of one EXR image: give -o FILE.exr"
@@ -178,11 +192,14 @@ def render_cmd(scene, output, spp, max_depth, width, height, seed, threads, devi
     if on_cluster and max_memory is not None:
         raise UserError("--max-memory applies to a render in this process; cluster workers size their own memory")
     session = hybridgi.Session(sc, seed=seed, threads=threads, device=device, max_depth=max_depth,
-                               bvh_builder=bvh_builder, max_memory=max_memory)
+                               bvh_builder=bvh_builder, max_memory=max_memory,
+                               **(session_aovs_kw() if denoise else {}))  # the AOVs guide the denoiser
     if flags is not None:
-        return render_job_local(session, sc, flags, out, label, sc.integrator.moment, aov_path)
+        return render_job_local(session, sc, flags, out, label, sc.integrator.moment, aov_path,
+                                denoise=(denoise, keep_noisy))
     if frame_list is not None:
-        return _render_frames(session, sc, scene, frame_list, fps, spp, [Path(p) for p in paths], display)
+        return _render_frames(session, sc, scene, frame_list, fps, spp, [Path(p) for p in paths], display,
+                              (denoise, keep_noisy))
     cam = sc.camera
     click.echo(f"{PROG}: rendering {scene or 'the Cornell box'} at {cam.width}x{cam.height}, {spp} spp "
                f"on {device}", err=True)
@@ -190,23 +207,23 @@ def render_cmd(scene, output, spp, max_depth, width, height, seed, threads, devi
         with tqdm(total=spp, unit="spp", file=sys.stderr, dynamic_ncols=True, leave=True, disable=None,
                   bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} spp [{elapsed}<{remaining}, {rate_fmt}]") as bar:
             done = render_passes(session, spp, stop, bar)
-        img = session.image()
         extra = _moment_channels(session) if sc.integrator.moment else None
-        _atomic_write(out, lambda tmp: hybridgi.write_image(tmp, img, extra, **display))
+        denoise_line = write_outputs(session, out, extra, display, denoise, keep_noisy)
         if aov_path is not None:
             from ..codecs.image import write_aovs
             aovs = session.aovs()
             _atomic_write(aov_path, lambda tmp: write_aovs(tmp, aovs))
     st = session.stats
     warn_invalid_samples(st)
-    click.echo(f"{PROG}: rendered {cam.width}x{cam.height}, {done} spp -> {out}")
-    click.echo(_stats_block(st, out.resolve(), spp))
+    click.echo(f"{PROG}: rendered {cam.width}x{cam.height}, {done} spp -> {out}"
+               + (f" (denoised; raw image {noisy_path(out)})" if keep_noisy else " (denoised)" if denoise else ""))
+    click.echo(_stats_block(st, out.resolve(), spp, denoise_line))
     if stop.requested:
         click.echo(f"{PROG}: interrupted: wrote the image after {done} of {spp} spp to {out}", err=True)
         click.get_current_context().exit(EXIT_INTERRUPTED)
 
 
-def _stats_block(st: dict, out: Path, spp_target: int) -> str:
+def _stats_block(st: dict, out: Path, spp_target: int, denoise_line: str | None = None) -> str:
     rows = [
         ("time", f"{st.get('time_s', 0.0):.3f} s"),
         ("spp", f"{st.get('spp', 0)}" + (f" of {spp_target}" if st.get("spp", 0) != spp_target else "")),
@@ -218,6 +235,8 @@ def _stats_block(st: dict, out: Path, spp_target: int) -> str:
         ("device", f"{st.get('device', '?')}"),
         ("output", str(out)),
     ]
+    if denoise_line is not None:
+        rows.insert(-1, ("denoise", denoise_line))
     return "\n".join(f"  {k:<11} {v}" for k, v in rows)
 
 
@@ -254,9 +273,10 @@ def _frame_path(pattern: str, frame: int) -> str:
     return pattern % frame
 
 
-def _render_frames(session, sc, scene, frames, fps, spp, paths, display):
-    """One image per frame: pose the scene at frame / fps, render spp, write; the BVH is refit or
-    rebuilt per frame by the session's policy (docs/bvh.md)."""
+def _render_frames(session, sc, scene, frames, fps, spp, paths, display, denoise=(False, False)):
+    """One image per frame: pose the scene at frame / fps, render spp, write (denoised with --denoise, the
+    raw frame kept with --keep-noisy); the BVH is refit or rebuilt per frame by the session's policy
+    (docs/bvh.md)."""
     import hybridgi
     from tqdm import tqdm
     cam = sc.camera
@@ -270,13 +290,13 @@ def _render_frames(session, sc, scene, frames, fps, spp, paths, display):
                 session.set_time(f / fps)
                 session.reset()
                 done = render_passes(session, spp, stop, bar)
-                img = session.image()
-                _atomic_write(path, lambda tmp: hybridgi.write_image(tmp, img, **display))
+                note = write_outputs(session, path, None, display, *denoise)
                 st = session.stats
                 warn_invalid_samples(st)
                 done_frames += 1
                 tqdm.write(f"{PROG}: frame {f} (t = {f / fps:.4g} s): {done} spp -> {path} "
-                           f"[BVH {st['bvh_update']} {st['bvh_build_ms']:.2f} ms]")
+                           f"[BVH {st['bvh_update']} {st['bvh_build_ms']:.2f} ms]"
+                           + (f" [denoise {note}]" if note else ""))
                 if stop.requested:
                     break
     st = session.stats
