@@ -103,6 +103,11 @@ def render_cmd(scene, output, spp, max_depth, width, height, seed, threads, devi
     (.nrrd, .nhdr, .npy, ...) by direct volume rendering (--integrator dvr, the default for volumes) or as
     a lit, scattering medium (--integrator volpath) through the transfer function --tf."""
     frame_list = _parse_frames(frames) if frames is not None else None
+    if keep_noisy and not denoise:
+        raise UserError("--keep-noisy keeps the raw image beside the denoised one: add --denoise")
+    if denoise and (cluster is not None or resume is not None):
+        raise UserError("--denoise: cluster workers and checkpoints do not carry the AOVs that guide the denoiser; "
+                        "denoise without --cluster and --resume (or run hybridgi.denoise on the image)")
     job_given = [time_budget, checkpoint, checkpoint_every, resume, batch_spp, cluster, workers, tile]
     flags = None
     if any(v is not None for v in job_given):  # a render of fixed batches (cli/jobs.py)
@@ -166,12 +171,7 @@ def render_cmd(scene, output, spp, max_depth, width, height, seed, threads, devi
         if flags is not None and (flags.resume is not None or on_cluster):
             raise UserError("--aov: AOVs are not kept in checkpoints nor sent by cluster workers; "
                             "render them without --resume and --cluster")
-    if keep_noisy and not denoise:
-        raise UserError("--keep-noisy keeps the raw image beside the denoised one: add --denoise")
     if denoise:
-        if on_cluster or (flags is not None and flags.resume is not None):
-            raise UserError("--denoise: cluster workers and checkpoints do not carry the AOVs that guide the "
-                            "denoiser; denoise without --cluster and --resume (or run hybridgi.denoise on the image)")
         if sc.integrator.moment and not keep_noisy:
             raise UserError(f"{scene}: the scene's integrator keeps the moments of the samples, which describe the "
                             f"raw image: add --keep-noisy (they are written with it)")
