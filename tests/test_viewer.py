@@ -67,6 +67,7 @@ VALID = [
     ('{"type":"settings","integrator":"path"}', {"type": "settings", "integrator": "path"}),
     ('{"type":"display","exposure":1.5,"tonemap":"aces","format":"png"}',
      {"type": "display", "exposure": 1.5, "tonemap": "aces", "format": "png"}),
+    ('{"type":"display","denoise":true,"denoise_below":64}', {"type": "display", "denoise": True, "denoise_below": 64}),
     ('{"type":"animate","play":true,"speed":2}', {"type": "animate", "play": True, "speed": 2.0}),
     ('{"type":"pause"}', {"type": "pause"}),
     ('{"type":"resume"}', {"type": "resume"}),
@@ -109,6 +110,8 @@ BAD = [
     ('{"type":"settings","scale":0}', "settings.scale"),
     ('{"type":"settings","max_spp":-1}', "settings.max_spp"),
     ('{"type":"display","tonemap":"hdr10"}', "display.tonemap must be one of srgb, reinhard, aces, agx"),
+    ('{"type":"display","denoise":1}', "display.denoise must be true or false, got 1"),
+    ('{"type":"display","denoise_below":-1}', "display.denoise_below must be an integer in 0..16777216"),
     ('{"type":"animate","play":1}', "animate.play must be true or false"),
     ('{"type":"camera","to_world":[1,2,3]}', "list of 16 numbers"),
     ('{"type":"camera","to_world":"eye"}', "list of 16 numbers"),
@@ -386,6 +389,56 @@ def test_server_changes_restart_within_one_frame_and_closing_stops_the_loop():
             p, spp = engine.passes, engine.session.spp
             time.sleep(0.4)
             assert engine.passes == p and engine.session.spp == spp
+        finally:
+            await client.close()
+
+    run_async(main())
+
+
+needs_oidn = pytest.mark.skipif(not __import__("hybridgi.denoising").denoising.available(),
+                                reason="pyoidn (the denoise extra) is not installed")
+
+
+@needs_oidn
+def test_server_denoise_toggle_threshold_and_refusal():
+    # display.denoise shows frames through OIDN (no restart where the session has its AOVs already);
+    # denoise_below shows the raw film from that spp on; a server without the denoiser refuses the toggle
+    from hybridgi.denoising import denoise
+    engine = RenderEngine(small_box(), threads=1)
+
+    async def main():
+        srv, client = await _client(engine)
+        try:
+            ws = Conn(await client.ws_connect("/ws"))
+            await ws.pump(lambda c: c.states and c.frames)
+            assert ws.states[0]["denoise_available"] is True and ws.states[0]["display"]["denoise"] is False
+            await ws.send({"type": "display", "format": "png"})
+            await ws.send({"type": "settings", "max_spp": 8})
+            await ws.send({"type": "reset"})
+            await ws.pump(lambda c: c.frames[-1]["spp"] == 8 and c.frames[-1]["stats"]["done"])
+            raw = ws.frames[-1]
+            assert raw["denoised"] is False and raw["stats"]["denoise_ms"] is None
+            await ws.send({"type": "display", "denoise": True})
+            await ws.pump(lambda c: c.frames[-1]["denoised"] and c.frames[-1]["spp"] == 8)
+            f = ws.frames[-1]
+            assert f["stats"]["denoise_ms"] > 0 and f["stats"]["denoise"] in ("colour only", "albedo + normal")
+            img, spp, _ = engine.snapshot()  # the film stays raw: downloads and the next passes use it
+            aux = engine._take_aux()
+            want = tonemap(denoise(img, *(aux or ()), device="cpu", prefilter=False, quality="balanced"))
+            got = np.asarray(__import__("PIL.Image").Image.open(io.BytesIO(f["data"])).convert("RGB"))
+            assert spp == 8 and np.abs(got.astype(int) - want).max() <= 1
+            assert np.abs(got.astype(int) - tonemap(img)).mean() > 1  # and it is not the raw frame
+            n = len(ws.frames)
+            await ws.send({"type": "display", "denoise_below": 8})  # 8 spp: the raw image again
+            await ws.pump(lambda c: len(c.frames) > n and not c.frames[-1]["denoised"])
+            assert ws.frames[-1]["spp"] == 8
+            engine.denoise_available = False
+            await ws.send({"type": "display", "denoise": False, "id": 3})
+            await ws.send({"type": "display", "denoise": True, "id": 4})
+            await ws.pump(lambda c: c.errors)
+            assert ws.errors[-1]["id"] == 4 and "denoiser is not installed on the server (pip install hybridgi" \
+                in ws.errors[-1]["message"] and engine.display["denoise"] is False
+            await ws.ws.close()
         finally:
             await client.close()
 
@@ -987,6 +1040,36 @@ def test_tone_curve_control_changes_the_displayed_frame(browser, viewer):
     assert np.abs(plain - tonemap(img, 0.0, "srgb")).max() <= 1
     assert np.abs(agx - tonemap(img, 0.0, "agx")).max() <= 1
     assert np.abs(agx - plain).mean() > 5  # the curve visibly changes the image
+    assert page.js_errors == []
+
+
+@needs_oidn
+def test_denoise_toggle_changes_the_displayed_frame(browser, viewer):
+    # the page's Denoise checkbox: the shown frame goes through OIDN (the film stays raw), and the raw image
+    # comes back with the checkbox off or from the "Raw from spp" threshold on
+    engine, url = viewer
+    page = open_page(browser, url)
+    page.select_option("#format", "png")
+    page.wait_for_function("hgViewer.state.display.format === 'png'")
+    plain = restart_at(page, 4)
+    img, spp, _ = engine.snapshot()
+    assert spp == 4 and np.abs(plain - tonemap(img)).max() <= 1
+    seq = page.evaluate("hgViewer.lastFrame.seq")
+    page.check("#denoise")
+    page.wait_for_function("hgViewer.state.display.denoise === true")
+    f = wait_frame(page, f"f.seq > {seq} && f.denoised && f.spp === 4")
+    den = canvas_pixels(page)
+    assert np.abs(den - tonemap(engine._denoised[1])).max() <= 1  # what the engine denoised
+    assert np.abs(den - plain).mean() > 1.0  # the toggle visibly changes the image
+    assert "denoise     " in page.locator("#hud").inner_text() and f["stats"]["denoise_ms"] > 0
+    seq = page.evaluate("hgViewer.lastFrame.seq")
+    set_number(page, "#denoise_below", 2)  # 4 spp >= 2: the converging raw image
+    page.wait_for_function("hgViewer.state.display.denoise_below === 2")
+    wait_frame(page, f"f.seq > {seq} && !f.denoised")
+    img, _, _ = engine.snapshot()
+    assert np.abs(canvas_pixels(page) - tonemap(img)).max() <= 1
+    page.uncheck("#denoise")
+    page.wait_for_function("hgViewer.state.display.denoise === false")
     assert page.js_errors == []
 
 

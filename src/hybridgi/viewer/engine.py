@@ -7,6 +7,14 @@ from 1 after a restart, for quick feedback while the camera moves, then follows 
 cost, as cli.render_passes does); after it the image is tone mapped, encoded and handed to
 `on_frame`. The thread sleeps while no client is connected, while paused, and once `max_spp`
 is reached; the film and all settings stay, so a reconnecting client resumes where it left.
+
+Denoising (display.denoise, docs/denoise.md): a frame whose film has fewer than `denoise_below` spp (0: any)
+goes through Open Image Denoise before the tone curve, guided by the session's AOVs where it has them. It
+runs in this thread, at publish time, once per film state (a display change re-encodes the cached result);
+after a denoise of d seconds the next frame waits DENOISE_GAP x d (unless the view restarts), so a still
+camera keeps most of the loop for rendering while a moving one shows a denoised frame per restart. OIDN's
+qualities as its documentation suggests them for interactive use: "fast" for the first frames after a
+restart (fewer than DENOISE_FAST_BELOW spp), "balanced" after.
 """
 from __future__ import annotations
 
@@ -25,6 +33,8 @@ from .protocol import FORMATS, TONEMAPS, ProtocolError, check_matrix
 from .tonemap import MIME, encode, tonemap
 
 MAX_PASS_SPP = 4096
+DENOISE_GAP = 4.0          # a denoise of d seconds is followed by >= 4 d between frames: <= 1/4 of the loop
+DENOISE_FAST_BELOW = 8     # films of fewer spp (a moving camera) are denoised at OIDN's "fast" quality
 MAX_PENDING = 256          # queued control messages before the server says "slow down"
 # messages that change the camera or the integrator: apply() checks the whole state they lead to
 _RENDER_STATE = ("orbit", "pan", "zoom", "fly", "camera", "home", "settings")
@@ -94,7 +104,7 @@ class RenderEngine:
 
     def __init__(self, scene, device: str = "cpu", threads: int | None = None, seed: int = 0,
                  pass_budget_s: float = 0.05, max_fps: float = 30.0, on_frame=None, on_event=None, farm=None,
-                 max_memory=None):
+                 max_memory=None, denoise: bool = False):
         self.scene = scene
         # `farm` (hybridgi.cluster.view.PassFarm, `hybridgi view --cluster`): workers that render sample
         # ranges of the same view; their exact sums merge into this session's film.
@@ -103,7 +113,14 @@ class RenderEngine:
         self._next_offset = 0   # the next sample index to hand out (to this session or a worker)
         self._redo: deque = deque()  # sample ranges a lost worker did not return
         self._film_spp = 0      # samples per pixel in the film (this session's and the workers')
-        self.session = Session(scene, seed=seed, threads=threads, device=device, max_memory=max_memory)
+        self._session_kw = dict(seed=seed, threads=threads, device=device, max_memory=max_memory)
+        from ..denoising import available as _denoise_available
+        self.denoise_available = _denoise_available()
+        if denoise and not self.denoise_available:
+            raise HybridGIError("denoising needs Intel Open Image Denoise's Python binding pyoidn, an optional "
+                                "dependency: pip install hybridgi[denoise]")
+        self._aovs_on = False   # the session accumulates AOVs from every integrator (Session(aovs=True))
+        self.session = self._make_session(scene, aovs=denoise)
         self.device = self.session.device
         self.integrators = available_integrators()
         cam = scene.camera
@@ -112,7 +129,8 @@ class RenderEngine:
         integ = scene.integrator
         self.settings = {"integrator": integ.type, "max_depth": integ.max_depth, "direct": integ.direct,
                          "sampler": integ.sampler, "scale": 1.0, "max_spp": 0}
-        self.display = {"exposure": 0.0, "tonemap": "srgb", "format": "jpeg"}
+        self.display = {"exposure": 0.0, "tonemap": "srgb", "format": "jpeg", "denoise": bool(denoise),
+                        "denoise_below": 0}
         self._hidden: dict = {}  # id(node) -> its dvr medium while the volume is toggled off
         self.volume = self._volume_state()  # the transfer function's state (None: no dvr medium)
         self.paused = False
@@ -134,9 +152,23 @@ class RenderEngine:
         self._thread: threading.Thread | None = None
         self._image = None      # last image (float32, H x W x 3), replaced, never mutated
         self._image_spp = 0
+        self._aux = None        # (albedo, normal) of the last image, when it is to be denoised and has them
+        self._image_version = 0  # counts images: the denoised cache's key
+        self._denoised = None   # (image version, denoised image, ms, guide)
+        self._gap = self.min_frame_s  # the shortest interval to the next frame (longer after a denoise)
         self._redisplay = False
         self._seq = 0
         self.passes = 0         # render passes done (tests: the loop stops without clients)
+
+    def _make_session(self, scene, aovs: bool) -> Session:
+        """The engine's Session; with aovs (denoising) it accumulates AOVs from every integrator where this
+        hybridgi's Session can (its `aovs` argument), else only raycast has them."""
+        import inspect
+        kw = dict(self._session_kw)
+        if aovs and "aovs" in inspect.signature(Session.__init__).parameters:
+            kw["aovs"] = True
+            self._aovs_on = True
+        return Session(scene, **kw)
 
     # ------------------------------------------------------------------ called from the server's thread
     def start(self) -> None:
@@ -194,6 +226,7 @@ class RenderEngine:
         return {
             "type": "state", "scene": self.scene.name, "device": self.device,
             "integrators": list(self.integrators), "tonemaps": list(TONEMAPS), "formats": list(FORMATS),
+            "denoise_available": self.denoise_available,
             "settings": dict(self.settings), "display": dict(self.display), "volume": self.volume,
             "paused": self.paused, "animating": self.animating, "anim_speed": self.anim_speed,
             "scene_animation": scene_has_animation(self.scene), "epoch": self.epoch,
@@ -289,8 +322,19 @@ class RenderEngine:
             self.settings = new
             return restart, False
         if t == "display":
+            if msg.get("denoise") and not self.denoise_available:
+                raise ProtocolError("display.denoise: the denoiser is not installed on the server (pip install "
+                                    "hybridgi[denoise])")
+            restart = False
+            if msg.get("denoise") and not self._aovs_on and self.farm is None:
+                # the first time on: a session that accumulates the AOVs guiding the filter (one restart), where
+                # Session has them for every integrator
+                import inspect
+                if "aovs" in inspect.signature(Session.__init__).parameters:
+                    self.session = self._make_session(self.scene, aovs=True)
+                    restart = True
             self.display.update({k: v for k, v in msg.items() if k in self.display})
-            return False, True
+            return restart, not restart
         if t == "volume":
             return self._apply_volume(msg), False
         if t == "pause":
@@ -365,15 +409,61 @@ class RenderEngine:
         return {"presets": list(PRESETS), "preset": tf.preset, "opacity_scale": tf.opacity_scale, "window_centre": c, "window_width": w,
                 "visible": id(node) not in self._hidden, "range": [med.params["lo"], med.params["hi"]]}
 
-    def _encode_and_publish(self, img, stats: dict) -> None:
+    def _denoise_now(self, spp: int) -> bool:
+        """Whether a frame of `spp` samples per pixel is shown denoised (display.denoise, denoise_below)."""
+        d = self.display
+        return bool(d["denoise"]) and (d["denoise_below"] == 0 or spp < d["denoise_below"])
+
+    def _take_aux(self):
+        """(albedo, normal) of the session's film for the denoiser, or None (no AOVs: the colour alone; a
+        cluster's workers send no AOVs, so the merged film has only this session's)."""
+        if self.farm is not None:
+            return None
+        try:
+            a = self.session.aovs()
+        except HybridGIError:
+            return None
+        return a["albedo"], a["normal"]
+
+    def _shown(self, img, version: int, aux, spp: int):
+        """The image as the page gets it: denoised when asked (cached per film state), else as rendered.
+        Returns (image, ms spent denoising now, what guided it, or None when not denoised)."""
+        if not self._denoise_now(spp):
+            return img, 0.0, None
+        c = self._denoised
+        if c is not None and c[0] == version:
+            return c[1], 0.0, c[3]
+        from ..denoising import denoise
+        t0 = time.perf_counter()
+        dev = "auto" if self.device == "cuda" else "cpu"
+        # noisy aux as they are (OIDN's cleanAux off): a third of the prefiltered cost, for interactive frames
+        out = denoise(img, *(aux or ()), device=dev, prefilter=False,
+                      quality="fast" if spp < DENOISE_FAST_BELOW else "balanced")
+        ms = (time.perf_counter() - t0) * 1e3
+        guide = "albedo + normal" if aux is not None else "colour only"
+        self._denoised = (version, out, ms, guide)
+        return out, ms, guide
+
+    def _encode_and_publish(self, img, stats: dict, version: int = 0, aux=None) -> None:
+        spp = self._image_spp
+        try:
+            shown, dms, guide = self._shown(img, version, aux, spp)
+        except HybridGIError as e:  # OIDN failed: show the raw frame, turn denoising off, say why
+            self.display["denoise"] = False
+            self.on_event({"type": "error", "message": f"denoising stopped: {e}"}, None)
+            self.on_event(self._state(), None)
+            shown, dms, guide = img, 0.0, None
+        stats["denoise_ms"] = (self._denoised[2] if guide is not None else None)
+        stats["denoise"] = guide
+        self._gap = max(self.min_frame_s, DENOISE_GAP * dms / 1e3)
         t0 = time.perf_counter()
         d = self.display
-        data = encode(tonemap(img, d["exposure"], d["tonemap"]), d["format"])
+        data = encode(tonemap(shown, d["exposure"], d["tonemap"]), d["format"])
         stats["encode_ms"] = (time.perf_counter() - t0) * 1e3
         self._seq += 1
-        header = {"type": "frame", "seq": self._seq, "epoch": self.epoch, "spp": self._image_spp,
+        header = {"type": "frame", "seq": self._seq, "epoch": self.epoch, "spp": spp,
                   "width": int(img.shape[1]), "height": int(img.shape[0]), "mime": MIME[d["format"]],
-                  "bytes": len(data), "stats": stats}
+                  "bytes": len(data), "denoised": guide is not None, "stats": stats}
         self.on_frame(header, data)
 
     def _done(self) -> bool:
@@ -464,7 +554,7 @@ class RenderEngine:
                         if not self.paused and (not self._done() or self._farm_draining()):
                             break
                         if unsent is not None:
-                            wait = last_pub + self.min_frame_s - time.perf_counter()
+                            wait = last_pub + self._gap - time.perf_counter()
                             if wait <= 0:
                                 break
                             self._cond.wait(wait)
@@ -539,6 +629,7 @@ class RenderEngine:
                     n = max(1, min(2 * n_pass, fit, MAX_PASS_SPP))
                 st = self.session.stats
                 img = self.session.image()
+                aux = self._take_aux() if self._denoise_now(self._film_spp) else None
                 var = self.session.variance() if self._film_spp > 1 else None
                 mean = float(img.mean())
                 stats = {
@@ -553,12 +644,13 @@ class RenderEngine:
                     "noise": (float(np.sqrt(var).mean()) / mean if var is not None and mean > 0 else None),
                 }
                 with self._cond:
-                    self._image, self._image_spp = img, self._film_spp
+                    self._image, self._image_spp, self._aux = img, self._film_spp, aux
+                    self._image_version += 1
                 unsent = stats
             elif redisplay and self._image is not None:
                 unsent = dict(stats) if stats else {"spp": self._image_spp}
             now = time.perf_counter()
-            if unsent is not None and (now - last_pub >= self.min_frame_s or restart or redisplay):
+            if unsent is not None and (now - last_pub >= self._gap or restart or redisplay):
                 iv = (now - last_pub) * 1e3
                 if iv > 1000.0:  # after an idle spell (paused, done, no client) the rate starts afresh
                     frame_ms = None
@@ -568,5 +660,9 @@ class RenderEngine:
                 unsent["fps"] = 1e3 / frame_ms if frame_ms else None
                 with self._cond:
                     img, unsent["paused"], unsent["done"] = self._image, self.paused, self._done()
-                self._encode_and_publish(img, unsent)
+                    version, aux = self._image_version, self._aux
+                if aux is None and self._denoise_now(self._image_spp) and img is not None and \
+                        (self._denoised is None or self._denoised[0] != version):
+                    aux = self._take_aux()  # denoising was turned on for an image rendered without it
+                self._encode_and_publish(img, unsent, version, aux)
                 last_pub, unsent = now, None

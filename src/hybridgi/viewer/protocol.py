@@ -41,8 +41,11 @@ MESSAGES: dict[str, tuple[dict, int]] = {
                   "direct": ("enum", DIRECT_MODES, False), "sampler": ("enum", SAMPLERS, False),
                   "scale": ("number", 0.05, 1.0, False),
                   "max_spp": ("int", 0, 1 << 24, False)}, 1),
+    # denoise: frames through Open Image Denoise (docs/denoise.md) while the film has fewer than
+    # denoise_below spp (0: at every spp); above it the converging raw image shows
     "display": ({"exposure": ("number", -20.0, 20.0, False), "tonemap": ("enum", TONEMAPS, False),
-                 "format": ("enum", FORMATS, False)}, 1),
+                 "format": ("enum", FORMATS, False), "denoise": ("bool", False),
+                 "denoise_below": ("int", 0, 1 << 24, False)}, 1),
     "pause": ({}, 0),
     "resume": ({}, 0),
     "reset": ({}, 0),

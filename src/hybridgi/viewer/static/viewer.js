@@ -106,6 +106,7 @@
       // the i.i.d. estimate: with sobol (stratified samples) an upper bound in practice (docs/integrators.md)
       `noise       ${s.noise == null ? "-" : (st && st.settings.sampler === "sobol" ? "<= " : "") + (100 * s.noise).toFixed(2) + " %"}`,
       `device      ${s.device ?? (st ? st.device : "-")}`,
+      `denoise     ${h.denoised ? ms(s.denoise_ms) + " (" + s.denoise + ")" : "off"}`,
     ];
     $("hud").textContent = lines.join("\n");
   }
@@ -135,6 +136,11 @@
     $("exposure_out").textContent = Number(s.display.exposure).toFixed(1);
     setValue($("tonemap"), s.display.tonemap);
     setValue($("format"), s.display.format);
+    // as the volume checkbox: a state sent before the user's click must not undo it
+    if (document.activeElement !== $("denoise")) $("denoise").checked = s.display.denoise;
+    $("denoise").disabled = !s.denoise_available;
+    if (!s.denoise_available) $("denoise").title = "not installed on the server: pip install hybridgi[denoise]";
+    setValue($("denoise_below"), s.display.denoise_below);
     $("pause").textContent = s.paused ? "Resume" : "Pause";
     $("animate").textContent = s.animating ? "Pause animation" : (s.scene_animation ? "Play animation" : "Play turntable");
     const v = s.volume;  // dvr media only (docs/viewer.md, "volume")
@@ -170,6 +176,8 @@
   });
   $("tonemap").addEventListener("change", (e) => send({ type: "display", tonemap: e.target.value }));
   $("format").addEventListener("change", (e) => send({ type: "display", format: e.target.value }));
+  $("denoise").addEventListener("change", (e) => send({ type: "display", denoise: e.target.checked }));
+  $("denoise_below").addEventListener("change", (e) => send({ type: "display", denoise_below: num(e.target) }));
   $("pause").addEventListener("click", () => send({ type: api.state && api.state.paused ? "resume" : "pause" }));
   $("reset").addEventListener("click", () => send({ type: "reset" }));
   $("home").addEventListener("click", () => send({ type: "home" }));
