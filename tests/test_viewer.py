@@ -1077,7 +1077,9 @@ def test_cli_view_tonemap_and_exposure_are_the_page_defaults():
     r = subprocess.run([sys.executable, "-m", "hybridgi", "view", "--no-browser", "--tonemap", "filmic"],
                        capture_output=True, text=True, env=_env(), timeout=60)
     assert r.returncode == 2 and "'filmic' is not one of 'srgb', 'reinhard', 'aces', 'agx'" in r.stderr
-    p, url, _ = _start_view("--tonemap", "agx", "--exposure", "1.5")
+    from hybridgi.denoising import available
+    dn = available()  # --denoise: the page starts with Denoise on (where the extra is installed)
+    p, url, _ = _start_view("--tonemap", "agx", "--exposure", "1.5", *(["--denoise"] if dn else []))
     try:
         base, _, query = url.partition("?")  # the query carries the token where one is required
 
@@ -1086,6 +1088,9 @@ def test_cli_view_tonemap_and_exposure_are_the_page_defaults():
                 ws = Conn(await s.ws_connect(base + "ws" + ("?" + query if query else "")))
                 await ws.pump(lambda c: c.states)
                 assert ws.states[0]["display"]["tonemap"] == "agx" and ws.states[0]["display"]["exposure"] == 1.5
+                assert ws.states[0]["display"]["denoise"] is dn
+                if dn:
+                    await ws.pump(lambda c: c.frames and c.frames[-1]["denoised"])
                 await ws.ws.close()
 
         from concurrent.futures import ThreadPoolExecutor

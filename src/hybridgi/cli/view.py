@@ -30,11 +30,14 @@ from .common import (MAX_MEMORY_HELP, PROG, UserError, _ctrl_c_stops, _LENIENT_H
                    "before it (or write --cluster=ADDRESS).")
 @click.option("--workers", type=click.IntRange(min=1), default=None, metavar="N",
               help="--cluster: number of workers (default: one per CPU of the cluster).")
+@click.option("--denoise", is_flag=True,
+              help="Start with the page's Denoise on: frames through Intel Open Image Denoise (pip install "
+                   "hybridgi[denoise]; docs/denoise.md), guided by AOVs the session accumulates from the start.")
 @display_options
 @envmap_option
 @click.option("--max-memory", "max_memory", default=None, metavar="SIZE", callback=_max_memory, help=MAX_MEMORY_HELP)
 def view_cmd(scene, device, port, host, no_token, no_browser, width, height, threads, lenient, cluster,
-             workers, tonemap, exposure, envmap, max_memory):
+             workers, denoise, tonemap, exposure, envmap, max_memory):
     """Interactive viewer for SCENE in the web browser (default: the Cornell box); docs/viewer.md."""
     try:
         from ..viewer.server import serve
@@ -51,6 +54,9 @@ def view_cmd(scene, device, port, host, no_token, no_browser, width, height, thr
     if cluster is None and workers is not None:
         raise UserError("--workers applies to a viewer on a cluster: add --cluster")
     device = _resolve_device(device)
+    if denoise:
+        from ..denoising import _oidn
+        _oidn()  # a missing extra is one line before the scene loads
     _ctrl_c_stops()
     from ..scenes.volume import is_volume_file
     if scene is not None and is_volume_file(scene):  # a volume: DVR, transfer function from the page
@@ -73,7 +79,7 @@ def view_cmd(scene, device, port, host, no_token, no_browser, width, height, thr
     try:
         serve(sc, host=host, port=port, device=device, threads=threads, open_browser=not no_browser,
               echo=click.echo, farm=farm, token=not no_token,  # click.echo flushes: the URL shows at once through pipes too
-              display={"tonemap": tonemap, "exposure": exposure}, max_memory=max_memory)
+              display={"tonemap": tonemap, "exposure": exposure}, max_memory=max_memory, denoise=denoise)
     except KeyboardInterrupt:
         click.echo(f"{PROG}: viewer stopped", err=True)
     finally:

@@ -482,17 +482,18 @@ def new_token() -> str:
 
 def serve(scene, host: str | None = None, port: int = 8765, device: str = "cpu", threads: int | None = None,
           open_browser: bool = True, echo=print, farm=None, display: dict | None = None,
-          token: bool = True, max_memory=None) -> None:
+          token: bool = True, max_memory=None, denoise: bool = False) -> None:
     """Blocking: start the viewer for `scene` and serve until Ctrl-C. An access token is made and
     printed in the URL (`token=False`, loopback only: none, for a machine with one user); with
     `host` given it is always required. `farm`: cluster workers (hybridgi.cluster.view.PassFarm)
     that render passes of the view too. `display`: the page's starting tonemap/exposure. `max_memory`:
-    the Session's memory budget in bytes (None: the machine's free memory)."""
+    the Session's memory budget in bytes (None: the machine's free memory). `denoise`: the page starts with
+    Denoise on (and the session accumulates the AOVs that guide it)."""
     from .engine import RenderEngine
     if host is not None and not token and not is_loopback(host):
         raise HybridGIError(f"a viewer listening on {host} needs its access token (--no-token is for the loopback only)")
     secret = new_token() if token or host is not None else None
-    engine = RenderEngine(scene, device=device, threads=threads, farm=farm, max_memory=max_memory)
+    engine = RenderEngine(scene, device=device, threads=threads, farm=farm, max_memory=max_memory, denoise=denoise)
     engine.display.update(display or {})
     server = ViewerServer(engine, host or "127.0.0.1", port, secret)
 
