@@ -119,7 +119,6 @@ class RenderEngine:
         if denoise and not self.denoise_available:
             raise HybridGIError("denoising needs Intel Open Image Denoise's Python binding pyoidn, an optional "
                                 "dependency: pip install hybridgi[denoise]")
-        self._aovs_on = False   # the session accumulates AOVs from every integrator (Session(aovs=True))
         self.session = self._make_session(scene, aovs=denoise)
         self.device = self.session.device
         self.integrators = available_integrators()
@@ -167,7 +166,6 @@ class RenderEngine:
         kw = dict(self._session_kw)
         if aovs and "aovs" in inspect.signature(Session.__init__).parameters:
             kw["aovs"] = True
-            self._aovs_on = True
         return Session(scene, **kw)
 
     # ------------------------------------------------------------------ called from the server's thread
@@ -325,16 +323,12 @@ class RenderEngine:
             if msg.get("denoise") and not self.denoise_available:
                 raise ProtocolError("display.denoise: the denoiser is not installed on the server (pip install "
                                     "hybridgi[denoise])")
-            restart = False
-            if msg.get("denoise") and not self._aovs_on and self.farm is None:
-                # the first time on: a session that accumulates the AOVs guiding the filter (one restart), where
-                # Session has them for every integrator
-                import inspect
-                if "aovs" in inspect.signature(Session.__init__).parameters:
-                    self.session = self._make_session(self.scene, aovs=True)
-                    restart = True
+            if msg.get("denoise") and self.farm is None and hasattr(self.session, "record_aovs"):
+                # from now on the passes also accumulate the AOVs that guide the filter (any integrator; they
+                # are averaged over the passes that recorded them, so the film need not restart)
+                self.session.record_aovs = True
             self.display.update({k: v for k, v in msg.items() if k in self.display})
-            return restart, not restart
+            return False, True
         if t == "volume":
             return self._apply_volume(msg), False
         if t == "pause":
