@@ -51,10 +51,11 @@ for w in sorted(tmp.glob("*.whl")):
 proj = tomllib.loads(pathlib.Path("pyproject.toml").read_text())["project"]
 for req in proj["dependencies"] + proj["optional-dependencies"]["test"]:
     r = Requirement(req)
-    # not in the GPU check: the viewer and layering tests, the cluster (Ray), NanoVDB (Warp), the fuzzers
-    # and the notebook; their tests skip where the package is missing
+    # not in the GPU check: the viewer and layering tests, the cluster (Ray), NanoVDB (Warp), the fuzzers,
+    # the notebook and the denoiser (pyoidn's 84 MiB wheel is over what may travel; docs/benchmarks.md);
+    # their tests skip where the package is missing
     if canon(r.name) not in ("playwright", "import-linter", "ray", "warp-lang", "hypothesis", "atheris", "coverage",
-                             "anywidget", "matplotlib", "nbclient", "nbformat", "ipykernel"):
+                             "anywidget", "matplotlib", "nbclient", "nbformat", "ipykernel", "pyoidn"):
         needs.setdefault(canon(r.name), set()).add("pyproject.toml")
 missing = {n: sorted(by) for n, by in needs.items() if n not in got and n not in has}
 if missing:
