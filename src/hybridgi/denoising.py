@@ -43,6 +43,9 @@ def _oidn():
     except ImportError as e:
         raise MissingExtraError(f"denoising needs Intel Open Image Denoise's Python binding pyoidn, an optional "
                                 f"dependency: {INSTALL} ({e})") from None
+    except OSError as e:  # installed, but its bundled OIDN libraries do not load here
+        raise MissingExtraError(f"pyoidn is installed but Open Image Denoise's libraries do not load ({e}); "
+                                f"reinstall it: {INSTALL}") from None
     return pyoidn
 
 
