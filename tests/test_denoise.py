@@ -228,12 +228,11 @@ def test_session_denoised(device):
     s.render_pass(2)
     d = s.denoised()
     assert d.shape == (16, 24, 3) and d.dtype == np.float32 and np.isfinite(d).all()
-    assert np.array_equal(d, s.denoised(aux=False)) or AOVS_ANY  # no AOVs: the colour alone either way
+    assert np.array_equal(d, s.denoised(aux=False))  # a path tracer without aovs=True: the colour alone
     with pytest.raises(SceneError, match="aux must be None, True or False"):
         s.denoised(aux="yes")
-    if not AOVS_ANY:
-        with pytest.raises(HybridGIError, match="aux=True needs the session's AOVs"):
-            s.denoised(aux=True)
+    with pytest.raises(HybridGIError, match="aux=True needs the session's AOVs"):
+        s.denoised(aux=True)
 
 
 # ------------------------------------------------------------------------------------------ the CLI
