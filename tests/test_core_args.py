@@ -122,8 +122,6 @@ def test_render_pass_memory_guards_stay():
         r.render_pass(_settings(integrator="bdpt", max_depth=-1))
     with pytest.raises(ValueError, match="bdpt eye_length must be -1 or >= 1"):
         r.render_pass(_settings(integrator="bdpt", eye_length=0))
-    with pytest.raises(ValueError, match="AOVs come from the raycast integrator"):
-        r.render_pass(_settings(integrator="path", aovs=True))
     _camera(r, to_world=np.diag([2.0, 2.0, 2.0, 1.0]))
     with pytest.raises(ValueError, match="bdpt needs a camera to_world without scale or shear"):
         r.render_pass(_settings(integrator="bdpt"))

@@ -94,7 +94,7 @@ def test_integrator_names_and_field_checks():
     sc.integrator.max_depth = 4
     with pytest.raises(SceneError, match="bdpt needs a finite max_depth"):
         hg.Session(sc, max_depth=-1).render_pass(1)
-    with pytest.raises(HybridGIError, match="AOVs come from the raycast integrator"):
+    with pytest.raises(HybridGIError, match=r"no AOVs rendered yet: render a pass with Session\(\.\.\., aovs=True\)"):
         s = hg.Session(sc)
         s.render_pass(1)
         s.aovs()
@@ -235,8 +235,11 @@ def test_cli_integrator_and_aovs(tmp_path):
         ch = f.channels()
         assert {"depth", "normal.X", "normal.Y", "normal.Z", "prim_id"} <= set(ch)
         assert ch["prim_id"].pixels.dtype == np.uint32 and ch["shape_id"].pixels.dtype == np.uint32 and ch["depth"].pixels.shape == (16, 16)
-    r = run(*small, "--integrator", "path", "-o", "p.exr", "--aov", "aov2.exr")
-    assert r.returncode == 2 and "--aov: AOVs come from the raycast integrator" in r.stderr
+    r = run(*small, "--integrator", "path", "-o", "p.exr", "--aov", "aov2.exr")  # any integrator (aov.h)
+    assert r.returncode == 0, r.stderr
+    with OpenEXR.File(str(tmp_path / "aov2.exr")) as f:
+        alb = f.channels()["albedo"].pixels  # (OpenEXR groups albedo.R/G/B)
+        assert alb.shape == (16, 16, 3) and 0.2 < float(alb.mean()) < 1.0  # the box's diffuse walls
     r = run(*small, "--integrator", "photon", "-o", "p.exr")
     assert r.returncode == 2 and "'photon' is not one of 'raycast', 'whitted', 'path', 'bdpt', 'volpath'" in r.stderr
 

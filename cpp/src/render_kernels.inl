@@ -12,12 +12,15 @@
 //    the shadow rays, add the contributions, extend or end, loop). Queues are
 //    compacted with exclusive_scan. All buffers are allocated by the host
 //    before the pass (PipelineBuffers); the kernels allocate nothing.
+// With AOVs on (the film has AOV sums), either driver adds the aux walk of integrators/aov.h for each
+// camera sample it keeps, on its own random stream.
 #include <type_traits>
 
 #include "hybridgi/camera/filter.h"
 #include "hybridgi/camera/perspective.h"
 #include "hybridgi/film/film.h"
 #include "hybridgi/generated/integrator_list.h"  // every file with an HG_REGISTER(integrator, ...) line
+#include "hybridgi/integrators/aov.h"
 #include "hybridgi/parallel/atomic.h"
 
 namespace hg::HG_BACKEND {
@@ -30,6 +33,28 @@ struct PassParams {
     CropWindow crop;  // the pixels rendered (megakernels; BDPT renders the whole film)
     u32 inject_invalid;  // test hook: period of injected invalid samples (film.h inject_invalid_sample), 0 = off
 };
+
+// ------------------------------------------------------------------ AOVs (both drivers)
+// What the pixel centre sees (an id cannot be averaged): a triangle, or kShapePrimBit | shape; -1 none.
+HG_HD HG_INLINE i32 pixel_centre_prim(const SceneView& scene, const CameraRecord& cam, u32 x, u32 y) {
+    Ray rc = camera_ray(cam, (x + 0.5f) / cam.width, (y + 0.5f) / cam.height);
+    Hit h;
+    u32 id = 0xffffffffu;
+    if (trace_closest(scene, rc, &h))
+        id = is_shape_prim(h.prim) ? kShapePrimBit | scene.bvh.shape_prims[h.prim & ~kShapePrimBit].shape : h.prim;
+    return (i32)id;
+}
+
+// Adds sample `sample` of pixel idx on camera ray r to a pixel's AOV sums: the aux walk (aov.h) on its own
+// random stream, so the image's stream is untouched. A non-finite walk (none is expected) adds 0s.
+HG_HD HG_INLINE void add_aov_sample(const SceneView& scene, const PassParams& pp, u64 idx, u32 sample, const Ray& r,
+                                    double* aov) {
+    Sampler arng = make_sampler(pp.integ.sampler, aux_seed(pp.seed), idx, sample);
+    const AovSample a = aux_walk(scene, r, arng);
+    if (!(finite_value(a.depth) && is_finite(a.normal) && is_finite(a.albedo))) return;
+    aov[kAovDepth] += a.depth;
+    for (int c = 0; c < 3; ++c) { aov[kAovNormal + c] += a.normal[c]; aov[kAovAlbedo + c] += a.albedo[c]; }
+}
 
 // ------------------------------------------------------------------ megakernel
 // One progressive pass: spp jittered samples per pixel added to the film.
@@ -52,35 +77,23 @@ inline status_t megakernel_pass(const SceneView& scene, const CameraRecord& cam,
             const Vec2f uf = rng.next_2d();
             Vec2f f = filter_sample(cam, x, y, uf.x, uf.y, &fw);
             Ray r = camera_ray(cam, f.x / film.width, f.y / film.height);
-            AovSample a{};  // (read only with AOVs on, where the integrator writes it)
-            Vec3f L = I::radiance(scene, r, rng, pp.integ, &rays, film.aov ? &a : nullptr) * fw;
+            Vec3f L = I::radiance(scene, r, rng, pp.integ, &rays) * fw;
             L = inject_invalid_sample(L, idx, pp.sample_offset + s, pp.inject_invalid);
             // An invalid sample (NaN, Inf, a negative channel; film.h valid_sample) is counted and dropped whole:
             // the sums, the squared sums and the AOVs all leave it out (a dropped sample adds exactly 0).
-            const bool aov_ok = !film.aov || (finite_value(a.depth) && is_finite(a.normal) && is_finite(a.albedo));
-            if (!valid_sample(L) || !aov_ok) { ++bad; continue; }
+            if (!valid_sample(L)) { ++bad; continue; }
             exact_add(acc[0], exact_from_double(L.x));
             exact_add(acc[1], exact_from_double(L.y));
             exact_add(acc[2], exact_from_double(L.z));
             acc2[0] += (double)L.x * L.x; acc2[1] += (double)L.y * L.y; acc2[2] += (double)L.z * L.z;
-            if (film.aov) {
-                aov[kAovDepth] += a.depth;
-                for (int c = 0; c < 3; ++c) { aov[kAovNormal + c] += a.normal[c]; aov[kAovAlbedo + c] += a.albedo[c]; }
-            }
+            if (film.aov) add_aov_sample(scene, pp, idx, pp.sample_offset + s, r, aov);  // after radiance(): r as it was
         }
         for (int c = 0; c < 3; ++c) { exact_add(film.sum[3 * idx + c], acc[c]); film.sumsq[3 * idx + c] += acc2[c]; }
         film.rays[idx] = rays;
         film.invalid[idx] = bad;  // per work item: no contention; the host sums them (Renderer::render_pass)
         if (film.aov)
             for (u32 c = 0; c < kAovChannels; ++c) film.aov[kAovChannels * idx + c] += aov[c];
-        if (film.prim_id) {  // what the pixel centre sees (not averaged): a triangle, or kShapePrimBit | shape
-            Ray rc = camera_ray(cam, (x + 0.5f) / film.width, (y + 0.5f) / film.height);
-            Hit h;
-            u32 id = 0xffffffffu;
-            if (trace_closest(scene, rc, &h))
-                id = is_shape_prim(h.prim) ? kShapePrimBit | scene.bvh.shape_prims[h.prim & ~kShapePrimBit].shape : h.prim;
-            film.prim_id[idx] = (i32)id;
-        }
+        if (film.prim_id) film.prim_id[idx] = pixel_centre_prim(scene, cam, x, y);
     }, 16);
 }
 
@@ -460,7 +473,9 @@ inline status_t bdpt_pass(const SceneView& scene, const CameraRecord& cam, FilmV
         // it received, added in iteration order (deterministic). A sample whose camera path dropped an
         // invalid contribution, or whose value is invalid (film.h valid_sample), is counted and adds nothing.
         const u32 inject = pp.inject_invalid;
+        const PassParams pq = pp;
         HG_TRY(parallel_for(npix, [=] HG_HD(u64 pix) {
+            double aov[kAovChannels] = {0, 0, 0, 0, 0, 0, 0};
             for (u32 k = 0; k < nb; ++k) {
                 const u64 g = k * npix + pix;
                 film.rays[pix] += B.cell_rays[g];
@@ -475,9 +490,24 @@ inline status_t bdpt_pass(const SceneView& scene, const CameraRecord& cam, FilmV
                     exact_add(film.sum[3 * pix + c], exact_from_double(d[c]));
                     film.sumsq[3 * pix + c] += d[c] * d[c];
                 }
+                if (film.aov) {
+                    // the AOVs of the sample's camera ray: bdpt_eye_start's, from the first numbers of the eye
+                    // subpath's stream (the filter sample), so the walk sees the ray the eye subpath started on
+                    Sampler rng = make_sampler(pq.integ.sampler, pq.seed, pix, sample0 + k);
+                    const Vec2f uf = rng.next_2d();
+                    float fw;
+                    const Vec2f f = filter_sample(cam, (u32)(pix % cam.width), (u32)(pix / cam.width), uf.x, uf.y, &fw);
+                    add_aov_sample(scene, pq, pix, sample0 + k, camera_ray(cam, f.x / cam.width, f.y / cam.height), aov);
+                }
             }
+            if (film.aov)
+                for (u32 c = 0; c < kAovChannels; ++c) film.aov[kAovChannels * pix + c] += aov[c];
         }, 256));
     }
+    if (film.prim_id)
+        HG_TRY(parallel_for(npix, [=] HG_HD(u64 pix) {
+            film.prim_id[pix] = pixel_centre_prim(scene, cam, (u32)(pix % cam.width), (u32)(pix / cam.width));
+        }, 256));
     return kStatusOk;
 }
 #undef HG_TRY

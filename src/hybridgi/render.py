@@ -244,13 +244,17 @@ class Session:
     HYBRIDGI_GPU_TRAVERSAL if set, else GPU_TRAVERSAL_DEFAULT (docs/bvh.md). `max_memory` (bytes, or a
     size such as "8G") caps what the renderer may hold on the host and on the GPU: a scene, film or pass
     that would need more, or more than is free, raises MemoryLimitError before allocating
-    (docs/reliability.md, "Memory limits").
+    (docs/reliability.md, "Memory limits"). `aovs=True` (or setting `record_aovs` later) makes every pass
+    also accumulate the auxiliary buffers of any integrator, read by `aovs()`: depth, and the normal and
+    albedo of the first non-specular surface seen through mirrors and glass, as Open Image Denoise wants
+    them (docs/integrators.md, "AOVs"); the raycast integrator always records them. The image is
+    bit-identical with or without them.
     """
 
     def __init__(self, scene: Scene | SerializedScene, seed: int = 0, threads: int | None = None,
                  device: str = "cpu", max_depth: int | None = None, light_selection: str | None = None,
                  bvh_builder: str | None = None, bvh_update: str | None = None,
-                 bvh_traversal: str | None = None, max_memory: int | str | None = None):
+                 bvh_traversal: str | None = None, max_memory: int | str | None = None, aovs: bool = False):
         # Names from the extension module itself: import-linter cannot see _core (C++), and reads
         # `from . import _core` as an import of the hybridgi facade, which imports every layer.
         from ._core import Renderer, cuda_available, cuda_device_count, record_layouts
@@ -288,7 +292,7 @@ class Session:
         self.bvh_builder = bvh.builder or ("ploc" if device == "cuda" else "binned")
         self.bvh_update = bvh.update
         self._strategy = None  # test hook: (s, t) renders that BDPT strategy alone, unweighted
-        self._aov_type = None
+        self.record_aovs = aovs
         self.bvh_traversal = _resolve_traversal(bvh_traversal, device)
         self.max_memory = parse_memory_size(max_memory)
         self._core = Renderer()
@@ -450,14 +454,14 @@ class Session:
             st = self._core.render_pass(dict(
                 spp=spp, seed=self.seed, max_depth=depth, rr_depth=integ.rr_depth, threads=self.threads,
                 device=self.device, path_flags=flags, integrator=integ.type, light_length=integ.light_length,
-                eye_length=integ.eye_length, mis=integ.mis, strategy=self._strategy, aovs=integ.type == "raycast",
+                eye_length=integ.eye_length, mis=integ.mis, strategy=self._strategy,
+                aovs=self._record_aovs or integ.type == "raycast",
                 sampler=integ.sampler, step=integ.step, sample_offset=sample_offset,
                 crop=None if crop is None else list(crop)))
         except MemoryError as e:  # the pass's buffers would pass the memory budget
             raise _memory_error(e) from None
         except (RuntimeError, ValueError) as e:
             raise _device_error(e) from None
-        self._aov_type = integ.type
         self._time += st["time_s"]
         self._rays += st["rays"]
         self._invalid += st["invalid_samples"]
@@ -580,16 +584,30 @@ class Session:
         m2 = var.astype(np.float64) * max(n - 1, 0) + m1.astype(np.float64) ** 2
         return {"m1": m1, "m2": m2.astype(np.float32), "variance": var}
 
+    @property
+    def record_aovs(self) -> bool:
+        """Whether the next passes accumulate the AOVs (any integrator; raycast always does)."""
+        return self._record_aovs
+
+    @record_aovs.setter
+    def record_aovs(self, on: bool) -> None:
+        if not isinstance(on, (bool, np.bool_)):
+            raise SceneError(f"aovs must be True or False, got {on!r}")
+        self._record_aovs = bool(on)
+
     def aovs(self) -> dict:
-        """Arbitrary outputs of the raycast integrator, averaged over the pixel like the image:
-        depth (H, W) distance along the primary ray (0 where it escapes), normal (H, W, 3) world
-        shading normal, albedo (H, W, 3) the material's summed component weights, and what the
-        pixel-centre ray hits: prim_id (H, W) int32, the storage triangle index, and shape_id
-        (H, W) int32, the shape storage row (analytic and implicit shapes); -1 where it hits
-        none of that kind."""
-        if self._aov_type != "raycast" or self._core.spp == 0:
-            raise HybridGIError("AOVs come from the raycast integrator: set scene.integrator.type = 'raycast' "
-                                "and render a pass first")
+        """The auxiliary buffers (AOVs) of the passes that recorded them since the film last restarted,
+        averaged over each pixel's samples with the image's reconstruction filter, for any integrator
+        (docs/integrators.md, "AOVs"): depth (H, W) the distance along the primary ray to its first
+        surface (0 where it escapes); normal (H, W, 3) the world shading normal, facing the viewer, and
+        albedo (H, W, 3) the reflectance, both of the first non-specular surface the camera ray reaches
+        through mirrors and glass (0 where it escapes); and what the pixel-centre ray hits: prim_id
+        (H, W) int32, the storage triangle index, and shape_id (H, W) int32, the shape storage row
+        (analytic and implicit shapes); -1 where it hits none of that kind."""
+        if self._core.aov_spp == 0:
+            raise HybridGIError("no AOVs rendered yet: render a pass with Session(..., aovs=True) (or set "
+                                "session.record_aovs = True; the raycast integrator always records them); "
+                                "they restart with the film")
         return self._core.aovs()
 
     # ------------------------------------------------------------------ notebooks (docs/notebooks.md)

@@ -28,6 +28,7 @@ void bind_renderer(nb::module_& m) {
         .def("film_sums", &Renderer::film_sums)
         .def("set_film_sums", &Renderer::set_film_sums, "sum_hi"_a, "sum_lo"_a, "sumsq"_a, "count"_a, "spp"_a)
         .def_prop_ro("spp", &Renderer::spp)
+        .def_prop_ro("aov_spp", &Renderer::aov_spp)
         .def("intersect", &Renderer::intersect)
         .def("set_traversal", &Renderer::set_traversal, "traversal"_a, "device"_a = "cpu")
         .def("occluded", &Renderer::occluded)

@@ -1,4 +1,4 @@
-// Camera, film sums, the mean image, its variance and the raycast AOVs.
+// Camera, film sums, the mean image, its variance and the AOVs.
 #include "bindings/options.h"
 #include "renderer/renderer.h"
 
@@ -38,18 +38,20 @@ void Renderer::reset() {
     size_t np = (size_t)cam_.width * cam_.height;
     sum_.assign(3 * np, ExactSum{0, 0}); sumsq_.assign(3 * np, 0.0); rays_.assign(np, 0); count_.assign(np, 0); invalid_.assign(np, 0);
     spp_ = 0;
-    aov_.clear(); prim_.clear(); aov_spp_ = 0;
+    aov_.clear(); prim_.clear(); aov_count_.clear(); aov_spp_ = 0;
 }
 
 nb::dict Renderer::aovs() const {
-    require(aov_spp_ > 0, "no AOVs rendered yet (render a raycast pass with aovs=True)");
+    require(aov_spp_ > 0, "no AOVs rendered yet (render a pass with aovs=True)");
     const size_t np = (size_t)cam_.width * cam_.height;
     std::vector<float> depth(np), normal(3 * np), albedo(3 * np);
     for (size_t i = 0; i < np; ++i) {
-        depth[i] = (float)(aov_[kAovChannels * i + kAovDepth] / aov_spp_);
+        const double n = aov_count_[i];  // (a pixel no pass with AOVs reached stays 0)
+        if (n == 0) continue;
+        depth[i] = (float)(aov_[kAovChannels * i + kAovDepth] / n);
         for (int c = 0; c < 3; ++c) {
-            normal[3 * i + c] = (float)(aov_[kAovChannels * i + kAovNormal + c] / aov_spp_);
-            albedo[3 * i + c] = (float)(aov_[kAovChannels * i + kAovAlbedo + c] / aov_spp_);
+            normal[3 * i + c] = (float)(aov_[kAovChannels * i + kAovNormal + c] / n);
+            albedo[3 * i + c] = (float)(aov_[kAovChannels * i + kAovAlbedo + c] / n);
         }
     }
     std::vector<int32_t> prim(prim_), shape(np, -1);
@@ -96,7 +98,7 @@ void Renderer::set_film_sums(In<int64_t> hi, In<uint64_t> lo, In<double> sumsq, 
     for (size_t i = 0; i < 3 * np; ++i) { sum_[i] = ExactSum{lo.data()[i], hi.data()[i]}; sumsq_[i] = sumsq.data()[i]; }
     for (size_t i = 0; i < np; ++i) count_[i] = count.data()[i];
     spp_ = spp;
-    aov_.clear(); prim_.clear(); aov_spp_ = 0;
+    aov_.clear(); prim_.clear(); aov_count_.clear(); aov_spp_ = 0;
 }
 
 Out<float> Renderer::variance() const {

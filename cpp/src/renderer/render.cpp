@@ -81,13 +81,11 @@ nb::dict Renderer::render_pass(nb::dict settings) {
     // Memory: the sample index of a pass's last sample must not wrap (the sampler keys streams by it).
     require((u64)sample_offset + spp <= 0xffffffffull, "sample_offset + spp must stay below 2^32");
     if (aovs) {
-        // Memory: only the raycast integrator writes the AOV sample the megakernel sums (Python asks for AOVs
-        // exactly when it renders with raycast).
-        require(ip.type == kIntegratorRaycast, "AOVs come from the raycast integrator");
+        // Any integrator: both drivers add the aux walk (integrators/aov.h).
         if (aov_.size() != kAovChannels * np) {
             reserve_memory(false, "the AOVs of a " + std::to_string(cam_.width) + "x" + std::to_string(cam_.height) + " film",
                            {{"AOVs", mem_mul(np, kAovBytesPerPixel)}});
-            aov_.assign(kAovChannels * np, 0.0); prim_.assign(np, -1);
+            aov_.assign(kAovChannels * np, 0.0); prim_.assign(np, -1); aov_count_.assign(np, 0u);
         }
     }
     FilmView film{sum_.data(), sumsq_.data(), rays_.data(), cam_.width, cam_.height,
@@ -142,7 +140,11 @@ nb::dict Renderer::render_pass(nb::dict settings) {
     } else {
         throw std::invalid_argument("device must be 'cpu' or 'cuda'");
     }
-    if (aovs) aov_spp_ += spp;
+    if (aovs) {
+        aov_spp_ += spp;
+        for (u32 y = crop.y0; y < crop.y0 + crop.height; ++y)
+            for (u32 x = crop.x0; x < crop.x0 + crop.width; ++x) aov_count_[(size_t)y * cam_.width + x] += spp;
+    }
     double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     spp_ = std::max(spp_, sample_offset + spp);
     for (u32 y = crop.y0; y < crop.y0 + crop.height; ++y)

@@ -41,9 +41,10 @@ u64 bvh_bytes_estimate(u64 prims);
 u64 mem_mul(u64 a, u64 b);  // saturating
 constexpr const char* kSceneArraysPart = "scene arrays";
 // Host bytes per pixel: the film (exact sums 3 x 16, squared sums 3 x 8, sample, ray and invalid counts 3 x 4),
-// a readout (image or variance, 3 x 4 each, both at once), the AOVs (7 doubles and an id, and their readout),
+// a readout (image or variance, 3 x 4 each, both at once), the AOVs (7 doubles, an id and a sample count, and
+// their readout),
 // and a CUDA pass's host copies of the device sums (3 x 16 + 3 x 8).
-constexpr u64 kFilmBytesPerPixel = 84, kReadoutBytesPerPixel = 24, kAovBytesPerPixel = 60 + 36, kCudaCopyBytesPerPixel = 72;
+constexpr u64 kFilmBytesPerPixel = 84, kReadoutBytesPerPixel = 24, kAovBytesPerPixel = 64 + 36, kCudaCopyBytesPerPixel = 72;
 // Device bytes per pixel: the film (sums, squared sums, ray and invalid counts) and the AOVs.
 constexpr u64 kDeviceFilmBytesPerPixel = 80, kDeviceAovBytesPerPixel = 60;
 
@@ -63,9 +64,12 @@ public:
     void set_camera(In<double> to_world, float tan_half_x, float tan_half_y, u32 width, u32 height,
                     const std::string& filter, float radius, float stddev);
     void reset();
-    // Mean AOVs of the raycast passes so far: depth (H, W), normal and albedo (H, W, 3); what the
-    // pixel centre sees: prim_id (H, W) the triangle or -1, shape_id (H, W) the shape record or -1.
+    // Mean AOVs of the passes with AOVs since the film restarted (any integrator: integrators/aov.h):
+    // depth (H, W), normal and albedo (H, W, 3); what the pixel centre sees: prim_id (H, W) the
+    // triangle or -1, shape_id (H, W) the shape record or -1.
     nb::dict aovs() const;
+    // Samples per pixel in the AOV sums (0 before any pass with AOVs).
+    u32 aov_spp() const { return aov_spp_; }
     Out<float> image() const;
     // The film's raw state, for exact merges (cluster batches, tiles) and checkpoints: the exact sums
     // (film/exact_sum.h) as sum_hi (H, W, 3) int64 and sum_lo (H, W, 3) uint64, sumsq (H, W, 3) float64,
@@ -262,9 +266,10 @@ private:
     std::vector<double> sumsq_;
     std::vector<u32> count_;  // samples per pixel (a cropped pass adds to its window only)
     std::vector<u32> rays_;
-    std::vector<double> aov_;  // raycast AOV sums (kAovChannels per pixel)
+    std::vector<double> aov_;  // AOV sums (kAovChannels per pixel)
     std::vector<i32> prim_;
-    u32 aov_spp_ = 0;
+    std::vector<u32> aov_count_;  // samples per pixel in aov_ (a cropped pass adds to its window only)
+    u32 aov_spp_ = 0;             // samples of the passes with AOVs (the most any pixel has)
     u32 spp_ = 0;
     double build_ms_total_ = 0;
     BvhOptions bvh_opts_;

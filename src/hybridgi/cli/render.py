@@ -48,8 +48,8 @@ from .jobs import (CHECKPOINT_EVERY, DEFAULT_SPP, job_flags, render_frames_on_cl
                    "(PCG32, Mitsuba's default). Default: the scene's integrator (sobol unless the scene names one; "
                    "a Mitsuba file without a <sampler> gets independent).")
 @click.option("--aov", "aov_out", metavar="FILE.exr", default=None,
-              help="raycast: also write the arbitrary outputs to this EXR (channels depth, normal.X/Y/Z, "
-                   "albedo.R/G/B, prim_id).")
+              help="Also write the arbitrary outputs (any integrator) to this EXR (channels depth, normal.X/Y/Z, "
+                   "albedo.R/G/B, prim_id, shape_id).")
 @click.option("--lenient", is_flag=True, help=_LENIENT_HELP)
 @click.option("--frames", default=None, metavar="A:B[:S]",
               help="Render animation frames A, A+S, ... before B (like a Python range) at time frame / fps; "
@@ -155,9 +155,6 @@ def render_cmd(scene, output, spp, max_depth, width, height, seed, threads, devi
     aov_path = None
     if aov_out is not None:
         aov_path = _check_output(aov_out, (".exr",), "AOV image")
-        if sc.integrator.type != "raycast":
-            raise UserError(f"--aov: AOVs come from the raycast integrator (the scene's is "
-                            f"'{sc.integrator.type}'; add --integrator raycast)")
         if frame_list is not None:
             raise UserError("--aov writes one image; it cannot be combined with --frames")
         if flags is not None and (flags.resume is not None or on_cluster):
@@ -178,7 +175,7 @@ def render_cmd(scene, output, spp, max_depth, width, height, seed, threads, devi
     if on_cluster and max_memory is not None:
         raise UserError("--max-memory applies to a render in this process; cluster workers size their own memory")
     session = hybridgi.Session(sc, seed=seed, threads=threads, device=device, max_depth=max_depth,
-                               bvh_builder=bvh_builder, max_memory=max_memory)
+                               bvh_builder=bvh_builder, max_memory=max_memory, aovs=aov_path is not None)
     if flags is not None:
         return render_job_local(session, sc, flags, out, label, sc.integrator.moment, aov_path)
     if frame_list is not None:

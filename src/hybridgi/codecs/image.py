@@ -116,7 +116,7 @@ def _write_pfm(path: Path, a: np.ndarray) -> None:
         f.write(b"PF\n%d %d\n-1.0\n" % (a.shape[1], a.shape[0]))
         f.write(np.ascontiguousarray(a[::-1], dtype="<f4").tobytes())
 def write_aovs(path, aovs: dict) -> None:
-    """Write the raycast AOVs (Session.aovs()) as one EXR: float channels depth, normal.X/Y/Z,
+    """Write the AOVs (Session.aovs()) as one EXR: float channels depth, normal.X/Y/Z,
     albedo.R/G/B and uint32 prim_id and shape_id (-1, none, becomes 0xffffffff)."""
     path = Path(path)
     if path.suffix.lower() != ".exr":

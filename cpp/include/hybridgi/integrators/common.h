@@ -30,16 +30,10 @@ struct IntegratorParams {
     float step;        // dvr: ray-marching step in voxels of each medium's grid (integrators/dvr.h)
 };
 
-// One camera sample's arbitrary outputs (ray casting): what the primary ray hit.
-struct AovSample {
-    float depth;   // distance along the (unit) primary ray; 0 where it escapes
-    Vec3f normal;  // shading normal (world, normal/bump maps applied)
-    Vec3f albedo;  // sum of the component weights alpha_i T_i(x) (eq. 13)
-};
-
 // Megakernel integrators (one work item per camera sample) provide
-//   static Vec3f radiance(scene, ray, rng, params, rays, aov)
-// in IntegratorOf<type>; BDPT runs as stages instead (bdpt.h).
+//   static Vec3f radiance(scene, ray, rng, params, rays)
+// in IntegratorOf<type>; BDPT runs as stages instead (bdpt.h). The AOVs are not theirs: the drivers
+// add them by one walk for every integrator (aov.h).
 
 // The surface at a hit, whatever its kind, is surface_at() (shapes/surface.h).
 

@@ -114,8 +114,7 @@ HG_HD HG_INLINE void dvr_medium(const MediaView& v, u32 medium, Ray ray, float s
 }
 
 struct DvrIntegrator {
-    HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& p, u32* rays,
-                                          AovSample*) {
+    HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& p, u32* rays) {
         DvrState st{vec3(0.f), vec3(1.f), false};
         const float jitter = rng.next_float();
         const float step = p.step > 0.f ? p.step : 0.5f;

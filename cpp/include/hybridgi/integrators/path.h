@@ -99,8 +99,7 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Sampler& rng, cons
 }
 
 struct PathIntegrator {
-    HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& p, u32* rays,
-                                          AovSample*) {
+    HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& p, u32* rays) {
         return path_trace(s, ray, rng, p, rays);
     }
 };

@@ -1,8 +1,7 @@
 // Ray casting (paper §3: the pipeline with secondary lighting switched off):
 // primary rays, the emission they see and direct lighting at the first
-// surface by the light strategy alone (eq. 7); no secondary rays. Also the
-// arbitrary outputs (AOVs) of the primary hit: distance, shading normal,
-// albedo (and, in the kernel driver, the triangle seen by the pixel centre).
+// surface by the light strategy alone (eq. 7); no secondary rays. Its AOVs are every integrator's
+// (aov.h, added by the kernel driver, always on for raycast).
 //
 // With media or null boundaries (issue #17; docs/integrators.md, "Ray casting"): volpath's
 // estimator (volpath.h) restricted to paths with at most one real vertex, found on the primary ray
@@ -10,8 +9,7 @@
 // collision single scattering of the lights by light sampling alone (medium_direct_light, mis = false), and
 // the path ends; at the first non-null surface (reached with probability ~ its transmittance)
 // its emission and direct lighting with shadow rays attenuated by every medium and null boundary
-// they cross (surface_light_sampling). Null boundaries are not vertices: they are crossed, and the
-// AOVs describe the first surface that is not null.
+// they cross (surface_light_sampling). Null boundaries are not vertices: they are crossed.
 #pragma once
 #include "common.h"
 #include "volpath.h"
@@ -19,10 +17,8 @@
 namespace hg {
 
 struct RaycastIntegrator {
-    HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& p, u32* rays,
-                                          AovSample* aov) {
-        if (aov) *aov = AovSample{0.f, vec3(0.f), vec3(0.f)};
-        if (s.any_null || s.media.count) return radiance_media(s, ray, rng, p, rays, aov);
+    HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& p, u32* rays) {
+        if (s.any_null || s.media.count) return radiance_media(s, ray, rng, p, rays);
         Hit h{};
         ++*rays;
         const bool hide = (p.flags & kHideEmitters) != 0;
@@ -30,23 +26,10 @@ struct RaycastIntegrator {
         const SurfaceHit sh = surface_at(s, ray, h);
         const Vec3f wo_world = -ray.d;
         Vec3f L = hide ? vec3(0.f) : surface_emission(s, sh, wo_world);
-        const ShadingPoint sp = shading_point(s, sh, wo_world);
-        if (aov) {
-            aov->depth = h.t;
-            aov->normal = perturbed_normal(s, s.materials[sh.material], sh, sh.ns, wo_world);  // before the two-sided flip
-            for (u32 i = 0; i < sp.m.n; ++i) aov->albedo += sp.m.alpha[i];
-        }
         if (p.max_depth == 1) return L;  // emitters only (Mitsuba's max_depth meaning)
+        const ShadingPoint sp = shading_point(s, sh, wo_world);
         L += direct_lighting(s, sh, sp, sp.fr.to_local(wo_world), rng, (p.flags & kPathAllLights) != 0, rays);
         return L;
-    }
-
-    // The AOVs of surface sh at distance t along the primary ray.
-    HG_HD HG_INLINE static void fill_aov(const SceneView& s, const SurfaceHit& sh, const ShadingPoint& sp, Vec3f wo_world,
-                                         float t, AovSample* aov) {
-        aov->depth = t;
-        aov->normal = perturbed_normal(s, s.materials[sh.material], sh, sh.ns, wo_world);
-        for (u32 i = 0; i < sp.m.n; ++i) aov->albedo += sp.m.alpha[i];
     }
 
     // Scenes with media or null boundaries. The estimate (of the quantity in docs/integrators.md):
@@ -57,14 +40,13 @@ struct RaycastIntegrator {
     // paths whose second vertex is found by BSDF or phase sampling (and with max_depth 1 its
     // max_depth-1 estimate).
     HG_HD HG_INLINE static Vec3f radiance_media(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& p,
-                                                u32* rays, AovSample* aov) {
+                                                u32* rays) {
         const bool hide = (p.flags & kHideEmitters) != 0;
         const bool all_lights = (p.flags & kPathAllLights) != 0;
         const bool nee = p.max_depth != 1;  // max_depth 1: emitters (and medium emission) only
         const u32 hero = s.media.count ? (u32)minf(rng.next_float() * 3.f, 2.f) : 0u;  // as volpath
         PathWeights w = path_weights_start();
         i32 medium = s.camera_medium;
-        const Vec3f o0 = ray.o, d0 = ray.d;
         Vec3f L = vec3(0.f);
         Hit h{};
         SurfaceHit sh{};
@@ -75,22 +57,7 @@ struct RaycastIntegrator {
             const Vec3f wo_world = -ray.d;
             if (!hide) L += w.beta * surface_emission(s, sh, wo_world) / average(w.r_u);
             const ShadingPoint sp = shading_point(s, sh, wo_world);
-            if (aov) fill_aov(s, sh, sp, wo_world, dot(ray.o - o0, d0) + h.t, aov);
             if (nee) L += surface_light_sampling(s, sh, sp, sp.fr.to_local(wo_world), medium, hero, w, rng, all_lights, rays);
-        } else if (aov) {
-            // The path ended in a medium: the AOVs still describe the first surface that is not null
-            // (geometry only, from the segment where it ended).
-            for (u32 i = 0; i <= kMaxNullCrossings; ++i) {
-                ++*rays;
-                if (!trace_closest(s, ray, &h)) break;
-                sh = surface_at(s, ray, h);
-                const MaterialRecord& mr = s.materials[sh.material];
-                if (!(mr.flags & kMaterialNull)) {
-                    fill_aov(s, sh, shading_point(s, sh, -ray.d), -ray.d, dot(ray.o - o0, d0) + h.t, aov);
-                    break;
-                }
-                ray = spawn_ray(sh, ray.d);
-            }
         }
         return L;
     }

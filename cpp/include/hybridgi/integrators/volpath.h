@@ -311,8 +311,7 @@ HG_HD HG_INLINE u32 fast_media_segment(const SceneView& s, Ray& ray, i32& medium
 }
 
 struct VolpathIntegrator {
-    HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& p, u32* rays,
-                                          AovSample*) {
+    HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& p, u32* rays) {
         return volpath_trace(s, ray, rng, p, rays);
     }
 };

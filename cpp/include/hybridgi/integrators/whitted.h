@@ -24,8 +24,7 @@
 namespace hg {
 
 struct WhittedIntegrator {
-    HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& p, u32* rays,
-                                          AovSample*) {
+    HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& p, u32* rays) {
         if (s.any_null || s.media.count) return radiance_media(s, ray, rng, p, rays);
         Vec3f L = vec3(0.f), beta = vec3(1.f);
         float eta_scale = 1.f;
