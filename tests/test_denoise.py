@@ -4,14 +4,14 @@ docs/denoise.md).
 - Denoising the 16-spp Cornell box (the default scene) and Mitsuba's material preview (its XML over the
   stand-in meshes of tests/matpreview_standin.py) lowers the relative MSE against a 1024-spp render of the
   same scene (made here, module-scoped: about 15 s each on 2 cores) by at least 4x, and keeps the image's
-  mean (displayed range) within 1%; measured factors are printed (-s) and recorded in docs/denoise.md. Negative controls: an
+  mean (displayed range) within 1%, colour only and guided by the path tracer's AOVs (Session(aovs=True));
+  measured factors are printed (-s) and recorded in docs/denoise.md. Negative controls: an
   identity "denoiser" fails the factor, a reference 2% too bright fails the mean.
 - The API's input checks, OIDN's failures as HybridGIError, the missing-extra message (pyoidn's import
   blocked), Session.denoised, and the CLI flags end to end.
 """
 from __future__ import annotations
 
-import inspect
 import os
 import subprocess
 import sys
@@ -27,9 +27,6 @@ from hybridgi.codecs.image import read_image
 from hybridgi.errors import HybridGIError, MissingExtraError, SceneError, SceneWarning
 
 needs_oidn = pytest.mark.skipif(not denoising.available(), reason="pyoidn (the denoise extra) is not installed")
-AOVS_ANY = "aovs" in inspect.signature(hg.Session.__init__).parameters  # den-aux: AOVs from every integrator
-needs_aovs = pytest.mark.skipif(not AOVS_ANY, reason="Session(aovs=True) (AOVs from every integrator) is not in "
-                                                     "this hybridgi yet; only raycast has AOVs")
 SRC = str(Path(hg.__file__).resolve().parent.parent)
 REF_SPP, SPP = 1024, 16
 
@@ -102,7 +99,6 @@ def test_denoising_the_16spp_matpreview_lowers_the_error_4x(device, matpreview):
 
 
 @needs_oidn
-@needs_aovs
 def test_denoising_with_the_path_tracers_aovs(device, cbox_ref, matpreview):
     # the albedo and normal of the first non-specular hit guide the filter (prefiltered: noisy at 16 spp)
     for name, sc, ref in (("Cornell box", _cbox(), cbox_ref), ("matpreview", *matpreview)):
@@ -114,7 +110,7 @@ def test_denoising_with_the_path_tracers_aovs(device, cbox_ref, matpreview):
 
 @needs_oidn
 def test_denoising_with_the_raycast_aovs(device):
-    # raycast (direct light) has had AOVs all along: the albedo + normal path of the API, on a really noisy
+    # raycast (direct light) records its AOVs without aovs=True: the albedo + normal path, on a really noisy
     # image (1 spp, independent samples; at 4+ spp sobol the direct light is nearly clean, and what is left
     # is the filter's own bias on the hard-edged shadows, so the factor is about 2 there)
     sc = _cbox()
@@ -255,20 +251,19 @@ SMALL = ["render", "--width", "48", "--height", "32", "--spp", "4", "--device", 
 def test_cli_render_denoise_and_keep_noisy(tmp_path):
     r = _cli(*SMALL, "--denoise", "--keep-noisy", "-o", "out.exr", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
-    assert "(denoised; raw image out.noisy.exr)" in r.stdout and "denoise     " in r.stdout
+    assert "(denoised; raw image out.noisy.exr)" in r.stdout and "albedo + normal, prefiltered" in r.stdout
     den, noisy = read_image(tmp_path / "out.exr"), read_image(tmp_path / "out.noisy.exr")
     r = _cli(*SMALL, "-o", "plain.exr", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert np.array_equal(noisy, read_image(tmp_path / "plain.exr"))  # the raw image is the plain render's
-    assert np.allclose(den, hg.denoise(noisy, device="cpu"), atol=1e-5) or AOVS_ANY  # colour only today
     assert np.abs(den - noisy).mean() > 1e-3
+    assert not np.allclose(den, hg.denoise(noisy, device="cpu"), atol=1e-4)  # guided by the AOVs
     # PNG output, the raw frames of an animation kept beside the denoised ones
     r = _cli(*SMALL, "--denoise", "--keep-noisy", "--frames", "0:2", "-o", "f_%02d.png", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert all((tmp_path / n).is_file() for n in ("f_00.png", "f_00.noisy.png", "f_01.png", "f_01.noisy.png"))
-    # with a local render job (--time): the AOVs of the raycast integrator guide it
-    r = _cli(*SMALL, "--integrator", "raycast", "--denoise", "--time", "30", "--aov", "aov.exr", "-o", "job.exr",
-             cwd=tmp_path)
+    # with a local render job (--time), and the aux buffers written too
+    r = _cli(*SMALL, "--denoise", "--time", "30", "--aov", "aov.exr", "-o", "job.exr", cwd=tmp_path)
     assert r.returncode == 0 and "albedo + normal, prefiltered" in r.stdout, r.stdout + r.stderr
     assert (tmp_path / "aov.exr").is_file() and not (tmp_path / "job.noisy.exr").exists()
 

@@ -337,14 +337,6 @@ def noisy_path(out: Path) -> Path:
     return out.with_name(f"{out.stem}.noisy{out.suffix}")
 
 
-def session_aovs_kw() -> dict:
-    """Session(aovs=True) where this hybridgi's Session takes it (AOVs from every integrator), else nothing
-    (then only the raycast integrator has them)."""
-    import inspect
-    from ..render import Session
-    return {"aovs": True} if "aovs" in inspect.signature(Session.__init__).parameters else {}
-
-
 def denoised_image(session) -> tuple:
     """(denoised image, a line saying what ran) for --denoise: Session.denoised with the session's AOVs."""
     from ..errors import HybridGIError

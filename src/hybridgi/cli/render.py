@@ -12,7 +12,7 @@ from . import common
 from .common import (DENOISE_HELP, EXIT_INTERRUPTED, IMAGE_EXTS, KEEP_NOISY_HELP, MAX_MEMORY_HELP, PROG, UserError,
                      _atomic_write, _check_output, _fmt_rate, _LENIENT_HELP, _load, _max_depth, _max_memory,
                      _resolve_device, _StopFlag, _volume_scene, display_options, envmap_option, apply_envmap, noisy_path,
-                     render_passes, session_aovs_kw, warn_invalid_samples, write_outputs)
+                     render_passes, warn_invalid_samples, write_outputs)
 from .jobs import (CHECKPOINT_EVERY, DEFAULT_SPP, job_flags, render_frames_on_cluster, render_job_cluster,
                    render_job_local)
 
@@ -49,8 +49,8 @@ from .jobs import (CHECKPOINT_EVERY, DEFAULT_SPP, job_flags, render_frames_on_cl
                    "(PCG32, Mitsuba's default). Default: the scene's integrator (sobol unless the scene names one; "
                    "a Mitsuba file without a <sampler> gets independent).")
 @click.option("--aov", "aov_out", metavar="FILE.exr", default=None,
-              help="raycast: also write the arbitrary outputs to this EXR (channels depth, normal.X/Y/Z, "
-                   "albedo.R/G/B, prim_id).")
+              help="Also write the arbitrary outputs (any integrator) to this EXR (channels depth, normal.X/Y/Z, "
+                   "albedo.R/G/B, prim_id, shape_id).")
 @click.option("--denoise", is_flag=True, help=DENOISE_HELP)
 @click.option("--keep-noisy", is_flag=True, help=KEEP_NOISY_HELP)
 @click.option("--lenient", is_flag=True, help=_LENIENT_HELP)
@@ -163,9 +163,6 @@ def render_cmd(scene, output, spp, max_depth, width, height, seed, threads, devi
     aov_path = None
     if aov_out is not None:
         aov_path = _check_output(aov_out, (".exr",), "AOV image")
-        if sc.integrator.type != "raycast":
-            raise UserError(f"--aov: AOVs come from the raycast integrator (the scene's is "
-                            f"'{sc.integrator.type}'; add --integrator raycast)")
         if frame_list is not None:
             raise UserError("--aov writes one image; it cannot be combined with --frames")
         if flags is not None and (flags.resume is not None or on_cluster):
@@ -193,7 +190,7 @@ def render_cmd(scene, output, spp, max_depth, width, height, seed, threads, devi
         raise UserError("--max-memory applies to a render in this process; cluster workers size their own memory")
     session = hybridgi.Session(sc, seed=seed, threads=threads, device=device, max_depth=max_depth,
                                bvh_builder=bvh_builder, max_memory=max_memory,
-                               **(session_aovs_kw() if denoise else {}))  # the AOVs guide the denoiser
+                               aovs=aov_path is not None or denoise)  # --denoise: the AOVs guide the filter
     if flags is not None:
         return render_job_local(session, sc, flags, out, label, sc.integrator.moment, aov_path,
                                 denoise=(denoise, keep_noisy))

@@ -113,13 +113,14 @@ class RenderEngine:
         self._next_offset = 0   # the next sample index to hand out (to this session or a worker)
         self._redo: deque = deque()  # sample ranges a lost worker did not return
         self._film_spp = 0      # samples per pixel in the film (this session's and the workers')
-        self._session_kw = dict(seed=seed, threads=threads, device=device, max_memory=max_memory)
         from ..denoising import available as _denoise_available
         self.denoise_available = _denoise_available()
         if denoise and not self.denoise_available:
             raise HybridGIError("denoising needs Intel Open Image Denoise's Python binding pyoidn, an optional "
                                 "dependency: pip install hybridgi[denoise]")
-        self.session = self._make_session(scene, aovs=denoise)
+        # with denoise on from the start the passes accumulate the AOVs that guide the filter
+        self.session = Session(scene, seed=seed, threads=threads, device=device, max_memory=max_memory,
+                               aovs=bool(denoise))
         self.device = self.session.device
         self.integrators = available_integrators()
         cam = scene.camera
@@ -159,14 +160,6 @@ class RenderEngine:
         self._seq = 0
         self.passes = 0         # render passes done (tests: the loop stops without clients)
 
-    def _make_session(self, scene, aovs: bool) -> Session:
-        """The engine's Session; with aovs (denoising) it accumulates AOVs from every integrator where this
-        hybridgi's Session can (its `aovs` argument), else only raycast has them."""
-        import inspect
-        kw = dict(self._session_kw)
-        if aovs and "aovs" in inspect.signature(Session.__init__).parameters:
-            kw["aovs"] = True
-        return Session(scene, **kw)
 
     # ------------------------------------------------------------------ called from the server's thread
     def start(self) -> None:
@@ -323,7 +316,7 @@ class RenderEngine:
             if msg.get("denoise") and not self.denoise_available:
                 raise ProtocolError("display.denoise: the denoiser is not installed on the server (pip install "
                                     "hybridgi[denoise])")
-            if msg.get("denoise") and self.farm is None and hasattr(self.session, "record_aovs"):
+            if msg.get("denoise") and self.farm is None:
                 # from now on the passes also accumulate the AOVs that guide the filter (any integrator; they
                 # are averaged over the passes that recorded them, so the film need not restart)
                 self.session.record_aovs = True
