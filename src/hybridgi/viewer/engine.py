@@ -160,7 +160,6 @@ class RenderEngine:
         self._seq = 0
         self.passes = 0         # render passes done (tests: the loop stops without clients)
 
-
     # ------------------------------------------------------------------ called from the server's thread
     def start(self) -> None:
         if self._thread is not None:
@@ -423,7 +422,7 @@ class RenderEngine:
         from ..denoising import denoise
         t0 = time.perf_counter()
         dev = "auto" if self.device == "cuda" else "cpu"
-        # noisy aux as they are (OIDN's cleanAux off): a third of the prefiltered cost, for interactive frames
+        # noisy aux as they are (OIDN's cleanAux off): about a sixth of the prefiltered cost (docs/benchmarks.md)
         out = denoise(img, *(aux or ()), device=dev, prefilter=False,
                       quality="fast" if spp < DENOISE_FAST_BELOW else "balanced")
         ms = (time.perf_counter() - t0) * 1e3
