@@ -232,9 +232,8 @@ def denoise(image, albedo=None, normal=None, *, device: str = "auto", hdr: bool 
         raise SceneError("denoise: clean_aux=True without aux buffers (give albedo= and normal=)")
     if _on_cuda(image) and device != "cpu":
         return _denoise_cuda_tensor(image, albedo, normal, hdr, clean_aux, prefilter, quality)
-    if _on_cuda(image):  # asked for the CPU: the arrays come to the host
+    if _on_cuda(image):  # asked for the CPU: the image comes to the host (and CUDA aux buffers, below)
         image = _host_copy(image)
-        albedo, normal = (None if a is None else _host_copy(a) for a in (albedo, normal))
     color = _host("image", image)
     _check_range("image", color, hdr)
     aux = {}
