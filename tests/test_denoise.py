@@ -193,6 +193,27 @@ def test_cuda_without_a_supported_device_is_one_clear_error():
         hg.denoise(np.ones((8, 8, 3), np.float32), device="cuda")
 
 
+def test_a_cuda_resident_input_is_recognised_by_its_dlpack_device(monkeypatch):
+    # what a CUDA tensor reports (DLPack's kDLCUDA = 2); without PyTorch it cannot be handed to OIDN there
+    class OnGpu:
+        def __dlpack_device__(self):
+            return (2, 0)
+
+        def __dlpack__(self, stream=None):
+            raise AssertionError("not to be read here")
+
+    class OnHost(OnGpu):
+        def __dlpack_device__(self):
+            return (1, 0)  # kDLCPU
+
+    assert denoising._on_cuda(OnGpu()) and not denoising._on_cuda(OnHost())
+    assert not denoising._on_cuda(np.zeros((2, 2, 3), np.float32))
+    monkeypatch.setitem(sys.modules, "torch", None)
+    for device in ("auto", "cuda", "cpu"):
+        with pytest.raises(HybridGIError, match="lives on a CUDA device .DLPack.; PyTorch is needed"):
+            hg.denoise(OnGpu(), device=device)
+
+
 @needs_oidn
 def test_oidn_failures_become_hybridgi_errors():
     # a real OIDN error (an unknown filter type) through the wrapper's check

@@ -294,9 +294,9 @@ def _denoise_cuda_tensor(image, albedo, normal, hdr, clean_aux, prefilter, quali
     """A CUDA-resident image denoised on its GPU, with OIDN's CUDA device bound to PyTorch's current stream:
     the images are shared with OIDN by their device pointers (no host round trip). Untested on the CPU-only
     CI machine: scripts/gpu_check.sh runs it (docs/denoise.md, "On a GPU")."""
+    t = _torch_of(image)  # one clear error without PyTorch
     import torch
     oidn = _oidn()
-    t = _torch_of(image)
     dev_t = t.device
 
     def prep(name, a, shape=None):
