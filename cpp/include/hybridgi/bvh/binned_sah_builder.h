@@ -1,34 +1,136 @@
 // Host-only. Parallel binned SAH BVH builder (Wald 2007, "On fast Construction of
 // SAH-based Bounding Volume Hierarchies"; the binned build of the paper's [16]).
-// Host code. It builds breadth-first: a frontier of tasks is split per level
-// with parallel_for over tasks; while the frontier is narrower than the thread
-// count, each task bins its primitives with parallel_reduce over chunks
-// instead. Node numbering follows the frontier order, so the tree is the same
-// for any thread count.
+//
+// Two phases (as Embree's builders: data-parallel at the top, one thread per subtree below):
+// 1. Breadth-first over the tasks larger than job_size(n): a level's binning and partition are cut
+//    into fixed chunks of primitives, and parallel_for runs all chunks of all tasks of the level
+//    (about n / kChunk items, so both threads are busy on the root as on a level of 64 tasks).
+// 2. Every smaller task is a job: one thread builds its whole subtree depth-first, in place, into a
+//    local node array (its working set is in cache); jobs are spread over the threads dynamically
+//    and their nodes appended in job order.
+// Which tasks are jobs depends only on the primitives (job_size(n)), the phase-1 partition writes
+// one order whatever the chunking (lefts forward, rights backward from the end), and binning is
+// exact min/max and integer sums: the tree is the same bit for bit for any thread count.
+//
+// The split decisions are those of the level-by-level builder this replaced (the same 32 bins,
+// fewer for small nodes, the same block cost and leaf rule, the same float arithmetic), so the
+// leaves hold the same primitive sets and the SAH cost is the same; only the numbering of the nodes
+// and the order of the primitives inside a leaf differ (issue #19; docs/bvh.md, "Binned SAH").
 #pragma once
 #include <algorithm>
 #include <chrono>
+#include <cstring>
+#include <memory>
 #include <vector>
 #include "build_result.h"
 #include "node.h"
 #include "../parallel/parallel_cpu.h"
+#if defined(__SSE2__)
+#include <immintrin.h>
+#endif
 
 namespace hg {
 
 namespace detail {
 
 constexpr int kMaxBins = 256;  // BuildConfig::bins is clamped to this
+constexpr u32 kChunk = 16384;  // phase 1: primitives per work item (512 KB of PrimRefs)
 
-struct Bin {
-    BBox box = BBox::empty();
-    u32 count = 0;
-    u32 shapes = 0;  // of count: non-triangle shapes (ids >= BuildConfig::first_shape)
+// Four floats, lane 3 unused: a box corner or a centroid in one SSE register (a scalar
+// stand-in without SSE). Every operation rounds as the scalar Vec3f code did (no FMA).
+#if defined(__SSE2__)
+struct F4 {
+    __m128 v;
+};
+HG_INLINE F4 f4_load(const float* p) { return {_mm_load_ps(p)}; }  // 16-byte aligned
+HG_INLINE F4 f4_set(float x, float y, float z) { return {_mm_setr_ps(x, y, z, 0.f)}; }
+HG_INLINE F4 f4_splat(float x) { return {_mm_set1_ps(x)}; }
+HG_INLINE F4 operator+(F4 a, F4 b) { return {_mm_add_ps(a.v, b.v)}; }
+HG_INLINE F4 operator-(F4 a, F4 b) { return {_mm_sub_ps(a.v, b.v)}; }
+HG_INLINE F4 operator*(F4 a, F4 b) { return {_mm_mul_ps(a.v, b.v)}; }
+HG_INLINE F4 f4_min(F4 a, F4 b) { return {_mm_min_ps(a.v, b.v)}; }  // a < b ? a : b, as minf
+HG_INLINE F4 f4_max(F4 a, F4 b) { return {_mm_max_ps(a.v, b.v)}; }
+HG_INLINE F4 f4_xyz(F4 a) { return {_mm_and_ps(a.v, _mm_castsi128_ps(_mm_setr_epi32(-1, -1, -1, 0)))}; }
+HG_INLINE float f4_get(F4 a, int i) { alignas(16) float f[4]; _mm_store_ps(f, a.v); return f[i]; }
+// Bin indices of the three lanes: trunc(clamp(x, 0, hi)) (x >= 0 here, so the same as the old
+// clamp((int)x, 0, nb - 1)).
+HG_INLINE void f4_bins(F4 x, F4 hi, int out[4]) {
+    _mm_store_si128(reinterpret_cast<__m128i*>(out), _mm_cvttps_epi32(_mm_min_ps(_mm_max_ps(x.v, _mm_setzero_ps()), hi.v)));
+}
+// Half area with the extents scaled by s (BBox::half_area's arithmetic: (ex*ey + ey*ez) + ez*ex).
+HG_INLINE float f4_half_area(F4 lo, F4 hi, F4 s) {
+    const __m128 e = _mm_sub_ps(_mm_mul_ps(f4_xyz(hi).v, s.v), _mm_mul_ps(f4_xyz(lo).v, s.v));
+    const __m128 p = _mm_mul_ps(e, _mm_shuffle_ps(e, e, _MM_SHUFFLE(3, 0, 2, 1)));  // (x*y, y*z, z*x, 0)
+    return (_mm_cvtss_f32(p) + _mm_cvtss_f32(_mm_shuffle_ps(p, p, 1))) + _mm_cvtss_f32(_mm_movehl_ps(p, p));
+}
+#else
+struct F4 {
+    float v[4];
+};
+HG_INLINE F4 f4_load(const float* p) { return {{p[0], p[1], p[2], 0.f}}; }
+HG_INLINE F4 f4_set(float x, float y, float z) { return {{x, y, z, 0.f}}; }
+HG_INLINE F4 f4_splat(float x) { return {{x, x, x, x}}; }
+HG_INLINE F4 operator+(F4 a, F4 b) { return {{a.v[0] + b.v[0], a.v[1] + b.v[1], a.v[2] + b.v[2], 0.f}}; }
+HG_INLINE F4 operator-(F4 a, F4 b) { return {{a.v[0] - b.v[0], a.v[1] - b.v[1], a.v[2] - b.v[2], 0.f}}; }
+HG_INLINE F4 operator*(F4 a, F4 b) { return {{a.v[0] * b.v[0], a.v[1] * b.v[1], a.v[2] * b.v[2], 0.f}}; }
+HG_INLINE F4 f4_min(F4 a, F4 b) { return {{minf(a.v[0], b.v[0]), minf(a.v[1], b.v[1]), minf(a.v[2], b.v[2]), 0.f}}; }
+HG_INLINE F4 f4_max(F4 a, F4 b) { return {{maxf(a.v[0], b.v[0]), maxf(a.v[1], b.v[1]), maxf(a.v[2], b.v[2]), 0.f}}; }
+HG_INLINE F4 f4_xyz(F4 a) { return a; }
+HG_INLINE float f4_get(F4 a, int i) { return a.v[i]; }
+HG_INLINE void f4_bins(F4 x, F4 hi, int out[4]) {
+    for (int a = 0; a < 3; ++a) out[a] = (int)minf(maxf(x.v[a], 0.f), hi.v[a]);
+}
+HG_INLINE float f4_half_area(F4 lo, F4 hi, F4 s) {
+    const float ex = hi.v[0] * s.v[0] - lo.v[0] * s.v[0], ey = hi.v[1] * s.v[1] - lo.v[1] * s.v[1],
+                ez = hi.v[2] * s.v[2] - lo.v[2] * s.v[2];
+    return ex * ey + ey * ez + ez * ex;
+}
+#endif
+
+struct Box4 {
+    F4 lo, hi;
+    static Box4 empty() { return {f4_splat(kInf), f4_splat(-kInf)}; }
+    HG_INLINE void extend(F4 l, F4 h) { lo = f4_min(lo, l); hi = f4_max(hi, h); }
+    HG_INLINE void extend(const Box4& b) { extend(b.lo, b.hi); }
+    BBox bbox() const { return {{f4_get(lo, 0), f4_get(lo, 1), f4_get(lo, 2)}, {f4_get(hi, 0), f4_get(hi, 1), f4_get(hi, 2)}}; }
+};
+
+// A primitive's box and id in 32 aligned bytes (as Embree's PrimRef): binned and partitioned in
+// place, so every pass reads memory in order. Its centroid is never stored: lo + hi is twice the
+// box centre exactly, and the builder bins those doubled centroids (scaling by two changes no
+// bin index: every product and quotient of the binning is scaled by an exact power of two).
+struct alignas(16) PrimRef {
+    float lo[3];
+    u32 id;
+    float hi[3];
+    u32 pad;
+    HG_INLINE F4 l() const { return f4_load(lo); }
+    HG_INLINE F4 h() const { return f4_load(hi); }
+};
+static_assert(sizeof(PrimRef) == 32, "PrimRef layout");
+
+// The bins of one task (or one chunk of it), per axis.
+struct Bins {
+    Box4 box[3][kMaxBins];
+    u32 count[3][kMaxBins];
+    u32 shapes[3][kMaxBins];  // of count: non-triangle shapes (ids >= BuildConfig::first_shape)
+    void clear(int nb) {
+        for (int a = 0; a < 3; ++a)
+            for (int k = 0; k < nb; ++k) { box[a][k] = Box4::empty(); count[a][k] = 0; shapes[a][k] = 0; }
+    }
+    void merge(const Bins& o, int nb) {
+        for (int a = 0; a < 3; ++a)
+            for (int k = 0; k < nb; ++k) {
+                box[a][k].extend(o.box[a][k]); count[a][k] += o.count[a][k]; shapes[a][k] += o.shapes[a][k];
+            }
+    }
 };
 
 struct Task {
     u32 node, begin, end, depth;
-    BBox box, cbox;  // primitive bounds and centroid bounds
+    Box4 box, cbox;  // primitive bounds and doubled-centroid bounds
     u32 shapes;      // non-triangle shapes among [begin, end)
+    bool known;      // bounds known (false after an index split: computed from the primitives)
 };
 
 struct Split {
@@ -37,21 +139,11 @@ struct Split {
     float cost = kInf;
 };
 
-// Bounds of the two children, filled when a split is made (so the next level
-// needs no pass over the primitives to find them).
-struct ChildBounds {
-    BBox box[2], cbox[2];
-    u32 shapes[2] = {0, 0};
-    bool known = false;
-};
-
-// A primitive's box, centroid and id in one record: the builder bins and
-// partitions these in place (as Embree's PrimRefs), so every pass reads memory
-// in order instead of gathering boxes[ids[i]] from all over the input.
-struct PrimRef {
-    BBox box;
-    Vec3f c;
-    u32 id;
+// How a task is binned (and partitioned by the same bin index, so that each child is exactly the
+// union of its bins).
+struct Binning {
+    int nb;
+    F4 lo, scale, top;  // bin = trunc(clamp((c - lo) * scale, 0, nb - 1))
 };
 
 inline void set_node_box(BvhNode& n, const BBox& b) {
@@ -59,215 +151,423 @@ inline void set_node_box(BvhNode& n, const BBox& b) {
     n.hi[0] = b.hi.x; n.hi[1] = b.hi.y; n.hi[2] = b.hi.z;
 }
 
-}  // namespace detail
+// Everything one build shares; the per-task steps as members.
+struct BinnedBuild {
+    const BuildConfig& cfg;
+    PrimRef* refs;
+    int B;     // bins for a large task
+    float as;  // BBox::area_scale of the root: areas in float without overflow (bbox.h)
+    F4 as4;
+    float rootA;
 
-// boxes/centers: one per primitive; ids: the primitives to include.
-inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std::vector<u32> ids,
-                                    const BuildConfig& cfg = {}) {
-    using namespace detail;
-    auto t0 = std::chrono::steady_clock::now();
-    BuildResult res;
-    const u32 n = (u32)ids.size();
-    if (n == 0) return res;
-    res.nodes.reserve(2 * (size_t)n);
-    res.nodes.push_back(BvhNode{});
-    std::vector<PrimRef> refs(n);
-    cpu::parallel_for(n, [&](uint64_t i) { const u32 p = ids[i]; refs[i] = PrimRef{boxes[p], centers[p], p}; }, 4096);
-
-    auto range_bounds = [&](u32 b, u32 e) {
-        struct BB { BBox box, cbox; u32 shapes; };
-        return cpu::parallel_reduce(
-            e - b, BB{BBox::empty(), BBox::empty(), 0},
-            [&](uint64_t cb, uint64_t ce) {
-                BB r{BBox::empty(), BBox::empty(), 0};
-                for (uint64_t i = b + cb; i < b + ce; ++i) {
-                    const PrimRef& q = refs[i];
-                    r.box.extend(q.box); r.cbox.extend(q.c); r.shapes += q.id >= cfg.first_shape;
-                }
-                return r;
-            },
-            [](BB a, BB c) { a.box.extend(c.box); a.cbox.extend(c.cbox); a.shapes += c.shapes; return a; });
-    };
-    auto rb = range_bounds(0, n);
-    std::vector<Task> frontier{Task{0, 0, n, 0, rb.box, rb.cbox, rb.shapes}}, next;
-    const int B = clamp(cfg.bins, 2, kMaxBins);  // the scratch arrays below hold kMaxBins
-    const float as = rb.box.area_scale();  // areas in float without overflow (bbox.h)
-    const float rootA = rb.box.half_area(as);
-    double sah = 0.0;
-    int max_depth_seen = 0;
-
-    // Small tasks get fewer bins: clearing and sweeping 3 x 32 bins for a
-    // handful of primitives dominated the build otherwise.
-    auto bins_for = [&](const Task& t) { return (int)clamp<u32>(t.end - t.begin, 4u, (u32)B); };
-    // Bin [b, e) of a task into nb bins per axis (laid out as 3 x nb).
-    auto bin_range = [&](const Task& t, int nb, u32 b, u32 e, Bin* out) {
-        for (int i = 0; i < 3 * nb; ++i) out[i] = Bin{};
-        float scale[3], lo[3] = {t.cbox.lo.x, t.cbox.lo.y, t.cbox.lo.z};
+    // Small tasks get fewer bins: clearing and sweeping 3 x 32 bins for a handful of primitives
+    // dominated the build otherwise.
+    int bins_for(u32 count) const { return (int)clamp<u32>(count, 4u, (u32)B); }
+    Binning binning(const Task& t) const {
+        Binning b;
+        b.nb = bins_for(t.end - t.begin);
+        b.lo = t.cbox.lo;
+        float sc[3];
         for (int a = 0; a < 3; ++a) {
-            float ext = t.cbox.hi[a] - t.cbox.lo[a];
-            scale[a] = ext > 0.f ? nb / ext : 0.f;  // a flat axis puts everything in bin 0
+            const float ext = f4_get(t.cbox.hi, a) - f4_get(t.cbox.lo, a);
+            sc[a] = ext > 0.f ? b.nb / ext : 0.f;  // a flat axis puts everything in bin 0
         }
+        b.scale = f4_set(sc[0], sc[1], sc[2]);
+        b.top = f4_splat((float)(b.nb - 1));
+        return b;
+    }
+    float blocks(u32 n, u32 shapes) const { return leaf_blocks(n, shapes, (u32)cfg.block, cfg.shape_cost); }
+
+    // Bin [b, e) into out (cleared first); shape counts only where the task has shapes.
+    template <bool kShapes>
+    void bin_range_t(const Binning& g, u32 b, u32 e, Bins& out) const {
+        out.clear(g.nb);
+        int k[4];
         for (u32 i = b; i < e; ++i) {
             const PrimRef& q = refs[i];
-            const float c[3] = {q.c.x, q.c.y, q.c.z};
-            const u32 shape = q.id >= cfg.first_shape;
+            const F4 l = q.l(), h = q.h();
+            f4_bins((f4_xyz(l + h) - g.lo) * g.scale, g.top, k);
+            const u32 s = kShapes ? (q.id >= cfg.first_shape) : 0u;
             for (int a = 0; a < 3; ++a) {
-                int k = clamp((int)((c[a] - lo[a]) * scale[a]), 0, nb - 1);
-                Bin& bin = out[a * nb + k];
-                bin.box.extend(q.box);
-                bin.count++;
-                bin.shapes += shape;
+                out.box[a][k[a]].extend(l, h);
+                out.count[a][k[a]]++;
+                if (kShapes) out.shapes[a][k[a]] += s;
             }
         }
-    };
-    // Leaf cost in block tests: triangles in SIMD blocks, each shape alone.
-    auto blocks = [&](u32 n, u32 shapes) { return leaf_blocks(n, shapes, (u32)cfg.block, cfg.shape_cost); };
-    auto best_split = [&](const Task& t, int nb, const Bin* bins) {
-        const int B = nb;
+    }
+    void bin_range(const Task& t, const Binning& g, u32 b, u32 e, Bins& out) const {
+        if (t.shapes) bin_range_t<true>(g, b, e, out);
+        else bin_range_t<false>(g, b, e, out);
+    }
+
+    Split best_split(const Task& t, int nb, const Bins& bins) const {
         Split s;
         float right_area[kMaxBins];
         u32 right_count[kMaxBins], right_shapes[kMaxBins];
         for (int a = 0; a < 3; ++a) {
-            float ext = t.cbox.hi[a] - t.cbox.lo[a];
+            const float ext = f4_get(t.cbox.hi, a) - f4_get(t.cbox.lo, a);
             if (ext <= 0.f) continue;
-            const Bin* ab = bins + a * B;
-            BBox acc = BBox::empty();
+            const Box4* ab = bins.box[a];
+            const u32 *ac = bins.count[a], *ash = bins.shapes[a];
+            Box4 acc = Box4::empty();
             u32 cnt = 0, sh = 0;
-            for (int k = B - 1; k > 0; --k) {  // sweep from the right
-                acc.extend(ab[k].box); cnt += ab[k].count; sh += ab[k].shapes;
-                right_area[k] = acc.half_area(as); right_count[k] = cnt; right_shapes[k] = sh;
+            for (int k = nb - 1; k > 0; --k) {  // sweep from the right
+                acc.extend(ab[k]); cnt += ac[k]; sh += ash[k];
+                right_area[k] = cnt ? f4_half_area(acc.lo, acc.hi, as4) : 0.f; right_count[k] = cnt; right_shapes[k] = sh;
             }
-            acc = BBox::empty(); cnt = 0; sh = 0;
-            for (int k = 0; k < B - 1; ++k) {  // plane between bin k and k+1
-                acc.extend(ab[k].box); cnt += ab[k].count; sh += ab[k].shapes;
+            acc = Box4::empty(); cnt = 0; sh = 0;
+            for (int k = 0; k < nb - 1; ++k) {  // plane between bin k and k+1
+                acc.extend(ab[k]); cnt += ac[k]; sh += ash[k];
                 if (cnt == 0 || right_count[k + 1] == 0) continue;
-                float c = acc.half_area(as) * blocks(cnt, sh) + right_area[k + 1] * blocks(right_count[k + 1], right_shapes[k + 1]);
+                const float c = f4_half_area(acc.lo, acc.hi, as4) * blocks(cnt, sh) +
+                                right_area[k + 1] * blocks(right_count[k + 1], right_shapes[k + 1]);
                 if (c < s.cost) { s.cost = c; s.axis = a; s.bin = k; }
             }
         }
         return s;
-    };
-    // Decide and partition one task; returns the split index (0 = make a leaf).
-    auto process = [&](const Task& t, int nb, const Bin* bins, ChildBounds* cb) -> u32 {
-        cb->known = false;
-        u32 count = t.end - t.begin;
-        if (count <= 1 || (int)t.depth >= cfg.max_depth) return 0;
-        Split s = best_split(t, nb, bins);
-        float parentA = t.box.half_area(as);
-        float leaf_cost = cfg.intersection_cost * blocks(count, t.shapes);
-        float split_cost = parentA > 0.f ? cfg.traversal_cost + cfg.intersection_cost * s.cost / parentA : kInf;
-        if (s.axis < 0) {  // all centroids coincide: split by index if too many
-            return (int)count > cfg.max_leaf ? t.begin + count / 2 : 0;
-        }
-        if ((int)count <= cfg.max_leaf && leaf_cost <= split_cost) return 0;
-        // Partition by the same bin index the binning computed, so each child is
-        // exactly the union of its bins: its box comes from them, and the
-        // centroid bounds are gathered on the way.
-        const int a = s.axis;
-        const float lo = t.cbox.lo[a], scale = nb / (t.cbox.hi[a] - t.cbox.lo[a]);
-        auto goes_left = [&](const PrimRef& q) { return clamp((int)((q.c[a] - lo) * scale), 0, nb - 1) <= s.bin; };
-        u32 i = t.begin, j = t.end, sl = 0;
-        BBox cl = BBox::empty(), cr = BBox::empty();
-        while (i < j) {
-            if (goes_left(refs[i])) { cl.extend(refs[i].c); sl += refs[i].id >= cfg.first_shape; ++i; }
-            else { --j; std::swap(refs[i], refs[j]); cr.extend(refs[j].c); }
-        }
-        if (i == t.begin || i == t.end) return t.begin + count / 2;  // cannot happen: both sides have bins
-        cb->known = true;
-        cb->box[0] = cb->box[1] = BBox::empty();
-        for (int k = 0; k < nb; ++k) cb->box[k <= s.bin ? 0 : 1].extend(bins[a * nb + k].box);
-        cb->cbox[0] = cl; cb->cbox[1] = cr;
-        cb->shapes[0] = sl; cb->shapes[1] = t.shapes - sl;
-        return i;
-    };
+    }
 
-    std::vector<u32> mids;
-    std::vector<ChildBounds> child_bounds;
-    while (!frontier.empty()) {
-        mids.assign(frontier.size(), 0);
-        child_bounds.assign(frontier.size(), ChildBounds{});
-        const int threads = cpu::num_threads();
-        if ((int)frontier.size() >= 2 * threads) {
-            cpu::parallel_for(frontier.size(), [&](uint64_t i) {
-                const Task& t = frontier[i];
-                // the bins live only while this task is decided: scratch on the stack (bin_range
-                // clears what it uses), not a frontier-sized array (tens of MB to page in)
-                alignas(Bin) unsigned char scratch[sizeof(Bin) * 3 * kMaxBins];
-                Bin* bins = reinterpret_cast<Bin*>(scratch);
-                int nb = bins_for(t);
-                bin_range(t, nb, t.begin, t.end, bins);
-                mids[i] = process(t, nb, bins, &child_bounds[i]);
-            });
-        } else {
-            const uint64_t chunks = 16;
-            std::vector<Bin> part(chunks * 3 * B), merged(3 * B);
-            for (size_t i = 0; i < frontier.size(); ++i) {
-                const Task& t = frontier[i];
-                u32 cnt = t.end - t.begin;
-                int nb = bins_for(t);
-                cpu::parallel_for(chunks, [&](uint64_t c) {
-                    bin_range(t, nb, t.begin + (u32)(cnt * c / chunks), t.begin + (u32)(cnt * (c + 1) / chunks),
-                              part.data() + c * 3 * B);
-                });
-                for (int k = 0; k < 3 * nb; ++k) {
-                    Bin m{};
-                    for (uint64_t c = 0; c < chunks; ++c) {
-                        m.box.extend(part[c * 3 * B + k].box); m.count += part[c * 3 * B + k].count; m.shapes += part[c * 3 * B + k].shapes;
-                    }
-                    merged[k] = m;
-                }
-                mids[i] = process(t, nb, merged.data(), &child_bounds[i]);
-            }
+    // The decision for one binned task: 0 = make a leaf, 1 = split at the bins' plane (split filled,
+    // the children's boxes from the bins), 2 = split by index at the middle (all centroids coincide).
+    int decide(const Task& t, int nb, const Bins& bins, Split* split, Box4 child[2]) const {
+        const u32 count = t.end - t.begin;
+        if (count <= 1 || (int)t.depth >= cfg.max_depth) return 0;
+        const Split s = best_split(t, nb, bins);
+        if (s.axis < 0) return (int)count > cfg.max_leaf ? 2 : 0;
+        const float parentA = t.box.bbox().half_area(as);
+        const float leaf_cost = cfg.intersection_cost * blocks(count, t.shapes);
+        const float split_cost = parentA > 0.f ? cfg.traversal_cost + cfg.intersection_cost * s.cost / parentA : kInf;
+        if ((int)count <= cfg.max_leaf && leaf_cost <= split_cost) return 0;
+        child[0] = child[1] = Box4::empty();
+        for (int k = 0; k < nb; ++k) child[k <= s.bin ? 0 : 1].extend(bins.box[s.axis][k]);
+        *split = s;
+        return 1;
+    }
+
+    HG_INLINE bool goes_left(const PrimRef& q, const Binning& g, int a, int bin) const {
+        const float c = q.lo[a] + q.hi[a];
+        const float x = (c - f4_get(g.lo, a)) * f4_get(g.scale, a);
+        return (int)minf(maxf(x, 0.f), (float)(g.nb - 1)) <= bin;
+    }
+
+    // Bounds of [b, e): box, doubled-centroid box, shapes.
+    void bounds(u32 b, u32 e, Box4* box, Box4* cbox, u32* shapes) const {
+        Box4 bx = Box4::empty(), cb = Box4::empty();
+        u32 sh = 0;
+        for (u32 i = b; i < e; ++i) {
+            const F4 l = refs[i].l(), h = refs[i].h();
+            bx.extend(l, h);
+            const F4 c = f4_xyz(l + h);
+            cb.extend(c, c);
+            sh += refs[i].id >= cfg.first_shape;
         }
-        // Allocate children in frontier order (a sequential scan: deterministic numbering).
-        next.clear();
-        for (size_t i = 0; i < frontier.size(); ++i) {
-            const Task& t = frontier[i];
-            BvhNode& node = res.nodes[t.node];
-            set_node_box(node, t.box);
-            max_depth_seen = std::max(max_depth_seen, (int)t.depth);
-            float rel = rootA > 0.f ? t.box.half_area(as) / rootA : 1.f;
-            if (mids[i] == 0) {
+        *box = bx; *cbox = cb; *shapes = sh;
+    }
+
+    // SAH contribution of a node (the builder's measure: leaf blocks and interior nodes weighted by
+    // area / root area).
+    double node_sah(const Task& t, bool leaf) const {
+        const float rel = rootA > 0.f ? t.box.bbox().half_area(as) / rootA : 1.f;
+        return leaf ? cfg.intersection_cost * rel * blocks(t.end - t.begin, t.shapes) : cfg.traversal_cost * rel;
+    }
+
+    // Phase 2: the whole subtree of t, depth-first, in place; its root goes to out[0], the other
+    // nodes follow (children adjacent, after their parent; indices local to out).
+    struct Subtree {
+        std::vector<BvhNode> nodes;
+        double sah = 0.0;
+        int depth = 0;
+    };
+    void build_subtree(const Task& root, Bins& bins, Subtree& out) const {
+        out.nodes.clear();
+        out.nodes.reserve(2 * (size_t)(root.end - root.begin));
+        out.nodes.push_back(BvhNode{});
+        out.sah = 0.0;
+        out.depth = 0;
+        Task stack[128];  // depth-first: at most one pending sibling per level (depth <= cfg.max_depth < 128)
+        int sp = 0;
+        Task t = root;
+        t.node = 0;
+        for (;;) {
+            if (!t.known) { bounds(t.begin, t.end, &t.box, &t.cbox, &t.shapes); t.known = true; }
+            BvhNode& node = out.nodes[t.node];
+            set_node_box(node, t.box.bbox());
+            out.depth = std::max(out.depth, (int)t.depth);
+            const Binning g = binning(t);
+            bin_range(t, g, t.begin, t.end, bins);
+            Split s;
+            Box4 child[2];
+            const int d = decide(t, g.nb, bins, &s, child);
+            if (d == 0) {
                 node.first = t.begin;
                 node.count = t.end - t.begin;
-                sah += cfg.intersection_cost * rel * blocks(node.count, t.shapes);
-            } else {
-                u32 l = (u32)res.nodes.size();
-                res.nodes.push_back(BvhNode{});
-                res.nodes.push_back(BvhNode{});
-                res.nodes[t.node].first = l;
-                res.nodes[t.node].count = 0;
-                sah += cfg.traversal_cost * rel;
-                const ChildBounds& cb = child_bounds[i];
-                // An empty box marks "bounds unknown": computed below.
-                next.push_back(Task{l, t.begin, mids[i], t.depth + 1, cb.known ? cb.box[0] : BBox::empty(),
-                                    cb.known ? cb.cbox[0] : BBox::empty(), cb.shapes[0]});
-                next.push_back(Task{l + 1, mids[i], t.end, t.depth + 1, cb.known ? cb.box[1] : BBox::empty(),
-                                    cb.known ? cb.cbox[1] : BBox::empty(), cb.shapes[1]});
+                out.sah += node_sah(t, true);
+                if (sp == 0) break;
+                t = stack[--sp];
+                continue;
             }
-        }
-        // Child bounds not known from the split (index splits): parallel over
-        // the tasks, or over primitives for wide ones.
-        if ((int)next.size() >= 2 * threads) {
-            cpu::parallel_for(next.size(), [&](uint64_t i) {
-                Task& t = next[i];
-                if (!t.box.is_empty()) return;
-                for (u32 k = t.begin; k < t.end; ++k) {
-                    t.box.extend(refs[k].box); t.cbox.extend(refs[k].c); t.shapes += refs[k].id >= cfg.first_shape;
+            out.sah += node_sah(t, false);
+            const u32 l = (u32)out.nodes.size();
+            node.first = l;
+            node.count = 0;
+            out.nodes.push_back(BvhNode{});  // invalidates `node`
+            out.nodes.push_back(BvhNode{});
+            Task left{l, t.begin, 0, t.depth + 1, {}, {}, 0, false}, right{l + 1, 0, t.end, t.depth + 1, {}, {}, 0, false};
+            if (d == 1) {
+                // Hoare partition by the binning's own bin index, gathering the children's
+                // centroid bounds and shapes on the way.
+                const int a = s.axis;
+                u32 i = t.begin, j = t.end, sl = 0;
+                Box4 cl = Box4::empty(), cr = Box4::empty();
+                for (;;) {
+                    while (i < j && goes_left(refs[i], g, a, s.bin)) {
+                        const F4 c = f4_xyz(refs[i].l() + refs[i].h());
+                        cl.extend(c, c); sl += refs[i].id >= cfg.first_shape; ++i;
+                    }
+                    while (i < j && !goes_left(refs[j - 1], g, a, s.bin)) {
+                        const F4 c = f4_xyz(refs[j - 1].l() + refs[j - 1].h());
+                        cr.extend(c, c); --j;
+                    }
+                    if (i >= j) break;
+                    std::swap(refs[i], refs[j - 1]);
                 }
-            });
-        } else {
-            for (Task& t : next) {
-                if (!t.box.is_empty()) continue;
-                auto r = range_bounds(t.begin, t.end); t.box = r.box; t.cbox = r.cbox; t.shapes = r.shapes;
+                left.end = right.begin = i;
+                if (i == t.begin || i == t.end) {  // cannot happen: both sides have bins
+                    left.end = right.begin = t.begin + (t.end - t.begin) / 2;
+                } else {
+                    left.box = child[0]; right.box = child[1]; left.cbox = cl; right.cbox = cr;
+                    left.shapes = sl; right.shapes = t.shapes - sl;
+                    left.known = right.known = true;
+                }
+            } else {
+                left.end = right.begin = t.begin + (t.end - t.begin) / 2;
+            }
+            stack[sp++] = right;
+            t = left;
+        }
+    }
+};
+
+// Phase 1's tree: the nodes above the jobs (their tasks finish in any order, so they are numbered
+// breadth-first at the end), each job's subtree hanging from one of them.
+struct TopNode {
+    BBox box;
+    int kind = 0;  // 0: leaf, 1: interior, 2: job (sub)
+    std::unique_ptr<TopNode> kid[2];
+    u32 begin = 0, count = 0, depth = 0;
+    double sah = 0.0;
+    BinnedBuild::Subtree sub;
+};
+
+// Phase 1 for one task and, as OpenMP tasks, its descendants (call inside a parallel region).
+// Its binning, partition and copy are taskloops over fixed chunks: a thread that the machine did not
+// schedule leaves its chunks to the others instead of stalling a barrier.
+struct TopBuild {
+    const BinnedBuild& bb;
+    PrimRef* tmp;  // scratch as large as refs
+    u32* ids;      // output: prim_index
+    u32 job;
+
+    static u32 chunk_at(const Task& t, u32 k, u32 c) { return t.begin + (u32)((u64)(t.end - t.begin) * c / k); }
+
+    void write_ids(u32 b, u32 e) const { for (u32 i = b; i < e; ++i) ids[i] = bb.refs[i].id; }
+
+    void run(Task t, TopNode* out) const {
+        const u32 cnt = t.end - t.begin, k = (cnt + kChunk - 1) / kChunk;
+        if (!t.known) {  // after an index split
+            std::unique_ptr<Task[]> pb(new Task[k]);
+#pragma omp taskloop grainsize(1) default(shared)
+            for (u32 c = 0; c < k; ++c) bb.bounds(chunk_at(t, k, c), chunk_at(t, k, c + 1), &pb[c].box, &pb[c].cbox, &pb[c].shapes);
+            t.box = pb[0].box; t.cbox = pb[0].cbox; t.shapes = pb[0].shapes;
+            for (u32 c = 1; c < k; ++c) { t.box.extend(pb[c].box); t.cbox.extend(pb[c].cbox); t.shapes += pb[c].shapes; }
+            t.known = true;
+        }
+        out->box = t.box.bbox();
+        out->depth = t.depth;
+        if (cnt <= job) {
+            out->kind = 2;
+            std::unique_ptr<Bins> bins(new Bins);
+            bb.build_subtree(t, *bins, out->sub);
+            write_ids(t.begin, t.end);
+            return;
+        }
+        const Binning g = bb.binning(t);
+        std::unique_ptr<Bins[]> part(new Bins[k]);  // default-initialised: only the bins in use are touched
+#pragma omp taskloop grainsize(1) default(shared)
+        for (u32 c = 0; c < k; ++c) bb.bin_range(t, g, chunk_at(t, k, c), chunk_at(t, k, c + 1), part[c]);
+        for (u32 c = 1; c < k; ++c) part[0].merge(part[c], g.nb);
+        Split s;
+        Box4 child[2];
+        const int d = bb.decide(t, g.nb, part[0], &s, child);
+        part.reset();
+        out->sah = bb.node_sah(t, d == 0);
+        if (d == 0) {  // only at the depth limit
+            out->kind = 0; out->begin = t.begin; out->count = cnt;
+            write_ids(t.begin, t.end);
+            return;
+        }
+        Task c2[2] = {{0, t.begin, 0, t.depth + 1, {}, {}, 0, false}, {0, 0, t.end, t.depth + 1, {}, {}, 0, false}};
+        c2[0].end = c2[1].begin = t.begin + cnt / 2;  // index split (d == 2)
+        if (d == 1) {
+            // Count the lefts per chunk, then each chunk writes its lefts forward and its rights
+            // backward from the end of tmp's range: one order for any chunking, then copied back.
+            struct Part { u32 nl, lp, rp, sl; Box4 cl, cr; };
+            std::unique_ptr<Part[]> pc(new Part[k]);
+            const int a = s.axis, bin = s.bin;
+#pragma omp taskloop grainsize(1) default(shared)
+            for (u32 c = 0; c < k; ++c) {
+                u32 nl = 0;
+                for (u32 i = chunk_at(t, k, c), e = chunk_at(t, k, c + 1); i < e; ++i) nl += bb.goes_left(bb.refs[i], g, a, bin);
+                pc[c].nl = nl;
+            }
+            u32 lp = t.begin, rp = t.end;
+            for (u32 c = 0; c < k; ++c) {
+                pc[c].lp = lp; pc[c].rp = rp;
+                lp += pc[c].nl; rp -= (chunk_at(t, k, c + 1) - chunk_at(t, k, c)) - pc[c].nl;
+            }
+            const u32 mid = lp;
+#pragma omp taskloop grainsize(1) default(shared)
+            for (u32 c = 0; c < k; ++c) {
+                u32 l = pc[c].lp, r = pc[c].rp, sl = 0;
+                Box4 cl = Box4::empty(), cr = Box4::empty();
+                for (u32 i = chunk_at(t, k, c), e = chunk_at(t, k, c + 1); i < e; ++i) {
+                    const PrimRef& q = bb.refs[i];
+                    const F4 cc = f4_xyz(q.l() + q.h());
+                    if (bb.goes_left(q, g, a, bin)) { tmp[l++] = q; cl.extend(cc, cc); sl += q.id >= bb.cfg.first_shape; }
+                    else { tmp[--r] = q; cr.extend(cc, cc); }
+                }
+                pc[c].cl = cl; pc[c].cr = cr; pc[c].sl = sl;
+            }
+#pragma omp taskloop grainsize(1) default(shared)
+            for (u32 c = 0; c < k; ++c) {
+                const u32 b = chunk_at(t, k, c), e = chunk_at(t, k, c + 1);
+                std::memcpy(bb.refs + b, tmp + b, (e - b) * sizeof(PrimRef));
+            }
+            if (mid != t.begin && mid != t.end) {  // always: both sides have bins
+                Box4 cl = Box4::empty(), cr = Box4::empty();
+                u32 sl = 0;
+                for (u32 c = 0; c < k; ++c) { cl.extend(pc[c].cl); cr.extend(pc[c].cr); sl += pc[c].sl; }
+                c2[0].end = c2[1].begin = mid;
+                c2[0].box = child[0]; c2[1].box = child[1]; c2[0].cbox = cl; c2[1].cbox = cr;
+                c2[0].shapes = sl; c2[1].shapes = t.shapes - sl;
+                c2[0].known = c2[1].known = true;
             }
         }
-        frontier.swap(next);
+        out->kind = 1;
+        out->kid[0].reset(new TopNode);
+        out->kid[1].reset(new TopNode);
+        TopNode* lo = out->kid[0].get();
+        const Task left = c2[0];
+        const TopBuild* self = this;
+#pragma omp task firstprivate(left, lo, self)
+        self->run(left, lo);
+        run(c2[1], out->kid[1].get());
     }
-    cpu::parallel_for(n, [&](uint64_t i) { ids[i] = refs[i].id; }, 4096);
+};
+
+}  // namespace detail
+
+// Primitives at or below which a task is built by one thread (a job). From n only, so the tree does
+// not depend on the thread count; about 64 jobs of large inputs.
+inline u32 binned_job_size(u32 n) { return std::max<u32>(4096u, n / 64u); }
+
+// boxes: one per primitive; ids: the primitives to include. centers: unused by this builder, which
+// bins by box centres (lo + hi, doubled; every caller passes those as centers, as PLOC reads them).
+inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std::vector<u32> ids,
+                                    const BuildConfig& cfg = {}) {
+    using namespace detail;
+    (void)centers;
+    auto t0 = std::chrono::steady_clock::now();
+    BuildResult res;
+    const u32 n = (u32)ids.size();
+    if (n == 0) return res;
+    std::vector<PrimRef> refs(n);
+    // Fill the refs and reduce the root bounds in one pass (fixed chunks: the same for any thread count).
+    struct BB { Box4 box, cbox; u32 shapes; };
+    const BB rb = cpu::parallel_reduce(
+        n, BB{Box4::empty(), Box4::empty(), 0},
+        [&](uint64_t b, uint64_t e) {
+            BB r{Box4::empty(), Box4::empty(), 0};
+            for (uint64_t i = b; i < e; ++i) {
+                const u32 p = ids[i];
+                const BBox& x = boxes[p];
+                PrimRef& q = refs[i];
+                q.lo[0] = x.lo.x; q.lo[1] = x.lo.y; q.lo[2] = x.lo.z; q.id = p;
+                q.hi[0] = x.hi.x; q.hi[1] = x.hi.y; q.hi[2] = x.hi.z; q.pad = 0;
+                const F4 l = q.l(), h = q.h(), c = f4_xyz(l + h);
+                r.box.extend(l, h); r.cbox.extend(c, c); r.shapes += p >= cfg.first_shape;
+            }
+            return r;
+        },
+        [](BB a, const BB& c) { a.box.extend(c.box); a.cbox.extend(c.cbox); a.shapes += c.shapes; return a; },
+        std::min<uint64_t>(64, (n + 4095) / 4096));
+    BinnedBuild bb{cfg, refs.data(), clamp(cfg.bins, 2, kMaxBins), 1.f, f4_splat(1.f), 0.f};
+    const BBox root_box = rb.box.bbox();
+    bb.as = root_box.area_scale();
+    bb.as4 = f4_splat(bb.as);
+    bb.rootA = root_box.half_area(bb.as);
+    const u32 job = binned_job_size(n);
+    const Task root{0, 0, n, 0, rb.box, rb.cbox, rb.shapes, true};
+
+    if (n <= job) {  // one job: the whole tree on the calling thread
+        std::unique_ptr<Bins> bins(new Bins);
+        BinnedBuild::Subtree sub;
+        bb.build_subtree(root, *bins, sub);
+        res.nodes = std::move(sub.nodes);
+        res.sah_cost = sub.sah;
+        res.depth = sub.depth;
+        for (u32 i = 0; i < n; ++i) ids[i] = refs[i].id;
+    } else {
+        std::vector<PrimRef> tmp(n);
+        TopNode top;
+        const TopBuild tb{bb, tmp.data(), ids.data(), job};
+#pragma omp parallel num_threads(cpu::num_threads())
+#pragma omp single
+        tb.run(root, &top);  // the region's end waits for every task
+        // Number phase 1's nodes breadth-first (from the root, as the old level-by-level builder did),
+        // then append the jobs' subtrees in that order: a job's root takes its slot, its other nodes
+        // follow (interior children renumbered; leaves index the shared refs).
+        struct Q { const TopNode* t; u32 slot; };
+        std::vector<Q> queue{{&top, 0}};
+        std::vector<Q> jobs;
+        res.nodes.assign(1, BvhNode{});
+        double sah = 0.0;
+        for (size_t i = 0; i < queue.size(); ++i) {
+            const TopNode* t = queue[i].t;
+            BvhNode& node = res.nodes[queue[i].slot];
+            set_node_box(node, t->box);
+            if (t->kind == 2) { jobs.push_back(queue[i]); continue; }
+            sah += t->sah;
+            if (t->kind == 0) { node.first = t->begin; node.count = t->count; continue; }
+            const u32 l = (u32)res.nodes.size();
+            node.first = l; node.count = 0;
+            res.nodes.push_back(BvhNode{}); res.nodes.push_back(BvhNode{});  // invalidates `node`
+            queue.push_back({t->kid[0].get(), l}); queue.push_back({t->kid[1].get(), l + 1});
+        }
+        std::vector<u64> base(jobs.size() + 1);
+        base[0] = res.nodes.size();
+        int depth = 0;
+        for (size_t j = 0; j < jobs.size(); ++j) {
+            const BinnedBuild::Subtree& s = jobs[j].t->sub;
+            base[j + 1] = base[j] + s.nodes.size() - 1;
+            sah += s.sah;
+            depth = std::max(depth, s.depth);  // absolute depths
+        }
+        res.nodes.resize(base[jobs.size()]);
+        cpu::parallel_for(jobs.size(), [&](uint64_t j) {
+            const std::vector<BvhNode>& s = jobs[j].t->sub.nodes;
+            const u32 off = (u32)(base[j] - 1);  // local k >= 1 -> global off + k
+            for (size_t k = 0; k < s.size(); ++k) {
+                BvhNode x = s[k];
+                if (!x.is_leaf()) x.first += off;
+                res.nodes[k == 0 ? jobs[j].slot : off + k] = x;
+            }
+        });
+        for (const Q& q : queue) depth = std::max(depth, (int)q.t->depth);
+        res.sah_cost = sah;
+        res.depth = depth;
+    }
     res.prim_index = std::move(ids);
-    res.sah_cost = sah;
-    res.depth = max_depth_seen;
     res.build_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     return res;
 }

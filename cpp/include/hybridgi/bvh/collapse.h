@@ -5,6 +5,7 @@
 #pragma once
 #include <vector>
 #include "collapse_device.h"
+#include "../parallel/parallel_cpu.h"
 
 namespace hg {
 
@@ -31,7 +32,12 @@ inline BvhWide collapse_to_wide(const std::vector<BvhNode>& b2, const std::vecto
     queue.reserve(b2.size() / 2 + 1);
     res.nodes.reserve(b2.size() / 2 + 1);
     res.src.reserve((b2.size() / 2 + 1) * kBvhWidth);
-    res.blocks.reserve(prim_index.size() / kTriBlockWidth + b2.size() / 2 + 1);
+    // The walk numbers nodes and blocks; the leaves' blocks (their vertices gathered from all over the
+    // mesh: most of the collapse's time) are packed afterwards, in parallel, each at its known place.
+    struct Leaf { u32 node, first; };
+    std::vector<Leaf> leaves;
+    leaves.reserve(b2.size() / 2 + 1);
+    u32 nblocks = 0;
     for (size_t w = 0; w < queue.size(); ++w) {
         u32 kids[kBvhWidth];
         const int nk = collapse::open_kids(b2.data(), queue[w], kids);
@@ -47,14 +53,17 @@ inline BvhWide collapse_to_wide(const std::vector<BvhNode>& b2, const std::vecto
             }
             u32 t, s;
             collapse::leaf_split(c, prim_index.data(), num_tris, &t, &s);
-            const size_t first = res.blocks.size();
-            collapse::set_lane(n, i, &c, (u32)first, leaf_count(t, s));
-            res.blocks.resize(first + blocks_for(t) + blocks_for(s));
-            collapse::pack_leaf(c, prim_index.data(), num_tris, positions, indices, res.blocks.data() + first);
+            collapse::set_lane(n, i, &c, nblocks, leaf_count(t, s));
+            leaves.push_back({kids[i], nblocks});
+            nblocks += blocks_for(t) + blocks_for(s);
         }
         res.nodes.push_back(n);
     }
-    res.nodes.shrink_to_fit(); res.src.shrink_to_fit(); res.blocks.shrink_to_fit();
+    res.blocks.resize(nblocks);
+    cpu::parallel_for(leaves.size(), [&](uint64_t i) {
+        collapse::pack_leaf(b2[leaves[i].node], prim_index.data(), num_tris, positions, indices, res.blocks.data() + leaves[i].first);
+    }, 256);
+    res.nodes.shrink_to_fit(); res.src.shrink_to_fit();
     return res;
 }
 
