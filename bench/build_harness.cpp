@@ -19,6 +19,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <ctime>
 #include <string>
 #include <vector>
 #include "hybridgi/bvh/build.h"
@@ -27,6 +28,7 @@
 using namespace hg;
 
 namespace {
+double cpu_s() { timespec t; clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t); return t.tv_sec + t.tv_nsec * 1e-9; }
 double wall_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 double median(std::vector<double> v) {
     std::sort(v.begin(), v.end());
@@ -67,8 +69,9 @@ int main(int argc, char** argv) {
 
     RTCDevice dev = rtcNewDevice(("threads=" + std::to_string(threads)).c_str());
     if (!dev) { fprintf(stderr, "rtcNewDevice failed\n"); return 1; }
+    double embree_cpu = 0.0;
     auto embree = [&](RTCBuildQuality q) {
-        const double t0 = wall_s();
+        const double t0 = wall_s(), c0 = cpu_s();
         RTCScene scene = rtcNewScene(dev);
         rtcSetSceneBuildQuality(scene, q);
         RTCGeometry g = rtcNewGeometry(dev, RTC_GEOMETRY_TYPE_TRIANGLE);
@@ -80,45 +83,53 @@ int main(int argc, char** argv) {
         rtcReleaseGeometry(g);
         rtcCommitScene(scene);
         const double ms = (wall_s() - t0) * 1e3;
+        embree_cpu = (cpu_s() - c0) * 1e3;
         rtcReleaseScene(scene);
         return ms;
     };
     double sah = 0.0;
     int depth = 0;
-    u64 hash = 0;
+    u64 hash = 0, whash = 0;
     size_t wide_nodes = 0;
     auto ours = [&](double* parts) {
-        const double t0 = wall_s();
+        const double t0 = wall_s(), c0 = cpu_s();
         std::vector<BBox> boxes(T); std::vector<Vec3f> centers(T); std::vector<u32> ids(T);
         for (u32 t = 0; t < T; ++t) {  // serial, as the renderer's triangle_boxes
             BBox b = BBox::empty();
             for (int k = 0; k < 3; ++k) b.extend(P[idx[3 * t + k]]);
             boxes[t] = b; centers[t] = b.center(); ids[t] = t;
         }
-        const double t1 = wall_s();
+        const double t1 = wall_s(), c1 = cpu_s();
         BuildResult br = build_bvh(boxes.data(), centers.data(), T, std::move(ids), BvhOptions{});
-        const double t2 = wall_s();
+        const double t2 = wall_s(), c2 = cpu_s();
         BvhWide w = collapse_to_wide(br.nodes, br.prim_index, P, idx.data(), T);
-        const double t3 = wall_s();
+        const double t3 = wall_s(), c3 = cpu_s();
+        parts[3] = (c2 - c1) * 1e3; parts[4] = (c3 - c2) * 1e3; parts[5] = (c3 - c0) * 1e3;
         parts[0] = (t1 - t0) * 1e3; parts[1] = (t2 - t1) * 1e3; parts[2] = (t3 - t2) * 1e3;
         sah = br.sah_cost; depth = br.depth; wide_nodes = w.nodes.size();
         hash = fnv(fnv(14695981039346656037ull, br.nodes.data(), br.nodes.size() * sizeof(BvhNode)),
                    br.prim_index.data(), br.prim_index.size() * 4);
+        whash = fnv(fnv(fnv(14695981039346656037ull, w.nodes.data(), w.nodes.size() * sizeof(BvhWideNode)), w.blocks.data(),
+                        w.blocks.size() * sizeof(TriBlock)), w.src.data(), w.src.size() * 4);
         return (t3 - t0) * 1e3;
     };
-    std::vector<double> o, ob, ot, oc, em, eh, rm, rh;
-    double parts[3];
+    std::vector<double> o, ob, ot, oc, otc, occ, oall, emc, ehc, em, eh, rm, rh;
+    double parts[6];
     ours(parts); embree(RTC_BUILD_QUALITY_MEDIUM); embree(RTC_BUILD_QUALITY_HIGH);  // warm-up: allocators, thread pools
     for (int r = 0; r < rounds; ++r) {
-        o.push_back(ours(parts)); ob.push_back(parts[0]); ot.push_back(parts[1]); oc.push_back(parts[2]);
-        em.push_back(embree(RTC_BUILD_QUALITY_MEDIUM));
-        eh.push_back(embree(RTC_BUILD_QUALITY_HIGH));
+        o.push_back(ours(parts)); ob.push_back(parts[0]); ot.push_back(parts[1]); oc.push_back(parts[2]); otc.push_back(parts[3]); occ.push_back(parts[4]); oall.push_back(parts[5]);
+        em.push_back(embree(RTC_BUILD_QUALITY_MEDIUM)); emc.push_back(embree_cpu);
+        eh.push_back(embree(RTC_BUILD_QUALITY_HIGH)); ehc.push_back(embree_cpu);
         rm.push_back(o.back() / em.back()); rh.push_back(o.back() / eh.back());
     }
     printf("%u triangles, %d threads, %d rounds (median [min-max] ms)\n", T, threads, rounds);
-    printf("  ours total %s = boxes %s + build %s + collapse %s; SAH %.4f, depth %d, %zu wide nodes, tree hash %016llx\n",
+    printf("  ours total %s = boxes %s + build %s + collapse %s; SAH %.4f, depth %d, %zu wide nodes, tree hash %016llx, wide hash %016llx\n",
            spread(o).c_str(), spread(ob).c_str(), spread(ot).c_str(), spread(oc).c_str(), sah, depth, wide_nodes,
-           (unsigned long long)hash);
+           (unsigned long long)hash, (unsigned long long)whash);
+    // Process CPU time: steadier than wall time on a shared machine with one thread; with more it
+    // also counts threads spinning in a barrier or waiting for work (both OpenMP's and TBB's).
+    printf("  process CPU ms: ours total %s (build %s, collapse %s); Embree medium %s, high %s\n", spread(oall).c_str(),
+           spread(otc).c_str(), spread(occ).c_str(), spread(emc).c_str(), spread(ehc).c_str());
     printf("  Embree %s: medium %s, high %s\n", RTC_VERSION_STRING, spread(em).c_str(), spread(eh).c_str());
     auto ratios = [](const std::vector<double>& v) {
         char b[96];

@@ -109,19 +109,23 @@ struct alignas(16) PrimRef {
 };
 static_assert(sizeof(PrimRef) == 32, "PrimRef layout");
 
-// The bins of one task (or one chunk of it), per axis.
+// The bins of one task (or one chunk of it): bin k of axis a is [k][a], so the split sweep reads
+// the three axes' bin k together.
 struct Bins {
-    Box4 box[3][kMaxBins];
-    u32 count[3][kMaxBins];
-    u32 shapes[3][kMaxBins];  // of count: non-triangle shapes (ids >= BuildConfig::first_shape)
+    Box4 box[kMaxBins][3];
+    alignas(16) u32 count[kMaxBins][4];   // lane 3 unused
+    alignas(16) u32 shapes[kMaxBins][4];  // of count: non-triangle shapes (ids >= BuildConfig::first_shape)
     void clear(int nb) {
-        for (int a = 0; a < 3; ++a)
-            for (int k = 0; k < nb; ++k) { box[a][k] = Box4::empty(); count[a][k] = 0; shapes[a][k] = 0; }
+        for (int k = 0; k < nb; ++k)
+            for (int a = 0; a < 4; ++a) {
+                if (a < 3) box[k][a] = Box4::empty();
+                count[k][a] = 0; shapes[k][a] = 0;
+            }
     }
     void merge(const Bins& o, int nb) {
-        for (int a = 0; a < 3; ++a)
-            for (int k = 0; k < nb; ++k) {
-                box[a][k].extend(o.box[a][k]); count[a][k] += o.count[a][k]; shapes[a][k] += o.shapes[a][k];
+        for (int k = 0; k < nb; ++k)
+            for (int a = 0; a < 3; ++a) {
+                box[k][a].extend(o.box[k][a]); count[k][a] += o.count[k][a]; shapes[k][a] += o.shapes[k][a];
             }
     }
 };
@@ -178,46 +182,60 @@ struct BinnedBuild {
     }
     float blocks(u32 n, u32 shapes) const { return leaf_blocks(n, shapes, (u32)cfg.block, cfg.shape_cost); }
 
-    // Bin [b, e) into out (cleared first); shape counts only where the task has shapes.
+    // Bin [b, e) into out (cleared first); shape counts only where the task has shapes. With aux,
+    // odd primitives go to a second set of bins, merged at the end: neighbouring primitives mostly
+    // fall into the same bins, and one set makes every update wait for the previous one's store.
     template <bool kShapes>
-    void bin_range_t(const Binning& g, u32 b, u32 e, Bins& out) const {
-        out.clear(g.nb);
+    HG_INLINE void bin_one(const Binning& g, const PrimRef& q, Bins& out) const {
         int k[4];
-        for (u32 i = b; i < e; ++i) {
-            const PrimRef& q = refs[i];
-            const F4 l = q.l(), h = q.h();
-            f4_bins((f4_xyz(l + h) - g.lo) * g.scale, g.top, k);
-            const u32 s = kShapes ? (q.id >= cfg.first_shape) : 0u;
-            for (int a = 0; a < 3; ++a) {
-                out.box[a][k[a]].extend(l, h);
-                out.count[a][k[a]]++;
-                if (kShapes) out.shapes[a][k[a]] += s;
-            }
+        const F4 l = q.l(), h = q.h();
+        f4_bins((f4_xyz(l + h) - g.lo) * g.scale, g.top, k);
+        const u32 s = kShapes ? (q.id >= cfg.first_shape) : 0u;
+        for (int a = 0; a < 3; ++a) {
+            out.box[k[a]][a].extend(l, h);
+            out.count[k[a]][a]++;
+            if (kShapes) out.shapes[k[a]][a] += s;
         }
     }
-    void bin_range(const Task& t, const Binning& g, u32 b, u32 e, Bins& out) const {
-        if (t.shapes) bin_range_t<true>(g, b, e, out);
-        else bin_range_t<false>(g, b, e, out);
+    template <bool kShapes>
+    void bin_range_t(const Binning& g, u32 b, u32 e, Bins& out, Bins* aux) const {
+        out.clear(g.nb);
+        if (!aux || e - b < 64) {
+            for (u32 i = b; i < e; ++i) bin_one<kShapes>(g, refs[i], out);
+            return;
+        }
+        aux->clear(g.nb);
+        u32 i = b;
+        for (; i + 1 < e; i += 2) { bin_one<kShapes>(g, refs[i], out); bin_one<kShapes>(g, refs[i + 1], *aux); }
+        if (i < e) bin_one<kShapes>(g, refs[i], out);
+        out.merge(*aux, g.nb);
+    }
+    void bin_range(const Task& t, const Binning& g, u32 b, u32 e, Bins& out, Bins* aux) const {
+        if (t.shapes) bin_range_t<true>(g, b, e, out, aux);
+        else bin_range_t<false>(g, b, e, out, aux);
     }
 
+    // The SAH sweep over the bins' planes (Wald 2007): the cheapest plane of the first axis that has
+    // it, axes in order, planes left to right, strictly cheaper only.
     Split best_split(const Task& t, int nb, const Bins& bins) const {
+#if defined(__SSE2__)
+        if (cfg.block == 4) return best_split4(t, nb, bins);
+#endif
         Split s;
         float right_area[kMaxBins];
         u32 right_count[kMaxBins], right_shapes[kMaxBins];
         for (int a = 0; a < 3; ++a) {
             const float ext = f4_get(t.cbox.hi, a) - f4_get(t.cbox.lo, a);
             if (ext <= 0.f) continue;
-            const Box4* ab = bins.box[a];
-            const u32 *ac = bins.count[a], *ash = bins.shapes[a];
             Box4 acc = Box4::empty();
             u32 cnt = 0, sh = 0;
             for (int k = nb - 1; k > 0; --k) {  // sweep from the right
-                acc.extend(ab[k]); cnt += ac[k]; sh += ash[k];
+                acc.extend(bins.box[k][a]); cnt += bins.count[k][a]; sh += bins.shapes[k][a];
                 right_area[k] = cnt ? f4_half_area(acc.lo, acc.hi, as4) : 0.f; right_count[k] = cnt; right_shapes[k] = sh;
             }
             acc = Box4::empty(); cnt = 0; sh = 0;
             for (int k = 0; k < nb - 1; ++k) {  // plane between bin k and k+1
-                acc.extend(ab[k]); cnt += ac[k]; sh += ash[k];
+                acc.extend(bins.box[k][a]); cnt += bins.count[k][a]; sh += bins.shapes[k][a];
                 if (cnt == 0 || right_count[k + 1] == 0) continue;
                 const float c = f4_half_area(acc.lo, acc.hi, as4) * blocks(cnt, sh) +
                                 right_area[k + 1] * blocks(right_count[k + 1], right_shapes[k + 1]);
@@ -226,6 +244,67 @@ struct BinnedBuild {
         }
         return s;
     }
+#if defined(__SSE2__)
+    // The same sweep with the three axes in the lanes of one register (blocks of 4 only): per lane the
+    // same float operations in the same order, so the same costs bit for bit and the same choice.
+    static HG_INLINE __m128 areas3(const Box4 b[3], __m128 s) {  // lane a: half area of b[a]
+        __m128 e0 = f4_xyz(b[0].hi).v, e1 = f4_xyz(b[1].hi).v, e2 = f4_xyz(b[2].hi).v, e3 = _mm_setzero_ps();
+        e0 = _mm_sub_ps(_mm_mul_ps(e0, s), _mm_mul_ps(f4_xyz(b[0].lo).v, s));
+        e1 = _mm_sub_ps(_mm_mul_ps(e1, s), _mm_mul_ps(f4_xyz(b[1].lo).v, s));
+        e2 = _mm_sub_ps(_mm_mul_ps(e2, s), _mm_mul_ps(f4_xyz(b[2].lo).v, s));
+        _MM_TRANSPOSE4_PS(e0, e1, e2, e3);  // e0 = x extents of the three boxes, e1 = y, e2 = z
+        return _mm_add_ps(_mm_add_ps(_mm_mul_ps(e0, e1), _mm_mul_ps(e1, e2)), _mm_mul_ps(e2, e0));
+    }
+    HG_INLINE __m128 blocks3(__m128i cnt, __m128i sh) const {  // leaf_blocks per lane, block = 4
+        const __m128i tris = _mm_sub_epi32(cnt, sh);
+        const __m128 nb = _mm_cvtepi32_ps(_mm_srli_epi32(_mm_add_epi32(tris, _mm_set1_epi32(3)), 2));
+        return _mm_add_ps(nb, _mm_mul_ps(_mm_set1_ps(cfg.shape_cost), _mm_cvtepi32_ps(sh)));
+    }
+    Split best_split4(const Task& t, int nb, const Bins& bins) const {
+        alignas(16) float ra[kMaxBins][4];
+        alignas(16) u32 rc[kMaxBins][4], rs[kMaxBins][4];
+        const __m128 s = as4.v;
+        Box4 acc[3] = {Box4::empty(), Box4::empty(), Box4::empty()};
+        __m128i cnt = _mm_setzero_si128(), sh = _mm_setzero_si128();
+        for (int k = nb - 1; k > 0; --k) {  // sweep from the right
+            for (int a = 0; a < 3; ++a) acc[a].extend(bins.box[k][a]);
+            cnt = _mm_add_epi32(cnt, _mm_load_si128(reinterpret_cast<const __m128i*>(bins.count[k])));
+            sh = _mm_add_epi32(sh, _mm_load_si128(reinterpret_cast<const __m128i*>(bins.shapes[k])));
+            _mm_store_ps(ra[k], areas3(acc, s));
+            _mm_store_si128(reinterpret_cast<__m128i*>(rc[k]), cnt);
+            _mm_store_si128(reinterpret_cast<__m128i*>(rs[k]), sh);
+        }
+        // lanes of the axes with extent: the others are skipped, as lane 3 is
+        alignas(16) float ext[4];
+        _mm_store_ps(ext, _mm_sub_ps(t.cbox.hi.v, t.cbox.lo.v));
+        const __m128i axes = _mm_setr_epi32(ext[0] > 0.f ? -1 : 0, ext[1] > 0.f ? -1 : 0, ext[2] > 0.f ? -1 : 0, 0);
+        for (int a = 0; a < 3; ++a) acc[a] = Box4::empty();
+        cnt = sh = _mm_setzero_si128();
+        __m128 best = _mm_set1_ps(kInf);
+        __m128i best_k = _mm_set1_epi32(-1);
+        const __m128i zero = _mm_setzero_si128();
+        for (int k = 0; k < nb - 1; ++k) {  // plane between bin k and k+1
+            for (int a = 0; a < 3; ++a) acc[a].extend(bins.box[k][a]);
+            cnt = _mm_add_epi32(cnt, _mm_load_si128(reinterpret_cast<const __m128i*>(bins.count[k])));
+            sh = _mm_add_epi32(sh, _mm_load_si128(reinterpret_cast<const __m128i*>(bins.shapes[k])));
+            const __m128i rcnt = _mm_load_si128(reinterpret_cast<const __m128i*>(rc[k + 1]));
+            const __m128i rsh = _mm_load_si128(reinterpret_cast<const __m128i*>(rs[k + 1]));
+            const __m128 c = _mm_add_ps(_mm_mul_ps(areas3(acc, s), blocks3(cnt, sh)), _mm_mul_ps(_mm_load_ps(ra[k + 1]), blocks3(rcnt, rsh)));
+            const __m128i empty = _mm_or_si128(_mm_cmpeq_epi32(cnt, zero), _mm_cmpeq_epi32(rcnt, zero));
+            const __m128i take = _mm_andnot_si128(empty, _mm_and_si128(axes, _mm_castps_si128(_mm_cmplt_ps(c, best))));
+            best = _mm_or_ps(_mm_and_ps(_mm_castsi128_ps(take), c), _mm_andnot_ps(_mm_castsi128_ps(take), best));
+            best_k = _mm_or_si128(_mm_and_si128(take, _mm_set1_epi32(k)), _mm_andnot_si128(take, best_k));
+        }
+        alignas(16) float bc[4];
+        alignas(16) int bk[4];
+        _mm_store_ps(bc, best);
+        _mm_store_si128(reinterpret_cast<__m128i*>(bk), best_k);
+        Split r;
+        for (int a = 0; a < 3; ++a)
+            if (bk[a] >= 0 && bc[a] < r.cost) { r.cost = bc[a]; r.axis = a; r.bin = bk[a]; }
+        return r;
+    }
+#endif
 
     // The decision for one binned task: 0 = make a leaf, 1 = split at the bins' plane (split filled,
     // the children's boxes from the bins), 2 = split by index at the middle (all centroids coincide).
@@ -239,15 +318,21 @@ struct BinnedBuild {
         const float split_cost = parentA > 0.f ? cfg.traversal_cost + cfg.intersection_cost * s.cost / parentA : kInf;
         if ((int)count <= cfg.max_leaf && leaf_cost <= split_cost) return 0;
         child[0] = child[1] = Box4::empty();
-        for (int k = 0; k < nb; ++k) child[k <= s.bin ? 0 : 1].extend(bins.box[s.axis][k]);
+        for (int k = 0; k < nb; ++k) child[k <= s.bin ? 0 : 1].extend(bins.box[k][s.axis]);
         *split = s;
         return 1;
     }
 
-    HG_INLINE bool goes_left(const PrimRef& q, const Binning& g, int a, int bin) const {
-        const float c = q.lo[a] + q.hi[a];
-        const float x = (c - f4_get(g.lo, a)) * f4_get(g.scale, a);
-        return (int)minf(maxf(x, 0.f), (float)(g.nb - 1)) <= bin;
+    // The partition's side test, the binning's bin index <= bin without computing it: for x >= 0,
+    // trunc(min(x, nb - 1)) <= bin < nb - 1 exactly when x < bin + 1 (and a NaN x, bin 0 in the
+    // binning, goes left here too).
+    struct Side {
+        int a;
+        float lo, scale, thr;
+        HG_INLINE bool operator()(const PrimRef& q) const { return !(((q.lo[a] + q.hi[a]) - lo) * scale >= thr); }
+    };
+    static Side side(const Binning& g, const Split& s) {
+        return Side{s.axis, f4_get(g.lo, s.axis), f4_get(g.scale, s.axis), (float)(s.bin + 1)};
     }
 
     // Bounds of [b, e): box, doubled-centroid box, shapes.
@@ -278,7 +363,7 @@ struct BinnedBuild {
         double sah = 0.0;
         int depth = 0;
     };
-    void build_subtree(const Task& root, Bins& bins, Subtree& out) const {
+    void build_subtree(const Task& root, Bins* bins, Subtree& out) const {  // bins: two sets
         out.nodes.clear();
         out.nodes.reserve(2 * (size_t)(root.end - root.begin));
         out.nodes.push_back(BvhNode{});
@@ -294,10 +379,10 @@ struct BinnedBuild {
             set_node_box(node, t.box.bbox());
             out.depth = std::max(out.depth, (int)t.depth);
             const Binning g = binning(t);
-            bin_range(t, g, t.begin, t.end, bins);
+            bin_range(t, g, t.begin, t.end, bins[0], &bins[1]);
             Split s;
             Box4 child[2];
-            const int d = decide(t, g.nb, bins, &s, child);
+            const int d = decide(t, g.nb, bins[0], &s, child);
             if (d == 0) {
                 node.first = t.begin;
                 node.count = t.end - t.begin;
@@ -316,15 +401,15 @@ struct BinnedBuild {
             if (d == 1) {
                 // Hoare partition by the binning's own bin index, gathering the children's
                 // centroid bounds and shapes on the way.
-                const int a = s.axis;
+                const Side left_of = side(g, s);
                 u32 i = t.begin, j = t.end, sl = 0;
                 Box4 cl = Box4::empty(), cr = Box4::empty();
                 for (;;) {
-                    while (i < j && goes_left(refs[i], g, a, s.bin)) {
+                    while (i < j && left_of(refs[i])) {
                         const F4 c = f4_xyz(refs[i].l() + refs[i].h());
                         cl.extend(c, c); sl += refs[i].id >= cfg.first_shape; ++i;
                     }
-                    while (i < j && !goes_left(refs[j - 1], g, a, s.bin)) {
+                    while (i < j && !left_of(refs[j - 1])) {
                         const F4 c = f4_xyz(refs[j - 1].l() + refs[j - 1].h());
                         cr.extend(c, c); --j;
                     }
@@ -386,15 +471,15 @@ struct TopBuild {
         out->depth = t.depth;
         if (cnt <= job) {
             out->kind = 2;
-            std::unique_ptr<Bins> bins(new Bins);
-            bb.build_subtree(t, *bins, out->sub);
+            std::unique_ptr<Bins[]> bins(new Bins[2]);
+            bb.build_subtree(t, bins.get(), out->sub);
             write_ids(t.begin, t.end);
             return;
         }
         const Binning g = bb.binning(t);
-        std::unique_ptr<Bins[]> part(new Bins[k]);  // default-initialised: only the bins in use are touched
+        std::unique_ptr<Bins[]> part(new Bins[2 * k]);  // default-initialised: only the bins in use are touched
 #pragma omp taskloop grainsize(1) default(shared)
-        for (u32 c = 0; c < k; ++c) bb.bin_range(t, g, chunk_at(t, k, c), chunk_at(t, k, c + 1), part[c]);
+        for (u32 c = 0; c < k; ++c) bb.bin_range(t, g, chunk_at(t, k, c), chunk_at(t, k, c + 1), part[c], &part[k + c]);
         for (u32 c = 1; c < k; ++c) part[0].merge(part[c], g.nb);
         Split s;
         Box4 child[2];
@@ -413,11 +498,11 @@ struct TopBuild {
             // backward from the end of tmp's range: one order for any chunking, then copied back.
             struct Part { u32 nl, lp, rp, sl; Box4 cl, cr; };
             std::unique_ptr<Part[]> pc(new Part[k]);
-            const int a = s.axis, bin = s.bin;
+            const BinnedBuild::Side left_of = BinnedBuild::side(g, s);
 #pragma omp taskloop grainsize(1) default(shared)
             for (u32 c = 0; c < k; ++c) {
                 u32 nl = 0;
-                for (u32 i = chunk_at(t, k, c), e = chunk_at(t, k, c + 1); i < e; ++i) nl += bb.goes_left(bb.refs[i], g, a, bin);
+                for (u32 i = chunk_at(t, k, c), e = chunk_at(t, k, c + 1); i < e; ++i) nl += left_of(bb.refs[i]);
                 pc[c].nl = nl;
             }
             u32 lp = t.begin, rp = t.end;
@@ -433,7 +518,7 @@ struct TopBuild {
                 for (u32 i = chunk_at(t, k, c), e = chunk_at(t, k, c + 1); i < e; ++i) {
                     const PrimRef& q = bb.refs[i];
                     const F4 cc = f4_xyz(q.l() + q.h());
-                    if (bb.goes_left(q, g, a, bin)) { tmp[l++] = q; cl.extend(cc, cc); sl += q.id >= bb.cfg.first_shape; }
+                    if (left_of(q)) { tmp[l++] = q; cl.extend(cc, cc); sl += q.id >= bb.cfg.first_shape; }
                     else { tmp[--r] = q; cr.extend(cc, cc); }
                 }
                 pc[c].cl = cl; pc[c].cr = cr; pc[c].sl = sl;
@@ -510,9 +595,9 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
     const Task root{0, 0, n, 0, rb.box, rb.cbox, rb.shapes, true};
 
     if (n <= job) {  // one job: the whole tree on the calling thread
-        std::unique_ptr<Bins> bins(new Bins);
+        std::unique_ptr<Bins[]> bins(new Bins[2]);
         BinnedBuild::Subtree sub;
-        bb.build_subtree(root, *bins, sub);
+        bb.build_subtree(root, bins.get(), sub);
         res.nodes = std::move(sub.nodes);
         res.sah_cost = sub.sah;
         res.depth = sub.depth;

@@ -33,10 +33,18 @@ inline BvhWide collapse_to_wide(const std::vector<BvhNode>& b2, const std::vecto
     res.nodes.reserve(b2.size() / 2 + 1);
     res.src.reserve((b2.size() / 2 + 1) * kBvhWidth);
     // The walk numbers nodes and blocks; the leaves' blocks (their vertices gathered from all over the
-    // mesh: most of the collapse's time) are packed afterwards, in parallel, each at its known place.
-    struct Leaf { u32 node, first; };
-    std::vector<Leaf> leaves;
-    leaves.reserve(b2.size() / 2 + 1);
+    // mesh: most of the collapse's time) are packed afterwards, in parallel, in binary node order: the
+    // builders number nodes mostly in the order of their primitives, so neighbouring leaves read
+    // neighbouring triangles (in the walk's breadth-first order every leaf missed the cache).
+    std::vector<u32> first_block(b2.size(), kEmptySlot);
+    // Without shape primitives (the common case) a leaf's triangle count is its count: the walk then
+    // reads no prim_index entries.
+    const bool shapes = num_tris < prim_index.size() ||
+                        cpu::parallel_reduce(prim_index.size(), false, [&](uint64_t b, uint64_t e) {
+                            bool any = false;
+                            for (uint64_t i = b; i < e; ++i) any |= prim_index[i] >= num_tris;
+                            return any;
+                        }, [](bool a, bool b) { return a || b; });
     u32 nblocks = 0;
     for (size_t w = 0; w < queue.size(); ++w) {
         u32 kids[kBvhWidth];
@@ -51,18 +59,19 @@ inline BvhWide collapse_to_wide(const std::vector<BvhNode>& b2, const std::vecto
                 queue.push_back(kids[i]);
                 continue;
             }
-            u32 t, s;
-            collapse::leaf_split(c, prim_index.data(), num_tris, &t, &s);
+            u32 t = c.count, s = 0;
+            if (shapes) collapse::leaf_split(c, prim_index.data(), num_tris, &t, &s);
             collapse::set_lane(n, i, &c, nblocks, leaf_count(t, s));
-            leaves.push_back({kids[i], nblocks});
+            first_block[kids[i]] = nblocks;
             nblocks += blocks_for(t) + blocks_for(s);
         }
         res.nodes.push_back(n);
     }
     res.blocks.resize(nblocks);
-    cpu::parallel_for(leaves.size(), [&](uint64_t i) {
-        collapse::pack_leaf(b2[leaves[i].node], prim_index.data(), num_tris, positions, indices, res.blocks.data() + leaves[i].first);
-    }, 256);
+    cpu::parallel_for(b2.size(), [&](uint64_t i) {
+        if (first_block[i] != kEmptySlot)
+            collapse::pack_leaf(b2[i], prim_index.data(), num_tris, positions, indices, res.blocks.data() + first_block[i]);
+    }, 1024);
     res.nodes.shrink_to_fit(); res.src.shrink_to_fit();
     return res;
 }
