@@ -1,16 +1,17 @@
 // Host-only. Parallel binned SAH BVH builder (Wald 2007, "On fast Construction of
 // SAH-based Bounding Volume Hierarchies"; the binned build of the paper's [16]).
 //
-// Two phases (as Embree's builders: data-parallel at the top, one thread per subtree below):
-// 1. Breadth-first over the tasks larger than job_size(n): a level's binning and partition are cut
-//    into fixed chunks of primitives, and parallel_for runs all chunks of all tasks of the level
-//    (about n / kChunk items, so both threads are busy on the root as on a level of 64 tasks).
+// Two phases (as Embree's builders: data-parallel at the top, one thread per subtree below), all in
+// one OpenMP parallel region of tasks, so a thread that the (shared) machine does not schedule for a
+// while delays no barrier: the others take its work.
+// 1. A task larger than binned_job_size(n) is binned and partitioned in fixed chunks of kChunk
+//    primitives (taskloops: each chunk bins into its own bins, merged; each chunk partitions itself
+//    in place, then the misplaced primitives trade places across mid); its two children are tasks.
 // 2. Every smaller task is a job: one thread builds its whole subtree depth-first, in place, into a
-//    local node array (its working set is in cache); jobs are spread over the threads dynamically
-//    and their nodes appended in job order.
-// Which tasks are jobs depends only on the primitives (job_size(n)), the phase-1 partition writes
-// one order whatever the chunking (lefts forward, rights backward from the end), and binning is
-// exact min/max and integer sums: the tree is the same bit for bit for any thread count.
+//    local node array (its working set is in cache).
+// At the end phase 1's nodes are numbered breadth-first from the root and the jobs' subtrees
+// appended in that order. Which tasks are jobs depends only on n, the chunks only on the counts, and
+// binning is exact (min/max, integer sums): the tree is the same bit for bit for any thread count.
 //
 // The split decisions are those of the level-by-level builder this replaced (the same 32 bins,
 // fewer for small nodes, the same block cost and leaf rule, the same float arithmetic), so the
@@ -335,6 +336,27 @@ struct BinnedBuild {
         return Side{s.axis, f4_get(g.lo, s.axis), f4_get(g.scale, s.axis), (float)(s.bin + 1)};
     }
 
+    // Hoare partition of [b, e) in place by the binning's own bin index, gathering the two sides'
+    // doubled-centroid bounds and the left side's shapes; returns where the right side starts.
+    u32 partition(const Side& left_of, u32 b, u32 e, Box4* cl_out, Box4* cr_out, u32* sl_out) const {
+        u32 i = b, j = e, sl = 0;
+        Box4 cl = Box4::empty(), cr = Box4::empty();
+        for (;;) {
+            while (i < j && left_of(refs[i])) {
+                const F4 c = f4_xyz(refs[i].l() + refs[i].h());
+                cl.extend(c, c); sl += refs[i].id >= cfg.first_shape; ++i;
+            }
+            while (i < j && !left_of(refs[j - 1])) {
+                const F4 c = f4_xyz(refs[j - 1].l() + refs[j - 1].h());
+                cr.extend(c, c); --j;
+            }
+            if (i >= j) break;
+            std::swap(refs[i], refs[j - 1]);
+        }
+        *cl_out = cl; *cr_out = cr; *sl_out = sl;
+        return i;
+    }
+
     // Bounds of [b, e): box, doubled-centroid box, shapes.
     void bounds(u32 b, u32 e, Box4* box, Box4* cbox, u32* shapes) const {
         Box4 bx = Box4::empty(), cb = Box4::empty();
@@ -399,23 +421,9 @@ struct BinnedBuild {
             out.nodes.push_back(BvhNode{});
             Task left{l, t.begin, 0, t.depth + 1, {}, {}, 0, false}, right{l + 1, 0, t.end, t.depth + 1, {}, {}, 0, false};
             if (d == 1) {
-                // Hoare partition by the binning's own bin index, gathering the children's
-                // centroid bounds and shapes on the way.
-                const Side left_of = side(g, s);
-                u32 i = t.begin, j = t.end, sl = 0;
-                Box4 cl = Box4::empty(), cr = Box4::empty();
-                for (;;) {
-                    while (i < j && left_of(refs[i])) {
-                        const F4 c = f4_xyz(refs[i].l() + refs[i].h());
-                        cl.extend(c, c); sl += refs[i].id >= cfg.first_shape; ++i;
-                    }
-                    while (i < j && !left_of(refs[j - 1])) {
-                        const F4 c = f4_xyz(refs[j - 1].l() + refs[j - 1].h());
-                        cr.extend(c, c); --j;
-                    }
-                    if (i >= j) break;
-                    std::swap(refs[i], refs[j - 1]);
-                }
+                u32 sl;
+                Box4 cl, cr;
+                const u32 i = partition(side(g, s), t.begin, t.end, &cl, &cr, &sl);
                 left.end = right.begin = i;
                 if (i == t.begin || i == t.end) {  // cannot happen: both sides have bins
                     left.end = right.begin = t.begin + (t.end - t.begin) / 2;
@@ -449,7 +457,6 @@ struct TopNode {
 // schedule leaves its chunks to the others instead of stalling a barrier.
 struct TopBuild {
     const BinnedBuild& bb;
-    PrimRef* tmp;  // scratch as large as refs
     u32* ids;      // output: prim_index
     u32 job;
 
@@ -494,39 +501,42 @@ struct TopBuild {
         Task c2[2] = {{0, t.begin, 0, t.depth + 1, {}, {}, 0, false}, {0, 0, t.end, t.depth + 1, {}, {}, 0, false}};
         c2[0].end = c2[1].begin = t.begin + cnt / 2;  // index split (d == 2)
         if (d == 1) {
-            // Count the lefts per chunk, then each chunk writes its lefts forward and its rights
-            // backward from the end of tmp's range: one order for any chunking, then copied back.
-            struct Part { u32 nl, lp, rp, sl; Box4 cl, cr; };
+            // In place, as Embree's parallel partition: each chunk partitions itself, then the rights
+            // left of mid trade places with the lefts right of it, the i-th with the i-th (one order
+            // for a given chunking, and the chunks depend on the count only).
+            struct Part { u32 mid, sl; Box4 cl, cr; };
             std::unique_ptr<Part[]> pc(new Part[k]);
             const BinnedBuild::Side left_of = BinnedBuild::side(g, s);
 #pragma omp taskloop grainsize(1) default(shared)
+            for (u32 c = 0; c < k; ++c)
+                pc[c].mid = bb.partition(left_of, chunk_at(t, k, c), chunk_at(t, k, c + 1), &pc[c].cl, &pc[c].cr, &pc[c].sl);
+            u32 mid = t.begin;
+            for (u32 c = 0; c < k; ++c) mid += pc[c].mid - chunk_at(t, k, c);
+            struct Run { u32 b, e, at; };  // misplaced [b, e), the first being the at-th misplaced one
+            std::vector<Run> wr, wl;       // rights before mid, lefts after it, in increasing order
+            u32 m = 0, ml = 0;
             for (u32 c = 0; c < k; ++c) {
-                u32 nl = 0;
-                for (u32 i = chunk_at(t, k, c), e = chunk_at(t, k, c + 1); i < e; ++i) nl += left_of(bb.refs[i]);
-                pc[c].nl = nl;
+                const u32 cb = chunk_at(t, k, c), ce = chunk_at(t, k, c + 1), cm = pc[c].mid;
+                const u32 rb = std::max(cm, t.begin), re = std::min(ce, mid);  // its rights before mid
+                if (rb < re) { wr.push_back({rb, re, m}); m += re - rb; }
+                const u32 lb = std::max(cb, mid), le = cm;  // its lefts after mid
+                if (lb < le) { wl.push_back({lb, le, ml}); ml += le - lb; }
             }
-            u32 lp = t.begin, rp = t.end;
-            for (u32 c = 0; c < k; ++c) {
-                pc[c].lp = lp; pc[c].rp = rp;
-                lp += pc[c].nl; rp -= (chunk_at(t, k, c + 1) - chunk_at(t, k, c)) - pc[c].nl;
-            }
-            const u32 mid = lp;
+            const u32 ks = (m + kChunk - 1) / kChunk;  // m == ml
 #pragma omp taskloop grainsize(1) default(shared)
-            for (u32 c = 0; c < k; ++c) {
-                u32 l = pc[c].lp, r = pc[c].rp, sl = 0;
-                Box4 cl = Box4::empty(), cr = Box4::empty();
-                for (u32 i = chunk_at(t, k, c), e = chunk_at(t, k, c + 1); i < e; ++i) {
-                    const PrimRef& q = bb.refs[i];
-                    const F4 cc = f4_xyz(q.l() + q.h());
-                    if (left_of(q)) { tmp[l++] = q; cl.extend(cc, cc); sl += q.id >= bb.cfg.first_shape; }
-                    else { tmp[--r] = q; cr.extend(cc, cc); }
+            for (u32 c = 0; c < ks; ++c) {
+                const u32 p0 = (u32)((u64)m * c / ks), p1 = (u32)((u64)m * (c + 1) / ks);
+                auto find = [](const std::vector<Run>& w, u32 p) {
+                    size_t r = std::upper_bound(w.begin(), w.end(), p, [](u32 x, const Run& q) { return x < q.at; }) - w.begin() - 1;
+                    return r;
+                };
+                size_t ir = find(wr, p0), il = find(wl, p0);
+                u32 xr = wr[ir].b + (p0 - wr[ir].at), xl = wl[il].b + (p0 - wl[il].at);
+                for (u32 p = p0; p < p1; ++p) {
+                    if (xr == wr[ir].e) { ++ir; xr = wr[ir].b; }
+                    if (xl == wl[il].e) { ++il; xl = wl[il].b; }
+                    std::swap(bb.refs[xr++], bb.refs[xl++]);
                 }
-                pc[c].cl = cl; pc[c].cr = cr; pc[c].sl = sl;
-            }
-#pragma omp taskloop grainsize(1) default(shared)
-            for (u32 c = 0; c < k; ++c) {
-                const u32 b = chunk_at(t, k, c), e = chunk_at(t, k, c + 1);
-                std::memcpy(bb.refs + b, tmp + b, (e - b) * sizeof(PrimRef));
             }
             if (mid != t.begin && mid != t.end) {  // always: both sides have bins
                 Box4 cl = Box4::empty(), cr = Box4::empty();
@@ -553,8 +563,9 @@ struct TopBuild {
 }  // namespace detail
 
 // Primitives at or below which a task is built by one thread (a job). From n only, so the tree does
-// not depend on the thread count; about 64 jobs of large inputs.
-inline u32 binned_job_size(u32 n) { return std::max<u32>(4096u, n / 64u); }
+// not depend on the thread count; 32-64 jobs of large inputs (n / 64 cost 5% more CPU in phase 1's
+// passes, n / 16 leaves two threads less to balance).
+inline u32 binned_job_size(u32 n) { return std::max<u32>(4096u, n / 32u); }
 
 // boxes: one per primitive; ids: the primitives to include. centers: unused by this builder, which
 // bins by box centres (lo + hi, doubled; every caller passes those as centers, as PLOC reads them).
@@ -603,9 +614,8 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
         res.depth = sub.depth;
         for (u32 i = 0; i < n; ++i) ids[i] = refs[i].id;
     } else {
-        std::vector<PrimRef> tmp(n);
         TopNode top;
-        const TopBuild tb{bb, tmp.data(), ids.data(), job};
+        const TopBuild tb{bb, ids.data(), job};
 #pragma omp parallel num_threads(cpu::num_threads())
 #pragma omp single
         tb.run(root, &top);  // the region's end waits for every task
