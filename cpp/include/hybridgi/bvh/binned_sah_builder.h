@@ -468,7 +468,7 @@ struct TopBuild {
         const u32 cnt = t.end - t.begin, k = (cnt + kChunk - 1) / kChunk;
         if (!t.known) {  // after an index split
             std::unique_ptr<Task[]> pb(new Task[k]);
-#pragma omp taskloop grainsize(1) default(shared)
+#pragma omp taskloop grainsize(1) default(shared) if (k > 1)
             for (u32 c = 0; c < k; ++c) bb.bounds(chunk_at(t, k, c), chunk_at(t, k, c + 1), &pb[c].box, &pb[c].cbox, &pb[c].shapes);
             t.box = pb[0].box; t.cbox = pb[0].cbox; t.shapes = pb[0].shapes;
             for (u32 c = 1; c < k; ++c) { t.box.extend(pb[c].box); t.cbox.extend(pb[c].cbox); t.shapes += pb[c].shapes; }
@@ -485,7 +485,7 @@ struct TopBuild {
         }
         const Binning g = bb.binning(t);
         std::unique_ptr<Bins[]> part(new Bins[2 * k]);  // default-initialised: only the bins in use are touched
-#pragma omp taskloop grainsize(1) default(shared)
+#pragma omp taskloop grainsize(1) default(shared) if (k > 1)
         for (u32 c = 0; c < k; ++c) bb.bin_range(t, g, chunk_at(t, k, c), chunk_at(t, k, c + 1), part[c], &part[k + c]);
         for (u32 c = 1; c < k; ++c) part[0].merge(part[c], g.nb);
         Split s;
@@ -507,7 +507,7 @@ struct TopBuild {
             struct Part { u32 mid, sl; Box4 cl, cr; };
             std::unique_ptr<Part[]> pc(new Part[k]);
             const BinnedBuild::Side left_of = BinnedBuild::side(g, s);
-#pragma omp taskloop grainsize(1) default(shared)
+#pragma omp taskloop grainsize(1) default(shared) if (k > 1)
             for (u32 c = 0; c < k; ++c)
                 pc[c].mid = bb.partition(left_of, chunk_at(t, k, c), chunk_at(t, k, c + 1), &pc[c].cl, &pc[c].cr, &pc[c].sl);
             u32 mid = t.begin;
@@ -523,7 +523,7 @@ struct TopBuild {
                 if (lb < le) { wl.push_back({lb, le, ml}); ml += le - lb; }
             }
             const u32 ks = (m + kChunk - 1) / kChunk;  // m == ml
-#pragma omp taskloop grainsize(1) default(shared)
+#pragma omp taskloop grainsize(1) default(shared) if (ks > 1)
             for (u32 c = 0; c < ks; ++c) {
                 const u32 p0 = (u32)((u64)m * c / ks), p1 = (u32)((u64)m * (c + 1) / ks);
                 auto find = [](const std::vector<Run>& w, u32 p) {
