@@ -578,34 +578,33 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
     const u32 n = (u32)ids.size();
     if (n == 0) return res;
     std::vector<PrimRef> refs(n);
-    // Fill the refs and reduce the root bounds in one pass (fixed chunks: the same for any thread count).
+    // Fill the refs of [b, e) and reduce their bounds.
     struct BB { Box4 box, cbox; u32 shapes; };
-    const BB rb = cpu::parallel_reduce(
-        n, BB{Box4::empty(), Box4::empty(), 0},
-        [&](uint64_t b, uint64_t e) {
-            BB r{Box4::empty(), Box4::empty(), 0};
-            for (uint64_t i = b; i < e; ++i) {
-                const u32 p = ids[i];
-                const BBox& x = boxes[p];
-                PrimRef& q = refs[i];
-                q.lo[0] = x.lo.x; q.lo[1] = x.lo.y; q.lo[2] = x.lo.z; q.id = p;
-                q.hi[0] = x.hi.x; q.hi[1] = x.hi.y; q.hi[2] = x.hi.z; q.pad = 0;
-                const F4 l = q.l(), h = q.h(), c = f4_xyz(l + h);
-                r.box.extend(l, h); r.cbox.extend(c, c); r.shapes += p >= cfg.first_shape;
-            }
-            return r;
-        },
-        [](BB a, const BB& c) { a.box.extend(c.box); a.cbox.extend(c.cbox); a.shapes += c.shapes; return a; },
-        std::min<uint64_t>(64, (n + 4095) / 4096));
+    auto fill = [&](u32 b, u32 e) {
+        BB r{Box4::empty(), Box4::empty(), 0};
+        for (u32 i = b; i < e; ++i) {
+            const u32 p = ids[i];
+            const BBox& x = boxes[p];
+            PrimRef& q = refs[i];
+            q.lo[0] = x.lo.x; q.lo[1] = x.lo.y; q.lo[2] = x.lo.z; q.id = p;
+            q.hi[0] = x.hi.x; q.hi[1] = x.hi.y; q.hi[2] = x.hi.z; q.pad = 0;
+            const F4 l = q.l(), h = q.h(), c = f4_xyz(l + h);
+            r.box.extend(l, h); r.cbox.extend(c, c); r.shapes += p >= cfg.first_shape;
+        }
+        return r;
+    };
     BinnedBuild bb{cfg, refs.data(), clamp(cfg.bins, 2, kMaxBins), 1.f, f4_splat(1.f), 0.f};
-    const BBox root_box = rb.box.bbox();
-    bb.as = root_box.area_scale();
-    bb.as4 = f4_splat(bb.as);
-    bb.rootA = root_box.half_area(bb.as);
+    auto start = [&](const BB& rb) {  // the root task, once its bounds are known
+        const BBox root_box = rb.box.bbox();
+        bb.as = root_box.area_scale();
+        bb.as4 = f4_splat(bb.as);
+        bb.rootA = root_box.half_area(bb.as);
+        return Task{0, 0, n, 0, rb.box, rb.cbox, rb.shapes, true};
+    };
     const u32 job = binned_job_size(n);
-    const Task root{0, 0, n, 0, rb.box, rb.cbox, rb.shapes, true};
 
-    if (n <= job) {  // one job: the whole tree on the calling thread
+    if (n <= job) {  // one job: the whole tree on the calling thread (no parallel region to wake)
+        const Task root = start(fill(0, n));
         std::unique_ptr<Bins[]> bins(new Bins[2]);
         BinnedBuild::Subtree sub;
         bb.build_subtree(root, bins.get(), sub);
@@ -613,24 +612,40 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
         res.sah_cost = sub.sah;
         res.depth = sub.depth;
         for (u32 i = 0; i < n; ++i) ids[i] = refs[i].id;
-    } else {
-        TopNode top;
-        const TopBuild tb{bb, ids.data(), job};
+        res.prim_index = std::move(ids);
+        res.build_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+        return res;
+    }
+    // Everything else in one parallel region: every region's end waits for all its threads, and on
+    // a shared machine a sleeping thread can take a time slice to arrive.
+    TopNode top;
+    const TopBuild tb{bb, ids.data(), job};
+    struct Q { const TopNode* t; u32 slot; };
+    std::vector<Q> queue{{&top, 0}}, jobs;
+    std::vector<u64> base;
+    double sah = 0.0;
+    int depth = 0;
 #pragma omp parallel num_threads(cpu::num_threads())
 #pragma omp single
-        tb.run(root, &top);  // the region's end waits for every task
+    {
+        const u32 k = (n + kChunk - 1) / kChunk;
+        std::unique_ptr<BB[]> parts(new BB[k]);
+#pragma omp taskloop grainsize(1) default(shared)
+        for (u32 c = 0; c < k; ++c) parts[c] = fill((u32)((u64)n * c / k), (u32)((u64)n * (c + 1) / k));
+        BB rb = parts[0];
+        for (u32 c = 1; c < k; ++c) { rb.box.extend(parts[c].box); rb.cbox.extend(parts[c].cbox); rb.shapes += parts[c].shapes; }
+        const Task root = start(rb);
+#pragma omp taskgroup
+        tb.run(root, &top);
         // Number phase 1's nodes breadth-first (from the root, as the old level-by-level builder did),
         // then append the jobs' subtrees in that order: a job's root takes its slot, its other nodes
         // follow (interior children renumbered; leaves index the shared refs).
-        struct Q { const TopNode* t; u32 slot; };
-        std::vector<Q> queue{{&top, 0}};
-        std::vector<Q> jobs;
         res.nodes.assign(1, BvhNode{});
-        double sah = 0.0;
         for (size_t i = 0; i < queue.size(); ++i) {
             const TopNode* t = queue[i].t;
             BvhNode& node = res.nodes[queue[i].slot];
             set_node_box(node, t->box);
+            depth = std::max(depth, (int)t->depth);
             if (t->kind == 2) { jobs.push_back(queue[i]); continue; }
             sah += t->sah;
             if (t->kind == 0) { node.first = t->begin; node.count = t->count; continue; }
@@ -639,29 +654,29 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
             res.nodes.push_back(BvhNode{}); res.nodes.push_back(BvhNode{});  // invalidates `node`
             queue.push_back({t->kid[0].get(), l}); queue.push_back({t->kid[1].get(), l + 1});
         }
-        std::vector<u64> base(jobs.size() + 1);
+        base.resize(jobs.size() + 1);
         base[0] = res.nodes.size();
-        int depth = 0;
         for (size_t j = 0; j < jobs.size(); ++j) {
-            const BinnedBuild::Subtree& s = jobs[j].t->sub;
-            base[j + 1] = base[j] + s.nodes.size() - 1;
-            sah += s.sah;
-            depth = std::max(depth, s.depth);  // absolute depths
+            const BinnedBuild::Subtree& st = jobs[j].t->sub;
+            base[j + 1] = base[j] + st.nodes.size() - 1;
+            sah += st.sah;
+            depth = std::max(depth, st.depth);  // absolute depths
         }
         res.nodes.resize(base[jobs.size()]);
-        cpu::parallel_for(jobs.size(), [&](uint64_t j) {
-            const std::vector<BvhNode>& s = jobs[j].t->sub.nodes;
+        const u32 nj = (u32)jobs.size();
+#pragma omp taskloop grainsize(1) default(shared)
+        for (u32 j = 0; j < nj; ++j) {
+            const std::vector<BvhNode>& st = jobs[j].t->sub.nodes;
             const u32 off = (u32)(base[j] - 1);  // local k >= 1 -> global off + k
-            for (size_t k = 0; k < s.size(); ++k) {
-                BvhNode x = s[k];
-                if (!x.is_leaf()) x.first += off;
-                res.nodes[k == 0 ? jobs[j].slot : off + k] = x;
+            for (size_t x = 0; x < st.size(); ++x) {
+                BvhNode nd = st[x];
+                if (!nd.is_leaf()) nd.first += off;
+                res.nodes[x == 0 ? jobs[j].slot : off + x] = nd;
             }
-        });
-        for (const Q& q : queue) depth = std::max(depth, (int)q.t->depth);
-        res.sah_cost = sah;
-        res.depth = depth;
+        }
     }
+    res.sah_cost = sah;
+    res.depth = depth;
     res.prim_index = std::move(ids);
     res.build_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     return res;

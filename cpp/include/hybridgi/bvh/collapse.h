@@ -38,13 +38,9 @@ inline BvhWide collapse_to_wide(const std::vector<BvhNode>& b2, const std::vecto
     // neighbouring triangles (in the walk's breadth-first order every leaf missed the cache).
     std::vector<u32> first_block(b2.size(), kEmptySlot);
     // Without shape primitives (the common case) a leaf's triangle count is its count: the walk then
-    // reads no prim_index entries.
-    const bool shapes = num_tris < prim_index.size() ||
-                        cpu::parallel_reduce(prim_index.size(), false, [&](uint64_t b, uint64_t e) {
-                            bool any = false;
-                            for (uint64_t i = b; i < e; ++i) any |= prim_index[i] >= num_tris;
-                            return any;
-                        }, [](bool a, bool b) { return a || b; });
+    // reads no prim_index entries (one sequential pass here instead).
+    bool shapes = false;
+    for (const u32 id : prim_index) shapes |= id >= num_tris;
     u32 nblocks = 0;
     for (size_t w = 0; w < queue.size(); ++w) {
         u32 kids[kBvhWidth];
@@ -68,10 +64,14 @@ inline BvhWide collapse_to_wide(const std::vector<BvhNode>& b2, const std::vecto
         res.nodes.push_back(n);
     }
     res.blocks.resize(nblocks);
-    cpu::parallel_for(b2.size(), [&](uint64_t i) {
+    auto pack = [&](uint64_t i) {
         if (first_block[i] != kEmptySlot)
             collapse::pack_leaf(b2[i], prim_index.data(), num_tris, positions, indices, res.blocks.data() + first_block[i]);
-    }, 1024);
+    };
+    // Small trees on this thread: a parallel region's end waits for every thread, and on a shared
+    // machine a sleeping one can take a time slice to arrive (longer than packing 64k triangles).
+    if (prim_index.size() < 65536) { for (size_t i = 0; i < b2.size(); ++i) pack(i); }
+    else cpu::parallel_for(b2.size(), pack, 1024);
     res.nodes.shrink_to_fit(); res.src.shrink_to_fit();
     return res;
 }
