@@ -391,8 +391,9 @@ struct BinnedBuild {
         out.nodes.push_back(BvhNode{});
         out.sah = 0.0;
         out.depth = 0;
-        Task stack[128];  // depth-first: at most one pending sibling per level (depth <= cfg.max_depth < 128)
-        int sp = 0;
+        // depth-first: at most one pending sibling per level, so at most cfg.max_depth of them
+        std::vector<Task> stack;
+        stack.reserve((size_t)std::max(cfg.max_depth, 1) + 1);
         Task t = root;
         t.node = 0;
         for (;;) {
@@ -409,8 +410,9 @@ struct BinnedBuild {
                 node.first = t.begin;
                 node.count = t.end - t.begin;
                 out.sah += node_sah(t, true);
-                if (sp == 0) break;
-                t = stack[--sp];
+                if (stack.empty()) break;
+                t = stack.back();
+                stack.pop_back();
                 continue;
             }
             out.sah += node_sah(t, false);
@@ -435,7 +437,7 @@ struct BinnedBuild {
             } else {
                 left.end = right.begin = t.begin + (t.end - t.begin) / 2;
             }
-            stack[sp++] = right;
+            stack.push_back(right);
             t = left;
         }
     }
