@@ -5,6 +5,7 @@
 #pragma once
 #include <vector>
 #include "collapse_device.h"
+#include "../parallel/parallel_cpu.h"
 
 namespace hg {
 
@@ -31,7 +32,16 @@ inline BvhWide collapse_to_wide(const std::vector<BvhNode>& b2, const std::vecto
     queue.reserve(b2.size() / 2 + 1);
     res.nodes.reserve(b2.size() / 2 + 1);
     res.src.reserve((b2.size() / 2 + 1) * kBvhWidth);
-    res.blocks.reserve(prim_index.size() / kTriBlockWidth + b2.size() / 2 + 1);
+    // The walk numbers nodes and blocks; the leaves' blocks (their vertices gathered from all over the
+    // mesh: most of the collapse's time) are packed afterwards, in parallel, in binary node order: the
+    // builders number nodes mostly in the order of their primitives, so neighbouring leaves read
+    // neighbouring triangles (in the walk's breadth-first order every leaf missed the cache).
+    std::vector<u32> first_block(b2.size(), kEmptySlot);
+    // Without shape primitives (the common case) a leaf's triangle count is its count: the walk then
+    // reads no prim_index entries (one sequential pass here instead).
+    bool shapes = false;
+    for (const u32 id : prim_index) shapes |= id >= num_tris;
+    u32 nblocks = 0;
     for (size_t w = 0; w < queue.size(); ++w) {
         u32 kids[kBvhWidth];
         const int nk = collapse::open_kids(b2.data(), queue[w], kids);
@@ -45,16 +55,24 @@ inline BvhWide collapse_to_wide(const std::vector<BvhNode>& b2, const std::vecto
                 queue.push_back(kids[i]);
                 continue;
             }
-            u32 t, s;
-            collapse::leaf_split(c, prim_index.data(), num_tris, &t, &s);
-            const size_t first = res.blocks.size();
-            collapse::set_lane(n, i, &c, (u32)first, leaf_count(t, s));
-            res.blocks.resize(first + blocks_for(t) + blocks_for(s));
-            collapse::pack_leaf(c, prim_index.data(), num_tris, positions, indices, res.blocks.data() + first);
+            u32 t = c.count, s = 0;
+            if (shapes) collapse::leaf_split(c, prim_index.data(), num_tris, &t, &s);
+            collapse::set_lane(n, i, &c, nblocks, leaf_count(t, s));
+            first_block[kids[i]] = nblocks;
+            nblocks += blocks_for(t) + blocks_for(s);
         }
         res.nodes.push_back(n);
     }
-    res.nodes.shrink_to_fit(); res.src.shrink_to_fit(); res.blocks.shrink_to_fit();
+    res.blocks.resize(nblocks);
+    auto pack = [&](uint64_t i) {
+        if (first_block[i] != kEmptySlot)
+            collapse::pack_leaf(b2[i], prim_index.data(), num_tris, positions, indices, res.blocks.data() + first_block[i]);
+    };
+    // Small trees on this thread: a parallel region's end waits for every thread, and on a shared
+    // machine a sleeping one can take a time slice to arrive (longer than packing 64k triangles).
+    if (prim_index.size() < 65536) { for (size_t i = 0; i < b2.size(); ++i) pack(i); }
+    else cpu::parallel_for(b2.size(), pack, 1024);
+    res.nodes.shrink_to_fit(); res.src.shrink_to_fit();
     return res;
 }
 
