@@ -624,22 +624,28 @@ def test_metallic_roughness_texture_per_texel(tmp_path):
         m = hg.load_file(p).find("q").material
     assert [c.type for c in m.components] == ["lambert", "rough_conductor", "rough_conductor"]
     np.testing.assert_allclose(m.components[2].weight, [1.0] * 3)
-    np.testing.assert_allclose(m.components[2].weight_texture.texels[..., 0], [[0.8, 0.8], [0, 0]], rtol=1e-6)
-    np.testing.assert_allclose(m.components[0].weight_texture.texels[..., 0], [[0.2, 0.2], [1, 1]], rtol=1e-6)
+    # metallic as weight factors on the B channel: m(x) = 0.8 B, 1 - m(x) (no texture of their own)
+    lam, spec, met = m.components
+    assert all(c.weight_texture is None for c in m.components)
+    assert (met.weight_factor.channel, met.weight_factor.scale, met.weight_factor.offset) == ("b", 0.8, 0.0)
+    for c in (lam, spec):
+        assert (c.weight_factor.channel, c.weight_factor.scale, c.weight_factor.offset) == ("b", -0.8, 1.0)
+    assert met.weight_factor.range[:2] == ((0.0,), (pytest.approx(0.8),))
     a = m.components[2].params["alpha_x"]
     assert isinstance(a, hg.TexturedParam) and (a.channel, a.scale, a.square) == ("g", 0.6, True)
     assert m.components[2].params["alpha_y"] == a
     # G = 0 texels are raised to alpha 1e-3, as the constant roughness is
     assert a.range[0][0] == pytest.approx(1e-3) and a.range[1][0] == pytest.approx(0.36)
-    # with a base colour texture, metallic per texel would be a product of two textures: averaged, warned
+    # with a base colour texture too, the weights are products of two lookups: the base colour as weight
+    # texture, the metallic as weight factor (no warning: tests/test_gltf_channels.py renders it)
     p2 = _textured(tmp_path, {"pbrMetallicRoughness": {"metallicFactor": 0.8, "roughnessFactor": 0.6,
                                                        "baseColorTexture": {"index": 0},
                                                        "metallicRoughnessTexture": {"index": 0}}}, px)
-    with pytest.warns(SceneWarning, match=r"metallicRoughnessTexture: per-texel metallic together with a "
-                                          r"baseColorTexture is not supported yet: the metallic channel is averaged "
-                                          r"into 0\.4 \(roughness is per texel\)"):
-        m2 = hg.load_file(p2).find("q").material
-    assert isinstance(m2.components[2].params["alpha_x"], hg.TexturedParam)
+    m2 = load(p2).find("q").material
+    lam, spec, met = m2.components
+    assert lam.weight_texture is met.weight_texture is not None and spec.weight_texture is None
+    assert met.weight_factor.scale == 0.8 and lam.weight_factor.offset == 1.0
+    assert isinstance(met.params["alpha_x"], hg.TexturedParam)
 
 
 def test_constant_metallic_roughness_texture_renders_as_its_factors(tmp_path, device):
@@ -770,9 +776,9 @@ def test_bad_documents(tmp_path, name, mutate, pattern):
 
 def test_extensions_come_from_the_registry(tmp_path, monkeypatch):
     from hybridgi.loaders import gltf_extensions as ge
-    assert ge.supported() == ["KHR_lights_punctual", "KHR_materials_emissive_strength", "KHR_materials_ior",
-                              "KHR_materials_transmission", "KHR_materials_volume", "KHR_mesh_quantization",
-                              "KHR_texture_transform"]
+    assert ge.supported() == ["KHR_lights_punctual", "KHR_materials_clearcoat", "KHR_materials_emissive_strength",
+                              "KHR_materials_ior", "KHR_materials_specular", "KHR_materials_transmission",
+                              "KHR_materials_volume", "KHR_mesh_quantization", "KHR_texture_transform"]
     g = _base()
     g.doc.update(extensionsRequired=["EXT_test_marker"], extensionsUsed=["EXT_test_marker"])
     p = g.write(tmp_path)
@@ -837,11 +843,13 @@ def test_glb_without_bin_chunk(tmp_path):
 # --------------------------------------------------------------------------- third-party asset (not in the repo)
 @pytest.mark.skipif(not HELMET.is_file(), reason="../shared/scenes/gltf-damaged-helmet is not on this machine")
 def test_damaged_helmet(device):
-    with pytest.warns(SceneWarning) as rec:
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
         sc = hg.load_file(HELMET, width=32, height=32)
     msgs = [str(w.message) for w in rec]
-    assert sum("averaged" in m for m in msgs) == 1, msgs  # metallic/roughness; base colour and emission are textured
+    assert not any("averaged" in m for m in msgs), msgs  # base colour, metallic, roughness, emission: per texel
     m = [n for n in sc.nodes() if isinstance(n.kernel, hg.MeshKernel)][0].material
+    assert m.components[2].weight_factor is not None and m.components[2].weight_texture is not None
     e = [n for n in sc.nodes() if isinstance(n.kernel, hg.MeshKernel)][0].emitter
     assert e is not None and e.texture is not None  # emissiveTexture x emissiveFactor
     assert m.normal_map is not None and m.components[0].weight_texture is not None

@@ -110,6 +110,8 @@ nb::dict record_layouts() {
     consts["COMPONENT_SIDE_DATA"] = (u32)kComponentSideData;
     consts["COMPONENT_TEXTURED_PARAMS"] = (u32)kComponentTexturedParams;
     consts["COMPONENT_RESOLVED"] = (u32)kComponentResolved;
+    consts["COMPONENT_WEIGHT_FACTOR"] = (u32)kComponentWeightFactor;
+    consts["BINDING_WEIGHT"] = kBindingWeight;
     consts["MAX_TEXTURED_COMPONENTS"] = kMaxTexturedComponents;
     consts["BINDINGS_PER_RECORD"] = kBindingsPerRecord;
     consts["ROUGH_PLASTIC_DATA_RECORDS"] = kRoughPlasticDataRecords;

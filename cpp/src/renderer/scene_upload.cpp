@@ -82,14 +82,16 @@ nb::dict Renderer::set_scene(nb::dict arrays, const std::string& light_selection
         require(comps[c].type != kRoughPlastic || (comps[c].flags & kComponentSideData) ||
                     (comps[c].data >= 1 && c + comps[c].data + kRoughPlasticDataRecords <= C),
                 "component " + std::to_string(c) + ": rough_plastic side data out of range");
-        if ((comps[c].flags & kComponentTexturedParams) && !(comps[c].flags & kComponentSideData)) {
+        if ((comps[c].flags & (kComponentTexturedParams | kComponentWeightFactor)) && !(comps[c].flags & kComponentSideData)) {
             const u32 off = binding_offset(comps[c]), n = binding_count(comps[c]);
             const size_t recs = (n + kBindingsPerRecord - 1) / kBindingsPerRecord;
             require(n >= 1 && n <= 8 && off >= 1 && c + off + recs <= C,
                     "component " + std::to_string(c) + ": textured-parameter records out of range");
             for (u32 j = 0; j < n; ++j) {
                 const float* e = comps[c + off + j / kBindingsPerRecord].p + 4 * (j % kBindingsPerRecord);
-                require(e[0] >= 0.f && e[0] < 128.f && e[0] == (float)(u32)e[0] && ((u32)e[0] >> 3 & 7u) <= kBindingChannelLuminance &&
+                // a weight binding (bit 128) writes no slot: its slot bits are 0
+                require(e[0] >= 0.f && e[0] < 256.f && e[0] == (float)(u32)e[0] && ((u32)e[0] >> 3 & 7u) <= kBindingChannelLuminance &&
+                            (!((u32)e[0] & kBindingWeight) || ((u32)e[0] & 7u) == 0) &&
                             e[1] >= 0.f && e[1] < (float)X && e[1] == (float)(u32)e[1],
                         "component " + std::to_string(c) + ": textured parameter " + std::to_string(j) +
                             ": bad slot, channel or texture index");

@@ -44,7 +44,11 @@ Mapping (docs/scene-format.md, section "glTF 2.0", is the reference):
   metal), alpha = roughness^2 (>= 1e-3); c = baseColorFactor times the sRGB
   base-colour texture, which modulates the Lambert and metal weights per texel
   (with the sampler's wrap and magFilter). The metallicRoughness texture is
-  averaged (a warning); normalTexture -> normal_map (frames agree, no channel
+  per texel: roughness as a textured alpha, metallic as weight factors
+  (1 - m(x), m(x)) next to the base-colour weight texture. KHR_materials_ior
+  and _specular set F0, KHR_materials_clearcoat adds a coat lobe (gltf_materials.py
+  has the table); occlusionTexture is ignored (a path tracer computes occlusion);
+  KHR_texture_transform -> Texture.uv_transform. normalTexture -> normal_map (frames agree, no channel
   flip); alphaMode MASK/BLEND -> an alpha texture (MASK thresholded at
   alphaCutoff; BLEND is stochastic cut-out opacity). doubleSided -> two_sided.
   emissiveFactor * emissiveStrength > 0 -> AreaEmitter (one-sided unless
@@ -118,6 +122,7 @@ class _Importer(Buffers, Materials):
         self.kernels, self.mirrored, self.materials, self.images, self.light_kernels = {}, {}, {}, {}, {}
         self.decoded, self.texture_objects = {}, {}
         self.material_ext, self.media_of = {}, {}  # gltf_materials.py: one material's extension values; media
+        self.material_name, self.texture_ext = "", {}  # the material being read; one textureInfo's extension values
         self.quantized = False  # KHR_mesh_quantization
         self.names: set[str] = {"root"}
         self.camera_nodes: list = []  # (glTF node index, unique name, world matrix), depth-first

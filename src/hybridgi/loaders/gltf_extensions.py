@@ -63,8 +63,19 @@ def emissive_strength(imp, ext, path, emission):
 
 @extension("KHR_texture_transform", "textureInfo")
 def texture_transform(imp, ext, path):
-    # Accepted, not applied yet: the textures are looked up with the untransformed TEXCOORD_0.
-    imp.warn(path, "texture transforms are not applied yet")
+    """uv' = T R S (u, v, 1) with the spec's matrices (offset, rotation in radians counter-clockwise in
+    the image, scale), as the texture's uv_transform: glTF's uv (0, 0) is the image's top-left corner, as
+    hybridgi's. `texCoord` here overrides the textureInfo's."""
+    ox, oy = imp.field(ext, "offset", path, "numbers", np.zeros(2), n=2)
+    r = imp.field(ext, "rotation", path, "number", 0.0)
+    sx, sy = imp.field(ext, "scale", path, "numbers", np.ones(2), n=2)
+    c, s = math.cos(r), math.sin(r)
+    m = np.array([[1, 0, ox], [0, 1, oy], [0, 0, 1]]) @ np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]]) @ \
+        np.diag([sx, sy, 1.0])
+    if not np.allclose(m, np.eye(3), rtol=0, atol=0):
+        imp.texture_ext["uv_transform"] = m
+    if "texCoord" in ext:
+        imp.texture_ext["texCoord"] = imp.field(ext, "texCoord", path, "int", lo=0)
 
 
 @extension("KHR_lights_punctual", "node")
@@ -136,7 +147,58 @@ def volume(imp, ext, path, emission):
 
 @extension("KHR_materials_ior", "material")
 def ior(imp, ext, path, emission):
-    """The dielectric's index of refraction (default 1.5) for transmissive materials; the opaque model's
-    specular layer keeps F0 = 0.04 (IOR 1.5)."""
-    imp.material_ext["ior"] = imp.field(ext, "ior", path, "number", 1.5, lo=1)
+    """The dielectric's index of refraction (default 1.5): the transmissive dielectric's eta, and the opaque
+    model's F0 = ((ior - 1) / (ior + 1))^2 (gltf_materials.py, dielectric_f0). The spec allows ior = 0
+    (infinite: F0 = 1, for converted specular-glossiness materials) on opaque materials only."""
+    v = imp.field(ext, "ior", path, "number", 1.5, lo=0)
+    if 0 < v < 1:
+        imp.fail(f"{path}.ior", f"expected an index of refraction >= 1 (or 0, glTF's infinite IOR), got {v:.6g}")
+    imp.material_ext["ior"] = v
     return emission
+
+
+@extension("KHR_materials_specular", "material")
+def specular(imp, ext, path, emission):
+    """specularFactor s and specularColorFactor sc of the opaque model's dielectric F0 = s min(F0_ior sc, 1)
+    (gltf_materials.py). Their textures (specularTexture's A, specularColorTexture's RGB) would make the
+    diffuse and specular weights products of three lookups: each is averaged into its factor (warned)."""
+    s = imp.field(ext, "specularFactor", path, "number", 1.0, lo=0, hi=1)
+    sc = imp.field(ext, "specularColorFactor", path, "numbers", np.ones(3), n=3, lo=0)
+    for key, srgb, ch in (("specularTexture", False, 3), ("specularColorTexture", True, slice(0, 3))):
+        if key in ext:
+            t = imp.texture(ext, key, path, srgb=srgb)
+            if t is None:
+                continue
+            mean = t[0][..., ch].reshape(-1, 1 if key == "specularTexture" else 3).astype(np.float64).mean(axis=0)
+            if key == "specularTexture":
+                s = s * float(mean[0])
+            else:
+                sc = sc * mean
+            imp.warn(f"{path}.{key}", f"material '{imp.material_name}': per-texel specular is not supported: "
+                     f"{key} is averaged into the factor ({_fmt(mean)})")
+    imp.material_ext["specular"] = {"factor": s, "color": sc}
+    return emission
+
+
+@extension("KHR_materials_clearcoat", "material")
+def clearcoat(imp, ext, path, emission):
+    """clearcoatFactor (x clearcoatTexture's R) and clearcoatRoughnessFactor (x clearcoatRoughnessTexture's
+    G): a white GGX lobe of weight 0.04 cc over the base attenuated by 1 - 0.04 cc (gltf_materials.py,
+    clearcoat_base). clearcoatNormalTexture is not applied: the coat uses the base's shading normal."""
+    cc = {"factor": imp.field(ext, "clearcoatFactor", path, "number", 0.0, lo=0, hi=1),
+          "roughness": imp.field(ext, "clearcoatRoughnessFactor", path, "number", 0.0, lo=0, hi=1),
+          "texture": None, "roughness_texture": None, "path": path}
+    if "clearcoatTexture" in ext:
+        cc["texture"] = imp.texture(ext, "clearcoatTexture", path, srgb=False)
+    if "clearcoatRoughnessTexture" in ext:
+        cc["roughness_texture"] = imp.texture(ext, "clearcoatRoughnessTexture", path, srgb=False)
+    if "clearcoatNormalTexture" in ext:
+        imp.field(ext, "clearcoatNormalTexture", path, "object")
+        imp.warn(f"{path}.clearcoatNormalTexture", f"material '{imp.material_name}': a clearcoat normal map is "
+                 "not supported: ignored (the coat uses the base's normal and normal map)")
+    imp.material_ext["clearcoat"] = cc
+    return emission
+
+
+def _fmt(v) -> str:
+    return ", ".join(f"{x:.4g}" for x in np.atleast_1d(v))

@@ -8,26 +8,36 @@ import math
 import numpy as np
 
 from ..scene.graph import Component, Material, Texture, TexturedParam
+from ..scene.material import MAX_TEXTURED_COMPONENTS, is_textured
 from .gltf_container import _read_bytes, _short
 
 
 class Materials:
     # glTF's metallic-roughness model as a weighted sum of components (paper eq. 11; the table in
     # docs/scene-format.md, "glTF 2.0", is the reference). With base colour c(x) = factor * texture,
-    # metallic m and roughness r (alpha = r^2, glTF's own definition):
-    #   lambert          weight (1 - m) * 0.96 * c(x)
-    #   rough_conductor  weight (1 - m) * 0.04         eta 1e-4, k 1e4 (F ~ 1): the dielectric specular, F0 of IOR 1.5
-    #   rough_conductor  weight m * c(x)               eta 1e-4, k 1e4 (F ~ 1): the metal, reflectance c(x)
-    # The weights sum to (1 - m) + m c <= 1 per channel, so eq. 12 holds without normalize. A component
-    # whose scalar factor (1 - m or m) is 0 is left out.
+    # metallic m(x) and roughness r(x) (alpha = r^2, glTF's own definition), the dielectric's F0 =
+    # s min(F0_ior sc, 1) (F0_ior = ((ior - 1) / (ior + 1))^2 = 0.04 at IOR 1.5; specular s and specular
+    # colour sc from KHR_materials_specular, default 1) and the clearcoat's K = 1 - 0.04 cc:
+    #   lambert          weight K (1 - m) (1 - max F0) c(x)
+    #   rough_conductor  weight K (1 - m) F0         eta 1e-4, k 1e4 (F ~ 1): the dielectric specular
+    #   rough_conductor  weight K m c(x)             eta 1e-4, k 1e4 (F ~ 1): the metal, reflectance c(x)
+    #   rough_conductor  weight 0.04 cc(x)           the clearcoat (KHR_materials_clearcoat), its own alpha
+    # The Fresnel terms are taken at normal incidence (the white conductors reflect their weight at every
+    # angle), as glTF's F0 without its Schlick rise to F90; the weights sum to <= 1 per channel (eq. 12).
+    # A texel-varying c and m make weights that are products of two lookups: c is the weight texture, m the
+    # weight factor (Component.weight_factor, offset + scale * B), each filtered on its own as glTF asks.
+    # A component whose scalar factor (1 - m or m) is 0 everywhere is left out.
     F0_DIELECTRIC = 0.04  # ((1.5 - 1) / (1.5 + 1))^2
+    COAT_F0 = 0.04  # KHR_materials_clearcoat: the coat's IOR is fixed at 1.5
     WHITE_CONDUCTOR = {"eta": 1e-4, "k": 1e4}  # Fresnel ~ 1 at every angle: the weight is the reflectance
 
     def material(self, mi, pp):
         """(Material, emitted radiance or None, two_sided) of a primitive's `material`."""
         if mi is None:
             if None not in self.materials:  # the glTF default material: white, metallic 1, roughness 1
-                self.materials[None] = (self.metal_rough("gltf-default", np.ones(3), None, 1.0, 1.0), None, False, None)
+                self.material_ext = {}
+                self.materials[None] = (self.metal_rough("gltf-default", np.ones(3), None, 1.0, 1.0), None, False,
+                                        None)
             return self.materials[None]
         mi = self.index({"material": mi}, "material", pp, "materials")
         if mi in self.materials:
@@ -39,7 +49,7 @@ class Materials:
         base = self.field(pbr, "baseColorFactor", bp, "numbers", np.ones(4), n=4, lo=0, hi=1)
         metal = self.field(pbr, "metallicFactor", bp, "number", 1.0, lo=0, hi=1)
         rough = self.field(pbr, "roughnessFactor", bp, "number", 1.0, lo=0, hi=1)
-        tex = None  # (linear RGBA texels, filter, wrap) of the base-colour texture
+        tex = None  # (linear RGBA texels, filter, wrap, uv transform) of the base-colour texture
         if "baseColorTexture" in pbr:
             tex = self.texture(pbr, "baseColorTexture", bp)
         mr = None  # the metallic-roughness texture: linear data (not sRGB), G = roughness, B = metallic
@@ -47,7 +57,8 @@ class Materials:
             mr = self.texture(pbr, "metallicRoughnessTexture", bp, srgb=False)
         two_sided = self.field(m, "doubleSided", p, "bool", False)
         emission = self.field(m, "emissiveFactor", p, "numbers", np.zeros(3), n=3, lo=0, hi=1)
-        self.material_ext = {}  # what this material's extensions found (transmission, volume, ior)
+        self.material_ext = {}  # what this material's extensions found (transmission, volume, ior, specular, ...)
+        self.material_name = name
         for fn, ext, ep in self.extensions_at("material", m, p):
             emission = fn(self, ext, ep, emission)
         btex = None if tex is None else self.texture_object(tex, f"{name}/baseColor")
@@ -57,6 +68,14 @@ class Materials:
         if trans > 0 and mr is not None:
             self.warn(f"{bp}.metallicRoughnessTexture", "a metallicRoughnessTexture on a transmissive material "
                       "(KHR_materials_transmission) is not supported yet: the metallic and roughness factors are used")
+        if trans > 0 and self.material_ext.get("ior") == 0:
+            self.fail(f"{p}.extensions.KHR_materials_ior.ior", "an IOR of 0 (infinite) on a transmissive material "
+                      "(KHR_materials_transmission): expected an IOR >= 1")
+        if trans > 0:
+            for e in ("specular", "clearcoat"):
+                if e in self.material_ext:
+                    self.warn(f"{p}.extensions.KHR_materials_{e}", f"material '{name}': KHR_materials_{e} on a "
+                              "transmissive material (KHR_materials_transmission) is not supported yet: ignored")
         if trans == 0 and "volume" in self.material_ext:
             self.warn(f"{p}.extensions.KHR_materials_volume", "a volume without KHR_materials_transmission (or "
                       "with a transmissionFactor of 0) lies behind an opaque surface: ignored")
@@ -66,14 +85,12 @@ class Materials:
             medium = self.volume_medium(name)
             if medium is not None:
                 self.media_of[id(mat)] = medium
-        elif mr is not None:
-            mat = self.metal_rough_textured(name, base[:3], btex, metal, rough, mr, f"{bp}.metallicRoughnessTexture",
-                                            two_sided=two_sided, alpha=alpha, normal_map=nmap)
         else:
-            mat = self.metal_rough(name, base[:3], btex, metal, rough, two_sided=two_sided, alpha=alpha,
-                                   normal_map=nmap)
+            mat = self.metal_rough(name, base[:3], btex, metal, rough, mr=mr, where=f"{bp}.metallicRoughnessTexture",
+                                   two_sided=two_sided, alpha=alpha, normal_map=nmap)
         if "occlusionTexture" in m:
-            self.field(m, "occlusionTexture", p, "object")  # ignored: a path tracer computes occlusion
+            # ignored, as the glTF spec allows: a path tracer computes the occlusion it approximates
+            self.field(m, "occlusionTexture", p, "object")
         etex = None  # emissiveTexture (sRGB) x emissiveFactor (x emissiveStrength): a textured area emitter
         if "emissiveTexture" in m and emission.max() > 0:
             et = self.texture(m, "emissiveTexture", p)
@@ -82,18 +99,125 @@ class Materials:
         self.materials[mi] = (mat, tuple(emission) if emission.max() > 0 else None, two_sided, etex)
         return self.materials[mi]
 
-    def metal_rough(self, name, c, texture, metal, rough, **kw) -> Material:
+    def dielectric_f0(self):
+        """(F0 RGB, max F0) of the opaque model's dielectric specular: KHR_materials_specular's
+        s * min(F0_ior * sc, 1) with F0_ior from KHR_materials_ior (0.04 at the default IOR 1.5; IOR 0 is
+        the spec's infinite IOR, F0 = 1), and the max of it that attenuates the diffuse (glTF's fresnel_mix)."""
+        eta = self.material_ext.get("ior", 1.5)
+        f0 = 1.0 if eta == 0 else ((eta - 1) / (eta + 1)) ** 2
+        sp = self.material_ext.get("specular", {"factor": 1.0, "color": np.ones(3)})
+        F0 = sp["factor"] * np.minimum(f0 * np.asarray(sp["color"], np.float64), 1.0)
+        return F0, float(F0.max())
+
+    def roughness_alpha(self, name, rough, mr, channel="g"):
+        """GGX alpha of glTF roughness r = factor * texture channel: a constant max(r^2, ALPHA_MIN), or a
+        TexturedParam alpha = (factor * G(x))^2 (filtered r, then squared: exact) whose texels below
+        sqrt(ALPHA_MIN) / factor are raised to it (as the constant is clamped, per texel before filtering).
+        Returns (alpha, the Texture used, or None)."""
+        if mr is None or rough == 0:
+            return max(rough * rough, self.ALPHA_MIN), None
+        texels, filt, wrap, uvt = mr
+        ci = "rgba".index(channel)
+        g = texels[..., ci].astype(np.float64)
+        rt = texels
+        if np.min(rough * g) ** 2 < self.ALPHA_MIN:
+            rt = texels.copy()
+            rt[..., ci] = np.maximum(g, np.sqrt(self.ALPHA_MIN) / rough).astype(np.float32)
+        rtex = self.texture_object(mr, f"{name}/metallicRoughness") if rt is texels else \
+            Texture(rt, filter=filt, wrap=wrap, name=f"{name}/roughness", uv_transform=uvt)
+        return TexturedParam(rtex, channel, scale=rough, square=True), rtex
+
+    def metal_rough(self, name, c, btex, metal, rough, mr=None, where=None, **kw) -> Material:
+        """The opaque model of the table above. mr: the metallicRoughnessTexture or None: roughness per texel
+        (a textured alpha), metallic per texel (weight factors 1 - m(x) and m(x) on the B channel)."""
         c = np.clip(np.asarray(c, np.float64), 0.0, 1.0)
-        alpha = max(rough * rough, 1e-3)
+        alpha, rtex = self.roughness_alpha(name, rough, mr)
         ggx = dict(self.WHITE_CONDUCTOR, alpha_x=alpha)
+        F0, F0max = self.dielectric_f0()
+        mfac = None  # per-texel metallic: (texture, B channel values)
+        if mr is not None and metal > 0:
+            b = metal * mr[0][..., 2].astype(np.float64)
+            if not np.all(b == b.flat[0]):
+                mfac = rtex if rtex is not None else self.texture_object(mr, f"{name}/metallicRoughness")
+            else:
+                metal = float(b.flat[0])
+        elif mr is not None:
+            metal = 0.0
+        K, kfac = self.clearcoat_base(name, mfac is not None)
+        lam_w = K * (1 - F0max) * c
+        spec_w = K * F0
+        met_w = K * c
         comps = []
-        if metal < 1:
-            comps.append(Component("lambert", tuple((1 - metal) * (1 - self.F0_DIELECTRIC) * c),
-                                   weight_texture=texture))
-            comps.append(Component("rough_conductor", (1 - metal) * self.F0_DIELECTRIC, dict(ggx)))
-        if metal > 0:
-            comps.append(Component("rough_conductor", tuple(metal * c), dict(ggx), weight_texture=texture))
+        if mfac is None:
+            if metal < 1:
+                comps.append(Component("lambert", tuple((1 - metal) * lam_w), weight_texture=btex, weight_factor=kfac))
+                if np.any(F0 > 0):
+                    comps.append(Component("rough_conductor", tuple((1 - metal) * spec_w), dict(ggx),
+                                           weight_factor=kfac))
+            if metal > 0:
+                comps.append(Component("rough_conductor", tuple(metal * met_w), dict(ggx), weight_texture=btex,
+                                       weight_factor=kfac))
+        else:
+            one_minus = TexturedParam(mfac, "b", scale=-metal, offset=1.0)
+            comps.append(Component("lambert", tuple(lam_w), weight_texture=btex, weight_factor=one_minus))
+            if np.any(F0 > 0):
+                comps.append(Component("rough_conductor", tuple(spec_w), dict(ggx), weight_factor=one_minus))
+            comps.append(Component("rough_conductor", tuple(met_w), dict(ggx), weight_texture=btex,
+                                   weight_factor=TexturedParam(mfac, "b", scale=metal)))
+        comps += self.coat_components(name, sum(1 for x in comps if any(is_textured(v) for v in x.params.values())))
         return Material(name, type="bsdf", components=comps, **kw)
+
+    def clearcoat_base(self, name, metal_textured):
+        """KHR_materials_clearcoat, the base beneath the coat: (K, K's weight factor or None). The coat is
+        a white GGX lobe of weight 0.04 cc(x) (coat_components: F0 of its fixed IOR 1.5, cc = factor * R of
+        clearcoatTexture); the base is attenuated by K = 1 - 0.04 cc(x), the coat's Fresnel at normal
+        incidence (glTF's coated = mix(base, coat, cc F(theta)) with F taken at theta = 0, so the weights
+        keep summing to <= 1). A texel-varying cc attenuates the base per texel through the weight factor,
+        unless the metallic is per texel too (a third texture): then K uses cc's maximum (warned)."""
+        cc = self.material_ext.get("clearcoat")
+        if cc is None or cc["factor"] == 0:
+            return 1.0, None
+        f0, t = self.COAT_F0, cc["texture"]
+        if t is None:
+            return 1.0 - f0 * cc["factor"], None
+        r = cc["factor"] * t[0][..., 0].astype(np.float64)
+        if np.all(r == r.flat[0]):
+            return 1.0 - f0 * float(r.flat[0]), None
+        if metal_textured:
+            self.warn(cc["path"] + ".clearcoatTexture", f"material '{name}': a clearcoat texture together with a "
+                      "per-texel metallic: the base under the coat is attenuated by the coat's largest Fresnel, "
+                      f"1 - 0.04 x {float(r.max()):.4g} (not per texel)")
+            return 1.0 - f0 * float(r.max()), None
+        ctex = self.texture_object(t, f"{name}/clearcoat")
+        return 1.0, TexturedParam(ctex, "r", scale=-f0 * cc["factor"], offset=1.0)
+
+    def coat_components(self, name, base_textured):
+        """The clearcoat lobe (see clearcoat_base): alpha = (clearcoatRoughnessFactor * G)^2, per texel
+        unless the base already has the most components with textured parameters a material can have
+        (then averaged, warned)."""
+        cc = self.material_ext.get("clearcoat")
+        if cc is None or cc["factor"] == 0:
+            return []
+        f0, rough, rt = self.COAT_F0, cc["roughness"], cc["roughness_texture"]
+        if rt is not None and rough > 0 and base_textured >= MAX_TEXTURED_COMPONENTS:
+            g = rough * rt[0][..., 1].astype(np.float64)
+            if not np.all(g == g.flat[0]):
+                self.warn(cc["path"] + ".clearcoatRoughnessTexture", f"material '{name}': the base already has "
+                          f"{base_textured} components with a per-texel roughness (the most a material can have): "
+                          f"the clearcoat roughness is averaged into {float(g.mean()):.4g}")
+            rough, rt = float(g.mean()), None
+        alpha, _ = self.roughness_alpha(f"{name}/clearcoat", rough, rt)
+        kw, w, t = {}, f0 * cc["factor"], cc["texture"]
+        if t is not None:
+            r = cc["factor"] * t[0][..., 0].astype(np.float64)
+            if np.all(r == r.flat[0]):
+                w = f0 * float(r.flat[0])
+            else:
+                w, kw["weight_factor"] = f0, TexturedParam(self.texture_object(t, f"{name}/clearcoat"), "r",
+                                                           scale=cc["factor"])
+        if w == 0:
+            return []
+        return [Component("rough_conductor", w, dict(self.WHITE_CONDUCTOR, alpha_x=alpha), **kw)]
 
     ALPHA_MIN = 1e-3  # the smallest GGX alpha used for glTF roughness (alpha = r^2)
 
@@ -146,51 +270,6 @@ class Materials:
         """The medium inside a primitive with this material (KHR_materials_volume), or None."""
         return self.media_of.get(id(mat)) if mat is not None else None
 
-    def metal_rough_textured(self, name, c, btex, metal, rough, mr, where, **kw) -> Material:
-        """metal_rough with the metallicRoughnessTexture per texel: roughness r(x) = factor * G(x) as a
-        textured alpha = r(x)^2 (filtered r, then squared: exact), metallic m(x) = factor * B(x) as weight
-        textures 1 - m(x) and m(x) (linear in B, so filtering them is exact). With a base colour texture
-        too, the weights would be products of two filtered textures, which a weight texture cannot be:
-        there metallic is averaged (warned)."""
-        texels, filt, wrap = mr
-        g, b = texels[..., 1].astype(np.float64), texels[..., 2].astype(np.float64)
-        rt = texels
-        if np.min(rough * g) ** 2 < self.ALPHA_MIN:  # clamp as metal_rough does (per texel, before filtering)
-            rt = texels.copy()
-            rt[..., 1] = np.maximum(g, np.sqrt(self.ALPHA_MIN) / max(rough, 1e-12)).astype(np.float32)
-        rtex = self.texture_object((rt, filt, wrap), f"{name}/metallicRoughness") if rt is texels else \
-            Texture(rt, filter=filt, wrap=wrap, name=f"{name}/roughness")
-        alpha = TexturedParam(rtex, "g", scale=rough, square=True) if rough > 0 else self.ALPHA_MIN
-        ggx = dict(self.WHITE_CONDUCTOR, alpha_x=alpha)
-        c = np.clip(np.asarray(c, np.float64), 0.0, 1.0)
-        m = metal * b
-        if np.all(m == m.flat[0]) or btex is not None:
-            if not np.all(m == m.flat[0]):
-                self.warn(where, "per-texel metallic together with a baseColorTexture is not supported yet: the "
-                          f"metallic channel is averaged into {float(m.mean()):.4g} (roughness is per texel)")
-            mc = float(m.mean())
-            comps = []
-            if mc < 1:
-                comps.append(Component("lambert", tuple((1 - mc) * (1 - self.F0_DIELECTRIC) * c),
-                                       weight_texture=btex))
-                comps.append(Component("rough_conductor", (1 - mc) * self.F0_DIELECTRIC, dict(ggx)))
-            if mc > 0:
-                comps.append(Component("rough_conductor", tuple(mc * c), dict(ggx), weight_texture=btex))
-            return Material(name, type="bsdf", components=comps, **kw)
-        ones = np.ones(texels.shape[:2] + (4,), np.float32)
-        dielectric, metallic = ones.copy(), ones.copy()
-        dielectric[..., :3] = (1.0 - m)[..., None]
-        metallic[..., :3] = m[..., None]
-        td = Texture(dielectric, filter=filt, wrap=wrap, name=f"{name}/1-metallic")
-        tm = Texture(metallic, filter=filt, wrap=wrap, name=f"{name}/metallic")
-        comps = []
-        if np.any(m < 1):
-            comps.append(Component("lambert", tuple((1 - self.F0_DIELECTRIC) * c), weight_texture=td))
-            comps.append(Component("rough_conductor", self.F0_DIELECTRIC, dict(ggx), weight_texture=td))
-        if np.any(m > 0):
-            comps.append(Component("rough_conductor", tuple(c), dict(ggx), weight_texture=tm))
-        return Material(name, type="bsdf", components=comps, **kw)
-
     def alpha_texture(self, m, p, name, factor, tex):
         """Material.alpha for alphaMode MASK (alpha thresholded at alphaCutoff into 0/1) or BLEND (alpha kept:
         hybridgi's stochastic cut-out opacity, not ordered blending), or None when opaque."""
@@ -200,18 +279,19 @@ class Materials:
         cutoff = self.field(m, "alphaCutoff", p, "number", 0.5, lo=0)
         if mode == "OPAQUE":
             return None
+        uvt = None
         if tex is None:
             a = np.full((1, 1), factor, np.float32)
             filt, wrap = "nearest", "clamp"
         else:
-            a, filt, wrap = tex[0][..., 3] * np.float32(factor), tex[1], tex[2]
+            a, filt, wrap, uvt = tex[0][..., 3] * np.float32(factor), tex[1], tex[2], tex[3]
         if mode == "MASK":
             a = (a >= cutoff).astype(np.float32)
         if np.all(a >= 1):
             return None  # opaque everywhere: no traversal filter needed
         t = np.ones(a.shape + (4,), np.float32)
         t[..., 3] = a
-        return Texture(t, filter=filt, wrap=wrap, name=f"{name}/alpha")
+        return Texture(t, filter=filt, wrap=wrap, name=f"{name}/alpha", uv_transform=uvt)
 
     def normal_map(self, m, p, name):
         nt = self.texture(m, "normalTexture", p, srgb=False)
@@ -228,22 +308,25 @@ class Materials:
         return self.texture_object(nt, f"{name}/normal")
 
     def texture_object(self, tex, name):
-        """One Texture per (decoded image, filter, wrap), shared by the materials that use it."""
-        key = (id(tex[0]), tex[1], tex[2])
+        """One Texture per (decoded image, filter, wrap, uv transform), shared by the materials that use it."""
+        key = (id(tex[0]), tex[1], tex[2], None if tex[3] is None else tex[3].tobytes())
         if key not in self.texture_objects:
-            self.texture_objects[key] = Texture(tex[0], filter=tex[1], wrap=tex[2], name=name)
+            self.texture_objects[key] = Texture(tex[0], filter=tex[1], wrap=tex[2], name=name, uv_transform=tex[3])
         return self.texture_objects[key]
 
     def texture(self, o, key, path, srgb=True):
-        """(linear RGBA texels (H, W, 4), filter, wrap) of the textureInfo o[key], or None (warned).
-        RGB is decoded from sRGB when srgb; alpha is always linear."""
+        """(linear RGBA texels (H, W, 4), filter, wrap, uv transform (3x3) or None) of the textureInfo
+        o[key], or None (warned). RGB is decoded from sRGB when srgb; alpha is always linear."""
         info = self.field(o, key, path, "object")
         tp = f"{path}.{key}"
         ti = self.index(info, "index", tp, "textures")
-        if self.field(info, "texCoord", tp, "int", 0, lo=0) != 0:
-            self.warn(f"{tp}.texCoord", "only TEXCOORD_0 is loaded: the texture is looked up with TEXCOORD_0")
+        self.texture_ext = {}  # what the textureInfo's extensions found (KHR_texture_transform: uv_transform)
         for fn, ext, ep in self.extensions_at("textureInfo", info, tp):
             fn(self, ext, ep)
+        uvt = self.texture_ext.get("uv_transform")
+        tc = self.texture_ext.get("texCoord", self.field(info, "texCoord", tp, "int", 0, lo=0))
+        if tc != 0:
+            self.warn(f"{tp}.texCoord", "only TEXCOORD_0 is loaded: the texture is looked up with TEXCOORD_0")
         tex, xp = self.top("textures")[ti], f"$.textures[{ti}]"
         si = self.index(tex, "source", xp, "images", None)
         if si is None:
@@ -263,7 +346,7 @@ class Materials:
             if srgb:
                 t[..., :3] = srgb_to_linear(t[..., :3])
             self.decoded[k] = t
-        return self.decoded[k], filt, wrap
+        return self.decoded[k], filt, wrap, uvt
 
     def sampler(self, tex, xp):
         """(filter, wrap) of a texture's glTF sampler (default: bilinear, repeat)."""

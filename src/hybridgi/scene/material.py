@@ -9,7 +9,7 @@ import numpy as np
 from ..errors import SceneError
 from .bxdfs import COMPONENT_TYPES, component_type
 from .bxdfs.base import DISTRIBUTIONS  # noqa: F401  (re-exported)
-from .bxdfs.base import MAX_TEXTURED_COMPONENTS, TexturedParam, is_textured  # noqa: F401  (re-exported)
+from .bxdfs.base import CHANNELS, MAX_TEXTURED_COMPONENTS, TexturedParam, is_textured  # noqa: F401  (re-exported)
 from .values import rgb as _rgb
 
 
@@ -78,7 +78,10 @@ class Texture:
 @dataclass
 class Component:
     """One BxDF term alpha_i f_i of a material (paper eq. 11). `weight` is the
-    RGB alpha_i, optionally modulated by `weight_texture` T_i(x) (eq. 13);
+    RGB alpha_i, optionally modulated by `weight_texture` T_i(x) (eq. 13) and by
+    `weight_factor`, a TexturedParam F_i(x) = offset + scale * T'(x).channel (squared with
+    `square`) of one channel, in [0, 1]: alpha_i(x) = alpha_i T_i(x) F_i(x), a weight that is a
+    product of two texture lookups (glTF's base colour x (1 - metallic)), each filtered on its own.
     `params` the type's parameters (its module in scene/bxdfs/). A parameter its type declares
     `textured` may be a Texture or a TexturedParam(texture, channel, scale, offset, square):
     value(x) = offset + scale * T(x).channel (docs/materials.md, "Textured parameters")."""
@@ -87,11 +90,14 @@ class Component:
     weight: tuple = (1.0, 1.0, 1.0)
     params: dict = field(default_factory=dict)
     weight_texture: "Texture | None" = None
+    weight_factor: "TexturedParam | None" = None
 
     def __post_init__(self):
         spec = component_type(self.type)
         self.weight = _rgb(self.weight, f"{self.type} component weight")
         self.params = spec.validate(self.params)
+        if self.weight_factor is not None:
+            self.weight_factor = _weight_factor(self.weight_factor, self.type)
 
     @property
     def spec(self):
@@ -152,8 +158,9 @@ class Material:
         if n_tex > MAX_TEXTURED_COMPONENTS:
             raise SceneError(f"material '{name}': {n_tex} components have textured parameters; at most "
                              f"{MAX_TEXTURED_COMPONENTS} per material can")
-        total = np.sum([c.weight for c in comps], axis=0)
-        if np.any(total > 1 + 1e-6) and _texel_sum_bounded(comps):
+        total = np.sum([np.asarray(c.weight) * (1.0 if c.weight_factor is None else c.weight_factor.range[1][0])
+                        for c in comps], axis=0)
+        if np.any(total > 1 + 1e-6) and (_texel_sum_bounded(comps) or _corners_bounded(comps)):
             total = np.ones(3)  # bounded per texel, hence everywhere (see _texel_sum_bounded)
         if np.any(total > 1 + 1e-6):
             if not normalize:
@@ -173,6 +180,72 @@ class Material:
 
     def __repr__(self):
         return f"Material({self.name!r}, {[c.type for c in self.components]})"
+
+
+def _weight_factor(v, t: str) -> TexturedParam:
+    """A component's weight_factor, checked: a TexturedParam of one channel whose values (offset +
+    scale * texel, squared with `square`) lie in [0, 1]; `range` filled in as for parameters."""
+    if isinstance(v, Texture):
+        v = TexturedParam(v)
+    if not is_textured(v) or not isinstance(v.texture, Texture):
+        raise SceneError(f"{t} component: weight_factor must be a TexturedParam of a Texture, got {type(v).__name__}")
+    ch = "r" if v.channel is None else v.channel
+    if ch not in CHANNELS:
+        raise SceneError(f"{t} component: weight_factor: channel must be one of {', '.join(CHANNELS)}, got {ch!r}")
+    for what in ("scale", "offset"):
+        x = getattr(v, what)
+        if isinstance(x, bool) or not isinstance(x, (int, float, np.floating, np.integer)) or not np.isfinite(x):
+            raise SceneError(f"{t} component: weight_factor: {what} must be a finite number, got {x!r}")
+    if not isinstance(v.square, (bool, np.bool_)):
+        raise SceneError(f"{t} component: weight_factor: square must be true or false, got {v.square!r}")
+    b = TexturedParam(v.texture, ch, float(v.scale), float(v.offset), bool(v.square))
+    vals = b.offset + b.scale * b.channel_values(1)[0]
+    if b.square:
+        vals = vals * vals
+    lo, hi = float(vals.min()), float(vals.max())
+    if lo < -1e-6 or hi > 1 + 1e-6:
+        raise SceneError(f"{t} component: weight_factor from texture '{b.texture.name}' channel {ch} spans "
+                         f"[{lo:.6g}, {hi:.6g}]; a weight factor must lie in [0, 1] (eq. 12)")
+    b.range = ((lo,), (hi,), (float(vals.mean()),))
+    return b
+
+
+def _corners_bounded(comps) -> bool:
+    """Eq. 12 for weights alpha_i T_i(x) F_i(x) with factors F_i = offset_i + scale_i f_j(x) of texture
+    channels f_j (not squared): each term is a product of distinct variables, each entering linearly, so
+    per RGB channel the sum is multilinear in the weight textures' values and the f_j, and filtering keeps
+    each within its texel range: the sum's maximum over the surface is at a corner of the box of ranges
+    (glTF: (1 - m)((1 - F0) c + F0) + m c <= 1)."""
+    facs = [c.weight_factor for c in comps if c.weight_factor is not None]
+    if not facs or any(f.square for f in facs):
+        return False
+    tvars, fvars = {}, {}  # id(texture) -> (lo, hi) RGB; (id(texture), channel) -> (lo, hi)
+    for c in comps:
+        t = c.weight_texture
+        if t is not None and id(t) not in tvars:
+            tv = t.texels[..., :3].reshape(-1, 3) * np.asarray(t.scale)
+            tvars[id(t)] = (tv.min(axis=0), tv.max(axis=0))
+        f = c.weight_factor
+        if f is not None and (id(f.texture), f.channel) not in fvars:
+            v = f.channel_values(1)[0]
+            fvars[(id(f.texture), f.channel)] = (float(v.min()), float(v.max()))
+    keys = [("t", k) for k in tvars] + [("f", k) for k in fvars]
+    if len(keys) > 12:
+        return False
+    for corner in range(1 << len(keys)):
+        pick = {key: (corner >> b) & 1 for b, key in enumerate(keys)}
+        total = np.zeros(3)
+        for c in comps:
+            w = np.asarray(c.weight, np.float64)
+            if c.weight_texture is not None:
+                w = w * tvars[id(c.weight_texture)][pick[("t", id(c.weight_texture))]]
+            f = c.weight_factor
+            if f is not None:
+                w = w * (f.offset + f.scale * fvars[(id(f.texture), f.channel)][pick[("f", (id(f.texture), f.channel))]])
+            total += w
+        if np.any(total > 1 + 1e-6):
+            return False
+    return True
 
 
 def _texel_sum_bounded(comps) -> bool:

@@ -22,6 +22,7 @@ import numpy as np
 from ..errors import SceneError, SceneWarning
 from ..math.transform import apply_linear
 from .analytic import ShapeKernel
+from .bxdfs.base import CHANNELS
 from .graph import Material, MeshKernel, Node, Scene
 from .lights import LightKernel, light_record, new_light_record
 from .lights.envmap import EnvmapKernel
@@ -258,7 +259,14 @@ class MaterialStorage:
         flat = [cp for m in mats for cp in m.components]
         consts = [cp.spec.constants(cp.params) for cp in flat]  # textured parameters at their means
         side = [cp.spec.side_data(q, c) for cp, q in zip(flat, consts)]  # side data records (rough_plastic)
-        binds = [cp.spec.bindings(cp.params) for cp in flat]  # textured parameters (textured_params.h)
+        # textured parameters (textured_params.h), then the weight factor's binding (slot 0, code bit BINDING_WEIGHT)
+        binds = [[(slot + 8 * ch + (64 if sq else 0), tex, scale, off)
+                  for slot, ch, sq, tex, scale, off in cp.spec.bindings(cp.params)] for cp in flat]
+        for b, cp in zip(binds, flat):
+            f = cp.weight_factor
+            if f is not None:
+                b.append((c["BINDING_WEIGHT"] + 8 * CHANNELS[f.channel] + (64 if f.square else 0), f.texture,
+                          f.scale, f.offset))
         per = c["BINDINGS_PER_RECORD"]
         n_bind = sum(-(-len(b) // per) for b in binds)
         comps = np.zeros(n_comps + sum(len(d) for d in side) + n_bind, lay["ComponentRecord"])
@@ -306,13 +314,16 @@ class MaterialStorage:
                         r["type"], r["flags"], r["p"], r["weight_texture"] = \
                             types[comp.type], c["COMPONENT_SIDE_DATA"], block, -1
                     next_side += len(d)
-                if binds[k]:  # (slot, texture, scale, offset) records, also in no material's range
+                if binds[k]:  # (code, texture, scale, offset) records, also in no material's range
                     nb = len(binds[k])
-                    comps[k]["flags"] |= c["COMPONENT_TEXTURED_PARAMS"]
+                    if nb - (comp.weight_factor is not None) > 0:  # parameter bindings: material_at's local copy
+                        comps[k]["flags"] |= c["COMPONENT_TEXTURED_PARAMS"]
+                    if comp.weight_factor is not None:
+                        comps[k]["flags"] |= c["COMPONENT_WEIGHT_FACTOR"]
                     comps[k]["bindings"] = (next_side - k) | (nb << 16)
                     block = np.zeros(-(-nb // per) * 8, np.float32)
-                    for j, (slot, ch, sq, tex, scale, off) in enumerate(binds[k]):
-                        block[4 * j:4 * j + 4] = (slot + 8 * ch + (64 if sq else 0), texture_id(tex), scale, off)
+                    for j, (code, tex, scale, off) in enumerate(binds[k]):
+                        block[4 * j:4 * j + 4] = (code, texture_id(tex), scale, off)
                     for j, rec8 in enumerate(block.reshape(-1, 8)):
                         r = comps[next_side + j]
                         r["type"], r["flags"], r["p"], r["weight_texture"] = \

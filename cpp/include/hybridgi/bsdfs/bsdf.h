@@ -14,7 +14,8 @@
 namespace hg {
 
 // A material at one surface point: its components and their weights there,
-// alpha~_i(x) = alpha_i T_i(x) (eq. 13). Components with textured parameters
+// alpha~_i(x) = alpha_i T_i(x) (eq. 13), times a weight factor F_i(x) where the
+// component has one (textured_params.h). Components with textured parameters
 // (kComponentTexturedParams) are resolved at the point into `local` (at most
 // kMaxTexturedComponents per material; bit i of `textured` says component i
 // is); the others are read in place, so untextured materials copy nothing.
@@ -48,6 +49,7 @@ HG_HD HG_INLINE MaterialView material_at(const MaterialRecord& mr, const Compone
             Rgba t = texture_lookup(tex, (u32)c.weight_texture, uv);
             m.alpha[i] *= Vec3f{t.r, t.g, t.b};
         }
+        if (c.flags & kComponentWeightFactor) m.alpha[i] *= weight_factor(c, tex, uv);
         if ((c.flags & kComponentTexturedParams) && n_local < kMaxTexturedComponents) {
             ResolvedComponent& r = m.local[n_local];
             r.rec = c;

@@ -23,6 +23,7 @@ enum ComponentFlags : u32 {
     kComponentSideData = 4u,  // not a component: side data of the record `data` records before it
     kComponentTexturedParams = 8u,  // some p[] slots come from textures: `bindings` (bsdfs/textured_params.h)
     kComponentResolved = 16u,  // a ResolvedComponent made by material_at (bsdf.h); never in the component array
+    kComponentWeightFactor = 32u,  // the weight is also scaled by a texture lookup: weight bindings (textured_params.h)
 };
 
 // One component of a material. Parameters by type:
@@ -53,7 +54,7 @@ enum ComponentFlags : u32 {
     F(float, p, 8)                                                                \
     F(i32, weight_texture, 1)  /* -1: none (eq. 13 modulation, issue #4 textures) */ \
     F(u32, data, 1)            /* side data: offset in records from this one (0: none) */ \
-    F(u32, bindings, 1)        /* textured p[] slots: offset | count << 16 (textured_params.h) */
+    F(u32, bindings, 1)        /* textured p[] slots and weight factors: offset | count << 16 (textured_params.h) */
 struct ComponentRecord { HG_COMPONENT_RECORD_FIELDS(HG_RECORD_MEMBER, HG_RECORD_MEMBER) };
 static_assert(sizeof(ComponentRecord) == 64, "ComponentRecord layout");
 
