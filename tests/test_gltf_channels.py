@@ -4,6 +4,8 @@ quad cut in two halves whose materials hold the constant factors of each texel. 
 (different seeds, the i.i.d. sampler) and compared by test_render's block statistics; each case has a negative
 control, the reference with one half's value 2% off, which the same statistics must reject. Files are written
 here (tests/test_gltf.py's glTF writer)."""
+import json
+
 import numpy as np
 import pytest
 from scipy import stats
@@ -172,3 +174,131 @@ def test_texture_transform_channel(tmp_path):
     halves = [_pbr(baseColorFactor=[*c[1 - k], 1], metallicFactor=0.0) for k in (0, 1)]
     off = [halves[0], _pbr(baseColorFactor=[*_off(c[0]), 1], metallicFactor=0.0)]
     _check(tmp_path, _pbr(baseColorTexture={"index": 0, "extensions": tt}, metallicFactor=0.0), PX, halves, off)
+
+
+# --------------------------------------------------------------------------- mappings, warnings, errors
+def _components(tmp_path, mat, px=PX, **kw):
+    return load(_quad_file(tmp_path, mat, px), **kw).find("q").material.components
+
+
+def test_texture_transform_matrix_and_per_texture(tmp_path):
+    # the spec's example (offset [0, 1], rotation pi/2, scale 0.5: "the lower left quadrant of the source image,
+    # rotated clockwise 90 degrees"): uv' = (0.5 v, 1 - 0.5 u), so the quad's uv square lands in u' in [0, 0.5],
+    # v' in [0.5, 1] (v down: the lower left); a transform on one textureInfo leaves the others untransformed
+    tt = {"KHR_texture_transform": {"offset": [0, 1], "rotation": np.pi / 2, "scale": [0.5, 0.5]}}
+    mat = {**_pbr(baseColorTexture={"index": 0, "extensions": tt}, metallicFactor=0.0),
+           "emissiveFactor": [1, 1, 1], "emissiveTexture": {"index": 0}}
+    sc = load(_quad_file(tmp_path, mat, PX))
+    base = sc.find("q").material.components[0].weight_texture
+    np.testing.assert_allclose(base.uv_transform, [[0, 0.5, 0], [-0.5, 0, 1]], atol=1e-15)
+    for u, v in ((0, 0), (1, 0), (0, 1), (1, 1)):
+        up, vp = base.uv_transform @ [u, v, 1]
+        assert 0 <= up <= 0.5 and 0.5 <= vp <= 1
+    np.testing.assert_array_equal(sc.find("q").emitter.texture.uv_transform, np.eye(3)[:2])
+    assert sc.find("q").emitter.texture is not base  # one Texture per (image, sampler, transform)
+    # its texCoord overrides the textureInfo's (only TEXCOORD_0 is loaded: a warning)
+    tt1 = {"KHR_texture_transform": {"scale": [2, 2], "texCoord": 1}}
+    with pytest.warns(hg.SceneWarning, match=r"baseColorTexture\.texCoord: only TEXCOORD_0 is loaded"):
+        hg.load_file(_quad_file(tmp_path, _pbr(baseColorTexture={"index": 0, "extensions": tt1}), PX))
+
+
+def test_specular_and_ior_set_the_dielectric_f0(tmp_path):
+    c = np.array([0.8, 0.5, 0.3])
+    def comps(ext):
+        return load(_halves_file(tmp_path, [{**_pbr(baseColorFactor=[*c, 1], metallicFactor=0.0), "extensions": ext}] * 2)
+                    ).find("h0").material.components
+    # KHR_materials_specular: F0 = s min(F0_ior sc, 1), the diffuse reduced by max F0 (glTF's fresnel_mix)
+    lam, spec = comps({"KHR_materials_specular": {"specularFactor": 0.5, "specularColorFactor": [1, 0.5, 0.25]}})
+    F0 = 0.5 * 0.04 * np.array([1, 0.5, 0.25])
+    np.testing.assert_allclose(spec.weight, F0, rtol=1e-12)
+    np.testing.assert_allclose(lam.weight, (1 - F0.max()) * c, rtol=1e-12)
+    # KHR_materials_ior on an opaque material: F0 = ((ior - 1) / (ior + 1))^2; the colour factor may exceed 1,
+    # F0 is clamped to 1
+    lam, spec = comps({"KHR_materials_ior": {"ior": 2.0}})
+    np.testing.assert_allclose(spec.weight, [1 / 9] * 3, rtol=1e-12)
+    np.testing.assert_allclose(lam.weight, (1 - 1 / 9) * c, rtol=1e-12)
+    lam, spec = comps({"KHR_materials_ior": {"ior": 2.0}, "KHR_materials_specular": {"specularColorFactor": [4, 1, 1]}})
+    np.testing.assert_allclose(spec.weight, [4 / 9, 1 / 9, 1 / 9], rtol=1e-12)
+    np.testing.assert_allclose(lam.weight, (1 - 4 / 9) * c, rtol=1e-12)
+    (spec,) = comps({"KHR_materials_ior": {"ior": 2.0}, "KHR_materials_specular": {"specularColorFactor": [20, 1, 1]}})
+    np.testing.assert_allclose(spec.weight, [1, 1 / 9, 1 / 9], rtol=1e-12)  # max F0 = 1: no diffuse left
+    # specularFactor 0: the diffuse alone; ior 0 (the spec's infinite IOR): a white mirror-like layer only
+    (lam,) = comps({"KHR_materials_specular": {"specularFactor": 0.0}})
+    np.testing.assert_allclose(lam.weight, c, rtol=1e-12)
+    (spec,) = comps({"KHR_materials_ior": {"ior": 0}})
+    assert spec.type == "rough_conductor" and spec.weight == (1.0, 1.0, 1.0)
+
+
+def test_specular_textures_are_averaged_with_a_warning(tmp_path):
+    px = [[255, 255, 255], [0, 0, 0]]
+    ext = {"KHR_materials_specular": {"specularColorTexture": {"index": 0}}}
+    with pytest.warns(hg.SceneWarning, match=r"\$\.materials\[0\]\.extensions\.KHR_materials_specular\."
+                                             r"specularColorTexture: material 'materials\[0\]': per-texel specular is "
+                                             r"not supported: specularColorTexture is averaged into the factor "
+                                             r"\(0\.5, 0\.5, 0\.5\)"):
+        comps = hg.load_file(_quad_file(tmp_path, {**_pbr(metallicFactor=0.0), "extensions": ext}, px)
+                             ).find("q").material.components
+    np.testing.assert_allclose(comps[1].weight, [0.02] * 3, rtol=1e-6)
+
+
+def test_clearcoat_mapping(tmp_path):
+    c = np.array([0.8, 0.5, 0.3])
+    base = _pbr(baseColorFactor=[*c, 1], metallicFactor=0.25, roughnessFactor=0.6)
+    lam, spec, met, coat = _components(tmp_path, {**base, "extensions": _coat(0.5, 0.3)})
+    K = 1 - 0.04 * 0.5  # the base under the coat, attenuated by the coat's normal-incidence Fresnel
+    np.testing.assert_allclose(lam.weight, K * 0.75 * 0.96 * c, rtol=1e-12)
+    np.testing.assert_allclose(spec.weight, [K * 0.75 * 0.04] * 3, rtol=1e-12)
+    np.testing.assert_allclose(met.weight, K * 0.25 * c, rtol=1e-12)
+    assert coat.type == "rough_conductor" and coat.weight == pytest.approx((0.02,) * 3)
+    assert coat.params["alpha_x"] == pytest.approx(0.09) and coat.params["eta"] == (1e-4,) * 3
+    assert np.sum([x.weight for x in (lam, spec, met, coat)], axis=0).max() <= 1 + 1e-12
+    # clearcoatFactor 0: no coat, the base as without the extension
+    assert len(_components(tmp_path, {**base, "extensions": _coat(0.0, 0.3)})) == 3
+
+
+def test_clearcoat_limits_are_warned(tmp_path):
+    mr = {"metallicRoughnessTexture": {"index": 0}, "metallicFactor": 1.0, "roughnessFactor": 1.0}
+    px = [[255, 40, 255], [90, 230, 0]]  # R: coat, G: roughness, B: metallic
+    # a coat texture and a per-texel metallic: K uses the largest coat value
+    with pytest.warns(hg.SceneWarning, match=r"KHR_materials_clearcoat\.clearcoatTexture: material 'materials\[0\]': "
+                                             r"a clearcoat texture together with a per-texel metallic: the base under "
+                                             r"the coat is attenuated by the coat's largest Fresnel, 1 - 0\.04 x 1"):
+        comps = hg.load_file(_quad_file(tmp_path, {**_pbr(**mr), "extensions": _coat(
+            1.0, 0.2, clearcoatTexture={"index": 0})}, px)).find("q").material.components
+    assert comps[-1].weight_factor is not None and comps[0].weight[0] == pytest.approx(0.96 * 0.96)
+    # the coat roughness texture with two textured base components already: averaged
+    with pytest.warns(hg.SceneWarning, match=r"clearcoatRoughnessTexture: material 'materials\[0\]': the base already "
+                                             r"has 2 components with a per-texel roughness"):
+        hg.load_file(_quad_file(tmp_path, {**_pbr(**mr), "extensions": _coat(
+            1.0, 1.0, clearcoatRoughnessTexture={"index": 0})}, px))
+    with pytest.warns(hg.SceneWarning, match=r"clearcoatNormalTexture: material 'materials\[0\]': a clearcoat normal "
+                                             r"map is not supported: ignored"):
+        hg.load_file(_quad_file(tmp_path, {**_pbr(), "extensions": _coat(1.0, 0.2, clearcoatNormalTexture={
+            "index": 0})}, px))
+    with pytest.warns(hg.SceneWarning, match=r"\$\.materials\[0\]\.extensions\.KHR_materials_clearcoat: material "
+                                             r"'materials\[0\]': KHR_materials_clearcoat on a transmissive material"):
+        hg.load_file(_quad_file(tmp_path, {**_pbr(metallicFactor=0.0), "extensions": {
+            **_coat(1.0, 0.2), "KHR_materials_transmission": {"transmissionFactor": 1.0}}}, px))
+
+
+def test_required_extensions(tmp_path):
+    # the extensions implemented here may be required; any other is a one-line error naming it
+    p = _quad_file(tmp_path, {**_pbr(), "extensions": _coat(1.0, 0.2)}, PX)
+    d = json.loads(p.read_text())
+    d["extensionsRequired"] = d["extensionsUsed"] = ["KHR_materials_clearcoat", "KHR_materials_specular",
+                                                     "KHR_texture_transform"]
+    p.write_text(json.dumps(d))
+    load(p)
+    d["extensionsRequired"] = ["KHR_materials_clearcoat", "KHR_materials_sheen"]
+    p.write_text(json.dumps(d))
+    with pytest.raises(hg.SceneError) as e:
+        load(p)
+    msg = str(e.value)
+    assert "\n" not in msg and msg.startswith(f"{p}: $.extensionsRequired[1]: required extension "
+                                              "'KHR_materials_sheen' is not supported (supported: "), msg
+    # bad values name their JSON path
+    with pytest.raises(hg.SceneError, match=r"KHR_materials_clearcoat\.clearcoatFactor: expected a number in \[0, 1\]"):
+        load(_quad_file(tmp_path, {**_pbr(), "extensions": _coat(1.5, 0.2)}, PX))
+    with pytest.raises(hg.SceneError, match=r"KHR_texture_transform\.scale: expected a list of 2 numbers"):
+        load(_quad_file(tmp_path, _pbr(baseColorTexture={"index": 0, "extensions": {
+            "KHR_texture_transform": {"scale": [1, 2, 3]}}}), PX))

@@ -351,3 +351,90 @@ def test_bdpt_reads_the_resolved_records(device):
     plain, tex = bd(_conductor(0.3)), bd(_conductor(_tex(np.full((2, 2, 3), 0.3))))
     np.testing.assert_allclose(tex, plain, rtol=1e-5, atol=1e-7)  # (the splat film's sums may round differently)
     assert not np.allclose(bd(_conductor(0.05)), plain, rtol=1e-3)
+
+
+# --------------------------------------------------------------------------- weight factors
+def _weighted(factor, tex=None, comps=None):
+    return hg.Material("m", type="bsdf", components=comps or [
+        hg.Component("lambert", (0.8, 0.6, 0.4), weight_texture=tex, weight_factor=factor)])
+
+
+def test_weight_factor_multiplies_the_weight_at_uv():
+    # alpha_i(x) = alpha_i T(x) F(x) (bsdf.h material_at, textured_params.h weight_factor): two textures, each
+    # looked up at uv on its own (bilinear here: the product of the filtered values, not the filtered product)
+    c = hg.Texture(np.array([[[1.0, 0.5, 0.25], [0.2, 0.4, 0.8]]], np.float32), filter="bilinear", wrap="clamp")
+    f = hg.Texture(np.array([[[0, 0, 0.1], [0, 0, 0.9]]], np.float32), filter="bilinear", wrap="clamp")
+    m = _weighted(hg.TexturedParam(f, "b", scale=-1.0, offset=1.0), tex=c)
+    mats, comps, texs, texels = _records(m)
+    k = record_dtypes()["constants"]
+    assert comps[0]["flags"] & k["COMPONENT_WEIGHT_FACTOR"] and not comps[0]["flags"] & k["COMPONENT_TEXTURED_PARAMS"]
+    for u in (0.1, 0.25, 0.5, 0.6, 0.9):
+        _, alpha = _core.testing.bxdf.material_at(mats.view(np.uint8), comps.view(np.uint8), texs.view(np.uint8),
+                                                  texels, 0, np.array([u, 0.5], np.float32))
+        t = np.clip((u * 2 - 0.5), 0, 1)  # bilinear weight of texel 1 (texel centres at u = 0.25, 0.75)
+        cu = (1 - t) * c.texels[0, 0, :3] + t * c.texels[0, 1, :3]
+        fu = 1 - ((1 - t) * 0.1 + t * 0.9)
+        np.testing.assert_allclose(np.asarray(alpha).reshape(-1, 3)[0], np.array([0.8, 0.6, 0.4]) * cu * fu,
+                                   rtol=1e-5)
+    # a component with a textured parameter and a weight factor: both resolved, from one binding list
+    g = _tex([[[0.2] * 3, [0.6] * 3]])
+    m2 = hg.Material("m", type="bsdf", components=[
+        hg.Component("rough_conductor", 0.5, {"alpha_x": hg.TexturedParam(g, "r")}, weight_factor=hg.TexturedParam(
+            f, "b"))])
+    mats, comps, texs, texels = _records(m2)
+    assert comps[0]["flags"] & k["COMPONENT_WEIGHT_FACTOR"] and comps[0]["flags"] & k["COMPONENT_TEXTURED_PARAMS"]
+    rec, alpha = _core.testing.bxdf.material_at(mats.view(np.uint8), comps.view(np.uint8), texs.view(np.uint8),
+                                                texels, 0, np.array([0.9, 0.5], np.float32))
+    got = np.frombuffer(rec.tobytes(), comps.dtype)[0]
+    assert got["p"][6] == pytest.approx(0.6) and got["p"][7] == pytest.approx(0.6)  # alpha from g's right texel
+    np.testing.assert_allclose(np.asarray(alpha).reshape(-1, 3)[0], 0.5 * 0.9, rtol=1e-6)  # f's B at u = 0.9
+
+
+def test_weight_factor_renders_as_its_halves(device):
+    # the floor's halves: factor 0.3 | 0.8 against the constant weights 0.3 w | 0.8 w (nearest: exact up to
+    # float rounding), each half the columns of one of them; the controls 2% off match no column
+    f = _tex([[[0.3] * 3, [0.8] * 3]], name="f")
+    w = np.array([0.9, 0.5, 0.2])
+    lam = lambda w, fac=None: hg.Material("m", type="bsdf", components=[
+        hg.Component("lambert", tuple(w), weight_factor=fac), hg.Component("rough_conductor", 0.1, {"alpha_x": 0.2})])
+    img = _render(lam(w, hg.TexturedParam(f)), device)
+    cols = {}
+    for v in (0.3, 0.8):
+        ref, bad = _render(lam(v * w), device), _render(lam(1.02 * v * w), device)
+        cols[v] = [c for c in range(8) if _same(img[:, c], ref[:, c])]
+        assert not any(_same(img[:, c], bad[:, c]) for c in range(8))
+    assert sorted([cols[0.3], cols[0.8]]) == [[0, 1, 2, 3], [4, 5, 6, 7]], cols
+
+
+def test_weight_factor_bounds_and_errors():
+    t = _tex([[[0.2] * 3, [0.9] * 3]])
+    with pytest.raises(hg.SceneError, match=r"lambert component: weight_factor from texture 't' channel r spans "
+                                            r"\[0\.4, 1\.8\]; a weight factor must lie in \[0, 1\]"):
+        hg.Component("lambert", 0.5, weight_factor=hg.TexturedParam(t, scale=2.0))
+    with pytest.raises(hg.SceneError, match=r"weight_factor: channel must be one of r, g, b, a, luminance, got 'rgb'"):
+        hg.Component("lambert", 0.5, weight_factor=hg.TexturedParam(t, "rgb"))
+    with pytest.raises(hg.SceneError, match=r"weight_factor: scale must be a finite number"):
+        hg.Component("lambert", 0.5, weight_factor=hg.TexturedParam(t, scale=float("inf")))
+    with pytest.raises(hg.SceneError, match=r"weight_factor must be a TexturedParam of a Texture, got str"):
+        hg.Component("lambert", 0.5, weight_factor="t")
+    # eq. 12 with factors (material.py _corners_bounded): glTF's (1 - m)(0.96 c + 0.04) + m c passes for any
+    # texel ranges of c and m ...
+    c = _tex([[[1.0, 0.0, 0.5], [0.0, 1.0, 1.0]]], filter="bilinear")
+    m = _tex([[[0, 0, 0.0], [0, 0, 1.0]]], filter="bilinear")
+    one_minus, metal = hg.TexturedParam(m, "b", scale=-1.0, offset=1.0), hg.TexturedParam(m, "b")
+    gltf = lambda w_metal: [hg.Component("lambert", 0.96, weight_texture=c, weight_factor=one_minus),
+                            hg.Component("rough_conductor", 0.04, {"alpha_x": 0.3}, weight_factor=one_minus),
+                            hg.Component("rough_conductor", w_metal, {"alpha_x": 0.3}, weight_texture=c,
+                                         weight_factor=metal)]
+    hg.Material("m", type="bsdf", components=gltf(1.0))
+    # ... and a metal weight 2% too high does not (c = 1 at m = 1 sums to 1.02)
+    with pytest.raises(hg.SceneError, match="component weights sum to"):
+        hg.Material("m", type="bsdf", components=gltf(1.02))
+
+
+def test_weight_factor_cannot_be_written_to_json(tmp_path):
+    from hybridgi.loaders.json_writer import write_file
+    sc = _scene(_weighted(hg.TexturedParam(_tex([[[0.5] * 3]]))))
+    with pytest.raises(hg.SceneError, match=r"material 'm': a lambert component with a weight factor cannot be "
+                                            r"written to JSON yet"):
+        write_file(sc, tmp_path / "s.json")

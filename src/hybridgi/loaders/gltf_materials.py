@@ -86,8 +86,8 @@ class Materials:
             if medium is not None:
                 self.media_of[id(mat)] = medium
         else:
-            mat = self.metal_rough(name, base[:3], btex, metal, rough, mr=mr, where=f"{bp}.metallicRoughnessTexture",
-                                   two_sided=two_sided, alpha=alpha, normal_map=nmap)
+            mat = self.metal_rough(name, base[:3], btex, metal, rough, mr=mr, two_sided=two_sided, alpha=alpha,
+                                   normal_map=nmap)
         if "occlusionTexture" in m:
             # ignored, as the glTF spec allows: a path tracer computes the occlusion it approximates
             self.field(m, "occlusionTexture", p, "object")
@@ -127,7 +127,7 @@ class Materials:
             Texture(rt, filter=filt, wrap=wrap, name=f"{name}/roughness", uv_transform=uvt)
         return TexturedParam(rtex, channel, scale=rough, square=True), rtex
 
-    def metal_rough(self, name, c, btex, metal, rough, mr=None, where=None, **kw) -> Material:
+    def metal_rough(self, name, c, btex, metal, rough, mr=None, **kw) -> Material:
         """The opaque model of the table above. mr: the metallicRoughnessTexture or None: roughness per texel
         (a textured alpha), metallic per texel (weight factors 1 - m(x) and m(x) on the B channel)."""
         c = np.clip(np.asarray(c, np.float64), 0.0, 1.0)
@@ -149,17 +149,17 @@ class Materials:
         met_w = K * c
         comps = []
         if mfac is None:
-            if metal < 1:
+            if metal < 1 and F0max < 1:
                 comps.append(Component("lambert", tuple((1 - metal) * lam_w), weight_texture=btex, weight_factor=kfac))
-                if np.any(F0 > 0):
-                    comps.append(Component("rough_conductor", tuple((1 - metal) * spec_w), dict(ggx),
-                                           weight_factor=kfac))
+            if metal < 1 and np.any(F0 > 0):
+                comps.append(Component("rough_conductor", tuple((1 - metal) * spec_w), dict(ggx), weight_factor=kfac))
             if metal > 0:
                 comps.append(Component("rough_conductor", tuple(metal * met_w), dict(ggx), weight_texture=btex,
                                        weight_factor=kfac))
         else:
             one_minus = TexturedParam(mfac, "b", scale=-metal, offset=1.0)
-            comps.append(Component("lambert", tuple(lam_w), weight_texture=btex, weight_factor=one_minus))
+            if F0max < 1:
+                comps.append(Component("lambert", tuple(lam_w), weight_texture=btex, weight_factor=one_minus))
             if np.any(F0 > 0):
                 comps.append(Component("rough_conductor", tuple(spec_w), dict(ggx), weight_factor=one_minus))
             comps.append(Component("rough_conductor", tuple(met_w), dict(ggx), weight_texture=btex,
