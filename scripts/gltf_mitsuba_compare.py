@@ -73,7 +73,38 @@ def _principled(mi, base: Path, doc, m: dict):
     return bsdf, emitter
 
 
-def mitsuba_scene(path: Path, sc, spp: int, max_depth: int):
+def _weighted(mi, base: Path, doc, m: dict):
+    """hybridgi's mapping of the metallic-roughness model (docs/scene-format.md's table) written with Mitsuba's
+    own plugins, to check hybridgi's renderer on the asset with the model held fixed: (1 - m) [0.96 diffuse(c)
+    + 0.04 mirror-Fresnel GGX] + m GGX(reflectance c), as blendbsdf(m, blendbsdf(0.04, diffuse, GGX), GGX),
+    the GGX lobes `roughconductor` with material "none" (Fresnel 1). The only difference left: Mitsuba's
+    textured alpha is the filtered r^2, hybridgi's the square of the filtered r."""
+    pbr = m.get("pbrMetallicRoughness", {})
+    bc = np.asarray(pbr.get("baseColorFactor", [1, 1, 1, 1])[:3], np.float32)
+    c = _bitmap(mi, _image(base, doc, pbr["baseColorTexture"], True) * bc) if "baseColorTexture" in pbr else \
+        {"type": "rgb", "value": bc.tolist()}
+    mf, rf = float(pbr.get("metallicFactor", 1.0)), float(pbr.get("roughnessFactor", 1.0))
+    if "metallicRoughnessTexture" in pbr:
+        mr = _image(base, doc, pbr["metallicRoughnessTexture"], False)
+        metal = _bitmap(mi, mr[..., 2:3] * mf)
+        alpha = _bitmap(mi, np.maximum((mr[..., 1:2] * rf) ** 2, 1e-3))
+    else:
+        metal, alpha = mf, max(rf * rf, 1e-3)
+    ggx = lambda refl: {"type": "roughconductor", "material": "none", "distribution": "ggx", "alpha": alpha,
+                        "specular_reflectance": refl}
+    dielectric = {"type": "blendbsdf", "weight": 0.04, "bsdf_0": {"type": "diffuse", "reflectance": c},
+                  "bsdf_1": ggx({"type": "rgb", "value": [1.0, 1.0, 1.0]})}
+    bsdf = {"type": "blendbsdf", "weight": metal, "bsdf_0": dielectric, "bsdf_1": ggx(c)}
+    _, emitter = _principled(mi, base, doc, m)
+    if "normalTexture" in m:
+        bsdf = {"type": "normalmap", "normalmap": _bitmap(mi, _image(base, doc, m["normalTexture"], False)),
+                "bsdf": bsdf}
+    if m.get("doubleSided", False):
+        bsdf = {"type": "twosided", "bsdf": bsdf}
+    return bsdf, emitter
+
+
+def mitsuba_scene(path: Path, sc, spp: int, max_depth: int, model: str = "principled"):
     import mitsuba as mi
     import hybridgi as hg
     doc = json.loads(path.read_text())
@@ -90,7 +121,8 @@ def mitsuba_scene(path: Path, sc, spp: int, max_depth: int):
             pos = kr.positions.astype(np.float64) @ w[:3, :3].T + w[:3, 3]
             nrm = kr.normals.astype(np.float64) @ np.linalg.inv(w[:3, :3])
             nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
-            bsdf, emitter = _principled(mi, path.parent, doc, mats[n.material.name])
+            bsdf, emitter = (_principled if model == "principled" else _weighted)(mi, path.parent, doc,
+                                                                                   mats[n.material.name])
             props = mi.Properties()
             props["bsdf"] = mi.load_dict(bsdf)
             if emitter is not None:
@@ -115,6 +147,9 @@ def main() -> int:
     ap.add_argument("--size", type=int, default=256)
     ap.add_argument("--spp", type=int, default=256)
     ap.add_argument("--max-depth", type=int, default=8)
+    ap.add_argument("--model", choices=("principled", "weighted"), default="principled",
+                    help="Mitsuba's principled BSDF (the glTF model as Mitsuba has it), or hybridgi's weighted-sum "
+                         "mapping written with Mitsuba's plugins (the renderers compared with the model fixed)")
     # (not into docs/: the helmet is CC BY-NC, and renders of it stay out of the repository, as the asset does)
     ap.add_argument("--out", type=Path, default=Path("build/gltf_helmet_mitsuba.png"))
     a = ap.parse_args()
@@ -130,11 +165,11 @@ def main() -> int:
     s.render_pass(a.spp)
     ours, t_ours = s.image().astype(np.float64), time.perf_counter() - t
     t = time.perf_counter()
-    ref = np.array(mi.render(mitsuba_scene(a.gltf, sc, a.spp, a.max_depth), seed=1), np.float64)[..., :3]
+    ref = np.array(mi.render(mitsuba_scene(a.gltf, sc, a.spp, a.max_depth, a.model), seed=1), np.float64)[..., :3]
     t_ref = time.perf_counter() - t
     cam_hits = _asset_pixels(sc)
     mo, mr = ours[cam_hits].mean(axis=0), ref[cam_hits].mean(axis=0)
-    print(f"{a.gltf.name}: {a.size}x{a.size}, {a.spp} spp, max_depth {a.max_depth}; hybridgi {t_ours:.1f} s, "
+    print(f"{a.gltf.name}: {a.size}x{a.size}, {a.spp} spp, max_depth {a.max_depth}, Mitsuba model {a.model}; hybridgi {t_ours:.1f} s, "
           f"Mitsuba 3 {mi.__version__} llvm_ad_rgb {t_ref:.1f} s (wall, this machine)")
     print(f"asset pixels {cam_hits.mean() * 100:.1f}%: mean RGB hybridgi {np.round(mo, 4)}, Mitsuba {np.round(mr, 4)}, "
           f"ratio {np.round(mo / mr, 4)}")

@@ -134,7 +134,7 @@ class Materials:
         alpha, rtex = self.roughness_alpha(name, rough, mr)
         ggx = dict(self.WHITE_CONDUCTOR, alpha_x=alpha)
         F0, F0max = self.dielectric_f0()
-        mfac = None  # per-texel metallic: (texture, B channel values)
+        mfac = None  # per-texel metallic: the Texture whose B channel, times `metal`, is m(x)
         if mr is not None and metal > 0:
             b = metal * mr[0][..., 2].astype(np.float64)
             if not np.all(b == b.flat[0]):
