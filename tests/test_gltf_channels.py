@@ -197,6 +197,12 @@ def test_texture_transform_matrix_and_per_texture(tmp_path):
     np.testing.assert_array_equal(sc.find("q").emitter.texture.uv_transform, np.eye(3)[:2])
     assert sc.find("q").emitter.texture is not base  # one Texture per (image, sampler, transform)
     # its texCoord overrides the textureInfo's (only TEXCOORD_0 is loaded: a warning)
+    rot = {"KHR_texture_transform": {"rotation": 0.5}}
+    with pytest.warns(hg.SceneWarning, match=r"normalTexture\.extensions\.KHR_texture_transform: a rotated or "
+                                             r"mirrored normal map: the tangent frame follows the untransformed"):
+        hg.load_file(_quad_file(tmp_path, {**_pbr(), "normalTexture": {"index": 0, "extensions": rot}}, PX))
+    load(_quad_file(tmp_path, {**_pbr(), "normalTexture": {"index": 0, "extensions": {  # scale and offset: fine
+        "KHR_texture_transform": {"scale": [2, 3], "offset": [0.5, 0]}}}}, PX))
     tt1 = {"KHR_texture_transform": {"scale": [2, 2], "texCoord": 1}}
     with pytest.warns(hg.SceneWarning, match=r"baseColorTexture\.texCoord: only TEXCOORD_0 is loaded"):
         hg.load_file(_quad_file(tmp_path, _pbr(baseColorTexture={"index": 0, "extensions": tt1}), PX))

@@ -297,6 +297,12 @@ class Materials:
         nt = self.texture(m, "normalTexture", p, srgb=False)
         if nt is None:
             return None
+        uvt = nt[3]
+        if uvt is not None and not (uvt[0, 1] == 0 and uvt[1, 0] == 0 and uvt[0, 0] > 0 and uvt[1, 1] > 0):
+            # the frame below comes from the triangle's own uvs: a rotated or mirrored lookup would need it
+            # turned likewise
+            self.warn(f"{p}.normalTexture.extensions.KHR_texture_transform", "a rotated or mirrored normal map: "
+                      "the tangent frame follows the untransformed TEXCOORD_0 (the normals are tilted the wrong way)")
         scale = self.field(m["normalTexture"], "scale", f"{p}.normalTexture", "number", 1.0)
         if scale != 1:
             self.warn(f"{p}.normalTexture.scale", f"a normal scale of {scale:.4g} is not supported yet: scale 1 is used")
