@@ -432,9 +432,27 @@ def test_weight_factor_bounds_and_errors():
         hg.Material("m", type="bsdf", components=gltf(1.02))
 
 
-def test_weight_factor_cannot_be_written_to_json(tmp_path):
+def test_weight_factor_json_round_trip(tmp_path, device):
     from hybridgi.loaders.json_writer import write_file
-    sc = _scene(_weighted(hg.TexturedParam(_tex([[[0.5] * 3]]))))
-    with pytest.raises(hg.SceneError, match=r"material 'm': a lambert component with a weight factor cannot be "
+    f = _tex([[[0.3] * 3, [0.8] * 3]], name="f")
+    sc = _scene(_weighted(hg.TexturedParam(f, "g", scale=-0.5, offset=1.0)))
+    write_file(sc, tmp_path / "scene.json")
+    d = json.loads((tmp_path / "scene.json").read_text())
+    assert d["materials"]["m"]["components"][0]["weight_factor"] == {"texture": "f", "channel": "g", "scale": -0.5,
+                                                                     "offset": 1.0}
+    back = hg.load_file(tmp_path / "scene.json")
+    b = back.find("floor").material.components[0].weight_factor
+    assert (b.channel, b.scale, b.offset, b.square) == ("g", -0.5, 1.0, False)
+    np.testing.assert_allclose(hg.render(back, spp=4, seed=3, device=device),
+                               hg.render(sc, spp=4, seed=3, device=device), rtol=1e-3, atol=1e-6)
+    # errors name the JSON path or the component
+    d["materials"]["m"]["components"][0]["weight_factor"] = {"texture": "nope"}
+    with pytest.raises(hg.SceneError, match=r"components\[0\]\.weight_factor\.texture: unknown texture 'nope'"):
+        hg.load_dict(d, base_dir=tmp_path)
+    d["materials"]["m"]["components"][0]["weight_factor"] = {"texture": "f", "scale": 3.0}
+    with pytest.raises(hg.SceneError, match=r"weight_factor from texture 'f' channel r spans \[0\.9, 2\.4\]"):
+        hg.load_dict(d, base_dir=tmp_path)
+    # a weight texture still cannot be written (the writer's limit, as before)
+    with pytest.raises(hg.SceneError, match=r"material 'm': a lambert component with a weight texture cannot be "
                                             r"written to JSON yet"):
-        write_file(sc, tmp_path / "s.json")
+        write_file(_scene(_weighted(None, tex=f)), tmp_path / "s2.json")

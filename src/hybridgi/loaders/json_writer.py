@@ -201,12 +201,14 @@ class _Writer:
         else:
             comps = []
             for c in m.components:
-                if getattr(c, "weight_texture", None) is not None or getattr(c, "weight_factor", None) is not None:
-                    what = "weight texture" if c.weight_texture is not None else "weight factor"
-                    raise SceneError(f"material '{m.name}': a {c.type} component with a {what} cannot be "
+                if getattr(c, "weight_texture", None) is not None:
+                    raise SceneError(f"material '{m.name}': a {c.type} component with a weight texture cannot be "
                                      f"written to JSON yet (textures keep no file name to refer to)")
                 cd = {"type": c.type, "weight": [_f(x) for x in c.weight]}
-                for k, v in c.params.items():
+                params = dict(c.params)
+                if getattr(c, "weight_factor", None) is not None:
+                    params["weight_factor"] = c.weight_factor
+                for k, v in params.items():
                     if isinstance(v, TexturedParam):
                         cd[k] = {"texture": self.texture(v.texture), "channel": v.channel, "scale": _f(v.scale),
                                  "offset": _f(v.offset)}

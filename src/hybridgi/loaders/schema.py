@@ -56,6 +56,7 @@ def _component(base: dict, defs: dict) -> dict:
     for k, fs in frags.items():  # a name several types use with different forms accepts any of them
         props[k] = fs[0] if len(fs) == 1 else {"anyOf": fs, "x-expected": " or ".join(_expected(f, defs) for f in fs)}
     props["weight_texture"] = base["properties"]["weight_texture"]
+    props["weight_factor"] = textured  # Component.weight_factor: one channel (checked by the component)
     return {**base, "properties": props}
 
 

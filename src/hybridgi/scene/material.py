@@ -273,7 +273,8 @@ def _component_from_dict(d, material) -> Component:
     t = d.pop("type")
     w = d.pop("weight", (1.0, 1.0, 1.0))
     tex = d.pop("weight_texture", None)
-    return Component(t, w, d, tex)
+    fac = d.pop("weight_factor", None)
+    return Component(t, w, d, tex, fac)
 
 
 @dataclass
