@@ -169,7 +169,8 @@ def main() -> int:
     t_ref = time.perf_counter() - t
     cam_hits = _asset_pixels(sc)
     mo, mr = ours[cam_hits].mean(axis=0), ref[cam_hits].mean(axis=0)
-    print(f"{a.gltf.name}: {a.size}x{a.size}, {a.spp} spp, max_depth {a.max_depth}, Mitsuba model {a.model}; hybridgi {t_ours:.1f} s, "
+    print(f"{a.gltf.name}: {a.size}x{a.size}, {a.spp} spp, max_depth {a.max_depth}, Mitsuba model {a.model}; "
+          f"hybridgi {t_ours:.1f} s, "
           f"Mitsuba 3 {mi.__version__} llvm_ad_rgb {t_ref:.1f} s (wall, this machine)")
     print(f"asset pixels {cam_hits.mean() * 100:.1f}%: mean RGB hybridgi {np.round(mo, 4)}, Mitsuba {np.round(mr, 4)}, "
           f"ratio {np.round(mo / mr, 4)}")

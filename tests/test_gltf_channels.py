@@ -211,8 +211,8 @@ def test_texture_transform_matrix_and_per_texture(tmp_path):
 def test_specular_and_ior_set_the_dielectric_f0(tmp_path):
     c = np.array([0.8, 0.5, 0.3])
     def comps(ext):
-        return load(_halves_file(tmp_path, [{**_pbr(baseColorFactor=[*c, 1], metallicFactor=0.0), "extensions": ext}] * 2)
-                    ).find("h0").material.components
+        mat = {**_pbr(baseColorFactor=[*c, 1], metallicFactor=0.0), "extensions": ext}
+        return load(_halves_file(tmp_path, [mat, mat])).find("h0").material.components
     # KHR_materials_specular: F0 = s min(F0_ior sc, 1), the diffuse reduced by max F0 (glTF's fresnel_mix)
     lam, spec = comps({"KHR_materials_specular": {"specularFactor": 0.5, "specularColorFactor": [1, 0.5, 0.25]}})
     F0 = 0.5 * 0.04 * np.array([1, 0.5, 0.25])

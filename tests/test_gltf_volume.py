@@ -139,7 +139,8 @@ def test_bad_volume_values_are_scene_errors(tmp_path, volume, where, msg):
 def test_bad_transmission_and_opaque_volume(tmp_path):
     with pytest.raises(hg.SceneError, match=r"KHR_materials_transmission\.transmissionFactor: expected a number in \[0, 1\]"):
         hg.load_file(_slab_gltf(tmp_path, _volume(), transmission=1.5))
-    with pytest.raises(hg.SceneError, match=r"KHR_materials_ior\.ior: expected an index of refraction >= 1 \(or 0, glTF.s infinite IOR\), got 0\.5"):
+    with pytest.raises(hg.SceneError, match=r"KHR_materials_ior\.ior: expected an index of refraction >= 1 \(or 0, "
+                                            r"glTF.s infinite IOR\), got 0\.5"):
         hg.load_file(_slab_gltf(tmp_path, _volume(), ior=0.5))
     # a volume behind an opaque surface (transmissionFactor 0) has no effect: a warning, no medium
     with pytest.warns(SceneWarning, match="KHR_materials_volume: a volume without KHR_materials_transmission"):

@@ -241,7 +241,8 @@ def _corners_bounded(comps) -> bool:
                 w = w * tvars[id(c.weight_texture)][pick[("t", id(c.weight_texture))]]
             f = c.weight_factor
             if f is not None:
-                w = w * (f.offset + f.scale * fvars[(id(f.texture), f.channel)][pick[("f", (id(f.texture), f.channel))]])
+                key = (id(f.texture), f.channel)
+                w = w * (f.offset + f.scale * fvars[key][pick[("f", key)]])
             total += w
         if np.any(total > 1 + 1e-6):
             return False
