@@ -47,14 +47,14 @@ def _halves_file(d, mats, name="halves"):
     return g.write(d, name=name)
 
 
-def _render(path, seed, light=True):
+def _render(path, seed, device, light=True):
     sc = iid(load(path))
     if light:  # a point light off to the side: diffuse, specular highlight and metal all show
         lamp = np.eye(4)
         lamp[:3, 3] = (0.5, 0.35, 1.2)
         sc.add_node(hg.Node("lamp", kernel=hg.PointLightKernel(6.0), transform=lamp))
     sc.camera = hg.Camera.look_at([0.0, 0.0, 2.6], [0, 0, 0], [0, 1, 0], fov=45, width=W, height=W)
-    s = hg.Session(sc, seed=seed, max_depth=3)
+    s = hg.Session(sc, seed=seed, max_depth=3, device=device)
     s.render_pass(SPP)
     return s.image().astype(np.float64), s.variance().astype(np.float64)
 
@@ -69,13 +69,13 @@ def _agreement(a, b):
     return chi2, 1 + 4 * np.sqrt(2 / z.size), float((2 * stats.norm.sf(np.abs(z))).min() * z.size)
 
 
-def _check(tmp_path, mat, px, halves, halves_off, light=True):
+def _check(tmp_path, device, mat, px, halves, halves_off, light=True):
     """The textured quad agrees with the halves and not with the halves 2% off."""
     for k in ("a", "b", "c"):
         (tmp_path / k).mkdir()
-    quad = _render(_quad_file(tmp_path / "a", mat, px), seed=1, light=light)
-    ref = _render(_halves_file(tmp_path / "b", halves), seed=2, light=light)
-    off = _render(_halves_file(tmp_path / "c", halves_off), seed=2, light=light)
+    quad = _render(_quad_file(tmp_path / "a", mat, px), 1, device, light)
+    ref = _render(_halves_file(tmp_path / "b", halves), 2, device, light)
+    off = _render(_halves_file(tmp_path / "c", halves_off), 2, device, light)
     assert quad[0].mean() > 1e-3, "nothing lit"
     chi2, bound, p = _agreement(quad, ref)
     print(f"agreement: block chi2 {chi2:.3f} (bound {bound:.3f}), p {p:.3g}")
@@ -101,15 +101,16 @@ def _off(x, f=1.02):
     return [min(float(v) * f, 1.0) for v in x]
 
 
-def test_base_color_channel(tmp_path):
+def test_base_color_channel(tmp_path, device):
     c = _lin(PX)
     halves = [_pbr(baseColorFactor=[*c[k], 1], metallicFactor=0.0, roughnessFactor=0.5) for k in (0, 1)]
     off = [halves[0], _pbr(baseColorFactor=[*_off(c[1]), 1], metallicFactor=0.0, roughnessFactor=0.5)]
-    _check(tmp_path, _pbr(baseColorTexture={"index": 0}, metallicFactor=0.0, roughnessFactor=0.5), PX, halves, off)
+    mat = _pbr(baseColorTexture={"index": 0}, metallicFactor=0.0, roughnessFactor=0.5)
+    _check(tmp_path, device, mat, PX, halves, off)
 
 
 @pytest.mark.parametrize("with_base", [False, True], ids=["factor", "base-texture"])
-def test_metallic_channel(tmp_path, with_base):
+def test_metallic_channel(tmp_path, with_base, device):
     # B = metallic (G = roughness); with a base-colour texture too (the same texture's RGB: one image for
     # both, as the two texels differ in all channels) the weights are products of two lookups (weight factor)
     mpx = [[0, 255, 255], [0, 255, 70]]
@@ -121,26 +122,26 @@ def test_metallic_channel(tmp_path, with_base):
                **({"baseColorTexture": {"index": 0}} if with_base else {"baseColorFactor": [0.9, 0.6, 0.3, 1]}))
     halves = [_pbr(baseColorFactor=[*c[k], 1], metallicFactor=m[k], roughnessFactor=r[k]) for k in (0, 1)]
     off = [halves[0], _pbr(baseColorFactor=[*c[1], 1], metallicFactor=m[1] * 1.02, roughnessFactor=r[1])]
-    _check(tmp_path, mat, px, halves, off)  # (load() turns any SceneWarning into an error: none is expected)
+    _check(tmp_path, device, mat, px, halves, off)  # (load() makes any SceneWarning an error: none is expected)
 
 
-def test_roughness_channel(tmp_path):
+def test_roughness_channel(tmp_path, device):
     px = [[0, 255, 255], [0, 60, 255]]  # G = roughness (B = 1: metallic = its factor)
     r = [0.8 * px[k][1] / 255 for k in (0, 1)]
     base = [0.7, 0.7, 0.7, 1]
     halves = [_pbr(baseColorFactor=base, metallicFactor=0.5, roughnessFactor=r[k]) for k in (0, 1)]
     off = [halves[0], _pbr(baseColorFactor=base, metallicFactor=0.5, roughnessFactor=r[1] * 1.02)]
-    _check(tmp_path, _pbr(baseColorFactor=base, metallicFactor=0.5, roughnessFactor=0.8,
+    _check(tmp_path, device, _pbr(baseColorFactor=base, metallicFactor=0.5, roughnessFactor=0.8,
                           metallicRoughnessTexture={"index": 0}), px, halves, off)
 
 
-def test_emissive_channel(tmp_path):
+def test_emissive_channel(tmp_path, device):
     e = _lin(PX) * np.array([1.0, 0.8, 0.6])
     black = {"baseColorFactor": [0, 0, 0, 1]}
     halves = [{"pbrMetallicRoughness": black, "emissiveFactor": list(e[k])} for k in (0, 1)]
     off = [halves[0], {"pbrMetallicRoughness": black, "emissiveFactor": _off(e[1])}]
     mat = {"pbrMetallicRoughness": black, "emissiveFactor": [1.0, 0.8, 0.6], "emissiveTexture": {"index": 0}}
-    _check(tmp_path, mat, PX, halves, off, light=False)
+    _check(tmp_path, device, mat, PX, halves, off, light=False)
 
 
 def _coat(factor, rough, **tex):
@@ -148,7 +149,7 @@ def _coat(factor, rough, **tex):
 
 
 @pytest.mark.parametrize("channel", ["clearcoat", "clearcoatRoughness"])
-def test_clearcoat_channels(tmp_path, channel):
+def test_clearcoat_channels(tmp_path, channel, device):
     # clearcoatTexture's R scales clearcoatFactor; clearcoatRoughnessTexture's G scales its roughness
     # (a dark rough base, so that the coat's highlight is most of what the light reflects)
     px = [[255, 40, 0], [90, 230, 0]]
@@ -163,17 +164,18 @@ def test_clearcoat_channels(tmp_path, channel):
         mat_ext = _coat(1.0, 0.5, clearcoatRoughnessTexture={"index": 0})
     halves = [{**_pbr(**base), "extensions": ext(k)} for k in (0, 1)]
     off = [halves[0], {**_pbr(**base), "extensions": ext(1, 1.02)}]
-    _check(tmp_path, {**_pbr(**base), "extensions": mat_ext}, px, halves, off)
+    _check(tmp_path, device, {**_pbr(**base), "extensions": mat_ext}, px, halves, off)
 
 
-def test_texture_transform_channel(tmp_path):
+def test_texture_transform_channel(tmp_path, device):
     # KHR_texture_transform scale [-1, 1], offset [1, 0]: u' = 1 - u, the texture mirrored: the left half
     # shows texel 1, the right half texel 0
     c = _lin(PX)
     tt = {"KHR_texture_transform": {"offset": [1, 0], "scale": [-1, 1]}}
     halves = [_pbr(baseColorFactor=[*c[1 - k], 1], metallicFactor=0.0) for k in (0, 1)]
     off = [halves[0], _pbr(baseColorFactor=[*_off(c[0]), 1], metallicFactor=0.0)]
-    _check(tmp_path, _pbr(baseColorTexture={"index": 0, "extensions": tt}, metallicFactor=0.0), PX, halves, off)
+    mat = _pbr(baseColorTexture={"index": 0, "extensions": tt}, metallicFactor=0.0)
+    _check(tmp_path, device, mat, PX, halves, off)
 
 
 # --------------------------------------------------------------------------- mappings, warnings, errors
