@@ -361,7 +361,8 @@ def _weighted(factor, tex=None, comps=None):
 
 def test_weight_factor_multiplies_the_weight_at_uv():
     # alpha_i(x) = alpha_i T(x) F(x) (bsdf.h material_at, textured_params.h weight_factor): two textures, each
-    # looked up at uv on its own (bilinear here: the product of the filtered values, not the filtered product)
+    # looked up at uv on its own (bilinear here: the product of the filtered values, not the filtered product);
+    # CPU only: a host hook (_core.testing), as test_material_at_resolves_the_record
     c = hg.Texture(np.array([[[1.0, 0.5, 0.25], [0.2, 0.4, 0.8]]], np.float32), filter="bilinear", wrap="clamp")
     f = hg.Texture(np.array([[[0, 0, 0.1], [0, 0, 0.9]]], np.float32), filter="bilinear", wrap="clamp")
     m = _weighted(hg.TexturedParam(f, "b", scale=-1.0, offset=1.0), tex=c)
