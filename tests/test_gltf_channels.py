@@ -237,16 +237,59 @@ def test_specular_and_ior_set_the_dielectric_f0(tmp_path):
     assert spec.type == "rough_conductor" and spec.weight == (1.0, 1.0, 1.0)
 
 
-def test_specular_textures_are_averaged_with_a_warning(tmp_path):
+def test_specular_channel(tmp_path, device):
+    # specularTexture's A scales specularFactor (a weight factor on the specular lobe, 1 - s(x) max F0 on the
+    # diffuse); specularColorFactor and IOR 1.8 make F0 coloured and larger, so the channel shows
+    from PIL import Image
+    a = [255, 60]
+    base = dict(baseColorFactor=[0.1, 0.15, 0.05, 1], metallicFactor=0.0, roughnessFactor=0.35)
+    ext = lambda s: {"KHR_materials_specular": {"specularFactor": s, "specularColorFactor": [1.0, 0.7, 0.4]},
+                     "KHR_materials_ior": {"ior": 2.2}}
+    halves = [{**_pbr(**base), "extensions": ext(a[k] / 255)} for k in (0, 1)]
+    off = [halves[0], {**_pbr(**base), "extensions": ext(1.02 * a[1] / 255)}]
+    mat = {**_pbr(**base), "extensions": {**ext(1.0), "KHR_materials_specular": {
+        **ext(1.0)["KHR_materials_specular"], "specularTexture": {"index": 0}}}}
+    (tmp_path / "a").mkdir()
+    quad = _quad_file(tmp_path / "a", mat, PX)
+    rgba = np.zeros((1, 2, 4), np.uint8)
+    rgba[0, :, 3] = a
+    Image.fromarray(rgba, "RGBA").save(tmp_path / "a" / "tex.png")  # A = specular
+    lam, spec = load(quad).find("q").material.components
+    assert (spec.weight_factor.channel, lam.weight_factor.channel) == ("a", "a")
+    quad_img = _render(quad, 1, device)
+    for k in ("b", "c"):
+        (tmp_path / k).mkdir()
+    ref = _render(_halves_file(tmp_path / "b", halves), 2, device)
+    bad = _render(_halves_file(tmp_path / "c", off), 2, device)
+    chi2, bound, p = _agreement(quad_img, ref)
+    print(f"agreement: block chi2 {chi2:.3f} (bound {bound:.3f}), p {p:.3g}")
+    assert chi2 < bound and p > 0.01, (chi2, bound, p)
+    chi2, bound, p = _agreement(quad_img, bad)
+    print(f"control: block chi2 {chi2:.3f} (bound {bound:.3f}), p {p:.3g}")
+    assert chi2 > bound or p < 0.01, f"the 2% control passed: {(chi2, bound, p)}"
+
+
+def test_specular_textures_averaged_where_not_per_texel(tmp_path):
     px = [[255, 255, 255], [0, 0, 0]]
     ext = {"KHR_materials_specular": {"specularColorTexture": {"index": 0}}}
     with pytest.warns(hg.SceneWarning, match=r"\$\.materials\[0\]\.extensions\.KHR_materials_specular\."
-                                             r"specularColorTexture: material 'materials\[0\]': per-texel specular is "
-                                             r"not supported: specularColorTexture is averaged into the factor "
-                                             r"\(0\.5, 0\.5, 0\.5\)"):
+                                             r"specularColorTexture: material 'materials\[0\]': a per-texel specular "
+                                             r"colour is not supported: specularColorTexture is averaged into the "
+                                             r"factor \(0\.5, 0\.5, 0\.5\)"):
         comps = hg.load_file(_quad_file(tmp_path, {**_pbr(metallicFactor=0.0), "extensions": ext}, px)
                              ).find("q").material.components
     np.testing.assert_allclose(comps[1].weight, [0.02] * 3, rtol=1e-6)
+    # specularTexture with a per-texel metallic (the weights' factor is taken): averaged (A = 1 here: 8-bit RGB)
+    from PIL import Image
+    rgba = np.array([[[0, 255, 255, 255], [0, 255, 0, 51]]], np.uint8)  # B (metallic) 1 | 0, A 1 | 0.2
+    p = _quad_file(tmp_path, {**_pbr(metallicRoughnessTexture={"index": 0}), "extensions": {
+        "KHR_materials_specular": {"specularTexture": {"index": 0}}}}, px)
+    Image.fromarray(rgba, "RGBA").save(tmp_path / "tex.png")
+    with pytest.warns(hg.SceneWarning, match=r"specularTexture: material 'materials\[0\]': a per-texel specular "
+                                             r"together with a per-texel metallic or clearcoat is not supported: "
+                                             r"specularTexture is averaged into 0\.6"):
+        lam, spec, met = hg.load_file(p).find("q").material.components
+    np.testing.assert_allclose(spec.weight, [0.6 * 0.04] * 3, rtol=1e-6)
 
 
 def test_clearcoat_mapping(tmp_path):

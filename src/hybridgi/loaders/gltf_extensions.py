@@ -159,24 +159,22 @@ def ior(imp, ext, path, emission):
 
 @extension("KHR_materials_specular", "material")
 def specular(imp, ext, path, emission):
-    """specularFactor s and specularColorFactor sc of the opaque model's dielectric F0 = s min(F0_ior sc, 1)
-    (gltf_materials.py). Their textures (specularTexture's A, specularColorTexture's RGB) would make the
-    diffuse and specular weights products of three lookups: each is averaged into its factor (warned)."""
+    """specularFactor s (x specularTexture's A) and specularColorFactor sc of the opaque model's dielectric
+    F0 = s min(F0_ior sc, 1) (gltf_materials.py). specularTexture is per texel where the weights have a free
+    weight factor (gltf_materials.py, metal_rough), else averaged (warned); specularColorTexture's RGB would
+    enter through min() and the diffuse's max F0, which no weight texture or factor can express: averaged
+    into its factor (warned)."""
     s = imp.field(ext, "specularFactor", path, "number", 1.0, lo=0, hi=1)
     sc = imp.field(ext, "specularColorFactor", path, "numbers", np.ones(3), n=3, lo=0)
-    for key, srgb, ch in (("specularTexture", False, 3), ("specularColorTexture", True, slice(0, 3))):
-        if key in ext:
-            t = imp.texture(ext, key, path, srgb=srgb)
-            if t is None:
-                continue
-            mean = t[0][..., ch].reshape(-1, 1 if key == "specularTexture" else 3).astype(np.float64).mean(axis=0)
-            if key == "specularTexture":
-                s = s * float(mean[0])
-            else:
-                sc = sc * mean
-            imp.warn(f"{path}.{key}", f"material '{imp.material_name}': per-texel specular is not supported: "
-                     f"{key} is averaged into the factor ({_fmt(mean)})")
-    imp.material_ext["specular"] = {"factor": s, "color": sc}
+    st = imp.texture(ext, "specularTexture", path, srgb=False) if "specularTexture" in ext else None
+    if "specularColorTexture" in ext:
+        t = imp.texture(ext, "specularColorTexture", path, srgb=True)
+        if t is not None:
+            mean = t[0][..., :3].reshape(-1, 3).astype(np.float64).mean(axis=0)
+            sc = sc * mean
+            imp.warn(f"{path}.specularColorTexture", f"material '{imp.material_name}': a per-texel specular colour "
+                     f"is not supported: specularColorTexture is averaged into the factor ({_fmt(mean)})")
+    imp.material_ext["specular"] = {"factor": s, "color": sc, "texture": st, "path": path}
     return emission
 
 

@@ -109,6 +109,27 @@ class Materials:
         F0 = sp["factor"] * np.minimum(f0 * np.asarray(sp["color"], np.float64), 1.0)
         return F0, float(F0.max())
 
+    def specular_texture(self, name, free):
+        """KHR_materials_specular's specularTexture (A channel) s(x) on the F0 of dielectric_f0: (the
+        specular lobe's weight factor s(x), the Lambert's 1 - s(x) max F0) when the weights have a free weight
+        factor (`free`: no per-texel metallic or clearcoat); None, None otherwise, the texture's mean then
+        folded into F0 (warned unless constant)."""
+        sp = self.material_ext.get("specular")
+        t = None if sp is None else sp.get("texture")
+        if t is None:
+            return None, None
+        a = t[0][..., 3].astype(np.float64)
+        F0, F0max = self.dielectric_f0()
+        if free and not np.all(a == a.flat[0]) and F0max > 0:
+            tex = self.texture_object(t, f"{name}/specular")
+            return TexturedParam(tex, "a"), TexturedParam(tex, "a", scale=-F0max, offset=1.0)
+        if not np.all(a == a.flat[0]):
+            self.warn(f"{sp['path']}.specularTexture", f"material '{name}': a per-texel specular together with a "
+                      f"per-texel metallic or clearcoat is not supported: specularTexture is averaged into "
+                      f"{float(a.mean()):.4g}")
+        sp["factor"] = sp["factor"] * float(a.mean())
+        return None, None
+
     def roughness_alpha(self, name, rough, mr, channel="g"):
         """GGX alpha of glTF roughness r = factor * texture channel: a constant max(r^2, ALPHA_MIN), or a
         TexturedParam alpha = (factor * G(x))^2 (filtered r, then squared: exact) whose texels below
@@ -133,7 +154,6 @@ class Materials:
         c = np.clip(np.asarray(c, np.float64), 0.0, 1.0)
         alpha, rtex = self.roughness_alpha(name, rough, mr)
         ggx = dict(self.WHITE_CONDUCTOR, alpha_x=alpha)
-        F0, F0max = self.dielectric_f0()
         mfac = None  # per-texel metallic: the Texture whose B channel, times `metal`, is m(x)
         if mr is not None and metal > 0:
             b = metal * mr[0][..., 2].astype(np.float64)
@@ -144,15 +164,19 @@ class Materials:
         elif mr is not None:
             metal = 0.0
         K, kfac = self.clearcoat_base(name, mfac is not None)
-        lam_w = K * (1 - F0max) * c
+        sfac, lfac = self.specular_texture(name, mfac is None and kfac is None)  # per-texel s(x), or folded in
+        F0, F0max = self.dielectric_f0()
+        lam_w = K * (1 - F0max) * c if lfac is None else K * c  # (1 - s(x) max F0 is then the factor lfac)
         spec_w = K * F0
         met_w = K * c
         comps = []
         if mfac is None:
-            if metal < 1 and F0max < 1:
-                comps.append(Component("lambert", tuple((1 - metal) * lam_w), weight_texture=btex, weight_factor=kfac))
+            if metal < 1 and (F0max < 1 or lfac is not None):
+                comps.append(Component("lambert", tuple((1 - metal) * lam_w), weight_texture=btex,
+                                       weight_factor=kfac if lfac is None else lfac))
             if metal < 1 and np.any(F0 > 0):
-                comps.append(Component("rough_conductor", tuple((1 - metal) * spec_w), dict(ggx), weight_factor=kfac))
+                comps.append(Component("rough_conductor", tuple((1 - metal) * spec_w), dict(ggx),
+                                       weight_factor=kfac if sfac is None else sfac))
             if metal > 0:
                 comps.append(Component("rough_conductor", tuple(metal * met_w), dict(ggx), weight_texture=btex,
                                        weight_factor=kfac))
