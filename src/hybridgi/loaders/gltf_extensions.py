@@ -72,7 +72,7 @@ def texture_transform(imp, ext, path):
     c, s = math.cos(r), math.sin(r)
     m = np.array([[1, 0, ox], [0, 1, oy], [0, 0, 1]]) @ np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]]) @ \
         np.diag([sx, sy, 1.0])
-    if not np.allclose(m, np.eye(3), rtol=0, atol=0):
+    if not np.array_equal(m, np.eye(3)):
         imp.texture_ext["uv_transform"] = m
     if "texCoord" in ext:
         imp.texture_ext["texCoord"] = imp.field(ext, "texCoord", path, "int", lo=0)
