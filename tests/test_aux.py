@@ -249,3 +249,25 @@ def test_aov_switch_and_partial_passes():
     s.scene.set_material("wall", hg.Material("wall2", reflectance=0.25))  # an edit restarts the film ...
     s.render_pass(1)
     assert _close(s.aovs()["albedo"], 0.25)  # ... and the AOVs with it
+
+
+def test_every_integrator_records_the_same_aovs(device):
+    # One walk for all: the camera ray comes from the first numbers of each sample's stream in every
+    # driver and the walk has its own stream, so the AOVs are the same bits whatever the integrator --
+    # raycast's included, which hands its primary hit over instead of the walk tracing it again.
+    def aovs(integ, seed=2):
+        sc = _mirror_scene()
+        sc.root.add_child(hg.Node("ball", kernel=SphereKernel((0.3, 0.1, -1.5), 0.25),
+                                  material=hg.Material("glass", type="bsdf",
+                                                       components=[hg.Component("dielectric", params={"eta": 1.5})])))
+        return _aovs(sc, integ, 4, device, seed=seed)
+    ref = aovs("path")
+    assert 0 < ref["albedo"].min() and ref["albedo"].max() < 1  # some pixels see the wall through the glass ball
+    for integ in ALL:
+        a = aovs(integ)
+        for k in ("depth", "normal", "albedo", "prim_id", "shape_id"):
+            if device == "cpu":
+                assert np.array_equal(a[k], ref[k]), (integ, k)
+            else:  # nvcc's contracted multiply-adds differ between the kernels' code
+                np.testing.assert_allclose(a[k], ref[k], atol=1e-4, err_msg=f"{integ} {k}")
+    assert not np.array_equal(aovs("raycast", seed=3)["albedo"], ref["albedo"])  # negative control: other streams

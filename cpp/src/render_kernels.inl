@@ -46,17 +46,22 @@ HG_HD HG_INLINE i32 pixel_centre_prim(const SceneView& scene, const CameraRecord
 }
 
 // Adds sample `sample` of pixel idx on camera ray r to a pixel's AOV sums: the aux walk (aov.h) on its own
-// random stream, so the image's stream is untouched. A non-finite walk (none is expected) adds 0s.
+// random stream, so the image's stream is untouched (`primary`: r's closest hit, if the integrator traced
+// it). A non-finite walk (none is expected) adds 0s.
 HG_HD HG_INLINE void add_aov_sample(const SceneView& scene, const PassParams& pp, u64 idx, u32 sample, const Ray& r,
-                                    double* aov) {
+                                    double* aov, const Hit* primary = nullptr) {
     Sampler arng = make_sampler(pp.integ.sampler, aux_seed(pp.seed), idx, sample);
-    const AovSample a = aux_walk(scene, r, arng);
+    const AovSample a = aux_walk(scene, r, arng, primary);
     if (!(finite_value(a.depth) && is_finite(a.normal) && is_finite(a.albedo))) return;
     aov[kAovDepth] += a.depth;
     for (int c = 0; c < 3; ++c) { aov[kAovNormal + c] += a.normal[c]; aov[kAovAlbedo + c] += a.albedo[c]; }
 }
 
 // ------------------------------------------------------------------ megakernel
+// Integrators whose radiance() can hand the camera ray's closest hit to the AOV walk (raycast) say so.
+template <class I, class = void> struct HandsPrimaryHit : std::false_type {};
+template <class I> struct HandsPrimaryHit<I, std::void_t<decltype(I::kHandsPrimaryHit)>> : std::bool_constant<I::kHandsPrimaryHit> {};
+
 // One progressive pass: spp jittered samples per pixel added to the film.
 // A pixel is one work item, so the sum order is fixed whatever the schedule; the sums are exact
 // (film/exact_sum.h), so any split of the samples into passes gives the same film.
@@ -77,7 +82,10 @@ inline status_t megakernel_pass(const SceneView& scene, const CameraRecord& cam,
             const Vec2f uf = rng.next_2d();
             Vec2f f = filter_sample(cam, x, y, uf.x, uf.y, &fw);
             Ray r = camera_ray(cam, f.x / film.width, f.y / film.height);
-            Vec3f L = I::radiance(scene, r, rng, pp.integ, &rays) * fw;
+            Hit ph{-1.f, 0.f, 0.f, kInvalidPrim};  // t < 0: the integrator did not trace r (a traced hit or miss has t >= 0)
+            Vec3f L;
+            if constexpr (HandsPrimaryHit<I>::value) L = I::radiance(scene, r, rng, pp.integ, &rays, film.aov ? &ph : nullptr) * fw;
+            else L = I::radiance(scene, r, rng, pp.integ, &rays) * fw;
             L = inject_invalid_sample(L, idx, pp.sample_offset + s, pp.inject_invalid);
             // An invalid sample (NaN, Inf, a negative channel; film.h valid_sample) is counted and dropped whole:
             // the sums, the squared sums and the AOVs all leave it out (a dropped sample adds exactly 0).
@@ -86,7 +94,8 @@ inline status_t megakernel_pass(const SceneView& scene, const CameraRecord& cam,
             exact_add(acc[1], exact_from_double(L.y));
             exact_add(acc[2], exact_from_double(L.z));
             acc2[0] += (double)L.x * L.x; acc2[1] += (double)L.y * L.y; acc2[2] += (double)L.z * L.z;
-            if (film.aov) add_aov_sample(scene, pp, idx, pp.sample_offset + s, r, aov);  // after radiance(): r as it was
+            if (film.aov)  // after radiance(): r as it was
+                add_aov_sample(scene, pp, idx, pp.sample_offset + s, r, aov, ph.t >= 0.f ? &ph : nullptr);
         }
         for (int c = 0; c < 3; ++c) { exact_add(film.sum[3 * idx + c], acc[c]); film.sumsq[3 * idx + c] += acc2[c]; }
         film.rays[idx] = rays;

@@ -43,11 +43,13 @@ struct AovSample {
 };
 
 // The features of camera ray `ray`, by the walk described above, drawing from `rng` (the aux stream).
+// `primary`, if given, is the camera ray's closest hit as the integrator traced it (kInvalidPrim: it
+// escaped), so the walk need not trace that ray again (raycast hands it over: RaycastIntegrator).
 // A material sample that is not delta ends the walk there (one sample per vertex, so a material mixing
 // a diffuse and a mirror component gives their weighted sum on average, OIDN's rule for layers). A
 // chain longer than kAuxMaxDeltaBounces records its last delta vertex with albedo 1 (OIDN's fallback
 // for later dielectric hits) times the throughput so far.
-HG_HD HG_INLINE AovSample aux_walk(const SceneView& s, Ray ray, Sampler& rng) {
+HG_HD HG_INLINE AovSample aux_walk(const SceneView& s, Ray ray, Sampler& rng, const Hit* primary = nullptr) {
     AovSample a{0.f, vec3(0.f), vec3(0.f)};
     Vec3f beta = vec3(1.f);
     const Vec3f o0 = ray.o, d0 = ray.d;
@@ -55,7 +57,9 @@ HG_HD HG_INLINE AovSample aux_walk(const SceneView& s, Ray ray, Sampler& rng) {
     u32 nulls = 0;
     for (u32 bounce = 0;;) {
         Hit h{};
-        if (!trace_closest(s, ray, &h)) return AovSample{a.depth, vec3(0.f), vec3(0.f)};  // escaped: no surface
+        const bool found = primary ? primary->prim != kInvalidPrim : trace_closest(s, ray, &h);
+        if (primary) h = *primary, primary = nullptr;
+        if (!found) return AovSample{a.depth, vec3(0.f), vec3(0.f)};  // escaped: no surface
         const SurfaceHit sh = surface_at(s, ray, h);
         const MaterialRecord& mr = s.materials[sh.material];
         if (mr.flags & kMaterialNull) {  // index-matched boundary: crossed, not a vertex (as the integrators)

@@ -18,11 +18,22 @@ namespace hg {
 
 struct RaycastIntegrator {
     HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& p, u32* rays) {
+        return radiance(s, ray, rng, p, rays, nullptr);
+    }
+    // The same, handing the camera ray's closest hit to the driver's AOV walk (aux_walk's `primary`; its
+    // prim is kInvalidPrim where the ray escaped, and it stays untouched in scenes with media or null
+    // boundaries, which trace the ray otherwise): raycast always records AOVs, and this saves the walk's
+    // first trace, most of its cost. L does not depend on `primary`.
+    static constexpr bool kHandsPrimaryHit = true;
+    HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& p, u32* rays,
+                                          Hit* primary) {
         if (s.any_null || s.media.count) return radiance_media(s, ray, rng, p, rays);
         Hit h{};
         ++*rays;
         const bool hide = (p.flags & kHideEmitters) != 0;
-        if (!trace_closest(s, ray, &h)) return hide ? vec3(0.f) : environment(s, ray.d);
+        const bool found = trace_closest(s, ray, &h);
+        if (primary) *primary = h;
+        if (!found) return hide ? vec3(0.f) : environment(s, ray.d);
         const SurfaceHit sh = surface_at(s, ray, h);
         const Vec3f wo_world = -ray.d;
         Vec3f L = hide ? vec3(0.f) : surface_emission(s, sh, wo_world);
