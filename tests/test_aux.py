@@ -174,7 +174,7 @@ def test_wall_seen_through_smooth_glass(device, integ):
 
     ex = np.asarray(RHO) * p[..., None]
     assert abs(z(ex)) < 4, z(ex)
-    assert abs(z(1.02 * ex)) > 4  # negative control: 2% off (z about -70)
+    assert abs(z(1.02 * ex)) > 4  # negative control: 2% off (z about -33)
     assert abs(z(np.asarray(RHO) * np.ones_like(ex))) > 4  # the wall's albedo without the glass
     nz = a["normal"][..., 2] / p
     assert abs((nz.mean() - 1) / (nz.std() / np.sqrt(nz.size))) < 4

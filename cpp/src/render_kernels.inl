@@ -61,6 +61,14 @@ HG_HD HG_INLINE void add_aov_sample(const SceneView& scene, const PassParams& pp
 // Integrators whose radiance() can hand the camera ray's closest hit to the AOV walk (raycast) say so.
 template <class I, class = void> struct HandsPrimaryHit : std::false_type {};
 template <class I> struct HandsPrimaryHit<I, std::void_t<decltype(I::kHandsPrimaryHit)>> : std::bool_constant<I::kHandsPrimaryHit> {};
+// I's estimate for camera ray r; `primary` (or nullptr) gets r's closest hit from integrators that hand it over.
+// (Outside the kernel lambda: nvcc's extended lambdas cannot first-capture a variable inside `if constexpr`.)
+template <class I>
+HG_HD HG_INLINE Vec3f radiance_of(const SceneView& scene, const Ray& r, Sampler& rng, const IntegratorParams& p, u32* rays,
+                                  Hit* primary) {
+    if constexpr (HandsPrimaryHit<I>::value) return I::radiance(scene, r, rng, p, rays, primary);
+    else return I::radiance(scene, r, rng, p, rays);
+}
 
 // One progressive pass: spp jittered samples per pixel added to the film.
 // A pixel is one work item, so the sum order is fixed whatever the schedule; the sums are exact
@@ -83,9 +91,7 @@ inline status_t megakernel_pass(const SceneView& scene, const CameraRecord& cam,
             Vec2f f = filter_sample(cam, x, y, uf.x, uf.y, &fw);
             Ray r = camera_ray(cam, f.x / film.width, f.y / film.height);
             Hit ph{-1.f, 0.f, 0.f, kInvalidPrim};  // t < 0: the integrator did not trace r (a traced hit or miss has t >= 0)
-            Vec3f L;
-            if constexpr (HandsPrimaryHit<I>::value) L = I::radiance(scene, r, rng, pp.integ, &rays, film.aov ? &ph : nullptr) * fw;
-            else L = I::radiance(scene, r, rng, pp.integ, &rays) * fw;
+            Vec3f L = radiance_of<I>(scene, r, rng, pp.integ, &rays, film.aov ? &ph : nullptr) * fw;
             L = inject_invalid_sample(L, idx, pp.sample_offset + s, pp.inject_invalid);
             // An invalid sample (NaN, Inf, a negative channel; film.h valid_sample) is counted and dropped whole:
             // the sums, the squared sums and the AOVs all leave it out (a dropped sample adds exactly 0).

@@ -283,7 +283,7 @@ def _int_field(name, v, ok, expected):
 class Integrator:
     """Rendering settings: which configuration of the pipeline, and its limits.
 
-    type: one of INTEGRATORS: "raycast" (primary rays + direct lighting, AOVs),
+    type: one of INTEGRATORS: "raycast" (primary rays + direct lighting, AOVs always on),
     "whitted" (direct lighting + ideal reflection/refraction), "path" (path tracing:
     the light stage off), "bdpt" (bidirectional path tracing: light and view stages).
     max_depth has Mitsuba's meaning (1 = emitters only, 2 = direct lighting, ...;
