@@ -12,23 +12,56 @@
 # the target's own modules (tests/fuzz/cover.py: the seeds alone, then with the fuzzer's corpus) and its findings. After a finding
 # libFuzzer is restarted (next -seed) for the remaining runs, up to MAX_FINDINGS (10) per target.
 # Exit status 1 when any target had a finding.
+#
+# volume_vdb (targets.OPENVDB_TARGETS) runs under Debian's python3, the interpreter with python3-openvdb:
+# VDB_PYTHON, by default a venv made here on first use (build/vdb-venv: `--system-site-packages` over
+# /usr/bin/python3, plus atheris and coverage from PyPI). Where that python3 cannot import OpenVDB the target
+# is left out, saying so. Its reader runs in a fork per input under an address-space cap of
+# HG_FUZZ_VDB_HEADROOM_MB (256 here; hybridgi's reader process gets 2048) over the process's mapped size.
 set -u
 cd "$(dirname "$0")/.."
 RUNS=${1:-100000}
 shift || true
 PY=${PYTHON:-python}
 export PYTHONPATH="$PWD/src${PYTHONPATH:+:$PYTHONPATH}" OMP_NUM_THREADS=1
+export HG_FUZZ_VDB_HEADROOM_MB=${HG_FUZZ_VDB_HEADROOM_MB:-256}
+mapfile -t VDB_TARGETS < <(cd tests/fuzz && "$PY" -c "import targets; print('\n'.join(targets.OPENVDB_TARGETS))")
+vdb_python() {  # the OpenVDB interpreter with atheris, made once; empty where there is none
+  local venv=build/vdb-venv sys=${HYBRIDGI_OPENVDB_PYTHON:-/usr/bin/python3}
+  if [ -n "${VDB_PYTHON:-}" ]; then echo "$VDB_PYTHON"; return; fi
+  "$sys" -c "import numpy
+try:
+    import pyopenvdb
+except ImportError:
+    import openvdb" 2>/dev/null || { echo "fuzz.sh: $sys cannot import OpenVDB (apt install python3-openvdb): volume_vdb left out" >&2; return; }
+  if [ ! -x "$venv/bin/python" ] || ! "$venv/bin/python" -c "import atheris, coverage" 2>/dev/null; then
+    "$sys" -m venv --system-site-packages "$venv" && "$venv/bin/pip" install -q atheris==3.0.0 coverage==7.18.0 >&2 \
+      || { echo "fuzz.sh: could not make $venv: volume_vdb left out" >&2; return; }
+  fi
+  echo "$PWD/$venv/bin/python"
+}
+VDB_PY=$(vdb_python)
 TARGETS=("$@")
 if [ ${#TARGETS[@]} -eq 0 ]; then
   mapfile -t TARGETS < <(cd tests/fuzz && "$PY" -c "import targets; print('\n'.join(targets.ALL))")
+  [ -n "$VDB_PY" ] && TARGETS+=("${VDB_TARGETS[@]}")
 fi
+export VDB_PY VDB_LIST=" ${VDB_TARGETS[*]} "
 OUT=${FUZZ_OUT:-build/fuzz}
 mkdir -p "$OUT/logs" "$OUT/artifacts"
+export HG_FUZZ_VDB_SIGNALS=$OUT/logs/volume_vdb.signals  # one line per input that killed OpenVDB's reader
+
+py_for() {  # the interpreter that runs target $1
+  case "$VDB_LIST" in *" $1 "*) echo "${VDB_PY:-false}" ;; *) echo "$PY" ;; esac
+}
+export -f py_for
 
 one() {  # a target until RUNS executions or MAX_FINDINGS findings, restarting libFuzzer after each finding
-  local t=$1 runs=$2 out=$3 py=$4 done=0 found=0 ooms=0 n rc
+  local t=$1 runs=$2 out=$3 py done=0 found=0 ooms=0 n rc
+  py=$(py_for "$t")
   mkdir -p "$out/corpus/$t"
   : >"$out/logs/$t.log"
+  [ "$t" = volume_vdb ] && : >"$HG_FUZZ_VDB_SIGNALS"
   while [ "$done" -lt "$runs" ] && [ "$found" -lt "${MAX_FINDINGS:-10}" ]; do
     timeout --signal=KILL $(((runs - done) / 10 + 3600)) "$py" tests/fuzz/run.py "$t" -runs=$((runs - done)) \
       -seed=$((1 + found)) -timeout=10 -rss_limit_mb=4096 -max_len=65536 -print_final_stats=1 \
@@ -52,7 +85,7 @@ one() {  # a target until RUNS executions or MAX_FINDINGS findings, restarting l
   echo "$done $found $ooms" >"$out/logs/$t.result"
 }
 export -f one
-printf '%s\n' "${TARGETS[@]}" | xargs -P "${JOBS:-1}" -I{} bash -c 'one "$@"' _ {} "$RUNS" "$OUT" "$PY"
+printf '%s\n' "${TARGETS[@]}" | xargs -P "${JOBS:-1}" -I{} bash -c 'one "$@"' _ {} "$RUNS" "$OUT"
 
 status=0
 printf '%-14s %10s %6s %6s  %-12s %-12s %s\n' target execs cov ft lines-seeds lines-after findings
@@ -66,8 +99,11 @@ for t in "${TARGETS[@]}"; do
     status=1
   fi
   # coverage.py lines of the target's own modules: the seeds alone, then the seeds and what the fuzzer added
-  seeds=$("$PY" -W ignore tests/fuzz/cover.py "$t" "tests/fuzz/corpus/$t" 2>/dev/null | tail -1 | cut -d' ' -f2-3)
-  after=$("$PY" -W ignore tests/fuzz/cover.py "$t" "tests/fuzz/corpus/$t" "$OUT/corpus/$t" 2>/dev/null | tail -1 | cut -d' ' -f2-3)
+  seeds=$("$(py_for "$t")" -W ignore tests/fuzz/cover.py "$t" "tests/fuzz/corpus/$t" 2>/dev/null | tail -1 | cut -d' ' -f2-3)
+  after=$("$(py_for "$t")" -W ignore tests/fuzz/cover.py "$t" "tests/fuzz/corpus/$t" "$OUT/corpus/$t" 2>/dev/null | tail -1 | cut -d' ' -f2-3)
+  if [ "$t" = volume_vdb ] && [ -s "$HG_FUZZ_VDB_SIGNALS" ]; then  # contained, each a one-line error
+    s="$s; OpenVDB's reader killed by: $(cut -d' ' -f1 "$HG_FUZZ_VDB_SIGNALS" | sort | uniq -c | tr -s ' ' | tr '\n' ',')"
+  fi
   printf '%-14s %10s %6s %6s  %-12s %-12s %s\n' "$t" "$execs" "${cov:-?}" "${ft:-?}" "${seeds:-?}" "${after:-?}" "$s"
 done
 exit $status

@@ -26,6 +26,7 @@ MODULES = {
     "volume_vol": ["codecs/volume_files.py", "codecs/mitsuba_vol.py"], "volume_nrrd": ["codecs/volume_files.py"],
     "volume_nifti": ["codecs/volume_files.py"], "volume_npy": ["codecs/volume_files.py"],
     "volume_npz": ["codecs/volume_files.py"], "volume_raw": ["codecs/volume_files.py"],
+    "volume_vdb": ["codecs/volume_files.py"],  # (_openvdb_read.py runs in the reader's fork: not traced)
     "scene_npz": ["render.py"], "checkpoint": ["film.py", "job.py"], "core_arrays": ["render.py"],
 }
 

@@ -1,7 +1,7 @@
 """Write the seed corpus of every fuzz target into tests/fuzz/corpus/<target>/ (small valid files, made here
 by hybridgi's own writers or the formats' libraries, plus tests/data/bezier/teapot; README.md there).
 
-    PYTHONPATH=src python tests/fuzz/make_corpus.py
+    PYTHONPATH=src python tests/fuzz/make_corpus.py [TARGET...]     (default: every target)
 """
 from __future__ import annotations
 
@@ -127,6 +127,46 @@ XML_INC = """<scene version="3.0.0">
 """
 
 
+VDB_SEEDS = """
+import sys, numpy as np
+try:
+    import pyopenvdb as vdb
+except ImportError:  # OpenVDB >= 11
+    import openvdb as vdb
+out = sys.argv[1]
+ramp = np.arange(24, dtype=np.float32).reshape(2, 3, 4) / 24.0
+g = vdb.FloatGrid(); g.name = 'density'  # the 4x3x2 ramp across two leaf nodes (y = -2..0)
+g.copyFromArray(ramp, ijk=(1, -2, 3)); g.transform = vdb.createLinearTransform(voxelSize=0.5)
+vdb.write(out + '/float.vdb', grids=[g])
+a = vdb.FloatGrid(); a.name = 'smoke'  # one leaf, a sheared and translated affine transform
+a.copyFromArray(ramp, ijk=(0, 0, 0))
+a.transform = vdb.createLinearTransform(np.array([[0.5, 0, 0, 0], [0, 1, 0, 0], [0.2, 0, 2, 0], [1, 2, 3, 1]]))
+vdb.write(out + '/affine.vdb', grids=[a])
+v = vdb.Vec3SGrid(); v.name = 'velocity'  # two grids: 'density' is the default, the vec3s one is refused if chosen
+v.copyFromArray(np.ones((2, 2, 2, 3), np.float32), ijk=(0, 0, 0))
+d = vdb.FloatGrid(); d.name = 'density'
+d.copyFromArray(ramp, ijk=(0, 0, 0)); d.transform = vdb.createLinearTransform(voxelSize=0.5)
+vdb.write(out + '/two.vdb', grids=[d, v])
+s = vdb.createLevelSetSphere(radius=1.0, center=(2, 2, 2), voxelSize=0.5, halfWidth=1.5)  # inside one leaf
+s.name = 'sphere'
+vdb.write(out + '/levelset.vdb', grids=[s])
+"""
+
+
+def vdb_files(tmp: Path) -> dict[str, bytes] | None:
+    """The volume_vdb seeds, written by OpenVDB itself through the interpreter that has its Python module
+    (codecs.volume_files.OPENVDB_PYTHON); None where there is none (the committed seeds are kept)."""
+    import subprocess
+    from hybridgi.codecs.volume_files import _openvdb_interpreter
+    exe = _openvdb_interpreter()
+    if exe is None:
+        print("volume_vdb: no interpreter imports OpenVDB's Python module; its committed seeds are kept")
+        return None
+    (tmp / "vdb").mkdir()
+    subprocess.run([exe, "-c", VDB_SEEDS, str(tmp / "vdb")], check=True)
+    return {f.name: f.read_bytes() for f in sorted((tmp / "vdb").iterdir())}
+
+
 def main():
     from hybridgi.codecs.image import write_image
     from hybridgi.codecs.mitsuba_vol import write_vol
@@ -204,6 +244,9 @@ def main():
     from hybridgi.codecs._nanovdb_warp import from_dense
     from_dense(vol, (1, -2, 3), np.diag([0.5, 0.5, 0.5, 1.0])).save_to_nvdb(str(tmp / "v.nvdb"), codec="zip")
     out["volume_nvdb"]["fog_zip.nvdb"] = (tmp / "v.nvdb").read_bytes()
+    vdb = vdb_files(tmp)
+    if vdb is not None:
+        out["volume_vdb"] = vdb
     out["volume_raw"]["u8.raw"] = struct.pack("<HHHH", 4, 3, 2, 0) + (vol * 255).astype(np.uint8).tobytes()
     out["volume_raw"]["f32_be.raw"] = struct.pack("<HHHH", 4, 3, 2, 6 | 8) + vol.astype(">f4").tobytes()
 
@@ -222,9 +265,12 @@ def main():
     out["core_arrays"]["ones"] = b"\x01" * 64
     out["core_arrays"]["ramp"] = bytes(range(256))
 
+    only = sys.argv[1:]  # some targets only: the others' committed files stay as they are
+    if only:
+        out = {t: out[t] for t in only if t in out}
     if CORPUS.exists():
         for d in CORPUS.iterdir():
-            if d.is_dir():
+            if d.is_dir() and (d.name in out or not only and d.name not in targets.OPENVDB_TARGETS):
                 shutil.rmtree(d)
     for t, files in out.items():
         (CORPUS / t).mkdir(parents=True, exist_ok=True)

@@ -21,6 +21,7 @@ import io
 import json
 import os
 import struct
+import sys
 import tempfile
 import warnings
 from pathlib import Path
@@ -190,6 +191,87 @@ def t_volume_raw(data: bytes) -> None:
     render_check(volume_scene(vf.values, to_world=vf.to_world, width=8, height=8), "volume.raw")
 
 
+_VDB = [None]  # this interpreter's OpenVDB reader module, once imported: hybridgi.codecs._openvdb_read, or False
+_CRASH_SIGNALS = ("SIGABRT", "SIGSEGV", "SIGBUS", "SIGFPE", "SIGILL")
+
+
+def openvdb_reader():
+    """hybridgi.codecs._openvdb_read where this interpreter imports OpenVDB's Python module (Debian's python3),
+    else None."""
+    if _VDB[0] is None:
+        try:
+            from hybridgi.codecs import _openvdb_read as mod
+        except ImportError:
+            mod = False
+        _VDB[0] = mod
+    return _VDB[0] or None
+
+
+def _vdb_forked(mod, path: Path, out: Path) -> tuple[int, str]:
+    """What `read_volume` runs in its subprocess (`_openvdb_read.main`: `read_reported`, `save`), in a fork of this
+    process: an abort or segfault inside OpenVDB ends the child as it ends the reader's process, and the same
+    address-space cap applies (`limit_memory`: 2 GiB + 64 x the file, here over what this process has mapped
+    already). A fork costs milliseconds, a new interpreter 0.5 s. Returns (returncode, stderr) as
+    subprocess.run gives them; the Python code in the child is not in libFuzzer's counts, the checks of
+    its output in the parent are."""
+    import resource
+    import signal
+    import traceback
+    err = scratch() / "reader.stderr"
+    pid = os.fork()
+    if pid == 0:  # the child: default signal actions (libFuzzer's handlers would report the child's crash)
+        try:
+            for name in _CRASH_SIGNALS:
+                signal.signal(getattr(signal, name), signal.SIG_DFL)
+            with open("/proc/self/status") as f:
+                mapped = next(int(line.split()[1]) * 1024 for line in f if line.startswith("VmSize:"))
+            lim = mapped + int(os.environ.get("HG_FUZZ_VDB_HEADROOM_MB", "2048")) * 2**20 + 64 * os.path.getsize(path)
+            resource.setrlimit(resource.RLIMIT_AS, (lim, resource.getrlimit(resource.RLIMIT_AS)[1]))
+            mod.save(mod.read_reported(str(path)), str(out))
+            code = 0
+        except BaseException:  # noqa: BLE001 - as the reader's process: a traceback on stderr, exit status 1
+            err.write_text(traceback.format_exc())
+            code = 1
+        os._exit(code)
+    _, status = os.waitpid(pid, 0)
+    rc = -os.WTERMSIG(status) if os.WIFSIGNALED(status) else os.WEXITSTATUS(status)
+    return rc, (err.read_text() if err.is_file() else "")
+
+
+def t_volume_vdb(data: bytes) -> None:
+    """OpenVDB, as hybridgi reads it: what `codecs/_openvdb_read.py` does in its process (OpenVDB's module reads
+    the file), then what `read_volume` does with that output and exit status (`_vdb_output`, `_vdb_checked`,
+    `_finish`), level sets converted (level_set="density": the deeper path). Fuzzed under the interpreter that
+    imports OpenVDB (Debian's python3, OPENVDB_TARGETS), the reader in a fork (`_vdb_forked`); under any other,
+    `read_volume` itself (the reader in its subprocess, 0.5 s a file: how the regression tests replay findings).
+    The reader failing with a traceback (exit status 1) is a finding; killed by a signal inside OpenVDB is its
+    one-line error (the library's, not hybridgi's, and contained). Not rendered: Debian's NumPy 1.x is not the
+    renderer's environment, and the values a render gets are those `_finish` checks, as in the other volume
+    targets, whose renders cover that part."""
+    from hybridgi.codecs import volume_files as vfm
+    p = _write("volume.vdb", data)
+    mod = openvdb_reader()
+    if mod is None:
+        vf = vfm.read_volume(p, level_set="density")
+    else:
+        out = scratch() / "grid.npz"
+        for f in (out, Path(str(out) + ".error"), scratch() / "reader.stderr"):
+            f.unlink(missing_ok=True)
+        rc, stderr = _vdb_forked(mod, p, out)
+        if rc < 0 and os.environ.get("HG_FUZZ_VDB_SIGNALS"):  # scripts/fuzz.sh counts OpenVDB's crashes
+            import signal
+            with open(os.environ["HG_FUZZ_VDB_SIGNALS"], "a") as f:
+                f.write(f"{signal.Signals(-rc).name} {len(data)}\n")
+        if rc > 0:
+            raise Finding(f"volume.vdb: the OpenVDB reader failed with exit status {rc}: {stderr[-2000:]}")
+        r = vfm._vdb_output(out, rc, stderr, str(p), sys.executable)
+        vf = vfm._finish(vfm._vdb_checked(r, str(p), "density"), (1, 3), str(p))
+    if not np.all(np.isfinite(vf.values)) or not np.all(np.isfinite(vf.to_world)):
+        raise Finding("volume.vdb: read_volume returned non-finite values or placement")
+    if vf.values.dtype != np.float32 or vf.values.ndim != 3 or vf.format != "vdb":
+        raise Finding(f"volume.vdb: read_volume gave {vf.format} {vf.values.dtype} {vf.values.shape}")
+
+
 def t_scene_npz(data: bytes) -> None:
     import hybridgi
     s = hybridgi.load_scene_arrays(_write("scene.npz", data))
@@ -233,11 +315,16 @@ TARGETS = {
     "volume_nifti": _volume(".nii"),
     "volume_npy": _volume(".npy"),
     "volume_npz": _volume(".npz"),
-    "volume_nvdb": _volume(".nvdb"),  # (.vdb is not a target: OpenVDB runs in a subprocess per file, ~0.3 s)
+    "volume_nvdb": _volume(".nvdb"),
     "volume_raw": t_volume_raw,
     "scene_npz": t_scene_npz,
     "checkpoint": t_checkpoint,
 }
+
+
+# targets run by the interpreter that imports OpenVDB's Python module (Debian's /usr/bin/python3 with
+# python3-openvdb; scripts/fuzz.sh's VDB_PYTHON): not in ALL, which the project's interpreter runs
+OPENVDB_TARGETS = {"volume_vdb": t_volume_vdb}
 
 
 # --------------------------------------------------------------------------- the core through set_scene
@@ -404,7 +491,7 @@ def run(name: str, data: bytes, fdp_class=None) -> str:
             if name == "core_arrays":
                 core_arrays(data, fdp_class or MiniFDP)
             else:
-                TARGETS[name](data)
+                (TARGETS.get(name) or OPENVDB_TARGETS[name])(data)
         except HybridGIError as e:
             msg = str(e)
             if "\n" in msg.strip() or not msg.strip():

@@ -1,8 +1,9 @@
 """OpenVDB (.vdb) grids read through OpenVDB's own Python module (`pyopenvdb`, or `openvdb` from
-OpenVDB 11 on). Standalone on purpose: Debian 12's python3-openvdb is built for Debian's python3 and
-NumPy 1.x, which a NumPy 2 environment cannot import, so `volume_files` runs this file with that
-interpreter (`python3 _openvdb_read.py IN.vdb OUT.npz [GRID]`) when the module is not importable
-in-process. It imports nothing from hybridgi and only needs numpy and the OpenVDB module.
+OpenVDB 11 on). Standalone on purpose: `volume_files` always runs this file in a process of its own
+(`python3 _openvdb_read.py IN.vdb OUT.npz [GRID]`), with Debian's python3 (its python3-openvdb is built
+for NumPy 1.x, which a NumPy 2 environment cannot import), under an address-space cap (`limit_memory`),
+so a damaged file that makes OpenVDB allocate without bound, or crash, ends only that process. It
+imports nothing from hybridgi and only needs numpy and the OpenVDB module.
 
 `read(path, grid)` returns a dict: the file's grids (name, value type, class), and for the chosen
 grid (by name; else the only grid; else one named 'density') its float32 values (x, y, z) over the
@@ -79,18 +80,31 @@ def limit_memory(path):
     resource.setrlimit(resource.RLIMIT_AS, (lim, lim))
 
 
+def read_reported(path, grid=None):
+    """read(), with a failure as {"error": "read", "message": ...}, which the caller names the file in."""
+    try:
+        return read(path, grid)
+    except BaseException as e:  # MemoryError under limit_memory's cap, RuntimeError/KeyError/... from OpenVDB
+        return {"error": "read", "message": f"{type(e).__name__}: {e}"}
+
+
+def save(r, dst):
+    """What the caller reads back (volume_files._vdb_output): DST.error holding the message of a failed
+    read (plain text only: a bad file can leave OpenVDB's module in a broken state), else DST (.npz) with
+    the arrays and the rest of `r` as JSON."""
+    if r.get("error") == "read":
+        with open(dst + ".error", "w") as f:
+            f.write(r["message"])
+        return
+    arrays = {k: r.pop(k) for k in ("values", "box", "index_to_world") if k in r}
+    np.savez(dst, meta=np.array(json.dumps(r)), **arrays)
+
+
 def main(argv):
     src, dst = argv[1], argv[2]
     grid = argv[3] if len(argv) > 3 else None
     limit_memory(src)
-    try:
-        r = read(src, grid)
-    except BaseException as e:  # reported to the caller, which names the file; a bad file can leave
-        with open(dst + ".error", "w") as f:  # OpenVDB's module in a broken state: plain text only
-            f.write(f"{type(e).__name__}: {e}")
-        return
-    arrays = {k: r.pop(k) for k in ("values", "box", "index_to_world") if k in r}
-    np.savez(dst, meta=np.array(json.dumps(r)), **arrays)
+    save(read_reported(src, grid), dst)
 
 
 if __name__ == "__main__":

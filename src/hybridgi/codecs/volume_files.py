@@ -15,7 +15,7 @@ Readers (docs/media.md, "Volume files"), each a maintained library except where 
 | .nrrd, .nhdr | pynrrd | space origin + space directions (else spacings) |
 | .nii, .nii.gz | nibabel | the image affine (sform, else qform, nibabel's rule) |
 | .nvdb | NVIDIA Warp (warp-lang, optional), CPU device | the grid's Map and its active index box |
-| .vdb | OpenVDB's Python module (Debian python3-openvdb, optional) | Transform + active voxel box |
+| .vdb | OpenVDB's Python module (Debian python3-openvdb, optional; in a subprocess) | Transform + active voxel box |
 | .npy, .npz | NumPy | identity (.npz: optional `to_world` array) |
 | .raw[.gz] or `shape=` | NumPy | spacing 1 |
 
@@ -35,8 +35,8 @@ import gzip
 import json
 import os
 import shutil
+import signal
 import subprocess
-import sys
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -342,23 +342,12 @@ def _nvdb(path, shown, grid, level_set):
             "extra": {"index_box": box.tolist()}}
 
 
-def _openvdb_in_process():
-    try:
-        from . import _openvdb_read
-        return _openvdb_read
-    except ImportError:  # no OpenVDB module in this interpreter, or one built for NumPy 1.x
-        return None
-
-
 def _vdb(path, shown, grid, level_set):
-    mod = _openvdb_in_process()
-    if mod is not None:
-        try:
-            r = mod.read(path, grid)
-        except Exception as e:
-            r = {"error": "read", "message": f"{type(e).__name__}: {e}"}
-    else:
-        r = _vdb_subprocess(path, shown, grid)
+    return _vdb_checked(_vdb_subprocess(path, shown, grid), shown, level_set)
+
+
+def _vdb_checked(r: dict, shown, level_set) -> dict:
+    """What the reader (`_openvdb_read.read`) returned -> the fields of a VolumeFile, or a SceneError."""
     err = r.get("error")
     listed = r.get("grids", [])
     if err == "read":
@@ -383,14 +372,14 @@ def _vdb(path, shown, grid, level_set):
 
 
 def openvdb_available() -> bool:
-    """Whether .vdb files can be read here (in-process, or through OPENVDB_PYTHON)."""
-    return _openvdb_in_process() is not None or _openvdb_interpreter() is not None
+    """Whether .vdb files can be read here (through OPENVDB_PYTHON)."""
+    return _openvdb_interpreter() is not None
 
 
 @functools.lru_cache(maxsize=None)
 def _openvdb_interpreter():
     exe = shutil.which(OPENVDB_PYTHON) or (OPENVDB_PYTHON if os.path.isfile(OPENVDB_PYTHON) else None)
-    if exe is None or os.path.realpath(exe) == os.path.realpath(sys.executable):
+    if exe is None:
         return None
     ok = subprocess.run([exe, "-c", "import numpy\ntry:\n import pyopenvdb\nexcept ImportError:\n import openvdb"],
                         capture_output=True)
@@ -398,6 +387,10 @@ def _openvdb_interpreter():
 
 
 def _vdb_subprocess(path, shown, grid):
+    """The reader in a process of its own, always (also where this interpreter could import OpenVDB): under its
+    address-space cap a damaged file that makes OpenVDB 10 allocate what its garbage sizes say is a quick
+    MemoryError instead of gigabytes for minutes (fuzzing found a 5.5 KB file that grew an in-process reader past
+    8 GB in 10 minutes; docs/reliability.md), and a crash of the C++ library ends only that process."""
     exe = _openvdb_interpreter()
     if exe is None:
         raise SceneError(f"{shown}: reading OpenVDB .vdb files needs OpenVDB's Python module: on Debian 12 "
@@ -407,14 +400,28 @@ def _vdb_subprocess(path, shown, grid):
         out = Path(tmp) / "grid.npz"
         p = subprocess.run([exe, str(Path(__file__).with_name("_openvdb_read.py")), str(path), str(out)]
                            + ([grid] if grid is not None else []), capture_output=True, text=True)
-        err = Path(str(out) + ".error")
-        if err.is_file():
-            return {"error": "read", "message": err.read_text()[:400]}
-        if p.returncode != 0 or not out.is_file():
-            raise SceneError(f"{shown}: the OpenVDB reader ({exe}) failed: {p.stderr.strip()[-400:]}")
-        with np.load(out, allow_pickle=False) as f:
-            r = json.loads(str(f["meta"]))
-            r.update({k: f[k] for k in f.files if k != "meta"})
+        return _vdb_output(out, p.returncode, p.stderr, shown, exe)
+
+
+def _vdb_output(out: Path, returncode: int, stderr: str, shown, exe) -> dict:
+    """The reader's dict, from what `_openvdb_read.save` wrote to `out` and how its process ended. OpenVDB 10
+    as Debian builds it keeps its assertions: some damaged files abort it (SIGABRT) inside the library."""
+    if returncode < 0:
+        try:
+            sig = signal.Signals(-returncode).name
+        except ValueError:
+            sig = str(-returncode)
+        said = f": {' '.join(stderr.split())[-300:]}" if stderr.strip() else ""
+        raise SceneError(f"{shown}: not a readable OpenVDB file (OpenVDB's reader, {exe}, was killed by signal "
+                         f"{sig}{said})")
+    err = Path(str(out) + ".error")
+    if returncode != 0 or not (out.is_file() or err.is_file()):
+        raise SceneError(f"{shown}: the OpenVDB reader ({exe}) failed: {stderr.strip()[-400:]}")
+    if err.is_file():
+        return {"error": "read", "message": err.read_text(errors="replace")[:400]}
+    with np.load(out, allow_pickle=False) as f:
+        r = json.loads(str(f["meta"]))
+        r.update({k: f[k] for k in f.files if k != "meta"})
     return r
 
 
