@@ -382,6 +382,116 @@ else:
             render_cluster(scene(), spp=1, address=cluster.address, workers=1,
                            session_options={"light_selection": "nonsense"})
 
+    # ------------------------------------------------------------------ invalid samples and memory limits on the workers
+    def _injected(sc, spp, period, device, seed=SEED, frames=None):
+        """A local Session's count of the samples _core.testing.inject_invalid(period) spoils (the workers'
+        counts must add up to it), and the Session, whose film the merged one must equal."""
+        from hybridgi import _core
+        s = hg.Session(sc, seed=seed, device=device)
+        _core.testing.inject_invalid(s._core, period)
+        s.render_pass(spp)
+        return s.stats["invalid_samples"], s
+
+    def test_workers_send_back_their_invalid_sample_counts(cluster, device):
+        """Each batch's dropped NaN/Inf/negative samples reach ClusterResult.stats and FramesResult.stats. The
+        counter's control: the injection hook on every worker (cluster.workers.INJECT_INVALID) against the same
+        hook on a local Session, and 0 without it."""
+        from hybridgi.cluster.workers import INJECT_INVALID
+        sc = scene("path")
+        clean = render_cluster(sc, spp=6, address=cluster.address, workers=2, device=device, seed=SEED, batch_spp=2)
+        assert clean.stats["invalid_samples"] == 0 and identical(clean.sums, reference(sc, 6, device))
+        n, local = _injected(sc, 6, 5, device)
+        assert n > 0
+        for workers, bs, tile in ((2, 2, None), (3, 3, 7), (1, None, None)):
+            res = render_cluster(sc, spp=6, address=cluster.address, workers=workers, device=device, seed=SEED,
+                                 batch_spp=bs, tile=tile, session_options={INJECT_INVALID: 5})
+            assert res.stats["invalid_samples"] == n, (workers, bs, tile)
+            assert identical(res.sums, local), (workers, bs, tile)  # the same samples were dropped
+        # frames: the sum over every frame
+        fr = render_frames_cluster(_animated(), [0, 1, 2], fps=3, spp=4, address=cluster.address, workers=2,
+                                   device=device, seed=SEED, session_options={INJECT_INVALID: 3})
+        s = hg.Session(_animated(), seed=SEED, device=device)
+        from hybridgi import _core
+        _core.testing.inject_invalid(s._core, 3)
+        want = 0
+        for f in range(3):
+            s.set_time(f / 3)
+            s.reset()
+            s.render_pass(4, sample_offset=0)
+            want += s.stats["invalid_samples"]
+        assert want > 0 and fr.stats["invalid_samples"] == want
+        assert render_frames_cluster(_animated(), [0, 1], fps=3, spp=2, address=cluster.address, workers=2,
+                                     device=device, seed=SEED).stats["invalid_samples"] == 0
+
+    def _cli(capsys, *args):
+        from hybridgi import cli
+        rc = cli.main(["render", *map(str, args)])
+        out, err = capsys.readouterr()
+        return rc, out, err
+
+    def test_cli_cluster_render_warns_of_the_workers_invalid_samples(cluster, capsys, monkeypatch, tmp_path):
+        import hybridgi.cli.jobs as jobs
+        from hybridgi.cluster.workers import INJECT_INVALID
+        args = ["cornell-box", "--width", 16, "--height", 12, "--spp", 4, "--seed", SEED, "--device", "cpu",
+                "--cluster", cluster.address, "--workers", 2]
+        rc, out, err = _cli(capsys, *args, "-o", tmp_path / "a.exr")
+        assert rc == 0, err
+        assert "invalid sample" not in err  # the control: nothing to warn of
+        plain = jobs._cluster_kwargs
+
+        def injecting(*a, **k):  # what the workers' Sessions get: the test hook on top of the CLI's options
+            kw = plain(*a, **k)
+            kw["session_options"] = dict(kw["session_options"], **{INJECT_INVALID: 7})
+            return kw
+
+        monkeypatch.setattr(jobs, "_cluster_kwargs", injecting)
+        rc, out, err = _cli(capsys, *args, "-o", tmp_path / "b.exr")
+        assert rc == 0, err
+        sc = hg.cornell_box()
+        sc.camera.width, sc.camera.height = 16, 12
+        n, _ = _injected(sc, 4, 7, "cpu")
+        assert n > 0 and f"hybridgi: warning: {n} invalid samples (NaN, infinite or negative) were dropped" in err, err
+        # --frames --cluster too
+        rc, out, err = _cli(capsys, *args, "--frames", "0:2", "-o", tmp_path / "f_%02d.exr")
+        assert rc == 0, err
+        assert f"hybridgi: warning: {2 * n} invalid samples" in err, err  # the Cornell box does not move
+
+    def test_max_memory_is_each_workers_limit(cluster, device, capsys, tmp_path):
+        """Session(max_memory=) on every worker (session_options; the CLI's --max-memory): a pass past it fails
+        there with the MemoryLimitError a local Session gives, one line in the CLI; a limit that holds renders
+        the same film."""
+        from hybridgi.errors import MemoryLimitError
+        sc = scene("bdpt")
+        local = hg.Session(sc, seed=SEED, device=device, threads=1, max_memory="1M")  # scene and film fit
+        with pytest.raises(MemoryLimitError) as want:
+            local.render_pass(2)  # a BDPT pass's path buffers do not
+        assert "a bdpt pass" in str(want.value)
+        with pytest.raises(MemoryLimitError) as got:
+            render_cluster(sc, spp=4, address=cluster.address, workers=2, device=device, seed=SEED,
+                           session_options={"max_memory": "1M"})
+        assert str(got.value) == str(want.value)
+        # past it already with the scene and film: the workers do not start, with the same error
+        with pytest.raises(MemoryLimitError, match=r"memory: a 16x16 film needs .* over the limit of 20\.0 KiB"):
+            render_cluster(scene("path"), spp=4, address=cluster.address, workers=2, device=device, seed=SEED,
+                           session_options={"max_memory": "20K"})
+        # the control: a limit that holds
+        ok = render_cluster(scene("path"), spp=4, address=cluster.address, workers=2, device=device, seed=SEED,
+                            session_options={"max_memory": "64M"})
+        assert identical(ok.sums, reference(scene("path"), 4, device))
+        # the CLI: one line, nothing written; and a limit that holds renders
+        if device == "cpu":
+            args = ["cornell-box", "--width", 16, "--height", 16, "--spp", 2, "--integrator", "bdpt", "--device", "cpu",
+                    "--cluster", cluster.address, "--workers", 2]
+            rc, out, err = _cli(capsys, *args, "--max-memory", "1M", "-o", tmp_path / "x.exr")
+            lines = [ln for ln in err.splitlines() if ln.strip() and not ln.startswith("hybridgi: rendering")
+                     and "spp" not in ln]
+            assert rc == 2 and len(lines) == 1, err
+            assert lines[0].startswith("hybridgi: error: memory: a bdpt pass on a 16x16 film needs") and \
+                "over the limit of 1.0 MiB (max_memory)" in lines[0], err
+            assert "Traceback" not in err and not (tmp_path / "x.exr").exists()
+            rc, out, err = _cli(capsys, *args, "--max-memory", "1G", "-o", tmp_path / "y.exr")
+            assert rc == 0 and (tmp_path / "y.exr").exists(), err
+
     # ------------------------------------------------------------------ a `ray start` cluster, as docs/cluster.md
     # sets one up: pinned ports, both address forms
     HEAD_PORTS = {"--port": 16379, "--ray-client-server-port": 16001, "--node-manager-port": 16380,

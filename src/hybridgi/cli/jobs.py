@@ -267,15 +267,17 @@ def render_job_local(session, sc, flags: JobFlags, out: Path, label: str, moment
 
 
 # --------------------------------------------------------------------------- on a cluster
-def _cluster_kwargs(flags: JobFlags, device: str, seed, max_depth, threads, bvh_builder) -> dict:
+def _cluster_kwargs(flags: JobFlags, device: str, seed, max_depth, threads, bvh_builder, max_memory=None) -> dict:
     """What render_cluster and render_frames_cluster share. --device applies per worker: the embedded cluster's
     workers are on this machine, so 'auto' is settled (and 'cuda' checked) here; on an attached cluster 'auto'
     means the workers' CPUs (--device cuda asks for the nodes' GPUs). --threads becomes the CPUs (and threads)
-    of each worker (worker_cpus): a worker's Session threads follow the CPUs Ray gives it."""
+    of each worker (worker_cpus): a worker's Session threads follow the CPUs Ray gives it. --max-memory is each
+    worker's Session(max_memory=): a pass past it fails on the worker with the MemoryLimitError of a local render."""
     from .common import _resolve_device
     dev = _resolve_device(device) if flags.address is None else ("cpu" if device == "auto" else device)
+    opts = {k: v for k, v in (("bvh_builder", bvh_builder), ("max_memory", max_memory)) if v is not None}
     kw = dict(address=flags.address, workers=flags.workers, device=dev, seed=seed, max_depth=max_depth,
-              session_options={} if bvh_builder is None else {"bvh_builder": bvh_builder})
+              session_options=opts)
     if threads is not None:
         kw["worker_cpus"] = threads
     return kw
@@ -287,11 +289,11 @@ def _where(flags: JobFlags, kw: dict) -> str:
 
 
 def render_job_cluster(sc, flags: JobFlags, out: Path, label: str, moments: bool, *, device, seed, max_depth,
-                       threads, bvh_builder) -> None:
+                       threads, bvh_builder, max_memory=None) -> None:
     """Render the job on Ray workers (hybridgi.cluster.render_cluster): one bar over all workers, the
-    per-worker samples/s at the end."""
+    per-worker samples/s at the end, the warning of a local render when the workers dropped invalid samples."""
     cluster = import_cluster()
-    kw = _cluster_kwargs(flags, device, seed, max_depth, threads, bvh_builder)
+    kw = _cluster_kwargs(flags, device, seed, max_depth, threads, bvh_builder, max_memory)
     cam = sc.camera
     click.echo(f"{PROG}: rendering {label} at {cam.width}x{cam.height}, "
                f"{flags.spp if flags.spp is not None else 'open-ended'} spp on {_where(flags, kw)}", err=True)
@@ -309,6 +311,8 @@ def render_job_cluster(sc, flags: JobFlags, out: Path, label: str, moments: bool
         sums = res.sums
         _write(out, res.image(), _moments_of(sums) if moments else None, flags.display)
     st = res.stats if isinstance(res.stats, dict) else {}
+    from .common import warn_invalid_samples
+    warn_invalid_samples(st)
     job = res.job
     num = (int, float)
     rows = []
@@ -330,13 +334,13 @@ def render_job_cluster(sc, flags: JobFlags, out: Path, label: str, moments: bool
 
 
 def render_frames_on_cluster(sc, flags: JobFlags, frames: list[int], paths: list[Path], fps: float, spp: int, *,
-                             device, seed, max_depth, threads, bvh_builder) -> None:
+                             device, seed, max_depth, threads, bvh_builder, max_memory=None) -> None:
     """--frames A:B --cluster: one frame per task across the workers, each written here as it arrives; Ctrl-C
     stops handing out frames (those in flight are still written)."""
     import hybridgi
     from tqdm import tqdm
     cluster = import_cluster()
-    kw = _cluster_kwargs(flags, device, seed, max_depth, threads, bvh_builder)
+    kw = _cluster_kwargs(flags, device, seed, max_depth, threads, bvh_builder, max_memory)
     path_of = dict(zip(frames, paths))
     click.echo(f"{PROG}: rendering {len(frames)} frame(s) at {sc.camera.width}x{sc.camera.height}, {spp} spp, "
                f"{fps:g} fps on {_where(flags, kw)}", err=True)
@@ -351,8 +355,11 @@ def render_frames_on_cluster(sc, flags: JobFlags, frames: list[int], paths: list
             bar.update(1)
             tqdm.write(f"{PROG}: frame {frame} (t = {frame / fps:.4g} s) -> {path_of[frame]}")
 
-        cluster.render_frames_cluster(sc, frames, fps=fps, spp=spp, on_frame=on_frame, stop=lambda: stop.requested,
-                                      keep_images=False, **kw)
+        res = cluster.render_frames_cluster(sc, frames, fps=fps, spp=spp, on_frame=on_frame,
+                                            stop=lambda: stop.requested, keep_images=False, **kw)
+    from .common import warn_invalid_samples
+    st = getattr(res, "stats", None)
+    warn_invalid_samples(st if isinstance(st, dict) else {})
     missing = sorted(set(frames) - set(written))
     if stop.requested:
         click.echo(f"{PROG}: interrupted: wrote {len(written)} of {len(frames)} frames", err=True)

@@ -170,13 +170,12 @@ def render_cmd(scene, output, spp, max_depth, width, height, seed, threads, devi
     if frame_list is not None and not isinstance(sc, hybridgi.Scene):
         raise UserError(f"{scene}: scene arrays (.npz) have no scene graph to animate (--frames needs a scene file)")
     label = scene or "the Cornell box"
-    if on_cluster:
-        kw = dict(device=device_arg, seed=seed, max_depth=max_depth, threads=threads, bvh_builder=bvh_builder)
+    if on_cluster:  # --max-memory: each worker's Session limit
+        kw = dict(device=device_arg, seed=seed, max_depth=max_depth, threads=threads, bvh_builder=bvh_builder,
+                  max_memory=max_memory)
         if frame_list is not None:
             return render_frames_on_cluster(sc, flags, frame_list, [Path(p) for p in paths], fps, spp, **kw)
         return render_job_cluster(sc, flags, out, label, sc.integrator.moment, **kw)
-    if on_cluster and max_memory is not None:
-        raise UserError("--max-memory applies to a render in this process; cluster workers size their own memory")
     session = hybridgi.Session(sc, seed=seed, threads=threads, device=device, max_depth=max_depth,
                                bvh_builder=bvh_builder, max_memory=max_memory)
     if flags is not None:

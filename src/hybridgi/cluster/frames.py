@@ -21,7 +21,8 @@ from .workers import FrameWorker, session_kwargs, worker_resources
 
 @dataclass
 class FramesResult:
-    """images: frame -> (H, W, 3) float32; sums: frame -> FilmSums; stats as ClusterResult's."""
+    """images: frame -> (H, W, 3) float32; sums: frame -> FilmSums; stats as ClusterResult's (invalid_samples:
+    over all frames)."""
     images: dict = field(default_factory=dict)
     sums: dict = field(default_factory=dict)
     stats: dict = field(default_factory=dict)
@@ -67,7 +68,7 @@ def render_frames_cluster(scene, frames, *, fps, spp, address=None, workers=None
         idle = list(range(n))
         failures = {i: 0 for i in idle}
         alive = set(idle)
-        resubmitted = 0
+        resubmitted = invalid = 0
         stopping = False
         t_loop = time.perf_counter()
         while True:
@@ -81,7 +82,7 @@ def render_frames_cluster(scene, frames, *, fps, spp, address=None, workers=None
             for r in ready:
                 f, i = pending.pop(r)
                 try:
-                    frame, img, sums, seconds, pid = ray.get(r)
+                    frame, img, sums, seconds, pid, bad = ray.get(r)
                 except (ray.exceptions.RayActorError, ray.exceptions.ObjectLostError):
                     todo.insert(0, f)  # retries used up on that worker: the frame runs elsewhere
                     resubmitted += 1
@@ -97,6 +98,7 @@ def render_frames_cluster(scene, frames, *, fps, spp, address=None, workers=None
                     raise worker_error(e, pool.names[i]) from None
                 failures[i] = 0
                 idle.append(i)
+                invalid += bad
                 w = per.setdefault(pool.names[i], {"frames": 0, "samples": 0, "seconds": 0.0, "pids": set()})
                 w["frames"] += 1
                 w["samples"] += img.shape[0] * img.shape[1] * spp
@@ -119,5 +121,6 @@ def render_frames_cluster(scene, frames, *, fps, spp, address=None, workers=None
     out.stats = {"workers": n, "per_worker": per, "ship_s": ship_s, "frames": sum(w["frames"] for w in per.values()),
                  "wall_s": time.perf_counter() - t_start, "loop_s": loop_s, "resubmitted": resubmitted,
                  "samples_per_s": samples / loop_s if loop_s > 0 else 0.0,
-                 "setup_s": [i["setup_s"] for i in infos], "device": device, "address": address or "embedded"}
+                 "setup_s": [i["setup_s"] for i in infos], "device": device, "address": address or "embedded",
+                 "invalid_samples": invalid}
     return out

@@ -6,7 +6,8 @@ worker so that none idles while its next batch travels). Each reply is merged in
 sums (hybridgi.film), so the order of arrival does not matter: the film is the single-process film
 bit for bit. Faults: a worker process that dies is restarted by Ray (actor max_restarts) and the
 batches queued on it run again there (max_task_retries); a batch that still fails goes back to the
-queue and runs on another worker. A batch that ends up done twice is merged once (RenderJob.complete).
+queue and runs on another worker. A batch that ends up done twice is merged once (RenderJob.complete),
+and its invalid-sample count (the samples the kernels dropped as NaN, Inf or negative) counted once.
 """
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import DeviceMemoryError, HybridGIError, SceneError
+from ..errors import DeviceMemoryError, HybridGIError, MemoryLimitError, SceneError
 from ..film import FilmSums
 from ..job import RenderJob, default_batch_spp
 from ..render import SerializedScene
@@ -35,7 +36,8 @@ def worker_error(e, who: str) -> HybridGIError:
     if isinstance(cause, HybridGIError):
         return type(cause)(str(cause))
     text = str(e).strip().splitlines()
-    kinds = {"SceneError": SceneError, "DeviceMemoryError": DeviceMemoryError, "HybridGIError": HybridGIError}
+    kinds = {"SceneError": SceneError, "DeviceMemoryError": DeviceMemoryError, "MemoryLimitError": MemoryLimitError,
+             "HybridGIError": HybridGIError}
     for line in reversed(text):  # an actor that died in its constructor carries the traceback as text
         for name, cls in kinds.items():
             if line.startswith(name + ":") or f".{name}:" in line:
@@ -88,7 +90,8 @@ class WorkerPool:
 def run_job(pool: WorkerPool, job: RenderJob, progress=None, stop=None, in_flight: int = 2) -> dict:
     """Render `job` on the pool's workers until it is finished, stopped (`stop()` True: no new batches;
     the ones in flight are merged) or interrupted; the checkpoint is written on every way out. Returns the
-    scheduler's own numbers (merge_s, get_s, resubmitted batches, lost workers, restarts)."""
+    scheduler's own numbers (merge_s, get_s, resubmitted batches, lost workers, restarts) and the invalid
+    samples of the merged batches (invalid_samples)."""
     ray = pool.ray
     # a dead worker (restarts and retries used up) or a reply lost with its node: render the batch again
     lost = (ray.exceptions.RayActorError, ray.exceptions.ObjectLostError)
@@ -98,7 +101,7 @@ def run_job(pool: WorkerPool, job: RenderJob, progress=None, stop=None, in_fligh
     pending: dict = {}          # ObjectRef -> (batch, worker index, submit time)
     pids: dict[str, set] = {name: set() for name in pool.names}
     merge_s = get_s = cpu_s = 0.0
-    resubmitted = 0
+    resubmitted = invalid = 0
     stopping = False
     t0 = time.perf_counter()
     try:
@@ -124,7 +127,7 @@ def run_job(pool: WorkerPool, job: RenderJob, progress=None, stop=None, in_fligh
                 name = pool.names[i]
                 tg = time.perf_counter()
                 try:
-                    key, sums, seconds, pid, cpu = ray.get(ref)
+                    key, sums, seconds, pid, cpu, bad = ray.get(ref)
                 except lost:
                     # the worker died and Ray's restarts and retries are used up (or it is unreachable), or the
                     # reply was stored on a node that is gone: the batch runs again (on another worker, if this
@@ -146,6 +149,8 @@ def run_job(pool: WorkerPool, job: RenderJob, progress=None, stop=None, in_fligh
                 pids[name].add(pid)
                 sums.check(f"{name}'s reply")
                 tm = time.perf_counter()
+                if b.key() not in job.done:  # (a batch done twice is merged once)
+                    invalid += bad
                 job.complete(b, sums, seconds, worker=name)
                 merge_s += time.perf_counter() - tm
                 job.maybe_checkpoint()
@@ -155,7 +160,7 @@ def run_job(pool: WorkerPool, job: RenderJob, progress=None, stop=None, in_fligh
         job.maybe_checkpoint(force=True)
     return {"merge_s": merge_s, "get_s": get_s, "cpu_s": cpu_s, "loop_s": time.perf_counter() - t0, "resubmitted": resubmitted,
             "lost_workers": len(pool.handles) - len(alive), "pids": {k: sorted(v) for k, v in pids.items()},
-            "stopped": stopping}
+            "stopped": stopping, "invalid_samples": invalid}
 
 
 @dataclass
@@ -247,6 +252,7 @@ def render_cluster(scene, *, spp=None, time_budget=None, address=None, workers=N
              "samples_per_s": samples / run["loop_s"] if run["loop_s"] > 0 else 0.0,
              "resubmitted": run["resubmitted"], "lost_workers": run["lost_workers"],
              "restarts": sum(w["restarts"] for w in per.values()), "stopped": run["stopped"],
+             "invalid_samples": run["invalid_samples"],
              "resumed_spp": job.resumed_spp, "cpus_per_worker": cpus, "gpus_per_worker": gpus,
              "threads_per_worker": threads, "device": device, "address": address or "embedded"}
     return ClusterResult(job.sums, job, stats)

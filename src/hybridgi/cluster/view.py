@@ -35,7 +35,8 @@ class ViewWorker:
         return {"pid": os.getpid()}
 
     def render(self, key, payload_box: list, camera, integrator, offset: int, spp: int, epoch: int) -> tuple:
-        """(epoch, offset, spp, FilmSums, seconds): samples offset.. offset + spp of the view."""
+        """(epoch, offset, spp, FilmSums, seconds, invalid samples dropped): samples offset.. offset + spp of the
+        view."""
         t0 = time.perf_counter()
         if key != self.key:
             # the payload is boxed in a list so Ray does not fetch it for every pass, only here
@@ -46,7 +47,8 @@ class ViewWorker:
         self.session.scene.camera, self.session.scene.integrator = camera, integrator
         self.session.reset()
         self.session.render_pass(spp, sample_offset=offset)
-        return epoch, offset, spp, self.session.film_sums(), time.perf_counter() - t0
+        return (epoch, offset, spp, self.session.film_sums(), time.perf_counter() - t0,
+                int(self.session.stats["invalid_samples_pass"]))
 
 
 class PassFarm:
@@ -67,6 +69,7 @@ class PassFarm:
         self._camera = self._integrator = None
         self.passes = 0           # merged worker passes (tests, stats)
         self.dropped = 0          # results of an older epoch, or of a lost worker
+        self.invalid_samples = 0  # dropped NaN/Inf/negative samples of the merged passes of this accumulation
 
     @property
     def size(self) -> int:
@@ -77,6 +80,7 @@ class PassFarm:
         for ref in list(self._inflight):
             self.ray.cancel(ref)  # queued passes never run; a running one finishes and is dropped
         self._epoch = epoch
+        self.invalid_samples = 0
         version, arrays = session.scene_arrays()
         key = (id(session), version)
         if key != self._key:
@@ -110,7 +114,7 @@ class PassFarm:
             w, epoch, offset, spp = self._inflight.pop(ref)
             self._busy.discard(w)
             try:
-                r_epoch, r_offset, r_spp, sums, _dt = self.ray.get(ref)
+                r_epoch, r_offset, r_spp, sums, _dt, bad = self.ray.get(ref)
             except Exception:  # cancelled (an older epoch), or the worker process died
                 if epoch == self._epoch == current:
                     lost.append((offset, spp))
@@ -121,6 +125,7 @@ class PassFarm:
                 self.dropped += 1
                 continue
             self.passes += 1
+            self.invalid_samples += bad
             done.append((r_offset, r_spp, sums))
         return done, lost
 

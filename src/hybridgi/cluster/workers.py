@@ -4,7 +4,9 @@ The scene reaches a worker once, through the object store: `ship_scene` puts the
 (geometry, records, texels: textures and media grids are rows of `texels` / `media_data`), the camera
 and the integrator; the actor's constructor receives them (zero-copy from the node's shared memory),
 builds its BVH there and never reads a client file. `render_batch` resets the film, renders one batch
-(sample offset, spp, crop) and returns its exact FilmSums, cropped to the tile.
+(sample offset, spp, crop) and returns its exact FilmSums, cropped to the tile, and the batch's count of
+invalid samples (NaN, Inf or negative: dropped by the kernels, Session.stats), which the client adds up.
+A Session's `max_memory` (session_options, the CLI's --max-memory) is each worker's own limit.
 
 Frames (render_frames_cluster) need the scene graph, because `set_time` poses the nodes' animations
 and rewrites the storages: `FrameWorker` receives the pickled `Scene` instead (its kernels carry their
@@ -53,6 +55,22 @@ def session_kwargs(payload_or_scene, seed, device, max_depth, threads, session_o
     return dict(kw, seed=seed, device=device, max_depth=max_depth, threads=threads)
 
 
+# session_options key for tests only: every worker's Session gets _core.testing.inject_invalid(period), the
+# negative control of the invalid-sample counts the workers send back (tests/test_cluster.py)
+INJECT_INVALID = "_inject_invalid"
+
+
+def make_session(scene, kwargs: dict) -> Session:
+    """A worker's Session from session_kwargs' dict (INJECT_INVALID taken out of it)."""
+    kw = dict(kwargs)
+    period = kw.pop(INJECT_INVALID, 0)
+    session = Session(scene, **kw)
+    if period:
+        from .. import _core
+        _core.testing.inject_invalid(session._core, int(period))
+    return session
+
+
 def _resolve(arg):
     """The shipped object: `[ref]` (an ObjectRef wrapped in a list, so that Ray passes the reference and the
     actor fetches it; a restarted actor fetches it again while the client holds it) or the object itself."""
@@ -77,7 +95,7 @@ class RenderWorker:
         t0 = time.perf_counter()
         payload = _resolve(payload)
         scene = SerializedScene(payload["arrays"], payload["camera"], payload["integrator"], payload["name"])
-        self.session = Session(scene, **kwargs)  # uploads the arrays and builds the BVH here
+        self.session = make_session(scene, kwargs)  # uploads the arrays and builds the BVH here
         self.fp = self.session.fingerprint()
         self.setup_s = time.perf_counter() - t0
 
@@ -86,7 +104,8 @@ class RenderWorker:
                 "primitives": self.session.stats.get("primitives"), "threads": self.session.threads}
 
     def render_batch(self, key) -> tuple:
-        """(key, FilmSums of the batch (its tile only), render seconds, pid, process CPU seconds)."""
+        """(key, FilmSums of the batch (its tile only), render seconds, pid, process CPU seconds, invalid samples
+        dropped in the batch)."""
         b = Batch.from_key(key)
         self.session.reset()
         t0, c0 = time.perf_counter(), time.process_time()
@@ -95,7 +114,7 @@ class RenderWorker:
         dt, cpu = time.perf_counter() - t0, time.process_time() - c0
         if b.crop is not None:
             sums = sums.crop(*b.crop)
-        return key, sums, dt, os.getpid(), cpu
+        return key, sums, dt, os.getpid(), cpu, int(self.session.stats["invalid_samples_pass"])
 
 
 class FrameWorker:
@@ -103,7 +122,7 @@ class FrameWorker:
 
     def __init__(self, scene, kwargs: dict):
         t0 = time.perf_counter()
-        self.session = Session(_resolve(scene), **kwargs)
+        self.session = make_session(_resolve(scene), kwargs)
         self.setup_s = time.perf_counter() - t0
 
     def info(self) -> dict:
@@ -111,13 +130,15 @@ class FrameWorker:
                 "primitives": self.session.stats.get("primitives"), "threads": self.session.threads}
 
     def render_frame(self, frame: int, t: float, spp: int) -> tuple:
-        """(frame, image, FilmSums, render seconds, pid): the frame's samples 0..spp at time t."""
+        """(frame, image, FilmSums, render seconds, pid, invalid samples dropped): the frame's samples 0..spp at
+        time t."""
         t0 = time.perf_counter()
         self.session.set_time(t)
         self.session.reset()
         self.session.render_pass(spp, sample_offset=0)
         dt = time.perf_counter() - t0
-        return frame, self.session.image(), self.session.film_sums(), dt, os.getpid()
+        return (frame, self.session.image(), self.session.film_sums(), dt, os.getpid(),
+                int(self.session.stats["invalid_samples_pass"]))
 
 
 def remote_class(cls, *, cpus: float, gpus: float, max_restarts: int, max_task_retries: int):
