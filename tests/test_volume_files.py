@@ -266,6 +266,54 @@ def test_openvdb_level_set_and_unsupported_grids(tmp_path):
         read_volume(tmp_path / "two.vdb")
 
 
+REGRESSIONS = Path(__file__).resolve().parent / "fuzz" / "regressions"
+
+
+@needs_openvdb
+def test_openvdb_reader_runs_in_its_capped_process_even_where_it_imports(tmp_path):
+    """Found by fuzzing (tests/fuzz, volume_vdb): this 5.5 KB file makes OpenVDB 10 allocate what its damaged
+    sizes say. In process (as hybridgi read .vdb where the interpreter itself imports OpenVDB: Debian's python3)
+    it grew past 8 GB in 10 minutes; the reader's own process caps its address space. Now the reader always runs
+    in that process: under Debian's python3 (which imports OpenVDB), this process stays small and the file is a
+    one-line error. The test caps the interpreter at 3 GiB, so before the fix it failed on its peak RSS (about
+    3 GiB) instead of eating the machine."""
+    f = REGRESSIONS / "volume_vdb-unbounded-alloc.vdb"
+    code = textwrap.dedent(f"""
+        import resource, sys
+        resource.setrlimit(resource.RLIMIT_AS, (3 << 30, resource.getrlimit(resource.RLIMIT_AS)[1]))
+        from hybridgi.codecs.volume_files import read_volume
+        from hybridgi.errors import SceneError
+        try:
+            read_volume({str(f)!r})
+            print("READ")
+        except SceneError as e:
+            print("ERR", e)
+        print("RSS_KB", resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+    """)
+    src = str(Path(hg.__file__).resolve().parent.parent)
+    r = subprocess.run([OPENVDB_PYTHON, "-c", code], capture_output=True, text=True, timeout=300,
+                       env={"PYTHONPATH": src, "PATH": "/usr/bin:/bin", "OMP_NUM_THREADS": "1"})
+    lines = r.stdout.splitlines()
+    assert r.returncode == 0 and len(lines) == 2, (r.returncode, r.stdout, r.stderr[-2000:])
+    assert lines[0].startswith("ERR ") and "volume_vdb-unbounded-alloc.vdb: not a readable OpenVDB file" in lines[0]
+    assert int(lines[1].split()[1]) < (1 << 20), lines  # KiB: under 1 GiB (about 100 MB: the interpreter)
+
+
+@needs_openvdb
+def test_openvdb_crashing_inside_its_reader_is_a_one_line_error():
+    """Debian's OpenVDB 10 keeps its assertions: damaged files abort it (found by fuzzing). That ends only the
+    reader's process, and the error names the signal (and the library's message, where it printed one). The
+    second file corrupts the heap: glibc aborts, or the reader segfaults first, from run to run."""
+    import re
+    for name, signals in (("volume_vdb-abort-delayed-load-mask.vdb", "SIGABRT: .*DelayedLoadMetadata.*Assertion"),
+                          ("volume_vdb-crash-leaf-buffer.vdb", "SIG(ABRT|SEGV)")):
+        with pytest.raises(SceneError) as e:
+            read_volume(REGRESSIONS / name)
+        msg = str(e.value)
+        assert "\n" not in msg and f"{name}: not a readable OpenVDB file (OpenVDB's reader, " in msg, msg
+        assert re.search(f"was killed by signal {signals}", msg), msg
+
+
 # ---------------------------------------------------------------------------------------- .vol, NumPy, raw
 def test_vol_npy_npz_raw_round_trip(tmp_path):
     box = ((-1.0, 0.0, 2.0), (1.0, 0.5, 3.0))
@@ -414,7 +462,6 @@ def test_missing_readers_name_what_to_install(tmp_path, monkeypatch):
     with pytest.raises(SceneError, match=r"torus\.nvdb: reading NanoVDB \.nvdb files needs NVIDIA Warp \(pip install warp-lang"):
         read_volume(TORUS)
     (tmp_path / "g.vdb").write_bytes(b"\x20BD\x0b")
-    monkeypatch.setattr(vfm, "_openvdb_in_process", lambda: None)
     monkeypatch.setattr(vfm, "OPENVDB_PYTHON", str(tmp_path / "no-python"))
     vfm._openvdb_interpreter.cache_clear()
     try:
