@@ -66,8 +66,8 @@ def make_session(scene, kwargs: dict) -> Session:
     period = kw.pop(INJECT_INVALID, 0)
     session = Session(scene, **kw)
     if period:
-        from .. import _core
-        _core.testing.inject_invalid(session._core, int(period))
+        from .._core import testing  # (the module's name: `from .. import _core` reads as the facade)
+        testing.inject_invalid(session._core, int(period))
     return session
 
 
