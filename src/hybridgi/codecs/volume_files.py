@@ -34,6 +34,7 @@ import functools
 import gzip
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -403,6 +404,11 @@ def _vdb_subprocess(path, shown, grid):
         return _vdb_output(out, p.returncode, p.stderr, shown, exe)
 
 
+def _tail(text: str, n: int) -> str:
+    """The end of the reader's stderr on one line, without the colour codes of OpenVDB's log lines."""
+    return " ".join(re.sub(r"\x1b\[[0-9;]*m", "", text).split())[-n:]
+
+
 def _vdb_output(out: Path, returncode: int, stderr: str, shown, exe) -> dict:
     """The reader's dict, from what `_openvdb_read.save` wrote to `out` and how its process ended. OpenVDB 10
     as Debian builds it keeps its assertions: some damaged files abort it (SIGABRT) inside the library."""
@@ -411,12 +417,12 @@ def _vdb_output(out: Path, returncode: int, stderr: str, shown, exe) -> dict:
             sig = signal.Signals(-returncode).name
         except ValueError:
             sig = str(-returncode)
-        said = f": {' '.join(stderr.split())[-300:]}" if stderr.strip() else ""
+        said = f": {_tail(stderr, 300)}" if stderr.strip() else ""
         raise SceneError(f"{shown}: not a readable OpenVDB file (OpenVDB's reader, {exe}, was killed by signal "
                          f"{sig}{said})")
     err = Path(str(out) + ".error")
     if returncode != 0 or not (out.is_file() or err.is_file()):
-        raise SceneError(f"{shown}: the OpenVDB reader ({exe}) failed: {stderr.strip()[-400:]}")
+        raise SceneError(f"{shown}: the OpenVDB reader ({exe}) failed: {_tail(stderr, 400)}")
     if err.is_file():
         return {"error": "read", "message": err.read_text(errors="replace")[:400]}
     with np.load(out, allow_pickle=False) as f:
