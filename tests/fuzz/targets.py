@@ -192,7 +192,7 @@ def t_volume_raw(data: bytes) -> None:
 
 
 _VDB = [None]  # this interpreter's OpenVDB reader module, once imported: hybridgi.codecs._openvdb_read, or False
-_CRASH_SIGNALS = ("SIGABRT", "SIGSEGV", "SIGBUS", "SIGFPE", "SIGILL")
+_CRASH_SIGNALS = ("SIGABRT", "SIGSEGV", "SIGBUS", "SIGFPE", "SIGILL", "SIGXCPU")
 
 
 def openvdb_reader():
@@ -207,11 +207,19 @@ def openvdb_reader():
     return _VDB[0] or None
 
 
+def _vdb_cpu_seconds(size: int) -> float:
+    """The child's CPU-time budget: the reader's (volume_files.openvdb_cpu_seconds), or HG_FUZZ_VDB_CPU_S
+    (scripts/fuzz.sh: 2 s, so that an input that spins fails before libFuzzer's 10 s timeout)."""
+    from hybridgi.codecs.volume_files import openvdb_cpu_seconds
+    v = os.environ.get("HG_FUZZ_VDB_CPU_S")
+    return float(v) if v else openvdb_cpu_seconds(size)
+
+
 def _vdb_forked(mod, path: Path, out: Path) -> tuple[int, str]:
     """What `read_volume` runs in its subprocess (`_openvdb_read.main`: `read_reported`, `save`), in a fork of this
     process: an abort or segfault inside OpenVDB ends the child as it ends the reader's process, and the same
-    address-space cap applies (`limit_memory`: 2 GiB + 64 x the file, here over what this process has mapped
-    already). A fork costs milliseconds, a new interpreter 0.5 s. Returns (returncode, stderr) as
+    kind of limits apply (`limit_memory`: 2 GiB + 64 x the file, here over what this process has mapped
+    already; `limit_cpu`). A fork costs milliseconds, a new interpreter 0.5 s. Returns (returncode, stderr) as
     subprocess.run gives them; the Python code in the child is not in libFuzzer's counts, the checks of
     its output in the parent are."""
     import resource
@@ -227,6 +235,7 @@ def _vdb_forked(mod, path: Path, out: Path) -> tuple[int, str]:
                 mapped = next(int(line.split()[1]) * 1024 for line in f if line.startswith("VmSize:"))
             lim = mapped + int(os.environ.get("HG_FUZZ_VDB_HEADROOM_MB", "2048")) * 2**20 + 64 * os.path.getsize(path)
             resource.setrlimit(resource.RLIMIT_AS, (lim, resource.getrlimit(resource.RLIMIT_AS)[1]))
+            mod.limit_cpu(_vdb_cpu_seconds(os.path.getsize(path)))
             mod.save(mod.read_reported(str(path)), str(out))
             code = 0
         except BaseException:  # noqa: BLE001 - as the reader's process: a traceback on stderr, exit status 1
@@ -264,7 +273,7 @@ def t_volume_vdb(data: bytes) -> None:
                 f.write(f"{signal.Signals(-rc).name} {len(data)}\n")
         if rc > 0:
             raise Finding(f"volume.vdb: the OpenVDB reader failed with exit status {rc}: {stderr[-2000:]}")
-        r = vfm._vdb_output(out, rc, stderr, str(p), sys.executable)
+        r = vfm._vdb_output(out, rc, stderr, str(p), sys.executable, _vdb_cpu_seconds(len(data)))
         vf = vfm._finish(vfm._vdb_checked(r, str(p), "density"), (1, 3), str(p))
     if not np.all(np.isfinite(vf.values)) or not np.all(np.isfinite(vf.to_world)):
         raise Finding("volume.vdb: read_volume returned non-finite values or placement")

@@ -1,8 +1,9 @@
 """OpenVDB (.vdb) grids read through OpenVDB's own Python module (`pyopenvdb`, or `openvdb` from
 OpenVDB 11 on). Standalone on purpose: `volume_files` always runs this file in a process of its own
 (`python3 _openvdb_read.py IN.vdb OUT.npz [GRID]`), with Debian's python3 (its python3-openvdb is built
-for NumPy 1.x, which a NumPy 2 environment cannot import), under an address-space cap (`limit_memory`),
-so a damaged file that makes OpenVDB allocate without bound, or crash, ends only that process. It
+for NumPy 1.x, which a NumPy 2 environment cannot import), under an address-space cap (`limit_memory`) and a
+CPU-time budget (`limit_cpu`), so a damaged file that makes OpenVDB allocate without bound, spin, or crash,
+ends only that process. It
 imports nothing from hybridgi and only needs numpy and the OpenVDB module.
 
 `read(path, grid)` returns a dict: the file's grids (name, value type, class), and for the chosen
@@ -80,6 +81,15 @@ def limit_memory(path):
     resource.setrlimit(resource.RLIMIT_AS, (lim, lim))
 
 
+def limit_cpu(seconds):
+    """Some damaged files keep OpenVDB 10 busy in its C++ for long (fuzzing found a 10.5 KB one that took 19 s of
+    CPU, 42 s on a loaded machine, to fail): past `seconds` of CPU time (the caller's budget for the file's size)
+    the kernel ends this process with SIGXCPU, which the caller reports. CPU time, not wall time, so a busy
+    machine does not cut a good read short."""
+    import resource
+    resource.setrlimit(resource.RLIMIT_CPU, (int(seconds), int(seconds) + 5))  # then SIGKILL
+
+
 def read_reported(path, grid=None):
     """read(), with a failure as {"error": "read", "message": ...}, which the caller names the file in."""
     try:
@@ -104,6 +114,7 @@ def main(argv):
     src, dst = argv[1], argv[2]
     grid = argv[3] if len(argv) > 3 else None
     limit_memory(src)
+    limit_cpu(float(os.environ.get("HYBRIDGI_OPENVDB_CPU_S", "60")))  # volume_files sets it per file
     save(read_reported(src, grid), dst)
 
 

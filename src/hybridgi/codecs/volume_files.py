@@ -51,8 +51,15 @@ from .files import read_bytes, reason
 READERS = (".vol", ".nrrd", ".nhdr", ".nii", ".nii.gz", ".nvdb", ".vdb", ".npy", ".npz", ".raw", ".raw.gz")
 RAW_DTYPES = ("uint8", "int8", "uint16", "int16", "uint32", "int32", "float32", "float64")
 LEVEL_SET = (None, "density")
-# the interpreter with Debian's python3-openvdb, when this one cannot import it (NumPy 2)
+# the interpreter with Debian's python3-openvdb (this one, with NumPy 2, cannot import it)
 OPENVDB_PYTHON = os.environ.get("HYBRIDGI_OPENVDB_PYTHON", "/usr/bin/python3")
+# the OpenVDB reader's CPU-time budget: this much, plus 1 s per 16 MiB of file (a good file reads at about
+# 170 MB/s of CPU, dense copy included: 68 MB in 0.4 s, so this is 25x that and more)
+OPENVDB_CPU_BASE_S = 10.0
+
+
+def openvdb_cpu_seconds(size: int) -> float:
+    return OPENVDB_CPU_BASE_S + size / float(16 << 20)
 
 
 @dataclass(frozen=True)
@@ -399,9 +406,11 @@ def _vdb_subprocess(path, shown, grid):
                          f"HYBRIDGI_OPENVDB_PYTHON to an interpreter that imports pyopenvdb)")
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "grid.npz"
+        cpu = openvdb_cpu_seconds(path.stat().st_size)
         p = subprocess.run([exe, str(Path(__file__).with_name("_openvdb_read.py")), str(path), str(out)]
-                           + ([grid] if grid is not None else []), capture_output=True, text=True)
-        return _vdb_output(out, p.returncode, p.stderr, shown, exe)
+                           + ([grid] if grid is not None else []), capture_output=True, text=True,
+                           env=dict(os.environ, HYBRIDGI_OPENVDB_CPU_S=f"{cpu:.0f}"))
+        return _vdb_output(out, p.returncode, p.stderr, shown, exe, cpu)
 
 
 def _tail(text: str, n: int) -> str:
@@ -409,9 +418,13 @@ def _tail(text: str, n: int) -> str:
     return " ".join(re.sub(r"\x1b\[[0-9;]*m", "", text).split())[-n:]
 
 
-def _vdb_output(out: Path, returncode: int, stderr: str, shown, exe) -> dict:
-    """The reader's dict, from what `_openvdb_read.save` wrote to `out` and how its process ended. OpenVDB 10
-    as Debian builds it keeps its assertions: some damaged files abort it (SIGABRT) inside the library."""
+def _vdb_output(out: Path, returncode: int, stderr: str, shown, exe, cpu: float) -> dict:
+    """The reader's dict, from what `_openvdb_read.save` wrote to `out` and how its process ended (`cpu`: its
+    CPU-time budget). OpenVDB 10 as Debian builds it keeps its assertions: some damaged files abort it
+    (SIGABRT) inside the library."""
+    if returncode in (-signal.SIGXCPU, -signal.SIGKILL):
+        raise SceneError(f"{shown}: not a readable OpenVDB file (OpenVDB's reader, {exe}, used up its {cpu:.0f} s "
+                         f"of CPU time for a file of this size; a damaged file can keep OpenVDB busy for minutes)")
     if returncode < 0:
         try:
             sig = signal.Signals(-returncode).name
