@@ -314,6 +314,28 @@ def test_openvdb_crashing_inside_its_reader_is_a_one_line_error():
         assert re.search(f"was killed by signal {signals}", msg), msg
 
 
+@needs_openvdb
+def test_openvdb_reader_has_a_cpu_time_budget(monkeypatch):
+    """Found by fuzzing: this 10.5 KB file keeps OpenVDB 10 busy for 19 s of CPU (42 s on the loaded machine)
+    before it fails. The reader's process has a CPU-time budget for the file's size (10 s + 1 s per 16 MiB); past
+    it, a one-line error saying so. Here the budget is cut to 1 s so the test is quick (and still far below what
+    the file takes)."""
+    import time
+    import hybridgi.codecs.volume_files as vfm
+    monkeypatch.setattr(vfm, "OPENVDB_CPU_BASE_S", 1.0)
+    t0 = time.monotonic()
+    with pytest.raises(SceneError) as e:
+        read_volume(REGRESSIONS / "volume_vdb-cpu-spin.vdb")
+    msg = str(e.value)
+    assert "volume_vdb-cpu-spin.vdb: not a readable OpenVDB file (OpenVDB's reader, " in msg, msg
+    assert "used up its 1 s of CPU time for a file of this size" in msg, msg
+    assert time.monotonic() - t0 < 60
+    assert vfm.openvdb_cpu_seconds(64 << 20) == 1.0 + 4.0  # the budget grows with the file (1 s per 16 MiB)
+    # the control: a good file reads within the same 1 s
+    vdb = Path(__file__).resolve().parent / "fuzz" / "corpus" / "volume_vdb" / "float.vdb"
+    assert read_volume(vdb).values.shape == (4, 3, 2)  # (z, y, x) of the ramp written as (x, y, z) = (2, 3, 4)
+
+
 # ---------------------------------------------------------------------------------------- .vol, NumPy, raw
 def test_vol_npy_npz_raw_round_trip(tmp_path):
     box = ((-1.0, 0.0, 2.0), (1.0, 0.5, 3.0))
