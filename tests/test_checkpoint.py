@@ -411,12 +411,12 @@ def test_cluster_flags_reach_render_cluster(tmp_path, capsys, monkeypatch):
     # every flag, tiles of uneven size, an attached cluster
     calls.clear()
     rc, out, err = _main(capsys, *BASE, "--spp", 6, "--seed", 2, "--cluster", "auto", "--workers", 3, "--device", "cpu",
-                         "--batch-spp", 4, "--tile", 7, "--threads", 1, "--bvh-builder", "binned",
+                         "--batch-spp", 4, "--tile", 7, "--threads", 1, "--bvh-builder", "binned", "--max-memory", "64M",
                          "--checkpoint", tmp_path / "ck.npz", "--checkpoint-every", 9, "-o", tmp_path / "b.exr")
     assert rc == 0, err
     kw = calls[0][1]
     assert (kw["address"], kw["workers"], kw["device"], kw["batch_spp"], kw["tile"]) == ("auto", 3, "cpu", 4, 7)
-    assert kw["session_options"] == {"bvh_builder": "binned"} and kw["worker_cpus"] == 1
+    assert kw["session_options"] == {"bvh_builder": "binned", "max_memory": 64 << 20} and kw["worker_cpus"] == 1
     assert kw["checkpoint"] == str(tmp_path / "ck.npz") and kw["checkpoint_every"] == 9
     assert _pixels(tmp_path / "b.exr") == _pixels(tmp_path / "ref.exr")
     # --resume on the cluster takes the checkpoint's batch size and tiles; --time with an address
