@@ -18,14 +18,15 @@
 # /usr/bin/python3, plus atheris and coverage from PyPI). Where that python3 cannot import OpenVDB the target
 # is left out, saying so. Its reader runs in a fork per input under an address-space cap of
 # HG_FUZZ_VDB_HEADROOM_MB (256 here; hybridgi's reader process gets 2048) over the process's mapped size, and
-# HG_FUZZ_VDB_CPU_S of CPU time (2 here, under libFuzzer's 10 s timeout; the reader gets 10 s + 1 s per 16 MiB).
+# HG_FUZZ_VDB_CPU_S of CPU time (0.25 here, far under libFuzzer's 10 s timeout, as about 1% of the inputs spin;
+# the reader gets 10 s + 1 s per 16 MiB).
 set -u
 cd "$(dirname "$0")/.."
 RUNS=${1:-100000}
 shift || true
 PY=${PYTHON:-python}
 export PYTHONPATH="$PWD/src${PYTHONPATH:+:$PYTHONPATH}" OMP_NUM_THREADS=1
-export HG_FUZZ_VDB_HEADROOM_MB=${HG_FUZZ_VDB_HEADROOM_MB:-256} HG_FUZZ_VDB_CPU_S=${HG_FUZZ_VDB_CPU_S:-2}
+export HG_FUZZ_VDB_HEADROOM_MB=${HG_FUZZ_VDB_HEADROOM_MB:-256} HG_FUZZ_VDB_CPU_S=${HG_FUZZ_VDB_CPU_S:-0.25}
 mapfile -t VDB_TARGETS < <(cd tests/fuzz && "$PY" -c "import targets; print('\n'.join(targets.OPENVDB_TARGETS))")
 vdb_python() {  # the OpenVDB interpreter with atheris, made once; empty where there is none
   local venv=build/vdb-venv sys=${HYBRIDGI_OPENVDB_PYTHON:-/usr/bin/python3}

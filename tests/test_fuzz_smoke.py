@@ -52,13 +52,13 @@ VDB_RUNS = 1000
 def test_vdb_fuzz_smoke_run(tmp_path):
     """volume_vdb (targets.OPENVDB_TARGETS) under the interpreter that imports OpenVDB (Debian's python3): its seeds
     load, then 1000 mutated inputs with 0 findings; the reader runs in a fork per input (an abort inside OpenVDB is
-    that input's one-line error), capped at 256 MiB over the process as scripts/fuzz.sh runs it."""
+    that input's one-line error), capped at 256 MiB over the process and 0.25 s of CPU as scripts/fuzz.sh runs it."""
     from hybridgi.codecs.volume_files import OPENVDB_PYTHON, openvdb_available
     if not openvdb_available():
         pytest.skip("OpenVDB's Python module (Debian python3-openvdb) is not installed")
     files = [f for f in (FUZZ / "corpus" / "volume_vdb").iterdir() if f.is_file()]
     assert files and sum(f.stat().st_size for f in files) < 64 * 1024
-    env = dict(_env(tmp_path), HG_FUZZ_VDB_HEADROOM_MB="256")
+    env = dict(_env(tmp_path), HG_FUZZ_VDB_HEADROOM_MB="256", HG_FUZZ_VDB_CPU_S="0.25")
     r = subprocess.run([OPENVDB_PYTHON, "-W", "ignore", str(FUZZ / "smoke.py"), str(VDB_RUNS), "1", "volume_vdb"],
                        env=env, capture_output=True, text=True, timeout=1200)
     done = re.findall(r"volume_vdb: (\d+) runs, (\d+) rendered/read", r.stdout)  # (OpenVDB logs to stdout too)

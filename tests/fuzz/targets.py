@@ -209,7 +209,8 @@ def openvdb_reader():
 
 def _vdb_cpu_seconds(size: int) -> float:
     """The child's CPU-time budget: the reader's (volume_files.openvdb_cpu_seconds), or HG_FUZZ_VDB_CPU_S
-    (scripts/fuzz.sh: 2 s, so that an input that spins fails before libFuzzer's 10 s timeout)."""
+    (scripts/fuzz.sh: 0.25 s, so that an input that spins fails long before libFuzzer's 10 s timeout, and costs
+    little: about 1% of the inputs spin; a good fuzzer-sized file reads in a few ms)."""
     from hybridgi.codecs.volume_files import openvdb_cpu_seconds
     v = os.environ.get("HG_FUZZ_VDB_CPU_S")
     return float(v) if v else openvdb_cpu_seconds(size)
@@ -235,7 +236,12 @@ def _vdb_forked(mod, path: Path, out: Path) -> tuple[int, str]:
                 mapped = next(int(line.split()[1]) * 1024 for line in f if line.startswith("VmSize:"))
             lim = mapped + int(os.environ.get("HG_FUZZ_VDB_HEADROOM_MB", "2048")) * 2**20 + 64 * os.path.getsize(path)
             resource.setrlimit(resource.RLIMIT_AS, (lim, resource.getrlimit(resource.RLIMIT_AS)[1]))
-            mod.limit_cpu(_vdb_cpu_seconds(os.path.getsize(path)))
+            cpu = _vdb_cpu_seconds(os.path.getsize(path))
+            if cpu >= 1:
+                mod.limit_cpu(cpu)
+            else:  # RLIMIT_CPU counts whole seconds; a profiling timer counts the same CPU time finer
+                signal.signal(signal.SIGPROF, signal.SIG_DFL)
+                signal.setitimer(signal.ITIMER_PROF, cpu)
             mod.save(mod.read_reported(str(path)), str(out))
             code = 0
         except BaseException:  # noqa: BLE001 - as the reader's process: a traceback on stderr, exit status 1
@@ -244,6 +250,8 @@ def _vdb_forked(mod, path: Path, out: Path) -> tuple[int, str]:
         os._exit(code)
     _, status = os.waitpid(pid, 0)
     rc = -os.WTERMSIG(status) if os.WIFSIGNALED(status) else os.WEXITSTATUS(status)
+    if rc == -signal.SIGPROF:  # the budget's end, as the reader's RLIMIT_CPU ends it
+        rc = -signal.SIGXCPU
     return rc, (err.read_text() if err.is_file() else "")
 
 

@@ -58,8 +58,9 @@ OPENVDB_PYTHON = os.environ.get("HYBRIDGI_OPENVDB_PYTHON", "/usr/bin/python3")
 OPENVDB_CPU_BASE_S = 10.0
 
 
-def openvdb_cpu_seconds(size: int) -> float:
-    return OPENVDB_CPU_BASE_S + size / float(16 << 20)
+def openvdb_cpu_seconds(size: int) -> int:
+    """Whole seconds (RLIMIT_CPU's unit) for a file of `size` bytes."""
+    return int(OPENVDB_CPU_BASE_S) + size // (16 << 20)
 
 
 @dataclass(frozen=True)
@@ -409,7 +410,7 @@ def _vdb_subprocess(path, shown, grid):
         cpu = openvdb_cpu_seconds(path.stat().st_size)
         p = subprocess.run([exe, str(Path(__file__).with_name("_openvdb_read.py")), str(path), str(out)]
                            + ([grid] if grid is not None else []), capture_output=True, text=True,
-                           env=dict(os.environ, HYBRIDGI_OPENVDB_CPU_S=f"{cpu:.0f}"))
+                           env=dict(os.environ, HYBRIDGI_OPENVDB_CPU_S=str(cpu)))
         return _vdb_output(out, p.returncode, p.stderr, shown, exe, cpu)
 
 
@@ -418,12 +419,12 @@ def _tail(text: str, n: int) -> str:
     return " ".join(re.sub(r"\x1b\[[0-9;]*m", "", text).split())[-n:]
 
 
-def _vdb_output(out: Path, returncode: int, stderr: str, shown, exe, cpu: float) -> dict:
+def _vdb_output(out: Path, returncode: int, stderr: str, shown, exe, cpu) -> dict:
     """The reader's dict, from what `_openvdb_read.save` wrote to `out` and how its process ended (`cpu`: its
     CPU-time budget). OpenVDB 10 as Debian builds it keeps its assertions: some damaged files abort it
     (SIGABRT) inside the library."""
     if returncode in (-signal.SIGXCPU, -signal.SIGKILL):
-        raise SceneError(f"{shown}: not a readable OpenVDB file (OpenVDB's reader, {exe}, used up its {cpu:.0f} s "
+        raise SceneError(f"{shown}: not a readable OpenVDB file (OpenVDB's reader, {exe}, used up its {cpu:g} s "
                          f"of CPU time for a file of this size; a damaged file can keep OpenVDB busy for minutes)")
     if returncode < 0:
         try:
