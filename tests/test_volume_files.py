@@ -266,6 +266,76 @@ def test_openvdb_level_set_and_unsupported_grids(tmp_path):
         read_volume(tmp_path / "two.vdb")
 
 
+REGRESSIONS = Path(__file__).resolve().parent / "fuzz" / "regressions"
+
+
+@needs_openvdb
+def test_openvdb_reader_runs_in_its_capped_process_even_where_it_imports(tmp_path):
+    """Found by fuzzing (tests/fuzz, volume_vdb): this 5.5 KB file makes OpenVDB 10 allocate what its damaged
+    sizes say. In process (as hybridgi read .vdb where the interpreter itself imports OpenVDB: Debian's python3)
+    it grew past 8 GB in 10 minutes; the reader's own process caps its address space. Now the reader always runs
+    in that process: under Debian's python3 (which imports OpenVDB), this process stays small and the file is a
+    one-line error. The test caps the interpreter at 3 GiB, so before the fix it failed on its peak RSS (about
+    3 GiB) instead of eating the machine."""
+    f = REGRESSIONS / "volume_vdb-unbounded-alloc.vdb"
+    code = textwrap.dedent(f"""
+        import resource, sys
+        resource.setrlimit(resource.RLIMIT_AS, (3 << 30, resource.getrlimit(resource.RLIMIT_AS)[1]))
+        from hybridgi.codecs.volume_files import read_volume
+        from hybridgi.errors import SceneError
+        try:
+            read_volume({str(f)!r})
+            print("READ")
+        except SceneError as e:
+            print("ERR", e)
+        print("RSS_KB", resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+    """)
+    src = str(Path(hg.__file__).resolve().parent.parent)
+    r = subprocess.run([OPENVDB_PYTHON, "-c", code], capture_output=True, text=True, timeout=300,
+                       env={"PYTHONPATH": src, "PATH": "/usr/bin:/bin", "OMP_NUM_THREADS": "1"})
+    lines = r.stdout.splitlines()
+    assert r.returncode == 0 and len(lines) == 2, (r.returncode, r.stdout, r.stderr[-2000:])
+    assert lines[0].startswith("ERR ") and "volume_vdb-unbounded-alloc.vdb: not a readable OpenVDB file" in lines[0]
+    assert int(lines[1].split()[1]) < (1 << 20), lines  # KiB: under 1 GiB (about 100 MB: the interpreter)
+
+
+@needs_openvdb
+def test_openvdb_crashing_inside_its_reader_is_a_one_line_error():
+    """Debian's OpenVDB 10 keeps its assertions: damaged files abort it (found by fuzzing). That ends only the
+    reader's process, and the error names the signal (and the library's message, where it printed one). The
+    second file corrupts the heap: glibc aborts, or the reader segfaults first, from run to run."""
+    import re
+    for name, signals in (("volume_vdb-abort-delayed-load-mask.vdb", "SIGABRT: .*DelayedLoadMetadata.*Assertion"),
+                          ("volume_vdb-crash-leaf-buffer.vdb", "SIG(ABRT|SEGV)")):
+        with pytest.raises(SceneError) as e:
+            read_volume(REGRESSIONS / name)
+        msg = str(e.value)
+        assert "\n" not in msg and f"{name}: not a readable OpenVDB file (OpenVDB's reader, " in msg, msg
+        assert re.search(f"was killed by signal {signals}", msg), msg
+
+
+@needs_openvdb
+def test_openvdb_reader_has_a_cpu_time_budget(monkeypatch):
+    """Found by fuzzing: this 10.5 KB file keeps OpenVDB 10 busy for 19 s of CPU (42 s on the loaded machine)
+    before it fails. The reader's process has a CPU-time budget for the file's size (10 s + 1 s per 16 MiB); past
+    it, a one-line error saying so. Here the budget is cut to 1 s so the test is quick (and still far below what
+    the file takes)."""
+    import time
+    import hybridgi.codecs.volume_files as vfm
+    monkeypatch.setattr(vfm, "OPENVDB_CPU_BASE_S", 1.0)
+    t0 = time.monotonic()
+    with pytest.raises(SceneError) as e:
+        read_volume(REGRESSIONS / "volume_vdb-cpu-spin.vdb")
+    msg = str(e.value)
+    assert "volume_vdb-cpu-spin.vdb: not a readable OpenVDB file (OpenVDB's reader, " in msg, msg
+    assert "used up its 1 s of CPU time for a file of this size" in msg, msg
+    assert time.monotonic() - t0 < 60
+    assert vfm.openvdb_cpu_seconds(64 << 20) == 1.0 + 4.0  # the budget grows with the file (1 s per 16 MiB)
+    # the control: a good file reads within the same 1 s
+    vdb = Path(__file__).resolve().parent / "fuzz" / "corpus" / "volume_vdb" / "float.vdb"
+    assert read_volume(vdb).values.shape == (4, 3, 2)  # (z, y, x) of the ramp written as (x, y, z) = (2, 3, 4)
+
+
 # ---------------------------------------------------------------------------------------- .vol, NumPy, raw
 def test_vol_npy_npz_raw_round_trip(tmp_path):
     box = ((-1.0, 0.0, 2.0), (1.0, 0.5, 3.0))
@@ -414,7 +484,6 @@ def test_missing_readers_name_what_to_install(tmp_path, monkeypatch):
     with pytest.raises(SceneError, match=r"torus\.nvdb: reading NanoVDB \.nvdb files needs NVIDIA Warp \(pip install warp-lang"):
         read_volume(TORUS)
     (tmp_path / "g.vdb").write_bytes(b"\x20BD\x0b")
-    monkeypatch.setattr(vfm, "_openvdb_in_process", lambda: None)
     monkeypatch.setattr(vfm, "OPENVDB_PYTHON", str(tmp_path / "no-python"))
     vfm._openvdb_interpreter.cache_clear()
     try:
