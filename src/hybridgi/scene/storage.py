@@ -295,7 +295,7 @@ class MaterialStorage:
             iface = self._interfaces[i] if i < len(self._interfaces) else None
             rec[i]["medium_interior"], rec[i]["medium_exterior"] = iface if iface is not None else (-1, -1)
             if iface is not None:
-                rec[i]["flags"] |= c["MATERIAL_MEDIUM_INTERFACE"]
+                rec[i]["flags"] |= np.uint32(c["MATERIAL_MEDIUM_INTERFACE"])
             rec[i]["normal_map"] = texture_id(m.normal_map)
             rec[i]["bump_map"] = texture_id(m.bump_map)
             rec[i]["bump_scale"] = m.bump_scale
@@ -317,9 +317,9 @@ class MaterialStorage:
                 if binds[k]:  # (code, texture, scale, offset) records, also in no material's range
                     nb = len(binds[k])
                     if nb - (comp.weight_factor is not None) > 0:  # parameter bindings: material_at's local copy
-                        comps[k]["flags"] |= c["COMPONENT_TEXTURED_PARAMS"]
+                        comps[k]["flags"] |= np.uint32(c["COMPONENT_TEXTURED_PARAMS"])
                     if comp.weight_factor is not None:
-                        comps[k]["flags"] |= c["COMPONENT_WEIGHT_FACTOR"]
+                        comps[k]["flags"] |= np.uint32(c["COMPONENT_WEIGHT_FACTOR"])
                     comps[k]["bindings"] = (next_side - k) | (nb << 16)
                     block = np.zeros(-(-nb // per) * 8, np.float32)
                     for j, (code, tex, scale, off) in enumerate(binds[k]):

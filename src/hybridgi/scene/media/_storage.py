@@ -46,6 +46,6 @@ def pack_media(media) -> tuple[np.ndarray, np.ndarray]:
         spec = medium_type(m.type)
         spec.fill(r, m.params, pool)
         if spec.emissive(m.params):
-            r["flags"] |= consts["MEDIUM_EMISSIVE"]
+            r["flags"] |= np.uint32(consts["MEDIUM_EMISSIVE"])  # explicit: NumPy 1.x refuses an int into a 0-d uint32 in place
         recs[i] = np.frombuffer(r.tobytes(), dt)[0]
     return recs, pool.array()
