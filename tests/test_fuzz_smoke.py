@@ -58,7 +58,14 @@ def test_vdb_fuzz_smoke_run(tmp_path):
         pytest.skip("OpenVDB's Python module (Debian python3-openvdb) is not installed")
     files = [f for f in (FUZZ / "corpus" / "volume_vdb").iterdir() if f.is_file()]
     assert files and sum(f.stat().st_size for f in files) < 64 * 1024
-    env = dict(_env(tmp_path), HG_FUZZ_VDB_HEADROOM_MB="256", HG_FUZZ_VDB_CPU_S="0.25")
+    # Debian's python3 sees the hybridgi package alone (a link to it), not the folder it is installed in: an
+    # installed hybridgi sits in a venv's site-packages beside a NumPy built for that venv, which Debian's
+    # OpenVDB (built against Debian's NumPy) must not import.
+    pkg = tmp_path / "pkg"
+    pkg.mkdir()
+    (pkg / "hybridgi").symlink_to(Path(hybridgi.__file__).parent, target_is_directory=True)
+    env = dict(_env(tmp_path), HG_FUZZ_VDB_HEADROOM_MB="256", HG_FUZZ_VDB_CPU_S="0.25",
+               PYTHONPATH=os.pathsep.join([str(pkg), str(FUZZ)]))
     r = subprocess.run([OPENVDB_PYTHON, "-W", "ignore", str(FUZZ / "smoke.py"), str(VDB_RUNS), "1", "volume_vdb"],
                        env=env, capture_output=True, text=True, timeout=1200)
     done = re.findall(r"volume_vdb: (\d+) runs, (\d+) rendered/read", r.stdout)  # (OpenVDB logs to stdout too)
