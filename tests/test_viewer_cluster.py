@@ -101,6 +101,49 @@ else:
         _, img = _view(farm, sc, spp, kill, budget=0.02, timeout=180.0)
         assert img.tobytes() == _reference(sc, spp).tobytes()
 
+    def test_max_memory_is_each_view_workers_limit(monkeypatch):
+        """`view --cluster --max-memory`: the limit is each worker's Session limit, and a worker's refusal is raised
+        by PassFarm.poll (the engine then drops the cluster with that message) instead of being resubmitted as if
+        the worker had died. Ray is replaced by a stand-in here: what is tested is the worker and poll's triage."""
+        import hybridgi.cluster.view as cv
+        from hybridgi.errors import MemoryLimitError
+        sc = _scene()
+        version, arrays = hg.Session(sc, seed=5, threads=1).scene_arrays()
+
+        class Box:  # ray.get of the payload box
+            def get(self, box):
+                return box
+        monkeypatch.setattr(cv, "import_ray", lambda: Box())
+        args = ((0, version), [{"arrays": arrays, "name": "x"}], sc.camera, sc.integrator, 0, 2, 7)
+        with pytest.raises(MemoryLimitError, match="over the limit of 64.0 KiB"):
+            cv.ViewWorker(5, "cpu", 1, max_memory=64 * 1024).render(*args)
+        assert cv.ViewWorker(5, "cpu", 1, max_memory=None).render(*args)[:3] == (7, 0, 2)  # control: no limit
+
+        class TaskError(Exception):  # what ray.get raises for a task that raised: the exception as .cause
+            def __init__(self, cause):
+                super().__init__(str(cause))
+                self.cause = cause
+
+        class FakeRay:
+            def __init__(self, exc):
+                self.exc = exc
+
+            def wait(self, refs, num_returns, timeout):
+                return list(refs), []
+
+            def get(self, ref):
+                raise self.exc
+
+        def poll_with(exc):
+            f = object.__new__(PassFarm)
+            f.ray, f._inflight, f._busy, f._epoch = FakeRay(exc), {"ref": (0, 3, 0, 2)}, {0}, 3
+            f.dropped = f.passes = f.invalid_samples = 0
+            return f.poll(3)
+
+        with pytest.raises(MemoryLimitError, match="a cluster worker: memory: too big"):
+            poll_with(TaskError(MemoryLimitError("memory: too big")))
+        assert poll_with(TaskError(RuntimeError("worker died"))) == ([], [(0, 2)])  # control: lost, rendered again
+
     def test_cli_view_cluster_starts_serves_and_stops(tmp_path):
         import re
         import subprocess

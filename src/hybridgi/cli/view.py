@@ -74,7 +74,7 @@ def view_cmd(scene, device, port, host, no_token, no_browser, width, height, thr
         place = "an embedded local cluster" if cluster == "local" else cluster
         click.echo(f"{PROG}: starting " + (f"{workers} cluster worker{'s' if workers != 1 else ''}" if workers
                                            else "one cluster worker per CPU") + f" on {place}", err=True)
-        farm = view.open_farm(None if cluster == "local" else cluster, workers, device, 0)
+        farm = view.open_farm(None if cluster == "local" else cluster, workers, device, 0, max_memory)
         click.echo(f"{PROG}: {farm.size} worker{'s' if farm.size != 1 else ''} ready", err=True)
     try:
         serve(sc, host=host, port=port, device=device, threads=threads, open_browser=not no_browser,

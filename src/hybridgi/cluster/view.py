@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from ..errors import HybridGIError
+from ..errors import HybridGIError, MemoryLimitError
 from ..film import FilmSums
 from ..render import SerializedScene, Session
 from .connect import connect, import_ray
@@ -26,8 +26,8 @@ from .workers import remote_class, worker_resources
 class ViewWorker:
     """One worker's Session for the viewer: rebuilt when the scene's arrays change, re-aimed per epoch."""
 
-    def __init__(self, seed: int, device: str, threads: int):
-        self.seed, self.device, self.threads = seed, device, threads
+    def __init__(self, seed: int, device: str, threads: int, max_memory: int | None = None):
+        self.seed, self.device, self.threads, self.max_memory = seed, device, threads, max_memory
         self.session = None
         self.key = None
 
@@ -42,7 +42,8 @@ class ViewWorker:
             # the payload is boxed in a list so Ray does not fetch it for every pass, only here
             payload = import_ray().get(payload_box[0])
             self.session = Session(SerializedScene(payload["arrays"], camera, integrator, payload["name"]),
-                                   seed=self.seed, device=self.device, threads=self.threads)
+                                   seed=self.seed, device=self.device, threads=self.threads,
+                                   max_memory=self.max_memory)
             self.key = key
         self.session.scene.camera, self.session.scene.integrator = camera, integrator
         self.session.reset()
@@ -54,12 +55,14 @@ class ViewWorker:
 class PassFarm:
     """The workers of `hybridgi view --cluster` and the passes they have in flight."""
 
-    def __init__(self, address: str | None = None, workers: int | None = None, device: str = "cpu", seed: int = 0):
+    def __init__(self, address: str | None = None, workers: int | None = None, device: str = "cpu", seed: int = 0,
+                 max_memory: int | None = None):
         self.conn = connect(address, cpus=workers)
         ray = self.ray = self.conn.ray
         n, cpus, gpus, threads = worker_resources(self.conn.resources, workers, device, None)
         cls = remote_class(ViewWorker, cpus=cpus, gpus=gpus, max_restarts=-1, max_task_retries=0)
-        self.workers = [cls.remote(seed, device, threads) for _ in range(n)]
+        # max_memory (the CLI's --max-memory) is each worker's own Session limit, as for render --cluster
+        self.workers = [cls.remote(seed, device, threads, max_memory) for _ in range(n)]
         ray.get([w.info.remote() for w in self.workers])  # started (or a clear error now, not mid-view)
         self._inflight: dict = {}  # ObjectRef -> (worker index, epoch, offset, spp)
         self._busy: set[int] = set()
@@ -115,7 +118,10 @@ class PassFarm:
             self._busy.discard(w)
             try:
                 r_epoch, r_offset, r_spp, sums, _dt, bad = self.ray.get(ref)
-            except Exception:  # cancelled (an older epoch), or the worker process died
+            except Exception as e:  # cancelled (an older epoch), or the worker process died
+                cause = getattr(e, "cause", None)  # a RayTaskError carries the worker's own exception
+                if isinstance(cause, MemoryLimitError):  # not a lost worker: every retry would be refused
+                    raise MemoryLimitError(f"a cluster worker: {cause}") from None
                 if epoch == self._epoch == current:
                     lost.append((offset, spp))
                 else:
@@ -142,9 +148,9 @@ class PassFarm:
         self.conn.close()
 
 
-def open_farm(address, workers, device, seed) -> PassFarm:
+def open_farm(address, workers, device, seed, max_memory=None) -> PassFarm:
     try:
-        return PassFarm(address, workers, device, seed)
+        return PassFarm(address, workers, device, seed, max_memory)
     except HybridGIError:
         raise
     except Exception as e:
