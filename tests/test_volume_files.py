@@ -317,7 +317,7 @@ def test_openvdb_crashing_inside_its_reader_is_a_one_line_error():
 @needs_openvdb
 def test_openvdb_reader_has_a_cpu_time_budget(monkeypatch):
     """Found by fuzzing: this 10.5 KB file keeps OpenVDB 10 busy for 19 s of CPU (42 s on the loaded machine)
-    before it fails. The reader's process has a CPU-time budget for the file's size (10 s + 1 s per 16 MiB); past
+    before it fails. The reader's process has a CPU-time budget for the file's size (5 s + 1 s per 16 MiB); past
     it, a one-line error saying so. Here the budget is cut to 1 s so the test is quick (and still far below what
     the file takes)."""
     import time

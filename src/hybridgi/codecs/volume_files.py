@@ -55,7 +55,7 @@ LEVEL_SET = (None, "density")
 OPENVDB_PYTHON = os.environ.get("HYBRIDGI_OPENVDB_PYTHON", "/usr/bin/python3")
 # the OpenVDB reader's CPU-time budget: this much, plus 1 s per 16 MiB of file (a good file reads at about
 # 170 MB/s of CPU, dense copy included: 68 MB in 0.4 s, so this is 25x that and more)
-OPENVDB_CPU_BASE_S = 10.0
+OPENVDB_CPU_BASE_S = 5.0  # a damaged file fails within 5-6 s, short of the 10 s that counts as a hang (issue #20)
 
 
 def openvdb_cpu_seconds(size: int) -> int:
