@@ -24,8 +24,11 @@ for address in sys.argv[1:]:
             break
         except hg.HybridGIError as e:
             # Ray's client server (ray://) starts one server process per client; on a loaded machine that
-            # start sometimes fails ("Starting Ray client server failed"): Ray's flake, not the address form's
-            if "client server failed" not in str(e) or attempt == 2:
+            # start sometimes fails ("Starting Ray client server failed", or the proxier reads the cmdline of
+            # a process that has gone and aborts the connection: "Initialization failure from server"): Ray's
+            # flake, not the address form's
+            flaky = ("client server failed", "Initialization failure", "ConnectionAbortedError")
+            if not address.startswith("ray://") or not any(f in str(e) for f in flaky) or attempt == 2:
                 raise
             ray.shutdown()
             time.sleep(2.0)

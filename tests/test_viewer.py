@@ -676,7 +676,9 @@ def test_cli_view_with_host_requires_the_printed_token():
         async def main():
             async with aiohttp.ClientSession() as s:
                 assert (await s.get(base)).status == 403
-                assert (await s.get(base + "?token=" + token[:-1] + "x")).status == 403
+                # one character changed (to one the token does not end with, so it differs)
+                wrong = token[:-1] + ("y" if token.endswith("x") else "x")
+                assert (await s.get(base + "?token=" + wrong)).status == 403
                 with pytest.raises(aiohttp.WSServerHandshakeError):
                     await s.ws_connect(base + "ws")
             async with aiohttp.ClientSession() as s:
