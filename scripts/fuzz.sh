@@ -19,7 +19,7 @@
 # is left out, saying so. Its reader runs in a fork per input under an address-space cap of
 # HG_FUZZ_VDB_HEADROOM_MB (256 here; hybridgi's reader process gets 2048) over the process's mapped size, and
 # HG_FUZZ_VDB_CPU_S of CPU time (0.25 here, far under libFuzzer's 10 s timeout, as about 1% of the inputs spin;
-# the reader gets 10 s + 1 s per 16 MiB).
+# the reader gets 5 s + 1 s per 16 MiB, OPENVDB_CPU_BASE_S).
 set -u
 cd "$(dirname "$0")/.."
 RUNS=${1:-100000}
