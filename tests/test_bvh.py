@@ -104,9 +104,11 @@ def test_build_is_identical_for_any_thread_count(rng, builder):
     np.testing.assert_array_equal(a[1], b[1])
 
 
-def _median_split_sah(lo, hi, leaf=4):
-    """SAH cost (traversal 1, intersection 1, relative to the root's area) of an
-    object-median tree: the baseline any SAH builder must beat."""
+def _median_split_sah(lo, hi, leaf=16, traversal=2.0, block=4):
+    """SAH cost of an object-median tree with leaves of at most `leaf` triangles, in the builders'
+    own metric (bvh_sah_cost, build_result.h; BuildConfig's defaults): `traversal` per interior node,
+    1 per leaf block of `block` triangles, each weighted by its area relative to the root's. The
+    baseline any SAH builder must beat."""
     def half_area(l, h):
         e = h - l
         return e[0] * e[1] + e[1] * e[2] + e[2] * e[0]
@@ -116,9 +118,9 @@ def _median_split_sah(lo, hi, leaf=4):
         ids = stack.pop()
         a = half_area(lo[ids].min(0), hi[ids].max(0)) / root
         if len(ids) <= leaf:
-            cost += a * len(ids)
+            cost += a * -(-len(ids) // block)
             continue
-        cost += a
+        cost += traversal * a
         c = (lo[ids] + hi[ids]) / 2
         axis = np.argmax(c.max(0) - c.min(0))
         order = ids[np.argsort(c[:, axis], kind="stable")]
@@ -132,7 +134,7 @@ def test_sah_cost_beats_median_split(rng, which, builder):
     pos, idx = random_soup(rng, 20000) if which == "soup" else spot_mesh()
     s = hg.Session(mesh_scene(pos, idx), bvh_builder=builder)
     tri = pos[idx]
-    baseline = _median_split_sah(tri.min(1), tri.max(1))
+    baseline = _median_split_sah(tri.min(1), tri.max(1), leaf=16)  # BuildConfig::max_leaf, its best leaf size
     assert s.stats["sah_cost"] < 0.95 * baseline, (s.stats["sah_cost"], baseline)
 
 

@@ -215,7 +215,9 @@ else:
         """The second node goes away mid-job (its raylet and workers stop): its worker restarts on the head
         node, the batches it had run again, the film is the same. The node is added back after."""
         sc = scene("path", res=32)  # 32x32: replies of 76 kB live in the object store of the worker's node
-        ref = reference(sc, 24, device)
+        # 96 spp: after the removal (at 4 of 96 batches) the job runs long enough that the lost worker is
+        # sent batches or restarted; at 24 spp a loaded machine sometimes finished on the head node first
+        ref = reference(sc, 96, device)
         payload = scene_payload(sc)
         shipped = [ray.put(payload)]
         pool = WorkerPool(RenderWorker, 2, (shipped, session_kwargs(payload, SEED, device, None, 1, None)),
@@ -224,7 +226,7 @@ else:
             infos = pool.infos()
             other = cluster.worker_nodes and next(iter(cluster.worker_nodes))
             assert other and other.node_id in {i["node"] for i in infos}, "SPREAD put a worker on each node"
-            job = RenderJob(infos[0]["fingerprint"], 32, 32, 24, 1)
+            job = RenderJob(infos[0]["fingerprint"], 32, 32, 96, 1)
             removed = []
 
             def progress(done, total):

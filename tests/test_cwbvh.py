@@ -190,7 +190,8 @@ def session_for(pos, idx, builder="binned", **kw):
 @pytest.mark.parametrize("builder", ["binned", "ploc"])
 @pytest.mark.parametrize("which", ["soup", "spot"])
 def test_closest_and_any_hit_equal_the_wide_traversal(rng, which, builder):
-    pos, idx = random_soup(rng, 3000) if which == "soup" else spot_mesh()
+    # 10,000 triangles: a soup of 3,000 makes a tree too shallow for the 2-entry stack to overflow
+    pos, idx = random_soup(rng, 10_000) if which == "soup" else spot_mesh()
     s = session_for(pos, idx, builder)
     o, d = random_rays(rng, 60_000, pos)
     found, ties, ovf2 = compare_traversals(s, o, d, mesh=(pos, idx))

@@ -6,22 +6,27 @@ namespace hg {
 
 struct BuildConfig {
     int bins = 32;
-    int max_leaf = 8;
+    int max_leaf = 16;
     // Leaves are intersected in SIMD blocks of this many triangles, so the SAH
     // counts blocks, not triangles (as Embree's builders do for triangle4/8).
     int block = 4;
     int max_depth = 60;  // < kBvhStackSize, so traversal stacks never overflow
-    float traversal_cost = 1.0f;
+    // A node visit costs 2 block tests, leaves hold up to 16 triangles (4 blocks): measured against
+    // (1, 8) on the same rays (bench/trace_harness.cpp, docs/benchmarks.md "Traversal in one process"),
+    // it halves the wide nodes (14-17 -> 6-8 bytes per triangle) and builds 20-25% faster, and
+    // traversal is as fast or faster (primary, diffuse and shadow rays, 4 scenes).
+    float traversal_cost = 2.0f;
     float intersection_cost = 1.0f;
     // Primitive ids >= first_shape are non-triangle shapes (bvh/wide.h leaves:
     // triangle blocks, then shapes). Traversal tests each shape alone (through
     // its affine map and kind dispatch), so the binned builder costs a shape as
     // shape_cost triangle blocks; counted like triangles, a room's five wall
-    // rectangles shared one leaf. 2 measured best (docs/benchmarks.md: analytic
-    // Cornell box +30%, 1000 spheres +21%; 4 gains < 2% more). Both builders
-    // (binned SAH and PLOC's leaf choices and treelet costs) use it.
+    // rectangles shared one leaf. Twice the traversal cost measured best
+    // (docs/benchmarks.md: analytic Cornell box +30%, 1000 spheres +21%, with
+    // traversal_cost 1; kept at that ratio when traversal_cost became 2). Both
+    // builders (binned SAH and PLOC's leaf choices and treelet costs) use it.
     u32 first_shape = 0xffffffffu;
-    float shape_cost = 2.0f;
+    float shape_cost = 4.0f;
 };
 
 // Leaf cost in block tests, the one model every builder and the SAH measure

@@ -8,6 +8,7 @@
 // (shapes/trace.h binds the shape kinds), so bvh/ includes nothing from shapes/.
 #pragma once
 #include <concepts>
+#include <cstddef>
 #include "wide.h"
 #include "watertight.h"
 #if !HG_DEVICE_CODE && defined(__SSE__)
@@ -26,26 +27,53 @@ constexpr u32 kShapePrimBit = 0x80000000u;
 HG_HD HG_INLINE bool is_shape_prim(u32 prim) { return (prim & kShapePrimBit) != 0; }
 constexpr int kBvhStackSize = (kBvhWidth - 1) * 60 + kBvhWidth;  // >= (W-1) * max depth + W
 
+// Per ray: origin, reciprocal direction, and for each axis which plane of the
+// node's boxes the ray enters first (lo for a positive direction, hi for a
+// negative one), as float offsets into BvhWideNode. Selecting the planes once
+// per ray (Williams et al. 2005, "An Efficient and Robust Ray-Box Intersection
+// Algorithm") spares the slab test the min/max that orders each slab's two
+// distances: 6 of its 18 vector operations.
+struct NodeRay {
+    Vec3f o, inv_d;
+    int near[3], far[3];
+    HG_HD HG_INLINE static NodeRay make(Vec3f o, Vec3f d) {
+        NodeRay r;
+        r.o = o;
+        r.inv_d = {safe_rcp(d.x), safe_rcp(d.y), safe_rcp(d.z)};
+        const float inv[3] = {r.inv_d.x, r.inv_d.y, r.inv_d.z};
+        for (int a = 0; a < 3; ++a) {  // lo_a at a * W floats, hi_a at (3 + a) * W
+            const int lo = a * kBvhWidth, hi = (3 + a) * kBvhWidth;
+            r.near[a] = inv[a] < 0.f ? hi : lo;
+            r.far[a] = inv[a] < 0.f ? lo : hi;
+        }
+        return r;
+    }
+};
+
 // Robust slab test of a node's boxes (Ize 2013, "Robust BVH Ray Traversal",
 // JCGT 2(2)): (lo - o) * (1/d) has at most 2 ulp relative error, so widening the
 // far distance by 1 + 2 gamma(3) never loses a ray grazing a box boundary.
 // Returns the mask of lanes hit; out[i] is the entry distance of lane i.
-HG_HD HG_INLINE u32 slab_test(const BvhWideNode& n, Vec3f o, Vec3f inv_d, float tmax, float out[kBvhWidth]) {
+// Empty lanes are boxes at +infinity: their entry distance is +inf (a positive
+// direction) or their exit distance -inf (a negative one), so they miss.
+HG_HD HG_INLINE u32 slab_test(const BvhWideNode& n, const NodeRay& r, float tmax, float out[kBvhWidth]) {
+    const float* p = n.lo_x;  // the six plane arrays are contiguous (static_assert below)
+    static_assert(offsetof(BvhWideNode, hi_z) == 5 * kBvhWidth * sizeof(float), "BvhWideNode plane layout");
 #if !HG_DEVICE_CODE && defined(__GNUC__)
     // CPU: all lanes at once with GCC/Clang vector extensions (one AVX
     // instruction per step for 8 lanes; the auto-vectoriser does not find this).
     typedef float fw __attribute__((vector_size(4 * kBvhWidth)));
     typedef int iw __attribute__((vector_size(4 * kBvhWidth)));
-    auto load = [](const float* p) { fw v; __builtin_memcpy(&v, p, sizeof(fw)); return v; };
+    auto load = [](const float* q) { fw v; __builtin_memcpy(&v, q, sizeof(fw)); return v; };
     auto vmin = [](fw a, fw b) { return a < b ? a : b; };
     auto vmax = [](fw a, fw b) { return a > b ? a : b; };
     const fw zero = {};
-    fw tx0 = (load(n.lo_x) - o.x) * inv_d.x, tx1 = (load(n.hi_x) - o.x) * inv_d.x;
-    fw ty0 = (load(n.lo_y) - o.y) * inv_d.y, ty1 = (load(n.hi_y) - o.y) * inv_d.y;
-    fw tz0 = (load(n.lo_z) - o.z) * inv_d.z, tz1 = (load(n.hi_z) - o.z) * inv_d.z;
-    fw tmin_ = vmax(vmax(vmin(tx0, tx1), vmin(ty0, ty1)), vmax(vmin(tz0, tz1), zero));
-    fw tmax_ = vmin(vmin(vmax(tx0, tx1), vmax(ty0, ty1)), vmin(vmax(tz0, tz1), zero + tmax));
-    iw hit = (tmin_ <= tmax_ * 1.0000004f) & (tmin_ < kInf);
+    const fw tnx = (load(p + r.near[0]) - r.o.x) * r.inv_d.x, tfx = (load(p + r.far[0]) - r.o.x) * r.inv_d.x;
+    const fw tny = (load(p + r.near[1]) - r.o.y) * r.inv_d.y, tfy = (load(p + r.far[1]) - r.o.y) * r.inv_d.y;
+    const fw tnz = (load(p + r.near[2]) - r.o.z) * r.inv_d.z, tfz = (load(p + r.far[2]) - r.o.z) * r.inv_d.z;
+    const fw tmin_ = vmax(vmax(tnx, tny), vmax(tnz, zero));
+    const fw tmax_ = vmin(vmin(tfx, tfy), vmin(tfz, zero + tmax));
+    const iw hit = (tmin_ <= tmax_ * 1.0000004f) & (tmin_ < kInf);
     __builtin_memcpy(out, &tmin_, sizeof(fw));
 #if defined(__AVX__)
     static_assert(kBvhWidth == 8, "movemask below assumes 8 lanes");
@@ -58,11 +86,11 @@ HG_HD HG_INLINE u32 slab_test(const BvhWideNode& n, Vec3f o, Vec3f inv_d, float 
 #else
     u32 mask = 0;
     for (int i = 0; i < kBvhWidth; ++i) {
-        float tx0 = (n.lo_x[i] - o.x) * inv_d.x, tx1 = (n.hi_x[i] - o.x) * inv_d.x;
-        float ty0 = (n.lo_y[i] - o.y) * inv_d.y, ty1 = (n.hi_y[i] - o.y) * inv_d.y;
-        float tz0 = (n.lo_z[i] - o.z) * inv_d.z, tz1 = (n.hi_z[i] - o.z) * inv_d.z;
-        float tmin_ = maxf(maxf(minf(tx0, tx1), minf(ty0, ty1)), maxf(minf(tz0, tz1), 0.f));
-        float tmax_ = minf(minf(maxf(tx0, tx1), maxf(ty0, ty1)), minf(maxf(tz0, tz1), tmax));
+        const float tnx = (p[r.near[0] + i] - r.o.x) * r.inv_d.x, tfx = (p[r.far[0] + i] - r.o.x) * r.inv_d.x;
+        const float tny = (p[r.near[1] + i] - r.o.y) * r.inv_d.y, tfy = (p[r.far[1] + i] - r.o.y) * r.inv_d.y;
+        const float tnz = (p[r.near[2] + i] - r.o.z) * r.inv_d.z, tfz = (p[r.far[2] + i] - r.o.z) * r.inv_d.z;
+        const float tmin_ = maxf(maxf(tnx, tny), maxf(tnz, 0.f));
+        const float tmax_ = minf(minf(tfx, tfy), minf(tfz, tmax));
         out[i] = tmin_;
         if (tmin_ <= tmax_ * 1.0000004f && tmin_ < kInf) mask |= 1u << i;
     }
@@ -144,7 +172,7 @@ HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Leaf& leaf, const Ra
     // blocks, far past the block array (a segfault).
     if (!is_finite(ray.o) || !is_finite(ray.d) || ray.tmax != ray.tmax) return false;
     WatertightRay wr = WatertightRay::make(ray.o, ray.d);
-    Vec3f inv_d = {safe_rcp(ray.d.x), safe_rcp(ray.d.y), safe_rcp(ray.d.z)};
+    const NodeRay nr = NodeRay::make(ray.o, ray.d);
     float tmax = ray.tmax;
     bool found = false;
     // The node in hand stays in registers (Embree's `cur`): after a node test
@@ -162,7 +190,7 @@ HG_HD HG_INLINE bool bvh_traverse(const BvhView& bvh, const Leaf& leaf, const Ra
         } else {
             const BvhWideNode& n = bvh.nodes[ref];
             float d[kBvhWidth];
-            u32 mask = slab_test(n, ray.o, inv_d, tmax, d);
+            u32 mask = slab_test(n, nr, tmax, d);
             if (mask != 0) {
                 int i = lowest_bit(mask);
                 mask &= mask - 1;
