@@ -32,7 +32,7 @@ constexpr int kBvhStackSize = (kBvhWidth - 1) * 60 + kBvhWidth;  // >= (W-1) * m
 // negative one), as float offsets into BvhWideNode. Selecting the planes once
 // per ray (Williams et al. 2005, "An Efficient and Robust Ray-Box Intersection
 // Algorithm") spares the slab test the min/max that orders each slab's two
-// distances: 6 of its 18 vector operations.
+// distances: 6 of its 24 vector operations.
 struct NodeRay {
     Vec3f o, inv_d;
     int near[3], far[3];
