@@ -69,6 +69,16 @@ def _agreement(a, b):
     return chi2, 1 + 4 * np.sqrt(2 / z.size), float((2 * stats.norm.sf(np.abs(z))).min() * z.size)
 
 
+def _agrees_and_rejects(quad, ref, off):
+    """The quad's render agrees with the reference and not with the one 2% off (the negative control)."""
+    chi2, bound, p = _agreement(quad, ref)
+    print(f"agreement: block chi2 {chi2:.3f} (bound {bound:.3f}), p {p:.3g}")
+    assert chi2 < bound and p > 0.01, (chi2, bound, p)
+    chi2, bound, p = _agreement(quad, off)
+    print(f"control: block chi2 {chi2:.3f} (bound {bound:.3f}), p {p:.3g}")
+    assert chi2 > bound or p < 0.01, f"the 2% control passed: {(chi2, bound, p)}"
+
+
 def _check(tmp_path, device, mat, px, halves, halves_off, light=True):
     """The textured quad agrees with the halves and not with the halves 2% off."""
     for k in ("a", "b", "c"):
@@ -77,12 +87,7 @@ def _check(tmp_path, device, mat, px, halves, halves_off, light=True):
     ref = _render(_halves_file(tmp_path / "b", halves), 2, device, light)
     off = _render(_halves_file(tmp_path / "c", halves_off), 2, device, light)
     assert quad[0].mean() > 1e-3, "nothing lit"
-    chi2, bound, p = _agreement(quad, ref)
-    print(f"agreement: block chi2 {chi2:.3f} (bound {bound:.3f}), p {p:.3g}")
-    assert chi2 < bound and p > 0.01, (chi2, bound, p)
-    chi2, bound, p = _agreement(quad, off)
-    print(f"control: block chi2 {chi2:.3f} (bound {bound:.3f}), p {p:.3g}")
-    assert chi2 > bound or p < 0.01, f"the 2% control passed: {(chi2, bound, p)}"
+    _agrees_and_rejects(quad, ref, off)
     return quad, ref
 
 
@@ -261,12 +266,7 @@ def test_specular_channel(tmp_path, device):
         (tmp_path / k).mkdir()
     ref = _render(_halves_file(tmp_path / "b", halves), 2, device)
     bad = _render(_halves_file(tmp_path / "c", off), 2, device)
-    chi2, bound, p = _agreement(quad_img, ref)
-    print(f"agreement: block chi2 {chi2:.3f} (bound {bound:.3f}), p {p:.3g}")
-    assert chi2 < bound and p > 0.01, (chi2, bound, p)
-    chi2, bound, p = _agreement(quad_img, bad)
-    print(f"control: block chi2 {chi2:.3f} (bound {bound:.3f}), p {p:.3g}")
-    assert chi2 > bound or p < 0.01, f"the 2% control passed: {(chi2, bound, p)}"
+    _agrees_and_rejects(quad_img, ref, bad)
 
 
 def test_specular_textures_averaged_where_not_per_texel(tmp_path):
