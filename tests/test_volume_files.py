@@ -288,7 +288,9 @@ def test_openvdb_reader_runs_in_its_capped_process_even_where_it_imports(tmp_pat
             print("READ")
         except SceneError as e:
             print("ERR", e)
-        print("RSS_KB", resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+        # this process's own peak RSS: VmHWM, not getrusage's ru_maxrss, which Linux carries over fork and
+        # exec (the pytest worker's peak when it forked us: 1.4 GB after a large-image test in one run)
+        print("RSS_KB", next(int(ln.split()[1]) for ln in open("/proc/self/status") if ln.startswith("VmHWM:")))
     """)
     src = str(Path(hg.__file__).resolve().parent.parent)
     r = subprocess.run([OPENVDB_PYTHON, "-c", code], capture_output=True, text=True, timeout=300,

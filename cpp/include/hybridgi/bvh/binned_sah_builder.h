@@ -8,7 +8,9 @@
 //    primitives (taskloops: each chunk bins into its own bins, merged; each chunk partitions itself
 //    in place, then the misplaced primitives trade places across mid); its two children are tasks.
 // 2. Every smaller task is a job: one thread builds its whole subtree depth-first, in place, into a
-//    local node array (its working set is in cache).
+//    local node array (its working set is in cache). The jobs run once phase 1 has found them all,
+//    one taskloop, largest first (run inside phase 1's task tree, one thread took them all on some
+//    scenes).
 // At the end phase 1's nodes are numbered breadth-first from the root and the jobs' subtrees
 // appended in that order. Which tasks are jobs depends only on n, the chunks only on the counts, and
 // binning is exact (min/max, integer sums): the tree is the same bit for bit for any thread count.
@@ -451,7 +453,9 @@ struct TopNode {
     std::unique_ptr<TopNode> kid[2];
     u32 begin = 0, count = 0, depth = 0;
     double sah = 0.0;
+    Task task;  // a job's task, built after phase 1 (TopBuild::run_job)
     BinnedBuild::Subtree sub;
+    u32 count_of() const { return task.end - task.begin; }
 };
 
 // Phase 1 for one task and, as OpenMP tasks, its descendants (call inside a parallel region).
@@ -466,6 +470,13 @@ struct TopBuild {
 
     void write_ids(u32 b, u32 e) const { for (u32 i = b; i < e; ++i) ids[i] = bb.refs[i].id; }
 
+    // Phase 2: one job's subtree, depth-first and in place on one thread.
+    void run_job(TopNode* out) const {
+        std::unique_ptr<Bins[]> bins(new Bins[2]);
+        bb.build_subtree(out->task, bins.get(), out->sub);
+        write_ids(out->task.begin, out->task.end);
+    }
+
     void run(Task t, TopNode* out) const {
         const u32 cnt = t.end - t.begin, k = (cnt + kChunk - 1) / kChunk;
         if (!t.known) {  // after an index split
@@ -478,11 +489,9 @@ struct TopBuild {
         }
         out->box = t.box.bbox();
         out->depth = t.depth;
-        if (cnt <= job) {
+        if (cnt <= job) {  // a job: built in phase 2, when every job is known (run_job)
             out->kind = 2;
-            std::unique_ptr<Bins[]> bins(new Bins[2]);
-            bb.build_subtree(t, bins.get(), out->sub);
-            write_ids(t.begin, t.end);
+            out->task = t;
             return;
         }
         const Binning g = bb.binning(t);
@@ -655,6 +664,18 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
             node.first = l; node.count = 0;
             res.nodes.push_back(BvhNode{}); res.nodes.push_back(BvhNode{});  // invalidates `node`
             queue.push_back({t->kid[0].get(), l}); queue.push_back({t->kid[1].get(), l + 1});
+        }
+        // Phase 2: the jobs, largest first (longest processing time first: the last to start are the
+        // shortest, so the threads finish together). Built inside phase 1's task tree they all ran on one
+        // thread of two on some scenes (bunny + buddha, the 1M torus: no speed-up from a second thread):
+        // the thread that took the largest subtree's chain of splits also took the jobs it spawned.
+        {
+            std::vector<u32> order(jobs.size());
+            for (u32 j = 0; j < (u32)order.size(); ++j) order[j] = j;
+            std::stable_sort(order.begin(), order.end(), [&](u32 a, u32 b) { return jobs[a].t->count_of() > jobs[b].t->count_of(); });
+            const u32 nj = (u32)order.size();
+#pragma omp taskloop grainsize(1) default(shared)
+            for (u32 j = 0; j < nj; ++j) tb.run_job(const_cast<TopNode*>(jobs[order[j]].t));
         }
         base.resize(jobs.size() + 1);
         base[0] = res.nodes.size();
