@@ -12,7 +12,7 @@ struct BuildConfig {
     int block = 4;
     int max_depth = 60;  // < kBvhStackSize, so traversal stacks never overflow
     // A node visit costs 2 block tests, leaves hold up to 16 triangles (4 blocks): measured against
-    // (1, 8) on the same rays (bench/trace_harness.cpp, docs/benchmarks.md "Traversal in one process"),
+    // (1, 8) on the same rays (bench/bvh_harness.cpp; docs/benchmarks.md, "Session 13"),
     // it halves the wide nodes (14-17 -> 6-8 bytes per triangle) and builds 20-25% faster, and
     // traversal is as fast or faster (primary, diffuse and shadow rays, 4 scenes).
     float traversal_cost = 2.0f;
