@@ -14,6 +14,7 @@
 // renderer's bvh_total_ms includes it). Embree: rtcNewScene ... rtcCommitScene, as bench/embree/embree_rays.cpp.
 // The tree's hash and SAH are printed too (equal hash: the same tree bit for bit).
 #include <embree3/rtcore.h>
+#include "embree/embree_scene.h"
 
 #include <algorithm>
 #include <chrono>
@@ -72,16 +73,7 @@ int main(int argc, char** argv) {
     double embree_cpu = 0.0;
     auto embree = [&](RTCBuildQuality q) {
         const double t0 = wall_s(), c0 = cpu_s();
-        RTCScene scene = rtcNewScene(dev);
-        rtcSetSceneBuildQuality(scene, q);
-        RTCGeometry g = rtcNewGeometry(dev, RTC_GEOMETRY_TYPE_TRIANGLE);
-        rtcSetGeometryBuildQuality(g, q);
-        rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, pos.data(), 0, 12, nv);
-        rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, idx.data(), 0, 12, nt);
-        rtcCommitGeometry(g);
-        rtcAttachGeometry(scene, g);
-        rtcReleaseGeometry(g);
-        rtcCommitScene(scene);
+        RTCScene scene = embree_triangle_scene(dev, pos.data(), nv, idx.data(), nt, q);
         const double ms = (wall_s() - t0) * 1e3;
         embree_cpu = (cpu_s() - c0) * 1e3;
         rtcReleaseScene(scene);

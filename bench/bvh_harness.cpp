@@ -17,6 +17,7 @@
 // ray by ray (more than 0.1% of the rays differing is reported), and our closest hits' checksum (the sum
 // of their distances) is printed: equal checksums, the same hits.
 #include <embree3/rtcore.h>
+#include "embree/embree_scene.h"
 #include <omp.h>
 
 #include <algorithm>
@@ -121,16 +122,7 @@ int main(int argc, char** argv) {
     RTCDevice dev = rtcNewDevice(("threads=" + std::to_string(threads)).c_str());
     if (!dev) { fprintf(stderr, "rtcNewDevice failed\n"); return 1; }
     auto embree_scene = [&](RTCBuildQuality q) {
-        RTCScene scene = rtcNewScene(dev);
-        rtcSetSceneBuildQuality(scene, q);
-        RTCGeometry g = rtcNewGeometry(dev, RTC_GEOMETRY_TYPE_TRIANGLE);
-        rtcSetGeometryBuildQuality(g, q);
-        rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, pos.data(), 0, 12, nv);
-        rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, idx.data(), 0, 12, nt);
-        rtcCommitGeometry(g);
-        rtcAttachGeometry(scene, g);
-        rtcReleaseGeometry(g);
-        rtcCommitScene(scene);
+        RTCScene scene = embree_triangle_scene(dev, pos.data(), nv, idx.data(), nt, q);
         return scene;
     };
     RTCScene em = embree_scene(RTC_BUILD_QUALITY_MEDIUM), eh = embree_scene(RTC_BUILD_QUALITY_HIGH);
