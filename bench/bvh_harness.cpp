@@ -30,6 +30,7 @@
 #include "hybridgi/bvh/build.h"
 #include "hybridgi/bvh/collapse.h"
 #include "hybridgi/bvh/cwbvh.h"
+#include "hybridgi/bvh/packet.h"
 #include "hybridgi/bvh/traverse.h"
 
 using namespace hg;
@@ -229,6 +230,96 @@ int main(int argc, char** argv) {
                *std::min_element(qm.begin(), qm.end()), *std::max_element(qm.begin(), qm.end()), median(qh),
                *std::min_element(qh.begin(), qh.end()), *std::max_element(qh.begin(), qh.end()), double(ho) / n,
                double(he) / n, checksum, differ > n / 1000 ? "  (hits differ on more than 0.1% of the rays)" : "");
+    }
+    // Packet queries on the coherent sets (the ray file orders them in 4x2 pixel tiles): ours
+    // (bvh/packet.h, 8 consecutive rays) against rtcIntersect8/rtcOccluded8 with the coherent hint, as
+    // Embree's packet tutorials call it; our packet hits checked against our one-ray hits.
+    for (const RaySet& s : sets) {
+        if (!(s.flags & 1u) || (!only.empty() && only != "ours") || (!only_set.empty() && s.name != only_set)) continue;
+        const bool any = s.flags & 2u;
+        const long n = (long)s.n, np = (n + kPacketSize - 1) / kPacketSize;
+        std::vector<float> t1(n), tp(n), te(n);
+        const auto accept = [](int) { return AcceptAll{}; };
+        auto pass_one = [&](float* tout) {
+            const double t0 = wall_s();
+#pragma omp parallel for schedule(dynamic, 1024)
+            for (long i = 0; i < n; ++i) {
+                Ray r{{s.o[3 * i], s.o[3 * i + 1], s.o[3 * i + 2]}, {s.d[3 * i], s.d[3 * i + 1], s.d[3 * i + 2]}, s.tmax[i]};
+                Hit h;
+                tout[i] = any ? (bvh_any(view, leaf, r) ? 0.f : kInf) : (bvh_closest(view, leaf, r, &h) ? h.t : kInf);
+            }
+            return wall_s() - t0;
+        };
+        auto pass_packet = [&](float* tout) {
+            const double t0 = wall_s();
+#pragma omp parallel for schedule(dynamic, 128)
+            for (long q = 0; q < np; ++q) {
+                RayPacket pk;
+                pk.valid = 0;
+                for (int k = 0; k < kPacketSize; ++k) {
+                    const long i = std::min(kPacketSize * q + k, n - 1);
+                    pk.set(k, Ray{{s.o[3 * i], s.o[3 * i + 1], s.o[3 * i + 2]}, {s.d[3 * i], s.d[3 * i + 1], s.d[3 * i + 2]}, s.tmax[i]});
+                    if (kPacketSize * q + k >= n) pk.valid &= ~(1u << k);
+                }
+                Hit hits[kPacketSize];
+                const u32 f = any ? bvh_any_packet(view, leaf, pk, accept) : bvh_closest_packet(view, leaf, pk, hits, accept);
+                for (int k = 0; k < kPacketSize && kPacketSize * q + k < n; ++k)
+                    tout[kPacketSize * q + k] = (f >> k) & 1u ? (any ? 0.f : hits[k].t) : kInf;
+            }
+            return wall_s() - t0;
+        };
+        auto pass_embree8 = [&](RTCScene scene, float* tout) {
+            const double t0 = wall_s();
+#pragma omp parallel for schedule(dynamic, 128)
+            for (long q = 0; q < np; ++q) {
+                RTCIntersectContext ctx;
+                rtcInitIntersectContext(&ctx);
+                ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+                alignas(32) int valid[8];
+                alignas(32) RTCRayHit8 rh;
+                for (int k = 0; k < 8; ++k) {
+                    const long i = std::min(8 * q + k, n - 1);
+                    valid[k] = 8 * q + k < n ? -1 : 0;
+                    rh.ray.org_x[k] = s.o[3 * i]; rh.ray.org_y[k] = s.o[3 * i + 1]; rh.ray.org_z[k] = s.o[3 * i + 2];
+                    rh.ray.dir_x[k] = s.d[3 * i]; rh.ray.dir_y[k] = s.d[3 * i + 1]; rh.ray.dir_z[k] = s.d[3 * i + 2];
+                    rh.ray.tnear[k] = 0.f; rh.ray.tfar[k] = s.tmax[i]; rh.ray.time[k] = 0.f;
+                    rh.ray.mask[k] = ~0u; rh.ray.id[k] = 0; rh.ray.flags[k] = 0;
+                    rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+                    rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
+                }
+                if (any) rtcOccluded8(valid, scene, &ctx, &rh.ray);
+                else rtcIntersect8(valid, scene, &ctx, &rh);
+                for (int k = 0; k < 8 && 8 * q + k < n; ++k)
+                    tout[8 * q + k] = any ? (rh.ray.tfar[k] < 0.f ? 0.f : kInf)
+                                          : (rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID ? rh.ray.tfar[k] : kInf);
+            }
+            return wall_s() - t0;
+        };
+        const double tw = std::max({pass_one(t1.data()), pass_packet(tp.data()), pass_embree8(em, te.data()), 1e-6});
+        const int k = std::max(1, (int)std::ceil(min_s / tw));
+        std::vector<double> r1, rp, rm, rh, qm, qh;
+        for (int r = 0; r < rounds; ++r) {
+            double a = 0, b = 0, c = 0, d = 0;
+            for (int j = 0; j < k; ++j) a += pass_one(t1.data());
+            for (int j = 0; j < k; ++j) b += pass_packet(tp.data());
+            for (int j = 0; j < k; ++j) c += pass_embree8(em, te.data());
+            for (int j = 0; j < k; ++j) d += pass_embree8(eh, te.data());
+            r1.push_back(n * k / a / 1e6); rp.push_back(n * k / b / 1e6); rm.push_back(n * k / c / 1e6);
+            rh.push_back(n * k / d / 1e6); qm.push_back(c / b); qh.push_back(d / b);
+        }
+        long differ = 0, differ_e = 0;
+        double worst = 0;
+        for (long i = 0; i < n; ++i) {
+            differ += t1[i] != tp[i];
+            if (t1[i] != tp[i]) worst = std::max(worst, (t1[i] < kInf && tp[i] < kInf) ? std::fabs(t1[i] - tp[i]) / t1[i] : 1.0);
+            differ_e += (tp[i] < kInf) != (te[i] < kInf) || (tp[i] < kInf && std::fabs(tp[i] - te[i]) > 1e-3f * std::max(1.f, std::fabs(te[i])));
+        }
+        printf("  %-10s %-7s %8ld rays in packets of %d: ours one-ray %6.2f MRays/s, packets %6.2f; Embree 8-packets medium %6.2f, high %6.2f; "
+               "ours/Embree medium %.2f [%.2f-%.2f], high %.2f [%.2f-%.2f]; %ld rays differ from our one-ray hits (by at most %.1e of t), %ld from Embree's%s\n",
+               s.name.c_str(), any ? "any" : "closest", n, kPacketSize, median(r1), median(rp), median(rm), median(rh), median(qm),
+               *std::min_element(qm.begin(), qm.end()), *std::max_element(qm.begin(), qm.end()), median(qh),
+               *std::min_element(qh.begin(), qh.end()), *std::max_element(qh.begin(), qh.end()), differ, worst, differ_e,
+               differ_e > n / 1000 ? "  (more than 0.1%)" : "");
     }
     rtcReleaseScene(em); rtcReleaseScene(eh);
     rtcReleaseDevice(dev);

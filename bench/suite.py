@@ -47,6 +47,7 @@ if any((HERE.parent / "src" / "hybridgi").glob("_core*")):  # a dev build linked
     # its _core would shadow the installed package for every later import in their process)
 
 from _common import HEIGHT, MAX_DEPTH, WIDTH, _cpu, bench_hybridgi, bench_mitsuba  # noqa: E402  (sets OPENBLAS)
+from raysets import FLAG_COHERENT  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -295,6 +296,13 @@ def time_ours(session, sets, repeats, min_s=0.25):
         hits = out if s.query == "any" else np.isfinite(out["t"])
         res[s.name] = {"ours": len(s.origins) / t / 1e6, "query": s.query, "rays": len(s.origins),
                        "hits": float(np.mean(hits)) if len(s.origins) else 0.0, "embree": {}}
+        if s.flags & FLAG_COHERENT:  # the packet query (coherent=True), against Embree's 8-ray packets
+            if s.query == "any":
+                fp = lambda s=s: session.ray_test(s.origins, s.directions, s.tmax, coherent=True)  # noqa: E731
+            else:
+                fp = lambda s=s: session.ray_intersect(s.origins, s.directions, s.tmax, coherent=True)  # noqa: E731
+            tp, _ = wall_median(fp, repeats, min_s)
+            res[s.name]["ours_packet"] = len(s.origins) / tp / 1e6
     return res
 
 
@@ -401,7 +409,7 @@ def bench_scene(spec: Spec, a, exe, embree_reason) -> Row:
         row.notes.append(f"Embree: {'--no-embree' if a.no_embree else embree_reason}")
     for name, t in row.traversal.items():
         eh = t["embree"].get("high", {})
-        log(f"  {name:9s} ours {t['ours']:.2f} MRays/s, Embree high 1-ray {_f(eh.get('single_mrays'))}"
+        log(f"  {name:9s} ours {t['ours']:.2f} MRays/s (8-packets {_f(t.get('ours_packet'))}), Embree high 1-ray {_f(eh.get('single_mrays'))}"
             f", 8-packets {_f(eh.get('packet8_mrays'))}; hits {t['hits']:.3f}")
 
     # path tracing: like for like (rr only) and eq. 16, as bench_render.py
@@ -447,8 +455,11 @@ def _ms(v):
 
 
 def _ratio(t, what, quality="high"):
+    """Ours against Embree like for like: our one-ray query against rtcIntersect1/rtcOccluded1, our
+    packets (coherent=True) against its 8-ray packets."""
     e = t["embree"].get(quality, {}).get(what) if t else None
-    return None if not e else t["ours"] / e
+    ours = t.get("ours_packet") if t and what == "packet8_mrays" else t["ours"] if t else None
+    return None if not e or not ours else ours / e
 
 
 def format_table(rows) -> str:
@@ -477,12 +488,12 @@ def format_table(rows) -> str:
 
 def format_traversal(rows) -> str:
     """The absolute traversal figures behind the ratios: MRays/s per ray set, Embree at both build qualities."""
-    out = ["| scene | rays | query | count | ours MRays/s | Embree medium 1-ray / 8-packet | Embree high 1-ray / 8-packet "
+    out = ["| scene | rays | query | count | ours MRays/s 1-ray / 8-packet | Embree medium 1-ray / 8-packet | Embree high 1-ray / 8-packet "
            "| hit fraction ours / Embree |", "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         for name, t in (r.traversal or {}).items():
             em, eh = t["embree"].get("medium", {}), t["embree"].get("high", {})
-            out.append(f"| {r.label} | {name} | {t['query']} | {t['rays']:,} | {t['ours']:.2f} "
+            out.append(f"| {r.label} | {name} | {t['query']} | {t['rays']:,} | {t['ours']:.2f} / {_f(t.get('ours_packet'))} "
                        f"| {_f(em.get('single_mrays'))} / {_f(em.get('packet8_mrays'))} "
                        f"| {_f(eh.get('single_mrays'))} / {_f(eh.get('packet8_mrays'))} "
                        f"| {t['hits']:.4f} / {_f(eh.get('hit_fraction'), '{:.4f}')} |")

@@ -100,7 +100,7 @@ def test_table_with_missing_scenes():
             suite.Row("cbox", "Cornell box", found=True, triangles=24, primitives=30, build_ms=1.5, mrays=5.0,
                       embree_build_ms=(0.0123, 1234.5),
                       msamples=1.25, bytes_per_tri=100.0,
-                      traversal={"primary": {"ours": 4.0, "query": "closest", "rays": 8, "hits": 0.5,
+                      traversal={"primary": {"ours": 4.0, "ours_packet": 6.0, "query": "closest", "rays": 8, "hits": 0.5,
                                              "embree": {"high": {"single_mrays": 8.0, "packet8_mrays": 10.0,
                                                                  "hit_fraction": 0.5}}}})]
     table = suite.format_table(rows).splitlines()
@@ -112,10 +112,10 @@ def test_table_with_missing_scenes():
     cells = [c.strip() for c in table[4].split("|")[1:-1]]
     assert cells[1] == "24 + 6 analytic" and cells[2] == "1.5" and cells[4] == "5.00"
     assert cells[3] == "0.0123 / 1,234"
-    assert cells[8] == "0.50 / 0.40"  # ours / Embree 1-ray, ours / Embree 8-packet
+    assert cells[8] == "0.50 / 0.60"  # ours / Embree 1-ray, our packets / Embree 8-packets (like with like)
     assert cells[9] == "-" and cells[-2] == "-" and cells[-1] == "-"  # no secondary set, no GPU, no paper figure
     detail = suite.format_traversal(rows)
-    assert "| Cornell box | primary | closest | 8 | 4.00 | - / - | 8.00 / 10.00 | 0.5000 / 0.5000 |" in detail
+    assert "| Cornell box | primary | closest | 8 | 4.00 / 6.00 | - / - | 8.00 / 10.00 | 0.5000 / 0.5000 |" in detail
 
 
 def test_scene_not_found(tmp_path):

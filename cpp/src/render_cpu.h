@@ -6,6 +6,7 @@
 #include <memory>
 #include "hybridgi/parallel/parallel_cpu.h"
 #define HG_BACKEND cpu
+#define HG_PACKET_PRIMARY 1     // camera rays in packets of a 4x2 pixel tile (bvh/packet.h; render_kernels.inl)
 #define HG_PIPELINE_WAVE (1u << 16)  // work per wave (batches of iterations for small images); paths in flight: 256 per thread
 #include "render_kernels.inl"
 #include "render_api.h"

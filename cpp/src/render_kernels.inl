@@ -61,6 +61,9 @@ HG_HD HG_INLINE void add_aov_sample(const SceneView& scene, const PassParams& pp
 // Integrators whose radiance() can hand the camera ray's closest hit to the AOV walk (raycast) say so.
 template <class I, class = void> struct HandsPrimaryHit : std::false_type {};
 template <class I> struct HandsPrimaryHit<I, std::void_t<decltype(I::kHandsPrimaryHit)>> : std::bool_constant<I::kHandsPrimaryHit> {};
+// Integrators whose radiance() takes the camera ray's closest hit traced by the driver (path) say so.
+template <class I, class = void> struct TakesPrimaryHit : std::false_type {};
+template <class I> struct TakesPrimaryHit<I, std::void_t<decltype(I::kTakesPrimaryHit)>> : std::bool_constant<I::kTakesPrimaryHit> {};
 // I's estimate for camera ray r; `primary` (or nullptr) gets r's closest hit from integrators that hand it over.
 // (Outside the kernel lambda: nvcc's extended lambdas cannot first-capture a variable inside `if constexpr`.)
 template <class I>
@@ -70,46 +73,125 @@ HG_HD HG_INLINE Vec3f radiance_of(const SceneView& scene, const Ray& r, Sampler&
     else return I::radiance(scene, r, rng, p, rays);
 }
 
-// One progressive pass: spp jittered samples per pixel added to the film.
-// A pixel is one work item, so the sum order is fixed whatever the schedule; the sums are exact
-// (film/exact_sum.h), so any split of the samples into passes gives the same film.
-template <class I>
-inline status_t megakernel_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, const PassParams& pp) {
-    const CropWindow cw = pp.crop;
-    const u64 n = (u64)cw.width * cw.height;
-    return parallel_for(n, [=] HG_HD(u64 k) {
-        const u32 x = cw.x0 + (u32)(k % cw.width), y = cw.y0 + (u32)(k / cw.width);
-        const u64 idx = (u64)y * film.width + x;
-        ExactSum acc[3] = {{0, 0}, {0, 0}, {0, 0}};
-        double acc2[3] = {0, 0, 0};
-        double aov[kAovChannels] = {0, 0, 0, 0, 0, 0, 0};
-        u32 rays = 0, bad = 0;
-        for (u32 s = 0; s < pp.spp; ++s) {
-            Sampler rng = make_sampler(pp.integ.sampler, pp.seed, idx, pp.sample_offset + s);
-            float fw;  // the reconstruction filter by importance sampling (camera/filter.h), with its weight
-            const Vec2f uf = rng.next_2d();
-            Vec2f f = filter_sample(cam, x, y, uf.x, uf.y, &fw);
-            Ray r = camera_ray(cam, f.x / film.width, f.y / film.height);
-            Hit ph{-1.f, 0.f, 0.f, kInvalidPrim};  // t < 0: the integrator did not trace r (a traced hit or miss has t >= 0)
-            Vec3f L = radiance_of<I>(scene, r, rng, pp.integ, &rays, film.aov ? &ph : nullptr) * fw;
-            L = inject_invalid_sample(L, idx, pp.sample_offset + s, pp.inject_invalid);
-            // An invalid sample (NaN, Inf, a negative channel; film.h valid_sample) is counted and dropped whole:
-            // the sums, the squared sums and the AOVs all leave it out (a dropped sample adds exactly 0).
-            if (!valid_sample(L)) { ++bad; continue; }
-            exact_add(acc[0], exact_from_double(L.x));
-            exact_add(acc[1], exact_from_double(L.y));
-            exact_add(acc[2], exact_from_double(L.z));
-            acc2[0] += (double)L.x * L.x; acc2[1] += (double)L.y * L.y; acc2[2] += (double)L.z * L.z;
-            if (film.aov)  // after radiance(): r as it was
-                add_aov_sample(scene, pp, idx, pp.sample_offset + s, r, aov, ph.t >= 0.f ? &ph : nullptr);
-        }
+// One pixel's sums over the samples of a work item, written to the film once at its end.
+// A dropped sample adds exactly 0.
+struct PixelSums {
+    ExactSum acc[3];
+    double acc2[3];
+    double aov[kAovChannels];
+    u32 rays, bad;
+    HG_HD HG_INLINE void clear() {
+        for (int c = 0; c < 3; ++c) { acc[c] = ExactSum{0, 0}; acc2[c] = 0; }
+        for (u32 c = 0; c < kAovChannels; ++c) aov[c] = 0;
+        rays = bad = 0;
+    }
+    // Sample `sample` of pixel idx: L on camera ray r (primary: r's closest hit where it was traced, or null).
+    HG_HD HG_INLINE void add(const SceneView& scene, const PassParams& pp, FilmView film, u64 idx, u32 sample, Vec3f L,
+                             const Ray& r, const Hit* primary) {
+        L = inject_invalid_sample(L, idx, sample, pp.inject_invalid);
+        // An invalid sample (NaN, Inf, a negative channel; film.h valid_sample) is counted and dropped whole:
+        // the sums, the squared sums and the AOVs all leave it out.
+        if (!valid_sample(L)) { ++bad; return; }
+        exact_add(acc[0], exact_from_double(L.x));
+        exact_add(acc[1], exact_from_double(L.y));
+        exact_add(acc[2], exact_from_double(L.z));
+        acc2[0] += (double)L.x * L.x; acc2[1] += (double)L.y * L.y; acc2[2] += (double)L.z * L.z;
+        if (film.aov) add_aov_sample(scene, pp, idx, sample, r, aov, primary);  // after radiance(): r as it was
+    }
+    HG_HD HG_INLINE void store(const SceneView& scene, const CameraRecord& cam, FilmView film, u64 idx, u32 x, u32 y) const {
         for (int c = 0; c < 3; ++c) { exact_add(film.sum[3 * idx + c], acc[c]); film.sumsq[3 * idx + c] += acc2[c]; }
         film.rays[idx] = rays;
         film.invalid[idx] = bad;  // per work item: no contention; the host sums them (Renderer::render_pass)
         if (film.aov)
             for (u32 c = 0; c < kAovChannels; ++c) film.aov[kAovChannels * idx + c] += aov[c];
         if (film.prim_id) film.prim_id[idx] = pixel_centre_prim(scene, cam, x, y);
-    }, 16);
+    }
+};
+
+// Pixel (x, y)'s camera ray for sample s, with the reconstruction filter by importance sampling
+// (camera/filter.h) and its weight fw; rng is the sample's stream, left where the integrator goes on.
+HG_HD HG_INLINE Ray camera_sample_ray(const CameraRecord& cam, FilmView film, u32 x, u32 y, Sampler& rng, float* fw) {
+    const Vec2f uf = rng.next_2d();
+    Vec2f f = filter_sample(cam, x, y, uf.x, uf.y, fw);
+    return camera_ray(cam, f.x / film.width, f.y / film.height);
+}
+
+// The CPU traces camera rays in packets (bvh/packet.h) for integrators that take the hit: a work item
+// is then a tile of kTileW x kTileH pixels (one packet), each pixel's samples in order as before, so
+// the film is the same up to the order in which equal hit distances are met (packet.h).
+#ifndef HG_PACKET_PRIMARY
+#define HG_PACKET_PRIMARY 0
+#endif
+constexpr u32 kTileW = 4, kTileH = 2;
+static_assert(kTileW * kTileH == kPacketSize, "a tile is one packet");
+
+// One progressive pass: spp jittered samples per pixel added to the film.
+// A pixel belongs to one work item, so the sum order is fixed whatever the schedule; the sums are exact
+// (film/exact_sum.h), so any split of the samples into passes gives the same film.
+template <class I>
+inline status_t megakernel_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, const PassParams& pp) {
+    const CropWindow cw = pp.crop;
+#if HG_PACKET_PRIMARY  // (not `if constexpr` alone: nvcc's extended lambdas cannot first-capture inside it)
+    if constexpr (TakesPrimaryHit<I>::value) {
+        const u32 tx = (cw.width + kTileW - 1) / kTileW, ty = (cw.height + kTileH - 1) / kTileH;
+        return parallel_for((u64)tx * ty, [=] HG_HD(u64 t) {
+            const u32 x0 = cw.x0 + (u32)(t % tx) * kTileW, y0 = cw.y0 + (u32)(t / tx) * kTileH;
+            u32 xs[kPacketSize], ys[kPacketSize];
+            u64 idx[kPacketSize];
+            PixelSums sums[kPacketSize];
+            u32 lanes = 0;
+            for (u32 k = 0; k < kPacketSize; ++k) {
+                xs[k] = x0 + k % kTileW; ys[k] = y0 + k / kTileW;
+                idx[k] = (u64)ys[k] * film.width + xs[k];
+                sums[k].clear();
+                if (xs[k] < cw.x0 + cw.width && ys[k] < cw.y0 + cw.height) lanes |= 1u << k;
+            }
+            for (u32 s = 0; s < pp.spp; ++s) {
+                const u32 sample = pp.sample_offset + s;
+                Sampler rng[kPacketSize];
+                float fw[kPacketSize];
+                Ray r[kPacketSize];
+                RayPacket pk;
+                pk.valid = 0;
+                for (u32 m = lanes; m; m &= m - 1) {
+                    const int k = lowest_bit(m);
+                    rng[k] = make_sampler(pp.integ.sampler, pp.seed, idx[k], sample);
+                    r[k] = camera_sample_ray(cam, film, xs[k], ys[k], rng[k], &fw[k]);
+                    pk.set(k, r[k]);
+                }
+                Hit hits[kPacketSize];
+                trace_closest_packet(scene, pk, hits);
+                for (u32 m = lanes; m; m &= m - 1) {
+                    const int k = lowest_bit(m);
+                    const Vec3f L = I::radiance(scene, r[k], rng[k], pp.integ, &sums[k].rays, &hits[k]) * fw[k];
+                    sums[k].add(scene, pp, film, idx[k], sample, L, r[k], &hits[k]);
+                }
+            }
+            for (u32 m = lanes; m; m &= m - 1) {
+                const int k = lowest_bit(m);
+                sums[k].store(scene, cam, film, idx[k], xs[k], ys[k]);
+            }
+        }, 2);
+    }
+#endif
+    {
+        const u64 n = (u64)cw.width * cw.height;
+        return parallel_for(n, [=] HG_HD(u64 k) {
+            const u32 x = cw.x0 + (u32)(k % cw.width), y = cw.y0 + (u32)(k / cw.width);
+            const u64 idx = (u64)y * film.width + x;
+            PixelSums sums;
+            sums.clear();
+            for (u32 s = 0; s < pp.spp; ++s) {
+                Sampler rng = make_sampler(pp.integ.sampler, pp.seed, idx, pp.sample_offset + s);
+                float fw;
+                const Ray r = camera_sample_ray(cam, film, x, y, rng, &fw);
+                Hit ph{-1.f, 0.f, 0.f, kInvalidPrim};  // t < 0: the integrator did not trace r (a traced hit or miss has t >= 0)
+                const Vec3f L = radiance_of<I>(scene, r, rng, pp.integ, &sums.rays, film.aov ? &ph : nullptr) * fw;
+                sums.add(scene, pp, film, idx, pp.sample_offset + s, L, r, ph.t >= 0.f ? &ph : nullptr);
+            }
+            sums.store(scene, cam, film, idx, x, y);
+        }, 16);
+    }
 }
 
 // ------------------------------------------------------------------ BDPT pipeline

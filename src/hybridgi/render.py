@@ -550,17 +550,21 @@ class Session:
             np.broadcast_to(np.asarray(tmax, np.float32), (len(o),)))
         return o, d, t
 
-    def ray_intersect(self, origins, directions, tmax=None) -> dict:
+    def ray_intersect(self, origins, directions, tmax=None, coherent: bool = False) -> dict:
         """Closest hits of a batch of rays (Mitsuba's Scene.ray_intersect): dict with
-        t (inf on miss), prim (storage triangle index, -1 on miss), b1, b2 barycentrics."""
+        t (inf on miss), prim (storage triangle index, -1 on miss), b1, b2 barycentrics.
+        coherent=True (Mitsuba's `coherent` hint): each 8 consecutive rays are neighbours (camera
+        rays of a 4x2 pixel tile, shadow rays from nearby points to one light) and are traced as a
+        packet (docs/bvh.md, "Packet traversal"); the hits are the same, up to the order in which
+        exactly equal distances are met."""
         self._upload()
-        t, prim, b1, b2 = self._core.intersect(*self._ray_batch(origins, directions, tmax))
+        t, prim, b1, b2 = self._core.intersect(*self._ray_batch(origins, directions, tmax), coherent=bool(coherent))
         return {"t": t, "prim": prim, "b1": b1, "b2": b2}
 
-    def ray_test(self, origins, directions, tmax=None) -> np.ndarray:
-        """Any-hit (shadow) query: True where something lies within (0, tmax)."""
+    def ray_test(self, origins, directions, tmax=None, coherent: bool = False) -> np.ndarray:
+        """Any-hit (shadow) query: True where something lies within (0, tmax). coherent: as ray_intersect."""
         self._upload()
-        return self._core.occluded(*self._ray_batch(origins, directions, tmax))
+        return self._core.occluded(*self._ray_batch(origins, directions, tmax), coherent=bool(coherent))
 
     def image(self) -> np.ndarray:
         """Current mean image, (H, W, 3) float32 linear RGB."""

@@ -29,9 +29,9 @@ void bind_renderer(nb::module_& m) {
         .def("set_film_sums", &Renderer::set_film_sums, "sum_hi"_a, "sum_lo"_a, "sumsq"_a, "count"_a, "spp"_a)
         .def_prop_ro("spp", &Renderer::spp)
         .def_prop_ro("aov_spp", &Renderer::aov_spp)
-        .def("intersect", &Renderer::intersect)
+        .def("intersect", &Renderer::intersect, "o"_a, "d"_a, "tmax"_a, "coherent"_a = false)
         .def("set_traversal", &Renderer::set_traversal, "traversal"_a, "device"_a = "cpu")
-        .def("occluded", &Renderer::occluded)
+        .def("occluded", &Renderer::occluded, "o"_a, "d"_a, "tmax"_a, "coherent"_a = false)
         .def("set_memory_limit", &Renderer::set_memory_limit, "bytes"_a)
         .def("memory", &Renderer::memory);
 }

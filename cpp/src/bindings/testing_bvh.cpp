@@ -2,6 +2,7 @@
 #include "bindings/options.h"
 #include "renderer/renderer.h"
 #include "hybridgi/shapes/surface.h"
+#include "hybridgi/shapes/trace.h"
 
 namespace hg::bind {
 
@@ -12,7 +13,9 @@ nb::tuple Renderer::trace_test(In<float> o, In<float> d, In<float> tmax, const s
     const Vec3f* O = rays.o;
     const Vec3f* D = rays.d;
     const size_t n = rays.n;
-    option_value(kTraversalOptions, traversal, "traversal");
+    // "packet": the wide tree's packet traversal (bvh/packet.h) over groups of kPacketSize consecutive rays
+    const bool packet = traversal == "packet";
+    if (!packet) option_value(kTraversalOptions, traversal, "traversal");
     require(stack == 2 || stack == kCwStackSize, "stack must be 2 or " + std::to_string(kCwStackSize));
     BvhView bv = view_.bvh;
     bv.cw_nodes = nullptr; bv.cw_blocks = nullptr;
@@ -29,7 +32,23 @@ nb::tuple Renderer::trace_test(In<float> o, In<float> d, In<float> tmax, const s
     const float* TM = tmax.data();
     {
         nb::gil_scoped_release nogil;
-        for (size_t i = 0; i < n; ++i) {
+        for (size_t i0 = 0; packet && i0 < n; i0 += kPacketSize) {
+            RayPacket pk;
+            pk.valid = 0;
+            for (int k = 0; k < kPacketSize && i0 + k < n; ++k) pk.set(k, Ray{O[i0 + k], D[i0 + k], TM[i0 + k]});
+            const auto filter = [&](int k) { return AlphaFilter{&sv, hash_ray(pk.ray(k))}; };
+            Hit hc[kPacketSize], scratch[kPacketSize];
+            const u32 found = bvh_traverse_packet<false>(bv, leaves, pk, hc, filter);
+            const u32 occluded = bvh_traverse_packet<true>(bv, leaves, pk, scratch, filter);
+            for (int k = 0; k < kPacketSize && i0 + k < n; ++k) {
+                const bool ok = (found >> k) & 1u;
+                const size_t i = i0 + k;
+                t[i] = ok ? hc[k].t : kInf; b1[i] = ok ? hc[k].b1 : 0.f; b2[i] = ok ? hc[k].b2 : 0.f;
+                prim[i] = ok ? (int64_t)hc[k].prim : -1;
+                occ[i] = (occluded >> k) & 1u;
+            }
+        }
+        for (size_t i = 0; !packet && i < n; ++i) {
             Ray r{O[i], D[i], TM[i]};
             Hit h;
             h.prim = kInvalidPrim;

@@ -167,7 +167,19 @@ nb::dict Renderer::render_pass(nb::dict settings) {
     return st;
 }
 
-nb::tuple Renderer::intersect(In<float> o, In<float> d, In<float> tmax) const {
+// Packet q of the rays: rays q * kPacketSize, ... (fewer in the last).
+static RayPacket packet_of(const Vec3f* O, const Vec3f* D, const float* TM, size_t n, uint64_t q) {
+    RayPacket pk;
+    pk.valid = 0;
+    for (int k = 0; k < kPacketSize && q * kPacketSize + k < n; ++k) {
+        const size_t i = q * kPacketSize + k;
+        pk.set(k, Ray{O[i], D[i], TM[i]});
+    }
+    return pk;
+}
+
+// coherent: groups of kPacketSize consecutive rays are traced as packets (bvh/packet.h).
+nb::tuple Renderer::intersect(In<float> o, In<float> d, In<float> tmax, bool coherent) const {
     ensure_host_bvh(false);
     const RayArrays rays = ray_arrays(o, d, tmax);
     const Vec3f* O = rays.o;
@@ -177,19 +189,31 @@ nb::tuple Renderer::intersect(In<float> o, In<float> d, In<float> tmax) const {
     const float* TM = tmax.data();
     {
         nb::gil_scoped_release nogil;
-        cpu::parallel_for(n, [&](uint64_t i) {
-            Ray r{O[i], D[i], TM[i]};
-            Hit h;
-            bool ok = trace_closest(view_, r, &h);
+        auto put = [&](size_t i, bool ok, const Hit& h) {
             t[i] = ok ? h.t : kInf; b1[i] = ok ? h.b1 : 0.f; b2[i] = ok ? h.b2 : 0.f;
             prim[i] = ok ? (int64_t)h.prim : -1;
-        }, 256);
+        };
+        if (coherent) {
+            cpu::parallel_for((n + kPacketSize - 1) / kPacketSize, [&](uint64_t q) {
+                const RayPacket pk = packet_of(O, D, TM, n, q);
+                Hit hits[kPacketSize];
+                trace_closest_packet(view_, pk, hits);
+                for (int k = 0; k < kPacketSize && q * kPacketSize + k < n; ++k)
+                    put(q * kPacketSize + k, hits[k].prim != kInvalidPrim, hits[k]);
+            }, 32);
+        } else {
+            cpu::parallel_for(n, [&](uint64_t i) {
+                Hit h;
+                const bool ok = trace_closest(view_, Ray{O[i], D[i], TM[i]}, &h);
+                put(i, ok, h);
+            }, 256);
+        }
     }
     return nb::make_tuple(make_array(std::move(t), {n}), make_array(std::move(prim), {n}),
                           make_array(std::move(b1), {n}), make_array(std::move(b2), {n}));
 }
 
-Out<bool> Renderer::occluded(In<float> o, In<float> d, In<float> tmax) const {
+Out<bool> Renderer::occluded(In<float> o, In<float> d, In<float> tmax, bool coherent) const {
     ensure_host_bvh(false);
     const RayArrays rays = ray_arrays(o, d, tmax);
     const Vec3f* O = rays.o;
@@ -199,10 +223,14 @@ Out<bool> Renderer::occluded(In<float> o, In<float> d, In<float> tmax) const {
     const float* TM = tmax.data();
     {
         nb::gil_scoped_release nogil;
-        cpu::parallel_for(n, [&](uint64_t i) {
-            Ray r{O[i], D[i], TM[i]};
-            hit[i] = trace_occluded(view_, r) ? 1 : 0;
-        }, 256);
+        if (coherent) {
+            cpu::parallel_for((n + kPacketSize - 1) / kPacketSize, [&](uint64_t q) {
+                const u32 occ = trace_occluded_packet(view_, packet_of(O, D, TM, n, q));
+                for (int k = 0; k < kPacketSize && q * kPacketSize + k < n; ++k) hit[q * kPacketSize + k] = (occ >> k) & 1u;
+            }, 32);
+        } else {
+            cpu::parallel_for(n, [&](uint64_t i) { hit[i] = trace_occluded(view_, Ray{O[i], D[i], TM[i]}) ? 1 : 0; }, 256);
+        }
     }
     std::vector<bool> dummy;
     auto* heap = new std::vector<uint8_t>(std::move(hit));

@@ -86,8 +86,8 @@ public:
     // aovs (False), sampler ("independent").
     nb::dict render_pass(nb::dict settings);
     // Batch ray queries for tests and tools.
-    nb::tuple intersect(In<float> o, In<float> d, In<float> tmax) const;
-    Out<bool> occluded(In<float> o, In<float> d, In<float> tmax) const;
+    nb::tuple intersect(In<float> o, In<float> d, In<float> tmax, bool coherent = false) const;
+    Out<bool> occluded(In<float> o, In<float> d, In<float> tmax, bool coherent = false) const;
 
     // ---- memory budget (memory_budget.cpp)
     // Total bytes the renderer may hold on the host, and on the device, 0 = no limit (only the free memory).

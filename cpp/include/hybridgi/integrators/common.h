@@ -45,6 +45,15 @@ HG_HD HG_INLINE bool trace_closest(const SceneView& s, const Ray& r, Hit* h) {
 HG_HD HG_INLINE bool trace_occluded(const SceneView& s, const Ray& r) {
     return intersect_any(s.bvh, r, AlphaFilter{&s, s.any_alpha ? hash_ray(r) : 0u});
 }
+// Closest hits of a packet of coherent rays (camera rays of a pixel tile), each with the filter
+// trace_closest gives it; hits[k].prim is kInvalidPrim where ray k hits nothing.
+HG_HD HG_INLINE void trace_closest_packet(const SceneView& s, const RayPacket& p, Hit* hits) {
+    intersect_closest_packet(s.bvh, p, hits, [&](int k) { return AlphaFilter{&s, s.any_alpha ? hash_ray(p.ray(k)) : 0u}; });
+}
+// Occlusion of a packet of coherent rays (as trace_occluded per ray); bit k set: ray k is blocked.
+HG_HD HG_INLINE u32 trace_occluded_packet(const SceneView& s, const RayPacket& p) {
+    return intersect_any_packet(s.bvh, p, [&](int k) { return AlphaFilter{&s, s.any_alpha ? hash_ray(p.ray(k)) : 0u}; });
+}
 
 // The material and the local shading frame at a surface point. w_side picks
 // the side of a two-sided material (the direction the point is seen from);

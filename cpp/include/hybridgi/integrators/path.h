@@ -12,7 +12,9 @@
 
 namespace hg {
 
-HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& pp, u32* rays) {
+// first: the camera ray's closest hit when the driver traced it (in a packet; prim kInvalidPrim: a miss).
+HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& pp, u32* rays,
+                                 const Hit* first = nullptr) {
     Vec3f L = vec3(0.f), beta = vec3(1.f);
     float prev_bsdf_pdf = 1.f;
     bool prev_delta = true;  // camera rays see emitters with full weight
@@ -25,7 +27,8 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Sampler& rng, cons
     for (u32 depth = 0;; ++depth) {
         Hit h;
         ++*rays;
-        if (!trace_closest(s, ray, &h)) {
+        const bool found = depth == 0 && first ? (h = *first).prim != kInvalidPrim : trace_closest(s, ray, &h);
+        if (!found) {
             if (s.env_light >= 0 && !(hide && depth == 0)) {  // the environment, MIS-weighted against its light sampling
                 const LightRecord& l = s.lights[s.env_light];
                 float w = 1.f;
@@ -99,8 +102,10 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Sampler& rng, cons
 }
 
 struct PathIntegrator {
-    HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& p, u32* rays) {
-        return path_trace(s, ray, rng, p, rays);
+    static constexpr bool kTakesPrimaryHit = true;  // the CPU driver traces camera rays in packets
+    HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& p, u32* rays,
+                                          const Hit* first = nullptr) {
+        return path_trace(s, ray, rng, p, rays, first);
     }
 };
 HG_REGISTER(integrator, kIntegratorPath, 2, "path", PathIntegrator);

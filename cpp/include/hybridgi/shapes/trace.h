@@ -1,6 +1,7 @@
 // The scene's ray queries: the BVH's traversals (bvh/traverse.h) with the
 // shape kinds (shape.h) as the leaves' non-triangle primitives.
 #pragma once
+#include "../bvh/packet.h"
 #include "../bvh/traverse.h"
 #include "shape.h"
 
@@ -25,6 +26,15 @@ HG_HD HG_INLINE bool intersect_closest(const BvhView& bvh, const Ray& ray, Hit* 
 template <class Filter = AcceptAll>
 HG_HD HG_INLINE bool intersect_any(const BvhView& bvh, const Ray& ray, const Filter& f = Filter()) {
     return bvh_any(bvh, ShapeLeaves{&bvh}, ray, f);
+}
+// A packet of coherent rays (bvh/packet.h); filter_of(k) is ray k's filter. Returns the lanes that hit.
+template <class FilterOf>
+HG_HD HG_INLINE u32 intersect_closest_packet(const BvhView& bvh, const RayPacket& p, Hit* hits, const FilterOf& filter_of) {
+    return bvh_closest_packet(bvh, ShapeLeaves{&bvh}, p, hits, filter_of);
+}
+template <class FilterOf>
+HG_HD HG_INLINE u32 intersect_any_packet(const BvhView& bvh, const RayPacket& p, const FilterOf& filter_of) {
+    return bvh_any_packet(bvh, ShapeLeaves{&bvh}, p, filter_of);
 }
 
 }  // namespace hg
