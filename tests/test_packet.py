@@ -112,19 +112,28 @@ def test_an_empty_scene_and_rays_that_miss():
     assert not np.isfinite(t).any() and (p == -1).all() and not a.any()
 
 
-def test_path_tracer_with_packet_camera_rays_renders_as_the_one_ray_traversal():
-    # The CPU path tracer traces camera rays in packets on the wide tree and one by one on the
-    # compressed tree: the Cornell box (meshes and analytic shapes) renders bit for bit the same,
-    # at a size whose last tile column and row are partial (4x2 tiles).
-    imgs = []
+@pytest.mark.parametrize("integrator", ["path", "raycast", "whitted"])
+def test_packet_camera_rays_render_as_the_one_ray_traversal(integrator):
+    # The CPU ray caster, Whitted and path tracers trace camera rays in packets on the wide tree and
+    # one by one on the compressed tree: the Cornell box (meshes and analytic shapes) renders bit for
+    # bit the same, AOVs included, at a size whose last tile column and row are partial (4x2 tiles).
+    imgs, aovs = [], []
     for tr in ("wide", "cwbvh"):
         sc = hg.cornell_box()
         sc.camera.width, sc.camera.height = 47, 33
-        s = hg.Session(sc, seed=3, max_depth=6, bvh_traversal=tr)
+        sc.integrator.type = integrator
+        s = hg.Session(sc, seed=3, max_depth=6, bvh_traversal=tr, aovs=True)
         s.render_pass(8)
         imgs.append(np.asarray(s.image()))
+        aovs.append({k: np.asarray(v) for k, v in s.aovs().items()})
     assert imgs[0].mean() > 0.05
     np.testing.assert_array_equal(imgs[0], imgs[1])
+    assert aovs[0].keys() == aovs[1].keys() and aovs[0]
+    for k in aovs[0]:
+        if k.endswith("_id"):  # which of two walls a pixel centre on their common edge sees: a tie
+            assert (aovs[0][k] != aovs[1][k]).mean() < 0.005, k
+        else:
+            np.testing.assert_array_equal(aovs[0][k], aovs[1][k])
 
 
 def test_crop_windows_with_partial_tiles_render_the_full_films_pixels():

@@ -61,9 +61,10 @@ HG_HD HG_INLINE void add_aov_sample(const SceneView& scene, const PassParams& pp
 // Integrators whose radiance() can hand the camera ray's closest hit to the AOV walk (raycast) say so.
 template <class I, class = void> struct HandsPrimaryHit : std::false_type {};
 template <class I> struct HandsPrimaryHit<I, std::void_t<decltype(I::kHandsPrimaryHit)>> : std::bool_constant<I::kHandsPrimaryHit> {};
-// Integrators whose radiance() takes the camera ray's closest hit traced by the driver (path) say so.
+// Integrators that can start from the camera ray's closest hit traced by the driver have
+// radiance_from(scene, ray, rng, params, rays, const Hit& first) (raycast, whitted, path).
 template <class I, class = void> struct TakesPrimaryHit : std::false_type {};
-template <class I> struct TakesPrimaryHit<I, std::void_t<decltype(I::kTakesPrimaryHit)>> : std::bool_constant<I::kTakesPrimaryHit> {};
+template <class I> struct TakesPrimaryHit<I, std::void_t<decltype(&I::radiance_from)>> : std::true_type {};
 // I's estimate for camera ray r; `primary` (or nullptr) gets r's closest hit from integrators that hand it over.
 // (Outside the kernel lambda: nvcc's extended lambdas cannot first-capture a variable inside `if constexpr`.)
 template <class I>
@@ -163,7 +164,7 @@ inline status_t megakernel_pass(const SceneView& scene, const CameraRecord& cam,
                 trace_closest_packet(scene, pk, hits);
                 for (u32 m = lanes; m; m &= m - 1) {
                     const int k = lowest_bit(m);
-                    const Vec3f L = I::radiance(scene, r[k], rng[k], pp.integ, &sums[k].rays, &hits[k]) * fw[k];
+                    const Vec3f L = I::radiance_from(scene, r[k], rng[k], pp.integ, &sums[k].rays, hits[k]) * fw[k];
                     sums[k].add(scene, pp, film, idx[k], sample, L, r[k], &hits[k]);
                 }
             }

@@ -102,10 +102,13 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Sampler& rng, cons
 }
 
 struct PathIntegrator {
-    static constexpr bool kTakesPrimaryHit = true;  // the CPU driver traces camera rays in packets
-    HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& p, u32* rays,
-                                          const Hit* first = nullptr) {
-        return path_trace(s, ray, rng, p, rays, first);
+    HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& p, u32* rays) {
+        return path_trace(s, ray, rng, p, rays);
+    }
+    // The same with the camera ray's closest hit traced by the driver (a packet of a pixel tile).
+    HG_HD HG_INLINE static Vec3f radiance_from(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& p,
+                                               u32* rays, const Hit& first) {
+        return path_trace(s, ray, rng, p, rays, &first);
     }
 };
 HG_REGISTER(integrator, kIntegratorPath, 2, "path", PathIntegrator);

@@ -29,10 +29,21 @@ struct RaycastIntegrator {
                                           Hit* primary) {
         if (s.any_null || s.media.count) return radiance_media(s, ray, rng, p, rays);
         Hit h{};
-        ++*rays;
-        const bool hide = (p.flags & kHideEmitters) != 0;
         const bool found = trace_closest(s, ray, &h);
         if (primary) *primary = h;
+        return surface_estimate(s, ray, rng, p, rays, h, found);
+    }
+    // The same with the camera ray's closest hit traced by the driver (a packet of a pixel tile).
+    HG_HD HG_INLINE static Vec3f radiance_from(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& p,
+                                               u32* rays, const Hit& first) {
+        if (s.any_null || s.media.count) return radiance_media(s, ray, rng, p, rays);
+        return surface_estimate(s, ray, rng, p, rays, first, first.prim != kInvalidPrim);
+    }
+    // Emission and direct lighting at the camera ray's closest hit h (found: it hit something).
+    HG_HD HG_INLINE static Vec3f surface_estimate(const SceneView& s, const Ray& ray, Sampler& rng, const IntegratorParams& p,
+                                                  u32* rays, const Hit& h, bool found) {
+        ++*rays;
+        const bool hide = (p.flags & kHideEmitters) != 0;
         if (!found) return hide ? vec3(0.f) : environment(s, ray.d);
         const SurfaceHit sh = surface_at(s, ray, h);
         const Vec3f wo_world = -ray.d;

@@ -24,7 +24,14 @@
 namespace hg {
 
 struct WhittedIntegrator {
-    HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& p, u32* rays) {
+    // The same with the camera ray's closest hit traced by the driver (a packet of a pixel tile).
+    HG_HD HG_INLINE static Vec3f radiance_from(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& p,
+                                               u32* rays, const Hit& first) {
+        return radiance(s, ray, rng, p, rays, &first);
+    }
+    // first: the camera ray's closest hit if the driver traced it (scenes with media trace their own).
+    HG_HD HG_INLINE static Vec3f radiance(const SceneView& s, Ray ray, Sampler& rng, const IntegratorParams& p, u32* rays,
+                                          const Hit* first = nullptr) {
         if (s.any_null || s.media.count) return radiance_media(s, ray, rng, p, rays);
         Vec3f L = vec3(0.f), beta = vec3(1.f);
         float eta_scale = 1.f;
@@ -35,7 +42,8 @@ struct WhittedIntegrator {
         for (u32 depth = 0;; ++depth) {
             Hit h{};
             ++*rays;
-            if (!trace_closest(s, ray, &h)) {
+            const bool found = depth == 0 && first ? (h = *first).prim != kInvalidPrim : trace_closest(s, ray, &h);
+            if (!found) {
                 if (!(hide && depth == 0)) L += beta * environment(s, ray.d);
                 break;
             }
