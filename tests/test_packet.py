@@ -149,3 +149,23 @@ def test_crop_windows_with_partial_tiles_render_the_full_films_pixels():
     a, b = np.asarray(full.image()), np.asarray(part.image())
     np.testing.assert_array_equal(b[y:y + h, x:x + w], a[y:y + h, x:x + w])
     assert a[y:y + h, x:x + w].mean() > 0.02
+
+
+def test_session_ray_queries_with_the_coherent_hint(rng):
+    # Session.ray_intersect / ray_test(coherent=True): packets of 8 consecutive rays, the public face
+    # of the packet query; the same answers as the one-ray queries (up to exact ties), partial last packet.
+    scene, pos = mixed_scene(np.random.default_rng(3))
+    s = hg.Session(scene)
+    o, d = bundles(rng, pos, 1001, 0.002)
+    o, d = o[:-5], d[:-5]
+    one, pk = s.ray_intersect(o, d), s.ray_intersect(o, d, coherent=True)
+    hit = np.isfinite(one["t"])
+    assert hit.sum() > 1000
+    np.testing.assert_array_equal(np.isfinite(pk["t"]), hit)
+    same = pk["prim"] == one["prim"]
+    assert (~same[hit]).mean() < 1e-3
+    for k in ("t", "b1", "b2"):
+        np.testing.assert_array_equal(pk[k][same], one[k][same])
+    tm = np.where(hit, one["t"] * 0.99, 1.0).astype(np.float32)
+    np.testing.assert_array_equal(s.ray_test(o, d, tm, coherent=True), s.ray_test(o, d, tm))
+    assert s.ray_test(o, d, coherent=True).sum() == hit.sum()
