@@ -271,28 +271,7 @@ int main(int argc, char** argv) {
         auto pass_embree8 = [&](RTCScene scene, float* tout) {
             const double t0 = wall_s();
 #pragma omp parallel for schedule(dynamic, 128)
-            for (long q = 0; q < np; ++q) {
-                RTCIntersectContext ctx;
-                rtcInitIntersectContext(&ctx);
-                ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-                alignas(32) int valid[8];
-                alignas(32) RTCRayHit8 rh;
-                for (int k = 0; k < 8; ++k) {
-                    const long i = std::min(8 * q + k, n - 1);
-                    valid[k] = 8 * q + k < n ? -1 : 0;
-                    rh.ray.org_x[k] = s.o[3 * i]; rh.ray.org_y[k] = s.o[3 * i + 1]; rh.ray.org_z[k] = s.o[3 * i + 2];
-                    rh.ray.dir_x[k] = s.d[3 * i]; rh.ray.dir_y[k] = s.d[3 * i + 1]; rh.ray.dir_z[k] = s.d[3 * i + 2];
-                    rh.ray.tnear[k] = 0.f; rh.ray.tfar[k] = s.tmax[i]; rh.ray.time[k] = 0.f;
-                    rh.ray.mask[k] = ~0u; rh.ray.id[k] = 0; rh.ray.flags[k] = 0;
-                    rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-                    rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
-                }
-                if (any) rtcOccluded8(valid, scene, &ctx, &rh.ray);
-                else rtcIntersect8(valid, scene, &ctx, &rh);
-                for (int k = 0; k < 8 && 8 * q + k < n; ++k)
-                    tout[8 * q + k] = any ? (rh.ray.tfar[k] < 0.f ? 0.f : kInf)
-                                          : (rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID ? rh.ray.tfar[k] : kInf);
-            }
+            for (long q = 0; q < np; ++q) embree_packet8(scene, s.o.data(), s.d.data(), s.tmax.data(), n, q, any, tout + 8 * q);
             return wall_s() - t0;
         };
         const double tw = std::max({pass_one(t1.data()), pass_packet(tp.data()), pass_embree8(em, te.data()), 1e-6});

@@ -314,7 +314,8 @@ def embree_binary(cache: Path):
         return None, "g++ not found (install g++ for the Embree columns)"
     if not Path("/usr/include/embree3/rtcore.h").exists() and not os.environ.get("EMBREE_INCLUDE"):
         return None, "Embree 3 headers not found (apt-get install -y libembree-dev)"
-    key = hashlib.sha256(EMBREE_SRC.read_bytes() + " ".join(EMBREE_FLAGS).encode()).hexdigest()[:12]
+    key = hashlib.sha256(EMBREE_SRC.read_bytes() + (EMBREE_SRC.parent / "embree_scene.h").read_bytes()  # its helpers
+                         + " ".join(EMBREE_FLAGS).encode()).hexdigest()[:12]
     exe = cache / f"embree_rays-{key}"
     if exe.exists():
         return exe, None

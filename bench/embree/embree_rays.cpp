@@ -15,6 +15,7 @@
 // renderers traced the same thing).
 #include <embree3/rtcore.h>
 #include <omp.h>
+#include "embree_scene.h"
 
 #include <algorithm>
 #include <cmath>
@@ -109,29 +110,11 @@ std::pair<double, long> run_single(RTCScene scene, const RaySet& s, bool any) {
 std::pair<double, long> run_packet8(RTCScene scene, const RaySet& s, bool any) {
     const long n = (long)s.n, np = (n + 7) / 8;
     long hits = 0;
-    const float *O = s.o.data(), *D = s.d.data(), *T = s.tmax.data();
     const double t0 = now_s();
 #pragma omp parallel for schedule(dynamic, 128) reduction(+ : hits)
     for (long p = 0; p < np; ++p) {
-        RTCIntersectContext ctx;
-        rtcInitIntersectContext(&ctx);
-        ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-        alignas(32) int valid[8];
-        alignas(32) RTCRayHit8 rh;
-        for (int k = 0; k < 8; ++k) {
-            const long i = std::min(8 * p + k, n - 1);
-            valid[k] = 8 * p + k < n ? -1 : 0;
-            rh.ray.org_x[k] = O[3 * i]; rh.ray.org_y[k] = O[3 * i + 1]; rh.ray.org_z[k] = O[3 * i + 2];
-            rh.ray.dir_x[k] = D[3 * i]; rh.ray.dir_y[k] = D[3 * i + 1]; rh.ray.dir_z[k] = D[3 * i + 2];
-            rh.ray.tnear[k] = 0.f; rh.ray.tfar[k] = T[i]; rh.ray.time[k] = 0.f;
-            rh.ray.mask[k] = ~0u; rh.ray.id[k] = 0; rh.ray.flags[k] = 0;
-            rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-            rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
-        }
-        if (any) rtcOccluded8(valid, scene, &ctx, &rh.ray);
-        else rtcIntersect8(valid, scene, &ctx, &rh);
-        for (int k = 0; k < 8; ++k)
-            if (valid[k]) hits += any ? rh.ray.tfar[k] < 0.f : rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
+        float out[8];
+        hits += embree_packet8(scene, s.o.data(), s.d.data(), s.tmax.data(), n, p, any, out);
     }
     return {now_s() - t0, hits};
 }
