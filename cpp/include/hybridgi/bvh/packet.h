@@ -72,16 +72,19 @@ HG_HD HG_INLINE u32 bvh_traverse_packet(const BvhView& bvh, const Leaf& leaf, co
         return b;
 #endif
     };
-    // Per ray: the reciprocal direction (safe_rcp, as NodeRay) and the one-ray leaf test's set-up.
-    fw ox = load(p.ox), oy = load(p.oy), oz = load(p.oz), ix, iy, iz;
+    // Per ray: the reciprocal direction (safe_rcp, as NodeRay) and the one-ray leaf test's set-up. Lanes
+    // that are no ray (never written by the caller) are not read: they get a harmless stand-in.
+    fw ox, oy, oz, ix, iy, iz;
     WatertightRay wr[kPacketSize];
     Ray rays[kPacketSize];
     float tmax_s[kPacketSize];
     for (int k = 0; k < kPacketSize; ++k) {
-        ix[k] = safe_rcp(p.dx[k]); iy[k] = safe_rcp(p.dy[k]); iz[k] = safe_rcp(p.dz[k]);
-        rays[k] = p.ray(k);
-        tmax_s[k] = p.tmax[k];
-        if ((active >> k) & 1u) wr[k] = WatertightRay::make(rays[k].o, rays[k].d);
+        const bool on = (active >> k) & 1u;
+        rays[k] = on ? p.ray(k) : Ray{{0.f, 0.f, 0.f}, {0.f, 0.f, 1.f}, 0.f};
+        ox[k] = rays[k].o.x; oy[k] = rays[k].o.y; oz[k] = rays[k].o.z;
+        ix[k] = safe_rcp(rays[k].d.x); iy[k] = safe_rcp(rays[k].d.y); iz[k] = safe_rcp(rays[k].d.z);
+        tmax_s[k] = rays[k].tmax;
+        if (on) wr[k] = WatertightRay::make(rays[k].o, rays[k].d);
     }
     fw tmax = load(tmax_s);
     const fw zero = {};
