@@ -33,9 +33,7 @@ nb::tuple Renderer::trace_test(In<float> o, In<float> d, In<float> tmax, const s
     {
         nb::gil_scoped_release nogil;
         for (size_t i0 = 0; packet && i0 < n; i0 += kPacketSize) {
-            RayPacket pk;
-            pk.valid = 0;
-            for (int k = 0; k < kPacketSize && i0 + k < n; ++k) pk.set(k, Ray{O[i0 + k], D[i0 + k], TM[i0 + k]});
+            const RayPacket pk = RayPacket::of(O, D, TM, n, i0);
             const auto filter = [&](int k) { return AlphaFilter{&sv, hash_ray(pk.ray(k))}; };
             Hit hc[kPacketSize], scratch[kPacketSize];
             const u32 found = bvh_traverse_packet<false>(bv, leaves, pk, hc, filter);

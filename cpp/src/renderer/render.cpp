@@ -167,17 +167,6 @@ nb::dict Renderer::render_pass(nb::dict settings) {
     return st;
 }
 
-// Packet q of the rays: rays q * kPacketSize, ... (fewer in the last).
-static RayPacket packet_of(const Vec3f* O, const Vec3f* D, const float* TM, size_t n, uint64_t q) {
-    RayPacket pk;
-    pk.valid = 0;
-    for (int k = 0; k < kPacketSize && q * kPacketSize + k < n; ++k) {
-        const size_t i = q * kPacketSize + k;
-        pk.set(k, Ray{O[i], D[i], TM[i]});
-    }
-    return pk;
-}
-
 // coherent: groups of kPacketSize consecutive rays are traced as packets (bvh/packet.h).
 nb::tuple Renderer::intersect(In<float> o, In<float> d, In<float> tmax, bool coherent) const {
     ensure_host_bvh(false);
@@ -195,7 +184,7 @@ nb::tuple Renderer::intersect(In<float> o, In<float> d, In<float> tmax, bool coh
         };
         if (coherent) {
             cpu::parallel_for((n + kPacketSize - 1) / kPacketSize, [&](uint64_t q) {
-                const RayPacket pk = packet_of(O, D, TM, n, q);
+                const RayPacket pk = RayPacket::of(O, D, TM, n, q * kPacketSize);
                 Hit hits[kPacketSize];
                 trace_closest_packet(view_, pk, hits);
                 for (int k = 0; k < kPacketSize && q * kPacketSize + k < n; ++k)
@@ -225,7 +214,7 @@ Out<bool> Renderer::occluded(In<float> o, In<float> d, In<float> tmax, bool cohe
         nb::gil_scoped_release nogil;
         if (coherent) {
             cpu::parallel_for((n + kPacketSize - 1) / kPacketSize, [&](uint64_t q) {
-                const u32 occ = trace_occluded_packet(view_, packet_of(O, D, TM, n, q));
+                const u32 occ = trace_occluded_packet(view_, RayPacket::of(O, D, TM, n, q * kPacketSize));
                 for (int k = 0; k < kPacketSize && q * kPacketSize + k < n; ++k) hit[q * kPacketSize + k] = (occ >> k) & 1u;
             }, 32);
         } else {

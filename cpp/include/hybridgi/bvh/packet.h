@@ -1,14 +1,14 @@
 // Packet traversal of the wide BVH for coherent rays (Wald, Slusallek, Benthin & Wagner 2001,
-// "Interactive Rendering with Coherent Ray Tracing"; the node-at-a-time packet traversal of
-// Embree's coherent mode): kPacketSize rays walk the tree together, each node is fetched once for
-// the packet and its child boxes are tested against all the packet's rays (one SIMD lane per ray),
-// and a child is visited when any active ray hits it. Leaves are intersected ray by ray with the
-// one-ray leaf test (intersect_leaf, traverse.h), so a ray's hit is the one bvh_closest/bvh_any
-// finds: the same triangles in (0, tmax) by the same watertight test (only the order in which equal
-// distances are met can differ, as between any two traversal orders).
+// "Interactive Rendering with Coherent Ray Tracing"; as Embree's 8-ray packets): kPacketSize rays walk
+// the tree together, each node is fetched once for the packet and its child boxes are tested against
+// all the packet's rays (one SIMD lane per ray), and a child is visited when any active ray hits it.
+// Leaves test each triangle against all the rays at once with the operations of the one-ray block test
+// (intersect_block) where the rays share its axis permutation, else ray by ray (intersect_leaf), so a
+// ray's hit is the one bvh_closest/bvh_any finds (only the order in which equal distances are met can
+// differ, as between any two traversal orders).
 // It pays where rays share their path through the tree: camera rays of neighbouring pixels, shadow
 // rays from neighbouring points towards one light. Incoherent rays take the one-ray query.
-// CPU code (vector extensions); a device build gets the per-ray loop (a GPU thread is one ray).
+// CPU code (vector extensions); a device build and the compressed tree take the rays one by one.
 #pragma once
 #include "traverse.h"
 
@@ -29,6 +29,13 @@ struct RayPacket {
         valid |= 1u << k;
     }
     HG_HD HG_INLINE Ray ray(int k) const { return Ray{{ox[k], oy[k], oz[k]}, {dx[k], dy[k], dz[k]}, tmax[k]}; }
+    // Rays first, first + 1, ... of arrays of n rays (fewer lanes at the end).
+    HG_HD HG_INLINE static RayPacket of(const Vec3f* o, const Vec3f* d, const float* tmax, u64 n, u64 first) {
+        RayPacket p;
+        p.valid = 0;
+        for (int k = 0; k < kPacketSize && first + k < n; ++k) p.set(k, Ray{o[first + k], d[first + k], tmax[first + k]});
+        return p;
+    }
 };
 
 namespace detail {
@@ -42,6 +49,20 @@ HG_HD HG_INLINE u32 packet_traceable(const RayPacket& p) {
         if (is_finite(r.o) && is_finite(r.d) && r.tmax == r.tmax) m |= 1u << k;
     }
     return m;
+}
+
+// The packet's rays one by one through the one-ray queries (a device, the compressed tree).
+template <bool AnyHit, LeafIntersector Leaf, class FilterOf>
+HG_HD HG_INLINE u32 packet_ray_by_ray(const BvhView& bvh, const Leaf& leaf, const RayPacket& p, Hit* hits,
+                                      const FilterOf& filter) {
+    u32 found = 0;
+    for (int k = 0; k < kPacketSize; ++k) {
+        hits[k].prim = kInvalidPrim;
+        if (!((p.valid >> k) & 1u)) continue;
+        const bool f = AnyHit ? bvh_any(bvh, leaf, p.ray(k), filter(k)) : bvh_closest(bvh, leaf, p.ray(k), &hits[k], filter(k));
+        if (f) found |= 1u << k;
+    }
+    return found;
 }
 
 }  // namespace detail
@@ -200,39 +221,21 @@ HG_HD HG_INLINE u32 bvh_traverse_packet(const BvhView& bvh, const Leaf& leaf, co
         }
     }
 #else
-    for (u32 m = active; m; m &= m - 1) {
-        const int k = lowest_bit(m);
-        const Ray r = p.ray(k);
-        const bool f = AnyHit ? bvh_traverse<true>(bvh, leaf, r, &hits[k], filter(k))
-                              : bvh_traverse<false>(bvh, leaf, r, &hits[k], filter(k));
-        if (f) found |= 1u << k;
-    }
-    return found;
+    (void)active; (void)found;
+    return detail::packet_ray_by_ray<AnyHit>(bvh, leaf, p, hits, filter);
 #endif
 }
 
 // The kernels' packet queries: the compressed tree (and a device) runs the rays one by one.
 template <LeafIntersector Leaf, class FilterOf>
 HG_HD HG_INLINE u32 bvh_closest_packet(const BvhView& bvh, const Leaf& leaf, const RayPacket& p, Hit* hits, const FilterOf& filter) {
-    if (bvh.cw_nodes) {
-        u32 found = 0;
-        for (int k = 0; k < kPacketSize; ++k) {
-            hits[k].prim = kInvalidPrim;
-            if (((p.valid >> k) & 1u) && bvh_closest(bvh, leaf, p.ray(k), &hits[k], filter(k))) found |= 1u << k;
-        }
-        return found;
-    }
+    if (bvh.cw_nodes) return detail::packet_ray_by_ray<false>(bvh, leaf, p, hits, filter);
     return bvh_traverse_packet<false>(bvh, leaf, p, hits, filter);
 }
 template <LeafIntersector Leaf, class FilterOf>
 HG_HD HG_INLINE u32 bvh_any_packet(const BvhView& bvh, const Leaf& leaf, const RayPacket& p, const FilterOf& filter) {
-    if (bvh.cw_nodes) {
-        u32 found = 0;
-        for (int k = 0; k < kPacketSize; ++k)
-            if (((p.valid >> k) & 1u) && bvh_any(bvh, leaf, p.ray(k), filter(k))) found |= 1u << k;
-        return found;
-    }
     Hit hits[kPacketSize];
+    if (bvh.cw_nodes) return detail::packet_ray_by_ray<true>(bvh, leaf, p, hits, filter);
     return bvh_traverse_packet<true>(bvh, leaf, p, hits, filter);
 }
 
