@@ -1,4 +1,4 @@
-"""BVH, both builders (binned SAH, PLOC): closest hit equals brute force, any-hit agrees, builder
+"""BVH, the builders (binned SAH, SBVH, PLOC): closest hit equals brute force, any-hit agrees, builder
 invariants, watertightness."""
 from pathlib import Path
 
@@ -38,7 +38,7 @@ def random_rays(rng, n, pos):
     return o.astype(np.float32), d.astype(np.float32)
 
 
-BUILDERS = ["binned", "ploc"]
+BUILDERS = ["binned", "sbvh", "ploc"]
 
 
 @pytest.mark.parametrize("builder", BUILDERS)
@@ -66,6 +66,11 @@ def test_closest_and_any_hit_match_brute_force(rng, which, builder):
 
 def _leaf_and_bounds_invariants(session, pos, idx):
     nodes, prim_index = testing.bvh_arrays(session._core)
+    if session.stats["bvh_builder"] == "sbvh" and session.stats["bvh_update"] == "build":
+        # split references: a triangle in several leaves, each box cut to its piece (test_sbvh.py)
+        from test_sbvh import check_cover
+        check_cover(nodes, prim_index, pos, idx)
+        return
     raw = nodes.view(np.uint32)
     lo, hi = nodes[:, 0:3], nodes[:, 4:7]
     first, count = raw[:, 3], raw[:, 7]
@@ -77,13 +82,16 @@ def _leaf_and_bounds_invariants(session, pos, idx):
         n = stack.pop()
         if count[n]:
             ps = prim_index[first[n]:first[n] + count[n]]
-            seen[ps] += 1
+            np.add.at(seen, ps, 1)
             assert np.all(tri_lo[ps] >= lo[n]) and np.all(tri_hi[ps] <= hi[n]), "leaf box must hold its triangles"
         else:
             for c in (first[n], first[n] + 1):
                 assert np.all(lo[c] >= lo[n]) and np.all(hi[c] <= hi[n]), "child box must lie inside the parent's"
                 stack.append(c)
-    np.testing.assert_array_equal(seen, 1)  # every primitive in exactly one leaf
+    if session.stats["bvh_builder"] == "sbvh":  # a refit tree: split references keep their leaves
+        assert np.all(seen >= 1)
+    else:
+        np.testing.assert_array_equal(seen, 1)  # every primitive in exactly one leaf
 
 
 @pytest.mark.parametrize("builder", BUILDERS)

@@ -187,7 +187,7 @@ def session_for(pos, idx, builder="binned", **kw):
 
 
 # ------------------------------------------------------------------ triangle meshes
-@pytest.mark.parametrize("builder", ["binned", "ploc"])
+@pytest.mark.parametrize("builder", ["binned", "sbvh", "ploc"])
 @pytest.mark.parametrize("which", ["soup", "spot"])
 def test_closest_and_any_hit_equal_the_wide_traversal(rng, which, builder):
     # 10,000 triangles: a soup of 3,000 makes a tree too shallow for the 2-entry stack to overflow
@@ -238,7 +238,7 @@ def flat_and_degenerate(rng):
     return pos, np.arange(len(pos), dtype=np.uint32).reshape(-1, 3)
 
 
-@pytest.mark.parametrize("builder", ["binned", "ploc"])
+@pytest.mark.parametrize("builder", ["binned", "sbvh", "ploc"])
 def test_flat_thin_degenerate_and_duplicate_triangles(rng, builder):
     pos, idx = flat_and_degenerate(rng)
     s = session_for(pos, idx, builder)

@@ -29,7 +29,7 @@ def wave(pos, amp, phase=0.0):
 
 
 # --------------------------------------------------------------------------- refit
-@pytest.mark.parametrize("builder", ["binned", "ploc"])
+@pytest.mark.parametrize("builder", ["binned", "sbvh", "ploc"])
 def test_refit_boxes_contain_moved_triangles_and_hits_match_a_rebuild(rng, builder, device):
     pos, idx = spot_mesh()
     scene = mesh_scene(pos, idx)

@@ -207,10 +207,10 @@ def test_ploc_hits_equal_binned_on_a_large_mesh(rng):
 
 def test_bad_builder_names_are_errors():
     pos, idx = spot_mesh()
-    with pytest.raises(hg.SceneError, match="builder must be 'binned' or 'ploc'"):
+    with pytest.raises(hg.SceneError, match="builder must be 'binned', 'ploc' or 'sbvh'"):
         hg.Session(mesh_scene(pos, idx), bvh_builder="sweep")
     with pytest.raises(hg.SceneError, match="update must be 'auto', 'refit' or 'rebuild'"):
         hg.Session(mesh_scene(pos, idx), bvh_update="sometimes")
     b, c = boxes_of(pos, idx)
-    with pytest.raises(ValueError, match="builder must be one of 'binned', 'ploc', got 'lbvh'"):  # the core's table
+    with pytest.raises(ValueError, match="builder must be one of 'binned', 'ploc', 'sbvh', got 'lbvh'"):  # the core's table
         _core.testing.build_bvh(b, c, "lbvh")

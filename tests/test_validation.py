@@ -46,7 +46,7 @@ def test_option_lists_are_the_cores():
     assert graph.MIS_HEURISTICS == tuple(opts["mis"]) == ("power", "balance")
     assert graph.SAMPLERS == tuple(opts["sampler"]) == ("independent", "sobol")
     assert graph.LIGHT_SELECTIONS == tuple(opts["light_selection"]) == ("uniform", "power")
-    assert graph.BVH_BUILDERS == tuple(opts["bvh_builder"]) == ("binned", "ploc")
+    assert graph.BVH_BUILDERS == tuple(opts["bvh_builder"]) == ("binned", "ploc", "sbvh")
     assert graph.BVH_UPDATES == tuple(opts["bvh_update"]) == ("auto", "refit", "rebuild")
     from hybridgi.render import TRAVERSALS
     assert TRAVERSALS == tuple(opts["bvh_traversal"]) == ("wide", "cwbvh")
@@ -68,7 +68,7 @@ def test_schema_enums_are_the_cores():
 # --------------------------------------------------------------------------- Session arguments
 @pytest.mark.parametrize("kw, message", [
     (dict(light_selection="nope"), "light_selection must be 'uniform' or 'power', got 'nope'"),
-    (dict(bvh_builder="sah"), "bvh_builder must be 'binned' or 'ploc', got 'sah'"),
+    (dict(bvh_builder="sah"), "bvh_builder must be 'binned', 'ploc' or 'sbvh', got 'sah'"),
     (dict(bvh_update="never"), "bvh_update must be 'auto', 'refit' or 'rebuild', got 'never'"),
     (dict(bvh_traversal="bvh4"), "bvh_traversal must be 'wide' or 'cwbvh', got 'bvh4'"),
     (dict(max_depth=0), "max_depth must be -1 or an integer >= 1, got 0"),
@@ -85,7 +85,7 @@ def test_session_arguments_checked_before_the_core(monkeypatch, kw, message):
     ("refit_limit", 0.5, "bvh refit_limit must be a number >= 1, got 0.5"),
     ("refit_limit", float("nan"), "bvh refit_limit must be a number >= 1, got nan"),
     ("update", "sometimes", "bvh update must be 'auto', 'refit' or 'rebuild', got 'sometimes'"),
-    ("builder", "lbvh", "bvh builder must be 'binned' or 'ploc', got 'lbvh'"),
+    ("builder", "lbvh", "bvh builder must be 'binned', 'ploc' or 'sbvh', got 'lbvh'"),
 ])
 def test_scene_bvh_settings_set_after_construction_are_checked(monkeypatch, field, value, message):
     sc = _scene()

@@ -236,7 +236,7 @@ class Session:
     `scene.set_vertices`, `scene.update`, `set_time`, adding/removing nodes) are
     picked up by the next pass: only the changed nodes' storage ranges are
     rewritten, the BVH is refit or rebuilt (`bvh_update`, docs/bvh.md), the
-    film restarts. `bvh_builder` ("binned" or "ploc") and `bvh_update` ("auto",
+    film restarts. `bvh_builder` ("binned", "sbvh" or "ploc") and `bvh_update` ("auto",
     "refit", "rebuild") override the scene's `bvh` settings. `bvh_traversal` picks
     the kernels' traversal: "wide" (the 8-wide BVH; the CPU's AVX traversal) or
     "cwbvh" (compressed wide nodes, Ylitie et al. 2017, made for GPUs; runs on the
@@ -338,7 +338,8 @@ class Session:
             self._scene_version = version
             self._bvh_counts[st["bvh_update"]] += 1
             mprims = st["primitives"] / 1e6
-            self.stats.update({"primitives": st["primitives"], "bvh_build_ms": st["bvh_build_ms"],
+            self.stats.update({"primitives": st["primitives"], "bvh_references": st["bvh_references"],
+                               "bvh_build_ms": st["bvh_build_ms"],
                                "bvh_total_ms": st["bvh_total_ms"], "sah_cost": st["sah_cost"],
                                "bvh_nodes": st["bvh_nodes"], "bvh_depth": st["bvh_depth"],
                                "light_power": list(st["light_power"]),

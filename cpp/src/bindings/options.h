@@ -23,7 +23,7 @@ inline constexpr OptionName kSamplerOptions[] = {{"independent", kSamplerIndepen
 inline constexpr OptionName kLightSelectionOptions[] = {{"uniform", 0u}, {"power", 1u}};
 // The selection and the BVH's options keep their names in the renderer (bvh/build.h takes the builder's);
 // their values only number them.
-inline constexpr OptionName kBvhBuilderOptions[] = {{"binned", 0u}, {"ploc", 1u}};
+inline constexpr OptionName kBvhBuilderOptions[] = {{"binned", 0u}, {"ploc", 1u}, {"sbvh", 2u}};
 inline constexpr OptionName kBvhUpdateOptions[] = {{"auto", 0u}, {"refit", 1u}, {"rebuild", 2u}};
 inline constexpr OptionName kTraversalOptions[] = {{"wide", 0u}, {"cwbvh", 1u}};
 

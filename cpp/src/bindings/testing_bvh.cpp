@@ -214,7 +214,7 @@ nb::tuple radix_sort_hook(nb::ndarray<const K, nb::c_contig, nb::device::cpu> ke
 
 // A builder on raw boxes (N, 6: lo, hi) and centroids (N, 3), for tests and benchmarks.
 nb::dict build_bvh_hook(In<float> boxes, In<float> centers, const std::string& builder, const std::string& device,
-                        int radius, int morton_bits, int max_leaf, int block, int passes, int threads) {
+                        int radius, int morton_bits, int max_leaf, int block, int passes, int threads, float split_budget) {
     require(boxes.ndim() == 2 && boxes.shape(1) == 6, "boxes: expected an (N, 6) float32 array (lo, hi)");
     const size_t n = boxes.shape(0);
     const Vec3f* C = rows_of<Vec3f>(centers, 3, "centers");
@@ -236,6 +236,8 @@ nb::dict build_bvh_hook(In<float> boxes, In<float> centers, const std::string& b
     o.cfg.block = block;
     require(passes >= 0 && passes <= 64, "passes must be in 0..64");
     o.ploc.treelet_passes = passes;
+    require(split_budget >= 0.f && split_budget <= 4.f, "split_budget must be in 0..4");
+    o.sbvh.split_budget = split_budget;
     BuildResult r;
     std::string err;
     {
@@ -359,7 +361,9 @@ void bind_testing_bvh(nb::module_& m) {
     }, "x"_a, "device"_a = "cpu", "Exclusive prefix sum of u32 on a backend (test hook): (scanned, total)");
     m.def("build_bvh", &build_bvh_hook, "boxes"_a, "centers"_a, "builder"_a = "binned", "device"_a = "cpu",
           "radius"_a = 8, "morton_bits"_a = 60, "max_leaf"_a = 8, "block"_a = 4, "passes"_a = 3, "threads"_a = 0,
-          "Build a BVH over boxes (N, 6) with centroids (N, 3): dict of nodes (M, 8), prim_index, sah_cost, "
+          "split_budget"_a = 0.3f,
+          "Build a BVH over boxes (N, 6) with centroids (N, 3) (sbvh: clipping boxes, split_budget extra references per "
+          "box): dict of nodes (M, 8), prim_index, sah_cost, "
           "depth, build_ms, device_ms, iterations, builder, note (test and benchmark hook)");
     m.def("collapse_bvh", &collapse_hook, "nodes"_a, "prim_index"_a, "positions"_a, "indices"_a, "num_tris"_a = -1,
           "mode"_a = "host", "threads"_a = 0,

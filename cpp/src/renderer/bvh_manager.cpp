@@ -111,11 +111,11 @@ Renderer::BvhUpdate Renderer::update_bvh(const std::vector<BBox>& boxes, const s
     BuildResult br;
     BvhOptions o = bvh_opts_;
     o.cfg.first_shape = (u32)T;  // ids >= T are shape primitives (costed per shape)
-    br = build_bvh(boxes.data(), centers.data(), boxes.size(), ids, o, &ploc_ws_);
+    br = build_bvh(boxes.data(), centers.data(), boxes.size(), ids, o, &ploc_ws_, SplitGeometry{P, I, (u32)T});
     nodes_ = std::move(br.nodes);
     prim_index_ = std::move(br.prim_index);
     bvh_wide_ = collapse_to_wide(nodes_, prim_index_, P, I, (u32)T);
-    bvh_node_count_ = nodes_.size(); bvh_prim_count_ = prim_index_.size();
+    bvh_node_count_ = nodes_.size(); bvh_prim_count_ = ids.size(); bvh_ref_count_ = prim_index_.size();  // sbvh: refs >= prims
     bvh_wide_count_ = bvh_wide_.nodes.size(); bvh_block_count_ = bvh_wide_.blocks.size();
     host_tree_stale_ = host_wide_stale_ = false;
     note_topology(ids, I, T, V, S);
@@ -204,7 +204,7 @@ void Renderer::update_bvh_device(BvhUpdate& u, bool same_topology, const std::ve
         host_tree_stale_ = true;
     }
     host_wide_stale_ = true;
-    bvh_node_count_ = rep.num_nodes; bvh_prim_count_ = rep.num_prims;
+    bvh_node_count_ = rep.num_nodes; bvh_prim_count_ = bvh_ref_count_ = rep.num_prims;
     bvh_wide_count_ = rep.num_wide; bvh_block_count_ = rep.num_blocks;
     built_sah_ = u.sah;
     last_depth_ = u.depth;

@@ -102,7 +102,7 @@ public:
     void set_available_memory(long long bytes) { available_override_ = bytes; }
 
     // ---- BVH manager: policy, build or refit, traversal choice (bvh_manager.cpp)
-    // How set_scene makes the BVH: builder "binned" | "ploc"; update "auto"
+    // How set_scene makes the BVH: builder "binned" | "sbvh" | "ploc"; update "auto"
     // (refit when the topology is unchanged, rebuild when the refit tree's SAH
     // cost exceeds refit_limit x the last build's), "refit" (always refit when
     // possible) or "rebuild"; device "cpu" or "cuda" (the PLOC kernels on the GPU).
@@ -255,7 +255,7 @@ private:
     mutable std::vector<BvhNode> nodes_;
     mutable BvhWide bvh_wide_;
     mutable bool host_tree_stale_ = false, host_wide_stale_ = false;
-    size_t bvh_node_count_ = 0, bvh_prim_count_ = 0, bvh_wide_count_ = 0, bvh_block_count_ = 0;
+    size_t bvh_node_count_ = 0, bvh_prim_count_ = 0, bvh_ref_count_ = 0, bvh_wide_count_ = 0, bvh_block_count_ = 0;
     DeviceBvh<cpu::Backend> cpu_bvh_;  // bvh device "cpu-device": the GPU's path on the CPU (tests)
     std::vector<ShapeRecord> shapes_;   // shape records with core-filled fields (flags, prim ranges)
     std::vector<ShapePrim> shape_prims_;

@@ -265,6 +265,7 @@ nb::dict Renderer::set_scene(nb::dict arrays, const std::string& light_selection
                            media_opt ? nb::cast(*media_opt) : nb::none(), media_data_opt ? nb::cast(*media_data_opt) : nb::none());
     nb::dict st;
     st["primitives"] = (u64)bvh_prim_count_;
+    st["bvh_references"] = (u64)bvh_ref_count_;  // leaf entries: more than primitives where sbvh split some
     st["bvh_nodes"] = (u64)bvh_node_count_;
     st["bvh_wide_nodes"] = (u64)bvh_wide_count_;
     st["bvh_ploc_ms"] = bu.ploc_ms;

@@ -391,8 +391,10 @@ class Integrator:
 class BvhSettings:
     """How the renderer builds and updates the BVH (docs/bvh.md).
 
-    builder: "binned" (binned SAH, CPU) or "ploc" (PLOC + treelet restructuring; the GPU
-    builder, also on the CPU); None = "binned" on the CPU, "ploc" with device "cuda".
+    builder: "binned" (binned SAH, CPU), "sbvh" (binned SAH with spatial splits, CPU: Embree's
+    HIGH quality; faster traversal where large triangles overlap, e.g. Sibenik, slower elsewhere,
+    docs/bvh.md) or "ploc" (PLOC + treelet restructuring; the GPU builder, also on the CPU);
+    None = "binned" on the CPU, "ploc" with device "cuda".
     update: "auto" (refit when only vertices moved, rebuild when the refit tree's SAH cost
     exceeds refit_limit x the last build's), "refit" (refit whenever the triangles are the
     same ones) or "rebuild" (always build)."""
