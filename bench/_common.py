@@ -121,12 +121,13 @@ def _pixel_variance(imgs):
 
 
 # ---------------------------------------------------------------- hybridgi side
-def bench_hybridgi(scene_path, spp, repeats, absorption=True, threads=None, device="cpu", **integrator):
+def bench_hybridgi(scene_path, spp, repeats, absorption=True, threads=None, device="cpu", bvh_builder=None, **integrator):
     """absorption=True: the paper's component choice with absorption (eq. 16),
     hybridgi's default; False: termination by Russian roulette only, as
     Mitsuba's path tracer does (the same work per sample). integrator: other
     Integrator fields (e.g. type="bdpt", light_length=0: path tracing through
-    the wavefront pipeline). threads: the Session's (None: all cores); device: its backend."""
+    the wavefront pipeline). threads: the Session's (None: all cores); device: its backend; bvh_builder:
+    its BVH builder (None: the default)."""
     import hybridgi
     scene = hybridgi.cornell_box() if scene_path is None else hybridgi.load_file(scene_path)
     scene.camera.width, scene.camera.height = WIDTH, HEIGHT
@@ -134,10 +135,10 @@ def bench_hybridgi(scene_path, spp, repeats, absorption=True, threads=None, devi
     scene.integrator.absorption = absorption
     for k, v in integrator.items():
         setattr(scene.integrator, k, v)
-    hybridgi.Session(scene, seed=0, threads=threads, device=device).render_pass(spp=1)  # warm-up (page-in, thread pool start)
+    hybridgi.Session(scene, seed=0, threads=threads, device=device, bvh_builder=bvh_builder).render_pass(spp=1)  # warm-up (page-in, thread pool start)
     times, mrays, imgs = [], [], []
     for i in range(repeats):
-        s = hybridgi.Session(scene, seed=i + 1, threads=threads, device=device)  # built outside the clock: loading/BVH excluded
+        s = hybridgi.Session(scene, seed=i + 1, threads=threads, device=device, bvh_builder=bvh_builder)  # built outside the clock: loading/BVH excluded
         t0 = time.perf_counter()
         s.render_pass(spp=spp)
         imgs.append(s.image())

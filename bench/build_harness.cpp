@@ -7,6 +7,7 @@
 //   g++ -std=c++20 -O3 -march=native -fno-math-errno -ffp-contract=off -fopenmp -Icpp/include
 //       bench/build_harness.cpp -o /tmp/build_harness -lembree3      (one command)
 //   /tmp/build_harness ~/.cache/hybridgi-bench/rays-sibenik.bin [rounds=7] [threads=2]
+//   (HG_BUILDER=sbvh: our spatial-split builder, Embree HIGH's counterpart)
 //
 // "ours" is what Embree's rtcCommitScene does, from the index and vertex arrays to a traversable tree:
 // the triangle boxes and centroids (as the renderer's triangle_boxes), the binned SAH build (the figure
@@ -92,7 +93,9 @@ int main(int argc, char** argv) {
             boxes[t] = b; centers[t] = b.center(); ids[t] = t;
         }
         const double t1 = wall_s(), c1 = cpu_s();
-        BuildResult br = build_bvh(boxes.data(), centers.data(), T, std::move(ids), BvhOptions{});
+        BvhOptions opt{};  // HG_BUILDER=binned|sbvh|ploc (default binned, the renderer's)
+        if (const char* e = getenv("HG_BUILDER")) opt.builder = e;
+        BuildResult br = build_bvh(boxes.data(), centers.data(), T, std::move(ids), opt, nullptr, SplitGeometry{P, idx.data(), T});
         const double t2 = wall_s(), c2 = cpu_s();
         BvhWide w = collapse_to_wide(br.nodes, br.prim_index, P, idx.data(), T);
         const double t3 = wall_s(), c3 = cpu_s();

@@ -364,7 +364,7 @@ def bench_scene(spec: Spec, a, exe, embree_reason) -> Row:
     scene = load_scene(path)
     builds, s = [], None
     for _ in range(a.repeats):
-        s = hg.Session(scene, threads=a.threads)
+        s = hg.Session(scene, threads=a.threads, bvh_builder=a.bvh_builder)
         builds.append(s.stats["bvh_build_ms"])
     row.build_ms = statistics.median(builds)
     row.primitives = int(s.stats["primitives"])
@@ -383,7 +383,8 @@ def bench_scene(spec: Spec, a, exe, embree_reason) -> Row:
     else:
         root = hg.Node("root")  # one mesh node of exactly Embree's triangles
         root.add_child(hg.Node("soup", kernel=hg.MeshKernel(pos, idx)))
-        trav_session = hg.Session(hg.Scene(root, camera=hg.Camera(width=8, height=8)), threads=a.threads)
+        trav_session = hg.Session(hg.Scene(root, camera=hg.Camera(width=8, height=8)), threads=a.threads,
+                                  bvh_builder=a.bvh_builder)
     log("  timing Session.ray_intersect/ray_test: " + ", ".join(f"{x.name} {len(x.origins)}" for x in sets))
     row.traversal = time_ours(trav_session, sets, a.repeats, a.min_time)
     if not a.no_embree and exe and not why:
@@ -416,7 +417,8 @@ def bench_scene(spec: Spec, a, exe, embree_reason) -> Row:
     # path tracing: like for like (rr only) and eq. 16, as bench_render.py
     log(f"  path tracing {WIDTH}x{HEIGHT}, {a.spp} spp, depth {MAX_DEPTH}, rr only, independent sampler")
     # like for like: Mitsuba's independent sampler against ours (sobol, our default, only in the efficiency row)
-    h = bench_hybridgi(path, a.spp, a.repeats, absorption=False, threads=a.threads, sampler="independent")
+    h = bench_hybridgi(path, a.spp, a.repeats, absorption=False, threads=a.threads, sampler="independent",
+                       bvh_builder=a.bvh_builder)
     row.mrays, row.msamples = h["mrays_per_s"], h["samples_per_s"] / 1e6
     if not a.no_mitsuba:
         try:
@@ -436,7 +438,7 @@ def bench_scene(spec: Spec, a, exe, embree_reason) -> Row:
             row.notes.append("Mitsuba: the efficiency ratio needs --repeats >= 2 (variance across renders)")
         elif m:
             log("  hybridgi defaults (eq. 16, sobol) for equal-quality efficiency")
-            h16 = bench_hybridgi(path, a.spp, a.repeats, absorption=True, threads=a.threads)
+            h16 = bench_hybridgi(path, a.spp, a.repeats, absorption=True, threads=a.threads, bvh_builder=a.bvh_builder)
             row.efficiency_ratio = (m["var"] * m["time_s"]) / (h16["var"] * h16["time_s"])
     if a.device == "cuda":
         log("  GPU path tracing")
@@ -522,7 +524,7 @@ def machine(a) -> str:
         flags = m.group(1) if m else "?"
     return "\n".join([
         f"- machine: {_cpu()}, {os.cpu_count()} logical cores, {platform.system()} {platform.release()}; "
-        f"{a.threads} threads on every side",
+        f"{a.threads} threads on every side; our BVH builder {a.bvh_builder or 'binned (default)'}",
         f"- hybridgi {getattr(hybridgi, '__version__', '?')} (git {commit}), CPU module release flags `{flags}` "
         "(plus the project's own, CMakeLists.txt)",
         f"- Mitsuba {version('mitsuba') if not a.no_mitsuba else 'skipped'} (llvm_ad_rgb), NumPy {np.__version__}, "
@@ -547,6 +549,8 @@ def main(argv=None):
     ap.add_argument("--keep-rays", action="store_true",
                     help="keep each scene's ray file (CACHE/rays-SCENE.bin) for bench/bvh_harness.cpp")
     ap.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="cuda: also fill the GPU column")
+    ap.add_argument("--bvh-builder", default=None, choices=["binned", "sbvh", "ploc"],
+                    help="our BVH builder on the CPU (default: the renderer's, binned; sbvh: spatial splits, Embree HIGH's like)")
     ap.add_argument("--shared", default=str(SHARED), help="folder of the shared scenes")
     ap.add_argument("--cache", default=str(Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "hybridgi-bench"))
     ap.add_argument("--out", help="also write the tables and the machine as markdown")
