@@ -231,6 +231,12 @@ LIGHT_CASES = {
     "sphere-inside": (SphereKernel(radius=2.0, flip_normals=True), np.eye(4), (0.3, -0.5, 0.2)),
     "disk": (DiskKernel(), np.diag([1.2, 0.7, 1.0, 1.0]), (0.4, 0.2, 1.1)),
     "rectangle": (RectangleKernel(), np.diag([0.8, 1.5, 1.0, 1.0]), (-0.3, 0.6, 0.9)),
+    # solid-angle sampled (Urena et al. 2013): close above, and rotated with unequal sides
+    "rectangle-near": (RectangleKernel(), np.diag([0.8, 1.5, 1.0, 1.0]), (0.5, -0.9, 0.12)),
+    "rectangle-rotated": (RectangleKernel(), None, (0.7, 1.1, -0.4)),
+    # sheared into a parallelogram: sampled by area
+    "rectangle-sheared": (RectangleKernel(), np.array([[1.0, 0.6, 0, 0], [0, 0.8, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]]),
+                          (0.2, 0.3, 0.8)),
     "cylinder": (CylinderKernel((0, 0, -0.5), (0.3, 0, 0.8), 0.6), np.eye(4), (1.8, -0.7, 0.4)),
 }
 
@@ -238,13 +244,31 @@ LIGHT_CASES = {
 # Area-sampled curved lights have a solid-angle pdf that diverges (integrably, as 1/cos)
 # at their silhouettes, where cell quadrature cannot give expected counts; they are checked
 # by moments instead (test_area_sampled_curved_lights_have_the_right_moments).
-CHI2_CASES = ["sphere-cone", "sphere-close", "sphere-inside", "disk", "rectangle"]
+CHI2_CASES = ["sphere-cone", "sphere-close", "sphere-inside", "disk", "rectangle", "rectangle-near",
+              "rectangle-rotated", "rectangle-sheared"]
+
+
+def _rotated_rectangle():
+    """A rectangle rotated off the axes, sides 2.4 and 1.0, centred at (0.3, 0.2, -0.1)."""
+    c, s = np.cos(0.7), np.sin(0.7)
+    rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+    c, s = np.cos(-1.1), np.sin(-1.1)
+    rx = np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+    m = np.eye(4)
+    m[:3, :3] = rx @ rz @ np.diag([1.2, 0.5, 1.0])
+    m[:3, 3] = (0.3, 0.2, -0.1)
+    return m
+
+
+def _light_case(case):
+    kernel, m, x = LIGHT_CASES[case]
+    return kernel, (_rotated_rectangle() if m is None else m), x
 
 
 @pytest.mark.parametrize("case", CHI2_CASES)
 def test_shape_light_sampling_matches_its_pdf(case):
     # CPU only: the core's host hooks (surfaces, occluded, bvh_arrays, sample_lights) are tested.
-    kernel, m, x = LIGHT_CASES[case]
+    kernel, m, x = _light_case(case)
     s = _session(kernel, m, hg.AreaEmitter(radiance=1.0))
     x = np.asarray(x, np.float32)[None]
     store = {}
@@ -296,6 +320,69 @@ def test_area_sampled_curved_lights_have_the_right_moments(case):
     rel = np.abs(pdf[v] - back) / np.maximum(back, 1e-30)  # back = 0: the first hit missed (silhouette)
     # pdf ~ 1/cos near the silhouette amplifies float32 direction rounding there.
     assert np.median(rel) < 1e-5 and np.mean(rel <= 1e-3) > 0.98, case
+
+
+def _rectangle_solid_angle(m, x):
+    """Solid angle of the world rectangle m @ [-1, 1]^2 at x, two triangles by Van Oosterom & Strackee
+    (1983): tan(omega / 2) = |a . (b x c)| / (abc + (a.b) c + (a.c) b + (b.c) a). Independent of the core."""
+    c = np.array([[-1, -1, 0, 1], [1, -1, 0, 1], [1, 1, 0, 1], [-1, 1, 0, 1.0]]) @ m.T
+    v = c[:, :3] - np.asarray(x, np.float64)
+    total = 0.0
+    for i, j, k in ((0, 1, 2), (0, 2, 3)):
+        a, b, cc = v[i], v[j], v[k]
+        la, lb, lc = np.linalg.norm(a), np.linalg.norm(b), np.linalg.norm(cc)
+        num = abs(np.dot(a, np.cross(b, cc)))
+        den = la * lb * lc + np.dot(a, b) * lc + np.dot(a, cc) * lb + np.dot(b, cc) * la
+        total += 2 * np.arctan2(num, den)
+    return total
+
+
+@pytest.mark.parametrize("case", ["rectangle", "rectangle-near", "rectangle-rotated", "rectangle-sheared", "far",
+                                  "small"])
+def test_rectangle_light_is_uniform_in_solid_angle(case):
+    # CPU only: the core's host hooks (sample_lights) are tested.
+    # A rectangle light is sampled uniformly in solid angle: every sample's pdf is 1 / omega, omega
+    # the analytic solid angle; where that sampler does not apply (a parallelogram; a solid angle
+    # under 0.1 sr: a 0.6 x 0.6 square 2 units away, 0.09 sr; far away) by area, whose pdf varies.
+    if case == "far":
+        kernel, m, x = RectangleKernel(), np.diag([0.01, 0.01, 1.0, 1.0]), (0.5, -0.3, 4.0)
+    elif case == "small":
+        kernel, m, x = RectangleKernel(), np.diag([0.3, 0.3, 1.0, 1.0]), (0.1, -0.2, 2.0)
+    else:
+        kernel, m, x = _light_case(case)
+    s = _session(kernel, m, hg.AreaEmitter(radiance=1.0))
+    x = np.asarray(x, np.float32)[None]
+    u = np.random.default_rng(2).uniform(size=(20_000, 3)).astype(np.float32)
+    wi, pdf, _ = testing.sample_lights(s._core, np.repeat(x, len(u), 0), u)
+    pdf = pdf[pdf > 0].astype(np.float64)
+    assert len(pdf) > 1000
+    omega = _rectangle_solid_angle(m, x[0].astype(np.float64))
+    if case in ("rectangle-sheared", "far", "small"):
+        assert np.ptp(pdf) / pdf.mean() > 1e-3, case
+    else:
+        np.testing.assert_allclose(1 / pdf, omega, rtol=2e-4)
+
+
+def test_rectangle_chi2_rejects_a_density_one_and_a_half_percent_off():
+    # CPU only: the core's host hooks (sample_lights, light_pdfs_along) are tested.
+    # Negative control: the solid-angle samples against a pdf 1.5% high on the half of the rectangle
+    # with x > 0 and 1.5% low on the other half (the same mass) must fail.
+    kernel, m, x = _light_case("rectangle-near")
+    s = _session(kernel, m, hg.AreaEmitter(radiance=1.0))
+    x = np.asarray(x, np.float32)[None]
+
+    def sample(u):
+        wi, pdf, _ = testing.sample_lights(s._core, np.repeat(x, len(u), 0), np.ascontiguousarray(u, np.float32))
+        return wi, pdf > 0
+
+    def wrong(w):
+        p = testing.light_pdfs_along(s._core, np.repeat(x, len(w), 0), np.ascontiguousarray(w, np.float32)).astype(np.float64)
+        t = -x[0, 2] / np.where(w[:, 2] != 0, w[:, 2], 1e-30)  # where the direction meets z = 0
+        return p * np.where(x[0, 0] + t * w[:, 0] > 0, 1.015, 0.985)
+
+    t = ChiSquareTest(SphericalDomain(), sample, wrong, 3, sample_count=1_000_000, res=(48, 96), seed=11)
+    r = t.run(0.01)
+    assert not r.passed, r.summary()
 
 
 def test_ellipsoid_light_is_sampled_by_area_and_sphere_by_cone():

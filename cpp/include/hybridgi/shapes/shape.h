@@ -27,6 +27,12 @@ template <> struct SolidAngle<SphereShape> {
     }
     HG_HD HG_INLINE static bool pdf(const ShapeRecord& r, Vec3f x, float* pdf) { return SphereShape::pdf_solid_angle(r, x, pdf); }
 };
+template <> struct SolidAngle<RectangleShape> {
+    HG_HD HG_INLINE static bool sample(const ShapeRecord& r, Vec3f x, Vec2f u, Vec3f* p, Vec3f* n, float* pdf) {
+        return RectangleShape::sample_solid_angle(r, x, u, p, n, pdf);
+    }
+    HG_HD HG_INLINE static bool pdf(const ShapeRecord& r, Vec3f x, float* pdf) { return RectangleShape::pdf_solid_angle(r, x, pdf); }
+};
 
 // GCC does not inline a generic lambda's call operator by itself (it made the
 // rectangle test a call per primitive); CUDA inlines device lambdas anyway.
