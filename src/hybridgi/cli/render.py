@@ -60,7 +60,7 @@ from .jobs import (CHECKPOINT_EVERY, DEFAULT_SPP, job_flags, render_frames_on_cl
 @click.option("--fps", type=click.FloatRange(min=0, min_open=True), default=24.0, show_default=True,
               help="Frames per second of --frames.")
 @click.option("--bvh-builder", type=click.Choice(BVH_BUILDERS), default=None,
-              help="BVH builder (default: the scene's; binned on the CPU, ploc on CUDA).")
+              help="BVH builder (default: the scene's; binned on the CPU, ploc on CUDA; sbvh: spatial splits, CPU).")
 @click.option("--tf", "tf", default=None, metavar="PRESET|FILE",
               help="Volume files: the transfer function, a preset (bone, skin, mri, grayscale) or a 1-D image "
                    "(.png/.exr) or a .json transfer-function object. Default: grayscale.")
