@@ -103,6 +103,21 @@ struct SbvhBuild {
     BinnedBuild binned(PrimRef* refs) const { return BinnedBuild{cfg, refs, B, as, as4, rootA}; }
     float blocks(u32 n, u32 shapes) const { return leaf_blocks(n, shapes, (u32)cfg.block, cfg.shape_cost); }
     bool is_shape(u32 id) const { return id >= cfg.first_shape; }
+    // A triangle's vertices (false for shapes, or without geometry: those are clipped by their boxes).
+    bool vertices(u32 id, Vec3f v[3]) const {
+        if (!geo.positions || id >= geo.num_tris || is_shape(id)) return false;
+        for (int k = 0; k < 3; ++k) v[k] = geo.positions[geo.indices[3 * (size_t)id + k]];
+        return true;
+    }
+    // Where edge p-q crosses the plane x_a = x, widened by a few ulps so that rounding never shrinks
+    // a clipped box below the triangle.
+    static BBox crossing(Vec3f p, Vec3f q, int a, float x) {
+        const float dq = q[a] - p[a];
+        Vec3f c = p + (q - p) * (dq != 0.f ? clamp((x - p[a]) / dq, 0.f, 1.f) : 0.f);
+        c[a] = x;
+        const Vec3f w = vabs(c) * 4e-7f + vec3(1e-30f);
+        return {c - w, c + w};
+    }
 
     // The node's spatial bins along axis a: lo + (hi - lo) * k / nb, bin index trunc((x - lo) * scale)
     // clamped (a NaN goes to bin 0).
@@ -119,25 +134,20 @@ struct SbvhBuild {
     };
 
     // r clipped to x_a <= pos (l) and x_a >= pos (r); an empty side gets an empty box. A triangle's
-    // sides are the boxes of its vertices and edge crossings on each side (each crossing widened by a
-    // few ulps, so rounding never shrinks a box below the triangle), intersected with r's box; any
-    // other primitive's are r's box cut at pos.
+    // sides are the boxes of its vertices and edge crossings on each side, intersected with r's box;
+    // any other primitive's are r's box cut at pos.
     void split_ref(const PrimRef& r, int a, float pos, PrimRef* l, PrimRef* rr) const {
         *l = r; *rr = r;
-        if (geo.positions && r.id < geo.num_tris && r.id < cfg.first_shape) {
+        Vec3f v[3];
+        if (vertices(r.id, v)) {
             BBox L = BBox::empty(), R = BBox::empty();
-            const u32* tri = geo.indices + 3 * (size_t)r.id;
             for (int e = 0; e < 3; ++e) {
-                const Vec3f v0 = geo.positions[tri[e]], v1 = geo.positions[tri[e == 2 ? 0 : e + 1]];
+                const Vec3f v0 = v[e], v1 = v[e == 2 ? 0 : e + 1];
                 const float c0 = v0[a], c1 = v1[a];
                 if (c0 <= pos) L.extend(v0);
                 if (c0 >= pos) R.extend(v0);
                 if ((c0 < pos && c1 > pos) || (c0 > pos && c1 < pos)) {
-                    const float t = (pos - c0) / (c1 - c0);
-                    Vec3f p = v0 + (v1 - v0) * t;
-                    p[a] = pos;
-                    const Vec3f w = vabs(p) * 4e-7f + vec3(1e-30f);
-                    const BBox pb{p - w, p + w};
+                    const BBox pb = crossing(v0, v1, a, pos);
                     L.extend(pb); R.extend(pb);
                 }
             }
@@ -158,7 +168,7 @@ struct SbvhBuild {
 
     // r's part in each bin b0..b1 of axis a, added to the bins' boxes. A triangle's part in a bin is
     // bounded by its vertices there and its edges' crossings of the bin's planes (each edge walks the
-    // planes it crosses once; a crossing is widened as in split_ref), then cut to r's box; any other
+    // planes it crosses once), then cut to r's box; any other
     // primitive's is r's box cut to the bin.
     void clip_to_bins(const PrimRef& r, const Vec3f* v, int a, const Axis& ax, int b0, int b1, SpatialBins& sb) const {
         BBox piece[kMaxBins];
@@ -170,14 +180,8 @@ struct SbvhBuild {
                 const int bp = ax.bin(p[a]), bq = ax.bin(q[a]);
                 if (bp >= b0 && bp <= b1) piece[bp].extend(p);
                 if (bq >= b0 && bq <= b1) piece[bq].extend(q);
-                const float dq = q[a] - p[a];
                 for (int b = std::max(bp, b0 - 1); b < bq && b <= b1; ++b) {  // the plane between b and b + 1
-                    const float x = ax.plane(b);
-                    const float tt = dq > 0.f ? clamp((x - p[a]) / dq, 0.f, 1.f) : 0.f;
-                    Vec3f c = p + (q - p) * tt;
-                    c[a] = x;
-                    const Vec3f w = vabs(c) * 4e-7f + vec3(1e-30f);
-                    const BBox cb{c - w, c + w};
+                    const BBox cb = crossing(p, q, a, ax.plane(b));
                     if (b >= b0) piece[b].extend(cb);
                     if (b + 1 <= b1) piece[b + 1].extend(cb);
                 }
@@ -208,10 +212,8 @@ struct SbvhBuild {
         }
         for (const PrimRef& r : t.refs) {
             const u32 s = is_shape(r.id) ? 1u : 0u;
-            const bool tri = geo.positions && r.id < geo.num_tris && !s;
             Vec3f v[3];
-            if (tri)
-                for (int k = 0; k < 3; ++k) v[k] = geo.positions[geo.indices[3 * (size_t)r.id + k]];
+            const bool tri = vertices(r.id, v);
             for (int a = 0; a < 3; ++a) {
                 if (!(ax[a].ext > 0.f)) continue;
                 const int b0 = ax[a].bin(r.lo[a]), b1 = std::max(b0, ax[a].bin(r.hi[a]));
@@ -286,12 +288,22 @@ struct SbvhBuild {
             if (!re) kids[1].refs.push_back(rp);
             dup += (!le && !re) ? 1u : 0u;
         }
-        const u32 left_extra = t.extra > dup ? t.extra - dup : 0u;
+        hand_down(t, t.extra > dup ? t.extra - dup : 0u, kids);
+    }
+
+    // After a split: the budget left to the children in proportion to their references (Embree's
+    // extended ranges), t's references released, the children's bounds.
+    void hand_down(SbvhTask& t, u32 extra, SbvhTask kids[2]) const {
         const u64 n0 = kids[0].refs.size(), n1 = kids[1].refs.size();
-        kids[0].extra = (u32)(left_extra * n0 / std::max<u64>(n0 + n1, 1));
-        kids[1].extra = left_extra - kids[0].extra;
+        kids[0].extra = (u32)(extra * n0 / std::max<u64>(n0 + n1, 1));
+        kids[1].extra = extra - kids[0].extra;
         std::vector<PrimRef>().swap(t.refs);
         finish(kids[0], cfg); finish(kids[1], cfg);
+    }
+    static void split_by_index(const SbvhTask& t, SbvhTask kids[2]) {
+        const size_t mid = t.refs.size() / 2;
+        kids[0].refs.assign(t.refs.begin(), t.refs.begin() + mid);
+        kids[1].refs.assign(t.refs.begin() + mid, t.refs.end());
     }
 
     // One node: 0 = leaf (t untouched), 1 = split into kids (t's references consumed).
@@ -307,6 +319,7 @@ struct SbvhBuild {
         const float parentA = box4_half_area(t.box, as4);
         float best = os.cost;
         SpatialSplit ss;
+        const int snb = std::min(g.nb, clamp(sc.spatial_bins, 2, kMaxBins));
         if (os.axis >= 0 && t.extra > 0 && count >= sc.min_refs && box4_finite(t.box)) {
             Box4 c0 = Box4::empty(), c1 = Box4::empty();
             for (int k = 0; k < g.nb; ++k) (k <= os.bin ? c0 : c1).extend(bins[0].box[k][os.axis]);
@@ -314,7 +327,7 @@ struct SbvhBuild {
             bool overlap = true;
             for (int a = 0; a < 3; ++a) overlap &= f4_get(ov.lo, a) <= f4_get(ov.hi, a);
             if (overlap && f4_half_area(ov.lo, ov.hi, as4) > sc.overlap_alpha * rootA) {
-                ss = best_spatial(t, std::min(g.nb, clamp(sc.spatial_bins, 2, kMaxBins)), sb);
+                ss = best_spatial(t, snb, sb);
                 // within the budget (the split references before unsplitting), and both sides smaller
                 if (ss.axis >= 0 && ss.cost < best && ss.nl + ss.nr - count <= t.extra && ss.nl < count && ss.nr < count)
                     best = ss.cost;
@@ -324,34 +337,27 @@ struct SbvhBuild {
         }
         if (os.axis < 0 && ss.axis < 0) {
             if ((int)count <= cfg.max_leaf) return 0;
-            // every centroid in one place: split by index
-            kids[0].refs.assign(t.refs.begin(), t.refs.begin() + count / 2);
-            kids[1].refs.assign(t.refs.begin() + count / 2, t.refs.end());
+            split_by_index(t, kids);  // every centroid in one place
         } else {
             const float leaf_cost = cfg.intersection_cost * blocks(count, t.shapes);
             const float split_cost = parentA > 0.f ? cfg.traversal_cost + cfg.intersection_cost * best / parentA : kInf;
             if ((int)count <= cfg.max_leaf && leaf_cost <= split_cost) return 0;
             if (ss.axis >= 0) {
-                spatial_partition(t, std::min(g.nb, clamp(sc.spatial_bins, 2, kMaxBins)), ss, kids);
+                spatial_partition(t, snb, ss, kids);
                 return 1;
             }
             Box4 cl, cr;
             u32 sl;
             const u32 i = bb.partition(BinnedBuild::side(g, os), 0, count, &cl, &cr, &sl);
             if (i == 0 || i == count) {  // cannot happen: both sides have bins
-                kids[0].refs.assign(t.refs.begin(), t.refs.begin() + count / 2);
-                kids[1].refs.assign(t.refs.begin() + count / 2, t.refs.end());
+                split_by_index(t, kids);
             } else {
                 kids[1].refs.assign(t.refs.begin() + i, t.refs.end());
                 t.refs.resize(i);
                 kids[0].refs = std::move(t.refs);
             }
         }
-        const u64 n0 = kids[0].refs.size(), n1 = kids[1].refs.size();
-        kids[0].extra = (u32)(t.extra * n0 / std::max<u64>(n0 + n1, 1));
-        kids[1].extra = t.extra - kids[0].extra;
-        std::vector<PrimRef>().swap(t.refs);
-        finish(kids[0], cfg); finish(kids[1], cfg);
+        hand_down(t, t.extra, kids);
         return 1;
     }
 
