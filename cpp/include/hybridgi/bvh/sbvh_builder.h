@@ -506,39 +506,32 @@ inline BuildResult build_sbvh(const BBox* boxes, std::vector<u32> ids, const Spl
     {
 #pragma omp taskgroup
         sbvh_top(b, std::move(root), &top, job);
-        // jobs, largest first (see build_binned_sah)
-        std::vector<SbvhTop*> all;
-        {
-            std::vector<SbvhTop*> walk{&top};
-            while (!walk.empty()) {
-                SbvhTop* x = walk.back(); walk.pop_back();
-                if (x->kind == 2) all.push_back(x);
-                if (x->kind == 1) { walk.push_back(x->kid[0].get()); walk.push_back(x->kid[1].get()); }
+        // Number phase 1's nodes breadth-first (finding the jobs), build the jobs largest first (see
+        // build_binned_sah), then append their subtrees in breadth-first order.
+        res.nodes.assign(1, BvhNode{});
+        for (size_t i = 0; i < queue.size(); ++i) {
+            SbvhTop* t = queue[i].t;
+            BvhNode& node = res.nodes[queue[i].slot];
+            set_node_box(node, t->box);
+            depth = std::max(depth, (int)t->depth);
+            if (t->kind == 2) { jobs.push_back(queue[i]); continue; }
+            sah += t->sah;
+            if (t->kind == 0) {
+                node.first = (u32)res.prim_index.size(); node.count = (u32)t->prims.size();
+                res.prim_index.insert(res.prim_index.end(), t->prims.begin(), t->prims.end());
+                continue;
             }
+            const u32 l = (u32)res.nodes.size();
+            node.first = l; node.count = 0;
+            res.nodes.push_back(BvhNode{}); res.nodes.push_back(BvhNode{});  // invalidates `node`
+            queue.push_back({t->kid[0].get(), l}); queue.push_back({t->kid[1].get(), l + 1});
         }
-        std::stable_sort(all.begin(), all.end(), [](const SbvhTop* p, const SbvhTop* q) { return p->job_size > q->job_size; });
-        const u32 nj = (u32)all.size();
+        std::vector<SbvhTop*> order(jobs.size());
+        for (size_t j = 0; j < jobs.size(); ++j) order[j] = jobs[j].t;
+        std::stable_sort(order.begin(), order.end(), [](const SbvhTop* p, const SbvhTop* q) { return p->job_size > q->job_size; });
+        const u32 nj = (u32)order.size();
 #pragma omp taskloop grainsize(1) default(shared)
-        for (u32 j = 0; j < nj; ++j) b.build_subtree(std::move(all[j]->task), all[j]->sub);
-    }
-    // Number phase 1's nodes breadth-first, then append the jobs' subtrees in that order.
-    res.nodes.assign(1, BvhNode{});
-    for (size_t i = 0; i < queue.size(); ++i) {
-        SbvhTop* t = queue[i].t;
-        BvhNode& node = res.nodes[queue[i].slot];
-        set_node_box(node, t->box);
-        depth = std::max(depth, (int)t->depth);
-        if (t->kind == 2) { jobs.push_back(queue[i]); continue; }
-        sah += t->sah;
-        if (t->kind == 0) {
-            node.first = (u32)res.prim_index.size(); node.count = (u32)t->prims.size();
-            res.prim_index.insert(res.prim_index.end(), t->prims.begin(), t->prims.end());
-            continue;
-        }
-        const u32 l = (u32)res.nodes.size();
-        node.first = l; node.count = 0;
-        res.nodes.push_back(BvhNode{}); res.nodes.push_back(BvhNode{});  // invalidates `node`
-        queue.push_back({t->kid[0].get(), l}); queue.push_back({t->kid[1].get(), l + 1});
+        for (u32 j = 0; j < nj; ++j) b.build_subtree(std::move(order[j]->task), order[j]->sub);
     }
     for (const Q& q : jobs) {
         const SbvhBuild::Subtree& st = q.t->sub;
