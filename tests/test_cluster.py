@@ -237,7 +237,14 @@ else:
             run = run_job(pool, job, progress=progress)
             assert removed and removed[0] < job.samples_total
             assert identical(job.sums, ref)
-            assert run["resubmitted"] > 0 or any(len(p) >= 2 for p in run["pids"].values()), run
+            # the lost node's worker: its batches either failed back to the scheduler (resubmitted) or were
+            # retried by Ray on its restarted process (a new pid, on the head node). Which one depends on the
+            # machine's load, and the restarted worker may not reply again before the job is done, so its
+            # restart is asserted directly, not through the job's replies.
+            if run["resubmitted"] == 0:
+                k = next(j for j, i in enumerate(infos) if i["node"] == other.node_id)
+                now = ray.get(pool.handles[k].info.remote(), timeout=120)
+                assert now["pid"] != infos[k]["pid"] and now["node"] != other.node_id, (run, infos[k], now)
         finally:
             pool.close()
             if not cluster.worker_nodes:
