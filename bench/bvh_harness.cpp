@@ -14,7 +14,7 @@
 // Environment: HG_CWBVH=1 traverses the compressed wide BVH (bvh/cwbvh.h) instead; HG_ONLY=ours|medium|high
 // times one side alone and HG_SET=NAME one ray set (for perf record); HG_TRAVERSAL_COST, HG_MAX_LEAF and
 // HG_BINS override the builder's BuildConfig, HG_BUILDER=binned|sbvh|ploc picks the builder, and HG_SPLIT_BUDGET, HG_SPATIAL_BINS,
-// HG_SPATIAL_MIN, HG_SPATIAL_ALPHA and HG_SPATIAL_LARGEST override sbvh's SbvhConfig. The sides check each other: the hit distances are compared
+// HG_SPATIAL_MIN, HG_SPATIAL_ALPHA, HG_SPATIAL_LARGEST and HG_SPATIAL_WHOLE override sbvh's SbvhConfig. The sides check each other: the hit distances are compared
 // ray by ray (more than 0.1% of the rays differing is reported), and our closest hits' checksum (the sum
 // of their distances) is printed: equal checksums, the same hits.
 #include <embree3/rtcore.h>
@@ -107,6 +107,7 @@ int main(int argc, char** argv) {
     if (const char* e = getenv("HG_SPATIAL_MIN")) opt.sbvh.min_refs = (u32)atoi(e);
     if (const char* e = getenv("HG_SPATIAL_ALPHA")) opt.sbvh.overlap_alpha = (float)atof(e);
     if (const char* e = getenv("HG_SPATIAL_LARGEST")) opt.sbvh.largest_axis = atoi(e) != 0;
+    if (const char* e = getenv("HG_SPATIAL_WHOLE")) opt.sbvh.keep_whole_area = (float)atof(e);
     const double b0 = wall_s();
     BuildResult br = build_bvh(boxes.data(), centers.data(), T, std::move(ids), opt, nullptr, SplitGeometry{P, idx.data(), T});
     printf("builder %s: %.1f ms, %zu references (%.3f per triangle), SAH %.2f\n", br.builder.c_str(), 1e3 * (wall_s() - b0),

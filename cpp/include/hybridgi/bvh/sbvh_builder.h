@@ -47,6 +47,13 @@ struct SbvhConfig {
     int spatial_bins = 16;        // as Embree's spatial binning
     u32 min_refs = 256;           // no spatial splits of smaller nodes
     bool largest_axis = true;     // spatial bins along the node's longest axis only
+    // No spatial split at a node holding a reference whose box has more than this fraction of the
+    // root's area (0: none). Such a triangle (Conference's floor and ceiling, 0.55 of the root) is met
+    // by most rays anyway: kept whole it ends, as in the binned tree, in one leaf near the root, where
+    // split its pieces share leaves with small geometry and camera rays test 6.3-6.7 blocks instead of
+    // 4.0. Measured 0.02-0.3 (docs/bvh.md): 0.1 keeps Sibenik's splits whole and Conference's primary
+    // rays 1.2-1.5x faster than without it.
+    float keep_whole_area = 0.1f;
 };
 
 namespace detail {
@@ -76,6 +83,7 @@ struct SbvhTask {
     std::vector<PrimRef> refs;
     Box4 box, cbox;
     u32 shapes = 0, depth = 0, extra = 0;  // extra: references it may still add by spatial splits
+    float max_area = 0.f;                  // the largest reference box's half-area
 };
 
 inline float box4_half_area(const Box4& b, F4 as4) {
@@ -251,11 +259,12 @@ struct SbvhBuild {
         return best;
     }
 
-    static void finish(SbvhTask& c, const BuildConfig& cfg) {  // bounds of a task's references
-        c.box = Box4::empty(); c.cbox = Box4::empty(); c.shapes = 0;
+    static void finish(SbvhTask& c, const BuildConfig& cfg, F4 as4) {  // bounds of a task's references
+        c.box = Box4::empty(); c.cbox = Box4::empty(); c.shapes = 0; c.max_area = 0.f;
         for (const PrimRef& r : c.refs) {
             const F4 l = r.l(), h = r.h(), m = f4_xyz(l + h);
             c.box.extend(l, h); c.cbox.extend(m, m); c.shapes += r.id >= cfg.first_shape;
+            c.max_area = maxf(c.max_area, f4_half_area(l, h, as4));
         }
     }
 
@@ -298,7 +307,7 @@ struct SbvhBuild {
         kids[0].extra = (u32)(extra * n0 / std::max<u64>(n0 + n1, 1));
         kids[1].extra = extra - kids[0].extra;
         std::vector<PrimRef>().swap(t.refs);
-        finish(kids[0], cfg); finish(kids[1], cfg);
+        finish(kids[0], cfg, as4); finish(kids[1], cfg, as4);
     }
     static void split_by_index(const SbvhTask& t, SbvhTask kids[2]) {
         const size_t mid = t.refs.size() / 2;
@@ -320,7 +329,8 @@ struct SbvhBuild {
         float best = os.cost;
         SpatialSplit ss;
         const int snb = std::min(g.nb, clamp(sc.spatial_bins, 2, kMaxBins));
-        if (os.axis >= 0 && t.extra > 0 && count >= sc.min_refs && box4_finite(t.box)) {
+        const bool whole = sc.keep_whole_area > 0.f && t.max_area > sc.keep_whole_area * rootA;
+        if (!whole && os.axis >= 0 && t.extra > 0 && count >= sc.min_refs && box4_finite(t.box)) {
             Box4 c0 = Box4::empty(), c1 = Box4::empty();
             for (int k = 0; k < g.nb; ++k) (k <= os.bin ? c0 : c1).extend(bins[0].box[k][os.axis]);
             const Box4 ov{f4_max(c0.lo, c1.lo), f4_min(c0.hi, c1.hi)};
@@ -478,13 +488,14 @@ inline BuildResult build_sbvh(const BBox* boxes, std::vector<u32> ids, const Spl
         q.lo[0] = x.lo.x; q.lo[1] = x.lo.y; q.lo[2] = x.lo.z; q.id = ids[i];
         q.hi[0] = x.hi.x; q.hi[1] = x.hi.y; q.hi[2] = x.hi.z; q.pad = 0;
     }
-    SbvhBuild::finish(root, cfg);
+    SbvhBuild::finish(root, cfg, f4_splat(1.f));  // the root's box, which gives the area scale
     const float budget = sc.split_budget > 0.f ? sc.split_budget : 0.f;  // NaN: none
     root.extra = (u32)std::min<double>((double)n * budget, 4.0e9 - n);
     const BBox root_box = root.box.bbox();
     SbvhBuild b{cfg, sc, geo, clamp(cfg.bins, 2, kMaxBins), root_box.area_scale(), f4_splat(1.f), 0.f};
     b.as4 = f4_splat(b.as);
     b.rootA = root_box.half_area(b.as);
+    SbvhBuild::finish(root, cfg, b.as4);  // its largest reference's area in that scale
     const u32 job = binned_job_size(n);
     if (n <= job) {
         SbvhBuild::Subtree sub;

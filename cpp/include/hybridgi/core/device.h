@@ -13,6 +13,17 @@
 #define HG_DEVICE_CODE 0
 #endif
 
+// HG_OUTLINE: a function kept out of line in device code, where every force-inlined call site is one
+// more copy of its body in the kernel. The ray queries (integrators/common.h: the traversal with every
+// shape's intersection) are; at ~10 call sites per integrator they doubled the kernels' code and
+// nvcc's time (raycast's pass: cicc 264 s + ptxas 252 s inlined, 83 + 151 s out of line). The CPU
+// inlines them (measured: the call is not free there).
+#if defined(__CUDA_ARCH__)
+#define HG_OUTLINE inline __noinline__
+#else
+#define HG_OUTLINE HG_INLINE
+#endif
+
 #include <cstdint>
 
 namespace hg {

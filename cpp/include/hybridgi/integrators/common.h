@@ -39,10 +39,10 @@ struct IntegratorParams {
 
 // The ray hash only matters to alpha cut-outs; six splitmix rounds per ray
 // were about 9% of a Cornell box render (perf) that has none.
-HG_HD HG_INLINE bool trace_closest(const SceneView& s, const Ray& r, Hit* h) {
+HG_HD HG_OUTLINE bool trace_closest(const SceneView& s, const Ray& r, Hit* h) {
     return intersect_closest(s.bvh, r, h, AlphaFilter{&s, s.any_alpha ? hash_ray(r) : 0u});
 }
-HG_HD HG_INLINE bool trace_occluded(const SceneView& s, const Ray& r) {
+HG_HD HG_OUTLINE bool trace_occluded(const SceneView& s, const Ray& r) {
     return intersect_any(s.bvh, r, AlphaFilter{&s, s.any_alpha ? hash_ray(r) : 0u});
 }
 // Closest hits of a packet of coherent rays (camera rays of a pixel tile), each with the filter
