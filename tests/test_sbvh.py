@@ -175,3 +175,30 @@ def test_cornell_box_renders_as_with_the_binned_tree():
     assert imgs[0].mean() > 0.05
     same = np.all(imgs[0] == imgs[1], axis=-1)
     assert same.mean() > 0.99, same.mean()
+
+
+def test_a_reference_of_a_large_fraction_of_the_root_is_kept_whole(rng):
+    """A floor box spanning the scene (a third of the root's area; Conference's floor is 0.55) among needles: with
+    keep_whole_area 0.1 (the default) no node holding it is split spatially, so it is one reference; with
+    0 the spatial splits cut it into several. The needles are split either way."""
+    pos, idx = needles(rng, 3000)
+    tri = pos[idx]
+    boxes = np.concatenate([tri.min(1), tri.max(1)], 1).astype(np.float32)
+    lo, hi = boxes[:, :3].min(0), boxes[:, 3:].max(0)
+    floor = np.array([[lo[0], lo[1], lo[2], hi[0], hi[1], lo[2] + 0.01]], np.float32)
+    boxes = np.concatenate([boxes, floor])
+    centers = (0.5 * (boxes[:, :3] + boxes[:, 3:])).astype(np.float32)
+    f = len(boxes) - 1
+    counts = {}
+    for keep in (0.0, 0.1):
+        r = testing.build_bvh(boxes, centers, builder="sbvh", max_leaf=16, keep_whole_area=keep)
+        c = np.bincount(r["prim_index"], minlength=len(boxes))
+        counts[keep] = c[f]
+        assert c[:f].sum() > 1.05 * f, "the needles' references are split"
+    assert counts[0.1] == 1
+    assert counts[0.0] > 1
+    # only above the threshold: at 0.4 (above the floor's third) it is split again
+    r = testing.build_bvh(boxes, centers, builder="sbvh", max_leaf=16, keep_whole_area=0.4)
+    assert np.bincount(r["prim_index"], minlength=len(boxes))[f] > 1
+    with pytest.raises(ValueError, match="keep_whole_area must be in 0..1"):
+        testing.build_bvh(boxes, centers, builder="sbvh", keep_whole_area=-0.1)

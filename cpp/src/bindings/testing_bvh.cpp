@@ -214,7 +214,8 @@ nb::tuple radix_sort_hook(nb::ndarray<const K, nb::c_contig, nb::device::cpu> ke
 
 // A builder on raw boxes (N, 6: lo, hi) and centroids (N, 3), for tests and benchmarks.
 nb::dict build_bvh_hook(In<float> boxes, In<float> centers, const std::string& builder, const std::string& device,
-                        int radius, int morton_bits, int max_leaf, int block, int passes, int threads, float split_budget) {
+                        int radius, int morton_bits, int max_leaf, int block, int passes, int threads, float split_budget,
+                        float keep_whole_area) {
     require(boxes.ndim() == 2 && boxes.shape(1) == 6, "boxes: expected an (N, 6) float32 array (lo, hi)");
     const size_t n = boxes.shape(0);
     const Vec3f* C = rows_of<Vec3f>(centers, 3, "centers");
@@ -238,6 +239,8 @@ nb::dict build_bvh_hook(In<float> boxes, In<float> centers, const std::string& b
     o.ploc.treelet_passes = passes;
     require(split_budget >= 0.f && split_budget <= 4.f, "split_budget must be in 0..4");
     o.sbvh.split_budget = split_budget;
+    require(keep_whole_area >= 0.f && keep_whole_area <= 1.f, "keep_whole_area must be in 0..1");
+    o.sbvh.keep_whole_area = keep_whole_area;
     BuildResult r;
     std::string err;
     {
@@ -361,9 +364,9 @@ void bind_testing_bvh(nb::module_& m) {
     }, "x"_a, "device"_a = "cpu", "Exclusive prefix sum of u32 on a backend (test hook): (scanned, total)");
     m.def("build_bvh", &build_bvh_hook, "boxes"_a, "centers"_a, "builder"_a = "binned", "device"_a = "cpu",
           "radius"_a = 8, "morton_bits"_a = 60, "max_leaf"_a = 8, "block"_a = 4, "passes"_a = 3, "threads"_a = 0,
-          "split_budget"_a = 0.3f,
+          "split_budget"_a = 0.3f, "keep_whole_area"_a = SbvhConfig{}.keep_whole_area,
           "Build a BVH over boxes (N, 6) with centroids (N, 3) (sbvh: clipping boxes, split_budget extra references per "
-          "box): dict of nodes (M, 8), prim_index, sah_cost, "
+          "box, no spatial split at nodes holding a box of more than keep_whole_area of the root's area): dict of nodes (M, 8), prim_index, sah_cost, "
           "depth, build_ms, device_ms, iterations, builder, note (test and benchmark hook)");
     m.def("collapse_bvh", &collapse_hook, "nodes"_a, "prim_index"_a, "positions"_a, "indices"_a, "num_tris"_a = -1,
           "mode"_a = "host", "threads"_a = 0,
