@@ -17,7 +17,8 @@
 // more copy of its body in the kernel. The ray queries (integrators/common.h: the traversal with every
 // shape's intersection) are; at ~10 call sites per integrator they doubled the kernels' code and
 // nvcc's time (raycast's pass: cicc 264 s + ptxas 252 s inlined, 83 + 151 s out of line). The CPU
-// inlines them (measured: the call is not free there).
+// inlines them: out of line there, path tracing took 3-5% longer (Cornell box, Sibenik; 800x600, three
+// alternating runs), for g++ passes of 30-45 s.
 #if defined(__CUDA_ARCH__)
 #define HG_OUTLINE inline __noinline__
 #else
