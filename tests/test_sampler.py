@@ -142,3 +142,64 @@ def test_sampler_setting_in_files_and_api(tmp_path):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             assert hg.load_file(p).integrator.sampler == ours
+
+
+# ---- the generator written out in Python (core/sampler.h, Burley 2020), bit for bit: the C++ side may take
+# shortcuts (the bit reversal by one GF(2) affine instruction where the CPU has GFNI) but not change a point.
+M32, M64 = 0xFFFFFFFF, 0xFFFFFFFFFFFFFFFF
+
+
+def _rev(x):
+    return int(f"{x:032b}"[::-1], 2)
+
+
+def _lk(x, seed):  # laine_karras_permutation
+    x = (x + seed) & M32
+    for c in (0x6C50B47C, 0xB82F1E52, 0xC7AFE638, 0x8D22F6E6):
+        x ^= (x * c) & M32
+    return x
+
+
+def _hash32(x):
+    x ^= x >> 16
+    x = (x * 0x7FEB352D) & M32
+    x ^= x >> 15
+    x = (x * 0x846CA68B) & M32
+    return x ^ (x >> 16)
+
+
+def _mix64(x):
+    x ^= x >> 30
+    x = (x * 0xBF58476D1CE4E5B9) & M64
+    x ^= x >> 27
+    x = (x * 0x94D049BB133111EB) & M64
+    return x ^ (x >> 31)
+
+
+def _sobol1_rev(i):
+    for s, m in ((1, 0x55555555), (2, 0x33333333), (4, 0x0F0F0F0F), (8, 0x00FF00FF), (16, 0x0000FFFF)):
+        i ^= (i >> s) & m
+    return i
+
+
+def _sobol_points(seed, pixel, sample, pattern):
+    key = _mix64((pixel * 0x9E3779B97F4A7C15 + (seed ^ 0x5BD1E995)) & M64) & M32
+    index_rev, out = _rev(sample & M32), []
+    for slot, c in enumerate(pattern):
+        s = _hash32(key ^ ((slot * 0x9E3779B9) & M32))
+        j = _rev(_lk(index_rev, s))  # the sample index, Owen-scrambled for this slot
+        out.append((_rev(_lk(j, _hash32(s ^ 0x68BC21EB))) >> 8) * 2.0 ** -24)
+        if c == "2":
+            out.append((_rev(_lk(_sobol1_rev(j), _hash32(s ^ 0x02E5BE93))) >> 8) * 2.0 ** -24)
+    return out
+
+
+@pytest.mark.parametrize("seed,pixel,first", [(0, 0, 0), (7, 123456, 37), (2**40 + 5, 2**33 + 1, 2**31 - 3)])
+def test_sobol_points_are_the_generator_bit_for_bit(seed, pixel, first):
+    pattern = "2122112"
+    got = points("sobol", seed, pixel, first, 9, pattern).astype(np.float64)
+    want = np.array([_sobol_points(seed, pixel, first + i, pattern) for i in range(9)])
+    np.testing.assert_array_equal(got, want)
+    # negative control: one bit of the scrambling seed flipped changes the points
+    key_off = [_sobol_points(seed ^ 1, pixel, first + i, pattern) for i in range(9)]
+    assert not np.array_equal(got, np.array(key_off))

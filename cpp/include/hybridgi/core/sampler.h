@@ -15,6 +15,9 @@
 // Both are deterministic in (seed, pixel, sample index), whatever the schedule.
 #pragma once
 #include "rng.h"
+#if !HG_DEVICE_CODE && defined(__GFNI__) && defined(__SSE2__)
+#include <immintrin.h>
+#endif
 
 namespace hg {
 
@@ -24,6 +27,11 @@ constexpr u32 kLdSlots = 24;  // about four path-tracing bounces
 HG_HD HG_INLINE u32 reverse_bits32(u32 x) {
 #if HG_DEVICE_CODE && defined(__CUDA_ARCH__)
     return __brev(x);
+#elif !HG_DEVICE_CODE && defined(__GFNI__) && defined(__SSE2__)
+    // GF(2) affine map with the anti-diagonal matrix: each byte's bits reversed in one instruction,
+    // then the bytes swapped (x86 has no 32-bit bit reversal; the shift-mask ladder below is 15 ops).
+    const __m128i r = _mm_gf2p8affine_epi64_epi8(_mm_cvtsi32_si128((int)x), _mm_set1_epi64x(0x8040201008040201LL), 0);
+    return __builtin_bswap32((u32)_mm_cvtsi128_si32(r));
 #else
     x = (x << 16) | (x >> 16);
     x = ((x & 0x00ff00ffu) << 8) | ((x & 0xff00ff00u) >> 8);
