@@ -6,8 +6,9 @@ high-spp reference.
 The scene is `hybridgi.cornell_box()` and `mitsuba.cornell_box()` (the same box; Mitsuba's film filter
 set to hybridgi's box filter so the two converge to one image), each renderer with its defaults
 otherwise: hybridgi's Sobol sampler and eq. 16 termination, Mitsuba's independent sampler and Russian
-roulette from depth 5. A third row, hybridgi like for like (independent sampler, Russian roulette
-only), gives the samples/s ratio at the same work per sample.
+roulette from depth 5. Two more rows: hybridgi with Sobol and Russian roulette only (no eq. 16), and
+hybridgi like for like (independent sampler, Russian roulette only), whose samples/s ratio is at the same
+work per sample.
 
 Reference: Mitsuba at --ref-spp, in --ref-chunks independent chunks, so its own noise (the per-pixel
 variance of the chunk mean) is known; hybridgi's reference at --ref-spp / 4 checks that the two converge
@@ -29,11 +30,12 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # no BLAS threads spinning b
 import numpy as np  # noqa: E402
 
 
-def hybridgi_renders(spp, seeds, threads, like_for_like=False):
+def hybridgi_renders(spp, seeds, threads, like_for_like=False, rr_only=False):
     import hybridgi as hg
     scene = hg.cornell_box()
     if like_for_like:
         scene.integrator.sampler = "independent"
+    if like_for_like or rr_only:
         scene.integrator.absorption = False
     hg.Session(scene, seed=0, threads=threads).render_pass(spp=1)  # warm-up (thread pool, pages)
     out = []
@@ -103,6 +105,7 @@ def main():
     rows = {}
     seeds = range(1, a.repeats + 1)
     for name, fn in (("hybridgi (defaults: sobol, eq. 16)", lambda: hybridgi_renders(a.spp, seeds, a.threads)),
+                     ("hybridgi sobol, rr only", lambda: hybridgi_renders(a.spp, seeds, a.threads, rr_only=True)),
                      ("hybridgi like for like (independent, rr only)",
                       lambda: hybridgi_renders(a.spp, seeds, a.threads, like_for_like=True)),
                      ("Mitsuba 3 llvm_ad_rgb (independent)", lambda: mitsuba_renders(a.spp, seeds, a.threads))):
@@ -117,12 +120,13 @@ def main():
     mt, mm, mr = rows["Mitsuba 3 llvm_ad_rgb (independent)"]
     lines = [f"Cornell box {256}x{256}, max_depth 8, {a.spp} spp, {a.threads} threads, medians of {a.repeats}; "
              f"reference Mitsuba {a.ref_spp} spp (noise {ref_noise:.2e} subtracted)", "",
-             "| renderer | s | Msamples/s | MSE | relMSE | efficiency 1/(MSE s) | x Mitsuba efficiency | x Mitsuba samples/s |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| renderer | s | Msamples/s | MSE | relMSE | efficiency 1/(MSE s) | x Mitsuba efficiency (MSE) | "
+             "x Mitsuba efficiency (relMSE) | x Mitsuba samples/s |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for name, (t, mse, rel) in rows.items():
         eff = 1.0 / (mse * t) if mse > 0 else float("inf")
         lines.append(f"| {name} | {t:.3f} | {256 * 256 * a.spp / t / 1e6:.2f} | {mse:.3e} | {rel:.3e} | {eff:.3g} | "
-                     f"{(mm * mt) / (mse * t):.2f} | {mt / t:.2f} |")
+                     f"{(mm * mt) / (mse * t):.2f} | {(mr * mt) / (rel * t):.2f} | {mt / t:.2f} |")
     table = "\n".join(lines)
     print("\n" + table)
     if a.out:
