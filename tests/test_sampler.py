@@ -160,20 +160,18 @@ def _lk(x, seed):  # laine_karras_permutation
     return x
 
 
+def _xorshift_multiply(x, shifts, factors, mask):  # hash32's and mix64's finaliser shape
+    for s, f in zip(shifts, factors):
+        x = ((x ^ (x >> s)) * f) & mask
+    return x ^ (x >> shifts[-1])
+
+
 def _hash32(x):
-    x ^= x >> 16
-    x = (x * 0x7FEB352D) & M32
-    x ^= x >> 15
-    x = (x * 0x846CA68B) & M32
-    return x ^ (x >> 16)
+    return _xorshift_multiply(x, (16, 15, 16), (0x7FEB352D, 0x846CA68B), M32)
 
 
 def _mix64(x):
-    x ^= x >> 30
-    x = (x * 0xBF58476D1CE4E5B9) & M64
-    x ^= x >> 27
-    x = (x * 0x94D049BB133111EB) & M64
-    return x ^ (x >> 31)
+    return _xorshift_multiply(x, (30, 27, 31), (0xBF58476D1CE4E5B9, 0x94D049BB133111EB), M64)
 
 
 def _sobol1_rev(i):

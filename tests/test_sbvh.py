@@ -190,15 +190,13 @@ def test_a_reference_of_a_large_fraction_of_the_root_is_kept_whole(rng):
     centers = (0.5 * (boxes[:, :3] + boxes[:, 3:])).astype(np.float32)
     f = len(boxes) - 1
     counts = {}
-    for keep in (0.0, 0.1):
+    for keep in (0.0, 0.1, 0.4):
         r = testing.build_bvh(boxes, centers, builder="sbvh", max_leaf=16, keep_whole_area=keep)
         c = np.bincount(r["prim_index"], minlength=len(boxes))
         counts[keep] = c[f]
         assert c[:f].sum() > 1.05 * f, "the needles' references are split"
     assert counts[0.1] == 1
     assert counts[0.0] > 1
-    # only above the threshold: at 0.4 (above the floor's third) it is split again
-    r = testing.build_bvh(boxes, centers, builder="sbvh", max_leaf=16, keep_whole_area=0.4)
-    assert np.bincount(r["prim_index"], minlength=len(boxes))[f] > 1
+    assert counts[0.4] > 1  # only above the threshold: 0.4 is above the floor's third, so it is split again
     with pytest.raises(ValueError, match="keep_whole_area must be in 0..1"):
         testing.build_bvh(boxes, centers, builder="sbvh", keep_whole_area=-0.1)

@@ -51,8 +51,8 @@ struct SbvhConfig {
     // root's area (0: none). Such a triangle (Conference's floor and ceiling, 0.55 of the root) is met
     // by most rays anyway: kept whole it ends, as in the binned tree, in one leaf near the root, where
     // split its pieces share leaves with small geometry and camera rays test 6.3-6.7 blocks instead of
-    // 4.0. Measured 0.02-0.3 (docs/bvh.md): 0.1 keeps Sibenik's splits whole and Conference's primary
-    // rays 1.2-1.5x faster than without it.
+    // 4.0. Measured 0.02-0.3 (docs/bvh.md): at 0.1 Sibenik's tree is unchanged and Conference's camera
+    // rays are 1.3x faster than without it (harness medians).
     float keep_whole_area = 0.1f;
 };
 
