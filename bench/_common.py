@@ -121,10 +121,11 @@ def _pixel_variance(imgs):
 
 
 # ---------------------------------------------------------------- hybridgi side
-def bench_hybridgi(scene_path, spp, repeats, absorption=True, threads=None, device="cpu", bvh_builder=None, **integrator):
-    """absorption=True: the paper's component choice with absorption (eq. 16),
-    hybridgi's default; False: termination by Russian roulette only, as
-    Mitsuba's path tracer does (the same work per sample). integrator: other
+def bench_hybridgi(scene_path, spp, repeats, absorption=None, threads=None, device="cpu", bvh_builder=None, **integrator):
+    """absorption=True: the paper's component choice with absorption (eq. 16);
+    False: termination by Russian roulette only, as Mitsuba's path tracer does
+    (the same work per sample); None: the integrator's default (False for the
+    path tracers, True for bdpt). integrator: other
     Integrator fields (e.g. type="bdpt", light_length=0: path tracing through
     the wavefront pipeline). threads: the Session's (None: all cores); device: its backend; bvh_builder:
     its BVH builder (None: the default)."""

@@ -5,10 +5,10 @@ high-spp reference.
 
 The scene is `hybridgi.cornell_box()` and `mitsuba.cornell_box()` (the same box; Mitsuba's film filter
 set to hybridgi's box filter so the two converge to one image), each renderer with its defaults
-otherwise: hybridgi's Sobol sampler and eq. 16 termination, Mitsuba's independent sampler and Russian
-roulette from depth 5. Two more rows: hybridgi with Sobol and Russian roulette only (no eq. 16), and
-hybridgi like for like (independent sampler, Russian roulette only), whose samples/s ratio is at the same
-work per sample.
+otherwise: hybridgi's Sobol sampler and Russian roulette from depth 5, Mitsuba's independent sampler and
+the same roulette. Two more rows: hybridgi with Sobol and the paper's eq. 16 termination (the absorption
+event; the default until session 17), and hybridgi like for like (independent sampler), whose samples/s
+ratio is at the same work per sample.
 
 Reference: Mitsuba at --ref-spp, in --ref-chunks independent chunks, so its own noise (the per-pixel
 variance of the chunk mean) is known; hybridgi's reference at --ref-spp / 4 checks that the two converge
@@ -30,13 +30,14 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # no BLAS threads spinning b
 import numpy as np  # noqa: E402
 
 
-def hybridgi_renders(spp, seeds, threads, like_for_like=False, rr_only=False):
+def hybridgi_renders(spp, seeds, threads, like_for_like=False, eq16=False):
     import hybridgi as hg
     scene = hg.cornell_box()
     if like_for_like:
         scene.integrator.sampler = "independent"
-    if like_for_like or rr_only:
         scene.integrator.absorption = False
+    if eq16:
+        scene.integrator.absorption = True
     hg.Session(scene, seed=0, threads=threads).render_pass(spp=1)  # warm-up (thread pool, pages)
     out = []
     for seed in seeds:
@@ -104,8 +105,8 @@ def main():
 
     rows = {}
     seeds = range(1, a.repeats + 1)
-    for name, fn in (("hybridgi (defaults: sobol, eq. 16)", lambda: hybridgi_renders(a.spp, seeds, a.threads)),
-                     ("hybridgi sobol, rr only", lambda: hybridgi_renders(a.spp, seeds, a.threads, rr_only=True)),
+    for name, fn in (("hybridgi (defaults: sobol, rr only)", lambda: hybridgi_renders(a.spp, seeds, a.threads)),
+                     ("hybridgi sobol, eq. 16", lambda: hybridgi_renders(a.spp, seeds, a.threads, eq16=True)),
                      ("hybridgi like for like (independent, rr only)",
                       lambda: hybridgi_renders(a.spp, seeds, a.threads, like_for_like=True)),
                      ("Mitsuba 3 llvm_ad_rgb (independent)", lambda: mitsuba_renders(a.spp, seeds, a.threads))):

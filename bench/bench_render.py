@@ -85,8 +85,9 @@ def bench_pipeline(a):
             "| scene | megakernel Msamples/s | megakernel MRays/s | wavefront Msamples/s | wavefront MRays/s "
             "| samples/s ratio | efficiency ratio |", "|---|---|---|---|---|---|---|"]
     for name in a.scenes.split(","):
-        m = bench_hybridgi(SCENES[name], a.spp, a.repeats)
-        w = bench_hybridgi(SCENES[name], a.spp, a.repeats, type="bdpt", light_length=0)
+        # the same termination on both sides (eq. 16; bdpt's default, the path tracer's is roulette alone)
+        m = bench_hybridgi(SCENES[name], a.spp, a.repeats, True)
+        w = bench_hybridgi(SCENES[name], a.spp, a.repeats, True, type="bdpt", light_length=0)
         eff = (m["var"] * m["time_s"]) / (w["var"] * w["time_s"])
         rows.append(f"| {name} | {m['samples_per_s'] / 1e6:.3f} | {m['mrays_per_s']:.2f} | {w['samples_per_s'] / 1e6:.3f} "
                     f"| {w['mrays_per_s']:.2f} | {w['samples_per_s'] / m['samples_per_s']:.2f} | {eff:.2f} |")

@@ -18,8 +18,8 @@ Per scene, in one run (threads as --threads for both: dr.set_thread_count, Sessi
   3. throughput: --repeats renders of --spp each, hybridgi and Mitsuba interleaved (a loaded machine
      slows both alike), after one warm-up each (Mitsuba JIT-compiles its kernels on the first render);
      scene loading and BVH builds are outside the clock; samples/s = pixels x spp / median time.
-  hybridgi ends paths by Russian roulette only, as Mitsuba (Integrator.absorption False; --eq16 adds rows
-  with its default, the paper's absorption event of eq. 16, which does less work per sample).
+  hybridgi ends paths by Russian roulette only, as Mitsuba (its default; --eq16 adds rows with the
+  paper's absorption event of eq. 16, which does less work per sample).
   4. equal time: hybridgi at the spp that takes Mitsuba's median time (spp x throughput ratio); RMSE of
      each render against the reference (median over the repeats), and the reference's own noise.
      efficiency ratio = (Mitsuba's MSE x time) / (hybridgi's MSE x time) from step 3's renders.
@@ -79,7 +79,7 @@ class Hybridgi:
 
     def __init__(self, xml, res, threads, absorption=False):
         """absorption False: paths end by Russian roulette only, as Mitsuba's (the same work per sample);
-        True: hybridgi's default, the paper's component choice with its absorption event (eq. 16)."""
+        True: the paper's component choice with its absorption event (eq. 16)."""
         import hybridgi
         self.hg = hybridgi
         self.scene = hybridgi.load_file(str(xml))
@@ -186,7 +186,7 @@ def main():
     ap.add_argument("--ref-chunks", type=int, default=8)
     ap.add_argument("--check-spp", type=int, default=512)
     ap.add_argument("--eq16", action="store_true",
-                    help="also time hybridgi's default termination (eq. 16's absorption event; not like for like)")
+                    help="also time the paper's termination (eq. 16's absorption event; not like for like)")
     ap.add_argument("--out")
     a = ap.parse_args()
 

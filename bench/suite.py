@@ -5,7 +5,7 @@ Per scene found under --shared (default ../shared/scenes next to the repository;
 third-party data, never in the repo): triangles; BVH build ms (ours: the Session's binned SAH + collapse,
 Embree 3 at RTC_BUILD_QUALITY_MEDIUM and HIGH); path tracing at 800x600, depth 10 (MRays/s, Msamples/s, and
 the ratios to Mitsuba 3 llvm_ad_rgb that bench_render.py measures: samples/s like for like, termination by
-Russian roulette only, and equal-quality efficiency 1 / (variance x time) with hybridgi's default eq. 16);
+Russian roulette only, and equal-quality efficiency 1 / (variance x time) with hybridgi's defaults: Sobol, roulette only);
 the traversal ratio to Embree on the same rays (primary, diffuse second-bounce and shadow rays; ours
 against rtcIntersect1/rtcOccluded1 and, for the coherent sets, against 8-ray packets); bytes per
 triangle (geometry + BVH); a GPU column (--device cuda); and the paper's GTX 560 figures beside.
@@ -414,7 +414,7 @@ def bench_scene(spec: Spec, a, exe, embree_reason) -> Row:
         log(f"  {name:9s} ours {t['ours']:.2f} MRays/s (8-packets {_f(t.get('ours_packet'))}), Embree high 1-ray {_f(eh.get('single_mrays'))}"
             f", 8-packets {_f(eh.get('packet8_mrays'))}; hits {t['hits']:.3f}")
 
-    # path tracing: like for like (rr only) and eq. 16, as bench_render.py
+    # path tracing: like for like (rr only, independent) and hybridgi's defaults (sobol, rr only)
     log(f"  path tracing {WIDTH}x{HEIGHT}, {a.spp} spp, depth {MAX_DEPTH}, rr only, independent sampler")
     # like for like: Mitsuba's independent sampler against ours (sobol, our default, only in the efficiency row)
     h = bench_hybridgi(path, a.spp, a.repeats, absorption=False, threads=a.threads, sampler="independent",
@@ -437,9 +437,9 @@ def bench_scene(spec: Spec, a, exe, embree_reason) -> Row:
         if m and a.repeats < 2:
             row.notes.append("Mitsuba: the efficiency ratio needs --repeats >= 2 (variance across renders)")
         elif m:
-            log("  hybridgi defaults (eq. 16, sobol) for equal-quality efficiency")
-            h16 = bench_hybridgi(path, a.spp, a.repeats, absorption=True, threads=a.threads, bvh_builder=a.bvh_builder)
-            row.efficiency_ratio = (m["var"] * m["time_s"]) / (h16["var"] * h16["time_s"])
+            log("  hybridgi defaults (sobol, rr only) for equal-quality efficiency")
+            hd = bench_hybridgi(path, a.spp, a.repeats, threads=a.threads, bvh_builder=a.bvh_builder)
+            row.efficiency_ratio = (m["var"] * m["time_s"]) / (hd["var"] * hd["time_s"])
     if a.device == "cuda":
         log("  GPU path tracing")
         g = bench_hybridgi(path, a.spp, a.repeats, absorption=False, device="cuda", sampler="independent")

@@ -51,13 +51,20 @@ def two_sample(a, b, block=4):
 
 
 def assert_same_image(a, b, block=4):
-    """Same expected image: no block beyond the Bonferroni bound, the blocks' mean z^2 within
-    4 sigma of its chi-square expectation 1, and each channel's image mean within 4 standard errors."""
+    """Same expected image: no block beyond the Bonferroni bound, the blocks' mean z^2 (each
+    clipped at 9) within 4 sigma of its chi-square expectation, and each channel's image mean
+    within 4 standard errors. The sigma counts blocks, not blocks x channels: in grey scenes the
+    three channels are one variable. The clip keeps a heavy-tailed block (a rare path that found
+    the lamp, its variance estimate off by it) from deciding the mean; the block test sees it.
+    Measured over 24 seed pairs of each BDPT_CASE: 4 of 72 comparisons failed the unclipped mean
+    z^2 counted over channels, none fail it this way (one caustic failed the block test in both);
+    all 72 with a 2% dimmer lamp still fail."""
     z = two_sample(a, b, block)
     p_min = (2 * stats.norm.sf(np.abs(z))).min()
     assert p_min > 0.01 / z.size, f"block z-test failed: max |z| = {np.abs(z).max():.2f}"
-    chi = np.mean(z ** 2)
-    assert chi < 1 + 4 * np.sqrt(2 / z.size), f"mean block z^2 is {chi:.3f} ({z.size} blocks)"
+    blocks = z.shape[0] * z.shape[1]
+    chi = np.minimum(z ** 2, 9.0).mean()
+    assert chi < 1 + 4 * np.sqrt(2 / blocks), f"mean block z^2 is {chi:.3f} ({blocks} blocks)"
     n = a[0].shape[0] * a[0].shape[1]
     se = np.sqrt((a[1] + b[1]).sum(axis=(0, 1))) / n
     d = a[0].mean(axis=(0, 1)) - b[0].mean(axis=(0, 1))
@@ -65,6 +72,33 @@ def assert_same_image(a, b, block=4):
 
 
 # ---------------------------------------------------------------- selection and validation
+def test_absorption_defaults_to_the_integrator_types_choice(tmp_path):
+    # Unset, eq. 16's absorption event is on for bdpt only (docs/benchmarks.md, "Default termination");
+    # a value set explicitly wins, None gives the choice back, and the scene format keeps the difference.
+    from hybridgi.loaders.json_writer import scene_to_dict
+    i = hg.Integrator()
+    assert i.absorption is None and [(t, hg.Integrator(type=t).absorbs) for t in INTEGRATORS] == \
+        [(t, t == "bdpt") for t in INTEGRATORS]
+    i.type = "bdpt"
+    i.absorption = False
+    assert not i.absorbs
+    i.absorption = None
+    assert i.absorbs
+    with pytest.raises(SceneError, match="absorption must be true or false .*got 'yes'"):
+        i.absorption = "yes"
+    sc = small_cornell_box(16, 16)
+    assert "absorption" not in scene_to_dict(sc)["integrator"]
+    sc.integrator.absorption = True
+    assert scene_to_dict(sc)["integrator"]["absorption"] is True
+    # the render follows it: with the event paths are shorter, so fewer rays for the same samples
+    sc.integrator.type = "bdpt"
+    rays = {}
+    for a in (None, True, False):
+        sc.integrator.absorption = a
+        rays[a] = hg.Session(sc, seed=3).render_pass(4)["rays"]
+    assert rays[None] == rays[True] < 0.8 * rays[False]
+
+
 def test_integrator_names_and_field_checks():
     # CPU only: the checks run on the host before any backend is involved.
     assert INTEGRATORS == ("raycast", "whitted", "path", "bdpt", "volpath", "dvr")
@@ -369,12 +403,22 @@ def test_whitted_matches_mitsuba(tmp_path, kind, spp, device):
 SCENES = {"cornell_box": small_cornell_box, "caustic": caustic_scene, "light_up_room": light_up_room}
 
 
-@pytest.mark.parametrize("name,pt_spp,bd_spp", [("cornell_box", 512, 128), ("caustic", 1024, 192),
-                                                ("light_up_room", 1024, 128)])
-def test_bdpt_converges_to_the_path_tracers_image(name, pt_spp, bd_spp, device):
+# The caustic compares 8x8 blocks: the path tracer reaches the lamp through the glass by chance, a
+# few samples per 4x4 block, too few for the block sums to be Gaussian (measured over 32 seed pairs:
+# 7 of 32 4x4 comparisons failed, 1 of 32 8x8 ones; a 2% dimmer lamp failed 32 of 32).
+BDPT_CASES = [("cornell_box", 512, 128, 4), ("caustic", 2048, 192, 8), ("light_up_room", 1024, 128, 4)]
+
+
+@pytest.mark.parametrize("name,pt_spp,bd_spp,block", BDPT_CASES)
+def test_bdpt_converges_to_the_path_tracers_image(name, pt_spp, bd_spp, block, device):
     pt = render(SCENES[name](32, 32), pt_spp, device=device, seed=11, type="path")
     bd = render(SCENES[name](32, 32), bd_spp, device=device, seed=12, type="bdpt")
-    assert_same_image(pt, bd)
+    assert_same_image(pt, bd, block)
+    # negative control: the same comparison rejects a 2% dimmer lamp
+    sc = SCENES[name](32, 32)
+    sc.find("light").emitter = hg.AreaEmitter(radiance=tuple(0.98 * np.array(sc.find("light").emitter.radiance)))
+    with pytest.raises(AssertionError):
+        assert_same_image(pt, render(sc, bd_spp, device=device, seed=12, type="bdpt"), block)
 
 
 def test_bdpt_converges_on_the_papers_fig8_light_up_scene(device):

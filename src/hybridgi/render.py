@@ -449,7 +449,7 @@ class Session:
             raise SceneError(f"set_strategy: a single strategy (s, t) needs the bdpt integrator, "
                              f"the scene's is '{integ.type}'")
         try:
-            flags = (0 if integ.absorption else self._consts["PATH_NO_ABSORPTION"]) | \
+            flags = (0 if integ.absorbs else self._consts["PATH_NO_ABSORPTION"]) | \
                 (self._consts["PATH_ALL_LIGHTS"] if integ.direct == "all" else 0) | \
                 (self._consts["HIDE_EMITTERS"] if integ.hide_emitters else 0)
             st = self._core.render_pass(dict(

@@ -90,7 +90,7 @@ def info_cmd(scene, lenient):
         ("camera", f"{sc.camera.width}x{sc.camera.height}, fov {sc.camera.fov:g} ({sc.camera.fov_axis})"),
         ("integrator", f"{sc.integrator.type}, max_depth {sc.integrator.max_depth}, "
                        f"rr_depth {sc.integrator.rr_depth}, direct {sc.integrator.direct} "
-                       f"({sc.integrator.light_selection} light selection), absorption {'on' if sc.integrator.absorption else 'off'}"
+                       f"({sc.integrator.light_selection} light selection), absorption {'on' if sc.integrator.absorbs else 'off'}"
                        + (f", light_length {sc.integrator.light_length}, eye_length {sc.integrator.eye_length}, "
                           f"mis {sc.integrator.mis}" if sc.integrator.type == "bdpt" else "")),
     ]

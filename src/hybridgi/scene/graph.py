@@ -289,8 +289,11 @@ class Integrator:
     max_depth has Mitsuba's meaning (1 = emitters only, 2 = direct lighting, ...;
     -1 = unbounded, not for bdpt). rr_depth: first depth with Russian roulette.
     absorption: the component choice includes eq. 16's absorption event (the
-    paper's scheme, default); False leaves path termination to Russian roulette
-    alone, as Mitsuba does (same expected image, different cost and variance).
+    paper's scheme); False leaves path termination to Russian roulette alone, as
+    Mitsuba does (the same expected image, a different cost and variance). None
+    (default): the integrator type's choice, `absorbs`: off for the path tracers
+    (roulette alone is 1.06-1.38x more efficient there), on for bdpt (1.7-2.2x more
+    efficient with it); docs/benchmarks.md, "Default termination".
     direct: the paper's two direct-lighting modes (§3.1.4): "one" treats all
     lights as one logical light (eq. 7), "all" traces a shadow ray to every light
     (raycast, whitted, path).
@@ -321,7 +324,7 @@ class Integrator:
     type: str = "path"
     max_depth: int = 8
     rr_depth: int = 5
-    absorption: bool = True
+    absorption: bool | None = None  # None: the integrator type's default (see `absorbs`)
     direct: str = "one"  # "one": one shadow ray per vertex to a light chosen by p_L(k); "all": one per light
     light_selection: str = "uniform"
     light_length: int = -1
@@ -340,9 +343,10 @@ class Integrator:
         elif name == "rr_depth":
             value = _int_field(name, value, lambda v: v >= 1, "an integer >= 1")
         elif name == "absorption":
-            if not isinstance(value, (bool, np.bool_)):
-                raise SceneError(f"integrator absorption must be true or false, got {value!r}")
-            value = bool(value)
+            if value is not None and not isinstance(value, (bool, np.bool_)):
+                raise SceneError(f"integrator absorption must be true or false (or None: the integrator's "
+                                 f"default), got {value!r}")
+            value = None if value is None else bool(value)
         elif name == "direct":
             if value not in ("one", "all"):
                 raise SceneError(f"integrator direct must be 'one' or 'all', got {value!r}")
@@ -379,12 +383,22 @@ class Integrator:
         """The rules that involve several fields (also checked before each render)."""
         integrator_type(self.type).check_depth(self.max_depth)
 
+    @property
+    def absorbs(self) -> bool:
+        """Whether this render uses eq. 16's absorption event: `absorption`, or where that is None
+        the integrator type's default."""
+        return integrator_type(self.type).absorption if self.absorption is None else self.absorption
+
     def to_dict(self) -> dict:
-        return {"type": self.type, "max_depth": self.max_depth, "rr_depth": self.rr_depth,
-                "absorption": self.absorption, "direct": self.direct, "light_selection": self.light_selection,
-                "light_length": self.light_length,
-                "eye_length": self.eye_length, "mis": self.mis, "hide_emitters": self.hide_emitters,
-                "sampler": self.sampler, "moment": self.moment, "step": self.step}
+        """The fields as the scene format writes them (absorption only where set)."""
+        d = {"type": self.type, "max_depth": self.max_depth, "rr_depth": self.rr_depth,
+             "absorption": self.absorption, "direct": self.direct, "light_selection": self.light_selection,
+             "light_length": self.light_length,
+             "eye_length": self.eye_length, "mis": self.mis, "hide_emitters": self.hide_emitters,
+             "sampler": self.sampler, "moment": self.moment, "step": self.step}
+        if self.absorption is None:
+            del d["absorption"]
+        return d
 
 
 @dataclass

@@ -12,10 +12,13 @@ def register(cls):
 
 
 class IntegratorType:
-    """name: the scene format's and the core's; doc: one line for menus and help."""
+    """name: the scene format's and the core's; doc: one line for menus and help; absorption:
+    whether eq. 16's absorption event is on when the scene leaves `Integrator.absorption` unset
+    (measured per integrator: docs/benchmarks.md, "Default termination")."""
 
     name = "abstract"
     doc = ""
+    absorption = False
 
     def check_depth(self, max_depth: int) -> None:
         """Rules on the path depth this configuration renders with (Mitsuba's meaning: -1 unbounded)."""
