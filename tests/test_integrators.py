@@ -50,20 +50,22 @@ def two_sample(a, b, block=4):
     return (blk(ia) - blk(ib)) / np.sqrt(blk(va) + blk(vb) + floor)
 
 
-def assert_same_image(a, b, block=4):
-    """Same expected image: no block beyond the Bonferroni bound, the blocks' mean z^2 (each
-    clipped at 9) within 4 sigma of its chi-square expectation, and each channel's image mean
-    within 4 standard errors. The sigma counts blocks, not blocks x channels: in grey scenes the
-    three channels are one variable. The clip keeps a heavy-tailed block (a rare path that found
-    the lamp, its variance estimate off by it) from deciding the mean; the block test sees it.
-    Measured over 24 seed pairs of each BDPT_CASE: 4 of 72 comparisons failed the unclipped mean
-    z^2 counted over channels, none fail it this way (one caustic failed the block test in both);
-    all 72 with a 2% dimmer lamp still fail."""
+def assert_same_image(a, b, block=4, robust=False):
+    """Same expected image: no block beyond the Bonferroni bound, the blocks' mean z^2 within
+    4 sigma of its chi-square expectation 1, and each channel's image mean within 4 standard errors.
+
+    robust: the mean z^2 clips each block's at 9 and its sigma counts blocks, not blocks x channels
+    (in grey scenes the three channels are one variable). The clip keeps a heavy-tailed block (a
+    rare path that found the lamp, its variance estimate off by it) from deciding the mean; the
+    block test still sees it. Measured over 24 seed pairs of each BDPT_CASE: 4 of 72 comparisons
+    failed the plain mean z^2, none the robust one (one caustic failed the block test in both);
+    all 72 with a 2% dimmer lamp fail both. The plain one stays where a test's power needs it
+    (tiny images: test_bdpt_media's negative controls)."""
     z = two_sample(a, b, block)
     p_min = (2 * stats.norm.sf(np.abs(z))).min()
     assert p_min > 0.01 / z.size, f"block z-test failed: max |z| = {np.abs(z).max():.2f}"
-    blocks = z.shape[0] * z.shape[1]
-    chi = np.minimum(z ** 2, 9.0).mean()
+    blocks = z.shape[0] * z.shape[1] if robust else z.size
+    chi = np.minimum(z ** 2, 9.0).mean() if robust else np.mean(z ** 2)
     assert chi < 1 + 4 * np.sqrt(2 / blocks), f"mean block z^2 is {chi:.3f} ({blocks} blocks)"
     n = a[0].shape[0] * a[0].shape[1]
     se = np.sqrt((a[1] + b[1]).sum(axis=(0, 1))) / n
@@ -413,12 +415,12 @@ BDPT_CASES = [("cornell_box", 512, 128, 4), ("caustic", 2048, 192, 8), ("light_u
 def test_bdpt_converges_to_the_path_tracers_image(name, pt_spp, bd_spp, block, device):
     pt = render(SCENES[name](32, 32), pt_spp, device=device, seed=11, type="path")
     bd = render(SCENES[name](32, 32), bd_spp, device=device, seed=12, type="bdpt")
-    assert_same_image(pt, bd, block)
+    assert_same_image(pt, bd, block, robust=True)
     # negative control: the same comparison rejects a 2% dimmer lamp
     sc = SCENES[name](32, 32)
     sc.find("light").emitter = hg.AreaEmitter(radiance=tuple(0.98 * np.array(sc.find("light").emitter.radiance)))
     with pytest.raises(AssertionError):
-        assert_same_image(pt, render(sc, bd_spp, device=device, seed=12, type="bdpt"), block)
+        assert_same_image(pt, render(sc, bd_spp, device=device, seed=12, type="bdpt"), block, robust=True)
 
 
 def test_bdpt_converges_on_the_papers_fig8_light_up_scene(device):
