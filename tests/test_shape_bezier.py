@@ -275,11 +275,7 @@ def test_teapot_rays_vs_float64_reference(teapot):
     assert (np.linalg.norm(p[hit] - S, axis=1) <= 1e-5 * scale[hit]).all()
     # normals: cross(dS/du, dS/dv), unit, at the reported uv
     nerr = np.linalg.norm(unit(ng[hit].astype(np.float64)) - ref.normal(patch, uv[hit, 0], uv[hit, 1]), axis=1)
-    # Within 1% of a patch edge the lid's and the bottom's patches collapse to a point (their poles):
-    # there |dS/du| ~ v, so the normal's rounding error grows as 1/v (1.1e-3 at v = 0.001 in the FMA
-    # build, docs/benchmarks.md "FMA contraction"; 2e-5 elsewhere).
-    edge = ((uv[hit] < 0.01) | (uv[hit] > 0.99)).any(axis=1)
-    assert nerr[~edge].max() < 2e-4 and nerr.max() < 2e-3, (nerr[~edge].max(), nerr.max())
+    assert nerr.max() < 2e-4, nerr.max()
     # rays leaving the surface never hit it again at the origin
     assert not (hit & (kind == 2) & (t * dl < 4 * RAY_EPS * (1 + np.abs(o64).max(1)))).any()
 
