@@ -60,6 +60,7 @@ sys.exit(not _core.cuda_available())' 2>&1 | tee -a "$log"; return "${PIPESTATUS
 how=""
 if [ -f ".whl/prebuilt/_core$ext" ] && [ "$(bash scripts/gpu_prebuild.sh --hash)" = "$(cat .whl/prebuilt/SOURCES.sha256 2>/dev/null)" ]; then
   ln -sf "../../.whl/prebuilt/_core$ext" "src/hybridgi/_core$ext"
+  ln -sf ../../.whl/prebuilt/libhybridgi_cpu_passes.so src/hybridgi/libhybridgi_cpu_passes.so  # found through $ORIGIN
   if check_import; then how="prebuilt module (.whl/prebuilt, same C++ sources)"; else
     echo "gpu_check: the prebuilt module does not import here; building" | tee -a "$log"; rm -f "src/hybridgi/_core$ext"; fi
 elif [ -f ".whl/prebuilt/_core$ext" ]; then
@@ -75,6 +76,7 @@ if [ -z "$how" ]; then
     || fail "ninja -C build/gpu failed or passed its ${lim} s limit: $(tail -5 "$log")"
   [ -f "build/gpu/_core$ext" ] || fail "build/gpu has no _core module for $PY"
   ln -sf "../../build/gpu/_core$ext" "src/hybridgi/_core$ext"  # as the dev build does: src/hybridgi is the package
+  ln -sf ../../build/gpu/libhybridgi_cpu_passes.so src/hybridgi/libhybridgi_cpu_passes.so  # the CPU passes ($ORIGIN)
   check_import || fail "import hybridgi failed or has no CUDA backend"
   how="cmake + ninja -j $(nproc)"
 fi

@@ -31,6 +31,7 @@ ninja -C build/gpu-prebuild
 ext=$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_config_var("EXT_SUFFIX"))')
 mkdir -p .whl/prebuilt
 cp "build/gpu-prebuild/_core$ext" ".whl/prebuilt/_core$ext"
+cp build/gpu-prebuild/libhybridgi_cpu_passes.so .whl/prebuilt/  # the CPU passes' library, beside the module ($ORIGIN)
 src_hash > .whl/prebuilt/SOURCES.sha256
 echo "gpu_prebuild: .whl/prebuilt/_core$ext ($(du -h ".whl/prebuilt/_core$ext" | cut -f1)) in $(( $(date +%s) - t0 )) s," \
      "sources $(cut -c1-12 .whl/prebuilt/SOURCES.sha256); .whl now $(du -sh .whl | cut -f1)"

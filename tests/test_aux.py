@@ -266,8 +266,11 @@ def test_every_integrator_records_the_same_aovs(device):
     for integ in ALL:
         a = aovs(integ)
         for k in ("depth", "normal", "albedo", "prim_id", "shape_id"):
-            if device == "cpu":
+            # Each integrator's pass is its own unit, whose multiply-adds the compiler contracts into
+            # FMAs as it finds them (nvcc on the GPU, g++ -ffp-contract=fast on the CPU): the same
+            # walk, rounded differently; the ids are exact.
+            if k in ("prim_id", "shape_id"):
                 assert np.array_equal(a[k], ref[k]), (integ, k)
-            else:  # nvcc's contracted multiply-adds differ between the kernels' code
+            else:
                 np.testing.assert_allclose(a[k], ref[k], atol=1e-4, err_msg=f"{integ} {k}")
     assert not np.array_equal(aovs("raycast", seed=3)["albedo"], ref["albedo"])  # negative control: other streams

@@ -303,12 +303,11 @@ def test_raycast_aovs_are_analytic(device):
     d /= np.linalg.norm(d, axis=-1, keepdims=True)
     hit = s.ray_intersect(np.zeros((W * W, 3)), d.reshape(-1, 3))
     ours = a["prim_id"].reshape(-1)
-    if device == "cpu":  # the same arithmetic as the host's traversal: the same triangles
-        np.testing.assert_array_equal(ours, hit["prim"])
-    else:  # nvcc contracts multiply-adds: a pixel-centre ray on a shared edge (the plane's
-        # diagonal) may take the other triangle of the same object, nothing more
-        np.testing.assert_array_equal(np.isin(ours, [0, 1]), np.isin(hit["prim"], [0, 1]))
-        assert (ours != hit["prim"]).sum() <= 2 * W
+    # The pass contracts the camera ray's multiply-adds into FMAs (nvcc; g++ -ffp-contract=fast in the
+    # CPU passes), so a pixel-centre ray on a shared edge (the plane's diagonal) may take the other
+    # triangle of the same object, nothing more
+    np.testing.assert_array_equal(np.isin(ours, [0, 1]), np.isin(hit["prim"], [0, 1]))
+    assert (ours != hit["prim"]).sum() <= 2 * W
     cube_tris = set(range(2, 14))  # storage order: plane (2 triangles), then the cube (12)
     on_plane = np.isin(a["prim_id"], [0, 1])
     # pixels whose whole footprint is on the plane: not next to a cube pixel

@@ -1,6 +1,7 @@
 // CPU entry point of the shared render kernels: the pipeline buffers and the
 // dispatch over the integrator registry. Each integrator's pass is compiled in
-// its own unit (render_cpu_pass.cpp), so this one declares them only.
+// its own unit (render_cpu_pass.cpp) of the passes' library (CMakeLists.txt), so this one declares
+// them only.
 #define HG_PASSES_ELSEWHERE
 #include "render_cpu.h"
 
@@ -18,6 +19,7 @@ bool cpu_render_pass(const SceneView& scene, const CameraRecord& cam, FilmView f
         if (arena.bytes < l.bytes) { arena.data.reset(new unsigned char[l.bytes]); arena.bytes = l.bytes; }
         b = cpu::pipeline_buffers(arena.data.get(), l, wave, paths, lim.smax, lim.tmax, npix);
     }
+    cpu::set_pass_threads(cpu::num_threads());  // the passes' library has its own copy of the count
     return cpu::render_pass(scene, cam, film, pp, &b) == cpu::kStatusOk;
 }
 

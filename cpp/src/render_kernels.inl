@@ -23,6 +23,10 @@
 #include "hybridgi/integrators/aov.h"
 #include "hybridgi/parallel/atomic.h"
 
+#ifndef HG_PASS_EXPORT
+#define HG_PASS_EXPORT
+#endif
+
 namespace hg::HG_BACKEND {
 
 struct PassParams {
@@ -619,10 +623,11 @@ template <class I> struct RunsAsStages<I, std::void_t<decltype(I::kStages)>> : s
 // pipeline buffers). Each K is explicitly instantiated in its own translation unit
 // (render_cpu_pass.cpp / render_cuda_pass.cu, compiled once per registered integrator: CMakeLists.txt
 // makes those units from gen_registry.py's list), so a backend's kernels compile in parallel. A unit
-// that only dispatches defines HG_PASSES_ELSEWHERE and sees the declaration alone.
+// that only dispatches defines HG_PASSES_ELSEWHERE and sees the declaration alone. The CPU's pass
+// units form a library of their own, which exports them (HG_PASS_EXPORT, render_cpu.h).
 template <u32 K>
-status_t integrator_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, const PassParams& pp,
-                         const PipelineBuffers* b);
+HG_PASS_EXPORT status_t integrator_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, const PassParams& pp,
+                                        const PipelineBuffers* b);
 #if !defined(HG_PASSES_ELSEWHERE)
 template <u32 K>
 status_t integrator_pass(const SceneView& scene, const CameraRecord& cam, FilmView film, const PassParams& pp,

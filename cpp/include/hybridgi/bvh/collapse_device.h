@@ -25,9 +25,9 @@ namespace collapse {
 
 // Half surface area as the greedy rule compares it, with the extents scaled
 // by as (the root's BBox::area_scale, exact): without it, extents past ~1e19
-// overflowed and flat boxes gave inf * 0 = nan. On the GPU each operation is
-// rounded alone (no FMA contraction), so device and host agree bit for bit
-// (the host is compiled with -ffp-contract=off).
+// overflowed and flat boxes gave inf * 0 = nan. Each operation is rounded alone
+// (no FMA: the _rn intrinsics on the GPU, `rounded` on the host, which the build
+// lets contract elsewhere), so device and host agree bit for bit.
 HG_HD HG_INLINE float node_area(const BvhNode& n, float as) {
     if (n.lo[0] > n.hi[0]) return 0.f;  // an empty box has area 0
 #if defined(__CUDA_ARCH__)
@@ -36,8 +36,9 @@ HG_HD HG_INLINE float node_area(const BvhNode& n, float as) {
     const float ez = __fsub_rn(__fmul_rn(n.hi[2], as), __fmul_rn(n.lo[2], as));
     return __fadd_rn(__fadd_rn(__fmul_rn(ex, ey), __fmul_rn(ey, ez)), __fmul_rn(ez, ex));
 #else
-    const float ex = n.hi[0] * as - n.lo[0] * as, ey = n.hi[1] * as - n.lo[1] * as, ez = n.hi[2] * as - n.lo[2] * as;
-    return ex * ey + ey * ez + ez * ex;
+    const float ex = rounded(n.hi[0] * as) - rounded(n.lo[0] * as), ey = rounded(n.hi[1] * as) - rounded(n.lo[1] * as),
+                ez = rounded(n.hi[2] * as) - rounded(n.lo[2] * as);
+    return rounded(rounded(ex * ey) + rounded(ey * ez)) + rounded(ez * ex);
 #endif
 }
 

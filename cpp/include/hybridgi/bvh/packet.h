@@ -138,12 +138,14 @@ HG_HD HG_INLINE u32 bvh_traverse_packet(const BvhView& bvh, const Leaf& leaf, co
                         const u32 prim = b.prim[l];
                         if (prim == kNoPrim) continue;
                         const fw Az = b.v[0][w0.kz][l] - Oz, Bz = b.v[1][w0.kz][l] - Oz, Cz = b.v[2][w0.kz][l] - Oz;
-                        const fw Ax = (b.v[0][w0.kx][l] - Ox) - Sx * Az, Ay = (b.v[0][w0.ky][l] - Oy) - Sy * Az;
-                        const fw Bx = (b.v[1][w0.kx][l] - Ox) - Sx * Bz, By = (b.v[1][w0.ky][l] - Oy) - Sy * Bz;
-                        const fw Cx = (b.v[2][w0.kx][l] - Ox) - Sx * Cz, Cy = (b.v[2][w0.ky][l] - Oy) - Sy * Cz;
-                        const fw U = Cx * By - Cy * Bx, V = Ax * Cy - Ay * Cx, W = Bx * Ay - By * Ax;
+                        // every product rounded alone, as intersect_triangle (bvh/watertight.h)
+                        const fw Ax = (b.v[0][w0.kx][l] - Ox) - rounded(Sx * Az), Ay = (b.v[0][w0.ky][l] - Oy) - rounded(Sy * Az);
+                        const fw Bx = (b.v[1][w0.kx][l] - Ox) - rounded(Sx * Bz), By = (b.v[1][w0.ky][l] - Oy) - rounded(Sy * Bz);
+                        const fw Cx = (b.v[2][w0.kx][l] - Ox) - rounded(Sx * Cz), Cy = (b.v[2][w0.ky][l] - Oy) - rounded(Sy * Cz);
+                        const fw U = rounded(Cx * By) - rounded(Cy * Bx), V = rounded(Ax * Cy) - rounded(Ay * Cx),
+                                 W = rounded(Bx * Ay) - rounded(By * Ax);
                         const fw det = U + V + W;
-                        const fw T = (U * Az + V * Bz + W * Cz) * Sz;
+                        const fw T = (rounded(rounded(U * Az) + rounded(V * Bz)) + rounded(W * Cz)) * Sz;
                         const iw inside = ((U >= zero) & (V >= zero) & (W >= zero)) | ((U <= zero) & (V <= zero) & (W <= zero));
                         const fw lim = det * tmax;
                         const iw in_range = ((det < zero) & (T < zero) & (T >= lim)) | ((det > zero) & (T > zero) & (T <= lim));

@@ -37,13 +37,14 @@ HG_HD HG_INLINE int intersect_block(const WatertightRay& w, const TriBlock& b, f
     typedef unsigned uw __attribute__((vector_size(4 * N)));
     auto L = [](const float* p) { fw v; __builtin_memcpy(&v, p, sizeof(fw)); return v; };
     const fw Az = L(b.v[0][w.kz]) - w.oz, Bz = L(b.v[1][w.kz]) - w.oz, Cz = L(b.v[2][w.kz]) - w.oz;
-    const fw Ax = (L(b.v[0][w.kx]) - w.ox) - w.sx * Az, Ay = (L(b.v[0][w.ky]) - w.oy) - w.sy * Az;
-    const fw Bx = (L(b.v[1][w.kx]) - w.ox) - w.sx * Bz, By = (L(b.v[1][w.ky]) - w.oy) - w.sy * Bz;
-    const fw Cx = (L(b.v[2][w.kx]) - w.ox) - w.sx * Cz, Cy = (L(b.v[2][w.ky]) - w.oy) - w.sy * Cz;
-    // Products are rounded separately (-ffp-contract=off): see diff_of_products.
-    const fw U = Cx * By - Cy * Bx, V = Ax * Cy - Ay * Cx, W = Bx * Ay - By * Ax;
+    // Every product rounded alone, as intersect_triangle (bvh/watertight.h) does and for its reasons.
+    const fw Ax = (L(b.v[0][w.kx]) - w.ox) - rounded(w.sx * Az), Ay = (L(b.v[0][w.ky]) - w.oy) - rounded(w.sy * Az);
+    const fw Bx = (L(b.v[1][w.kx]) - w.ox) - rounded(w.sx * Bz), By = (L(b.v[1][w.ky]) - w.oy) - rounded(w.sy * Bz);
+    const fw Cx = (L(b.v[2][w.kx]) - w.ox) - rounded(w.sx * Cz), Cy = (L(b.v[2][w.ky]) - w.oy) - rounded(w.sy * Cz);
+    const fw U = rounded(Cx * By) - rounded(Cy * Bx), V = rounded(Ax * Cy) - rounded(Ay * Cx),
+             W = rounded(Bx * Ay) - rounded(By * Ax);
     const fw det = U + V + W;
-    const fw T = (U * Az + V * Bz + W * Cz) * w.sz;
+    const fw T = (rounded(rounded(U * Az) + rounded(V * Bz)) + rounded(W * Cz)) * w.sz;
     const fw zero = {};
     iw inside = ((U >= zero) & (V >= zero) & (W >= zero)) | ((U <= zero) & (V <= zero) & (W <= zero));
     fw lim = det * tmax;

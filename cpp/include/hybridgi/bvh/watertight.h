@@ -30,13 +30,14 @@ struct WatertightRay {
 };
 
 // a*b - c*d with both products rounded before the subtraction, so swapping the
-// pairs negates the result exactly. The CPU build uses -ffp-contract=off; on
-// CUDA the _rn intrinsics are never contracted into FMAs.
+// pairs negates the result exactly (an FMA would round only one of them). On the
+// CPU `rounded` keeps the products apart (core/device.h); on CUDA the _rn
+// intrinsics are never contracted into FMAs.
 HG_HD HG_INLINE float diff_of_products(float a, float b, float c, float d) {
 #if HG_DEVICE_CODE && defined(__CUDA_ARCH__)
     return __fsub_rn(__fmul_rn(a, b), __fmul_rn(c, d));
 #else
-    return a * b - c * d;
+    return rounded(a * b) - rounded(c * d);
 #endif
 }
 
@@ -46,18 +47,19 @@ HG_HD HG_INLINE bool intersect_triangle(const WatertightRay& w, const Vec3f& v0,
     const float* p0 = &v0.x;
     const float* p1 = &v1.x;
     const float* p2 = &v2.x;
+    // Every product is rounded alone (`rounded`, core/device.h): the shared edge of two neighbours
+    // must give exactly negated edge functions, so no ray slips between them (see diff_of_products),
+    // and the test must give the same bits in every unit, whatever its FMA contraction: the linker
+    // may take a traversal from a unit built with -ffp-contract=fast for one built without it.
     float Az = p0[w.kz] - w.oz, Bz = p1[w.kz] - w.oz, Cz = p2[w.kz] - w.oz;
-    float Ax = (p0[w.kx] - w.ox) - w.sx * Az, Ay = (p0[w.ky] - w.oy) - w.sy * Az;
-    float Bx = (p1[w.kx] - w.ox) - w.sx * Bz, By = (p1[w.ky] - w.oy) - w.sy * Bz;
-    float Cx = (p2[w.kx] - w.ox) - w.sx * Cz, Cy = (p2[w.ky] - w.oy) - w.sy * Cz;
-    // The shared edge of two neighbours must give exactly negated edge
-    // functions, so no ray slips between them: products are rounded separately
-    // (never fused into an FMA; see diff_of_products).
+    float Ax = (p0[w.kx] - w.ox) - rounded(w.sx * Az), Ay = (p0[w.ky] - w.oy) - rounded(w.sy * Az);
+    float Bx = (p1[w.kx] - w.ox) - rounded(w.sx * Bz), By = (p1[w.ky] - w.oy) - rounded(w.sy * Bz);
+    float Cx = (p2[w.kx] - w.ox) - rounded(w.sx * Cz), Cy = (p2[w.ky] - w.oy) - rounded(w.sy * Cz);
     float U = diff_of_products(Cx, By, Cy, Bx);
     float V = diff_of_products(Ax, Cy, Ay, Cx);
     float W = diff_of_products(Bx, Ay, By, Ax);
     float det = U + V + W;
-    float T = (U * Az + V * Bz + W * Cz) * w.sz;
+    float T = (rounded(rounded(U * Az) + rounded(V * Bz)) + rounded(W * Cz)) * w.sz;
     // One combined test with non-short-circuit & / |: random rays make each
     // partial test a coin flip, and mispredicted branches cost more than the
     // arithmetic. Sign-aware range test of T/det against (0, tmax).

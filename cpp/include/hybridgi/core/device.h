@@ -32,4 +32,37 @@ using u32 = uint32_t;
 using i32 = int32_t;
 using u64 = uint64_t;
 using i64 = int64_t;
+
+// x as rounded, never fused into an FMA with the operation that uses it. The CPU build lets the
+// compiler contract a * b + c into FMAs (-ffp-contract=fast, CMakeLists.txt: path tracing 7-11%
+// faster); where one rounding per operation is part of an algorithm (the watertight test's edge
+// functions, bvh/watertight.h; the collapse's areas that host and device compute alike) a product
+// passes through an empty asm, which the compiler cannot fuse across. CUDA code uses the _rn
+// intrinsics there instead. T: float or a vector of floats; one that fits no register of the
+// target (a 32-byte vector without AVX) goes through memory.
+template <class T>
+HG_HD HG_INLINE T rounded(T x) {
+#if !defined(__CUDA_ARCH__) && defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
+#if defined(__AVX512F__)
+    constexpr bool in_register = sizeof(T) <= 64;
+#elif defined(__AVX__)
+    constexpr bool in_register = sizeof(T) <= 32;
+#else
+    constexpr bool in_register = sizeof(T) <= 16;
+#endif
+    if constexpr (in_register) {
+#if defined(__AVX512F__)
+        __asm__("" : "+v"(x));
+#else
+        __asm__("" : "+x"(x));
+#endif
+    } else {
+        __asm__("" : "+m"(x));
+    }
+#elif !defined(__CUDA_ARCH__) && defined(__GNUC__) && defined(__aarch64__)
+    if constexpr (sizeof(T) <= 16) __asm__("" : "+w"(x));
+    else __asm__("" : "+m"(x));
+#endif
+    return x;
+}
 }  // namespace hg
