@@ -64,8 +64,9 @@ def pytest_runtest_makereport(item, call):
 
 def assert_same_samples(a, b, device):
     """Two images of the same samples computed by different code (two integrators' kernels, two
-    scene descriptions of one scene). CPU: bit-identical (each pass unit is built with
-    -ffp-contract=fast, and g++ contracts the same expressions into the same FMAs in each). CUDA: nvcc contracts multiply-adds per kernel, so the two differ
+    scene descriptions of one scene). CPU: bit-identical (the passes' library is built with
+    -ffp-contract=fast, and g++ contracts the same expressions into the same FMAs in each pass).
+    CUDA: nvcc contracts multiply-adds per kernel, so the two differ
     by rounding, and now and then a rounding flips a path's discrete choice (a hit at an edge, a
     Russian-roulette draw): 99% of the pixels agree to 1e-4 and the image means to 1e-3."""
     a, b = np.asarray(a), np.asarray(b)

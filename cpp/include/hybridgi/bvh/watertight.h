@@ -49,8 +49,8 @@ HG_HD HG_INLINE bool intersect_triangle(const WatertightRay& w, const Vec3f& v0,
     const float* p2 = &v2.x;
     // Every product is rounded alone (`rounded`, core/device.h): the shared edge of two neighbours
     // must give exactly negated edge functions, so no ray slips between them (see diff_of_products),
-    // and the test must give the same bits in every unit, whatever its FMA contraction: the linker
-    // may take a traversal from a unit built with -ffp-contract=fast for one built without it.
+    // and the test must give the same bits in every unit, whatever its FMA contraction (the CPU
+    // passes are built with -ffp-contract=fast, the ray queries without: CMakeLists.txt).
     float Az = p0[w.kz] - w.oz, Bz = p1[w.kz] - w.oz, Cz = p2[w.kz] - w.oz;
     float Ax = (p0[w.kx] - w.ox) - rounded(w.sx * Az), Ay = (p0[w.ky] - w.oy) - rounded(w.sy * Az);
     float Bx = (p1[w.kx] - w.ox) - rounded(w.sx * Bz), By = (p1[w.ky] - w.oy) - rounded(w.sy * Bz);

@@ -33,9 +33,9 @@ using i32 = int32_t;
 using u64 = uint64_t;
 using i64 = int64_t;
 
-// x as rounded, never fused into an FMA with the operation that uses it. The CPU build lets the
-// compiler contract a * b + c into FMAs (-ffp-contract=fast, CMakeLists.txt: path tracing 7-11%
-// faster); where one rounding per operation is part of an algorithm (the watertight test's edge
+// x as rounded, never fused into an FMA with the operation that uses it. The CPU passes' library
+// lets the compiler contract a * b + c into FMAs (-ffp-contract=fast, CMakeLists.txt: renders
+// 3-11% faster); where one rounding per operation is part of an algorithm (the watertight test's edge
 // functions, bvh/watertight.h; the collapse's areas that host and device compute alike) a product
 // passes through an empty asm, which the compiler cannot fuse across. CUDA code uses the _rn
 // intrinsics there instead. T: float or a vector of floats; one that fits no register of the
