@@ -51,18 +51,27 @@ struct RectangleShape {
     // The spherical rectangle the world rectangle subtends at x (Urena, Fajardo & King 2013, "An
     // Area-Preserving Parametrization for Spherical Rectangles", EGSR; section 3): a frame at x with z
     // along the rectangle's normal (pointing away from it), the rectangle's extents x0..x1, y0..y1 at
-    // height z0 < 0, and the constants of the inverse (b0, b1, k) and the solid angle S.
+    // height z0 < 0, the constants of the inverse (b0, b1, and k as its cosine and sine) and the
+    // solid angle S.
     static constexpr float kMinSolidAngle = 0.1f;
     struct SphericalRect {
         Vec3f o, ex, ey, ez;
-        float x0, x1, y0, y1, z0, b0, b1, k, S;
+        float x0, x1, y0, y1, z0, b0, b1, cos_k, sin_k, S;
     };
     // False where area sampling is used instead (shape.h; sample and pdf alike: the test depends only
     // on r and x): to_world shears the rectangle into a parallelogram; it subtends less than about
     // kMinSolidAngle (area * cos / distance^2 at its centre), where cos / distance^2 hardly varies over
-    // it, so area sampling is as good and this one's acos and sqrt calls cost more than they save
-    // (measured: docs/lights.md); or S is outside [3e-4, 6.22] sr (S = g0 + g1 - k cancels in float
-    // below, pbrt-v4's bounds).
+    // it, so area sampling is as good and this one's trigonometry and square roots cost more than they
+    // save (measured: docs/lights.md); or S is outside [3e-4, 6.22] sr (pbrt-v4's bounds).
+    //
+    // The paper's interior angles g0..g3 (at the corners v10, v11, v01, v00) come from the normals of
+    // the planes through x and the edges, n0 = (0, z0, -y0), n1 = (-z0, 0, x1), n2 = (0, -z0, y1),
+    // n3 = (z0, 0, -x0) (unnormalised): cos g = -n_i.n_j and sin g = |n_i x n_j| share the positive
+    // factor |n_i| |n_j|, so cos g0 + i sin g0 is proportional to x1 y0 + i h |v10| (h = -z0), and so on.
+    // Multiplying the four as complex numbers adds the angles, so S = g0 + g1 + g2 + g3 - 2 pi is the
+    // argument of the product, one atan2 instead of four acos, and small S keeps its relative precision
+    // where the sum of the four angles near 2 pi would lose it to cancellation. k = 2 pi - g2 - g3 enters the
+    // inverse only through its cosine and sine, the normalised product of the last two factors.
     HG_HD HG_INLINE static bool spherical_rect(const ShapeRecord& r, Vec3f x, SphericalRect* q) {
         const Vec3f c = xform_point(r.to_world, {-1.f, -1.f, 0.f});
         const Vec3f e0 = xform_vector(r.to_world, {2.f, 0.f, 0.f}), e1 = xform_vector(r.to_world, {0.f, 2.f, 0.f});
@@ -83,23 +92,34 @@ struct RectangleShape {
         }
         q->x0 = dot(d, q->ex); q->x1 = q->x0 + l0;
         q->y0 = dot(d, q->ey); q->y1 = q->y0 + l1;
-        // normals of the four planes through x and an edge, inward
-        const Vec3f v00{q->x0, q->y0, q->z0}, v01{q->x0, q->y1, q->z0}, v10{q->x1, q->y0, q->z0}, v11{q->x1, q->y1, q->z0};
-        const Vec3f n0 = normalize(cross(v00, v10)), n1 = normalize(cross(v10, v11));
-        const Vec3f n2 = normalize(cross(v11, v01)), n3 = normalize(cross(v01, v00));
-        auto ang = [](Vec3f a, Vec3f b) { return acosf(clamp(-dot(a, b), -1.f, 1.f)); };  // interior angles
-        const float g0 = ang(n0, n1), g1 = ang(n1, n2), g2 = ang(n2, n3), g3 = ang(n3, n0);
-        q->b0 = n0.z;
-        q->b1 = n2.z;
-        q->k = 2.f * kPi - g2 - g3;
-        q->S = g0 + g1 - q->k;
+        // The complex factors in coordinates scaled by the largest extent, so that their product (of
+        // degree 8) neither overflows nor underflows.
+        const float sc = 1.f / maxf(maxf(maxf(fabsf(q->x0), fabsf(q->x1)), maxf(fabsf(q->y0), fabsf(q->y1))), -q->z0);
+        const float X0 = q->x0 * sc, X1 = q->x1 * sc, Y0 = q->y0 * sc, Y1 = q->y1 * sc, H = -q->z0 * sc, H2 = H * H;
+        const float X02 = X0 * X0, X12 = X1 * X1, Y02 = Y0 * Y0, Y12 = Y1 * Y1;
+        const float c0 = X1 * Y0, s0 = H * sqrtf(X12 + Y02 + H2);   // g0, at v10
+        const float c1 = -X1 * Y1, s1 = H * sqrtf(X12 + Y12 + H2);  // g1, at v11
+        const float c2 = X0 * Y1, s2 = H * sqrtf(X02 + Y12 + H2);   // g2, at v01
+        const float c3 = -X0 * Y0, s3 = H * sqrtf(X02 + Y02 + H2);  // g3, at v00
+        const float ca = c0 * c1 - s0 * s1, sa = c0 * s1 + s0 * c1;  // g0 + g1
+        const float cb = c2 * c3 - s2 * s3, sb = c2 * s3 + s2 * c3;  // g2 + g3
+        float S = atan2f(ca * sb + sa * cb, ca * cb - sa * sb);      // g0 + g1 + g2 + g3 - 2 pi, mod 2 pi
+        if (S < 0.f) S += 2.f * kPi;
+        q->S = S;
+        const float ib = 1.f / sqrtf(cb * cb + sb * sb);
+        q->cos_k = cb * ib;   // cos(2 pi - (g2 + g3))
+        q->sin_k = -sb * ib;  // sin(2 pi - (g2 + g3))
+        q->b0 = -Y0 / sqrtf(Y02 + H2);  // n0.z, normalised
+        q->b1 = Y1 / sqrtf(Y12 + H2);   // n2.z
         return q->S >= 3e-4f && q->S <= 6.22f;
     }
 
     // The point of the spherical rectangle at u, uniform in solid angle (the paper's inverse, eqs. 8-9).
     HG_HD HG_INLINE static Vec3f spherical_rect_point(const SphericalRect& q, Vec2f u) {
-        const float au = u.x * q.S + q.k;  // the area swept so far -> the angle at the first vertex
-        const float fu = (cosf(au) * q.b0 - q.b1) / sinf(au);
+        // au = u.x * S + k, the angle at the first vertex of the part swept so far
+        const float a = u.x * q.S, su = sinf(a), cu_s = cosf(a);
+        const float cos_au = cu_s * q.cos_k - su * q.sin_k, sin_au = su * q.cos_k + cu_s * q.sin_k;
+        const float fu = (cos_au * q.b0 - q.b1) / sin_au;
         float cu = (fu > 0.f ? 1.f : -1.f) / sqrtf(fu * fu + q.b0 * q.b0);
         cu = clamp(cu, -1.f, 1.f);
         const float xu = clamp(-(cu * q.z0) / maxf(sqrtf(1.f - cu * cu), 1e-30f), q.x0, q.x1);
