@@ -29,6 +29,7 @@ struct ShapeAreaLight {
         LightSample ls{};
         const ShapeRecord& r = s.bvh.shapes[shape_of(l)];
         ShapeLightSample ss{};
+        if (!(l.flags & kLightTwoSided) && shape_behind_plane(r, x)) return ls;  // it faces away from x
         if (!shape_sample(r, shape_data_of(s.bvh, r), x, u, &ss, emitter_textured(l))) return ls;
         ls.p = ss.p;
         ls.n = ss.n;

@@ -7,6 +7,7 @@
 namespace hg {
 
 struct RectangleShape {
+    static constexpr bool kPlanar = true;  // in the object's z = 0 plane, facing +z (shape.h: shape_behind_plane)
     HG_HD HG_INLINE static u32 num_prims(const ShapeRecord&, const float*) { return 1; }
 
     HG_HD HG_INLINE static BBox bounds(const ShapeRecord& r, const float*, u32) {

@@ -191,6 +191,24 @@ HG_HD HG_INLINE bool shape_sample(const ShapeRecord& r, const float* data, Vec3f
     });
 }
 
+// True where x lies on or behind the plane of a planar kind (one that declares kPlanar: its surface in
+// the object's z = 0 plane, facing +z, or -z with kShapeFlipNormals), where a one-sided emitter on it
+// cannot light x: a light samples nothing there (lights/shape_area.h) instead of sampling a point whose
+// emission is then zero. In object coordinates: any invertible affine map keeps the side of a plane,
+// dot(n_world, x - p) = dot(n_object, x_object - p_object) up to a positive factor.
+HG_HD HG_INLINE bool shape_behind_plane(const ShapeRecord& r, Vec3f x) {
+    return shape_dispatch(r.type, [&](auto k) {
+        using K = decltype(k);
+        if constexpr (requires { K::kPlanar; }) {
+            const float* m = r.to_object;
+            const float z = m[8] * x.x + m[9] * x.y + m[10] * x.z + m[11];
+            return (r.flags & kShapeFlipNormals) ? !(z < 0.f) : !(z > 0.f);
+        } else {
+            return false;
+        }
+    });
+}
+
 // A point uniformly by object area mapped through to_world (light paths):
 // pdf_area is its world area density (world_area_pdf). False for kinds
 // without area sampling (they cannot emit).
