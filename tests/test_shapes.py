@@ -385,6 +385,33 @@ def test_rectangle_chi2_rejects_a_density_one_and_a_half_percent_off():
     assert not r.passed, r.summary()
 
 
+@pytest.mark.parametrize("kind", ["rectangle", "disk"])
+@pytest.mark.parametrize("flip", [False, True])
+def test_one_sided_planar_lights_sample_nothing_behind_their_plane(kind, flip):
+    # CPU only: the core's host hooks (sample_lights) are tested.
+    # A one-sided rectangle or disk light returns no sample for a point behind its plane (it skips the
+    # sampler there, shapes/shape.h shape_behind_plane) and samples with pdf > 0 in front; flipped
+    # normals swap the sides, a two-sided emitter lights both. The transform rotates and scales, so the
+    # side is decided in object coordinates as the world normal decides it.
+    kernel = (RectangleKernel if kind == "rectangle" else DiskKernel)(flip_normals=flip)
+    c, s_ = np.cos(0.4), np.sin(0.4)
+    m = np.array([[1.5 * c, 0, s_, 0.2], [0, 0.7, 0, -0.1], [-1.5 * s_, 0, c, 0.3], [0, 0, 0, 1.0]])
+    n_world = np.linalg.inv(m[:3, :3]).T @ [0, 0, 1.0]
+    n_world *= -1 if flip else 1
+    centre = m[:3, 3]
+    u = np.random.default_rng(4).uniform(size=(500, 3)).astype(np.float32)
+    for two_sided in (False, True):
+        s = _session(kernel, m, hg.AreaEmitter(radiance=1.0, two_sided=two_sided))
+        for side in (1.0, -1.0):
+            x = (centre + side * 0.8 * n_world / np.linalg.norm(n_world)).astype(np.float32)[None]
+            _, pdf, _ = testing.sample_lights(s._core, np.repeat(x, len(u), 0), u)
+            lit = (pdf > 0).mean()
+            if side > 0 or two_sided:
+                assert lit > 0.99, (kind, flip, two_sided, side, lit)
+            else:
+                assert lit == 0.0, (kind, flip, two_sided, side, lit)
+
+
 def test_ellipsoid_light_is_sampled_by_area_and_sphere_by_cone():
     # CPU only: the core's host hooks (surfaces, occluded, bvh_arrays, sample_lights) are tested.
     # Same solid angle (a sphere seen from far), different samplers: the cone sampler's
