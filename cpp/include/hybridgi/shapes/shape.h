@@ -200,8 +200,7 @@ HG_HD HG_INLINE bool shape_behind_plane(const ShapeRecord& r, Vec3f x) {
     return shape_dispatch(r.type, [&](auto k) {
         using K = decltype(k);
         if constexpr (requires { K::kPlanar; }) {
-            const float* m = r.to_object;
-            const float z = m[8] * x.x + m[9] * x.y + m[10] * x.z + m[11];
+            const float z = xform_point(r.to_object, x).z;
             return (r.flags & kShapeFlipNormals) ? !(z < 0.f) : !(z > 0.f);
         } else {
             return false;
