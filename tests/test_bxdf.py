@@ -189,6 +189,30 @@ def test_rough_dielectric_transmission_is_reciprocal_up_to_eta_squared():
     assert checked > 50
 
 
+def test_reflection_only_components_are_exactly_the_ones_that_never_transmit():
+    # A type that declares kReflectionOnly lets next-event estimation skip lights wholly below the
+    # shading point's tangent plane (lights/light.h light_below_plane), so its eval must be zero for
+    # every wi.z <= 0; the types that do not declare it must be the ones that transmit (a missing
+    # declaration only costs speed, a wrong one darkens images). The transmitting cases are the
+    # negative control: the same check finds their light below the surface.
+    flagged = set(LAYOUT["reflection_only_components"])
+    assert flagged == set(TYPES) - {"rough_dielectric", "dielectric", "thin_dielectric", "null"}
+    rng = np.random.default_rng(7)
+    wi = rng.normal(size=(2000, 3)).astype(np.float32)
+    wi /= np.linalg.norm(wi, axis=1, keepdims=True)
+    wi[:, 2] = -np.abs(wi[:, 2])
+    wi[:10, 2] = 0.0
+    wi[:10] /= np.linalg.norm(wi[:10], axis=1, keepdims=True)
+    for name, p in CASES + [("mirror", []), ("conductor", [0.2, 0.9, 1.1, 3.9, 2.4, 2.2]),
+                            ("dielectric", [1.5]), ("thin_dielectric", [1.5])]:
+        rec = record(name, p)
+        for angle in ANGLES:
+            f, _ = eval_pdf(rec, direction(angle), wi)
+            if name.split("/")[0] in flagged:
+                assert not f.any(), (name, angle)
+            elif name.split("/")[0] == "rough_dielectric":
+                assert (f > 0).any(), (name, angle)  # the control: transmission is seen
+
 @pytest.mark.parametrize("below", [False, True])
 def test_null_passes_straight_through(below):
     # bsdfs/null.h: wi = -wo from either side, weight 1, a delta lobe with no density elsewhere

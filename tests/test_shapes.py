@@ -412,6 +412,40 @@ def test_one_sided_planar_lights_sample_nothing_behind_their_plane(kind, flip):
                 assert lit == 0.0, (kind, flip, two_sided, side, lit)
 
 
+def _outline_points(kind, n=4000):
+    """Object-space points whose highest point along any direction is the shape's (to 1e-6)."""
+    a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    if kind == "rectangle":
+        return np.array([[x, y, 0.0] for x in (-1, 1) for y in (-1, 1)])
+    if kind == "disk":
+        return np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], 1)
+    g = np.random.default_rng(0).normal(size=(200_000, 3))
+    return g / np.linalg.norm(g, axis=1, keepdims=True)
+
+
+@pytest.mark.parametrize("kind", ["rectangle", "disk", "sphere"])
+def test_lights_wholly_below_a_tangent_plane_are_found_exactly(kind):
+    # CPU only: the core's host hook lights_below_plane (shapes/shape.h shape_below_plane).
+    # Next-event estimation skips a light that lies wholly below a reflection-only surface's tangent
+    # plane. Saying "below" for a light with any point above the plane would darken the image, so:
+    # never where the light's highest point over the plane (brute force over its outline under the
+    # same sheared, rotated, scaled transform) is above it; and always where that point is clearly
+    # below (the support function is exact for these kinds, not merely safe). Both answers occur.
+    kernel = {"rectangle": RectangleKernel(), "disk": DiskKernel(), "sphere": SphereKernel()}[kind]
+    m = np.array([[1.5, 0.4, 0.3, 0.2], [-0.2, 0.7, 0.5, -0.1], [0.3, -0.6, 1.1, 0.3], [0, 0, 0, 1.0]])
+    s = _session(kernel, m, hg.AreaEmitter(radiance=1.0, two_sided=True))
+    rng = np.random.default_rng(11)
+    x = rng.uniform(-3, 3, size=(3000, 3)).astype(np.float32)
+    n = rng.normal(size=(3000, 3))
+    n = (n / np.linalg.norm(n, axis=1, keepdims=True)).astype(np.float32)
+    below = testing.lights_below_plane(s._core, x, n)[:, 0] > 0.5
+    world = _outline_points(kind) @ m[:3, :3].T + m[:3, 3]
+    top = np.max(world @ n.T.astype(np.float64), axis=0) - (x * n).sum(1)  # highest point over the plane
+    assert not (below & (top > 1e-5)).any()
+    assert below[top < -1e-2].all()
+    assert 0.2 < below.mean() < 0.8
+
+
 def test_ellipsoid_light_is_sampled_by_area_and_sphere_by_cone():
     # CPU only: the core's host hooks (surfaces, occluded, bvh_arrays, sample_lights) are tested.
     # Same solid angle (a sphere seen from far), different samplers: the cone sampler's

@@ -70,6 +70,12 @@ nb::dict record_layouts() {
     };
     d["shapes"] = names(kShapeNames);
     d["components"] = names(kComponentNames);
+    {   // the component types that declare kReflectionOnly (bsdfs/components.h): NEE culls below their plane
+        nb::list r;
+        for (const TypeName& e : kComponentNames)
+            if ((kReflectionOnlyComponents >> e.tag) & 1u) r.append(e.name);
+        d["reflection_only_components"] = r;
+    }
     d["lights"] = names(kLightNames);
     d["integrators"] = names(kIntegratorNames);
     // the renderer's named options (bindings/options.h): what Python checks user input against

@@ -23,6 +23,17 @@ nb::tuple Renderer::sample_lights(In<float> x, In<float> u) const {
     return nb::make_tuple(make_array(std::move(wi), {n, 3}), make_array(std::move(pdf), {n}), make_array(std::move(dist), {n}));
 }
 
+Out<float> Renderer::lights_below_plane(In<float> x, In<float> n) const {
+    const Vec3f* X = rows_of<Vec3f>(x, 3, "points");
+    const Vec3f* N = rows_of<Vec3f>(n, 3, "normals");
+    require(n.shape(0) == x.shape(0), "points and normals must have the same length");
+    const size_t m = x.shape(0), L = view_.num_lights;
+    std::vector<float> below(m * L);
+    for (size_t i = 0; i < m; ++i)
+        for (size_t k = 0; k < L; ++k) below[i * L + k] = light_below_plane(view_, view_.lights[k], X[i], N[i]) ? 1.f : 0.f;
+    return make_array(std::move(below), {m, L});
+}
+
 Out<float> Renderer::light_pdfs_along(In<float> x, In<float> w) const {
     ensure_host_bvh(false);
     const Vec3f* X = rows_of<Vec3f>(x, 3, "points");
@@ -278,6 +289,7 @@ nb::tuple Renderer::bdpt_mis_check(u32 npaths, i32 k, u64 seed, i32 light_length
 
 void bind_testing_lights(nb::module_& m) {
     m.def("sample_lights", &Renderer::sample_lights, "renderer"_a, "x"_a, "u"_a);
+    m.def("lights_below_plane", &Renderer::lights_below_plane, "renderer"_a, "x"_a, "n"_a);
     m.def("light_pdfs_along", &Renderer::light_pdfs_along, "renderer"_a, "x"_a, "w"_a);
     m.def("light_samples", &Renderer::light_samples, "renderer"_a, "x"_a, "u"_a, "k"_a = -1);
     m.def("light_pdfs", &Renderer::light_pdfs, "renderer"_a, "k"_a, "x"_a, "p"_a, "n"_a, "w"_a, "all_lights"_a = false);

@@ -158,6 +158,8 @@ public:
     // On lights and BDPT (bindings/testing_lights.cpp):
     // Light sampling from a point, for chi-square tests: returns (wi, pdf, light index).
     nb::tuple sample_lights(In<float> x, In<float> u) const;
+    // (N, lights) of 1 or 0: light k wholly below the plane through x[i] with normal n[i] (light_below_plane).
+    Out<float> lights_below_plane(In<float> x, In<float> n) const;  // 1 or 0
     // Solid-angle pdf (selection included) that sample_lights picks the emitter
     // seen from x along w (first hit), 0 where the ray meets no emitter: the
     // density the chi-square and pdf-consistency tests check sample_lights against.

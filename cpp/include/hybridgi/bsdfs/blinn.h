@@ -9,6 +9,7 @@
 namespace hg {
 
 struct BlinnComponent {
+    static constexpr bool kReflectionOnly = true;  // eval is 0 unless wi.z > 0 (bsdf.h: material_reflection_only)
     HG_HD HG_INLINE static float D(float e, Vec3f m) {
         return m.z > 0.f ? (e + 2.f) * (0.5f * kInvPi) * powf(m.z, e) : 0.f;
     }

@@ -63,6 +63,14 @@ HG_HD HG_INLINE MaterialView material_at(const MaterialRecord& mr, const Compone
     return m;
 }
 
+// True when every component only reflects (eval 0 for wi.z <= 0 in the
+// shading frame): a light wholly below the tangent plane then adds nothing.
+HG_HD HG_INLINE bool material_reflection_only(const MaterialView& m) {
+    for (u32 i = 0; i < m.n; ++i)
+        if (!((kReflectionOnlyComponents >> m.c[i].type) & 1u)) return false;
+    return true;
+}
+
 // q_1..q_N of eq. 16 (absorption gets the rest); returns their sum. Without
 // `absorb` the q_i are renormalised to sum to 1: no absorption event, so path
 // termination is left to Russian roulette alone (Mitsuba's rule).

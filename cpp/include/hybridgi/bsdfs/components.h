@@ -12,6 +12,15 @@ template <u32... T> constexpr bool all_components(std::integer_sequence<u32, T..
 static_assert(all_components(std::make_integer_sequence<u32, kComponentTypeCount>{}),
               "a BxDF component lacks eval, pdf or sample (BxdfComponent, bsdfs/component.h)");
 
+// Bit t set: component type t declares kReflectionOnly (its eval is zero for
+// wi.z <= 0), so next-event estimation may skip lights wholly below the
+// shading point's tangent plane (bsdf.h: material_reflection_only).
+template <u32... T> constexpr u32 reflection_only_mask(std::integer_sequence<u32, T...>) {
+    return ((requires { ComponentOf<T>::type::kReflectionOnly; } ? (1u << T) : 0u) | ...);
+}
+static_assert(kComponentTypeCount <= 32, "reflection_only_mask is a 32-bit mask");
+constexpr u32 kReflectionOnlyComponents = reflection_only_mask(std::make_integer_sequence<u32, kComponentTypeCount>{});
+
 struct Component {
     HG_HD HG_INLINE static Vec3f eval(const ComponentRecord& c, Vec3f wo, Vec3f wi) {
         return dispatch<kComponentTypeCount>(c.type, [&](auto t) { return ComponentOf<decltype(t)::value>::type::eval(c, wo, wi); });

@@ -6,6 +6,7 @@
 namespace hg {
 
 struct LambertComponent {
+    static constexpr bool kReflectionOnly = true;  // eval is 0 unless wi.z > 0 (bsdf.h: material_reflection_only)
     HG_HD HG_INLINE static Vec3f eval(const ComponentRecord&, Vec3f wo, Vec3f wi) {
         return (wo.z > 0.f && wi.z > 0.f) ? vec3(kInvPi * wi.z) : vec3(0.f);
     }

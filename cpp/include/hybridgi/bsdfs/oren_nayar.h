@@ -7,6 +7,7 @@
 namespace hg {
 
 struct OrenNayarComponent {
+    static constexpr bool kReflectionOnly = true;  // eval is 0 unless wi.z > 0 (bsdf.h: material_reflection_only)
     HG_HD HG_INLINE static Vec3f eval(const ComponentRecord& c, Vec3f wo, Vec3f wi) {
         if (wo.z <= 0.f || wi.z <= 0.f) return vec3(0.f);
         float s2 = c.p[0] * c.p[0];

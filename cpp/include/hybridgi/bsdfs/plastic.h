@@ -18,6 +18,7 @@
 namespace hg {
 
 struct PlasticComponent {
+    static constexpr bool kReflectionOnly = true;  // eval is 0 unless wi.z > 0 (bsdf.h: material_reflection_only)
     HG_HD HG_INLINE static float prob_specular(const ComponentRecord& c, float f_o) {
         float w = c.p[7];
         float ps = f_o * w, pd = (1.f - f_o) * (1.f - w);

@@ -9,6 +9,7 @@
 namespace hg {
 
 struct RoughConductorComponent {
+    static constexpr bool kReflectionOnly = true;  // eval is 0 unless wi.z > 0 (bsdf.h: material_reflection_only)
     HG_HD HG_INLINE static Vec3f fresnel(const ComponentRecord& c, float cos_i) {
         return {fresnel_conductor(cos_i, c.p[0], c.p[3]), fresnel_conductor(cos_i, c.p[1], c.p[4]),
                 fresnel_conductor(cos_i, c.p[2], c.p[5])};

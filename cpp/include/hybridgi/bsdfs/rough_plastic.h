@@ -29,6 +29,7 @@ constexpr u32 kRoughPlasticDataFloats = kRoughPlasticTableSize + 2;
 constexpr u32 kRoughPlasticDataRecords = (kRoughPlasticDataFloats + 7) / 8;
 
 struct RoughPlasticComponent {
+    static constexpr bool kReflectionOnly = true;  // eval is 0 unless wi.z > 0 (bsdf.h: material_reflection_only)
     // d: side_data(c), looked up once per call (a resolved copy's too: textured reflectances)
     HG_HD HG_INLINE static float data(const ComponentRecord* d, u32 k) { return d[k / 8].p[k % 8]; }
     // Linear interpolation in the table over mu = k / 63 (Mitsuba's lerp_gather).

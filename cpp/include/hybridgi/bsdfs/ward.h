@@ -10,6 +10,7 @@
 namespace hg {
 
 struct WardComponent {
+    static constexpr bool kReflectionOnly = true;  // eval is 0 unless wi.z > 0 (bsdf.h: material_reflection_only)
     HG_HD HG_INLINE static float h_pdf(float ax, float ay, Vec3f h) {
         if (h.z <= 0.f) return 0.f;
         float e = (sqr(h.x / ax) + sqr(h.y / ay)) / (h.z * h.z);

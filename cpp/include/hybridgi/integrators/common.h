@@ -39,8 +39,24 @@ struct IntegratorParams {
 
 // The ray hash only matters to alpha cut-outs; six splitmix rounds per ray
 // were about 9% of a Cornell box render (perf) that has none.
+// The closest-hit filter also starts loading what mesh_surface reads of each
+// nearer triangle it sees (its indices, material and light), so those misses
+// overlap the rest of the traversal instead of following it (CPU only).
+struct ClosestHitFilter {
+    AlphaFilter alpha;
+    HG_HD HG_INLINE bool operator()(u32 prim, float b1, float b2) const {
+#if !HG_DEVICE_CODE && defined(__GNUC__)
+        if (!is_shape_prim(prim)) {
+            __builtin_prefetch(alpha.s->indices + 3 * (u64)prim);
+            __builtin_prefetch(alpha.s->tri_material + prim);
+            __builtin_prefetch(alpha.s->tri_light + prim);
+        }
+#endif
+        return alpha(prim, b1, b2);
+    }
+};
 HG_HD HG_OUTLINE bool trace_closest(const SceneView& s, const Ray& r, Hit* h) {
-    return intersect_closest(s.bvh, r, h, AlphaFilter{&s, s.any_alpha ? hash_ray(r) : 0u});
+    return intersect_closest(s.bvh, r, h, ClosestHitFilter{AlphaFilter{&s, s.any_alpha ? hash_ray(r) : 0u}});
 }
 HG_HD HG_OUTLINE bool trace_occluded(const SceneView& s, const Ray& r) {
     return intersect_any(s.bvh, r, AlphaFilter{&s, s.any_alpha ? hash_ray(r) : 0u});
@@ -66,6 +82,10 @@ struct ShadingPoint {
     // Factor on the BSDF towards wi (world, the light side in the radiance
     // convention) for perturbed normals (shapes/mesh.h): 1 without a map.
     HG_HD HG_INLINE float normal_factor(Vec3f wi) const { return perturbed_normal_factor(*mr, ns0, fr.n, wi); }
+    // The plane below which no light can add anything here: the shading
+    // normal when the material only reflects (its eval needs wi.z > 0), else
+    // none (nullptr). Passed to sample_direct_light.
+    HG_HD HG_INLINE const Vec3f* cull_normal() const { return material_reflection_only(m) ? &fr.n : nullptr; }
 };
 
 HG_HD HG_INLINE ShadingPoint shading_point(const SceneView& s, const SurfaceHit& sh, Vec3f w_side) {
@@ -122,14 +142,18 @@ HG_HD HG_INLINE bool russian_roulette(float score, float u, Vec3f* beta) {
 HG_HD HG_INLINE u32 direct_light_count(const SceneView& s, bool all_lights) {
     return all_lights ? s.num_lights : (s.num_lights > 0 ? 1u : 0u);
 }
-HG_HD HG_INLINE LightSample sample_direct_light(const SceneView& s, u32 k, Vec3f p, bool all_lights, Sampler& rng) {
+// With `above` (ShadingPoint::cull_normal), lights wholly below that plane are
+// not sampled; the random numbers are drawn all the same, so every other
+// sample, and the image, stay as they were.
+HG_HD HG_INLINE LightSample sample_direct_light(const SceneView& s, u32 k, Vec3f p, bool all_lights, Sampler& rng,
+                                                const Vec3f* above = nullptr) {
     if (all_lights) {
         Vec2f ul = rng.next_2d();
-        return sample_light_k(s, k, p, ul);
+        return sample_light_k(s, k, p, ul, above);
     }
     float usel = rng.next_float();
     Vec2f ul = rng.next_2d();
-    return sample_light(s, p, usel, ul);
+    return sample_light(s, p, usel, ul, above);
 }
 
 // Direct lighting by the light strategy alone (no BSDF sampling to combine
@@ -139,8 +163,9 @@ HG_HD HG_INLINE Vec3f direct_lighting(const SceneView& s, const SurfaceHit& sh, 
                                       Sampler& rng, bool all_lights, u32* rays) {
     Vec3f L = vec3(0.f);
     const u32 n = direct_light_count(s, all_lights);
+    const Vec3f* cull = sp.cull_normal();
     for (u32 k = 0; k < n; ++k) {
-        const LightSample ls = sample_direct_light(s, k, sh.p, all_lights, rng);
+        const LightSample ls = sample_direct_light(s, k, sh.p, all_lights, rng, cull);
         if (!(ls.pdf > 0.f) || is_black(ls.value)) continue;
         Vec3f f = material_eval(sp.m, wo, sp.fr.to_local(ls.wi)) * sp.normal_factor(ls.wi);
         if (is_black(f)) continue;

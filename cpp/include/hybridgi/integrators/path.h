@@ -65,8 +65,9 @@ HG_HD HG_INLINE Vec3f path_trace(const SceneView& s, Ray ray, Sampler& rng, cons
         // a light by p_L(k), one shadow ray) or `all` (one shadow ray per light,
         // contributions summed), paper §3.1.4.
         const u32 n_sampled = direct_light_count(s, all_lights);
+        const Vec3f* cull = sp.cull_normal();
         for (u32 k = 0; k < n_sampled; ++k) {
-            LightSample ls = sample_direct_light(s, k, sh.p, all_lights, rng);
+            LightSample ls = sample_direct_light(s, k, sh.p, all_lights, rng, cull);
             if (ls.pdf > 0.f && !is_black(ls.value)) {
                 Vec3f wi = fr.to_local(ls.wi);
                 // Every component's term, each MIS-weighted against its own sampling.

@@ -14,10 +14,26 @@ template <u32... T> constexpr bool all_light_kinds(std::integer_sequence<u32, T.
 static_assert(all_light_kinds(std::make_integer_sequence<u32, kLightTypeCount>{}),
               "a light type lacks part of the interface in lights/light_common.h (LightInterface)");
 
-HG_HD HG_INLINE LightSample sample_light(const SceneView& s, Vec3f x, float u_select, Vec2f u) {
+// Whether light l lies wholly below the plane through x with normal n (every
+// point p of it has dot(p - x, n) < 0), so that a reflection-only BSDF at x
+// gets nothing from it. Types that cannot tell cheaply say false.
+HG_HD HG_INLINE bool light_below_plane(const SceneView& s, const LightRecord& l, Vec3f x, Vec3f n) {
+    return dispatch<kLightTypeCount>(l.type, [&](auto tag) {
+        using T = typename LightOf<decltype(tag)::value>::type;
+        if constexpr (requires { T::below_plane(s, l, x, n); }) return T::below_plane(s, l, x, n);
+        else return false;
+    });
+}
+
+// A light by p_L(k), then a point on it. With `above` (a reflection-only BSDF's
+// normal at x), a light wholly below that plane returns no sample (pdf 0)
+// without being sampled: its contribution there is exactly zero anyway.
+HG_HD HG_INLINE LightSample sample_light(const SceneView& s, Vec3f x, float u_select, Vec2f u,
+                                         const Vec3f* above = nullptr) {
     float p_sel, u_rest;
     u32 k = s.light_select.sample(u_select, &p_sel, &u_rest);
     const LightRecord& l = s.lights[k];
+    if (above && light_below_plane(s, l, x, *above)) return LightSample{};
     LightSample ls = dispatch<kLightTypeCount>(l.type, [&](auto tag) {
         return LightOf<decltype(tag)::value>::type::sample(s, l, x, u);
     });
@@ -27,8 +43,9 @@ HG_HD HG_INLINE LightSample sample_light(const SceneView& s, Vec3f x, float u_se
 }
 
 // Light k itself (the `all` direct-lighting mode: no selection probability).
-HG_HD HG_INLINE LightSample sample_light_k(const SceneView& s, u32 k, Vec3f x, Vec2f u) {
+HG_HD HG_INLINE LightSample sample_light_k(const SceneView& s, u32 k, Vec3f x, Vec2f u, const Vec3f* above = nullptr) {
     const LightRecord& l = s.lights[k];
+    if (above && light_below_plane(s, l, x, *above)) return LightSample{};
     return dispatch<kLightTypeCount>(l.type, [&](auto tag) {
         return LightOf<decltype(tag)::value>::type::sample(s, l, x, u);
     });

@@ -45,6 +45,11 @@ struct ShapeAreaLight {
         return ls;
     }
 
+    // Wholly below the plane through x with normal n (light.h: light_below_plane).
+    HG_HD HG_INLINE static bool below_plane(const SceneView& s, const LightRecord& l, Vec3f x, Vec3f n) {
+        return shape_below_plane(s.bvh.shapes[shape_of(l)], x, n);
+    }
+
     HG_HD HG_INLINE static float pdf(const SceneView& s, const LightRecord& l, Vec3f x, Vec3f p, Vec3f n, Vec3f w) {
         const ShapeRecord& r = s.bvh.shapes[shape_of(l)];
         return shape_pdf(r, shape_data_of(s.bvh, r), x, p, n, w);

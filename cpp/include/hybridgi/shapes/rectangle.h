@@ -8,6 +8,8 @@ namespace hg {
 
 struct RectangleShape {
     static constexpr bool kPlanar = true;  // in the object's z = 0 plane, facing +z (shape.h: shape_behind_plane)
+    // max of dot(m, p) over the object-space square [-1, 1]^2 x {0} (shape.h: shape_below_plane)
+    HG_HD HG_INLINE static float support(Vec3f m) { return fabsf(m.x) + fabsf(m.y); }
     HG_HD HG_INLINE static u32 num_prims(const ShapeRecord&, const float*) { return 1; }
 
     HG_HD HG_INLINE static BBox bounds(const ShapeRecord& r, const float*, u32) {

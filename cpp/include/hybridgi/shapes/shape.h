@@ -208,6 +208,28 @@ HG_HD HG_INLINE bool shape_behind_plane(const ShapeRecord& r, Vec3f x) {
     });
 }
 
+// Whether the whole shape lies below the plane through x with normal n
+// (dot(p - x, n) < 0 for every point p of it): then a reflection-only BSDF at
+// x receives nothing from it. Kinds with a support function (the max of
+// dot(m, p) over their object-space shape) answer exactly for any affine
+// to_world: max dot(n, L p + c) = dot(n, c) + support(L^T n). Others say false.
+// The margin keeps round-off from dropping a light that grazes the plane.
+HG_HD HG_INLINE bool shape_below_plane(const ShapeRecord& r, Vec3f x, Vec3f n) {
+    return shape_dispatch(r.type, [&](auto k) {
+        using K = decltype(k);
+        if constexpr (requires { K::support(Vec3f{}); }) {
+            const float* m = r.to_world;  // row-major 3 x 4
+            const Vec3f c = {m[3], m[7], m[11]};
+            const Vec3f lt_n = {m[0] * n.x + m[4] * n.y + m[8] * n.z, m[1] * n.x + m[5] * n.y + m[9] * n.z,
+                                m[2] * n.x + m[6] * n.y + m[10] * n.z};
+            const float h = dot(n, c - x), sup = K::support(lt_n);
+            return h + sup < -1e-5f * (fabsf(h) + sup);
+        } else {
+            return false;
+        }
+    });
+}
+
 // A point uniformly by object area mapped through to_world (light paths):
 // pdf_area is its world area density (world_area_pdf). False for kinds
 // without area sampling (they cannot emit).

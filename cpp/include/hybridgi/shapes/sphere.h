@@ -9,6 +9,8 @@
 namespace hg {
 
 struct SphereShape {
+    // max of dot(m, p) over the object-space unit sphere (shape.h: shape_below_plane)
+    HG_HD HG_INLINE static float support(Vec3f m) { return length(m); }
     HG_HD HG_INLINE static u32 num_prims(const ShapeRecord&, const float*) { return 1; }
 
     // Exact box of an affine image of the unit sphere: half-extent along world
