@@ -37,8 +37,6 @@ struct IntegratorParams {
 
 // The surface at a hit, whatever its kind, is surface_at() (shapes/surface.h).
 
-// The ray hash only matters to alpha cut-outs; six splitmix rounds per ray
-// were about 9% of a Cornell box render (perf) that has none.
 // The closest-hit filter also starts loading what mesh_surface reads of each
 // nearer triangle it sees (its indices, material and light), so those misses
 // overlap the rest of the traversal instead of following it (CPU only).
@@ -55,6 +53,8 @@ struct ClosestHitFilter {
         return alpha(prim, b1, b2);
     }
 };
+// The ray hash only matters to alpha cut-outs; six splitmix rounds per ray
+// were about 9% of a Cornell box render (perf) that has none.
 HG_HD HG_OUTLINE bool trace_closest(const SceneView& s, const Ray& r, Hit* h) {
     return intersect_closest(s.bvh, r, h, ClosestHitFilter{AlphaFilter{&s, s.any_alpha ? hash_ray(r) : 0u}});
 }
