@@ -220,9 +220,8 @@ HG_HD HG_INLINE bool shape_below_plane(const ShapeRecord& r, Vec3f x, Vec3f n) {
         if constexpr (requires { K::support(Vec3f{}); }) {
             const float* m = r.to_world;  // row-major 3 x 4
             const Vec3f c = {m[3], m[7], m[11]};
-            const Vec3f lt_n = {m[0] * n.x + m[4] * n.y + m[8] * n.z, m[1] * n.x + m[5] * n.y + m[9] * n.z,
-                                m[2] * n.x + m[6] * n.y + m[10] * n.z};
-            const float h = dot(n, c - x), sup = K::support(lt_n);
+            // L^T n: the transposed product xform_normal (shape_common.h) computes.
+            const float h = dot(n, c - x), sup = K::support(xform_normal(m, n));
             return h + sup < -1e-5f * (fabsf(h) + sup);
         } else {
             return false;
