@@ -88,17 +88,17 @@ bool cuda_build_bvh(CudaContext*, const BBox* boxes, const Vec3f* centers, u64 n
 // build on the host and pass the tree to cuda_bvh_from_tree.
 bool cuda_bvh_build(CudaContext*, u32 num_tris, const BBox* shape_boxes, const Vec3f* shape_centers, u32 num_shapes,
                     const BuildConfig& cfg, const PlocConfig& ploc, DeviceBvhReport* rep, char* err, int err_len);
-bool cuda_bvh_from_tree(CudaContext*, u32 num_tris, const std::vector<BvhNode>& nodes, const std::vector<u32>& prims,
+bool cuda_bvh_from_tree(CudaContext*, u32 num_tris, const HostVec<BvhNode>& nodes, const std::vector<u32>& prims,
                         DeviceBvhReport* rep, char* err, int err_len);
 // Refit on the GPU (same triangles, no shapes); *sah: the refit tree's SAH cost.
 bool cuda_bvh_refit(CudaContext*, u32 num_tris, const BBox* shape_boxes, u32 num_shapes, const BuildConfig& cfg, double* sah,
                     double* ms, char* err, int err_len);
 // Host copies of the GPU's BVH (any pointer may be null): for host-side ray queries and tests.
-bool cuda_bvh_download(CudaContext*, std::vector<BvhNode>* nodes, std::vector<u32>* prims, BvhWide* wide, char* err,
+bool cuda_bvh_download(CudaContext*, HostVec<BvhNode>* nodes, std::vector<u32>* prims, BvhWide* wide, char* err,
                        int err_len);
 // The device collapse on host arrays (upload, collapse, download), for exact
 // tests and timings; *ms: the collapse alone, ending with a synchronisation.
-bool cuda_collapse(const std::vector<BvhNode>& nodes, const std::vector<u32>& prims, const Vec3f* positions, u64 num_vertices,
+bool cuda_collapse(const HostVec<BvhNode>& nodes, const std::vector<u32>& prims, const Vec3f* positions, u64 num_vertices,
                    const u32* indices, u64 num_index_tris, u32 num_tris, BvhWide* out, double* ms, char* err, int err_len);
 // The device parallel primitives on host arrays (upload, run, download), for exact tests.
 bool cuda_radix_sort_pairs(u32* keys, u32* values, u64 n, int bits, char* err, int err_len);

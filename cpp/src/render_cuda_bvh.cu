@@ -43,7 +43,7 @@ bool cuda_bvh_build(CudaContext* c, u32 num_tris, const BBox* shape_boxes, const
     return true;
 }
 
-bool cuda_bvh_from_tree(CudaContext* c, u32 num_tris, const std::vector<BvhNode>& nodes, const std::vector<u32>& prims,
+bool cuda_bvh_from_tree(CudaContext* c, u32 num_tris, const HostVec<BvhNode>& nodes, const std::vector<u32>& prims,
                         DeviceBvhReport* rep, char* err, int len) {
     const char* what = "";
     c->bvh_on_device = false;
@@ -66,14 +66,14 @@ bool cuda_bvh_refit(CudaContext* c, u32 num_tris, const BBox* shape_boxes, u32 n
     return bvh_step(device_bvh_refit<cuda::Backend>(c->bvh, in, cfg, sah, ms, &what), what, nullptr, err, len);
 }
 
-bool cuda_bvh_download(CudaContext* c, std::vector<BvhNode>* nodes, std::vector<u32>* prims, BvhWide* wide, char* err, int len) {
+bool cuda_bvh_download(CudaContext* c, HostVec<BvhNode>* nodes, std::vector<u32>* prims, BvhWide* wide, char* err, int len) {
     const char* what = "";
     if (nodes && !bvh_step(device_bvh_download_tree<cuda::Backend>(c->bvh, nodes, prims, &what), what, nullptr, err, len)) return false;
     if (wide && !bvh_step(device_bvh_download_wide<cuda::Backend>(c->bvh, wide, &what), what, nullptr, err, len)) return false;
     return true;
 }
 
-bool cuda_collapse(const std::vector<BvhNode>& nodes, const std::vector<u32>& prims, const Vec3f* positions, u64 num_vertices,
+bool cuda_collapse(const HostVec<BvhNode>& nodes, const std::vector<u32>& prims, const Vec3f* positions, u64 num_vertices,
                    const u32* indices, u64 num_index_tris, u32 num_tris, BvhWide* out, double* ms, char* err, int len) {
     using B = cuda::Backend;
     BackendArray<B, BvhNode> n;

@@ -21,17 +21,17 @@ bool cuda_bvh_build(CudaContext*, u32, const BBox*, const Vec3f*, u32, const Bui
                     char* err, int len) {
     snprintf(err, len, "hybridgi was built without CUDA"); return false;
 }
-bool cuda_bvh_from_tree(CudaContext*, u32, const std::vector<BvhNode>&, const std::vector<u32>&, DeviceBvhReport*, char* err,
+bool cuda_bvh_from_tree(CudaContext*, u32, const HostVec<BvhNode>&, const std::vector<u32>&, DeviceBvhReport*, char* err,
                         int len) {
     snprintf(err, len, "hybridgi was built without CUDA"); return false;
 }
 bool cuda_bvh_refit(CudaContext*, u32, const BBox*, u32, const BuildConfig&, double*, double*, char* err, int len) {
     snprintf(err, len, "hybridgi was built without CUDA"); return false;
 }
-bool cuda_bvh_download(CudaContext*, std::vector<BvhNode>*, std::vector<u32>*, BvhWide*, char* err, int len) {
+bool cuda_bvh_download(CudaContext*, HostVec<BvhNode>*, std::vector<u32>*, BvhWide*, char* err, int len) {
     snprintf(err, len, "hybridgi was built without CUDA"); return false;
 }
-bool cuda_collapse(const std::vector<BvhNode>&, const std::vector<u32>&, const Vec3f*, u64, const u32*, u64, u32, BvhWide*,
+bool cuda_collapse(const HostVec<BvhNode>&, const std::vector<u32>&, const Vec3f*, u64, const u32*, u64, u32, BvhWide*,
                    double*, char* err, int len) {
     snprintf(err, len, "hybridgi was built without CUDA"); return false;
 }

@@ -285,7 +285,7 @@ nb::dict collapse_hook(In<float> nodes, In<uint32_t> prim_index, In<float> posit
     require(mode == "host" || mode == "cpu" || mode == "cuda", "mode must be 'host', 'cpu' or 'cuda'");
     const Vec3f* P = rows_of<Vec3f>(positions, 3, "positions");
     const size_t V = positions.shape(0), T = indices.shape(0), M = nodes.shape(0);
-    std::vector<BvhNode> b2(M);
+    HostVec<BvhNode> b2(M);
     std::memcpy(b2.data(), nodes.data(), M * sizeof(BvhNode));
     std::vector<u32> pi(prim_index.data(), prim_index.data() + prim_index.size());
     const u32 nt = num_tris < 0 ? (u32)T : (u32)num_tris;
@@ -374,7 +374,7 @@ void bind_testing_bvh(nb::module_& m) {
           "bits, ms (test and benchmark hook; mode 'host', 'cpu' (the device code on the CPU) or 'cuda')");
     m.def("bvh_sah_cost", [](In<float> nodes) {
         require(nodes.ndim() == 2 && nodes.shape(1) == 8, "nodes: expected (M, 8)");
-        std::vector<BvhNode> v(nodes.shape(0));
+        HostVec<BvhNode> v(nodes.shape(0));
         std::memcpy(v.data(), nodes.data(), v.size() * sizeof(BvhNode));
         return bvh_sah_cost(v);
     }, "SAH cost of a BvhNode array (test hook)");

@@ -254,7 +254,7 @@ private:
     CameraRecord cam_{};
     // binary SAH tree (builder output; tests check its invariants) and the collapsed
     // tree with its leaf blocks; with a device-kept BVH, host copies made on demand
-    mutable std::vector<BvhNode> nodes_;
+    mutable HostVec<BvhNode> nodes_;
     mutable BvhWide bvh_wide_;
     mutable bool host_tree_stale_ = false, host_wide_stale_ = false;
     size_t bvh_node_count_ = 0, bvh_prim_count_ = 0, bvh_ref_count_ = 0, bvh_wide_count_ = 0, bvh_block_count_ = 0;

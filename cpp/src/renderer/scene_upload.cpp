@@ -15,12 +15,20 @@ namespace {
 void triangle_boxes(const Vec3f* P, const u32* I, const u32* live_mask_material, size_t T, std::vector<BBox>& boxes,
                     std::vector<Vec3f>& centers, std::vector<u32>& ids) {
     boxes.resize(T); centers.resize(T); ids.clear(); ids.reserve(T);
-    for (size_t t = 0; t < T; ++t) {
-        BBox b = BBox::empty();
-        b.extend(P[I[3 * t]]); b.extend(P[I[3 * t + 1]]); b.extend(P[I[3 * t + 2]]);
-        boxes[t] = b; centers[t] = b.center();
+    auto range = [&](size_t b0, size_t e) {
+        for (size_t t = b0; t < e; ++t) {
+            BBox b = BBox::empty();
+            b.extend(P[I[3 * t]]); b.extend(P[I[3 * t + 1]]); b.extend(P[I[3 * t + 2]]);
+            boxes[t] = b; centers[t] = b.center();
+        }
+    };
+    // In chunks on all threads from 64k triangles on (7 ms of one thread for 1M); smaller meshes on this
+    // one, where waking the others costs more (as the collapse's packing, bvh/collapse.h).
+    constexpr size_t kChunk = 8192;
+    if (T < 65536) range(0, T);
+    else cpu::parallel_for((T + kChunk - 1) / kChunk, [&](uint64_t c) { range(c * kChunk, std::min(T, (size_t)(c + 1) * kChunk)); });
+    for (size_t t = 0; t < T; ++t)
         if (!live_mask_material || live_mask_material[t] != 0xffffffffu) ids.push_back((u32)t);
-    }
 }
 
 // Rotation * uniform scale (+ translation): columns orthogonal, equal length.

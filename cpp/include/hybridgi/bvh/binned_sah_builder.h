@@ -383,7 +383,7 @@ struct BinnedBuild {
     // Phase 2: the whole subtree of t, depth-first, in place; its root goes to out[0], the other
     // nodes follow (children adjacent, after their parent; indices local to out).
     struct Subtree {
-        std::vector<BvhNode> nodes;
+        HostVec<BvhNode> nodes;
         double sah = 0.0;
         int depth = 0;
     };
@@ -588,7 +588,7 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
     BuildResult res;
     const u32 n = (u32)ids.size();
     if (n == 0) return res;
-    std::vector<PrimRef> refs(n);
+    HostVec<PrimRef> refs(n);  // filled in parallel below (host_vector.h)
     // Fill the refs of [b, e) and reduce their bounds.
     struct BB { Box4 box, cbox; u32 shapes; };
     auto fill = [&](u32 b, u32 e) {
@@ -689,7 +689,7 @@ inline BuildResult build_binned_sah(const BBox* boxes, const Vec3f* centers, std
         const u32 nj = (u32)jobs.size();
 #pragma omp taskloop grainsize(1) default(shared)
         for (u32 j = 0; j < nj; ++j) {
-            const std::vector<BvhNode>& st = jobs[j].t->sub.nodes;
+            const HostVec<BvhNode>& st = jobs[j].t->sub.nodes;
             const u32 off = (u32)(base[j] - 1);  // local k >= 1 -> global off + k
             for (size_t x = 0; x < st.size(); ++x) {
                 BvhNode nd = st[x];

@@ -6,11 +6,12 @@
 #include <vector>
 #include "build_config.h"
 #include "node.h"
+#include "../parallel/host_vector.h"
 
 namespace hg {
 
 struct BuildResult {
-    std::vector<BvhNode> nodes;
+    HostVec<BvhNode> nodes;
     std::vector<u32> prim_index;  // leaf entries -> input primitive index
     double build_ms = 0.0;
     double device_ms = 0.0;  // time on the device (GPU builds: kernels only, no transfers)
@@ -35,7 +36,7 @@ HG_HD HG_INLINE double leaf_block_cost(const BvhNode& n, const u32* prim_index, 
 // traversal_cost per interior node, intersection_cost per leaf block (shapes
 // as leaf_block_cost counts them), each weighted by the node's area / root
 // area. Refits compare it with the built tree's cost, so the two must agree.
-inline double bvh_sah_cost(const std::vector<BvhNode>& nodes, const BuildConfig& cfg = {}, const u32* prim_index = nullptr) {
+inline double bvh_sah_cost(const HostVec<BvhNode>& nodes, const BuildConfig& cfg = {}, const u32* prim_index = nullptr) {
     if (nodes.empty()) return 0.0;
     const float as = nodes[0].bbox().area_scale();  // no overflow in float (bbox.h)
     const double root = nodes[0].bbox().half_area(as);
@@ -48,7 +49,7 @@ inline double bvh_sah_cost(const std::vector<BvhNode>& nodes, const BuildConfig&
 }
 
 // Depth of the deepest node (root = 0).
-inline int bvh_depth(const std::vector<BvhNode>& nodes) {
+inline int bvh_depth(const HostVec<BvhNode>& nodes) {
     if (nodes.empty()) return 0;
     std::vector<int> d(nodes.size(), 0);
     int m = 0;

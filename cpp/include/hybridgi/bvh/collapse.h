@@ -5,13 +5,14 @@
 #pragma once
 #include <vector>
 #include "collapse_device.h"
+#include "../parallel/host_vector.h"
 #include "../parallel/parallel_cpu.h"
 
 namespace hg {
 
 struct BvhWide {
-    std::vector<BvhWideNode> nodes;
-    std::vector<TriBlock> blocks;
+    HostVec<BvhWideNode> nodes;
+    HostVec<TriBlock> blocks;
     std::vector<u32> src;  // per wide lane: the binary node it came from (kEmptySlot: unused), for refit
 };
 
@@ -22,7 +23,7 @@ struct BvhWide {
 // triangles (b2 leaf entries -> prim_index -> vertices) come first, then its
 // shapes: builder ids >= num_tris are shape primitives (id - num_tris indexes
 // shape_prims).
-inline BvhWide collapse_to_wide(const std::vector<BvhNode>& b2, const std::vector<u32>& prim_index,
+inline BvhWide collapse_to_wide(const HostVec<BvhNode>& b2, const std::vector<u32>& prim_index,
                                 const Vec3f* positions, const u32* indices, u32 num_tris = 0xffffffffu) {
     BvhWide res;
     if (b2.empty()) return res;

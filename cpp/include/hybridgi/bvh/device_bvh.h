@@ -182,7 +182,7 @@ typename B::status_t device_bvh_build(DeviceBvh<B>& d, const DeviceBvhInputs& in
 // A binary tree made on the host (the fallback for a too deep PLOC tree):
 // uploaded, then collapsed on the device like a PLOC tree.
 template <class B>
-typename B::status_t device_bvh_from_tree(DeviceBvh<B>& d, const DeviceBvhInputs& in, const std::vector<BvhNode>& nodes,
+typename B::status_t device_bvh_from_tree(DeviceBvh<B>& d, const DeviceBvhInputs& in, const HostVec<BvhNode>& nodes,
                                           const std::vector<u32>& prims, DeviceBvhReport* rep, const char** what) {
     *what = "";
     auto t0 = ms_clock::now();
@@ -230,7 +230,7 @@ typename B::status_t device_bvh_refit(DeviceBvh<B>& d, const DeviceBvhInputs& in
 // Host copies, for host code that needs them (ray queries from Python, the
 // binary tree for tests): downloaded on demand only.
 template <class B>
-typename B::status_t device_bvh_download_tree(const DeviceBvh<B>& d, std::vector<BvhNode>* nodes, std::vector<u32>* prims,
+typename B::status_t device_bvh_download_tree(const DeviceBvh<B>& d, HostVec<BvhNode>* nodes, std::vector<u32>* prims,
                                               const char** what) {
     nodes->resize(d.num_nodes);
     prims->resize(d.num_prims);

@@ -379,7 +379,7 @@ struct SbvhBuild {
     // A job: the whole subtree of t, depth-first, on this thread; nodes and leaf entries local (root
     // at 0, children adjacent after their parent).
     struct Subtree {
-        std::vector<BvhNode> nodes;
+        HostVec<BvhNode> nodes;
         std::vector<u32> prims;
         double sah = 0.0;
         int depth = 0;
