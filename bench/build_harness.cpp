@@ -7,7 +7,7 @@
 //   g++ -std=c++20 -O3 -march=native -fno-math-errno -ffp-contract=off -fopenmp -Icpp/include
 //       bench/build_harness.cpp -o /tmp/build_harness -lembree3      (one command)
 //   /tmp/build_harness ~/.cache/hybridgi-bench/rays-sibenik.bin [rounds=7] [threads=2]
-//   (HG_BUILDER=sbvh: our spatial-split builder, Embree HIGH's counterpart)
+//   (HG_BUILDER=sbvh: our spatial-split builder, Embree HIGH's counterpart; HG_ONLY=ours: our side alone, for perf)
 //
 // "ours" is what Embree's rtcCommitScene does, from the index and vertex arrays to a traversable tree:
 // the triangle boxes and centroids (as the renderer's triangle_boxes), the binned SAH build (the figure
@@ -87,11 +87,14 @@ int main(int argc, char** argv) {
     auto ours = [&](double* parts) {
         const double t0 = wall_s(), c0 = cpu_s();
         std::vector<BBox> boxes(T); std::vector<Vec3f> centers(T); std::vector<u32> ids(T);
-        for (u32 t = 0; t < T; ++t) {  // serial, as the renderer's triangle_boxes
-            BBox b = BBox::empty();
-            for (int k = 0; k < 3; ++k) b.extend(P[idx[3 * t + k]]);
-            boxes[t] = b; centers[t] = b.center(); ids[t] = t;
-        }
+        // As the renderer's triangle_boxes (scene_upload.cpp): chunks of 8192 on all threads from 64k on.
+#pragma omp parallel for schedule(dynamic, 1) num_threads(cpu::num_threads()) if (T >= 65536)
+        for (u32 c = 0; c < (T + 8191) / 8192; ++c)
+            for (u32 t = c * 8192; t < std::min(T, (c + 1) * 8192); ++t) {
+                BBox b = BBox::empty();
+                for (int k = 0; k < 3; ++k) b.extend(P[idx[3 * t + k]]);
+                boxes[t] = b; centers[t] = b.center(); ids[t] = t;
+            }
         const double t1 = wall_s(), c1 = cpu_s();
         BvhOptions opt{};  // HG_BUILDER=binned|sbvh|ploc (default binned, the renderer's)
         if (const char* e = getenv("HG_BUILDER")) opt.builder = e;
@@ -109,10 +112,12 @@ int main(int argc, char** argv) {
         return (t3 - t0) * 1e3;
     };
     std::vector<double> o, ob, ot, oc, otc, occ, oall, emc, ehc, em, eh, rm, rh;
+    const bool ours_only = getenv("HG_ONLY") && std::string(getenv("HG_ONLY")) == "ours";  // for perf record
     double parts[6];
     ours(parts); embree(RTC_BUILD_QUALITY_MEDIUM); embree(RTC_BUILD_QUALITY_HIGH);  // warm-up: allocators, thread pools
     for (int r = 0; r < rounds; ++r) {
         o.push_back(ours(parts)); ob.push_back(parts[0]); ot.push_back(parts[1]); oc.push_back(parts[2]); otc.push_back(parts[3]); occ.push_back(parts[4]); oall.push_back(parts[5]);
+        if (ours_only) continue;
         em.push_back(embree(RTC_BUILD_QUALITY_MEDIUM)); emc.push_back(embree_cpu);
         eh.push_back(embree(RTC_BUILD_QUALITY_HIGH)); ehc.push_back(embree_cpu);
         rm.push_back(o.back() / em.back()); rh.push_back(o.back() / eh.back());
@@ -121,6 +126,7 @@ int main(int argc, char** argv) {
     printf("  ours total %s = boxes %s + build %s + collapse %s; SAH %.4f, depth %d, %zu wide nodes, tree hash %016llx, wide hash %016llx\n",
            spread(o).c_str(), spread(ob).c_str(), spread(ot).c_str(), spread(oc).c_str(), sah, depth, wide_nodes,
            (unsigned long long)hash, (unsigned long long)whash);
+    if (ours_only) { rtcReleaseDevice(dev); return 0; }
     // Process CPU time: steadier than wall time on a shared machine with one thread; with more it
     // also counts threads spinning in a barrier or waiting for work (both OpenMP's and TBB's).
     printf("  process CPU ms: ours total %s (build %s, collapse %s); Embree medium %s, high %s\n", spread(oall).c_str(),
