@@ -76,6 +76,39 @@ def test_packet_hits_equal_one_ray_hits_on_meshes(rng, which):
     compare_packet(s, o, d, tm)
 
 
+def test_narrow_bundles_walk_as_a_frustum_and_keep_every_hit(rng):
+    # Camera-ray tiles (one origin, directions a fraction of a degree apart) and shadow-like bundles
+    # (nearby origins towards one point) are narrow enough for the frustum walk (bvh/packet.h,
+    # PacketFrustum: one slab test per node against the bundle's hull), which must be conservative: each
+    # packet's first ray is aimed exactly at a mesh vertex or an edge's midpoint, where triangles of
+    # different leaves meet and a too-tight hull loses hits, and the others within ~0.1 degree of it.
+    # (A hull 0.5% too tight fails this on tens of thousands of rays: bench/bvh_harness.cpp's check.)
+    for pos, idx in (spot_mesh(), random_soup(rng, 20_000)):
+        s = hg.Session(mesh_scene(pos, idx))
+        lo, hi = pos.min(0), pos.max(0)
+        n = 3000
+        v = pos[idx[rng.integers(0, len(idx), n)]]  # (n, 3 corners, 3)
+        target = np.where(rng.random((n, 1)) < 0.5, v[:, 0], 0.5 * (v[:, 0] + v[:, 1]))
+        for origin_spread in (0.0, 1e-3):
+            eye = rng.uniform(lo - (hi - lo), hi + (hi - lo), (n, 3))
+            d0 = target - eye
+            d0 /= np.linalg.norm(d0, axis=1, keepdims=True)
+            jitter = rng.normal(0, 1e-3, (n, 8, 3))
+            jitter[:, 0] = 0.0
+            d = (d0[:, None, :] + jitter).reshape(-1, 3)
+            d /= np.linalg.norm(d, axis=1, keepdims=True)
+            o = np.repeat(eye, 8, 0) + rng.normal(0, origin_spread * float(np.abs(hi - lo).max()), (8 * n, 3))
+            o[::8] = eye
+            # rays aimed at shared vertices and edges meet two or more triangles at the same t: which one
+            # wins depends on the order leaves are met in, so ties are allowed more often here
+            found = compare_packet(s, o.astype(np.float32), d.astype(np.float32), max_tie_fraction=0.02)
+            assert found[::8].mean() > 0.5 and found.sum() > 4 * n
+            # shadow-like: finite ranges ending just before or after each first hit
+            t1 = trace(s, o, d, np.full(len(o), INF, np.float32), "wide")[0]
+            tm = np.where(np.isfinite(t1), t1 * rng.choice([0.999, 1.001], len(o)), 10.0).astype(np.float32)
+            compare_packet(s, o.astype(np.float32), d.astype(np.float32), tm, max_tie_fraction=0.02)
+
+
 def test_packet_with_analytic_shapes_and_alpha_cutouts(rng):
     tex = rng.uniform(0, 1, (8, 8, 4)).astype(np.float32)
     tex[..., 3] = np.where(rng.uniform(size=(8, 8)) < 0.3, 0.0, rng.uniform(0.2, 1.0, (8, 8)))
