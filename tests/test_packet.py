@@ -76,13 +76,12 @@ def test_packet_hits_equal_one_ray_hits_on_meshes(rng, which):
     compare_packet(s, o, d, tm)
 
 
-def test_narrow_bundles_walk_as_a_frustum_and_keep_every_hit(rng):
+def test_narrow_bundles_aimed_at_shared_vertices_and_edges_keep_every_hit(rng):
     # Camera-ray tiles (one origin, directions a fraction of a degree apart) and shadow-like bundles
-    # (nearby origins towards one point) are narrow enough for the frustum walk (bvh/packet.h,
-    # PacketFrustum: one slab test per node against the bundle's hull), which must be conservative: each
-    # packet's first ray is aimed exactly at a mesh vertex or an edge's midpoint, where triangles of
-    # different leaves meet and a too-tight hull loses hits, and the others within ~0.1 degree of it.
-    # (A hull 0.5% too tight fails this on tens of thousands of rays: bench/bvh_harness.cpp's check.)
+    # (nearby origins): each packet's first ray is aimed exactly at a mesh vertex or an edge's midpoint,
+    # where triangles of different leaves meet and a box test that is not conservative loses hits, and
+    # the others within ~0.1 degree of it. (A frustum walk of such bundles, tried in session 20, failed
+    # this with a hull 0.5% too tight; docs/benchmarks.md.)
     for pos, idx in (spot_mesh(), random_soup(rng, 20_000)):
         s = hg.Session(mesh_scene(pos, idx))
         lo, hi = pos.min(0), pos.max(0)

@@ -10,7 +10,6 @@
 // rays from neighbouring points towards one light. Incoherent rays take the one-ray query.
 // CPU code (vector extensions); a device build and the compressed tree take the rays one by one.
 #pragma once
-#include <cmath>
 #include "traverse.h"
 
 namespace hg {
@@ -52,20 +51,6 @@ HG_HD HG_INLINE u32 packet_traceable(const RayPacket& p) {
     return m;
 }
 
-// The largest side of the union of the root's child boxes (0 for a tree of empty slots).
-HG_HD HG_INLINE float root_extent(const BvhWideNode& n) {
-    float e = 0.f;
-    for (int a = 0; a < 3; ++a) {
-        const float* lo = n.lo_x + a * kBvhWidth;  // the planes' layout as slab_test reads it (traverse.h)
-        const float* hi = n.lo_x + (3 + a) * kBvhWidth;
-        float l = kInf, h = -kInf;
-        for (int i = 0; i < kBvhWidth; ++i)
-            if (n.count[i] != kEmptySlot) { l = minf(l, lo[i]); h = maxf(h, hi[i]); }
-        if (h >= l) e = maxf(e, h - l);
-    }
-    return e;
-}
-
 // The packet's rays one by one through the one-ray queries (a device, the compressed tree).
 template <bool AnyHit, LeafIntersector Leaf, class FilterOf>
 HG_HD HG_INLINE u32 packet_ray_by_ray(const BvhView& bvh, const Leaf& leaf, const RayPacket& p, Hit* hits,
@@ -81,82 +66,6 @@ HG_HD HG_INLINE u32 packet_ray_by_ray(const BvhView& bvh, const Leaf& leaf, cons
 }
 
 }  // namespace detail
-
-#if !HG_DEVICE_CODE && defined(__GNUC__)
-// The interval hull of a packet's rays whose direction components each keep one sign: per axis the
-// origins' range and the reciprocal directions' range (safe_rcp, as NodeRay), and which plane of a
-// node's boxes the rays enter first (the one-ray NodeRay's choice, the same for all of them).
-struct PacketFrustum {
-    float o_lo[3], o_hi[3], i_lo[3], i_hi[3];
-    int near[3], far[3];
-
-    // Only for a narrow bundle: directions within about 2.6 degrees of the first ray's (1 - cos <= 1e-3)
-    // and origins within 1% of the scene's extent (`extent`: the root box's largest side). Camera rays
-    // of a tile qualify (one origin, a few pixels' angle); shadow rays towards a point light from a
-    // tile's points mostly do; rays to random points of a large light do not, and their hull would
-    // enter most of the tree: they keep the per-ray tests.
-    static bool make(const Ray* rays, u32 active, float extent, PacketFrustum& f) {
-        if ((active & (active - 1)) == 0) return false;  // one ray: its own test is as cheap
-        const int k0 = lowest_bit(active);
-        const Vec3f d0 = rays[k0].d;
-        const float l0 = dot(d0, d0);
-        for (u32 m = active & (active - 1); m; m &= m - 1) {
-            const Vec3f d = rays[lowest_bit(m)].d;
-            const float c = dot(d0, d);
-            if (!(c > 0.f) || c * c < (1.f - 2e-3f) * l0 * dot(d, d)) return false;  // cos^2 < ~(1 - 1e-3)^2
-        }
-        for (int a = 0; a < 3; ++a) {
-            const bool neg = std::signbit(rays[k0].d[a]);
-            f.o_lo[a] = f.o_hi[a] = rays[k0].o[a];
-            f.i_lo[a] = f.i_hi[a] = safe_rcp(rays[k0].d[a]);
-            for (u32 m = active & (active - 1); m; m &= m - 1) {
-                const Ray& r = rays[lowest_bit(m)];
-                if (std::signbit(r.d[a]) != neg) return false;
-                const float i = safe_rcp(r.d[a]);
-                f.o_lo[a] = minf(f.o_lo[a], r.o[a]); f.o_hi[a] = maxf(f.o_hi[a], r.o[a]);
-                f.i_lo[a] = minf(f.i_lo[a], i); f.i_hi[a] = maxf(f.i_hi[a], i);
-            }
-            if (!(f.o_hi[a] - f.o_lo[a] <= 0.01f * extent)) return false;
-            const int lo = a * kBvhWidth, hi = (3 + a) * kBvhWidth;
-            f.near[a] = neg ? hi : lo;
-            f.far[a] = neg ? lo : hi;
-        }
-        return true;
-    }
-
-    // The children whose box some ray of the hull may enter within (0, tmax); out[i]: a lower bound of
-    // the entry distance of every such ray. For one axis, ray k enters the near plane P at
-    // (P - o_k) * i_k; with o_k in [o_lo, o_hi] and i_k in [i_lo, i_hi] (one sign) that product lies
-    // between the least and the greatest of the four corner products, each of which is the one-ray
-    // test's computation for a ray with that origin and reciprocal, so it has the same error bound
-    // (Ize 2013) and the same widening of the far distance keeps the test conservative.
-    HG_INLINE u32 test(const BvhWideNode& n, float tmax, float out[kBvhWidth]) const {
-        typedef float fw __attribute__((vector_size(4 * kBvhWidth)));
-        typedef int iw __attribute__((vector_size(4 * kBvhWidth)));
-        auto load = [](const float* q) { fw v; __builtin_memcpy(&v, q, sizeof(fw)); return v; };
-        auto vmin = [](fw a, fw b) { return a < b ? a : b; };
-        auto vmax = [](fw a, fw b) { return a > b ? a : b; };
-        const float* p = n.lo_x;
-        const fw zero = {};
-        fw tn = zero, tf = zero + tmax;
-        for (int a = 0; a < 3; ++a) {
-            const fw pn = load(p + near[a]), pf = load(p + far[a]);
-            const fw n0 = pn - o_hi[a], n1 = pn - o_lo[a], f0 = pf - o_hi[a], f1 = pf - o_lo[a];
-            tn = vmax(tn, vmin(vmin(n0 * i_lo[a], n0 * i_hi[a]), vmin(n1 * i_lo[a], n1 * i_hi[a])));
-            tf = vmin(tf, vmax(vmax(f0 * i_lo[a], f0 * i_hi[a]), vmax(f1 * i_lo[a], f1 * i_hi[a])));
-        }
-        const iw hit = (tn <= tf * 1.0000004f) & (tn < kInf);
-        __builtin_memcpy(out, &tn, sizeof(fw));
-#if defined(__AVX__)
-        return (u32)_mm256_movemask_ps((__m256)hit);
-#else
-        u32 mask = 0;
-        for (int i = 0; i < kBvhWidth; ++i) mask |= hit[i] ? 1u << i : 0u;
-        return mask;
-#endif
-    }
-};
-#endif
 
 // Closest hits (AnyHit = false: hits[k], found bit k) or occlusion (AnyHit = true: found bit k when
 // ray k hits something in (0, tmax)). filter(k) gives ray k's hit filter (alpha cut-outs).
@@ -209,21 +118,6 @@ HG_HD HG_INLINE u32 bvh_traverse_packet(const BvhView& bvh, const Leaf& leaf, co
         same_axes = same_axes && w.kx == w0.kx && w.ky == w0.ky && w.kz == w0.kz;
         Ox[k] = w.ox; Oy[k] = w.oy; Oz[k] = w.oz; Sx[k] = w.sx; Sy[k] = w.sy; Sz[k] = w.sz;
     }
-    // Rays whose direction components share their signs (camera rays of a tile, shadow rays towards one
-    // light) walk the tree as a frustum: one robust slab test per node for all its children against the
-    // interval hull of the rays (origins [o_min, o_max] x reciprocal directions [i_lo, i_hi] per axis),
-    // as Embree's coherent packets do, instead of each child against each ray. Conservative: every
-    // box a ray enters passes (below), so only leaves see the rays one by one, and a ray's hits stay the
-    // one-ray query's; a box the hull grazes but no ray enters costs a leaf test.
-    PacketFrustum fr;
-    const bool frustum = PacketFrustum::make(rays, active, detail::root_extent(bvh.nodes[0]), fr);
-    float tmax_hull = 0.f;  // the largest tmax of the active rays (the frustum's far end)
-    auto update_hull = [&]() {
-        float m = -kInf;
-        for (u32 a = active; a; a &= a - 1) m = maxf(m, tmax_s[lowest_bit(a)]);
-        tmax_hull = m;
-    };
-    update_hull();
     // A stack entry: a child, the rays that entered its box and their entry distances (a popped entry
     // goes on with the rays whose entry is not beyond their closest hit so far).
     struct Entry { fw t; u32 ref, count, rays; };
@@ -287,28 +181,6 @@ HG_HD HG_INLINE u32 bvh_traverse_packet(const BvhView& bvh, const Leaf& leaf, co
                 tmax = load(tmax_s);
             }
             if (AnyHit && active == 0) return found;
-            if (frustum) update_hull();
-        } else if (frustum) {
-            const BvhWideNode& n = bvh.nodes[ref];
-            float d[kBvhWidth];
-            u32 mask = fr.test(n, tmax_hull, d);
-            if (mask != 0) {
-                // As the one-ray traversal: the nearest hit child next, the others pushed far-to-near.
-                Entry hits_f[kBvhWidth];
-                int nh = 0;
-                for (; mask; mask &= mask - 1) {
-                    const int c = lowest_bit(mask);
-                    Entry e{zero + d[c], n.child[c], n.count[c], active};
-                    int j = nh++;
-                    if (!AnyHit)
-                        while (j > 0 && hits_f[j - 1].t[0] < d[c]) { hits_f[j] = hits_f[j - 1]; --j; }
-                    hits_f[j] = e;
-                }
-                for (int k = 0; k < nh - 1 && sp < kBvhStackSize; ++k) stack[sp++] = hits_f[k];
-                ref = hits_f[nh - 1].ref; count = hits_f[nh - 1].count;
-                rays_in = active;
-                continue;
-            }
         } else {
             const BvhWideNode& n = bvh.nodes[ref];
             Entry hit_children[kBvhWidth];
