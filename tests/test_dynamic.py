@@ -54,6 +54,41 @@ def test_refit_boxes_contain_moved_triangles_and_hits_match_a_rebuild(rng, build
     assert s.stats["sah_cost"] < 1.3 * fresh.stats["sah_cost"]
 
 
+@pytest.mark.parametrize("traversal", ["wide", "cwbvh"])
+def test_surface_points_come_from_the_current_vertices_after_a_refit(rng, traversal):
+    # A mesh hit's surface point is read from its leaf block's copy of the vertices (Hit::block,
+    # shapes/mesh.h), not from the position array: after set_vertices and a refit (which rewrites the
+    # blocks) it must still be the barycentric combination of the current positions, bit for bit (the
+    # module is built without FMA contraction, so NumPy's float32 arithmetic in the same order agrees).
+    # CPU only: testing.surfaces is a host hook.
+    pos, idx = spot_mesh()
+    scene = mesh_scene(pos, idx)
+    s = hg.Session(scene, bvh_update="refit", bvh_traversal=traversal)
+
+    def check(p_now, p_other=None):
+        o, d = random_rays(rng, 20_000, p_now)
+        hit = s.ray_intersect(o, d)
+        t, prim, p = _core.testing.surfaces(s._core, o, d, np.full(len(o), np.inf, np.float32))[:3]
+        ok = np.isfinite(t)
+        assert ok.sum() > 3000
+        np.testing.assert_array_equal(prim[ok], hit["prim"][ok])
+        b1, b2 = hit["b1"][ok], hit["b2"][ok]
+        b0 = np.float32(1) - b1 - b2
+        v = p_now[idx[prim[ok]]]  # (n, 3 corners, 3)
+        want = (v[:, 0] * b0[:, None] + v[:, 1] * b1[:, None]) + v[:, 2] * b2[:, None]
+        np.testing.assert_array_equal(p[ok], want.astype(np.float32))
+        if p_other is not None:  # the control: the old vertices' combination is a different point
+            v = p_other[idx[prim[ok]]]
+            old = (v[:, 0] * b0[:, None] + v[:, 1] * b1[:, None]) + v[:, 2] * b2[:, None]
+            assert (np.abs(p[ok] - old) > 1e-4).any(axis=1).mean() > 0.5
+
+    check(pos)
+    moved = wave(pos, 0.05)
+    scene.set_vertices("mesh", moved)
+    check(moved, pos)
+    assert s.stats["bvh_update"] == "refit"
+
+
 def test_refit_policy_rebuilds_when_the_sah_degrades(rng, device):
     """auto: moves that keep the tree good are refit; pulling one of two interleaved triangle
     soups away stretches every node that mixes them, the refit tree's SAH cost exceeds

@@ -17,10 +17,15 @@
 
 namespace hg {
 
+struct TriBlock;
 struct Hit {
     float t;
     float b1, b2;  // triangles: barycentrics; shapes: the surface uv
     u32 prim;      // triangle index, or kShapePrimBit | shape primitive index; kInvalidPrim if no hit
+    // A triangle hit's leaf block | its lane (TriBlocks are 4-byte aligned): mesh_surface reads the
+    // vertices there, in cache since the test, instead of through the index and position arrays
+    // (their loads were 8% of a Sibenik render). 0: not known (shapes; hits made elsewhere).
+    uintptr_t block;
 };
 constexpr u32 kInvalidPrim = 0xffffffffu;
 constexpr u32 kShapePrimBit = 0x80000000u;
@@ -131,6 +136,7 @@ HG_HD HG_INLINE bool intersect_leaf(const Leaf& leaf, const TriBlock* blocks, u3
             if (!accept(prim, b1, b2)) { lanes &= ~(1u << lane); continue; }
             found = true;
             hit->t = t; hit->b1 = b1; hit->b2 = b2; hit->prim = prim;
+            hit->block = reinterpret_cast<uintptr_t>(&blocks[i]) | (uintptr_t)lane;
             if (AnyHit) return true;
             tmax = t;
             break;
@@ -149,7 +155,7 @@ HG_HD HG_INLINE bool intersect_leaf(const Leaf& leaf, const TriBlock* blocks, u3
                 float t = t_base + st;
                 if (accept(sp | kShapePrimBit, su, sv)) {
                     found = true;
-                    hit->t = t; hit->b1 = su; hit->b2 = sv; hit->prim = sp | kShapePrimBit;
+                    hit->t = t; hit->b1 = su; hit->b2 = sv; hit->prim = sp | kShapePrimBit; hit->block = 0;
                     if (AnyHit) return true;
                     tmax = t;
                     break;

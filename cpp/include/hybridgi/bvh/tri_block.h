@@ -18,6 +18,7 @@ struct TriBlock {
     u32 prim[kTriBlockWidth];       // original triangle index; kNoPrim for padding lanes
 };
 static_assert(sizeof(TriBlock) == 40 * kTriBlockWidth, "TriBlock layout");
+static_assert(alignof(TriBlock) >= 4, "Hit::block keeps the lane in the address's two low bits");
 
 HG_HD HG_INLINE u32 blocks_for(u32 triangles) { return (triangles + kTriBlockWidth - 1) / kTriBlockWidth; }
 

@@ -24,7 +24,14 @@ struct SurfaceHit {
 HG_HD HG_INLINE SurfaceHit mesh_surface(const SceneView& s, const Hit& h) {
     SurfaceHit sh;
     const u32* idx = s.indices + 3 * (u64)h.prim;
-    Vec3f v0 = s.positions[idx[0]], v1 = s.positions[idx[1]], v2 = s.positions[idx[2]];
+    Vec3f v0, v1, v2;
+    const TriBlock* blk = reinterpret_cast<const TriBlock*>(h.block & ~(uintptr_t)3);
+    const int lane = (int)(h.block & 3);
+    if (blk && blk->prim[lane] == h.prim) {  // the block's copy: the same floats as positions[idx[k]]
+        v0 = block_vertex(*blk, 0, lane); v1 = block_vertex(*blk, 1, lane); v2 = block_vertex(*blk, 2, lane);
+    } else {
+        v0 = s.positions[idx[0]]; v1 = s.positions[idx[1]]; v2 = s.positions[idx[2]];
+    }
     float b0 = 1.f - h.b1 - h.b2;
     sh.p = v0 * b0 + v1 * h.b1 + v2 * h.b2;  // on the surface, not o + t d: less drift
     sh.ng = normalize(cross(v1 - v0, v2 - v0));
