@@ -158,7 +158,7 @@ HG_HD HG_INLINE u32 bvh_traverse_packet(const BvhView& bvh, const Leaf& leaf, co
                             if (!filter(k)(prim, b1[k], b2[k])) continue;
                             found |= 1u << k;
                             hits[k].t = t[k]; hits[k].b1 = b1[k]; hits[k].b2 = b2[k]; hits[k].prim = prim;
-                            hits[k].block = reinterpret_cast<uintptr_t>(&b) | (uintptr_t)l;
+                            hits[k].block = block_ref(&b, l);
                             if (AnyHit) active &= ~(1u << k);
                             else tmax_s[k] = t[k];
                         }

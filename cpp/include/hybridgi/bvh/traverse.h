@@ -17,7 +17,6 @@
 
 namespace hg {
 
-struct TriBlock;
 struct Hit {
     float t;
     float b1, b2;  // triangles: barycentrics; shapes: the surface uv
@@ -27,6 +26,12 @@ struct Hit {
     // (their loads were 8% of a Sibenik render). 0: not known (shapes; hits made elsewhere).
     uintptr_t block;
 };
+// Hit::block's encoding: the block's address with the lane in its two low bits, and back.
+HG_HD HG_INLINE uintptr_t block_ref(const TriBlock* b, int lane) { return reinterpret_cast<uintptr_t>(b) | (uintptr_t)lane; }
+HG_HD HG_INLINE const TriBlock* hit_block(const Hit& h, int* lane) {
+    *lane = (int)(h.block & 3);
+    return reinterpret_cast<const TriBlock*>(h.block & ~(uintptr_t)3);
+}
 constexpr u32 kInvalidPrim = 0xffffffffu;
 constexpr u32 kShapePrimBit = 0x80000000u;
 HG_HD HG_INLINE bool is_shape_prim(u32 prim) { return (prim & kShapePrimBit) != 0; }
@@ -136,7 +141,7 @@ HG_HD HG_INLINE bool intersect_leaf(const Leaf& leaf, const TriBlock* blocks, u3
             if (!accept(prim, b1, b2)) { lanes &= ~(1u << lane); continue; }
             found = true;
             hit->t = t; hit->b1 = b1; hit->b2 = b2; hit->prim = prim;
-            hit->block = reinterpret_cast<uintptr_t>(&blocks[i]) | (uintptr_t)lane;
+            hit->block = block_ref(&blocks[i], lane);
             if (AnyHit) return true;
             tmax = t;
             break;

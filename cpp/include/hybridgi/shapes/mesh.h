@@ -25,8 +25,8 @@ HG_HD HG_INLINE SurfaceHit mesh_surface(const SceneView& s, const Hit& h) {
     SurfaceHit sh;
     const u32* idx = s.indices + 3 * (u64)h.prim;
     Vec3f v0, v1, v2;
-    const TriBlock* blk = reinterpret_cast<const TriBlock*>(h.block & ~(uintptr_t)3);
-    const int lane = (int)(h.block & 3);
+    int lane;
+    const TriBlock* blk = hit_block(h, &lane);
     if (blk && blk->prim[lane] == h.prim) {  // the block's copy: the same floats as positions[idx[k]]
         v0 = block_vertex(*blk, 0, lane); v1 = block_vertex(*blk, 1, lane); v2 = block_vertex(*blk, 2, lane);
     } else {
